@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.25)
+project(PoseSynth VERSION 0.1.0 DESCRIPTION "OpenXR application runtime for avatar-embodiment research" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(POSESYNTH_WERROR "Treat warnings in project code as errors" OFF)
+option(POSESYNTH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(POSESYNTH_BENCHMARKS "Build the Google Benchmark programs" ON)
+
+# Warning flags for project code only (third-party headers come in as SYSTEM includes).
+add_library(posesynth_warnings INTERFACE)
+target_compile_options(posesynth_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
+if(POSESYNTH_WERROR)
+  target_compile_options(posesynth_warnings INTERFACE -Werror)
+endif()
+
+if(POSESYNTH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(glm CONFIG REQUIRED)
+find_package(tomlplusplus CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+
+# Module DAG (docs/architecture.md): core <- config <- app. Nothing links upward.
+add_subdirectory(runtime/core)
+add_subdirectory(config)
+add_subdirectory(runtime/app)
+
+enable_testing()
+add_subdirectory(tests)

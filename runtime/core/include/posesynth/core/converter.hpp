@@ -1,0 +1,114 @@
+#pragma once
+// A Converter turns zero or more input Poses into one output Pose (paper §3.3–3.5). The graph
+// binds it once (layouts known, state allocated, errors reported), then runs it every frame with
+// no allocation. docs/converters.md shows how to write one.
+
+#include "posesynth/core/pose.hpp"
+#include "posesynth/core/result.hpp"
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace posesynth::core {
+
+struct EvalContext {
+    double timeSeconds = 0.0;  // time the Poses are for (predicted display time in a headset)
+    uint64_t frame = 0;
+};
+
+// The parts of its output Pose a converter writes. Two converters may write the same Pose only
+// where their masks do not overlap.
+struct WriteMask {
+    std::vector<uint8_t> joints;  // one flag per joint of the output layout
+    bool anchor = false;
+    bool pelvis = false;
+
+    void writeAll() {
+        joints.assign(joints.size(), 1);
+        anchor = pelvis = true;
+    }
+    void writeGroup(const JointGroup& group) {
+        for (uint32_t j = group.first; j < group.first + group.count; ++j) joints[j] = 1;
+    }
+    // First shared joint, or -1; anchor/pelvis overlaps are reported by the flags.
+    int firstSharedJoint(const WriteMask& other) const;
+    bool overlaps(const WriteMask& other) const;
+    bool empty() const;
+};
+
+struct BindContext {
+    std::span<const LayoutPtr> inputLayouts;  // one per input, in input order
+    LayoutPtr outputLayout;
+};
+
+struct ParameterInfo {
+    std::string name;
+    double minValue = 0.0;
+    double maxValue = 0.0;
+    std::string description;
+};
+
+class Converter {
+public:
+    Converter(std::string name, std::vector<std::string> inputs, std::string output);
+    virtual ~Converter() = default;
+    Converter(const Converter&) = delete;
+    Converter& operator=(const Converter&) = delete;
+
+    const std::string& name() const { return name_; }
+    const std::vector<std::string>& inputs() const { return inputs_; }
+    const std::string& output() const { return output_; }
+    virtual std::string_view typeName() const = 0;
+
+    // Checks the input count, then the converter's own layout rules; on success the converter is
+    // ready to run and writes() says what it writes.
+    Status bind(const BindContext& context);
+    bool isBound() const { return bound_; }
+    const WriteMask& writes() const { return writes_; }
+
+    // Runs one frame. A disabled converter whose single input has the output's shape passes the
+    // input through for the parts it writes (a disabled mirror shows the unmirrored body); any
+    // other disabled converter leaves its output as it was.
+    void run(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output);
+
+    bool enabled() const { return enabled_; }
+    void setEnabled(bool enabled) { enabled_ = enabled; }
+
+    // Run-time parameters by name, for GUIs, scripts and the network. setParameter rejects
+    // unknown names, NaN and values outside the parameter's range, and changes nothing then.
+    virtual std::vector<ParameterInfo> parameters() const { return {}; }
+    Status setParameter(std::string_view name, double value);
+    std::optional<double> parameter(std::string_view name) const;
+
+    // Forget per-run state (histories, filters), e.g. when an experiment restarts.
+    virtual void reset() {}
+
+protected:
+    struct InputCount {
+        size_t min = 1;
+        size_t max = 1;
+    };
+    virtual InputCount inputCount() const { return {}; }
+    virtual Status doBind(const BindContext& context, WriteMask& writes) = 0;
+    virtual void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) = 0;
+    // Called with a name from parameters() and a finite value within its range.
+    virtual Status doSetParameter(std::string_view name, double value);
+    virtual std::optional<double> doGetParameter(std::string_view name) const;
+
+private:
+    void passThrough(const Pose& input, Pose& output) const;
+
+    std::string name_;
+    std::vector<std::string> inputs_;
+    std::string output_;
+    WriteMask writes_;
+    bool bound_ = false;
+    bool enabled_ = true;
+    bool canPassThrough_ = false;
+};
+
+}  // namespace posesynth::core

@@ -1,0 +1,84 @@
+#pragma once
+// PoseMixer: N Poses -> one, with a weight per (input, joint group) (paper §3.4, eq. 1).
+//
+// For each group of the output, every input having a group with the same label and joint count
+// contributes. Rotations are combined by sequential slerp with accumulated weights, in input
+// order: q12 = slerp(q1, q2, w2/(w1+w2)), w12 = w1+w2, q123 = slerp(q12, q3, w3/(w12+w3)), ...,
+// so input i contributes w_i / sum(w). Rules this implementation fixes (docs/converters.md):
+//  - Weights lie in [0, 1]. Inputs of weight 0 are skipped, so they never move the result.
+//  - If every input's weight for a group is 0, the inputs that have the group count equally
+//    (so one input is always the identity, and two zeros give the midpoint, independent of order).
+//  - Each slerp takes the shorter arc (the input is flipped into the accumulator's hemisphere).
+//  - An output group that no input has is left untouched.
+//  - The anchor and the pelvis offset are mixed with the weights of the output's root group (the
+//    group of joint 0; Spine on the humanoid), positions linearly, the anchor rotation by the same
+//    sequential slerp, unless an anchor input is chosen, whose anchor and pelvis are then copied.
+
+#include "posesynth/core/converter.hpp"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace posesynth::core {
+
+class PoseMixer final : public Converter {
+public:
+    struct Options {
+        std::string anchorInput;  // empty: weighted anchor and pelvis; else this input's are copied
+    };
+
+    PoseMixer(std::string name, std::vector<std::string> inputs, std::string output, Options options);
+    PoseMixer(std::string name, std::vector<std::string> inputs, std::string output)
+        : PoseMixer(std::move(name), std::move(inputs), std::move(output), Options{}) {}
+    std::string_view typeName() const override { return "mixer"; }
+
+    // Weights by input name and output group label. Before bind they are recorded and checked at
+    // bind (a label the output lacks is an error then); after bind they apply at the next run.
+    Status setWeight(std::string_view input, std::string_view groupLabel, double weight);
+    // The same weight for every group of one input.
+    Status setInputWeight(std::string_view input, double weight);
+    // The original GUI's Override button: this input 1 for every group, all others 0.
+    Status solo(std::string_view input);
+    // nullopt for an unknown input or group, or before bind.
+    std::optional<float> weight(std::string_view input, std::string_view groupLabel) const;
+    // Bound index-based access for hot paths.
+    void setWeightAt(size_t input, size_t group, float weight) { weights_[input * groupCount_ + group] = weight; }
+    float weightAt(size_t input, size_t group) const { return weights_[input * groupCount_ + group]; }
+    // Whether input i contributes to output group g (same label and joint count).
+    bool inputHasGroup(size_t input, size_t group) const { return sourceFirst_[input * groupCount_ + group] >= 0; }
+
+    // Parameters are named "weight/<input>/<group label>", range [0, 1].
+    std::vector<ParameterInfo> parameters() const override;
+
+protected:
+    InputCount inputCount() const override { return {1, SIZE_MAX}; }
+    Status doBind(const BindContext& context, WriteMask& writes) override;
+    void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) override;
+    Status doSetParameter(std::string_view name, double value) override;
+    std::optional<double> doGetParameter(std::string_view name) const override;
+
+private:
+    struct PendingWeight {
+        int input = -1;       // -1: all inputs
+        std::string group;    // empty: all groups
+        float weight = 1.0f;
+        bool soloOthersZero = false;
+    };
+    std::optional<size_t> inputIndex(std::string_view input) const;
+    Status applyPending(const PendingWeight& p);
+    // Effective weight of input i for group g, applying the all-zero rule; 0 if the input lacks g.
+    float effectiveWeight(size_t input, size_t group, bool allZero) const;
+    bool groupAllZero(size_t group) const;
+
+    Options options_;
+    std::vector<PendingWeight> pending_;
+    LayoutPtr outputLayout_;
+    size_t groupCount_ = 0;
+    size_t rootGroup_ = 0;
+    int anchorInput_ = -1;
+    std::vector<float> weights_;          // [input * groupCount + group]
+    std::vector<int32_t> sourceFirst_;    // first joint of the matching input group, or -1
+};
+
+}  // namespace posesynth::core

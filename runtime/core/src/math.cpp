@@ -1,0 +1,67 @@
+#include "posesynth/core/math.hpp"
+
+#include <algorithm>
+
+namespace posesynth::core {
+
+Quat slerpShortest(Quat a, Quat b, float t) {
+    float cosTheta = glm::dot(a, b);
+    if (cosTheta < 0.0f) {
+        b = -b;
+        cosTheta = -cosTheta;
+    }
+    Quat result;
+    if (cosTheta > 0.9995f) {
+        // Nearly parallel: sin(theta) is tiny, normalised lerp is exact to float precision.
+        result = Quat{a.w + t * (b.w - a.w), a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z)};
+    } else {
+        const float theta = std::acos(std::min(cosTheta, 1.0f));
+        const float sinTheta = std::sin(theta);
+        const float wa = std::sin((1.0f - t) * theta) / sinTheta;
+        const float wb = std::sin(t * theta) / sinTheta;
+        result = Quat{wa * a.w + wb * b.w, wa * a.x + wb * b.x, wa * a.y + wb * b.y, wa * a.z + wb * b.z};
+    }
+    const float len = glm::length(result);
+    return len > 0.0f ? result / len : kIdentityQuat;
+}
+
+float angleBetween(const Quat& a, const Quat& b) {
+    const float d = std::min(1.0f, std::abs(glm::dot(glm::normalize(a), glm::normalize(b))));
+    return 2.0f * std::acos(d);
+}
+
+Quat quatFromAxisAngle(const Vec3& axis, float radians) {
+    const float len = glm::length(axis);
+    if (!(len > 0.0f)) return kIdentityQuat;
+    const Vec3 n = axis / len;
+    const float s = std::sin(0.5f * radians);
+    return Quat{std::cos(0.5f * radians), n.x * s, n.y * s, n.z * s};
+}
+
+Quat quatFromEulerDegrees(const Vec3& degrees) {
+    const Vec3 r = glm::radians(degrees);
+    const Quat qx = quatFromAxisAngle({1, 0, 0}, r.x);
+    const Quat qy = quatFromAxisAngle({0, 1, 0}, r.y);
+    const Quat qz = quatFromAxisAngle({0, 0, 1}, r.z);
+    return qz * qy * qx;
+}
+
+Quat reflectRotation(const Quat& q, const Vec3& n) {
+    // M R M is a rotation by the same angle about -M·axis = 2(n·v)n - v for the vector part v.
+    const Vec3 v{q.x, q.y, q.z};
+    const Vec3 r = 2.0f * glm::dot(n, v) * n - v;
+    return Quat{q.w, r.x, r.y, r.z};
+}
+
+Vec3 reflectPoint(const Vec3& p, const Vec3& planePoint, const Vec3& n) {
+    return p - 2.0f * glm::dot(p - planePoint, n) * n;
+}
+
+Quat rotationFromTwoReflections(const Vec3& a, const Vec3& b) {
+    // Reflections as unit pure quaternions: M_a M_b v = (a b) v (a b)*, and a b = -a·b + a×b.
+    // The negation of a quaternion is the same rotation, so use (a·b, b×a).
+    const Vec3 c = glm::cross(b, a);
+    return glm::normalize(Quat{glm::dot(a, b), c.x, c.y, c.z});
+}
+
+}  // namespace posesynth::core

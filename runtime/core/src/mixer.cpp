@@ -1,0 +1,214 @@
+#include "posesynth/core/mixer.hpp"
+
+#include <cmath>
+
+namespace posesynth::core {
+
+namespace {
+constexpr std::string_view kWeightPrefix = "weight/";
+
+Status checkWeight(double w, std::string_view what) {
+    if (!std::isfinite(w) || w < 0.0 || w > 1.0)
+        return Status::error(std::string(what) + ": weight must lie in [0, 1], got " + std::to_string(w));
+    return Status::ok();
+}
+}  // namespace
+
+PoseMixer::PoseMixer(std::string name, std::vector<std::string> inputs, std::string output, Options options)
+    : Converter(std::move(name), std::move(inputs), std::move(output)), options_(std::move(options)) {}
+
+std::optional<size_t> PoseMixer::inputIndex(std::string_view input) const {
+    for (size_t i = 0; i < inputs().size(); ++i)
+        if (inputs()[i] == input) return i;
+    return std::nullopt;
+}
+
+Status PoseMixer::applyPending(const PendingWeight& p) {
+    std::optional<size_t> group;
+    if (!p.group.empty()) {
+        group = outputLayout_->findGroup(p.group);
+        if (!group)
+            return Status::error("mixer '" + name() + "': output layout '" + outputLayout_->name() +
+                                 "' has no joint group '" + p.group + "'");
+    }
+    for (size_t i = 0; i < inputs().size(); ++i) {
+        const bool selected = p.input < 0 || static_cast<size_t>(p.input) == i;
+        if (!selected && !p.soloOthersZero) continue;
+        const float w = selected ? p.weight : 0.0f;
+        for (size_t g = 0; g < groupCount_; ++g)
+            if (!group || *group == g) setWeightAt(i, g, w);
+    }
+    return Status::ok();
+}
+
+Status PoseMixer::setWeight(std::string_view input, std::string_view groupLabel, double weight) {
+    const auto index = inputIndex(input);
+    if (!index) return Status::error("mixer '" + name() + "' has no input '" + std::string(input) + "'");
+    if (auto s = checkWeight(weight, "mixer '" + name() + "'"); !s) return s;
+    if (groupLabel.empty()) return Status::error("mixer '" + name() + "': empty group label");
+    PendingWeight p{static_cast<int>(*index), std::string(groupLabel), static_cast<float>(weight), false};
+    if (isBound()) return applyPending(p);
+    pending_.push_back(std::move(p));
+    return Status::ok();
+}
+
+Status PoseMixer::setInputWeight(std::string_view input, double weight) {
+    const auto index = inputIndex(input);
+    if (!index) return Status::error("mixer '" + name() + "' has no input '" + std::string(input) + "'");
+    if (auto s = checkWeight(weight, "mixer '" + name() + "'"); !s) return s;
+    PendingWeight p{static_cast<int>(*index), {}, static_cast<float>(weight), false};
+    if (isBound()) return applyPending(p);
+    pending_.push_back(std::move(p));
+    return Status::ok();
+}
+
+Status PoseMixer::solo(std::string_view input) {
+    const auto index = inputIndex(input);
+    if (!index) return Status::error("mixer '" + name() + "' has no input '" + std::string(input) + "'");
+    PendingWeight p{static_cast<int>(*index), {}, 1.0f, true};
+    if (isBound()) return applyPending(p);
+    pending_.push_back(std::move(p));
+    return Status::ok();
+}
+
+std::optional<float> PoseMixer::weight(std::string_view input, std::string_view groupLabel) const {
+    if (!isBound()) return std::nullopt;
+    const auto index = inputIndex(input);
+    const auto group = outputLayout_->findGroup(groupLabel);
+    if (!index || !group) return std::nullopt;
+    return weightAt(*index, *group);
+}
+
+Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
+    outputLayout_ = context.outputLayout;
+    groupCount_ = outputLayout_->groupCount();
+    rootGroup_ = outputLayout_->groupOf(0);
+    const size_t n = context.inputLayouts.size();
+    weights_.assign(n * groupCount_, 1.0f);
+    sourceFirst_.assign(n * groupCount_, -1);
+
+    anchorInput_ = -1;
+    if (!options_.anchorInput.empty()) {
+        const auto index = inputIndex(options_.anchorInput);
+        if (!index)
+            return Status::error("mixer '" + name() + "': anchor input '" + options_.anchorInput +
+                                 "' is not one of its inputs");
+        anchorInput_ = static_cast<int>(*index);
+    }
+
+    const auto outGroups = outputLayout_->groups();
+    for (size_t i = 0; i < n; ++i) {
+        const PoseLayout& in = *context.inputLayouts[i];
+        bool any = false;
+        for (size_t g = 0; g < groupCount_; ++g) {
+            const auto match = in.findGroup(outGroups[g].label);
+            if (!match || in.groups()[*match].count != outGroups[g].count) continue;
+            sourceFirst_[i * groupCount_ + g] = static_cast<int32_t>(in.groups()[*match].first);
+            writes.writeGroup(outGroups[g]);
+            any = true;
+        }
+        if (!any)
+            return Status::error("mixer '" + name() + "': input '" + inputs()[i] + "' (layout '" + in.name() +
+                                 "') shares no joint group (same label and joint count) with output '" + output() +
+                                 "' (layout '" + outputLayout_->name() + "')");
+    }
+    writes.anchor = writes.pelvis = true;
+
+    // Weights given before bind, replayed in the order they were set. Marked bound-equivalent by
+    // applying directly to the arrays.
+    for (const PendingWeight& p : pending_)
+        if (auto s = applyPending(p); !s) return s;
+    pending_.clear();
+    return Status::ok();
+}
+
+bool PoseMixer::groupAllZero(size_t group) const {
+    for (size_t i = 0; i * groupCount_ < weights_.size(); ++i)
+        if (sourceFirst_[i * groupCount_ + group] >= 0 && weights_[i * groupCount_ + group] > 0.0f) return false;
+    return true;
+}
+
+float PoseMixer::effectiveWeight(size_t input, size_t group, bool allZero) const {
+    const size_t k = input * groupCount_ + group;
+    if (sourceFirst_[k] < 0) return 0.0f;
+    return allZero ? 1.0f : weights_[k];
+}
+
+void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, Pose& output) {
+    const auto outGroups = outputLayout_->groups();
+    for (size_t g = 0; g < groupCount_; ++g) {
+        const bool allZero = groupAllZero(g);
+        const uint32_t first = outGroups[g].first;
+        const uint32_t count = outGroups[g].count;
+        float accumulated = 0.0f;
+        for (size_t i = 0; i < inputs.size(); ++i) {
+            const float w = effectiveWeight(i, g, allZero);
+            if (!(w > 0.0f)) continue;
+            const Quat* src = inputs[i]->joints.data() + sourceFirst_[i * groupCount_ + g];
+            Quat* dst = output.joints.data() + first;
+            if (accumulated == 0.0f) {
+                for (uint32_t k = 0; k < count; ++k) dst[k] = src[k];
+            } else {
+                const float t = w / (accumulated + w);
+                for (uint32_t k = 0; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], t);
+            }
+            accumulated += w;
+        }
+    }
+
+    if (anchorInput_ >= 0) {
+        const Pose& from = *inputs[static_cast<size_t>(anchorInput_)];
+        output.anchorPosition = from.anchorPosition;
+        output.anchorRotation = from.anchorRotation;
+        output.pelvisOffset = from.pelvisOffset;
+        return;
+    }
+    const bool allZero = groupAllZero(rootGroup_);
+    float accumulated = 0.0f;
+    for (size_t i = 0; i < inputs.size(); ++i) {
+        float w = allZero ? 1.0f : weights_[i * groupCount_ + rootGroup_];
+        // The anchor belongs to every input, even one that lacks the root group.
+        if (!allZero && sourceFirst_[i * groupCount_ + rootGroup_] < 0) w = 0.0f;
+        if (!(w > 0.0f)) continue;
+        const Pose& in = *inputs[i];
+        if (accumulated == 0.0f) {
+            output.anchorPosition = in.anchorPosition;
+            output.anchorRotation = in.anchorRotation;
+            output.pelvisOffset = in.pelvisOffset;
+        } else {
+            const float t = w / (accumulated + w);
+            output.anchorPosition += t * (in.anchorPosition - output.anchorPosition);
+            output.pelvisOffset += t * (in.pelvisOffset - output.pelvisOffset);
+            output.anchorRotation = slerpShortest(output.anchorRotation, in.anchorRotation, t);
+        }
+        accumulated += w;
+    }
+}
+
+std::vector<ParameterInfo> PoseMixer::parameters() const {
+    std::vector<ParameterInfo> out;
+    if (!isBound()) return out;
+    for (const std::string& in : inputs())
+        for (const JointGroup& g : outputLayout_->groups())
+            out.push_back({std::string(kWeightPrefix) + in + "/" + g.label, 0.0, 1.0,
+                           "weight of input '" + in + "' for group '" + g.label + "'"});
+    return out;
+}
+
+Status PoseMixer::doSetParameter(std::string_view name, double value) {
+    const auto rest = name.substr(kWeightPrefix.size());
+    const auto slash = rest.find('/');
+    return setWeight(rest.substr(0, slash), rest.substr(slash + 1), value);
+}
+
+std::optional<double> PoseMixer::doGetParameter(std::string_view name) const {
+    if (name.substr(0, kWeightPrefix.size()) != kWeightPrefix) return std::nullopt;
+    const auto rest = name.substr(kWeightPrefix.size());
+    const auto slash = rest.find('/');
+    if (slash == std::string_view::npos) return std::nullopt;
+    const auto w = weight(rest.substr(0, slash), rest.substr(slash + 1));
+    if (!w) return std::nullopt;
+    return *w;
+}
+
+}  // namespace posesynth::core

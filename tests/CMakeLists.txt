@@ -1,1 +1,37 @@
 find_package(GTest CONFIG REQUIRED)
+include(GoogleTest)
+
+# Unit tests of runtime/core: Pose math, layouts, converters, graph, zero-allocation frames.
+add_executable(posesynth_core_tests
+  unit/core/test_math.cpp
+  unit/core/test_layout.cpp
+  unit/core/test_mixer.cpp
+  unit/core/test_remappers.cpp
+  unit/core/test_graph.cpp
+  unit/core/test_allocations.cpp
+)
+target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)
+gtest_discover_tests(posesynth_core_tests DISCOVERY_TIMEOUT 60)
+
+# Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
+add_executable(posesynth_config_tests
+  unit/config/test_experiment_file.cpp
+  unit/config/test_examples.cpp
+  unit/config/test_user_converter.cpp
+  unit/config/test_cli.cpp
+)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
+
+# The README's first command, end to end: the default experiment evaluated to CSV by the binary.
+add_test(NAME cli_default_experiment_writes_csv
+  COMMAND ${CMAKE_COMMAND} -DPOSESYNTH=$<TARGET_FILE:posesynth> -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/cli_default -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/default_experiment.cmake)
+
+if(POSESYNTH_BENCHMARKS)
+  find_package(benchmark CONFIG REQUIRED)
+  add_executable(posesynth_bench bench/bench_core.cpp)
+  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::core benchmark::benchmark posesynth_warnings)
+  target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

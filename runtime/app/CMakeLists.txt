@@ -1,1 +1,11 @@
+# runtime/app: the posesynth executable, the composition root. The command logic is a library so
+# tests can drive it in-process.
+add_library(posesynth_app STATIC src/cli.cpp src/pose_csv.cpp)
+add_library(posesynth::app ALIAS posesynth_app)
+target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core PRIVATE CLI11::CLI11 posesynth_warnings)
+target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VERSION}")
 
+add_executable(posesynth src/main.cpp)
+target_link_libraries(posesynth PRIVATE posesynth_app posesynth_warnings)
+set_target_properties(posesynth PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

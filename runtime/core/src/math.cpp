@@ -26,8 +26,9 @@ Quat slerpShortest(Quat a, Quat b, float t) {
 }
 
 float angleBetween(const Quat& a, const Quat& b) {
-    const float d = std::min(1.0f, std::abs(glm::dot(glm::normalize(a), glm::normalize(b))));
-    return 2.0f * std::acos(d);
+    // atan2 of the relative rotation's vector and scalar parts: accurate near 0, unlike acos(dot).
+    const Quat r = glm::conjugate(glm::normalize(a)) * glm::normalize(b);
+    return 2.0f * std::atan2(glm::length(Vec3{r.x, r.y, r.z}), std::abs(r.w));
 }
 
 Quat quatFromAxisAngle(const Vec3& axis, float radians) {

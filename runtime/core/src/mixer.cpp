@@ -112,7 +112,7 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
                                  "') shares no joint group (same label and joint count) with output '" + output() +
                                  "' (layout '" + outputLayout_->name() + "')");
     }
-    writes.anchor = writes.pelvis = true;
+    writes.anchor = writes.pelvis = options_.writeAnchor;
 
     // Weights given before bind, replayed in the order they were set. Marked bound-equivalent by
     // applying directly to the arrays.
@@ -156,6 +156,7 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
         }
     }
 
+    if (!options_.writeAnchor) return;
     if (anchorInput_ >= 0) {
         const Pose& from = *inputs[static_cast<size_t>(anchorInput_)];
         output.anchorPosition = from.anchorPosition;

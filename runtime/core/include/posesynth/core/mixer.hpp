@@ -12,7 +12,8 @@
 //  - An output group that no input has is left untouched.
 //  - The anchor and the pelvis offset are mixed with the weights of the output's root group (the
 //    group of joint 0; Spine on the humanoid), positions linearly, the anchor rotation by the same
-//    sequential slerp, unless an anchor input is chosen, whose anchor and pelvis are then copied.
+//    sequential slerp, unless an anchor input is chosen, whose anchor and pelvis are then copied,
+//    or writeAnchor is off and another converter places the body.
 
 #include "posesynth/core/converter.hpp"
 
@@ -26,6 +27,7 @@ class PoseMixer final : public Converter {
 public:
     struct Options {
         std::string anchorInput;  // empty: weighted anchor and pelvis; else this input's are copied
+        bool writeAnchor = true;  // false: leave anchor and pelvis to another converter (e.g. attach)
     };
 
     PoseMixer(std::string name, std::vector<std::string> inputs, std::string output, Options options);

@@ -1,0 +1,171 @@
+#pragma once
+// Experiment files (TOML, docs/experiment-format.md) -> plain structs -> a converter graph.
+// Every problem is reported with file:line:column and, where it helps, a hint.
+
+#include "posesynth/core/graph.hpp"
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace posesynth::config {
+
+struct SourceLocation {
+    std::string file;
+    int line = 0;    // 1-based; 0 = unknown
+    int column = 0;  // 1-based; 0 = unknown
+};
+
+struct Diagnostic {
+    enum class Severity { Error = 1, Warning = 2 };
+    Severity severity = Severity::Error;
+    SourceLocation where;
+    std::string message;
+    std::string hint;
+    // "file:line:column: error: message" plus "  hint: ..." on its own line when there is one.
+    std::string format() const;
+};
+
+class Diagnostics {
+public:
+    void error(SourceLocation where, std::string message, std::string hint = {});
+    void warning(SourceLocation where, std::string message, std::string hint = {});
+    const std::vector<Diagnostic>& all() const { return items_; }
+    bool hasErrors() const;
+    size_t errorCount() const;
+
+private:
+    std::vector<Diagnostic> items_;
+};
+
+// A read-only view of one value in an experiment file. Opaque so that converter factories (and
+// user code) never see the TOML library. A missing value is a Node for which exists() is false.
+class Node {
+public:
+    Node() = default;
+    bool exists() const { return node_ != nullptr; }
+    bool isTable() const;
+    bool isArray() const;
+    bool isString() const;
+    bool isNumber() const;
+    bool isBool() const;
+    // "table", "array", "string", "integer", "float", "boolean", "date/time", or "missing".
+    std::string typeName() const;
+    Node operator[](std::string_view key) const;  // table member (missing if absent)
+    Node at(size_t index) const;                  // array element (missing if out of range)
+    size_t size() const;                          // table members or array elements
+    std::vector<std::string> keys() const;        // table keys in file order
+    SourceLocation keyLocation(std::string_view key) const;  // where a table key is written
+    std::optional<double> asNumber() const;
+    std::optional<std::string> asString() const;
+    std::optional<bool> asBool() const;
+    SourceLocation location() const;
+
+private:
+    friend class NodeAccess;
+    Node(const void* node, std::shared_ptr<const std::string> file) : node_(node), file_(std::move(file)) {}
+    const void* node_ = nullptr;
+    std::shared_ptr<const std::string> file_;
+};
+
+// What a converter factory gets: the converter's table with typed getters that report errors at
+// the field's location, and a record of which fields were read so that unknown (misspelt) fields
+// can be reported.
+class ConverterSpec {
+public:
+    ConverterSpec(Node table, std::string name, std::string type, Diagnostics& diagnostics,
+                  const std::map<std::string, core::LayoutPtr>& poseLayouts);
+
+    const std::string& name() const { return name_; }
+    const std::string& type() const { return type_; }
+    const std::vector<std::string>& inputs() const { return inputs_; }
+    const std::string& output() const { return output_; }
+    Node table() const { return table_; }
+    Diagnostics& diagnostics() { return diagnostics_; }
+    // The layout of a declared Pose (nullptr if unknown), for factories that check names early.
+    core::LayoutPtr layoutOf(const std::string& pose) const;
+
+    bool has(std::string_view key) const;
+    // Each getter marks the field as known; a wrong type or range is an error at the field.
+    double number(std::string_view key, double fallback, double min = -1e30, double max = 1e30);
+    int64_t integer(std::string_view key, int64_t fallback, int64_t min, int64_t max);
+    bool boolean(std::string_view key, bool fallback);
+    std::string string(std::string_view key, const std::string& fallback);
+    // One of the given choices; anything else is an error listing them.
+    std::string choice(std::string_view key, const std::string& fallback, const std::vector<std::string>& choices);
+    std::vector<std::string> strings(std::string_view key);
+    core::Vec3 vec3(std::string_view key, core::Vec3 fallback);
+    // [x, y, z] Euler degrees (fixed X, then Y, then Z) or [w, x, y, z] quaternion.
+    core::Quat rotation(std::string_view key, core::Quat fallback);
+    // Marks a field as known without reading it (the factory reads it through table()).
+    Node field(std::string_view key);
+    void error(std::string_view key, std::string message, std::string hint = {});
+
+    // Called by the loader after the factory: every field nobody read is reported.
+    void reportUnknownFields();
+
+    // Parse helpers shared with the loader, usable on any Node.
+    static std::optional<core::Vec3> toVec3(const Node& node);
+    static std::optional<core::Quat> toRotation(const Node& node);
+
+private:
+    SourceLocation where(std::string_view key) const;
+
+    Node table_;
+    std::string name_;
+    std::string type_;
+    std::vector<std::string> inputs_;
+    std::string output_;
+    Diagnostics& diagnostics_;
+    const std::map<std::string, core::LayoutPtr>& poseLayouts_;
+    std::set<std::string, std::less<>> known_;
+};
+
+using ConverterFactory = std::function<std::unique_ptr<core::Converter>(ConverterSpec&)>;
+
+// Converter types by the name used in experiment files. The built-in types are registered on
+// first use; add your own before loading (docs/converters.md, "Writing a converter").
+class ConverterRegistry {
+public:
+    struct Entry {
+        std::string type;
+        std::string summary;
+        size_t minInputs = 1;
+        size_t maxInputs = 1;
+        ConverterFactory factory;
+    };
+    static ConverterRegistry& global();
+    // False if the type name is already taken.
+    bool add(Entry entry);
+    const Entry* find(std::string_view type) const;
+    std::vector<const Entry*> entries() const;
+
+private:
+    std::vector<Entry> entries_;
+};
+
+struct Experiment {
+    std::string file;
+    int version = 0;
+    std::string name;
+    std::string description;
+    double rateHz = 90.0;  // the clock of offline evaluation (`posesynth evaluate`)
+    std::map<std::string, core::LayoutPtr> customLayouts;
+    core::Graph graph;
+};
+
+struct LoadResult {
+    std::optional<Experiment> experiment;  // present when there is no error
+    std::vector<Diagnostic> diagnostics;   // errors and warnings, in file order
+    bool ok() const { return experiment.has_value(); }
+};
+
+LoadResult loadExperimentFile(const std::string& path);
+// `sourceName` is what diagnostics call the file.
+LoadResult loadExperimentString(std::string_view text, const std::string& sourceName);
+
+}  // namespace posesynth::config

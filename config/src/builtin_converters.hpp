@@ -1,0 +1,6 @@
+#pragma once
+#include "posesynth/config/experiment.hpp"
+
+namespace posesynth::config {
+void registerBuiltinConverters(ConverterRegistry& registry);
+}

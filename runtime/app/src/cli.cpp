@@ -1,0 +1,227 @@
+#include "posesynth/app/cli.hpp"
+
+#include "posesynth/app/pose_csv.hpp"
+#include "posesynth/config/experiment.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#ifndef POSESYNTH_VERSION
+#define POSESYNTH_VERSION "0.0.0"
+#endif
+
+namespace posesynth::app {
+
+namespace {
+
+// Prints every diagnostic; returns the number of errors.
+size_t report(const config::LoadResult& result, std::ostream& err) {
+    size_t errors = 0;
+    for (const config::Diagnostic& d : result.diagnostics) {
+        err << d.format() << '\n';
+        errors += d.severity == config::Diagnostic::Severity::Error ? 1 : 0;
+    }
+    return errors;
+}
+
+std::vector<std::string> splitList(const std::string& text) {
+    std::vector<std::string> out;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ','))
+        if (!item.empty()) out.push_back(item);
+    return out;
+}
+
+struct EvaluateOptions {
+    std::string file;
+    int64_t frames = -1;
+    double seconds = -1.0;
+    double rate = 0.0;
+    std::string csv;
+    std::string poses;
+    bool printOrder = false;
+};
+
+int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
+    auto loaded = config::loadExperimentFile(o.file);
+    const size_t errors = report(loaded, err);
+    if (!loaded.ok()) {
+        err << o.file << ": " << errors << " error(s); nothing evaluated\n";
+        return kExitFailure;
+    }
+    config::Experiment& experiment = *loaded.experiment;
+    core::Graph& graph = experiment.graph;
+    const double rate = o.rate > 0.0 ? o.rate : experiment.rateHz;
+    int64_t frames = o.frames >= 0 ? o.frames : static_cast<int64_t>(std::llround((o.seconds >= 0.0 ? o.seconds : 5.0) * rate));
+
+    std::vector<size_t> poses;
+    if (o.poses.empty()) {
+        for (size_t i = 0; i < graph.poseCount(); ++i) poses.push_back(i);
+    } else {
+        for (const std::string& name : splitList(o.poses)) {
+            const auto i = graph.findPose(name);
+            if (!i) {
+                err << "--poses: the experiment has no Pose '" << name << "'\n";
+                return kExitUsage;
+            }
+            poses.push_back(*i);
+        }
+    }
+    std::string csvPath = o.csv;
+    if (csvPath.empty()) csvPath = "out/" + std::filesystem::path(o.file).stem().string() + ".csv";
+    std::error_code ec;
+    if (auto parent = std::filesystem::path(csvPath).parent_path(); !parent.empty())
+        std::filesystem::create_directories(parent, ec);
+    PoseCsvWriter writer(csvPath, graph, poses);
+    if (!writer.ok()) {
+        err << writer.error() << '\n';
+        return kExitFailure;
+    }
+    if (o.printOrder) out << graph.describeOrder();
+
+    std::vector<double> micros;
+    micros.reserve(static_cast<size_t>(frames));
+    for (int64_t f = 0; f < frames; ++f) {
+        const core::EvalContext context{static_cast<double>(f) / rate, static_cast<uint64_t>(f)};
+        const auto t0 = std::chrono::steady_clock::now();
+        graph.evaluate(context);
+        const auto t1 = std::chrono::steady_clock::now();
+        micros.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+        writer.write(context);
+        if (!writer.ok()) break;
+    }
+    if (!writer.close()) {
+        err << writer.error() << '\n';
+        return kExitFailure;
+    }
+    std::sort(micros.begin(), micros.end());
+    auto quantile = [&](double q) {
+        return micros.empty() ? 0.0 : micros[std::min(micros.size() - 1, static_cast<size_t>(q * double(micros.size())))];
+    };
+    out << "experiment: " << (experiment.name.empty() ? o.file : experiment.name) << '\n'
+        << "evaluated " << frames << " frames at " << rate << " Hz (" << double(frames) / rate << " s of experiment time)\n"
+        << "graph evaluation: median " << quantile(0.5) << " us, p99 " << quantile(0.99) << " us\n";
+    if (graph.stats().sanitizedValues > 0)
+        out << "sanitised values (NaN or non-unit rotations repaired): " << graph.stats().sanitizedValues << '\n';
+    out << "wrote " << std::filesystem::absolute(csvPath).string() << '\n';
+    return kExitOk;
+}
+
+int validate(const std::vector<std::string>& files, bool printOrder, std::ostream& out, std::ostream& err) {
+    int status = kExitOk;
+    for (const std::string& file : files) {
+        auto loaded = config::loadExperimentFile(file);
+        const size_t errors = report(loaded, err);
+        if (!loaded.ok()) {
+            err << file << ": " << errors << " error(s)\n";
+            status = kExitFailure;
+            continue;
+        }
+        out << file << ": ok (" << loaded.experiment->graph.poseCount() << " Poses, "
+            << loaded.experiment->graph.converterCount() << " converters)\n";
+        if (printOrder) out << loaded.experiment->graph.describeOrder();
+    }
+    return status;
+}
+
+int listConverters(std::ostream& out) {
+    for (const auto* e : config::ConverterRegistry::global().entries()) {
+        out << e->type;
+        for (size_t pad = e->type.size(); pad < 20; ++pad) out << ' ';
+        out << e->summary << '\n';
+    }
+    return kExitOk;
+}
+
+int listLayouts(bool joints, std::ostream& out) {
+    for (std::string_view name : core::builtinLayoutNames()) {
+        const core::LayoutPtr layout = core::builtinLayout(name);
+        out << name << " (" << layout->jointCount() << " joints)\n";
+        for (const core::JointGroup& g : layout->groups()) {
+            out << "  " << g.label << ": " << g.count << " joints";
+            if (joints) {
+                out << '\n';
+                for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+                    const int32_t parent = layout->parent(j);
+                    out << "    " << j << ' ' << layout->jointName(j) << " (parent "
+                        << (parent < 0 ? std::string("root") : layout->jointName(static_cast<size_t>(parent))) << ")\n";
+                }
+            } else {
+                out << '\n';
+            }
+        }
+    }
+    return kExitOk;
+}
+
+}  // namespace
+
+int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+    CLI::App app{"PoseSynth: avatar-embodiment experiments as configuration", "posesynth"};
+    app.set_version_flag("--version", std::string("posesynth ") + POSESYNTH_VERSION);
+    app.require_subcommand(1);
+
+    std::vector<std::string> validateFiles;
+    bool validateOrder = false;
+    auto* validateCmd = app.add_subcommand("validate", "check experiment files; print every problem with file:line:column");
+    validateCmd->add_option("files", validateFiles, "experiment file(s)")->required();
+    validateCmd->add_flag("--print-order", validateOrder, "print the derived converter evaluation order");
+
+    EvaluateOptions eval;
+    auto* evalCmd = app.add_subcommand("evaluate", "run an experiment's graph offline on its scripted motion; write Poses to CSV");
+    evalCmd->add_option("file", eval.file, "experiment file")->required();
+    auto* framesOpt = evalCmd->add_option("--frames", eval.frames, "number of frames to evaluate")->check(CLI::Range(int64_t{0}, int64_t{100000000}));
+    evalCmd->add_option("--seconds", eval.seconds, "experiment time to evaluate (default 5 s)")
+        ->check(CLI::Range(0.0, 1e7))
+        ->excludes(framesOpt);
+    evalCmd->add_option("--rate", eval.rate, "frame rate in Hz (default: the file's rate_hz, else 90)")->check(CLI::Range(1.0, 10000.0));
+    evalCmd->add_option("--csv", eval.csv, "output CSV (default out/<experiment>.csv)");
+    evalCmd->add_option("--poses", eval.poses, "comma-separated Poses to record (default all)");
+    evalCmd->add_flag("--print-order", eval.printOrder, "print the converter evaluation order first");
+
+    auto* convCmd = app.add_subcommand("converters", "list the converter types experiment files can use");
+    bool layoutJoints = false;
+    auto* layoutCmd = app.add_subcommand("layouts", "list the built-in Pose layouts");
+    layoutCmd->add_flag("--joints", layoutJoints, "list every joint with its index and parent");
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp&) {
+        out << app.help();
+        return kExitOk;
+    } catch (const CLI::CallForAllHelp&) {
+        out << app.help("", CLI::AppFormatMode::All);
+        return kExitOk;
+    } catch (const CLI::CallForVersion&) {
+        out << app.version() << '\n';
+        return kExitOk;
+    } catch (const CLI::ParseError& e) {
+        // A subcommand's --help lands here too, as CallForHelp thrown from the subcommand.
+        if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) {
+            for (const CLI::App* sub : app.get_subcommands())
+                if (sub->parsed()) {
+                    out << sub->help();
+                    return kExitOk;
+                }
+            out << app.help();
+            return kExitOk;
+        }
+        err << "posesynth: " << e.what() << "\nrun 'posesynth --help' for usage\n";
+        return kExitUsage;
+    }
+
+    if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
+    if (evalCmd->parsed()) return evaluate(eval, out, err);
+    if (convCmd->parsed()) return listConverters(out);
+    if (layoutCmd->parsed()) return listLayouts(layoutJoints, out);
+    return kExitUsage;
+}
+
+}  // namespace posesynth::app

@@ -1,0 +1,31 @@
+# Runs `posesynth evaluate` on the default experiment and checks the CSV it writes:
+# header, one row per (frame, Pose, joint or @anchor/@pelvis), and the path printed.
+file(REMOVE_RECURSE "${WORK_DIR}")
+file(MAKE_DIRECTORY "${WORK_DIR}")
+set(csv "${WORK_DIR}/poses.csv")
+execute_process(
+  COMMAND "${POSESYNTH}" evaluate "${SOURCE_DIR}/config/experiments/coembodiment_weighted.toml" --frames 90 --csv "${csv}"
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "posesynth evaluate exited ${rc}\n${out}\n${err}")
+endif()
+string(FIND "${out}" "wrote ${csv}" found)
+if(found EQUAL -1)
+  message(FATAL_ERROR "the output does not say where the CSV is:\n${out}")
+endif()
+file(STRINGS "${csv}" lines)
+list(LENGTH lines count)
+# 90 frames x 3 Poses (userA, userB, fused) x (65 joints + @anchor + @pelvis) + header
+math(EXPR expected "90 * 3 * 67 + 1")
+if(NOT count EQUAL expected)
+  message(FATAL_ERROR "expected ${expected} CSV lines, found ${count}")
+endif()
+list(GET lines 0 header)
+if(NOT header STREQUAL "frame,time_s,pose,joint,qw,qx,qy,qz,px,py,pz")
+  message(FATAL_ERROR "unexpected CSV header: ${header}")
+endif()
+list(FILTER lines INCLUDE REGEX "^89,.*,fused,RightLowerArm,")
+list(LENGTH lines last)
+if(NOT last EQUAL 1)
+  message(FATAL_ERROR "the last frame has no fused RightLowerArm row")
+endif()

@@ -1,0 +1,117 @@
+// The posesynth command line, driven in-process: exit codes, messages, the CSV it writes.
+#include "posesynth/app/cli.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace {
+
+struct CliRun {
+    int code;
+    std::string out;
+    std::string err;
+};
+
+CliRun cli(std::vector<std::string> args) {
+    args.insert(args.begin(), "posesynth");
+    std::vector<const char*> argv;
+    for (const auto& a : args) argv.push_back(a.c_str());
+    std::ostringstream out, err;
+    const int code = posesynth::app::runCli(static_cast<int>(argv.size()), argv.data(), out, err);
+    return {code, out.str(), err.str()};
+}
+
+const std::string kExamples = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/";
+
+std::string tempFile(const std::string& name, const std::string& text) {
+    const auto path = std::filesystem::temp_directory_path() / ("posesynth_cli_" + name);
+    std::ofstream(path) << text;
+    return path.string();
+}
+
+}  // namespace
+
+TEST(Cli, ValidateAcceptsEveryExample) {
+    std::vector<std::string> args{"validate", "--print-order"};
+    for (const auto& e : std::filesystem::directory_iterator(kExamples))
+        if (e.path().extension() == ".toml") args.push_back(e.path().string());
+    const CliRun r = cli(args);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("3. mix (mixer): userA, userB -> fused"), std::string::npos) << r.out;  // the order was printed
+}
+
+TEST(Cli, ValidateReportsFileLineColumnAndFails) {
+    const std::string path = tempFile("bad.toml", "version = 1\n[poses]\na = \"humanoid\"\nb = 3\n");
+    const CliRun r = cli({"validate", path});
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find(path + ":4:"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("must name a layout"), std::string::npos) << r.err;
+}
+
+TEST(Cli, UsageErrorsExitWithTwo) {
+    EXPECT_EQ(cli({}).code, 2);
+    EXPECT_EQ(cli({"frobnicate"}).code, 2);
+    EXPECT_EQ(cli({"evaluate"}).code, 2);
+    EXPECT_EQ(cli({"evaluate", kExamples + "arm_only.toml", "--frames", "-4"}).code, 2);
+    EXPECT_EQ(cli({"evaluate", kExamples + "arm_only.toml", "--frames", "3", "--seconds", "1"}).code, 2);
+    const CliRun unknownPose = cli({"evaluate", kExamples + "arm_only.toml", "--frames", "2", "--poses", "nobody",
+                                 "--csv", (std::filesystem::temp_directory_path() / "posesynth_cli_x.csv").string()});
+    EXPECT_EQ(unknownPose.code, 2);
+    EXPECT_NE(unknownPose.err.find("no Pose 'nobody'"), std::string::npos);
+}
+
+TEST(Cli, HelpAndVersionSucceed) {
+    const CliRun help = cli({"--help"});
+    EXPECT_EQ(help.code, 0);
+    EXPECT_NE(help.out.find("validate"), std::string::npos);
+    const CliRun subHelp = cli({"evaluate", "--help"});
+    EXPECT_EQ(subHelp.code, 0);
+    EXPECT_NE(subHelp.out.find("--frames"), std::string::npos);
+    const CliRun version = cli({"--version"});
+    EXPECT_EQ(version.code, 0);
+    EXPECT_NE(version.out.find("posesynth "), std::string::npos);
+}
+
+TEST(Cli, MissingExperimentFileExitsWithOne) {
+    const CliRun r = cli({"evaluate", "/nonexistent/x.toml"});
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("/nonexistent/x.toml"), std::string::npos);
+    EXPECT_NE(r.err.find("cannot open"), std::string::npos);
+}
+
+TEST(Cli, EvaluateWritesSelectedPosesToCsv) {
+    const auto csv = (std::filesystem::temp_directory_path() / "posesynth_cli_eval.csv").string();
+    const CliRun r = cli({"evaluate", kExamples + "coembodiment_weighted.toml", "--frames", "10", "--poses", "fused",
+                       "--csv", csv});
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::ifstream in(csv);
+    std::string line;
+    size_t rows = 0;
+    std::getline(in, line);
+    EXPECT_EQ(line, "frame,time_s,pose,joint,qw,qx,qy,qz,px,py,pz");
+    while (std::getline(in, line)) {
+        ++rows;
+        EXPECT_NE(line.find(",fused,"), std::string::npos) << line;
+    }
+    EXPECT_EQ(rows, 10u * 67u);
+}
+
+TEST(Cli, UnwritableCsvIsAnErrorNotACrash) {
+    const CliRun r = cli({"evaluate", kExamples + "arm_only.toml", "--frames", "2", "--csv", "/proc/no/such/dir/x.csv"});
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("cannot write"), std::string::npos) << r.err;
+}
+
+TEST(Cli, ConvertersAndLayoutsAreListed) {
+    const CliRun conv = cli({"converters"});
+    EXPECT_EQ(conv.code, 0);
+    for (const char* t : {"mixer", "mirror", "delay", "offset", "copy", "rotation_transform", "smooth", "attach", "keyframes"})
+        EXPECT_NE(conv.out.find(t), std::string::npos) << t;
+    const CliRun layouts = cli({"layouts", "--joints"});
+    EXPECT_EQ(layouts.code, 0);
+    EXPECT_NE(layouts.out.find("humanoid (65 joints)"), std::string::npos);
+    EXPECT_NE(layouts.out.find("64 RightToesEnd (parent RightToes)"), std::string::npos) << layouts.out;
+}

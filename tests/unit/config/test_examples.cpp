@@ -1,0 +1,234 @@
+// Every example experiment loads and evaluates, and does what its description says.
+#include "posesynth/config/experiment.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <vector>
+
+using namespace posesynth;
+using core::Pose;
+using core::Quat;
+using core::Transform;
+using core::Vec3;
+
+namespace {
+
+const std::string kExamples = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/";
+
+config::Experiment load(const std::string& file) {
+    auto r = config::loadExperimentFile(kExamples + file);
+    std::string messages;
+    for (const auto& d : r.diagnostics) messages += d.format() + "\n";
+    EXPECT_TRUE(r.ok()) << messages;
+    if (!r.ok()) throw std::runtime_error("cannot load " + file);
+    return std::move(*r.experiment);
+}
+
+const Pose& pose(const config::Experiment& e, const std::string& name) {
+    const auto i = e.graph.findPose(name);
+    if (!i) throw std::runtime_error("no Pose " + name);
+    return e.graph.pose(*i);
+}
+
+size_t joint(const Pose& p, const std::string& name) { return *p.layout->findJoint(name); }
+
+std::vector<Transform> world(const Pose& p) {
+    std::vector<Transform> out(p.jointCount());
+    core::computeWorldTransforms(p, out);
+    return out;
+}
+
+void step(config::Experiment& e, uint64_t frame) {
+    e.graph.evaluate({static_cast<double>(frame) / e.rateHz, frame});
+}
+
+// Signed rotation angle about +Y of a rotation that is (numerically) about Y.
+float yAngle(const Quat& q) { return 2.0f * std::atan2(q.y, q.w); }
+
+bool finitePose(const Pose& p) {
+    if (!core::isFinite(p.anchorPosition) || !core::isFinite(p.anchorRotation) || !core::isFinite(p.pelvisOffset))
+        return false;
+    for (const Quat& q : p.joints)
+        if (!core::isFinite(q) || std::abs(glm::length(q) - 1.0f) > 1e-4f) return false;
+    return true;
+}
+
+void expectSameRotation(const Quat& a, const Quat& b, float tol = 1e-4f) {
+    EXPECT_LT(core::angleBetween(a, b), tol) << "a=(" << a.w << "," << a.x << "," << a.y << "," << a.z << ") b=(" << b.w
+                                             << "," << b.x << "," << b.y << "," << b.z << ")";
+}
+
+void expectNear(const Vec3& a, const Vec3& b, float tol = 1e-4f) {
+    EXPECT_LT(glm::length(a - b), tol) << "(" << a.x << "," << a.y << "," << a.z << ") vs (" << b.x << "," << b.y << ","
+                                       << b.z << ")";
+}
+
+}  // namespace
+
+TEST(Examples, EveryExampleLoadsAndEvaluatesToFinitePoses) {
+    size_t count = 0;
+    for (const auto& entry : std::filesystem::directory_iterator(kExamples)) {
+        if (entry.path().extension() != ".toml") continue;
+        ++count;
+        SCOPED_TRACE(entry.path().filename().string());
+        auto e = load(entry.path().filename().string());
+        ASSERT_GT(e.graph.converterCount(), 0u);
+        for (uint64_t f = 0; f < 400; ++f) step(e, f);
+        for (size_t i = 0; i < e.graph.poseCount(); ++i) EXPECT_TRUE(finitePose(e.graph.pose(i))) << e.graph.poseName(i);
+        EXPECT_EQ(e.graph.stats().sanitizedValues, 0u);
+    }
+    EXPECT_GE(count, 8u);  // one per example of the paper §4 and related work, plus the custom layout
+}
+
+TEST(Examples, CoEmbodiment7030ElbowLiesAtTheRatio) {
+    auto e = load("coembodiment_weighted.toml");
+    int checked = 0;
+    for (uint64_t f = 0; f < 360; f += 7) {
+        step(e, f);
+        const Pose& a = pose(e, "userA");
+        const Pose& b = pose(e, "userB");
+        const Pose& fused = pose(e, "fused");
+        const size_t elbow = joint(fused, "RightLowerArm");
+        // Both elbows bend about +Y only, so the slerp mix is exactly the weighted angle.
+        const float expected = 0.7f * yAngle(a.joints[elbow]) + 0.3f * yAngle(b.joints[elbow]);
+        EXPECT_NEAR(yAngle(fused.joints[elbow]), expected, 1e-4f) << "frame " << f;
+        if (std::abs(yAngle(a.joints[elbow]) - yAngle(b.joints[elbow])) > 0.3f) ++checked;
+    }
+    EXPECT_GT(checked, 10);  // the users really disagreed on most checked frames
+}
+
+TEST(Examples, CoEmbodimentByPartsGivesTheLeftArmToUserB) {
+    auto e = load("coembodiment_parts.toml");
+    for (uint64_t f = 0; f < 300; f += 11) {
+        step(e, f);
+        const Pose& a = pose(e, "userA");
+        const Pose& b = pose(e, "userB");
+        const Pose& shared = pose(e, "shared");
+        for (const core::JointGroup& g : shared.layout->groups()) {
+            const bool fromB = g.label == "Left Arm" || g.label == "Left Finger";
+            for (uint32_t j = g.first; j < g.first + g.count; ++j)
+                expectSameRotation(shared.joints[j], (fromB ? b : a).joints[j]);
+        }
+    }
+    // The two users' left arms differ, so the test above could tell them apart.
+    const size_t upper = joint(pose(e, "userA"), "LeftUpperArm");
+    EXPECT_GT(core::angleBetween(pose(e, "userA").joints[upper], pose(e, "userB").joints[upper]), 0.2f);
+}
+
+TEST(Examples, FourDoppelgangersStandOnARingFacingTheCentre) {
+    auto e = load("doppelgangers_ring.toml");
+    step(e, 30);
+    const Pose& user = pose(e, "user");
+    std::vector<Vec3> positions;
+    for (int i = 0; i < 4; ++i) {
+        const Pose& body = pose(e, "body" + std::to_string(i));
+        positions.push_back(body.anchorPosition);
+        EXPECT_NEAR(glm::length(body.anchorPosition), 1.5f, 1e-4f);
+        // Facing (+Z of the anchor) points at the centre.
+        const Vec3 facing = body.anchorRotation * Vec3{0, 0, 1};
+        expectNear(facing, -glm::normalize(body.anchorPosition));
+        for (size_t j = 0; j < body.jointCount(); ++j) expectSameRotation(body.joints[j], user.joints[j]);
+    }
+    for (int i = 0; i < 4; ++i) {
+        const Vec3 a = positions[static_cast<size_t>(i)];
+        const Vec3 b = positions[static_cast<size_t>((i + 1) % 4)];
+        EXPECT_NEAR(std::acos(glm::dot(a, b) / (1.5f * 1.5f)), glm::radians(90.0f), 1e-3f);
+    }
+}
+
+TEST(Examples, MirroredSelfIsTheReflectionAcrossTheMirrorPlane) {
+    auto e = load("mirrored_self.toml");
+    for (uint64_t f = 0; f < 270; f += 13) {
+        step(e, f);
+        const Pose& user = pose(e, "user");
+        const Pose& image = pose(e, "reflection");
+        const auto wu = world(user);
+        const auto wi = world(image);
+        // The image's left hand is where the user's right hand appears in the mirror z = 1.5.
+        for (const char* side : {"Hand", "LowerArm", "IndexTip"}) {
+            const std::string left = std::string("Left") + side;
+            const std::string right = std::string("Right") + side;
+            const Vec3 p = wu[joint(user, right)].position;
+            expectNear(wi[joint(image, left)].position, Vec3{p.x, p.y, 3.0f - p.z});
+            const Vec3 q = wu[joint(user, left)].position;
+            expectNear(wi[joint(image, right)].position, Vec3{q.x, q.y, 3.0f - q.z});
+        }
+        // Left arm rotations are the right arm's with y and z negated.
+        const Quat r = user.joints[joint(user, "RightUpperArm")];
+        expectSameRotation(image.joints[joint(image, "LeftUpperArm")], Quat{r.w, r.x, -r.y, -r.z});
+    }
+}
+
+TEST(Examples, DelayedSelfLagsByTheConfiguredTime) {
+    auto e = load("delayed_self.toml");
+    const double delaySeconds = 0.5;
+    const auto lagFrames = static_cast<uint64_t>(std::llround(delaySeconds * e.rateHz));  // 45 at 90 Hz
+    std::vector<Pose> history;
+    for (uint64_t f = 0; f < 200; ++f) {
+        step(e, f);
+        history.push_back(pose(e, "user"));
+        const Pose& delayed = pose(e, "delayed");
+        const Pose& expected = history[f >= lagFrames ? f - lagFrames : 0];
+        for (size_t j = 0; j < delayed.jointCount(); ++j) expectSameRotation(delayed.joints[j], expected.joints[j], 2e-3f);
+        // The body beside the user is the delayed body moved 1.2 m to the user's left.
+        expectNear(pose(e, "beside").anchorPosition, delayed.anchorPosition + Vec3{1.2f, 0, 0});
+    }
+    // The motion really changed over the lag, so the comparison above is meaningful.
+    const size_t elbow = joint(history[0], "RightLowerArm");
+    EXPECT_GT(core::angleBetween(history[100].joints[elbow], history[100 - lagFrames].joints[elbow]), 0.2f);
+}
+
+TEST(Examples, ExtraArmsFollowUserBAndRideOnUserAsChest) {
+    auto e = load("extra_arms.toml");
+    for (uint64_t f = 0; f < 360; f += 17) {
+        step(e, f);
+        const Pose& b = pose(e, "userB");
+        const Pose& body = pose(e, "body");
+        const Pose& a = pose(e, "userA");
+        for (size_t j = 0; j < body.jointCount(); ++j) expectSameRotation(body.joints[j], a.joints[j]);
+        const auto wb = world(body);
+        const Transform chest = wb[joint(body, "UpperChest")];
+        for (const std::string side : {"Left", "Right"}) {
+            const Pose& extra = pose(e, "extra" + side);
+            for (const std::string part : {"UpperArm", "LowerArm", "Hand", "IndexProximal"})
+                expectSameRotation(extra.joints[joint(extra, side + part)], b.joints[joint(b, side + part)]);
+            const float sx = side == "Left" ? 1.0f : -1.0f;
+            expectNear(extra.anchorPosition, core::transformPoint(chest, Vec3{sx * 0.06f, -0.04f, 0.05f}));
+            expectSameRotation(extra.anchorRotation, chest.rotation);
+        }
+    }
+}
+
+TEST(Examples, ArmOnlyAvatarCopiesTheUsersLeftArm) {
+    auto e = load("arm_only.toml");
+    for (uint64_t f = 0; f < 200; f += 9) {
+        step(e, f);
+        const Pose& user = pose(e, "user");
+        const Pose& arm = pose(e, "arm");
+        ASSERT_EQ(arm.jointCount(), 24u);
+        for (size_t j = 0; j < arm.jointCount(); ++j)
+            expectSameRotation(arm.joints[j], user.joints[joint(user, arm.layout->jointName(j))]);
+        // Same bone lengths: the hand sits at the same place relative to the shoulder root.
+        const auto wu = world(user);
+        const auto wa = world(arm);
+        const Transform userShoulder = wu[joint(user, "LeftShoulder")];
+        const Transform armShoulder = wa[joint(arm, "LeftShoulder")];
+        const Vec3 inUser = core::transformPoint(core::inverse(userShoulder), wu[joint(user, "LeftIndexTip")].position);
+        const Vec3 inArm = core::transformPoint(core::inverse(armShoulder), wa[joint(arm, "LeftIndexTip")].position);
+        expectNear(inArm, inUser);
+    }
+}
+
+TEST(Examples, TailCreatureTakesBodyFromUserAndTailFromSway) {
+    auto e = load("tail_creature.toml");
+    step(e, 40);
+    const Pose& user = pose(e, "user");
+    const Pose& sway = pose(e, "tailMotion");
+    const Pose& creature = pose(e, "creature");
+    ASSERT_EQ(creature.jointCount(), 69u);
+    for (size_t j = 0; j < user.jointCount(); ++j) expectSameRotation(creature.joints[j], user.joints[j]);
+    for (size_t j = user.jointCount(); j < creature.jointCount(); ++j) expectSameRotation(creature.joints[j], sway.joints[j]);
+    EXPECT_GT(core::angleBetween(creature.joints[joint(creature, "Tail1")], core::kIdentityQuat), 0.1f);
+}

@@ -142,8 +142,12 @@ ConverterSpec::ConverterSpec(Node table, std::string name, std::string type, Dia
       poseLayouts_(poseLayouts) {
     known_ = {"name", "type", "enabled", "input", "inputs", "output"};
     if (auto s = table_["input"].asString()) inputs_.push_back(*s);
-    for (size_t i = 0; i < table_["inputs"].size(); ++i)
-        if (auto s = table_["inputs"].at(i).asString()) inputs_.push_back(*s);
+    const Node list = table_["inputs"];
+    for (size_t i = 0; i < list.size() && list.isArray(); ++i) {
+        if (auto s = list.at(i).asString()) inputs_.push_back(*s);
+        else diagnostics_.error(list.at(i).location(), type_ + " '" + name_ + "': inputs[" + std::to_string(i + 1) +
+                                                           "] must be a Pose name (string), found " + list.at(i).typeName());
+    }
     if (auto s = table_["output"].asString()) output_ = *s;
 }
 

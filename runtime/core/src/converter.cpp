@@ -47,7 +47,7 @@ Status Converter::bind(const BindContext& context) {
     Status status = doBind(context, writes);
     if (!status) return status;
     writes_ = std::move(writes);
-    canPassThrough_ = n == 1 && context.inputLayouts[0]->sameShape(*context.outputLayout);
+    canPassThrough_ = n == 1 && passThroughWhenDisabled() && context.inputLayouts[0]->sameShape(*context.outputLayout);
     bound_ = true;
     return Status::ok();
 }
@@ -65,10 +65,15 @@ void Converter::passThrough(const Pose& input, Pose& output) const {
 void Converter::run(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) {
     assert(bound_);
     if (enabled_) {
+        if (ranDisabled_) {
+            reset();
+            ranDisabled_ = false;
+        }
         doRun(context, inputs, output);
-    } else if (canPassThrough_) {
-        passThrough(*inputs[0], output);
+        return;
     }
+    ranDisabled_ = true;
+    if (canPassThrough_) passThrough(*inputs[0], output);
 }
 
 Status Converter::setParameter(std::string_view name, double value) {

@@ -346,3 +346,9 @@ TEST(ExperimentFile, GarbageBytesNeverCrash) {
         }
     }
 }
+
+TEST(ExperimentFile, NonStringInputIsAnError) {
+    const std::string text = "version = 1\n[poses]\na = \"humanoid\"\nb = \"humanoid\"\n[[converters]]\nname = \"m\"\n"
+                             "type = \"mixer\"\ninputs = [\"a\",\n  3]\noutput = \"b\"\n";
+    expectSingleError(text, 9, "inputs[2] must be a Pose name");
+}

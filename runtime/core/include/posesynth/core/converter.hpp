@@ -71,8 +71,10 @@ public:
     const WriteMask& writes() const { return writes_; }
 
     // Runs one frame. A disabled converter whose single input has the output's shape passes the
-    // input through for the parts it writes (a disabled mirror shows the unmirrored body); any
-    // other disabled converter leaves its output as it was.
+    // input through for the parts it writes (a disabled mirror shows the unmirrored body), unless
+    // it opts out (passThroughWhenDisabled); any other disabled converter leaves its output as it
+    // was. A converter enabled again after being disabled is reset() first, so a delay or filter
+    // does not replay history from before the pause.
     void run(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output);
 
     bool enabled() const { return enabled_; }
@@ -93,6 +95,9 @@ protected:
         size_t max = 1;
     };
     virtual InputCount inputCount() const { return {}; }
+    // False for converters whose written parts mean something else in the input (attach writes
+    // the output's anchor from a joint of the input, not the input's anchor).
+    virtual bool passThroughWhenDisabled() const { return true; }
     virtual Status doBind(const BindContext& context, WriteMask& writes) = 0;
     virtual void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) = 0;
     // Called with a name from parameters() and a finite value within its range.
@@ -108,6 +113,7 @@ private:
     WriteMask writes_;
     bool bound_ = false;
     bool enabled_ = true;
+    bool ranDisabled_ = false;
     bool canPassThrough_ = false;
 };
 

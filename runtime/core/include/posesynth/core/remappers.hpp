@@ -205,6 +205,7 @@ public:
     std::string_view typeName() const override { return "attach"; }
 
 protected:
+    bool passThroughWhenDisabled() const override { return false; }
     Status doBind(const BindContext& context, WriteMask& writes) override;
     void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) override;
 

@@ -31,6 +31,7 @@ find_package(CLI11 CONFIG REQUIRED)
 
 # Module DAG (docs/architecture.md): core <- config <- app. Nothing links upward.
 add_subdirectory(runtime/core)
+add_subdirectory(avatars)
 add_subdirectory(config)
 add_subdirectory(runtime/app)
 

@@ -24,6 +24,10 @@ target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
+add_executable(posesynth_avatars_tests unit/avatars/test_bvh.cpp)
+target_link_libraries(posesynth_avatars_tests PRIVATE posesynth::avatars GTest::gtest_main posesynth_warnings)
+gtest_discover_tests(posesynth_avatars_tests DISCOVERY_TIMEOUT 60)
+
 # The README's first command, end to end: the default experiment evaluated to CSV by the binary.
 add_test(NAME cli_default_experiment_writes_csv
   COMMAND ${CMAKE_COMMAND} -DPOSESYNTH=$<TARGET_FILE:posesynth> -DSOURCE_DIR=${PROJECT_SOURCE_DIR}

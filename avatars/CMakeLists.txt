@@ -1,0 +1,8 @@
+# avatars/: avatar assets on the CPU side. Now: the BVH motion-capture importer.
+# Depends on runtime/core only (no OpenXR/Vulkan).
+add_library(posesynth_avatars STATIC
+  src/bvh.cpp
+)
+add_library(posesynth::avatars ALIAS posesynth_avatars)
+target_include_directories(posesynth_avatars PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(posesynth_avatars PUBLIC posesynth::core PRIVATE posesynth_warnings)

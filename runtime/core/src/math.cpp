@@ -25,6 +25,30 @@ Quat slerpShortest(Quat a, Quat b, float t) {
     return len > 0.0f ? result / len : kIdentityQuat;
 }
 
+namespace {
+
+void fillSeries(float s, float* c) {
+    c[0] = s;
+    for (int i = 1; i < SlerpTable::kTerms; ++i) {
+        const float fi = static_cast<float>(i);
+        c[i] = c[i - 1] * (s * s - fi * fi) / (fi * (2.0f * fi + 1.0f));
+    }
+}
+
+}  // namespace
+
+SlerpTable SlerpTable::make(float t) {
+    SlerpTable table;
+    table.t = t;
+    fillSeries(1.0f - t, table.forA);
+    fillSeries(t, table.forB);
+    table.upperHalf = t >= 0.5f;
+    const float half = table.upperHalf ? 2.0f * t - 1.0f : 2.0f * t;
+    fillSeries(1.0f - half, table.halfA);
+    fillSeries(half, table.halfB);
+    return table;
+}
+
 float angleBetween(const Quat& a, const Quat& b) {
     // atan2 of the relative rotation's vector and scalar parts: accurate near 0, unlike acos(dot).
     const Quat r = glm::conjugate(glm::normalize(a)) * glm::normalize(b);

@@ -149,8 +149,8 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
             if (accumulated == 0.0f) {
                 for (uint32_t k = 0; k < count; ++k) dst[k] = src[k];
             } else {
-                const float t = w / (accumulated + w);
-                for (uint32_t k = 0; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], t);
+                const SlerpTable table = SlerpTable::make(w / (accumulated + w));
+                for (uint32_t k = 0; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], table);
             }
             accumulated += w;
         }

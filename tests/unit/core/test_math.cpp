@@ -8,6 +8,9 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include <algorithm>
+#include <random>
+
 using namespace posesynth::core;
 using namespace posesynth::test;
 
@@ -163,4 +166,25 @@ TEST(MathTransform, ComposeAndInverse) {
     // (0,0,1) rotated 90 deg about Y is (1,0,0), then translated by (1,2,3).
     EXPECT_TRUE(near(transformPoint(a, {0, 0, 1}), {2, 2, 3}));
     EXPECT_TRUE(near(transformPoint(inverse(a), transformPoint(a, p)), p));
+}
+
+// The mixer's table-driven slerp must agree with the trigonometric one over every angle (both the
+// direct series for cos >= 0.5 and the midpoint split below it) and every t.
+TEST(SlerpTable, MatchesTrigonometricSlerpOverAllAnglesAndT) {
+    std::mt19937 rng(99);
+    std::normal_distribution<float> n(0.0f, 1.0f);
+    float worst = 0.0f;
+    int wide = 0;
+    for (int i = 0; i < 20000; ++i) {
+        const Quat a = glm::normalize(Quat{n(rng), n(rng), n(rng), n(rng)});
+        const Quat b = glm::normalize(Quat{n(rng), n(rng), n(rng), n(rng)});
+        const float t = static_cast<float>(i % 101) / 100.0f;
+        const Quat fast = posesynth::core::slerpShortest(a, b, posesynth::core::SlerpTable::make(t));
+        const Quat exact = posesynth::core::slerpShortest(a, b, t);
+        worst = std::max(worst, posesynth::core::angleBetween(fast, exact));
+        wide += std::abs(glm::dot(a, b)) < 0.5f ? 1 : 0;
+        ASSERT_NEAR(glm::length(fast), 1.0f, 1e-5f);
+    }
+    EXPECT_LT(worst, 2e-5f);
+    EXPECT_GT(wide, 5000);  // the midpoint branch was exercised
 }

@@ -20,7 +20,7 @@ if [[ -z ${SKIP_SANITIZE:-} ]]; then
   echo "== build (ASan + UBSan, unit tests) =="
   cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DPOSESYNTH_WERROR=ON -DPOSESYNTH_SANITIZE=ON \
         -DPOSESYNTH_BENCHMARKS=OFF >/dev/null
-  cmake --build build-asan -j"$jobs" --target posesynth_core_tests posesynth_config_tests posesynth
+  cmake --build build-asan -j"$jobs"
   echo "== tests under ASan + UBSan =="
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-asan --output-on-failure -j"$jobs"

@@ -1,6 +1,7 @@
 #include "posesynth/core/math.hpp"
 
 #include <algorithm>
+#include <array>
 
 namespace posesynth::core {
 
@@ -27,11 +28,18 @@ Quat slerpShortest(Quat a, Quat b, float t) {
 
 namespace {
 
+// 1 / (i (2i + 1)): the series' denominators, so a table costs no division.
+constexpr std::array<float, SlerpTable::kTerms> kSeriesDenominators = [] {
+    std::array<float, SlerpTable::kTerms> d{};
+    for (int i = 1; i < SlerpTable::kTerms; ++i) d[static_cast<size_t>(i)] = 1.0f / static_cast<float>(i * (2 * i + 1));
+    return d;
+}();
+
 void fillSeries(float s, float* c) {
     c[0] = s;
     for (int i = 1; i < SlerpTable::kTerms; ++i) {
         const float fi = static_cast<float>(i);
-        c[i] = c[i - 1] * (s * s - fi * fi) / (fi * (2.0f * fi + 1.0f));
+        c[i] = c[i - 1] * (s * s - fi * fi) * kSeriesDenominators[static_cast<size_t>(i)];
     }
 }
 
@@ -40,8 +48,6 @@ void fillSeries(float s, float* c) {
 SlerpTable SlerpTable::make(float t) {
     SlerpTable table;
     table.t = t;
-    fillSeries(1.0f - t, table.forA);
-    fillSeries(t, table.forB);
     table.upperHalf = t >= 0.5f;
     const float half = table.upperHalf ? 2.0f * t - 1.0f : 2.0f * t;
     fillSeries(1.0f - half, table.halfA);

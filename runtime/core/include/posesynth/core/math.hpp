@@ -41,25 +41,23 @@ inline bool isFinite(const Quat& q) {
 Quat slerpShortest(Quat a, Quat b, float t);
 
 // Slerp for one fixed t applied to many quaternion pairs (the mixer's inner loop). For the
-// shorter-arc angle theta between a and b with cos(theta) = x >= 0.5, the weights
+// shorter-arc angle theta between a and b with cos(theta) = x, the weights
 // sin((1-t)theta)/sin(theta) and sin(t theta)/sin(theta) are evaluated as the series
 // sum_i c_i(t) (x-1)^i with c_0 = t, c_i = c_(i-1) (t^2 - i^2) / (i (2i+1)), truncated after
-// kTerms terms (error < 2e-6 before the final normalisation). Wider angles are split at the
-// midpoint m of a and b (cos of the half angle >= 0.707) and the same series runs on (a, m) or
-// (m, b) with t' = 2t or 2t - 1, so every angle takes the fast path. No trigonometry per pair.
+// kTerms terms (error < 2e-6 for cos >= 0.707, before the final normalisation). Pairs are split at the midpoint m
+// of a and b (cos of the half angle >= 0.707) and the series runs on (a, m) or (m, b) with
+// t' = 2t or 2t - 1, so every angle takes the same path. No trigonometry per pair.
 struct SlerpTable {
-    static constexpr int kTerms = 8;
+    static constexpr int kTerms = 6;
     float t = 0.0f;
-    float forA[kTerms]{};   // series of sin((1-t)theta)/sin(theta)
-    float forB[kTerms]{};   // series of sin(t theta)/sin(theta)
-    bool upperHalf = false;  // t >= 0.5: wide pairs interpolate on (m, b), else on (a, m)
-    float halfA[kTerms]{};  // the same series for t' = 2t or 2t - 1
-    float halfB[kTerms]{};
+    bool upperHalf = false;  // t >= 0.5: interpolate on (m, b), else on (a, m)
+    float halfA[kTerms]{};   // series of sin((1-t')theta)/sin(theta) for t' = 2t or 2t - 1
+    float halfB[kTerms]{};   // series of sin(t' theta)/sin(theta)
     static SlerpTable make(float t);
 };
 
 namespace detail {
-// Normalised wa*p + wb*q with the series weights at x = cos(angle between p and q), x >= 0.5.
+// Normalised wa*p + wb*q with the series weights at x = cos(angle between p and q), x >= 0.7.
 inline Quat seriesBlend(const Quat& p, const Quat& q, float x, const float* forA, const float* forB) {
     const float u = x - 1.0f;
     float wa = forA[SlerpTable::kTerms - 1];
@@ -74,17 +72,19 @@ inline Quat seriesBlend(const Quat& p, const Quat& q, float x, const float* forA
 }
 }  // namespace detail
 
-// Inline: it is the body of the mixer's per-joint loop.
+// Inline: it is the body of the mixer's per-joint loop. Branch-free in the data: every pair is
+// split at its midpoint (so the series always runs at cos >= 0.707), which costs one square root
+// but never mispredicts on poses whose angles vary from joint to joint.
 inline Quat slerpShortest(const Quat& a, const Quat& bIn, const SlerpTable& table) {
-    float x = a.w * bIn.w + a.x * bIn.x + a.y * bIn.y + a.z * bIn.z;
-    const Quat b = x < 0.0f ? -bIn : bIn;
-    x = std::abs(x);
-    if (x >= 0.5f) return detail::seriesBlend(a, b, x, table.forA, table.forB);
-    // Wide pair: split at the midpoint; |a + b|^2 = 2 + 2x >= 2, so m is well defined.
+    const float d = a.w * bIn.w + a.x * bIn.x + a.y * bIn.y + a.z * bIn.z;
+    const float sign = d < 0.0f ? -1.0f : 1.0f;
+    const Quat b = bIn * sign;
+    const float x = d * sign;
+    // |a + b|^2 = 2 + 2x >= 2, so the midpoint is well defined.
     const Quat sum{a.w + b.w, a.x + b.x, a.y + b.y, a.z + b.z};
-    const float len = std::sqrt(sum.w * sum.w + sum.x * sum.x + sum.y * sum.y + sum.z * sum.z);
-    const Quat m = sum * (1.0f / len);
-    const float xHalf = (1.0f + x) / len;
+    const float invLen = 1.0f / std::sqrt(2.0f + 2.0f * x);
+    const Quat m = sum * invLen;
+    const float xHalf = (1.0f + x) * invLen;
     return table.upperHalf ? detail::seriesBlend(m, b, xHalf, table.halfA, table.halfB)
                            : detail::seriesBlend(a, m, xHalf, table.halfA, table.halfB);
 }

@@ -73,10 +73,7 @@ private:
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
                                                     "converters"};
-        for (const std::string& key : root_.keys())
-            if (std::find(known.begin(), known.end(), key) == known.end())
-                diagnostics_.error(root_.keyLocation(key), "unknown top-level field '" + key + "'",
-                                   "top-level fields: " + quotedList(known));
+        checkFields(root_, known, "top level", "the top level");
     }
 
     void readHeader() {
@@ -99,6 +96,15 @@ private:
                 diagnostics_.error(rate.location(), "rate_hz must be a number in [1, 10000]", "e.g. rate_hz = 90");
             else rateHz_ = *r;
         }
+    }
+
+    // Reports every key of `table` not in `known` (a misspelt field is an error, not ignored).
+    void checkFields(const Node& table, const std::vector<std::string>& known, const std::string& who,
+                     const std::string& what) {
+        for (const std::string& key : table.keys())
+            if (std::find(known.begin(), known.end(), key) == known.end())
+                diagnostics_.error(table.keyLocation(key), who + ": unknown field '" + key + "'",
+                                   "fields of " + what + ": " + quotedList(known));
     }
 
     std::string readString(const Node& table, std::string_view key, const std::string& fallback) {
@@ -137,10 +143,7 @@ private:
     bool readLayout(const std::string& name, const Node& def) {
         core::RawLayout raw;
         size_t baseGroups = 0;
-        for (const std::string& key : def.keys())
-            if (key != "base" && key != "groups")
-                diagnostics_.error(def.keyLocation(key), "layout '" + name + "': unknown field '" + key + "'",
-                                   "fields of a layout: base, groups");
+        checkFields(def, {"base", "groups"}, "layout '" + name + "'", "a layout");
         const std::string base = readString(def, "base", "");
         if (!base.empty()) {
             if (base == "humanoid") raw = core::humanoidRawLayout();
@@ -169,10 +172,7 @@ private:
                 diagnostics_.error(group.location(), "layout '" + name + "': group " + std::to_string(g + 1) + " must be a table");
                 continue;
             }
-            for (const std::string& key : group.keys())
-                if (key != "label" && key != "count" && key != "joints")
-                    diagnostics_.error(group.keyLocation(key), "layout '" + name + "': unknown group field '" + key + "'",
-                                       "fields of a group: label, count, joints");
+            checkFields(group, {"label", "count", "joints"}, "layout '" + name + "', group", "a group");
             rg.label = readString(group, "label", "");
             if (const Node c = group["count"]; c.exists()) {
                 const auto v = c.asNumber();
@@ -195,10 +195,7 @@ private:
                     rg.joints.push_back(rj);
                     continue;
                 }
-                for (const std::string& key : joint.keys())
-                    if (key != "name" && key != "parent" && key != "offset")
-                        diagnostics_.error(joint.keyLocation(key), "layout '" + name + "': unknown joint field '" + key + "'",
-                                           "fields of a joint: name, parent, offset");
+                checkFields(joint, {"name", "parent", "offset"}, "layout '" + name + "', joint", "a joint");
                 rj.name = readString(joint, "name", "");
                 rj.parent = readString(joint, "parent", "");
                 if (const Node o = joint["offset"]; o.exists()) {
@@ -256,10 +253,7 @@ private:
             if (auto s = def.asString()) {
                 layoutName = *s;
             } else if (def.isTable()) {
-                for (const std::string& key : def.keys())
-                    if (key != "layout")
-                        diagnostics_.error(def.keyLocation(key), "Pose '" + name + "': unknown field '" + key + "'",
-                                           "fields of a Pose: layout");
+                checkFields(def, {"layout"}, "Pose '" + name + "'", "a Pose");
                 layoutName = readString(def, "layout", "");
                 at = def["layout"].exists() ? def["layout"].location() : def.location();
             } else {

@@ -14,13 +14,6 @@ std::string joinNames(const std::vector<std::string>& names) {
     return out;
 }
 
-void copyValues(const Pose& from, Pose& to) {
-    to.anchorPosition = from.anchorPosition;
-    to.anchorRotation = from.anchorRotation;
-    to.pelvisOffset = from.pelvisOffset;
-    std::copy(from.joints.begin(), from.joints.end(), to.joints.begin());
-}
-
 // What two write masks share, in words.
 std::string describeOverlap(const WriteMask& a, const WriteMask& b, const PoseLayout& layout) {
     if (a.anchor && b.anchor) return "the anchor";
@@ -199,7 +192,7 @@ void Graph::evaluate(const EvalContext& context) {
         const SanitizeReport r = sanitizePose(out, previous_[outputIndex_[c]]);
         stats_.sanitizedValues += r.replaced + r.normalised;
     }
-    for (size_t i = 0; i < poses_.size(); ++i) copyValues(poses_[i], previous_[i]);
+    for (size_t i = 0; i < poses_.size(); ++i) copyPoseValues(poses_[i], previous_[i]);
     ++stats_.frames;
 }
 
@@ -223,10 +216,10 @@ Status Graph::setPose(size_t i, const Pose& value) {
     if (!value.layout || !value.layout->sameShape(*poses_[i].layout) || value.joints.size() != poses_[i].joints.size())
         return Status::error("Pose '" + poseNames_[i] + "' has layout '" + poses_[i].layout->name() +
                              "'; the value given has a different shape");
-    copyValues(value, poses_[i]);
+    copyPoseValues(value, poses_[i]);
     const SanitizeReport r = sanitizePose(poses_[i], previous_[i]);
     stats_.sanitizedValues += r.replaced + r.normalised;
-    copyValues(poses_[i], previous_[i]);
+    copyPoseValues(poses_[i], previous_[i]);
     return Status::ok();
 }
 

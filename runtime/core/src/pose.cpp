@@ -1,5 +1,6 @@
 #include "posesynth/core/pose.hpp"
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
 
@@ -11,6 +12,14 @@ Pose Pose::rest(LayoutPtr layout) {
     pose.layout = std::move(layout);
     pose.joints.assign(n, kIdentityQuat);
     return pose;
+}
+
+void copyPoseValues(const Pose& from, Pose& to) {
+    assert(from.joints.size() == to.joints.size());
+    to.anchorPosition = from.anchorPosition;
+    to.anchorRotation = from.anchorRotation;
+    to.pelvisOffset = from.pelvisOffset;
+    std::copy(from.joints.begin(), from.joints.end(), to.joints.begin());
 }
 
 void computeWorldTransforms(const Pose& pose, std::span<Transform> out) {

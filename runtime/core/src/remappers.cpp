@@ -17,13 +17,6 @@ Status requireSameShape(const Converter& c, const BindContext& context) {
                          "') must have the same joint groups; use a copy or mixer converter between layouts");
 }
 
-void copyAll(const Pose& from, Pose& to) {
-    to.anchorPosition = from.anchorPosition;
-    to.anchorRotation = from.anchorRotation;
-    to.pelvisOffset = from.pelvisOffset;
-    std::copy(from.joints.begin(), from.joints.end(), to.joints.begin());
-}
-
 void interpolate(const Pose& a, const Pose& b, float u, Pose& out) {
     out.anchorPosition = a.anchorPosition + u * (b.anchorPosition - a.anchorPosition);
     out.pelvisOffset = a.pelvisOffset + u * (b.pelvisOffset - a.pelvisOffset);
@@ -171,8 +164,6 @@ void PoseDelayer::reset() {
     size_ = 0;
 }
 
-void PoseDelayer::copyValues(const Pose& from, Pose& to) { copyAll(from, to); }
-
 void PoseDelayer::doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) {
     const double now = context.timeSeconds;
     if (size_ > 0 && now < at(0).time) reset();  // the clock went back: an old history is meaningless
@@ -182,11 +173,11 @@ void PoseDelayer::doRun(const EvalContext& context, std::span<const Pose* const>
     }
     Sample& newest = ring_[head_];
     newest.time = now;
-    copyValues(*inputs[0], newest.pose);
+    copyPoseValues(*inputs[0], newest.pose);
 
     if (options_.mode == Mode::Frames) {
         const size_t age = std::min<size_t>(options_.frames, size_ - 1);
-        copyValues(at(age).pose, output);
+        copyPoseValues(at(age).pose, output);
         return;
     }
     const double target = now - options_.milliseconds / 1000.0;
@@ -198,9 +189,9 @@ void PoseDelayer::doRun(const EvalContext& context, std::span<const Pose* const>
         else lo = mid + 1;
     }
     if (lo == size_) {
-        copyValues(at(size_ - 1).pose, output);  // history does not reach back yet: oldest frame
+        copyPoseValues(at(size_ - 1).pose, output);  // history does not reach back yet: oldest frame
     } else if (lo == 0) {
-        copyValues(at(0).pose, output);
+        copyPoseValues(at(0).pose, output);
     } else {
         const Sample& older = at(lo);
         const Sample& newer = at(lo - 1);
@@ -244,7 +235,7 @@ Status PoseOffset::doBind(const BindContext& context, WriteMask& writes) {
 
 void PoseOffset::doRun(const EvalContext&, std::span<const Pose* const> inputs, Pose& output) {
     const Pose& in = *inputs[0];
-    copyAll(in, output);
+    copyPoseValues(in, output);
     if (options_.frame == Frame::World) {
         output.anchorPosition = options_.pivot + rotation_ * (in.anchorPosition - options_.pivot) + options_.position;
         output.anchorRotation = rotation_ * in.anchorRotation;
@@ -400,11 +391,11 @@ void PoseSmoother::doRun(const EvalContext& context, std::span<const Pose* const
     const Pose& in = *inputs[0];
     const double dt = context.timeSeconds - lastTime_;
     if (!primed_ || dt < 0.0 || dt > 1.0) {  // first frame, clock reset, or a long gap: restart
-        copyAll(in, state_);
+        copyPoseValues(in, state_);
         std::fill(speed_.begin(), speed_.end(), 0.0f);
         primed_ = true;
         lastTime_ = context.timeSeconds;
-        copyAll(state_, output);
+        copyPoseValues(state_, output);
         return;
     }
     if (dt > 0.0) {
@@ -426,7 +417,7 @@ void PoseSmoother::doRun(const EvalContext& context, std::span<const Pose* const
             state_.joints[j] = slerpShortest(state_.joints[j], in.joints[j], a);
         }
     }
-    copyAll(state_, output);
+    copyPoseValues(state_, output);
 }
 
 std::vector<ParameterInfo> PoseSmoother::parameters() const {
@@ -529,8 +520,8 @@ void KeyframeSource::doRun(const EvalContext& context, std::span<const Pose* con
         if (t < 0.0) t += end - start;
         t += start;
     }
-    if (t <= start || keys.size() == 1) return copyAll(resolved_.front(), output);
-    if (t >= end) return copyAll(resolved_.back(), output);
+    if (t <= start || keys.size() == 1) return copyPoseValues(resolved_.front(), output);
+    if (t >= end) return copyPoseValues(resolved_.back(), output);
     size_t k = 1;
     while (keys[k].time < t) ++k;
     const float u = static_cast<float>((t - keys[k - 1].time) / (keys[k].time - keys[k - 1].time));

@@ -26,6 +26,10 @@ struct Pose {
     size_t jointCount() const { return joints.size(); }
 };
 
+// Copies anchor, pelvis offset and joint rotations (not the layout) between Poses of the same
+// joint count. Allocates nothing: the per-frame way to copy a Pose.
+void copyPoseValues(const Pose& from, Pose& to);
+
 // Forward kinematics: world transform of every joint. out.size() must equal the joint count.
 // Rest frames are aligned with the anchor frame, so an identity Pose places each joint at the
 // sum of its rest offsets. Allocates nothing.

@@ -79,7 +79,6 @@ private:
         Pose pose;
     };
     const Sample& at(size_t age) const { return ring_[(head_ + ring_.size() - age) % ring_.size()]; }
-    static void copyValues(const Pose& from, Pose& to);
 
     Options options_;
     std::vector<Sample> ring_;

@@ -1,6 +1,7 @@
 #include "posesynth/core/graph.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <unordered_map>
 
@@ -50,6 +51,12 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
     }
 
     const size_t n = converters.size();
+    for (const auto& conv : converters) {
+        const std::string rig(conv->rigName());
+        if (!rig.empty() && std::find(graph.rigNames_.begin(), graph.rigNames_.end(), rig) == graph.rigNames_.end())
+            graph.rigNames_.push_back(rig);
+    }
+    graph.rigs_.assign(graph.rigNames_.size(), Rig{});
     std::unordered_map<std::string, size_t> converterIndex;
     std::vector<std::vector<size_t>> inputIdx(n);
     std::vector<long> outputIdx(n, -1);
@@ -83,7 +90,9 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
         if (!resolved) continue;
         std::vector<LayoutPtr> layouts;
         for (size_t i : inputIdx[c]) layouts.push_back(graph.poses_[i].layout);
-        BindContext context{layouts, graph.poses_[static_cast<size_t>(outputIdx[c])].layout};
+        BindContext context{layouts, graph.poses_[static_cast<size_t>(outputIdx[c])].layout, nullptr};
+        if (!conv.rigName().empty())
+            context.rig = &graph.rigs_[*graph.findRig(conv.rigName())];
         if (Status s = conv.bind(context); !s) {
             std::vector<std::string> involved = conv.inputs();
             involved.push_back(conv.output());
@@ -221,6 +230,29 @@ Status Graph::setPose(size_t i, const Pose& value) {
     stats_.sanitizedValues += r.replaced + r.normalised;
     copyPoseValues(poses_[i], previous_[i]);
     return Status::ok();
+}
+
+std::optional<size_t> Graph::findRig(std::string_view name) const {
+    for (size_t i = 0; i < rigNames_.size(); ++i)
+        if (rigNames_[i] == name) return i;
+    return std::nullopt;
+}
+
+void Graph::setRig(size_t i, const Rig& value) {
+    Rig& rig = rigs_[i];
+    rig = value;
+    for (TrackedPose& p : rig.points) {
+        const float len2 = glm::dot(p.pose.rotation, p.pose.rotation);
+        if (!isFinite(p.pose.position)) p.positionValid = p.tracked = false;
+        if (!isFinite(p.pose.rotation) || !(len2 > 1e-12f)) {
+            p.orientationValid = p.tracked = false;
+            p.pose.rotation = kIdentityQuat;
+        } else {
+            p.pose.rotation /= std::sqrt(len2);
+        }
+        if (!p.positionValid) p.pose.position = Vec3{0.0f};
+    }
+    if (!std::isfinite(rig.sampleTime)) rig.sampleTime = 0.0;
 }
 
 Converter* Graph::findConverter(std::string_view name) {

@@ -5,6 +5,7 @@
 
 #include "posesynth/core/pose.hpp"
 #include "posesynth/core/result.hpp"
+#include "posesynth/core/rig.hpp"
 
 #include <cstdint>
 #include <optional>
@@ -43,6 +44,9 @@ struct WriteMask {
 struct BindContext {
     std::span<const LayoutPtr> inputLayouts;  // one per input, in input order
     LayoutPtr outputLayout;
+    // The tracked rig named by rigName(), owned by the graph and stable for its lifetime
+    // (updated between frames); nullptr for converters that read no rig.
+    const Rig* rig = nullptr;
 };
 
 struct ParameterInfo {
@@ -63,6 +67,8 @@ public:
     const std::vector<std::string>& inputs() const { return inputs_; }
     const std::string& output() const { return output_; }
     virtual std::string_view typeName() const = 0;
+    // The user rig a PoseMapper reads (e.g. "A"); empty for converters that read only Poses.
+    virtual std::string_view rigName() const { return {}; }
 
     // Checks the input count, then the converter's own layout rules; on success the converter is
     // ready to run and writes() says what it writes.

@@ -31,7 +31,8 @@ struct GraphStats {
 
 class Graph {
 public:
-    // Binds every converter and derives the order. Returns every error found.
+    // Binds every converter and derives the order. Returns every error found. The user rigs are
+    // the distinct rigName()s of the converters, in declaration order.
     static std::variant<Graph, std::vector<GraphError>> build(std::vector<PoseDecl> poses,
                                                               std::vector<std::unique_ptr<Converter>> converters);
 
@@ -52,6 +53,15 @@ public:
     // the layout must be the Pose's own (checked). A converter that writes this Pose overwrites it.
     Status setPose(size_t i, const Pose& value);
 
+    // User rigs (tracked points), fed from outside every frame: xr, network, recordings.
+    size_t rigCount() const { return rigs_.size(); }
+    const std::string& rigName(size_t i) const { return rigNames_[i]; }
+    std::optional<size_t> findRig(std::string_view name) const;
+    const Rig& rig(size_t i) const { return rigs_[i]; }
+    // Copies a rig in; a point with a non-finite or zero-length value is marked invalid, so
+    // mappers treat it as tracking loss. No allocation.
+    void setRig(size_t i, const Rig& value);
+
     size_t converterCount() const { return converters_.size(); }
     Converter& converter(size_t i) { return *converters_[i]; }
     const Converter& converter(size_t i) const { return *converters_[i]; }
@@ -71,6 +81,8 @@ private:
     std::vector<std::string> poseNames_;
     std::vector<Pose> poses_;
     std::vector<Pose> previous_;  // last sanitised value of each Pose, the fallback for bad values
+    std::vector<std::string> rigNames_;
+    std::vector<Rig> rigs_;  // sized at build, never resized: converters hold pointers into it
     std::vector<std::unique_ptr<Converter>> converters_;
     std::vector<std::vector<const Pose*>> inputPtrs_;  // per converter
     std::vector<size_t> outputIndex_;                  // per converter

@@ -32,6 +32,7 @@ find_package(CLI11 CONFIG REQUIRED)
 # Module DAG (docs/architecture.md): core <- config <- app. Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)
+add_subdirectory(runtime/ik)
 add_subdirectory(config)
 add_subdirectory(runtime/app)
 

@@ -6,4 +6,4 @@ add_library(posesynth_config STATIC
 )
 add_library(posesynth::config ALIAS posesynth_config)
 target_include_directories(posesynth_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_config PUBLIC posesynth::core PRIVATE tomlplusplus::tomlplusplus posesynth_warnings)
+target_link_libraries(posesynth_config PUBLIC posesynth::core PRIVATE posesynth::ik tomlplusplus::tomlplusplus posesynth_warnings)

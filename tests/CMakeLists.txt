@@ -9,6 +9,7 @@ add_executable(posesynth_core_tests
   unit/core/test_remappers.cpp
   unit/core/test_graph.cpp
   unit/core/test_allocations.cpp
+  support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_core_tests DISCOVERY_TIMEOUT 60)
@@ -27,6 +28,11 @@ gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 add_executable(posesynth_avatars_tests unit/avatars/test_bvh.cpp)
 target_link_libraries(posesynth_avatars_tests PRIVATE posesynth::avatars GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_avatars_tests DISCOVERY_TIMEOUT 60)
+
+# Full-body IK.
+add_executable(posesynth_ik_tests unit/ik/test_full_body.cpp support/allocation_counter.cpp)
+target_link_libraries(posesynth_ik_tests PRIVATE posesynth::ik GTest::gtest_main posesynth_warnings)
+gtest_discover_tests(posesynth_ik_tests DISCOVERY_TIMEOUT 60)
 
 # The README's first command, end to end: the default experiment evaluated to CSV by the binary.
 add_test(NAME cli_default_experiment_writes_csv

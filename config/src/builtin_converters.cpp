@@ -4,6 +4,7 @@
 
 #include "posesynth/core/mixer.hpp"
 #include "posesynth/core/remappers.hpp"
+#include "posesynth/ik/ik_mapper.hpp"
 
 #include <cmath>
 
@@ -307,6 +308,20 @@ std::unique_ptr<Converter> makeKeyframes(ConverterSpec& s) {
     return std::make_unique<KeyframeSource>(s.name(), s.output(), o);
 }
 
+std::unique_ptr<Converter> makeIk(ConverterSpec& s) {
+    ik::SolverSettings o;
+    const std::string user = s.string("user", "");
+    if (user.empty()) s.error("user", "missing: the user whose tracked rig drives this body", "user = \"A\"");
+    o.calibration.userEyeHeight = static_cast<float>(s.number("eye_height", 0.0, 0.0, 3.0));
+    o.calibration.userGripSpan = static_cast<float>(s.number("grip_span", 0.0, 0.0, 3.5));
+    o.holdSeconds = static_cast<float>(s.number("hold_seconds", o.holdSeconds, 0.0, 60.0));
+    o.blendSeconds = static_cast<float>(s.number("blend_seconds", o.blendSeconds, 0.0, 60.0));
+    o.stepDistance = static_cast<float>(s.number("step_distance", o.stepDistance, 0.01, 2.0));
+    o.stepAngleDegrees = static_cast<float>(s.number("step_angle", o.stepAngleDegrees, 1.0, 180.0));
+    o.stepSeconds = static_cast<float>(s.number("step_seconds", o.stepSeconds, 0.05, 5.0));
+    return std::make_unique<ik::IkMapper>(s.name(), user, s.output(), o);
+}
+
 }  // namespace
 
 void registerBuiltinConverters(ConverterRegistry& registry) {
@@ -318,6 +333,7 @@ void registerBuiltinConverters(ConverterRegistry& registry) {
     registry.add({"rotation_transform", "q' = A^-1 q A B on chosen joints", 1, 1, makeRotationTransform});
     registry.add({"smooth", "one-euro filter on anchor, pelvis and rotations", 1, 1, makeSmooth});
     registry.add({"attach", "places the output's anchor at a joint of the input Pose", 1, 1, makeAttach});
+    registry.add({"ik", "full-body IK PoseMapper: a user's tracked rig (HMD, hands, trackers) -> humanoid Pose", 0, 0, makeIk});
     registry.add({"keyframes", "scripted motion source: keyframes interpolated by time", 0, 0, makeKeyframes});
 }
 

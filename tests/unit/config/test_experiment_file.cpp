@@ -352,3 +352,41 @@ TEST(ExperimentFile, NonStringInputIsAnError) {
                              "type = \"mixer\"\ninputs = [\"a\",\n  3]\noutput = \"b\"\n";
     expectSingleError(text, 9, "inputs[2] must be a Pose name");
 }
+
+TEST(ExperimentFile, IkMapperReadsTheNamedUsersRig) {
+    const std::string text = R"(version = 1
+[poses]
+bodyA = "humanoid"
+[[converters]]
+name = "trackA"
+type = "ik"
+user = "A"
+output = "bodyA"
+eye_height = 1.55
+)";
+    auto r = loadExperimentString(text, "exp.toml");
+    ASSERT_TRUE(r.ok()) << allMessages(r);
+    core::Graph& graph = r.experiment->graph;
+    ASSERT_EQ(graph.rigCount(), 1u);
+    const auto rig = graph.findRig("A");
+    ASSERT_TRUE(rig.has_value());
+    // The user steps 1 m to the side: the body follows.
+    core::Rig a;
+    a.set(core::BindPoint::Head, core::Transform{{1.0f, 1.55f, 0.0f}, core::Quat{0, 0, 1, 0}});
+    graph.setRig(*rig, a);
+    graph.evaluate({0.0, 0});
+    const core::Pose& body = graph.pose(*graph.findPose("bodyA"));
+    EXPECT_NEAR(body.anchorPosition.x, 1.0f, 0.05f);
+    // A NaN from the tracking side marks the point invalid instead of reaching the solver.
+    a.set(core::BindPoint::LeftHand, core::Transform{{NAN, 1.0f, 0.0f}, core::kIdentityQuat});
+    graph.setRig(*rig, a);
+    EXPECT_FALSE(graph.rig(*rig)[core::BindPoint::LeftHand].positionValid);
+    graph.evaluate({0.1, 1});
+    EXPECT_EQ(graph.stats().sanitizedValues, 0u);
+
+    expectSingleError("version = 1\n[poses]\nb = \"humanoid\"\n[[converters]]\nname = \"t\"\ntype = \"ik\"\noutput = \"b\"\n",
+                      4, "missing: the user");
+    expectSingleError("version = 1\n[poses]\nb = \"left_arm\"\n[[converters]]\nname = \"t\"\ntype = \"ik\"\nuser = \"A\"\n"
+                      "output = \"b\"\n",
+                      5, "lacks the humanoid joints");
+}

@@ -1,10 +1,10 @@
 // The per-frame path allocates nothing in steady state (DESIGN.md §4): Graph::evaluate of a graph
 // with every built-in converter type, counted by replacing the global allocation functions.
 //
-// The replacements forward to malloc/free (so sanitizer builds, which intercept malloc, still
-// work) and count only while counting is switched on, so the rest of the test binary is unaffected.
+// The counting allocation functions live in tests/support/allocation_counter.cpp.
 
 #include "test_helpers.hpp"
+#include "../../support/allocation_counter.hpp"
 
 #include "posesynth/core/graph.hpp"
 #include "posesynth/core/mixer.hpp"
@@ -21,111 +21,6 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-namespace {
-
-std::atomic<bool> gCounting{false};
-std::atomic<uint64_t> gAllocations{0};
-
-void* allocate(std::size_t size) {
-    if (gCounting.load(std::memory_order_relaxed)) gAllocations.fetch_add(1, std::memory_order_relaxed);
-    return std::malloc(size == 0 ? 1 : size);
-}
-
-void* allocateAligned(std::size_t size, std::align_val_t alignment) {
-    if (gCounting.load(std::memory_order_relaxed)) gAllocations.fetch_add(1, std::memory_order_relaxed);
-    const auto align = static_cast<std::size_t>(alignment);
-    const std::size_t rounded = (size + align - 1) / align * align;  // aligned_alloc wants a multiple
-    return std::aligned_alloc(align, rounded == 0 ? align : rounded);
-}
-
-// Not inlined, so the compiler does not see operator new's memory reach free() and warn about a
-// mismatched pair (-Wmismatched-new-delete): here the pair is malloc/free by design.
-[[gnu::noinline]] void release(void* p) noexcept {
-    std::free(p);
-}
-
-// Counts allocations between construction and stop().
-class AllocationCounter {
-public:
-    AllocationCounter() {
-        gAllocations.store(0);
-        gCounting.store(true);
-    }
-    ~AllocationCounter() { gCounting.store(false); }
-    uint64_t stop() {
-        gCounting.store(false);
-        return gAllocations.load();
-    }
-};
-
-}  // namespace
-
-void* operator new(std::size_t size) {
-    if (void* p = allocate(size)) return p;
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-    if (void* p = allocate(size)) return p;
-    throw std::bad_alloc();
-}
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-    return allocate(size);
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-    return allocate(size);
-}
-void* operator new(std::size_t size, std::align_val_t alignment) {
-    if (void* p = allocateAligned(size, alignment)) return p;
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t size, std::align_val_t alignment) {
-    if (void* p = allocateAligned(size, alignment)) return p;
-    throw std::bad_alloc();
-}
-void* operator new(std::size_t size, std::align_val_t alignment, const std::nothrow_t&) noexcept {
-    return allocateAligned(size, alignment);
-}
-void* operator new[](std::size_t size, std::align_val_t alignment, const std::nothrow_t&) noexcept {
-    return allocateAligned(size, alignment);
-}
-
-void operator delete(void* p) noexcept {
-    release(p);
-}
-void operator delete[](void* p) noexcept {
-    release(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-    release(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-    release(p);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept {
-    release(p);
-}
-void operator delete[](void* p, const std::nothrow_t&) noexcept {
-    release(p);
-}
-void operator delete(void* p, std::align_val_t) noexcept {
-    release(p);
-}
-void operator delete[](void* p, std::align_val_t) noexcept {
-    release(p);
-}
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
-    release(p);
-}
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
-    release(p);
-}
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept {
-    release(p);
-}
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept {
-    release(p);
-}
 
 using namespace posesynth::core;
 using namespace posesynth::test;
@@ -227,10 +122,10 @@ TEST(Allocations, CounterCountsAllocationsInsideTheRegion) {
     }
     EXPECT_GE(counted, 3u);
     // Outside the region nothing is counted.
-    const uint64_t before = gAllocations.load();
+    const uint64_t before = allocationCount();
     std::vector<int> outside(10);
     gSink = outside.data();
-    EXPECT_EQ(gAllocations.load(), before);
+    EXPECT_EQ(allocationCount(), before);
 }
 
 TEST(Allocations, GraphEvaluateAllocatesNothingInSteadyState) {

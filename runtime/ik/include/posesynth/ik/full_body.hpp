@@ -1,0 +1,115 @@
+#pragma once
+// Full-body IK: a user's rig (HMD, hands, optional trackers) -> a humanoid Pose.
+//
+// The solver works on any layout with the humanoid's joint names (the built-in humanoid, or one
+// calibrated to a person's or an avatar's proportions). Steps, all in the world (floor) frame:
+//  1. bone targets = device pose * inverse(bone-to-device offset) (DeviceOffsets);
+//  2. pelvis from the waist tracker, else estimated below the head (the rest spine length,
+//     leaning with the head, lowered when the head drops below standing height: crouching);
+//  3. the spine bend spread evenly over Spine, Chest, UpperChest, then Neck and Head to the HMD;
+//  4. arms: shoulder lift when reaching beyond 90 % of the arm, analytic two-bone IK with the
+//     elbow on the side of a natural pole (down, back and out; or the elbow tracker), hand
+//     orientation from the controller;
+//  5. legs: two-bone IK to the foot trackers with the knee toward the foot's forward direction, or
+//     procedural feet that stay planted and step when the pelvis moves or turns away from them;
+//  6. fingers from trigger (index) and grip (middle, ring, little) curl.
+// Elbows and knees bend only the anatomical way (the target distance is clamped to the reachable
+// range and the middle joint is placed on the pole side). Missing binds hold the last solution,
+// then blend to a rest arm or a procedural stance. Deterministic; allocates nothing per solve.
+
+#include "posesynth/core/pose.hpp"
+#include "posesynth/core/result.hpp"
+#include "posesynth/core/rig.hpp"
+
+#include <array>
+#include <vector>
+
+namespace posesynth::ik {
+
+// Where each device sits on its bone: the device's pose in the bone's world frame (the bone frame
+// is the joint's rest-aligned frame, +Z forward, +Y up, +X the body's left).
+struct DeviceOffsets {
+    core::Transform head{{0.0f, 0.09f, 0.10f}, core::Quat{0.0f, 0.0f, 1.0f, 0.0f}};  // eyes; view looks -Z
+    core::Transform leftHand{{0.06f, -0.02f, 0.0f}, core::kIdentityQuat};   // grip in the palm
+    core::Transform rightHand{{-0.06f, -0.02f, 0.0f}, core::kIdentityQuat};
+    core::Transform waist{};
+    core::Transform chest{};
+    core::Transform leftFoot{};
+    core::Transform rightFoot{};
+};
+
+struct Calibration {
+    // A standing user's HMD height and the distance between the grips in a T-pose, in metres.
+    // 0: use the avatar's own (no scaling). Targets are scaled to the avatar's proportions.
+    float userEyeHeight = 0.0f;
+    float userGripSpan = 0.0f;
+};
+
+struct SolverSettings {
+    DeviceOffsets offsets;
+    Calibration calibration;
+    float holdSeconds = 0.5f;       // keep the last solution of a lost bind this long
+    float blendSeconds = 0.5f;      // then blend to the fallback pose over this long
+    float stepDistance = 0.25f;     // procedural feet step when the pelvis leaves them by this much
+    float stepAngleDegrees = 35.0f; // ... or turns this far from them
+    float stepSeconds = 0.25f;      // duration of one step
+};
+
+// Solves one user's body. setup() once (checks the layout, allocates), then solve() per frame.
+class FullBodySolver {
+public:
+    core::Status setup(core::LayoutPtr layout, const SolverSettings& settings);
+    // Writes anchor, pelvis offset and every joint of `out` (whose layout is the setup layout).
+    void solve(const core::Rig& rig, double timeSeconds, core::Pose& out);
+    // Derives the calibration from a rig whose user stands in a T-pose.
+    static Calibration calibrateFromTPose(const core::Rig& rig);
+    void reset();
+    const SolverSettings& settings() const { return settings_; }
+
+private:
+    struct Joints;  // indices of the named joints
+    struct TwoBone {
+        uint32_t root = 0, mid = 0, end = 0;
+    };
+    void computeWorld(const core::Pose& pose);
+    void solveTwoBone(const TwoBone& chain, const core::Vec3& target, const core::Vec3& pole, core::Pose& pose);
+    void setWorldRotation(uint32_t joint, const core::Quat& world, core::Pose& pose);
+    void placeFeet(const core::Transform& hips, float yaw, double time, core::Vec3 out[2], core::Quat outRot[2]);
+
+    core::LayoutPtr layout_;
+    SolverSettings settings_;
+    std::vector<core::Transform> world_;
+    // joint indices
+    uint32_t hips_ = 0, spine_ = 0, chest_ = 0, upperChest_ = 0, neck_ = 0, head_ = 0;
+    std::array<uint32_t, 2> shoulder_{}, upperArm_{}, lowerArm_{}, hand_{}, upperLeg_{}, lowerLeg_{}, foot_{}, toes_{};
+    std::array<std::array<uint32_t, 4>, 10> fingers_{};  // left thumb..little, right thumb..little
+    float eyeHeight_ = 1.6f;   // avatar's standing HMD height
+    float gripSpan_ = 1.6f;    // avatar's T-pose grip distance
+    float hipsHeight_ = 0.95f;
+    core::Vec3 headToHipsRest_{0.0f};  // world rest vector from the Head joint to the Hips
+    float armLength_[2]{};
+    float legLength_[2]{};
+    float ankleHeight_ = 0.08f;
+    core::Vec3 footSide_[2]{};  // rest horizontal offset of each ankle from the hips
+    bool hasFingers_ = false;
+    double lastTime_ = -1e30;
+    // State across frames.
+    struct BindMemory {
+        core::Transform last;
+        double lastSeen = -1e30;
+        bool seen = false;
+    };
+    std::array<BindMemory, core::kBindPointCount> memory_{};
+    struct FootState {
+        core::Vec3 planted{0.0f};
+        core::Quat plantedRotation{core::kIdentityQuat};
+        core::Vec3 from{0.0f}, to{0.0f};
+        core::Quat fromRotation{core::kIdentityQuat}, toRotation{core::kIdentityQuat};
+        double stepStart = -1.0;
+        bool initialised = false;
+    };
+    std::array<FootState, 2> feet_{};
+    core::Pose rest_;
+};
+
+}  // namespace posesynth::ik

@@ -1,0 +1,411 @@
+#include "posesynth/ik/full_body.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <numbers>
+
+namespace posesynth::ik {
+
+using core::BindPoint;
+using core::Quat;
+using core::Transform;
+using core::Vec3;
+
+namespace {
+
+constexpr float kPi = std::numbers::pi_v<float>;
+
+// The shortest rotation taking unit vector u to unit vector v.
+Quat rotationBetween(const Vec3& u, const Vec3& v) {
+    const float d = glm::dot(u, v);
+    if (d < -0.99999f) {
+        Vec3 axis = glm::cross(Vec3{1, 0, 0}, u);
+        if (glm::dot(axis, axis) < 1e-6f) axis = glm::cross(Vec3{0, 1, 0}, u);
+        return core::quatFromAxisAngle(axis, kPi);
+    }
+    const Vec3 c = glm::cross(u, v);
+    return glm::normalize(Quat{1.0f + d, c.x, c.y, c.z});
+}
+
+Vec3 safeNormalize(const Vec3& v, const Vec3& fallback) {
+    const float len = glm::length(v);
+    return len > 1e-6f ? v / len : fallback;
+}
+
+Quat yawRotation(float yaw) { return core::quatFromAxisAngle({0, 1, 0}, yaw); }
+
+// Heading (rotation about +Y) of a frame whose forward is +Z.
+float yawOf(const Quat& q) {
+    const Vec3 f = q * Vec3{0, 0, 1};
+    if (f.x * f.x + f.z * f.z < 1e-8f) {  // looking straight up or down: use the up vector
+        const Vec3 u = q * Vec3{0, 1, 0};
+        return std::atan2(-u.x * (f.y > 0 ? 1.0f : -1.0f), -u.z * (f.y > 0 ? 1.0f : -1.0f));
+    }
+    return std::atan2(f.x, f.z);
+}
+
+float wrapAngle(float a) {
+    while (a > kPi) a -= 2.0f * kPi;
+    while (a < -kPi) a += 2.0f * kPi;
+    return a;
+}
+
+}  // namespace
+
+core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings& settings) {
+    if (!layout) return core::Status::error("ik: no layout");
+    settings_ = settings;
+    const core::PoseLayout& l = *layout;
+    std::string missing;
+    auto find = [&](const std::string& name, uint32_t& out) {
+        if (auto j = l.findJoint(name)) out = static_cast<uint32_t>(*j);
+        else missing += (missing.empty() ? "" : ", ") + name;
+    };
+    find("Hips", hips_);
+    find("Spine", spine_);
+    find("Chest", chest_);
+    find("UpperChest", upperChest_);
+    find("Neck", neck_);
+    find("Head", head_);
+    const char* sides[2] = {"Left", "Right"};
+    for (int s = 0; s < 2; ++s) {
+        const std::string side = sides[s];
+        find(side + "Shoulder", shoulder_[s]);
+        find(side + "UpperArm", upperArm_[s]);
+        find(side + "LowerArm", lowerArm_[s]);
+        find(side + "Hand", hand_[s]);
+        find(side + "UpperLeg", upperLeg_[s]);
+        find(side + "LowerLeg", lowerLeg_[s]);
+        find(side + "Foot", foot_[s]);
+        find(side + "Toes", toes_[s]);
+    }
+    if (!missing.empty())
+        return core::Status::error("ik: layout '" + l.name() + "' lacks the humanoid joints " + missing);
+    // Fingers are optional (a layout without them simply has no curl).
+    static const char* fingerNames[5][4] = {{"ThumbMetacarpal", "ThumbProximal", "ThumbDistal", "ThumbTip"},
+                                            {"IndexProximal", "IndexIntermediate", "IndexDistal", "IndexTip"},
+                                            {"MiddleProximal", "MiddleIntermediate", "MiddleDistal", "MiddleTip"},
+                                            {"RingProximal", "RingIntermediate", "RingDistal", "RingTip"},
+                                            {"LittleProximal", "LittleIntermediate", "LittleDistal", "LittleTip"}};
+    hasFingers_ = true;
+    for (int s = 0; s < 2; ++s)
+        for (int f = 0; f < 5; ++f)
+            for (int k = 0; k < 4; ++k) {
+                const auto j = l.findJoint(std::string(sides[s]) + fingerNames[f][k]);
+                if (!j) hasFingers_ = false;
+                else fingers_[static_cast<size_t>(s * 5 + f)][static_cast<size_t>(k)] = static_cast<uint32_t>(*j);
+            }
+
+    layout_ = std::move(layout);
+    world_.assign(layout_->jointCount(), Transform{});
+    rest_ = core::Pose::rest(layout_);
+    computeWorld(rest_);
+    const Transform eye = world_[head_] * settings_.offsets.head;
+    eyeHeight_ = eye.position.y;
+    gripSpan_ = glm::length((world_[hand_[0]] * settings_.offsets.leftHand).position -
+                            (world_[hand_[1]] * settings_.offsets.rightHand).position);
+    hipsHeight_ = world_[hips_].position.y;
+    headToHipsRest_ = world_[hips_].position - world_[head_].position;
+    for (int s = 0; s < 2; ++s) {
+        armLength_[s] = glm::length(world_[lowerArm_[s]].position - world_[upperArm_[s]].position) +
+                        glm::length(world_[hand_[s]].position - world_[lowerArm_[s]].position);
+        legLength_[s] = glm::length(world_[lowerLeg_[s]].position - world_[upperLeg_[s]].position) +
+                        glm::length(world_[foot_[s]].position - world_[lowerLeg_[s]].position);
+        footSide_[s] = world_[foot_[s]].position - world_[hips_].position;
+        footSide_[s].y = 0.0f;
+    }
+    ankleHeight_ = world_[foot_[0]].position.y;
+    if (!(eyeHeight_ > 0.1f) || !(armLength_[0] > 1e-3f) || !(legLength_[0] > 1e-3f))
+        return core::Status::error("ik: layout '" + l.name() + "' has degenerate proportions (zero-length limbs or no height)");
+    reset();
+    return core::Status::ok();
+}
+
+void FullBodySolver::reset() {
+    memory_ = {};
+    feet_ = {};
+    lastTime_ = -1e30;
+}
+
+Calibration FullBodySolver::calibrateFromTPose(const core::Rig& rig) {
+    Calibration c;
+    const auto& head = rig[BindPoint::Head];
+    const auto& l = rig[BindPoint::LeftHand];
+    const auto& r = rig[BindPoint::RightHand];
+    if (head.positionValid && head.pose.position.y > 0.3f) c.userEyeHeight = head.pose.position.y;
+    if (l.positionValid && r.positionValid) {
+        const float span = glm::length(l.pose.position - r.pose.position);
+        if (span > 0.3f) c.userGripSpan = span;
+    }
+    return c;
+}
+
+void FullBodySolver::computeWorld(const core::Pose& pose) { core::computeWorldTransforms(pose, world_); }
+
+void FullBodySolver::setWorldRotation(uint32_t joint, const Quat& world, core::Pose& pose) {
+    const int32_t parent = layout_->parent(joint);
+    const Quat parentWorld = parent == core::PoseLayout::kRoot ? pose.anchorRotation : world_[static_cast<size_t>(parent)].rotation;
+    pose.joints[joint] = glm::normalize(glm::conjugate(parentWorld) * world);
+    computeWorld(pose);
+}
+
+void FullBodySolver::solveTwoBone(const TwoBone& chain, const Vec3& target, const Vec3& pole, core::Pose& pose) {
+    const Vec3 a = world_[chain.root].position;
+    const Vec3 b = world_[chain.mid].position;
+    const Vec3 c = world_[chain.end].position;
+    const float l1 = glm::length(b - a);
+    const float l2 = glm::length(c - b);
+    if (l1 < 1e-5f || l2 < 1e-5f) return;
+    const Vec3 toTarget = target - a;
+    const Vec3 dir = safeNormalize(toTarget, safeNormalize(c - a, Vec3{0, -1, 0}));
+    // Reachable range; a hair short of straight so the bend plane stays defined.
+    const float d = std::clamp(glm::length(toTarget), std::abs(l1 - l2) + 1e-4f, (l1 + l2) * 0.9999f);
+    const float cosAlpha = std::clamp((l1 * l1 + d * d - l2 * l2) / (2.0f * l1 * d), -1.0f, 1.0f);
+    const float alpha = std::acos(cosAlpha);
+    Vec3 bend = pole - dir * glm::dot(dir, pole);
+    if (glm::dot(bend, bend) < 1e-8f) {  // pole along the reach: any perpendicular
+        bend = glm::cross(dir, Vec3{1, 0, 0});
+        if (glm::dot(bend, bend) < 1e-8f) bend = glm::cross(dir, Vec3{0, 0, 1});
+    }
+    bend = glm::normalize(bend);
+    const Vec3 elbow = a + dir * (l1 * cosAlpha) + bend * (l1 * std::sin(alpha));
+
+    const Vec3 u0 = (b - a) / l1;
+    const Vec3 u1 = safeNormalize(elbow - a, u0);
+    setWorldRotation(chain.root, rotationBetween(u0, u1) * world_[chain.root].rotation, pose);
+
+    const Vec3 mid = world_[chain.mid].position;
+    const Vec3 w0 = safeNormalize(world_[chain.end].position - mid, u1);
+    const Vec3 w1 = safeNormalize(a + dir * d - mid, w0);
+    setWorldRotation(chain.mid, rotationBetween(w0, w1) * world_[chain.mid].rotation, pose);
+}
+
+void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Vec3 out[2], Quat outRotation[2]) {
+    const Quat heading = yawRotation(yaw);
+    for (int s = 0; s < 2; ++s) {
+        FootState& foot = feet_[static_cast<size_t>(s)];
+        Vec3 desired = hips.position + heading * footSide_[s];
+        desired.y = ankleHeight_;
+        if (!foot.initialised) {
+            foot.planted = desired;
+            foot.plantedRotation = heading;
+            foot.initialised = true;
+        }
+        if (foot.stepStart >= 0.0) {
+            const float u = static_cast<float>((time - foot.stepStart) / settings_.stepSeconds);
+            if (u >= 1.0f) {
+                foot.planted = foot.to;
+                foot.plantedRotation = foot.toRotation;
+                foot.stepStart = -1.0;
+            } else {
+                Vec3 p = foot.from + std::max(0.0f, u) * (foot.to - foot.from);
+                p.y += 0.06f * std::sin(kPi * std::max(0.0f, u));
+                out[s] = p;
+                outRotation[s] = core::slerpShortest(foot.fromRotation, foot.toRotation, std::max(0.0f, u));
+                continue;
+            }
+        }
+        Vec3 offset = desired - foot.planted;
+        offset.y = 0.0f;
+        const float turned = std::abs(wrapAngle(yawOf(foot.plantedRotation) - yaw));
+        const FootState& other = feet_[static_cast<size_t>(1 - s)];
+        const bool otherStepping = other.stepStart >= 0.0;
+        if (!otherStepping && (glm::length(offset) > settings_.stepDistance ||
+                               turned > glm::radians(settings_.stepAngleDegrees))) {
+            foot.from = foot.planted;
+            foot.fromRotation = foot.plantedRotation;
+            foot.to = desired;
+            foot.toRotation = heading;
+            foot.stepStart = time;
+        }
+        out[s] = foot.planted;
+        outRotation[s] = foot.plantedRotation;
+    }
+}
+
+void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
+    assert(out.layout && out.joints.size() == layout_->jointCount());
+    if (time < lastTime_) reset();
+    lastTime_ = time;
+
+    // 1. What is tracked now, or held from a short while ago.
+    auto available = [&](BindPoint p, Transform& pose, float& fallbackWeight) {
+        BindMemory& m = memory_[static_cast<size_t>(p)];
+        const core::TrackedPose& tp = rig[p];
+        if (tp.usable()) {
+            m.last = tp.pose;
+            m.lastSeen = time;
+            m.seen = true;
+        }
+        fallbackWeight = 1.0f;
+        if (!m.seen) return false;
+        pose = m.last;
+        const double since = time - m.lastSeen;
+        fallbackWeight = std::clamp(static_cast<float>((since - settings_.holdSeconds) / std::max(1e-3f, settings_.blendSeconds)),
+                                    0.0f, 1.0f);
+        return true;
+    };
+    float w = 0.0f;
+    Transform hmd{{0.0f, eyeHeight_, 0.0f}, settings_.offsets.head.rotation};
+    available(BindPoint::Head, hmd, w);  // the head holds its last pose indefinitely
+
+    // Scale the user's world to the avatar's size about the point on the floor below the head.
+    const float scale = settings_.calibration.userEyeHeight > 0.1f ? eyeHeight_ / settings_.calibration.userEyeHeight : 1.0f;
+    const Vec3 ground{hmd.position.x, 0.0f, hmd.position.z};
+    auto scaled = [&](Transform t) {
+        t.position = ground + scale * (t.position - ground);
+        return t;
+    };
+    hmd = scaled(hmd);
+    const Transform headTarget = hmd * core::inverse(settings_.offsets.head);
+
+    // 2. Pelvis.
+    Transform waist;
+    float waistFallback = 1.0f;
+    const bool haveWaist = available(BindPoint::Waist, waist, waistFallback) && waistFallback < 1.0f;
+    Transform hipsTarget;
+    float yaw;
+    if (haveWaist) {
+        hipsTarget = scaled(waist) * core::inverse(settings_.offsets.waist);
+        yaw = yawOf(hipsTarget.rotation);
+    } else {
+        yaw = yawOf(headTarget.rotation);
+        const Quat heading = yawRotation(yaw);
+        hipsTarget.position = headTarget.position + heading * headToHipsRest_;
+        hipsTarget.position.y = std::max(hipsTarget.position.y, 0.35f * hipsHeight_);
+        hipsTarget.rotation = heading;
+    }
+    const Quat heading = yawRotation(yaw);
+    // Feet targets: trackers, or procedural feet planted below the pelvis.
+    Vec3 footPos[2];
+    Quat footRot[2];
+    Transform trackedFoot[2];
+    float footFallback[2] = {1.0f, 1.0f};
+    const bool haveFeet = available(BindPoint::LeftFoot, trackedFoot[0], footFallback[0]) &&
+                          available(BindPoint::RightFoot, trackedFoot[1], footFallback[1]) &&
+                          footFallback[0] < 1.0f && footFallback[1] < 1.0f;
+    if (haveFeet) {
+        for (int s = 0; s < 2; ++s) {
+            const Transform t = scaled(trackedFoot[s]) * core::inverse(s == 0 ? settings_.offsets.leftFoot : settings_.offsets.rightFoot);
+            footPos[s] = t.position;
+            footRot[s] = t.rotation;
+        }
+        feet_ = {};  // procedural feet restart from wherever the body is when trackers drop
+    } else {
+        placeFeet(hipsTarget, yaw, time, footPos, footRot);
+    }
+    // Without a waist tracker the pelvis is only an estimate: lower it until both legs reach their
+    // feet (swaying over planted feet, or feet trackers wider than the stance).
+    if (!haveWaist) {
+        for (int s = 0; s < 2; ++s) {
+            const Vec3 hip = hipsTarget.position + hipsTarget.rotation * (rest_.layout->restOffset(upperLeg_[s]));
+            const Vec3 d = hip - footPos[s];
+            const float reach = legLength_[s] * 0.999f;
+            const float horizontal2 = d.x * d.x + d.z * d.z;
+            if (d.x * d.x + d.y * d.y + d.z * d.z > reach * reach && horizontal2 < reach * reach)
+                hipsTarget.position.y -= d.y - std::sqrt(reach * reach - horizontal2);
+        }
+    }
+    out.anchorPosition = Vec3{hipsTarget.position.x, 0.0f, hipsTarget.position.z};
+    out.anchorRotation = heading;
+    out.pelvisOffset = glm::conjugate(heading) * (hipsTarget.position - out.anchorPosition) - layout_->restOffset(hips_);
+    std::copy(rest_.joints.begin(), rest_.joints.end(), out.joints.begin());
+    out.joints[hips_] = glm::normalize(glm::conjugate(heading) * hipsTarget.rotation);
+    computeWorld(out);
+
+    // 3. Spine: bend Spine, Chest and UpperChest evenly so the neck base reaches below the head.
+    const Vec3 neckTarget = headTarget.position - headTarget.rotation * layout_->restOffset(head_);
+    for (int pass = 0; pass < 3; ++pass) {
+        const Vec3 base = world_[spine_].position;
+        const Vec3 now = world_[neck_].position - base;
+        const Vec3 want = neckTarget - base;
+        if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
+        const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
+        // Express the world correction in the hips frame, then take a third of it per joint.
+        const Quat hipsWorld = world_[hips_].rotation;
+        const Quat local = glm::conjugate(hipsWorld) * delta * hipsWorld;
+        const Quat third = core::slerpShortest(core::kIdentityQuat, local, 1.0f / 3.0f);
+        for (uint32_t j : {spine_, chest_, upperChest_}) out.joints[j] = glm::normalize(third * out.joints[j]);
+        computeWorld(out);
+    }
+    // Neck aims the head joint at its target; the head takes the HMD's orientation.
+    {
+        const Vec3 from = safeNormalize(world_[head_].position - world_[neck_].position, Vec3{0, 1, 0});
+        const Vec3 to = safeNormalize(headTarget.position - world_[neck_].position, from);
+        setWorldRotation(neck_, rotationBetween(from, to) * world_[neck_].rotation, out);
+        setWorldRotation(head_, headTarget.rotation, out);
+    }
+
+    // 4. Arms.
+    const float armScale = settings_.calibration.userGripSpan > 0.3f
+                               ? gripSpan_ / (settings_.calibration.userGripSpan * scale)
+                               : 1.0f;
+    for (int s = 0; s < 2; ++s) {
+        const BindPoint point = s == 0 ? BindPoint::LeftHand : BindPoint::RightHand;
+        const Transform& offset = s == 0 ? settings_.offsets.leftHand : settings_.offsets.rightHand;
+        const float side = s == 0 ? 1.0f : -1.0f;
+        Transform grip;
+        float fallback = 1.0f;
+        // Fallback: the arm hanging at the side, relative to the current shoulder.
+        const Vec3 shoulderPos = world_[upperArm_[s]].position;
+        const Vec3 restHand = shoulderPos + heading * Vec3{side * 0.08f, -armLength_[s] * 0.97f, 0.02f};
+        Transform handTarget{restHand, heading};
+        if (available(point, grip, fallback)) {
+            Transform tracked = scaled(grip) * core::inverse(offset);
+            tracked.position = shoulderPos + armScale * (tracked.position - shoulderPos);
+            handTarget.position = tracked.position + fallback * (restHand - tracked.position);
+            handTarget.rotation = core::slerpShortest(tracked.rotation, heading, fallback);
+        }
+        // Shoulder lift when reaching beyond 90 % of the arm.
+        const float reach = glm::length(handTarget.position - shoulderPos) / armLength_[s];
+        if (reach > 0.9f) {
+            const Vec3 clavicle = world_[shoulder_[s]].position;
+            const Vec3 now = safeNormalize(shoulderPos - clavicle, Vec3{side, 0, 0});
+            const Vec3 want = safeNormalize(handTarget.position - clavicle, now);
+            const float amount = std::min(1.0f, (reach - 0.9f) / 0.3f) * 0.25f;
+            const Quat lift = core::slerpShortest(core::kIdentityQuat, rotationBetween(now, want), amount);
+            setWorldRotation(shoulder_[s], lift * world_[shoulder_[s]].rotation, out);
+        }
+        Vec3 pole = heading * glm::normalize(Vec3{side * 0.45f, -1.0f, -0.35f});
+        Transform elbowTracker;
+        float elbowFallback = 1.0f;
+        if (available(s == 0 ? BindPoint::LeftElbow : BindPoint::RightElbow, elbowTracker, elbowFallback) &&
+            elbowFallback < 1.0f)
+            pole = scaled(elbowTracker).position - shoulderPos;
+        solveTwoBone({upperArm_[s], lowerArm_[s], hand_[s]}, handTarget.position, pole, out);
+        setWorldRotation(hand_[s], handTarget.rotation, out);
+    }
+
+    // 5. Legs.
+    for (int s = 0; s < 2; ++s) {
+        Vec3 pole = footRot[s] * Vec3{0.0f, 0.0f, 1.0f};
+        pole.y = 0.0f;
+        pole = safeNormalize(pole, heading * Vec3{0, 0, 1});
+        Transform kneeTracker;
+        float kneeFallback = 1.0f;
+        if (available(s == 0 ? BindPoint::LeftKnee : BindPoint::RightKnee, kneeTracker, kneeFallback) && kneeFallback < 1.0f)
+            pole = scaled(kneeTracker).position - world_[upperLeg_[s]].position;
+        solveTwoBone({upperLeg_[s], lowerLeg_[s], foot_[s]}, footPos[s], pole, out);
+        setWorldRotation(foot_[s], footRot[s], out);
+    }
+
+    // 6. Fingers from controller curl (about the palm's Z axis; sign by side).
+    if (hasFingers_) {
+        static constexpr float kCurlDegrees[4] = {55.0f, 80.0f, 60.0f, 0.0f};
+        for (int s = 0; s < 2; ++s) {
+            const core::ControllerInput& c = rig.controllers[static_cast<size_t>(s)];
+            const float side = s == 0 ? -1.0f : 1.0f;
+            for (int f = 0; f < 5; ++f) {
+                const float amount = std::clamp(f == 0 ? 0.5f * c.grip : (f == 1 ? c.trigger : c.grip), 0.0f, 1.0f);
+                for (int k = 0; k < 4; ++k) {
+                    const float angle = glm::radians(kCurlDegrees[k]) * amount * side;
+                    const Vec3 axis = f == 0 ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+                    out.joints[fingers_[static_cast<size_t>(s * 5 + f)][static_cast<size_t>(k)]] = core::quatFromAxisAngle(axis, angle);
+                }
+            }
+        }
+    }
+}
+
+}  // namespace posesynth::ik

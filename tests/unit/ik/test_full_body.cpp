@@ -1,0 +1,285 @@
+// Full-body IK: reaching, clamping, anatomical bending, degenerate input, calibration, feet.
+#include "posesynth/ik/full_body.hpp"
+#include "../../support/allocation_counter.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+
+using namespace posesynth;
+using core::BindPoint;
+using core::Quat;
+using core::Transform;
+using core::Vec3;
+
+namespace {
+
+struct Fixture {
+    ik::SolverSettings settings;
+    ik::FullBodySolver solver;
+    core::Pose pose = core::Pose::rest(core::humanoidLayout());
+    std::vector<Transform> world = std::vector<Transform>(core::humanoidLayout()->jointCount());
+    std::vector<Transform> rest = std::vector<Transform>(core::humanoidLayout()->jointCount());
+
+    Fixture() {
+        EXPECT_TRUE(solver.setup(core::humanoidLayout(), settings).isOk());
+        core::computeWorldTransforms(core::Pose::rest(core::humanoidLayout()), rest);
+    }
+    size_t j(const char* name) const { return *core::humanoidLayout()->findJoint(name); }
+    // A rig of the avatar standing at rest, with its hands hanging (A-pose targets).
+    core::Rig standing() const {
+        core::Rig rig;
+        rig.set(BindPoint::Head, rest[j("Head")] * settings.offsets.head);
+        rig.set(BindPoint::LeftHand, Transform{rest[j("LeftUpperArm")].position + Vec3{0.05f, -0.5f, 0.05f}, core::kIdentityQuat} *
+                                         settings.offsets.leftHand);
+        rig.set(BindPoint::RightHand, Transform{rest[j("RightUpperArm")].position + Vec3{-0.05f, -0.5f, 0.05f}, core::kIdentityQuat} *
+                                          settings.offsets.rightHand);
+        return rig;
+    }
+    void solve(const core::Rig& rig, double t) {
+        solver.solve(rig, t, pose);
+        core::computeWorldTransforms(pose, world);
+    }
+    // Where the solver is asked to put a hand bone.
+    Vec3 handTarget(const core::Rig& rig, int side) const {
+        const Transform& off = side == 0 ? settings.offsets.leftHand : settings.offsets.rightHand;
+        return (rig[side == 0 ? BindPoint::LeftHand : BindPoint::RightHand].pose * core::inverse(off)).position;
+    }
+};
+
+bool finite(const core::Pose& p) {
+    if (!core::isFinite(p.anchorPosition) || !core::isFinite(p.anchorRotation) || !core::isFinite(p.pelvisOffset)) return false;
+    for (const Quat& q : p.joints)
+        if (!core::isFinite(q) || std::abs(glm::length(q) - 1.0f) > 1e-3f) return false;
+    return true;
+}
+
+float angleAt(const Vec3& a, const Vec3& b, const Vec3& c) {  // interior angle at b, degrees
+    const Vec3 u = glm::normalize(a - b), v = glm::normalize(c - b);
+    return glm::degrees(std::acos(std::clamp(glm::dot(u, v), -1.0f, 1.0f)));
+}
+
+}  // namespace
+
+TEST(FullBodyIk, HeadAndHandsReachReachableTargetsExactly) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    // Reach forward and up with the right hand, to the side with the left.
+    rig.set(BindPoint::RightHand, Transform{Vec3{-0.25f, 1.45f, 0.35f}, core::quatFromEulerDegrees({0, 30, 10})});
+    rig.set(BindPoint::LeftHand, Transform{Vec3{0.45f, 1.1f, 0.15f}, core::quatFromEulerDegrees({20, 0, 0})});
+    f.solve(rig, 0.0);
+    ASSERT_TRUE(finite(f.pose));
+    const Transform headTarget = rig[BindPoint::Head].pose * core::inverse(f.settings.offsets.head);
+    EXPECT_LT(glm::length(f.world[f.j("Head")].position - headTarget.position), 0.01f);
+    EXPECT_LT(core::angleBetween(f.world[f.j("Head")].rotation, headTarget.rotation), 1e-3f);
+    for (int s = 0; s < 2; ++s) {
+        EXPECT_LT(glm::length(f.world[f.j(s == 0 ? "LeftHand" : "RightHand")].position - f.handTarget(rig, s)), 1e-3f) << s;
+    }
+    const Transform rightGrip = rig[BindPoint::RightHand].pose * core::inverse(f.settings.offsets.rightHand);
+    EXPECT_LT(core::angleBetween(f.world[f.j("RightHand")].rotation, rightGrip.rotation), 1e-3f);
+}
+
+TEST(FullBodyIk, UnreachableTargetIsClampedAlongTheReach) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    const Vec3 far{-2.5f, 1.4f, 0.5f};
+    rig.set(BindPoint::RightHand, Transform{far, core::kIdentityQuat} * f.settings.offsets.rightHand);
+    f.solve(rig, 0.0);
+    ASSERT_TRUE(finite(f.pose));
+    const Vec3 shoulder = f.world[f.j("RightUpperArm")].position;
+    const Vec3 elbow = f.world[f.j("RightLowerArm")].position;
+    const Vec3 hand = f.world[f.j("RightHand")].position;
+    const float armLength = 0.28f + 0.25f;
+    EXPECT_NEAR(glm::length(hand - shoulder), armLength, 2e-3f);  // straight arm
+    EXPECT_GT(angleAt(shoulder, elbow, hand), 178.0f);
+    // Pointing at the target.
+    EXPECT_GT(glm::dot(glm::normalize(hand - shoulder), glm::normalize(f.handTarget(rig, 1) - shoulder)), 0.999f);
+}
+
+TEST(FullBodyIk, ElbowsAndKneesBendTheAnatomicalWay) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    // Hands close in front of the chest: a strongly bent elbow.
+    rig.set(BindPoint::LeftHand, Transform{Vec3{0.1f, 1.25f, 0.25f}, core::kIdentityQuat} * f.settings.offsets.leftHand);
+    rig.set(BindPoint::RightHand, Transform{Vec3{-0.1f, 1.25f, 0.25f}, core::kIdentityQuat} * f.settings.offsets.rightHand);
+    // Crouch: the head 35 cm lower.
+    Transform head = rig[BindPoint::Head].pose;
+    head.position.y -= 0.35f;
+    rig.set(BindPoint::Head, head);
+    f.solve(rig, 0.0);
+    ASSERT_TRUE(finite(f.pose));
+    for (const char* side : {"Left", "Right"}) {
+        const std::string s = side;
+        const Vec3 shoulder = f.world[f.j((s + "UpperArm").c_str())].position;
+        const Vec3 elbow = f.world[f.j((s + "LowerArm").c_str())].position;
+        const Vec3 hand = f.world[f.j((s + "Hand").c_str())].position;
+        EXPECT_LT(angleAt(shoulder, elbow, hand), 120.0f) << side;
+        // The elbow sits off the shoulder-hand line on the natural side: down, back and out.
+        const Vec3 line = glm::normalize(hand - shoulder);
+        const Vec3 off = (elbow - shoulder) - line * glm::dot(elbow - shoulder, line);
+        const float out = s == "Left" ? 1.0f : -1.0f;
+        EXPECT_GT(glm::dot(off, glm::normalize(Vec3{out * 0.45f, -1.0f, -0.35f})), 0.05f) << side;
+        EXPECT_LT(elbow.y, 0.5f * (shoulder.y + hand.y)) << side;
+        const Vec3 hip = f.world[f.j((s + "UpperLeg").c_str())].position;
+        const Vec3 knee = f.world[f.j((s + "LowerLeg").c_str())].position;
+        const Vec3 ankle = f.world[f.j((s + "Foot").c_str())].position;
+        EXPECT_LT(angleAt(hip, knee, ankle), 150.0f) << side;  // the crouch bends the knee
+        const Vec3 legMid = 0.5f * (hip + ankle);
+        EXPECT_GT(knee.z, legMid.z + 0.05f) << side;  // forward, never backwards
+        EXPECT_NEAR(ankle.y, 0.08f, 0.01f) << side;   // feet stay on the floor
+    }
+}
+
+TEST(FullBodyIk, DegenerateInputsNeverProduceNaN) {
+    Fixture f;
+    core::Rig empty;  // every bind missing
+    f.solve(empty, 0.0);
+    EXPECT_TRUE(finite(f.pose));
+    core::Rig rig = f.standing();
+    // Both hands exactly at the shoulder joint (zero reach), head coincident with a hand.
+    rig.set(BindPoint::LeftHand, Transform{f.rest[f.j("LeftUpperArm")].position, core::kIdentityQuat} * f.settings.offsets.leftHand);
+    rig.set(BindPoint::RightHand, rig[BindPoint::LeftHand].pose);
+    rig.set(BindPoint::Head, rig[BindPoint::LeftHand].pose);
+    f.solve(rig, 0.1);
+    EXPECT_TRUE(finite(f.pose));
+    // Head straight down, feet trackers at the hips.
+    rig = f.standing();
+    rig.set(BindPoint::Head, Transform{Vec3{0, 1.6f, 0}, core::quatFromEulerDegrees({90, 0, 0})});
+    rig.set(BindPoint::LeftFoot, Transform{f.rest[f.j("Hips")].position, core::kIdentityQuat});
+    rig.set(BindPoint::RightFoot, Transform{f.rest[f.j("Hips")].position, core::kIdentityQuat});
+    f.solve(rig, 0.2);
+    EXPECT_TRUE(finite(f.pose));
+    // A zero-length-limb layout is refused at setup instead of dividing by zero later.
+    core::RawLayout raw = core::humanoidRawLayout();
+    raw.name = "flat";
+    for (auto& g : raw.groups)
+        for (auto& joint : g.joints) joint.restOffset = Vec3{0.0f};
+    ik::FullBodySolver degenerate;
+    EXPECT_FALSE(degenerate.setup(core::PoseLayoutBuilder::buildOrError(raw).value(), {}).isOk());
+    // And a layout that is not humanoid-shaped names what is missing.
+    const auto s = degenerate.setup(core::leftArmLayout(), {});
+    ASSERT_FALSE(s.isOk());
+    EXPECT_NE(s.message().find("Hips"), std::string::npos);
+}
+
+TEST(FullBodyIk, DeterministicForTheSameInputs) {
+    Fixture a, b;
+    core::Rig rig = a.standing();
+    for (int frame = 0; frame < 60; ++frame) {
+        const float t = static_cast<float>(frame) / 60.0f;
+        Transform head = rig[BindPoint::Head].pose;
+        head.position.x = 0.3f * std::sin(t * 3.0f);
+        rig.set(BindPoint::Head, head);
+        a.solve(rig, t);
+        b.solve(rig, t);
+    }
+    for (size_t j = 0; j < a.pose.joints.size(); ++j) EXPECT_EQ(a.pose.joints[j], b.pose.joints[j]);
+    EXPECT_EQ(a.pose.anchorPosition, b.pose.anchorPosition);
+}
+
+TEST(FullBodyIk, ZeroHeapAllocationsPerSolve) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    f.solve(rig, 0.0);
+    test::AllocationCounter counter;
+    for (int frame = 1; frame <= 200; ++frame) {
+        Transform head = rig[BindPoint::Head].pose;
+        head.position.z = 0.01f * static_cast<float>(frame);  // walk forward: feet step
+        rig.set(BindPoint::Head, head);
+        f.solver.solve(rig, frame / 90.0, f.pose);
+    }
+    EXPECT_EQ(counter.stop(), 0u);
+    // The counter does count.
+    test::AllocationCounter control;
+    auto* probe = new std::vector<int>(10);
+    const uint64_t counted = control.stop();
+    delete probe;
+    EXPECT_GE(counted, 2u);
+}
+
+TEST(FullBodyIk, CalibrationScalesAShortUserToTheAvatar) {
+    Fixture f;
+    core::Rig user = f.standing();
+    // A user 25 % smaller in every dimension (about the floor point below the head).
+    const Vec3 ground{user[BindPoint::Head].pose.position.x, 0, user[BindPoint::Head].pose.position.z};
+    for (BindPoint p : {BindPoint::Head, BindPoint::LeftHand, BindPoint::RightHand}) {
+        Transform t = user[p].pose;
+        t.position = ground + 0.75f * (t.position - ground);
+        user.set(p, t);
+    }
+    ik::SolverSettings settings;
+    settings.calibration.userEyeHeight = user[BindPoint::Head].pose.position.y;
+    ik::FullBodySolver solver;
+    ASSERT_TRUE(solver.setup(core::humanoidLayout(), settings).isOk());
+    core::Pose pose = core::Pose::rest(core::humanoidLayout());
+    solver.solve(user, 0.0, pose);
+    std::vector<Transform> world(pose.jointCount());
+    core::computeWorldTransforms(pose, world);
+    // The avatar's head is at the avatar's own height, not the user's.
+    EXPECT_NEAR(world[f.j("Head")].position.y, f.rest[f.j("Head")].position.y, 0.01f);
+    // Without calibration the avatar would have to crouch to the user's height.
+    f.solve(user, 0.0);
+    EXPECT_LT(f.world[f.j("Head")].position.y, f.rest[f.j("Head")].position.y - 0.2f);
+    // Calibration from a T-pose measures the eye height and grip span.
+    core::Rig tpose;
+    tpose.set(BindPoint::Head, Transform{{0, 1.5f, 0}, core::kIdentityQuat});
+    tpose.set(BindPoint::LeftHand, Transform{{0.7f, 1.3f, 0}, core::kIdentityQuat});
+    tpose.set(BindPoint::RightHand, Transform{{-0.7f, 1.3f, 0}, core::kIdentityQuat});
+    const ik::Calibration c = ik::FullBodySolver::calibrateFromTPose(tpose);
+    EXPECT_FLOAT_EQ(c.userEyeHeight, 1.5f);
+    EXPECT_FLOAT_EQ(c.userGripSpan, 1.4f);
+}
+
+TEST(FullBodyIk, ProceduralFeetStayPlantedThenStepAfterTheBody) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    f.solve(rig, 0.0);
+    const Vec3 leftStart = f.world[f.j("LeftFoot")].position;
+    // A small sway: the feet stay exactly where they are.
+    Transform head = rig[BindPoint::Head].pose;
+    head.position.x += 0.08f;
+    rig.set(BindPoint::Head, head);
+    f.solve(rig, 0.1);
+    EXPECT_LT(glm::length(f.world[f.j("LeftFoot")].position - leftStart), 1e-3f);
+    // Walk 1 m forward over 2 s: the feet follow by stepping.
+    for (int frame = 1; frame <= 180; ++frame) {
+        Transform h = rig[BindPoint::Head].pose;
+        h.position.z = std::min(1.0f, frame / 120.0f);
+        rig.set(BindPoint::Head, h);
+        f.solve(rig, 0.1 + frame / 90.0);
+    }
+    const float hipsZ = f.world[f.j("Hips")].position.z;
+    EXPECT_NEAR(f.world[f.j("LeftFoot")].position.z, hipsZ, 0.1f);
+    EXPECT_NEAR(f.world[f.j("RightFoot")].position.z, hipsZ, 0.1f);
+    EXPECT_NEAR(f.world[f.j("LeftFoot")].position.y, 0.08f, 0.01f);
+}
+
+TEST(FullBodyIk, LostHandHoldsThenBlendsToTheSide) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    rig.set(BindPoint::RightHand, Transform{Vec3{-0.2f, 1.4f, 0.4f}, core::kIdentityQuat} * f.settings.offsets.rightHand);
+    f.solve(rig, 0.0);
+    const Vec3 reached = f.world[f.j("RightHand")].position;
+    rig[BindPoint::RightHand].positionValid = rig[BindPoint::RightHand].tracked = false;
+    f.solve(rig, 0.3);  // within the hold time: unchanged
+    EXPECT_LT(glm::length(f.world[f.j("RightHand")].position - reached), 1e-3f);
+    f.solve(rig, 2.0);  // long lost: the arm hangs at the side
+    const Vec3 hand = f.world[f.j("RightHand")].position;
+    const Vec3 shoulder = f.world[f.j("RightUpperArm")].position;
+    EXPECT_LT(hand.y, shoulder.y - 0.4f);
+    EXPECT_TRUE(finite(f.pose));
+}
+
+TEST(FullBodyIk, FootTrackersPlaceTheFeet) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    const Transform leftFoot{Vec3{0.25f, 0.12f, 0.3f}, core::quatFromEulerDegrees({0, 20, 0})};
+    rig.set(BindPoint::LeftFoot, leftFoot);
+    rig.set(BindPoint::RightFoot, Transform{Vec3{-0.1f, 0.08f, -0.1f}, core::kIdentityQuat});
+    f.solve(rig, 0.0);
+    EXPECT_LT(glm::length(f.world[f.j("LeftFoot")].position - leftFoot.position), 1e-3f);
+    EXPECT_LT(core::angleBetween(f.world[f.j("LeftFoot")].rotation, leftFoot.rotation), 1e-3f);
+}

@@ -41,7 +41,7 @@ add_test(NAME cli_default_experiment_writes_csv
 
 if(POSESYNTH_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
-  add_executable(posesynth_bench bench/bench_core.cpp)
-  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::core benchmark::benchmark posesynth_warnings)
+  add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
+  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()

@@ -45,3 +45,20 @@ if(POSESYNTH_BENCHMARKS)
   target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# IK accuracy against motion capture (tests/ik_bench): BVH -> humanoid mapping, device poses and
+# metrics (posesynth_ik_eval), the bench tool posesynth_ik_accuracy, and the mapping's unit tests.
+# Guarded: runtime/ik may not be part of the build yet.
+if(TARGET posesynth::ik)
+  add_library(posesynth_ik_eval STATIC ik_bench/mocap_eval.cpp)
+  target_include_directories(posesynth_ik_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/ik_bench)
+  target_link_libraries(posesynth_ik_eval PUBLIC posesynth::avatars posesynth::core posesynth::ik PRIVATE posesynth_warnings)
+
+  add_executable(posesynth_ik_accuracy ik_bench/main.cpp)
+  target_link_libraries(posesynth_ik_accuracy PRIVATE posesynth_ik_eval posesynth_warnings)
+  set_target_properties(posesynth_ik_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+  add_executable(posesynth_ik_eval_tests unit/ik/test_bvh_mapping.cpp)
+  target_link_libraries(posesynth_ik_eval_tests PRIVATE posesynth_ik_eval GTest::gtest_main posesynth_warnings)
+  gtest_discover_tests(posesynth_ik_eval_tests DISCOVERY_TIMEOUT 60)
+endif()

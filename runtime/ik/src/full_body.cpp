@@ -15,6 +15,8 @@ using core::Vec3;
 namespace {
 
 constexpr float kPi = std::numbers::pi_v<float>;
+// How far below its estimate the pelvis may drop so that the legs reach planted feet.
+constexpr float kMaxPelvisDrop = 0.1f;
 
 // The shortest rotation taking unit vector u to unit vector v.
 Quat rotationBetween(const Vec3& u, const Vec3& v) {
@@ -112,7 +114,8 @@ core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings&
                         glm::length(world_[hand_[s]].position - world_[lowerArm_[s]].position);
         legLength_[s] = glm::length(world_[lowerLeg_[s]].position - world_[upperLeg_[s]].position) +
                         glm::length(world_[foot_[s]].position - world_[lowerLeg_[s]].position);
-        footSide_[s] = world_[foot_[s]].position - world_[hips_].position;
+        // Procedural stance: each foot below its hip joint (a rest pose may splay the legs).
+        footSide_[s] = world_[upperLeg_[s]].position - world_[hips_].position;
         footSide_[s].y = 0.0f;
     }
     ankleHeight_ = world_[foot_[0]].position.y;
@@ -183,44 +186,56 @@ void FullBodySolver::solveTwoBone(const TwoBone& chain, const Vec3& target, cons
 
 void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Vec3 out[2], Quat outRotation[2]) {
     const Quat heading = yawRotation(yaw);
+    Vec3 desired[2];
+    float need[2] = {0.0f, 0.0f};  // how far past its step threshold each foot is (> 1: must step)
     for (int s = 0; s < 2; ++s) {
         FootState& foot = feet_[static_cast<size_t>(s)];
-        Vec3 desired = hips.position + heading * footSide_[s];
-        desired.y = ankleHeight_;
+        desired[s] = hips.position + heading * footSide_[s];
+        desired[s].y = ankleHeight_;
         if (!foot.initialised) {
-            foot.planted = desired;
+            foot.planted = desired[s];
             foot.plantedRotation = heading;
             foot.initialised = true;
         }
-        if (foot.stepStart >= 0.0) {
-            const float u = static_cast<float>((time - foot.stepStart) / settings_.stepSeconds);
-            if (u >= 1.0f) {
-                foot.planted = foot.to;
-                foot.plantedRotation = foot.toRotation;
-                foot.stepStart = -1.0;
-            } else {
-                Vec3 p = foot.from + std::max(0.0f, u) * (foot.to - foot.from);
-                p.y += 0.06f * std::sin(kPi * std::max(0.0f, u));
-                out[s] = p;
-                outRotation[s] = core::slerpShortest(foot.fromRotation, foot.toRotation, std::max(0.0f, u));
-                continue;
-            }
+        if (foot.stepStart >= 0.0 && time - foot.stepStart >= settings_.stepSeconds) {  // step done
+            foot.planted = foot.to;
+            foot.plantedRotation = foot.toRotation;
+            foot.stepStart = -1.0;
         }
-        Vec3 offset = desired - foot.planted;
+        if (foot.stepStart >= 0.0) continue;
+        Vec3 offset = desired[s] - foot.planted;
         offset.y = 0.0f;
         const float turned = std::abs(wrapAngle(yawOf(foot.plantedRotation) - yaw));
-        const FootState& other = feet_[static_cast<size_t>(1 - s)];
-        const bool otherStepping = other.stepStart >= 0.0;
-        if (!otherStepping && (glm::length(offset) > settings_.stepDistance ||
-                               turned > glm::radians(settings_.stepAngleDegrees))) {
-            foot.from = foot.planted;
-            foot.fromRotation = foot.plantedRotation;
-            foot.to = desired;
-            foot.toRotation = heading;
-            foot.stepStart = time;
+        // A foot the leg cannot reach even with the pelvis lowered as far as solve() allows
+        // (kMaxPelvisDrop) must step whatever the thresholds say.
+        const Vec3 hip = hips.position + hips.rotation * layout_->restOffset(upperLeg_[s]) - Vec3{0, kMaxPelvisDrop, 0};
+        const float stretch = glm::length(hip - foot.planted) / (0.999f * legLength_[s]);
+        need[s] = std::max({glm::length(offset) / settings_.stepDistance,
+                            turned / glm::radians(settings_.stepAngleDegrees), stretch});
+    }
+    // One foot steps at a time: the one that needs it most.
+    const bool stepping = feet_[0].stepStart >= 0.0 || feet_[1].stepStart >= 0.0;
+    const int candidate = need[0] >= need[1] ? 0 : 1;
+    if (!stepping && need[candidate] > 1.0f) {
+        FootState& foot = feet_[static_cast<size_t>(candidate)];
+        foot.from = foot.planted;
+        foot.fromRotation = foot.plantedRotation;
+        foot.to = desired[candidate];
+        foot.toRotation = heading;
+        foot.stepStart = time;
+    }
+    for (int s = 0; s < 2; ++s) {
+        const FootState& foot = feet_[static_cast<size_t>(s)];
+        if (foot.stepStart >= 0.0) {
+            const float u = std::clamp(static_cast<float>((time - foot.stepStart) / settings_.stepSeconds), 0.0f, 1.0f);
+            Vec3 p = foot.from + u * (foot.to - foot.from);
+            p.y += 0.06f * std::sin(kPi * u);
+            out[s] = p;
+            outRotation[s] = core::slerpShortest(foot.fromRotation, foot.toRotation, u);
+        } else {
+            out[s] = foot.planted;
+            outRotation[s] = foot.plantedRotation;
         }
-        out[s] = foot.planted;
-        outRotation[s] = foot.plantedRotation;
     }
 }
 
@@ -272,11 +287,17 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     } else {
         yaw = yawOf(headTarget.rotation);
         const Quat heading = yawRotation(yaw);
-        hipsTarget.position = headTarget.position + heading * headToHipsRest_;
+        // Looking down usually means bending over: the spine leans forward by half the head's
+        // pitch (at most 60 degrees), which puts the pelvis behind the head instead of below it.
+        const Vec3 forward = headTarget.rotation * Vec3{0, 0, 1};
+        const float pitchDown = std::asin(std::clamp(-forward.y, -1.0f, 1.0f));
+        const float lean = std::clamp(0.5f * pitchDown, 0.0f, glm::radians(60.0f));
+        hipsTarget.position = headTarget.position + heading * (core::quatFromAxisAngle({1, 0, 0}, lean) * headToHipsRest_);
         hipsTarget.position.y = std::max(hipsTarget.position.y, 0.35f * hipsHeight_);
         hipsTarget.rotation = heading;
     }
     const Quat heading = yawRotation(yaw);
+    const float estimatedHipsY = hipsTarget.position.y;
     // Feet targets: trackers, or procedural feet planted below the pelvis.
     Vec3 footPos[2];
     Quat footRot[2];
@@ -306,6 +327,8 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
             if (d.x * d.x + d.y * d.y + d.z * d.z > reach * reach && horizontal2 < reach * reach)
                 hipsTarget.position.y -= d.y - std::sqrt(reach * reach - horizontal2);
         }
+        // Bounded: an unreachable foot steps (placeFeet) rather than dragging the body down.
+        hipsTarget.position.y = std::max(hipsTarget.position.y, estimatedHipsY - kMaxPelvisDrop);
     }
     out.anchorPosition = Vec3{hipsTarget.position.x, 0.0f, hipsTarget.position.z};
     out.anchorRotation = heading;

@@ -390,7 +390,14 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
             const Quat lift = core::slerpShortest(core::kIdentityQuat, rotationBetween(now, want), amount);
             setWorldRotation(shoulder_[s], lift * world_[shoulder_[s]].rotation, out);
         }
-        Vec3 pole = heading * glm::normalize(Vec3{side * 0.45f, -1.0f, -0.35f});
+        // Elbow pole: where the elbow would be with a straight wrist (the forearm continues the
+        // hand's axis), blended with a natural down-back-out direction for when that is ambiguous.
+        const Vec3 straightWrist = handTarget.position - handTarget.rotation * layout_->restOffset(hand_[s]);
+        const Vec3 natural = heading * glm::normalize(Vec3{side * 0.45f, -1.0f, -0.35f});
+        const Vec3 guess = safeNormalize(straightWrist - shoulderPos, natural);
+        // Joint limit: an elbow never points up, forward and inward at once; such a guess (a
+        // twisted wrist) is ignored.
+        Vec3 pole = glm::dot(guess, natural) < -0.2f ? natural : guess + 0.3f * natural;
         Transform elbowTracker;
         float elbowFallback = 1.0f;
         if (available(s == 0 ? BindPoint::LeftElbow : BindPoint::RightElbow, elbowTracker, elbowFallback) &&

@@ -10,6 +10,7 @@ PACKAGES=(
   libcli11-dev
   libgtest-dev libgmock-dev
   libbenchmark-dev
+  assimp-testmodels   # CMU motion-capture clips: IK accuracy benchmark and BVH tests
 )
 
 missing=()

@@ -16,7 +16,7 @@ namespace {
 
 constexpr float kPi = std::numbers::pi_v<float>;
 // How far below its estimate the pelvis may drop so that the legs reach planted feet.
-constexpr float kMaxPelvisDrop = 0.1f;
+constexpr float kMaxPelvisDrop = 0.03f;
 
 // The shortest rotation taking unit vector u to unit vector v.
 Quat rotationBetween(const Vec3& u, const Vec3& v) {

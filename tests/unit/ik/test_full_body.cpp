@@ -251,9 +251,11 @@ TEST(FullBodyIk, ProceduralFeetStayPlantedThenStepAfterTheBody) {
         rig.set(BindPoint::Head, h);
         f.solve(rig, 0.1 + frame / 90.0);
     }
+    // Each foot ends within one step threshold of its stance below the hips, far from the start.
     const float hipsZ = f.world[f.j("Hips")].position.z;
-    EXPECT_NEAR(f.world[f.j("LeftFoot")].position.z, hipsZ, 0.1f);
-    EXPECT_NEAR(f.world[f.j("RightFoot")].position.z, hipsZ, 0.1f);
+    EXPECT_NEAR(f.world[f.j("LeftFoot")].position.z, hipsZ, f.settings.stepDistance);
+    EXPECT_NEAR(f.world[f.j("RightFoot")].position.z, hipsZ, f.settings.stepDistance);
+    EXPECT_GT(f.world[f.j("LeftFoot")].position.z - leftStart.z, 0.6f);
     EXPECT_NEAR(f.world[f.j("LeftFoot")].position.y, 0.08f, 0.01f);
 }
 
@@ -276,7 +278,7 @@ TEST(FullBodyIk, LostHandHoldsThenBlendsToTheSide) {
 TEST(FullBodyIk, FootTrackersPlaceTheFeet) {
     Fixture f;
     core::Rig rig = f.standing();
-    const Transform leftFoot{Vec3{0.25f, 0.12f, 0.3f}, core::quatFromEulerDegrees({0, 20, 0})};
+    const Transform leftFoot{Vec3{0.15f, 0.15f, 0.2f}, core::quatFromEulerDegrees({0, 20, 0})};  // within reach
     rig.set(BindPoint::LeftFoot, leftFoot);
     rig.set(BindPoint::RightFoot, Transform{Vec3{-0.1f, 0.08f, -0.1f}, core::kIdentityQuat});
     f.solve(rig, 0.0);

@@ -33,13 +33,23 @@ core::Rig movingRig(int frame, bool sixPoint) {
 
 void BM_FullBodySolve(benchmark::State& state) {
     const bool sixPoint = state.range(0) == 6;
+    const bool handTracking = state.range(1) != 0;
     ik::FullBodySolver solver;
     if (auto s = solver.setup(core::humanoidLayout(), {}); !s) {
         state.SkipWithError(s.message().c_str());
         return;
     }
     std::vector<core::Rig> rigs;
-    for (int f = 0; f < 900; ++f) rigs.push_back(movingRig(f, sixPoint));
+    for (int f = 0; f < 900; ++f) {
+        rigs.push_back(movingRig(f, sixPoint));
+        if (handTracking)  // a loosely curled hand: joints spaced along each finger
+            for (auto& hand : rigs.back().hands) {
+                hand.valid = true;
+                for (size_t j = 0; j < hand.joints.size(); ++j)
+                    hand.joints[j].position = core::Vec3{0.02f * static_cast<float>(j % 5), -0.01f * static_cast<float>(j % 5),
+                                                         0.015f * static_cast<float>(j / 5)};
+            }
+    }
     core::Pose pose = core::Pose::rest(core::humanoidLayout());
     size_t frame = 0;
     double time = 0.0;
@@ -54,6 +64,6 @@ void BM_FullBodySolve(benchmark::State& state) {
     }
     state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_FullBodySolve)->Arg(3)->Arg(6)->ArgName("points");
+BENCHMARK(BM_FullBodySolve)->Args({3, 0})->Args({6, 0})->Args({3, 1})->ArgNames({"points", "hands"});
 
 }  // namespace

@@ -252,6 +252,9 @@ void Graph::setRig(size_t i, const Rig& value) {
         }
         if (!p.positionValid) p.pose.position = Vec3{0.0f};
     }
+    for (HandJoints& hand : rig.hands)
+        for (const Transform& j : hand.joints)
+            if (!isFinite(j.position) || !isFinite(j.rotation)) hand.valid = false;
     if (!std::isfinite(rig.sampleTime)) rig.sampleTime = 0.0;
 }
 

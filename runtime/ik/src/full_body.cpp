@@ -239,6 +239,40 @@ void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Ve
     }
 }
 
+void FullBodySolver::retargetHand(int side, const core::HandJoints& hand, core::Pose& out) {
+    // XR_EXT_hand_tracking indices of each finger's chain; our four joints per finger are the
+    // first four of these, each aimed along the tracked bone toward the next.
+    static constexpr uint32_t kChains[5][5] = {{2, 3, 4, 5, 5},       // thumb: metacarpal..tip
+                                               {7, 8, 9, 10, 10},     // index: proximal..tip
+                                               {12, 13, 14, 15, 15},  // middle
+                                               {17, 18, 19, 20, 20},  // ring
+                                               {22, 23, 24, 25, 25}}; // little
+    for (int f = 0; f < 5; ++f) {
+        const auto& ours = fingers_[static_cast<size_t>(side * 5 + f)];
+        for (int k = 0; k < 3; ++k) {  // the tip joint has no bone to aim
+            const uint32_t joint = ours[static_cast<size_t>(k)];
+            const uint32_t child = ours[static_cast<size_t>(k + 1)];
+            const Vec3 from = hand.joints[kChains[f][k]].position;
+            const Vec3 to = hand.joints[kChains[f][k + 1]].position;
+            const Vec3 want = safeNormalize(to - from, Vec3{0.0f});
+            if (glm::dot(want, want) == 0.0f) continue;
+            const Vec3 now = safeNormalize(world_[joint].rotation * layout_->restOffset(child), want);
+            const Quat world = rotationBetween(now, want) * world_[joint].rotation;
+            const Transform& parent = world_[static_cast<size_t>(layout_->parent(joint))];
+            out.joints[joint] = glm::normalize(glm::conjugate(parent.rotation) * world);
+            // Forward kinematics of just this finger's remaining joints (a full pass per joint
+            // would cost 30 passes per frame).
+            for (int m = k; m < 4; ++m) {
+                const uint32_t j = ours[static_cast<size_t>(m)];
+                const Transform& p = world_[static_cast<size_t>(layout_->parent(j))];
+                world_[j].position = p.position + p.rotation * layout_->restOffset(j);
+                world_[j].rotation = p.rotation * out.joints[j];
+            }
+        }
+        out.joints[ours[3]] = core::kIdentityQuat;
+    }
+}
+
 void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     assert(out.layout && out.joints.size() == layout_->jointCount());
     if (time < lastTime_) reset();
@@ -420,10 +454,15 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         setWorldRotation(foot_[s], footRot[s], out);
     }
 
-    // 6. Fingers from controller curl (about the palm's Z axis; sign by side).
+    // 6. Fingers: from tracked hand joints when the hand is tracked, else from controller curl.
+    for (int s = 0; s < 2 && hasFingers_; ++s) {
+        const core::HandJoints& hand = rig.hands[static_cast<size_t>(s)];
+        if (hand.valid) retargetHand(s, hand, out);
+    }
     if (hasFingers_) {
         static constexpr float kCurlDegrees[4] = {55.0f, 80.0f, 60.0f, 0.0f};
         for (int s = 0; s < 2; ++s) {
+            if (rig.hands[static_cast<size_t>(s)].valid) continue;
             const core::ControllerInput& c = rig.controllers[static_cast<size_t>(s)];
             const float side = s == 0 ? -1.0f : 1.0f;
             for (int f = 0; f < 5; ++f) {

@@ -285,3 +285,43 @@ TEST(FullBodyIk, FootTrackersPlaceTheFeet) {
     EXPECT_LT(glm::length(f.world[f.j("LeftFoot")].position - leftFoot.position), 1e-3f);
     EXPECT_LT(core::angleBetween(f.world[f.j("LeftFoot")].rotation, leftFoot.rotation), 1e-3f);
 }
+
+TEST(FullBodyIk, TrackedHandJointsDriveTheFingers) {
+    Fixture f;
+    // A source hand with curled, spread fingers, as XR_EXT_hand_tracking would report it.
+    core::Pose source = core::Pose::rest(core::humanoidLayout());
+    const char* fingers[5] = {"Thumb", "Index", "Middle", "Ring", "Little"};
+    const char* segments[2][4] = {{"Metacarpal", "Proximal", "Distal", "Tip"}, {"Proximal", "Intermediate", "Distal", "Tip"}};
+    for (int fi = 0; fi < 5; ++fi)
+        for (int k = 0; k < 3; ++k) {
+            const std::string name = std::string("Left") + fingers[fi] + segments[fi == 0 ? 0 : 1][k];
+            source.joints[f.j(name.c_str())] = core::quatFromEulerDegrees({5.0f * fi, 10.0f - 5.0f * k, -20.0f - 15.0f * k - 5.0f * fi});
+        }
+    std::vector<Transform> sw(source.jointCount());
+    core::computeWorldTransforms(source, sw);
+    core::Rig rig = f.standing();
+    core::HandJoints& hand = rig.hands[0];
+    hand.valid = true;
+    for (auto& t : hand.joints) t = sw[f.j("LeftHand")];  // palm, wrist, metacarpals: at the hand
+    const int firstXr[5] = {2, 7, 12, 17, 22};
+    for (int fi = 0; fi < 5; ++fi)
+        for (int k = 0; k < 4; ++k) {
+            const std::string name = std::string("Left") + fingers[fi] + segments[fi == 0 ? 0 : 1][k];
+            hand.joints[static_cast<size_t>(firstXr[fi] + k)] = sw[f.j(name.c_str())];
+        }
+    rig.controllers[0].trigger = 1.0f;  // ignored while the hand is tracked
+    f.solve(rig, 0.0);
+    ASSERT_TRUE(finite(f.pose));
+    for (int fi = 0; fi < 5; ++fi)
+        for (int k = 0; k < 3; ++k) {
+            const std::string a = std::string("Left") + fingers[fi] + segments[fi == 0 ? 0 : 1][k];
+            const std::string b = std::string("Left") + fingers[fi] + segments[fi == 0 ? 0 : 1][k + 1];
+            const Vec3 want = glm::normalize(sw[f.j(b.c_str())].position - sw[f.j(a.c_str())].position);
+            const Vec3 got = glm::normalize(f.world[f.j(b.c_str())].position - f.world[f.j(a.c_str())].position);
+            EXPECT_GT(glm::dot(want, got), 0.9999f) << a;
+        }
+    // Without hand tracking the trigger curls the index finger instead.
+    rig.hands[0].valid = false;
+    f.solve(rig, 0.1);
+    EXPECT_GT(core::angleBetween(f.pose.joints[f.j("LeftIndexIntermediate")], core::kIdentityQuat), glm::radians(60.0f));
+}

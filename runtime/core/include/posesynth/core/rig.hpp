@@ -54,10 +54,20 @@ struct ControllerInput {
     bool secondaryButton = false;
 };
 
+// Articulated hand tracking (XR_EXT_hand_tracking): 26 joints per hand in the extension's order:
+// palm, wrist, thumb metacarpal/proximal/distal/tip, then index, middle, ring and little each
+// metacarpal/proximal/intermediate/distal/tip.
+inline constexpr size_t kHandJointCount = 26;
+struct HandJoints {
+    bool valid = false;  // every joint's position is valid this frame
+    std::array<Transform, kHandJointCount> joints{};
+};
+
 struct Rig {
     double sampleTime = 0.0;  // the time the poses are for (predicted display time)
     std::array<TrackedPose, kBindPointCount> points{};
     std::array<ControllerInput, 2> controllers{};  // 0 left, 1 right
+    std::array<HandJoints, 2> hands{};             // 0 left, 1 right
 
     TrackedPose& operator[](BindPoint p) { return points[static_cast<size_t>(p)]; }
     const TrackedPose& operator[](BindPoint p) const { return points[static_cast<size_t>(p)]; }

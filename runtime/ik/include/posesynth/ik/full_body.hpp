@@ -12,7 +12,8 @@
 //     orientation from the controller;
 //  5. legs: two-bone IK to the foot trackers with the knee toward the foot's forward direction, or
 //     procedural feet that stay planted and step when the pelvis moves or turns away from them;
-//  6. fingers from trigger (index) and grip (middle, ring, little) curl.
+//  6. fingers from tracked hand joints (XR_EXT_hand_tracking: each finger joint aimed along the
+//     tracked bone), else from trigger (index) and grip (middle, ring, little) curl.
 // Elbows and knees bend only the anatomical way (the target distance is clamped to the reachable
 // range and the middle joint is placed on the pole side). Missing binds hold the last solution,
 // then blend to a rest arm or a procedural stance. Deterministic; allocates nothing per solve.
@@ -74,6 +75,7 @@ private:
     void computeWorld(const core::Pose& pose);
     void solveTwoBone(const TwoBone& chain, const core::Vec3& target, const core::Vec3& pole, core::Pose& pose);
     void setWorldRotation(uint32_t joint, const core::Quat& world, core::Pose& pose);
+    void retargetHand(int side, const core::HandJoints& hand, core::Pose& out);
     void placeFeet(const core::Transform& hips, float yaw, double time, core::Vec3 out[2], core::Quat outRot[2]);
 
     core::LayoutPtr layout_;

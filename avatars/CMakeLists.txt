@@ -1,7 +1,8 @@
-# avatars/: avatar assets on the CPU side. Now: the BVH motion-capture importer.
+# avatars/: avatar assets on the CPU side. Now: the BVH importer and its mapping onto the humanoid.
 # Depends on runtime/core only (no OpenXR/Vulkan).
 add_library(posesynth_avatars STATIC
   src/bvh.cpp
+  src/bvh_humanoid.cpp
 )
 add_library(posesynth::avatars ALIAS posesynth_avatars)
 target_include_directories(posesynth_avatars PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

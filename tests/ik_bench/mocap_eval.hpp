@@ -6,28 +6,11 @@
 // clip's own bones, and (c) per-frame ground-truth joint positions. The solver sees only (a) and
 // (b); its forward-kinematics output is compared with (c).
 //
-// Conventions (all chosen here, printed by the bench tool):
-// - Mapping: the clip's skeleton is matched against known naming schemes (CMU/cgspeed,
-//   Mixamo-like, Biovision/MotionBuilder "Collar" style), each a table of humanoid joint ->
-//   candidate BVH names. A clip maps when the required joints (Hips, Head, arms from the upper
-//   arm down, legs from the upper leg to the foot) are all present and every mapped joint's
-//   mapped humanoid parent is one of its BVH ancestors.
-//   CMU deviates from the name-for-name table in one place: the humanoid Neck is CMU "Neck1",
-//   because CMU "Neck" has a zero offset from "Spine1" (it would make a zero-length
-//   UpperChest->Neck bone and leave the bend point Neck1 unused).
-// - Units: CMU clips use kCmuMetresPerUnit (2.54 cm / 0.45, the cgspeed conversion). Other clips:
-//   the candidate unit (m, cm, mm, inch, CMU) that makes the rest hip height closest to 0.92 m.
-// - Axes: BVH is taken as +Y up. The rest pose's facing (left hip -> right hip and the toe
-//   direction) is snapped to one of four horizontal axes and the whole clip is yawed by a multiple
-//   of 90 degrees so that the performer faces +Z with the left on +X (PoseSynth's convention).
-// - Ground: the clip is shifted vertically so that the lowest foot/toe joint over the whole clip
-//   sits at soleHeight; the layout's hips stand (rest hips height above the lowest rest foot/toe
-//   joint + soleHeight) above the anchor.
-// - Bones: a "bone world transform" is PoseSynth's rest-aligned frame: position = the BVH joint's
-//   world position (metres, yawed, grounded); rotation = Y * R_world * inverse(R_rest_world) *
-//   inverse(Y) (Y = the yaw), which is identity in the BVH rest pose (all channels zero).
-
+// The mapping and calibration live in avatars/ (posesynth/avatars/bvh_humanoid.hpp); this library
+// adds device derivation, the metrics and the plot.
+//
 #include "posesynth/avatars/bvh.hpp"
+#include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/core/pose.hpp"
 #include "posesynth/core/pose_layout.hpp"
 #include "posesynth/core/result.hpp"
@@ -44,84 +27,7 @@
 
 namespace posesynth::ik_eval {
 
-// 2.54 cm / 0.45: the scale of the cgspeed CMU BVH conversion (its units are 0.45 inch).
-inline constexpr float kCmuMetresPerUnit = 0.056444f;
-inline constexpr float kDefaultSoleHeight = 0.02f;  // foot/toe joint centres above the floor
-
-// The humanoid joints a clip can be compared on (humanoid layout names), in layout order.
-std::span<const std::string_view> mappableJointNames();
-
-struct SkeletonMapping {
-    std::string scheme;  // "cmu", "mixamo", "biovision"
-    // For every joint of core::humanoidLayout() (same indices as the calibrated layout): the index
-    // of its BVH counterpart in BvhClip::joints, or -1.
-    std::vector<int> bvhJoint;
-    std::vector<std::string> unmapped;  // mappable humanoid joints without a counterpart (optional ones)
-
-    int bvhJointOf(std::string_view humanoidName) const;
-};
-
-// Maps the clip's skeleton, or says which required joints no scheme could find.
-core::Result<SkeletonMapping> mapSkeleton(const avatars::BvhClip& clip);
-
-// Rest pose (every channel zero) world transforms of the clip's joints, translations in file units
-// times clip.unitsToMetres.
-std::vector<core::Transform> restWorldTransforms(const avatars::BvhClip& clip);
-
-struct UnitsChoice {
-    float metresPerUnit = 1.0f;
-    std::string how;  // e.g. "CMU standard 0.056444 m/unit", "detected: cm (rest hip height 0.92 m)"
-};
-// overrideMetresPerUnit > 0 wins. Ignores clip.unitsToMetres.
-UnitsChoice chooseUnits(const avatars::BvhClip& clip, const SkeletonMapping& mapping,
-                        float overrideMetresPerUnit = 0.0f);
-
-struct Facing {
-    int yawDegrees = 0;                        // 0, 90, 180 or 270: applied about +Y
-    core::Quat yaw{core::kIdentityQuat};       // rotation applied to the whole clip
-    core::Vec3 restForward{0.0f, 0.0f, 1.0f};  // detected rest facing before the yaw (horizontal, unit)
-};
-// From the rest pose: forward = (left hip - right hip) x up, plus the feet's heel->toe direction.
-Facing detectFacing(const avatars::BvhClip& clip, const SkeletonMapping& mapping);
-
-struct PrepareOptions {
-    float metresPerUnit = 0.0f;  // 0: chooseUnits()
-    float soleHeight = kDefaultSoleHeight;
-    size_t maxFrames = 0;  // 0: every frame
-};
-
-struct PreparedClip {
-    std::string name;
-    avatars::BvhClip clip;  // unitsToMetres set
-    SkeletonMapping mapping;
-    UnitsChoice units;
-    Facing facing;
-    float soleHeight = kDefaultSoleHeight;
-    float groundShift = 0.0f;                   // metres added to every y after scaling and yawing
-    core::LayoutPtr layout;                     // humanoid calibrated to the clip's rest pose
-    std::vector<core::Quat> restWorldRotation;  // per BVH joint (identity for BVH rest)
-    size_t frameCount = 0;                      // evaluated frames (maxFrames applied)
-    double frameTime = 0.0;
-    // Layout joints with a BVH counterpart (the ones the metrics use).
-    std::vector<uint32_t> evaluatedJoints;
-    // Bones (parent, child) for the rotation error: child evaluated, parent its nearest evaluated
-    // layout ancestor, rest length >= 1 cm.
-    std::vector<std::pair<uint32_t, uint32_t>> bones;
-};
-
-core::Result<PreparedClip> prepareClip(avatars::BvhClip clip, std::string name, const PrepareOptions& options = {});
-// loadBvhFile + prepareClip; errors name the file.
-core::Result<PreparedClip> loadAndPrepare(const std::string& path, const PrepareOptions& options = {});
-
-// Reusable per-frame buffers (no allocation per frame once sized).
-struct FrameScratch {
-    std::vector<core::Transform> bvhWorld;
-};
-
-// Rest-aligned world transform ("bone world transform") of every layout joint at `frame`; joints
-// without a BVH counterpart get the identity at the origin. out.size() == layout joint count.
-void groundTruthBones(const PreparedClip& prepared, size_t frame, FrameScratch& scratch,
-                      std::span<core::Transform> out);
+using namespace posesynth::avatars;  // the mapping types and functions (bvh_humanoid.hpp)
 
 enum class TrackingMode : uint8_t { ThreePoint = 1, SixPoint = 2 };
 std::string_view modeName(TrackingMode mode);  // "3-point", "6-point"

@@ -55,6 +55,21 @@ float wrapAngle(float a) {
 
 }  // namespace
 
+void devicesFromBones(const core::PoseLayout& layout, std::span<const Transform> bones, const DeviceOffsets& offsets,
+                      bool sixPoint, double sampleTime, core::Rig& rig) {
+    rig = core::Rig{};
+    rig.sampleTime = sampleTime;
+    auto bone = [&](std::string_view name) -> const Transform& { return bones[*layout.findJoint(name)]; };
+    rig.set(BindPoint::Head, bone("Head") * offsets.head);
+    rig.set(BindPoint::LeftHand, bone("LeftHand") * offsets.leftHand);
+    rig.set(BindPoint::RightHand, bone("RightHand") * offsets.rightHand);
+    if (sixPoint) {
+        rig.set(BindPoint::Waist, bone("Hips") * offsets.waist);
+        rig.set(BindPoint::LeftFoot, bone("LeftFoot") * offsets.leftFoot);
+        rig.set(BindPoint::RightFoot, bone("RightFoot") * offsets.rightFoot);
+    }
+}
+
 core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings& settings) {
     if (!layout) return core::Status::error("ik: no layout");
     settings_ = settings;

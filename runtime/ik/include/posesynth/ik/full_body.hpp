@@ -23,6 +23,7 @@
 #include "posesynth/core/rig.hpp"
 
 #include <array>
+#include <span>
 #include <vector>
 
 namespace posesynth::ik {
@@ -55,6 +56,13 @@ struct SolverSettings {
     float stepAngleDegrees = 35.0f; // ... or turns this far from them
     float stepSeconds = 0.25f;      // duration of one step
 };
+
+// What a tracked user's devices would report for a body whose bone world transforms are known
+// (a motion-capture clip, a recorded Pose): the HMD and both grips; with sixPoint also the waist and
+// feet trackers. `bones` is indexed by the joints of `layout`, which must have the humanoid names.
+// Resets `rig` first; every other bind point is left unusable.
+void devicesFromBones(const core::PoseLayout& layout, std::span<const core::Transform> bones,
+                      const DeviceOffsets& offsets, bool sixPoint, double sampleTime, core::Rig& rig);
 
 // Solves one user's body. setup() once (checks the layout, allocates), then solve() per frame.
 class FullBodySolver {

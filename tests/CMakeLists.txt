@@ -21,7 +21,7 @@ add_executable(posesynth_config_tests
   unit/config/test_user_converter.cpp
   unit/config/test_cli.cpp
 )
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 

@@ -3,7 +3,7 @@
 add_library(posesynth_app STATIC src/cli.cpp src/pose_csv.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core PRIVATE CLI11::CLI11 posesynth_warnings)
+target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core PRIVATE posesynth::avatars posesynth::ik CLI11::CLI11 posesynth_warnings)
 target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VERSION}")
 
 add_executable(posesynth src/main.cpp)

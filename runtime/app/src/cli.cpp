@@ -1,7 +1,9 @@
 #include "posesynth/app/cli.hpp"
 
 #include "posesynth/app/pose_csv.hpp"
+#include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
+#include "posesynth/ik/full_body.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -47,6 +49,16 @@ struct EvaluateOptions {
     std::string csv;
     std::string poses;
     bool printOrder = false;
+    std::vector<std::string> rigs;  // USER=FILE.bvh
+    int rigPoints = 3;
+};
+
+// A user rig replayed from a motion-capture clip: the devices the performer would have worn.
+struct ClipRig {
+    size_t rig = 0;
+    avatars::PreparedClip clip;
+    avatars::FrameScratch scratch;
+    std::vector<core::Transform> bones;
 };
 
 int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
@@ -74,6 +86,38 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
             poses.push_back(*i);
         }
     }
+    std::vector<ClipRig> clipRigs;
+    for (const std::string& spec : o.rigs) {
+        const auto eq = spec.find('=');
+        if (eq == std::string::npos || eq == 0 || eq + 1 == spec.size()) {
+            err << "--rig: expected USER=FILE.bvh, got '" << spec << "'\n";
+            return kExitUsage;
+        }
+        const std::string user = spec.substr(0, eq);
+        const auto rig = graph.findRig(user);
+        if (!rig) {
+            std::string users;
+            for (size_t i = 0; i < graph.rigCount(); ++i) users += (users.empty() ? "" : ", ") + graph.rigName(i);
+            err << "--rig: the experiment has no user '" << user << "' (its ik converters read: "
+                << (users.empty() ? std::string("none") : users) << ")\n";
+            return kExitUsage;
+        }
+        auto prepared = avatars::loadAndPrepare(spec.substr(eq + 1));
+        if (!prepared) {
+            err << prepared.message() << '\n';
+            return kExitFailure;
+        }
+        if (prepared->frameCount == 0) {
+            err << spec.substr(eq + 1) << ": the clip has no motion frames\n";
+            return kExitFailure;
+        }
+        ClipRig r{*rig, std::move(prepared.value()), {}, {}};
+        r.bones.resize(r.clip.layout->jointCount());
+        out << "user " << user << " replays " << r.clip.name << " (" << r.clip.frameCount << " frames, " << o.rigPoints
+            << "-point; " << r.clip.units.how << ")\n";
+        clipRigs.push_back(std::move(r));
+    }
+
     std::string csvPath = o.csv;
     if (csvPath.empty()) csvPath = "out/" + std::filesystem::path(o.file).stem().string() + ".csv";
     std::error_code ec;
@@ -90,6 +134,14 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     micros.reserve(static_cast<size_t>(frames));
     for (int64_t f = 0; f < frames; ++f) {
         const core::EvalContext context{static_cast<double>(f) / rate, static_cast<uint64_t>(f)};
+        for (ClipRig& r : clipRigs) {  // the clip's frame at this time; its last frame once it ends
+            const auto frame = std::min(r.clip.frameCount - 1,
+                                        static_cast<size_t>(context.timeSeconds / r.clip.frameTime));
+            avatars::groundTruthBones(r.clip, frame, r.scratch, r.bones);
+            core::Rig rig;
+            ik::devicesFromBones(*r.clip.layout, r.bones, ik::DeviceOffsets{}, o.rigPoints == 6, context.timeSeconds, rig);
+            graph.setRig(r.rig, rig);
+        }
         const auto t0 = std::chrono::steady_clock::now();
         graph.evaluate(context);
         const auto t1 = std::chrono::steady_clock::now();
@@ -185,6 +237,10 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     evalCmd->add_option("--csv", eval.csv, "output CSV (default out/<experiment>.csv)");
     evalCmd->add_option("--poses", eval.poses, "comma-separated Poses to record (default all)");
     evalCmd->add_flag("--print-order", eval.printOrder, "print the converter evaluation order first");
+    evalCmd->add_option("--rig", eval.rigs,
+                        "USER=FILE.bvh: drive a user's rig (read by ik converters) from a motion-capture clip; repeatable");
+    evalCmd->add_option("--rig-points", eval.rigPoints, "devices derived from the clip: 3 (HMD, hands) or 6 (+ waist, feet)")
+        ->check(CLI::IsMember({3, 6}));
 
     auto* convCmd = app.add_subcommand("converters", "list the converter types experiment files can use");
     bool layoutJoints = false;

@@ -1,11 +1,16 @@
 // The posesynth command line, driven in-process: exit codes, messages, the CSV it writes.
 #include "posesynth/app/cli.hpp"
+#include "posesynth/avatars/bvh_humanoid.hpp"
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
 #include <sstream>
+#include <vector>
+
+#include <glm/geometric.hpp>
 
 namespace {
 
@@ -114,4 +119,48 @@ TEST(Cli, ConvertersAndLayoutsAreListed) {
     EXPECT_EQ(layouts.code, 0);
     EXPECT_NE(layouts.out.find("humanoid (65 joints)"), std::string::npos);
     EXPECT_NE(layouts.out.find("64 RightToesEnd (parent RightToes)"), std::string::npos) << layouts.out;
+}
+
+TEST(Cli, EvaluateReplaysAMotionCaptureClipThroughTheIk) {
+    const std::string clipPath = "/usr/share/assimp/models/BVH/01_01.bvh";
+    if (!std::filesystem::exists(clipPath)) GTEST_SKIP() << clipPath << " not installed (assimp-testmodels)";
+    const auto csv = (std::filesystem::temp_directory_path() / "posesynth_cli_rig.csv").string();
+    const CliRun r = cli({"evaluate", kExamples + "tracked_mirror.toml", "--frames", "180", "--rate", "90", "--poses",
+                          "body", "--csv", csv, "--rig", "A=" + clipPath});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("user A replays"), std::string::npos) << r.out;
+    // Independently: where the clip's head is at each evaluated time.
+    auto prepared = posesynth::avatars::loadAndPrepare(clipPath);
+    ASSERT_TRUE(prepared.isOk()) << prepared.message();
+    posesynth::avatars::FrameScratch scratch;
+    std::vector<posesynth::core::Transform> bones(prepared->layout->jointCount());
+    const size_t head = *prepared->layout->findJoint("Head");
+    std::ifstream in(csv);
+    std::string line;
+    std::getline(in, line);
+    int compared = 0;
+    float worst = 0.0f;
+    while (std::getline(in, line)) {
+        if (line.find(",body,Head,") == std::string::npos) continue;
+        std::vector<std::string> cells;
+        std::stringstream row(line);
+        for (std::string cell; std::getline(row, cell, ',');) cells.push_back(cell);
+        ASSERT_EQ(cells.size(), 11u);
+        const double t = std::stod(cells[1]);
+        const auto frame = std::min(prepared->frameCount - 1, static_cast<size_t>(t / prepared->frameTime));
+        posesynth::avatars::groundTruthBones(prepared.value(), frame, scratch, bones);
+        const posesynth::core::Vec3 p{std::stof(cells[8]), std::stof(cells[9]), std::stof(cells[10])};
+        worst = std::max(worst, glm::length(p - bones[head].position));
+        ++compared;
+    }
+    EXPECT_EQ(compared, 180);
+    EXPECT_LT(worst, 0.05f);  // the IK's head follows the performer's head within 5 cm every frame
+    const CliRun bad = cli({"evaluate", kExamples + "tracked_mirror.toml", "--frames", "2", "--csv", csv, "--rig",
+                            "nobody=" + clipPath});
+    EXPECT_EQ(bad.code, 2);
+    EXPECT_NE(bad.err.find("no user 'nobody'"), std::string::npos);
+    const CliRun missing = cli({"evaluate", kExamples + "tracked_mirror.toml", "--frames", "2", "--csv", csv, "--rig",
+                                "A=/nonexistent.bvh"});
+    EXPECT_EQ(missing.code, 1);
+    EXPECT_NE(missing.err.find("/nonexistent.bvh"), std::string::npos);
 }

@@ -143,6 +143,8 @@ core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings&
 void FullBodySolver::reset() {
     memory_ = {};
     feet_ = {};
+    hipsVelocity_ = Vec3{0.0f};
+    havePreviousHips_ = false;
     lastTime_ = -1e30;
 }
 
@@ -205,7 +207,9 @@ void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Ve
     float need[2] = {0.0f, 0.0f};  // how far past its step threshold each foot is (> 1: must step)
     for (int s = 0; s < 2; ++s) {
         FootState& foot = feet_[static_cast<size_t>(s)];
-        desired[s] = hips.position + heading * footSide_[s];
+        // Step to where the pelvis will be half a step from now, so a walking body does not leave
+        // its feet behind.
+        desired[s] = hips.position + heading * footSide_[s] + hipsVelocity_ * (0.5f * settings_.stepSeconds);
         desired[s].y = ankleHeight_;
         if (!foot.initialised) {
             foot.planted = desired[s];
@@ -291,6 +295,7 @@ void FullBodySolver::retargetHand(int side, const core::HandJoints& hand, core::
 void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     assert(out.layout && out.joints.size() == layout_->jointCount());
     if (time < lastTime_) reset();
+    const double dt = time - lastTime_;
     lastTime_ = time;
 
     // 1. What is tracked now, or held from a short while ago.
@@ -363,6 +368,14 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         }
         feet_ = {};  // procedural feet restart from wherever the body is when trackers drop
     } else {
+        if (havePreviousHips_ && dt > 1e-4 && dt < 0.5) {
+            Vec3 v = (hipsTarget.position - previousHips_) / static_cast<float>(dt);
+            v.y = 0.0f;
+            const float a = std::min(1.0f, static_cast<float>(dt) / 0.1f);  // ~0.1 s smoothing
+            hipsVelocity_ += a * (v - hipsVelocity_);
+        }
+        previousHips_ = hipsTarget.position;
+        havePreviousHips_ = true;
         placeFeet(hipsTarget, yaw, time, footPos, footRot);
     }
     // Without a waist tracker the pelvis is only an estimate: lower it until both legs reach their

@@ -119,6 +119,9 @@ private:
         bool initialised = false;
     };
     std::array<FootState, 2> feet_{};
+    core::Vec3 previousHips_{0.0f};
+    core::Vec3 hipsVelocity_{0.0f};  // horizontal, smoothed
+    bool havePreviousHips_ = false;
     core::Pose rest_;
 };
 

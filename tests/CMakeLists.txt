@@ -58,7 +58,7 @@ if(TARGET posesynth::ik)
   target_link_libraries(posesynth_ik_accuracy PRIVATE posesynth_ik_eval posesynth_warnings)
   set_target_properties(posesynth_ik_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
-  add_executable(posesynth_ik_eval_tests unit/ik/test_bvh_mapping.cpp)
+  add_executable(posesynth_ik_eval_tests unit/ik/test_bvh_mapping.cpp unit/ik/test_ik_accuracy.cpp)
   target_link_libraries(posesynth_ik_eval_tests PRIVATE posesynth_ik_eval GTest::gtest_main posesynth_warnings)
   gtest_discover_tests(posesynth_ik_eval_tests DISCOVERY_TIMEOUT 60)
 endif()

@@ -63,6 +63,18 @@ void addSided(Scheme& scheme, const std::string& humanoidSuffix, const std::vect
     scheme.candidates["Right" + humanoidSuffix] = sided(patterns, false);
 }
 
+// CMU and Mixamo name their limbs alike: LeftShoulder, LeftArm, LeftForeArm, LeftUpLeg, ...
+void addCmuStyleLimbs(Scheme& s) {
+    addSided(s, "Shoulder", {"%Shoulder"});
+    addSided(s, "UpperArm", {"%Arm"});
+    addSided(s, "LowerArm", {"%ForeArm"});
+    addSided(s, "Hand", {"%Hand"});
+    addSided(s, "UpperLeg", {"%UpLeg"});
+    addSided(s, "LowerLeg", {"%Leg"});
+    addSided(s, "Foot", {"%Foot"});
+    addSided(s, "Toes", {"%ToeBase", "%Toe"});
+}
+
 const std::vector<Scheme>& schemes() {
     static const std::vector<Scheme> all = [] {
         std::vector<Scheme> list;
@@ -74,16 +86,9 @@ const std::vector<Scheme>& schemes() {
             s.candidates["Spine"] = {"LowerBack"};
             s.candidates["Chest"] = {"Spine"};
             s.candidates["UpperChest"] = {"Spine1"};
-            s.candidates["Neck"] = {"Neck1", "Neck"};  // see mocap_eval.hpp
+            s.candidates["Neck"] = {"Neck1", "Neck"};  // see bvh_humanoid.hpp
             s.candidates["Head"] = {"Head"};
-            addSided(s, "Shoulder", {"%Shoulder"});
-            addSided(s, "UpperArm", {"%Arm"});
-            addSided(s, "LowerArm", {"%ForeArm"});
-            addSided(s, "Hand", {"%Hand"});
-            addSided(s, "UpperLeg", {"%UpLeg"});
-            addSided(s, "LowerLeg", {"%Leg"});
-            addSided(s, "Foot", {"%Foot"});
-            addSided(s, "Toes", {"%ToeBase", "%Toe"});
+            addCmuStyleLimbs(s);
             list.push_back(std::move(s));
         }
         {
@@ -95,14 +100,7 @@ const std::vector<Scheme>& schemes() {
             s.candidates["UpperChest"] = {"Spine2"};
             s.candidates["Neck"] = {"Neck"};
             s.candidates["Head"] = {"Head"};
-            addSided(s, "Shoulder", {"%Shoulder"});
-            addSided(s, "UpperArm", {"%Arm"});
-            addSided(s, "LowerArm", {"%ForeArm"});
-            addSided(s, "Hand", {"%Hand"});
-            addSided(s, "UpperLeg", {"%UpLeg"});
-            addSided(s, "LowerLeg", {"%Leg"});
-            addSided(s, "Foot", {"%Foot"});
-            addSided(s, "Toes", {"%ToeBase", "%Toe"});
+            addCmuStyleLimbs(s);
             list.push_back(std::move(s));
         }
         {

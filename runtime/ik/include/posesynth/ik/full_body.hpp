@@ -76,7 +76,6 @@ public:
     const SolverSettings& settings() const { return settings_; }
 
 private:
-    struct Joints;  // indices of the named joints
     struct TwoBone {
         uint32_t root = 0, mid = 0, end = 0;
     };

@@ -471,7 +471,8 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
 
     // 5. Legs.
     for (int s = 0; s < 2; ++s) {
-        Vec3 pole = footRot[s] * Vec3{0.0f, 0.0f, 1.0f};
+        // Knees point between where the foot and the pelvis face.
+        Vec3 pole = footRot[s] * Vec3{0.0f, 0.0f, 1.0f} + hipsTarget.rotation * Vec3{0.0f, 0.0f, 1.0f};
         pole.y = 0.0f;
         pole = safeNormalize(pole, heading * Vec3{0, 0, 1});
         Transform kneeTracker;

@@ -68,14 +68,23 @@ void BM_Mix(benchmark::State& state) {
     for (const core::Pose& p : inputs) ptrs.push_back(&p);
     core::Pose output = core::Pose::rest(core::humanoidLayout());
     const core::EvalContext context{};
+    // range(1) = 1: a weight of every group changes every frame (a cross-fade), so the mixer
+    // rebuilds its slerp tables each time; 0: weights stay (the usual case).
+    const bool changing = state.range(1) != 0;
+    float phase = 0.0f;
     for (auto _ : state) {
+        if (changing) {
+            phase += 0.001f;
+            for (size_t g = 0; g < core::humanoidLayout()->groupCount(); ++g)
+                mixer.setWeightAt(n - 1, g, 0.5f + 0.4f * std::sin(phase + static_cast<float>(g)));
+        }
         mixer.run(context, ptrs, output);
         benchmark::DoNotOptimize(output.joints.data());
         benchmark::ClobberMemory();
     }
     state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_Mix)->Arg(2)->Arg(4)->Arg(8);
+BENCHMARK(BM_Mix)->Args({2, 0})->Args({4, 0})->Args({8, 0})->Args({2, 1})->ArgNames({"inputs", "changing_weights"});
 
 void BM_ForwardKinematics(benchmark::State& state) {
     std::mt19937 rng(7);

@@ -85,6 +85,7 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
     rootGroup_ = outputLayout_->groupOf(0);
     const size_t n = context.inputLayouts.size();
     weights_.assign(n * groupCount_, 1.0f);
+    tables_.assign(n * groupCount_, SlerpTable::make(0.0f));
     sourceFirst_.assign(n * groupCount_, -1);
 
     anchorInput_ = -1;
@@ -149,7 +150,10 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
             if (accumulated == 0.0f) {
                 for (uint32_t k = 0; k < count; ++k) dst[k] = src[k];
             } else {
-                const SlerpTable table = SlerpTable::make(w / (accumulated + w));
+                // Weights rarely change between frames: rebuild a (group, input) table only then.
+                const float t = w / (accumulated + w);
+                SlerpTable& table = tables_[i * groupCount_ + g];
+                if (table.t != t) table = SlerpTable::make(t);
                 for (uint32_t k = 0; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], table);
             }
             accumulated += w;

@@ -81,6 +81,7 @@ private:
     int anchorInput_ = -1;
     std::vector<float> weights_;          // [input * groupCount + group]
     std::vector<int32_t> sourceFirst_;    // first joint of the matching input group, or -1
+    std::vector<SlerpTable> tables_;      // [input * groupCount + group], rebuilt when t changes
 };
 
 }  // namespace posesynth::core

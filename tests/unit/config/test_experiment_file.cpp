@@ -390,3 +390,27 @@ eye_height = 1.55
                       "output = \"b\"\n",
                       5, "lacks the humanoid joints");
 }
+
+TEST(ExperimentFile, IkCalibrateActionMeasuresTheUserFromATPose) {
+    const std::string text = "version = 1\n[poses]\nbody = \"humanoid\"\n[[converters]]\nname = \"trackA\"\n"
+                             "type = \"ik\"\nuser = \"A\"\noutput = \"body\"\n";
+    auto r = loadExperimentString(text, "exp.toml");
+    ASSERT_TRUE(r.ok()) << allMessages(r);
+    core::Graph& graph = r.experiment->graph;
+    core::Converter& ik = *graph.findConverter("trackA");
+    EXPECT_EQ(*ik.parameter("eye_height"), 0.0);
+    core::Rig tpose;  // a 1.40 m-eye-height user with a 1.30 m grip span
+    tpose.set(core::BindPoint::Head, core::Transform{{0, 1.40f, 0}, core::Quat{0, 0, 1, 0}});
+    tpose.set(core::BindPoint::LeftHand, core::Transform{{0.65f, 1.25f, 0}, core::kIdentityQuat});
+    tpose.set(core::BindPoint::RightHand, core::Transform{{-0.65f, 1.25f, 0}, core::kIdentityQuat});
+    graph.setRig(*graph.findRig("A"), tpose);
+    ASSERT_TRUE(ik.setParameter("calibrate", 1.0).isOk());
+    graph.evaluate({0.0, 0});
+    EXPECT_FLOAT_EQ(static_cast<float>(*ik.parameter("eye_height")), 1.40f);
+    EXPECT_FLOAT_EQ(static_cast<float>(*ik.parameter("grip_span")), 1.30f);
+    EXPECT_EQ(*ik.parameter("calibrate"), 0.0);
+    // Scaled to the avatar: its head stands at the avatar's height, not 20 cm lower.
+    std::vector<core::Transform> world(65);
+    core::computeWorldTransforms(graph.pose(*graph.findPose("body")), world);
+    EXPECT_GT(world[*core::humanoidLayout()->findJoint("Head")].position.y, 1.5f);
+}

@@ -74,6 +74,8 @@ public:
     static Calibration calibrateFromTPose(const core::Rig& rig);
     void reset();
     const SolverSettings& settings() const { return settings_; }
+    // Takes effect at the next solve (e.g. after calibrateFromTPose).
+    void setCalibration(const Calibration& calibration) { settings_.calibration = calibration; }
 
 private:
     struct TwoBone {

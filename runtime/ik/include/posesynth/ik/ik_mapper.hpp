@@ -12,18 +12,25 @@ public:
     std::string_view rigName() const override { return user_; }
     void reset() override { solver_.reset(); }
     const FullBodySolver& solver() const { return solver_; }
+    // Parameters: eye_height, grip_span (the user's, m; 0 = no scaling) and calibrate: set it to 1
+    // while the user stands in a T-pose and the next frame measures both from the rig (then it
+    // reads 0 again). The action an experimenter's button or GUI triggers.
+    std::vector<core::ParameterInfo> parameters() const override;
 
 protected:
     InputCount inputCount() const override { return {0, 0}; }
     bool passThroughWhenDisabled() const override { return false; }
     core::Status doBind(const core::BindContext& context, core::WriteMask& writes) override;
     void doRun(const core::EvalContext& context, std::span<const core::Pose* const> inputs, core::Pose& output) override;
+    core::Status doSetParameter(std::string_view name, double value) override;
+    std::optional<double> doGetParameter(std::string_view name) const override;
 
 private:
     std::string user_;
     SolverSettings settings_;
     FullBodySolver solver_;
     const core::Rig* rig_ = nullptr;
+    bool calibrateNext_ = false;
 };
 
 }  // namespace posesynth::ik

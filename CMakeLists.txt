@@ -5,6 +5,8 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Static module libraries are also linked into the simulated OpenXR runtime (a shared library).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
@@ -28,12 +30,21 @@ endif()
 find_package(glm CONFIG REQUIRED)
 find_package(tomlplusplus CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+find_package(OpenXR CONFIG REQUIRED)   # OpenXR::openxr_loader, OpenXR::headers (Debian 1.0.20)
+find_package(Vulkan REQUIRED)          # Vulkan::Vulkan, Vulkan::glslangValidator
+find_package(TinyGLTF CONFIG REQUIRED) # TinyGLTF::TinyGLTF (shared library on Debian)
+find_package(glfw3 CONFIG REQUIRED)    # glfw
+find_package(PNG REQUIRED)             # PNG::PNG
 
-# Module DAG (docs/architecture.md): core <- config <- app. Nothing links upward.
+# Module DAG (docs/architecture.md): core <- {ik, avatars} <- config, xr, render <- app.
+# Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)
 add_subdirectory(runtime/ik)
 add_subdirectory(config)
+add_subdirectory(xr)       # the application side of OpenXR, and xr/sim (the simulated runtime)
+add_subdirectory(render)   # the Vulkan renderer
 add_subdirectory(runtime/app)
 
 enable_testing()

@@ -62,3 +62,8 @@ if(TARGET posesynth::ik)
   target_link_libraries(posesynth_ik_eval_tests PRIVATE posesynth_ik_eval GTest::gtest_main posesynth_warnings)
   gtest_discover_tests(posesynth_ik_eval_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# OpenXR: the simulated runtime through the real loader, and the xr layer (tests/xr).
+add_subdirectory(xr)
+# Vulkan renderer on lavapipe (tests/render).
+add_subdirectory(render)

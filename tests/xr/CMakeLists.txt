@@ -1,0 +1,1 @@
+# tests of xr/ and xr/sim

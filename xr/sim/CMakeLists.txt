@@ -1,0 +1,1 @@
+# xr/sim: the simulated-device OpenXR runtime (a shared library + manifest JSON).

@@ -67,3 +67,5 @@ endif()
 add_subdirectory(xr)
 # Vulkan renderer on lavapipe (tests/render).
 add_subdirectory(render)
+# avatars/: glTF/VRM, procedural avatars, retargeting (tests/avatars).
+add_subdirectory(avatars)

@@ -1,0 +1,1 @@
+# tests of avatars/: glTF/VRM loading, procedural avatars, posing

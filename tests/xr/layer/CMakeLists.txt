@@ -1,0 +1,1 @@
+# tests of the xr layer against xr/sim

@@ -1,0 +1,1 @@
+# tests of xr/sim through the Khronos loader

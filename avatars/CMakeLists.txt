@@ -1,8 +1,11 @@
-# avatars/: avatar assets on the CPU side. Now: the BVH importer and its mapping onto the humanoid.
+# avatars/: avatar assets on the CPU side: the BVH importer and its mapping onto the humanoid,
+# procedural mannequins, the poser (Pose -> skinning palette, retargeting), glTF/VRM loading.
 # Depends on runtime/core only (no OpenXR/Vulkan).
 add_library(posesynth_avatars STATIC
   src/bvh.cpp
   src/bvh_humanoid.cpp
+  src/procedural.cpp
+  src/poser.cpp
 )
 add_library(posesynth::avatars ALIAS posesynth_avatars)
 target_include_directories(posesynth_avatars PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

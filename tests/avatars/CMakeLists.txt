@@ -1,1 +1,9 @@
-# tests of avatars/: glTF/VRM loading, procedural avatars, posing
+# tests of avatars/: glTF/VRM loading, procedural avatars, posing. CTest names start with avatars_.
+add_executable(posesynth_avatars_model_tests
+  test_procedural.cpp
+  test_poser.cpp
+  ../support/allocation_counter.cpp
+)
+target_link_libraries(posesynth_avatars_model_tests PRIVATE posesynth::avatars GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_avatars_model_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_avatars_model_tests TEST_PREFIX avatars_ DISCOVERY_TIMEOUT 60)

@@ -36,6 +36,7 @@ find_package(Vulkan REQUIRED)          # Vulkan::Vulkan, Vulkan::glslangValidato
 find_package(TinyGLTF CONFIG REQUIRED) # TinyGLTF::TinyGLTF (shared library on Debian)
 find_package(glfw3 CONFIG REQUIRED)    # glfw
 find_package(PNG REQUIRED)             # PNG::PNG
+find_package(nlohmann_json CONFIG REQUIRED)  # nlohmann_json::nlohmann_json
 
 # Module DAG (docs/architecture.md): core <- {ik, avatars} <- config, xr, render <- app.
 # Nothing links upward.

@@ -3,6 +3,7 @@ add_library(posesynth_config STATIC
   src/node.cpp
   src/experiment.cpp
   src/builtin_converters.cpp
+  src/scene_sections.cpp
 )
 add_library(posesynth::config ALIAS posesynth_config)
 target_include_directories(posesynth_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,6 +1,7 @@
 // The experiment-file loader: TOML -> layouts, Poses, converters -> core::Graph.
 #include "builtin_converters.hpp"
 #include "node_access.hpp"
+#include "scene_sections.hpp"
 
 #include <algorithm>
 #include <fstream>
@@ -57,6 +58,7 @@ public:
         readLayouts();
         readPoses();
         readConverters();
+        readScene();
         LoadResult result;
         if (!diagnostics_.hasErrors()) buildGraph(result);
         result.diagnostics = diagnostics_.all();
@@ -72,7 +74,7 @@ private:
 
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
-                                                    "converters"};
+                                                    "converters", "avatars", "users", "scene", "xr"};
         checkFields(root_, known, "top level", "the top level");
     }
 
@@ -349,6 +351,20 @@ private:
         }
     }
 
+    void readScene() {
+        std::set<std::string> read;
+        std::vector<std::string> rigs;
+        for (const auto& c : converters_) {
+            for (const std::string& in : c->inputs()) read.insert(in);
+            const std::string rig(c->rigName());
+            if (!rig.empty() && std::find(rigs.begin(), rigs.end(), rig) == rigs.end()) rigs.push_back(rig);
+        }
+        std::vector<std::string> terminal;
+        for (const std::string& pose : poseOrder_)
+            if (!read.count(pose)) terminal.push_back(pose);
+        scene_ = readSceneSections(root_, *file_, poseOrder_, terminal, rigs, diagnostics_);
+    }
+
     void buildGraph(LoadResult& result) {
         std::vector<core::PoseDecl> decls;
         for (const std::string& name : poseOrder_) decls.push_back({name, poseLayouts_[name]});
@@ -366,7 +382,9 @@ private:
         }
         core::Graph& graph = std::get<core::Graph>(built);
         warnAboutGraph(graph);
-        result.experiment.emplace(Experiment{*file_, version_, name_, description_, rateHz_, layouts_, std::move(graph)});
+        result.experiment.emplace(Experiment{*file_, version_, name_, description_, rateHz_, layouts_, std::move(graph),
+                                             std::move(scene_.avatars), std::move(scene_.users), scene_.scene,
+                                             scene_.xr});
     }
 
     static std::string hintFor(const std::string& message) {
@@ -402,6 +420,7 @@ private:
     std::map<std::string, SourceLocation> poseLocation_;
     std::map<std::string, SourceLocation> converterLocation_;
     std::vector<std::unique_ptr<core::Converter>> converters_;
+    SceneSections scene_;
 };
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "posesynth/app/cli.hpp"
 
+#include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
@@ -53,14 +54,6 @@ struct EvaluateOptions {
     int rigPoints = 3;
 };
 
-// A user rig replayed from a motion-capture clip: the devices the performer would have worn.
-struct ClipRig {
-    size_t rig = 0;
-    avatars::PreparedClip clip;
-    avatars::FrameScratch scratch;
-    std::vector<core::Transform> bones;
-};
-
 int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     auto loaded = config::loadExperimentFile(o.file);
     const size_t errors = report(loaded, err);
@@ -86,6 +79,10 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
             poses.push_back(*i);
         }
     }
+    struct ClipRig {
+        size_t rig;
+        ClipUser user;
+    };
     std::vector<ClipRig> clipRigs;
     for (const std::string& spec : o.rigs) {
         const auto eq = spec.find('=');
@@ -102,20 +99,31 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
                 << (users.empty() ? std::string("none") : users) << ")\n";
             return kExitUsage;
         }
-        auto prepared = avatars::loadAndPrepare(spec.substr(eq + 1));
-        if (!prepared) {
-            err << prepared.message() << '\n';
+        ClipUserOptions options;
+        options.points = o.rigPoints;
+        options.loop = false;  // offline evaluation holds the clip's last frame
+        auto clipUser = ClipUser::load(spec.substr(eq + 1), options);
+        if (!clipUser) {
+            err << clipUser.message() << '\n';
             return kExitFailure;
         }
-        if (prepared->frameCount == 0) {
-            err << spec.substr(eq + 1) << ": the clip has no motion frames\n";
+        out << "user " << user << " replays " << clipUser->describe() << '\n';
+        clipRigs.push_back({*rig, std::move(clipUser.value())});
+    }
+
+    // [users.NAME] source = "clip" in the file, unless --rig replaced that user.
+    for (const config::UserSpec& u : experiment.users) {
+        if (u.source != config::UserSpec::Source::Clip) continue;
+        const auto rig = graph.findRig(u.name);
+        if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
+            continue;
+        auto clipUser = ClipUser::load(u.clip, {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees});
+        if (!clipUser) {
+            err << o.file << ": user '" << u.name << "': " << clipUser.message() << '\n';
             return kExitFailure;
         }
-        ClipRig r{*rig, std::move(prepared.value()), {}, {}};
-        r.bones.resize(r.clip.layout->jointCount());
-        out << "user " << user << " replays " << r.clip.name << " (" << r.clip.frameCount << " frames, " << o.rigPoints
-            << "-point; " << r.clip.units.how << ")\n";
-        clipRigs.push_back(std::move(r));
+        out << "user " << u.name << " replays " << clipUser->describe() << '\n';
+        clipRigs.push_back({*rig, std::move(clipUser.value())});
     }
 
     std::string csvPath = o.csv;
@@ -134,12 +142,9 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     micros.reserve(static_cast<size_t>(frames));
     for (int64_t f = 0; f < frames; ++f) {
         const core::EvalContext context{static_cast<double>(f) / rate, static_cast<uint64_t>(f)};
-        for (ClipRig& r : clipRigs) {  // the clip's frame at this time; its last frame once it ends
-            const auto frame = std::min(r.clip.frameCount - 1,
-                                        static_cast<size_t>(context.timeSeconds / r.clip.frameTime));
-            avatars::groundTruthBones(r.clip, frame, r.scratch, r.bones);
+        for (ClipRig& r : clipRigs) {
             core::Rig rig;
-            ik::devicesFromBones(*r.clip.layout, r.bones, ik::DeviceOffsets{}, o.rigPoints == 6, context.timeSeconds, rig);
+            r.user.sample(context.timeSeconds, rig);
             graph.setRig(r.rig, rig);
         }
         const auto t0 = std::chrono::steady_clock::now();

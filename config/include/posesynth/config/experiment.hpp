@@ -4,6 +4,7 @@
 
 #include "posesynth/core/graph.hpp"
 
+#include <array>
 #include <functional>
 #include <map>
 #include <memory>
@@ -148,6 +149,60 @@ private:
     std::vector<Entry> entries_;
 };
 
+// [[avatars]]: which Pose drives which body in the scene (docs/experiment-format.md#avatars).
+struct AvatarSpec {
+    std::string pose;                // the Pose that drives it
+    std::string model = "mannequin"; // "mannequin" (generated for the Pose's layout) or a model file
+    std::string modelPath;           // the model file resolved against the experiment file's folder
+    std::array<float, 4> tint{1.0f, 1.0f, 1.0f, 1.0f};  // multiplies the avatar's colours
+    bool visible = true;
+    std::map<std::string, std::string> boneMap;  // layout joint -> model node name overrides
+    SourceLocation where;
+};
+
+// [users.NAME]: where a user's rig (read by ik converters with user = NAME) comes from.
+struct UserSpec {
+    enum class Source { Headset = 1, Clip = 2, None = 3 };
+    std::string name;
+    Source source = Source::Headset;
+    std::string clip;       // BVH file (source = "clip"), resolved against the experiment file
+    int points = 3;         // devices taken from a clip: 3 (HMD, hands) or 6 (+ waist, feet)
+    bool loop = true;
+    double startSeconds = 0.0;
+    core::Vec3 offset{0.0f};  // shifts the clip's performer, metres
+    float yawDegrees = 0.0f;  // turns the clip's performer about +Y
+    // Headset user in headless runs: what moves the simulated devices (a BVH clip or a scripted
+    // motion .toml, xr/sim/README.md). Empty: the simulated user stands still.
+    std::string headlessMotion;
+    SourceLocation where;
+};
+
+struct MirrorSpec {
+    bool enabled = false;
+    core::Vec3 center{0.0f, 1.2f, 1.5f};
+    core::Vec3 normal{0.0f, 0.0f, -1.0f};  // the side the mirror shows
+    float width = 2.0f;
+    float height = 2.4f;
+};
+
+// [scene]: what is drawn besides the avatars, and the spectator camera of captures and windows.
+struct SceneSpec {
+    bool floorGrid = true;
+    MirrorSpec mirror;
+    core::Vec3 spectatorPosition{0.0f, 1.5f, 3.2f};
+    core::Vec3 spectatorTarget{0.0f, 1.0f, 0.0f};
+    float spectatorFovDegrees = 60.0f;
+    std::array<float, 3> background{0.55f, 0.6f, 0.65f};
+};
+
+// [xr]: OpenXR settings. Everything has a default; the command line overrides `runtime`.
+struct XrSpec {
+    std::string runtime;  // a runtime name (`posesynth runtimes`) or manifest path; "" = the active one
+    std::string calibrateButton = "menu";  // controller input that triggers the ik calibrate action
+    bool handTracking = true;
+    bool trackers = true;
+};
+
 struct Experiment {
     std::string file;
     int version = 0;
@@ -156,6 +211,10 @@ struct Experiment {
     double rateHz = 90.0;  // the clock of offline evaluation (`posesynth evaluate`)
     std::map<std::string, core::LayoutPtr> customLayouts;
     core::Graph graph;
+    std::vector<AvatarSpec> avatars;  // empty: one mannequin per Pose that no converter reads
+    std::vector<UserSpec> users;      // one per rig of the graph, in rig order (defaults filled in)
+    SceneSpec scene;
+    XrSpec xr;
 };
 
 struct LoadResult {

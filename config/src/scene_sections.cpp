@@ -1,0 +1,284 @@
+#include "scene_sections.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+namespace posesynth::config {
+
+namespace {
+
+std::string quoted(const std::vector<std::string>& items) {
+    std::string out;
+    for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
+    return out;
+}
+
+// Typed field access on one table, reporting wrong types at the field and unknown fields.
+class Fields {
+public:
+    Fields(Node table, std::string who, Diagnostics& d) : table_(std::move(table)), who_(std::move(who)), d_(d) {}
+
+    void known(std::vector<std::string> names) {
+        for (const std::string& key : table_.keys())
+            if (std::find(names.begin(), names.end(), key) == names.end())
+                d_.error(table_.keyLocation(key), who_ + ": unknown field '" + key + "'", "fields: " + quoted(names));
+    }
+    std::string string(std::string_view key, std::string fallback) {
+        const Node n = table_[key];
+        if (!n.exists()) return fallback;
+        if (auto s = n.asString()) return *s;
+        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be a string, found " + n.typeName());
+        return fallback;
+    }
+    bool boolean(std::string_view key, bool fallback) {
+        const Node n = table_[key];
+        if (!n.exists()) return fallback;
+        if (auto b = n.asBool()) return *b;
+        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be true or false, found " + n.typeName());
+        return fallback;
+    }
+    double number(std::string_view key, double fallback, double lo, double hi) {
+        const Node n = table_[key];
+        if (!n.exists()) return fallback;
+        const auto v = n.asNumber();
+        if (!v || !std::isfinite(*v) || *v < lo || *v > hi) {
+            d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be a number in [" + trim(lo) + ", " + trim(hi) + "]");
+            return fallback;
+        }
+        return *v;
+    }
+    core::Vec3 vec3(std::string_view key, core::Vec3 fallback) {
+        const Node n = table_[key];
+        if (!n.exists()) return fallback;
+        if (auto v = ConverterSpec::toVec3(n)) return *v;
+        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be [x, y, z] (numbers)");
+        return fallback;
+    }
+    template <size_t N>
+    std::array<float, N> floats(std::string_view key, std::array<float, N> fallback, float lo, float hi) {
+        const Node n = table_[key];
+        if (!n.exists()) return fallback;
+        std::array<float, N> out{};
+        bool ok = n.isArray() && n.size() == N;
+        for (size_t i = 0; ok && i < N; ++i) {
+            const auto v = n.at(i).asNumber();
+            ok = v && *v >= lo && *v <= hi;
+            if (ok) out[i] = static_cast<float>(*v);
+        }
+        if (!ok) {
+            d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be " + std::to_string(N) +
+                                       " numbers in [" + trim(lo) + ", " + trim(hi) + "]");
+            return fallback;
+        }
+        return out;
+    }
+    Node operator[](std::string_view key) const { return table_[key]; }
+    const std::string& who() const { return who_; }
+
+private:
+    static std::string trim(double v) {
+        std::string s = std::to_string(v);
+        s.erase(s.find_last_not_of('0') + 1);
+        if (!s.empty() && s.back() == '.') s.pop_back();
+        return s;
+    }
+    Node table_;
+    std::string who_;
+    Diagnostics& d_;
+};
+
+std::string resolvePath(const std::string& file, const std::string& path) {
+    if (path.empty()) return path;
+    std::filesystem::path p(path);
+    if (p.is_absolute()) return p.string();
+    return (std::filesystem::path(file).parent_path() / p).lexically_normal().string();
+}
+
+void readAvatars(const Node& root, const std::string& file, const std::vector<std::string>& poses,
+                 const std::vector<std::string>& terminal, Diagnostics& d, std::vector<AvatarSpec>& out) {
+    const Node list = root["avatars"];
+    if (!list.exists()) {
+        for (const std::string& pose : terminal) out.push_back(AvatarSpec{pose, "mannequin", {}, {1, 1, 1, 1}, true, {}, {file, 0, 0}});
+        return;
+    }
+    if (!list.isArray()) {
+        d.error(list.location(), "'avatars' must be an array of tables", "use [[avatars]] blocks: pose = \"fused\"");
+        return;
+    }
+    for (size_t i = 0; i < list.size(); ++i) {
+        const Node table = list.at(i);
+        const std::string who = "avatar " + std::to_string(i + 1);
+        if (!table.isTable()) {
+            d.error(table.location(), who + " must be a table");
+            continue;
+        }
+        Fields f(table, who, d);
+        f.known({"pose", "model", "tint", "visible", "bone_map"});
+        AvatarSpec a;
+        a.where = table.location();
+        a.pose = f.string("pose", "");
+        if (a.pose.empty()) {
+            d.error(table.location(), who + " names no Pose", "pose = \"fused\"");
+        } else if (std::find(poses.begin(), poses.end(), a.pose) == poses.end()) {
+            d.error(f["pose"].location(), who + ": Pose '" + a.pose + "' is not declared", "declared Poses: " + quoted(poses));
+        }
+        a.model = f.string("model", "mannequin");
+        if (a.model != "mannequin") {
+            a.modelPath = resolvePath(file, a.model);
+            const std::string ext = std::filesystem::path(a.model).extension().string();
+            if (ext != ".gltf" && ext != ".glb" && ext != ".vrm")
+                d.error(f["model"].location(), who + ": model '" + a.model + "' is not a .gltf, .glb or .vrm file",
+                        "model = \"mannequin\" or a path relative to the experiment file");
+        }
+        a.tint = f.floats<4>("tint", a.tint, 0.0f, 1.0f);
+        a.visible = f.boolean("visible", true);
+        const Node map = f["bone_map"];
+        if (map.exists()) {
+            if (!map.isTable()) {
+                d.error(map.location(), who + ": 'bone_map' must be a table: { LayoutJoint = \"node name\" }");
+            } else {
+                for (const std::string& joint : map.keys()) {
+                    if (auto node = map[joint].asString()) a.boneMap[joint] = *node;
+                    else d.error(map[joint].location(), who + ": bone_map." + joint + " must be a node name (string)");
+                }
+            }
+        }
+        out.push_back(std::move(a));
+    }
+}
+
+void readUsers(const Node& root, const std::string& file, const std::vector<std::string>& rigs, Diagnostics& d,
+               std::vector<UserSpec>& out) {
+    const Node users = root["users"];
+    if (users.exists() && !users.isTable()) {
+        d.error(users.location(), "'users' must be a table of users", "[users.A] then source = \"headset\"");
+        return;
+    }
+    if (users.exists())
+        for (const std::string& name : users.keys())
+            if (std::find(rigs.begin(), rigs.end(), name) == rigs.end())
+                d.error(users.keyLocation(name), "user '" + name + "' is not read by any converter",
+                        rigs.empty() ? "add an ik converter with user = \"" + name + "\"" : "users of the converters: " + quoted(rigs));
+    bool headsetTaken = false;
+    for (size_t i = 0; i < rigs.size(); ++i) {
+        UserSpec u;
+        u.name = rigs[i];
+        u.where = {file, 0, 0};
+        const Node table = users.exists() ? users[rigs[i]] : Node{};
+        if (!table.exists()) {
+            // The first undeclared user wears the headset; the rest are left to outside sources.
+            u.source = headsetTaken ? UserSpec::Source::None : UserSpec::Source::Headset;
+            headsetTaken = headsetTaken || u.source == UserSpec::Source::Headset;
+            if (u.source == UserSpec::Source::None)
+                d.warning({file, 0, 0}, "user '" + u.name + "' has no source and stays untracked",
+                          "[users." + u.name + "] source = \"clip\", clip = \"motion.bvh\"");
+            out.push_back(std::move(u));
+            continue;
+        }
+        const std::string who = "user '" + u.name + "'";
+        if (!table.isTable()) {
+            d.error(table.location(), who + " must be a table", "[users." + u.name + "] source = \"headset\"");
+            continue;
+        }
+        u.where = table.location();
+        Fields f(table, who, d);
+        f.known({"source", "clip", "points", "loop", "start_s", "offset", "yaw", "headless_motion"});
+        const std::string source = f.string("source", "headset");
+        if (source == "headset") u.source = UserSpec::Source::Headset;
+        else if (source == "clip") u.source = UserSpec::Source::Clip;
+        else if (source == "none") u.source = UserSpec::Source::None;
+        else d.error(f["source"].location(), who + ": unknown source '" + source + "'", "sources: \"headset\", \"clip\", \"none\"");
+        if (u.source == UserSpec::Source::Headset) {
+            if (headsetTaken)
+                d.error(f["source"].exists() ? f["source"].location() : table.location(),
+                        who + ": only one user can wear the headset of this machine",
+                        "give the other users source = \"clip\" (a recording) or \"none\"");
+            headsetTaken = true;
+        }
+        u.clip = resolvePath(file, f.string("clip", ""));
+        if (u.source == UserSpec::Source::Clip && u.clip.empty())
+            d.error(table.location(), who + ": source = \"clip\" needs clip = \"FILE.bvh\"");
+        if (u.source != UserSpec::Source::Clip && !u.clip.empty())
+            d.error(f["clip"].location(), who + ": 'clip' is only read with source = \"clip\"");
+        const double points = f.number("points", 3, 3, 6);
+        if (points != 3 && points != 6) d.error(f["points"].location(), who + ": 'points' must be 3 or 6");
+        u.points = points == 6 ? 6 : 3;
+        u.loop = f.boolean("loop", true);
+        u.startSeconds = f.number("start_s", 0.0, 0.0, 1e6);
+        u.offset = f.vec3("offset", u.offset);
+        u.yawDegrees = static_cast<float>(f.number("yaw", 0.0, -360.0, 360.0));
+        u.headlessMotion = resolvePath(file, f.string("headless_motion", ""));
+        if (!u.headlessMotion.empty() && u.source != UserSpec::Source::Headset)
+            d.error(f["headless_motion"].location(), who + ": 'headless_motion' is only read for the headset user");
+        out.push_back(std::move(u));
+    }
+}
+
+void readScene(const Node& root, Diagnostics& d, SceneSpec& out) {
+    const Node table = root["scene"];
+    if (!table.exists()) return;
+    if (!table.isTable()) {
+        d.error(table.location(), "'scene' must be a table", "[scene] then floor_grid = true");
+        return;
+    }
+    Fields f(table, "[scene]", d);
+    f.known({"floor_grid", "mirror", "spectator_position", "spectator_target", "spectator_fov", "background"});
+    out.floorGrid = f.boolean("floor_grid", out.floorGrid);
+    out.spectatorPosition = f.vec3("spectator_position", out.spectatorPosition);
+    out.spectatorTarget = f.vec3("spectator_target", out.spectatorTarget);
+    out.spectatorFovDegrees = static_cast<float>(f.number("spectator_fov", out.spectatorFovDegrees, 10.0, 150.0));
+    out.background = f.floats<3>("background", out.background, 0.0f, 1.0f);
+    if (glm::length(out.spectatorTarget - out.spectatorPosition) < 1e-3f)
+        d.error(f["spectator_target"].exists() ? f["spectator_target"].location() : table.location(),
+                "[scene]: spectator_target must differ from spectator_position");
+    const Node mirror = f["mirror"];
+    if (!mirror.exists()) return;
+    if (!mirror.isTable()) {
+        d.error(mirror.location(), "[scene]: 'mirror' must be a table", "mirror = { center = [0, 1.2, 1.5], normal = [0, 0, -1] }");
+        return;
+    }
+    Fields m(mirror, "[scene] mirror", d);
+    m.known({"enabled", "center", "normal", "width", "height"});
+    out.mirror.enabled = m.boolean("enabled", true);
+    out.mirror.center = m.vec3("center", out.mirror.center);
+    const core::Vec3 normal = m.vec3("normal", out.mirror.normal);
+    if (glm::length(normal) < 1e-6f) d.error(m["normal"].location(), "[scene] mirror: 'normal' must not be zero");
+    else out.mirror.normal = glm::normalize(normal);
+    out.mirror.width = static_cast<float>(m.number("width", out.mirror.width, 0.1, 100.0));
+    out.mirror.height = static_cast<float>(m.number("height", out.mirror.height, 0.1, 100.0));
+}
+
+void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
+    const Node table = root["xr"];
+    if (!table.exists()) return;
+    if (!table.isTable()) {
+        d.error(table.location(), "'xr' must be a table", "[xr] then runtime = \"sim\"");
+        return;
+    }
+    Fields f(table, "[xr]", d);
+    f.known({"runtime", "calibrate_button", "hand_tracking", "trackers"});
+    out.runtime = f.string("runtime", "");
+    static const std::vector<std::string> buttons{"menu", "primary", "secondary", "none"};
+    out.calibrateButton = f.string("calibrate_button", out.calibrateButton);
+    if (std::find(buttons.begin(), buttons.end(), out.calibrateButton) == buttons.end())
+        d.error(f["calibrate_button"].location(), "[xr]: unknown calibrate_button '" + out.calibrateButton + "'",
+                "choices: " + quoted(buttons));
+    out.handTracking = f.boolean("hand_tracking", out.handTracking);
+    out.trackers = f.boolean("trackers", out.trackers);
+}
+
+}  // namespace
+
+SceneSections readSceneSections(const Node& root, const std::string& file, const std::vector<std::string>& poses,
+                                const std::vector<std::string>& terminalPoses, const std::vector<std::string>& rigNames,
+                                Diagnostics& diagnostics) {
+    SceneSections out;
+    readAvatars(root, file, poses, terminalPoses, diagnostics, out.avatars);
+    readUsers(root, file, rigNames, diagnostics, out.users);
+    readScene(root, diagnostics, out.scene);
+    readXr(root, diagnostics, out.xr);
+    return out;
+}
+
+}  // namespace posesynth::config

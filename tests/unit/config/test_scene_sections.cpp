@@ -1,0 +1,143 @@
+// The scene sections of experiment files: [[avatars]], [users.NAME], [scene], [xr].
+#include "posesynth/config/experiment.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+using namespace posesynth;
+using config::Diagnostic;
+using config::UserSpec;
+
+namespace {
+
+const char* kHeader = R"(version = 1
+[poses]
+a = "humanoid"
+b = "humanoid"
+fused = "humanoid"
+[[converters]]
+name = "ikA"
+type = "ik"
+user = "A"
+output = "a"
+[[converters]]
+name = "ikB"
+type = "ik"
+user = "B"
+output = "b"
+[[converters]]
+name = "mix"
+type = "mixer"
+inputs = ["a", "b"]
+output = "fused"
+)";  // 20 lines: the extra text starts on line 21
+
+config::LoadResult load(const std::string& extra) { return config::loadExperimentString(std::string(kHeader) + extra, "/lab/exp/e.toml"); }
+
+std::string messages(const config::LoadResult& r) {
+    std::string out;
+    for (const Diagnostic& d : r.diagnostics) out += d.format() + "\n";
+    return out;
+}
+
+// The single error's line and message.
+void expectError(const std::string& extra, int line, const std::string& needle) {
+    const auto r = load(extra);
+    ASSERT_FALSE(r.ok()) << "expected an error with '" << needle << "'";
+    int errors = 0;
+    for (const Diagnostic& d : r.diagnostics) {
+        if (d.severity != Diagnostic::Severity::Error) continue;
+        ++errors;
+        EXPECT_EQ(d.where.line, line) << messages(r);
+        EXPECT_NE(d.message.find(needle), std::string::npos) << messages(r);
+    }
+    EXPECT_EQ(errors, 1) << messages(r);
+}
+
+}  // namespace
+
+TEST(SceneSections, DefaultsGiveOneMannequinPerTerminalPoseAndTheFirstUserTheHeadset) {
+    const auto r = load("");
+    ASSERT_TRUE(r.ok()) << messages(r);
+    const auto& e = *r.experiment;
+    ASSERT_EQ(e.avatars.size(), 1u);
+    EXPECT_EQ(e.avatars[0].pose, "fused");
+    EXPECT_EQ(e.avatars[0].model, "mannequin");
+    ASSERT_EQ(e.users.size(), 2u);
+    EXPECT_EQ(e.users[0].name, "A");
+    EXPECT_EQ(e.users[0].source, UserSpec::Source::Headset);
+    EXPECT_EQ(e.users[1].name, "B");
+    EXPECT_EQ(e.users[1].source, UserSpec::Source::None);
+    bool warned = false;
+    for (const Diagnostic& d : r.diagnostics) warned |= d.message.find("user 'B' has no source") != std::string::npos;
+    EXPECT_TRUE(warned) << messages(r);
+    EXPECT_FALSE(e.scene.mirror.enabled);
+    EXPECT_TRUE(e.scene.floorGrid);
+    EXPECT_EQ(e.xr.runtime, "");
+}
+
+TEST(SceneSections, ReadsAvatarsUsersSceneAndXr) {
+    const auto r = load(R"(
+[[avatars]]
+pose = "fused"
+model = "models/alice.vrm"
+tint = [1, 0.5, 0.5, 1]
+bone_map = { Hips = "pelvis" }
+[[avatars]]
+pose = "a"
+visible = false
+[users.A]
+source = "headset"
+headless_motion = "../motion/walk.bvh"
+[users.B]
+source = "clip"
+clip = "/data/01_01.bvh"
+points = 6
+offset = [0.5, 0, 0]
+yaw = 90
+[scene]
+floor_grid = false
+mirror = { center = [0, 1.2, 2], normal = [0, 0, -2], width = 3 }
+spectator_position = [0, 2, 4]
+[xr]
+runtime = "sim"
+calibrate_button = "primary"
+)");
+    ASSERT_TRUE(r.ok()) << messages(r);
+    const auto& e = *r.experiment;
+    ASSERT_EQ(e.avatars.size(), 2u);
+    EXPECT_EQ(e.avatars[0].modelPath, "/lab/exp/models/alice.vrm");
+    EXPECT_FLOAT_EQ(e.avatars[0].tint[1], 0.5f);
+    EXPECT_EQ(e.avatars[0].boneMap.at("Hips"), "pelvis");
+    EXPECT_FALSE(e.avatars[1].visible);
+    EXPECT_EQ(e.users[0].source, UserSpec::Source::Headset);
+    EXPECT_EQ(e.users[0].headlessMotion, "/lab/motion/walk.bvh");
+    EXPECT_EQ(e.users[1].source, UserSpec::Source::Clip);
+    EXPECT_EQ(e.users[1].clip, "/data/01_01.bvh");
+    EXPECT_EQ(e.users[1].points, 6);
+    EXPECT_FLOAT_EQ(e.users[1].offset.x, 0.5f);
+    EXPECT_FLOAT_EQ(e.users[1].yawDegrees, 90.0f);
+    EXPECT_FALSE(e.scene.floorGrid);
+    EXPECT_TRUE(e.scene.mirror.enabled);
+    EXPECT_FLOAT_EQ(e.scene.mirror.normal.z, -1.0f);  // normalised
+    EXPECT_FLOAT_EQ(e.scene.mirror.width, 3.0f);
+    EXPECT_FLOAT_EQ(e.scene.spectatorPosition.y, 2.0f);
+    EXPECT_EQ(e.xr.runtime, "sim");
+    EXPECT_EQ(e.xr.calibrateButton, "primary");
+}
+
+TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
+    expectError("[[avatars]]\npose = \"nobody\"\n", 22, "Pose 'nobody' is not declared");
+    expectError("[[avatars]]\npose = \"fused\"\nmodel = \"x.fbx\"\n", 23, "not a .gltf, .glb or .vrm");
+    expectError("[[avatars]]\npose = \"fused\"\ntint = [1, 2, 0, 1]\n", 23, "'tint' must be 4 numbers");
+    expectError("[[avatars]]\npose = \"fused\"\ncolour = 1\n", 23, "unknown field 'colour'");
+    expectError("[users.C]\nsource = \"headset\"\n", 21, "user 'C' is not read by any converter");
+    expectError("[users.A]\nsource = \"clip\"\n", 21, "needs clip");
+    expectError("[users.A]\nsource = \"robot\"\n", 22, "unknown source 'robot'");
+    expectError("[users.A]\nsource = \"headset\"\n[users.B]\nsource = \"headset\"\n", 24, "only one user can wear the headset");
+    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 4\n", 24, "'points' must be 3 or 6");
+    expectError("[scene]\nmirror = { normal = [0, 0, 0] }\n", 22, "'normal' must not be zero");
+    expectError("[xr]\ncalibrate_button = \"trigger\"\n", 22, "unknown calibrate_button");
+    expectError("[xr]\nruntime = 3\n", 22, "'runtime' must be a string");
+}

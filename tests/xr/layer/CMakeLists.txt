@@ -1,1 +1,39 @@
-# tests of the xr layer against xr/sim
+# Tests of the xr layer (xr/): runtime discovery and view maths without a runtime, then the whole
+# lifecycle through the real Khronos loader against the simulated runtime (xr/sim).
+find_package(GTest CONFIG REQUIRED)
+include(GoogleTest)
+
+if(NOT TARGET posesynth::xr)
+  return()
+endif()
+
+if(POSESYNTH_SIM_MANIFEST)
+  set(_xr_layer_sim_manifest "${POSESYNTH_SIM_MANIFEST}")
+else()
+  set(_xr_layer_sim_manifest "${PROJECT_BINARY_DIR}/xr/sim/posesynth_sim.json")
+endif()
+
+# No loader, no runtime: runs anywhere (also under ASan/LSan).
+add_executable(posesynth_xr_layer_unit_tests test_runtimes.cpp test_views.cpp)
+target_link_libraries(posesynth_xr_layer_unit_tests PRIVATE posesynth::xr GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_xr_layer_unit_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
+gtest_discover_tests(posesynth_xr_layer_unit_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60)
+
+# Through the loader against xr/sim: headless sessions (binds, validity, exit, loss, unavailable)
+# and a Vulkan session on lavapipe. The loader and Mesa keep allocations alive at exit, so these
+# carry the label "gpu" (the sanitizer pass may skip it).
+if(TARGET posesynth_xr_sim)
+  add_executable(posesynth_xr_layer_sim_tests test_session.cpp sim_fixture.cpp)
+  target_link_libraries(posesynth_xr_layer_sim_tests PRIVATE posesynth::xr GTest::gtest_main posesynth_warnings)
+  target_compile_definitions(posesynth_xr_layer_sim_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
+  add_dependencies(posesynth_xr_layer_sim_tests posesynth_xr_sim)
+  gtest_discover_tests(posesynth_xr_layer_sim_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS "xr;gpu" TIMEOUT 60)
+
+  add_executable(posesynth_xr_layer_vulkan_tests test_vulkan.cpp sim_fixture.cpp)
+  target_link_libraries(posesynth_xr_layer_vulkan_tests PRIVATE posesynth::xr Vulkan::Vulkan GTest::gtest_main posesynth_warnings)
+  target_compile_definitions(posesynth_xr_layer_vulkan_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
+  add_dependencies(posesynth_xr_layer_vulkan_tests posesynth_xr_sim)
+  gtest_discover_tests(posesynth_xr_layer_vulkan_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS "xr;gpu" TIMEOUT 60)
+endif()

@@ -1,0 +1,210 @@
+#pragma once
+// xr::Context: one OpenXR instance + system + session, its binds and its swapchains, with the
+// whole session lifecycle (state changes, exit requests, instance loss and recovery) handled
+// inside. OpenXR types never appear here; the graphics seam uses plain Vulkan types.
+//
+// Frame loop (see xr/README.md for the full sketch):
+//   auto ctx = xr::Context::create(options);            // instance, system, actions
+//   ctx->beginSession(vulkanBinding) / beginHeadlessSession();
+//   while (true) {
+//       const xr::PollResult ev = ctx->pollEvents();    // state machine, recovery
+//       if (ev.exitRequested) break;
+//       if (!ctx->isRunning()) { sleep a little; continue; }
+//       const xr::FrameTiming t = ctx->waitFrame();
+//       ctx->beginFrame();
+//       ctx->syncInput(t, rig, input);                  // binds at t.predictedDisplayTime
+//       if (t.shouldRender) { views = ctx->locateViews(t); render each eye into
+//           acquireImage/waitImage/releaseImage; ctx->endFrame(&views); } else ctx->endFrame(nullptr);
+//   }
+//
+// Every method is single-threaded. Per-frame methods (pollEvents without a state change,
+// waitFrame, beginFrame, syncInput, locateViews, acquire/wait/releaseImage, endFrame) neither
+// allocate nor throw; failures are reported by return value and lastError().
+
+#include "posesynth/core/result.hpp"
+#include "posesynth/core/rig.hpp"
+#include "posesynth/xr/binds.hpp"
+#include "posesynth/xr/views.hpp"
+
+#include <vulkan/vulkan.h>
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace posesynth::xr {
+
+// The session's lifecycle state (XrSessionState), plus Lost while the layer is recreating the
+// instance after a loss.
+enum class SessionState : uint8_t {
+    Unknown = 0,
+    Idle,
+    Ready,
+    Synchronized,
+    Visible,
+    Focused,
+    Stopping,
+    LossPending,
+    Exiting,
+    Lost,  // instance lost: torn down, retrying xrCreateInstance with backoff
+};
+const char* stateName(SessionState state);
+
+// One failed OpenXR call, as the check macro recorded it (string literals: no allocation).
+struct CallRecord {
+    const char* call = nullptr;  // the call's source text
+    int32_t result = 0;          // the XrResult value
+    const char* resultName = "";
+    const char* file = "";
+    int line = 0;
+};
+std::string describe(const CallRecord& record);
+
+enum class GraphicsApi : uint8_t { None = 0, VulkanEnable2, VulkanEnable, Headless };
+
+struct ContextOptions {
+    std::string applicationName = "PoseSynth";
+    bool headless = false;  // no graphics: needs XR_MND_headless, no swapchains, frames end with no layers
+    BindConfig binds;
+    // Swapchain formats in order of preference; the first the runtime offers wins, else the
+    // runtime's first. SRGB first: the renderer writes linear colour.
+    std::vector<VkFormat> swapchainFormats{VK_FORMAT_R8G8B8A8_SRGB, VK_FORMAT_B8G8R8A8_SRGB, VK_FORMAT_R8G8B8A8_UNORM,
+                                           VK_FORMAT_B8G8R8A8_UNORM};
+    // After an instance loss: first retry after this delay, doubling up to the maximum; give up
+    // (PollResult::failed) after recoveryGiveUpMs (0 = never).
+    int recoveryInitialDelayMs = 20;
+    int recoveryMaxDelayMs = 1000;
+    int recoveryGiveUpMs = 0;
+    int64_t swapchainWaitTimeoutNs = 1'000'000'000;  // xrWaitSwapchainImage never blocks for longer
+};
+
+// Vulkan requirements of the runtime (xrGetVulkanGraphicsRequirements[2]KHR).
+struct VulkanRequirements {
+    GraphicsApi api = GraphicsApi::None;
+    uint32_t minApiVersion = 0;  // VK_MAKE_API_VERSION encoding
+    uint32_t maxApiVersion = 0;
+    // XR_KHR_vulkan_enable (v1) only: extensions the app must enable itself.
+    std::vector<std::string> instanceExtensions;
+    std::vector<std::string> deviceExtensions;
+};
+
+// What beginSession needs from the renderer's Vulkan setup.
+struct VulkanBinding {
+    VkInstance instance = VK_NULL_HANDLE;
+    VkPhysicalDevice physicalDevice = VK_NULL_HANDLE;
+    VkDevice device = VK_NULL_HANDLE;
+    uint32_t queueFamilyIndex = 0;
+    uint32_t queueIndex = 0;
+};
+
+struct FrameTiming {
+    bool shouldRender = false;
+    int64_t predictedDisplayTime = 0;  // ns, the runtime's clock (XrTime); the time every pose is located at
+    double predictedDisplayTimeSeconds = 0.0;
+    int64_t predictedDisplayPeriod = 0;  // ns
+    bool timeFromClock = false;  // the runtime answered 0: time = CLOCK_MONOTONIC now + period (XR_KHR_convert_timespec_time)
+    bool valid = false;          // xrWaitFrame succeeded
+};
+
+// One eye's swapchain. Images are in VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL when acquired and
+// must be handed back in that layout.
+struct SwapchainImages {
+    VkFormat format = VK_FORMAT_UNDEFINED;
+    uint32_t width = 0;
+    uint32_t height = 0;
+    uint32_t sampleCount = 1;
+    std::vector<VkImage> images;
+};
+
+struct PollResult {
+    SessionState state = SessionState::Unknown;
+    bool stateChanged = false;
+    bool exitRequested = false;  // EXITING reached (or recovery gave up): leave the frame loop
+    bool lost = false;           // the instance is lost and being recreated
+    bool recovered = false;      // the instance and session were recreated in this call: swapchains changed
+    bool failed = false;         // recovery gave up, or a session could not be created; see lastErrorMessage()
+    bool interactionProfileChanged = false;
+    uint32_t eventsLost = 0;     // XrEventDataEventsLost counts
+};
+
+// Counters for tests and diagnostics.
+struct ContextStats {
+    uint64_t framesBegun = 0;
+    uint64_t framesEnded = 0;
+    uint64_t instancesCreated = 0;
+    uint64_t losses = 0;
+    uint64_t failedCalls = 0;
+    uint64_t recoveryAttempts = 0;
+};
+
+class Context {
+public:
+    // Creates the instance (API 1.0.0) with the available extensions, gets the HMD system and
+    // creates the action set. XR_ERROR_RUNTIME_UNAVAILABLE / RUNTIME_FAILURE / no runtime: the
+    // error names the runtime manifest tried and how to choose another.
+    static core::Result<std::unique_ptr<Context>> create(const ContextOptions& options);
+    ~Context();
+    Context(const Context&) = delete;
+    Context& operator=(const Context&) = delete;
+
+    // --- what was found
+    const std::string& runtimeName() const;          // XrInstanceProperties::runtimeName
+    const std::string& runtimeManifest() const;      // the manifest the loader was pointed at, if known
+    const std::string& systemName() const;
+    const std::vector<std::string>& enabledExtensions() const;
+    bool extensionEnabled(const char* name) const;
+    GraphicsApi graphicsApi() const;
+    // Recommended per-eye image size (XrViewConfigurationView), 0 before the system is known.
+    uint32_t recommendedWidth() const;
+    uint32_t recommendedHeight() const;
+    const char* floorSpaceKind() const;  // "LOCAL_FLOOR", "STAGE" or "LOCAL-1.6m"
+
+    // --- graphics seam (XR_KHR_vulkan_enable2; v1 fallback merges the required extensions)
+    core::Result<VulkanRequirements> vulkanRequirements();
+    core::Status createVulkanInstance(const VkInstanceCreateInfo& info, VkInstance* instance);
+    core::Result<VkPhysicalDevice> physicalDevice(VkInstance instance);
+    core::Status createVulkanDevice(VkPhysicalDevice physicalDevice, const VkDeviceCreateInfo& info, VkDevice* device);
+
+    // --- session
+    core::Status beginSession(const VulkanBinding& binding);  // creates the session, spaces, swapchains
+    core::Status beginHeadlessSession();                      // needs XR_MND_headless (ContextOptions::headless)
+
+    // Handles every pending event (state changes: READY -> xrBeginSession, STOPPING -> xrEndSession,
+    // LOSS_PENDING / instance loss -> tear down and recreate; EXITING), and drives recovery.
+    PollResult pollEvents();
+    SessionState state() const;
+    bool isRunning() const;  // xrBeginSession done and not yet ended: call waitFrame/beginFrame/endFrame
+    bool requestExit();      // xrRequestExitSession; the session then goes STOPPING .. EXITING
+
+    // --- frame
+    FrameTiming waitFrame();
+    bool beginFrame();
+    // xrSyncActions (active set) then every bind at t.predictedDisplayTime into the rig, in the
+    // floor-level space; inputs into rig.controllers and `input`. Unlocated binds are left with
+    // their validity flags false.
+    bool syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& input);
+    const Views& locateViews(const FrameTiming& t);
+    const std::array<SwapchainImages, 2>& swapchains() const;
+    uint32_t swapchainGeneration() const;  // changes when swapchains are recreated (after recovery)
+    int32_t acquireImage(int eye);         // the image index, -1 on failure
+    bool waitImage(int eye);
+    bool releaseImage(int eye);
+    // Submits the projection layer made of `rendered` (both eyes' current images), or no layers when
+    // rendered == nullptr (always for headless sessions or when !shouldRender).
+    bool endFrame(const Views* rendered);
+
+    // --- errors
+    const CallRecord& lastError() const;
+    std::string lastErrorMessage() const;  // allocates: for the error path
+    const ContextStats& stats() const;
+
+    struct Impl;
+
+private:
+    explicit Context(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace posesynth::xr

@@ -259,7 +259,7 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
     Fields f(table, "[xr]", d);
     f.known({"runtime", "calibrate_button", "hand_tracking", "trackers"});
     out.runtime = f.string("runtime", "");
-    static const std::vector<std::string> buttons{"menu", "primary", "secondary", "none"};
+    static const std::vector<std::string> buttons{"both_primary", "menu", "both_triggers", "none"};
     out.calibrateButton = f.string("calibrate_button", out.calibrateButton);
     if (std::find(buttons.begin(), buttons.end(), out.calibrateButton) == buttons.end())
         d.error(f["calibrate_button"].location(), "[xr]: unknown calibrate_button '" + out.calibrateButton + "'",

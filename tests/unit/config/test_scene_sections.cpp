@@ -102,7 +102,7 @@ mirror = { center = [0, 1.2, 2], normal = [0, 0, -2], width = 3 }
 spectator_position = [0, 2, 4]
 [xr]
 runtime = "sim"
-calibrate_button = "primary"
+calibrate_button = "menu"
 )");
     ASSERT_TRUE(r.ok()) << messages(r);
     const auto& e = *r.experiment;
@@ -124,7 +124,7 @@ calibrate_button = "primary"
     EXPECT_FLOAT_EQ(e.scene.mirror.width, 3.0f);
     EXPECT_FLOAT_EQ(e.scene.spectatorPosition.y, 2.0f);
     EXPECT_EQ(e.xr.runtime, "sim");
-    EXPECT_EQ(e.xr.calibrateButton, "primary");
+    EXPECT_EQ(e.xr.calibrateButton, "menu");
 }
 
 TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {

@@ -198,7 +198,9 @@ struct SceneSpec {
 // [xr]: OpenXR settings. Everything has a default; the command line overrides `runtime`.
 struct XrSpec {
     std::string runtime;  // a runtime name (`posesynth runtimes`) or manifest path; "" = the active one
-    std::string calibrateButton = "menu";  // controller input that triggers the ik calibrate action
+    // The gesture that triggers the ik converters' calibrate action (a T-pose measurement):
+    // "both_primary" (A/X on both controllers), "menu", "both_triggers" or "none".
+    std::string calibrateButton = "both_primary";
     bool handTracking = true;
     bool trackers = true;
 };

@@ -162,6 +162,7 @@ struct Context::Impl {
 
     // --- recovery
     bool lost = false;
+    bool lossReported = false;  // a PollResult has carried the Lost transition
     Clock::time_point lostSince{}, nextRetry{};
     int retryDelayMs = 0;
     std::string recoveryError;
@@ -753,7 +754,7 @@ struct Context::Impl {
 
     // ---------------------------------------------------------------- lifecycle
 
-    void markLost() {
+    void markLost(PollResult* r = nullptr) {
         if (lost) return;
         ++stats.losses;
         destroySession();
@@ -765,6 +766,12 @@ struct Context::Impl {
         lostSince = Clock::now();
         retryDelayMs = std::max(1, options.recoveryInitialDelayMs);
         nextRetry = lostSince + std::chrono::milliseconds(retryDelayMs);
+        lossReported = r != nullptr;
+        if (r != nullptr) {
+            r->lost = true;
+            r->stateChanged = true;
+            if (r->transitionCount < r->transitions.size()) r->transitions[r->transitionCount++] = SessionState::Lost;
+        }
     }
 
     void tryRecover(PollResult& r) {
@@ -791,6 +798,7 @@ struct Context::Impl {
             r.recovered = true;
             r.stateChanged = true;
             r.state = state;
+            r.transitions[r.transitionCount++] = state;
             return;
         }
         recoveryError = s.message();
@@ -806,6 +814,7 @@ struct Context::Impl {
     void handleState(XrSessionState s, PollResult& r) {
         state = fromXr(s);
         r.stateChanged = true;
+        if (r.transitionCount < r.transitions.size()) r.transitions[r.transitionCount++] = state;
         switch (s) {
             case XR_SESSION_STATE_READY: {
                 XrSessionBeginInfo bi{XR_TYPE_SESSION_BEGIN_INFO};
@@ -819,8 +828,7 @@ struct Context::Impl {
                 frameBegun = false;
                 break;
             case XR_SESSION_STATE_LOSS_PENDING:
-                markLost();
-                r.lost = true;
+                markLost(&r);
                 break;
             case XR_SESSION_STATE_EXITING:
                 destroySession();
@@ -855,6 +863,11 @@ struct Context::Impl {
     PollResult pollEvents() {
         PollResult r;
         if (lost) {
+            if (!lossReported) {  // lost inside a frame call: report it with the next poll
+                lossReported = true;
+                r.stateChanged = true;
+                r.transitions[r.transitionCount++] = SessionState::Lost;
+            }
             tryRecover(r);
             r.state = state;
             return r;
@@ -873,8 +886,7 @@ struct Context::Impl {
                     r.eventsLost += reinterpret_cast<const XrEventDataEventsLost&>(ev).lostEventCount;
                     break;
                 case XR_TYPE_EVENT_DATA_INSTANCE_LOSS_PENDING:
-                    markLost();
-                    r.lost = true;
+                    markLost(&r);
                     break;
                 case XR_TYPE_EVENT_DATA_INTERACTION_PROFILE_CHANGED:
                     updateProfiles();
@@ -890,10 +902,7 @@ struct Context::Impl {
             }
             if (lost || instance == XR_NULL_HANDLE) break;
         }
-        if (!lost && (log.lost || log.lossPending)) {
-            markLost();
-            r.lost = true;
-        }
+        if (!lost && (log.lost || log.lossPending)) markLost(&r);
         r.state = state;
         return r;
     }

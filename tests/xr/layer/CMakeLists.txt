@@ -31,7 +31,7 @@ if(TARGET posesynth_xr_sim)
                        PROPERTIES LABELS "xr;gpu" TIMEOUT 60)
 
   add_executable(posesynth_xr_layer_vulkan_tests test_vulkan.cpp sim_fixture.cpp)
-  target_link_libraries(posesynth_xr_layer_vulkan_tests PRIVATE posesynth::xr Vulkan::Vulkan GTest::gtest_main posesynth_warnings)
+  target_link_libraries(posesynth_xr_layer_vulkan_tests PRIVATE posesynth::xr Vulkan::Vulkan PNG::PNG GTest::gtest_main posesynth_warnings)
   target_compile_definitions(posesynth_xr_layer_vulkan_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
   add_dependencies(posesynth_xr_layer_vulkan_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_layer_vulkan_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60

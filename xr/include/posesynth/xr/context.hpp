@@ -121,6 +121,9 @@ struct SwapchainImages {
 struct PollResult {
     SessionState state = SessionState::Unknown;
     bool stateChanged = false;
+    // Every state entered during this call, in order (several events can arrive in one poll).
+    std::array<SessionState, 12> transitions{};
+    uint8_t transitionCount = 0;
     bool exitRequested = false;  // EXITING reached (or recovery gave up): leave the frame loop
     bool lost = false;           // the instance is lost and being recreated
     bool recovered = false;      // the instance and session were recreated in this call: swapchains changed

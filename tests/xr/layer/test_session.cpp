@@ -1,0 +1,322 @@
+// The xr layer through the real Khronos loader against the simulated runtime (headless sessions):
+// binds equal the scripted device poses at the predicted display time, validity flags, inputs and
+// the calibrate gesture, exit, loss with recovery, and an unavailable runtime.
+#include "posesynth/xr/context.hpp"
+#include "sim_fixture.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+
+using namespace posesynth;
+using simtest::Driver;
+using simtest::FrameRecord;
+using simtest::SimEnvironment;
+
+namespace {
+
+constexpr int64_t kPeriod90 = 11'111'111;  // round(1e9 / 90)
+
+std::unique_ptr<xr::Context> makeHeadless(xr::ContextOptions options = {}) {
+    options.headless = true;
+    core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
+    EXPECT_TRUE(ctx) << ctx.message();
+    if (!ctx) return nullptr;
+    core::Status s = ctx.value()->beginHeadlessSession();
+    EXPECT_TRUE(s) << s.message();
+    if (!s) return nullptr;
+    return std::move(ctx.value());
+}
+
+core::Vec3 lerp(const core::Vec3& a, const core::Vec3& b, float u) { return a + (b - a) * u; }
+
+void expectPose(const core::TrackedPose& got, const core::Vec3& pos, const core::Quat& rot, const char* what, double t) {
+    ASSERT_TRUE(got.usable()) << what << " at t=" << t;
+    EXPECT_NEAR(got.pose.position.x, pos.x, 1e-4) << what << " at t=" << t;
+    EXPECT_NEAR(got.pose.position.y, pos.y, 1e-4) << what << " at t=" << t;
+    EXPECT_NEAR(got.pose.position.z, pos.z, 1e-4) << what << " at t=" << t;
+    const float sign = glm::dot(got.pose.rotation, rot) < 0.0f ? -1.0f : 1.0f;
+    EXPECT_NEAR(sign * got.pose.rotation.w, rot.w, 1e-4) << what << " at t=" << t;
+    EXPECT_NEAR(sign * got.pose.rotation.x, rot.x, 1e-4) << what << " at t=" << t;
+    EXPECT_NEAR(sign * got.pose.rotation.y, rot.y, 1e-4) << what << " at t=" << t;
+    EXPECT_NEAR(sign * got.pose.rotation.z, rot.z, 1e-4) << what << " at t=" << t;
+}
+
+// The head starts at the STAGE origin's vertical with yaw 0, so LOCAL_FLOOR (if the runtime has
+// it) coincides with STAGE and the scripted poses are the expected rig poses in either.
+const char* kMotion = R"(version = 1
+[[device]]
+name = "head"
+keys = [ { t = 0.0, position = [0, 1.6, 0], rotation = [1, 0, 0, 0] },
+         { t = 1.0, position = [0.5, 1.7, -0.2], euler = [0, 30, 0] } ]
+[[device]]
+name = "left_hand"
+keys = [ { t = 0.0, position = [-0.2, 1.0, -0.3] },
+         { t = 1.0, position = [-0.4, 1.2, -0.3], euler = [20, 0, 0] } ]
+[[device]]
+name = "right_hand"
+keys = [ { t = 0.0, position = [0.25, 0.9, -0.1] },
+         { t = 0.4, position = [0.25, 0.9, -0.1], tracked = false },
+         { t = 0.6, position = [0.25, 0.9, -0.1] } ]
+[[device]]
+name = "waist"
+keys = [ { t = 0.0, position = [0, 1.0, 0] },
+         { t = 1.0, position = [0.1, 1.0, 0], euler = [0, 45, 0] } ]
+[[device]]
+name = "left_foot"
+keys = [ { t = 0.0, position = [-0.1, 0.05, 0] },
+         { t = 0.3, position = [-0.1, 0.05, 0], tracked = false } ]
+[[input]]
+name = "right_hand"
+keys = [ { t = 0.0, trigger = 0.0, a = false }, { t = 0.5, trigger = 0.5, a = true }, { t = 1.0, trigger = 1.0 } ]
+[[input]]
+name = "left_hand"
+keys = [ { t = 0.0, squeeze = 0.0, x = false, a = false }, { t = 0.5, squeeze = 0.5, x = true, a = true }, { t = 1.0, squeeze = 1.0 } ]
+)";
+
+std::string motionText() { return kMotion; }
+
+}  // namespace
+
+TEST(XrLayerSim, HeadlessSessionRunsFixedStepFrames) {
+    SimEnvironment env;
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    EXPECT_EQ(ctx->graphicsApi(), xr::GraphicsApi::Headless);
+    EXPECT_TRUE(ctx->extensionEnabled("XR_MND_headless"));
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 20; }, 200)) << ctx->lastErrorMessage();
+    EXPECT_TRUE(std::find(d.states.begin(), d.states.end(), xr::SessionState::Ready) != d.states.end());
+    EXPECT_TRUE(std::find(d.states.begin(), d.states.end(), xr::SessionState::Focused) != d.states.end());
+    for (size_t i = 1; i < d.frames.size(); ++i) {
+        EXPECT_EQ(d.frames[i].timing.predictedDisplayTime - d.frames[i - 1].timing.predictedDisplayTime, kPeriod90);
+        EXPECT_EQ(d.frames[i].timing.predictedDisplayPeriod, kPeriod90);
+        EXPECT_FALSE(d.frames[i].timing.timeFromClock);
+    }
+    EXPECT_EQ(ctx->stats().framesEnded, d.frames.size());
+    EXPECT_EQ(ctx->stats().framesBegun, d.frames.size());
+}
+
+TEST(XrLayerSim, BindsEqualTheScriptedPosesAtThePredictedDisplayTime) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 80; }, 400)) << ctx->lastErrorMessage();
+
+    // Fixed step: frame n is at t0 + (n+1) period; motion time = (T - t0) / 1e9.
+    const int64_t t0 = d.frames[0].timing.predictedDisplayTime - kPeriod90;
+    int calibrations = 0;
+    for (const FrameRecord& f : d.frames) {
+        const double t = static_cast<double>(f.timing.predictedDisplayTime - t0) * 1e-9;
+        const float u = static_cast<float>(std::min(t, 1.0));
+        EXPECT_DOUBLE_EQ(f.rig.sampleTime, f.timing.predictedDisplayTimeSeconds);
+
+        expectPose(f.rig[core::BindPoint::Head], lerp({0, 1.6f, 0}, {0.5f, 1.7f, -0.2f}, u),
+                   core::quatFromEulerDegrees({0, 30.0f * u, 0}), "HMD", t);
+        const core::Quat leftRot = core::quatFromEulerDegrees({20.0f * u, 0, 0});
+        const core::Vec3 leftPos = lerp({-0.2f, 1.0f, -0.3f}, {-0.4f, 1.2f, -0.3f}, u);
+        expectPose(f.rig[core::BindPoint::LeftHand], leftPos, leftRot, "Left Hand", t);
+        // Aim = grip * (0, 0, -0.05) rotated -30 degrees about X (xr/sim/README.md).
+        const core::Transform aimOffset{{0, 0, -0.05f}, core::quatFromEulerDegrees({-30.0f, 0, 0})};
+        const core::Transform aim = core::Transform{leftPos, leftRot} * aimOffset;
+        expectPose(f.rig[core::BindPoint::LeftAim], aim.position, aim.rotation, "Left Aim", t);
+        expectPose(f.rig[core::BindPoint::Waist], lerp({0, 1.0f, 0}, {0.1f, 1.0f, 0}, u),
+                   core::quatFromEulerDegrees({0, 45.0f * u, 0}), "Waist", t);
+
+        // Validity: the right hand is untracked in [0.4, 0.6), the left foot from 0.3 on, no chest tracker.
+        const bool rightTracked = t < 0.4 - 1e-9 || t >= 0.6 - 1e-9;
+        if (std::abs(t - 0.4) > 1e-6 && std::abs(t - 0.6) > 1e-6) {
+            EXPECT_EQ(f.rig[core::BindPoint::RightHand].tracked, rightTracked) << "t=" << t;
+            EXPECT_EQ(f.rig[core::BindPoint::RightHand].usable(), rightTracked) << "t=" << t;
+        }
+        if (std::abs(t - 0.3) > 1e-6) {
+            EXPECT_EQ(f.rig[core::BindPoint::LeftFoot].usable(), t < 0.3) << "t=" << t;
+        }
+        EXPECT_FALSE(f.rig[core::BindPoint::Chest].positionValid);
+        EXPECT_FALSE(f.rig[core::BindPoint::Chest].orientationValid);
+
+        // Inputs (live once FOCUSED): right trigger ramps 0 -> 1; left squeeze 0 -> 0.5 -> 1.
+        if (f.input.focused && f.input.hands[1].profile != xr::InteractionProfile::None) {
+            EXPECT_NEAR(f.rig.controllers[1].trigger, u, 1e-4) << "t=" << t;
+            if (f.input.hands[0].profile != xr::InteractionProfile::KhrSimple) {
+                EXPECT_NEAR(f.rig.controllers[0].grip, u, 1e-4) << "t=" << t;
+            }
+            EXPECT_EQ(f.rig.controllers[1].primaryButton, t >= 0.5 - 1e-9) << "t=" << t;
+        }
+        if (f.input.calibrate) {
+            ++calibrations;
+            EXPECT_GE(t, 0.5 - 1e-9);
+        }
+    }
+    EXPECT_TRUE(d.frames.back().input.focused);
+    EXPECT_NE(d.frames.back().input.hands[1].profile, xr::InteractionProfile::None) << "no interaction profile bound";
+    // Primary on both hands (x on the left, a on the right) from t = 0.5: calibrate fires once.
+    EXPECT_EQ(calibrations, 1);
+}
+
+TEST(XrLayerSim, EyeViewsFollowTheHead) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    std::vector<xr::Views> views;
+    auto onFrame = [&](const FrameRecord& f) -> const xr::Views* {
+        views.push_back(ctx->locateViews(f.timing));
+        return nullptr;
+    };
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 30; }, 300, onFrame));
+    for (size_t i = 0; i < views.size(); ++i) {
+        const xr::Views& v = views[i];
+        ASSERT_TRUE(v.valid);
+        const core::TrackedPose& head = d.frames[i].rig[core::BindPoint::Head];
+        for (int eye = 0; eye < 2; ++eye) {
+            // Eyes: the head pose shifted by -+IPD/2 (63 mm) along the head's X.
+            const core::Vec3 expected = core::transformPoint(head.pose, {eye == 0 ? -0.0315f : 0.0315f, 0, 0});
+            EXPECT_NEAR(v.eyes[eye].pose.position.x, expected.x, 1e-4);
+            EXPECT_NEAR(v.eyes[eye].pose.position.y, expected.y, 1e-4);
+            EXPECT_NEAR(v.eyes[eye].pose.position.z, expected.z, 1e-4);
+            EXPECT_NEAR(std::abs(glm::dot(v.eyes[eye].pose.rotation, head.pose.rotation)), 1.0f, 1e-5f);
+            EXPECT_NEAR(v.eyes[eye].fov.angleLeft, -0.785398f, 1e-4f);
+            EXPECT_NEAR(v.eyes[eye].fov.angleUp, 0.785398f, 1e-4f);
+        }
+    }
+}
+
+TEST(XrLayerSim, InjectedExitGoesStoppingThenExitingAndShutsDownCleanly) {
+    SimEnvironment env;
+    ::setenv("POSESYNTH_SIM_INJECT", "exit@5", 1);
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.exitRequested; }, 300)) << ctx->lastErrorMessage();
+    auto at = [&](xr::SessionState s) { return std::find(d.states.begin(), d.states.end(), s) - d.states.begin(); };
+    const auto focused = at(xr::SessionState::Focused), stopping = at(xr::SessionState::Stopping),
+               exiting = at(xr::SessionState::Exiting);
+    ASSERT_LT(stopping, static_cast<long>(d.states.size()));
+    ASSERT_LT(exiting, static_cast<long>(d.states.size()));
+    EXPECT_LT(focused, stopping);
+    EXPECT_LT(stopping, exiting);
+    EXPECT_EQ(ctx->state(), xr::SessionState::Exiting);
+    EXPECT_FALSE(ctx->isRunning());
+    EXPECT_GE(d.frames.size(), 6u);  // frames 0..5 were waited for
+    EXPECT_EQ(ctx->stats().framesBegun, ctx->stats().framesEnded);
+    // Nothing more happens after EXITING.
+    const xr::PollResult after = ctx->pollEvents();
+    EXPECT_TRUE(after.exitRequested);
+    EXPECT_FALSE(ctx->waitFrame().valid);
+    ctx.reset();  // destroys the instance
+}
+
+TEST(XrLayerSim, AppRequestedExitFollowsTheSamePath) {
+    SimEnvironment env;
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 3; }, 200));
+    ASSERT_TRUE(ctx->requestExit()) << ctx->lastErrorMessage();
+    ASSERT_TRUE(d.runUntil([&] { return d.exitRequested; }, 200)) << ctx->lastErrorMessage();
+    EXPECT_NE(std::find(d.states.begin(), d.states.end(), xr::SessionState::Stopping), d.states.end());
+    EXPECT_EQ(ctx->state(), xr::SessionState::Exiting);
+}
+
+TEST(XrLayerSim, LossPendingTearsDownRetriesAndFramesContinue) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    ::setenv("POSESYNTH_SIM_INJECT", "loss_pending@5", 1);
+    ::setenv("POSESYNTH_SIM_RECOVER_MS", "150", 1);
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    bool sawLossPendingOrLost = false;
+    size_t framesAtLoss = 0;
+    auto lostNow = [&] {
+        if (d.lostPolls > 0 && !sawLossPendingOrLost) {
+            sawLossPendingOrLost = true;
+            framesAtLoss = d.frames.size();
+            ::unsetenv("POSESYNTH_SIM_INJECT");  // the recreated instance reads the settings again
+        }
+        return d.recoveries > 0;
+    };
+    ASSERT_TRUE(d.runUntil(lostNow, 3000)) << ctx->lastErrorMessage();
+    EXPECT_EQ(framesAtLoss, 6u);
+    EXPECT_EQ(ctx->stats().losses, 1u);
+    EXPECT_EQ(ctx->stats().instancesCreated, 2u);
+    EXPECT_GE(ctx->stats().recoveryAttempts, 2u);  // the runtime refused for 150 ms: retried with backoff
+    // Frames continue on the new instance, with binds.
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= framesAtLoss + 10; }, 500)) << ctx->lastErrorMessage();
+    EXPECT_TRUE(ctx->isRunning());
+    EXPECT_TRUE(d.frames.back().rig[core::BindPoint::Head].usable());
+}
+
+TEST(XrLayerSim, InstanceLossWithoutEventsIsDetectedFromCallResults) {
+    SimEnvironment env;
+    ::setenv("POSESYNTH_SIM_INJECT", "instance_loss@4", 1);
+    ::setenv("POSESYNTH_SIM_RECOVER_MS", "50", 1);
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil(
+        [&] {
+            if (d.lostPolls > 0) ::unsetenv("POSESYNTH_SIM_INJECT");
+            return d.recoveries > 0;
+        },
+        3000))
+        << ctx->lastErrorMessage();
+    EXPECT_EQ(ctx->stats().losses, 1u);
+    const size_t before = d.frames.size();
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= before + 5; }, 300));
+}
+
+TEST(XrLayerSim, UnavailableRuntimeNamesTheManifestAndHowToChooseAnother) {
+    SimEnvironment env;
+    ::setenv("POSESYNTH_SIM_UNAVAILABLE", "1", 1);
+    xr::ContextOptions options;
+    options.headless = true;
+    core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
+    ASSERT_FALSE(ctx);
+    EXPECT_NE(ctx.message().find(POSESYNTH_SIM_MANIFEST_PATH), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find("XR_ERROR_RUNTIME_UNAVAILABLE"), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find("--runtime"), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find("posesynth runtimes"), std::string::npos) << ctx.message();
+}
+
+TEST(XrLayerSim, ManifestWithAMissingLibraryNamesTheRuntimeAndTheLibrary) {
+    SimEnvironment env;
+    const std::filesystem::path manifest = env.dir() / "ghost.json";
+    std::ofstream(manifest) << R"({ "file_format_version": "1.0.0",
+      "runtime": { "name": "Ghost Runtime", "library_path": "./libghost_runtime.so" } })";
+    ::setenv("XR_RUNTIME_JSON", manifest.c_str(), 1);
+    xr::ContextOptions options;
+    options.headless = true;
+    core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
+    ASSERT_FALSE(ctx);
+    EXPECT_NE(ctx.message().find("'Ghost Runtime'"), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find(manifest.string()), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find("libghost_runtime.so not found"), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find("--runtime"), std::string::npos) << ctx.message();
+}
+
+TEST(XrLayerSim, DisabledBindsStayInvalid) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    xr::ContextOptions options;
+    options.binds.aim = false;
+    options.binds.trackerBinds[static_cast<size_t>(xr::TrackerRole::Waist)] = core::BindPoint::Chest;  // remap
+    auto ctx = makeHeadless(options);
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 5; }, 200));
+    const core::Rig& rig = d.frames.back().rig;
+    EXPECT_FALSE(rig[core::BindPoint::LeftAim].positionValid);
+    EXPECT_FALSE(rig[core::BindPoint::RightAim].positionValid);
+    EXPECT_TRUE(rig[core::BindPoint::LeftHand].usable());
+    // The waist tracker now fills "Chest"; "Waist" is unbound.
+    EXPECT_TRUE(rig[core::BindPoint::Chest].usable());
+    EXPECT_FALSE(rig[core::BindPoint::Waist].positionValid);
+}

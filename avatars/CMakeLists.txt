@@ -6,7 +6,9 @@ add_library(posesynth_avatars STATIC
   src/bvh_humanoid.cpp
   src/procedural.cpp
   src/poser.cpp
+  src/gltf_load.cpp
+  src/gltf_write.cpp
 )
 add_library(posesynth::avatars ALIAS posesynth_avatars)
 target_include_directories(posesynth_avatars PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_avatars PUBLIC posesynth::core PRIVATE posesynth_warnings)
+target_link_libraries(posesynth_avatars PUBLIC posesynth::core PRIVATE TinyGLTF::TinyGLTF posesynth_warnings)

@@ -34,11 +34,7 @@ constexpr std::array<std::string_view, 14> kRequired{
     "RightHand", "LeftUpperLeg", "LeftLowerLeg", "LeftFoot",     "RightUpperLeg", "RightLowerLeg", "RightFoot",
 };
 
-struct Scheme {
-    std::string name;
-    std::vector<std::string> markers;  // names only this scheme uses (a tie-breaker)
-    std::map<std::string, std::vector<std::string>, std::less<>> candidates;  // humanoid -> BVH names
-};
+using Scheme = HumanoidNamingScheme;
 
 // Side-dependent rows: "%" is replaced by Left/Right and "$" by l/r (Poser-style names).
 std::vector<std::string> sided(const std::vector<std::string>& patterns, bool left) {
@@ -75,7 +71,9 @@ void addCmuStyleLimbs(Scheme& s) {
     addSided(s, "Toes", {"%ToeBase", "%Toe"});
 }
 
-const std::vector<Scheme>& schemes() {
+}  // namespace
+
+const std::vector<HumanoidNamingScheme>& humanoidNamingSchemes() {
     static const std::vector<Scheme> all = [] {
         std::vector<Scheme> list;
         {
@@ -127,6 +125,10 @@ const std::vector<Scheme>& schemes() {
     }();
     return all;
 }
+
+namespace {
+
+const std::vector<Scheme>& schemes() { return humanoidNamingSchemes(); }
 
 std::string lower(std::string_view s) {
     std::string out(s);

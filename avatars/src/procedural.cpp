@@ -157,6 +157,7 @@ AvatarModel makeMannequin(core::LayoutPtr layoutPtr, const MannequinOptions& opt
 
     AvatarModel model;
     model.name = "mannequin:" + layout.name();
+    model.mappingSource = "procedural";
     model.layout = layoutPtr;
     model.nodes.resize(n);
     model.skinJoints.resize(n);

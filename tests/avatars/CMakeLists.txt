@@ -2,6 +2,7 @@
 add_executable(posesynth_avatars_model_tests
   test_procedural.cpp
   test_poser.cpp
+  test_gltf.cpp
   ../support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_avatars_model_tests PRIVATE posesynth::avatars GTest::gtest_main posesynth_warnings)

@@ -8,6 +8,14 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include "posesynth/avatars/poser.hpp"
+#include "posesynth/core/pose.hpp"
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <string>
 
@@ -100,6 +108,42 @@ inline void removeNode(avatars::AvatarModel& m, uint32_t victim) {
     m.nodes.erase(m.nodes.begin() + victim);
     for (avatars::Node& n : m.nodes) n.parent = remap(n.parent);
     for (int32_t& n : m.nodeOfJoint) n = n == static_cast<int32_t>(victim) ? -1 : remap(n);
+}
+
+inline core::Pose randomPose(const core::LayoutPtr& layout, unsigned seed, float maxDegrees) {
+    core::Pose pose = core::Pose::rest(layout);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-maxDegrees, maxDegrees);
+    for (core::Quat& q : pose.joints) q = core::quatFromEulerDegrees({u(rng), u(rng), u(rng)});
+    pose.anchorPosition = {0.3f, 0.0f, -1.2f};
+    pose.anchorRotation = core::quatFromEulerDegrees({0.0f, 130.0f, 0.0f});
+    return pose;
+}
+
+inline core::Vec3 nodePos(const avatars::AvatarPoser& p, int32_t node) { return core::Vec3(p.nodeWorld()[static_cast<size_t>(node)][3]); }
+
+inline float degreesBetween(const core::Vec3& a, const core::Vec3& b) {
+    const float c = glm::dot(glm::normalize(a), glm::normalize(b));
+    return glm::degrees(std::acos(std::clamp(c, -1.0f, 1.0f)));
+}
+
+// Every layout bone parent -> child whose two joints are mapped, in the avatar's posed world.
+inline void expectSameBoneDirections(const avatars::AvatarPoser& a, const avatars::AvatarModel& ma, const avatars::AvatarPoser& b,
+                              const avatars::AvatarModel& mb, float maxDegrees, int minBones = 40) {
+    const core::PoseLayout& layout = *ma.layout;
+    int compared = 0;
+    for (size_t c = 0; c < layout.jointCount(); ++c) {
+        const int32_t p = layout.parent(c);
+        if (p < 0) continue;
+        const int32_t a0 = ma.nodeOfJoint[static_cast<size_t>(p)], a1 = ma.nodeOfJoint[c];
+        const int32_t b0 = mb.nodeOfJoint[static_cast<size_t>(p)], b1 = mb.nodeOfJoint[c];
+        if (a0 < 0 || a1 < 0 || b0 < 0 || b1 < 0) continue;
+        const core::Vec3 da = nodePos(a, a1) - nodePos(a, a0), db = nodePos(b, b1) - nodePos(b, b0);
+        if (glm::length(da) < 0.01f || glm::length(db) < 0.01f) continue;
+        EXPECT_LT(degreesBetween(da, db), maxDegrees) << layout.jointName(static_cast<size_t>(p)) << " -> " << layout.jointName(c);
+        ++compared;
+    }
+    EXPECT_GT(compared, minBones);
 }
 
 }  // namespace posesynth::test

@@ -23,6 +23,10 @@ using posesynth::avatars::makeMannequin;
 using posesynth::avatars::PoserOptions;
 namespace core = posesynth::core;
 namespace test = posesynth::test;
+using test::degreesBetween;
+using test::expectSameBoneDirections;
+using test::nodePos;
+using test::randomPose;
 using core::Quat;
 using core::Vec3;
 
@@ -31,23 +35,6 @@ float maxAbsDiff(const glm::mat4& a, const glm::mat4& b) {
     for (int c = 0; c < 4; ++c)
         for (int r = 0; r < 4; ++r) d = std::max(d, std::abs(a[c][r] - b[c][r]));
     return d;
-}
-
-core::Pose randomPose(const core::LayoutPtr& layout, unsigned seed, float maxDegrees) {
-    core::Pose pose = core::Pose::rest(layout);
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(-maxDegrees, maxDegrees);
-    for (Quat& q : pose.joints) q = core::quatFromEulerDegrees({u(rng), u(rng), u(rng)});
-    pose.anchorPosition = {0.3f, 0.0f, -1.2f};
-    pose.anchorRotation = core::quatFromEulerDegrees({0.0f, 130.0f, 0.0f});
-    return pose;
-}
-
-Vec3 nodePos(const AvatarPoser& p, int32_t node) { return Vec3(p.nodeWorld()[static_cast<size_t>(node)][3]); }
-
-float degreesBetween(const Vec3& a, const Vec3& b) {
-    const float c = glm::dot(glm::normalize(a), glm::normalize(b));
-    return glm::degrees(std::acos(std::clamp(c, -1.0f, 1.0f)));
 }
 
 TEST(Poser, IdentityPoseIsTheBindPose) {
@@ -110,25 +97,6 @@ TEST(Poser, MannequinFollowsCoreForwardKinematics) {
             const Vec3 expected = core::transformPoint(fk[j], v.position - restJoint);
             EXPECT_LT(glm::length(skinned - expected), 1e-5f);
         }
-}
-
-// Every layout bone parent -> child whose two joints are mapped, in the avatar's posed world.
-void expectSameBoneDirections(const AvatarPoser& a, const AvatarModel& ma, const AvatarPoser& b,
-                              const AvatarModel& mb, float maxDegrees) {
-    const core::PoseLayout& layout = *ma.layout;
-    int compared = 0;
-    for (size_t c = 0; c < layout.jointCount(); ++c) {
-        const int32_t p = layout.parent(c);
-        if (p < 0) continue;
-        const int32_t a0 = ma.nodeOfJoint[static_cast<size_t>(p)], a1 = ma.nodeOfJoint[c];
-        const int32_t b0 = mb.nodeOfJoint[static_cast<size_t>(p)], b1 = mb.nodeOfJoint[c];
-        if (a0 < 0 || a1 < 0 || b0 < 0 || b1 < 0) continue;
-        const Vec3 da = nodePos(a, a1) - nodePos(a, a0), db = nodePos(b, b1) - nodePos(b, b0);
-        if (glm::length(da) < 0.01f || glm::length(db) < 0.01f) continue;
-        EXPECT_LT(degreesBetween(da, db), maxDegrees) << layout.jointName(static_cast<size_t>(p)) << " -> " << layout.jointName(c);
-        ++compared;
-    }
-    EXPECT_GT(compared, 40);
 }
 
 TEST(Poser, RetargetingKeepsBoneDirectionsAcrossProportionsAxesAndAPose) {

@@ -29,6 +29,8 @@
 #include "posesynth/core/pose_layout.hpp"
 #include "posesynth/core/result.hpp"
 
+#include <functional>
+#include <map>
 #include <span>
 #include <string>
 #include <string_view>
@@ -40,6 +42,16 @@ namespace posesynth::avatars {
 // 2.54 cm / 0.45: the scale of the cgspeed CMU BVH conversion (its units are 0.45 inch).
 inline constexpr float kCmuMetresPerUnit = 0.056444f;
 inline constexpr float kDefaultSoleHeight = 0.02f;  // foot/toe joint centres above the floor
+
+// A naming scheme of motion-capture / game rigs: humanoid layout joint -> candidate bone names
+// (compared case-insensitively, after dropping any "prefix:" such as "mixamorig:"). Shared by the
+// BVH mapping and the glTF name-based mapping (gltf.hpp).
+struct HumanoidNamingScheme {
+    std::string name;                  // "cmu", "mixamo", "biovision"
+    std::vector<std::string> markers;  // names only this scheme uses (a tie-breaker)
+    std::map<std::string, std::vector<std::string>, std::less<>> candidates;  // humanoid -> bone names
+};
+const std::vector<HumanoidNamingScheme>& humanoidNamingSchemes();
 
 // The humanoid joints a clip can be compared on (humanoid layout names), in layout order.
 std::span<const std::string_view> mappableJointNames();

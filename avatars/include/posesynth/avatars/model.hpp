@@ -79,6 +79,12 @@ struct AvatarModel {
     // Axis-aligned bounds of the bind-pose mesh (model space), for framing and sanity checks.
     glm::vec3 boundsMin{0.0f};
     glm::vec3 boundsMax{0.0f};
+
+    // Added by avatars/ (loader): how nodeOfJoint was found ("vrm0", "vrm1", "names:mixamo",
+    // "root", "procedural", ...) and the non-fatal problems met while loading (each names the
+    // file and the element), for the app to print.
+    std::string mappingSource;
+    std::vector<std::string> warnings;
 };
 
 }  // namespace posesynth::avatars

@@ -159,6 +159,7 @@ struct Context::Impl {
     std::array<InteractionProfile, 2> profiles{InteractionProfile::None, InteractionProfile::None};
     bool calibrateHeld = false;
     bool profileChangedSinceSync = false;
+    bool profilesQueried = false;
 
     // --- recovery
     bool lost = false;
@@ -675,6 +676,7 @@ struct Context::Impl {
             if (!s) return s;
         }
         profiles = {InteractionProfile::None, InteractionProfile::None};
+        profilesQueried = false;
         buttons = {};
         calibrateHeld = false;
         return core::Status::ok();
@@ -1042,6 +1044,13 @@ struct Context::Impl {
             return false;
         }
         input.focused = sr == XR_SUCCESS;  // XR_SESSION_NOT_FOCUSED: inputs inactive
+        if (input.focused && !profilesQueried) {
+            // Runtimes send INTERACTION_PROFILE_CHANGED when they bind; ask once in case one does not.
+            profilesQueried = true;
+            updateProfiles();
+            input.interactionProfileChanged = true;
+            profileChangedSinceSync = false;
+        }
 
         if (floorEstimatePending) estimateFloor(time);
         const BindConfig& bc = options.binds;

@@ -194,7 +194,9 @@ TEST_F(RuntimeDiscovery, ManifestErrorsNameTheFileAndField) {
 }
 
 TEST_F(RuntimeDiscovery, SimulatedRuntimeIsFoundWithoutInstallWhenBuilt) {
-    if (!fs::exists(POSESYNTH_SIM_MANIFEST_PATH)) GTEST_SKIP() << "xr/sim not built: " << POSESYNTH_SIM_MANIFEST_PATH;
+    const fs::path manifest = POSESYNTH_SIM_MANIFEST_PATH;
+    if (!fs::exists(manifest) || !fs::exists(manifest.parent_path() / "libposesynth_xr_sim.so"))
+        GTEST_SKIP() << "xr/sim not built next to " << manifest;
     const std::vector<xr::RuntimeInfo> list = xr::listRuntimes();
     const xr::RuntimeInfo* sim = byName(list, "sim");
     ASSERT_NE(sim, nullptr);

@@ -3,6 +3,7 @@
 // the calibrate gesture, exit, loss with recovery, and an unavailable runtime.
 #include "posesynth/xr/context.hpp"
 #include "sim_fixture.hpp"
+#include "support/allocation_counter.hpp"
 
 #include <gtest/gtest.h>
 
@@ -319,4 +320,38 @@ TEST(XrLayerSim, DisabledBindsStayInvalid) {
     // The waist tracker now fills "Chest"; "Waist" is unbound.
     EXPECT_TRUE(rig[core::BindPoint::Chest].usable());
     EXPECT_FALSE(rig[core::BindPoint::Waist].positionValid);
+}
+
+// The per-frame path (poll without events, wait, begin, sync + locate binds, views, end) makes no
+// heap allocation in steady state. The counter sees the whole process, so this also holds the
+// simulated runtime to it.
+TEST(XrLayerSim, SteadyStateFramesDoNotAllocate) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    core::Rig rig;
+    xr::FrameInput input;
+    int frames = 0;
+    auto frame = [&] {
+        ctx->pollEvents();
+        if (!ctx->isRunning()) return;
+        const xr::FrameTiming t = ctx->waitFrame();
+        ctx->beginFrame();
+        ctx->syncInput(t, rig, input);
+        ctx->locateViews(t);
+        ctx->endFrame(nullptr);
+        ++frames;
+    };
+    for (int i = 0; i < 400 && frames < 30; ++i) frame();  // warm up: states settle, profiles bound
+    ASSERT_GE(frames, 30);
+    ASSERT_TRUE(input.focused);
+    uint64_t allocations = 0;
+    {
+        test::AllocationCounter counter;
+        for (int i = 0; i < 100; ++i) frame();
+        allocations = counter.stop();
+    }
+    EXPECT_EQ(allocations, 0u);
+    EXPECT_GE(frames, 130);
 }

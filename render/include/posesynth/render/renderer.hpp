@@ -1,0 +1,143 @@
+#pragma once
+// render::Renderer: GPU-skinned avatars, a floor grid and an optional reflective mirror, drawn
+// into external images (OpenXR swapchain images), offscreen images (headless, read back to the
+// CPU) or a desktop window.
+//
+// Per frame:  beginFrame();  renderView(...) for every view / target;  endFrame();
+// Every view of a frame is recorded into one command buffer and submitted once, with one fence
+// per frame in flight. The per-frame calls allocate nothing and never throw; failures come back
+// as a Status naming the Vulkan call and source line.
+
+#include "posesynth/avatars/model.hpp"
+#include "posesynth/core/result.hpp"
+#include "posesynth/render/camera.hpp"
+#include "posesynth/render/context.hpp"
+#include "posesynth/render/image_io.hpp"
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec4.hpp>
+#include <vulkan/vulkan.h>
+
+#include <memory>
+#include <span>
+#include <string>
+
+namespace posesynth::render {
+
+// Handles: value 0 is invalid.
+struct ModelId {
+    uint32_t value = 0;
+};
+struct InstanceId {
+    uint32_t value = 0;
+};
+struct TargetId {
+    uint32_t value = 0;
+};
+struct WindowId {
+    uint32_t value = 0;
+};
+
+struct SceneParams {
+    glm::vec3 lightDirection{-0.3f, -1.0f, -0.5f};  // direction the light travels (normalised on use)
+    glm::vec3 lightColor{0.75f};
+    glm::vec3 ambientColor{0.3f};
+    glm::vec4 clearColor{0.05f, 0.06f, 0.08f, 1.0f};  // linear
+    bool floorGrid = true;
+    glm::vec3 floorColor{0.18f};
+    float gridStrength = 1.0f;
+};
+
+// A one-sided rectangular mirror: everything on its front side (where `normal` points) is drawn
+// again reflected about its plane, seen through the rectangle only.
+struct MirrorPlane {
+    bool enabled = false;
+    glm::vec3 center{0.0f, 1.0f, 2.0f};
+    glm::vec3 normal{0.0f, 0.0f, -1.0f};  // unit, pointing towards the viewer side
+    glm::vec3 up{0.0f, 1.0f, 0.0f};       // in-plane up direction (made orthogonal to normal)
+    glm::vec2 halfSize{1.0f, 1.0f};       // half width (along up x normal) and half height
+    glm::vec4 surfaceTint{0.8f, 0.85f, 0.9f, 0.1f};  // blended over the reflection with its alpha
+};
+
+struct RendererOptions {
+    uint32_t framesInFlight = 2;
+    bool cullBackFaces = true;  // meshes are counter-clockwise front faces (glTF convention)
+};
+
+// Times of the most recently completed frame.
+struct FrameStats {
+    uint64_t frame = 0;         // frames begun so far
+    double cpuRecordMs = 0.0;   // beginFrame() .. end of submit in endFrame()
+    double fenceWaitMs = 0.0;   // time beginFrame() blocked waiting for this slot's previous frame
+    double gpuMs = -1.0;        // GPU time between the frame's first and last command (timestamps); -1 unknown
+};
+
+class Renderer {
+public:
+    static core::Result<std::unique_ptr<Renderer>> create(Context& context, const RendererOptions& options = {});
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+
+    // --- scene content (control path: may allocate, may wait for the GPU) ---
+    // Uploads the model's meshes, materials and textures once; instances share them.
+    core::Result<ModelId> addModel(const avatars::AvatarModel& model);
+    core::Result<InstanceId> addInstance(ModelId model);
+    // Number of skinning matrices an instance takes (the model's skin joints, at least 1).
+    uint32_t paletteSize(InstanceId instance) const;
+    // World-from-bind skinning matrices (avatars::AvatarPoser::computePalette). Allowed at any
+    // time; copied to the GPU at the next renderView. Allocates nothing.
+    core::Status setPalette(InstanceId instance, std::span<const glm::mat4> palette);
+    void setTint(InstanceId instance, const glm::vec4& tint);  // multiplies the material colour
+    void setVisible(InstanceId instance, bool visible);
+    void setScene(const SceneParams& scene);
+    void setMirror(const MirrorPlane& mirror);
+    const SceneParams& scene() const;
+    const MirrorPlane& mirror() const;
+
+    // --- targets ---
+    // External images (e.g. OpenXR swapchain images): they arrive in
+    // VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL and are left in it. Creates image views and a
+    // depth/stencil buffer. The images must outlive the target (or unregisterTarget).
+    core::Result<TargetId> registerTargetImages(VkFormat format, VkExtent2D extent, std::span<const VkImage> images);
+    // Images the renderer owns, one per view (e.g. 2 for stereo), readable with readPixels.
+    core::Result<TargetId> createOffscreenTarget(VkExtent2D extent, uint32_t imageCount,
+                                                 VkFormat format = VK_FORMAT_R8G8B8A8_SRGB);
+    core::Status unregisterTarget(TargetId target);  // waits for the GPU
+
+    // Desktop window (Context created with windowSupport): a GLFW window with a swapchain.
+    core::Result<WindowId> openWindow(const std::string& title, uint32_t width, uint32_t height);
+    bool windowShouldClose(WindowId window) const;
+    void pollWindowEvents() const;
+    VkExtent2D windowExtent(WindowId window) const;
+    core::Status closeWindow(WindowId window);
+
+    // --- one frame ---
+    core::Status beginFrame();
+    core::Status renderView(TargetId target, uint32_t imageIndex, const ViewParams& view);
+    // Acquires the window's next image, draws the view into it; presented after endFrame's submit.
+    // An out-of-date or minimised window is skipped (Status ok) and its swapchain rebuilt.
+    core::Status renderWindow(WindowId window, const ViewParams& view);
+    // Offscreen targets: records a copy of the image to the CPU-visible readback buffer (after the
+    // views recorded so far in this frame).
+    core::Status requestReadback(TargetId target, uint32_t imageIndex);
+    core::Status endFrame();
+    // Waits for the frame holding the latest readback of that image, then converts to RGBA8.
+    // (Allocates: test and screenshot path, not the per-frame path.)
+    core::Result<RgbaImage> readPixels(TargetId target, uint32_t imageIndex);
+    core::Status waitIdle();
+
+    const FrameStats& lastFrameStats() const;
+    Context& context();
+
+private:
+    struct Impl;
+    explicit Renderer(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+// The usual headless snapshot: one frame into an offscreen target, read back. For tests/tools.
+core::Result<RgbaImage> renderOffscreenSnapshot(Renderer& renderer, TargetId target, uint32_t imageIndex,
+                                                const ViewParams& view);
+
+}  // namespace posesynth::render

@@ -1,0 +1,207 @@
+#pragma once
+// Private state of render::Renderer, shared by renderer.cpp and renderer_window.cpp.
+
+#include "posesynth/render/renderer.hpp"
+#include "vk_check.hpp"
+
+#include <array>
+#include <chrono>
+#include <functional>
+#include <vector>
+
+struct GLFWwindow;
+
+namespace posesynth::render {
+
+inline constexpr uint32_t kMaxFramesInFlight = 4;
+inline constexpr uint32_t kMaxWindows = 4;
+
+// Matches FrameData's header in shaders/common.glsl (std430).
+struct FrameHeader {
+    glm::vec4 lightDirection;
+    glm::vec4 lightColor;
+    glm::vec4 ambientColor;
+    glm::vec4 floorColor;
+};
+static_assert(sizeof(FrameHeader) == 64);
+
+// Matches DrawPush in shaders/common.glsl: the view part is pushed once per pass, the draw part per draw.
+struct ViewPush {
+    glm::mat4 viewProj;
+    glm::vec4 clipPlane;
+};
+struct DrawPush {
+    glm::vec4 color;
+    uint32_t paletteOffset;
+    uint32_t flags;
+};
+static_assert(sizeof(ViewPush) == 80 && sizeof(DrawPush) == 24);
+// Matches MirrorPush in shaders/mirror.*.
+struct MirrorPush {
+    glm::mat4 viewProj;
+    glm::vec4 center, halfU, halfV, color;
+};
+static_assert(sizeof(MirrorPush) == 128);
+
+struct Buffer {
+    VkBuffer buffer = VK_NULL_HANDLE;
+    VkDeviceMemory memory = VK_NULL_HANDLE;
+    VkDeviceSize size = 0;
+    void* mapped = nullptr;
+};
+
+struct Image {
+    VkImage image = VK_NULL_HANDLE;
+    VkDeviceMemory memory = VK_NULL_HANDLE;
+    VkImageView view = VK_NULL_HANDLE;
+};
+
+struct GpuModel {
+    struct Draw {
+        uint32_t firstIndex = 0;
+        uint32_t indexCount = 0;
+        int32_t vertexOffset = 0;
+        uint32_t material = 0;
+    };
+    struct Material {
+        glm::vec4 baseColor{1.0f};
+        VkDescriptorSet set = VK_NULL_HANDLE;
+    };
+    std::string name;
+    Buffer vertices;
+    Buffer indices;
+    std::vector<Draw> draws;
+    std::vector<Material> materials;
+    std::vector<Image> textures;
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    uint32_t paletteSize = 1;
+};
+
+struct GpuInstance {
+    uint32_t model = 0;  // index into models
+    uint32_t paletteOffset = 0;
+    uint32_t paletteSize = 1;
+    glm::vec4 tint{1.0f};
+    bool visible = true;
+};
+
+struct PipelineSet {
+    VkFormat colorFormat = VK_FORMAT_UNDEFINED;
+    VkPipeline avatar = VK_NULL_HANDLE;
+    VkPipeline floor = VK_NULL_HANDLE;
+    VkPipeline mirrorMark = VK_NULL_HANDLE;     // writes stencil only
+    VkPipeline mirrorSurface = VK_NULL_HANDLE;  // blends the tint, resets depth to the mirror plane
+};
+
+struct Target {
+    bool alive = false;
+    bool owned = false;  // offscreen: the renderer created the images
+    VkFormat format = VK_FORMAT_UNDEFINED;
+    VkExtent2D extent{};
+    uint32_t pipelines = 0;  // index into pipelineSets
+    std::vector<VkImage> images;
+    std::vector<VkImageView> views;
+    std::vector<Image> ownedImages;
+    std::vector<Buffer> readback;
+    std::vector<uint64_t> readbackSerial;  // frame serial that last copied into readback[i] (0: never)
+    Image depth;
+};
+
+struct Window {
+    bool alive = false;
+    GLFWwindow* glfw = nullptr;
+    VkSurfaceKHR surface = VK_NULL_HANDLE;
+    VkSwapchainKHR swapchain = VK_NULL_HANDLE;
+    VkFormat format = VK_FORMAT_UNDEFINED;
+    VkExtent2D extent{};
+    uint32_t pipelines = 0;
+    std::vector<VkImage> images;
+    std::vector<VkImageView> views;
+    std::vector<VkSemaphore> renderFinished;  // per swapchain image
+    std::array<VkSemaphore, kMaxFramesInFlight> acquired{};  // per frame in flight
+    Image depth;
+    bool needsRebuild = false;
+};
+
+struct Frame {
+    VkCommandBuffer cmd = VK_NULL_HANDLE;
+    VkFence fence = VK_NULL_HANDLE;
+    Buffer data;  // FrameHeader + palettes, host visible
+    VkDescriptorSet set = VK_NULL_HANDLE;
+    VkQueryPool timestamps = VK_NULL_HANDLE;
+    uint64_t submittedSerial = 0;  // serial of the last frame submitted from this slot
+    bool timestampsPending = false;
+};
+
+struct Renderer::Impl {
+    Context* context = nullptr;
+    VkDevice device = VK_NULL_HANDLE;
+    RendererOptions options;
+    VkFormat depthFormat = VK_FORMAT_UNDEFINED;
+    bool timestampsSupported = false;
+    float timestampPeriodNs = 1.0f;
+
+    VkCommandPool commandPool = VK_NULL_HANDLE;
+    VkCommandPool uploadPool = VK_NULL_HANDLE;
+    VkDescriptorSetLayout frameSetLayout = VK_NULL_HANDLE;
+    VkDescriptorSetLayout materialSetLayout = VK_NULL_HANDLE;
+    VkPipelineLayout pipelineLayout = VK_NULL_HANDLE;
+    VkDescriptorPool framePool = VK_NULL_HANDLE;
+    VkSampler sampler = VK_NULL_HANDLE;
+    Image whiteTexture;
+    std::array<VkShaderModule, 6> modules{};
+
+    std::vector<PipelineSet> pipelineSets;
+    std::vector<GpuModel> models;
+    std::vector<GpuInstance> instances;
+    std::vector<glm::mat4> palettes;  // CPU copy, written by setPalette, copied at endFrame
+    uint32_t paletteCapacity = 0;     // matrices each frame buffer holds
+    std::vector<Target> targets;
+    std::vector<Window> windows;
+
+    std::array<Frame, kMaxFramesInFlight> frames{};
+    uint32_t frameSlot = 0;
+    uint64_t serial = 0;  // frames begun
+    bool recording = false;
+    std::chrono::steady_clock::time_point frameStart{};
+    double pendingFenceWaitMs = 0.0;
+    FrameStats stats;
+
+    // Windows acquired in the frame being recorded (presented after submit).
+    std::array<uint32_t, kMaxWindows> presentWindows{};
+    std::array<uint32_t, kMaxWindows> presentImages{};
+    uint32_t presentCount = 0;
+
+    SceneParams scene;
+    MirrorPlane mirror;
+
+    ~Impl();
+    core::Status init();
+    core::Status createBuffer(VkDeviceSize size, VkBufferUsageFlags usage, bool hostVisible, Buffer& out);
+    void destroyBuffer(Buffer& b);
+    core::Status createImage(VkFormat format, VkExtent2D extent, VkImageUsageFlags usage, VkImageAspectFlags aspect,
+                             Image& out);
+    void destroyImage(Image& image);
+    core::Status submitOnce(const std::function<void(VkCommandBuffer)>& record);
+    core::Status uploadBuffer(const void* data, VkDeviceSize size, VkBufferUsageFlags usage, Buffer& out);
+    core::Status uploadTexture(const avatars::Texture& texture, Image& out);
+    core::Status ensurePaletteCapacity(uint32_t matrices);
+    core::Result<uint32_t> pipelinesFor(VkFormat colorFormat);
+    core::Status createPipeline(VkFormat colorFormat, VkShaderModule vert, VkShaderModule frag, bool meshInput,
+                                VkPrimitiveTopology topology, bool blend, bool writeColor, VkPipeline& out);
+    core::Status createDepth(VkExtent2D extent, Image& out);
+    // Records one view into the current frame's command buffer. The colour image is in
+    // `colorLayout` before and `finalLayout` after.
+    void recordView(VkImage colorImage, VkImageView colorView, VkImageLayout colorLayout, VkImageLayout finalLayout,
+                    VkExtent2D extent, const Image& depth, const PipelineSet& pipelines, const ViewParams& view);
+    void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
+                     const glm::vec4& clipPlane, bool reflected);
+    core::Status checkFrame(const char* call) const;
+
+    // Window pieces (renderer_window.cpp).
+    core::Status buildSwapchain(Window& window);
+    void destroySwapchain(Window& window);
+    void destroyWindow(Window& window);
+};
+
+}  // namespace posesynth::render

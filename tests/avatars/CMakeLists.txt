@@ -3,8 +3,9 @@ add_executable(posesynth_avatars_model_tests
   test_procedural.cpp
   test_poser.cpp
   test_gltf.cpp
+  test_gltf_errors.cpp
   ../support/allocation_counter.cpp
 )
-target_link_libraries(posesynth_avatars_model_tests PRIVATE posesynth::avatars GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_avatars_model_tests PRIVATE posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_avatars_model_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_avatars_model_tests TEST_PREFIX avatars_ DISCOVERY_TIMEOUT 60)

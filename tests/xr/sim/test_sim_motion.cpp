@@ -1,0 +1,160 @@
+// The simulated runtime's motion sources and settings, without OpenXR.
+#include "motion.hpp"
+#include "settings.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+using namespace posesynth;
+using xrsim::Device;
+using xrsim::MotionSource;
+
+namespace {
+
+std::string errorOf(const std::string& text) {
+    auto r = MotionSource::parseToml(text, "walk.toml");
+    return r ? std::string("(no error)") : r.message();
+}
+
+}  // namespace
+
+TEST(XrSimMotion, InterpolatesHoldsAndLoops) {
+    auto m = MotionSource::parseToml(R"(version = 1
+loop = true
+[[device]]
+name = "right_foot"
+keys = [ { t = 0.0, position = [0, 0, 0] }, { t = 2.0, position = [2, 0, 0], euler = [0, 0, 90] } ]
+[[hand]]
+name = "right_hand"
+keys = [ { t = 0.0, curl = 0.0 }, { t = 2.0, curl = 1.0 } ]
+)",
+                                     "m.toml");
+    ASSERT_TRUE(m) << m.message();
+    EXPECT_TRUE(m->present(Device::RightFoot));
+    EXPECT_FALSE(m->present(Device::Waist));
+    EXPECT_TRUE(m->present(Device::Head));  // neutral
+    EXPECT_NEAR(m->sample(Device::Head, 3.0).pose.position.y, 1.6f, 1e-6);
+    const auto half = m->sample(Device::RightFoot, 1.0);
+    EXPECT_NEAR(half.pose.position.x, 1.0f, 1e-6);
+    EXPECT_NEAR(core::angleBetween(half.pose.rotation, core::quatFromEulerDegrees({0, 0, 45})), 0.0f, 1e-3);
+    // loop = true wraps at the longest track's last key.
+    EXPECT_NEAR(m->sample(Device::RightFoot, 2.5).pose.position.x, 0.5f, 1e-5);
+    EXPECT_NEAR(m->curl(1, 1.0), 0.5f, 1e-6);
+    EXPECT_NEAR(m->curl(0, 1.0), xrsim::kRelaxedCurl, 1e-6);
+}
+
+TEST(XrSimMotion, InputsInterpolateAndStep) {
+    auto m = MotionSource::parseToml(R"(version = 1
+[[input]]
+name = "left_hand"
+keys = [ { t = 0.0, trigger = 0.0, thumbstick = [0, -1] }, { t = 1.0, trigger = 0.5, x = true }, { t = 2.0, squeeze = 1.0 } ]
+)",
+                                     "m.toml");
+    ASSERT_TRUE(m) << m.message();
+    const auto a = m->input(0, 0.5);
+    EXPECT_NEAR(a.trigger, 0.25f, 1e-6);
+    EXPECT_NEAR(a.thumbstickY, -1.0f, 1e-6);  // kept from the previous key
+    EXPECT_FALSE(a.x);
+    const auto b = m->input(0, 1.5);
+    EXPECT_TRUE(b.x);
+    EXPECT_NEAR(b.trigger, 0.5f, 1e-6);  // kept
+    EXPECT_NEAR(b.squeeze, 0.5f, 1e-6);
+    EXPECT_NEAR(m->input(1, 1.0).trigger, 0.0f, 1e-6);  // right: no track
+}
+
+TEST(XrSimMotion, ErrorsNameFileLineAndField) {
+    EXPECT_EQ(errorOf("version = 2\n"), "walk.toml:1: version: must be 1");
+    EXPECT_EQ(errorOf("loop = true\n"), "walk.toml:1: version: missing (expected version = 1)");
+    EXPECT_NE(errorOf("version = 1\n[[device]]\nname = \"hed\"\nkeys = [ { t = 0.0, position = [0, 1, 0] } ]\n")
+                  .find("walk.toml:3: device \"hed\": unknown device name"),
+              std::string::npos);
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1, 0] },\n"
+                      "  { t = 0.0, position = [0, 1, 0] } ]\n"),
+              "walk.toml:5: device \"head\": keys[1].t: must be greater than the previous key's t");
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1] } ]\n"),
+              "walk.toml:4: device \"head\": keys[0].position: expected an array of 3 numbers");
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0 } ]\n"),
+              "walk.toml:4: device \"head\": keys[0].position: missing");
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\n\nkeys = [ { t = 0.0, position = [0, 1, 0], rotation = [0, 0, 0, 0] } ]\n"),
+              "walk.toml:5: device \"head\": keys[0].rotation: zero quaternion (expected w, x, y, z)");
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1, 0], colour = 3 } ]\n"),
+              "walk.toml:4: device \"head\": keys[0].colour: unknown field");
+    EXPECT_EQ(errorOf("version = 1\n[[input]]\nname = \"right_hand\"\nkeys = [ { t = 0.0, trigger = 1.5 } ]\n"),
+              "walk.toml:4: input \"right_hand\": keys[0].trigger: must be in [0, 1]");
+    EXPECT_EQ(errorOf("version = 1\n[[input]]\nname = \"head\"\nkeys = [ { t = 0.0, trigger = 1 } ]\n"),
+              "walk.toml:3: input \"head\": name must be left_hand or right_hand");
+    EXPECT_EQ(errorOf("version = 1\nspeed = 3\n"),
+              "walk.toml:2: speed: unknown top-level field (expected version, loop, device, input, hand)");
+    // TOML syntax errors keep the parser's line.
+    EXPECT_EQ(errorOf("version = 1\n[[device]\n").rfind("walk.toml:2: ", 0), 0u);
+    auto missing = MotionSource::load("/nonexistent/motion.toml");
+    ASSERT_FALSE(missing);
+    EXPECT_EQ(missing.message(), "/nonexistent/motion.toml: cannot open the motion file");
+    auto unknown = MotionSource::load("motion.fbx");
+    ASSERT_FALSE(unknown);
+    EXPECT_NE(unknown.message().find("motion.fbx: unknown motion file type"), std::string::npos);
+}
+
+TEST(XrSimMotion, BvhClipGivesSixDevicesOnTheFloor) {
+    const std::string clip = "/usr/share/assimp/models/BVH/01_01.bvh";
+    if (!std::filesystem::exists(clip)) GTEST_SKIP() << clip << " not installed (assimp-testmodels)";
+    auto m = MotionSource::load(clip);
+    ASSERT_TRUE(m) << m.message();
+    for (Device d : {Device::Head, Device::LeftHand, Device::RightHand, Device::Waist, Device::LeftFoot, Device::RightFoot})
+        EXPECT_TRUE(m->present(d)) << xrsim::deviceName(d);
+    EXPECT_FALSE(m->present(Device::Chest));
+    EXPECT_GT(m->duration(), 1.0);
+    for (double t : {0.0, 0.5, 1.0, 5.0}) {
+        const auto head = m->sample(Device::Head, t);
+        const auto foot = m->sample(Device::LeftFoot, t);
+        EXPECT_TRUE(head.tracked);
+        EXPECT_GT(head.pose.position.y, 1.2f) << t;
+        EXPECT_LT(head.pose.position.y, 2.0f) << t;
+        EXPECT_LT(foot.pose.position.y, 0.4f) << t;
+    }
+    // Between frames the pose is interpolated: the midpoint of two frames lies between them.
+    const double dt = 1.0 / 120.0;
+    const auto a = m->sample(Device::RightHand, 1.0).pose.position;
+    const auto b = m->sample(Device::RightHand, 1.0 + dt).pose.position;
+    const auto mid = m->sample(Device::RightHand, 1.0 + dt / 2).pose.position;
+    EXPECT_LT(glm::length(mid - (a + b) * 0.5f), glm::length(b - a) * 0.5f + 1e-5f);
+}
+
+TEST(XrSimSettings, EnvironmentAndConfigFile) {
+    for (const char* v : {"POSESYNTH_SIM_CONFIG", "POSESYNTH_SIM_MOTION", "POSESYNTH_SIM_FIXED_STEP", "POSESYNTH_SIM_REFRESH_HZ",
+                          "POSESYNTH_SIM_RESOLUTION", "POSESYNTH_SIM_INJECT", "POSESYNTH_SIM_FOV", "POSESYNTH_SIM_CAPTURE_EVERY"})
+        unsetenv(v);
+    const auto dir = std::filesystem::temp_directory_path() / ("xr_sim_settings_" + std::to_string(getpid()));
+    std::filesystem::create_directories(dir);
+    const auto file = dir / "sim.toml";
+    {
+        std::ofstream(file) << "motion = \"walk.toml\"\nrefresh_hz = 72\nresolution = \"100x50\"\ninject = [\"exit@10\"]\n";
+    }
+    setenv("POSESYNTH_SIM_CONFIG", file.c_str(), 1);
+    setenv("POSESYNTH_SIM_REFRESH_HZ", "120", 1);  // env wins
+    auto s = xrsim::loadSettings();
+    ASSERT_TRUE(s) << s.message();
+    EXPECT_EQ(s->motion, (dir / "walk.toml").string());
+    EXPECT_DOUBLE_EQ(s->refreshHz, 120.0);
+    EXPECT_EQ(s->width, 100u);
+    EXPECT_EQ(s->height, 50u);
+    ASSERT_EQ(s->inject.size(), 1u);
+    EXPECT_EQ(s->inject[0].frame, 10u);
+    setenv("POSESYNTH_SIM_INJECT", "exit@3, boom@4", 1);
+    auto bad = xrsim::loadSettings();
+    ASSERT_FALSE(bad);
+    EXPECT_EQ(bad.message(), "POSESYNTH_SIM_INJECT: \"boom@4\": unknown kind \"boom\" (exit, loss_pending, instance_loss)");
+    unsetenv("POSESYNTH_SIM_INJECT");
+    {
+        std::ofstream(file) << "refresh_hz = 72\n\nwidth = 3\n";
+    }
+    auto badFile = xrsim::loadSettings();
+    ASSERT_FALSE(badFile);
+    EXPECT_EQ(badFile.message().rfind(file.string() + ":3: width: unknown key", 0), 0u) << badFile.message();
+    unsetenv("POSESYNTH_SIM_CONFIG");
+    unsetenv("POSESYNTH_SIM_REFRESH_HZ");
+    std::filesystem::remove_all(dir);
+}

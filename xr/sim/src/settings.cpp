@@ -1,0 +1,191 @@
+#include "settings.hpp"
+
+#include <toml++/toml.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <optional>
+
+namespace posesynth::xrsim {
+namespace {
+
+struct Source {
+    std::string name;  // "POSESYNTH_SIM_X" or "file.toml:12: x"
+};
+
+bool parseBool(const std::string& text, bool& out) {
+    if (text == "1" || text == "true" || text == "yes" || text == "on") return out = true, true;
+    if (text == "0" || text == "false" || text == "no" || text == "off" || text.empty()) return out = false, true;
+    return false;
+}
+
+bool parseNumber(const std::string& text, double& out) {
+    if (text.empty()) return false;
+    char* end = nullptr;
+    errno = 0;
+    out = std::strtod(text.c_str(), &end);
+    return errno == 0 && end && *end == '\0' && std::isfinite(out);
+}
+
+bool parseUnsigned(const std::string& text, uint64_t& out) {
+    if (text.empty() || text[0] == '-' || text[0] == '+') return false;
+    char* end = nullptr;
+    errno = 0;
+    out = std::strtoull(text.c_str(), &end, 10);
+    return errno == 0 && end && *end == '\0';
+}
+
+std::string trim(std::string s) {
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.pop_back();
+    size_t i = 0;
+    while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
+    return s.substr(i);
+}
+
+// Applies one setting given as text. Returns an error message (without the source prefix) or "".
+std::string apply(Settings& s, const std::string& key, const std::string& value) {
+    if (key == "motion") {
+        s.motion = value;
+    } else if (key == "fixed_step") {
+        if (!parseBool(value, s.fixedStep)) return "expected 0 or 1, got \"" + value + "\"";
+    } else if (key == "refresh_hz") {
+        double hz = 0.0;
+        if (!parseNumber(value, hz) || hz < 1.0 || hz > 1000.0) return "expected a rate in Hz in [1, 1000], got \"" + value + "\"";
+        s.refreshHz = hz;
+    } else if (key == "resolution") {
+        const size_t x = value.find('x');
+        uint64_t w = 0, h = 0;
+        if (x == std::string::npos || !parseUnsigned(value.substr(0, x), w) || !parseUnsigned(value.substr(x + 1), h) ||
+            w == 0 || h == 0 || w > 8192 || h > 8192)
+            return "expected WxH per eye (1..8192), got \"" + value + "\"";
+        s.width = static_cast<uint32_t>(w);
+        s.height = static_cast<uint32_t>(h);
+    } else if (key == "capture_dir") {
+        s.captureDir = value;
+    } else if (key == "capture_every") {
+        uint64_t n = 0;
+        if (!parseUnsigned(value, n) || n == 0 || n > 1000000) return "expected a frame count >= 1, got \"" + value + "\"";
+        s.captureEvery = static_cast<uint32_t>(n);
+    } else if (key == "inject") {
+        s.inject.clear();
+        size_t start = 0;
+        while (start <= value.size()) {
+            size_t comma = value.find(',', start);
+            if (comma == std::string::npos) comma = value.size();
+            const std::string item = trim(value.substr(start, comma - start));
+            start = comma + 1;
+            if (item.empty()) {
+                if (comma == value.size()) break;
+                continue;
+            }
+            const size_t at = item.find('@');
+            uint64_t frame = 0;
+            if (at == std::string::npos || !parseUnsigned(item.substr(at + 1), frame))
+                return "\"" + item + "\": expected kind@frame (exit@F, loss_pending@F, instance_loss@F)";
+            const std::string kind = item.substr(0, at);
+            Injection inj;
+            inj.frame = frame;
+            if (kind == "exit") inj.kind = Injection::Kind::Exit;
+            else if (kind == "loss_pending") inj.kind = Injection::Kind::LossPending;
+            else if (kind == "instance_loss") inj.kind = Injection::Kind::InstanceLoss;
+            else return "\"" + item + "\": unknown kind \"" + kind + "\" (exit, loss_pending, instance_loss)";
+            s.inject.push_back(inj);
+        }
+    } else if (key == "recover_ms") {
+        uint64_t ms = 0;
+        if (!parseUnsigned(value, ms) || ms > 600000) return "expected milliseconds in [0, 600000], got \"" + value + "\"";
+        s.recoverMs = static_cast<uint32_t>(ms);
+    } else if (key == "unavailable") {
+        if (!parseBool(value, s.unavailable)) return "expected 0 or 1, got \"" + value + "\"";
+    } else if (key == "ipd_mm") {
+        double mm = 0.0;
+        if (!parseNumber(value, mm) || mm < 0.0 || mm > 200.0) return "expected millimetres in [0, 200], got \"" + value + "\"";
+        s.ipdMm = static_cast<float>(mm);
+    } else if (key == "fov") {
+        std::array<float, 4> f{};
+        size_t start = 0;
+        for (int i = 0; i < 4; ++i) {
+            size_t comma = value.find(',', start);
+            if ((i < 3) == (comma == std::string::npos)) return "expected left,right,up,down in degrees, got \"" + value + "\"";
+            if (comma == std::string::npos) comma = value.size();
+            double v = 0.0;
+            if (!parseNumber(trim(value.substr(start, comma - start)), v) || std::abs(v) >= 89.0)
+                return "expected left,right,up,down in degrees (|angle| < 89), got \"" + value + "\"";
+            f[static_cast<size_t>(i)] = static_cast<float>(v);
+            start = comma + 1;
+        }
+        if (f[0] >= f[1] || f[3] >= f[2]) return "left must be < right and down < up, got \"" + value + "\"";
+        s.fovDegrees = f;
+    } else {
+        return "unknown key";
+    }
+    return {};
+}
+
+constexpr const char* kKeys[] = {"motion",     "fixed_step", "refresh_hz", "resolution", "capture_dir", "capture_every",
+                                 "inject",     "recover_ms", "unavailable", "ipd_mm",     "fov"};
+
+std::string envName(const std::string& key) {
+    std::string n = "POSESYNTH_SIM_";
+    for (char c : key) n += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    return n;
+}
+
+}  // namespace
+
+core::Result<Settings> loadSettings() {
+    Settings s;
+    if (const char* file = std::getenv("POSESYNTH_SIM_CONFIG"); file && *file) {
+        toml::table root;
+        try {
+            root = toml::parse_file(file);
+        } catch (const toml::parse_error& e) {
+            return core::Result<Settings>::failure(std::string(file) + ":" + std::to_string(e.source().begin.line) + ": " +
+                                                   std::string(e.description()));
+        }
+        for (auto&& [k, v] : root) {
+            const std::string key(k.str());
+            const std::string where = std::string(file) + ":" + std::to_string(v.source().begin.line) + ": " + key + ": ";
+            std::string text;
+            if (auto str = v.value_exact<std::string>()) text = *str;
+            else if (auto integer = v.value_exact<int64_t>()) text = std::to_string(*integer);
+            else if (auto d = v.value_exact<double>()) text = std::to_string(*d);
+            else if (auto b = v.value_exact<bool>()) text = *b ? "1" : "0";
+            else if (auto arr = v.as_array(); arr && key == "fov") {
+                for (size_t i = 0; i < arr->size(); ++i) {
+                    auto n = arr->get(i)->value<double>();
+                    if (!n) return core::Result<Settings>::failure(where + "expected 4 numbers");
+                    text += (i ? "," : "") + std::to_string(*n);
+                }
+            } else if (auto list = v.as_array(); list && key == "inject") {
+                for (size_t i = 0; i < list->size(); ++i) {
+                    auto n = list->get(i)->value<std::string>();
+                    if (!n) return core::Result<Settings>::failure(where + "expected strings like \"exit@120\"");
+                    text += (i ? "," : "") + *n;
+                }
+            } else {
+                return core::Result<Settings>::failure(where + "unsupported value type");
+            }
+            if (key == "motion" && !text.empty() && std::filesystem::path(text).is_relative())
+                text = (std::filesystem::path(file).parent_path() / text).string();
+            if (std::string err = apply(s, key, text); !err.empty())
+                return core::Result<Settings>::failure(where + err +
+                                                       (err == "unknown key" ? " (motion, fixed_step, refresh_hz, resolution, "
+                                                                               "capture_dir, capture_every, inject, recover_ms, "
+                                                                               "unavailable, ipd_mm, fov)"
+                                                                             : ""));
+        }
+    }
+    for (const char* key : kKeys) {
+        const std::string name = envName(key);
+        if (const char* value = std::getenv(name.c_str())) {
+            if (std::string err = apply(s, key, value); !err.empty())
+                return core::Result<Settings>::failure(name + ": " + err);
+        }
+    }
+    return s;
+}
+
+}  // namespace posesynth::xrsim

@@ -20,8 +20,10 @@ add_executable(posesynth_config_tests
   unit/config/test_examples.cpp
   unit/config/test_user_converter.cpp
   unit/config/test_cli.cpp
+  unit/config/test_scene_sections.cpp
+  unit/app/test_frame_stats.cpp
 )
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 

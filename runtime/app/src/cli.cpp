@@ -2,6 +2,8 @@
 
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/pose_csv.hpp"
+#include "posesynth/app/run.hpp"
+#include "posesynth/xr/runtimes.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/ik/full_body.hpp"
@@ -111,13 +113,19 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
         clipRigs.push_back({*rig, std::move(clipUser.value())});
     }
 
-    // [users.NAME] source = "clip" in the file, unless --rig replaced that user.
+    // [users.NAME] source = "clip" in the file, and the headset user's headless_motion clip (what
+    // the simulated runtime would replay), unless --rig replaced that user.
     for (const config::UserSpec& u : experiment.users) {
-        if (u.source != config::UserSpec::Source::Clip) continue;
+        const bool clip = u.source == config::UserSpec::Source::Clip;
+        const bool headsetClip = u.source == config::UserSpec::Source::Headset &&
+                                 std::filesystem::path(u.headlessMotion).extension() == ".bvh";
+        if (!clip && !headsetClip) continue;
         const auto rig = graph.findRig(u.name);
         if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
             continue;
-        auto clipUser = ClipUser::load(u.clip, {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees});
+        ClipUserOptions options{u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees};
+        if (headsetClip) options = ClipUserOptions{};  // the simulated headset replays the clip as it is
+        auto clipUser = ClipUser::load(clip ? u.clip : u.headlessMotion, options);
         if (!clipUser) {
             err << o.file << ": user '" << u.name << "': " << clipUser.message() << '\n';
             return kExitFailure;
@@ -247,6 +255,29 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     evalCmd->add_option("--rig-points", eval.rigPoints, "devices derived from the clip: 3 (HMD, hands) or 6 (+ waist, feet)")
         ->check(CLI::IsMember({3, 6}));
 
+    RunOptions runOpts;
+    auto* runCmd = app.add_subcommand("run", "run an experiment end to end: OpenXR runtime -> graph -> avatars in the headset");
+    runCmd->add_option("file", runOpts.file, "experiment file")->required();
+    runCmd->add_option("--runtime", runOpts.runtime,
+                       "OpenXR runtime by name or manifest path (see 'posesynth runtimes'); default: the file's [xr] "
+                       "runtime, else the active one (with --headless: sim)");
+    runCmd->add_flag("--headless", runOpts.headless,
+                     "no headset: PoseSynth's simulated runtime (unless --runtime) in fixed-step time, Vulkan on any device (lavapipe)");
+    runCmd->add_flag("--realtime", runOpts.realtime, "with --headless: pace frames at the display rate instead of fixed steps");
+    auto* runFrames = runCmd->add_option("--frames", runOpts.frames, "stop after N submitted frames")
+                          ->check(CLI::Range(int64_t{0}, int64_t{100000000}));
+    runCmd->add_option("--seconds", runOpts.seconds, "stop after S seconds of experiment time")
+        ->check(CLI::Range(0.0, 1e7))
+        ->excludes(runFrames);
+    runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view");
+    runCmd->add_option("--capture", runOpts.captureDir, "write PNGs of both eye images and the spectator view to DIR");
+    runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
+        ->check(CLI::Range(1, 1000000));
+    runCmd->add_option("--summary", runOpts.summaryFile, "write the run summary (frames, per-stage timings) as JSON");
+    runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
+
+    auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
+
     auto* convCmd = app.add_subcommand("converters", "list the converter types experiment files can use");
     bool layoutJoints = false;
     auto* layoutCmd = app.add_subcommand("layouts", "list the built-in Pose layouts");
@@ -280,6 +311,11 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
 
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);
+    if (runCmd->parsed()) return runExperiment(runOpts, out, err);
+    if (runtimesCmd->parsed()) {
+        out << xr::formatRuntimeList(xr::listRuntimes());
+        return kExitOk;
+    }
     if (convCmd->parsed()) return listConverters(out);
     if (layoutCmd->parsed()) return listLayouts(layoutJoints, out);
     return kExitUsage;

@@ -1,8 +1,10 @@
 // Every example experiment loads and evaluates, and does what its description says.
+#include "posesynth/app/clip_user.hpp"
 #include "posesynth/config/experiment.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <vector>
@@ -44,8 +46,6 @@ void step(config::Experiment& e, uint64_t frame) {
     e.graph.evaluate({static_cast<double>(frame) / e.rateHz, frame});
 }
 
-// Signed rotation angle about +Y of a rotation that is (numerically) about Y.
-float yAngle(const Quat& q) { return 2.0f * std::atan2(q.y, q.w); }
 
 bool finitePose(const Pose& p) {
     if (!core::isFinite(p.anchorPosition) || !core::isFinite(p.anchorRotation) || !core::isFinite(p.pelvisOffset))
@@ -84,19 +84,44 @@ TEST(Examples, EveryExampleLoadsAndEvaluatesToFinitePoses) {
 
 TEST(Examples, CoEmbodiment7030ElbowLiesAtTheRatio) {
     auto e = load("coembodiment_weighted.toml");
-    int checked = 0;
-    for (uint64_t f = 0; f < 360; f += 7) {
-        step(e, f);
+    // The users as the file says: A from the clip the simulated headset replays, B from its clip.
+    std::vector<std::pair<size_t, app::ClipUser>> users;
+    for (const config::UserSpec& u : e.users) {
+        const bool headset = u.source == config::UserSpec::Source::Headset;
+        ASSERT_TRUE(headset || u.source == config::UserSpec::Source::Clip) << u.name;
+        app::ClipUserOptions options;
+        if (!headset) options = {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees};
+        auto clip = app::ClipUser::load(headset ? u.headlessMotion : u.clip, options);
+        ASSERT_TRUE(clip) << clip.message();
+        users.emplace_back(*e.graph.findRig(u.name), std::move(clip.value()));
+    }
+    ASSERT_EQ(users.size(), 2u);
+    int disagreeing = 0;
+    for (uint64_t f = 0; f < 900; f += 9) {
+        const double t = double(f) / e.rateHz;
+        for (auto& [rig, clip] : users) {
+            core::Rig r;
+            clip.sample(t, r);
+            e.graph.setRig(rig, r);
+        }
+        e.graph.evaluate({t, f});
         const Pose& a = pose(e, "userA");
         const Pose& b = pose(e, "userB");
         const Pose& fused = pose(e, "fused");
+        for (const char* name : {"RightLowerArm", "LeftLowerArm", "RightUpperArm", "Head"}) {
+            const size_t j = joint(fused, name);
+            // Slerp at 0.3 from A towards B: on the arc between them, 30 % of the way from A.
+            const float ab = core::angleBetween(a.joints[j], b.joints[j]);
+            EXPECT_NEAR(core::angleBetween(a.joints[j], fused.joints[j]), 0.3f * ab, 1e-3f) << name << " frame " << f;
+            EXPECT_NEAR(core::angleBetween(fused.joints[j], b.joints[j]), 0.7f * ab, 1e-3f) << name << " frame " << f;
+        }
+        // The elbow rotation of the two users differs by a visible amount on most frames; the
+        // geodesic check above is then a strong one. (The bend angle between upper arm and
+        // forearm is not itself linear in slerp when the twists differ, so it is not checked.)
         const size_t elbow = joint(fused, "RightLowerArm");
-        // Both elbows bend about +Y only, so the slerp mix is exactly the weighted angle.
-        const float expected = 0.7f * yAngle(a.joints[elbow]) + 0.3f * yAngle(b.joints[elbow]);
-        EXPECT_NEAR(yAngle(fused.joints[elbow]), expected, 1e-4f) << "frame " << f;
-        if (std::abs(yAngle(a.joints[elbow]) - yAngle(b.joints[elbow])) > 0.3f) ++checked;
+        if (core::angleBetween(a.joints[elbow], b.joints[elbow]) > 0.2f) ++disagreeing;
     }
-    EXPECT_GT(checked, 10);  // the users really disagreed on most checked frames
+    EXPECT_GT(disagreeing, 5);  // the users really disagreed on enough frames
 }
 
 TEST(Examples, CoEmbodimentByPartsGivesTheLeftArmToUserB) {

@@ -1,0 +1,36 @@
+#pragma once
+// `posesynth run`: one experiment end to end. xrWaitFrame -> xrBeginFrame -> binds located at the
+// predicted display time -> graph -> skinning -> every eye rendered into the runtime's swapchain
+// images -> xrEndFrame, following the session's state changes and recovering from runtime loss.
+// Nothing here is specific to a runtime: headless runs simply select PoseSynth's simulated one.
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+
+namespace posesynth::app {
+
+struct RunOptions {
+    std::string file;
+    std::string runtime;      // name or manifest path; "" = the file's [xr] runtime, else the active one
+    bool headless = false;    // no headset: the simulated runtime (unless --runtime) in fixed-step time
+    bool realtime = false;    // headless, but paced at the display rate instead of fixed steps
+    int64_t frames = -1;      // stop after this many submitted frames
+    double seconds = -1.0;    // ... or after this much experiment time
+    bool window = false;      // a desktop window with the spectator view
+    std::string captureDir;   // PNGs of the eye images and the spectator view
+    int captureEvery = 30;    // frames between captures
+    std::string summaryFile;  // JSON summary
+    bool validation = false;  // Vulkan validation layer; any error fails the run
+    uint32_t spectatorWidth = 960;
+    uint32_t spectatorHeight = 540;
+};
+
+int runExperiment(const RunOptions& options, std::ostream& out, std::ostream& err);
+
+// Installs SIGINT/SIGTERM handlers that ask the running experiment to stop cleanly (exit session,
+// write captures and the summary). Idempotent.
+void installInterruptHandlers();
+// For tests: behave as if Ctrl-C had been pressed.
+void requestInterrupt();
+
+}  // namespace posesynth::app

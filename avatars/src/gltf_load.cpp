@@ -865,15 +865,12 @@ void bakeRootTransform(AvatarModel& model, const core::Quat& rotation, float sca
             n.restScale *= scale;
         }
     for (SkinJoint& s : model.skinJoints) s.inverseBind = s.inverseBind * inv;
-    bool any = false;
     for (Primitive& p : model.primitives)
         for (Vertex& v : p.vertices) {
             v.position = rotation * v.position * scale;
             v.normal = rotation * v.normal;
-            model.boundsMin = any ? glm::min(model.boundsMin, v.position) : v.position;
-            model.boundsMax = any ? glm::max(model.boundsMax, v.position) : v.position;
-            any = true;
         }
+    updateRestBounds(model);
 }
 
 core::Result<AvatarModel> loadAvatarFromMemory(std::span<const uint8_t> bytes, std::string_view name,

@@ -45,6 +45,31 @@ core::Quat rotationBetween(const glm::vec3& a, const glm::vec3& b) {
 
 }  // namespace
 
+void updateRestBounds(AvatarModel& model) {
+    const std::vector<glm::mat4> rest = restModelMatrices(model);
+    std::vector<glm::mat4> palette(model.skinJoints.size());
+    for (size_t k = 0; k < palette.size(); ++k) {
+        const SkinJoint& s = model.skinJoints[k];
+        palette[k] = s.node < rest.size() ? rest[s.node] * s.inverseBind : glm::mat4(1.0f);
+    }
+    bool any = false;
+    for (const Primitive& p : model.primitives)
+        for (const Vertex& v : p.vertices) {
+            glm::vec4 sum{0.0f};
+            float total = 0.0f;
+            for (int i = 0; i < 4; ++i)
+                if (v.weights[i] > 0.0f && v.joints[i] < palette.size()) {
+                    sum += v.weights[i] * (palette[v.joints[i]] * glm::vec4(v.position, 1.0f));
+                    total += v.weights[i];
+                }
+            const glm::vec3 q = total > 0.0f ? glm::vec3(sum) / total : v.position;
+            model.boundsMin = any ? glm::min(model.boundsMin, q) : q;
+            model.boundsMax = any ? glm::max(model.boundsMax, q) : q;
+            any = true;
+        }
+    if (!any) model.boundsMin = model.boundsMax = glm::vec3(0.0f);
+}
+
 AvatarPoser::AvatarPoser(const AvatarModel& model, const PoserOptions& options) : model_(&model) {
     const size_t nodes = model.nodes.size();
     restModel_ = restModelMatrices(model);

@@ -308,6 +308,28 @@ TEST(Gltf, MissingTextureFileIsAWarningAndTheMaterialColour) {
     EXPECT_TRUE(warned);
 }
 
+// Vertices stored in centimetres with inverse bind matrices that scale them back (as exporters
+// from FBX do): the rest pose is human-sized, so the model loads and its bounds are in metres.
+TEST(Gltf, BindSpaceInCentimetresIsJudgedByTheRestPose) {
+    const AvatarModel original = av::makeMannequin(core::humanoidLayout());
+    AvatarModel m = original;
+    for (av::Primitive& p : m.primitives)
+        for (av::Vertex& v : p.vertices) v.position *= 100.0f;
+    for (av::SkinJoint& s : m.skinJoints) s.inverseBind = s.inverseBind * glm::scale(glm::mat4(1.0f), glm::vec3(0.01f));
+    const fs::path path = tempDir() / "centimetre_bind.glb";
+    av::WriteOptions wo;
+    wo.binary = true;
+    ASSERT_TRUE(av::writeGltf(m, path, wo));
+    const AvatarModel back = loadOk(path);
+    EXPECT_NEAR(back.boundsMax.y, original.boundsMax.y, 1e-3f);
+    AvatarPoser p(back);
+    std::vector<glm::mat4> palette(p.paletteSize());
+    p.computePalette(core::Pose::rest(core::humanoidLayout()), palette);
+    const av::Vertex& v = back.primitives[0].vertices[0];
+    EXPECT_LT(glm::length(glm::vec3(palette[v.joints.x] * glm::vec4(v.position, 1.0f)) -
+                          original.primitives[0].vertices[0].position), 1e-4f);
+}
+
 TEST(Gltf, AbsurdSizesAreAnErrorThatSuggestsAScale) {
     AvatarModel m = av::makeMannequin(core::humanoidLayout());
     av::bakeRootTransform(m, core::kIdentityQuat, 100.0f);  // a 170 m mannequin: centimetres as metres

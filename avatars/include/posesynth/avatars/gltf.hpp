@@ -31,7 +31,7 @@ struct LoadOptions {
     ModelFacing facing = ModelFacing::Auto;
     // Uniform scale applied to the whole model (e.g. 0.01 for a model authored in centimetres).
     float scale = 1.0f;
-    // Bind-pose bounds (after `scale`) whose largest extent lies outside [minSize, maxSize] metres
+    // Rest-pose bounds (updateRestBounds, after `scale`) whose largest extent lies outside [minSize, maxSize] metres
     // are an error that suggests a scale.
     float minSize = 0.01f;
     float maxSize = 100.0f;

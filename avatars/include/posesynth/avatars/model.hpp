@@ -77,6 +77,7 @@ struct AvatarModel {
     std::vector<int32_t> nodeOfJoint;
 
     // Axis-aligned bounds of the bind-pose mesh (model space), for framing and sanity checks.
+    // (Loaded models: the mesh as the rest pose shows it, see updateRestBounds in poser.hpp.)
     glm::vec3 boundsMin{0.0f};
     glm::vec3 boundsMax{0.0f};
 

@@ -74,5 +74,10 @@ private:
 std::vector<glm::mat4> restModelMatrices(const AvatarModel& model);
 // Parent-from-node rest matrix of one node (T * R * S).
 glm::mat4 restLocalMatrix(const Node& node);
+// Sets model.boundsMin/Max to the bounds of the mesh as the rest pose shows it: every vertex
+// skinned with restModel(node) * inverseBind (equal to the raw positions when the inverse bind
+// matrices are the inverses of the nodes' rest matrices; not for files whose vertices live in
+// another bind space, e.g. centimetres under a 0.01 armature).
+void updateRestBounds(AvatarModel& model);
 
 }  // namespace posesynth::avatars

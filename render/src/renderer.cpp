@@ -805,14 +805,16 @@ core::Status Renderer::beginFrame() {
     s.frameSlot = static_cast<uint32_t>(s.serial % s.options.framesInFlight);
     Frame& f = s.frames[s.frameSlot];
     PS_VK_CHECK(vkWaitForFences(s.device, 1, &f.fence, VK_TRUE, UINT64_MAX));
-    s.pendingFenceWaitMs = msSince(s.frameStart);
     if (f.timestampsPending) {
+        // lavapipe (Mesa 22.3) may report the fence before the work is done; the query results
+        // then block until it is, so this wait is part of the GPU wait too.
         uint64_t ticks[2] = {0, 0};
         if (vkGetQueryPoolResults(s.device, f.timestamps, 0, 2, sizeof(ticks), ticks, sizeof(uint64_t),
-                                  VK_QUERY_RESULT_64_BIT) == VK_SUCCESS)
+                                  VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT) == VK_SUCCESS)
             s.stats.gpuMs = double(ticks[1] - ticks[0]) * s.timestampPeriodNs * 1e-6;
         f.timestampsPending = false;
     }
+    s.pendingFenceWaitMs = msSince(s.frameStart);
     PS_VK_CHECK(vkResetFences(s.device, 1, &f.fence));
     PS_VK_CHECK(vkResetCommandBuffer(f.cmd, 0));
     VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
@@ -1037,6 +1039,7 @@ core::Status Renderer::endFrame() {
     Frame& f = s.frames[s.frameSlot];
     if (f.timestamps) vkCmdWriteTimestamp2(f.cmd, VK_PIPELINE_STAGE_2_BOTTOM_OF_PIPE_BIT, f.timestamps, 1);
     PS_VK_CHECK(vkEndCommandBuffer(f.cmd));
+    const Clock::time_point recorded = Clock::now();
 
     // Scene constants and every palette, as they are now (host-coherent memory; the submit makes
     // the writes visible to the GPU).
@@ -1092,7 +1095,8 @@ core::Status Renderer::endFrame() {
 
     s.stats.frame = s.serial;
     s.stats.fenceWaitMs = s.pendingFenceWaitMs;
-    s.stats.cpuRecordMs = msSince(s.frameStart) - s.pendingFenceWaitMs;
+    s.stats.cpuRecordMs = std::chrono::duration<double, std::milli>(recorded - s.frameStart).count() - s.pendingFenceWaitMs;
+    s.stats.submitMs = msSince(recorded);
     return core::Status::ok();
 }
 

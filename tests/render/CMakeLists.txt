@@ -12,9 +12,11 @@ target_link_libraries(posesynth_render_unit_tests PRIVATE posesynth::render GTes
 gtest_discover_tests(posesynth_render_unit_tests TEST_PREFIX "render_" DISCOVERY_TIMEOUT 60)
 
 # Vulkan on lavapipe: Mesa and the loader keep allocations alive at exit, hence the label "gpu".
-add_executable(posesynth_render_tests test_render_pixels.cpp test_render_api.cpp)
+add_executable(posesynth_render_tests test_render_pixels.cpp test_render_api.cpp test_render_alloc.cpp test_render_golden.cpp
+               ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
 target_link_libraries(posesynth_render_tests PRIVATE posesynth::render GTest::gtest_main posesynth_warnings)
 target_compile_options(posesynth_render_tests PRIVATE -Wno-missing-field-initializers)
+target_compile_definitions(posesynth_render_tests PRIVATE POSESYNTH_RENDER_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden")
 gtest_discover_tests(posesynth_render_tests TEST_PREFIX "render_" DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS gpu ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
 

@@ -77,8 +77,8 @@ int main(int argc, char** argv) {
     }
     std::printf("device: %s; stereo 720x800 offscreen, %d frames after %d warm-up\n",
                 context.value()->deviceProperties().deviceName, frames, warmup);
-    std::printf("%8s | %12s %10s | %12s %12s | %10s\n", "avatars", "median ms", "p99 ms", "record ms", "fence ms",
-                "gpu ms");
+    std::printf("%8s | %10s %8s | %10s %10s %9s | %8s\n", "avatars", "median ms", "p99 ms", "record ms", "submit ms",
+                "fence ms", "gpu ms");
     const avatars::AvatarModel model = avatars::makeMannequin(core::humanoidLayout());
     avatars::AvatarPoser poser(model);
     bool failed = false;
@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
         const render::ViewParams left = render::makeViewParams(head * core::Transform{{-0.032f, 0, 0}, {}}, fov, 0.05f, 100.0f);
         const render::ViewParams right = render::makeViewParams(head * core::Transform{{0.032f, 0, 0}, {}}, fov, 0.05f, 100.0f);
 
-        std::vector<double> wall, record, fence, gpu;
+        std::vector<double> wall, record, submit, fence, gpu;
         const size_t elbow = *core::humanoidLayout()->findJoint("LeftLowerArm");
         for (int f = 0; f < warmup + frames; ++f) {
             const auto start = std::chrono::steady_clock::now();
@@ -134,13 +134,15 @@ int main(int argc, char** argv) {
             if (f >= warmup) {
                 wall.push_back(ms);
                 record.push_back(r.lastFrameStats().cpuRecordMs);
+                submit.push_back(r.lastFrameStats().submitMs);
                 fence.push_back(r.lastFrameStats().fenceWaitMs);
                 gpu.push_back(r.lastFrameStats().gpuMs);
             }
         }
         (void)r.waitIdle();
-        std::printf("%8d | %12.2f %10.2f | %12.3f %12.2f | %10.2f\n", count, percentile(wall, 0.5),
-                    percentile(wall, 0.99), percentile(record, 0.5), percentile(fence, 0.5), percentile(gpu, 0.5));
+        std::printf("%8d | %10.2f %8.2f | %10.3f %10.2f %9.2f | %8.2f\n", count, percentile(wall, 0.5),
+                    percentile(wall, 0.99), percentile(record, 0.5), percentile(submit, 0.5), percentile(fence, 0.5),
+                    percentile(gpu, 0.5));
         std::fflush(stdout);
         if (!png.empty()) {
             auto image = r.readPixels(target.value(), 0);

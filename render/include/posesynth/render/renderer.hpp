@@ -67,8 +67,11 @@ struct RendererOptions {
 // Times of the most recently completed frame.
 struct FrameStats {
     uint64_t frame = 0;         // frames begun so far
-    double cpuRecordMs = 0.0;   // beginFrame() .. end of submit in endFrame()
+    double cpuRecordMs = 0.0;   // beginFrame() .. vkEndCommandBuffer in endFrame(), minus the fence wait
+    double submitMs = 0.0;      // palette upload + vkQueueSubmit2 + presents (lavapipe does much of
+                                // its rasterisation work inside the submit)
     double fenceWaitMs = 0.0;   // time beginFrame() blocked waiting for this slot's previous frame
+                                // (its fence and its timestamp results): the GPU-wait time
     double gpuMs = -1.0;        // GPU time between the frame's first and last command (timestamps); -1 unknown
 };
 

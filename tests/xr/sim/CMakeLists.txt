@@ -10,4 +10,23 @@ if(TARGET posesynth_xr_sim)
   target_compile_definitions(posesynth_xr_sim_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
   add_dependencies(posesynth_xr_sim_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_sim_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "xr" TIMEOUT 60)
+
+  # Vulkan on lavapipe through XR_KHR_vulkan_enable2 (Mesa leaks under LSan: label gpu).
+  add_executable(posesynth_xr_sim_vulkan_tests test_sim_vulkan.cpp)
+  target_link_libraries(posesynth_xr_sim_vulkan_tests PRIVATE OpenXR::openxr_loader OpenXR::headers Vulkan::Vulkan PNG::PNG
+    GTest::gtest_main posesynth_warnings)
+  target_compile_options(posesynth_xr_sim_vulkan_tests PRIVATE -Wno-missing-field-initializers)
+  target_compile_definitions(posesynth_xr_sim_vulkan_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
+  add_dependencies(posesynth_xr_sim_vulkan_tests posesynth_xr_sim)
+  gtest_discover_tests(posesynth_xr_sim_vulkan_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS gpu TIMEOUT 60)
+
+  # hello_xr (libopenxr-utils) renders against the runtime and exits when asked.
+  find_program(POSESYNTH_HELLO_XR hello_xr)
+  if(POSESYNTH_HELLO_XR)
+    add_test(NAME xr_sim_hello_xr_vulkan2
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hello_xr.sh ${POSESYNTH_HELLO_XR} ${POSESYNTH_SIM_MANIFEST}
+                     ${CMAKE_CURRENT_BINARY_DIR}/hello_xr)
+    set_tests_properties(xr_sim_hello_xr_vulkan2 PROPERTIES LABELS "xr;gpu" TIMEOUT 150)
+  endif()
 endif()

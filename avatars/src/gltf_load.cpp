@@ -4,6 +4,7 @@
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
+#include "posesynth/avatars/procedural.hpp"
 
 #include <tiny_gltf.h>
 
@@ -931,6 +932,19 @@ core::Result<AvatarModel> loadAvatar(const std::filesystem::path& path, const Lo
     std::string err;
     if (!fsRead(&bytes, &err, file, nullptr)) return core::Result<AvatarModel>::failure(file + ": cannot read: " + err);
     return loadAvatarFromMemory(bytes, file, options, path.parent_path());
+}
+
+LoadedAvatar loadAvatarOrMannequin(const std::filesystem::path& path, const LoadOptions& options) {
+    core::Result<AvatarModel> r = loadAvatar(path, options);
+    LoadedAvatar out;
+    if (r.isOk()) {
+        out.model = std::move(r.value());
+        return out;
+    }
+    out.fallback = true;
+    out.message = r.message() + " (using the mannequin instead)";
+    out.model = makeMannequin(options.layout ? options.layout : core::humanoidLayout());
+    return out;
 }
 
 }  // namespace posesynth::avatars

@@ -122,6 +122,17 @@ TEST(GltfErrors, SkinThatMapsOntoNoLayoutJoint) {
     expectError(av::loadAvatar(validModel(true), o), validModel(true).string(), "none of the skin's joints");
 }
 
+TEST(GltfErrors, TheAppFallbackIsTheMannequinWithTheMessage) {
+    const av::LoadedAvatar a = av::loadAvatarOrMannequin("/nonexistent/avatar.vrm", armOptions());
+    EXPECT_TRUE(a.fallback);
+    EXPECT_EQ(a.model.mappingSource, "procedural");
+    EXPECT_EQ(a.model.layout, core::leftArmLayout());
+    EXPECT_NE(a.message.find("/nonexistent/avatar.vrm: no such file"), std::string::npos) << a.message;
+    const av::LoadedAvatar b = av::loadAvatarOrMannequin(validModel(true), armOptions());
+    EXPECT_FALSE(b.fallback);
+    EXPECT_EQ(b.model.mappingSource, "names");
+}
+
 TEST(GltfErrors, AssimpBrokenSamples) {
     if (!fs::exists(kSamples)) GTEST_SKIP() << "assimp-testmodels not installed";
     struct Sample {

@@ -49,6 +49,15 @@ core::Result<AvatarModel> loadAvatarFromMemory(std::span<const uint8_t> bytes, s
                                                const LoadOptions& options = {},
                                                const std::filesystem::path& baseDir = {});
 
+// The app's fallback: loadAvatar, or when that fails the mannequin of options.layout (humanoid by
+// default) with `fallback` set and the load error in `message` (for the app to print).
+struct LoadedAvatar {
+    AvatarModel model;
+    bool fallback = false;
+    std::string message;
+};
+LoadedAvatar loadAvatarOrMannequin(const std::filesystem::path& path, const LoadOptions& options = {});
+
 // VRM humanoid bone name -> layout joint name ("" when the layout has no such joint, e.g. eyes).
 // VRM 0.x thumbs are Proximal/Intermediate/Distal = our Metacarpal/Proximal/Distal.
 std::string layoutJointFromVrmBone(std::string_view vrmBone, int vrmMajorVersion);

@@ -1,4 +1,5 @@
 // xr/sim through the real Khronos loader: raw OpenXR calls, headless sessions.
+#include "allocation_counter.hpp"
 #include "sim_test_support.hpp"
 
 #include <cmath>
@@ -680,4 +681,109 @@ TEST_F(SimTest, ViveTrackersAndHandJoints) {
     EXPECT_EQ(locateHand(hand, &li, &locs), XR_ERROR_VALIDATION_FAILURE);
     EXPECT_EQ(destroyHand(hand), XR_SUCCESS);
     EXPECT_EQ(destroyHand(hand), XR_ERROR_HANDLE_INVALID);
+}
+
+TEST_F(SimTest, SteadyStateFramesDoNotAllocate) {
+    setMotion(kWalk);
+    ASSERT_EQ(createInstance({XR_MND_HEADLESS_EXTENSION_NAME, XR_EXT_HAND_TRACKING_EXTENSION_NAME}), XR_SUCCESS);
+    ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
+    XrActionSetCreateInfo asi{XR_TYPE_ACTION_SET_CREATE_INFO};
+    std::strcpy(asi.actionSetName, "main");
+    std::strcpy(asi.localizedActionSetName, "Main");
+    XrActionSet set = XR_NULL_HANDLE;
+    ASSERT_EQ(xrCreateActionSet(instance_, &asi, &set), XR_SUCCESS);
+    const XrPath hands[2] = {path("/user/hand/left"), path("/user/hand/right")};
+    XrActionCreateInfo ci{XR_TYPE_ACTION_CREATE_INFO};
+    std::strcpy(ci.actionName, "trigger");
+    std::strcpy(ci.localizedActionName, "Trigger");
+    ci.actionType = XR_ACTION_TYPE_FLOAT_INPUT;
+    ci.countSubactionPaths = 2;
+    ci.subactionPaths = hands;
+    XrAction trigger = XR_NULL_HANDLE, grip = XR_NULL_HANDLE;
+    ASSERT_EQ(xrCreateAction(set, &ci, &trigger), XR_SUCCESS);
+    std::strcpy(ci.actionName, "grip");
+    std::strcpy(ci.localizedActionName, "Grip");
+    ci.actionType = XR_ACTION_TYPE_POSE_INPUT;
+    ASSERT_EQ(xrCreateAction(set, &ci, &grip), XR_SUCCESS);
+    XrActionSuggestedBinding sb[3] = {{trigger, path("/user/hand/right/input/trigger/value")},
+                                      {grip, path("/user/hand/left/input/grip/pose")},
+                                      {grip, path("/user/hand/right/input/aim/pose")}};
+    XrInteractionProfileSuggestedBinding s{XR_TYPE_INTERACTION_PROFILE_SUGGESTED_BINDING};
+    s.interactionProfile = path("/interaction_profiles/oculus/touch_controller");
+    s.countSuggestedBindings = 3;
+    s.suggestedBindings = sb;
+    ASSERT_EQ(xrSuggestInteractionProfileBindings(instance_, &s), XR_SUCCESS);
+    XrSessionActionSetsAttachInfo ai{XR_TYPE_SESSION_ACTION_SETS_ATTACH_INFO};
+    ai.countActionSets = 1;
+    ai.actionSets = &set;
+    ASSERT_EQ(xrAttachSessionActionSets(session_, &ai), XR_SUCCESS);
+    XrActionSpaceCreateInfo sci{XR_TYPE_ACTION_SPACE_CREATE_INFO};
+    sci.action = grip;
+    sci.subactionPath = hands[1];
+    sci.poseInActionSpace = {{0, 0, 0, 1}, {0, 0, 0}};
+    XrSpace aim = XR_NULL_HANDLE;
+    ASSERT_EQ(xrCreateActionSpace(session_, &sci, &aim), XR_SUCCESS);
+    auto createHand = proc<PFN_xrCreateHandTrackerEXT>("xrCreateHandTrackerEXT");
+    auto locateHand = proc<PFN_xrLocateHandJointsEXT>("xrLocateHandJointsEXT");
+    XrHandTrackerCreateInfoEXT hci{XR_TYPE_HAND_TRACKER_CREATE_INFO_EXT};
+    hci.hand = XR_HAND_RIGHT_EXT;
+    hci.handJointSet = XR_HAND_JOINT_SET_DEFAULT_EXT;
+    XrHandTrackerEXT hand = XR_NULL_HANDLE;
+    ASSERT_EQ(createHand(session_, &hci, &hand), XR_SUCCESS);
+    ASSERT_EQ(beginSession(), XR_SUCCESS);
+    const XrSpace stage = referenceSpace(XR_REFERENCE_SPACE_TYPE_STAGE);
+    const XrSpace view = referenceSpace(XR_REFERENCE_SPACE_TYPE_VIEW);
+    XrActiveActionSet active{set, XR_NULL_PATH};
+    XrActionsSyncInfo sync{XR_TYPE_ACTIONS_SYNC_INFO};
+    sync.countActiveActionSets = 1;
+    sync.activeActionSets = &active;
+
+    XrHandJointLocationEXT joints[XR_HAND_JOINT_COUNT_EXT];
+    XrHandJointVelocityEXT jointVelocities[XR_HAND_JOINT_COUNT_EXT];
+    XrHandJointVelocitiesEXT hv{XR_TYPE_HAND_JOINT_VELOCITIES_EXT};
+    hv.jointCount = XR_HAND_JOINT_COUNT_EXT;
+    hv.jointVelocities = jointVelocities;
+    auto oneFrame = [&]() {
+        XrFrameState fs{XR_TYPE_FRAME_STATE};
+        EXPECT_EQ(xrWaitFrame(session_, nullptr, &fs), XR_SUCCESS);
+        EXPECT_EQ(xrBeginFrame(session_, nullptr), XR_SUCCESS);
+        xrSyncActions(session_, &sync);
+        XrActionStateGetInfo gi{XR_TYPE_ACTION_STATE_GET_INFO};
+        gi.action = trigger;
+        XrActionStateFloat fstate{XR_TYPE_ACTION_STATE_FLOAT};
+        EXPECT_EQ(xrGetActionStateFloat(session_, &gi, &fstate), XR_SUCCESS);
+        XrSpaceVelocity vel{XR_TYPE_SPACE_VELOCITY};
+        XrSpaceLocation loc{XR_TYPE_SPACE_LOCATION, &vel};
+        EXPECT_EQ(xrLocateSpace(view, stage, fs.predictedDisplayTime, &loc), XR_SUCCESS);
+        EXPECT_EQ(xrLocateSpace(aim, stage, fs.predictedDisplayTime, &loc), XR_SUCCESS);
+        XrViewLocateInfo vi{XR_TYPE_VIEW_LOCATE_INFO};
+        vi.viewConfigurationType = XR_VIEW_CONFIGURATION_TYPE_PRIMARY_STEREO;
+        vi.displayTime = fs.predictedDisplayTime;
+        vi.space = stage;
+        XrViewState vs{XR_TYPE_VIEW_STATE};
+        XrView views[2] = {{XR_TYPE_VIEW}, {XR_TYPE_VIEW}};
+        uint32_t count = 0;
+        EXPECT_EQ(xrLocateViews(session_, &vi, &vs, 2, &count, views), XR_SUCCESS);
+        XrHandJointLocationsEXT locs{XR_TYPE_HAND_JOINT_LOCATIONS_EXT, &hv};
+        locs.jointCount = XR_HAND_JOINT_COUNT_EXT;
+        locs.jointLocations = joints;
+        XrHandJointsLocateInfoEXT li{XR_TYPE_HAND_JOINTS_LOCATE_INFO_EXT};
+        li.baseSpace = stage;
+        li.time = fs.predictedDisplayTime;
+        EXPECT_EQ(locateHand(hand, &li, &locs), XR_SUCCESS);
+        XrFrameEndInfo ei{XR_TYPE_FRAME_END_INFO};
+        ei.displayTime = fs.predictedDisplayTime;
+        ei.environmentBlendMode = XR_ENVIRONMENT_BLEND_MODE_OPAQUE;
+        EXPECT_EQ(xrEndFrame(session_, &ei), XR_SUCCESS);
+        XrEventDataBuffer e{XR_TYPE_EVENT_DATA_BUFFER};
+        while (xrPollEvent(instance_, &e) == XR_SUCCESS) e = XrEventDataBuffer{XR_TYPE_EVENT_DATA_BUFFER};
+    };
+    for (int i = 0; i < 10; ++i) oneFrame();
+    posesynth::test::AllocationCounter counter;
+    for (int i = 0; i < 200; ++i) oneFrame();
+    EXPECT_EQ(counter.stop(), 0u);
+    // The counter sees the runtime's allocations (a new path is stored): the zero above is real.
+    posesynth::test::AllocationCounter control;
+    path("/user/a/new/path/to/store");
+    EXPECT_GT(control.stop(), 0u);
 }

@@ -223,11 +223,16 @@ XrResult lossOk(const Session& s) { return s.instance->lossPending ? XR_SESSION_
 
 }  // namespace
 
+static_assert(kTopCount <= 16, "Instance::topLevelPaths is too small");
+
+void internTopLevelPaths(Instance& inst) {
+    for (int t = 0; t < kTopCount; ++t) inst.topLevelPaths[static_cast<size_t>(t)] = internPath(inst, topLevelName(t));
+}
+
 int topLevelIndex(const Instance& inst, XrPath path) {
-    const std::string* s = pathString(inst, path);
-    if (!s) return -1;
+    if (path == XR_NULL_PATH) return -1;
     for (int t = 0; t < kTopCount; ++t)
-        if (*s == topLevelName(t)) return t;
+        if (inst.topLevelPaths[static_cast<size_t>(t)] == path) return t;
     return -1;
 }
 

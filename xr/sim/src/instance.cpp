@@ -281,6 +281,7 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
     inst->period = static_cast<XrTime>(std::llround(1e9 / inst->settings.refreshHz));
     inst->appName = info->applicationInfo.applicationName;
     inst->paths.reserve(256);
+    internTopLevelPaths(*inst);
     // Tracker paths for the roles the motion source has (XR_HTCX_vive_tracker_interaction).
     for (size_t d = kFirstTracker; d < kDeviceCount; ++d) {
         if (!inst->motion.present(static_cast<Device>(d))) continue;

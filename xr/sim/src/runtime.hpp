@@ -217,6 +217,7 @@ struct Instance final : Object {
     // Suggested bindings per profile (profile path -> bindings), kept in Action::bindings too.
     std::vector<XrPath> suggestedProfiles;
     std::vector<XrViveTrackerPathsHTCX> trackerPaths;
+    std::array<XrPath, 16> topLevelPaths{};  // interned at creation: hands, tracker roles, head, gamepad
     PFN_vkGetInstanceProcAddr appVkGetInstanceProcAddr = nullptr;  // from xrCreateVulkanInstanceKHR
     VkInstance appVkInstance = VK_NULL_HANDLE;  // from xrCreateVulkanInstanceKHR / xrGetVulkanGraphicsDevice2KHR
 };
@@ -285,7 +286,8 @@ PFN_xrVoidFunction lookupFunction(const Instance* inst, const char* name, bool& 
 
 // actions.cpp
 void syncInputProfiles(Session& s);
-int topLevelIndex(const Instance& inst, XrPath path);  // -1 unknown
+int topLevelIndex(const Instance& inst, XrPath path);  // -1 unknown; does not allocate
+void internTopLevelPaths(Instance& inst);
 void destroySessionObjects(Session& s);
 
 // vulkan.cpp

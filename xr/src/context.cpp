@@ -874,9 +874,9 @@ struct Context::Impl {
             r.state = state;
             return r;
         }
-        if (instance == XR_NULL_HANDLE) {
+        if (instance == XR_NULL_HANDLE || (session == XR_NULL_HANDLE && state == SessionState::Exiting)) {
             r.state = state;
-            r.exitRequested = state == SessionState::Exiting;
+            r.exitRequested = state == SessionState::Exiting;  // sticky: the session is gone
             return r;
         }
         while (true) {
@@ -1063,8 +1063,17 @@ struct Context::Impl {
             rig[core::BindPoint::LeftAim] = locate(aimSpaces[0], time);
             rig[core::BindPoint::RightAim] = locate(aimSpaces[1], time);
         }
-        for (size_t i = 0; i < kTrackerRoleCount; ++i)
-            if (roleBound[i] && trackerSpaces[i] != XR_NULL_HANDLE) rig[bc.trackerBinds[i]] = locate(trackerSpaces[i], time);
+        // Several roles may feed one bind point (BindConfig::trackerBinds): a usable pose wins over
+        // an unusable one, otherwise the first role in TrackerRole order.
+        std::array<bool, core::kBindPointCount> trackerWritten{};
+        for (size_t i = 0; i < kTrackerRoleCount; ++i) {
+            if (!roleBound[i] || trackerSpaces[i] == XR_NULL_HANDLE) continue;
+            const core::BindPoint bp = bc.trackerBinds[i];
+            const core::TrackedPose loc = locate(trackerSpaces[i], time);
+            const size_t b = static_cast<size_t>(bp);
+            if (!trackerWritten[b] || (loc.usable() && !rig[bp].usable())) rig[bp] = loc;
+            trackerWritten[b] = true;
+        }
 
         if (locateHandJoints != nullptr) {
             for (int h = 0; h < 2; ++h) {

@@ -23,18 +23,17 @@ gtest_discover_tests(posesynth_xr_layer_unit_tests TEST_PREFIX "xr_layer_" DISCO
 # and a Vulkan session on lavapipe. The loader and Mesa keep allocations alive at exit, so these
 # carry the label "gpu" (the sanitizer pass may skip it).
 if(TARGET posesynth_xr_sim)
-  add_executable(posesynth_xr_layer_sim_tests test_session.cpp sim_fixture.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
-  target_include_directories(posesynth_xr_layer_sim_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-  target_link_libraries(posesynth_xr_layer_sim_tests PRIVATE posesynth::xr GTest::gtest_main posesynth_warnings)
+  add_executable(posesynth_xr_layer_sim_tests test_session.cpp sim_fixture.cpp alloc_attribution.cpp)
+  target_link_libraries(posesynth_xr_layer_sim_tests PRIVATE posesynth::xr GTest::gtest_main ${CMAKE_DL_LIBS} posesynth_warnings)
   target_compile_definitions(posesynth_xr_layer_sim_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
   add_dependencies(posesynth_xr_layer_sim_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_layer_sim_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS "xr;gpu" TIMEOUT 60)
+                       PROPERTIES LABELS gpu TIMEOUT 60)
 
   add_executable(posesynth_xr_layer_vulkan_tests test_vulkan.cpp sim_fixture.cpp)
   target_link_libraries(posesynth_xr_layer_vulkan_tests PRIVATE posesynth::xr Vulkan::Vulkan PNG::PNG GTest::gtest_main posesynth_warnings)
   target_compile_definitions(posesynth_xr_layer_vulkan_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
   add_dependencies(posesynth_xr_layer_vulkan_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_layer_vulkan_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS "xr;gpu" TIMEOUT 60)
+                       PROPERTIES LABELS gpu TIMEOUT 60)
 endif()

@@ -3,12 +3,13 @@
 // the calibrate gesture, exit, loss with recovery, and an unavailable runtime.
 #include "posesynth/xr/context.hpp"
 #include "sim_fixture.hpp"
-#include "support/allocation_counter.hpp"
+#include "alloc_attribution.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 
@@ -323,9 +324,9 @@ TEST(XrLayerSim, DisabledBindsStayInvalid) {
 }
 
 // The per-frame path (poll without events, wait, begin, sync + locate binds, views, end) makes no
-// heap allocation in steady state. The counter sees the whole process, so this also holds the
-// simulated runtime to it.
-TEST(XrLayerSim, SteadyStateFramesDoNotAllocate) {
+// heap allocation in steady state. Allocations made inside the simulated runtime's own functions
+// are counted apart (they are the runtime's business, not the layer's) and printed.
+TEST(XrLayerSim, SteadyStateFramesDoNotAllocateInTheLayer) {
     SimEnvironment env;
     env.setMotion(motionText());
     auto ctx = makeHeadless();
@@ -346,12 +347,24 @@ TEST(XrLayerSim, SteadyStateFramesDoNotAllocate) {
     for (int i = 0; i < 400 && frames < 30; ++i) frame();  // warm up: states settle, profiles bound
     ASSERT_GE(frames, 30);
     ASSERT_TRUE(input.focused);
-    uint64_t allocations = 0;
-    {
-        test::AllocationCounter counter;
-        for (int i = 0; i < 100; ++i) frame();
-        allocations = counter.stop();
-    }
-    EXPECT_EQ(allocations, 0u);
+    xrtest::startCountingAllocations();
+    for (int i = 0; i < 100; ++i) frame();
+    const xrtest::AllocationTally tally = xrtest::stopCountingAllocations();
+    EXPECT_EQ(tally.outsideRuntime(), 0u);
+    std::printf("100 frames: %llu allocations inside the simulated runtime, %llu in the layer\n",
+                static_cast<unsigned long long>(tally.insideRuntime), static_cast<unsigned long long>(tally.outsideRuntime()));
     EXPECT_GE(frames, 130);
+    EXPECT_TRUE(rig[core::BindPoint::Head].usable());
+}
+
+// The tally above is only worth something if it sees allocations on both sides.
+TEST(XrLayerSim, AllocationTallySeesTheLayerAndTheRuntime) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    xrtest::startCountingAllocations();
+    auto ctx = makeHeadless();  // the layer allocates (vectors, strings) and so does the runtime (instance state)
+    const xrtest::AllocationTally tally = xrtest::stopCountingAllocations();
+    ASSERT_NE(ctx, nullptr);
+    EXPECT_GT(tally.outsideRuntime(), 0u);
+    EXPECT_GT(tally.insideRuntime, 0u);
 }

@@ -71,3 +71,5 @@ add_subdirectory(xr)
 add_subdirectory(render)
 # avatars/: glTF/VRM, procedural avatars, retargeting (tests/avatars).
 add_subdirectory(avatars)
+# `posesynth run` end to end on the simulated runtime and lavapipe (tests/e2e).
+add_subdirectory(e2e)

@@ -274,6 +274,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));
     runCmd->add_option("--summary", runOpts.summaryFile, "write the run summary (frames, per-stage timings) as JSON");
+    runCmd->add_option("--record", runOpts.recordFile, "record every Pose of every frame to CSV (the evaluate format)");
     runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
 
     auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");

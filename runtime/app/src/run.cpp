@@ -3,6 +3,7 @@
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/frame_stats.hpp"
+#include "posesynth/app/pose_csv.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -120,6 +121,19 @@ private:
         if (const int s = setUpUsers(); s != kExitOk) return s;
         if (const int s = setUpXrAndVulkan(); s != kExitOk) return s;
         if (const int s = setUpScene(); s != kExitOk) return s;
+        if (!o_.recordFile.empty()) {
+            std::error_code ec;
+            if (auto parent = std::filesystem::path(o_.recordFile).parent_path(); !parent.empty())
+                std::filesystem::create_directories(parent, ec);
+            std::vector<size_t> all(experiment_->graph.poseCount());
+            for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+            recorder_ = std::make_unique<PoseCsvWriter>(o_.recordFile, experiment_->graph, std::move(all));
+            if (!recorder_->ok()) {
+                err_ << "--record: " << recorder_->error() << '\n';
+                stats_.exitReason = "error: record file";
+                return kExitFailure;
+            }
+        }
         if (!o_.captureDir.empty()) {
             std::error_code ec;
             std::filesystem::create_directories(o_.captureDir, ec);
@@ -491,6 +505,7 @@ private:
             }
             graph.evaluate({experimentTime, frame_});
             stats_.record(Stage::Graph, msSince(t0));
+            if (recorder_ && recorder_->ok()) recorder_->write({experimentTime, frame_});
 
             t0 = Clock::now();
             for (SceneAvatar& a : avatars_) {
@@ -610,6 +625,10 @@ private:
         if (vulkan_ && vulkan_->validationErrors() > 0)
             err_ << "Vulkan validation: " << vulkan_->validationErrors() << " error(s); first: " << vulkan_->firstValidationError()
                  << '\n';
+        if (recorder_) {
+            if (!recorder_->close()) err_ << "--record: " << recorder_->error() << '\n';
+            else out_ << "recorded Poses: " << std::filesystem::absolute(o_.recordFile).lexically_normal().string() << '\n';
+        }
         if (!o_.summaryFile.empty()) {
             std::error_code ec;
             if (auto parent = std::filesystem::path(o_.summaryFile).parent_path(); !parent.empty())
@@ -643,6 +662,7 @@ private:
     std::unique_ptr<render::Context> vulkan_;
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
+    std::unique_ptr<PoseCsvWriter> recorder_;
     EyeTargets eyes_;
     std::array<render::TargetId, 2> captureEyes_{};
     render::TargetId spectatorTarget_;

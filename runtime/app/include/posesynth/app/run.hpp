@@ -20,6 +20,7 @@ struct RunOptions {
     std::string captureDir;   // PNGs of the eye images and the spectator view
     int captureEvery = 30;    // frames between captures
     std::string summaryFile;  // JSON summary
+    std::string recordFile;   // every Pose of every frame as CSV (the format of `posesynth evaluate`)
     bool validation = false;  // Vulkan validation layer; any error fails the run
     uint32_t spectatorWidth = 960;
     uint32_t spectatorHeight = 540;

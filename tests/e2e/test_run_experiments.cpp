@@ -1,0 +1,335 @@
+// `posesynth run` end to end, as a lab runs it: the real binary, the Khronos loader, PoseSynth's
+// simulated runtime (fixed-step, headless) and Vulkan on lavapipe with the validation layer. Each
+// example experiment runs; the outcomes are checked in what the run wrote: captured PNG frames,
+// the Pose recording (CSV) and the summary (JSON). Bad input: clear messages and exit codes.
+#include "posesynth/core/math.hpp"
+#include "posesynth/render/image_io.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+using namespace posesynth;
+
+namespace {
+
+const std::string kBinary = POSESYNTH_BINARY;
+const std::string kExamples = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/";
+
+struct RunResult {
+    int exitCode = -1;
+    std::string output;  // stdout and stderr together
+};
+
+fs::path freshDir(const std::string& name) {
+    const fs::path dir = fs::path(POSESYNTH_TEST_WORK_DIR) / name;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    return dir;
+}
+
+// Starts the binary with extra environment variables; output goes to `log`.
+pid_t spawn(const std::vector<std::string>& args, const std::map<std::string, std::string>& env, const fs::path& log) {
+    std::vector<std::string> envStrings;
+    for (char** e = environ; *e; ++e) {
+        const std::string kv(*e);
+        if (!env.count(kv.substr(0, kv.find('=')))) envStrings.push_back(kv);
+    }
+    for (const auto& [k, v] : env) envStrings.push_back(k + "=" + v);
+    std::vector<char*> envp;
+    for (auto& s : envStrings) envp.push_back(s.data());
+    envp.push_back(nullptr);
+    std::vector<std::string> argStrings{kBinary};
+    argStrings.insert(argStrings.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& s : argStrings) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    pid_t pid = -1;
+    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), envp.data());
+    posix_spawn_file_actions_destroy(&actions);
+    return rc == 0 ? pid : -1;
+}
+
+std::string readFile(const fs::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+int waitFor(pid_t pid, int timeoutSeconds) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeoutSeconds);
+    int status = 0;
+    while (waitpid(pid, &status, WNOHANG) == 0) {
+        if (std::chrono::steady_clock::now() > deadline) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &status, 0);
+            return -2;  // hung
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+RunResult run(const std::vector<std::string>& args, const std::map<std::string, std::string>& env = {},
+              int timeoutSeconds = 120) {
+    const fs::path log = fs::path(POSESYNTH_TEST_WORK_DIR) / ("log_" + std::to_string(getpid()) + ".txt");
+    fs::create_directories(log.parent_path());
+    const pid_t pid = spawn(args, env, log);
+    RunResult r;
+    if (pid < 0) return r;
+    r.exitCode = waitFor(pid, timeoutSeconds);
+    r.output = readFile(log);
+    return r;
+}
+
+nlohmann::json readJson(const fs::path& p) {
+    std::ifstream in(p);
+    return nlohmann::json::parse(in, nullptr, false);
+}
+
+// The Pose recording: rotation and world position of (frame, pose, joint).
+struct Sample {
+    core::Quat q;
+    core::Vec3 p;
+};
+using Recording = std::map<std::tuple<int, std::string, std::string>, Sample>;
+
+Recording readRecording(const fs::path& csv) {
+    Recording out;
+    std::ifstream in(csv);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+        std::stringstream s(line);
+        std::string field;
+        std::vector<std::string> f;
+        while (std::getline(s, field, ',')) f.push_back(field);
+        if (f.size() != 11) continue;
+        out[{std::stoi(f[0]), f[2], f[3]}] = {core::Quat(std::stof(f[4]), std::stof(f[5]), std::stof(f[6]), std::stof(f[7])),
+                                              core::Vec3(std::stof(f[8]), std::stof(f[9]), std::stof(f[10]))};
+    }
+    return out;
+}
+
+// The standard headless run of an example: fixed-step simulated runtime, validation on.
+std::vector<std::string> headlessArgs(const std::string& example, const fs::path& dir, int frames, int captureEvery) {
+    return {"run",       kExamples + example,
+            "--headless", "--frames",
+            std::to_string(frames), "--capture",
+            (dir / "frames").string(), "--capture-every",
+            std::to_string(captureEvery), "--summary",
+            (dir / "summary.json").string(), "--record",
+            (dir / "poses.csv").string(), "--validation"};
+}
+
+void expectCleanRun(const RunResult& r, const fs::path& dir, int frames) {
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto summary = readJson(dir / "summary.json");
+    ASSERT_FALSE(summary.is_discarded()) << "no summary JSON\n" << r.output;
+    EXPECT_EQ(summary["frames_submitted"], frames) << r.output;
+    EXPECT_EQ(summary["validation_errors"], 0) << r.output;
+    EXPECT_EQ(summary["exit_reason"], "frames");
+    EXPECT_GT(summary["startup_to_first_frame_ms"].get<double>(), 0.0);
+    EXPECT_GT(summary["stages"]["graph"]["samples"].get<int>(), 0);
+    EXPECT_NE(r.output.find("summary: "), std::string::npos) << "the run must say where the summary is";
+}
+
+// Pixels of a capture whose colour is near `rgb` (the mannequin's flat group colours, lit).
+struct Blob {
+    int count = 0;
+    int minY = 1 << 30;
+    double meanX = 0.0;
+};
+Blob findColour(const render::RgbaImage& img, int x0, int x1, bool (*match)(const uint8_t*)) {
+    Blob b;
+    double sumX = 0.0;
+    for (uint32_t y = 0; y < img.height; ++y)
+        for (int x = x0; x < x1; ++x) {
+            if (!match(img.pixel(uint32_t(x), y))) continue;
+            ++b.count;
+            b.minY = std::min(b.minY, int(y));
+            sumX += x;
+        }
+    if (b.count) b.meanX = sumX / b.count;
+    return b;
+}
+// Left Arm red, Right Arm blue (docs/avatars.md): strongly saturated, whatever the lighting.
+bool isRed(const uint8_t* p) { return p[0] > 90 && p[0] > 2.2 * p[1] && p[0] > 2.2 * p[2]; }
+bool isBlue(const uint8_t* p) { return p[2] > 90 && p[2] > 2.2 * p[0] && p[2] > 1.6 * p[1]; }
+
+}  // namespace
+
+TEST(RunE2E, DefaultExperimentFusesTwoUsersAtTheRatio) {
+    const fs::path dir = freshDir("default");
+    const RunResult r = run(headlessArgs("coembodiment_weighted.toml", dir, 120, 60));
+    expectCleanRun(r, dir, 120);
+    for (const char* what : {"left", "right", "spectator"}) {
+        const fs::path png = dir / "frames" / (std::string("frame_000060_") + what + ".png");
+        auto img = render::readPng(png.string());
+        ASSERT_TRUE(img) << png << ": " << img.message() << "\n" << r.output;
+        EXPECT_GE(img->width, 64u);
+    }
+    const Recording rec = readRecording(dir / "poses.csv");
+    int checked = 0;
+    for (int f = 10; f < 120; f += 10) {
+        for (const char* joint : {"RightLowerArm", "LeftLowerArm", "Head"}) {
+            const auto a = rec.find({f, "userA", joint}), b = rec.find({f, "userB", joint}), m = rec.find({f, "fused", joint});
+            ASSERT_TRUE(a != rec.end() && b != rec.end() && m != rec.end()) << "frame " << f << " " << joint;
+            const float ab = core::angleBetween(a->second.q, b->second.q);
+            // The fused joint lies on the arc between the users' rotations, 30 % of the way from A.
+            EXPECT_NEAR(core::angleBetween(a->second.q, m->second.q), 0.3f * ab, 2e-3f) << joint << " frame " << f;
+            EXPECT_NEAR(core::angleBetween(m->second.q, b->second.q), 0.7f * ab, 2e-3f) << joint << " frame " << f;
+            checked += ab > 0.1f;
+        }
+    }
+    EXPECT_GT(checked, 5) << "the two users should disagree visibly";
+}
+
+TEST(RunE2E, MirroredSelfRaisesTheOtherArmInTheCapturedFrames) {
+    const fs::path dir = freshDir("mirror");
+    const RunResult r = run(headlessArgs("mirrored_self.toml", dir, 136, 135));
+    expectCleanRun(r, dir, 136);
+    // At t = 1.5 s (frame 135 at 90 Hz) the user raises the right arm (blue) 60 degrees above the
+    // shoulder and keeps the left (red) lowered. The spectator looks from the side: the user
+    // stands in the right half of the image, the reflection 3 m away in the left half. The
+    // reflection's raised arm must be its LEFT arm.
+    const fs::path png = dir / "frames" / "frame_000135_spectator.png";
+    auto img = render::readPng(png.string());
+    ASSERT_TRUE(img) << img.message();
+    const int half = int(img->width / 2);
+    const Blob userBlue = findColour(img.value(), half, int(img->width), isBlue);
+    const Blob userRed = findColour(img.value(), half, int(img->width), isRed);
+    const Blob mirrorBlue = findColour(img.value(), 0, half, isBlue);
+    const Blob mirrorRed = findColour(img.value(), 0, half, isRed);
+    ASSERT_GT(userBlue.count, 30);
+    ASSERT_GT(userRed.count, 30);
+    ASSERT_GT(mirrorBlue.count, 30);
+    ASSERT_GT(mirrorRed.count, 30);
+    // Image y grows downwards: a raised arm reaches higher (smaller y).
+    EXPECT_LT(userBlue.minY + 20, userRed.minY) << "the user's right arm is the raised one";
+    EXPECT_LT(mirrorRed.minY + 20, mirrorBlue.minY) << "the reflection raises its left arm";
+    // Mirror symmetry: the raised arms reach the same height (same distance from the camera).
+    EXPECT_NEAR(mirrorRed.minY, userBlue.minY, 12);
+}
+
+TEST(RunE2E, DelayedSelfLagsByTheConfiguredTime) {
+    const fs::path dir = freshDir("delayed");
+    const RunResult r = run(headlessArgs("delayed_self.toml", dir, 150, 75));
+    expectCleanRun(r, dir, 150);
+    const Recording rec = readRecording(dir / "poses.csv");
+    // 500 ms at 90 Hz = 45 frames (the simulated runtime's fixed step is exactly 1/90 s).
+    int moving = 0;
+    for (int f = 60; f < 150; f += 5) {
+        const auto delayed = rec.find({f, "delayed", "RightUpperArm"});
+        const auto past = rec.find({f - 45, "user", "RightUpperArm"});
+        const auto now = rec.find({f, "user", "RightUpperArm"});
+        ASSERT_TRUE(delayed != rec.end() && past != rec.end() && now != rec.end()) << f;
+        EXPECT_LT(core::angleBetween(delayed->second.q, past->second.q), 2e-3f) << "frame " << f;
+        moving += core::angleBetween(now->second.q, past->second.q) > 0.1f;
+    }
+    EXPECT_GT(moving, 5) << "the arm must move, or the lag would not show";
+}
+
+TEST(RunE2E, EveryExampleRunsHeadlessWithoutValidationErrors) {
+    int count = 0;
+    for (const auto& e : fs::directory_iterator(kExamples)) {
+        if (e.path().extension() != ".toml") continue;
+        const std::string name = e.path().filename().string();
+        SCOPED_TRACE(name);
+        const fs::path dir = freshDir("example_" + e.path().stem().string());
+        const RunResult r = run(headlessArgs(name, dir, 12, 10));
+        expectCleanRun(r, dir, 12);
+        // Something was drawn: the spectator capture holds saturated mannequin colours.
+        auto img = render::readPng((dir / "frames" / "frame_000010_spectator.png").string());
+        ASSERT_TRUE(img) << img.message() << "\n" << r.output;
+        int coloured = 0;
+        for (size_t i = 0; i + 3 < img->rgba.size(); i += 4) {
+            const int mx = std::max({img->rgba[i], img->rgba[i + 1], img->rgba[i + 2]});
+            const int mn = std::min({img->rgba[i], img->rgba[i + 1], img->rgba[i + 2]});
+            coloured += mx - mn > 80;
+        }
+        EXPECT_GT(coloured, 500) << "no avatar visible in the spectator view";
+        ++count;
+    }
+    EXPECT_GE(count, 9);
+}
+
+TEST(RunE2E, BadInputGivesClearMessagesAndExitCodes) {
+    auto r = run({"run", "/nonexistent/experiment.toml", "--headless"});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("/nonexistent/experiment.toml"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("cannot open"), std::string::npos) << r.output;
+
+    r = run({"run", kExamples + "mirrored_self.toml", "--runtime", "no-such-runtime", "--frames", "3"});
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_NE(r.output.find("no-such-runtime"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("posesynth runtimes"), std::string::npos) << r.output;
+
+    r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3"}, {{"POSESYNTH_SIM_UNAVAILABLE", "1"}});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("posesynth_sim.json"), std::string::npos) << "the message names the runtime tried\n" << r.output;
+
+    r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "-3"});
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+}
+
+TEST(RunE2E, RuntimeLossMidRunRecoversAndFinishes) {
+    const fs::path dir = freshDir("loss");
+    const RunResult r = run(headlessArgs("delayed_self.toml", dir, 60, 30),
+                            {{"POSESYNTH_SIM_INJECT", "loss_pending@20"}, {"POSESYNTH_SIM_RECOVER_MS", "200"}});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto summary = readJson(dir / "summary.json");
+    EXPECT_EQ(summary["frames_submitted"], 60);
+    EXPECT_GE(summary["runtime_recoveries"].get<int>(), 1) << r.output;
+    EXPECT_NE(r.output.find("runtime lost"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("runtime back"), std::string::npos) << r.output;
+}
+
+TEST(RunE2E, InterruptWritesCapturesAndSummarySoFar) {
+    // A runtime that vanishes for good at frame 15, then Ctrl-C: a clean exit with what was done.
+    const fs::path dir = freshDir("interrupt");
+    const fs::path log = dir / "log.txt";
+    const pid_t pid = spawn({"run", kExamples + "mirrored_self.toml", "--headless", "--capture", (dir / "frames").string(),
+                             "--capture-every", "5", "--summary", (dir / "summary.json").string()},
+                            {{"POSESYNTH_SIM_INJECT", "instance_loss@15"}, {"POSESYNTH_SIM_RECOVER_MS", "600000"}}, log);
+    ASSERT_GT(pid, 0);
+    // Wait until the loss is reported, then interrupt.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (readFile(log).find("runtime lost") == std::string::npos && std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    kill(pid, SIGINT);
+    const int rc = waitFor(pid, 30);
+    const std::string out = readFile(log);
+    ASSERT_EQ(rc, 0) << out;
+    const auto summary = readJson(dir / "summary.json");
+    ASSERT_FALSE(summary.is_discarded()) << out;
+    EXPECT_EQ(summary["exit_reason"], "interrupted") << out;
+    EXPECT_GE(summary["frames_submitted"].get<int>(), 10) << out;
+    EXPECT_LE(summary["frames_submitted"].get<int>(), 15) << out;
+    int pngs = 0;
+    for (const auto& e : fs::directory_iterator(dir / "frames")) pngs += e.path().extension() == ".png";
+    EXPECT_GE(pngs, 3) << out;
+}

@@ -628,19 +628,31 @@ struct Context::Impl {
         XrReferenceSpaceType types[16];
         PS_XR(log, xrEnumerateReferenceSpaces(session, 16, &n, types));
         auto offers = [&](XrReferenceSpaceType t) { return std::find(types, types + n, t) != types + n; };
+        // LOCAL_FLOOR, else STAGE, else LOCAL with the floor estimated at the first head pose. A
+        // space the runtime lists but refuses (e.g. an API layer that predates XR_EXT_local_floor)
+        // falls through to the next.
         floorEstimatePending = false;
-        if (hasLocalFloor && offers(XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT)) {
-            rs.referenceSpaceType = XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT;
-            floorKind = "LOCAL_FLOOR";
-        } else if (offers(XR_REFERENCE_SPACE_TYPE_STAGE)) {
-            rs.referenceSpaceType = XR_REFERENCE_SPACE_TYPE_STAGE;
-            floorKind = "STAGE";
-        } else {
-            rs.referenceSpaceType = XR_REFERENCE_SPACE_TYPE_LOCAL;
-            floorKind = "LOCAL-1.6m";
-            floorEstimatePending = true;
+        floorSpace = XR_NULL_HANDLE;
+        struct Candidate {
+            XrReferenceSpaceType type;
+            const char* kind;
+            bool usable;
+        };
+        const Candidate candidates[] = {
+            {XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT, "LOCAL_FLOOR", hasLocalFloor && offers(XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT)},
+            {XR_REFERENCE_SPACE_TYPE_STAGE, "STAGE", offers(XR_REFERENCE_SPACE_TYPE_STAGE)},
+            {XR_REFERENCE_SPACE_TYPE_LOCAL, "LOCAL-1.6m", true}};
+        for (const Candidate& c : candidates) {
+            if (!c.usable) continue;
+            rs.referenceSpaceType = c.type;
+            if (XR_SUCCEEDED(PS_XR(log, xrCreateReferenceSpace(session, &rs, &floorSpace)))) {
+                floorKind = c.kind;
+                floorEstimatePending = c.type == XR_REFERENCE_SPACE_TYPE_LOCAL;
+                break;
+            }
+            floorSpace = XR_NULL_HANDLE;
         }
-        if (XR_FAILED(PS_XR(log, xrCreateReferenceSpace(session, &rs, &floorSpace))))
+        if (floorSpace == XR_NULL_HANDLE)
             return core::Status::error("cannot create the floor-level space: " + describe(log.lastFailure));
 
         auto actionSpace = [&](XrAction a, XrPath sub, XrSpace& out) {

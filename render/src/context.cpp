@@ -145,6 +145,8 @@ core::Status Context::doCreate(const ContextOptions& options) {
         windowSupport_ = true;
     }
     if (options.validation) addUnique(instanceExtensions, VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+    if (options.validation && options.synchronizationValidation)
+        addUnique(instanceExtensions, VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME);
 
     // Layers and extensions must exist (clear message instead of VK_ERROR_*_NOT_PRESENT).
     std::vector<const char*> layers;
@@ -167,7 +169,9 @@ core::Status Context::doCreate(const ContextOptions& options) {
         PS_VK_CHECK(vkEnumerateInstanceExtensionProperties(nullptr, &count, available.data()));
         for (const std::string& e : instanceExtensions) {
             // The validation layer provides debug utils itself.
-            if (e == VK_EXT_DEBUG_UTILS_EXTENSION_NAME && options.validation) continue;
+            if ((e == VK_EXT_DEBUG_UTILS_EXTENSION_NAME || e == VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME) &&
+                options.validation)
+                continue;
             if (!hasExtension(available, e)) return core::Status::error("instance extension " + e + " is not available");
         }
     }
@@ -188,6 +192,12 @@ core::Status Context::doCreate(const ContextOptions& options) {
     messengerInfo.pfnUserCallback = &Context::debugCallback;
     messengerInfo.pUserData = this;
 
+    const VkValidationFeatureEnableEXT syncValidation = VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT;
+    VkValidationFeaturesEXT validationFeatures{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
+    validationFeatures.enabledValidationFeatureCount = 1;
+    validationFeatures.pEnabledValidationFeatures = &syncValidation;
+    if (options.synchronizationValidation) messengerInfo.pNext = &validationFeatures;
+
     VkInstanceCreateInfo instanceInfo{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
     instanceInfo.pNext = options.validation ? &messengerInfo : nullptr;  // also covers create/destroy
     instanceInfo.pApplicationInfo = &app;
@@ -206,6 +216,7 @@ core::Status Context::doCreate(const ContextOptions& options) {
         auto createMessenger = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
             vkGetInstanceProcAddr(instance_, "vkCreateDebugUtilsMessengerEXT"));
         if (!createMessenger) return core::Status::error("vkCreateDebugUtilsMessengerEXT is not available");
+        messengerInfo.pNext = nullptr;
         PS_VK_CHECK(createMessenger(instance_, &messengerInfo, nullptr, &messenger_));
     }
 

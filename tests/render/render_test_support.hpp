@@ -23,6 +23,7 @@ inline Context& sharedContext() {
         ContextOptions options;
         options.applicationName = "posesynth render tests";
         options.validation = true;
+        options.synchronizationValidation = true;
         options.log = [](MessageSeverity severity, std::string_view message) {
             if (severity == MessageSeverity::Error || severity == MessageSeverity::Warning)
                 std::fprintf(stderr, "[validation] %.*s\n", int(message.size()), message.data());

@@ -247,6 +247,64 @@ TEST_F(RenderPixels, TintMultipliesAndVisibilityHides) {
     EXPECT_EQ(visibleIn(snapshot(view), true), countB);
 }
 
+// Base colour x texture, the 1x1 white default for a material without texture, two primitives.
+TEST_F(RenderPixels, BaseColourTimesTextureAndWhiteDefault) {
+    avatars::AvatarModel model;
+    model.name = "two_quads";
+    const auto quad = [](float cx, uint32_t material) {
+        avatars::Primitive p;
+        const glm::vec2 corners[4] = {{-0.5f, -0.5f}, {0.5f, -0.5f}, {0.5f, 0.5f}, {-0.5f, 0.5f}};
+        for (const glm::vec2& c : corners) {
+            avatars::Vertex v;
+            v.position = {cx + c.x, 1.0f + c.y, 0.0f};
+            v.normal = {0.0f, 0.0f, 1.0f};
+            v.uv = {c.x + 0.5f, 0.5f - c.y};  // glTF: v = 0 is the top row
+            p.vertices.push_back(v);
+        }
+        p.indices = {0, 1, 2, 0, 2, 3};  // counter-clockwise seen from +Z
+        p.material = material;
+        return p;
+    };
+    model.primitives = {quad(-0.6f, 0), quad(0.6f, 1)};
+    avatars::Material textured;
+    textured.baseColor = {0.5f, 1.0f, 1.0f, 1.0f};
+    textured.baseColorTexture = 0;
+    avatars::Material plain;
+    plain.baseColor = {0.0f, 0.0f, 1.0f, 1.0f};
+    model.materials = {textured, plain};
+    avatars::Texture texture;  // 2x1: red | green
+    texture.width = 2;
+    texture.height = 1;
+    texture.rgba = {255, 0, 0, 255, 0, 255, 0, 255};
+    model.textures = {texture};
+    auto id = renderer->addModel(model);
+    ASSERT_TRUE(id) << id.message();
+    ASSERT_TRUE(renderer->addInstance(id.value()));  // default palette: identity
+
+    SceneParams scene = renderer->scene();
+    scene.lightDirection = {0.0f, 0.0f, -1.0f};  // straight onto the quads
+    scene.lightColor = glm::vec3(0.6f);
+    scene.ambientColor = glm::vec3(0.2f);
+    renderer->setScene(scene);
+    const ViewParams view = camera({0.0f, 1.0f, 2.5f}, {0.0f, 1.0f, 0.0f});
+    const RgbaImage image = snapshot(view);
+    const auto at = [&](glm::vec3 p) {
+        const glm::vec2 px = projectToPixel(view, p, kWidth, kHeight);
+        const uint8_t* c = image.pixel(uint32_t(px.x), uint32_t(px.y));
+        return glm::ivec3(c[0], c[1], c[2]);
+    };
+    const int lit = int(std::lround(0.8 * 255));  // ambient 0.2 + light 0.6
+    const glm::ivec3 red = at({-0.85f, 1.0f, 0.0f});    // left texel (u = 0.25)
+    const glm::ivec3 green = at({-0.35f, 1.0f, 0.0f});  // right texel (u = 0.75)
+    const glm::ivec3 blue = at({0.6f, 1.0f, 0.0f});     // untextured: white default x blue
+    EXPECT_NEAR(red.r, lit / 2, 3);
+    EXPECT_LE(red.g + red.b, 4);
+    EXPECT_NEAR(green.g, lit, 3);
+    EXPECT_LE(green.r + green.b, 4);
+    EXPECT_NEAR(blue.b, lit, 3);
+    EXPECT_LE(blue.r + blue.g, 4);
+}
+
 TEST_F(RenderPixels, FloorGridIsVisible) {
     SceneParams scene = renderer->scene();
     scene.floorGrid = true;

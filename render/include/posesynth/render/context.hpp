@@ -41,6 +41,9 @@ struct ContextOptions {
     // VK_LAYER_KHRONOS_validation + a VK_EXT_debug_utils messenger; counted in validationErrors()
     // and validationWarnings(). Creation fails if the layer is not installed.
     bool validation = false;
+    // With validation: also the layer's synchronization validation (hazards between commands,
+    // missing barriers). Slower; the tests turn it on.
+    bool synchronizationValidation = false;
     // Instance/device extensions for a desktop window (GLFW surface + swapchain). Initialises GLFW;
     // fails when no display is available.
     bool windowSupport = false;

@@ -105,6 +105,31 @@ TEST(Gltf, MannequinRoundTripGltfAndGlb) {
     }
 }
 
+TEST(Gltf, TexturesRoundTripAsPng) {
+    AvatarModel m = av::makeMannequin(core::leftArmLayout());
+    av::Texture t;
+    t.width = 3;
+    t.height = 2;
+    t.rgba = {255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 10, 20, 30, 128, 200, 100, 50, 0, 1, 2, 3, 4};
+    m.textures.push_back(t);
+    m.materials[1].baseColorTexture = 0;
+    for (const bool binary : {false, true}) {
+        const fs::path path = tempDir() / (binary ? "textured.glb" : "textured.gltf");
+        av::WriteOptions wo;
+        wo.binary = binary;
+        ASSERT_TRUE(av::writeGltf(m, path, wo));
+        av::LoadOptions o;
+        o.layout = core::leftArmLayout();
+        const AvatarModel back = loadOk(path, o);
+        ASSERT_EQ(back.textures.size(), 1u);
+        EXPECT_EQ(back.textures[0].width, 3u);
+        EXPECT_EQ(back.textures[0].height, 2u);
+        EXPECT_EQ(back.textures[0].rgba, t.rgba);
+        EXPECT_EQ(back.materials[1].baseColorTexture, 0);
+        EXPECT_EQ(back.materials[0].baseColorTexture, -1);
+    }
+}
+
 TEST(Gltf, Vrm0FacingMinusZWithOtherAxesAndAPoseIsTurnedAndRetargeted) {
     test::VariantOptions vo;
     vo.aPoseDegrees = 35.0f;

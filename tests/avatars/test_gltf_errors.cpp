@@ -103,6 +103,8 @@ TEST(GltfErrors, GeneratedStructuralErrorsNameTheElement) {
         {"cycle", [](nlohmann::json& j) { j["nodes"][3]["children"].push_back(0); }, "recursive or cyclic"},
         {"material", [](nlohmann::json& j) { j["meshes"][0]["primitives"][0]["material"] = 55; }, "material 55 out of range"},
         {"ibm_type", [](nlohmann::json& j) { j["accessors"][j["skins"][0]["inverseBindMatrices"].get<int>()]["type"] = "VEC4"; }, "inverseBindMatrices"},
+        {"joints_beyond_skin", [](nlohmann::json& j) { j["skins"][0]["joints"] = {j["skins"][0]["joints"][0], j["skins"][0]["joints"][1]}; }, "out of range (the skin has 2)"},
+        {"normal_is_vec2", [](nlohmann::json& j) { j["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = j["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]; }, "expected 3 components"},
         {"no_position", [](nlohmann::json& j) { j["meshes"][0]["primitives"][0]["attributes"].erase("POSITION"); }, "has no POSITION"},
     };
     for (const Case& c : cases) {
@@ -112,6 +114,46 @@ TEST(GltfErrors, GeneratedStructuralErrorsNameTheElement) {
         const std::string name = std::string(c.name) + ".gltf";
         const auto r = av::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(text.data()), text.size()}, name, armOptions());
         expectError(r, name, c.expect);
+    }
+}
+
+// Not errors: primitives without indices, triangle strips and fans are turned into triangle lists.
+TEST(GltfErrors, NonIndexedStripAndFanPrimitivesLoad) {
+    const std::vector<uint8_t> bytes = readBytes(validModel(false));
+    const nlohmann::json valid = nlohmann::json::parse(bytes.begin(), bytes.end());
+    const auto load = [](const nlohmann::json& j) {
+        const std::string text = j.dump();
+        return av::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(text.data()), text.size()}, "edited.gltf",
+                                        armOptions());
+    };
+    const auto base = load(valid);
+    ASSERT_TRUE(base.isOk()) << base.message();
+    const size_t vertices = base->primitives[0].vertices.size();
+    const size_t indices = base->primitives[0].indices.size();
+    {
+        nlohmann::json j = valid;
+        j["meshes"][0]["primitives"][0].erase("indices");
+        const auto r = load(j);
+        ASSERT_TRUE(r.isOk()) << r.message();
+        ASSERT_EQ(r->primitives[0].indices.size(), vertices / 3 * 3);
+        for (size_t i = 0; i < r->primitives[0].indices.size(); ++i) EXPECT_EQ(r->primitives[0].indices[i], i);
+    }
+    for (const int mode : {5, 6}) {
+        nlohmann::json j = valid;
+        j["meshes"][0]["primitives"][0]["mode"] = mode;
+        const auto r = load(j);
+        ASSERT_TRUE(r.isOk()) << r.message();
+        EXPECT_EQ(r->primitives[0].indices.size(), (indices - 2) * 3) << "mode " << mode;
+    }
+    {
+        nlohmann::json j = valid;
+        j["meshes"][0]["primitives"][0]["mode"] = 1;  // lines: skipped with a warning
+        const auto r = load(j);
+        ASSERT_TRUE(r.isOk()) << r.message();
+        EXPECT_EQ(r->primitives.size(), base->primitives.size() - 1);
+        bool warned = false;
+        for (const std::string& w : r->warnings) warned |= w.find("mode 1") != std::string::npos;
+        EXPECT_TRUE(warned);
     }
 }
 

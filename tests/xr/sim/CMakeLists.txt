@@ -25,9 +25,12 @@ if(TARGET posesynth_xr_sim)
   # hello_xr (libopenxr-utils) renders against the runtime and exits when asked.
   find_program(POSESYNTH_HELLO_XR hello_xr)
   if(POSESYNTH_HELLO_XR)
-    add_test(NAME xr_sim_hello_xr_vulkan2
-             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hello_xr.sh ${POSESYNTH_HELLO_XR} ${POSESYNTH_SIM_MANIFEST}
-                     ${CMAKE_CURRENT_BINARY_DIR}/hello_xr)
-    set_tests_properties(xr_sim_hello_xr_vulkan2 PROPERTIES LABELS "xr;gpu" TIMEOUT 150)
+    foreach(_graphics Vulkan2 Vulkan)
+      string(TOLOWER ${_graphics} _name)
+      add_test(NAME xr_sim_hello_xr_${_name}
+               COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hello_xr.sh ${POSESYNTH_HELLO_XR} ${POSESYNTH_SIM_MANIFEST}
+                       ${CMAKE_CURRENT_BINARY_DIR}/hello_xr_${_name} ${_graphics})
+      set_tests_properties(xr_sim_hello_xr_${_name} PROPERTIES LABELS "xr;gpu" TIMEOUT 150)
+    endforeach()
   endif()
 endif()

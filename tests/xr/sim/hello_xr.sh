@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # hello_xr (Khronos sample, libopenxr-utils) against the simulated runtime on lavapipe: it must
 # render frames (PNG captures), leave by itself when the runtime asks it to exit, and return 0.
-# usage: hello_xr.sh HELLO_XR MANIFEST WORK_DIR
+# usage: hello_xr.sh HELLO_XR MANIFEST WORK_DIR [GRAPHICS (Vulkan2, Vulkan)]
 set -u
-hello_xr=$1 manifest=$2 work=$3
+hello_xr=$1 manifest=$2 work=$3 graphics=${4:-Vulkan2}
 rm -rf "$work" && mkdir -p "$work"
 export XR_RUNTIME_JSON=$manifest
 export POSESYNTH_SIM_INJECT=exit@120 POSESYNTH_SIM_CAPTURE_DIR=$work/captures POSESYNTH_SIM_CAPTURE_EVERY=30
@@ -12,7 +12,7 @@ unset POSESYNTH_SIM_CONFIG POSESYNTH_SIM_MOTION POSESYNTH_SIM_FIXED_STEP POSESYN
 mkfifo "$work/stdin"
 sleep 150 > "$work/stdin" 2>/dev/null &
 keeper=$!
-timeout 120 "$hello_xr" -g Vulkan2 -v < "$work/stdin" > "$work/hello_xr.log" 2>&1
+timeout 120 "$hello_xr" -g "$graphics" -v < "$work/stdin" > "$work/hello_xr.log" 2>&1
 rc=$?
 kill "$keeper" 2>/dev/null
 if [ $rc -ne 0 ]; then
@@ -25,4 +25,4 @@ n=$(ls "$work/captures" 2>/dev/null | grep -c '^frame_[0-9]\{6\}_eye[01]\.png$')
 if [ "$n" -lt 4 ]; then
   echo "expected at least 4 captured eye images, found $n"; exit 1
 fi
-echo "hello_xr: rc 0, EXITING reached, $n eye images captured"
+echo "hello_xr -g $graphics: rc 0, EXITING reached, $n eye images captured"

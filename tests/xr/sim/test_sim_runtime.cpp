@@ -123,6 +123,9 @@ TEST_F(SimTest, UnknownExtensionAndUnavailableRuntime) {
     setenv("POSESYNTH_SIM_RESOLUTION", "big", 1);
     EXPECT_EQ(createInstance({}, &inst), XR_ERROR_INITIALIZATION_FAILED);
     unsetenv("POSESYNTH_SIM_RESOLUTION");
+    setMotion("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = -1.0, position = [0, 1, 0] } ]\n");
+    EXPECT_EQ(createInstance({}, &inst), XR_ERROR_INITIALIZATION_FAILED);  // stderr names motion.toml:4
+    unsetenv("POSESYNTH_SIM_MOTION");
     ASSERT_EQ(createInstance({}), XR_SUCCESS);
     // Extension functions exist only when enabled.
     PFN_xrVoidFunction fn = nullptr;

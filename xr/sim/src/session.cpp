@@ -149,6 +149,9 @@ XrResult xrDestroySession(XrSession session) {
         if (e.data.type == XR_TYPE_EVENT_DATA_SESSION_STATE_CHANGED &&
             reinterpret_cast<const XrEventDataSessionStateChanged*>(&e.data)->session == session)
             continue;
+        if (e.data.type == XR_TYPE_EVENT_DATA_INTERACTION_PROFILE_CHANGED &&
+            reinterpret_cast<const XrEventDataInteractionProfileChanged*>(&e.data)->session == session)
+            continue;
         events[kept++] = e;
     }
     inst.events = events;

@@ -494,7 +494,10 @@ private:
                     }
             }
             stats_.record(Stage::Xr, msSince(t0));
-            if (!timing.timeFromClock)
+            // Pose-to-display: how far ahead of the bind sampling the frame will be shown. XrTime is
+            // CLOCK_MONOTONIC on Linux runtimes (Monado, SteamVR, ours); a fixed-step simulated clock
+            // runs ahead of or behind real time, and negative values are not recorded.
+            if (!timing.timeFromClock && timing.predictedDisplayTime >= sampledAt)
                 stats_.record(Stage::PoseToDisplay, double(timing.predictedDisplayTime - sampledAt) * 1e-6);
 
             t0 = Clock::now();

@@ -22,6 +22,15 @@ if(TARGET posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_sim_vulkan_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS gpu TIMEOUT 60)
 
+  if(POSESYNTH_BENCHMARKS)
+    find_package(benchmark CONFIG REQUIRED)
+    add_executable(posesynth_xr_sim_bench bench_sim.cpp)
+    target_link_libraries(posesynth_xr_sim_bench PRIVATE OpenXR::openxr_loader OpenXR::headers benchmark::benchmark posesynth_warnings)
+    target_compile_options(posesynth_xr_sim_bench PRIVATE -Wno-missing-field-initializers)
+    target_compile_definitions(posesynth_xr_sim_bench PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
+    add_dependencies(posesynth_xr_sim_bench posesynth_xr_sim)
+  endif()
+
   # hello_xr (libopenxr-utils) renders against the runtime and exits when asked.
   find_program(POSESYNTH_HELLO_XR hello_xr)
   if(POSESYNTH_HELLO_XR)

@@ -99,6 +99,18 @@ const std::vector<HumanoidNamingScheme>& humanoidNamingSchemes() {
             s.candidates["Neck"] = {"Neck"};
             s.candidates["Head"] = {"Head"};
             addCmuStyleLimbs(s);
+            // Rows only the glTF mapping uses (the BVH mapping compares the 22 mappable joints).
+            addSided(s, "ToesEnd", {"%Toe_End"});
+            const char* parts[] = {"Proximal", "Intermediate", "Distal", "Tip"};
+            const char* thumb[] = {"Metacarpal", "Proximal", "Distal", "Tip"};
+            for (int k = 0; k < 4; ++k) {
+                const std::string n = std::to_string(k + 1);
+                addSided(s, std::string("Thumb") + thumb[k], {"%HandThumb" + n});
+                addSided(s, std::string("Index") + parts[k], {"%HandIndex" + n});
+                addSided(s, std::string("Middle") + parts[k], {"%HandMiddle" + n});
+                addSided(s, std::string("Ring") + parts[k], {"%HandRing" + n});
+                addSided(s, std::string("Little") + parts[k], {"%HandPinky" + n});
+            }
             list.push_back(std::move(s));
         }
         {

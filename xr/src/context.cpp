@@ -226,7 +226,8 @@ struct Context::Impl {
                 return core::Status::error("the OpenXR runtime (manifest " + manifest +
                                            ") does not offer XR_MND_headless, which a headless session needs");
             extensions.emplace_back(XR_MND_HEADLESS_EXTENSION_NAME);
-        } else if (offered(XR_KHR_VULKAN_ENABLE2_EXTENSION_NAME)) {
+        } else if (offered(XR_KHR_VULKAN_ENABLE2_EXTENSION_NAME) &&
+                   (options.preferVulkanEnable2 || !offered(XR_KHR_VULKAN_ENABLE_EXTENSION_NAME))) {
             extensions.emplace_back(XR_KHR_VULKAN_ENABLE2_EXTENSION_NAME);
         } else if (offered(XR_KHR_VULKAN_ENABLE_EXTENSION_NAME)) {
             extensions.emplace_back(XR_KHR_VULKAN_ENABLE_EXTENSION_NAME);
@@ -639,8 +640,11 @@ struct Context::Impl {
             bool usable;
         };
         const Candidate candidates[] = {
-            {XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT, "LOCAL_FLOOR", hasLocalFloor && offers(XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT)},
-            {XR_REFERENCE_SPACE_TYPE_STAGE, "STAGE", offers(XR_REFERENCE_SPACE_TYPE_STAGE)},
+            {XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT, "LOCAL_FLOOR",
+             hasLocalFloor && offers(XR_REFERENCE_SPACE_TYPE_LOCAL_FLOOR_EXT) &&
+                 (options.floorSpace == FloorSpace::Auto || options.floorSpace == FloorSpace::LocalFloor)},
+            {XR_REFERENCE_SPACE_TYPE_STAGE, "STAGE",
+             offers(XR_REFERENCE_SPACE_TYPE_STAGE) && options.floorSpace != FloorSpace::LocalEstimate},
             {XR_REFERENCE_SPACE_TYPE_LOCAL, "LOCAL-1.6m", true}};
         for (const Candidate& c : candidates) {
             if (!c.usable) continue;
@@ -1343,6 +1347,7 @@ bool Context::endFrame(const Views* rendered) { return impl_->endFrame(rendered)
 const CallRecord& Context::lastError() const { return impl_->log.lastFailure; }
 std::string Context::lastErrorMessage() const {
     if (!impl_->recoveryError.empty() && impl_->lost) return impl_->recoveryError;
+    if (impl_->log.lastFailure.call == nullptr) return {};
     return describe(impl_->log.lastFailure);
 }
 const ContextStats& Context::stats() const {

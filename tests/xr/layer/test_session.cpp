@@ -150,6 +150,13 @@ TEST(XrLayerSim, BindsEqualTheScriptedPosesAtThePredictedDisplayTime) {
             }
             EXPECT_EQ(f.rig.controllers[1].primaryButton, t >= 0.5 - 1e-9) << "t=" << t;
         }
+        // Articulated hands (XR_EXT_hand_tracking) sit at the grips.
+        for (int h = 0; h < 2; ++h) {
+            if (h == 1 && !f.rig[core::BindPoint::RightHand].usable()) continue;
+            ASSERT_TRUE(f.rig.hands[h].valid) << "hand " << h << " t=" << t;
+            const core::Vec3 grip = f.rig[h == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand].pose.position;
+            EXPECT_LT(glm::length(f.rig.hands[h].joints[0].position - grip), 0.15f) << "palm " << h << " t=" << t;  // palm
+        }
         if (f.input.calibrate) {
             ++calibrations;
             EXPECT_GE(t, 0.5 - 1e-9);
@@ -367,4 +374,50 @@ TEST(XrLayerSim, AllocationTallySeesTheLayerAndTheRuntime) {
     ASSERT_NE(ctx, nullptr);
     EXPECT_GT(tally.outsideRuntime(), 0u);
     EXPECT_GT(tally.insideRuntime, 0u);
+}
+
+TEST(XrLayerSim, StageFloorSpaceGivesTheScriptedPoses) {
+    SimEnvironment env;
+    env.setMotion(motionText());
+    xr::ContextOptions options;
+    options.floorSpace = xr::FloorSpace::Stage;
+    auto ctx = makeHeadless(options);
+    ASSERT_NE(ctx, nullptr);
+    EXPECT_STREQ(ctx->floorSpaceKind(), "STAGE");
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 20; }, 300));
+    const int64_t t0 = d.frames[0].timing.predictedDisplayTime - kPeriod90;
+    for (const FrameRecord& f : d.frames) {
+        const double t = static_cast<double>(f.timing.predictedDisplayTime - t0) * 1e-9;
+        const float u = static_cast<float>(t);
+        expectPose(f.rig[core::BindPoint::Head], lerp({0, 1.6f, 0}, {0.5f, 1.7f, -0.2f}, u),
+                   core::quatFromEulerDegrees({0, 30.0f * u, 0}), "HMD", t);
+    }
+}
+
+// Without a floor-level space the layer takes LOCAL and puts the floor 1.6 m below the first head
+// pose it sees. The sim's LOCAL origin is the head at motion time 0 (yaw 0 here).
+TEST(XrLayerSim, LocalFloorEstimateIsOnePointSixMetresBelowTheFirstHeadPose) {
+    SimEnvironment env;
+    env.setMotion(R"(version = 1
+[[device]]
+name = "head"
+keys = [ { t = 0.0, position = [0.3, 1.5, 0.2] }, { t = 1.0, position = [0.4, 1.8, 0.2] } ]
+)");
+    xr::ContextOptions options;
+    options.floorSpace = xr::FloorSpace::LocalEstimate;
+    auto ctx = makeHeadless(options);
+    ASSERT_NE(ctx, nullptr);
+    EXPECT_STREQ(ctx->floorSpaceKind(), "LOCAL-1.6m");
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 20; }, 300));
+    const int64_t t0 = d.frames[0].timing.predictedDisplayTime - kPeriod90;
+    auto scripted = [](double t) { return lerp({0.3f, 1.5f, 0.2f}, {0.4f, 1.8f, 0.2f}, static_cast<float>(t)); };
+    const double t1 = static_cast<double>(d.frames[0].timing.predictedDisplayTime - t0) * 1e-9;
+    for (const FrameRecord& f : d.frames) {
+        const double t = static_cast<double>(f.timing.predictedDisplayTime - t0) * 1e-9;
+        const core::Vec3 p = scripted(t);
+        const core::Vec3 expected{p.x - 0.3f, 1.6f + (p.y - scripted(t1).y), p.z - 0.2f};
+        expectPose(f.rig[core::BindPoint::Head], expected, core::kIdentityQuat, "HMD", t);
+    }
 }

@@ -62,19 +62,22 @@ void barrier(VkCommandBuffer cmd, VkImage image, VkImageLayout from, VkImageLayo
     vkCmdPipelineBarrier(cmd, srcStage, dstStage, 0, 0, nullptr, 0, nullptr, 1, &b);
 }
 
-}  // namespace
-
-TEST(XrLayerVulkan, SessionOnLavapipeRendersIntoSwapchainImagesAndEndsFrames) {
+// The whole renderer-side sequence; `enable2` picks XR_KHR_vulkan_enable2 or the v1 fallback.
+void runVulkanSession(bool enable2) {
     SimEnvironment env;
     ::setenv("POSESYNTH_SIM_RESOLUTION", "64x48", 1);
     const std::filesystem::path capture = env.dir() / "capture";
     std::filesystem::create_directories(capture);
     ::setenv("POSESYNTH_SIM_CAPTURE_DIR", capture.c_str(), 1);
 
-    core::Result<std::unique_ptr<xr::Context>> created = xr::Context::create({});
+    xr::ContextOptions options;
+    options.preferVulkanEnable2 = enable2;
+    core::Result<std::unique_ptr<xr::Context>> created = xr::Context::create(options);
     ASSERT_TRUE(created) << created.message();
     xr::Context& ctx = *created.value();
-    ASSERT_EQ(ctx.graphicsApi(), xr::GraphicsApi::VulkanEnable2);
+    ASSERT_EQ(ctx.graphicsApi(), enable2 ? xr::GraphicsApi::VulkanEnable2 : xr::GraphicsApi::VulkanEnable);
+    EXPECT_EQ(ctx.extensionEnabled("XR_KHR_vulkan_enable2"), enable2);
+    EXPECT_EQ(ctx.extensionEnabled("XR_KHR_vulkan_enable"), !enable2);
     EXPECT_EQ(ctx.recommendedWidth(), 64u);
     EXPECT_EQ(ctx.recommendedHeight(), 48u);
 
@@ -207,3 +210,9 @@ TEST(XrLayerVulkan, SessionOnLavapipeRendersIntoSwapchainImagesAndEndsFrames) {
 
     created.value().reset();  // session and swapchains go before the device
 }
+
+}  // namespace
+
+TEST(XrLayerVulkan, SessionOnLavapipeRendersIntoSwapchainImagesAndEndsFrames) { runVulkanSession(true); }
+
+TEST(XrLayerVulkan, VulkanEnableV1FallbackRendersToo) { runVulkanSession(false); }

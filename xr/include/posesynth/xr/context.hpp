@@ -64,9 +64,19 @@ std::string describe(const CallRecord& record);
 
 enum class GraphicsApi : uint8_t { None = 0, VulkanEnable2, VulkanEnable, Headless };
 
+// The floor-level space every bind and view is located in.
+enum class FloorSpace : uint8_t {
+    Auto = 0,       // LOCAL_FLOOR if offered, else STAGE, else LocalEstimate
+    LocalFloor,     // XR_EXT_local_floor (falls back like Auto when absent)
+    Stage,          // STAGE (falls back to LocalEstimate when absent)
+    LocalEstimate,  // LOCAL, shifted so the floor is 1.6 m below the first located head pose
+};
+
 struct ContextOptions {
     std::string applicationName = "PoseSynth";
     bool headless = false;  // no graphics: needs XR_MND_headless, no swapchains, frames end with no layers
+    bool preferVulkanEnable2 = true;  // false: XR_KHR_vulkan_enable (v1) when the runtime offers it
+    FloorSpace floorSpace = FloorSpace::Auto;
     BindConfig binds;
     // Swapchain formats in order of preference; the first the runtime offers wins, else the
     // runtime's first. SRGB first: the renderer writes linear colour.
@@ -200,7 +210,7 @@ public:
 
     // --- errors
     const CallRecord& lastError() const;
-    std::string lastErrorMessage() const;  // allocates: for the error path
+    std::string lastErrorMessage() const;  // empty if nothing failed; allocates: for the error path
     const ContextStats& stats() const;
 
     struct Impl;

@@ -1,5 +1,8 @@
 # tests of xr/sim: motion/settings directly, and the runtime through the Khronos loader.
 if(TARGET posesynth_xr_sim)
+  # The Khronos loader (Debian 1.0.20, not ours) keeps allocations from xrCreateInstance: suppressed
+  # for LeakSanitizer in the sanitizer build, nothing else is.
+  set(_xr_sim_lsan "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
   add_executable(posesynth_xr_sim_motion_tests test_sim_motion.cpp)
   target_link_libraries(posesynth_xr_sim_motion_tests PRIVATE posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
   gtest_discover_tests(posesynth_xr_sim_motion_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60)
@@ -10,7 +13,7 @@ if(TARGET posesynth_xr_sim)
   target_compile_options(posesynth_xr_sim_tests PRIVATE -Wno-missing-field-initializers)  # {XR_TYPE_...} idiom
   target_compile_definitions(posesynth_xr_sim_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
   add_dependencies(posesynth_xr_sim_tests posesynth_xr_sim)
-  gtest_discover_tests(posesynth_xr_sim_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "xr" TIMEOUT 60)
+  gtest_discover_tests(posesynth_xr_sim_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "xr" TIMEOUT 60 ENVIRONMENT "${_xr_sim_lsan}")
 
   # Vulkan on lavapipe through XR_KHR_vulkan_enable2 (Mesa leaks under LSan: label gpu).
   add_executable(posesynth_xr_sim_vulkan_tests test_sim_vulkan.cpp)
@@ -20,7 +23,7 @@ if(TARGET posesynth_xr_sim)
   target_compile_definitions(posesynth_xr_sim_vulkan_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
   add_dependencies(posesynth_xr_sim_vulkan_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_sim_vulkan_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS gpu TIMEOUT 60)
+                       PROPERTIES LABELS gpu TIMEOUT 60 ENVIRONMENT "${_xr_sim_lsan}")
 
   if(POSESYNTH_BENCHMARKS)
     find_package(benchmark CONFIG REQUIRED)

@@ -158,3 +158,51 @@ TEST(XrSimSettings, EnvironmentAndConfigFile) {
     unsetenv("POSESYNTH_SIM_REFRESH_HZ");
     std::filesystem::remove_all(dir);
 }
+
+TEST(XrSimMotion, MutatedFilesFailCleanly) {
+    const std::string valid = R"(version = 1
+loop = false
+[[device]]
+name = "head"
+keys = [ { t = 0.0, position = [0, 1.6, 0], rotation = [1, 0, 0, 0] },
+         { t = 1.0, position = [0.1, 1.6, 0], euler = [0, 30, 0] } ]
+[[input]]
+name = "right_hand"
+keys = [ { t = 0.0, trigger = 0.0, squeeze = 0.0 }, { t = 1.0, trigger = 1.0, thumbstick = [0.5, -0.5] } ]
+[[hand]]
+name = "left_hand"
+keys = [ { t = 0.0, curl = 0.0 }, { t = 1.0, curl = 1.0 } ]
+)";
+    ASSERT_TRUE(MotionSource::parseToml(valid, "m.toml"));
+    const char replacements[] = "0123456789.-+=[]{},\"#\n aetx";
+    uint32_t seed = 12345;
+    auto next = [&]() { return seed = seed * 1664525u + 1013904223u; };
+    int failures = 0;
+    for (int i = 0; i < 3000; ++i) {
+        std::string text = valid;
+        const int edits = 1 + static_cast<int>(next() % 3);
+        for (int e = 0; e < edits; ++e) {
+            const size_t pos = next() % text.size();
+            switch (next() % 3) {
+                case 0: text[pos] = replacements[next() % (sizeof(replacements) - 1)]; break;
+                case 1: text.erase(pos, 1 + next() % 4); break;
+                default: text.insert(pos, 1, replacements[next() % (sizeof(replacements) - 1)]); break;
+            }
+        }
+        auto r = MotionSource::parseToml(text, "m.toml");
+        if (r) {
+            // Whatever parsed must sample to finite poses.
+            for (double t : {0.0, 0.5, 2.0}) {
+                const auto s = r->sample(Device::Head, t);
+                ASSERT_TRUE(core::isFinite(s.pose.position) && core::isFinite(s.pose.rotation)) << text;
+            }
+            continue;
+        }
+        ++failures;
+        ASSERT_EQ(r.message().rfind("m.toml:", 0), 0u) << r.message();
+        const size_t colon = r.message().find(':', 7);
+        ASSERT_NE(colon, std::string::npos) << r.message();
+        ASSERT_GT(std::stoi(r.message().substr(7, colon - 7)), 0) << r.message();  // a line number
+    }
+    EXPECT_GT(failures, 1000);  // most mutations are errors, and each named a line
+}

@@ -11,9 +11,11 @@
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <unistd.h>
 
 namespace {
@@ -154,6 +156,59 @@ TEST(Gltf, Vrm0FacingMinusZWithOtherAxesAndAPoseIsTurnedAndRetargeted) {
     EXPECT_GT(test::nodePos(p, back.nodeOfJoint[*h.findJoint("LeftToes")]).z, 0.05f);
     expectIdentityIsBind(back);
     expectDrivenLikeTheMannequin(back);
+    // LoadOptions::facing overrides the VRM 0 rule
+    av::LoadOptions keep;
+    keep.facing = av::ModelFacing::PlusZ;
+    const AvatarModel asIs = loadOk(path, keep);
+    av::PoserOptions raw;
+    raw.alignRestPose = false;  // (alignment would swing the arms onto the layout's +X / -X)
+    AvatarPoser q(asIs, raw);
+    q.computeNodeWorld(core::Pose::rest(core::humanoidLayout()));
+    EXPECT_LT(test::nodePos(q, asIs.nodeOfJoint[*h.findJoint("LeftHand")]).x, -0.5f);
+    EXPECT_LT(test::nodePos(q, asIs.nodeOfJoint[*h.findJoint("LeftToes")]).z, -0.05f);
+}
+
+// Several skins (VRM files have one per mesh) merge into one skin-joint list; identical
+// (node, inverse bind) pairs are shared.
+TEST(Gltf, SeveralSkinsMerge) {
+    const AvatarModel m = av::makeMannequin(core::leftArmLayout());
+    const fs::path path = tempDir() / "one_skin.gltf";
+    ASSERT_TRUE(av::writeGltf(m, path));
+    std::ifstream in(path);
+    nlohmann::json j = nlohmann::json::parse(in);
+    // skin 1: a copy of skin 0; skin 2: skin 0's joints reversed, no inverse binds (identity)
+    j["skins"].push_back(j["skins"][0]);
+    nlohmann::json reversed = nlohmann::json::array();
+    for (auto it = j["skins"][0]["joints"].rbegin(); it != j["skins"][0]["joints"].rend(); ++it) reversed.push_back(*it);
+    j["skins"].push_back({{"joints", reversed}});
+    const int meshNode = static_cast<int>(j["nodes"].size()) - 1;
+    ASSERT_EQ(j["nodes"][meshNode]["skin"], 0);
+    for (const int skin : {1, 2}) {
+        nlohmann::json node = j["nodes"][meshNode];
+        node["skin"] = skin;
+        j["nodes"].push_back(node);
+        j["scenes"][0]["nodes"].push_back(static_cast<int>(j["nodes"].size()) - 1);
+    }
+    const std::string text = j.dump();
+    av::LoadOptions o;
+    o.layout = core::leftArmLayout();
+    const auto r = av::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(text.data()), text.size()}, "three_skins.gltf", o);
+    ASSERT_TRUE(r.isOk()) << r.message();
+    const size_t n = m.skinJoints.size(), prims = m.primitives.size();
+    ASSERT_EQ(r->primitives.size(), 3 * prims);
+    // skins 0 and 1 share their joints; skin 2 adds one per joint except the shoulder, whose inverse
+    // bind is the identity already (it rests at the origin)
+    EXPECT_EQ(r->skinJoints.size(), n + (n - 1));
+    for (size_t p = 0; p < prims; ++p)
+        for (size_t v = 0; v < m.primitives[p].vertices.size(); v += 5) {
+            const auto nodeOf = [&](size_t prim) {
+                return r->skinJoints[r->primitives[prim].vertices[v].joints.x].node;
+            };
+            EXPECT_EQ(nodeOf(p), nodeOf(p + prims));
+            const uint32_t local = m.primitives[p].vertices[v].joints.x;  // writer: skin joint k = joint k
+            const std::string expected = m.nodes[m.skinJoints[n - 1 - local].node].name;
+            EXPECT_EQ(r->nodes[nodeOf(p + 2 * prims)].name, expected);
+        }
 }
 
 TEST(Gltf, Vrm1MapsMetacarpalThumbsAndKeepsFacing) {

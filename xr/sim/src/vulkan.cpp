@@ -100,7 +100,9 @@ bool writePng(const std::string& file, uint32_t width, uint32_t height, const ui
     png_init_io(png, f);
     png_set_IHDR(png, info, width, height, 8, PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                  PNG_FILTER_TYPE_DEFAULT);
+    // Captures are for checking, not archiving: fast settings (a 720x800 eye in a few ms).
     png_set_compression_level(png, 1);
+    png_set_filter(png, 0, PNG_FILTER_NONE);
     png_write_info(png, info);
     for (uint32_t y = 0; y < height; ++y) png_write_row(png, const_cast<png_bytep>(rgba + static_cast<size_t>(y) * width * 4));
     png_write_end(png, nullptr);

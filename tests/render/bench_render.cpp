@@ -2,7 +2,8 @@
 // for 1, 4 and 16 procedural humanoid mannequins. Each frame: pose every avatar (AvatarPoser),
 // setPalette, beginFrame (waits for the frame in flight), two renderView, endFrame. The table shows
 // the wall time per frame in steady state (median, p99), and the CPU record and fence-wait parts.
-//   posesynth_render_bench [--frames N] [--warmup N] [--counts 1,4,16] [--validation] [--png PATH]
+//   posesynth_render_bench [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--validation] [--png PATH]
+// --mirror adds a 3 m x 2 m reflective mirror behind the avatars (the scene is drawn twice).
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
 #include "posesynth/render/renderer.hpp"
@@ -36,6 +37,7 @@ int main(int argc, char** argv) {
     int frames = 200, warmup = 20;
     std::vector<int> counts{1, 4, 16};
     bool validation = false;
+    bool mirror = false;
     std::string png;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -49,6 +51,7 @@ int main(int argc, char** argv) {
         if (a == "--frames") frames = std::atoi(next());
         else if (a == "--warmup") warmup = std::atoi(next());
         else if (a == "--validation") validation = true;
+        else if (a == "--mirror") mirror = true;
         else if (a == "--png") png = next();
         else if (a == "--counts") {
             counts.clear();
@@ -59,7 +62,7 @@ int main(int argc, char** argv) {
                 p = e == std::string::npos ? list.size() : e + 1;
             }
         } else {
-            std::fprintf(stderr, "usage: %s [--frames N] [--warmup N] [--counts 1,4,16] [--validation] [--png PATH]\n", argv[0]);
+            std::fprintf(stderr, "usage: %s [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--validation] [--png PATH]\n", argv[0]);
             return 2;
         }
     }
@@ -75,8 +78,8 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "%s\n", context.message().c_str());
         return 1;
     }
-    std::printf("device: %s; stereo 720x800 offscreen, %d frames after %d warm-up\n",
-                context.value()->deviceProperties().deviceName, frames, warmup);
+    std::printf("device: %s; stereo 720x800 offscreen, floor grid%s, %d frames after %d warm-up\n",
+                context.value()->deviceProperties().deviceName, mirror ? " + mirror" : "", frames, warmup);
     std::printf("%8s | %10s %8s | %10s %10s %9s | %8s\n", "avatars", "median ms", "p99 ms", "record ms", "submit ms",
                 "fence ms", "gpu ms");
     const avatars::AvatarModel model = avatars::makeMannequin(core::humanoidLayout());
@@ -94,6 +97,14 @@ int main(int argc, char** argv) {
         if (!target || !modelId) {
             std::fprintf(stderr, "%s%s\n", target.message().c_str(), modelId.message().c_str());
             return 1;
+        }
+        if (mirror) {
+            render::MirrorPlane plane;
+            plane.enabled = true;
+            plane.center = {0.0f, 1.2f, -3.5f - 0.1f * float(count)};
+            plane.normal = {0.0f, 0.0f, 1.0f};
+            plane.halfSize = {1.5f, 1.0f};
+            r.setMirror(plane);
         }
         std::vector<render::InstanceId> instances;
         std::vector<core::Pose> poses;

@@ -19,16 +19,18 @@ target_link_libraries(posesynth_xr_layer_unit_tests PRIVATE posesynth::xr GTest:
 target_compile_definitions(posesynth_xr_layer_unit_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
 gtest_discover_tests(posesynth_xr_layer_unit_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60)
 
-# Through the loader against xr/sim: headless sessions (binds, validity, exit, loss, unavailable)
-# and a Vulkan session on lavapipe. The loader and Mesa keep allocations alive at exit, so these
-# carry the label "gpu" (the sanitizer pass may skip it).
+# Through the loader against xr/sim: headless sessions (binds, validity, exit, loss, unavailable).
+# The Khronos loader 1.0.20 keeps allocations alive at exit: LeakSanitizer is told to ignore those
+# (lsan.supp), so these run cleanly in the sanitizer pass too. The Vulkan session on lavapipe
+# (Mesa keeps allocations too) carries the label "gpu".
 if(TARGET posesynth_xr_sim)
   add_executable(posesynth_xr_layer_sim_tests test_session.cpp sim_fixture.cpp alloc_attribution.cpp)
   target_link_libraries(posesynth_xr_layer_sim_tests PRIVATE posesynth::xr GTest::gtest_main ${CMAKE_DL_LIBS} posesynth_warnings)
   target_compile_definitions(posesynth_xr_layer_sim_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
   add_dependencies(posesynth_xr_layer_sim_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_layer_sim_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS gpu TIMEOUT 60)
+                       PROPERTIES LABELS xr TIMEOUT 60
+                       ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 
   add_executable(posesynth_xr_layer_vulkan_tests test_vulkan.cpp sim_fixture.cpp)
   target_link_libraries(posesynth_xr_layer_vulkan_tests PRIVATE posesynth::xr Vulkan::Vulkan PNG::PNG GTest::gtest_main posesynth_warnings)

@@ -207,6 +207,14 @@ TEST_F(SimTest, FixedStepTimesAreExact) {
     EXPECT_EQ(back.tv_sec, now.tv_sec);
     EXPECT_EQ(back.tv_nsec, now.tv_nsec);
     EXPECT_EQ(toSpec(instance_, 0, &back), XR_ERROR_TIME_INVALID);
+    // A later session of the same instance continues the count: time never goes back.
+    ASSERT_EQ(xrRequestExitSession(session_), XR_SUCCESS);
+    ASSERT_EQ(xrEndSession(session_), XR_SUCCESS);
+    ASSERT_EQ(xrDestroySession(session_), XR_SUCCESS);
+    session_ = XR_NULL_HANDLE;
+    ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
+    ASSERT_EQ(beginSession(), XR_SUCCESS);
+    EXPECT_EQ(frame().predictedDisplayTime, t0 + 201 * period);
 }
 
 TEST_F(SimTest, PacedModeSleepsToTheRefreshRate) {

@@ -204,6 +204,7 @@ struct Instance final : Object {
     std::array<bool, static_cast<size_t>(Ext::Count)> ext{};
     XrTime t0 = 0;
     XrTime period = 11111111;
+    uint64_t waitCount = 0;  // xrWaitFrame calls over all sessions: fixed-step times, injections
     std::string appName;
     bool lost = false;
     bool lossPending = false;  // lost once the app has polled XrEventDataInstanceLossPending

@@ -208,7 +208,8 @@ XrResult xrWaitFrame(XrSession session, const XrFrameWaitInfo* info, XrFrameStat
         return XR_ERROR_VALIDATION_FAILURE;
     if (!s->running) return XR_ERROR_SESSION_NOT_RUNNING;
     Instance& inst = *s->instance;
-    const uint64_t n = s->waitCount++;
+    const uint64_t n = inst.waitCount++;
+    const bool firstOfSession = s->waitCount++ == 0;
     XrTime predicted = 0;
     if (inst.settings.fixedStep) {
         predicted = inst.t0 + static_cast<XrTime>(n + 1) * inst.period;
@@ -228,7 +229,7 @@ XrResult xrWaitFrame(XrSession session, const XrFrameWaitInfo* info, XrFrameStat
     }
     s->lastPredicted = predicted;
     ++s->waitsPending;
-    if (n == 0 && s->state == XR_SESSION_STATE_READY) setSessionState(*s, XR_SESSION_STATE_SYNCHRONIZED);
+    if (firstOfSession && s->state == XR_SESSION_STATE_READY) setSessionState(*s, XR_SESSION_STATE_SYNCHRONIZED);
     for (const Injection& inj : inst.settings.inject) {
         if (inj.frame != n) continue;
         switch (inj.kind) {

@@ -421,3 +421,51 @@ keys = [ { t = 0.0, position = [0.3, 1.5, 0.2] }, { t = 1.0, position = [0.4, 1.
         expectPose(f.rig[core::BindPoint::Head], expected, core::kIdentityQuat, "HMD", t);
     }
 }
+
+// Calls out of order or with bad arguments come back as false / an error, never a crash.
+TEST(XrLayerSim, MisuseIsReportedNotFatal) {
+    SimEnvironment env;
+    xr::ContextOptions options;
+    options.headless = true;
+    core::Result<std::unique_ptr<xr::Context>> created = xr::Context::create(options);
+    ASSERT_TRUE(created) << created.message();
+    xr::Context& ctx = *created.value();
+    // No session yet.
+    EXPECT_FALSE(ctx.isRunning());
+    EXPECT_FALSE(ctx.waitFrame().valid);
+    EXPECT_FALSE(ctx.beginFrame());
+    EXPECT_FALSE(ctx.endFrame(nullptr));
+    EXPECT_EQ(ctx.acquireImage(0), -1);
+    core::Rig rig;
+    xr::FrameInput input;
+    EXPECT_FALSE(ctx.syncInput(xr::FrameTiming{}, rig, input));
+    EXPECT_FALSE(ctx.locateViews(xr::FrameTiming{}).valid);
+    // A headless context has no Vulkan binding.
+    core::Status s = ctx.beginSession({});
+    ASSERT_FALSE(s);
+    EXPECT_NE(s.message().find("headless"), std::string::npos) << s.message();
+    EXPECT_FALSE(ctx.vulkanRequirements());
+    VkInstance vk = VK_NULL_HANDLE;
+    EXPECT_FALSE(ctx.createVulkanInstance(VkInstanceCreateInfo{}, &vk));
+
+    ASSERT_TRUE(ctx.beginHeadlessSession());
+    s = ctx.beginHeadlessSession();
+    ASSERT_FALSE(s);
+    EXPECT_NE(s.message().find("exists already"), std::string::npos) << s.message();
+    Driver d(ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 2; }, 200));
+    // Headless: no swapchains; eyes out of range; endFrame without beginFrame.
+    EXPECT_EQ(ctx.acquireImage(0), -1);
+    EXPECT_EQ(ctx.acquireImage(7), -1);
+    EXPECT_FALSE(ctx.releaseImage(-1));
+    EXPECT_FALSE(ctx.endFrame(nullptr));
+    // Calling out of order reaches the runtime, which refuses (XR_ERROR_CALL_ORDER_INVALID); the
+    // check macro records the call and where it was made.
+    ASSERT_TRUE(ctx.waitFrame().valid);
+    ASSERT_TRUE(ctx.beginFrame());
+    EXPECT_FALSE(ctx.beginFrame());  // a second xrBeginFrame without xrWaitFrame
+    EXPECT_NE(ctx.lastErrorMessage().find("xrBeginFrame"), std::string::npos) << ctx.lastErrorMessage();
+    EXPECT_NE(ctx.lastErrorMessage().find("XR_ERROR_CALL_ORDER_INVALID"), std::string::npos) << ctx.lastErrorMessage();
+    EXPECT_NE(ctx.lastErrorMessage().find("context.cpp:"), std::string::npos) << ctx.lastErrorMessage();
+    EXPECT_TRUE(ctx.endFrame(nullptr));  // the frame begun first can still end
+}

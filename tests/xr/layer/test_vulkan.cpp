@@ -63,8 +63,12 @@ void barrier(VkCommandBuffer cmd, VkImage image, VkImageLayout from, VkImageLayo
 }
 
 // The whole renderer-side sequence; `enable2` picks XR_KHR_vulkan_enable2 or the v1 fallback.
-void runVulkanSession(bool enable2) {
+void runVulkanSession(bool enable2, bool withLoss = false) {
     SimEnvironment env;
+    if (withLoss) {
+        ::setenv("POSESYNTH_SIM_INJECT", "loss_pending@3", 1);
+        ::setenv("POSESYNTH_SIM_RECOVER_MS", "50", 1);
+    }
     ::setenv("POSESYNTH_SIM_RESOLUTION", "64x48", 1);
     const std::filesystem::path capture = env.dir() / "capture";
     std::filesystem::create_directories(capture);
@@ -186,10 +190,29 @@ void runVulkanSession(bool enable2) {
         return &views;
     };
     Driver d(ctx);
+    const uint32_t generation = ctx.swapchainGeneration();
+    if (withLoss) {
+        // The instance goes at frame 3; the layer recreates instance, session and swapchains on the
+        // renderer's device, and rendering continues into the new images.
+        ASSERT_TRUE(d.runUntil(
+            [&] {
+                if (d.lostPolls > 0) ::unsetenv("POSESYNTH_SIM_INJECT");
+                return d.recoveries > 0;
+            },
+            3000, onFrame))
+            << ctx.lastErrorMessage();
+        EXPECT_NE(ctx.swapchainGeneration(), generation);
+        EXPECT_FALSE(ctx.swapchains()[0].images.empty());
+        const int before = rendered;
+        ASSERT_TRUE(d.runUntil([&] { return rendered >= before + 4; }, 300, onFrame)) << ctx.lastErrorMessage();
+        EXPECT_EQ(ctx.stats().losses, 1u);
+    }
     ASSERT_TRUE(d.runUntil([&] { return rendered >= 4; }, 300, onFrame)) << ctx.lastErrorMessage();
     EXPECT_EQ(acquiredOk, 2 * rendered);
     EXPECT_EQ(releasedOk, 2 * rendered);
-    EXPECT_EQ(ctx.stats().framesEnded, d.frames.size()) << ctx.lastErrorMessage();  // every xrEndFrame was accepted
+    if (!withLoss) {
+        EXPECT_EQ(ctx.stats().framesEnded, d.frames.size()) << ctx.lastErrorMessage();  // every xrEndFrame accepted
+    }
 
     // The runtime received the layer: its capture of the last frame shows each eye's colour.
     std::vector<std::filesystem::path> eye0, eye1;
@@ -216,3 +239,5 @@ void runVulkanSession(bool enable2) {
 TEST(XrLayerVulkan, SessionOnLavapipeRendersIntoSwapchainImagesAndEndsFrames) { runVulkanSession(true); }
 
 TEST(XrLayerVulkan, VulkanEnableV1FallbackRendersToo) { runVulkanSession(false); }
+
+TEST(XrLayerVulkan, LossPendingRecreatesSwapchainsOnTheSameDevice) { runVulkanSession(true, true); }

@@ -206,3 +206,37 @@ keys = [ { t = 0.0, curl = 0.0 }, { t = 1.0, curl = 1.0 } ]
     }
     EXPECT_GT(failures, 1000);  // most mutations are errors, and each named a line
 }
+
+TEST(XrSimMotion, ExplicitHandJointsInterpolateAndAimAlongBones) {
+    // Key 0: every joint on a line along -Z (1 cm apart); key 1: the same line shifted 10 cm in +X.
+    std::string line0, line1;
+    for (int j = 0; j < 26; ++j) {
+        line0 += (j ? ", " : "") + std::string("[0, 0, ") + std::to_string(-0.01 * j) + "]";
+        line1 += (j ? ", " : "") + std::string("[0.1, 0, ") + std::to_string(-0.01 * j) + "]";
+    }
+    auto m = MotionSource::parseToml("version = 1\n[[hand]]\nname = \"right_hand\"\nkeys = [ { t = 0.0, joints = [" + line0 +
+                                         "] }, { t = 1.0, joints = [" + line1 + "] } ]\n",
+                                     "h.toml");
+    ASSERT_TRUE(m) << m.message();
+    std::array<core::Transform, 26> joints;
+    std::array<float, 26> radii;
+    const core::Transform grip{{1.0f, 2.0f, 3.0f}, core::quatFromEulerDegrees({0, 90, 0})};
+    m->handJoints(1, 0.5, grip, joints, radii);
+    // Joint 7 (index proximal) in the grip frame is at (0.05, 0, -0.07).
+    const core::Vec3 expected = transformPoint(grip, {0.05f, 0.0f, -0.07f});
+    EXPECT_LT(glm::length(joints[7].position - expected), 1e-5f);
+    // Its -Z points along the bone (grip -Z), so in the world along grip.rotation * -Z.
+    const core::Vec3 along = joints[7].rotation * core::Vec3{0, 0, -1};
+    EXPECT_LT(glm::length(along - grip.rotation * core::Vec3{0, 0, -1}), 1e-4f);
+    EXPECT_GT(radii[7], 0.0f);
+    // The left hand has no track: the relaxed procedural hand.
+    m->handJoints(0, 0.5, grip, joints, radii);
+    std::array<core::Transform, 26> procedural;
+    xrsim::proceduralHand(0, xrsim::kRelaxedCurl, grip, procedural, radii);
+    EXPECT_LT(glm::length(joints[10].position - procedural[10].position), 1e-6f);
+
+    EXPECT_EQ(errorOf("version = 1\n[[hand]]\nname = \"left_hand\"\nkeys = [ { t = 0.0, joints = [[0, 0, 0]] } ]\n"),
+              "walk.toml:4: hand \"left_hand\": keys[0].joints: expected 26 positions [x, y, z] (XR_EXT_hand_tracking order, grip frame)");
+    EXPECT_EQ(errorOf("version = 1\n[[hand]]\nname = \"left_hand\"\nkeys = [ { t = 0.0 } ]\n"),
+              "walk.toml:4: hand \"left_hand\": keys[0]: give curl or joints");
+}

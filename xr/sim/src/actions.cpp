@@ -693,7 +693,7 @@ XrResult xrLocateHandJointsEXT(XrHandTrackerEXT tracker, const XrHandJointsLocat
         const core::Transform grip = devicePose(inst, device, t, devTracked, present);
         core::Transform b;
         spacePose(*base, time, b, baseTracked);
-        proceduralHand(h->hand, inst.motion.curl(h->hand, t), inverse(b) * grip, outJoints, radii);
+        inst.motion.handJoints(h->hand, t, inverse(b) * grip, outJoints, radii);
         return devTracked && baseTracked;
     };
     tracked = solve(info->time, joints[0]);

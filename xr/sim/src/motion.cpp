@@ -3,6 +3,8 @@
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/ik/full_body.hpp"
 
+#include <glm/gtc/quaternion.hpp>
+#include <glm/mat3x3.hpp>
 #include <toml++/toml.h>
 
 #include <algorithm>
@@ -195,6 +197,46 @@ float MotionSource::curl(int hand, double t) const {
     const float f = fraction(keys, i, t);
     if (f <= 0.0f) return keys[i].curl;
     return keys[i].curl + (keys[i + 1].curl - keys[i].curl) * f;
+}
+
+void MotionSource::handJoints(int hand, double t, const core::Transform& grip,
+                              std::array<core::Transform, kHandJointCount>& joints,
+                              std::array<float, kHandJointCount>& radii) const {
+    const size_t h = static_cast<size_t>(hand);
+    if (!explicitJoints_[h]) {
+        proceduralHand(hand, curl(hand, t), grip, joints, radii);
+        return;
+    }
+    // Keys of joint positions: interpolate positions, then aim each joint's -Z at its child
+    // (tips and the palm/wrist keep their bone's / the grip's orientation), +Y toward the back of the hand.
+    proceduralHand(hand, kRelaxedCurl, grip, joints, radii);  // radii
+    const auto& keys = curls_[h];
+    t = wrap(t);
+    const size_t i = keyBefore(keys, t);
+    const float f = fraction(keys, i, t);
+    std::array<core::Vec3, kHandJointCount> p;
+    for (size_t j = 0; j < kHandJointCount; ++j)
+        p[j] = f <= 0.0f ? keys[i].joints[j] : keys[i].joints[j] + (keys[i + 1].joints[j] - keys[i].joints[j]) * f;
+    auto aim = [](const core::Vec3& from, const core::Vec3& to, core::Quat fallback) {
+        const core::Vec3 d = to - from;
+        const float len = glm::length(d);
+        if (len < 1e-6f) return fallback;
+        const core::Vec3 z = -d / len;
+        core::Vec3 x = glm::cross(core::Vec3{0.0f, 1.0f, 0.0f}, z);
+        if (glm::length(x) < 1e-6f) x = {1.0f, 0.0f, 0.0f};
+        x = glm::normalize(x);
+        const core::Vec3 y = glm::cross(z, x);
+        return glm::normalize(glm::quat_cast(glm::mat3(x, y, z)));
+    };
+    std::array<core::Quat, kHandJointCount> q;
+    q[0] = q[1] = core::kIdentityQuat;
+    for (size_t chain = 0; chain < 5; ++chain) {
+        const size_t first = chain == 0 ? 2 : 6 + (chain - 1) * 5;
+        const size_t last = chain == 0 ? 5 : first + 4;  // the tip
+        for (size_t j = first; j < last; ++j) q[j] = aim(p[j], p[j + 1], j == first ? core::kIdentityQuat : q[j - 1]);
+        q[last] = q[last - 1];
+    }
+    for (size_t j = 0; j < kHandJointCount; ++j) joints[j] = grip * core::Transform{p[j], q[j]};
 }
 
 core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const std::string& sourceName) {
@@ -407,21 +449,45 @@ core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const 
                     p.fail(keys->get(ki)->source(), kf + ": expected an inline table { t = ..., curl = ... }");
                     return failed();
                 }
-                if (!p.checkKeys(*key, kf, {"t", "curl"})) return failed();
+                if (!p.checkKeys(*key, kf, {"t", "curl", "joints"})) return failed();
                 CurlKey out;
                 if (!p.keyTime(*key, kf, track.empty() ? 0.0 : track.back().t, track.empty(), out.t)) return failed();
                 const toml::node* c = key->get("curl");
-                if (!c) {
-                    p.fail(key->source(), kf + ".curl: missing");
+                const toml::node* j = key->get("joints");
+                if (!c && !j) {
+                    p.fail(key->source(), kf + ": give curl or joints");
                     return failed();
                 }
-                double v = 0.0;
-                if (!p.number(*c, kf + ".curl", v)) return failed();
-                if (v < 0.0 || v > 1.0) {
-                    p.fail(c->source(), kf + ".curl: must be in [0, 1]");
+                if (c && j) {
+                    p.fail(j->source(), kf + ".joints: give either curl or joints, not both");
                     return failed();
                 }
-                out.curl = static_cast<float>(v);
+                if (c) {
+                    double v = 0.0;
+                    if (!p.number(*c, kf + ".curl", v)) return failed();
+                    if (v < 0.0 || v > 1.0) {
+                        p.fail(c->source(), kf + ".curl: must be in [0, 1]");
+                        return failed();
+                    }
+                    out.curl = static_cast<float>(v);
+                    std::array<core::Transform, kHandJointCount> procedural;
+                    std::array<float, kHandJointCount> radii;
+                    proceduralHand(hand, out.curl, core::Transform{}, procedural, radii);
+                    for (size_t i = 0; i < kHandJointCount; ++i) out.joints[i] = procedural[i].position;
+                } else {
+                    const toml::array* arr2 = j->as_array();
+                    if (!arr2 || arr2->size() != kHandJointCount) {
+                        p.fail(j->source(), kf + ".joints: expected 26 positions [x, y, z] (XR_EXT_hand_tracking order, grip frame)");
+                        return failed();
+                    }
+                    for (size_t i = 0; i < kHandJointCount; ++i) {
+                        float v[3];
+                        if (!p.vector(*arr2->get(i), kf + ".joints[" + std::to_string(i) + "]", 3, v)) return failed();
+                        out.joints[i] = {v[0], v[1], v[2]};
+                    }
+                    out.curl = -1.0f;
+                    m.explicitJoints_[static_cast<size_t>(hand)] = true;
+                }
                 track.push_back(out);
             }
         }

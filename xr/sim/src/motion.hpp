@@ -65,6 +65,7 @@ struct InputKey {
 struct CurlKey {
     double t = 0.0;
     float curl = 0.0f;
+    std::array<core::Vec3, 26> joints{};  // grip frame; used when the track has explicit joints
 };
 
 inline constexpr float kRelaxedCurl = 0.2f;
@@ -83,6 +84,9 @@ public:
     InputSample input(int hand, double t) const;  // hand 0 left, 1 right
     float curl(int hand, double t) const;
     bool hasHandTrack(int hand) const { return !curls_[hand].empty(); }
+    // The 26 hand joints (XR_EXT_hand_tracking order) at time t for a grip pose, in grip's frame.
+    void handJoints(int hand, double t, const core::Transform& grip, std::array<core::Transform, 26>& joints,
+                    std::array<float, 26>& radii) const;
     double duration() const { return duration_; }
     bool looped() const { return loop_; }
     const std::string& description() const { return description_; }
@@ -98,6 +102,7 @@ private:
     std::array<bool, kDeviceCount> present_{};
     std::array<std::vector<InputKey>, 2> inputs_{};
     std::array<std::vector<CurlKey>, 2> curls_{};
+    std::array<bool, 2> explicitJoints_{};  // the hand track has joint positions (curl keys converted)
     bool loop_ = false;
     double duration_ = 0.0;
     std::string description_ = "neutral standing pose";

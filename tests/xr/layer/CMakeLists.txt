@@ -39,3 +39,13 @@ if(TARGET posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_layer_vulkan_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS gpu TIMEOUT 60)
 endif()
+
+# Per-frame cost of the layer through the loader against xr/sim (a bench tool, not a test).
+if(POSESYNTH_BENCHMARKS AND TARGET posesynth_xr_sim)
+  find_package(benchmark CONFIG REQUIRED)
+  add_executable(posesynth_xr_bench bench_xr_frame.cpp)
+  target_link_libraries(posesynth_xr_bench PRIVATE posesynth::xr benchmark::benchmark posesynth_warnings)
+  target_compile_definitions(posesynth_xr_bench PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
+  add_dependencies(posesynth_xr_bench posesynth_xr_sim)
+  set_target_properties(posesynth_xr_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endif()

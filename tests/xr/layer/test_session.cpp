@@ -469,3 +469,18 @@ TEST(XrLayerSim, MisuseIsReportedNotFatal) {
     EXPECT_NE(ctx.lastErrorMessage().find("context.cpp:"), std::string::npos) << ctx.lastErrorMessage();
     EXPECT_TRUE(ctx.endFrame(nullptr));  // the frame begun first can still end
 }
+
+TEST(XrLayerSim, NoRuntimeConfiguredSaysSoAndHowToChooseOne) {
+    if (std::filesystem::exists("/etc/openxr/1/active_runtime.json")) GTEST_SKIP() << "this machine has a system runtime";
+    SimEnvironment env;
+    ::unsetenv("XR_RUNTIME_JSON");
+    ::setenv("HOME", env.dir().c_str(), 1);
+    ::setenv("XDG_CONFIG_HOME", (env.dir() / "config").c_str(), 1);
+    ::setenv("XDG_CONFIG_DIRS", (env.dir() / "etcxdg").c_str(), 1);
+    xr::ContextOptions options;
+    options.headless = true;
+    core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
+    ASSERT_FALSE(ctx);
+    EXPECT_NE(ctx.message().find("none configured"), std::string::npos) << ctx.message();
+    EXPECT_NE(ctx.message().find("--runtime"), std::string::npos) << ctx.message();
+}

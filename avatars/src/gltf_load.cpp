@@ -125,6 +125,11 @@ public:
             fail(where + ": bufferView " + std::to_string(a.bufferView) + " exceeds buffer " + std::to_string(bv.buffer) +
                  " (" + std::to_string(buf.data.size()) + " bytes; missing or truncated .bin?)");
         if (a.count == 0) fail(where + ": count is 0");
+        // Bounds before multiplying, so that a huge count or stride cannot overflow the check below.
+        if (a.count > bv.byteLength || stride > bv.byteLength || a.byteOffset > bv.byteLength)
+            fail(where + ": count " + std::to_string(a.count) + ", byteStride " + std::to_string(stride) +
+                 " or byteOffset " + std::to_string(a.byteOffset) + " exceeds the bufferView's " +
+                 std::to_string(bv.byteLength) + " bytes");
         const uint64_t need = static_cast<uint64_t>(a.byteOffset) + stride * (a.count - 1) + elem;
         if (need > bv.byteLength)
             fail(where + ": " + std::to_string(a.count) + " elements need " + std::to_string(need) +
@@ -603,6 +608,10 @@ struct Builder {
             if (gn.skin >= 0) warn(where + ": skinned node without JOINTS_0/WEIGHTS_0; drawn rigidly with its node");
             // A rigid part of its node: vertices into model space, one skin joint that follows the node.
             const glm::mat4& m = restModel[node];
+            if (!(std::abs(glm::determinant(glm::mat3(m))) > 1e-12f)) {
+                warn(where + ": its node's rest transform has zero scale (an invisible part); skipped");
+                return;
+            }
             const glm::mat3 normalMatrix = glm::inverseTranspose(glm::mat3(m));
             const uint32_t k = skinJointFor(node, glm::inverse(m));
             for (Vertex& v : out.vertices) {

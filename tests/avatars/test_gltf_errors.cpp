@@ -96,7 +96,11 @@ TEST(GltfErrors, GeneratedStructuralErrorsNameTheElement) {
     };
     const std::vector<Case> cases = {
         {"indices_accessor", [](nlohmann::json& j) { j["meshes"][0]["primitives"][0]["indices"] = 9999; }, "indices accessor out of"},
-        {"count_too_big", [](nlohmann::json& j) { j["accessors"][j["meshes"][0]["primitives"][0]["attributes"]["POSITION"].get<int>()]["count"] = 100000; }, "elements need"},
+        {"count_too_big", [](nlohmann::json& j) { j["accessors"][j["meshes"][0]["primitives"][0]["attributes"]["POSITION"].get<int>()]["count"] = 100000; }, "exceeds the bufferView"},
+        {"count_one_more", [](nlohmann::json& j) {
+             auto& a = j["accessors"][j["meshes"][0]["primitives"][0]["attributes"]["POSITION"].get<int>()];
+             a["count"] = a["count"].get<int>() + 1;
+         }, "elements need"},
         {"skin_joint", [](nlohmann::json& j) { j["skins"][0]["joints"][0] = 4242; }, "joint 0 is node 4242, out of range"},
         {"child", [](nlohmann::json& j) { j["nodes"][0]["children"].push_back(777); }, "has child 777, out of range"},
         {"two_parents", [](nlohmann::json& j) { j["nodes"][2]["children"].push_back(1); }, "is a child of both"},

@@ -793,6 +793,20 @@ core::Status Renderer::unregisterTarget(TargetId target) {
 // ---------------------------------------------------------------------------------------------
 // Frames
 
+// A frame that takes longer than this on the GPU is treated as a lost device.
+constexpr uint64_t kFenceTimeoutNs = 10'000'000'000ull;
+
+core::Status Renderer::Impl::waitForSlot(Frame& f) {
+    if (!f.pending) return core::Status::ok();
+    const VkResult r = vkWaitForFences(device, 1, &f.fence, VK_TRUE, kFenceTimeoutNs);
+    if (r == VK_TIMEOUT)
+        return core::Status::error("vkWaitForFences: frame " + std::to_string(f.submittedSerial) +
+                                   " did not finish on the GPU within 10 s (device hung or lost?)");
+    PS_VK_CHECK(r);
+    f.pending = false;
+    return core::Status::ok();
+}
+
 core::Status Renderer::Impl::checkFrame(const char* call) const {
     if (!recording) return notInFrame(call);
     return core::Status::ok();
@@ -804,7 +818,7 @@ core::Status Renderer::beginFrame() {
     s.frameStart = Clock::now();
     s.frameSlot = static_cast<uint32_t>(s.serial % s.options.framesInFlight);
     Frame& f = s.frames[s.frameSlot];
-    PS_VK_CHECK(vkWaitForFences(s.device, 1, &f.fence, VK_TRUE, UINT64_MAX));
+    PS_TRY(s.waitForSlot(f));
     if (f.timestampsPending) {
         // lavapipe (Mesa 22.3) may report the fence before the work is done; the query results
         // then block until it is, so this wait is part of the GPU wait too.
@@ -815,7 +829,7 @@ core::Status Renderer::beginFrame() {
         f.timestampsPending = false;
     }
     s.pendingFenceWaitMs = msSince(s.frameStart);
-    PS_VK_CHECK(vkResetFences(s.device, 1, &f.fence));
+    s.stats.fenceWaitMs = s.pendingFenceWaitMs;  // readable right after beginFrame
     PS_VK_CHECK(vkResetCommandBuffer(f.cmd, 0));
     VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
     begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
@@ -1073,7 +1087,11 @@ core::Status Renderer::endFrame() {
     submit.pCommandBufferInfos = &cmdInfo;
     submit.signalSemaphoreInfoCount = s.presentCount;
     submit.pSignalSemaphoreInfos = signals.data();
+    // The fence is reset only here, so an abandoned or failed frame never leaves an unsignalled fence
+    // that a later beginFrame would wait on.
+    PS_VK_CHECK(vkResetFences(s.device, 1, &f.fence));
     PS_VK_CHECK(vkQueueSubmit2(s.context->queue(), 1, &submit, f.fence));
+    f.pending = true;
     f.submittedSerial = s.serial;
     f.timestampsPending = f.timestamps != VK_NULL_HANDLE;
 
@@ -1100,6 +1118,23 @@ core::Status Renderer::endFrame() {
     return core::Status::ok();
 }
 
+void Renderer::cancelFrame() {
+    Impl& s = *impl_;
+    if (!s.recording) return;
+    s.recording = false;
+    (void)vkEndCommandBuffer(s.frames[s.frameSlot].cmd);  // reset at the slot's next beginFrame
+    for (Target& t : s.targets)
+        for (uint64_t& serial : t.readbackSerial)
+            if (serial == s.serial) serial = 0;  // that copy never runs
+    // A window image acquired in this frame stays acquired and its semaphore signalled: rebuild the
+    // swapchain (and the semaphores) at the window's next renderWindow.
+    for (uint32_t i = 0; i < s.presentCount; ++i) {
+        s.windows[s.presentWindows[i]].needsRebuild = true;
+        s.windows[s.presentWindows[i]].staleAcquireSemaphores = true;
+    }
+    s.presentCount = 0;
+}
+
 core::Result<RgbaImage> Renderer::readPixels(TargetId target, uint32_t imageIndex) {
     Impl& s = *impl_;
     using R = core::Result<RgbaImage>;
@@ -1114,8 +1149,7 @@ core::Result<RgbaImage> Renderer::readPixels(TargetId target, uint32_t imageInde
     for (uint32_t i = 0; i < s.options.framesInFlight; ++i) {
         Frame& f = s.frames[i];
         if (f.submittedSerial == wanted) {
-            if (VkResult r = vkWaitForFences(s.device, 1, &f.fence, VK_TRUE, UINT64_MAX); r != VK_SUCCESS)
-                return detail::vkFailure("vkWaitForFences", r, __FILE__, __LINE__);
+            if (core::Status st = s.waitForSlot(f); !st) return R(st);
         }
     }
     RgbaImage image;

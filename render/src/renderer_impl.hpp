@@ -121,6 +121,7 @@ struct Window {
     std::array<VkSemaphore, kMaxFramesInFlight> acquired{};  // per frame in flight
     Image depth;
     bool needsRebuild = false;
+    bool staleAcquireSemaphores = false;  // a cancelled frame left one signalled
 };
 
 struct Frame {
@@ -130,6 +131,7 @@ struct Frame {
     VkDescriptorSet set = VK_NULL_HANDLE;
     VkQueryPool timestamps = VK_NULL_HANDLE;
     uint64_t submittedSerial = 0;  // serial of the last frame submitted from this slot
+    bool pending = false;          // a submission signals `fence` (reset only right before a submit)
     bool timestampsPending = false;
 };
 
@@ -197,6 +199,8 @@ struct Renderer::Impl {
     void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
                      const glm::vec4& clipPlane, bool reflected);
     core::Status checkFrame(const char* call) const;
+    // Waits (bounded) for the slot's last submission; VK_TIMEOUT becomes an error, not a hang.
+    core::Status waitForSlot(Frame& frame);
 
     // Window pieces (renderer_window.cpp).
     core::Status buildSwapchain(Window& window);

@@ -189,6 +189,15 @@ core::Status Renderer::renderWindow(WindowId window, const ViewParams& view) {
     if (w.needsRebuild) {
         // Rare (resize): waiting for the GPU and reallocating is acceptable here.
         PS_VK_CHECK(vkDeviceWaitIdle(s.device));
+        if (w.staleAcquireSemaphores) {
+            for (uint32_t i = 0; i < s.options.framesInFlight; ++i) {
+                vkDestroySemaphore(s.device, w.acquired[i], nullptr);
+                w.acquired[i] = VK_NULL_HANDLE;
+                VkSemaphoreCreateInfo semInfo{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
+                PS_VK_CHECK(vkCreateSemaphore(s.device, &semInfo, nullptr, &w.acquired[i]));
+            }
+            w.staleAcquireSemaphores = false;
+        }
         PS_TRY(s.buildSwapchain(w));
         if (w.needsRebuild) return core::Status::ok();  // still minimised
     }

@@ -113,6 +113,23 @@ TEST_F(RenderApi, BadModelsAndCallsGiveClearErrors) {
     EXPECT_FALSE(renderer->registerTargetImages(VK_FORMAT_R8G8B8A8_SRGB, {16, 16}, std::span(&none, 1)));
 }
 
+TEST_F(RenderApi, CancelledFrameSubmitsNothingAndTheNextFrameWorks) {
+    addMannequin(core::Pose::rest(core::humanoidLayout()));
+    const ViewParams view = camera({0.0f, 1.0f, 3.0f}, {0.0f, 1.0f, 0.0f});
+    for (int i = 0; i < 3; ++i) {  // every frame-in-flight slot once, and again
+        ASSERT_TRUE(renderer->beginFrame());
+        ASSERT_TRUE(renderer->renderView(target, 0, view));
+        ASSERT_TRUE(renderer->requestReadback(target, 0));
+        renderer->cancelFrame();
+    }
+    auto none = renderer->readPixels(target, 0);
+    ASSERT_FALSE(none);  // the cancelled copies never ran
+    EXPECT_NE(none.message().find("no readback"), std::string::npos) << none.message();
+    const RgbaImage image = snapshot(view);
+    EXPECT_GT(foreground(image, background()).count(), 500u);
+    EXPECT_GE(renderer->lastFrameStats().fenceWaitMs, 0.0);
+}
+
 // External images as an OpenXR runtime hands them over: created elsewhere, already in
 // COLOR_ATTACHMENT_OPTIMAL, and they must be left in that layout (the validation layer tracks it).
 TEST_F(RenderApi, ExternalImagesAreDrawnAndLeftInColorAttachmentLayout) {

@@ -6,7 +6,9 @@
 // Per frame:  beginFrame();  renderView(...) for every view / target;  endFrame();
 // Every view of a frame is recorded into one command buffer and submitted once, with one fence
 // per frame in flight. The per-frame calls allocate nothing and never throw; failures come back
-// as a Status naming the Vulkan call and source line.
+// as a Status naming the Vulkan call and source line. After a failed renderView / renderWindow,
+// either endFrame (submits what was recorded) or cancelFrame. A GPU that does not finish a frame
+// within 10 s makes beginFrame / readPixels fail (no hang).
 
 #include "posesynth/avatars/model.hpp"
 #include "posesynth/core/result.hpp"
@@ -71,7 +73,8 @@ struct FrameStats {
     double submitMs = 0.0;      // palette upload + vkQueueSubmit2 + presents (lavapipe does much of
                                 // its rasterisation work inside the submit)
     double fenceWaitMs = 0.0;   // time beginFrame() blocked waiting for this slot's previous frame
-                                // (its fence and its timestamp results): the GPU-wait time
+                                // (its fence and its timestamp results): the GPU-wait time.
+                                // Set by beginFrame (readable right after it), the rest by endFrame.
     double gpuMs = -1.0;        // GPU time between the frame's first and last command (timestamps); -1 unknown
 };
 
@@ -125,6 +128,9 @@ public:
     // views recorded so far in this frame).
     core::Status requestReadback(TargetId target, uint32_t imageIndex);
     core::Status endFrame();
+    // Abandons the frame being recorded (nothing is submitted), e.g. after a renderView error;
+    // beginFrame can be called again. A window drawn in it gets its swapchain rebuilt.
+    void cancelFrame();
     // Waits for the frame holding the latest readback of that image, then converts to RGBA8.
     // (Allocates: test and screenshot path, not the per-frame path.)
     core::Result<RgbaImage> readPixels(TargetId target, uint32_t imageIndex);

@@ -584,6 +584,17 @@ TEST_F(SimTest, ActionsBindingsAndScriptedInputs) {
     uint32_t count = 0;
     ASSERT_EQ(xrEnumerateBoundSourcesForAction(session_, &be, 0, &count, nullptr), XR_SUCCESS);
     EXPECT_EQ(count, 2u);
+    // A destroyed action's space stays a valid handle and locates as untracked.
+    ASSERT_EQ(xrDestroyAction(grip), XR_SUCCESS);
+    XrSpaceLocation gone{XR_TYPE_SPACE_LOCATION};
+    ASSERT_EQ(xrLocateSpace(leftGrip, stage, 1'000'000'000LL, &gone), XR_SUCCESS);
+    EXPECT_EQ(gone.locationFlags, 0u);
+    EXPECT_EQ(xrEnumerateBoundSourcesForAction(session_, &be, 0, &count, nullptr), XR_ERROR_HANDLE_INVALID);
+    ASSERT_EQ(xrDestroyActionSet(set), XR_SUCCESS);
+    XrActionStateGetInfo gi{XR_TYPE_ACTION_STATE_GET_INFO};
+    gi.action = trigger;  // destroyed with its set
+    XrActionStateFloat fstate{XR_TYPE_ACTION_STATE_FLOAT};
+    EXPECT_EQ(xrGetActionStateFloat(session_, &gi, &fstate), XR_ERROR_HANDLE_INVALID);
 }
 
 TEST_F(SimTest, ViveTrackersAndHandJoints) {

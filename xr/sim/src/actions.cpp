@@ -304,7 +304,7 @@ XrResult xrDestroyAction(XrAction action) {
     // Action spaces of this action stay valid handles but locate as untracked.
     if (Session* s = a->set->instance->session) {
         for (Space* sp : s->spaces)
-            if (sp->action == a) sp->action = nullptr, sp->isAction = false, sp->reference = XR_REFERENCE_SPACE_TYPE_STAGE;
+            if (sp->action == a) sp->action = nullptr;
     }
     auto& list = a->set->actions;
     list.erase(std::remove(list.begin(), list.end(), a), list.end());

@@ -54,7 +54,7 @@ bool spacePose(const Space& space, XrTime time, core::Transform& out, bool& trac
     if (space.isAction) {
         Device d = Device::Head;
         bool aim = false;
-        if (!actionPoseDevice(*space.session, *space.action, space.subaction, d, aim)) {
+        if (!space.action || !actionPoseDevice(*space.session, *space.action, space.subaction, d, aim)) {
             tracked = false;
             return false;
         }

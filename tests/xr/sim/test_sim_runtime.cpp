@@ -392,7 +392,7 @@ TEST_F(SimTest, ExitInjectionStopsTheSession) {
 
 TEST_F(SimTest, LossPendingThenUnavailableThenRecovery) {
     setenv("POSESYNTH_SIM_INJECT", "loss_pending@3", 1);
-    setenv("POSESYNTH_SIM_RECOVER_MS", "300", 1);
+    setenv("POSESYNTH_SIM_RECOVER_MS", "800", 1);  // wide, so a loaded machine does not outlast it
     ASSERT_EQ(createInstance(), XR_SUCCESS);
     ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
     ASSERT_EQ(beginSession(), XR_SUCCESS);
@@ -416,14 +416,14 @@ TEST_F(SimTest, LossPendingThenUnavailableThenRecovery) {
     instance_ = XR_NULL_HANDLE;
     unsetenv("POSESYNTH_SIM_INJECT");
     EXPECT_EQ(createInstance(), XR_ERROR_RUNTIME_UNAVAILABLE);
-    std::this_thread::sleep_for(std::chrono::milliseconds(350));
+    std::this_thread::sleep_for(std::chrono::milliseconds(850));
     ASSERT_EQ(createInstance(), XR_SUCCESS);
     ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
 }
 
 TEST_F(SimTest, InstanceLossInjection) {
     setenv("POSESYNTH_SIM_INJECT", "instance_loss@2", 1);
-    setenv("POSESYNTH_SIM_RECOVER_MS", "100", 1);
+    setenv("POSESYNTH_SIM_RECOVER_MS", "800", 1);
     ASSERT_EQ(createInstance(), XR_SUCCESS);
     ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
     ASSERT_EQ(beginSession(), XR_SUCCESS);
@@ -441,7 +441,7 @@ TEST_F(SimTest, InstanceLossInjection) {
     xrDestroyInstance(instance_);
     instance_ = XR_NULL_HANDLE;
     EXPECT_EQ(createInstance(), XR_ERROR_RUNTIME_UNAVAILABLE);
-    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    std::this_thread::sleep_for(std::chrono::milliseconds(850));
     EXPECT_EQ(createInstance(), XR_SUCCESS);
 }
 

@@ -2,6 +2,7 @@
 // binds equal the scripted device poses at the predicted display time, validity flags, inputs and
 // the calibrate gesture, exit, loss with recovery, and an unavailable runtime.
 #include "posesynth/xr/context.hpp"
+#include "posesynth/xr/runtimes.hpp"
 #include "sim_fixture.hpp"
 #include "alloc_attribution.hpp"
 
@@ -483,4 +484,23 @@ TEST(XrLayerSim, NoRuntimeConfiguredSaysSoAndHowToChooseOne) {
     ASSERT_FALSE(ctx);
     EXPECT_NE(ctx.message().find("none configured"), std::string::npos) << ctx.message();
     EXPECT_NE(ctx.message().find("--runtime"), std::string::npos) << ctx.message();
+}
+
+// selectRuntime takes effect at the next Context::create: the loader reads XR_RUNTIME_JSON again
+// once no instance is left.
+TEST(XrLayerSim, SelectRuntimeBetweenContextsSwitchesTheLoadersRuntime) {
+    SimEnvironment env;
+    { ASSERT_NE(makeHeadless(), nullptr); }
+    const std::filesystem::path ghost = env.dir() / "ghost.json";
+    std::ofstream(ghost) << R"({ "file_format_version": "1.0.0", "runtime": { "library_path": "./libghost.so" } })";
+    core::Result<xr::RuntimeInfo> sel = xr::selectRuntime(ghost.string());
+    ASSERT_TRUE(sel) << sel.message();
+    xr::ContextOptions options;
+    options.headless = true;
+    core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
+    ASSERT_FALSE(ctx);
+    EXPECT_NE(ctx.message().find(ghost.string()), std::string::npos) << ctx.message();
+    // And back to the simulated runtime by name.
+    ASSERT_TRUE(xr::selectRuntime("sim"));
+    EXPECT_NE(makeHeadless(), nullptr);
 }

@@ -419,6 +419,7 @@ XrResult xrEnumerateSwapchainImages(XrSwapchain swapchain, uint32_t capacity, ui
     std::lock_guard lock(runtime().mutex);
     Swapchain* sc = lookupHandle<Swapchain>(swapchain, Kind::Swapchain);
     if (!sc) return XR_ERROR_HANDLE_INVALID;
+    if (sc->session->instance->lost) return XR_ERROR_INSTANCE_LOST;
     if (!count) return XR_ERROR_VALIDATION_FAILURE;
     *count = kSwapchainImageCount;
     if (capacity == 0) return XR_SUCCESS;
@@ -436,6 +437,7 @@ XrResult xrAcquireSwapchainImage(XrSwapchain swapchain, const XrSwapchainImageAc
     std::lock_guard lock(runtime().mutex);
     Swapchain* sc = lookupHandle<Swapchain>(swapchain, Kind::Swapchain);
     if (!sc) return XR_ERROR_HANDLE_INVALID;
+    if (sc->session->instance->lost) return XR_ERROR_INSTANCE_LOST;
     if ((info && info->type != XR_TYPE_SWAPCHAIN_IMAGE_ACQUIRE_INFO) || !index) return XR_ERROR_VALIDATION_FAILURE;
     if (sc->acquiredCount == kSwapchainImageCount) return XR_ERROR_CALL_ORDER_INVALID;
     if ((sc->info.createFlags & XR_SWAPCHAIN_CREATE_STATIC_IMAGE_BIT) && sc->lastReleased >= 0) return XR_ERROR_CALL_ORDER_INVALID;
@@ -452,6 +454,7 @@ XrResult xrWaitSwapchainImage(XrSwapchain swapchain, const XrSwapchainImageWaitI
     std::lock_guard lock(runtime().mutex);
     Swapchain* sc = lookupHandle<Swapchain>(swapchain, Kind::Swapchain);
     if (!sc) return XR_ERROR_HANDLE_INVALID;
+    if (sc->session->instance->lost) return XR_ERROR_INSTANCE_LOST;
     if (!info || info->type != XR_TYPE_SWAPCHAIN_IMAGE_WAIT_INFO) return XR_ERROR_VALIDATION_FAILURE;
     if (sc->waited >= 0 || sc->acquiredCount == 0) return XR_ERROR_CALL_ORDER_INVALID;
     sc->waited = static_cast<int>(sc->acquired[0]);
@@ -462,6 +465,7 @@ XrResult xrReleaseSwapchainImage(XrSwapchain swapchain, const XrSwapchainImageRe
     std::lock_guard lock(runtime().mutex);
     Swapchain* sc = lookupHandle<Swapchain>(swapchain, Kind::Swapchain);
     if (!sc) return XR_ERROR_HANDLE_INVALID;
+    if (sc->session->instance->lost) return XR_ERROR_INSTANCE_LOST;
     if (info && info->type != XR_TYPE_SWAPCHAIN_IMAGE_RELEASE_INFO) return XR_ERROR_VALIDATION_FAILURE;
     if (sc->waited < 0) return XR_ERROR_CALL_ORDER_INVALID;
     sc->lastReleased = sc->waited;

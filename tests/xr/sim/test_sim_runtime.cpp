@@ -809,3 +809,44 @@ TEST_F(SimTest, SteadyStateFramesDoNotAllocate) {
     path("/user/a/new/path/to/store");
     EXPECT_GT(control.stop(), 0u);
 }
+
+TEST_F(SimTest, BvhClipDrivesHeadAndTrackersDeterministically) {
+    const char* clip = "/usr/share/assimp/models/BVH/01_01.bvh";
+    if (!std::filesystem::exists(clip)) GTEST_SKIP() << clip << " not installed (assimp-testmodels)";
+    setenv("POSESYNTH_SIM_MOTION", clip, 1);
+    auto run = [&](std::vector<XrPosef>& heads) {
+        ASSERT_EQ(createInstance({XR_MND_HEADLESS_EXTENSION_NAME, XR_HTCX_VIVE_TRACKER_INTERACTION_EXTENSION_NAME}), XR_SUCCESS);
+        auto enumerate = proc<PFN_xrEnumerateViveTrackerPathsHTCX>("xrEnumerateViveTrackerPathsHTCX");
+        uint32_t count = 0;
+        ASSERT_EQ(enumerate(instance_, 0, &count, nullptr), XR_SUCCESS);
+        EXPECT_EQ(count, 3u);  // waist, left_foot, right_foot
+        ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
+        ASSERT_EQ(beginSession(), XR_SUCCESS);
+        const XrSpace stage = referenceSpace(XR_REFERENCE_SPACE_TYPE_STAGE);
+        const XrSpace view = referenceSpace(XR_REFERENCE_SPACE_TYPE_VIEW);
+        for (int n = 0; n < 90; ++n) {
+            const XrFrameState f = frame();
+            XrSpaceLocation loc{XR_TYPE_SPACE_LOCATION};
+            ASSERT_EQ(xrLocateSpace(view, stage, f.predictedDisplayTime, &loc), XR_SUCCESS);
+            ASSERT_NE(loc.locationFlags & XR_SPACE_LOCATION_POSITION_TRACKED_BIT, 0u);
+            EXPECT_GT(loc.pose.position.y, 1.2f);
+            EXPECT_LT(loc.pose.position.y, 2.0f);
+            heads.push_back(loc.pose);
+        }
+        xrDestroySession(session_);
+        session_ = XR_NULL_HANDLE;
+        xrDestroyInstance(instance_);
+        instance_ = XR_NULL_HANDLE;
+    };
+    std::vector<XrPosef> first, second;
+    run(first);
+    run(second);
+    ASSERT_EQ(first.size(), second.size());
+    float moved = 0.0f;
+    for (size_t i = 0; i < first.size(); ++i) {
+        EXPECT_EQ(std::memcmp(&first[i], &second[i], sizeof(XrPosef)), 0) << "frame " << i;  // bit-identical
+        moved = std::max(moved, std::abs(first[i].position.x - first[0].position.x) +
+                                    std::abs(first[i].position.z - first[0].position.z));
+    }
+    EXPECT_GT(moved, 0.001f);  // the performer moves during the first second
+}

@@ -34,9 +34,10 @@ if(TARGET posesynth_xr_sim)
     add_dependencies(posesynth_xr_sim_bench posesynth_xr_sim)
   endif()
 
-  # hello_xr (libopenxr-utils) renders against the runtime and exits when asked.
+  # hello_xr (libopenxr-utils) renders against the runtime and exits when asked. Not in sanitizer
+  # builds: an ASan-built runtime cannot be loaded into the uninstrumented hello_xr.
   find_program(POSESYNTH_HELLO_XR hello_xr)
-  if(POSESYNTH_HELLO_XR)
+  if(POSESYNTH_HELLO_XR AND NOT POSESYNTH_SANITIZE)
     foreach(_graphics Vulkan2 Vulkan)
       string(TOLOWER ${_graphics} _name)
       add_test(NAME xr_sim_hello_xr_${_name}

@@ -504,3 +504,32 @@ TEST(XrLayerSim, SelectRuntimeBetweenContextsSwitchesTheLoadersRuntime) {
     ASSERT_TRUE(xr::selectRuntime("sim"));
     EXPECT_NE(makeHeadless(), nullptr);
 }
+
+// Each suggested profile on its own: the runtime binds it, and the trigger ramp arrives through it.
+TEST(XrLayerSim, EverySuggestedProfileBindsOnItsOwn) {
+    for (xr::InteractionProfile only : {xr::InteractionProfile::KhrSimple, xr::InteractionProfile::MicrosoftMotion,
+                                        xr::InteractionProfile::OculusTouch, xr::InteractionProfile::ValveIndex,
+                                        xr::InteractionProfile::HtcVive}) {
+        SCOPED_TRACE(std::string(xr::interactionProfileName(only)));
+        SimEnvironment env;
+        env.setMotion(motionText());
+        xr::ContextOptions options;
+        options.binds.profiles.fill(false);
+        options.binds.profiles[static_cast<size_t>(only)] = true;
+        auto ctx = makeHeadless(options);
+        ASSERT_NE(ctx, nullptr);
+        Driver d(*ctx);
+        ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 30; }, 300));
+        const FrameRecord& f = d.frames.back();
+        ASSERT_TRUE(f.input.focused);
+        EXPECT_EQ(f.input.hands[0].profile, only);
+        EXPECT_EQ(f.input.hands[1].profile, only);
+        EXPECT_TRUE(f.rig[core::BindPoint::LeftHand].usable());
+        EXPECT_TRUE(f.rig[core::BindPoint::LeftAim].usable());
+        if (only != xr::InteractionProfile::KhrSimple) {
+            const int64_t t0 = d.frames[0].timing.predictedDisplayTime - kPeriod90;
+            const double t = static_cast<double>(f.timing.predictedDisplayTime - t0) * 1e-9;
+            EXPECT_NEAR(f.rig.controllers[1].trigger, t, 1e-4);
+        }
+    }
+}

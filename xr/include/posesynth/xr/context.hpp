@@ -172,7 +172,8 @@ public:
     // Recommended per-eye image size (XrViewConfigurationView), 0 before the system is known.
     uint32_t recommendedWidth() const;
     uint32_t recommendedHeight() const;
-    const char* floorSpaceKind() const;  // "LOCAL_FLOOR", "STAGE" or "LOCAL-1.6m"
+    // "LOCAL_FLOOR", "STAGE" or "LOCAL-1.6m" once a session exists ("none" before beginSession).
+    const char* floorSpaceKind() const;
 
     // --- graphics seam (XR_KHR_vulkan_enable2; v1 fallback merges the required extensions)
     core::Result<VulkanRequirements> vulkanRequirements();

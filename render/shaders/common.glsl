@@ -6,7 +6,7 @@ layout(std430, set = 0, binding = 0) readonly buffer FrameData {
     vec4 lightDirection;  // xyz: direction the light travels (world), w unused
     vec4 lightColor;      // rgb
     vec4 ambientColor;    // rgb
-    vec4 floorColor;      // rgb: floor base, a: grid line strength
+    vec4 floorColor;      // rgb: lit floor colour, a: grid line strength
     mat4 palette[];       // world-from-bind skinning matrices, instance after instance
 } frame;
 

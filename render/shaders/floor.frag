@@ -12,7 +12,6 @@ void main() {
     vec2 distanceToLine = abs(fract(inXz - 0.5) - 0.5) / max(width, vec2(1e-6));
     float line = 1.0 - min(min(distanceToLine.x, distanceToLine.y), 1.0);
     float fade = clamp(1.0 - max(width.x, width.y) * 2.0, 0.0, 1.0);
-    vec3 base = frame.floorColor.rgb * (frame.ambientColor.rgb + frame.lightColor.rgb * max(-frame.lightDirection.y, 0.0));
-    vec3 lineColor = vec3(0.8);
-    outColor = vec4(mix(base, lineColor, line * fade * frame.floorColor.a), 1.0);
+    // floorColor is already lit (ambient + light on an up-facing surface), computed once per frame.
+    outColor = vec4(mix(frame.floorColor.rgb, vec3(0.8), line * fade * frame.floorColor.a), 1.0);
 }

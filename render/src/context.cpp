@@ -78,6 +78,18 @@ int typeScore(VkPhysicalDeviceType type) {
 
 }  // namespace
 
+std::vector<std::string> splitExtensionList(std::string_view list) {
+    std::vector<std::string> out;
+    size_t pos = 0;
+    while (pos < list.size()) {
+        const size_t end = list.find_first_of(" \t\n", pos);
+        const size_t stop = end == std::string_view::npos ? list.size() : end;
+        if (stop > pos) out.emplace_back(list.substr(pos, stop - pos));
+        pos = stop + 1;
+    }
+    return out;
+}
+
 core::Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) {
     std::unique_ptr<Context> context(new Context());
     core::Status status = context->doCreate(options);

@@ -1063,7 +1063,8 @@ core::Status Renderer::endFrame() {
     header.lightDirection = glm::vec4(light, 0.0f);
     header.lightColor = glm::vec4(s.scene.lightColor, 0.0f);
     header.ambientColor = glm::vec4(s.scene.ambientColor, 0.0f);
-    header.floorColor = glm::vec4(s.scene.floorColor, s.scene.gridStrength);
+    const glm::vec3 floorLit = s.scene.floorColor * (s.scene.ambientColor + s.scene.lightColor * std::max(-light.y, 0.0f));
+    header.floorColor = glm::vec4(floorLit, s.scene.gridStrength);
     auto* bytes = static_cast<uint8_t*>(f.data.mapped);
     std::memcpy(bytes, &header, sizeof(header));
     if (!s.palettes.empty())

@@ -2,7 +2,7 @@
 // for 1, 4 and 16 procedural humanoid mannequins. Each frame: pose every avatar (AvatarPoser),
 // setPalette, beginFrame (waits for the frame in flight), two renderView, endFrame. The table shows
 // the wall time per frame in steady state (median, p99), and the CPU record and fence-wait parts.
-//   posesynth_render_bench [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--validation] [--png PATH]
+//   posesynth_render_bench [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--no-floor] [--validation] [--png PATH]
 // --mirror adds a 3 m x 2 m reflective mirror behind the avatars (the scene is drawn twice).
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
     std::vector<int> counts{1, 4, 16};
     bool validation = false;
     bool mirror = false;
+    bool floor = true;
     std::string png;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -52,6 +53,7 @@ int main(int argc, char** argv) {
         else if (a == "--warmup") warmup = std::atoi(next());
         else if (a == "--validation") validation = true;
         else if (a == "--mirror") mirror = true;
+        else if (a == "--no-floor") floor = false;
         else if (a == "--png") png = next();
         else if (a == "--counts") {
             counts.clear();
@@ -62,7 +64,7 @@ int main(int argc, char** argv) {
                 p = e == std::string::npos ? list.size() : e + 1;
             }
         } else {
-            std::fprintf(stderr, "usage: %s [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--validation] [--png PATH]\n", argv[0]);
+            std::fprintf(stderr, "usage: %s [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--no-floor] [--validation] [--png PATH]\n", argv[0]);
             return 2;
         }
     }
@@ -78,8 +80,9 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "%s\n", context.message().c_str());
         return 1;
     }
-    std::printf("device: %s; stereo 720x800 offscreen, floor grid%s, %d frames after %d warm-up\n",
-                context.value()->deviceProperties().deviceName, mirror ? " + mirror" : "", frames, warmup);
+    std::printf("device: %s; stereo 720x800 offscreen, %s%s, %d frames after %d warm-up\n",
+                context.value()->deviceProperties().deviceName, floor ? "floor grid" : "no floor",
+                mirror ? " + mirror" : "", frames, warmup);
     std::printf("%8s | %10s %8s | %10s %10s %9s | %8s\n", "avatars", "median ms", "p99 ms", "record ms", "submit ms",
                 "fence ms", "gpu ms");
     const avatars::AvatarModel model = avatars::makeMannequin(core::humanoidLayout());
@@ -98,6 +101,9 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "%s%s\n", target.message().c_str(), modelId.message().c_str());
             return 1;
         }
+        render::SceneParams scene;
+        scene.floorGrid = floor;
+        r.setScene(scene);
         if (mirror) {
             render::MirrorPlane plane;
             plane.enabled = true;

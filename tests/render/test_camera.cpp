@@ -1,5 +1,6 @@
 // CPU-only: projection from asymmetric FOV angles, view matrices.
 #include "posesynth/render/camera.hpp"
+#include "posesynth/render/context.hpp"
 
 #include <gtest/gtest.h>
 
@@ -54,6 +55,13 @@ TEST(RenderCamera, SymmetricFovHasTheRequestedAspect) {
     EXPECT_NEAR(std::tan(f.angleRight) / std::tan(f.angleUp), 2.0f, 1e-5f);
     EXPECT_NEAR(f.angleLeft, -f.angleRight, 1e-6f);
     EXPECT_NEAR(f.angleDown, -f.angleUp, 1e-6f);
+}
+
+TEST(RenderContextHelpers, SplitsAVulkanEnable1ExtensionList) {
+    EXPECT_EQ(splitExtensionList("VK_KHR_external_memory_capabilities  VK_KHR_get_physical_device_properties2 "),
+              (std::vector<std::string>{"VK_KHR_external_memory_capabilities", "VK_KHR_get_physical_device_properties2"}));
+    EXPECT_TRUE(splitExtensionList("").empty());
+    EXPECT_EQ(splitExtensionList("A").size(), 1u);
 }
 
 }  // namespace

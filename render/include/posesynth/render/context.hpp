@@ -55,6 +55,11 @@ struct ContextOptions {
     std::function<void(MessageSeverity, std::string_view)> log;
 };
 
+// Splits a space-separated extension list (what XR_KHR_vulkan_enable v1's
+// xrGetVulkanInstanceExtensionsKHR / xrGetVulkanDeviceExtensionsKHR return) into names; empty
+// entries are dropped.
+std::vector<std::string> splitExtensionList(std::string_view spaceSeparated);
+
 class Context {
 public:
     static core::Result<std::unique_ptr<Context>> create(const ContextOptions& options);

@@ -235,8 +235,9 @@ std::vector<RuntimeInfo> listRuntimes(const RuntimeSearchPaths& paths) {
         std::error_code ec;
         if (!fs::is_directory(dir, ec)) continue;
         std::vector<fs::path> files;
-        for (const fs::directory_entry& e : fs::directory_iterator(dir, ec))
-            if (e.path().extension() == ".json" && e.path().filename() != "active_runtime.json") files.push_back(e.path());
+        // Incremented with an error code: an unreadable entry ends the listing instead of throwing.
+        for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+            if (it->path().extension() == ".json" && it->path().filename() != "active_runtime.json") files.push_back(it->path());
         std::sort(files.begin(), files.end());
         for (const fs::path& f : files) add(f, "installed", identity(f) == activeIdentity, nullptr);
     }

@@ -87,7 +87,7 @@ TEST(XrSimMotion, ErrorsNameFileLineAndField) {
     EXPECT_EQ(errorOf("version = 1\n[[input]]\nname = \"head\"\nkeys = [ { t = 0.0, trigger = 1 } ]\n"),
               "walk.toml:3: input \"head\": name must be left_hand or right_hand");
     EXPECT_EQ(errorOf("version = 1\nspeed = 3\n"),
-              "walk.toml:2: speed: unknown top-level field (expected version, loop, device, input, hand)");
+              "walk.toml:2: speed: unknown top-level field (expected version, loop, bvh, device, input, hand)");
     // TOML syntax errors keep the parser's line.
     EXPECT_EQ(errorOf("version = 1\n[[device]\n").rfind("walk.toml:2: ", 0), 0u);
     auto missing = MotionSource::load("/nonexistent/motion.toml");
@@ -239,4 +239,23 @@ TEST(XrSimMotion, ExplicitHandJointsInterpolateAndAimAlongBones) {
               "walk.toml:4: hand \"left_hand\": keys[0].joints: expected 26 positions [x, y, z] (XR_EXT_hand_tracking order, grip frame)");
     EXPECT_EQ(errorOf("version = 1\n[[hand]]\nname = \"left_hand\"\nkeys = [ { t = 0.0 } ]\n"),
               "walk.toml:4: hand \"left_hand\": keys[0]: give curl or joints");
+}
+
+TEST(XrSimMotion, BvhBodyWithScriptedInputsAndDevices) {
+    const std::string clip = "/usr/share/assimp/models/BVH/01_01.bvh";
+    if (!std::filesystem::exists(clip)) GTEST_SKIP() << clip << " not installed (assimp-testmodels)";
+    auto plain = MotionSource::load(clip);
+    ASSERT_TRUE(plain) << plain.message();
+    auto m = MotionSource::parseToml("version = 1\nbvh = \"" + clip +
+                                         "\"\n[[device]]\nname = \"chest\"\nkeys = [ { t = 0.0, position = [0, 1.3, 0] } ]\n"
+                                         "[[input]]\nname = \"right_hand\"\nkeys = [ { t = 0.0, trigger = 1.0 } ]\n",
+                                     "combo.toml");
+    ASSERT_TRUE(m) << m.message();
+    EXPECT_TRUE(m->present(Device::Chest));
+    EXPECT_TRUE(m->present(Device::Waist));
+    const auto a = m->sample(Device::Head, 2.0).pose.position;
+    const auto b = plain->sample(Device::Head, 2.0).pose.position;
+    EXPECT_EQ(a, b);
+    EXPECT_FLOAT_EQ(m->input(1, 2.0).trigger, 1.0f);
+    EXPECT_EQ(errorOf("version = 1\nbvh = \"missing.bvh\"\n").rfind("walk.toml:2: bvh: ", 0), 0u);
 }

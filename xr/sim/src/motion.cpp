@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -199,6 +200,10 @@ float MotionSource::curl(int hand, double t) const {
     return keys[i].curl + (keys[i + 1].curl - keys[i].curl) * f;
 }
 
+namespace {
+core::Result<MotionSource> loadBvh(const std::string& path);
+}  // namespace
+
 void MotionSource::handJoints(int hand, double t, const core::Transform& grip,
                               std::array<core::Transform, kHandJointCount>& joints,
                               std::array<float, kHandJointCount>& radii) const {
@@ -254,8 +259,8 @@ core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const 
 
     for (auto&& [k, v] : root) {
         const std::string_view key = k.str();
-        if (key != "version" && key != "loop" && key != "device" && key != "input" && key != "hand") {
-            p.fail(v.source(), std::string(key) + ": unknown top-level field (expected version, loop, device, input, hand)");
+        if (key != "version" && key != "loop" && key != "bvh" && key != "device" && key != "input" && key != "hand") {
+            p.fail(v.source(), std::string(key) + ": unknown top-level field (expected version, loop, bvh, device, input, hand)");
             return failed();
         }
     }
@@ -271,6 +276,25 @@ core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const 
             return failed();
         }
         m.loop_ = loop->value<bool>().value();
+    }
+
+    if (const toml::node* bvh = root.get("bvh")) {
+        // A BVH clip for the body; [[device]] tables below replace single devices of it.
+        if (!bvh->is_string()) {
+            p.fail(bvh->source(), "bvh: expected a path to a .bvh clip");
+            return failed();
+        }
+        std::filesystem::path clip = bvh->value<std::string>().value();
+        if (clip.is_relative()) clip = std::filesystem::path(sourceName).parent_path() / clip;
+        auto body = loadBvh(clip.string());
+        if (!body) {
+            p.fail(bvh->source(), "bvh: " + body.message());
+            return failed();
+        }
+        const bool loop = m.loop_;
+        m = std::move(body.value());
+        m.loop_ = loop;
+        m.description_ = sourceName;
     }
 
     if (const toml::node* devices = root.get("device")) {

@@ -154,6 +154,7 @@ protected:
 
     void SetUp() override {
         errorsBefore_ = sharedContext().validationErrors();
+        warningsBefore_ = sharedContext().validationWarnings();
         auto r = Renderer::create(sharedContext(), rendererOptions());
         ASSERT_TRUE(r) << r.message();
         renderer = std::move(r.value());
@@ -171,6 +172,7 @@ protected:
         renderer.reset();
         EXPECT_EQ(sharedContext().validationErrors(), errorsBefore_)
             << "validation errors; first: " << sharedContext().firstValidationError();
+        EXPECT_EQ(sharedContext().validationWarnings(), warningsBefore_) << "validation warnings (printed above)";
     }
     virtual RendererOptions rendererOptions() const { return {}; }
 
@@ -230,6 +232,7 @@ protected:
 
 private:
     uint32_t errorsBefore_ = 0;
+    uint32_t warningsBefore_ = 0;
     int snapshotCount_ = 0;
     std::unique_ptr<avatars::AvatarModel> model_;
     std::unique_ptr<avatars::AvatarPoser> poser_;

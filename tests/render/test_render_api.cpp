@@ -109,6 +109,11 @@ TEST_F(RenderApi, BadModelsAndCallsGiveClearErrors) {
     ASSERT_TRUE(renderer->endFrame());
     EXPECT_FALSE(renderer->readPixels(target, 0));  // never read back
     EXPECT_FALSE(renderer->createOffscreenTarget({16, 16}, 1, VK_FORMAT_R32_SFLOAT));
+    RendererOptions badOptions;
+    badOptions.framesInFlight = 9;
+    auto bad = Renderer::create(sharedContext(), badOptions);
+    ASSERT_FALSE(bad);
+    EXPECT_NE(bad.message().find("framesInFlight"), std::string::npos) << bad.message();
     const VkImage none = VK_NULL_HANDLE;
     EXPECT_FALSE(renderer->registerTargetImages(VK_FORMAT_R8G8B8A8_SRGB, {16, 16}, std::span(&none, 1)));
 }

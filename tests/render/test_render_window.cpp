@@ -53,6 +53,7 @@ TEST(RenderWindow, PresentsFramesUnderXvfb) {
         ASSERT_TRUE(r.endFrame());
     }
     EXPECT_EQ(context.value()->validationErrors(), 0u) << context.value()->firstValidationError();
+    EXPECT_EQ(context.value()->validationWarnings(), 0u);
 }
 
 TEST(RenderWindow, WindowWithoutWindowSupportIsAnError) {

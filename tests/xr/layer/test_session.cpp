@@ -533,3 +533,43 @@ TEST(XrLayerSim, EverySuggestedProfileBindsOnItsOwn) {
         }
     }
 }
+
+// The other calibrate gestures: a menu click (Touch's left menu button) and both triggers pressed.
+TEST(XrLayerSim, CalibrateGesturesFireOnceOnTheirEdge) {
+    struct Case {
+        xr::CalibrateGesture gesture;
+        double firesAt;  // < 0: never
+    };
+    for (const Case c : {Case{xr::CalibrateGesture::MenuClick, 0.3}, Case{xr::CalibrateGesture::BothTriggers, 0.75},
+                         Case{xr::CalibrateGesture::None, -1.0}}) {
+        SCOPED_TRACE(static_cast<int>(c.gesture));
+        SimEnvironment env;
+        env.setMotion(R"(version = 1
+[[input]]
+name = "left_hand"
+keys = [ { t = 0.0, trigger = 0.0, menu = false }, { t = 0.3, trigger = 0.3, menu = true }, { t = 1.0, trigger = 1.0 } ]
+[[input]]
+name = "right_hand"
+keys = [ { t = 0.0, trigger = 0.0 }, { t = 1.0, trigger = 1.0 } ]
+)");
+        xr::ContextOptions options;
+        options.binds.profiles.fill(false);
+        options.binds.profiles[static_cast<size_t>(xr::InteractionProfile::OculusTouch)] = true;
+        options.binds.calibrate = c.gesture;
+        auto ctx = makeHeadless(options);
+        ASSERT_NE(ctx, nullptr);
+        Driver d(*ctx);
+        ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 100; }, 500));
+        const int64_t t0 = d.frames[0].timing.predictedDisplayTime - kPeriod90;
+        std::vector<double> fired;
+        for (const FrameRecord& f : d.frames)
+            if (f.input.calibrate) fired.push_back(static_cast<double>(f.timing.predictedDisplayTime - t0) * 1e-9);
+        if (c.firesAt < 0.0) {
+            EXPECT_TRUE(fired.empty());
+        } else {
+            ASSERT_EQ(fired.size(), 1u);
+            EXPECT_GE(fired[0], c.firesAt - 1e-6);
+            EXPECT_LT(fired[0], c.firesAt + 1.5 / 90.0);  // the first frame at or after the edge
+        }
+    }
+}

@@ -56,6 +56,8 @@ protected:
         fs::create_symlink(data / "openxr/1/fake_a.json", config / "openxr/1/active_runtime.json");
         // A system-wide active runtime that loses to the user's one.
         writeFile(sysConfig / "openxr/1/active_runtime.json", manifestJson("System Default", "libsystem_default.so"));
+        // Monado's manifest among the installed ones.
+        writeFile(data / "openxr/1/openxr_monado.json", manifestJson("Monado", "../../lib/libopenxr_monado.so"));
         // SteamVR where Steam installs it.
         writeFile(home / ".steam/steam/steamapps/common/SteamVR/steamxr_linux64.json",
                   manifestJson("SteamVR", "bin/linux64/vrclient.so"));
@@ -117,6 +119,12 @@ TEST_F(RuntimeDiscovery, ListsEachRuntimeOnceWithTheActiveOneFirst) {
     EXPECT_EQ(steam->origin, "SteamVR");
     EXPECT_EQ(steam->library, home / ".steam/steam/steamapps/common/SteamVR/bin/linux64/vrclient.so");
 
+    const xr::RuntimeInfo* monado = byName(list, "Monado");
+    ASSERT_NE(monado, nullptr);
+    EXPECT_EQ(monado->origin, "Monado");
+    EXPECT_EQ(monado->library, data / "lib/libopenxr_monado.so");
+    EXPECT_EQ(std::count_if(list.begin(), list.end(), [](const xr::RuntimeInfo& r) { return r.name == "Monado"; }), 1);
+
     const xr::RuntimeInfo* broken = byName(list, "broken");
     ASSERT_NE(broken, nullptr);
     EXPECT_NE(broken->error.find((data / "openxr/1/broken.json").string() + ":3:"), std::string::npos) << broken->error;
@@ -136,6 +144,9 @@ TEST_F(RuntimeDiscovery, XrRuntimeJsonOverridesActiveRuntimeJson) {
 }
 
 TEST_F(RuntimeDiscovery, FindsByNameCaseInsensitivelyAndByPath) {
+    core::Result<xr::RuntimeInfo> monado = xr::findRuntime("monado");
+    ASSERT_TRUE(monado) << monado.message();
+    EXPECT_EQ(monado->manifest, data / "openxr/1/openxr_monado.json");
     core::Result<xr::RuntimeInfo> steam = xr::findRuntime("steamvr");
     ASSERT_TRUE(steam) << steam.message();
     EXPECT_EQ(steam->name, "SteamVR");

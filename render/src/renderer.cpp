@@ -4,6 +4,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstring>
 
@@ -961,6 +962,37 @@ void Renderer::Impl::recordView(VkImage colorImage, VkImageView colorView, VkIma
         u = glm::cross(v, n);
         MirrorPush mp{viewProj, glm::vec4(m.center, 1.0f), glm::vec4(u * m.halfSize.x, 0.0f),
                       glm::vec4(v * m.halfSize.y, 0.0f), m.surfaceTint};
+        // Scissor the mirror passes to the mirror's screen rectangle (when all corners are in front
+        // of the eye; otherwise the whole view): the reflected scene is rasterised only there.
+        VkRect2D mirrorRect = scissor;
+        bool allInFront = true;
+        glm::vec2 lo(float(extent.width), float(extent.height)), hi(0.0f);
+        for (int corner = 0; corner < 4; ++corner) {
+            const glm::vec3 p = m.center + ((corner & 1) ? 1.0f : -1.0f) * glm::vec3(mp.halfU) +
+                                ((corner & 2) ? 1.0f : -1.0f) * glm::vec3(mp.halfV);
+            const glm::vec4 clip = viewProj * glm::vec4(p, 1.0f);
+            if (clip.w <= 1e-4f) {
+                allInFront = false;
+                break;
+            }
+            const glm::vec2 px((clip.x / clip.w * 0.5f + 0.5f) * float(extent.width),
+                               (clip.y / clip.w * 0.5f + 0.5f) * float(extent.height));
+            lo = glm::min(lo, px);
+            hi = glm::max(hi, px);
+        }
+        if (allInFront) {
+            const int32_t x0 = std::clamp(int32_t(std::floor(lo.x)), 0, int32_t(extent.width));
+            const int32_t y0 = std::clamp(int32_t(std::floor(lo.y)), 0, int32_t(extent.height));
+            const int32_t x1 = std::clamp(int32_t(std::ceil(hi.x)), 0, int32_t(extent.width));
+            const int32_t y1 = std::clamp(int32_t(std::ceil(hi.y)), 0, int32_t(extent.height));
+            mirrorRect = {{x0, y0}, {uint32_t(std::max(0, x1 - x0)), uint32_t(std::max(0, y1 - y0))}};
+        }
+        mirrorOn = mirrorRect.extent.width > 0 && mirrorRect.extent.height > 0;
+        vkCmdSetScissor(cmd, 0, 1, &mirrorRect);
+    }
+    if (mirrorOn) {
+        MirrorPush mp{viewProj, glm::vec4(m.center, 1.0f), glm::vec4(u * m.halfSize.x, 0.0f),
+                      glm::vec4(v * m.halfSize.y, 0.0f), m.surfaceTint};
         vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelines.mirrorMark);
         vkCmdSetCullMode(cmd, VK_CULL_MODE_NONE);
         vkCmdSetDepthWriteEnable(cmd, VK_FALSE);
@@ -987,6 +1019,7 @@ void Renderer::Impl::recordView(VkImage colorImage, VkImageView colorView, VkIma
         vkCmdSetDepthCompareOp(cmd, VK_COMPARE_OP_LESS);
         vkCmdSetStencilTestEnable(cmd, VK_FALSE);
     }
+    vkCmdSetScissor(cmd, 0, 1, &scissor);
     recordScene(cmd, pipelines, viewProj, noClip, false);
     vkCmdEndRendering(cmd);
 

@@ -189,7 +189,11 @@ struct Context::Impl {
         const std::optional<std::filesystem::path> tried = activeRuntimeManifest();
         if (tried) {
             core::Result<RuntimeInfo> info = readRuntimeManifest(*tried);
-            msg += "'" + (info ? info->name : tried->stem().string()) + "' (manifest " + tried->string();
+            std::string name = info ? info->name : tried->stem().string();
+            std::error_code ec;
+            const std::optional<std::filesystem::path> sim = simRuntimeManifest();
+            if (sim && std::filesystem::equivalent(*sim, *tried, ec)) name = "sim";  // the name `--runtime` knows it by
+            msg += "'" + name + "' (manifest " + tried->string();
             if (info && !info->libraryExists) msg += ", library " + info->library.string() + " not found";
             if (!info) msg += "; " + info.message();
             msg += ")";

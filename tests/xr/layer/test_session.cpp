@@ -290,6 +290,7 @@ TEST(XrLayerSim, UnavailableRuntimeNamesTheManifestAndHowToChooseAnother) {
     options.headless = true;
     core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
     ASSERT_FALSE(ctx);
+    EXPECT_NE(ctx.message().find("OpenXR runtime 'sim'"), std::string::npos) << ctx.message();
     EXPECT_NE(ctx.message().find(POSESYNTH_SIM_MANIFEST_PATH), std::string::npos) << ctx.message();
     EXPECT_NE(ctx.message().find("XR_ERROR_RUNTIME_UNAVAILABLE"), std::string::npos) << ctx.message();
     EXPECT_NE(ctx.message().find("--runtime"), std::string::npos) << ctx.message();

@@ -239,7 +239,7 @@ TEST(XrLayerSim, LossPendingTearsDownRetriesAndFramesContinue) {
     SimEnvironment env;
     env.setMotion(motionText());
     ::setenv("POSESYNTH_SIM_INJECT", "loss_pending@5", 1);
-    ::setenv("POSESYNTH_SIM_RECOVER_MS", "150", 1);
+    ::setenv("POSESYNTH_SIM_RECOVER_MS", "400", 1);
     auto ctx = makeHeadless();
     ASSERT_NE(ctx, nullptr);
     Driver d(*ctx);
@@ -257,7 +257,7 @@ TEST(XrLayerSim, LossPendingTearsDownRetriesAndFramesContinue) {
     EXPECT_EQ(framesAtLoss, 6u);
     EXPECT_EQ(ctx->stats().losses, 1u);
     EXPECT_EQ(ctx->stats().instancesCreated, 2u);
-    EXPECT_GE(ctx->stats().recoveryAttempts, 2u);  // the runtime refused for 150 ms: retried with backoff
+    EXPECT_GE(ctx->stats().recoveryAttempts, 2u);  // the runtime refused for 400 ms: retried with backoff
     // Frames continue on the new instance, with binds.
     ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= framesAtLoss + 10; }, 500)) << ctx->lastErrorMessage();
     EXPECT_TRUE(ctx->isRunning());

@@ -20,18 +20,6 @@ const char* resultName(XrResult r) {
     }
 }
 
-const char* sessionStateName(XrSessionState s) {
-    switch (s) {
-#define PS_XR_STATE_CASE(name, value) \
-    case name:                        \
-        return #name;
-        XR_LIST_ENUM_XrSessionState(PS_XR_STATE_CASE)
-#undef PS_XR_STATE_CASE
-        default:
-            return "XR_SESSION_STATE_UNKNOWN";
-    }
-}
-
 }  // namespace detail
 
 std::string describe(const CallRecord& r) {

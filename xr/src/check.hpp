@@ -9,7 +9,6 @@
 namespace posesynth::xr::detail {
 
 const char* resultName(XrResult r);
-const char* sessionStateName(XrSessionState s);
 
 struct CallLog {
     CallRecord lastFailure;

@@ -167,6 +167,17 @@ VkExtent2D Renderer::windowExtent(WindowId window) const {
     return impl_->windows[window.value - 1].extent;
 }
 
+core::Status Renderer::resizeWindow(WindowId window, uint32_t width, uint32_t height) {
+    Impl& s = *impl_;
+    if (window.value == 0 || window.value > s.windows.size() || !s.windows[window.value - 1].alive)
+        return core::Status::error("resizeWindow: invalid WindowId " + std::to_string(window.value));
+    if (width == 0 || height == 0) return core::Status::error("resizeWindow: empty size");
+    Window& w = s.windows[window.value - 1];
+    glfwSetWindowSize(w.glfw, int(width), int(height));
+    w.needsRebuild = true;  // also when the surface does not report out-of-date
+    return core::Status::ok();
+}
+
 core::Status Renderer::closeWindow(WindowId window) {
     Impl& s = *impl_;
     if (window.value == 0 || window.value > s.windows.size() || !s.windows[window.value - 1].alive)

@@ -46,6 +46,16 @@ TEST(RenderWindow, PresentsFramesUnderXvfb) {
             ASSERT_TRUE(r.renderView(offscreen.value(), 0, view));
             ASSERT_TRUE(r.endFrame());
         }
+        // Resize: the swapchain is rebuilt at the new size and frames keep presenting.
+        ASSERT_TRUE(r.resizeWindow(window.value(), 200, 150));
+        for (int frame = 0; frame < 3; ++frame) {
+            r.pollWindowEvents();
+            ASSERT_TRUE(r.beginFrame());
+            ASSERT_TRUE(r.renderWindow(window.value(), view));
+            ASSERT_TRUE(r.endFrame());
+        }
+        EXPECT_EQ(r.windowExtent(window.value()).width, 200u);
+        EXPECT_EQ(r.windowExtent(window.value()).height, 150u);
         EXPECT_FALSE(r.windowShouldClose(window.value()));
         ASSERT_TRUE(r.closeWindow(window.value()));
         EXPECT_TRUE(r.windowShouldClose(window.value()));

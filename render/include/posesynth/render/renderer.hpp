@@ -115,7 +115,9 @@ public:
     core::Result<WindowId> openWindow(const std::string& title, uint32_t width, uint32_t height);
     bool windowShouldClose(WindowId window) const;
     void pollWindowEvents() const;
-    VkExtent2D windowExtent(WindowId window) const;
+    VkExtent2D windowExtent(WindowId window) const;  // the swapchain's extent
+    // Asks the window system for a new client size; the swapchain follows at the next renderWindow.
+    core::Status resizeWindow(WindowId window, uint32_t width, uint32_t height);
     core::Status closeWindow(WindowId window);
 
     // --- one frame ---

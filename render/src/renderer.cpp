@@ -32,7 +32,7 @@ glm::mat4 reflectionMatrix(const glm::vec3& point, const glm::vec3& n) {
 
 void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, VkPipelineStageFlags2 srcStage,
                   VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
-                  VkImageLayout oldLayout, VkImageLayout newLayout) {
+                  VkImageLayout oldLayout, VkImageLayout newLayout, uint32_t layer = 0) {
     VkImageMemoryBarrier2 barrier{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER_2};
     barrier.srcStageMask = srcStage;
     barrier.srcAccessMask = srcAccess;
@@ -43,7 +43,7 @@ void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect,
     barrier.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
     barrier.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
     barrier.image = image;
-    barrier.subresourceRange = {aspect, 0, 1, 0, 1};
+    barrier.subresourceRange = {aspect, 0, 1, layer, 1};
     VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
     dep.imageMemoryBarrierCount = 1;
     dep.pImageMemoryBarriers = &barrier;
@@ -686,7 +686,8 @@ void Renderer::setVisible(InstanceId instance, bool visible) {
 // ---------------------------------------------------------------------------------------------
 // Targets
 
-core::Result<TargetId> Renderer::registerTargetImages(VkFormat format, VkExtent2D extent, std::span<const VkImage> images) {
+core::Result<TargetId> Renderer::registerTargetImages(VkFormat format, VkExtent2D extent, std::span<const VkImage> images,
+                                                      uint32_t arrayLayer) {
     Impl& s = *impl_;
     using R = core::Result<TargetId>;
     if (images.empty()) return R::failure("registerTargetImages: no images");
@@ -701,6 +702,7 @@ core::Result<TargetId> Renderer::registerTargetImages(VkFormat format, VkExtent2
     t.format = format;
     t.extent = extent;
     t.pipelines = pipelines.value();
+    t.arrayLayer = arrayLayer;
     t.images.assign(images.begin(), images.end());
     core::Status st = s.createDepth(extent, t.depth);
     for (size_t i = 0; st && i < images.size(); ++i) {
@@ -708,7 +710,7 @@ core::Result<TargetId> Renderer::registerTargetImages(VkFormat format, VkExtent2
         view.image = images[i];
         view.viewType = VK_IMAGE_VIEW_TYPE_2D;
         view.format = format;
-        view.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+        view.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, arrayLayer, 1};
         VkImageView v = VK_NULL_HANDLE;
         if (VkResult r = vkCreateImageView(s.device, &view, nullptr, &v); r != VK_SUCCESS)
             st = detail::vkFailure("vkCreateImageView", r, __FILE__, __LINE__);
@@ -888,14 +890,14 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
     }
 }
 
-void Renderer::Impl::recordView(VkImage colorImage, VkImageView colorView, VkImageLayout colorLayout,
-                                VkImageLayout finalLayout, VkExtent2D extent, const Image& depth,
-                                const PipelineSet& pipelines, const ViewParams& view) {
+void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
+                                VkImageLayout colorLayout, VkImageLayout finalLayout, VkExtent2D extent,
+                                const Image& depth, const PipelineSet& pipelines, const ViewParams& view) {
     VkCommandBuffer cmd = frames[frameSlot].cmd;
     imageBarrier(cmd, colorImage, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_2_COLOR_ATTACHMENT_READ_BIT, colorLayout,
-                 VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL);
+                 VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, colorLayer);
     // The depth buffer is shared by every view of a target: wait for the previous view's tests.
     imageBarrier(cmd, depth.image, VK_IMAGE_ASPECT_DEPTH_BIT | VK_IMAGE_ASPECT_STENCIL_BIT,
                  VK_PIPELINE_STAGE_2_EARLY_FRAGMENT_TESTS_BIT | VK_PIPELINE_STAGE_2_LATE_FRAGMENT_TESTS_BIT,
@@ -1026,7 +1028,7 @@ void Renderer::Impl::recordView(VkImage colorImage, VkImageView colorView, VkIma
     if (finalLayout != VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)
         imageBarrier(cmd, colorImage, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                      VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_NONE, VK_ACCESS_2_NONE,
-                     VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, finalLayout);
+                     VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, finalLayout, colorLayer);
 }
 
 core::Status Renderer::renderView(TargetId target, uint32_t imageIndex, const ViewParams& view) {
@@ -1038,7 +1040,7 @@ core::Status Renderer::renderView(TargetId target, uint32_t imageIndex, const Vi
     if (imageIndex >= t.images.size())
         return core::Status::error("renderView: imageIndex " + std::to_string(imageIndex) + " >= image count " +
                                    std::to_string(t.images.size()));
-    s.recordView(t.images[imageIndex], t.views[imageIndex], VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
+    s.recordView(t.images[imageIndex], t.arrayLayer, t.views[imageIndex], VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
                  VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, t.extent, t.depth, s.pipelineSets[t.pipelines], view);
     return core::Status::ok();
 }

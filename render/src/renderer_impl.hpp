@@ -99,6 +99,7 @@ struct Target {
     VkFormat format = VK_FORMAT_UNDEFINED;
     VkExtent2D extent{};
     uint32_t pipelines = 0;  // index into pipelineSets
+    uint32_t arrayLayer = 0;  // layer of the (array) images drawn into
     std::vector<VkImage> images;
     std::vector<VkImageView> views;
     std::vector<Image> ownedImages;
@@ -194,8 +195,9 @@ struct Renderer::Impl {
     core::Status createDepth(VkExtent2D extent, Image& out);
     // Records one view into the current frame's command buffer. The colour image is in
     // `colorLayout` before and `finalLayout` after.
-    void recordView(VkImage colorImage, VkImageView colorView, VkImageLayout colorLayout, VkImageLayout finalLayout,
-                    VkExtent2D extent, const Image& depth, const PipelineSet& pipelines, const ViewParams& view);
+    void recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView, VkImageLayout colorLayout,
+                    VkImageLayout finalLayout, VkExtent2D extent, const Image& depth, const PipelineSet& pipelines,
+                    const ViewParams& view);
     void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
                      const glm::vec4& clipPlane, bool reflected);
     core::Status checkFrame(const char* call) const;

@@ -221,7 +221,7 @@ core::Status Renderer::renderWindow(WindowId window, const ViewParams& view) {
     }
     if (r == VK_SUBOPTIMAL_KHR) w.needsRebuild = true;  // the image is acquired: draw it, rebuild after
     else PS_VK_CHECK(r);
-    s.recordView(w.images[imageIndex], w.views[imageIndex], VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
+    s.recordView(w.images[imageIndex], 0, w.views[imageIndex], VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
                  w.extent, w.depth, s.pipelineSets[w.pipelines], view);
     s.presentWindows[s.presentCount] = window.value - 1;
     s.presentImages[s.presentCount] = imageIndex;

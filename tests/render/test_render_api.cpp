@@ -135,6 +135,140 @@ TEST_F(RenderApi, CancelledFrameSubmitsNothingAndTheNextFrameWorks) {
     EXPECT_GE(renderer->lastFrameStats().fenceWaitMs, 0.0);
 }
 
+// An array image made outside the renderer (as an OpenXR runtime with arraySize 2 would), resting
+// in COLOR_ATTACHMENT_OPTIMAL, and a way to read one layer back.
+class ExternalArrayImage {
+public:
+    ExternalArrayImage(Context& ctx, uint32_t size, uint32_t layers) : ctx_(ctx), size_(size), layers_(layers) {
+        VkDevice device = ctx.device();
+        VkImageCreateInfo info{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
+        info.imageType = VK_IMAGE_TYPE_2D;
+        info.format = VK_FORMAT_R8G8B8A8_UNORM;
+        info.extent = {size, size, 1};
+        info.mipLevels = 1;
+        info.arrayLayers = layers;
+        info.samples = VK_SAMPLE_COUNT_1_BIT;
+        info.usage = VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
+        EXPECT_EQ(vkCreateImage(device, &info, nullptr, &image), VK_SUCCESS);
+        VkMemoryRequirements req{};
+        vkGetImageMemoryRequirements(device, image, &req);
+        VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+        alloc.allocationSize = req.size;
+        alloc.memoryTypeIndex = ctx.findMemoryType(req.memoryTypeBits, 0);
+        EXPECT_EQ(vkAllocateMemory(device, &alloc, nullptr, &memory_), VK_SUCCESS);
+        EXPECT_EQ(vkBindImageMemory(device, image, memory_, 0), VK_SUCCESS);
+        VkBufferCreateInfo bufferInfo{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+        bufferInfo.size = VkDeviceSize(size) * size * 4;
+        bufferInfo.usage = VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+        EXPECT_EQ(vkCreateBuffer(device, &bufferInfo, nullptr, &buffer_), VK_SUCCESS);
+        vkGetBufferMemoryRequirements(device, buffer_, &req);
+        alloc.allocationSize = req.size;
+        alloc.memoryTypeIndex = ctx.findMemoryType(
+            req.memoryTypeBits, VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT);
+        EXPECT_EQ(vkAllocateMemory(device, &alloc, nullptr, &bufferMemory_), VK_SUCCESS);
+        EXPECT_EQ(vkBindBufferMemory(device, buffer_, bufferMemory_, 0), VK_SUCCESS);
+        VkCommandPoolCreateInfo poolInfo{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+        poolInfo.queueFamilyIndex = ctx.queueFamily();
+        EXPECT_EQ(vkCreateCommandPool(device, &poolInfo, nullptr, &pool_), VK_SUCCESS);
+        submit([&](VkCommandBuffer cmd) {
+            barrier(cmd, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, 0, layers_);
+        });
+    }
+    ~ExternalArrayImage() {
+        VkDevice device = ctx_.device();
+        vkDeviceWaitIdle(device);
+        vkDestroyCommandPool(device, pool_, nullptr);
+        vkDestroyBuffer(device, buffer_, nullptr);
+        vkFreeMemory(device, bufferMemory_, nullptr);
+        vkDestroyImage(device, image, nullptr);
+        vkFreeMemory(device, memory_, nullptr);
+    }
+    // Reads one layer from COLOR_ATTACHMENT_OPTIMAL and leaves it there.
+    RgbaImage read(uint32_t layer) {
+        submit([&](VkCommandBuffer cmd) {
+            barrier(cmd, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, layer, 1);
+            VkBufferImageCopy region{};
+            region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, layer, 1};
+            region.imageExtent = {size_, size_, 1};
+            vkCmdCopyImageToBuffer(cmd, image, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, buffer_, 1, &region);
+            barrier(cmd, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, layer, 1);
+        });
+        RgbaImage out{size_, size_, std::vector<uint8_t>(size_t(size_) * size_ * 4)};
+        void* mapped = nullptr;
+        EXPECT_EQ(vkMapMemory(ctx_.device(), bufferMemory_, 0, VK_WHOLE_SIZE, 0, &mapped), VK_SUCCESS);
+        std::memcpy(out.rgba.data(), mapped, out.rgba.size());
+        vkUnmapMemory(ctx_.device(), bufferMemory_);
+        return out;
+    }
+    VkImage image = VK_NULL_HANDLE;
+
+private:
+    template <class F>
+    void submit(F&& record) {
+        VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+        alloc.commandPool = pool_;
+        alloc.commandBufferCount = 1;
+        VkCommandBuffer cmd = VK_NULL_HANDLE;
+        ASSERT_EQ(vkAllocateCommandBuffers(ctx_.device(), &alloc, &cmd), VK_SUCCESS);
+        VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+        vkBeginCommandBuffer(cmd, &begin);
+        record(cmd);
+        vkEndCommandBuffer(cmd);
+        VkSubmitInfo info{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+        info.commandBufferCount = 1;
+        info.pCommandBuffers = &cmd;
+        ASSERT_EQ(vkQueueSubmit(ctx_.queue(), 1, &info, VK_NULL_HANDLE), VK_SUCCESS);
+        ASSERT_EQ(vkQueueWaitIdle(ctx_.queue()), VK_SUCCESS);
+        vkFreeCommandBuffers(ctx_.device(), pool_, 1, &cmd);
+    }
+    void barrier(VkCommandBuffer cmd, VkImageLayout from, VkImageLayout to, uint32_t layer, uint32_t count) {
+        VkImageMemoryBarrier b{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+        b.srcAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
+        b.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
+        b.oldLayout = from;
+        b.newLayout = to;
+        b.srcQueueFamilyIndex = b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+        b.image = image;
+        b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, layer, count};
+        vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 0, nullptr,
+                             0, nullptr, 1, &b);
+    }
+    Context& ctx_;
+    uint32_t size_, layers_;
+    VkDeviceMemory memory_ = VK_NULL_HANDLE;
+    VkBuffer buffer_ = VK_NULL_HANDLE;
+    VkDeviceMemory bufferMemory_ = VK_NULL_HANDLE;
+    VkCommandPool pool_ = VK_NULL_HANDLE;
+};
+
+TEST_F(RenderApi, ArraySwapchainLayersAreSeparateTargets) {
+    constexpr uint32_t kSize = 96;
+    ExternalArrayImage array(sharedContext(), kSize, 2);
+    auto left = renderer->registerTargetImages(VK_FORMAT_R8G8B8A8_UNORM, {kSize, kSize}, std::span(&array.image, 1), 0);
+    auto right = renderer->registerTargetImages(VK_FORMAT_R8G8B8A8_UNORM, {kSize, kSize}, std::span(&array.image, 1), 1);
+    ASSERT_TRUE(left && right) << left.message() << right.message();
+    addMannequin(core::Pose::rest(core::humanoidLayout()));
+    // Eyes 0.3 m apart (exaggerated so the parallax is many pixels at this size).
+    const ViewParams leftEye = camera({-0.15f, 1.0f, 3.0f}, {-0.15f, 1.0f, 0.0f});
+    const ViewParams rightEye = camera({0.15f, 1.0f, 3.0f}, {0.15f, 1.0f, 0.0f});
+    for (int frame = 0; frame < 2; ++frame) {
+        ASSERT_TRUE(renderer->beginFrame());
+        ASSERT_TRUE(renderer->renderView(left.value(), 0, leftEye));
+        ASSERT_TRUE(renderer->renderView(right.value(), 0, rightEye));
+        ASSERT_TRUE(renderer->endFrame());
+    }
+    ASSERT_TRUE(renderer->waitIdle());
+    const Mask l = foreground(array.read(0), background());
+    const Mask r = foreground(array.read(1), background());
+    ASSERT_GT(l.count(), 100u);
+    ASSERT_GT(r.count(), 100u);
+    const float expected = projectToPixel(leftEye, {0, 1, 0}, kSize, kSize).x - projectToPixel(rightEye, {0, 1, 0}, kSize, kSize).x;
+    EXPECT_GT(expected, 3.0f);
+    EXPECT_NEAR(centroid(l).x - centroid(r).x, expected, 1.0f);
+    ASSERT_TRUE(renderer->unregisterTarget(left.value()));
+    ASSERT_TRUE(renderer->unregisterTarget(right.value()));
+}
+
 // External images as an OpenXR runtime hands them over: created elsewhere, already in
 // COLOR_ATTACHMENT_OPTIMAL, and they must be left in that layout (the validation layer tracks it).
 TEST_F(RenderApi, ExternalImagesAreDrawnAndLeftInColorAttachmentLayout) {

@@ -104,8 +104,10 @@ public:
     // --- targets ---
     // External images (e.g. OpenXR swapchain images): they arrive in
     // VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL and are left in it. Creates image views and a
-    // depth/stencil buffer. The images must outlive the target (or unregisterTarget).
-    core::Result<TargetId> registerTargetImages(VkFormat format, VkExtent2D extent, std::span<const VkImage> images);
+    // depth/stencil buffer. The images must outlive the target (or unregisterTarget). For an array
+    // swapchain (one image, a layer per eye) register the same images once per layer.
+    core::Result<TargetId> registerTargetImages(VkFormat format, VkExtent2D extent, std::span<const VkImage> images,
+                                                uint32_t arrayLayer = 0);
     // Images the renderer owns, one per view (e.g. 2 for stereo), readable with readPixels.
     core::Result<TargetId> createOffscreenTarget(VkExtent2D extent, uint32_t imageCount,
                                                  VkFormat format = VK_FORMAT_R8G8B8A8_SRGB);

@@ -2,6 +2,7 @@
 #include "render_test_support.hpp"
 
 #include <cstring>
+#include <limits>
 
 namespace posesynth::render::testing {
 namespace {
@@ -133,6 +134,56 @@ TEST_F(RenderApi, CancelledFrameSubmitsNothingAndTheNextFrameWorks) {
     const RgbaImage image = snapshot(view);
     EXPECT_GT(foreground(image, background()).count(), 500u);
     EXPECT_GE(renderer->lastFrameStats().fenceWaitMs, 0.0);
+}
+
+// Three frames in flight: a readback requested in one frame is still that frame's image after
+// later frames (which moved the avatar) were submitted; readPixels waits for the right fence.
+class RenderThreeFrames : public RenderTest {
+protected:
+    RendererOptions rendererOptions() const override {
+        RendererOptions o;
+        o.framesInFlight = 3;
+        return o;
+    }
+};
+
+TEST_F(RenderThreeFrames, ReadbackKeepsItsFramesImage) {
+    core::Pose pose = core::Pose::rest(core::humanoidLayout());
+    const InstanceId avatar = addMannequin(pose);
+    const ViewParams view = camera({0.0f, 1.0f, 3.5f}, {0.0f, 1.0f, 0.0f});
+    std::vector<float> centroids;
+    for (int frame = 0; frame < 5; ++frame) {
+        pose.anchorPosition.x = -0.6f + 0.3f * float(frame);
+        pose_(avatar, pose);
+        ASSERT_TRUE(renderer->beginFrame());
+        ASSERT_TRUE(renderer->renderView(target, 0, view));
+        if (frame == 1) {
+            ASSERT_TRUE(renderer->requestReadback(target, 0));
+        }
+        ASSERT_TRUE(renderer->endFrame());
+        centroids.push_back(projectToPixel(view, {pose.anchorPosition.x, 1.0f, 0.0f}, kWidth, kHeight).x);
+    }
+    auto image = renderer->readPixels(target, 0);
+    ASSERT_TRUE(image) << image.message();
+    const float x = centroid(foreground(image.value(), background())).x;
+    EXPECT_NEAR(x, centroids[1], 2.0f);     // frame 1's avatar position ...
+    EXPECT_GT(std::abs(x - centroids[4]), 20.0f);  // ... not the last frame's
+}
+
+// Garbage numbers from upstream (NaN / huge palettes, NaN views) draw garbage, never crash.
+TEST_F(RenderApi, NonFinitePalettesAndViewsDoNotCrash) {
+    const InstanceId avatar = addMannequin(core::Pose::rest(core::humanoidLayout()));
+    std::vector<glm::mat4> palette(renderer->paletteSize(avatar), glm::mat4(std::numeric_limits<float>::quiet_NaN()));
+    palette[0] = glm::mat4(1e30f);
+    ASSERT_TRUE(renderer->setPalette(avatar, palette));
+    ViewParams view = camera({0.0f, 1.0f, 3.0f}, {0.0f, 1.0f, 0.0f});
+    (void)snapshot(view);
+    view.view[0][0] = std::numeric_limits<float>::quiet_NaN();
+    view.eye = glm::vec3(std::numeric_limits<float>::infinity());
+    MirrorPlane mirror;
+    mirror.enabled = true;
+    renderer->setMirror(mirror);
+    (void)snapshot(view);
 }
 
 // An array image made outside the renderer (as an OpenXR runtime with arraySize 2 would), resting

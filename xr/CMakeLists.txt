@@ -9,7 +9,6 @@ add_library(posesynth_xr STATIC
   src/check.cpp
   src/context.cpp
   src/bindings.cpp
-  src/views.cpp
 )
 add_library(posesynth::xr ALIAS posesynth_xr)
 target_include_directories(posesynth_xr PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

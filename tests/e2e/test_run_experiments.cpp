@@ -333,3 +333,39 @@ TEST(RunE2E, InterruptWritesCapturesAndSummarySoFar) {
     for (const auto& e : fs::directory_iterator(dir / "frames")) pngs += e.path().extension() == ".png";
     EXPECT_GE(pngs, 3) << out;
 }
+
+TEST(RunE2E, CalibrateGestureMeasuresTheTPose) {
+    // A participant in a T-pose presses the primary button on both controllers at t = 0.5 s:
+    // the ik converter measures eye height and grip span from that frame.
+    const fs::path dir = freshDir("calibrate");
+    const fs::path motion = dir / "tpose.toml";
+    std::ofstream(motion) << R"(version = 1
+[[device]]
+name = "head"
+keys = [ { t = 0.0, position = [0, 1.70, 0] } ]
+[[device]]
+name = "left_hand"
+keys = [ { t = 0.0, position = [-0.80, 1.45, 0] } ]
+[[device]]
+name = "right_hand"
+keys = [ { t = 0.0, position = [0.80, 1.45, 0] } ]
+[[input]]
+name = "left_hand"
+keys = [ { t = 0.0, a = false, x = false }, { t = 0.5, a = true, x = true } ]
+[[input]]
+name = "right_hand"
+keys = [ { t = 0.0, a = false }, { t = 0.5, a = true } ]
+)";
+    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--frames", "90"},
+                            {{"POSESYNTH_SIM_MOTION", motion.string()}});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto at = r.output.find("calibrate: trackA measured eye height ");
+    ASSERT_NE(at, std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("calibrate:", at + 1), std::string::npos) << "the gesture fires once\n" << r.output;
+    std::istringstream line(r.output.substr(at + std::string("calibrate: trackA measured eye height ").size()));
+    double eye = 0.0, span = 0.0;
+    std::string m, grip, spanWord;
+    line >> eye >> m >> grip >> spanWord >> span;
+    EXPECT_NEAR(eye, 1.70, 0.02) << r.output;
+    EXPECT_NEAR(span, 1.60, 0.05) << r.output;
+}

@@ -221,8 +221,7 @@ private:
             return kExitFailure;
         }
         xr_ = std::move(xrc.value());
-        out_ << "OpenXR: " << xr_->runtimeName() << ", system " << xr_->systemName() << ", floor space "
-             << xr_->floorSpaceKind() << '\n';
+        out_ << "OpenXR: " << xr_->runtimeName() << ", system " << xr_->systemName() << '\n';
 
         auto req = xr_->vulkanRequirements();
         if (!req) {
@@ -277,6 +276,8 @@ private:
             stats_.exitReason = "error: session";
             return kExitFailure;
         }
+        out_ << "OpenXR session: " << xr_->recommendedWidth() << "x" << xr_->recommendedHeight()
+             << " per eye, floor space " << xr_->floorSpaceKind() << '\n';
         return kExitOk;
     }
 
@@ -488,10 +489,8 @@ private:
                 xr_->syncInput(timing, rig, input);
                 graph.setRig(*headsetRig_, rig);
                 if (input.calibrate)
-                    for (core::Converter* c : calibrating_) {
-                        c->setParameter("calibrate", 1.0);
-                        out_ << "calibrate: " << c->name() << " measures the T-pose\n";
-                    }
+                    for (core::Converter* c : calibrating_) c->setParameter("calibrate", 1.0);
+                calibrationToReport_ = input.calibrate;
             }
             stats_.record(Stage::Xr, msSince(t0));
             // Pose-to-display: how far ahead of the bind sampling the frame will be shown. XrTime is
@@ -509,6 +508,13 @@ private:
             graph.evaluate({experimentTime, frame_});
             stats_.record(Stage::Graph, msSince(t0));
             if (recorder_ && recorder_->ok()) recorder_->write({experimentTime, frame_});
+            if (calibrationToReport_) {  // the mappers measured the T-pose in this evaluation
+                for (core::Converter* c : calibrating_)
+                    out_ << "calibrate: " << c->name() << " measured eye height "
+                         << c->parameter("eye_height").value_or(0.0) << " m, grip span "
+                         << c->parameter("grip_span").value_or(0.0) << " m\n";
+                calibrationToReport_ = false;
+            }
 
             t0 = Clock::now();
             for (SceneAvatar& a : avatars_) {
@@ -677,6 +683,7 @@ private:
     bool timeOriginSet_ = false;
     double xrTime_ = 0.0;
     bool reportedLoss_ = false;
+    bool calibrationToReport_ = false;
     bool captureFailed_ = false;
     uint64_t capturesWritten_ = 0;
 };

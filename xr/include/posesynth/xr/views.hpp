@@ -3,7 +3,6 @@
 
 #include "posesynth/core/math.hpp"
 
-#include <glm/mat4x4.hpp>
 
 #include <array>
 
@@ -29,11 +28,7 @@ struct Views {
     std::array<View, 2> eyes{};  // 0 left, 1 right
 };
 
-// World -> eye (the inverse of the eye pose), column-major like GLM.
-glm::mat4 viewMatrix(const core::Transform& eyePose);
-
-// Asymmetric perspective for Vulkan clip space: x right, y down, depth 0 (near) .. 1 (far).
-// farZ <= nearZ gives an infinite far plane.
-glm::mat4 projectionMatrix(const Fov& fov, float nearZ, float farZ);
+// View and projection matrices are the renderer's job: render::makeViewParams(view.pose,
+// {fov.angleLeft, fov.angleRight, fov.angleUp, fov.angleDown}, near, far) (render/camera.hpp).
 
 }  // namespace posesynth::xr

@@ -11,3 +11,10 @@ target_compile_definitions(posesynth_e2e_tests PRIVATE
 gtest_discover_tests(posesynth_e2e_tests TEST_PREFIX "e2e_" DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS gpu TIMEOUT 600
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+
+# The desktop spectator window (--window) in a real X server (Xvfb), end to end.
+add_test(NAME e2e_run_with_window_under_xvfb
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/window_run.sh $<TARGET_FILE:posesynth>
+                 ${PROJECT_SOURCE_DIR}/config/experiments/doppelgangers_ring.toml 30)
+set_tests_properties(e2e_run_with_window_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE 77 TIMEOUT 300
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

@@ -90,14 +90,14 @@ void Renderer::Impl::destroyBuffer(Buffer& b) {
 }
 
 core::Status Renderer::Impl::createImage(VkFormat format, VkExtent2D extent, VkImageUsageFlags usage,
-                                         VkImageAspectFlags aspect, Image& out) {
+                                         VkImageAspectFlags aspect, Image& out, VkSampleCountFlagBits imageSamples) {
     VkImageCreateInfo info{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
     info.imageType = VK_IMAGE_TYPE_2D;
     info.format = format;
     info.extent = {extent.width, extent.height, 1};
     info.mipLevels = 1;
     info.arrayLayers = 1;
-    info.samples = VK_SAMPLE_COUNT_1_BIT;
+    info.samples = imageSamples;
     info.tiling = VK_IMAGE_TILING_OPTIMAL;
     info.usage = usage;
     info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
@@ -128,9 +128,13 @@ void Renderer::Impl::destroyImage(Image& image) {
     image = {};
 }
 
-core::Status Renderer::Impl::createDepth(VkExtent2D extent, Image& out) {
-    return createImage(depthFormat, extent, VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
-                       VK_IMAGE_ASPECT_DEPTH_BIT | VK_IMAGE_ASPECT_STENCIL_BIT, out);
+core::Status Renderer::Impl::createAttachments(VkExtent2D extent, VkFormat colorFormat, Image& depth, Image& msaa) {
+    PS_TRY(createImage(depthFormat, extent, VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                       VK_IMAGE_ASPECT_DEPTH_BIT | VK_IMAGE_ASPECT_STENCIL_BIT, depth, samples));
+    if (samples != VK_SAMPLE_COUNT_1_BIT)
+        PS_TRY(createImage(colorFormat, extent, VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                           VK_IMAGE_ASPECT_COLOR_BIT, msaa, samples));
+    return core::Status::ok();
 }
 
 core::Status Renderer::Impl::submitOnce(const std::function<void(VkCommandBuffer)>& record) {
@@ -259,7 +263,7 @@ core::Status Renderer::Impl::createPipeline(VkFormat colorFormat, VkShaderModule
     raster.polygonMode = VK_POLYGON_MODE_FILL;
     raster.lineWidth = 1.0f;
     VkPipelineMultisampleStateCreateInfo multisample{VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO};
-    multisample.rasterizationSamples = VK_SAMPLE_COUNT_1_BIT;
+    multisample.rasterizationSamples = samples;
     VkPipelineDepthStencilStateCreateInfo depthStencil{VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO};
     depthStencil.maxDepthBounds = 1.0f;
     VkPipelineColorBlendAttachmentState attachment{};
@@ -349,6 +353,18 @@ core::Status Renderer::Impl::init() {
         return core::Status::error("RendererOptions::framesInFlight must be 1.." + std::to_string(kMaxFramesInFlight) +
                                    ", got " + std::to_string(options.framesInFlight));
 
+    {
+        const VkPhysicalDeviceLimits& limits = context->deviceProperties().limits;
+        const VkSampleCountFlags supported = limits.framebufferColorSampleCounts & limits.framebufferDepthSampleCounts &
+                                             limits.framebufferStencilSampleCounts;
+        const uint32_t n = options.samples;
+        if (n != 1 && n != 2 && n != 4 && n != 8)
+            return core::Status::error("RendererOptions::samples must be 1, 2, 4 or 8, got " + std::to_string(n));
+        samples = static_cast<VkSampleCountFlagBits>(n);
+        if (!(supported & samples))
+            return core::Status::error("RendererOptions::samples = " + std::to_string(n) +
+                                       " is not supported for colour + depth/stencil on this device");
+    }
     for (VkFormat f : {VK_FORMAT_D32_SFLOAT_S8_UINT, VK_FORMAT_D24_UNORM_S8_UINT, VK_FORMAT_D16_UNORM_S8_UINT}) {
         VkFormatProperties props{};
         vkGetPhysicalDeviceFormatProperties(context->physicalDevice(), f, &props);
@@ -465,6 +481,7 @@ Renderer::Impl::~Impl() {
         }
         for (Buffer& b : t.readback) destroyBuffer(b);
         destroyImage(t.depth);
+        destroyImage(t.msaa);
     }
     for (GpuModel& m : models) {
         destroyBuffer(m.vertices);
@@ -704,7 +721,7 @@ core::Result<TargetId> Renderer::registerTargetImages(VkFormat format, VkExtent2
     t.pipelines = pipelines.value();
     t.arrayLayer = arrayLayer;
     t.images.assign(images.begin(), images.end());
-    core::Status st = s.createDepth(extent, t.depth);
+    core::Status st = s.createAttachments(extent, format, t.depth, t.msaa);
     for (size_t i = 0; st && i < images.size(); ++i) {
         VkImageViewCreateInfo view{VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO};
         view.image = images[i];
@@ -720,6 +737,7 @@ core::Result<TargetId> Renderer::registerTargetImages(VkFormat format, VkExtent2
     if (!st) {
         for (VkImageView v : t.views) vkDestroyImageView(s.device, v, nullptr);
         s.destroyImage(t.depth);
+        s.destroyImage(t.msaa);
         return R::failure("registerTargetImages: " + st.message());
     }
     t.alive = true;
@@ -789,6 +807,7 @@ core::Status Renderer::unregisterTarget(TargetId target) {
     for (Image& i : t.ownedImages) s.destroyImage(i);
     for (Buffer& b : t.readback) s.destroyBuffer(b);
     s.destroyImage(t.depth);
+    s.destroyImage(t.msaa);
     t = Target{};  // stays in the list so other ids keep their meaning
     return core::Status::ok();
 }
@@ -892,7 +911,8 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
 
 void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
                                 VkImageLayout colorLayout, VkImageLayout finalLayout, VkExtent2D extent,
-                                const Image& depth, const PipelineSet& pipelines, const ViewParams& view) {
+                                const Image& depth, const Image& msaa, const PipelineSet& pipelines,
+                                const ViewParams& view) {
     VkCommandBuffer cmd = frames[frameSlot].cmd;
     imageBarrier(cmd, colorImage, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
@@ -911,6 +931,19 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
     color.imageLayout = VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL;
     color.loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR;
     color.storeOp = VK_ATTACHMENT_STORE_OP_STORE;
+    if (samples != VK_SAMPLE_COUNT_1_BIT) {
+        // Draw into the multisampled image (shared by the target's views, like depth) and resolve
+        // into the target image at the end of the rendering.
+        imageBarrier(cmd, msaa.image, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
+                     VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
+                     VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_2_COLOR_ATTACHMENT_READ_BIT,
+                     VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL);
+        color.imageView = msaa.view;
+        color.storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE;
+        color.resolveMode = VK_RESOLVE_MODE_AVERAGE_BIT;
+        color.resolveImageView = colorView;
+        color.resolveImageLayout = VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL;
+    }
     color.clearValue.color = {{scene.clearColor.r, scene.clearColor.g, scene.clearColor.b, scene.clearColor.a}};
     VkRenderingAttachmentInfo depthStencil{VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO};
     depthStencil.imageView = depth.view;
@@ -1041,7 +1074,7 @@ core::Status Renderer::renderView(TargetId target, uint32_t imageIndex, const Vi
         return core::Status::error("renderView: imageIndex " + std::to_string(imageIndex) + " >= image count " +
                                    std::to_string(t.images.size()));
     s.recordView(t.images[imageIndex], t.arrayLayer, t.views[imageIndex], VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
-                 VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, t.extent, t.depth, s.pipelineSets[t.pipelines], view);
+                 VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, t.extent, t.depth, t.msaa, s.pipelineSets[t.pipelines], view);
     return core::Status::ok();
 }
 

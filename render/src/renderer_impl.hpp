@@ -106,6 +106,7 @@ struct Target {
     std::vector<Buffer> readback;
     std::vector<uint64_t> readbackSerial;  // frame serial that last copied into readback[i] (0: never)
     Image depth;
+    Image msaa;  // multisampled colour, resolved into the target image (samples > 1 only)
 };
 
 struct Window {
@@ -121,6 +122,7 @@ struct Window {
     std::vector<VkSemaphore> renderFinished;  // per swapchain image
     std::array<VkSemaphore, kMaxFramesInFlight> acquired{};  // per frame in flight
     Image depth;
+    Image msaa;
     bool needsRebuild = false;
     bool staleAcquireSemaphores = false;  // a cancelled frame left one signalled
 };
@@ -141,6 +143,7 @@ struct Renderer::Impl {
     VkDevice device = VK_NULL_HANDLE;
     RendererOptions options;
     VkFormat depthFormat = VK_FORMAT_UNDEFINED;
+    VkSampleCountFlagBits samples = VK_SAMPLE_COUNT_1_BIT;
     bool timestampsSupported = false;
     float timestampPeriodNs = 1.0f;
 
@@ -183,7 +186,7 @@ struct Renderer::Impl {
     core::Status createBuffer(VkDeviceSize size, VkBufferUsageFlags usage, bool hostVisible, Buffer& out);
     void destroyBuffer(Buffer& b);
     core::Status createImage(VkFormat format, VkExtent2D extent, VkImageUsageFlags usage, VkImageAspectFlags aspect,
-                             Image& out);
+                             Image& out, VkSampleCountFlagBits imageSamples = VK_SAMPLE_COUNT_1_BIT);
     void destroyImage(Image& image);
     core::Status submitOnce(const std::function<void(VkCommandBuffer)>& record);
     core::Status uploadBuffer(const void* data, VkDeviceSize size, VkBufferUsageFlags usage, Buffer& out);
@@ -192,12 +195,13 @@ struct Renderer::Impl {
     core::Result<uint32_t> pipelinesFor(VkFormat colorFormat);
     core::Status createPipeline(VkFormat colorFormat, VkShaderModule vert, VkShaderModule frag, bool meshInput,
                                 VkPrimitiveTopology topology, bool blend, bool writeColor, VkPipeline& out);
-    core::Status createDepth(VkExtent2D extent, Image& out);
+    // Depth/stencil (and with multisampling the multisampled colour image) of a target or window.
+    core::Status createAttachments(VkExtent2D extent, VkFormat colorFormat, Image& depth, Image& msaa);
     // Records one view into the current frame's command buffer. The colour image is in
     // `colorLayout` before and `finalLayout` after.
     void recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView, VkImageLayout colorLayout,
-                    VkImageLayout finalLayout, VkExtent2D extent, const Image& depth, const PipelineSet& pipelines,
-                    const ViewParams& view);
+                    VkImageLayout finalLayout, VkExtent2D extent, const Image& depth, const Image& msaa,
+                    const PipelineSet& pipelines, const ViewParams& view);
     void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
                      const glm::vec4& clipPlane, bool reflected);
     core::Status checkFrame(const char* call) const;

@@ -83,7 +83,7 @@ core::Status Renderer::Impl::buildSwapchain(Window& w) {
         PS_VK_CHECK(vkCreateSemaphore(device, &semInfo, nullptr, &sem));
         w.renderFinished.push_back(sem);
     }
-    PS_TRY(createDepth(extent, w.depth));
+    PS_TRY(createAttachments(extent, w.format, w.depth, w.msaa));
     auto pipelines = pipelinesFor(w.format);
     if (!pipelines) return pipelines.status();
     w.pipelines = pipelines.value();
@@ -99,6 +99,7 @@ void Renderer::Impl::destroySwapchain(Window& w) {
     w.renderFinished.clear();
     w.images.clear();
     destroyImage(w.depth);
+    destroyImage(w.msaa);
     if (w.swapchain) vkDestroySwapchainKHR(device, w.swapchain, nullptr);
     w.swapchain = VK_NULL_HANDLE;
 }
@@ -222,7 +223,7 @@ core::Status Renderer::renderWindow(WindowId window, const ViewParams& view) {
     if (r == VK_SUBOPTIMAL_KHR) w.needsRebuild = true;  // the image is acquired: draw it, rebuild after
     else PS_VK_CHECK(r);
     s.recordView(w.images[imageIndex], 0, w.views[imageIndex], VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
-                 w.extent, w.depth, s.pipelineSets[w.pipelines], view);
+                 w.extent, w.depth, w.msaa, s.pipelineSets[w.pipelines], view);
     s.presentWindows[s.presentCount] = window.value - 1;
     s.presentImages[s.presentCount] = imageIndex;
     ++s.presentCount;

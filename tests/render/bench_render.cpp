@@ -2,7 +2,7 @@
 // for 1, 4 and 16 procedural humanoid mannequins. Each frame: pose every avatar (AvatarPoser),
 // setPalette, beginFrame (waits for the frame in flight), two renderView, endFrame. The table shows
 // the wall time per frame in steady state (median, p99), and the CPU record and fence-wait parts.
-//   posesynth_render_bench [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--no-floor] [--validation] [--png PATH]
+//   posesynth_render_bench [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--no-floor] [--samples N] [--validation] [--png PATH]
 // --mirror adds a 3 m x 2 m reflective mirror behind the avatars (the scene is drawn twice).
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
     bool validation = false;
     bool mirror = false;
     bool floor = true;
+    uint32_t samples = 1;
     std::string png;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -54,6 +55,7 @@ int main(int argc, char** argv) {
         else if (a == "--validation") validation = true;
         else if (a == "--mirror") mirror = true;
         else if (a == "--no-floor") floor = false;
+        else if (a == "--samples") samples = uint32_t(std::atoi(next()));
         else if (a == "--png") png = next();
         else if (a == "--counts") {
             counts.clear();
@@ -64,7 +66,7 @@ int main(int argc, char** argv) {
                 p = e == std::string::npos ? list.size() : e + 1;
             }
         } else {
-            std::fprintf(stderr, "usage: %s [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--no-floor] [--validation] [--png PATH]\n", argv[0]);
+            std::fprintf(stderr, "usage: %s [--frames N] [--warmup N] [--counts 1,4,16] [--mirror] [--no-floor] [--samples N] [--validation] [--png PATH]\n", argv[0]);
             return 2;
         }
     }
@@ -80,16 +82,18 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "%s\n", context.message().c_str());
         return 1;
     }
-    std::printf("device: %s; stereo 720x800 offscreen, %s%s, %d frames after %d warm-up\n",
+    std::printf("device: %s; stereo 720x800 offscreen, %s%s, %u sample(s), %d frames after %d warm-up\n",
                 context.value()->deviceProperties().deviceName, floor ? "floor grid" : "no floor",
-                mirror ? " + mirror" : "", frames, warmup);
+                mirror ? " + mirror" : "", samples, frames, warmup);
     std::printf("%8s | %10s %8s | %10s %10s %9s | %8s\n", "avatars", "median ms", "p99 ms", "record ms", "submit ms",
                 "fence ms", "gpu ms");
     const avatars::AvatarModel model = avatars::makeMannequin(core::humanoidLayout());
     avatars::AvatarPoser poser(model);
     bool failed = false;
     for (int count : counts) {
-        auto rendererResult = render::Renderer::create(*context.value());
+        render::RendererOptions rendererOptions;
+        rendererOptions.samples = samples;
+        auto rendererResult = render::Renderer::create(*context.value(), rendererOptions);
         if (!rendererResult) {
             std::fprintf(stderr, "%s\n", rendererResult.message().c_str());
             return 1;

@@ -305,6 +305,89 @@ TEST_F(RenderPixels, BaseColourTimesTextureAndWhiteDefault) {
     EXPECT_LE(blue.r + blue.g, 4);
 }
 
+// A flat white quad tilted 20 degrees: with 1 sample every pixel is either background or white;
+// with 4 samples the edge pixels are coverage blends k/4 between the two.
+avatars::AvatarModel tiltedQuad() {
+    avatars::AvatarModel model;
+    model.name = "tilted_quad";
+    avatars::Primitive p;
+    const glm::vec2 corners[4] = {{-0.5f, -0.5f}, {0.5f, -0.5f}, {0.5f, 0.5f}, {-0.5f, 0.5f}};
+    const float a = 0.349f;  // 20 degrees about the view axis
+    for (const glm::vec2& c : corners) {
+        avatars::Vertex v;
+        v.position = {c.x * std::cos(a) - c.y * std::sin(a), 1.0f + c.x * std::sin(a) + c.y * std::cos(a), 0.0f};
+        v.normal = {0.0f, 0.0f, 1.0f};
+        p.vertices.push_back(v);
+    }
+    p.indices = {0, 1, 2, 0, 2, 3};
+    model.primitives = {p};
+    return model;
+}
+
+// Counts pixels that are neither background nor white; checks each is near a k/4 blend.
+std::pair<size_t, size_t> coverageBlends(const RgbaImage& image, glm::ivec3 bg) {
+    size_t blends = 0, offLevel = 0;
+    for (size_t i = 0; i < image.rgba.size(); i += 4) {
+        const int g = image.rgba[i + 1];
+        if (std::abs(g - bg.g) <= 2 || g >= 253) continue;
+        ++blends;
+        const float coverage = float(g - bg.g) / float(255 - bg.g);
+        const float nearest = std::round(coverage * 4.0f) / 4.0f;
+        if (std::abs(coverage - nearest) > 0.03f) ++offLevel;
+    }
+    return {blends, offLevel};
+}
+
+class RenderMsaa : public RenderTest {
+protected:
+    RendererOptions rendererOptions() const override {
+        RendererOptions o;
+        o.samples = 4;
+        return o;
+    }
+};
+
+TEST_F(RenderMsaa, FourSamplesBlendEdgesOneSampleDoesNot) {
+    SceneParams scene = renderer->scene();
+    scene.lightColor = glm::vec3(0.0f);
+    scene.ambientColor = glm::vec3(1.0f);  // unlit: covered pixels are exactly white
+    renderer->setScene(scene);
+    const avatars::AvatarModel quad = tiltedQuad();
+    auto id = renderer->addModel(quad);
+    ASSERT_TRUE(id) << id.message();
+    ASSERT_TRUE(renderer->addInstance(id.value()));
+    const ViewParams view = camera({0.0f, 1.0f, 2.0f}, {0.0f, 1.0f, 0.0f});
+    const RgbaImage msaa = snapshot(view);
+
+    auto single = Renderer::create(sharedContext());
+    ASSERT_TRUE(single) << single.message();
+    Renderer& r1 = *single.value();
+    r1.setScene(scene);
+    auto target1 = r1.createOffscreenTarget({kWidth, kHeight}, 1, VK_FORMAT_R8G8B8A8_UNORM);
+    auto id1 = r1.addModel(quad);
+    ASSERT_TRUE(target1 && id1);
+    ASSERT_TRUE(r1.addInstance(id1.value()));
+    auto plain = renderOffscreenSnapshot(r1, target1.value(), 0, view);
+    ASSERT_TRUE(plain) << plain.message();
+
+    const auto [blends1, off1] = coverageBlends(plain.value(), background());
+    const auto [blends4, off4] = coverageBlends(msaa, background());
+    EXPECT_EQ(blends1, 0u);
+    // The quad's outline is ~4 x 80 pixels long; most edge pixels are partly covered.
+    EXPECT_GT(blends4, 150u);
+    EXPECT_LE(off4, blends4 / 20) << "blends should be multiples of 1/4 coverage";
+    EXPECT_GE(iou(foreground(msaa, background()), foreground(plain.value(), background())), 0.9);
+    ASSERT_TRUE(r1.waitIdle());
+}
+
+TEST(RenderOptions, UnsupportedSampleCountIsAnError) {
+    RendererOptions o;
+    o.samples = 3;
+    auto r = Renderer::create(sharedContext(), o);
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.message().find("samples"), std::string::npos) << r.message();
+}
+
 TEST_F(RenderPixels, FloorGridIsVisible) {
     SceneParams scene = renderer->scene();
     scene.floorGrid = true;

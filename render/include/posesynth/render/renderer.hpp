@@ -64,6 +64,8 @@ struct MirrorPlane {
 struct RendererOptions {
     uint32_t framesInFlight = 2;
     bool cullBackFaces = true;  // meshes are counter-clockwise front faces (glTF convention)
+    // Multisample anti-aliasing: 1 (off), 2, 4 or 8 samples, resolved into the target images.
+    uint32_t samples = 1;
 };
 
 // Times of the most recently completed frame.

@@ -257,13 +257,17 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
         return;
     }
     Fields f(table, "[xr]", d);
-    f.known({"runtime", "calibrate_button", "hand_tracking", "trackers"});
+    f.known({"runtime", "calibrate_button", "hand_tracking", "trackers", "floor_space"});
     out.runtime = f.string("runtime", "");
     static const std::vector<std::string> buttons{"both_primary", "menu", "both_triggers", "none"};
     out.calibrateButton = f.string("calibrate_button", out.calibrateButton);
     if (std::find(buttons.begin(), buttons.end(), out.calibrateButton) == buttons.end())
         d.error(f["calibrate_button"].location(), "[xr]: unknown calibrate_button '" + out.calibrateButton + "'",
                 "choices: " + quoted(buttons));
+    static const std::vector<std::string> spaces{"auto", "local_floor", "stage", "local"};
+    out.floorSpace = f.string("floor_space", out.floorSpace);
+    if (std::find(spaces.begin(), spaces.end(), out.floorSpace) == spaces.end())
+        d.error(f["floor_space"].location(), "[xr]: unknown floor_space '" + out.floorSpace + "'", "choices: " + quoted(spaces));
     out.handTracking = f.boolean("hand_tracking", out.handTracking);
     out.trackers = f.boolean("trackers", out.trackers);
 }

@@ -214,6 +214,11 @@ private:
         xo.binds.trackers = experiment_->xr.trackers;
         xo.binds.handJoints = experiment_->xr.handTracking;
         xo.binds.calibrate = gestureFromName(experiment_->xr.calibrateButton);
+        const std::string& space = experiment_->xr.floorSpace;
+        xo.floorSpace = space == "local_floor" ? xr::FloorSpace::LocalFloor
+                        : space == "stage"     ? xr::FloorSpace::Stage
+                        : space == "local"     ? xr::FloorSpace::LocalEstimate
+                                               : xr::FloorSpace::Auto;
         auto xrc = xr::Context::create(xo);
         if (!xrc) {
             err_ << xrc.message() << '\n';

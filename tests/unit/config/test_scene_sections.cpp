@@ -103,6 +103,7 @@ spectator_position = [0, 2, 4]
 [xr]
 runtime = "sim"
 calibrate_button = "menu"
+floor_space = "stage"
 )");
     ASSERT_TRUE(r.ok()) << messages(r);
     const auto& e = *r.experiment;
@@ -125,6 +126,7 @@ calibrate_button = "menu"
     EXPECT_FLOAT_EQ(e.scene.spectatorPosition.y, 2.0f);
     EXPECT_EQ(e.xr.runtime, "sim");
     EXPECT_EQ(e.xr.calibrateButton, "menu");
+    EXPECT_EQ(e.xr.floorSpace, "stage");
 }
 
 TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
@@ -140,4 +142,5 @@ TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
     expectError("[scene]\nmirror = { normal = [0, 0, 0] }\n", 22, "'normal' must not be zero");
     expectError("[xr]\ncalibrate_button = \"trigger\"\n", 22, "unknown calibrate_button");
     expectError("[xr]\nruntime = 3\n", 22, "'runtime' must be a string");
+    expectError("[xr]\nfloor_space = \"ceiling\"\n", 22, "unknown floor_space 'ceiling'");
 }

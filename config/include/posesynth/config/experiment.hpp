@@ -203,6 +203,10 @@ struct XrSpec {
     std::string calibrateButton = "both_primary";
     bool handTracking = true;
     bool trackers = true;
+    // The floor-level space binds and views are located in: "auto" (LOCAL_FLOOR, else STAGE, else
+    // LOCAL with a floor estimate), "local_floor", "stage" (the room's frame, e.g. to share it with
+    // recorded users) or "local".
+    std::string floorSpace = "auto";
 };
 
 struct Experiment {

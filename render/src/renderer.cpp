@@ -327,12 +327,14 @@ core::Result<uint32_t> Renderer::Impl::pipelinesFor(VkFormat colorFormat) {
     PipelineSet set;
     set.colorFormat = colorFormat;
     const auto fail = [&](const core::Status& s) -> core::Result<uint32_t> {
-        for (VkPipeline p : {set.avatar, set.floor, set.mirrorMark, set.mirrorSurface})
+        for (VkPipeline p : {set.avatar, set.avatarBlend, set.floor, set.mirrorMark, set.mirrorSurface})
             if (p) vkDestroyPipeline(device, p, nullptr);
         return s;
     };
     core::Status s = createPipeline(colorFormat, modules[0], modules[1], true, VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST,
                                     false, true, set.avatar);
+    if (s) s = createPipeline(colorFormat, modules[0], modules[1], true, VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST, true, true,
+                              set.avatarBlend);
     if (s) s = createPipeline(colorFormat, modules[2], modules[3], false, VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST, false, true,
                               set.floor);
     if (s) s = createPipeline(colorFormat, modules[4], modules[5], false, VK_PRIMITIVE_TOPOLOGY_TRIANGLE_STRIP, false,
@@ -490,7 +492,7 @@ Renderer::Impl::~Impl() {
         if (m.pool) vkDestroyDescriptorPool(device, m.pool, nullptr);
     }
     for (PipelineSet& p : pipelineSets)
-        for (VkPipeline pipeline : {p.avatar, p.floor, p.mirrorMark, p.mirrorSurface})
+        for (VkPipeline pipeline : {p.avatar, p.avatarBlend, p.floor, p.mirrorMark, p.mirrorSurface})
             if (pipeline) vkDestroyPipeline(device, pipeline, nullptr);
     for (Frame& f : frames) {
         destroyBuffer(f.data);
@@ -876,9 +878,36 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
     vkCmdSetCullMode(cmd, options.cullBackFaces ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE);
     vkCmdPushConstants(cmd, pipelineLayout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
                        sizeof(ViewPush), &viewPush);
+    drawInstances(cmd, false);
+
+    if (scene.floorGrid) {
+        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelines.floor);
+        vkCmdSetCullMode(cmd, VK_CULL_MODE_NONE);
+        vkCmdPushConstants(cmd, pipelineLayout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
+                           sizeof(ViewPush), &viewPush);
+        vkCmdDraw(cmd, 6, 1, 0, 0);
+    }
+
+    // Translucent avatars (ghosts) last, blended over everything opaque, without writing depth
+    // so that they do not hide one another. Both passes enter and leave with depth writes on.
+    bool anyTranslucent = false;
+    for (const GpuInstance& inst : instances) anyTranslucent |= inst.visible && inst.tint.a > 0.0f && inst.tint.a < 1.0f;
+    if (anyTranslucent) {
+        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelines.avatarBlend);
+        vkCmdSetCullMode(cmd, options.cullBackFaces ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE);
+        vkCmdSetDepthWriteEnable(cmd, VK_FALSE);
+        vkCmdPushConstants(cmd, pipelineLayout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
+                           sizeof(ViewPush), &viewPush);
+        drawInstances(cmd, true);
+        vkCmdSetDepthWriteEnable(cmd, VK_TRUE);
+    }
+}
+
+void Renderer::Impl::drawInstances(VkCommandBuffer cmd, bool translucent) {
     uint32_t boundModel = UINT32_MAX;
     for (const GpuInstance& inst : instances) {
         if (!inst.visible || inst.tint.a <= 0.0f) continue;
+        if ((inst.tint.a < 1.0f) != translucent) continue;
         const GpuModel& model = models[inst.model];
         if (inst.model != boundModel) {
             const VkDeviceSize offset = 0;
@@ -898,14 +927,6 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
                                sizeof(ViewPush), sizeof(DrawPush), &push);
             vkCmdDrawIndexed(cmd, draw.indexCount, 1, draw.firstIndex, draw.vertexOffset, 0);
         }
-    }
-
-    if (scene.floorGrid) {
-        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelines.floor);
-        vkCmdSetCullMode(cmd, VK_CULL_MODE_NONE);
-        vkCmdPushConstants(cmd, pipelineLayout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
-                           sizeof(ViewPush), &viewPush);
-        vkCmdDraw(cmd, 6, 1, 0, 0);
     }
 }
 

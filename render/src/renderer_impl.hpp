@@ -88,6 +88,7 @@ struct GpuInstance {
 struct PipelineSet {
     VkFormat colorFormat = VK_FORMAT_UNDEFINED;
     VkPipeline avatar = VK_NULL_HANDLE;
+    VkPipeline avatarBlend = VK_NULL_HANDLE;  // translucent instances (tint alpha < 1), after the opaque scene
     VkPipeline floor = VK_NULL_HANDLE;
     VkPipeline mirrorMark = VK_NULL_HANDLE;     // writes stencil only
     VkPipeline mirrorSurface = VK_NULL_HANDLE;  // blends the tint, resets depth to the mirror plane
@@ -193,6 +194,9 @@ struct Renderer::Impl {
     core::Status uploadTexture(const avatars::Texture& texture, Image& out);
     core::Status ensurePaletteCapacity(uint32_t matrices);
     core::Result<uint32_t> pipelinesFor(VkFormat colorFormat);
+    // Draws the visible instances that are opaque (tint alpha 1) or translucent (0 < alpha < 1)
+    // with the pipeline and view constants bound by the caller.
+    void drawInstances(VkCommandBuffer cmd, bool translucent);
     core::Status createPipeline(VkFormat colorFormat, VkShaderModule vert, VkShaderModule frag, bool meshInput,
                                 VkPrimitiveTopology topology, bool blend, bool writeColor, VkPipeline& out);
     // Depth/stencil (and with multisampling the multisampled colour image) of a target or window.

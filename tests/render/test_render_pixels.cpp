@@ -247,6 +247,33 @@ TEST_F(RenderPixels, TintMultipliesAndVisibilityHides) {
     EXPECT_EQ(visibleIn(snapshot(view), true), countB);
 }
 
+// A tint alpha below 1 draws a ghost: blended over what lies behind it, the image stays opaque.
+TEST_F(RenderPixels, TranslucentTintBlendsOverTheBackground) {
+    core::Pose pose = core::Pose::rest(humanoid());
+    const InstanceId a = addMannequin(pose);
+    const ViewParams view = camera({0.0f, 1.0f, 3.5f}, {0.0f, 1.0f, 0.0f});
+    const RgbaImage plain = snapshot(view);
+    const Mask mask = foreground(plain, background());
+    renderer->setTint(a, {1.0f, 1.0f, 1.0f, 0.5f});
+    const RgbaImage ghost = snapshot(view);
+    const glm::ivec3 bg = background();
+    size_t between = 0, compared = 0;
+    for (uint32_t y = 0; y < kHeight; ++y)
+        for (uint32_t x = 0; x < kWidth; ++x) {
+            EXPECT_EQ(ghost.pixel(x, y)[3], 255) << "the target stays opaque at " << x << "," << y;
+            if (!mask.at(x, y)) continue;
+            for (int c = 0; c < 3; ++c) {
+                const int p = plain.pixel(x, y)[c], g = ghost.pixel(x, y)[c];
+                if (std::abs(p - bg[c]) < 40) continue;
+                ++compared;
+                between += (g > std::min(p, bg[c]) + 5 && g < std::max(p, bg[c]) - 5) ? 1 : 0;
+            }
+        }
+    ASSERT_GT(compared, 300u);
+    EXPECT_GT(double(between) / double(compared), 0.95) << "ghost pixels lie between the avatar and the background";
+    EXPECT_EQ(renderer->context().validationErrors(), 0u);
+}
+
 // Base colour x texture, the 1x1 white default for a material without texture, two primitives.
 TEST_F(RenderPixels, BaseColourTimesTextureAndWhiteDefault) {
     avatars::AvatarModel model;

@@ -12,6 +12,7 @@ PACKAGES=(
   libbenchmark-dev
   assimp-testmodels   # CMU motion-capture clips: IK accuracy benchmark and BVH tests
   libopenxr-dev libopenxr-loader1 libopenxr-utils   # Khronos loader 1.0.20; hello_xr for tests
+  openxr-layer-corevalidation                       # OpenXR core validation layer, on in tests
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools
   glslang-tools glslang-dev   # shaders compiled at build time by glslangValidator
   libtinygltf-dev nlohmann-json3-dev libstb-dev

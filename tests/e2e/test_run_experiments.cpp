@@ -369,3 +369,47 @@ keys = [ { t = 0.0, a = false }, { t = 0.5, a = true } ]
     EXPECT_NEAR(eye, 1.70, 0.02) << r.output;
     EXPECT_NEAR(span, 1.60, 0.05) << r.output;
 }
+
+TEST(RunE2E, AnUnloadableAvatarModelFallsBackToTheMannequin) {
+    // A truncated .glb: the run says what is wrong with which file, draws the mannequin instead
+    // and completes.
+    const fs::path dir = freshDir("bad_model");
+    std::ofstream(dir / "broken.glb", std::ios::binary) << "glTF\x02\x00\x00\x00truncated";
+    std::ofstream(dir / "exp.toml") << R"(version = 1
+[poses]
+user = "humanoid"
+[[converters]]
+name = "motion"
+type = "keyframes"
+output = "user"
+keys = [ { t = 0.0, joints = { RightUpperArm = [0, 0, -60] } } ]
+[[avatars]]
+pose = "user"
+model = "broken.glb"
+)";
+    const RunResult r = run({"run", (dir / "exp.toml").string(), "--headless", "--frames", "11", "--capture",
+                             (dir / "frames").string(), "--capture-every", "10", "--summary", (dir / "summary.json").string()});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find((dir / "broken.glb").string()), std::string::npos) << "the message names the file\n" << r.output;
+    EXPECT_NE(r.output.find("falls back to the mannequin"), std::string::npos) << r.output;
+    auto img = render::readPng((dir / "frames" / "frame_000010_spectator.png").string());
+    ASSERT_TRUE(img) << img.message() << "\n" << r.output;
+    const Blob blue = findColour(img.value(), 0, int(img->width), isBlue);
+    EXPECT_GT(blue.count, 30) << "the mannequin's right arm (blue) is drawn";
+}
+
+TEST(RunE2E, RunsCleanUnderTheOpenXrAndVulkanValidationLayers) {
+    // The whole xr path (instance, actions, spaces, swapchains, frames, exit) under Khronos's
+    // OpenXR core validation layer and the Vulkan validation layer: no message from either.
+    bool haveLayer = false;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator("/usr/share/openxr/1/api_layers/explicit.d", ec))
+        haveLayer |= e.path().filename().string().find("core_validation") != std::string::npos;
+    if (!haveLayer) GTEST_SKIP() << "openxr-layer-corevalidation is not installed (scripts/setup.sh installs it)";
+    const fs::path dir = freshDir("validation");
+    const RunResult r = run(headlessArgs("tracked_mirror.toml", dir, 40, 20),
+                            {{"XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation"}});
+    expectCleanRun(r, dir, 40);
+    EXPECT_NE(r.output.find("Core Validation"), std::string::npos) << "the layer did not load\n" << r.output;
+    EXPECT_EQ(r.output.find("VALID_"), std::string::npos) << r.output;
+}

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <sstream>
 
@@ -19,6 +20,11 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr XrViewConfigurationType kViewConfig = XR_VIEW_CONFIGURATION_TYPE_PRIMARY_STEREO;
+bool coreValidationLayerEnabled() {
+    const char* layers = std::getenv("XR_ENABLE_API_LAYERS");
+    return layers && std::strstr(layers, "core_validation");
+}
+
 constexpr float kLocalFloorEstimate = 1.6f;  // LOCAL fallback: the floor is this far below the first head pose
 
 core::Transform toTransform(const XrPosef& p) {
@@ -243,6 +249,9 @@ struct Context::Impl {
                                      XR_EXT_HAND_TRACKING_EXTENSION_NAME, XR_EXT_LOCAL_FLOOR_EXTENSION_NAME}) {
             if (optional == std::string_view(XR_HTCX_VIVE_TRACKER_INTERACTION_EXTENSION_NAME) && !options.binds.trackers) continue;
             if (optional == std::string_view(XR_EXT_HAND_TRACKING_EXTENSION_NAME) && !options.binds.handJoints) continue;
+            // The 1.0.20 core validation layer (Debian's) predates XR_EXT_local_floor and rejects
+            // its reference-space enum as invalid; with that layer on, STAGE serves as the floor.
+            if (optional == std::string_view(XR_EXT_LOCAL_FLOOR_EXTENSION_NAME) && coreValidationLayerEnabled()) continue;
             if (offered(optional)) extensions.emplace_back(optional);
         }
         hasEnable2 = hasExtension(XR_KHR_VULKAN_ENABLE2_EXTENSION_NAME);

@@ -38,11 +38,13 @@ if(TARGET posesynth_xr_sim)
   # builds: an ASan-built runtime cannot be loaded into the uninstrumented hello_xr.
   find_program(POSESYNTH_HELLO_XR hello_xr)
   if(POSESYNTH_HELLO_XR AND NOT POSESYNTH_SANITIZE)
+    add_executable(posesynth_png_not_blank png_not_blank.cpp)
+    target_link_libraries(posesynth_png_not_blank PRIVATE posesynth::render posesynth_warnings)
     foreach(_graphics Vulkan2 Vulkan)
       string(TOLOWER ${_graphics} _name)
       add_test(NAME xr_sim_hello_xr_${_name}
                COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hello_xr.sh ${POSESYNTH_HELLO_XR} ${POSESYNTH_SIM_MANIFEST}
-                       ${CMAKE_CURRENT_BINARY_DIR}/hello_xr_${_name} ${_graphics})
+                       ${CMAKE_CURRENT_BINARY_DIR}/hello_xr_${_name} ${_graphics} $<TARGET_FILE:posesynth_png_not_blank>)
       set_tests_properties(xr_sim_hello_xr_${_name} PROPERTIES LABELS "xr;gpu" TIMEOUT 150)
     endforeach()
   endif()

@@ -17,6 +17,25 @@ namespace {
 constexpr float kPi = std::numbers::pi_v<float>;
 // How far below its estimate the pelvis may drop so that the legs reach planted feet.
 constexpr float kMaxPelvisDrop = 0.03f;
+// A pelvis more than this above its standing height stands on something raised.
+constexpr float kRaisedFloorMargin = 0.05f;
+// Below this fraction of the standing hips-to-ankle height the user sits rather than squats; the
+// feet move forward by kSitForward times the shortfall.
+constexpr float kSquatFraction = 0.4f;
+constexpr float kSitForward = 0.9f;
+// Spine lean from the head's tilt (up-vector components, sideways and forward) and from the
+// crouch depth (per metre of head drop, growing up to kCrouchLeanFull of drop, gone by kCrouchLeanGone).
+constexpr float kTiltSideways = 1.0f;
+constexpr float kTiltForward = 0.6f;
+constexpr float kCrouchLean = 1.0f;
+constexpr float kCrouchLeanFull = 0.4f;
+constexpr float kCrouchLeanGone = 0.7f;
+// Pelvis yaw from the line between the hands: weight, hand separation for full confidence (m), bound.
+constexpr float kHandYawWeight = 0.85f;
+constexpr float kHandYawSeparation = 0.3f;
+constexpr float kHandYawMaxDegrees = 75.0f;
+// Lowest estimated pelvis, as a fraction of the standing hips height (sitting on the floor).
+constexpr float kMinPelvisFraction = 0.12f;
 
 // The shortest rotation taking unit vector u to unit vector v.
 Quat rotationBetween(const Vec3& u, const Vec3& v) {
@@ -134,6 +153,13 @@ core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings&
         footSide_[s].y = 0.0f;
     }
     ankleHeight_ = world_[foot_[0]].position.y;
+    // Standing upright: the rest pose with the legs straight down (a rest pose that splays the
+    // legs stands lower than its user does).
+    float lift = 0.0f;
+    for (int s = 0; s < 2; ++s)
+        lift = std::max(lift, legLength_[s] - (world_[upperLeg_[s]].position.y - world_[foot_[s]].position.y));
+    standingHipsHeight_ = hipsHeight_ + lift;
+    standingHeadHeight_ = world_[head_].position.y + lift;
     if (!(eyeHeight_ > 0.1f) || !(armLength_[0] > 1e-3f) || !(legLength_[0] > 1e-3f))
         return core::Status::error("ik: layout '" + l.name() + "' has degenerate proportions (zero-length limbs or no height)");
     reset();
@@ -210,7 +236,13 @@ void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Ve
         // Step to where the pelvis will be half a step from now, so a walking body does not leave
         // its feet behind.
         desired[s] = hips.position + heading * footSide_[s] + hipsVelocity_ * (0.5f * settings_.stepSeconds);
-        desired[s].y = ankleHeight_;
+        // The floor under the user: the real floor, unless the pelvis is higher than a standing
+        // body's (standing on a step or a box), then below the pelvis at standing leg extension.
+        const float standingDrop = standingHipsHeight_ - ankleHeight_;
+        desired[s].y = ankleHeight_ + std::max(0.0f, hips.position.y - standingHipsHeight_ - kRaisedFloorMargin);
+        // A pelvis too low for a squat is sitting: the feet go forward, the knees up.
+        const float low = kSquatFraction * standingDrop - (hips.position.y - desired[s].y);
+        if (low > 0.0f) desired[s] += heading * Vec3{0.0f, 0.0f, kSitForward * low};
         if (!foot.initialised) {
             foot.planted = desired[s];
             foot.plantedRotation = heading;
@@ -339,16 +371,42 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         hipsTarget = scaled(waist) * core::inverse(settings_.offsets.waist);
         yaw = yawOf(hipsTarget.rotation);
     } else {
-        yaw = yawOf(headTarget.rotation);
-        const Quat heading = yawRotation(yaw);
-        // Looking down usually means bending over: the spine leans forward by half the head's
-        // pitch (at most 60 degrees), which puts the pelvis behind the head instead of below it.
-        const Vec3 forward = headTarget.rotation * Vec3{0, 0, 1};
-        const float pitchDown = std::asin(std::clamp(-forward.y, -1.0f, 1.0f));
-        const float lean = std::clamp(0.5f * pitchDown, 0.0f, glm::radians(60.0f));
-        hipsTarget.position = headTarget.position + heading * (core::quatFromAxisAngle({1, 0, 0}, lean) * headToHipsRest_);
-        hipsTarget.position.y = std::max(hipsTarget.position.y, 0.35f * hipsHeight_);
-        hipsTarget.rotation = heading;
+        const float headYaw = yawOf(headTarget.rotation);
+        const Quat heading = yawRotation(headYaw);
+        // The spine leans the way the head tilts: looking down or tilting the head sideways usually
+        // means bending over (with the head turned, the bend shows as a roll). The spine direction
+        // (head to pelvis, reversed) is vertical plus the head's up-vector tilt, weighted, plus a
+        // forward lean while crouching (the hips go back as the knees bend), which fades out
+        // again when the head is so low that the user kneels or sits.
+        const Vec3 up = glm::conjugate(heading) * (headTarget.rotation * Vec3{0, 1, 0});
+        const float drop = std::max(0.0f, standingHeadHeight_ - headTarget.position.y);
+        const float crouch = drop < kCrouchLeanFull
+                                 ? drop
+                                 : std::max(0.0f, kCrouchLeanFull * (1.0f - (drop - kCrouchLeanFull) /
+                                                                           (kCrouchLeanGone - kCrouchLeanFull)));
+        const Vec3 spineUp = glm::normalize(Vec3{kTiltSideways * up.x, 1.0f, kTiltForward * up.z + kCrouchLean * crouch});
+        hipsTarget.position = headTarget.position + heading * (rotationBetween(Vec3{0, 1, 0}, spineUp) * headToHipsRest_);
+        hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
+        // The torso (and with it the pelvis) faces square to the line between the hands more often
+        // than where the head looks: turned to the side while looking ahead, a boxer's guard, a
+        // body bent over with the head turned. The hand line's yaw relative to the head, weighted
+        // by how far apart the hands are sideways and bounded, turns the pelvis.
+        yaw = headYaw;
+        Transform grips[2];
+        float gripFallback[2] = {1.0f, 1.0f};
+        if (available(BindPoint::LeftHand, grips[0], gripFallback[0]) && available(BindPoint::RightHand, grips[1], gripFallback[1]) &&
+            gripFallback[0] < 1.0f && gripFallback[1] < 1.0f) {
+            const Vec3 l = (scaled(grips[0]) * core::inverse(settings_.offsets.leftHand)).position;
+            const Vec3 r = (scaled(grips[1]) * core::inverse(settings_.offsets.rightHand)).position;
+            const Vec3 across = glm::conjugate(heading) * (l - r);  // head frame: +X when square
+            const float separation = std::sqrt(across.x * across.x + across.z * across.z);
+            if (separation > 1e-3f) {
+                const float turn = std::atan2(-across.z, across.x);
+                const float confidence = std::min(1.0f, separation / kHandYawSeparation) * (1.0f - gripFallback[0]) * (1.0f - gripFallback[1]);
+                yaw = headYaw + std::clamp(kHandYawWeight * confidence * turn, -glm::radians(kHandYawMaxDegrees), glm::radians(kHandYawMaxDegrees));
+            }
+        }
+        hipsTarget.rotation = yawRotation(yaw);
     }
     const Quat heading = yawRotation(yaw);
     const float estimatedHipsY = hipsTarget.position.y;

@@ -5,13 +5,16 @@
 // calibrated to a person's or an avatar's proportions). Steps, all in the world (floor) frame:
 //  1. bone targets = device pose * inverse(bone-to-device offset) (DeviceOffsets);
 //  2. pelvis from the waist tracker, else estimated below the head (the rest spine length,
-//     leaning with the head, lowered when the head drops below standing height: crouching);
+//     leaning the way the head tilts and forward while crouching, lowered when the head drops
+//     below standing height), facing square to the line between the hands (bounded);
 //  3. the spine bend spread evenly over Spine, Chest, UpperChest, then Neck and Head to the HMD;
 //  4. arms: shoulder lift when reaching beyond 90 % of the arm, analytic two-bone IK with the
 //     elbow on the side of a natural pole (down, back and out; or the elbow tracker), hand
 //     orientation from the controller;
 //  5. legs: two-bone IK to the foot trackers with the knee toward the foot's forward direction, or
-//     procedural feet that stay planted and step when the pelvis moves or turns away from them;
+//     procedural feet that stay planted and step when the pelvis moves or turns away from them
+//     (onto a raised floor when the pelvis is above standing height; forward when it is too low
+//     to squat: sitting);
 //  6. fingers from tracked hand joints (XR_EXT_hand_tracking: each finger joint aimed along the
 //     tracked bone), else from trigger (index) and grip (middle, ring, little) curl.
 // Elbows and knees bend only the anatomical way (the target distance is clamped to the reachable
@@ -97,6 +100,8 @@ private:
     float eyeHeight_ = 1.6f;   // avatar's standing HMD height
     float gripSpan_ = 1.6f;    // avatar's T-pose grip distance
     float hipsHeight_ = 0.95f;
+    float standingHipsHeight_ = 0.95f;  // Hips and Head heights standing upright, legs straight
+    float standingHeadHeight_ = 1.54f;
     core::Vec3 headToHipsRest_{0.0f};  // world rest vector from the Head joint to the Hips
     float armLength_[2]{};
     float legLength_[2]{};

@@ -1,5 +1,7 @@
 #include "scene_sections.hpp"
 
+#include "posesynth/core/rig.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -257,7 +259,7 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
         return;
     }
     Fields f(table, "[xr]", d);
-    f.known({"runtime", "calibrate_button", "hand_tracking", "trackers", "floor_space"});
+    f.known({"runtime", "calibrate_button", "hand_tracking", "trackers", "floor_space", "tracker_binds"});
     out.runtime = f.string("runtime", "");
     static const std::vector<std::string> buttons{"both_primary", "menu", "both_triggers", "none"};
     out.calibrateButton = f.string("calibrate_button", out.calibrateButton);
@@ -268,6 +270,23 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
     out.floorSpace = f.string("floor_space", out.floorSpace);
     if (std::find(spaces.begin(), spaces.end(), out.floorSpace) == spaces.end())
         d.error(f["floor_space"].location(), "[xr]: unknown floor_space '" + out.floorSpace + "'", "choices: " + quoted(spaces));
+    const Node binds = f["tracker_binds"];
+    if (binds.exists()) {
+        out.trackerBindsWhere = binds.location();
+        if (!binds.isTable()) {
+            d.error(binds.location(), "[xr]: 'tracker_binds' must be a table", "tracker_binds = { waist = \"Waist\", chest = \"none\" }");
+        } else {
+            for (const std::string& role : binds.keys()) {
+                const auto bind = binds[role].asString();
+                if (!bind || (*bind != "none" && !core::bindFromName(*bind))) {
+                    d.error(binds[role].location(), "[xr] tracker_binds." + role + ": not a bind point name",
+                            "e.g. \"Waist\", \"Chest\", \"Left Foot\", \"Right Knee\", or \"none\"");
+                    continue;
+                }
+                out.trackerBinds[role] = *bind;
+            }
+        }
+    }
     out.handTracking = f.boolean("hand_tracking", out.handTracking);
     out.trackers = f.boolean("trackers", out.trackers);
 }

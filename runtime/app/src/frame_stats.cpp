@@ -96,6 +96,9 @@ void printSummary(const FrameStats& stats, std::ostream& out) {
         << (stats.exitReason.empty() ? "?" : stats.exitReason) << '\n';
     if (stats.startupToFirstFrameMs >= 0.0)
         out << "startup to first frame: " << std::fixed << std::setprecision(1) << stats.startupToFirstFrameMs << " ms\n";
+    bool any = false;
+    for (size_t i = 0; i < kStageCount; ++i) any |= stats.summary(static_cast<Stage>(i)).samples > 0;
+    if (!any) return;
     out << "stage            median ms    p99 ms\n";
     for (size_t i = 0; i < kStageCount; ++i) {
         const StageSummary s = stats.summary(static_cast<Stage>(i));

@@ -219,6 +219,20 @@ private:
                         : space == "stage"     ? xr::FloorSpace::Stage
                         : space == "local"     ? xr::FloorSpace::LocalEstimate
                                                : xr::FloorSpace::Auto;
+        for (const auto& [roleName, bindName] : experiment_->xr.trackerBinds) {
+            const auto role = xr::trackerRoleFromName(roleName);
+            if (!role) {
+                std::string roles;
+                for (size_t r = 0; r < xr::kTrackerRoleCount; ++r)
+                    roles += std::string(r ? ", " : "") + std::string(xr::trackerRoleName(static_cast<xr::TrackerRole>(r)));
+                err_ << experiment_->xr.trackerBindsWhere.file << ":" << experiment_->xr.trackerBindsWhere.line
+                     << ": error: [xr] tracker_binds: unknown tracker role '" << roleName << "'\n  hint: roles: " << roles << '\n';
+                stats_.exitReason = "error: experiment file";
+                return kExitFailure;
+            }
+            xo.binds.trackerBinds[static_cast<size_t>(*role)] =
+                bindName == "none" ? core::BindPoint::Invalid : *core::bindFromName(bindName);
+        }
         auto xrc = xr::Context::create(xo);
         if (!xrc) {
             err_ << xrc.message() << '\n';

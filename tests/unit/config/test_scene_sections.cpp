@@ -104,6 +104,7 @@ spectator_position = [0, 2, 4]
 runtime = "sim"
 calibrate_button = "menu"
 floor_space = "stage"
+tracker_binds = { waist = "Chest", left_foot = "none" }
 )");
     ASSERT_TRUE(r.ok()) << messages(r);
     const auto& e = *r.experiment;
@@ -127,6 +128,8 @@ floor_space = "stage"
     EXPECT_EQ(e.xr.runtime, "sim");
     EXPECT_EQ(e.xr.calibrateButton, "menu");
     EXPECT_EQ(e.xr.floorSpace, "stage");
+    EXPECT_EQ(e.xr.trackerBinds.at("waist"), "Chest");
+    EXPECT_EQ(e.xr.trackerBinds.at("left_foot"), "none");
 }
 
 TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
@@ -143,4 +146,5 @@ TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
     expectError("[xr]\ncalibrate_button = \"trigger\"\n", 22, "unknown calibrate_button");
     expectError("[xr]\nruntime = 3\n", 22, "'runtime' must be a string");
     expectError("[xr]\nfloor_space = \"ceiling\"\n", 22, "unknown floor_space 'ceiling'");
+    expectError("[xr]\ntracker_binds = { waist = \"Belly\" }\n", 22, "tracker_binds.waist: not a bind point name");
 }

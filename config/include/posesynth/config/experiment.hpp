@@ -207,6 +207,10 @@ struct XrSpec {
     // LOCAL with a floor estimate), "local_floor", "stage" (the room's frame, e.g. to share it with
     // recorded users) or "local".
     std::string floorSpace = "auto";
+    // Vive-tracker role -> bind point ("waist" -> "Waist" by default), or "none" to leave a role
+    // unbound. Role names are checked when the run starts (xr::trackerRoleFromName).
+    std::map<std::string, std::string> trackerBinds;
+    SourceLocation trackerBindsWhere;
 };
 
 struct Experiment {

@@ -22,14 +22,18 @@ constexpr float kRaisedFloorMargin = 0.05f;
 // Below this fraction of the standing hips-to-ankle height the user sits rather than squats; the
 // feet move forward by kSitForward times the shortfall.
 constexpr float kSquatFraction = 0.4f;
-constexpr float kSitForward = 0.9f;
+constexpr float kSitForward = 2.0f;
 // Spine lean from the head's tilt (up-vector components, sideways and forward) and from the
-// crouch depth (per metre of head drop, growing up to kCrouchLeanFull of drop, gone by kCrouchLeanGone).
+// crouch depth (per metre of head drop, growing up to kCrouchLeanFull of drop, gone by kCrouchLeanGone;
+// reclining beyond).
 constexpr float kTiltSideways = 1.0f;
 constexpr float kTiltForward = 0.6f;
 constexpr float kCrouchLean = 1.0f;
 constexpr float kCrouchLeanFull = 0.4f;
 constexpr float kCrouchLeanGone = 0.7f;
+// Lower still the user sits on the floor, legs in front, and the spine reclines (at most this much,
+// in the same units as kCrouchLean * drop).
+constexpr float kSitLeanBack = 0.4f;
 // Pelvis yaw from the line between the hands: weight, hand separation for full confidence (m), bound.
 constexpr float kHandYawWeight = 0.85f;
 constexpr float kHandYawSeparation = 0.3f;
@@ -373,20 +377,6 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     } else {
         const float headYaw = yawOf(headTarget.rotation);
         const Quat heading = yawRotation(headYaw);
-        // The spine leans the way the head tilts: looking down or tilting the head sideways usually
-        // means bending over (with the head turned, the bend shows as a roll). The spine direction
-        // (head to pelvis, reversed) is vertical plus the head's up-vector tilt, weighted, plus a
-        // forward lean while crouching (the hips go back as the knees bend), which fades out
-        // again when the head is so low that the user kneels or sits.
-        const Vec3 up = glm::conjugate(heading) * (headTarget.rotation * Vec3{0, 1, 0});
-        const float drop = std::max(0.0f, standingHeadHeight_ - headTarget.position.y);
-        const float crouch = drop < kCrouchLeanFull
-                                 ? drop
-                                 : std::max(0.0f, kCrouchLeanFull * (1.0f - (drop - kCrouchLeanFull) /
-                                                                           (kCrouchLeanGone - kCrouchLeanFull)));
-        const Vec3 spineUp = glm::normalize(Vec3{kTiltSideways * up.x, 1.0f, kTiltForward * up.z + kCrouchLean * crouch});
-        hipsTarget.position = headTarget.position + heading * (rotationBetween(Vec3{0, 1, 0}, spineUp) * headToHipsRest_);
-        hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
         // The torso (and with it the pelvis) faces square to the line between the hands more often
         // than where the head looks: turned to the side while looking ahead, a boxer's guard, a
         // body bent over with the head turned. The hand line's yaw relative to the head, weighted
@@ -406,6 +396,22 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
                 yaw = headYaw + std::clamp(kHandYawWeight * confidence * turn, -glm::radians(kHandYawMaxDegrees), glm::radians(kHandYawMaxDegrees));
             }
         }
+        // The spine leans the way the head tilts: looking down or tilting the head sideways usually
+        // means bending over (with the head turned, the bend shows as a roll). The spine direction
+        // (head to pelvis, reversed) is vertical plus the head's up-vector tilt, weighted, plus a
+        // forward lean while crouching (the hips go back as the knees bend), which fades out
+        // again when the head is so low that the user kneels or sits.
+        const Vec3 up = glm::conjugate(heading) * (headTarget.rotation * Vec3{0, 1, 0});
+        const float drop = std::max(0.0f, standingHeadHeight_ - headTarget.position.y);
+        const float crouch = drop < kCrouchLeanFull
+                                 ? drop
+                                 : std::max(-kSitLeanBack, kCrouchLeanFull * (1.0f - (drop - kCrouchLeanFull) /
+                                                                                   (kCrouchLeanGone - kCrouchLeanFull)));
+        // The crouch lean is forward for the torso, which may face away from the head.
+        const Vec3 crouchLean = yawRotation(yaw - headYaw) * Vec3{0.0f, 0.0f, kCrouchLean * crouch};
+        const Vec3 spineUp = glm::normalize(Vec3{kTiltSideways * up.x, 1.0f, kTiltForward * up.z} + crouchLean);
+        hipsTarget.position = headTarget.position + heading * (rotationBetween(Vec3{0, 1, 0}, spineUp) * headToHipsRest_);
+        hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
         hipsTarget.rotation = yawRotation(yaw);
     }
     const Quat heading = yawRotation(yaw);

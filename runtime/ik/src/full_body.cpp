@@ -15,8 +15,10 @@ using core::Vec3;
 namespace {
 
 constexpr float kPi = std::numbers::pi_v<float>;
-// How far below its estimate the pelvis may drop so that the legs reach planted feet.
+// How far below its estimate the pelvis may drop so that the legs reach tracked feet, and
+// procedural (planted) ones: those step instead.
 constexpr float kMaxPelvisDrop = 0.03f;
+constexpr float kMaxPelvisDropProcedural = 0.005f;
 // A pelvis more than this above its standing height stands on something raised.
 constexpr float kRaisedFloorMargin = 0.05f;
 // Below this fraction of the standing hips-to-ankle height the user sits rather than squats; the
@@ -259,11 +261,11 @@ void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Ve
         }
         if (foot.stepStart >= 0.0) continue;
         Vec3 offset = desired[s] - foot.planted;
-        offset.y = 0.0f;
+        // A floor change (a step up or down) counts like a horizontal offset.
         const float turned = std::abs(wrapAngle(yawOf(foot.plantedRotation) - yaw));
         // A foot the leg cannot reach even with the pelvis lowered as far as solve() allows
-        // (kMaxPelvisDrop) must step whatever the thresholds say.
-        const Vec3 hip = hips.position + hips.rotation * layout_->restOffset(upperLeg_[s]) - Vec3{0, kMaxPelvisDrop, 0};
+        // (kMaxPelvisDropProcedural) must step whatever the thresholds say.
+        const Vec3 hip = hips.position + hips.rotation * layout_->restOffset(upperLeg_[s]) - Vec3{0, kMaxPelvisDropProcedural, 0};
         const float stretch = glm::length(hip - foot.planted) / (0.999f * legLength_[s]);
         need[s] = std::max({glm::length(offset) / settings_.stepDistance,
                             turned / glm::radians(settings_.stepAngleDegrees), stretch});
@@ -453,8 +455,9 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
             if (d.x * d.x + d.y * d.y + d.z * d.z > reach * reach && horizontal2 < reach * reach)
                 hipsTarget.position.y -= d.y - std::sqrt(reach * reach - horizontal2);
         }
-        // Bounded: an unreachable foot steps (placeFeet) rather than dragging the body down.
-        hipsTarget.position.y = std::max(hipsTarget.position.y, estimatedHipsY - kMaxPelvisDrop);
+        // Bounded: an unreachable procedural foot steps (placeFeet) rather than dragging the body
+        // down (the estimate is more often too low than too high); a tracked one may pull more.
+        hipsTarget.position.y = std::max(hipsTarget.position.y, estimatedHipsY - (haveFeet ? kMaxPelvisDrop : kMaxPelvisDropProcedural));
     }
     out.anchorPosition = Vec3{hipsTarget.position.x, 0.0f, hipsTarget.position.z};
     out.anchorRotation = heading;

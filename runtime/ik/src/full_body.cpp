@@ -30,7 +30,7 @@ constexpr float kSitForward = 2.0f;
 // reclining beyond).
 constexpr float kTiltSideways = 1.0f;
 constexpr float kTiltForward = 0.6f;
-constexpr float kCrouchLean = 1.0f;
+constexpr float kCrouchLean = 1.5f;
 constexpr float kCrouchLeanFull = 0.4f;
 constexpr float kCrouchLeanGone = 0.7f;
 // Lower still the user sits on the floor, legs in front, and the spine reclines (at most this much,

@@ -275,6 +275,51 @@ TEST(FullBodyIk, LostHandHoldsThenBlendsToTheSide) {
     EXPECT_TRUE(finite(f.pose));
 }
 
+TEST(FullBodyIk, ThreePointPelvisFacesTheLineBetweenTheHands) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    // Hands in front of the chest, their line turned 40 degrees to the left of where the head looks
+    // (the left hand back, the right forward): the pelvis turns the same way, by less or as much.
+    const Quat turn = core::quatFromAxisAngle({0, 1, 0}, glm::radians(40.0f));
+    const Vec3 centre{0.0f, 1.2f, 0.25f};
+    rig.set(BindPoint::LeftHand, Transform{centre + turn * Vec3{0.25f, 0, 0}, core::kIdentityQuat} * f.settings.offsets.leftHand);
+    rig.set(BindPoint::RightHand, Transform{centre + turn * Vec3{-0.25f, 0, 0}, core::kIdentityQuat} * f.settings.offsets.rightHand);
+    f.solve(rig, 0.0);
+    ASSERT_TRUE(finite(f.pose));
+    const Vec3 forward = f.world[f.j("Hips")].rotation * Vec3{0, 0, 1};
+    const float yaw = glm::degrees(std::atan2(forward.x, forward.z));
+    EXPECT_GT(yaw, 20.0f);
+    EXPECT_LE(yaw, 40.5f);
+    // The head still looks ahead.
+    EXPECT_LT(core::angleBetween(f.world[f.j("Head")].rotation, f.rest[f.j("Head")].rotation), 1e-3f);
+}
+
+TEST(FullBodyIk, ProceduralFeetStepOntoARaisedFloorAndForwardWhenSitting) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    const Transform standingHead = rig[BindPoint::Head].pose;
+    f.solve(rig, 0.0);
+    // Standing on a 40 cm box: the head 40 cm higher for a second; the feet step up under the body.
+    Transform head = standingHead;
+    head.position.y += 0.4f;
+    rig.set(BindPoint::Head, head);
+    for (int frame = 1; frame <= 90; ++frame) f.solve(rig, frame / 90.0);
+    ASSERT_TRUE(finite(f.pose));
+    for (const char* foot : {"LeftFoot", "RightFoot"}) EXPECT_GT(f.world[f.j(foot)].position.y, 0.08f + 0.25f) << foot;
+    // Sitting on the floor: the head at 65 cm; the pelvis near the floor, the feet in front of it.
+    head = standingHead;
+    head.position.y = 0.65f;
+    rig.set(BindPoint::Head, head);
+    for (int frame = 91; frame <= 180; ++frame) f.solve(rig, frame / 90.0);
+    ASSERT_TRUE(finite(f.pose));
+    const Vec3 hips = f.world[f.j("Hips")].position;
+    EXPECT_LT(hips.y, 0.35f);
+    for (const char* foot : {"LeftFoot", "RightFoot"}) {
+        EXPECT_NEAR(f.world[f.j(foot)].position.y, 0.08f, 0.01f) << foot;
+        EXPECT_GT(f.world[f.j(foot)].position.z, hips.z + 0.2f) << foot;
+    }
+}
+
 TEST(FullBodyIk, FootTrackersPlaceTheFeet) {
     Fixture f;
     core::Rig rig = f.standing();

@@ -164,6 +164,7 @@ core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings&
     float lift = 0.0f;
     for (int s = 0; s < 2; ++s)
         lift = std::max(lift, legLength_[s] - (world_[upperLeg_[s]].position.y - world_[foot_[s]].position.y));
+    lift = std::min(lift, 0.1f * legLength_[0]);  // a rest pose that bends the legs much: trust it more
     standingHipsHeight_ = hipsHeight_ + lift;
     standingHeadHeight_ = world_[head_].position.y + lift;
     if (!(eyeHeight_ > 0.1f) || !(armLength_[0] > 1e-3f) || !(legLength_[0] > 1e-3f))
@@ -394,7 +395,11 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
             const float separation = std::sqrt(across.x * across.x + across.z * across.z);
             if (separation > 1e-3f) {
                 const float turn = std::atan2(-across.z, across.x);
-                const float confidence = std::min(1.0f, separation / kHandYawSeparation) * (1.0f - gripFallback[0]) * (1.0f - gripFallback[1]);
+                // Crossed hands (the left one right of the right one) say nothing about the torso:
+                // the confidence fades from a 90 to a 135 degree turn.
+                const float crossed = std::clamp((std::abs(turn) - 0.5f * kPi) / (0.25f * kPi), 0.0f, 1.0f);
+                const float confidence = std::min(1.0f, separation / kHandYawSeparation) * (1.0f - crossed) *
+                                         (1.0f - gripFallback[0]) * (1.0f - gripFallback[1]);
                 yaw = headYaw + std::clamp(kHandYawWeight * confidence * turn, -glm::radians(kHandYawMaxDegrees), glm::radians(kHandYawMaxDegrees));
             }
         }

@@ -292,6 +292,13 @@ TEST(FullBodyIk, ThreePointPelvisFacesTheLineBetweenTheHands) {
     EXPECT_LE(yaw, 40.5f);
     // The head still looks ahead.
     EXPECT_LT(core::angleBetween(f.world[f.j("Head")].rotation, f.rest[f.j("Head")].rotation), 1e-3f);
+    // Crossed arms (the left hand on the right): no turn.
+    rig.set(BindPoint::LeftHand, Transform{centre + Vec3{-0.2f, 0, 0}, core::kIdentityQuat} * f.settings.offsets.leftHand);
+    rig.set(BindPoint::RightHand, Transform{centre + Vec3{0.2f, 0, 0.02f}, core::kIdentityQuat} * f.settings.offsets.rightHand);
+    f.solve(rig, 1.0);
+    ASSERT_TRUE(finite(f.pose));
+    const Vec3 crossed = f.world[f.j("Hips")].rotation * Vec3{0, 0, 1};
+    EXPECT_LT(std::abs(glm::degrees(std::atan2(crossed.x, crossed.z))), 1.0f);
 }
 
 TEST(FullBodyIk, ProceduralFeetStepOntoARaisedFloorAndForwardWhenSitting) {

@@ -42,12 +42,6 @@ namespace {
 
 constexpr int kCurrentVersion = 1;
 
-std::string quotedList(const std::vector<std::string>& items) {
-    std::string out;
-    for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
-    return out;
-}
-
 class Loader {
 public:
     Loader(std::shared_ptr<const std::string> file, Node root) : file_(std::move(file)), root_(std::move(root)) {}

@@ -8,13 +8,14 @@
 
 namespace posesynth::config {
 
-namespace {
-
-std::string quoted(const std::vector<std::string>& items) {
+std::string quotedList(const std::vector<std::string>& items) {
     std::string out;
     for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
     return out;
 }
+
+namespace {
+
 
 // Typed field access on one table, reporting wrong types at the field and unknown fields.
 class Fields {
@@ -24,7 +25,7 @@ public:
     void known(std::vector<std::string> names) {
         for (const std::string& key : table_.keys())
             if (std::find(names.begin(), names.end(), key) == names.end())
-                d_.error(table_.keyLocation(key), who_ + ": unknown field '" + key + "'", "fields: " + quoted(names));
+                d_.error(table_.keyLocation(key), who_ + ": unknown field '" + key + "'", "fields: " + quotedList(names));
     }
     std::string string(std::string_view key, std::string fallback) {
         const Node n = table_[key];
@@ -123,7 +124,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
         if (a.pose.empty()) {
             d.error(table.location(), who + " names no Pose", "pose = \"fused\"");
         } else if (std::find(poses.begin(), poses.end(), a.pose) == poses.end()) {
-            d.error(f["pose"].location(), who + ": Pose '" + a.pose + "' is not declared", "declared Poses: " + quoted(poses));
+            d.error(f["pose"].location(), who + ": Pose '" + a.pose + "' is not declared", "declared Poses: " + quotedList(poses));
         }
         a.model = f.string("model", "mannequin");
         if (a.model != "mannequin") {
@@ -161,7 +162,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         for (const std::string& name : users.keys())
             if (std::find(rigs.begin(), rigs.end(), name) == rigs.end())
                 d.error(users.keyLocation(name), "user '" + name + "' is not read by any converter",
-                        rigs.empty() ? "add an ik converter with user = \"" + name + "\"" : "users of the converters: " + quoted(rigs));
+                        rigs.empty() ? "add an ik converter with user = \"" + name + "\"" : "users of the converters: " + quotedList(rigs));
     bool headsetTaken = false;
     for (size_t i = 0; i < rigs.size(); ++i) {
         UserSpec u;
@@ -265,11 +266,11 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
     out.calibrateButton = f.string("calibrate_button", out.calibrateButton);
     if (std::find(buttons.begin(), buttons.end(), out.calibrateButton) == buttons.end())
         d.error(f["calibrate_button"].location(), "[xr]: unknown calibrate_button '" + out.calibrateButton + "'",
-                "choices: " + quoted(buttons));
+                "choices: " + quotedList(buttons));
     static const std::vector<std::string> spaces{"auto", "local_floor", "stage", "local"};
     out.floorSpace = f.string("floor_space", out.floorSpace);
     if (std::find(spaces.begin(), spaces.end(), out.floorSpace) == spaces.end())
-        d.error(f["floor_space"].location(), "[xr]: unknown floor_space '" + out.floorSpace + "'", "choices: " + quoted(spaces));
+        d.error(f["floor_space"].location(), "[xr]: unknown floor_space '" + out.floorSpace + "'", "choices: " + quotedList(spaces));
     const Node binds = f["tracker_binds"];
     if (binds.exists()) {
         out.trackerBindsWhere = binds.location();

@@ -5,6 +5,9 @@
 
 namespace posesynth::config {
 
+// "a", "b", "c": the list of valid names in hints.
+std::string quotedList(const std::vector<std::string>& items);
+
 struct SceneSections {
     std::vector<AvatarSpec> avatars;
     std::vector<UserSpec> users;  // in the order of `rigNames`

@@ -10,5 +10,9 @@ cd "$root"
 bash scripts/setup.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build build -j"${JOBS:-2}" --target posesynth posesynth_xr_sim
-./build/bin/posesynth run config/experiments/coembodiment_weighted.toml --headless --seconds 5 \
+length=(--seconds 5)
+for arg in "$@"; do
+  case "$arg" in --seconds|--seconds=*|--frames|--frames=*) length=() ;; esac
+done
+./build/bin/posesynth run config/experiments/coembodiment_weighted.toml --headless "${length[@]}" \
   --capture out/frames --summary out/summary.json --record out/poses.csv "$@"

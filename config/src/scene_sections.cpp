@@ -102,7 +102,12 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
                  const std::vector<std::string>& terminal, Diagnostics& d, std::vector<AvatarSpec>& out) {
     const Node list = root["avatars"];
     if (!list.exists()) {
-        for (const std::string& pose : terminal) out.push_back(AvatarSpec{pose, "mannequin", {}, {1, 1, 1, 1}, true, {}, {file, 0, 0}});
+        for (const std::string& pose : terminal) {
+            AvatarSpec a;
+            a.pose = pose;
+            a.where = {file, 0, 0};
+            out.push_back(std::move(a));
+        }
         return;
     }
     if (!list.isArray()) {
@@ -117,7 +122,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
             continue;
         }
         Fields f(table, who, d);
-        f.known({"pose", "model", "tint", "visible", "bone_map"});
+        f.known({"pose", "model", "tint", "visible", "first_person", "bone_map"});
         AvatarSpec a;
         a.where = table.location();
         a.pose = f.string("pose", "");
@@ -136,6 +141,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
         }
         a.tint = f.floats<4>("tint", a.tint, 0.0f, 1.0f);
         a.visible = f.boolean("visible", true);
+        a.firstPerson = f.boolean("first_person", false);
         const Node map = f["bone_map"];
         if (map.exists()) {
             if (!map.isTable()) {

@@ -702,6 +702,11 @@ void Renderer::setVisible(InstanceId instance, bool visible) {
     impl_->instances[instance.value - 1].visible = visible;
 }
 
+void Renderer::setViewMask(InstanceId instance, uint32_t mask) {
+    if (instance.value == 0 || instance.value > impl_->instances.size()) return;
+    impl_->instances[instance.value - 1].viewMask = mask;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Targets
 
@@ -891,7 +896,8 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
     // Translucent avatars (ghosts) last, blended over everything opaque, without writing depth
     // so that they do not hide one another. Both passes enter and leave with depth writes on.
     bool anyTranslucent = false;
-    for (const GpuInstance& inst : instances) anyTranslucent |= inst.visible && inst.tint.a > 0.0f && inst.tint.a < 1.0f;
+    for (const GpuInstance& inst : instances)
+        anyTranslucent |= inst.visible && (inst.viewMask & currentViewMask) && inst.tint.a > 0.0f && inst.tint.a < 1.0f;
     if (anyTranslucent) {
         vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelines.avatarBlend);
         vkCmdSetCullMode(cmd, options.cullBackFaces ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE);
@@ -906,7 +912,7 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
 void Renderer::Impl::drawInstances(VkCommandBuffer cmd, bool translucent) {
     uint32_t boundModel = UINT32_MAX;
     for (const GpuInstance& inst : instances) {
-        if (!inst.visible || inst.tint.a <= 0.0f) continue;
+        if (!inst.visible || inst.tint.a <= 0.0f || !(inst.viewMask & currentViewMask)) continue;
         if ((inst.tint.a < 1.0f) != translucent) continue;
         const GpuModel& model = models[inst.model];
         if (inst.model != boundModel) {
@@ -935,6 +941,7 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
                                 const Image& depth, const Image& msaa, const PipelineSet& pipelines,
                                 const ViewParams& view) {
     VkCommandBuffer cmd = frames[frameSlot].cmd;
+    currentViewMask = view.viewMask;
     imageBarrier(cmd, colorImage, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_2_COLOR_ATTACHMENT_READ_BIT, colorLayout,

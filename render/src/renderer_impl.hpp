@@ -83,6 +83,7 @@ struct GpuInstance {
     uint32_t paletteSize = 1;
     glm::vec4 tint{1.0f};
     bool visible = true;
+    uint32_t viewMask = 0xFFFFFFFFu;
 };
 
 struct PipelineSet {
@@ -197,6 +198,7 @@ struct Renderer::Impl {
     // Draws the visible instances that are opaque (tint alpha 1) or translucent (0 < alpha < 1)
     // with the pipeline and view constants bound by the caller.
     void drawInstances(VkCommandBuffer cmd, bool translucent);
+    uint32_t currentViewMask = 0xFFFFFFFFu;  // ViewParams::viewMask of the view being recorded
     core::Status createPipeline(VkFormat colorFormat, VkShaderModule vert, VkShaderModule frag, bool meshInput,
                                 VkPrimitiveTopology topology, bool blend, bool writeColor, VkPipeline& out);
     // Depth/stencil (and with multisampling the multisampled colour image) of a target or window.

@@ -413,3 +413,55 @@ TEST(RunE2E, RunsCleanUnderTheOpenXrAndVulkanValidationLayers) {
     EXPECT_NE(r.output.find("Core Validation"), std::string::npos) << "the layer did not load\n" << r.output;
     EXPECT_EQ(r.output.find("VALID_"), std::string::npos) << r.output;
 }
+
+namespace {
+// The Head group's colour (magenta): red and blue high and about equal (the violet of the right
+// leg has much less red), green low.
+bool isMagenta(const uint8_t* p) {
+    return p[0] > 90 && p[2] > 90 && p[1] * 2 < std::min(p[0], p[2]) && std::abs(int(p[0]) - int(p[2])) * 4 < std::max(p[0], p[2]);
+}
+}  // namespace
+
+TEST(RunE2E, FirstPersonAvatarHidesItsHeadInTheEyesOnly) {
+    // The headset looks at the avatar's face from 1.2 m: with first_person the eyes do not see
+    // that avatar's head (it would fill the view of the user inside it), the spectator still does.
+    const fs::path dir = freshDir("first_person");
+    std::ofstream(dir / "look.toml") << R"(version = 1
+[[device]]
+name = "head"
+keys = [ { t = 0.0, position = [0, 1.5, 1.2] } ]
+)";
+    int eyeHeadPixels[2] = {0, 0};  // plain, first person
+    for (const bool firstPerson : {false, true}) {
+        SCOPED_TRACE(firstPerson ? "first_person = true" : "first_person = false");
+        const fs::path exp = dir / (firstPerson ? "fp.toml" : "plain.toml");
+        std::ofstream(exp) << "version = 1\n[poses]\nbody = \"humanoid\"\n"
+                              "[[converters]]\nname = \"still\"\ntype = \"keyframes\"\noutput = \"body\"\n"
+                              "keys = [ { t = 0.0, joints = { Head = [0, 0, 0] } } ]\n"
+                              "[[avatars]]\npose = \"body\"\nfirst_person = "
+                           << (firstPerson ? "true" : "false")
+                           << "\n[xr]\nfloor_space = \"stage\"\n[scene]\nspectator_position = [0, 1.5, 3]\n"
+                              "spectator_target = [0, 1.2, 0]\n";
+        const fs::path frames = dir / (firstPerson ? "frames_fp" : "frames_plain");
+        const RunResult r = run({"run", exp.string(), "--headless", "--frames", "11", "--capture", frames.string(),
+                                 "--capture-every", "10", "--validation"},
+                                {{"POSESYNTH_SIM_MOTION", (dir / "look.toml").string()}});
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        auto eye = render::readPng((frames / "frame_000010_left.png").string());
+        auto spectator = render::readPng((frames / "frame_000010_spectator.png").string());
+        ASSERT_TRUE(eye && spectator) << r.output;
+        const int eyeHead = findColour(eye.value(), 0, int(eye->width), isMagenta).count;
+        const int spectatorHead = findColour(spectator.value(), 0, int(spectator->width), isMagenta).count;
+        EXPECT_GT(spectatorHead, 50);
+        eyeHeadPixels[firstPerson ? 1 : 0] = eyeHead;
+        // The rest of the body stays in the eyes either way (the chest is Spine yellow).
+        const int eyeBody = findColour(eye.value(), 0, int(eye->width), [](const uint8_t* p) {
+                                return p[0] > 90 && p[1] > 90 && p[2] * 2 < std::min(p[0], p[1]);
+                            }).count;
+        EXPECT_GT(eyeBody, 1000);
+    }
+    // Without first_person the face fills much of the eye view; with it only the neck (also in
+    // the Head group's colour, and not below the head joint) is left.
+    EXPECT_GT(eyeHeadPixels[0], 2000);
+    EXPECT_LT(eyeHeadPixels[1], eyeHeadPixels[0] / 4);
+}

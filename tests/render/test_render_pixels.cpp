@@ -247,6 +247,43 @@ TEST_F(RenderPixels, TintMultipliesAndVisibilityHides) {
     EXPECT_EQ(visibleIn(snapshot(view), true), countB);
 }
 
+// Per-view instance masks: an instance shows only in views whose mask shares a bit with its own.
+TEST_F(RenderPixels, ViewMaskSelectsTheInstancesOfEachView) {
+    core::Pose left = core::Pose::rest(humanoid());
+    left.anchorPosition = {-0.9f, 0.0f, 0.0f};
+    core::Pose right = core::Pose::rest(humanoid());
+    right.anchorPosition = {0.9f, 0.0f, 0.0f};
+    for (core::Pose* p : {&left, &right}) {
+        p->joints[joint("LeftUpperArm")] = core::quatFromEulerDegrees({0, 0, -80});
+        p->joints[joint("RightUpperArm")] = core::quatFromEulerDegrees({0, 0, 80});
+    }
+    const InstanceId a = addMannequin(left);
+    const InstanceId b = addMannequin(right);
+    renderer->setViewMask(a, 1u);
+    renderer->setViewMask(b, 2u);
+    ViewParams view = camera({0.0f, 1.0f, 3.5f}, {0.0f, 1.0f, 0.0f});
+    const auto counts = [&](const RgbaImage& image) {
+        const Mask m = foreground(image, background());
+        std::pair<size_t, size_t> n{0, 0};
+        for (uint32_t y = 0; y < kHeight; ++y)
+            for (uint32_t x = 0; x < kWidth; ++x)
+                if (m.at(x, y)) ++(x < kWidth / 2 ? n.first : n.second);
+        return n;
+    };
+    const auto both = counts(snapshot(view));  // default view mask: every instance
+    ASSERT_GT(both.first, 300u);
+    ASSERT_GT(both.second, 300u);
+    view.viewMask = 1u;
+    const auto onlyA = counts(snapshot(view));
+    EXPECT_EQ(onlyA.first, both.first);
+    EXPECT_EQ(onlyA.second, 0u);
+    view.viewMask = 2u;
+    const auto onlyB = counts(snapshot(view));
+    EXPECT_EQ(onlyB.first, 0u);
+    EXPECT_EQ(onlyB.second, both.second);
+    EXPECT_EQ(renderer->context().validationErrors(), 0u);
+}
+
 // A tint alpha below 1 draws a ghost: blended over what lies behind it, the image stays opaque.
 TEST_F(RenderPixels, TranslucentTintBlendsOverTheBackground) {
     core::Pose pose = core::Pose::rest(humanoid());

@@ -12,6 +12,8 @@
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
 
+#include <glm/gtc/matrix_transform.hpp>
+
 #include <malloc.h>
 
 #include <atomic>
@@ -58,14 +60,36 @@ xr::CalibrateGesture gestureFromName(const std::string& name) {
     return xr::CalibrateGesture::BothPrimary;
 }
 
+// View-mask bits: headset eyes, and the spectator camera (captures, window).
+constexpr uint32_t kEyeViews = 1u;
+constexpr uint32_t kSpectatorViews = 2u;
+
 // One avatar in the scene: the Pose that drives it, its model and poser, its renderer instance.
+// A first-person avatar has a second instance for the eyes whose head is collapsed to a point.
 struct SceneAvatar {
     size_t pose = 0;
     std::shared_ptr<const avatars::AvatarModel> model;
     std::unique_ptr<avatars::AvatarPoser> poser;
     render::InstanceId instance;
     std::vector<glm::mat4> palette;
+    render::InstanceId eyeInstance;       // first person only
+    std::vector<glm::mat4> eyePalette;    // the palette with headSkinJoints collapsed
+    std::vector<uint32_t> headSkinJoints; // skin joints on the head node or below it
+    int32_t headNode = -1;
 };
+
+// The skin joints that follow `headNode` or a node below it.
+std::vector<uint32_t> skinJointsBelow(const avatars::AvatarModel& model, int32_t headNode) {
+    std::vector<uint32_t> out;
+    for (uint32_t k = 0; k < model.skinJoints.size(); ++k) {
+        for (int32_t n = int32_t(model.skinJoints[k].node); n >= 0; n = model.nodes[size_t(n)].parent)
+            if (n == headNode) {
+                out.push_back(k);
+                break;
+            }
+    }
+    return out;
+}
 
 struct ClipRig {
     size_t rig = 0;
@@ -366,8 +390,31 @@ private:
             a.instance = instance.value();
             a.poser = std::make_unique<avatars::AvatarPoser>(*a.model);
             a.palette.resize(std::max<size_t>(1, a.poser->paletteSize()), glm::mat4(1.0f));
-            renderer_->setTint(a.instance, glm::vec4(spec.tint[0], spec.tint[1], spec.tint[2], spec.tint[3]));
+            const glm::vec4 tint(spec.tint[0], spec.tint[1], spec.tint[2], spec.tint[3]);
+            renderer_->setTint(a.instance, tint);
             renderer_->setVisible(a.instance, spec.visible);
+            if (spec.firstPerson) {
+                const auto head = layout->findJoint("Head");
+                if (head && *head < a.model->nodeOfJoint.size()) a.headNode = a.model->nodeOfJoint[*head];
+                if (a.headNode < 0) {
+                    err_ << experiment_->file << ": warning: avatar of Pose '" << spec.pose
+                         << "': first_person needs a joint 'Head' mapped onto the model; the eyes see it whole\n";
+                } else {
+                    auto eye = renderer_->addInstance(modelId);
+                    if (!eye) {
+                        err_ << "renderer: " << eye.message() << '\n';
+                        stats_.exitReason = "error: renderer";
+                        return kExitFailure;
+                    }
+                    a.eyeInstance = eye.value();
+                    a.eyePalette = a.palette;
+                    a.headSkinJoints = skinJointsBelow(*a.model, a.headNode);
+                    renderer_->setTint(a.eyeInstance, tint);
+                    renderer_->setVisible(a.eyeInstance, spec.visible);
+                    renderer_->setViewMask(a.eyeInstance, kEyeViews);
+                    renderer_->setViewMask(a.instance, kSpectatorViews);
+                }
+            }
             avatars_.push_back(std::move(a));
         }
         out_ << "scene: " << avatars_.size() << " avatar(s)" << (scene.mirror.enabled ? ", mirror" : "")
@@ -379,6 +426,7 @@ private:
             spectatorView_ = render::makeViewParams(render::lookAt(scene.spectatorPosition, scene.spectatorTarget),
                                                     render::symmetricFov(glm::radians(scene.spectatorFovDegrees), aspect),
                                                     0.05f, 100.0f);
+            spectatorView_.viewMask = kSpectatorViews;
         }
         if (!o_.captureDir.empty()) {
             auto t = renderer_->createOffscreenTarget({o_.spectatorWidth, o_.spectatorHeight}, 1);
@@ -539,6 +587,14 @@ private:
             for (SceneAvatar& a : avatars_) {
                 a.poser->computePalette(graph.pose(a.pose), a.palette);
                 renderer_->setPalette(a.instance, a.palette);
+                if (a.eyeInstance.value) {
+                    // Collapse the head onto the head joint's position: zero-area triangles draw nothing.
+                    std::copy(a.palette.begin(), a.palette.end(), a.eyePalette.begin());
+                    const glm::vec3 at(a.poser->nodeWorld()[size_t(a.headNode)][3]);
+                    const glm::mat4 collapse = glm::translate(glm::mat4(1.0f), at) * glm::scale(glm::mat4(1.0f), glm::vec3(0.0f));
+                    for (uint32_t k : a.headSkinJoints) a.eyePalette[k] = collapse;
+                    renderer_->setPalette(a.eyeInstance, a.eyePalette);
+                }
             }
             stats_.record(Stage::Skinning, msSince(t0));
 
@@ -581,7 +637,8 @@ private:
                 continue;
             }
             const xr::View& v = views.eyes[eye];
-            const render::ViewParams vp = render::makeViewParams(v.pose, toFov(v.fov), 0.05f, 100.0f);
+            render::ViewParams vp = render::makeViewParams(v.pose, toFov(v.fov), 0.05f, 100.0f);
+            vp.viewMask = kEyeViews;
             if (auto s = renderer_->renderView(eyes_.target[eye], uint32_t(index[eye]), vp); !s) return renderError(s);
             if (capture) {
                 if (auto s = renderer_->renderView(captureEyes_[eye], 0, vp); !s) return renderError(s);

@@ -83,6 +83,7 @@ TEST(SceneSections, ReadsAvatarsUsersSceneAndXr) {
 pose = "fused"
 model = "models/alice.vrm"
 tint = [1, 0.5, 0.5, 1]
+first_person = true
 bone_map = { Hips = "pelvis" }
 [[avatars]]
 pose = "a"
@@ -112,6 +113,8 @@ tracker_binds = { waist = "Chest", left_foot = "none" }
     EXPECT_EQ(e.avatars[0].modelPath, "/lab/exp/models/alice.vrm");
     EXPECT_FLOAT_EQ(e.avatars[0].tint[1], 0.5f);
     EXPECT_EQ(e.avatars[0].boneMap.at("Hips"), "pelvis");
+    EXPECT_TRUE(e.avatars[0].firstPerson);
+    EXPECT_FALSE(e.avatars[1].firstPerson);
     EXPECT_FALSE(e.avatars[1].visible);
     EXPECT_EQ(e.users[0].source, UserSpec::Source::Headset);
     EXPECT_EQ(e.users[0].headlessMotion, "/lab/motion/walk.bvh");
@@ -137,6 +140,7 @@ TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
     expectError("[[avatars]]\npose = \"fused\"\nmodel = \"x.fbx\"\n", 23, "not a .gltf, .glb or .vrm");
     expectError("[[avatars]]\npose = \"fused\"\ntint = [1, 2, 0, 1]\n", 23, "'tint' must be 4 numbers");
     expectError("[[avatars]]\npose = \"fused\"\ncolour = 1\n", 23, "unknown field 'colour'");
+    expectError("[[avatars]]\npose = \"fused\"\nfirst_person = \"yes\"\n", 23, "'first_person' must be true or false");
     expectError("[users.C]\nsource = \"headset\"\n", 21, "user 'C' is not read by any converter");
     expectError("[users.A]\nsource = \"clip\"\n", 21, "needs clip");
     expectError("[users.A]\nsource = \"robot\"\n", 22, "unknown source 'robot'");

@@ -156,6 +156,10 @@ struct AvatarSpec {
     std::string modelPath;           // the model file resolved against the experiment file's folder
     std::array<float, 4> tint{1.0f, 1.0f, 1.0f, 1.0f};  // multiplies the avatar's colours
     bool visible = true;
+    // The body the headset user sees from inside: in the eye views its head (the joint "Head"
+    // and everything below it) is not drawn, so it does not fill the view; the spectator view
+    // and captures show it whole.
+    bool firstPerson = false;
     std::map<std::string, std::string> boneMap;  // layout joint -> model node name overrides
     SourceLocation where;
 };

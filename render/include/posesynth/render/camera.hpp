@@ -5,6 +5,8 @@
 
 #include "posesynth/core/math.hpp"
 
+#include <cstdint>
+
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
@@ -34,6 +36,10 @@ struct ViewParams {
     glm::mat4 view{1.0f};  // view-from-world
     glm::mat4 proj{1.0f};  // clip-from-view (Vulkan conventions above)
     glm::vec3 eye{0.0f};   // eye position in the world (mirror side test)
+    // Which instances this view shows: those whose view mask (Renderer::setViewMask) shares a bit
+    // with it. E.g. headset eyes and the spectator camera as two bits, so a first-person body
+    // without its head is drawn in the eyes only and the whole body for the spectator.
+    uint32_t viewMask = 0xFFFFFFFFu;
 };
 
 ViewParams makeViewParams(const core::Transform& T_world_eye, const FovAngles& fov, float nearZ, float farZ);

@@ -98,6 +98,8 @@ public:
     core::Status setPalette(InstanceId instance, std::span<const glm::mat4> palette);
     void setTint(InstanceId instance, const glm::vec4& tint);  // multiplies the material colour
     void setVisible(InstanceId instance, bool visible);
+    // The views that show the instance: drawn where (mask & ViewParams::viewMask) != 0. Default all.
+    void setViewMask(InstanceId instance, uint32_t mask);
     void setScene(const SceneParams& scene);
     void setMirror(const MirrorPlane& mirror);
     const SceneParams& scene() const;

@@ -18,3 +18,8 @@ add_test(NAME e2e_run_with_window_under_xvfb
                  ${PROJECT_SOURCE_DIR}/config/experiments/doppelgangers_ring.toml 30)
 set_tests_properties(e2e_run_with_window_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE 77 TIMEOUT 300
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+add_test(NAME e2e_run_with_eye_window_under_xvfb
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/window_run.sh $<TARGET_FILE:posesynth>
+                 ${PROJECT_SOURCE_DIR}/config/experiments/tracked_mirror.toml 30 eye)
+set_tests_properties(e2e_run_with_eye_window_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE 77 TIMEOUT 300
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

@@ -270,6 +270,9 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(runFrames);
     runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view");
+    runCmd->add_option("--window-view", runOpts.windowView,
+                       "what the window shows: spectator (the [scene] camera) or eye (what the participant sees)")
+        ->check(CLI::IsMember({"spectator", "eye"}));
     runCmd->add_option("--capture", runOpts.captureDir, "write PNGs of both eye images and the spectator view to DIR");
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));

@@ -649,8 +649,19 @@ private:
             if (auto s = renderer_->renderView(spectatorTarget_, 0, spectatorView_); !s) return renderError(s);
             renderer_->requestReadback(spectatorTarget_, 0);
         }
-        if (window_.value)
-            if (auto s = renderer_->renderWindow(window_, spectatorView_); !s) return renderError(s);
+        if (window_.value) {
+            render::ViewParams wv = spectatorView_;
+            if (o_.windowView == "eye" && views.valid) {
+                // What the participant sees: the left eye's pose and vertical field of view, at the
+                // window's aspect ratio.
+                const xr::Fov& f = views.eyes[0].fov;
+                const float aspect = float(o_.spectatorWidth) / float(o_.spectatorHeight);
+                wv = render::makeViewParams(views.eyes[0].pose, render::symmetricFov(f.angleUp - f.angleDown, aspect), 0.05f,
+                                            100.0f);
+                wv.viewMask = kEyeViews;
+            }
+            if (auto s = renderer_->renderWindow(window_, wv); !s) return renderError(s);
+        }
         if (auto s = renderer_->endFrame(); !s) return renderError(s);
         stats_.record(Stage::RenderCpu, msSince(t0) - fenceWait);
         stats_.record(Stage::GpuWait, fenceWait);

@@ -23,3 +23,12 @@ add_test(NAME e2e_run_with_eye_window_under_xvfb
                  ${PROJECT_SOURCE_DIR}/config/experiments/tracked_mirror.toml 30 eye)
 set_tests_properties(e2e_run_with_eye_window_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE 77 TIMEOUT 300
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+
+# The frame loop allocates nothing in steady state (in-process runs, counting operator new).
+add_executable(posesynth_run_alloc_tests test_run_allocations.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
+target_link_libraries(posesynth_run_alloc_tests PRIVATE posesynth::app GTest::gtest_main posesynth_warnings)
+add_dependencies(posesynth_run_alloc_tests posesynth_xr_sim)
+target_compile_definitions(posesynth_run_alloc_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_run_alloc_tests TEST_PREFIX "e2e_" DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS gpu TIMEOUT 300
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

@@ -1,0 +1,41 @@
+// The frame loop of `posesynth run` allocates nothing in steady state: two in-process runs of the
+// same experiment that differ only in length allocate the same number of times (set-up and
+// tear-down are identical; the 180 extra frames add nothing). Counts operator new in this
+// process, the xr layer, the renderer, the app and the simulated runtime included.
+#include "posesynth/app/run.hpp"
+#include "../support/allocation_counter.hpp"
+
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+using namespace posesynth;
+
+namespace {
+
+uint64_t allocationsOfARun(int64_t frames, std::string& output) {
+    app::RunOptions o;
+    o.file = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
+    o.headless = true;
+    o.frames = frames;
+    std::ostringstream out, err;
+    test::AllocationCounter counter;
+    const int rc = app::runExperiment(o, out, err);
+    const uint64_t n = counter.stop();
+    output = out.str() + err.str();
+    EXPECT_EQ(rc, 0) << output;
+    return n;
+}
+
+}  // namespace
+
+TEST(RunAllocations, SteadyStateFramesDoNotAllocate) {
+    std::string shortRun, longRun;
+    allocationsOfARun(30, shortRun);  // warm-up: first-use allocations of libraries and drivers
+    const uint64_t a = allocationsOfARun(60, shortRun);
+    const uint64_t b = allocationsOfARun(240, longRun);
+    ASSERT_NE(shortRun.find("frames submitted: 60 "), std::string::npos) << shortRun;
+    ASSERT_NE(longRun.find("frames submitted: 240 "), std::string::npos) << longRun;
+    EXPECT_GT(a, 1000u) << "the counter must see the set-up's allocations";
+    EXPECT_EQ(b, a) << "180 more frames allocated " << (int64_t(b) - int64_t(a)) << " more times";
+}

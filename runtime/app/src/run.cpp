@@ -348,21 +348,21 @@ private:
             a.pose = *pose;
             render::ModelId modelId;
             if (spec.model != "mannequin") {
+                // A model that cannot be loaded or mapped comes back as the mannequin, with the reason.
                 avatars::LoadOptions lo;
                 lo.layout = layout;
                 for (const auto& [joint, node] : spec.boneMap) lo.jointOverrides[joint] = node;
-                auto model = avatars::loadAvatar(spec.modelPath, lo);
-                if (model) {
-                    auto shared = std::make_shared<const avatars::AvatarModel>(std::move(model.value()));
-                    auto id = renderer_->addModel(*shared);
-                    if (id) {
-                        a.model = shared;
-                        modelId = id.value();
-                    } else {
-                        err_ << spec.modelPath << ": " << id.message() << '\n';
-                    }
+                avatars::LoadedAvatar loaded = avatars::loadAvatarOrMannequin(spec.modelPath, lo);
+                if (loaded.fallback)
+                    err_ << "warning: " << loaded.message << "\n  the avatar of Pose '" << spec.pose
+                         << "' falls back to the mannequin\n";
+                auto shared = std::make_shared<const avatars::AvatarModel>(std::move(loaded.model));
+                auto id = renderer_->addModel(*shared);
+                if (id) {
+                    a.model = shared;
+                    modelId = id.value();
                 } else {
-                    err_ << "warning: " << model.message() << "\n  the avatar of Pose '" << spec.pose
+                    err_ << spec.modelPath << ": " << id.message() << "\n  the avatar of Pose '" << spec.pose
                          << "' falls back to the mannequin\n";
                 }
             }

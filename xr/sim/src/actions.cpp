@@ -508,57 +508,55 @@ XrResult xrSyncActions(XrSession session, const XrActionsSyncInfo* info) {
     return lossOk(*s);
 }
 
-XrResult xrGetActionStateBoolean(XrSession session, const XrActionStateGetInfo* info, XrActionStateBoolean* state) {
+// The shared body of the xrGetActionState* calls: look the state up, check the output struct's
+// type, let `fill` write the value fields, then the fields every state has.
+template <class State, class Fill>
+XrResult getActionState(XrSession session, const XrActionStateGetInfo* info, XrActionType type, XrStructureType stateType,
+                        State* state, Fill fill) {
     std::lock_guard lock(runtime().mutex);
     Session* s = nullptr;
     Action* a = nullptr;
     const ActionState* st = nullptr;
-    if (XrResult r = getState(session, info, XR_ACTION_TYPE_BOOLEAN_INPUT, s, a, st); r != XR_SUCCESS) return r;
-    if (!state || state->type != XR_TYPE_ACTION_STATE_BOOLEAN) return XR_ERROR_VALIDATION_FAILURE;
-    state->currentState = st->value >= 0.5f ? XR_TRUE : XR_FALSE;
-    state->changedSinceLastSync = st->changed;
-    state->lastChangeTime = st->lastChange;
+    if (XrResult r = getState(session, info, type, s, a, st); r != XR_SUCCESS) return r;
+    if (!state || state->type != stateType) return XR_ERROR_VALIDATION_FAILURE;
+    fill(*st, *state);
     state->isActive = st->active;
     return lossOk(*s);
+}
+
+template <class State>
+void fillChange(const ActionState& st, State& state) {
+    state.changedSinceLastSync = st.changed;
+    state.lastChangeTime = st.lastChange;
+}
+
+XrResult xrGetActionStateBoolean(XrSession session, const XrActionStateGetInfo* info, XrActionStateBoolean* state) {
+    return getActionState(session, info, XR_ACTION_TYPE_BOOLEAN_INPUT, XR_TYPE_ACTION_STATE_BOOLEAN, state,
+                          [](const ActionState& st, XrActionStateBoolean& out) {
+                              out.currentState = st.value >= 0.5f ? XR_TRUE : XR_FALSE;
+                              fillChange(st, out);
+                          });
 }
 
 XrResult xrGetActionStateFloat(XrSession session, const XrActionStateGetInfo* info, XrActionStateFloat* state) {
-    std::lock_guard lock(runtime().mutex);
-    Session* s = nullptr;
-    Action* a = nullptr;
-    const ActionState* st = nullptr;
-    if (XrResult r = getState(session, info, XR_ACTION_TYPE_FLOAT_INPUT, s, a, st); r != XR_SUCCESS) return r;
-    if (!state || state->type != XR_TYPE_ACTION_STATE_FLOAT) return XR_ERROR_VALIDATION_FAILURE;
-    state->currentState = st->value;
-    state->changedSinceLastSync = st->changed;
-    state->lastChangeTime = st->lastChange;
-    state->isActive = st->active;
-    return lossOk(*s);
+    return getActionState(session, info, XR_ACTION_TYPE_FLOAT_INPUT, XR_TYPE_ACTION_STATE_FLOAT, state,
+                          [](const ActionState& st, XrActionStateFloat& out) {
+                              out.currentState = st.value;
+                              fillChange(st, out);
+                          });
 }
 
 XrResult xrGetActionStateVector2f(XrSession session, const XrActionStateGetInfo* info, XrActionStateVector2f* state) {
-    std::lock_guard lock(runtime().mutex);
-    Session* s = nullptr;
-    Action* a = nullptr;
-    const ActionState* st = nullptr;
-    if (XrResult r = getState(session, info, XR_ACTION_TYPE_VECTOR2F_INPUT, s, a, st); r != XR_SUCCESS) return r;
-    if (!state || state->type != XR_TYPE_ACTION_STATE_VECTOR2F) return XR_ERROR_VALIDATION_FAILURE;
-    state->currentState = {st->x, st->y};
-    state->changedSinceLastSync = st->changed;
-    state->lastChangeTime = st->lastChange;
-    state->isActive = st->active;
-    return lossOk(*s);
+    return getActionState(session, info, XR_ACTION_TYPE_VECTOR2F_INPUT, XR_TYPE_ACTION_STATE_VECTOR2F, state,
+                          [](const ActionState& st, XrActionStateVector2f& out) {
+                              out.currentState = {st.x, st.y};
+                              fillChange(st, out);
+                          });
 }
 
 XrResult xrGetActionStatePose(XrSession session, const XrActionStateGetInfo* info, XrActionStatePose* state) {
-    std::lock_guard lock(runtime().mutex);
-    Session* s = nullptr;
-    Action* a = nullptr;
-    const ActionState* st = nullptr;
-    if (XrResult r = getState(session, info, XR_ACTION_TYPE_POSE_INPUT, s, a, st); r != XR_SUCCESS) return r;
-    if (!state || state->type != XR_TYPE_ACTION_STATE_POSE) return XR_ERROR_VALIDATION_FAILURE;
-    state->isActive = st->active;
-    return lossOk(*s);
+    return getActionState(session, info, XR_ACTION_TYPE_POSE_INPUT, XR_TYPE_ACTION_STATE_POSE, state,
+                          [](const ActionState&, XrActionStatePose&) {});
 }
 
 XrResult xrCreateActionSpace(XrSession session, const XrActionSpaceCreateInfo* info, XrSpace* out) {

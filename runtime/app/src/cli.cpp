@@ -116,22 +116,17 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     // [users.NAME] source = "clip" in the file, and the headset user's headless_motion clip (what
     // the simulated runtime would replay), unless --rig replaced that user.
     for (const config::UserSpec& u : experiment.users) {
-        const bool clip = u.source == config::UserSpec::Source::Clip;
-        const bool headsetClip = u.source == config::UserSpec::Source::Headset &&
-                                 std::filesystem::path(u.headlessMotion).extension() == ".bvh";
-        if (!clip && !headsetClip) continue;
         const auto rig = graph.findRig(u.name);
         if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
             continue;
-        ClipUserOptions options{u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees};
-        if (headsetClip) options = ClipUserOptions{};  // the simulated headset replays the clip as it is
-        auto clipUser = ClipUser::load(clip ? u.clip : u.headlessMotion, options);
-        if (!clipUser) {
-            err << o.file << ": user '" << u.name << "': " << clipUser.message() << '\n';
+        auto clipUser = ClipUser::forUser(u);
+        if (!clipUser) continue;
+        if (!*clipUser) {
+            err << o.file << ": user '" << u.name << "': " << clipUser->message() << '\n';
             return kExitFailure;
         }
-        out << "user " << u.name << " replays " << clipUser->describe() << '\n';
-        clipRigs.push_back({*rig, std::move(clipUser.value())});
+        out << "user " << u.name << " replays " << clipUser->value().describe() << '\n';
+        clipRigs.push_back({*rig, std::move(clipUser->value())});
     }
 
     std::string csvPath = o.csv;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 namespace posesynth::app {
 
@@ -31,6 +32,14 @@ void ClipUser::sample(double t, core::Rig& rig) {
         for (core::Transform& b : bones_) b = place * b;
     }
     ik::devicesFromBones(*clip_.layout, bones_, ik::DeviceOffsets{}, options_.points == 6, t, rig);
+}
+
+std::optional<core::Result<ClipUser>> ClipUser::forUser(const config::UserSpec& u) {
+    if (u.source == config::UserSpec::Source::Clip)
+        return load(u.clip, {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees});
+    if (u.source == config::UserSpec::Source::Headset && std::filesystem::path(u.headlessMotion).extension() == ".bvh")
+        return load(u.headlessMotion, ClipUserOptions{});
+    return std::nullopt;
 }
 
 std::string ClipUser::describe() const {

@@ -214,7 +214,7 @@ private:
                 headsetRig_ = *rig;
                 out_ << "user " << u.name << " wears the headset\n";
             } else if (u.source == config::UserSpec::Source::Clip) {
-                auto clip = ClipUser::load(u.clip, {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees});
+                auto clip = *ClipUser::forUser(u);  // a clip user always has one
                 if (!clip) {
                     err_ << experiment_->file << ": user '" << u.name << "': " << clip.message() << '\n';
                     stats_.exitReason = "error: user clip";

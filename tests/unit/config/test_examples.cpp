@@ -87,13 +87,10 @@ TEST(Examples, CoEmbodiment7030ElbowLiesAtTheRatio) {
     // The users as the file says: A from the clip the simulated headset replays, B from its clip.
     std::vector<std::pair<size_t, app::ClipUser>> users;
     for (const config::UserSpec& u : e.users) {
-        const bool headset = u.source == config::UserSpec::Source::Headset;
-        ASSERT_TRUE(headset || u.source == config::UserSpec::Source::Clip) << u.name;
-        app::ClipUserOptions options;
-        if (!headset) options = {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees};
-        auto clip = app::ClipUser::load(headset ? u.headlessMotion : u.clip, options);
-        ASSERT_TRUE(clip) << clip.message();
-        users.emplace_back(*e.graph.findRig(u.name), std::move(clip.value()));
+        auto clip = app::ClipUser::forUser(u);
+        ASSERT_TRUE(clip.has_value()) << u.name << " replays nothing";
+        ASSERT_TRUE(*clip) << clip->message();
+        users.emplace_back(*e.graph.findRig(u.name), std::move(clip->value()));
     }
     ASSERT_EQ(users.size(), 2u);
     int disagreeing = 0;

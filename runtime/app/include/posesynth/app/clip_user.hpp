@@ -3,9 +3,11 @@
 // have worn (HMD, grips; with 6 points also waist and feet), placed by an offset and a yaw. Used
 // by `posesynth evaluate --rig` and by [users.NAME] source = "clip" in `posesynth run`.
 #include "posesynth/avatars/bvh_humanoid.hpp"
+#include "posesynth/config/experiment.hpp"
 #include "posesynth/core/rig.hpp"
 #include "posesynth/core/result.hpp"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,10 @@ struct ClipUserOptions {
 class ClipUser {
 public:
     static core::Result<ClipUser> load(const std::string& path, const ClipUserOptions& options);
+    // The recording an experiment's user replays: a source = "clip" user's clip with its
+    // placement, or a headset user's .bvh headless_motion as it is (what the simulated headset
+    // shows). Null when the user has neither.
+    static std::optional<core::Result<ClipUser>> forUser(const config::UserSpec& user);
 
     // The devices at experiment time `t` seconds (rig.sampleTime = t). Allocates nothing.
     void sample(double t, core::Rig& rig);

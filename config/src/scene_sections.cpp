@@ -211,8 +211,10 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         if (u.source != UserSpec::Source::Clip && !u.clip.empty())
             d.error(f["clip"].location(), who + ": 'clip' is only read with source = \"clip\"");
         const double points = f.number("points", 3, 3, 6);
-        if (points != 3 && points != 6) d.error(f["points"].location(), who + ": 'points' must be 3 or 6");
-        u.points = points == 6 ? 6 : 3;
+        if (points != 3 && points != 4 && points != 5 && points != 6)
+            d.error(f["points"].location(), who + ": 'points' must be 3, 4 (+ waist), 5 (+ feet) or 6 (+ waist and feet)");
+        else
+            u.points = static_cast<int>(points);
         u.loop = f.boolean("loop", true);
         u.startSeconds = f.number("start_s", 0.0, 0.0, 1e6);
         u.offset = f.vec3("offset", u.offset);

@@ -1,11 +1,12 @@
 // posesynth_ik_accuracy: accuracy of the full-body IK (runtime/ik) against motion-capture clips.
 //
 //   posesynth_ik_accuracy [--json] [--plot-dir DIR] [--max-frames N] [--metres-per-unit X]
-//                         [--per-joint] FILE.bvh...
+//                         [--per-joint] [--modes 3,4,5,6] FILE.bvh...
 //
 // Without files: every *.bvh in /usr/share/assimp/models/BVH (Debian assimp-testmodels) whose
 // skeleton maps onto the humanoid; the others are listed as skipped. Each clip is evaluated in
-// 3-point (HMD + wrists) and 6-point (+ waist and feet) mode; see mocap_eval.hpp for the units,
+// 3-point (HMD + wrists) and 6-point (+ waist and feet) mode, or in the modes --modes lists (4: + a
+// waist tracker, 5: + foot trackers; these two have no target); see mocap_eval.hpp for the units,
 // axes, ground and calibration conventions.
 //
 // Exit status: 0 all clips read (unmappable ones skipped with a note), 1 a file could not be read
@@ -39,11 +40,14 @@ struct Options {
     size_t maxFrames = 0;
     float metresPerUnit = 0.0f;
     std::vector<std::string> files;
+    std::vector<TrackingMode> modes{TrackingMode::ThreePoint, TrackingMode::SixPoint};
 };
 
 void usage(std::ostream& out) {
     out << "usage: posesynth_ik_accuracy [--json] [--plot-dir DIR] [--max-frames N] [--metres-per-unit X]\n"
-           "                             [--per-joint] [FILE.bvh...]\n"
+           "                             [--per-joint] [--modes 3,4,5,6] [FILE.bvh...]\n"
+           "  --modes: tracked points to evaluate, comma-separated (default 3,6): 3 HMD + wrists, 4 + waist,\n"
+           "           5 + feet, 6 + waist and feet.\n"
            "  Without files: every *.bvh in "
         << kDefaultClipDir << " whose skeleton maps.\n";
 }
@@ -67,6 +71,25 @@ std::optional<Options> parseArgs(int argc, char** argv) {
             const auto v = value("a directory");
             if (!v) return std::nullopt;
             o.plotDir = *v;
+        } else if (a == "--modes") {
+            const auto v = value("a list such as 3,6");
+            if (!v) return std::nullopt;
+            o.modes.clear();
+            std::stringstream list(*v);
+            std::string item;
+            while (std::getline(list, item, ',')) {
+                const std::optional<TrackingMode> mode =
+                    item.size() == 1 ? ik::trackerSetFromPoints(item[0] - '0') : std::nullopt;
+                if (!mode) {
+                    std::cerr << "posesynth_ik_accuracy: --modes wants 3, 4, 5 or 6, comma-separated; got '" << item << "'\n";
+                    return std::nullopt;
+                }
+                if (std::find(o.modes.begin(), o.modes.end(), *mode) == o.modes.end()) o.modes.push_back(*mode);
+            }
+            if (o.modes.empty()) {
+                std::cerr << "posesynth_ik_accuracy: --modes needs at least one mode\n";
+                return std::nullopt;
+            }
         } else if (a == "--max-frames") {
             const auto v = value("a frame count");
             if (!v) return std::nullopt;
@@ -160,6 +183,8 @@ struct Note {
     std::string message;
 };
 
+bool hasTarget(const ik_eval::Evaluation& e) { return std::isfinite(ik_eval::mpjpeTargetCm(e.mode)); }
+
 bool met(const ik_eval::Evaluation& e) {
     return e.metrics.nonFiniteFrames == 0 && e.metrics.mpjpeCm <= ik_eval::mpjpeTargetCm(e.mode);
 }
@@ -186,16 +211,16 @@ void printText(const std::vector<ClipResult>& results, const std::vector<Note>& 
     if (!results.empty()) std::cout << "\n";
 
     char line[256];
-    std::snprintf(line, sizeof line, "%-18s %7s %-8s %9s %10s %13s %13s %9s %6s %s\n", "clip", "frames", "mode",
+    std::snprintf(line, sizeof line, "%-18s %7s %-15s %9s %10s %13s %13s %9s %6s %s\n", "clip", "frames", "mode",
                   "MPJPE cm", "MPJRE deg", "jitter m/s^3", "truth m/s^3", "target", "met", "us/frame");
     std::cout << line;
     for (const ClipResult& r : results)
         for (const ik_eval::Evaluation& e : r.evaluations) {
             const ik_eval::Metrics& m = e.metrics;
-            const std::string target = "<= " + fixed(ik_eval::mpjpeTargetCm(e.mode), 0) + " cm";
-            std::snprintf(line, sizeof line, "%-18s %7zu %-8s %9.2f %10.2f %13.1f %13.1f %9s %6s %.1f\n",
+            const std::string target = hasTarget(e) ? "<= " + fixed(ik_eval::mpjpeTargetCm(e.mode), 0) + " cm" : "-";
+            std::snprintf(line, sizeof line, "%-18s %7zu %-15s %9.2f %10.2f %13.1f %13.1f %9s %6s %.1f\n",
                           baseName(r.file).c_str(), m.frames, std::string(ik_eval::modeName(e.mode)).c_str(), m.mpjpeCm,
-                          m.mpjreDeg, m.jitterPredicted, m.jitterGroundTruth, target.c_str(), met(e) ? "yes" : "NO",
+                          m.mpjreDeg, m.jitterPredicted, m.jitterGroundTruth, target.c_str(), !hasTarget(e) ? "-" : met(e) ? "yes" : "NO",
                           m.frames ? e.solveSecondsTotal * 1e6 / static_cast<double>(m.frames) : 0.0);
             std::cout << line;
             if (m.nonFiniteFrames > 0)
@@ -244,7 +269,7 @@ void printJson(const std::vector<ClipResult>& results, const std::vector<Note>& 
               << ", \"mpjreDeg\": " << num(m.mpjreDeg) << ", \"jitterMps3\": " << num(m.jitterPredicted, 2)
               << ", \"jitterGroundTruthMps3\": " << num(m.jitterGroundTruth, 2)
               << ", \"targetMpjpeCm\": " << num(ik_eval::mpjpeTargetCm(e.mode), 1)
-              << ", \"met\": " << (met(e) ? "true" : "false") << ", \"nonFiniteFrames\": " << m.nonFiniteFrames
+              << ", \"met\": " << (!hasTarget(e) ? "null" : met(e) ? "true" : "false") << ", \"nonFiniteFrames\": " << m.nonFiniteFrames
               << ", \"solveMicrosPerFrame\": "
               << num(m.frames ? e.solveSecondsTotal * 1e6 / static_cast<double>(m.frames) : 0.0, 2)
               << ",\n        \"perJointMeanCm\": {";
@@ -324,7 +349,7 @@ int main(int argc, char** argv) {
         }
         ClipResult r{file, std::move(prepared.value()), {}};
         bool failed = false;
-        for (const TrackingMode mode : {TrackingMode::ThreePoint, TrackingMode::SixPoint}) {
+        for (const TrackingMode mode : options.modes) {
             core::Result<ik_eval::Evaluation> e = ik_eval::evaluateSolver(r.prepared, mode);
             if (!e) {
                 std::cerr << "posesynth_ik_accuracy: " << e.message() << "\n";
@@ -335,7 +360,7 @@ int main(int argc, char** argv) {
             if (!options.plotDir.empty()) {
                 const std::string stem = std::filesystem::path(file).stem().string();
                 const std::string svgPath = (std::filesystem::path(options.plotDir) /
-                                             (stem + (mode == TrackingMode::SixPoint ? "_6point" : "_3point") + ".svg"))
+                                             (stem + "_" + std::to_string(ik::pointCount(mode)) + "point.svg"))
                                                 .string();
                 std::ofstream out(svgPath);
                 out << ik_eval::errorPlotSvg(r.prepared, e.value());

@@ -27,17 +27,19 @@ std::string formatFloat(double v, int precision) {
 
 }  // namespace
 
-std::string_view modeName(TrackingMode mode) {
-    return mode == TrackingMode::SixPoint ? "6-point" : "3-point";
-}
+std::string_view modeName(TrackingMode mode) { return ik::trackerSetName(mode); }
 
 double mpjpeTargetCm(TrackingMode mode) {
-    return mode == TrackingMode::SixPoint ? 3.0 : 10.0;
+    switch (mode) {
+        case TrackingMode::ThreePoint: return 10.0;
+        case TrackingMode::SixPoint: return 3.0;
+        default: return std::numeric_limits<double>::quiet_NaN();
+    }
 }
 
 void fillRig(const core::PoseLayout& layout, std::span<const Transform> bones, const ik::DeviceOffsets& offsets,
              TrackingMode mode, double sampleTime, core::Rig& rig) {
-    ik::devicesFromBones(layout, bones, offsets, mode == TrackingMode::SixPoint, sampleTime, rig);
+    ik::devicesFromBones(layout, bones, offsets, mode, sampleTime, rig);
 }
 
 Metrics computeMetrics(std::span<const Vec3> predicted, std::span<const Vec3> truth, size_t jointStride, size_t frames,
@@ -172,7 +174,8 @@ std::string errorPlotSvg(const PreparedClip& prepared, const Evaluation& evaluat
         for (const size_t c : s.columns) sum += m.perFrameCm[f * cols + c];
         return sum / static_cast<double>(s.columns.size());
     };
-    double yMax = mpjpeTargetCm(evaluation.mode);
+    const double target = mpjpeTargetCm(evaluation.mode);  // NaN: the mode has none
+    double yMax = std::isfinite(target) ? target : 1.0;
     for (const Series& s : series)
         for (size_t f = 0; f < frames; ++f) {
             const double v = groupValue(s, f);
@@ -241,9 +244,9 @@ std::string errorPlotSvg(const PreparedClip& prepared, const Evaluation& evaluat
     svg << "<text x=\"18\" y=\"" << T + plotH / 2 << "\" text-anchor=\"middle\" transform=\"rotate(-90 18 "
         << T + plotH / 2 << ")\">position error (cm)</text>\n";
     // Target line.
-    const double target = mpjpeTargetCm(evaluation.mode);
-    svg << "<line x1=\"" << L << "\" y1=\"" << Y(target) << "\" x2=\"" << L + plotW << "\" y2=\"" << Y(target)
-        << "\" stroke=\"black\" stroke-dasharray=\"6 4\"/>\n";
+    if (std::isfinite(target))
+        svg << "<line x1=\"" << L << "\" y1=\"" << Y(target) << "\" x2=\"" << L + plotW << "\" y2=\"" << Y(target)
+            << "\" stroke=\"black\" stroke-dasharray=\"6 4\"/>\n";
     // Polylines, at most ~2 points per horizontal pixel; a NaN frame breaks the line.
     const size_t stride = std::max<size_t>(1, frames / static_cast<size_t>(plotW * 2));
     for (size_t s = 0; s < series.size(); ++s) {

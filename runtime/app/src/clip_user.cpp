@@ -9,6 +9,8 @@
 namespace posesynth::app {
 
 core::Result<ClipUser> ClipUser::load(const std::string& path, const ClipUserOptions& options) {
+    if (!ik::trackerSetFromPoints(options.points))
+        return core::Status::error(path + ": " + std::to_string(options.points) + " tracked points asked for; 3, 4, 5 or 6 are possible");
     auto prepared = avatars::loadAndPrepare(path);
     if (!prepared) return core::Status::error(prepared.message());
     if (prepared->frameCount == 0 || !(prepared->frameTime > 0.0))
@@ -31,7 +33,7 @@ void ClipUser::sample(double t, core::Rig& rig) {
                                     glm::angleAxis(glm::radians(options_.yawDegrees), core::Vec3(0.0f, 1.0f, 0.0f))};
         for (core::Transform& b : bones_) b = place * b;
     }
-    ik::devicesFromBones(*clip_.layout, bones_, ik::DeviceOffsets{}, options_.points == 6, t, rig);
+    ik::devicesFromBones(*clip_.layout, bones_, ik::DeviceOffsets{}, ik::trackerSetFromPoints(options_.points).value_or(ik::TrackerSet::ThreePoint), t, rig);
 }
 
 std::optional<core::Result<ClipUser>> ClipUser::forUser(const config::UserSpec& u) {

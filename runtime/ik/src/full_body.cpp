@@ -80,16 +80,36 @@ float wrapAngle(float a) {
 
 }  // namespace
 
+std::optional<TrackerSet> trackerSetFromPoints(int points) {
+    switch (points) {
+        case 3: return TrackerSet::ThreePoint;
+        case 4: return TrackerSet::FourPoint;
+        case 5: return TrackerSet::FivePoint;
+        case 6: return TrackerSet::SixPoint;
+        default: return std::nullopt;
+    }
+}
+
+std::string_view trackerSetName(TrackerSet set) {
+    switch (set) {
+        case TrackerSet::ThreePoint: return "3-point";
+        case TrackerSet::FourPoint: return "4-point (waist)";
+        case TrackerSet::FivePoint: return "5-point (feet)";
+        case TrackerSet::SixPoint: return "6-point";
+    }
+    return "?";
+}
+
 void devicesFromBones(const core::PoseLayout& layout, std::span<const Transform> bones, const DeviceOffsets& offsets,
-                      bool sixPoint, double sampleTime, core::Rig& rig) {
+                      TrackerSet set, double sampleTime, core::Rig& rig) {
     rig = core::Rig{};
     rig.sampleTime = sampleTime;
     auto bone = [&](std::string_view name) -> const Transform& { return bones[*layout.findJoint(name)]; };
     rig.set(BindPoint::Head, bone("Head") * offsets.head);
     rig.set(BindPoint::LeftHand, bone("LeftHand") * offsets.leftHand);
     rig.set(BindPoint::RightHand, bone("RightHand") * offsets.rightHand);
-    if (sixPoint) {
-        rig.set(BindPoint::Waist, bone("Hips") * offsets.waist);
+    if (hasWaistTracker(set)) rig.set(BindPoint::Waist, bone("Hips") * offsets.waist);
+    if (hasFootTrackers(set)) {
         rig.set(BindPoint::LeftFoot, bone("LeftFoot") * offsets.leftFoot);
         rig.set(BindPoint::RightFoot, bone("RightFoot") * offsets.rightFoot);
     }

@@ -94,7 +94,7 @@ headless_motion = "../motion/walk.bvh"
 [users.B]
 source = "clip"
 clip = "/data/01_01.bvh"
-points = 6
+points = 5
 offset = [0.5, 0, 0]
 yaw = 90
 [scene]
@@ -120,7 +120,7 @@ tracker_binds = { waist = "Chest", left_foot = "none" }
     EXPECT_EQ(e.users[0].headlessMotion, "/lab/motion/walk.bvh");
     EXPECT_EQ(e.users[1].source, UserSpec::Source::Clip);
     EXPECT_EQ(e.users[1].clip, "/data/01_01.bvh");
-    EXPECT_EQ(e.users[1].points, 6);
+    EXPECT_EQ(e.users[1].points, 5);
     EXPECT_FLOAT_EQ(e.users[1].offset.x, 0.5f);
     EXPECT_FLOAT_EQ(e.users[1].yawDegrees, 90.0f);
     EXPECT_FALSE(e.scene.floorGrid);
@@ -145,7 +145,8 @@ TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
     expectError("[users.A]\nsource = \"clip\"\n", 21, "needs clip");
     expectError("[users.A]\nsource = \"robot\"\n", 22, "unknown source 'robot'");
     expectError("[users.A]\nsource = \"headset\"\n[users.B]\nsource = \"headset\"\n", 24, "only one user can wear the headset");
-    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 4\n", 24, "'points' must be 3 or 6");
+    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 7\n", 24, "'points' must be a number in [3, 6]");
+    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 4.5\n", 24, "'points' must be 3, 4 (+ waist), 5 (+ feet) or 6");
     expectError("[scene]\nmirror = { normal = [0, 0, 0] }\n", 22, "'normal' must not be zero");
     expectError("[xr]\ncalibrate_button = \"trigger\"\n", 22, "unknown calibrate_button");
     expectError("[xr]\nruntime = 3\n", 22, "'runtime' must be a string");

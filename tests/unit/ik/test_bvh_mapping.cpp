@@ -418,7 +418,8 @@ TEST(BvhMapping, DevicePosesAreBoneWorldTransformsTimesOffsets) {
     for (size_t f = 0; f < c.frameCount; ++f) {
         c.worldTransforms(f, bvhWorld);
         ik_eval::groundTruthBones(p, f, scratch, bones);
-        for (const TrackingMode mode : {TrackingMode::ThreePoint, TrackingMode::SixPoint}) {
+        for (const TrackingMode mode :
+             {TrackingMode::ThreePoint, TrackingMode::FourPoint, TrackingMode::FivePoint, TrackingMode::SixPoint}) {
             const double t = static_cast<double>(f) * p.frameTime;
             ik_eval::fillRig(L, bones, offsets, mode, t, rig);
             EXPECT_DOUBLE_EQ(rig.sampleTime, t);
@@ -426,20 +427,23 @@ TEST(BvhMapping, DevicePosesAreBoneWorldTransformsTimesOffsets) {
                 core::BindPoint point;
                 const char* bvhName;
                 Transform offset;
-                bool sixPointOnly;
+                int tracker;  // 0 always, 1 waist (4 and 6 points), 2 feet (5 and 6 points)
             };
             const Expect expects[] = {
-                {core::BindPoint::Head, "Head", offsets.head, false},
-                {core::BindPoint::LeftHand, "LeftHand", offsets.leftHand, false},
-                {core::BindPoint::RightHand, "RightHand", offsets.rightHand, false},
-                {core::BindPoint::Waist, "Hips", offsets.waist, true},
-                {core::BindPoint::LeftFoot, "LeftFoot", offsets.leftFoot, true},
-                {core::BindPoint::RightFoot, "RightFoot", offsets.rightFoot, true},
+                {core::BindPoint::Head, "Head", offsets.head, 0},
+                {core::BindPoint::LeftHand, "LeftHand", offsets.leftHand, 0},
+                {core::BindPoint::RightHand, "RightHand", offsets.rightHand, 0},
+                {core::BindPoint::Waist, "Hips", offsets.waist, 1},
+                {core::BindPoint::LeftFoot, "LeftFoot", offsets.leftFoot, 2},
+                {core::BindPoint::RightFoot, "RightFoot", offsets.rightFoot, 2},
             };
             for (const Expect& e : expects) {
                 const std::string what = std::string(core::bindName(e.point)) + " frame " + std::to_string(f) + " " +
                                          std::string(ik_eval::modeName(mode));
-                if (e.sixPointOnly && mode == TrackingMode::ThreePoint) {
+                const int points = ik::pointCount(mode);
+                const bool worn = e.tracker == 0 || (e.tracker == 1 && (points == 4 || points == 6)) ||
+                                  (e.tracker == 2 && (points == 5 || points == 6));
+                if (!worn) {
                     EXPECT_FALSE(rig[e.point].usable()) << what;
                     continue;
                 }

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <string_view>
+#include <vector>
 
 using namespace posesynth;
 
@@ -26,5 +28,37 @@ TEST(IkAccuracy, Cmu0101MeetsTheMpjpeTargetsInBothModes) {
                 EXPECT_LT(m.perJointMeanCm[i], 0.5);
             }
         }
+    }
+}
+
+// A waist tracker alone (4 points) or foot trackers alone (5 points): the solver puts the tracked
+// joints where the trackers are and estimates the rest, which beats 3 points.
+TEST(IkAccuracy, Cmu0101WaistOrFeetTrackersAloneAreFollowed) {
+    const std::string path = "/usr/share/assimp/models/BVH/01_01.bvh";
+    if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not installed (assimp-testmodels)";
+    auto prepared = ik_eval::loadAndPrepare(path);
+    ASSERT_TRUE(prepared.isOk()) << prepared.message();
+    auto three = ik_eval::evaluateSolver(prepared.value(), ik_eval::TrackingMode::ThreePoint);
+    ASSERT_TRUE(three.isOk()) << three.message();
+    auto errorOf = [&](const ik_eval::Metrics& m, std::string_view joint) {
+        for (size_t i = 0; i < m.joints.size(); ++i)
+            if (prepared->layout->jointName(m.joints[i]) == joint) return m.perJointMeanCm[i];
+        ADD_FAILURE() << joint << " not evaluated";
+        return 1e9;
+    };
+    const struct {
+        ik_eval::TrackingMode mode;
+        std::vector<std::string_view> tracked, estimated;
+    } cases[] = {{ik_eval::TrackingMode::FourPoint, {"Hips"}, {"LeftFoot", "RightFoot"}},
+                 {ik_eval::TrackingMode::FivePoint, {"LeftFoot", "RightFoot"}, {"Hips"}}};
+    for (const auto& c : cases) {
+        auto evaluation = ik_eval::evaluateSolver(prepared.value(), c.mode);
+        ASSERT_TRUE(evaluation.isOk()) << evaluation.message();
+        const auto& m = evaluation->metrics;
+        EXPECT_EQ(m.nonFiniteFrames, 0u);
+        EXPECT_LT(m.mpjpeCm, three->metrics.mpjpeCm) << ik_eval::modeName(c.mode);
+        for (std::string_view j : c.tracked) EXPECT_LT(errorOf(m, j), 0.5) << ik_eval::modeName(c.mode) << " " << j;
+        // Untracked joints are estimated: not exact (a tracker leaking into them would make them so).
+        for (std::string_view j : c.estimated) EXPECT_GT(errorOf(m, j), 0.5) << ik_eval::modeName(c.mode) << " " << j;
     }
 }

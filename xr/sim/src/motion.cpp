@@ -539,7 +539,7 @@ core::Result<MotionSource> loadBvh(const std::string& path) {
     for (size_t f = 0; f < clip.frameCount; ++f) {
         const double t = static_cast<double>(f) * clip.frameTime;
         avatars::groundTruthBones(clip, f, scratch, bones);
-        ik::devicesFromBones(*clip.layout, bones, offsets, true, t, rig);
+        ik::devicesFromBones(*clip.layout, bones, offsets, ik::TrackerSet::SixPoint, t, rig);
         for (size_t d = 0; d < 6; ++d) tracks[d].push_back(PoseKey{t, rig[binds[d]].pose, rig[binds[d]].usable()});
     }
     MotionSource m;

@@ -26,6 +26,9 @@
 #include "posesynth/core/rig.hpp"
 
 #include <array>
+#include <cstdint>
+#include <optional>
+#include <string_view>
 #include <span>
 #include <vector>
 
@@ -60,12 +63,23 @@ struct SolverSettings {
     float stepSeconds = 0.25f;      // duration of one step
 };
 
+// Which devices a user wears: always the HMD and both controllers (3 points), plus a waist
+// tracker (4), two foot trackers (5), or both (6). The value is the number of points.
+enum class TrackerSet : uint8_t { ThreePoint = 3, FourPoint = 4, FivePoint = 5, SixPoint = 6 };
+// 3, 4, 5 or 6 -> the set; anything else -> nullopt.
+std::optional<TrackerSet> trackerSetFromPoints(int points);
+inline int pointCount(TrackerSet set) { return static_cast<int>(set); }
+inline bool hasWaistTracker(TrackerSet set) { return set == TrackerSet::FourPoint || set == TrackerSet::SixPoint; }
+inline bool hasFootTrackers(TrackerSet set) { return set == TrackerSet::FivePoint || set == TrackerSet::SixPoint; }
+// "3-point", "4-point (waist)", "5-point (feet)", "6-point".
+std::string_view trackerSetName(TrackerSet set);
+
 // What a tracked user's devices would report for a body whose bone world transforms are known
-// (a motion-capture clip, a recorded Pose): the HMD and both grips; with sixPoint also the waist and
-// feet trackers. `bones` is indexed by the joints of `layout`, which must have the humanoid names.
-// Resets `rig` first; every other bind point is left unusable.
+// (a motion-capture clip, a recorded Pose): the HMD and both grips, plus the waist and feet
+// trackers that `set` includes. `bones` is indexed by the joints of `layout`, which must have the
+// humanoid names. Resets `rig` first; every other bind point is left unusable.
 void devicesFromBones(const core::PoseLayout& layout, std::span<const core::Transform> bones,
-                      const DeviceOffsets& offsets, bool sixPoint, double sampleTime, core::Rig& rig);
+                      const DeviceOffsets& offsets, TrackerSet set, double sampleTime, core::Rig& rig);
 
 // Solves one user's body. setup() once (checks the layout, allocates), then solve() per frame.
 class FullBodySolver {

@@ -502,7 +502,11 @@ void groundTruthBones(const PreparedClip& prepared, size_t frame, FrameScratch& 
     for (size_t j = 0; j < out.size(); ++j) {
         const int b = j < prepared.mapping.bvhJoint.size() ? prepared.mapping.bvhJoint[j] : -1;
         if (b < 0) {
-            out[j] = Transform{};
+            // A joint the clip lacks (e.g. an UpperChest) rides rigidly on its parent, as it
+            // would on an avatar posed by the clip.
+            const int32_t parent = prepared.layout->parent(j);
+            const Transform p = parent == core::PoseLayout::kRoot ? Transform{} : out[static_cast<size_t>(parent)];
+            out[j] = Transform{p.position + p.rotation * prepared.layout->restOffset(j), p.rotation};
             continue;
         }
         const Transform& w = scratch.bvhWorld[static_cast<size_t>(b)];

@@ -210,9 +210,10 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
             d.error(table.location(), who + ": source = \"clip\" needs clip = \"FILE.bvh\"");
         if (u.source != UserSpec::Source::Clip && !u.clip.empty())
             d.error(f["clip"].location(), who + ": 'clip' is only read with source = \"clip\"");
-        const double points = f.number("points", 3, 3, 6);
-        if (points != 3 && points != 4 && points != 5 && points != 6)
-            d.error(f["points"].location(), who + ": 'points' must be 3, 4 (+ waist), 5 (+ feet) or 6 (+ waist and feet)");
+        const double points = f.number("points", 3, 3, 7);
+        if (points != 3 && points != 4 && points != 5 && points != 6 && points != 7)
+            d.error(f["points"].location(),
+                    who + ": 'points' must be 3, 4 (+ waist), 5 (+ feet), 6 (+ waist and feet) or 7 (+ waist, chest and feet)");
         else
             u.points = static_cast<int>(points);
         u.loop = f.boolean("loop", true);

@@ -1,12 +1,12 @@
 // posesynth_ik_accuracy: accuracy of the full-body IK (runtime/ik) against motion-capture clips.
 //
 //   posesynth_ik_accuracy [--json] [--plot-dir DIR] [--max-frames N] [--metres-per-unit X]
-//                         [--per-joint] [--modes 3,4,5,6] FILE.bvh...
+//                         [--per-joint] [--modes 3,4,4c,5,6,7] FILE.bvh...
 //
 // Without files: every *.bvh in /usr/share/assimp/models/BVH (Debian assimp-testmodels) whose
 // skeleton maps onto the humanoid; the others are listed as skipped. Each clip is evaluated in
 // 3-point (HMD + wrists) and 6-point (+ waist and feet) mode, or in the modes --modes lists (4: + a
-// waist tracker, 5: + foot trackers; these two have no target); see mocap_eval.hpp for the units,
+// waist tracker, 4c: + a chest tracker, 5: + foot trackers, 7: + all three; these have no target); see mocap_eval.hpp for the units,
 // axes, ground and calibration conventions.
 //
 // Exit status: 0 all clips read (unmappable ones skipped with a note), 1 a file could not be read
@@ -45,9 +45,9 @@ struct Options {
 
 void usage(std::ostream& out) {
     out << "usage: posesynth_ik_accuracy [--json] [--plot-dir DIR] [--max-frames N] [--metres-per-unit X]\n"
-           "                             [--per-joint] [--modes 3,4,5,6] [FILE.bvh...]\n"
+           "                             [--per-joint] [--modes 3,4,4c,5,6,7] [FILE.bvh...]\n"
            "  --modes: tracked points to evaluate, comma-separated (default 3,6): 3 HMD + wrists, 4 + waist,\n"
-           "           5 + feet, 6 + waist and feet.\n"
+           "           4c + chest, 5 + feet, 6 + waist and feet, 7 + waist, chest and feet.\n"
            "  Without files: every *.bvh in "
         << kDefaultClipDir << " whose skeleton maps.\n";
 }
@@ -78,10 +78,12 @@ std::optional<Options> parseArgs(int argc, char** argv) {
             std::stringstream list(*v);
             std::string item;
             while (std::getline(list, item, ',')) {
-                const std::optional<TrackingMode> mode =
-                    item.size() == 1 ? ik::trackerSetFromPoints(item[0] - '0') : std::nullopt;
+                std::optional<TrackingMode> mode;
+                if (item == "4c") mode = TrackingMode::FourPointChest;
+                else if (item.size() == 1) mode = ik::trackerSetFromPoints(item[0] - '0');
                 if (!mode) {
-                    std::cerr << "posesynth_ik_accuracy: --modes wants 3, 4, 5 or 6, comma-separated; got '" << item << "'\n";
+                    std::cerr << "posesynth_ik_accuracy: --modes wants 3, 4, 4c, 5, 6 or 7, comma-separated; got '" << item
+                              << "'\n";
                     return std::nullopt;
                 }
                 if (std::find(o.modes.begin(), o.modes.end(), *mode) == o.modes.end()) o.modes.push_back(*mode);
@@ -360,7 +362,8 @@ int main(int argc, char** argv) {
             if (!options.plotDir.empty()) {
                 const std::string stem = std::filesystem::path(file).stem().string();
                 const std::string svgPath = (std::filesystem::path(options.plotDir) /
-                                             (stem + "_" + std::to_string(ik::pointCount(mode)) + "point.svg"))
+                                             (stem + "_" + std::to_string(mode.points()) + "point" + (mode.waist ? "_waist" : "") +
+                                              (mode.chest ? "_chest" : "") + (mode.feet ? "_feet" : "") + ".svg"))
                                                 .string();
                 std::ofstream out(svgPath);
                 out << ik_eval::errorPlotSvg(r.prepared, e.value());

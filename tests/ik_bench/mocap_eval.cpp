@@ -27,14 +27,12 @@ std::string formatFloat(double v, int precision) {
 
 }  // namespace
 
-std::string_view modeName(TrackingMode mode) { return ik::trackerSetName(mode); }
+std::string modeName(TrackingMode mode) { return ik::trackerSetName(mode); }
 
 double mpjpeTargetCm(TrackingMode mode) {
-    switch (mode) {
-        case TrackingMode::ThreePoint: return 10.0;
-        case TrackingMode::SixPoint: return 3.0;
-        default: return std::numeric_limits<double>::quiet_NaN();
-    }
+    if (mode == TrackingMode::ThreePoint) return 10.0;
+    if (mode == TrackingMode::SixPoint) return 3.0;
+    return std::numeric_limits<double>::quiet_NaN();
 }
 
 void fillRig(const core::PoseLayout& layout, std::span<const Transform> bones, const ik::DeviceOffsets& offsets,

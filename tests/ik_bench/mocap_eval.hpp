@@ -29,15 +29,15 @@ namespace posesynth::ik_eval {
 
 using namespace posesynth::avatars;  // the mapping types and functions (bvh_humanoid.hpp)
 
-// Which devices the performer is taken to wear (ik::TrackerSet: 3, 4 = + waist, 5 = + feet, 6).
+// Which devices the performer is taken to wear besides the HMD and controllers (ik::TrackerSet).
 using TrackingMode = ik::TrackerSet;
-std::string_view modeName(TrackingMode mode);  // "3-point", "4-point (waist)", "5-point (feet)", "6-point"
-// MPJPE target for the mode, in cm (6-point 3, 3-point 10); NaN for 4 and 5 points, which have none.
+std::string modeName(TrackingMode mode);  // ik::trackerSetName: "3-point", "4-point (waist)", ...
+// MPJPE target for the mode, in cm (6-point 3, 3-point 10); NaN for the others, which have none.
 double mpjpeTargetCm(TrackingMode mode);
 
 // Device poses from bone world transforms (indexed by `layout` joint): HMD = Head * offsets.head,
-// wrists = Left/RightHand * offsets.left/rightHand; a waist tracker Hips * offsets.waist and foot
-// trackers Left/RightFoot * offsets as the mode has them. Every other bind point is left unusable.
+// wrists = Left/RightHand * offsets.left/rightHand; a waist tracker Hips * offsets.waist, a chest
+// tracker UpperChest * offsets.chest and foot trackers Left/RightFoot * offsets as the mode has them. Every other bind point is left unusable.
 void fillRig(const core::PoseLayout& layout, std::span<const core::Transform> bones, const ik::DeviceOffsets& offsets,
              TrackingMode mode, double sampleTime, core::Rig& rig);
 

@@ -247,8 +247,8 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     evalCmd->add_flag("--print-order", eval.printOrder, "print the converter evaluation order first");
     evalCmd->add_option("--rig", eval.rigs,
                         "USER=FILE.bvh: drive a user's rig (read by ik converters) from a motion-capture clip; repeatable");
-    evalCmd->add_option("--rig-points", eval.rigPoints, "devices derived from the clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet) or 6 (+ waist and feet)")
-        ->check(CLI::IsMember({3, 4, 5, 6}));
+    evalCmd->add_option("--rig-points", eval.rigPoints, "devices derived from the clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist and feet) or 7 (+ chest)")
+        ->check(CLI::IsMember({3, 4, 5, 6, 7}));
 
     RunOptions runOpts;
     auto* runCmd = app.add_subcommand("run", "run an experiment end to end: OpenXR runtime -> graph -> avatars in the headset");

@@ -10,7 +10,7 @@ namespace posesynth::app {
 
 core::Result<ClipUser> ClipUser::load(const std::string& path, const ClipUserOptions& options) {
     if (!ik::trackerSetFromPoints(options.points))
-        return core::Status::error(path + ": " + std::to_string(options.points) + " tracked points asked for; 3, 4, 5 or 6 are possible");
+        return core::Status::error(path + ": " + std::to_string(options.points) + " tracked points asked for; 3, 4, 5, 6 or 7 are possible");
     auto prepared = avatars::loadAndPrepare(path);
     if (!prepared) return core::Status::error(prepared.message());
     if (prepared->frameCount == 0 || !(prepared->frameTime > 0.0))

@@ -86,18 +86,18 @@ std::optional<TrackerSet> trackerSetFromPoints(int points) {
         case 4: return TrackerSet::FourPoint;
         case 5: return TrackerSet::FivePoint;
         case 6: return TrackerSet::SixPoint;
+        case 7: return TrackerSet::SevenPoint;
         default: return std::nullopt;
     }
 }
 
-std::string_view trackerSetName(TrackerSet set) {
-    switch (set) {
-        case TrackerSet::ThreePoint: return "3-point";
-        case TrackerSet::FourPoint: return "4-point (waist)";
-        case TrackerSet::FivePoint: return "5-point (feet)";
-        case TrackerSet::SixPoint: return "6-point";
-    }
-    return "?";
+std::string trackerSetName(TrackerSet set) {
+    std::string name = std::to_string(set.points()) + "-point";
+    if (set == TrackerSet::ThreePoint || set == TrackerSet::SixPoint || set == TrackerSet::SevenPoint) return name;
+    std::string worn;
+    for (const auto& [on, what] : {std::pair{set.waist, "waist"}, std::pair{set.chest, "chest"}, std::pair{set.feet, "feet"}})
+        if (on) worn += (worn.empty() ? "" : ", ") + std::string(what);
+    return name + " (" + worn + ")";
 }
 
 void devicesFromBones(const core::PoseLayout& layout, std::span<const Transform> bones, const DeviceOffsets& offsets,
@@ -108,8 +108,9 @@ void devicesFromBones(const core::PoseLayout& layout, std::span<const Transform>
     rig.set(BindPoint::Head, bone("Head") * offsets.head);
     rig.set(BindPoint::LeftHand, bone("LeftHand") * offsets.leftHand);
     rig.set(BindPoint::RightHand, bone("RightHand") * offsets.rightHand);
-    if (hasWaistTracker(set)) rig.set(BindPoint::Waist, bone("Hips") * offsets.waist);
-    if (hasFootTrackers(set)) {
+    if (set.waist) rig.set(BindPoint::Waist, bone("Hips") * offsets.waist);
+    if (set.chest) rig.set(BindPoint::Chest, bone("UpperChest") * offsets.chest);
+    if (set.feet) {
         rig.set(BindPoint::LeftFoot, bone("LeftFoot") * offsets.leftFoot);
         rig.set(BindPoint::RightFoot, bone("RightFoot") * offsets.rightFoot);
     }
@@ -169,6 +170,7 @@ core::Status FullBodySolver::setup(core::LayoutPtr layout, const SolverSettings&
                             (world_[hand_[1]] * settings_.offsets.rightHand).position);
     hipsHeight_ = world_[hips_].position.y;
     headToHipsRest_ = world_[hips_].position - world_[head_].position;
+    hipsToUpperChestRest_ = world_[upperChest_].position - world_[hips_].position;
     for (int s = 0; s < 2; ++s) {
         armLength_[s] = glm::length(world_[lowerArm_[s]].position - world_[upperArm_[s]].position) +
                         glm::length(world_[hand_[s]].position - world_[lowerArm_[s]].position);
@@ -388,6 +390,12 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     hmd = scaled(hmd);
     const Transform headTarget = hmd * core::inverse(settings_.offsets.head);
 
+    // A chest tracker gives the UpperChest joint's world pose.
+    Transform chest;
+    float chestFallback = 1.0f;
+    const bool haveChest = available(BindPoint::Chest, chest, chestFallback) && chestFallback < 1.0f;
+    const Transform chestTarget = haveChest ? scaled(chest) * core::inverse(settings_.offsets.chest) : Transform{};
+
     // 2. Pelvis.
     Transform waist;
     float waistFallback = 1.0f;
@@ -397,6 +405,15 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     if (haveWaist) {
         hipsTarget = scaled(waist) * core::inverse(settings_.offsets.waist);
         yaw = yawOf(hipsTarget.rotation);
+    } else if (haveChest) {
+        // Below the chest: the pelvis faces where the chest faces. Bending over is roughly 60 %
+        // hip flexion (the pelvis tilts with the trunk) and 40 % lumbar curve, so the line from
+        // the hips to the chest leans about 0.6 + 0.4 / 2 = 0.8 as far as the chest does (0.75).
+        yaw = yawOf(chestTarget.rotation);
+        const Quat lowerBack = core::slerpShortest(yawRotation(yaw), chestTarget.rotation, 0.75f);
+        hipsTarget.position = chestTarget.position - lowerBack * hipsToUpperChestRest_;
+        hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
+        hipsTarget.rotation = yawRotation(yaw);
     } else {
         const float headYaw = yawOf(headTarget.rotation);
         const Quat heading = yawRotation(headYaw);
@@ -491,9 +508,32 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     out.joints[hips_] = glm::normalize(glm::conjugate(heading) * hipsTarget.rotation);
     computeWorld(out);
 
-    // 3. Spine: bend Spine, Chest and UpperChest evenly so the neck base reaches below the head.
+    // 3. Spine: with a chest tracker, bend Spine and Chest evenly so UpperChest reaches it and
+    // takes its orientation; without, bend Spine, Chest and UpperChest evenly so the neck base
+    // reaches below the head.
     const Vec3 neckTarget = headTarget.position - headTarget.rotation * layout_->restOffset(head_);
-    for (int pass = 0; pass < 3; ++pass) {
+    for (int pass = 0; pass < 3 && haveChest; ++pass) {
+        const Vec3 base = world_[spine_].position;
+        const Vec3 now = world_[upperChest_].position - base;
+        const Vec3 want = chestTarget.position - base;
+        if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
+        const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
+        const Quat hipsWorld = world_[hips_].rotation;
+        const Quat half = core::slerpShortest(core::kIdentityQuat, glm::conjugate(hipsWorld) * delta * hipsWorld, 0.5f);
+        for (uint32_t j : {spine_, chest_}) out.joints[j] = glm::normalize(half * out.joints[j]);
+        computeWorld(out);
+    }
+    if (haveChest && !haveWaist) {
+        // The estimated pelvis gives way to the tracked chest: whatever the spine could not reach
+        // moves the body.
+        const Vec3 residual = chestTarget.position - world_[upperChest_].position;
+        out.anchorPosition += Vec3{residual.x, 0.0f, residual.z};
+        out.pelvisOffset.y += residual.y;
+        hipsTarget.position += residual;
+        computeWorld(out);
+    }
+    if (haveChest) setWorldRotation(upperChest_, chestTarget.rotation, out);
+    for (int pass = 0; pass < 3 && !haveChest; ++pass) {
         const Vec3 base = world_[spine_].position;
         const Vec3 now = world_[neck_].position - base;
         const Vec3 want = neckTarget - base;

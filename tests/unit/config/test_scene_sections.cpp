@@ -145,8 +145,8 @@ TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
     expectError("[users.A]\nsource = \"clip\"\n", 21, "needs clip");
     expectError("[users.A]\nsource = \"robot\"\n", 22, "unknown source 'robot'");
     expectError("[users.A]\nsource = \"headset\"\n[users.B]\nsource = \"headset\"\n", 24, "only one user can wear the headset");
-    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 7\n", 24, "'points' must be a number in [3, 6]");
-    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 4.5\n", 24, "'points' must be 3, 4 (+ waist), 5 (+ feet) or 6");
+    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 8\n", 24, "'points' must be a number in [3, 7]");
+    expectError("[users.B]\nsource = \"clip\"\nclip = \"a.bvh\"\npoints = 4.5\n", 24, "'points' must be 3, 4 (+ waist), 5 (+ feet), 6 (+ waist and feet) or 7");
     expectError("[scene]\nmirror = { normal = [0, 0, 0] }\n", 22, "'normal' must not be zero");
     expectError("[xr]\ncalibrate_button = \"trigger\"\n", 22, "unknown calibrate_button");
     expectError("[xr]\nruntime = 3\n", 22, "'runtime' must be a string");

@@ -419,7 +419,8 @@ TEST(BvhMapping, DevicePosesAreBoneWorldTransformsTimesOffsets) {
         c.worldTransforms(f, bvhWorld);
         ik_eval::groundTruthBones(p, f, scratch, bones);
         for (const TrackingMode mode :
-             {TrackingMode::ThreePoint, TrackingMode::FourPoint, TrackingMode::FivePoint, TrackingMode::SixPoint}) {
+             {TrackingMode::ThreePoint, TrackingMode::FourPoint, TrackingMode::FourPointChest, TrackingMode::FivePoint,
+              TrackingMode::SixPoint, TrackingMode::SevenPoint}) {
             const double t = static_cast<double>(f) * p.frameTime;
             ik_eval::fillRig(L, bones, offsets, mode, t, rig);
             EXPECT_DOUBLE_EQ(rig.sampleTime, t);
@@ -427,22 +428,22 @@ TEST(BvhMapping, DevicePosesAreBoneWorldTransformsTimesOffsets) {
                 core::BindPoint point;
                 const char* bvhName;
                 Transform offset;
-                int tracker;  // 0 always, 1 waist (4 and 6 points), 2 feet (5 and 6 points)
+                int tracker;  // 0 always, 1 waist, 2 chest, 3 feet
             };
             const Expect expects[] = {
                 {core::BindPoint::Head, "Head", offsets.head, 0},
                 {core::BindPoint::LeftHand, "LeftHand", offsets.leftHand, 0},
                 {core::BindPoint::RightHand, "RightHand", offsets.rightHand, 0},
                 {core::BindPoint::Waist, "Hips", offsets.waist, 1},
-                {core::BindPoint::LeftFoot, "LeftFoot", offsets.leftFoot, 2},
-                {core::BindPoint::RightFoot, "RightFoot", offsets.rightFoot, 2},
+                {core::BindPoint::Chest, "Spine1", offsets.chest, 2},  // CMU Spine1 = UpperChest
+                {core::BindPoint::LeftFoot, "LeftFoot", offsets.leftFoot, 3},
+                {core::BindPoint::RightFoot, "RightFoot", offsets.rightFoot, 3},
             };
             for (const Expect& e : expects) {
                 const std::string what = std::string(core::bindName(e.point)) + " frame " + std::to_string(f) + " " +
                                          std::string(ik_eval::modeName(mode));
-                const int points = ik::pointCount(mode);
-                const bool worn = e.tracker == 0 || (e.tracker == 1 && (points == 4 || points == 6)) ||
-                                  (e.tracker == 2 && (points == 5 || points == 6));
+                const bool worn = e.tracker == 0 || (e.tracker == 1 && mode.waist) || (e.tracker == 2 && mode.chest) ||
+                                  (e.tracker == 3 && mode.feet);
                 if (!worn) {
                     EXPECT_FALSE(rig[e.point].usable()) << what;
                     continue;
@@ -453,7 +454,7 @@ TEST(BvhMapping, DevicePosesAreBoneWorldTransformsTimesOffsets) {
                 expectSameRotation(rig[e.point].pose.rotation, expected.rotation, 1e-4f, what);
             }
             for (const core::BindPoint other :
-                 {core::BindPoint::Chest, core::BindPoint::LeftElbow, core::BindPoint::LeftKnee})
+                 {core::BindPoint::LeftElbow, core::BindPoint::LeftKnee, core::BindPoint::RightShoulder})
                 EXPECT_FALSE(rig[other].usable());
         }
     }

@@ -377,3 +377,41 @@ TEST(FullBodyIk, TrackedHandJointsDriveTheFingers) {
     f.solve(rig, 0.1);
     EXPECT_GT(core::angleBetween(f.pose.joints[f.j("LeftIndexIntermediate")], core::kIdentityQuat), glm::radians(60.0f));
 }
+
+TEST(FullBodyIk, ChestTrackerPlacesTheUpperChestAndThePelvisBelowIt) {
+    Fixture f;
+    // The trunk bent 40 degrees forward about the hips, the head with it; hands hanging in front.
+    const Quat bend = core::quatFromAxisAngle({1, 0, 0}, glm::radians(40.0f));
+    const Vec3 hips = f.rest[f.j("Hips")].position;
+    auto bent = [&](const char* joint) { return Transform{hips + bend * (f.rest[f.j(joint)].position - hips), bend}; };
+    core::Rig rig;
+    rig.set(BindPoint::Head, bent("Head") * f.settings.offsets.head);
+    rig.set(BindPoint::Chest, bent("UpperChest") * f.settings.offsets.chest);
+    for (int s = 0; s < 2; ++s) {
+        const Vec3 shoulder = bent(s == 0 ? "LeftUpperArm" : "RightUpperArm").position;
+        rig.set(s == 0 ? BindPoint::LeftHand : BindPoint::RightHand,
+                Transform{shoulder + Vec3{0.0f, -0.5f, 0.1f}, core::kIdentityQuat} *
+                    (s == 0 ? f.settings.offsets.leftHand : f.settings.offsets.rightHand));
+    }
+    f.solve(rig, 0.0);
+    ASSERT_TRUE(finite(f.pose));
+    const Transform& upperChest = f.world[f.j("UpperChest")];
+    EXPECT_LT(glm::length(upperChest.position - bent("UpperChest").position), 0.01f);
+    EXPECT_LT(glm::degrees(core::angleBetween(upperChest.rotation, bend)), 1.0f);
+    // The pelvis is behind the chest and the head (which the head-only estimate would not put
+    // it), within a few centimetres of where the bent body's pelvis is.
+    const Vec3 pelvis = f.world[f.j("Hips")].position;
+    EXPECT_LT(pelvis.z, upperChest.position.z - 0.15f);
+    EXPECT_LT(glm::length(pelvis - hips), 0.08f);
+
+    // Without the chest tracker the same head and hands give a pelvis further forward.
+    core::Rig noChest = rig;
+    noChest[BindPoint::Chest] = core::TrackedPose{};
+    ik::FullBodySolver other;
+    ASSERT_TRUE(other.setup(core::humanoidLayout(), f.settings).isOk());
+    core::Pose p = core::Pose::rest(core::humanoidLayout());
+    other.solve(noChest, 0.0, p);
+    std::vector<Transform> w(core::humanoidLayout()->jointCount());
+    core::computeWorldTransforms(p, w);
+    EXPECT_GT(glm::length(w[f.j("Hips")].position - hips), glm::length(pelvis - hips));
+}

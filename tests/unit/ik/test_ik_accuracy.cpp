@@ -31,9 +31,9 @@ TEST(IkAccuracy, Cmu0101MeetsTheMpjpeTargetsInBothModes) {
     }
 }
 
-// A waist tracker alone (4 points) or foot trackers alone (5 points): the solver puts the tracked
+// A waist or a chest tracker alone (4 points) or foot trackers alone (5 points): the solver puts the tracked
 // joints where the trackers are and estimates the rest, which beats 3 points.
-TEST(IkAccuracy, Cmu0101WaistOrFeetTrackersAloneAreFollowed) {
+TEST(IkAccuracy, Cmu0101WaistChestOrFeetTrackersAloneAreFollowed) {
     const std::string path = "/usr/share/assimp/models/BVH/01_01.bvh";
     if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not installed (assimp-testmodels)";
     auto prepared = ik_eval::loadAndPrepare(path);
@@ -50,6 +50,7 @@ TEST(IkAccuracy, Cmu0101WaistOrFeetTrackersAloneAreFollowed) {
         ik_eval::TrackingMode mode;
         std::vector<std::string_view> tracked, estimated;
     } cases[] = {{ik_eval::TrackingMode::FourPoint, {"Hips"}, {"LeftFoot", "RightFoot"}},
+                 {ik_eval::TrackingMode::FourPointChest, {"UpperChest"}, {"Hips", "LeftFoot"}},
                  {ik_eval::TrackingMode::FivePoint, {"LeftFoot", "RightFoot"}, {"Hips"}}};
     for (const auto& c : cases) {
         auto evaluation = ik_eval::evaluateSolver(prepared.value(), c.mode);

@@ -124,7 +124,7 @@ struct FrameScratch {
 };
 
 // Rest-aligned world transform ("bone world transform") of every layout joint at `frame`; joints
-// without a BVH counterpart get the identity at the origin. out.size() == layout joint count.
+// without a BVH counterpart ride rigidly on their parent (its rotation, at their rest offset). out.size() == layout joint count.
 void groundTruthBones(const PreparedClip& prepared, size_t frame, FrameScratch& scratch,
                       std::span<core::Transform> out);
 

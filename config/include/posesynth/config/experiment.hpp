@@ -170,7 +170,7 @@ struct UserSpec {
     std::string name;
     Source source = Source::Headset;
     std::string clip;       // BVH file (source = "clip"), resolved against the experiment file
-    int points = 3;         // devices taken from a clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist, feet)
+    int points = 3;         // devices taken from a clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist, feet), 7 (+ chest)
     bool loop = true;
     double startSeconds = 0.0;
     core::Vec3 offset{0.0f};  // shifts the clip's performer, metres

@@ -1,6 +1,6 @@
 #pragma once
 // A user whose rig is replayed from a motion-capture clip (BVH): the devices the performer would
-// have worn (HMD, grips; with 4, 5 or 6 points also a waist tracker, foot trackers or both), placed by an offset and a yaw. Used
+// have worn (HMD, grips; with 4 to 7 points also waist, foot and chest trackers: ik::trackerSetFromPoints), placed by an offset and a yaw. Used
 // by `posesynth evaluate --rig` and by [users.NAME] source = "clip" in `posesynth run`.
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
@@ -14,7 +14,7 @@
 namespace posesynth::app {
 
 struct ClipUserOptions {
-    int points = 3;             // 3 (HMD, grips), 4 (+ waist), 5 (+ feet) or 6 (+ waist and feet)
+    int points = 3;             // 3 (HMD, grips), 4 (+ waist), 5 (+ feet), 6 (+ waist and feet) or 7 (+ chest)
     bool loop = true;           // wrap at the clip's end (else hold its last frame)
     double startSeconds = 0.0;  // clip time at experiment time 0
     core::Vec3 offset{0.0f};    // where the performer stands, added after the yaw

@@ -4,10 +4,12 @@
 // The solver works on any layout with the humanoid's joint names (the built-in humanoid, or one
 // calibrated to a person's or an avatar's proportions). Steps, all in the world (floor) frame:
 //  1. bone targets = device pose * inverse(bone-to-device offset) (DeviceOffsets);
-//  2. pelvis from the waist tracker, else estimated below the head (the rest spine length,
-//     leaning the way the head tilts and forward while crouching, lowered when the head drops
-//     below standing height), facing square to the line between the hands (bounded);
-//  3. the spine bend spread evenly over Spine, Chest, UpperChest, then Neck and Head to the HMD;
+//  2. pelvis from the waist tracker, else below the chest tracker (facing its way, the line from
+//     the hips to the chest leaning 0.75 as far as the chest), else estimated below the head (the rest spine length, leaning the way
+//     the head tilts and forward while crouching, lowered when the head drops below standing
+//     height), facing square to the line between the hands (bounded);
+//  3. the spine bend spread evenly over Spine, Chest, UpperChest (with a chest tracker: over Spine
+//     and Chest to put UpperChest on the tracker), then Neck and Head to the HMD;
 //  4. arms: shoulder lift when reaching beyond 90 % of the arm, analytic two-bone IK with the
 //     elbow on the side of a natural pole (down, back and out; or the elbow tracker), hand
 //     orientation from the controller;
@@ -28,7 +30,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
-#include <string_view>
+#include <string>
 #include <span>
 #include <vector>
 
@@ -40,8 +42,8 @@ struct DeviceOffsets {
     core::Transform head{{0.0f, 0.09f, 0.10f}, core::Quat{0.0f, 0.0f, 1.0f, 0.0f}};  // eyes; view looks -Z
     core::Transform leftHand{{0.06f, -0.02f, 0.0f}, core::kIdentityQuat};   // grip in the palm
     core::Transform rightHand{{-0.06f, -0.02f, 0.0f}, core::kIdentityQuat};
-    core::Transform waist{};
-    core::Transform chest{};
+    core::Transform waist{};  // on the Hips
+    core::Transform chest{};  // on the UpperChest
     core::Transform leftFoot{};
     core::Transform rightFoot{};
 };
@@ -63,16 +65,28 @@ struct SolverSettings {
     float stepSeconds = 0.25f;      // duration of one step
 };
 
-// Which devices a user wears: always the HMD and both controllers (3 points), plus a waist
-// tracker (4), two foot trackers (5), or both (6). The value is the number of points.
-enum class TrackerSet : uint8_t { ThreePoint = 3, FourPoint = 4, FivePoint = 5, SixPoint = 6 };
-// 3, 4, 5 or 6 -> the set; anything else -> nullopt.
+// Which devices a user wears besides the HMD and both controllers (3 points): a waist tracker (on
+// the Hips), a chest tracker (on the UpperChest) and foot trackers.
+struct TrackerSet {
+    bool waist = false;
+    bool chest = false;
+    bool feet = false;
+    int points() const { return 3 + int(waist) + int(chest) + 2 * int(feet); }
+    bool operator==(const TrackerSet&) const = default;
+    static const TrackerSet ThreePoint, FourPoint, FourPointChest, FivePoint, SixPoint, SevenPoint;
+};
+inline constexpr TrackerSet TrackerSet::ThreePoint{};
+inline constexpr TrackerSet TrackerSet::FourPoint{true, false, false};       // + waist
+inline constexpr TrackerSet TrackerSet::FourPointChest{false, true, false};  // + chest
+inline constexpr TrackerSet TrackerSet::FivePoint{false, false, true};       // + feet
+inline constexpr TrackerSet TrackerSet::SixPoint{true, false, true};         // + waist and feet
+inline constexpr TrackerSet TrackerSet::SevenPoint{true, true, true};        // + waist, chest and feet
+// The usual set for a point count: 3, 4 (waist), 5 (feet), 6 (waist, feet), 7 (waist, chest, feet);
+// anything else -> nullopt.
 std::optional<TrackerSet> trackerSetFromPoints(int points);
-inline int pointCount(TrackerSet set) { return static_cast<int>(set); }
-inline bool hasWaistTracker(TrackerSet set) { return set == TrackerSet::FourPoint || set == TrackerSet::SixPoint; }
-inline bool hasFootTrackers(TrackerSet set) { return set == TrackerSet::FivePoint || set == TrackerSet::SixPoint; }
-// "3-point", "4-point (waist)", "5-point (feet)", "6-point".
-std::string_view trackerSetName(TrackerSet set);
+// "3-point", "4-point (waist)", "4-point (chest)", "5-point (feet)", "6-point", "7-point", and for
+// the other combinations the count with the trackers, e.g. "5-point (waist, chest)".
+std::string trackerSetName(TrackerSet set);
 
 // What a tracked user's devices would report for a body whose bone world transforms are known
 // (a motion-capture clip, a recorded Pose): the HMD and both grips, plus the waist and feet
@@ -117,6 +131,7 @@ private:
     float standingHipsHeight_ = 0.95f;  // Hips and Head heights standing upright, legs straight
     float standingHeadHeight_ = 1.54f;
     core::Vec3 headToHipsRest_{0.0f};  // world rest vector from the Head joint to the Hips
+    core::Vec3 hipsToUpperChestRest_{0.0f};  // ... from the Hips to the UpperChest joint
     float armLength_[2]{};
     float legLength_[2]{};
     float ankleHeight_ = 0.08f;

@@ -1,4 +1,4 @@
-// Full-body IK: microseconds per solve (target <= 20 us), for 3-point and 6-point input.
+// Full-body IK: microseconds per solve (target <= 20 us), for 3-, 6- and 7-point input.
 #include "posesynth/ik/full_body.hpp"
 
 #include <benchmark/benchmark.h>
@@ -11,7 +11,7 @@ namespace {
 using namespace posesynth;
 
 // A moving user: walking forward, swaying, reaching with both hands.
-core::Rig movingRig(int frame, bool sixPoint) {
+core::Rig movingRig(int frame, int points) {
     const float t = static_cast<float>(frame) / 90.0f;
     core::Rig rig;
     rig.sampleTime = t;
@@ -23,7 +23,10 @@ core::Rig movingRig(int frame, bool sixPoint) {
             core::Transform{body + core::Vec3{0.3f, 1.1f + 0.2f * std::sin(t * 3.0f), 0.25f}, core::quatFromEulerDegrees({0, 0, 20})});
     rig.set(core::BindPoint::RightHand,
             core::Transform{body + core::Vec3{-0.3f, 1.0f, 0.3f + 0.1f * std::cos(t * 3.0f)}, core::kIdentityQuat});
-    if (sixPoint) {
+    if (points >= 7)  // a chest tracker, leaning with the sway
+        rig.set(core::BindPoint::Chest, core::Transform{body + core::Vec3{0.0f, 1.3f, 0.05f},
+                                                        core::quatFromEulerDegrees({8.0f * std::sin(t), 0.0f, 0.0f})});
+    if (points >= 6) {
         rig.set(core::BindPoint::Waist, core::Transform{body + core::Vec3{0.0f, 0.93f, 0.0f}, core::kIdentityQuat});
         rig.set(core::BindPoint::LeftFoot, core::Transform{body + core::Vec3{0.1f, 0.08f, 0.1f * std::sin(t * 5.0f)}, core::kIdentityQuat});
         rig.set(core::BindPoint::RightFoot, core::Transform{body + core::Vec3{-0.1f, 0.08f, -0.1f * std::sin(t * 5.0f)}, core::kIdentityQuat});
@@ -32,7 +35,7 @@ core::Rig movingRig(int frame, bool sixPoint) {
 }
 
 void BM_FullBodySolve(benchmark::State& state) {
-    const bool sixPoint = state.range(0) == 6;
+    const int points = static_cast<int>(state.range(0));
     const bool handTracking = state.range(1) != 0;
     ik::FullBodySolver solver;
     if (auto s = solver.setup(core::humanoidLayout(), {}); !s) {
@@ -41,7 +44,7 @@ void BM_FullBodySolve(benchmark::State& state) {
     }
     std::vector<core::Rig> rigs;
     for (int f = 0; f < 900; ++f) {
-        rigs.push_back(movingRig(f, sixPoint));
+        rigs.push_back(movingRig(f, points));
         if (handTracking)  // a loosely curled hand: joints spaced along each finger
             for (auto& hand : rigs.back().hands) {
                 hand.valid = true;
@@ -64,6 +67,6 @@ void BM_FullBodySolve(benchmark::State& state) {
     }
     state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_FullBodySolve)->Args({3, 0})->Args({6, 0})->Args({3, 1})->ArgNames({"points", "hands"});
+BENCHMARK(BM_FullBodySolve)->Args({3, 0})->Args({6, 0})->Args({7, 0})->Args({3, 1})->ArgNames({"points", "hands"});
 
 }  // namespace

@@ -189,6 +189,9 @@ TEST(FullBodyIk, ZeroHeapAllocationsPerSolve) {
         Transform head = rig[BindPoint::Head].pose;
         head.position.z = 0.01f * static_cast<float>(frame);  // walk forward: feet step
         rig.set(BindPoint::Head, head);
+        // The second half with a chest tracker, the last quarter with a waist tracker too.
+        if (frame > 100) rig.set(BindPoint::Chest, Transform{f.rest[f.j("UpperChest")].position + Vec3{0, 0, head.position.z}, core::kIdentityQuat});
+        if (frame > 150) rig.set(BindPoint::Waist, Transform{f.rest[f.j("Hips")].position + Vec3{0, 0, head.position.z}, core::kIdentityQuat});
         f.solver.solve(rig, frame / 90.0, f.pose);
     }
     EXPECT_EQ(counter.stop(), 0u);

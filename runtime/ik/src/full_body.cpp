@@ -256,6 +256,23 @@ void FullBodySolver::solveTwoBone(const TwoBone& chain, const Vec3& target, cons
     setWorldRotation(chain.mid, rotationBetween(w0, w1) * world_[chain.mid].rotation, pose);
 }
 
+// Bends Spine, Chest and UpperChest evenly (three passes) so the neck base reaches `neckTarget`.
+void FullBodySolver::bendSpineTowardHead(const Vec3& neckTarget, core::Pose& pose) {
+    for (int pass = 0; pass < 3; ++pass) {
+        const Vec3 base = world_[spine_].position;
+        const Vec3 now = world_[neck_].position - base;
+        const Vec3 want = neckTarget - base;
+        if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
+        const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
+        // Express the world correction in the hips frame, then take a third of it per joint.
+        const Quat hipsWorld = world_[hips_].rotation;
+        const Quat local = glm::conjugate(hipsWorld) * delta * hipsWorld;
+        const Quat third = core::slerpShortest(core::kIdentityQuat, local, 1.0f / 3.0f);
+        for (uint32_t j : {spine_, chest_, upperChest_}) pose.joints[j] = glm::normalize(third * pose.joints[j]);
+        computeWorld(pose);
+    }
+}
+
 void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Vec3 out[2], Quat outRotation[2]) {
     const Quat heading = yawRotation(yaw);
     Vec3 desired[2];
@@ -390,31 +407,17 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     hmd = scaled(hmd);
     const Transform headTarget = hmd * core::inverse(settings_.offsets.head);
 
-    // A chest tracker gives the UpperChest joint's world pose.
+    // A chest tracker gives the UpperChest joint's world pose. A tracker that is lost is held,
+    // then its weight fades to 0 over blendSeconds (waist, chest and feet alike), blending into
+    // what the solver does without it.
     Transform chest;
     float chestFallback = 1.0f;
     const bool haveChest = available(BindPoint::Chest, chest, chestFallback) && chestFallback < 1.0f;
+    const float chestWeight = haveChest ? 1.0f - chestFallback : 0.0f;
     const Transform chestTarget = haveChest ? scaled(chest) * core::inverse(settings_.offsets.chest) : Transform{};
 
-    // 2. Pelvis.
-    Transform waist;
-    float waistFallback = 1.0f;
-    const bool haveWaist = available(BindPoint::Waist, waist, waistFallback) && waistFallback < 1.0f;
-    Transform hipsTarget;
-    float yaw;
-    if (haveWaist) {
-        hipsTarget = scaled(waist) * core::inverse(settings_.offsets.waist);
-        yaw = yawOf(hipsTarget.rotation);
-    } else if (haveChest) {
-        // Below the chest: the pelvis faces where the chest faces. Bending over is roughly 60 %
-        // hip flexion (the pelvis tilts with the trunk) and 40 % lumbar curve, so the line from
-        // the hips to the chest leans about 0.6 + 0.4 / 2 = 0.8 as far as the chest does (0.75).
-        yaw = yawOf(chestTarget.rotation);
-        const Quat lowerBack = core::slerpShortest(yawRotation(yaw), chestTarget.rotation, 0.75f);
-        hipsTarget.position = chestTarget.position - lowerBack * hipsToUpperChestRest_;
-        hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
-        hipsTarget.rotation = yawRotation(yaw);
-    } else {
+    // 2. Pelvis: the waist tracker, else below the chest tracker, else estimated below the head.
+    auto estimateBelowHead = [&](Transform& hipsTarget, float& yaw) {
         const float headYaw = yawOf(headTarget.rotation);
         const Quat heading = yawRotation(headYaw);
         // The torso (and with it the pelvis) faces square to the line between the hands more often
@@ -457,6 +460,43 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         hipsTarget.position = headTarget.position + heading * (rotationBetween(Vec3{0, 1, 0}, spineUp) * headToHipsRest_);
         hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
         hipsTarget.rotation = yawRotation(yaw);
+    };
+    auto belowChest = [&](Transform& hipsTarget, float& yaw) {
+        // The pelvis faces where the chest faces. Bending over is roughly 60 % hip flexion (the
+        // pelvis tilts with the trunk) and 40 % lumbar curve, so the line from the hips to the
+        // chest leans about 0.6 + 0.4 / 2 = 0.8 as far as the chest does (0.75).
+        yaw = yawOf(chestTarget.rotation);
+        const Quat lowerBack = core::slerpShortest(yawRotation(yaw), chestTarget.rotation, 0.75f);
+        hipsTarget.position = chestTarget.position - lowerBack * hipsToUpperChestRest_;
+        hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
+        hipsTarget.rotation = yawRotation(yaw);
+    };
+    // Blends `a` (weight 1 - u) with `b` (weight u); the yaw follows the blended rotation.
+    auto blendPelvis = [](Transform& a, float& yawA, const Transform& b, float u) {
+        a.position += u * (b.position - a.position);
+        a.rotation = core::slerpShortest(a.rotation, b.rotation, u);
+        yawA = yawOf(a.rotation);
+    };
+    Transform waist;
+    float waistFallback = 1.0f;
+    const bool haveWaist = available(BindPoint::Waist, waist, waistFallback) && waistFallback < 1.0f;
+    const float waistWeight = haveWaist ? 1.0f - waistFallback : 0.0f;
+    Transform hipsTarget;
+    float yaw = 0.0f;
+    if (waistWeight < 1.0f) {
+        if (chestWeight < 1.0f) estimateBelowHead(hipsTarget, yaw);
+        if (chestWeight > 0.0f) {
+            Transform fromChest;
+            float chestYaw = 0.0f;
+            belowChest(fromChest, chestYaw);
+            if (chestWeight < 1.0f) blendPelvis(hipsTarget, yaw, fromChest, chestWeight);
+            else hipsTarget = fromChest, yaw = chestYaw;
+        }
+    }
+    if (waistWeight > 0.0f) {
+        const Transform tracked = scaled(waist) * core::inverse(settings_.offsets.waist);
+        if (waistWeight < 1.0f) blendPelvis(hipsTarget, yaw, tracked, waistWeight);
+        else hipsTarget = tracked, yaw = yawOf(tracked.rotation);
     }
     const Quat heading = yawRotation(yaw);
     const float estimatedHipsY = hipsTarget.position.y;
@@ -468,27 +508,44 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     const bool haveFeet = available(BindPoint::LeftFoot, trackedFoot[0], footFallback[0]) &&
                           available(BindPoint::RightFoot, trackedFoot[1], footFallback[1]) &&
                           footFallback[0] < 1.0f && footFallback[1] < 1.0f;
-    if (haveFeet) {
+    const float feetFallback = haveFeet ? std::max(footFallback[0], footFallback[1]) : 1.0f;
+    if (havePreviousHips_ && dt > 1e-4 && dt < 0.5) {
+        Vec3 v = (hipsTarget.position - previousHips_) / static_cast<float>(dt);
+        v.y = 0.0f;
+        const float a = std::min(1.0f, static_cast<float>(dt) / 0.1f);  // ~0.1 s smoothing
+        hipsVelocity_ += a * (v - hipsVelocity_);
+    }
+    previousHips_ = hipsTarget.position;
+    havePreviousHips_ = true;
+    Vec3 trackedPos[2];
+    Quat trackedRot[2];
+    for (int s = 0; s < 2 && haveFeet; ++s) {
+        const Transform t = scaled(trackedFoot[s]) * core::inverse(s == 0 ? settings_.offsets.leftFoot : settings_.offsets.rightFoot);
+        trackedPos[s] = t.position;
+        trackedRot[s] = t.rotation;
+    }
+    if (haveFeet && feetFallback == 0.0f) {
+        // Tracked: the procedural feet stand where the tracked ones are, so that when the
+        // trackers go they carry on (and step) from there.
         for (int s = 0; s < 2; ++s) {
-            const Transform t = scaled(trackedFoot[s]) * core::inverse(s == 0 ? settings_.offsets.leftFoot : settings_.offsets.rightFoot);
-            footPos[s] = t.position;
-            footRot[s] = t.rotation;
+            footPos[s] = trackedPos[s];
+            footRot[s] = trackedRot[s];
+            FootState& foot = feet_[static_cast<size_t>(s)];
+            foot = FootState{};
+            foot.planted = trackedPos[s];
+            foot.plantedRotation = yawRotation(yawOf(trackedRot[s]));
+            foot.initialised = true;
         }
-        feet_ = {};  // procedural feet restart from wherever the body is when trackers drop
     } else {
-        if (havePreviousHips_ && dt > 1e-4 && dt < 0.5) {
-            Vec3 v = (hipsTarget.position - previousHips_) / static_cast<float>(dt);
-            v.y = 0.0f;
-            const float a = std::min(1.0f, static_cast<float>(dt) / 0.1f);  // ~0.1 s smoothing
-            hipsVelocity_ += a * (v - hipsVelocity_);
-        }
-        previousHips_ = hipsTarget.position;
-        havePreviousHips_ = true;
         placeFeet(hipsTarget, yaw, time, footPos, footRot);
+        for (int s = 0; s < 2 && haveFeet; ++s) {  // fading trackers
+            footPos[s] = trackedPos[s] + feetFallback * (footPos[s] - trackedPos[s]);
+            footRot[s] = core::slerpShortest(trackedRot[s], footRot[s], feetFallback);
+        }
     }
     // Without a waist tracker the pelvis is only an estimate: lower it until both legs reach their
     // feet (swaying over planted feet, or feet trackers wider than the stance).
-    if (!haveWaist) {
+    if (waistWeight < 1.0f) {
         for (int s = 0; s < 2; ++s) {
             const Vec3 hip = hipsTarget.position + hipsTarget.rotation * (rest_.layout->restOffset(upperLeg_[s]));
             const Vec3 d = hip - footPos[s];
@@ -512,10 +569,18 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     // takes its orientation; without, bend Spine, Chest and UpperChest evenly so the neck base
     // reaches below the head.
     const Vec3 neckTarget = headTarget.position - headTarget.rotation * layout_->restOffset(head_);
+    // A fading chest tracker: its target slides to where the head-driven spine puts UpperChest.
+    Transform upperChestTarget = chestTarget;
+    if (chestWeight > 0.0f && chestWeight < 1.0f) {
+        bendSpineTowardHead(neckTarget, out);  // where UpperChest goes without the tracker
+        const Transform& fromHead = world_[upperChest_];
+        upperChestTarget.position = fromHead.position + chestWeight * (chestTarget.position - fromHead.position);
+        upperChestTarget.rotation = core::slerpShortest(fromHead.rotation, chestTarget.rotation, chestWeight);
+    }
     for (int pass = 0; pass < 3 && haveChest; ++pass) {
         const Vec3 base = world_[spine_].position;
         const Vec3 now = world_[upperChest_].position - base;
-        const Vec3 want = chestTarget.position - base;
+        const Vec3 want = upperChestTarget.position - base;
         if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
         const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
         const Quat hipsWorld = world_[hips_].rotation;
@@ -523,29 +588,17 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         for (uint32_t j : {spine_, chest_}) out.joints[j] = glm::normalize(half * out.joints[j]);
         computeWorld(out);
     }
-    if (haveChest && !haveWaist) {
+    if (haveChest && waistWeight < 1.0f) {
         // The estimated pelvis gives way to the tracked chest: whatever the spine could not reach
-        // moves the body.
-        const Vec3 residual = chestTarget.position - world_[upperChest_].position;
+        // moves the body (as far as the pelvis is an estimate).
+        const Vec3 residual = (1.0f - waistWeight) * (upperChestTarget.position - world_[upperChest_].position);
         out.anchorPosition += Vec3{residual.x, 0.0f, residual.z};
         out.pelvisOffset.y += residual.y;
         hipsTarget.position += residual;
         computeWorld(out);
     }
-    if (haveChest) setWorldRotation(upperChest_, chestTarget.rotation, out);
-    for (int pass = 0; pass < 3 && !haveChest; ++pass) {
-        const Vec3 base = world_[spine_].position;
-        const Vec3 now = world_[neck_].position - base;
-        const Vec3 want = neckTarget - base;
-        if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
-        const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
-        // Express the world correction in the hips frame, then take a third of it per joint.
-        const Quat hipsWorld = world_[hips_].rotation;
-        const Quat local = glm::conjugate(hipsWorld) * delta * hipsWorld;
-        const Quat third = core::slerpShortest(core::kIdentityQuat, local, 1.0f / 3.0f);
-        for (uint32_t j : {spine_, chest_, upperChest_}) out.joints[j] = glm::normalize(third * out.joints[j]);
-        computeWorld(out);
-    }
+    if (haveChest) setWorldRotation(upperChest_, upperChestTarget.rotation, out);
+    if (!haveChest) bendSpineTowardHead(neckTarget, out);
     // Neck aims the head joint at its target; the head takes the HMD's orientation.
     {
         const Vec3 from = safeNormalize(world_[head_].position - world_[neck_].position, Vec3{0, 1, 0});

@@ -418,3 +418,76 @@ TEST(FullBodyIk, ChestTrackerPlacesTheUpperChestAndThePelvisBelowIt) {
     core::computeWorldTransforms(p, w);
     EXPECT_GT(glm::length(w[f.j("Hips")].position - hips), glm::length(pelvis - hips));
 }
+
+namespace {
+
+// Runs `rig` at 90 Hz from t = 0 to `seconds`, dropping bind `lost` (all of `lost`) at t = 1 s, and
+// returns the largest per-frame move of `joint` and its final world position.
+struct LossRun {
+    float largestStep = 0.0f;
+    Vec3 finalPosition{0.0f};
+    Vec3 beforeLoss{0.0f};
+};
+LossRun runLosing(Fixture& f, core::Rig rig, std::initializer_list<BindPoint> lost, const char* joint, double seconds) {
+    LossRun r;
+    Vec3 previous{0.0f};
+    for (int frame = 0; frame <= static_cast<int>(seconds * 90.0); ++frame) {
+        const double t = frame / 90.0;
+        if (t >= 1.0)
+            for (BindPoint p : lost) rig[p].positionValid = rig[p].orientationValid = rig[p].tracked = false;
+        f.solve(rig, t);
+        EXPECT_TRUE(finite(f.pose)) << t;
+        const Vec3 p = f.world[f.j(joint)].position;
+        if (frame > 0) r.largestStep = std::max(r.largestStep, glm::length(p - previous));
+        if (t < 1.0) r.beforeLoss = p;
+        previous = p;
+    }
+    r.finalPosition = previous;
+    return r;
+}
+
+}  // namespace
+
+// A lost waist, chest or pair of foot trackers is held, then blends into what the solver does
+// without it: no jump on the way, and the same result in the end.
+TEST(FullBodyIk, LostBodyTrackersHoldThenBlendWithoutAJump) {
+    const float kMaxStep = 0.01f;  // per 90 Hz frame, while nothing else moves
+    {   // Waist tracker 12 cm to the left of where the head-only estimate puts the pelvis.
+        Fixture f;
+        core::Rig rig = f.standing();
+        rig.set(BindPoint::Waist, Transform{f.rest[f.j("Hips")].position + Vec3{0.12f, -0.02f, 0.0f}, core::kIdentityQuat});
+        const LossRun r = runLosing(f, rig, {BindPoint::Waist}, "Hips", 3.0);
+        EXPECT_LT(glm::length(r.beforeLoss - (f.rest[f.j("Hips")].position + Vec3{0.12f, -0.02f, 0.0f})), 1e-3f);
+        Fixture without;
+        without.solve(without.standing(), 0.0);
+        EXPECT_LT(glm::length(r.finalPosition - without.world[without.j("Hips")].position), 1e-3f);
+        EXPECT_GT(glm::length(r.finalPosition - r.beforeLoss), 0.1f);
+        EXPECT_LT(r.largestStep, kMaxStep);
+    }
+    {   // Chest tracker with the trunk leaned 25 degrees to the left.
+        Fixture f;
+        core::Rig rig = f.standing();
+        const Quat lean = core::quatFromAxisAngle({0, 0, 1}, glm::radians(25.0f));
+        const Vec3 hips = f.rest[f.j("Hips")].position;
+        rig.set(BindPoint::Chest, Transform{hips + lean * (f.rest[f.j("UpperChest")].position - hips), lean});
+        const LossRun r = runLosing(f, rig, {BindPoint::Chest}, "UpperChest", 3.0);
+        Fixture without;
+        without.solve(without.standing(), 0.0);
+        EXPECT_LT(glm::length(r.finalPosition - without.world[without.j("UpperChest")].position), 1e-3f);
+        EXPECT_GT(glm::length(r.finalPosition - r.beforeLoss), 0.05f);
+        EXPECT_LT(r.largestStep, kMaxStep);
+    }
+    {   // Foot trackers in a wide stance: the feet stay where they were tracked, then carry on as
+        // procedural feet from there.
+        Fixture f;
+        core::Rig rig = f.standing();
+        const Transform left{Vec3{0.22f, 0.08f, 0.05f}, core::quatFromEulerDegrees({20, 10, 0})};
+        rig.set(BindPoint::LeftFoot, left);
+        rig.set(BindPoint::RightFoot, Transform{Vec3{-0.2f, 0.08f, -0.05f}, core::kIdentityQuat});
+        const LossRun r = runLosing(f, rig, {BindPoint::LeftFoot, BindPoint::RightFoot}, "LeftFoot", 3.0);
+        EXPECT_LT(glm::length(r.beforeLoss - left.position), 1e-3f);
+        EXPECT_LT(r.largestStep, 0.03f);  // a procedural step may follow: 6 cm lift over 0.25 s
+        // The foot's pitch and roll blend out (procedural feet are flat).
+        EXPECT_LT(std::abs(glm::dot(f.world[f.j("LeftFoot")].rotation * Vec3{0, 1, 0}, Vec3{0, 0, 1})), 0.02f);
+    }
+}

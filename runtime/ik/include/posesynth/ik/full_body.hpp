@@ -21,7 +21,8 @@
 //     tracked bone), else from trigger (index) and grip (middle, ring, little) curl.
 // Elbows and knees bend only the anatomical way (the target distance is clamped to the reachable
 // range and the middle joint is placed on the pole side). Missing binds hold the last solution,
-// then blend to a rest arm or a procedural stance. Deterministic; allocates nothing per solve.
+// then blend to a rest arm, the estimated pelvis, the head-driven spine or procedural feet (which
+// start planted where the tracked feet were). Deterministic; allocates nothing per solve.
 
 #include "posesynth/core/pose.hpp"
 #include "posesynth/core/result.hpp"
@@ -115,6 +116,7 @@ private:
     void computeWorld(const core::Pose& pose);
     void solveTwoBone(const TwoBone& chain, const core::Vec3& target, const core::Vec3& pole, core::Pose& pose);
     void setWorldRotation(uint32_t joint, const core::Quat& world, core::Pose& pose);
+    void bendSpineTowardHead(const core::Vec3& neckTarget, core::Pose& pose);
     void retargetHand(int side, const core::HandJoints& hand, core::Pose& out);
     void placeFeet(const core::Transform& hips, float yaw, double time, core::Vec3 out[2], core::Quat outRot[2]);
 

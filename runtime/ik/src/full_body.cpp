@@ -256,19 +256,21 @@ void FullBodySolver::solveTwoBone(const TwoBone& chain, const Vec3& target, cons
     setWorldRotation(chain.mid, rotationBetween(w0, w1) * world_[chain.mid].rotation, pose);
 }
 
-// Bends Spine, Chest and UpperChest evenly (three passes) so the neck base reaches `neckTarget`.
-void FullBodySolver::bendSpineTowardHead(const Vec3& neckTarget, core::Pose& pose) {
+// Bends `joints` (a chain from Spine up) evenly, three passes, so that joint `end` above them
+// points from Spine toward `target`.
+void FullBodySolver::bendSpine(std::initializer_list<uint32_t> joints, uint32_t end, const Vec3& target, core::Pose& pose) {
+    const float share = 1.0f / static_cast<float>(joints.size());
     for (int pass = 0; pass < 3; ++pass) {
         const Vec3 base = world_[spine_].position;
-        const Vec3 now = world_[neck_].position - base;
-        const Vec3 want = neckTarget - base;
+        const Vec3 now = world_[end].position - base;
+        const Vec3 want = target - base;
         if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
         const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
-        // Express the world correction in the hips frame, then take a third of it per joint.
+        // Express the world correction in the hips frame, then take an equal share per joint.
         const Quat hipsWorld = world_[hips_].rotation;
         const Quat local = glm::conjugate(hipsWorld) * delta * hipsWorld;
-        const Quat third = core::slerpShortest(core::kIdentityQuat, local, 1.0f / 3.0f);
-        for (uint32_t j : {spine_, chest_, upperChest_}) pose.joints[j] = glm::normalize(third * pose.joints[j]);
+        const Quat part = core::slerpShortest(core::kIdentityQuat, local, share);
+        for (uint32_t j : joints) pose.joints[j] = glm::normalize(part * pose.joints[j]);
         computeWorld(pose);
     }
 }
@@ -417,14 +419,14 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     const Transform chestTarget = haveChest ? scaled(chest) * core::inverse(settings_.offsets.chest) : Transform{};
 
     // 2. Pelvis: the waist tracker, else below the chest tracker, else estimated below the head.
-    auto estimateBelowHead = [&](Transform& hipsTarget, float& yaw) {
+    auto estimateBelowHead = [&] {
         const float headYaw = yawOf(headTarget.rotation);
         const Quat heading = yawRotation(headYaw);
         // The torso (and with it the pelvis) faces square to the line between the hands more often
         // than where the head looks: turned to the side while looking ahead, a boxer's guard, a
         // body bent over with the head turned. The hand line's yaw relative to the head, weighted
         // by how far apart the hands are sideways and bounded, turns the pelvis.
-        yaw = headYaw;
+        float yaw = headYaw;
         Transform grips[2];
         float gripFallback[2] = {1.0f, 1.0f};
         if (available(BindPoint::LeftHand, grips[0], gripFallback[0]) && available(BindPoint::RightHand, grips[1], gripFallback[1]) &&
@@ -457,47 +459,34 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         // The crouch lean is forward for the torso, which may face away from the head.
         const Vec3 crouchLean = yawRotation(yaw - headYaw) * Vec3{0.0f, 0.0f, kCrouchLean * crouch};
         const Vec3 spineUp = glm::normalize(Vec3{kTiltSideways * up.x, 1.0f, kTiltForward * up.z} + crouchLean);
-        hipsTarget.position = headTarget.position + heading * (rotationBetween(Vec3{0, 1, 0}, spineUp) * headToHipsRest_);
+        Transform hipsTarget{headTarget.position + heading * (rotationBetween(Vec3{0, 1, 0}, spineUp) * headToHipsRest_),
+                             yawRotation(yaw)};
         hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
-        hipsTarget.rotation = yawRotation(yaw);
+        return hipsTarget;
     };
-    auto belowChest = [&](Transform& hipsTarget, float& yaw) {
+    auto belowChest = [&] {
         // The pelvis faces where the chest faces. Bending over is roughly 60 % hip flexion (the
         // pelvis tilts with the trunk) and 40 % lumbar curve, so the line from the hips to the
         // chest leans about 0.6 + 0.4 / 2 = 0.8 as far as the chest does (0.75).
-        yaw = yawOf(chestTarget.rotation);
-        const Quat lowerBack = core::slerpShortest(yawRotation(yaw), chestTarget.rotation, 0.75f);
-        hipsTarget.position = chestTarget.position - lowerBack * hipsToUpperChestRest_;
+        const Quat facing = yawRotation(yawOf(chestTarget.rotation));
+        const Quat lowerBack = core::slerpShortest(facing, chestTarget.rotation, 0.75f);
+        Transform hipsTarget{chestTarget.position - lowerBack * hipsToUpperChestRest_, facing};
         hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
-        hipsTarget.rotation = yawRotation(yaw);
+        return hipsTarget;
     };
-    // Blends `a` (weight 1 - u) with `b` (weight u); the yaw follows the blended rotation.
-    auto blendPelvis = [](Transform& a, float& yawA, const Transform& b, float u) {
+    // Moves `a` the fraction u of the way to `b` (u = 1: b).
+    auto blendPelvis = [](Transform& a, const Transform& b, float u) {
         a.position += u * (b.position - a.position);
         a.rotation = core::slerpShortest(a.rotation, b.rotation, u);
-        yawA = yawOf(a.rotation);
     };
     Transform waist;
     float waistFallback = 1.0f;
     const bool haveWaist = available(BindPoint::Waist, waist, waistFallback) && waistFallback < 1.0f;
     const float waistWeight = haveWaist ? 1.0f - waistFallback : 0.0f;
-    Transform hipsTarget;
-    float yaw = 0.0f;
-    if (waistWeight < 1.0f) {
-        if (chestWeight < 1.0f) estimateBelowHead(hipsTarget, yaw);
-        if (chestWeight > 0.0f) {
-            Transform fromChest;
-            float chestYaw = 0.0f;
-            belowChest(fromChest, chestYaw);
-            if (chestWeight < 1.0f) blendPelvis(hipsTarget, yaw, fromChest, chestWeight);
-            else hipsTarget = fromChest, yaw = chestYaw;
-        }
-    }
-    if (waistWeight > 0.0f) {
-        const Transform tracked = scaled(waist) * core::inverse(settings_.offsets.waist);
-        if (waistWeight < 1.0f) blendPelvis(hipsTarget, yaw, tracked, waistWeight);
-        else hipsTarget = tracked, yaw = yawOf(tracked.rotation);
-    }
+    Transform hipsTarget = waistWeight < 1.0f && chestWeight < 1.0f ? estimateBelowHead() : Transform{};
+    if (waistWeight < 1.0f && chestWeight > 0.0f) blendPelvis(hipsTarget, belowChest(), chestWeight);
+    if (waistWeight > 0.0f) blendPelvis(hipsTarget, scaled(waist) * core::inverse(settings_.offsets.waist), waistWeight);
+    const float yaw = yawOf(hipsTarget.rotation);
     const Quat heading = yawRotation(yaw);
     const float estimatedHipsY = hipsTarget.position.y;
     // Feet targets: trackers, or procedural feet planted below the pelvis.
@@ -572,22 +561,12 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     // A fading chest tracker: its target slides to where the head-driven spine puts UpperChest.
     Transform upperChestTarget = chestTarget;
     if (chestWeight > 0.0f && chestWeight < 1.0f) {
-        bendSpineTowardHead(neckTarget, out);  // where UpperChest goes without the tracker
+        bendSpine({spine_, chest_, upperChest_}, neck_, neckTarget, out);  // where UpperChest goes without the tracker
         const Transform& fromHead = world_[upperChest_];
         upperChestTarget.position = fromHead.position + chestWeight * (chestTarget.position - fromHead.position);
         upperChestTarget.rotation = core::slerpShortest(fromHead.rotation, chestTarget.rotation, chestWeight);
     }
-    for (int pass = 0; pass < 3 && haveChest; ++pass) {
-        const Vec3 base = world_[spine_].position;
-        const Vec3 now = world_[upperChest_].position - base;
-        const Vec3 want = upperChestTarget.position - base;
-        if (glm::length(now) < 1e-4f || glm::length(want) < 1e-4f) break;
-        const Quat delta = rotationBetween(glm::normalize(now), glm::normalize(want));
-        const Quat hipsWorld = world_[hips_].rotation;
-        const Quat half = core::slerpShortest(core::kIdentityQuat, glm::conjugate(hipsWorld) * delta * hipsWorld, 0.5f);
-        for (uint32_t j : {spine_, chest_}) out.joints[j] = glm::normalize(half * out.joints[j]);
-        computeWorld(out);
-    }
+    if (haveChest) bendSpine({spine_, chest_}, upperChest_, upperChestTarget.position, out);
     if (haveChest && waistWeight < 1.0f) {
         // The estimated pelvis gives way to the tracked chest: whatever the spine could not reach
         // moves the body (as far as the pelvis is an estimate).
@@ -598,7 +577,7 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         computeWorld(out);
     }
     if (haveChest) setWorldRotation(upperChest_, upperChestTarget.rotation, out);
-    if (!haveChest) bendSpineTowardHead(neckTarget, out);
+    if (!haveChest) bendSpine({spine_, chest_, upperChest_}, neck_, neckTarget, out);
     // Neck aims the head joint at its target; the head takes the HMD's orientation.
     {
         const Vec3 from = safeNormalize(world_[head_].position - world_[neck_].position, Vec3{0, 1, 0});

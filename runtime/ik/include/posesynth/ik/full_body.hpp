@@ -30,6 +30,7 @@
 
 #include <array>
 #include <cstdint>
+#include <initializer_list>
 #include <optional>
 #include <string>
 #include <span>
@@ -116,7 +117,7 @@ private:
     void computeWorld(const core::Pose& pose);
     void solveTwoBone(const TwoBone& chain, const core::Vec3& target, const core::Vec3& pole, core::Pose& pose);
     void setWorldRotation(uint32_t joint, const core::Quat& world, core::Pose& pose);
-    void bendSpineTowardHead(const core::Vec3& neckTarget, core::Pose& pose);
+    void bendSpine(std::initializer_list<uint32_t> joints, uint32_t end, const core::Vec3& target, core::Pose& pose);
     void retargetHand(int side, const core::HandJoints& hand, core::Pose& out);
     void placeFeet(const core::Transform& hips, float yaw, double time, core::Vec3 out[2], core::Quat outRot[2]);
 

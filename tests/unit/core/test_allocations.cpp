@@ -1,4 +1,4 @@
-// The per-frame path allocates nothing in steady state (DESIGN.md §4): Graph::evaluate of a graph
+// The per-frame path allocates nothing in steady state (docs/design.md §4): Graph::evaluate of a graph
 // with every built-in converter type, counted by replacing the global allocation functions.
 //
 // The counting allocation functions live in tests/support/allocation_counter.cpp.

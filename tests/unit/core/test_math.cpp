@@ -1,4 +1,4 @@
-// Pose math: slerp, Euler convention, reflections of rotations (DESIGN.md §2, math.hpp).
+// Pose math: slerp, Euler convention, reflections of rotations (docs/pose.md §1, math.hpp).
 
 #include "test_helpers.hpp"
 

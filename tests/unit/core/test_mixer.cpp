@@ -1,4 +1,4 @@
-// PoseMixer: weighted combination of N Poses (DESIGN.md §2, mixer.hpp).
+// PoseMixer: weighted combination of N Poses (docs/design.md §2, docs/converters.md#mixer, mixer.hpp).
 
 #include "test_helpers.hpp"
 

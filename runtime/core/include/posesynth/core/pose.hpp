@@ -1,5 +1,5 @@
 #pragma once
-// The Pose: the data every part of PoseSynth exchanges (paper §3.2, DESIGN.md §2).
+// The Pose: the data every part of PoseSynth exchanges (paper §3.2; docs/pose.md).
 
 #include "posesynth/core/math.hpp"
 #include "posesynth/core/pose_layout.hpp"

@@ -42,6 +42,13 @@ add_test(NAME cli_default_experiment_writes_csv
   COMMAND ${CMAKE_COMMAND} -DPOSESYNTH=$<TARGET_FILE:posesynth> -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/cli_default -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/default_experiment.cmake)
 
+# The module rules of docs/design.md §3 on every #include of the tree, and a self-test that plants
+# violations in a scratch tree to show the check catches each kind.
+add_test(NAME module_rules COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-module-rules.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME module_rules_selftest
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/module_rules_selftest.sh ${PROJECT_SOURCE_DIR}/scripts/check-module-rules.sh
+          ${CMAKE_CURRENT_BINARY_DIR}/module_rules_selftest)
+
 if(POSESYNTH_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)

@@ -1,0 +1,105 @@
+#!/usr/bin/env bash
+# Checks the module rules of docs/design.md §3 on the #include lines of a source tree:
+#   - runtime/core includes only the C++ standard library, GLM and its own headers;
+#   - OpenXR headers appear only in xr/ and runtime/app (and the tests of xr);
+#   - Vulkan and GLFW headers only in render/, xr/ and runtime/app (and the tests of those);
+#   - a module includes PoseSynth headers only of the modules below it in the DAG.
+# Usage: check-module-rules.sh [ROOT]   (default: the repository this script is in)
+# Prints one `file:line: message` per violation and exits 1 if there is any.
+set -euo pipefail
+
+root=${1:-"$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"}
+cd "$root"
+
+# Standard headers of C++20 (and the C headers in their <cname> form) that core may use.
+std_headers=" algorithm any array atomic barrier bit bitset cassert cctype cerrno cfenv cfloat charconv
+chrono cinttypes climits clocale cmath codecvt compare complex concepts condition_variable coroutine
+csetjmp csignal cstdarg cstddef cstdint cstdio cstdlib cstring ctime cuchar cwchar cwctype deque
+exception execution filesystem format forward_list fstream functional future initializer_list iomanip
+ios iosfwd iostream istream iterator latch limits list locale map memory memory_resource mutex new
+numbers numeric optional ostream queue random ranges ratio regex scoped_allocator semaphore set
+shared_mutex source_location span sstream stack stdexcept stop_token streambuf string string_view
+syncstream system_error thread tuple type_traits typeindex typeinfo unordered_map unordered_set utility
+valarray variant vector version "
+std_headers=${std_headers//$'\n'/ }
+
+# Which PoseSynth modules (posesynth/<module>/...) each folder may include.
+allowed_modules() {
+    case "$1" in
+        runtime/core/*) echo "core" ;;
+        runtime/ik/*) echo "core ik" ;;
+        avatars/*) echo "core avatars" ;;
+        config/*) echo "core ik avatars config" ;;
+        xr/sim/*) echo "core ik avatars" ;;
+        xr/*) echo "core xr" ;;
+        render/*) echo "core avatars render" ;;
+        *) echo "*" ;;  # runtime/app, tests: the composition root may use everything
+    esac
+}
+
+may_use_openxr() {
+    case "$1" in xr/* | runtime/app/* | tests/xr/*) return 0 ;; *) return 1 ;; esac
+}
+may_use_vulkan() {
+    case "$1" in xr/* | render/* | runtime/app/* | tests/xr/* | tests/render/* | tests/e2e/*) return 0 ;; *) return 1 ;; esac
+}
+
+violations=0
+report() {
+    echo "$1:$2: $3"
+    violations=$((violations + 1))
+}
+
+dirs=()
+for d in runtime avatars config xr render tests; do [[ -d $d ]] && dirs+=("$d"); done
+[[ ${#dirs[@]} -gt 0 ]] || { echo "check-module-rules: no module folders under $root" >&2; exit 1; }
+
+while IFS= read -r -d '' file; do
+    allowed=$(allowed_modules "$file")
+    while IFS=: read -r line text; do
+        # The included name and its delimiter: <name> or "name".
+        if [[ $text =~ include[[:space:]]*\<([^\>]+)\> ]]; then
+            name=${BASH_REMATCH[1]} quoted=0
+        elif [[ $text =~ include[[:space:]]*\"([^\"]+)\" ]]; then
+            name=${BASH_REMATCH[1]} quoted=1
+        else
+            continue
+        fi
+
+        case "$name" in
+            openxr/*)
+                may_use_openxr "$file" ||
+                    report "$file" "$line" "OpenXR header <$name> outside xr/ and runtime/app"
+                ;;
+            vulkan/* | GLFW/* | volk.h)
+                may_use_vulkan "$file" ||
+                    report "$file" "$line" "Vulkan/GLFW header <$name> outside render/, xr/ and runtime/app"
+                ;;
+        esac
+
+        if [[ $name =~ ^posesynth/([a-z_]+)/ ]]; then
+            module=${BASH_REMATCH[1]}
+            if [[ $allowed != "*" && " $allowed " != *" $module "* ]]; then
+                report "$file" "$line" "includes $name: this module may include only posesynth/{${allowed// /,}}/"
+            fi
+        fi
+
+        if [[ $file == runtime/core/* ]]; then
+            if [[ $name == posesynth/core/* || $name == glm/* ]]; then
+                :
+            elif [[ $quoted == 1 && -f "${file%/*}/$name" ]]; then
+                :  # a private header next to the source
+            elif [[ $quoted == 0 && $std_headers == *" $name "* ]]; then
+                :
+            else
+                report "$file" "$line" "runtime/core includes $name: only the standard library, GLM and posesynth/core/ are allowed"
+            fi
+        fi
+    done < <(grep -n -E '^[[:space:]]*#[[:space:]]*include' "$file" || true)
+done < <(find "${dirs[@]}" -type f \( -name '*.hpp' -o -name '*.h' -o -name '*.cpp' -o -name '*.cc' -o -name '*.inl' \) -print0 | sort -z)
+
+if ((violations > 0)); then
+    echo "check-module-rules: $violations violation(s) of the module rules (docs/design.md §3)" >&2
+    exit 1
+fi
+echo "check-module-rules: OK"

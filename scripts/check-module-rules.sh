@@ -23,17 +23,17 @@ syncstream system_error thread tuple type_traits typeindex typeinfo unordered_ma
 valarray variant vector version "
 std_headers=${std_headers//$'\n'/ }
 
-# Which PoseSynth modules (posesynth/<module>/...) each folder may include.
-allowed_modules() {
+# Which PoseSynth modules (posesynth/<module>/...) each folder may include; sets `allowed`.
+set_allowed_modules() {
     case "$1" in
-        runtime/core/*) echo "core" ;;
-        runtime/ik/*) echo "core ik" ;;
-        avatars/*) echo "core avatars" ;;
-        config/*) echo "core ik avatars config" ;;
-        xr/sim/*) echo "core ik avatars" ;;
-        xr/*) echo "core xr" ;;
-        render/*) echo "core avatars render" ;;
-        *) echo "*" ;;  # runtime/app, tests: the composition root may use everything
+        runtime/core/*) allowed="core" ;;
+        runtime/ik/*) allowed="core ik" ;;
+        avatars/*) allowed="core avatars" ;;
+        config/*) allowed="core ik avatars config" ;;
+        xr/sim/*) allowed="core ik avatars" ;;
+        xr/*) allowed="core xr" ;;
+        render/*) allowed="core avatars render" ;;
+        *) allowed="*" ;;  # runtime/app, tests: the composition root may use everything
     esac
 }
 
@@ -54,49 +54,53 @@ dirs=()
 for d in runtime avatars config xr render tests; do [[ -d $d ]] && dirs+=("$d"); done
 [[ ${#dirs[@]} -gt 0 ]] || { echo "check-module-rules: no module folders under $root" >&2; exit 1; }
 
-while IFS= read -r -d '' file; do
-    allowed=$(allowed_modules "$file")
-    while IFS=: read -r line text; do
-        # The included name and its delimiter: <name> or "name".
-        if [[ $text =~ include[[:space:]]*\<([^\>]+)\> ]]; then
-            name=${BASH_REMATCH[1]} quoted=0
-        elif [[ $text =~ include[[:space:]]*\"([^\"]+)\" ]]; then
-            name=${BASH_REMATCH[1]} quoted=1
+# One grep over every source file: "file:line:#include ..." per include line.
+mapfile -d '' files < <(find "${dirs[@]}" -type f \( -name '*.hpp' -o -name '*.h' -o -name '*.cpp' -o -name '*.cc' -o -name '*.inl' \) -print0 | sort -z)
+current=""
+while IFS=: read -r file line text; do
+    if [[ $file != "$current" ]]; then
+        current=$file
+        set_allowed_modules "$file"
+    fi
+    # The included name and its delimiter: <name> or "name".
+    if [[ $text =~ include[[:space:]]*\<([^\>]+)\> ]]; then
+        name=${BASH_REMATCH[1]} quoted=0
+    elif [[ $text =~ include[[:space:]]*\"([^\"]+)\" ]]; then
+        name=${BASH_REMATCH[1]} quoted=1
+    else
+        continue
+    fi
+
+    case "$name" in
+        openxr/*)
+            may_use_openxr "$file" ||
+                report "$file" "$line" "OpenXR header <$name> outside xr/ and runtime/app"
+            ;;
+        vulkan/* | GLFW/* | volk.h)
+            may_use_vulkan "$file" ||
+                report "$file" "$line" "Vulkan/GLFW header <$name> outside render/, xr/ and runtime/app"
+            ;;
+    esac
+
+    if [[ $name =~ ^posesynth/([a-z_]+)/ ]]; then
+        module=${BASH_REMATCH[1]}
+        if [[ $allowed != "*" && " $allowed " != *" $module "* ]]; then
+            report "$file" "$line" "includes $name: this module may include only posesynth/{${allowed// /,}}/"
+        fi
+    fi
+
+    if [[ $file == runtime/core/* ]]; then
+        if [[ $name == posesynth/core/* || $name == glm/* ]]; then
+            :
+        elif [[ $quoted == 1 && -f "${file%/*}/$name" ]]; then
+            :  # a private header next to the source
+        elif [[ $quoted == 0 && $std_headers == *" $name "* ]]; then
+            :
         else
-            continue
+            report "$file" "$line" "runtime/core includes $name: only the standard library, GLM and posesynth/core/ are allowed"
         fi
-
-        case "$name" in
-            openxr/*)
-                may_use_openxr "$file" ||
-                    report "$file" "$line" "OpenXR header <$name> outside xr/ and runtime/app"
-                ;;
-            vulkan/* | GLFW/* | volk.h)
-                may_use_vulkan "$file" ||
-                    report "$file" "$line" "Vulkan/GLFW header <$name> outside render/, xr/ and runtime/app"
-                ;;
-        esac
-
-        if [[ $name =~ ^posesynth/([a-z_]+)/ ]]; then
-            module=${BASH_REMATCH[1]}
-            if [[ $allowed != "*" && " $allowed " != *" $module "* ]]; then
-                report "$file" "$line" "includes $name: this module may include only posesynth/{${allowed// /,}}/"
-            fi
-        fi
-
-        if [[ $file == runtime/core/* ]]; then
-            if [[ $name == posesynth/core/* || $name == glm/* ]]; then
-                :
-            elif [[ $quoted == 1 && -f "${file%/*}/$name" ]]; then
-                :  # a private header next to the source
-            elif [[ $quoted == 0 && $std_headers == *" $name "* ]]; then
-                :
-            else
-                report "$file" "$line" "runtime/core includes $name: only the standard library, GLM and posesynth/core/ are allowed"
-            fi
-        fi
-    done < <(grep -n -E '^[[:space:]]*#[[:space:]]*include' "$file" || true)
-done < <(find "${dirs[@]}" -type f \( -name '*.hpp' -o -name '*.h' -o -name '*.cpp' -o -name '*.cc' -o -name '*.inl' \) -print0 | sort -z)
+    fi
+done < <(((${#files[@]} > 0)) && grep -n -H -E '^[[:space:]]*#[[:space:]]*include' "${files[@]}" || true)
 
 if ((violations > 0)); then
     echo "check-module-rules: $violations violation(s) of the module rules (docs/design.md §3)" >&2

@@ -15,8 +15,7 @@ plant() {  # plant FILE LINE...: writes the lines to FILE under the scratch tree
     printf '%s\n' "$@" >"$file"
 }
 
-clean_tree() {
-    rm -rf "$work/tree"
+make_clean_tree() {
     plant runtime/core/include/posesynth/core/pose.hpp '#pragma once' '#include <vector>' '#include <glm/vec3.hpp>'
     plant runtime/core/src/pose.cpp '#include "posesynth/core/pose.hpp"' '#include "detail.hpp"' '#  include <cmath>'
     plant runtime/core/src/detail.hpp '#pragma once'
@@ -26,6 +25,14 @@ clean_tree() {
     plant render/src/renderer.cpp '#include <vulkan/vulkan.h>' '#include <GLFW/glfw3.h>' '#include "posesynth/avatars/model.hpp"'
     plant runtime/app/src/run.cpp '#include <openxr/openxr.h>' '#include "posesynth/xr/context.hpp"' '#include "posesynth/render/renderer.hpp"'
     plant tests/xr/test_sim.cpp '#include <openxr/openxr.h>'
+}
+
+# Built once, copied for each case.
+make_clean_tree
+mv "$work/tree" "$work/clean"
+clean_tree() {
+    rm -rf "$work/tree"
+    cp -r "$work/clean" "$work/tree"
 }
 
 # expect_violation NAME FILE LINE TEXT...: plants FILE (replacing it) into a clean tree and expects

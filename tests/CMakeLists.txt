@@ -10,6 +10,7 @@ add_executable(posesynth_core_tests
   unit/core/test_graph.cpp
   unit/core/test_allocations.cpp
   support/allocation_counter.cpp
+  support/every_converter_graph.cpp
 )
 target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_core_tests DISCOVERY_TIMEOUT 60)
@@ -21,11 +22,22 @@ add_executable(posesynth_config_tests
   unit/config/test_user_converter.cpp
   unit/config/test_cli.cpp
   unit/config/test_scene_sections.cpp
+  unit/config/test_registry.cpp
+  unit/config/test_plugins.cpp
+  support/every_converter_graph.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
 )
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
-target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  POSESYNTH_EXAMPLE_PLUGIN="$<TARGET_FILE:posesynth_example_plugin>"
+  POSESYNTH_EXAMPLE_PLUGIN_EXPERIMENT="${PROJECT_BINARY_DIR}/plugins/example_plugin.toml"
+  POSESYNTH_TEST_PLUGIN_DIR="${CMAKE_CURRENT_BINARY_DIR}/plugins")
+# The plugin tests load plugins into this binary (and the CLI tests run `posesynth` in-process).
+posesynth_enable_plugins(posesynth_config_tests)
+add_subdirectory(plugins)
+add_dependencies(posesynth_config_tests posesynth_example_plugin posesynth_test_wrong_abi_plugin
+                 posesynth_test_taken_name_plugin posesynth_test_no_entry_plugin)
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(posesynth_avatars_tests unit/avatars/test_bvh.cpp)

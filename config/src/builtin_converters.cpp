@@ -324,17 +324,17 @@ std::unique_ptr<Converter> makeIk(ConverterSpec& s) {
 
 }  // namespace
 
-void registerBuiltinConverters(ConverterRegistry& registry) {
-    registry.add({"mixer", "N Poses -> one, weighted per (input, joint group) by sequential slerp", 1, SIZE_MAX, makeMixer});
-    registry.add({"mirror", "left/right mirror of a Pose, optionally reflected across a plane", 1, 1, makeMirror});
-    registry.add({"delay", "the input from N frames or T milliseconds ago", 1, 1, makeDelay});
-    registry.add({"offset", "moves/rotates the anchor (doppelgangers)", 1, 1, makeOffset});
-    registry.add({"copy", "copies chosen groups/joints (and anchor/pelvis) into another Pose", 1, 1, makeCopy});
-    registry.add({"rotation_transform", "q' = A^-1 q A B on chosen joints", 1, 1, makeRotationTransform});
-    registry.add({"smooth", "one-euro filter on anchor, pelvis and rotations", 1, 1, makeSmooth});
-    registry.add({"attach", "places the output's anchor at a joint of the input Pose", 1, 1, makeAttach});
-    registry.add({"ik", "full-body IK PoseMapper: a user's tracked rig (HMD, hands, trackers) -> humanoid Pose", 0, 0, makeIk});
-    registry.add({"keyframes", "scripted motion source: keyframes interpolated by time", 0, 0, makeKeyframes});
+void registerBuiltinConverters(ConverterRegistry& r) {
+    r.add<PoseMixer>("N Poses -> one, weighted per (input, joint group) by sequential slerp", makeMixer);
+    r.add<PoseMirror>("left/right mirror of a Pose, optionally reflected across a plane", makeMirror);
+    r.add<PoseDelayer>("the input from N frames or T milliseconds ago", makeDelay);
+    r.add<PoseOffset>("moves/rotates the anchor (doppelgangers)", makeOffset);
+    r.add<PoseCopy>("copies chosen groups/joints (and anchor/pelvis) into another Pose", makeCopy);
+    r.add<RotationTransform>("q' = A^-1 q A B on chosen joints", makeRotationTransform);
+    r.add<PoseSmoother>("one-euro filter on anchor, pelvis and rotations", makeSmooth);
+    r.add<PoseAttach>("places the output's anchor at a joint of the input Pose", makeAttach);
+    r.add<ik::IkMapper>("full-body IK PoseMapper: a user's tracked rig (HMD, hands, trackers) -> humanoid Pose", makeIk);
+    r.add<KeyframeSource>("scripted motion source: keyframes interpolated by time", makeKeyframes);
 }
 
 }  // namespace posesynth::config

@@ -1,5 +1,6 @@
 // The experiment-file loader: TOML -> layouts, Poses, converters -> core::Graph.
 #include "builtin_converters.hpp"
+#include "posesynth/config/plugin.hpp"
 #include "node_access.hpp"
 #include "scene_sections.hpp"
 
@@ -13,6 +14,15 @@ using core::LayoutPtr;
 
 ConverterRegistry& ConverterRegistry::global() {
     static ConverterRegistry* registry = [] {
+        auto* r = new ConverterRegistry();
+        registerBuiltinConverters(*r);
+        return r;
+    }();
+    return *registry;
+}
+
+const ConverterRegistry& ConverterRegistry::builtin() {
+    static const ConverterRegistry* registry = [] {
         auto* r = new ConverterRegistry();
         registerBuiltinConverters(*r);
         return r;
@@ -51,6 +61,7 @@ public:
         readHeader();
         readLayouts();
         readPoses();
+        readPlugins();
         readConverters();
         readScene();
         LoadResult result;
@@ -68,7 +79,7 @@ private:
 
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
-                                                    "converters", "avatars", "users", "scene", "xr"};
+                                                    "converters", "avatars", "users", "scene", "xr", "plugins"};
         checkFields(root_, known, "top level", "the top level");
     }
 
@@ -274,6 +285,42 @@ private:
         }
     }
 
+    // [plugins] paths = ["libmylab.so", ...]: loaded before the converters, so their types can be
+    // used; each path is resolved against the experiment file's folder.
+    void readPlugins() {
+        const Node plugins = root_["plugins"];
+        if (!plugins.exists()) return;
+        if (!plugins.isTable()) {
+            diagnostics_.error(plugins.location(), "'plugins' must be a table", "[plugins] then paths = [\"libmylab.so\"]");
+            return;
+        }
+        checkFields(plugins, {"paths"}, "[plugins]", "[plugins]");
+        const Node paths = plugins["paths"];
+        if (!paths.exists()) return;
+        if (!paths.isArray()) {
+            diagnostics_.error(paths.location(), "[plugins] paths must be an array of shared-library paths",
+                               "paths = [\"libmylab.so\"]");
+            return;
+        }
+        for (size_t i = 0; i < paths.size(); ++i) {
+            const Node item = paths.at(i);
+            const auto path = item.asString();
+            if (!path || path->empty()) {
+                diagnostics_.error(item.location(), "[plugins] paths: entry " + std::to_string(i + 1) +
+                                                        " must be a non-empty string, found " + item.typeName());
+                continue;
+            }
+            const std::string resolved = resolvePath(*file_, *path);
+            if (const core::Status loaded = loadPlugin(resolved); !loaded) {
+                diagnostics_.error(item.location(), "[plugins] \"" + *path + "\": " + loaded.message(),
+                                   "paths are relative to the experiment file's folder; build plugins as in "
+                                   "docs/converters.md, \"Plugins\"");
+                continue;
+            }
+            plugins_.push_back(resolved);
+        }
+    }
+
     void readConverters() {
         const Node list = root_["converters"];
         if (!list.exists()) return;
@@ -378,7 +425,7 @@ private:
         warnAboutGraph(graph);
         result.experiment.emplace(Experiment{*file_, version_, name_, description_, rateHz_, layouts_, std::move(graph),
                                              std::move(scene_.avatars), std::move(scene_.users), scene_.scene,
-                                             scene_.xr});
+                                             scene_.xr, plugins_});
     }
 
     static std::string hintFor(const std::string& message) {
@@ -415,6 +462,7 @@ private:
     std::map<std::string, SourceLocation> converterLocation_;
     std::vector<std::unique_ptr<core::Converter>> converters_;
     SceneSections scene_;
+    std::vector<std::string> plugins_;
 };
 
 }  // namespace

@@ -8,6 +8,13 @@
 
 namespace posesynth::config {
 
+std::string resolvePath(const std::string& file, const std::string& path) {
+    if (path.empty()) return path;
+    std::filesystem::path p(path);
+    if (p.is_absolute()) return p.string();
+    return (std::filesystem::path(file).parent_path() / p).lexically_normal().string();
+}
+
 std::string quotedList(const std::vector<std::string>& items) {
     std::string out;
     for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
@@ -91,12 +98,6 @@ private:
     Diagnostics& d_;
 };
 
-std::string resolvePath(const std::string& file, const std::string& path) {
-    if (path.empty()) return path;
-    std::filesystem::path p(path);
-    if (p.is_absolute()) return p.string();
-    return (std::filesystem::path(file).parent_path() / p).lexically_normal().string();
-}
 
 void readAvatars(const Node& root, const std::string& file, const std::vector<std::string>& poses,
                  const std::vector<std::string>& terminal, Diagnostics& d, std::vector<AvatarSpec>& out) {

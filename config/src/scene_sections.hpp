@@ -8,6 +8,9 @@ namespace posesynth::config {
 // "a", "b", "c": the list of valid names in hints.
 std::string quotedList(const std::vector<std::string>& items);
 
+// `path` as written in experiment file `file`: absolute as it is, relative against the file's folder.
+std::string resolvePath(const std::string& file, const std::string& path);
+
 struct SceneSections {
     std::vector<AvatarSpec> avatars;
     std::vector<UserSpec> users;  // in the order of `rigNames`

@@ -9,3 +9,6 @@ target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VE
 add_executable(posesynth src/main.cpp)
 target_link_libraries(posesynth PRIVATE posesynth_app posesynth_warnings)
 set_target_properties(posesynth PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+# Converter plugins ([plugins] / --plugin) resolve their core and config symbols in this executable.
+posesynth_enable_plugins(posesynth)
+install(TARGETS posesynth RUNTIME DESTINATION bin)

@@ -6,6 +6,7 @@
 #include "posesynth/xr/runtimes.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
+#include "posesynth/config/plugin.hpp"
 #include "posesynth/ik/full_body.hpp"
 
 #include <CLI/CLI.hpp>
@@ -195,7 +196,9 @@ int listConverters(std::ostream& out) {
     for (const auto* e : config::ConverterRegistry::global().entries()) {
         out << e->type;
         for (size_t pad = e->type.size(); pad < 20; ++pad) out << ' ';
-        out << e->summary << '\n';
+        out << e->summary;
+        if (!e->origin.empty()) out << " [plugin " << e->origin << ']';
+        out << '\n';
     }
     return kExitOk;
 }
@@ -278,6 +281,14 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
 
     auto* convCmd = app.add_subcommand("converters", "list the converter types experiment files can use");
+
+    // Converter plugins, loaded before the experiment file (whose [plugins] load after them).
+    std::vector<std::string> pluginPaths;
+    for (CLI::App* cmd : {validateCmd, evalCmd, runCmd, convCmd})
+        cmd->add_option("--plugin", pluginPaths,
+                        "load converter types from a plugin (a shared library, docs/converters.md); repeatable")
+            ->take_all()
+            ->expected(1);
     bool layoutJoints = false;
     auto* layoutCmd = app.add_subcommand("layouts", "list the built-in Pose layouts");
     layoutCmd->add_flag("--joints", layoutJoints, "list every joint with its index and parent");
@@ -307,6 +318,12 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         err << "posesynth: " << e.what() << "\nrun 'posesynth --help' for usage\n";
         return kExitUsage;
     }
+
+    for (const std::string& plugin : pluginPaths)
+        if (const core::Status loaded = config::loadPlugin(plugin); !loaded) {
+            err << "posesynth: --plugin " << plugin << ": " << loaded.message() << '\n';
+            return kExitFailure;
+        }
 
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);

@@ -15,7 +15,7 @@ Status checkWeight(double w, std::string_view what) {
 }  // namespace
 
 PoseMixer::PoseMixer(std::string name, std::vector<std::string> inputs, std::string output, Options options)
-    : Converter(std::move(name), std::move(inputs), std::move(output)), options_(std::move(options)) {}
+    : ConverterType(std::move(name), std::move(inputs), std::move(output)), options_(std::move(options)) {}
 
 std::optional<size_t> PoseMixer::inputIndex(std::string_view input) const {
     for (size_t i = 0; i < inputs().size(); ++i)

@@ -52,7 +52,7 @@ Status resolveJoints(const std::string& who, const PoseLayout& layout, const std
 // PoseMirror
 
 PoseMirror::PoseMirror(std::string name, std::string input, std::string output, Options options)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
 
 Status PoseMirror::doBind(const BindContext& context, WriteMask& writes) {
     if (auto s = requireSameShape(*this, context); !s) return s;
@@ -125,7 +125,7 @@ void PoseMirror::doRun(const EvalContext&, std::span<const Pose* const> inputs, 
 // PoseDelayer
 
 PoseDelayer::PoseDelayer(std::string name, std::string input, std::string output, Options options)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), options_(options) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(options) {}
 
 Status PoseDelayer::doBind(const BindContext& context, WriteMask& writes) {
     if (auto s = requireSameShape(*this, context); !s) return s;
@@ -222,7 +222,7 @@ std::optional<double> PoseDelayer::doGetParameter(std::string_view name) const {
 // PoseOffset
 
 PoseOffset::PoseOffset(std::string name, std::string input, std::string output, Options options)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), options_(options) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(options) {}
 
 Status PoseOffset::doBind(const BindContext& context, WriteMask& writes) {
     if (auto s = requireSameShape(*this, context); !s) return s;
@@ -272,7 +272,7 @@ std::optional<double> PoseOffset::doGetParameter(std::string_view name) const {
 // PoseCopy
 
 PoseCopy::PoseCopy(std::string name, std::string input, std::string output, Options options)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
 
 Status PoseCopy::doBind(const BindContext& context, WriteMask& writes) {
     const PoseLayout& in = *context.inputLayouts[0];
@@ -329,7 +329,7 @@ void PoseCopy::doRun(const EvalContext&, std::span<const Pose* const> inputs, Po
 // RotationTransform
 
 RotationTransform::RotationTransform(std::string name, std::string input, std::string output, std::vector<Rule> rules)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), rules_(std::move(rules)) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), rules_(std::move(rules)) {}
 
 Status RotationTransform::doBind(const BindContext& context, WriteMask& writes) {
     if (auto s = requireSameShape(*this, context); !s) return s;
@@ -363,7 +363,7 @@ void RotationTransform::doRun(const EvalContext&, std::span<const Pose* const> i
 // PoseSmoother
 
 PoseSmoother::PoseSmoother(std::string name, std::string input, std::string output, Options options)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), options_(options) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(options) {}
 
 Status PoseSmoother::doBind(const BindContext& context, WriteMask& writes) {
     if (auto s = requireSameShape(*this, context); !s) return s;
@@ -444,7 +444,7 @@ std::optional<double> PoseSmoother::doGetParameter(std::string_view name) const 
 // PoseAttach
 
 PoseAttach::PoseAttach(std::string name, std::string input, std::string output, Options options)
-    : Converter(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
 
 Status PoseAttach::doBind(const BindContext& context, WriteMask& writes) {
     const PoseLayout& in = *context.inputLayouts[0];
@@ -481,7 +481,7 @@ void PoseAttach::doRun(const EvalContext&, std::span<const Pose* const> inputs, 
 // KeyframeSource
 
 KeyframeSource::KeyframeSource(std::string name, std::string output, Options options)
-    : Converter(std::move(name), {}, std::move(output)), options_(std::move(options)) {}
+    : ConverterType(std::move(name), {}, std::move(output)), options_(std::move(options)) {}
 
 Status KeyframeSource::doBind(const BindContext& context, WriteMask& writes) {
     const std::string who = "keyframes '" + name() + "'";

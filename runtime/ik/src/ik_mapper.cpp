@@ -3,7 +3,7 @@
 namespace posesynth::ik {
 
 IkMapper::IkMapper(std::string name, std::string user, std::string output, SolverSettings settings)
-    : Converter(std::move(name), {}, std::move(output)), user_(std::move(user)), settings_(settings) {}
+    : ConverterType(std::move(name), {}, std::move(output)), user_(std::move(user)), settings_(settings) {}
 
 core::Status IkMapper::doBind(const core::BindContext& context, core::WriteMask& writes) {
     if (!context.rig) return core::Status::error("ik '" + name() + "': no user rig");

@@ -1,5 +1,6 @@
 // The posesynth command line, driven in-process: exit codes, messages, the CSV it writes.
 #include "posesynth/app/cli.hpp"
+#include "posesynth/config/experiment.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
 
 #include <gtest/gtest.h>
@@ -113,8 +114,15 @@ TEST(Cli, UnwritableCsvIsAnErrorNotACrash) {
 TEST(Cli, ConvertersAndLayoutsAreListed) {
     const CliRun conv = cli({"converters"});
     EXPECT_EQ(conv.code, 0);
-    for (const char* t : {"mixer", "mirror", "delay", "offset", "copy", "rotation_transform", "smooth", "attach", "keyframes"})
-        EXPECT_NE(conv.out.find(t), std::string::npos) << t;
+    // Every built-in type, on a line of its own: its name, then its summary.
+    ASSERT_GE(posesynth::config::ConverterRegistry::builtin().entries().size(), 10u);
+    for (const auto* e : posesynth::config::ConverterRegistry::builtin().entries()) {
+        bool listed = false;
+        std::istringstream lines(conv.out);
+        for (std::string line; std::getline(lines, line);)
+            if (line.rfind(e->type + " ", 0) == 0 && line.find(e->summary) != std::string::npos) listed = true;
+        EXPECT_TRUE(listed) << e->type << " is not listed:\n" << conv.out;
+    }
     const CliRun layouts = cli({"layouts", "--joints"});
     EXPECT_EQ(layouts.code, 0);
     EXPECT_NE(layouts.out.find("humanoid (65 joints)"), std::string::npos);

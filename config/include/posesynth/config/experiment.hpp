@@ -138,10 +138,21 @@ public:
         size_t minInputs = 1;
         size_t maxInputs = 1;
         ConverterFactory factory;
+        std::string origin = {};  // empty: built in or registered by the program; else the plugin file
     };
+    // The registry experiment files are loaded with: the built-in types, then whatever was added.
     static ConverterRegistry& global();
-    // False if the type name is already taken.
+    // The built-in types only (what `posesynth converters` calls built-in; tests iterate it).
+    static const ConverterRegistry& builtin();
+    // False if the type name is empty or already taken, or the factory is empty.
     bool add(Entry entry);
+    // Registers a converter class derived from core::ConverterType<T>: the type name and input
+    // count come from T::kTypeName and T::kInputCount, so they are written once, in the class.
+    template <class T>
+    bool add(std::string summary, ConverterFactory factory) {
+        return add(Entry{std::string(T::kTypeName), std::move(summary), T::kInputCount.min, T::kInputCount.max,
+                         std::move(factory)});
+    }
     const Entry* find(std::string_view type) const;
     std::vector<const Entry*> entries() const;
 
@@ -229,6 +240,7 @@ struct Experiment {
     std::vector<UserSpec> users;      // one per rig of the graph, in rig order (defaults filled in)
     SceneSpec scene;
     XrSpec xr;
+    std::vector<std::string> plugins;  // [plugins] paths, resolved against the file's folder, loaded
 };
 
 struct LoadResult {

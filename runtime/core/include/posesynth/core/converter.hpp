@@ -95,11 +95,13 @@ public:
     // Forget per-run state (histories, filters), e.g. when an experiment restarts.
     virtual void reset() {}
 
-protected:
+    // How many input Poses the converter takes (bind checks it).
     struct InputCount {
         size_t min = 1;
         size_t max = 1;
     };
+
+protected:
     virtual InputCount inputCount() const { return {}; }
     // False for converters whose written parts mean something else in the input (attach writes
     // the output's anchor from a joint of the input, not the input's anchor).
@@ -121,6 +123,21 @@ private:
     bool enabled_ = true;
     bool ranDisabled_ = false;
     bool canPassThrough_ = false;
+};
+
+// Base of a converter type that declares its type name and input count once, as
+//     static constexpr std::string_view kTypeName = "mixer";
+//     static constexpr InputCount kInputCount{1, SIZE_MAX};
+// typeName() and inputCount() return them, and config::ConverterRegistry::add<T> reads the same
+// constants, so the registry cannot disagree with the class.
+template <class Self>
+class ConverterType : public Converter {
+public:
+    using Converter::Converter;
+    std::string_view typeName() const final { return Self::kTypeName; }
+
+protected:
+    InputCount inputCount() const final { return Self::kInputCount; }
 };
 
 }  // namespace posesynth::core

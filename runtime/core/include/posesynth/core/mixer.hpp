@@ -23,7 +23,7 @@
 
 namespace posesynth::core {
 
-class PoseMixer final : public Converter {
+class PoseMixer final : public ConverterType<PoseMixer> {
 public:
     struct Options {
         std::string anchorInput;  // empty: weighted anchor and pelvis; else this input's are copied
@@ -33,7 +33,8 @@ public:
     PoseMixer(std::string name, std::vector<std::string> inputs, std::string output, Options options);
     PoseMixer(std::string name, std::vector<std::string> inputs, std::string output)
         : PoseMixer(std::move(name), std::move(inputs), std::move(output), Options{}) {}
-    std::string_view typeName() const override { return "mixer"; }
+    static constexpr std::string_view kTypeName = "mixer";
+    static constexpr InputCount kInputCount{1, SIZE_MAX};
 
     // Weights by input name and output group label. Before bind they are recorded and checked at
     // bind (a label the output lacks is an error then); after bind they apply at the next run.
@@ -54,7 +55,6 @@ public:
     std::vector<ParameterInfo> parameters() const override;
 
 protected:
-    InputCount inputCount() const override { return {1, SIZE_MAX}; }
     Status doBind(const BindContext& context, WriteMask& writes) override;
     void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) override;
     Status doSetParameter(std::string_view name, double value) override;

@@ -15,7 +15,7 @@ namespace posesynth::core {
 // (humanoid: y and z, i.e. reflection across the avatar's YZ plane). Unpaired groups mirror in
 // place. The pelvis offset's lateral component flips. With mirrorAnchor the anchor is reflected
 // across a world plane (a virtual mirror), keeping the body right-handed.
-class PoseMirror final : public Converter {
+class PoseMirror final : public ConverterType<PoseMirror> {
 public:
     struct Options {
         std::string leftKeyword = "Left";
@@ -26,7 +26,8 @@ public:
         Vec3 planeNormal{1.0f, 0.0f, 0.0f};
     };
     PoseMirror(std::string name, std::string input, std::string output, Options options);
-    std::string_view typeName() const override { return "mirror"; }
+    static constexpr std::string_view kTypeName = "mirror";
+    static constexpr InputCount kInputCount{1, 1};
     // Output group g takes its rotations from input group sourceGroup(g) (itself if unpaired).
     size_t sourceGroup(size_t group) const { return sourceGroup_[group]; }
 
@@ -46,7 +47,7 @@ private:
 // between the recorded frames around (now - delay). Until the history reaches back far enough it
 // outputs the oldest frame it has (the first frame it saw). The delay can change at run time up
 // to the capacity fixed at bind.
-class PoseDelayer final : public Converter {
+class PoseDelayer final : public ConverterType<PoseDelayer> {
 public:
     enum class Mode { Frames = 1, Milliseconds = 2 };
     struct Options {
@@ -60,7 +61,8 @@ public:
         double maxRateHz = 240.0;
     };
     PoseDelayer(std::string name, std::string input, std::string output, Options options);
-    std::string_view typeName() const override { return "delay"; }
+    static constexpr std::string_view kTypeName = "delay";
+    static constexpr InputCount kInputCount{1, 1};
     void reset() override;
     // Frames recorded so far (at most the capacity).
     size_t historySize() const { return size_; }
@@ -88,7 +90,7 @@ private:
 
 // Moves the anchor (doppelgangers). World frame: p' = pivot + R (p - pivot) + t, r' = R r.
 // Anchor frame: p' = p + r t, r' = r R. Joints and pelvis pass through.
-class PoseOffset final : public Converter {
+class PoseOffset final : public ConverterType<PoseOffset> {
 public:
     enum class Frame { World = 1, Anchor = 2 };
     struct Options {
@@ -98,7 +100,8 @@ public:
         Vec3 pivot{0.0f};
     };
     PoseOffset(std::string name, std::string input, std::string output, Options options);
-    std::string_view typeName() const override { return "offset"; }
+    static constexpr std::string_view kTypeName = "offset";
+    static constexpr InputCount kInputCount{1, 1};
     // Parameters: position.x|y|z (m), rotation.x|y|z (degrees).
     std::vector<ParameterInfo> parameters() const override;
 
@@ -116,7 +119,7 @@ private:
 // Copies chosen groups (matched by label and joint count) and joints (by name) of one Pose into
 // another, optionally with the anchor and pelvis. No groups and no joints named: every group the
 // two layouts share. Drives an arm-only avatar from a humanoid's arm, or one part from another user.
-class PoseCopy final : public Converter {
+class PoseCopy final : public ConverterType<PoseCopy> {
 public:
     struct Options {
         std::vector<std::string> groups;
@@ -125,7 +128,8 @@ public:
         bool pelvis = false;
     };
     PoseCopy(std::string name, std::string input, std::string output, Options options);
-    std::string_view typeName() const override { return "copy"; }
+    static constexpr std::string_view kTypeName = "copy";
+    static constexpr InputCount kInputCount{1, 1};
 
 protected:
     Status doBind(const BindContext& context, WriteMask& writes) override;
@@ -138,7 +142,7 @@ private:
 
 // q' = A^-1 · q · A · B per selected joint (a change of bone frame A followed by an extra rotation
 // B); other joints, the anchor and pelvis pass through.
-class RotationTransform final : public Converter {
+class RotationTransform final : public ConverterType<RotationTransform> {
 public:
     struct Rule {
         std::vector<std::string> groups;  // by label
@@ -147,7 +151,8 @@ public:
         Quat b{kIdentityQuat};
     };
     RotationTransform(std::string name, std::string input, std::string output, std::vector<Rule> rules);
-    std::string_view typeName() const override { return "rotation_transform"; }
+    static constexpr std::string_view kTypeName = "rotation_transform";
+    static constexpr InputCount kInputCount{1, 1};
 
 protected:
     Status doBind(const BindContext& context, WriteMask& writes) override;
@@ -163,7 +168,7 @@ private:
 
 // One-euro filter (Casiez et al., CHI 2012) on the anchor, pelvis and every joint rotation:
 // cutoff = minCutoff + beta * |speed|, rotations filtered by slerp toward the new value.
-class PoseSmoother final : public Converter {
+class PoseSmoother final : public ConverterType<PoseSmoother> {
 public:
     struct Options {
         double minCutoffHz = 1.0;
@@ -171,7 +176,8 @@ public:
         double derivativeCutoffHz = 1.0;
     };
     PoseSmoother(std::string name, std::string input, std::string output, Options options);
-    std::string_view typeName() const override { return "smooth"; }
+    static constexpr std::string_view kTypeName = "smooth";
+    static constexpr InputCount kInputCount{1, 1};
     void reset() override;
     // Parameters: min_cutoff (Hz), beta, d_cutoff (Hz).
     std::vector<ParameterInfo> parameters() const override;
@@ -193,7 +199,7 @@ private:
 
 // Places the output's anchor at a joint of another Pose (an extra limb on the upper chest), with
 // an offset in that joint's frame. Writes only the anchor, so another converter drives the joints.
-class PoseAttach final : public Converter {
+class PoseAttach final : public ConverterType<PoseAttach> {
 public:
     struct Options {
         std::string joint;
@@ -201,7 +207,8 @@ public:
         Vec3 rotationDegrees{0.0f};
     };
     PoseAttach(std::string name, std::string input, std::string output, Options options);
-    std::string_view typeName() const override { return "attach"; }
+    static constexpr std::string_view kTypeName = "attach";
+    static constexpr InputCount kInputCount{1, 1};
 
 protected:
     bool passThroughWhenDisabled() const override { return false; }
@@ -217,7 +224,7 @@ private:
 // A scripted motion source (no inputs): keyframes of anchor, pelvis and joint rotations,
 // interpolated by time (slerp / lerp). Joints a key does not name are at rest in that key.
 // With loop, time wraps at the last key (repeat the first key there for a seamless loop).
-class KeyframeSource final : public Converter {
+class KeyframeSource final : public ConverterType<KeyframeSource> {
 public:
     struct JointKey {
         std::string joint;
@@ -236,12 +243,12 @@ public:
         double timeOffset = 0.0;  // seconds added to the clock (phase shift between users)
     };
     KeyframeSource(std::string name, std::string output, Options options);
-    std::string_view typeName() const override { return "keyframes"; }
+    static constexpr std::string_view kTypeName = "keyframes";
+    static constexpr InputCount kInputCount{0, 0};
     // Parameters: time_offset (s).
     std::vector<ParameterInfo> parameters() const override;
 
 protected:
-    InputCount inputCount() const override { return {0, 0}; }
     Status doBind(const BindContext& context, WriteMask& writes) override;
     void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) override;
     Status doSetParameter(std::string_view name, double value) override;

@@ -5,10 +5,11 @@
 
 namespace posesynth::ik {
 
-class IkMapper final : public core::Converter {
+class IkMapper final : public core::ConverterType<IkMapper> {
 public:
     IkMapper(std::string name, std::string user, std::string output, SolverSettings settings);
-    std::string_view typeName() const override { return "ik"; }
+    static constexpr std::string_view kTypeName = "ik";
+    static constexpr InputCount kInputCount{0, 0};
     std::string_view rigName() const override { return user_; }
     void reset() override { solver_.reset(); }
     const FullBodySolver& solver() const { return solver_; }
@@ -18,7 +19,6 @@ public:
     std::vector<core::ParameterInfo> parameters() const override;
 
 protected:
-    InputCount inputCount() const override { return {0, 0}; }
     bool passThroughWhenDisabled() const override { return false; }
     core::Status doBind(const core::BindContext& context, core::WriteMask& writes) override;
     void doRun(const core::EvalContext& context, std::span<const core::Pose* const> inputs, core::Pose& output) override;

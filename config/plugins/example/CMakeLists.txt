@@ -1,0 +1,6 @@
+# The example converter plugin and an experiment that uses it, both placed in <build>/plugins/ so
+# that the experiment's relative [plugins] path finds the library next to it.
+add_library(posesynth_example_plugin MODULE example_plugin.cpp)
+target_link_libraries(posesynth_example_plugin PRIVATE posesynth::plugin_api posesynth_warnings)
+set_target_properties(posesynth_example_plugin PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/plugins)
+configure_file(example_plugin.toml ${PROJECT_BINARY_DIR}/plugins/example_plugin.toml COPYONLY)

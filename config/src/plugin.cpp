@@ -1,0 +1,122 @@
+// Loading converter plugins (plugin.hpp): dlopen, the entry point, the ABI check, and an
+// all-or-nothing commit of the plugin's types into the registry.
+#include "posesynth/config/plugin.hpp"
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <mutex>
+#include <system_error>
+#include <utility>
+
+namespace posesynth::config {
+
+namespace {
+
+struct Loaded {
+    std::mutex mutex;
+    std::vector<std::pair<const ConverterRegistry*, std::string>> plugins;  // (into, file)
+};
+
+Loaded& loaded() {
+    static Loaded* l = new Loaded();  // never destroyed: plugins stay loaded until the process ends
+    return *l;
+}
+
+std::string takenBy(const ConverterRegistry::Entry& e) {
+    return e.origin.empty() ? "a built-in type" : "plugin " + e.origin;
+}
+
+}  // namespace
+
+bool PluginRegistrar::add(ConverterRegistry::Entry entry) {
+    if (entry.type.empty()) {
+        rejected_.push_back("registers a converter type with an empty name");
+        return false;
+    }
+    if (!entry.factory) {
+        rejected_.push_back("registers converter type '" + entry.type + "' without a factory");
+        return false;
+    }
+    if (const auto* existing = registry_.find(entry.type)) {
+        rejected_.push_back("registers converter type '" + entry.type + "', a name already taken by " +
+                            takenBy(*existing));
+        return false;
+    }
+    for (const auto& e : entries_)
+        if (e.type == entry.type) {
+            rejected_.push_back("registers converter type '" + entry.type + "' twice");
+            return false;
+        }
+    entry.origin = path_;
+    entries_.push_back(std::move(entry));
+    return true;
+}
+
+class PluginLoader {
+public:
+    static core::Status load(const std::string& given, ConverterRegistry& registry) {
+        auto fail = [&](const std::string& file, const std::string& why) {
+            return core::Status::error("plugin " + file + ": " + why);
+        };
+        std::error_code ec;
+        const std::filesystem::path p(given);
+        if (given.empty()) return core::Status::error("plugin path is empty");
+        if (!std::filesystem::exists(p, ec)) return fail(given, "file not found");
+        if (!std::filesystem::is_regular_file(p, ec)) return fail(given, "not a file");
+        std::filesystem::path canonical = std::filesystem::canonical(p, ec);
+        if (ec) canonical = std::filesystem::absolute(p).lexically_normal();
+        const std::string file = canonical.string();
+
+        Loaded& l = loaded();
+        std::lock_guard lock(l.mutex);
+        for (const auto& [into, done] : l.plugins)
+            if (into == &registry && done == file) return core::Status::ok();
+
+        // RTLD_NOW: a symbol the plugin needs and this program lacks is an error here, not a
+        // crash at the first frame. The handle is never closed (see loadPlugin).
+        void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
+        if (!handle) {
+            const char* why = dlerror();
+            return fail(file, std::string("cannot be loaded as a shared library: ") + (why ? why : "unknown error"));
+        }
+        dlerror();
+        void* symbol = dlsym(handle, kPluginEntryPoint);
+        if (!symbol)
+            return fail(file, std::string("has no entry point '") + kPluginEntryPoint +
+                                  "' (define it with POSESYNTH_PLUGIN; docs/converters.md, \"Plugins\")");
+        const auto entryPoint = reinterpret_cast<posesynth_register_plugin_fn>(symbol);
+
+        PluginRegistrar registrar(registry, file);
+        const uint32_t pluginAbi = entryPoint(kPluginAbiVersion, &registrar);
+        if (pluginAbi != kPluginAbiVersion)
+            return fail(file, "was built for plugin ABI version " + std::to_string(pluginAbi) +
+                                  "; this PoseSynth loads version " + std::to_string(kPluginAbiVersion) +
+                                  " (rebuild the plugin against this PoseSynth's headers)");
+        if (!registrar.rejected_.empty()) {
+            std::string all;
+            for (const std::string& r : registrar.rejected_) all += (all.empty() ? "" : "; ") + r;
+            return fail(file, all + " (nothing from this plugin was registered)");
+        }
+        if (registrar.entries_.empty()) return fail(file, "registers no converter type");
+        for (auto& e : registrar.entries_) registry.add(std::move(e));
+        l.plugins.emplace_back(&registry, file);
+        return core::Status::ok();
+    }
+};
+
+core::Status loadPlugin(const std::string& path, ConverterRegistry& registry) {
+    return PluginLoader::load(path, registry);
+}
+
+std::vector<std::string> loadedPlugins() {
+    Loaded& l = loaded();
+    std::lock_guard lock(l.mutex);
+    std::vector<std::string> out;
+    for (const auto& [into, file] : l.plugins)
+        if (std::find(out.begin(), out.end(), file) == out.end()) out.push_back(file);
+    return out;
+}
+
+}  // namespace posesynth::config

@@ -1,0 +1,213 @@
+#pragma once
+// The messages of the multi-user protocol as plain structs, and their wire encoding
+// (docs/network.md, "Wire format"). Pure and deterministic: no sockets, no crypto, no clocks.
+//
+// Every packet starts with a 5-byte header: the magic bytes 'P' 'S', the protocol version
+// (u16, little-endian) and the message type (u8). The body follows, bit-packed (bitstream.hpp),
+// padded with zero bits to a whole byte. decode() checks everything: the header, every length
+// and range, printable UTF-8 in strings, zero padding and no trailing bytes; a failure is a
+// Status whose message names the message and what is wrong ("rig message: thumbstick code 255 > 254",
+// "hello message: truncated at byte 12 (client nonce)", "unknown message type 0x3f",
+// "protocol version 3, this build speaks 1"). Decoders never throw and never read out of bounds.
+//
+// Versions: the header and the Hello and Refuse messages keep their layout in every protocol
+// version, so a server can read any client's Hello and answer with a Refuse the client can read
+// (VersionMismatch, with the server's version). Every other message decodes only at
+// kProtocolVersion.
+
+#include "posesynth/core/result.hpp"
+#include "posesynth/core/rig.hpp"
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+namespace posesynth::net {
+
+inline constexpr uint16_t kProtocolVersion = 1;
+inline constexpr std::array<uint8_t, 2> kMagic{'P', 'S'};
+inline constexpr size_t kHeaderBytes = 5;
+
+// Limits every decoder enforces (and every encoder refuses to exceed).
+inline constexpr size_t kMaxNameBytes = 64;    // user, converter and parameter names
+inline constexpr size_t kMaxTextBytes = 256;   // free texts (a refusal's reason)
+inline constexpr size_t kMaxSceneChunkBytes = 64 * 1024;
+inline constexpr uint32_t kMaxSceneBundleBytes = 1u << 30;  // 1 GiB: what a client may be asked to buffer
+inline constexpr size_t kMaxParamChanges = 256;             // per Params message
+inline constexpr uint8_t kMaxUsers = 64;                    // user indices 0 .. kMaxUsers - 1
+inline constexpr double kMaxTickRateHz = 1000.0;
+
+inline constexpr size_t kNonceBytes = 32;
+inline constexpr size_t kMacBytes = 32;
+using Nonce = std::array<uint8_t, kNonceBytes>;
+using Mac = std::array<uint8_t, kMacBytes>;
+
+enum class MessageType : uint8_t {
+    Hello = 0x01,       // C->S
+    Challenge = 0x02,   // S->C
+    Auth = 0x03,        // C->S
+    Welcome = 0x04,     // S->C
+    Refuse = 0x05,      // S->C
+    SceneChunk = 0x06,  // S->C, reliable
+    Rig = 0x07,         // C->S, unreliable
+    PoseFrame = 0x08,   // S->C, unreliable (pose_codec.hpp)
+    Params = 0x09,      // S->C, reliable
+    UserEvent = 0x0a,   // S->C, reliable
+    Ping = 0x0b,        // C->S
+    Pong = 0x0c,        // S->C
+    Leave = 0x0d,       // C->S
+};
+std::string_view messageTypeName(MessageType type);  // "hello", "rig", ...
+
+struct Header {
+    uint16_t version = kProtocolVersion;
+    MessageType type = MessageType::Hello;
+};
+// Checks the magic bytes and that the type is known; any version is accepted (see above).
+core::Result<Header> peekHeader(std::span<const uint8_t> packet);
+
+// What an encode() did. On failure (a string too long or not printable UTF-8, a list too long,
+// a value out of range) nothing is appended.
+struct Encoded {
+    core::Status status;
+    size_t bytes = 0;      // appended to the output
+    uint32_t clamped = 0;  // values clamped to their wire range or replaced because not finite
+    explicit operator bool() const { return status.isOk(); }
+};
+
+struct Hello {
+    uint16_t protocolVersion = kProtocolVersion;  // sent as the header's version
+    std::string userName;                         // the user asked for; empty = any free one
+    Nonce clientNonce{};
+};
+
+struct Challenge {
+    Nonce serverNonce{};
+};
+
+struct Auth {
+    Mac mac{};
+};
+
+struct Welcome {
+    uint8_t userIndex = 0;  // < kMaxUsers
+    std::string userName;   // not empty
+    double tickRateHz = 90.0;  // finite, in (0, kMaxTickRateHz]
+    bool lockstep = false;
+    Mac serverMac{};            // the server's proof of the key, over the client nonce
+    uint32_t sceneBundleBytes = 0;  // <= kMaxSceneBundleBytes
+};
+
+enum class RefuseReason : uint8_t { VersionMismatch, BadKey, ServerFull, UnknownUser, UserTaken, Malformed, Other };
+std::string_view refuseReasonName(RefuseReason reason);
+
+struct Refuse {
+    RefuseReason reason = RefuseReason::Other;
+    std::string text;                           // <= kMaxTextBytes
+    uint16_t serverVersion = kProtocolVersion;  // sent as the header's version
+};
+
+struct SceneChunk {
+    uint32_t offset = 0;  // of data in the bundle
+    uint32_t total = 0;   // the bundle's size, <= kMaxSceneBundleBytes
+    std::vector<uint8_t> data;  // <= kMaxSceneChunkBytes, offset + size <= total, empty only if total is 0
+};
+
+// One client's tracked rig for one frame (the core::Rig plus stream bookkeeping).
+// Encoding: a bind point is sent when any of its flags is set; its position only when
+// positionValid and its rotation only when orientationValid (otherwise they decode as zero /
+// identity). Points other than the head go relative to the head when it is sent and they are
+// within 2 m of it. A controller is sent when any of its inputs is not zero: trigger and grip in
+// 8 bits ([0, 1]), thumbsticks in 8 bits each ([-1, 1], zero exact), the two buttons as bits.
+// A hand is sent when valid: 26 joints, the palm's position absolute, the others relative to it.
+// core::Rig::sampleTime is not sent (it decodes as 0): the times below carry it.
+struct RigMessage {
+    uint32_t sequence = 0;
+    std::optional<uint32_t> lockstepTick;  // the server tick this rig is for, in lockstep mode
+    int64_t sampleHostNs = 0;   // client host clock when the rig was sampled
+    int64_t displayHostNs = 0;  // the device's (predicted) display time of the rig, host clock
+    std::optional<uint32_t> poseAck;  // the newest PoseFrame tick the client decoded
+    bool calibrate = false;           // the calibrate gesture
+    core::Rig rig;
+};
+
+struct ParamChange {
+    enum class Kind : uint8_t { Parameter, Enable };
+    Kind kind = Kind::Parameter;
+    std::string converter;  // not empty
+    std::string parameter;  // Parameter: not empty; Enable: empty
+    double value = 0.0;     // finite; Enable: 0 or 1
+};
+
+struct Params {
+    uint64_t frame = 0;  // the frame at which the changes apply
+    std::vector<ParamChange> changes;  // <= kMaxParamChanges
+};
+
+enum class UserEventKind : uint8_t { Joined, Left, Rejoined };
+enum class OnLeave : uint8_t { Freeze, Hide, Rest };
+
+struct UserEvent {
+    UserEventKind kind = UserEventKind::Joined;
+    uint8_t userIndex = 0;  // < kMaxUsers
+    std::string userName;   // not empty
+    OnLeave onLeave = OnLeave::Freeze;
+};
+
+struct Ping {
+    int64_t clientSendNs = 0;
+    uint32_t sequence = 0;
+};
+
+struct Pong {
+    int64_t clientSendNs = 0;  // echoed
+    uint32_t sequence = 0;     // echoed
+    int64_t serverReceiveNs = 0;
+    int64_t serverSendNs = 0;
+};
+
+struct Leave {};
+
+// encode() appends one packet to `out`; decode() reads exactly one packet (the whole span).
+Encoded encode(const Hello& msg, std::vector<uint8_t>& out);
+Encoded encode(const Challenge& msg, std::vector<uint8_t>& out);
+Encoded encode(const Auth& msg, std::vector<uint8_t>& out);
+Encoded encode(const Welcome& msg, std::vector<uint8_t>& out);
+Encoded encode(const Refuse& msg, std::vector<uint8_t>& out);
+Encoded encode(const SceneChunk& msg, std::vector<uint8_t>& out);
+Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out);  // allocates nothing once out has capacity
+Encoded encode(const Params& msg, std::vector<uint8_t>& out);
+Encoded encode(const UserEvent& msg, std::vector<uint8_t>& out);
+Encoded encode(const Ping& msg, std::vector<uint8_t>& out);
+Encoded encode(const Pong& msg, std::vector<uint8_t>& out);
+Encoded encode(const Leave& msg, std::vector<uint8_t>& out);
+
+core::Status decode(std::span<const uint8_t> packet, Hello& msg);
+core::Status decode(std::span<const uint8_t> packet, Challenge& msg);
+core::Status decode(std::span<const uint8_t> packet, Auth& msg);
+core::Status decode(std::span<const uint8_t> packet, Welcome& msg);
+core::Status decode(std::span<const uint8_t> packet, Refuse& msg);
+core::Status decode(std::span<const uint8_t> packet, SceneChunk& msg);
+core::Status decode(std::span<const uint8_t> packet, RigMessage& msg);  // allocates nothing
+core::Status decode(std::span<const uint8_t> packet, Params& msg);
+core::Status decode(std::span<const uint8_t> packet, UserEvent& msg);
+core::Status decode(std::span<const uint8_t> packet, Ping& msg);
+core::Status decode(std::span<const uint8_t> packet, Pong& msg);
+core::Status decode(std::span<const uint8_t> packet, Leave& msg);
+
+// Every message but PoseFrame (which needs the receiver's PoseFrameDecoder, pose_codec.hpp).
+using Message = std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping,
+                             Pong, Leave>;
+// Decodes whichever message the header names; a PoseFrame packet is an error here.
+core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg);
+
+// Printable UTF-8 of at most maxBytes bytes: well-formed (no overlong forms, surrogates or code
+// points above U+10FFFF), no control characters (C0, DEL, C1). Empty text passes.
+core::Status checkText(std::string_view text, size_t maxBytes);
+
+}  // namespace posesynth::net

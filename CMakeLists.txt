@@ -43,6 +43,7 @@ find_package(nlohmann_json CONFIG REQUIRED)  # nlohmann_json::nlohmann_json
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)
 add_subdirectory(runtime/ik)
+add_subdirectory(runtime/net)  # the multi-user wire format (core only)
 add_subdirectory(config)
 add_subdirectory(xr)       # the application side of OpenXR, and xr/sim (the simulated runtime)
 add_subdirectory(render)   # the Vulkan renderer

@@ -14,6 +14,16 @@ add_executable(posesynth_core_tests
 target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_core_tests DISCOVERY_TIMEOUT 60)
 
+# Unit tests of runtime/net: bit packing, quantisation bounds, every message, the Pose frame codec,
+# truncations and a bounded seeded mutation fuzz of the decoders.
+add_executable(posesynth_net_tests
+  unit/net/test_bitstream.cpp
+  unit/net/test_quantise.cpp
+  support/allocation_counter.cpp
+)
+target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
+gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
+
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
   unit/config/test_experiment_file.cpp

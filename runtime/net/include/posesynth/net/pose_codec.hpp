@@ -83,6 +83,7 @@ private:
     };
     std::vector<core::LayoutPtr> layouts_;
     std::vector<Slot> ring_;
+    std::vector<QuantPose> rest_;  // the baseline of full frames
     std::optional<uint32_t> current_;
 };
 

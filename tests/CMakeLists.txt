@@ -19,6 +19,7 @@ gtest_discover_tests(posesynth_core_tests DISCOVERY_TIMEOUT 60)
 add_executable(posesynth_net_tests
   unit/net/test_bitstream.cpp
   unit/net/test_quantise.cpp
+  unit/net/test_messages.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)

@@ -59,6 +59,12 @@ if(POSESYNTH_BENCHMARKS)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
   target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+  # runtime/net on the default experiment's motion: bytes per Pose and per rig message, encode and
+  # decode time per Pose (prints a size summary first).
+  add_executable(posesynth_net_bench bench/bench_net.cpp)
+  target_link_libraries(posesynth_net_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars benchmark::benchmark posesynth_warnings)
+  target_compile_definitions(posesynth_net_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
 # IK accuracy against motion capture (tests/ik_bench): BVH -> humanoid mapping, device poses and

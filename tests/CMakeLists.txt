@@ -9,6 +9,7 @@ add_executable(posesynth_core_tests
   unit/core/test_remappers.cpp
   unit/core/test_graph.cpp
   unit/core/test_allocations.cpp
+  unit/core/test_parameters.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)

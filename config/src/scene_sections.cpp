@@ -8,6 +8,25 @@
 
 namespace posesynth::config {
 
+const char* sourceName(UserSpec::Source source) {
+    switch (source) {
+    case UserSpec::Source::Headset: return "headset";
+    case UserSpec::Source::Clip: return "clip";
+    case UserSpec::Source::None: return "none";
+    case UserSpec::Source::Remote: return "remote";
+    }
+    return "?";
+}
+
+const char* onLeaveName(UserSpec::OnLeave mode) {
+    switch (mode) {
+    case UserSpec::OnLeave::Freeze: return "freeze";
+    case UserSpec::OnLeave::Hide: return "hide";
+    case UserSpec::OnLeave::Rest: return "rest";
+    }
+    return "?";
+}
+
 std::string quotedList(const std::vector<std::string>& items) {
     std::string out;
     for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
@@ -192,12 +211,21 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         }
         u.where = table.location();
         Fields f(table, who, d);
-        f.known({"source", "clip", "points", "loop", "start_s", "offset", "yaw", "headless_motion"});
+        f.known({"source", "clip", "points", "loop", "start_s", "offset", "yaw", "headless_motion", "on_leave"});
         const std::string source = f.string("source", "headset");
         if (source == "headset") u.source = UserSpec::Source::Headset;
         else if (source == "clip") u.source = UserSpec::Source::Clip;
         else if (source == "none") u.source = UserSpec::Source::None;
-        else d.error(f["source"].location(), who + ": unknown source '" + source + "'", "sources: \"headset\", \"clip\", \"none\"");
+        else if (source == "remote") u.source = UserSpec::Source::Remote;
+        else d.error(f["source"].location(), who + ": unknown source '" + source + "'",
+                     "sources: \"headset\", \"clip\", \"remote\", \"none\"");
+        const std::string onLeave = f.string("on_leave", "freeze");
+        if (onLeave == "freeze") u.onLeave = UserSpec::OnLeave::Freeze;
+        else if (onLeave == "hide") u.onLeave = UserSpec::OnLeave::Hide;
+        else if (onLeave == "rest") u.onLeave = UserSpec::OnLeave::Rest;
+        else d.error(f["on_leave"].location(), who + ": unknown on_leave '" + onLeave + "'", "on_leave: \"freeze\", \"hide\", \"rest\"");
+        if (f["on_leave"].exists() && u.source != UserSpec::Source::Remote)
+            d.error(f["on_leave"].location(), who + ": 'on_leave' is only read with source = \"remote\"");
         if (u.source == UserSpec::Source::Headset) {
             if (headsetTaken)
                 d.error(f["source"].exists() ? f["source"].location() : table.location(),

@@ -4,6 +4,7 @@
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/pose_csv.hpp"
+#include "posesynth/app/session_parts.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -11,6 +12,8 @@
 #include "posesynth/render/renderer.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
+
+#include <nlohmann/json.hpp>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -91,9 +94,31 @@ std::vector<uint32_t> skinJointsBelow(const avatars::AvatarModel& model, int32_t
     return out;
 }
 
-struct ClipRig {
-    size_t rig = 0;
-    ClipUser user;
+// One user of the graph and where its rig comes from.
+struct UserFeed {
+    std::optional<size_t> rig;  // none: a client's own user, whose rig goes to the server
+    std::string name;
+    std::unique_ptr<core::RigSource> source;
+    core::RigSample sample;
+    bool local = false;  // the headset of this machine
+};
+
+// --record FILE.csv: every Pose of every frame, as a sink of the frame's Poses.
+class CsvRecorder final : public PoseSink {
+public:
+    CsvRecorder(const std::string& path, const core::Graph& graph) : writer_(path, graph, allPoses(graph)) {}
+    void consume(const FrameOutput& frame) override {
+        if (writer_.ok()) writer_.write(frame.context);
+    }
+    PoseCsvWriter& writer() { return writer_; }
+
+private:
+    static std::vector<size_t> allPoses(const core::Graph& graph) {
+        std::vector<size_t> all(graph.poseCount());
+        for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+        return all;
+    }
+    PoseCsvWriter writer_;
 };
 
 // The per-eye render targets registered from the runtime's swapchains.
@@ -113,7 +138,8 @@ std::string framePath(const std::string& dir, uint64_t frame, const char* what) 
 
 class Runner {
 public:
-    Runner(const RunOptions& o, std::ostream& out, std::ostream& err) : o_(o), out_(out), err_(err) {}
+    Runner(const RunOptions& o, SessionParts& parts, std::ostream& out, std::ostream& err)
+        : o_(o), parts_(parts), out_(out), err_(err) {}
 
     int run() {
         mallopt(M_TRIM_THRESHOLD, 1 << 30);  // lavapipe: keep glibc from returning per-frame memory
@@ -127,37 +153,51 @@ public:
 private:
     // ---- set-up --------------------------------------------------------------------------
     int setUp() {
-        auto loaded = config::loadExperimentFile(o_.file);
-        size_t errors = 0;
-        for (const config::Diagnostic& d : loaded.diagnostics) {
-            err_ << d.format() << '\n';
-            errors += d.severity == config::Diagnostic::Severity::Error;
+        if (parts_.experiment) {
+            experiment_ = std::move(parts_.experiment);
+        } else {
+            auto loaded = config::loadExperimentFile(o_.file);
+            size_t errors = 0;
+            for (const config::Diagnostic& d : loaded.diagnostics) {
+                err_ << d.format() << '\n';
+                errors += d.severity == config::Diagnostic::Severity::Error;
+            }
+            if (!loaded.ok()) {
+                err_ << o_.file << ": " << errors << " error(s); nothing run\n";
+                stats_.exitReason = "error: experiment file";
+                return kExitFailure;
+            }
+            experiment_ = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
         }
-        if (!loaded.ok()) {
-            err_ << o_.file << ": " << errors << " error(s); nothing run\n";
-            stats_.exitReason = "error: experiment file";
-            return kExitFailure;
-        }
-        experiment_ = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
         name_ = experiment_->name.empty() ? o_.file : experiment_->name;
+        parameters_ = std::make_unique<core::ParameterPath>(experiment_->graph);
+        if (parts_.onGraph) parts_.onGraph(experiment_->graph, *parameters_);
 
-        if (const int s = chooseRuntime(); s != kExitOk) return s;
+        useXr_ = parts_.needsXr;
+        for (const config::UserSpec& u : experiment_->users) useXr_ = useXr_ || u.source == config::UserSpec::Source::Headset;
+        if (useXr_)
+            if (const int s = chooseRuntime(); s != kExitOk) return s;
         if (const int s = setUpUsers(); s != kExitOk) return s;
-        if (const int s = setUpXrAndVulkan(); s != kExitOk) return s;
-        if (const int s = setUpScene(); s != kExitOk) return s;
+        if (useXr_) {
+            if (const int s = setUpXrAndVulkan(); s != kExitOk) return s;
+        } else if (o_.window || !o_.captureDir.empty()) {
+            if (const int s = setUpVulkan(nullptr); s != kExitOk) return s;
+        }
+        if (renderer_)
+            if (const int s = setUpScene(); s != kExitOk) return s;
         if (!o_.recordFile.empty()) {
             std::error_code ec;
             if (auto parent = std::filesystem::path(o_.recordFile).parent_path(); !parent.empty())
                 std::filesystem::create_directories(parent, ec);
-            std::vector<size_t> all(experiment_->graph.poseCount());
-            for (size_t i = 0; i < all.size(); ++i) all[i] = i;
-            recorder_ = std::make_unique<PoseCsvWriter>(o_.recordFile, experiment_->graph, std::move(all));
-            if (!recorder_->ok()) {
-                err_ << "--record: " << recorder_->error() << '\n';
+            recorder_ = std::make_unique<CsvRecorder>(o_.recordFile, experiment_->graph);
+            if (!recorder_->writer().ok()) {
+                err_ << "--record: " << recorder_->writer().error() << '\n';
                 stats_.exitReason = "error: record file";
                 return kExitFailure;
             }
+            sinks_.push_back(recorder_.get());
         }
+        for (PoseSink* sink : parts_.sinks) sinks_.push_back(sink);
         if (!o_.captureDir.empty()) {
             std::error_code ec;
             std::filesystem::create_directories(o_.captureDir, ec);
@@ -205,29 +245,43 @@ private:
         return kExitOk;
     }
 
+    // Every user of the graph gets the rig source its kind is registered with.
     int setUpUsers() {
         core::Graph& graph = experiment_->graph;
+        sourceContext_.experiment = experiment_.get();
         for (const config::UserSpec& u : experiment_->users) {
             const auto rig = graph.findRig(u.name);
-            if (!rig) continue;
-            if (u.source == config::UserSpec::Source::Headset) {
-                headsetRig_ = *rig;
-                out_ << "user " << u.name << " wears the headset\n";
-            } else if (u.source == config::UserSpec::Source::Clip) {
-                auto clip = *ClipUser::forUser(u);  // a clip user always has one
-                if (!clip) {
-                    err_ << experiment_->file << ": user '" << u.name << "': " << clip.message() << '\n';
-                    stats_.exitReason = "error: user clip";
-                    return kExitFailure;
-                }
-                out_ << "user " << u.name << " replays " << clip->describe() << '\n';
-                clipRigs_.push_back({*rig, std::move(clip.value())});
+            const bool local = u.source == config::UserSpec::Source::Headset;
+            if (!rig && !(local && parts_.localRig)) continue;
+            if (!parts_.sources.has(u.source)) {
+                if (u.source == config::UserSpec::Source::None) continue;
+                err_ << experiment_->file << ": user '" << u.name << "': source = \"" << config::sourceName(u.source)
+                     << "\" is not available in this command"
+                     << (u.source == config::UserSpec::Source::Remote ? " (remote users join a 'posesynth serve' session)" : "")
+                     << '\n';
+                stats_.exitReason = "error: user source";
+                return kExitFailure;
             }
+            auto source = parts_.sources.create(u, sourceContext_);
+            if (!source) {
+                err_ << experiment_->file << ": user '" << u.name << "': " << source.message() << '\n';
+                stats_.exitReason = "error: user source";
+                return kExitFailure;
+            }
+            if (!source.value()) continue;
+            UserFeed feed;
+            feed.rig = rig;
+            feed.name = u.name;
+            feed.local = local;
+            feed.source = std::move(source.value());
+            out_ << "user " << u.name << ' ' << feed.source->describe() << '\n';
+            feeds_.push_back(std::move(feed));
         }
         for (size_t c = 0; c < graph.converterCount(); ++c) {
             core::Converter& conv = graph.converter(c);
-            if (headsetRig_ && conv.rigName() == graph.rigName(*headsetRig_) && conv.parameter("calibrate"))
-                calibrating_.push_back(&conv);
+            if (!conv.parameter("calibrate")) continue;
+            for (size_t f = 0; f < feeds_.size(); ++f)
+                if (conv.rigName() == feeds_[f].name) calibrating_.push_back({f, &conv});
         }
         return kExitOk;
     }
@@ -272,12 +326,29 @@ private:
             stats_.exitReason = "error: no Vulkan binding";
             return kExitFailure;
         }
+        if (const int s = setUpVulkan(&req.value()); s != kExitOk) return s;
+        const xr::VulkanBinding binding{vulkan_->instance(), vulkan_->physicalDevice(), vulkan_->device(),
+                                        vulkan_->queueFamily(), 0};
+        if (auto s = xr_->beginSession(binding); !s) {
+            err_ << "OpenXR session: " << s.message() << '\n';
+            stats_.exitReason = "error: session";
+            return kExitFailure;
+        }
+        out_ << "OpenXR session: " << xr_->recommendedWidth() << "x" << xr_->recommendedHeight()
+             << " per eye, floor space " << xr_->floorSpaceKind() << '\n';
+        return kExitOk;
+    }
+
+    // Vulkan and the renderer; with OpenXR (req), on the device and through the hooks the runtime asks for.
+    int setUpVulkan(const xr::VulkanRequirements* req) {
         render::ContextOptions ro;
         ro.validation = o_.validation;
         ro.windowSupport = o_.window;
-        ro.instanceExtensions = req->instanceExtensions;
-        ro.deviceExtensions = req->deviceExtensions;
-        if (req->api == xr::GraphicsApi::VulkanEnable2) {
+        if (req) {
+            ro.instanceExtensions = req->instanceExtensions;
+            ro.deviceExtensions = req->deviceExtensions;
+        }
+        if (req && req->api == xr::GraphicsApi::VulkanEnable2) {
             xr::Context* x = xr_.get();
             ro.hooks.createInstance = [x](const VkInstanceCreateInfo& info, VkInstance* instance) {
                 return x->createVulkanInstance(info, instance) ? VK_SUCCESS : VK_ERROR_INITIALIZATION_FAILED;
@@ -289,7 +360,7 @@ private:
             ro.hooks.createDevice = [x](VkPhysicalDevice physical, const VkDeviceCreateInfo& info, VkDevice* device) {
                 return x->createVulkanDevice(physical, info, device) ? VK_SUCCESS : VK_ERROR_INITIALIZATION_FAILED;
             };
-        } else if (req->api == xr::GraphicsApi::VulkanEnable) {
+        } else if (req && req->api == xr::GraphicsApi::VulkanEnable) {
             xr::Context* x = xr_.get();
             ro.hooks.pickPhysicalDevice = [x](VkInstance instance) {
                 auto device = x->physicalDevice(instance);
@@ -312,15 +383,6 @@ private:
             return kExitFailure;
         }
         renderer_ = std::move(renderer.value());
-        const xr::VulkanBinding binding{vulkan_->instance(), vulkan_->physicalDevice(), vulkan_->device(),
-                                        vulkan_->queueFamily(), 0};
-        if (auto s = xr_->beginSession(binding); !s) {
-            err_ << "OpenXR session: " << s.message() << '\n';
-            stats_.exitReason = "error: session";
-            return kExitFailure;
-        }
-        out_ << "OpenXR session: " << xr_->recommendedWidth() << "x" << xr_->recommendedHeight()
-             << " per eye, floor space " << xr_->floorSpaceKind() << '\n';
         return kExitOk;
     }
 
@@ -479,144 +541,256 @@ private:
     }
 
     // ---- the frame loop ---------------------------------------------------------------------
+    // One frame: poll the session (or wait for the tick), sample every user's rig, apply the
+    // parameter changes due, evaluate, hand the Poses to the sinks, pose the avatars, render.
     bool done(double experimentTime) const {
-        if (o_.frames >= 0 && int64_t(stats_.framesSubmitted) >= o_.frames) return true;
+        const uint64_t frames = xr_ ? stats_.framesSubmitted : frame_;
+        if (o_.frames >= 0 && int64_t(frames) >= o_.frames) return true;
         if (o_.seconds >= 0.0 && experimentTime >= o_.seconds) return true;
         return false;
     }
 
+    enum class Step { Frame, Again, Stop, Fail };
+
     int loop() {
-        core::Graph& graph = experiment_->graph;
-        core::Rig rig;
-        xr::FrameInput input;
-        double experimentTime = 0.0;
         bool exitAsked = false;
         const auto giveUpAfterExit = std::chrono::seconds(5);
         Clock::time_point exitAskedAt{};
         while (true) {
             const auto frameStart = Clock::now();
-            if (!exitAsked && (gInterrupted.load() || done(experimentTime) || windowClosed())) {
+            std::string pumpReason;
+            const bool pumpExit = parts_.pump && parts_.pump->wantsExit(pumpReason);
+            if (!exitAsked && (gInterrupted.load() || done(experimentTime_) || windowClosed() || pumpExit)) {
                 stats_.exitReason = gInterrupted.load() ? "interrupted"
                                     : windowClosed()    ? "window closed"
+                                    : pumpExit          ? pumpReason
                                     : o_.frames >= 0    ? "frames"
                                                         : "seconds";
                 exitAsked = true;
                 exitAskedAt = Clock::now();
-                if (!xr_->requestExit()) break;  // no running session to stop
+                if (!xr_ || !xr_->requestExit()) break;  // no running session to stop
             }
             if (exitAsked && Clock::now() - exitAskedAt > giveUpAfterExit) {
                 err_ << "the runtime did not end the session within 5 s of the exit request; leaving\n";
                 break;
             }
-            const xr::PollResult ev = xr_->pollEvents();
-            if (ev.stateChanged) out_ << "session: " << xr::stateName(ev.state) << '\n';
-            if (ev.lost && !reportedLoss_) {
-                err_ << "runtime lost (" << runtime_.name << "): tearing down and retrying with backoff\n";
-                reportedLoss_ = true;
-            }
-            if (ev.recovered) {
-                ++stats_.runtimeRecoveries;
-                reportedLoss_ = false;
-                out_ << "runtime back: session recreated\n";
-            }
-            if (ev.failed) {
-                err_ << "OpenXR: " << xr_->lastErrorMessage() << '\n';
-                if (stats_.exitReason.empty() || exitAsked == false) stats_.exitReason = "error: runtime failed";
-                return kExitFailure;
-            }
-            if (ev.exitRequested) {
-                if (!exitAsked) stats_.exitReason = "runtime exit";
-                break;
-            }
-            if (!xr_->isRunning()) {
-                if (o_.window) renderer_->pollWindowEvents();
-                std::this_thread::sleep_for(std::chrono::milliseconds(ev.lost ? 5 : 1));
-                continue;
-            }
-            if (!syncTargets()) {
-                stats_.exitReason = "error: render targets";
-                return kExitFailure;
-            }
+            const Step step = xr_ ? beginXrFrame(exitAsked) : beginTick();
+            if (step == Step::Again) continue;
+            if (step == Step::Stop) break;
+            if (step == Step::Fail) return kExitFailure;
 
-            const xr::FrameTiming timing = xr_->waitFrame();
-            ++stats_.framesWaited;
-            if (!timing.valid) continue;  // lost or stopping: the next pollEvents says which
             auto t0 = Clock::now();
-            if (!xr_->beginFrame()) continue;
-            if (!timeOriginSet_) {
-                timeOrigin_ = timing.predictedDisplayTimeSeconds;
-                timeOriginSet_ = true;
-            }
-            experimentTime = timing.predictedDisplayTimeSeconds - timeOrigin_;
-
-            // Binds at the predicted display time.
-            const int64_t sampledAt = monotonicNs();
-            if (headsetRig_) {
-                rig = core::Rig{};
-                xr_->syncInput(timing, rig, input);
-                graph.setRig(*headsetRig_, rig);
-                if (input.calibrate)
-                    for (core::Converter* c : calibrating_) c->setParameter("calibrate", 1.0);
-                calibrationToReport_ = input.calibrate;
-            }
+            sampleRigs();
             stats_.record(Stage::Xr, msSince(t0));
-            // Pose-to-display: how far ahead of the bind sampling the frame will be shown. XrTime is
-            // CLOCK_MONOTONIC on Linux runtimes (Monado, SteamVR, ours); a fixed-step simulated clock
-            // runs ahead of or behind real time, and negative values are not recorded.
-            if (!timing.timeFromClock && timing.predictedDisplayTime >= sampledAt)
-                stats_.record(Stage::PoseToDisplay, double(timing.predictedDisplayTime - sampledAt) * 1e-6);
+            recordPoseToDisplay();
 
             t0 = Clock::now();
-            for (ClipRig& c : clipRigs_) {
-                core::Rig clipRig;
-                c.user.sample(experimentTime, clipRig);
-                graph.setRig(c.rig, clipRig);
-            }
-            graph.evaluate({experimentTime, frame_});
+            parameters_->applyDue(frame_);
+            evaluate();
             stats_.record(Stage::Graph, msSince(t0));
-            if (recorder_ && recorder_->ok()) recorder_->write({experimentTime, frame_});
-            if (calibrationToReport_) {  // the mappers measured the T-pose in this evaluation
-                for (core::Converter* c : calibrating_)
-                    out_ << "calibrate: " << c->name() << " measured eye height "
-                         << c->parameter("eye_height").value_or(0.0) << " m, grip span "
-                         << c->parameter("grip_span").value_or(0.0) << " m\n";
-                calibrationToReport_ = false;
-            }
+            emitPoses();
+            reportCalibration();
 
             t0 = Clock::now();
-            for (SceneAvatar& a : avatars_) {
-                a.poser->computePalette(graph.pose(a.pose), a.palette);
-                renderer_->setPalette(a.instance, a.palette);
-                if (a.eyeInstance.value) {
-                    // Collapse the head onto the head joint's position: zero-area triangles draw nothing.
-                    std::copy(a.palette.begin(), a.palette.end(), a.eyePalette.begin());
-                    const glm::vec3 at(a.poser->nodeWorld()[size_t(a.headNode)][3]);
-                    const glm::mat4 collapse = glm::translate(glm::mat4(1.0f), at) * glm::scale(glm::mat4(1.0f), glm::vec3(0.0f));
-                    for (uint32_t k : a.headSkinJoints) a.eyePalette[k] = collapse;
-                    renderer_->setPalette(a.eyeInstance, a.eyePalette);
-                }
-            }
+            poseAvatars();
             stats_.record(Stage::Skinning, msSince(t0));
 
-            bool submitted = false;
-            if (timing.shouldRender) {
-                const int status = renderFrame(timing);
-                if (status != kExitOk) return status;
-                submitted = true;
-            } else {
-                ++stats_.framesSkipped;
-                auto tx = Clock::now();
-                xr_->endFrame(nullptr);
-                stats_.record(Stage::Xr, msSince(tx));
-            }
-            if (submitted) {
-                ++stats_.framesSubmitted;
-                if (stats_.startupToFirstFrameMs < 0.0)
-                    stats_.startupToFirstFrameMs = std::chrono::duration<double, std::milli>(Clock::now() - kProcessStart).count();
-            }
+            if (const int status = present(); status != kExitOk) return status;
             ++frame_;
             stats_.record(Stage::Frame, msSince(frameStart));
         }
+        return kExitOk;
+    }
+
+    // The session's events, then xrWaitFrame and xrBeginFrame: the frame's predicted display time.
+    Step beginXrFrame(bool exitAsked) {
+        const xr::PollResult ev = xr_->pollEvents();
+        if (ev.stateChanged) out_ << "session: " << xr::stateName(ev.state) << '\n';
+        if (ev.lost && !reportedLoss_) {
+            err_ << "runtime lost (" << runtime_.name << "): tearing down and retrying with backoff\n";
+            reportedLoss_ = true;
+        }
+        if (ev.recovered) {
+            ++stats_.runtimeRecoveries;
+            reportedLoss_ = false;
+            out_ << "runtime back: session recreated\n";
+        }
+        if (ev.failed) {
+            err_ << "OpenXR: " << xr_->lastErrorMessage() << '\n';
+            if (stats_.exitReason.empty() || exitAsked == false) stats_.exitReason = "error: runtime failed";
+            return Step::Fail;
+        }
+        if (ev.exitRequested) {
+            if (!exitAsked) stats_.exitReason = "runtime exit";
+            return Step::Stop;
+        }
+        if (parts_.pump) parts_.pump->pump(0);
+        if (!xr_->isRunning()) {
+            if (o_.window) renderer_->pollWindowEvents();
+            std::this_thread::sleep_for(std::chrono::milliseconds(ev.lost ? 5 : 1));
+            return Step::Again;
+        }
+        if (!syncTargets()) {
+            stats_.exitReason = "error: render targets";
+            return Step::Fail;
+        }
+        timing_ = xr_->waitFrame();
+        ++stats_.framesWaited;
+        if (!timing_.valid) return Step::Again;  // lost or stopping: the next pollEvents says which
+        if (!xr_->beginFrame()) return Step::Again;
+        if (!timeOriginSet_) {
+            timeOrigin_ = timing_.predictedDisplayTimeSeconds;
+            timeOriginSet_ = true;
+        }
+        experimentTime_ = timing_.predictedDisplayTimeSeconds - timeOrigin_;
+        // XrTime is CLOCK_MONOTONIC on our simulated runtime; a clock taken from CLOCK_MONOTONIC
+        // when the runtime answered 0 says nothing about the display.
+        displayTimeNs_ = timing_.timeFromClock ? 0 : timing_.predictedDisplayTime;
+        return Step::Frame;
+    }
+
+    // Without OpenXR (a server with no headset user): fixed ticks at the experiment's rate, paced
+    // in real time; in lockstep a tick waits until the pump has every client's rig for it.
+    Step beginTick() {
+        const double rate = experiment_->rateHz > 0.0 ? experiment_->rateHz : 90.0;
+        const int64_t period = int64_t(1e9 / rate);
+        if (tickOrigin_ == 0) tickOrigin_ = monotonicNs();
+        const int64_t deadline = tickOrigin_ + int64_t(frame_) * period;
+        if (parts_.pump) {
+            parts_.pump->pump(deadline);
+            if (!parts_.pump->readyFor(frame_)) {
+                parts_.pump->pump(monotonicNs() + 2'000'000);
+                if (o_.window) renderer_->pollWindowEvents();
+                return gInterrupted.load() ? Step::Again : (parts_.pump->readyFor(frame_) ? tickNow(period) : Step::Again);
+            }
+        } else {
+            const int64_t wait = deadline - monotonicNs();
+            if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
+        }
+        return tickNow(period);
+    }
+    Step tickNow(int64_t period) {
+        experimentTime_ = double(frame_) * double(period) * 1e-9;
+        displayTimeNs_ = monotonicNs();
+        return Step::Frame;
+    }
+
+    core::SampleRequest request() const { return {experimentTime_, frame_, displayTimeNs_}; }
+
+    // Every user's rig from its source; calibrate gestures go through the parameter path.
+    void sampleRigs() {
+        core::Graph& graph = experiment_->graph;
+        sourceContext_.xr = xr_.get();
+        sourceContext_.timing = &timing_;
+        const core::SampleRequest req = request();
+        oldestRigNs_ = 0;
+        for (size_t f = 0; f < feeds_.size(); ++f) {
+            UserFeed& feed = feeds_[f];
+            if (!feed.source->sample(req, feed.sample)) continue;
+            if (feed.rig) graph.setRig(*feed.rig, feed.sample.rig);
+            if (feed.sample.hostTimeNs && (oldestRigNs_ == 0 || feed.sample.hostTimeNs < oldestRigNs_))
+                oldestRigNs_ = feed.sample.hostTimeNs;
+            if (feed.local && parts_.localRig) parts_.localRig(feed.sample);
+            if (feed.sample.calibrate)
+                for (const auto& [user, conv] : calibrating_)
+                    if (user == f)
+                        if (auto s = parameters_->submit({{core::ParameterChange::Kind::Parameter, conv->name(), "calibrate", 1.0}},
+                                                         frame_, "gesture");
+                            !s)
+                            err_ << "calibrate: " << s.message() << '\n';
+            calibrationToReport_ = calibrationToReport_ || feed.sample.calibrate;
+        }
+        sourceContext_.timing = nullptr;
+    }
+
+    // Pose-to-display: how far ahead of the bind sampling the frame will be shown. A fixed-step
+    // simulated clock runs ahead of or behind real time, and negative values are not recorded.
+    void recordPoseToDisplay() {
+        for (const UserFeed& feed : feeds_)
+            if (feed.local && displayTimeNs_ && displayTimeNs_ >= feed.sample.hostTimeNs)
+                stats_.record(Stage::PoseToDisplay, double(displayTimeNs_ - feed.sample.hostTimeNs) * 1e-6);
+    }
+
+    void evaluate() {
+        core::Graph& graph = experiment_->graph;
+        if (parts_.pump && parts_.pump->fillPoses(graph, request())) return;
+        graph.evaluate({experimentTime_, frame_});
+    }
+
+    void emitPoses() {
+        if (sinks_.empty()) return;
+        FrameOutput frame;
+        frame.graph = &experiment_->graph;
+        frame.context = {experimentTime_, frame_};
+        frame.displayTimeNs = displayTimeNs_;
+        frame.oldestRigNs = oldestRigNs_;
+        for (PoseSink* sink : sinks_) sink->consume(frame);
+    }
+
+    void reportCalibration() {
+        if (!calibrationToReport_) return;  // the mappers measured the T-pose in this evaluation
+        for (const auto& [user, conv] : calibrating_)
+            out_ << "calibrate: " << conv->name() << " measured eye height " << conv->parameter("eye_height").value_or(0.0)
+                 << " m, grip span " << conv->parameter("grip_span").value_or(0.0) << " m\n";
+        calibrationToReport_ = false;
+    }
+
+    void poseAvatars() {
+        if (!renderer_) return;
+        const core::Graph& graph = experiment_->graph;
+        for (SceneAvatar& a : avatars_) {
+            a.poser->computePalette(graph.pose(a.pose), a.palette);
+            renderer_->setPalette(a.instance, a.palette);
+            if (a.eyeInstance.value) {
+                // Collapse the head onto the head joint's position: zero-area triangles draw nothing.
+                std::copy(a.palette.begin(), a.palette.end(), a.eyePalette.begin());
+                const glm::vec3 at(a.poser->nodeWorld()[size_t(a.headNode)][3]);
+                const glm::mat4 collapse = glm::translate(glm::mat4(1.0f), at) * glm::scale(glm::mat4(1.0f), glm::vec3(0.0f));
+                for (uint32_t k : a.headSkinJoints) a.eyePalette[k] = collapse;
+                renderer_->setPalette(a.eyeInstance, a.eyePalette);
+            }
+        }
+    }
+
+    // The eyes into the runtime's swapchain (or an empty frame), else the spectator views alone.
+    int present() {
+        if (!xr_) return renderer_ ? renderSpectatorOnly() : kExitOk;
+        bool submitted = false;
+        if (timing_.shouldRender) {
+            const int status = renderFrame(timing_);
+            if (status != kExitOk) return status;
+            submitted = true;
+        } else {
+            ++stats_.framesSkipped;
+            auto tx = Clock::now();
+            xr_->endFrame(nullptr);
+            stats_.record(Stage::Xr, msSince(tx));
+        }
+        if (submitted) {
+            ++stats_.framesSubmitted;
+            if (stats_.startupToFirstFrameMs < 0.0)
+                stats_.startupToFirstFrameMs = std::chrono::duration<double, std::milli>(Clock::now() - kProcessStart).count();
+        }
+        return kExitOk;
+    }
+
+    int renderSpectatorOnly() {
+        const bool capture = !o_.captureDir.empty() && (frame_ % uint64_t(std::max(1, o_.captureEvery)) == 0);
+        if (!capture && !window_.value) return kExitOk;
+        auto t0 = Clock::now();
+        if (auto s = renderer_->beginFrame(); !s) return renderError(s);
+        const double fenceWait = renderer_->lastFrameStats().fenceWaitMs;
+        if (spectatorTarget_.value && capture) {
+            if (auto s = renderer_->renderView(spectatorTarget_, 0, spectatorView_); !s) return renderError(s);
+            renderer_->requestReadback(spectatorTarget_, 0);
+        }
+        if (window_.value)
+            if (auto s = renderer_->renderWindow(window_, spectatorView_); !s) return renderError(s);
+        if (auto s = renderer_->endFrame(); !s) return renderError(s);
+        stats_.record(Stage::RenderCpu, msSince(t0) - fenceWait);
+        stats_.record(Stage::GpuWait, fenceWait);
+        if (window_.value) renderer_->pollWindowEvents();
+        if (capture) writeCaptures();
         return kExitOk;
     }
 
@@ -715,6 +889,8 @@ private:
         if (stats_.exitReason.empty()) stats_.exitReason = status == kExitOk ? "done" : "error";
         out_ << "experiment: " << name_ << '\n';
         printSummary(stats_, out_);
+        nlohmann::json network = nlohmann::json::object();
+        if (parts_.pump) parts_.pump->summarize(out_, network);
         if (!o_.captureDir.empty())
             out_ << "captures: " << capturesWritten_ << " PNG file(s) in "
                  << std::filesystem::absolute(o_.captureDir).lexically_normal().string() << '\n';
@@ -722,7 +898,7 @@ private:
             err_ << "Vulkan validation: " << vulkan_->validationErrors() << " error(s); first: " << vulkan_->firstValidationError()
                  << '\n';
         if (recorder_) {
-            if (!recorder_->close()) err_ << "--record: " << recorder_->error() << '\n';
+            if (!recorder_->writer().close()) err_ << "--record: " << recorder_->writer().error() << '\n';
             else out_ << "recorded Poses: " << std::filesystem::absolute(o_.recordFile).lexically_normal().string() << '\n';
         }
         if (!o_.summaryFile.empty()) {
@@ -730,7 +906,15 @@ private:
             if (auto parent = std::filesystem::path(o_.summaryFile).parent_path(); !parent.empty())
                 std::filesystem::create_directories(parent, ec);
             std::ofstream f(o_.summaryFile);
-            f << summaryJson(stats_, o_.file, runtime_.name, o_.captureDir);
+            std::string json = summaryJson(stats_, o_.file, runtime_.name, o_.captureDir);
+            if (!network.empty()) {  // the session's network figures as one more member
+                nlohmann::json j = nlohmann::json::parse(json, nullptr, false);
+                if (!j.is_discarded()) {
+                    j["network"] = network;
+                    json = j.dump(2) + "\n";
+                }
+            }
+            f << json;
             if (!f) err_ << "--summary: cannot write " << o_.summaryFile << '\n';
             else out_ << "summary: " << std::filesystem::absolute(o_.summaryFile).lexically_normal().string() << '\n';
         }
@@ -746,19 +930,28 @@ private:
     }
 
     const RunOptions& o_;
+    SessionParts& parts_;
     std::ostream& out_;
     std::ostream& err_;
     std::unique_ptr<config::Experiment> experiment_;
     std::string name_;
     xr::RuntimeInfo runtime_;
-    std::optional<size_t> headsetRig_;
-    std::vector<ClipRig> clipRigs_;
-    std::vector<core::Converter*> calibrating_;
+    std::unique_ptr<core::ParameterPath> parameters_;
+    bool useXr_ = true;
+    RigSourceContext sourceContext_;
+    std::vector<UserFeed> feeds_;
+    std::vector<std::pair<size_t, core::Converter*>> calibrating_;  // (feed, converter with a calibrate action)
+    std::vector<PoseSink*> sinks_;
+    xr::FrameTiming timing_;
+    double experimentTime_ = 0.0;
+    int64_t displayTimeNs_ = 0;
+    int64_t oldestRigNs_ = 0;
+    int64_t tickOrigin_ = 0;
     std::unique_ptr<xr::Context> xr_;
     std::unique_ptr<render::Context> vulkan_;
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
-    std::unique_ptr<PoseCsvWriter> recorder_;
+    std::unique_ptr<CsvRecorder> recorder_;
     EyeTargets eyes_;
     std::array<render::TargetId, 2> captureEyes_{};
     render::TargetId spectatorTarget_;
@@ -788,9 +981,14 @@ void installInterruptHandlers() {
 void requestInterrupt() { gInterrupted.store(true); }
 
 int runExperiment(const RunOptions& options, std::ostream& out, std::ostream& err) {
+    SessionParts parts;
+    return runSession(options, parts, out, err);
+}
+
+int runSession(const RunOptions& options, SessionParts& parts, std::ostream& out, std::ostream& err) {
     gInterrupted.store(false);
     installInterruptHandlers();
-    Runner runner(options, out, err);
+    Runner runner(options, parts, out, err);
     return runner.run();
 }
 

@@ -166,9 +166,14 @@ struct AvatarSpec {
 
 // [users.NAME]: where a user's rig (read by ik converters with user = NAME) comes from.
 struct UserSpec {
-    enum class Source { Headset = 1, Clip = 2, None = 3 };
+    // headset: this machine's OpenXR runtime; clip: a recording replayed as the user's devices;
+    // remote: a headset client of `posesynth serve`; none: untracked (stays at rest).
+    enum class Source { Headset = 1, Clip = 2, None = 3, Remote = 4 };
+    // What a remote user's avatar does while its client is away (dropped, not yet joined).
+    enum class OnLeave { Freeze = 1, Hide = 2, Rest = 3 };
     std::string name;
     Source source = Source::Headset;
+    OnLeave onLeave = OnLeave::Freeze;
     std::string clip;       // BVH file (source = "clip"), resolved against the experiment file
     int points = 3;         // devices taken from a clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist, feet), 7 (+ chest)
     bool loop = true;
@@ -180,6 +185,10 @@ struct UserSpec {
     std::string headlessMotion;
     SourceLocation where;
 };
+
+// "headset", "clip", "none", "remote" (as experiment files write them).
+const char* sourceName(UserSpec::Source source);
+const char* onLeaveName(UserSpec::OnLeave mode);
 
 struct MirrorSpec {
     bool enabled = false;

@@ -28,6 +28,9 @@ struct RunOptions {
 };
 
 int runExperiment(const RunOptions& options, std::ostream& out, std::ostream& err);
+// The same frame loop with a command's own parts (serve, join): rig sources, sinks, a pump.
+struct SessionParts;
+int runSession(const RunOptions& options, SessionParts& parts, std::ostream& out, std::ostream& err);
 
 // Installs SIGINT/SIGTERM handlers that ask the running experiment to stop cleanly (exit session,
 // write captures and the summary). Idempotent.

@@ -1,0 +1,98 @@
+#pragma once
+// The seams of the frame loop (runtime/app/src/run.cpp). One frame reads as named steps:
+//   poll the session -> sample every user's rig source -> apply parameter changes due ->
+//   evaluate the graph -> hand the Poses to the sinks -> pose the avatars -> render.
+// A user's rig comes from a RigSource made by the factory registered for the user's source kind
+// (headset, clip, remote, ...); the frame's Poses go to PoseSinks (recorder, network broadcast).
+// `posesynth run` uses the built-in parts; `posesynth serve` and `join` add theirs through
+// SessionParts, so the network is one more source, one more sink and one pump, not branches in
+// the loop.
+
+#include "posesynth/config/experiment.hpp"
+#include "posesynth/core/parameters.hpp"
+#include "posesynth/core/rig_source.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace posesynth::xr {
+class Context;
+struct FrameTiming;
+}  // namespace posesynth::xr
+
+namespace posesynth::app {
+
+// What a source factory may use. The headset source reads the frame the loop is on.
+struct RigSourceContext {
+    const config::Experiment* experiment = nullptr;
+    xr::Context* xr = nullptr;                  // null when the run has no OpenXR session
+    const xr::FrameTiming* timing = nullptr;    // the frame being sampled (valid during sample())
+};
+
+using RigSourceFactory =
+    std::function<core::Result<std::unique_ptr<core::RigSource>>(const config::UserSpec&, RigSourceContext&)>;
+
+// Source kinds -> factories. builtin() has "headset" and "clip".
+class RigSourceRegistry {
+public:
+    static RigSourceRegistry builtin();
+    void add(config::UserSpec::Source kind, RigSourceFactory factory) { factories_[kind] = std::move(factory); }
+    bool has(config::UserSpec::Source kind) const { return factories_.count(kind) != 0; }
+    // Null result (no error) for a user whose kind has no factory here (e.g. "none").
+    core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user, RigSourceContext& context) const;
+
+private:
+    std::map<config::UserSpec::Source, RigSourceFactory> factories_;
+};
+
+// One frame's result, as the sinks see it.
+struct FrameOutput {
+    const core::Graph* graph = nullptr;
+    core::EvalContext context;
+    int64_t displayTimeNs = 0;    // when the frame is shown (host monotonic ns); 0 = unknown
+    int64_t oldestRigNs = 0;      // host time of the oldest rig sample that fed it; 0 = unknown
+};
+
+class PoseSink {
+public:
+    virtual ~PoseSink() = default;
+    // Called on the frame thread after every evaluation. Allocates nothing in steady state.
+    virtual void consume(const FrameOutput& frame) = 0;
+};
+
+// Per-frame hooks of a networked session (or any other outside party).
+class FramePump {
+public:
+    virtual ~FramePump() = default;
+    // Before the rigs are sampled: receive what arrived. May block until `deadlineNs` (host
+    // monotonic) when the run has no display clock of its own (a server's tick loop).
+    virtual void pump(int64_t deadlineNs) = 0;
+    // Lockstep: true when every input for `frame` is there and the frame may be evaluated.
+    virtual bool readyFor(uint64_t /*frame*/) { return true; }
+    // The client replaces the graph's evaluation with the Poses it received. True = handled.
+    virtual bool fillPoses(core::Graph& /*graph*/, const core::SampleRequest& /*request*/) { return false; }
+    // Ask the loop to stop (e.g. the server went away for good); with the reason.
+    virtual bool wantsExit(std::string& /*reason*/) { return false; }
+    // Lines for the printed summary and members of the JSON summary's "network" object.
+    virtual void summarize(std::ostream& /*out*/, nlohmann::json& /*network*/) {}
+};
+
+// Everything a command adds to the built-in frame loop.
+struct SessionParts {
+    std::unique_ptr<config::Experiment> experiment;  // given (a client's scene); else loaded from the file
+    RigSourceRegistry sources = RigSourceRegistry::builtin();
+    std::vector<PoseSink*> sinks;
+    FramePump* pump = nullptr;
+    // The local headset user's rig, each frame, for a client that sends it to the server.
+    std::function<void(const core::RigSample&)> localRig;
+    // Called once the graph exists (the parameter path can be wired to the network).
+    std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
+    bool needsXr = true;   // false: a server with no headset user ticks on its own clock
+};
+
+}  // namespace posesynth::app

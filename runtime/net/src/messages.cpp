@@ -637,16 +637,17 @@ core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
 namespace {
 constexpr unsigned kChangeCountBits = wire::bitsFor(kMaxParamChanges);
 
-std::string changeError(const ParamChange& c) {
-    if (c.kind > ParamChange::Kind::Enable) return "unknown change kind " + std::to_string(static_cast<unsigned>(c.kind));
+using Kind = core::ParameterChange::Kind;
+
+std::string changeError(const core::ParameterChange& c) {
+    if (c.kind != Kind::Parameter && c.kind != Kind::Enable)
+        return "unknown change kind " + std::to_string(static_cast<unsigned>(c.kind));
     if (!std::isfinite(c.value)) return "value is not finite";
-    if (c.kind == ParamChange::Kind::Enable && c.value != 0.0 && c.value != 1.0)
-        return "enable value " + std::to_string(c.value) + " is not 0 or 1";
-    if (c.kind == ParamChange::Kind::Enable && !c.parameter.empty()) return "an enable change names a parameter";
-    if (c.kind == ParamChange::Kind::Parameter && c.parameter.empty()) return "parameter name is empty";
+    if (c.kind == Kind::Enable && !c.name.empty()) return "an enable change names a parameter";
+    if (c.kind == Kind::Parameter && c.name.empty()) return "parameter name is empty";
     if (c.converter.empty()) return "converter name is empty";
     if (auto st = checkText(c.converter, kMaxNameBytes); !st) return "converter name: " + st.message();
-    if (auto st = checkText(c.parameter, kMaxNameBytes); !st) return "parameter name: " + st.message();
+    if (auto st = checkText(c.name, kMaxNameBytes); !st) return "parameter name: " + st.message();
     return {};
 }
 }  // namespace
@@ -662,11 +663,11 @@ Encoded encode(const Params& msg, std::vector<uint8_t>& out) {
     wire::writeHeader(o.w, kProtocolVersion, MessageType::Params);
     o.w.bits(msg.frame, 64);
     o.w.bits(msg.changes.size(), kChangeCountBits);
-    for (const ParamChange& c : msg.changes) {
+    for (const core::ParameterChange& c : msg.changes) {
         o.w.bits(static_cast<uint8_t>(c.kind), 2);
         wire::writeText(o.w, c.converter, kMaxNameBytes);
-        if (c.kind == ParamChange::Kind::Parameter) {
-            wire::writeText(o.w, c.parameter, kMaxNameBytes);
+        if (c.kind == Kind::Parameter) {
+            wire::writeText(o.w, c.name, kMaxNameBytes);
             wire::writeDouble(o.w, c.value);
         } else {
             o.w.boolean(c.value != 0.0);
@@ -684,19 +685,19 @@ core::Status decode(std::span<const uint8_t> packet, Params& msg) {
     if (!in.ok()) return in.status();
     msg.changes.resize(count);
     for (size_t i = 0; i < count && in.ok(); ++i) {
-        ParamChange& c = msg.changes[i];
+        core::ParameterChange& c = msg.changes[i];
         const auto kind = in.u(2, "change kind");
-        if (in.ok() && kind > static_cast<unsigned>(ParamChange::Kind::Enable)) {
+        if (in.ok() && kind != static_cast<unsigned>(Kind::Parameter) && kind != static_cast<unsigned>(Kind::Enable)) {
             in.fail("change " + std::to_string(i) + ": unknown change kind " + std::to_string(kind));
             break;
         }
-        c.kind = static_cast<ParamChange::Kind>(kind);
+        c.kind = static_cast<Kind>(kind);
         in.text(c.converter, kMaxNameBytes, false, "converter name");
-        if (c.kind == ParamChange::Kind::Parameter) {
-            in.text(c.parameter, kMaxNameBytes, false, "parameter name");
+        if (c.kind == Kind::Parameter) {
+            in.text(c.name, kMaxNameBytes, false, "parameter name");
             c.value = in.f64("value");
         } else {
-            c.parameter.clear();
+            c.name.clear();
             c.value = in.flag("enable") ? 1.0 : 0.0;
         }
         if (in.ok())
@@ -712,7 +713,7 @@ Encoded encode(const UserEvent& msg, std::vector<uint8_t>& out) {
     if (msg.userIndex >= kMaxUsers)
         return o.failed("user event message: user index " + std::to_string(msg.userIndex) + " >= " +
                         std::to_string(kMaxUsers));
-    if (msg.kind > UserEventKind::Rejoined || msg.onLeave > OnLeave::Rest)
+    if (msg.kind > UserEventKind::Rejoined || msg.onLeave < OnLeave::Freeze || msg.onLeave > OnLeave::Rest)
         return o.failed("user event message: unknown event kind or on_leave mode");
     wire::writeHeader(o.w, kProtocolVersion, MessageType::UserEvent);
     o.w.bits(static_cast<uint8_t>(msg.kind), 2);
@@ -732,7 +733,8 @@ core::Status decode(std::span<const uint8_t> packet, UserEvent& msg) {
         in.fail("user index " + std::to_string(msg.userIndex) + " >= " + std::to_string(kMaxUsers));
     in.text(msg.userName, kMaxNameBytes, false, "user name");
     const auto onLeave = in.u(8, "on_leave mode");
-    if (in.ok() && onLeave > static_cast<unsigned>(OnLeave::Rest)) in.fail("unknown on_leave mode " + std::to_string(onLeave));
+    if (in.ok() && (onLeave < static_cast<unsigned>(OnLeave::Freeze) || onLeave > static_cast<unsigned>(OnLeave::Rest)))
+        in.fail("unknown on_leave mode " + std::to_string(onLeave));
     msg.onLeave = static_cast<OnLeave>(onLeave);
     return in.finish();
 }

@@ -69,8 +69,8 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     messages.emplace_back(fullRig());
     net::Params params;
     params.frame = 9000;
-    params.changes.push_back({net::ParamChange::Kind::Parameter, "mix", "weights.userA", 0.25});
-    params.changes.push_back({net::ParamChange::Kind::Enable, "trackB", "", 0.0});
+    params.changes.push_back({core::ParameterChange::Kind::Parameter, "mix", "weights.userA", 0.25});
+    params.changes.push_back({core::ParameterChange::Kind::Enable, "trackB", "", 0.0});
     messages.emplace_back(params);
     messages.emplace_back(net::UserEvent{net::UserEventKind::Rejoined, 2, "C", net::OnLeave::Hide});
     messages.emplace_back(net::Ping{-5, 17});

@@ -131,16 +131,16 @@ TEST(Messages, StreamAndControlMessagesRoundTrip) {
 
     Params params;
     params.frame = 0x1234567890abcdefull;
-    params.changes.push_back({ParamChange::Kind::Parameter, "mix", "weights.userA", -0.125});
-    params.changes.push_back({ParamChange::Kind::Enable, "trackB", "", 1.0});
+    params.changes.push_back({core::ParameterChange::Kind::Parameter, "mix", "weights.userA", -0.125});
+    params.changes.push_back({core::ParameterChange::Kind::Enable, "trackB", "", 1.0});
     const Params p = roundTrip(params);
     EXPECT_EQ(p.frame, params.frame);
     ASSERT_EQ(p.changes.size(), 2u);
-    EXPECT_EQ(p.changes[0].kind, ParamChange::Kind::Parameter);
+    EXPECT_EQ(p.changes[0].kind, core::ParameterChange::Kind::Parameter);
     EXPECT_EQ(p.changes[0].converter, "mix");
-    EXPECT_EQ(p.changes[0].parameter, "weights.userA");
+    EXPECT_EQ(p.changes[0].name, "weights.userA");
     EXPECT_EQ(p.changes[0].value, -0.125);
-    EXPECT_EQ(p.changes[1].kind, ParamChange::Kind::Enable);
+    EXPECT_EQ(p.changes[1].kind, core::ParameterChange::Kind::Enable);
     EXPECT_EQ(p.changes[1].converter, "trackB");
     EXPECT_EQ(p.changes[1].value, 1.0);
 
@@ -367,10 +367,15 @@ TEST(Messages, OutOfRangeFieldsAreRejectedWithTheirNames) {
             }
         });
     };
-    expectError(params(257, 0, "mix", 1.0), "params message: 257 changes > 256");
-    expectError(params(1, 2, "mix", 1.0), "change 0: unknown change kind 2");
-    expectError(params(1, 0, "mix", INFINITY), "change 0: value is not finite");
-    expectError(params(1, 0, "", 1.0), "converter name is empty");
+    {
+        Message m;
+        EXPECT_TRUE(decodeMessage(params(1, 1, "mix", 1.0), m));
+    }
+    expectError(params(257, 1, "mix", 1.0), "params message: 257 changes > 256");
+    expectError(params(1, 0, "mix", 1.0), "change 0: unknown change kind 0");
+    expectError(params(1, 3, "mix", 1.0), "change 0: unknown change kind 3");
+    expectError(params(1, 1, "mix", INFINITY), "change 0: value is not finite");
+    expectError(params(1, 1, "", 1.0), "converter name is empty");
 
     auto event = [&](unsigned kind, unsigned index, unsigned onLeave) {
         return rawPacket(kProtocolVersion, static_cast<uint8_t>(MessageType::UserEvent), [&](BitWriter& w) {
@@ -380,9 +385,14 @@ TEST(Messages, OutOfRangeFieldsAreRejectedWithTheirNames) {
             w.bits(onLeave, 8);
         });
     };
-    expectError(event(3, 0, 0), "user event message: unknown event kind 3");
-    expectError(event(0, 200, 0), "user index 200 >= 64");
-    expectError(event(0, 0, 3), "unknown on_leave mode 3");
+    {
+        Message m;
+        EXPECT_TRUE(decodeMessage(event(0, 0, 3), m));
+    }
+    expectError(event(3, 0, 1), "user event message: unknown event kind 3");
+    expectError(event(0, 200, 1), "user index 200 >= 64");
+    expectError(event(0, 0, 0), "unknown on_leave mode 0");
+    expectError(event(0, 0, 4), "unknown on_leave mode 4");
 }
 
 TEST(Messages, RigRangeErrors) {
@@ -448,7 +458,7 @@ TEST(Messages, TextsMustBePrintableUtf8WithinTheirLimit) {
     EXPECT_FALSE(encode(Welcome{64, "A", 90.0, false, {}, 0}, out));
     EXPECT_FALSE(encode(Refuse{RefuseReason::Other, std::string(257, 'x'), kProtocolVersion}, out));
     Params tooMany;
-    tooMany.changes.resize(kMaxParamChanges + 1, ParamChange{ParamChange::Kind::Enable, "c", "", 1.0});
+    tooMany.changes.resize(kMaxParamChanges + 1, core::ParameterChange{core::ParameterChange::Kind::Enable, "c", "", 1.0});
     EXPECT_FALSE(encode(tooMany, out));
     EXPECT_FALSE(encode(SceneChunk{0, 10, std::vector<uint8_t>(11)}, out));
     EXPECT_EQ(out.size(), 3u);

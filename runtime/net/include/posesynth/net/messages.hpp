@@ -15,6 +15,7 @@
 // (VersionMismatch, with the server's version). Every other message decodes only at
 // kProtocolVersion.
 
+#include "posesynth/core/parameters.hpp"
 #include "posesynth/core/result.hpp"
 #include "posesynth/core/rig.hpp"
 
@@ -136,21 +137,18 @@ struct RigMessage {
     core::Rig rig;
 };
 
-struct ParamChange {
-    enum class Kind : uint8_t { Parameter, Enable };
-    Kind kind = Kind::Parameter;
-    std::string converter;  // not empty
-    std::string parameter;  // Parameter: not empty; Enable: empty
-    double value = 0.0;     // finite; Enable: 0 or 1
-};
-
+// A batch of parameter changes as the server's core::ParameterPath applied them. On the wire:
+// the kind (Parameter or Enable; Invalid is refused), the converter name (not empty), then for a
+// Parameter its name (not empty) and value (finite, as a double), for an Enable one bit (value
+// != 0); an Enable therefore decodes with value 0 or 1 and an empty name.
 struct Params {
     uint64_t frame = 0;  // the frame at which the changes apply
-    std::vector<ParamChange> changes;  // <= kMaxParamChanges
+    std::vector<core::ParameterChange> changes;  // <= kMaxParamChanges
 };
 
 enum class UserEventKind : uint8_t { Joined, Left, Rejoined };
-enum class OnLeave : uint8_t { Freeze, Hide, Rest };
+// What a left user's avatar does; the values are config::UserSpec::OnLeave's.
+enum class OnLeave : uint8_t { Freeze = 1, Hide = 2, Rest = 3 };
 
 struct UserEvent {
     UserEventKind kind = UserEventKind::Joined;

@@ -28,6 +28,7 @@ set_allowed_modules() {
     case "$1" in
         runtime/core/*) allowed="core" ;;
         runtime/ik/*) allowed="core ik" ;;
+        runtime/net/*) allowed="core net" ;;
         avatars/*) allowed="core avatars" ;;
         config/*) allowed="core ik avatars config" ;;
         xr/sim/*) allowed="core ik avatars" ;;

@@ -77,6 +77,7 @@ expect_violation "Vulkan in avatars" avatars/src/model.cpp 1 '#include <vulkan/v
 expect_violation "GLFW in ik" runtime/ik/src/solver.cpp 1 '#include <GLFW/glfw3.h>'
 expect_violation "OpenXR in a core unit test" tests/unit/core/test_pose.cpp 1 '#include <openxr/openxr.h>'
 expect_violation "render includes config (sideways)" render/src/renderer.cpp 1 '#include "posesynth/config/experiment.hpp"'
+expect_violation "net includes config" runtime/net/src/server.cpp 1 '#include "posesynth/config/experiment.hpp"'
 expect_violation "xr includes render" xr/src/context.cpp 2 '#include <openxr/openxr.h>' '#include "posesynth/render/renderer.hpp"'
 
 if ((failures > 0)); then

@@ -275,7 +275,7 @@ void FullBodySolver::bendSpine(std::initializer_list<uint32_t> joints, uint32_t 
     }
 }
 
-void FullBodySolver::placeFeet(const Transform& hips, float yaw, double time, Vec3 out[2], Quat outRotation[2]) {
+void FullBodySolver::stepFeet(const Transform& hips, float yaw, double time, Vec3 out[2], Quat outRotation[2]) {
     const Quat heading = yawRotation(yaw);
     Vec3 desired[2];
     float need[2] = {0.0f, 0.0f};  // how far past its step threshold each foot is (> 1: must step)
@@ -378,8 +378,22 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
     const double dt = time - lastTime_;
     lastTime_ = time;
 
-    // 1. What is tracked now, or held from a short while ago.
-    auto available = [&](BindPoint p, Transform& pose, float& fallbackWeight) {
+    const BindSamples binds = sampleBinds(rig, time);
+    const Targets targets = targetsFrom(binds);
+    Transform pelvis = estimatePelvis(targets, binds);
+    const Quat heading = yawRotation(yawOf(pelvis.rotation));
+    const FeetTargets feet = placeFeet(targets, binds, pelvis, time, dt);
+    pelvis = fitPelvisToFeet(targets, pelvis, feet);
+    placeBody(pelvis, out);
+    pelvis = solveSpineAndHead(targets, pelvis, out);
+    solveArms(targets, binds, heading, out);
+    solveLegs(targets, binds, feet, pelvis, heading, out);
+    solveFingers(rig, out);
+}
+
+FullBodySolver::BindSamples FullBodySolver::sampleBinds(const core::Rig& rig, double time) {
+    BindSamples out;
+    auto sample = [&](BindPoint p) {
         BindMemory& m = memory_[static_cast<size_t>(p)];
         const core::TrackedPose& tp = rig[p];
         if (tp.usable()) {
@@ -387,38 +401,53 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
             m.lastSeen = time;
             m.seen = true;
         }
-        fallbackWeight = 1.0f;
-        if (!m.seen) return false;
-        pose = m.last;
+        Sample& s = out.points[static_cast<size_t>(p)];
+        s.fallback = 1.0f;
+        if (!m.seen) return;
+        s.available = true;
+        s.pose = m.last;
         const double since = time - m.lastSeen;
-        fallbackWeight = std::clamp(static_cast<float>((since - settings_.holdSeconds) / std::max(1e-3f, settings_.blendSeconds)),
-                                    0.0f, 1.0f);
-        return true;
+        s.fallback = std::clamp(static_cast<float>((since - settings_.holdSeconds) / std::max(1e-3f, settings_.blendSeconds)),
+                                0.0f, 1.0f);
     };
-    float w = 0.0f;
+    for (BindPoint p : {BindPoint::Head, BindPoint::Chest, BindPoint::Waist, BindPoint::LeftHand, BindPoint::RightHand,
+                        BindPoint::LeftFoot, BindPoint::LeftElbow, BindPoint::RightElbow, BindPoint::LeftKnee,
+                        BindPoint::RightKnee})
+        sample(p);
+    // Feet drive the legs as a pair: the right foot's memory is updated only while the left one
+    // has been seen, as it always has been (its hold time counts from then).
+    if (out[BindPoint::LeftFoot].available) sample(BindPoint::RightFoot);
+    return out;
+}
+
+FullBodySolver::Targets FullBodySolver::targetsFrom(const BindSamples& binds) const {
+    Targets t;
+    // The head holds its last pose indefinitely; never seen, it stands at eye height.
     Transform hmd{{0.0f, eyeHeight_, 0.0f}, settings_.offsets.head.rotation};
-    available(BindPoint::Head, hmd, w);  // the head holds its last pose indefinitely
+    if (binds[BindPoint::Head].available) hmd = binds[BindPoint::Head].pose;
 
     // Scale the user's world to the avatar's size about the point on the floor below the head.
-    const float scale = settings_.calibration.userEyeHeight > 0.1f ? eyeHeight_ / settings_.calibration.userEyeHeight : 1.0f;
-    const Vec3 ground{hmd.position.x, 0.0f, hmd.position.z};
-    auto scaled = [&](Transform t) {
-        t.position = ground + scale * (t.position - ground);
-        return t;
-    };
-    hmd = scaled(hmd);
-    const Transform headTarget = hmd * core::inverse(settings_.offsets.head);
+    t.scale = settings_.calibration.userEyeHeight > 0.1f ? eyeHeight_ / settings_.calibration.userEyeHeight : 1.0f;
+    t.ground = Vec3{hmd.position.x, 0.0f, hmd.position.z};
+    hmd = t.scaled(hmd);
+    t.headTarget = hmd * core::inverse(settings_.offsets.head);
 
     // A chest tracker gives the UpperChest joint's world pose. A tracker that is lost is held,
     // then its weight fades to 0 over blendSeconds (waist, chest and feet alike), blending into
     // what the solver does without it.
-    Transform chest;
-    float chestFallback = 1.0f;
-    const bool haveChest = available(BindPoint::Chest, chest, chestFallback) && chestFallback < 1.0f;
-    const float chestWeight = haveChest ? 1.0f - chestFallback : 0.0f;
-    const Transform chestTarget = haveChest ? scaled(chest) * core::inverse(settings_.offsets.chest) : Transform{};
+    const Sample& chest = binds[BindPoint::Chest];
+    t.haveChest = chest.available && chest.fallback < 1.0f;
+    t.chestWeight = t.haveChest ? 1.0f - chest.fallback : 0.0f;
+    t.chestTarget = t.haveChest ? t.scaled(chest.pose) * core::inverse(settings_.offsets.chest) : Transform{};
+    const Sample& waist = binds[BindPoint::Waist];
+    const bool haveWaist = waist.available && waist.fallback < 1.0f;
+    t.waistWeight = haveWaist ? 1.0f - waist.fallback : 0.0f;
+    if (haveWaist) t.waistTarget = t.scaled(waist.pose) * core::inverse(settings_.offsets.waist);
+    return t;
+}
 
-    // 2. Pelvis: the waist tracker, else below the chest tracker, else estimated below the head.
+Transform FullBodySolver::estimatePelvis(const Targets& targets, const BindSamples& binds) const {
+    const Transform& headTarget = targets.headTarget;
     auto estimateBelowHead = [&] {
         const float headYaw = yawOf(headTarget.rotation);
         const Quat heading = yawRotation(headYaw);
@@ -427,12 +456,11 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         // body bent over with the head turned. The hand line's yaw relative to the head, weighted
         // by how far apart the hands are sideways and bounded, turns the pelvis.
         float yaw = headYaw;
-        Transform grips[2];
-        float gripFallback[2] = {1.0f, 1.0f};
-        if (available(BindPoint::LeftHand, grips[0], gripFallback[0]) && available(BindPoint::RightHand, grips[1], gripFallback[1]) &&
-            gripFallback[0] < 1.0f && gripFallback[1] < 1.0f) {
-            const Vec3 l = (scaled(grips[0]) * core::inverse(settings_.offsets.leftHand)).position;
-            const Vec3 r = (scaled(grips[1]) * core::inverse(settings_.offsets.rightHand)).position;
+        const Sample& left = binds[BindPoint::LeftHand];
+        const Sample& right = binds[BindPoint::RightHand];
+        if (left.available && right.available && left.fallback < 1.0f && right.fallback < 1.0f) {
+            const Vec3 l = (targets.scaled(left.pose) * core::inverse(settings_.offsets.leftHand)).position;
+            const Vec3 r = (targets.scaled(right.pose) * core::inverse(settings_.offsets.rightHand)).position;
             const Vec3 across = glm::conjugate(heading) * (l - r);  // head frame: +X when square
             const float separation = std::sqrt(across.x * across.x + across.z * across.z);
             if (separation > 1e-3f) {
@@ -441,7 +469,7 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
                 // the confidence fades from a 90 to a 135 degree turn.
                 const float crossed = std::clamp((std::abs(turn) - 0.5f * kPi) / (0.25f * kPi), 0.0f, 1.0f);
                 const float confidence = std::min(1.0f, separation / kHandYawSeparation) * (1.0f - crossed) *
-                                         (1.0f - gripFallback[0]) * (1.0f - gripFallback[1]);
+                                         (1.0f - left.fallback) * (1.0f - right.fallback);
                 yaw = headYaw + std::clamp(kHandYawWeight * confidence * turn, -glm::radians(kHandYawMaxDegrees), glm::radians(kHandYawMaxDegrees));
             }
         }
@@ -468,9 +496,9 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         // The pelvis faces where the chest faces. Bending over is roughly 60 % hip flexion (the
         // pelvis tilts with the trunk) and 40 % lumbar curve, so the line from the hips to the
         // chest leans about 0.6 + 0.4 / 2 = 0.8 as far as the chest does (0.75).
-        const Quat facing = yawRotation(yawOf(chestTarget.rotation));
-        const Quat lowerBack = core::slerpShortest(facing, chestTarget.rotation, 0.75f);
-        Transform hipsTarget{chestTarget.position - lowerBack * hipsToUpperChestRest_, facing};
+        const Quat facing = yawRotation(yawOf(targets.chestTarget.rotation));
+        const Quat lowerBack = core::slerpShortest(facing, targets.chestTarget.rotation, 0.75f);
+        Transform hipsTarget{targets.chestTarget.position - lowerBack * hipsToUpperChestRest_, facing};
         hipsTarget.position.y = std::max(hipsTarget.position.y, kMinPelvisFraction * hipsHeight_);
         return hipsTarget;
     };
@@ -479,37 +507,36 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         a.position += u * (b.position - a.position);
         a.rotation = core::slerpShortest(a.rotation, b.rotation, u);
     };
-    Transform waist;
-    float waistFallback = 1.0f;
-    const bool haveWaist = available(BindPoint::Waist, waist, waistFallback) && waistFallback < 1.0f;
-    const float waistWeight = haveWaist ? 1.0f - waistFallback : 0.0f;
+    const float waistWeight = targets.waistWeight;
+    const float chestWeight = targets.chestWeight;
     Transform hipsTarget = waistWeight < 1.0f && chestWeight < 1.0f ? estimateBelowHead() : Transform{};
     if (waistWeight < 1.0f && chestWeight > 0.0f) blendPelvis(hipsTarget, belowChest(), chestWeight);
-    if (waistWeight > 0.0f) blendPelvis(hipsTarget, scaled(waist) * core::inverse(settings_.offsets.waist), waistWeight);
-    const float yaw = yawOf(hipsTarget.rotation);
-    const Quat heading = yawRotation(yaw);
-    const float estimatedHipsY = hipsTarget.position.y;
-    // Feet targets: trackers, or procedural feet planted below the pelvis.
-    Vec3 footPos[2];
-    Quat footRot[2];
-    Transform trackedFoot[2];
-    float footFallback[2] = {1.0f, 1.0f};
-    const bool haveFeet = available(BindPoint::LeftFoot, trackedFoot[0], footFallback[0]) &&
-                          available(BindPoint::RightFoot, trackedFoot[1], footFallback[1]) &&
-                          footFallback[0] < 1.0f && footFallback[1] < 1.0f;
-    const float feetFallback = haveFeet ? std::max(footFallback[0], footFallback[1]) : 1.0f;
+    if (waistWeight > 0.0f) blendPelvis(hipsTarget, targets.waistTarget, waistWeight);
+    return hipsTarget;
+}
+
+FullBodySolver::FeetTargets FullBodySolver::placeFeet(const Targets& targets, const BindSamples& binds,
+                                                      const Transform& pelvis, double time, double dt) {
+    FeetTargets feet;
+    const float yaw = yawOf(pelvis.rotation);
+    const Sample& left = binds[BindPoint::LeftFoot];
+    const Sample& right = binds[BindPoint::RightFoot];
+    const bool haveFeet = left.available && right.available && left.fallback < 1.0f && right.fallback < 1.0f;
+    feet.tracked = haveFeet;
+    const float feetFallback = haveFeet ? std::max(left.fallback, right.fallback) : 1.0f;
     if (havePreviousHips_ && dt > 1e-4 && dt < 0.5) {
-        Vec3 v = (hipsTarget.position - previousHips_) / static_cast<float>(dt);
+        Vec3 v = (pelvis.position - previousHips_) / static_cast<float>(dt);
         v.y = 0.0f;
         const float a = std::min(1.0f, static_cast<float>(dt) / 0.1f);  // ~0.1 s smoothing
         hipsVelocity_ += a * (v - hipsVelocity_);
     }
-    previousHips_ = hipsTarget.position;
+    previousHips_ = pelvis.position;
     havePreviousHips_ = true;
     Vec3 trackedPos[2];
     Quat trackedRot[2];
     for (int s = 0; s < 2 && haveFeet; ++s) {
-        const Transform t = scaled(trackedFoot[s]) * core::inverse(s == 0 ? settings_.offsets.leftFoot : settings_.offsets.rightFoot);
+        const Transform t = targets.scaled((s == 0 ? left : right).pose) *
+                            core::inverse(s == 0 ? settings_.offsets.leftFoot : settings_.offsets.rightFoot);
         trackedPos[s] = t.position;
         trackedRot[s] = t.rotation;
     }
@@ -517,8 +544,8 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         // Tracked: the procedural feet stand where the tracked ones are, so that when the
         // trackers go they carry on (and step) from there.
         for (int s = 0; s < 2; ++s) {
-            footPos[s] = trackedPos[s];
-            footRot[s] = trackedRot[s];
+            feet.position[s] = trackedPos[s];
+            feet.rotation[s] = trackedRot[s];
             FootState& foot = feet_[static_cast<size_t>(s)];
             foot = FootState{};
             foot.planted = trackedPos[s];
@@ -526,85 +553,98 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
             foot.initialised = true;
         }
     } else {
-        placeFeet(hipsTarget, yaw, time, footPos, footRot);
+        stepFeet(pelvis, yaw, time, feet.position, feet.rotation);
         for (int s = 0; s < 2 && haveFeet; ++s) {  // fading trackers
-            footPos[s] = trackedPos[s] + feetFallback * (footPos[s] - trackedPos[s]);
-            footRot[s] = core::slerpShortest(trackedRot[s], footRot[s], feetFallback);
+            feet.position[s] = trackedPos[s] + feetFallback * (feet.position[s] - trackedPos[s]);
+            feet.rotation[s] = core::slerpShortest(trackedRot[s], feet.rotation[s], feetFallback);
         }
     }
+    return feet;
+}
+
+Transform FullBodySolver::fitPelvisToFeet(const Targets& targets, Transform pelvis, const FeetTargets& feet) const {
     // Without a waist tracker the pelvis is only an estimate: lower it until both legs reach their
     // feet (swaying over planted feet, or feet trackers wider than the stance).
-    if (waistWeight < 1.0f) {
+    if (targets.waistWeight < 1.0f) {
+        const float estimatedHipsY = pelvis.position.y;
         for (int s = 0; s < 2; ++s) {
-            const Vec3 hip = hipsTarget.position + hipsTarget.rotation * (rest_.layout->restOffset(upperLeg_[s]));
-            const Vec3 d = hip - footPos[s];
+            const Vec3 hip = pelvis.position + pelvis.rotation * (rest_.layout->restOffset(upperLeg_[s]));
+            const Vec3 d = hip - feet.position[s];
             const float reach = legLength_[s] * 0.999f;
             const float horizontal2 = d.x * d.x + d.z * d.z;
             if (d.x * d.x + d.y * d.y + d.z * d.z > reach * reach && horizontal2 < reach * reach)
-                hipsTarget.position.y -= d.y - std::sqrt(reach * reach - horizontal2);
+                pelvis.position.y -= d.y - std::sqrt(reach * reach - horizontal2);
         }
-        // Bounded: an unreachable procedural foot steps (placeFeet) rather than dragging the body
+        // Bounded: an unreachable procedural foot steps (stepFeet) rather than dragging the body
         // down (the estimate is more often too low than too high); a tracked one may pull more.
-        hipsTarget.position.y = std::max(hipsTarget.position.y, estimatedHipsY - (haveFeet ? kMaxPelvisDrop : kMaxPelvisDropProcedural));
+        pelvis.position.y = std::max(pelvis.position.y, estimatedHipsY - (feet.tracked ? kMaxPelvisDrop : kMaxPelvisDropProcedural));
     }
-    out.anchorPosition = Vec3{hipsTarget.position.x, 0.0f, hipsTarget.position.z};
-    out.anchorRotation = heading;
-    out.pelvisOffset = glm::conjugate(heading) * (hipsTarget.position - out.anchorPosition) - layout_->restOffset(hips_);
-    std::copy(rest_.joints.begin(), rest_.joints.end(), out.joints.begin());
-    out.joints[hips_] = glm::normalize(glm::conjugate(heading) * hipsTarget.rotation);
-    computeWorld(out);
+    return pelvis;
+}
 
-    // 3. Spine: with a chest tracker, bend Spine and Chest evenly so UpperChest reaches it and
-    // takes its orientation; without, bend Spine, Chest and UpperChest evenly so the neck base
-    // reaches below the head.
+void FullBodySolver::placeBody(const Transform& pelvis, core::Pose& out) {
+    const Quat heading = yawRotation(yawOf(pelvis.rotation));
+    out.anchorPosition = Vec3{pelvis.position.x, 0.0f, pelvis.position.z};
+    out.anchorRotation = heading;
+    out.pelvisOffset = glm::conjugate(heading) * (pelvis.position - out.anchorPosition) - layout_->restOffset(hips_);
+    std::copy(rest_.joints.begin(), rest_.joints.end(), out.joints.begin());
+    out.joints[hips_] = glm::normalize(glm::conjugate(heading) * pelvis.rotation);
+    computeWorld(out);
+}
+
+Transform FullBodySolver::solveSpineAndHead(const Targets& targets, Transform pelvis, core::Pose& out) {
+    // With a chest tracker, bend Spine and Chest evenly so UpperChest reaches it and takes its
+    // orientation; without, bend Spine, Chest and UpperChest evenly so the neck base reaches below
+    // the head.
+    const Transform& headTarget = targets.headTarget;
+    const bool haveChest = targets.haveChest;
+    const float chestWeight = targets.chestWeight;
     const Vec3 neckTarget = headTarget.position - headTarget.rotation * layout_->restOffset(head_);
     // A fading chest tracker: its target slides to where the head-driven spine puts UpperChest.
-    Transform upperChestTarget = chestTarget;
+    Transform upperChestTarget = targets.chestTarget;
     if (chestWeight > 0.0f && chestWeight < 1.0f) {
         bendSpine({spine_, chest_, upperChest_}, neck_, neckTarget, out);  // where UpperChest goes without the tracker
         const Transform& fromHead = world_[upperChest_];
-        upperChestTarget.position = fromHead.position + chestWeight * (chestTarget.position - fromHead.position);
-        upperChestTarget.rotation = core::slerpShortest(fromHead.rotation, chestTarget.rotation, chestWeight);
+        upperChestTarget.position = fromHead.position + chestWeight * (targets.chestTarget.position - fromHead.position);
+        upperChestTarget.rotation = core::slerpShortest(fromHead.rotation, targets.chestTarget.rotation, chestWeight);
     }
     if (haveChest) bendSpine({spine_, chest_}, upperChest_, upperChestTarget.position, out);
-    if (haveChest && waistWeight < 1.0f) {
+    if (haveChest && targets.waistWeight < 1.0f) {
         // The estimated pelvis gives way to the tracked chest: whatever the spine could not reach
         // moves the body (as far as the pelvis is an estimate).
-        const Vec3 residual = (1.0f - waistWeight) * (upperChestTarget.position - world_[upperChest_].position);
+        const Vec3 residual = (1.0f - targets.waistWeight) * (upperChestTarget.position - world_[upperChest_].position);
         out.anchorPosition += Vec3{residual.x, 0.0f, residual.z};
         out.pelvisOffset.y += residual.y;
-        hipsTarget.position += residual;
+        pelvis.position += residual;
         computeWorld(out);
     }
     if (haveChest) setWorldRotation(upperChest_, upperChestTarget.rotation, out);
     if (!haveChest) bendSpine({spine_, chest_, upperChest_}, neck_, neckTarget, out);
     // Neck aims the head joint at its target; the head takes the HMD's orientation.
-    {
-        const Vec3 from = safeNormalize(world_[head_].position - world_[neck_].position, Vec3{0, 1, 0});
-        const Vec3 to = safeNormalize(headTarget.position - world_[neck_].position, from);
-        setWorldRotation(neck_, rotationBetween(from, to) * world_[neck_].rotation, out);
-        setWorldRotation(head_, headTarget.rotation, out);
-    }
+    const Vec3 from = safeNormalize(world_[head_].position - world_[neck_].position, Vec3{0, 1, 0});
+    const Vec3 to = safeNormalize(headTarget.position - world_[neck_].position, from);
+    setWorldRotation(neck_, rotationBetween(from, to) * world_[neck_].rotation, out);
+    setWorldRotation(head_, headTarget.rotation, out);
+    return pelvis;
+}
 
-    // 4. Arms.
+void FullBodySolver::solveArms(const Targets& targets, const BindSamples& binds, const Quat& heading, core::Pose& out) {
     const float armScale = settings_.calibration.userGripSpan > 0.3f
-                               ? gripSpan_ / (settings_.calibration.userGripSpan * scale)
+                               ? gripSpan_ / (settings_.calibration.userGripSpan * targets.scale)
                                : 1.0f;
     for (int s = 0; s < 2; ++s) {
-        const BindPoint point = s == 0 ? BindPoint::LeftHand : BindPoint::RightHand;
+        const Sample& grip = binds[s == 0 ? BindPoint::LeftHand : BindPoint::RightHand];
         const Transform& offset = s == 0 ? settings_.offsets.leftHand : settings_.offsets.rightHand;
         const float side = s == 0 ? 1.0f : -1.0f;
-        Transform grip;
-        float fallback = 1.0f;
         // Fallback: the arm hanging at the side, relative to the current shoulder.
         const Vec3 shoulderPos = world_[upperArm_[s]].position;
         const Vec3 restHand = shoulderPos + heading * Vec3{side * 0.08f, -armLength_[s] * 0.97f, 0.02f};
         Transform handTarget{restHand, heading};
-        if (available(point, grip, fallback)) {
-            Transform tracked = scaled(grip) * core::inverse(offset);
+        if (grip.available) {
+            Transform tracked = targets.scaled(grip.pose) * core::inverse(offset);
             tracked.position = shoulderPos + armScale * (tracked.position - shoulderPos);
-            handTarget.position = tracked.position + fallback * (restHand - tracked.position);
-            handTarget.rotation = core::slerpShortest(tracked.rotation, heading, fallback);
+            handTarget.position = tracked.position + grip.fallback * (restHand - tracked.position);
+            handTarget.rotation = core::slerpShortest(tracked.rotation, heading, grip.fallback);
         }
         // Shoulder lift when reaching beyond 90 % of the arm.
         const float reach = glm::length(handTarget.position - shoulderPos) / armLength_[s];
@@ -624,47 +664,44 @@ void FullBodySolver::solve(const core::Rig& rig, double time, core::Pose& out) {
         // Joint limit: an elbow never points up, forward and inward at once; such a guess (a
         // twisted wrist) is ignored.
         Vec3 pole = glm::dot(guess, natural) < -0.2f ? natural : guess + 0.3f * natural;
-        Transform elbowTracker;
-        float elbowFallback = 1.0f;
-        if (available(s == 0 ? BindPoint::LeftElbow : BindPoint::RightElbow, elbowTracker, elbowFallback) &&
-            elbowFallback < 1.0f)
-            pole = scaled(elbowTracker).position - shoulderPos;
+        const Sample& elbow = binds[s == 0 ? BindPoint::LeftElbow : BindPoint::RightElbow];
+        if (elbow.available && elbow.fallback < 1.0f) pole = targets.scaled(elbow.pose).position - shoulderPos;
         solveTwoBone({upperArm_[s], lowerArm_[s], hand_[s]}, handTarget.position, pole, out);
         setWorldRotation(hand_[s], handTarget.rotation, out);
     }
+}
 
-    // 5. Legs.
+void FullBodySolver::solveLegs(const Targets& targets, const BindSamples& binds, const FeetTargets& feet,
+                               const Transform& pelvis, const Quat& heading, core::Pose& out) {
     for (int s = 0; s < 2; ++s) {
         // Knees point between where the foot and the pelvis face.
-        Vec3 pole = footRot[s] * Vec3{0.0f, 0.0f, 1.0f} + hipsTarget.rotation * Vec3{0.0f, 0.0f, 1.0f};
+        Vec3 pole = feet.rotation[s] * Vec3{0.0f, 0.0f, 1.0f} + pelvis.rotation * Vec3{0.0f, 0.0f, 1.0f};
         pole.y = 0.0f;
         pole = safeNormalize(pole, heading * Vec3{0, 0, 1});
-        Transform kneeTracker;
-        float kneeFallback = 1.0f;
-        if (available(s == 0 ? BindPoint::LeftKnee : BindPoint::RightKnee, kneeTracker, kneeFallback) && kneeFallback < 1.0f)
-            pole = scaled(kneeTracker).position - world_[upperLeg_[s]].position;
-        solveTwoBone({upperLeg_[s], lowerLeg_[s], foot_[s]}, footPos[s], pole, out);
-        setWorldRotation(foot_[s], footRot[s], out);
+        const Sample& knee = binds[s == 0 ? BindPoint::LeftKnee : BindPoint::RightKnee];
+        if (knee.available && knee.fallback < 1.0f) pole = targets.scaled(knee.pose).position - world_[upperLeg_[s]].position;
+        solveTwoBone({upperLeg_[s], lowerLeg_[s], foot_[s]}, feet.position[s], pole, out);
+        setWorldRotation(foot_[s], feet.rotation[s], out);
     }
+}
 
-    // 6. Fingers: from tracked hand joints when the hand is tracked, else from controller curl.
-    for (int s = 0; s < 2 && hasFingers_; ++s) {
+void FullBodySolver::solveFingers(const core::Rig& rig, core::Pose& out) {
+    if (!hasFingers_) return;
+    for (int s = 0; s < 2; ++s) {
         const core::HandJoints& hand = rig.hands[static_cast<size_t>(s)];
         if (hand.valid) retargetHand(s, hand, out);
     }
-    if (hasFingers_) {
-        static constexpr float kCurlDegrees[4] = {55.0f, 80.0f, 60.0f, 0.0f};
-        for (int s = 0; s < 2; ++s) {
-            if (rig.hands[static_cast<size_t>(s)].valid) continue;
-            const core::ControllerInput& c = rig.controllers[static_cast<size_t>(s)];
-            const float side = s == 0 ? -1.0f : 1.0f;
-            for (int f = 0; f < 5; ++f) {
-                const float amount = std::clamp(f == 0 ? 0.5f * c.grip : (f == 1 ? c.trigger : c.grip), 0.0f, 1.0f);
-                for (int k = 0; k < 4; ++k) {
-                    const float angle = glm::radians(kCurlDegrees[k]) * amount * side;
-                    const Vec3 axis = f == 0 ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
-                    out.joints[fingers_[static_cast<size_t>(s * 5 + f)][static_cast<size_t>(k)]] = core::quatFromAxisAngle(axis, angle);
-                }
+    static constexpr float kCurlDegrees[4] = {55.0f, 80.0f, 60.0f, 0.0f};
+    for (int s = 0; s < 2; ++s) {
+        if (rig.hands[static_cast<size_t>(s)].valid) continue;
+        const core::ControllerInput& c = rig.controllers[static_cast<size_t>(s)];
+        const float side = s == 0 ? -1.0f : 1.0f;
+        for (int f = 0; f < 5; ++f) {
+            const float amount = std::clamp(f == 0 ? 0.5f * c.grip : (f == 1 ? c.trigger : c.grip), 0.0f, 1.0f);
+            for (int k = 0; k < 4; ++k) {
+                const float angle = glm::radians(kCurlDegrees[k]) * amount * side;
+                const Vec3 axis = f == 0 ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+                out.joints[fingers_[static_cast<size_t>(s * 5 + f)][static_cast<size_t>(k)]] = core::quatFromAxisAngle(axis, angle);
             }
         }
     }

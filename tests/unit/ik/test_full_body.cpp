@@ -491,3 +491,106 @@ TEST(FullBodyIk, LostBodyTrackersHoldThenBlendWithoutAJump) {
         EXPECT_LT(std::abs(glm::dot(f.world[f.j("LeftFoot")].rotation * Vec3{0, 1, 0}, Vec3{0, 0, 1})), 0.02f);
     }
 }
+
+// The stages of solve(), run alone (full_body.hpp: sampleBinds ... solveFingers).
+
+TEST(FullBodyStages, RunInOrderTheyAreSolve) {
+    // Two solvers on the same moving rig: one through solve(), one stage by stage; every frame's
+    // Pose must be identical, bit for bit, tracker loss and fading included.
+    Fixture a, b;
+    core::Pose staged = core::Pose::rest(core::humanoidLayout());
+    double previous = -1e30;  // solve's time before its first frame
+    for (int frame = 0; frame < 240; ++frame) {
+        const double t = frame / 90.0;
+        core::Rig rig = a.standing();
+        const float sway = 0.15f * std::sin(static_cast<float>(t) * 3.0f);
+        rig.set(BindPoint::Head, Transform{rig[BindPoint::Head].pose.position + Vec3{sway, -0.1f * std::abs(sway), 0.0f},
+                                           rig[BindPoint::Head].pose.rotation * core::quatFromEulerDegrees({20.0f * sway, 0, 0})});
+        if (frame < 120) rig.set(BindPoint::Waist, Transform{a.rest[a.j("Hips")].position + Vec3{sway, 0, 0}, core::kIdentityQuat} *
+                                                        a.settings.offsets.waist);
+        if (frame < 60 || frame > 180) {
+            rig.set(BindPoint::LeftFoot, Transform{a.rest[a.j("LeftFoot")].position, core::kIdentityQuat} * a.settings.offsets.leftFoot);
+            rig.set(BindPoint::RightFoot, Transform{a.rest[a.j("RightFoot")].position, core::kIdentityQuat} * a.settings.offsets.rightFoot);
+        }
+        rig.controllers[0].trigger = 0.5f;
+        a.solve(rig, t);
+
+        const double dt = t - previous;
+        previous = t;
+        const auto binds = b.solver.sampleBinds(rig, t);
+        const auto targets = b.solver.targetsFrom(binds);
+        Transform pelvis = b.solver.estimatePelvis(targets, binds);
+        const auto feet = b.solver.placeFeet(targets, binds, pelvis, t, dt);
+        pelvis = b.solver.fitPelvisToFeet(targets, pelvis, feet);
+        b.solver.placeBody(pelvis, staged);
+        const Quat facing = staged.anchorRotation;  // placeBody: the anchor faces the pelvis's yaw
+        pelvis = b.solver.solveSpineAndHead(targets, pelvis, staged);
+        b.solver.solveArms(targets, binds, facing, staged);
+        b.solver.solveLegs(targets, binds, feet, pelvis, facing, staged);
+        b.solver.solveFingers(rig, staged);
+
+        ASSERT_EQ(staged.anchorPosition, a.pose.anchorPosition) << frame;
+        ASSERT_EQ(staged.anchorRotation, a.pose.anchorRotation) << frame;
+        ASSERT_EQ(staged.pelvisOffset, a.pose.pelvisOffset) << frame;
+        for (size_t j = 0; j < staged.joints.size(); ++j) ASSERT_EQ(staged.joints[j], a.pose.joints[j]) << frame << " " << j;
+    }
+}
+
+TEST(FullBodyStages, SampleBindsHoldsALostBindThenFadesIt) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    rig.set(BindPoint::Waist, Transform{Vec3{0.1f, 0.9f, 0.0f}, core::kIdentityQuat});
+    auto binds = f.solver.sampleBinds(rig, 1.0);
+    EXPECT_TRUE(binds[BindPoint::Waist].available);
+    EXPECT_EQ(binds[BindPoint::Waist].fallback, 0.0f);
+    EXPECT_FALSE(binds[BindPoint::Chest].available);  // never seen
+    EXPECT_FALSE(binds[BindPoint::RightFoot].available);
+
+    rig[BindPoint::Waist] = core::TrackedPose{};  // lost
+    binds = f.solver.sampleBinds(rig, 1.0 + f.settings.holdSeconds * 0.5);
+    EXPECT_TRUE(binds[BindPoint::Waist].available);  // held at its last pose
+    EXPECT_EQ(binds[BindPoint::Waist].pose.position, (Vec3{0.1f, 0.9f, 0.0f}));
+    EXPECT_EQ(binds[BindPoint::Waist].fallback, 0.0f);
+    binds = f.solver.sampleBinds(rig, 1.0 + f.settings.holdSeconds + 0.5 * f.settings.blendSeconds);
+    EXPECT_NEAR(binds[BindPoint::Waist].fallback, 0.5f, 1e-4f);  // half way into the fallback
+    binds = f.solver.sampleBinds(rig, 1.0 + f.settings.holdSeconds + 2.0 * f.settings.blendSeconds);
+    EXPECT_EQ(binds[BindPoint::Waist].fallback, 1.0f);
+}
+
+TEST(FullBodyStages, EstimatePelvisTakesATrackedWaistAndOtherwiseHangsBelowTheHead) {
+    Fixture f;
+    core::Rig rig = f.standing();
+    const Transform waist{Vec3{0.2f, 0.85f, -0.1f}, core::quatFromEulerDegrees({0, 30, 0})};
+    rig.set(BindPoint::Waist, waist * f.settings.offsets.waist);
+    auto binds = f.solver.sampleBinds(rig, 0.0);
+    auto targets = f.solver.targetsFrom(binds);
+    EXPECT_EQ(targets.waistWeight, 1.0f);
+    const Transform pelvis = f.solver.estimatePelvis(targets, binds);
+    EXPECT_LT(glm::length(pelvis.position - waist.position), 1e-5f);
+    EXPECT_LT(core::angleBetween(pelvis.rotation, waist.rotation), 1e-4f);
+
+    // No waist tracker, standing at rest: the estimate is the rest Hips, below the head.
+    Fixture g;
+    binds = g.solver.sampleBinds(g.standing(), 0.0);
+    targets = g.solver.targetsFrom(binds);
+    EXPECT_EQ(targets.waistWeight, 0.0f);
+    const Transform below = g.solver.estimatePelvis(targets, binds);
+    EXPECT_LT(glm::length(below.position - g.rest[g.j("Hips")].position), 0.02f);
+}
+
+TEST(FullBodyStages, FitPelvisToFeetLowersAnEstimateOnlyAsFarAsAllowed) {
+    Fixture f;
+    const auto binds = f.solver.sampleBinds(f.standing(), 0.0);
+    const auto targets = f.solver.targetsFrom(binds);
+    Transform pelvis = f.solver.estimatePelvis(targets, binds);
+    ik::FullBodySolver::FeetTargets feet;
+    feet.position[0] = Vec3{pelvis.position.x + 0.1f, -0.3f, 0.0f};  // far below reach
+    feet.position[1] = Vec3{pelvis.position.x - 0.1f, -0.3f, 0.0f};
+    feet.tracked = true;
+    const Transform fitted = f.solver.fitPelvisToFeet(targets, pelvis, feet);
+    EXPECT_LT(fitted.position.y, pelvis.position.y);
+    EXPECT_NEAR(pelvis.position.y - fitted.position.y, 0.03f, 1e-5f);  // bounded by kMaxPelvisDrop
+    EXPECT_EQ(fitted.position.x, pelvis.position.x);
+    feet.tracked = false;  // procedural feet pull much less
+    EXPECT_NEAR(pelvis.position.y - f.solver.fitPelvisToFeet(targets, pelvis, feet).position.y, 0.005f, 1e-5f);
+}

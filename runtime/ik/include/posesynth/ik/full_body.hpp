@@ -110,6 +110,80 @@ public:
     // Takes effect at the next solve (e.g. after calibrateFromTPose).
     void setCalibration(const Calibration& calibration) { settings_.calibration = calibration; }
 
+    // The stages of solve(), in the order it runs them, each with its inputs and outputs spelled
+    // out so that it can be run and tested alone after setup(). Only sampleBinds and placeFeet
+    // keep state across frames (bind memory; foot plants and pelvis velocity); the others read
+    // the solver's setup (layout, rest lengths, settings) and their arguments only.
+    //
+    // 1. What is tracked now, or held from a short while ago: per bind point, its last usable
+    //    pose and the weight of the fallback (0: the bind itself, rising to 1 after holdSeconds
+    //    over blendSeconds). `available` is false for a point never seen, or not sampled.
+    struct Sample {
+        bool available = false;
+        core::Transform pose;
+        float fallback = 1.0f;
+    };
+    struct BindSamples {
+        std::array<Sample, core::kBindPointCount> points{};
+        const Sample& operator[](core::BindPoint p) const { return points[static_cast<size_t>(p)]; }
+    };
+    BindSamples sampleBinds(const core::Rig& rig, double timeSeconds);
+
+    // 2. The targets in the avatar's world: the user's world scaled to the avatar's size about the
+    //    floor point below the head; the head, and the chest and waist trackers with their weights.
+    struct Targets {
+        float scale = 1.0f;
+        core::Vec3 ground{0.0f};
+        core::Transform headTarget;
+        bool haveChest = false;
+        float chestWeight = 0.0f;
+        core::Transform chestTarget;
+        float waistWeight = 0.0f;
+        core::Transform waistTarget;
+        core::Transform scaled(core::Transform t) const {
+            t.position = ground + scale * (t.position - ground);
+            return t;
+        }
+    };
+    Targets targetsFrom(const BindSamples& binds) const;
+
+    // 3. The pelvis (the Hips joint's world pose): the waist tracker, else below the chest
+    //    tracker, else estimated below the head; fading trackers blend between them.
+    core::Transform estimatePelvis(const Targets& targets, const BindSamples& binds) const;
+
+    // 4. Foot targets: the foot trackers, else procedural feet planted below the pelvis (and
+    //    stepping), blending while trackers fade. Updates the foot plants and pelvis velocity.
+    struct FeetTargets {
+        bool tracked = false;  // both foot trackers available and not fully faded
+        core::Vec3 position[2]{};
+        core::Quat rotation[2]{core::kIdentityQuat, core::kIdentityQuat};
+    };
+    FeetTargets placeFeet(const Targets& targets, const BindSamples& binds, const core::Transform& pelvis,
+                          double timeSeconds, double dt);
+
+    // 5. Without a waist tracker the estimated pelvis is lowered (bounded) until both legs reach
+    //    their feet; returns the pelvis to use.
+    core::Transform fitPelvisToFeet(const Targets& targets, core::Transform pelvis, const FeetTargets& feet) const;
+
+    // 6. The body at rest on that pelvis: anchor below it facing its yaw, pelvis offset, the Hips
+    //    rotation, every other joint at rest.
+    void placeBody(const core::Transform& pelvis, core::Pose& out);
+
+    // 7. Spine, neck and head: UpperChest to the chest tracker (its residual moves an estimated
+    //    body), else the neck base below the head; the head takes the HMD's orientation. Returns
+    //    the pelvis, moved with the body.
+    core::Transform solveSpineAndHead(const Targets& targets, core::Transform pelvis, core::Pose& out);
+
+    // 8. Arms to the grips (hanging at the side when lost), elbows toward elbow trackers if any.
+    void solveArms(const Targets& targets, const BindSamples& binds, const core::Quat& heading, core::Pose& out);
+
+    // 9. Legs to the foot targets, knees toward knee trackers if any.
+    void solveLegs(const Targets& targets, const BindSamples& binds, const FeetTargets& feet,
+                   const core::Transform& pelvis, const core::Quat& heading, core::Pose& out);
+
+    // 10. Fingers: from tracked hand joints when a hand is tracked, else from controller curl.
+    void solveFingers(const core::Rig& rig, core::Pose& out);
+
 private:
     struct TwoBone {
         uint32_t root = 0, mid = 0, end = 0;
@@ -119,7 +193,7 @@ private:
     void setWorldRotation(uint32_t joint, const core::Quat& world, core::Pose& pose);
     void bendSpine(std::initializer_list<uint32_t> joints, uint32_t end, const core::Vec3& target, core::Pose& pose);
     void retargetHand(int side, const core::HandJoints& hand, core::Pose& out);
-    void placeFeet(const core::Transform& hips, float yaw, double time, core::Vec3 out[2], core::Quat outRot[2]);
+    void stepFeet(const core::Transform& hips, float yaw, double time, core::Vec3 out[2], core::Quat outRot[2]);
 
     core::LayoutPtr layout_;
     SolverSettings settings_;

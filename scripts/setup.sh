@@ -18,6 +18,7 @@ PACKAGES=(
   libtinygltf-dev nlohmann-json3-dev libstb-dev
   libglfw3-dev xvfb xauth     # desktop window; tests run it under xvfb-run
   libpng-dev
+  libenet-dev libsodium-dev   # runtime/net: the transport and the session key
 )
 
 missing=()

@@ -249,10 +249,28 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         u.offset = f.vec3("offset", u.offset);
         u.yawDegrees = static_cast<float>(f.number("yaw", 0.0, -360.0, 360.0));
         u.headlessMotion = resolvePath(file, f.string("headless_motion", ""));
-        if (!u.headlessMotion.empty() && u.source != UserSpec::Source::Headset)
-            d.error(f["headless_motion"].location(), who + ": 'headless_motion' is only read for the headset user");
+        if (!u.headlessMotion.empty() && u.source != UserSpec::Source::Headset && u.source != UserSpec::Source::Remote)
+            d.error(f["headless_motion"].location(),
+                    who + ": 'headless_motion' is only read for the headset user (or a remote user's headless client)");
         out.push_back(std::move(u));
     }
+}
+
+void readSession(const Node& root, const std::string& file, Diagnostics& d, SessionSpec& out) {
+    const Node table = root["session"];
+    if (!table.exists()) return;
+    if (!table.isTable()) {
+        d.error(table.location(), "'session' must be a table", "[session] then port = 7420");
+        return;
+    }
+    out.where = table.location();
+    Fields f(table, "[session]", d);
+    f.known({"port", "max_clients", "lockstep", "key_file", "timeout_s"});
+    out.port = static_cast<uint16_t>(f.number("port", out.port, 1, 65535));
+    out.maxClients = static_cast<int>(f.number("max_clients", out.maxClients, 1, 64));
+    out.lockstep = f.boolean("lockstep", out.lockstep);
+    out.keyFile = resolvePath(file, f.string("key_file", ""));
+    out.timeoutSeconds = f.number("timeout_s", out.timeoutSeconds, 0.2, 2.0);
 }
 
 void readScene(const Node& root, Diagnostics& d, SceneSpec& out) {
@@ -339,6 +357,11 @@ SceneSections readSceneSections(const Node& root, const std::string& file, const
     readUsers(root, file, rigNames, diagnostics, out.users);
     readScene(root, diagnostics, out.scene);
     readXr(root, diagnostics, out.xr);
+    readSession(root, file, diagnostics, out.session);
+    bool anyRemote = false;
+    for (const UserSpec& u : out.users) anyRemote = anyRemote || u.source == UserSpec::Source::Remote;
+    if (out.session.where.line > 0 && !anyRemote)
+        diagnostics.warning(out.session.where, "[session] is only read by 'posesynth serve', and no user has source = \"remote\"");
     return out;
 }
 

@@ -13,6 +13,7 @@ struct SceneSections {
     std::vector<UserSpec> users;  // in the order of `rigNames`
     SceneSpec scene;
     XrSpec xr;
+    SessionSpec session;
 };
 
 // `poses`: declared Pose names; `terminalPoses`: Poses no converter reads (default avatars);

@@ -5,7 +5,14 @@ add_library(posesynth_net STATIC
   src/quantise.cpp
   src/messages.cpp
   src/pose_codec.cpp
+  src/session_key.cpp
+  src/server.cpp
+  src/client.cpp
 )
 add_library(posesynth::net ALIAS posesynth_net)
 target_include_directories(posesynth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_net PUBLIC posesynth::core PRIVATE posesynth_warnings)
+# The transport (ENet) and the session key (libsodium), from Debian's libenet-dev and libsodium-dev.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ENET REQUIRED IMPORTED_TARGET libenet)
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
+target_link_libraries(posesynth_net PUBLIC posesynth::core PRIVATE PkgConfig::ENET PkgConfig::SODIUM posesynth_warnings)

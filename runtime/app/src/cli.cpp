@@ -1,6 +1,7 @@
 #include "posesynth/app/cli.hpp"
 
 #include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/net_commands.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/xr/runtimes.hpp"
@@ -275,6 +276,43 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--record", runOpts.recordFile, "record every Pose of every frame to CSV (the evaluate format)");
     runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
 
+    // The run options serve and join share with run (the frame loop is the same).
+    auto addRunFlags = [](CLI::App* cmd, RunOptions& r) {
+        cmd->add_option("--runtime", r.runtime, "OpenXR runtime by name or manifest path (see 'posesynth runtimes')");
+        cmd->add_flag("--headless", r.headless, "no headset: PoseSynth's simulated runtime, fixed-step time");
+        cmd->add_flag("--realtime", r.realtime, "with --headless: pace frames at the display rate");
+        auto* frames = cmd->add_option("--frames", r.frames, "stop after N frames")->check(CLI::Range(int64_t{0}, int64_t{100000000}));
+        cmd->add_option("--seconds", r.seconds, "stop after S seconds of experiment time")->check(CLI::Range(0.0, 1e7))->excludes(frames);
+        cmd->add_flag("--window", r.window, "open a desktop window with the spectator view");
+        cmd->add_option("--capture", r.captureDir, "write PNGs of the views to DIR");
+        cmd->add_option("--capture-every", r.captureEvery, "frames between captures (default 30)")->check(CLI::Range(1, 1000000));
+        cmd->add_option("--summary", r.summaryFile, "write the run summary (with a \"network\" section) as JSON");
+        cmd->add_option("--record", r.recordFile, "record every Pose of every frame to CSV");
+        cmd->add_flag("--validation", r.validation, "enable the Vulkan validation layer");
+    };
+
+    ServeOptions serveOpts;
+    auto* serveCmd = app.add_subcommand("serve", "serve a multi-user session: run the graph for every remote user's client");
+    serveCmd->add_option("file", serveOpts.run.file, "experiment file (users with source = \"remote\" join over the network)");
+    serveCmd->add_option("--port", serveOpts.port, "UDP port (default: the file's [session] port, else 7420)")->check(CLI::Range(1, 65535));
+    serveCmd->add_option("--key-file", serveOpts.keyFile, "the session key (default: the file's [session] key_file)");
+    serveCmd->add_option("--new-key", serveOpts.newKey, "write a new session key to this file (and serve with it)");
+    serveCmd->add_option("--remote", serveOpts.remote, "serve these users as remote whatever their source in the file; repeatable")
+        ->delimiter(',');
+    serveCmd->add_flag("--lockstep", serveOpts.lockstep, "evaluate tick t only once every client's rig for t is there (tests, replay)");
+    addRunFlags(serveCmd, serveOpts.run);
+
+    JoinOptions joinOpts;
+    auto* joinCmd = app.add_subcommand("join", "join a multi-user session as one of its remote users (a headset client)");
+    joinCmd->add_option("address", joinOpts.address, "HOST[:PORT] of the server (default port 7420)")->required();
+    joinCmd->add_option("--as", joinOpts.as, "the user to take (default: the first free one)");
+    joinCmd->add_option("--key-file", joinOpts.keyFile, "the session key (the file the server was given)");
+    joinCmd->add_option("--connect-timeout", joinOpts.connectTimeoutSeconds, "seconds to wait for the server (default 5)")
+        ->check(CLI::Range(0.1, 600.0));
+    bool noReconnect = false;
+    joinCmd->add_flag("--no-reconnect", noReconnect, "leave when the server is lost instead of reconnecting");
+    addRunFlags(joinCmd, joinOpts.run);
+
     auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
 
     auto* convCmd = app.add_subcommand("converters", "list the converter types experiment files can use");
@@ -311,6 +349,11 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);
     if (runCmd->parsed()) return runExperiment(runOpts, out, err);
+    if (serveCmd->parsed()) return serve(serveOpts, out, err);
+    if (joinCmd->parsed()) {
+        joinOpts.reconnect = !noReconnect;
+        return join(joinOpts, out, err);
+    }
     if (runtimesCmd->parsed()) {
         out << xr::formatRuntimeList(xr::listRuntimes());
         return kExitOk;

@@ -79,6 +79,8 @@ struct SceneAvatar {
     std::vector<glm::mat4> eyePalette;    // the palette with headSkinJoints collapsed
     std::vector<uint32_t> headSkinJoints; // skin joints on the head node or below it
     int32_t headNode = -1;
+    bool visible = true;  // as the experiment says
+    bool hidden = false;  // by the session (a remote user away)
 };
 
 // The skin joints that follow `headNode` or a node below it.
@@ -455,6 +457,7 @@ private:
             const glm::vec4 tint(spec.tint[0], spec.tint[1], spec.tint[2], spec.tint[3]);
             renderer_->setTint(a.instance, tint);
             renderer_->setVisible(a.instance, spec.visible);
+            a.visible = spec.visible;
             if (spec.firstPerson) {
                 const auto head = layout->findJoint("Head");
                 if (head && *head < a.model->nodeOfJoint.size()) a.headNode = a.model->nodeOfJoint[*head];
@@ -690,7 +693,7 @@ private:
             if (feed.rig) graph.setRig(*feed.rig, feed.sample.rig);
             if (feed.sample.hostTimeNs && (oldestRigNs_ == 0 || feed.sample.hostTimeNs < oldestRigNs_))
                 oldestRigNs_ = feed.sample.hostTimeNs;
-            if (feed.local && parts_.localRig) parts_.localRig(feed.sample);
+            if (feed.local && parts_.localRig) parts_.localRig(feed.sample, frame_);
             if (feed.sample.calibrate)
                 for (const auto& [user, conv] : calibrating_)
                     if (user == f)
@@ -739,6 +742,12 @@ private:
         if (!renderer_) return;
         const core::Graph& graph = experiment_->graph;
         for (SceneAvatar& a : avatars_) {
+            const bool hidden = parts_.pump && parts_.pump->poseHidden(a.pose);
+            if (hidden != a.hidden) {
+                a.hidden = hidden;
+                renderer_->setVisible(a.instance, a.visible && !hidden);
+                if (a.eyeInstance.value) renderer_->setVisible(a.eyeInstance, a.visible && !hidden);
+            }
             a.poser->computePalette(graph.pose(a.pose), a.palette);
             renderer_->setPalette(a.instance, a.palette);
             if (a.eyeInstance.value) {

@@ -226,6 +226,16 @@ struct XrSpec {
     SourceLocation trackerBindsWhere;
 };
 
+// [session]: a multi-user session served by `posesynth serve` (docs/network.md).
+struct SessionSpec {
+    uint16_t port = 7420;        // UDP
+    int maxClients = 8;          // headset clients at once (at most the number of remote users counts)
+    bool lockstep = false;       // the server evaluates tick t only when every client's rig for t is there
+    std::string keyFile;         // resolved against the experiment file's folder; --key-file overrides
+    double timeoutSeconds = 2.0; // a silent client is dropped (its user freed) after this
+    SourceLocation where;
+};
+
 struct Experiment {
     std::string file;
     int version = 0;
@@ -238,6 +248,7 @@ struct Experiment {
     std::vector<UserSpec> users;      // one per rig of the graph, in rig order (defaults filled in)
     SceneSpec scene;
     XrSpec xr;
+    SessionSpec session;
 };
 
 struct LoadResult {

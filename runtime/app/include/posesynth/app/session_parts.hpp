@@ -76,6 +76,8 @@ public:
     virtual bool readyFor(uint64_t /*frame*/) { return true; }
     // The client replaces the graph's evaluation with the Poses it received. True = handled.
     virtual bool fillPoses(core::Graph& /*graph*/, const core::SampleRequest& /*request*/) { return false; }
+    // Avatars of this Pose are hidden (a remote user away with on_leave = "hide").
+    virtual bool poseHidden(size_t /*pose*/) const { return false; }
     // Ask the loop to stop (e.g. the server went away for good); with the reason.
     virtual bool wantsExit(std::string& /*reason*/) { return false; }
     // Lines for the printed summary and members of the JSON summary's "network" object.
@@ -89,7 +91,7 @@ struct SessionParts {
     std::vector<PoseSink*> sinks;
     FramePump* pump = nullptr;
     // The local headset user's rig, each frame, for a client that sends it to the server.
-    std::function<void(const core::RigSample&)> localRig;
+    std::function<void(const core::RigSample&, uint64_t frame)> localRig;
     // Called once the graph exists (the parameter path can be wired to the network).
     std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
     bool needsXr = true;   // false: a server with no headset user ticks on its own clock

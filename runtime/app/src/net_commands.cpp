@@ -1,0 +1,450 @@
+#include "posesynth/app/net_commands.hpp"
+
+#include "posesynth/app/cli.hpp"
+#include "posesynth/app/frame_stats.hpp"
+#include "posesynth/app/scene_bundle.hpp"
+#include "posesynth/app/session_parts.hpp"
+#include "posesynth/net/session.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <iostream>
+#include <sstream>
+
+namespace posesynth::app {
+
+namespace {
+
+// ---- the server's parts ------------------------------------------------------------------------
+
+// A remote user's rig: the newest one its client sent (lockstep: exactly the current tick's).
+// While the client is away the user's rig keeps its last value (on_leave = "freeze"); "rest" and
+// "hide" disable the user's converters instead (NetServerPump::onUserChange).
+class RemoteRigSource final : public core::RigSource {
+public:
+    RemoteRigSource(net::Server& server, size_t user, bool lockstep) : server_(server), user_(user), lockstep_(lockstep) {}
+    std::string_view kind() const override { return "remote"; }
+    std::string describe() const override { return "joins over the network (posesynth join)"; }
+    bool sample(const core::SampleRequest& request, core::RigSample& out) override {
+        if (!server_.connected(user_)) return false;
+        if (lockstep_) return server_.rigForTick(user_, uint32_t(request.frame), out);
+        return server_.latestRig(user_, out);
+    }
+
+private:
+    net::Server& server_;
+    size_t user_;
+    bool lockstep_;
+};
+
+class NetServerPump final : public FramePump, public PoseSink {
+public:
+    NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep, std::ostream& out)
+        : remoteUsers_(std::move(remoteUsers)), lockstep_(lockstep), out_(out) {
+        for (const std::string& u : remoteUsers_) userPoses_.push_back(posesOfUser(experiment, u));
+    }
+    void attach(net::Server* server) { server_ = server; }
+
+    // FramePump
+    void pump(int64_t deadlineNs) override { server_->service(deadlineNs); }
+    bool readyFor(uint64_t frame) override {
+        if (!lockstep_) return true;
+        core::RigSample scratch;
+        for (size_t u = 0; u < remoteUsers_.size(); ++u)
+            if (!server_->connected(u) || !server_->rigForTick(u, uint32_t(frame), scratch)) return false;
+        return true;
+    }
+    bool poseHidden(size_t pose) const override { return pose < hidden_.size() && hidden_[pose]; }
+    void summarize(std::ostream& out, nlohmann::json& network) override {
+        const net::LinkStats s = server_->stats();
+        const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
+        out << "network (server): " << s.packetsReceived << " packets in, " << s.packetsSent << " out, "
+            << s.packetsLost << " rig packets lost, " << s.malformed << " malformed dropped; "
+            << double(s.bytesReceived) / seconds << " B/s in, " << double(s.bytesSent) / seconds << " B/s out\n";
+        network["role"] = "server";
+        network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
+        network["bytes_per_second_out"] = double(s.bytesSent) / seconds;
+        network["packets_lost"] = s.packetsLost;
+        network["malformed_packets"] = s.malformed;
+        network["joins"] = joins_;
+        network["leaves"] = leaves_;
+        nlohmann::json users = nlohmann::json::object();
+        for (size_t u = 0; u < remoteUsers_.size(); ++u) {
+            const net::LinkStats us = server_->userStats(u);
+            users[remoteUsers_[u]] = {{"connected", server_->connected(u)},
+                                      {"round_trip_ms", us.roundTripMs},
+                                      {"clock_offset_ms", us.clockOffsetMs},
+                                      {"packets_lost", us.packetsLost}};
+        }
+        network["users"] = users;
+    }
+
+    // PoseSink: every tick's Poses to every client.
+    void consume(const FrameOutput& frame) override {
+        if (ptrs_.size() != frame.graph->poseCount()) {
+            ptrs_.resize(frame.graph->poseCount());
+            hidden_.resize(frame.graph->poseCount(), 0);
+        }
+        for (size_t i = 0; i < ptrs_.size(); ++i) ptrs_[i] = &frame.graph->pose(i);
+        server_->broadcastPoses(uint32_t(frame.context.frame), ptrs_, frame.oldestRigNs);
+    }
+
+    void wire(core::Graph& graph, core::ParameterPath& path) {
+        graph_ = &graph;
+        path_ = &path;
+        hidden_.assign(graph.poseCount(), 0);
+        path.addListener([this](const core::AppliedChange& c) {
+            net::Params p;
+            p.frame = c.frame;
+            p.changes.push_back(c.change);
+            server_->broadcastParams(p);
+        });
+    }
+
+    // The whole current state, for a client joining now.
+    net::Params state() const {
+        net::Params p;
+        for (size_t c = 0; c < graph_->converterCount(); ++c) {
+            const core::Converter& conv = graph_->converter(c);
+            p.changes.push_back({core::ParameterChange::Kind::Enable, conv.name(), "", conv.enabled() ? 1.0 : 0.0});
+            for (const core::ParameterInfo& info : conv.parameters())
+                if (auto v = conv.parameter(info.name); v && std::isfinite(*v))
+                    p.changes.push_back({core::ParameterChange::Kind::Parameter, conv.name(), info.name, *v});
+        }
+        return p;
+    }
+
+    void onUserChange(size_t user, bool joined, config::UserSpec::OnLeave mode) {
+        (joined ? joins_ : leaves_)++;
+        out_ << "user " << remoteUsers_[user] << (joined ? " joined" : " left") << '\n';
+        if (mode == config::UserSpec::OnLeave::Freeze) return;
+        // rest / hide: the user's bodies stop following its (stale) rig and go back to rest;
+        // "hide" also takes them out of the picture.
+        std::vector<core::ParameterChange> batch;
+        for (size_t c = 0; c < graph_->converterCount(); ++c)
+            if (graph_->converter(c).rigName() == remoteUsers_[user])
+                batch.push_back({core::ParameterChange::Kind::Enable, graph_->converter(c).name(), "", joined ? 1.0 : 0.0});
+        if (!batch.empty()) path_->submit(std::move(batch), std::nullopt, joined ? "client joined" : "client left");
+        for (const std::string& pose : userPoses_[user])
+            if (auto i = graph_->findPose(pose)) {
+                if (!joined) graph_->setPose(*i, core::Pose::rest(graph_->pose(*i).layout));
+                if (mode == config::UserSpec::OnLeave::Hide) hidden_[*i] = joined ? 0 : 1;
+            }
+    }
+
+private:
+    net::Server* server_ = nullptr;
+    std::vector<std::string> remoteUsers_;
+    std::vector<std::vector<std::string>> userPoses_;
+    bool lockstep_;
+    std::ostream& out_;
+    core::Graph* graph_ = nullptr;
+    core::ParameterPath* path_ = nullptr;
+    std::vector<const core::Pose*> ptrs_;
+    std::vector<uint8_t> hidden_;
+    uint64_t joins_ = 0;
+    uint64_t leaves_ = 0;
+    int64_t startNs_ = net::monotonicNs();
+};
+
+// ---- the client's parts ------------------------------------------------------------------------
+
+class NetClientPump final : public FramePump {
+public:
+    NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out, std::ostream& err)
+        : client_(client), lockstep_(lockstep), out_(out), err_(err) {
+        for (size_t i = 0; i < scene.graph.poseCount(); ++i) scratch_.push_back(core::Pose::rest(scene.graph.pose(i).layout));
+        for (core::Pose& p : scratch_) ptrs_.push_back(&p);
+        hidden_.assign(scratch_.size(), 0);
+    }
+    // The Poses of each user (to hide them when the user leaves with on_leave = "hide").
+    void setUserPoses(const config::Experiment& scene, const std::map<std::string, std::vector<std::string>>& poses) {
+        for (const auto& [user, names] : poses)
+            for (const std::string& n : names)
+                if (auto i = scene.graph.findPose(n)) userPoses_[user].push_back(*i);
+    }
+
+    void pump(int64_t deadlineNs) override {
+        client_.service(deadlineNs);
+        for (const net::Params& p : client_.takeParams()) {
+            ++paramBatches_;
+            if (p.changes.size() == 1 && paramBatches_ > 1)
+                out_ << "parameter (frame " << p.frame << "): " << p.changes[0].converter
+                     << (p.changes[0].kind == core::ParameterChange::Kind::Enable ? " enabled = " : "." + p.changes[0].name + " = ")
+                     << p.changes[0].value << '\n';
+        }
+        for (const net::UserEvent& ev : client_.takeUserEvents()) {
+            out_ << "user " << ev.userName << (ev.kind == net::UserEventKind::Left ? " left" : " joined") << '\n';
+            if (ev.onLeave == net::OnLeave::Hide)
+                if (auto it = userPoses_.find(ev.userName); it != userPoses_.end())
+                    for (size_t i : it->second) hidden_[i] = ev.kind == net::UserEventKind::Left ? 1 : 0;
+        }
+        const bool connected = client_.connected();
+        if (wasConnected_ && !connected) err_ << "lost the server; reconnecting\n";
+        if (!wasConnected_ && connected && everConnected_) out_ << "server back: rejoined\n";
+        wasConnected_ = connected;
+        everConnected_ = everConnected_ || connected;
+    }
+    bool fillPoses(core::Graph& graph, const core::SampleRequest& request) override {
+        bool have = false;
+        if (lockstep_) {
+            // The server evaluates tick f once every client's rig for it is there: wait for it.
+            const int64_t giveUp = net::monotonicNs() + 10'000'000'000;
+            while (!(have = client_.posesForTick(uint32_t(request.frame), ptrs_)) && net::monotonicNs() < giveUp && !client_.gaveUp())
+                client_.service(net::monotonicNs() + 2'000'000);
+            if (!have) lockstepStalled_ = true;
+        } else {
+            const int64_t display = request.displayTimeNs ? request.displayTimeNs : net::monotonicNs();
+            double age = -1.0;
+            have = client_.posesAt(display, ptrs_, &age);
+            if (have && age >= 0.0) ages_.add(age);
+        }
+        if (have)
+            for (size_t i = 0; i < scratch_.size(); ++i) graph.setPose(i, scratch_[i]);
+        return true;  // a client never runs the graph itself
+    }
+    bool poseHidden(size_t pose) const override { return pose < hidden_.size() && hidden_[pose]; }
+    bool wantsExit(std::string& reason) override {
+        if (lockstepStalled_) {
+            reason = "error: lockstep stalled (no Pose frame from the server in 10 s)";
+            return true;
+        }
+        if (!client_.gaveUp()) return false;
+        reason = "error: server gone";
+        return true;
+    }
+    void summarize(std::ostream& out, nlohmann::json& network) override {
+        const net::LinkStats s = client_.stats();
+        const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
+        out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, "
+            << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), "
+            << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
+            << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s)\n";
+        network["role"] = "client";
+        network["user"] = client_.welcome().userName;
+        network["round_trip_ms"] = s.roundTripMs;
+        network["clock_offset_ms"] = s.clockOffsetMs;
+        network["pose_age_at_display_ms"] = {{"samples", ages_.count()},
+                                             {"median", ages_.quantile(0.5)},
+                                             {"p99", ages_.quantile(0.99)},
+                                             {"max", ages_.max()}};
+        network["packets_lost"] = s.packetsLost;
+        network["malformed_packets"] = s.malformed;
+        network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
+        network["bytes_per_second_out"] = double(s.bytesSent) / seconds;
+        network["reconnects"] = client_.reconnects();
+        network["lockstep"] = lockstep_;
+    }
+
+private:
+    net::Client& client_;
+    bool lockstep_;
+    std::ostream& out_;
+    std::ostream& err_;
+    std::vector<core::Pose> scratch_;
+    std::vector<core::Pose*> ptrs_;
+    std::vector<uint8_t> hidden_;
+    std::map<std::string, std::vector<size_t>> userPoses_;
+    LogHistogram ages_;
+    uint64_t paramBatches_ = 0;
+    bool wasConnected_ = true;
+    bool everConnected_ = true;
+    bool lockstepStalled_ = false;
+    int64_t startNs_ = net::monotonicNs();
+};
+
+core::Result<net::SessionKey> keyFrom(const std::string& path, const char* flag) {
+    if (path.empty())
+        return core::Status::error(std::string("a session key is needed: ") + flag +
+                                   " FILE (make one with 'posesynth serve --new-key FILE'; copy it to every headset machine)");
+    return net::loadKeyFile(path);
+}
+
+}  // namespace
+
+int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
+    if (!o.newKey.empty()) {
+        if (auto s = net::writeKeyFile(o.newKey, net::generateKey()); !s) {
+            err << "--new-key: " << s.message() << '\n';
+            return kExitFailure;
+        }
+        out << "new session key: " << o.newKey << " (copy it to every headset machine; keep it private)\n";
+        if (o.run.file.empty()) return kExitOk;
+    }
+    if (o.run.file.empty()) {
+        err << "serve: an experiment file is needed (posesynth serve EXPERIMENT)\n";
+        return kExitUsage;
+    }
+    auto loaded = config::loadExperimentFile(o.run.file);
+    size_t errors = 0;
+    for (const config::Diagnostic& d : loaded.diagnostics) {
+        err << d.format() << '\n';
+        errors += d.severity == config::Diagnostic::Severity::Error;
+    }
+    if (!loaded.ok()) {
+        err << o.run.file << ": " << errors << " error(s); nothing served\n";
+        return kExitFailure;
+    }
+    auto experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
+    for (const std::string& name : o.remote) {
+        auto it = std::find_if(experiment->users.begin(), experiment->users.end(), [&](const auto& u) { return u.name == name; });
+        if (it == experiment->users.end()) {
+            std::string names;
+            for (const auto& u : experiment->users) names += (names.empty() ? "" : ", ") + u.name;
+            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names) << ")\n";
+            return kExitUsage;
+        }
+        if (it->source == config::UserSpec::Source::Headset && it->headlessMotion.empty()) it->headlessMotion = {};
+        if (it->source == config::UserSpec::Source::Clip) it->headlessMotion = {};
+        it->source = config::UserSpec::Source::Remote;
+    }
+    std::vector<std::string> remoteUsers;
+    std::vector<net::UserSlot> slots;
+    bool hasHeadset = false;
+    for (const config::UserSpec& u : experiment->users) {
+        hasHeadset = hasHeadset || u.source == config::UserSpec::Source::Headset;
+        if (u.source != config::UserSpec::Source::Remote) continue;
+        remoteUsers.push_back(u.name);
+        slots.push_back({u.name, static_cast<net::OnLeave>(u.onLeave)});
+    }
+    if (remoteUsers.empty()) {
+        err << o.run.file << ": no user has source = \"remote\", so no client could join"
+            << "\n  hint: [users.B] source = \"remote\", or serve --remote B\n";
+        return kExitFailure;
+    }
+    const std::string keyPath = !o.keyFile.empty() ? o.keyFile : !o.newKey.empty() ? o.newKey : experiment->session.keyFile;
+    auto key = keyFrom(keyPath, "--key-file");
+    if (!key) {
+        err << "serve: " << key.message() << '\n';
+        return kExitUsage;
+    }
+    auto bundle = makeSceneBundle(*experiment);
+    if (!bundle) {
+        err << "serve: " << bundle.message() << '\n';
+        return kExitFailure;
+    }
+
+    const bool lockstep = o.lockstep || experiment->session.lockstep;
+    net::ServerOptions so;
+    so.port = uint16_t(o.port >= 0 ? o.port : experiment->session.port);
+    so.key = key.value();
+    so.users = slots;
+    so.maxClients = size_t(experiment->session.maxClients);
+    so.tickRateHz = experiment->rateHz;
+    so.lockstep = lockstep;
+    so.timeoutSeconds = experiment->session.timeoutSeconds;
+    so.sceneBundle = std::move(bundle.value());
+    for (size_t i = 0; i < experiment->graph.poseCount(); ++i) so.poseLayouts.push_back(experiment->graph.pose(i).layout);
+    so.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
+
+    std::vector<config::UserSpec::OnLeave> onLeave;
+    for (const config::UserSpec& u : experiment->users)
+        if (u.source == config::UserSpec::Source::Remote) onLeave.push_back(u.onLeave);
+    NetServerPump pump(*experiment, remoteUsers, lockstep, out);
+    auto server = net::Server::start(std::move(so));
+    if (!server) {
+        err << "serve: " << server.message() << '\n';
+        return kExitNetwork;
+    }
+    pump.attach(server.value().get());
+    out << "serving " << (experiment->name.empty() ? o.run.file : experiment->name) << " on UDP port " << server.value()->port()
+        << " for remote user(s)";
+    for (const std::string& u : remoteUsers) out << ' ' << u;
+    out << (lockstep ? " (lockstep)" : "") << '\n' << std::flush;
+
+    SessionParts parts;
+    parts.experiment = std::move(experiment);
+    parts.needsXr = hasHeadset;
+    net::Server* s = server.value().get();
+    parts.sources.add(config::UserSpec::Source::Remote,
+                      [s, &remoteUsers, lockstep](const config::UserSpec& u, RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
+                          const size_t index = size_t(std::find(remoteUsers.begin(), remoteUsers.end(), u.name) - remoteUsers.begin());
+                          return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
+                      });
+    parts.sinks.push_back(&pump);
+    parts.pump = &pump;
+    parts.onGraph = [&pump, s](core::Graph& graph, core::ParameterPath& path) {
+        pump.wire(graph, path);
+        s->setStateProvider([&pump] { return pump.state(); });
+    };
+    s->onUserChange([&pump, &onLeave](size_t user, bool joined) { pump.onUserChange(user, joined, onLeave[user]); });
+    return runSession(o.run, parts, out, err);
+}
+
+int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
+    std::string host = o.address;
+    uint16_t port = 7420;
+    if (const auto colon = o.address.rfind(':'); colon != std::string::npos && o.address.find(':') == colon) {
+        host = o.address.substr(0, colon);
+        const std::string p = o.address.substr(colon + 1);
+        char* end = nullptr;
+        const long v = std::strtol(p.c_str(), &end, 10);
+        if (p.empty() || *end != '\0' || v < 1 || v > 65535) {
+            err << "join: '" << p << "' is not a port number (1 to 65535)\n";
+            return kExitUsage;
+        }
+        port = uint16_t(v);
+    }
+    if (host.empty()) {
+        err << "join: no host in '" << o.address << "' (HOST[:PORT])\n";
+        return kExitUsage;
+    }
+    auto key = keyFrom(o.keyFile, "--key-file");
+    if (!key) {
+        err << "join: " << key.message() << '\n';
+        return kExitUsage;
+    }
+    net::ClientOptions co;
+    co.host = host;
+    co.port = port;
+    co.key = key.value();
+    co.wantedUser = o.as;
+    co.connectTimeoutSeconds = o.connectTimeoutSeconds;
+    co.reconnect = o.reconnect;
+    co.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
+    net::JoinError why = net::JoinError::None;
+    auto client = net::Client::connect(co, &why);
+    if (!client) {
+        err << "join: " << client.message() << '\n';
+        return why == net::JoinError::Refused ? kExitRefused : kExitNetwork;
+    }
+    net::Client& c = *client.value();
+    const std::string user = c.welcome().userName;
+    out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "") << '\n';
+
+    const std::string cache =
+        (std::filesystem::temp_directory_path() / ("posesynth-join-" + std::to_string(::getpid()))).string();
+    std::map<std::string, std::vector<std::string>> userPoses;
+    auto scene = readSceneBundle(c.sceneBundle(), user, cache, &userPoses);
+    if (!scene) {
+        err << "join: " << scene.message() << '\n';
+        return kExitFailure;
+    }
+    std::vector<core::LayoutPtr> layouts;
+    for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i) layouts.push_back(scene.value()->graph.pose(i).layout);
+    c.setLayouts(layouts);
+
+    NetClientPump pump(c, *scene.value(), c.welcome().lockstep, out, err);
+    pump.setUserPoses(*scene.value(), userPoses);
+    SessionParts parts;
+    parts.experiment = std::move(scene.value());
+    parts.pump = &pump;
+    const bool lockstep = c.welcome().lockstep;
+    parts.localRig = [&c, lockstep](const core::RigSample& sample, uint64_t frame) {
+        c.sendRig(sample, lockstep ? std::optional<uint32_t>(uint32_t(frame)) : std::nullopt);
+    };
+    RunOptions ro = o.run;
+    if (ro.file.empty()) ro.file = host + ":" + std::to_string(port);
+    const int status = runSession(ro, parts, out, err);
+    std::error_code ec;
+    std::filesystem::remove_all(cache, ec);
+    std::string reason;
+    if (status == kExitOk && pump.wantsExit(reason)) return kExitNetwork;
+    return status;
+}
+
+}  // namespace posesynth::app

@@ -1,0 +1,361 @@
+#include "posesynth/app/scene_bundle.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace posesynth::app {
+
+namespace {
+
+using nlohmann::json;
+constexpr uint8_t kMagic[4] = {'P', 'S', 'B', '1'};
+constexpr size_t kMaxJsonBytes = 16u << 20;
+
+json vec3(const core::Vec3& v) { return json::array({v.x, v.y, v.z}); }
+
+json layoutJson(const core::PoseLayout& l) {
+    json groups = json::array();
+    for (const core::JointGroup& g : l.groups()) {
+        json joints = json::array();
+        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+            const int32_t p = l.parent(j);
+            joints.push_back({{"name", l.jointName(j)},
+                              {"parent", p < 0 ? std::string() : l.jointName(size_t(p))},
+                              {"offset", vec3(l.restOffset(j))}});
+        }
+        groups.push_back({{"label", g.label}, {"joints", joints}});
+    }
+    return {{"name", l.name()}, {"groups", groups}};
+}
+
+core::Result<std::vector<uint8_t>> readFile(const std::string& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return core::Status::error(path + ": not a readable file");
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec || size > (512u << 20)) return core::Status::error(path + ": cannot be sent to clients (missing or over 512 MiB)");
+    std::ifstream in(path, std::ios::binary);
+    std::vector<uint8_t> bytes(size);
+    if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size))) return core::Status::error(path + ": read failed");
+    return bytes;
+}
+
+// Typed access to the bundle's JSON that throws nothing: the first problem is kept.
+struct Reader {
+    std::string error;
+    bool ok() const { return error.empty(); }
+    void fail(const std::string& what) {
+        if (error.empty()) error = "scene from the server: " + what;
+    }
+    const json* member(const json& j, const char* key, json::value_t type, const std::string& where) {
+        if (!j.is_object() || !j.contains(key)) {
+            fail(where + ": missing '" + key + "'");
+            return nullptr;
+        }
+        const json& m = j.at(key);
+        const bool numberOk = type == json::value_t::number_float && m.is_number();
+        if (m.type() != type && !numberOk) {
+            fail(where + ": '" + key + "' has the wrong type");
+            return nullptr;
+        }
+        return &m;
+    }
+    std::string str(const json& j, const char* key, const std::string& where) {
+        const json* m = member(j, key, json::value_t::string, where);
+        return m ? m->get<std::string>() : std::string();
+    }
+    double num(const json& j, const char* key, const std::string& where, double lo, double hi) {
+        const json* m = member(j, key, json::value_t::number_float, where);
+        if (!m) return lo;
+        const double v = m->get<double>();
+        if (!std::isfinite(v) || v < lo || v > hi) {
+            fail(where + ": '" + key + "' out of range");
+            return lo;
+        }
+        return v;
+    }
+    bool boolean(const json& j, const char* key, const std::string& where) {
+        const json* m = member(j, key, json::value_t::boolean, where);
+        return m && m->get<bool>();
+    }
+    core::Vec3 v3(const json& j, const char* key, const std::string& where) {
+        const json* m = member(j, key, json::value_t::array, where);
+        if (!m || m->size() != 3) {
+            fail(where + ": '" + key + "' must be 3 numbers");
+            return core::Vec3(0.0f);
+        }
+        core::Vec3 out(0.0f);
+        for (int i = 0; i < 3; ++i) {
+            const json& e = (*m)[size_t(i)];
+            if (!e.is_number() || !std::isfinite(e.get<double>()) || std::abs(e.get<double>()) > 1e6) {
+                fail(where + ": '" + key + "' must be 3 finite numbers");
+                return core::Vec3(0.0f);
+            }
+            out[i] = e.get<float>();
+        }
+        return out;
+    }
+};
+
+}  // namespace
+
+std::vector<std::string> posesOfUser(const config::Experiment& e, const std::string& user) {
+    std::vector<std::string> out;
+    for (size_t c = 0; c < e.graph.converterCount(); ++c)
+        if (e.graph.converter(c).rigName() == user) out.push_back(e.graph.converter(c).output());
+    return out;
+}
+
+core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e) {
+    json j;
+    j["name"] = e.name;
+    j["rate_hz"] = e.rateHz;
+    json poses = json::array();
+    for (size_t i = 0; i < e.graph.poseCount(); ++i)
+        poses.push_back({{"name", e.graph.poseName(i)}, {"layout", layoutJson(*e.graph.pose(i).layout)}});
+    j["poses"] = poses;
+
+    std::vector<std::vector<uint8_t>> files;
+    json fileList = json::array();
+    auto addFile = [&](const std::string& path) -> core::Result<size_t> {
+        auto bytes = readFile(path);
+        if (!bytes) return bytes.status();
+        fileList.push_back({{"name", std::filesystem::path(path).filename().string()}, {"bytes", bytes->size()}});
+        files.push_back(std::move(bytes.value()));
+        return files.size() - 1;
+    };
+
+    json avatars = json::array();
+    for (const config::AvatarSpec& a : e.avatars) {
+        json av{{"pose", a.pose},
+                {"tint", json::array({a.tint[0], a.tint[1], a.tint[2], a.tint[3]})},
+                {"visible", a.visible},
+                {"first_person", a.firstPerson},
+                {"bone_map", a.boneMap}};
+        if (a.model == "mannequin") {
+            av["model"] = -1;
+        } else {
+            auto index = addFile(a.modelPath);
+            if (!index) return index.status();
+            av["model"] = index.value();
+        }
+        avatars.push_back(av);
+    }
+    j["avatars"] = avatars;
+
+    json users = json::array();
+    for (const config::UserSpec& u : e.users) {
+        json ju{{"name", u.name}, {"source", config::sourceName(u.source)}, {"on_leave", config::onLeaveName(u.onLeave)},
+                {"poses", posesOfUser(e, u.name)}, {"motion", -1}};
+        if (u.source == config::UserSpec::Source::Remote && !u.headlessMotion.empty()) {
+            auto index = addFile(u.headlessMotion);
+            if (!index) return index.status();
+            ju["motion"] = index.value();
+        }
+        users.push_back(ju);
+    }
+    j["users"] = users;
+
+    const config::SceneSpec& s = e.scene;
+    j["scene"] = {{"floor_grid", s.floorGrid},
+                  {"mirror",
+                   {{"enabled", s.mirror.enabled},
+                    {"center", vec3(s.mirror.center)},
+                    {"normal", vec3(s.mirror.normal)},
+                    {"width", s.mirror.width},
+                    {"height", s.mirror.height}}},
+                  {"spectator_position", vec3(s.spectatorPosition)},
+                  {"spectator_target", vec3(s.spectatorTarget)},
+                  {"spectator_fov", s.spectatorFovDegrees},
+                  {"background", json::array({s.background[0], s.background[1], s.background[2]})}};
+    j["xr"] = {{"calibrate_button", e.xr.calibrateButton},
+               {"hand_tracking", e.xr.handTracking},
+               {"trackers", e.xr.trackers},
+               {"floor_space", e.xr.floorSpace},
+               {"tracker_binds", e.xr.trackerBinds}};
+    j["files"] = fileList;
+
+    const std::string text = j.dump();
+    std::vector<uint8_t> out(kMagic, kMagic + 4);
+    const uint32_t n = uint32_t(text.size());
+    for (int i = 0; i < 4; ++i) out.push_back(uint8_t(n >> (8 * i)));
+    out.insert(out.end(), text.begin(), text.end());
+    for (const auto& f : files) out.insert(out.end(), f.begin(), f.end());
+    return out;
+}
+
+core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<const uint8_t> bundle, const std::string& user,
+                                                                  const std::string& cacheDir,
+                                                                  std::map<std::string, std::vector<std::string>>* userPoses) {
+    if (bundle.size() < 8 || !std::equal(kMagic, kMagic + 4, bundle.begin()))
+        return core::Status::error("scene from the server: not a PoseSynth scene bundle");
+    uint32_t n = 0;
+    for (int i = 0; i < 4; ++i) n |= uint32_t(bundle[size_t(4 + i)]) << (8 * i);
+    if (n > kMaxJsonBytes || size_t(n) > bundle.size() - 8) return core::Status::error("scene from the server: truncated description");
+    const json j = json::parse(bundle.begin() + 8, bundle.begin() + 8 + n, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return core::Status::error("scene from the server: the description is not JSON");
+    Reader r;
+
+    // Files first: their bytes follow the description in list order.
+    std::vector<std::string> paths;
+    size_t offset = 8 + size_t(n);
+    std::error_code ec;
+    std::filesystem::create_directories(cacheDir, ec);
+    if (ec) return core::Status::error(cacheDir + ": cannot create the scene cache: " + ec.message());
+    if (const json* files = r.member(j, "files", json::value_t::array, "files")) {
+        for (size_t i = 0; i < files->size() && r.ok(); ++i) {
+            const json& f = (*files)[i];
+            const std::string where = "files[" + std::to_string(i) + "]";
+            std::string name = std::filesystem::path(r.str(f, "name", where)).filename().string();
+            const double bytes = r.num(f, "bytes", where, 0, double(bundle.size()));
+            if (!r.ok()) break;
+            if (name.empty() || name == "." || name == "..") name = "file";
+            if (offset + size_t(bytes) > bundle.size()) {
+                r.fail(where + ": truncated");
+                break;
+            }
+            const std::string path = (std::filesystem::path(cacheDir) / (std::to_string(i) + "_" + name)).string();
+            std::ofstream out(path, std::ios::binary | std::ios::trunc);
+            out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
+            if (!out) return core::Status::error(path + ": cannot write the scene cache");
+            offset += size_t(bytes);
+            paths.push_back(path);
+        }
+    }
+    auto filePath = [&](const json& obj, const char* key, const std::string& where) -> std::string {
+        if (!obj.is_object() || !obj.contains(key) || !obj.at(key).is_number_integer()) {
+            r.fail(where + ": '" + std::string(key) + "' must be a file index");
+            return {};
+        }
+        const int64_t index = obj.at(key).get<int64_t>();
+        if (index < 0) return {};
+        if (size_t(index) >= paths.size()) {
+            r.fail(where + ": '" + std::string(key) + "' names no file");
+            return {};
+        }
+        return paths[size_t(index)];
+    };
+
+    const std::string name = j.contains("name") && j["name"].is_string() ? j["name"].get<std::string>() : "";
+    const double rateHz = r.num(j, "rate_hz", "rate_hz", 1.0, 10000.0);
+    std::vector<core::PoseDecl> decls;
+    if (const json* poses = r.member(j, "poses", json::value_t::array, "poses")) {
+        for (size_t i = 0; i < poses->size() && r.ok(); ++i) {
+            const json& p = (*poses)[i];
+            const std::string where = "poses[" + std::to_string(i) + "]";
+            core::RawLayout raw;
+            const json* lj = r.member(p, "layout", json::value_t::object, where);
+            if (!lj) break;
+            raw.name = r.str(*lj, "name", where + ".layout");
+            if (const json* groups = r.member(*lj, "groups", json::value_t::array, where + ".layout"))
+                for (size_t g = 0; g < groups->size() && r.ok(); ++g) {
+                    core::RawJointGroup rg;
+                    const std::string gw = where + ".layout.groups[" + std::to_string(g) + "]";
+                    rg.label = r.str((*groups)[g], "label", gw);
+                    if (const json* joints = r.member((*groups)[g], "joints", json::value_t::array, gw))
+                        for (size_t k = 0; k < joints->size() && r.ok(); ++k) {
+                            const std::string jw = gw + ".joints[" + std::to_string(k) + "]";
+                            rg.joints.push_back({r.str((*joints)[k], "name", jw), r.str((*joints)[k], "parent", jw),
+                                                 r.v3((*joints)[k], "offset", jw)});
+                        }
+                    raw.groups.push_back(std::move(rg));
+                }
+            if (!r.ok()) break;
+            auto layout = core::PoseLayoutBuilder::buildOrError(raw);
+            if (!layout) {
+                r.fail(where + ": " + layout.message());
+                break;
+            }
+            decls.push_back({r.str(p, "name", where), layout.value()});
+        }
+    }
+    if (!r.ok()) return core::Status::error(r.error);
+    auto graph = core::Graph::build(std::move(decls), {});
+    if (auto* errors = std::get_if<std::vector<core::GraphError>>(&graph))
+        return core::Status::error("scene from the server: " + (errors->empty() ? std::string("bad Poses") : errors->front().message));
+    auto e = std::make_unique<config::Experiment>(
+        config::Experiment{"scene from the server", 1, name, "", rateHz, {}, std::move(std::get<core::Graph>(graph)), {}, {}, {}, {}, {}});
+
+    if (const json* avatars = r.member(j, "avatars", json::value_t::array, "avatars"))
+        for (size_t i = 0; i < avatars->size() && r.ok(); ++i) {
+            const json& a = (*avatars)[i];
+            const std::string where = "avatars[" + std::to_string(i) + "]";
+            config::AvatarSpec spec;
+            spec.pose = r.str(a, "pose", where);
+            if (r.ok() && !e->graph.findPose(spec.pose)) r.fail(where + ": unknown Pose '" + spec.pose + "'");
+            spec.modelPath = filePath(a, "model", where);
+            spec.model = spec.modelPath.empty() ? "mannequin" : spec.modelPath;
+            if (const json* t = r.member(a, "tint", json::value_t::array, where); t && t->size() == 4)
+                for (size_t k = 0; k < 4; ++k)
+                    spec.tint[k] = (*t)[k].is_number() ? std::clamp((*t)[k].get<float>(), 0.0f, 1.0f) : 1.0f;
+            spec.visible = r.boolean(a, "visible", where);
+            spec.firstPerson = r.boolean(a, "first_person", where);
+            if (const json* bm = r.member(a, "bone_map", json::value_t::object, where))
+                for (const auto& [k, v] : bm->items())
+                    if (v.is_string()) spec.boneMap[k] = v.get<std::string>();
+            spec.where = {e->file, 0, 0};
+            e->avatars.push_back(std::move(spec));
+        }
+
+    bool found = false;
+    if (const json* users = r.member(j, "users", json::value_t::array, "users"))
+        for (size_t i = 0; i < users->size() && r.ok(); ++i) {
+            const json& ju = (*users)[i];
+            const std::string where = "users[" + std::to_string(i) + "]";
+            config::UserSpec u;
+            u.name = r.str(ju, "name", where);
+            const std::string onLeave = r.str(ju, "on_leave", where);
+            u.onLeave = onLeave == "hide" ? config::UserSpec::OnLeave::Hide
+                        : onLeave == "rest" ? config::UserSpec::OnLeave::Rest
+                                            : config::UserSpec::OnLeave::Freeze;
+            if (u.name == user) {
+                found = true;
+                u.source = config::UserSpec::Source::Headset;
+                u.headlessMotion = filePath(ju, "motion", where);
+            } else {
+                u.source = config::UserSpec::Source::None;
+            }
+            if (userPoses)
+                if (const json* ps = r.member(ju, "poses", json::value_t::array, where))
+                    for (const json& pn : *ps)
+                        if (pn.is_string()) (*userPoses)[u.name].push_back(pn.get<std::string>());
+            u.where = {e->file, 0, 0};
+            e->users.push_back(std::move(u));
+        }
+    if (r.ok() && !found) r.fail("the server gave this client user '" + user + "', which the scene does not list");
+
+    if (const json* s = r.member(j, "scene", json::value_t::object, "scene")) {
+        config::SceneSpec& sc = e->scene;
+        sc.floorGrid = r.boolean(*s, "floor_grid", "scene");
+        if (const json* m = r.member(*s, "mirror", json::value_t::object, "scene")) {
+            sc.mirror.enabled = r.boolean(*m, "enabled", "scene.mirror");
+            sc.mirror.center = r.v3(*m, "center", "scene.mirror");
+            sc.mirror.normal = r.v3(*m, "normal", "scene.mirror");
+            sc.mirror.width = float(r.num(*m, "width", "scene.mirror", 0.1, 100.0));
+            sc.mirror.height = float(r.num(*m, "height", "scene.mirror", 0.1, 100.0));
+            if (r.ok() && glm::length(sc.mirror.normal) < 1e-6f) r.fail("scene.mirror: zero normal");
+        }
+        sc.spectatorPosition = r.v3(*s, "spectator_position", "scene");
+        sc.spectatorTarget = r.v3(*s, "spectator_target", "scene");
+        sc.spectatorFovDegrees = float(r.num(*s, "spectator_fov", "scene", 10.0, 150.0));
+        if (const json* bg = r.member(*s, "background", json::value_t::array, "scene"); bg && bg->size() == 3)
+            for (size_t k = 0; k < 3; ++k) sc.background[k] = (*bg)[k].is_number() ? std::clamp((*bg)[k].get<float>(), 0.0f, 1.0f) : 0.5f;
+        if (r.ok() && glm::length(sc.spectatorTarget - sc.spectatorPosition) < 1e-3f) r.fail("scene: spectator target at its position");
+    }
+    if (const json* x = r.member(j, "xr", json::value_t::object, "xr")) {
+        e->xr.calibrateButton = r.str(*x, "calibrate_button", "xr");
+        e->xr.handTracking = r.boolean(*x, "hand_tracking", "xr");
+        e->xr.trackers = r.boolean(*x, "trackers", "xr");
+        e->xr.floorSpace = r.str(*x, "floor_space", "xr");
+        if (const json* tb = r.member(*x, "tracker_binds", json::value_t::object, "xr"))
+            for (const auto& [k, v] : tb->items())
+                if (v.is_string()) e->xr.trackerBinds[k] = v.get<std::string>();
+    }
+    if (!r.ok()) return core::Status::error(r.error);
+    return e;
+}
+
+}  // namespace posesynth::app

@@ -1,0 +1,161 @@
+#pragma once
+// Multi-user sessions over ENet (docs/network.md): the server owns a rig per remote user, runs the
+// graph and sends every shared Pose to every client each tick; clients send their rig every frame.
+//
+// Channels: 0 reliable ordered (handshake, scene bundle, parameter changes, joins and leaves),
+// 1 unreliable sequenced (rigs, Pose frames; reliable in lockstep mode), 2 unsequenced (pings).
+// Handshake: Hello (version, wanted user, client nonce) -> Challenge (server nonce) -> Auth (the
+// client's MAC) -> Welcome (user, the server's MAC) + the scene bundle + the current state, or a
+// Refuse with its reason, after which the server drops the peer. Everything is single-threaded:
+// call service() from the frame loop.
+
+#include "posesynth/core/pose.hpp"
+#include "posesynth/core/pose_layout.hpp"
+#include "posesynth/core/result.hpp"
+#include "posesynth/core/rig_source.hpp"
+#include "posesynth/net/messages.hpp"
+#include "posesynth/net/pose_codec.hpp"
+#include "posesynth/net/session_key.hpp"
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace posesynth::net {
+
+int64_t monotonicNs();
+
+// Round trip, offset and loss figures kept by both ends.
+struct LinkStats {
+    double roundTripMs = 0.0;     // smoothed
+    double clockOffsetMs = 0.0;   // server clock minus client clock (smoothed)
+    uint64_t packetsSent = 0;
+    uint64_t packetsReceived = 0;
+    uint64_t packetsLost = 0;     // sequence gaps in the unreliable streams
+    uint64_t bytesSent = 0;
+    uint64_t bytesReceived = 0;
+    uint64_t malformed = 0;       // packets that failed to decode (dropped)
+};
+
+struct UserSlot {
+    std::string name;
+    OnLeave onLeave = OnLeave::Freeze;
+};
+
+struct ServerOptions {
+    uint16_t port = 7420;
+    SessionKey key{};
+    std::vector<UserSlot> users;   // the remote users, in index order
+    size_t maxClients = 8;
+    double tickRateHz = 90.0;
+    bool lockstep = false;
+    double timeoutSeconds = 2.0;   // a silent client is dropped after this
+    std::vector<uint8_t> sceneBundle;
+    std::vector<core::LayoutPtr> poseLayouts;  // the Poses every frame carries, in order
+    std::function<void(const std::string&)> log;  // one line per event (joins, refusals, drops)
+};
+
+class Server {
+public:
+    static core::Result<std::unique_ptr<Server>> start(ServerOptions options);
+    ~Server();
+    Server(const Server&) = delete;
+    Server& operator=(const Server&) = delete;
+
+    // Handles network events until `deadlineNs` (host monotonic); 0: what is there, no waiting.
+    void service(int64_t deadlineNs);
+
+    size_t userCount() const;
+    bool connected(size_t user) const;
+    // The user's newest rig, its times moved onto this host's clock; false when none arrived
+    // since the user joined (or ever).
+    bool latestRig(size_t user, core::RigSample& out) const;
+    // Lockstep: the user's rig for tick `tick`, if it arrived (older ticks are forgotten).
+    bool rigForTick(size_t user, uint32_t tick, core::RigSample& out) const;
+    // Every connected user has sent the rig for `tick` (true when nobody is connected? no: false).
+    bool allRigsFor(uint32_t tick) const;
+
+    // Sends tick `tick`'s Poses to every streaming client (delta against what each acknowledged).
+    void broadcastPoses(uint32_t tick, std::span<const core::Pose* const> poses, int64_t oldestRigNs);
+    // Reliable, to every streaming client; `state` is also kept as what late joiners receive.
+    void broadcastParams(const Params& params);
+    // What a client joining now is sent after the scene: the current value of every parameter.
+    void setStateProvider(std::function<Params()> provider) { stateProvider_ = std::move(provider); }
+    // Called when a user's client joins (true) or leaves/drops (false).
+    void onUserChange(std::function<void(size_t user, bool joined)> callback) { userChange_ = std::move(callback); }
+
+    LinkStats stats() const;
+    LinkStats userStats(size_t user) const;
+    uint16_t port() const;
+    size_t streamingClients() const;
+
+    struct Impl;
+
+private:
+    explicit Server(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+    std::function<Params()> stateProvider_;
+    std::function<void(size_t, bool)> userChange_;
+    friend struct Impl;
+};
+
+struct ClientOptions {
+    std::string host = "127.0.0.1";
+    uint16_t port = 7420;
+    SessionKey key{};
+    std::string wantedUser;          // empty: the first free user
+    double connectTimeoutSeconds = 5.0;
+    double timeoutSeconds = 2.0;
+    bool reconnect = true;           // after a lost server, keep trying (same user)
+    double jitterDelayMs = 0.0;      // extra display delay; 0 = automatic (2 ticks + jitter)
+    double maxExtrapolationMs = 50.0;
+    std::function<void(const std::string&)> log;
+};
+
+// Why connect() failed, for exit codes and messages.
+enum class JoinError : uint8_t { None = 0, Unreachable, Refused, Timeout, Protocol };
+
+class Client {
+public:
+    // Connects, authenticates and receives the scene bundle (blocking, up to the connect timeout).
+    static core::Result<std::unique_ptr<Client>> connect(ClientOptions options, JoinError* why = nullptr);
+    ~Client();
+    Client(const Client&) = delete;
+    Client& operator=(const Client&) = delete;
+
+    const Welcome& welcome() const;
+    const std::vector<uint8_t>& sceneBundle() const;
+    // Sets the Pose list of the frames (from the bundle) before any frame is decoded.
+    void setLayouts(std::vector<core::LayoutPtr> layouts);
+
+    void service(int64_t deadlineNs);
+    // Sends the local rig (lockstep: tagged with the tick it is for).
+    void sendRig(const core::RigSample& sample, std::optional<uint32_t> lockstepTick);
+
+    // The shared Poses to show at `displayNs` (this host's clock): interpolated in the jitter
+    // buffer, extrapolated at most maxExtrapolationMs when frames are late. False before the first
+    // frame. `ageMs`: time from the oldest rig sample (server side) to displayNs.
+    bool posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs = nullptr);
+    // Lockstep: exactly tick `tick`'s Poses, false if not (yet) received.
+    bool posesForTick(uint32_t tick, std::span<core::Pose* const> poses);
+
+    bool connected() const;
+    bool gaveUp() const;  // reconnecting is off (or failed for good) and the server is gone
+    uint32_t reconnects() const;
+    LinkStats stats() const;
+    // Parameter batches and user events received since the last call (moved out).
+    std::vector<Params> takeParams();
+    std::vector<UserEvent> takeUserEvents();
+
+    struct Impl;
+
+private:
+    explicit Client(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace posesynth::net

@@ -1,0 +1,527 @@
+#include "posesynth/core/math.hpp"
+#include "posesynth/net/session.hpp"
+
+#include <enet/enet.h>
+
+#include <algorithm>
+#include <cmath>
+#include <thread>
+
+namespace posesynth::net {
+
+namespace {
+
+constexpr uint8_t kReliable = 0;
+constexpr uint8_t kStream = 1;
+constexpr uint8_t kPing = 2;
+constexpr size_t kChannels = 3;
+constexpr size_t kJitterFrames = 16;
+constexpr int64_t kPingPeriodNs = 200'000'000;
+constexpr int64_t kRetryPeriodNs = 500'000'000;
+
+// Slerp along the shortest arc for any t (t > 1 extrapolates).
+core::Quat slerpAny(core::Quat a, core::Quat b, float t) {
+    if (glm::dot(a, b) < 0.0f) b = -b;
+    if (t >= 0.0f && t <= 1.0f) return core::slerpShortest(a, b, t);
+    return glm::normalize(glm::slerp(a, b, t));
+}
+
+}  // namespace
+
+struct Client::Impl {
+    enum class State { Down, Connecting, AwaitChallenge, AwaitWelcome, ReceivingScene, Streaming };
+    struct Frame {
+        std::optional<uint32_t> tick;
+        int64_t evalServerNs = 0;
+        int64_t oldestRigServerNs = 0;
+        std::vector<core::Pose> poses;
+    };
+
+    ClientOptions options;
+    ENetHost* host = nullptr;
+    ENetPeer* peer = nullptr;
+    State state = State::Down;
+    Nonce clientNonce{};
+    Nonce serverNonce{};
+    Welcome welcome;
+    bool welcomed = false;  // a Welcome was ever received (the scene is known)
+    std::vector<uint8_t> bundle;
+    size_t bundleReceived = 0;
+    uint64_t sceneBytes = 0;
+    bool bundleComplete = false;
+    std::string refusal;
+    JoinError error = JoinError::None;
+    bool gaveUp = false;
+    bool closing = false;  // the client is leaving on purpose
+    uint32_t reconnects = 0;
+    int64_t nextRetryNs = 0;
+    int64_t nextPingNs = 0;
+    uint32_t pingSequence = 0;
+    uint32_t rigSequence = 0;
+    double offsetNs = 0.0;  // server - client
+    double rttNs = 0.0;
+    bool offsetKnown = false;
+    std::optional<uint32_t> lastTick;
+    double jitterNs = 0.0;
+    int64_t lastReceiveNs = 0;
+    int64_t lastEvalNs = 0;
+    LinkStats stats;
+    std::unique_ptr<PoseFrameDecoder> decoder;
+    std::vector<Frame> frames;  // ring, kJitterFrames
+    size_t nextFrame = 0;
+    std::vector<core::Pose*> decodeTargets;
+    std::vector<uint8_t> packet;
+    std::vector<Params> params;
+    std::vector<UserEvent> userEvents;
+    PoseFrameInfo info;
+    RigMessage rig;
+
+    void log(const std::string& line) const {
+        if (options.log) options.log(line);
+    }
+
+    void send(uint8_t channel, uint32_t flags) {
+        if (!peer) return;
+        ENetPacket* pk = enet_packet_create(packet.data(), packet.size(), flags);
+        if (!pk) return;
+        stats.packetsSent++;
+        stats.bytesSent += packet.size();
+        if (enet_peer_send(peer, channel, pk) != 0) enet_packet_destroy(pk);
+    }
+
+    template <class Msg>
+    void sendMessage(const Msg& msg, uint8_t channel = kReliable, uint32_t flags = ENET_PACKET_FLAG_RELIABLE) {
+        packet.clear();
+        if (encode(msg, packet)) send(channel, flags);
+    }
+
+    bool startConnect() {
+        ENetAddress address{};
+        if (enet_address_set_host(&address, options.host.c_str()) != 0) {
+            refusal = "cannot resolve host '" + options.host + "'";
+            error = JoinError::Unreachable;
+            return false;
+        }
+        address.port = options.port;
+        peer = enet_host_connect(host, &address, kChannels, 0);
+        if (!peer) {
+            refusal = "cannot start a connection to " + options.host;
+            error = JoinError::Unreachable;
+            return false;
+        }
+        enet_peer_timeout(peer, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
+        state = State::Connecting;
+        return true;
+    }
+
+    void onConnected() {
+        // Never let ENet's throttle drop unreliable packets: Pose frames carry their own deltas.
+        if (peer) enet_peer_throttle_configure(peer, ENET_PEER_PACKET_THROTTLE_INTERVAL, ENET_PEER_PACKET_THROTTLE_SCALE, 0);
+        Hello hello;
+        // Rejoining after a drop or a server restart asks for the user it had.
+        hello.userName = welcomed ? welcome.userName : options.wantedUser;
+        clientNonce = randomNonce();
+        hello.clientNonce = clientNonce;
+        state = State::AwaitChallenge;
+        sendMessage(hello);
+    }
+
+    void fail(JoinError why, std::string text) {
+        error = why;
+        refusal = std::move(text);
+        if (peer) enet_peer_disconnect_now(peer, 0);
+        peer = nullptr;
+        state = State::Down;
+    }
+
+    void onReceive(std::span<const uint8_t> data) {
+        stats.packetsReceived++;
+        stats.bytesReceived += data.size();
+        auto header = peekHeader(data);
+        if (!header) {
+            stats.malformed++;
+            return;
+        }
+        if (header->type == MessageType::Refuse) {
+            Refuse r;
+            if (auto s = decode(data, r); !s) {
+                fail(JoinError::Protocol, "the server refused the connection with an unreadable message: " + s.message());
+                return;
+            }
+            std::string text = "the server refused: " + std::string(refuseReasonName(r.reason)) + ": " + r.text;
+            if (r.reason == RefuseReason::VersionMismatch)
+                text += " (server protocol version " + std::to_string(r.serverVersion) + ", this client " +
+                        std::to_string(kProtocolVersion) + ")";
+            fail(JoinError::Refused, text);
+            return;
+        }
+        if (header->version != kProtocolVersion) {
+            fail(JoinError::Protocol, "the server speaks protocol version " + std::to_string(header->version) + ", this client " +
+                                          std::to_string(kProtocolVersion) + ": use the same PoseSynth version on every machine");
+            return;
+        }
+        switch (header->type) {
+        case MessageType::Challenge: {
+            Challenge c;
+            if (state != State::AwaitChallenge || !decode(data, c)) {
+                stats.malformed++;
+                return;
+            }
+            Auth auth;
+            serverNonce = c.serverNonce;
+            auth.mac = clientProof(options.key, c.serverNonce, clientNonce);
+            state = State::AwaitWelcome;
+            sendMessage(auth);
+            return;
+        }
+        case MessageType::Welcome: {
+            Welcome w;
+            if (state != State::AwaitWelcome || !decode(data, w)) {
+                stats.malformed++;
+                return;
+            }
+            if (!sameProof(w.serverMac, serverProof(options.key, clientNonce, serverNonce))) {
+                fail(JoinError::Refused, "the server does not hold this session's key (--key-file): not joining it");
+                return;
+            }
+            welcome = w;
+            state = State::ReceivingScene;
+            if (!welcomed) {
+                bundle.assign(w.sceneBundleBytes, 0);
+                bundleReceived = 0;
+            }
+            bundleComplete = welcomed;  // a rejoin keeps the scene it has
+            if (welcomed) {
+                state = State::Streaming;
+                ++reconnects;
+                log("rejoined as user " + w.userName);
+            }
+            welcomed = true;
+            return;
+        }
+        case MessageType::SceneChunk: {
+            SceneChunk chunk;
+            if (!decode(data, chunk)) {
+                stats.malformed++;
+                return;
+            }
+            if (state != State::ReceivingScene) return;  // a rejoin's copy of the scene
+            if (chunk.total != bundle.size() || size_t(chunk.offset) + chunk.data.size() > bundle.size()) {
+                fail(JoinError::Protocol, "the server's scene does not match the size it announced");
+                return;
+            }
+            std::copy(chunk.data.begin(), chunk.data.end(), bundle.begin() + ptrdiff_t(chunk.offset));
+            stats.bytesReceived -= data.size();  // the scene is counted apart from the streams
+            sceneBytes += data.size();
+            bundleReceived += chunk.data.size();
+            if (bundleReceived >= bundle.size()) {
+                bundleComplete = true;
+                state = State::Streaming;
+            }
+            return;
+        }
+        case MessageType::PoseFrame: onPoseFrame(data); return;
+        case MessageType::Params: {
+            Params p;
+            if (!decode(data, p)) {
+                stats.malformed++;
+                return;
+            }
+            params.push_back(std::move(p));
+            return;
+        }
+        case MessageType::UserEvent: {
+            UserEvent ev;
+            if (!decode(data, ev)) {
+                stats.malformed++;
+                return;
+            }
+            userEvents.push_back(std::move(ev));
+            return;
+        }
+        case MessageType::Pong: {
+            const int64_t now = monotonicNs();
+            Pong pong;
+            if (!decode(data, pong)) {
+                stats.malformed++;
+                return;
+            }
+            const double rtt = double((now - pong.clientSendNs) - (pong.serverSendNs - pong.serverReceiveNs));
+            const double offset = 0.5 * double((pong.serverReceiveNs - pong.clientSendNs) + (pong.serverSendNs - now));
+            if (!offsetKnown) {
+                rttNs = rtt;
+                offsetNs = offset;
+                offsetKnown = true;
+            } else {
+                rttNs = 0.875 * rttNs + 0.125 * rtt;
+                // A sample with a longer round trip than usual is less certain: weigh it down.
+                const double w = rtt <= rttNs * 1.25 ? 0.2 : 0.02;
+                offsetNs = (1.0 - w) * offsetNs + w * offset;
+            }
+            return;
+        }
+        default: stats.malformed++; return;
+        }
+    }
+
+    void onPoseFrame(std::span<const uint8_t> data) {
+        if (!decoder || state != State::Streaming) return;
+        Frame& slot = frames[nextFrame];
+        decodeTargets.clear();
+        for (core::Pose& p : slot.poses) decodeTargets.push_back(&p);
+        if (auto s = decoder->decode(data, info, decodeTargets); !s) {
+            stats.malformed++;
+            return;
+        }
+        slot.tick = info.tick;
+        slot.evalServerNs = info.times.evalServerNs;
+        slot.oldestRigServerNs = info.times.oldestRigServerNs;
+        nextFrame = (nextFrame + 1) % frames.size();
+        const int64_t now = monotonicNs();
+        if (lastTick && info.tick > *lastTick + 1) stats.packetsLost += info.tick - *lastTick - 1;
+        if (lastTick && info.tick > *lastTick) {
+            const double d = std::abs(double(now - lastReceiveNs) - double(info.times.evalServerNs - lastEvalNs));
+            jitterNs = 0.9 * jitterNs + 0.1 * d;
+        }
+        if (!lastTick || info.tick > *lastTick) {
+            lastTick = info.tick;
+            lastReceiveNs = now;
+            lastEvalNs = info.times.evalServerNs;
+        }
+    }
+
+    void handle(ENetEvent& ev) {
+        switch (ev.type) {
+        case ENET_EVENT_TYPE_CONNECT: onConnected(); break;
+        case ENET_EVENT_TYPE_DISCONNECT:
+            peer = nullptr;
+            if (closing) break;
+            if (state == State::Streaming) log("lost the server; " + std::string(options.reconnect ? "reconnecting" : "leaving"));
+            else if (error == JoinError::None) error = state == State::Connecting ? JoinError::Unreachable : JoinError::Timeout;
+            state = State::Down;
+            nextRetryNs = monotonicNs() + kRetryPeriodNs;
+            if (!options.reconnect || !welcomed) gaveUp = true;
+            break;
+        case ENET_EVENT_TYPE_RECEIVE:
+            onReceive(std::span<const uint8_t>(ev.packet->data, ev.packet->dataLength));
+            enet_packet_destroy(ev.packet);
+            break;
+        case ENET_EVENT_TYPE_NONE: break;
+        }
+    }
+
+    void serviceOnce(uint32_t waitMs) {
+        ENetEvent ev;
+        int r = enet_host_service(host, &ev, waitMs);
+        while (r > 0) {
+            handle(ev);
+            r = enet_host_service(host, &ev, 0);
+        }
+    }
+
+    void housekeeping() {
+        const int64_t now = monotonicNs();
+        if (state == State::Down && welcomed && options.reconnect && !gaveUp && error != JoinError::Refused && now >= nextRetryNs) {
+            nextRetryNs = now + kRetryPeriodNs;
+            startConnect();
+        }
+        if (state == State::Streaming && now >= nextPingNs) {
+            nextPingNs = now + kPingPeriodNs;
+            Ping ping;
+            ping.clientSendNs = now;
+            ping.sequence = ++pingSequence;
+            packet.clear();
+            if (encode(ping, packet)) send(kPing, ENET_PACKET_FLAG_UNSEQUENCED);
+        }
+    }
+
+    const Frame* find(uint32_t tick) const {
+        for (const Frame& f : frames)
+            if (f.tick && *f.tick == tick) return &f;
+        return nullptr;
+    }
+};
+
+Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Client::~Client() {
+    if (!impl_ || !impl_->host) return;
+    impl_->closing = true;
+    if (impl_->peer && impl_->state == Impl::State::Streaming) {
+        impl_->sendMessage(Leave{});
+        enet_host_flush(impl_->host);
+        enet_peer_disconnect(impl_->peer, 0);
+        impl_->serviceOnce(50);
+    }
+    enet_host_destroy(impl_->host);
+}
+
+core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, JoinError* why) {
+    auto setWhy = [&](JoinError e) {
+        if (why) *why = e;
+    };
+    if (enet_initialize() != 0 || !cryptoReady()) {
+        setWhy(JoinError::Unreachable);
+        return core::Status::error("the network libraries (ENet, libsodium) could not start");
+    }
+    auto impl = std::make_unique<Impl>();
+    impl->options = std::move(options);
+    impl->host = enet_host_create(nullptr, 1, kChannels, 0, 0);
+    if (!impl->host) {
+        setWhy(JoinError::Unreachable);
+        return core::Status::error("cannot open a UDP socket");
+    }
+    impl->packet.reserve(kMaxSceneChunkBytes + 1024);
+    std::unique_ptr<Client> client(new Client(std::move(impl)));
+    Impl& m = *client->impl_;
+    const std::string where = m.options.host + ":" + std::to_string(m.options.port);
+    if (!m.startConnect()) {
+        setWhy(m.error);
+        return core::Status::error(where + ": " + m.refusal);
+    }
+    const int64_t deadline = monotonicNs() + int64_t(m.options.connectTimeoutSeconds * 1e9);
+    while (!(m.state == Impl::State::Streaming && m.bundleComplete)) {
+        if (m.state == Impl::State::Down || monotonicNs() > deadline) {
+            JoinError e = m.error;
+            std::string text = m.refusal;
+            if (e == JoinError::None || text.empty()) {
+                e = m.state == Impl::State::Connecting || m.state == Impl::State::Down ? JoinError::Unreachable : JoinError::Timeout;
+                text = e == JoinError::Unreachable ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"
+                                                   : "the server did not complete the handshake in time";
+            }
+            setWhy(e);
+            return core::Status::error(where + ": " + text);
+        }
+        m.serviceOnce(10);
+    }
+    setWhy(JoinError::None);
+    return client;
+}
+
+const Welcome& Client::welcome() const { return impl_->welcome; }
+const std::vector<uint8_t>& Client::sceneBundle() const { return impl_->bundle; }
+
+void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
+    Impl& m = *impl_;
+    m.frames.assign(kJitterFrames, {});
+    for (Impl::Frame& f : m.frames)
+        for (const core::LayoutPtr& l : layouts) f.poses.push_back(core::Pose::rest(l));
+    m.decodeTargets.reserve(layouts.size());
+    m.decoder = std::make_unique<PoseFrameDecoder>(std::move(layouts));
+}
+
+void Client::service(int64_t deadlineNs) {
+    Impl& m = *impl_;
+    do {
+        m.housekeeping();
+        const int64_t now = monotonicNs();
+        const uint32_t waitMs = deadlineNs > now ? uint32_t(std::min<int64_t>((deadlineNs - now) / 1'000'000, 50)) : 0;
+        m.serviceOnce(waitMs);
+    } while (monotonicNs() < deadlineNs);
+    enet_host_flush(m.host);
+}
+
+void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lockstepTick) {
+    Impl& m = *impl_;
+    if (m.state != Impl::State::Streaming) return;
+    m.rig.sequence = ++m.rigSequence;
+    m.rig.lockstepTick = lockstepTick;
+    m.rig.sampleHostNs = sample.hostTimeNs;
+    m.rig.displayHostNs = sample.displayTimeNs;
+    m.rig.poseAck = m.decoder ? m.decoder->newestTick() : std::nullopt;
+    m.rig.calibrate = sample.calibrate;
+    m.rig.rig = sample.rig;
+    m.packet.clear();
+    if (!encode(m.rig, m.packet)) return;
+    m.send(lockstepTick ? kReliable : kStream, lockstepTick ? ENET_PACKET_FLAG_RELIABLE : 0);
+    enet_host_flush(m.host);
+}
+
+bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs) {
+    Impl& m = *impl_;
+    // The two newest frames around the target time (server clock), by evaluation time.
+    const Impl::Frame* newest = nullptr;
+    for (const Impl::Frame& f : m.frames)
+        if (f.tick && (!newest || *f.tick > *newest->tick)) newest = &f;
+    if (!newest) return false;
+    const double tickNs = 1e9 / std::max(1.0, m.welcome.tickRateHz);
+    const double delayNs = m.options.jitterDelayMs > 0.0 ? m.options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * m.jitterNs;
+    const double target = double(displayNs) + m.offsetNs - delayNs;
+    const Impl::Frame* before = nullptr;
+    const Impl::Frame* after = nullptr;
+    for (const Impl::Frame& f : m.frames) {
+        if (!f.tick) continue;
+        if (double(f.evalServerNs) <= target && (!before || f.evalServerNs > before->evalServerNs)) before = &f;
+        if (double(f.evalServerNs) > target && (!after || f.evalServerNs < after->evalServerNs)) after = &f;
+    }
+    const Impl::Frame* a = before;
+    const Impl::Frame* b = after;
+    float t = 0.0f;
+    if (a && b) {
+        t = float((target - double(a->evalServerNs)) / double(std::max<int64_t>(1, b->evalServerNs - a->evalServerNs)));
+    } else if (a) {
+        // Late: extrapolate from the frame before it, at most maxExtrapolationMs.
+        const Impl::Frame* prev = nullptr;
+        for (const Impl::Frame& f : m.frames)
+            if (f.tick && f.evalServerNs < a->evalServerNs && (!prev || f.evalServerNs > prev->evalServerNs)) prev = &f;
+        if (prev) {
+            const double ahead = std::min(target - double(a->evalServerNs), m.options.maxExtrapolationMs * 1e6);
+            t = 1.0f + float(ahead / double(std::max<int64_t>(1, a->evalServerNs - prev->evalServerNs)));
+            b = a;
+            a = prev;
+        } else {
+            b = a;
+        }
+    } else {
+        a = b;  // everything is newer than the target: show the oldest
+    }
+    for (size_t i = 0; i < poses.size() && i < a->poses.size(); ++i) {
+        const core::Pose& pa = a->poses[i];
+        const core::Pose& pb = b->poses[i];
+        core::Pose& out = *poses[i];
+        if (a == b || t == 0.0f) {
+            out.anchorPosition = pa.anchorPosition;
+            out.anchorRotation = pa.anchorRotation;
+            out.pelvisOffset = pa.pelvisOffset;
+            std::copy(pa.joints.begin(), pa.joints.end(), out.joints.begin());
+            continue;
+        }
+        out.anchorPosition = pa.anchorPosition + (pb.anchorPosition - pa.anchorPosition) * t;
+        out.anchorRotation = slerpAny(pa.anchorRotation, pb.anchorRotation, t);
+        out.pelvisOffset = pa.pelvisOffset + (pb.pelvisOffset - pa.pelvisOffset) * t;
+        for (size_t j = 0; j < out.joints.size() && j < pa.joints.size(); ++j) out.joints[j] = slerpAny(pa.joints[j], pb.joints[j], t);
+    }
+    if (ageMs) {
+        const Impl::Frame* used = t > 0.0f ? b : a;
+        *ageMs = used->oldestRigServerNs ? (double(displayNs) + m.offsetNs - double(used->oldestRigServerNs)) * 1e-6 : -1.0;
+    }
+    return true;
+}
+
+bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
+    const Impl::Frame* f = impl_->find(tick);
+    if (!f) return false;
+    for (size_t i = 0; i < poses.size() && i < f->poses.size(); ++i) {
+        poses[i]->anchorPosition = f->poses[i].anchorPosition;
+        poses[i]->anchorRotation = f->poses[i].anchorRotation;
+        poses[i]->pelvisOffset = f->poses[i].pelvisOffset;
+        std::copy(f->poses[i].joints.begin(), f->poses[i].joints.end(), poses[i]->joints.begin());
+    }
+    return true;
+}
+
+bool Client::connected() const { return impl_->state == Impl::State::Streaming; }
+bool Client::gaveUp() const { return impl_->gaveUp || impl_->error == JoinError::Refused; }
+uint32_t Client::reconnects() const { return impl_->reconnects; }
+
+LinkStats Client::stats() const {
+    LinkStats s = impl_->stats;
+    s.roundTripMs = impl_->rttNs * 1e-6;
+    s.clockOffsetMs = impl_->offsetNs * 1e-6;
+    return s;
+}
+
+std::vector<Params> Client::takeParams() { return std::exchange(impl_->params, {}); }
+std::vector<UserEvent> Client::takeUserEvents() { return std::exchange(impl_->userEvents, {}); }
+
+}  // namespace posesynth::net

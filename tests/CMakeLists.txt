@@ -27,6 +27,13 @@ add_executable(posesynth_net_tests
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
 
+# runtime/net's sessions over loopback in one process: lockstep equivalence, faults, a lossy relay.
+add_executable(posesynth_net_session_tests net/test_session.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
+                      GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net)
+
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
   unit/config/test_experiment_file.cpp

@@ -13,6 +13,6 @@ add_library(posesynth::net ALIAS posesynth_net)
 target_include_directories(posesynth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # The transport (ENet) and the session key (libsodium), from Debian's libenet-dev and libsodium-dev.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(ENET REQUIRED IMPORTED_TARGET libenet)
+pkg_check_modules(ENET REQUIRED IMPORTED_TARGET GLOBAL libenet)
 pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
 target_link_libraries(posesynth_net PUBLIC posesynth::core PRIVATE PkgConfig::ENET PkgConfig::SODIUM posesynth_warnings)

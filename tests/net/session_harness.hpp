@@ -1,0 +1,143 @@
+#pragma once
+// In-process multi-user sessions on loopback for the tests of runtime/net's transport: a server
+// and clients in one process, serviced from one thread (the server runs on a helper thread only
+// while clients connect, since connecting blocks), a raw ENet peer for hand-made packets, and a
+// lossy UDP relay.
+#include "posesynth/net/session.hpp"
+
+#include <enet/enet.h>
+
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <random>
+#include <thread>
+
+namespace posesynth::test {
+
+inline int64_t msFromNow(int ms) { return net::monotonicNs() + int64_t(ms) * 1'000'000; }
+
+// Runs server.service() on a thread for as long as it lives (only while nothing else touches it).
+class ServerThread {
+public:
+    explicit ServerThread(net::Server& server) : server_(server), thread_([this] {
+        while (!stop_) server_.service(msFromNow(2));
+    }) {}
+    ~ServerThread() {
+        stop_ = true;
+        thread_.join();
+    }
+
+private:
+    net::Server& server_;
+    std::atomic<bool> stop_{false};
+    std::thread thread_;
+};
+
+inline core::Result<std::unique_ptr<net::Client>> connectWhileServing(net::Server& server, net::ClientOptions options,
+                                                                      net::JoinError* why = nullptr) {
+    ServerThread serving(server);
+    return net::Client::connect(std::move(options), why);
+}
+
+// Services both ends until `done` or the time is up.
+inline bool serviceUntil(net::Server& server, std::vector<net::Client*> clients, const std::function<bool()>& done, int ms) {
+    const int64_t end = msFromNow(ms);
+    while (net::monotonicNs() < end) {
+        if (done()) return true;
+        server.service(msFromNow(1));
+        for (net::Client* c : clients) c->service(0);
+    }
+    return done();
+}
+
+// A bare ENet peer: sends whatever bytes a test makes.
+class RawPeer {
+public:
+    explicit RawPeer(uint16_t port) {
+        host_ = enet_host_create(nullptr, 1, 3, 0, 0);
+        ENetAddress a{};
+        enet_address_set_host(&a, "127.0.0.1");
+        a.port = port;
+        peer_ = enet_host_connect(host_, &a, 3, 0);
+    }
+    ~RawPeer() {
+        if (host_) enet_host_destroy(host_);
+    }
+    bool connect(net::Server& server) {
+        const int64_t end = msFromNow(3000);
+        while (net::monotonicNs() < end) {
+            server.service(msFromNow(1));
+            ENetEvent ev;
+            while (enet_host_service(host_, &ev, 0) > 0) {
+                if (ev.type == ENET_EVENT_TYPE_CONNECT) connected_ = true;
+                if (ev.type == ENET_EVENT_TYPE_RECEIVE) {
+                    received.emplace_back(ev.packet->data, ev.packet->data + ev.packet->dataLength);
+                    enet_packet_destroy(ev.packet);
+                }
+                if (ev.type == ENET_EVENT_TYPE_DISCONNECT) disconnected = true;
+            }
+            if (connected_) return true;
+        }
+        return false;
+    }
+    void send(const std::vector<uint8_t>& bytes, uint8_t channel = 0) {
+        ENetPacket* p = enet_packet_create(bytes.data(), bytes.size(), ENET_PACKET_FLAG_RELIABLE);
+        enet_peer_send(peer_, channel, p);
+        enet_host_flush(host_);
+    }
+    // Services the peer and the server for `ms`, collecting what arrives.
+    void pump(net::Server& server, int ms) {
+        const int64_t end = msFromNow(ms);
+        while (net::monotonicNs() < end) {
+            server.service(msFromNow(1));
+            ENetEvent ev;
+            while (enet_host_service(host_, &ev, 0) > 0) {
+                if (ev.type == ENET_EVENT_TYPE_RECEIVE) {
+                    received.emplace_back(ev.packet->data, ev.packet->data + ev.packet->dataLength);
+                    enet_packet_destroy(ev.packet);
+                }
+                if (ev.type == ENET_EVENT_TYPE_DISCONNECT) disconnected = true;
+            }
+        }
+    }
+    // Stops answering, as a crashed or unplugged client would (no goodbye).
+    void vanish() {
+        enet_host_destroy(host_);
+        host_ = nullptr;
+    }
+    std::vector<std::vector<uint8_t>> received;
+    bool disconnected = false;
+
+private:
+    ENetHost* host_ = nullptr;
+    ENetPeer* peer_ = nullptr;
+    bool connected_ = false;
+};
+
+// UDP relay on loopback: forwards between one client and the server, dropping `loss` of the
+// datagrams each way and delaying each by a uniform 0..jitterMs (which also reorders them).
+class LossyRelay {
+public:
+    LossyRelay(uint16_t serverPort, double loss, int jitterMs, uint32_t seed);
+    ~LossyRelay();
+    uint16_t port() const { return port_; }
+    uint64_t dropped() const { return dropped_; }
+    uint64_t forwarded() const { return forwarded_; }
+
+private:
+    void loop();
+    int socket_ = -1;
+    uint16_t port_ = 0;
+    uint16_t serverPort_ = 0;
+    double loss_;
+    int jitterMs_;
+    std::mt19937 rng_;
+    std::atomic<bool> stop_{false};
+    std::atomic<uint64_t> dropped_{0};
+    std::atomic<uint64_t> forwarded_{0};
+    std::thread thread_;
+};
+
+}  // namespace posesynth::test

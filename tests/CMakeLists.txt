@@ -22,6 +22,7 @@ add_executable(posesynth_net_tests
   unit/net/test_quantise.cpp
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
+  unit/net/test_fuzz.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)

@@ -38,7 +38,7 @@ find_package(glfw3 CONFIG REQUIRED)    # glfw
 find_package(PNG REQUIRED)             # PNG::PNG
 find_package(nlohmann_json CONFIG REQUIRED)  # nlohmann_json::nlohmann_json
 
-# Module DAG (docs/architecture.md): core <- {ik, avatars} <- config, xr, render <- app.
+# Module DAG (docs/architecture.md): core <- {ik, avatars, net} <- config, xr, render <- app.
 # Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)

@@ -10,8 +10,8 @@
 //   ./build/tests/posesynth_net_bench                       (summary, then the timings)
 //   ./build/tests/posesynth_net_bench --benchmark_filter=none   (summary only)
 
-#include "posesynth/app/clip_user.hpp"
-#include "posesynth/config/experiment.hpp"
+#include "../support/experiment_motion.hpp"
+
 #include "posesynth/net/messages.hpp"
 #include "posesynth/net/pose_codec.hpp"
 
@@ -35,59 +35,11 @@ using namespace posesynth;
 constexpr double kSeconds = 20.0;  // of experiment time
 constexpr size_t kAckDelay = 2;    // ticks
 
-struct Motion {
-    std::string error;
-    double rate = 90.0;
-    std::vector<std::string> names;             // the graph's Poses
-    std::vector<std::vector<core::Pose>> ticks;  // [tick][pose]
-    std::vector<core::Rig> rigsA;                // user A's devices per tick
-};
+using Motion = test::ExperimentMotion;
 
 const Motion& motion() {
-    static const Motion m = [] {
-        Motion out;
-        const std::string file = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
-        auto loaded = config::loadExperimentFile(file);
-        if (!loaded.ok()) {
-            out.error = file + ": does not load";
-            return out;
-        }
-        config::Experiment& experiment = *loaded.experiment;
-        core::Graph& graph = experiment.graph;
-        out.rate = experiment.rateHz;
-        struct User {
-            size_t rig;
-            std::string name;
-            app::ClipUser clip;
-        };
-        std::vector<User> users;
-        for (const config::UserSpec& u : experiment.users) {
-            const auto rig = graph.findRig(u.name);
-            auto clip = app::ClipUser::forUser(u);
-            if (!rig || !clip) continue;
-            if (!*clip) {
-                out.error = clip->message();
-                return out;
-            }
-            users.push_back({*rig, u.name, std::move(clip->value())});
-        }
-        for (size_t i = 0; i < graph.poseCount(); ++i) out.names.push_back(graph.poseName(i));
-        const auto frames = static_cast<size_t>(kSeconds * out.rate);
-        for (size_t f = 0; f < frames; ++f) {
-            const core::EvalContext context{double(f) / out.rate, f};
-            for (User& u : users) {
-                core::Rig rig;
-                u.clip.sample(context.timeSeconds, rig);
-                graph.setRig(u.rig, rig);
-                if (u.name == "A") out.rigsA.push_back(rig);
-            }
-            graph.evaluate(context);
-            std::vector<core::Pose> poses;
-            for (size_t i = 0; i < graph.poseCount(); ++i) poses.push_back(graph.pose(i));
-            out.ticks.push_back(std::move(poses));
-        }
-        return out;
-    }();
+    static const Motion m = test::experimentMotion(
+        std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml", kSeconds);
     return m;
 }
 
@@ -185,15 +137,15 @@ void printSummary() {
 
     size_t rigTotal = 0, rigMax = 0, rigMin = SIZE_MAX;
     std::vector<uint8_t> packet;
-    for (size_t t = 0; t < m.rigsA.size(); ++t) {
+    for (size_t t = 0; t < m.firstUserRigs.size(); ++t) {
         packet.clear();
-        net::encode(rigMessage(m.rigsA[t], t), packet);
+        net::encode(rigMessage(m.firstUserRigs[t], t), packet);
         rigTotal += packet.size();
         rigMax = std::max(rigMax, packet.size());
         rigMin = std::min(rigMin, packet.size());
     }
     std::printf("rig message, user A's 3 points + controller inputs: mean %.1f, min %zu, max %zu bytes\n",
-                double(rigTotal) / double(std::max<size_t>(1, m.rigsA.size())), rigMin, rigMax);
+                double(rigTotal) / double(std::max<size_t>(1, m.firstUserRigs.size())), rigMin, rigMax);
 }
 
 // One humanoid Pose (the fused one) per iteration: quantise, then code against the tick 2 before.
@@ -263,12 +215,12 @@ BENCHMARK(BM_PoseDecode);
 
 void BM_RigEncodeDecode(benchmark::State& state) {
     const Motion& m = motion();
-    if (!m.error.empty() || m.rigsA.empty()) {
+    if (!m.error.empty() || m.firstUserRigs.empty()) {
         state.SkipWithError("no motion");
         return;
     }
     std::vector<net::RigMessage> msgs;
-    for (size_t t = 0; t < std::min<size_t>(m.rigsA.size(), 256); ++t) msgs.push_back(rigMessage(m.rigsA[t], t));
+    for (size_t t = 0; t < std::min<size_t>(m.firstUserRigs.size(), 256); ++t) msgs.push_back(rigMessage(m.firstUserRigs[t], t));
     std::vector<uint8_t> packet;
     packet.reserve(512);
     net::RigMessage back;

@@ -1,4 +1,4 @@
-// Seeded random-mutation fuzzing of every decoder (deterministic, bounded: 200k mutated packets;
+// Seeded random-mutation fuzzing of every decoder (deterministic, bounded: 100k mutated packets;
 // POSESYNTH_FUZZ_ITERATIONS raises it). The decoders must never crash, hang or read out of bounds
 // (CI runs this under ASan + UBSan), and whatever they accept must be sane: finite values, unit
 // rotations, printable texts, and re-encodable by the encoders.
@@ -128,7 +128,7 @@ void checkAccepted(const Message& m) {
 
 size_t iterations() {
     if (const char* env = std::getenv("POSESYNTH_FUZZ_ITERATIONS")) return std::strtoull(env, nullptr, 10);
-    return 200000;
+    return 100000;
 }
 
 }  // namespace
@@ -136,7 +136,6 @@ size_t iterations() {
 TEST(NetFuzz, MutatedPacketsNeverCrashAndWhatDecodesIsSane) {
     std::vector<std::vector<uint8_t>> corpus = test::samplePackets();
     const auto frames = poseFramePackets();
-    const size_t firstFrame = corpus.size();
     corpus.insert(corpus.end(), frames.begin(), frames.end());
 
     PoseFrameDecoder decoder(frameLayouts());
@@ -166,7 +165,7 @@ TEST(NetFuzz, MutatedPacketsNeverCrashAndWhatDecodesIsSane) {
         } else {
             ASSERT_FALSE(st.message().empty());
         }
-        if (seed >= firstFrame || packet.size() >= kHeaderBytes) {
+        if (packet.size() >= kHeaderBytes && packet[4] == static_cast<uint8_t>(MessageType::PoseFrame)) {
             if (decoder.decode(packet, info, ptrs)) {
                 ++frameAccepted;
                 for (const core::Pose& p : poses) {

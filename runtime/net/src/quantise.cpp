@@ -55,6 +55,8 @@ QuantRotation quantiseRotation(const core::Quat& input, bool* clamped) {
         if (clamped) *clamped = true;
         return kIdentityRotation;
     }
+    // Joints at rest are common (fingers without hand tracking); identity is exact on the grid.
+    if (input.x == 0.0f && input.y == 0.0f && input.z == 0.0f && input.w > 0.0f) return kIdentityRotation;
     const float inv = 1.0f / std::sqrt(len2);
     core::Quat q(input.w * inv, input.x * inv, input.y * inv, input.z * inv);
 

@@ -121,8 +121,8 @@ void printSummary() {
     }
     std::printf("PoseFrame sizes over %zu ticks (%.0f s at %.0f Hz) of the default experiment, acks %zu ticks late\n",
                 m.ticks.size(), kSeconds, m.rate, kAckDelay);
-    std::printf("%-24s %8s %10s %10s %9s %10s %9s\n", "packet", "first", "mean", "mean delta", "max delta",
-                "mean full", "max full");
+    std::printf("%-24s %8s %10s %10s %9s %10s %9s\n", "packet", "first", "mean", "mean delta", "max delta", "mean full",
+                "max full");
     auto row = [&](const std::string& name, const Sizes& s, double per) {
         std::printf("%-24s %8.1f %10.1f %10.1f %9.1f %10.1f %9.1f\n", name.c_str(), double(s.first) / per,
                     s.meanAll / per, s.meanDelta / per, double(s.maxDelta) / per, s.meanFull / per,
@@ -220,7 +220,8 @@ void BM_RigEncodeDecode(benchmark::State& state) {
         return;
     }
     std::vector<net::RigMessage> msgs;
-    for (size_t t = 0; t < std::min<size_t>(m.firstUserRigs.size(), 256); ++t) msgs.push_back(rigMessage(m.firstUserRigs[t], t));
+    for (size_t t = 0; t < std::min<size_t>(m.firstUserRigs.size(), 256); ++t)
+        msgs.push_back(rigMessage(m.firstUserRigs[t], t));
     std::vector<uint8_t> packet;
     packet.reserve(512);
     net::RigMessage back;

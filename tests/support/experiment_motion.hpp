@@ -17,7 +17,7 @@ namespace posesynth::test {
 struct ExperimentMotion {
     std::string error;  // empty when loaded
     double rate = 90.0;
-    std::vector<std::string> names;             // the graph's Poses
+    std::vector<std::string> names;              // the graph's Poses
     std::vector<std::vector<core::Pose>> ticks;  // [tick][pose]
     std::vector<core::Rig> firstUserRigs;        // the first replayed user's devices per tick
 };

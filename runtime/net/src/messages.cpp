@@ -11,32 +11,52 @@ namespace posesynth::net {
 
 std::string_view messageTypeName(MessageType type) {
     switch (type) {
-        case MessageType::Hello: return "hello";
-        case MessageType::Challenge: return "challenge";
-        case MessageType::Auth: return "auth";
-        case MessageType::Welcome: return "welcome";
-        case MessageType::Refuse: return "refuse";
-        case MessageType::SceneChunk: return "scene chunk";
-        case MessageType::Rig: return "rig";
-        case MessageType::PoseFrame: return "pose frame";
-        case MessageType::Params: return "params";
-        case MessageType::UserEvent: return "user event";
-        case MessageType::Ping: return "ping";
-        case MessageType::Pong: return "pong";
-        case MessageType::Leave: return "leave";
+        case MessageType::Hello:
+            return "hello";
+        case MessageType::Challenge:
+            return "challenge";
+        case MessageType::Auth:
+            return "auth";
+        case MessageType::Welcome:
+            return "welcome";
+        case MessageType::Refuse:
+            return "refuse";
+        case MessageType::SceneChunk:
+            return "scene chunk";
+        case MessageType::Rig:
+            return "rig";
+        case MessageType::PoseFrame:
+            return "pose frame";
+        case MessageType::Params:
+            return "params";
+        case MessageType::UserEvent:
+            return "user event";
+        case MessageType::Ping:
+            return "ping";
+        case MessageType::Pong:
+            return "pong";
+        case MessageType::Leave:
+            return "leave";
     }
     return "unknown";
 }
 
 std::string_view refuseReasonName(RefuseReason reason) {
     switch (reason) {
-        case RefuseReason::VersionMismatch: return "protocol version mismatch";
-        case RefuseReason::BadKey: return "wrong session key";
-        case RefuseReason::ServerFull: return "server full";
-        case RefuseReason::UnknownUser: return "unknown user";
-        case RefuseReason::UserTaken: return "user already taken";
-        case RefuseReason::Malformed: return "malformed message";
-        case RefuseReason::Other: return "other";
+        case RefuseReason::VersionMismatch:
+            return "protocol version mismatch";
+        case RefuseReason::BadKey:
+            return "wrong session key";
+        case RefuseReason::ServerFull:
+            return "server full";
+        case RefuseReason::UnknownUser:
+            return "unknown user";
+        case RefuseReason::UserTaken:
+            return "user already taken";
+        case RefuseReason::Malformed:
+            return "malformed message";
+        case RefuseReason::Other:
+            return "other";
     }
     return "unknown";
 }
@@ -97,7 +117,8 @@ core::Result<Header> peekHeader(std::span<const uint8_t> packet) {
         return core::Status::error("packet of " + std::to_string(packet.size()) + " bytes is shorter than the " +
                                    std::to_string(kHeaderBytes) + "-byte header");
     if (packet[0] != kMagic[0] || packet[1] != kMagic[1])
-        return core::Status::error("not a PoseSynth packet (magic bytes " + hex2(packet[0]) + " " + hex2(packet[1]) + ")");
+        return core::Status::error("not a PoseSynth packet (magic bytes " + hex2(packet[0]) + " " + hex2(packet[1]) +
+                                   ")");
     const uint8_t type = packet[4];
     if (type == 0 || type > kLastType) return core::Status::error("unknown message type " + hex2(type));
     return Header{static_cast<uint16_t>(packet[2] | (packet[3] << 8)), static_cast<MessageType>(type)};
@@ -117,7 +138,9 @@ void writeText(BitWriter& w, std::string_view text, size_t maxBytes) {
     for (char c : text) w.bits(static_cast<unsigned char>(c), 8);
 }
 
-void writeDouble(BitWriter& w, double value) { w.bits(std::bit_cast<uint64_t>(value), 64); }
+void writeDouble(BitWriter& w, double value) {
+    w.bits(std::bit_cast<uint64_t>(value), 64);
+}
 
 namespace {
 constexpr unsigned kVarBits[4] = {12, 20, 28, 64};
@@ -171,7 +194,8 @@ void In::fail(const std::string& what) {
 }
 
 void In::truncated(const char* field) {
-    fail("truncated at byte " + std::to_string(r_.bytePosition()) + " of " + std::to_string(size_) + " (" + field + ")");
+    fail("truncated at byte " + std::to_string(r_.bytePosition()) + " of " + std::to_string(size_) + " (" + field +
+         ")");
 }
 
 uint64_t In::u(unsigned bits, const char* field) {
@@ -188,7 +212,9 @@ int64_t In::s(unsigned bits, const char* field) {
     return v;
 }
 
-double In::f64(const char* field) { return std::bit_cast<double>(u(64, field)); }
+double In::f64(const char* field) {
+    return std::bit_cast<double>(u(64, field));
+}
 
 int64_t In::varSigned(const char* field) {
     const auto cls = static_cast<unsigned>(u(2, field));
@@ -235,8 +261,9 @@ QuantRotation In::rotation(const char* field) {
     for (int16_t& c : q.c) {
         c = static_cast<int16_t>(s(kRotationComponentBits, field));
         // -1024 fits the field but is outside the grid; the encoder never sends it.
-        if (ok() && c < -kRotationMax) fail(std::string(field) + ": rotation component " + std::to_string(c) + " < -" +
-                                           std::to_string(kRotationMax));
+        if (ok() && c < -kRotationMax)
+            fail(std::string(field) + ": rotation component " + std::to_string(c) + " < -" +
+                 std::to_string(kRotationMax));
     }
     return q;
 }
@@ -328,7 +355,9 @@ core::Status decode(std::span<const uint8_t> packet, Auth& msg) {
 }
 
 namespace {
-bool tickRateOk(double hz) { return std::isfinite(hz) && hz > 0.0 && hz <= kMaxTickRateHz; }
+bool tickRateOk(double hz) {
+    return std::isfinite(hz) && hz > 0.0 && hz <= kMaxTickRateHz;
+}
 }  // namespace
 
 Encoded encode(const Welcome& msg, std::vector<uint8_t>& out) {
@@ -336,7 +365,8 @@ Encoded encode(const Welcome& msg, std::vector<uint8_t>& out) {
     Encoded result;
     if (badText(o, result, "welcome", "user name", msg.userName, kMaxNameBytes, false)) return result;
     if (msg.userIndex >= kMaxUsers)
-        return o.failed("welcome message: user index " + std::to_string(msg.userIndex) + " >= " + std::to_string(kMaxUsers));
+        return o.failed("welcome message: user index " + std::to_string(msg.userIndex) +
+                        " >= " + std::to_string(kMaxUsers));
     if (!tickRateOk(msg.tickRateHz))
         return o.failed("welcome message: tick rate " + std::to_string(msg.tickRateHz) + " Hz is not in (0, 1000]");
     if (msg.sceneBundleBytes > kMaxSceneBundleBytes)
@@ -359,12 +389,14 @@ core::Status decode(std::span<const uint8_t> packet, Welcome& msg) {
         in.fail("user index " + std::to_string(msg.userIndex) + " >= " + std::to_string(kMaxUsers));
     in.text(msg.userName, kMaxNameBytes, false, "user name");
     msg.tickRateHz = in.f64("tick rate");
-    if (in.ok() && !tickRateOk(msg.tickRateHz)) in.fail("tick rate " + std::to_string(msg.tickRateHz) + " Hz is not in (0, 1000]");
+    if (in.ok() && !tickRateOk(msg.tickRateHz))
+        in.fail("tick rate " + std::to_string(msg.tickRateHz) + " Hz is not in (0, 1000]");
     msg.lockstep = in.flag("lockstep");
     in.fixedBytes(msg.serverMac, "server mac");
     msg.sceneBundleBytes = static_cast<uint32_t>(in.u(32, "scene bundle size"));
     if (in.ok() && msg.sceneBundleBytes > kMaxSceneBundleBytes)
-        in.fail("scene bundle of " + std::to_string(msg.sceneBundleBytes) + " bytes > " + std::to_string(kMaxSceneBundleBytes));
+        in.fail("scene bundle of " + std::to_string(msg.sceneBundleBytes) + " bytes > " +
+                std::to_string(kMaxSceneBundleBytes));
     return in.finish();
 }
 
@@ -384,7 +416,8 @@ core::Status decode(std::span<const uint8_t> packet, Refuse& msg) {
     In in(packet, MessageType::Refuse, /*anyVersion=*/true);
     msg.serverVersion = in.version();
     const auto reason = in.u(8, "reason");
-    if (in.ok() && reason > static_cast<uint8_t>(RefuseReason::Other)) in.fail("unknown reason " + std::to_string(reason));
+    if (in.ok() && reason > static_cast<uint8_t>(RefuseReason::Other))
+        in.fail("unknown reason " + std::to_string(reason));
     msg.reason = static_cast<RefuseReason>(reason);
     in.text(msg.text, kMaxTextBytes, true, "text");
     return in.finish();
@@ -461,7 +494,9 @@ bool controllerZero(const core::ControllerInput& c) {
            !c.secondaryButton;
 }
 
-void countClamp(bool flag, uint32_t& clamped) { clamped += flag ? 1 : 0; }
+void countClamp(bool flag, uint32_t& clamped) {
+    clamped += flag ? 1 : 0;
+}
 
 }  // namespace
 
@@ -475,8 +510,8 @@ Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
     if (msg.lockstepTick) w.bits(*msg.lockstepTick, 32);
     w.signedBits(msg.sampleHostNs, 64);
     // Wrapping difference: exact for any pair of times, short when they are close.
-    wire::writeVarSigned(w, static_cast<int64_t>(static_cast<uint64_t>(msg.displayHostNs) -
-                                                 static_cast<uint64_t>(msg.sampleHostNs)));
+    wire::writeVarSigned(
+        w, static_cast<int64_t>(static_cast<uint64_t>(msg.displayHostNs) - static_cast<uint64_t>(msg.sampleHostNs)));
     w.boolean(msg.poseAck.has_value());
     if (msg.poseAck) w.bits(*msg.poseAck, 32);
     w.boolean(msg.calibrate);
@@ -711,8 +746,8 @@ Encoded encode(const UserEvent& msg, std::vector<uint8_t>& out) {
     Encoded result;
     if (badText(o, result, "user event", "user name", msg.userName, kMaxNameBytes, false)) return result;
     if (msg.userIndex >= kMaxUsers)
-        return o.failed("user event message: user index " + std::to_string(msg.userIndex) + " >= " +
-                        std::to_string(kMaxUsers));
+        return o.failed("user event message: user index " + std::to_string(msg.userIndex) +
+                        " >= " + std::to_string(kMaxUsers));
     if (msg.kind > UserEventKind::Rejoined || msg.onLeave < OnLeave::Freeze || msg.onLeave > OnLeave::Rest)
         return o.failed("user event message: unknown event kind or on_leave mode");
     wire::writeHeader(o.w, kProtocolVersion, MessageType::UserEvent);
@@ -726,7 +761,8 @@ Encoded encode(const UserEvent& msg, std::vector<uint8_t>& out) {
 core::Status decode(std::span<const uint8_t> packet, UserEvent& msg) {
     In in(packet, MessageType::UserEvent);
     const auto kind = in.u(2, "event kind");
-    if (in.ok() && kind > static_cast<unsigned>(UserEventKind::Rejoined)) in.fail("unknown event kind " + std::to_string(kind));
+    if (in.ok() && kind > static_cast<unsigned>(UserEventKind::Rejoined))
+        in.fail("unknown event kind " + std::to_string(kind));
     msg.kind = static_cast<UserEventKind>(kind);
     msg.userIndex = static_cast<uint8_t>(in.u(8, "user index"));
     if (in.ok() && msg.userIndex >= kMaxUsers)
@@ -795,19 +831,32 @@ core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg) {
     auto header = peekHeader(packet);
     if (!header) return header.status();
     switch (header->type) {
-        case MessageType::Hello: return decodeAs<Hello>(packet, msg);
-        case MessageType::Challenge: return decodeAs<Challenge>(packet, msg);
-        case MessageType::Auth: return decodeAs<Auth>(packet, msg);
-        case MessageType::Welcome: return decodeAs<Welcome>(packet, msg);
-        case MessageType::Refuse: return decodeAs<Refuse>(packet, msg);
-        case MessageType::SceneChunk: return decodeAs<SceneChunk>(packet, msg);
-        case MessageType::Rig: return decodeAs<RigMessage>(packet, msg);
-        case MessageType::Params: return decodeAs<Params>(packet, msg);
-        case MessageType::UserEvent: return decodeAs<UserEvent>(packet, msg);
-        case MessageType::Ping: return decodeAs<Ping>(packet, msg);
-        case MessageType::Pong: return decodeAs<Pong>(packet, msg);
-        case MessageType::Leave: return decodeAs<Leave>(packet, msg);
-        case MessageType::PoseFrame: break;
+        case MessageType::Hello:
+            return decodeAs<Hello>(packet, msg);
+        case MessageType::Challenge:
+            return decodeAs<Challenge>(packet, msg);
+        case MessageType::Auth:
+            return decodeAs<Auth>(packet, msg);
+        case MessageType::Welcome:
+            return decodeAs<Welcome>(packet, msg);
+        case MessageType::Refuse:
+            return decodeAs<Refuse>(packet, msg);
+        case MessageType::SceneChunk:
+            return decodeAs<SceneChunk>(packet, msg);
+        case MessageType::Rig:
+            return decodeAs<RigMessage>(packet, msg);
+        case MessageType::Params:
+            return decodeAs<Params>(packet, msg);
+        case MessageType::UserEvent:
+            return decodeAs<UserEvent>(packet, msg);
+        case MessageType::Ping:
+            return decodeAs<Ping>(packet, msg);
+        case MessageType::Pong:
+            return decodeAs<Pong>(packet, msg);
+        case MessageType::Leave:
+            return decodeAs<Leave>(packet, msg);
+        case MessageType::PoseFrame:
+            break;
     }
     return core::Status::error("pose frame message: decode it with the receiver's PoseFrameDecoder");
 }

@@ -133,7 +133,8 @@ void writePose(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v,
     if (v.pelvisOffset != base.pelvisOffset) writePositionDelta(w, v.pelvisOffset, base.pelvisOffset, kPelvisDeltaBits);
     for (const core::JointGroup& g : layout.groups()) {
         bool groupChanged = false;
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) groupChanged = groupChanged || v.joints[j] != base.joints[j];
+        for (uint32_t j = g.first; j < g.first + g.count; ++j)
+            groupChanged = groupChanged || v.joints[j] != base.joints[j];
         w.boolean(groupChanged);
         if (!groupChanged) continue;
         for (uint32_t j = g.first; j < g.first + g.count; ++j) {
@@ -170,7 +171,9 @@ std::vector<QuantPose> makeFrame(const std::vector<core::LayoutPtr>& layouts) {
 }
 
 // Is a newer than b (ticks wrap at 2^32)?
-bool newer(uint32_t a, uint32_t b) { return static_cast<int32_t>(a - b) > 0; }
+bool newer(uint32_t a, uint32_t b) {
+    return static_cast<int32_t>(a - b) > 0;
+}
 
 }  // namespace
 
@@ -195,7 +198,9 @@ uint32_t PoseFrameEncoder::setFrame(uint32_t tick, std::span<const core::Pose* c
     return clamped;
 }
 
-std::optional<uint32_t> PoseFrameEncoder::tick() const { return current_; }
+std::optional<uint32_t> PoseFrameEncoder::tick() const {
+    return current_;
+}
 
 bool PoseFrameEncoder::holds(uint32_t ackedTick) const {
     if (!current_ || ackedTick == *current_) return false;

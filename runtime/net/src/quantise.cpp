@@ -12,10 +12,14 @@ constexpr float kRotationStep = 0.70710678118654752f / float(kRotationMax);
 
 float component(const core::Quat& q, int i) {
     switch (i) {
-        case 0: return q.w;
-        case 1: return q.x;
-        case 2: return q.y;
-        default: return q.z;
+        case 0:
+            return q.w;
+        case 1:
+            return q.x;
+        case 2:
+            return q.y;
+        default:
+            return q.z;
     }
 }
 

@@ -18,8 +18,8 @@ using namespace posesynth;
 namespace {
 
 const test::ExperimentMotion& defaultMotion() {
-    static const test::ExperimentMotion m =
-        test::experimentMotion(std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml", 20.0);
+    static const test::ExperimentMotion m = test::experimentMotion(
+        std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml", 20.0);
     return m;
 }
 

@@ -51,7 +51,7 @@ inline net::RigMessage fullRig() {
         m.rig.hands[side].valid = true;
         for (size_t j = 0; j < core::kHandJointCount; ++j)
             m.rig.hands[side].joints[j] = {{0.3f + 0.01f * float(j), 1.1f - 0.005f * float(j), 0.02f * float(side)},
-                                          rotationDegrees(float(j) * 3.0f, float(side) * 20.0f, -float(j))};
+                                           rotationDegrees(float(j) * 3.0f, float(side) * 20.0f, -float(j))};
     }
     return m;
 }

@@ -54,7 +54,7 @@ TEST(BitStream, LayoutIsLeastSignificantBitFirst) {
     std::vector<uint8_t> buf;
     BitWriter w(buf);
     w.bits(0x1, 1);
-    w.bits(0x5, 3);    // bits 1..3
+    w.bits(0x5, 3);     // bits 1..3
     w.bits(0xabc, 12);  // bits 4..15
     ASSERT_EQ(buf.size(), 2u);
     EXPECT_EQ(buf[0], 0xcb);  // 1 | 5 << 1 | 0xc << 4

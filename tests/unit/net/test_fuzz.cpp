@@ -27,7 +27,9 @@ bool unit(const core::Quat& q) {
     return core::isFinite(q) && std::fabs(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z - 1.0f) < 1e-4f;
 }
 
-std::vector<core::LayoutPtr> frameLayouts() { return {core::humanoidLayout(), core::rightArmLayout()}; }
+std::vector<core::LayoutPtr> frameLayouts() {
+    return {core::humanoidLayout(), core::rightArmLayout()};
+}
 
 // A short motion's PoseFrame packets: the first full, the rest deltas against the tick before.
 std::vector<std::vector<uint8_t>> poseFramePackets() {
@@ -40,13 +42,14 @@ std::vector<std::vector<uint8_t>> poseFramePackets() {
             p.anchorRotation = glm::angleAxis(0.1f * float(t), glm::vec3(0, 1, 0));
             p.pelvisOffset = {0.0f, -0.01f * float(t), 0.0f};
             for (size_t j = 0; j < p.joints.size(); j += 2)
-                p.joints[j] = glm::angleAxis(0.05f * float(t * (j % 7)), glm::normalize(glm::vec3(1, float(j % 3), 0.5f)));
+                p.joints[j] =
+                    glm::angleAxis(0.05f * float(t * (j % 7)), glm::normalize(glm::vec3(1, float(j % 3), 0.5f)));
         }
         const std::vector<const core::Pose*> ptrs{&poses[0], &poses[1]};
         enc.setFrame(t, ptrs);
         packets.emplace_back();
-        enc.encode({int64_t(t) * 1000, int64_t(t) * 900},
-                   t > 1 ? std::optional<uint32_t>(t - 1) : std::nullopt, packets.back());
+        enc.encode({int64_t(t) * 1000, int64_t(t) * 900}, t > 1 ? std::optional<uint32_t>(t - 1) : std::nullopt,
+                   packets.back());
     }
     return packets;
 }
@@ -110,10 +113,12 @@ void checkRig(const core::Rig& rig) {
 // Whatever decoded must be sane and sendable again.
 void checkAccepted(const Message& m) {
     std::vector<uint8_t> again;
-    std::visit([&](const auto& msg) {
-        const Encoded e = encode(msg, again);
-        ASSERT_TRUE(e) << e.status.message();
-    }, m);
+    std::visit(
+        [&](const auto& msg) {
+            const Encoded e = encode(msg, again);
+            ASSERT_TRUE(e) << e.status.message();
+        },
+        m);
     Message back;
     ASSERT_TRUE(decodeMessage(again, back));
     if (const auto* rig = std::get_if<RigMessage>(&m)) checkRig(rig->rig);

@@ -251,7 +251,8 @@ TEST(Messages, HeaderErrorsNameWhatIsWrong) {
 
     Pong pong;
     EXPECT_EQ(decode(packet, pong).message(), "expected a pong message, got a ping message (type 0x0b)");
-    EXPECT_NE(peekHeader(std::span(packet).first(3)).message().find("shorter than the 5-byte header"), std::string::npos);
+    EXPECT_NE(peekHeader(std::span(packet).first(3)).message().find("shorter than the 5-byte header"),
+              std::string::npos);
 }
 
 TEST(Messages, HelloAndRefuseDecodeAtAnyVersion) {
@@ -281,7 +282,8 @@ TEST(Messages, EveryTruncationOfEveryMessageFailsCleanly) {
     }
     const auto hello = packetOf(Hello{kProtocolVersion, "A", patternBytes(1)});
     Hello h;
-    EXPECT_EQ(decode(std::span(hello).first(12), h).message(), "hello message: truncated at byte 11 of 12 (client nonce)");
+    EXPECT_EQ(decode(std::span(hello).first(12), h).message(),
+              "hello message: truncated at byte 11 of 12 (client nonce)");
 }
 
 TEST(Messages, TrailingBytesAndPaddingBitsAreRejected) {
@@ -399,13 +401,13 @@ TEST(Messages, RigRangeErrors) {
     // A rig with one controller whose thumbstick code is 255 (the wire's 8 bits allow it).
     auto rig = [&](unsigned stick, bool pointWithoutFlags, int rotationComponent) {
         return rawPacket(kProtocolVersion, static_cast<uint8_t>(MessageType::Rig), [&](BitWriter& w) {
-            w.bits(1, 32);      // sequence
-            w.boolean(false);   // no lockstep tick
-            w.bits(0, 64);      // sample time
-            w.bits(0, 2);       // display delta class 0
+            w.bits(1, 32);     // sequence
+            w.boolean(false);  // no lockstep tick
+            w.bits(0, 64);     // sample time
+            w.bits(0, 2);      // display delta class 0
             w.bits(0, 12);
-            w.boolean(false);   // no ack
-            w.boolean(false);   // calibrate
+            w.boolean(false);                                // no ack
+            w.boolean(false);                                // calibrate
             for (int i = 0; i < 15; ++i) w.boolean(i == 0);  // the head only
             if (pointWithoutFlags) {
                 w.boolean(false);
@@ -441,10 +443,10 @@ TEST(Messages, TextsMustBePrintableUtf8WithinTheirLimit) {
     EXPECT_EQ(checkText("a\tb", 64).message(), "control character 0x09 at byte 1");
     EXPECT_EQ(checkText("a\x7f", 64).message(), "control character 0x7f at byte 1");
     EXPECT_EQ(checkText("\xc2\x85", 64).message(), "control character 0x85 at byte 0");  // C1
-    EXPECT_EQ(checkText("\xc0\xaf", 64).message(), "invalid UTF-8 at byte 0");            // overlong
-    EXPECT_EQ(checkText("\xe0\x80\xaf", 64).message(), "invalid UTF-8 at byte 0");        // overlong
-    EXPECT_EQ(checkText("\xed\xa0\x80", 64).message(), "invalid UTF-8 at byte 0");        // surrogate
-    EXPECT_EQ(checkText("\xf4\x90\x80\x80", 64).message(), "invalid UTF-8 at byte 0");    // > U+10FFFF
+    EXPECT_EQ(checkText("\xc0\xaf", 64).message(), "invalid UTF-8 at byte 0");           // overlong
+    EXPECT_EQ(checkText("\xe0\x80\xaf", 64).message(), "invalid UTF-8 at byte 0");       // overlong
+    EXPECT_EQ(checkText("\xed\xa0\x80", 64).message(), "invalid UTF-8 at byte 0");       // surrogate
+    EXPECT_EQ(checkText("\xf4\x90\x80\x80", 64).message(), "invalid UTF-8 at byte 0");   // > U+10FFFF
     EXPECT_EQ(checkText("ab\xe2\x82", 64).message(), "truncated UTF-8 sequence at byte 2");
     EXPECT_EQ(checkText("a\x80", 64).message(), "invalid UTF-8 at byte 1");
 
@@ -458,7 +460,8 @@ TEST(Messages, TextsMustBePrintableUtf8WithinTheirLimit) {
     EXPECT_FALSE(encode(Welcome{64, "A", 90.0, false, {}, 0}, out));
     EXPECT_FALSE(encode(Refuse{RefuseReason::Other, std::string(257, 'x'), kProtocolVersion}, out));
     Params tooMany;
-    tooMany.changes.resize(kMaxParamChanges + 1, core::ParameterChange{core::ParameterChange::Kind::Enable, "c", "", 1.0});
+    tooMany.changes.resize(kMaxParamChanges + 1,
+                           core::ParameterChange{core::ParameterChange::Kind::Enable, "c", "", 1.0});
     EXPECT_FALSE(encode(tooMany, out));
     EXPECT_FALSE(encode(SceneChunk{0, 10, std::vector<uint8_t>(11)}, out));
     EXPECT_EQ(out.size(), 3u);

@@ -22,7 +22,9 @@ using namespace posesynth::net;
 
 namespace {
 
-std::vector<core::LayoutPtr> layouts() { return {core::humanoidLayout(), core::leftArmLayout()}; }
+std::vector<core::LayoutPtr> layouts() {
+    return {core::humanoidLayout(), core::leftArmLayout()};
+}
 
 // Body joints swing, fingers stay at rest, the avatar walks slowly: like tracked motion.
 void moveTo(double t, std::vector<core::Pose>& poses) {
@@ -37,7 +39,8 @@ void moveTo(double t, std::vector<core::Pose>& poses) {
             const bool finger = layout.groups()[layout.groupOf(j)].label.find("Finger") != std::string::npos;
             if (finger) continue;
             const float a = 0.6f * std::sin(1.3f * s + 0.7f * float(j));
-            pose.joints[j] = glm::normalize(glm::angleAxis(a, glm::normalize(glm::vec3(1.0f, 0.3f * float(j % 3), 0.5f))));
+            pose.joints[j] =
+                glm::normalize(glm::angleAxis(a, glm::normalize(glm::vec3(1.0f, 0.3f * float(j % 3), 0.5f))));
         }
     }
 }
@@ -138,7 +141,8 @@ TEST(PoseCodec, DeltaFramesUnderLossReorderingAndLateAcksReconstructExactly) {
         const std::optional<uint32_t> ack = acksInFlight.front();
         acksInFlight.pop_front();
         Sent sent{tick, {}, expected(enc)};
-        ASSERT_TRUE(enc.encode({int64_t(tick) * 11'111'111, int64_t(tick) * 11'111'111 - 30'000'000}, ack, sent.packet));
+        ASSERT_TRUE(
+            enc.encode({int64_t(tick) * 11'111'111, int64_t(tick) * 11'111'111 - 30'000'000}, ack, sent.packet));
 
         std::vector<Sent> arriving;
         const unsigned roll = rng() % 10;
@@ -339,7 +343,8 @@ TEST(PoseCodec, MalformedFramesFailCleanly) {
         for (size_t g = 0; g < core::humanoidLayout()->groupCount(); ++g) w.boolean(false);
         return out;
     };
-    EXPECT_TRUE(one.decode(bad(1000), info, pointers(single))) << one.decode(bad(1000), info, pointers(single)).message();
+    EXPECT_TRUE(one.decode(bad(1000), info, pointers(single)))
+        << one.decode(bad(1000), info, pointers(single)).message();
     EXPECT_EQ(one.decode(bad(1500), info, pointers(single)).message(),
               "pose frame message: anchor rotation: rotation component 1500 outside [-1023, 1023]");
 }

@@ -36,7 +36,9 @@ core::Quat randomUnit(std::mt19937_64& rng) {
     return glm::normalize(q);
 }
 
-double roundTripError(const core::Quat& q) { return angleDegrees(q, dequantiseRotation(quantiseRotation(q))); }
+double roundTripError(const core::Quat& q) {
+    return angleDegrees(q, dequantiseRotation(quantiseRotation(q)));
+}
 
 }  // namespace
 

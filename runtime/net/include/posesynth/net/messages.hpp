@@ -35,8 +35,8 @@ inline constexpr std::array<uint8_t, 2> kMagic{'P', 'S'};
 inline constexpr size_t kHeaderBytes = 5;
 
 // Limits every decoder enforces (and every encoder refuses to exceed).
-inline constexpr size_t kMaxNameBytes = 64;    // user, converter and parameter names
-inline constexpr size_t kMaxTextBytes = 256;   // free texts (a refusal's reason)
+inline constexpr size_t kMaxNameBytes = 64;   // user, converter and parameter names
+inline constexpr size_t kMaxTextBytes = 256;  // free texts (a refusal's reason)
 inline constexpr size_t kMaxSceneChunkBytes = 64 * 1024;
 inline constexpr uint32_t kMaxSceneBundleBytes = 1u << 30;  // 1 GiB: what a client may be asked to buffer
 inline constexpr size_t kMaxParamChanges = 256;             // per Params message
@@ -96,11 +96,11 @@ struct Auth {
 };
 
 struct Welcome {
-    uint8_t userIndex = 0;  // < kMaxUsers
-    std::string userName;   // not empty
+    uint8_t userIndex = 0;     // < kMaxUsers
+    std::string userName;      // not empty
     double tickRateHz = 90.0;  // finite, in (0, kMaxTickRateHz]
     bool lockstep = false;
-    Mac serverMac{};            // the server's proof of the key, over the client nonce
+    Mac serverMac{};                // the server's proof of the key, over the client nonce
     uint32_t sceneBundleBytes = 0;  // <= kMaxSceneBundleBytes
 };
 
@@ -114,8 +114,8 @@ struct Refuse {
 };
 
 struct SceneChunk {
-    uint32_t offset = 0;  // of data in the bundle
-    uint32_t total = 0;   // the bundle's size, <= kMaxSceneBundleBytes
+    uint32_t offset = 0;        // of data in the bundle
+    uint32_t total = 0;         // the bundle's size, <= kMaxSceneBundleBytes
     std::vector<uint8_t> data;  // <= kMaxSceneChunkBytes, offset + size <= total, empty only if total is 0
 };
 
@@ -130,10 +130,10 @@ struct SceneChunk {
 struct RigMessage {
     uint32_t sequence = 0;
     std::optional<uint32_t> lockstepTick;  // the server tick this rig is for, in lockstep mode
-    int64_t sampleHostNs = 0;   // client host clock when the rig was sampled
-    int64_t displayHostNs = 0;  // the device's (predicted) display time of the rig, host clock
-    std::optional<uint32_t> poseAck;  // the newest PoseFrame tick the client decoded
-    bool calibrate = false;           // the calibrate gesture
+    int64_t sampleHostNs = 0;              // client host clock when the rig was sampled
+    int64_t displayHostNs = 0;             // the device's (predicted) display time of the rig, host clock
+    std::optional<uint32_t> poseAck;       // the newest PoseFrame tick the client decoded
+    bool calibrate = false;                // the calibrate gesture
     core::Rig rig;
 };
 
@@ -142,7 +142,7 @@ struct RigMessage {
 // Parameter its name (not empty) and value (finite, as a double), for an Enable one bit (value
 // != 0); an Enable therefore decodes with value 0 or 1 and an empty name.
 struct Params {
-    uint64_t frame = 0;  // the frame at which the changes apply
+    uint64_t frame = 0;                          // the frame at which the changes apply
     std::vector<core::ParameterChange> changes;  // <= kMaxParamChanges
 };
 
@@ -199,8 +199,8 @@ core::Status decode(std::span<const uint8_t> packet, Pong& msg);
 core::Status decode(std::span<const uint8_t> packet, Leave& msg);
 
 // Every message but PoseFrame (which needs the receiver's PoseFrameDecoder, pose_codec.hpp).
-using Message = std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping,
-                             Pong, Leave>;
+using Message =
+    std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping, Pong, Leave>;
 // Decodes whichever message the header names; a PoseFrame packet is an error here.
 core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg);
 

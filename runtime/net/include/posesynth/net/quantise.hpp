@@ -26,7 +26,7 @@ namespace posesynth::net {
 
 inline constexpr unsigned kRotationComponentBits = 11;
 inline constexpr int32_t kRotationMax = (1 << (kRotationComponentBits - 1)) - 1;  // 1023 = 1/sqrt 2
-inline constexpr unsigned kRotationBits = 2 + 3 * kRotationComponentBits;          // 35
+inline constexpr unsigned kRotationBits = 2 + 3 * kRotationComponentBits;         // 35
 
 inline constexpr float kPositionStep = 1.0f / 512.0f;  // metres, exact in binary
 inline constexpr unsigned kWorldPositionBits = 15;     // +-32 m: anchors, rig points, palms
@@ -35,11 +35,13 @@ inline constexpr unsigned kNearPositionBits = 11;      // +-2 m: rig points rela
 inline constexpr unsigned kHandJointBits = 9;          // +-0.5 m: hand joints relative to the palm
 
 // Largest integer of a signed field of `bits` bits; the field's range is [-max-1, max].
-constexpr int32_t positionMax(unsigned bits) { return (1 << (bits - 1)) - 1; }
+constexpr int32_t positionMax(unsigned bits) {
+    return (1 << (bits - 1)) - 1;
+}
 
 struct QuantRotation {
-    uint8_t largest = 0;           // 0 w, 1 x, 2 y, 3 z: the dropped component
-    int16_t c[3] = {0, 0, 0};      // the other three in w, x, y, z order, in [-kRotationMax, kRotationMax]
+    uint8_t largest = 0;       // 0 w, 1 x, 2 y, 3 z: the dropped component
+    int16_t c[3] = {0, 0, 0};  // the other three in w, x, y, z order, in [-kRotationMax, kRotationMax]
     friend bool operator==(const QuantRotation&, const QuantRotation&) = default;
 };
 

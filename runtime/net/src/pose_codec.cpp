@@ -190,6 +190,7 @@ PoseFrameEncoder::PoseFrameEncoder(std::vector<core::LayoutPtr> layouts, size_t 
 
 uint32_t PoseFrameEncoder::setFrame(uint32_t tick, std::span<const core::Pose* const> poses) {
     assert(poses.size() == layouts_.size());
+    assert(!current_ || newer(tick, *current_));
     Slot& slot = ring_[tick % ring_.size()];
     uint32_t clamped = 0;
     for (size_t i = 0; i < layouts_.size(); ++i) clamped += quantisePose(*poses[i], slot.poses[i]);
@@ -200,6 +201,11 @@ uint32_t PoseFrameEncoder::setFrame(uint32_t tick, std::span<const core::Pose* c
 
 std::optional<uint32_t> PoseFrameEncoder::tick() const {
     return current_;
+}
+
+void PoseFrameEncoder::reset() {
+    for (Slot& s : ring_) s.tick.reset();
+    current_.reset();
 }
 
 bool PoseFrameEncoder::holds(uint32_t ackedTick) const {
@@ -246,6 +252,11 @@ PoseFrameDecoder::PoseFrameDecoder(std::vector<core::LayoutPtr> layouts, size_t 
     for (Slot& s : ring_) s.poses = makeFrame(layouts_);
     scratch_ = makeFrame(layouts_);
     rest_ = makeFrame(layouts_);
+}
+
+void PoseFrameDecoder::reset() {
+    for (Slot& s : ring_) s.tick.reset();
+    newest_.reset();
 }
 
 core::Status PoseFrameDecoder::decode(std::span<const uint8_t> packet, PoseFrameInfo& info,

@@ -348,3 +348,38 @@ TEST(PoseCodec, MalformedFramesFailCleanly) {
     EXPECT_EQ(one.decode(bad(1500), info, pointers(single)).message(),
               "pose frame message: anchor rotation: rotation component 1500 outside [-1023, 1023]");
 }
+
+TEST(PoseCodec, ResetStartsASessionAfresh) {
+    // A server restart: ticks start again at 0. Without reset the client's old ticks would hide the
+    // new ones (they stay newest, and their ring slots would not take the new frames).
+    PoseFrameEncoder enc(layouts());
+    PoseFrameDecoder dec(layouts());
+    std::vector<core::Pose> src = restPoses();
+    std::vector<core::Pose> got = restPoses();
+    std::vector<uint8_t> packet;
+    PoseFrameInfo info;
+    for (uint32_t t = 5000; t < 5010; ++t) {
+        moveTo(t / 90.0, src);
+        enc.setFrame(t, pointers(src));
+        packet.clear();
+        enc.encode({0, 0}, dec.newestTick(), packet);
+        ASSERT_TRUE(dec.decode(packet, info, pointers(got)));
+    }
+    PoseFrameEncoder fresh(layouts());  // the restarted server
+    dec.reset();
+    EXPECT_FALSE(dec.newestTick());
+    for (uint32_t t = 0; t < 5; ++t) {
+        moveTo(t / 90.0, src);
+        fresh.setFrame(t, pointers(src));
+        packet.clear();
+        fresh.encode({0, 0}, dec.newestTick(), packet);
+        ASSERT_TRUE(dec.decode(packet, info, pointers(got)));
+        EXPECT_EQ(dec.newestTick(), t);
+        EXPECT_EQ(info.baselineTick.has_value(), t > 0);  // deltas again from the second tick
+        const auto want = expected(fresh);
+        for (size_t i = 0; i < got.size(); ++i) EXPECT_TRUE(bitIdentical(got[i], want[i]));
+    }
+    enc.reset();
+    EXPECT_FALSE(enc.tick());
+    EXPECT_FALSE(enc.holds(5009));
+}

@@ -61,8 +61,12 @@ public:
     explicit PoseFrameEncoder(std::vector<core::LayoutPtr> layouts, size_t history = kDefaultPoseHistory);
 
     // Quantises tick `tick`'s Poses (poses[i] has layouts[i]'s joint count) once and keeps them
-    // in the ring. Ticks should increase; returns how many values were clamped to their range.
+    // in the ring; returns how many values were clamped to their range. Ticks must increase (each
+    // tick is set once: a receiver may already hold it as a baseline); when they start again
+    // (a new session), reset() first.
     uint32_t setFrame(uint32_t tick, std::span<const core::Pose* const> poses);
+    // Forgets every frame: the next encodes are full frames.
+    void reset();
 
     // Appends the current tick's PoseFrame packet for a receiver that has acknowledged
     // `ackedTick`: a delta against it when the ring still holds it, else a full frame.
@@ -100,6 +104,9 @@ public:
 
     // The newest tick decoded: what the client acknowledges.
     std::optional<uint32_t> newestTick() const { return newest_; }
+    // Forgets every frame. Call it when connecting to a server again: its ticks start anew, and
+    // old ticks held here would otherwise pass for baselines or hide the new ones.
+    void reset();
     std::span<const core::LayoutPtr> layouts() const { return layouts_; }
 
 private:

@@ -22,6 +22,7 @@ add_executable(posesynth_net_tests
   unit/net/test_quantise.cpp
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
+  unit/net/test_fuzz.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
@@ -43,8 +44,9 @@ add_executable(posesynth_config_tests
   unit/config/test_scene_sections.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
+  unit/app/test_net_wire_sizes.cpp
 )
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::net nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 

@@ -22,7 +22,9 @@ using namespace posesynth::net;
 
 namespace {
 
-std::vector<core::LayoutPtr> layouts() { return {core::humanoidLayout(), core::leftArmLayout()}; }
+std::vector<core::LayoutPtr> layouts() {
+    return {core::humanoidLayout(), core::leftArmLayout()};
+}
 
 // Body joints swing, fingers stay at rest, the avatar walks slowly: like tracked motion.
 void moveTo(double t, std::vector<core::Pose>& poses) {
@@ -37,7 +39,8 @@ void moveTo(double t, std::vector<core::Pose>& poses) {
             const bool finger = layout.groups()[layout.groupOf(j)].label.find("Finger") != std::string::npos;
             if (finger) continue;
             const float a = 0.6f * std::sin(1.3f * s + 0.7f * float(j));
-            pose.joints[j] = glm::normalize(glm::angleAxis(a, glm::normalize(glm::vec3(1.0f, 0.3f * float(j % 3), 0.5f))));
+            pose.joints[j] =
+                glm::normalize(glm::angleAxis(a, glm::normalize(glm::vec3(1.0f, 0.3f * float(j % 3), 0.5f))));
         }
     }
 }
@@ -138,7 +141,8 @@ TEST(PoseCodec, DeltaFramesUnderLossReorderingAndLateAcksReconstructExactly) {
         const std::optional<uint32_t> ack = acksInFlight.front();
         acksInFlight.pop_front();
         Sent sent{tick, {}, expected(enc)};
-        ASSERT_TRUE(enc.encode({int64_t(tick) * 11'111'111, int64_t(tick) * 11'111'111 - 30'000'000}, ack, sent.packet));
+        ASSERT_TRUE(
+            enc.encode({int64_t(tick) * 11'111'111, int64_t(tick) * 11'111'111 - 30'000'000}, ack, sent.packet));
 
         std::vector<Sent> arriving;
         const unsigned roll = rng() % 10;
@@ -339,7 +343,43 @@ TEST(PoseCodec, MalformedFramesFailCleanly) {
         for (size_t g = 0; g < core::humanoidLayout()->groupCount(); ++g) w.boolean(false);
         return out;
     };
-    EXPECT_TRUE(one.decode(bad(1000), info, pointers(single))) << one.decode(bad(1000), info, pointers(single)).message();
+    EXPECT_TRUE(one.decode(bad(1000), info, pointers(single)))
+        << one.decode(bad(1000), info, pointers(single)).message();
     EXPECT_EQ(one.decode(bad(1500), info, pointers(single)).message(),
               "pose frame message: anchor rotation: rotation component 1500 outside [-1023, 1023]");
+}
+
+TEST(PoseCodec, ResetStartsASessionAfresh) {
+    // A server restart: ticks start again at 0. Without reset the client's old ticks would hide the
+    // new ones (they stay newest, and their ring slots would not take the new frames).
+    PoseFrameEncoder enc(layouts());
+    PoseFrameDecoder dec(layouts());
+    std::vector<core::Pose> src = restPoses();
+    std::vector<core::Pose> got = restPoses();
+    std::vector<uint8_t> packet;
+    PoseFrameInfo info;
+    for (uint32_t t = 5000; t < 5010; ++t) {
+        moveTo(t / 90.0, src);
+        enc.setFrame(t, pointers(src));
+        packet.clear();
+        enc.encode({0, 0}, dec.newestTick(), packet);
+        ASSERT_TRUE(dec.decode(packet, info, pointers(got)));
+    }
+    PoseFrameEncoder fresh(layouts());  // the restarted server
+    dec.reset();
+    EXPECT_FALSE(dec.newestTick());
+    for (uint32_t t = 0; t < 5; ++t) {
+        moveTo(t / 90.0, src);
+        fresh.setFrame(t, pointers(src));
+        packet.clear();
+        fresh.encode({0, 0}, dec.newestTick(), packet);
+        ASSERT_TRUE(dec.decode(packet, info, pointers(got)));
+        EXPECT_EQ(dec.newestTick(), t);
+        EXPECT_EQ(info.baselineTick.has_value(), t > 0);  // deltas again from the second tick
+        const auto want = expected(fresh);
+        for (size_t i = 0; i < got.size(); ++i) EXPECT_TRUE(bitIdentical(got[i], want[i]));
+    }
+    enc.reset();
+    EXPECT_FALSE(enc.tick());
+    EXPECT_FALSE(enc.holds(5009));
 }

@@ -79,7 +79,7 @@ private:
 
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
-                                                    "converters", "avatars", "users", "scene", "xr", "plugins"};
+                                                    "converters", "avatars", "users", "scene", "xr", "session", "plugins"};
         checkFields(root_, known, "top level", "the top level");
     }
 
@@ -425,7 +425,7 @@ private:
         warnAboutGraph(graph);
         result.experiment.emplace(Experiment{*file_, version_, name_, description_, rateHz_, layouts_, std::move(graph),
                                              std::move(scene_.avatars), std::move(scene_.users), scene_.scene,
-                                             scene_.xr, plugins_});
+                                             scene_.xr, scene_.session, plugins_});
     }
 
     static std::string hintFor(const std::string& message) {

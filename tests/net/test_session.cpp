@@ -82,7 +82,28 @@ core::Rig throughTheWire(const core::RigSample& s, uint32_t tick) {
     return back.rig;
 }
 
-TEST(NetSession, LockstepClientsSeeTheSinglProcessPosesWithinTheQuantisation) {
+// Completes the handshake by hand as `user`, then vanishes without a goodbye.
+void joinByHand(RawPeer& peer, net::Server& s, const net::SessionKey& key, const std::string& user) {
+    ASSERT_TRUE(peer.connect(s));
+    net::Hello hello;
+    hello.userName = user;
+    hello.clientNonce = net::randomNonce();
+    std::vector<uint8_t> bytes;
+    ASSERT_TRUE(net::encode(hello, bytes));
+    peer.send(bytes);
+    peer.pump(s, 100);
+    ASSERT_FALSE(peer.received.empty());
+    net::Challenge c;
+    ASSERT_TRUE(net::decode(peer.received.back(), c));
+    net::Auth auth;
+    auth.mac = net::clientProof(key, c.serverNonce, hello.clientNonce);
+    bytes.clear();
+    ASSERT_TRUE(net::encode(auth, bytes));
+    peer.send(bytes);
+    peer.pump(s, 100);
+}
+
+TEST(NetSession, LockstepClientsSeeTheSingleProcessPosesWithinTheQuantisation) {
     config::Experiment server = loadLive();
     config::Experiment reference = loadLive();
     const net::SessionKey key = net::generateKey();
@@ -150,8 +171,10 @@ TEST(NetSession, LockstepClientsSeeTheSinglProcessPosesWithinTheQuantisation) {
     }
     EXPECT_LE(worstAngle, kMaxAngle) << "degrees: " << worstAngle * 180.0f / 3.14159265f;
     EXPECT_LE(worstPosition, kMaxPosition);
-    // The motion is real: the fused Pose moved over the run.
-    EXPECT_GT(core::angleBetween(reference.graph.pose(fused).joints[0], core::kIdentityQuat), 0.01f);
+    // The motion is real: the fused body is not at rest.
+    float bent = 0.0f;
+    for (const core::Quat& q : reference.graph.pose(fused).joints) bent = std::max(bent, core::angleBetween(q, core::kIdentityQuat));
+    EXPECT_GT(bent, 0.1f);
 }
 
 TEST(NetSession, WrongKeyUnknownAndTakenUsersAreRefusedAndOthersCarryOn) {
@@ -261,6 +284,21 @@ TEST(NetSession, MalformedAndOversizedPacketsNeitherCrashNorDisturbOthers) {
     ASSERT_TRUE(net::encode(params, paramPacket));
     evil.send(paramPacket);
     evil.pump(*s, 200);
+    EXPECT_TRUE(evil.disconnected || !evil.received.empty()) << "a peer that skips the handshake is refused";
+
+    // The same from a client that holds the key and is user B: dropped packets, B stays B.
+    RawPeer insider(s->port());
+    joinByHand(insider, *s, key, "B");
+    ASSERT_TRUE(s->connected(1));
+    for (int i = 0; i < 300; ++i) {
+        std::vector<uint8_t> p = rig;
+        for (int k = 0; k < 3; ++k) p[rng() % p.size()] = uint8_t(rng());
+        if (i % 5 == 0) p.resize(rng() % p.size());
+        insider.send(p, 1);
+    }
+    insider.send(std::vector<uint8_t>(200 * 1024, 0x5a));
+    insider.send(paramPacket);
+    insider.pump(*s, 200);
 
     // The real client still streams: its rigs arrive, Pose frames reach it.
     std::vector<const core::Pose*> poses;
@@ -284,28 +322,9 @@ TEST(NetSession, MalformedAndOversizedPacketsNeitherCrashNorDisturbOthers) {
     EXPECT_NEAR(latest.rig[core::BindPoint::Head].pose.position.x, 0.3f, 1e-3f);
     EXPECT_GT(s->stats().malformed, 0u);
     EXPECT_TRUE(s->connected(0));
-    EXPECT_FALSE(s->connected(1));  // the attacker never became a user
-}
-
-// Completes the handshake by hand as `user`, then vanishes without a goodbye.
-void joinByHand(RawPeer& peer, net::Server& s, const net::SessionKey& key, const std::string& user) {
-    ASSERT_TRUE(peer.connect(s));
-    net::Hello hello;
-    hello.userName = user;
-    hello.clientNonce = net::randomNonce();
-    std::vector<uint8_t> bytes;
-    ASSERT_TRUE(net::encode(hello, bytes));
-    peer.send(bytes);
-    peer.pump(s, 100);
-    ASSERT_FALSE(peer.received.empty());
-    net::Challenge c;
-    ASSERT_TRUE(net::decode(peer.received.back(), c));
-    net::Auth auth;
-    auth.mac = net::clientProof(key, c.serverNonce, hello.clientNonce);
-    bytes.clear();
-    ASSERT_TRUE(net::encode(auth, bytes));
-    peer.send(bytes);
-    peer.pump(s, 100);
+    EXPECT_TRUE(s->connected(1));
+    EXPECT_EQ(std::string(e.graph.converter(2).name()), "mix");
+    EXPECT_NEAR(*e.graph.converter(2).parameter("weight/userA/Spine"), 0.7, 1e-6) << "a client cannot change a parameter";
 }
 
 TEST(NetSession, AVanishedClientFreesItsUserWithinTwoSecondsAndCanComeBack) {

@@ -62,6 +62,9 @@ struct Client::Impl {
     double rttNs = 0.0;
     bool offsetKnown = false;
     std::optional<uint32_t> lastTick;
+    std::optional<uint32_t> firstTick;
+    uint64_t framesReceived = 0;
+    uint64_t lostBefore = 0;  // Pose frames lost in earlier connections
     double jitterNs = 0.0;
     int64_t lastReceiveNs = 0;
     int64_t lastEvalNs = 0;
@@ -192,6 +195,17 @@ struct Client::Impl {
             }
             bundleComplete = welcomed;  // a rejoin keeps the scene it has
             if (welcomed) {
+                // A restarted server counts its ticks from 0 again: forget the old frames.
+                if (decoder) decoder->reset();
+                for (Frame& f : frames) f.tick.reset();
+                if (firstTick && lastTick) {
+                    const uint64_t span = uint64_t(*lastTick - *firstTick) + 1;
+                    lostBefore += span > framesReceived ? span - framesReceived : 0;
+                }
+                firstTick.reset();
+                lastTick.reset();
+                framesReceived = 0;
+                offsetKnown = false;
                 state = State::Streaming;
                 ++reconnects;
                 log("rejoined as user " + w.userName);
@@ -278,7 +292,10 @@ struct Client::Impl {
         slot.oldestRigServerNs = info.times.oldestRigServerNs;
         nextFrame = (nextFrame + 1) % frames.size();
         const int64_t now = monotonicNs();
-        if (lastTick && info.tick > *lastTick + 1) stats.packetsLost += info.tick - *lastTick - 1;
+        // Lost = ticks between the first and the newest that never arrived (late ones count as
+        // arrived: frames may come out of order).
+        if (!firstTick) firstTick = info.tick;
+        ++framesReceived;
         if (lastTick && info.tick > *lastTick) {
             const double d = std::abs(double(now - lastReceiveNs) - double(info.times.evalServerNs - lastEvalNs));
             jitterNs = 0.9 * jitterNs + 0.1 * d;
@@ -433,7 +450,7 @@ void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lock
     m.rig.rig = sample.rig;
     m.packet.clear();
     if (!encode(m.rig, m.packet)) return;
-    m.send(lockstepTick ? kReliable : kStream, lockstepTick ? ENET_PACKET_FLAG_RELIABLE : 0);
+    m.send(lockstepTick ? kReliable : kStream, lockstepTick ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED);
     enet_host_flush(m.host);
 }
 
@@ -516,6 +533,11 @@ uint32_t Client::reconnects() const { return impl_->reconnects; }
 
 LinkStats Client::stats() const {
     LinkStats s = impl_->stats;
+    s.packetsLost = impl_->lostBefore;
+    if (impl_->firstTick && impl_->lastTick) {
+        const uint64_t span = uint64_t(*impl_->lastTick - *impl_->firstTick) + 1;
+        s.packetsLost += span > impl_->framesReceived ? span - impl_->framesReceived : 0;
+    }
     s.roundTripMs = impl_->rttNs * 1e-6;
     s.clockOffsetMs = impl_->offsetNs * 1e-6;
     return s;

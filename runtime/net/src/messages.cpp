@@ -472,6 +472,10 @@ namespace {
 
 constexpr size_t kSentPoints = core::kBindPointCount - 1;  // every point but Invalid
 constexpr size_t kHead = static_cast<size_t>(core::BindPoint::Head);
+// The points of a plain 3-point rig: sent as one bit instead of a mask.
+constexpr bool isUsualPoint(size_t i) {
+    return i == kHead || i == static_cast<size_t>(core::BindPoint::LeftHand) || i == static_cast<size_t>(core::BindPoint::RightHand);
+}
 
 uint32_t unitCode(float v, uint32_t& clamped) {  // [0, 1] -> 0..255
     if (!std::isfinite(v) || v < 0.0f || v > 1.0f) {
@@ -521,7 +525,12 @@ Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
         const core::TrackedPose& p = rig.points[i];
         return p.positionValid || p.orientationValid || p.tracked;
     };
-    for (size_t i = 1; i <= kSentPoints; ++i) w.boolean(present(i));
+    // One bit for the usual set (HMD and both grips, nothing else), else one bit per point.
+    bool usualSet = true;
+    for (size_t i = 1; i <= kSentPoints; ++i) usualSet = usualSet && present(i) == isUsualPoint(i);
+    w.boolean(usualSet);
+    if (!usualSet)
+        for (size_t i = 1; i <= kSentPoints; ++i) w.boolean(present(i));
 
     std::optional<core::Vec3> head;  // the head's position as the receiver will have it
     for (size_t i = 1; i <= kSentPoints; ++i) {
@@ -608,7 +617,10 @@ core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
     core::Rig& rig = msg.rig;
     rig = core::Rig{};
     bool present[core::kBindPointCount] = {};
-    for (size_t i = 1; i <= kSentPoints; ++i) present[i] = in.flag("presence mask");
+    if (in.flag("usual point set"))
+        for (size_t i = 1; i <= kSentPoints; ++i) present[i] = isUsualPoint(i);
+    else
+        for (size_t i = 1; i <= kSentPoints; ++i) present[i] = in.flag("presence mask");
 
     std::optional<core::Vec3> head;
     for (size_t i = 1; i <= kSentPoints && in.ok(); ++i) {

@@ -96,6 +96,10 @@ struct Server::Impl {
     }
 
     void refuse(Peer& p, RefuseReason reason, const std::string& text) {
+        if (reason == RefuseReason::Malformed) {
+            p.stats.malformed++;
+            totals.malformed++;
+        }
         Refuse r;
         r.reason = reason;
         r.text = text.substr(0, kMaxTextBytes);
@@ -469,7 +473,8 @@ void Server::broadcastPoses(uint32_t tick, std::span<const core::Pose* const> po
     PoseFrameTimes times;
     times.evalServerNs = monotonicNs();
     times.oldestRigServerNs = oldestRigNs;
-    const uint32_t flags = m.options.lockstep ? ENET_PACKET_FLAG_RELIABLE : 0;
+    // Unsequenced: a frame that arrives after a newer one is still a useful baseline and sample.
+    const uint32_t flags = m.options.lockstep ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED;
     for (auto& p : m.peers) {
         if (p->state != Impl::State::Streaming) continue;
         m.packet.clear();

@@ -6,6 +6,7 @@
 
 #include "posesynth/net/bitstream.hpp"
 #include "posesynth/net/messages.hpp"
+#include "posesynth/net/quantise.hpp"
 
 #include <gtest/gtest.h>
 
@@ -408,13 +409,14 @@ TEST(Messages, RigRangeErrors) {
             w.bits(0, 12);
             w.boolean(false);                                // no ack
             w.boolean(false);                                // calibrate
+            w.boolean(false);                                // not the usual 3-point set: a mask
             for (int i = 0; i < 15; ++i) w.boolean(i == 0);  // the head only
             if (pointWithoutFlags) {
                 w.boolean(false);
                 w.bits(0, 3);
             } else {
                 w.boolean(true);
-                w.bits(0, 45);
+                w.bits(0, 3 * posesynth::net::kWorldPositionBits);
                 w.bits(0, 2);
                 w.signedBits(rotationComponent, 11);
                 w.bits(0, 22);

@@ -124,16 +124,19 @@ TEST(Quantise, PositionErrorAtMostOneMillimetreInRange) {
     std::mt19937_64 rng(9);
     std::uniform_real_distribution<float> world(-31.9f, 31.9f);
     float worst = 0.0f;
+    float worstDistance = 0.0f;
     for (int i = 0; i < 200000; ++i) {
         const core::Vec3 p(world(rng), world(rng), world(rng));
         bool clamped = false;
         const core::Vec3 back = dequantisePosition(quantisePosition(p, kWorldPositionBits, &clamped));
         ASSERT_FALSE(clamped);
         for (int k = 0; k < 3; ++k) worst = std::max(worst, std::fabs(back[k] - p[k]));
+        worstDistance = std::max(worstDistance, glm::length(back - p));
     }
-    std::printf("position error: worst %.3f mm\n", worst * 1000.0f);
-    EXPECT_LE(worst, 0.001f);
-    EXPECT_GT(worst, 0.0009f);  // the step really is about 2 mm
+    std::printf("position error: worst %.3f mm per axis, %.3f mm as a distance\n", worst * 1000.0f, worstDistance * 1000.0f);
+    EXPECT_LE(worstDistance, 0.001f);  // the documented bound is on the distance, not per axis
+    EXPECT_LE(worst, 0.0005f);
+    EXPECT_GT(worst, 0.00045f);  // the step really is about 1 mm
 }
 
 TEST(Quantise, PositionsOutsideTheRangeAreClampedAndFlagged) {
@@ -142,7 +145,7 @@ TEST(Quantise, PositionsOutsideTheRangeAreClampedAndFlagged) {
     EXPECT_TRUE(clamped);
     EXPECT_EQ(q.c[0], positionMax(kWorldPositionBits));
     EXPECT_EQ(q.c[1], -positionMax(kWorldPositionBits) - 1);
-    EXPECT_EQ(q.c[2], 512);
+    EXPECT_EQ(q.c[2], 1024);
     const core::Vec3 back = dequantisePosition(q);
     EXPECT_NEAR(back.x, 32.0f, 0.002f);
     EXPECT_EQ(back.y, -32.0f);

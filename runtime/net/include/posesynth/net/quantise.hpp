@@ -9,7 +9,8 @@
 // input, which bounds the rotation error to under 0.1 degree (tests/unit/net: worst case found
 // over a random sweep and the worst-case region near |w| = |x| = |y| = |z| = 1/2).
 //
-// Positions: multiples of 1/512 m (about 1.95 mm; error <= 0.98 mm), signed integers of a width
+// Positions: multiples of 1/1024 m (about 0.98 mm; error <= 0.49 mm per axis, so <= 0.85 mm
+// in 3D), signed integers of a width
 // that sets the range (kWorldPositionBits: +-32 m; kPelvisOffsetBits: +-8 m; kNearPositionBits:
 // +-2 m for rig points relative to the head; kHandJointBits: +-0.5 m for hand joints relative
 // to the palm). A value outside its range (or not finite) is clamped to it on the encode side
@@ -28,11 +29,11 @@ inline constexpr unsigned kRotationComponentBits = 11;
 inline constexpr int32_t kRotationMax = (1 << (kRotationComponentBits - 1)) - 1;  // 1023 = 1/sqrt 2
 inline constexpr unsigned kRotationBits = 2 + 3 * kRotationComponentBits;         // 35
 
-inline constexpr float kPositionStep = 1.0f / 512.0f;  // metres, exact in binary
-inline constexpr unsigned kWorldPositionBits = 15;     // +-32 m: anchors, rig points, palms
-inline constexpr unsigned kPelvisOffsetBits = 13;      // +-8 m: the pelvis offset (anchor frame)
-inline constexpr unsigned kNearPositionBits = 11;      // +-2 m: rig points relative to the head
-inline constexpr unsigned kHandJointBits = 9;          // +-0.5 m: hand joints relative to the palm
+inline constexpr float kPositionStep = 1.0f / 1024.0f;  // metres, exact in binary
+inline constexpr unsigned kWorldPositionBits = 16;     // +-32 m: anchors, rig points, palms
+inline constexpr unsigned kPelvisOffsetBits = 14;      // +-8 m: the pelvis offset (anchor frame)
+inline constexpr unsigned kNearPositionBits = 12;      // +-2 m: rig points relative to the head
+inline constexpr unsigned kHandJointBits = 10;         // +-0.5 m: hand joints relative to the palm
 
 // Largest integer of a signed field of `bits` bits; the field's range is [-max-1, max].
 constexpr int32_t positionMax(unsigned bits) {

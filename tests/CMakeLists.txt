@@ -102,3 +102,10 @@ add_subdirectory(render)
 add_subdirectory(avatars)
 # `posesynth run` end to end on the simulated runtime and lavapipe (tests/e2e).
 add_subdirectory(e2e)
+
+# posesynth serve and join as processes: lockstep reproducibility and the command-line faults.
+add_test(NAME net_serve_join_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join.sh $<TARGET_FILE:posesynth> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/net_serve_join 7431)
+set_tests_properties(net_serve_join_end_to_end PROPERTIES LABELS gpu TIMEOUT 400
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

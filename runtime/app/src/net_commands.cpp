@@ -194,9 +194,11 @@ public:
         if (lockstep_) {
             // The server evaluates tick f once every client's rig for it is there: wait for it.
             const int64_t giveUp = net::monotonicNs() + 10'000'000'000;
-            while (!(have = client_.posesForTick(uint32_t(request.frame), ptrs_)) && net::monotonicNs() < giveUp && !client_.gaveUp())
+            while (!(have = client_.posesForTick(uint32_t(request.frame), ptrs_)) && net::monotonicNs() < giveUp &&
+                   client_.connected())
                 client_.service(net::monotonicNs() + 2'000'000);
-            if (!have) lockstepStalled_ = true;
+            // A lockstep session ends with the server (its tick count is the session's length).
+            if (!have) (client_.connected() ? lockstepStalled_ : lockstepEnded_) = true;
         } else {
             const int64_t display = request.displayTimeNs ? request.displayTimeNs : net::monotonicNs();
             double age = -1.0;
@@ -211,6 +213,10 @@ public:
     bool wantsExit(std::string& reason) override {
         if (lockstepStalled_) {
             reason = "error: lockstep stalled (no Pose frame from the server in 10 s)";
+            return true;
+        }
+        if (lockstepEnded_) {
+            reason = "the server ended the lockstep session";
             return true;
         }
         if (!client_.gaveUp()) return false;
@@ -254,6 +260,7 @@ private:
     bool wasConnected_ = true;
     bool everConnected_ = true;
     bool lockstepStalled_ = false;
+    bool lockstepEnded_ = false;
     int64_t startNs_ = net::monotonicNs();
 };
 
@@ -443,7 +450,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     std::error_code ec;
     std::filesystem::remove_all(cache, ec);
     std::string reason;
-    if (status == kExitOk && pump.wantsExit(reason)) return kExitNetwork;
+    if (status == kExitOk && pump.wantsExit(reason) && reason.rfind("error:", 0) == 0) return kExitNetwork;
     return status;
 }
 

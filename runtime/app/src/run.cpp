@@ -571,6 +571,7 @@ private:
                                                         : "seconds";
                 exitAsked = true;
                 exitAskedAt = Clock::now();
+                if (parts_.pump) parts_.pump->stopping();
                 if (!xr_ || !xr_->requestExit()) break;  // no running session to stop
             }
             if (exitAsked && Clock::now() - exitAskedAt > giveUpAfterExit) {

@@ -1,6 +1,8 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/net/session.hpp"
 
+#include "keepalive.hpp"
+
 #include <enet/enet.h>
 
 #include <algorithm>
@@ -78,6 +80,8 @@ struct Client::Impl {
     std::vector<UserEvent> userEvents;
     PoseFrameInfo info;
     RigMessage rig;
+    std::mutex mutex;  // every ENet call on host once connected (the keepalive thread services it too)
+    std::unique_ptr<Keepalive> keepalive;
 
     void log(const std::string& line) const {
         if (options.log) options.log(line);
@@ -363,6 +367,7 @@ Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 
 Client::~Client() {
     if (!impl_ || !impl_->host) return;
+    impl_->keepalive.reset();
     impl_->closing = true;
     if (impl_->peer && impl_->state == Impl::State::Streaming) {
         impl_->sendMessage(Leave{});
@@ -412,6 +417,7 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
         m.serviceOnce(10);
     }
     setWhy(JoinError::None);
+    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex);
     return client;
 }
 
@@ -429,17 +435,22 @@ void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
 
 void Client::service(int64_t deadlineNs) {
     Impl& m = *impl_;
+    std::lock_guard lock(m.mutex);
+    ENetEvent ev;
+    while (m.keepalive->take(ev)) m.handle(ev);
     do {
         m.housekeeping();
         const int64_t now = monotonicNs();
         const uint32_t waitMs = deadlineNs > now ? uint32_t(std::min<int64_t>((deadlineNs - now) / 1'000'000, 50)) : 0;
         m.serviceOnce(waitMs);
     } while (monotonicNs() < deadlineNs);
+    m.keepalive->serviced();
     enet_host_flush(m.host);
 }
 
 void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lockstepTick) {
     Impl& m = *impl_;
+    std::lock_guard lock(m.mutex);
     if (m.state != Impl::State::Streaming) return;
     m.rig.sequence = ++m.rigSequence;
     m.rig.lockstepTick = lockstepTick;

@@ -1,5 +1,7 @@
 #include "posesynth/net/session.hpp"
 
+#include "keepalive.hpp"
+
 #include <enet/enet.h>
 
 #include <algorithm>
@@ -64,6 +66,8 @@ struct Server::Impl {
     PoseFrameEncoder encoder;
     std::vector<uint8_t> packet;  // scratch
     RigMessage rigScratch;
+    mutable std::mutex mutex;  // every ENet call on host (the keepalive thread services it too)
+    std::unique_ptr<Keepalive> keepalive;
     LinkStats totals;
 
     Impl(ServerOptions o) : options(std::move(o)), encoder(options.poseLayouts) {}
@@ -388,6 +392,7 @@ Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) { impl_->sel
 
 Server::~Server() {
     if (!impl_ || !impl_->host) return;
+    impl_->keepalive.reset();
     for (auto& p : impl_->peers) enet_peer_disconnect_now(p->peer, 0);
     enet_host_flush(impl_->host);
     enet_host_destroy(impl_->host);
@@ -415,11 +420,14 @@ core::Result<std::unique_ptr<Server>> Server::start(ServerOptions options) {
                                    " (in use by another program, or not allowed); choose another with --port");
     impl->host->maximumPacketSize = kMaxPacketBytes;
     impl->packet.reserve(kMaxPacketBytes);
+    impl->keepalive = std::make_unique<Keepalive>(impl->host, impl->mutex);
     return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 
 void Server::service(int64_t deadlineNs) {
+    std::lock_guard lock(impl_->mutex);
     ENetEvent ev;
+    while (impl_->keepalive->take(ev)) impl_->handle(ev);
     while (true) {
         const int64_t now = monotonicNs();
         const uint32_t waitMs = deadlineNs > now ? uint32_t(std::min<int64_t>((deadlineNs - now) / 1'000'000, 1000)) : 0;
@@ -429,11 +437,8 @@ void Server::service(int64_t deadlineNs) {
             continue;
         }
         if (monotonicNs() >= deadlineNs || r < 0) break;
-        if (waitMs == 0) {
-            // Less than a millisecond left: spin briefly rather than overshoot the tick.
-            if (deadlineNs - monotonicNs() <= 0) break;
-        }
     }
+    impl_->keepalive->serviced();
     enet_host_flush(impl_->host);
 }
 
@@ -469,6 +474,7 @@ bool Server::allRigsFor(uint32_t tick) const {
 
 void Server::broadcastPoses(uint32_t tick, std::span<const core::Pose* const> poses, int64_t oldestRigNs) {
     Impl& m = *impl_;
+    std::lock_guard lock(m.mutex);
     m.encoder.setFrame(tick, poses);
     PoseFrameTimes times;
     times.evalServerNs = monotonicNs();
@@ -485,11 +491,13 @@ void Server::broadcastPoses(uint32_t tick, std::span<const core::Pose* const> po
 }
 
 void Server::broadcastParams(const Params& params) {
+    std::lock_guard lock(impl_->mutex);
     for (auto& p : impl_->peers)
         if (p->state == Impl::State::Streaming) impl_->sendMessage(*p, params);
 }
 
 LinkStats Server::stats() const {
+    std::lock_guard lock(impl_->mutex);
     LinkStats s = impl_->totals;
     double rtt = 0;
     size_t n = 0;
@@ -504,6 +512,7 @@ LinkStats Server::stats() const {
 }
 
 LinkStats Server::userStats(size_t user) const {
+    std::lock_guard lock(impl_->mutex);
     if (user >= impl_->users.size() || !impl_->users[user].peer) return {};
     const Impl::Peer& p = *impl_->users[user].peer;
     LinkStats s = p.stats;

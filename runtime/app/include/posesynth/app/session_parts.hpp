@@ -76,6 +76,8 @@ public:
     virtual bool readyFor(uint64_t /*frame*/) { return true; }
     // The client replaces the graph's evaluation with the Poses it received. True = handled.
     virtual bool fillPoses(core::Graph& /*graph*/, const core::SampleRequest& /*request*/) { return false; }
+    // The loop is ending (the runtime is winding the session down): stop waiting for frames.
+    virtual void stopping() {}
     // Avatars of this Pose are hidden (a remote user away with on_leave = "hide").
     virtual bool poseHidden(size_t /*pose*/) const { return false; }
     // Ask the loop to stop (e.g. the server went away for good); with the reason.

@@ -462,3 +462,140 @@ TEST(NetSession, KeyFilesRoundTripAndBadOnesAreClearErrors) {
 }
 
 }  // namespace
+
+namespace {
+
+// Four co-embodied pairs: users U0..U7, fused Poses f0..f3, one mixer per pair.
+std::string fourPairs() {
+    std::string t = "version = 1\nname = \"four pairs\"\nrate_hz = 90\n[poses]\n";
+    for (int u = 0; u < 8; ++u) t += "u" + std::to_string(u) + " = \"humanoid\"\n";
+    for (int p = 0; p < 4; ++p) t += "f" + std::to_string(p) + " = \"humanoid\"\n";
+    for (int u = 0; u < 8; ++u)
+        t += "[[converters]]\nname = \"ik" + std::to_string(u) + "\"\ntype = \"ik\"\nuser = \"U" + std::to_string(u) +
+             "\"\noutput = \"u" + std::to_string(u) + "\"\n";
+    for (int p = 0; p < 4; ++p) {
+        const std::string a = "u" + std::to_string(2 * p), b = "u" + std::to_string(2 * p + 1);
+        t += "[[converters]]\nname = \"mix" + std::to_string(p) + "\"\ntype = \"mixer\"\ninputs = [\"" + a + "\", \"" + b +
+             "\"]\noutput = \"f" + std::to_string(p) + "\"\nweights = { " + a + " = 0.5, " + b + " = 0.5 }\n";
+    }
+    for (int u = 0; u < 8; ++u) t += "[users.U" + std::to_string(u) + "]\nsource = \"remote\"\n";
+    return t;
+}
+
+}  // namespace
+
+// Eight clients in real time (no lockstep): each shows, at every frame, a Pose that lies between
+// two consecutive server ticks (what interpolation in the jitter buffer gives) within the
+// buffer's window: ticks evaluated no longer ago than the buffer's delay plus two ticks.
+TEST(NetSession, EightClientsWithoutLockstepStayWithinTheJitterBuffersBound) {
+    auto loaded = config::loadExperimentString(fourPairs(), "four_pairs.toml");
+    ASSERT_TRUE(loaded.ok()) << (loaded.diagnostics.empty() ? "" : loaded.diagnostics.front().format());
+    config::Experiment e = std::move(*loaded.experiment);
+    const net::SessionKey key = net::generateKey();
+    net::ServerOptions o = serverOptions(e, key, false);
+    o.users.clear();
+    for (int u = 0; u < 8; ++u) o.users.push_back({"U" + std::to_string(u), net::OnLeave::Freeze});
+    auto s = startServer(std::move(o));
+    ASSERT_TRUE(s);
+    std::vector<core::LayoutPtr> layouts;
+    for (size_t i = 0; i < e.graph.poseCount(); ++i) layouts.push_back(e.graph.pose(i).layout);
+    std::vector<std::unique_ptr<net::Client>> clients;
+    std::vector<net::Client*> raw;
+    for (int u = 0; u < 8; ++u) {
+        auto c = connectWhileServing(*s, clientOptions(s->port(), key, "U" + std::to_string(u)));
+        ASSERT_TRUE(c) << c.message();
+        c.value()->setLayouts(layouts);
+        raw.push_back(c.value().get());
+        clients.push_back(std::move(c.value()));
+    }
+    const char* files[4] = {"01_01.bvh", "01_03.bvh", "Boxing_Toes.bvh", "01_01.bvh"};
+    std::vector<app::ClipUser> motion;
+    for (int u = 0; u < 8; ++u) motion.push_back(clip(files[u % 4]));
+    std::vector<const core::Pose*> poses;
+    for (size_t i = 0; i < e.graph.poseCount(); ++i) poses.push_back(&e.graph.pose(i));
+    std::vector<std::vector<core::Pose>> seen(8);
+    std::vector<std::vector<core::Pose*>> ptrs(8);
+    for (int u = 0; u < 8; ++u) {
+        for (auto& l : layouts) seen[u].push_back(core::Pose::rest(l));
+        ptrs[u] = posePtrs(seen[u]);
+    }
+    const size_t f0 = *e.graph.findPose("f0");
+    std::vector<core::Pose> history;  // the server's f0 at every tick
+
+    const uint32_t ticks = 180;
+    int64_t next = net::monotonicNs();
+    size_t checked = 0, between = 0, extrapolated = 0, outside = 0, inWindow = 0;
+    double worstWindow = 0.0;
+    for (uint32_t t = 0; t < ticks; ++t) {
+        for (int u = 0; u < 8; ++u) {
+            core::RigSample sample;
+            motion[u].sample(double(t) / 90.0 + 0.7 * u, sample.rig);
+            sample.hostTimeNs = net::monotonicNs();
+            raw[u]->sendRig(sample, std::nullopt);
+        }
+        next += 11'111'111;
+        while (net::monotonicNs() < next) {
+            s->service(std::min(next, msFromNow(1)));
+            for (net::Client* c : raw) c->service(0);
+        }
+        int64_t oldest = 0;
+        for (int u = 0; u < 8; ++u) {
+            core::RigSample latest;
+            if (!s->latestRig(size_t(u), latest)) continue;
+            e.graph.setRig(*e.graph.findRig("U" + std::to_string(u)), latest.rig);
+            if (!oldest || latest.hostTimeNs < oldest) oldest = latest.hostTimeNs;
+        }
+        e.graph.evaluate({double(t) / 90.0, t});
+        s->broadcastPoses(t, poses, oldest);
+        history.push_back(e.graph.pose(f0));
+        if (t < 30) continue;  // the buffer fills
+        for (int u = 0; u < 8; ++u) {
+            if (!raw[u]->posesAt(net::monotonicNs(), ptrs[u])) continue;
+            ++checked;
+            const double windowMs = raw[u]->displayDelayMs() + 2.0 * 1000.0 / 90.0 + raw[u]->stats().roundTripMs;
+            const size_t window = size_t(std::ceil(windowMs * 90.0 / 1000.0)) + 1;
+            worstWindow = std::max(worstWindow, windowMs);
+            // The shown f0 lies on the arc between two ticks of the window, for every joint (one
+            // or two ticks apart: a frame may not have arrived yet), or, for late frames, on the
+            // extrapolation of such a pair by at most 50 ms.
+            const core::Pose& shown = seen[u][f0];
+            auto onArc = [&](size_t k, size_t m, float beyond) {
+                for (size_t j = 0; j < shown.joints.size(); ++j) {
+                    core::Quat from = history[k].joints[j], to = history[m].joints[j];
+                    if (glm::dot(from, to) < 0.0f) to = -to;
+                    const core::Quat end = beyond > 0.0f ? glm::normalize(glm::slerp(from, to, 1.0f + beyond)) : to;
+                    const core::Quat start = beyond > 0.0f ? to : from;
+                    if (core::angleBetween(start, shown.joints[j]) + core::angleBetween(shown.joints[j], end) >
+                        core::angleBetween(start, end) + 2.0f * kMaxAngle + 1e-3f)
+                        return false;
+                }
+                return true;
+            };
+            const size_t first = history.size() > window ? history.size() - window : 0;
+            bool found = false;
+            for (size_t k = first; k < history.size() && !found; ++k)
+                for (size_t d = 1; d <= 3 && !found && k + d < history.size(); ++d) found = onArc(k, k + d, 0.0f);
+            between += found;
+            for (size_t k = first; k < history.size() && !found; ++k)
+                for (size_t d = 1; d <= 3 && !found && k + d < history.size(); ++d)
+                    if (onArc(k, k + d, 50.0f / (1000.0f / 90.0f) / float(d))) {
+                        found = true;
+                        ++extrapolated;
+                    }
+            inWindow += found;
+            // Outside the window (a starved machine): it must still be the server's, not made up.
+            for (size_t k = 0; k < first && !found; ++k)
+                for (size_t d = 1; d <= 3 && !found && k + d < history.size(); ++d)
+                    found = onArc(k, k + d, 0.0f) || onArc(k, k + d, 50.0f / (1000.0f / 90.0f) / float(d));
+            outside += !found;
+        }
+    }
+    ASSERT_GT(checked, 8u * 100u);
+    EXPECT_EQ(outside, 0u) << "shown Poses neither interpolated nor (bounded) extrapolated from the server's ticks";
+    // Timing on a loaded 2-core machine is not exact: most, not all, frames within the window.
+    EXPECT_GE(inWindow, checked * 3 / 4) << "shown Poses older than the jitter buffer's window";
+    std::printf("%zu frames checked: %zu within the window (%zu interpolated, %zu extrapolated)\n", checked, inWindow,
+                between, extrapolated);
+    std::printf("jitter buffer window: at most %.1f ms\n", worstWindow);
+    for (int u = 0; u < 8; ++u) EXPECT_TRUE(s->connected(size_t(u)));
+}

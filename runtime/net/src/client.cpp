@@ -356,6 +356,11 @@ struct Client::Impl {
         }
     }
 
+    double delayNs() const {
+        const double tickNs = 1e9 / std::max(1.0, welcome.tickRateHz);
+        return options.jitterDelayMs > 0.0 ? options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * jitterNs;
+    }
+
     const Frame* find(uint32_t tick) const {
         for (const Frame& f : frames)
             if (f.tick && *f.tick == tick) return &f;
@@ -472,8 +477,7 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
     for (const Impl::Frame& f : m.frames)
         if (f.tick && (!newest || *f.tick > *newest->tick)) newest = &f;
     if (!newest) return false;
-    const double tickNs = 1e9 / std::max(1.0, m.welcome.tickRateHz);
-    const double delayNs = m.options.jitterDelayMs > 0.0 ? m.options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * m.jitterNs;
+    const double delayNs = m.delayNs();
     const double target = double(displayNs) + m.offsetNs - delayNs;
     const Impl::Frame* before = nullptr;
     const Impl::Frame* after = nullptr;
@@ -538,6 +542,7 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
     return true;
 }
 
+double Client::displayDelayMs() const { return impl_->delayNs() * 1e-6; }
 bool Client::connected() const { return impl_->state == Impl::State::Streaming; }
 bool Client::gaveUp() const { return impl_->gaveUp || impl_->error == JoinError::Refused; }
 uint32_t Client::reconnects() const { return impl_->reconnects; }

@@ -143,6 +143,8 @@ public:
     // Lockstep: exactly tick `tick`'s Poses, false if not (yet) received.
     bool posesForTick(uint32_t tick, std::span<core::Pose* const> poses);
 
+    // How far behind the server's clock posesAt shows (the jitter buffer's delay), ms.
+    double displayDelayMs() const;
     bool connected() const;
     bool gaveUp() const;  // reconnecting is off (or failed for good) and the server is gone
     uint32_t reconnects() const;

@@ -28,6 +28,20 @@ add_executable(posesynth_net_tests
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
 
+# Optional coverage-guided fuzzing of the net decoders with libFuzzer (clang only; the net sources
+# are compiled into the target so that they carry the fuzzer's instrumentation):
+#   CXX=clang++ cmake -S . -B build-clang && cmake --build build-clang --target posesynth_net_fuzzer
+#   build-clang/tests/posesynth_net_fuzzer -max_total_time=300
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set(net_dir ${PROJECT_SOURCE_DIR}/runtime/net)
+  add_executable(posesynth_net_fuzzer fuzz/fuzz_net_decoders.cpp ${net_dir}/src/bitstream.cpp
+                 ${net_dir}/src/quantise.cpp ${net_dir}/src/messages.cpp ${net_dir}/src/pose_codec.cpp)
+  target_include_directories(posesynth_net_fuzzer PRIVATE ${net_dir}/include)
+  target_link_libraries(posesynth_net_fuzzer PRIVATE posesynth::core posesynth_warnings)
+  target_compile_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
+endif()
+
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
   unit/config/test_experiment_file.cpp

@@ -29,6 +29,20 @@ add_executable(posesynth_net_tests
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
 
+# Optional coverage-guided fuzzing of the net decoders with libFuzzer (clang only; the net sources
+# are compiled into the target so that they carry the fuzzer's instrumentation):
+#   CXX=clang++ cmake -S . -B build-clang && cmake --build build-clang --target posesynth_net_fuzzer
+#   build-clang/tests/posesynth_net_fuzzer -max_total_time=300
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set(net_dir ${PROJECT_SOURCE_DIR}/runtime/net)
+  add_executable(posesynth_net_fuzzer fuzz/fuzz_net_decoders.cpp ${net_dir}/src/bitstream.cpp
+                 ${net_dir}/src/quantise.cpp ${net_dir}/src/messages.cpp ${net_dir}/src/pose_codec.cpp)
+  target_include_directories(posesynth_net_fuzzer PRIVATE ${net_dir}/include)
+  target_link_libraries(posesynth_net_fuzzer PRIVATE posesynth::core posesynth_warnings)
+  target_compile_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
+endif()
+
 # runtime/net's sessions over loopback in one process: lockstep equivalence, faults, a lossy relay.
 add_executable(posesynth_net_session_tests net/test_session.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
@@ -121,3 +135,10 @@ add_subdirectory(render)
 add_subdirectory(avatars)
 # `posesynth run` end to end on the simulated runtime and lavapipe (tests/e2e).
 add_subdirectory(e2e)
+
+# posesynth serve and join as processes: lockstep reproducibility and the command-line faults.
+add_test(NAME net_serve_join_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join.sh $<TARGET_FILE:posesynth> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/net_serve_join 7431)
+set_tests_properties(net_serve_join_end_to_end PROPERTIES LABELS gpu TIMEOUT 400
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

@@ -48,6 +48,10 @@ target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesyn
                       GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net)
+# The session benchmark (a report): server CPU per tick with 8 clients, rig-to-display latency.
+add_executable(posesynth_net_session_bench net/bench_session.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_session_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars
+                      PkgConfig::ENET posesynth_warnings)
 
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests

@@ -12,11 +12,29 @@
 #include <functional>
 #include <memory>
 #include <random>
+#include <string>
 #include <thread>
 
 namespace posesynth::test {
 
 inline int64_t msFromNow(int ms) { return net::monotonicNs() + int64_t(ms) * 1'000'000; }
+
+// Four co-embodied pairs as an experiment file: remote users U0..U7, fused Poses f0..f3.
+inline std::string fourPairsExperiment() {
+    std::string t = "version = 1\nname = \"four pairs\"\nrate_hz = 90\n[poses]\n";
+    for (int u = 0; u < 8; ++u) t += "u" + std::to_string(u) + " = \"humanoid\"\n";
+    for (int p = 0; p < 4; ++p) t += "f" + std::to_string(p) + " = \"humanoid\"\n";
+    for (int u = 0; u < 8; ++u)
+        t += "[[converters]]\nname = \"ik" + std::to_string(u) + "\"\ntype = \"ik\"\nuser = \"U" + std::to_string(u) +
+             "\"\noutput = \"u" + std::to_string(u) + "\"\n";
+    for (int p = 0; p < 4; ++p) {
+        const std::string a = "u" + std::to_string(2 * p), b = "u" + std::to_string(2 * p + 1);
+        t += "[[converters]]\nname = \"mix" + std::to_string(p) + "\"\ntype = \"mixer\"\ninputs = [\"" + a + "\", \"" + b +
+             "\"]\noutput = \"f" + std::to_string(p) + "\"\nweights = { " + a + " = 0.5, " + b + " = 0.5 }\n";
+    }
+    for (int u = 0; u < 8; ++u) t += "[users.U" + std::to_string(u) + "]\nsource = \"remote\"\n";
+    return t;
+}
 
 // Runs server.service() on a thread for as long as it lives (only while nothing else touches it).
 class ServerThread {

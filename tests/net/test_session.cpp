@@ -463,32 +463,11 @@ TEST(NetSession, KeyFilesRoundTripAndBadOnesAreClearErrors) {
 
 }  // namespace
 
-namespace {
-
-// Four co-embodied pairs: users U0..U7, fused Poses f0..f3, one mixer per pair.
-std::string fourPairs() {
-    std::string t = "version = 1\nname = \"four pairs\"\nrate_hz = 90\n[poses]\n";
-    for (int u = 0; u < 8; ++u) t += "u" + std::to_string(u) + " = \"humanoid\"\n";
-    for (int p = 0; p < 4; ++p) t += "f" + std::to_string(p) + " = \"humanoid\"\n";
-    for (int u = 0; u < 8; ++u)
-        t += "[[converters]]\nname = \"ik" + std::to_string(u) + "\"\ntype = \"ik\"\nuser = \"U" + std::to_string(u) +
-             "\"\noutput = \"u" + std::to_string(u) + "\"\n";
-    for (int p = 0; p < 4; ++p) {
-        const std::string a = "u" + std::to_string(2 * p), b = "u" + std::to_string(2 * p + 1);
-        t += "[[converters]]\nname = \"mix" + std::to_string(p) + "\"\ntype = \"mixer\"\ninputs = [\"" + a + "\", \"" + b +
-             "\"]\noutput = \"f" + std::to_string(p) + "\"\nweights = { " + a + " = 0.5, " + b + " = 0.5 }\n";
-    }
-    for (int u = 0; u < 8; ++u) t += "[users.U" + std::to_string(u) + "]\nsource = \"remote\"\n";
-    return t;
-}
-
-}  // namespace
-
 // Eight clients in real time (no lockstep): each shows, at every frame, a Pose that lies between
 // two consecutive server ticks (what interpolation in the jitter buffer gives) within the
 // buffer's window: ticks evaluated no longer ago than the buffer's delay plus two ticks.
 TEST(NetSession, EightClientsWithoutLockstepStayWithinTheJitterBuffersBound) {
-    auto loaded = config::loadExperimentString(fourPairs(), "four_pairs.toml");
+    auto loaded = config::loadExperimentString(fourPairsExperiment(), "four_pairs.toml");
     ASSERT_TRUE(loaded.ok()) << (loaded.diagnostics.empty() ? "" : loaded.diagnostics.front().format());
     config::Experiment e = std::move(*loaded.experiment);
     const net::SessionKey key = net::generateKey();

@@ -443,12 +443,14 @@ void Client::service(int64_t deadlineNs) {
     std::lock_guard lock(m.mutex);
     ENetEvent ev;
     while (m.keepalive->take(ev)) m.handle(ev);
-    do {
+    while (true) {
         m.housekeeping();
         const int64_t now = monotonicNs();
         const uint32_t waitMs = deadlineNs > now ? uint32_t(std::min<int64_t>((deadlineNs - now) / 1'000'000, 50)) : 0;
         m.serviceOnce(waitMs);
-    } while (monotonicNs() < deadlineNs);
+        // Less than a millisecond left (ENet waits in whole milliseconds): return, do not spin.
+        if (waitMs == 0 || monotonicNs() >= deadlineNs) break;
+    }
     m.keepalive->serviced();
     enet_host_flush(m.host);
 }

@@ -436,7 +436,9 @@ void Server::service(int64_t deadlineNs) {
             impl_->handle(ev);
             continue;
         }
-        if (monotonicNs() >= deadlineNs || r < 0) break;
+        // Nothing came and less than a millisecond is left (ENet waits in whole milliseconds):
+        // return a little early rather than spin.
+        if (r < 0 || waitMs == 0 || monotonicNs() >= deadlineNs) break;
     }
     impl_->keepalive->serviced();
     enet_host_flush(impl_->host);

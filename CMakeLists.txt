@@ -23,8 +23,10 @@ if(POSESYNTH_WERROR)
 endif()
 
 if(POSESYNTH_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # GCC's "undefined" leaves out float-cast-overflow: a double too large for the integer or float
+  # it is converted to (e.g. a version of 1e308) would go unnoticed without it.
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined,float-cast-overflow)
 endif()
 
 find_package(glm CONFIG REQUIRED)

@@ -9,6 +9,7 @@ add_executable(posesynth_core_tests
   unit/core/test_remappers.cpp
   unit/core/test_graph.cpp
   unit/core/test_allocations.cpp
+  unit/core/test_file_read.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)
@@ -21,6 +22,8 @@ add_executable(posesynth_config_tests
   unit/config/test_user_converter.cpp
   unit/config/test_cli.cpp
   unit/config/test_scene_sections.cpp
+  unit/config/test_bad_input.cpp
+  unit/config/test_cli_bad_input.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
 )

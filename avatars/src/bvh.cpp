@@ -1,5 +1,7 @@
 #include "posesynth/avatars/bvh.hpp"
 
+#include "posesynth/core/file_read.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cassert>
@@ -19,7 +21,9 @@ constexpr std::array<std::string_view, 7> kChannelNames = {
 };
 
 // Larger files are refused before reading them; BvhClip::kMaxValues bounds what parsing keeps.
-constexpr std::uintmax_t kMaxFileBytes = std::uintmax_t{1} << 30;
+constexpr std::uintmax_t kMaxFileBytes = core::kMaxAssetBytes;
+constexpr double kMinFrameTime = 1e-5;
+constexpr double kMaxFrameTime = 3600.0;
 
 bool isBlank(char c) {
     return c == ' ' || c == '\t' || c == '\v' || c == '\f';
@@ -366,6 +370,9 @@ private:
         if (!parseDouble(*timeToken, frameTime))
             return fail(line, "'Frame Time:' must be a finite number, found " + shown(*timeToken));
         if (!(frameTime > 0.0)) return fail(line, "'Frame Time:' must be greater than 0, found " + shown(*timeToken));
+        // A denormal frame time (1e-320) would make the frame rate infinite and every clip time 0.
+        if (frameTime < kMinFrameTime || frameTime > kMaxFrameTime)
+            return fail(line, "'Frame Time:' must lie in [1e-5, 3600] seconds (at most 100 kHz), found " + shown(*timeToken));
         if (auto extra = reader_.peekOnLine())
             return fail(line, "unexpected " + shown(*extra) + " after the frame time");
         clip_.frameTime = frameTime;
@@ -516,19 +523,9 @@ core::Result<BvhClip> parseBvh(std::string_view text, const std::string& sourceN
 }
 
 core::Result<BvhClip> loadBvhFile(const std::string& path) {
-    std::error_code ec;
-    const std::uintmax_t size = std::filesystem::file_size(path, ec);
-    if (ec) return core::Result<BvhClip>::failure(path + ": cannot read file (" + ec.message() + ")");
-    if (size > kMaxFileBytes)
-        return core::Result<BvhClip>::failure(path + ": file too large for a BVH clip (" + std::to_string(size) +
-                                              " bytes)");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return core::Result<BvhClip>::failure(path + ": cannot open file");
-    std::string text(static_cast<size_t>(size), '\0');
-    in.read(text.data(), static_cast<std::streamsize>(size));
-    if (in.bad() || static_cast<std::uintmax_t>(in.gcount()) != size)
-        return core::Result<BvhClip>::failure(path + ": read error");
-    return parseBvh(text, path);
+    auto text = core::readFileBounded(path, kMaxFileBytes, "BVH clip");
+    if (!text) return core::Result<BvhClip>::failure(text.message());
+    return parseBvh(text.value(), path);
 }
 
 }  // namespace posesynth::avatars

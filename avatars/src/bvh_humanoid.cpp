@@ -368,7 +368,7 @@ core::Result<PreparedClip> prepareClip(BvhClip clip, std::string name, const Pre
     if (!mapping) return fail(mapping.message());
 
     PreparedClip p;
-    p.name = std::move(name);
+    p.name = name;  // copied: every later failure still names the clip
     p.mapping = std::move(mapping.value());
     p.units = chooseUnits(clip, p.mapping, options.metresPerUnit);
     clip.unitsToMetres = p.units.metresPerUnit;

@@ -5,6 +5,7 @@
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
+#include "posesynth/core/file_read.hpp"
 
 #include <tiny_gltf.h>
 
@@ -272,6 +273,35 @@ std::optional<Texture> toRgba8(const tinygltf::Image& img) {
     return t;
 }
 
+// --- JSON guards ----------------------------------------------------------------------------
+
+constexpr size_t kMaxJsonDepth = 256;
+
+uint32_t readLe32(const uint8_t* p) {
+    return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
+}
+
+// The deepest nesting of arrays and objects, ignoring brackets inside strings. Stops counting
+// once past the limit so that the scan stays linear and cheap.
+size_t jsonNestingDepth(std::span<const uint8_t> text) {
+    size_t depth = 0, deepest = 0;
+    bool inString = false, escaped = false;
+    for (const uint8_t c : text) {
+        if (inString) {
+            if (escaped) escaped = false;
+            else if (c == '\\') escaped = true;
+            else if (c == '"') inString = false;
+            continue;
+        }
+        if (c == '"') inString = true;
+        else if (c == '[' || c == '{') {
+            deepest = std::max(deepest, ++depth);
+            if (deepest > kMaxJsonDepth) return deepest;
+        } else if ((c == ']' || c == '}') && depth > 0) --depth;
+    }
+    return deepest;
+}
+
 // --- filesystem: only regular files, bounded size (a mutated uri must not read /dev/zero) ------
 
 bool fsFileExists(const std::string& path, void*) {
@@ -280,22 +310,12 @@ bool fsFileExists(const std::string& path, void*) {
 }
 std::string fsExpand(const std::string& path, void*) { return path; }
 bool fsRead(std::vector<unsigned char>* out, std::string* err, const std::string& path, void*) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) {
-        if (err) *err += "not a regular file: " + path + "\n";
+    auto bytes = core::readFileBounded(path, core::kMaxAssetBytes, "glTF file or image");
+    if (!bytes) {
+        if (err) *err += bytes.message() + "\n";
         return false;
     }
-    const auto size = std::filesystem::file_size(path, ec);
-    if (ec || size > (1ull << 30)) {
-        if (err) *err += "cannot read (or larger than 1 GiB): " + path + "\n";
-        return false;
-    }
-    std::ifstream in(path, std::ios::binary);
-    out->resize(static_cast<size_t>(size));
-    if (size > 0 && !in.read(reinterpret_cast<char*>(out->data()), static_cast<std::streamsize>(size))) {
-        if (err) *err += "read failed: " + path + "\n";
-        return false;
-    }
+    out->assign(bytes.value().begin(), bytes.value().end());
     return true;
 }
 bool fsWrite(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
@@ -673,6 +693,14 @@ struct Builder {
         return gi >= 0 && static_cast<size_t>(gi) < ourNode.size() ? ourNode[static_cast<size_t>(gi)] : -1;
     }
 
+    // A node index as written; -1 for anything that is not a whole number in int range (1e300
+    // would make GetNumberAsInt's cast undefined).
+    static int nodeIndex(const tinygltf::Value& v) {
+        const double d = v.IsInt() ? double(v.Get<int>()) : v.GetNumberAsDouble();
+        if (!(d >= 0.0 && d <= 2147483647.0) || std::floor(d) != d) return -1;
+        return static_cast<int>(d);
+    }
+
     std::string mapVrm(const core::PoseLayout& layout) {
         const auto setJoint = [&](const std::string& bone, int gi, int version) {
             const std::string joint = layoutJointFromVrmBone(bone, version);
@@ -686,6 +714,16 @@ struct Builder {
             }
             model.nodeOfJoint[*j] = n;
         };
+        const auto setJointFrom = [&](const std::string& bone, const tinygltf::Value& node, int version) {
+            const int gi = nodeIndex(node);
+            if (gi < 0) {
+                std::ostringstream v;
+                v << node.GetNumberAsDouble();
+                warn("VRM humanBone '" + bone + "' has node index " + v.str() + ", not a node index; ignored");
+                return;
+            }
+            setJoint(bone, gi, version);
+        };
         if (const auto it = g.extensions.find("VRMC_vrm"); it != g.extensions.end()) {
             const tinygltf::Value& bones = it->second.Get("humanoid").Get("humanBones");
             if (!bones.IsObject()) {
@@ -694,7 +732,7 @@ struct Builder {
             }
             for (const std::string& key : bones.Keys()) {
                 const tinygltf::Value& node = bones.Get(key).Get("node");
-                if (node.IsNumber()) setJoint(key, node.GetNumberAsInt(), 1);
+                if (node.IsNumber()) setJointFrom(key, node, 1);
                 else warn("VRMC_vrm humanBone '" + key + "' has no node index");
             }
             return "vrm1";
@@ -709,7 +747,7 @@ struct Builder {
                 const tinygltf::Value& b = bones.Get(static_cast<int>(i));
                 const tinygltf::Value& bone = b.Get("bone");
                 const tinygltf::Value& node = b.Get("node");
-                if (bone.IsString() && node.IsNumber()) setJoint(bone.Get<std::string>(), node.GetNumberAsInt(), 0);
+                if (bone.IsString() && node.IsNumber()) setJointFrom(bone.Get<std::string>(), node, 0);
                 else warn("VRM humanBones[" + std::to_string(i) + "] needs a string 'bone' and a number 'node'");
             }
             return "vrm0";
@@ -806,7 +844,7 @@ struct Builder {
             if (!skinMapped)
                 fail(file() + ": none of the skin's joints maps onto a joint of layout '" + layout.name() +
                      "' (no VRM humanoid extension, no known bone names such as 'Hips' or 'mixamorig:Hips'); name them in "
-                     "LoadOptions::jointOverrides (layout joint -> node name). The app falls back to the mannequin.");
+                     "the experiment's bone_map (layout joint = \"node name\"; LoadOptions::jointOverrides in C++). The app falls back to the mannequin.");
         } else if (mapped == 0) {
             for (size_t j = 0; j < layout.jointCount(); ++j)
                 if (layout.parent(j) == core::PoseLayout::kRoot) {
@@ -894,6 +932,20 @@ core::Result<AvatarModel> loadAvatarFromMemory(std::span<const uint8_t> bytes, s
         if (i == bytes.size() || bytes[i] != '{')
             return core::Result<AvatarModel>::failure(file + ": not a glTF file (neither a .glb header nor JSON)");
     }
+    // tinygltf parses JSON recursively: a deeply nested value (extras) would overflow the stack.
+    std::span<const uint8_t> json = bytes;
+    if (glb) {
+        if (bytes.size() < 20) return core::Result<AvatarModel>::failure(file + ": glTF parse error: truncated .glb header");
+        const uint32_t version = readLe32(bytes.data() + 4);
+        if (version != 2)
+            return core::Result<AvatarModel>::failure(file + ": glTF parse error: .glb container version " + std::to_string(version) +
+                                                      " (only glTF 2.0 is supported)");
+        const uint32_t chunk = readLe32(bytes.data() + 12);
+        json = bytes.subspan(20, std::min<size_t>(chunk, bytes.size() - 20));
+    }
+    if (const size_t depth = jsonNestingDepth(json); depth > kMaxJsonDepth)
+        return core::Result<AvatarModel>::failure(file + ": glTF parse error: JSON nested more than " + std::to_string(kMaxJsonDepth) +
+                                                  " levels deep (" + std::to_string(depth) + "); not a usable glTF");
     tinygltf::TinyGLTF loader;
     loader.SetFsCallbacks(tinygltf::FsCallbacks{&fsFileExists, &fsExpand, &fsRead, &fsWrite, nullptr});
     tinygltf::Model g;
@@ -933,14 +985,11 @@ core::Result<AvatarModel> loadAvatarFromMemory(std::span<const uint8_t> bytes, s
 }
 
 core::Result<AvatarModel> loadAvatar(const std::filesystem::path& path, const LoadOptions& options) {
-    const std::string file = path.string();
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) return core::Result<AvatarModel>::failure(file + ": no such file");
-    if (!std::filesystem::is_regular_file(path, ec)) return core::Result<AvatarModel>::failure(file + ": not a regular file");
-    std::vector<unsigned char> bytes;
-    std::string err;
-    if (!fsRead(&bytes, &err, file, nullptr)) return core::Result<AvatarModel>::failure(file + ": cannot read: " + err);
-    return loadAvatarFromMemory(bytes, file, options, path.parent_path());
+    auto bytes = core::readFileBounded(path, core::kMaxAssetBytes, "glTF/VRM model");
+    if (!bytes) return core::Result<AvatarModel>::failure(bytes.message());
+    const std::string& text = bytes.value();
+    return loadAvatarFromMemory(std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()), path.string(),
+                                options, path.parent_path());
 }
 
 LoadedAvatar loadAvatarOrMannequin(const std::filesystem::path& path, const LoadOptions& options) {

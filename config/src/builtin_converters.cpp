@@ -1,6 +1,7 @@
 // Factories of the built-in converter types: the experiment-file side of runtime/core's converters.
 // docs/experiment-format.md documents each field.
 #include "builtin_converters.hpp"
+#include "numbers.hpp"
 
 #include "posesynth/core/mixer.hpp"
 #include "posesynth/core/remappers.hpp"
@@ -22,19 +23,13 @@ std::string labelList(const PoseLayout& layout) {
 
 // A weight in [0, 1] at `node`; reports and returns nullopt otherwise.
 std::optional<double> readWeight(ConverterSpec& s, const Node& node, const std::string& what) {
-    const auto w = node.asNumber();
-    if (!w || !std::isfinite(*w)) {
-        s.diagnostics().error(node.location(), "mixer '" + s.name() + "': " + what + " must be a number, found " +
-                                                   node.typeName());
-        return std::nullopt;
-    }
-    if (*w < 0.0 || *w > 1.0) {
-        s.diagnostics().error(node.location(),
-                              "mixer '" + s.name() + "': " + what + " is " + std::to_string(*w) + ", outside [0, 1]",
+    std::string problem;
+    const auto w = checkNumber(node, 0.0, 1.0, problem);
+    if (const auto v = node.asNumber(); !w && v && std::isfinite(*v)) problem = "is " + formatNumber(*v) + ", outside [0, 1]";
+    if (!w)
+        s.diagnostics().error(node.location(), "mixer '" + s.name() + "': " + what + " " + problem,
                               "weights are relative: input i contributes w_i / sum(w); use values in [0, 1]");
-        return std::nullopt;
-    }
-    return *w;
+    return w;
 }
 
 bool isInput(const ConverterSpec& s, const std::string& name) {
@@ -58,6 +53,24 @@ std::unique_ptr<Converter> makeMixer(ConverterSpec& s) {
     if (!options.anchorInput.empty() && !isInput(s, options.anchorInput))
         s.error("anchor_from", "\"" + options.anchorInput + "\" is not one of the mixer's inputs", "inputs: " + inputList(s));
     auto mixer = std::make_unique<PoseMixer>(s.name(), s.inputs(), s.output(), options);
+
+    // The mixer skips a group whose label matches but whose joint count does not; say so, since
+    // that input then contributes nothing to the group.
+    if (const LayoutPtr out = s.layoutOf(s.output())) {
+        for (const std::string& input : s.inputs()) {
+            const LayoutPtr in = s.layoutOf(input);
+            if (!in || in == out) continue;
+            for (const JointGroup& g : out->groups()) {
+                const auto match = in->findGroup(g.label);
+                if (!match || in->groups()[*match].count == g.count) continue;
+                s.diagnostics().warning(s.table()["inputs"].exists() ? s.table()["inputs"].location() : s.table().location(),
+                                        "mixer '" + s.name() + "': group \"" + g.label + "\" of input '" + input + "' has " +
+                                            std::to_string(in->groups()[*match].count) + " joints, the output's has " +
+                                            std::to_string(g.count) + "; the mixer skips it for this input",
+                                        "give both layouts the same joints in this group, or rename one of the groups");
+            }
+        }
+    }
 
     const Node weights = s.field("weights");
     if (weights.exists() && !weights.isTable())
@@ -263,8 +276,9 @@ std::unique_ptr<Converter> makeKeyframes(ConverterSpec& s) {
             continue;
         }
         KeyframeSource::Key k;
-        const auto t = key["t"].asNumber();
-        if (!t || !std::isfinite(*t)) fail(key["t"].exists() ? key["t"] : key, where + " needs a time t (seconds)");
+        std::string problem;
+        const auto t = key["t"].exists() ? checkNumber(key["t"], -1e9, 1e9, problem) : std::nullopt;
+        if (!t) fail(key["t"].exists() ? key["t"] : key, where + " needs a time t (seconds)" + (problem.empty() ? "" : ": t " + problem));
         else if (*t <= lastTime) fail(key["t"], where + ": t = " + std::to_string(*t) + " does not follow the previous key's time",
                                       "key times must increase strictly");
         else k.time = lastTime = *t;
@@ -272,12 +286,14 @@ std::unique_ptr<Converter> makeKeyframes(ConverterSpec& s) {
             const Node v = key[field];
             if (field == "t") continue;
             if (field == "anchor" || field == "pelvis") {
-                const auto p = ConverterSpec::toVec3(v);
-                if (!p) fail(v, where + "." + field + " must be [x, y, z] in metres");
+                std::string why;
+                const auto p = checkVec3(v, why);
+                if (!p) fail(v, where + "." + field + " must be [x, y, z] in metres: " + why);
                 else (field == "anchor" ? k.anchorPosition : k.pelvisOffset) = *p;
             } else if (field == "anchor_rotation") {
-                const auto q = ConverterSpec::toRotation(v);
-                if (!q) fail(v, where + ".anchor_rotation must be Euler degrees [x, y, z] or a quaternion [w, x, y, z]");
+                std::string why;
+                const auto q = ConverterSpec::toRotation(v, why);
+                if (!q) fail(v, where + ".anchor_rotation must be Euler degrees [x, y, z] or a quaternion [w, x, y, z]: " + why);
                 else k.anchorRotation = *q;
             } else if (field == "joints") {
                 if (!v.isTable()) {
@@ -292,9 +308,10 @@ std::unique_ptr<Converter> makeKeyframes(ConverterSpec& s) {
                                               "joint names are listed in docs/pose.md");
                         continue;
                     }
-                    const auto q = ConverterSpec::toRotation(v[joint]);
+                    std::string why;
+                    const auto q = ConverterSpec::toRotation(v[joint], why);
                     if (!q) fail(v[joint], where + ": the rotation of '" + joint +
-                                               "' must be Euler degrees [x, y, z] or a quaternion [w, x, y, z]");
+                                               "' must be Euler degrees [x, y, z] or a quaternion [w, x, y, z]: " + why);
                     else k.joints.push_back({joint, *q});
                 }
             } else {

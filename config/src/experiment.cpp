@@ -1,10 +1,12 @@
 // The experiment-file loader: TOML -> layouts, Poses, converters -> core::Graph.
 #include "builtin_converters.hpp"
 #include "node_access.hpp"
+#include "numbers.hpp"
 #include "scene_sections.hpp"
 
+#include "posesynth/core/file_read.hpp"
+
 #include <algorithm>
-#include <fstream>
 #include <sstream>
 
 namespace posesynth::config {
@@ -77,8 +79,8 @@ private:
         if (!version.exists()) {
             diagnostics_.error(fileLocation(), "missing 'version'", "start the file with: version = 1");
         } else if (auto v = version.asNumber(); !v || *v != kCurrentVersion) {
-            diagnostics_.error(version.location(),
-                               "unsupported version " + (v ? std::to_string(static_cast<long long>(*v)) : version.typeName()),
+            // Shown as written (1.5, 1e+308, nan), never through an integer cast.
+            diagnostics_.error(version.location(), "unsupported version " + (v ? formatNumber(*v) : version.typeName()),
                                "this PoseSynth reads version = 1");
         } else {
             version_ = kCurrentVersion;
@@ -87,10 +89,9 @@ private:
         description_ = readString(root_, "description", "");
         const Node rate = root_["rate_hz"];
         if (rate.exists()) {
-            const auto r = rate.asNumber();
-            if (!r || !(*r >= 1.0 && *r <= 10000.0))
-                diagnostics_.error(rate.location(), "rate_hz must be a number in [1, 10000]", "e.g. rate_hz = 90");
-            else rateHz_ = *r;
+            std::string problem;
+            if (const auto r = checkNumber(rate, 1.0, 10000.0, problem)) rateHz_ = *r;
+            else diagnostics_.error(rate.location(), "rate_hz " + problem, "e.g. rate_hz = 90");
         }
     }
 
@@ -171,10 +172,9 @@ private:
             checkFields(group, {"label", "count", "joints"}, "layout '" + name + "', group", "a group");
             rg.label = readString(group, "label", "");
             if (const Node c = group["count"]; c.exists()) {
-                const auto v = c.asNumber();
-                if (!v || *v < 0 || *v != static_cast<double>(static_cast<int>(*v)))
-                    diagnostics_.error(c.location(), "layout '" + name + "': count must be a whole number");
-                else rg.declaredCount = static_cast<int>(*v);
+                std::string problem;
+                if (const auto v = checkWhole(c, 0, 1000000, problem, "must be a whole number in")) rg.declaredCount = static_cast<int>(*v);
+                else diagnostics_.error(c.location(), "layout '" + name + "': count " + problem);
             }
             const Node joints = group["joints"];
             if (!joints.isArray()) {
@@ -195,9 +195,10 @@ private:
                 rj.name = readString(joint, "name", "");
                 rj.parent = readString(joint, "parent", "");
                 if (const Node o = joint["offset"]; o.exists()) {
-                    if (auto v = ConverterSpec::toVec3(o)) rj.restOffset = *v;
+                    std::string problem;
+                    if (auto v = checkVec3(o, problem)) rj.restOffset = *v;
                     else diagnostics_.error(o.location(), "layout '" + name + "': offset of joint '" + rj.name +
-                                                              "' must be [x, y, z] in metres");
+                                                              "' must be [x, y, z] in metres: " + problem);
                 }
                 rg.joints.push_back(std::move(rj));
             }
@@ -326,6 +327,14 @@ private:
                                                          std::to_string(inputCount),
                                    entry->maxInputs == 0 ? "a source has no input" : "input = \"userA\" or inputs = [\"userA\", \"userB\"]");
             }
+            for (size_t a = 0; a < inputCount; ++a)
+                for (size_t b = 0; b < a; ++b)
+                    if (spec.inputs()[a] == spec.inputs()[b]) {
+                        diagnostics_.error(table["inputs"].at(a).location(),
+                                           label + " lists input '" + spec.inputs()[a] + "' twice",
+                                           "each Pose can be an input once; weights say how much it counts");
+                        break;
+                    }
             for (const std::string& in : spec.inputs())
                 if (!poseLayouts_.count(in))
                     diagnostics_.error(table[table["input"].exists() ? "input" : "inputs"].location(),
@@ -437,16 +446,17 @@ LoadResult loadExperimentString(std::string_view text, const std::string& source
 }
 
 LoadResult loadExperimentFile(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
+    auto text = core::readFileBounded(path, core::kMaxExperimentBytes, "experiment file");
+    if (!text) {
+        // The diagnostic names the file itself; keep only the reason.
+        std::string reason = text.message();
+        if (reason.starts_with(path + ": ")) reason.erase(0, path.size() + 2);
         LoadResult result;
-        result.diagnostics.push_back({Diagnostic::Severity::Error, {path, 0, 0}, "cannot open the experiment file",
+        result.diagnostics.push_back({Diagnostic::Severity::Error, {path, 0, 0}, "cannot open the experiment file: " + reason,
                                       "check the path; examples live in config/experiments/"});
         return result;
     }
-    std::ostringstream text;
-    text << in.rdbuf();
-    return loadExperimentString(text.str(), path);
+    return loadExperimentString(text.value(), path);
 }
 
 }  // namespace posesynth::config

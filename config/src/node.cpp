@@ -1,8 +1,10 @@
 // Node, Diagnostics and ConverterSpec: the TOML-facing half of config/, kept out of the headers.
 #include "node_access.hpp"
+#include "numbers.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace posesynth::config {
@@ -31,6 +33,63 @@ size_t Diagnostics::errorCount() const {
     size_t n = 0;
     for (const Diagnostic& d : items_) n += d.severity == Diagnostic::Severity::Error ? 1 : 0;
     return n;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+std::string formatNumber(double v) {
+    if (std::isnan(v)) return "nan";
+    if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+    std::ostringstream out;
+    out.precision(10);
+    out << v;
+    return out.str();
+}
+
+std::optional<double> checkNumber(const Node& n, double lo, double hi, std::string& problem, const char* rangeWording) {
+    const auto v = n.asNumber();
+    if (!v) {
+        problem = "expected a number, found " + n.typeName();
+        return std::nullopt;
+    }
+    if (!std::isfinite(*v)) {
+        problem = "must be a finite number, found " + formatNumber(*v);
+        return std::nullopt;
+    }
+    if (*v < lo || *v > hi) {
+        problem = std::string(rangeWording) + " [" + formatNumber(lo) + ", " + formatNumber(hi) + "], found " + formatNumber(*v);
+        return std::nullopt;
+    }
+    return *v;
+}
+
+std::optional<int64_t> checkWhole(const Node& n, int64_t lo, int64_t hi, std::string& problem, const char* rangeWording) {
+    // The range is checked in double before any conversion: casting 1e308 to an integer is undefined.
+    const auto v = checkNumber(n, static_cast<double>(lo), static_cast<double>(hi), problem, rangeWording);
+    if (!v) return std::nullopt;
+    if (std::floor(*v) != *v) {
+        problem = "must be a whole number, found " + formatNumber(*v);
+        return std::nullopt;
+    }
+    return static_cast<int64_t>(*v);
+}
+
+std::optional<core::Vec3> checkVec3(const Node& n, std::string& problem) {
+    if (!n.isArray() || n.size() != 3) {
+        problem = "expected [x, y, z], found " + (n.isArray() ? "an array of " + std::to_string(n.size()) : n.typeName());
+        return std::nullopt;
+    }
+    core::Vec3 out;
+    for (int i = 0; i < 3; ++i) {
+        std::string why;
+        const auto x = checkNumber(n.at(static_cast<size_t>(i)), -kMaxCoordinate, kMaxCoordinate, why);
+        if (!x) {
+            problem = "element " + std::to_string(i + 1) + " " + why;
+            return std::nullopt;
+        }
+        out[i] = static_cast<float>(*x);
+    }
+    return out;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -176,34 +235,19 @@ Node ConverterSpec::field(std::string_view key) {
 double ConverterSpec::number(std::string_view key, double fallback, double min, double max) {
     const Node n = field(key);
     if (!n.exists()) return fallback;
-    const auto v = n.asNumber();
-    if (!v || !std::isfinite(*v)) {
-        error(key, "expected a number, found " + n.typeName());
-        return fallback;
-    }
-    if (*v < min || *v > max) {
-        std::ostringstream range;
-        range << "must lie in [" << min << ", " << max << "], got " << *v;
-        error(key, range.str());
-        return fallback;
-    }
-    return *v;
+    std::string problem;
+    if (auto v = checkNumber(n, min, max, problem)) return *v;
+    error(key, problem);
+    return fallback;
 }
 
 int64_t ConverterSpec::integer(std::string_view key, int64_t fallback, int64_t min, int64_t max) {
     const Node n = field(key);
     if (!n.exists()) return fallback;
-    const auto v = n.asNumber();
-    if (!v || std::floor(*v) != *v) {
-        error(key, "expected a whole number, found " + n.typeName());
-        return fallback;
-    }
-    if (*v < double(min) || *v > double(max)) {
-        error(key, "must lie in [" + std::to_string(min) + ", " + std::to_string(max) + "], got " +
-                       std::to_string(static_cast<int64_t>(*v)));
-        return fallback;
-    }
-    return static_cast<int64_t>(*v);
+    std::string problem;
+    if (auto v = checkWhole(n, min, max, problem)) return *v;
+    error(key, problem);
+    return fallback;
 }
 
 bool ConverterSpec::boolean(std::string_view key, bool fallback) {
@@ -251,49 +295,65 @@ std::vector<std::string> ConverterSpec::strings(std::string_view key) {
 }
 
 std::optional<core::Vec3> ConverterSpec::toVec3(const Node& node) {
-    if (!node.isArray() || node.size() != 3) return std::nullopt;
-    core::Vec3 v;
-    for (int i = 0; i < 3; ++i) {
-        const auto x = node.at(static_cast<size_t>(i)).asNumber();
-        if (!x || !std::isfinite(*x)) return std::nullopt;
-        v[i] = static_cast<float>(*x);
-    }
-    return v;
+    std::string problem;
+    return checkVec3(node, problem);
 }
 
 std::optional<core::Quat> ConverterSpec::toRotation(const Node& node) {
-    if (!node.isArray()) return std::nullopt;
+    std::string problem;
+    return toRotation(node, problem);
+}
+
+std::optional<core::Quat> ConverterSpec::toRotation(const Node& node, std::string& problem) {
+    if (!node.isArray() || (node.size() != 3 && node.size() != 4)) {
+        problem = "expected Euler degrees [x, y, z] or a quaternion [w, x, y, z]";
+        return std::nullopt;
+    }
     if (node.size() == 3) {
-        const auto euler = toVec3(node);
+        const auto euler = checkVec3(node, problem);
         if (!euler) return std::nullopt;
         return core::quatFromEulerDegrees(*euler);
     }
-    if (node.size() != 4) return std::nullopt;
-    float c[4];
+    // The same range as every other number that becomes a float (1e39 would be an infinity, and
+    // the length NaN); normalised in double so that large components cannot overflow the squares.
+    double c[4];
+    double length2 = 0.0;
     for (size_t i = 0; i < 4; ++i) {
-        const auto x = node.at(i).asNumber();
-        if (!x || !std::isfinite(*x)) return std::nullopt;
-        c[i] = static_cast<float>(*x);
+        std::string why;
+        const auto x = checkNumber(node.at(i), -kMaxCoordinate, kMaxCoordinate, why);
+        if (!x) {
+            problem = "element " + std::to_string(i + 1) + " " + why;
+            return std::nullopt;
+        }
+        c[i] = *x;
     }
-    const core::Quat q{c[0], c[1], c[2], c[3]};
-    const float len = glm::length(q);
-    if (!(len > 1e-6f)) return std::nullopt;
-    return q / len;
+    const double scale = std::max({std::abs(c[0]), std::abs(c[1]), std::abs(c[2]), std::abs(c[3])});
+    if (!(scale > 0.0)) {
+        problem = "the quaternion [w, x, y, z] must not be zero";
+        return std::nullopt;
+    }
+    for (double& x : c) x /= scale;  // now within [-1, 1]: the squares cannot overflow
+    for (double x : c) length2 += x * x;
+    const double length = std::sqrt(length2);
+    return core::Quat{static_cast<float>(c[0] / length), static_cast<float>(c[1] / length), static_cast<float>(c[2] / length),
+                      static_cast<float>(c[3] / length)};
 }
 
 core::Vec3 ConverterSpec::vec3(std::string_view key, core::Vec3 fallback) {
     const Node n = field(key);
     if (!n.exists()) return fallback;
-    if (auto v = toVec3(n)) return *v;
-    error(key, "expected an array of three numbers [x, y, z], found " + n.typeName());
+    std::string problem;
+    if (auto v = checkVec3(n, problem)) return *v;
+    error(key, problem);
     return fallback;
 }
 
 core::Quat ConverterSpec::rotation(std::string_view key, core::Quat fallback) {
     const Node n = field(key);
     if (!n.exists()) return fallback;
-    if (auto q = toRotation(n)) return *q;
-    error(key, "expected Euler degrees [x, y, z] or a non-zero quaternion [w, x, y, z]");
+    std::string problem;
+    if (auto q = toRotation(n, problem)) return *q;
+    error(key, problem, "Euler degrees [x, y, z] or a non-zero quaternion [w, x, y, z]");
     return fallback;
 }
 

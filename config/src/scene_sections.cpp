@@ -1,5 +1,7 @@
 #include "scene_sections.hpp"
 
+#include "numbers.hpp"
+
 #include "posesynth/core/rig.hpp"
 
 #include <algorithm>
@@ -44,18 +46,17 @@ public:
     double number(std::string_view key, double fallback, double lo, double hi) {
         const Node n = table_[key];
         if (!n.exists()) return fallback;
-        const auto v = n.asNumber();
-        if (!v || !std::isfinite(*v) || *v < lo || *v > hi) {
-            d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be a number in [" + trim(lo) + ", " + trim(hi) + "]");
-            return fallback;
-        }
-        return *v;
+        std::string problem;
+        if (auto v = checkNumber(n, lo, hi, problem, "must be a number in")) return *v;
+        d_.error(n.location(), who_ + ": '" + std::string(key) + "' " + problem);
+        return fallback;
     }
     core::Vec3 vec3(std::string_view key, core::Vec3 fallback) {
         const Node n = table_[key];
         if (!n.exists()) return fallback;
-        if (auto v = ConverterSpec::toVec3(n)) return *v;
-        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be [x, y, z] (numbers)");
+        std::string problem;
+        if (auto v = checkVec3(n, problem)) return *v;
+        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be [x, y, z] within +-1e6: " + problem);
         return fallback;
     }
     template <size_t N>
@@ -63,15 +64,16 @@ public:
         const Node n = table_[key];
         if (!n.exists()) return fallback;
         std::array<float, N> out{};
-        bool ok = n.isArray() && n.size() == N;
-        for (size_t i = 0; ok && i < N; ++i) {
-            const auto v = n.at(i).asNumber();
-            ok = v && *v >= lo && *v <= hi;
-            if (ok) out[i] = static_cast<float>(*v);
+        std::string problem;
+        if (!n.isArray() || n.size() != N) problem = "expected " + std::to_string(N) + " numbers, found " + n.typeName();
+        for (size_t i = 0; problem.empty() && i < N; ++i) {
+            std::string why;
+            if (const auto v = checkNumber(n.at(i), lo, hi, why)) out[i] = static_cast<float>(*v);
+            else problem = "element " + std::to_string(i + 1) + " " + why;
         }
-        if (!ok) {
-            d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be " + std::to_string(N) +
-                                       " numbers in [" + trim(lo) + ", " + trim(hi) + "]");
+        if (!problem.empty()) {
+            d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be " + std::to_string(N) + " numbers in [" +
+                                       formatNumber(lo) + ", " + formatNumber(hi) + "]: " + problem);
             return fallback;
         }
         return out;
@@ -80,12 +82,6 @@ public:
     const std::string& who() const { return who_; }
 
 private:
-    static std::string trim(double v) {
-        std::string s = std::to_string(v);
-        s.erase(s.find_last_not_of('0') + 1);
-        if (!s.empty() && s.back() == '.') s.pop_back();
-        return s;
-    }
     Node table_;
     std::string who_;
     Diagnostics& d_;
@@ -132,6 +128,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
             d.error(f["pose"].location(), who + ": Pose '" + a.pose + "' is not declared", "declared Poses: " + quotedList(poses));
         }
         a.model = f.string("model", "mannequin");
+        a.modelWhere = f["model"].exists() ? f["model"].location() : table.location();
         if (a.model != "mannequin") {
             a.modelPath = resolvePath(file, a.model);
             const std::string ext = std::filesystem::path(a.model).extension().string();
@@ -148,6 +145,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
                 d.error(map.location(), who + ": 'bone_map' must be a table: { LayoutJoint = \"node name\" }");
             } else {
                 for (const std::string& joint : map.keys()) {
+                    a.boneMapWhere[joint] = map.keyLocation(joint);
                     if (auto node = map[joint].asString()) a.boneMap[joint] = *node;
                     else d.error(map[joint].location(), who + ": bone_map." + joint + " must be a node name (string)");
                 }
@@ -206,6 +204,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
             headsetTaken = true;
         }
         u.clip = resolvePath(file, f.string("clip", ""));
+        u.clipWhere = f["clip"].exists() ? f["clip"].location() : table.location();
         if (u.source == UserSpec::Source::Clip && u.clip.empty())
             d.error(table.location(), who + ": source = \"clip\" needs clip = \"FILE.bvh\"");
         if (u.source != UserSpec::Source::Clip && !u.clip.empty())
@@ -221,6 +220,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         u.offset = f.vec3("offset", u.offset);
         u.yawDegrees = static_cast<float>(f.number("yaw", 0.0, -360.0, 360.0));
         u.headlessMotion = resolvePath(file, f.string("headless_motion", ""));
+        u.headlessMotionWhere = f["headless_motion"].exists() ? f["headless_motion"].location() : table.location();
         if (!u.headlessMotion.empty() && u.source != UserSpec::Source::Headset)
             d.error(f["headless_motion"].location(), who + ": 'headless_motion' is only read for the headset user");
         out.push_back(std::move(u));
@@ -294,6 +294,7 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
                     continue;
                 }
                 out.trackerBinds[role] = *bind;
+                out.trackerBindWhere[role] = binds.keyLocation(role);
             }
         }
     }

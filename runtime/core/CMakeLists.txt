@@ -9,6 +9,7 @@ add_library(posesynth_core STATIC
   src/remappers.cpp
   src/graph.cpp
   src/rig.cpp
+  src/file_read.cpp
 )
 add_library(posesynth::core ALIAS posesynth_core)
 target_include_directories(posesynth_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

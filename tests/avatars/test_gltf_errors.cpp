@@ -268,3 +268,46 @@ TEST(GltfErrors, FuzzMutatedBuffersNeverCrash) {
 }
 
 }  // namespace
+
+// Issue 12: inputs that used to crash or were accepted silently.
+TEST(GltfErrors, DeeplyNestedJsonIsRefusedBeforeTinygltfRecursesIntoIt) {
+    // 20 000 nested arrays in a node's extras overflowed the stack inside tinygltf (SIGSEGV).
+    const std::string deep = "{\"asset\":{\"version\":\"2.0\"},\"nodes\":[{\"extras\":" + std::string(20000, '[') +
+                             std::string(20000, ']') + "}]}";
+    const auto r = av::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(deep.data()), deep.size()}, "deep.gltf", armOptions());
+    expectError(r, "deep.gltf", "nested more than 256 levels");
+    // Brackets inside strings do not count.
+    nlohmann::json j = nlohmann::json::parse(readBytes(validModel(false)));
+    j["nodes"][0]["name"] = std::string(1000, '[');
+    const std::string text = j.dump();
+    EXPECT_TRUE(av::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(text.data()), text.size()}, "s.gltf", armOptions()).isOk());
+}
+
+TEST(GltfErrors, GlbContainerVersionOtherThanTwoIsAnError) {
+    std::vector<uint8_t> glb = readBytes(validModel(true));
+    glb[4] = 7;  // the header's version field (little-endian uint32 at byte 4)
+    expectError(av::loadAvatarFromMemory(glb, "v7.glb", armOptions()), "v7.glb", "container version 7");
+}
+
+TEST(GltfErrors, VrmBoneNodeIndexOutOfIntRangeIsIgnoredWithAWarning) {
+    nlohmann::json j = nlohmann::json::parse(readBytes(validModel(false)));
+    j["extensionsUsed"] = {"VRM"};
+    nlohmann::json bones = nlohmann::json::array();
+    bones.push_back({{"bone", "leftHand"}, {"node", 1e300}});
+    // The real bones too (VRM bone = the node's name with a lower-case first letter), so that the
+    // model still maps and its warnings can be read.
+    for (size_t n = 0; n < j["nodes"].size(); ++n) {
+        std::string bone = j["nodes"][n].value("name", "");
+        if (bone.empty() || bone == "LeftHand") continue;
+        bone[0] = static_cast<char>(std::tolower(static_cast<unsigned char>(bone[0])));
+        bones.push_back({{"bone", bone}, {"node", n}});
+    }
+    j["extensions"]["VRM"]["humanoid"]["humanBones"] = bones;
+    const std::string text = j.dump();
+    // Under the sanitizer build (float-cast-overflow) a direct cast of 1e300 to int aborts here.
+    const auto r = av::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(text.data()), text.size()}, "vrm.gltf", armOptions());
+    ASSERT_TRUE(r.isOk()) << r.message();
+    bool warned = false;
+    for (const std::string& w : r->warnings) warned = warned || w.find("has node index 1e+300, not a node index") != std::string::npos;
+    EXPECT_TRUE(warned);
+}

@@ -1,11 +1,12 @@
 #include "posesynth/xr/runtimes.hpp"
 
+#include "posesynth/core/file_read.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
-#include <fstream>
 #include <set>
 #include <sstream>
 #include <system_error>
@@ -115,19 +116,25 @@ RuntimeSearchPaths defaultSearchPaths() {
 
 core::Result<RuntimeInfo> readRuntimeManifest(const fs::path& manifest) {
     const std::string where = manifest.string();
-    std::ifstream in(manifest);
-    if (!in) return core::Result<RuntimeInfo>::failure(where + ": cannot open the runtime manifest");
+    auto text = core::readFileBounded(manifest, core::kMaxManifestBytes, "runtime manifest");
+    if (!text) {
+        std::string reason = text.message();
+        if (reason.starts_with(where + ": ")) reason.erase(0, where.size() + 2);
+        return core::Result<RuntimeInfo>::failure(where + ": cannot open the runtime manifest: " + reason);
+    }
     nlohmann::json doc;
     try {
-        doc = nlohmann::json::parse(in);
+        doc = nlohmann::json::parse(text.value());
     } catch (const nlohmann::json::parse_error& e) {
         // e.byte is the offset; report the line for people reading the file.
-        std::ifstream again(manifest);
-        std::string text((std::istreambuf_iterator<char>(again)), std::istreambuf_iterator<char>());
-        const size_t upTo = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-        const long line = 1 + std::count(text.begin(), text.begin() + static_cast<long>(upTo), '\n');
+        const std::string& t = text.value();
+        const size_t upTo = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, t.size());
+        const long line = 1 + std::count(t.begin(), t.begin() + static_cast<long>(upTo), '\n');
         return core::Result<RuntimeInfo>::failure(where + ":" + std::to_string(line) + ": invalid JSON in the runtime manifest (" +
                                                   e.what() + ")");
+    } catch (const nlohmann::json::exception& e) {
+        // e.g. a number outside the range of a double (1e999) is out_of_range, not parse_error.
+        return core::Result<RuntimeInfo>::failure(where + ": invalid JSON in the runtime manifest (" + e.what() + ")");
     }
     if (!doc.is_object()) return core::Result<RuntimeInfo>::failure(where + ": the runtime manifest is not a JSON object");
     if (!doc.contains("file_format_version") || !doc["file_format_version"].is_string())
@@ -181,8 +188,11 @@ std::vector<RuntimeInfo> listRuntimes(const RuntimeSearchPaths& paths) {
     std::set<std::string> seen;
     std::string activeIdentity;
 
-    auto add = [&](const fs::path& manifest, const std::string& origin, bool active, const char* forcedName) {
-        if (!isFile(manifest)) return;
+    // `mustExist`: a path the user named (XR_RUNTIME_JSON) is listed with its error even when it
+    // is missing or not a file, so that a broken setting does not vanish without a word.
+    auto add = [&](const fs::path& manifest, const std::string& origin, bool active, const char* forcedName,
+                   bool mustExist = false) {
+        if (!mustExist && !isFile(manifest)) return;
         const std::string id = identity(manifest);
         if (seen.count(id) != 0) {
             if (active)
@@ -209,7 +219,7 @@ std::vector<RuntimeInfo> listRuntimes(const RuntimeSearchPaths& paths) {
     // The active one first: $XR_RUNTIME_JSON, else the first active_runtime.json in loader order.
     const std::string env = envOr("XR_RUNTIME_JSON", "");
     if (!env.empty()) {
-        add(env, "XR_RUNTIME_JSON", true, nullptr);
+        add(env, "XR_RUNTIME_JSON", true, nullptr, true);
         activeIdentity = identity(env);
     }
     bool activeFileTaken = !env.empty();

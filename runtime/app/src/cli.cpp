@@ -1,6 +1,8 @@
 #include "posesynth/app/cli.hpp"
 
 #include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/xr/runtimes.hpp"
@@ -24,6 +26,18 @@
 namespace posesynth::app {
 
 namespace {
+
+constexpr int64_t kMaxEvaluateFrames = 100000000;
+constexpr int64_t kExactTimings = int64_t{1} << 22;
+
+// CLI::Range lets NaN through (every comparison with it is false).
+const CLI::Validator kFinite(
+    [](std::string& text) -> std::string {
+        double v = 0.0;
+        if (!CLI::detail::lexical_cast(text, v) || !std::isfinite(v)) return "must be a finite number, got " + text;
+        return {};
+    },
+    "FINITE");
 
 // Prints every diagnostic; returns the number of errors.
 size_t report(const config::LoadResult& result, std::ostream& err) {
@@ -66,7 +80,14 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     config::Experiment& experiment = *loaded.experiment;
     core::Graph& graph = experiment.graph;
     const double rate = o.rate > 0.0 ? o.rate : experiment.rateHz;
-    int64_t frames = o.frames >= 0 ? o.frames : static_cast<int64_t>(std::llround((o.seconds >= 0.0 ? o.seconds : 5.0) * rate));
+    // Checked in double before the conversion: --seconds 1e7 at --rate 1e4 is 1e11 frames.
+    const double wanted = o.frames >= 0 ? double(o.frames) : std::round((o.seconds >= 0.0 ? o.seconds : 5.0) * rate);
+    if (!(wanted <= double(kMaxEvaluateFrames))) {
+        err << "evaluate: " << wanted << " frames (--seconds x rate) is more than " << kMaxEvaluateFrames
+            << ", the --frames limit; evaluate a shorter time or a lower --rate\n";
+        return kExitUsage;
+    }
+    const auto frames = static_cast<int64_t>(wanted);
 
     std::vector<size_t> poses;
     if (o.poses.empty()) {
@@ -141,8 +162,12 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     }
     if (o.printOrder) out << graph.describeOrder();
 
+    // Exact timings for runs of up to a few million frames; beyond that the 1 % histogram of the
+    // run summary, so that memory stays bounded whatever the length.
+    const bool exact = frames <= kExactTimings;
     std::vector<double> micros;
-    micros.reserve(static_cast<size_t>(frames));
+    if (exact) micros.reserve(static_cast<size_t>(frames));
+    LogHistogram histogram;
     for (int64_t f = 0; f < frames; ++f) {
         const core::EvalContext context{static_cast<double>(f) / rate, static_cast<uint64_t>(f)};
         for (ClipRig& r : clipRigs) {
@@ -153,7 +178,9 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
         const auto t0 = std::chrono::steady_clock::now();
         graph.evaluate(context);
         const auto t1 = std::chrono::steady_clock::now();
-        micros.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+        const double us = std::chrono::duration<double, std::micro>(t1 - t0).count();
+        if (exact) micros.push_back(us);
+        else histogram.add(us / 1000.0);
         writer.write(context);
         if (!writer.ok()) break;
     }
@@ -163,6 +190,7 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     }
     std::sort(micros.begin(), micros.end());
     auto quantile = [&](double q) {
+        if (!exact) return histogram.quantile(q) * 1000.0;
         return micros.empty() ? 0.0 : micros[std::min(micros.size() - 1, static_cast<size_t>(q * double(micros.size())))];
     };
     out << "experiment: " << (experiment.name.empty() ? o.file : experiment.name) << '\n'
@@ -178,14 +206,25 @@ int validate(const std::vector<std::string>& files, bool printOrder, std::ostrea
     int status = kExitOk;
     for (const std::string& file : files) {
         auto loaded = config::loadExperimentFile(file);
+        // The files the experiment names, loaded as `run` would: what run fails on is an error
+        // here, what it falls back on a warning.
+        if (loaded.ok()) {
+            for (config::Diagnostic& d : checkReferencedFiles(*loaded.experiment)) loaded.diagnostics.push_back(std::move(d));
+            std::stable_sort(loaded.diagnostics.begin(), loaded.diagnostics.end(),
+                             [](const config::Diagnostic& a, const config::Diagnostic& b) {
+                                 return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
+                             });
+        }
         const size_t errors = report(loaded, err);
-        if (!loaded.ok()) {
+        const size_t warnings = loaded.diagnostics.size() - errors;
+        if (errors > 0) {
             err << file << ": " << errors << " error(s)\n";
             status = kExitFailure;
             continue;
         }
         out << file << ": ok (" << loaded.experiment->graph.poseCount() << " Poses, "
-            << loaded.experiment->graph.converterCount() << " converters)\n";
+            << loaded.experiment->graph.converterCount() << " converters"
+            << (warnings ? ", " + std::to_string(warnings) + " warning(s)" : std::string()) << ")\n";
         if (printOrder) out << loaded.experiment->graph.describeOrder();
     }
     return status;
@@ -239,9 +278,10 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     evalCmd->add_option("file", eval.file, "experiment file")->required();
     auto* framesOpt = evalCmd->add_option("--frames", eval.frames, "number of frames to evaluate")->check(CLI::Range(int64_t{0}, int64_t{100000000}));
     evalCmd->add_option("--seconds", eval.seconds, "experiment time to evaluate (default 5 s)")
+        ->check(kFinite)
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(framesOpt);
-    evalCmd->add_option("--rate", eval.rate, "frame rate in Hz (default: the file's rate_hz, else 90)")->check(CLI::Range(1.0, 10000.0));
+    evalCmd->add_option("--rate", eval.rate, "frame rate in Hz (default: the file's rate_hz, else 90)")->check(kFinite)->check(CLI::Range(1.0, 10000.0));
     evalCmd->add_option("--csv", eval.csv, "output CSV (default out/<experiment>.csv)");
     evalCmd->add_option("--poses", eval.poses, "comma-separated Poses to record (default all)");
     evalCmd->add_flag("--print-order", eval.printOrder, "print the converter evaluation order first");
@@ -262,6 +302,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     auto* runFrames = runCmd->add_option("--frames", runOpts.frames, "stop after N submitted frames")
                           ->check(CLI::Range(int64_t{0}, int64_t{100000000}));
     runCmd->add_option("--seconds", runOpts.seconds, "stop after S seconds of experiment time")
+        ->check(kFinite)
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(runFrames);
     runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view");

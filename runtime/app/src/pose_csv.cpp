@@ -1,9 +1,27 @@
 #include "posesynth/app/pose_csv.hpp"
 
+#include "posesynth/core/file_read.hpp"
+
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
 namespace posesynth::app {
+
+std::string csvField(std::string_view text) {
+    if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
+    std::string out = "\"";
+    for (const char c : text) {
+        if (c == '"') out += '"';
+        out += c;
+    }
+    out += '"';
+    return out;
+}
+
+namespace {
+constexpr size_t kFlushBytes = size_t{1} << 20;
+}
 
 PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, std::vector<size_t> poses)
     : graph_(graph), poses_(std::move(poses)), path_(path) {
@@ -12,43 +30,142 @@ PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, 
         error_ = path + ": cannot write: " + std::strerror(errno);
         return;
     }
+    // Unbuffered: this class buffers whole frames itself, so stdio never writes half a row.
+    std::setvbuf(file_, nullptr, _IONBF, 0);
     size_t maxJoints = 0;
-    for (size_t p : poses_) maxJoints = std::max(maxJoints, graph_.pose(p).jointCount());
+    for (size_t p : poses_) {
+        const core::Pose& pose = graph_.pose(p);
+        maxJoints = std::max(maxJoints, pose.jointCount());
+        poseNames_.push_back(csvField(graph_.poseName(p)));
+        jointNames_.emplace_back();
+        for (size_t j = 0; j < pose.jointCount(); ++j) jointNames_.back().push_back(csvField(pose.layout->jointName(j)));
+    }
     world_.resize(maxJoints);
-    if (std::fputs("frame,time_s,pose,joint,qw,qx,qy,qz,px,py,pz\n", file_) < 0) failed_ = true;
+    pending_.reserve(kFlushBytes + 4096);
+    pending_ = "frame,time_s,pose,joint,qw,qx,qy,qz,px,py,pz\n";
+    lastFlush_ = std::chrono::steady_clock::now();
+    flush();  // the header now: an unwritable file shows before the first frame
 }
 
 PoseCsvWriter::~PoseCsvWriter() { close(); }
 
+void PoseCsvWriter::fail() {
+    if (!failed_) error_ = path_ + ": write failed: " + std::strerror(errno);
+    failed_ = true;
+}
+
 void PoseCsvWriter::write(const core::EvalContext& context) {
     if (!ok()) return;
+    char number[192];
     auto row = [&](const std::string& pose, const std::string& joint, const core::Quat& q, const core::Vec3& p) {
-        if (std::fprintf(file_, "%llu,%.6f,%s,%s,%.7f,%.7f,%.7f,%.7f,%.6f,%.6f,%.6f\n",
-                         static_cast<unsigned long long>(context.frame), context.timeSeconds, pose.c_str(), joint.c_str(),
-                         double(q.w), double(q.x), double(q.y), double(q.z), double(p.x), double(p.y), double(p.z)) < 0)
-            failed_ = true;
+        const int n = std::snprintf(number, sizeof number, "%llu,%.6f,", static_cast<unsigned long long>(context.frame),
+                                    context.timeSeconds);
+        pending_.append(number, static_cast<size_t>(std::max(n, 0)));
+        pending_ += pose;
+        pending_ += ',';
+        pending_ += joint;
+        const int m = std::snprintf(number, sizeof number, ",%.7f,%.7f,%.7f,%.7f,%.6f,%.6f,%.6f\n", double(q.w), double(q.x),
+                                    double(q.y), double(q.z), double(p.x), double(p.y), double(p.z));
+        pending_.append(number, static_cast<size_t>(std::clamp(m, 0, static_cast<int>(sizeof number) - 1)));
     };
-    for (size_t p : poses_) {
-        const core::Pose& pose = graph_.pose(p);
-        const std::string& name = graph_.poseName(p);
+    for (size_t i = 0; i < poses_.size(); ++i) {
+        const core::Pose& pose = graph_.pose(poses_[i]);
         const std::span<core::Transform> world(world_.data(), pose.jointCount());
         core::computeWorldTransforms(pose, world);
-        row(name, "@anchor", pose.anchorRotation, pose.anchorPosition);
-        row(name, "@pelvis", core::kIdentityQuat, pose.pelvisOffset);
-        for (size_t j = 0; j < pose.jointCount(); ++j)
-            row(name, pose.layout->jointName(j), pose.joints[j], world[j].position);
+        row(poseNames_[i], "@anchor", pose.anchorRotation, pose.anchorPosition);
+        row(poseNames_[i], "@pelvis", core::kIdentityQuat, pose.pelvisOffset);
+        for (size_t j = 0; j < pose.jointCount(); ++j) row(poseNames_[i], jointNames_[i][j], pose.joints[j], world[j].position);
     }
-    if (failed_) error_ = path_ + ": write failed: " + std::strerror(errno);
+    if (pending_.size() >= kFlushBytes || std::chrono::steady_clock::now() - lastFlush_ >= kFlushInterval) flush();
+}
+
+bool PoseCsvWriter::flush() {
+    lastFlush_ = std::chrono::steady_clock::now();
+    if (!file_ || failed_) return false;
+    if (!pending_.empty() && std::fwrite(pending_.data(), 1, pending_.size(), file_) != pending_.size()) fail();
+    pending_.clear();  // keeps the capacity
+    return !failed_;
 }
 
 bool PoseCsvWriter::close() {
     if (!file_) return !failed_ && error_.empty();
-    if (std::fclose(file_) != 0 && !failed_) {
-        failed_ = true;
-        error_ = path_ + ": write failed: " + std::strerror(errno);
-    }
+    flush();
+    if (std::fclose(file_) != 0) fail();
     file_ = nullptr;
     return !failed_;
+}
+
+core::Result<CsvTable> parseCsv(std::string_view text, const std::string& name) {
+    using R = core::Result<CsvTable>;
+    CsvTable table;
+    std::vector<std::string> row;
+    std::string field;
+    size_t line = 1;
+    bool quoted = false, fieldStarted = false, afterQuote = false;
+    size_t i = 0;
+    auto endRow = [&] {
+        row.push_back(std::move(field));
+        field.clear();
+        fieldStarted = afterQuote = false;
+        if (table.header.empty()) table.header = std::move(row);
+        else table.rows.push_back(std::move(row));
+        row.clear();
+    };
+    for (; i < text.size(); ++i) {
+        const char c = text[i];
+        if (quoted) {
+            if (c == '"') {
+                if (i + 1 < text.size() && text[i + 1] == '"') {
+                    field += '"';
+                    ++i;
+                } else {
+                    quoted = false;
+                    afterQuote = true;
+                }
+            } else {
+                if (c == '\n') ++line;
+                field += c;
+            }
+            continue;
+        }
+        if (c == ',') {
+            row.push_back(std::move(field));
+            field.clear();
+            fieldStarted = afterQuote = false;
+        } else if (c == '\n' || c == '\r') {
+            if (c == '\r' && i + 1 < text.size() && text[i + 1] == '\n') ++i;
+            ++line;
+            endRow();
+        } else if (c == '"' && !fieldStarted && field.empty()) {
+            quoted = true;
+            fieldStarted = true;
+        } else if (afterQuote) {
+            return R::failure(name + ":" + std::to_string(line) + ": text after a closing quote");
+        } else {
+            fieldStarted = true;
+            field += c;
+        }
+    }
+    // No final line break: the writer stopped inside this row.
+    if (quoted || fieldStarted || !row.empty() || !field.empty()) ++table.tornRows;
+    if (table.header.empty()) return R::failure(name + ": no header row");
+    for (size_t r = 0; r < table.rows.size(); ++r)
+        if (table.rows[r].size() != table.header.size()) {
+            if (r + 1 == table.rows.size() && table.rows[r].size() < table.header.size()) {
+                table.rows.pop_back();
+                ++table.tornRows;
+                break;
+            }
+            return R::failure(name + ": record " + std::to_string(r + 2) + " has " + std::to_string(table.rows[r].size()) +
+                              " fields, the header " + std::to_string(table.header.size()));
+        }
+    return table;
+}
+
+core::Result<CsvTable> readCsv(const std::string& path) {
+    auto text = core::readFileBounded(path, core::kMaxAssetBytes, "CSV recording");
+    if (!text) return core::Result<CsvTable>::failure(text.message());
+    return parseCsv(text.value(), path);
 }
 
 }  // namespace posesynth::app

@@ -2,6 +2,7 @@
 // they fail on, a bounded mutation fuzz loop, and (when installed) a real CMU clip.
 
 #include "posesynth/avatars/bvh.hpp"
+#include "posesynth/avatars/bvh_humanoid.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,6 +12,7 @@
 #include <fstream>
 #include <memory>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -452,3 +454,40 @@ TEST(Bvh, RealCmuClipFromAssimpTestModels) {
 }
 
 }  // namespace
+
+// Issue 12: a denormal frame time made the clip "inf Hz"; it is refused at its line.
+TEST(Bvh, FrameTimeOutsideAUsableRangeIsAnError) {
+    for (const char* t : {"Frame Time: 1e-320", "Frame Time: 1e-9", "Frame Time: 1e9"}) {
+        const auto r = parseBvh(withLine(23, t), "tiny.bvh");
+        ASSERT_FALSE(r.isOk()) << t;
+        EXPECT_NE(r.message().find("tiny.bvh:23"), std::string::npos) << r.message();
+        EXPECT_NE(r.message().find("must lie in [1e-5, 3600]"), std::string::npos) << r.message();
+    }
+    EXPECT_TRUE(parseBvh(withLine(23, "Frame Time: 0.001"), "ok.bvh").isOk());
+}
+
+// Issue 12: mapping errors after the first lost the clip's name (it was moved from, then used).
+TEST(Bvh, LaterMappingErrorsStillNameTheClip) {
+    const std::string path = "/usr/share/assimp/models/BVH/01_01.bvh";
+    if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not installed (assimp-testmodels)";
+    std::ifstream in(path);
+    std::string text, line;
+    // Upside down: every bone offset's Y negated, so the head hangs below the hips. The skeleton
+    // still maps by name; the upright check that follows the mapping fails.
+    while (std::getline(in, line)) {
+        const size_t at = line.find("OFFSET");
+        if (at != std::string::npos) {
+            std::istringstream nums(line.substr(at + 6));
+            double x = 0, y = 0, z = 0;
+            nums >> x >> y >> z;
+            line = line.substr(0, at) + "OFFSET " + std::to_string(x) + " " + std::to_string(-y) + " " + std::to_string(z);
+        }
+        text += line + "\n";
+    }
+    auto clip = parseBvh(text, "upside_down.bvh");
+    ASSERT_TRUE(clip.isOk()) << clip.message();
+    const auto prepared = posesynth::avatars::prepareClip(std::move(clip.value()), "upside_down.bvh", {});
+    ASSERT_FALSE(prepared.isOk());
+    EXPECT_EQ(prepared.message().rfind("upside_down.bvh: ", 0), 0u) << prepared.message();
+    EXPECT_NE(prepared.message().find("not upright"), std::string::npos) << prepared.message();
+}

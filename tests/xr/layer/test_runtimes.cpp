@@ -223,3 +223,39 @@ TEST_F(RuntimeDiscovery, FormattedListMarksTheActiveRuntimeAndMissingLibraries) 
     EXPECT_NE(text.find("* Fake A"), std::string::npos) << text;
     EXPECT_NE(text.find("[missing]"), std::string::npos) << text;
 }
+
+// Issue 12: a third-party manifest with a number beyond a double (nlohmann throws out_of_range,
+// not parse_error) aborted every run and `posesynth runtimes`; it is listed with its error.
+TEST_F(RuntimeDiscovery, ManifestWithANumberBeyondADoubleIsListedWithItsError) {
+    writeFile(data / "openxr/1/huge.json",
+              "{\"file_format_version\": \"1.0.0\", \"x\": 1e999, \"runtime\": {\"library_path\": \"libhuge.so\"}}");
+    const auto direct = xr::readRuntimeManifest(data / "openxr/1/huge.json");
+    ASSERT_FALSE(direct.isOk());
+    EXPECT_NE(direct.message().find("huge.json"), std::string::npos) << direct.message();
+    const auto list = xr::listRuntimes(xr::defaultSearchPaths());
+    const xr::RuntimeInfo* huge = byName(list, "huge");
+    ASSERT_NE(huge, nullptr);
+    EXPECT_NE(huge->error.find("invalid JSON"), std::string::npos) << huge->error;
+    EXPECT_NE(byName(list, "Fake A"), nullptr);  // the others are still listed
+}
+
+// XR_RUNTIME_JSON naming a directory threw std::ios_failure; /dev/zero was read without end; a
+// missing one vanished from the list without a word.
+TEST_F(RuntimeDiscovery, BrokenXrRuntimeJsonIsListedWithTheReason) {
+    fs::create_directories(root / "adir");
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {(root / "adir").string(), "is a directory"},
+        {"/dev/zero", "is not a regular file"},
+        {(root / "missing.json").string(), "no such file"},
+    };
+    for (const auto& [path, reason] : cases) {
+        ::setenv("XR_RUNTIME_JSON", path.c_str(), 1);
+        const auto list = xr::listRuntimes(xr::defaultSearchPaths());
+        ASSERT_FALSE(list.empty());
+        EXPECT_TRUE(list.front().active);
+        EXPECT_EQ(list.front().origin, "XR_RUNTIME_JSON");
+        EXPECT_NE(list.front().error.find(reason), std::string::npos) << path << ": " << list.front().error;
+        EXPECT_NE(xr::formatRuntimeList(list).find(reason), std::string::npos);
+    }
+    ::unsetenv("XR_RUNTIME_JSON");
+}

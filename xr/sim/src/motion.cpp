@@ -1,5 +1,7 @@
 #include "motion.hpp"
 
+#include "posesynth/core/file_read.hpp"
+
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/ik/full_body.hpp"
 
@@ -559,11 +561,9 @@ core::Result<MotionSource> MotionSource::load(const std::string& path) {
     if (endsWith(".bvh")) return loadBvh(path);
     if (!endsWith(".toml"))
         return core::Result<MotionSource>::failure(path + ": unknown motion file type (expected .toml or .bvh)");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return core::Result<MotionSource>::failure(path + ": cannot open the motion file");
-    std::ostringstream text;
-    text << in.rdbuf();
-    return parseToml(text.str(), path);
+    auto text = core::readFileBounded(path, core::kMaxExperimentBytes, "motion file");
+    if (!text) return core::Result<MotionSource>::failure(text.message());
+    return parseToml(text.value(), path);
 }
 
 void proceduralHand(int hand, float curl, const core::Transform& grip, std::array<core::Transform, kHandJointCount>& joints,

@@ -1,5 +1,7 @@
 #include "settings.hpp"
 
+#include "posesynth/core/file_read.hpp"
+
 #include <toml++/toml.h>
 
 #include <cerrno>
@@ -138,9 +140,13 @@ std::string envName(const std::string& key) {
 core::Result<Settings> loadSettings() {
     Settings s;
     if (const char* file = std::getenv("POSESYNTH_SIM_CONFIG"); file && *file) {
+        // Bounded and checked like every input file: a directory or a device is an error, not
+        // an empty configuration.
+        auto content = core::readFileBounded(file, core::kMaxExperimentBytes, "simulated-runtime configuration");
+        if (!content) return core::Result<Settings>::failure(content.message());
         toml::table root;
         try {
-            root = toml::parse_file(file);
+            root = toml::parse(content.value(), std::string_view(file));
         } catch (const toml::parse_error& e) {
             return core::Result<Settings>::failure(std::string(file) + ":" + std::to_string(e.source().begin.line) + ": " +
                                                    std::string(e.description()));

@@ -109,9 +109,12 @@ public:
     // Called by the loader after the factory: every field nobody read is reported.
     void reportUnknownFields();
 
-    // Parse helpers shared with the loader, usable on any Node.
+    // Parse helpers shared with the loader, usable on any Node. Coordinates and Euler angles must
+    // lie within +-1e6 (metres, degrees); quaternions are normalised (any finite non-zero value).
     static std::optional<core::Vec3> toVec3(const Node& node);
     static std::optional<core::Quat> toRotation(const Node& node);
+    // The same, saying what is wrong in `problem` when it returns nullopt.
+    static std::optional<core::Quat> toRotation(const Node& node, std::string& problem);
 
 private:
     SourceLocation where(std::string_view key) const;
@@ -162,6 +165,8 @@ struct AvatarSpec {
     bool firstPerson = false;
     std::map<std::string, std::string> boneMap;  // layout joint -> model node name overrides
     SourceLocation where;
+    SourceLocation modelWhere;                        // where `model` is written
+    std::map<std::string, SourceLocation> boneMapWhere;  // where each bone_map entry is written
 };
 
 // [users.NAME]: where a user's rig (read by ik converters with user = NAME) comes from.
@@ -179,6 +184,8 @@ struct UserSpec {
     // motion .toml, xr/sim/README.md). Empty: the simulated user stands still.
     std::string headlessMotion;
     SourceLocation where;
+    SourceLocation clipWhere;            // where `clip` is written
+    SourceLocation headlessMotionWhere;  // where `headless_motion` is written
 };
 
 struct MirrorSpec {
@@ -215,6 +222,7 @@ struct XrSpec {
     // unbound. Role names are checked when the run starts (xr::trackerRoleFromName).
     std::map<std::string, std::string> trackerBinds;
     SourceLocation trackerBindsWhere;
+    std::map<std::string, SourceLocation> trackerBindWhere;  // where each role is written
 };
 
 struct Experiment {

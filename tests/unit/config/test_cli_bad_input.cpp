@@ -1,0 +1,160 @@
+// Issue 12, the command line: `validate` loads what `run` would load and reports it at the
+// field's line; CSV fields are quoted (RFC 4180) and read back; evaluate refuses NaN and lengths
+// it could not hold in memory; failed writes are errors.
+#include "posesynth/app/cli.hpp"
+#include "posesynth/app/pose_csv.hpp"
+#include "posesynth/avatars/gltf.hpp"
+#include "posesynth/avatars/procedural.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+    int code;
+    std::string out;
+    std::string err;
+};
+
+CliRun cli(std::vector<std::string> args) {
+    args.insert(args.begin(), "posesynth");
+    std::vector<const char*> argv;
+    for (const auto& a : args) argv.push_back(a.c_str());
+    std::ostringstream out, err;
+    const int code = posesynth::app::runCli(static_cast<int>(argv.size()), argv.data(), out, err);
+    return {code, out.str(), err.str()};
+}
+
+fs::path dir() {
+    static const fs::path d = [] {
+        const fs::path p = fs::temp_directory_path() / ("posesynth_cli_bad_" + std::to_string(::getpid()));
+        fs::create_directories(p);
+        return p;
+    }();
+    return d;
+}
+
+std::string write(const std::string& name, const std::string& text) {
+    const fs::path p = dir() / name;
+    std::ofstream(p, std::ios::binary) << text;
+    return p.string();
+}
+
+// A user B replayed from `clip` (line 11).
+std::string clipUser(const std::string& clip) {
+    return "version = 1\n[poses]\na = \"humanoid\"\n[[converters]]\nname = \"ik\"\ntype = \"ik\"\nuser = \"B\"\n"
+           "output = \"a\"\n[users.B]\nsource = \"clip\"\nclip = \"" + clip + "\"\n";
+}
+
+void expectValidateError(const std::string& file, int line, const std::string& needle) {
+    const CliRun r = cli({"validate", file});
+    EXPECT_EQ(r.code, 1) << r.out << r.err;
+    EXPECT_NE(r.err.find(file + ":" + std::to_string(line) + ":"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
+}
+
+}  // namespace
+
+TEST(ValidateReferencedFiles, UserClipsAreLoadedAsRunWould) {
+    fs::create_directories(dir() / "clipdir.bvh");
+    write("empty.bvh", "");
+    write("text.bvh", "hello, this is not motion capture\n");
+    expectValidateError(write("missing.toml", clipUser("missing.bvh")), 11, "no such file");
+    expectValidateError(write("dir.toml", clipUser("clipdir.bvh")), 11, "is a directory");
+    expectValidateError(write("zero.toml", clipUser("/dev/zero")), 11, "is not a regular file");
+    expectValidateError(write("empty.toml", clipUser("empty.bvh")), 11, "empty.bvh");
+    expectValidateError(write("text.toml", clipUser("text.bvh")), 11, "text.bvh");
+}
+
+TEST(ValidateReferencedFiles, HeadlessMotionAndTrackerRolesAreChecked) {
+    const std::string headset = "version = 1\n[poses]\na = \"humanoid\"\n[[converters]]\nname = \"ik\"\ntype = \"ik\"\n"
+                                "user = \"A\"\noutput = \"a\"\n[users.A]\nsource = \"headset\"\n";
+    expectValidateError(write("motion.toml", headset + "headless_motion = \"nowhere.bvh\"\n"), 11, "no such file");
+    expectValidateError(write("motion2.toml", headset + "headless_motion = \"/dev/zero\"\n"), 11, "unknown motion file type");
+    expectValidateError(write("roles.toml", headset + "[xr]\ntracker_binds = { waist = \"Waist\", tail = \"Chest\" }\n"), 12,
+                        "unknown tracker role 'tail'");
+}
+
+TEST(ValidateReferencedFiles, AvatarModelFallbacksAndWarningsAreReported) {
+    const std::string base = "version = 1\n[poses]\na = \"humanoid\"\n[[avatars]]\npose = \"a\"\n";
+    // A missing model: run falls back to the mannequin, so validate warns (at the model line).
+    const std::string missing = write("model.toml", base + "model = \"nobody.glb\"\n");
+    const CliRun r = cli({"validate", missing});
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find(missing + ":6:"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("falls back to the mannequin"), std::string::npos) << r.err;
+    EXPECT_NE(r.out.find("1 warning(s)"), std::string::npos) << r.out;
+
+    // A bone_map entry naming a node the model lacks is reported at that entry.
+    const fs::path model = dir() / "mannequin.glb";
+    posesynth::avatars::WriteOptions wo;
+    wo.binary = true;
+    ASSERT_TRUE(posesynth::avatars::writeGltf(posesynth::avatars::makeMannequin(posesynth::core::humanoidLayout()), model, wo));
+    const std::string mapped = write("bonemap.toml", base + "model = \"mannequin.glb\"\n[avatars.bone_map]\nHead = \"NoSuchNode\"\n");
+    const CliRun m = cli({"validate", mapped});
+    EXPECT_EQ(m.code, 0) << m.err;
+    EXPECT_NE(m.err.find(mapped + ":8:"), std::string::npos) << m.err;
+    EXPECT_NE(m.err.find("NoSuchNode"), std::string::npos) << m.err;
+}
+
+TEST(CsvQuoting, NamesWithCommasQuotesAndNewlinesKeepElevenFields) {
+    const std::string text = "version = 1\n[layouts.tail]\ngroups = [ { label = \"T\", joints = [ { name = \"Tail,1\" } ] } ]\n"
+                             "[poses]\n\"a,b\\\"c\" = \"humanoid\"\n\"two\\nlines\" = \"tail\"\n";
+    const std::string csv = (dir() / "quoted.csv").string();
+    const CliRun r = cli({"evaluate", write("quoted.toml", text), "--frames", "2", "--csv", csv});
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto table = posesynth::app::readCsv(csv);
+    ASSERT_TRUE(table.isOk()) << table.message();
+    EXPECT_EQ(table->tornRows, 0u);
+    ASSERT_EQ(table->header.size(), 11u);
+    size_t odd = 0, tail = 0;
+    for (const auto& row : table->rows) {
+        ASSERT_EQ(row.size(), 11u);
+        odd += row[2] == "a,b\"c";
+        tail += row[2] == "two\nlines" && row[3] == "Tail,1";
+    }
+    EXPECT_EQ(odd, 2u * 67u);
+    EXPECT_EQ(tail, 2u);
+    EXPECT_EQ(posesynth::app::csvField("a,b\"c"), "\"a,b\"\"c\"");
+    EXPECT_EQ(posesynth::app::csvField("plain"), "plain");
+}
+
+TEST(CsvQuoting, ReaderDropsATornLastRowAndRejectsOtherDamage) {
+    const auto torn = posesynth::app::parseCsv("a,b,c\n1,2,3\n4,5", "t.csv");
+    ASSERT_TRUE(torn.isOk()) << torn.message();
+    EXPECT_EQ(torn->rows.size(), 1u);
+    EXPECT_EQ(torn->tornRows, 1u);
+    const auto quoted = posesynth::app::parseCsv("a,b\n\"x,\"\"y\",2\n\"open", "q.csv");
+    ASSERT_TRUE(quoted.isOk());
+    ASSERT_EQ(quoted->rows.size(), 1u);
+    EXPECT_EQ(quoted->rows[0][0], "x,\"y");
+    EXPECT_EQ(quoted->tornRows, 1u);
+    EXPECT_FALSE(posesynth::app::parseCsv("a,b\n1\n2,3\n", "bad.csv").isOk());  // a short row that is not the last
+}
+
+TEST(EvaluateLimits, NanAndUnholdableLengthsAreUsageErrors) {
+    const std::string example = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/delayed_self.toml";
+    const std::string csv = (dir() / "huge.csv").string();
+    EXPECT_EQ(cli({"evaluate", example, "--seconds", "nan", "--csv", csv}).code, 2);
+    EXPECT_EQ(cli({"evaluate", example, "--rate", "nan", "--csv", csv}).code, 2);
+    const CliRun huge = cli({"evaluate", example, "--seconds", "10000000", "--rate", "10000", "--csv", csv});
+    EXPECT_EQ(huge.code, 2) << huge.err;
+    EXPECT_NE(huge.err.find("more than 100000000"), std::string::npos) << huge.err;
+    EXPECT_FALSE(fs::exists(csv));  // refused before anything was written
+}
+
+TEST(EvaluateLimits, AFullDiskIsAFailedWriteNotSuccess) {
+    if (!fs::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+    const std::string example = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/arm_only.toml";
+    const CliRun r = cli({"evaluate", example, "--frames", "5", "--csv", "/dev/full"});
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
+}

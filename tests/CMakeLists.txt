@@ -64,6 +64,11 @@ if(TARGET posesynth::ik)
   target_link_libraries(posesynth_ik_accuracy PRIVATE posesynth_ik_eval posesynth_warnings)
   set_target_properties(posesynth_ik_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
+  # Issue 12: a run whose only clip is skipped measured nothing and must not exit 0.
+  add_test(NAME ik_accuracy_fails_when_every_clip_is_skipped
+    COMMAND ${CMAKE_COMMAND} "-DCOMMAND=$<TARGET_FILE:posesynth_ik_accuracy>;${CMAKE_CURRENT_SOURCE_DIR}/cli/unmappable.bvh"
+            -DEXPECT_EXIT=1 "-DEXPECT_OUTPUT=no clip could be evaluated" -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/expect_exit.cmake)
+
   add_executable(posesynth_ik_eval_tests unit/ik/test_bvh_mapping.cpp unit/ik/test_ik_accuracy.cpp)
   target_link_libraries(posesynth_ik_eval_tests PRIVATE posesynth_ik_eval GTest::gtest_main posesynth_warnings)
   gtest_discover_tests(posesynth_ik_eval_tests DISCOVERY_TIMEOUT 60)
@@ -77,3 +82,5 @@ add_subdirectory(render)
 add_subdirectory(avatars)
 # `posesynth run` end to end on the simulated runtime and lavapipe (tests/e2e).
 add_subdirectory(e2e)
+# Seeded mutation fuzzing of the input loaders, bounded in time (tests/fuzz).
+add_subdirectory(fuzz)

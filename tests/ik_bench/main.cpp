@@ -9,8 +9,9 @@
 // waist tracker, 4c: + a chest tracker, 5: + foot trackers, 7: + all three; these have no target); see mocap_eval.hpp for the units,
 // axes, ground and calibration conventions.
 //
-// Exit status: 0 all clips read (unmappable ones skipped with a note), 1 a file could not be read
-// or parsed (named on stderr; the other clips are still evaluated), 2 bad command line.
+// Exit status: 0 all clips read (unmappable ones skipped with a note) and at least one evaluated,
+// 1 a file could not be read or parsed (named on stderr; the other clips are still evaluated) or
+// every clip was skipped, 2 bad command line.
 
 #include "mocap_eval.hpp"
 
@@ -381,5 +382,10 @@ int main(int argc, char** argv) {
         printJson(results, skipped, errors);
     else
         printText(results, skipped, errors, options.perJoint);
+    if (results.empty() && errors.empty()) {
+        // Every clip was skipped: nothing was measured, which a script must not read as success.
+        std::cerr << "posesynth_ik_accuracy: no clip could be evaluated (every one was skipped)\n";
+        return 1;
+    }
     return errors.empty() ? 0 : 1;
 }

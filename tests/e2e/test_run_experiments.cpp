@@ -2,6 +2,7 @@
 // simulated runtime (fixed-step, headless) and Vulkan on lavapipe with the validation layer. Each
 // example experiment runs; the outcomes are checked in what the run wrote: captured PNG frames,
 // the Pose recording (CSV) and the summary (JSON). Bad input: clear messages and exit codes.
+#include "posesynth/app/pose_csv.hpp"
 #include "posesynth/core/math.hpp"
 #include "posesynth/render/image_io.hpp"
 
@@ -464,4 +465,77 @@ keys = [ { t = 0.0, position = [0, 1.5, 1.2] } ]
     // the Head group's colour, and not below the head joint) is left.
     EXPECT_GT(eyeHeadPixels[0], 2000);
     EXPECT_LT(eyeHeadPixels[1], eyeHeadPixels[0] / 4);
+}
+
+// ---- issue 12: lost runtimes, failed writes, SIGKILL --------------------------------------
+
+TEST(RunE2E, ARuntimeThatStaysDownIsGivenUpAfterTheTimeoutWithTheSummaryWritten) {
+    // instance_loss@0: every new instance is lost at its first xrWaitFrame, so recovery succeeds
+    // over and over without a single frame. This used to retry for ever.
+    const fs::path dir = freshDir("runtime_timeout");
+    const auto start = std::chrono::steady_clock::now();
+    const RunResult r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "60", "--summary",
+                             (dir / "summary.json").string(), "--runtime-timeout", "3"},
+                            {{"POSESYNTH_SIM_INJECT", "instance_loss@0"}, {"POSESYNTH_SIM_RECOVER_MS", "100"}}, 60);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_LT(seconds, 40.0) << r.output;
+    EXPECT_NE(r.output.find("giving up (--runtime-timeout 3)"), std::string::npos) << r.output;
+    const auto summary = readJson(dir / "summary.json");
+    ASSERT_FALSE(summary.is_discarded()) << r.output;
+    EXPECT_EQ(summary["exit_reason"], "error: runtime lost");
+    EXPECT_EQ(summary["frames_submitted"], 0);
+}
+
+TEST(RunE2E, OutputsThatCannotBeWrittenFailTheRun) {
+    const fs::path dir = freshDir("outputs");
+    // Checked before the session starts: a directory, a place that cannot be created, a full disk.
+    auto r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--summary", dir.string()});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("--summary: " + dir.string() + " is a directory"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("OpenXR session"), std::string::npos) << "no session for a run that cannot save\n" << r.output;
+    r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--capture", "/proc/posesynth/frames"});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("--capture: cannot create /proc/posesynth/frames"), std::string::npos) << r.output;
+    if (!fs::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+    r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--record", "/dev/full"});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << r.output;
+    // Found only at the end: the summary onto a full disk. The run says so and exits 1.
+    r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--summary", "/dev/full"});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("output(s) not written completely"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("--summary: /dev/full: write failed: No space left on device"), std::string::npos) << r.output;
+}
+
+TEST(RunE2E, SigkillMidRunLeavesWholeFramesAndTheLog) {
+    const fs::path dir = freshDir("sigkill");
+    const fs::path log = dir / "log.txt";
+    const fs::path csv = dir / "poses.csv";
+    const pid_t pid = spawn({"run", kExamples + "mirrored_self.toml", "--headless", "--seconds", "100000", "--record",
+                             csv.string()},
+                            {}, log);
+    ASSERT_GT(pid, 0);
+    // Run for a while (frames are flushed at least every second), then kill without warning.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (readFile(log).find("OpenXR session:") == std::string::npos && std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+    kill(pid, SIGKILL);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status));
+    // The log is line-buffered even into a file: what was printed before the kill is there.
+    const std::string out = readFile(log);
+    EXPECT_NE(out.find("runtime: sim"), std::string::npos) << out;
+    EXPECT_NE(out.find("OpenXR session:"), std::string::npos) << out;
+    // The recording ends at a frame boundary: no torn row, every frame with all its rows.
+    const auto table = app::readCsv(csv.string());
+    ASSERT_TRUE(table.isOk()) << table.message();
+    EXPECT_EQ(table->tornRows, 0u);
+    ASSERT_GT(table->rows.size(), 0u) << "at least a second's frames reached the file";
+    std::map<std::string, size_t> rowsPerFrame;
+    for (const auto& row : table->rows) ++rowsPerFrame[row[0]];
+    const size_t first = rowsPerFrame.begin()->second;
+    for (const auto& [frame, rows] : rowsPerFrame) EXPECT_EQ(rows, first) << "frame " << frame;
 }

@@ -19,19 +19,19 @@
 #include "posesynth/core/file_read.hpp"
 #include "posesynth/xr/runtimes.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
 #include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <exception>
-#include <fcntl.h>
 #include <filesystem>
 #include <functional>
 #include <iostream>
 #include <random>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -124,7 +124,9 @@ fs::path scratchDir() {
     return d;
 }
 
-void runExperiment(const std::string& text) { (void)config::loadExperimentString(text, "fuzz.toml"); }
+void runExperiment(const std::string& text) {
+    (void)config::loadExperimentString(text, "fuzz.toml");
+}
 
 void runBvh(const std::string& text) {
     auto clip = avatars::parseBvh(text, "fuzz.bvh");
@@ -139,7 +141,8 @@ void runGltf(const std::string& bytes) {
     static const fs::path base = scratchDir() / "gltf_base";
     fs::create_directories(base);
     avatars::LoadOptions o;
-    (void)avatars::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()}, "fuzz.glb", o, base);
+    (void)avatars::loadAvatarFromMemory({reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()}, "fuzz.glb", o,
+                                        base);
 }
 
 void runManifest(const std::string& text) {
@@ -166,8 +169,8 @@ std::string shortenBvh(const std::string& text, size_t frames) {
     return out;
 }
 
-void addFiles(std::vector<std::string>& seeds, const fs::path& dir, const std::vector<std::string>& exts, size_t maxBytes,
-              bool recursive = false) {
+void addFiles(std::vector<std::string>& seeds, const fs::path& dir, const std::vector<std::string>& exts,
+              size_t maxBytes, bool recursive = false) {
     std::error_code ec;
     if (!fs::is_directory(dir, ec)) return;
     std::vector<fs::path> files;
@@ -204,9 +207,11 @@ Target makeTarget(const std::string& name, const fs::path& source) {
         addFiles(clips, "/usr/share/assimp/models/BVH", {".bvh"}, 16 << 20);
         for (const std::string& c : clips) t.seeds.push_back(shortenBvh(c, 20));
         t.seeds.push_back(
-            "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+            "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+            "Yrotation\n"
             "  JOINT Spine\n  {\n    OFFSET 0 1 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n"
-            "      OFFSET 0 1 0\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n0 0 0 0 0 0 0 0 0\n1 2 3 4 5 6 7 8 9\n");
+            "      OFFSET 0 1 0\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n0 0 0 0 0 0 0 0 0\n1 2 3 4 5 "
+            "6 7 8 9\n");
     } else if (name == "gltf") {
         t.run = runGltf;
         for (const bool binary : {true, false}) {
@@ -219,10 +224,12 @@ Target makeTarget(const std::string& name, const fs::path& source) {
         addFiles(t.seeds, "/usr/share/assimp/models/glTF2", {".gltf", ".glb"}, 48 << 10, true);
     } else if (name == "manifest") {
         t.run = runManifest;
-        t.seeds.push_back("{\n  \"file_format_version\": \"1.0.0\",\n  \"runtime\": {\n    \"name\": \"Fuzz\",\n"
-                          "    \"library_path\": \"./libfuzz.so\"\n  }\n}\n");
-        t.seeds.push_back("{\"file_format_version\": \"1.0.0\", \"runtime\": {\"library_path\": \"libx.so\", "
-                          "\"functions\": {\"xrNegotiateLoaderRuntimeInterface\": \"f\"}}, \"extra\": [1, 2.5, null, true]}");
+        t.seeds.push_back(
+            "{\n  \"file_format_version\": \"1.0.0\",\n  \"runtime\": {\n    \"name\": \"Fuzz\",\n"
+            "    \"library_path\": \"./libfuzz.so\"\n  }\n}\n");
+        t.seeds.push_back(
+            "{\"file_format_version\": \"1.0.0\", \"runtime\": {\"library_path\": \"libx.so\", "
+            "\"functions\": {\"xrNegotiateLoaderRuntimeInterface\": \"f\"}}, \"extra\": [1, 2.5, null, true]}");
     }
     return t;
 }
@@ -230,10 +237,54 @@ Target makeTarget(const std::string& name, const fs::path& source) {
 // ---- mutations ------------------------------------------------------------------------------
 
 const std::vector<std::string> kTokens = {
-    "1e999", "-1e999", "nan", "inf", "-inf", "1e308", "1e39", "-1e39", "1e-320", "1e20", "-1", "0", "-0", "2147483648",
-    "99999999999999999999999", "0.5", "\"", "\\", "[", "]", "{", "}", ",", "=", ":", "\n", "\r\n", "#", "\"\"\"", "'''",
-    "[[", "]]", "\x00", "\xff", "\xc3\x28", "true", "null", "End Site", "JOINT", "CHANNELS 7", "OFFSET", "MOTION",
-    "Frames: 999999999", "Frame Time: 0", "version = 1", "[poses]", "glTF", "\"uri\": \"/dev/zero\"",
+    "1e999",
+    "-1e999",
+    "nan",
+    "inf",
+    "-inf",
+    "1e308",
+    "1e39",
+    "-1e39",
+    "1e-320",
+    "1e20",
+    "-1",
+    "0",
+    "-0",
+    "2147483648",
+    "99999999999999999999999",
+    "0.5",
+    "\"",
+    "\\",
+    "[",
+    "]",
+    "{",
+    "}",
+    ",",
+    "=",
+    ":",
+    "\n",
+    "\r\n",
+    "#",
+    "\"\"\"",
+    "'''",
+    "[[",
+    "]]",
+    "\x00",
+    "\xff",
+    "\xc3\x28",
+    "true",
+    "null",
+    "End Site",
+    "JOINT",
+    "CHANNELS 7",
+    "OFFSET",
+    "MOTION",
+    "Frames: 999999999",
+    "Frame Time: 0",
+    "version = 1",
+    "[poses]",
+    "glTF",
+    "\"uri\": \"/dev/zero\"",
 };
 
 class Mutator {
@@ -255,7 +306,8 @@ private:
         const size_t pos = pick(s.size() + 1);
         switch (pick(9)) {
             case 0:  // flip bits
-                for (size_t i = 0, n = 1 + pick(8); i < n && !s.empty(); ++i) s[pick(s.size())] ^= static_cast<char>(1u << pick(8));
+                for (size_t i = 0, n = 1 + pick(8); i < n && !s.empty(); ++i)
+                    s[pick(s.size())] ^= static_cast<char>(1u << pick(8));
                 break;
             case 1:  // delete a range
                 if (!s.empty()) s.erase(pos, 1 + pick(std::min<size_t>(s.size(), 256)));
@@ -274,7 +326,8 @@ private:
                 const size_t d = s.find_first_of("0123456789", pos);
                 if (d == std::string::npos) break;
                 size_t e = d;
-                while (e < s.size() && (std::isdigit(static_cast<unsigned char>(s[e])) || s[e] == '.' || s[e] == 'e' || s[e] == '-'))
+                while (e < s.size() &&
+                       (std::isdigit(static_cast<unsigned char>(s[e])) || s[e] == '.' || s[e] == 'e' || s[e] == '-'))
                     ++e;
                 s.replace(d, e - d, kTokens[pick(20)]);
                 break;
@@ -313,7 +366,8 @@ bool tryInput(const Target& t, const std::string& input, const std::string& labe
     } catch (const std::exception& e) {
         ::alarm(0);
         dumpCurrent();
-        std::cerr << "posesynth_fuzz: " << t.name << ": " << label << ": an exception escaped the loader: " << e.what() << '\n';
+        std::cerr << "posesynth_fuzz: " << t.name << ": " << label << ": an exception escaped the loader: " << e.what()
+                  << '\n';
         return false;
     } catch (...) {
         ::alarm(0);
@@ -341,15 +395,23 @@ int main(int argc, char** argv) {
         const std::string a = argv[i];
         if (i + 1 >= argc) return usage();
         const std::string v = argv[++i];
-        if (a == "--target") targetName = v;
-        else if (a == "--seconds") seconds = std::stod(v);
-        else if (a == "--seed") seed = std::stoull(v);
-        else if (a == "--corpus") corpusDir = v;
-        else if (a == "--source") sourceDir = v;
-        else if (a == "--out") outDir = v;
-        else return usage();
+        if (a == "--target")
+            targetName = v;
+        else if (a == "--seconds")
+            seconds = std::stod(v);
+        else if (a == "--seed")
+            seed = std::stoull(v);
+        else if (a == "--corpus")
+            corpusDir = v;
+        else if (a == "--source")
+            sourceDir = v;
+        else if (a == "--out")
+            outDir = v;
+        else
+            return usage();
     }
-    if (targetName != "experiment" && targetName != "bvh" && targetName != "gltf" && targetName != "manifest") return usage();
+    if (targetName != "experiment" && targetName != "bvh" && targetName != "gltf" && targetName != "manifest")
+        return usage();
     if (const char* env = std::getenv("POSESYNTH_FUZZ_SECONDS"); env && *env) seconds = std::stod(env);
     fs::create_directories(outDir);
     std::snprintf(gCrashPath, sizeof gCrashPath, "%s/fuzz-failure-%s-seed%llu", outDir.c_str(), targetName.c_str(),
@@ -372,13 +434,15 @@ int main(int argc, char** argv) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     size_t runs = 0;
     while (std::chrono::steady_clock::now() < end) {
-        if (!tryInput(target, mutator.mutate(target.seeds), "mutation " + std::to_string(runs + 1) + " of seed " + std::to_string(seed)))
+        if (!tryInput(target, mutator.mutate(target.seeds),
+                      "mutation " + std::to_string(runs + 1) + " of seed " + std::to_string(seed)))
             return 1;
         ++runs;
     }
     std::error_code ec;
     fs::remove_all(scratchDir(), ec);
-    std::cout << "posesynth_fuzz: " << targetName << ": " << regression.size() << " corpus inputs, " << target.seeds.size()
-              << " seeds, " << runs << " mutations in " << seconds << " s (seed " << seed << "): no crash, hang or escaped exception\n";
+    std::cout << "posesynth_fuzz: " << targetName << ": " << regression.size() << " corpus inputs, "
+              << target.seeds.size() << " seeds, " << runs << " mutations in " << seconds << " s (seed " << seed
+              << "): no crash, hang or escaped exception\n";
     return 0;
 }

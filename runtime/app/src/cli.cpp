@@ -315,6 +315,11 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--summary", runOpts.summaryFile, "write the run summary (frames, per-stage timings) as JSON");
     runCmd->add_option("--record", runOpts.recordFile, "record every Pose of every frame to CSV (the evaluate format)");
     runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
+    runCmd->add_option("--runtime-timeout", runOpts.runtimeTimeoutSeconds,
+                       "seconds a lost runtime is retried without a frame before the run gives up (exit 1, summary "
+                       "written); 0 = for ever (default 120)")
+        ->check(kFinite)
+        ->check(CLI::Range(0.0, 1e7));
 
     auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
 

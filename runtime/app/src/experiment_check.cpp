@@ -35,7 +35,9 @@ void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
         const std::string who = "user '" + u.name + "'";
         if (u.source == config::UserSpec::Source::Clip && !u.clip.empty()) {
             auto clip = ClipUser::load(u.clip, {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees});
-            if (!clip) add(out, kError, u.clipWhere, who + ": clip: " + clip.message(), "clip = \"a BVH file\", relative to the experiment file");
+            if (!clip)
+                add(out, kError, u.clipWhere, who + ": clip: " + clip.message(),
+                    "clip = \"a BVH file\", relative to the experiment file");
         }
         if (u.source == config::UserSpec::Source::Headset && !u.headlessMotion.empty()) {
             // What the simulated runtime loads in headless runs: a BVH clip or a scripted .toml.
@@ -45,12 +47,15 @@ void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
                 if (!clip) add(out, kError, u.headlessMotionWhere, who + ": headless_motion: " + clip.message());
             } else if (ext == ".toml") {
                 auto text = core::readFileBounded(u.headlessMotion, core::kMaxExperimentBytes, "motion file");
-                if (!text) add(out, kError, u.headlessMotionWhere, who + ": headless_motion: " + text.message());
+                if (!text)
+                    add(out, kError, u.headlessMotionWhere, who + ": headless_motion: " + text.message());
                 else if (text.value().empty())
-                    add(out, kError, u.headlessMotionWhere, who + ": headless_motion: " + u.headlessMotion + ": empty file");
+                    add(out, kError, u.headlessMotionWhere,
+                        who + ": headless_motion: " + u.headlessMotion + ": empty file");
             } else {
                 add(out, kError, u.headlessMotionWhere,
-                    who + ": headless_motion: " + u.headlessMotion + ": unknown motion file type (expected .toml or .bvh)");
+                    who + ": headless_motion: " + u.headlessMotion +
+                        ": unknown motion file type (expected .toml or .bvh)");
             }
         }
     }
@@ -75,7 +80,8 @@ void checkAvatars(const config::Experiment& e, std::vector<Diagnostic>& out) {
                 "run uses the mannequin instead; fix the model or its bone_map");
             continue;
         }
-        for (const std::string& w : model->warnings) add(out, kWarning, spec.modelWhere, "avatar of Pose '" + spec.pose + "': " + w);
+        for (const std::string& w : model->warnings)
+            add(out, kWarning, spec.modelWhere, "avatar of Pose '" + spec.pose + "': " + w);
     }
 }
 

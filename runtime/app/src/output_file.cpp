@@ -17,7 +17,9 @@ core::Status createParent(const std::string& path, std::string_view flag) {
     if (parent.empty()) return core::Status::ok();
     std::error_code ec;
     fs::create_directories(parent, ec);
-    if (ec) return core::Status::error(std::string(flag) + ": cannot create the folder " + parent.string() + ": " + ec.message());
+    if (ec)
+        return core::Status::error(std::string(flag) + ": cannot create the folder " + parent.string() + ": " +
+                                   ec.message());
     return core::Status::ok();
 }
 
@@ -57,10 +59,13 @@ core::Status writeWholeFile(const std::string& path, std::string_view text) {
     if (written && !flushed) writeErrno = errno;
     const bool closed = std::fclose(f) == 0;
     if (written && flushed && !closed) writeErrno = errno;
-    if (!written || !flushed || !closed) return core::Status::error(path + ": write failed: " + std::strerror(writeErrno));
+    if (!written || !flushed || !closed)
+        return core::Status::error(path + ": write failed: " + std::strerror(writeErrno));
     return core::Status::ok();
 }
 
-void OutputFailures::add(std::string message) { messages_.push_back(std::move(message)); }
+void OutputFailures::add(std::string message) {
+    messages_.push_back(std::move(message));
+}
 
 }  // namespace posesynth::app

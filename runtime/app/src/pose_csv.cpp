@@ -38,7 +38,8 @@ PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, 
         maxJoints = std::max(maxJoints, pose.jointCount());
         poseNames_.push_back(csvField(graph_.poseName(p)));
         jointNames_.emplace_back();
-        for (size_t j = 0; j < pose.jointCount(); ++j) jointNames_.back().push_back(csvField(pose.layout->jointName(j)));
+        for (size_t j = 0; j < pose.jointCount(); ++j)
+            jointNames_.back().push_back(csvField(pose.layout->jointName(j)));
     }
     world_.resize(maxJoints);
     pending_.reserve(kFlushBytes + 4096);
@@ -47,7 +48,9 @@ PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, 
     flush();  // the header now: an unwritable file shows before the first frame
 }
 
-PoseCsvWriter::~PoseCsvWriter() { close(); }
+PoseCsvWriter::~PoseCsvWriter() {
+    close();
+}
 
 void PoseCsvWriter::fail() {
     if (!failed_) error_ = path_ + ": write failed: " + std::strerror(errno);
@@ -64,8 +67,8 @@ void PoseCsvWriter::write(const core::EvalContext& context) {
         pending_ += pose;
         pending_ += ',';
         pending_ += joint;
-        const int m = std::snprintf(number, sizeof number, ",%.7f,%.7f,%.7f,%.7f,%.6f,%.6f,%.6f\n", double(q.w), double(q.x),
-                                    double(q.y), double(q.z), double(p.x), double(p.y), double(p.z));
+        const int m = std::snprintf(number, sizeof number, ",%.7f,%.7f,%.7f,%.7f,%.6f,%.6f,%.6f\n", double(q.w),
+                                    double(q.x), double(q.y), double(q.z), double(p.x), double(p.y), double(p.z));
         pending_.append(number, static_cast<size_t>(std::clamp(m, 0, static_cast<int>(sizeof number) - 1)));
     };
     for (size_t i = 0; i < poses_.size(); ++i) {
@@ -74,7 +77,8 @@ void PoseCsvWriter::write(const core::EvalContext& context) {
         core::computeWorldTransforms(pose, world);
         row(poseNames_[i], "@anchor", pose.anchorRotation, pose.anchorPosition);
         row(poseNames_[i], "@pelvis", core::kIdentityQuat, pose.pelvisOffset);
-        for (size_t j = 0; j < pose.jointCount(); ++j) row(poseNames_[i], jointNames_[i][j], pose.joints[j], world[j].position);
+        for (size_t j = 0; j < pose.jointCount(); ++j)
+            row(poseNames_[i], jointNames_[i][j], pose.joints[j], world[j].position);
     }
     if (pending_.size() >= kFlushBytes || std::chrono::steady_clock::now() - lastFlush_ >= kFlushInterval) flush();
 }
@@ -107,8 +111,10 @@ core::Result<CsvTable> parseCsv(std::string_view text, const std::string& name) 
         row.push_back(std::move(field));
         field.clear();
         fieldStarted = afterQuote = false;
-        if (table.header.empty()) table.header = std::move(row);
-        else table.rows.push_back(std::move(row));
+        if (table.header.empty())
+            table.header = std::move(row);
+        else
+            table.rows.push_back(std::move(row));
         row.clear();
     };
     for (; i < text.size(); ++i) {
@@ -156,8 +162,9 @@ core::Result<CsvTable> parseCsv(std::string_view text, const std::string& name) 
                 ++table.tornRows;
                 break;
             }
-            return R::failure(name + ": record " + std::to_string(r + 2) + " has " + std::to_string(table.rows[r].size()) +
-                              " fields, the header " + std::to_string(table.header.size()));
+            return R::failure(name + ": record " + std::to_string(r + 2) + " has " +
+                              std::to_string(table.rows[r].size()) + " fields, the header " +
+                              std::to_string(table.header.size()));
         }
     return table;
 }

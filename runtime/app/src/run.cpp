@@ -2,7 +2,9 @@
 
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
+#include "posesynth/app/output_file.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/avatars/gltf.hpp"
@@ -30,6 +32,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <thread>
 
 namespace posesynth::app {
@@ -147,6 +150,12 @@ public:
         int status = setup;
         if (setup == kExitOk) status = loop();
         finish(status);
+        // Outputs that could not be written fail the run, whatever else went right.
+        if (outputFailures_.any()) {
+            err_ << "error: " << outputFailures_.messages().size() << " output(s) not written completely:\n";
+            for (const std::string& m : outputFailures_.messages()) err_ << "  " << m << '\n';
+            if (status == kExitOk) status = kExitFailure;
+        }
         return status;
     }
 
@@ -170,6 +179,7 @@ private:
             experiment_ = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
         }
         name_ = experiment_->name.empty() ? o_.file : experiment_->name;
+        if (const int s = checkOutputs(); s != kExitOk) return s;
         parameters_ = std::make_unique<core::ParameterPath>(experiment_->graph);
         if (parts_.onGraph) parts_.onGraph(experiment_->graph, *parameters_);
 
@@ -186,9 +196,6 @@ private:
         if (renderer_)
             if (const int s = setUpScene(); s != kExitOk) return s;
         if (!o_.recordFile.empty()) {
-            std::error_code ec;
-            if (auto parent = std::filesystem::path(o_.recordFile).parent_path(); !parent.empty())
-                std::filesystem::create_directories(parent, ec);
             recorder_ = std::make_unique<CsvRecorder>(o_.recordFile, experiment_->graph);
             if (!recorder_->writer().ok()) {
                 err_ << "--record: " << recorder_->writer().error() << '\n';
@@ -198,16 +205,20 @@ private:
             sinks_.push_back(recorder_.get());
         }
         for (PoseSink* sink : parts_.sinks) sinks_.push_back(sink);
-        if (!o_.captureDir.empty()) {
-            std::error_code ec;
-            std::filesystem::create_directories(o_.captureDir, ec);
-            if (ec) {
-                err_ << "--capture: cannot create " << o_.captureDir << ": " << ec.message() << '\n';
-                stats_.exitReason = "error: capture directory";
-                return kExitFailure;
-            }
-        }
         return kExitOk;
+    }
+
+    // Every output is checked before the session starts, so that a wrong path fails in a second,
+    // not after the participant's session.
+    int checkOutputs() {
+        core::Status s;
+        if (!o_.summaryFile.empty()) s = checkOutputFile(o_.summaryFile, "--summary");
+        if (s && !o_.recordFile.empty()) s = checkOutputFile(o_.recordFile, "--record");
+        if (s && !o_.captureDir.empty()) s = checkOutputDirectory(o_.captureDir, "--capture");
+        if (s) return kExitOk;
+        err_ << s.message() << '\n';
+        stats_.exitReason = "error: output file";
+        return kExitFailure;
     }
 
     int chooseRuntime() {
@@ -225,6 +236,13 @@ private:
             }
             runtime_ = selected.value();
         } else if (auto active = xr::activeRuntimeManifest()) {
+            // The loader would read it too: a directory or /dev/zero must be an error here, not there.
+            if (auto read = xr::readRuntimeManifest(*active); !read) {
+                err_ << "the active OpenXR runtime cannot be used: " << read.message()
+                     << "\n  fix XR_RUNTIME_JSON / active_runtime.json, or name one: --runtime NAME|MANIFEST\n";
+                stats_.exitReason = "error: no runtime";
+                return kExitFailure;
+            }
             runtime_.name = active->stem().string();
             runtime_.manifest = *active;
         } else {
@@ -418,6 +436,9 @@ private:
                 if (loaded.fallback)
                     err_ << "warning: " << loaded.message << "\n  the avatar of Pose '" << spec.pose
                          << "' falls back to the mannequin\n";
+                else
+                    for (const std::string& w : loaded.model.warnings)
+                        err_ << "warning: avatar of Pose '" << spec.pose << "': " << w << '\n';
                 auto shared = std::make_shared<const avatars::AvatarModel>(std::move(loaded.model));
                 auto id = renderer_->addModel(*shared);
                 if (id) {
@@ -607,8 +628,24 @@ private:
         const xr::PollResult ev = xr_->pollEvents();
         if (ev.stateChanged) out_ << "session: " << xr::stateName(ev.state) << '\n';
         if (ev.lost && !reportedLoss_) {
-            err_ << "runtime lost (" << runtime_.name << "): tearing down and retrying with backoff\n";
+            err_ << "runtime lost (" << runtime_.name << "): tearing down and retrying with backoff";
+            if (o_.runtimeTimeoutSeconds > 0) err_ << " for up to " << o_.runtimeTimeoutSeconds << " s (--runtime-timeout)";
+            err_ << '\n';
             reportedLoss_ = true;
+        }
+        // Down = no frame since the loss: a runtime lost again right after each recovery stays down.
+        if (ev.lost && !downSince_) downSince_ = Clock::now();
+        if (downSince_) {
+            const double down = std::chrono::duration<double>(Clock::now() - *downSince_).count();
+            if (o_.runtimeTimeoutSeconds > 0 && down >= o_.runtimeTimeoutSeconds) {
+                err_ << "runtime down for " << int(down) << " s: giving up (--runtime-timeout " << o_.runtimeTimeoutSeconds << ")\n";
+                stats_.exitReason = "error: runtime lost";
+                return Step::Fail;
+            }
+            if (down >= nextDownReport_) {
+                if (nextDownReport_ > 0) err_ << "runtime down for " << int(down) << " s, still retrying\n";
+                nextDownReport_ += 5.0;
+            }
         }
         if (ev.recovered) {
             ++stats_.runtimeRecoveries;
@@ -638,6 +675,10 @@ private:
         ++stats_.framesWaited;
         if (!timing_.valid) return Step::Again;  // lost or stopping: the next pollEvents says which
         if (!xr_->beginFrame()) return Step::Again;
+        if (downSince_) {
+            downSince_.reset();
+            nextDownReport_ = 0.0;
+        }
         if (!timeOriginSet_) {
             timeOrigin_ = timing_.predictedDisplayTimeSeconds;
             timeOriginSet_ = true;
@@ -869,6 +910,7 @@ private:
         if (auto s = render::writePng(path, image); !s) {
             if (!captureFailed_) err_ << "--capture: " << s.message() << '\n';
             captureFailed_ = true;
+            ++capturesFailed_;
             return;
         }
         ++capturesWritten_;
@@ -894,18 +936,17 @@ private:
         if (!o_.captureDir.empty())
             out_ << "captures: " << capturesWritten_ << " PNG file(s) in "
                  << std::filesystem::absolute(o_.captureDir).lexically_normal().string() << '\n';
+        if (capturesFailed_ > 0)
+            outputFailures_.add("--capture: " + std::to_string(capturesFailed_) + " PNG file(s) could not be written in " +
+                                o_.captureDir);
         if (vulkan_ && vulkan_->validationErrors() > 0)
             err_ << "Vulkan validation: " << vulkan_->validationErrors() << " error(s); first: " << vulkan_->firstValidationError()
                  << '\n';
         if (recorder_) {
-            if (!recorder_->writer().close()) err_ << "--record: " << recorder_->writer().error() << '\n';
+            if (!recorder_->writer().close()) outputFailures_.add("--record: " + recorder_->writer().error());
             else out_ << "recorded Poses: " << std::filesystem::absolute(o_.recordFile).lexically_normal().string() << '\n';
         }
         if (!o_.summaryFile.empty()) {
-            std::error_code ec;
-            if (auto parent = std::filesystem::path(o_.summaryFile).parent_path(); !parent.empty())
-                std::filesystem::create_directories(parent, ec);
-            std::ofstream f(o_.summaryFile);
             std::string json = summaryJson(stats_, o_.file, runtime_.name, o_.captureDir);
             if (!network.empty()) {  // the session's network figures as one more member
                 nlohmann::json j = nlohmann::json::parse(json, nullptr, false);
@@ -914,8 +955,7 @@ private:
                     json = j.dump(2) + "\n";
                 }
             }
-            f << json;
-            if (!f) err_ << "--summary: cannot write " << o_.summaryFile << '\n';
+            if (auto s = writeWholeFile(o_.summaryFile, json); !s) outputFailures_.add("--summary: " + s.message());
             else out_ << "summary: " << std::filesystem::absolute(o_.summaryFile).lexically_normal().string() << '\n';
         }
         // Tear down in dependency order: renderer and its images before the session that owns the
@@ -966,6 +1006,10 @@ private:
     bool calibrationToReport_ = false;
     bool captureFailed_ = false;
     uint64_t capturesWritten_ = 0;
+    uint64_t capturesFailed_ = 0;
+    std::optional<Clock::time_point> downSince_;  // runtime lost, no frame since
+    double nextDownReport_ = 0.0;                 // seconds of downtime of the next "still down" line
+    OutputFailures outputFailures_;
 };
 
 }  // namespace
@@ -986,6 +1030,9 @@ int runExperiment(const RunOptions& options, std::ostream& out, std::ostream& er
 }
 
 int runSession(const RunOptions& options, SessionParts& parts, std::ostream& out, std::ostream& err) {
+    // Line-buffered even into a pipe or file: a killed run keeps its log up to the last line.
+    // Called before the session writes anything to stdout.
+    std::setvbuf(stdout, nullptr, _IOLBF, BUFSIZ);
     gInterrupted.store(false);
     installInterruptHandlers();
     Runner runner(options, parts, out, err);

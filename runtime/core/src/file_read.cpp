@@ -38,7 +38,8 @@ Result<std::string> readFileBounded(const std::filesystem::path& path, std::uint
     if (!fs::is_regular_file(status)) return R::failure(where + ": is not a regular file");
     const std::uintmax_t size = fs::file_size(path, ec);
     if (ec) return R::failure(where + ": cannot read (" + ec.message() + ")");
-    const std::string tooLarge = where + ": larger than " + sizeText(maxBytes) + ", the limit for a " + std::string(what);
+    const std::string tooLarge =
+        where + ": larger than " + sizeText(maxBytes) + ", the limit for a " + std::string(what);
     if (size > maxBytes) return R::failure(tooLarge + " (" + std::to_string(size) + " bytes)");
 
     std::unique_ptr<std::FILE, FileCloser> file(std::fopen(where.c_str(), "rb"));

@@ -37,7 +37,8 @@ void expectError(const std::string& text, int line, const std::string& needle) {
 const std::string kTwoPoses = "version = 1\n[poses]\na = \"humanoid\"\nb = \"humanoid\"\n";  // 4 lines
 
 std::string converter(const std::string& type, const std::string& fields) {
-    return kTwoPoses + "[[converters]]\nname = \"c\"\ntype = \"" + type + "\"\ninput = \"a\"\noutput = \"b\"\n" + fields;
+    return kTwoPoses + "[[converters]]\nname = \"c\"\ntype = \"" + type + "\"\ninput = \"a\"\noutput = \"b\"\n" +
+           fields;
 }  // the fields start on line 10
 
 }  // namespace
@@ -54,16 +55,18 @@ TEST(BadInput, VersionIsShownAsWrittenNeverThroughAnIntegerCast) {
 TEST(BadInput, NonFiniteNumbersSaySoInsteadOfNamingTheType) {
     expectError(converter("delay", "ms = nan\n"), 10, "must be a finite number, found nan");
     expectError(converter("delay", "ms = inf\n"), 10, "must be a finite number, found inf");
-    const std::string mixer = kTwoPoses + "fused = \"humanoid\"\n[[converters]]\nname = \"m\"\ntype = \"mixer\"\n"
-                                          "inputs = [\"a\", \"b\"]\noutput = \"fused\"\nweights = { a = inf, b = 0.5 }\n";
+    const std::string mixer = kTwoPoses +
+                              "fused = \"humanoid\"\n[[converters]]\nname = \"m\"\ntype = \"mixer\"\n"
+                              "inputs = [\"a\", \"b\"]\noutput = \"fused\"\nweights = { a = inf, b = 0.5 }\n";
     expectError(mixer, 11, "must be a finite number, found inf");
 }
 
 TEST(BadInput, WholeNumbersAreRangeCheckedBeforeConversion) {
     expectError(converter("delay", "frames = 1e308\n"), 10, "found 1e+308");
     expectError(converter("delay", "frames = 2.5\n"), 10, "must be a whole number, found 2.5");
-    const std::string layout = "version = 1\n[layouts.t]\ngroups = [ { label = \"T\", count = -4, joints = [ { name = \"J\" } ] } ]\n"
-                               "[poses]\na = \"t\"\n";
+    const std::string layout =
+        "version = 1\n[layouts.t]\ngroups = [ { label = \"T\", count = -4, joints = [ { name = \"J\" } ] } ]\n"
+        "[poses]\na = \"t\"\n";
     expectError(layout, 3, "count must be a whole number in [0, 1000000], found -4");
 }
 
@@ -71,20 +74,25 @@ TEST(BadInput, ValuesBeyondAFloatAreRejectedInEveryField) {
     // Quaternions: 1e308 and 1e39 are finite doubles but infinite floats (the rotation became NaN).
     const std::string keyframes = kTwoPoses + "[[converters]]\nname = \"k\"\ntype = \"keyframes\"\noutput = \"a\"\n";
     expectError(keyframes + "keys = [ { t = 0, joints = { Head = [1e308, 0, 0, 0] } } ]\n", 9, "element 1 must lie in");
-    expectError(keyframes + "keys = [ { t = 0, joints = { Head = [1e39, 1e39, 0, 0] } } ]\n", 9, "element 1 must lie in");
+    expectError(keyframes + "keys = [ { t = 0, joints = { Head = [1e39, 1e39, 0, 0] } } ]\n", 9,
+                "element 1 must lie in");
     // Vectors in the scene, the users and the converters share the check.
-    expectError(kTwoPoses + "[scene]\nspectator_position = [1e39, 1.4, 1.5]\n", 6, "element 1 must lie in [-1000000, 1000000], found 1e+39");
+    expectError(kTwoPoses + "[scene]\nspectator_position = [1e39, 1.4, 1.5]\n", 6,
+                "element 1 must lie in [-1000000, 1000000], found 1e+39");
     expectError(converter("offset", "position = [1e39, 0, 0]\n"), 10, "element 1 must lie in");
-    const std::string users = kTwoPoses + "[[converters]]\nname = \"ik\"\ntype = \"ik\"\nuser = \"B\"\noutput = \"a\"\n"
-                                          "[users.B]\nsource = \"none\"\noffset = [1e39, 0, 0]\n";
+    const std::string users = kTwoPoses +
+                              "[[converters]]\nname = \"ik\"\ntype = \"ik\"\nuser = \"B\"\noutput = \"a\"\n"
+                              "[users.B]\nsource = \"none\"\noffset = [1e39, 0, 0]\n";
     expectError(users, 12, "'offset' must be [x, y, z]");
     // A normal quaternion still loads, normalised.
-    EXPECT_TRUE(config::loadExperimentString(keyframes + "keys = [ { t = 0, joints = { Head = [2, 0, 0, 0] } } ]\n", "e").ok());
+    EXPECT_TRUE(
+        config::loadExperimentString(keyframes + "keys = [ { t = 0, joints = { Head = [2, 0, 0, 0] } } ]\n", "e").ok());
 }
 
 TEST(BadInput, AConverterListingTheSameInputTwiceIsAnError) {
-    const std::string mixer = kTwoPoses + "fused = \"humanoid\"\n[[converters]]\nname = \"m\"\ntype = \"mixer\"\n"
-                                          "inputs = [\"a\", \"a\"]\noutput = \"fused\"\n";
+    const std::string mixer = kTwoPoses +
+                              "fused = \"humanoid\"\n[[converters]]\nname = \"m\"\ntype = \"mixer\"\n"
+                              "inputs = [\"a\", \"a\"]\noutput = \"fused\"\n";
     expectError(mixer, 9, "lists input 'a' twice");
 }
 
@@ -109,7 +117,8 @@ output = "fused"
     bool warned = false;
     for (const Diagnostic& d : r.diagnostics)
         warned = warned || (d.severity == Diagnostic::Severity::Warning && d.where.line == 13 &&
-                            d.message.find("group \"Left Arm\" of input 'b' has 1 joints, the output's has 2") != std::string::npos);
+                            d.message.find("group \"Left Arm\" of input 'b' has 1 joints, the output's has 2") !=
+                                std::string::npos);
     EXPECT_TRUE(warned) << messages(r);
 }
 

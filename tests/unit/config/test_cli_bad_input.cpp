@@ -8,10 +8,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -51,7 +51,8 @@ std::string write(const std::string& name, const std::string& text) {
 // A user B replayed from `clip` (line 11).
 std::string clipUser(const std::string& clip) {
     return "version = 1\n[poses]\na = \"humanoid\"\n[[converters]]\nname = \"ik\"\ntype = \"ik\"\nuser = \"B\"\n"
-           "output = \"a\"\n[users.B]\nsource = \"clip\"\nclip = \"" + clip + "\"\n";
+           "output = \"a\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+           clip + "\"\n";
 }
 
 void expectValidateError(const std::string& file, int line, const std::string& needle) {
@@ -75,12 +76,15 @@ TEST(ValidateReferencedFiles, UserClipsAreLoadedAsRunWould) {
 }
 
 TEST(ValidateReferencedFiles, HeadlessMotionAndTrackerRolesAreChecked) {
-    const std::string headset = "version = 1\n[poses]\na = \"humanoid\"\n[[converters]]\nname = \"ik\"\ntype = \"ik\"\n"
-                                "user = \"A\"\noutput = \"a\"\n[users.A]\nsource = \"headset\"\n";
+    const std::string headset =
+        "version = 1\n[poses]\na = \"humanoid\"\n[[converters]]\nname = \"ik\"\ntype = \"ik\"\n"
+        "user = \"A\"\noutput = \"a\"\n[users.A]\nsource = \"headset\"\n";
     expectValidateError(write("motion.toml", headset + "headless_motion = \"nowhere.bvh\"\n"), 11, "no such file");
-    expectValidateError(write("motion2.toml", headset + "headless_motion = \"/dev/zero\"\n"), 11, "unknown motion file type");
-    expectValidateError(write("roles.toml", headset + "[xr]\ntracker_binds = { waist = \"Waist\", tail = \"Chest\" }\n"), 12,
-                        "unknown tracker role 'tail'");
+    expectValidateError(write("motion2.toml", headset + "headless_motion = \"/dev/zero\"\n"), 11,
+                        "unknown motion file type");
+    expectValidateError(
+        write("roles.toml", headset + "[xr]\ntracker_binds = { waist = \"Waist\", tail = \"Chest\" }\n"), 12,
+        "unknown tracker role 'tail'");
 }
 
 TEST(ValidateReferencedFiles, AvatarModelFallbacksAndWarningsAreReported) {
@@ -97,8 +101,10 @@ TEST(ValidateReferencedFiles, AvatarModelFallbacksAndWarningsAreReported) {
     const fs::path model = dir() / "mannequin.glb";
     posesynth::avatars::WriteOptions wo;
     wo.binary = true;
-    ASSERT_TRUE(posesynth::avatars::writeGltf(posesynth::avatars::makeMannequin(posesynth::core::humanoidLayout()), model, wo));
-    const std::string mapped = write("bonemap.toml", base + "model = \"mannequin.glb\"\n[avatars.bone_map]\nHead = \"NoSuchNode\"\n");
+    ASSERT_TRUE(
+        posesynth::avatars::writeGltf(posesynth::avatars::makeMannequin(posesynth::core::humanoidLayout()), model, wo));
+    const std::string mapped =
+        write("bonemap.toml", base + "model = \"mannequin.glb\"\n[avatars.bone_map]\nHead = \"NoSuchNode\"\n");
     const CliRun m = cli({"validate", mapped});
     EXPECT_EQ(m.code, 0) << m.err;
     EXPECT_NE(m.err.find(mapped + ":8:"), std::string::npos) << m.err;
@@ -106,8 +112,9 @@ TEST(ValidateReferencedFiles, AvatarModelFallbacksAndWarningsAreReported) {
 }
 
 TEST(CsvQuoting, NamesWithCommasQuotesAndNewlinesKeepElevenFields) {
-    const std::string text = "version = 1\n[layouts.tail]\ngroups = [ { label = \"T\", joints = [ { name = \"Tail,1\" } ] } ]\n"
-                             "[poses]\n\"a,b\\\"c\" = \"humanoid\"\n\"two\\nlines\" = \"tail\"\n";
+    const std::string text =
+        "version = 1\n[layouts.tail]\ngroups = [ { label = \"T\", joints = [ { name = \"Tail,1\" } ] } ]\n"
+        "[poses]\n\"a,b\\\"c\" = \"humanoid\"\n\"two\\nlines\" = \"tail\"\n";
     const std::string csv = (dir() / "quoted.csv").string();
     const CliRun r = cli({"evaluate", write("quoted.toml", text), "--frames", "2", "--csv", csv});
     ASSERT_EQ(r.code, 0) << r.err;

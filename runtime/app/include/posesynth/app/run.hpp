@@ -23,6 +23,9 @@ struct RunOptions {
     std::string summaryFile;  // JSON summary
     std::string recordFile;   // every Pose of every frame as CSV (the format of `posesynth evaluate`)
     bool validation = false;  // Vulkan validation layer; any error fails the run
+    // A lost runtime is retried (someone may restart it); after this many seconds without a
+    // frame the run gives up with exit 1 and the summary written. 0 = retry for ever.
+    double runtimeTimeoutSeconds = 120.0;
     uint32_t spectatorWidth = 960;
     uint32_t spectatorHeight = 540;
 };

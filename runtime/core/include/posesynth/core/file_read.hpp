@@ -14,9 +14,9 @@ namespace posesynth::core {
 
 // Size caps of the loaders (bytes). Generous for real assets, small enough that a wrong path
 // cannot exhaust memory.
-inline constexpr std::uintmax_t kMaxExperimentBytes = std::uintmax_t{16} << 20;   // 16 MiB of TOML
-inline constexpr std::uintmax_t kMaxManifestBytes = std::uintmax_t{1} << 20;      // 1 MiB of JSON
-inline constexpr std::uintmax_t kMaxAssetBytes = std::uintmax_t{1} << 30;         // 1 GiB: BVH, glTF, images
+inline constexpr std::uintmax_t kMaxExperimentBytes = std::uintmax_t{16} << 20;  // 16 MiB of TOML
+inline constexpr std::uintmax_t kMaxManifestBytes = std::uintmax_t{1} << 20;     // 1 MiB of JSON
+inline constexpr std::uintmax_t kMaxAssetBytes = std::uintmax_t{1} << 30;        // 1 GiB: BVH, glTF, images
 
 // The whole content of a regular file of at most `maxBytes`. Failures name the path and say why:
 // "no such file", "is a directory", "is not a regular file", "larger than ...", "cannot open",

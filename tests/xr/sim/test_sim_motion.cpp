@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <utility>
 
 using namespace posesynth;
 using xrsim::Device;
@@ -156,6 +157,22 @@ TEST(XrSimSettings, EnvironmentAndConfigFile) {
     EXPECT_EQ(badFile.message().rfind(file.string() + ":3: width: unknown key", 0), 0u) << badFile.message();
     unsetenv("POSESYNTH_SIM_CONFIG");
     unsetenv("POSESYNTH_SIM_REFRESH_HZ");
+    std::filesystem::remove_all(dir);
+}
+
+// Issue 12: POSESYNTH_SIM_CONFIG naming a device or a directory was read as an empty configuration.
+TEST(XrSimSettings, ConfigThatIsNotARegularFileIsAnError) {
+    unsetenv("POSESYNTH_SIM_INJECT");
+    const auto dir = std::filesystem::temp_directory_path() / ("xr_sim_settings_dir_" + std::to_string(getpid()));
+    std::filesystem::create_directories(dir);
+    for (const auto& [path, reason] : {std::pair<std::string, std::string>{"/dev/zero", "is not a regular file"},
+                                       {dir.string(), "is a directory"}}) {
+        setenv("POSESYNTH_SIM_CONFIG", path.c_str(), 1);
+        auto s = xrsim::loadSettings();
+        ASSERT_FALSE(s) << path;
+        EXPECT_NE(s.message().find(path + ": " + reason), std::string::npos) << s.message();
+    }
+    unsetenv("POSESYNTH_SIM_CONFIG");
     std::filesystem::remove_all(dir);
 }
 

@@ -37,9 +37,11 @@ add_executable(posesynth_config_tests
   unit/config/test_scene_sections.cpp
   unit/config/test_bad_input.cpp
   unit/config/test_cli_bad_input.cpp
+  support/allocation_counter.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
 )
+target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)

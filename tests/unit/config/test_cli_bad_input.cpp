@@ -5,6 +5,8 @@
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/procedural.hpp"
+#include "posesynth/config/experiment.hpp"
+#include "allocation_counter.hpp"
 
 #include <gtest/gtest.h>
 
@@ -164,4 +166,30 @@ TEST(EvaluateLimits, AFullDiskIsAFailedWriteNotSuccess) {
     const CliRun r = cli({"evaluate", example, "--frames", "5", "--csv", "/dev/full"});
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
+}
+
+// The recorder runs on the per-frame path of `posesynth run --record`: once its buffer has grown,
+// writing (and flushing whole frames) allocates nothing.
+TEST(CsvQuoting, WritingFramesAllocatesNothingInSteadyState) {
+    auto loaded = posesynth::config::loadExperimentFile(std::string(POSESYNTH_SOURCE_DIR) +
+                                                        "/config/experiments/delayed_self.toml");
+    ASSERT_TRUE(loaded.ok());
+    posesynth::core::Graph& graph = loaded.experiment->graph;
+    std::vector<size_t> all(graph.poseCount());
+    for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+    posesynth::app::PoseCsvWriter writer((dir() / "alloc.csv").string(), graph, all);
+    ASSERT_TRUE(writer.ok()) << writer.error();
+    uint64_t frame = 0;
+    auto step = [&] {
+        const posesynth::core::EvalContext context{double(frame) / 90.0, frame};
+        graph.evaluate(context);
+        writer.write(context);
+        ++frame;
+    };
+    for (int i = 0; i < 300; ++i) step();  // grows the buffer past its first flush
+    posesynth::test::AllocationCounter counter;
+    for (int i = 0; i < 300; ++i) step();
+    EXPECT_EQ(counter.stop(), 0u);
+    EXPECT_TRUE(writer.close()) << writer.error();
+    fs::remove(dir() / "alloc.csv");
 }

@@ -562,7 +562,13 @@ core::Result<MotionSource> MotionSource::load(const std::string& path) {
     if (!endsWith(".toml"))
         return core::Result<MotionSource>::failure(path + ": unknown motion file type (expected .toml or .bvh)");
     auto text = core::readFileBounded(path, core::kMaxExperimentBytes, "motion file");
-    if (!text) return core::Result<MotionSource>::failure(text.message());
+    if (!text) {
+        std::string reason = text.message();
+        if (reason.starts_with(path + ": ")) reason.erase(0, path.size() + 2);
+        // The exact wording for a missing file is relied on; other reasons follow it.
+        return core::Result<MotionSource>::failure(path + ": cannot open the motion file" +
+                                                   (reason == "no such file" ? std::string() : " (" + reason + ")"));
+    }
     return parseToml(text.value(), path);
 }
 

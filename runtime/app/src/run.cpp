@@ -2,7 +2,6 @@
 
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
-#include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/output_file.hpp"
 #include "posesynth/app/pose_csv.hpp"

@@ -12,8 +12,7 @@ namespace posesynth::app {
 
 std::vector<config::Diagnostic> checkReferencedFiles(const config::Experiment& experiment);
 
-// The warning `run` prints for an avatar model that falls back to the mannequin, and for each of
-// a loaded model's own warnings: one wording for both commands.
+// The warning for an avatar model that `run` would replace by the mannequin.
 std::string avatarFallbackMessage(const std::string& loadError, const std::string& pose);
 
 }  // namespace posesynth::app

@@ -23,10 +23,32 @@ add_executable(posesynth_net_tests
   unit/net/test_quantise.cpp
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
+  unit/net/test_fuzz.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
+
+# Optional coverage-guided fuzzing of the net decoders with libFuzzer (clang only; the net sources
+# are compiled into the target so that they carry the fuzzer's instrumentation):
+#   CXX=clang++ cmake -S . -B build-clang && cmake --build build-clang --target posesynth_net_fuzzer
+#   build-clang/tests/posesynth_net_fuzzer -max_total_time=300
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set(net_dir ${PROJECT_SOURCE_DIR}/runtime/net)
+  add_executable(posesynth_net_fuzzer fuzz/fuzz_net_decoders.cpp ${net_dir}/src/bitstream.cpp
+                 ${net_dir}/src/quantise.cpp ${net_dir}/src/messages.cpp ${net_dir}/src/pose_codec.cpp)
+  target_include_directories(posesynth_net_fuzzer PRIVATE ${net_dir}/include)
+  target_link_libraries(posesynth_net_fuzzer PRIVATE posesynth::core posesynth_warnings)
+  target_compile_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
+endif()
+
+# runtime/net's sessions over loopback in one process: lockstep equivalence, faults, a lossy relay.
+add_executable(posesynth_net_session_tests net/test_session.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
+                      GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net)
 
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
@@ -40,9 +62,10 @@ add_executable(posesynth_config_tests
   support/allocation_counter.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
+  unit/app/test_net_wire_sizes.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::net nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
@@ -105,3 +128,10 @@ add_subdirectory(avatars)
 add_subdirectory(e2e)
 # Seeded mutation fuzzing of the input loaders, bounded in time (tests/fuzz).
 add_subdirectory(fuzz)
+
+# posesynth serve and join as processes: lockstep reproducibility and the command-line faults.
+add_test(NAME net_serve_join_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join.sh $<TARGET_FILE:posesynth> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/net_serve_join 7431)
+set_tests_properties(net_serve_join_end_to_end PROPERTIES LABELS gpu TIMEOUT 400
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

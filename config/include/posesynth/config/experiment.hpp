@@ -234,6 +234,16 @@ struct XrSpec {
     std::map<std::string, SourceLocation> trackerBindWhere;  // where each role is written
 };
 
+// [session]: a multi-user session served by `posesynth serve` (docs/network.md).
+struct SessionSpec {
+    uint16_t port = 7420;        // UDP
+    int maxClients = 8;          // headset clients at once (at most the number of remote users counts)
+    bool lockstep = false;       // the server evaluates tick t only when every client's rig for t is there
+    std::string keyFile;         // resolved against the experiment file's folder; --key-file overrides
+    double timeoutSeconds = 2.0; // a silent client is dropped (its user freed) after this
+    SourceLocation where;
+};
+
 struct Experiment {
     std::string file;
     int version = 0;
@@ -246,6 +256,7 @@ struct Experiment {
     std::vector<UserSpec> users;      // one per rig of the graph, in rig order (defaults filled in)
     SceneSpec scene;
     XrSpec xr;
+    SessionSpec session;
 };
 
 struct LoadResult {

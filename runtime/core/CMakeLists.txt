@@ -9,6 +9,7 @@ add_library(posesynth_core STATIC
   src/remappers.cpp
   src/graph.cpp
   src/rig.cpp
+  src/file_read.cpp
   src/parameters.cpp
 )
 add_library(posesynth::core ALIAS posesynth_core)

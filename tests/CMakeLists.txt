@@ -9,6 +9,7 @@ add_executable(posesynth_core_tests
   unit/core/test_remappers.cpp
   unit/core/test_graph.cpp
   unit/core/test_allocations.cpp
+  unit/core/test_file_read.cpp
   unit/core/test_parameters.cpp
   support/allocation_counter.cpp
   support/every_converter_graph.cpp
@@ -49,6 +50,10 @@ target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesyn
                       GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net)
+# The session benchmark (a report): server CPU per tick with 8 clients, rig-to-display latency.
+add_executable(posesynth_net_session_bench net/bench_session.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_session_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars
+                      PkgConfig::ENET posesynth_warnings)
 
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
@@ -60,10 +65,14 @@ add_executable(posesynth_config_tests
   unit/config/test_registry.cpp
   unit/config/test_plugins.cpp
   support/every_converter_graph.cpp
+  unit/config/test_bad_input.cpp
+  unit/config/test_cli_bad_input.cpp
+  support/allocation_counter.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
   unit/app/test_net_wire_sizes.cpp
 )
+target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik posesynth::net nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   POSESYNTH_EXAMPLE_PLUGIN="$<TARGET_FILE:posesynth_example_plugin>"
@@ -122,6 +131,11 @@ if(TARGET posesynth::ik)
   target_link_libraries(posesynth_ik_accuracy PRIVATE posesynth_ik_eval posesynth_warnings)
   set_target_properties(posesynth_ik_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
+  # Issue 12: a run whose only clip is skipped measured nothing and must not exit 0.
+  add_test(NAME ik_accuracy_fails_when_every_clip_is_skipped
+    COMMAND ${CMAKE_COMMAND} "-DCOMMAND=$<TARGET_FILE:posesynth_ik_accuracy>;${CMAKE_CURRENT_SOURCE_DIR}/cli/unmappable.bvh"
+            -DEXPECT_EXIT=1 "-DEXPECT_OUTPUT=no clip could be evaluated" -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/expect_exit.cmake)
+
   add_executable(posesynth_ik_eval_tests unit/ik/test_bvh_mapping.cpp unit/ik/test_ik_accuracy.cpp)
   target_link_libraries(posesynth_ik_eval_tests PRIVATE posesynth_ik_eval GTest::gtest_main posesynth_warnings)
   gtest_discover_tests(posesynth_ik_eval_tests DISCOVERY_TIMEOUT 60)
@@ -135,6 +149,8 @@ add_subdirectory(render)
 add_subdirectory(avatars)
 # `posesynth run` end to end on the simulated runtime and lavapipe (tests/e2e).
 add_subdirectory(e2e)
+# Seeded mutation fuzzing of the input loaders, bounded in time (tests/fuzz).
+add_subdirectory(fuzz)
 
 # posesynth serve and join as processes: lockstep reproducibility and the command-line faults.
 add_test(NAME net_serve_join_end_to_end

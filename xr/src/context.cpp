@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
+#include <thread>
 
 // OpenXR structs are written `XrFoo foo{XR_TYPE_FOO}`: the type tag, every other member zero
 // (the spec's own idiom), which -Wextra's missing-field-initializers would flag on every struct.
@@ -126,6 +127,7 @@ struct Context::Impl {
     PFN_xrGetVulkanDeviceExtensionsKHR getDeviceExtensions1 = nullptr;
     PFN_xrGetVulkanGraphicsDeviceKHR getDevice1 = nullptr;
     PFN_xrConvertTimespecTimeToTimeKHR convertTimespec = nullptr;
+    PFN_xrConvertTimeToTimespecTimeKHR convertToTimespec = nullptr;
     PFN_xrCreateHandTrackerEXT createHandTracker = nullptr;
     PFN_xrDestroyHandTrackerEXT destroyHandTracker = nullptr;
     PFN_xrLocateHandJointsEXT locateHandJoints = nullptr;
@@ -161,6 +163,8 @@ struct Context::Impl {
     XrTime firstDisplayTime = 0;
     XrTime lastDisplayTime = 0;
     bool frameBegun = false;
+    bool pacedByLayer = false;      // headless session on a runtime without a frame loop (see context.hpp)
+    int64_t nextPacedSlotNs = 0;    // CLOCK_MONOTONIC time of the next layer-paced frame
     std::array<HandButtons, 2> buttons{};
     std::array<InteractionProfile, 2> profiles{InteractionProfile::None, InteractionProfile::None};
     bool calibrateHeld = false;
@@ -195,10 +199,9 @@ struct Context::Impl {
         const std::optional<std::filesystem::path> tried = activeRuntimeManifest();
         if (tried) {
             core::Result<RuntimeInfo> info = readRuntimeManifest(*tried);
-            std::string name = info ? info->name : tried->stem().string();
-            std::error_code ec;
-            const std::optional<std::filesystem::path> sim = simRuntimeManifest();
-            if (sim && std::filesystem::equivalent(*sim, *tried, ec)) name = "sim";  // the name `--runtime` knows it by
+            // The name `posesynth runtimes` and `--runtime` know it by ("sim" for ours).
+            const std::optional<RuntimeInfo> listed = activeRuntime();
+            std::string name = listed ? listed->name : info ? info->name : tried->stem().string();
             msg += "'" + name + "' (manifest " + tried->string();
             if (info && !info->libraryExists) msg += ", library " + info->library.string() + " not found";
             if (!info) msg += "; " + info.message();
@@ -295,7 +298,10 @@ struct Context::Impl {
             loadFunction("xrGetVulkanDeviceExtensionsKHR", getDeviceExtensions1);
             loadFunction("xrGetVulkanGraphicsDeviceKHR", getDevice1);
         }
-        if (hasTimespec) loadFunction("xrConvertTimespecTimeToTimeKHR", convertTimespec);
+        if (hasTimespec) {
+            loadFunction("xrConvertTimespecTimeToTimeKHR", convertTimespec);
+            loadFunction("xrConvertTimeToTimespecTimeKHR", convertToTimespec);
+        }
         if (hasHandTracking) {
             loadFunction("xrCreateHandTrackerEXT", createHandTracker);
             loadFunction("xrDestroyHandTrackerEXT", destroyHandTracker);
@@ -495,6 +501,7 @@ struct Context::Impl {
         getDeviceExtensions1 = nullptr;
         getDevice1 = nullptr;
         convertTimespec = nullptr;
+        convertToTimespec = nullptr;
         createHandTracker = nullptr;
         destroyHandTracker = nullptr;
         locateHandJoints = nullptr;
@@ -781,6 +788,8 @@ struct Context::Impl {
         session = XR_NULL_HANDLE;
         running = false;
         frameBegun = false;
+        pacedByLayer = false;
+        nextPacedSlotNs = 0;
     }
 
     // ---------------------------------------------------------------- lifecycle
@@ -968,9 +977,18 @@ struct Context::Impl {
         t.predictedDisplayPeriod = fs.predictedDisplayPeriod;
         runtimeDisplayTime = fs.predictedDisplayTime;
         XrTime time = fs.predictedDisplayTime;
+        // A headless session whose runtime answers 0 has no frame loop at all (no compositor): such
+        // a runtime returns at once and refuses xrBeginFrame, so the layer paces the frames itself.
+        pacedByLayer = sessionHeadless && time == 0;
         if (time == 0) {
             // Some headless runtimes answer 0: predict "now + one period" on the runtime's clock.
             const int64_t period = fs.predictedDisplayPeriod > 0 ? fs.predictedDisplayPeriod : 11'111'111;
+            if (pacedByLayer) {
+                const int64_t now = hostNowNs();
+                if (nextPacedSlotNs == 0 || nextPacedSlotNs < now - period) nextPacedSlotNs = now;  // first frame, or fell behind
+                if (nextPacedSlotNs > now) std::this_thread::sleep_for(std::chrono::nanoseconds(nextPacedSlotNs - now));
+                nextPacedSlotNs += period;
+            }
             timespec ts{};
             clock_gettime(CLOCK_MONOTONIC, &ts);
             XrTime now = 0;
@@ -983,11 +1001,71 @@ struct Context::Impl {
         lastDisplayTime = time;
         t.predictedDisplayTime = time;
         t.predictedDisplayTimeSeconds = static_cast<double>(time) * 1e-9;
+        if (t.timeFromClock) {
+            t.hostTimeMissing = "the runtime predicts no display time (xrWaitFrame answered 0)";
+        } else if (convertToTimespec == nullptr) {
+            t.hostTimeMissing = hostClockMissing();
+        } else if (xrTimeToHostNs(time, t.predictedDisplayHostNs)) {
+            t.hostTimeValid = true;
+            t.hostTimeMissing = nullptr;
+        } else {
+            t.hostTimeMissing = "xrConvertTimeToTimespecTimeKHR failed for the predicted display time";
+        }
         return t;
+    }
+
+    static int64_t hostNowNs() {
+        timespec ts{};
+        clock_gettime(CLOCK_MONOTONIC, &ts);
+        return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+    }
+
+    const char* hostClockMissing() const {
+        if (instance == XR_NULL_HANDLE) return "no OpenXR instance";
+        if (!hasTimespec) return "the runtime does not offer XR_KHR_convert_timespec_time, so its XrTime cannot be related to the host clock";
+        if (convertTimespec == nullptr || convertToTimespec == nullptr)
+            return "the runtime lists XR_KHR_convert_timespec_time but does not give its functions";
+        return nullptr;
+    }
+
+    bool xrTimeToHostNs(XrTime time, int64_t& hostNs) {
+        if (convertToTimespec == nullptr || instance == XR_NULL_HANDLE) return false;
+        timespec ts{};
+        if (XR_FAILED(PS_XR(log, convertToTimespec(instance, time, &ts)))) return false;
+        hostNs = static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+        return true;
+    }
+
+    bool hostNsToXrTime(int64_t hostNs, XrTime& time) {
+        if (convertTimespec == nullptr || instance == XR_NULL_HANDLE || hostNs < 0) return false;
+        timespec ts{};
+        ts.tv_sec = static_cast<time_t>(hostNs / 1'000'000'000);
+        ts.tv_nsec = static_cast<long>(hostNs % 1'000'000'000);
+        return XR_SUCCEEDED(PS_XR(log, convertTimespec(instance, &ts, &time)));
+    }
+
+    const char* trackersMissing() const {
+        const BindConfig& bc = options.binds;
+        const bool wanted = bc.trackers && std::any_of(bc.trackerBinds.begin(), bc.trackerBinds.end(),
+                                                        [](core::BindPoint b) { return b != core::BindPoint::Invalid; });
+        if (!wanted || hasTrackers) return nullptr;
+        return "the runtime does not offer XR_HTCX_vive_tracker_interaction";
+    }
+
+    const char* handTrackingMissing() const {
+        if (!options.binds.handJoints) return nullptr;
+        if (!hasHandTracking) return "the runtime does not offer XR_EXT_hand_tracking";
+        if (!systemHandTracking) return "the runtime offers XR_EXT_hand_tracking but its system does not support hand tracking";
+        return nullptr;
     }
 
     bool beginFrame() {
         if (!running || session == XR_NULL_HANDLE) return false;
+        if (pacedByLayer) {  // the runtime has no frame loop to begin
+            frameBegun = true;
+            ++stats.framesBegun;
+            return true;
+        }
         XrFrameBeginInfo bi{XR_TYPE_FRAME_BEGIN_INFO};
         if (XR_FAILED(PS_XR(log, xrBeginFrame(session, &bi)))) {
             checkLoss();
@@ -1231,6 +1309,10 @@ struct Context::Impl {
     bool endFrame(const Views* rendered) {
         if (!frameBegun || session == XR_NULL_HANDLE) return false;
         frameBegun = false;
+        if (pacedByLayer) {
+            ++stats.framesEnded;
+            return true;
+        }
         XrCompositionLayerProjectionView pv[2]{{XR_TYPE_COMPOSITION_LAYER_PROJECTION_VIEW},
                                                {XR_TYPE_COMPOSITION_LAYER_PROJECTION_VIEW}};
         XrCompositionLayerProjection layer{XR_TYPE_COMPOSITION_LAYER_PROJECTION};
@@ -1288,6 +1370,12 @@ GraphicsApi Context::graphicsApi() const { return impl_->api; }
 uint32_t Context::recommendedWidth() const { return impl_->recommendedWidth; }
 uint32_t Context::recommendedHeight() const { return impl_->recommendedHeight; }
 const char* Context::floorSpaceKind() const { return impl_->floorKind; }
+const char* Context::hostClockMissing() const { return impl_->hostClockMissing(); }
+bool Context::xrTimeToHostNs(int64_t xrTime, int64_t& hostNs) { return impl_->xrTimeToHostNs(xrTime, hostNs); }
+bool Context::hostNsToXrTime(int64_t hostNs, int64_t& xrTime) { return impl_->hostNsToXrTime(hostNs, xrTime); }
+const char* Context::trackersMissing() const { return impl_->trackersMissing(); }
+const char* Context::handTrackingMissing() const { return impl_->handTrackingMissing(); }
+bool Context::pacedByLayer() const { return impl_->pacedByLayer; }
 
 core::Result<VulkanRequirements> Context::vulkanRequirements() { return impl_->vulkanRequirements(); }
 core::Status Context::createVulkanInstance(const VkInstanceCreateInfo& info, VkInstance* instance) {

@@ -241,7 +241,23 @@ std::vector<RuntimeInfo> listRuntimes(const RuntimeSearchPaths& paths) {
         std::sort(files.begin(), files.end());
         for (const fs::path& f : files) add(f, "installed", identity(f) == activeIdentity, nullptr);
     }
+    // An active_runtime.json copied (not linked) from a manifest without runtime.name would be
+    // called "active_runtime": name it after the listed runtime with the same library instead.
+    for (RuntimeInfo& r : out) {
+        if (!r.active || r.manifest.stem() != "active_runtime" || r.name != "active_runtime" || r.library.empty()) continue;
+        for (const RuntimeInfo& other : out)
+            if (&other != &r && other.error.empty() && identity(other.library) == identity(r.library)) {
+                r.name = other.name;
+                break;
+            }
+    }
     return out;
+}
+
+std::optional<RuntimeInfo> activeRuntime(const RuntimeSearchPaths& paths) {
+    for (RuntimeInfo& r : listRuntimes(paths))
+        if (r.active) return std::move(r);
+    return std::nullopt;
 }
 
 core::Result<RuntimeInfo> findRuntime(std::string_view nameOrPath, const RuntimeSearchPaths& paths) {

@@ -223,3 +223,35 @@ TEST_F(RuntimeDiscovery, FormattedListMarksTheActiveRuntimeAndMissingLibraries) 
     EXPECT_NE(text.find("* Fake A"), std::string::npos) << text;
     EXPECT_NE(text.find("[missing]"), std::string::npos) << text;
 }
+
+TEST_F(RuntimeDiscovery, ActiveRuntimeHasTheNameTheListGivesIt) {
+    // Symlinked active_runtime.json: the target's runtime.name, as `posesynth runtimes` prints it.
+    const auto active = xr::activeRuntime();
+    ASSERT_TRUE(active.has_value());
+    EXPECT_EQ(active->name, "Fake A");
+    EXPECT_TRUE(active->active);
+    EXPECT_EQ(active->manifest, config / "openxr/1/active_runtime.json");
+}
+
+TEST_F(RuntimeDiscovery, CopiedActiveRuntimeWithoutANameIsNamedAfterTheRuntimeWithItsLibrary) {
+    // A copy of Monado's manifest without runtime.name (older Monado installs write one like this).
+    fs::remove(config / "openxr/1/active_runtime.json");
+    writeFile(data / "openxr/1/openxr_monado.json", manifestJson("Monado", (data / "lib/libopenxr_monado.so").string()));
+    writeFile(config / "openxr/1/active_runtime.json", manifestJson("", (data / "lib/libopenxr_monado.so").string()));
+    const auto active = xr::activeRuntime();
+    ASSERT_TRUE(active.has_value());
+    EXPECT_EQ(active->name, "Monado");
+    const auto list = xr::listRuntimes();
+    ASSERT_FALSE(list.empty());
+    EXPECT_TRUE(list[0].active);
+    EXPECT_EQ(list[0].name, "Monado");
+}
+
+TEST_F(RuntimeDiscovery, NoActiveRuntimeWhenNoneIsConfigured) {
+    fs::remove(config / "openxr/1/active_runtime.json");
+    fs::remove(sysConfig / "openxr/1/active_runtime.json");
+    const xr::RuntimeSearchPaths p = xr::defaultSearchPaths();
+    if (std::any_of(p.activeRuntimeFiles.begin(), p.activeRuntimeFiles.end(), [](const fs::path& f) { return fs::exists(f); }))
+        GTEST_SKIP() << "this machine has a system-wide active_runtime.json";
+    EXPECT_FALSE(xr::activeRuntime().has_value());
+}

@@ -574,3 +574,150 @@ keys = [ { t = 0.0, trigger = 0.0 }, { t = 1.0, trigger = 1.0 } ]
         }
     }
 }
+
+// ---- time on runtimes whose XrTime is not CLOCK_MONOTONIC -----------------------------------
+
+namespace {
+
+int64_t hostNowNs() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+}  // namespace
+
+TEST(XrLayerSim, OffsetClockIsConvertedToTheHostMonotonicClock) {
+    SimEnvironment env;
+    ::unsetenv("POSESYNTH_SIM_FIXED_STEP");  // paced: display slots follow real time
+    ::setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
+    // 10^8 s: far from any CLOCK_MONOTONIC value this machine can have, so mistaking one clock
+    // for the other is off by years.
+    ::setenv("POSESYNTH_SIM_CLOCK_OFFSET_MS", "100000000000", 1);
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    EXPECT_TRUE(ctx->extensionEnabled("XR_KHR_convert_timespec_time"));
+    EXPECT_EQ(ctx->hostClockMissing(), nullptr);
+    Driver d(*ctx);
+    std::vector<int64_t> waitedAt;
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 10; }, 100, [&](const FrameRecord&) {
+        waitedAt.push_back(hostNowNs());
+        return nullptr;
+    })) << ctx->lastErrorMessage();
+    for (size_t i = 0; i < d.frames.size(); ++i) {
+        const xr::FrameTiming& t = d.frames[i].timing;
+        ASSERT_TRUE(t.hostTimeValid) << (t.hostTimeMissing ? t.hostTimeMissing : "");
+        EXPECT_EQ(t.hostTimeMissing, nullptr);
+        // XrTime counts from 10^8 s at instance start.
+        EXPECT_GT(t.predictedDisplayTime, int64_t(100'000'000) * 1'000'000'000);
+        EXPECT_LT(t.predictedDisplayTime, int64_t(100'000'000 + 3600) * 1'000'000'000);
+        // On the host clock the paced sim shows the frame one slot after the one it woke at: the
+        // display time lies ahead of the moment the frame was begun, by at most two periods.
+        EXPECT_GT(t.predictedDisplayHostNs, waitedAt[i] - 1'000'000) << "frame " << i;
+        EXPECT_LT(t.predictedDisplayHostNs, waitedAt[i] + 2 * kPeriod90 + 5'000'000) << "frame " << i;
+        // The conversion is exact both ways.
+        int64_t back = 0;
+        ASSERT_TRUE(ctx->hostNsToXrTime(t.predictedDisplayHostNs, back));
+        EXPECT_EQ(back, t.predictedDisplayTime);
+    }
+}
+
+TEST(XrLayerSim, WithoutTheConvertExtensionHostTimeIsMissingWithTheReason) {
+    SimEnvironment env;
+    ::setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
+    ::setenv("POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_KHR_convert_timespec_time", 1);
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    EXPECT_FALSE(ctx->extensionEnabled("XR_KHR_convert_timespec_time"));
+    ASSERT_NE(ctx->hostClockMissing(), nullptr);
+    EXPECT_NE(std::string(ctx->hostClockMissing()).find("XR_KHR_convert_timespec_time"), std::string::npos);
+    int64_t host = 0;
+    EXPECT_FALSE(ctx->xrTimeToHostNs(1'000'000'000, host));
+    Driver d(*ctx);
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 3; }, 100)) << ctx->lastErrorMessage();
+    for (const FrameRecord& f : d.frames) {
+        EXPECT_FALSE(f.timing.hostTimeValid);
+        ASSERT_NE(f.timing.hostTimeMissing, nullptr);
+        EXPECT_STREQ(f.timing.hostTimeMissing, ctx->hostClockMissing());
+    }
+}
+
+TEST(XrLayerSim, HiddenExtensionsAreReportedAsMissingFeatures) {
+    SimEnvironment env;
+    ::setenv("POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_HTCX_vive_tracker_interaction, XR_EXT_hand_tracking", 1);
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    ASSERT_NE(ctx->trackersMissing(), nullptr);
+    EXPECT_NE(std::string(ctx->trackersMissing()).find("XR_HTCX_vive_tracker_interaction"), std::string::npos);
+    ASSERT_NE(ctx->handTrackingMissing(), nullptr);
+    EXPECT_NE(std::string(ctx->handTrackingMissing()).find("XR_EXT_hand_tracking"), std::string::npos);
+
+    SimEnvironment all;  // nothing hidden
+    ctx.reset();
+    auto full = makeHeadless();
+    ASSERT_NE(full, nullptr);
+    EXPECT_EQ(full->trackersMissing(), nullptr);
+    EXPECT_EQ(full->handTrackingMissing(), nullptr);
+    // Features the experiment does not ask for are never missing.
+    full.reset();
+    ::setenv("POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_HTCX_vive_tracker_interaction", 1);
+    xr::ContextOptions noTrackers;
+    noTrackers.binds.trackers = false;
+    auto without = makeHeadless(noTrackers);
+    ASSERT_NE(without, nullptr);
+    EXPECT_EQ(without->trackersMissing(), nullptr);
+}
+
+TEST(XrLayerSim, UnknownHiddenExtensionFailsInstanceCreation) {
+    SimEnvironment env;
+    ::setenv("POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_NOT_an_extension", 1);
+    xr::ContextOptions options;
+    options.headless = true;
+    auto ctx = xr::Context::create(options);
+    EXPECT_FALSE(ctx);
+}
+
+// A runtime without a compositor (Monado's XR_MND_headless): xrWaitFrame returns at once with
+// shouldRender = false and time 0, and xrBeginFrame answers XR_ERROR_CALL_ORDER_INVALID.
+TEST(XrLayerSim, HeadlessSessionWithoutARuntimeFrameLoopIsPacedByTheLayer) {
+    SimEnvironment env;
+    ::unsetenv("POSESYNTH_SIM_FIXED_STEP");
+    ::setenv("POSESYNTH_SIM_HEADLESS_FRAMES", "none", 1);
+    ::setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
+    env.setMotion(motionText());
+    auto ctx = makeHeadless();
+    ASSERT_NE(ctx, nullptr);
+    Driver d(*ctx);
+    const int64_t start = hostNowNs();
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 12; }, 200)) << ctx->lastErrorMessage();
+    const int64_t elapsed = hostNowNs() - start;
+    EXPECT_TRUE(ctx->pacedByLayer());
+    EXPECT_EQ(ctx->stats().failedCalls, 0u) << ctx->lastErrorMessage();
+    EXPECT_TRUE(ctx->lastErrorMessage().empty()) << ctx->lastErrorMessage();
+    EXPECT_EQ(ctx->stats().framesBegun, d.frames.size());
+    EXPECT_EQ(ctx->stats().framesEnded, d.frames.size());
+    // Paced at the default 90 Hz instead of spinning: 12 frames take at least 11 periods.
+    EXPECT_GE(elapsed, 11 * kPeriod90 - 2'000'000);
+    int64_t t0 = 0;
+    for (size_t i = 0; i < d.frames.size(); ++i) {
+        const FrameRecord& f = d.frames[i];
+        EXPECT_TRUE(f.timing.timeFromClock);
+        EXPECT_FALSE(f.timing.shouldRender);
+        EXPECT_FALSE(f.timing.hostTimeValid);  // a time the layer made up is no display time
+        ASSERT_NE(f.timing.hostTimeMissing, nullptr);
+        // The time is on the runtime's (offset) clock, so binds are located where the motion is.
+        if (i > 0) {
+            EXPECT_GT(f.timing.predictedDisplayTime, d.frames[i - 1].timing.predictedDisplayTime);
+        }
+        ASSERT_TRUE(f.rig[core::BindPoint::Head].usable()) << "frame " << i;
+        if (i == 0) t0 = f.timing.predictedDisplayTime;
+    }
+    // The head moves along x by 0.5 m/s over the first second of motion time.
+    const FrameRecord& last = d.frames.back();
+    const double dt = double(last.timing.predictedDisplayTime - t0) * 1e-9;
+    EXPECT_NEAR(last.rig[core::BindPoint::Head].pose.position.x - d.frames[0].rig[core::BindPoint::Head].pose.position.x,
+                0.5 * dt, 1e-3);
+    // Exit works without a frame loop too.
+    ASSERT_TRUE(ctx->requestExit());
+    ASSERT_TRUE(d.runUntil([&] { return d.exitRequested; }, 100)) << ctx->lastErrorMessage();
+}

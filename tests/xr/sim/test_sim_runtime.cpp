@@ -850,3 +850,88 @@ TEST_F(SimTest, BvhClipDrivesHeadAndTrackersDeterministically) {
     }
     EXPECT_GT(moved, 0.001f);  // the performer moves during the first second
 }
+
+TEST_F(SimTest, OffsetClockCountsFromInstanceStartPlusTheOffset) {
+    setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
+    setenv("POSESYNTH_SIM_CLOCK_OFFSET_MS", "5000000", 1);  // 5000 s
+    timespec before{};
+    clock_gettime(CLOCK_MONOTONIC, &before);
+    ASSERT_EQ(createInstance({XR_MND_HEADLESS_EXTENSION_NAME, XR_KHR_CONVERT_TIMESPEC_TIME_EXTENSION_NAME}), XR_SUCCESS);
+    ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
+    ASSERT_EQ(beginSession(), XR_SUCCESS);
+    const XrTime period = std::llround(1e9 / 90.0);
+    const XrFrameState f0 = frame();
+    // Fixed step from t0 = the offset itself.
+    EXPECT_EQ(f0.predictedDisplayTime, 5'000'000'000'000LL + period);
+    auto toTime = proc<PFN_xrConvertTimespecTimeToTimeKHR>("xrConvertTimespecTimeToTimeKHR");
+    auto toSpec = proc<PFN_xrConvertTimeToTimespecTimeKHR>("xrConvertTimeToTimespecTimeKHR");
+    // The instance started after `before`: CLOCK_MONOTONIC `before` is at most t0 on the runtime's clock.
+    XrTime xrBefore = 0;
+    ASSERT_EQ(toTime(instance_, &before, &xrBefore), XR_SUCCESS);
+    EXPECT_LE(xrBefore, 5'000'000'000'000LL);
+    EXPECT_GT(xrBefore, 5'000'000'000'000LL - 1'000'000'000LL);
+    // Round trip, and the XrTime 0 of this clock has no timespec.
+    timespec back{};
+    ASSERT_EQ(toSpec(instance_, xrBefore, &back), XR_SUCCESS);
+    EXPECT_EQ(back.tv_sec, before.tv_sec);
+    EXPECT_EQ(back.tv_nsec, before.tv_nsec);
+    EXPECT_EQ(toSpec(instance_, 1000, &back), XR_ERROR_TIME_INVALID);
+}
+
+TEST_F(SimTest, OffsetClockWithoutAnOffsetPicksOneFarFromTheMonotonicClock) {
+    setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
+    ASSERT_EQ(createInstance(), XR_SUCCESS);
+    ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
+    ASSERT_EQ(beginSession(), XR_SUCCESS);
+    const XrFrameState f = frame();
+    EXPECT_GE(f.predictedDisplayTime, 1000LL * 1'000'000'000LL);
+    EXPECT_LT(f.predictedDisplayTime, 100001LL * 1'000'000'000LL);
+}
+
+TEST_F(SimTest, HiddenExtensionsAreNotOfferedAndCannotBeEnabled) {
+    setenv("POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_KHR_convert_timespec_time,XR_EXT_hand_tracking", 1);
+    uint32_t count = 0;
+    ASSERT_EQ(xrEnumerateInstanceExtensionProperties(nullptr, 0, &count, nullptr), XR_SUCCESS);
+    std::vector<XrExtensionProperties> props(count, {XR_TYPE_EXTENSION_PROPERTIES});
+    ASSERT_EQ(xrEnumerateInstanceExtensionProperties(nullptr, count, &count, props.data()), XR_SUCCESS);
+    bool headless = false;
+    for (const auto& p : props) {
+        EXPECT_STRNE(p.extensionName, XR_KHR_CONVERT_TIMESPEC_TIME_EXTENSION_NAME);
+        EXPECT_STRNE(p.extensionName, XR_EXT_HAND_TRACKING_EXTENSION_NAME);
+        headless |= std::string(p.extensionName) == XR_MND_HEADLESS_EXTENSION_NAME;
+    }
+    EXPECT_TRUE(headless);
+    EXPECT_EQ(createInstance({XR_MND_HEADLESS_EXTENSION_NAME, XR_KHR_CONVERT_TIMESPEC_TIME_EXTENSION_NAME}), XR_ERROR_EXTENSION_NOT_PRESENT);
+    EXPECT_EQ(createInstance({XR_MND_HEADLESS_EXTENSION_NAME}), XR_SUCCESS);
+}
+
+TEST_F(SimTest, HeadlessWithoutAFrameLoopAnswersLikeARuntimeWithoutACompositor) {
+    setenv("POSESYNTH_SIM_HEADLESS_FRAMES", "none", 1);
+    ASSERT_EQ(createInstance(), XR_SUCCESS);
+    ASSERT_EQ(createHeadlessSession(), XR_SUCCESS);
+    pollStates();
+    ASSERT_EQ(beginSession(), XR_SUCCESS);
+    XrFrameState fs{XR_TYPE_FRAME_STATE};
+    XrFrameWaitInfo wi{XR_TYPE_FRAME_WAIT_INFO};
+    ASSERT_EQ(xrWaitFrame(session_, &wi, &fs), XR_SUCCESS);
+    EXPECT_EQ(fs.predictedDisplayTime, 0);
+    EXPECT_EQ(fs.shouldRender, XR_FALSE);
+    XrFrameBeginInfo bi{XR_TYPE_FRAME_BEGIN_INFO};
+    EXPECT_EQ(xrBeginFrame(session_, &bi), XR_ERROR_CALL_ORDER_INVALID);
+    XrFrameEndInfo ei{XR_TYPE_FRAME_END_INFO};
+    ei.displayTime = 1;
+    ei.environmentBlendMode = XR_ENVIRONMENT_BLEND_MODE_OPAQUE;
+    EXPECT_EQ(xrEndFrame(session_, &ei), XR_ERROR_CALL_ORDER_INVALID);
+    // Shown at once so that input reaches the session.
+    const auto states = pollStates();
+    ASSERT_FALSE(states.empty());
+    EXPECT_EQ(states.back(), XR_SESSION_STATE_FOCUSED);
+}
+
+TEST_F(SimTest, BadClockAndFrameSettingsFailInstanceCreation) {
+    setenv("POSESYNTH_SIM_CLOCK", "sundial", 1);
+    EXPECT_EQ(createInstance(), XR_ERROR_INITIALIZATION_FAILED);
+    unsetenv("POSESYNTH_SIM_CLOCK");
+    setenv("POSESYNTH_SIM_HEADLESS_FRAMES", "some", 1);
+    EXPECT_EQ(createInstance(), XR_ERROR_INITIALIZATION_FAILED);
+}

@@ -464,7 +464,7 @@ XrResult xrSyncActions(XrSession session, const XrActionsSyncInfo* info) {
     }
     if (s->actionSetsAttached) syncInputProfiles(*s);
     const bool focused = s->state == XR_SESSION_STATE_FOCUSED;
-    const XrTime now = s->lastPredicted ? s->lastPredicted : monotonicNow();
+    const XrTime now = s->lastPredicted ? s->lastPredicted : runtimeNow(inst);
     const double t = motionTime(inst, now);
     const InputSample inputs[2] = {inst.motion.input(0, t), inst.motion.input(1, t)};
     for (ActionSet* set : s->attachedSets) {

@@ -7,6 +7,7 @@
 
 #include <cstdio>
 #include <cstring>
+#include <random>
 
 // ---- loader negotiation (loader_interfaces.h is not in Debian's 1.0.20 headers) ----
 extern "C" {
@@ -160,7 +161,7 @@ void setSessionState(Session& s, XrSessionState state) {
     XrEventDataSessionStateChanged e{XR_TYPE_EVENT_DATA_SESSION_STATE_CHANGED};
     e.session = toHandle<XrSession>(&s);
     e.state = state;
-    e.time = s.lastPredicted ? s.lastPredicted : monotonicNow();
+    e.time = s.lastPredicted ? s.lastPredicted : runtimeNow(*s.instance);
     pushEvent(*s.instance, &e, sizeof(e));
 }
 
@@ -231,13 +232,27 @@ XrResult xrEnumerateApiLayerProperties(uint32_t capacity, uint32_t* count, XrApi
     return XR_SUCCESS;
 }
 
+namespace {
+
+bool hidden(const Settings& settings, const char* name) {
+    return std::find(settings.hideExtensions.begin(), settings.hideExtensions.end(), name) != settings.hideExtensions.end();
+}
+
+}  // namespace
+
 XrResult xrEnumerateInstanceExtensionProperties(const char* layerName, uint32_t capacity, uint32_t* count,
                                                 XrExtensionProperties* props) {
     if (layerName && *layerName) return XR_ERROR_API_LAYER_NOT_PRESENT;
-    return twoCall(capacity, count, props, static_cast<uint32_t>(kExtensions.size()), [](XrExtensionProperties& p, uint32_t i) {
+    // Settings are read again here (no instance yet) so that hide_extensions applies to what is offered.
+    const auto settings = loadSettings();
+    std::array<uint32_t, kExtensions.size()> offered{};
+    uint32_t n = 0;
+    for (uint32_t e = 0; e < kExtensions.size(); ++e)
+        if (!settings || !hidden(settings.value(), kExtensions[e].name)) offered[n++] = e;
+    return twoCall(capacity, count, props, n, [&](XrExtensionProperties& p, uint32_t i) {
         if (p.type != XR_TYPE_EXTENSION_PROPERTIES) return;
-        std::snprintf(p.extensionName, sizeof(p.extensionName), "%s", kExtensions[i].name);
-        p.extensionVersion = kExtensions[i].version;
+        std::snprintf(p.extensionName, sizeof(p.extensionName), "%s", kExtensions[offered[i]].name);
+        p.extensionVersion = kExtensions[offered[i]].version;
     });
 }
 
@@ -263,6 +278,16 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
         logError(settings.message());
         return XR_ERROR_INITIALIZATION_FAILED;
     }
+    for (const std::string& name : settings->hideExtensions) {
+        if (std::none_of(kExtensions.begin(), kExtensions.end(), [&](const ExtensionInfo& e) { return name == e.name; })) {
+            std::string known;
+            for (const ExtensionInfo& e : kExtensions) known += std::string(known.empty() ? "" : ", ") + e.name;
+            logError("POSESYNTH_SIM_HIDE_EXTENSIONS: unknown extension \"" + name + "\" (offered: " + known + ")");
+            return XR_ERROR_INITIALIZATION_FAILED;
+        }
+    }
+    for (size_t e = 0; e < kExtensions.size(); ++e)
+        if (enabled[e] && hidden(settings.value(), kExtensions[e].name)) return XR_ERROR_EXTENSION_NOT_PRESENT;
     if (settings->unavailable) return XR_ERROR_RUNTIME_UNAVAILABLE;
     MotionSource motion;
     if (!settings->motion.empty()) {
@@ -277,7 +302,17 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
     inst->settings = std::move(settings.value());
     inst->motion = std::move(motion);
     inst->ext = enabled;
-    inst->t0 = monotonicNow();
+    const XrTime startMonotonic = monotonicNow();
+    if (inst->settings.clock == ClockMode::Offset) {
+        // Like monado-service: XrTime counts from instance start, plus an offset (random unless configured).
+        XrTime offset = static_cast<XrTime>(inst->settings.clockOffsetMs) * 1000000LL;
+        if (offset == 0) {
+            std::random_device rd;
+            offset = static_cast<XrTime>(1000 + rd() % 99000) * 1000000000LL;  // 1000 .. 100000 s
+        }
+        inst->clockShift = offset - startMonotonic;
+    }
+    inst->t0 = startMonotonic + inst->clockShift;
     inst->period = static_cast<XrTime>(std::llround(1e9 / inst->settings.refreshHz));
     inst->appName = info->applicationInfo.applicationName;
     inst->paths.reserve(256);
@@ -477,8 +512,10 @@ XrResult xrConvertTimespecTimeToTimeKHR(XrInstance instance, const struct timesp
     if (XrResult r = checkInstance(instance, inst); r != XR_SUCCESS) return r;
     if (!timespecTime || !time) return XR_ERROR_VALIDATION_FAILURE;
     if (timespecTime->tv_sec < 0 || timespecTime->tv_nsec < 0 || timespecTime->tv_nsec >= 1000000000L) return XR_ERROR_TIME_INVALID;
-    *time = static_cast<XrTime>(timespecTime->tv_sec) * 1000000000LL + timespecTime->tv_nsec;
-    if (*time <= 0) return XR_ERROR_TIME_INVALID;
+    // The timespec is CLOCK_MONOTONIC (the spec's clock for this extension on Linux).
+    const XrTime converted = static_cast<XrTime>(timespecTime->tv_sec) * 1000000000LL + timespecTime->tv_nsec + inst->clockShift;
+    if (converted <= 0) return XR_ERROR_TIME_INVALID;
+    *time = converted;
     return XR_SUCCESS;
 }
 
@@ -487,9 +524,10 @@ XrResult xrConvertTimeToTimespecTimeKHR(XrInstance instance, XrTime time, struct
     Instance* inst = nullptr;
     if (XrResult r = checkInstance(instance, inst); r != XR_SUCCESS) return r;
     if (!timespecTime) return XR_ERROR_VALIDATION_FAILURE;
-    if (time <= 0) return XR_ERROR_TIME_INVALID;
-    timespecTime->tv_sec = static_cast<time_t>(time / 1000000000LL);
-    timespecTime->tv_nsec = static_cast<long>(time % 1000000000LL);
+    const XrTime monotonic = time - inst->clockShift;
+    if (time <= 0 || monotonic <= 0) return XR_ERROR_TIME_INVALID;
+    timespecTime->tv_sec = static_cast<time_t>(monotonic / 1000000000LL);
+    timespecTime->tv_nsec = static_cast<long>(monotonic % 1000000000LL);
     return XR_SUCCESS;
 }
 

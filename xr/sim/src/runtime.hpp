@@ -174,6 +174,7 @@ struct Session final : Object {
     Session() : Object(Kind::Session) {}
     Instance* instance = nullptr;
     bool headless = false;
+    bool noFrameLoop = false;  // headless with Settings::headlessFrames == None
     XrSessionState state = XR_SESSION_STATE_UNKNOWN;
     bool running = false;
     bool exitRequested = false;
@@ -202,7 +203,8 @@ struct Instance final : Object {
     Settings settings;
     MotionSource motion;
     std::array<bool, static_cast<size_t>(Ext::Count)> ext{};
-    XrTime t0 = 0;
+    XrTime t0 = 0;               // XrTime at xrCreateInstance
+    XrTime clockShift = 0;       // XrTime = CLOCK_MONOTONIC + clockShift (0 unless Settings::clock is Offset)
     XrTime period = 11111111;
     uint64_t waitCount = 0;  // xrWaitFrame calls over all sessions: fixed-step times, injections
     std::string appName;
@@ -233,6 +235,7 @@ struct Runtime {
 Runtime& runtime();
 
 XrTime monotonicNow();
+inline XrTime runtimeNow(const Instance& inst) { return monotonicNow() + inst.clockShift; }  // the instance's XrTime now
 
 template <class T>
 T* lookup(uint64_t id, Kind kind) {

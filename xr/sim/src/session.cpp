@@ -98,6 +98,7 @@ XrResult xrCreateSession(XrInstance instance, const XrSessionCreateInfo* info, X
     Session* s = create<Session>(Kind::Session);
     s->instance = inst;
     s->headless = headless;
+    s->noFrameLoop = headless && inst->settings.headlessFrames == HeadlessFrames::None;
     if (vk) {
         if (XrResult r = initVulkanBinding(*s, *vk); r != XR_SUCCESS) {
             destroyVulkanBinding(*s);
@@ -211,16 +212,37 @@ XrResult xrWaitFrame(XrSession session, const XrFrameWaitInfo* info, XrFrameStat
     const uint64_t n = inst.waitCount++;
     const bool firstOfSession = s->waitCount++ == 0;
     XrTime predicted = 0;
+    if (s->noFrameLoop) {
+        // No compositor: nothing to wait for and no display time; the session is shown at once so
+        // that input reaches it.
+        if (firstOfSession && s->state == XR_SESSION_STATE_READY) {
+            setSessionState(*s, XR_SESSION_STATE_SYNCHRONIZED);
+            setSessionState(*s, XR_SESSION_STATE_VISIBLE);
+            setSessionState(*s, XR_SESSION_STATE_FOCUSED);
+        }
+        for (const Injection& inj : inst.settings.inject) {
+            if (inj.frame != n) continue;
+            if (inj.kind == Injection::Kind::Exit) requestExit(*s);
+            if (inj.kind == Injection::Kind::InstanceLoss) {
+                loseInstance(inst);
+                return XR_ERROR_INSTANCE_LOST;
+            }
+        }
+        state->predictedDisplayTime = 0;
+        state->predictedDisplayPeriod = 0;
+        state->shouldRender = XR_FALSE;
+        return ok(*s);
+    }
     if (inst.settings.fixedStep) {
         predicted = inst.t0 + static_cast<XrTime>(n + 1) * inst.period;
     } else {
-        const XrTime now = monotonicNow();
+        const XrTime now = runtimeNow(inst);
         XrTime slot = inst.t0 + ((now - inst.t0) / inst.period + 1) * inst.period;
         if (slot <= s->pacedSlot) slot = s->pacedSlot + inst.period;
         s->pacedSlot = slot;
         const uint64_t id = s->id;
         lock.unlock();
-        const XrTime wait = slot - monotonicNow();
+        const XrTime wait = slot - runtimeNow(inst);
         if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
         lock.lock();
         s = lookup<Session>(id, Kind::Session);
@@ -260,7 +282,7 @@ XrResult xrBeginFrame(XrSession session, const XrFrameBeginInfo* info) {
     if (XrResult r = checkSession(session, s); r != XR_SUCCESS) return r;
     if (info && info->type != XR_TYPE_FRAME_BEGIN_INFO) return XR_ERROR_VALIDATION_FAILURE;
     if (!s->running) return XR_ERROR_SESSION_NOT_RUNNING;
-    if (s->waitsPending == 0) return XR_ERROR_CALL_ORDER_INVALID;
+    if (s->noFrameLoop || s->waitsPending == 0) return XR_ERROR_CALL_ORDER_INVALID;
     --s->waitsPending;
     const bool discarded = s->frameBegun;
     s->frameBegun = true;

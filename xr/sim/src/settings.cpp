@@ -118,6 +118,30 @@ std::string apply(Settings& s, const std::string& key, const std::string& value)
         }
         if (f[0] >= f[1] || f[3] >= f[2]) return "left must be < right and down < up, got \"" + value + "\"";
         s.fovDegrees = f;
+    } else if (key == "clock") {
+        if (value == "monotonic") s.clock = ClockMode::Monotonic;
+        else if (value == "offset") s.clock = ClockMode::Offset;
+        else return "expected \"monotonic\" or \"offset\", got \"" + value + "\"";
+    } else if (key == "clock_offset_ms") {
+        uint64_t ms = 0;
+        // Up to about 31 years: XrTime (ns) stays far from overflow.
+        if (!parseUnsigned(value, ms) || ms > 1'000'000'000'000ULL)
+            return "expected milliseconds in [0, 1000000000000] (0 = random), got \"" + value + "\"";
+        s.clockOffsetMs = ms;
+    } else if (key == "hide_extensions") {
+        s.hideExtensions.clear();
+        size_t start = 0;
+        while (start <= value.size()) {
+            size_t comma = value.find(',', start);
+            if (comma == std::string::npos) comma = value.size();
+            std::string item = trim(value.substr(start, comma - start));
+            start = comma + 1;
+            if (!item.empty()) s.hideExtensions.push_back(std::move(item));
+        }
+    } else if (key == "headless_frames") {
+        if (value == "loop") s.headlessFrames = HeadlessFrames::Loop;
+        else if (value == "none") s.headlessFrames = HeadlessFrames::None;
+        else return "expected \"loop\" or \"none\", got \"" + value + "\"";
     } else {
         return "unknown key";
     }
@@ -125,7 +149,8 @@ std::string apply(Settings& s, const std::string& key, const std::string& value)
 }
 
 constexpr const char* kKeys[] = {"motion",     "fixed_step", "refresh_hz", "resolution", "capture_dir", "capture_every",
-                                 "inject",     "recover_ms", "unavailable", "ipd_mm",     "fov"};
+                                 "inject",     "recover_ms", "unavailable", "ipd_mm",     "fov",
+                                 "clock",      "clock_offset_ms", "hide_extensions", "headless_frames"};
 
 std::string envName(const std::string& key) {
     std::string n = "POSESYNTH_SIM_";
@@ -159,10 +184,12 @@ core::Result<Settings> loadSettings() {
                     if (!n) return core::Result<Settings>::failure(where + "expected 4 numbers");
                     text += (i ? "," : "") + std::to_string(*n);
                 }
-            } else if (auto list = v.as_array(); list && key == "inject") {
+            } else if (auto list = v.as_array(); list && (key == "inject" || key == "hide_extensions")) {
                 for (size_t i = 0; i < list->size(); ++i) {
                     auto n = list->get(i)->value<std::string>();
-                    if (!n) return core::Result<Settings>::failure(where + "expected strings like \"exit@120\"");
+                    if (!n)
+                        return core::Result<Settings>::failure(where + (key == "inject" ? "expected strings like \"exit@120\""
+                                                                                         : "expected extension names"));
                     text += (i ? "," : "") + *n;
                 }
             } else {
@@ -174,7 +201,8 @@ core::Result<Settings> loadSettings() {
                 return core::Result<Settings>::failure(where + err +
                                                        (err == "unknown key" ? " (motion, fixed_step, refresh_hz, resolution, "
                                                                                "capture_dir, capture_every, inject, recover_ms, "
-                                                                               "unavailable, ipd_mm, fov)"
+                                                                               "unavailable, ipd_mm, fov, clock, clock_offset_ms, "
+                                                                               "hide_extensions, headless_frames)"
                                                                              : ""));
         }
     }

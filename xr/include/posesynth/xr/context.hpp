@@ -116,6 +116,14 @@ struct FrameTiming {
     int64_t predictedDisplayPeriod = 0;  // ns
     bool timeFromClock = false;  // the runtime answered 0: time = CLOCK_MONOTONIC now + period (XR_KHR_convert_timespec_time)
     bool valid = false;          // xrWaitFrame succeeded
+    // The predicted display time on the host's CLOCK_MONOTONIC (ns), converted with
+    // XR_KHR_convert_timespec_time: XrTime has its own epoch on some runtimes (Monado counts from
+    // instance start; monado-service adds an offset), so only this value can be compared with
+    // clock_gettime(CLOCK_MONOTONIC). Valid only when the runtime offers the extension and predicted
+    // a display time itself; otherwise hostTimeMissing says why (a string literal).
+    int64_t predictedDisplayHostNs = 0;
+    bool hostTimeValid = false;
+    const char* hostTimeMissing = "no frame";
 };
 
 // One eye's swapchain. Images are in VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL when acquired and
@@ -174,6 +182,23 @@ public:
     uint32_t recommendedHeight() const;
     // "LOCAL_FLOOR", "STAGE" or "LOCAL-1.6m" once a session exists ("none" before beginSession).
     const char* floorSpaceKind() const;
+    // Whether XrTime can be converted to and from the host's CLOCK_MONOTONIC
+    // (XR_KHR_convert_timespec_time enabled); nullptr when it can, else the reason (a string literal).
+    const char* hostClockMissing() const;
+    // XrTime <-> CLOCK_MONOTONIC ns; false when the extension is missing or the runtime refuses the time.
+    // No allocation: usable per frame.
+    bool xrTimeToHostNs(int64_t xrTime, int64_t& hostNs);
+    bool hostNsToXrTime(int64_t hostNs, int64_t& xrTime);
+    // Why the Vive tracker roles or the hand joints of the BindConfig cannot be bound on this
+    // runtime (string literals), nullptr when they can or were not asked for.
+    const char* trackersMissing() const;
+    const char* handTrackingMissing() const;
+    // True while a headless session runs on a runtime without a frame loop (its xrWaitFrame answers
+    // predictedDisplayTime = 0, as Monado without a compositor does): the layer then paces frames on
+    // the host clock at the display period (90 Hz when the runtime gives none), predicts the display
+    // time as now + one period through XR_KHR_convert_timespec_time, and beginFrame/endFrame no
+    // longer call xrBeginFrame/xrEndFrame (that runtime answers them XR_ERROR_CALL_ORDER_INVALID).
+    bool pacedByLayer() const;
 
     // --- graphics seam (XR_KHR_vulkan_enable2; v1 fallback merges the required extensions)
     core::Result<VulkanRequirements> vulkanRequirements();

@@ -55,6 +55,11 @@ inline std::optional<std::filesystem::path> activeRuntimeManifest() {
     return activeRuntimeManifest(defaultSearchPaths());
 }
 
+// The runtime the loader will use now, as listRuntimes() lists it (the same name `posesynth
+// runtimes` prints: the manifest's runtime.name, "sim" for ours, ...); nullopt when none is configured.
+std::optional<RuntimeInfo> activeRuntime(const RuntimeSearchPaths& paths);
+inline std::optional<RuntimeInfo> activeRuntime() { return activeRuntime(defaultSearchPaths()); }
+
 // The simulated runtime's manifest, if one is found (build tree first, then next to the executable).
 std::optional<std::filesystem::path> simRuntimeManifest();
 

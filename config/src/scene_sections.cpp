@@ -122,7 +122,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
             continue;
         }
         Fields f(table, who, d);
-        f.known({"pose", "model", "tint", "visible", "first_person", "bone_map"});
+        f.known({"pose", "model", "tint", "visible", "first_person", "views", "bone_map"});
         AvatarSpec a;
         a.where = table.location();
         a.pose = f.string("pose", "");
@@ -142,6 +142,27 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
         a.tint = f.floats<4>("tint", a.tint, 0.0f, 1.0f);
         a.visible = f.boolean("visible", true);
         a.firstPerson = f.boolean("first_person", false);
+        if (const Node views = f["views"]; views.exists()) {
+            static const std::vector<std::string> kinds{"eyes", "mirror", "spectator"};
+            if (!views.isArray()) {
+                d.error(views.location(), who + ": 'views' must be a list of view names", "views = [\"spectator\"]; names: " + quotedList(kinds));
+            } else {
+                a.views = {false, false, false};
+                for (size_t v = 0; v < views.size(); ++v) {
+                    const auto name = views.at(v).asString();
+                    if (name == "eyes") a.views.eyes = true;
+                    else if (name == "mirror") a.views.mirror = true;
+                    else if (name == "spectator") a.views.spectator = true;
+                    else
+                        d.error(views.at(v).location(),
+                                who + ": unknown view " + (name ? "'" + *name + "'" : std::string("(not a string)")),
+                                "views: " + quotedList(kinds));
+                }
+                if (views.size() == 0)
+                    d.error(views.location(), who + ": 'views' is empty, so the avatar is never drawn",
+                            "visible = false says that; or name views: " + quotedList(kinds));
+            }
+        }
         const Node map = f["bone_map"];
         if (map.exists()) {
             if (!map.isTable()) {
@@ -227,7 +248,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
     }
 }
 
-void readScene(const Node& root, Diagnostics& d, SceneSpec& out) {
+void readScene(const Node& root, const std::vector<std::string>& users, Diagnostics& d, SceneSpec& out) {
     const Node table = root["scene"];
     if (!table.exists()) return;
     if (!table.isTable()) {
@@ -235,12 +256,22 @@ void readScene(const Node& root, Diagnostics& d, SceneSpec& out) {
         return;
     }
     Fields f(table, "[scene]", d);
-    f.known({"floor_grid", "mirror", "spectator_position", "spectator_target", "spectator_fov", "background"});
+    f.known({"floor_grid", "mirror", "spectator_position", "spectator_target", "spectator_fov", "spectator_follow", "background"});
     out.floorGrid = f.boolean("floor_grid", out.floorGrid);
     out.spectatorPosition = f.vec3("spectator_position", out.spectatorPosition);
     out.spectatorTarget = f.vec3("spectator_target", out.spectatorTarget);
     out.spectatorFovDegrees = static_cast<float>(f.number("spectator_fov", out.spectatorFovDegrees, 10.0, 150.0));
     out.background = f.floats<3>("background", out.background, 0.0f, 1.0f);
+    out.spectatorFollow = f.string("spectator_follow", "");
+    if (f["spectator_follow"].asString()) {
+        out.spectatorFollowWhere = f["spectator_follow"].location();
+        if (std::find(users.begin(), users.end(), out.spectatorFollow) == users.end()) {
+            d.error(out.spectatorFollowWhere, "[scene]: spectator_follow names user '" + out.spectatorFollow + "', which no converter reads",
+                    users.empty() ? std::string("spectator_follow needs a tracked user: an ik converter with user = \"A\"")
+                                  : "users: " + quotedList(users));
+            out.spectatorFollow.clear();
+        }
+    }
     if (glm::length(out.spectatorTarget - out.spectatorPosition) < 1e-3f)
         d.error(f["spectator_target"].exists() ? f["spectator_target"].location() : table.location(),
                 "[scene]: spectator_target must differ from spectator_position");
@@ -309,7 +340,7 @@ SceneSections readSceneSections(const Node& root, const std::string& file, const
     SceneSections out;
     readAvatars(root, file, poses, terminalPoses, diagnostics, out.avatars);
     readUsers(root, file, rigNames, diagnostics, out.users);
-    readScene(root, diagnostics, out.scene);
+    readScene(root, rigNames, diagnostics, out.scene);
     readXr(root, diagnostics, out.xr);
     return out;
 }

@@ -1070,7 +1070,9 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
         vkCmdSetStencilOp(cmd, VK_STENCIL_FACE_FRONT_AND_BACK, VK_STENCIL_OP_KEEP, VK_STENCIL_OP_KEEP,
                           VK_STENCIL_OP_KEEP, VK_COMPARE_OP_EQUAL);
         const glm::vec4 frontSide(n, -glm::dot(n, m.center));
+        currentViewMask = view.mirrorViewMask;
         recordScene(cmd, pipelines, viewProj * reflectionMatrix(m.center, n), frontSide, true);
+        currentViewMask = view.viewMask;
 
         vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelines.mirrorSurface);
         vkCmdSetCullMode(cmd, VK_CULL_MODE_NONE);

@@ -573,5 +573,36 @@ TEST_F(RenderPixels, StereoFrameRendersBothViewsAndWritesPng) {
     EXPECT_GE(renderer->lastFrameStats().cpuRecordMs, 0.0);
 }
 
+TEST_F(RenderMirror, MirrorViewMaskChoosesWhatTheReflectionShows) {
+    core::Pose pose = asymmetricPose();
+    pose.anchorPosition = {0.8f, 0.0f, -0.2f};
+    const InstanceId body = addMannequin(pose);
+    MirrorPlane mirror;
+    mirror.enabled = true;
+    mirror.center = {0.0f, 1.5f, -1.2f};
+    mirror.normal = {0.0f, 0.0f, 1.0f};
+    mirror.halfSize = {3.0f, 2.0f};
+    mirror.surfaceTint = {0, 0, 0, 0};
+    renderer->setMirror(mirror);
+    ViewParams view = camera({-1.2f, 1.2f, 3.0f}, {0.3f, 1.0f, -1.2f});
+    view.viewMask = 1u;
+    view.mirrorViewMask = 4u;
+
+    renderer->setViewMask(body, 1u | 4u);  // seen directly and in the mirror
+    const size_t both = foreground(snapshot(view), background()).count();
+    renderer->setViewMask(body, 1u);  // directly only
+    const size_t direct = foreground(snapshot(view), background()).count();
+    renderer->setViewMask(body, 4u);  // in the mirror only
+    const size_t reflected = foreground(snapshot(view), background()).count();
+    renderer->setViewMask(body, 2u);  // neither
+    const size_t none = foreground(snapshot(view), background()).count();
+
+    EXPECT_EQ(none, 0u);
+    EXPECT_GT(direct, 250u);
+    EXPECT_GT(reflected, 250u);
+    EXPECT_GT(both, direct + 250u) << "the reflection is missing";
+    EXPECT_GT(both, reflected + 250u) << "the body itself is missing";
+}
+
 }  // namespace
 }  // namespace posesynth::render::testing

@@ -56,10 +56,18 @@ double LogHistogram::quantile(double q) const {
 
 void FrameStats::record(Stage stage, double milliseconds) { stages_[static_cast<size_t>(stage)].add(milliseconds); }
 
+void FrameStats::skip(Stage stage, const char* reason) {
+    Skips& s = skips_[static_cast<size_t>(stage)];
+    ++s.count;
+    if (s.reason == nullptr) s.reason = reason;
+}
+
 StageSummary FrameStats::summary(Stage stage) const {
     const LogHistogram& h = stages_[static_cast<size_t>(stage)];
     StageSummary out;
     out.samples = h.count();
+    out.skipped = skipped(stage);
+    out.skipReason = skipReason(stage);
     if (out.samples == 0) return out;
     out.medianMs = h.quantile(0.5);
     out.p99Ms = h.quantile(0.99);
@@ -84,8 +92,16 @@ std::string summaryJson(const FrameStats& stats, const std::string& experiment, 
     nlohmann::ordered_json stages = nlohmann::ordered_json::object();
     for (size_t i = 0; i < kStageCount; ++i) {
         const StageSummary s = stats.summary(static_cast<Stage>(i));
-        stages[stageName(static_cast<Stage>(i))] = {
+        nlohmann::ordered_json stage = {
             {"samples", s.samples}, {"median_ms", s.medianMs}, {"p99_ms", s.p99Ms}, {"max_ms", s.maxMs}, {"mean_ms", s.meanMs}};
+        // A stage with no sample and a reason was not measured at all (e.g. pose_to_display on a
+        // runtime whose XrTime cannot be related to the host clock): say so rather than show zeros.
+        stage["measured"] = s.samples > 0 || s.skipped == 0;
+        if (s.skipped > 0) {
+            stage["unmeasured_frames"] = s.skipped;
+            stage["unmeasured_reason"] = s.skipReason ? s.skipReason : "";
+        }
+        stages[stageName(static_cast<Stage>(i))] = std::move(stage);
     }
     j["stages"] = std::move(stages);
     return j.dump(2) + "\n";
@@ -97,14 +113,25 @@ void printSummary(const FrameStats& stats, std::ostream& out) {
     if (stats.startupToFirstFrameMs >= 0.0)
         out << "startup to first frame: " << std::fixed << std::setprecision(1) << stats.startupToFirstFrameMs << " ms\n";
     bool any = false;
-    for (size_t i = 0; i < kStageCount; ++i) any |= stats.summary(static_cast<Stage>(i)).samples > 0;
+    for (size_t i = 0; i < kStageCount; ++i) {
+        const StageSummary s = stats.summary(static_cast<Stage>(i));
+        any |= s.samples > 0 || s.skipped > 0;
+    }
     if (!any) return;
     out << "stage            median ms    p99 ms\n";
     for (size_t i = 0; i < kStageCount; ++i) {
         const StageSummary s = stats.summary(static_cast<Stage>(i));
+        const char* reason = s.skipReason ? s.skipReason : "?";
+        if (s.samples == 0 && s.skipped > 0) {
+            out << "  " << std::left << std::setw(15) << stageName(static_cast<Stage>(i)) << std::right << "  not measured: " << reason
+                << '\n';
+            continue;
+        }
         if (s.samples == 0) continue;
         out << "  " << std::left << std::setw(15) << stageName(static_cast<Stage>(i)) << std::right << std::fixed
-            << std::setprecision(3) << std::setw(9) << s.medianMs << std::setw(10) << s.p99Ms << '\n';
+            << std::setprecision(3) << std::setw(9) << s.medianMs << std::setw(10) << s.p99Ms;
+        if (s.skipped > 0) out << "  (not measured in " << s.skipped << " frame(s): " << reason << ")";
+        out << '\n';
     }
     out.unsetf(std::ios::floatfield);
 }

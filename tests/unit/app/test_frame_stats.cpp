@@ -58,3 +58,37 @@ TEST(FrameStats, JsonCarriesCountsAndEveryStage) {
     EXPECT_NE(text.str().find("frames submitted: 42"), std::string::npos);
     EXPECT_NE(text.str().find("render_cpu"), std::string::npos);
 }
+
+TEST(FrameStats, AStageThatCouldNotBeMeasuredSaysWhyInJsonAndTable) {
+    FrameStats stats;
+    stats.record(Stage::Frame, 8.0);
+    for (int i = 0; i < 5; ++i) stats.skip(Stage::PoseToDisplay, "the runtime does not offer XR_KHR_convert_timespec_time");
+    stats.skip(Stage::PoseToDisplay, "a later reason is not kept");
+    const auto j = nlohmann::json::parse(summaryJson(stats, "exp.toml", "Monado", ""));
+    const auto& p2d = j["stages"]["pose_to_display"];
+    EXPECT_EQ(p2d["samples"], 0);
+    EXPECT_EQ(p2d["measured"], false);
+    EXPECT_EQ(p2d["unmeasured_frames"], 6);
+    EXPECT_EQ(p2d["unmeasured_reason"], "the runtime does not offer XR_KHR_convert_timespec_time");
+    EXPECT_EQ(j["stages"]["frame"]["measured"], true);
+    EXPECT_FALSE(j["stages"]["frame"].contains("unmeasured_reason"));
+    std::ostringstream text;
+    printSummary(stats, text);
+    EXPECT_NE(text.str().find("pose_to_display  not measured: the runtime does not offer XR_KHR_convert_timespec_time"),
+              std::string::npos)
+        << text.str();
+}
+
+TEST(FrameStats, PartlyMeasuredStageKeepsItsNumbersAndCountsTheRest) {
+    FrameStats stats;
+    stats.record(Stage::PoseToDisplay, 11.0);
+    stats.skip(Stage::PoseToDisplay, "display time already passed");
+    const auto j = nlohmann::json::parse(summaryJson(stats, "exp.toml", "sim", ""));
+    const auto& p2d = j["stages"]["pose_to_display"];
+    EXPECT_EQ(p2d["measured"], true);
+    EXPECT_EQ(p2d["samples"], 1);
+    EXPECT_EQ(p2d["unmeasured_frames"], 1);
+    std::ostringstream text;
+    printSummary(stats, text);
+    EXPECT_NE(text.str().find("(not measured in 1 frame(s): display time already passed)"), std::string::npos) << text.str();
+}

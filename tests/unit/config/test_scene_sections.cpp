@@ -153,3 +153,42 @@ TEST(SceneSections, BadFieldsAreReportedAtTheirLine) {
     expectError("[xr]\nfloor_space = \"ceiling\"\n", 22, "unknown floor_space 'ceiling'");
     expectError("[xr]\ntracker_binds = { waist = \"Belly\" }\n", 22, "tracker_binds.waist: not a bind point name");
 }
+
+TEST(SceneSections, AvatarViewsDefaultToAllAndTakeAnySubset) {
+    const auto r = load(R"(
+[[avatars]]
+pose = "fused"
+[[avatars]]
+pose = "a"
+views = ["spectator"]
+[[avatars]]
+pose = "b"
+views = ["eyes", "mirror"]
+)");
+    ASSERT_TRUE(r.ok()) << messages(r);
+    const auto& av = r.experiment->avatars;
+    ASSERT_EQ(av.size(), 3u);
+    EXPECT_TRUE(av[0].views.eyes && av[0].views.mirror && av[0].views.spectator);
+    EXPECT_FALSE(av[1].views.eyes);
+    EXPECT_FALSE(av[1].views.mirror);
+    EXPECT_TRUE(av[1].views.spectator);
+    EXPECT_TRUE(av[2].views.eyes);
+    EXPECT_TRUE(av[2].views.mirror);
+    EXPECT_FALSE(av[2].views.spectator);
+}
+
+TEST(SceneSections, BadAvatarViewsAreReportedAtTheirLine) {
+    expectError("[[avatars]]\npose = \"fused\"\nviews = [\"spectator\", \"window\"]\n", 23, "unknown view 'window'");
+    expectError("[[avatars]]\npose = \"fused\"\nviews = \"eyes\"\n", 23, "'views' must be a list");
+    expectError("[[avatars]]\npose = \"fused\"\nviews = []\n", 23, "'views' is empty");
+}
+
+TEST(SceneSections, SpectatorFollowNamesAUserReadByAConverter) {
+    const auto r = load("[scene]\nspectator_follow = \"B\"\nspectator_position = [0, 1.5, 3]\n");
+    ASSERT_TRUE(r.ok()) << messages(r);
+    EXPECT_EQ(r.experiment->scene.spectatorFollow, "B");
+    EXPECT_EQ(r.experiment->scene.spectatorFollowWhere.line, 22);
+    EXPECT_TRUE(load("").experiment->scene.spectatorFollow.empty());
+    expectError("[scene]\nspectator_follow = \"C\"\n", 22, "spectator_follow names user 'C', which no converter reads");
+    expectError("[scene]\nspectator_follow = 1\n", 22, "'spectator_follow' must be a string");
+}

@@ -160,6 +160,15 @@ struct AvatarSpec {
     // and everything below it) is not drawn, so it does not fill the view; the spectator view
     // and captures show it whole.
     bool firstPerson = false;
+    // Where the avatar is drawn (`views = ["eyes", "mirror", "spectator"]`, any subset; default
+    // all): directly in the headset's eye views, in the scene mirror's reflection (as seen from any
+    // view), directly in the spectator camera (captures, window). E.g. a ghost for the experimenter
+    // only: views = ["spectator"].
+    struct Views {
+        bool eyes = true;
+        bool mirror = true;
+        bool spectator = true;
+    } views;
     std::map<std::string, std::string> boneMap;  // layout joint -> model node name overrides
     SourceLocation where;
 };
@@ -196,6 +205,11 @@ struct SceneSpec {
     core::Vec3 spectatorPosition{0.0f, 1.5f, 3.2f};
     core::Vec3 spectatorTarget{0.0f, 1.0f, 0.0f};
     float spectatorFovDegrees = 60.0f;
+    // A user name (`spectator_follow = "A"`): the spectator camera keeps spectatorPosition and
+    // spectatorTarget as offsets (world axes) from that user's anchor, the floor point below the
+    // user's head (docs/experiment-format.md#scene). Empty: a fixed camera.
+    std::string spectatorFollow;
+    SourceLocation spectatorFollowWhere;
     std::array<float, 3> background{0.55f, 0.6f, 0.65f};
 };
 

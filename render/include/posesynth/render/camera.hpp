@@ -40,6 +40,9 @@ struct ViewParams {
     // with it. E.g. headset eyes and the spectator camera as two bits, so a first-person body
     // without its head is drawn in the eyes only and the whole body for the spectator.
     uint32_t viewMask = 0xFFFFFFFFu;
+    // Which instances the scene mirror's reflection shows in this view (the same test, against this
+    // mask), so that a body can be seen in the mirror and not directly, or the other way round.
+    uint32_t mirrorViewMask = 0xFFFFFFFFu;
 };
 
 ViewParams makeViewParams(const core::Transform& T_world_eye, const FovAngles& fov, float nearZ, float farZ);

@@ -18,6 +18,8 @@ const char* stageName(Stage stage);  // "xr", "graph", "skinning", "render_cpu",
 
 struct StageSummary {
     size_t samples = 0;
+    uint64_t skipped = 0;           // frames this stage could not be measured in
+    const char* skipReason = nullptr;
     double medianMs = 0.0;
     double p99Ms = 0.0;
     double maxMs = 0.0;
@@ -47,7 +49,12 @@ class FrameStats {
 public:
     FrameStats() = default;
     void record(Stage stage, double milliseconds);
+    // A frame whose stage could not be measured, and why (a string that outlives the stats, e.g. a
+    // literal; the first reason is kept). No allocation: per-frame path.
+    void skip(Stage stage, const char* reason);
     StageSummary summary(Stage stage) const;
+    uint64_t skipped(Stage stage) const { return skips_[static_cast<size_t>(stage)].count; }
+    const char* skipReason(Stage stage) const { return skips_[static_cast<size_t>(stage)].reason; }
 
     uint64_t framesSubmitted = 0;   // xrEndFrame calls that carried a projection layer
     uint64_t framesSkipped = 0;     // frames the runtime said not to render (shouldRender = false)
@@ -58,7 +65,12 @@ public:
     std::string exitReason;         // "frames", "seconds", "runtime exit", "interrupted", "error: ..."
 
 private:
+    struct Skips {
+        uint64_t count = 0;
+        const char* reason = nullptr;
+    };
     std::array<LogHistogram, kStageCount> stages_;
+    std::array<Skips, kStageCount> skips_{};
 };
 
 // The summary as JSON (machine-readable) and as a few lines for the console.

@@ -465,3 +465,249 @@ keys = [ { t = 0.0, position = [0, 1.5, 1.2] } ]
     EXPECT_GT(eyeHeadPixels[0], 2000);
     EXPECT_LT(eyeHeadPixels[1], eyeHeadPixels[0] / 4);
 }
+
+// ---- runtime portability ----------------------------------------------------------------------
+
+namespace {
+
+// A body standing at the origin (keyframes, no tracking), and a headset looking at its face
+// from 1.2 m (the first-person test's set-up), so that both eye and spectator captures see it.
+void writeStillBody(const fs::path& exp, const std::string& avatarExtra) {
+    std::ofstream(exp) << "version = 1\n[poses]\nbody = \"humanoid\"\n"
+                          "[[converters]]\nname = \"still\"\ntype = \"keyframes\"\noutput = \"body\"\n"
+                          "keys = [ { t = 0.0, joints = { Head = [0, 0, 0] } } ]\n"
+                          "[[avatars]]\npose = \"body\"\n"
+                       << avatarExtra
+                       << "\n[xr]\nfloor_space = \"stage\"\n[scene]\nspectator_position = [0, 1.5, 3]\n"
+                          "spectator_target = [0, 1.2, 0]\n";
+}
+
+void writeLookMotion(const fs::path& file) {
+    std::ofstream(file) << "version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1.5, 1.2] } ]\n";
+}
+
+int saturatedPixels(const render::RgbaImage& img) {
+    int coloured = 0;
+    for (size_t i = 0; i + 3 < img.rgba.size(); i += 4) {
+        const int mx = std::max({img.rgba[i], img.rgba[i + 1], img.rgba[i + 2]});
+        const int mn = std::min({img.rgba[i], img.rgba[i + 1], img.rgba[i + 2]});
+        coloured += mx - mn > 80;
+    }
+    return coloured;
+}
+
+size_t count(const std::string& text, const std::string& needle) {
+    size_t n = 0;
+    for (size_t at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) ++n;
+    return n;
+}
+
+}  // namespace
+
+TEST(RunE2E, AvatarViewsChooseTheCapturesThatShowIt) {
+    const fs::path dir = freshDir("views");
+    writeLookMotion(dir / "look.toml");
+    struct Case {
+        const char* views;
+        bool inEyes, inSpectator;
+    };
+    for (const Case c : {Case{"views = [\"spectator\"]", false, true}, Case{"views = [\"eyes\"]", true, false},
+                         Case{"", true, true}}) {
+        SCOPED_TRACE(c.views);
+        const std::string tag = std::to_string(int(c.inEyes)) + std::to_string(int(c.inSpectator));
+        const fs::path exp = dir / ("views_" + tag + ".toml");
+        writeStillBody(exp, c.views);
+        const fs::path frames = dir / ("frames_" + tag);
+        const RunResult r = run({"run", exp.string(), "--headless", "--frames", "11", "--capture", frames.string(),
+                                 "--capture-every", "10", "--validation"},
+                                {{"POSESYNTH_SIM_MOTION", (dir / "look.toml").string()}});
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        for (const char* eyeName : {"left", "right"}) {
+            auto eye = render::readPng((frames / (std::string("frame_000010_") + eyeName + ".png")).string());
+            ASSERT_TRUE(eye) << r.output;
+            if (c.inEyes) {
+                EXPECT_GT(saturatedPixels(eye.value()), 2000) << eyeName;
+            } else {
+                EXPECT_EQ(saturatedPixels(eye.value()), 0) << eyeName << ": the avatar must not be in the eyes";
+            }
+        }
+        auto spectator = render::readPng((frames / "frame_000010_spectator.png").string());
+        ASSERT_TRUE(spectator) << r.output;
+        if (c.inSpectator) {
+            EXPECT_GT(saturatedPixels(spectator.value()), 500);
+        } else {
+            EXPECT_EQ(saturatedPixels(spectator.value()), 0) << "the avatar must not be in the spectator view";
+        }
+    }
+}
+
+TEST(RunE2E, DefaultExperimentKeepsTheGhostsOutOfTheEyes) {
+    // coembodiment_weighted.toml: the users' ghosts are for the experimenter (views = ["spectator"]),
+    // so the eye images hold only the fused body; the spectator shows the ghosts too.
+    const fs::path dir = freshDir("default_views");
+    const RunResult r = run(headlessArgs("coembodiment_weighted.toml", dir, 31, 30));
+    expectCleanRun(r, dir, 31);
+    auto spectator = render::readPng((dir / "frames" / "frame_000030_spectator.png").string());
+    ASSERT_TRUE(spectator) << r.output;
+    // Without the ghosts (visible = false everywhere), for comparison.
+    const fs::path plain = dir / "no_ghosts.toml";
+    {
+        std::ifstream in(kExamples + "coembodiment_weighted.toml");
+        std::stringstream text;
+        text << in.rdbuf();
+        std::string s = text.str();
+        for (size_t at = s.find("views = [\"spectator\"]"); at != std::string::npos; at = s.find("views = [\"spectator\"]", at))
+            s.replace(at, 21, "visible = false");
+        std::ofstream(plain) << s;
+    }
+    const fs::path dirPlain = freshDir("default_views_plain");
+    std::vector<std::string> args = headlessArgs("coembodiment_weighted.toml", dirPlain, 31, 30);
+    args[1] = plain.string();
+    const RunResult rp = run(args);
+    expectCleanRun(rp, dirPlain, 31);
+    for (const char* eyeName : {"left", "right"}) {
+        auto withGhosts = render::readPng((dir / "frames" / (std::string("frame_000030_") + eyeName + ".png")).string());
+        auto without = render::readPng((dirPlain / "frames" / (std::string("frame_000030_") + eyeName + ".png")).string());
+        ASSERT_TRUE(withGhosts && without);
+        EXPECT_EQ(withGhosts->rgba, without->rgba) << eyeName << ": the ghosts show in the eyes";
+    }
+    auto spectatorPlain = render::readPng((dirPlain / "frames" / "frame_000030_spectator.png").string());
+    ASSERT_TRUE(spectatorPlain);
+    EXPECT_NE(spectator->rgba, spectatorPlain->rgba) << "the ghosts are missing from the spectator view";
+}
+
+TEST(RunE2E, SpectatorFollowKeepsAUserWhoStandsElsewhereInView) {
+    // User A stands 4 m to the side of the origin: the fixed camera (looking at the origin) misses
+    // them; with spectator_follow = "A" the same offsets are kept from A's floor point.
+    const fs::path dir = freshDir("follow");
+    std::ofstream(dir / "aside.toml") << "version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [4, 1.6, 0] } ]\n"
+                                         "[[device]]\nname = \"left_hand\"\nkeys = [ { t = 0.0, position = [3.8, 0.9, 0] } ]\n"
+                                         "[[device]]\nname = \"right_hand\"\nkeys = [ { t = 0.0, position = [4.2, 0.9, 0] } ]\n";
+    int body[2] = {0, 0};
+    for (const bool follow : {false, true}) {
+        SCOPED_TRACE(follow ? "follow" : "fixed");
+        const fs::path exp = dir / (follow ? "follow.toml" : "fixed.toml");
+        std::ofstream(exp) << "version = 1\n[poses]\nbody = \"humanoid\"\n"
+                              "[[converters]]\nname = \"track\"\ntype = \"ik\"\nuser = \"A\"\noutput = \"body\"\n"
+                              "[users.A]\nsource = \"headset\"\n[xr]\nfloor_space = \"stage\"\n"
+                              "[scene]\nspectator_position = [0, 1.5, 3]\nspectator_target = [0, 1.0, 0]\n"
+                           << (follow ? "spectator_follow = \"A\"\n" : "");
+        const fs::path frames = dir / (follow ? "frames_follow" : "frames_fixed");
+        const RunResult r = run({"run", exp.string(), "--headless", "--frames", "11", "--capture", frames.string(),
+                                 "--capture-every", "10", "--validation"},
+                                {{"POSESYNTH_SIM_MOTION", (dir / "aside.toml").string()}});
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        if (follow) {
+            EXPECT_NE(r.output.find("spectator: follows user A"), std::string::npos) << r.output;
+        }
+        auto spectator = render::readPng((frames / "frame_000010_spectator.png").string());
+        ASSERT_TRUE(spectator) << r.output;
+        body[follow ? 1 : 0] = saturatedPixels(spectator.value());
+    }
+    EXPECT_LT(body[0], 100) << "the fixed camera should miss a user 4 m aside";
+    EXPECT_GT(body[1], 2000) << "the following camera should have the user in view";
+}
+
+TEST(RunE2E, PoseToDisplayIsMeasuredThroughTheTimespecConversionOnAnOffsetClock) {
+    const fs::path dir = freshDir("p2d_offset");
+    // XrTime counts from instance start plus 10^8 s (monado-service adds its own offset): taken
+    // for CLOCK_MONOTONIC it would be off by about three years.
+    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--realtime", "--frames", "30",
+                             "--summary", (dir / "summary.json").string()},
+                            {{"POSESYNTH_SIM_CLOCK", "offset"}, {"POSESYNTH_SIM_CLOCK_OFFSET_MS", "100000000000"}});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto s = readJson(dir / "summary.json");
+    ASSERT_FALSE(s.is_discarded()) << r.output;
+    const auto& p2d = s["stages"]["pose_to_display"];
+    EXPECT_EQ(p2d["measured"], true) << p2d.dump();
+    EXPECT_GE(p2d["samples"].get<int>(), 25) << p2d.dump();
+    // The paced sim shows a frame one or two periods (11.1 ms) after the bind sampling; an
+    // unconverted offset clock would be off by far more than a second.
+    EXPECT_GT(p2d["median_ms"].get<double>(), 1.0) << p2d.dump();
+    EXPECT_LT(p2d["median_ms"].get<double>(), 60.0) << p2d.dump();
+}
+
+TEST(RunE2E, PoseToDisplayIsReportedUnmeasuredWithTheReason) {
+    const fs::path dir = freshDir("p2d_missing");
+    // No XR_KHR_convert_timespec_time: the runtime's XrTime cannot be placed on the host clock.
+    RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--realtime", "--frames", "10",
+                       "--summary", (dir / "summary.json").string()},
+                      {{"POSESYNTH_SIM_CLOCK", "offset"}, {"POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_KHR_convert_timespec_time"}});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    auto s = readJson(dir / "summary.json");
+    auto p2d = s["stages"]["pose_to_display"];
+    EXPECT_EQ(p2d["measured"], false) << p2d.dump();
+    EXPECT_EQ(p2d["samples"], 0);
+    EXPECT_NE(p2d["unmeasured_reason"].get<std::string>().find("XR_KHR_convert_timespec_time"), std::string::npos) << p2d.dump();
+    EXPECT_NE(r.output.find("pose_to_display  not measured: the runtime does not offer XR_KHR_convert_timespec_time"),
+              std::string::npos)
+        << r.output;
+    EXPECT_EQ(count(r.output, "note: pose_to_display cannot be measured"), 1u) << r.output;
+
+    // Fixed step (plain --headless): simulated time is not real time.
+    r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--frames", "10", "--summary", (dir / "fixed.json").string()});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    s = readJson(dir / "fixed.json");
+    p2d = s["stages"]["pose_to_display"];
+    EXPECT_EQ(p2d["measured"], false) << p2d.dump();
+    EXPECT_NE(p2d["unmeasured_reason"].get<std::string>().find("fixed steps"), std::string::npos) << p2d.dump();
+}
+
+TEST(RunE2E, MissingExtensionsAreSaidOnceAtStart) {
+    const fs::path dir = freshDir("missing_ext");
+    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--frames", "5"},
+                            {{"POSESYNTH_SIM_HIDE_EXTENSIONS", "XR_HTCX_vive_tracker_interaction,XR_EXT_hand_tracking"}});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_EQ(count(r.output, "does not offer XR_HTCX_vive_tracker_interaction"), 1u) << r.output;
+    EXPECT_EQ(count(r.output, "does not offer XR_EXT_hand_tracking"), 1u) << r.output;
+    // With everything offered nothing is said.
+    const RunResult full = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--frames", "5"});
+    ASSERT_EQ(full.exitCode, 0) << full.output;
+    EXPECT_EQ(count(full.output, "note: "), 0u) << full.output;
+}
+
+namespace {
+
+// A copy of the simulated runtime's manifest under another name (an absolute library path), so
+// that the app treats it as a third-party runtime.
+fs::path otherRuntimeManifest(const fs::path& dir, const std::string& name) {
+    const fs::path sim = fs::path(kBinary).parent_path().parent_path() / "xr/sim/posesynth_sim.json";
+    const fs::path library = fs::canonical(sim.parent_path() / "libposesynth_xr_sim.so");
+    const fs::path manifest = dir / "other_runtime.json";
+    std::ofstream(manifest) << "{\n  \"file_format_version\": \"1.0.0\",\n  \"runtime\": {\n    \"name\": \"" << name
+                            << "\",\n    \"library_path\": \"" << library.string() << "\"\n  }\n}\n";
+    return manifest;
+}
+
+}  // namespace
+
+TEST(RunE2E, HeadlessWithAnotherRuntimeSaysItIsAnOrdinarySession) {
+    const fs::path dir = freshDir("headless_other");
+    const fs::path manifest = otherRuntimeManifest(dir, "Other Runtime");
+    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--runtime", manifest.string(), "--frames",
+                             "5", "--summary", (dir / "summary.json").string()});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("note: --headless with runtime 'Other Runtime'"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("ordinary real-time session"), std::string::npos) << r.output;
+    // Real time indeed: the display times are on the host clock, so pose-to-display is measured.
+    const auto s = readJson(dir / "summary.json");
+    EXPECT_EQ(s["runtime"], "Other Runtime");
+    EXPECT_EQ(s["stages"]["pose_to_display"]["measured"], true) << s.dump(2);
+}
+
+TEST(RunE2E, ActiveRuntimeIsNamedAsTheRuntimeListNamesIt) {
+    // active_runtime.json (a copy of a manifest with runtime.name) in the user's config folder,
+    // no XR_RUNTIME_JSON: the run prints and records the runtime's name, as `posesynth runtimes` does.
+    const fs::path dir = freshDir("active_name");
+    const fs::path config = dir / "config";
+    fs::create_directories(config / "openxr/1");
+    fs::copy_file(otherRuntimeManifest(dir, "Lab Runtime"), config / "openxr/1/active_runtime.json");
+    const std::map<std::string, std::string> env{{"XR_RUNTIME_JSON", ""}, {"XDG_CONFIG_HOME", config.string()}};
+    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--frames", "3", "--summary", (dir / "summary.json").string()},
+                            env);
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("runtime: Lab Runtime ("), std::string::npos) << r.output;
+    EXPECT_EQ(readJson(dir / "summary.json")["runtime"], "Lab Runtime");
+    const RunResult list = run({"runtimes"}, env);
+    EXPECT_NE(list.output.find("* Lab Runtime"), std::string::npos) << list.output;
+}

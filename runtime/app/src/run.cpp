@@ -5,6 +5,7 @@
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/session_parts.hpp"
+#include "posesynth/app/spectator.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -63,9 +64,20 @@ xr::CalibrateGesture gestureFromName(const std::string& name) {
     return xr::CalibrateGesture::BothPrimary;
 }
 
-// View-mask bits: headset eyes, and the spectator camera (captures, window).
+// View-mask bits: headset eyes, the spectator camera (captures, window), and the scene mirror's
+// reflection (seen from either), so that `[[avatars]] views` can pick any subset.
 constexpr uint32_t kEyeViews = 1u;
 constexpr uint32_t kSpectatorViews = 2u;
+constexpr uint32_t kMirrorViews = 4u;
+
+uint32_t viewMaskOf(const config::AvatarSpec::Views& v) {
+    return (v.eyes ? kEyeViews : 0u) | (v.spectator ? kSpectatorViews : 0u) | (v.mirror ? kMirrorViews : 0u);
+}
+
+bool truthy(const char* value) {
+    const std::string v = value ? value : "";
+    return v == "1" || v == "true" || v == "yes" || v == "on";
+}
 
 // One avatar in the scene: the Pose that drives it, its model and poser, its renderer instance.
 // A first-person avatar has a second instance for the eyes whose head is collapsed to a point.
@@ -224,9 +236,8 @@ private:
                 return fromCommandLine ? kExitUsage : kExitFailure;
             }
             runtime_ = selected.value();
-        } else if (auto active = xr::activeRuntimeManifest()) {
-            runtime_.name = active->stem().string();
-            runtime_.manifest = *active;
+        } else if (auto active = xr::activeRuntime()) {
+            runtime_ = *active;  // named as `posesynth runtimes` lists it, not after active_runtime.json
         } else {
             err_ << "no OpenXR runtime is active on this machine\n"
                  << "  run with a headset runtime: posesynth run FILE --runtime NAME|MANIFEST (see 'posesynth runtimes')\n"
@@ -240,8 +251,13 @@ private:
                 if (u.source == config::UserSpec::Source::Headset && !u.headlessMotion.empty())
                     setDefaultEnv("POSESYNTH_SIM_MOTION", u.headlessMotion);
             if (o_.headless && !o_.realtime) setDefaultEnv("POSESYNTH_SIM_FIXED_STEP", "1");
+            fixedStepClock_ = truthy(std::getenv("POSESYNTH_SIM_FIXED_STEP"));
         }
         out_ << "runtime: " << runtime_.name << " (" << runtime_.manifest.string() << ")\n";
+        if (o_.headless && runtime_.name != "sim")
+            out_ << "note: --headless with runtime '" << runtime_.name
+                 << "': fixed-step time and headless_motion are features of PoseSynth's simulated runtime only, so this\n"
+                    "  is an ordinary real-time session on that runtime (its own devices, its own pace; --realtime changes nothing)\n";
         return kExitOk;
     }
 
@@ -319,6 +335,15 @@ private:
         }
         xr_ = std::move(xrc.value());
         out_ << "OpenXR: " << xr_->runtimeName() << ", system " << xr_->systemName() << '\n';
+        // Said once, here: what the experiment asks for and this runtime cannot give.
+        if (const char* why = xr_->trackersMissing())
+            out_ << "note: " << why << ": the Vive tracker roles of [xr] stay unbound and the ik converters solve without\n"
+                 << "  waist, chest or foot trackers ([xr] trackers = false stops asking for them)\n";
+        if (const char* why = xr_->handTrackingMissing())
+            out_ << "note: " << why << ": fingers follow the controllers' trigger and grip instead\n"
+                 << "  ([xr] hand_tracking = false stops asking for it)\n";
+        if (const char* why = xr_->hostClockMissing())
+            out_ << "note: pose_to_display cannot be measured: " << why << '\n';
 
         auto req = xr_->vulkanRequirements();
         if (!req) {
@@ -455,7 +480,8 @@ private:
             const glm::vec4 tint(spec.tint[0], spec.tint[1], spec.tint[2], spec.tint[3]);
             renderer_->setTint(a.instance, tint);
             renderer_->setVisible(a.instance, spec.visible);
-            if (spec.firstPerson) {
+            renderer_->setViewMask(a.instance, viewMaskOf(spec.views));
+            if (spec.firstPerson && spec.views.eyes) {
                 const auto head = layout->findJoint("Head");
                 if (head && *head < a.model->nodeOfJoint.size()) a.headNode = a.model->nodeOfJoint[*head];
                 if (a.headNode < 0) {
@@ -473,8 +499,9 @@ private:
                     a.headSkinJoints = skinJointsBelow(*a.model, a.headNode);
                     renderer_->setTint(a.eyeInstance, tint);
                     renderer_->setVisible(a.eyeInstance, spec.visible);
+                    // The eyes see the body without its head; the spectator and the mirror see it whole.
                     renderer_->setViewMask(a.eyeInstance, kEyeViews);
-                    renderer_->setViewMask(a.instance, kSpectatorViews);
+                    renderer_->setViewMask(a.instance, viewMaskOf(spec.views) & ~kEyeViews);
                 }
             }
             avatars_.push_back(std::move(a));
@@ -485,10 +512,14 @@ private:
         const bool spectator = o_.window || !o_.captureDir.empty();
         if (spectator) {
             const float aspect = float(o_.spectatorWidth) / float(o_.spectatorHeight);
-            spectatorView_ = render::makeViewParams(render::lookAt(scene.spectatorPosition, scene.spectatorTarget),
-                                                    render::symmetricFov(glm::radians(scene.spectatorFovDegrees), aspect),
-                                                    0.05f, 100.0f);
-            spectatorView_.viewMask = kSpectatorViews;
+            spectatorFov_ = render::symmetricFov(glm::radians(scene.spectatorFovDegrees), aspect);
+            setSpectatorView(scene.spectatorPosition, scene.spectatorTarget);
+            if (!scene.spectatorFollow.empty()) {
+                followRig_ = graph.findRig(scene.spectatorFollow);
+                if (followRig_) follow_.emplace(scene.spectatorPosition, scene.spectatorTarget);
+                out_ << "spectator: follows user " << scene.spectatorFollow << " at an offset of [" << scene.spectatorPosition.x
+                     << ", " << scene.spectatorPosition.y << ", " << scene.spectatorPosition.z << "] m from the floor below the head\n";
+            }
         }
         if (!o_.captureDir.empty()) {
             auto t = renderer_->createOffscreenTarget({o_.spectatorWidth, o_.spectatorHeight}, 1);
@@ -508,6 +539,19 @@ private:
             window_ = w.value();
         }
         return kExitOk;
+    }
+
+    void setSpectatorView(const core::Vec3& position, const core::Vec3& target) {
+        spectatorView_ = render::makeViewParams(render::lookAt(position, target), spectatorFov_, 0.05f, 100.0f);
+        spectatorView_.viewMask = kSpectatorViews;
+        spectatorView_.mirrorViewMask = kMirrorViews;
+    }
+
+    // [scene] spectator_follow: the camera keeps its offset from the followed user's anchor.
+    void followUser() {
+        if (!follow_ || !followRig_) return;
+        follow_->update(experiment_->graph.rig(*followRig_), experimentTime_);
+        setSpectatorView(follow_->position(), follow_->target());
     }
 
     // (Re)registers the runtime's swapchain images as render targets, and the capture targets.
@@ -583,6 +627,7 @@ private:
             sampleRigs();
             stats_.record(Stage::Xr, msSince(t0));
             recordPoseToDisplay();
+            followUser();
 
             t0 = Clock::now();
             parameters_->applyDue(frame_);
@@ -643,9 +688,13 @@ private:
             timeOriginSet_ = true;
         }
         experimentTime_ = timing_.predictedDisplayTimeSeconds - timeOrigin_;
-        // XrTime is CLOCK_MONOTONIC on our simulated runtime; a clock taken from CLOCK_MONOTONIC
-        // when the runtime answered 0 says nothing about the display.
-        displayTimeNs_ = timing_.timeFromClock ? 0 : timing_.predictedDisplayTime;
+        // XrTime has its own epoch on some runtimes (Monado's counts from instance start): only the
+        // display time converted to this host's CLOCK_MONOTONIC compares with the bind sampling.
+        displayTimeNs_ = timing_.hostTimeValid ? timing_.predictedDisplayHostNs : 0;
+        poseToDisplayMissing_ = fixedStepClock_ ? "the simulated runtime runs in fixed steps (--headless without --realtime): "
+                                                  "its display times are not real time"
+                                                : timing_.hostTimeValid ? nullptr
+                                                                        : timing_.hostTimeMissing;
         return Step::Frame;
     }
 
@@ -703,12 +752,16 @@ private:
         sourceContext_.timing = nullptr;
     }
 
-    // Pose-to-display: how far ahead of the bind sampling the frame will be shown. A fixed-step
-    // simulated clock runs ahead of or behind real time, and negative values are not recorded.
+    // Pose-to-display: how far ahead of the bind sampling the frame will be shown, on the host
+    // clock. A frame it cannot be measured in is counted with the reason (the summary says why).
     void recordPoseToDisplay() {
-        for (const UserFeed& feed : feeds_)
-            if (feed.local && displayTimeNs_ && displayTimeNs_ >= feed.sample.hostTimeNs)
-                stats_.record(Stage::PoseToDisplay, double(displayTimeNs_ - feed.sample.hostTimeNs) * 1e-6);
+        for (const UserFeed& feed : feeds_) {
+            if (!feed.local) continue;
+            if (poseToDisplayMissing_) stats_.skip(Stage::PoseToDisplay, poseToDisplayMissing_);
+            else if (displayTimeNs_ < feed.sample.hostTimeNs)
+                stats_.skip(Stage::PoseToDisplay, "the display time had passed when the binds were sampled (a late frame)");
+            else stats_.record(Stage::PoseToDisplay, double(displayTimeNs_ - feed.sample.hostTimeNs) * 1e-6);
+        }
     }
 
     void evaluate() {
@@ -813,6 +866,7 @@ private:
             const xr::View& v = views.eyes[eye];
             render::ViewParams vp = render::makeViewParams(v.pose, toFov(v.fov), 0.05f, 100.0f);
             vp.viewMask = kEyeViews;
+            vp.mirrorViewMask = kMirrorViews;
             if (auto s = renderer_->renderView(eyes_.target[eye], uint32_t(index[eye]), vp); !s) return renderError(s);
             if (capture) {
                 if (auto s = renderer_->renderView(captureEyes_[eye], 0, vp); !s) return renderError(s);
@@ -833,6 +887,7 @@ private:
                 wv = render::makeViewParams(views.eyes[0].pose, render::symmetricFov(f.angleUp - f.angleDown, aspect), 0.05f,
                                             100.0f);
                 wv.viewMask = kEyeViews;
+                wv.mirrorViewMask = kMirrorViews;
             }
             if (auto s = renderer_->renderWindow(window_, wv); !s) return renderError(s);
         }
@@ -957,6 +1012,11 @@ private:
     render::TargetId spectatorTarget_;
     render::WindowId window_;
     render::ViewParams spectatorView_;
+    render::FovAngles spectatorFov_{};
+    std::optional<SpectatorFollow> follow_;
+    std::optional<size_t> followRig_;
+    bool fixedStepClock_ = false;          // our simulated runtime in fixed steps: XrTime is not real time
+    const char* poseToDisplayMissing_ = nullptr;  // why this frame's pose-to-display cannot be measured
     FrameStats stats_;
     uint64_t frame_ = 0;
     double timeOrigin_ = 0.0;

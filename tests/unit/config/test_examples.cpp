@@ -254,3 +254,26 @@ TEST(Examples, TailCreatureTakesBodyFromUserAndTailFromSway) {
     for (size_t j = user.jointCount(); j < creature.jointCount(); ++j) expectSameRotation(creature.joints[j], sway.joints[j]);
     EXPECT_GT(core::angleBetween(creature.joints[joint(creature, "Tail1")], core::kIdentityQuat), 0.1f);
 }
+
+TEST(Examples, GhostsAreForTheExperimenterAndTheSpectatorFollowsTheTrackedUser) {
+    // coembodiment_weighted: the users' translucent ghosts are drawn for the spectator only, so the
+    // participant does not look out through the inside of a ghost's head; the fused body is everywhere.
+    auto e = load("coembodiment_weighted.toml");
+    int ghosts = 0;
+    for (const config::AvatarSpec& a : e.avatars) {
+        if (a.tint[3] < 1.0f) {
+            ++ghosts;
+            EXPECT_FALSE(a.views.eyes) << a.pose;
+            EXPECT_FALSE(a.views.mirror) << a.pose;
+            EXPECT_TRUE(a.views.spectator) << a.pose;
+        } else {
+            EXPECT_TRUE(a.views.eyes && a.views.spectator) << a.pose;
+        }
+    }
+    EXPECT_EQ(ghosts, 2);
+    // Every example with a headset user whose body is tracked keeps the spectator on that user.
+    for (const char* file : {"coembodiment_weighted.toml", "tracked_mirror.toml"}) {
+        auto x = load(file);
+        EXPECT_EQ(x.scene.spectatorFollow, "A") << file;
+    }
+}

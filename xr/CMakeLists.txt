@@ -8,6 +8,11 @@ add_library(posesynth_xr STATIC
   src/runtimes.cpp
   src/check.cpp
   src/context.cpp
+  src/context_instance.cpp
+  src/context_actions.cpp
+  src/context_graphics.cpp
+  src/context_session.cpp
+  src/context_frame.cpp
   src/bindings.cpp
 )
 add_library(posesynth::xr ALIAS posesynth_xr)

@@ -468,7 +468,7 @@ TEST(XrLayerSim, MisuseIsReportedNotFatal) {
     EXPECT_FALSE(ctx.beginFrame());  // a second xrBeginFrame without xrWaitFrame
     EXPECT_NE(ctx.lastErrorMessage().find("xrBeginFrame"), std::string::npos) << ctx.lastErrorMessage();
     EXPECT_NE(ctx.lastErrorMessage().find("XR_ERROR_CALL_ORDER_INVALID"), std::string::npos) << ctx.lastErrorMessage();
-    EXPECT_NE(ctx.lastErrorMessage().find("context.cpp:"), std::string::npos) << ctx.lastErrorMessage();
+    EXPECT_NE(ctx.lastErrorMessage().find("context_frame.cpp:"), std::string::npos) << ctx.lastErrorMessage();  // the frame part of the layer
     EXPECT_TRUE(ctx.endFrame(nullptr));  // the frame begun first can still end
 }
 

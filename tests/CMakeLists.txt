@@ -22,10 +22,18 @@ add_executable(posesynth_net_tests
   unit/net/test_quantise.cpp
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
+  unit/net/test_fuzz.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
+
+# runtime/net's sessions over loopback in one process: lockstep equivalence, faults, a lossy relay.
+add_executable(posesynth_net_session_tests net/test_session.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
+                      GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net)
 
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
@@ -37,8 +45,10 @@ add_executable(posesynth_config_tests
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
   unit/app/test_spectator.cpp
+  unit/app/test_scene_bundle_views.cpp
+  unit/app/test_net_wire_sizes.cpp
 )
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::net nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 

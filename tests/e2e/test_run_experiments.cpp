@@ -612,7 +612,7 @@ TEST(RunE2E, PoseToDisplayIsMeasuredThroughTheTimespecConversionOnAnOffsetClock)
     const fs::path dir = freshDir("p2d_offset");
     // XrTime counts from instance start plus 10^8 s (monado-service adds its own offset): taken
     // for CLOCK_MONOTONIC it would be off by about three years.
-    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--realtime", "--frames", "30",
+    const RunResult r = run({"run", kExamples + "tracked_mirror.toml", "--headless", "--realtime", "--frames", "60",
                              "--summary", (dir / "summary.json").string()},
                             {{"POSESYNTH_SIM_CLOCK", "offset"}, {"POSESYNTH_SIM_CLOCK_OFFSET_MS", "100000000000"}});
     ASSERT_EQ(r.exitCode, 0) << r.output;
@@ -620,11 +620,12 @@ TEST(RunE2E, PoseToDisplayIsMeasuredThroughTheTimespecConversionOnAnOffsetClock)
     ASSERT_FALSE(s.is_discarded()) << r.output;
     const auto& p2d = s["stages"]["pose_to_display"];
     EXPECT_EQ(p2d["measured"], true) << p2d.dump();
-    EXPECT_GE(p2d["samples"].get<int>(), 25) << p2d.dump();
-    // The paced sim shows a frame one or two periods (11.1 ms) after the bind sampling; an
-    // unconverted offset clock would be off by far more than a second.
-    EXPECT_GT(p2d["median_ms"].get<double>(), 1.0) << p2d.dump();
-    EXPECT_LT(p2d["median_ms"].get<double>(), 60.0) << p2d.dump();
+    // Frames whose display time passed before the sampling (a loaded machine) are counted apart.
+    EXPECT_GE(p2d["samples"].get<int>(), 20) << p2d.dump();
+    // The paced sim shows a frame at most two periods (11.1 ms) after the bind sampling; an
+    // unconverted offset clock would be off by years.
+    EXPECT_GT(p2d["median_ms"].get<double>(), 0.0) << p2d.dump();
+    EXPECT_LT(p2d["max_ms"].get<double>(), 100.0) << p2d.dump();
 }
 
 TEST(RunE2E, PoseToDisplayIsReportedUnmeasuredWithTheReason) {

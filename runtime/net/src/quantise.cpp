@@ -12,10 +12,14 @@ constexpr float kRotationStep = 0.70710678118654752f / float(kRotationMax);
 
 float component(const core::Quat& q, int i) {
     switch (i) {
-        case 0: return q.w;
-        case 1: return q.x;
-        case 2: return q.y;
-        default: return q.z;
+        case 0:
+            return q.w;
+        case 1:
+            return q.x;
+        case 2:
+            return q.y;
+        default:
+            return q.z;
     }
 }
 
@@ -55,6 +59,8 @@ QuantRotation quantiseRotation(const core::Quat& input, bool* clamped) {
         if (clamped) *clamped = true;
         return kIdentityRotation;
     }
+    // Joints at rest are common (fingers without hand tracking); identity is exact on the grid.
+    if (input.x == 0.0f && input.y == 0.0f && input.z == 0.0f && input.w > 0.0f) return kIdentityRotation;
     const float inv = 1.0f / std::sqrt(len2);
     core::Quat q(input.w * inv, input.x * inv, input.y * inv, input.z * inv);
 

@@ -588,34 +588,35 @@ int64_t hostNowNs() {
 }  // namespace
 
 TEST(XrLayerSim, OffsetClockIsConvertedToTheHostMonotonicClock) {
-    SimEnvironment env;
-    ::unsetenv("POSESYNTH_SIM_FIXED_STEP");  // paced: display slots follow real time
+    SimEnvironment env;  // fixed step: XrTime of frame n is t0 + (n + 1) period exactly
     ::setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
     // 10^8 s: far from any CLOCK_MONOTONIC value this machine can have, so mistaking one clock
     // for the other is off by years.
     ::setenv("POSESYNTH_SIM_CLOCK_OFFSET_MS", "100000000000", 1);
+    constexpr int64_t kOffset = int64_t(100'000'000) * 1'000'000'000;
+    const int64_t before = hostNowNs();
     auto ctx = makeHeadless();
+    const int64_t after = hostNowNs();
     ASSERT_NE(ctx, nullptr);
     EXPECT_TRUE(ctx->extensionEnabled("XR_KHR_convert_timespec_time"));
     EXPECT_EQ(ctx->hostClockMissing(), nullptr);
     Driver d(*ctx);
-    std::vector<int64_t> waitedAt;
-    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 10; }, 100, [&](const FrameRecord&) {
-        waitedAt.push_back(hostNowNs());
-        return nullptr;
-    })) << ctx->lastErrorMessage();
+    ASSERT_TRUE(d.runUntil([&] { return d.frames.size() >= 10; }, 100)) << ctx->lastErrorMessage();
+    const int64_t first = d.frames[0].timing.predictedDisplayTime;
     for (size_t i = 0; i < d.frames.size(); ++i) {
         const xr::FrameTiming& t = d.frames[i].timing;
         ASSERT_TRUE(t.hostTimeValid) << (t.hostTimeMissing ? t.hostTimeMissing : "");
         EXPECT_EQ(t.hostTimeMissing, nullptr);
-        // XrTime counts from 10^8 s at instance start.
-        EXPECT_GT(t.predictedDisplayTime, int64_t(100'000'000) * 1'000'000'000);
-        EXPECT_LT(t.predictedDisplayTime, int64_t(100'000'000 + 3600) * 1'000'000'000);
-        // On the host clock the paced sim shows the frame one slot after the one it woke at: the
-        // display time lies ahead of the moment the frame was begun, by at most two periods.
-        EXPECT_GT(t.predictedDisplayHostNs, waitedAt[i] - 1'000'000) << "frame " << i;
-        EXPECT_LT(t.predictedDisplayHostNs, waitedAt[i] + 2 * kPeriod90 + 5'000'000) << "frame " << i;
-        // The conversion is exact both ways.
+        // XrTime counts from the offset at instance start.
+        const int64_t sinceStart = t.predictedDisplayTime - kOffset;
+        EXPECT_EQ(t.predictedDisplayTime - first, int64_t(i) * kPeriod90);
+        EXPECT_GT(sinceStart, 0);
+        EXPECT_LT(sinceStart, int64_t(3600) * 1'000'000'000);
+        // On the host clock that is the instance's creation (between `before` and `after`) plus
+        // the same time since the start: the conversion removes exactly the offset.
+        EXPECT_GE(t.predictedDisplayHostNs - sinceStart, before) << "frame " << i;
+        EXPECT_LE(t.predictedDisplayHostNs - sinceStart, after) << "frame " << i;
+        // And it is exact both ways.
         int64_t back = 0;
         ASSERT_TRUE(ctx->hostNsToXrTime(t.predictedDisplayHostNs, back));
         EXPECT_EQ(back, t.predictedDisplayTime);
@@ -684,7 +685,9 @@ TEST(XrLayerSim, HeadlessSessionWithoutARuntimeFrameLoopIsPacedByTheLayer) {
     ::unsetenv("POSESYNTH_SIM_FIXED_STEP");
     ::setenv("POSESYNTH_SIM_HEADLESS_FRAMES", "none", 1);
     ::setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
-    env.setMotion(motionText());
+    // The head walks along x at 0.5 m/s for 100 s: long enough for a loaded machine.
+    env.setMotion("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1.6, 0] },\n"
+                  "         { t = 100.0, position = [50, 1.6, 0] } ]\n");
     auto ctx = makeHeadless();
     ASSERT_NE(ctx, nullptr);
     Driver d(*ctx);
@@ -712,7 +715,7 @@ TEST(XrLayerSim, HeadlessSessionWithoutARuntimeFrameLoopIsPacedByTheLayer) {
         ASSERT_TRUE(f.rig[core::BindPoint::Head].usable()) << "frame " << i;
         if (i == 0) t0 = f.timing.predictedDisplayTime;
     }
-    // The head moves along x by 0.5 m/s over the first second of motion time.
+    // The head moves along x at 0.5 m/s of motion time: the poses were located at those times.
     const FrameRecord& last = d.frames.back();
     const double dt = double(last.timing.predictedDisplayTime - t0) * 1e-9;
     EXPECT_NEAR(last.rig[core::BindPoint::Head].pose.position.x - d.frames[0].rig[core::BindPoint::Head].pose.position.x,

@@ -272,6 +272,15 @@ core::Result<RuntimeInfo> findRuntime(std::string_view nameOrPath, const Runtime
     if (nameOrPath.find('/') != std::string_view::npos || asPath.extension() == ".json") {
         if (!isFile(asPath))
             return core::Result<RuntimeInfo>::failure("runtime manifest '" + asPath.string() + "' does not exist");
+        // A path to a manifest the list knows: the same runtime, under the same name (e.g. the
+        // build tree's posesynth_sim.json is "sim", with everything the app does for it).
+        for (const RuntimeInfo& r : all)
+            if (r.error.empty() && identity(r.manifest) == identity(asPath)) {
+                RuntimeInfo same = r;
+                same.manifest = asPath;
+                same.origin = "given path";
+                return same;
+            }
         core::Result<RuntimeInfo> read = readRuntimeManifest(asPath);
         if (read) read->origin = "given path";
         return read;

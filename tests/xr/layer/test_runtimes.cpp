@@ -255,3 +255,22 @@ TEST_F(RuntimeDiscovery, NoActiveRuntimeWhenNoneIsConfigured) {
         GTEST_SKIP() << "this machine has a system-wide active_runtime.json";
     EXPECT_FALSE(xr::activeRuntime().has_value());
 }
+
+TEST_F(RuntimeDiscovery, APathToAListedManifestIsThatRuntimeUnderItsName) {
+    // The installed Monado manifest by path is "Monado", and the build tree's sim manifest is
+    // "sim" (not its runtime.name), so a run treats it exactly as `--runtime sim`.
+    core::Result<xr::RuntimeInfo> monado = xr::findRuntime((data / "openxr/1/openxr_monado.json").string());
+    ASSERT_TRUE(monado) << monado.message();
+    EXPECT_EQ(monado->name, "Monado");
+    EXPECT_EQ(monado->origin, "given path");
+    const fs::path manifest = POSESYNTH_SIM_MANIFEST_PATH;
+    if (!fs::exists(manifest)) GTEST_SKIP() << "xr/sim not built next to " << manifest;
+    core::Result<xr::RuntimeInfo> sim = xr::findRuntime(manifest.string());
+    ASSERT_TRUE(sim) << sim.message();
+    EXPECT_EQ(sim->name, "sim");
+    // A manifest nobody lists keeps its own runtime.name.
+    writeFile(root / "elsewhere/lab.json", manifestJson("Lab Runtime", "liblab.so"));
+    core::Result<xr::RuntimeInfo> lab = xr::findRuntime((root / "elsewhere/lab.json").string());
+    ASSERT_TRUE(lab) << lab.message();
+    EXPECT_EQ(lab->name, "Lab Runtime");
+}

@@ -853,7 +853,8 @@ TEST_F(SimTest, BvhClipDrivesHeadAndTrackersDeterministically) {
 
 TEST_F(SimTest, OffsetClockCountsFromInstanceStartPlusTheOffset) {
     setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
-    setenv("POSESYNTH_SIM_CLOCK_OFFSET_MS", "5000000", 1);  // 5000 s
+    setenv("POSESYNTH_SIM_CLOCK_OFFSET_MS", "100000000000", 1);  // 10^8 s: more than any uptime
+    constexpr XrTime kOffset = 100'000'000LL * 1'000'000'000LL;
     timespec before{};
     clock_gettime(CLOCK_MONOTONIC, &before);
     ASSERT_EQ(createInstance({XR_MND_HEADLESS_EXTENSION_NAME, XR_KHR_CONVERT_TIMESPEC_TIME_EXTENSION_NAME}), XR_SUCCESS);
@@ -862,15 +863,16 @@ TEST_F(SimTest, OffsetClockCountsFromInstanceStartPlusTheOffset) {
     const XrTime period = std::llround(1e9 / 90.0);
     const XrFrameState f0 = frame();
     // Fixed step from t0 = the offset itself.
-    EXPECT_EQ(f0.predictedDisplayTime, 5'000'000'000'000LL + period);
+    EXPECT_EQ(f0.predictedDisplayTime, kOffset + period);
     auto toTime = proc<PFN_xrConvertTimespecTimeToTimeKHR>("xrConvertTimespecTimeToTimeKHR");
     auto toSpec = proc<PFN_xrConvertTimeToTimespecTimeKHR>("xrConvertTimeToTimespecTimeKHR");
     // The instance started after `before`: CLOCK_MONOTONIC `before` is at most t0 on the runtime's clock.
     XrTime xrBefore = 0;
     ASSERT_EQ(toTime(instance_, &before, &xrBefore), XR_SUCCESS);
-    EXPECT_LE(xrBefore, 5'000'000'000'000LL);
-    EXPECT_GT(xrBefore, 5'000'000'000'000LL - 1'000'000'000LL);
-    // Round trip, and the XrTime 0 of this clock has no timespec.
+    EXPECT_LE(xrBefore, kOffset);
+    EXPECT_GT(xrBefore, kOffset - 1'000'000'000LL);
+    // Round trip; an XrTime before this clock's instance start by more than the uptime has no
+    // CLOCK_MONOTONIC time.
     timespec back{};
     ASSERT_EQ(toSpec(instance_, xrBefore, &back), XR_SUCCESS);
     EXPECT_EQ(back.tv_sec, before.tv_sec);

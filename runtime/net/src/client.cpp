@@ -1,6 +1,8 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/net/session.hpp"
 
+#include "keepalive.hpp"
+
 #include <enet/enet.h>
 
 #include <algorithm>
@@ -62,6 +64,9 @@ struct Client::Impl {
     double rttNs = 0.0;
     bool offsetKnown = false;
     std::optional<uint32_t> lastTick;
+    std::optional<uint32_t> firstTick;
+    uint64_t framesReceived = 0;
+    uint64_t lostBefore = 0;  // Pose frames lost in earlier connections
     double jitterNs = 0.0;
     int64_t lastReceiveNs = 0;
     int64_t lastEvalNs = 0;
@@ -75,6 +80,8 @@ struct Client::Impl {
     std::vector<UserEvent> userEvents;
     PoseFrameInfo info;
     RigMessage rig;
+    std::mutex mutex;  // every ENet call on host once connected (the keepalive thread services it too)
+    std::unique_ptr<Keepalive> keepalive;
 
     void log(const std::string& line) const {
         if (options.log) options.log(line);
@@ -192,6 +199,17 @@ struct Client::Impl {
             }
             bundleComplete = welcomed;  // a rejoin keeps the scene it has
             if (welcomed) {
+                // A restarted server counts its ticks from 0 again: forget the old frames.
+                if (decoder) decoder->reset();
+                for (Frame& f : frames) f.tick.reset();
+                if (firstTick && lastTick) {
+                    const uint64_t span = uint64_t(*lastTick - *firstTick) + 1;
+                    lostBefore += span > framesReceived ? span - framesReceived : 0;
+                }
+                firstTick.reset();
+                lastTick.reset();
+                framesReceived = 0;
+                offsetKnown = false;
                 state = State::Streaming;
                 ++reconnects;
                 log("rejoined as user " + w.userName);
@@ -278,7 +296,10 @@ struct Client::Impl {
         slot.oldestRigServerNs = info.times.oldestRigServerNs;
         nextFrame = (nextFrame + 1) % frames.size();
         const int64_t now = monotonicNs();
-        if (lastTick && info.tick > *lastTick + 1) stats.packetsLost += info.tick - *lastTick - 1;
+        // Lost = ticks between the first and the newest that never arrived (late ones count as
+        // arrived: frames may come out of order).
+        if (!firstTick) firstTick = info.tick;
+        ++framesReceived;
         if (lastTick && info.tick > *lastTick) {
             const double d = std::abs(double(now - lastReceiveNs) - double(info.times.evalServerNs - lastEvalNs));
             jitterNs = 0.9 * jitterNs + 0.1 * d;
@@ -335,6 +356,11 @@ struct Client::Impl {
         }
     }
 
+    double delayNs() const {
+        const double tickNs = 1e9 / std::max(1.0, welcome.tickRateHz);
+        return options.jitterDelayMs > 0.0 ? options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * jitterNs;
+    }
+
     const Frame* find(uint32_t tick) const {
         for (const Frame& f : frames)
             if (f.tick && *f.tick == tick) return &f;
@@ -346,6 +372,7 @@ Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 
 Client::~Client() {
     if (!impl_ || !impl_->host) return;
+    impl_->keepalive.reset();
     impl_->closing = true;
     if (impl_->peer && impl_->state == Impl::State::Streaming) {
         impl_->sendMessage(Leave{});
@@ -395,6 +422,7 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
         m.serviceOnce(10);
     }
     setWhy(JoinError::None);
+    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex);
     return client;
 }
 
@@ -412,17 +440,22 @@ void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
 
 void Client::service(int64_t deadlineNs) {
     Impl& m = *impl_;
+    std::lock_guard lock(m.mutex);
+    ENetEvent ev;
+    while (m.keepalive->take(ev)) m.handle(ev);
     do {
         m.housekeeping();
         const int64_t now = monotonicNs();
         const uint32_t waitMs = deadlineNs > now ? uint32_t(std::min<int64_t>((deadlineNs - now) / 1'000'000, 50)) : 0;
         m.serviceOnce(waitMs);
     } while (monotonicNs() < deadlineNs);
+    m.keepalive->serviced();
     enet_host_flush(m.host);
 }
 
 void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lockstepTick) {
     Impl& m = *impl_;
+    std::lock_guard lock(m.mutex);
     if (m.state != Impl::State::Streaming) return;
     m.rig.sequence = ++m.rigSequence;
     m.rig.lockstepTick = lockstepTick;
@@ -433,7 +466,7 @@ void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lock
     m.rig.rig = sample.rig;
     m.packet.clear();
     if (!encode(m.rig, m.packet)) return;
-    m.send(lockstepTick ? kReliable : kStream, lockstepTick ? ENET_PACKET_FLAG_RELIABLE : 0);
+    m.send(lockstepTick ? kReliable : kStream, lockstepTick ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED);
     enet_host_flush(m.host);
 }
 
@@ -444,8 +477,7 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
     for (const Impl::Frame& f : m.frames)
         if (f.tick && (!newest || *f.tick > *newest->tick)) newest = &f;
     if (!newest) return false;
-    const double tickNs = 1e9 / std::max(1.0, m.welcome.tickRateHz);
-    const double delayNs = m.options.jitterDelayMs > 0.0 ? m.options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * m.jitterNs;
+    const double delayNs = m.delayNs();
     const double target = double(displayNs) + m.offsetNs - delayNs;
     const Impl::Frame* before = nullptr;
     const Impl::Frame* after = nullptr;
@@ -510,12 +542,18 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
     return true;
 }
 
+double Client::displayDelayMs() const { return impl_->delayNs() * 1e-6; }
 bool Client::connected() const { return impl_->state == Impl::State::Streaming; }
 bool Client::gaveUp() const { return impl_->gaveUp || impl_->error == JoinError::Refused; }
 uint32_t Client::reconnects() const { return impl_->reconnects; }
 
 LinkStats Client::stats() const {
     LinkStats s = impl_->stats;
+    s.packetsLost = impl_->lostBefore;
+    if (impl_->firstTick && impl_->lastTick) {
+        const uint64_t span = uint64_t(*impl_->lastTick - *impl_->firstTick) + 1;
+        s.packetsLost += span > impl_->framesReceived ? span - impl_->framesReceived : 0;
+    }
     s.roundTripMs = impl_->rttNs * 1e-6;
     s.clockOffsetMs = impl_->offsetNs * 1e-6;
     return s;

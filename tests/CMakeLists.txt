@@ -66,6 +66,8 @@ add_executable(posesynth_config_tests
   support/allocation_counter.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
+  unit/app/test_spectator.cpp
+  unit/app/test_scene_bundle_views.cpp
   unit/app/test_net_wire_sizes.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)

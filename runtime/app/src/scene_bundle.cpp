@@ -134,6 +134,7 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e) 
                 {"tint", json::array({a.tint[0], a.tint[1], a.tint[2], a.tint[3]})},
                 {"visible", a.visible},
                 {"first_person", a.firstPerson},
+                {"views", {{"eyes", a.views.eyes}, {"mirror", a.views.mirror}, {"spectator", a.views.spectator}}},
                 {"bone_map", a.boneMap}};
         if (a.model == "mannequin") {
             av["model"] = -1;
@@ -293,6 +294,11 @@ core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<cons
                     spec.tint[k] = (*t)[k].is_number() ? std::clamp((*t)[k].get<float>(), 0.0f, 1.0f) : 1.0f;
             spec.visible = r.boolean(a, "visible", where);
             spec.firstPerson = r.boolean(a, "first_person", where);
+            if (const json* v = r.member(a, "views", json::value_t::object, where)) {
+                spec.views.eyes = r.boolean(*v, "eyes", where + ".views");
+                spec.views.mirror = r.boolean(*v, "mirror", where + ".views");
+                spec.views.spectator = r.boolean(*v, "spectator", where + ".views");
+            }
             if (const json* bm = r.member(a, "bone_map", json::value_t::object, where))
                 for (const auto& [k, v] : bm->items())
                     if (v.is_string()) spec.boneMap[k] = v.get<std::string>();

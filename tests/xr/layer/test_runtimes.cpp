@@ -258,4 +258,53 @@ TEST_F(RuntimeDiscovery, BrokenXrRuntimeJsonIsListedWithTheReason) {
         EXPECT_NE(xr::formatRuntimeList(list).find(reason), std::string::npos);
     }
     ::unsetenv("XR_RUNTIME_JSON");
+TEST_F(RuntimeDiscovery, ActiveRuntimeHasTheNameTheListGivesIt) {
+    // Symlinked active_runtime.json: the target's runtime.name, as `posesynth runtimes` prints it.
+    const auto active = xr::activeRuntime();
+    ASSERT_TRUE(active.has_value());
+    EXPECT_EQ(active->name, "Fake A");
+    EXPECT_TRUE(active->active);
+    EXPECT_EQ(active->manifest, config / "openxr/1/active_runtime.json");
+}
+
+TEST_F(RuntimeDiscovery, CopiedActiveRuntimeWithoutANameIsNamedAfterTheRuntimeWithItsLibrary) {
+    // A copy of Monado's manifest without runtime.name (older Monado installs write one like this).
+    fs::remove(config / "openxr/1/active_runtime.json");
+    writeFile(data / "openxr/1/openxr_monado.json", manifestJson("Monado", (data / "lib/libopenxr_monado.so").string()));
+    writeFile(config / "openxr/1/active_runtime.json", manifestJson("", (data / "lib/libopenxr_monado.so").string()));
+    const auto active = xr::activeRuntime();
+    ASSERT_TRUE(active.has_value());
+    EXPECT_EQ(active->name, "Monado");
+    const auto list = xr::listRuntimes();
+    ASSERT_FALSE(list.empty());
+    EXPECT_TRUE(list[0].active);
+    EXPECT_EQ(list[0].name, "Monado");
+}
+
+TEST_F(RuntimeDiscovery, NoActiveRuntimeWhenNoneIsConfigured) {
+    fs::remove(config / "openxr/1/active_runtime.json");
+    fs::remove(sysConfig / "openxr/1/active_runtime.json");
+    const xr::RuntimeSearchPaths p = xr::defaultSearchPaths();
+    if (std::any_of(p.activeRuntimeFiles.begin(), p.activeRuntimeFiles.end(), [](const fs::path& f) { return fs::exists(f); }))
+        GTEST_SKIP() << "this machine has a system-wide active_runtime.json";
+    EXPECT_FALSE(xr::activeRuntime().has_value());
+}
+
+TEST_F(RuntimeDiscovery, APathToAListedManifestIsThatRuntimeUnderItsName) {
+    // The installed Monado manifest by path is "Monado", and the build tree's sim manifest is
+    // "sim" (not its runtime.name), so a run treats it exactly as `--runtime sim`.
+    core::Result<xr::RuntimeInfo> monado = xr::findRuntime((data / "openxr/1/openxr_monado.json").string());
+    ASSERT_TRUE(monado) << monado.message();
+    EXPECT_EQ(monado->name, "Monado");
+    EXPECT_EQ(monado->origin, "given path");
+    const fs::path manifest = POSESYNTH_SIM_MANIFEST_PATH;
+    if (!fs::exists(manifest)) GTEST_SKIP() << "xr/sim not built next to " << manifest;
+    core::Result<xr::RuntimeInfo> sim = xr::findRuntime(manifest.string());
+    ASSERT_TRUE(sim) << sim.message();
+    EXPECT_EQ(sim->name, "sim");
+    // A manifest nobody lists keeps its own runtime.name.
+    writeFile(root / "elsewhere/lab.json", manifestJson("Lab Runtime", "liblab.so"));
+    core::Result<xr::RuntimeInfo> lab = xr::findRuntime((root / "elsewhere/lab.json").string());
+    ASSERT_TRUE(lab) << lab.message();
+    EXPECT_EQ(lab->name, "Lab Runtime");
 }

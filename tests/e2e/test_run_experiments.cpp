@@ -538,6 +538,8 @@ TEST(RunE2E, SigkillMidRunLeavesWholeFramesAndTheLog) {
     for (const auto& row : table->rows) ++rowsPerFrame[row[0]];
     const size_t first = rowsPerFrame.begin()->second;
     for (const auto& [frame, rows] : rowsPerFrame) EXPECT_EQ(rows, first) << "frame " << frame;
+}
+
 // ---- runtime portability ----------------------------------------------------------------------
 
 namespace {

@@ -258,6 +258,8 @@ TEST_F(RuntimeDiscovery, BrokenXrRuntimeJsonIsListedWithTheReason) {
         EXPECT_NE(xr::formatRuntimeList(list).find(reason), std::string::npos);
     }
     ::unsetenv("XR_RUNTIME_JSON");
+}
+
 TEST_F(RuntimeDiscovery, ActiveRuntimeHasTheNameTheListGivesIt) {
     // Symlinked active_runtime.json: the target's runtime.name, as `posesynth runtimes` prints it.
     const auto active = xr::activeRuntime();

@@ -68,7 +68,7 @@ private:
 
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
-                                                    "converters", "avatars", "users", "scene", "xr"};
+                                                    "converters", "avatars", "users", "scene", "xr", "control"};
         checkFields(root_, known, "top level", "the top level");
     }
 
@@ -378,7 +378,7 @@ private:
         warnAboutGraph(graph);
         result.experiment.emplace(Experiment{*file_, version_, name_, description_, rateHz_, layouts_, std::move(graph),
                                              std::move(scene_.avatars), std::move(scene_.users), scene_.scene,
-                                             scene_.xr});
+                                             scene_.xr, scene_.control});
     }
 
     static std::string hintFor(const std::string& message) {

@@ -329,6 +329,30 @@ void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
     out.trackers = f.boolean("trackers", out.trackers);
 }
 
+void readControl(const Node& root, const std::string& file, Diagnostics& d, ControlSpec& out) {
+    const Node table = root["control"];
+    if (!table.exists()) return;
+    if (!table.isTable()) {
+        d.error(table.location(), "'control' must be a table", "[control] then port = 7300 and token_file = \"token.txt\"");
+        return;
+    }
+    out.where = table.location();
+    Fields f(table, "[control]", d);
+    f.known({"port", "token_file"});
+    const Node port = f["port"];
+    if (port.exists()) {
+        const auto v = port.asNumber();
+        if (!v || *v != std::floor(*v) || *v < 1 || *v > 65535)
+            d.error(port.location(), "[control]: 'port' must be an integer in [1, 65535]", "port = 7300");
+        else out.port = int(*v);
+    }
+    const std::string token = f.string("token_file", "");
+    if (!token.empty()) out.tokenFile = resolvePath(file, token);
+    if (out.port != 0 && out.tokenFile.empty())
+        d.error(table.location(), "[control]: a port needs a token_file (the API answers only callers that know the token)",
+                "token_file = \"control_token.txt\" (a file holding one line of secret text)");
+}
+
 }  // namespace
 
 SceneSections readSceneSections(const Node& root, const std::string& file, const std::vector<std::string>& poses,
@@ -339,6 +363,7 @@ SceneSections readSceneSections(const Node& root, const std::string& file, const
     readUsers(root, file, rigNames, diagnostics, out.users);
     readScene(root, diagnostics, out.scene);
     readXr(root, diagnostics, out.xr);
+    readControl(root, file, diagnostics, out.control);
     return out;
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-// The experiment file's scene sections: [[avatars]], [users.NAME], [scene], [xr]
+// The experiment file's scene sections: [[avatars]], [users.NAME], [scene], [xr], [control]
 // (docs/experiment-format.md). Read after the Poses and converters are known.
 #include "posesynth/config/experiment.hpp"
 
@@ -13,6 +13,7 @@ struct SceneSections {
     std::vector<UserSpec> users;  // in the order of `rigNames`
     SceneSpec scene;
     XrSpec xr;
+    ControlSpec control;
 };
 
 // `poses`: declared Pose names; `terminalPoses`: Poses no converter reads (default avatars);

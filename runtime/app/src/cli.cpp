@@ -2,6 +2,7 @@
 
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/pose_csv.hpp"
+#include "posesynth/app/replay.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/xr/runtimes.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
@@ -272,8 +273,29 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));
     runCmd->add_option("--summary", runOpts.summaryFile, "write the run summary (frames, per-stage timings) as JSON");
-    runCmd->add_option("--record", runOpts.recordFile, "record every Pose of every frame to CSV (the evaluate format)");
+    runCmd->add_option("--record", runOpts.recordFile,
+                       "DIR: a session recording (rigs, parameter changes, events, Poses; docs/recording.md); "
+                       "FILE.csv: every Pose of every frame only (the evaluate format)");
+    runCmd->add_option("--control-port", runOpts.controlPort,
+                       "serve the control API (JSON-RPC, docs/control-api.md) on 127.0.0.1:N (0: any free port); "
+                       "default: the file's [control] port")
+        ->check(CLI::Range(0, 65535));
+    runCmd->add_option("--control-token", runOpts.controlTokenFile, "file whose first line is the control API's token");
     runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
+
+    ReplayOptions replayOpts;
+    bool replayHeadless = false;
+    auto* replayCmd = app.add_subcommand("replay", "replay a session recording through the graph (docs/recording.md)");
+    replayCmd->add_option("dir", replayOpts.dir, "recording folder (made by run --record DIR)")->required();
+    replayCmd->add_option("experiment", replayOpts.experiment, "a changed experiment file (default: the recorded one)");
+    auto* replayCsv = replayCmd->add_option("--csv", replayOpts.csv,
+                                            "evaluate offline at the recorded clock and write every Pose to CSV (no rendering)");
+    replayCmd->add_flag("--headless", replayHeadless, "run the whole application on the simulated runtime (the default)")
+        ->excludes(replayCsv);
+    replayCmd->add_flag("--window", replayOpts.window, "with the desktop spectator window")->excludes(replayCsv);
+    replayCmd->add_option("--record", replayOpts.record, "record the replay (a folder, or FILE.csv in run mode)");
+    replayCmd->add_option("--summary", replayOpts.summary, "run mode: write the run summary as JSON");
+    replayCmd->add_option("--capture", replayOpts.captureDir, "run mode: PNG captures every 30 frames")->excludes(replayCsv);
 
     auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
 
@@ -311,6 +333,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);
     if (runCmd->parsed()) return runExperiment(runOpts, out, err);
+    if (replayCmd->parsed()) return replayRecording(replayOpts, out, err);
     if (runtimesCmd->parsed()) {
         out << xr::formatRuntimeList(xr::listRuntimes());
         return kExitOk;

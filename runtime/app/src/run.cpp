@@ -12,6 +12,7 @@
 #include "posesynth/render/renderer.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
+#include "study.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -185,7 +186,7 @@ private:
         }
         if (renderer_)
             if (const int s = setUpScene(); s != kExitOk) return s;
-        if (!o_.recordFile.empty()) {
+        if (!o_.recordFile.empty() && std::filesystem::path(o_.recordFile).extension() == ".csv") {
             std::error_code ec;
             if (auto parent = std::filesystem::path(o_.recordFile).parent_path(); !parent.empty())
                 std::filesystem::create_directories(parent, ec);
@@ -197,7 +198,9 @@ private:
             }
             sinks_.push_back(recorder_.get());
         }
+        if (const int s = setUpStudyTools(); s != kExitOk) return s;
         for (PoseSink* sink : parts_.sinks) sinks_.push_back(sink);
+        for (RigObserver* o : parts_.rigObservers) rigObservers_.push_back(o);
         if (!o_.captureDir.empty()) {
             std::error_code ec;
             std::filesystem::create_directories(o_.captureDir, ec);
@@ -206,6 +209,31 @@ private:
                 stats_.exitReason = "error: capture directory";
                 return kExitFailure;
             }
+        }
+        return kExitOk;
+    }
+
+    // --record DIR and the control API (study.hpp).
+    int setUpStudyTools() {
+        StudyOptions so;
+        if (!o_.recordFile.empty() && std::filesystem::path(o_.recordFile).extension() != ".csv") so.recordDir = o_.recordFile;
+        so.controlPort = o_.controlPort;
+        so.controlTokenFile = o_.controlTokenFile;
+        so.experimentText = parts_.experimentText;
+        so.command = parts_.command;
+        so.replayOf = parts_.replayOf;
+        std::vector<std::string> users;
+        for (const UserFeed& f : feeds_) users.push_back(f.name);
+        auto study = StudyTools::create(so, *experiment_, *parameters_, std::move(users), out_, err_);
+        if (!study) {
+            err_ << study.message() << '\n';
+            stats_.exitReason = "error: study tools";
+            return kExitFailure;
+        }
+        study_ = std::move(study.value());
+        if (study_) {
+            sinks_.push_back(study_.get());
+            rigObservers_.push_back(study_.get());
         }
         return kExitOk;
     }
@@ -687,6 +715,7 @@ private:
         for (size_t f = 0; f < feeds_.size(); ++f) {
             UserFeed& feed = feeds_[f];
             if (!feed.source->sample(req, feed.sample)) continue;
+            for (RigObserver* o : rigObservers_) o->observeRig(req, f, feed.name, feed.sample);
             if (feed.rig) graph.setRig(*feed.rig, feed.sample.rig);
             if (feed.sample.hostTimeNs && (oldestRigNs_ == 0 || feed.sample.hostTimeNs < oldestRigNs_))
                 oldestRigNs_ = feed.sample.hostTimeNs;
@@ -897,6 +926,7 @@ private:
         if (vulkan_ && vulkan_->validationErrors() > 0)
             err_ << "Vulkan validation: " << vulkan_->validationErrors() << " error(s); first: " << vulkan_->firstValidationError()
                  << '\n';
+        if (study_) study_->finish();
         if (recorder_) {
             if (!recorder_->writer().close()) err_ << "--record: " << recorder_->writer().error() << '\n';
             else out_ << "recorded Poses: " << std::filesystem::absolute(o_.recordFile).lexically_normal().string() << '\n';
@@ -952,6 +982,8 @@ private:
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
     std::unique_ptr<CsvRecorder> recorder_;
+    std::unique_ptr<StudyTools> study_;
+    std::vector<RigObserver*> rigObservers_;
     EyeTargets eyes_;
     std::array<render::TargetId, 2> captureEyes_{};
     render::TargetId spectatorTarget_;

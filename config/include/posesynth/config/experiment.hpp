@@ -226,6 +226,13 @@ struct XrSpec {
     SourceLocation trackerBindsWhere;
 };
 
+// [control]: the control API for trial scripts (docs/control-api.md). Off unless a port is given.
+struct ControlSpec {
+    int port = 0;           // 1..65535 on 127.0.0.1; 0 = off
+    std::string tokenFile;  // resolved against the experiment file's folder; required when the port is set
+    SourceLocation where;   // the [control] table
+};
+
 struct Experiment {
     std::string file;
     int version = 0;
@@ -238,6 +245,7 @@ struct Experiment {
     std::vector<UserSpec> users;      // one per rig of the graph, in rig order (defaults filled in)
     SceneSpec scene;
     XrSpec xr;
+    ControlSpec control;
 };
 
 struct LoadResult {

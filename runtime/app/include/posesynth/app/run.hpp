@@ -21,7 +21,10 @@ struct RunOptions {
     std::string captureDir;   // PNGs of the eye images and the spectator view
     int captureEvery = 30;    // frames between captures
     std::string summaryFile;  // JSON summary
-    std::string recordFile;   // every Pose of every frame as CSV (the format of `posesynth evaluate`)
+    std::string recordFile;   // FILE.csv: every Pose of every frame (the format of `posesynth evaluate`);
+                              // else a session recording folder (docs/recording.md)
+    int controlPort = -1;     // control API port; -1: the file's [control] port (if any); 0: any free port
+    std::string controlTokenFile;  // overrides [control] token_file
     bool validation = false;  // Vulkan validation layer; any error fails the run
     uint32_t spectatorWidth = 960;
     uint32_t spectatorHeight = 540;

@@ -18,6 +18,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace posesynth::xr {
@@ -65,6 +66,16 @@ public:
     virtual void consume(const FrameOutput& frame) = 0;
 };
 
+// Sees every rig sample the frame loop takes (recorder, control API's bind-loss notices).
+class RigObserver {
+public:
+    virtual ~RigObserver() = default;
+    // Called on the frame thread right after user `user` (in feed order; `name` its user name)
+    // was sampled for `request.frame`. Allocates nothing in steady state.
+    virtual void observeRig(const core::SampleRequest& request, size_t user, std::string_view name,
+                            const core::RigSample& sample) = 0;
+};
+
 // Per-frame hooks of a networked session (or any other outside party).
 class FramePump {
 public:
@@ -87,12 +98,18 @@ struct SessionParts {
     std::unique_ptr<config::Experiment> experiment;  // given (a client's scene); else loaded from the file
     RigSourceRegistry sources = RigSourceRegistry::builtin();
     std::vector<PoseSink*> sinks;
+    std::vector<RigObserver*> rigObservers;
     FramePump* pump = nullptr;
     // The local headset user's rig, each frame, for a client that sends it to the server.
     std::function<void(const core::RigSample&)> localRig;
     // Called once the graph exists (the parameter path can be wired to the network).
     std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
     bool needsXr = true;   // false: a server with no headset user ticks on its own clock
+    // Recordings (--record DIR): the text of `experiment` when it was given (else the file is
+    // read), what made the session, and the recording a replay comes from.
+    std::string experimentText;
+    std::string command = "run";
+    std::string replayOf;
 };
 
 }  // namespace posesynth::app

@@ -1,0 +1,127 @@
+#pragma once
+// The control API for trial scripts (docs/control-api.md): JSON-RPC 2.0, one message per line,
+// over TCP on 127.0.0.1. It runs on its own thread and never blocks the frame loop: parameter
+// changes go through core::ParameterPath (applied at a frame boundary), reads and recording
+// commands are jobs the frame thread runs once per frame (FrameGate), and notifications leave the
+// frame thread as plain numbers in a small ring the server thread turns into JSON.
+#include "posesynth/core/graph.hpp"
+#include "posesynth/core/parameters.hpp"
+#include "posesynth/core/result.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace posesynth::app {
+
+// Jobs another thread hands the frame thread. poll() costs one atomic load when nothing waits.
+class FrameGate {
+public:
+    // Queues `job` and waits until the frame thread ran it. False (and the job never runs) when
+    // the frame thread did not get to it within `timeout`.
+    bool run(std::function<void()> job, std::chrono::milliseconds timeout);
+    // Frame thread: runs what is queued.
+    void poll();
+
+private:
+    struct Pending {
+        std::function<void()> job;
+        bool done = false;
+        bool cancelled = false;
+    };
+    std::mutex mutex_;
+    std::condition_variable cv_;
+    std::deque<std::shared_ptr<Pending>> queue_;
+    std::atomic<bool> any_{false};
+};
+
+// What the server needs from the session. Everything except parameters() and the immutable
+// structure of graph() is used inside FrameGate jobs only, i.e. on the frame thread.
+class ControlBackend {
+public:
+    virtual ~ControlBackend() = default;
+    virtual core::ParameterPath& parameters() = 0;
+    // Converter names, types, inputs and parameter lists are fixed once the graph is bound, so the
+    // server thread may read them; values and enable flags only inside a gate job.
+    virtual core::Graph& graph() = 0;
+    virtual FrameGate& gate() = 0;
+    virtual const std::vector<std::string>& users() const = 0;
+    virtual std::string experimentName() const = 0;
+    // Frame thread: the last frame evaluated.
+    virtual uint64_t frame() const = 0;
+    // Frame thread: a trial event at the current frame (recorded when a recording runs).
+    virtual void markEvent(const std::string& label, const std::string& payloadJson) = 0;
+    // Frame thread: "start" (dir may be empty: a name is chosen), "stop", "rotate", "status".
+    virtual core::Result<nlohmann::json> recording(const std::string& action, const std::string& dir) = 0;
+};
+
+struct ControlOptions {
+    int port = 0;       // 0: any free port (see ControlServer::port())
+    std::string token;  // required; callers send it with `auth` or as params.token
+    std::chrono::milliseconds frameTimeout{2000};
+};
+
+class ControlServer {
+public:
+    // Listens on 127.0.0.1 and starts the server thread.
+    static core::Result<std::unique_ptr<ControlServer>> start(const ControlOptions& options, ControlBackend& backend);
+    ~ControlServer();
+    ControlServer(const ControlServer&) = delete;
+    ControlServer& operator=(const ControlServer&) = delete;
+
+    int port() const { return port_; }
+
+    // ---- notifications, from the frame thread (no allocation, no blocking on clients) ----
+    bool hasSubscribers() const { return subscribers_.load(std::memory_order_relaxed) > 0; }
+    void frameDone(uint64_t frame, double frameMs);
+    void bindChanged(uint64_t frame, size_t user, size_t bind, bool lost);
+    // For a networked session (runtime/net): a client joined or left. Any thread.
+    void clientChanged(bool joined, const std::string& name);
+
+    // One request (a line of JSON text) -> the response line (empty for notifications). Public so
+    // tests can call it without a socket; `authed` is the connection's auth state.
+    std::string handle(const std::string& line, bool& authed);
+
+private:
+    struct Notice {
+        enum class Kind : uint8_t { Frame, BindLost, BindFound } kind = Kind::Frame;
+        uint64_t frame = 0;
+        double value = 0.0;
+        uint32_t user = 0;
+        uint32_t bind = 0;
+    };
+    struct Client;
+    ControlServer(const ControlOptions& options, ControlBackend& backend);
+    void serve();
+    nlohmann::json call(const nlohmann::json& request, bool& authed, Client* client);
+    nlohmann::json dispatch(const std::string& method, const nlohmann::json& params, bool& authed, Client* client);
+    void deliverNotices();
+    void pushNotice(const Notice& n);
+
+    ControlOptions options_;
+    ControlBackend& backend_;
+    int listenFd_ = -1;
+    int port_ = 0;
+    std::thread thread_;
+    std::atomic<bool> stop_{false};
+    std::atomic<int> subscribers_{0};
+    std::vector<std::unique_ptr<Client>> clients_;
+    std::mutex noticeMutex_;
+    std::array<Notice, 256> notices_{};
+    size_t noticeHead_ = 0, noticeCount_ = 0;
+    uint64_t noticesDropped_ = 0;
+    std::vector<nlohmann::json> clientEvents_;  // guarded by noticeMutex_
+};
+
+}  // namespace posesynth::app

@@ -1,0 +1,144 @@
+#pragma once
+// Session recordings (docs/recording.md): a folder of CSV files and a meta.json that pandas or R
+// open without a custom reader, written as the session goes so that a crash loses at most the
+// last second, and read back (tolerating a torn or corrupt tail) to replay a session exactly.
+//
+//   meta.json   format version, experiment (file name and its text), Poses and layouts, users, rate
+//   frames.csv  frame,time_s,display_time_ns: the clock every frame was evaluated at
+//   rigs.csv    every rig sample of every user: times, every bind with its flags, controller inputs
+//   hands.csv   articulated hand joints, for the samples that had them
+//   params.csv  every applied parameter change and trial event with its frame and origin
+//   poses.csv   every Pose of every frame, in the columns of `posesynth evaluate`
+#include "posesynth/config/experiment.hpp"
+#include "posesynth/core/parameters.hpp"
+#include "posesynth/core/result.hpp"
+#include "posesynth/core/rig_source.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace posesynth::app {
+
+class PoseCsvWriter;
+
+// The version this build writes; readers refuse newer ones (their columns may mean other things).
+inline constexpr int kRecordingFormatVersion = 1;
+
+struct RecordingSetup {
+    const config::Experiment* experiment = nullptr;
+    std::string experimentText;  // the experiment file's text as loaded (copied into meta.json)
+    std::vector<std::string> users;  // rig users in feed order (the `user` column names them)
+    std::string command;             // what made it ("run", "replay")
+    std::string replayOf;            // the recording a replay came from, if any
+};
+
+// Writes one recording folder. Every call is on the frame thread; rows accumulate in memory and
+// whole frames go to the files at least once a second (and whenever a buffer fills), so nothing
+// per frame allocates once the buffers have grown and a SIGKILL loses at most about a second.
+class RecordingWriter {
+public:
+    // Creates `dir` (which must not hold a recording already) and writes meta.json and the headers.
+    static core::Result<std::unique_ptr<RecordingWriter>> open(const std::string& dir, const RecordingSetup& setup);
+    ~RecordingWriter();
+    RecordingWriter(const RecordingWriter&) = delete;
+    RecordingWriter& operator=(const RecordingWriter&) = delete;
+
+    // One rig sample of user `user` (an index into RecordingSetup::users) for `frame`.
+    void rig(uint64_t frame, size_t user, const core::RigSample& sample);
+    void change(const core::AppliedChange& change);
+    // A snapshot row: the value a parameter (or enable flag) had when the recording started.
+    void snapshot(uint64_t frame, const core::ParameterChange& change);
+    // A trial event; `payloadJson` is JSON text (written as one quoted CSV field).
+    void event(uint64_t frame, std::string_view origin, std::string_view label, std::string_view payloadJson);
+    // Ends a frame: its clock row, its Poses, and a flush when a second has passed.
+    void endFrame(const core::EvalContext& context, int64_t displayTimeNs);
+    // Flushes everything and marks meta.json complete. Returns the first write error, if any.
+    core::Status close();
+
+    const std::string& dir() const { return dir_; }
+    uint64_t frames() const { return frames_; }
+    bool failed() const { return !error_.empty(); }
+    const std::string& error() const { return error_; }
+
+private:
+    struct File {
+        std::FILE* f = nullptr;
+        std::string path;
+        std::string buffer;
+    };
+    RecordingWriter() = default;
+    bool openFile(File& file, const std::string& name, const std::string& header);
+    void flushAll();
+    void flush(File& file);
+    void writeMeta(bool complete);
+    void changeRow(uint64_t frame, std::string_view origin, const core::ParameterChange& change);
+
+    std::string dir_;
+    nlohmann::json meta_;
+    std::vector<std::string> users_;  // as CSV fields (quoted where needed)
+    File frames_csv_, rigs_, hands_, params_;
+    std::unique_ptr<PoseCsvWriter> poses_;
+    std::chrono::steady_clock::time_point lastFlush_;
+    uint64_t frames_ = 0;
+    std::string error_;
+    bool closed_ = false;
+};
+
+// ---- reading -------------------------------------------------------------------------------
+
+struct RecordedFrame {
+    uint64_t frame = 0;
+    double timeSeconds = 0.0;
+    int64_t displayTimeNs = 0;
+};
+
+struct RecordedRig {
+    uint64_t frame = 0;
+    size_t user = 0;  // index into Recording::users
+    core::RigSample sample;
+};
+
+struct RecordedChange {
+    enum class Kind { Parameter, Enable, Event };
+    uint64_t frame = 0;
+    std::string origin;  // "api", "panel", "gesture", "snapshot", "replay", ...
+    Kind kind = Kind::Parameter;
+    std::string converter;
+    std::string name;  // parameter name, or the event's label
+    double value = 0.0;
+    std::string payload;  // events: JSON text
+};
+
+struct Recording {
+    std::string dir;
+    nlohmann::json meta;
+    int formatVersion = 0;
+    std::string experimentFile;  // the path the experiment was loaded from
+    std::string experimentText;
+    std::vector<std::string> users;
+    std::vector<RecordedFrame> frames;   // only frames every file holds whole
+    std::vector<RecordedRig> rigs;       // in file order (by frame)
+    std::vector<RecordedChange> changes; // in file order (by frame)
+    bool complete = false;               // meta.json says the writer closed it
+    // Where reading stopped early, "file:line: what"; empty when every file was whole.
+    std::vector<std::string> damage;
+};
+
+// Reads a recording folder. Missing or unreadable meta.json/frames.csv/rigs.csv/params.csv, or a
+// newer format version, is an error; a torn last row or a corrupt row ends that file there (noted
+// in `damage`) and `frames` keeps only the frames before the damage.
+core::Result<Recording> readRecording(const std::string& dir);
+
+// Splits one CSV row (RFC 4180: quoted fields, "" inside quotes). False on an unterminated quote.
+bool splitCsvRow(std::string_view line, std::vector<std::string>& fields);
+// `text` as one CSV field: quoted when it holds a comma, quote or line break.
+std::string csvField(std::string_view text);
+
+}  // namespace posesynth::app

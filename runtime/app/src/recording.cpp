@@ -1,0 +1,639 @@
+#include "posesynth/app/recording.hpp"
+
+#include "posesynth/app/pose_csv.hpp"
+
+#include <array>
+#include <cerrno>
+#include <charconv>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <sstream>
+
+#ifndef POSESYNTH_VERSION
+#define POSESYNTH_VERSION "0.0.0"
+#endif
+
+namespace posesynth::app {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr size_t kRigColumnsPerBind = 10;  // px py pz qw qx qy qz position_valid orientation_valid tracked
+constexpr size_t kRigLeadColumns = 6;      // frame user sample_time_s host_time_ns display_time_ns calibrate
+constexpr size_t kControllerColumns = 6;   // trigger grip thumbstick_x thumbstick_y primary secondary
+constexpr size_t kHandLeadColumns = 4;     // frame user hand valid
+constexpr const char* kControllerFields[kControllerColumns] = {"trigger", "grip", "thumbstick_x", "thumbstick_y",
+                                                               "primary", "secondary"};
+constexpr const char* kHandJointNames[core::kHandJointCount] = {
+    "palm",          "wrist",          "thumb_metacarpal",   "thumb_proximal",      "thumb_distal",     "thumb_tip",
+    "index_metacarpal", "index_proximal", "index_intermediate", "index_distal",     "index_tip",        "middle_metacarpal",
+    "middle_proximal", "middle_intermediate", "middle_distal", "middle_tip",      "ring_metacarpal",  "ring_proximal",
+    "ring_intermediate", "ring_distal",  "ring_tip",           "little_metacarpal",  "little_proximal",  "little_intermediate",
+    "little_distal", "little_tip"};
+
+// "Left Hand" -> "left_hand": column prefixes a data frame can use as identifiers.
+std::string columnName(std::string_view bind) {
+    std::string out;
+    for (char c : bind) out += c == ' ' ? '_' : char(std::tolower(static_cast<unsigned char>(c)));
+    return out;
+}
+
+std::string rigHeader() {
+    std::string h = "frame,user,sample_time_s,host_time_ns,display_time_ns,calibrate";
+    for (size_t b = 1; b < core::kBindPointCount; ++b) {
+        const std::string n = columnName(core::bindName(static_cast<core::BindPoint>(b)));
+        for (const char* f : {"px", "py", "pz", "qw", "qx", "qy", "qz", "position_valid", "orientation_valid", "tracked"})
+            h += "," + n + "_" + f;
+    }
+    for (const char* side : {"left", "right"})
+        for (const char* f : kControllerFields) h += std::string(",") + side + "_" + f;
+    return h + "\n";
+}
+
+std::string handHeader() {
+    std::string h = "frame,user,hand,valid";
+    for (const char* j : kHandJointNames)
+        for (const char* f : {"px", "py", "pz", "qw", "qx", "qy", "qz"}) h += std::string(",") + j + "_" + f;
+    return h + "\n";
+}
+
+constexpr const char* kFramesHeader = "frame,time_s,display_time_ns\n";
+constexpr const char* kParamsHeader = "frame,origin,kind,converter,name,value,payload\n";
+
+// Shortest text that reads back to the same bits (std::to_chars without a precision).
+void put(std::string& out, float v) {
+    char buf[32];
+    auto r = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, r.ptr);
+}
+void putD(std::string& out, double v) {
+    char buf[32];
+    auto r = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, r.ptr);
+}
+void putI(std::string& out, long long v) {
+    char buf[24];
+    auto r = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, r.ptr);
+}
+void putU(std::string& out, unsigned long long v) {
+    char buf[24];
+    auto r = std::to_chars(buf, buf + sizeof buf, v);
+    out.append(buf, r.ptr);
+}
+
+void putTransform(std::string& out, const core::Transform& t) {
+    const float values[7] = {t.position.x, t.position.y, t.position.z, t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z};
+    for (float v : values) {
+        out += ',';
+        put(out, v);
+    }
+}
+
+std::string isoUtc(std::chrono::system_clock::time_point t) {
+    const std::time_t s = std::chrono::system_clock::to_time_t(t);
+    std::tm tm{};
+    gmtime_r(&s, &tm);
+    char buf[40];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    return buf;
+}
+
+const char* kindName(core::ParameterChange::Kind k) {
+    return k == core::ParameterChange::Kind::Enable ? "enable" : "parameter";
+}
+
+}  // namespace
+
+std::string csvField(std::string_view text) {
+    if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
+    std::string out = "\"";
+    for (char c : text) {
+        if (c == '"') out += '"';
+        out += c;
+    }
+    return out + "\"";
+}
+
+bool splitCsvRow(std::string_view line, std::vector<std::string>& fields) {
+    size_t n = 0;
+    auto next = [&]() -> std::string& {
+        if (n == fields.size()) fields.emplace_back();
+        fields[n].clear();
+        return fields[n++];
+    };
+    size_t i = 0;
+    while (true) {
+        std::string& f = next();
+        if (i < line.size() && line[i] == '"') {
+            ++i;
+            while (true) {
+                if (i >= line.size()) return false;  // unterminated quote
+                if (line[i] == '"') {
+                    if (i + 1 < line.size() && line[i + 1] == '"') {
+                        f += '"';
+                        i += 2;
+                        continue;
+                    }
+                    ++i;
+                    break;
+                }
+                f += line[i++];
+            }
+            if (i < line.size() && line[i] != ',') return false;
+        } else {
+            const size_t end = line.find(',', i);
+            f.assign(line.substr(i, end == std::string_view::npos ? std::string_view::npos : end - i));
+            i = end == std::string_view::npos ? line.size() : end;
+        }
+        if (i >= line.size()) break;
+        ++i;  // the comma
+    }
+    fields.resize(n);
+    return true;
+}
+
+// ---- writing -------------------------------------------------------------------------------
+
+core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::string& dir, const RecordingSetup& setup) {
+    if (!setup.experiment) return core::Status::error("recording: no experiment");
+    std::error_code ec;
+    if (fs::exists(fs::path(dir) / "meta.json", ec))
+        return core::Status::error(dir + ": holds a recording already; choose another folder");
+    fs::create_directories(dir, ec);
+    if (ec) return core::Status::error(dir + ": cannot create the recording folder: " + ec.message());
+    std::unique_ptr<RecordingWriter> w(new RecordingWriter());
+    w->dir_ = dir;
+    for (const std::string& u : setup.users) w->users_.push_back(csvField(u));
+    const config::Experiment& e = *setup.experiment;
+    const core::Graph& graph = e.graph;
+
+    nlohmann::json& m = w->meta_;
+    const auto now = std::chrono::system_clock::now();
+    m["format"] = "posesynth-recording";
+    m["format_version"] = kRecordingFormatVersion;
+    m["posesynth_version"] = POSESYNTH_VERSION;
+    m["command"] = setup.command;
+    if (!setup.replayOf.empty()) m["replay_of"] = setup.replayOf;
+    m["start_wall_time"] = isoUtc(now);
+    m["start_unix_ns"] = std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
+    m["experiment"] = {{"name", e.name},
+                       {"file", fs::path(e.file).filename().string()},
+                       {"path", fs::absolute(e.file, ec).lexically_normal().string()},
+                       {"text", setup.experimentText}};
+    m["rate_hz"] = e.rateHz;
+    nlohmann::json poses = nlohmann::json::array();
+    for (size_t p = 0; p < graph.poseCount(); ++p) {
+        const core::Pose& pose = graph.pose(p);
+        nlohmann::json joints = nlohmann::json::array();
+        for (size_t j = 0; j < pose.jointCount(); ++j) joints.push_back(pose.layout->jointName(j));
+        poses.push_back({{"name", graph.poseName(p)}, {"layout", pose.layout->name()}, {"joints", joints}});
+    }
+    m["poses"] = poses;
+    nlohmann::json users = nlohmann::json::array();
+    for (const std::string& u : setup.users) {
+        std::string source = "unknown";
+        for (const config::UserSpec& spec : e.users)
+            if (spec.name == u) source = config::sourceName(spec.source);
+        users.push_back({{"name", u}, {"source", source}});
+    }
+    m["users"] = users;
+    nlohmann::json binds = nlohmann::json::array();
+    for (size_t b = 1; b < core::kBindPointCount; ++b) {
+        const std::string_view name = core::bindName(static_cast<core::BindPoint>(b));
+        binds.push_back({{"name", name}, {"columns", columnName(name)}});
+    }
+    m["binds"] = binds;
+    m["hand_joints"] = kHandJointNames;
+    m["files"] = {{"frames.csv", "frame,time_s,display_time_ns: the clock each frame was evaluated at"},
+                  {"rigs.csv", "one row per rig sample per user and frame"},
+                  {"hands.csv", "articulated hand joints of the samples that had them"},
+                  {"params.csv", "applied parameter changes, enable changes and trial events, by frame"},
+                  {"poses.csv", "every Pose of every frame (the columns of posesynth evaluate)"}};
+    m["complete"] = false;
+    m["frames"] = 0;
+    w->writeMeta(false);
+    if (w->failed()) return core::Status::error(w->error_);
+
+    if (!w->openFile(w->rigs_, "rigs.csv", rigHeader()) || !w->openFile(w->hands_, "hands.csv", handHeader()) ||
+        !w->openFile(w->params_, "params.csv", kParamsHeader) || !w->openFile(w->frames_csv_, "frames.csv", kFramesHeader))
+        return core::Status::error(w->error_);
+    w->rigs_.buffer.reserve(4u << 20);
+    w->hands_.buffer.reserve(4u << 20);
+    w->params_.buffer.reserve(256u << 10);
+    w->frames_csv_.buffer.reserve(256u << 10);
+    std::vector<size_t> all(graph.poseCount());
+    for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+    w->poses_ = std::make_unique<PoseCsvWriter>((fs::path(dir) / "poses.csv").string(), graph, std::move(all));
+    if (!w->poses_->ok()) return core::Status::error(w->poses_->error());
+    w->lastFlush_ = std::chrono::steady_clock::now();
+    return w;
+}
+
+RecordingWriter::~RecordingWriter() { (void)close(); }
+
+bool RecordingWriter::openFile(File& file, const std::string& name, const std::string& header) {
+    file.path = (fs::path(dir_) / name).string();
+    file.f = std::fopen(file.path.c_str(), "w");
+    if (!file.f) {
+        error_ = file.path + ": cannot write: " + std::strerror(errno);
+        return false;
+    }
+    std::setvbuf(file.f, nullptr, _IONBF, 0);  // our own buffer holds whole frames
+    file.buffer = header;
+    flush(file);
+    return error_.empty();
+}
+
+void RecordingWriter::flush(File& file) {
+    if (!file.f || file.buffer.empty()) return;
+    if (error_.empty() && std::fwrite(file.buffer.data(), 1, file.buffer.size(), file.f) != file.buffer.size())
+        error_ = file.path + ": write failed: " + std::strerror(errno);
+    file.buffer.clear();
+}
+
+void RecordingWriter::flushAll() {
+    // frames.csv last: a frame listed there has every row of it in the other files.
+    flush(rigs_);
+    flush(hands_);
+    flush(params_);
+    flush(frames_csv_);
+    lastFlush_ = std::chrono::steady_clock::now();
+}
+
+void RecordingWriter::writeMeta(bool complete) {
+    meta_["complete"] = complete;
+    meta_["frames"] = frames_;
+    if (complete) meta_["end_wall_time"] = isoUtc(std::chrono::system_clock::now());
+    // Written aside and renamed, so a crash leaves the old meta.json or the new one, never half.
+    const fs::path final = fs::path(dir_) / "meta.json";
+    const fs::path temp = fs::path(dir_) / "meta.json.tmp";
+    {
+        std::ofstream out(temp);
+        out << meta_.dump(2) << '\n';
+        if (!out) {
+            error_ = temp.string() + ": write failed";
+            return;
+        }
+    }
+    std::error_code ec;
+    fs::rename(temp, final, ec);
+    if (ec) error_ = final.string() + ": " + ec.message();
+}
+
+void RecordingWriter::rig(uint64_t frame, size_t user, const core::RigSample& s) {
+    if (closed_ || user >= users_.size()) return;
+    std::string& o = rigs_.buffer;
+    putU(o, frame);
+    o += ',';
+    o += users_[user];
+    o += ',';
+    putD(o, s.rig.sampleTime);
+    o += ',';
+    putI(o, s.hostTimeNs);
+    o += ',';
+    putI(o, s.displayTimeNs);
+    o += s.calibrate ? ",1" : ",0";
+    for (size_t b = 1; b < core::kBindPointCount; ++b) {
+        const core::TrackedPose& p = s.rig.points[b];
+        putTransform(o, p.pose);
+        o += p.positionValid ? ",1" : ",0";
+        o += p.orientationValid ? ",1" : ",0";
+        o += p.tracked ? ",1" : ",0";
+    }
+    for (const core::ControllerInput& c : s.rig.controllers) {
+        for (float v : {c.trigger, c.grip, c.thumbstickX, c.thumbstickY}) {
+            o += ',';
+            put(o, v);
+        }
+        o += c.primaryButton ? ",1" : ",0";
+        o += c.secondaryButton ? ",1" : ",0";
+    }
+    o += '\n';
+    for (size_t h = 0; h < 2; ++h) {
+        const core::HandJoints& hand = s.rig.hands[h];
+        if (!hand.valid) continue;
+        std::string& x = hands_.buffer;
+        putU(x, frame);
+        x += ',';
+        x += users_[user];
+        x += h == 0 ? ",left,1" : ",right,1";
+        for (const core::Transform& t : hand.joints) putTransform(x, t);
+        x += '\n';
+    }
+}
+
+void RecordingWriter::changeRow(uint64_t frame, std::string_view origin, const core::ParameterChange& c) {
+    std::string& o = params_.buffer;
+    putU(o, frame);
+    o += ',';
+    o += csvField(origin);
+    o += ',';
+    o += kindName(c.kind);
+    o += ',';
+    o += csvField(c.converter);
+    o += ',';
+    o += csvField(c.name);
+    o += ',';
+    putD(o, c.value);
+    o += ",\n";
+}
+
+void RecordingWriter::change(const core::AppliedChange& c) {
+    if (!closed_) changeRow(c.frame, c.origin, c.change);
+}
+
+void RecordingWriter::snapshot(uint64_t frame, const core::ParameterChange& change) {
+    if (!closed_) changeRow(frame, "snapshot", change);
+}
+
+void RecordingWriter::event(uint64_t frame, std::string_view origin, std::string_view label, std::string_view payloadJson) {
+    if (closed_) return;
+    std::string& o = params_.buffer;
+    putU(o, frame);
+    o += ',';
+    o += csvField(origin);
+    o += ",event,,";
+    o += csvField(label);
+    o += ",,";
+    o += csvField(payloadJson);
+    o += '\n';
+}
+
+void RecordingWriter::endFrame(const core::EvalContext& context, int64_t displayTimeNs) {
+    if (closed_) return;
+    std::string& o = frames_csv_.buffer;
+    putU(o, context.frame);
+    o += ',';
+    putD(o, context.timeSeconds);
+    o += ',';
+    putI(o, displayTimeNs);
+    o += '\n';
+    poses_->write(context);
+    ++frames_;
+    auto half = [](const File& f) { return f.buffer.size() * 2 > f.buffer.capacity(); };
+    if (half(rigs_) || half(hands_) || half(params_) || half(frames_csv_) ||
+        std::chrono::steady_clock::now() - lastFlush_ >= std::chrono::milliseconds(900))
+        flushAll();
+}
+
+core::Status RecordingWriter::close() {
+    if (closed_) return error_.empty() ? core::Status::ok() : core::Status::error(error_);
+    flushAll();
+    for (File* f : {&rigs_, &hands_, &params_, &frames_csv_})
+        if (f->f) {
+            if (std::fclose(f->f) != 0 && error_.empty()) error_ = f->path + ": write failed: " + std::strerror(errno);
+            f->f = nullptr;
+        }
+    if (poses_ && !poses_->close() && error_.empty()) error_ = poses_->error();
+    closed_ = true;
+    const std::string before = error_;
+    writeMeta(true);
+    if (!before.empty()) error_ = before;
+    return error_.empty() ? core::Status::ok() : core::Status::error(error_);
+}
+
+// ---- reading -------------------------------------------------------------------------------
+
+namespace {
+
+template <class T>
+bool parseNumber(const std::string& s, T& out) {
+    if (s.empty()) return false;
+    const char* end = s.data() + s.size();
+    auto r = std::from_chars(s.data(), end, out);
+    return r.ec == std::errc() && r.ptr == end;
+}
+
+bool parseFlag(const std::string& s, bool& out) {
+    if (s == "1") out = true;
+    else if (s == "0") out = false;
+    else return false;
+    return true;
+}
+
+// Reads a whole CSV file line by line; stops at the first row `row` refuses (or a torn last row)
+// and notes where. Returns false when the file cannot be read or its header is not `header`.
+template <class RowFn>
+bool readCsv(const fs::path& path, std::string_view header, std::vector<std::string>& damage, std::string& error, RowFn row) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+        error = path.string() + ": missing or unreadable";
+        return false;
+    }
+    std::stringstream ss;
+    ss << in.rdbuf();
+    const std::string text = ss.str();
+    const std::string name = path.filename().string();
+    std::vector<std::string> fields;
+    size_t pos = 0;
+    size_t line = 0;
+    while (pos < text.size()) {
+        ++line;
+        const size_t nl = text.find('\n', pos);
+        if (nl == std::string::npos) {  // no line end: the writer was cut off inside this row
+            damage.push_back(path.string() + ":" + std::to_string(line) + ": incomplete last row (the recording was cut off); read up to line " +
+                             std::to_string(line - 1));
+            if (line == 1) error = path.string() + ":1: incomplete header";
+            return line > 1;
+        }
+        std::string_view l(text.data() + pos, nl - pos);
+        if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
+        pos = nl + 1;
+        if (line == 1) {
+            std::string_view want = header;
+            if (!want.empty() && want.back() == '\n') want.remove_suffix(1);
+            if (l != want) {
+                error = path.string() + ":1: unexpected columns (not a PoseSynth recording file of format version " +
+                        std::to_string(kRecordingFormatVersion) + ")";
+                return false;
+            }
+            continue;
+        }
+        std::string why;
+        if (!splitCsvRow(l, fields)) why = "unterminated quoted field";
+        else why = row(fields);
+        if (!why.empty()) {
+            damage.push_back(path.string() + ":" + std::to_string(line) + ": " + why + "; read up to line " + std::to_string(line - 1));
+            return true;
+        }
+    }
+    return true;
+}
+
+}  // namespace
+
+core::Result<Recording> readRecording(const std::string& dir) {
+    Recording r;
+    r.dir = dir;
+    const fs::path base(dir);
+    std::error_code ec;
+    if (!fs::is_directory(base, ec)) return core::Status::error(dir + ": not a recording folder (no such directory)");
+    {
+        std::ifstream in(base / "meta.json");
+        if (!in) return core::Status::error((base / "meta.json").string() + ": missing; not a PoseSynth recording");
+        r.meta = nlohmann::json::parse(in, nullptr, false);
+        if (r.meta.is_discarded() || !r.meta.is_object())
+            return core::Status::error((base / "meta.json").string() + ": not valid JSON");
+    }
+    const std::string metaPath = (base / "meta.json").string();
+    if (r.meta.value("format", std::string()) != "posesynth-recording")
+        return core::Status::error(metaPath + ": \"format\" is not \"posesynth-recording\"");
+    const auto& v = r.meta["format_version"];
+    if (!v.is_number_integer()) return core::Status::error(metaPath + ": \"format_version\" missing or not an integer");
+    r.formatVersion = v.get<int>();
+    if (r.formatVersion > kRecordingFormatVersion)
+        return core::Status::error(metaPath + ": recording format version " + std::to_string(r.formatVersion) +
+                                   " is newer than this PoseSynth reads (" + std::to_string(kRecordingFormatVersion) +
+                                   "); replay it with a newer PoseSynth (it was written by " +
+                                   r.meta.value("posesynth_version", std::string("?")) + ")");
+    if (r.formatVersion < 1) return core::Status::error(metaPath + ": format_version " + std::to_string(r.formatVersion) + " is not valid");
+    try {
+        const auto& e = r.meta.at("experiment");
+        r.experimentFile = e.value("path", e.value("file", std::string()));
+        r.experimentText = e.at("text").get<std::string>();
+        for (const auto& u : r.meta.at("users")) r.users.push_back(u.at("name").get<std::string>());
+        r.complete = r.meta.value("complete", false);
+    } catch (const nlohmann::json::exception& ex) {
+        return core::Status::error(metaPath + ": " + ex.what());
+    }
+
+    std::string error;
+    // frames.csv
+    std::vector<RecordedFrame> frames;
+    bool framesOk = readCsv(base / "frames.csv", kFramesHeader, r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+        if (f.size() != 3) return "expected 3 columns, found " + std::to_string(f.size());
+        RecordedFrame rf;
+        long long display = 0;
+        if (!parseNumber(f[0], rf.frame) || !parseNumber(f[1], rf.timeSeconds) || !parseNumber(f[2], display))
+            return "not a number";
+        if (!frames.empty() && rf.frame <= frames.back().frame) return "frame numbers go backwards";
+        rf.displayTimeNs = display;
+        frames.push_back(rf);
+        return {};
+    });
+    if (!framesOk) return core::Status::error(error);
+
+    // rigs.csv; frames after the last whole one are dropped below.
+    const size_t rigColumns = kRigLeadColumns + (core::kBindPointCount - 1) * kRigColumnsPerBind + 2 * kControllerColumns;
+    std::optional<uint64_t> limit;  // first frame not to trust
+    auto userIndex = [&](const std::string& name) -> std::optional<size_t> {
+        for (size_t i = 0; i < r.users.size(); ++i)
+            if (r.users[i] == name) return i;
+        return std::nullopt;
+    };
+    auto readTransform = [](const std::vector<std::string>& f, size_t at, core::Transform& t) {
+        float x[7];
+        for (size_t k = 0; k < 7; ++k)
+            if (!parseNumber(f[at + k], x[k])) return false;
+        t.position = {x[0], x[1], x[2]};
+        t.rotation = core::Quat(x[3], x[4], x[5], x[6]);
+        return true;
+    };
+    uint64_t lastRigFrame = 0;
+    size_t damageBefore = r.damage.size();
+    bool ok = readCsv(base / "rigs.csv", rigHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+        if (f.size() != rigColumns) return "expected " + std::to_string(rigColumns) + " columns, found " + std::to_string(f.size());
+        RecordedRig rr;
+        const auto user = userIndex(f[1]);
+        if (!user) return "unknown user '" + f[1] + "'";
+        rr.user = *user;
+        long long host = 0, display = 0;
+        if (!parseNumber(f[0], rr.frame) || !parseNumber(f[2], rr.sample.rig.sampleTime) || !parseNumber(f[3], host) ||
+            !parseNumber(f[4], display) || !parseFlag(f[5], rr.sample.calibrate))
+            return "not a number";
+        if (!r.rigs.empty() && rr.frame < r.rigs.back().frame) return "frame numbers go backwards";
+        rr.sample.hostTimeNs = host;
+        rr.sample.displayTimeNs = display;
+        size_t at = kRigLeadColumns;
+        for (size_t b = 1; b < core::kBindPointCount; ++b, at += kRigColumnsPerBind) {
+            core::TrackedPose& p = rr.sample.rig.points[b];
+            if (!readTransform(f, at, p.pose) || !parseFlag(f[at + 7], p.positionValid) || !parseFlag(f[at + 8], p.orientationValid) ||
+                !parseFlag(f[at + 9], p.tracked))
+                return "bad value in the columns of bind '" + std::string(core::bindName(static_cast<core::BindPoint>(b))) + "'";
+        }
+        for (core::ControllerInput& c : rr.sample.rig.controllers) {
+            if (!parseNumber(f[at], c.trigger) || !parseNumber(f[at + 1], c.grip) || !parseNumber(f[at + 2], c.thumbstickX) ||
+                !parseNumber(f[at + 3], c.thumbstickY) || !parseFlag(f[at + 4], c.primaryButton) || !parseFlag(f[at + 5], c.secondaryButton))
+                return "bad controller input value";
+            at += kControllerColumns;
+        }
+        lastRigFrame = rr.frame;
+        r.rigs.push_back(rr);
+        return {};
+    });
+    if (!ok) return core::Status::error(error);
+    if (r.damage.size() > damageBefore && !r.rigs.empty()) limit = lastRigFrame;  // that frame may lack rows
+
+    // hands.csv (optional: older writers or runs without hand tracking may lack it)
+    if (fs::exists(base / "hands.csv", ec)) {
+        const size_t handColumns = kHandLeadColumns + core::kHandJointCount * 7;
+        size_t search = 0;
+        uint64_t lastHandFrame = 0;
+        damageBefore = r.damage.size();
+        ok = readCsv(base / "hands.csv", handHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+            if (f.size() != handColumns) return "expected " + std::to_string(handColumns) + " columns, found " + std::to_string(f.size());
+            uint64_t frame = 0;
+            if (!parseNumber(f[0], frame)) return "not a number";
+            const auto user = userIndex(f[1]);
+            if (!user) return "unknown user '" + f[1] + "'";
+            if (f[2] != "left" && f[2] != "right") return "hand must be left or right";
+            while (search < r.rigs.size() && (r.rigs[search].frame < frame || (r.rigs[search].frame == frame && r.rigs[search].user != *user)))
+                ++search;
+            if (search >= r.rigs.size() || r.rigs[search].frame != frame)
+                return "no rig sample of user '" + f[1] + "' at frame " + f[0];
+            core::HandJoints& hand = r.rigs[search].sample.rig.hands[f[2] == "left" ? 0 : 1];
+            if (!parseFlag(f[3], hand.valid)) return "bad valid flag";
+            for (size_t j = 0; j < core::kHandJointCount; ++j)
+                if (!readTransform(f, kHandLeadColumns + 7 * j, hand.joints[j])) return "bad value in hand joint columns";
+            lastHandFrame = frame;
+            return {};
+        });
+        if (!ok) return core::Status::error(error);
+        if (r.damage.size() > damageBefore) limit = std::min(limit.value_or(UINT64_MAX), lastHandFrame);
+    }
+
+    // params.csv
+    damageBefore = r.damage.size();
+    uint64_t lastChangeFrame = 0;
+    ok = readCsv(base / "params.csv", kParamsHeader, r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+        if (f.size() != 7) return "expected 7 columns, found " + std::to_string(f.size());
+        RecordedChange c;
+        if (!parseNumber(f[0], c.frame)) return "frame is not a number";
+        c.origin = f[1];
+        if (f[2] == "parameter") c.kind = RecordedChange::Kind::Parameter;
+        else if (f[2] == "enable") c.kind = RecordedChange::Kind::Enable;
+        else if (f[2] == "event") c.kind = RecordedChange::Kind::Event;
+        else return "unknown kind '" + f[2] + "' (parameter, enable or event)";
+        c.converter = f[3];
+        c.name = f[4];
+        if (c.kind != RecordedChange::Kind::Event && !parseNumber(f[5], c.value)) return "value is not a number";
+        c.payload = f[6];
+        if (!r.changes.empty() && c.frame < r.changes.back().frame) return "frame numbers go backwards";
+        lastChangeFrame = c.frame;
+        r.changes.push_back(std::move(c));
+        return {};
+    });
+    if (!ok) return core::Status::error(error);
+    if (r.damage.size() > damageBefore) limit = std::min(limit.value_or(UINT64_MAX), lastChangeFrame);
+
+    // Only frames every file holds whole; a damaged file's last frame may be missing rows.
+    if (limit) {
+        while (!frames.empty() && frames.back().frame >= *limit) frames.pop_back();
+        while (!r.rigs.empty() && r.rigs.back().frame >= *limit) r.rigs.pop_back();
+        while (!r.changes.empty() && r.changes.back().frame >= *limit) r.changes.pop_back();
+    }
+    if (!frames.empty()) {
+        const uint64_t last = frames.back().frame;
+        while (!r.rigs.empty() && r.rigs.back().frame > last) r.rigs.pop_back();
+        while (!r.changes.empty() && r.changes.back().frame > last) r.changes.pop_back();
+    }
+    r.frames = std::move(frames);
+    return r;
+}
+
+}  // namespace posesynth::app

@@ -1,0 +1,289 @@
+#include "posesynth/app/replay.hpp"
+
+#include "posesynth/app/cli.hpp"
+#include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/pose_csv.hpp"
+#include "posesynth/app/recording.hpp"
+#include "posesynth/app/run.hpp"
+#include "posesynth/app/session_parts.hpp"
+
+#include <algorithm>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+namespace posesynth::app {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+int64_t nowNs() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+// For every recorded user, the row of rec.rigs holding its sample at each frame index (or -1).
+std::vector<std::vector<int32_t>> rowsByFrame(const Recording& rec) {
+    std::vector<std::vector<int32_t>> rows(rec.users.size(), std::vector<int32_t>(rec.frames.size(), -1));
+    size_t fi = 0;
+    for (size_t k = 0; k < rec.rigs.size(); ++k) {
+        const RecordedRig& r = rec.rigs[k];
+        while (fi < rec.frames.size() && rec.frames[fi].frame < r.frame) ++fi;
+        if (fi == rec.frames.size()) break;
+        if (rec.frames[fi].frame == r.frame) rows[r.user][fi] = int32_t(k);
+    }
+    return rows;
+}
+
+// A recorded user's rig, by frame index of the replay (run mode: the replay's frame counter).
+class ReplaySource final : public core::RigSource {
+public:
+    ReplaySource(std::shared_ptr<const Recording> rec, std::string user, std::vector<int32_t> rows)
+        : rec_(std::move(rec)), user_(std::move(user)), rows_(std::move(rows)) {}
+    std::string_view kind() const override { return "replay"; }
+    std::string describe() const override {
+        return "replays its recorded rig from " + rec_->dir + " (" +
+               std::to_string(std::count_if(rows_.begin(), rows_.end(), [](int32_t r) { return r >= 0; })) + " samples)";
+    }
+    bool sample(const core::SampleRequest& request, core::RigSample& out) override {
+        if (request.frame >= rows_.size() || rows_[request.frame] < 0) return false;
+        out = rec_->rigs[size_t(rows_[request.frame])].sample;
+        out.calibrate = false;  // the recorded calibrations replay from params.csv
+        out.hostTimeNs = nowNs();
+        out.displayTimeNs = request.displayTimeNs;
+        return true;
+    }
+
+private:
+    std::shared_ptr<const Recording> rec_;
+    std::string user_;
+    std::vector<int32_t> rows_;
+};
+
+// Submits the recorded parameter and enable changes, one batch per recorded frame. `byIndex`:
+// at the frame's index in the recording rather than its number. A changed experiment keeps its
+// own starting values (snapshot rows are skipped) and drops changes it cannot take.
+void submitChanges(core::ParameterPath& path, const Recording& rec, bool changedExperiment, bool byIndex, std::ostream& err) {
+    size_t skipped = 0;
+    auto target = [&](uint64_t frame) -> uint64_t {
+        if (!byIndex) return frame;
+        const auto it = std::lower_bound(rec.frames.begin(), rec.frames.end(), frame,
+                                         [](const RecordedFrame& f, uint64_t n) { return f.frame < n; });
+        return uint64_t(it - rec.frames.begin());
+    };
+    size_t i = 0;
+    while (i < rec.changes.size()) {
+        const uint64_t frame = rec.changes[i].frame;
+        std::vector<core::ParameterChange> batch;
+        for (; i < rec.changes.size() && rec.changes[i].frame == frame; ++i) {
+            const RecordedChange& c = rec.changes[i];
+            if (c.kind == RecordedChange::Kind::Event) continue;
+            if (changedExperiment && c.origin == "snapshot") continue;
+            batch.push_back({c.kind == RecordedChange::Kind::Enable ? core::ParameterChange::Kind::Enable
+                                                                   : core::ParameterChange::Kind::Parameter,
+                             c.converter, c.name, c.value});
+        }
+        if (batch.empty()) continue;
+        if (path.submit(batch, target(frame), "replay")) continue;
+        for (const core::ParameterChange& c : batch)  // take what this graph can take
+            if (core::Status s = path.submit({c}, target(frame), "replay"); !s) {
+                if (++skipped <= 3) err << "replay: frame " << frame << ": recorded change skipped: " << s.message() << '\n';
+            }
+    }
+    if (skipped > 3) err << "replay: " << skipped << " recorded changes skipped in all\n";
+}
+
+int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e, const std::string& text, bool changed,
+            std::ostream& out, std::ostream& err) {
+    core::Graph& graph = e.graph;
+    core::ParameterPath path(graph);
+    std::vector<std::optional<size_t>> rigOf(rec.users.size());
+    for (size_t u = 0; u < rec.users.size(); ++u) {
+        rigOf[u] = graph.findRig(rec.users[u]);
+        if (!rigOf[u]) out << "recorded user " << rec.users[u] << " is not read by this experiment\n";
+        else out << "user " << rec.users[u] << " replays its recorded rig\n";
+    }
+    struct Clip {
+        size_t rig;
+        ClipUser user;
+    };
+    std::vector<Clip> clips;
+    for (const config::UserSpec& u : e.users) {
+        const auto rig = graph.findRig(u.name);
+        if (!rig || std::find(rec.users.begin(), rec.users.end(), u.name) != rec.users.end()) continue;
+        auto clip = ClipUser::forUser(u);
+        if (!clip) {
+            out << "user " << u.name << " is not in the recording and has no clip: it stays at rest\n";
+            continue;
+        }
+        if (!*clip) {
+            err << e.file << ": user '" << u.name << "': " << clip->message() << '\n';
+            return kExitFailure;
+        }
+        out << "user " << u.name << " (not recorded) replays " << clip->value().describe() << '\n';
+        clips.push_back({*rig, std::move(clip->value())});
+    }
+    submitChanges(path, rec, changed, false, err);
+
+    std::error_code ec;
+    if (auto parent = fs::path(o.csv).parent_path(); !parent.empty()) fs::create_directories(parent, ec);
+    std::vector<size_t> poses(graph.poseCount());
+    for (size_t i = 0; i < poses.size(); ++i) poses[i] = i;
+    PoseCsvWriter csv(o.csv, graph, poses);
+    if (!csv.ok()) {
+        err << csv.error() << '\n';
+        return kExitFailure;
+    }
+    std::unique_ptr<RecordingWriter> writer;
+    if (!o.record.empty()) {
+        RecordingSetup setup;
+        setup.experiment = &e;
+        setup.experimentText = text;
+        setup.users = rec.users;
+        setup.command = "replay";
+        setup.replayOf = fs::absolute(rec.dir, ec).lexically_normal().string();
+        auto w = RecordingWriter::open(o.record, setup);
+        if (!w) {
+            err << "--record: " << w.message() << '\n';
+            return kExitFailure;
+        }
+        writer = std::move(w.value());
+        path.addListener([&writer](const core::AppliedChange& c) { writer->change(c); });
+    }
+
+    const size_t total = rec.frames.size();
+    size_t rig = 0, change = 0, nextTenth = 1;
+    for (size_t fi = 0; fi < total; ++fi) {
+        const RecordedFrame& f = rec.frames[fi];
+        while (rig < rec.rigs.size() && rec.rigs[rig].frame < f.frame) ++rig;
+        for (; rig < rec.rigs.size() && rec.rigs[rig].frame == f.frame; ++rig) {
+            const RecordedRig& r = rec.rigs[rig];
+            if (rigOf[r.user]) graph.setRig(*rigOf[r.user], r.sample.rig);
+            if (writer) writer->rig(f.frame, r.user, r.sample);
+        }
+        for (Clip& c : clips) {
+            core::Rig r;
+            c.user.sample(f.timeSeconds, r);
+            graph.setRig(c.rig, r);
+        }
+        path.applyDue(f.frame);
+        const core::EvalContext context{f.timeSeconds, f.frame};
+        graph.evaluate(context);
+        csv.write(context);
+        if (writer) {
+            for (; change < rec.changes.size() && rec.changes[change].frame <= f.frame; ++change)
+                if (rec.changes[change].kind == RecordedChange::Kind::Event)
+                    writer->event(f.frame, rec.changes[change].origin, rec.changes[change].name, rec.changes[change].payload);
+            writer->endFrame(context, f.displayTimeNs);
+        }
+        if (!csv.ok()) break;
+        if (total >= 1000 && (fi + 1) * 10 >= nextTenth * total) {  // long exports show progress
+            out << "replay: " << nextTenth * 10 << "% (" << fi + 1 << " of " << total << " frames)" << std::endl;
+            ++nextTenth;
+        }
+    }
+    if (!csv.close()) {
+        err << csv.error() << '\n';
+        return kExitFailure;
+    }
+    if (writer) {
+        if (core::Status s = writer->close(); !s) {
+            err << "--record: " << s.message() << '\n';
+            return kExitFailure;
+        }
+        out << "recorded replay: " << fs::absolute(o.record, ec).lexically_normal().string() << '\n';
+    }
+    out << "replayed " << total << " frames (" << (total ? rec.frames.back().timeSeconds - rec.frames.front().timeSeconds : 0.0)
+        << " s of experiment time)\n"
+        << "wrote " << fs::absolute(o.csv, ec).lexically_normal().string() << '\n';
+    return kExitOk;
+}
+
+}  // namespace
+
+int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
+    auto read = readRecording(o.dir);
+    if (!read) {
+        err << "replay: " << read.message() << '\n';
+        return kExitFailure;
+    }
+    auto rec = std::make_shared<Recording>(std::move(read.value()));
+    for (const std::string& d : rec->damage) err << "warning: " << d << '\n';
+    if (!rec->damage.empty())
+        err << "warning: replaying the " << rec->frames.size() << " whole frame(s) before the damage\n";
+    else if (!rec->complete)
+        err << "warning: " << o.dir << ": the recording was not closed (the session ended abruptly); replaying its "
+            << rec->frames.size() << " frame(s)\n";
+    if (rec->frames.empty()) {
+        err << "replay: " << o.dir << ": no whole frame to replay\n";
+        return kExitFailure;
+    }
+
+    const bool changed = !o.experiment.empty();
+    std::string text = rec->experimentText;
+    config::LoadResult loaded;
+    if (changed) {
+        loaded = config::loadExperimentFile(o.experiment);
+        std::ifstream in(o.experiment, std::ios::binary);
+        std::stringstream s;
+        s << in.rdbuf();
+        text = s.str();
+    } else {
+        // Relative paths in the stored text resolve against where the file was.
+        loaded = config::loadExperimentString(rec->experimentText, rec->experimentFile);
+    }
+    size_t errors = 0;
+    for (const config::Diagnostic& d : loaded.diagnostics) {
+        err << d.format() << '\n';
+        errors += d.severity == config::Diagnostic::Severity::Error;
+    }
+    if (!loaded.ok()) {
+        err << (changed ? o.experiment : rec->experimentFile + " (as stored in the recording)") << ": " << errors
+            << " error(s); nothing replayed\n";
+        return kExitFailure;
+    }
+    out << "replay: " << fs::path(o.dir).lexically_normal().string() << ", " << rec->frames.size() << " frames, users "
+        << [&] {
+               std::string s;
+               for (const std::string& u : rec->users) s += (s.empty() ? "" : ", ") + u;
+               return s.empty() ? std::string("none") : s;
+           }()
+        << (changed ? ", experiment " + o.experiment : std::string()) << '\n';
+
+    if (!o.csv.empty()) return offline(o, *rec, *loaded.experiment, text, changed, out, err);
+
+    // The whole application, headless: the recorded users stand in for their live sources.
+    RunOptions ro;
+    ro.file = changed ? o.experiment : rec->experimentFile;
+    ro.headless = true;
+    ro.window = o.window;
+    ro.captureDir = o.captureDir;
+    ro.frames = int64_t(rec->frames.size());
+    ro.recordFile = o.record;
+    ro.summaryFile = o.summary;
+    SessionParts parts;
+    parts.experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
+    parts.experimentText = text;
+    parts.command = "replay";
+    std::error_code ec;
+    parts.replayOf = fs::absolute(o.dir, ec).lexically_normal().string();
+    auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
+    const RigSourceRegistry builtin = RigSourceRegistry::builtin();
+    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip, config::UserSpec::Source::Remote,
+                      config::UserSpec::Source::None})
+        parts.sources.add(kind, [rec, rows, builtin](const config::UserSpec& user,
+                                                     RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+            const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
+            if (it == rec->users.end()) return builtin.create(user, context);
+            return std::unique_ptr<core::RigSource>(
+                std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
+        });
+    parts.onGraph = [rec, changed, &err](core::Graph&, core::ParameterPath& path) { submitChanges(path, *rec, changed, true, err); };
+    return runSession(ro, parts, out, err);
+}
+
+}  // namespace posesynth::app

@@ -24,6 +24,8 @@ add_executable(posesynth_config_tests
   unit/config/test_scene_sections.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
+  unit/app/test_recording.cpp
+  unit/app/test_control.cpp
 )
 target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -50,6 +50,9 @@ if(POSESYNTH_BENCHMARKS)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
   target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # The per-frame cost of a session recording at 3 users.
+  add_executable(posesynth_study_bench bench/bench_study.cpp)
+  target_link_libraries(posesynth_study_bench PRIVATE posesynth::app posesynth::avatars posesynth::config benchmark::benchmark posesynth_warnings)
 endif()
 
 # IK accuracy against motion capture (tests/ik_bench): BVH -> humanoid mapping, device poses and

@@ -32,3 +32,15 @@ target_compile_definitions(posesynth_run_alloc_tests PRIVATE POSESYNTH_SOURCE_DI
 gtest_discover_tests(posesynth_run_alloc_tests TEST_PREFIX "e2e_" DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS gpu TIMEOUT 300
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+
+# Session recordings through the binary: a headset session replayed bit for bit, a SIGKILLed run.
+add_executable(posesynth_study_e2e_tests test_study_e2e.cpp)
+target_link_libraries(posesynth_study_e2e_tests PRIVATE nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+add_dependencies(posesynth_study_e2e_tests posesynth posesynth_xr_sim)
+target_compile_definitions(posesynth_study_e2e_tests PRIVATE
+  POSESYNTH_BINARY="$<TARGET_FILE:posesynth>"
+  POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  POSESYNTH_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}/work")
+gtest_discover_tests(posesynth_study_e2e_tests TEST_PREFIX "e2e_" DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS gpu TIMEOUT 600
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

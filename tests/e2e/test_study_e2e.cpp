@@ -1,0 +1,189 @@
+// Session recordings through the real binary on the simulated runtime and lavapipe: the headset
+// user's rig (OpenXR binds, hand joints) recorded and replayed bit for bit, and a run killed with
+// SIGKILL whose recording still holds all but (at most) its last second.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBinary = POSESYNTH_BINARY;
+const std::string kDefault = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
+
+fs::path freshDir(const std::string& name) {
+    const fs::path dir = fs::path(POSESYNTH_TEST_WORK_DIR) / name;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    return dir;
+}
+
+std::string readFile(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
+    std::vector<std::string> argStrings{kBinary};
+    argStrings.insert(argStrings.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& s : argStrings) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    pid_t pid = -1;
+    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    return rc == 0 ? pid : -1;
+}
+
+int waitFor(pid_t pid, int timeoutSeconds) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeoutSeconds);
+    int status = 0;
+    while (waitpid(pid, &status, WNOHANG) == 0) {
+        if (std::chrono::steady_clock::now() > deadline) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &status, 0);
+            return -2;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& dir, int timeoutSeconds = 180) {
+    const fs::path log = dir / "log.txt";
+    const pid_t pid = spawn(args, log);
+    if (pid < 0) return {-1, "spawn failed"};
+    const int rc = waitFor(pid, timeoutSeconds);
+    return {rc, readFile(log)};
+}
+
+int freePort() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+    ::close(fd);
+    return ntohs(a.sin_port);
+}
+
+// One JSON-RPC call on a fresh connection (token as a param); null when nobody answers.
+nlohmann::json call(int port, const std::string& method, const std::string& token) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    nlohmann::json out = nullptr;
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+        const std::string line =
+            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", {{"token", token}}}}.dump() + "\n";
+        ::send(fd, line.data(), line.size(), MSG_NOSIGNAL);
+        std::string buf;
+        char tmp[4096];
+        pollfd p{fd, POLLIN, 0};
+        while (buf.find('\n') == std::string::npos && ::poll(&p, 1, 3000) > 0) {
+            const ssize_t n = ::recv(fd, tmp, sizeof tmp, 0);
+            if (n <= 0) break;
+            buf.append(tmp, size_t(n));
+        }
+        if (buf.find('\n') != std::string::npos) out = nlohmann::json::parse(buf.substr(0, buf.find('\n')), nullptr, false);
+    }
+    ::close(fd);
+    return out;
+}
+
+}  // namespace
+
+TEST(StudyE2E, HeadsetSessionRecordingReplaysBitForBit) {
+    const fs::path dir = freshDir("study_bitexact");
+    auto [rc, log] = run({"run", kDefault, "--headless", "--frames", "60", "--record", (dir / "rec").string()}, dir);
+    ASSERT_EQ(rc, 0) << log;
+    EXPECT_NE(log.find("recorded session: "), std::string::npos) << log;
+    // The simulated headset has articulated hands: they are part of the recording.
+    EXPECT_GT(readFile(dir / "rec" / "hands.csv").size(), 10000u);
+    auto [rc2, log2] = run({"replay", (dir / "rec").string(), "--csv", (dir / "replayed.csv").string()}, dir);
+    ASSERT_EQ(rc2, 0) << log2;
+    const std::string recorded = readFile(dir / "rec" / "poses.csv");
+    ASSERT_GT(recorded.size(), 100000u);
+    EXPECT_TRUE(recorded == readFile(dir / "replayed.csv")) << "the replayed Poses differ from the recorded ones";
+
+    // The whole application again, the recorded headset user driving the headless run.
+    auto [rc3, log3] = run({"replay", (dir / "rec").string(), "--headless", "--record", (dir / "again").string()}, dir);
+    ASSERT_EQ(rc3, 0) << log3;
+    EXPECT_NE(log3.find("user A replays its recorded rig"), std::string::npos) << log3;
+    const std::string again = readFile(dir / "again" / "rigs.csv");
+    EXPECT_GT(std::count(again.begin(), again.end(), '\n'), 100);
+}
+
+TEST(StudyE2E, SigkillLosesAtMostTheLastSecond) {
+    const fs::path dir = freshDir("study_sigkill");
+    std::ofstream(dir / "token.txt") << "kill-test\n";
+    const int port = freePort();
+    const fs::path rec = dir / "rec";
+    const pid_t pid = spawn({"run", kDefault, "--headless", "--realtime", "--seconds", "120", "--record", rec.string(),
+                             "--control-port", std::to_string(port), "--control-token", (dir / "token.txt").string()},
+                            dir / "log.txt");
+    ASSERT_GT(pid, 0);
+    // Let it run about three seconds, then ask the frame it is on and kill it right away.
+    uint64_t frame = 0;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(90);
+    while (std::chrono::steady_clock::now() < deadline) {
+        const nlohmann::json a = call(port, "session.info", "kill-test");
+        if (a.is_object() && a.contains("result") && a["result"]["frame"].get<uint64_t>() >= 270) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    const nlohmann::json last = call(port, "session.info", "kill-test");
+    ASSERT_TRUE(last.is_object() && last.contains("result")) << readFile(dir / "log.txt");
+    frame = last["result"]["frame"].get<uint64_t>();
+    kill(pid, SIGKILL);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status));
+
+    auto [rc, log] = run({"replay", rec.string(), "--csv", (dir / "replayed.csv").string()}, dir);
+    ASSERT_EQ(rc, 0) << log;
+    EXPECT_NE(log.find("the recording was not closed"), std::string::npos) << log;
+    std::smatch m;
+    ASSERT_TRUE(std::regex_search(log, m, std::regex("replayed (\\d+) frames"))) << log;
+    const uint64_t replayed = std::stoull(m[1]);
+    // 90 Hz: at most a second (90 frames) plus the frames between the question and the kill.
+    std::cout << "SIGKILL at frame " << frame << ": " << replayed << " whole frames read back\n";
+    EXPECT_GE(replayed + 100, frame) << "frame at kill " << frame << ", replayed " << replayed;
+    EXPECT_LE(replayed, frame + 10);
+    // The whole frames read back are the recorded ones exactly.
+    const std::string poses = readFile(rec / "poses.csv");
+    const std::string replayedPoses = readFile(dir / "replayed.csv");
+    ASSERT_GT(replayedPoses.size(), 1000u);
+    EXPECT_EQ(poses.compare(0, replayedPoses.size(), replayedPoses), 0);
+}

@@ -38,11 +38,12 @@ find_package(glfw3 CONFIG REQUIRED)    # glfw
 find_package(PNG REQUIRED)             # PNG::PNG
 find_package(nlohmann_json CONFIG REQUIRED)  # nlohmann_json::nlohmann_json
 
-# Module DAG (docs/architecture.md): core <- {ik, avatars} <- config, xr, render <- app.
+# Module DAG (docs/architecture.md): core <- {ik, avatars, net} <- config, xr, render <- app.
 # Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)
 add_subdirectory(runtime/ik)
+add_subdirectory(runtime/net)  # the multi-user wire format (core only)
 add_subdirectory(config)
 add_subdirectory(xr)       # the application side of OpenXR, and xr/sim (the simulated runtime)
 add_subdirectory(render)   # the Vulkan renderer

@@ -10,10 +10,10 @@
 
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
 #include <filesystem>
 #include <memory>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 namespace {
@@ -26,9 +26,12 @@ namespace fs = std::filesystem;
 const char* kBvh = "/usr/share/assimp/models/BVH/01_01.bvh";
 
 std::string threeUsers() {
-    std::string t = "version = 1\nname = \"three\"\n[poses]\nA = \"humanoid\"\nB = \"humanoid\"\nC = \"humanoid\"\nfused = \"humanoid\"\n";
+    std::string t =
+        "version = 1\nname = \"three\"\n[poses]\nA = \"humanoid\"\nB = \"humanoid\"\nC = \"humanoid\"\nfused = "
+        "\"humanoid\"\n";
     for (const char* u : {"A", "B", "C"})
-        t += std::string("[[converters]]\nname = \"track") + u + "\"\ntype = \"ik\"\nuser = \"" + u + "\"\noutput = \"" + u + "\"\n";
+        t += std::string("[[converters]]\nname = \"track") + u + "\"\ntype = \"ik\"\nuser = \"" + u +
+             "\"\noutput = \"" + u + "\"\n";
     t += "[[converters]]\nname = \"mix\"\ntype = \"mixer\"\ninputs = [\"A\", \"B\", \"C\"]\noutput = \"fused\"\n"
          "weights = { A = 0.4, B = 0.3, C = 0.3 }\n";
     return t;
@@ -54,7 +57,8 @@ std::unique_ptr<Fixture> makeFixture() {
         f->clips.back().sample(1.0, s.rig);
         for (auto& hand : s.rig.hands) {  // a headset with hand tracking sends 26 joints per hand
             hand.valid = true;
-            for (size_t j = 0; j < hand.joints.size(); ++j) hand.joints[j].position = s.rig.points[1].pose.position + core::Vec3(0.01f * float(j));
+            for (size_t j = 0; j < hand.joints.size(); ++j)
+                hand.joints[j].position = s.rig.points[1].pose.position + core::Vec3(0.01f * float(j));
         }
         s.hostTimeNs = 123456789012345;
         s.displayTimeNs = 123456800012345;
@@ -89,7 +93,8 @@ void BM_RecordFrame3Users(benchmark::State& state) {
     }
     (void)w.value()->close();
     state.counters["MB_per_s_at_90Hz"] =
-        double(fs::file_size(dir / "rigs.csv") + fs::file_size(dir / "hands.csv") + fs::file_size(dir / "poses.csv")) / double(frame) * 90.0 / 1e6;
+        double(fs::file_size(dir / "rigs.csv") + fs::file_size(dir / "hands.csv") + fs::file_size(dir / "poses.csv")) /
+        double(frame) * 90.0 / 1e6;
     fs::remove_all(dir);
 }
 BENCHMARK(BM_RecordFrame3Users)->Iterations(3000)->Unit(benchmark::kMicrosecond);

@@ -107,7 +107,8 @@ nlohmann::json call(int port, const std::string& method, const std::string& toke
     nlohmann::json out = nullptr;
     if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
         const std::string line =
-            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", {{"token", token}}}}.dump() + "\n";
+            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", {{"token", token}}}}.dump() +
+            "\n";
         ::send(fd, line.data(), line.size(), MSG_NOSIGNAL);
         std::string buf;
         char tmp[4096];
@@ -117,7 +118,8 @@ nlohmann::json call(int port, const std::string& method, const std::string& toke
             if (n <= 0) break;
             buf.append(tmp, size_t(n));
         }
-        if (buf.find('\n') != std::string::npos) out = nlohmann::json::parse(buf.substr(0, buf.find('\n')), nullptr, false);
+        if (buf.find('\n') != std::string::npos)
+            out = nlohmann::json::parse(buf.substr(0, buf.find('\n')), nullptr, false);
     }
     ::close(fd);
     return out;

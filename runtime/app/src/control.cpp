@@ -74,7 +74,9 @@ struct RpcError {
     std::string message;
 };
 
-[[noreturn]] void invalidParams(std::string message) { throw RpcError{kInvalidParams, std::move(message)}; }
+[[noreturn]] void invalidParams(std::string message) {
+    throw RpcError{kInvalidParams, std::move(message)};
+}
 
 const char* kEvents[] = {"frame", "bind_lost", "bind_found", "client_joined", "client_left"};
 
@@ -87,7 +89,8 @@ std::string joined(const std::vector<std::string>& items) {
 std::optional<uint64_t> atFrame(const json& params) {
     if (!params.contains("at_frame") || params["at_frame"].is_null()) return std::nullopt;
     const json& f = params["at_frame"];
-    if (!f.is_number_integer() || f.get<int64_t>() < 0) invalidParams("at_frame must be a non-negative integer (a frame number)");
+    if (!f.is_number_integer() || f.get<int64_t>() < 0)
+        invalidParams("at_frame must be a non-negative integer (a frame number)");
     return f.get<uint64_t>();
 }
 
@@ -115,9 +118,11 @@ struct ControlServer::Client {
     double sumMs = 0.0, maxMs = 0.0;
 };
 
-ControlServer::ControlServer(const ControlOptions& options, ControlBackend& backend) : options_(options), backend_(backend) {}
+ControlServer::ControlServer(const ControlOptions& options, ControlBackend& backend)
+    : options_(options), backend_(backend) {}
 
-core::Result<std::unique_ptr<ControlServer>> ControlServer::start(const ControlOptions& options, ControlBackend& backend) {
+core::Result<std::unique_ptr<ControlServer>> ControlServer::start(const ControlOptions& options,
+                                                                  ControlBackend& backend) {
     if (options.token.empty()) return core::Status::error("control API: no token (give a token file)");
     std::unique_ptr<ControlServer> s(new ControlServer(options, backend));
     s->listenFd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
@@ -129,7 +134,8 @@ core::Result<std::unique_ptr<ControlServer>> ControlServer::start(const ControlO
     addr.sin_port = htons(uint16_t(options.port));
     addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // local scripts only
     if (::bind(s->listenFd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 || ::listen(s->listenFd_, 8) != 0)
-        return core::Status::error("control API: cannot listen on 127.0.0.1:" + std::to_string(options.port) + ": " + std::strerror(errno));
+        return core::Status::error("control API: cannot listen on 127.0.0.1:" + std::to_string(options.port) + ": " +
+                                   std::strerror(errno));
     socklen_t len = sizeof addr;
     ::getsockname(s->listenFd_, reinterpret_cast<sockaddr*>(&addr), &len);
     s->port_ = ntohs(addr.sin_port);
@@ -168,7 +174,8 @@ void ControlServer::bindChanged(uint64_t frame, size_t user, size_t bind, bool l
 
 void ControlServer::clientChanged(bool joinedNow, const std::string& name) {
     std::lock_guard lock(noticeMutex_);
-    clientEvents_.push_back({{"jsonrpc", "2.0"}, {"method", joinedNow ? "client_joined" : "client_left"}, {"params", {{"name", name}}}});
+    clientEvents_.push_back(
+        {{"jsonrpc", "2.0"}, {"method", joinedNow ? "client_joined" : "client_left"}, {"params", {{"name", name}}}});
 }
 
 void ControlServer::deliverNotices() {
@@ -258,7 +265,8 @@ void ControlServer::serve() {
                 try {
                     json request = json::parse(line, nullptr, false);
                     if (request.is_discarded()) {
-                        response = json{{"jsonrpc", "2.0"}, {"id", nullptr},
+                        response = json{{"jsonrpc", "2.0"},
+                                        {"id", nullptr},
                                         {"error", {{"code", kParseError}, {"message", "parse error: not valid JSON"}}}}
                                        .dump();
                     } else if (request.is_array()) {
@@ -268,14 +276,20 @@ void ControlServer::serve() {
                             if (!one.is_null()) out.push_back(std::move(one));
                         }
                         if (request.empty())
-                            out = {{"jsonrpc", "2.0"}, {"id", nullptr}, {"error", {{"code", kInvalidRequest}, {"message", "invalid request: empty batch"}}}};
+                            out = {{"jsonrpc", "2.0"},
+                                   {"id", nullptr},
+                                   {"error", {{"code", kInvalidRequest}, {"message", "invalid request: empty batch"}}}};
                         if (!out.empty()) response = out.dump();
                     } else {
                         json one = call(request, c.authed, &c);
                         if (!one.is_null()) response = one.dump();
                     }
                 } catch (const std::exception& e) {
-                    response = json{{"jsonrpc", "2.0"}, {"id", nullptr}, {"error", {{"code", -32603}, {"message", std::string("internal error: ") + e.what()}}}}.dump();
+                    response =
+                        json{{"jsonrpc", "2.0"},
+                             {"id", nullptr},
+                             {"error", {{"code", -32603}, {"message", std::string("internal error: ") + e.what()}}}}
+                            .dump();
                 }
                 if (!response.empty()) c.out += response + "\n";
                 const bool subscribed = !c.events.empty();
@@ -283,7 +297,13 @@ void ControlServer::serve() {
             }
             c.in.erase(0, start);
             if (c.in.size() > kMaxLine) {
-                c.out += json{{"jsonrpc", "2.0"}, {"id", nullptr}, {"error", {{"code", kParseError}, {"message", "parse error: message longer than 1 MiB without a line end"}}}}.dump() + "\n";
+                c.out += json{{"jsonrpc", "2.0"},
+                              {"id", nullptr},
+                              {"error",
+                               {{"code", kParseError},
+                                {"message", "parse error: message longer than 1 MiB without a line end"}}}}
+                             .dump() +
+                         "\n";
                 c.in.clear();
                 c.closing = true;
             }
@@ -319,7 +339,10 @@ void ControlServer::serve() {
 std::string ControlServer::handle(const std::string& line, bool& authed) {
     json request = json::parse(line, nullptr, false);
     if (request.is_discarded())
-        return json{{"jsonrpc", "2.0"}, {"id", nullptr}, {"error", {{"code", kParseError}, {"message", "parse error: not valid JSON"}}}}.dump();
+        return json{{"jsonrpc", "2.0"},
+                    {"id", nullptr},
+                    {"error", {{"code", kParseError}, {"message", "parse error: not valid JSON"}}}}
+            .dump();
     json r = call(request, authed, nullptr);
     return r.is_null() ? std::string() : r.dump();
 }
@@ -333,19 +356,23 @@ json ControlServer::call(const json& request, bool& authed, Client* client) {
     const bool notification = !request.contains("id");
     if (request.contains("id")) {
         const json& i = request["id"];
-        if (!i.is_string() && !i.is_number() && !i.is_null()) return error(kInvalidRequest, "invalid request: id must be a string, number or null");
+        if (!i.is_string() && !i.is_number() && !i.is_null())
+            return error(kInvalidRequest, "invalid request: id must be a string, number or null");
         id = i;
     }
-    if (request.value("jsonrpc", json()) != "2.0") return error(kInvalidRequest, "invalid request: \"jsonrpc\" must be \"2.0\"");
+    if (request.value("jsonrpc", json()) != "2.0")
+        return error(kInvalidRequest, "invalid request: \"jsonrpc\" must be \"2.0\"");
     if (!request.contains("method") || !request["method"].is_string())
         return error(kInvalidRequest, "invalid request: \"method\" must be a string");
     const std::string method = request["method"].get<std::string>();
     json params = request.value("params", json::object());
-    if (!params.is_object()) return error(kInvalidParams, "invalid params: \"params\" must be an object (named parameters)");
+    if (!params.is_object())
+        return error(kInvalidParams, "invalid params: \"params\" must be an object (named parameters)");
     json result;
     try {
         if (method != "auth" && !authed) {
-            if (!params.contains("token")) throw RpcError{kUnauthorized, "unauthorized: call auth with the token first, or pass params.token"};
+            if (!params.contains("token"))
+                throw RpcError{kUnauthorized, "unauthorized: call auth with the token first, or pass params.token"};
             if (!params["token"].is_string() || params["token"].get<std::string>() != options_.token)
                 throw RpcError{kUnauthorized, "unauthorized: wrong token"};
         }
@@ -366,7 +393,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
     core::ParameterPath& path = backend_.parameters();
     auto onFrame = [&](const std::function<void()>& job) {
         if (!backend_.gate().run(job, options_.frameTimeout))
-            throw RpcError{kFrameLoopBusy, "the frame loop did not answer within " + std::to_string(options_.frameTimeout.count()) +
+            throw RpcError{kFrameLoopBusy, "the frame loop did not answer within " +
+                                               std::to_string(options_.frameTimeout.count()) +
                                                " ms (is the session running?)"};
     };
     auto converterNamed = [&](const std::string& name) -> core::Converter& {
@@ -383,7 +411,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
 
     if (method == "auth") {
         if (!params.contains("token") || !params["token"].is_string()) invalidParams("auth needs {\"token\": \"...\"}");
-        if (params["token"].get<std::string>() != options_.token) throw RpcError{kUnauthorized, "unauthorized: wrong token"};
+        if (params["token"].get<std::string>() != options_.token)
+            throw RpcError{kUnauthorized, "unauthorized: wrong token"};
         authed = true;
         return {{"ok", true}};
     }
@@ -408,8 +437,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
                                   {"max", p.maxValue},
                                   {"value", c.parameter(p.name).value_or(0.0)},
                                   {"description", p.description}});
-                json e = {{"name", c.name()}, {"type", c.typeName()}, {"enabled", c.enabled()}, {"inputs", c.inputs()},
-                          {"output", c.output()}, {"parameters", ps}};
+                json e = {{"name", c.name()},     {"type", c.typeName()}, {"enabled", c.enabled()},
+                          {"inputs", c.inputs()}, {"output", c.output()}, {"parameters", ps}};
                 if (!c.rigName().empty()) e["user"] = std::string(c.rigName());
                 out.push_back(std::move(e));
             }
@@ -418,7 +447,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
     }
     if (method == "weights.get" || method == "weights.set") {
         core::Converter& c = converterNamed(stringParam(params, "converter"));
-        if (c.typeName() != "mixer") invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
+        if (c.typeName() != "mixer")
+            invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
         std::vector<std::string> groups;
         for (const core::ParameterInfo& p : c.parameters()) {
             if (!p.name.starts_with(kWeightPrefix)) continue;
@@ -427,7 +457,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
             if (std::find(groups.begin(), groups.end(), group) == groups.end()) groups.push_back(group);
         }
         if (method == "weights.get") {
-            json out = {{"converter", c.name()}, {"inputs", c.inputs()}, {"groups", groups}, {"weights", json::object()}};
+            json out = {
+                {"converter", c.name()}, {"inputs", c.inputs()}, {"groups", groups}, {"weights", json::object()}};
             onFrame([&] {
                 for (const std::string& in : c.inputs())
                     for (const std::string& g : groups)
@@ -439,29 +470,35 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
             invalidParams("weights.set needs \"weights\": {input: weight} or {input: {group: weight}}");
         std::vector<std::string> only = groups;
         if (params.contains("groups")) {
-            if (!params["groups"].is_array() || params["groups"].empty()) invalidParams("'groups' must be a non-empty array of joint group names");
+            if (!params["groups"].is_array() || params["groups"].empty())
+                invalidParams("'groups' must be a non-empty array of joint group names");
             only.clear();
             for (const json& g : params["groups"]) {
                 if (!g.is_string() || std::find(groups.begin(), groups.end(), g.get<std::string>()) == groups.end())
-                    invalidParams("mixer '" + c.name() + "' has no joint group " + g.dump() + " (groups: " + joined(groups) + ")");
+                    invalidParams("mixer '" + c.name() + "' has no joint group " + g.dump() +
+                                  " (groups: " + joined(groups) + ")");
                 only.push_back(g.get<std::string>());
             }
         }
         std::vector<core::ParameterChange> batch;
         for (const auto& [input, w] : params["weights"].items()) {
             if (std::find(c.inputs().begin(), c.inputs().end(), input) == c.inputs().end())
-                invalidParams("mixer '" + c.name() + "' has no input '" + input + "' (inputs: " + joined(c.inputs()) + ")");
+                invalidParams("mixer '" + c.name() + "' has no input '" + input + "' (inputs: " + joined(c.inputs()) +
+                              ")");
             if (w.is_object()) {
                 for (const auto& [group, v] : w.items()) {
                     if (std::find(groups.begin(), groups.end(), group) == groups.end())
-                        invalidParams("mixer '" + c.name() + "' has no joint group '" + group + "' (groups: " + joined(groups) + ")");
-                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), std::string(kWeightPrefix) + input + "/" + group,
+                        invalidParams("mixer '" + c.name() + "' has no joint group '" + group +
+                                      "' (groups: " + joined(groups) + ")");
+                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(),
+                                     std::string(kWeightPrefix) + input + "/" + group,
                                      numberValue(v, "weight of '" + input + "' for '" + group + "'")});
                 }
             } else {
                 const double v = numberValue(w, "weight of '" + input + "'");
                 for (const std::string& g : only)
-                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), std::string(kWeightPrefix) + input + "/" + g, v});
+                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(),
+                                     std::string(kWeightPrefix) + input + "/" + g, v});
             }
         }
         return submit(std::move(batch), params);
@@ -473,7 +510,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         if (params.contains("name")) {
             const std::string name = stringParam(params, "name");
             if (std::find(names.begin(), names.end(), name) == names.end())
-                invalidParams("converter '" + c.name() + "' has no parameter '" + name + "' (it has: " + joined(names) + ")");
+                invalidParams("converter '" + c.name() + "' has no parameter '" + name + "' (it has: " + joined(names) +
+                              ")");
             names = {name};
         }
         json out = {{"converter", c.name()}, {"values", json::object()}};
@@ -497,10 +535,12 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
             }
             const std::string name = stringParam(item, "name");
             if (!item.contains("value")) invalidParams("missing 'value' for " + conv + "." + name);
-            batch.push_back({core::ParameterChange::Kind::Parameter, conv, name, numberValue(item["value"], conv + "." + name)});
+            batch.push_back(
+                {core::ParameterChange::Kind::Parameter, conv, name, numberValue(item["value"], conv + "." + name)});
         };
         if (params.contains("changes")) {
-            if (!params["changes"].is_array() || params["changes"].empty()) invalidParams("'changes' must be a non-empty array");
+            if (!params["changes"].is_array() || params["changes"].empty())
+                invalidParams("'changes' must be a non-empty array");
             for (const json& item : params["changes"]) add(item);
         } else {
             add(params);
@@ -508,17 +548,21 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         return submit(std::move(batch), params);
     }
     if (method == "converters.enable") {
-        if (!params.contains("enabled") || !params["enabled"].is_boolean()) invalidParams("'enabled' must be true or false");
+        if (!params.contains("enabled") || !params["enabled"].is_boolean())
+            invalidParams("'enabled' must be true or false");
         const double on = params["enabled"].get<bool>() ? 1.0 : 0.0;
         std::vector<core::ParameterChange> batch;
         if (params.contains("converters")) {
-            if (!params["converters"].is_array() || params["converters"].empty()) invalidParams("'converters' must be a non-empty array of names");
+            if (!params["converters"].is_array() || params["converters"].empty())
+                invalidParams("'converters' must be a non-empty array of names");
             for (const json& n : params["converters"]) {
                 if (!n.is_string()) invalidParams("'converters' must hold names");
-                batch.push_back({core::ParameterChange::Kind::Enable, converterNamed(n.get<std::string>()).name(), {}, on});
+                batch.push_back(
+                    {core::ParameterChange::Kind::Enable, converterNamed(n.get<std::string>()).name(), {}, on});
             }
         } else {
-            batch.push_back({core::ParameterChange::Kind::Enable, converterNamed(stringParam(params, "converter")).name(), {}, on});
+            batch.push_back(
+                {core::ParameterChange::Kind::Enable, converterNamed(stringParam(params, "converter")).name(), {}, on});
         }
         return submit(std::move(batch), params);
     }
@@ -530,7 +574,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
             if (c.rigName() == user && path.check({core::ParameterChange::Kind::Parameter, c.name(), "calibrate", 1.0}))
                 batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), "calibrate", 1.0});
         }
-        if (batch.empty()) invalidParams("no converter calibrates user '" + user + "' (users: " + joined(backend_.users()) + ")");
+        if (batch.empty())
+            invalidParams("no converter calibrates user '" + user + "' (users: " + joined(backend_.users()) + ")");
         json out = submit(std::move(batch), params);
         out["user"] = user;
         return out;
@@ -546,7 +591,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         });
         return {{"label", label}, {"frame", frame}};
     }
-    if (method == "recording.start" || method == "recording.stop" || method == "recording.rotate" || method == "recording.status") {
+    if (method == "recording.start" || method == "recording.stop" || method == "recording.rotate" ||
+        method == "recording.status") {
         const std::string action = method.substr(std::string("recording.").size());
         std::string dir;
         if (params.contains("dir")) dir = stringParam(params, "dir");
@@ -563,7 +609,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
             for (const json& e : params["events"]) {
                 const std::string name = e.is_string() ? e.get<std::string>() : e.dump();
                 if (std::find(std::begin(kEvents), std::end(kEvents), name) == std::end(kEvents))
-                    invalidParams("unknown event '" + name + "' (events: frame, bind_lost, bind_found, client_joined, client_left)");
+                    invalidParams("unknown event '" + name +
+                                  "' (events: frame, bind_lost, bind_found, client_joined, client_left)");
                 events.insert(name);
             }
         } else {
@@ -574,18 +621,20 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         } else {
             if (params.contains("frame_every")) {
                 const json& n = params["frame_every"];
-                if (!n.is_number_integer() || n.get<int64_t>() < 1) invalidParams("'frame_every' must be a positive integer");
+                if (!n.is_number_integer() || n.get<int64_t>() < 1)
+                    invalidParams("'frame_every' must be a positive integer");
                 client->frameEvery = n.get<uint64_t>();
             }
             client->events.insert(events.begin(), events.end());
         }
         return {{"events", client->events}, {"frame_every", client->frameEvery}};
     }
-    throw RpcError{kMethodNotFound,
-                   "unknown method '" + method +
-                       "' (methods: auth, session.info, converters.list, converters.enable, weights.get, weights.set, "
-                       "parameters.get, parameters.set, calibrate, event, recording.start, recording.stop, recording.rotate, "
-                       "recording.status, subscribe, unsubscribe)"};
+    throw RpcError{
+        kMethodNotFound,
+        "unknown method '" + method +
+            "' (methods: auth, session.info, converters.list, converters.enable, weights.get, weights.set, "
+            "parameters.get, parameters.set, calibrate, event, recording.start, recording.stop, recording.rotate, "
+            "recording.status, subscribe, unsubscribe)"};
 }
 
 }  // namespace posesynth::app

@@ -26,14 +26,34 @@ constexpr size_t kRigColumnsPerBind = 10;  // px py pz qw qx qy qz position_vali
 constexpr size_t kRigLeadColumns = 6;      // frame user sample_time_s host_time_ns display_time_ns calibrate
 constexpr size_t kControllerColumns = 6;   // trigger grip thumbstick_x thumbstick_y primary secondary
 constexpr size_t kHandLeadColumns = 4;     // frame user hand valid
-constexpr const char* kControllerFields[kControllerColumns] = {"trigger", "grip", "thumbstick_x", "thumbstick_y",
-                                                               "primary", "secondary"};
-constexpr const char* kHandJointNames[core::kHandJointCount] = {
-    "palm",          "wrist",          "thumb_metacarpal",   "thumb_proximal",      "thumb_distal",     "thumb_tip",
-    "index_metacarpal", "index_proximal", "index_intermediate", "index_distal",     "index_tip",        "middle_metacarpal",
-    "middle_proximal", "middle_intermediate", "middle_distal", "middle_tip",      "ring_metacarpal",  "ring_proximal",
-    "ring_intermediate", "ring_distal",  "ring_tip",           "little_metacarpal",  "little_proximal",  "little_intermediate",
-    "little_distal", "little_tip"};
+constexpr const char* kControllerFields[kControllerColumns] = {"trigger",      "grip",    "thumbstick_x",
+                                                               "thumbstick_y", "primary", "secondary"};
+constexpr const char* kHandJointNames[core::kHandJointCount] = {"palm",
+                                                                "wrist",
+                                                                "thumb_metacarpal",
+                                                                "thumb_proximal",
+                                                                "thumb_distal",
+                                                                "thumb_tip",
+                                                                "index_metacarpal",
+                                                                "index_proximal",
+                                                                "index_intermediate",
+                                                                "index_distal",
+                                                                "index_tip",
+                                                                "middle_metacarpal",
+                                                                "middle_proximal",
+                                                                "middle_intermediate",
+                                                                "middle_distal",
+                                                                "middle_tip",
+                                                                "ring_metacarpal",
+                                                                "ring_proximal",
+                                                                "ring_intermediate",
+                                                                "ring_distal",
+                                                                "ring_tip",
+                                                                "little_metacarpal",
+                                                                "little_proximal",
+                                                                "little_intermediate",
+                                                                "little_distal",
+                                                                "little_tip"};
 
 // "Left Hand" -> "left_hand": column prefixes a data frame can use as identifiers.
 std::string columnName(std::string_view bind) {
@@ -46,7 +66,8 @@ std::string rigHeader() {
     std::string h = "frame,user,sample_time_s,host_time_ns,display_time_ns,calibrate";
     for (size_t b = 1; b < core::kBindPointCount; ++b) {
         const std::string n = columnName(core::bindName(static_cast<core::BindPoint>(b)));
-        for (const char* f : {"px", "py", "pz", "qw", "qx", "qy", "qz", "position_valid", "orientation_valid", "tracked"})
+        for (const char* f :
+             {"px", "py", "pz", "qw", "qx", "qy", "qz", "position_valid", "orientation_valid", "tracked"})
             h += "," + n + "_" + f;
     }
     for (const char* side : {"left", "right"})
@@ -87,7 +108,8 @@ void putU(std::string& out, unsigned long long v) {
 }
 
 void putTransform(std::string& out, const core::Transform& t) {
-    const float values[7] = {t.position.x, t.position.y, t.position.z, t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z};
+    const float values[7] = {t.position.x, t.position.y, t.position.z, t.rotation.w,
+                             t.rotation.x, t.rotation.y, t.rotation.z};
     for (float v : values) {
         out += ',';
         put(out, v);
@@ -159,7 +181,8 @@ bool splitCsvRow(std::string_view line, std::vector<std::string>& fields) {
 
 // ---- writing -------------------------------------------------------------------------------
 
-core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::string& dir, const RecordingSetup& setup) {
+core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::string& dir,
+                                                                     const RecordingSetup& setup) {
     if (!setup.experiment) return core::Status::error("recording: no experiment");
     std::error_code ec;
     if (fs::exists(fs::path(dir) / "meta.json", ec))
@@ -220,7 +243,8 @@ core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::
     if (w->failed()) return core::Status::error(w->error_);
 
     if (!w->openFile(w->rigs_, "rigs.csv", rigHeader()) || !w->openFile(w->hands_, "hands.csv", handHeader()) ||
-        !w->openFile(w->params_, "params.csv", kParamsHeader) || !w->openFile(w->frames_csv_, "frames.csv", kFramesHeader))
+        !w->openFile(w->params_, "params.csv", kParamsHeader) ||
+        !w->openFile(w->frames_csv_, "frames.csv", kFramesHeader))
         return core::Status::error(w->error_);
     w->rigs_.buffer.reserve(4u << 20);
     w->hands_.buffer.reserve(4u << 20);
@@ -234,7 +258,9 @@ core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::
     return w;
 }
 
-RecordingWriter::~RecordingWriter() { (void)close(); }
+RecordingWriter::~RecordingWriter() {
+    (void)close();
+}
 
 bool RecordingWriter::openFile(File& file, const std::string& name, const std::string& header) {
     file.path = (fs::path(dir_) / name).string();
@@ -351,7 +377,8 @@ void RecordingWriter::snapshot(uint64_t frame, const core::ParameterChange& chan
     if (!closed_) changeRow(frame, "snapshot", change);
 }
 
-void RecordingWriter::event(uint64_t frame, std::string_view origin, std::string_view label, std::string_view payloadJson) {
+void RecordingWriter::event(uint64_t frame, std::string_view origin, std::string_view label,
+                            std::string_view payloadJson) {
     if (closed_) return;
     std::string& o = params_.buffer;
     putU(o, frame);
@@ -410,16 +437,20 @@ bool parseNumber(const std::string& s, T& out) {
 }
 
 bool parseFlag(const std::string& s, bool& out) {
-    if (s == "1") out = true;
-    else if (s == "0") out = false;
-    else return false;
+    if (s == "1")
+        out = true;
+    else if (s == "0")
+        out = false;
+    else
+        return false;
     return true;
 }
 
 // Reads a whole CSV file line by line; stops at the first row `row` refuses (or a torn last row)
 // and notes where. Returns false when the file cannot be read or its header is not `header`.
 template <class RowFn>
-bool readCsv(const fs::path& path, std::string_view header, std::vector<std::string>& damage, std::string& error, RowFn row) {
+bool readCsv(const fs::path& path, std::string_view header, std::vector<std::string>& damage, std::string& error,
+             RowFn row) {
     std::ifstream in(path, std::ios::binary);
     if (!in) {
         error = path.string() + ": missing or unreadable";
@@ -436,7 +467,8 @@ bool readCsv(const fs::path& path, std::string_view header, std::vector<std::str
         ++line;
         const size_t nl = text.find('\n', pos);
         if (nl == std::string::npos) {  // no line end: the writer was cut off inside this row
-            damage.push_back(path.string() + ":" + std::to_string(line) + ": incomplete last row (the recording was cut off); read up to line " +
+            damage.push_back(path.string() + ":" + std::to_string(line) +
+                             ": incomplete last row (the recording was cut off); read up to line " +
                              std::to_string(line - 1));
             if (line == 1) error = path.string() + ":1: incomplete header";
             return line > 1;
@@ -455,10 +487,13 @@ bool readCsv(const fs::path& path, std::string_view header, std::vector<std::str
             continue;
         }
         std::string why;
-        if (!splitCsvRow(l, fields)) why = "unterminated quoted field";
-        else why = row(fields);
+        if (!splitCsvRow(l, fields))
+            why = "unterminated quoted field";
+        else
+            why = row(fields);
         if (!why.empty()) {
-            damage.push_back(path.string() + ":" + std::to_string(line) + ": " + why + "; read up to line " + std::to_string(line - 1));
+            damage.push_back(path.string() + ":" + std::to_string(line) + ": " + why + "; read up to line " +
+                             std::to_string(line - 1));
             return true;
         }
     }
@@ -491,7 +526,8 @@ core::Result<Recording> readRecording(const std::string& dir) {
                                    " is newer than this PoseSynth reads (" + std::to_string(kRecordingFormatVersion) +
                                    "); replay it with a newer PoseSynth (it was written by " +
                                    r.meta.value("posesynth_version", std::string("?")) + ")");
-    if (r.formatVersion < 1) return core::Status::error(metaPath + ": format_version " + std::to_string(r.formatVersion) + " is not valid");
+    if (r.formatVersion < 1)
+        return core::Status::error(metaPath + ": format_version " + std::to_string(r.formatVersion) + " is not valid");
     try {
         const auto& e = r.meta.at("experiment");
         r.experimentFile = e.value("path", e.value("file", std::string()));
@@ -505,21 +541,23 @@ core::Result<Recording> readRecording(const std::string& dir) {
     std::string error;
     // frames.csv
     std::vector<RecordedFrame> frames;
-    bool framesOk = readCsv(base / "frames.csv", kFramesHeader, r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
-        if (f.size() != 3) return "expected 3 columns, found " + std::to_string(f.size());
-        RecordedFrame rf;
-        long long display = 0;
-        if (!parseNumber(f[0], rf.frame) || !parseNumber(f[1], rf.timeSeconds) || !parseNumber(f[2], display))
-            return "not a number";
-        if (!frames.empty() && rf.frame <= frames.back().frame) return "frame numbers go backwards";
-        rf.displayTimeNs = display;
-        frames.push_back(rf);
-        return {};
-    });
+    bool framesOk = readCsv(
+        base / "frames.csv", kFramesHeader, r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+            if (f.size() != 3) return "expected 3 columns, found " + std::to_string(f.size());
+            RecordedFrame rf;
+            long long display = 0;
+            if (!parseNumber(f[0], rf.frame) || !parseNumber(f[1], rf.timeSeconds) || !parseNumber(f[2], display))
+                return "not a number";
+            if (!frames.empty() && rf.frame <= frames.back().frame) return "frame numbers go backwards";
+            rf.displayTimeNs = display;
+            frames.push_back(rf);
+            return {};
+        });
     if (!framesOk) return core::Status::error(error);
 
     // rigs.csv; frames after the last whole one are dropped below.
-    const size_t rigColumns = kRigLeadColumns + (core::kBindPointCount - 1) * kRigColumnsPerBind + 2 * kControllerColumns;
+    const size_t rigColumns =
+        kRigLeadColumns + (core::kBindPointCount - 1) * kRigColumnsPerBind + 2 * kControllerColumns;
     std::optional<uint64_t> limit;  // first frame not to trust
     auto userIndex = [&](const std::string& name) -> std::optional<size_t> {
         for (size_t i = 0; i < r.users.size(); ++i)
@@ -536,36 +574,40 @@ core::Result<Recording> readRecording(const std::string& dir) {
     };
     uint64_t lastRigFrame = 0;
     size_t damageBefore = r.damage.size();
-    bool ok = readCsv(base / "rigs.csv", rigHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
-        if (f.size() != rigColumns) return "expected " + std::to_string(rigColumns) + " columns, found " + std::to_string(f.size());
-        RecordedRig rr;
-        const auto user = userIndex(f[1]);
-        if (!user) return "unknown user '" + f[1] + "'";
-        rr.user = *user;
-        long long host = 0, display = 0;
-        if (!parseNumber(f[0], rr.frame) || !parseNumber(f[2], rr.sample.rig.sampleTime) || !parseNumber(f[3], host) ||
-            !parseNumber(f[4], display) || !parseFlag(f[5], rr.sample.calibrate))
-            return "not a number";
-        if (!r.rigs.empty() && rr.frame < r.rigs.back().frame) return "frame numbers go backwards";
-        rr.sample.hostTimeNs = host;
-        rr.sample.displayTimeNs = display;
-        size_t at = kRigLeadColumns;
-        for (size_t b = 1; b < core::kBindPointCount; ++b, at += kRigColumnsPerBind) {
-            core::TrackedPose& p = rr.sample.rig.points[b];
-            if (!readTransform(f, at, p.pose) || !parseFlag(f[at + 7], p.positionValid) || !parseFlag(f[at + 8], p.orientationValid) ||
-                !parseFlag(f[at + 9], p.tracked))
-                return "bad value in the columns of bind '" + std::string(core::bindName(static_cast<core::BindPoint>(b))) + "'";
-        }
-        for (core::ControllerInput& c : rr.sample.rig.controllers) {
-            if (!parseNumber(f[at], c.trigger) || !parseNumber(f[at + 1], c.grip) || !parseNumber(f[at + 2], c.thumbstickX) ||
-                !parseNumber(f[at + 3], c.thumbstickY) || !parseFlag(f[at + 4], c.primaryButton) || !parseFlag(f[at + 5], c.secondaryButton))
-                return "bad controller input value";
-            at += kControllerColumns;
-        }
-        lastRigFrame = rr.frame;
-        r.rigs.push_back(rr);
-        return {};
-    });
+    bool ok =
+        readCsv(base / "rigs.csv", rigHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+            if (f.size() != rigColumns)
+                return "expected " + std::to_string(rigColumns) + " columns, found " + std::to_string(f.size());
+            RecordedRig rr;
+            const auto user = userIndex(f[1]);
+            if (!user) return "unknown user '" + f[1] + "'";
+            rr.user = *user;
+            long long host = 0, display = 0;
+            if (!parseNumber(f[0], rr.frame) || !parseNumber(f[2], rr.sample.rig.sampleTime) ||
+                !parseNumber(f[3], host) || !parseNumber(f[4], display) || !parseFlag(f[5], rr.sample.calibrate))
+                return "not a number";
+            if (!r.rigs.empty() && rr.frame < r.rigs.back().frame) return "frame numbers go backwards";
+            rr.sample.hostTimeNs = host;
+            rr.sample.displayTimeNs = display;
+            size_t at = kRigLeadColumns;
+            for (size_t b = 1; b < core::kBindPointCount; ++b, at += kRigColumnsPerBind) {
+                core::TrackedPose& p = rr.sample.rig.points[b];
+                if (!readTransform(f, at, p.pose) || !parseFlag(f[at + 7], p.positionValid) ||
+                    !parseFlag(f[at + 8], p.orientationValid) || !parseFlag(f[at + 9], p.tracked))
+                    return "bad value in the columns of bind '" +
+                           std::string(core::bindName(static_cast<core::BindPoint>(b))) + "'";
+            }
+            for (core::ControllerInput& c : rr.sample.rig.controllers) {
+                if (!parseNumber(f[at], c.trigger) || !parseNumber(f[at + 1], c.grip) ||
+                    !parseNumber(f[at + 2], c.thumbstickX) || !parseNumber(f[at + 3], c.thumbstickY) ||
+                    !parseFlag(f[at + 4], c.primaryButton) || !parseFlag(f[at + 5], c.secondaryButton))
+                    return "bad controller input value";
+                at += kControllerColumns;
+            }
+            lastRigFrame = rr.frame;
+            r.rigs.push_back(rr);
+            return {};
+        });
     if (!ok) return core::Status::error(error);
     if (r.damage.size() > damageBefore && !r.rigs.empty()) limit = lastRigFrame;  // that frame may lack rows
 
@@ -575,24 +617,28 @@ core::Result<Recording> readRecording(const std::string& dir) {
         size_t search = 0;
         uint64_t lastHandFrame = 0;
         damageBefore = r.damage.size();
-        ok = readCsv(base / "hands.csv", handHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
-            if (f.size() != handColumns) return "expected " + std::to_string(handColumns) + " columns, found " + std::to_string(f.size());
-            uint64_t frame = 0;
-            if (!parseNumber(f[0], frame)) return "not a number";
-            const auto user = userIndex(f[1]);
-            if (!user) return "unknown user '" + f[1] + "'";
-            if (f[2] != "left" && f[2] != "right") return "hand must be left or right";
-            while (search < r.rigs.size() && (r.rigs[search].frame < frame || (r.rigs[search].frame == frame && r.rigs[search].user != *user)))
-                ++search;
-            if (search >= r.rigs.size() || r.rigs[search].frame != frame)
-                return "no rig sample of user '" + f[1] + "' at frame " + f[0];
-            core::HandJoints& hand = r.rigs[search].sample.rig.hands[f[2] == "left" ? 0 : 1];
-            if (!parseFlag(f[3], hand.valid)) return "bad valid flag";
-            for (size_t j = 0; j < core::kHandJointCount; ++j)
-                if (!readTransform(f, kHandLeadColumns + 7 * j, hand.joints[j])) return "bad value in hand joint columns";
-            lastHandFrame = frame;
-            return {};
-        });
+        ok = readCsv(
+            base / "hands.csv", handHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+                if (f.size() != handColumns)
+                    return "expected " + std::to_string(handColumns) + " columns, found " + std::to_string(f.size());
+                uint64_t frame = 0;
+                if (!parseNumber(f[0], frame)) return "not a number";
+                const auto user = userIndex(f[1]);
+                if (!user) return "unknown user '" + f[1] + "'";
+                if (f[2] != "left" && f[2] != "right") return "hand must be left or right";
+                while (search < r.rigs.size() && (r.rigs[search].frame < frame ||
+                                                  (r.rigs[search].frame == frame && r.rigs[search].user != *user)))
+                    ++search;
+                if (search >= r.rigs.size() || r.rigs[search].frame != frame)
+                    return "no rig sample of user '" + f[1] + "' at frame " + f[0];
+                core::HandJoints& hand = r.rigs[search].sample.rig.hands[f[2] == "left" ? 0 : 1];
+                if (!parseFlag(f[3], hand.valid)) return "bad valid flag";
+                for (size_t j = 0; j < core::kHandJointCount; ++j)
+                    if (!readTransform(f, kHandLeadColumns + 7 * j, hand.joints[j]))
+                        return "bad value in hand joint columns";
+                lastHandFrame = frame;
+                return {};
+            });
         if (!ok) return core::Status::error(error);
         if (r.damage.size() > damageBefore) limit = std::min(limit.value_or(UINT64_MAX), lastHandFrame);
     }
@@ -600,24 +646,30 @@ core::Result<Recording> readRecording(const std::string& dir) {
     // params.csv
     damageBefore = r.damage.size();
     uint64_t lastChangeFrame = 0;
-    ok = readCsv(base / "params.csv", kParamsHeader, r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
-        if (f.size() != 7) return "expected 7 columns, found " + std::to_string(f.size());
-        RecordedChange c;
-        if (!parseNumber(f[0], c.frame)) return "frame is not a number";
-        c.origin = f[1];
-        if (f[2] == "parameter") c.kind = RecordedChange::Kind::Parameter;
-        else if (f[2] == "enable") c.kind = RecordedChange::Kind::Enable;
-        else if (f[2] == "event") c.kind = RecordedChange::Kind::Event;
-        else return "unknown kind '" + f[2] + "' (parameter, enable or event)";
-        c.converter = f[3];
-        c.name = f[4];
-        if (c.kind != RecordedChange::Kind::Event && !parseNumber(f[5], c.value)) return "value is not a number";
-        c.payload = f[6];
-        if (!r.changes.empty() && c.frame < r.changes.back().frame) return "frame numbers go backwards";
-        lastChangeFrame = c.frame;
-        r.changes.push_back(std::move(c));
-        return {};
-    });
+    ok = readCsv(base / "params.csv", kParamsHeader, r.damage, error,
+                 [&](const std::vector<std::string>& f) -> std::string {
+                     if (f.size() != 7) return "expected 7 columns, found " + std::to_string(f.size());
+                     RecordedChange c;
+                     if (!parseNumber(f[0], c.frame)) return "frame is not a number";
+                     c.origin = f[1];
+                     if (f[2] == "parameter")
+                         c.kind = RecordedChange::Kind::Parameter;
+                     else if (f[2] == "enable")
+                         c.kind = RecordedChange::Kind::Enable;
+                     else if (f[2] == "event")
+                         c.kind = RecordedChange::Kind::Event;
+                     else
+                         return "unknown kind '" + f[2] + "' (parameter, enable or event)";
+                     c.converter = f[3];
+                     c.name = f[4];
+                     if (c.kind != RecordedChange::Kind::Event && !parseNumber(f[5], c.value))
+                         return "value is not a number";
+                     c.payload = f[6];
+                     if (!r.changes.empty() && c.frame < r.changes.back().frame) return "frame numbers go backwards";
+                     lastChangeFrame = c.frame;
+                     r.changes.push_back(std::move(c));
+                     return {};
+                 });
     if (!ok) return core::Status::error(error);
     if (r.damage.size() > damageBefore) limit = std::min(limit.value_or(UINT64_MAX), lastChangeFrame);
 

@@ -47,7 +47,8 @@ public:
     std::string_view kind() const override { return "replay"; }
     std::string describe() const override {
         return "replays its recorded rig from " + rec_->dir + " (" +
-               std::to_string(std::count_if(rows_.begin(), rows_.end(), [](int32_t r) { return r >= 0; })) + " samples)";
+               std::to_string(std::count_if(rows_.begin(), rows_.end(), [](int32_t r) { return r >= 0; })) +
+               " samples)";
     }
     bool sample(const core::SampleRequest& request, core::RigSample& out) override {
         if (request.frame >= rows_.size() || rows_[request.frame] < 0) return false;
@@ -67,7 +68,8 @@ private:
 // Submits the recorded parameter and enable changes, one batch per recorded frame. `byIndex`:
 // at the frame's index in the recording rather than its number. A changed experiment keeps its
 // own starting values (snapshot rows are skipped) and drops changes it cannot take.
-void submitChanges(core::ParameterPath& path, const Recording& rec, bool changedExperiment, bool byIndex, std::ostream& err) {
+void submitChanges(core::ParameterPath& path, const Recording& rec, bool changedExperiment, bool byIndex,
+                   std::ostream& err) {
     size_t skipped = 0;
     auto target = [&](uint64_t frame) -> uint64_t {
         if (!byIndex) return frame;
@@ -84,14 +86,15 @@ void submitChanges(core::ParameterPath& path, const Recording& rec, bool changed
             if (c.kind == RecordedChange::Kind::Event) continue;
             if (changedExperiment && c.origin == "snapshot") continue;
             batch.push_back({c.kind == RecordedChange::Kind::Enable ? core::ParameterChange::Kind::Enable
-                                                                   : core::ParameterChange::Kind::Parameter,
+                                                                    : core::ParameterChange::Kind::Parameter,
                              c.converter, c.name, c.value});
         }
         if (batch.empty()) continue;
         if (path.submit(batch, target(frame), "replay")) continue;
         for (const core::ParameterChange& c : batch)  // take what this graph can take
             if (core::Status s = path.submit({c}, target(frame), "replay"); !s) {
-                if (++skipped <= 3) err << "replay: frame " << frame << ": recorded change skipped: " << s.message() << '\n';
+                if (++skipped <= 3)
+                    err << "replay: frame " << frame << ": recorded change skipped: " << s.message() << '\n';
             }
     }
     if (skipped > 3) err << "replay: " << skipped << " recorded changes skipped in all\n";
@@ -104,8 +107,10 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
     std::vector<std::optional<size_t>> rigOf(rec.users.size());
     for (size_t u = 0; u < rec.users.size(); ++u) {
         rigOf[u] = graph.findRig(rec.users[u]);
-        if (!rigOf[u]) out << "recorded user " << rec.users[u] << " is not read by this experiment\n";
-        else out << "user " << rec.users[u] << " replays its recorded rig\n";
+        if (!rigOf[u])
+            out << "recorded user " << rec.users[u] << " is not read by this experiment\n";
+        else
+            out << "user " << rec.users[u] << " replays its recorded rig\n";
     }
     struct Clip {
         size_t rig;
@@ -177,7 +182,8 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
         if (writer) {
             for (; change < rec.changes.size() && rec.changes[change].frame <= f.frame; ++change)
                 if (rec.changes[change].kind == RecordedChange::Kind::Event)
-                    writer->event(f.frame, rec.changes[change].origin, rec.changes[change].name, rec.changes[change].payload);
+                    writer->event(f.frame, rec.changes[change].origin, rec.changes[change].name,
+                                  rec.changes[change].payload);
             writer->endFrame(context, f.displayTimeNs);
         }
         if (!csv.ok()) break;
@@ -197,8 +203,8 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
         }
         out << "recorded replay: " << fs::absolute(o.record, ec).lexically_normal().string() << '\n';
     }
-    out << "replayed " << total << " frames (" << (total ? rec.frames.back().timeSeconds - rec.frames.front().timeSeconds : 0.0)
-        << " s of experiment time)\n"
+    out << "replayed " << total << " frames ("
+        << (total ? rec.frames.back().timeSeconds - rec.frames.front().timeSeconds : 0.0) << " s of experiment time)\n"
         << "wrote " << fs::absolute(o.csv, ec).lexically_normal().string() << '\n';
     return kExitOk;
 }
@@ -247,11 +253,12 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
         return kExitFailure;
     }
     out << "replay: " << fs::path(o.dir).lexically_normal().string() << ", " << rec->frames.size() << " frames, users "
-        << [&] {
-               std::string s;
-               for (const std::string& u : rec->users) s += (s.empty() ? "" : ", ") + u;
-               return s.empty() ? std::string("none") : s;
-           }()
+        <<
+        [&] {
+            std::string s;
+            for (const std::string& u : rec->users) s += (s.empty() ? "" : ", ") + u;
+            return s.empty() ? std::string("none") : s;
+        }()
         << (changed ? ", experiment " + o.experiment : std::string()) << '\n';
 
     if (!o.csv.empty()) return offline(o, *rec, *loaded.experiment, text, changed, out, err);
@@ -273,16 +280,20 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     parts.replayOf = fs::absolute(o.dir, ec).lexically_normal().string();
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     const RigSourceRegistry builtin = RigSourceRegistry::builtin();
-    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip, config::UserSpec::Source::Remote,
-                      config::UserSpec::Source::None})
-        parts.sources.add(kind, [rec, rows, builtin](const config::UserSpec& user,
-                                                     RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-            const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
-            if (it == rec->users.end()) return builtin.create(user, context);
-            return std::unique_ptr<core::RigSource>(
-                std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
-        });
-    parts.onGraph = [rec, changed, &err](core::Graph&, core::ParameterPath& path) { submitChanges(path, *rec, changed, true, err); };
+    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,
+                      config::UserSpec::Source::Remote, config::UserSpec::Source::None})
+        parts.sources.add(
+            kind,
+            [rec, rows, builtin](const config::UserSpec& user,
+                                 RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+                const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
+                if (it == rec->users.end()) return builtin.create(user, context);
+                return std::unique_ptr<core::RigSource>(
+                    std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
+            });
+    parts.onGraph = [rec, changed, &err](core::Graph&, core::ParameterPath& path) {
+        submitChanges(path, *rec, changed, true, err);
+    };
     return runSession(ro, parts, out, err);
 }
 

@@ -26,10 +26,13 @@ std::string absoluteText(const std::string& path) {
 
 }  // namespace
 
-core::Result<std::unique_ptr<StudyTools>> StudyTools::create(const StudyOptions& options, config::Experiment& experiment,
-                                                             core::ParameterPath& parameters, std::vector<std::string> users,
-                                                             std::ostream& out, std::ostream& err) {
-    const int port = options.controlPort >= 0 ? options.controlPort : (experiment.control.port > 0 ? experiment.control.port : -1);
+core::Result<std::unique_ptr<StudyTools>> StudyTools::create(const StudyOptions& options,
+                                                             config::Experiment& experiment,
+                                                             core::ParameterPath& parameters,
+                                                             std::vector<std::string> users, std::ostream& out,
+                                                             std::ostream& err) {
+    const int port =
+        options.controlPort >= 0 ? options.controlPort : (experiment.control.port > 0 ? experiment.control.port : -1);
     if (options.recordDir.empty() && port < 0) return std::unique_ptr<StudyTools>{};
     std::unique_ptr<StudyTools> t(new StudyTools(options, experiment, parameters, std::move(users), out, err));
     t->experimentText_ = options.experimentText.empty() ? readText(experiment.file) : options.experimentText;
@@ -40,30 +43,38 @@ core::Result<std::unique_ptr<StudyTools>> StudyTools::create(const StudyOptions&
     if (!options.recordDir.empty()) {
         t->autoBase_ = options.recordDir;
         t->autoPart_ = 1;
-        if (core::Status s = t->startRecording(options.recordDir, 0); !s) return core::Status::error("--record: " + s.message());
+        if (core::Status s = t->startRecording(options.recordDir, 0); !s)
+            return core::Status::error("--record: " + s.message());
     }
     if (port >= 0) {
-        const std::string tokenFile = !options.controlTokenFile.empty() ? options.controlTokenFile : experiment.control.tokenFile;
+        const std::string tokenFile =
+            !options.controlTokenFile.empty() ? options.controlTokenFile : experiment.control.tokenFile;
         if (tokenFile.empty())
-            return core::Status::error("control API: needs a token file (--control-token FILE or [control] token_file)");
+            return core::Status::error(
+                "control API: needs a token file (--control-token FILE or [control] token_file)");
         std::ifstream in(tokenFile);
         if (!in) return core::Status::error("control API: " + tokenFile + ": cannot read the token file");
         std::string token;
         std::getline(in, token);
-        while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t')) token.pop_back();
-        if (token.empty()) return core::Status::error("control API: " + tokenFile + ": the first line (the token) is empty");
+        while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t'))
+            token.pop_back();
+        if (token.empty())
+            return core::Status::error("control API: " + tokenFile + ": the first line (the token) is empty");
         ControlOptions co;
         co.port = port;
         co.token = token;
         auto server = ControlServer::start(co, *t);
         if (!server) return core::Status::error(server.message());
         t->control_ = std::move(server.value());
-        out << "control: JSON-RPC on 127.0.0.1:" << t->control_->port() << " (token from " << tokenFile << ")" << std::endl;
+        out << "control: JSON-RPC on 127.0.0.1:" << t->control_->port() << " (token from " << tokenFile << ")"
+            << std::endl;
     }
     return t;
 }
 
-StudyTools::~StudyTools() { finish(); }
+StudyTools::~StudyTools() {
+    finish();
+}
 
 core::Status StudyTools::startRecording(const std::string& dir, uint64_t firstFrame) {
     RecordingSetup setup;
@@ -82,7 +93,8 @@ core::Status StudyTools::startRecording(const std::string& dir, uint64_t firstFr
         const core::Converter& c = graph.converter(i);
         writer_->snapshot(firstFrame, {core::ParameterChange::Kind::Enable, c.name(), {}, c.enabled() ? 1.0 : 0.0});
         for (const core::ParameterInfo& p : c.parameters())
-            if (auto v = c.parameter(p.name)) writer_->snapshot(firstFrame, {core::ParameterChange::Kind::Parameter, c.name(), p.name, *v});
+            if (auto v = c.parameter(p.name))
+                writer_->snapshot(firstFrame, {core::ParameterChange::Kind::Parameter, c.name(), p.name, *v});
     }
     reportedWriteError_ = false;
     out_ << "recording: " << absoluteText(dir) << std::endl;
@@ -117,7 +129,8 @@ std::string StudyTools::nextAutoDir() {
     }
 }
 
-void StudyTools::observeRig(const core::SampleRequest& request, size_t user, std::string_view, const core::RigSample& sample) {
+void StudyTools::observeRig(const core::SampleRequest& request, size_t user, std::string_view,
+                            const core::RigSample& sample) {
     if (writer_) writer_->rig(request.frame, user, sample);
     if (user >= bindState_.size()) return;
     auto& state = bindState_[user];
@@ -138,12 +151,14 @@ void StudyTools::consume(const FrameOutput& frame) {
     if (writer_) {
         writer_->endFrame(frame.context, frame.displayTimeNs);
         if (writer_->failed() && !reportedWriteError_) {
-            err_ << "recording: " << writer_->error() << " (the session goes on; the recording stops growing)" << std::endl;
+            err_ << "recording: " << writer_->error() << " (the session goes on; the recording stops growing)"
+                 << std::endl;
             reportedWriteError_ = true;
         }
     }
     const auto now = std::chrono::steady_clock::now();
-    if (control_ && anyFrame_) control_->frameDone(frame_, std::chrono::duration<double, std::milli>(now - lastFrame_).count());
+    if (control_ && anyFrame_)
+        control_->frameDone(frame_, std::chrono::duration<double, std::milli>(now - lastFrame_).count());
     lastFrame_ = now;
     anyFrame_ = true;
     gate_.poll();  // API jobs see the frame just evaluated; a recording they start begins with the next
@@ -169,7 +184,8 @@ core::Result<nlohmann::json> StudyTools::recording(const std::string& action, co
         return report;
     }
     if (action == "start" && writer_)
-        return core::Status::error("a recording runs already (" + absoluteText(writer_->dir()) + "); stop or rotate it first");
+        return core::Status::error("a recording runs already (" + absoluteText(writer_->dir()) +
+                                   "); stop or rotate it first");
     if (action == "rotate") {
         if (!writer_) return core::Status::error("no recording runs (start one first)");
         if (core::Status s = stopRecording(report); !s) return s;
@@ -189,8 +205,10 @@ void StudyTools::finish() {
         nlohmann::json report;
         const uint64_t frames = writer_->frames();
         const std::string dir = writer_->dir();
-        if (core::Status s = stopRecording(report); !s) err_ << s.message() << '\n';
-        else out_ << "recorded session: " << absoluteText(dir) << " (" << frames << " frames)\n";
+        if (core::Status s = stopRecording(report); !s)
+            err_ << s.message() << '\n';
+        else
+            out_ << "recorded session: " << absoluteText(dir) << " (" << frames << " frames)\n";
     }
 }
 

@@ -28,12 +28,14 @@ class StudyTools final : public PoseSink, public RigObserver, public ControlBack
 public:
     // Null (and no error) when the session asks for neither a recording nor the control API.
     static core::Result<std::unique_ptr<StudyTools>> create(const StudyOptions& options, config::Experiment& experiment,
-                                                            core::ParameterPath& parameters, std::vector<std::string> users,
-                                                            std::ostream& out, std::ostream& err);
+                                                            core::ParameterPath& parameters,
+                                                            std::vector<std::string> users, std::ostream& out,
+                                                            std::ostream& err);
     ~StudyTools() override;
 
     // Frame thread.
-    void observeRig(const core::SampleRequest& request, size_t user, std::string_view name, const core::RigSample& sample) override;
+    void observeRig(const core::SampleRequest& request, size_t user, std::string_view name,
+                    const core::RigSample& sample) override;
     void consume(const FrameOutput& frame) override;
     // Stops the server and closes the recording; prints where it is.
     void finish();
@@ -69,7 +71,7 @@ private:
     std::unique_ptr<RecordingWriter> writer_;
     std::unique_ptr<ControlServer> control_;
     std::vector<std::array<uint8_t, core::kBindPointCount>> bindState_;  // 0 never tracked, 1 tracked, 2 lost
-    std::vector<std::string> finished_;  // recordings closed during the session
+    std::vector<std::string> finished_;                                  // recordings closed during the session
     std::string autoBase_;
     int autoPart_ = 0;
     uint64_t frame_ = 0;

@@ -45,7 +45,8 @@ inline fs::path writeExperiment(const fs::path& dir, double rateHz) {
       << "[[converters]]\nname = \"trackB\"\ntype = \"ik\"\nuser = \"B\"\noutput = \"userB\"\n"
       << "[[converters]]\nname = \"mix\"\ntype = \"mixer\"\ninputs = [\"userA\", \"userB\"]\noutput = \"fused\"\n"
       << "weights = { userA = 0.7, userB = 0.3 }\n"
-      << "[[converters]]\nname = \"lag\"\ntype = \"delay\"\ninput = \"fused\"\noutput = \"late\"\nms = 50\nmax_ms = 1000\n"
+      << "[[converters]]\nname = \"lag\"\ntype = \"delay\"\ninput = \"fused\"\noutput = \"late\"\nms = 50\nmax_ms = "
+         "1000\n"
       << "[users.A]\nsource = \"clip\"\nclip = \"" << bvh << "\"\nstart_s = 1.0\n"
       << "[users.B]\nsource = \"clip\"\nclip = \"" << bvh << "\"\nstart_s = 6.0\n";
     const fs::path file = dir / "study.toml";

@@ -72,7 +72,9 @@ public:
                 buf_.erase(0, nl + 1);
                 return json::parse(line);
             }
-            const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
+            const auto left =
+                std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())
+                    .count();
             if (left <= 0) return nullptr;
             pollfd p{fd_, POLLIN, 0};
             if (::poll(&p, 1, int(left)) <= 0) continue;
@@ -120,8 +122,12 @@ private:
     std::string buf_;
 };
 
-int errorCode(const json& a) { return a.contains("error") ? a["error"].value("code", 0) : 0; }
-std::string errorText(const json& a) { return a.contains("error") ? a["error"].value("message", "") : ""; }
+int errorCode(const json& a) {
+    return a.contains("error") ? a["error"].value("code", 0) : 0;
+}
+std::string errorText(const json& a) {
+    return a.contains("error") ? a["error"].value("message", "") : "";
+}
 
 // User A's clip, but its HMD stops being tracked from frame 120 on (for bind_lost).
 class LosingSource final : public core::RigSource {
@@ -158,12 +164,14 @@ struct Session {
         options.controlTokenFile = (dir / "token.txt").string();
         parts.needsXr = false;
         const app::RigSourceRegistry builtin = app::RigSourceRegistry::builtin();
-        parts.sources.add(config::UserSpec::Source::Clip,
-                          [builtin](const config::UserSpec& u, app::RigSourceContext& c) -> core::Result<std::unique_ptr<core::RigSource>> {
-                              auto inner = builtin.create(u, c);
-                              if (!inner || u.name != "A") return inner;
-                              return std::unique_ptr<core::RigSource>(std::make_unique<LosingSource>(std::move(inner.value())));
-                          });
+        parts.sources.add(
+            config::UserSpec::Source::Clip,
+            [builtin](const config::UserSpec& u,
+                      app::RigSourceContext& c) -> core::Result<std::unique_ptr<core::RigSource>> {
+                auto inner = builtin.create(u, c);
+                if (!inner || u.name != "A") return inner;
+                return std::unique_ptr<core::RigSource>(std::make_unique<LosingSource>(std::move(inner.value())));
+            });
         thread = std::thread([this] { exitCode = app::runSession(options, parts, out, err); });
     }
     int stop() {
@@ -195,7 +203,8 @@ TEST(ControlApi, EveryMethodFromAClientAndTheSessionCarriesOn) {
     EXPECT_EQ(errorCode(c.rawCall(R"({"jsonrpc":"1.0","id":8,"method":"session.info"})")), -32600);
     EXPECT_EQ(errorCode(c.rawCall(R"({"jsonrpc":"2.0","id":9,"method":"session.info","params":[1]})")), -32602);
     EXPECT_EQ(errorCode(c.call("no.such.method")), -32601);
-    const json batch = c.rawCall(R"([{"jsonrpc":"2.0","id":"a","method":"session.info"},{"jsonrpc":"2.0","id":"b","method":"nope"}])");
+    const json batch =
+        c.rawCall(R"([{"jsonrpc":"2.0","id":"a","method":"session.info"},{"jsonrpc":"2.0","id":"b","method":"nope"}])");
     ASSERT_TRUE(batch.is_array());
     ASSERT_EQ(batch.size(), 2u);
     EXPECT_TRUE(batch[0].contains("result"));
@@ -217,43 +226,54 @@ TEST(ControlApi, EveryMethodFromAClientAndTheSessionCarriesOn) {
     // weights: a batch at a given frame, applied whole at that frame boundary.
     const uint64_t now = c.call("session.info")["result"]["frame"].get<uint64_t>();
     const uint64_t at = now + 30;
-    const json set = c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", 0.25}, {"userB", 0.75}}}, {"at_frame", at}});
+    const json set = c.call("weights.set",
+                            {{"converter", "mix"}, {"weights", {{"userA", 0.25}, {"userB", 0.75}}}, {"at_frame", at}});
     ASSERT_TRUE(set.contains("result")) << set.dump();
     EXPECT_EQ(set["result"]["at_frame"], at);
     json w = c.call("weights.get", {{"converter", "mix"}})["result"];
     EXPECT_NEAR(w["weights"]["userA"]["Head"].get<double>(), 0.7, 1e-6);  // not yet: frame `at` is ahead
-    while (c.call("session.info")["result"]["frame"].get<uint64_t>() < at) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    while (c.call("session.info")["result"]["frame"].get<uint64_t>() < at)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
     w = c.call("weights.get", {{"converter", "mix"}})["result"];
     for (const char* g : {"Head", "Spine", "Left Arm", "Right Leg"}) {
         EXPECT_NEAR(w["weights"]["userA"][g].get<double>(), 0.25, 1e-6) << g;
         EXPECT_NEAR(w["weights"]["userB"][g].get<double>(), 0.75, 1e-6) << g;
     }
-    ASSERT_TRUE(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", {{"Left Arm", 0.0}}}}}}).contains("result"));
+    ASSERT_TRUE(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", {{"Left Arm", 0.0}}}}}})
+                    .contains("result"));
 
     // Any parameter, several at once: all or nothing.
-    const json bad = c.call("parameters.set", {{"changes", {{{"converter", "lag"}, {"name", "ms"}, {"value", 200}},
-                                                           {{"converter", "lag"}, {"name", "ms"}, {"value", -5}}}}});
+    const json bad = c.call("parameters.set", {{"changes",
+                                                {{{"converter", "lag"}, {"name", "ms"}, {"value", 200}},
+                                                 {{"converter", "lag"}, {"name", "ms"}, {"value", -5}}}}});
     EXPECT_EQ(errorCode(bad), -32602);
     EXPECT_NE(errorText(bad).find("lag.ms: -5"), std::string::npos) << bad.dump();
-    ASSERT_TRUE(c.call("parameters.set", {{"changes", {{{"converter", "lag"}, {"name", "ms"}, {"value", 200}},
-                                                     {{"converter", "mix"}, {"name", "weight/userB/Head"}, {"value", 1.0}}}}})
+    ASSERT_TRUE(c.call("parameters.set", {{"changes",
+                                           {{{"converter", "lag"}, {"name", "ms"}, {"value", 200}},
+                                            {{"converter", "mix"}, {"name", "weight/userB/Head"}, {"value", 1.0}}}}})
                     .contains("result"));
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    EXPECT_EQ(c.call("parameters.get", {{"converter", "lag"}, {"name", "ms"}})["result"]["values"]["ms"].get<double>(), 200.0);
+    EXPECT_EQ(c.call("parameters.get", {{"converter", "lag"}, {"name", "ms"}})["result"]["values"]["ms"].get<double>(),
+              200.0);
 
     // Out of range, unknown names, bad frames: clear invalid-params errors.
     const json two = c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", 2}}}});
     EXPECT_EQ(errorCode(two), -32602);
     EXPECT_NE(errorText(two).find("outside [0"), std::string::npos) << two.dump();
-    EXPECT_NE(errorText(c.call("weights.set", {{"converter", "ghost"}, {"weights", {{"userA", 1}}}})).find("no converter named 'ghost'"),
+    EXPECT_NE(errorText(c.call("weights.set", {{"converter", "ghost"}, {"weights", {{"userA", 1}}}}))
+                  .find("no converter named 'ghost'"),
               std::string::npos);
-    EXPECT_NE(errorText(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userC", 1}}}})).find("has no input 'userC'"),
+    EXPECT_NE(errorText(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userC", 1}}}}))
+                  .find("has no input 'userC'"),
               std::string::npos);
-    EXPECT_NE(errorText(c.call("weights.set", {{"converter", "lag"}, {"weights", {{"userA", 1}}}})).find("not a mixer"), std::string::npos);
-    EXPECT_NE(errorText(c.call("parameters.set", {{"converter", "lag"}, {"name", "speed"}, {"value", 1}})).find("has no parameter 'speed'"),
+    EXPECT_NE(errorText(c.call("weights.set", {{"converter", "lag"}, {"weights", {{"userA", 1}}}})).find("not a mixer"),
+              std::string::npos);
+    EXPECT_NE(errorText(c.call("parameters.set", {{"converter", "lag"}, {"name", "speed"}, {"value", 1}}))
+                  .find("has no parameter 'speed'"),
               std::string::npos);
     EXPECT_EQ(errorCode(c.call("parameters.get", {{"converter", "lag"}, {"name", "speed"}})), -32602);
-    EXPECT_EQ(errorCode(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", 0.5}}}, {"at_frame", -1}})), -32602);
+    EXPECT_EQ(errorCode(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", 0.5}}}, {"at_frame", -1}})),
+              -32602);
     EXPECT_EQ(errorCode(c.call("weights.set", {{"converter", "mix"}, {"weights", {{"userA", "half"}}}})), -32602);
 
     // Enable / disable.
@@ -265,10 +285,12 @@ TEST(ControlApi, EveryMethodFromAClientAndTheSessionCarriesOn) {
 
     // Calibrate a user; an unknown user is refused.
     ASSERT_TRUE(c.call("calibrate", {{"user", "B"}}).contains("result"));
-    EXPECT_NE(errorText(c.call("calibrate", {{"user", "Z"}})).find("no converter calibrates user 'Z'"), std::string::npos);
+    EXPECT_NE(errorText(c.call("calibrate", {{"user", "Z"}})).find("no converter calibrates user 'Z'"),
+              std::string::npos);
 
     // Trial events, at the frame they were marked.
-    const json ev = c.call("event", {{"label", "trial 1 start"}, {"payload", {{"condition", "sync, \"A\""}, {"n", 3}}}});
+    const json ev =
+        c.call("event", {{"label", "trial 1 start"}, {"payload", {{"condition", "sync, \"A\""}, {"n", 3}}}});
     ASSERT_TRUE(ev.contains("result")) << ev.dump();
     const uint64_t eventFrame = ev["result"]["frame"].get<uint64_t>();
     EXPECT_EQ(errorCode(c.call("event", {{"label", ""}})), -32602);
@@ -307,7 +329,8 @@ TEST(ControlApi, EveryMethodFromAClientAndTheSessionCarriesOn) {
         ASSERT_TRUE(r.contains("result"));
     }
     std::sort(us.begin(), us.end());
-    std::cout << "control API weights.set round trip over 200 calls: median " << us[100] << " us, p99 " << us[198] << " us\n";
+    std::cout << "control API weights.set round trip over 200 calls: median " << us[100] << " us, p99 " << us[198]
+              << " us\n";
 
     // The session went on through all of it.
     const uint64_t before = c.call("session.info")["result"]["frame"].get<uint64_t>();
@@ -377,7 +400,9 @@ TEST(ControlApi, APortWithoutATokenOrATakenPortIsAClearError) {
     parts3.needsXr = false;
     std::ostringstream out3, err3;
     EXPECT_EQ(app::runSession(o, parts3, out3, err3), app::kExitFailure);
-    EXPECT_NE(err3.str().find("control API: cannot listen on 127.0.0.1:" + std::to_string(o.controlPort)), std::string::npos) << err3.str();
+    EXPECT_NE(err3.str().find("control API: cannot listen on 127.0.0.1:" + std::to_string(o.controlPort)),
+              std::string::npos)
+        << err3.str();
     ::close(holder);
 }
 
@@ -390,11 +415,12 @@ TEST(ControlApi, TheExperimentFileSectionIsCheckedWithFileAndLine) {
     EXPECT_NE(all.find("api.toml:5:"), std::string::npos) << all;
     EXPECT_NE(all.find("'port' must be an integer in [1, 65535]"), std::string::npos) << all;
     EXPECT_NE(all.find("api.toml:6:1: error: [control]: unknown field 'colour'"), std::string::npos) << all;
-    auto noToken = config::loadExperimentString("version = 1\n[poses]\na = \"humanoid\"\n[control]\nport = 7300\n", "t.toml");
+    auto noToken =
+        config::loadExperimentString("version = 1\n[poses]\na = \"humanoid\"\n[control]\nport = 7300\n", "t.toml");
     ASSERT_FALSE(noToken.ok());
     EXPECT_NE(noToken.diagnostics.at(0).message.find("a port needs a token_file"), std::string::npos);
-    auto ok = config::loadExperimentString("version = 1\n[poses]\na = \"humanoid\"\n[control]\nport = 7300\ntoken_file = \"tok.txt\"\n",
-                                           "/lab/exp.toml");
+    auto ok = config::loadExperimentString(
+        "version = 1\n[poses]\na = \"humanoid\"\n[control]\nport = 7300\ntoken_file = \"tok.txt\"\n", "/lab/exp.toml");
     ASSERT_TRUE(ok.ok());
     EXPECT_EQ(ok.experiment->control.port, 7300);
     EXPECT_EQ(ok.experiment->control.tokenFile, "/lab/tok.txt");

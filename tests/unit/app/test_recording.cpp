@@ -26,8 +26,9 @@ fs::path recordSession(const std::string& name, int frames = 120) {
     parts.needsXr = false;
     parts.onGraph = [](core::Graph&, core::ParameterPath& path) {
         using K = core::ParameterChange::Kind;
-        EXPECT_TRUE(path.submit({{K::Parameter, "mix", "weight/userA/Left Arm", 0.1}, {K::Parameter, "mix", "weight/userB/Left Arm", 0.9}},
-                                40, "test"));
+        EXPECT_TRUE(path.submit(
+            {{K::Parameter, "mix", "weight/userA/Left Arm", 0.1}, {K::Parameter, "mix", "weight/userB/Left Arm", 0.9}},
+            40, "test"));
         EXPECT_TRUE(path.submit({{K::Enable, "lag", "", 0.0}}, 60, "test"));
         EXPECT_TRUE(path.submit({{K::Enable, "lag", "", 1.0}, {K::Parameter, "lag", "ms", 120.0}}, 80, "test"));
     };
@@ -36,7 +37,8 @@ fs::path recordSession(const std::string& name, int frames = 120) {
     return dir / "rec";
 }
 
-int replayCsv(const fs::path& rec, const fs::path& csv, std::string* output = nullptr, const std::string& experiment = {}) {
+int replayCsv(const fs::path& rec, const fs::path& csv, std::string* output = nullptr,
+              const std::string& experiment = {}) {
     app::ReplayOptions o;
     o.dir = rec.string();
     o.csv = csv.string();
@@ -47,7 +49,9 @@ int replayCsv(const fs::path& rec, const fs::path& csv, std::string* output = nu
     return rc;
 }
 
-size_t countLines(const std::string& text) { return size_t(std::count(text.begin(), text.end(), '\n')); }
+size_t countLines(const std::string& text) {
+    return size_t(std::count(text.begin(), text.end(), '\n'));
+}
 
 // The rows of poses.csv whose frame is below `frames`, with the header.
 std::string posesBefore(const std::string& csv, uint64_t frames) {
@@ -84,7 +88,8 @@ TEST(Recording, FolderHoldsEveryRigSampleChangeAndPoseOfTheRun) {
     EXPECT_EQ(tests, 5u);
     // A snapshot of every parameter at the first frame, so a recording started mid-session replays.
     const auto snap = std::count_if(r->changes.begin(), r->changes.end(), [](const app::RecordedChange& c) {
-        return c.origin == "snapshot" && c.converter == "mix" && c.name == "weight/userA/Spine" && c.value > 0.69 && c.value < 0.71;
+        return c.origin == "snapshot" && c.converter == "mix" && c.name == "weight/userA/Spine" && c.value > 0.69 &&
+               c.value < 0.71;
     });
     EXPECT_EQ(snap, 1);
     EXPECT_EQ(countLines(readFile(rec / "poses.csv")), 1 + 120u * 4u * (65u + 2u));
@@ -119,7 +124,9 @@ TEST(Recording, ReplayOfAChangedExperimentUsesItsOwnWeights) {
     text.replace(text.find("userA = 0.7, userB = 0.3"), 24, "userA = 0.0, userB = 1.0");
     writeFile(rec.parent_path() / "changed.toml", text);
     std::string log;
-    ASSERT_EQ(replayCsv(rec, rec.parent_path() / "changed.csv", &log, (rec.parent_path() / "changed.toml").string()), app::kExitOk) << log;
+    ASSERT_EQ(replayCsv(rec, rec.parent_path() / "changed.csv", &log, (rec.parent_path() / "changed.toml").string()),
+              app::kExitOk)
+        << log;
     EXPECT_NE(readFile(rec.parent_path() / "changed.csv"), readFile(rec / "poses.csv"));
 }
 
@@ -160,7 +167,8 @@ TEST(Recording, FloatsRoundTripExactly) {
 
 TEST(Recording, CsvFieldsAreQuotedPerRfc4180) {
     std::vector<std::string> fields;
-    const std::string row = "1," + app::csvField("a,b") + "," + app::csvField("say \"hi\"") + ",," + app::csvField("x\ny");
+    const std::string row =
+        "1," + app::csvField("a,b") + "," + app::csvField("say \"hi\"") + ",," + app::csvField("x\ny");
     ASSERT_TRUE(app::splitCsvRow(row, fields));
     EXPECT_EQ(fields, (std::vector<std::string>{"1", "a,b", "say \"hi\"", "", "x\ny"}));
     EXPECT_EQ(app::csvField("plain"), "plain");
@@ -192,13 +200,15 @@ TEST(Recording, ACorruptRowEndsThatFileThereAndSaysWhere) {
     std::string rigs = readFile(rec / "rigs.csv");
     size_t at = 0;
     for (int i = 0; i < 40; ++i) at = rigs.find('\n', at) + 1;  // line 41: frame 19, user B
-    const size_t field = rigs.find(',', rigs.find(',', rigs.find(',', rigs.find(',', rigs.find(',', rigs.find(',', at) + 1) + 1) + 1) + 1) + 1);
+    const size_t field = rigs.find(
+        ',', rigs.find(',', rigs.find(',', rigs.find(',', rigs.find(',', rigs.find(',', at) + 1) + 1) + 1) + 1) + 1);
     rigs.replace(field + 1, 3, "abc");  // inside hmd_px
     writeFile(rec / "rigs.csv", rigs);
     auto r = app::readRecording(rec.string());
     ASSERT_TRUE(r) << r.message();
     ASSERT_EQ(r->damage.size(), 1u);
-    EXPECT_NE(r->damage[0].find("rigs.csv:41: bad value in the columns of bind 'HMD'"), std::string::npos) << r->damage[0];
+    EXPECT_NE(r->damage[0].find("rigs.csv:41: bad value in the columns of bind 'HMD'"), std::string::npos)
+        << r->damage[0];
     EXPECT_EQ(r->frames.size(), 19u);
 }
 

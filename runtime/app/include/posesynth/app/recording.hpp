@@ -33,7 +33,7 @@ inline constexpr int kRecordingFormatVersion = 1;
 
 struct RecordingSetup {
     const config::Experiment* experiment = nullptr;
-    std::string experimentText;  // the experiment file's text as loaded (copied into meta.json)
+    std::string experimentText;      // the experiment file's text as loaded (copied into meta.json)
     std::vector<std::string> users;  // rig users in feed order (the `user` column names them)
     std::string command;             // what made it ("run", "replay")
     std::string replayOf;            // the recording a replay came from, if any
@@ -123,10 +123,10 @@ struct Recording {
     std::string experimentFile;  // the path the experiment was loaded from
     std::string experimentText;
     std::vector<std::string> users;
-    std::vector<RecordedFrame> frames;   // only frames every file holds whole
-    std::vector<RecordedRig> rigs;       // in file order (by frame)
-    std::vector<RecordedChange> changes; // in file order (by frame)
-    bool complete = false;               // meta.json says the writer closed it
+    std::vector<RecordedFrame> frames;    // only frames every file holds whole
+    std::vector<RecordedRig> rigs;        // in file order (by frame)
+    std::vector<RecordedChange> changes;  // in file order (by frame)
+    bool complete = false;                // meta.json says the writer closed it
     // Where reading stopped early, "file:line: what"; empty when every file was whole.
     std::vector<std::string> damage;
 };

@@ -5,6 +5,7 @@
 //
 //   ./build/tests/posesynth_study_bench
 #include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/recording.hpp"
 #include "posesynth/config/experiment.hpp"
 
@@ -98,6 +99,25 @@ void BM_RecordFrame3Users(benchmark::State& state) {
     fs::remove_all(dir);
 }
 BENCHMARK(BM_RecordFrame3Users)->Iterations(3000)->Unit(benchmark::kMicrosecond);
+
+// The share of BM_RecordFrame3Users that is poses.csv: the Pose CSV writer alone on the same graph.
+void BM_PoseCsv4Poses(benchmark::State& state) {
+    auto f = makeFixture();
+    if (!f) {
+        state.SkipWithError("cannot load the experiment or the clip");
+        return;
+    }
+    const fs::path file = fs::temp_directory_path() / ("posesynth_bench_poses_" + std::to_string(getpid()) + ".csv");
+    app::PoseCsvWriter w(file.string(), f->experiment.graph, {0, 1, 2, 3});
+    uint64_t frame = 0;
+    for (auto _ : state) {
+        w.write({double(frame) / 90.0, frame});
+        ++frame;
+    }
+    (void)w.close();
+    fs::remove(file);
+}
+BENCHMARK(BM_PoseCsv4Poses)->Iterations(3000)->Unit(benchmark::kMicrosecond);
 
 void BM_GraphFrame3Users(benchmark::State& state) {
     auto f = makeFixture();

@@ -72,6 +72,8 @@ add_executable(posesynth_config_tests
   unit/app/test_clip_user.cpp
   unit/app/test_spectator.cpp
   unit/app/test_scene_bundle_views.cpp
+  unit/app/test_recording.cpp
+  unit/app/test_control.cpp
   unit/app/test_net_wire_sizes.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
@@ -113,6 +115,9 @@ if(POSESYNTH_BENCHMARKS)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
   target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # The per-frame cost of a session recording at 3 users.
+  add_executable(posesynth_study_bench bench/bench_study.cpp)
+  target_link_libraries(posesynth_study_bench PRIVATE posesynth::app posesynth::avatars posesynth::config benchmark::benchmark posesynth_warnings)
 
   # runtime/net on the default experiment's motion: bytes per Pose and per rig message, encode and
   # decode time per Pose (prints a size summary first).

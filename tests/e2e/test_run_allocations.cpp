@@ -7,6 +7,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
 #include <sstream>
 
 using namespace posesynth;
@@ -38,4 +42,44 @@ TEST(RunAllocations, SteadyStateFramesDoNotAllocate) {
     ASSERT_NE(longRun.find("frames submitted: 240 "), std::string::npos) << longRun;
     EXPECT_GT(a, 1000u) << "the counter must see the set-up's allocations";
     EXPECT_EQ(b, a) << "180 more frames allocated " << (int64_t(b) - int64_t(a)) << " more times";
+}
+
+namespace {
+
+// The same with a session recording and the control API on: the recorder's rows go into
+// buffers reserved up front and whole frames to the files, the server thread idles without
+// allocating.
+uint64_t allocationsOfARecordedRun(int64_t frames, const std::string& dir, std::string& output) {
+    app::RunOptions o;
+    o.file = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
+    o.headless = true;
+    o.frames = frames;
+    o.recordFile = dir;
+    o.controlPort = 0;
+    o.controlTokenFile = dir + ".token";
+    std::filesystem::remove_all(dir);
+    std::ofstream(o.controlTokenFile) << "t\n";
+    std::ostringstream out, err;
+    test::AllocationCounter counter;
+    const int rc = app::runExperiment(o, out, err);
+    const uint64_t n = counter.stop();
+    output = out.str() + err.str();
+    EXPECT_EQ(rc, 0) << output;
+    return n;
+}
+
+}  // namespace
+
+TEST(RunAllocations, SteadyStateFramesDoNotAllocateWhileRecording) {
+    const std::string base = (std::filesystem::temp_directory_path() / ("posesynth_alloc_rec_" + std::to_string(getpid()))).string();
+    std::string shortRun, longRun;
+    allocationsOfARecordedRun(30, base + "_w", shortRun);
+    const uint64_t a = allocationsOfARecordedRun(60, base + "_a", shortRun);
+    const uint64_t b = allocationsOfARecordedRun(240, base + "_b", longRun);
+    ASSERT_NE(longRun.find("recorded session: "), std::string::npos) << longRun;
+    EXPECT_EQ(b, a) << "180 more recorded frames allocated " << (int64_t(b) - int64_t(a)) << " more times";
+    for (const char* s : {"_w", "_a", "_b"}) {
+        std::filesystem::remove_all(base + s);
+        std::filesystem::remove(base + s + ".token");
+    }
 }

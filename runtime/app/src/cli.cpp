@@ -5,6 +5,7 @@
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/net_commands.hpp"
 #include "posesynth/app/pose_csv.hpp"
+#include "posesynth/app/replay.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/xr/runtimes.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
@@ -317,13 +318,34 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));
     runCmd->add_option("--summary", runOpts.summaryFile, "write the run summary (frames, per-stage timings) as JSON");
-    runCmd->add_option("--record", runOpts.recordFile, "record every Pose of every frame to CSV (the evaluate format)");
+    runCmd->add_option("--record", runOpts.recordFile,
+                       "DIR: a session recording (rigs, parameter changes, events, Poses; docs/recording.md); "
+                       "FILE.csv: every Pose of every frame only (the evaluate format)");
+    runCmd->add_option("--control-port", runOpts.controlPort,
+                       "serve the control API (JSON-RPC, docs/control-api.md) on 127.0.0.1:N (0: any free port); "
+                       "default: the file's [control] port")
+        ->check(CLI::Range(0, 65535));
+    runCmd->add_option("--control-token", runOpts.controlTokenFile, "file whose first line is the control API's token");
     runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
     runCmd->add_option("--runtime-timeout", runOpts.runtimeTimeoutSeconds,
                        "seconds a lost runtime is retried without a frame before the run gives up (exit 1, summary "
                        "written); 0 = for ever (default 120)")
         ->check(kFinite)
         ->check(CLI::Range(0.0, 1e7));
+
+    ReplayOptions replayOpts;
+    bool replayHeadless = false;
+    auto* replayCmd = app.add_subcommand("replay", "replay a session recording through the graph (docs/recording.md)");
+    replayCmd->add_option("dir", replayOpts.dir, "recording folder (made by run --record DIR)")->required();
+    replayCmd->add_option("experiment", replayOpts.experiment, "a changed experiment file (default: the recorded one)");
+    auto* replayCsv = replayCmd->add_option("--csv", replayOpts.csv,
+                                            "evaluate offline at the recorded clock and write every Pose to CSV (no rendering)");
+    replayCmd->add_flag("--headless", replayHeadless, "run the whole application on the simulated runtime (the default)")
+        ->excludes(replayCsv);
+    replayCmd->add_flag("--window", replayOpts.window, "with the desktop spectator window")->excludes(replayCsv);
+    replayCmd->add_option("--record", replayOpts.record, "record the replay (a folder, or FILE.csv in run mode)");
+    replayCmd->add_option("--summary", replayOpts.summary, "run mode: write the run summary as JSON");
+    replayCmd->add_option("--capture", replayOpts.captureDir, "run mode: PNG captures every 30 frames")->excludes(replayCsv);
 
     // The run options serve and join share with run (the frame loop is the same).
     auto addRunFlags = [](CLI::App* cmd, RunOptions& r) {
@@ -339,7 +361,10 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         cmd->add_option("--capture", r.captureDir, "write PNGs of the views to DIR");
         cmd->add_option("--capture-every", r.captureEvery, "frames between captures (default 30)")->check(CLI::Range(1, 1000000));
         cmd->add_option("--summary", r.summaryFile, "write the run summary (with a \"network\" section) as JSON");
-        cmd->add_option("--record", r.recordFile, "record every Pose of every frame to CSV");
+        cmd->add_option("--record", r.recordFile, "DIR: a session recording (docs/recording.md); FILE.csv: the Poses only");
+        cmd->add_option("--control-port", r.controlPort, "serve the control API on 127.0.0.1:N (docs/control-api.md)")
+            ->check(CLI::Range(0, 65535));
+        cmd->add_option("--control-token", r.controlTokenFile, "file whose first line is the control API's token");
         cmd->add_flag("--validation", r.validation, "enable the Vulkan validation layer");
         cmd->add_option("--runtime-timeout", r.runtimeTimeoutSeconds,
                         "seconds a lost runtime is retried without a frame before giving up; 0 = for ever (default 120)")
@@ -419,6 +444,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);
     if (runCmd->parsed()) return runExperiment(runOpts, out, err);
+    if (replayCmd->parsed()) return replayRecording(replayOpts, out, err);
     if (serveCmd->parsed()) return serve(serveOpts, out, err);
     if (joinCmd->parsed()) {
         joinOpts.reconnect = !noReconnect;

@@ -378,7 +378,10 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         pump.wire(graph, path);
         s->setStateProvider([&pump] { return pump.state(); });
     };
-    s->onUserChange([&pump, &onLeave](size_t user, bool joined) { pump.onUserChange(user, joined, onLeave[user]); });
+    s->onUserChange([&pump, &onLeave, &parts, &remoteUsers](size_t user, bool joined) {
+        pump.onUserChange(user, joined, onLeave[user]);
+        if (parts.clientEvent) parts.clientEvent(joined, remoteUsers[user]);  // the control API's notifications
+    });
     return runSession(o.run, parts, out, err);
 }
 

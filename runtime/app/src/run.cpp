@@ -14,6 +14,7 @@
 #include "posesynth/render/renderer.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
+#include "study.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -208,7 +209,7 @@ private:
         }
         if (renderer_)
             if (const int s = setUpScene(); s != kExitOk) return s;
-        if (!o_.recordFile.empty()) {
+        if (!o_.recordFile.empty() && std::filesystem::path(o_.recordFile).extension() == ".csv") {
             recorder_ = std::make_unique<CsvRecorder>(o_.recordFile, experiment_->graph);
             if (!recorder_->writer().ok()) {
                 err_ << "--record: " << recorder_->writer().error() << '\n';
@@ -217,21 +218,52 @@ private:
             }
             sinks_.push_back(recorder_.get());
         }
+        if (const int s = setUpStudyTools(); s != kExitOk) return s;
         for (PoseSink* sink : parts_.sinks) sinks_.push_back(sink);
+        for (RigObserver* o : parts_.rigObservers) rigObservers_.push_back(o);
         return kExitOk;
     }
 
     // Every output is checked before the session starts, so that a wrong path fails in a second,
-    // not after the participant's session.
+    // not after the participant's session. --record is a CSV file or a recording folder.
     int checkOutputs() {
         core::Status s;
         if (!o_.summaryFile.empty()) s = checkOutputFile(o_.summaryFile, "--summary");
-        if (s && !o_.recordFile.empty()) s = checkOutputFile(o_.recordFile, "--record");
+        if (s && !o_.recordFile.empty())
+            s = std::filesystem::path(o_.recordFile).extension() == ".csv" ? checkOutputFile(o_.recordFile, "--record")
+                                                                           : checkOutputDirectory(o_.recordFile, "--record");
         if (s && !o_.captureDir.empty()) s = checkOutputDirectory(o_.captureDir, "--capture");
         if (s) return kExitOk;
         err_ << s.message() << '\n';
         stats_.exitReason = "error: output file";
         return kExitFailure;
+    }
+
+    // --record DIR and the control API (study.hpp).
+    int setUpStudyTools() {
+        StudyOptions so;
+        if (!o_.recordFile.empty() && std::filesystem::path(o_.recordFile).extension() != ".csv") so.recordDir = o_.recordFile;
+        so.controlPort = o_.controlPort;
+        so.controlTokenFile = o_.controlTokenFile;
+        so.experimentText = parts_.experimentText;
+        so.command = parts_.command;
+        so.replayOf = parts_.replayOf;
+        std::vector<std::string> users;
+        for (const UserFeed& f : feeds_) users.push_back(f.name);
+        auto study = StudyTools::create(so, *experiment_, *parameters_, std::move(users), out_, err_);
+        if (!study) {
+            err_ << study.message() << '\n';
+            stats_.exitReason = "error: study tools";
+            return kExitFailure;
+        }
+        study_ = std::move(study.value());
+        if (study_) {
+            sinks_.push_back(study_.get());
+            rigObservers_.push_back(study_.get());
+            if (ControlServer* c = study_->control())
+                parts_.clientEvent = [c](bool joined, const std::string& user) { c->clientChanged(joined, user); };
+        }
+        return kExitOk;
     }
 
     int chooseRuntime() {
@@ -780,6 +812,7 @@ private:
         for (size_t f = 0; f < feeds_.size(); ++f) {
             UserFeed& feed = feeds_[f];
             if (!feed.source->sample(req, feed.sample)) continue;
+            for (RigObserver* o : rigObservers_) o->observeRig(req, f, feed.name, feed.sample);
             if (feed.rig) graph.setRig(*feed.rig, feed.sample.rig);
             if (feed.sample.hostTimeNs && (oldestRigNs_ == 0 || feed.sample.hostTimeNs < oldestRigNs_))
                 oldestRigNs_ = feed.sample.hostTimeNs;
@@ -1006,6 +1039,8 @@ private:
         if (vulkan_ && vulkan_->validationErrors() > 0)
             err_ << "Vulkan validation: " << vulkan_->validationErrors() << " error(s); first: " << vulkan_->firstValidationError()
                  << '\n';
+        parts_.clientEvent = nullptr;
+        if (study_) study_->finish();
         if (recorder_) {
             if (!recorder_->writer().close()) outputFailures_.add("--record: " + recorder_->writer().error());
             else out_ << "recorded Poses: " << std::filesystem::absolute(o_.recordFile).lexically_normal().string() << '\n';
@@ -1056,6 +1091,8 @@ private:
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
     std::unique_ptr<CsvRecorder> recorder_;
+    std::unique_ptr<StudyTools> study_;
+    std::vector<RigObserver*> rigObservers_;
     EyeTargets eyes_;
     std::array<render::TargetId, 2> captureEyes_{};
     render::TargetId spectatorTarget_;

@@ -278,7 +278,7 @@ core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<cons
     if (auto* errors = std::get_if<std::vector<core::GraphError>>(&graph))
         return core::Status::error("scene from the server: " + (errors->empty() ? std::string("bad Poses") : errors->front().message));
     auto e = std::make_unique<config::Experiment>(
-        config::Experiment{"scene from the server", 1, name, "", rateHz, {}, std::move(std::get<core::Graph>(graph)), {}, {}, {}, {}, {}});
+        config::Experiment{"scene from the server", 1, name, "", rateHz, {}, std::move(std::get<core::Graph>(graph)), {}, {}, {}, {}, {}, {}});
 
     if (const json* avatars = r.member(j, "avatars", json::value_t::array, "avatars"))
         for (size_t i = 0; i < avatars->size() && r.ok(); ++i) {

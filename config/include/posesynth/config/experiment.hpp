@@ -269,6 +269,13 @@ struct SessionSpec {
     SourceLocation where;
 };
 
+// [control]: the control API for trial scripts (docs/control-api.md). Off unless a port is given.
+struct ControlSpec {
+    int port = 0;           // 1..65535 on 127.0.0.1; 0 = off
+    std::string tokenFile;  // resolved against the experiment file's folder; required when the port is set
+    SourceLocation where;   // the [control] table
+};
+
 struct Experiment {
     std::string file;
     int version = 0;
@@ -283,6 +290,7 @@ struct Experiment {
     XrSpec xr;
     SessionSpec session;
     std::vector<std::string> plugins = {};  // [plugins] paths, resolved against the file's folder, loaded
+    ControlSpec control = {};
 };
 
 struct LoadResult {

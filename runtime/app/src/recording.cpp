@@ -131,16 +131,6 @@ const char* kindName(core::ParameterChange::Kind k) {
 
 }  // namespace
 
-std::string csvField(std::string_view text) {
-    if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
-    std::string out = "\"";
-    for (char c : text) {
-        if (c == '"') out += '"';
-        out += c;
-    }
-    return out + "\"";
-}
-
 bool splitCsvRow(std::string_view line, std::vector<std::string>& fields) {
     size_t n = 0;
     auto next = [&]() -> std::string& {

@@ -1,5 +1,6 @@
 // Session recordings: written by the frame loop (in-process, clip users, no OpenXR), read back,
 // replayed through the same graph bit for bit; torn, corrupt and newer recordings.
+#include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/recording.hpp"
 #include "posesynth/app/replay.hpp"
 #include "study_test_support.hpp"

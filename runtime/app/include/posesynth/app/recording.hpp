@@ -138,7 +138,6 @@ core::Result<Recording> readRecording(const std::string& dir);
 
 // Splits one CSV row (RFC 4180: quoted fields, "" inside quotes). False on an unterminated quote.
 bool splitCsvRow(std::string_view line, std::vector<std::string>& fields);
-// `text` as one CSV field: quoted when it holds a comma, quote or line break.
-std::string csvField(std::string_view text);
+// Fields are written with csvField (pose_csv.hpp).
 
 }  // namespace posesynth::app

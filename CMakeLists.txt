@@ -37,6 +37,16 @@ find_package(TinyGLTF CONFIG REQUIRED) # TinyGLTF::TinyGLTF (shared library on D
 find_package(glfw3 CONFIG REQUIRED)    # glfw
 find_package(PNG REQUIRED)             # PNG::PNG
 find_package(nlohmann_json CONFIG REQUIRED)  # nlohmann_json::nlohmann_json
+# Dear ImGui (Debian libimgui-dev 1.86): one static library with the GLFW and Vulkan backends and
+# no CMake package, imported by hand. It needs stb_truetype/stb_rect_pack from libstb; link order
+# imgui, then Vulkan, GLFW, stb.
+find_path(POSESYNTH_IMGUI_INCLUDE_DIR imgui.h PATH_SUFFIXES imgui REQUIRED)
+find_library(POSESYNTH_IMGUI_LIBRARY NAMES libimgui.a imgui REQUIRED)
+find_library(POSESYNTH_STB_LIBRARY NAMES stb REQUIRED)
+add_library(posesynth_imgui INTERFACE IMPORTED)
+set_target_properties(posesynth_imgui PROPERTIES
+  INTERFACE_INCLUDE_DIRECTORIES "${POSESYNTH_IMGUI_INCLUDE_DIR};${POSESYNTH_IMGUI_INCLUDE_DIR}/backends"
+  INTERFACE_LINK_LIBRARIES "${POSESYNTH_IMGUI_LIBRARY};Vulkan::Vulkan;glfw;${POSESYNTH_STB_LIBRARY}")
 
 # Module DAG (docs/architecture.md): core <- {ik, avatars} <- config, xr, render <- app.
 # Nothing links upward.

@@ -40,6 +40,7 @@ add_library(posesynth_render STATIC
   src/shaders.cpp
   src/renderer.cpp
   src/renderer_window.cpp
+  src/renderer_ui.cpp
   ${render_shader_headers}
 )
 add_library(posesynth::render ALIAS posesynth_render)
@@ -48,7 +49,7 @@ target_include_directories(posesynth_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/i
                            PRIVATE ${render_shader_dir} ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_render
   PUBLIC posesynth::core posesynth::avatars Vulkan::Vulkan
-  PRIVATE glfw PNG::PNG posesynth_warnings)
+  PRIVATE posesynth_imgui glfw PNG::PNG posesynth_warnings)
 # Vulkan structs are initialised as `VkFooInfo info{VK_STRUCTURE_TYPE_FOO}` (the remaining members
 # are zero-initialised by the language); -Wextra would flag every one of them.
 target_compile_options(posesynth_render PRIVATE -Wno-missing-field-initializers)

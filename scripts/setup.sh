@@ -17,6 +17,7 @@ PACKAGES=(
   glslang-tools glslang-dev   # shaders compiled at build time by glslangValidator
   libtinygltf-dev nlohmann-json3-dev libstb-dev
   libglfw3-dev xvfb xauth     # desktop window; tests run it under xvfb-run
+  libimgui-dev                # the control panel (Dear ImGui 1.86 with its GLFW and Vulkan backends)
   libpng-dev
 )
 

@@ -30,9 +30,16 @@ glm::mat4 reflectionMatrix(const glm::vec3& point, const glm::vec3& n) {
     return m;
 }
 
+bool isReadableFormat(VkFormat f) {
+    return f == VK_FORMAT_R8G8B8A8_SRGB || f == VK_FORMAT_R8G8B8A8_UNORM || f == VK_FORMAT_B8G8R8A8_SRGB ||
+           f == VK_FORMAT_B8G8R8A8_UNORM;
+}
+
+}  // namespace
+
 void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, VkPipelineStageFlags2 srcStage,
                   VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
-                  VkImageLayout oldLayout, VkImageLayout newLayout, uint32_t layer = 0) {
+                  VkImageLayout oldLayout, VkImageLayout newLayout, uint32_t layer) {
     VkImageMemoryBarrier2 barrier{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER_2};
     barrier.srcStageMask = srcStage;
     barrier.srcAccessMask = srcAccess;
@@ -49,13 +56,6 @@ void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect,
     dep.pImageMemoryBarriers = &barrier;
     vkCmdPipelineBarrier2(cmd, &dep);
 }
-
-bool isReadableFormat(VkFormat f) {
-    return f == VK_FORMAT_R8G8B8A8_SRGB || f == VK_FORMAT_R8G8B8A8_UNORM || f == VK_FORMAT_B8G8R8A8_SRGB ||
-           f == VK_FORMAT_B8G8R8A8_UNORM;
-}
-
-}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 // Resources
@@ -939,7 +939,7 @@ void Renderer::Impl::drawInstances(VkCommandBuffer cmd, bool translucent) {
 void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
                                 VkImageLayout colorLayout, VkImageLayout finalLayout, VkExtent2D extent,
                                 const Image& depth, const Image& msaa, const PipelineSet& pipelines,
-                                const ViewParams& view) {
+                                const ViewParams& view, const VkRect2D* area) {
     VkCommandBuffer cmd = frames[frameSlot].cmd;
     currentViewMask = view.viewMask;
     imageBarrier(cmd, colorImage, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
@@ -988,8 +988,9 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
     rendering.pStencilAttachment = &depthStencil;
     vkCmdBeginRendering(cmd, &rendering);
 
-    const VkViewport viewport{0.0f, 0.0f, float(extent.width), float(extent.height), 0.0f, 1.0f};
-    const VkRect2D scissor{{0, 0}, extent};
+    const VkRect2D scissor = area ? *area : VkRect2D{{0, 0}, extent};
+    const VkViewport viewport{float(scissor.offset.x), float(scissor.offset.y), float(scissor.extent.width),
+                              float(scissor.extent.height), 0.0f, 1.0f};
     vkCmdSetViewport(cmd, 0, 1, &viewport);
     vkCmdSetScissor(cmd, 0, 1, &scissor);
     vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipelineLayout, 0, 1, &frames[frameSlot].set, 0,
@@ -1029,7 +1030,9 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
         // of the eye; otherwise the whole view): the reflected scene is rasterised only there.
         VkRect2D mirrorRect = scissor;
         bool allInFront = true;
-        glm::vec2 lo(float(extent.width), float(extent.height)), hi(0.0f);
+        const glm::vec2 origin(float(scissor.offset.x), float(scissor.offset.y));
+        const glm::vec2 size(float(scissor.extent.width), float(scissor.extent.height));
+        glm::vec2 lo = origin + size, hi = origin;
         for (int corner = 0; corner < 4; ++corner) {
             const glm::vec3 p = m.center + ((corner & 1) ? 1.0f : -1.0f) * glm::vec3(mp.halfU) +
                                 ((corner & 2) ? 1.0f : -1.0f) * glm::vec3(mp.halfV);
@@ -1038,16 +1041,17 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
                 allInFront = false;
                 break;
             }
-            const glm::vec2 px((clip.x / clip.w * 0.5f + 0.5f) * float(extent.width),
-                               (clip.y / clip.w * 0.5f + 0.5f) * float(extent.height));
+            const glm::vec2 px = origin + glm::vec2(clip.x / clip.w * 0.5f + 0.5f, clip.y / clip.w * 0.5f + 0.5f) * size;
             lo = glm::min(lo, px);
             hi = glm::max(hi, px);
         }
         if (allInFront) {
-            const int32_t x0 = std::clamp(int32_t(std::floor(lo.x)), 0, int32_t(extent.width));
-            const int32_t y0 = std::clamp(int32_t(std::floor(lo.y)), 0, int32_t(extent.height));
-            const int32_t x1 = std::clamp(int32_t(std::ceil(hi.x)), 0, int32_t(extent.width));
-            const int32_t y1 = std::clamp(int32_t(std::ceil(hi.y)), 0, int32_t(extent.height));
+            const int32_t left = scissor.offset.x, top = scissor.offset.y;
+            const int32_t right = left + int32_t(scissor.extent.width), bottom = top + int32_t(scissor.extent.height);
+            const int32_t x0 = std::clamp(int32_t(std::floor(lo.x)), left, right);
+            const int32_t y0 = std::clamp(int32_t(std::floor(lo.y)), top, bottom);
+            const int32_t x1 = std::clamp(int32_t(std::ceil(hi.x)), left, right);
+            const int32_t y1 = std::clamp(int32_t(std::ceil(hi.y)), top, bottom);
             mirrorRect = {{x0, y0}, {uint32_t(std::max(0, x1 - x0)), uint32_t(std::max(0, y1 - y0))}};
         }
         mirrorOn = mirrorRect.extent.width > 0 && mirrorRect.extent.height > 0;

@@ -127,6 +127,25 @@ struct Window {
     Image msaa;
     bool needsRebuild = false;
     bool staleAcquireSemaphores = false;  // a cancelled frame left one signalled
+    WindowRect viewArea;                  // where the 3D view goes; width 0 = everywhere
+    bool canCopy = false;                 // swapchain images allow TRANSFER_SRC
+    std::vector<VkFramebuffer> uiFramebuffers;  // per swapchain image, for the UI render pass
+    bool readbackRequested = false;
+    Buffer readback;
+    uint64_t readbackSerial = 0;  // frame that copied the image into `readback` (0: none)
+    VkExtent2D readbackExtent{};
+    VkFormat readbackFormat = VK_FORMAT_UNDEFINED;
+};
+
+// Dear ImGui state (renderer_ui.cpp); at most one window has it.
+struct UiState {
+    bool enabled = false;
+    uint32_t window = 0;  // index into windows
+    VkRenderPass renderPass = VK_NULL_HANDLE;
+    VkFormat format = VK_FORMAT_UNDEFINED;  // the render pass's colour format
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    bool backendsUp = false;
+    bool frameOpen = false;  // NewFrame called, draw data not produced yet
 };
 
 struct Frame {
@@ -139,6 +158,11 @@ struct Frame {
     bool pending = false;          // a submission signals `fence` (reset only right before a submit)
     bool timestampsPending = false;
 };
+
+// One image layout transition / dependency (synchronization2).
+void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, VkPipelineStageFlags2 srcStage,
+                  VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
+                  VkImageLayout oldLayout, VkImageLayout newLayout, uint32_t layer = 0);
 
 struct Renderer::Impl {
     Context* context = nullptr;
@@ -182,6 +206,7 @@ struct Renderer::Impl {
 
     SceneParams scene;
     MirrorPlane mirror;
+    UiState ui;
 
     ~Impl();
     core::Status init();
@@ -205,9 +230,10 @@ struct Renderer::Impl {
     core::Status createAttachments(VkExtent2D extent, VkFormat colorFormat, Image& depth, Image& msaa);
     // Records one view into the current frame's command buffer. The colour image is in
     // `colorLayout` before and `finalLayout` after.
+    // `area`: the part of the image the view is drawn into (the whole image is cleared).
     void recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView, VkImageLayout colorLayout,
                     VkImageLayout finalLayout, VkExtent2D extent, const Image& depth, const Image& msaa,
-                    const PipelineSet& pipelines, const ViewParams& view);
+                    const PipelineSet& pipelines, const ViewParams& view, const VkRect2D* area = nullptr);
     void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
                      const glm::vec4& clipPlane, bool reflected);
     core::Status checkFrame(const char* call) const;
@@ -218,6 +244,13 @@ struct Renderer::Impl {
     core::Status buildSwapchain(Window& window);
     void destroySwapchain(Window& window);
     void destroyWindow(Window& window);
+
+    // UI pieces (renderer_ui.cpp).
+    core::Status createUiFramebuffers(Window& window);
+    void destroyUiFramebuffers(Window& window);
+    // Ends the open UI frame; with `record`, draws it over the window image (in COLOR_ATTACHMENT_OPTIMAL, left in it).
+    void finishUiFrame(Window* window, uint32_t imageIndex);
+    void destroyUi();
 };
 
 }  // namespace posesynth::render

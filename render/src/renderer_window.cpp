@@ -6,6 +6,7 @@
 #include <GLFW/glfw3.h>
 
 #include <algorithm>
+#include <cstring>
 
 namespace posesynth::render {
 
@@ -50,7 +51,8 @@ core::Status Renderer::Impl::buildSwapchain(Window& w) {
     info.imageColorSpace = chosen.colorSpace;
     info.imageExtent = extent;
     info.imageArrayLayers = 1;
-    info.imageUsage = VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT;
+    // Transfer source where offered: readWindowPixels copies the presented image.
+    info.imageUsage = VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | (caps.supportedUsageFlags & VK_IMAGE_USAGE_TRANSFER_SRC_BIT);
     info.imageSharingMode = VK_SHARING_MODE_EXCLUSIVE;
     info.preTransform = caps.currentTransform;
     info.compositeAlpha = (caps.supportedCompositeAlpha & VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR)
@@ -65,6 +67,7 @@ core::Status Renderer::Impl::buildSwapchain(Window& w) {
     w.swapchain = swapchain;
     w.format = chosen.format;
     w.extent = extent;
+    w.canCopy = (caps.supportedUsageFlags & VK_IMAGE_USAGE_TRANSFER_SRC_BIT) != 0;
 
     PS_VK_CHECK(vkGetSwapchainImagesKHR(device, w.swapchain, &count, nullptr));
     w.images.resize(count);
@@ -87,12 +90,14 @@ core::Status Renderer::Impl::buildSwapchain(Window& w) {
     auto pipelines = pipelinesFor(w.format);
     if (!pipelines) return pipelines.status();
     w.pipelines = pipelines.value();
+    PS_TRY(createUiFramebuffers(w));
     w.needsRebuild = false;
     return core::Status::ok();
 }
 
 // Everything that depends on the swapchain, and the swapchain itself (not the surface).
 void Renderer::Impl::destroySwapchain(Window& w) {
+    destroyUiFramebuffers(w);
     for (VkImageView v : w.views) vkDestroyImageView(device, v, nullptr);
     for (VkSemaphore s : w.renderFinished) vkDestroySemaphore(device, s, nullptr);
     w.views.clear();
@@ -106,7 +111,9 @@ void Renderer::Impl::destroySwapchain(Window& w) {
 
 void Renderer::Impl::destroyWindow(Window& w) {
     if (!w.alive) return;
+    if (ui.enabled && &windows[ui.window] == &w) destroyUi();  // the backends hold the GLFW window
     destroySwapchain(w);
+    destroyBuffer(w.readback);
     for (VkSemaphore& s : w.acquired)
         if (s) vkDestroySemaphore(device, s, nullptr);
     if (w.surface) vkDestroySurfaceKHR(context->instance(), w.surface, nullptr);
@@ -189,12 +196,63 @@ core::Status Renderer::closeWindow(WindowId window) {
     return core::Status::ok();
 }
 
+core::Status Renderer::setWindowViewArea(WindowId window, const WindowRect& area) {
+    Impl& s = *impl_;
+    if (window.value == 0 || window.value > s.windows.size() || !s.windows[window.value - 1].alive)
+        return core::Status::error("setWindowViewArea: invalid WindowId " + std::to_string(window.value));
+    if (area.width > 0 && (area.x < 0 || area.y < 0 || area.height == 0))
+        return core::Status::error("setWindowViewArea: the area must start inside the window and be non-empty");
+    s.windows[window.value - 1].viewArea = area;
+    return core::Status::ok();
+}
+
+core::Status Renderer::requestWindowReadback(WindowId window) {
+    Impl& s = *impl_;
+    if (window.value == 0 || window.value > s.windows.size() || !s.windows[window.value - 1].alive)
+        return core::Status::error("requestWindowReadback: invalid WindowId " + std::to_string(window.value));
+    Window& w = s.windows[window.value - 1];
+    if (!w.canCopy) return core::Status::error("requestWindowReadback: the window's swapchain images cannot be copied");
+    w.readbackRequested = true;
+    return core::Status::ok();
+}
+
+core::Result<RgbaImage> Renderer::readWindowPixels(WindowId window) {
+    Impl& s = *impl_;
+    using R = core::Result<RgbaImage>;
+    if (window.value == 0 || window.value > s.windows.size() || !s.windows[window.value - 1].alive)
+        return R::failure("readWindowPixels: invalid WindowId " + std::to_string(window.value));
+    Window& w = s.windows[window.value - 1];
+    const uint64_t wanted = w.readbackSerial;
+    if (wanted == 0) return R::failure("readWindowPixels: no window image was copied yet (requestWindowReadback first)");
+    if (s.recording && wanted == s.serial) return R::failure("readWindowPixels: the readback's frame has not been ended");
+    for (uint32_t i = 0; i < s.options.framesInFlight; ++i)
+        if (s.frames[i].submittedSerial == wanted)
+            if (core::Status st = s.waitForSlot(s.frames[i]); !st) return R(st);
+    RgbaImage image;
+    image.width = w.readbackExtent.width;
+    image.height = w.readbackExtent.height;
+    image.rgba.resize(size_t(image.width) * image.height * 4);
+    std::memcpy(image.rgba.data(), w.readback.mapped, image.rgba.size());
+    if (w.readbackFormat == VK_FORMAT_B8G8R8A8_SRGB || w.readbackFormat == VK_FORMAT_B8G8R8A8_UNORM)
+        for (size_t p = 0; p < image.rgba.size(); p += 4) std::swap(image.rgba[p], image.rgba[p + 2]);
+    return image;
+}
+
 core::Status Renderer::renderWindow(WindowId window, const ViewParams& view) {
     Impl& s = *impl_;
     PS_TRY(s.checkFrame("renderWindow"));
     if (window.value == 0 || window.value > s.windows.size() || !s.windows[window.value - 1].alive)
         return core::Status::error("renderWindow: invalid WindowId " + std::to_string(window.value));
     Window& w = s.windows[window.value - 1];
+    const bool ui = s.ui.enabled && s.ui.window == window.value - 1;
+    // A skipped window still closes its UI frame, so the next one starts clean.
+    struct CloseUi {
+        Renderer::Impl& s;
+        bool open;
+        ~CloseUi() {
+            if (open) s.finishUiFrame(nullptr, 0);
+        }
+    } closeUi{s, ui && s.ui.frameOpen};
     for (uint32_t i = 0; i < s.presentCount; ++i)
         if (s.presentWindows[i] == window.value - 1)
             return core::Status::error("renderWindow: window already drawn in this frame");
@@ -222,8 +280,58 @@ core::Status Renderer::renderWindow(WindowId window, const ViewParams& view) {
     }
     if (r == VK_SUBOPTIMAL_KHR) w.needsRebuild = true;  // the image is acquired: draw it, rebuild after
     else PS_VK_CHECK(r);
-    s.recordView(w.images[imageIndex], 0, w.views[imageIndex], VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
-                 w.extent, w.depth, w.msaa, s.pipelineSets[w.pipelines], view);
+    VkRect2D area{{0, 0}, w.extent};
+    if (w.viewArea.width > 0) {
+        const uint32_t x = std::min(uint32_t(w.viewArea.x), w.extent.width - 1);
+        const uint32_t y = std::min(uint32_t(w.viewArea.y), w.extent.height - 1);
+        area = {{int32_t(x), int32_t(y)},
+                {std::min(w.viewArea.width, w.extent.width - x), std::min(w.viewArea.height, w.extent.height - y)}};
+    }
+    const bool drawUi = closeUi.open && !w.uiFramebuffers.empty();
+    const bool copy = w.readbackRequested && w.canCopy;
+    VkCommandBuffer cmd = s.frames[s.frameSlot].cmd;
+    s.recordView(w.images[imageIndex], 0, w.views[imageIndex], VK_IMAGE_LAYOUT_UNDEFINED,
+                 drawUi || copy ? VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL : VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, w.extent,
+                 w.depth, w.msaa, s.pipelineSets[w.pipelines], view, &area);
+    if (drawUi) {
+        closeUi.open = false;
+        s.finishUiFrame(&w, imageIndex);
+    }
+    if (copy) {
+        const VkDeviceSize bytes = VkDeviceSize(w.extent.width) * w.extent.height * 4;
+        if (w.readback.size < bytes) {  // first request or a bigger window: the test path may allocate
+            s.destroyBuffer(w.readback);
+            PS_TRY(s.createBuffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, true, w.readback));
+        }
+        imageBarrier(cmd, w.images[imageIndex], VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
+                     VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_COPY_BIT, VK_ACCESS_2_TRANSFER_READ_BIT,
+                     VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL);
+        VkBufferImageCopy region{};
+        region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+        region.imageExtent = {w.extent.width, w.extent.height, 1};
+        vkCmdCopyImageToBuffer(cmd, w.images[imageIndex], VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, w.readback.buffer, 1,
+                               &region);
+        imageBarrier(cmd, w.images[imageIndex], VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COPY_BIT,
+                     VK_ACCESS_2_TRANSFER_READ_BIT, VK_PIPELINE_STAGE_2_NONE, VK_ACCESS_2_NONE,
+                     VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR);
+        VkMemoryBarrier2 hostBarrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2};
+        hostBarrier.srcStageMask = VK_PIPELINE_STAGE_2_COPY_BIT;
+        hostBarrier.srcAccessMask = VK_ACCESS_2_TRANSFER_WRITE_BIT;
+        hostBarrier.dstStageMask = VK_PIPELINE_STAGE_2_HOST_BIT;
+        hostBarrier.dstAccessMask = VK_ACCESS_2_HOST_READ_BIT;
+        VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
+        dep.memoryBarrierCount = 1;
+        dep.pMemoryBarriers = &hostBarrier;
+        vkCmdPipelineBarrier2(cmd, &dep);
+        w.readbackRequested = false;
+        w.readbackSerial = s.serial;
+        w.readbackExtent = w.extent;
+        w.readbackFormat = w.format;
+    } else if (drawUi) {
+        imageBarrier(cmd, w.images[imageIndex], VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
+                     VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_NONE, VK_ACCESS_2_NONE,
+                     VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR);
+    }
     s.presentWindows[s.presentCount] = window.value - 1;
     s.presentImages[s.presentCount] = imageIndex;
     ++s.presentCount;

@@ -40,6 +40,21 @@ struct WindowId {
     uint32_t value = 0;
 };
 
+// A rectangle of a window in pixels, origin at the top left.
+struct WindowRect {
+    int32_t x = 0;
+    int32_t y = 0;
+    uint32_t width = 0;  // 0: the whole window
+    uint32_t height = 0;
+};
+
+// A pointer state handed to a UI frame instead of the window's mouse (tests drive the UI with it).
+struct UiPointer {
+    float x = -1.0f;  // window pixels; negative: outside the window
+    float y = -1.0f;
+    bool down = false;  // primary button
+};
+
 struct SceneParams {
     glm::vec3 lightDirection{-0.3f, -1.0f, -0.5f};  // direction the light travels (normalised on use)
     glm::vec3 lightColor{0.75f};
@@ -125,6 +140,23 @@ public:
     // Asks the window system for a new client size; the swapchain follows at the next renderWindow.
     core::Status resizeWindow(WindowId window, uint32_t width, uint32_t height);
     core::Status closeWindow(WindowId window);
+    // renderWindow draws its 3D view into this part of the window (clamped to it); the rest shows
+    // the clear colour and the UI. A zero width restores the whole window.
+    core::Status setWindowViewArea(WindowId window, const WindowRect& area);
+
+    // Dear ImGui over one window (one only: ImGui's backends keep global state). Creates the ImGui
+    // context, its GLFW input backend and its Vulkan backend, which draws in a render pass of its
+    // own over the window image after the 3D view. Between frames.
+    core::Status enableWindowUi(WindowId window);
+    // Starts a UI frame (ImGui::NewFrame) with the window's input, or with `pointer` in place of the
+    // mouse. The caller then issues ImGui calls; the next renderWindow of that window ends the UI
+    // frame and records its draw data into the window image only (never into other targets).
+    core::Status beginWindowUi(WindowId window, const UiPointer* pointer = nullptr);
+    bool windowUiEnabled(WindowId window) const;
+    // Copies the window image as presented (3D view and UI) at the next renderWindow;
+    // readWindowPixels waits for that frame and returns it as RGBA8. Test and screenshot path.
+    core::Status requestWindowReadback(WindowId window);
+    core::Result<RgbaImage> readWindowPixels(WindowId window);
 
     // --- one frame ---
     core::Status beginFrame();

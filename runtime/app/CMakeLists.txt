@@ -1,9 +1,9 @@
 # runtime/app: the posesynth executable, the composition root. The command logic is a library so
 # tests can drive it in-process.
-add_library(posesynth_app STATIC src/cli.cpp src/pose_csv.cpp src/clip_user.cpp src/frame_stats.cpp src/rig_sources.cpp src/run.cpp)
+add_library(posesynth_app STATIC src/cli.cpp src/pose_csv.cpp src/clip_user.cpp src/frame_stats.cpp src/rig_sources.cpp src/run.cpp src/panel.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core PRIVATE posesynth::avatars posesynth::ik posesynth::xr posesynth::render CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
+target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core PRIVATE posesynth_imgui posesynth::avatars posesynth::ik posesynth::xr posesynth::render CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
 target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VERSION}")
 
 add_executable(posesynth src/main.cpp)

@@ -264,10 +264,12 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--seconds", runOpts.seconds, "stop after S seconds of experiment time")
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(runFrames);
-    runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view");
+    runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view and the control panel");
     runCmd->add_option("--window-view", runOpts.windowView,
                        "what the window shows: spectator (the [scene] camera) or eye (what the participant sees)")
         ->check(CLI::IsMember({"spectator", "eye"}));
+    bool noPanel = false;
+    runCmd->add_flag("--no-panel", noPanel, "the window shows the view alone, without the control panel");
     runCmd->add_option("--capture", runOpts.captureDir, "write PNGs of both eye images and the spectator view to DIR");
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));
@@ -310,7 +312,10 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
 
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);
-    if (runCmd->parsed()) return runExperiment(runOpts, out, err);
+    if (runCmd->parsed()) {
+        runOpts.panel = !noPanel;
+        return runExperiment(runOpts, out, err);
+    }
     if (runtimesCmd->parsed()) {
         out << xr::formatRuntimeList(xr::listRuntimes());
         return kExitOk;

@@ -3,6 +3,7 @@
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/frame_stats.hpp"
+#include "posesynth/app/panel.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/avatars/gltf.hpp"
@@ -62,6 +63,10 @@ xr::CalibrateGesture gestureFromName(const std::string& name) {
     if (name == "none") return xr::CalibrateGesture::None;
     return xr::CalibrateGesture::BothPrimary;
 }
+
+// The control panel's column at the left of the window; the view keeps its size beside it.
+constexpr uint32_t kPanelWidth = 440;
+constexpr uint32_t kPanelMinHeight = 640;
 
 // View-mask bits: headset eyes, and the spectator camera (captures, window).
 constexpr uint32_t kEyeViews = 1u;
@@ -499,15 +504,58 @@ private:
             spectatorTarget_ = t.value();
         }
         if (o_.window) {
-            auto w = renderer_->openWindow("PoseSynth - " + name_, o_.spectatorWidth, o_.spectatorHeight);
+            const uint32_t width = o_.spectatorWidth + (o_.panel ? kPanelWidth : 0);
+            const uint32_t height = o_.panel ? std::max(o_.spectatorHeight, kPanelMinHeight) : o_.spectatorHeight;
+            auto w = renderer_->openWindow("PoseSynth - " + name_, width, height);
             if (!w) {
                 err_ << "--window: " << w.message() << '\n';
                 stats_.exitReason = "error: window";
                 return kExitFailure;
             }
             window_ = w.value();
+            if (o_.panel) setUpPanel();
         }
         return kExitOk;
+    }
+
+    // The control panel beside the view. Without it the run goes on, showing the view alone.
+    void setUpPanel() {
+        if (auto s = renderer_->enableWindowUi(window_); !s) {
+            err_ << "warning: --window: no control panel: " << s.message() << '\n';
+            return;
+        }
+        (void)renderer_->setWindowViewArea(window_, {int32_t(kPanelWidth), 0, o_.spectatorWidth, o_.spectatorHeight});
+        panel_ = std::make_unique<ControlPanel>(experiment_->graph, *parameters_, parts_.panelClients);
+    }
+
+    // The panel's UI frame, before the window is drawn (renderWindow records it over the view).
+    core::Status drawPanel() {
+        if (!panel_) return core::Status::ok();
+        PanelProbe* probe = parts_.panelProbe;
+        render::UiPointer pointer;
+        const bool inject = probe && probe->pointer(frame_, *panel_, pointer.x, pointer.y, pointer.down);
+        if (auto s = renderer_->beginWindowUi(window_, inject ? &pointer : nullptr); !s) return s;
+        PanelStatus status;
+        status.experiment = name_.c_str();
+        status.runtime = runtime_.name.c_str();
+        status.session = xr_ ? xr::stateName(xr_->state()) : "tick clock";
+        status.frame = frame_;
+        status.experimentTime = experimentTime_;
+        panel_->draw(status, 0.0f, 0.0f, float(kPanelWidth), float(renderer_->windowExtent(window_).height));
+        if (probe && probe->wantsWindow(frame_)) windowReadback_ = bool(renderer_->requestWindowReadback(window_));
+        return core::Status::ok();
+    }
+
+    // After the frame's submit: the window image the probe asked for.
+    void deliverWindowPixels() {
+        if (!windowReadback_) return;
+        windowReadback_ = false;
+        auto pixels = renderer_->readWindowPixels(window_);
+        if (!pixels) {
+            err_ << "window readback: " << pixels.message() << '\n';
+            return;
+        }
+        parts_.panelProbe->windowPixels(frame_, pixels.value().width, pixels.value().height, pixels.value().rgba);
     }
 
     // (Re)registers the runtime's swapchain images as render targets, and the capture targets.
@@ -597,7 +645,9 @@ private:
 
             if (const int status = present(); status != kExitOk) return status;
             ++frame_;
-            stats_.record(Stage::Frame, msSince(frameStart));
+            const double frameMs = msSince(frameStart);
+            stats_.record(Stage::Frame, frameMs);
+            if (panel_) panel_->addFrameTime(float(frameMs));
         }
         return kExitOk;
     }
@@ -784,12 +834,15 @@ private:
             if (auto s = renderer_->renderView(spectatorTarget_, 0, spectatorView_); !s) return renderError(s);
             renderer_->requestReadback(spectatorTarget_, 0);
         }
-        if (window_.value)
+        if (window_.value) {
+            if (auto s = drawPanel(); !s) return renderError(s);
             if (auto s = renderer_->renderWindow(window_, spectatorView_); !s) return renderError(s);
+        }
         if (auto s = renderer_->endFrame(); !s) return renderError(s);
         stats_.record(Stage::RenderCpu, msSince(t0) - fenceWait);
         stats_.record(Stage::GpuWait, fenceWait);
         if (window_.value) renderer_->pollWindowEvents();
+        deliverWindowPixels();
         if (capture) writeCaptures();
         return kExitOk;
     }
@@ -834,6 +887,7 @@ private:
                                             100.0f);
                 wv.viewMask = kEyeViews;
             }
+            if (auto s = drawPanel(); !s) return renderError(s);
             if (auto s = renderer_->renderWindow(window_, wv); !s) return renderError(s);
         }
         if (auto s = renderer_->endFrame(); !s) return renderError(s);
@@ -848,6 +902,7 @@ private:
         stats_.record(Stage::Xr, msSince(tx) + xrTime_);
         xrTime_ = 0.0;
         if (window_.value) renderer_->pollWindowEvents();
+        deliverWindowPixels();
         if (capture) writeCaptures();
         return kExitOk;
     }
@@ -952,6 +1007,8 @@ private:
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
     std::unique_ptr<CsvRecorder> recorder_;
+    std::unique_ptr<ControlPanel> panel_;
+    bool windowReadback_ = false;
     EyeTargets eyes_;
     std::array<render::TargetId, 2> captureEyes_{};
     render::TargetId spectatorTarget_;

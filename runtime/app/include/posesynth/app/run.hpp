@@ -18,6 +18,7 @@ struct RunOptions {
     double seconds = -1.0;    // ... or after this much experiment time
     bool window = false;      // a desktop window with the spectator view
     std::string windowView = "spectator";  // or "eye": what the participant sees (left eye)
+    bool panel = true;        // the window shows the control panel beside the view
     std::string captureDir;   // PNGs of the eye images and the spectator view
     int captureEvery = 30;    // frames between captures
     std::string summaryFile;  // JSON summary

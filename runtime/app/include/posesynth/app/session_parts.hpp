@@ -8,6 +8,7 @@
 // SessionParts, so the network is one more source, one more sink and one pump, not branches in
 // the loop.
 
+#include "posesynth/app/panel.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/rig_source.hpp"
@@ -93,6 +94,11 @@ struct SessionParts {
     // Called once the graph exists (the parameter path can be wired to the network).
     std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
     bool needsXr = true;   // false: a server with no headset user ticks on its own clock
+    // The control panel of the desktop window: the connected clients of a multi-user session
+    // (unset: single-user, no clients section).
+    PanelClientsFn panelClients;
+    // Tests: drives the panel with a pointer and reads the window back.
+    PanelProbe* panelProbe = nullptr;
 };
 
 }  // namespace posesynth::app

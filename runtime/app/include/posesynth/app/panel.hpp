@@ -1,0 +1,150 @@
+#pragma once
+// The experimenter's control panel in the desktop window (`posesynth run --window`): Dear ImGui
+// widgets generated from what the graph's converters declare (Converter::parameters(), enabled()),
+// not written per converter type. Every change goes through core::ParameterPath::submit with
+// origin "panel", so it applies at the next frame boundary and reaches the same listeners
+// (recorder, network) as any other change.
+//
+// Sections: the runtime and session state with a frame-time graph; per user the state of every
+// bind seen (tracked / valid / lost) and a calibrate button; per mixer a grid of weight sliders
+// (rows: joint groups, columns: inputs) with solo buttons per input and per group and the shares
+// each input gets; per converter an enable box and a slider for every other parameter; the
+// connected clients of a multi-user session.
+//
+// draw() issues ImGui calls only (no Vulkan): the renderer opens the UI frame and records it.
+
+#include "posesynth/core/graph.hpp"
+#include "posesynth/core/parameters.hpp"
+#include "posesynth/core/rig.hpp"
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace posesynth::app {
+
+// One connected client of a multi-user session, as the network reports it.
+struct PanelClientRow {
+    std::string name;
+    double roundTripMs = 0.0;
+    double lossPercent = 0.0;
+};
+// Fills the rows (the vector is reused from frame to frame). Unset: the session is single-user
+// and the panel has no clients section.
+using PanelClientsFn = std::function<void(std::vector<PanelClientRow>&)>;
+
+// What the panel shows about the run besides the graph; filled by the frame loop every frame.
+struct PanelStatus {
+    const char* experiment = "";
+    const char* runtime = "";   // OpenXR runtime name; "" without OpenXR
+    const char* session = "";   // session state ("focused", ...), or "tick clock" without OpenXR
+    uint64_t frame = 0;
+    double experimentTime = 0.0;
+};
+
+// A widget's screen rectangle in the last drawn frame (window pixels).
+struct PanelRect {
+    float x0 = 0.0f, y0 = 0.0f, x1 = 0.0f, y1 = 0.0f;
+    float centerX() const { return 0.5f * (x0 + x1); }
+    float centerY() const { return 0.5f * (y0 + y1); }
+};
+
+class ControlPanel {
+public:
+    ControlPanel(core::Graph& graph, core::ParameterPath& parameters, PanelClientsFn clients = {});
+    ControlPanel(const ControlPanel&) = delete;
+    ControlPanel& operator=(const ControlPanel&) = delete;
+
+    void addFrameTime(float ms);
+    // The ImGui calls of one UI frame: the panel fills (x, y, width, height) of the window.
+    // Allocates nothing in steady state (labels are made once); submitting a change does.
+    void draw(const PanelStatus& status, float x, float y, float width, float height);
+
+    // Where a widget was in the last drawn frame, if it was visible. Ids: "<converter>/<parameter>"
+    // for sliders, "<converter>/enabled", "<mixer>/solo/<input>" (every group),
+    // "<mixer>/solo/<input>/<group>", "calibrate/<user>".
+    std::optional<PanelRect> widget(std::string_view id) const;
+    // Batches submitted so far, and the last submit error (empty if none).
+    uint64_t submitted() const { return submitted_; }
+    const std::string& lastError() const { return lastError_; }
+
+private:
+    struct Widget {
+        std::string id;
+        PanelRect rect;
+        bool visible = false;
+    };
+    struct Slider {
+        std::string name;   // parameter name
+        std::string label;  // "##<name>" (ImGui id; the name is drawn beside it)
+        double minValue = 0.0, maxValue = 0.0;
+        std::string description;
+        size_t widget = 0;
+    };
+    struct Mixer {
+        std::vector<std::string> groups;                 // rows
+        std::vector<std::vector<int32_t>> cell;          // [group][input] -> index into sliders, or -1
+        std::vector<std::vector<uint8_t>> contributes;   // [group][input]: the input has the group
+        std::vector<size_t> soloInput;                   // widget per input
+        std::vector<std::vector<size_t>> soloGroup;      // widget per [group][input]
+        std::vector<std::string> soloLabels;             // per input: "solo <input>##<c>"
+    };
+    struct Entry {
+        size_t converter = 0;
+        std::string header;  // "<name> (<type>)"
+        size_t enabledWidget = 0;
+        std::vector<Slider> sliders;
+        std::optional<Mixer> mixer;
+        std::vector<size_t> others;  // sliders not in the mixer grid
+    };
+    struct User {
+        size_t rig = 0;
+        std::string name;
+        std::string header;
+        std::vector<size_t> calibrating;  // converters with a "calibrate" parameter reading this rig
+        size_t calibrateWidget = 0;
+        std::array<uint8_t, core::kBindPointCount> seen{};  // the bind was usable at least once
+    };
+
+    size_t addWidget(std::string id);
+    void place(size_t widget);  // the last ImGui item's rectangle
+    void submit(std::vector<core::ParameterChange> batch);
+    void drawStatus(const PanelStatus& status);
+    void drawUsers();
+    void drawMixer(Entry& entry);
+    void drawConverter(Entry& entry);
+    void drawClients();
+
+    core::Graph& graph_;
+    core::ParameterPath& parameters_;
+    PanelClientsFn clients_;
+    std::vector<PanelClientRow> clientRows_;
+    std::vector<Entry> entries_;
+    std::vector<User> users_;
+    std::vector<Widget> widgets_;
+    std::array<float, 240> frameTimes_{};
+    size_t frameHead_ = 0;
+    size_t frameCount_ = 0;
+    uint64_t submitted_ = 0;
+    std::string lastError_;
+    std::array<char, 128> text_{};  // scratch for formatted labels
+};
+
+// Tests: drives the panel with a pointer instead of the mouse and reads the window back.
+class PanelProbe {
+public:
+    virtual ~PanelProbe() = default;
+    // Before the UI frame of `frame`: the pointer to use (window pixels; down = primary button).
+    // False: the window's own mouse.
+    virtual bool pointer(uint64_t frame, const ControlPanel& panel, float& x, float& y, bool& down) = 0;
+    // True: copy this frame's window image (3D view and panel) and hand it to windowPixels.
+    virtual bool wantsWindow(uint64_t /*frame*/) { return false; }
+    virtual void windowPixels(uint64_t /*frame*/, uint32_t /*width*/, uint32_t /*height*/,
+                              const std::vector<uint8_t>& /*rgba*/) {}
+};
+
+}  // namespace posesynth::app

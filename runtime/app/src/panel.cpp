@@ -1,0 +1,364 @@
+#include "posesynth/app/panel.hpp"
+
+#include "posesynth/core/mixer.hpp"
+
+#include <imgui.h>
+
+#include <algorithm>
+#include <cstdio>
+
+namespace posesynth::app {
+
+namespace {
+
+constexpr std::string_view kWeightPrefix = "weight/";
+const ImVec4 kGreen(0.35f, 0.85f, 0.35f, 1.0f);
+const ImVec4 kYellow(0.95f, 0.80f, 0.25f, 1.0f);
+const ImVec4 kRed(0.95f, 0.35f, 0.30f, 1.0f);
+const ImVec4 kGrey(0.60f, 0.60f, 0.60f, 1.0f);
+
+// Wide ranges (offsets of ±1000 m, cut-offs up to 1000 Hz) are dragged in small steps; a slider
+// across them would move metres per pixel.
+constexpr double kSliderSpan = 10.0;
+
+}  // namespace
+
+ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, PanelClientsFn clients)
+    : graph_(graph), parameters_(parameters), clients_(std::move(clients)) {
+    for (size_t c = 0; c < graph.converterCount(); ++c) {
+        const core::Converter& conv = graph.converter(c);
+        Entry e;
+        e.converter = c;
+        e.header = conv.name() + " (" + std::string(conv.typeName()) + ")###conv" + std::to_string(c);
+        e.enabledWidget = addWidget(conv.name() + "/enabled");
+        for (const core::ParameterInfo& p : conv.parameters()) {
+            if (p.name == "calibrate") continue;  // an action: the user's calibrate button
+            Slider s;
+            s.name = p.name;
+            s.label = "##" + p.name;
+            s.minValue = p.minValue;
+            s.maxValue = p.maxValue;
+            s.description = p.description;
+            s.widget = addWidget(conv.name() + "/" + p.name);
+            e.sliders.push_back(std::move(s));
+        }
+        // A mixer's weights "weight/<input>/<group>" become its grid; what is left stays a list.
+        if (conv.typeName() == "mixer") {
+            const auto* mixer = dynamic_cast<const core::PoseMixer*>(&conv);
+            Mixer m;
+            const size_t inputs = conv.inputs().size();
+            for (size_t s = 0; s < e.sliders.size(); ++s) {
+                const std::string& name = e.sliders[s].name;
+                if (name.compare(0, kWeightPrefix.size(), kWeightPrefix) != 0) continue;
+                const std::string_view rest = std::string_view(name).substr(kWeightPrefix.size());
+                for (size_t i = 0; i < inputs; ++i) {
+                    const std::string& in = conv.inputs()[i];
+                    if (rest.size() <= in.size() + 1 || rest.compare(0, in.size(), in) != 0 || rest[in.size()] != '/')
+                        continue;
+                    const std::string group(rest.substr(in.size() + 1));
+                    auto g = std::find(m.groups.begin(), m.groups.end(), group);
+                    if (g == m.groups.end()) {
+                        m.groups.push_back(group);
+                        m.cell.emplace_back(inputs, -1);
+                        m.contributes.emplace_back(inputs, 1);
+                        g = m.groups.end() - 1;
+                    }
+                    m.cell[size_t(g - m.groups.begin())][i] = int32_t(s);
+                    break;
+                }
+            }
+            for (size_t g = 0; g < m.groups.size(); ++g) {
+                m.soloGroup.emplace_back();
+                for (size_t i = 0; i < inputs; ++i) {
+                    // The mixer's parameters list every (input, output group); an input without the
+                    // group gives nothing to it (its weight is shown, but takes no share).
+                    if (mixer && mixer->isBound()) m.contributes[g][i] = mixer->inputHasGroup(i, g) ? 1 : 0;
+                    m.soloGroup[g].push_back(addWidget(conv.name() + "/solo/" + conv.inputs()[i] + "/" + m.groups[g]));
+                }
+            }
+            for (size_t i = 0; i < inputs; ++i) {
+                m.soloInput.push_back(addWidget(conv.name() + "/solo/" + conv.inputs()[i]));
+                m.soloLabels.push_back("solo " + conv.inputs()[i] + "##solo" + std::to_string(i));
+            }
+            for (size_t s = 0; s < e.sliders.size(); ++s) {
+                bool inGrid = false;
+                for (const auto& row : m.cell) inGrid = inGrid || std::find(row.begin(), row.end(), int32_t(s)) != row.end();
+                if (!inGrid) e.others.push_back(s);
+            }
+            if (!m.groups.empty()) e.mixer = std::move(m);
+        }
+        if (!e.mixer)
+            for (size_t s = 0; s < e.sliders.size(); ++s) e.others.push_back(s);
+        entries_.push_back(std::move(e));
+    }
+    for (size_t r = 0; r < graph.rigCount(); ++r) {
+        User u;
+        u.rig = r;
+        u.name = graph.rigName(r);
+        u.header = "user " + u.name + "###user" + std::to_string(r);
+        for (size_t c = 0; c < graph.converterCount(); ++c) {
+            const core::Converter& conv = graph.converter(c);
+            if (conv.rigName() == u.name && conv.parameter("calibrate")) u.calibrating.push_back(c);
+        }
+        u.calibrateWidget = addWidget("calibrate/" + u.name);
+        users_.push_back(std::move(u));
+    }
+    clientRows_.reserve(16);
+}
+
+size_t ControlPanel::addWidget(std::string id) {
+    widgets_.push_back({std::move(id), {}, false});
+    return widgets_.size() - 1;
+}
+
+void ControlPanel::place(size_t widget) {
+    Widget& w = widgets_[widget];
+    const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
+    w.rect = {lo.x, lo.y, hi.x, hi.y};
+    w.visible = ImGui::IsItemVisible();
+}
+
+std::optional<PanelRect> ControlPanel::widget(std::string_view id) const {
+    for (const Widget& w : widgets_)
+        if (w.id == id) return w.visible ? std::optional<PanelRect>(w.rect) : std::nullopt;
+    return std::nullopt;
+}
+
+void ControlPanel::submit(std::vector<core::ParameterChange> batch) {
+    if (core::Status s = parameters_.submit(std::move(batch), {}, "panel"); !s) {
+        lastError_ = s.message();
+        return;
+    }
+    lastError_.clear();
+    ++submitted_;
+}
+
+void ControlPanel::addFrameTime(float ms) {
+    frameTimes_[frameHead_] = ms;
+    frameHead_ = (frameHead_ + 1) % frameTimes_.size();
+    frameCount_ = std::min(frameCount_ + 1, frameTimes_.size());
+}
+
+void ControlPanel::draw(const PanelStatus& status, float x, float y, float width, float height) {
+    for (Widget& w : widgets_) w.visible = false;
+    ImGui::SetNextWindowPos(ImVec2(x, y));
+    ImGui::SetNextWindowSize(ImVec2(width, height));
+    const ImGuiWindowFlags flags = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
+                                   ImGuiWindowFlags_NoSavedSettings;
+    if (ImGui::Begin("PoseSynth control panel", nullptr, flags)) {
+        if (!lastError_.empty()) ImGui::TextColored(kRed, "rejected: %s", lastError_.c_str());
+        drawStatus(status);
+        for (Entry& e : entries_)
+            if (e.mixer) drawMixer(e);
+        drawUsers();
+        for (Entry& e : entries_)
+            if (!e.mixer) drawConverter(e);
+        drawClients();
+    }
+    ImGui::End();
+}
+
+void ControlPanel::drawStatus(const PanelStatus& status) {
+    ImGui::Text("%s", status.experiment);
+    ImGui::Text("runtime: %s   session: %s", status.runtime[0] ? status.runtime : "none", status.session);
+    ImGui::Text("frame %llu   t = %.2f s", static_cast<unsigned long long>(status.frame), status.experimentTime);
+    float last = 0.0f, worst = 0.0f;
+    if (frameCount_ > 0) {
+        last = frameTimes_[(frameHead_ + frameTimes_.size() - 1) % frameTimes_.size()];
+        for (size_t i = 0; i < frameCount_; ++i) worst = std::max(worst, frameTimes_[i]);
+    }
+    std::snprintf(text_.data(), text_.size(), "frame %.1f ms (max %.1f)", double(last), double(worst));
+    // Oldest first: the ring starts at the head once it is full.
+    const int offset = frameCount_ == frameTimes_.size() ? int(frameHead_) : 0;
+    ImGui::PlotLines("##frametimes", frameTimes_.data(), int(frameCount_), offset, text_.data(), 0.0f,
+                     std::max(20.0f, worst), ImVec2(ImGui::GetContentRegionAvail().x, 48.0f));
+}
+
+void ControlPanel::drawMixer(Entry& e) {
+    core::Converter& conv = graph_.converter(e.converter);
+    if (!ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) return;
+    ImGui::PushID(int(e.converter));
+    bool enabled = conv.enabled();
+    if (ImGui::Checkbox("enabled", &enabled))
+        submit({{core::ParameterChange::Kind::Enable, conv.name(), {}, enabled ? 1.0 : 0.0}});
+    place(e.enabledWidget);
+    Mixer& m = *e.mixer;
+    const size_t inputs = conv.inputs().size();
+    // Solo an input in every group: it 1, the others 0.
+    for (size_t i = 0; i < inputs; ++i) {
+        if (i) ImGui::SameLine();
+        if (ImGui::SmallButton(m.soloLabels[i].c_str())) {
+            std::vector<core::ParameterChange> batch;
+            for (const auto& row : m.cell)
+                for (size_t k = 0; k < inputs; ++k)
+                    if (row[k] >= 0)
+                        batch.push_back({core::ParameterChange::Kind::Parameter, conv.name(), e.sliders[size_t(row[k])].name,
+                                         k == i ? 1.0 : 0.0});
+            submit(std::move(batch));
+        }
+        place(m.soloInput[i]);
+    }
+    const ImGuiTableFlags tableFlags = ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp;
+    if (ImGui::BeginTable("weights", int(inputs) + 2, tableFlags)) {
+        ImGui::TableSetupColumn("group", ImGuiTableColumnFlags_WidthFixed, 70.0f);
+        for (size_t i = 0; i < inputs; ++i) ImGui::TableSetupColumn(conv.inputs()[i].c_str(), ImGuiTableColumnFlags_WidthStretch);
+        ImGui::TableSetupColumn("solo", ImGuiTableColumnFlags_WidthFixed, 22.0f * float(inputs) + 4.0f);
+        ImGui::TableHeadersRow();
+        for (size_t g = 0; g < m.groups.size(); ++g) {
+            ImGui::PushID(int(g));
+            ImGui::TableNextRow();
+            ImGui::TableNextColumn();
+            ImGui::TextUnformatted(m.groups[g].c_str());
+            // Shares as the mixer computes them: w_i / sum over the inputs that have the group; if
+            // every weight is 0, those inputs count equally.
+            double sum = 0.0;
+            size_t having = 0;
+            for (size_t i = 0; i < inputs; ++i)
+                if (m.cell[g][i] >= 0 && m.contributes[g][i]) {
+                    sum += conv.parameter(e.sliders[size_t(m.cell[g][i])].name).value_or(0.0);
+                    ++having;
+                }
+            for (size_t i = 0; i < inputs; ++i) {
+                ImGui::TableNextColumn();
+                if (m.cell[g][i] < 0) continue;
+                Slider& s = e.sliders[size_t(m.cell[g][i])];
+                float v = float(conv.parameter(s.name).value_or(0.0));
+                if (m.contributes[g][i]) {
+                    const double share = sum > 0.0 ? double(v) / sum : 1.0 / double(std::max<size_t>(1, having));
+                    std::snprintf(text_.data(), text_.size(), "%%.2f  %.0f%%%%", share * 100.0);
+                } else {
+                    std::snprintf(text_.data(), text_.size(), "%%.2f  (no group)");
+                }
+                ImGui::SetNextItemWidth(-FLT_MIN);
+                if (ImGui::SliderFloat(s.label.c_str(), &v, float(s.minValue), float(s.maxValue), text_.data(),
+                                       ImGuiSliderFlags_AlwaysClamp))
+                    submit({{core::ParameterChange::Kind::Parameter, conv.name(), s.name, double(v)}});
+                place(s.widget);
+                if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
+            }
+            // Solo an input in this group only.
+            ImGui::TableNextColumn();
+            for (size_t i = 0; i < inputs; ++i) {
+                if (i) ImGui::SameLine(0.0f, 2.0f);
+                ImGui::PushID(int(i));
+                std::snprintf(text_.data(), text_.size(), "%c", conv.inputs()[i].empty() ? '?' : conv.inputs()[i].back());
+                if (ImGui::SmallButton(text_.data())) {
+                    std::vector<core::ParameterChange> batch;
+                    for (size_t k = 0; k < inputs; ++k)
+                        if (m.cell[g][k] >= 0)
+                            batch.push_back({core::ParameterChange::Kind::Parameter, conv.name(),
+                                             e.sliders[size_t(m.cell[g][k])].name, k == i ? 1.0 : 0.0});
+                    submit(std::move(batch));
+                }
+                place(m.soloGroup[g][i]);
+                if (ImGui::IsItemHovered()) ImGui::SetTooltip("solo %s in %s", conv.inputs()[i].c_str(), m.groups[g].c_str());
+                ImGui::PopID();
+            }
+            ImGui::PopID();
+        }
+        ImGui::EndTable();
+    }
+    for (size_t s : e.others) {
+        Slider& sl = e.sliders[s];
+        float v = float(conv.parameter(sl.name).value_or(0.0));
+        ImGui::TextUnformatted(sl.name.c_str());
+        ImGui::SameLine(140.0f);
+        ImGui::SetNextItemWidth(-FLT_MIN);
+        if (ImGui::SliderFloat(sl.label.c_str(), &v, float(sl.minValue), float(sl.maxValue), "%.3f", ImGuiSliderFlags_AlwaysClamp))
+            submit({{core::ParameterChange::Kind::Parameter, conv.name(), sl.name, double(v)}});
+        place(sl.widget);
+    }
+    ImGui::PopID();
+}
+
+void ControlPanel::drawConverter(Entry& e) {
+    core::Converter& conv = graph_.converter(e.converter);
+    if (!ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) return;
+    ImGui::PushID(int(e.converter));
+    bool enabled = conv.enabled();
+    if (ImGui::Checkbox("enabled", &enabled))
+        submit({{core::ParameterChange::Kind::Enable, conv.name(), {}, enabled ? 1.0 : 0.0}});
+    place(e.enabledWidget);
+    for (size_t s : e.others) {
+        Slider& sl = e.sliders[s];
+        float v = float(conv.parameter(sl.name).value_or(0.0));
+        ImGui::TextUnformatted(sl.name.c_str());
+        ImGui::SameLine(140.0f);
+        ImGui::SetNextItemWidth(-FLT_MIN);
+        const bool wide = sl.maxValue - sl.minValue > kSliderSpan;
+        const bool changed =
+            wide ? ImGui::DragFloat(sl.label.c_str(), &v, 0.01f, float(sl.minValue), float(sl.maxValue), "%.3f",
+                                    ImGuiSliderFlags_AlwaysClamp)
+                 : ImGui::SliderFloat(sl.label.c_str(), &v, float(sl.minValue), float(sl.maxValue), "%.3f",
+                                      ImGuiSliderFlags_AlwaysClamp);
+        if (changed) submit({{core::ParameterChange::Kind::Parameter, conv.name(), sl.name, double(v)}});
+        place(sl.widget);
+        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s [%g, %g]", sl.description.c_str(), sl.minValue, sl.maxValue);
+    }
+    if (e.others.empty()) ImGui::TextColored(kGrey, "no run-time parameters");
+    ImGui::PopID();
+}
+
+void ControlPanel::drawUsers() {
+    for (User& u : users_) {
+        if (!ImGui::CollapsingHeader(u.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) continue;
+        ImGui::PushID(u.header.c_str());
+        const core::Rig& rig = graph_.rig(u.rig);
+        if (!u.calibrating.empty()) {
+            if (ImGui::Button("calibrate (T-pose)")) {
+                std::vector<core::ParameterChange> batch;
+                for (size_t c : u.calibrating)
+                    batch.push_back({core::ParameterChange::Kind::Parameter, graph_.converter(c).name(), "calibrate", 1.0});
+                submit(std::move(batch));
+            }
+            place(u.calibrateWidget);
+        }
+        // Binds that were never usable are not the user's devices: they are left out, not "lost".
+        size_t shown = 0;
+        if (ImGui::BeginTable("binds", 4, ImGuiTableFlags_SizingStretchSame)) {
+            for (size_t b = 1; b < core::kBindPointCount; ++b) {
+                const core::TrackedPose& p = rig.points[b];
+                if (p.usable()) u.seen[b] = 1;
+                if (!u.seen[b]) continue;
+                ImGui::TableNextColumn();
+                ImGui::TextUnformatted(core::bindName(core::BindPoint(b)).data());
+                ImGui::TableNextColumn();
+                if (p.usable() && p.tracked) ImGui::TextColored(kGreen, "tracked");
+                else if (p.usable()) ImGui::TextColored(kYellow, "valid");
+                else ImGui::TextColored(kRed, "lost");
+                ++shown;
+            }
+            ImGui::EndTable();
+        }
+        if (shown == 0) ImGui::TextColored(kGrey, "no bind seen yet");
+        ImGui::PopID();
+    }
+}
+
+void ControlPanel::drawClients() {
+    if (!clients_) return;  // single-user session
+    clientRows_.clear();
+    clients_(clientRows_);
+    if (!ImGui::CollapsingHeader("clients", ImGuiTreeNodeFlags_DefaultOpen)) return;
+    if (clientRows_.empty()) {
+        ImGui::TextColored(kGrey, "no client connected");
+        return;
+    }
+    if (ImGui::BeginTable("clients", 3, ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg)) {
+        ImGui::TableSetupColumn("client");
+        ImGui::TableSetupColumn("round trip");
+        ImGui::TableSetupColumn("loss");
+        ImGui::TableHeadersRow();
+        for (const PanelClientRow& row : clientRows_) {
+            ImGui::TableNextColumn();
+            ImGui::TextUnformatted(row.name.c_str());
+            ImGui::TableNextColumn();
+            ImGui::Text("%.1f ms", row.roundTripMs);
+            ImGui::TableNextColumn();
+            ImGui::Text("%.1f %%", row.lossPercent);
+        }
+        ImGui::EndTable();
+    }
+}
+
+}  // namespace posesynth::app

@@ -35,8 +35,8 @@ gtest_discover_tests(posesynth_run_alloc_tests TEST_PREFIX "e2e_" DISCOVERY_TIME
 
 # The control panel in the window (Dear ImGui), in-process under Xvfb: pointer events through the
 # UI change the graph; the window shows panel and avatars; the eye images never show the panel.
-add_executable(posesynth_panel_tests test_panel.cpp)
-target_link_libraries(posesynth_panel_tests PRIVATE posesynth::app posesynth::render GTest::gtest_main posesynth_warnings)
+add_executable(posesynth_panel_tests test_panel.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
+target_link_libraries(posesynth_panel_tests PRIVATE posesynth::app posesynth::render posesynth_imgui GTest::gtest_main posesynth_warnings)
 add_dependencies(posesynth_panel_tests posesynth_xr_sim)
 target_compile_definitions(posesynth_panel_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            POSESYNTH_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}/work")

@@ -3,15 +3,19 @@
 // the widget where the panel drew it) and reads the window image back. Checked: the window shows
 // both the panel and the avatars; a weight slider, a solo button, the calibrate button and an
 // enable box, worked through the UI, change the fused Pose (or the graph) through the parameter
-// path with origin "panel"; the eye images are the same with and without the panel.
+// path with origin "panel"; the eye images are the same with and without the panel; steady-state
+// frames with the panel allocate nothing (operator new and Dear ImGui's allocator counted).
 #include "posesynth/app/panel.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/render/image_io.hpp"
+#include "../support/allocation_counter.hpp"
 
 #include <gtest/gtest.h>
+#include <imgui.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -245,4 +249,52 @@ TEST(Panel, IsNeverInTheEyeImages) {
         ASSERT_EQ(eyes[true][e].rgba.size(), eyes[false][e].rgba.size());
         EXPECT_TRUE(eyes[true][e].rgba == eyes[false][e].rgba) << "eye " << e << " differs with the panel on";
     }
+}
+
+namespace {
+
+uint64_t gImguiAllocations = 0;
+void* countingImguiAlloc(size_t size, void*) {
+    ++gImguiAllocations;
+    return std::malloc(size);
+}
+void countingImguiFree(void* p, void*) { std::free(p); }
+
+// Takes both allocation counts at two frames of the run.
+class CountingProbe final : public app::PanelProbe {
+public:
+    uint64_t from = 0, to = 0;
+    std::array<uint64_t, 2> atFrom{}, atTo{};
+    bool pointer(uint64_t frame, const app::ControlPanel&, float& x, float& y, bool& down) override {
+        x = y = -1.0f;
+        down = false;
+        if (frame == from) atFrom = {test::allocationCount(), gImguiAllocations};
+        if (frame == to) atTo = {test::allocationCount(), gImguiAllocations};
+        return true;
+    }
+};
+
+}  // namespace
+
+TEST(Panel, SteadyStateFramesDoNotAllocate) {
+    ImGui::SetAllocatorFunctions(countingImguiAlloc, countingImguiFree);
+    CountingProbe probe;
+    probe.from = 30;  // after the first-use allocations (fonts, vertex buffers, table state)
+    probe.to = 80;
+    app::SessionParts parts;
+    parts.panelProbe = &probe;
+    std::ostringstream out, err;
+    uint64_t total = 0;
+    int rc = -1;
+    {
+        test::AllocationCounter counter;
+        rc = app::runSession(windowOptions(int64_t(probe.to) + 2), parts, out, err);
+        total = counter.stop();
+    }
+    ImGui::SetAllocatorFunctions([](size_t size, void*) { return std::malloc(size); }, [](void* p, void*) { std::free(p); });
+    ASSERT_EQ(rc, 0) << out.str() << err.str();
+    EXPECT_GT(total, 1000u) << "the counter must see the set-up's allocations";
+    EXPECT_GT(probe.atFrom[1], 0u) << "Dear ImGui's allocator was not counted";
+    EXPECT_EQ(probe.atTo[0], probe.atFrom[0]) << "operator new in frames " << probe.from << ".." << probe.to;
+    EXPECT_EQ(probe.atTo[1], probe.atFrom[1]) << "ImGui allocations in frames " << probe.from << ".." << probe.to;
 }

@@ -19,6 +19,7 @@ PACKAGES=(
   libglfw3-dev xvfb xauth     # desktop window; tests run it under xvfb-run
   libimgui-dev                # the control panel (Dear ImGui 1.86 with its GLFW and Vulkan backends)
   libpng-dev
+  libenet-dev libsodium-dev   # runtime/net: the transport and the session key
 )
 
 missing=()

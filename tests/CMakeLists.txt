@@ -15,6 +15,18 @@ add_executable(posesynth_core_tests
 target_link_libraries(posesynth_core_tests PRIVATE posesynth::core GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_core_tests DISCOVERY_TIMEOUT 60)
 
+# Unit tests of runtime/net: bit packing, quantisation bounds, every message, the Pose frame codec,
+# truncations and a bounded seeded mutation fuzz of the decoders.
+add_executable(posesynth_net_tests
+  unit/net/test_bitstream.cpp
+  unit/net/test_quantise.cpp
+  unit/net/test_messages.cpp
+  unit/net/test_pose_codec.cpp
+  support/allocation_counter.cpp
+)
+target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
+gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
+
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
   unit/config/test_experiment_file.cpp
@@ -24,8 +36,9 @@ add_executable(posesynth_config_tests
   unit/config/test_scene_sections.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp
+  unit/app/test_panel_widgets.cpp
 )
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth_imgui nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
@@ -48,6 +61,12 @@ if(POSESYNTH_BENCHMARKS)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
   target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+  # runtime/net on the default experiment's motion: bytes per Pose and per rig message, encode and
+  # decode time per Pose (prints a size summary first).
+  add_executable(posesynth_net_bench bench/bench_net.cpp)
+  target_link_libraries(posesynth_net_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars benchmark::benchmark posesynth_warnings)
+  target_compile_definitions(posesynth_net_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
 # IK accuracy against motion capture (tests/ik_bench): BVH -> humanoid mapping, device poses and

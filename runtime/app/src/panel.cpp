@@ -23,6 +23,18 @@ constexpr double kSliderSpan = 10.0;
 
 }  // namespace
 
+void mixerShares(std::span<const double> weights, std::span<const uint8_t> hasGroup, std::span<double> shares) {
+    double sum = 0.0;
+    size_t having = 0;
+    for (size_t i = 0; i < weights.size(); ++i)
+        if (hasGroup[i]) {
+            sum += weights[i];
+            ++having;
+        }
+    for (size_t i = 0; i < weights.size(); ++i)
+        shares[i] = !hasGroup[i] ? 0.0 : sum > 0.0 ? weights[i] / sum : 1.0 / double(having);
+}
+
 ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, PanelClientsFn clients)
     : graph_(graph), parameters_(parameters), clients_(std::move(clients)) {
     for (size_t c = 0; c < graph.converterCount(); ++c) {
@@ -73,6 +85,7 @@ ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, 
                     // The mixer's parameters list every (input, output group); an input without the
                     // group gives nothing to it (its weight is shown, but takes no share).
                     if (mixer && mixer->isBound()) m.contributes[g][i] = mixer->inputHasGroup(i, g) ? 1 : 0;
+                    if (m.cell[g][i] < 0) m.contributes[g][i] = 0;
                     m.soloGroup[g].push_back(addWidget(conv.name() + "/solo/" + conv.inputs()[i] + "/" + m.groups[g]));
                 }
             }
@@ -86,6 +99,8 @@ ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, 
                 if (!inGrid) e.others.push_back(s);
             }
             if (!m.groups.empty()) e.mixer = std::move(m);
+            weights_.resize(std::max(weights_.size(), inputs));
+            shares_.resize(std::max(shares_.size(), inputs));
         }
         if (!e.mixer)
             for (size_t s = 0; s < e.sliders.size(); ++s) e.others.push_back(s);
@@ -209,23 +224,16 @@ void ControlPanel::drawMixer(Entry& e) {
             ImGui::TableNextRow();
             ImGui::TableNextColumn();
             ImGui::TextUnformatted(m.groups[g].c_str());
-            // Shares as the mixer computes them: w_i / sum over the inputs that have the group; if
-            // every weight is 0, those inputs count equally.
-            double sum = 0.0;
-            size_t having = 0;
             for (size_t i = 0; i < inputs; ++i)
-                if (m.cell[g][i] >= 0 && m.contributes[g][i]) {
-                    sum += conv.parameter(e.sliders[size_t(m.cell[g][i])].name).value_or(0.0);
-                    ++having;
-                }
+                weights_[i] = m.cell[g][i] < 0 ? 0.0 : conv.parameter(e.sliders[size_t(m.cell[g][i])].name).value_or(0.0);
+            mixerShares({weights_.data(), inputs}, m.contributes[g], {shares_.data(), inputs});
             for (size_t i = 0; i < inputs; ++i) {
                 ImGui::TableNextColumn();
                 if (m.cell[g][i] < 0) continue;
                 Slider& s = e.sliders[size_t(m.cell[g][i])];
                 float v = float(conv.parameter(s.name).value_or(0.0));
                 if (m.contributes[g][i]) {
-                    const double share = sum > 0.0 ? double(v) / sum : 1.0 / double(std::max<size_t>(1, having));
-                    std::snprintf(text_.data(), text_.size(), "%%.2f  %.0f%%%%", share * 100.0);
+                    std::snprintf(text_.data(), text_.size(), "%%.2f  %.0f%%%%", shares_[i] * 100.0);
                 } else {
                     std::snprintf(text_.data(), text_.size(), "%%.2f  (no group)");
                 }

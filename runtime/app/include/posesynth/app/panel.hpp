@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -52,6 +53,11 @@ struct PanelRect {
     float centerX() const { return 0.5f * (x0 + x1); }
     float centerY() const { return 0.5f * (y0 + y1); }
 };
+
+// The share each input of a mixer gets in one joint group, as PoseMixer combines them: w_i / sum
+// over the inputs that have the group; when all of those weights are 0 they count equally. An
+// input without the group gets 0. All three spans have one entry per input.
+void mixerShares(std::span<const double> weights, std::span<const uint8_t> hasGroup, std::span<double> shares);
 
 class ControlPanel {
 public:
@@ -132,6 +138,7 @@ private:
     uint64_t submitted_ = 0;
     std::string lastError_;
     std::array<char, 128> text_{};  // scratch for formatted labels
+    std::vector<double> weights_, shares_;  // scratch, one per input of the widest mixer
 };
 
 // Tests: drives the panel with a pointer instead of the mouse and reads the window back.

@@ -12,11 +12,47 @@
 #include <imgui_impl_glfw.h>
 #include <imgui_impl_vulkan.h>
 
+#include <algorithm>
 #include <cfloat>
+#include <chrono>
 
 namespace posesynth::render {
 
 namespace {
+
+// Pointer state from the window's events. The GLFW backend's own NewFrame asks the X server for
+// the window size, focus and cursor position every frame (four round trips, which took ~25 ms a
+// frame under a loaded Xvfb); here the UI frame reads only what the events delivered. The
+// backend's callbacks still handle keys, characters, scrolling and focus.
+struct GlfwPointer {
+    GLFWcursorposfun prevPos = nullptr;
+    GLFWcursorenterfun prevEnter = nullptr;
+    GLFWmousebuttonfun prevButton = nullptr;
+    double x = 0.0, y = 0.0;
+    bool inside = false;
+    std::array<bool, ImGuiMouseButton_COUNT> down{};
+    std::array<bool, ImGuiMouseButton_COUNT> pressed{};  // pressed since the last UI frame (a quick click counts)
+    std::chrono::steady_clock::time_point lastFrame{};
+};
+GlfwPointer gPointer;
+
+void onCursorPos(GLFWwindow* window, double x, double y) {
+    gPointer.x = x;
+    gPointer.y = y;
+    gPointer.inside = true;
+    if (gPointer.prevPos) gPointer.prevPos(window, x, y);
+}
+void onCursorEnter(GLFWwindow* window, int entered) {
+    gPointer.inside = entered != 0;
+    if (gPointer.prevEnter) gPointer.prevEnter(window, entered);
+}
+void onMouseButton(GLFWwindow* window, int button, int action, int mods) {
+    if (button >= 0 && button < ImGuiMouseButton_COUNT) {
+        gPointer.down[size_t(button)] = action == GLFW_PRESS;
+        if (action == GLFW_PRESS) gPointer.pressed[size_t(button)] = true;
+    }
+    if (gPointer.prevButton) gPointer.prevButton(window, button, action, mods);
+}
 
 // The backend reports Vulkan failures through a plain function pointer; the first one is kept and
 // returned by the next call that can fail.
@@ -79,6 +115,13 @@ void Renderer::Impl::destroyUi() {
     if (ui.backendsUp) {
         if (ui.frameOpen) ImGui::EndFrame();
         ImGui_ImplVulkan_Shutdown();
+        if (ui.window < windows.size() && windows[ui.window].glfw) {
+            GLFWwindow* w = windows[ui.window].glfw;
+            glfwSetCursorPosCallback(w, gPointer.prevPos);
+            glfwSetCursorEnterCallback(w, gPointer.prevEnter);
+            glfwSetMouseButtonCallback(w, gPointer.prevButton);
+        }
+        gPointer = GlfwPointer{};
         ImGui_ImplGlfw_Shutdown();
     }
     if (ImGui::GetCurrentContext()) ImGui::DestroyContext();
@@ -151,6 +194,8 @@ core::Status Renderer::enableWindowUi(WindowId window) {
         ImGuiIO& io = ImGui::GetIO();
         io.IniFilename = nullptr;  // no imgui.ini in the user's working directory
         io.LogFilename = nullptr;
+        // The GLFW backend would otherwise set the X cursor (a server round trip) every frame.
+        io.ConfigFlags |= ImGuiConfigFlags_NoMouseCursorChange;
         ImGui::StyleColorsDark();
         if (!ImGui_ImplGlfw_InitForVulkan(w.glfw, true)) return core::Status::error("ImGui_ImplGlfw_InitForVulkan failed");
         ImGui_ImplVulkan_InitInfo info{};
@@ -171,6 +216,10 @@ core::Status Renderer::enableWindowUi(WindowId window) {
             return core::Status::error("ImGui_ImplVulkan_Init failed");
         }
         s.ui.backendsUp = true;
+        gPointer = GlfwPointer{};
+        gPointer.prevPos = glfwSetCursorPosCallback(w.glfw, onCursorPos);
+        gPointer.prevEnter = glfwSetCursorEnterCallback(w.glfw, onCursorEnter);
+        gPointer.prevButton = glfwSetMouseButtonCallback(w.glfw, onMouseButton);
         PS_TRY(takeUiError("ImGui_ImplVulkan_Init"));
         PS_TRY(s.submitOnce([](VkCommandBuffer cmd) { ImGui_ImplVulkan_CreateFontsTexture(cmd); }));
         ImGui_ImplVulkan_DestroyFontUploadObjects();
@@ -197,11 +246,22 @@ core::Status Renderer::beginWindowUi(WindowId window, const UiPointer* pointer) 
     if (!windowUiEnabled(window)) return core::Status::error("beginWindowUi: the window has no UI (enableWindowUi)");
     if (s.ui.frameOpen) ImGui::EndFrame();  // the previous UI frame's window was never drawn
     ImGui_ImplVulkan_NewFrame();
-    ImGui_ImplGlfw_NewFrame();
     ImGuiIO& io = ImGui::GetIO();
-    if (io.DeltaTime <= 0.0f) io.DeltaTime = 1e-4f;  // two frames within the clock's resolution
+    const Window& w = s.windows[window.value - 1];
+    io.DisplaySize = ImVec2(float(w.extent.width), float(w.extent.height));  // X11: window pixels = framebuffer pixels
+    io.DisplayFramebufferScale = ImVec2(1.0f, 1.0f);
+    const auto now = std::chrono::steady_clock::now();
+    const float dt = gPointer.lastFrame.time_since_epoch().count() == 0
+                         ? 1.0f / 60.0f
+                         : std::chrono::duration<float>(now - gPointer.lastFrame).count();
+    io.DeltaTime = std::max(dt, 1e-4f);  // two frames within the clock's resolution
+    gPointer.lastFrame = now;
+    io.MousePos = gPointer.inside ? ImVec2(float(gPointer.x), float(gPointer.y)) : ImVec2(-FLT_MAX, -FLT_MAX);
+    for (size_t b = 0; b < gPointer.down.size(); ++b) {
+        io.MouseDown[b] = gPointer.down[b] || gPointer.pressed[b];
+        gPointer.pressed[b] = false;
+    }
     if (pointer) {
-        // After the GLFW backend, which has just read the real mouse.
         io.MousePos = pointer->x < 0.0f || pointer->y < 0.0f ? ImVec2(-FLT_MAX, -FLT_MAX) : ImVec2(pointer->x, pointer->y);
         for (bool& down : io.MouseDown) down = false;
         io.MouseDown[0] = pointer->down;

@@ -18,6 +18,7 @@ const char* stageName(Stage stage) {
     case Stage::GpuWait: return "gpu_wait";
     case Stage::Frame: return "frame";
     case Stage::PoseToDisplay: return "pose_to_display";
+    case Stage::Panel: return "panel";
     case Stage::Count: break;
     }
     return "?";

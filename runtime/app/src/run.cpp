@@ -534,6 +534,7 @@ private:
     // The panel's UI frame, before the window is drawn (renderWindow records it over the view).
     core::Status drawPanel() {
         if (!panel_) return core::Status::ok();
+        const auto t0 = Clock::now();
         PanelProbe* probe = parts_.panelProbe;
         render::UiPointer pointer;
         const bool inject = probe && probe->pointer(frame_, *panel_, pointer.x, pointer.y, pointer.down);
@@ -545,6 +546,7 @@ private:
         status.frame = frame_;
         status.experimentTime = experimentTime_;
         panel_->draw(status, 0.0f, 0.0f, float(kPanelWidth), float(renderer_->windowExtent(window_).height));
+        stats_.record(Stage::Panel, msSince(t0));
         if (probe && probe->wantsWindow(frame_)) windowReadback_ = bool(renderer_->requestWindowReadback(window_));
         return core::Status::ok();
     }

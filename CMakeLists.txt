@@ -48,7 +48,7 @@ set_target_properties(posesynth_imgui PROPERTIES
   INTERFACE_INCLUDE_DIRECTORIES "${POSESYNTH_IMGUI_INCLUDE_DIR};${POSESYNTH_IMGUI_INCLUDE_DIR}/backends"
   INTERFACE_LINK_LIBRARIES "${POSESYNTH_IMGUI_LIBRARY};Vulkan::Vulkan;glfw;${POSESYNTH_STB_LIBRARY}")
 
-# Module DAG (docs/architecture.md): core <- {ik, avatars} <- config, xr, render <- app.
+# Module DAG (docs/architecture.md): core <- {ik, avatars, net} <- config, xr, render <- app.
 # Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)

@@ -75,9 +75,10 @@ add_executable(posesynth_config_tests
   unit/app/test_recording.cpp
   unit/app/test_control.cpp
   unit/app/test_net_wire_sizes.cpp
+  unit/app/test_panel_widgets.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik posesynth::net nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik posesynth::net posesynth_imgui nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   POSESYNTH_EXAMPLE_PLUGIN="$<TARGET_FILE:posesynth_example_plugin>"
   POSESYNTH_EXAMPLE_PLUGIN_EXPERIMENT="${PROJECT_BINARY_DIR}/plugins/example_plugin.toml"

@@ -310,10 +310,12 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         ->check(kFinite)
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(runFrames);
-    runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view");
+    runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view and the control panel");
     runCmd->add_option("--window-view", runOpts.windowView,
                        "what the window shows: spectator (the [scene] camera) or eye (what the participant sees)")
         ->check(CLI::IsMember({"spectator", "eye"}));
+    bool noPanel = false;
+    runCmd->add_flag("--no-panel", noPanel, "the window shows the view alone, without the control panel");
     runCmd->add_option("--capture", runOpts.captureDir, "write PNGs of both eye images and the spectator view to DIR");
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));
@@ -357,7 +359,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
             ->check(kFinite)
             ->check(CLI::Range(0.0, 1e7))
             ->excludes(frames);
-        cmd->add_flag("--window", r.window, "open a desktop window with the spectator view");
+        cmd->add_flag("--window", r.window, "open a desktop window with the spectator view (serve: and the control panel)");
         cmd->add_option("--capture", r.captureDir, "write PNGs of the views to DIR");
         cmd->add_option("--capture-every", r.captureEvery, "frames between captures (default 30)")->check(CLI::Range(1, 1000000));
         cmd->add_option("--summary", r.summaryFile, "write the run summary (with a \"network\" section) as JSON");
@@ -443,7 +445,10 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
 
     if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
     if (evalCmd->parsed()) return evaluate(eval, out, err);
-    if (runCmd->parsed()) return runExperiment(runOpts, out, err);
+    if (runCmd->parsed()) {
+        runOpts.panel = !noPanel;
+        return runExperiment(runOpts, out, err);
+    }
     if (replayCmd->parsed()) return replayRecording(replayOpts, out, err);
     if (serveCmd->parsed()) return serve(serveOpts, out, err);
     if (joinCmd->parsed()) {

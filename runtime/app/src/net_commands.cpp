@@ -382,6 +382,15 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         pump.onUserChange(user, joined, onLeave[user]);
         if (parts.clientEvent) parts.clientEvent(joined, remoteUsers[user]);  // the control API's notifications
     });
+    // The window's control panel lists the connected clients.
+    parts.panelClients = [s, &remoteUsers](std::vector<PanelClientRow>& rows) {
+        for (size_t u = 0; u < remoteUsers.size(); ++u) {
+            if (!s->connected(u)) continue;
+            const net::LinkStats st = s->userStats(u);
+            const double expected = double(st.packetsReceived + st.packetsLost);
+            rows.push_back({remoteUsers[u], st.roundTripMs, expected > 0.0 ? 100.0 * double(st.packetsLost) / expected : 0.0});
+        }
+    };
     return runSession(o.run, parts, out, err);
 }
 
@@ -449,6 +458,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     };
     RunOptions ro = o.run;
     if (ro.file.empty()) ro.file = host + ":" + std::to_string(port);
+    ro.panel = false;  // the panel is the server's: a client's changes would not reach the session
     const int status = runSession(ro, parts, out, err);
     std::error_code ec;
     std::filesystem::remove_all(cache, ec);

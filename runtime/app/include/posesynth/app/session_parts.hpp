@@ -8,6 +8,7 @@
 // SessionParts, so the network is one more source, one more sink and one pump, not branches in
 // the loop.
 
+#include "posesynth/app/panel.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/rig_source.hpp"
@@ -117,6 +118,11 @@ struct SessionParts {
     // Set by the frame loop while the control API runs: a network client joined or left (the
     // API's client_joined / client_left notifications). Call it from the frame thread.
     std::function<void(bool joined, const std::string& user)> clientEvent;
+    // The control panel of the desktop window: the connected clients of a multi-user session
+    // (unset: single-user, no clients section).
+    PanelClientsFn panelClients;
+    // Tests: drives the panel with a pointer and reads the window back.
+    PanelProbe* panelProbe = nullptr;
 };
 
 }  // namespace posesynth::app

@@ -1,0 +1,158 @@
+// The control panel's widgets without a window or GPU: a Dear ImGui context with no backends
+// (display size and font atlas set by the test), pointer state written into ImGuiIO, the panel
+// drawn each frame and the parameter path applied at each frame boundary, as the frame loop does.
+#include "posesynth/app/panel.hpp"
+#include "posesynth/config/experiment.hpp"
+
+#include <gtest/gtest.h>
+#include <imgui.h>
+
+#include <array>
+#include <cfloat>
+
+using namespace posesynth;
+
+namespace {
+
+constexpr const char* kExperiment = R"(version = 1
+name = "panel widgets"
+[poses]
+a = "humanoid"
+b = "humanoid"
+fused = "humanoid"
+[[converters]]
+name = "motionA"
+type = "keyframes"
+output = "a"
+keys = [ { t = 0.0, joints = { RightLowerArm = [0, 20, 0] } } ]
+[[converters]]
+name = "motionB"
+type = "keyframes"
+output = "b"
+keys = [ { t = 0.0, joints = { RightLowerArm = [0, 90, 0] } } ]
+[[converters]]
+name = "mix"
+type = "mixer"
+inputs = ["a", "b"]
+output = "fused"
+weights = { a = 0.7, b = 0.3 }
+)";
+
+class HeadlessPanel : public ::testing::Test {
+protected:
+    void SetUp() override {
+        auto loaded = config::loadExperimentString(kExperiment, "panel_widgets.toml");
+        ASSERT_TRUE(loaded.ok()) << (loaded.diagnostics.empty() ? "" : loaded.diagnostics[0].format());
+        experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
+        path = std::make_unique<core::ParameterPath>(experiment->graph);
+        panel = std::make_unique<app::ControlPanel>(experiment->graph, *path);
+        ImGui::CreateContext();
+        ImGuiIO& io = ImGui::GetIO();
+        io.IniFilename = nullptr;
+        io.DisplaySize = ImVec2(1400.0f, 900.0f);
+        unsigned char* pixels = nullptr;
+        int w = 0, h = 0;
+        io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);  // builds the atlas (no texture upload here)
+        for (int i = 0; i < 3; ++i) frame(-1.0f, -1.0f, false);  // tables settle their column widths
+    }
+    void TearDown() override {
+        if (ImGui::GetCurrentContext()) ImGui::DestroyContext();
+    }
+
+    // One UI frame with this pointer, then the frame boundary.
+    void frame(float x, float y, bool down) {
+        ImGuiIO& io = ImGui::GetIO();
+        io.DeltaTime = 1.0f / 90.0f;
+        io.MousePos = x < 0.0f ? ImVec2(-FLT_MAX, -FLT_MAX) : ImVec2(x, y);
+        io.MouseDown[0] = down;
+        ImGui::NewFrame();
+        app::PanelStatus status;
+        panel->draw(status, 0.0f, 0.0f, 440.0f, 900.0f);
+        ImGui::Render();
+        path->applyDue(frameNumber);
+        experiment->graph.evaluate({double(frameNumber) / 90.0, frameNumber});
+        ++frameNumber;
+    }
+    void click(const std::string& widget) {
+        const auto r = panel->widget(widget);
+        ASSERT_TRUE(r) << widget << " is not on the panel";
+        frame(r->centerX(), r->centerY(), false);
+        frame(r->centerX(), r->centerY(), true);
+        frame(r->centerX(), r->centerY(), false);
+    }
+    double value(const char* converter, const char* name) {
+        return experiment->graph.findConverter(converter)->parameter(name).value_or(-1.0);
+    }
+
+    std::unique_ptr<config::Experiment> experiment;
+    std::unique_ptr<core::ParameterPath> path;
+    std::unique_ptr<app::ControlPanel> panel;
+    uint64_t frameNumber = 0;
+};
+
+}  // namespace
+
+TEST(PanelShares, WeightOverSumWithTheMixersAllZeroRule) {
+    std::array<double, 3> shares{};
+    app::mixerShares(std::array<double, 2>{0.7, 0.3}, std::array<uint8_t, 2>{1, 1}, {shares.data(), 2});
+    EXPECT_DOUBLE_EQ(shares[0], 0.7);
+    EXPECT_DOUBLE_EQ(shares[1], 0.3);
+    app::mixerShares(std::array<double, 2>{0.2, 0.2}, std::array<uint8_t, 2>{1, 1}, {shares.data(), 2});
+    EXPECT_DOUBLE_EQ(shares[0], 0.5);
+    // All zero: the inputs that have the group count equally; one without it gets nothing.
+    app::mixerShares(std::array<double, 3>{0.0, 0.0, 0.0}, std::array<uint8_t, 3>{1, 1, 1}, shares);
+    EXPECT_DOUBLE_EQ(shares[2], 1.0 / 3.0);
+    app::mixerShares(std::array<double, 3>{0.0, 0.0, 0.9}, std::array<uint8_t, 3>{1, 1, 0}, shares);
+    EXPECT_DOUBLE_EQ(shares[0], 0.5);
+    EXPECT_DOUBLE_EQ(shares[1], 0.5);
+    EXPECT_DOUBLE_EQ(shares[2], 0.0);
+}
+
+TEST_F(HeadlessPanel, HasAWidgetForEveryDeclaredParameter) {
+    for (size_t c = 0; c < experiment->graph.converterCount(); ++c) {
+        const core::Converter& conv = experiment->graph.converter(c);
+        EXPECT_TRUE(panel->widget(conv.name() + "/enabled")) << conv.name();
+        for (const core::ParameterInfo& p : conv.parameters()) EXPECT_TRUE(panel->widget(conv.name() + "/" + p.name)) << p.name;
+    }
+    EXPECT_TRUE(panel->widget("mix/solo/a"));
+    EXPECT_TRUE(panel->widget("mix/solo/b/Right Arm"));
+    EXPECT_FALSE(panel->widget("mix/weight/c/Spine"));
+}
+
+TEST_F(HeadlessPanel, SoloInOneGroupLeavesTheOtherGroups) {
+    click("mix/solo/b/Right Arm");
+    EXPECT_EQ(value("mix", "weight/b/Right Arm"), 1.0);
+    EXPECT_EQ(value("mix", "weight/a/Right Arm"), 0.0);
+    EXPECT_NEAR(value("mix", "weight/a/Spine"), 0.7, 1e-6);
+    EXPECT_NEAR(value("mix", "weight/b/Left Arm"), 0.3, 1e-6);
+    // The fused right arm is b's now.
+    const core::Graph& g = experiment->graph;
+    const core::Pose& fused = g.pose(*g.findPose("fused"));
+    const core::Pose& b = g.pose(*g.findPose("b"));
+    const core::JointGroup& arm = fused.layout->groups()[*fused.layout->findGroup("Right Arm")];
+    for (uint32_t j = arm.first; j < arm.first + arm.count; ++j) {
+        EXPECT_EQ(fused.joints[j].w, b.joints[j].w) << j;
+        EXPECT_EQ(fused.joints[j].y, b.joints[j].y) << j;
+    }
+    ASSERT_FALSE(path->applied().empty());
+    EXPECT_EQ(path->applied().back().origin, "panel");
+    EXPECT_EQ(panel->submitted(), 1u);
+}
+
+TEST_F(HeadlessPanel, EnableBoxAndWideRangeDragGoThroughThePath) {
+    click("motionA/enabled");
+    EXPECT_FALSE(experiment->graph.findConverter("motionA")->enabled());
+    click("motionA/enabled");
+    EXPECT_TRUE(experiment->graph.findConverter("motionA")->enabled());
+    // time_offset spans ±1e6 s: dragged in small steps (0.01 per pixel), not across the range.
+    const auto r = panel->widget("motionA/time_offset");
+    ASSERT_TRUE(r);
+    frame(r->centerX(), r->centerY(), false);
+    frame(r->centerX(), r->centerY(), true);
+    for (int i = 1; i <= 5; ++i) frame(r->centerX() + 10.0f * float(i), r->centerY(), true);
+    frame(r->centerX() + 50.0f, r->centerY(), false);
+    const double offset = value("motionA", "time_offset");
+    EXPECT_GT(offset, 0.1);
+    EXPECT_LT(offset, 1.0);
+    EXPECT_TRUE(panel->lastError().empty()) << panel->lastError();
+}

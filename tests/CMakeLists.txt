@@ -49,7 +49,8 @@ add_executable(posesynth_net_session_tests net/test_session.cpp net/lossy_relay.
 target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
                       GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net)
+# Real-time tests (a lossy link, eight clients): run alone, not beside a lavapipe test.
+gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
 # The session benchmark (a report): server CPU per tick with 8 clients, rig-to-display latency.
 add_executable(posesynth_net_session_bench net/bench_session.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_session_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars

@@ -498,9 +498,11 @@ TEST(RunE2E, OutputsThatCannotBeWrittenFailTheRun) {
     EXPECT_EQ(r.exitCode, 1) << r.output;
     EXPECT_NE(r.output.find("--capture: cannot create /proc/posesynth/frames"), std::string::npos) << r.output;
     if (!fs::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+    // --record names a recording folder unless it ends in .csv: a device is no folder.
     r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--record", "/dev/full"});
     EXPECT_EQ(r.exitCode, 1) << r.output;
-    EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("--record: cannot create /dev/full"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("OpenXR session"), std::string::npos) << r.output;
     // Found only at the end: the summary onto a full disk. The run says so and exits 1.
     r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--summary", "/dev/full"});
     EXPECT_EQ(r.exitCode, 1) << r.output;

@@ -273,6 +273,42 @@ std::optional<Texture> toRgba8(const tinygltf::Image& img) {
     return t;
 }
 
+// The largest texture side decoded. A PNG header can claim any size; decoding 30000x30000 would
+// allocate gigabytes for one avatar's skin colour.
+constexpr uint32_t kMaxImageSide = 8192;
+
+uint32_t readBe32(const uint8_t* p) {
+    return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | uint32_t(p[3]);
+}
+
+// tinygltf fails the whole model when one image does not decode; a bad texture should only cost
+// that texture. The image stays empty (the material colour is used) and the reason is a warning.
+bool guardedImageLoader(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int reqWidth,
+                        int reqHeight, const unsigned char* bytes, int size, void* user) {
+    const std::string what = "image " + std::to_string(index) + " ('" + (image->uri.empty() ? image->name : image->uri) + "')";
+    static constexpr uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (size >= 24 && std::memcmp(bytes, kPng, 8) == 0) {
+        const uint32_t w = readBe32(bytes + 16), h = readBe32(bytes + 20);
+        if (w > kMaxImageSide || h > kMaxImageSide) {
+            if (warn)
+                *warn += what + ": PNG claims " + std::to_string(w) + "x" + std::to_string(h) + ", larger than " +
+                         std::to_string(kMaxImageSide) + "x" + std::to_string(kMaxImageSide) + "; not decoded\n";
+            return true;
+        }
+    }
+    std::string decodeError;
+    try {
+        if (tinygltf::LoadImageData(image, index, &decodeError, warn, reqWidth, reqHeight, bytes, size, user)) return true;
+    } catch (const std::bad_alloc&) {
+        decodeError = "out of memory";
+    }
+    (void)err;
+    while (!decodeError.empty() && decodeError.back() == '\n') decodeError.pop_back();
+    if (warn) *warn += what + ": not a decodable PNG or JPEG (" + (decodeError.empty() ? "unknown" : decodeError) + ")\n";
+    image->image.clear();
+    return true;
+}
+
 // --- JSON guards ----------------------------------------------------------------------------
 
 constexpr size_t kMaxJsonDepth = 256;
@@ -948,6 +984,7 @@ core::Result<AvatarModel> loadAvatarFromMemory(std::span<const uint8_t> bytes, s
                                                   " levels deep (" + std::to_string(depth) + "); not a usable glTF");
     tinygltf::TinyGLTF loader;
     loader.SetFsCallbacks(tinygltf::FsCallbacks{&fsFileExists, &fsExpand, &fsRead, &fsWrite, nullptr});
+    loader.SetImageLoader(&guardedImageLoader, nullptr);
     tinygltf::Model g;
     std::string err, warn;
     bool ok = false;

@@ -311,3 +311,107 @@ TEST(GltfErrors, VrmBoneNodeIndexOutOfIntRangeIsIgnoredWithAWarning) {
     for (const std::string& w : r->warnings) warned = warned || w.find("has node index 1e+300, not a node index") != std::string::npos;
     EXPECT_TRUE(warned);
 }
+
+// Avatar model warnings (issue 12): each problem loads the model (a texture falls back to the
+// material colour, a weightless vertex to the first joint) and says what was wrong.
+namespace {
+
+// The left-arm mannequin as .gltf JSON with its base colour texture taken from image `image`
+// (texture `textureIndex`); written next to an external PNG if one is given.
+nlohmann::json texturedModel(const nlohmann::json& image, int textureIndex = 0) {
+    nlohmann::json j = nlohmann::json::parse(readBytes(validModel(false)));
+    j["images"] = nlohmann::json::array({image});
+    j["textures"] = nlohmann::json::array({{{"source", 0}}});
+    for (auto& m : j["materials"]) m["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", textureIndex}};
+    return j;
+}
+
+av::AvatarModel loadWithWarnings(const nlohmann::json& j, const std::string& name) {
+    const fs::path p = tempDir() / name;
+    std::ofstream(p, std::ios::binary) << j.dump();
+    auto r = av::loadAvatar(p, armOptions());
+    EXPECT_TRUE(r.isOk()) << r.message();
+    return r.isOk() ? std::move(r.value()) : av::AvatarModel{};
+}
+
+bool warns(const av::AvatarModel& m, const std::string& needle) {
+    for (const std::string& w : m.warnings)
+        if (w.find(needle) != std::string::npos) return true;
+    return false;
+}
+
+std::string warningList(const av::AvatarModel& m) {
+    std::string s;
+    for (const std::string& w : m.warnings) s += w + "\n";
+    return s;
+}
+
+// A PNG signature and IHDR chunk claiming w x h RGBA pixels, and no pixel data.
+std::vector<uint8_t> pngHeader(uint32_t w, uint32_t h) {
+    std::vector<uint8_t> b = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R'};
+    for (const uint32_t v : {w, h})
+        for (int s = 24; s >= 0; s -= 8) b.push_back(static_cast<uint8_t>(v >> s));
+    for (const uint8_t v : {8, 6, 0, 0, 0, 0, 0, 0, 0}) b.push_back(v);  // depth, colour type, ..., CRC
+    return b;
+}
+
+}  // namespace
+
+TEST(GltfModelWarnings, ImageUriDevZeroIsNotReadAndWarns) {
+    const av::AvatarModel m = loadWithWarnings(texturedModel({{"uri", "/dev/zero"}}), "devzero.gltf");
+    EXPECT_TRUE(m.textures.empty());
+    EXPECT_TRUE(warns(m, "'/dev/zero'") && warns(m, "could not be loaded or decoded")) << warningList(m);
+}
+
+TEST(GltfModelWarnings, CorruptPngKeepsTheModelAndWarns) {
+    const std::string bytes = "these bytes are not a PNG at all";
+    writeBytes(tempDir() / "corrupt.png", {bytes.begin(), bytes.end()});
+    const av::AvatarModel m = loadWithWarnings(texturedModel({{"uri", "corrupt.png"}}), "corrupt_png.gltf");
+    EXPECT_FALSE(m.primitives.empty());
+    EXPECT_TRUE(m.textures.empty());
+    EXPECT_TRUE(warns(m, "'corrupt.png'") && warns(m, "not a decodable PNG or JPEG")) << warningList(m);
+}
+
+TEST(GltfModelWarnings, HugePngIsNotDecodedAndWarns) {
+    writeBytes(tempDir() / "huge.png", pngHeader(30000, 30000));
+    const av::AvatarModel m = loadWithWarnings(texturedModel({{"uri", "huge.png"}}), "huge_png.gltf");
+    EXPECT_TRUE(m.textures.empty());
+    EXPECT_TRUE(warns(m, "'huge.png'") && warns(m, "30000x30000")) << warningList(m);
+}
+
+TEST(GltfModelWarnings, TextureIndexPastTheEndWarns) {
+    const av::AvatarModel m = loadWithWarnings(texturedModel({{"uri", "/dev/zero"}}, 3), "texindex.gltf");
+    EXPECT_TRUE(m.textures.empty());
+    EXPECT_TRUE(warns(m, "baseColorTexture 3 out of range")) << warningList(m);
+}
+
+TEST(GltfModelWarnings, AllZeroSkinWeightsWarn) {
+    av::AvatarModel zero = av::makeMannequin(core::leftArmLayout());
+    size_t vertices = 0;
+    for (av::Primitive& p : zero.primitives)
+        for (av::Vertex& v : p.vertices) {
+            v.weights = glm::vec4(0.0f);
+            ++vertices;
+        }
+    const fs::path p = tempDir() / "zero_weights.glb";
+    av::WriteOptions o;
+    o.binary = true;
+    ASSERT_TRUE(av::writeGltf(zero, p, o));
+    const auto r = av::loadAvatar(p, armOptions());
+    ASSERT_TRUE(r.isOk()) << r.message();
+    EXPECT_TRUE(warns(r.value(), "vertices have no weight")) << warningList(r.value());
+    EXPECT_GT(vertices, 0u);
+}
+
+TEST(GltfModelWarnings, RigidModelWithoutSkinWarns) {
+    nlohmann::json j = nlohmann::json::parse(readBytes(validModel(false)));
+    j.erase("skins");
+    for (auto& n : j["nodes"]) n.erase("skin");
+    for (auto& mesh : j["meshes"])
+        for (auto& prim : mesh["primitives"]) {
+            prim["attributes"].erase("JOINTS_0");
+            prim["attributes"].erase("WEIGHTS_0");
+        }
+    const av::AvatarModel m = loadWithWarnings(j, "rigid.gltf");
+    EXPECT_TRUE(warns(m, "the model has no skin")) << warningList(m);
+}

@@ -9,6 +9,7 @@
 #include "allocation_counter.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <unistd.h>
 #include <filesystem>
@@ -111,6 +112,68 @@ TEST(ValidateReferencedFiles, AvatarModelFallbacksAndWarningsAreReported) {
     EXPECT_EQ(m.code, 0) << m.err;
     EXPECT_NE(m.err.find(mapped + ":8:"), std::string::npos) << m.err;
     EXPECT_NE(m.err.find("NoSuchNode"), std::string::npos) << m.err;
+}
+
+// Each model problem the loader survives is printed by validate as a warning at the `model` line,
+// naming the problem (docs/avatars.md promises these warnings).
+TEST(ValidateReferencedFiles, AvatarModelWarningsNameEachProblem) {
+    namespace av = posesynth::avatars;
+    const fs::path plain = dir() / "warn_base.gltf";
+    av::WriteOptions text;
+    text.binary = false;
+    ASSERT_TRUE(av::writeGltf(av::makeMannequin(posesynth::core::humanoidLayout()), plain, text));
+    std::ifstream in(plain, std::ios::binary);
+    const nlohmann::json base = nlohmann::json::parse(in);
+    const auto textured = [&](const std::string& uri, int index) {
+        nlohmann::json j = base;
+        j["images"] = nlohmann::json::array({{{"uri", uri}}});
+        j["textures"] = nlohmann::json::array({{{"source", 0}}});
+        for (auto& m : j["materials"]) m["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", index}};
+        return j;
+    };
+    write("warn_corrupt.png", "these bytes are not a PNG at all");
+    std::string huge = {'\x89', 'P', 'N', 'G', '\r', '\n', '\x1a', '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R',
+                        0, 0, 0x75, 0x30, 0, 0, 0x75, 0x30, 8, 6, 0, 0, 0, 0, 0, 0, 0};  // 30000 x 30000
+    write("warn_huge.png", huge);
+    nlohmann::json rigid = base;
+    rigid.erase("skins");
+    for (auto& n : rigid["nodes"]) n.erase("skin");
+    for (auto& mesh : rigid["meshes"])
+        for (auto& prim : mesh["primitives"]) {
+            prim["attributes"].erase("JOINTS_0");
+            prim["attributes"].erase("WEIGHTS_0");
+        }
+    av::AvatarModel zero = av::makeMannequin(posesynth::core::humanoidLayout());
+    for (av::Primitive& p : zero.primitives)
+        for (av::Vertex& v : p.vertices) v.weights = glm::vec4(0.0f);
+    ASSERT_TRUE(av::writeGltf(zero, dir() / "warn_zero.gltf", text));
+
+    struct Case {
+        std::string model;
+        std::string needle;
+    };
+    std::vector<Case> cases = {
+        {"warn_devzero.gltf", "'/dev/zero') could not be loaded or decoded"},
+        {"warn_corrupt.gltf", "'warn_corrupt.png'): not a decodable PNG or JPEG"},
+        {"warn_huge.gltf", "PNG claims 30000x30000"},
+        {"warn_index.gltf", "baseColorTexture 9 out of range"},
+        {"warn_zero.gltf", "vertices have no weight"},
+        {"warn_rigid.gltf", "the model has no skin"},
+    };
+    write("warn_devzero.gltf", textured("/dev/zero", 0).dump());
+    write("warn_corrupt.gltf", textured("warn_corrupt.png", 0).dump());
+    write("warn_huge.gltf", textured("warn_huge.png", 0).dump());
+    write("warn_index.gltf", textured("warn_corrupt.png", 9).dump());
+    write("warn_rigid.gltf", rigid.dump());
+    for (const Case& c : cases) {
+        const std::string toml = write(c.model + ".toml", "version = 1\n[poses]\na = \"humanoid\"\n[[avatars]]\npose = \"a\"\n"
+                                                          "model = \"" + c.model + "\"\n");
+        const CliRun r = cli({"validate", toml});
+        EXPECT_EQ(r.code, 0) << c.model << "\n" << r.err;
+        EXPECT_NE(r.err.find(toml + ":6:"), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.model << ": " << r.err;
+        EXPECT_EQ(r.err.find("falls back to the mannequin"), std::string::npos) << r.err;  // the model itself is used
+    }
 }
 
 TEST(CsvQuoting, NamesWithCommasQuotesAndNewlinesKeepElevenFields) {

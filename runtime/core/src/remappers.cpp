@@ -52,30 +52,19 @@ Status resolveJoints(const std::string& who, const PoseLayout& layout, const std
 // PoseMirror
 
 PoseMirror::PoseMirror(std::string name, std::string input, std::string output, Options options)
-    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {}
+    : ConverterType(std::move(name), {std::move(input)}, std::move(output)), options_(std::move(options)) {
+    // Checked here, not only at bind, so mirror_anchor can be switched on before bind too.
+    const float len = glm::length(options_.planeNormal);
+    planeValid_ = len > 1e-6f && isFinite(options_.planeNormal);
+    if (planeValid_) options_.planeNormal /= len;
+}
 
 Status PoseMirror::doBind(const BindContext& context, WriteMask& writes) {
     if (auto s = requireSameShape(*this, context); !s) return s;
     const std::string who = "mirror '" + name() + "'";
     if (options_.leftKeyword.empty() || options_.rightKeyword.empty() || options_.leftKeyword == options_.rightKeyword)
         return Status::error(who + ": the left and right keywords must be non-empty and different");
-    int negated = 0;
-    lateralAxis_ = -1;
-    for (int a = 0; a < 3; ++a) {
-        sign_[a] = options_.negate[a] ? -1.0f : 1.0f;
-        negated += options_.negate[a] ? 1 : 0;
-    }
-    if (negated == 2)
-        for (int a = 0; a < 3; ++a)
-            if (!options_.negate[a]) lateralAxis_ = a;
-    if (options_.mirrorAnchor) {
-        if (lateralAxis_ < 0)
-            return Status::error(who + ": mirroring the anchor needs exactly two negated axes (a reflection), e.g. \"yz\"");
-        const float len = glm::length(options_.planeNormal);
-        if (!(len > 1e-6f) || !isFinite(options_.planeNormal))
-            return Status::error(who + ": the mirror plane normal must be a non-zero vector");
-        options_.planeNormal /= len;
-    }
+    if (auto s = applyAxes(options_.negate, options_.mirrorAnchor); !s) return s;
 
     const PoseLayout& layout = *context.outputLayout;
     const auto groups = layout.groups();
@@ -119,6 +108,50 @@ void PoseMirror::doRun(const EvalContext&, std::span<const Pose* const> inputs, 
         output.anchorPosition = in.anchorPosition;
         output.anchorRotation = in.anchorRotation;
     }
+}
+
+Status PoseMirror::applyAxes(const std::array<bool, 3>& negate, bool mirrorAnchor) {
+    const std::string who = "mirror '" + name() + "'";
+    int negated = 0;
+    int lateral = -1;
+    for (int a = 0; a < 3; ++a) negated += negate[a] ? 1 : 0;
+    if (negated == 0) return Status::error(who + ": at least one axis must be negated");
+    if (negated == 2)
+        for (int a = 0; a < 3; ++a)
+            if (!negate[a]) lateral = a;
+    if (mirrorAnchor) {
+        if (lateral < 0)
+            return Status::error(who + ": mirroring the anchor needs exactly two negated axes (a reflection), e.g. \"yz\"");
+        if (!planeValid_) return Status::error(who + ": the mirror plane normal must be a non-zero vector");
+    }
+    options_.negate = negate;
+    options_.mirrorAnchor = mirrorAnchor;
+    for (int a = 0; a < 3; ++a) sign_[a] = negate[a] ? -1.0f : 1.0f;
+    lateralAxis_ = lateral;
+    return Status::ok();
+}
+
+std::vector<ParameterInfo> PoseMirror::parameters() const {
+    return {{"axis.x", 0, 1, "negate the quaternion x component (0/1)"},
+            {"axis.y", 0, 1, "negate the quaternion y component (0/1)"},
+            {"axis.z", 0, 1, "negate the quaternion z component (0/1)"},
+            {"mirror_anchor", 0, 1, "reflect the anchor across the mirror plane (0/1)"}};
+}
+
+Status PoseMirror::doSetParameter(std::string_view name, double value) {
+    const bool on = value >= 0.5;
+    std::array<bool, 3> negate = options_.negate;
+    bool mirrorAnchor = options_.mirrorAnchor;
+    if (name == "mirror_anchor") mirrorAnchor = on;
+    else negate[static_cast<size_t>(name.back() - 'x')] = on;
+    return applyAxes(negate, mirrorAnchor);
+}
+
+std::optional<double> PoseMirror::doGetParameter(std::string_view name) const {
+    if (name == "mirror_anchor") return options_.mirrorAnchor ? 1.0 : 0.0;
+    if (name == "axis.x" || name == "axis.y" || name == "axis.z")
+        return options_.negate[static_cast<size_t>(name.back() - 'x')] ? 1.0 : 0.0;
+    return std::nullopt;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -475,6 +508,32 @@ void PoseAttach::doRun(const EvalContext&, std::span<const Pose* const> inputs, 
     const Transform placed = t * offset_;
     output.anchorPosition = placed.position;
     output.anchorRotation = placed.rotation;
+}
+
+std::vector<ParameterInfo> PoseAttach::parameters() const {
+    return {{"position.x", -1000, 1000, "offset x in the joint's frame (m)"},
+            {"position.y", -1000, 1000, "offset y in the joint's frame (m)"},
+            {"position.z", -1000, 1000, "offset z in the joint's frame (m)"},
+            {"rotation.x", -360, 360, "offset rotation about x (deg)"},
+            {"rotation.y", -360, 360, "offset rotation about y (deg)"},
+            {"rotation.z", -360, 360, "offset rotation about z (deg)"}};
+}
+
+Status PoseAttach::doSetParameter(std::string_view name, double value) {
+    const int axis = name.back() - 'x';
+    if (name.starts_with("position.")) options_.position[axis] = static_cast<float>(value);
+    else options_.rotationDegrees[axis] = static_cast<float>(value);
+    offset_ = {options_.position, quatFromEulerDegrees(options_.rotationDegrees)};
+    return Status::ok();
+}
+
+std::optional<double> PoseAttach::doGetParameter(std::string_view name) const {
+    if (name.size() < 2) return std::nullopt;
+    const int axis = name.back() - 'x';
+    if (axis < 0 || axis > 2) return std::nullopt;
+    if (name == std::string("position.") + name.back()) return options_.position[axis];
+    if (name == std::string("rotation.") + name.back()) return options_.rotationDegrees[axis];
+    return std::nullopt;
 }
 
 // ---------------------------------------------------------------------------------------------

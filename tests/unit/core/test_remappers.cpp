@@ -215,6 +215,87 @@ TEST(Mirror, BindErrors) {
     EXPECT_FALSE(bindOne(keywords, h, h));
 }
 
+TEST(Mirror, AxesAreRunTimeParameters) {
+    std::mt19937 rng(111);
+    const LayoutPtr& h = humanoidLayout();
+    PoseMirror mirror("m", "a", "b", {});
+    ASSERT_TRUE(bindOne(mirror, h, h));
+    ASSERT_EQ(mirror.parameters().size(), 4u);
+    EXPECT_EQ(mirror.parameter("axis.x"), std::optional<double>(0.0));
+    EXPECT_EQ(mirror.parameter("axis.y"), std::optional<double>(1.0));
+    EXPECT_EQ(mirror.parameter("axis.z"), std::optional<double>(1.0));
+    EXPECT_EQ(mirror.parameter("mirror_anchor"), std::optional<double>(0.0));
+
+    // Switch to a reflection across the XZ plane: x and z negated, the pelvis flips in y.
+    ASSERT_TRUE(mirror.setParameter("axis.x", 1.0));
+    ASSERT_TRUE(mirror.setParameter("axis.y", 0.0));
+    EXPECT_EQ(mirror.parameter("axis.x"), std::optional<double>(1.0));
+    EXPECT_EQ(mirror.parameter("axis.y"), std::optional<double>(0.0));
+    const Pose p = randomPose(h, rng);
+    const Pose m = runMirror(mirror, p);
+    for (size_t j = 0; j < h->jointCount(); ++j) {
+        const Quat& q = p.joints[partnerJoint(*h, j)];
+        EXPECT_TRUE(sameRotation(m.joints[j], Quat{q.w, -q.x, q.y, -q.z}, 1e-6f)) << h->jointName(j);
+    }
+    EXPECT_TRUE(near(m.pelvisOffset, {p.pelvisOffset.x, -p.pelvisOffset.y, p.pelvisOffset.z}));
+
+    // Out of range, unknown names and values that break the bind rules change nothing.
+    EXPECT_FALSE(mirror.setParameter("axis.x", 2.0));
+    EXPECT_FALSE(mirror.setParameter("axis.z", -0.5));
+    EXPECT_FALSE(mirror.setParameter("axis.w", 1.0));
+    EXPECT_FALSE(mirror.setParameter("mirror_anchor", std::numeric_limits<double>::quiet_NaN()));
+    ASSERT_TRUE(mirror.setParameter("axis.z", 0.0));  // only x negated now
+    const Status last = mirror.setParameter("axis.x", 0.0);
+    ASSERT_FALSE(last);
+    EXPECT_TRUE(contains(last.message(), "at least one axis")) << last.message();
+    EXPECT_EQ(mirror.parameter("axis.x"), std::optional<double>(1.0));
+    const Status notReflection = mirror.setParameter("mirror_anchor", 1.0);
+    ASSERT_FALSE(notReflection);
+    EXPECT_TRUE(contains(notReflection.message(), "two negated axes")) << notReflection.message();
+    EXPECT_EQ(mirror.parameter("mirror_anchor"), std::optional<double>(0.0));
+    const Pose m2 = runMirror(mirror, p);
+    for (size_t j = 0; j < h->jointCount(); ++j) {
+        const Quat& q = p.joints[partnerJoint(*h, j)];
+        EXPECT_TRUE(sameRotation(m2.joints[j], Quat{q.w, -q.x, q.y, q.z}, 1e-6f)) << h->jointName(j);
+    }
+}
+
+TEST(Mirror, MirrorAnchorIsARunTimeParameter) {
+    // The geometry of VirtualMirrorInFrontOfTheAvatar, switched on and off while running.
+    const LayoutPtr& h = humanoidLayout();
+    PoseMirror::Options o;
+    o.planeNormal = {0, 0, 2};  // not unit: normalized like at bind
+    o.planePoint = {0, 0, 1};
+    PoseMirror mirror("m", "a", "b", o);
+    ASSERT_TRUE(bindOne(mirror, h, h));
+    const Pose p = Pose::rest(h);
+    EXPECT_TRUE(near(runMirror(mirror, p).anchorPosition, {0, 0, 0}));
+    ASSERT_TRUE(mirror.setParameter("mirror_anchor", 0.75));  // rounds to 1
+    EXPECT_EQ(mirror.parameter("mirror_anchor"), std::optional<double>(1.0));
+    Pose m = runMirror(mirror, p);
+    EXPECT_TRUE(near(m.anchorPosition, {0, 0, 2}));
+    EXPECT_TRUE(near(m.anchorRotation * Vec3{0, 0, 1}, {0, 0, -1}));
+    // While the anchor is mirrored the axes must stay a reflection.
+    EXPECT_FALSE(mirror.setParameter("axis.y", 0.0));
+    EXPECT_FALSE(mirror.setParameter("axis.x", 1.0));
+    EXPECT_EQ(mirror.parameter("axis.y"), std::optional<double>(1.0));
+    EXPECT_EQ(mirror.parameter("axis.x"), std::optional<double>(0.0));
+    ASSERT_TRUE(mirror.setParameter("mirror_anchor", 0.0));
+    m = runMirror(mirror, p);
+    EXPECT_TRUE(near(m.anchorPosition, {0, 0, 0}));
+    EXPECT_EQ(m.anchorRotation, p.anchorRotation);
+
+    // A mirror bound without mirror_anchor and with no usable plane cannot switch it on.
+    PoseMirror::Options zeroNormal;
+    zeroNormal.planeNormal = Vec3{0.0f};
+    PoseMirror noPlane("m", "a", "b", zeroNormal);
+    ASSERT_TRUE(bindOne(noPlane, h, h));
+    const Status s = noPlane.setParameter("mirror_anchor", 1.0);
+    ASSERT_FALSE(s);
+    EXPECT_TRUE(contains(s.message(), "plane normal")) << s.message();
+    EXPECT_EQ(noPlane.parameter("mirror_anchor"), std::optional<double>(0.0));
+}
+
 TEST(Mirror, CustomKeywordsPairGroups) {
     RawLayout raw{"crab",
                   {{"Body", {{"Shell", "", {0, 0.2f, 0}}}, 1},
@@ -862,6 +943,42 @@ TEST(Attach, AnchorIsTheJointWorldTransformTimesTheOffset) {
     const Status s = bindOne(bad, h, leftArmLayout());
     ASSERT_FALSE(s);
     EXPECT_TRUE(contains(s.message(), "Tail"));
+}
+
+
+TEST(Attach, OffsetIsARunTimeParameter) {
+    std::mt19937 rng(112);
+    const LayoutPtr& h = humanoidLayout();
+    PoseAttach::Options o;
+    o.joint = "UpperChest";
+    PoseAttach attach("t", "body", "arm", o);
+    ASSERT_TRUE(bindOne(attach, h, leftArmLayout()));
+    ASSERT_EQ(attach.parameters().size(), 6u);
+    const Pose body = randomPose(h, rng);
+    Pose arm = Pose::rest(leftArmLayout());
+    const Transform jointWorld = worldOf(body)[joint(h, "UpperChest")];
+    runOne(attach, body, arm);
+    EXPECT_TRUE(near(arm.anchorPosition, jointWorld.position, 1e-5f));
+
+    ASSERT_TRUE(attach.setParameter("position.y", 0.2));
+    ASSERT_TRUE(attach.setParameter("position.z", -0.1));
+    ASSERT_TRUE(attach.setParameter("rotation.z", 90.0));
+    EXPECT_EQ(attach.parameter("position.y"), std::optional<double>(0.2f));
+    EXPECT_EQ(attach.parameter("position.z"), std::optional<double>(-0.1f));
+    EXPECT_EQ(attach.parameter("rotation.z"), std::optional<double>(90.0));
+    EXPECT_EQ(attach.parameter("rotation.x"), std::optional<double>(0.0));
+    runOne(attach, body, arm);
+    const Vec3 offset{0.0f, 0.2f, -0.1f};
+    EXPECT_TRUE(near(arm.anchorPosition, jointWorld.position + jointWorld.rotation * offset, 1e-5f));
+    EXPECT_TRUE(sameRotation(arm.anchorRotation, jointWorld.rotation * axisAngle({0, 0, 1}, deg(90.0f)), 1e-4f));
+
+    EXPECT_FALSE(attach.setParameter("position.x", 1000.5));
+    EXPECT_FALSE(attach.setParameter("rotation.x", -361.0));
+    EXPECT_FALSE(attach.setParameter("position.w", 0.0));
+    EXPECT_FALSE(attach.setParameter("joint", 1.0));
+    EXPECT_EQ(attach.parameter("position.x"), std::optional<double>(0.0));
+    EXPECT_EQ(attach.parameter("rotation.x"), std::optional<double>(0.0));
+    EXPECT_EQ(attach.parameter("position.w"), std::nullopt);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -30,17 +30,28 @@ public:
     static constexpr InputCount kInputCount{1, 1};
     // Output group g takes its rotations from input group sourceGroup(g) (itself if unpaired).
     size_t sourceGroup(size_t group) const { return sourceGroup_[group]; }
+    // Parameters: axis.x|y|z (1: that quaternion component is negated) and mirror_anchor, each 0
+    // or 1 (values round to the nearest). A change that breaks the bind rules (no negated axis
+    // left, or mirror_anchor without exactly two negated axes or without a valid plane) is refused.
+    std::vector<ParameterInfo> parameters() const override;
 
 protected:
     Status doBind(const BindContext& context, WriteMask& writes) override;
     void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) override;
+    Status doSetParameter(std::string_view name, double value) override;
+    std::optional<double> doGetParameter(std::string_view name) const override;
 
 private:
+    // Checks the axes and anchor options together and, if they hold, derives sign_ and
+    // lateralAxis_ from them; shared by bind and run-time changes so both apply the same rules.
+    Status applyAxes(const std::array<bool, 3>& negate, bool mirrorAnchor);
+
     Options options_;
     std::vector<size_t> sourceGroup_;
     std::vector<uint32_t> sourceJoint_;  // per output joint
     Vec3 sign_{1.0f};
-    int lateralAxis_ = -1;  // the component not negated when exactly two are; -1 otherwise
+    int lateralAxis_ = -1;     // the component not negated when exactly two are; -1 otherwise
+    bool planeValid_ = false;  // planeNormal is finite and non-zero (normalized at bind)
 };
 
 // Delays its input by a number of frames (paper) or by a time in milliseconds, interpolating
@@ -209,11 +220,15 @@ public:
     PoseAttach(std::string name, std::string input, std::string output, Options options);
     static constexpr std::string_view kTypeName = "attach";
     static constexpr InputCount kInputCount{1, 1};
+    // Parameters: position.x|y|z (m, in the joint's frame) and rotation.x|y|z (degrees, Euler XYZ).
+    std::vector<ParameterInfo> parameters() const override;
 
 protected:
     bool passThroughWhenDisabled() const override { return false; }
     Status doBind(const BindContext& context, WriteMask& writes) override;
     void doRun(const EvalContext& context, std::span<const Pose* const> inputs, Pose& output) override;
+    Status doSetParameter(std::string_view name, double value) override;
+    std::optional<double> doGetParameter(std::string_view name) const override;
 
 private:
     Options options_;

@@ -22,6 +22,8 @@ public:
     ~Keepalive() {
         stop_ = true;
         thread_.join();
+        for (ENetEvent& ev : pending_)  // received while the owner was away and never taken
+            if (ev.type == ENET_EVENT_TYPE_RECEIVE) enet_packet_destroy(ev.packet);
     }
     Keepalive(const Keepalive&) = delete;
     Keepalive& operator=(const Keepalive&) = delete;

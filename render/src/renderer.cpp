@@ -37,6 +37,18 @@ bool isReadableFormat(VkFormat f) {
 
 }  // namespace
 
+void copyToHostBarrier(VkCommandBuffer cmd) {
+    VkMemoryBarrier2 hostBarrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2};
+    hostBarrier.srcStageMask = VK_PIPELINE_STAGE_2_COPY_BIT;
+    hostBarrier.srcAccessMask = VK_ACCESS_2_TRANSFER_WRITE_BIT;
+    hostBarrier.dstStageMask = VK_PIPELINE_STAGE_2_HOST_BIT;
+    hostBarrier.dstAccessMask = VK_ACCESS_2_HOST_READ_BIT;
+    VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
+    dep.memoryBarrierCount = 1;
+    dep.pMemoryBarriers = &hostBarrier;
+    vkCmdPipelineBarrier2(cmd, &dep);
+}
+
 void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, VkPipelineStageFlags2 srcStage,
                   VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
                   VkImageLayout oldLayout, VkImageLayout newLayout, uint32_t layer) {
@@ -1135,15 +1147,7 @@ core::Status Renderer::requestReadback(TargetId target, uint32_t imageIndex) {
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL,
                  VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL);
     // Make the copy visible to the host once the fence signals.
-    VkMemoryBarrier2 hostBarrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2};
-    hostBarrier.srcStageMask = VK_PIPELINE_STAGE_2_COPY_BIT;
-    hostBarrier.srcAccessMask = VK_ACCESS_2_TRANSFER_WRITE_BIT;
-    hostBarrier.dstStageMask = VK_PIPELINE_STAGE_2_HOST_BIT;
-    hostBarrier.dstAccessMask = VK_ACCESS_2_HOST_READ_BIT;
-    VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
-    dep.memoryBarrierCount = 1;
-    dep.pMemoryBarriers = &hostBarrier;
-    vkCmdPipelineBarrier2(cmd, &dep);
+    copyToHostBarrier(cmd);
     t.readbackSerial[imageIndex] = s.serial;
     return core::Status::ok();
 }

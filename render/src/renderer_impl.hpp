@@ -159,6 +159,8 @@ struct Frame {
     bool timestampsPending = false;
 };
 
+// Makes a finished transfer write visible to the host once the frame's fence signals.
+void copyToHostBarrier(VkCommandBuffer cmd);
 // One image layout transition / dependency (synchronization2).
 void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, VkPipelineStageFlags2 srcStage,
                   VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,

@@ -314,15 +314,7 @@ core::Status Renderer::renderWindow(WindowId window, const ViewParams& view) {
         imageBarrier(cmd, w.images[imageIndex], VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COPY_BIT,
                      VK_ACCESS_2_TRANSFER_READ_BIT, VK_PIPELINE_STAGE_2_NONE, VK_ACCESS_2_NONE,
                      VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR);
-        VkMemoryBarrier2 hostBarrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2};
-        hostBarrier.srcStageMask = VK_PIPELINE_STAGE_2_COPY_BIT;
-        hostBarrier.srcAccessMask = VK_ACCESS_2_TRANSFER_WRITE_BIT;
-        hostBarrier.dstStageMask = VK_PIPELINE_STAGE_2_HOST_BIT;
-        hostBarrier.dstAccessMask = VK_ACCESS_2_HOST_READ_BIT;
-        VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
-        dep.memoryBarrierCount = 1;
-        dep.pMemoryBarriers = &hostBarrier;
-        vkCmdPipelineBarrier2(cmd, &dep);
+        copyToHostBarrier(cmd);
         w.readbackRequested = false;
         w.readbackSerial = s.serial;
         w.readbackExtent = w.extent;

@@ -168,24 +168,39 @@ TEST(StudyE2E, SigkillLosesAtMostTheLastSecond) {
     const nlohmann::json last = call(port, "session.info", "kill-test");
     ASSERT_TRUE(last.is_object() && last.contains("result")) << readFile(dir / "log.txt");
     frame = last["result"]["frame"].get<uint64_t>();
+    const double timeAtKill = last["result"]["time"].get<double>();
     kill(pid, SIGKILL);
     int status = 0;
     waitpid(pid, &status, 0);
     ASSERT_TRUE(WIFSIGNALED(status));
+
+    // The whole frames the recording lists, and the session time of the last of them.
+    const std::string framesCsv = readFile(rec / "frames.csv");
+    std::istringstream rows(framesCsv.substr(0, framesCsv.rfind('\n') + 1));
+    std::string row;
+    std::getline(rows, row);  // header
+    uint64_t wholeFrames = 0;
+    double lastTime = -1.0;
+    while (std::getline(rows, row)) {
+        ++wholeFrames;
+        lastTime = std::stod(row.substr(row.find(',') + 1));
+    }
+    std::cout << "SIGKILL at frame " << frame << " (t=" << timeAtKill << " s): the recording lists " << wholeFrames
+              << " whole frames, the last at t=" << lastTime << " s\n";
+    // Loses at most the last second of session time (load may slow the frames, not the bound).
+    EXPECT_GE(lastTime, timeAtKill - 1.0);
 
     auto [rc, log] = run({"replay", rec.string(), "--csv", (dir / "replayed.csv").string()}, dir);
     ASSERT_EQ(rc, 0) << log;
     EXPECT_NE(log.find("the recording was not closed"), std::string::npos) << log;
     std::smatch m;
     ASSERT_TRUE(std::regex_search(log, m, std::regex("replayed (\\d+) frames"))) << log;
-    const uint64_t replayed = std::stoull(m[1]);
-    // 90 Hz: at most a second (90 frames) plus the frames between the question and the kill.
-    std::cout << "SIGKILL at frame " << frame << ": " << replayed << " whole frames read back\n";
-    EXPECT_GE(replayed + 100, frame) << "frame at kill " << frame << ", replayed " << replayed;
-    EXPECT_LE(replayed, frame + 10);
+    // Every whole frame is replayed, and none that was not recorded.
+    EXPECT_EQ(std::stoull(m[1]), wholeFrames);
     // The whole frames read back are the recorded ones exactly.
     const std::string poses = readFile(rec / "poses.csv");
     const std::string replayedPoses = readFile(dir / "replayed.csv");
     ASSERT_GT(replayedPoses.size(), 1000u);
+    ASSERT_GE(poses.size(), replayedPoses.size()) << "poses.csv lags frames.csv";
     EXPECT_EQ(poses.compare(0, replayedPoses.size(), replayedPoses), 0);
 }

@@ -420,6 +420,7 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         json out = {{"experiment", backend_.experimentName()}, {"users", backend_.users()}};
         onFrame([&] {
             out["frame"] = backend_.frame();
+            out["time"] = backend_.time();
             auto rec = backend_.recording("status", "");
             out["recording"] = rec ? rec.value() : json(nullptr);
         });

@@ -42,7 +42,7 @@ PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, 
             jointNames_.back().push_back(csvField(pose.layout->jointName(j)));
     }
     world_.resize(maxJoints);
-    pending_.reserve(kFlushBytes + 4096);
+    pending_.reserve(2 * kFlushBytes);
     pending_ = "frame,time_s,pose,joint,qw,qx,qy,qz,px,py,pz\n";
     lastFlush_ = std::chrono::steady_clock::now();
     flush();  // the header now: an unwritable file shows before the first frame
@@ -80,7 +80,10 @@ void PoseCsvWriter::write(const core::EvalContext& context) {
         for (size_t j = 0; j < pose.jointCount(); ++j)
             row(poseNames_[i], jointNames_[i][j], pose.joints[j], world[j].position);
     }
-    if (pending_.size() >= kFlushBytes || std::chrono::steady_clock::now() - lastFlush_ >= kFlushInterval) flush();
+    // Half the reserve: the next frame fits without growing the buffer unless a single frame is
+    // larger than a megabyte.
+    if (pending_.size() * 2 > pending_.capacity() || std::chrono::steady_clock::now() - lastFlush_ >= kFlushInterval)
+        flush();
 }
 
 bool PoseCsvWriter::flush() {

@@ -273,10 +273,11 @@ void RecordingWriter::flush(File& file) {
 }
 
 void RecordingWriter::flushAll() {
-    // frames.csv last: a frame listed there has every row of it in the other files.
+    // frames.csv last: a frame listed there has every row of it in the other files, poses.csv included.
     flush(rigs_);
     flush(hands_);
     flush(params_);
+    if (poses_ && !poses_->flush() && error_.empty()) error_ = poses_->error();
     flush(frames_csv_);
     lastFlush_ = std::chrono::steady_clock::now();
 }
@@ -394,7 +395,7 @@ void RecordingWriter::endFrame(const core::EvalContext& context, int64_t display
     ++frames_;
     auto half = [](const File& f) { return f.buffer.size() * 2 > f.buffer.capacity(); };
     if (half(rigs_) || half(hands_) || half(params_) || half(frames_csv_) ||
-        std::chrono::steady_clock::now() - lastFlush_ >= std::chrono::milliseconds(900))
+        std::chrono::steady_clock::now() - lastFlush_ >= std::chrono::milliseconds(500))
         flushAll();
 }
 

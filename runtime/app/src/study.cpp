@@ -148,6 +148,7 @@ void StudyTools::observeRig(const core::SampleRequest& request, size_t user, std
 
 void StudyTools::consume(const FrameOutput& frame) {
     frame_ = frame.context.frame;
+    time_ = frame.context.timeSeconds;
     if (writer_) {
         writer_->endFrame(frame.context, frame.displayTimeNs);
         if (writer_->failed() && !reportedWriteError_) {

@@ -47,6 +47,7 @@ public:
     const std::vector<std::string>& users() const override { return users_; }
     std::string experimentName() const override { return experiment_.name; }
     uint64_t frame() const override { return frame_; }
+    double time() const override { return time_; }
     void markEvent(const std::string& label, const std::string& payloadJson) override;
     core::Result<nlohmann::json> recording(const std::string& action, const std::string& dir) override;
 
@@ -75,6 +76,7 @@ private:
     std::string autoBase_;
     int autoPart_ = 0;
     uint64_t frame_ = 0;
+    double time_ = 0.0;
     bool anyFrame_ = false;
     bool reportedWriteError_ = false;
     std::chrono::steady_clock::time_point lastFrame_{};

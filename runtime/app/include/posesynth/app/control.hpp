@@ -60,6 +60,8 @@ public:
     virtual std::string experimentName() const = 0;
     // Frame thread: the last frame evaluated.
     virtual uint64_t frame() const = 0;
+    // Frame thread: that frame's session time in seconds (the `time` column of frames.csv).
+    virtual double time() const = 0;
     // Frame thread: a trial event at the current frame (recorded when a recording runs).
     virtual void markEvent(const std::string& label, const std::string& payloadJson) = 0;
     // Frame thread: "start" (dir may be empty: a name is chosen), "stop", "rotate", "status".

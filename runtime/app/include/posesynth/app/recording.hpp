@@ -40,7 +40,7 @@ struct RecordingSetup {
 };
 
 // Writes one recording folder. Every call is on the frame thread; rows accumulate in memory and
-// whole frames go to the files at least once a second (and whenever a buffer fills), so nothing
+// whole frames go to the files every half second (and whenever a buffer fills), so nothing
 // per frame allocates once the buffers have grown and a SIGKILL loses at most about a second.
 class RecordingWriter {
 public:

@@ -3,9 +3,6 @@
 namespace posesynth::xr {
 
 namespace {
-constexpr std::array<std::string_view, kTrackerRoleCount> kRoleNames{
-    "waist", "chest", "left_foot", "right_foot", "left_knee", "right_knee", "left_elbow", "right_elbow", "left_shoulder",
-    "right_shoulder"};
 constexpr std::array<std::string_view, static_cast<size_t>(InteractionProfile::Count)> kProfilePaths{
     "",
     "/interaction_profiles/khr/simple_controller",
@@ -16,18 +13,23 @@ constexpr std::array<std::string_view, static_cast<size_t>(InteractionProfile::C
     "(other)"};
 }  // namespace
 
-std::string_view trackerRoleName(TrackerRole role) {
+core::BindPoint defaultBindPoint(TrackerRole role) {
     const size_t i = static_cast<size_t>(role);
-    return i < kRoleNames.size() ? kRoleNames[i] : std::string_view();
+    return i < core::kTrackerSites.size() ? core::kTrackerSites[i] : core::BindPoint::Invalid;
 }
 
-std::optional<TrackerRole> trackerRoleFromName(std::string_view name) {
-    for (size_t i = 0; i < kRoleNames.size(); ++i)
-        if (kRoleNames[i] == name) return static_cast<TrackerRole>(i);
+std::string_view trackerRoleName(TrackerRole role) { return core::snakeName(defaultBindPoint(role)); }
+
+std::optional<TrackerRole> trackerRoleOf(core::BindPoint point) {
+    for (size_t i = 0; i < core::kTrackerSites.size(); ++i)
+        if (core::kTrackerSites[i] == point) return static_cast<TrackerRole>(i);
     return std::nullopt;
 }
 
-core::BindPoint defaultBindPoint(TrackerRole role) { return BindConfig{}.trackerBinds[static_cast<size_t>(role)]; }
+std::optional<TrackerRole> trackerRoleFromName(std::string_view name) {
+    const auto point = core::bindFromSnakeName(name);
+    return point ? trackerRoleOf(*point) : std::nullopt;
+}
 
 std::string_view interactionProfileName(InteractionProfile profile) {
     const size_t i = static_cast<size_t>(profile);

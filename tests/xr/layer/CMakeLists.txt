@@ -13,9 +13,10 @@ else()
   set(_xr_layer_sim_manifest "${PROJECT_BINARY_DIR}/xr/sim/posesynth_sim.json")
 endif()
 
-# No loader, no runtime: runs anywhere (also under ASan/LSan).
-add_executable(posesynth_xr_layer_unit_tests test_runtimes.cpp)
-target_link_libraries(posesynth_xr_layer_unit_tests PRIVATE posesynth::xr GTest::gtest_main posesynth_warnings)
+# No loader, no runtime: runs anywhere (also under ASan/LSan). The body-site tests also read the
+# simulated runtime's device names (posesynth_xr_sim_motion: plain core types).
+add_executable(posesynth_xr_layer_unit_tests test_runtimes.cpp test_body_sites.cpp)
+target_link_libraries(posesynth_xr_layer_unit_tests PRIVATE posesynth::xr posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_xr_layer_unit_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
 gtest_discover_tests(posesynth_xr_layer_unit_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60)
 

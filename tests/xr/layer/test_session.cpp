@@ -318,7 +318,7 @@ TEST(XrLayerSim, DisabledBindsStayInvalid) {
     env.setMotion(motionText());
     xr::ContextOptions options;
     options.binds.aim = false;
-    options.binds.trackerBinds[static_cast<size_t>(xr::TrackerRole::Waist)] = core::BindPoint::Chest;  // remap
+    options.binds.trackerBinds[static_cast<size_t>(*xr::trackerRoleOf(core::BindPoint::Waist))] = core::BindPoint::Chest;  // remap
     auto ctx = makeHeadless(options);
     ASSERT_NE(ctx, nullptr);
     Driver d(*ctx);

@@ -10,7 +10,6 @@
 #include <utility>
 
 using namespace posesynth;
-using xrsim::Device;
 using xrsim::MotionSource;
 
 namespace {
@@ -34,15 +33,15 @@ keys = [ { t = 0.0, curl = 0.0 }, { t = 2.0, curl = 1.0 } ]
 )",
                                      "m.toml");
     ASSERT_TRUE(m) << m.message();
-    EXPECT_TRUE(m->present(Device::RightFoot));
-    EXPECT_FALSE(m->present(Device::Waist));
-    EXPECT_TRUE(m->present(Device::Head));  // neutral
-    EXPECT_NEAR(m->sample(Device::Head, 3.0).pose.position.y, 1.6f, 1e-6);
-    const auto half = m->sample(Device::RightFoot, 1.0);
+    EXPECT_TRUE(m->present(core::BindPoint::RightFoot));
+    EXPECT_FALSE(m->present(core::BindPoint::Waist));
+    EXPECT_TRUE(m->present(core::BindPoint::Head));  // neutral
+    EXPECT_NEAR(m->sample(core::BindPoint::Head, 3.0).pose.position.y, 1.6f, 1e-6);
+    const auto half = m->sample(core::BindPoint::RightFoot, 1.0);
     EXPECT_NEAR(half.pose.position.x, 1.0f, 1e-6);
     EXPECT_NEAR(core::angleBetween(half.pose.rotation, core::quatFromEulerDegrees({0, 0, 45})), 0.0f, 1e-3);
     // loop = true wraps at the longest track's last key.
-    EXPECT_NEAR(m->sample(Device::RightFoot, 2.5).pose.position.x, 0.5f, 1e-5);
+    EXPECT_NEAR(m->sample(core::BindPoint::RightFoot, 2.5).pose.position.x, 0.5f, 1e-5);
     EXPECT_NEAR(m->curl(1, 1.0), 0.5f, 1e-6);
     EXPECT_NEAR(m->curl(0, 1.0), xrsim::kRelaxedCurl, 1e-6);
 }
@@ -104,13 +103,13 @@ TEST(XrSimMotion, BvhClipGivesSixDevicesOnTheFloor) {
     if (!std::filesystem::exists(clip)) GTEST_SKIP() << clip << " not installed (assimp-testmodels)";
     auto m = MotionSource::load(clip);
     ASSERT_TRUE(m) << m.message();
-    for (Device d : {Device::Head, Device::LeftHand, Device::RightHand, Device::Waist, Device::LeftFoot, Device::RightFoot})
-        EXPECT_TRUE(m->present(d)) << xrsim::deviceName(d);
-    EXPECT_FALSE(m->present(Device::Chest));
+    for (core::BindPoint d : {core::BindPoint::Head, core::BindPoint::LeftHand, core::BindPoint::RightHand, core::BindPoint::Waist, core::BindPoint::LeftFoot, core::BindPoint::RightFoot})
+        EXPECT_TRUE(m->present(d)) << core::snakeName(d);
+    EXPECT_FALSE(m->present(core::BindPoint::Chest));
     EXPECT_GT(m->duration(), 1.0);
     for (double t : {0.0, 0.5, 1.0, 5.0}) {
-        const auto head = m->sample(Device::Head, t);
-        const auto foot = m->sample(Device::LeftFoot, t);
+        const auto head = m->sample(core::BindPoint::Head, t);
+        const auto foot = m->sample(core::BindPoint::LeftFoot, t);
         EXPECT_TRUE(head.tracked);
         EXPECT_GT(head.pose.position.y, 1.2f) << t;
         EXPECT_LT(head.pose.position.y, 2.0f) << t;
@@ -118,9 +117,9 @@ TEST(XrSimMotion, BvhClipGivesSixDevicesOnTheFloor) {
     }
     // Between frames the pose is interpolated: the midpoint of two frames lies between them.
     const double dt = 1.0 / 120.0;
-    const auto a = m->sample(Device::RightHand, 1.0).pose.position;
-    const auto b = m->sample(Device::RightHand, 1.0 + dt).pose.position;
-    const auto mid = m->sample(Device::RightHand, 1.0 + dt / 2).pose.position;
+    const auto a = m->sample(core::BindPoint::RightHand, 1.0).pose.position;
+    const auto b = m->sample(core::BindPoint::RightHand, 1.0 + dt).pose.position;
+    const auto mid = m->sample(core::BindPoint::RightHand, 1.0 + dt / 2).pose.position;
     EXPECT_LT(glm::length(mid - (a + b) * 0.5f), glm::length(b - a) * 0.5f + 1e-5f);
 }
 
@@ -210,7 +209,7 @@ keys = [ { t = 0.0, curl = 0.0 }, { t = 1.0, curl = 1.0 } ]
         if (r) {
             // Whatever parsed must sample to finite poses.
             for (double t : {0.0, 0.5, 2.0}) {
-                const auto s = r->sample(Device::Head, t);
+                const auto s = r->sample(core::BindPoint::Head, t);
                 ASSERT_TRUE(core::isFinite(s.pose.position) && core::isFinite(s.pose.rotation)) << text;
             }
             continue;
@@ -268,10 +267,10 @@ TEST(XrSimMotion, BvhBodyWithScriptedInputsAndDevices) {
                                          "[[input]]\nname = \"right_hand\"\nkeys = [ { t = 0.0, trigger = 1.0 } ]\n",
                                      "combo.toml");
     ASSERT_TRUE(m) << m.message();
-    EXPECT_TRUE(m->present(Device::Chest));
-    EXPECT_TRUE(m->present(Device::Waist));
-    const auto a = m->sample(Device::Head, 2.0).pose.position;
-    const auto b = plain->sample(Device::Head, 2.0).pose.position;
+    EXPECT_TRUE(m->present(core::BindPoint::Chest));
+    EXPECT_TRUE(m->present(core::BindPoint::Waist));
+    const auto a = m->sample(core::BindPoint::Head, 2.0).pose.position;
+    const auto b = plain->sample(core::BindPoint::Head, 2.0).pose.position;
     EXPECT_EQ(a, b);
     EXPECT_FLOAT_EQ(m->input(1, 2.0).trigger, 1.0f);
     EXPECT_EQ(errorOf("version = 1\nbvh = \"missing.bvh\"\n").rfind("walk.toml:2: bvh: ", 0), 0u);

@@ -87,16 +87,22 @@ const std::vector<Profile>& profiles() {
 }
 constexpr size_t kTrackerProfile = 5;
 
-constexpr int kTopHead = 2 + static_cast<int>(kDeviceCount - kFirstTracker);
+// Top-level paths: 0 and 1 the hands, 2 .. 2 + kTrackerSiteCount - 1 the tracker roles in
+// core::kTrackerSites order, then the head and the gamepad.
+constexpr int kTopFirstTracker = 2;
+constexpr int kTopHead = kTopFirstTracker + static_cast<int>(core::kTrackerSiteCount);
 constexpr int kTopGamepad = kTopHead + 1;
 constexpr int kTopCount = kTopGamepad + 1;
+
+// The tracker site of top-level path `index` (kTopFirstTracker <= index < kTopHead).
+core::BindPoint trackerAt(int index) { return core::kTrackerSites[static_cast<size_t>(index - kTopFirstTracker)]; }
 
 std::string topLevelName(int index) {
     if (index == 0) return "/user/hand/left";
     if (index == 1) return "/user/hand/right";
     if (index == kTopHead) return "/user/head";
     if (index == kTopGamepad) return "/user/gamepad";
-    return "/user/vive_tracker_htcx/role/" + std::string(deviceName(static_cast<Device>(kFirstTracker + (index - 2))));
+    return "/user/vive_tracker_htcx/role/" + std::string(core::snakeName(trackerAt(index)));
 }
 
 int profileIndex(const Instance& inst, XrPath path) {
@@ -189,7 +195,7 @@ float sourceValue(const InputSample& in, int source, float& x, float& y) {
 bool topPresent(const Instance& inst, int top) {
     if (top < 2) return true;
     if (top >= kTopHead) return false;
-    return inst.motion.present(static_cast<Device>(kFirstTracker + (top - 2)));
+    return inst.motion.present(trackerAt(top));
 }
 
 bool setAttachedTo(const Session& s, const ActionSet* set) {
@@ -223,7 +229,7 @@ XrResult lossOk(const Session& s) { return s.instance->lossPending ? XR_SESSION_
 
 }  // namespace
 
-static_assert(kTopCount <= 16, "Instance::topLevelPaths is too small");
+static_assert(kTopCount == std::tuple_size_v<decltype(Instance::topLevelPaths)>, "Instance::topLevelPaths does not fit");
 
 void internTopLevelPaths(Instance& inst) {
     for (int t = 0; t < kTopCount; ++t) inst.topLevelPaths[static_cast<size_t>(t)] = internPath(inst, topLevelName(t));
@@ -236,7 +242,7 @@ int topLevelIndex(const Instance& inst, XrPath path) {
     return -1;
 }
 
-bool actionPoseDevice(const Session& s, const Action& action, XrPath subaction, Device& device, bool& aim) {
+bool actionPoseDevice(const Session& s, const Action& action, XrPath subaction, core::BindPoint& device, bool& aim) {
     if (!s.profilesChosen) return false;
     for (const Binding& b : action.bindings) {
         if (b.source != GripPose && b.source != AimPose) continue;
@@ -244,9 +250,7 @@ bool actionPoseDevice(const Session& s, const Action& action, XrPath subaction, 
         if (subaction != XR_NULL_PATH && topLevelIndex(*s.instance, subaction) != b.topLevel) continue;
         if (!topPresent(*s.instance, b.topLevel)) continue;
         aim = b.source == AimPose;
-        device = b.topLevel == 0 ? Device::LeftHand
-                 : b.topLevel == 1 ? Device::RightHand
-                                   : static_cast<Device>(kFirstTracker + static_cast<size_t>(b.topLevel - 2));
+        device = b.topLevel < kTopFirstTracker ? core::gripSite(b.topLevel) : trackerAt(b.topLevel);
         return true;
     }
     return false;
@@ -681,7 +685,7 @@ XrResult xrLocateHandJointsEXT(XrHandTrackerEXT tracker, const XrHandJointsLocat
     if (velocities && (velocities->jointCount != XR_HAND_JOINT_COUNT_EXT || !velocities->jointVelocities))
         return XR_ERROR_VALIDATION_FAILURE;
     const Instance& inst = *s.instance;
-    const Device device = h->hand == 0 ? Device::LeftHand : Device::RightHand;
+    const core::BindPoint device = core::gripSite(h->hand);
     std::array<core::Transform, kHandJointCount> joints[3];
     std::array<float, kHandJointCount> radii;
     bool tracked = false;

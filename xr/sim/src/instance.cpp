@@ -318,13 +318,14 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
     inst->paths.reserve(256);
     internTopLevelPaths(*inst);
     // Tracker paths for the roles the motion source has (XR_HTCX_vive_tracker_interaction).
-    for (size_t d = kFirstTracker; d < kDeviceCount; ++d) {
-        if (!inst->motion.present(static_cast<Device>(d))) continue;
+    for (size_t i = 0; i < core::kTrackerSites.size(); ++i) {
+        const core::BindPoint site = core::kTrackerSites[i];
+        if (!inst->motion.present(site)) continue;
         XrViveTrackerPathsHTCX p{XR_TYPE_VIVE_TRACKER_PATHS_HTCX};
         char serial[64];
-        std::snprintf(serial, sizeof(serial), "/devices/htc/vive_tracker_htcx/serial/lhr-sim%04zu", d);
+        std::snprintf(serial, sizeof(serial), "/devices/htc/vive_tracker_htcx/serial/lhr-sim%04zu", i);
         p.persistentPath = internPath(*inst, serial);
-        p.rolePath = internPath(*inst, "/user/vive_tracker_htcx/role/" + std::string(deviceName(static_cast<Device>(d))));
+        p.rolePath = internPath(*inst, "/user/vive_tracker_htcx/role/" + std::string(core::snakeName(site)));
         inst->trackerPaths.push_back(p);
     }
     *out = toHandle<XrInstance>(inst);

@@ -18,9 +18,13 @@
 namespace posesynth::xrsim {
 namespace {
 
-constexpr std::array<std::string_view, kDeviceCount> kDeviceNames = {
-    "head",      "left_hand",  "right_hand",  "waist",         "chest",         "left_foot",     "right_foot",
-    "left_knee", "right_knee", "left_elbow",  "right_elbow",   "left_shoulder", "right_shoulder"};
+// "head, left_hand, ...": the device names motion files may use, for messages.
+std::string deviceNameList() {
+    std::string out;
+    for (const core::BodySite& site : core::kBodySites)
+        if (site.hasOwnDevice()) out += (out.empty() ? "" : ", ") + std::string(site.snakeName);
+    return out;
+}
 
 std::string where(const std::string& file, const toml::source_region& region) {
     return file + ":" + std::to_string(region.begin.line) + ": ";
@@ -118,22 +122,20 @@ struct Parser {
 
 }  // namespace
 
-std::string_view deviceName(Device device) { return kDeviceNames[static_cast<size_t>(device)]; }
-
-std::optional<Device> deviceFromName(std::string_view name) {
-    for (size_t i = 0; i < kDeviceCount; ++i)
-        if (kDeviceNames[i] == name) return static_cast<Device>(i);
-    return std::nullopt;
+std::optional<core::BindPoint> deviceFromName(std::string_view name) {
+    const auto point = core::bindFromSnakeName(name);
+    if (!point || !core::bodySite(*point).hasOwnDevice()) return std::nullopt;
+    return point;
 }
 
 MotionSource::MotionSource() {
-    setTrack(Device::Head, {PoseKey{0.0, {{0.0f, 1.6f, 0.0f}, core::kIdentityQuat}, true}});
-    setTrack(Device::LeftHand, {PoseKey{0.0, {{-0.2f, 0.85f, 0.0f}, core::kIdentityQuat}, true}});
-    setTrack(Device::RightHand, {PoseKey{0.0, {{0.2f, 0.85f, 0.0f}, core::kIdentityQuat}, true}});
+    setTrack(core::BindPoint::Head, {PoseKey{0.0, {{0.0f, 1.6f, 0.0f}, core::kIdentityQuat}, true}});
+    setTrack(core::BindPoint::LeftHand, {PoseKey{0.0, {{-0.2f, 0.85f, 0.0f}, core::kIdentityQuat}, true}});
+    setTrack(core::BindPoint::RightHand, {PoseKey{0.0, {{0.2f, 0.85f, 0.0f}, core::kIdentityQuat}, true}});
     description_ = "neutral standing pose";
 }
 
-void MotionSource::setTrack(Device d, std::vector<PoseKey> keys) {
+void MotionSource::setTrack(core::BindPoint d, std::vector<PoseKey> keys) {
     tracks_[static_cast<size_t>(d)] = std::move(keys);
     present_[static_cast<size_t>(d)] = !tracks_[static_cast<size_t>(d)].empty();
     updateDuration();
@@ -156,7 +158,7 @@ double MotionSource::wrap(double t) const {
     return w;
 }
 
-DeviceSample MotionSource::sample(Device d, double t) const {
+DeviceSample MotionSource::sample(core::BindPoint d, double t) const {
     const auto& keys = tracks_[static_cast<size_t>(d)];
     if (keys.empty()) return {};
     t = wrap(t);
@@ -305,7 +307,7 @@ core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const 
             p.fail(devices->source(), "device: expected [[device]] tables");
             return failed();
         }
-        std::array<bool, kDeviceCount> seen{};
+        std::array<bool, core::kBindPointCount> seen{};
         for (size_t di = 0; di < arr->size(); ++di) {
             const std::string field = "device[" + std::to_string(di) + "]";
             std::string name;
@@ -314,8 +316,7 @@ core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const 
             const auto device = deviceFromName(name);
             if (!device) {
                 p.fail(arr->get(di)->as_table()->get("name")->source(),
-                       "device \"" + name + "\": unknown device name (head, left_hand, right_hand, waist, chest, "
-                       "left_foot, right_foot, left_knee, right_knee, left_elbow, right_elbow, left_shoulder, right_shoulder)");
+                       "device \"" + name + "\": unknown device name (" + deviceNameList() + ")");
                 return failed();
             }
             if (seen[static_cast<size_t>(*device)]) {
@@ -529,8 +530,7 @@ core::Result<MotionSource> loadBvh(const std::string& path) {
     if (!prepared) return core::Result<MotionSource>::failure(prepared.message());
     const avatars::PreparedClip& clip = prepared.value();
     if (clip.frameCount == 0) return core::Result<MotionSource>::failure(path + ": the clip has no frames");
-    const Device devices[] = {Device::Head, Device::LeftHand, Device::RightHand, Device::Waist, Device::LeftFoot,
-                              Device::RightFoot};
+    // The six-point set ik::devicesFromBones fills for TrackerSet::SixPoint.
     const core::BindPoint binds[] = {core::BindPoint::Head,  core::BindPoint::LeftHand, core::BindPoint::RightHand,
                                      core::BindPoint::Waist, core::BindPoint::LeftFoot, core::BindPoint::RightFoot};
     std::array<std::vector<PoseKey>, 6> tracks;
@@ -545,7 +545,7 @@ core::Result<MotionSource> loadBvh(const std::string& path) {
         for (size_t d = 0; d < 6; ++d) tracks[d].push_back(PoseKey{t, rig[binds[d]].pose, rig[binds[d]].usable()});
     }
     MotionSource m;
-    for (size_t d = 0; d < 6; ++d) m.setTrack(devices[d], std::move(tracks[d]));
+    for (size_t d = 0; d < 6; ++d) m.setTrack(binds[d], std::move(tracks[d]));
     return m;
 }
 

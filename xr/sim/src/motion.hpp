@@ -6,6 +6,7 @@
 
 #include "posesynth/core/math.hpp"
 #include "posesynth/core/result.hpp"
+#include "posesynth/core/rig.hpp"
 
 #include <array>
 #include <cstdint>
@@ -17,28 +18,10 @@
 
 namespace posesynth::xrsim {
 
-enum class Device : uint8_t {
-    Head,
-    LeftHand,
-    RightHand,
-    Waist,
-    Chest,
-    LeftFoot,
-    RightFoot,
-    LeftKnee,
-    RightKnee,
-    LeftElbow,
-    RightElbow,
-    LeftShoulder,
-    RightShoulder,
-    Count
-};
-inline constexpr size_t kDeviceCount = static_cast<size_t>(Device::Count);
-inline constexpr size_t kFirstTracker = static_cast<size_t>(Device::Waist);
-
-// "head", "left_hand", ... "right_shoulder" (the tracker names are the HTCX role names).
-std::string_view deviceName(Device device);
-std::optional<Device> deviceFromName(std::string_view name);
+// The simulated devices are the body sites of core::kBodySites that have a device of their own
+// (every site but the aim poses, which follow the grips), named in motion files by their snake
+// names ("head", "left_hand", ... "right_shoulder"; the tracker names are the HTCX role names).
+std::optional<core::BindPoint> deviceFromName(std::string_view name);
 
 struct DeviceSample {
     core::Transform pose;  // STAGE frame
@@ -79,8 +62,8 @@ public:
     static core::Result<MotionSource> load(const std::string& path);
     static core::Result<MotionSource> parseToml(std::string_view text, const std::string& sourceName);
 
-    bool present(Device d) const { return present_[static_cast<size_t>(d)]; }
-    DeviceSample sample(Device d, double t) const;
+    bool present(core::BindPoint d) const { return present_[static_cast<size_t>(d)]; }
+    DeviceSample sample(core::BindPoint d, double t) const;
     InputSample input(int hand, double t) const;  // hand 0 left, 1 right
     float curl(int hand, double t) const;
     bool hasHandTrack(int hand) const { return !curls_[hand].empty(); }
@@ -92,14 +75,14 @@ public:
     const std::string& description() const { return description_; }
 
     // For tests and the BVH importer.
-    void setTrack(Device d, std::vector<PoseKey> keys);
+    void setTrack(core::BindPoint d, std::vector<PoseKey> keys);
 
 private:
     double wrap(double t) const;
     void updateDuration();
 
-    std::array<std::vector<PoseKey>, kDeviceCount> tracks_{};
-    std::array<bool, kDeviceCount> present_{};
+    std::array<std::vector<PoseKey>, core::kBindPointCount> tracks_{};  // by BindPoint (aims stay empty)
+    std::array<bool, core::kBindPointCount> present_{};
     std::array<std::vector<InputKey>, 2> inputs_{};
     std::array<std::vector<CurlKey>, 2> curls_{};
     std::array<bool, 2> explicitJoints_{};  // the hand track has joint positions (curl keys converted)

@@ -186,7 +186,8 @@ struct Session final : Object {
     XrTime pacedSlot = 0;
     bool actionSetsAttached = false;
     bool profilesChosen = false;
-    XrPath currentProfile[2 + kDeviceCount] = {};  // per top-level path index
+    // Per top-level path: hands, tracker roles, head, gamepad (Instance::topLevelPaths).
+    XrPath currentProfile[4 + core::kTrackerSiteCount] = {};
     std::vector<ActionSet*> attachedSets;
     VulkanBinding vk;
     std::vector<Space*> spaces;
@@ -220,7 +221,7 @@ struct Instance final : Object {
     // Suggested bindings per profile (profile path -> bindings), kept in Action::bindings too.
     std::vector<XrPath> suggestedProfiles;
     std::vector<XrViveTrackerPathsHTCX> trackerPaths;
-    std::array<XrPath, 16> topLevelPaths{};  // interned at creation: hands, tracker roles, head, gamepad
+    std::array<XrPath, 4 + core::kTrackerSiteCount> topLevelPaths{};  // interned at creation: hands, tracker roles, head, gamepad
     PFN_vkGetInstanceProcAddr appVkGetInstanceProcAddr = nullptr;  // from xrCreateVulkanInstanceKHR
     VkInstance appVkInstance = VK_NULL_HANDLE;  // from xrCreateVulkanInstanceKHR / xrGetVulkanGraphicsDevice2KHR
 };
@@ -271,7 +272,7 @@ const std::string* pathString(const Instance& inst, XrPath path);
 double motionTime(const Instance& inst, XrTime t);
 // Pose of a space in STAGE at time t; false if not locatable.
 bool spacePose(const Space& space, XrTime t, core::Transform& out, bool& tracked);
-core::Transform devicePose(const Instance& inst, Device d, double t, bool& tracked, bool& present);
+core::Transform devicePose(const Instance& inst, core::BindPoint d, double t, bool& tracked, bool& present);
 
 inline XrPosef toXr(const core::Transform& t) {
     return {{t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w}, {t.position.x, t.position.y, t.position.z}};

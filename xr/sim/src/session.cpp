@@ -9,7 +9,7 @@
 
 namespace posesynth::xrsim {
 
-bool actionPoseDevice(const Session& s, const Action& action, XrPath subaction, Device& device, bool& aim);
+bool actionPoseDevice(const Session& s, const Action& action, XrPath subaction, core::BindPoint& device, bool& aim);
 
 namespace {
 
@@ -39,7 +39,7 @@ XrResult ok(const Session& s) { return s.instance->lossPending ? XR_SESSION_LOSS
 
 }  // namespace
 
-core::Transform devicePose(const Instance& inst, Device d, double t, bool& tracked, bool& present) {
+core::Transform devicePose(const Instance& inst, core::BindPoint d, double t, bool& tracked, bool& present) {
     present = inst.motion.present(d);
     const DeviceSample sample = inst.motion.sample(d, t);
     tracked = present && sample.tracked;
@@ -52,7 +52,7 @@ bool spacePose(const Space& space, XrTime time, core::Transform& out, bool& trac
     tracked = true;
     bool present = true;
     if (space.isAction) {
-        Device d = Device::Head;
+        core::BindPoint d = core::BindPoint::Head;
         bool aim = false;
         if (!space.action || !actionPoseDevice(*space.session, *space.action, space.subaction, d, aim)) {
             tracked = false;
@@ -65,11 +65,11 @@ bool spacePose(const Space& space, XrTime time, core::Transform& out, bool& trac
     }
     core::Transform base;
     switch (static_cast<int>(space.reference)) {
-        case XR_REFERENCE_SPACE_TYPE_VIEW: base = devicePose(inst, Device::Head, t, tracked, present); break;
+        case XR_REFERENCE_SPACE_TYPE_VIEW: base = devicePose(inst, core::BindPoint::Head, t, tracked, present); break;
         case XR_REFERENCE_SPACE_TYPE_LOCAL:
         case static_cast<int>(kReferenceSpaceLocalFloor): {
             bool unused = false;
-            const core::Transform head0 = devicePose(inst, Device::Head, 0.0, unused, present);
+            const core::Transform head0 = devicePose(inst, core::BindPoint::Head, 0.0, unused, present);
             base = {head0.position, yawOnly(head0.rotation)};
             if (space.reference == kReferenceSpaceLocalFloor) base.position.y = 0.0f;
             break;
@@ -516,7 +516,7 @@ XrResult xrLocateViews(XrSession session, const XrViewLocateInfo* info, XrViewSt
         if (views[i].type != XR_TYPE_VIEW) return XR_ERROR_VALIDATION_FAILURE;
     Instance& inst = *s->instance;
     bool headTracked = false, present = false;
-    const core::Transform head = devicePose(inst, Device::Head, motionTime(inst, info->displayTime), headTracked, present);
+    const core::Transform head = devicePose(inst, core::BindPoint::Head, motionTime(inst, info->displayTime), headTracked, present);
     core::Transform b;
     bool baseTracked = false;
     spacePose(*base, info->displayTime, b, baseTracked);

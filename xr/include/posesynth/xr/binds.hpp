@@ -11,23 +11,14 @@
 
 namespace posesynth::xr {
 
-// XR_HTCX_vive_tracker_interaction roles the layer binds ("/user/vive_tracker_htcx/role/<name>").
-enum class TrackerRole : uint8_t {
-    Waist = 0,
-    Chest,
-    LeftFoot,
-    RightFoot,
-    LeftKnee,
-    RightKnee,
-    LeftElbow,
-    RightElbow,
-    LeftShoulder,
-    RightShoulder,
-    Count
-};
-inline constexpr size_t kTrackerRoleCount = static_cast<size_t>(TrackerRole::Count);
-std::string_view trackerRoleName(TrackerRole role);  // "waist", "left_foot", ...
+// XR_HTCX_vive_tracker_interaction roles the layer binds ("/user/vive_tracker_htcx/role/<name>"):
+// the tracker sites of core::kBodySites, numbered 0 .. kTrackerRoleCount-1 in table order (an index
+// into core::kTrackerSites, not a list of its own).
+enum class TrackerRole : uint8_t {};
+inline constexpr size_t kTrackerRoleCount = core::kTrackerSiteCount;
+std::string_view trackerRoleName(TrackerRole role);  // "waist", "left_foot", ... (the site's snake name)
 std::optional<TrackerRole> trackerRoleFromName(std::string_view name);
+std::optional<TrackerRole> trackerRoleOf(core::BindPoint point);  // nullopt unless a tracker site
 core::BindPoint defaultBindPoint(TrackerRole role);  // waist -> Waist, left_foot -> LeftFoot, ...
 
 // Interaction profiles the layer suggests bindings for.
@@ -61,10 +52,7 @@ struct BindConfig {
     bool handJoints = true;    // 26 joints per hand (when XR_EXT_hand_tracking is present)
     bool controllerInputs = true;  // trigger, squeeze, thumbstick, buttons, menu
     // Where each tracker role goes in the rig; core::BindPoint::Invalid leaves that role unbound.
-    std::array<core::BindPoint, kTrackerRoleCount> trackerBinds{
-        core::BindPoint::Waist,     core::BindPoint::Chest,     core::BindPoint::LeftFoot,  core::BindPoint::RightFoot,
-        core::BindPoint::LeftKnee,  core::BindPoint::RightKnee, core::BindPoint::LeftElbow, core::BindPoint::RightElbow,
-        core::BindPoint::LeftShoulder, core::BindPoint::RightShoulder};
+    std::array<core::BindPoint, kTrackerRoleCount> trackerBinds = core::kTrackerSites;
     // Suggested bindings per interaction profile (index = InteractionProfile value).
     std::array<bool, static_cast<size_t>(InteractionProfile::Count)> profiles{false, true, true, true, true, true, false};
     CalibrateGesture calibrate = CalibrateGesture::BothPrimary;

@@ -50,12 +50,13 @@ set_target_properties(posesynth_imgui PROPERTIES
   INTERFACE_INCLUDE_DIRECTORIES "${POSESYNTH_IMGUI_INCLUDE_DIR};${POSESYNTH_IMGUI_INCLUDE_DIR}/backends"
   INTERFACE_LINK_LIBRARIES "${POSESYNTH_IMGUI_LIBRARY};Vulkan::Vulkan;glfw;${POSESYNTH_STB_LIBRARY}")
 
-# Module DAG (docs/architecture.md): core <- {ik, avatars, net} <- config, xr, render <- app.
+# Module DAG (docs/architecture.md): core <- {ik, avatars, net, tomlread} <- config, xr, render <- app.
 # Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)
 add_subdirectory(runtime/ik)
 add_subdirectory(runtime/net)  # the multi-user wire format (core only)
+add_subdirectory(config/tomlread)  # TOML reading shared by config and xr/sim (core only)
 add_subdirectory(config)
 add_subdirectory(xr)       # the application side of OpenXR, and xr/sim (the simulated runtime)
 add_subdirectory(render)   # the Vulkan renderer

@@ -1,6 +1,6 @@
 # config/: experiment files (TOML via toml++) -> plain structs -> core::Graph. Depends on core.
 add_library(posesynth_config STATIC
-  src/node.cpp
+  src/converter_spec.cpp
   src/experiment.cpp
   src/builtin_converters.cpp
   src/scene_sections.cpp
@@ -8,7 +8,7 @@ add_library(posesynth_config STATIC
 )
 add_library(posesynth::config ALIAS posesynth_config)
 target_include_directories(posesynth_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_config PUBLIC posesynth::core PRIVATE posesynth::ik tomlplusplus::tomlplusplus posesynth_warnings ${CMAKE_DL_LIBS})
+target_link_libraries(posesynth_config PUBLIC posesynth::core posesynth::tomlread PRIVATE posesynth::ik tomlplusplus::tomlplusplus posesynth_warnings ${CMAKE_DL_LIBS})
 
 # Converter plugins (plugin.hpp, docs/converters.md "Plugins"). A plugin is a MODULE library built
 # against the headers of core and config and linked with none of PoseSynth's libraries: what it
@@ -18,6 +18,7 @@ target_link_libraries(posesynth_config PUBLIC posesynth::core PRIVATE posesynth:
 add_library(posesynth_plugin_api INTERFACE)
 add_library(posesynth::plugin_api ALIAS posesynth_plugin_api)
 target_include_directories(posesynth_plugin_api INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                                          ${CMAKE_CURRENT_SOURCE_DIR}/tomlread/include
                                                           ${PROJECT_SOURCE_DIR}/runtime/core/include)
 target_link_libraries(posesynth_plugin_api INTERFACE glm::glm)
 
@@ -25,11 +26,11 @@ function(posesynth_enable_plugins target)
   set_target_properties(${target} PROPERTIES ENABLE_EXPORTS ON)
   # Whole archives: a plugin may call a core or config function this program itself never uses.
   target_link_options(${target} PRIVATE "LINKER:--whole-archive" "$<TARGET_FILE:posesynth_core>"
-                      "$<TARGET_FILE:posesynth_config>" "LINKER:--no-whole-archive")
+                      "$<TARGET_FILE:posesynth_config>" "$<TARGET_FILE:posesynth_tomlread>" "LINKER:--no-whole-archive")
 endfunction()
 
-# Headers for plugins built outside this tree (cmake --install): core and config.
-install(DIRECTORY include/ ${PROJECT_SOURCE_DIR}/runtime/core/include/ DESTINATION include)
+# Headers for plugins built outside this tree (cmake --install): core, tomlread and config.
+install(DIRECTORY include/ tomlread/include/ ${PROJECT_SOURCE_DIR}/runtime/core/include/ DESTINATION include)
 
 # The example plugin (config/plugins/example).
 add_subdirectory(plugins/example)

@@ -30,8 +30,9 @@ set_allowed_modules() {
         runtime/ik/*) allowed="core ik" ;;
         runtime/net/*) allowed="core net" ;;
         avatars/*) allowed="core avatars" ;;
-        config/*) allowed="core ik avatars config" ;;
-        xr/sim/*) allowed="core ik avatars" ;;
+        config/tomlread/*) allowed="core tomlread" ;;
+        config/*) allowed="core ik avatars tomlread config" ;;
+        xr/sim/*) allowed="core ik avatars tomlread" ;;
         xr/*) allowed="core xr" ;;
         render/*) allowed="core avatars render" ;;
         *) allowed="*" ;;  # runtime/app, tests: the composition root may use everything

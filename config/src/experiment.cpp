@@ -1,7 +1,6 @@
 // The experiment-file loader: TOML -> layouts, Poses, converters -> core::Graph.
 #include "builtin_converters.hpp"
 #include "posesynth/config/plugin.hpp"
-#include "node_access.hpp"
 #include "numbers.hpp"
 #include "scene_sections.hpp"
 
@@ -478,20 +477,14 @@ private:
 }  // namespace
 
 LoadResult loadExperimentString(std::string_view text, const std::string& sourceName) {
-    auto file = std::make_shared<const std::string>(sourceName);
-    toml::table root;
-    try {
-        root = toml::parse(text, sourceName);
-    } catch (const toml::parse_error& e) {
+    Diagnostics syntax;
+    const auto document = tomlread::parse(text, sourceName, syntax, "see docs/experiment-format.md for the file format");
+    if (!document) {
         LoadResult result;
-        result.diagnostics.push_back({Diagnostic::Severity::Error,
-                                      {sourceName, static_cast<int>(e.source().begin.line),
-                                       static_cast<int>(e.source().begin.column)},
-                                      "TOML syntax: " + std::string(e.description()),
-                                      "see docs/experiment-format.md for the file format"});
+        result.diagnostics = syntax.all();
         return result;
     }
-    return Loader(file, NodeAccess::make(&root, file)).run();
+    return Loader(std::make_shared<const std::string>(sourceName), document->root()).run();
 }
 
 LoadResult loadExperimentFile(const std::string& path) {

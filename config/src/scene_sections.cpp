@@ -36,83 +36,9 @@ const char* onLeaveName(UserSpec::OnLeave mode) {
     return "?";
 }
 
-std::string quotedList(const std::vector<std::string>& items) {
-    std::string out;
-    for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
-    return out;
-}
-
 namespace {
 
-
-// Typed field access on one table, reporting wrong types at the field and unknown fields.
-class Fields {
-public:
-    Fields(Node table, std::string who, Diagnostics& d) : table_(std::move(table)), who_(std::move(who)), d_(d) {}
-
-    void known(std::vector<std::string> names) {
-        for (const std::string& key : table_.keys())
-            if (std::find(names.begin(), names.end(), key) == names.end())
-                d_.error(table_.keyLocation(key), who_ + ": unknown field '" + key + "'", "fields: " + quotedList(names));
-    }
-    std::string string(std::string_view key, std::string fallback) {
-        const Node n = table_[key];
-        if (!n.exists()) return fallback;
-        if (auto s = n.asString()) return *s;
-        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be a string, found " + n.typeName());
-        return fallback;
-    }
-    bool boolean(std::string_view key, bool fallback) {
-        const Node n = table_[key];
-        if (!n.exists()) return fallback;
-        if (auto b = n.asBool()) return *b;
-        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be true or false, found " + n.typeName());
-        return fallback;
-    }
-    double number(std::string_view key, double fallback, double lo, double hi) {
-        const Node n = table_[key];
-        if (!n.exists()) return fallback;
-        std::string problem;
-        if (auto v = checkNumber(n, lo, hi, problem, "must be a number in")) return *v;
-        d_.error(n.location(), who_ + ": '" + std::string(key) + "' " + problem);
-        return fallback;
-    }
-    core::Vec3 vec3(std::string_view key, core::Vec3 fallback) {
-        const Node n = table_[key];
-        if (!n.exists()) return fallback;
-        std::string problem;
-        if (auto v = checkVec3(n, problem)) return *v;
-        d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be [x, y, z] within +-1e6: " + problem);
-        return fallback;
-    }
-    template <size_t N>
-    std::array<float, N> floats(std::string_view key, std::array<float, N> fallback, float lo, float hi) {
-        const Node n = table_[key];
-        if (!n.exists()) return fallback;
-        std::array<float, N> out{};
-        std::string problem;
-        if (!n.isArray() || n.size() != N) problem = "expected " + std::to_string(N) + " numbers, found " + n.typeName();
-        for (size_t i = 0; problem.empty() && i < N; ++i) {
-            std::string why;
-            if (const auto v = checkNumber(n.at(i), lo, hi, why)) out[i] = static_cast<float>(*v);
-            else problem = "element " + std::to_string(i + 1) + " " + why;
-        }
-        if (!problem.empty()) {
-            d_.error(n.location(), who_ + ": '" + std::string(key) + "' must be " + std::to_string(N) + " numbers in [" +
-                                       formatNumber(lo) + ", " + formatNumber(hi) + "]: " + problem);
-            return fallback;
-        }
-        return out;
-    }
-    Node operator[](std::string_view key) const { return table_[key]; }
-    const std::string& who() const { return who_; }
-
-private:
-    Node table_;
-    std::string who_;
-    Diagnostics& d_;
-};
-
+using tomlread::Fields;
 
 void readAvatars(const Node& root, const std::string& file, const std::vector<std::string>& poses,
                  const std::vector<std::string>& terminal, Diagnostics& d, std::vector<AvatarSpec>& out) {

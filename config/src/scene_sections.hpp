@@ -5,8 +5,7 @@
 
 namespace posesynth::config {
 
-// "a", "b", "c": the list of valid names in hints.
-std::string quotedList(const std::vector<std::string>& items);
+using tomlread::quotedList;  // "a", "b", "c": the list of valid names in hints
 
 // `path` as written in experiment file `file`: absolute as it is, relative against the file's folder.
 std::string resolvePath(const std::string& file, const std::string& path);

@@ -79,6 +79,8 @@ expect_violation "OpenXR in a core unit test" tests/unit/core/test_pose.cpp 1 '#
 expect_violation "render includes config (sideways)" render/src/renderer.cpp 1 '#include "posesynth/config/experiment.hpp"'
 expect_violation "net includes config" runtime/net/src/server.cpp 1 '#include "posesynth/config/experiment.hpp"'
 expect_violation "xr includes render" xr/src/context.cpp 2 '#include <openxr/openxr.h>' '#include "posesynth/render/renderer.hpp"'
+expect_violation "tomlread includes config (upward)" config/tomlread/src/reader.cpp 1 '#include "posesynth/config/experiment.hpp"'
+expect_violation "xr/sim includes config (sideways)" xr/sim/src/motion.cpp 1 '#include "posesynth/config/experiment.hpp"'
 
 if ((failures > 0)); then
     echo "module_rules_selftest: $failures failure(s)"

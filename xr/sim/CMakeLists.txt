@@ -2,10 +2,11 @@
 # Khronos loader through XR_RUNTIME_JSON. See README.md.
 
 # Motion sources and settings: plain core types, no OpenXR (also used directly by the tests).
+# Motion files are read with tomlread, like experiment files; settings.cpp reads toml++ itself.
 add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/settings.cpp)
 target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_xr_sim_motion
-  PUBLIC posesynth::core
+  PUBLIC posesynth::core posesynth::tomlread
   PRIVATE posesynth::avatars posesynth::ik tomlplusplus::tomlplusplus posesynth_warnings)
 
 add_library(posesynth_xr_sim SHARED

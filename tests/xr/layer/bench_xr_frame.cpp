@@ -20,13 +20,13 @@ const char* kMotion = R"(version = 1
 loop = true
 [[device]]
 name = "head"
-keys = [ { t = 0.0, position = [0, 1.6, 0] }, { t = 2.0, position = [0.3, 1.6, -0.2], euler = [0, 40, 0] } ]
+keys = [ { t = 0.0, position = [0, 1.6, 0] }, { t = 2.0, position = [0.3, 1.6, -0.2], rotation = [0, 40, 0] } ]
 [[device]]
 name = "left_hand"
-keys = [ { t = 0.0, position = [-0.2, 1.0, -0.3] }, { t = 2.0, position = [-0.4, 1.2, -0.3], euler = [20, 0, 0] } ]
+keys = [ { t = 0.0, position = [-0.2, 1.0, -0.3] }, { t = 2.0, position = [-0.4, 1.2, -0.3], rotation = [20, 0, 0] } ]
 [[device]]
 name = "right_hand"
-keys = [ { t = 0.0, position = [0.2, 1.0, -0.3] }, { t = 2.0, position = [0.4, 1.2, -0.3], euler = [0, 0, 20] } ]
+keys = [ { t = 0.0, position = [0.2, 1.0, -0.3] }, { t = 2.0, position = [0.4, 1.2, -0.3], rotation = [0, 0, 20] } ]
 [[device]]
 name = "waist"
 keys = [ { t = 0.0, position = [0, 1.0, 0] }, { t = 2.0, position = [0.1, 1.0, 0] } ]

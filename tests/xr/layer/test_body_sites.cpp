@@ -70,8 +70,9 @@ TEST(BodySites, NamesAreTheShippedOnesAndRoundTrip) {
 TEST(BodySites, TrackerRolesAreTheTrackerSites) {
     // The HTCX role names in the order the xr layer has always bound them (the first role wins
     // when several feed one bind point).
-    const std::vector<std::string> roles = {"waist",      "chest",       "left_foot",     "right_foot",    "left_knee",
-                                            "right_knee", "left_elbow", "right_elbow", "left_shoulder", "right_shoulder"};
+    const std::vector<std::string> roles = {"waist",         "chest",         "left_foot",  "right_foot",
+                                            "left_knee",     "right_knee",    "left_elbow", "right_elbow",
+                                            "left_shoulder", "right_shoulder"};
     ASSERT_EQ(xr::kTrackerRoleCount, roles.size());
     for (size_t i = 0; i < roles.size(); ++i) {
         const auto role = static_cast<xr::TrackerRole>(i);
@@ -98,9 +99,9 @@ TEST(BodySites, TrackerRolesAreTheTrackerSites) {
 }
 
 TEST(BodySites, SimulatedDevicesAreEverySiteButTheAims) {
-    const std::vector<std::string> devices = {"head",       "left_hand",  "right_hand", "waist",       "chest",
-                                              "left_foot",  "right_foot", "left_knee",  "right_knee",  "left_elbow",
-                                              "right_elbow", "left_shoulder", "right_shoulder"};
+    const std::vector<std::string> devices = {
+        "head",      "left_hand",  "right_hand", "waist",       "chest",         "left_foot",     "right_foot",
+        "left_knee", "right_knee", "left_elbow", "right_elbow", "left_shoulder", "right_shoulder"};
     std::vector<std::string> fromTable;
     for (const core::BodySite& site : core::kBodySites) {
         SCOPED_TRACE(std::string(site.bindName));

@@ -54,11 +54,11 @@ const char* kMotion = R"(version = 1
 [[device]]
 name = "head"
 keys = [ { t = 0.0, position = [0, 1.6, 0], rotation = [1, 0, 0, 0] },
-         { t = 1.0, position = [0.5, 1.7, -0.2], euler = [0, 30, 0] } ]
+         { t = 1.0, position = [0.5, 1.7, -0.2], rotation = [0, 30, 0] } ]
 [[device]]
 name = "left_hand"
 keys = [ { t = 0.0, position = [-0.2, 1.0, -0.3] },
-         { t = 1.0, position = [-0.4, 1.2, -0.3], euler = [20, 0, 0] } ]
+         { t = 1.0, position = [-0.4, 1.2, -0.3], rotation = [20, 0, 0] } ]
 [[device]]
 name = "right_hand"
 keys = [ { t = 0.0, position = [0.25, 0.9, -0.1] },
@@ -67,7 +67,7 @@ keys = [ { t = 0.0, position = [0.25, 0.9, -0.1] },
 [[device]]
 name = "waist"
 keys = [ { t = 0.0, position = [0, 1.0, 0] },
-         { t = 1.0, position = [0.1, 1.0, 0], euler = [0, 45, 0] } ]
+         { t = 1.0, position = [0.1, 1.0, 0], rotation = [0, 45, 0] } ]
 [[device]]
 name = "left_foot"
 keys = [ { t = 0.0, position = [-0.1, 0.05, 0] },

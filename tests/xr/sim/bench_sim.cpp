@@ -25,7 +25,7 @@ struct Sim {
         setenv("POSESYNTH_SIM_FIXED_STEP", "1", 1);
         const auto motion = std::filesystem::temp_directory_path() / "posesynth_xr_sim_bench.toml";
         std::ofstream(motion) << "version = 1\nloop = true\n[[device]]\nname = \"head\"\n"
-                                 "keys = [ { t = 0.0, position = [0, 1.6, 0] }, { t = 1.0, position = [1, 1.6, 0], euler = [0, 90, 0] },"
+                                 "keys = [ { t = 0.0, position = [0, 1.6, 0] }, { t = 1.0, position = [1, 1.6, 0], rotation = [0, 90, 0] },"
                                  " { t = 2.0, position = [0, 1.6, 0] } ]\n";
         setenv("POSESYNTH_SIM_MOTION", motion.c_str(), 1);
         const char* exts[] = {XR_MND_HEADLESS_EXTENSION_NAME, XR_EXT_HAND_TRACKING_EXTENSION_NAME};

@@ -26,7 +26,7 @@ TEST(XrSimMotion, InterpolatesHoldsAndLoops) {
 loop = true
 [[device]]
 name = "right_foot"
-keys = [ { t = 0.0, position = [0, 0, 0] }, { t = 2.0, position = [2, 0, 0], euler = [0, 0, 90] } ]
+keys = [ { t = 0.0, position = [0, 0, 0] }, { t = 2.0, position = [2, 0, 0], rotation = [0, 0, 90] } ]
 [[hand]]
 name = "right_hand"
 keys = [ { t = 0.0, curl = 0.0 }, { t = 2.0, curl = 1.0 } ]
@@ -66,30 +66,37 @@ keys = [ { t = 0.0, trigger = 0.0, thumbstick = [0, -1] }, { t = 1.0, trigger = 
 }
 
 TEST(XrSimMotion, ErrorsNameFileLineAndField) {
-    EXPECT_EQ(errorOf("version = 2\n"), "walk.toml:1: version: must be 1");
-    EXPECT_EQ(errorOf("loop = true\n"), "walk.toml:1: version: missing (expected version = 1)");
-    EXPECT_NE(errorOf("version = 1\n[[device]]\nname = \"hed\"\nkeys = [ { t = 0.0, position = [0, 1, 0] } ]\n")
-                  .find("walk.toml:3: device \"hed\": unknown device name"),
-              std::string::npos);
+    EXPECT_EQ(errorOf("version = 2\n"), "walk.toml:1:11: error: motion file: 'version' must be 1, found 2");
+    EXPECT_EQ(errorOf("loop = true\n"), "walk.toml:1:1: error: motion file: 'version' is missing\n"
+                                        "  hint: the first line: version = 1");
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"hed\"\nkeys = [ { t = 0.0, position = [0, 1, 0] } ]\n"),
+              "walk.toml:3:8: error: device \"hed\": unknown device name\n"
+              "  hint: devices: head, left_hand, right_hand, waist, chest, left_foot, right_foot, left_knee, right_knee, "
+              "left_elbow, right_elbow, left_shoulder, right_shoulder");
     EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1, 0] },\n"
                       "  { t = 0.0, position = [0, 1, 0] } ]\n"),
-              "walk.toml:5: device \"head\": keys[1].t: must be greater than the previous key's t");
+              "walk.toml:5:9: error: device \"head\" key 2: 't' must be greater than the previous key's t (0)\n"
+              "  hint: key times increase strictly");
     EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1] } ]\n"),
-              "walk.toml:4: device \"head\": keys[0].position: expected an array of 3 numbers");
+              "walk.toml:4:32: error: device \"head\" key 1: 'position' must be [x, y, z] within +-1e6: expected [x, y, z], "
+              "found an array of 2");
     EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0 } ]\n"),
-              "walk.toml:4: device \"head\": keys[0].position: missing");
+              "walk.toml:4:10: error: device \"head\" key 1: 'position' is missing\n  hint: position = [x, y, z] in metres");
     EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\n\nkeys = [ { t = 0.0, position = [0, 1, 0], rotation = [0, 0, 0, 0] } ]\n"),
-              "walk.toml:5: device \"head\": keys[0].rotation: zero quaternion (expected w, x, y, z)");
+              "walk.toml:5:54: error: device \"head\" key 1: 'rotation' must be Euler degrees [x, y, z] or a quaternion "
+              "[w, x, y, z]: the quaternion [w, x, y, z] must not be zero");
     EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1, 0], colour = 3 } ]\n"),
-              "walk.toml:4: device \"head\": keys[0].colour: unknown field");
+              "walk.toml:4:43: error: device \"head\" key 1: unknown field 'colour'\n"
+              "  hint: fields: \"t\", \"position\", \"rotation\", \"tracked\"");
     EXPECT_EQ(errorOf("version = 1\n[[input]]\nname = \"right_hand\"\nkeys = [ { t = 0.0, trigger = 1.5 } ]\n"),
-              "walk.toml:4: input \"right_hand\": keys[0].trigger: must be in [0, 1]");
+              "walk.toml:4:31: error: input \"right_hand\" key 1: 'trigger' must be a number in [0, 1], found 1.5");
     EXPECT_EQ(errorOf("version = 1\n[[input]]\nname = \"head\"\nkeys = [ { t = 0.0, trigger = 1 } ]\n"),
-              "walk.toml:3: input \"head\": name must be left_hand or right_hand");
+              "walk.toml:3:8: error: input \"head\": name must be left_hand or right_hand");
     EXPECT_EQ(errorOf("version = 1\nspeed = 3\n"),
-              "walk.toml:2: speed: unknown top-level field (expected version, loop, bvh, device, input, hand)");
-    // TOML syntax errors keep the parser's line.
-    EXPECT_EQ(errorOf("version = 1\n[[device]\n").rfind("walk.toml:2: ", 0), 0u);
+              "walk.toml:2:1: error: motion file: unknown field 'speed'\n"
+              "  hint: fields: \"version\", \"loop\", \"bvh\", \"device\", \"input\", \"hand\"");
+    // TOML syntax errors keep the parser's line and column.
+    EXPECT_EQ(errorOf("version = 1\n[[device]\n").rfind("walk.toml:2:10: error: TOML syntax: ", 0), 0u) << errorOf("version = 1\n[[device]\n");
     auto missing = MotionSource::load("/nonexistent/motion.toml");
     ASSERT_FALSE(missing);
     EXPECT_EQ(missing.message(), "/nonexistent/motion.toml: cannot open the motion file");
@@ -181,7 +188,7 @@ loop = false
 [[device]]
 name = "head"
 keys = [ { t = 0.0, position = [0, 1.6, 0], rotation = [1, 0, 0, 0] },
-         { t = 1.0, position = [0.1, 1.6, 0], euler = [0, 30, 0] } ]
+         { t = 1.0, position = [0.1, 1.6, 0], rotation = [0, 30, 0] } ]
 [[input]]
 name = "right_hand"
 keys = [ { t = 0.0, trigger = 0.0, squeeze = 0.0 }, { t = 1.0, trigger = 1.0, thumbstick = [0.5, -0.5] } ]
@@ -252,9 +259,10 @@ TEST(XrSimMotion, ExplicitHandJointsInterpolateAndAimAlongBones) {
     EXPECT_LT(glm::length(joints[10].position - procedural[10].position), 1e-6f);
 
     EXPECT_EQ(errorOf("version = 1\n[[hand]]\nname = \"left_hand\"\nkeys = [ { t = 0.0, joints = [[0, 0, 0]] } ]\n"),
-              "walk.toml:4: hand \"left_hand\": keys[0].joints: expected 26 positions [x, y, z] (XR_EXT_hand_tracking order, grip frame)");
+              "walk.toml:4:30: error: hand \"left_hand\" key 1: 'joints' must be 26 positions [x, y, z] (XR_EXT_hand_tracking "
+              "order, grip frame), found an array of 1");
     EXPECT_EQ(errorOf("version = 1\n[[hand]]\nname = \"left_hand\"\nkeys = [ { t = 0.0 } ]\n"),
-              "walk.toml:4: hand \"left_hand\": keys[0]: give curl or joints");
+              "walk.toml:4:10: error: hand \"left_hand\" key 1: give curl or joints\n  hint: curl = 0.5 (0 open .. 1 fist)");
 }
 
 TEST(XrSimMotion, BvhBodyWithScriptedInputsAndDevices) {
@@ -273,5 +281,84 @@ TEST(XrSimMotion, BvhBodyWithScriptedInputsAndDevices) {
     const auto b = plain->sample(core::BindPoint::Head, 2.0).pose.position;
     EXPECT_EQ(a, b);
     EXPECT_FLOAT_EQ(m->input(1, 2.0).trigger, 1.0f);
-    EXPECT_EQ(errorOf("version = 1\nbvh = \"missing.bvh\"\n").rfind("walk.toml:2: bvh: ", 0), 0u);
+    EXPECT_EQ(errorOf("version = 1\nbvh = \"missing.bvh\"\n").rfind("walk.toml:2:7: error: motion file: 'bvh': ", 0), 0u);
+}
+
+// Every problem of a file is reported, each at its own line and column, as experiment files do.
+TEST(XrSimMotion, EveryErrorIsReportedWithItsLine) {
+    const std::string text = R"(version = 1
+speed = 3
+[[device]]
+name = "head"
+keys = [ { t = 0.0, position = [0, 1.6] },
+         { t = 0.0, position = [0, 1.6, 0], rotation = [1, 2] } ]
+[[device]]
+name = "hed"
+keys = [ { t = 0.0, position = [0, 1, 0] } ]
+[[input]]
+name = "left_hand"
+keys = [ { t = 0.0, trigger = 2.0, a = "yes" } ]
+[[hand]]
+name = "right_hand"
+keys = [ { t = 1.0, curl = 0.5 }, { t = -1.0, curl = 0.5 } ]
+)";
+    tomlread::Diagnostics d;
+    EXPECT_FALSE(MotionSource::parseToml(text, "many.toml", d));
+    std::vector<std::string> where;
+    for (const tomlread::Diagnostic& e : d.all()) {
+        EXPECT_EQ(e.severity, tomlread::Diagnostic::Severity::Error);
+        EXPECT_EQ(e.where.file, "many.toml");
+        EXPECT_GT(e.where.column, 0) << e.message;
+        where.push_back(std::to_string(e.where.line) + ": " + e.message);
+    }
+    const std::vector<std::string> expected = {
+        "2: motion file: unknown field 'speed'",
+        "5: device \"head\" key 1: 'position' must be [x, y, z] within +-1e6: expected [x, y, z], found an array of 2",
+        "6: device \"head\" key 2: 't' must be greater than the previous key's t (0)",
+        "6: device \"head\" key 2: 'rotation' must be Euler degrees [x, y, z] or a quaternion [w, x, y, z]: expected 3 "
+        "or 4 numbers, found an array of 2",
+        "8: device \"hed\": unknown device name",
+        "12: input \"left_hand\" key 1: 'trigger' must be a number in [0, 1], found 2",
+        "12: input \"left_hand\" key 1: 'a' must be true or false, found string",
+        "15: hand \"right_hand\" key 2: 't' must be a number in [0, 1000000000], found -1",
+    };
+    EXPECT_EQ(where, expected);
+    // The Result form carries all of them, one formatted diagnostic (and its hint) after another.
+    const std::string message = errorOf(text);
+    for (const char* line : {"walk.toml:2:1: error:", "walk.toml:5:", "walk.toml:6:", "walk.toml:8:", "walk.toml:12:", "walk.toml:15:"})
+        EXPECT_NE(message.find(line), std::string::npos) << line << "\n" << message;
+}
+
+// `rotation` takes Euler degrees [x, y, z] or a quaternion [w, x, y, z], exactly as experiment files do.
+TEST(XrSimMotion, RotationAsEulerAndAsQuaternionGiveTheSameKey) {
+    const core::Quat q = core::quatFromEulerDegrees({20.0f, -35.0f, 50.0f});
+    const std::string quat = "[" + std::to_string(q.w) + ", " + std::to_string(q.x) + ", " + std::to_string(q.y) + ", " +
+                             std::to_string(q.z) + "]";
+    auto euler = MotionSource::parseToml("version = 1\n[[device]]\nname = \"waist\"\n"
+                                         "keys = [ { t = 0.0, position = [0, 1, 0], rotation = [20, -35, 50] } ]\n",
+                                         "e.toml");
+    auto quaternion = MotionSource::parseToml("version = 1\n[[device]]\nname = \"waist\"\n"
+                                              "keys = [ { t = 0.0, position = [0, 1, 0], rotation = " + quat + " } ]\n",
+                                              "q.toml");
+    ASSERT_TRUE(euler) << euler.message();
+    ASSERT_TRUE(quaternion) << quaternion.message();
+    const core::Quat a = euler->sample(core::BindPoint::Waist, 0.0).pose.rotation;
+    const core::Quat b = quaternion->sample(core::BindPoint::Waist, 0.0).pose.rotation;
+    EXPECT_LT(core::angleBetween(a, q), 1e-3f);
+    EXPECT_LT(core::angleBetween(a, b), 1e-3f);
+    // A non-unit quaternion is normalised; the identity is the default.
+    auto scaled = MotionSource::parseToml("version = 1\n[[device]]\nname = \"waist\"\n"
+                                          "keys = [ { t = 0.0, position = [0, 1, 0], rotation = [0, 0, 2, 0] },"
+                                          " { t = 1.0, position = [0, 1, 0] } ]\n",
+                                          "s.toml");
+    ASSERT_TRUE(scaled) << scaled.message();
+    EXPECT_LT(core::angleBetween(scaled->sample(core::BindPoint::Waist, 0.0).pose.rotation, core::Quat{0, 0, 1, 0}), 1e-4f);
+    EXPECT_LT(core::angleBetween(scaled->sample(core::BindPoint::Waist, 1.0).pose.rotation, core::kIdentityQuat), 1e-6f);
+}
+
+// The old `euler` field is refused with what to write instead.
+TEST(XrSimMotion, EulerFieldSaysToUseRotation) {
+    EXPECT_EQ(errorOf("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1, 0], euler = [0, 30, 0] } ]\n"),
+              "walk.toml:4:43: error: device \"head\" key 1: 'euler' is not read any more\n"
+              "  hint: use rotation = [x, y, z] (Euler degrees)");
 }

@@ -37,7 +37,7 @@ const char* kWalk = R"(version = 1
 [[device]]
 name = "head"
 keys = [ { t = 0.0, position = [0, 1.6, 0], rotation = [1, 0, 0, 0] },
-         { t = 1.0, position = [1.0, 1.7, -2.0], euler = [0, 90, 0] } ]
+         { t = 1.0, position = [1.0, 1.7, -2.0], rotation = [0, 90, 0] } ]
 [[device]]
 name = "left_hand"
 keys = [ { t = 0.0, position = [-0.3, 1.0, -0.2] } ]

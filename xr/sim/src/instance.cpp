@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <random>
+#include <sstream>
 
 // ---- loader negotiation (loader_interfaces.h is not in Debian's 1.0.20 headers) ----
 extern "C" {
@@ -293,7 +294,9 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
     if (!settings->motion.empty()) {
         auto loaded = MotionSource::load(settings->motion);
         if (!loaded) {
-            logError(loaded.message());
+            // A motion file reports every error, one a line (and hint lines): each gets the prefix.
+            std::istringstream lines(loaded.message());
+            for (std::string line; std::getline(lines, line);) logError(line);
             return XR_ERROR_INITIALIZATION_FAILED;
         }
         motion = std::move(loaded.value());

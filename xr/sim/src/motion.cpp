@@ -7,7 +7,6 @@
 
 #include <glm/gtc/quaternion.hpp>
 #include <glm/mat3x3.hpp>
-#include <toml++/toml.h>
 
 #include <algorithm>
 #include <cmath>
@@ -26,10 +25,6 @@ std::string deviceNameList() {
     return out;
 }
 
-std::string where(const std::string& file, const toml::source_region& region) {
-    return file + ":" + std::to_string(region.begin.line) + ": ";
-}
-
 // Index of the last key with key.t <= t (0 if t precedes every key).
 template <class Key>
 size_t keyBefore(const std::vector<Key>& keys, double t) {
@@ -43,82 +38,6 @@ float fraction(const std::vector<Key>& keys, size_t i, double t) {
     const double span = keys[i + 1].t - keys[i].t;
     return static_cast<float>(std::clamp((t - keys[i].t) / span, 0.0, 1.0));
 }
-
-struct Parser {
-    std::string file;
-    std::string error;
-
-    bool fail(const toml::source_region& region, const std::string& message) {
-        if (error.empty()) error = where(file, region) + message;
-        return false;
-    }
-
-    bool number(const toml::node& node, const std::string& field, double& out) {
-        if (auto v = node.value<double>()) {
-            out = *v;
-            if (!std::isfinite(out)) return fail(node.source(), field + ": must be a finite number");
-            return true;
-        }
-        return fail(node.source(), field + ": expected a number");
-    }
-
-    bool vector(const toml::node& node, const std::string& field, size_t n, float* out) {
-        const toml::array* arr = node.as_array();
-        if (!arr || arr->size() != n)
-            return fail(node.source(), field + ": expected an array of " + std::to_string(n) + " numbers");
-        for (size_t i = 0; i < n; ++i) {
-            double v = 0.0;
-            if (!number(*arr->get(i), field + "[" + std::to_string(i) + "]", v)) return false;
-            out[i] = static_cast<float>(v);
-        }
-        return true;
-    }
-
-    bool keyTime(const toml::table& key, const std::string& field, double previous, bool first, double& t) {
-        const toml::node* node = key.get("t");
-        if (!node) return fail(key.source(), field + ".t: missing");
-        if (!number(*node, field + ".t", t)) return false;
-        if (t < 0.0) return fail(node->source(), field + ".t: must be >= 0");
-        if (!first && t <= previous)
-            return fail(node->source(), field + ".t: must be greater than the previous key's t");
-        return true;
-    }
-
-    bool checkKeys(const toml::table& key, const std::string& field, std::initializer_list<std::string_view> allowed) {
-        for (auto&& [name, value] : key) {
-            if (std::find(allowed.begin(), allowed.end(), name.str()) == allowed.end())
-                return fail(value.source(), field + "." + std::string(name.str()) + ": unknown field");
-        }
-        return true;
-    }
-
-    // Returns the entry's keys array (and the device/hand name), or null after failing.
-    const toml::array* entry(const toml::node& node, const std::string& field, std::string& name) {
-        const toml::table* table = node.as_table();
-        if (!table) {
-            fail(node.source(), field + ": expected a table");
-            return nullptr;
-        }
-        for (auto&& [k, v] : *table) {
-            if (k.str() != "name" && k.str() != "keys") {
-                fail(v.source(), field + "." + std::string(k.str()) + ": unknown field");
-                return nullptr;
-            }
-        }
-        const toml::node* n = table->get("name");
-        if (!n || !n->is_string()) {
-            fail(n ? n->source() : table->source(), field + ".name: expected a string");
-            return nullptr;
-        }
-        name = n->value<std::string>().value();
-        const toml::node* k = table->get("keys");
-        if (!k || !k->is_array() || k->as_array()->empty()) {
-            fail(k ? k->source() : table->source(), field + " \"" + name + "\": keys: expected a non-empty array of tables");
-            return nullptr;
-        }
-        return k->as_array();
-    }
-};
 
 }  // namespace
 
@@ -248,277 +167,247 @@ void MotionSource::handJoints(int hand, double t, const core::Transform& grip,
     for (size_t j = 0; j < kHandJointCount; ++j) joints[j] = grip * core::Transform{p[j], q[j]};
 }
 
-core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const std::string& sourceName) {
-    toml::table root;
-    try {
-        root = toml::parse(text, sourceName);
-    } catch (const toml::parse_error& e) {
-        return core::Result<MotionSource>::failure(sourceName + ":" + std::to_string(e.source().begin.line) + ": " +
-                                                   std::string(e.description()));
+namespace {
+
+using tomlread::Diagnostics;
+using tomlread::Fields;
+using tomlread::Node;
+
+constexpr double kMaxTime = 1e9;  // seconds: far beyond any session, exact in a double
+
+// The `t` of one key: seconds >= 0, greater than the previous valid key's. False after reporting.
+bool readTime(const Node& key, Fields& f, std::optional<double>& previous, double& t) {
+    const Node n = key["t"];
+    if (!n.exists()) {
+        f.error(key, "'t' is missing", "every key needs its time in seconds, t = 0.5");
+        return false;
     }
-    Parser p{sourceName, {}};
+    std::string problem;
+    const auto v = tomlread::checkNumber(n, 0.0, kMaxTime, problem, "must be a number in");
+    if (!v) {
+        f.error(n, "'t' " + problem);
+        return false;
+    }
+    if (previous && *v <= *previous) {
+        f.error(n, "'t' must be greater than the previous key's t (" + tomlread::formatNumber(*previous) + ")",
+                "key times increase strictly");
+        return false;
+    }
+    previous = t = *v;
+    return true;
+}
+
+// One [[device]] / [[input]] / [[hand]] table: its name (empty after an error) and keys (each a table).
+struct Entry {
+    std::string name;
+    Node nameNode;
+    std::vector<Node> keys;
+};
+
+std::vector<Entry> readEntries(const Node& root, const std::string& kind, Diagnostics& d) {
+    std::vector<Entry> out;
+    const Node list = root[kind];
+    if (!list.exists()) return out;
+    if (!list.isArray()) {
+        d.error(list.location(), "'" + kind + "' must be [[" + kind + "]] tables, found " + list.typeName());
+        return out;
+    }
+    for (size_t i = 0; i < list.size(); ++i) {
+        const Node table = list.at(i);
+        const std::string who = "[[" + kind + "]] " + std::to_string(i + 1);
+        if (!table.isTable()) {
+            d.error(table.location(), who + ": expected a table, found " + table.typeName());
+            continue;
+        }
+        Fields f(table, who, d);
+        f.known({"name", "keys"});
+        Entry e;
+        e.nameNode = table["name"];
+        e.name = f.string("name", "");
+        if (!e.nameNode.exists()) f.error(table, "'name' is missing");
+        const Node keys = table["keys"];
+        const std::string named = e.name.empty() ? who : kind + " \"" + e.name + "\"";
+        if (!keys.isArray() || keys.size() == 0) {
+            d.error(keys.exists() ? keys.location() : table.location(),
+                    named + ": 'keys' must be a non-empty array of inline tables, found " +
+                        (keys.isArray() ? std::string("an empty array") : keys.typeName()));
+        } else {
+            for (size_t k = 0; k < keys.size(); ++k) {
+                const Node key = keys.at(k);
+                if (key.isTable()) e.keys.push_back(key);
+                else d.error(key.location(), named + " key " + std::to_string(k + 1) + ": expected an inline table { t = ... }, found " + key.typeName());
+            }
+        }
+        out.push_back(std::move(e));
+    }
+    return out;
+}
+
+// "device \"head\" key 2": who a key's messages name.
+std::string keyWho(const std::string& kind, const std::string& name, size_t k) {
+    return kind + " \"" + name + "\" key " + std::to_string(k + 1);
+}
+
+// 0 left, 1 right for an [[input]] or [[hand]] name seen for the first time; -1 after reporting.
+int handOf(const Entry& e, const std::string& kind, std::array<bool, 2>& seen, Diagnostics& d) {
+    if (e.name.empty()) return -1;  // already reported
+    const auto point = core::bindFromSnakeName(e.name);
+    if (!point || core::bodySite(*point).kind != core::SiteKind::Grip) {
+        d.error(e.nameNode.location(), kind + " \"" + e.name + "\": name must be left_hand or right_hand");
+        return -1;
+    }
+    const int hand = core::bodySite(*point).hand;
+    if (seen[static_cast<size_t>(hand)]) {
+        d.error(e.nameNode.location(), kind + " \"" + e.name + "\": listed twice");
+        return -1;
+    }
+    seen[static_cast<size_t>(hand)] = true;
+    return hand;
+}
+
+}  // namespace
+
+core::Result<MotionSource> MotionSource::parseToml(std::string_view text, const std::string& sourceName) {
+    Diagnostics d;
+    auto m = parseToml(text, sourceName, d);
+    if (!m) return core::Result<MotionSource>::failure(d.formatAll());
+    return std::move(*m);
+}
+
+std::optional<MotionSource> MotionSource::parseToml(std::string_view text, const std::string& sourceName,
+                                                    tomlread::Diagnostics& d) {
+    const size_t errorsBefore = d.errorCount();
+    const auto document = tomlread::parse(text, sourceName, d, "see xr/sim/README.md for the motion file format");
+    if (!document) return std::nullopt;
+    const Node root = document->root();
     MotionSource m;
     m.description_ = sourceName;
-    auto failed = [&]() { return core::Result<MotionSource>::failure(p.error); };
 
-    for (auto&& [k, v] : root) {
-        const std::string_view key = k.str();
-        if (key != "version" && key != "loop" && key != "bvh" && key != "device" && key != "input" && key != "hand") {
-            p.fail(v.source(), std::string(key) + ": unknown top-level field (expected version, loop, bvh, device, input, hand)");
-            return failed();
-        }
-    }
-    const toml::node* version = root.get("version");
-    if (!version) return core::Result<MotionSource>::failure(sourceName + ":1: version: missing (expected version = 1)");
-    if (version->value<int64_t>() != 1) {
-        p.fail(version->source(), "version: must be 1");
-        return failed();
-    }
-    if (const toml::node* loop = root.get("loop")) {
-        if (!loop->is_boolean()) {
-            p.fail(loop->source(), "loop: expected true or false");
-            return failed();
-        }
-        m.loop_ = loop->value<bool>().value();
-    }
+    Fields top(root, "motion file", d);
+    top.known({"version", "loop", "bvh", "device", "input", "hand"});
+    const Node version = root["version"];
+    if (!version.exists()) d.error({sourceName, 1, 1}, "motion file: 'version' is missing", "the first line: version = 1");
+    else if (version.asNumber() != 1.0)
+        top.error(version, "'version' must be 1, found " +
+                               (version.isNumber() ? tomlread::formatNumber(*version.asNumber()) : version.typeName()));
+    m.loop_ = top.boolean("loop", false);
 
-    if (const toml::node* bvh = root.get("bvh")) {
+    if (const Node bvh = root["bvh"]; bvh.exists()) {
         // A BVH clip for the body; [[device]] tables below replace single devices of it.
-        if (!bvh->is_string()) {
-            p.fail(bvh->source(), "bvh: expected a path to a .bvh clip");
-            return failed();
-        }
-        std::filesystem::path clip = bvh->value<std::string>().value();
-        if (clip.is_relative()) clip = std::filesystem::path(sourceName).parent_path() / clip;
-        auto body = loadBvh(clip.string());
-        if (!body) {
-            p.fail(bvh->source(), "bvh: " + body.message());
-            return failed();
-        }
-        const bool loop = m.loop_;
-        m = std::move(body.value());
-        m.loop_ = loop;
-        m.description_ = sourceName;
-    }
-
-    if (const toml::node* devices = root.get("device")) {
-        const toml::array* arr = devices->as_array();
-        if (!arr) {
-            p.fail(devices->source(), "device: expected [[device]] tables");
-            return failed();
-        }
-        std::array<bool, core::kBindPointCount> seen{};
-        for (size_t di = 0; di < arr->size(); ++di) {
-            const std::string field = "device[" + std::to_string(di) + "]";
-            std::string name;
-            const toml::array* keys = p.entry(*arr->get(di), field, name);
-            if (!keys) return failed();
-            const auto device = deviceFromName(name);
-            if (!device) {
-                p.fail(arr->get(di)->as_table()->get("name")->source(),
-                       "device \"" + name + "\": unknown device name (" + deviceNameList() + ")");
-                return failed();
-            }
-            if (seen[static_cast<size_t>(*device)]) {
-                p.fail(arr->get(di)->source(), "device \"" + name + "\": listed twice");
-                return failed();
-            }
-            seen[static_cast<size_t>(*device)] = true;
-            std::vector<PoseKey> track;
-            for (size_t ki = 0; ki < keys->size(); ++ki) {
-                const std::string kf = "device \"" + name + "\": keys[" + std::to_string(ki) + "]";
-                const toml::table* key = keys->get(ki)->as_table();
-                if (!key) {
-                    p.fail(keys->get(ki)->source(), kf + ": expected an inline table { t = ..., position = [...] }");
-                    return failed();
-                }
-                if (!p.checkKeys(*key, kf, {"t", "position", "rotation", "euler", "tracked"})) return failed();
-                PoseKey out;
-                if (!p.keyTime(*key, kf, track.empty() ? 0.0 : track.back().t, track.empty(), out.t)) return failed();
-                const toml::node* pos = key->get("position");
-                if (!pos) {
-                    p.fail(key->source(), kf + ".position: missing");
-                    return failed();
-                }
-                float v[4];
-                if (!p.vector(*pos, kf + ".position", 3, v)) return failed();
-                out.pose.position = {v[0], v[1], v[2]};
-                const toml::node* rot = key->get("rotation");
-                const toml::node* euler = key->get("euler");
-                if (rot && euler) {
-                    p.fail(euler->source(), kf + ".euler: give either rotation or euler, not both");
-                    return failed();
-                }
-                if (rot) {
-                    if (!p.vector(*rot, kf + ".rotation", 4, v)) return failed();
-                    const float len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
-                    if (len < 1e-6f) {
-                        p.fail(rot->source(), kf + ".rotation: zero quaternion (expected w, x, y, z)");
-                        return failed();
-                    }
-                    out.pose.rotation = core::Quat{v[0] / len, v[1] / len, v[2] / len, v[3] / len};
-                } else if (euler) {
-                    if (!p.vector(*euler, kf + ".euler", 3, v)) return failed();
-                    out.pose.rotation = core::quatFromEulerDegrees({v[0], v[1], v[2]});
-                }
-                if (const toml::node* tracked = key->get("tracked")) {
-                    if (!tracked->is_boolean()) {
-                        p.fail(tracked->source(), kf + ".tracked: expected true or false");
-                        return failed();
-                    }
-                    out.tracked = tracked->value<bool>().value();
-                }
-                track.push_back(out);
-            }
-            m.tracks_[static_cast<size_t>(*device)] = std::move(track);
-            m.present_[static_cast<size_t>(*device)] = true;
-        }
-    }
-
-    auto handIndex = [&](const toml::node& entryNode, const std::string& kind, const std::string& name) -> int {
-        if (name == "left_hand") return 0;
-        if (name == "right_hand") return 1;
-        p.fail(entryNode.as_table()->get("name")->source(),
-               kind + " \"" + name + "\": name must be left_hand or right_hand");
-        return -1;
-    };
-
-    if (const toml::node* inputs = root.get("input")) {
-        const toml::array* arr = inputs->as_array();
-        if (!arr) {
-            p.fail(inputs->source(), "input: expected [[input]] tables");
-            return failed();
-        }
-        for (size_t ii = 0; ii < arr->size(); ++ii) {
-            std::string name;
-            const toml::array* keys = p.entry(*arr->get(ii), "input[" + std::to_string(ii) + "]", name);
-            if (!keys) return failed();
-            const int hand = handIndex(*arr->get(ii), "input", name);
-            if (hand < 0) return failed();
-            auto& track = m.inputs_[static_cast<size_t>(hand)];
-            if (!track.empty()) {
-                p.fail(arr->get(ii)->source(), "input \"" + name + "\": listed twice");
-                return failed();
-            }
-            InputSample last;
-            for (size_t ki = 0; ki < keys->size(); ++ki) {
-                const std::string kf = "input \"" + name + "\": keys[" + std::to_string(ki) + "]";
-                const toml::table* key = keys->get(ki)->as_table();
-                if (!key) {
-                    p.fail(keys->get(ki)->source(), kf + ": expected an inline table { t = ..., trigger = ... }");
-                    return failed();
-                }
-                if (!p.checkKeys(*key, kf,
-                                 {"t", "trigger", "squeeze", "thumbstick", "a", "b", "x", "y", "menu", "thumbstick_click"}))
-                    return failed();
-                InputKey out;
-                if (!p.keyTime(*key, kf, track.empty() ? 0.0 : track.back().t, track.empty(), out.t)) return failed();
-                out.value = last;
-                auto unit = [&](const char* fieldName, float& dst, float lo) {
-                    const toml::node* n = key->get(fieldName);
-                    if (!n) return true;
-                    double v = 0.0;
-                    if (!p.number(*n, kf + "." + fieldName, v)) return false;
-                    if (v < lo || v > 1.0)
-                        return p.fail(n->source(), kf + "." + fieldName + ": must be in [" + (lo < 0 ? "-1" : "0") + ", 1]");
-                    dst = static_cast<float>(v);
-                    return true;
-                };
-                if (!unit("trigger", out.value.trigger, 0.0f) || !unit("squeeze", out.value.squeeze, 0.0f)) return failed();
-                if (const toml::node* stick = key->get("thumbstick")) {
-                    float v[2];
-                    if (!p.vector(*stick, kf + ".thumbstick", 2, v)) return failed();
-                    if (std::abs(v[0]) > 1.0f || std::abs(v[1]) > 1.0f) {
-                        p.fail(stick->source(), kf + ".thumbstick: components must be in [-1, 1]");
-                        return failed();
-                    }
-                    out.value.thumbstickX = v[0];
-                    out.value.thumbstickY = v[1];
-                }
-                auto flag = [&](const char* fieldName, bool& dst) {
-                    const toml::node* n = key->get(fieldName);
-                    if (!n) return true;
-                    if (!n->is_boolean()) return p.fail(n->source(), kf + "." + fieldName + ": expected true or false");
-                    dst = n->value<bool>().value();
-                    return true;
-                };
-                if (!flag("a", out.value.a) || !flag("b", out.value.b) || !flag("x", out.value.x) ||
-                    !flag("y", out.value.y) || !flag("menu", out.value.menu) ||
-                    !flag("thumbstick_click", out.value.thumbstickClick))
-                    return failed();
-                last = out.value;
-                track.push_back(out);
+        const std::string path = top.string("bvh", "");
+        if (!path.empty()) {
+            std::filesystem::path clip = path;
+            if (clip.is_relative()) clip = std::filesystem::path(sourceName).parent_path() / clip;
+            auto body = loadBvh(clip.string());
+            if (!body) {
+                top.error(bvh, "'bvh': " + body.message());
+            } else {
+                const bool loop = m.loop_;
+                m = std::move(body.value());
+                m.loop_ = loop;
+                m.description_ = sourceName;
             }
         }
     }
 
-    if (const toml::node* hands = root.get("hand")) {
-        const toml::array* arr = hands->as_array();
-        if (!arr) {
-            p.fail(hands->source(), "hand: expected [[hand]] tables");
-            return failed();
+    std::array<bool, core::kBindPointCount> seenDevice{};
+    for (const Entry& e : readEntries(root, "device", d)) {
+        if (e.name.empty()) continue;
+        const auto device = deviceFromName(e.name);
+        if (!device) {
+            d.error(e.nameNode.location(), "device \"" + e.name + "\": unknown device name", "devices: " + deviceNameList());
+            continue;
         }
-        for (size_t hi = 0; hi < arr->size(); ++hi) {
-            std::string name;
-            const toml::array* keys = p.entry(*arr->get(hi), "hand[" + std::to_string(hi) + "]", name);
-            if (!keys) return failed();
-            const int hand = handIndex(*arr->get(hi), "hand", name);
-            if (hand < 0) return failed();
-            auto& track = m.curls_[static_cast<size_t>(hand)];
-            if (!track.empty()) {
-                p.fail(arr->get(hi)->source(), "hand \"" + name + "\": listed twice");
-                return failed();
-            }
-            for (size_t ki = 0; ki < keys->size(); ++ki) {
-                const std::string kf = "hand \"" + name + "\": keys[" + std::to_string(ki) + "]";
-                const toml::table* key = keys->get(ki)->as_table();
-                if (!key) {
-                    p.fail(keys->get(ki)->source(), kf + ": expected an inline table { t = ..., curl = ... }");
-                    return failed();
-                }
-                if (!p.checkKeys(*key, kf, {"t", "curl", "joints"})) return failed();
-                CurlKey out;
-                if (!p.keyTime(*key, kf, track.empty() ? 0.0 : track.back().t, track.empty(), out.t)) return failed();
-                const toml::node* c = key->get("curl");
-                const toml::node* j = key->get("joints");
-                if (!c && !j) {
-                    p.fail(key->source(), kf + ": give curl or joints");
-                    return failed();
-                }
-                if (c && j) {
-                    p.fail(j->source(), kf + ".joints: give either curl or joints, not both");
-                    return failed();
-                }
-                if (c) {
-                    double v = 0.0;
-                    if (!p.number(*c, kf + ".curl", v)) return failed();
-                    if (v < 0.0 || v > 1.0) {
-                        p.fail(c->source(), kf + ".curl: must be in [0, 1]");
-                        return failed();
-                    }
-                    out.curl = static_cast<float>(v);
-                    std::array<core::Transform, kHandJointCount> procedural;
-                    std::array<float, kHandJointCount> radii;
-                    proceduralHand(hand, out.curl, core::Transform{}, procedural, radii);
-                    for (size_t i = 0; i < kHandJointCount; ++i) out.joints[i] = procedural[i].position;
-                } else {
-                    const toml::array* arr2 = j->as_array();
-                    if (!arr2 || arr2->size() != kHandJointCount) {
-                        p.fail(j->source(), kf + ".joints: expected 26 positions [x, y, z] (XR_EXT_hand_tracking order, grip frame)");
-                        return failed();
-                    }
-                    for (size_t i = 0; i < kHandJointCount; ++i) {
-                        float v[3];
-                        if (!p.vector(*arr2->get(i), kf + ".joints[" + std::to_string(i) + "]", 3, v)) return failed();
-                        out.joints[i] = {v[0], v[1], v[2]};
-                    }
-                    out.curl = -1.0f;
-                    m.explicitJoints_[static_cast<size_t>(hand)] = true;
-                }
-                track.push_back(out);
-            }
+        if (seenDevice[static_cast<size_t>(*device)]) {
+            d.error(e.nameNode.location(), "device \"" + e.name + "\": listed twice");
+            continue;
+        }
+        seenDevice[static_cast<size_t>(*device)] = true;
+        std::vector<PoseKey> track;
+        std::optional<double> previous;
+        for (size_t k = 0; k < e.keys.size(); ++k) {
+            const Node key = e.keys[k];
+            Fields f(key, keyWho("device", e.name, k), d);
+            f.known({"t", "position", "rotation", "tracked"}, {{"euler", "use rotation = [x, y, z] (Euler degrees)"}});
+            PoseKey out;
+            readTime(key, f, previous, out.t);
+            if (!key["position"].exists()) f.error(key, "'position' is missing", "position = [x, y, z] in metres");
+            out.pose.position = f.vec3("position", out.pose.position);
+            out.pose.rotation = f.rotation("rotation", core::kIdentityQuat);
+            out.tracked = f.boolean("tracked", true);
+            track.push_back(out);
+        }
+        m.tracks_[static_cast<size_t>(*device)] = std::move(track);
+        m.present_[static_cast<size_t>(*device)] = true;
+    }
+
+    std::array<bool, 2> seenInput{};
+    for (const Entry& e : readEntries(root, "input", d)) {
+        const int hand = handOf(e, "input", seenInput, d);
+        if (hand < 0) continue;
+        auto& track = m.inputs_[static_cast<size_t>(hand)];
+        InputSample last;  // a field a key does not give keeps the previous key's value
+        std::optional<double> previous;
+        for (size_t k = 0; k < e.keys.size(); ++k) {
+            const Node key = e.keys[k];
+            Fields f(key, keyWho("input", e.name, k), d);
+            f.known({"t", "trigger", "squeeze", "thumbstick", "a", "b", "x", "y", "menu", "thumbstick_click"});
+            InputKey out;
+            readTime(key, f, previous, out.t);
+            InputSample& v = out.value;
+            v.trigger = static_cast<float>(f.number("trigger", last.trigger, 0.0, 1.0));
+            v.squeeze = static_cast<float>(f.number("squeeze", last.squeeze, 0.0, 1.0));
+            const auto stick = f.floats<2>("thumbstick", {last.thumbstickX, last.thumbstickY}, -1.0f, 1.0f);
+            v.thumbstickX = stick[0];
+            v.thumbstickY = stick[1];
+            v.a = f.boolean("a", last.a);
+            v.b = f.boolean("b", last.b);
+            v.x = f.boolean("x", last.x);
+            v.y = f.boolean("y", last.y);
+            v.menu = f.boolean("menu", last.menu);
+            v.thumbstickClick = f.boolean("thumbstick_click", last.thumbstickClick);
+            last = v;
+            track.push_back(out);
         }
     }
+
+    std::array<bool, 2> seenHand{};
+    for (const Entry& e : readEntries(root, "hand", d)) {
+        const int hand = handOf(e, "hand", seenHand, d);
+        if (hand < 0) continue;
+        auto& track = m.curls_[static_cast<size_t>(hand)];
+        std::optional<double> previous;
+        for (size_t k = 0; k < e.keys.size(); ++k) {
+            const Node key = e.keys[k];
+            Fields f(key, keyWho("hand", e.name, k), d);
+            f.known({"t", "curl", "joints"});
+            CurlKey out;
+            readTime(key, f, previous, out.t);
+            const Node joints = key["joints"];
+            if (!key["curl"].exists() && !joints.exists()) f.error(key, "give curl or joints", "curl = 0.5 (0 open .. 1 fist)");
+            if (key["curl"].exists() && joints.exists()) f.error(joints, "give either curl or joints, not both");
+            if (!joints.exists()) {
+                out.curl = static_cast<float>(f.number("curl", 0.0, 0.0, 1.0));
+                std::array<core::Transform, kHandJointCount> procedural;
+                std::array<float, kHandJointCount> radii;
+                proceduralHand(hand, out.curl, core::Transform{}, procedural, radii);
+                for (size_t i = 0; i < kHandJointCount; ++i) out.joints[i] = procedural[i].position;
+            } else if (!joints.isArray() || joints.size() != kHandJointCount) {
+                f.error(joints, "'joints' must be 26 positions [x, y, z] (XR_EXT_hand_tracking order, grip frame), found " +
+                                    (joints.isArray() ? "an array of " + std::to_string(joints.size()) : joints.typeName()));
+            } else {
+                for (size_t i = 0; i < kHandJointCount; ++i) {
+                    std::string problem;
+                    if (const auto p = tomlread::checkVec3(joints.at(i), problem)) out.joints[i] = *p;
+                    else f.error(joints.at(i), "'joints' element " + std::to_string(i + 1) + ": " + problem);
+                }
+                out.curl = -1.0f;
+                m.explicitJoints_[static_cast<size_t>(hand)] = true;
+            }
+            track.push_back(out);
+        }
+    }
+    if (d.errorCount() > errorsBefore) return std::nullopt;
     m.updateDuration();
     return m;
 }

@@ -7,6 +7,7 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/core/result.hpp"
 #include "posesynth/core/rig.hpp"
+#include "posesynth/tomlread/reader.hpp"
 
 #include <array>
 #include <cstdint>
@@ -58,9 +59,13 @@ class MotionSource {
 public:
     // Neutral standing pose: head (0, 1.6, 0), grips (-/+0.2, 0.85, 0), no trackers.
     MotionSource();
-    // By extension: .toml scripted motion, .bvh clip. Errors name file:line and field.
+    // By extension: .toml scripted motion, .bvh clip. A scripted file's errors are all reported,
+    // one a line, each as file:line:column: error: message (tomlread::Diagnostic::format).
     static core::Result<MotionSource> load(const std::string& path);
     static core::Result<MotionSource> parseToml(std::string_view text, const std::string& sourceName);
+    // The same, adding every problem to `diagnostics`; nullopt when there was an error.
+    static std::optional<MotionSource> parseToml(std::string_view text, const std::string& sourceName,
+                                                 tomlread::Diagnostics& diagnostics);
 
     bool present(core::BindPoint d) const { return present_[static_cast<size_t>(d)]; }
     DeviceSample sample(core::BindPoint d, double t) const;

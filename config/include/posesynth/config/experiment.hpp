@@ -3,6 +3,7 @@
 // Every problem is reported with file:line:column and, where it helps, a hint.
 
 #include "posesynth/core/graph.hpp"
+#include "posesynth/tomlread/reader.hpp"
 
 #include <array>
 #include <functional>
@@ -15,63 +16,11 @@
 
 namespace posesynth::config {
 
-struct SourceLocation {
-    std::string file;
-    int line = 0;    // 1-based; 0 = unknown
-    int column = 0;  // 1-based; 0 = unknown
-};
-
-struct Diagnostic {
-    enum class Severity { Error = 1, Warning = 2 };
-    Severity severity = Severity::Error;
-    SourceLocation where;
-    std::string message;
-    std::string hint;
-    // "file:line:column: error: message" plus "  hint: ..." on its own line when there is one.
-    std::string format() const;
-};
-
-class Diagnostics {
-public:
-    void error(SourceLocation where, std::string message, std::string hint = {});
-    void warning(SourceLocation where, std::string message, std::string hint = {});
-    const std::vector<Diagnostic>& all() const { return items_; }
-    bool hasErrors() const;
-    size_t errorCount() const;
-
-private:
-    std::vector<Diagnostic> items_;
-};
-
-// A read-only view of one value in an experiment file. Opaque so that converter factories (and
-// user code) never see the TOML library. A missing value is a Node for which exists() is false.
-class Node {
-public:
-    Node() = default;
-    bool exists() const { return node_ != nullptr; }
-    bool isTable() const;
-    bool isArray() const;
-    bool isString() const;
-    bool isNumber() const;
-    bool isBool() const;
-    // "table", "array", "string", "integer", "float", "boolean", "date/time", or "missing".
-    std::string typeName() const;
-    Node operator[](std::string_view key) const;  // table member (missing if absent)
-    Node at(size_t index) const;                  // array element (missing if out of range)
-    size_t size() const;                          // table members or array elements
-    std::vector<std::string> keys() const;        // table keys in file order
-    SourceLocation keyLocation(std::string_view key) const;  // where a table key is written
-    std::optional<double> asNumber() const;
-    std::optional<std::string> asString() const;
-    std::optional<bool> asBool() const;
-    SourceLocation location() const;
-
-private:
-    friend class NodeAccess;
-    Node(const void* node, std::shared_ptr<const std::string> file) : node_(node), file_(std::move(file)) {}
-    const void* node_ = nullptr;
-    std::shared_ptr<const std::string> file_;
-};
+// Diagnostics and the opaque TOML view are shared with the other TOML readers (tomlread).
+using tomlread::Diagnostic;
+using tomlread::Diagnostics;
+using tomlread::Node;
+using tomlread::SourceLocation;
 
 // What a converter factory gets: the converter's table with typed getters that report errors at
 // the field's location, and a record of which fields were read so that unknown (misspelt) fields

@@ -17,7 +17,7 @@ namespace posesynth::core {
 // called and how each layer treats it lives in kBodySites below, not here.
 enum class BindPoint : uint8_t {
     Invalid = 0,
-    Head,  // the view (between the eyes); -Z forward, +Y up (OpenXR VIEW space)
+    Head,      // the view (between the eyes); -Z forward, +Y up (OpenXR VIEW space)
     LeftHand,  // controller grip pose
     RightHand,
     LeftAim,  // controller aim (pointing) pose
@@ -45,7 +45,11 @@ enum class SiteKind : uint8_t {
     Tracker,  // an XR_HTCX_vive_tracker_interaction role
 };
 
-// One row per body site: the single list every naming of a site is derived from.
+// One row per body site: the single list every naming of a site is derived from. Adding a site
+// (say a neck tracker) is a BindPoint value before Count and a row here; a Tracker row becomes an
+// xr tracker role (BindConfig::trackerBinds) and an xr/sim device by itself, and rigs.csv gains
+// its columns. What stays per site: where a solver uses it (runtime/ik), and the wire format of
+// runtime/net, which sends every point (a new one changes the rig message).
 struct BodySite {
     BindPoint point;
     // What experiment files and the UI call it ("HMD", "Left Hand"); rigs.csv lower-cases it.

@@ -1,13 +1,11 @@
-// Node, Diagnostics and ConverterSpec: the TOML-facing half of config/, kept out of the headers.
+// Diagnostics, Node, Document and the field checks: the toml++-facing side of reader.hpp.
 #include "node_access.hpp"
-#include "numbers.hpp"
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <sstream>
 
-namespace posesynth::config {
+namespace posesynth::tomlread {
 
 std::string Diagnostic::format() const {
     std::ostringstream out;
@@ -28,6 +26,12 @@ void Diagnostics::warning(SourceLocation where, std::string message, std::string
 }
 
 bool Diagnostics::hasErrors() const { return errorCount() > 0; }
+
+std::string Diagnostics::formatAll() const {
+    std::string out;
+    for (const Diagnostic& d : items_) out += (out.empty() ? "" : "\n") + d.format();
+    return out;
+}
 
 size_t Diagnostics::errorCount() const {
     size_t n = 0;
@@ -92,6 +96,41 @@ std::optional<core::Vec3> checkVec3(const Node& n, std::string& problem) {
     return out;
 }
 
+std::optional<core::Quat> checkRotation(const Node& node, std::string& problem) {
+    if (!node.isArray() || (node.size() != 3 && node.size() != 4)) {
+        problem = "expected 3 or 4 numbers, found " + (node.isArray() ? "an array of " + std::to_string(node.size()) : node.typeName());
+        return std::nullopt;
+    }
+    if (node.size() == 3) {
+        const auto euler = checkVec3(node, problem);
+        if (!euler) return std::nullopt;
+        return core::quatFromEulerDegrees(*euler);
+    }
+    // The same range as every other number that becomes a float (1e39 would be an infinity, and
+    // the length NaN); normalised in double so that large components cannot overflow the squares.
+    double c[4];
+    double length2 = 0.0;
+    for (size_t i = 0; i < 4; ++i) {
+        std::string why;
+        const auto x = checkNumber(node.at(i), -kMaxCoordinate, kMaxCoordinate, why);
+        if (!x) {
+            problem = "element " + std::to_string(i + 1) + " " + why;
+            return std::nullopt;
+        }
+        c[i] = *x;
+    }
+    const double scale = std::max({std::abs(c[0]), std::abs(c[1]), std::abs(c[2]), std::abs(c[3])});
+    if (!(scale > 0.0)) {
+        problem = "the quaternion [w, x, y, z] must not be zero";
+        return std::nullopt;
+    }
+    for (double& x : c) x /= scale;  // now within [-1, 1]: the squares cannot overflow
+    for (double x : c) length2 += x * x;
+    const double length = std::sqrt(length2);
+    return core::Quat{static_cast<float>(c[0] / length), static_cast<float>(c[1] / length), static_cast<float>(c[2] / length),
+                      static_cast<float>(c[3] / length)};
+}
+
 // ---------------------------------------------------------------------------------------------
 
 namespace {
@@ -101,12 +140,6 @@ SourceLocation locate(const toml::source_region& region, const std::shared_ptr<c
     return {file ? *file : std::string(), static_cast<int>(region.begin.line), static_cast<int>(region.begin.column)};
 }
 }  // namespace
-
-Node NodeAccess::make(const toml::node* node, std::shared_ptr<const std::string> file) {
-    return Node(node, std::move(file));
-}
-
-const toml::node* NodeAccess::get(const Node& node) { return raw(node.node_); }
 
 bool Node::isTable() const { return node_ && raw(node_)->is_table(); }
 bool Node::isArray() const { return node_ && raw(node_)->is_array(); }
@@ -192,179 +225,95 @@ SourceLocation Node::location() const {
 
 // ---------------------------------------------------------------------------------------------
 
-ConverterSpec::ConverterSpec(Node table, std::string name, std::string type, Diagnostics& diagnostics,
-                             const std::map<std::string, core::LayoutPtr>& poseLayouts)
-    : table_(std::move(table)),
-      name_(std::move(name)),
-      type_(std::move(type)),
-      diagnostics_(diagnostics),
-      poseLayouts_(poseLayouts) {
-    known_ = {"name", "type", "enabled", "input", "inputs", "output"};
-    if (auto s = table_["input"].asString()) inputs_.push_back(*s);
-    const Node list = table_["inputs"];
-    for (size_t i = 0; i < list.size() && list.isArray(); ++i) {
-        if (auto s = list.at(i).asString()) inputs_.push_back(*s);
-        else diagnostics_.error(list.at(i).location(), type_ + " '" + name_ + "': inputs[" + std::to_string(i + 1) +
-                                                           "] must be a Pose name (string), found " + list.at(i).typeName());
+struct Document::Impl {
+    toml::table root;
+    std::shared_ptr<const std::string> file;
+};
+
+Document::Document(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Document::Document(Document&&) noexcept = default;
+Document& Document::operator=(Document&&) noexcept = default;
+Document::~Document() = default;
+
+Node Document::root() const { return NodeAccess::make(&impl_->root, impl_->file); }
+
+Document NodeAccess::makeDocument(toml::table root, std::shared_ptr<const std::string> file) {
+    return Document(std::make_unique<Document::Impl>(Document::Impl{std::move(root), std::move(file)}));
+}
+
+std::optional<Document> parse(std::string_view text, const std::string& sourceName, Diagnostics& diagnostics,
+                              const std::string& syntaxHint) {
+    try {
+        return NodeAccess::makeDocument(toml::parse(text, sourceName), std::make_shared<const std::string>(sourceName));
+    } catch (const toml::parse_error& e) {
+        diagnostics.error({sourceName, static_cast<int>(e.source().begin.line), static_cast<int>(e.source().begin.column)},
+                          "TOML syntax: " + std::string(e.description()), syntaxHint);
+        return std::nullopt;
     }
-    if (auto s = table_["output"].asString()) output_ = *s;
 }
 
-core::LayoutPtr ConverterSpec::layoutOf(const std::string& pose) const {
-    auto it = poseLayouts_.find(pose);
-    return it == poseLayouts_.end() ? nullptr : it->second;
-}
+// ---------------------------------------------------------------------------------------------
 
-SourceLocation ConverterSpec::where(std::string_view key) const {
-    const Node n = table_[key];
-    return n.exists() ? n.location() : table_.location();
-}
-
-bool ConverterSpec::has(std::string_view key) const { return table_[key].exists(); }
-
-void ConverterSpec::error(std::string_view key, std::string message, std::string hint) {
-    diagnostics_.error(where(key), type_ + " '" + name_ + "', field '" + std::string(key) + "': " + message,
-                       std::move(hint));
-}
-
-Node ConverterSpec::field(std::string_view key) {
-    known_.emplace(key);
-    return table_[key];
-}
-
-double ConverterSpec::number(std::string_view key, double fallback, double min, double max) {
-    const Node n = field(key);
-    if (!n.exists()) return fallback;
-    std::string problem;
-    if (auto v = checkNumber(n, min, max, problem)) return *v;
-    error(key, problem);
-    return fallback;
-}
-
-int64_t ConverterSpec::integer(std::string_view key, int64_t fallback, int64_t min, int64_t max) {
-    const Node n = field(key);
-    if (!n.exists()) return fallback;
-    std::string problem;
-    if (auto v = checkWhole(n, min, max, problem)) return *v;
-    error(key, problem);
-    return fallback;
-}
-
-bool ConverterSpec::boolean(std::string_view key, bool fallback) {
-    const Node n = field(key);
-    if (!n.exists()) return fallback;
-    if (auto v = n.asBool()) return *v;
-    error(key, "expected true or false, found " + n.typeName());
-    return fallback;
-}
-
-std::string ConverterSpec::string(std::string_view key, const std::string& fallback) {
-    const Node n = field(key);
-    if (!n.exists()) return fallback;
-    if (auto v = n.asString()) return *v;
-    error(key, "expected a string, found " + n.typeName());
-    return fallback;
-}
-
-std::string ConverterSpec::choice(std::string_view key, const std::string& fallback,
-                                  const std::vector<std::string>& choices) {
-    const std::string v = string(key, fallback);
-    for (const std::string& c : choices)
-        if (c == v) return v;
-    std::string list;
-    for (const std::string& c : choices) list += (list.empty() ? "\"" : ", \"") + c + "\"";
-    error(key, "unknown value \"" + v + "\"", "one of " + list);
-    return fallback;
-}
-
-std::vector<std::string> ConverterSpec::strings(std::string_view key) {
-    std::vector<std::string> out;
-    const Node n = field(key);
-    if (!n.exists()) return out;
-    if (auto single = n.asString()) return {*single};
-    if (!n.isArray()) {
-        error(key, "expected a string or an array of strings, found " + n.typeName());
-        return out;
-    }
-    for (size_t i = 0; i < n.size(); ++i) {
-        if (auto s = n.at(i).asString()) out.push_back(*s);
-        else diagnostics_.error(n.at(i).location(), type_ + " '" + name_ + "', field '" + std::string(key) +
-                                                        "': element " + std::to_string(i + 1) + " is not a string");
-    }
+std::string quotedList(const std::vector<std::string>& items) {
+    std::string out;
+    for (const std::string& s : items) out += (out.empty() ? "\"" : ", \"") + s + "\"";
     return out;
 }
 
-std::optional<core::Vec3> ConverterSpec::toVec3(const Node& node) {
+void Fields::error(const Node& at, const std::string& message, std::string hint) {
+    d_.error(at.location(), who_ + ": " + message, std::move(hint));
+}
+
+void Fields::known(const std::vector<std::string>& names, const std::vector<std::pair<std::string, std::string>>& retired) {
+    for (const std::string& key : table_.keys()) {
+        if (std::find(names.begin(), names.end(), key) != names.end()) continue;
+        const auto old = std::find_if(retired.begin(), retired.end(), [&](const auto& r) { return r.first == key; });
+        if (old != retired.end()) d_.error(table_.keyLocation(key), who_ + ": '" + key + "' is not read any more", old->second);
+        else d_.error(table_.keyLocation(key), who_ + ": unknown field '" + key + "'", "fields: " + quotedList(names));
+    }
+}
+
+std::string Fields::string(std::string_view key, std::string fallback) {
+    const Node n = table_[key];
+    if (!n.exists()) return fallback;
+    if (auto s = n.asString()) return *s;
+    error(n, "'" + std::string(key) + "' must be a string, found " + n.typeName());
+    return fallback;
+}
+
+bool Fields::boolean(std::string_view key, bool fallback) {
+    const Node n = table_[key];
+    if (!n.exists()) return fallback;
+    if (auto b = n.asBool()) return *b;
+    error(n, "'" + std::string(key) + "' must be true or false, found " + n.typeName());
+    return fallback;
+}
+
+double Fields::number(std::string_view key, double fallback, double lo, double hi) {
+    const Node n = table_[key];
+    if (!n.exists()) return fallback;
     std::string problem;
-    return checkVec3(node, problem);
+    if (auto v = checkNumber(n, lo, hi, problem, "must be a number in")) return *v;
+    error(n, "'" + std::string(key) + "' " + problem);
+    return fallback;
 }
 
-std::optional<core::Quat> ConverterSpec::toRotation(const Node& node) {
-    std::string problem;
-    return toRotation(node, problem);
-}
-
-std::optional<core::Quat> ConverterSpec::toRotation(const Node& node, std::string& problem) {
-    if (!node.isArray() || (node.size() != 3 && node.size() != 4)) {
-        problem = "expected Euler degrees [x, y, z] or a quaternion [w, x, y, z]";
-        return std::nullopt;
-    }
-    if (node.size() == 3) {
-        const auto euler = checkVec3(node, problem);
-        if (!euler) return std::nullopt;
-        return core::quatFromEulerDegrees(*euler);
-    }
-    // The same range as every other number that becomes a float (1e39 would be an infinity, and
-    // the length NaN); normalised in double so that large components cannot overflow the squares.
-    double c[4];
-    double length2 = 0.0;
-    for (size_t i = 0; i < 4; ++i) {
-        std::string why;
-        const auto x = checkNumber(node.at(i), -kMaxCoordinate, kMaxCoordinate, why);
-        if (!x) {
-            problem = "element " + std::to_string(i + 1) + " " + why;
-            return std::nullopt;
-        }
-        c[i] = *x;
-    }
-    const double scale = std::max({std::abs(c[0]), std::abs(c[1]), std::abs(c[2]), std::abs(c[3])});
-    if (!(scale > 0.0)) {
-        problem = "the quaternion [w, x, y, z] must not be zero";
-        return std::nullopt;
-    }
-    for (double& x : c) x /= scale;  // now within [-1, 1]: the squares cannot overflow
-    for (double x : c) length2 += x * x;
-    const double length = std::sqrt(length2);
-    return core::Quat{static_cast<float>(c[0] / length), static_cast<float>(c[1] / length), static_cast<float>(c[2] / length),
-                      static_cast<float>(c[3] / length)};
-}
-
-core::Vec3 ConverterSpec::vec3(std::string_view key, core::Vec3 fallback) {
-    const Node n = field(key);
+core::Vec3 Fields::vec3(std::string_view key, core::Vec3 fallback) {
+    const Node n = table_[key];
     if (!n.exists()) return fallback;
     std::string problem;
     if (auto v = checkVec3(n, problem)) return *v;
-    error(key, problem);
+    error(n, "'" + std::string(key) + "' must be [x, y, z] within +-1e6: " + problem);
     return fallback;
 }
 
-core::Quat ConverterSpec::rotation(std::string_view key, core::Quat fallback) {
-    const Node n = field(key);
+core::Quat Fields::rotation(std::string_view key, core::Quat fallback) {
+    const Node n = table_[key];
     if (!n.exists()) return fallback;
     std::string problem;
-    if (auto q = toRotation(n, problem)) return *q;
-    error(key, problem, "Euler degrees [x, y, z] or a non-zero quaternion [w, x, y, z]");
+    if (auto q = checkRotation(n, problem)) return *q;
+    error(n, "'" + std::string(key) + "' must be " + kRotationForms + ": " + problem);
     return fallback;
 }
 
-void ConverterSpec::reportUnknownFields() {
-    for (const std::string& key : table_.keys()) {
-        if (known_.count(key)) continue;
-        std::string list;
-        for (const std::string& k : known_) list += (list.empty() ? "" : ", ") + k;
-        diagnostics_.error(table_.keyLocation(key), type_ + " '" + name_ + "': unknown field '" + key + "'",
-                           "fields of " + type_ + ": " + list);
-    }
-}
-
-}  // namespace posesynth::config
+}  // namespace posesynth::tomlread

@@ -5,6 +5,8 @@
 #include "posesynth/core/file_read.hpp"
 #include "posesynth/xr/binds.hpp"
 
+#include "motion.hpp"  // xr/sim: the motion file reader the simulated runtime uses
+
 #include <cctype>
 #include <filesystem>
 
@@ -27,6 +29,18 @@ std::string lowerExtension(const std::string& path) {
     std::string ext = std::filesystem::path(path).extension().string();
     for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     return ext;
+}
+
+// A scripted motion file is read as the simulated runtime will read it; its diagnostics (at its
+// own lines) come with one at the headless_motion field that names it.
+void checkMotionFile(const std::string& text, const config::UserSpec& u, const std::string& who,
+                     std::vector<Diagnostic>& out) {
+    config::Diagnostics motion;
+    if (xrsim::MotionSource::parseToml(text, u.headlessMotion, motion)) return;
+    add(out, Diagnostic::Severity::Error, u.headlessMotionWhere,
+        who + ": headless_motion: " + std::to_string(motion.errorCount()) + " error(s) in " + u.headlessMotion,
+        "the simulated runtime would not start with it; each error is listed at its line of the motion file");
+    out.insert(out.end(), motion.all().begin(), motion.all().end());
 }
 
 void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
@@ -52,6 +66,8 @@ void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
                 else if (text.value().empty())
                     add(out, kError, u.headlessMotionWhere,
                         who + ": headless_motion: " + u.headlessMotion + ": empty file");
+                else
+                    checkMotionFile(text.value(), u, who, out);
             } else {
                 add(out, kError, u.headlessMotionWhere,
                     who + ": headless_motion: " + u.headlessMotion +

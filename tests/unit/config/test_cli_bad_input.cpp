@@ -88,6 +88,24 @@ TEST(ValidateReferencedFiles, HeadlessMotionAndTrackerRolesAreChecked) {
     expectValidateError(
         write("roles.toml", headset + "[xr]\ntracker_binds = { waist = \"Waist\", tail = \"Chest\" }\n"), 12,
         "unknown tracker role 'tail'");
+    // A scripted motion file is read as the simulated runtime reads it: every error, at its own line.
+    const std::string motion = write("walk_motion.toml", "version = 1\n[[device]]\nname = \"hed\"\n"
+                                                         "keys = [ { t = 0.0, position = [0, 1, 0], euler = [0, 1, 0] } ]\n");
+    const std::string uses = write("uses_motion.toml", headset + "headless_motion = \"walk_motion.toml\"\n");
+    expectValidateError(uses, 11, "1 error(s) in");  // the device entry is skipped after its unknown name
+    const CliRun r = cli({"validate", uses});
+    EXPECT_NE(r.err.find(motion + ":3:8: error: device \"hed\": unknown device name"), std::string::npos) << r.err;
+    write("walk_motion.toml", "version = 1\n[[device]]\nname = \"head\"\n"
+                              "keys = [ { t = 0.0, position = [0, 1, 0], euler = [0, 1, 0] }, { t = 0.0, position = [0, 1] } ]\n");
+    const CliRun two = cli({"validate", uses});
+    EXPECT_EQ(two.code, 1) << two.err;
+    EXPECT_NE(two.err.find("3 error(s) in"), std::string::npos) << two.err;
+    EXPECT_NE(two.err.find(motion + ":4:43: error: device \"head\" key 1: 'euler' is not read any more"), std::string::npos)
+        << two.err;
+    EXPECT_NE(two.err.find("use rotation = [x, y, z] (Euler degrees)"), std::string::npos) << two.err;
+    EXPECT_NE(two.err.find(motion + ":4:70: error: device \"head\" key 2: 't' must be greater"), std::string::npos) << two.err;
+    EXPECT_NE(two.err.find(motion + ":4:86: error: device \"head\" key 2: 'position' must be [x, y, z]"), std::string::npos)
+        << two.err;
 }
 
 TEST(ValidateReferencedFiles, AvatarModelFallbacksAndWarningsAreReported) {

@@ -12,6 +12,21 @@ namespace {
 struct FileCloser {
     void operator()(std::FILE* f) const { std::fclose(f); }
 };
+
+// What libpng said, and errno at that moment (a failed fwrite: a full disk, a read-only file).
+struct PngError {
+    char message[160] = {};
+    int err = 0;
+};
+
+[[noreturn]] void onPngError(png_structp png, png_const_charp message) {
+    auto* e = static_cast<PngError*>(png_get_error_ptr(png));
+    e->err = errno;
+    std::snprintf(e->message, sizeof e->message, "%s", message ? message : "unknown error");
+    png_longjmp(png, 1);
+}
+
+void onPngWarning(png_structp, png_const_charp) {}  // nothing a user can act on; not printed
 }  // namespace
 
 // libpng reports errors by longjmp; everything that owns memory lives outside the setjmp frame.
@@ -20,12 +35,17 @@ core::Status writePng(const std::string& path, const RgbaImage& image) {
         return core::Status::error(path + ": image is empty or its pixel buffer does not match its size");
     std::unique_ptr<std::FILE, FileCloser> file(std::fopen(path.c_str(), "wb"));
     if (!file) return core::Status::error(path + ": cannot open for writing: " + std::strerror(errno));
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    // Not a local of this frame: it changes between setjmp and longjmp.
+    static thread_local PngError error;
+    error = PngError{};
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, onPngError, onPngWarning);
     if (!png) return core::Status::error(path + ": png_create_write_struct failed");
     png_infop info = png_create_info_struct(png);
     if (!info || setjmp(png_jmpbuf(png))) {
         png_destroy_write_struct(&png, &info);
-        return core::Status::error(path + ": libpng failed while writing");
+        std::string why = error.message[0] ? std::string(error.message) : std::string("libpng failed");
+        if (error.err != 0) why += std::string(" (") + std::strerror(error.err) + ")";
+        return core::Status::error(path + ": write failed: " + why);
     }
     png_init_io(png, file.get());
     png_set_IHDR(png, info, image.width, image.height, 8, PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE,
@@ -36,6 +56,7 @@ core::Status writePng(const std::string& path, const RgbaImage& image) {
     png_write_end(png, nullptr);
     png_destroy_write_struct(&png, &info);
     if (std::fflush(file.get()) != 0) return core::Status::error(path + ": write failed: " + std::strerror(errno));
+    if (std::fclose(file.release()) != 0) return core::Status::error(path + ": write failed: " + std::strerror(errno));
     return core::Status::ok();
 }
 

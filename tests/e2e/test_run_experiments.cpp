@@ -508,6 +508,19 @@ TEST(RunE2E, OutputsThatCannotBeWrittenFailTheRun) {
     EXPECT_EQ(r.exitCode, 1) << r.output;
     EXPECT_NE(r.output.find("output(s) not written completely"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("--summary: /dev/full: write failed: No space left on device"), std::string::npos) << r.output;
+    // A capture that fills the disk mid-run: the PNG for one frame is /dev/full. The others are
+    // written, the run says which failed and why, and exits 1.
+    const fs::path frames = dir / "frames";
+    fs::create_directories(frames);
+    fs::create_symlink("/dev/full", frames / "frame_000002_spectator.png");
+    r = run({"run", kExamples + "mirrored_self.toml", "--headless", "--frames", "3", "--capture-every", "1", "--capture",
+             frames.string()});
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("frame_000002_spectator.png: write failed: Write Error (No space left on device)"),
+              std::string::npos)
+        << r.output;
+    EXPECT_NE(r.output.find("--capture: 1 PNG file(s) could not be written"), std::string::npos) << r.output;
+    EXPECT_TRUE(fs::exists(frames / "frame_000003_spectator.png")) << "the captures after the failed one go on";
 }
 
 TEST(RunE2E, SigkillMidRunLeavesWholeFramesAndTheLog) {

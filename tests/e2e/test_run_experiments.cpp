@@ -3,6 +3,9 @@
 // example experiment runs; the outcomes are checked in what the run wrote: captured PNG frames,
 // the Pose recording (CSV) and the summary (JSON). Bad input: clear messages and exit codes.
 #include "posesynth/app/pose_csv.hpp"
+#include "posesynth/avatars/gltf.hpp"
+#include "posesynth/avatars/procedural.hpp"
+#include "posesynth/core/pose_layout.hpp"
 #include "posesynth/core/math.hpp"
 #include "posesynth/render/image_io.hpp"
 
@@ -397,6 +400,28 @@ model = "broken.glb"
     ASSERT_TRUE(img) << img.message() << "\n" << r.output;
     const Blob blue = findColour(img.value(), 0, int(img->width), isBlue);
     EXPECT_GT(blue.count, 30) << "the mannequin's right arm (blue) is drawn";
+}
+
+TEST(RunE2E, ModelWarningsArePrintedByTheRunAndTheModelIsStillUsed) {
+    // A model whose one texture is not a PNG: `run` (not only `validate`) says so, naming the
+    // Pose and the image, and draws the model without that texture rather than the mannequin.
+    const fs::path dir = freshDir("model_warnings");
+    avatars::WriteOptions text;
+    text.binary = false;
+    ASSERT_TRUE(avatars::writeGltf(avatars::makeMannequin(core::humanoidLayout()), dir / "plain.gltf", text));
+    nlohmann::json j = nlohmann::json::parse(readFile(dir / "plain.gltf"));
+    j["images"] = nlohmann::json::array({{{"uri", "skin.png"}}});
+    j["textures"] = nlohmann::json::array({{{"source", 0}}});
+    for (auto& m : j["materials"]) m["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", 0}};
+    std::ofstream(dir / "textured.gltf") << j.dump();
+    std::ofstream(dir / "skin.png") << "these bytes are not a PNG";
+    std::ofstream(dir / "exp.toml") << "version = 1\n[poses]\nuser = \"humanoid\"\n[[avatars]]\npose = \"user\"\n"
+                                       "model = \"textured.gltf\"\n";
+    const RunResult r = run({"run", (dir / "exp.toml").string(), "--headless", "--frames", "3"});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("warning: avatar of Pose 'user': "), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("'skin.png'): not a decodable PNG or JPEG"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("falls back to the mannequin"), std::string::npos) << r.output;
 }
 
 TEST(RunE2E, RunsCleanUnderTheOpenXrAndVulkanValidationLayers) {

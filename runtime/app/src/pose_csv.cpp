@@ -3,6 +3,7 @@
 #include "posesynth/core/file_read.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cerrno>
 #include <cstring>
 
@@ -59,17 +60,32 @@ void PoseCsvWriter::fail() {
 
 void PoseCsvWriter::write(const core::EvalContext& context) {
     if (!ok()) return;
-    char number[192];
-    auto row = [&](const std::string& pose, const std::string& joint, const core::Quat& q, const core::Vec3& p) {
-        const int n = std::snprintf(number, sizeof number, "%llu,%.6f,", static_cast<unsigned long long>(context.frame),
-                                    context.timeSeconds);
-        pending_.append(number, static_cast<size_t>(std::max(n, 0)));
+    // std::to_chars with a fixed precision prints exactly what printf's %.7f / %.6f prints (both
+    // round the binary value correctly), several times faster: this runs on the frame thread.
+    char prefix[64];
+    char* p = std::to_chars(prefix, prefix + sizeof prefix, context.frame).ptr;
+    *p++ = ',';
+    p = std::to_chars(p, prefix + sizeof prefix - 1, context.timeSeconds, std::chars_format::fixed, 6).ptr;
+    *p++ = ',';
+    const std::string_view framePrefix(prefix, size_t(p - prefix));
+    char number[400];
+    auto row = [&](const std::string& pose, const std::string& joint, const core::Quat& q, const core::Vec3& v) {
+        pending_ += framePrefix;
         pending_ += pose;
         pending_ += ',';
         pending_ += joint;
-        const int m = std::snprintf(number, sizeof number, ",%.7f,%.7f,%.7f,%.7f,%.6f,%.6f,%.6f\n", double(q.w),
-                                    double(q.x), double(q.y), double(q.z), double(p.x), double(p.y), double(p.z));
-        pending_.append(number, static_cast<size_t>(std::clamp(m, 0, static_cast<int>(sizeof number) - 1)));
+        char* n = number;
+        char* const last = number + sizeof number;
+        for (const float c : {q.w, q.x, q.y, q.z}) {
+            *n++ = ',';
+            n = std::to_chars(n, last, double(c), std::chars_format::fixed, 7).ptr;
+        }
+        for (const float c : {v.x, v.y, v.z}) {
+            *n++ = ',';
+            n = std::to_chars(n, last, double(c), std::chars_format::fixed, 6).ptr;
+        }
+        *n++ = '\n';
+        pending_.append(number, size_t(n - number));
     };
     for (size_t i = 0; i < poses_.size(); ++i) {
         const core::Pose& pose = graph_.pose(poses_[i]);

@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -47,7 +48,13 @@ std::string readFile(const fs::path& p) {
     return s.str();
 }
 
-pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
+// `env`: NAME=VALUE entries added to this process's environment for the child.
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const std::vector<std::string>& env = {}) {
+    std::vector<std::string> envStrings(env);
+    for (char** e = environ; *e; ++e) envStrings.emplace_back(*e);
+    std::vector<char*> envp;
+    for (auto& s : envStrings) envp.push_back(s.data());
+    envp.push_back(nullptr);
     std::vector<std::string> argStrings{kBinary};
     argStrings.insert(argStrings.end(), args.begin(), args.end());
     std::vector<char*> argv;
@@ -58,7 +65,7 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
     posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_adddup2(&actions, 1, 2);
     pid_t pid = -1;
-    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), environ);
+    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), envp.data());
     posix_spawn_file_actions_destroy(&actions);
     return rc == 0 ? pid : -1;
 }
@@ -77,9 +84,10 @@ int waitFor(pid_t pid, int timeoutSeconds) {
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& dir, int timeoutSeconds = 180) {
+std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& dir, int timeoutSeconds = 180,
+                                const std::vector<std::string>& env = {}) {
     const fs::path log = dir / "log.txt";
-    const pid_t pid = spawn(args, log);
+    const pid_t pid = spawn(args, log, env);
     if (pid < 0) return {-1, "spawn failed"};
     const int rc = waitFor(pid, timeoutSeconds);
     return {rc, readFile(log)};
@@ -125,7 +133,131 @@ nlohmann::json call(int port, const std::string& method, const std::string& toke
     return out;
 }
 
+int freeUdpPort() {
+    const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+    ::close(fd);
+    return ntohs(a.sin_port);
+}
+
+// A control API connection kept open for notifications.
+class Subscriber {
+public:
+    explicit Subscriber(int port) {
+        fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_port = htons(uint16_t(port));
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        connected_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    }
+    ~Subscriber() { ::close(fd_); }
+    bool connected() const { return connected_; }
+    void send(const nlohmann::json& request) {
+        const std::string line = request.dump() + "\n";
+        ::send(fd_, line.data(), line.size(), MSG_NOSIGNAL);
+    }
+    // The next message whose "method" (notifications) or "id" (answers) matches; null after the timeout.
+    nlohmann::json next(const std::string& method, int id, std::chrono::milliseconds timeout) {
+        const auto deadline = std::chrono::steady_clock::now() + timeout;
+        while (true) {
+            for (size_t nl; (nl = buf_.find('\n')) != std::string::npos;) {
+                nlohmann::json m = nlohmann::json::parse(buf_.substr(0, nl), nullptr, false);
+                buf_.erase(0, nl + 1);
+                seen_.push_back(m.dump());
+                if (!m.is_object()) continue;
+                if (!method.empty() && m.value("method", std::string()) == method) return m;
+                if (method.empty() && m.contains("id") && m["id"] == id) return m;
+            }
+            const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+            if (left.count() <= 0) return nullptr;
+            pollfd p{fd_, POLLIN, 0};
+            if (::poll(&p, 1, int(left.count())) <= 0) return nullptr;
+            char tmp[4096];
+            const ssize_t n = ::recv(fd_, tmp, sizeof tmp, 0);
+            if (n <= 0) return nullptr;
+            buf_.append(tmp, size_t(n));
+        }
+    }
+    std::string seen() const {
+        std::string s;
+        for (const std::string& m : seen_) s += m + "\n";
+        return s;
+    }
+
+private:
+    int fd_ = -1;
+    bool connected_ = false;
+    std::string buf_;
+    std::vector<std::string> seen_;
+};
+
 }  // namespace
+
+// posesynth serve with the control API: a subscribed script hears a network client join and
+// leave, by user name (SessionParts::clientEvent -> ControlServer::clientChanged).
+TEST(StudyE2E, ServeNotifiesClientJoinedAndLeft) {
+    const fs::path dir = freshDir("study_client_events");
+    std::ofstream(dir / "token.txt") << "clients-test\n";
+    const fs::path key = dir / "session.key";
+    ASSERT_EQ(run({"serve", "--new-key", key.string()}, dir, 30).first, 0);
+    const std::string exp = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/network/coembodiment_live.toml";
+    const int controlPort = freePort();
+    const int udpPort = freeUdpPort();
+    const pid_t server = spawn({"serve", exp, "--key-file", key.string(), "--port", std::to_string(udpPort), "--seconds",
+                                "30", "--control-port", std::to_string(controlPort), "--control-token",
+                                (dir / "token.txt").string()},
+                               dir / "serve.log");
+    ASSERT_GT(server, 0);
+    pid_t client = -1;
+    auto stop = [&] {
+        for (pid_t p : {client, server})
+            if (p > 0) {
+                kill(p, SIGTERM);
+                waitFor(p, 10);
+            }
+        client = -1;
+    };
+    // The API is up once the server prints its port; retry the connection until then.
+    std::unique_ptr<Subscriber> sub;
+    for (int i = 0; i < 100 && !(sub && sub->connected()); ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        sub = std::make_unique<Subscriber>(controlPort);
+    }
+    ASSERT_TRUE(sub && sub->connected()) << readFile(dir / "serve.log");
+    sub->send({{"jsonrpc", "2.0"}, {"id", 1}, {"method", "auth"}, {"params", {{"token", "clients-test"}}}});
+    sub->send({{"jsonrpc", "2.0"},
+               {"id", 2},
+               {"method", "subscribe"},
+               {"params", {{"events", {"client_joined", "client_left"}}}}});
+    const nlohmann::json subscribed = sub->next("", 2, std::chrono::seconds(5));
+    ASSERT_TRUE(subscribed.is_object() && subscribed.contains("result")) << sub->seen() << readFile(dir / "serve.log");
+
+    client = spawn({"join", "127.0.0.1:" + std::to_string(udpPort), "--key-file", key.string(), "--as", "B",
+                    "--headless", "--realtime", "--seconds", "25"},
+                   dir / "join.log");
+    ASSERT_GT(client, 0);
+    const nlohmann::json joined = sub->next("client_joined", 0, std::chrono::seconds(8));
+    if (!joined.is_object()) stop();
+    ASSERT_TRUE(joined.is_object()) << sub->seen() << readFile(dir / "serve.log") << readFile(dir / "join.log");
+    EXPECT_EQ(joined["params"]["name"], "B");
+
+    // Once its frame loop runs (SIGTERM then ends the session cleanly), stop the client: it says goodbye.
+    for (int i = 0; i < 200 && readFile(dir / "join.log").find("session: FOCUSED") == std::string::npos; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    kill(client, SIGTERM);
+    EXPECT_EQ(waitFor(client, 10), 0) << readFile(dir / "join.log");
+    client = -1;
+    const nlohmann::json left = sub->next("client_left", 0, std::chrono::seconds(5));
+    stop();
+    ASSERT_TRUE(left.is_object()) << sub->seen() << readFile(dir / "serve.log");
+    EXPECT_EQ(left["params"]["name"], "B");
+}
 
 TEST(StudyE2E, HeadsetSessionRecordingReplaysBitForBit) {
     const fs::path dir = freshDir("study_bitexact");
@@ -146,6 +278,73 @@ TEST(StudyE2E, HeadsetSessionRecordingReplaysBitForBit) {
     EXPECT_NE(log3.find("user A replays its recorded rig"), std::string::npos) << log3;
     const std::string again = readFile(dir / "again" / "rigs.csv");
     EXPECT_GT(std::count(again.begin(), again.end(), '\n'), 100);
+}
+
+// The experiment time of every frame of a recording (frames.csv).
+std::vector<double> frameTimes(const fs::path& rec) {
+    std::istringstream rows(readFile(rec / "frames.csv"));
+    std::string row;
+    std::getline(rows, row);  // header
+    std::vector<double> times;
+    while (std::getline(rows, row)) times.push_back(std::stod(row.substr(row.find(',') + 1)));
+    return times;
+}
+
+// A real-time session at 60 Hz whose Poses depend on time (one-euro smoothing, a delay in ms), replayed
+// through the whole application at the replay's own 90 Hz fixed steps: the replay evaluates every
+// frame at the recorded clock, so its Poses are the recorded ones byte for byte.
+TEST(StudyE2E, RealtimeRecordingReplaysThroughTheWholeAppBitForBit) {
+    const fs::path dir = freshDir("study_realtime_replay");
+    std::ofstream(dir / "timed.toml") << R"(version = 1
+name = "Smoothed and delayed"
+rate_hz = 90
+[poses]
+body = "humanoid"
+smoothed = "humanoid"
+delayed = "humanoid"
+[[converters]]
+name = "trackA"
+type = "ik"
+user = "A"
+output = "body"
+[[converters]]
+name = "smoothA"
+type = "smooth"
+input = "body"
+output = "smoothed"
+min_cutoff = 1.5
+beta = 0.3
+[[converters]]
+name = "lag"
+type = "delay"
+input = "smoothed"
+output = "delayed"
+ms = 100
+max_ms = 1000
+[users.A]
+source = "headset"
+headless_motion = "/usr/share/assimp/models/BVH/01_01.bvh"
+[[avatars]]
+pose = "delayed"
+)";
+    const fs::path rec = dir / "rec";
+    auto [rc, log] = run({"run", (dir / "timed.toml").string(), "--headless", "--realtime", "--frames", "90", "--record",
+                          rec.string()},
+                         dir, 180, {"POSESYNTH_SIM_REFRESH_HZ=60"});
+    ASSERT_EQ(rc, 0) << log;
+    const std::vector<double> times = frameTimes(rec);
+    ASSERT_GT(times.size(), 60u);
+    // The recorded clock is not the one a 90 Hz fixed-step run would have (the replay's own).
+    EXPECT_GT(times[30], 31.0 / 90.0) << "the session did not run at 60 Hz";
+
+    auto [rc2, log2] = run({"replay", rec.string(), "--headless", "--record", (dir / "again").string()}, dir);
+    ASSERT_EQ(rc2, 0) << log2;
+    EXPECT_NE(log2.find("user A replays its recorded rig"), std::string::npos) << log2;
+    EXPECT_EQ(frameTimes(dir / "again"), times);
+    const std::string recorded = readFile(rec / "poses.csv");
+    ASSERT_GT(recorded.size(), 100000u);
+    EXPECT_TRUE(recorded == readFile(dir / "again" / "poses.csv"))
+        << "the Poses of the whole-application replay differ from the recorded ones";
 }
 
 TEST(StudyE2E, SigkillLosesAtMostTheLastSecond) {

@@ -39,7 +39,7 @@ std::vector<std::vector<int32_t>> rowsByFrame(const Recording& rec) {
     return rows;
 }
 
-// A recorded user's rig, by frame index of the replay (run mode: the replay's frame counter).
+// A recorded user's rig, by frame number: the run is on the recorded clock (SessionParts::clock).
 class ReplaySource final : public core::RigSource {
 public:
     ReplaySource(std::shared_ptr<const Recording> rec, std::string user, std::vector<int32_t> rows)
@@ -51,8 +51,12 @@ public:
                " samples)";
     }
     bool sample(const core::SampleRequest& request, core::RigSample& out) override {
-        if (request.frame >= rows_.size() || rows_[request.frame] < 0) return false;
-        out = rec_->rigs[size_t(rows_[request.frame])].sample;
+        const auto it = std::lower_bound(rec_->frames.begin(), rec_->frames.end(), request.frame,
+                                         [](const RecordedFrame& f, uint64_t n) { return f.frame < n; });
+        if (it == rec_->frames.end() || it->frame != request.frame) return false;
+        const int32_t row = rows_[size_t(it - rec_->frames.begin())];
+        if (row < 0) return false;
+        out = rec_->rigs[size_t(row)].sample;
         out.calibrate = false;  // the recorded calibrations replay from params.csv
         out.hostTimeNs = nowNs();
         out.displayTimeNs = request.displayTimeNs;
@@ -65,18 +69,10 @@ private:
     std::vector<int32_t> rows_;
 };
 
-// Submits the recorded parameter and enable changes, one batch per recorded frame. `byIndex`:
-// at the frame's index in the recording rather than its number. A changed experiment keeps its
-// own starting values (snapshot rows are skipped) and drops changes it cannot take.
-void submitChanges(core::ParameterPath& path, const Recording& rec, bool changedExperiment, bool byIndex,
-                   std::ostream& err) {
+// Submits the recorded parameter and enable changes, one batch per recorded frame. A changed
+// experiment keeps its own starting values (snapshot rows are skipped) and drops changes it cannot take.
+void submitChanges(core::ParameterPath& path, const Recording& rec, bool changedExperiment, std::ostream& err) {
     size_t skipped = 0;
-    auto target = [&](uint64_t frame) -> uint64_t {
-        if (!byIndex) return frame;
-        const auto it = std::lower_bound(rec.frames.begin(), rec.frames.end(), frame,
-                                         [](const RecordedFrame& f, uint64_t n) { return f.frame < n; });
-        return uint64_t(it - rec.frames.begin());
-    };
     size_t i = 0;
     while (i < rec.changes.size()) {
         const uint64_t frame = rec.changes[i].frame;
@@ -90,9 +86,9 @@ void submitChanges(core::ParameterPath& path, const Recording& rec, bool changed
                              c.converter, c.name, c.value});
         }
         if (batch.empty()) continue;
-        if (path.submit(batch, target(frame), "replay")) continue;
+        if (path.submit(batch, frame, "replay")) continue;
         for (const core::ParameterChange& c : batch)  // take what this graph can take
-            if (core::Status s = path.submit({c}, target(frame), "replay"); !s) {
+            if (core::Status s = path.submit({c}, frame, "replay"); !s) {
                 if (++skipped <= 3)
                     err << "replay: frame " << frame << ": recorded change skipped: " << s.message() << '\n';
             }
@@ -132,7 +128,7 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
         out << "user " << u.name << " (not recorded) replays " << clip->value().describe() << '\n';
         clips.push_back({*rig, std::move(clip->value())});
     }
-    submitChanges(path, rec, changed, false, err);
+    submitChanges(path, rec, changed, err);
 
     std::error_code ec;
     if (auto parent = fs::path(o.csv).parent_path(); !parent.empty()) fs::create_directories(parent, ec);
@@ -269,7 +265,6 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     ro.headless = true;
     ro.window = o.window;
     ro.captureDir = o.captureDir;
-    ro.frames = int64_t(rec->frames.size());
     ro.recordFile = o.record;
     ro.summaryFile = o.summary;
     SessionParts parts;
@@ -278,6 +273,7 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     parts.command = "replay";
     std::error_code ec;
     parts.replayOf = fs::absolute(o.dir, ec).lexically_normal().string();
+    for (const RecordedFrame& f : rec->frames) parts.clock.push_back({f.frame, f.timeSeconds});
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     const RigSourceRegistry builtin = RigSourceRegistry::builtin();
     for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,
@@ -292,7 +288,7 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
                     std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
             });
     parts.onGraph = [rec, changed, &err](core::Graph&, core::ParameterPath& path) {
-        submitChanges(path, *rec, changed, true, err);
+        submitChanges(path, *rec, changed, err);
     };
     return runSession(ro, parts, out, err);
 }

@@ -693,6 +693,7 @@ private:
     // One frame: poll the session (or wait for the tick), sample every user's rig, apply the
     // parameter changes due, evaluate, hand the Poses to the sinks, pose the avatars, render.
     bool done(double experimentTime) const {
+        if (clockOver()) return true;
         const uint64_t frames = xr_ ? stats_.framesSubmitted : frame_;
         if (o_.frames >= 0 && int64_t(frames) >= o_.frames) return true;
         if (o_.seconds >= 0.0 && experimentTime >= o_.seconds) return true;
@@ -823,7 +824,21 @@ private:
                                                   "its display times are not real time"
                                                 : timing_.hostTimeValid ? nullptr
                                                                         : timing_.hostTimeMissing;
+        if (clockOver()) {  // a replay past its last recorded frame: nothing more to evaluate
+            xr_->endFrame(nullptr);
+            return Step::Again;
+        }
+        takeRecordedClock();
         return Step::Frame;
+    }
+
+    // SessionParts::clock: this frame is evaluated as the recorded one.
+    bool clockOver() const { return !parts_.clock.empty() && clockNext_ >= parts_.clock.size(); }
+    void takeRecordedClock() {
+        if (parts_.clock.empty()) return;
+        frame_ = parts_.clock[clockNext_].frame;
+        experimentTime_ = parts_.clock[clockNext_].timeSeconds;
+        ++clockNext_;
     }
 
     // Without OpenXR (a server with no headset user): fixed ticks at the experiment's rate, paced
@@ -849,6 +864,8 @@ private:
     Step tickNow(int64_t period) {
         experimentTime_ = double(frame_) * double(period) * 1e-9;
         displayTimeNs_ = monotonicNs();
+        if (clockOver()) return Step::Stop;
+        takeRecordedClock();
         return Step::Frame;
     }
 
@@ -1164,6 +1181,7 @@ private:
     const char* poseToDisplayMissing_ = nullptr;  // why this frame's pose-to-display cannot be measured
     FrameStats stats_;
     uint64_t frame_ = 0;
+    size_t clockNext_ = 0;  // the next frame of SessionParts::clock
     double timeOrigin_ = 0.0;
     bool timeOriginSet_ = false;
     double xrTime_ = 0.0;

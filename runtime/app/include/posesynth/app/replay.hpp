@@ -1,10 +1,11 @@
 #pragma once
 // `posesynth replay DIR [EXPERIMENT]`: a session recording (docs/recording.md) drives the graph
 // again. Every recorded user's rig comes from the recording by frame, and the recorded parameter
-// changes are submitted through the parameter path at their frames (origin "replay"). With --csv
-// the graph is evaluated offline at the recorded clock, which reproduces the recorded Poses bit for
-// bit through the same graph; without it the whole application runs headless (simulated runtime,
-// renderer), the recorded users standing in for their live sources.
+// changes are submitted through the parameter path at their frames (origin "replay"). Either way
+// the graph is evaluated at the recorded clock (frame numbers and times of frames.csv), which
+// reproduces the recorded Poses bit for bit through the same graph: with --csv offline; without it
+// the whole application runs headless (simulated runtime, renderer), the recorded users standing
+// in for their live sources.
 #include <cstdint>
 #include <iosfwd>
 #include <string>

@@ -98,6 +98,12 @@ public:
     virtual void summarize(std::ostream& /*out*/, nlohmann::json& /*network*/) {}
 };
 
+// One frame of a recorded clock (frames.csv): its number and the experiment time it was evaluated at.
+struct ClockFrame {
+    uint64_t frame = 0;
+    double timeSeconds = 0.0;
+};
+
 // Everything a command adds to the built-in frame loop.
 struct SessionParts {
     std::unique_ptr<config::Experiment> experiment;  // given (a client's scene); else loaded from the file
@@ -115,6 +121,11 @@ struct SessionParts {
     std::string experimentText;
     std::string command = "run";
     std::string replayOf;
+    // A replay's clock: the i-th evaluated frame takes the number and experiment time of clock[i]
+    // instead of the run's own, so that converters which depend on time (delays in ms, smoothing,
+    // keyframes) see the recorded clock, whatever pace this run has; the run ends after the last
+    // one (frames the runtime still begins while the session winds down are ended empty).
+    std::vector<ClockFrame> clock;
     // Set by the frame loop while the control API runs: a network client joined or left (the
     // API's client_joined / client_left notifications). Call it from the frame thread.
     std::function<void(bool joined, const std::string& user)> clientEvent;

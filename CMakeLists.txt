@@ -56,6 +56,7 @@ add_subdirectory(runtime/core)
 add_subdirectory(avatars)
 add_subdirectory(runtime/ik)
 add_subdirectory(runtime/net)  # the multi-user wire format (core only)
+add_subdirectory(runtime/recording)  # the session recording format and reader (core only)
 add_subdirectory(config)
 add_subdirectory(xr)       # the application side of OpenXR, and xr/sim (the simulated runtime)
 add_subdirectory(render)   # the Vulkan renderer

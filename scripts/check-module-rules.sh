@@ -29,9 +29,10 @@ set_allowed_modules() {
         runtime/core/*) allowed="core" ;;
         runtime/ik/*) allowed="core ik" ;;
         runtime/net/*) allowed="core net" ;;
+        runtime/recording/*) allowed="core recording" ;;
         avatars/*) allowed="core avatars" ;;
         config/*) allowed="core ik avatars config" ;;
-        xr/sim/*) allowed="core ik avatars" ;;
+        xr/sim/*) allowed="core ik avatars recording" ;;
         xr/*) allowed="core xr" ;;
         render/*) allowed="core avatars render" ;;
         *) allowed="*" ;;  # runtime/app, tests: the composition root may use everything

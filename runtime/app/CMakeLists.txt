@@ -5,7 +5,7 @@ add_library(posesynth_app STATIC src/cli.cpp src/experiment_check.cpp src/output
             src/recording.cpp src/control.cpp src/study.cpp src/replay.cpp src/panel.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
+target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
 target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VERSION}")
 
 add_executable(posesynth src/main.cpp)

@@ -2,11 +2,11 @@
 # Khronos loader through XR_RUNTIME_JSON. See README.md.
 
 # Motion sources and settings: plain core types, no OpenXR (also used directly by the tests).
-add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/settings.cpp)
+add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cpp src/settings.cpp)
 target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_xr_sim_motion
   PUBLIC posesynth::core
-  PRIVATE posesynth::avatars posesynth::ik tomlplusplus::tomlplusplus posesynth_warnings)
+  PRIVATE posesynth::avatars posesynth::ik posesynth::recording tomlplusplus::tomlplusplus posesynth_warnings)
 
 add_library(posesynth_xr_sim SHARED
   src/instance.cpp

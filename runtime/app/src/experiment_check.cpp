@@ -3,6 +3,7 @@
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/core/file_read.hpp"
+#include "posesynth/recording/recording.hpp"
 #include "posesynth/xr/binds.hpp"
 
 #include <cctype>
@@ -40,9 +41,15 @@ void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
                     "clip = \"a BVH file\", relative to the experiment file");
         }
         if (u.source == config::UserSpec::Source::Headset && !u.headlessMotion.empty()) {
-            // What the simulated runtime loads in headless runs: a BVH clip or a scripted .toml.
+            // What the simulated runtime loads in headless runs: a BVH clip, a scripted .toml or a
+            // session recording's user (DIR or DIR#USER).
             const std::string ext = lowerExtension(u.headlessMotion);
-            if (ext == ".bvh") {
+            if (recording::namesRecording(u.headlessMotion)) {
+                const recording::RecordingRef ref = recording::parseRecordingRef(u.headlessMotion);
+                auto rec = recording::readRecording(ref.dir);
+                auto user = rec ? recording::chooseUser(rec.value(), ref.user) : core::Result<size_t>(rec.status());
+                if (!user) add(out, kError, u.headlessMotionWhere, who + ": headless_motion: " + user.message());
+            } else if (ext == ".bvh") {
                 auto clip = ClipUser::load(u.headlessMotion, ClipUserOptions{});
                 if (!clip) add(out, kError, u.headlessMotionWhere, who + ": headless_motion: " + clip.message());
             } else if (ext == ".toml") {
@@ -55,7 +62,7 @@ void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
             } else {
                 add(out, kError, u.headlessMotionWhere,
                     who + ": headless_motion: " + u.headlessMotion +
-                        ": unknown motion file type (expected .toml or .bvh)");
+                        ": unknown motion file type (expected .toml or .bvh, or a recording folder)");
             }
         }
     }

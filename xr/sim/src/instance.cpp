@@ -1,5 +1,6 @@
 // Loader negotiation, xrGetInstanceProcAddr, instance, system, paths, strings, events, time.
 #include "functions.hpp"
+#include "recorded_motion.hpp"
 
 #include <algorithm>
 
@@ -195,7 +196,7 @@ const std::string* pathString(const Instance& inst, XrPath path) {
     return &inst.paths[path - 1];
 }
 
-double motionTime(const Instance& inst, XrTime t) { return static_cast<double>(t - inst.t0) * 1e-9; }
+double motionTime(const Instance& inst, XrTime t) { return static_cast<double>(t - inst.t0) * 1e-9 - inst.motionShift; }
 
 // ---------------------------------------------------------------------------------------------
 
@@ -290,8 +291,9 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
         if (enabled[e] && hidden(settings.value(), kExtensions[e].name)) return XR_ERROR_EXTENSION_NOT_PRESENT;
     if (settings->unavailable) return XR_ERROR_RUNTIME_UNAVAILABLE;
     MotionSource motion;
+    const bool recorded = isRecordedMotion(settings->motion);
     if (!settings->motion.empty()) {
-        auto loaded = MotionSource::load(settings->motion);
+        auto loaded = recorded ? MotionSource::loadRecording(settings->motion) : MotionSource::load(settings->motion);
         if (!loaded) {
             logError(loaded.message());
             return XR_ERROR_INITIALIZATION_FAILED;
@@ -314,6 +316,9 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
     }
     inst->t0 = startMonotonic + inst->clockShift;
     inst->period = static_cast<XrTime>(std::llround(1e9 / inst->settings.refreshHz));
+    // Until the first xrWaitFrame says when the first frame is, it is expected one period in.
+    inst->motionFromFirstFrame = recorded;
+    inst->motionShift = recorded ? static_cast<double>(inst->period) * 1e-9 : 0.0;
     inst->appName = info->applicationInfo.applicationName;
     inst->paths.reserve(256);
     internTopLevelPaths(*inst);

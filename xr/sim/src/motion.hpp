@@ -78,6 +78,8 @@ public:
     // By extension: .toml scripted motion, .bvh clip. Errors name file:line and field.
     static core::Result<MotionSource> load(const std::string& path);
     static core::Result<MotionSource> parseToml(std::string_view text, const std::string& sourceName);
+    // A session recording's user, "DIR" or "DIR#USER" (recorded_motion.hpp). Errors name the file.
+    static core::Result<MotionSource> loadRecording(const std::string& motion);
 
     bool present(Device d) const { return present_[static_cast<size_t>(d)]; }
     DeviceSample sample(Device d, double t) const;

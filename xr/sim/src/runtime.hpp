@@ -206,6 +206,10 @@ struct Instance final : Object {
     XrTime t0 = 0;               // XrTime at xrCreateInstance
     XrTime clockShift = 0;       // XrTime = CLOCK_MONOTONIC + clockShift (0 unless Settings::clock is Offset)
     XrTime period = 11111111;
+    // Seconds taken off every motion time: a recorded motion (recorded_motion.hpp) starts at the
+    // first xrWaitFrame's predicted display time, as the recording started at its first frame.
+    double motionShift = 0.0;
+    bool motionFromFirstFrame = false;
     uint64_t waitCount = 0;  // xrWaitFrame calls over all sessions: fixed-step times, injections
     std::string appName;
     bool lost = false;

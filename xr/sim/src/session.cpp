@@ -69,7 +69,7 @@ bool spacePose(const Space& space, XrTime time, core::Transform& out, bool& trac
         case XR_REFERENCE_SPACE_TYPE_LOCAL:
         case static_cast<int>(kReferenceSpaceLocalFloor): {
             bool unused = false;
-            const core::Transform head0 = devicePose(inst, Device::Head, 0.0, unused, present);
+            const core::Transform head0 = devicePose(inst, Device::Head, motionTime(inst, inst.t0), unused, present);
             base = {head0.position, yawOnly(head0.rotation)};
             if (space.reference == kReferenceSpaceLocalFloor) base.position.y = 0.0f;
             break;
@@ -249,6 +249,7 @@ XrResult xrWaitFrame(XrSession session, const XrFrameWaitInfo* info, XrFrameStat
         if (!s) return XR_ERROR_HANDLE_INVALID;
         predicted = slot + inst.period;
     }
+    if (inst.motionFromFirstFrame && n == 0) inst.motionShift = static_cast<double>(predicted - inst.t0) * 1e-9;
     s->lastPredicted = predicted;
     ++s->waitsPending;
     if (firstOfSession && s->state == XR_SESSION_STATE_READY) setSessionState(*s, XR_SESSION_STATE_SYNCHRONIZED);

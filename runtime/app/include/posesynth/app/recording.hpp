@@ -13,6 +13,7 @@
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/result.hpp"
 #include "posesynth/core/rig_source.hpp"
+#include "posesynth/recording/recording.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -27,9 +28,6 @@
 namespace posesynth::app {
 
 class PoseCsvWriter;
-
-// The version this build writes; readers refuse newer ones (their columns may mean other things).
-inline constexpr int kRecordingFormatVersion = 1;
 
 struct RecordingSetup {
     const config::Experiment* experiment = nullptr;
@@ -91,53 +89,14 @@ private:
     bool closed_ = false;
 };
 
-// ---- reading -------------------------------------------------------------------------------
-
-struct RecordedFrame {
-    uint64_t frame = 0;
-    double timeSeconds = 0.0;
-    int64_t displayTimeNs = 0;
-};
-
-struct RecordedRig {
-    uint64_t frame = 0;
-    size_t user = 0;  // index into Recording::users
-    core::RigSample sample;
-};
-
-struct RecordedChange {
-    enum class Kind { Parameter, Enable, Event };
-    uint64_t frame = 0;
-    std::string origin;  // "api", "panel", "gesture", "snapshot", "replay", ...
-    Kind kind = Kind::Parameter;
-    std::string converter;
-    std::string name;  // parameter name, or the event's label
-    double value = 0.0;
-    std::string payload;  // events: JSON text
-};
-
-struct Recording {
-    std::string dir;
-    nlohmann::json meta;
-    int formatVersion = 0;
-    std::string experimentFile;  // the path the experiment was loaded from
-    std::string experimentText;
-    std::vector<std::string> users;
-    std::vector<RecordedFrame> frames;    // only frames every file holds whole
-    std::vector<RecordedRig> rigs;        // in file order (by frame)
-    std::vector<RecordedChange> changes;  // in file order (by frame)
-    bool complete = false;                // meta.json says the writer closed it
-    // Where reading stopped early, "file:line: what"; empty when every file was whole.
-    std::vector<std::string> damage;
-};
-
-// Reads a recording folder. Missing or unreadable meta.json/frames.csv/rigs.csv/params.csv, or a
-// newer format version, is an error; a torn last row or a corrupt row ends that file there (noted
-// in `damage`) and `frames` keeps only the frames before the damage.
-core::Result<Recording> readRecording(const std::string& dir);
-
-// Splits one CSV row (RFC 4180: quoted fields, "" inside quotes). False on an unterminated quote.
-bool splitCsvRow(std::string_view line, std::vector<std::string>& fields);
+// Reading is the recording module's (posesynth/recording/recording.hpp), named here as before.
+using recording::kRecordingFormatVersion;
+using recording::readRecording;
+using recording::RecordedChange;
+using recording::RecordedFrame;
+using recording::RecordedRig;
+using recording::Recording;
+using recording::splitCsvRow;
 // Fields are written with csvField (pose_csv.hpp).
 
 }  // namespace posesynth::app

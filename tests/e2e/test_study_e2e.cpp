@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <regex>
 #include <sstream>
@@ -345,6 +346,98 @@ pose = "delayed"
     ASSERT_GT(recorded.size(), 100000u);
     EXPECT_TRUE(recorded == readFile(dir / "again" / "poses.csv"))
         << "the Poses of the whole-application replay differ from the recorded ones";
+}
+
+// rigs.csv / hands.csv rows by (frame, user[, hand]) -> the fields.
+std::map<std::string, std::vector<std::string>> csvRows(const fs::path& file, size_t keyColumns, std::string& header) {
+    std::istringstream in(readFile(file));
+    std::getline(in, header);
+    std::map<std::string, std::vector<std::string>> rows;
+    std::string line;
+    while (std::getline(in, line)) {
+        std::vector<std::string> f;
+        std::istringstream fields(line);
+        for (std::string x; std::getline(fields, x, ',');) f.push_back(x);
+        std::string key;
+        for (size_t k = 0; k < keyColumns && k < f.size(); ++k) key += f[k] + ",";
+        rows[key] = f;
+    }
+    return rows;
+}
+
+// A recording drives the simulated runtime: the recorded headset user, played through OpenXR
+// (headless_motion = the recording), gives the rigs it was recorded with. Floats go through the
+// runtime's XrPosef (float, as recorded) and one interpolation between equal keys (a lerp whose
+// result is normalised), so they agree to within 1e-6 (m, quaternion components, input values), not
+// bit for bit; flags exactly. Hand joint positions too; their orientations are re-derived by the
+// runtime from the positions (its scripted hands have no per-joint twist), within 1e-3.
+TEST(StudyE2E, RecordingDrivesTheSimulatedRuntime) {
+    const fs::path dir = freshDir("study_recorded_motion");
+    const std::string exp = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/tracked_mirror.toml";
+    auto [rc, log] = run({"run", exp, "--headless", "--frames", "60", "--record", (dir / "rec").string()}, dir);
+    ASSERT_EQ(rc, 0) << log;
+    // The same experiment, its headset user's motion now the recording (LOCAL_FLOOR, as recorded).
+    std::string text = readFile(exp);
+    text = std::regex_replace(text, std::regex("headless_motion = \"[^\"]*\""), "headless_motion = \"rec#A\"");
+    ASSERT_NE(text.find("rec#A"), std::string::npos);
+    std::ofstream(dir / "from_recording.toml") << text;
+    auto [rc2, log2] = run({"run", (dir / "from_recording.toml").string(), "--headless", "--frames", "60", "--record",
+                            (dir / "again").string()},
+                           dir);
+    ASSERT_EQ(rc2, 0) << log2;
+    EXPECT_NE(log2.find("floor space LOCAL_FLOOR"), std::string::npos) << log2;
+
+    std::string header;
+    const auto recorded = csvRows(dir / "rec" / "rigs.csv", 2, header);
+    const auto again = csvRows(dir / "again" / "rigs.csv", 2, header);
+    ASSERT_GT(recorded.size(), 55u);
+    std::vector<std::string> columns;
+    std::istringstream h(header);
+    for (std::string c; std::getline(h, c, ',');) columns.push_back(c);
+    size_t compared = 0, moving = 0;
+    for (const auto& [key, want] : recorded) {
+        const auto it = again.find(key);
+        ASSERT_NE(it, again.end()) << "frame,user " << key << " missing from the run driven by the recording";
+        const std::vector<std::string>& got = it->second;
+        ASSERT_EQ(got.size(), want.size());
+        for (size_t c = 6; c < want.size(); ++c) {  // after frame,user and the times, calibrate
+            const std::string& name = columns[c];
+            const bool flag = name.ends_with("_valid") || name.ends_with("_tracked") || name.ends_with("primary") ||
+                              name.ends_with("secondary");
+            if (flag)
+                EXPECT_EQ(got[c], want[c]) << key << name;
+            else
+                EXPECT_NEAR(std::stod(got[c]), std::stod(want[c]), 1e-6) << key << name;
+            ++compared;
+        }
+        moving += want[6] != recorded.begin()->second[6];  // hmd_px
+    }
+    EXPECT_GT(moving, 30u) << "the recorded head does not move: the comparison proves little";
+    EXPECT_GT(compared, 9000u);  // 61 frames x 156 values
+
+    const auto hands = csvRows(dir / "rec" / "hands.csv", 3, header);
+    const auto handsAgain = csvRows(dir / "again" / "hands.csv", 3, header);
+    ASSERT_GT(hands.size(), 100u);
+    for (const auto& [key, want] : hands) {
+        const auto it = handsAgain.find(key);
+        ASSERT_NE(it, handsAgain.end()) << key;
+        for (size_t c = 4; c < want.size(); ++c)
+            EXPECT_NEAR(std::stod(it->second[c]), std::stod(want[c]), (c - 4) % 7 < 3 ? 1e-6 : 1e-3) << key << c;
+    }
+
+    // Bad input: a folder that is not a recording, a user not in it; the message names the file.
+    fs::create_directories(dir / "empty");
+    auto [rc3, log3] = run({"run", (dir / "from_recording.toml").string(), "--headless", "--frames", "3"}, dir, 60,
+                           {"POSESYNTH_SIM_MOTION=" + (dir / "empty").string()});
+    EXPECT_EQ(rc3, 1) << log3;
+    EXPECT_NE(log3.find((dir / "empty" / "meta.json").string() + ": missing; not a PoseSynth recording"), std::string::npos)
+        << log3;
+    auto [rc4, log4] = run({"run", (dir / "from_recording.toml").string(), "--headless", "--frames", "3"}, dir, 60,
+                           {"POSESYNTH_SIM_MOTION=" + (dir / "rec").string() + "#Z"});
+    EXPECT_EQ(rc4, 1) << log4;
+    EXPECT_NE(log4.find((dir / "rec" / "meta.json").string() + ": no user 'Z' in this recording (users: A)"),
+              std::string::npos)
+        << log4;
 }
 
 TEST(StudyE2E, SigkillLosesAtMostTheLastSecond) {

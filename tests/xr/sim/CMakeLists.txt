@@ -3,8 +3,9 @@ if(TARGET posesynth_xr_sim)
   # The Khronos loader (Debian 1.0.20, not ours) keeps allocations from xrCreateInstance: suppressed
   # for LeakSanitizer in the sanitizer build, nothing else is.
   set(_xr_sim_lsan "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
-  add_executable(posesynth_xr_sim_motion_tests test_sim_motion.cpp)
-  target_link_libraries(posesynth_xr_sim_motion_tests PRIVATE posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
+  add_executable(posesynth_xr_sim_motion_tests test_sim_motion.cpp test_sim_recorded_motion.cpp)
+  target_link_libraries(posesynth_xr_sim_motion_tests PRIVATE posesynth_xr_sim_motion posesynth::recording GTest::gtest_main
+    posesynth_warnings)
   gtest_discover_tests(posesynth_xr_sim_motion_tests TEST_PREFIX "xr_sim_" DISCOVERY_TIMEOUT 60)
 
   add_executable(posesynth_xr_sim_tests test_sim_runtime.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)

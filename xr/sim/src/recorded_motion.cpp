@@ -38,8 +38,17 @@ core::Result<MotionSource> MotionSource::loadRecording(const std::string& motion
     if (!user) return core::Result<MotionSource>::failure(user.message());
     const size_t u = user.value();
 
-    std::array<std::vector<PoseKey>, kDeviceCount> tracks;
+    std::array<std::optional<Device>, core::kBindPointCount> deviceOf{};
+    for (size_t b = 1; b < core::kBindPointCount; ++b) deviceOf[b] = deviceOfBind(static_cast<core::BindPoint>(b));
+    // The trackers the user had (the others stay absent, as a scripted file without them).
     std::array<bool, kDeviceCount> seen{};
+    for (size_t d = 0; d < kFirstTracker; ++d) seen[d] = true;
+    for (const recording::RecordedRig& r : rec.rigs)
+        for (size_t b = 1; r.user == u && b < core::kBindPointCount; ++b)
+            if (const auto d = deviceOf[b])
+                seen[static_cast<size_t>(*d)] = seen[static_cast<size_t>(*d)] || r.sample.rig.points[b].tracked ||
+                                                 r.sample.rig.points[b].positionValid;
+    std::array<std::vector<PoseKey>, kDeviceCount> tracks;
     std::array<std::vector<InputKey>, 2> inputs;
     std::array<std::vector<CurlKey>, 2> hands;
     double origin = 0.0;
@@ -54,15 +63,14 @@ core::Result<MotionSource> MotionSource::loadRecording(const std::string& motion
         const double t = rec.frames[fi].timeSeconds - origin;
         const core::Rig& rig = r.sample.rig;
         for (size_t b = 1; b < core::kBindPointCount; ++b) {
-            const auto d = deviceOfBind(static_cast<core::BindPoint>(b));
-            if (!d) continue;
+            const auto d = deviceOf[b];
+            if (!d || !seen[static_cast<size_t>(*d)]) continue;
             const core::TrackedPose& p = rig.points[b];
             auto& keys = tracks[static_cast<size_t>(*d)];
             if (first && *d == Device::Head)
                 keys.push_back({t - kPreRoll, {{0.0f, p.pose.position.y, 0.0f}, core::kIdentityQuat}, true});
             keys.push_back({t - kHold, p.pose, p.tracked});
             keys.push_back({t + kHold, p.pose, p.tracked});
-            seen[static_cast<size_t>(*d)] = seen[static_cast<size_t>(*d)] || p.tracked || p.positionValid;
         }
         for (int h = 0; h < 2; ++h) {
             const core::ControllerInput& c = rig.controllers[size_t(h)];
@@ -95,7 +103,7 @@ core::Result<MotionSource> MotionSource::loadRecording(const std::string& motion
 
     MotionSource m;
     for (size_t d = 0; d < kDeviceCount; ++d)
-        if (seen[d] || d < kFirstTracker) m.setTrack(static_cast<Device>(d), std::move(tracks[d]));
+        if (seen[d]) m.setTrack(static_cast<Device>(d), std::move(tracks[d]));
     for (size_t h = 0; h < 2; ++h) {
         m.inputs_[h] = std::move(inputs[h]);
         m.explicitJoints_[h] = !hands[h].empty();

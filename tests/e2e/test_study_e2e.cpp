@@ -279,6 +279,7 @@ TEST(StudyE2E, HeadsetSessionRecordingReplaysBitForBit) {
     EXPECT_NE(log3.find("user A replays its recorded rig"), std::string::npos) << log3;
     const std::string again = readFile(dir / "again" / "rigs.csv");
     EXPECT_GT(std::count(again.begin(), again.end(), '\n'), 100);
+    EXPECT_TRUE(recorded == readFile(dir / "again" / "poses.csv")) << "the whole-application replay's Poses differ";
 }
 
 // The experiment time of every frame of a recording (frames.csv).

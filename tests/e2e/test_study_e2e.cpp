@@ -175,7 +175,8 @@ public:
                 if (!method.empty() && m.value("method", std::string()) == method) return m;
                 if (method.empty() && m.contains("id") && m["id"] == id) return m;
             }
-            const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+            const auto left =
+                std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
             if (left.count() <= 0) return nullptr;
             pollfd p{fd_, POLLIN, 0};
             if (::poll(&p, 1, int(left.count())) <= 0) return nullptr;
@@ -210,10 +211,10 @@ TEST(StudyE2E, ServeNotifiesClientJoinedAndLeft) {
     const std::string exp = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/network/coembodiment_live.toml";
     const int controlPort = freePort();
     const int udpPort = freeUdpPort();
-    const pid_t server = spawn({"serve", exp, "--key-file", key.string(), "--port", std::to_string(udpPort), "--seconds",
-                                "30", "--control-port", std::to_string(controlPort), "--control-token",
-                                (dir / "token.txt").string()},
-                               dir / "serve.log");
+    const pid_t server =
+        spawn({"serve", exp, "--key-file", key.string(), "--port", std::to_string(udpPort), "--seconds", "30",
+               "--control-port", std::to_string(controlPort), "--control-token", (dir / "token.txt").string()},
+              dir / "serve.log");
     ASSERT_GT(server, 0);
     pid_t client = -1;
     auto stop = [&] {
@@ -330,9 +331,9 @@ headless_motion = "/usr/share/assimp/models/BVH/01_01.bvh"
 pose = "delayed"
 )";
     const fs::path rec = dir / "rec";
-    auto [rc, log] = run({"run", (dir / "timed.toml").string(), "--headless", "--realtime", "--frames", "90", "--record",
-                          rec.string()},
-                         dir, 180, {"POSESYNTH_SIM_REFRESH_HZ=60"});
+    auto [rc, log] = run(
+        {"run", (dir / "timed.toml").string(), "--headless", "--realtime", "--frames", "90", "--record", rec.string()},
+        dir, 180, {"POSESYNTH_SIM_REFRESH_HZ=60"});
     ASSERT_EQ(rc, 0) << log;
     const std::vector<double> times = frameTimes(rec);
     ASSERT_GT(times.size(), 60u);
@@ -431,7 +432,8 @@ TEST(StudyE2E, RecordingDrivesTheSimulatedRuntime) {
     auto [rc3, log3] = run({"run", (dir / "from_recording.toml").string(), "--headless", "--frames", "3"}, dir, 60,
                            {"POSESYNTH_SIM_MOTION=" + (dir / "empty").string()});
     EXPECT_EQ(rc3, 1) << log3;
-    EXPECT_NE(log3.find((dir / "empty" / "meta.json").string() + ": missing; not a PoseSynth recording"), std::string::npos)
+    EXPECT_NE(log3.find((dir / "empty" / "meta.json").string() + ": missing; not a PoseSynth recording"),
+              std::string::npos)
         << log3;
     auto [rc4, log4] = run({"run", (dir / "from_recording.toml").string(), "--headless", "--frames", "3"}, dir, 60,
                            {"POSESYNTH_SIM_MOTION=" + (dir / "rec").string() + "#Z"});

@@ -12,13 +12,32 @@ namespace posesynth::recording {
 
 namespace fs = std::filesystem;
 
-const char* const kHandJointNames[core::kHandJointCount] = {
-    "palm",           "wrist",          "thumb_metacarpal",    "thumb_proximal",    "thumb_distal",
-    "thumb_tip",      "index_metacarpal", "index_proximal",    "index_intermediate", "index_distal",
-    "index_tip",      "middle_metacarpal", "middle_proximal",  "middle_intermediate", "middle_distal",
-    "middle_tip",     "ring_metacarpal", "ring_proximal",      "ring_intermediate", "ring_distal",
-    "ring_tip",       "little_metacarpal", "little_proximal",  "little_intermediate", "little_distal",
-    "little_tip"};
+const char* const kHandJointNames[core::kHandJointCount] = {"palm",
+                                                            "wrist",
+                                                            "thumb_metacarpal",
+                                                            "thumb_proximal",
+                                                            "thumb_distal",
+                                                            "thumb_tip",
+                                                            "index_metacarpal",
+                                                            "index_proximal",
+                                                            "index_intermediate",
+                                                            "index_distal",
+                                                            "index_tip",
+                                                            "middle_metacarpal",
+                                                            "middle_proximal",
+                                                            "middle_intermediate",
+                                                            "middle_distal",
+                                                            "middle_tip",
+                                                            "ring_metacarpal",
+                                                            "ring_proximal",
+                                                            "ring_intermediate",
+                                                            "ring_distal",
+                                                            "ring_tip",
+                                                            "little_metacarpal",
+                                                            "little_proximal",
+                                                            "little_intermediate",
+                                                            "little_distal",
+                                                            "little_tip"};
 
 std::string columnName(std::string_view bind) {
     std::string out;
@@ -369,7 +388,8 @@ bool namesRecording(const std::string& text) {
 RecordingRef parseRecordingRef(const std::string& text) {
     std::error_code ec;
     const size_t hash = text.rfind('#');
-    if (fs::is_directory(text, ec) || hash == std::string::npos || hash == 0 || text.find('/', hash) != std::string::npos)
+    if (fs::is_directory(text, ec) || hash == std::string::npos || hash == 0 ||
+        text.find('/', hash) != std::string::npos)
         return {text, {}};
     return {text.substr(0, hash), text.substr(hash + 1)};
 }
@@ -381,16 +401,16 @@ core::Result<size_t> chooseUser(const Recording& rec, const std::string& wanted)
     if (!wanted.empty()) {
         for (size_t i = 0; i < rec.users.size(); ++i)
             if (rec.users[i] == wanted) return i;
-        return core::Status::error(metaPath + ": no user '" + wanted + "' in this recording (users: " +
-                                   (names.empty() ? "none" : names) + ")");
+        return core::Status::error(metaPath + ": no user '" + wanted +
+                                   "' in this recording (users: " + (names.empty() ? "none" : names) + ")");
     }
     if (rec.users.empty()) return core::Status::error(metaPath + ": the recording has no users");
     if (rec.users.size() == 1) return size_t(0);
     const auto& users = rec.meta.value("users", nlohmann::json::array());
     for (size_t i = 0; i < rec.users.size() && i < users.size(); ++i)
         if (users[i].is_object() && users[i].value("source", std::string()) == "headset") return i;
-    return core::Status::error(metaPath + ": the recording has users " + names + " and none from a headset; name one as " +
-                               rec.dir + "#USER");
+    return core::Status::error(metaPath + ": the recording has users " + names +
+                               " and none from a headset; name one as " + rec.dir + "#USER");
 }
 
 }  // namespace posesynth::recording

@@ -20,13 +20,15 @@ namespace {
 // A rigs.csv row: every bind at `x` metres along X (the head at 1.6 m height), tracked; trigger `trigger`.
 std::string rigRow(uint64_t frame, const std::string& user, float x, float trigger) {
     std::string row = std::to_string(frame) + "," + user + ",0,0,0,0";
-    for (size_t b = 1; b < core::kBindPointCount; ++b) row += "," + std::to_string(x) + (b == 1 ? ",1.6" : ",1") + ",0,1,0,0,0,1,1,1";
+    for (size_t b = 1; b < core::kBindPointCount; ++b)
+        row += "," + std::to_string(x) + (b == 1 ? ",1.6" : ",1") + ",0,1,0,0,0,1,1,1";
     for (int h = 0; h < 2; ++h) row += "," + std::to_string(trigger) + ",0,0,0," + (h == 1 ? "1" : "0") + ",0";
     return row + "\n";
 }
 
-fs::path writeRecording(const std::string& name, int version = 1,
-                        const std::string& users = R"([{"name": "A", "source": "headset"}, {"name": "B", "source": "clip"}])") {
+fs::path writeRecording(
+    const std::string& name, int version = 1,
+    const std::string& users = R"([{"name": "A", "source": "headset"}, {"name": "B", "source": "clip"}])") {
     const fs::path dir = fs::path(testing::TempDir()) / name;
     fs::remove_all(dir);
     fs::create_directories(dir);
@@ -36,8 +38,8 @@ fs::path writeRecording(const std::string& name, int version = 1,
     std::ofstream frames(dir / "frames.csv");
     frames << recording::kFramesHeader << "5,0.5,0\n6,0.6,0\n7,0.75,0\n";
     std::ofstream rigs(dir / "rigs.csv");
-    rigs << recording::rigHeader() << rigRow(5, "A", 1.0f, 0.0f) << rigRow(5, "B", 9.0f, 0.0f) << rigRow(6, "A", 2.0f, 0.5f)
-         << rigRow(7, "A", 4.0f, 1.0f);
+    rigs << recording::rigHeader() << rigRow(5, "A", 1.0f, 0.0f) << rigRow(5, "B", 9.0f, 0.0f)
+         << rigRow(6, "A", 2.0f, 0.5f) << rigRow(7, "A", 4.0f, 1.0f);
     std::ofstream(dir / "params.csv") << recording::kParamsHeader;
     return dir;
 }

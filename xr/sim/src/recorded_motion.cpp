@@ -27,7 +27,9 @@ std::optional<Device> deviceOfBind(core::BindPoint b) {
 
 }  // namespace
 
-bool isRecordedMotion(const std::string& motion) { return recording::namesRecording(motion); }
+bool isRecordedMotion(const std::string& motion) {
+    return recording::namesRecording(motion);
+}
 
 core::Result<MotionSource> MotionSource::loadRecording(const std::string& motion) {
     const recording::RecordingRef ref = recording::parseRecordingRef(motion);
@@ -47,7 +49,7 @@ core::Result<MotionSource> MotionSource::loadRecording(const std::string& motion
         for (size_t b = 1; r.user == u && b < core::kBindPointCount; ++b)
             if (const auto d = deviceOf[b])
                 seen[static_cast<size_t>(*d)] = seen[static_cast<size_t>(*d)] || r.sample.rig.points[b].tracked ||
-                                                 r.sample.rig.points[b].positionValid;
+                                                r.sample.rig.points[b].positionValid;
     std::array<std::vector<PoseKey>, kDeviceCount> tracks;
     std::array<std::vector<InputKey>, 2> inputs;
     std::array<std::vector<CurlKey>, 2> hands;
@@ -87,7 +89,8 @@ core::Result<MotionSource> MotionSource::loadRecording(const std::string& motion
             const core::HandJoints& hand = rig.hands[size_t(h)];
             if (!hand.valid) continue;
             // The runtime's scripted hands are joint positions in the grip frame.
-            const core::Transform toGrip = core::inverse(rig[h == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand].pose);
+            const core::Transform toGrip =
+                core::inverse(rig[h == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand].pose);
             CurlKey k;
             for (size_t j = 0; j < kHandJointCount; ++j) k.joints[j] = (toGrip * hand.joints[j]).position;
             k.t = t - kHold;

@@ -107,16 +107,18 @@ int freePort() {
 }
 
 // One JSON-RPC call on a fresh connection (token as a param); null when nobody answers.
-nlohmann::json call(int port, const std::string& method, const std::string& token) {
+nlohmann::json call(int port, const std::string& method, const std::string& token,
+                    nlohmann::json params = nlohmann::json::object()) {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
     a.sin_port = htons(uint16_t(port));
     a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     nlohmann::json out = nullptr;
+    params["token"] = token;
     if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
         const std::string line =
-            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", {{"token", token}}}}.dump() +
+            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", params}}.dump() +
             "\n";
         ::send(fd, line.data(), line.size(), MSG_NOSIGNAL);
         std::string buf;
@@ -441,6 +443,56 @@ TEST(StudyE2E, RecordingDrivesTheSimulatedRuntime) {
     EXPECT_NE(log4.find((dir / "rec" / "meta.json").string() + ": no user 'Z' in this recording (users: A)"),
               std::string::npos)
         << log4;
+}
+
+// A recording started and stopped from the control API in the middle of a session (its first
+// frame is the session's frame N, its parameters start from a snapshot) replays through the whole
+// application at the recorded frame numbers and times: byte for byte what the offline replay
+// (--csv) gives. Neither equals the recording itself in every row: converters with state (the IK's
+// history) start afresh at frame N, while in the session they had run since frame 0.
+TEST(StudyE2E, RecordingStartedFromTheApiReplaysThroughTheWholeAppAsOffline) {
+    const fs::path dir = freshDir("study_api_replay");
+    std::ofstream(dir / "token.txt") << "api-replay\n";
+    const int port = freePort();
+    const fs::path rec = dir / "rec";
+    const pid_t pid = spawn({"run", kDefault, "--headless", "--realtime", "--seconds", "60", "--control-port",
+                             std::to_string(port), "--control-token", (dir / "token.txt").string()},
+                            dir / "log.txt");
+    ASSERT_GT(pid, 0);
+    auto frameNow = [&]() -> int64_t {
+        const nlohmann::json a = call(port, "session.info", "api-replay");
+        return a.is_object() && a.contains("result") ? a["result"]["frame"].get<int64_t>() : -1;
+    };
+    auto waitForFrame = [&](int64_t frame) {
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+        while (frameNow() < frame && std::chrono::steady_clock::now() < deadline)
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    };
+    waitForFrame(30);
+    const nlohmann::json started = call(port, "recording.start", "api-replay", {{"dir", rec.string()}});
+    const nlohmann::json changed =
+        call(port, "parameters.set", "api-replay", {{"converter", "mix"}, {"name", "weight/userA/Spine"}, {"value", 0.25}});
+    waitForFrame(frameNow() + 90);
+    const nlohmann::json stopped = call(port, "recording.stop", "api-replay");
+    kill(pid, SIGTERM);
+    EXPECT_EQ(waitFor(pid, 30), 0) << readFile(dir / "log.txt");
+    ASSERT_TRUE(started.contains("result")) << started.dump();
+    ASSERT_TRUE(stopped.contains("result")) << stopped.dump();
+    EXPECT_TRUE(changed.contains("result")) << changed.dump();
+    const uint64_t first = started["result"]["first_frame"].get<uint64_t>();
+    EXPECT_GE(first, 30u);
+
+    auto [rc, log] = run({"replay", rec.string(), "--headless", "--record", (dir / "again").string()}, dir);
+    ASSERT_EQ(rc, 0) << log;
+    auto [rc2, log2] = run({"replay", rec.string(), "--csv", (dir / "offline.csv").string()}, dir);
+    ASSERT_EQ(rc2, 0) << log2;
+    const std::string offline = readFile(dir / "offline.csv");
+    ASSERT_GT(offline.size(), 100000u);
+    const std::string firstRow = std::to_string(first) + ",";
+    EXPECT_EQ(offline.compare(offline.find('\n') + 1, firstRow.size(), firstRow), 0)
+        << "the replay does not start at the recording's first frame " << first;
+    EXPECT_TRUE(offline == readFile(dir / "again" / "poses.csv"))
+        << "the whole-application replay of an API-started recording differs from the offline replay";
 }
 
 TEST(StudyE2E, SigkillLosesAtMostTheLastSecond) {

@@ -29,10 +29,11 @@ set_allowed_modules() {
         runtime/core/*) allowed="core" ;;
         runtime/ik/*) allowed="core ik" ;;
         runtime/net/*) allowed="core net" ;;
+        runtime/recording/*) allowed="core recording" ;;
         avatars/*) allowed="core avatars" ;;
         config/tomlread/*) allowed="core tomlread" ;;
         config/*) allowed="core ik avatars tomlread config" ;;
-        xr/sim/*) allowed="core ik avatars tomlread" ;;
+        xr/sim/*) allowed="core ik avatars recording tomlread" ;;
         xr/*) allowed="core xr" ;;
         render/*) allowed="core avatars render" ;;
         *) allowed="*" ;;  # runtime/app, tests: the composition root may use everything

@@ -66,6 +66,8 @@ public:
     // The same, adding every problem to `diagnostics`; nullopt when there was an error.
     static std::optional<MotionSource> parseToml(std::string_view text, const std::string& sourceName,
                                                  tomlread::Diagnostics& diagnostics);
+    // A session recording's user, "DIR" or "DIR#USER" (recorded_motion.hpp). Errors name the file.
+    static core::Result<MotionSource> loadRecording(const std::string& motion);
 
     bool present(core::BindPoint d) const { return present_[static_cast<size_t>(d)]; }
     DeviceSample sample(core::BindPoint d, double t) const;

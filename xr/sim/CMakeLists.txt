@@ -2,7 +2,7 @@
 # Khronos loader through XR_RUNTIME_JSON. See README.md.
 
 # Motion sources and settings: plain core types, no OpenXR (also used directly by the tests).
-# Motion files are read with tomlread, like experiment files; settings.cpp reads toml++ itself.
+# Motion and settings files are read with tomlread, like experiment files.
 add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cpp src/settings.cpp)
 target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_xr_sim_motion

@@ -156,11 +156,20 @@ TEST(XrSimSettings, EnvironmentAndConfigFile) {
     EXPECT_EQ(bad.message(), "POSESYNTH_SIM_INJECT: \"boom@4\": unknown kind \"boom\" (exit, loss_pending, instance_loss)");
     unsetenv("POSESYNTH_SIM_INJECT");
     {
-        std::ofstream(file) << "refresh_hz = 72\n\nwidth = 3\n";
+        // Read like experiment files: every problem, each at its line and column.
+        std::ofstream(file) << "refresh_hz = 72\n\nwidth = 3\nrecover_ms = nan\nfov = [-40, 40, 1e39, -40]\n"
+                               "clock = \"sundial\"\nclock_offset_ms = 5000000000\n";
     }
     auto badFile = xrsim::loadSettings();
     ASSERT_FALSE(badFile);
-    EXPECT_EQ(badFile.message().rfind(file.string() + ":3: width: unknown key", 0), 0u) << badFile.message();
+    const std::string& m = badFile.message();
+    EXPECT_EQ(m.rfind(file.string() + ":3:1: error: width: unknown key", 0), 0u) << m;
+    EXPECT_NE(m.find(file.string() + ":4:1: error: recover_ms: must be a finite number, found nan"), std::string::npos) << m;
+    EXPECT_NE(m.find(file.string() + ":5:1: error: fov: expected 4 angles in degrees: element 3"), std::string::npos) << m;
+    EXPECT_NE(m.find(file.string() + ":6:1: error: clock: expected \"monotonic\" or \"offset\", got \"sundial\""),
+              std::string::npos)
+        << m;
+    EXPECT_EQ(m.find(file.string() + ":7:"), std::string::npos) << "a whole number of ms is taken as written\n" << m;
     unsetenv("POSESYNTH_SIM_CONFIG");
     unsetenv("POSESYNTH_SIM_REFRESH_HZ");
     std::filesystem::remove_all(dir);

@@ -2,9 +2,10 @@
 
 #include "posesynth/core/file_read.hpp"
 
-#include <toml++/toml.h>
+#include "posesynth/tomlread/reader.hpp"
 
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -154,6 +155,14 @@ constexpr const char* kKeys[] = {"motion",     "fixed_step", "refresh_hz", "reso
                                  "inject",     "recover_ms", "unavailable", "ipd_mm",     "fov",
                                  "clock",      "clock_offset_ms", "hide_extensions", "headless_frames"};
 
+// A number as the environment variable would spell it: whole numbers without an exponent (the
+// millisecond settings read them as integers), others exactly (shortest round trip).
+std::string settingText(double v) {
+    if (v == std::floor(v)) return std::to_string(static_cast<int64_t>(v));
+    char buf[32];
+    return std::string(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
+}
+
 std::string envName(const std::string& key) {
     std::string n = "POSESYNTH_SIM_";
     for (char c : key) n += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
@@ -169,48 +178,49 @@ core::Result<Settings> loadSettings() {
         // an empty configuration.
         auto content = core::readFileBounded(file, core::kMaxExperimentBytes, "simulated-runtime configuration");
         if (!content) return core::Result<Settings>::failure(content.message());
-        toml::table root;
-        try {
-            root = toml::parse(content.value(), std::string_view(file));
-        } catch (const toml::parse_error& e) {
-            return core::Result<Settings>::failure(std::string(file) + ":" + std::to_string(e.source().begin.line) + ": " +
-                                                   std::string(e.description()));
-        }
-        for (auto&& [k, v] : root) {
-            const std::string key(k.str());
-            const std::string where = std::string(file) + ":" + std::to_string(v.source().begin.line) + ": " + key + ": ";
+        // The same reader as experiment and motion files: every problem, each at file:line:column.
+        tomlread::Diagnostics diagnostics;
+        const std::optional<tomlread::Document> doc = tomlread::parse(content.value(), file, diagnostics);
+        const tomlread::Node root = doc ? doc->root() : tomlread::Node{};
+        for (const std::string& key : root.exists() ? root.keys() : std::vector<std::string>{}) {
+            const tomlread::Node v = root[key];
+            const tomlread::SourceLocation at = root.keyLocation(key);
             std::string text;
-            if (auto str = v.value_exact<std::string>()) text = *str;
-            else if (auto integer = v.value_exact<int64_t>()) text = std::to_string(*integer);
-            else if (auto d = v.value_exact<double>()) text = std::to_string(*d);
-            else if (auto b = v.value_exact<bool>()) text = *b ? "1" : "0";
-            else if (auto arr = v.as_array(); arr && key == "fov") {
-                for (size_t i = 0; i < arr->size(); ++i) {
-                    auto n = arr->get(i)->value<double>();
-                    if (!n) return core::Result<Settings>::failure(where + "expected 4 numbers");
-                    text += (i ? "," : "") + std::to_string(*n);
+            std::string problem;
+            if (auto str = v.asString()) text = *str;
+            else if (auto b = v.asBool()) text = *b ? "1" : "0";
+            else if (v.isNumber()) {
+                if (auto n = tomlread::checkNumber(v, -1e15, 1e15, problem)) text = settingText(*n);
+            } else if (v.isArray() && key == "fov") {
+                for (size_t i = 0; problem.empty() && i < v.size(); ++i) {
+                    std::string why;
+                    if (auto n = tomlread::checkNumber(v.at(i), -180.0, 180.0, why))
+                        text += (i ? "," : "") + settingText(*n);
+                    else
+                        problem = "expected 4 angles in degrees: element " + std::to_string(i + 1) + " " + why;
                 }
-            } else if (auto list = v.as_array(); list && (key == "inject" || key == "hide_extensions")) {
-                for (size_t i = 0; i < list->size(); ++i) {
-                    auto n = list->get(i)->value<std::string>();
-                    if (!n)
-                        return core::Result<Settings>::failure(where + (key == "inject" ? "expected strings like \"exit@120\""
-                                                                                         : "expected extension names"));
-                    text += (i ? "," : "") + *n;
+            } else if (v.isArray() && (key == "inject" || key == "hide_extensions")) {
+                for (size_t i = 0; problem.empty() && i < v.size(); ++i) {
+                    if (auto n = v.at(i).asString()) text += (i ? "," : "") + *n;
+                    else problem = key == "inject" ? "expected strings like \"exit@120\"" : "expected extension names";
                 }
             } else {
-                return core::Result<Settings>::failure(where + "unsupported value type");
+                problem = "unsupported value type " + v.typeName();
             }
-            if (key == "motion" && !text.empty() && std::filesystem::path(text).is_relative())
-                text = (std::filesystem::path(file).parent_path() / text).string();
-            if (std::string err = apply(s, key, text); !err.empty())
-                return core::Result<Settings>::failure(where + err +
-                                                       (err == "unknown key" ? " (motion, fixed_step, refresh_hz, resolution, "
-                                                                               "capture_dir, capture_every, inject, recover_ms, "
-                                                                               "unavailable, ipd_mm, fov, clock, clock_offset_ms, "
-                                                                               "hide_extensions, headless_frames)"
-                                                                             : ""));
+            if (problem.empty()) {
+                if (key == "motion" && !text.empty() && std::filesystem::path(text).is_relative())
+                    text = (std::filesystem::path(file).parent_path() / text).string();
+                problem = apply(s, key, text);
+            }
+            if (!problem.empty())
+                diagnostics.error(at, key + ": " + problem,
+                                  problem == "unknown key" ? "the keys: motion, fixed_step, refresh_hz, resolution, "
+                                                             "capture_dir, capture_every, inject, recover_ms, unavailable, "
+                                                             "ipd_mm, fov, clock, clock_offset_ms, hide_extensions, "
+                                                             "headless_frames"
+                                                           : "");
         }
+        if (diagnostics.hasErrors()) return core::Result<Settings>::failure(diagnostics.formatAll());
     }
     for (const char* key : kKeys) {
         const std::string name = envName(key);

@@ -330,7 +330,7 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
         const core::BindPoint site = core::kTrackerSites[i];
         if (!inst->motion.present(site)) continue;
         XrViveTrackerPathsHTCX p{XR_TYPE_VIVE_TRACKER_PATHS_HTCX};
-        char serial[64];
+        char serial[96];
         std::snprintf(serial, sizeof(serial), "/devices/htc/vive_tracker_htcx/serial/lhr-sim%04zu", i);
         p.persistentPath = internPath(*inst, serial);
         p.rolePath = internPath(*inst, "/user/vive_tracker_htcx/role/" + std::string(core::snakeName(site)));

@@ -7,7 +7,7 @@ add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cp
 target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_xr_sim_motion
   PUBLIC posesynth::core posesynth::tomlread
-  PRIVATE posesynth::avatars posesynth::ik posesynth::recording tomlplusplus::tomlplusplus posesynth_warnings)
+  PRIVATE posesynth::avatars posesynth::ik posesynth::recording posesynth_warnings)
 
 add_library(posesynth_xr_sim SHARED
   src/instance.cpp

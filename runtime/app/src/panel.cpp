@@ -189,14 +189,20 @@ void ControlPanel::drawStatus(const PanelStatus& status) {
                      std::max(20.0f, worst), ImVec2(ImGui::GetContentRegionAvail().x, 48.0f));
 }
 
-void ControlPanel::drawMixer(Entry& e) {
+bool ControlPanel::beginEntry(Entry& e) {
     core::Converter& conv = graph_.converter(e.converter);
-    if (!ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) return;
+    if (!ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) return false;
     ImGui::PushID(int(e.converter));
     bool enabled = conv.enabled();
     if (ImGui::Checkbox("enabled", &enabled))
         submit({{core::ParameterChange::Kind::Enable, conv.name(), {}, enabled ? 1.0 : 0.0}});
     place(e.enabledWidget);
+    return true;
+}
+
+void ControlPanel::drawMixer(Entry& e) {
+    if (!beginEntry(e)) return;
+    core::Converter& conv = graph_.converter(e.converter);
     Mixer& m = *e.mixer;
     const size_t inputs = conv.inputs().size();
     // Solo an input in every group: it 1, the others 0.
@@ -280,13 +286,8 @@ void ControlPanel::drawMixer(Entry& e) {
 }
 
 void ControlPanel::drawConverter(Entry& e) {
+    if (!beginEntry(e)) return;
     core::Converter& conv = graph_.converter(e.converter);
-    if (!ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) return;
-    ImGui::PushID(int(e.converter));
-    bool enabled = conv.enabled();
-    if (ImGui::Checkbox("enabled", &enabled))
-        submit({{core::ParameterChange::Kind::Enable, conv.name(), {}, enabled ? 1.0 : 0.0}});
-    place(e.enabledWidget);
     for (size_t s : e.others) {
         Slider& sl = e.sliders[s];
         float v = float(conv.parameter(sl.name).value_or(0.0));

@@ -46,6 +46,17 @@ Status resolveJoints(const std::string& who, const PoseLayout& layout, const std
     return Status::ok();
 }
 
+
+// PoseOffset and PoseAttach both declare "position.x|y|z" (m) and "rotation.x|y|z" (Euler
+// degrees); the base class has already checked the name and range before a set.
+template <class V>  // Vec3 or const Vec3
+auto offsetField(std::string_view name, V& position, V& rotationDegrees) -> decltype(&position[0]) {
+    if (name.size() != 10 || name[8] != '.' || name.back() < 'x' || name.back() > 'z') return nullptr;
+    const int axis = name.back() - 'x';
+    if (name.starts_with("position")) return &position[axis];
+    if (name.starts_with("rotation")) return &rotationDegrees[axis];
+    return nullptr;
+}
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -285,19 +296,13 @@ std::vector<ParameterInfo> PoseOffset::parameters() const {
 }
 
 Status PoseOffset::doSetParameter(std::string_view name, double value) {
-    const int axis = name.back() - 'x';
-    if (name.starts_with("position.")) options_.position[axis] = static_cast<float>(value);
-    else options_.rotationDegrees[axis] = static_cast<float>(value);
+    if (float* f = offsetField(name, options_.position, options_.rotationDegrees)) *f = static_cast<float>(value);
     rotation_ = quatFromEulerDegrees(options_.rotationDegrees);
     return Status::ok();
 }
 
 std::optional<double> PoseOffset::doGetParameter(std::string_view name) const {
-    if (name.size() < 2) return std::nullopt;
-    const int axis = name.back() - 'x';
-    if (axis < 0 || axis > 2) return std::nullopt;
-    if (name == std::string("position.") + name.back()) return options_.position[axis];
-    if (name == std::string("rotation.") + name.back()) return options_.rotationDegrees[axis];
+    if (const float* f = offsetField(name, options_.position, options_.rotationDegrees)) return *f;
     return std::nullopt;
 }
 
@@ -520,19 +525,13 @@ std::vector<ParameterInfo> PoseAttach::parameters() const {
 }
 
 Status PoseAttach::doSetParameter(std::string_view name, double value) {
-    const int axis = name.back() - 'x';
-    if (name.starts_with("position.")) options_.position[axis] = static_cast<float>(value);
-    else options_.rotationDegrees[axis] = static_cast<float>(value);
+    if (float* f = offsetField(name, options_.position, options_.rotationDegrees)) *f = static_cast<float>(value);
     offset_ = {options_.position, quatFromEulerDegrees(options_.rotationDegrees)};
     return Status::ok();
 }
 
 std::optional<double> PoseAttach::doGetParameter(std::string_view name) const {
-    if (name.size() < 2) return std::nullopt;
-    const int axis = name.back() - 'x';
-    if (axis < 0 || axis > 2) return std::nullopt;
-    if (name == std::string("position.") + name.back()) return options_.position[axis];
-    if (name == std::string("rotation.") + name.back()) return options_.rotationDegrees[axis];
+    if (const float* f = offsetField(name, options_.position, options_.rotationDegrees)) return *f;
     return std::nullopt;
 }
 

@@ -121,6 +121,8 @@ private:
     void submit(std::vector<core::ParameterChange> batch);
     void drawStatus(const PanelStatus& status);
     void drawUsers();
+    // The converter's header and enable box; false (nothing pushed) while it is collapsed.
+    bool beginEntry(Entry& entry);
     void drawMixer(Entry& entry);
     void drawConverter(Entry& entry);
     void drawClients();

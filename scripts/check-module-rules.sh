@@ -3,7 +3,8 @@
 #   - runtime/core includes only the C++ standard library, GLM and its own headers;
 #   - OpenXR headers appear only in xr/ and runtime/app (and the tests of xr);
 #   - Vulkan and GLFW headers only in render/, xr/ and runtime/app (and the tests of those);
-#   - a module includes PoseSynth headers only of the modules below it in the DAG.
+#   - a module includes PoseSynth headers only of the modules below it in the DAG;
+#   - no module (tests aside) includes a private header (a file under src/) of another module.
 # Usage: check-module-rules.sh [ROOT]   (default: the repository this script is in)
 # Prints one `file:line: message` per violation and exits 1 if there is any.
 set -euo pipefail
@@ -40,6 +41,20 @@ set_allowed_modules() {
     esac
 }
 
+# The module folder a file belongs to (the longest matching root), or "" for tests and others.
+module_root_of() {
+    local r
+    for r in config/tomlread xr/sim runtime/core runtime/ik runtime/net runtime/recording runtime/app \
+        avatars config xr render; do
+        if [[ $1 == "$r"/* ]]; then
+            echo "$r"
+            return
+        fi
+    done
+    echo ""
+}
+module_roots="config/tomlread xr/sim runtime/core runtime/ik runtime/net runtime/recording runtime/app avatars config xr render"
+
 may_use_openxr() {
     case "$1" in xr/* | runtime/app/* | tests/xr/*) return 0 ;; *) return 1 ;; esac
 }
@@ -64,6 +79,7 @@ while IFS=: read -r file line text; do
     if [[ $file != "$current" ]]; then
         current=$file
         set_allowed_modules "$file"
+        own_root=$(module_root_of "$file")
     fi
     # The included name and its delimiter: <name> or "name".
     if [[ $text =~ include[[:space:]]*\<([^\>]+)\> ]]; then
@@ -90,6 +106,22 @@ while IFS=: read -r file line text; do
         if [[ $allowed != "*" && " $allowed " != *" $module "* ]]; then
             report "$file" "$line" "includes $name: this module may include only posesynth/{${allowed// /,}}/"
         fi
+    fi
+
+    # A quoted name that is not next to the file nor in its own module, but is a private header in
+    # another module's src/: the include path reaches into that module's insides.
+    if [[ $quoted == 1 && -n $own_root && $name != posesynth/* && ! -f "${file%/*}/$name" &&
+        ! -f "$own_root/src/$name" ]]; then
+        for r in $module_roots; do
+            [[ $r == "$own_root" ]] && continue
+            if [[ -f "$r/src/$name" ]]; then
+                report "$file" "$line" "includes \"$name\", a private header of $r/src/: use a public header of $r"
+                break
+            fi
+        done
+    fi
+    if [[ $quoted == 1 && $name == *../*/src/* && -n $own_root ]]; then
+        report "$file" "$line" "includes \"$name\" through a relative path into another module's src/"
     fi
 
     if [[ $file == runtime/core/* ]]; then

@@ -24,7 +24,10 @@ make_clean_tree() {
     plant xr/src/context.cpp '#include <openxr/openxr.h>' '#include <vulkan/vulkan.h>'
     plant render/src/renderer.cpp '#include <vulkan/vulkan.h>' '#include <GLFW/glfw3.h>' '#include "posesynth/avatars/model.hpp"'
     plant runtime/app/src/run.cpp '#include <openxr/openxr.h>' '#include "posesynth/xr/context.hpp"' '#include "posesynth/render/renderer.hpp"'
-    plant tests/xr/test_sim.cpp '#include <openxr/openxr.h>'
+    plant tests/xr/test_sim.cpp '#include <openxr/openxr.h>' '#include "motion.hpp"'
+    plant xr/sim/src/motion.hpp '#pragma once'
+    plant xr/sim/src/motion.cpp '#include "motion.hpp"'
+    plant avatars/src/gltf_detail.hpp '#pragma once'
 }
 
 # Built once, copied for each case.
@@ -81,6 +84,11 @@ expect_violation "net includes config" runtime/net/src/server.cpp 1 '#include "p
 expect_violation "xr includes render" xr/src/context.cpp 2 '#include <openxr/openxr.h>' '#include "posesynth/render/renderer.hpp"'
 expect_violation "tomlread includes config (upward)" config/tomlread/src/reader.cpp 1 '#include "posesynth/config/experiment.hpp"'
 expect_violation "xr/sim includes config (sideways)" xr/sim/src/motion.cpp 1 '#include "posesynth/config/experiment.hpp"'
+expect_violation "app includes a private header of xr/sim" runtime/app/src/check.cpp 2 \
+    '#include "posesynth/xr/context.hpp"' '#include "motion.hpp"'
+expect_violation "app reaches into xr/sim/src by a relative path" runtime/app/src/check.cpp 1 \
+    '#include "../../../xr/sim/src/motion.hpp"'
+expect_violation "render includes a private header of avatars" render/src/renderer.cpp 1 '#include "gltf_detail.hpp"'
 
 if ((failures > 0)); then
     echo "module_rules_selftest: $failures failure(s)"

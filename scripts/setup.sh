@@ -20,6 +20,7 @@ PACKAGES=(
   libimgui-dev                # the control panel (Dear ImGui 1.86 with its GLFW and Vulkan backends)
   libpng-dev
   libenet-dev libsodium-dev   # runtime/net: the transport and the session key
+  universal-ctags             # scripts/check-sizes.sh: function lengths
 )
 
 missing=()

@@ -112,6 +112,13 @@ add_test(NAME module_rules_selftest
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/module_rules_selftest.sh ${PROJECT_SOURCE_DIR}/scripts/check-module-rules.sh
           ${CMAKE_CURRENT_BINARY_DIR}/module_rules_selftest)
 
+# Code sizes (no function over 120 lines, no file over 800, outside tests), with the allow-list
+# scripts/size-allowlist.txt; and a self-test that plants each kind of finding.
+add_test(NAME code_sizes COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-sizes.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME code_sizes_selftest
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/size_check_selftest.sh ${PROJECT_SOURCE_DIR}/scripts/check-sizes.sh
+          ${CMAKE_CURRENT_BINARY_DIR}/size_check_selftest)
+
 if(POSESYNTH_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)

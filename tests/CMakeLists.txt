@@ -11,6 +11,7 @@ add_executable(posesynth_core_tests
   unit/core/test_allocations.cpp
   unit/core/test_file_read.cpp
   unit/core/test_parameters.cpp
+  unit/core/test_clock.cpp
   support/allocation_counter.cpp
   support/every_converter_graph.cpp
 )

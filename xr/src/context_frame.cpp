@@ -1,5 +1,6 @@
 // xr::Context, frames: waitFrame (times, layer pacing), beginFrame/endFrame, spaces and views.
 #include "context_impl.hpp"
+#include "posesynth/core/clock.hpp"
 
 #include <ctime>
 #include <thread>
@@ -39,14 +40,14 @@ FrameTiming Context::Impl::waitFrame() {
             if (nextPacedSlotNs > now) std::this_thread::sleep_for(std::chrono::nanoseconds(nextPacedSlotNs - now));
             nextPacedSlotNs += period;
         }
-        timespec ts{};
-        clock_gettime(CLOCK_MONOTONIC, &ts);
+        const int64_t hostNs = core::monotonicNs();
+        timespec ts = core::toTimespec(hostNs);
         XrTime now = 0;
         if (convertTimespec != nullptr && XR_SUCCEEDED(PS_XR(log, convertTimespec(instance, &ts, &now))))
             time = now + period;
         else
             time = lastDisplayTime > 0 ? lastDisplayTime + period
-                                       : static_cast<XrTime>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec + period;
+                                       : static_cast<XrTime>(hostNs) + period;
         t.timeFromClock = true;
     }
     lastDisplayTime = time;

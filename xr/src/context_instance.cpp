@@ -5,6 +5,7 @@
 #include <cstring>
 #include <ctime>
 #include <thread>
+#include "posesynth/core/clock.hpp"
 #include "posesynth/xr/runtimes.hpp"
 
 namespace posesynth::xr {
@@ -204,11 +205,7 @@ void Context::Impl::destroyInstance() {
     locateHandJoints = nullptr;
 }
 
-int64_t Context::Impl::hostNowNs() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+int64_t Context::Impl::hostNowNs() { return core::monotonicNs(); }
 
 const char* Context::Impl::hostClockMissing() const {
     if (instance == XR_NULL_HANDLE) return "no OpenXR instance";
@@ -224,15 +221,13 @@ bool Context::Impl::xrTimeToHostNs(XrTime time, int64_t& hostNs) {
     if (convertToTimespec == nullptr || instance == XR_NULL_HANDLE) return false;
     timespec ts{};
     if (XR_FAILED(PS_XR(log, convertToTimespec(instance, time, &ts)))) return false;
-    hostNs = static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+    hostNs = core::fromTimespec(ts);
     return true;
 }
 
 bool Context::Impl::hostNsToXrTime(int64_t hostNs, XrTime& time) {
     if (convertTimespec == nullptr || instance == XR_NULL_HANDLE || hostNs < 0) return false;
-    timespec ts{};
-    ts.tv_sec = static_cast<time_t>(hostNs / 1'000'000'000);
-    ts.tv_nsec = static_cast<long>(hostNs % 1'000'000'000);
+    timespec ts = core::toTimespec(hostNs);
     return XR_SUCCEEDED(PS_XR(log, convertTimespec(instance, &ts, &time)));
 }
 

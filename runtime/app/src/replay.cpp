@@ -6,9 +6,9 @@
 #include "posesynth/app/recording.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/app/session_parts.hpp"
+#include "posesynth/core/clock.hpp"
 
 #include <algorithm>
-#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -19,12 +19,6 @@ namespace posesynth::app {
 namespace fs = std::filesystem;
 
 namespace {
-
-int64_t nowNs() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 // For every recorded user, the row of rec.rigs holding its sample at each frame index (or -1).
 std::vector<std::vector<int32_t>> rowsByFrame(const Recording& rec) {
@@ -58,7 +52,7 @@ public:
         if (row < 0) return false;
         out = rec_->rigs[size_t(row)].sample;
         out.calibrate = false;  // the recorded calibrations replay from params.csv
-        out.hostTimeNs = nowNs();
+        out.hostTimeNs = core::monotonicNs();
         out.displayTimeNs = request.displayTimeNs;
         return true;
     }

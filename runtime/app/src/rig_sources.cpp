@@ -2,19 +2,13 @@
 // display time) and a motion-capture clip replayed as a user's devices.
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/session_parts.hpp"
+#include "posesynth/core/clock.hpp"
 #include "posesynth/xr/context.hpp"
 
-#include <ctime>
 
 namespace posesynth::app {
 
 namespace {
-
-int64_t nowNs() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 class HeadsetSource final : public core::RigSource {
 public:
@@ -24,7 +18,7 @@ public:
     bool sample(const core::SampleRequest& request, core::RigSample& out) override {
         if (!context_.xr || !context_.timing) return false;
         out.rig = core::Rig{};
-        out.hostTimeNs = nowNs();
+        out.hostTimeNs = core::monotonicNs();
         context_.xr->syncInput(*context_.timing, out.rig, input_);
         out.displayTimeNs = request.displayTimeNs;
         out.calibrate = input_.calibrate;
@@ -44,7 +38,7 @@ public:
     bool sample(const core::SampleRequest& request, core::RigSample& out) override {
         out.rig = core::Rig{};
         user_.sample(request.experimentTime, out.rig);
-        out.hostTimeNs = nowNs();
+        out.hostTimeNs = core::monotonicNs();
         out.displayTimeNs = request.displayTimeNs;
         out.calibrate = false;
         return true;

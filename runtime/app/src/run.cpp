@@ -12,6 +12,7 @@
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
 #include "posesynth/config/experiment.hpp"
+#include "posesynth/core/clock.hpp"
 #include "posesynth/render/renderer.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
@@ -49,12 +50,6 @@ std::atomic<bool> gInterrupted{false};
 extern "C" void onInterrupt(int) { gInterrupted.store(true); }
 
 double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
-
-int64_t monotonicNs() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 // Sets an environment variable unless the user set it already (their value wins).
 void setDefaultEnv(const char* name, const std::string& value) {
@@ -844,26 +839,27 @@ private:
     // Without OpenXR (a server with no headset user): fixed ticks at the experiment's rate, paced
     // in real time; in lockstep a tick waits until the pump has every client's rig for it.
     Step beginTick() {
-        const double rate = experiment_->rateHz > 0.0 ? experiment_->rateHz : 90.0;
-        const int64_t period = int64_t(1e9 / rate);
-        if (tickOrigin_ == 0) tickOrigin_ = monotonicNs();
-        const int64_t deadline = tickOrigin_ + int64_t(frame_) * period;
+        if (!tick_.started()) {
+            tick_ = core::FixedStepClock(core::FixedStepClock::periodOf(experiment_->rateHz));
+            tick_.start(core::monotonicNs());
+        }
+        const int64_t deadline = tick_.dueNs(frame_);
         if (parts_.pump) {
             parts_.pump->pump(deadline);
             if (!parts_.pump->readyFor(frame_)) {
-                parts_.pump->pump(monotonicNs() + 2'000'000);
+                parts_.pump->pump(core::monotonicNs() + 2'000'000);
                 if (o_.window) renderer_->pollWindowEvents();
-                return gInterrupted.load() ? Step::Again : (parts_.pump->readyFor(frame_) ? tickNow(period) : Step::Again);
+                return gInterrupted.load() ? Step::Again : (parts_.pump->readyFor(frame_) ? tickNow() : Step::Again);
             }
         } else {
-            const int64_t wait = deadline - monotonicNs();
+            const int64_t wait = deadline - core::monotonicNs();
             if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
         }
-        return tickNow(period);
+        return tickNow();
     }
-    Step tickNow(int64_t period) {
-        experimentTime_ = double(frame_) * double(period) * 1e-9;
-        displayTimeNs_ = monotonicNs();
+    Step tickNow() {
+        experimentTime_ = tick_.seconds(frame_);
+        displayTimeNs_ = core::monotonicNs();
         if (clockOver()) return Step::Stop;
         takeRecordedClock();
         return Step::Frame;
@@ -1159,7 +1155,7 @@ private:
     double experimentTime_ = 0.0;
     int64_t displayTimeNs_ = 0;
     int64_t oldestRigNs_ = 0;
-    int64_t tickOrigin_ = 0;
+    core::FixedStepClock tick_;  // without OpenXR: the tick clock at the experiment's rate
     std::unique_ptr<xr::Context> xr_;
     std::unique_ptr<render::Context> vulkan_;
     std::unique_ptr<render::Renderer> renderer_;

@@ -3,6 +3,8 @@
 // renderer, a slow frame): a thread services the host when the owner has not for 50 ms and keeps
 // the events it gets for the owner's next service() call, so all session logic stays on the
 // owner's thread. Every ENet call on the host is made under `mutex`.
+#include "posesynth/core/clock.hpp"
+
 #include <enet/enet.h>
 
 #include <atomic>
@@ -39,11 +41,7 @@ public:
     }
 
 private:
-    static int64_t nowNs() {
-        timespec ts{};
-        clock_gettime(CLOCK_MONOTONIC, &ts);
-        return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-    }
+    static int64_t nowNs() { return core::monotonicNs(); }
     void loop() {
         while (!stop_) {
             std::this_thread::sleep_for(std::chrono::milliseconds(10));

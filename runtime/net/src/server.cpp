@@ -1,6 +1,7 @@
 #include "posesynth/net/session.hpp"
 
 #include "keepalive.hpp"
+#include "posesynth/core/clock.hpp"
 
 #include <enet/enet.h>
 
@@ -12,11 +13,7 @@
 
 namespace posesynth::net {
 
-int64_t monotonicNs() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+int64_t monotonicNs() { return core::monotonicNs(); }
 
 namespace {
 

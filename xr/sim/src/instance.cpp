@@ -1,5 +1,6 @@
 // Loader negotiation, xrGetInstanceProcAddr, instance, system, paths, strings, events, time.
 #include "functions.hpp"
+#include "posesynth/core/clock.hpp"
 #include "recorded_motion.hpp"
 
 #include <algorithm>
@@ -75,11 +76,7 @@ Runtime& runtime() {
     return r;
 }
 
-XrTime monotonicNow() {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return static_cast<XrTime>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
+XrTime monotonicNow() { return static_cast<XrTime>(core::monotonicNs()); }
 
 namespace {
 
@@ -522,7 +519,7 @@ XrResult xrConvertTimespecTimeToTimeKHR(XrInstance instance, const struct timesp
     if (!timespecTime || !time) return XR_ERROR_VALIDATION_FAILURE;
     if (timespecTime->tv_sec < 0 || timespecTime->tv_nsec < 0 || timespecTime->tv_nsec >= 1000000000L) return XR_ERROR_TIME_INVALID;
     // The timespec is CLOCK_MONOTONIC (the spec's clock for this extension on Linux).
-    const XrTime converted = static_cast<XrTime>(timespecTime->tv_sec) * 1000000000LL + timespecTime->tv_nsec + inst->clockShift;
+    const XrTime converted = static_cast<XrTime>(core::fromTimespec(*timespecTime)) + inst->clockShift;
     if (converted <= 0) return XR_ERROR_TIME_INVALID;
     *time = converted;
     return XR_SUCCESS;
@@ -535,8 +532,7 @@ XrResult xrConvertTimeToTimespecTimeKHR(XrInstance instance, XrTime time, struct
     if (!timespecTime) return XR_ERROR_VALIDATION_FAILURE;
     const XrTime monotonic = time - inst->clockShift;
     if (time <= 0 || monotonic <= 0) return XR_ERROR_TIME_INVALID;
-    timespecTime->tv_sec = static_cast<time_t>(monotonic / 1000000000LL);
-    timespecTime->tv_nsec = static_cast<long>(monotonic % 1000000000LL);
+    *timespecTime = core::toTimespec(monotonic);
     return XR_SUCCESS;
 }
 

@@ -7,11 +7,11 @@
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/replay.hpp"
 #include "posesynth/app/run.hpp"
-#include "posesynth/xr/runtimes.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/config/plugin.hpp"
 #include "posesynth/ik/full_body.hpp"
+#include "posesynth/xr/runtimes.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -20,6 +20,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #ifndef POSESYNTH_VERSION
@@ -73,6 +74,61 @@ struct EvaluateOptions {
     int rigPoints = 3;
 };
 
+struct ClipRig {
+    size_t rig;
+    ClipUser user;
+};
+
+// The users evaluate drives: --rig USER=FILE.bvh, then the file's clip users. Not kExitOk: stop.
+int loadClipRigs(const EvaluateOptions& o, const config::Experiment& experiment, std::vector<ClipRig>& clipRigs,
+                 std::ostream& out, std::ostream& err) {
+    const core::Graph& graph = experiment.graph;
+    for (const std::string& spec : o.rigs) {
+        const auto eq = spec.find('=');
+        if (eq == std::string::npos || eq == 0 || eq + 1 == spec.size()) {
+            err << "--rig: expected USER=FILE.bvh, got '" << spec << "'\n";
+            return kExitUsage;
+        }
+        const std::string user = spec.substr(0, eq);
+        const auto rig = graph.findRig(user);
+        if (!rig) {
+            std::string users;
+            for (size_t i = 0; i < graph.rigCount(); ++i) users += (users.empty() ? "" : ", ") + graph.rigName(i);
+            err << "--rig: the experiment has no user '" << user
+                << "' (its ik converters read: " << (users.empty() ? std::string("none") : users) << ")\n";
+            return kExitUsage;
+        }
+        ClipUserOptions options;
+        options.points = o.rigPoints;
+        options.loop = false;  // offline evaluation holds the clip's last frame
+        auto clipUser = ClipUser::load(spec.substr(eq + 1), options);
+        if (!clipUser) {
+            err << clipUser.message() << '\n';
+            return kExitFailure;
+        }
+        out << "user " << user << " replays " << clipUser->describe() << '\n';
+        clipRigs.push_back({*rig, std::move(clipUser.value())});
+    }
+
+    // [users.NAME] source = "clip" in the file, and the headset user's headless_motion clip (what
+    // the simulated runtime would replay), unless --rig replaced that user.
+    for (const config::UserSpec& u : experiment.users) {
+        const auto rig = graph.findRig(u.name);
+        if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
+            continue;
+        auto clipUser = ClipUser::forUser(u);
+        if (!clipUser) continue;
+        if (!*clipUser) {
+            err << o.file << ": user '" << u.name << "': " << clipUser->message() << '\n';
+            return kExitFailure;
+        }
+        out << "user " << u.name << " replays " << clipUser->value().describe() << '\n';
+        clipRigs.push_back({*rig, std::move(clipUser->value())});
+    }
+
+    return kExitOk;
+}
+
 int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     auto loaded = config::loadExperimentFile(o.file);
     const size_t errors = report(loaded, err);
@@ -105,53 +161,8 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
             poses.push_back(*i);
         }
     }
-    struct ClipRig {
-        size_t rig;
-        ClipUser user;
-    };
     std::vector<ClipRig> clipRigs;
-    for (const std::string& spec : o.rigs) {
-        const auto eq = spec.find('=');
-        if (eq == std::string::npos || eq == 0 || eq + 1 == spec.size()) {
-            err << "--rig: expected USER=FILE.bvh, got '" << spec << "'\n";
-            return kExitUsage;
-        }
-        const std::string user = spec.substr(0, eq);
-        const auto rig = graph.findRig(user);
-        if (!rig) {
-            std::string users;
-            for (size_t i = 0; i < graph.rigCount(); ++i) users += (users.empty() ? "" : ", ") + graph.rigName(i);
-            err << "--rig: the experiment has no user '" << user << "' (its ik converters read: "
-                << (users.empty() ? std::string("none") : users) << ")\n";
-            return kExitUsage;
-        }
-        ClipUserOptions options;
-        options.points = o.rigPoints;
-        options.loop = false;  // offline evaluation holds the clip's last frame
-        auto clipUser = ClipUser::load(spec.substr(eq + 1), options);
-        if (!clipUser) {
-            err << clipUser.message() << '\n';
-            return kExitFailure;
-        }
-        out << "user " << user << " replays " << clipUser->describe() << '\n';
-        clipRigs.push_back({*rig, std::move(clipUser.value())});
-    }
-
-    // [users.NAME] source = "clip" in the file, and the headset user's headless_motion clip (what
-    // the simulated runtime would replay), unless --rig replaced that user.
-    for (const config::UserSpec& u : experiment.users) {
-        const auto rig = graph.findRig(u.name);
-        if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
-            continue;
-        auto clipUser = ClipUser::forUser(u);
-        if (!clipUser) continue;
-        if (!*clipUser) {
-            err << o.file << ": user '" << u.name << "': " << clipUser->message() << '\n';
-            return kExitFailure;
-        }
-        out << "user " << u.name << " replays " << clipUser->value().describe() << '\n';
-        clipRigs.push_back({*rig, std::move(clipUser->value())});
-    }
+    if (const int s = loadClipRigs(o, experiment, clipRigs, out, err); s != kExitOk) return s;
 
     std::string csvPath = o.csv;
     if (csvPath.empty()) csvPath = "out/" + std::filesystem::path(o.file).stem().string() + ".csv";
@@ -182,8 +193,10 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
         graph.evaluate(context);
         const auto t1 = std::chrono::steady_clock::now();
         const double us = std::chrono::duration<double, std::micro>(t1 - t0).count();
-        if (exact) micros.push_back(us);
-        else histogram.add(us / 1000.0);
+        if (exact)
+            micros.push_back(us);
+        else
+            histogram.add(us / 1000.0);
         writer.write(context);
         if (!writer.ok()) break;
     }
@@ -194,10 +207,12 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     std::sort(micros.begin(), micros.end());
     auto quantile = [&](double q) {
         if (!exact) return histogram.quantile(q) * 1000.0;
-        return micros.empty() ? 0.0 : micros[std::min(micros.size() - 1, static_cast<size_t>(q * double(micros.size())))];
+        return micros.empty() ? 0.0
+                              : micros[std::min(micros.size() - 1, static_cast<size_t>(q * double(micros.size())))];
     };
     out << "experiment: " << (experiment.name.empty() ? o.file : experiment.name) << '\n'
-        << "evaluated " << frames << " frames at " << rate << " Hz (" << double(frames) / rate << " s of experiment time)\n"
+        << "evaluated " << frames << " frames at " << rate << " Hz (" << double(frames) / rate
+        << " s of experiment time)\n"
         << "graph evaluation: median " << quantile(0.5) << " us, p99 " << quantile(0.99) << " us\n";
     if (graph.stats().sanitizedValues > 0)
         out << "sanitised values (NaN or non-unit rotations repaired): " << graph.stats().sanitizedValues << '\n';
@@ -212,10 +227,12 @@ int validate(const std::vector<std::string>& files, bool printOrder, std::ostrea
         // The files the experiment names, loaded as `run` would: what run fails on is an error
         // here, what it falls back on a warning.
         if (loaded.ok()) {
-            for (config::Diagnostic& d : checkReferencedFiles(*loaded.experiment)) loaded.diagnostics.push_back(std::move(d));
+            for (config::Diagnostic& d : checkReferencedFiles(*loaded.experiment))
+                loaded.diagnostics.push_back(std::move(d));
             std::stable_sort(loaded.diagnostics.begin(), loaded.diagnostics.end(),
                              [](const config::Diagnostic& a, const config::Diagnostic& b) {
-                                 return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
+                                 return std::pair(a.where.line, a.where.column) <
+                                        std::pair(b.where.line, b.where.column);
                              });
         }
         const size_t errors = report(loaded, err);
@@ -267,43 +284,74 @@ int listLayouts(bool joints, std::ostream& out) {
 
 }  // namespace
 
-int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
-    CLI::App app{"PoseSynth: avatar-embodiment experiments as configuration", "posesynth"};
-    app.set_version_flag("--version", std::string("posesynth ") + POSESYNTH_VERSION);
-    app.require_subcommand(1);
+namespace {
 
+// The subcommands, their options and what they were given.
+struct Commands {
+    CLI::App app{"PoseSynth: avatar-embodiment experiments as configuration", "posesynth"};
     std::vector<std::string> validateFiles;
     bool validateOrder = false;
-    auto* validateCmd = app.add_subcommand("validate", "check experiment files; print every problem with file:line:column");
-    validateCmd->add_option("files", validateFiles, "experiment file(s)")->required();
-    validateCmd->add_flag("--print-order", validateOrder, "print the derived converter evaluation order");
-
     EvaluateOptions eval;
-    auto* evalCmd = app.add_subcommand("evaluate", "run an experiment's graph offline on its scripted motion; write Poses to CSV");
+    RunOptions run;
+    bool noPanel = false;
+    ReplayOptions replay;
+    bool replayHeadless = false;
+    ServeOptions serve;
+    JoinOptions join;
+    bool noReconnect = false;
+    std::vector<std::string> pluginPaths;
+    bool layoutJoints = false;
+    CLI::App *validateCmd = nullptr, *evalCmd = nullptr, *runCmd = nullptr, *replayCmd = nullptr, *serveCmd = nullptr,
+             *joinCmd = nullptr, *runtimesCmd = nullptr, *convCmd = nullptr, *layoutCmd = nullptr;
+};
+
+void addValidate(Commands& c) {
+    c.validateCmd =
+        c.app.add_subcommand("validate", "check experiment files; print every problem with file:line:column");
+    c.validateCmd->add_option("files", c.validateFiles, "experiment file(s)")->required();
+    c.validateCmd->add_flag("--print-order", c.validateOrder, "print the derived converter evaluation order");
+}
+
+void addEvaluate(Commands& c) {
+    EvaluateOptions& eval = c.eval;
+    auto* evalCmd = c.evalCmd = c.app.add_subcommand(
+        "evaluate", "run an experiment's graph offline on its scripted motion; write Poses to CSV");
     evalCmd->add_option("file", eval.file, "experiment file")->required();
-    auto* framesOpt = evalCmd->add_option("--frames", eval.frames, "number of frames to evaluate")->check(CLI::Range(int64_t{0}, int64_t{100000000}));
+    auto* framesOpt = evalCmd->add_option("--frames", eval.frames, "number of frames to evaluate")
+                          ->check(CLI::Range(int64_t{0}, int64_t{100000000}));
     evalCmd->add_option("--seconds", eval.seconds, "experiment time to evaluate (default 5 s)")
         ->check(kFinite)
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(framesOpt);
-    evalCmd->add_option("--rate", eval.rate, "frame rate in Hz (default: the file's rate_hz, else 90)")->check(kFinite)->check(CLI::Range(1.0, 10000.0));
+    evalCmd->add_option("--rate", eval.rate, "frame rate in Hz (default: the file's rate_hz, else 90)")
+        ->check(kFinite)
+        ->check(CLI::Range(1.0, 10000.0));
     evalCmd->add_option("--csv", eval.csv, "output CSV (default out/<experiment>.csv)");
     evalCmd->add_option("--poses", eval.poses, "comma-separated Poses to record (default all)");
     evalCmd->add_flag("--print-order", eval.printOrder, "print the converter evaluation order first");
-    evalCmd->add_option("--rig", eval.rigs,
-                        "USER=FILE.bvh: drive a user's rig (read by ik converters) from a motion-capture clip; repeatable");
-    evalCmd->add_option("--rig-points", eval.rigPoints, "devices derived from the clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist and feet) or 7 (+ chest)")
+    evalCmd->add_option(
+        "--rig", eval.rigs,
+        "USER=FILE.bvh: drive a user's rig (read by ik converters) from a motion-capture clip; repeatable");
+    evalCmd
+        ->add_option("--rig-points", eval.rigPoints,
+                     "devices derived from the clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist and feet) or "
+                     "7 (+ chest)")
         ->check(CLI::IsMember({3, 4, 5, 6, 7}));
+}
 
-    RunOptions runOpts;
-    auto* runCmd = app.add_subcommand("run", "run an experiment end to end: OpenXR runtime -> graph -> avatars in the headset");
+void addRun(Commands& c) {
+    RunOptions& runOpts = c.run;
+    auto* runCmd = c.runCmd =
+        c.app.add_subcommand("run", "run an experiment end to end: OpenXR runtime -> graph -> avatars in the headset");
     runCmd->add_option("file", runOpts.file, "experiment file")->required();
     runCmd->add_option("--runtime", runOpts.runtime,
                        "OpenXR runtime by name or manifest path (see 'posesynth runtimes'); default: the file's [xr] "
                        "runtime, else the active one (with --headless: sim)");
     runCmd->add_flag("--headless", runOpts.headless,
-                     "no headset: PoseSynth's simulated runtime (unless --runtime) in fixed-step time, Vulkan on any device (lavapipe)");
-    runCmd->add_flag("--realtime", runOpts.realtime, "with --headless: pace frames at the display rate instead of fixed steps");
+                     "no headset: PoseSynth's simulated runtime (unless --runtime) in fixed-step time, Vulkan on any "
+                     "device (lavapipe)");
+    runCmd->add_flag("--realtime", runOpts.realtime,
+                     "with --headless: pace frames at the display rate instead of fixed steps");
     auto* runFrames = runCmd->add_option("--frames", runOpts.frames, "stop after N submitted frames")
                           ->check(CLI::Range(int64_t{0}, int64_t{100000000}));
     runCmd->add_option("--seconds", runOpts.seconds, "stop after S seconds of experiment time")
@@ -311,11 +359,11 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         ->check(CLI::Range(0.0, 1e7))
         ->excludes(runFrames);
     runCmd->add_flag("--window", runOpts.window, "open a desktop window with the spectator view and the control panel");
-    runCmd->add_option("--window-view", runOpts.windowView,
-                       "what the window shows: spectator (the [scene] camera) or eye (what the participant sees)")
+    runCmd
+        ->add_option("--window-view", runOpts.windowView,
+                     "what the window shows: spectator (the [scene] camera) or eye (what the participant sees)")
         ->check(CLI::IsMember({"spectator", "eye"}));
-    bool noPanel = false;
-    runCmd->add_flag("--no-panel", noPanel, "the window shows the view alone, without the control panel");
+    runCmd->add_flag("--no-panel", c.noPanel, "the window shows the view alone, without the control panel");
     runCmd->add_option("--capture", runOpts.captureDir, "write PNGs of both eye images and the spectator view to DIR");
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));
@@ -323,94 +371,114 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     runCmd->add_option("--record", runOpts.recordFile,
                        "DIR: a session recording (rigs, parameter changes, events, Poses; docs/recording.md); "
                        "FILE.csv: every Pose of every frame only (the evaluate format)");
-    runCmd->add_option("--control-port", runOpts.controlPort,
-                       "serve the control API (JSON-RPC, docs/control-api.md) on 127.0.0.1:N (0: any free port); "
-                       "default: the file's [control] port")
+    runCmd
+        ->add_option("--control-port", runOpts.controlPort,
+                     "serve the control API (JSON-RPC, docs/control-api.md) on 127.0.0.1:N (0: any free port); "
+                     "default: the file's [control] port")
         ->check(CLI::Range(0, 65535));
     runCmd->add_option("--control-token", runOpts.controlTokenFile, "file whose first line is the control API's token");
     runCmd->add_flag("--validation", runOpts.validation, "enable the Vulkan validation layer and report its errors");
-    runCmd->add_option("--runtime-timeout", runOpts.runtimeTimeoutSeconds,
-                       "seconds a lost runtime is retried without a frame before the run gives up (exit 1, summary "
-                       "written); 0 = for ever (default 120)")
+    runCmd
+        ->add_option("--runtime-timeout", runOpts.runtimeTimeoutSeconds,
+                     "seconds a lost runtime is retried without a frame before the run gives up (exit 1, summary "
+                     "written); 0 = for ever (default 120)")
         ->check(kFinite)
         ->check(CLI::Range(0.0, 1e7));
+}
 
-    ReplayOptions replayOpts;
-    bool replayHeadless = false;
-    auto* replayCmd = app.add_subcommand("replay", "replay a session recording through the graph (docs/recording.md)");
+void addReplay(Commands& c) {
+    ReplayOptions& replayOpts = c.replay;
+    auto* replayCmd = c.replayCmd =
+        c.app.add_subcommand("replay", "replay a session recording through the graph (docs/recording.md)");
     replayCmd->add_option("dir", replayOpts.dir, "recording folder (made by run --record DIR)")->required();
     replayCmd->add_option("experiment", replayOpts.experiment, "a changed experiment file (default: the recorded one)");
-    auto* replayCsv = replayCmd->add_option("--csv", replayOpts.csv,
-                                            "evaluate offline at the recorded clock and write every Pose to CSV (no rendering)");
-    replayCmd->add_flag("--headless", replayHeadless, "run the whole application on the simulated runtime (the default)")
+    auto* replayCsv = replayCmd->add_option(
+        "--csv", replayOpts.csv, "evaluate offline at the recorded clock and write every Pose to CSV (no rendering)");
+    replayCmd
+        ->add_flag("--headless", c.replayHeadless, "run the whole application on the simulated runtime (the default)")
         ->excludes(replayCsv);
     replayCmd->add_flag("--window", replayOpts.window, "with the desktop spectator window")->excludes(replayCsv);
     replayCmd->add_option("--record", replayOpts.record, "record the replay (a folder, or FILE.csv in run mode)");
     replayCmd->add_option("--summary", replayOpts.summary, "run mode: write the run summary as JSON");
-    replayCmd->add_option("--capture", replayOpts.captureDir, "run mode: PNG captures every 30 frames")->excludes(replayCsv);
+    replayCmd->add_option("--capture", replayOpts.captureDir, "run mode: PNG captures every 30 frames")
+        ->excludes(replayCsv);
+}
 
-    // The run options serve and join share with run (the frame loop is the same).
-    auto addRunFlags = [](CLI::App* cmd, RunOptions& r) {
-        cmd->add_option("--runtime", r.runtime, "OpenXR runtime by name or manifest path (see 'posesynth runtimes')");
-        cmd->add_flag("--headless", r.headless, "no headset: PoseSynth's simulated runtime, fixed-step time");
-        cmd->add_flag("--realtime", r.realtime, "with --headless: pace frames at the display rate");
-        auto* frames = cmd->add_option("--frames", r.frames, "stop after N frames")->check(CLI::Range(int64_t{0}, int64_t{100000000}));
-        cmd->add_option("--seconds", r.seconds, "stop after S seconds of experiment time")
-            ->check(kFinite)
-            ->check(CLI::Range(0.0, 1e7))
-            ->excludes(frames);
-        cmd->add_flag("--window", r.window, "open a desktop window with the spectator view (serve: and the control panel)");
-        cmd->add_option("--capture", r.captureDir, "write PNGs of the views to DIR");
-        cmd->add_option("--capture-every", r.captureEvery, "frames between captures (default 30)")->check(CLI::Range(1, 1000000));
-        cmd->add_option("--summary", r.summaryFile, "write the run summary (with a \"network\" section) as JSON");
-        cmd->add_option("--record", r.recordFile, "DIR: a session recording (docs/recording.md); FILE.csv: the Poses only");
-        cmd->add_option("--control-port", r.controlPort, "serve the control API on 127.0.0.1:N (docs/control-api.md)")
-            ->check(CLI::Range(0, 65535));
-        cmd->add_option("--control-token", r.controlTokenFile, "file whose first line is the control API's token");
-        cmd->add_flag("--validation", r.validation, "enable the Vulkan validation layer");
-        cmd->add_option("--runtime-timeout", r.runtimeTimeoutSeconds,
-                        "seconds a lost runtime is retried without a frame before giving up; 0 = for ever (default 120)")
-            ->check(kFinite)
-            ->check(CLI::Range(0.0, 1e7));
-    };
+// The run options serve and join share with run (the frame loop is the same).
+void addRunFlags(CLI::App* cmd, RunOptions& r) {
+    cmd->add_option("--runtime", r.runtime, "OpenXR runtime by name or manifest path (see 'posesynth runtimes')");
+    cmd->add_flag("--headless", r.headless, "no headset: PoseSynth's simulated runtime, fixed-step time");
+    cmd->add_flag("--realtime", r.realtime, "with --headless: pace frames at the display rate");
+    auto* frames =
+        cmd->add_option("--frames", r.frames, "stop after N frames")->check(CLI::Range(int64_t{0}, int64_t{100000000}));
+    cmd->add_option("--seconds", r.seconds, "stop after S seconds of experiment time")
+        ->check(kFinite)
+        ->check(CLI::Range(0.0, 1e7))
+        ->excludes(frames);
+    cmd->add_flag("--window", r.window, "open a desktop window with the spectator view (serve: and the control panel)");
+    cmd->add_option("--capture", r.captureDir, "write PNGs of the views to DIR");
+    cmd->add_option("--capture-every", r.captureEvery, "frames between captures (default 30)")
+        ->check(CLI::Range(1, 1000000));
+    cmd->add_option("--summary", r.summaryFile, "write the run summary (with a \"network\" section) as JSON");
+    cmd->add_option("--record", r.recordFile, "DIR: a session recording (docs/recording.md); FILE.csv: the Poses only");
+    cmd->add_option("--control-port", r.controlPort, "serve the control API on 127.0.0.1:N (docs/control-api.md)")
+        ->check(CLI::Range(0, 65535));
+    cmd->add_option("--control-token", r.controlTokenFile, "file whose first line is the control API's token");
+    cmd->add_flag("--validation", r.validation, "enable the Vulkan validation layer");
+    cmd->add_option("--runtime-timeout", r.runtimeTimeoutSeconds,
+                    "seconds a lost runtime is retried without a frame before giving up; 0 = for ever (default 120)")
+        ->check(kFinite)
+        ->check(CLI::Range(0.0, 1e7));
+}
 
-    ServeOptions serveOpts;
-    auto* serveCmd = app.add_subcommand("serve", "serve a multi-user session: run the graph for every remote user's client");
-    serveCmd->add_option("file", serveOpts.run.file, "experiment file (users with source = \"remote\" join over the network)");
-    serveCmd->add_option("--port", serveOpts.port, "UDP port (default: the file's [session] port, else 7420)")->check(CLI::Range(1, 65535));
+void addServeAndJoin(Commands& c) {
+    ServeOptions& serveOpts = c.serve;
+    auto* serveCmd = c.serveCmd =
+        c.app.add_subcommand("serve", "serve a multi-user session: run the graph for every remote user's client");
+    serveCmd->add_option("file", serveOpts.run.file,
+                         "experiment file (users with source = \"remote\" join over the network)");
+    serveCmd->add_option("--port", serveOpts.port, "UDP port (default: the file's [session] port, else 7420)")
+        ->check(CLI::Range(1, 65535));
     serveCmd->add_option("--key-file", serveOpts.keyFile, "the session key (default: the file's [session] key_file)");
     serveCmd->add_option("--new-key", serveOpts.newKey, "write a new session key to this file (and serve with it)");
-    serveCmd->add_option("--remote", serveOpts.remote, "serve these users as remote whatever their source in the file; repeatable")
+    serveCmd
+        ->add_option("--remote", serveOpts.remote,
+                     "serve these users as remote whatever their source in the file; repeatable")
         ->delimiter(',');
-    serveCmd->add_flag("--lockstep", serveOpts.lockstep, "evaluate tick t only once every client's rig for t is there (tests, replay)");
+    serveCmd->add_flag("--lockstep", serveOpts.lockstep,
+                       "evaluate tick t only once every client's rig for t is there (tests, replay)");
     addRunFlags(serveCmd, serveOpts.run);
 
-    JoinOptions joinOpts;
-    auto* joinCmd = app.add_subcommand("join", "join a multi-user session as one of its remote users (a headset client)");
+    JoinOptions& joinOpts = c.join;
+    auto* joinCmd = c.joinCmd =
+        c.app.add_subcommand("join", "join a multi-user session as one of its remote users (a headset client)");
     joinCmd->add_option("address", joinOpts.address, "HOST[:PORT] of the server (default port 7420)")->required();
     joinCmd->add_option("--as", joinOpts.as, "the user to take (default: the first free one)");
     joinCmd->add_option("--key-file", joinOpts.keyFile, "the session key (the file the server was given)");
-    joinCmd->add_option("--connect-timeout", joinOpts.connectTimeoutSeconds, "seconds to wait for the server (default 5)")
+    joinCmd
+        ->add_option("--connect-timeout", joinOpts.connectTimeoutSeconds, "seconds to wait for the server (default 5)")
         ->check(CLI::Range(0.1, 600.0));
-    bool noReconnect = false;
-    joinCmd->add_flag("--no-reconnect", noReconnect, "leave when the server is lost instead of reconnecting");
+    joinCmd->add_flag("--no-reconnect", c.noReconnect, "leave when the server is lost instead of reconnecting");
     addRunFlags(joinCmd, joinOpts.run);
+}
 
-    auto* runtimesCmd = app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
-
-    auto* convCmd = app.add_subcommand("converters", "list the converter types experiment files can use");
-
+void addListings(Commands& c) {
+    c.runtimesCmd =
+        c.app.add_subcommand("runtimes", "list the OpenXR runtimes installed on this machine (active one marked)");
+    c.convCmd = c.app.add_subcommand("converters", "list the converter types experiment files can use");
     // Converter plugins, loaded before the experiment file (whose [plugins] load after them).
-    std::vector<std::string> pluginPaths;
-    for (CLI::App* cmd : {validateCmd, evalCmd, runCmd, serveCmd, convCmd})
-        cmd->add_option("--plugin", pluginPaths,
+    for (CLI::App* cmd : {c.validateCmd, c.evalCmd, c.runCmd, c.serveCmd, c.convCmd})
+        cmd->add_option("--plugin", c.pluginPaths,
                         "load converter types from a plugin (a shared library, docs/converters.md); repeatable")
             ->take_all()
             ->expected(1);
-    bool layoutJoints = false;
-    auto* layoutCmd = app.add_subcommand("layouts", "list the built-in Pose layouts");
-    layoutCmd->add_flag("--joints", layoutJoints, "list every joint with its index and parent");
+    c.layoutCmd = c.app.add_subcommand("layouts", "list the built-in Pose layouts");
+    c.layoutCmd->add_flag("--joints", c.layoutJoints, "list every joint with its index and parent");
+}
 
+// Parses the command line; a help or version request is answered here. Empty: go on.
+std::optional<int> parse(Commands& c, int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+    CLI::App& app = c.app;
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp&) {
@@ -436,32 +504,50 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         err << "posesynth: " << e.what() << "\nrun 'posesynth --help' for usage\n";
         return kExitUsage;
     }
+    return std::nullopt;
+}
 
-    for (const std::string& plugin : pluginPaths)
+int dispatch(Commands& c, std::ostream& out, std::ostream& err) {
+    if (c.validateCmd->parsed()) return validate(c.validateFiles, c.validateOrder, out, err);
+    if (c.evalCmd->parsed()) return evaluate(c.eval, out, err);
+    if (c.runCmd->parsed()) {
+        c.run.panel = !c.noPanel;
+        return runExperiment(c.run, out, err);
+    }
+    if (c.replayCmd->parsed()) return replayRecording(c.replay, out, err);
+    if (c.serveCmd->parsed()) return serve(c.serve, out, err);
+    if (c.joinCmd->parsed()) {
+        c.join.reconnect = !c.noReconnect;
+        return join(c.join, out, err);
+    }
+    if (c.runtimesCmd->parsed()) {
+        out << xr::formatRuntimeList(xr::listRuntimes());
+        return kExitOk;
+    }
+    if (c.convCmd->parsed()) return listConverters(out);
+    if (c.layoutCmd->parsed()) return listLayouts(c.layoutJoints, out);
+    return kExitUsage;
+}
+
+}  // namespace
+
+int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+    Commands c;
+    c.app.set_version_flag("--version", std::string("posesynth ") + POSESYNTH_VERSION);
+    c.app.require_subcommand(1);
+    addValidate(c);
+    addEvaluate(c);
+    addRun(c);
+    addReplay(c);
+    addServeAndJoin(c);
+    addListings(c);
+    if (const auto answered = parse(c, argc, argv, out, err)) return *answered;
+    for (const std::string& plugin : c.pluginPaths)
         if (const core::Status loaded = config::loadPlugin(plugin); !loaded) {
             err << "posesynth: --plugin " << plugin << ": " << loaded.message() << '\n';
             return kExitFailure;
         }
-
-    if (validateCmd->parsed()) return validate(validateFiles, validateOrder, out, err);
-    if (evalCmd->parsed()) return evaluate(eval, out, err);
-    if (runCmd->parsed()) {
-        runOpts.panel = !noPanel;
-        return runExperiment(runOpts, out, err);
-    }
-    if (replayCmd->parsed()) return replayRecording(replayOpts, out, err);
-    if (serveCmd->parsed()) return serve(serveOpts, out, err);
-    if (joinCmd->parsed()) {
-        joinOpts.reconnect = !noReconnect;
-        return join(joinOpts, out, err);
-    }
-    if (runtimesCmd->parsed()) {
-        out << xr::formatRuntimeList(xr::listRuntimes());
-        return kExitOk;
-    }
-    if (convCmd->parsed()) return listConverters(out);
-    if (layoutCmd->parsed()) return listLayouts(layoutJoints, out);
-    return kExitUsage;
+    return dispatch(c, out, err);
 }
 
 }  // namespace posesynth::app

@@ -12,6 +12,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
+#include <optional>
 #include <sstream>
 
 namespace posesynth::app {
@@ -90,23 +92,29 @@ void submitChanges(core::ParameterPath& path, const Recording& rec, bool changed
     if (skipped > 3) err << "replay: " << skipped << " recorded changes skipped in all\n";
 }
 
-int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e, const std::string& text, bool changed,
-            std::ostream& out, std::ostream& err) {
-    core::Graph& graph = e.graph;
-    core::ParameterPath path(graph);
-    std::vector<std::optional<size_t>> rigOf(rec.users.size());
-    for (size_t u = 0; u < rec.users.size(); ++u) {
-        rigOf[u] = graph.findRig(rec.users[u]);
-        if (!rigOf[u])
-            out << "recorded user " << rec.users[u] << " is not read by this experiment\n";
-        else
-            out << "user " << rec.users[u] << " replays its recorded rig\n";
-    }
+// The offline replay's inputs and outputs: recorded users by rig, the clip users, the CSV and the
+// new recording.
+struct Offline {
+    std::vector<std::optional<size_t>> rigOf;  // recorded user -> rig of this graph
     struct Clip {
         size_t rig;
         ClipUser user;
     };
     std::vector<Clip> clips;
+    std::unique_ptr<PoseCsvWriter> csv;
+    std::unique_ptr<RecordingWriter> writer;
+};
+
+int offlineUsers(const Recording& rec, config::Experiment& e, Offline& run, std::ostream& out, std::ostream& err) {
+    core::Graph& graph = e.graph;
+    run.rigOf.resize(rec.users.size());
+    for (size_t u = 0; u < rec.users.size(); ++u) {
+        run.rigOf[u] = graph.findRig(rec.users[u]);
+        if (!run.rigOf[u])
+            out << "recorded user " << rec.users[u] << " is not read by this experiment\n";
+        else
+            out << "user " << rec.users[u] << " replays its recorded rig\n";
+    }
     for (const config::UserSpec& u : e.users) {
         const auto rig = graph.findRig(u.name);
         if (!rig || std::find(rec.users.begin(), rec.users.end(), u.name) != rec.users.end()) continue;
@@ -120,36 +128,43 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
             return kExitFailure;
         }
         out << "user " << u.name << " (not recorded) replays " << clip->value().describe() << '\n';
-        clips.push_back({*rig, std::move(clip->value())});
+        run.clips.push_back({*rig, std::move(clip->value())});
     }
-    submitChanges(path, rec, changed, err);
+    return kExitOk;
+}
 
+int offlineOutputs(const ReplayOptions& o, const Recording& rec, config::Experiment& e, const std::string& text,
+                   core::ParameterPath& path, Offline& run, std::ostream& err) {
+    core::Graph& graph = e.graph;
     std::error_code ec;
     if (auto parent = fs::path(o.csv).parent_path(); !parent.empty()) fs::create_directories(parent, ec);
     std::vector<size_t> poses(graph.poseCount());
     for (size_t i = 0; i < poses.size(); ++i) poses[i] = i;
-    PoseCsvWriter csv(o.csv, graph, poses);
-    if (!csv.ok()) {
-        err << csv.error() << '\n';
+    run.csv = std::make_unique<PoseCsvWriter>(o.csv, graph, poses);
+    if (!run.csv->ok()) {
+        err << run.csv->error() << '\n';
         return kExitFailure;
     }
-    std::unique_ptr<RecordingWriter> writer;
-    if (!o.record.empty()) {
-        RecordingSetup setup;
-        setup.experiment = &e;
-        setup.experimentText = text;
-        setup.users = rec.users;
-        setup.command = "replay";
-        setup.replayOf = fs::absolute(rec.dir, ec).lexically_normal().string();
-        auto w = RecordingWriter::open(o.record, setup);
-        if (!w) {
-            err << "--record: " << w.message() << '\n';
-            return kExitFailure;
-        }
-        writer = std::move(w.value());
-        path.addListener([&writer](const core::AppliedChange& c) { writer->change(c); });
+    if (o.record.empty()) return kExitOk;
+    RecordingSetup setup;
+    setup.experiment = &e;
+    setup.experimentText = text;
+    setup.users = rec.users;
+    setup.command = "replay";
+    setup.replayOf = fs::absolute(rec.dir, ec).lexically_normal().string();
+    auto w = RecordingWriter::open(o.record, setup);
+    if (!w) {
+        err << "--record: " << w.message() << '\n';
+        return kExitFailure;
     }
+    run.writer = std::move(w.value());
+    path.addListener([writer = run.writer.get()](const core::AppliedChange& c) { writer->change(c); });
+    return kExitOk;
+}
 
+// Every recorded frame through the graph at the recorded clock, as fast as it goes.
+void offlineFrames(const Recording& rec, core::Graph& graph, core::ParameterPath& path, Offline& run,
+                   std::ostream& out) {
     const size_t total = rec.frames.size();
     size_t rig = 0, change = 0, nextTenth = 1;
     for (size_t fi = 0; fi < total; ++fi) {
@@ -157,10 +172,10 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
         while (rig < rec.rigs.size() && rec.rigs[rig].frame < f.frame) ++rig;
         for (; rig < rec.rigs.size() && rec.rigs[rig].frame == f.frame; ++rig) {
             const RecordedRig& r = rec.rigs[rig];
-            if (rigOf[r.user]) graph.setRig(*rigOf[r.user], r.sample.rig);
-            if (writer) writer->rig(f.frame, r.user, r.sample);
+            if (run.rigOf[r.user]) graph.setRig(*run.rigOf[r.user], r.sample.rig);
+            if (run.writer) run.writer->rig(f.frame, r.user, r.sample);
         }
-        for (Clip& c : clips) {
+        for (Offline::Clip& c : run.clips) {
             core::Rig r;
             c.user.sample(f.timeSeconds, r);
             graph.setRig(c.rig, r);
@@ -168,31 +183,43 @@ int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e,
         path.applyDue(f.frame);
         const core::EvalContext context{f.timeSeconds, f.frame};
         graph.evaluate(context);
-        csv.write(context);
-        if (writer) {
+        run.csv->write(context);
+        if (run.writer) {
             for (; change < rec.changes.size() && rec.changes[change].frame <= f.frame; ++change)
                 if (rec.changes[change].kind == RecordedChange::Kind::Event)
-                    writer->event(f.frame, rec.changes[change].origin, rec.changes[change].name,
-                                  rec.changes[change].payload);
-            writer->endFrame(context, f.displayTimeNs);
+                    run.writer->event(f.frame, rec.changes[change].origin, rec.changes[change].name,
+                                      rec.changes[change].payload);
+            run.writer->endFrame(context, f.displayTimeNs);
         }
-        if (!csv.ok()) break;
+        if (!run.csv->ok()) break;
         if (total >= 1000 && (fi + 1) * 10 >= nextTenth * total) {  // long exports show progress
             out << "replay: " << nextTenth * 10 << "% (" << fi + 1 << " of " << total << " frames)" << std::endl;
             ++nextTenth;
         }
     }
-    if (!csv.close()) {
-        err << csv.error() << '\n';
+}
+
+int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e, const std::string& text, bool changed,
+            std::ostream& out, std::ostream& err) {
+    core::ParameterPath path(e.graph);
+    Offline run;
+    if (const int s = offlineUsers(rec, e, run, out, err); s != kExitOk) return s;
+    submitChanges(path, rec, changed, err);
+    if (const int s = offlineOutputs(o, rec, e, text, path, run, err); s != kExitOk) return s;
+    offlineFrames(rec, e.graph, path, run, out);
+    if (!run.csv->close()) {
+        err << run.csv->error() << '\n';
         return kExitFailure;
     }
-    if (writer) {
-        if (core::Status s = writer->close(); !s) {
+    std::error_code ec;
+    if (run.writer) {
+        if (core::Status s = run.writer->close(); !s) {
             err << "--record: " << s.message() << '\n';
             return kExitFailure;
         }
         out << "recorded replay: " << fs::absolute(o.record, ec).lexically_normal().string() << '\n';
     }
+    const size_t total = rec.frames.size();
     out << "replayed " << total << " frames ("
         << (total ? rec.frames.back().timeSeconds - rec.frames.front().timeSeconds : 0.0) << " s of experiment time)\n"
         << "wrote " << fs::absolute(o.csv, ec).lexically_normal().string() << '\n';

@@ -5,7 +5,6 @@
 #include "posesynth/core/clock.hpp"
 #include "posesynth/xr/context.hpp"
 
-
 namespace posesynth::app {
 
 namespace {
@@ -67,7 +66,7 @@ RigSourceRegistry RigSourceRegistry::builtin() {
 }
 
 core::Result<std::unique_ptr<core::RigSource>> RigSourceRegistry::create(const config::UserSpec& user,
-                                                                          RigSourceContext& context) const {
+                                                                         RigSourceContext& context) const {
     const auto it = factories_.find(user.source);
     if (it == factories_.end()) return std::unique_ptr<core::RigSource>{};
     return it->second(user, context);

@@ -1,0 +1,54 @@
+#pragma once
+// The run's clocks: which frame is being made and at what experiment time. With a runtime, the
+// experiment time is the predicted display time since the first frame's; without one (a server with
+// no headset user) fixed ticks at the experiment's rate; and a replay's recorded clock
+// (SessionParts::clock) overrides both, frame by frame. Owns nothing else.
+#include "loop/run_env.hpp"
+#include "posesynth/core/clock.hpp"
+
+#include <vector>
+
+namespace posesynth::app {
+
+class FrameClock {
+public:
+    FrameClock(const std::vector<ClockFrame>& recorded, double rateHz)
+        : recorded_(recorded), tick_(core::FixedStepClock::periodOf(rateHz)) {}
+
+    // A runtime's frame: shown at `displaySeconds` (its clock) and `displayHostNs` (0 = unknown).
+    void displayFrame(uint64_t frame, double displaySeconds, int64_t displayHostNs) {
+        if (!originSet_) {
+            originSeconds_ = displaySeconds;
+            originSet_ = true;
+        }
+        now_ = {frame, displaySeconds - originSeconds_, displayHostNs};
+    }
+    // Without a runtime: when tick `frame` is due (host ns); the first call starts the tick clock.
+    int64_t tickDueNs(uint64_t frame) {
+        if (!tick_.started()) tick_.start(core::monotonicNs());
+        return tick_.dueNs(frame);
+    }
+    void tickFrame(uint64_t frame) { now_ = {frame, tick_.seconds(frame), core::monotonicNs()}; }
+
+    // A replay past its last recorded frame: nothing more to evaluate.
+    bool recordedOver() const { return !recorded_.empty() && next_ >= recorded_.size(); }
+    // This frame is evaluated as the next recorded one: its number replaces the loop's.
+    void takeRecorded(uint64_t& frame) {
+        if (recorded_.empty()) return;
+        frame = now_.frame = recorded_[next_].frame;
+        now_.experimentTime = recorded_[next_].timeSeconds;
+        ++next_;
+    }
+
+    const FrameTime& now() const { return now_; }
+
+private:
+    const std::vector<ClockFrame>& recorded_;
+    size_t next_ = 0;
+    core::FixedStepClock tick_;
+    double originSeconds_ = 0.0;
+    bool originSet_ = false;
+    FrameTime now_;
+};
+
+}  // namespace posesynth::app

@@ -110,7 +110,7 @@ struct PanelRun {
 
 PanelRun runWithPanel(app::RunOptions o, Probe& probe) {
     app::SessionParts parts;
-    parts.panelProbe = &probe;
+    parts.panel.probe = &probe;
     parts.sinks.push_back(&probe);
     parts.onGraph = [&](core::Graph& g, core::ParameterPath& p) {
         probe.layout = g.pose(*g.findPose("fused")).layout;
@@ -282,7 +282,7 @@ TEST(Panel, SteadyStateFramesDoNotAllocate) {
     probe.from = 30;  // after the first-use allocations (fonts, vertex buffers, table state)
     probe.to = 80;
     app::SessionParts parts;
-    parts.panelProbe = &probe;
+    parts.panel.probe = &probe;
     std::ostringstream out, err;
     uint64_t total = 0;
     int rc = -1;

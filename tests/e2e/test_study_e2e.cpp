@@ -204,7 +204,7 @@ private:
 }  // namespace
 
 // posesynth serve with the control API: a subscribed script hears a network client join and
-// leave, by user name (SessionParts::clientEvent -> ControlServer::clientChanged).
+// leave, by user name (SessionParts::network.clientEvent -> ControlServer::clientChanged).
 TEST(StudyE2E, ServeNotifiesClientJoinedAndLeft) {
     const fs::path dir = freshDir("study_client_events");
     std::ofstream(dir / "token.txt") << "clients-test\n";

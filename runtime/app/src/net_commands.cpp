@@ -41,7 +41,7 @@ private:
     bool lockstep_;
 };
 
-class NetServerPump final : public FramePump, public PoseSink {
+class NetServerPump final : public FrameSync, public PoseVisibility, public SessionReport, public PoseSink {
 public:
     NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep, std::ostream& out)
         : remoteUsers_(std::move(remoteUsers)), lockstep_(lockstep), out_(out) {
@@ -49,7 +49,7 @@ public:
     }
     void attach(net::Server* server) { server_ = server; }
 
-    // FramePump
+    // FrameSync, PoseVisibility, SessionReport
     void pump(int64_t deadlineNs) override { server_->service(deadlineNs); }
     bool readyFor(uint64_t frame) override {
         if (!lockstep_) return true;
@@ -153,7 +153,7 @@ private:
 
 // ---- the client's parts ------------------------------------------------------------------------
 
-class NetClientPump final : public FramePump {
+class NetClientPump final : public FrameSync, public PoseSupplier, public PoseVisibility, public SessionReport {
 public:
     NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out, std::ostream& err)
         : client_(client), lockstep_(lockstep), out_(out), err_(err) {
@@ -364,8 +364,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     out << (lockstep ? " (lockstep)" : "") << '\n' << std::flush;
 
     SessionParts parts;
-    parts.experiment = std::move(experiment);
-    parts.needsXr = hasHeadset;
+    parts.input.experiment = std::move(experiment);
+    parts.input.needsXr = hasHeadset;
     net::Server* s = server.value().get();
     parts.sources.add(config::UserSpec::Source::Remote,
                       [s, &remoteUsers, lockstep](const config::UserSpec& u, RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
@@ -373,17 +373,19 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
                           return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
                       });
     parts.sinks.push_back(&pump);
-    parts.pump = &pump;
+    parts.network.sync = &pump;
+    parts.network.visibility = &pump;
+    parts.network.report = &pump;
     parts.onGraph = [&pump, s](core::Graph& graph, core::ParameterPath& path) {
         pump.wire(graph, path);
         s->setStateProvider([&pump] { return pump.state(); });
     };
     s->onUserChange([&pump, &onLeave, &parts, &remoteUsers](size_t user, bool joined) {
         pump.onUserChange(user, joined, onLeave[user]);
-        if (parts.clientEvent) parts.clientEvent(joined, remoteUsers[user]);  // the control API's notifications
+        if (parts.network.clientEvent) parts.network.clientEvent(joined, remoteUsers[user]);  // the control API's notifications
     });
     // The window's control panel lists the connected clients.
-    parts.panelClients = [s, &remoteUsers](std::vector<PanelClientRow>& rows) {
+    parts.panel.clients = [s, &remoteUsers](std::vector<PanelClientRow>& rows) {
         for (size_t u = 0; u < remoteUsers.size(); ++u) {
             if (!s->connected(u)) continue;
             const net::LinkStats st = s->userStats(u);
@@ -450,10 +452,13 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     NetClientPump pump(c, *scene.value(), c.welcome().lockstep, out, err);
     pump.setUserPoses(*scene.value(), userPoses);
     SessionParts parts;
-    parts.experiment = std::move(scene.value());
-    parts.pump = &pump;
+    parts.input.experiment = std::move(scene.value());
+    parts.network.sync = &pump;
+    parts.network.poses = &pump;
+    parts.network.visibility = &pump;
+    parts.network.report = &pump;
     const bool lockstep = c.welcome().lockstep;
-    parts.localRig = [&c, lockstep](const core::RigSample& sample, uint64_t frame) {
+    parts.network.localRig = [&c, lockstep](const core::RigSample& sample, uint64_t frame) {
         c.sendRig(sample, lockstep ? std::optional<uint32_t>(uint32_t(frame)) : std::nullopt);
     };
     RunOptions ro = o.run;

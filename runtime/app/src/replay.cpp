@@ -35,7 +35,7 @@ std::vector<std::vector<int32_t>> rowsByFrame(const Recording& rec) {
     return rows;
 }
 
-// A recorded user's rig, by frame number: the run is on the recorded clock (SessionParts::clock).
+// A recorded user's rig, by frame number: the run is on the recorded clock (SessionInput::clock).
 class ReplaySource final : public core::RigSource {
 public:
     ReplaySource(std::shared_ptr<const Recording> rec, std::string user, std::vector<int32_t> rows)
@@ -289,12 +289,12 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     ro.recordFile = o.record;
     ro.summaryFile = o.summary;
     SessionParts parts;
-    parts.experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
-    parts.experimentText = text;
-    parts.command = "replay";
+    parts.input.experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
+    parts.input.experimentText = text;
+    parts.input.command = "replay";
     std::error_code ec;
-    parts.replayOf = fs::absolute(o.dir, ec).lexically_normal().string();
-    for (const RecordedFrame& f : rec->frames) parts.clock.push_back({f.frame, f.timeSeconds});
+    parts.input.replayOf = fs::absolute(o.dir, ec).lexically_normal().string();
+    for (const RecordedFrame& f : rec->frames) parts.input.clock.push_back({f.frame, f.timeSeconds});
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     const RigSourceRegistry builtin = RigSourceRegistry::builtin();
     for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,

@@ -75,8 +75,8 @@ private:
     }
 
     int loadExperiment() {
-        if (env_.parts.experiment) {
-            env_.experiment = std::move(env_.parts.experiment);
+        if (env_.parts.input.experiment) {
+            env_.experiment = std::move(env_.parts.input.experiment);
         } else {
             auto loaded = config::loadExperimentFile(env_.options.file);
             size_t errors = 0;
@@ -118,7 +118,7 @@ private:
             const int64_t frameStart = core::monotonicNs();
             if (!exit.asked && stopWanted()) {
                 exit.ask();
-                if (env_.parts.pump) env_.parts.pump->stopping();
+                if (FrameSync* sync = env_.parts.network.sync) sync->stopping();
                 if (!session_.requestExit()) break;  // no running session to stop
             }
             if (exit.overdue(env_.err)) break;
@@ -142,7 +142,8 @@ private:
             users_.reportCalibration();
 
             t0 = core::monotonicNs();
-            if (render::Renderer* renderer = graphics_.renderer()) scene_.pose(*renderer, env_.parts.pump);
+            if (render::Renderer* renderer = graphics_.renderer())
+                scene_.pose(*renderer, env_.parts.network.visibility);
             env_.stats.record(Stage::Skinning, core::msSince(t0));
 
             if (const int status = presenter_.present(now); status != kExitOk) return status;
@@ -157,14 +158,14 @@ private:
     // The graph, or (a client) the Poses the server sent for this frame.
     void evaluate(const FrameTime& now) {
         core::Graph& graph = env_.experiment->graph;
-        if (env_.parts.pump && env_.parts.pump->fillPoses(graph, now.request())) return;
+        if (PoseSupplier* poses = env_.parts.network.poses; poses && poses->fillPoses(graph, now.request())) return;
         graph.evaluate({now.experimentTime, now.frame});
     }
 
     // Whether the run should end, with the reason in the statistics.
     bool stopWanted() {
         std::string pumpReason;
-        const bool pumpExit = env_.parts.pump && env_.parts.pump->wantsExit(pumpReason);
+        const bool pumpExit = env_.parts.network.sync && env_.parts.network.sync->wantsExit(pumpReason);
         const bool closed = tools_.windowClosed(graphics_.renderer());
         if (!(gInterrupted.load() || done() || closed || pumpExit)) return false;
         env_.stats.exitReason = gInterrupted.load()        ? "interrupted"
@@ -206,7 +207,7 @@ private:
         env_.out << "experiment: " << env_.name << '\n';
         printSummary(env_.stats, env_.out);
         nlohmann::json network = nlohmann::json::object();
-        if (env_.parts.pump) env_.parts.pump->summarize(env_.out, network);
+        if (SessionReport* report = env_.parts.network.report) report->summarize(env_.out, network);
         outputs_.reportCaptures();
         graphics_.reportValidation();
         tools_.finish();

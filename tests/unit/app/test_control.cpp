@@ -162,7 +162,7 @@ struct Session {
         port = freePort();
         options.controlPort = port;
         options.controlTokenFile = (dir / "token.txt").string();
-        parts.needsXr = false;
+        parts.input.needsXr = false;
         const app::RigSourceRegistry builtin = app::RigSourceRegistry::builtin();
         parts.sources.add(
             config::UserSpec::Source::Clip,
@@ -371,7 +371,7 @@ TEST(ControlApi, APortWithoutATokenOrATakenPortIsAClearError) {
     o.frames = 3;
     o.controlPort = 0;
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     std::ostringstream out, err;
     EXPECT_EQ(app::runSession(o, parts, out, err), app::kExitFailure);
     EXPECT_NE(err.str().find("control API: needs a token file"), std::string::npos) << err.str();
@@ -379,7 +379,7 @@ TEST(ControlApi, APortWithoutATokenOrATakenPortIsAClearError) {
     writeFile(dir / "empty.txt", "\n");
     o.controlTokenFile = (dir / "empty.txt").string();
     app::SessionParts parts2;
-    parts2.needsXr = false;
+    parts2.input.needsXr = false;
     std::ostringstream out2, err2;
     EXPECT_EQ(app::runSession(o, parts2, out2, err2), app::kExitFailure);
     EXPECT_NE(err2.str().find("the first line (the token) is empty"), std::string::npos) << err2.str();
@@ -397,7 +397,7 @@ TEST(ControlApi, APortWithoutATokenOrATakenPortIsAClearError) {
     o.controlTokenFile = (dir / "token.txt").string();
     o.controlPort = ntohs(a.sin_port);
     app::SessionParts parts3;
-    parts3.needsXr = false;
+    parts3.input.needsXr = false;
     std::ostringstream out3, err3;
     EXPECT_EQ(app::runSession(o, parts3, out3, err3), app::kExitFailure);
     EXPECT_NE(err3.str().find("control API: cannot listen on 127.0.0.1:" + std::to_string(o.controlPort)),

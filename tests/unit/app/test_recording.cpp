@@ -24,7 +24,7 @@ fs::path recordSession(const std::string& name, int frames = 120) {
     o.frames = frames;
     o.recordFile = (dir / "rec").string();
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     parts.onGraph = [](core::Graph&, core::ParameterPath& path) {
         using K = core::ParameterChange::Kind;
         EXPECT_TRUE(path.submit(
@@ -243,7 +243,7 @@ TEST(Recording, AFolderHoldingARecordingIsNotOverwritten) {
     o.frames = 5;
     o.recordFile = rec.string();
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     std::ostringstream out, err;
     EXPECT_EQ(app::runSession(o, parts, out, err), app::kExitFailure);
     EXPECT_NE(err.str().find("holds a recording already"), std::string::npos) << err.str();

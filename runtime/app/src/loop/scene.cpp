@@ -214,10 +214,10 @@ int Scene::addEyeInstance(render::Renderer& renderer, const config::AvatarSpec& 
     return kExitOk;
 }
 
-void Scene::pose(render::Renderer& renderer, const FramePump* pump) {
+void Scene::pose(render::Renderer& renderer, const PoseVisibility* visibility) {
     const core::Graph& graph = env_.experiment->graph;
     for (Avatar& a : avatars_) {
-        const bool hidden = pump && pump->poseHidden(a.pose);
+        const bool hidden = visibility && visibility->poseHidden(a.pose);
         if (hidden != a.hidden) {
             a.hidden = hidden;
             renderer.setVisible(a.instance, a.visible && !hidden);

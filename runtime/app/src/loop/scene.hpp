@@ -54,7 +54,7 @@ public:
     explicit Scene(RunEnv& env) : env_(env) {}
     int setUp(render::Renderer& renderer);
     // Every avatar's skinning palette from its Pose; those the session hides (a remote user away) hidden.
-    void pose(render::Renderer& renderer, const FramePump* pump);
+    void pose(render::Renderer& renderer, const PoseVisibility* visibility);
 
 private:
     // One avatar in the scene: the Pose that drives it, its model and poser, its renderer instance.

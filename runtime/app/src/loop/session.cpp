@@ -39,13 +39,13 @@ xr::FloorSpace floorSpaceFromName(const std::string& space) {
 }  // namespace
 
 bool Session::wantsXr() const {
-    bool use = env_.parts.needsXr;
+    bool use = env_.parts.input.needsXr;
     for (const config::UserSpec& u : env_.experiment->users) use = use || u.source == config::UserSpec::Source::Headset;
     return use;
 }
 
 void Session::startClock() {
-    clock_.emplace(env_.parts.clock, env_.experiment->rateHz);
+    clock_.emplace(env_.parts.input.clock, env_.experiment->rateHz);
 }
 
 int Session::chooseRuntime() {
@@ -200,7 +200,7 @@ Step Session::beginXrFrame(bool exitAsked, uint64_t& frame) {
         if (!exitAsked) env_.stats.exitReason = "runtime exit";
         return Step::Stop;
     }
-    if (env_.parts.pump) env_.parts.pump->pump(0);
+    if (env_.parts.network.sync) env_.parts.network.sync->pump(0);
     if (!xr_->isRunning()) {
         if (onIdle) onIdle();
         std::this_thread::sleep_for(std::chrono::milliseconds(ev.lost ? 5 : 1));
@@ -239,7 +239,7 @@ Step Session::beginXrFrame(bool exitAsked, uint64_t& frame) {
 // in real time; in lockstep a tick waits until the pump has every client's rig for it.
 Step Session::beginTick(uint64_t& frame) {
     const int64_t deadline = clock_->tickDueNs(frame);
-    if (FramePump* pump = env_.parts.pump) {
+    if (FrameSync* pump = env_.parts.network.sync) {
         pump->pump(deadline);
         if (!pump->readyFor(frame)) {
             pump->pump(core::monotonicNs() + 2'000'000);

@@ -24,9 +24,9 @@ int StudyToolsPart::setUp(Users& users, Outputs& outputs) {
     if (!o.recordFile.empty() && std::filesystem::path(o.recordFile).extension() != ".csv") so.recordDir = o.recordFile;
     so.controlPort = o.controlPort;
     so.controlTokenFile = o.controlTokenFile;
-    so.experimentText = env_.parts.experimentText;
-    so.command = env_.parts.command;
-    so.replayOf = env_.parts.replayOf;
+    so.experimentText = env_.parts.input.experimentText;
+    so.command = env_.parts.input.command;
+    so.replayOf = env_.parts.input.replayOf;
     auto study = StudyTools::create(so, *env_.experiment, *env_.parameters, users.names(), env_.out, env_.err);
     if (!study) {
         env_.err << study.message() << '\n';
@@ -37,7 +37,9 @@ int StudyToolsPart::setUp(Users& users, Outputs& outputs) {
         outputs.addSink(study_.get());
         users.addObserver(study_.get());
         if (ControlServer* c = study_->control())
-            env_.parts.clientEvent = [c](bool joined, const std::string& user) { c->clientChanged(joined, user); };
+            env_.parts.network.clientEvent = [c](bool joined, const std::string& user) {
+                c->clientChanged(joined, user);
+            };
     }
     return kExitOk;
 }
@@ -65,7 +67,7 @@ void StudyToolsPart::setUpPanel(render::Renderer& renderer) {
     }
     const RunOptions& o = env_.options;
     (void)renderer.setWindowViewArea(window_, {int32_t(kPanelWidth), 0, o.spectatorWidth, o.spectatorHeight});
-    panel_ = std::make_unique<ControlPanel>(env_.experiment->graph, *env_.parameters, env_.parts.panelClients);
+    panel_ = std::make_unique<ControlPanel>(env_.experiment->graph, *env_.parameters, env_.parts.panel.clients);
 }
 
 core::Status StudyToolsPart::drawWindow(render::Renderer& renderer, const render::ViewParams& view,
@@ -78,7 +80,7 @@ core::Status StudyToolsPart::drawWindow(render::Renderer& renderer, const render
 core::Status StudyToolsPart::drawPanel(render::Renderer& renderer, const FrameTime& now) {
     if (!panel_) return core::Status::ok();
     const int64_t t0 = core::monotonicNs();
-    PanelProbe* probe = env_.parts.panelProbe;
+    PanelProbe* probe = env_.parts.panel.probe;
     render::UiPointer pointer;
     const bool inject = probe && probe->pointer(now.frame, *panel_, pointer.x, pointer.y, pointer.down);
     if (auto s = renderer.beginWindowUi(window_, inject ? &pointer : nullptr); !s) return s;
@@ -103,11 +105,11 @@ void StudyToolsPart::afterSubmit(render::Renderer& renderer, uint64_t frame) {
         env_.err << "window readback: " << pixels.message() << '\n';
         return;
     }
-    env_.parts.panelProbe->windowPixels(frame, pixels.value().width, pixels.value().height, pixels.value().rgba);
+    env_.parts.panel.probe->windowPixels(frame, pixels.value().width, pixels.value().height, pixels.value().rgba);
 }
 
 void StudyToolsPart::finish() {
-    env_.parts.clientEvent = nullptr;
+    env_.parts.network.clientEvent = nullptr;
     if (study_) study_->finish();
 }
 

@@ -25,7 +25,7 @@ int Users::addUser(const config::UserSpec& u) {
     const SessionParts& parts = env_.parts;
     const auto rig = experiment.graph.findRig(u.name);
     const bool local = u.source == config::UserSpec::Source::Headset;
-    if (!rig && !(local && parts.localRig)) return kExitOk;
+    if (!rig && !(local && parts.network.localRig)) return kExitOk;
     if (!parts.sources.has(u.source)) {
         if (u.source == config::UserSpec::Source::None) return kExitOk;
         env_.err << experiment.file << ": user '" << u.name << "': source = \"" << config::sourceName(u.source)
@@ -71,7 +71,7 @@ void Users::sample(const FrameTime& now, xr::Context* xr, const xr::FrameTiming&
         if (feed.rig) graph.setRig(*feed.rig, feed.sample.rig);
         if (feed.sample.hostTimeNs && (oldestRigNs_ == 0 || feed.sample.hostTimeNs < oldestRigNs_))
             oldestRigNs_ = feed.sample.hostTimeNs;
-        if (feed.local && parts.localRig) parts.localRig(feed.sample, now.frame);
+        if (feed.local && parts.network.localRig) parts.network.localRig(feed.sample, now.frame);
         if (feed.sample.calibrate) calibrate(f, now.frame);
         calibrationToReport_ = calibrationToReport_ || feed.sample.calibrate;
     }

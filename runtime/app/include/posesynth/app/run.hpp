@@ -35,7 +35,7 @@ struct RunOptions {
 };
 
 int runExperiment(const RunOptions& options, std::ostream& out, std::ostream& err);
-// The same frame loop with a command's own parts (serve, join): rig sources, sinks, a pump.
+// The same frame loop with a command's own parts (serve, join, replay): rig sources, sinks, network hooks.
 struct SessionParts;
 int runSession(const RunOptions& options, SessionParts& parts, std::ostream& out, std::ostream& err);
 

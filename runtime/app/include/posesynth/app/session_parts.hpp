@@ -1,12 +1,13 @@
 #pragma once
-// The seams of the frame loop (runtime/app/src/run.cpp). One frame reads as named steps:
+// The seams of the frame loop (runtime/app/src/run.cpp; its parts in runtime/app/src/loop/).
+// One frame reads as named steps:
 //   poll the session -> sample every user's rig source -> apply parameter changes due ->
 //   evaluate the graph -> hand the Poses to the sinks -> pose the avatars -> render.
 // A user's rig comes from a RigSource made by the factory registered for the user's source kind
 // (headset, clip, remote, ...); the frame's Poses go to PoseSinks (recorder, network broadcast).
 // `posesynth run` uses the built-in parts; `posesynth serve` and `join` add theirs through
-// SessionParts, so the network is one more source, one more sink and one pump, not branches in
-// the loop.
+// SessionParts, so the network is one more source, one more sink and a few hooks (NetworkParts),
+// not branches in the loop.
 
 #include "posesynth/app/panel.hpp"
 #include "posesynth/config/experiment.hpp"
@@ -32,8 +33,8 @@ namespace posesynth::app {
 // What a source factory may use. The headset source reads the frame the loop is on.
 struct RigSourceContext {
     const config::Experiment* experiment = nullptr;
-    xr::Context* xr = nullptr;                  // null when the run has no OpenXR session
-    const xr::FrameTiming* timing = nullptr;    // the frame being sampled (valid during sample())
+    xr::Context* xr = nullptr;                // null when the run has no OpenXR session
+    const xr::FrameTiming* timing = nullptr;  // the frame being sampled (valid during sample())
 };
 
 using RigSourceFactory =
@@ -46,7 +47,8 @@ public:
     void add(config::UserSpec::Source kind, RigSourceFactory factory) { factories_[kind] = std::move(factory); }
     bool has(config::UserSpec::Source kind) const { return factories_.count(kind) != 0; }
     // Null result (no error) for a user whose kind has no factory here (e.g. "none").
-    core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user, RigSourceContext& context) const;
+    core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user,
+                                                          RigSourceContext& context) const;
 
 private:
     std::map<config::UserSpec::Source, RigSourceFactory> factories_;
@@ -56,8 +58,8 @@ private:
 struct FrameOutput {
     const core::Graph* graph = nullptr;
     core::EvalContext context;
-    int64_t displayTimeNs = 0;    // when the frame is shown (host monotonic ns); 0 = unknown
-    int64_t oldestRigNs = 0;      // host time of the oldest rig sample that fed it; 0 = unknown
+    int64_t displayTimeNs = 0;  // when the frame is shown (host monotonic ns); 0 = unknown
+    int64_t oldestRigNs = 0;    // host time of the oldest rig sample that fed it; 0 = unknown
 };
 
 class PoseSink {
@@ -77,25 +79,44 @@ public:
                             const core::RigSample& sample) = 0;
 };
 
-// Per-frame hooks of a networked session (or any other outside party).
-class FramePump {
+// The network's hooks into the frame loop, one interface per concern; a networked command
+// (serve, join) implements those it needs and names them in NetworkParts.
+
+// The pace and the end of the frames, from outside the loop.
+class FrameSync {
 public:
-    virtual ~FramePump() = default;
+    virtual ~FrameSync() = default;
     // Before the rigs are sampled: receive what arrived. May block until `deadlineNs` (host
     // monotonic) when the run has no display clock of its own (a server's tick loop).
     virtual void pump(int64_t deadlineNs) = 0;
     // Lockstep: true when every input for `frame` is there and the frame may be evaluated.
     virtual bool readyFor(uint64_t /*frame*/) { return true; }
-    // The client replaces the graph's evaluation with the Poses it received. True = handled.
-    virtual bool fillPoses(core::Graph& /*graph*/, const core::SampleRequest& /*request*/) { return false; }
     // The loop is ending (the runtime is winding the session down): stop waiting for frames.
     virtual void stopping() {}
-    // Avatars of this Pose are hidden (a remote user away with on_leave = "hide").
-    virtual bool poseHidden(size_t /*pose*/) const { return false; }
     // Ask the loop to stop (e.g. the server went away for good); with the reason.
     virtual bool wantsExit(std::string& /*reason*/) { return false; }
-    // Lines for the printed summary and members of the JSON summary's "network" object.
-    virtual void summarize(std::ostream& /*out*/, nlohmann::json& /*network*/) {}
+};
+
+// The frame's Poses from elsewhere: the client replaces the graph's evaluation with the Poses it
+// received. True = handled.
+class PoseSupplier {
+public:
+    virtual ~PoseSupplier() = default;
+    virtual bool fillPoses(core::Graph& graph, const core::SampleRequest& request) = 0;
+};
+
+// Avatars of a Pose the session hides (a remote user away with on_leave = "hide").
+class PoseVisibility {
+public:
+    virtual ~PoseVisibility() = default;
+    virtual bool poseHidden(size_t pose) const = 0;
+};
+
+// Lines for the printed summary and members of the JSON summary's "network" object.
+class SessionReport {
+public:
+    virtual ~SessionReport() = default;
+    virtual void summarize(std::ostream& out, nlohmann::json& network) = 0;
 };
 
 // One frame of a recorded clock (frames.csv): its number and the experiment time it was evaluated at.
@@ -104,18 +125,9 @@ struct ClockFrame {
     double timeSeconds = 0.0;
 };
 
-// Everything a command adds to the built-in frame loop.
-struct SessionParts {
+// What the session runs and where it came from.
+struct SessionInput {
     std::unique_ptr<config::Experiment> experiment;  // given (a client's scene); else loaded from the file
-    RigSourceRegistry sources = RigSourceRegistry::builtin();
-    std::vector<PoseSink*> sinks;
-    std::vector<RigObserver*> rigObservers;
-    FramePump* pump = nullptr;
-    // The local headset user's rig, each frame, for a client that sends it to the server.
-    std::function<void(const core::RigSample&, uint64_t frame)> localRig;
-    // Called once the graph exists (the parameter path can be wired to the network).
-    std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
-    bool needsXr = true;   // false: a server with no headset user ticks on its own clock
     // Recordings (--record DIR): the text of `experiment` when it was given (else the file is
     // read), what made the session, and the recording a replay comes from.
     std::string experimentText;
@@ -126,14 +138,40 @@ struct SessionParts {
     // keyframes) see the recorded clock, whatever pace this run has; the run ends after the last
     // one (frames the runtime still begins while the session winds down are ended empty).
     std::vector<ClockFrame> clock;
+    bool needsXr = true;  // false: a server with no headset user ticks on its own clock
+};
+
+// What a networked session (serve, join) adds; every member may be left empty.
+struct NetworkParts {
+    FrameSync* sync = nullptr;
+    PoseSupplier* poses = nullptr;
+    PoseVisibility* visibility = nullptr;
+    SessionReport* report = nullptr;
+    // The local headset user's rig, each frame, for a client that sends it to the server.
+    std::function<void(const core::RigSample&, uint64_t frame)> localRig;
     // Set by the frame loop while the control API runs: a network client joined or left (the
     // API's client_joined / client_left notifications). Call it from the frame thread.
     std::function<void(bool joined, const std::string& user)> clientEvent;
-    // The control panel of the desktop window: the connected clients of a multi-user session
-    // (unset: single-user, no clients section).
-    PanelClientsFn panelClients;
+};
+
+// The control panel of the desktop window.
+struct PanelParts {
+    // The connected clients of a multi-user session (unset: single-user, no clients section).
+    PanelClientsFn clients;
     // Tests: drives the panel with a pointer and reads the window back.
-    PanelProbe* panelProbe = nullptr;
+    PanelProbe* probe = nullptr;
+};
+
+// Everything a command adds to the built-in frame loop.
+struct SessionParts {
+    SessionInput input;
+    RigSourceRegistry sources = RigSourceRegistry::builtin();  // the users' rigs
+    std::vector<RigObserver*> rigObservers;                    // see every rig sample
+    std::vector<PoseSink*> sinks;                              // take every frame's Poses
+    // Called once the graph exists (the parameter path can be wired to the network, a replay's changes submitted).
+    std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
+    NetworkParts network;
+    PanelParts panel;
 };
 
 }  // namespace posesynth::app

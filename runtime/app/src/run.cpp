@@ -129,7 +129,8 @@ private:
             const FrameTime& now = session_.now();
 
             int64_t t0 = core::monotonicNs();
-            users_.sample(now, session_.xr(), session_.timing());  // the binds, located as late as this
+            users_.sample(now, session_.xr(),
+                          session_.timing());  // the binds: right after the frame began, before the graph
             env_.stats.record(Stage::Xr, core::msSince(t0));
             users_.recordPoseToDisplay(now.displayTimeNs, session_.poseToDisplayMissing());
             spectator_.follow(now.experimentTime);

@@ -18,6 +18,10 @@ import argparse
 import json
 import socket
 import sys
+import time
+
+WRONG_TOKEN = -32001
+TOO_MANY_WRONG_TOKENS = -32005
 
 
 class ControlError(Exception):
@@ -29,17 +33,37 @@ class ControlError(Exception):
         self.message = message
 
 
+def read_token(token_file):
+    """The token: the first line of the file. Raises ValueError naming the file when it is empty
+    and OSError when it cannot be read."""
+    with open(token_file, encoding="utf-8") as f:
+        token = f.readline().strip()
+    if not token:
+        raise ValueError(f"{token_file}: the first line (the token) is empty")
+    return token
+
+
 class Control:
     def __init__(self, host="127.0.0.1", port=7300, token=None, token_file=None, timeout=5.0):
         if token is None and token_file is not None:
-            with open(token_file, encoding="utf-8") as f:
-                token = f.readline().strip()
+            token = read_token(token_file)
         self._sock = socket.create_connection((host, port), timeout=timeout)
         self._file = self._sock.makefile("rwb")
         self._next_id = 1
         self.notifications = []  # notifications that arrived while waiting for an answer
         if token is not None:
-            self.call("auth", token=token)
+            self._auth(token)
+
+    def _auth(self, token):
+        # After a few wrong tokens (anyone's) the server checks one a second: wait and try again.
+        for attempt in range(5):
+            try:
+                return self.call("auth", token=token)
+            except ControlError as e:
+                if e.code != TOO_MANY_WRONG_TOKENS or attempt == 4:
+                    self.close()
+                    raise
+                time.sleep(1.0)
 
     def close(self):
         self._file.close()
@@ -95,22 +119,45 @@ def main():
     parser.add_argument("method", nargs="?", help="e.g. converters.list, weights.set, event")
     parser.add_argument("params", nargs="?", default="{}", help="the parameters as a JSON object")
     args = parser.parse_args()
-    with Control(args.host, args.port, token_file=args.token_file, timeout=None) as ps:
-        try:
+    try:
+        params = json.loads(args.params)
+    except json.JSONDecodeError as e:
+        return fail(f"the parameters are not a JSON object: {e}", 2)
+    if not isinstance(params, dict):
+        return fail("the parameters must be a JSON object, e.g. '{\"converter\": \"mix\"}'", 2)
+    try:
+        token = read_token(args.token_file)
+    except (OSError, ValueError) as e:
+        return fail(f"token file: {describe(e)}", 2)
+    try:
+        with Control(args.host, args.port, token=token, timeout=None) as ps:
             if args.method:
-                print(json.dumps(ps.call(args.method, **json.loads(args.params)), indent=2))
+                print(json.dumps(ps.call(args.method, **params), indent=2))
             if args.listen is not None:
                 events = {"events": args.listen} if args.listen else {}
                 ps.call("subscribe", **events)
                 while True:
                     print(json.dumps(ps.next_notification()), flush=True)
-        except ControlError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 1
-        except KeyboardInterrupt:
-            return 0
+    except ControlError as e:
+        if e.code == WRONG_TOKEN and e.message.endswith("wrong token"):
+            return fail(f"the session refused the token from {args.token_file} (wrong token)", 1)
+        return fail(str(e), 1)
+    except OSError as e:  # no session on that port, or it closed the connection
+        return fail(f"{args.host}:{args.port}: {describe(e)}", 1)
+    except KeyboardInterrupt:
+        return 0
     return 0
 
+
+def describe(e):
+    if isinstance(e, OSError) and e.strerror:
+        return e.strerror + (f": {e.filename}" if e.filename else "")
+    return str(e) or type(e).__name__
+
+
+def fail(message, code):
+    print(f"error: {message}", file=sys.stderr)
+    return code
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -75,6 +75,7 @@ add_executable(posesynth_config_tests
   unit/app/test_scene_bundle_views.cpp
   unit/app/test_recording.cpp
   unit/app/test_control.cpp
+  unit/app/test_control_limits.cpp
   unit/app/test_net_wire_sizes.cpp
   unit/app/test_panel_widgets.cpp
 )
@@ -104,6 +105,12 @@ gtest_discover_tests(posesynth_ik_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_default_experiment_writes_csv
   COMMAND ${CMAKE_COMMAND} -DPOSESYNTH=$<TARGET_FILE:posesynth> -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/cli_default -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/default_experiment.cmake)
+
+# Issue 20: a control API token file that is not there fails `posesynth run` before OpenXR is set up
+# (the runtime named here does not exist either: checked later, it would be the error reported).
+add_test(NAME cli_control_token_checked_before_the_runtime
+  COMMAND ${CMAKE_COMMAND} "-DCOMMAND=$<TARGET_FILE:posesynth>;run;${PROJECT_SOURCE_DIR}/config/experiments/tracked_mirror.toml;--runtime;${CMAKE_CURRENT_BINARY_DIR}/no_such_runtime.json;--control-port;0;--control-token;${CMAKE_CURRENT_BINARY_DIR}/no_such_token.txt"
+          -DEXPECT_EXIT=1 "-DEXPECT_OUTPUT=control API: [^ ]*no_such_token.txt: cannot read the token file" -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/expect_exit.cmake)
 
 # The module rules of docs/design.md §3 on every #include of the tree, and a self-test that plants
 # violations in a scratch tree to show the check catches each kind.

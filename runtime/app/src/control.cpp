@@ -1,21 +1,23 @@
-#include "posesynth/app/control.hpp"
+#include "control_detail.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
-#include <netinet/tcp.h>
-#include <poll.h>
+#include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <fstream>
 #include <set>
+#include <utility>
 
 namespace posesynth::app {
 
 using nlohmann::json;
+using namespace control_detail;
 
 // ---- FrameGate -------------------------------------------------------------------------------
 
@@ -59,20 +61,8 @@ void FrameGate::poll() {
 
 namespace {
 
-constexpr int kParseError = -32700;
-constexpr int kInvalidRequest = -32600;
-constexpr int kMethodNotFound = -32601;
-constexpr int kInvalidParams = -32602;
-constexpr int kUnauthorized = -32001;
-constexpr int kFrameLoopBusy = -32002;
-constexpr int kRecordingError = -32003;
-constexpr size_t kMaxLine = 1u << 20;
 constexpr std::string_view kWeightPrefix = "weight/";
-
-struct RpcError {
-    int code;
-    std::string message;
-};
+constexpr int kBacklog = 4096;  // the kernel caps it at net.core.somaxconn
 
 [[noreturn]] void invalidParams(std::string message) {
     throw RpcError{kInvalidParams, std::move(message)};
@@ -105,50 +95,122 @@ double numberValue(const json& v, const std::string& what) {
     return v.get<double>();
 }
 
+// Compares every byte whatever the first difference, so the time taken tells nothing.
+bool sameToken(const std::string& a, const std::string& b) {
+    unsigned diff = a.size() == b.size() ? 0u : 1u;
+    for (size_t i = 0; i < a.size(); ++i) diff |= unsigned(uint8_t(a[i]) ^ uint8_t(i < b.size() ? b[i] : 0));
+    return diff == 0;
+}
+
+std::string readToken(const std::string& tokenFile, core::Status& status) {
+    if (tokenFile.empty()) {
+        status = core::Status::error("control API: needs a token file (--control-token FILE or [control] token_file)");
+        return {};
+    }
+    std::ifstream in(tokenFile);
+    if (!in) {
+        status = core::Status::error("control API: " + tokenFile + ": cannot read the token file");
+        return {};
+    }
+    std::string token;
+    std::getline(in, token);
+    while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t')) token.pop_back();
+    if (token.empty())
+        status = core::Status::error("control API: " + tokenFile + ": the first line (the token) is empty");
+    return token;
+}
+
 }  // namespace
 
-struct ControlServer::Client {
-    int fd = -1;
-    std::string in, out;
-    bool authed = false;
-    bool closing = false;
-    std::set<std::string> events;
-    uint64_t frameEvery = 90;
-    uint64_t count = 0;
-    double sumMs = 0.0, maxMs = 0.0;
-};
+// ---- the listening socket, opened before the session is set up --------------------------------
+
+PreparedControl& PreparedControl::operator=(PreparedControl&& o) noexcept {
+    if (this != &o) {
+        if (listenFd_ >= 0) ::close(listenFd_);
+        options = std::move(o.options);
+        listenFd_ = std::exchange(o.listenFd_, -1);
+        port_ = o.port_;
+        tokenFile_ = std::move(o.tokenFile_);
+    }
+    return *this;
+}
+
+PreparedControl::~PreparedControl() {
+    if (listenFd_ >= 0) ::close(listenFd_);
+}
+
+core::Result<PreparedControl> listenForControl(ControlOptions options, std::string tokenFile) {
+    if (options.token.empty()) return core::Status::error("control API: no token (give a token file)");
+    PreparedControl p;
+    p.listenFd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (p.listenFd_ < 0) return core::Status::error(std::string("control API: socket: ") + std::strerror(errno));
+    const int one = 1;
+    ::setsockopt(p.listenFd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(uint16_t(options.port));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // local scripts only
+    if (::bind(p.listenFd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+        ::listen(p.listenFd_, kBacklog) != 0)
+        return core::Status::error("control API: cannot listen on 127.0.0.1:" + std::to_string(options.port) + ": " +
+                                   std::strerror(errno));
+    socklen_t len = sizeof addr;
+    ::getsockname(p.listenFd_, reinterpret_cast<sockaddr*>(&addr), &len);
+    p.port_ = ntohs(addr.sin_port);
+    ::fcntl(p.listenFd_, F_SETFL, O_NONBLOCK);
+    p.options = std::move(options);
+    p.tokenFile_ = std::move(tokenFile);
+    return p;
+}
+
+core::Result<PreparedControl> prepareControl(const config::ControlSpec& file, int portFlag,
+                                             const std::string& tokenFlag) {
+    const int port = portFlag >= 0 ? portFlag : (file.port > 0 ? file.port : -1);
+    if (port < 0) return PreparedControl{};
+    const std::string tokenFile = !tokenFlag.empty() ? tokenFlag : file.tokenFile;
+    core::Status status;
+    ControlOptions options;
+    options.port = port;
+    options.token = readToken(tokenFile, status);
+    if (!status) return status;
+    return listenForControl(std::move(options), tokenFile);
+}
 
 ControlServer::ControlServer(const ControlOptions& options, ControlBackend& backend)
     : options_(options), backend_(backend) {}
 
 core::Result<std::unique_ptr<ControlServer>> ControlServer::start(const ControlOptions& options,
                                                                   ControlBackend& backend) {
-    if (options.token.empty()) return core::Status::error("control API: no token (give a token file)");
-    std::unique_ptr<ControlServer> s(new ControlServer(options, backend));
-    s->listenFd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (s->listenFd_ < 0) return core::Status::error(std::string("control API: socket: ") + std::strerror(errno));
-    const int one = 1;
-    ::setsockopt(s->listenFd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_port = htons(uint16_t(options.port));
-    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // local scripts only
-    if (::bind(s->listenFd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 || ::listen(s->listenFd_, 8) != 0)
-        return core::Status::error("control API: cannot listen on 127.0.0.1:" + std::to_string(options.port) + ": " +
-                                   std::strerror(errno));
-    socklen_t len = sizeof addr;
-    ::getsockname(s->listenFd_, reinterpret_cast<sockaddr*>(&addr), &len);
-    s->port_ = ntohs(addr.sin_port);
-    ::fcntl(s->listenFd_, F_SETFL, O_NONBLOCK);
+    auto prepared = listenForControl(options);
+    if (!prepared) return core::Status::error(prepared.message());
+    return start(std::move(prepared.value()), backend);
+}
+
+core::Result<std::unique_ptr<ControlServer>> ControlServer::start(PreparedControl prepared, ControlBackend& backend) {
+    if (!prepared.active()) return core::Status::error("control API: no listening socket");
+    std::unique_ptr<ControlServer> s(new ControlServer(prepared.options, backend));
+    s->listenFd_ = std::exchange(prepared.listenFd_, -1);
+    s->port_ = prepared.port_;
+    s->wakeFd_ = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+    if (s->wakeFd_ < 0) return core::Status::error(std::string("control API: eventfd: ") + std::strerror(errno));
+    s->reserveFd_ = ::open("/dev/null", O_RDONLY | O_CLOEXEC);
     s->thread_ = std::thread([p = s.get()] { p->serve(); });
+    for (size_t i = 0; i < std::max<size_t>(1, s->options_.workers); ++i)
+        s->workers_.emplace_back([p = s.get()] { p->work(); });
     return s;
 }
 
 ControlServer::~ControlServer() {
-    stop_.store(true);
+    {
+        std::lock_guard lock(mutex_);
+        stop_.store(true);
+    }
+    workCv_.notify_all();
     if (thread_.joinable()) thread_.join();
+    for (std::thread& w : workers_) w.join();
     for (auto& c : clients_) ::close(c->fd);
-    if (listenFd_ >= 0) ::close(listenFd_);
+    for (int fd : {listenFd_, wakeFd_, reserveFd_})
+        if (fd >= 0) ::close(fd);
 }
 
 void ControlServer::pushNotice(const Notice& n) {
@@ -178,173 +240,33 @@ void ControlServer::clientChanged(bool joinedNow, const std::string& name) {
         {{"jsonrpc", "2.0"}, {"method", joinedNow ? "client_joined" : "client_left"}, {"params", {{"name", name}}}});
 }
 
-void ControlServer::deliverNotices() {
-    std::vector<Notice> notices;
-    std::vector<json> events;
-    {
-        std::lock_guard lock(noticeMutex_);
-        notices.reserve(noticeCount_);
-        for (size_t i = 0; i < noticeCount_; ++i) notices.push_back(notices_[(noticeHead_ + i) % notices_.size()]);
-        noticeHead_ = noticeCount_ = 0;
-        events.swap(clientEvents_);
-    }
-    if (notices.empty() && events.empty()) return;
-    const auto& users = backend_.users();
-    for (auto& c : clients_) {
-        if (c->events.empty()) continue;
-        for (const Notice& n : notices) {
-            if (n.kind == Notice::Kind::Frame) {
-                if (!c->events.count("frame")) continue;
-                ++c->count;
-                c->sumMs += n.value;
-                c->maxMs = std::max(c->maxMs, n.value);
-                if (n.frame % c->frameEvery != 0) continue;
-                const json m = {{"jsonrpc", "2.0"},
-                                {"method", "frame"},
-                                {"params",
-                                 {{"frame", n.frame},
-                                  {"frame_ms", n.value},
-                                  {"mean_ms", c->sumMs / double(c->count)},
-                                  {"max_ms", c->maxMs},
-                                  {"frames", c->count}}}};
-                c->out += m.dump() + "\n";
-                c->count = 0;
-                c->sumMs = c->maxMs = 0.0;
-            } else {
-                const char* name = n.kind == Notice::Kind::BindLost ? "bind_lost" : "bind_found";
-                if (!c->events.count(name)) continue;
-                const json m = {{"jsonrpc", "2.0"},
-                                {"method", name},
-                                {"params",
-                                 {{"frame", n.frame},
-                                  {"user", n.user < users.size() ? users[n.user] : std::to_string(n.user)},
-                                  {"bind", core::bindName(static_cast<core::BindPoint>(n.bind))}}}};
-                c->out += m.dump() + "\n";
-            }
-        }
-        for (const json& e : events)
-            if (c->events.count(e["method"].get<std::string>())) c->out += e.dump() + "\n";
-    }
-}
-
-void ControlServer::serve() {
-    std::vector<pollfd> fds;
-    char buf[65536];
-    while (!stop_.load()) {
-        fds.clear();
-        fds.push_back({listenFd_, POLLIN, 0});
-        for (auto& c : clients_) fds.push_back({c->fd, short(POLLIN | (c->out.empty() ? 0 : POLLOUT)), 0});
-        ::poll(fds.data(), fds.size(), 10);
-        if (fds[0].revents & POLLIN) {
-            while (true) {
-                const int fd = ::accept4(listenFd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
-                if (fd < 0) break;
-                const int one = 1;
-                ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-                auto c = std::make_unique<Client>();
-                c->fd = fd;
-                clients_.push_back(std::move(c));
-            }
-        }
-        for (size_t i = 1; i < fds.size() && i - 1 < clients_.size(); ++i) {
-            Client& c = *clients_[i - 1];
-            if (!(fds[i].revents & (POLLIN | POLLHUP | POLLERR))) continue;
-            const ssize_t n = ::recv(c.fd, buf, sizeof buf, 0);
-            if (n <= 0) {
-                if (n == 0 || (errno != EAGAIN && errno != EINTR)) c.closing = true;
-                continue;
-            }
-            c.in.append(buf, size_t(n));
-            size_t start = 0;
-            for (size_t nl; (nl = c.in.find('\n', start)) != std::string::npos; start = nl + 1) {
-                std::string line = c.in.substr(start, nl - start);
-                if (!line.empty() && line.back() == '\r') line.pop_back();
-                if (line.find_first_not_of(" \t") == std::string::npos) continue;
-                bool wasSubscribed = !c.events.empty();
-                std::string response;
-                try {
-                    json request = json::parse(line, nullptr, false);
-                    if (request.is_discarded()) {
-                        response = json{{"jsonrpc", "2.0"},
-                                        {"id", nullptr},
-                                        {"error", {{"code", kParseError}, {"message", "parse error: not valid JSON"}}}}
-                                       .dump();
-                    } else if (request.is_array()) {
-                        json out = json::array();
-                        for (const json& r : request) {
-                            json one = call(r, c.authed, &c);
-                            if (!one.is_null()) out.push_back(std::move(one));
-                        }
-                        if (request.empty())
-                            out = {{"jsonrpc", "2.0"},
-                                   {"id", nullptr},
-                                   {"error", {{"code", kInvalidRequest}, {"message", "invalid request: empty batch"}}}};
-                        if (!out.empty()) response = out.dump();
-                    } else {
-                        json one = call(request, c.authed, &c);
-                        if (!one.is_null()) response = one.dump();
-                    }
-                } catch (const std::exception& e) {
-                    response =
-                        json{{"jsonrpc", "2.0"},
-                             {"id", nullptr},
-                             {"error", {{"code", -32603}, {"message", std::string("internal error: ") + e.what()}}}}
-                            .dump();
-                }
-                if (!response.empty()) c.out += response + "\n";
-                const bool subscribed = !c.events.empty();
-                if (subscribed != wasSubscribed) subscribers_.fetch_add(subscribed ? 1 : -1);
-            }
-            c.in.erase(0, start);
-            if (c.in.size() > kMaxLine) {
-                c.out += json{{"jsonrpc", "2.0"},
-                              {"id", nullptr},
-                              {"error",
-                               {{"code", kParseError},
-                                {"message", "parse error: message longer than 1 MiB without a line end"}}}}
-                             .dump() +
-                         "\n";
-                c.in.clear();
-                c.closing = true;
-            }
-        }
-        deliverNotices();
-        for (auto& c : clients_) {
-            while (!c->out.empty()) {
-                const ssize_t n = ::send(c->fd, c->out.data(), c->out.size(), MSG_NOSIGNAL);
-                if (n <= 0) {
-                    if (n < 0 && errno != EAGAIN && errno != EINTR) c->closing = true, c->out.clear();
-                    break;
-                }
-                c->out.erase(0, size_t(n));
-            }
-            if (c->out.size() > (16u << 20)) {  // a subscriber that never reads
-                c->out.clear();
-                c->closing = true;
-            }
-        }
-        for (size_t i = 0; i < clients_.size();) {
-            Client& c = *clients_[i];
-            if (c.closing && c.out.empty()) {
-                if (!c.events.empty()) subscribers_.fetch_sub(1);
-                ::close(c.fd);
-                clients_.erase(clients_.begin() + long(i));
-            } else {
-                ++i;
-            }
-        }
-    }
-}
-
 std::string ControlServer::handle(const std::string& line, bool& authed) {
     json request = json::parse(line, nullptr, false);
-    if (request.is_discarded())
-        return json{{"jsonrpc", "2.0"},
-                    {"id", nullptr},
-                    {"error", {{"code", kParseError}, {"message", "parse error: not valid JSON"}}}}
-            .dump();
+    if (request.is_discarded()) return errorLine(kParseError, describeBadJson(line));
     json r = call(request, authed, nullptr);
     return r.is_null() ? std::string() : r.dump();
+}
+
+// A wrong token is answered at once up to `freeWrongTokens` of them (over every connection);
+// after that at most one token a `wrongTokenGap` is checked, the others refused unseen, until a
+// minute passes without a wrong one.
+void ControlServer::checkToken(const json& token) {
+    std::lock_guard lock(authMutex_);
+    const Clock::time_point now = Clock::now();
+    if (wrongTokens_ > 0 && now - lastWrongToken_ > std::chrono::minutes(1)) wrongTokens_ = 0;
+    if (wrongTokens_ >= options_.freeWrongTokens && now < lastWrongToken_ + options_.wrongTokenGap) {
+        const auto wait =
+            std::chrono::ceil<std::chrono::milliseconds>(lastWrongToken_ + options_.wrongTokenGap - now).count();
+        throw RpcError{kTooManyWrongTokens, "too many wrong tokens: none is checked for another " +
+                                                std::to_string(wait) + " ms (after " +
+                                                std::to_string(options_.freeWrongTokens) + " wrong tokens, one per " +
+                                                std::to_string(options_.wrongTokenGap.count()) + " ms)"};
+    }
+    if (!token.is_string() || !sameToken(token.get<std::string>(), options_.token)) {
+        ++wrongTokens_;
+        lastWrongToken_ = now;
+        throw RpcError{kUnauthorized, "unauthorized: wrong token"};
+    }
 }
 
 json ControlServer::call(const json& request, bool& authed, Client* client) {
@@ -373,8 +295,8 @@ json ControlServer::call(const json& request, bool& authed, Client* client) {
         if (method != "auth" && !authed) {
             if (!params.contains("token"))
                 throw RpcError{kUnauthorized, "unauthorized: call auth with the token first, or pass params.token"};
-            if (!params["token"].is_string() || params["token"].get<std::string>() != options_.token)
-                throw RpcError{kUnauthorized, "unauthorized: wrong token"};
+            checkToken(params["token"]);
+            if (client) client->proved = true;
         }
         result = dispatch(method, params, authed, client);
     } catch (const RpcError& e) {
@@ -388,35 +310,44 @@ json ControlServer::call(const json& request, bool& authed, Client* client) {
     return json{{"jsonrpc", "2.0"}, {"id", id}, {"result", result}};
 }
 
-json ControlServer::dispatch(const std::string& method, const json& params, bool& authed, Client* client) {
-    core::Graph& graph = backend_.graph();
-    core::ParameterPath& path = backend_.parameters();
-    auto onFrame = [&](const std::function<void()>& job) {
-        if (!backend_.gate().run(job, options_.frameTimeout))
+// ---- the methods -------------------------------------------------------------------------------
+
+// One request's context; each method a function of its own, its body as the method table reads.
+struct ControlServer::Methods {
+    ControlServer& server;
+    ControlBackend& backend_;
+    const json& params;
+    bool& authed;
+    Client* client;
+    core::Graph& graph;
+    core::ParameterPath& path;
+
+    void onFrame(const std::function<void()>& job) {
+        if (!backend_.gate().run(job, server.options_.frameTimeout))
             throw RpcError{kFrameLoopBusy, "the frame loop did not answer within " +
-                                               std::to_string(options_.frameTimeout.count()) +
+                                               std::to_string(server.options_.frameTimeout.count()) +
                                                " ms (is the session running?)"};
-    };
-    auto converterNamed = [&](const std::string& name) -> core::Converter& {
+    }
+    core::Converter& converterNamed(const std::string& name) {
         if (core::Converter* c = graph.findConverter(name)) return *c;
         std::vector<std::string> names;
         for (size_t i = 0; i < graph.converterCount(); ++i) names.push_back(graph.converter(i).name());
         invalidParams("no converter named '" + name + "' (converters: " + joined(names) + ")");
-    };
-    auto submit = [&](std::vector<core::ParameterChange> batch, const json& p) {
+    }
+    json submit(std::vector<core::ParameterChange> batch, const json& p) {
         const auto at = atFrame(p);
         if (core::Status s = path.submit(std::move(batch), at, "api"); !s) invalidParams(s.message());
         return json{{"queued", true}, {"at_frame", at ? json(*at) : json(nullptr)}};
-    };
+    }
 
-    if (method == "auth") {
+    json auth() {
         if (!params.contains("token") || !params["token"].is_string()) invalidParams("auth needs {\"token\": \"...\"}");
-        if (params["token"].get<std::string>() != options_.token)
-            throw RpcError{kUnauthorized, "unauthorized: wrong token"};
+        server.checkToken(params["token"]);
         authed = true;
         return {{"ok", true}};
     }
-    if (method == "session.info") {
+
+    json sessionInfo() {
         json out = {{"experiment", backend_.experimentName()}, {"users", backend_.users()}};
         onFrame([&] {
             out["frame"] = backend_.frame();
@@ -426,7 +357,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         });
         return out;
     }
-    if (method == "converters.list") {
+
+    json convertersList() {
         json out = json::array();
         onFrame([&] {
             for (size_t i = 0; i < graph.converterCount(); ++i) {
@@ -446,27 +378,36 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         });
         return out;
     }
-    if (method == "weights.get" || method == "weights.set") {
+
+    // weights.get and weights.set: the mixer named by params.converter and its joint groups.
+    core::Converter& mixer(std::vector<std::string>& groups) {
         core::Converter& c = converterNamed(stringParam(params, "converter"));
         if (c.typeName() != "mixer")
             invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
-        std::vector<std::string> groups;
         for (const core::ParameterInfo& p : c.parameters()) {
             if (!p.name.starts_with(kWeightPrefix)) continue;
             const std::string rest = p.name.substr(kWeightPrefix.size());
             const std::string group = rest.substr(rest.find('/') + 1);
             if (std::find(groups.begin(), groups.end(), group) == groups.end()) groups.push_back(group);
         }
-        if (method == "weights.get") {
-            json out = {
-                {"converter", c.name()}, {"inputs", c.inputs()}, {"groups", groups}, {"weights", json::object()}};
-            onFrame([&] {
-                for (const std::string& in : c.inputs())
-                    for (const std::string& g : groups)
-                        out["weights"][in][g] = c.parameter(std::string(kWeightPrefix) + in + "/" + g).value_or(0.0);
-            });
-            return out;
-        }
+        return c;
+    }
+
+    json weightsGet() {
+        std::vector<std::string> groups;
+        core::Converter& c = mixer(groups);
+        json out = {{"converter", c.name()}, {"inputs", c.inputs()}, {"groups", groups}, {"weights", json::object()}};
+        onFrame([&] {
+            for (const std::string& in : c.inputs())
+                for (const std::string& g : groups)
+                    out["weights"][in][g] = c.parameter(std::string(kWeightPrefix) + in + "/" + g).value_or(0.0);
+        });
+        return out;
+    }
+
+    json weightsSet() {
+        std::vector<std::string> groups;
+        core::Converter& c = mixer(groups);
         if (!params.contains("weights") || !params["weights"].is_object() || params["weights"].empty())
             invalidParams("weights.set needs \"weights\": {input: weight} or {input: {group: weight}}");
         std::vector<std::string> only = groups;
@@ -504,7 +445,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         }
         return submit(std::move(batch), params);
     }
-    if (method == "parameters.get") {
+
+    json parametersGet() {
         core::Converter& c = converterNamed(stringParam(params, "converter"));
         std::vector<std::string> names;
         for (const core::ParameterInfo& p : c.parameters()) names.push_back(p.name);
@@ -522,7 +464,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         });
         return out;
     }
-    if (method == "parameters.set") {
+
+    json parametersSet() {
         std::vector<core::ParameterChange> batch;
         auto add = [&](const json& item) {
             if (!item.is_object()) invalidParams("each change must be {\"converter\", \"name\", \"value\"}");
@@ -548,7 +491,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         }
         return submit(std::move(batch), params);
     }
-    if (method == "converters.enable") {
+
+    json convertersEnable() {
         if (!params.contains("enabled") || !params["enabled"].is_boolean())
             invalidParams("'enabled' must be true or false");
         const double on = params["enabled"].get<bool>() ? 1.0 : 0.0;
@@ -567,7 +511,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         }
         return submit(std::move(batch), params);
     }
-    if (method == "calibrate") {
+
+    json calibrate() {
         const std::string user = stringParam(params, "user");
         std::vector<core::ParameterChange> batch;
         for (size_t i = 0; i < graph.converterCount(); ++i) {
@@ -581,7 +526,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         out["user"] = user;
         return out;
     }
-    if (method == "event") {
+
+    json event() {
         const std::string label = stringParam(params, "label");
         if (label.empty()) invalidParams("'label' must not be empty");
         const std::string payload = params.contains("payload") ? params["payload"].dump() : std::string("null");
@@ -592,8 +538,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         });
         return {{"label", label}, {"frame", frame}};
     }
-    if (method == "recording.start" || method == "recording.stop" || method == "recording.rotate" ||
-        method == "recording.status") {
+
+    json recording(const std::string& method) {
         const std::string action = method.substr(std::string("recording.").size());
         std::string dir;
         if (params.contains("dir")) dir = stringParam(params, "dir");
@@ -602,7 +548,8 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         if (!out) throw RpcError{kRecordingError, out.message()};
         return out.value();
     }
-    if (method == "subscribe" || method == "unsubscribe") {
+
+    json subscribe(const std::string& method) {
         if (!client) invalidParams("subscriptions need a connection");
         std::set<std::string> events;
         if (params.contains("events")) {
@@ -617,19 +564,40 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         } else {
             events.insert(std::begin(kEvents), std::end(kEvents));
         }
+        uint64_t frameEvery = 0;
+        if (method == "subscribe" && params.contains("frame_every")) {
+            const json& n = params["frame_every"];
+            if (!n.is_number_integer() || n.get<int64_t>() < 1)
+                invalidParams("'frame_every' must be a positive integer");
+            frameEvery = n.get<uint64_t>();
+        }
+        std::lock_guard lock(server.mutex_);  // the socket thread reads them to send notifications
         if (method == "unsubscribe") {
             for (const std::string& e : events) client->events.erase(e);
         } else {
-            if (params.contains("frame_every")) {
-                const json& n = params["frame_every"];
-                if (!n.is_number_integer() || n.get<int64_t>() < 1)
-                    invalidParams("'frame_every' must be a positive integer");
-                client->frameEvery = n.get<uint64_t>();
-            }
+            if (frameEvery > 0) client->frameEvery = frameEvery;
             client->events.insert(events.begin(), events.end());
         }
         return {{"events", client->events}, {"frame_every", client->frameEvery}};
     }
+};
+
+json ControlServer::dispatch(const std::string& method, const json& params, bool& authed, Client* client) {
+    Methods m{*this, backend_, params, authed, client, backend_.graph(), backend_.parameters()};
+    if (method == "auth") return m.auth();
+    if (method == "session.info") return m.sessionInfo();
+    if (method == "converters.list") return m.convertersList();
+    if (method == "weights.get") return m.weightsGet();
+    if (method == "weights.set") return m.weightsSet();
+    if (method == "parameters.get") return m.parametersGet();
+    if (method == "parameters.set") return m.parametersSet();
+    if (method == "converters.enable") return m.convertersEnable();
+    if (method == "calibrate") return m.calibrate();
+    if (method == "event") return m.event();
+    if (method == "recording.start" || method == "recording.stop" || method == "recording.rotate" ||
+        method == "recording.status")
+        return m.recording(method);
+    if (method == "subscribe" || method == "unsubscribe") return m.subscribe(method);
     throw RpcError{
         kMethodNotFound,
         "unknown method '" + method +

@@ -199,6 +199,13 @@ private:
         }
         name_ = experiment_->name.empty() ? o_.file : experiment_->name;
         if (const int s = checkOutputs(); s != kExitOk) return s;
+        auto control = prepareControl(experiment_->control, o_.controlPort, o_.controlTokenFile);
+        if (!control) {  // before OpenXR and Vulkan: a token or port problem fails in a second
+            err_ << control.message() << '\n';
+            stats_.exitReason = "error: study tools";
+            return kExitFailure;
+        }
+        control_ = std::move(control.value());
         parameters_ = std::make_unique<core::ParameterPath>(experiment_->graph);
         if (parts_.onGraph) parts_.onGraph(experiment_->graph, *parameters_);
 
@@ -250,6 +257,7 @@ private:
         if (!o_.recordFile.empty() && std::filesystem::path(o_.recordFile).extension() != ".csv") so.recordDir = o_.recordFile;
         so.controlPort = o_.controlPort;
         so.controlTokenFile = o_.controlTokenFile;
+        so.preparedControl = &control_;
         so.experimentText = parts_.experimentText;
         so.command = parts_.command;
         so.replayOf = parts_.replayOf;
@@ -1165,6 +1173,7 @@ private:
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
     std::unique_ptr<CsvRecorder> recorder_;
+    PreparedControl control_;  // the control API's socket, from set-up until StudyTools serves it
     std::unique_ptr<StudyTools> study_;
     std::vector<RigObserver*> rigObservers_;
     std::unique_ptr<ControlPanel> panel_;

@@ -47,23 +47,16 @@ core::Result<std::unique_ptr<StudyTools>> StudyTools::create(const StudyOptions&
             return core::Status::error("--record: " + s.message());
     }
     if (port >= 0) {
-        const std::string tokenFile =
-            !options.controlTokenFile.empty() ? options.controlTokenFile : experiment.control.tokenFile;
-        if (tokenFile.empty())
-            return core::Status::error(
-                "control API: needs a token file (--control-token FILE or [control] token_file)");
-        std::ifstream in(tokenFile);
-        if (!in) return core::Status::error("control API: " + tokenFile + ": cannot read the token file");
-        std::string token;
-        std::getline(in, token);
-        while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t'))
-            token.pop_back();
-        if (token.empty())
-            return core::Status::error("control API: " + tokenFile + ": the first line (the token) is empty");
-        ControlOptions co;
-        co.port = port;
-        co.token = token;
-        auto server = ControlServer::start(co, *t);
+        PreparedControl prepared;
+        if (options.preparedControl && options.preparedControl->active()) {
+            prepared = std::move(*options.preparedControl);
+        } else {
+            auto p = prepareControl(experiment.control, options.controlPort, options.controlTokenFile);
+            if (!p) return core::Status::error(p.message());
+            prepared = std::move(p.value());
+        }
+        const std::string tokenFile = prepared.tokenFile();
+        auto server = ControlServer::start(std::move(prepared), *t);
         if (!server) return core::Status::error(server.message());
         t->control_ = std::move(server.value());
         out << "control: JSON-RPC on 127.0.0.1:" << t->control_->port() << " (token from " << tokenFile << ")"

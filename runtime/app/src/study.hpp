@@ -19,6 +19,7 @@ struct StudyOptions {
     std::string recordDir;         // a recording from the first frame; empty: none (the API may start one)
     int controlPort = -1;          // -1: the experiment's [control] port, if any; 0: any free port
     std::string controlTokenFile;  // overrides [control] token_file
+    PreparedControl* preparedControl = nullptr;  // opened before the session's set-up (taken from here)
     std::string experimentText;    // empty: read the experiment's file
     std::string command = "run";
     std::string replayOf;

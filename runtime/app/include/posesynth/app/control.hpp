@@ -4,6 +4,7 @@
 // changes go through core::ParameterPath (applied at a frame boundary), reads and recording
 // commands are jobs the frame thread runs once per frame (FrameGate), and notifications leave the
 // frame thread as plain numbers in a small ring the server thread turns into JSON.
+#include "posesynth/config/experiment.hpp"
 #include "posesynth/core/graph.hpp"
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/result.hpp"
@@ -72,12 +73,55 @@ struct ControlOptions {
     int port = 0;       // 0: any free port (see ControlServer::port())
     std::string token;  // required; callers send it with `auth` or as params.token
     std::chrono::milliseconds frameTimeout{2000};
+    // Limits (docs/control-api.md, "Limits"); tests shorten the times.
+    size_t maxConnections = 64;                             // beyond: an error line, then closed
+    size_t maxMessageBytes = size_t(1) << 20;               // one line (a request or a batch)
+    size_t maxBatch = 1000;                                 // requests in one batch
+    size_t maxPendingBytes = size_t(4) << 20;               // received, not yet answered: reading pauses
+    size_t maxUnsentBytes = size_t(16) << 20;               // answers and notifications the client has not read
+    std::chrono::milliseconds idleTimeout{10000};           // a connection that has not shown the token
+    std::chrono::milliseconds trustedIdleTimeout{3600000};  // one that has (and is not subscribed)
+    int freeWrongTokens = 5;                                // then at most one wrong token per `wrongTokenGap`
+    std::chrono::milliseconds wrongTokenGap{1000};
+    size_t workers = 4;  // connections served at the same time
 };
+
+// The control API's settings, checked, and its listening socket, opened, before the session sets
+// up OpenXR and Vulkan: a missing or empty token file or a port in use fails the run at once.
+// Move-only; a PreparedControl that is never started closes its socket.
+class PreparedControl {
+public:
+    PreparedControl() = default;
+    PreparedControl(PreparedControl&& o) noexcept { *this = std::move(o); }
+    PreparedControl& operator=(PreparedControl&& o) noexcept;
+    ~PreparedControl();
+    bool active() const { return listenFd_ >= 0; }
+    int port() const { return port_; }
+    const std::string& tokenFile() const { return tokenFile_; }
+    ControlOptions options;
+
+private:
+    friend class ControlServer;
+    friend core::Result<PreparedControl> listenForControl(ControlOptions options, std::string tokenFile);
+    int listenFd_ = -1;
+    int port_ = 0;
+    std::string tokenFile_;
+};
+
+// Binds 127.0.0.1:options.port and listens (options.token must be set).
+core::Result<PreparedControl> listenForControl(ControlOptions options, std::string tokenFile = {});
+// The session's control API from the command line (portFlag -1: the file's [control] port, if any;
+// tokenFlag empty: the file's token_file): reads the token and opens the socket. Inactive (and no
+// error) when no port is asked for.
+core::Result<PreparedControl> prepareControl(const config::ControlSpec& file, int portFlag,
+                                             const std::string& tokenFlag);
 
 class ControlServer {
 public:
     // Listens on 127.0.0.1 and starts the server thread.
     static core::Result<std::unique_ptr<ControlServer>> start(const ControlOptions& options, ControlBackend& backend);
+    // Serves on a socket prepareControl() or listenForControl() opened.
+    static core::Result<std::unique_ptr<ControlServer>> start(PreparedControl prepared, ControlBackend& backend);
     ~ControlServer();
     ControlServer(const ControlServer&) = delete;
     ControlServer& operator=(const ControlServer&) = delete;
@@ -104,10 +148,25 @@ private:
         uint32_t bind = 0;
     };
     struct Client;
+    struct Methods;
     ControlServer(const ControlOptions& options, ControlBackend& backend);
+    // control_serve.cpp: the socket thread and the workers.
     void serve();
+    void work();
+    void acceptConnections();
+    void reapClosed();
+    void readFrom(Client& c);
+    void takeLines(Client& c);
+    void writeTo(Client& c);
+    void closeFinished();
+    void checkIdle();
+    void wake();
+    bool serveOneUnit(Client& c);
+    std::string answerLine(const std::string& text, bool oversized, Client& c);
+    // control.cpp: one request.
     nlohmann::json call(const nlohmann::json& request, bool& authed, Client* client);
     nlohmann::json dispatch(const std::string& method, const nlohmann::json& params, bool& authed, Client* client);
+    void checkToken(const nlohmann::json& token);
     void deliverNotices();
     void pushNotice(const Notice& n);
 
@@ -115,10 +174,23 @@ private:
     ControlBackend& backend_;
     int listenFd_ = -1;
     int port_ = 0;
+    int wakeFd_ = -1;     // eventfd: a worker finished a unit
+    int reserveFd_ = -1;  // kept open to accept-and-refuse at the fd limit (EMFILE)
+    std::chrono::steady_clock::time_point listenPausedUntil_{};
     std::thread thread_;
+    std::vector<std::thread> workers_;
     std::atomic<bool> stop_{false};
     std::atomic<int> subscribers_{0};
+    // Connections: the vector is the socket thread's; a Client's shared fields (see Client) are
+    // guarded by mutex_, and a Client is served by at most one worker at a time.
     std::vector<std::unique_ptr<Client>> clients_;
+    std::mutex mutex_;
+    std::condition_variable workCv_;
+    std::deque<Client*> ready_;  // connections with a request to serve, in turn
+    // Wrong tokens, over every connection (auth attempts are rate limited).
+    std::mutex authMutex_;
+    int wrongTokens_ = 0;
+    std::chrono::steady_clock::time_point lastWrongToken_{};
     std::mutex noticeMutex_;
     std::array<Notice, 256> notices_{};
     size_t noticeHead_ = 0, noticeCount_ = 0;

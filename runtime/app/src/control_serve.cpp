@@ -25,6 +25,13 @@ constexpr size_t kReadChunk = 65536;
 constexpr size_t kReadPerPass = size_t(1) << 20;   // then the other connections get their turn
 constexpr auto kLinger = std::chrono::seconds(1);  // after the last answer, for the client to close
 constexpr auto kAcceptPause = std::chrono::milliseconds(100);
+constexpr size_t kInlineBytes = 65536;  // longer requests are parsed by a worker
+
+// The methods whose answer waits for the frame thread (see Methods::onFrame in control.cpp).
+bool waitsForAFrame(const std::string& method) {
+    return method == "session.info" || method == "converters.list" || method == "weights.get" ||
+           method == "parameters.get" || method == "event" || method.starts_with("recording.");
+}
 
 // An error line to a connection that is refused, then closed. Best effort: it is a new
 // connection, its socket buffer is empty, so the line fits.
@@ -74,8 +81,14 @@ void ControlServer::serve() {
             uint64_t count = 0;
             [[maybe_unused]] const ssize_t n = ::read(wakeFd_, &count, sizeof count);
         }
-        for (size_t i = 0; i + 2 < fds.size(); ++i)  // before accepting: that may close some
-            if (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR)) readFrom(*clients_[i]);
+        for (size_t i = 0; i + 2 < fds.size(); ++i) {  // before accepting: that may close some
+            if (!(fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+            Client& c = *clients_[i];
+            readFrom(c);
+            serveInline(c);
+            std::lock_guard lock(mutex_);
+            queueIfWaiting(c);
+        }
         if (fds[0].revents & POLLIN) acceptConnections();
         deliverNotices();
         for (auto& c : clients_) writeTo(*c);
@@ -178,11 +191,64 @@ void ControlServer::takeLines(Client& c) {
     }
     if (c.discarding) c.in.clear();
     c.lastActive = Clock::now();
-    if (!c.lines.empty() && !c.queued && !c.busy && !c.closing && c.out.size() < options_.maxUnsentBytes / 2) {
-        c.queued = true;
-        ready_.push_back(&c);
-        workCv_.notify_one();
+}
+
+// Under mutex_: a connection with requests waiting, that no worker holds, goes to the back of the
+// workers' queue (unless too much of what it was sent is still unread).
+void ControlServer::queueIfWaiting(Client& c) {
+    if (c.busy || c.queued || c.closing || c.dead || (c.lines.empty() && !c.inBatch) ||
+        c.out.size() >= options_.maxUnsentBytes / 2)
+        return;
+    c.queued = true;
+    ready_.push_back(&c);
+    workCv_.notify_one();
+}
+
+// A request that does not wait for a frame (a change, auth, subscribe, an unknown method) is
+// answered here at once when the connection has nothing else in hand: no hand-over to a worker
+// and back. Reads, batches and long lines go to the workers.
+void ControlServer::serveInline(Client& c) {
+    for (int budget = 16; budget > 0; --budget) {
+        std::string text;
+        {
+            std::lock_guard lock(mutex_);
+            if (c.busy || c.queued || c.inBatch || c.closing || c.lines.empty() || c.lines.front().oversized ||
+                c.lines.front().text.size() > kInlineBytes || c.out.size() >= options_.maxUnsentBytes / 2)
+                return;
+            text = c.lines.front().text;
+        }
+        json request = json::parse(text, nullptr, false);
+        if (!request.is_object() || !request.contains("method") || !request["method"].is_string() ||
+            waitsForAFrame(request["method"].get<std::string>()))
+            return;
+        bool wasSubscribed = false;
+        {
+            std::lock_guard lock(mutex_);
+            c.lines.pop_front();
+            c.pendingBytes -= text.size();
+            c.busy = true;
+            wasSubscribed = !c.events.empty();
+        }
+        std::string response;
+        try {
+            json one = call(request, c.authed, &c);
+            if (!one.is_null()) response = one.dump() + "\n";
+        } catch (const std::exception& e) {
+            response = errorLine(kInternalError, std::string("internal error: ") + e.what()) + "\n";
+        }
+        std::lock_guard lock(mutex_);
+        finishUnit(c, wasSubscribed);
+        c.out += response;
     }
+}
+
+// Under mutex_: what a served request changed in the connection's shared state.
+void ControlServer::finishUnit(Client& c, bool wasSubscribed) {
+    c.busy = false;
+    c.trusted = c.trusted || c.authed || c.proved;
+    c.lastActive = Clock::now();
+    const bool subscribed = !c.events.empty();
+    if (subscribed != wasSubscribed) subscribers_.fetch_add(subscribed ? 1 : -1);
 }
 
 void ControlServer::writeTo(Client& c) {
@@ -197,13 +263,7 @@ void ControlServer::writeTo(Client& c) {
     }
     if (c.out.size() > options_.maxUnsentBytes) c.dead = true;  // a subscriber that never reads
     if (c.dead) c.out.clear();
-    // Answers waited while too much was unsent: serve the connection again.
-    if (!c.busy && !c.queued && (!c.lines.empty() || c.inBatch) && !c.closing && !c.dead &&
-        c.out.size() < options_.maxUnsentBytes / 2) {
-        c.queued = true;
-        ready_.push_back(&c);
-        workCv_.notify_one();
-    }
+    queueIfWaiting(c);  // answers may have waited while too much was unsent
 }
 
 // A connection silent for too long is told so and closed: `idleTimeout` before it showed the
@@ -276,16 +336,8 @@ void ControlServer::work() {
         lock.unlock();
         serveOneUnit(*c);
         lock.lock();
-        c->busy = false;
-        c->trusted = c->trusted || c->authed || c->proved;
-        c->lastActive = Clock::now();
-        const bool subscribed = !c->events.empty();
-        if (subscribed != wasSubscribed) subscribers_.fetch_add(subscribed ? 1 : -1);
-        if ((c->inBatch || !c->lines.empty()) && !c->closing && c->out.size() < options_.maxUnsentBytes / 2) {
-            c->queued = true;
-            ready_.push_back(c);  // at the back: the other connections first
-            workCv_.notify_one();
-        }
+        finishUnit(*c, wasSubscribed);
+        queueIfWaiting(*c);  // at the back: the other connections first
         wake();
     }
 }

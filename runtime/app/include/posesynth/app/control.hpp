@@ -157,6 +157,9 @@ private:
     void reapClosed();
     void readFrom(Client& c);
     void takeLines(Client& c);
+    void queueIfWaiting(Client& c);
+    void serveInline(Client& c);
+    void finishUnit(Client& c, bool wasSubscribed);
     void writeTo(Client& c);
     void closeFinished();
     void checkIdle();

@@ -196,7 +196,7 @@ void ControlServer::takeLines(Client& c) {
 // Under mutex_: a connection with requests waiting, that no worker holds, goes to the back of the
 // workers' queue (unless too much of what it was sent is still unread).
 void ControlServer::queueIfWaiting(Client& c) {
-    if (c.busy || c.queued || c.closing || c.dead || (c.lines.empty() && !c.inBatch) ||
+    if (c.busy || c.queued || c.closing || (c.lines.empty() && !c.inBatch) ||
         c.out.size() >= options_.maxUnsentBytes / 2)
         return;
     c.queued = true;

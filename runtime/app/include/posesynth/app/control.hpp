@@ -1,9 +1,10 @@
 #pragma once
 // The control API for trial scripts (docs/control-api.md): JSON-RPC 2.0, one message per line,
-// over TCP on 127.0.0.1. It runs on its own thread and never blocks the frame loop: parameter
-// changes go through core::ParameterPath (applied at a frame boundary), reads and recording
-// commands are jobs the frame thread runs once per frame (FrameGate), and notifications leave the
-// frame thread as plain numbers in a small ring the server thread turns into JSON.
+// over TCP on 127.0.0.1. It runs on its own threads (a socket thread and a few workers that serve
+// the connections in turn, so no client holds another up) and never blocks the frame loop:
+// parameter changes go through core::ParameterPath (applied at a frame boundary), reads and
+// recording commands are jobs the frame thread runs once per frame (FrameGate), and notifications
+// leave the frame thread as plain numbers in a small ring the socket thread turns into JSON.
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/graph.hpp"
 #include "posesynth/core/parameters.hpp"

@@ -7,9 +7,11 @@
 prints: a second connection's session.info latency beside a batch of 300 session.info on
 another; 1,000 sequential connects (each connect, auth, close); 2,000 wrong tokens (time, and how
 many were checked rather than refused unseen); with --connections N, N connections held open at
-once and what a new one gets then."""
+once and what a new one gets then (with --pid, the session's CPU use before and meanwhile). For
+the descriptor limit start the session under `ulimit -n 1024` and pass --connections 1030."""
 import argparse
 import json
+import os
 import socket
 import threading
 import time
@@ -75,14 +77,30 @@ def wrong_tokens(port, n=2000):
     s.close()
 
 
-def many_connections(port, n):
+def cpu_seconds(pid):
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_share(pid, seconds=5.0):
+    if not pid:
+        return "-"
+    c0 = cpu_seconds(pid)
+    time.sleep(seconds)
+    return f"{(cpu_seconds(pid) - c0) / seconds * 100:.0f}% of a core"
+
+
+def many_connections(port, n, pid):
+    before = cpu_share(pid)
     held = []
     failed = 0
     for _ in range(n):
         try:
-            held.append(connect(port, timeout=5.0))
+            held.append(connect(port, timeout=1.0))
         except OSError:
             failed += 1
+    time.sleep(1.0)
+    during = cpu_share(pid)
     t0 = time.monotonic()
     try:
         s, f = connect(port, timeout=5.0)
@@ -91,7 +109,9 @@ def many_connections(port, n):
         s.close()
     except OSError as e:
         answer = f"({e})"
-    print(f"{len(held)} connections held ({failed} failed); a new one got in {time.monotonic() - t0:.2f} s: {answer}")
+    print(f"{len(held)} connections held ({failed} connects failed within 1 s); a new one got in "
+          f"{time.monotonic() - t0:.2f} s: {answer}")
+    print(f"session CPU (whole process) before: {before}, while held: {during}")
     for s, _ in held:
         s.close()
 
@@ -101,12 +121,13 @@ def main():
     p.add_argument("--port", type=int, required=True)
     p.add_argument("--token-file", required=True)
     p.add_argument("--connections", type=int, default=0)
+    p.add_argument("--pid", type=int, default=0, help="the session's process, for its CPU use")
     a = p.parse_args()
     token = open(a.token_file, encoding="utf-8").readline().strip()
     beside_a_batch(a.port, token)
     sequential_connects(a.port, token)
     if a.connections:
-        many_connections(a.port, a.connections)
+        many_connections(a.port, a.connections, a.pid)
     wrong_tokens(a.port)
 
 

@@ -51,7 +51,7 @@ public:
         thread_ = std::thread([this] {
             while (!stop_.load()) {
                 path_->applyDue(frame_ + 1);
-                gate_.poll();
+                if (!paused.load()) gate_.poll();
                 ++frame_;
                 std::this_thread::sleep_for(milliseconds(11));
             }
@@ -69,6 +69,7 @@ public:
     uint64_t frame() const override { return frame_; }
     double time() const override { return double(frame_) / 90.0; }
     void markEvent(const std::string&, const std::string&) override {}
+    std::atomic<bool> paused{false};  // the frame thread stops running the gate's jobs
     core::Result<json> recording(const std::string&, const std::string&) override { return json{{"recording", false}}; }
 
 private:
@@ -306,6 +307,40 @@ TEST(ControlLimits, AMessageOverTheLimitGetsAReadableErrorAndTheConnectionGoesOn
     const json answers = c.read(milliseconds(30000));
     ASSERT_TRUE(answers.is_array()) << answers.dump().substr(0, 300);
     EXPECT_EQ(answers.size(), 1000u);
+}
+
+// A client that sends faster than it is served is held back by TCP: the server stops reading it
+// once 64 KiB are received and not answered, so what it takes in stays bounded.
+TEST(ControlLimits, ReceivedButUnansweredBytesAreBounded) {
+    app::ControlOptions o;
+    o.maxPendingBytes = 64 << 10;
+    o.frameTimeout = milliseconds(50);
+    Served s("pending", o);
+    s.session.paused.store(true);  // every read waits its 50 ms and is answered -32002
+    Conn c(s.port());
+    ASSERT_TRUE(c.call("auth", {{"token", kToken}}).contains("result"));
+    ::fcntl(c.fd(), F_SETFL, ::fcntl(c.fd(), F_GETFL) | O_NONBLOCK);
+    std::string lines;
+    for (int i = 0; i < 1000; ++i)
+        lines += R"({"jsonrpc":"2.0","id":1,"method":"session.info"})"
+                 "\n";
+    // Write until the socket stays full for a second (or 128 MB went in).
+    size_t written = 0;
+    const size_t cap = size_t(128) << 20;
+    while (written < cap) {
+        const ssize_t n = ::send(c.fd(), lines.data(), lines.size(), MSG_NOSIGNAL);
+        if (n > 0) {
+            written += size_t(n);
+            continue;
+        }
+        pollfd p{c.fd(), POLLOUT, 0};
+        if (::poll(&p, 1, 1000) <= 0) break;
+    }
+    // The kernel's socket buffers hold some megabytes; the server took 64 KiB and a read pass.
+    EXPECT_LT(written, size_t(48) << 20) << "the server read everything it was sent";
+    const json first = c.read();
+    EXPECT_EQ(code(first), -32002) << first.dump();
+    s.session.paused.store(false);
 }
 
 namespace {

@@ -52,6 +52,7 @@ private:
     int setUp() {
         if (const int s = loadExperiment(); s != kExitOk) return s;
         if (const int s = outputs_.check(); s != kExitOk) return s;
+        if (const int s = tools_.prepareControl(); s != kExitOk) return s;
         env_.parameters = std::make_unique<core::ParameterPath>(env_.experiment->graph);
         if (env_.parts.onGraph) env_.parts.onGraph(env_.experiment->graph, *env_.parameters);
         session_.startClock();

@@ -18,12 +18,23 @@ constexpr uint32_t kPanelMinHeight = 640;
 
 }  // namespace
 
+int StudyToolsPart::prepareControl() {
+    auto control = app::prepareControl(env_.experiment->control, env_.options.controlPort, env_.options.controlTokenFile);
+    if (!control) {
+        env_.err << control.message() << '\n';
+        return env_.fail("error: study tools");
+    }
+    control_ = std::move(control.value());
+    return kExitOk;
+}
+
 int StudyToolsPart::setUp(Users& users, Outputs& outputs) {
     const RunOptions& o = env_.options;
     StudyOptions so;
     if (!o.recordFile.empty() && std::filesystem::path(o.recordFile).extension() != ".csv") so.recordDir = o.recordFile;
     so.controlPort = o.controlPort;
     so.controlTokenFile = o.controlTokenFile;
+    so.preparedControl = &control_;
     so.experimentText = env_.parts.input.experimentText;
     so.command = env_.parts.input.command;
     so.replayOf = env_.parts.input.replayOf;

@@ -21,6 +21,9 @@ class StudyToolsPart {
 public:
     StudyToolsPart(RunEnv& env, const Session& session) : env_(env), session_(session) {}
 
+    // The control API's token and socket, before OpenXR and Vulkan: a token or port problem fails
+    // in a second, not after the runtime is up.
+    int prepareControl();
     // --record DIR and the control API, seeing every frame's Poses and rig samples.
     int setUp(Users& users, Outputs& outputs);
     // --window: the window, and the panel beside the view (--no-panel: the view alone).
@@ -46,6 +49,7 @@ private:
 
     RunEnv& env_;
     const Session& session_;
+    PreparedControl control_;  // the control API's socket, from prepareControl() until setUp() serves it
     std::unique_ptr<StudyTools> study_;
     render::WindowId window_;
     std::unique_ptr<ControlPanel> panel_;

@@ -581,7 +581,7 @@ TEST(ControlEarlyChecks, TokenAndPortProblemsComeBeforeTheRuntime) {
         o.controlPort = port;
         o.controlTokenFile = tokenFile;
         app::SessionParts parts;
-        parts.needsXr = true;
+        parts.input.needsXr = true;
         std::ostringstream out, errs;
         const int code = app::runSession(o, parts, out, errs);
         err = out.str() + errs.str();

@@ -7,6 +7,7 @@ add_library(posesynth_avatars STATIC
   src/procedural.cpp
   src/poser.cpp
   src/gltf_load.cpp
+  src/gltf_file.cpp
   src/gltf_write.cpp
 )
 add_library(posesynth::avatars ALIAS posesynth_avatars)

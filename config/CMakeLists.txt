@@ -17,10 +17,13 @@ target_link_libraries(posesynth_config PUBLIC posesynth::core posesynth::tomlrea
 # an executable export every symbol of core and config for its plugins.
 add_library(posesynth_plugin_api INTERFACE)
 add_library(posesynth::plugin_api ALIAS posesynth_plugin_api)
-target_include_directories(posesynth_plugin_api INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include
-                                                          ${CMAKE_CURRENT_SOURCE_DIR}/tomlread/include
-                                                          ${PROJECT_SOURCE_DIR}/runtime/core/include)
+target_include_directories(posesynth_plugin_api INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                          $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/tomlread/include>
+                                                          $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/runtime/core/include>
+                                                          $<INSTALL_INTERFACE:include>)
 target_link_libraries(posesynth_plugin_api INTERFACE glm::glm)
+target_compile_features(posesynth_plugin_api INTERFACE cxx_std_20)
+set_target_properties(posesynth_plugin_api PROPERTIES EXPORT_NAME plugin_api)
 
 function(posesynth_enable_plugins target)
   set_target_properties(${target} PROPERTIES ENABLE_EXPORTS ON)
@@ -29,8 +32,30 @@ function(posesynth_enable_plugins target)
                       "$<TARGET_FILE:posesynth_config>" "$<TARGET_FILE:posesynth_tomlread>" "LINKER:--no-whole-archive")
 endfunction()
 
-# Headers for plugins built outside this tree (cmake --install): core, tomlread and config.
-install(DIRECTORY include/ tomlread/include/ ${PROJECT_SOURCE_DIR}/runtime/core/include/ DESTINATION include)
+# The plugin SDK for plugins built outside this tree: the core, tomlread and config headers and a
+# CMake package, posesynthConfig.cmake (find_package(posesynth) -> posesynth::plugin_api and
+# posesynth_add_plugin()). Two copies: one in the build folder (-Dposesynth_DIR=<build>) and one
+# installed (cmake --install build --prefix P, then -Dposesynth_DIR=P/lib/cmake/posesynth or
+# CMAKE_PREFIX_PATH=P). tests/plugins/out_of_tree builds a plugin against both.
+include(CMakePackageConfigHelpers)
+file(STRINGS include/posesynth/config/plugin.hpp _posesynth_abi REGEX "^#define POSESYNTH_PLUGIN_ABI_VERSION")
+string(REGEX REPLACE ".* ([0-9]+)u?$" "\\1" POSESYNTH_PLUGIN_ABI_VERSION "${_posesynth_abi}")
+install(DIRECTORY include/ tomlread/include/ ${PROJECT_SOURCE_DIR}/runtime/core/include/ DESTINATION include COMPONENT plugin_sdk)
+install(TARGETS posesynth_plugin_api EXPORT posesynthTargets COMPONENT plugin_sdk)
+install(EXPORT posesynthTargets NAMESPACE posesynth:: DESTINATION lib/cmake/posesynth COMPONENT plugin_sdk)
+export(EXPORT posesynthTargets NAMESPACE posesynth:: FILE ${PROJECT_BINARY_DIR}/posesynthTargets.cmake)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/posesynthConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+# Installed: the executable under the prefix.
+set(POSESYNTH_EXECUTABLE_PATH bin/posesynth)
+configure_package_config_file(cmake/posesynthConfig.cmake.in ${PROJECT_BINARY_DIR}/install-config/posesynthConfig.cmake
+                              INSTALL_DESTINATION lib/cmake/posesynth PATH_VARS POSESYNTH_EXECUTABLE_PATH)
+install(FILES ${PROJECT_BINARY_DIR}/install-config/posesynthConfig.cmake ${PROJECT_BINARY_DIR}/posesynthConfigVersion.cmake
+        DESTINATION lib/cmake/posesynth COMPONENT plugin_sdk)
+# Build tree: the executable in <build>/bin.
+set(POSESYNTH_EXECUTABLE_PATH ${PROJECT_BINARY_DIR}/bin/posesynth)
+configure_package_config_file(cmake/posesynthConfig.cmake.in ${PROJECT_BINARY_DIR}/posesynthConfig.cmake
+                              INSTALL_DESTINATION ${PROJECT_BINARY_DIR} PATH_VARS POSESYNTH_EXECUTABLE_PATH
+                              INSTALL_PREFIX ${PROJECT_BINARY_DIR})
 
 # The example plugin (config/plugins/example).
 add_subdirectory(plugins/example)

@@ -33,7 +33,7 @@ set_allowed_modules() {
         avatars/*) allowed="core avatars" ;;
         config/tomlread/*) allowed="core tomlread" ;;
         config/*) allowed="core ik avatars tomlread config" ;;
-        xr/sim/*) allowed="core ik avatars recording tomlread" ;;
+        xr/sim/*) allowed="core ik avatars recording tomlread xrsim" ;;
         xr/*) allowed="core xr" ;;
         render/*) allowed="core avatars render" ;;
         *) allowed="*" ;;  # runtime/app, tests: the composition root may use everything

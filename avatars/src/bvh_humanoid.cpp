@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <map>
 #include <sstream>
@@ -361,13 +362,110 @@ Facing detectFacing(const BvhClip& clip, const SkeletonMapping& mapping) {
     return f;
 }
 
+bool startsWithRestFrame(const BvhClip& clip) {
+    if (clip.frameCount < 3) return false;
+    const auto f0 = clip.frameValues(0), f1 = clip.frameValues(1), f2 = clip.frameValues(2);
+    bool whole0 = true, whole1 = true;
+    float jump01 = 0.0f, jump12 = 0.0f;
+    size_t c = 0;
+    for (const BvhJoint& joint : clip.joints)
+        for (const Channel ch : joint.channels) {
+            if (isRotation(ch)) {
+                whole0 = whole0 && std::fabs(f0[c] - std::round(f0[c])) < 1e-4f;
+                whole1 = whole1 && std::fabs(f1[c] - std::round(f1[c])) < 1e-4f;
+                jump01 = std::max(jump01, std::fabs(f0[c] - f1[c]));
+                jump12 = std::max(jump12, std::fabs(f1[c] - f2[c]));
+            }
+            ++c;
+        }
+    return whole0 && !whole1 && jump01 > kRestFrameJumpDegrees && jump01 > 10.0f * jump12;
+}
+
+namespace {
+
+// Drops the first frames of the clip per PrepareOptions::skipFrames; false when none would be left.
+bool skipFirstFrames(BvhClip& clip, int skipFrames, PreparedClip& p) {
+    if (skipFrames < 0) {
+        if (!startsWithRestFrame(clip)) return true;
+        p.skippedFrames = 1;
+        p.skippedWhy = "a rest-pose frame (whole-number angles, then a jump; detected)";
+    } else if (skipFrames > 0) {
+        p.skippedFrames = static_cast<size_t>(skipFrames);
+        p.skippedWhy = "skip_frames = " + std::to_string(skipFrames);
+    }
+    if (p.skippedFrames == 0) return true;
+    if (p.skippedFrames >= clip.frameCount) return false;
+    clip.values.erase(clip.values.begin(),
+                      clip.values.begin() + static_cast<std::ptrdiff_t>(p.skippedFrames * clip.channelCount));
+    clip.frameCount -= p.skippedFrames;
+    return true;
+}
+
+// The lowest foot/toe joint over every frame (file units times unitsToMetres).
+float lowestFoot(const BvhClip& clip, const std::vector<int>& feet) {
+    std::vector<Transform> world(clip.joints.size());
+    float lowest = std::numeric_limits<float>::max();
+    for (size_t f = 0; f < clip.frameCount; ++f) {
+        clip.worldTransforms(f, world);
+        for (const int b : feet) lowest = std::min(lowest, world[static_cast<size_t>(b)].position.y);
+    }
+    return lowest;
+}
+
+// The rest position of a layout joint the clip lacks: an unmapped link of a chain (e.g. UpperChest
+// of a Biovision clip) lies on the line from its nearest mapped ancestor to the first mapped joint
+// down its first-child chain, at the fraction of the default lengths; other unmapped joints keep
+// their default offsets.
+Vec3 unmappedRestPosition(const core::PoseLayout& humanoid, const SkeletonMapping& mapping, size_t j,
+                          const std::vector<Vec3>& restPos, const std::vector<Vec3>& defaults,
+                          const std::function<Vec3(size_t)>& mappedAt) {
+    const size_t n = humanoid.jointCount();
+    const int32_t parent = humanoid.parent(j);
+    const Vec3 parentPos = parent >= 0 ? restPos[static_cast<size_t>(parent)] : Vec3{0.0f};
+    int descendant = -1;
+    for (size_t c = j;;) {
+        int next = -1;
+        for (size_t k = c + 1; k < n; ++k)
+            if (humanoid.parent(k) == static_cast<int32_t>(c)) {
+                next = static_cast<int>(k);
+                break;
+            }
+        if (next < 0) break;
+        c = static_cast<size_t>(next);
+        if (mapping.bvhJoint[c] >= 0) {
+            descendant = next;
+            break;
+        }
+    }
+    const int ancestor = nearestAncestor(humanoid, j, [&](size_t k) { return mapping.bvhJoint[k] >= 0; });
+    if (descendant >= 0 && ancestor >= 0) {
+        float toJoint = 0.0f;
+        for (size_t k = j;; k = static_cast<size_t>(humanoid.parent(k))) {
+            if (static_cast<int>(k) == ancestor) break;
+            toJoint += glm::length(defaults[k]);
+        }
+        float total = toJoint;
+        for (size_t k = static_cast<size_t>(descendant); k != j; k = static_cast<size_t>(humanoid.parent(k)))
+            total += glm::length(defaults[k]);
+        const float t = total > 0.0f ? toJoint / total : 0.5f;
+        const Vec3 a = restPos[static_cast<size_t>(ancestor)];
+        return a + (mappedAt(static_cast<size_t>(descendant)) - a) * t;
+    }
+    return parentPos + defaults[j];
+}
+
+}  // namespace
+
 core::Result<PreparedClip> prepareClip(BvhClip clip, std::string name, const PrepareOptions& options) {
     auto fail = [&](const std::string& why) { return core::Result<PreparedClip>::failure(name + ": " + why); };
     if (clip.frameCount == 0) return fail("clip has no frames");
+    PreparedClip p;
+    if (!skipFirstFrames(clip, options.skipFrames, p))
+        return fail("skip_frames = " + std::to_string(options.skipFrames) + " leaves none of its " +
+                    std::to_string(clip.frameCount) + " frames");
     core::Result<SkeletonMapping> mapping = mapSkeleton(clip);
     if (!mapping) return fail(mapping.message());
 
-    PreparedClip p;
     p.name = name;  // copied: every later failure still names the clip
     p.mapping = std::move(mapping.value());
     p.units = chooseUnits(clip, p.mapping, options.metresPerUnit);
@@ -420,42 +518,7 @@ core::Result<PreparedClip> prepareClip(BvhClip clip, std::string name, const Pre
             restPos[j] = mappedAt(j);
             continue;
         }
-        const int32_t parent = humanoid.parent(j);
-        const Vec3 parentPos = parent >= 0 ? restPos[static_cast<size_t>(parent)] : Vec3{0.0f};
-        // An unmapped link of a chain (e.g. UpperChest of a Biovision clip) is placed on the line
-        // from its nearest mapped ancestor to the first mapped joint down its first-child chain,
-        // at the fraction of the default lengths; other unmapped joints keep default offsets.
-        int descendant = -1;
-        for (size_t c = j;;) {
-            int next = -1;
-            for (size_t k = c + 1; k < n; ++k)
-                if (humanoid.parent(k) == static_cast<int32_t>(c)) {
-                    next = static_cast<int>(k);
-                    break;
-                }
-            if (next < 0) break;
-            c = static_cast<size_t>(next);
-            if (p.mapping.bvhJoint[c] >= 0) {
-                descendant = next;
-                break;
-            }
-        }
-        const int ancestor = nearestAncestor(humanoid, j, [&](size_t k) { return p.mapping.bvhJoint[k] >= 0; });
-        if (descendant >= 0 && ancestor >= 0) {
-            float toJoint = 0.0f;
-            for (size_t k = j;; k = static_cast<size_t>(humanoid.parent(k))) {
-                if (static_cast<int>(k) == ancestor) break;
-                toJoint += glm::length(defaults[k]);
-            }
-            float total = toJoint;
-            for (size_t k = static_cast<size_t>(descendant); k != j; k = static_cast<size_t>(humanoid.parent(k)))
-                total += glm::length(defaults[k]);
-            const float t = total > 0.0f ? toJoint / total : 0.5f;
-            const Vec3 a = restPos[static_cast<size_t>(ancestor)];
-            restPos[j] = a + (mappedAt(static_cast<size_t>(descendant)) - a) * t;
-        } else {
-            restPos[j] = parentPos + defaults[j];
-        }
+        restPos[j] = unmappedRestPosition(humanoid, p.mapping, j, restPos, defaults, mappedAt);
     }
     for (size_t j = 0; j < n; ++j) {
         const int32_t parent = humanoid.parent(j);
@@ -474,13 +537,8 @@ core::Result<PreparedClip> prepareClip(BvhClip clip, std::string name, const Pre
         p.bones.emplace_back(static_cast<uint32_t>(a), j);
     }
 
-    // Ground: the lowest foot/toe joint over the whole clip at the sole height.
-    std::vector<Transform> world(clip.joints.size());
-    float lowest = std::numeric_limits<float>::max();
-    for (size_t f = 0; f < clip.frameCount; ++f) {
-        clip.worldTransforms(f, world);
-        for (const int b : feet) lowest = std::min(lowest, world[static_cast<size_t>(b)].position.y);
-    }
+    // Ground: the lowest foot/toe joint over the whole clip (skipped frames excluded) at the sole height.
+    const float lowest = lowestFoot(clip, feet);
     if (!std::isfinite(lowest)) return fail("non-finite foot positions");
     p.groundShift = p.soleHeight - lowest;
     p.clip = std::move(clip);

@@ -7,6 +7,8 @@
 #include "posesynth/avatars/procedural.hpp"
 #include "posesynth/core/file_read.hpp"
 
+#include "gltf_detail.hpp"
+
 #include <tiny_gltf.h>
 
 #include <glm/geometric.hpp>
@@ -25,18 +27,9 @@
 namespace posesynth::avatars {
 namespace {
 
+using namespace gltf_detail;
 using core::Quat;
 using core::Vec3;
-
-constexpr int kFloat = TINYGLTF_COMPONENT_TYPE_FLOAT;
-
-struct LoadError {
-    std::string message;
-};
-
-// Throwing is confined to this file's load path (not per frame): it keeps the many validation
-// steps readable. Everything is caught in loadAvatarFromMemory.
-[[noreturn]] void fail(std::string message) { throw LoadError{std::move(message)}; }
 
 std::string lower(std::string_view s) {
     std::string out(s);
@@ -53,155 +46,6 @@ std::string normalisedName(std::string_view name) {
         out.erase(0, 9);
         while (!out.empty() && (std::isdigit(static_cast<unsigned char>(out[0])) || out[0] == '_')) out.erase(0, 1);
     }
-    return out;
-}
-
-// --- accessors ---------------------------------------------------------------------------------
-
-struct AccessorView {
-    const uint8_t* data = nullptr;
-    size_t stride = 0;
-    size_t count = 0;
-    int components = 0;
-    int componentType = 0;
-    bool normalized = false;
-};
-
-size_t componentSize(int type) {
-    switch (type) {
-        case TINYGLTF_COMPONENT_TYPE_BYTE:
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
-        case TINYGLTF_COMPONENT_TYPE_SHORT:
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
-        case TINYGLTF_COMPONENT_TYPE_INT:
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
-        default: return 0;
-    }
-}
-
-int componentsOf(int type) {
-    switch (type) {
-        case TINYGLTF_TYPE_SCALAR: return 1;
-        case TINYGLTF_TYPE_VEC2: return 2;
-        case TINYGLTF_TYPE_VEC3: return 3;
-        case TINYGLTF_TYPE_VEC4: return 4;
-        case TINYGLTF_TYPE_MAT2: return 4;
-        case TINYGLTF_TYPE_MAT3: return 9;
-        case TINYGLTF_TYPE_MAT4: return 16;
-        default: return 0;
-    }
-}
-
-class Reader {
-public:
-    Reader(const tinygltf::Model& g, std::string file) : g_(g), file_(std::move(file)) {}
-
-    const std::string& file() const { return file_; }
-
-    // `what` names the use, e.g. "mesh 0 primitive 1 POSITION".
-    AccessorView view(int index, const std::string& what, std::initializer_list<int> types, int components) const {
-        if (index < 0 || static_cast<size_t>(index) >= g_.accessors.size())
-            fail(file_ + ": " + what + ": accessor index " + std::to_string(index) + " out of range (" +
-                 std::to_string(g_.accessors.size()) + " accessors)");
-        const tinygltf::Accessor& a = g_.accessors[static_cast<size_t>(index)];
-        const std::string where = file_ + ": " + what + " (accessor " + std::to_string(index) + ")";
-        if (a.sparse.isSparse) fail(where + ": sparse accessors are not supported");
-        if (std::find(types.begin(), types.end(), a.componentType) == types.end())
-            fail(where + ": unexpected componentType " + std::to_string(a.componentType));
-        const int comps = componentsOf(a.type);
-        if (comps != components)
-            fail(where + ": expected " + std::to_string(components) + " components, the accessor has " +
-                 std::to_string(comps));
-        if (a.bufferView < 0 || static_cast<size_t>(a.bufferView) >= g_.bufferViews.size())
-            fail(where + ": bufferView " + std::to_string(a.bufferView) + " out of range");
-        const tinygltf::BufferView& bv = g_.bufferViews[static_cast<size_t>(a.bufferView)];
-        if (bv.buffer < 0 || static_cast<size_t>(bv.buffer) >= g_.buffers.size())
-            fail(where + ": buffer " + std::to_string(bv.buffer) + " out of range");
-        const tinygltf::Buffer& buf = g_.buffers[static_cast<size_t>(bv.buffer)];
-        const uint64_t elem = componentSize(a.componentType) * static_cast<uint64_t>(comps);
-        const uint64_t stride = bv.byteStride ? bv.byteStride : elem;
-        if (stride < elem) fail(where + ": byteStride " + std::to_string(bv.byteStride) + " is smaller than an element");
-        if (static_cast<uint64_t>(bv.byteOffset) + bv.byteLength > buf.data.size())
-            fail(where + ": bufferView " + std::to_string(a.bufferView) + " exceeds buffer " + std::to_string(bv.buffer) +
-                 " (" + std::to_string(buf.data.size()) + " bytes; missing or truncated .bin?)");
-        if (a.count == 0) fail(where + ": count is 0");
-        // Bounds before multiplying, so that a huge count or stride cannot overflow the check below.
-        if (a.count > bv.byteLength || stride > bv.byteLength || a.byteOffset > bv.byteLength)
-            fail(where + ": count " + std::to_string(a.count) + ", byteStride " + std::to_string(stride) +
-                 " or byteOffset " + std::to_string(a.byteOffset) + " exceeds the bufferView's " +
-                 std::to_string(bv.byteLength) + " bytes");
-        const uint64_t need = static_cast<uint64_t>(a.byteOffset) + stride * (a.count - 1) + elem;
-        if (need > bv.byteLength)
-            fail(where + ": " + std::to_string(a.count) + " elements need " + std::to_string(need) +
-                 " bytes, the bufferView has " + std::to_string(bv.byteLength));
-        AccessorView v;
-        v.data = buf.data.data() + bv.byteOffset + a.byteOffset;
-        v.stride = static_cast<size_t>(stride);
-        v.count = a.count;
-        v.components = comps;
-        v.componentType = a.componentType;
-        v.normalized = a.normalized;
-        return v;
-    }
-
-    size_t count(int index) const {
-        return index >= 0 && static_cast<size_t>(index) < g_.accessors.size() ? g_.accessors[static_cast<size_t>(index)].count : 0;
-    }
-
-private:
-    const tinygltf::Model& g_;
-    std::string file_;
-};
-
-float component(const AccessorView& v, size_t i, int c) {
-    const uint8_t* p = v.data + i * v.stride + static_cast<size_t>(c) * componentSize(v.componentType);
-    switch (v.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: {
-            float f;
-            std::memcpy(&f, p, 4);
-            return f;
-        }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return v.normalized ? static_cast<float>(*p) / 255.0f : static_cast<float>(*p);
-        case TINYGLTF_COMPONENT_TYPE_BYTE: {
-            const float f = static_cast<float>(static_cast<int8_t>(*p));
-            return v.normalized ? std::max(f / 127.0f, -1.0f) : f;
-        }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
-            uint16_t s;
-            std::memcpy(&s, p, 2);
-            return v.normalized ? static_cast<float>(s) / 65535.0f : static_cast<float>(s);
-        }
-        case TINYGLTF_COMPONENT_TYPE_SHORT: {
-            int16_t s;
-            std::memcpy(&s, p, 2);
-            return v.normalized ? std::max(static_cast<float>(s) / 32767.0f, -1.0f) : static_cast<float>(s);
-        }
-        default: return 0.0f;
-    }
-}
-
-uint32_t unsignedComponent(const AccessorView& v, size_t i, int c) {
-    const uint8_t* p = v.data + i * v.stride + static_cast<size_t>(c) * componentSize(v.componentType);
-    switch (v.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return *p;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
-            uint16_t s;
-            std::memcpy(&s, p, 2);
-            return s;
-        }
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
-            uint32_t u;
-            std::memcpy(&u, p, 4);
-            return u;
-        }
-        default: return 0;
-    }
-}
-
-glm::vec4 element(const AccessorView& v, size_t i) {
-    glm::vec4 out{0.0f};
-    for (int c = 0; c < std::min(v.components, 4); ++c) out[c] = component(v, i, c);
     return out;
 }
 
@@ -271,99 +115,6 @@ std::optional<Texture> toRgba8(const tinygltf::Image& img) {
         std::memcpy(&t.rgba[i * 4], c, 4);
     }
     return t;
-}
-
-// The largest texture side decoded. A PNG header can claim any size; decoding 30000x30000 would
-// allocate gigabytes for one avatar's skin colour.
-constexpr uint32_t kMaxImageSide = 8192;
-
-uint32_t readBe32(const uint8_t* p) {
-    return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | uint32_t(p[3]);
-}
-
-// tinygltf fails the whole model when one image does not decode; a bad texture should only cost
-// that texture. The image stays empty (the material colour is used) and the reason is a warning.
-bool guardedImageLoader(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int reqWidth,
-                        int reqHeight, const unsigned char* bytes, int size, void* user) {
-    const std::string what = "image " + std::to_string(index) + " ('" + (image->uri.empty() ? image->name : image->uri) + "')";
-    static constexpr uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    if (size >= 24 && std::memcmp(bytes, kPng, 8) == 0) {
-        const uint32_t w = readBe32(bytes + 16), h = readBe32(bytes + 20);
-        if (w > kMaxImageSide || h > kMaxImageSide) {
-            if (warn)
-                *warn += what + ": PNG claims " + std::to_string(w) + "x" + std::to_string(h) + ", larger than " +
-                         std::to_string(kMaxImageSide) + "x" + std::to_string(kMaxImageSide) + "; not decoded\n";
-            return true;
-        }
-    }
-    std::string decodeError;
-    try {
-        if (tinygltf::LoadImageData(image, index, &decodeError, warn, reqWidth, reqHeight, bytes, size, user)) return true;
-    } catch (const std::bad_alloc&) {
-        decodeError = "out of memory";
-    }
-    (void)err;
-    while (!decodeError.empty() && decodeError.back() == '\n') decodeError.pop_back();
-    if (warn) *warn += what + ": not a decodable PNG or JPEG (" + (decodeError.empty() ? "unknown" : decodeError) + ")\n";
-    image->image.clear();
-    return true;
-}
-
-// --- JSON guards ----------------------------------------------------------------------------
-
-constexpr size_t kMaxJsonDepth = 256;
-
-uint32_t readLe32(const uint8_t* p) {
-    return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
-}
-
-// The deepest nesting of arrays and objects, ignoring brackets inside strings. Stops counting
-// once past the limit so that the scan stays linear and cheap.
-size_t jsonNestingDepth(std::span<const uint8_t> text) {
-    size_t depth = 0, deepest = 0;
-    bool inString = false, escaped = false;
-    for (const uint8_t c : text) {
-        if (inString) {
-            if (escaped) escaped = false;
-            else if (c == '\\') escaped = true;
-            else if (c == '"') inString = false;
-            continue;
-        }
-        if (c == '"') inString = true;
-        else if (c == '[' || c == '{') {
-            deepest = std::max(deepest, ++depth);
-            if (deepest > kMaxJsonDepth) return deepest;
-        } else if ((c == ']' || c == '}') && depth > 0) --depth;
-    }
-    return deepest;
-}
-
-// --- filesystem: only regular files, bounded size (a mutated uri must not read /dev/zero) ------
-
-bool fsFileExists(const std::string& path, void*) {
-    std::error_code ec;
-    return std::filesystem::is_regular_file(path, ec);
-}
-std::string fsExpand(const std::string& path, void*) { return path; }
-bool fsRead(std::vector<unsigned char>* out, std::string* err, const std::string& path, void*) {
-    auto bytes = core::readFileBounded(path, core::kMaxAssetBytes, "glTF file or image");
-    if (!bytes) {
-        if (err) *err += bytes.message() + "\n";
-        return false;
-    }
-    out->assign(bytes.value().begin(), bytes.value().end());
-    return true;
-}
-bool fsWrite(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
-    if (err) *err += "writing is disabled while loading\n";
-    return false;
-}
-
-void splitLines(const std::string& text, const std::string& prefix, std::vector<std::string>& out) {
-    std::istringstream in(text);
-    std::string line;
-    while (std::getline(in, line))
-        if (!line.empty()) out.push_back(prefix + line);
 }
 
 // --- the model -----------------------------------------------------------------------------------
@@ -634,32 +385,7 @@ struct Builder {
                 {kFloat, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT}, 4);
             sameCount(jv, "JOINTS_0");
             sameCount(wv, "WEIGHTS_0");
-            size_t zeroWeights = 0;
-            for (size_t i = 0; i < count; ++i) {
-                glm::vec4 w = element(wv, i);
-                glm::u16vec4 j{0};
-                for (int c = 0; c < 4; ++c) {
-                    if (!std::isfinite(w[c]) || w[c] < 0.0f) w[c] = 0.0f;
-                    const uint32_t local = unsignedComponent(jv, i, c);
-                    if (local >= map.size()) {
-                        if (w[c] == 0.0f) continue;  // unused slot: any index is harmless
-                        fail(file() + ": " + where + " JOINTS_0 " + std::to_string(i) + " uses joint " +
-                             std::to_string(local) + ", out of range (the skin has " + std::to_string(map.size()) + ")");
-                    }
-                    j[c] = static_cast<uint16_t>(map[local]);
-                }
-                const float sum = w.x + w.y + w.z + w.w;
-                if (sum > 1e-6f) {
-                    w /= sum;
-                } else {
-                    ++zeroWeights;
-                    w = glm::vec4(1, 0, 0, 0);
-                    j = glm::u16vec4(static_cast<uint16_t>(map[0]), 0, 0, 0);
-                }
-                out.vertices[i].joints = j;
-                out.vertices[i].weights = w;
-            }
-            if (zeroWeights) warn(where + ": " + std::to_string(zeroWeights) + " vertices have no weight; bound to the skin's first joint");
+            skinWeights(jv, wv, map, where, out);
         } else {
             if (gn.skin >= 0) warn(where + ": skinned node without JOINTS_0/WEIGHTS_0; drawn rigidly with its node");
             // A rigid part of its node: vertices into model space, one skin joint that follows the node.
@@ -679,6 +405,40 @@ struct Builder {
         }
         fixNormals(out, normalsOk, where);
         if (!out.indices.empty()) model.primitives.push_back(std::move(out));
+    }
+
+    // JOINTS_0 / WEIGHTS_0 (already checked to match the vertex count) into the vertices: skin-local joint
+    // indices mapped to skin joints, weights cleaned (negative or non-finite: 0) and normalised.
+    void skinWeights(const AccessorView& jv, const AccessorView& wv, const std::vector<uint32_t>& map,
+                     const std::string& where, Primitive& out) {
+        size_t zeroWeights = 0;
+        for (size_t i = 0; i < out.vertices.size(); ++i) {
+            glm::vec4 w = element(wv, i);
+            glm::u16vec4 j{0};
+            for (int c = 0; c < 4; ++c) {
+                if (!std::isfinite(w[c]) || w[c] < 0.0f) w[c] = 0.0f;
+                const uint32_t local = unsignedComponent(jv, i, c);
+                if (local >= map.size()) {
+                    if (w[c] == 0.0f) continue;  // unused slot: any index is harmless
+                    fail(file() + ": " + where + " JOINTS_0 " + std::to_string(i) + " uses joint " +
+                         std::to_string(local) + ", out of range (the skin has " + std::to_string(map.size()) + ")");
+                }
+                j[c] = static_cast<uint16_t>(map[local]);
+            }
+            const float sum = w.x + w.y + w.z + w.w;
+            if (sum > 1e-6f) {
+                w /= sum;
+            } else {
+                ++zeroWeights;
+                w = glm::vec4(1, 0, 0, 0);
+                j = glm::u16vec4(static_cast<uint16_t>(map[0]), 0, 0, 0);
+            }
+            out.vertices[i].joints = j;
+            out.vertices[i].weights = w;
+        }
+        if (zeroWeights)
+            warn(where + ": " + std::to_string(zeroWeights) +
+                 " vertices have no weight; bound to the skin's first joint");
     }
 
     std::vector<uint32_t> triangles(const std::vector<uint32_t>& raw, int mode, const std::string& where) {
@@ -910,7 +670,11 @@ struct Builder {
     }
 };
 
-AvatarModel build(const tinygltf::Model& g, const std::string& file, const LoadOptions& options) {
+}  // namespace
+
+namespace gltf_detail {
+
+AvatarModel buildAvatarModel(const tinygltf::Model& g, const std::string& file, const LoadOptions& options) {
     Builder b(g, file, options);
     b.buildNodes();
     b.buildMaterials();
@@ -921,7 +685,13 @@ AvatarModel build(const tinygltf::Model& g, const std::string& file, const LoadO
     const bool turn = options.facing == ModelFacing::MinusZ || (options.facing == ModelFacing::Auto && vrm0);
     if (!(options.scale > 0.0f) || !std::isfinite(options.scale))
         fail(file + ": LoadOptions::scale must be positive, is " + std::to_string(options.scale));
-    bakeRootTransform(b.model, turn ? glm::angleAxis(3.14159265358979f, Vec3{0, 1, 0}) : core::kIdentityQuat, options.scale);
+    if (!std::isfinite(options.offset.x) || !std::isfinite(options.offset.y) || !std::isfinite(options.offset.z))
+        fail(file + ": LoadOptions::offset must be finite");
+    const core::Quat facingTurn = turn ? glm::angleAxis(3.14159265358979f, Vec3{0, 1, 0}) : core::kIdentityQuat;
+    const float rotationLength = glm::length(options.rotation);
+    if (!(rotationLength > 1e-6f) || !std::isfinite(rotationLength))
+        fail(file + ": LoadOptions::rotation must be a finite, non-zero quaternion");
+    bakeRootTransform(b.model, (options.rotation / rotationLength) * facingTurn, options.scale, options.offset);
     const Vec3 extent = b.model.boundsMax - b.model.boundsMin;
     const float size = std::max({extent.x, extent.y, extent.z});
     if (!(size >= options.minSize && size <= options.maxSize)) {
@@ -936,110 +706,6 @@ AvatarModel build(const tinygltf::Model& g, const std::string& file, const LoadO
     return std::move(b.model);
 }
 
-}  // namespace
-
-void bakeRootTransform(AvatarModel& model, const core::Quat& rotation, float scale) {
-    glm::mat4 c = glm::mat4_cast(rotation) * scale;
-    c[3] = glm::vec4(0, 0, 0, 1);
-    const glm::mat4 inv = glm::inverse(c);
-    for (Node& n : model.nodes)
-        if (n.parent < 0) {
-            n.restLocal.position = rotation * n.restLocal.position * scale;
-            n.restLocal.rotation = rotation * n.restLocal.rotation;
-            n.restScale *= scale;
-        }
-    for (SkinJoint& s : model.skinJoints) s.inverseBind = s.inverseBind * inv;
-    for (Primitive& p : model.primitives)
-        for (Vertex& v : p.vertices) {
-            v.position = rotation * v.position * scale;
-            v.normal = rotation * v.normal;
-        }
-    updateRestBounds(model);
-}
-
-core::Result<AvatarModel> loadAvatarFromMemory(std::span<const uint8_t> bytes, std::string_view name,
-                                               const LoadOptions& options, const std::filesystem::path& baseDir) {
-    const std::string file(name);
-    if (bytes.empty()) return core::Result<AvatarModel>::failure(file + ": empty file");
-    const bool glb = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
-    if (!glb) {
-        size_t i = 0;
-        while (i < bytes.size() && std::isspace(bytes[i])) ++i;
-        if (i == bytes.size() || bytes[i] != '{')
-            return core::Result<AvatarModel>::failure(file + ": not a glTF file (neither a .glb header nor JSON)");
-    }
-    // tinygltf parses JSON recursively: a deeply nested value (extras) would overflow the stack.
-    std::span<const uint8_t> json = bytes;
-    if (glb) {
-        if (bytes.size() < 20) return core::Result<AvatarModel>::failure(file + ": glTF parse error: truncated .glb header");
-        const uint32_t version = readLe32(bytes.data() + 4);
-        if (version != 2)
-            return core::Result<AvatarModel>::failure(file + ": glTF parse error: .glb container version " + std::to_string(version) +
-                                                      " (only glTF 2.0 is supported)");
-        const uint32_t chunk = readLe32(bytes.data() + 12);
-        json = bytes.subspan(20, std::min<size_t>(chunk, bytes.size() - 20));
-    }
-    if (const size_t depth = jsonNestingDepth(json); depth > kMaxJsonDepth)
-        return core::Result<AvatarModel>::failure(file + ": glTF parse error: JSON nested more than " + std::to_string(kMaxJsonDepth) +
-                                                  " levels deep (" + std::to_string(depth) + "); not a usable glTF");
-    tinygltf::TinyGLTF loader;
-    loader.SetFsCallbacks(tinygltf::FsCallbacks{&fsFileExists, &fsExpand, &fsRead, &fsWrite, nullptr});
-    loader.SetImageLoader(&guardedImageLoader, nullptr);
-    tinygltf::Model g;
-    std::string err, warn;
-    bool ok = false;
-    try {
-        if (glb) {
-            if (bytes.size() > 0xffffffffu) return core::Result<AvatarModel>::failure(file + ": larger than 4 GiB");
-            ok = loader.LoadBinaryFromMemory(&g, &err, &warn, bytes.data(), static_cast<unsigned int>(bytes.size()),
-                                             baseDir.string());
-        } else {
-            ok = loader.LoadASCIIFromString(&g, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
-                                            static_cast<unsigned int>(bytes.size()), baseDir.string());
-        }
-    } catch (const std::exception& e) {
-        return core::Result<AvatarModel>::failure(file + ": glTF parse error: " + e.what());
-    }
-    if (!ok) {
-        while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
-        for (char& c : err)
-            if (c == '\n') c = ';';
-        return core::Result<AvatarModel>::failure(file + ": glTF parse error: " + (err.empty() ? "unknown" : err));
-    }
-    try {
-        AvatarModel m = build(g, file, options);
-        std::vector<std::string> early;
-        splitLines(warn, file + ": ", early);
-        m.warnings.insert(m.warnings.begin(), early.begin(), early.end());
-        return m;
-    } catch (const LoadError& e) {
-        return core::Result<AvatarModel>::failure(e.message);
-    } catch (const std::bad_alloc&) {
-        return core::Result<AvatarModel>::failure(file + ": out of memory while loading (corrupt sizes?)");
-    } catch (const std::exception& e) {
-        return core::Result<AvatarModel>::failure(file + ": " + e.what());
-    }
-}
-
-core::Result<AvatarModel> loadAvatar(const std::filesystem::path& path, const LoadOptions& options) {
-    auto bytes = core::readFileBounded(path, core::kMaxAssetBytes, "glTF/VRM model");
-    if (!bytes) return core::Result<AvatarModel>::failure(bytes.message());
-    const std::string& text = bytes.value();
-    return loadAvatarFromMemory(std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()), path.string(),
-                                options, path.parent_path());
-}
-
-LoadedAvatar loadAvatarOrMannequin(const std::filesystem::path& path, const LoadOptions& options) {
-    core::Result<AvatarModel> r = loadAvatar(path, options);
-    LoadedAvatar out;
-    if (r.isOk()) {
-        out.model = std::move(r.value());
-        return out;
-    }
-    out.fallback = true;
-    out.message = r.message() + " (using the mannequin instead)";
-    out.model = makeMannequin(options.layout ? options.layout : core::humanoidLayout());
-    return out;
-}
+}  // namespace gltf_detail
 
 }  // namespace posesynth::avatars

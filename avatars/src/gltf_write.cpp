@@ -107,53 +107,10 @@ std::string vrmBoneFromLayoutJoint(std::string_view joint, int version) {
     return isVrmBone(bone, version) ? bone : std::string{};
 }
 
-core::Status writeGltf(const AvatarModel& model, const std::filesystem::path& path, const WriteOptions& options) {
-    const std::string file = path.string();
-    if (model.nodes.empty()) return core::Status::error(file + ": the model has no nodes");
-    tinygltf::Model g;
-    g.asset.version = "2.0";
-    g.asset.generator = "PoseSynth writeGltf";
-    g.buffers.resize(1);
-    BufferBuilder bb{g, g.buffers[0].data};
+namespace {
 
-    const size_t nodeCount = model.nodes.size();
-    g.nodes.resize(nodeCount + 1);
-    std::vector<int> roots;
-    for (size_t n = 0; n < nodeCount; ++n) {
-        const Node& src = model.nodes[n];
-        tinygltf::Node& dst = g.nodes[n];
-        dst.name = src.name;
-        const core::Vec3& t = src.restLocal.position;
-        const core::Quat& q = src.restLocal.rotation;
-        dst.translation = {t.x, t.y, t.z};
-        dst.rotation = {q.x, q.y, q.z, q.w};
-        if (src.restScale != glm::vec3(1.0f)) dst.scale = {src.restScale.x, src.restScale.y, src.restScale.z};
-        if (src.parent < 0) {
-            roots.push_back(static_cast<int>(n));
-        } else {
-            if (static_cast<size_t>(src.parent) >= n) return core::Status::error(file + ": nodes are not in parent-first order");
-            g.nodes[static_cast<size_t>(src.parent)].children.push_back(static_cast<int>(n));
-        }
-    }
-    tinygltf::Node& meshNode = g.nodes[nodeCount];
-    meshNode.name = model.name.empty() ? "mesh" : "mesh:" + model.name;
-    meshNode.mesh = 0;
-    roots.push_back(static_cast<int>(nodeCount));
-
-    if (!model.skinJoints.empty()) {
-        tinygltf::Skin skin;
-        std::vector<float> ibm;
-        for (const SkinJoint& s : model.skinJoints) {
-            skin.joints.push_back(static_cast<int>(s.node));
-            const float* m = glm::value_ptr(s.inverseBind);
-            ibm.insert(ibm.end(), m, m + 16);
-        }
-        skin.inverseBindMatrices = bb.add(ibm.data(), ibm.size() * 4, model.skinJoints.size(),
-                                          TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 0);
-        g.skins.push_back(skin);
-        meshNode.skin = 0;
-    }
-
+// One mesh holding every primitive with triangles (POSITION, NORMAL, TEXCOORD_0, JOINTS_0, WEIGHTS_0, indices).
+tinygltf::Mesh writeMesh(const AvatarModel& model, BufferBuilder& bb) {
     tinygltf::Mesh mesh;
     mesh.name = model.name;
     for (const Primitive& p : model.primitives) {
@@ -190,9 +147,11 @@ core::Status writeGltf(const AvatarModel& model, const std::filesystem::path& pa
         gp.material = p.material < model.materials.size() ? static_cast<int>(p.material) : -1;
         mesh.primitives.push_back(gp);
     }
-    if (mesh.primitives.empty()) return core::Status::error(file + ": the model has no triangles to write");
-    g.meshes.push_back(mesh);
+    return mesh;
+}
 
+// Materials (base colour, metallic 0) and the textures as PNG images.
+void writeMaterials(const AvatarModel& model, tinygltf::Model& g) {
     for (const Material& m : model.materials) {
         tinygltf::Material gm;
         gm.name = m.name;
@@ -218,42 +177,102 @@ core::Status writeGltf(const AvatarModel& model, const std::filesystem::path& pa
         tex.source = static_cast<int>(t);
         g.textures.push_back(tex);
     }
+}
 
-    if (options.humanoid != HumanoidExtension::None && model.layout) {
-        const int version = options.humanoid == HumanoidExtension::Vrm0 ? 0 : 1;
-        tinygltf::Value::Array bones0;
-        tinygltf::Value::Object bones1;
-        for (size_t j = 0; j < model.layout->jointCount() && j < model.nodeOfJoint.size(); ++j) {
-            const int32_t n = model.nodeOfJoint[j];
-            const std::string bone = vrmBoneFromLayoutJoint(model.layout->jointName(j), version);
-            if (n < 0 || bone.empty()) continue;
-            if (version == 0) {
-                tinygltf::Value::Object b;
-                b["bone"] = tinygltf::Value(bone);
-                b["node"] = tinygltf::Value(static_cast<int>(n));
-                bones0.emplace_back(std::move(b));
-            } else {
-                tinygltf::Value::Object b;
-                b["node"] = tinygltf::Value(static_cast<int>(n));
-                bones1[bone] = tinygltf::Value(std::move(b));
-            }
-        }
-        tinygltf::Value::Object humanoid;
-        tinygltf::Value::Object ext;
+// The VRM 0.x ("VRM") or VRM 1.0 ("VRMC_vrm") humanoid extension from model.nodeOfJoint.
+void writeHumanoid(const AvatarModel& model, HumanoidExtension extension, tinygltf::Model& g) {
+    const int version = extension == HumanoidExtension::Vrm0 ? 0 : 1;
+    tinygltf::Value::Array bones0;
+    tinygltf::Value::Object bones1;
+    for (size_t j = 0; j < model.layout->jointCount() && j < model.nodeOfJoint.size(); ++j) {
+        const int32_t n = model.nodeOfJoint[j];
+        const std::string bone = vrmBoneFromLayoutJoint(model.layout->jointName(j), version);
+        if (n < 0 || bone.empty()) continue;
         if (version == 0) {
-            humanoid["humanBones"] = tinygltf::Value(std::move(bones0));
-            ext["specVersion"] = tinygltf::Value(std::string("0.0"));
-            ext["humanoid"] = tinygltf::Value(std::move(humanoid));
-            g.extensions["VRM"] = tinygltf::Value(std::move(ext));
-            g.extensionsUsed.push_back("VRM");
+            tinygltf::Value::Object b;
+            b["bone"] = tinygltf::Value(bone);
+            b["node"] = tinygltf::Value(static_cast<int>(n));
+            bones0.emplace_back(std::move(b));
         } else {
-            humanoid["humanBones"] = tinygltf::Value(std::move(bones1));
-            ext["specVersion"] = tinygltf::Value(std::string("1.0"));
-            ext["humanoid"] = tinygltf::Value(std::move(humanoid));
-            g.extensions["VRMC_vrm"] = tinygltf::Value(std::move(ext));
-            g.extensionsUsed.push_back("VRMC_vrm");
+            tinygltf::Value::Object b;
+            b["node"] = tinygltf::Value(static_cast<int>(n));
+            bones1[bone] = tinygltf::Value(std::move(b));
         }
     }
+    tinygltf::Value::Object humanoid;
+    tinygltf::Value::Object ext;
+    if (version == 0) {
+        humanoid["humanBones"] = tinygltf::Value(std::move(bones0));
+        ext["specVersion"] = tinygltf::Value(std::string("0.0"));
+        ext["humanoid"] = tinygltf::Value(std::move(humanoid));
+        g.extensions["VRM"] = tinygltf::Value(std::move(ext));
+        g.extensionsUsed.push_back("VRM");
+    } else {
+        humanoid["humanBones"] = tinygltf::Value(std::move(bones1));
+        ext["specVersion"] = tinygltf::Value(std::string("1.0"));
+        ext["humanoid"] = tinygltf::Value(std::move(humanoid));
+        g.extensions["VRMC_vrm"] = tinygltf::Value(std::move(ext));
+        g.extensionsUsed.push_back("VRMC_vrm");
+    }
+}
+
+}  // namespace
+
+core::Status writeGltf(const AvatarModel& model, const std::filesystem::path& path, const WriteOptions& options) {
+    const std::string file = path.string();
+    if (model.nodes.empty()) return core::Status::error(file + ": the model has no nodes");
+    tinygltf::Model g;
+    g.asset.version = "2.0";
+    g.asset.generator = "PoseSynth writeGltf";
+    g.buffers.resize(1);
+    BufferBuilder bb{g, g.buffers[0].data};
+
+    const size_t nodeCount = model.nodes.size();
+    g.nodes.resize(nodeCount + 1);
+    std::vector<int> roots;
+    for (size_t n = 0; n < nodeCount; ++n) {
+        const Node& src = model.nodes[n];
+        tinygltf::Node& dst = g.nodes[n];
+        dst.name = src.name;
+        const core::Vec3& t = src.restLocal.position;
+        const core::Quat& q = src.restLocal.rotation;
+        dst.translation = {t.x, t.y, t.z};
+        dst.rotation = {q.x, q.y, q.z, q.w};
+        if (src.restScale != glm::vec3(1.0f)) dst.scale = {src.restScale.x, src.restScale.y, src.restScale.z};
+        if (src.parent < 0) {
+            roots.push_back(static_cast<int>(n));
+        } else {
+            if (static_cast<size_t>(src.parent) >= n)
+                return core::Status::error(file + ": nodes are not in parent-first order");
+            g.nodes[static_cast<size_t>(src.parent)].children.push_back(static_cast<int>(n));
+        }
+    }
+    tinygltf::Node& meshNode = g.nodes[nodeCount];
+    meshNode.name = model.name.empty() ? "mesh" : "mesh:" + model.name;
+    meshNode.mesh = 0;
+    roots.push_back(static_cast<int>(nodeCount));
+
+    if (!model.skinJoints.empty()) {
+        tinygltf::Skin skin;
+        std::vector<float> ibm;
+        for (const SkinJoint& s : model.skinJoints) {
+            skin.joints.push_back(static_cast<int>(s.node));
+            const float* m = glm::value_ptr(s.inverseBind);
+            ibm.insert(ibm.end(), m, m + 16);
+        }
+        skin.inverseBindMatrices = bb.add(ibm.data(), ibm.size() * 4, model.skinJoints.size(),
+                                          TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, 0);
+        g.skins.push_back(skin);
+        meshNode.skin = 0;
+    }
+
+    tinygltf::Mesh mesh = writeMesh(model, bb);
+    if (mesh.primitives.empty()) return core::Status::error(file + ": the model has no triangles to write");
+    g.meshes.push_back(mesh);
+
+    writeMaterials(model, g);
+
+    if (options.humanoid != HumanoidExtension::None && model.layout) writeHumanoid(model, options.humanoid, g);
 
     tinygltf::Scene scene;
     scene.nodes = roots;

@@ -7,6 +7,7 @@
 #include "posesynth/core/file_read.hpp"
 
 #include <algorithm>
+#include <filesystem>
 #include <sstream>
 
 namespace posesynth::config {
@@ -311,11 +312,16 @@ private:
                                                         " must be a non-empty string, found " + item.typeName());
                 continue;
             }
-            const std::string resolved = resolvePath(*file_, *path);
+            const std::string resolved = findPlugin(*file_, *path);
             if (const core::Status loaded = loadPlugin(resolved); !loaded) {
+                std::string searched;
+                if (!std::filesystem::path(*path).has_parent_path())
+                    for (const std::string& dir : pluginSearchDirs()) searched += ", then " + dir + "/";
                 diagnostics_.error(item.location(), "[plugins] \"" + *path + "\": " + loaded.message(),
-                                   "paths are relative to the experiment file's folder; build plugins as in "
-                                   "docs/converters.md, \"Plugins\"");
+                                   "looked for it relative to the experiment file's folder" + searched +
+                                       "; build it first (the example: cmake --build build --target "
+                                       "posesynth_example_plugin) or give its path (docs/converters.md, \"Plugins\")");
+                failedPlugins_.push_back(*path);
                 continue;
             }
             plugins_.push_back(resolved);
@@ -349,7 +355,10 @@ private:
                 std::vector<std::string> types;
                 for (const auto* e : registry.entries()) types.push_back(e->type);
                 diagnostics_.error(table["type"].location(), label + ": unknown converter type '" + type + "'",
-                                   "types: " + quotedList(types));
+                                   failedPlugins_.empty()
+                                       ? "types: " + quotedList(types)
+                                       : "a type of plugin " + quotedList(failedPlugins_) +
+                                             ", which did not load (above)? types: " + quotedList(types));
             }
             if (table["input"].exists() && table["inputs"].exists())
                 diagnostics_.error(table["inputs"].location(), label + ": give 'input' or 'inputs', not both");
@@ -472,6 +481,7 @@ private:
     std::vector<std::unique_ptr<core::Converter>> converters_;
     SceneSections scene_;
     std::vector<std::string> plugins_;
+    std::vector<std::string> failedPlugins_;  // [plugins] entries that did not load
 };
 
 }  // namespace

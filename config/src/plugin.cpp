@@ -30,6 +30,26 @@ std::string takenBy(const ConverterRegistry::Entry& e) {
 
 }  // namespace
 
+std::vector<std::string> pluginSearchDirs() {
+    std::error_code ec;
+    const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (ec || exe.empty()) return {};
+    const std::filesystem::path prefix = exe.parent_path().parent_path();
+    return {(prefix / "plugins").string(), (prefix / "lib" / "posesynth" / "plugins").string()};
+}
+
+std::string findPlugin(const std::string& experimentFile, const std::string& path) {
+    std::filesystem::path p(path);
+    if (!p.is_absolute()) p = (std::filesystem::path(experimentFile).parent_path() / p).lexically_normal();
+    std::error_code ec;
+    if (std::filesystem::exists(p, ec) || std::filesystem::path(path).has_parent_path()) return p.string();
+    for (const std::string& dir : pluginSearchDirs()) {
+        const std::filesystem::path candidate = std::filesystem::path(dir) / path;
+        if (std::filesystem::is_regular_file(candidate, ec)) return candidate.lexically_normal().string();
+    }
+    return p.string();
+}
+
 bool PluginRegistrar::add(ConverterRegistry::Entry entry) {
     if (entry.type.empty()) {
         rejected_.push_back("registers a converter type with an empty name");

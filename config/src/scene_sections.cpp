@@ -40,6 +40,35 @@ namespace {
 
 using tomlread::Fields;
 
+// [[avatars]] scale, facing, rotation, position: how a model file is fitted (AvatarSpec).
+void readModelTransform(Fields& f, const std::string& who, bool mannequin, Diagnostics& d, AvatarSpec& a) {
+    if (const Node scale = f["scale"]; scale.exists()) {
+        const auto v = scale.asNumber();
+        if (!v || !std::isfinite(*v) || !(*v > 0.0) || *v > 1e4)
+            d.error(scale.location(), who + ": 'scale' must be a number > 0 and <= 10000 (a uniform scale)",
+                    "scale = 0.01 for a model authored in centimetres");
+        else
+            a.scale = static_cast<float>(*v);
+    }
+    static const std::vector<std::string> facings{"auto", "+z", "-z"};
+    const std::string facing = f.string("facing", "auto");
+    if (facing == "+z")
+        a.facing = AvatarSpec::Facing::PlusZ;
+    else if (facing == "-z")
+        a.facing = AvatarSpec::Facing::MinusZ;
+    else if (facing != "auto")
+        d.error(f["facing"].location(), who + ": unknown facing '" + facing + "'",
+                "the way the model faces as authored: " + quotedList(facings) + " (\"-z\" turns it 180 degrees)");
+    a.rotation = f.rotation("rotation", a.rotation);
+    a.position = f.vec3("position", a.position);
+    if (!mannequin) return;
+    for (const char* key : {"scale", "facing", "rotation", "position"})
+        if (f[key].exists())
+            d.error(f[key].location(), who + ": '" + key + "' is only read with a model file",
+                    "the mannequin is generated to the Pose's layout in metres; move the body with the Pose "
+                    "(an offset converter) instead");
+}
+
 void readAvatars(const Node& root, const std::string& file, const std::vector<std::string>& poses,
                  const std::vector<std::string>& terminal, Diagnostics& d, std::vector<AvatarSpec>& out) {
     const Node list = root["avatars"];
@@ -64,7 +93,8 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
             continue;
         }
         Fields f(table, who, d);
-        f.known({"pose", "model", "tint", "visible", "first_person", "views", "bone_map"});
+        f.known({"pose", "model", "tint", "visible", "first_person", "views", "bone_map", "scale", "facing", "position",
+                 "rotation"});
         AvatarSpec a;
         a.where = table.location();
         a.pose = f.string("pose", "");
@@ -82,6 +112,7 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
                 d.error(f["model"].location(), who + ": model '" + a.model + "' is not a .gltf, .glb or .vrm file",
                         "model = \"mannequin\" or a path relative to the experiment file");
         }
+        readModelTransform(f, who, a.model == "mannequin", d, a);
         a.tint = f.floats<4>("tint", a.tint, 0.0f, 1.0f);
         a.visible = f.boolean("visible", true);
         a.firstPerson = f.boolean("first_person", false);
@@ -122,6 +153,86 @@ void readAvatars(const Node& root, const std::string& file, const std::vector<st
     }
 }
 
+// [users.NAME] position, heading, align_to, skip_frames: where a clip user's start is put.
+void readPlacement(Fields& f, const std::string& who, const std::vector<std::string>& rigs, Diagnostics& d,
+                   UserSpec& u) {
+    if (f["position"].exists()) u.position = f.vec3("position", core::Vec3{0.0f});
+    if (f["heading"].exists()) u.headingDegrees = static_cast<float>(f.number("heading", 0.0, -360.0, 360.0));
+    u.alignTo = f.string("align_to", "");
+    if (f["align_to"].exists()) u.alignToWhere = f["align_to"].location();
+    if (const Node skip = f["skip_frames"]; skip.exists()) {
+        const auto v = skip.asNumber();
+        if (!v || *v != std::floor(*v) || *v < 0 || *v > 1e6)
+            d.error(skip.location(), who + ": 'skip_frames' must be a whole number of frames in [0, 1000000]",
+                    "skip_frames = 1 drops a rest-pose first frame; leave it out to detect one");
+        else
+            u.skipFrames = static_cast<int>(*v);
+    }
+    const bool placed = f["position"].exists() || f["heading"].exists() || !u.alignTo.empty();
+    if (placed && u.source != UserSpec::Source::Clip) {
+        for (const char* key : {"position", "heading", "align_to"})
+            if (f[key].exists())
+                d.error(f[key].location(),
+                        who + ": '" + key + "' places a clip's start and is only read with source = \"clip\"",
+                        "a headset or remote user stands where the participant stands in the room ([xr] floor_space = "
+                        "\"stage\" keeps the room's frame); place the clip users relative to it");
+        return;
+    }
+    if (f["skip_frames"].exists() && u.source != UserSpec::Source::Clip)
+        d.error(f["skip_frames"].location(), who + ": 'skip_frames' is only read with source = \"clip\"");
+    if (!placed) return;
+    for (const char* key : {"offset", "yaw"})
+        if (f[key].exists())
+            d.error(f[key].location(),
+                    who + ": '" + key +
+                        "' moves the clip from where it was captured, and position/heading/align_to place its start: "
+                        "use one or the other",
+                    "position = [x, 0, z] and heading = degrees put the start there");
+    if (!u.alignTo.empty()) {
+        for (const char* key : {"position", "heading"})
+            if (f[key].exists())
+                d.error(f[key].location(), who + ": '" + key + "' and 'align_to' both place the start: use one",
+                        "align_to puts this user's start onto the other user's start");
+        if (u.alignTo == u.name)
+            d.error(u.alignToWhere, who + ": align_to names the user itself", "name another clip user");
+        else if (std::find(rigs.begin(), rigs.end(), u.alignTo) == rigs.end())
+            d.error(u.alignToWhere, who + ": align_to names user '" + u.alignTo + "', which no converter reads",
+                    "users: " + quotedList(rigs));
+    }
+}
+
+// align_to must end at a clip user that is placed some other way: no cycle, no headset or remote target.
+void checkAlignments(std::vector<UserSpec>& users, Diagnostics& d) {
+    auto find = [&](const std::string& name) -> UserSpec* {
+        for (UserSpec& u : users)
+            if (u.name == name) return &u;
+        return nullptr;
+    };
+    for (UserSpec& u : users) {
+        if (u.alignTo.empty() || u.alignTo == u.name) continue;
+        const UserSpec* target = find(u.alignTo);
+        if (!target) continue;  // reported where align_to is read
+        if (target->source != UserSpec::Source::Clip) {
+            d.error(u.alignToWhere,
+                    "user '" + u.name + "': align_to names user '" + u.alignTo + "', a " + sourceName(target->source) +
+                        " user, whose start is not known before the run",
+                    "align_to names a clip user; for the room's origin write position = [0, 0, 0] and heading = 0");
+            u.alignTo.clear();
+            continue;
+        }
+        size_t steps = 0;
+        for (const UserSpec* t = target; t && !t->alignTo.empty() && steps <= users.size(); t = find(t->alignTo))
+            ++steps;
+        if (steps > users.size()) {
+            d.error(
+                u.alignToWhere,
+                "user '" + u.name + "': align_to goes round in a circle (" + u.name + " -> " + u.alignTo + " -> ...)",
+                "one of the users must be placed by position/heading or stay where it was captured");
+            u.alignTo.clear();
+        }
+    }
+}
+
 void readUsers(const Node& root, const std::string& file, const std::vector<std::string>& rigs, Diagnostics& d,
                std::vector<UserSpec>& out) {
     const Node users = root["users"];
@@ -157,7 +268,8 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         }
         u.where = table.location();
         Fields f(table, who, d);
-        f.known({"source", "clip", "points", "loop", "start_s", "offset", "yaw", "headless_motion", "on_leave"});
+        f.known({"source", "clip", "points", "loop", "start_s", "offset", "yaw", "headless_motion", "on_leave",
+                 "position", "heading", "align_to", "skip_frames"});
         const std::string source = f.string("source", "headset");
         if (source == "headset") u.source = UserSpec::Source::Headset;
         else if (source == "clip") u.source = UserSpec::Source::Clip;
@@ -195,6 +307,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         u.startSeconds = f.number("start_s", 0.0, 0.0, 1e6);
         u.offset = f.vec3("offset", u.offset);
         u.yawDegrees = static_cast<float>(f.number("yaw", 0.0, -360.0, 360.0));
+        readPlacement(f, who, rigs, d, u);
         u.headlessMotion = resolvePath(file, f.string("headless_motion", ""));
         u.headlessMotionWhere = f["headless_motion"].exists() ? f["headless_motion"].location() : table.location();
         if (!u.headlessMotion.empty() && u.source != UserSpec::Source::Headset && u.source != UserSpec::Source::Remote)
@@ -202,6 +315,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
                     who + ": 'headless_motion' is only read for the headset user (or a remote user's headless client)");
         out.push_back(std::move(u));
     }
+    checkAlignments(out, d);
 }
 
 void readSession(const Node& root, const std::string& file, Diagnostics& d, SessionSpec& out) {

@@ -205,6 +205,7 @@ void printText(const std::vector<ClipResult>& results, const std::vector<Note>& 
                   << fixed(p.soleHeight, 3) << " m), " << p.frameCount << "/" << p.clip.frameCount << " frames at "
                   << fixed(1.0 / p.frameTime, 1) << " Hz, " << p.evaluatedJoints.size() << " joints, " << p.bones.size()
                   << " bones";
+        if (p.skippedFrames > 0) std::cout << "; first " << p.skippedFrames << " frame(s) skipped: " << p.skippedWhy;
         if (!p.mapping.unmapped.empty()) {
             std::cout << "; unmapped:";
             for (const std::string& u : p.mapping.unmapped) std::cout << ' ' << u;

@@ -3,8 +3,10 @@
 
 # Motion sources and settings: plain core types, no OpenXR (also used directly by the tests).
 # Motion and settings files are read with tomlread, like experiment files.
-add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cpp src/settings.cpp)
-target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# include/posesynth/xrsim is the public part (what the app's experiment check reads); src/ stays
+# visible to the tests of the runtime.
+add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cpp src/settings.cpp src/motion_check.cpp)
+target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_xr_sim_motion
   PUBLIC posesynth::core posesynth::tomlread
   PRIVATE posesynth::avatars posesynth::ik posesynth::recording posesynth_warnings)

@@ -74,7 +74,7 @@ struct EvaluateOptions {
 };
 
 int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
-    auto loaded = config::loadExperimentFile(o.file);
+    auto loaded = loadExperimentFor(ExperimentCommand::Evaluate, o.file, err);
     const size_t errors = report(loaded, err);
     if (!loaded.ok()) {
         err << o.file << ": " << errors << " error(s); nothing evaluated\n";
@@ -208,16 +208,9 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
 int validate(const std::vector<std::string>& files, bool printOrder, std::ostream& out, std::ostream& err) {
     int status = kExitOk;
     for (const std::string& file : files) {
-        auto loaded = config::loadExperimentFile(file);
-        // The files the experiment names, loaded as `run` would: what run fails on is an error
-        // here, what it falls back on a warning.
-        if (loaded.ok()) {
-            for (config::Diagnostic& d : checkReferencedFiles(*loaded.experiment)) loaded.diagnostics.push_back(std::move(d));
-            std::stable_sort(loaded.diagnostics.begin(), loaded.diagnostics.end(),
-                             [](const config::Diagnostic& a, const config::Diagnostic& b) {
-                                 return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
-                             });
-        }
+        // The files the experiment names, loaded as `run` would (experiment_check.hpp): what run
+        // fails on is an error here, what it falls back on a warning.
+        auto loaded = loadExperimentFor(ExperimentCommand::Validate, file, err);
         const size_t errors = report(loaded, err);
         const size_t warnings = loaded.diagnostics.size() - errors;
         if (errors > 0) {
@@ -228,6 +221,7 @@ int validate(const std::vector<std::string>& files, bool printOrder, std::ostrea
         out << file << ": ok (" << loaded.experiment->graph.poseCount() << " Poses, "
             << loaded.experiment->graph.converterCount() << " converters"
             << (warnings ? ", " + std::to_string(warnings) + " warning(s)" : std::string()) << ")\n";
+        describeUserStarts(*loaded.experiment, out);
         if (printOrder) out << loaded.experiment->graph.describeOrder();
     }
     return status;

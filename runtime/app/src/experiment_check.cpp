@@ -1,13 +1,15 @@
 #include "posesynth/app/experiment_check.hpp"
 
+#include "posesynth/app/avatar_options.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/core/file_read.hpp"
 #include "posesynth/recording/recording.hpp"
 #include "posesynth/xr/binds.hpp"
 
-#include "motion.hpp"  // xr/sim: the motion file reader the simulated runtime uses
+#include "posesynth/xrsim/motion_check.hpp"  // the motion file reader the simulated runtime uses
 
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
 
@@ -37,7 +39,7 @@ std::string lowerExtension(const std::string& path) {
 void checkMotionFile(const std::string& text, const config::UserSpec& u, const std::string& who,
                      std::vector<Diagnostic>& out) {
     config::Diagnostics motion;
-    if (xrsim::MotionSource::parseToml(text, u.headlessMotion, motion)) return;
+    if (xrsim::checkMotionToml(text, u.headlessMotion, motion)) return;
     add(out, Diagnostic::Severity::Error, u.headlessMotionWhere,
         who + ": headless_motion: " + std::to_string(motion.errorCount()) + " error(s) in " + u.headlessMotion,
         "the simulated runtime would not start with it; each error is listed at its line of the motion file");
@@ -45,11 +47,12 @@ void checkMotionFile(const std::string& text, const config::UserSpec& u, const s
 }
 
 void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
+    // (a remote user's headless_motion is its client's: `join` reads it there)
     constexpr auto kError = Diagnostic::Severity::Error;
     for (const config::UserSpec& u : e.users) {
         const std::string who = "user '" + u.name + "'";
         if (u.source == config::UserSpec::Source::Clip && !u.clip.empty()) {
-            auto clip = ClipUser::load(u.clip, {u.points, u.loop, u.startSeconds, u.offset, u.yawDegrees});
+            auto clip = ClipUser::load(u.clip, ClipUser::optionsFor(u));
             if (!clip)
                 add(out, kError, u.clipWhere, who + ": clip: " + clip.message(),
                     "clip = \"a BVH file\", relative to the experiment file");
@@ -90,10 +93,7 @@ void checkAvatars(const config::Experiment& e, std::vector<Diagnostic>& out) {
         if (spec.model == "mannequin" || spec.modelPath.empty()) continue;
         const auto pose = e.graph.findPose(spec.pose);
         if (!pose) continue;
-        avatars::LoadOptions lo;
-        lo.layout = e.graph.pose(*pose).layout;
-        for (const auto& [joint, node] : spec.boneMap) lo.jointOverrides[joint] = node;
-        auto model = avatars::loadAvatar(spec.modelPath, lo);
+        auto model = avatars::loadAvatar(spec.modelPath, avatarLoadOptions(spec, e.graph.pose(*pose).layout));
         if (!model) {
             // A bone_map entry the model cannot honour is reported where that entry is written.
             config::SourceLocation where = spec.modelWhere;
@@ -120,7 +120,129 @@ void checkTrackerRoles(const config::Experiment& e, std::vector<Diagnostic>& out
     }
 }
 
+struct Skips {
+    bool avatarModels = false;
+    bool userFiles = false;  // clips and headless_motion
+    bool trackerRoles = false;
+    bool checkedLater = false;  // the command checks the skipped part itself where it uses it: no note
+};
+
+Skips skipsOf(ExperimentCommand command) {
+    switch (command) {
+        case ExperimentCommand::Run:
+            return {true, false, false, true};
+        case ExperimentCommand::Evaluate:
+            return {true, false, false};
+        case ExperimentCommand::Replay:
+            return {false, true, false};
+        case ExperimentCommand::Join:
+            return {false, true, true};
+        default:
+            return {};
+    }
+}
+
+bool hasAvatarModels(const config::Experiment& e) {
+    return std::any_of(e.avatars.begin(), e.avatars.end(),
+                       [](const config::AvatarSpec& a) { return a.model != "mannequin"; });
+}
+
+bool hasUserFiles(const config::Experiment& e) {
+    return std::any_of(e.users.begin(), e.users.end(),
+                       [](const config::UserSpec& u) { return !u.clip.empty() || !u.headlessMotion.empty(); });
+}
+
+void sortByPlace(std::vector<Diagnostic>& diagnostics) {
+    std::stable_sort(diagnostics.begin(), diagnostics.end(), [](const Diagnostic& a, const Diagnostic& b) {
+        return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
+    });
+}
+
+config::LoadResult checked(ExperimentCommand command, config::LoadResult loaded, std::ostream& notes) {
+    if (!loaded.ok()) return loaded;
+    for (Diagnostic& d : checkExperimentFor(command, *loaded.experiment, notes))
+        loaded.diagnostics.push_back(std::move(d));
+    sortByPlace(loaded.diagnostics);
+    if (std::any_of(loaded.diagnostics.begin(), loaded.diagnostics.end(),
+                    [](const Diagnostic& d) { return d.severity == Diagnostic::Severity::Error; }))
+        loaded.experiment.reset();
+    return loaded;
+}
+
 }  // namespace
+
+const char* commandName(ExperimentCommand command) {
+    switch (command) {
+        case ExperimentCommand::Run:
+            return "run";
+        case ExperimentCommand::Evaluate:
+            return "evaluate";
+        case ExperimentCommand::Validate:
+            return "validate";
+        case ExperimentCommand::Serve:
+            return "serve";
+        case ExperimentCommand::Join:
+            return "join";
+        case ExperimentCommand::Replay:
+            return "replay";
+    }
+    return "?";
+}
+
+std::string skippedChecks(ExperimentCommand command) {
+    switch (command) {
+        case ExperimentCommand::Run:
+            return "avatar models up front (run loads each when it sets up the scene and reports a fallback to the "
+                   "mannequin there)";
+        case ExperimentCommand::Evaluate:
+            return "avatar models (evaluate draws nothing; a model that run cannot load only falls back to the "
+                   "mannequin)";
+        case ExperimentCommand::Replay:
+            return "user clips and headless_motion (replay takes the rigs from the recording)";
+        case ExperimentCommand::Join:
+            return "user clips, headless_motion and [xr] tracker roles (the server's: the bundle holds the scene)";
+        default:
+            return {};
+    }
+}
+
+std::vector<Diagnostic> checkExperimentFor(ExperimentCommand command, config::Experiment& experiment,
+                                           std::ostream& notes) {
+    const Skips skip = skipsOf(command);
+    std::vector<Diagnostic> out;
+    if (!skip.userFiles) checkUsers(experiment, out);
+    if (!skip.avatarModels) checkAvatars(experiment, out);
+    if (!skip.trackerRoles) checkTrackerRoles(experiment, out);
+    const bool skipsSomething = (skip.avatarModels && hasAvatarModels(experiment)) ||
+                                (skip.userFiles && hasUserFiles(experiment)) ||
+                                (skip.trackerRoles && !experiment.xr.trackerBinds.empty());
+    if (skipsSomething && !skip.checkedLater)
+        notes << commandName(command) << ": not checked: " << skippedChecks(command)
+              << "; posesynth validate checks them\n";
+    const bool usable = std::none_of(out.begin(), out.end(),
+                                     [](const Diagnostic& d) { return d.severity == Diagnostic::Severity::Error; });
+    if (!skip.userFiles && usable) resolveUserPlacements(experiment, out);
+    return out;
+}
+
+config::LoadResult loadExperimentFor(ExperimentCommand command, const std::string& path, std::ostream& notes) {
+    return checked(command, config::loadExperimentFile(path), notes);
+}
+
+config::LoadResult loadExperimentTextFor(ExperimentCommand command, std::string_view text,
+                                         const std::string& sourceName, std::ostream& notes) {
+    return checked(command, config::loadExperimentString(text, sourceName), notes);
+}
+
+bool checkJoinedScene(config::Experiment& scene, std::ostream& err) {
+    size_t errors = 0;
+    for (const Diagnostic& d : checkExperimentFor(ExperimentCommand::Join, scene, err)) {
+        err << d.format() << '\n';
+        errors += d.severity == Diagnostic::Severity::Error;
+    }
+    if (errors > 0) err << "join: the scene from the server has " << errors << " error(s); not joined\n";
+    return errors == 0;
+}
 
 std::vector<Diagnostic> checkReferencedFiles(const config::Experiment& experiment) {
     std::vector<Diagnostic> out;

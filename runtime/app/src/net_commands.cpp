@@ -1,6 +1,7 @@
 #include "posesynth/app/net_commands.hpp"
 
 #include "posesynth/app/cli.hpp"
+#include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/scene_bundle.hpp"
 #include "posesynth/app/session_parts.hpp"
@@ -286,7 +287,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         err << "serve: an experiment file is needed (posesynth serve EXPERIMENT)\n";
         return kExitUsage;
     }
-    auto loaded = config::loadExperimentFile(o.run.file);
+    auto loaded = loadExperimentFor(ExperimentCommand::Serve, o.run.file, err);
     size_t errors = 0;
     for (const config::Diagnostic& d : loaded.diagnostics) {
         err << d.format() << '\n';
@@ -443,6 +444,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
         err << "join: " << scene.message() << '\n';
         return kExitFailure;
     }
+    if (!checkJoinedScene(*scene.value(), err)) return kExitFailure;
     std::vector<core::LayoutPtr> layouts;
     for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i) layouts.push_back(scene.value()->graph.pose(i).layout);
     c.setLayouts(layouts);

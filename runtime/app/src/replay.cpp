@@ -2,6 +2,7 @@
 
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/recording.hpp"
 #include "posesynth/app/run.hpp"
@@ -229,14 +230,14 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     std::string text = rec->experimentText;
     config::LoadResult loaded;
     if (changed) {
-        loaded = config::loadExperimentFile(o.experiment);
+        loaded = loadExperimentFor(ExperimentCommand::Replay, o.experiment, err);
         std::ifstream in(o.experiment, std::ios::binary);
         std::stringstream s;
         s << in.rdbuf();
         text = s.str();
     } else {
         // Relative paths in the stored text resolve against where the file was.
-        loaded = config::loadExperimentString(rec->experimentText, rec->experimentFile);
+        loaded = loadExperimentTextFor(ExperimentCommand::Replay, rec->experimentText, rec->experimentFile, err);
     }
     size_t errors = 0;
     for (const config::Diagnostic& d : loaded.diagnostics) {

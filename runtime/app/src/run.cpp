@@ -1,7 +1,9 @@
 #include "posesynth/app/run.hpp"
 
+#include "posesynth/app/avatar_options.hpp"
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/output_file.hpp"
 #include "posesynth/app/panel.hpp"
@@ -184,7 +186,7 @@ private:
         if (parts_.experiment) {
             experiment_ = std::move(parts_.experiment);
         } else {
-            auto loaded = config::loadExperimentFile(o_.file);
+            auto loaded = loadExperimentFor(ExperimentCommand::Run, o_.file, err_);
             size_t errors = 0;
             for (const config::Diagnostic& d : loaded.diagnostics) {
                 err_ << d.format() << '\n';
@@ -492,10 +494,8 @@ private:
             render::ModelId modelId;
             if (spec.model != "mannequin") {
                 // A model that cannot be loaded or mapped comes back as the mannequin, with the reason.
-                avatars::LoadOptions lo;
-                lo.layout = layout;
-                for (const auto& [joint, node] : spec.boneMap) lo.jointOverrides[joint] = node;
-                avatars::LoadedAvatar loaded = avatars::loadAvatarOrMannequin(spec.modelPath, lo);
+                avatars::LoadedAvatar loaded =
+                    avatars::loadAvatarOrMannequin(spec.modelPath, avatarLoadOptions(spec, layout));
                 if (loaded.fallback)
                     err_ << "warning: " << loaded.message << "\n  the avatar of Pose '" << spec.pose
                          << "' falls back to the mannequin\n";

@@ -18,9 +18,12 @@
 // - Axes: BVH is taken as +Y up. The rest pose's facing (left hip -> right hip and the toe
 //   direction) is snapped to one of four horizontal axes and the whole clip is yawed by a multiple
 //   of 90 degrees so that the performer faces +Z with the left on +X (PoseSynth's convention).
+// - Rest frame: CMU clips begin with a frame of the rest pose (whole-number angles) before the
+//   motion. By default (PrepareOptions::skipFrames = -1) such a first frame is dropped before
+//   anything else, for the floor and for playback alike: see startsWithRestFrame().
 // - Ground: the clip is shifted vertically so that the lowest foot/toe joint over the whole clip
-//   sits at soleHeight; the layout's hips stand (rest hips height above the lowest rest foot/toe
-//   joint + soleHeight) above the anchor.
+//   (after the skipped frames) sits at soleHeight; the layout's hips stand (rest hips height above the lowest rest
+//   foot/toe joint + soleHeight) above the anchor.
 // - Bones: a "bone world transform" is PoseSynth's rest-aligned frame: position = the BVH joint's
 //   world position (metres, yawed, grounded); rotation = Y * R_world * inverse(R_rest_world) *
 //   inverse(Y) (Y = the yaw), which is identity in the BVH rest pose (all channels zero).
@@ -89,10 +92,20 @@ struct Facing {
 // From the rest pose: forward = (left hip - right hip) x up, plus the feet's heel->toe direction.
 Facing detectFacing(const avatars::BvhClip& clip, const SkeletonMapping& mapping);
 
+// True when the clip's first frame is a rest-pose frame put before the motion (CMU's): every
+// rotation channel of frame 1 is a whole number of degrees, some rotation channel of frame 2 is
+// not, and some rotation channel jumps by more than kRestFrameJumpDegrees from frame 1 to frame 2
+// and by more than ten times the largest jump from frame 2 to frame 3. Needs at least 3 frames.
+inline constexpr float kRestFrameJumpDegrees = 20.0f;
+bool startsWithRestFrame(const avatars::BvhClip& clip);
+
 struct PrepareOptions {
     float metresPerUnit = 0.0f;  // 0: chooseUnits()
     float soleHeight = kDefaultSoleHeight;
-    size_t maxFrames = 0;  // 0: every frame
+    size_t maxFrames = 0;  // 0: every frame (counted after the skipped frames)
+    // Frames dropped from the start before anything else: -1 = one when startsWithRestFrame(),
+    // else none; 0 = none; N = the first N (an error when no frame would be left).
+    int skipFrames = -1;
 };
 
 struct PreparedClip {
@@ -103,6 +116,8 @@ struct PreparedClip {
     Facing facing;
     float soleHeight = kDefaultSoleHeight;
     float groundShift = 0.0f;                   // metres added to every y after scaling and yawing
+    size_t skippedFrames = 0;                   // dropped from the file's start (clip holds the rest)
+    std::string skippedWhy;                     // "a rest-pose frame (detected)", "skip_frames = N"
     core::LayoutPtr layout;                     // humanoid calibrated to the clip's rest pose
     std::vector<core::Quat> restWorldRotation;  // per BVH joint (identity for BVH rest)
     size_t frameCount = 0;                      // evaluated frames (maxFrames applied)

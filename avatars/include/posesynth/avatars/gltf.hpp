@@ -31,6 +31,12 @@ struct LoadOptions {
     ModelFacing facing = ModelFacing::Auto;
     // Uniform scale applied to the whole model (e.g. 0.01 for a model authored in centimetres).
     float scale = 1.0f;
+    // Then a rotation and an offset in the model's own frame (after the facing turn and the scale):
+    // a model authored Z-up, or with its origin away from its feet. Baked into the model like the
+    // facing (bakeRootTransform), so the rest pose's skinning palette stays the identity and the
+    // Pose's anchor carries the model, offset included, wherever the Pose goes.
+    core::Quat rotation{core::kIdentityQuat};
+    core::Vec3 offset{0.0f};
     // Rest-pose bounds (updateRestBounds, after `scale`) whose largest extent lies outside [minSize, maxSize] metres
     // are an error that suggests a scale.
     float minSize = 0.01f;
@@ -68,6 +74,8 @@ std::string vrmBoneFromLayoutJoint(std::string_view joint, int vrmMajorVersion);
 // normals, bounds, root nodes' rest transforms and inverse bind matrices change so that the
 // skinning palette of the rest pose stays the identity.
 void bakeRootTransform(AvatarModel& model, const core::Quat& rotation, float scale);
+// The same followed by a translation: v' = offset + rotation * (scale * v).
+void bakeRootTransform(AvatarModel& model, const core::Quat& rotation, float scale, const core::Vec3& offset);
 
 enum class HumanoidExtension { None = 0, Vrm0, Vrm1 };
 

@@ -133,6 +133,16 @@ struct AvatarSpec {
         bool spectator = true;
     } views;
     std::map<std::string, std::string> boneMap;  // layout joint -> model node name overrides
+    // How a model file is fitted to the scene, applied on load in this order (model files only;
+    // docs/experiment-format.md#avatars): `scale` (uniform, > 0: 0.01 for a model authored in
+    // centimetres), the `facing` turn ("auto": VRM 0.x models face -Z and are turned, others
+    // face +Z; "+z": as authored; "-z": turned 180 degrees about +Y), then `rotation` and
+    // `position` (metres) in the avatar's own frame: the Pose's anchor carries the result.
+    enum class Facing { Auto = 0, PlusZ = 1, MinusZ = 2 };
+    float scale = 1.0f;
+    Facing facing = Facing::Auto;
+    core::Quat rotation{core::kIdentityQuat};
+    core::Vec3 position{0.0f};
     SourceLocation where;
     SourceLocation modelWhere;                        // where `model` is written
     std::map<std::string, SourceLocation> boneMapWhere;  // where each bone_map entry is written
@@ -153,7 +163,19 @@ struct UserSpec {
     bool loop = true;
     double startSeconds = 0.0;
     core::Vec3 offset{0.0f};  // shifts the clip's performer, metres
-    float yawDegrees = 0.0f;  // turns the clip's performer about +Y
+    float yawDegrees = 0.0f;  // turns the clip's performer about +Y (about the world origin, before the offset)
+    // Placement of a clip user's start (docs/experiment-format.md#placing-users): the start is the
+    // floor point below the performer's hips and the hips' heading at start_s. `position` puts that
+    // point there, `heading` (degrees about +Y: 0 faces +Z, 90 faces +X) turns the clip about it;
+    // `alignTo` (another clip user) puts the start onto that user's placed start. Set by the
+    // loader from the file; the app resolves alignTo into position and heading before use.
+    std::optional<core::Vec3> position;
+    std::optional<float> headingDegrees;
+    std::string alignTo;
+    SourceLocation alignToWhere;
+    // Frames dropped from the clip's start (`skip_frames`): -1 = auto (a rest-pose first frame,
+    // avatars::PrepareOptions::skipFrames), 0 = none, N = the first N frames.
+    int skipFrames = -1;
     // Headset user in headless runs: what moves the simulated devices (a BVH clip or a scripted
     // motion .toml, xr/sim/README.md). Empty: the simulated user stands still.
     std::string headlessMotion;

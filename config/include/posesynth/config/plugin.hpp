@@ -67,6 +67,16 @@ private:
 // (their converters' code lives in them).
 core::Status loadPlugin(const std::string& path, ConverterRegistry& registry = ConverterRegistry::global());
 
+// Where an experiment's `[plugins]` entry is looked for: `path` resolved against the experiment
+// file's folder; if no file is there and `path` is a bare file name, the folders of the plugins
+// that come with posesynth (pluginSearchDirs) are tried in order. Returns the first that exists,
+// else the path resolved against the experiment's folder (whose load error says where it looked).
+std::string findPlugin(const std::string& experimentFile, const std::string& path);
+// The folders of the plugins that come with posesynth, found from the running executable:
+// <its folder>/../plugins (a build folder's build/plugins) and <its folder>/../lib/posesynth/plugins
+// (an install prefix).
+std::vector<std::string> pluginSearchDirs();
+
 // The plugin files loaded so far, in load order (absolute, normalised).
 std::vector<std::string> loadedPlugins();
 

@@ -1,0 +1,94 @@
+// Placing clip users (align_to resolved into a start position and heading) and printing where
+// every user starts (posesynth validate).
+#include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/experiment_check.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+
+namespace posesynth::app {
+
+namespace {
+
+config::UserSpec* findUser(config::Experiment& e, const std::string& name) {
+    for (config::UserSpec& u : e.users)
+        if (u.name == name) return &u;
+    return nullptr;
+}
+
+std::string fixed(double v, int decimals) {
+    char buffer[64];
+    std::snprintf(buffer, sizeof buffer, "%.*f", decimals, v);
+    return buffer;
+}
+
+}  // namespace
+
+void resolveUserPlacements(config::Experiment& e, std::vector<config::Diagnostic>& out) {
+    // Chains (C onto B onto A) resolve in as many passes as they are long; the loader refused cycles.
+    std::vector<std::string> pending;
+    for (const config::UserSpec& u : e.users)
+        if (u.source == config::UserSpec::Source::Clip && !u.alignTo.empty()) pending.push_back(u.name);
+    for (size_t pass = 0; pass <= e.users.size() && !pending.empty(); ++pass) {
+        std::vector<std::string> still;
+        for (const std::string& name : pending) {
+            config::UserSpec& u = *findUser(e, name);
+            const config::UserSpec* target = findUser(e, u.alignTo);
+            if (!target || target->source != config::UserSpec::Source::Clip) continue;  // the loader reported it
+            if (std::find(pending.begin(), pending.end(), target->name) != pending.end() &&
+                !(target->position || target->headingDegrees)) {
+                still.push_back(name);  // its target is placed in a later pass
+                continue;
+            }
+            auto clip = ClipUser::load(target->clip, ClipUser::optionsFor(*target));
+            if (!clip) {
+                out.push_back({config::Diagnostic::Severity::Error, u.alignToWhere,
+                               "user '" + u.name + "': align_to: user '" + target->name + "': " + clip.message(), ""});
+                continue;
+            }
+            const StartAnchor start = clip->start();
+            u.position = start.position;
+            u.headingDegrees = start.headingDegrees;
+        }
+        pending = std::move(still);
+    }
+}
+
+void describeUserStarts(const config::Experiment& e, std::ostream& out) {
+    for (const config::UserSpec& u : e.users) {
+        out << "  user " << u.name << ": ";
+        if (u.source != config::UserSpec::Source::Clip) {
+            out << sourceName(u.source);
+            if (u.source == config::UserSpec::Source::Headset || u.source == config::UserSpec::Source::Remote)
+                out << ", starts where the participant stands (the room's frame)";
+            out << '\n';
+            continue;
+        }
+        auto clip = ClipUser::load(u.clip, ClipUser::optionsFor(u));
+        if (!clip) {
+            out << "clip " << u.clip << ": " << clip.message() << '\n';
+            continue;
+        }
+        const StartAnchor start = clip->start();
+        out << "clip " << std::filesystem::path(u.clip).filename().string() << " starts at x "
+            << fixed(start.position.x, 3) << ", z " << fixed(start.position.z, 3) << " m, heading "
+            << fixed(start.headingDegrees, 1) << " deg (";
+        if (!u.alignTo.empty())
+            out << "aligned to user " << u.alignTo;
+        else if (u.position || u.headingDegrees)
+            out << "placed by position/heading";
+        else if (u.offset != core::Vec3(0.0f) || u.yawDegrees != 0.0f)
+            out << "as captured, moved by offset/yaw";
+        else
+            out << "as captured";
+        const StartAnchor& captured = clip->capturedStart();
+        out << "; captured at x " << fixed(captured.position.x, 3) << ", z " << fixed(captured.position.z, 3)
+            << " m, heading " << fixed(captured.headingDegrees, 1) << " deg";
+        if (clip->clip().skippedFrames > 0)
+            out << "; first " << clip->clip().skippedFrames << " frame(s) skipped: " << clip->clip().skippedWhy;
+        out << ")\n";
+    }
+}
+
+}  // namespace posesynth::app

@@ -8,6 +8,16 @@
 
 namespace posesynth::app {
 
+namespace {
+
+// Degrees about +Y in (-180, 180]: 0 faces +Z, 90 faces +X.
+float headingOf(const core::Vec3& forward) {
+    const float h = glm::degrees(std::atan2(forward.x, forward.z));
+    return h <= -179.995f ? h + 360.0f : h;
+}
+
+}  // namespace
+
 core::Result<ClipUser> ClipUser::load(const std::string& path, const ClipUserOptions& options) {
     if (!ik::trackerSetFromPoints(options.points))
         return core::Status::error(path + ": " + std::to_string(options.points) + " tracked points asked for; 3, 4, 5, 6 or 7 are possible");
@@ -34,7 +44,7 @@ StartAnchor ClipUser::startAt(double clipTime) {
     const core::Vec3 forward = h.rotation * core::Vec3(0.0f, 0.0f, 1.0f);  // rest-aligned: the body faces +Z at rest
     StartAnchor a;
     a.position = {h.position.x, 0.0f, h.position.z};
-    a.headingDegrees = glm::degrees(std::atan2(forward.x, forward.z));
+    a.headingDegrees = headingOf(forward);
     return a;
 }
 
@@ -59,7 +69,7 @@ StartAnchor ClipUser::start() const {
     a.position = core::transformPoint(place_, captured_.position);
     const core::Vec3 forward = place_.rotation * core::Vec3(std::sin(glm::radians(captured_.headingDegrees)), 0.0f,
                                                             std::cos(glm::radians(captured_.headingDegrees)));
-    a.headingDegrees = glm::degrees(std::atan2(forward.x, forward.z));
+    a.headingDegrees = headingOf(forward);
     return a;
 }
 

@@ -273,3 +273,43 @@ TEST(Plugins, ExperimentFileErrorsPointAtThePluginsEntry) {
               std::string::npos)
         << run.err;
 }
+
+// Issue 20: a newcomer's first try, `posesynth validate config/plugins/example/example_plugin.toml`
+// from the source tree, finds the built plugin among the plugins that come with posesynth (this
+// test binary lives in <build>/tests, like posesynth in <build>/bin); a copy elsewhere without the
+// plugin says where it looked and what to build, and its converters point back at the plugin.
+TEST(Plugins, TheSourceTreeExampleFindsTheBuiltPlugin) {
+    const std::string source = std::string(POSESYNTH_SOURCE_DIR) + "/config/plugins/example/example_plugin.toml";
+    const CliRun ok = cli({"validate", source});
+    EXPECT_EQ(ok.code, 0) << ok.err;
+    EXPECT_NE(ok.out.find("example_plugin.toml: ok (4 Poses, 4 converters)"), std::string::npos) << ok.out;
+    const auto dirs = config::pluginSearchDirs();
+    ASSERT_FALSE(dirs.empty());
+    EXPECT_EQ(config::findPlugin(source, "libposesynth_example_plugin.so"),
+              std::filesystem::path(kExamplePlugin).lexically_normal().string());
+    // A path with a folder is taken as written: no search.
+    EXPECT_EQ(config::findPlugin(source, "sub/libposesynth_example_plugin.so"),
+              std::string(POSESYNTH_SOURCE_DIR) + "/config/plugins/example/sub/libposesynth_example_plugin.so");
+
+    const auto elsewhere = std::filesystem::temp_directory_path() / "posesynth_plugin_search";
+    std::filesystem::create_directories(elsewhere);
+    std::ifstream in(source);
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string body = text.str();
+    const std::string name = "libposesynth_example_plugin.so";
+    body.replace(body.find(name), name.size(), "libnot_built_yet.so");
+    // (the example's types are registered in this process by now: a type of the missing plugin)
+    body.replace(body.find("example_angle_scale"), std::string("example_angle_scale").size(), "lab_not_loaded");
+    std::ofstream(elsewhere / "copy.toml") << body;
+    const CliRun missing = cli({"validate", (elsewhere / "copy.toml").string()});
+    EXPECT_EQ(missing.code, 1);
+    EXPECT_NE(missing.err.find("looked for it relative to the experiment file's folder, then " + dirs[0] + "/"),
+              std::string::npos)
+        << missing.err;
+    EXPECT_NE(missing.err.find(
+                  "unknown converter type 'lab_not_loaded'\n  hint: a type of plugin \"libnot_built_yet.so\", "
+                  "which did not load (above)?"),
+              std::string::npos)
+        << missing.err;
+}

@@ -9,6 +9,8 @@
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
 
+#include "../app/study_test_support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -449,4 +451,33 @@ TEST(OneExperimentCheck, EvaluateAndValidateAgreeOnEveryExampleAndBadFile) {
     files.push_back(
         write("agree_align.toml", twoUsers("[users.A]\nsource = \"clip\"\nclip = \"x.bvh\"\nalign_to = \"A\"\n")));
     for (const std::string& f : files) expectAgreement(f);
+}
+
+// `run` goes through the same check before it chooses a runtime: an unknown user of a recording
+// as headless_motion is the one error, with no "runtime ... not available" or "wears the
+// headset" after it (issue 20).
+TEST(OneExperimentCheck, RunStopsAtTheCheckBeforeChoosingARuntime) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const fs::path work = study_test::workDir("placement_run_check");
+    app::RunOptions o;
+    o.file = study_test::writeExperiment(work, 90.0).string();
+    o.frames = 3;
+    o.recordFile = (work / "rec").string();
+    app::SessionParts parts;
+    parts.needsXr = false;
+    std::ostringstream recOut, recErr;
+    ASSERT_EQ(app::runSession(o, parts, recOut, recErr), app::kExitOk) << recErr.str();
+    const std::string file = write("rec_z.toml",
+                                   "version = 1\n[poses]\na = \"humanoid\"\n[[converters]]\nname = \"ik\"\n"
+                                   "type = \"ik\"\nuser = \"A\"\noutput = \"a\"\n[users.A]\nsource = \"headset\"\n"
+                                   "headless_motion = \"" +
+                                       (work / "rec").string() + "#Z\"\n");
+    const CliRun r = cli({"run", file, "--headless", "--frames", "2"});
+    EXPECT_EQ(r.code, 1) << r.out << r.err;
+    EXPECT_NE(r.err.find(file + ":11:19: error: user 'A': headless_motion: "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("no user 'Z' in this recording"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("runtime"), std::string::npos) << r.err;
+    EXPECT_EQ((r.out + r.err).find("wears the headset"), std::string::npos) << r.out << r.err;
+    const CliRun v = cli({"validate", file});
+    EXPECT_EQ(errorLines(v.err), errorLines(r.err));
 }

@@ -11,6 +11,7 @@
 #include "loop/session.hpp"
 #include "loop/study_tools.hpp"
 #include "loop/users.hpp"
+#include "posesynth/app/experiment_check.hpp"
 #include "posesynth/core/clock.hpp"
 
 #include <nlohmann/json.hpp>
@@ -79,7 +80,7 @@ private:
         if (env_.parts.input.experiment) {
             env_.experiment = std::move(env_.parts.input.experiment);
         } else {
-            auto loaded = config::loadExperimentFile(env_.options.file);
+            auto loaded = loadExperimentFor(ExperimentCommand::Run, env_.options.file, env_.err);
             size_t errors = 0;
             for (const config::Diagnostic& d : loaded.diagnostics) {
                 env_.err << d.format() << '\n';

@@ -1,5 +1,7 @@
 #include "loop/scene.hpp"
 
+#include "posesynth/app/avatar_options.hpp"
+
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/procedural.hpp"
 
@@ -126,10 +128,7 @@ int Scene::loadModel(render::Renderer& renderer, const config::AvatarSpec& spec,
                      Mannequins& mannequins, Avatar& a, render::ModelId& modelId) {
     if (spec.model != "mannequin") {
         // A model that cannot be loaded or mapped comes back as the mannequin, with the reason.
-        avatars::LoadOptions lo;
-        lo.layout = layout;
-        for (const auto& [joint, node] : spec.boneMap) lo.jointOverrides[joint] = node;
-        avatars::LoadedAvatar loaded = avatars::loadAvatarOrMannequin(spec.modelPath, lo);
+        avatars::LoadedAvatar loaded = avatars::loadAvatarOrMannequin(spec.modelPath, avatarLoadOptions(spec, layout));
         if (loaded.fallback)
             env_.err << "warning: " << loaded.message << "\n  the avatar of Pose '" << spec.pose
                      << "' falls back to the mannequin\n";

@@ -20,7 +20,27 @@ PACKAGES=(
   libimgui-dev                # the control panel (Dear ImGui 1.86 with its GLFW and Vulkan backends)
   libpng-dev
   libenet-dev libsodium-dev   # runtime/net: the transport and the session key
+  zlib1g-dev                  # runtime/recording: .csv.gz recordings
 )
+# Node.js and npm run the BIDS validator of the BIDS export test; a machine that has its own npm
+# (e.g. NodeSource's nodejs) keeps it.
+command -v npm >/dev/null 2>&1 || PACKAGES+=(nodejs npm)
+
+# The BIDS validator (npm bids-validator 1.15.0, the 1.x line with BIDS-Motion) in a project-local,
+# gitignored folder; the BIDS export test skips without it. Installed once; never at build time.
+BIDS_VALIDATOR_VERSION=1.15.0
+BIDS_VALIDATOR_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/build-tools/bids-validator"
+install_bids_validator() {
+  if [[ -x "$BIDS_VALIDATOR_DIR/node_modules/.bin/bids-validator" ]] &&
+     grep -q "\"version\": \"$BIDS_VALIDATOR_VERSION\"" "$BIDS_VALIDATOR_DIR/node_modules/bids-validator/package.json" 2>/dev/null; then
+    return 0
+  fi
+  echo "setup: installing bids-validator $BIDS_VALIDATOR_VERSION into $BIDS_VALIDATOR_DIR"
+  mkdir -p "$BIDS_VALIDATOR_DIR"
+  npm install --prefix "$BIDS_VALIDATOR_DIR" --no-audit --no-fund --loglevel=error \
+    "bids-validator@$BIDS_VALIDATOR_VERSION" ||
+    echo "setup: warning: bids-validator could not be installed; the BIDS validator test will be skipped" >&2
+}
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -31,6 +51,7 @@ done
 
 if ((${#missing[@]} == 0)); then
   echo "setup: all ${#PACKAGES[@]} packages present"
+  install_bids_validator
   exit 0
 fi
 
@@ -43,4 +64,5 @@ fi
 export DEBIAN_FRONTEND=noninteractive
 "${SUDO[@]}" apt-get update -qq
 "${SUDO[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+install_bids_validator
 echo "setup: done"

@@ -74,6 +74,8 @@ add_executable(posesynth_config_tests
   unit/app/test_spectator.cpp
   unit/app/test_scene_bundle_views.cpp
   unit/app/test_recording.cpp
+  unit/app/test_recording_gz.cpp
+  unit/app/test_export.cpp
   unit/app/test_control.cpp
   unit/app/test_net_wire_sizes.cpp
   unit/app/test_panel_widgets.cpp

@@ -81,7 +81,7 @@ private:
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
                                                     "converters", "avatars", "users", "scene", "xr", "session", "plugins",
-                                                    "control"};
+                                                    "control", "recording"};
         checkFields(root_, known, "top level", "the top level");
     }
 
@@ -434,7 +434,8 @@ private:
         warnAboutGraph(graph);
         result.experiment.emplace(Experiment{*file_, version_, name_, description_, rateHz_, layouts_, std::move(graph),
                                              std::move(scene_.avatars), std::move(scene_.users), scene_.scene,
-                                             scene_.xr, scene_.session, plugins_, scene_.control});
+                                             scene_.xr, scene_.session, plugins_, scene_.control,
+                                             scene_.recording});
     }
 
     static std::string hintFor(const std::string& message) {

@@ -330,6 +330,25 @@ void readControl(const Node& root, const std::string& file, Diagnostics& d, Cont
                 "token_file = \"control_token.txt\" (a file holding one line of secret text)");
 }
 
+void readRecording(const Node& root, Diagnostics& d, RecordingSpec& out) {
+    const Node table = root["recording"];
+    if (!table.exists()) return;
+    if (!table.isTable()) {
+        d.error(table.location(), "'recording' must be a table", "[recording] then compression = \"gzip\"");
+        return;
+    }
+    out.where = table.location();
+    Fields f(table, "[recording]", d);
+    f.known({"compression"});
+    static const std::vector<std::string> choices{"none", "gzip"};
+    const std::string compression = f.string("compression", "none");
+    if (compression == "gzip")
+        out.compression = RecordingSpec::Compression::Gzip;
+    else if (compression != "none")
+        d.error(f["compression"].location(), "[recording]: unknown compression '" + compression + "'",
+                "choices: " + quotedList(choices) + " (gzip writes every CSV file as .csv.gz)");
+}
+
 }  // namespace
 
 SceneSections readSceneSections(const Node& root, const std::string& file, const std::vector<std::string>& poses,
@@ -346,6 +365,7 @@ SceneSections readSceneSections(const Node& root, const std::string& file, const
     if (out.session.where.line > 0 && !anyRemote)
         diagnostics.warning(out.session.where, "[session] is only read by 'posesynth serve', and no user has source = \"remote\"");
     readControl(root, file, diagnostics, out.control);
+    readRecording(root, diagnostics, out.recording);
     return out;
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-// The experiment file's scene sections: [[avatars]], [users.NAME], [scene], [xr], [control]
+// The experiment file's scene sections: [[avatars]], [users.NAME], [scene], [xr], [control], [recording]
 // (docs/experiment-format.md). Read after the Poses and converters are known.
 #include "posesynth/config/experiment.hpp"
 
@@ -17,6 +17,7 @@ struct SceneSections {
     XrSpec xr;
     SessionSpec session;
     ControlSpec control;
+    RecordingSpec recording;
 };
 
 // `poses`: declared Pose names; `terminalPoses`: Poses no converter reads (default avatars);

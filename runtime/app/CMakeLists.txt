@@ -2,7 +2,8 @@
 # tests can drive it in-process.
 add_library(posesynth_app STATIC src/cli.cpp src/experiment_check.cpp src/output_file.cpp src/pose_csv.cpp src/clip_user.cpp
             src/frame_stats.cpp src/spectator.cpp src/rig_sources.cpp src/scene_bundle.cpp src/net_commands.cpp src/run.cpp
-            src/recording.cpp src/control.cpp src/study.cpp src/replay.cpp src/panel.cpp)
+            src/recording.cpp src/control.cpp src/study.cpp src/replay.cpp src/panel.cpp
+            src/export.cpp src/export_bvh.cpp src/export_bids.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render posesynth_xr_sim_motion CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)

@@ -2,6 +2,7 @@
 
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/export.hpp"
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/net_commands.hpp"
 #include "posesynth/app/pose_csv.hpp"
@@ -349,6 +350,9 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     replayCmd->add_option("--summary", replayOpts.summary, "run mode: write the run summary as JSON");
     replayCmd->add_option("--capture", replayOpts.captureDir, "run mode: PNG captures every 30 frames")->excludes(replayCsv);
 
+    ExportOptions exportOpts;
+    auto* exportCmd = addExportCommand(app, exportOpts);
+
     // The run options serve and join share with run (the frame loop is the same).
     auto addRunFlags = [](CLI::App* cmd, RunOptions& r) {
         cmd->add_option("--runtime", r.runtime, "OpenXR runtime by name or manifest path (see 'posesynth runtimes')");
@@ -450,6 +454,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
         return runExperiment(runOpts, out, err);
     }
     if (replayCmd->parsed()) return replayRecording(replayOpts, out, err);
+    if (exportCmd->parsed()) return exportRecording(exportOpts, out, err);
     if (serveCmd->parsed()) return serve(serveOpts, out, err);
     if (joinCmd->parsed()) {
         joinOpts.reconnect = !noReconnect;

@@ -3,8 +3,8 @@
 #include "posesynth/core/file_read.hpp"
 
 #include <algorithm>
-#include <charconv>
 #include <cerrno>
+#include <charconv>
 #include <cstring>
 
 namespace posesynth::app {
@@ -24,15 +24,15 @@ namespace {
 constexpr size_t kFlushBytes = size_t{1} << 20;
 }
 
-PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, std::vector<size_t> poses)
-    : graph_(graph), poses_(std::move(poses)), path_(path) {
-    file_ = std::fopen(path.c_str(), "w");
-    if (!file_) {
-        error_ = path + ": cannot write: " + std::strerror(errno);
+PoseCsvWriter::PoseCsvWriter(const std::string& path, const core::Graph& graph, std::vector<size_t> poses,
+                             recording::Compression compression)
+    : graph_(graph), poses_(std::move(poses)), compression_(compression), path_(path) {
+    // Plain files are written unbuffered: this class buffers whole frames itself, so a plain file
+    // never holds half a row.
+    if (!out_.open(path, compression)) {
+        error_ = out_.error();
         return;
     }
-    // Unbuffered: this class buffers whole frames itself, so stdio never writes half a row.
-    std::setvbuf(file_, nullptr, _IONBF, 0);
     size_t maxJoints = 0;
     for (size_t p : poses_) {
         const core::Pose& pose = graph_.pose(p);
@@ -54,7 +54,7 @@ PoseCsvWriter::~PoseCsvWriter() {
 }
 
 void PoseCsvWriter::fail() {
-    if (!failed_) error_ = path_ + ": write failed: " + std::strerror(errno);
+    if (!failed_) error_ = out_.failed() ? out_.error() : path_ + ": write failed: " + std::strerror(errno);
     failed_ = true;
 }
 
@@ -96,6 +96,12 @@ void PoseCsvWriter::write(const core::EvalContext& context) {
         for (size_t j = 0; j < pose.jointCount(); ++j)
             row(poseNames_[i], jointNames_[i][j], pose.joints[j], world[j].position);
     }
+    // Compressed: every frame goes to deflate now, so the compression work is spread over the
+    // frames instead of landing on the frame of a flush.
+    if (compression_ == recording::Compression::Gzip) {
+        if (!out_.write(pending_)) fail();
+        pending_.clear();
+    }
     // Half the reserve: the next frame fits without growing the buffer unless a single frame is
     // larger than a megabyte.
     if (pending_.size() * 2 > pending_.capacity() || std::chrono::steady_clock::now() - lastFlush_ >= kFlushInterval)
@@ -104,17 +110,16 @@ void PoseCsvWriter::write(const core::EvalContext& context) {
 
 bool PoseCsvWriter::flush() {
     lastFlush_ = std::chrono::steady_clock::now();
-    if (!file_ || failed_) return false;
-    if (!pending_.empty() && std::fwrite(pending_.data(), 1, pending_.size(), file_) != pending_.size()) fail();
+    if (!out_.isOpen() || failed_) return false;
+    if (!out_.write(pending_) || !out_.flush()) fail();
     pending_.clear();  // keeps the capacity
     return !failed_;
 }
 
 bool PoseCsvWriter::close() {
-    if (!file_) return !failed_ && error_.empty();
+    if (!out_.isOpen()) return !failed_ && error_.empty();
     flush();
-    if (std::fclose(file_) != 0) fail();
-    file_ = nullptr;
+    if (!out_.close()) fail();
     return !failed_;
 }
 
@@ -189,9 +194,10 @@ core::Result<CsvTable> parseCsv(std::string_view text, const std::string& name) 
 }
 
 core::Result<CsvTable> readCsv(const std::string& path) {
-    auto text = core::readFileBounded(path, core::kMaxAssetBytes, "CSV recording");
+    auto text = recording::readDataFile(path);
     if (!text) return core::Result<CsvTable>::failure(text.message());
-    return parseCsv(text.value(), path);
+    if (!text->note.empty()) return core::Result<CsvTable>::failure(text->note);
+    return parseCsv(text->text, path);
 }
 
 }  // namespace posesynth::app

@@ -3,9 +3,7 @@
 #include "posesynth/app/pose_csv.hpp"
 
 #include <array>
-#include <cerrno>
 #include <charconv>
-#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -81,6 +79,8 @@ core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::
     if (ec) return core::Status::error(dir + ": cannot create the recording folder: " + ec.message());
     std::unique_ptr<RecordingWriter> w(new RecordingWriter());
     w->dir_ = dir;
+    if (setup.experiment->recording.compression == config::RecordingSpec::Compression::Gzip)
+        w->compression_ = Compression::Gzip;
     for (const std::string& u : setup.users) w->users_.push_back(csvField(u));
     const config::Experiment& e = *setup.experiment;
     const core::Graph& graph = e.graph;
@@ -122,11 +122,14 @@ core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::
     }
     m["binds"] = binds;
     m["hand_joints"] = kHandJointNames;
-    m["files"] = {{"frames.csv", "frame,time_s,display_time_ns: the clock each frame was evaluated at"},
-                  {"rigs.csv", "one row per rig sample per user and frame"},
-                  {"hands.csv", "articulated hand joints of the samples that had them"},
-                  {"params.csv", "applied parameter changes, enable changes and trial events, by frame"},
-                  {"poses.csv", "every Pose of every frame (the columns of posesynth evaluate)"}};
+    const Compression c = w->compression_;
+    m["compression"] = compressionName(c);
+    m["files"] = {
+        {dataFileName("frames.csv", c), "frame,time_s,display_time_ns: the clock each frame was evaluated at"},
+        {dataFileName("rigs.csv", c), "one row per rig sample per user and frame"},
+        {dataFileName("hands.csv", c), "articulated hand joints of the samples that had them"},
+        {dataFileName("params.csv", c), "applied parameter changes, enable changes and trial events, by frame"},
+        {dataFileName("poses.csv", c), "every Pose of every frame (the columns of posesynth evaluate)"}};
     m["complete"] = false;
     m["frames"] = 0;
     w->writeMeta(false);
@@ -142,7 +145,8 @@ core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::
     w->frames_csv_.buffer.reserve(256u << 10);
     std::vector<size_t> all(graph.poseCount());
     for (size_t i = 0; i < all.size(); ++i) all[i] = i;
-    w->poses_ = std::make_unique<PoseCsvWriter>((fs::path(dir) / "poses.csv").string(), graph, std::move(all));
+    w->poses_ = std::make_unique<PoseCsvWriter>((fs::path(dir) / dataFileName("poses.csv", c)).string(), graph,
+                                                std::move(all), c);
     if (!w->poses_->ok()) return core::Status::error(w->poses_->error());
     w->lastFlush_ = std::chrono::steady_clock::now();
     return w;
@@ -152,24 +156,26 @@ RecordingWriter::~RecordingWriter() {
     (void)close();
 }
 
-bool RecordingWriter::openFile(File& file, const std::string& name, const std::string& header) {
-    file.path = (fs::path(dir_) / name).string();
-    file.f = std::fopen(file.path.c_str(), "w");
-    if (!file.f) {
-        error_ = file.path + ": cannot write: " + std::strerror(errno);
+bool RecordingWriter::openFile(File& file, const std::string& csvName, const std::string& header) {
+    // Plain files are unbuffered: our own buffer holds whole frames.
+    if (!file.out.open((fs::path(dir_) / dataFileName(csvName, compression_)).string(), compression_)) {
+        error_ = file.out.error();
         return false;
     }
-    std::setvbuf(file.f, nullptr, _IONBF, 0);  // our own buffer holds whole frames
     file.buffer = header;
     flush(file);
     return error_.empty();
 }
 
-void RecordingWriter::flush(File& file) {
-    if (!file.f || file.buffer.empty()) return;
-    if (error_.empty() && std::fwrite(file.buffer.data(), 1, file.buffer.size(), file.f) != file.buffer.size())
-        error_ = file.path + ": write failed: " + std::strerror(errno);
+void RecordingWriter::write(File& file) {
+    if (!file.out.isOpen() || file.buffer.empty()) return;
+    if (error_.empty() && !file.out.write(file.buffer)) error_ = file.out.error();
     file.buffer.clear();
+}
+
+void RecordingWriter::flush(File& file) {
+    write(file);
+    if (file.out.isOpen() && error_.empty() && !file.out.flush()) error_ = file.out.error();
 }
 
 void RecordingWriter::flushAll() {
@@ -293,6 +299,11 @@ void RecordingWriter::endFrame(const core::EvalContext& context, int64_t display
     o += '\n';
     poses_->write(context);
     ++frames_;
+    if (compression_ == Compression::Gzip) {  // deflate a frame at a time; frames.csv waits for flushAll
+        write(rigs_);
+        write(hands_);
+        write(params_);
+    }
     auto half = [](const File& f) { return f.buffer.size() * 2 > f.buffer.capacity(); };
     if (half(rigs_) || half(hands_) || half(params_) || half(frames_csv_) ||
         std::chrono::steady_clock::now() - lastFlush_ >= std::chrono::milliseconds(500))
@@ -303,10 +314,7 @@ core::Status RecordingWriter::close() {
     if (closed_) return error_.empty() ? core::Status::ok() : core::Status::error(error_);
     flushAll();
     for (File* f : {&rigs_, &hands_, &params_, &frames_csv_})
-        if (f->f) {
-            if (std::fclose(f->f) != 0 && error_.empty()) error_ = f->path + ": write failed: " + std::strerror(errno);
-            f->f = nullptr;
-        }
+        if (!f->out.close() && error_.empty()) error_ = f->out.error();
     if (poses_ && !poses_->close() && error_.empty()) error_ = poses_->error();
     closed_ = true;
     const std::string before = error_;

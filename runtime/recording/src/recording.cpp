@@ -1,12 +1,13 @@
 #include "posesynth/recording/recording.hpp"
 
+#include "posesynth/recording/data_file.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <filesystem>
 #include <fstream>
 #include <optional>
-#include <sstream>
 
 namespace posesynth::recording {
 
@@ -123,20 +124,23 @@ bool parseFlag(const std::string& s, bool& out) {
     return true;
 }
 
-// Reads a whole CSV file line by line; stops at the first row `row` refuses (or a torn last row)
-// and notes where. Returns false when the file cannot be read or its header is not `header`.
+// Reads a whole CSV file (plain or .csv.gz) line by line; stops at the first row `row` refuses (or a
+// torn last row) and notes where. Returns false when the file cannot be read or its header is not
+// `header`.
 template <class RowFn>
 bool readCsv(const fs::path& path, std::string_view header, std::vector<std::string>& damage, std::string& error,
              RowFn row) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        error = path.string() + ": missing or unreadable";
+    auto read = readDataFile(path.string());
+    if (!read) {
+        error = read.message();
         return false;
     }
-    std::stringstream ss;
-    ss << in.rdbuf();
-    const std::string text = ss.str();
-    const std::string name = path.filename().string();
+    const std::string& text = read->text;
+    const size_t damageBefore = damage.size();
+    // A compressed stream that broke off inside: whatever it held before is read like a cut CSV.
+    auto noteCorruption = [&] {
+        if (!read->note.empty() && damage.size() == damageBefore) damage.push_back(read->note);
+    };
     std::vector<std::string> fields;
     size_t pos = 0;
     size_t line = 0;
@@ -174,25 +178,44 @@ bool readCsv(const fs::path& path, std::string_view header, std::vector<std::str
             return true;
         }
     }
+    noteCorruption();
     return true;
 }
 
-}  // namespace
+// The state of one readRecording call, passed from step to step.
+struct Reader {
+    Recording& r;
+    fs::path base;
+    std::string error;
+    std::vector<RecordedFrame> frames;
+    std::optional<uint64_t> limit;  // first frame not to trust (a damaged file's last frame)
 
-core::Result<Recording> readRecording(const std::string& dir) {
-    Recording r;
-    r.dir = dir;
-    const fs::path base(dir);
-    std::error_code ec;
-    if (!fs::is_directory(base, ec)) return core::Status::error(dir + ": not a recording folder (no such directory)");
+    void limitTo(uint64_t frame) { limit = std::min(limit.value_or(UINT64_MAX), frame); }
+    fs::path file(std::string_view csvName) const { return findDataFile(base.string(), csvName); }
+    std::optional<size_t> userIndex(const std::string& name) const {
+        for (size_t i = 0; i < r.users.size(); ++i)
+            if (r.users[i] == name) return i;
+        return std::nullopt;
+    }
+};
+
+bool readTransform(const std::vector<std::string>& f, size_t at, core::Transform& t) {
+    float x[7];
+    for (size_t k = 0; k < 7; ++k)
+        if (!parseNumber(f[at + k], x[k])) return false;
+    t.position = {x[0], x[1], x[2]};
+    t.rotation = core::Quat(x[3], x[4], x[5], x[6]);
+    return true;
+}
+
+core::Status readMeta(Recording& r, const fs::path& base) {
+    const std::string metaPath = (base / "meta.json").string();
     {
         std::ifstream in(base / "meta.json");
-        if (!in) return core::Status::error((base / "meta.json").string() + ": missing; not a PoseSynth recording");
+        if (!in) return core::Status::error(metaPath + ": missing; not a PoseSynth recording");
         r.meta = nlohmann::json::parse(in, nullptr, false);
-        if (r.meta.is_discarded() || !r.meta.is_object())
-            return core::Status::error((base / "meta.json").string() + ": not valid JSON");
+        if (r.meta.is_discarded() || !r.meta.is_object()) return core::Status::error(metaPath + ": not valid JSON");
     }
-    const std::string metaPath = (base / "meta.json").string();
     if (r.meta.value("format", std::string()) != "posesynth-recording")
         return core::Status::error(metaPath + ": \"format\" is not \"posesynth-recording\"");
     const auto& v = r.meta["format_version"];
@@ -214,12 +237,14 @@ core::Result<Recording> readRecording(const std::string& dir) {
     } catch (const nlohmann::json::exception& ex) {
         return core::Status::error(metaPath + ": " + ex.what());
     }
+    return core::Status::ok();
+}
 
-    std::string error;
-    // frames.csv
-    std::vector<RecordedFrame> frames;
-    bool framesOk = readCsv(
-        base / "frames.csv", kFramesHeader, r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
+bool readFrames(Reader& rd) {
+    auto& frames = rd.frames;
+    return readCsv(
+        rd.file("frames.csv"), kFramesHeader, rd.r.damage, rd.error,
+        [&](const std::vector<std::string>& f) -> std::string {
             if (f.size() != 3) return "expected 3 columns, found " + std::to_string(f.size());
             RecordedFrame rf;
             long long display = 0;
@@ -230,131 +255,142 @@ core::Result<Recording> readRecording(const std::string& dir) {
             frames.push_back(rf);
             return {};
         });
-    if (!framesOk) return core::Status::error(error);
+}
 
-    // rigs.csv; frames after the last whole one are dropped below.
-    const size_t rigColumns =
+// One rigs.csv row into `rr`; an empty string, or what is wrong with it.
+std::string parseRigRow(const Reader& rd, const std::vector<std::string>& f, RecordedRig& rr) {
+    constexpr size_t kColumns =
         kRigLeadColumns + (core::kBindPointCount - 1) * kRigColumnsPerBind + 2 * kControllerColumns;
-    std::optional<uint64_t> limit;  // first frame not to trust
-    auto userIndex = [&](const std::string& name) -> std::optional<size_t> {
-        for (size_t i = 0; i < r.users.size(); ++i)
-            if (r.users[i] == name) return i;
-        return std::nullopt;
-    };
-    auto readTransform = [](const std::vector<std::string>& f, size_t at, core::Transform& t) {
-        float x[7];
-        for (size_t k = 0; k < 7; ++k)
-            if (!parseNumber(f[at + k], x[k])) return false;
-        t.position = {x[0], x[1], x[2]};
-        t.rotation = core::Quat(x[3], x[4], x[5], x[6]);
-        return true;
-    };
+    if (f.size() != kColumns)
+        return "expected " + std::to_string(kColumns) + " columns, found " + std::to_string(f.size());
+    const auto user = rd.userIndex(f[1]);
+    if (!user) return "unknown user '" + f[1] + "'";
+    rr.user = *user;
+    long long host = 0, display = 0;
+    if (!parseNumber(f[0], rr.frame) || !parseNumber(f[2], rr.sample.rig.sampleTime) || !parseNumber(f[3], host) ||
+        !parseNumber(f[4], display) || !parseFlag(f[5], rr.sample.calibrate))
+        return "not a number";
+    rr.sample.hostTimeNs = host;
+    rr.sample.displayTimeNs = display;
+    size_t at = kRigLeadColumns;
+    for (size_t b = 1; b < core::kBindPointCount; ++b, at += kRigColumnsPerBind) {
+        core::TrackedPose& p = rr.sample.rig.points[b];
+        if (!readTransform(f, at, p.pose) || !parseFlag(f[at + 7], p.positionValid) ||
+            !parseFlag(f[at + 8], p.orientationValid) || !parseFlag(f[at + 9], p.tracked))
+            return "bad value in the columns of bind '" + std::string(core::bindName(static_cast<core::BindPoint>(b))) +
+                   "'";
+    }
+    for (core::ControllerInput& c : rr.sample.rig.controllers) {
+        if (!parseNumber(f[at], c.trigger) || !parseNumber(f[at + 1], c.grip) ||
+            !parseNumber(f[at + 2], c.thumbstickX) || !parseNumber(f[at + 3], c.thumbstickY) ||
+            !parseFlag(f[at + 4], c.primaryButton) || !parseFlag(f[at + 5], c.secondaryButton))
+            return "bad controller input value";
+        at += kControllerColumns;
+    }
+    return {};
+}
+
+bool readRigs(Reader& rd) {
+    Recording& r = rd.r;
     uint64_t lastRigFrame = 0;
-    size_t damageBefore = r.damage.size();
-    bool ok =
-        readCsv(base / "rigs.csv", rigHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
-            if (f.size() != rigColumns)
-                return "expected " + std::to_string(rigColumns) + " columns, found " + std::to_string(f.size());
+    const size_t damageBefore = r.damage.size();
+    const bool ok =
+        readCsv(rd.file("rigs.csv"), rigHeader(), r.damage, rd.error, [&](const std::vector<std::string>& f) {
             RecordedRig rr;
-            const auto user = userIndex(f[1]);
-            if (!user) return "unknown user '" + f[1] + "'";
-            rr.user = *user;
-            long long host = 0, display = 0;
-            if (!parseNumber(f[0], rr.frame) || !parseNumber(f[2], rr.sample.rig.sampleTime) ||
-                !parseNumber(f[3], host) || !parseNumber(f[4], display) || !parseFlag(f[5], rr.sample.calibrate))
-                return "not a number";
-            if (!r.rigs.empty() && rr.frame < r.rigs.back().frame) return "frame numbers go backwards";
-            rr.sample.hostTimeNs = host;
-            rr.sample.displayTimeNs = display;
-            size_t at = kRigLeadColumns;
-            for (size_t b = 1; b < core::kBindPointCount; ++b, at += kRigColumnsPerBind) {
-                core::TrackedPose& p = rr.sample.rig.points[b];
-                if (!readTransform(f, at, p.pose) || !parseFlag(f[at + 7], p.positionValid) ||
-                    !parseFlag(f[at + 8], p.orientationValid) || !parseFlag(f[at + 9], p.tracked))
-                    return "bad value in the columns of bind '" +
-                           std::string(core::bindName(static_cast<core::BindPoint>(b))) + "'";
-            }
-            for (core::ControllerInput& c : rr.sample.rig.controllers) {
-                if (!parseNumber(f[at], c.trigger) || !parseNumber(f[at + 1], c.grip) ||
-                    !parseNumber(f[at + 2], c.thumbstickX) || !parseNumber(f[at + 3], c.thumbstickY) ||
-                    !parseFlag(f[at + 4], c.primaryButton) || !parseFlag(f[at + 5], c.secondaryButton))
-                    return "bad controller input value";
-                at += kControllerColumns;
-            }
+            std::string why = parseRigRow(rd, f, rr);
+            if (why.empty() && !r.rigs.empty() && rr.frame < r.rigs.back().frame) why = "frame numbers go backwards";
+            if (!why.empty()) return why;
             lastRigFrame = rr.frame;
             r.rigs.push_back(rr);
+            return std::string();
+        });
+    if (ok && r.damage.size() > damageBefore && !r.rigs.empty()) rd.limitTo(lastRigFrame);  // that frame may lack rows
+    return ok;
+}
+
+// hands.csv is optional: older writers or runs without hand tracking may lack it.
+bool readHands(Reader& rd) {
+    Recording& r = rd.r;
+    const fs::path path = rd.file("hands.csv");
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return true;
+    const size_t handColumns = kHandLeadColumns + core::kHandJointCount * 7;
+    size_t search = 0;
+    uint64_t lastHandFrame = 0;
+    const size_t damageBefore = r.damage.size();
+    const bool ok =
+        readCsv(path, handHeader(), r.damage, rd.error, [&](const std::vector<std::string>& f) -> std::string {
+            if (f.size() != handColumns)
+                return "expected " + std::to_string(handColumns) + " columns, found " + std::to_string(f.size());
+            uint64_t frame = 0;
+            if (!parseNumber(f[0], frame)) return "not a number";
+            const auto user = rd.userIndex(f[1]);
+            if (!user) return "unknown user '" + f[1] + "'";
+            if (f[2] != "left" && f[2] != "right") return "hand must be left or right";
+            while (search < r.rigs.size() &&
+                   (r.rigs[search].frame < frame || (r.rigs[search].frame == frame && r.rigs[search].user != *user)))
+                ++search;
+            if (search >= r.rigs.size() || r.rigs[search].frame != frame)
+                return "no rig sample of user '" + f[1] + "' at frame " + f[0];
+            core::HandJoints& hand = r.rigs[search].sample.rig.hands[f[2] == "left" ? 0 : 1];
+            if (!parseFlag(f[3], hand.valid)) return "bad valid flag";
+            for (size_t j = 0; j < core::kHandJointCount; ++j)
+                if (!readTransform(f, kHandLeadColumns + 7 * j, hand.joints[j]))
+                    return "bad value in hand joint columns";
+            lastHandFrame = frame;
             return {};
         });
-    if (!ok) return core::Status::error(error);
-    if (r.damage.size() > damageBefore && !r.rigs.empty()) limit = lastRigFrame;  // that frame may lack rows
+    if (ok && r.damage.size() > damageBefore) rd.limitTo(lastHandFrame);
+    return ok;
+}
 
-    // hands.csv (optional: older writers or runs without hand tracking may lack it)
-    if (fs::exists(base / "hands.csv", ec)) {
-        const size_t handColumns = kHandLeadColumns + core::kHandJointCount * 7;
-        size_t search = 0;
-        uint64_t lastHandFrame = 0;
-        damageBefore = r.damage.size();
-        ok = readCsv(
-            base / "hands.csv", handHeader(), r.damage, error, [&](const std::vector<std::string>& f) -> std::string {
-                if (f.size() != handColumns)
-                    return "expected " + std::to_string(handColumns) + " columns, found " + std::to_string(f.size());
-                uint64_t frame = 0;
-                if (!parseNumber(f[0], frame)) return "not a number";
-                const auto user = userIndex(f[1]);
-                if (!user) return "unknown user '" + f[1] + "'";
-                if (f[2] != "left" && f[2] != "right") return "hand must be left or right";
-                while (search < r.rigs.size() && (r.rigs[search].frame < frame ||
-                                                  (r.rigs[search].frame == frame && r.rigs[search].user != *user)))
-                    ++search;
-                if (search >= r.rigs.size() || r.rigs[search].frame != frame)
-                    return "no rig sample of user '" + f[1] + "' at frame " + f[0];
-                core::HandJoints& hand = r.rigs[search].sample.rig.hands[f[2] == "left" ? 0 : 1];
-                if (!parseFlag(f[3], hand.valid)) return "bad valid flag";
-                for (size_t j = 0; j < core::kHandJointCount; ++j)
-                    if (!readTransform(f, kHandLeadColumns + 7 * j, hand.joints[j]))
-                        return "bad value in hand joint columns";
-                lastHandFrame = frame;
-                return {};
-            });
-        if (!ok) return core::Status::error(error);
-        if (r.damage.size() > damageBefore) limit = std::min(limit.value_or(UINT64_MAX), lastHandFrame);
-    }
+// One params.csv row into `c`; an empty string, or what is wrong with it.
+std::string parseChangeRow(const std::vector<std::string>& f, RecordedChange& c) {
+    if (f.size() != 7) return "expected 7 columns, found " + std::to_string(f.size());
+    if (!parseNumber(f[0], c.frame)) return "frame is not a number";
+    c.origin = f[1];
+    if (f[2] == "parameter")
+        c.kind = RecordedChange::Kind::Parameter;
+    else if (f[2] == "enable")
+        c.kind = RecordedChange::Kind::Enable;
+    else if (f[2] == "event")
+        c.kind = RecordedChange::Kind::Event;
+    else
+        return "unknown kind '" + f[2] + "' (parameter, enable or event)";
+    c.converter = f[3];
+    c.name = f[4];
+    if (c.kind != RecordedChange::Kind::Event && !parseNumber(f[5], c.value)) return "value is not a number";
+    c.payload = f[6];
+    return {};
+}
 
-    // params.csv
-    damageBefore = r.damage.size();
+bool readParams(Reader& rd) {
+    Recording& r = rd.r;
+    const size_t damageBefore = r.damage.size();
     uint64_t lastChangeFrame = 0;
-    ok = readCsv(base / "params.csv", kParamsHeader, r.damage, error,
-                 [&](const std::vector<std::string>& f) -> std::string {
-                     if (f.size() != 7) return "expected 7 columns, found " + std::to_string(f.size());
-                     RecordedChange c;
-                     if (!parseNumber(f[0], c.frame)) return "frame is not a number";
-                     c.origin = f[1];
-                     if (f[2] == "parameter")
-                         c.kind = RecordedChange::Kind::Parameter;
-                     else if (f[2] == "enable")
-                         c.kind = RecordedChange::Kind::Enable;
-                     else if (f[2] == "event")
-                         c.kind = RecordedChange::Kind::Event;
-                     else
-                         return "unknown kind '" + f[2] + "' (parameter, enable or event)";
-                     c.converter = f[3];
-                     c.name = f[4];
-                     if (c.kind != RecordedChange::Kind::Event && !parseNumber(f[5], c.value))
-                         return "value is not a number";
-                     c.payload = f[6];
-                     if (!r.changes.empty() && c.frame < r.changes.back().frame) return "frame numbers go backwards";
-                     lastChangeFrame = c.frame;
-                     r.changes.push_back(std::move(c));
-                     return {};
-                 });
-    if (!ok) return core::Status::error(error);
-    if (r.damage.size() > damageBefore) limit = std::min(limit.value_or(UINT64_MAX), lastChangeFrame);
+    const bool ok =
+        readCsv(rd.file("params.csv"), kParamsHeader, r.damage, rd.error, [&](const std::vector<std::string>& f) {
+            RecordedChange c;
+            std::string why = parseChangeRow(f, c);
+            if (why.empty() && !r.changes.empty() && c.frame < r.changes.back().frame)
+                why = "frame numbers go backwards";
+            if (!why.empty()) return why;
+            lastChangeFrame = c.frame;
+            r.changes.push_back(std::move(c));
+            return std::string();
+        });
+    if (ok && r.damage.size() > damageBefore) rd.limitTo(lastChangeFrame);
+    return ok;
+}
 
-    // Only frames every file holds whole; a damaged file's last frame may be missing rows.
-    if (limit) {
-        while (!frames.empty() && frames.back().frame >= *limit) frames.pop_back();
-        while (!r.rigs.empty() && r.rigs.back().frame >= *limit) r.rigs.pop_back();
-        while (!r.changes.empty() && r.changes.back().frame >= *limit) r.changes.pop_back();
+// Only frames every file holds whole; a damaged file's last frame may be missing rows.
+void keepWholeFrames(Reader& rd) {
+    Recording& r = rd.r;
+    auto& frames = rd.frames;
+    if (rd.limit) {
+        while (!frames.empty() && frames.back().frame >= *rd.limit) frames.pop_back();
+        while (!r.rigs.empty() && r.rigs.back().frame >= *rd.limit) r.rigs.pop_back();
+        while (!r.changes.empty() && r.changes.back().frame >= *rd.limit) r.changes.pop_back();
     }
     if (!frames.empty()) {
         const uint64_t last = frames.back().frame;
@@ -362,6 +398,20 @@ core::Result<Recording> readRecording(const std::string& dir) {
         while (!r.changes.empty() && r.changes.back().frame > last) r.changes.pop_back();
     }
     r.frames = std::move(frames);
+}
+
+}  // namespace
+
+core::Result<Recording> readRecording(const std::string& dir) {
+    Recording r;
+    r.dir = dir;
+    const fs::path base(dir);
+    std::error_code ec;
+    if (!fs::is_directory(base, ec)) return core::Status::error(dir + ": not a recording folder (no such directory)");
+    if (core::Status s = readMeta(r, base); !s) return s;
+    Reader rd{r, base, {}, {}, {}};
+    if (!readFrames(rd) || !readRigs(rd) || !readHands(rd) || !readParams(rd)) return core::Status::error(rd.error);
+    keepWholeFrames(rd);
     return r;
 }
 

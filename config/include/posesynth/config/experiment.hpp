@@ -225,6 +225,14 @@ struct ControlSpec {
     SourceLocation where;   // the [control] table
 };
 
+// [recording]: how this experiment's session recordings are written (docs/recording.md), whether
+// started with --record DIR or from the control API.
+struct RecordingSpec {
+    enum class Compression { None = 1, Gzip = 2 };
+    Compression compression = Compression::None;  // gzip: every CSV file as .csv.gz (zlib)
+    SourceLocation where;                         // the [recording] table
+};
+
 struct Experiment {
     std::string file;
     int version = 0;
@@ -240,6 +248,7 @@ struct Experiment {
     SessionSpec session;
     std::vector<std::string> plugins = {};  // [plugins] paths, resolved against the file's folder, loaded
     ControlSpec control = {};
+    RecordingSpec recording = {};
 };
 
 struct LoadResult {

@@ -8,9 +8,9 @@
 // any Pose or joint name keeps the row at 11 fields.
 
 #include "posesynth/core/graph.hpp"
+#include "posesynth/recording/data_file.hpp"
 
 #include <chrono>
-#include <cstdio>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -22,13 +22,16 @@ std::string csvField(std::string_view text);
 
 class PoseCsvWriter {
 public:
-    // Opens (truncates) the file; check ok() and error().
-    PoseCsvWriter(const std::string& path, const core::Graph& graph, std::vector<size_t> poses);
+    // Opens (truncates) the file; check ok() and error(). With Compression::Gzip the file is a
+    // .csv.gz stream: each frame is fed to deflate as it is written, and every flush() is a sync
+    // flush, so a killed process leaves a file that decompresses up to the last flush.
+    PoseCsvWriter(const std::string& path, const core::Graph& graph, std::vector<size_t> poses,
+                  recording::Compression compression = recording::Compression::None);
     ~PoseCsvWriter();
     PoseCsvWriter(const PoseCsvWriter&) = delete;
     PoseCsvWriter& operator=(const PoseCsvWriter&) = delete;
 
-    bool ok() const { return file_ != nullptr && !failed_; }
+    bool ok() const { return out_.isOpen() && !failed_; }
     const std::string& error() const { return error_; }
     // Appends one frame. Whole frames reach the file at least every `flushInterval` (and whenever
     // a megabyte is pending), so a killed process leaves the file ending at a frame boundary
@@ -48,7 +51,8 @@ private:
     std::vector<size_t> poses_;
     std::vector<std::string> poseNames_;                // quoted as needed
     std::vector<std::vector<std::string>> jointNames_;  // per recorded Pose, quoted as needed
-    std::FILE* file_ = nullptr;
+    recording::DataFileWriter out_;
+    recording::Compression compression_;
     std::string path_;
     std::string error_;
     bool failed_ = false;
@@ -57,9 +61,9 @@ private:
     std::chrono::steady_clock::time_point lastFlush_;
 };
 
-// A recording read back. A last row cut short (the writer was killed mid-write: no final line
-// break, or too few fields) is dropped and counted in `tornRows`; any other malformed row is an
-// error naming its line.
+// A recording read back (plain or .csv.gz, recording::readDataFile). A last row cut short (the writer was killed
+// mid-write: no final line break, or too few fields) is dropped and counted in `tornRows`; any other malformed row is
+// an error naming its line.
 struct CsvTable {
     std::vector<std::string> header;
     std::vector<std::vector<std::string>> rows;

@@ -9,17 +9,18 @@
 //   hands.csv   articulated hand joints, for the samples that had them
 //   params.csv  every applied parameter change and trial event with its frame and origin
 //   poses.csv   every Pose of every frame, in the columns of `posesynth evaluate`
+// With [recording] compression = "gzip" in the experiment every CSV file is written as .csv.gz.
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/result.hpp"
 #include "posesynth/core/rig_source.hpp"
+#include "posesynth/recording/data_file.hpp"
 #include "posesynth/recording/recording.hpp"
 
 #include <nlohmann/json.hpp>
 
 #include <chrono>
 #include <cstdint>
-#include <cstdio>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -40,6 +41,9 @@ struct RecordingSetup {
 // Writes one recording folder. Every call is on the frame thread; rows accumulate in memory and
 // whole frames go to the files every half second (and whenever a buffer fills), so nothing
 // per frame allocates once the buffers have grown and a SIGKILL loses at most about a second.
+// Compressed (the experiment's [recording] compression = "gzip"): the rows of every file but
+// frames.csv go to deflate at the end of each frame, and every half second each file is
+// sync-flushed, frames.csv.gz last, so the kill guarantee is the same.
 class RecordingWriter {
 public:
     // Creates `dir` (which must not hold a recording already) and writes meta.json and the headers.
@@ -67,14 +71,14 @@ public:
 
 private:
     struct File {
-        std::FILE* f = nullptr;
-        std::string path;
+        recording::DataFileWriter out;
         std::string buffer;
     };
     RecordingWriter() = default;
-    bool openFile(File& file, const std::string& name, const std::string& header);
+    bool openFile(File& file, const std::string& csvName, const std::string& header);
     void flushAll();
-    void flush(File& file);
+    void write(File& file);  // the buffer into the file (into deflate when compressed)
+    void flush(File& file);  // write() and a sync flush
     void writeMeta(bool complete);
     void changeRow(uint64_t frame, std::string_view origin, const core::ParameterChange& change);
 
@@ -83,6 +87,7 @@ private:
     std::vector<std::string> users_;  // as CSV fields (quoted where needed)
     File frames_csv_, rigs_, hands_, params_;
     std::unique_ptr<PoseCsvWriter> poses_;
+    recording::Compression compression_ = recording::Compression::None;
     std::chrono::steady_clock::time_point lastFlush_;
     uint64_t frames_ = 0;
     std::string error_;

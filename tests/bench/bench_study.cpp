@@ -70,12 +70,14 @@ std::unique_ptr<Fixture> makeFixture() {
     return f;
 }
 
-void BM_RecordFrame3Users(benchmark::State& state) {
+// The recorder's frame-thread cost, plain CSV or ([recording] compression = "gzip") .csv.gz.
+void recordFrames3Users(benchmark::State& state, config::RecordingSpec::Compression compression) {
     auto f = makeFixture();
     if (!f) {
         state.SkipWithError("cannot load the experiment or the clip");
         return;
     }
+    f->experiment.recording.compression = compression;
     const fs::path dir = fs::temp_directory_path() / ("posesynth_bench_record_" + std::to_string(getpid()));
     fs::remove_all(dir);
     app::RecordingSetup setup;
@@ -93,12 +95,20 @@ void BM_RecordFrame3Users(benchmark::State& state) {
         ++frame;
     }
     (void)w.value()->close();
-    state.counters["MB_per_s_at_90Hz"] =
-        double(fs::file_size(dir / "rigs.csv") + fs::file_size(dir / "hands.csv") + fs::file_size(dir / "poses.csv")) /
-        double(frame) * 90.0 / 1e6;
+    state.counters["MB_per_s_at_90Hz"] = double(fs::file_size(recording::findDataFile(dir.string(), "rigs.csv")) +
+                                                fs::file_size(recording::findDataFile(dir.string(), "hands.csv")) +
+                                                fs::file_size(recording::findDataFile(dir.string(), "poses.csv"))) /
+                                         double(frame) * 90.0 / 1e6;
     fs::remove_all(dir);
 }
+void BM_RecordFrame3Users(benchmark::State& state) {
+    recordFrames3Users(state, config::RecordingSpec::Compression::None);
+}
+void BM_RecordFrame3UsersGzip(benchmark::State& state) {
+    recordFrames3Users(state, config::RecordingSpec::Compression::Gzip);
+}
 BENCHMARK(BM_RecordFrame3Users)->Iterations(3000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RecordFrame3UsersGzip)->Iterations(3000)->Unit(benchmark::kMicrosecond);
 
 // The share of BM_RecordFrame3Users that is poses.csv: the Pose CSV writer alone on the same graph.
 void BM_PoseCsv4Poses(benchmark::State& state) {

@@ -49,9 +49,13 @@ namespace {
 // The same with a session recording and the control API on: the recorder's rows go into
 // buffers reserved up front and whole frames to the files, the server thread idles without
 // allocating.
-uint64_t allocationsOfARecordedRun(int64_t frames, const std::string& dir, std::string& output) {
+const std::string kDefaultExperiment =
+    std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
+
+uint64_t allocationsOfARecordedRun(int64_t frames, const std::string& dir, std::string& output,
+                                   const std::string& experiment = kDefaultExperiment) {
     app::RunOptions o;
-    o.file = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
+    o.file = experiment;
     o.headless = true;
     o.frames = frames;
     o.recordFile = dir;
@@ -71,7 +75,8 @@ uint64_t allocationsOfARecordedRun(int64_t frames, const std::string& dir, std::
 }  // namespace
 
 TEST(RunAllocations, SteadyStateFramesDoNotAllocateWhileRecording) {
-    const std::string base = (std::filesystem::temp_directory_path() / ("posesynth_alloc_rec_" + std::to_string(getpid()))).string();
+    const std::string base =
+        (std::filesystem::temp_directory_path() / ("posesynth_alloc_rec_" + std::to_string(getpid()))).string();
     std::string shortRun, longRun;
     allocationsOfARecordedRun(30, base + "_w", shortRun);
     const uint64_t a = allocationsOfARecordedRun(60, base + "_a", shortRun);
@@ -82,4 +87,30 @@ TEST(RunAllocations, SteadyStateFramesDoNotAllocateWhileRecording) {
         std::filesystem::remove_all(base + s);
         std::filesystem::remove(base + s + ".token");
     }
+}
+
+// The same with [recording] compression = "gzip": every frame's rows go through deflate (zlib's
+// buffers are set up by the first write; this counts operator new, not zlib's malloc).
+TEST(RunAllocations, SteadyStateFramesDoNotAllocateWhileRecordingCompressed) {
+    const std::string base =
+        (std::filesystem::temp_directory_path() / ("posesynth_alloc_gz_" + std::to_string(getpid()))).string();
+    const std::string experiment = base + ".toml";
+    {
+        std::ifstream in(kDefaultExperiment);
+        std::stringstream text;
+        text << in.rdbuf();
+        std::ofstream(experiment) << text.str() << "\n[recording]\ncompression = \"gzip\"\n";
+    }
+    std::string shortRun, longRun;
+    allocationsOfARecordedRun(30, base + "_w", shortRun, experiment);
+    const uint64_t a = allocationsOfARecordedRun(60, base + "_a", shortRun, experiment);
+    const uint64_t b = allocationsOfARecordedRun(240, base + "_b", longRun, experiment);
+    ASSERT_NE(longRun.find("recorded session: "), std::string::npos) << longRun;
+    EXPECT_TRUE(std::filesystem::exists(base + "_b/poses.csv.gz"));
+    EXPECT_EQ(b, a) << "180 more recorded frames allocated " << (int64_t(b) - int64_t(a)) << " more times";
+    for (const char* s : {"_w", "_a", "_b"}) {
+        std::filesystem::remove_all(base + s);
+        std::filesystem::remove(base + s + ".token");
+    }
+    std::filesystem::remove(experiment);
 }

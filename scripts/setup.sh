@@ -38,6 +38,7 @@ install_bids_validator() {
   echo "setup: installing bids-validator $BIDS_VALIDATOR_VERSION into $BIDS_VALIDATOR_DIR"
   mkdir -p "$BIDS_VALIDATOR_DIR"
   npm install --prefix "$BIDS_VALIDATOR_DIR" --no-audit --no-fund --loglevel=error \
+    --fetch-retries=2 --fetch-retry-maxtimeout=20000 \
     "bids-validator@$BIDS_VALIDATOR_VERSION" ||
     echo "setup: warning: bids-validator could not be installed; the BIDS validator test will be skipped" >&2
 }

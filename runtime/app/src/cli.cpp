@@ -2,6 +2,7 @@
 
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/export.hpp"
 #include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/net_commands.hpp"
 #include "posesynth/app/pose_csv.hpp"
@@ -291,10 +292,11 @@ struct Commands {
     ServeOptions serve;
     JoinOptions join;
     bool noReconnect = false;
+    ExportOptions exportOpts;
     std::vector<std::string> pluginPaths;
     bool layoutJoints = false;
     CLI::App *validateCmd = nullptr, *evalCmd = nullptr, *runCmd = nullptr, *replayCmd = nullptr, *serveCmd = nullptr,
-             *joinCmd = nullptr, *runtimesCmd = nullptr, *convCmd = nullptr, *layoutCmd = nullptr;
+             *joinCmd = nullptr, *exportCmd = nullptr, *runtimesCmd = nullptr, *convCmd = nullptr, *layoutCmd = nullptr;
 };
 
 void addValidate(Commands& c) {
@@ -507,6 +509,7 @@ int dispatch(Commands& c, std::ostream& out, std::ostream& err) {
         return runExperiment(c.run, out, err);
     }
     if (c.replayCmd->parsed()) return replayRecording(c.replay, out, err);
+    if (c.exportCmd->parsed()) return exportRecording(c.exportOpts, out, err);
     if (c.serveCmd->parsed()) return serve(c.serve, out, err);
     if (c.joinCmd->parsed()) {
         c.join.reconnect = !c.noReconnect;
@@ -531,6 +534,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     addEvaluate(c);
     addRun(c);
     addReplay(c);
+    c.exportCmd = addExportCommand(c.app, c.exportOpts);
     addServeAndJoin(c);
     addListings(c);
     if (const auto answered = parse(c, argc, argv, out, err)) return *answered;

@@ -37,7 +37,8 @@ gtest_discover_tests(posesynth_net_tests DISCOVERY_TIMEOUT 60)
 if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   set(net_dir ${PROJECT_SOURCE_DIR}/runtime/net)
   add_executable(posesynth_net_fuzzer fuzz/fuzz_net_decoders.cpp ${net_dir}/src/bitstream.cpp
-                 ${net_dir}/src/quantise.cpp ${net_dir}/src/messages.cpp ${net_dir}/src/pose_codec.cpp)
+                 ${net_dir}/src/quantise.cpp ${net_dir}/src/messages.cpp ${net_dir}/src/messages_rig.cpp
+                 ${net_dir}/src/messages_session.cpp ${net_dir}/src/pose_codec.cpp)
   target_include_directories(posesynth_net_fuzzer PRIVATE ${net_dir}/include)
   target_link_libraries(posesynth_net_fuzzer PRIVATE posesynth::core posesynth_warnings)
   target_compile_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -4,9 +4,13 @@ add_library(posesynth_net STATIC
   src/bitstream.cpp
   src/quantise.cpp
   src/messages.cpp
+  src/messages_rig.cpp
+  src/messages_session.cpp
   src/pose_codec.cpp
   src/session_key.cpp
   src/server.cpp
+  src/server_handshake.cpp
+  src/admission.cpp
   src/client.cpp
 )
 add_library(posesynth::net ALIAS posesynth_net)

@@ -6,9 +6,13 @@
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/net/session.hpp"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
+
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -52,19 +56,27 @@ public:
     // FramePump
     void pump(int64_t deadlineNs) override { server_->service(deadlineNs); }
     bool readyFor(uint64_t frame) override {
+        server_->setTick(uint32_t(frame));  // where a (re)joining lockstep client starts
         if (!lockstep_) return true;
-        core::RigSample scratch;
-        for (size_t u = 0; u < remoteUsers_.size(); ++u)
-            if (!server_->connected(u) || !server_->rigForTick(u, uint32_t(frame), scratch)) return false;
-        return true;
+        // Every connected user's rig for the tick (all of them before the start): a client that
+        // vanished is dropped after the timeout and the session carries on without it.
+        return server_->lockstepReady(uint32_t(frame));
     }
     bool poseHidden(size_t pose) const override { return pose < hidden_.size() && hidden_[pose]; }
     void summarize(std::ostream& out, nlohmann::json& network) override {
         const net::LinkStats s = server_->stats();
         const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
-        out << "network (server): " << s.packetsReceived << " packets in, " << s.packetsSent << " out, "
-            << s.packetsLost << " rig packets lost, " << s.malformed << " malformed dropped; "
+        out << "network (server): " << ticks_ << " ticks evaluated and sent; " << s.packetsReceived << " packets in, "
+            << s.packetsSent << " out, " << s.packetsLost << " rig packets lost, " << s.malformed << " malformed dropped; "
             << double(s.bytesReceived) / seconds << " B/s in, " << double(s.bytesSent) / seconds << " B/s out\n";
+        summarizeUsers(out, network);
+        nlohmann::json drops = nlohmann::json::object();
+        for (const auto& [reason, n] : server_->drops()) {
+            out << "  refused or dropped: " << n << " x " << reason << '\n';
+            drops[reason] = n;
+        }
+        network["drops"] = drops;
+        network["ticks"] = ticks_;
         network["role"] = "server";
         network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
         network["bytes_per_second_out"] = double(s.bytesSent) / seconds;
@@ -72,13 +84,33 @@ public:
         network["malformed_packets"] = s.malformed;
         network["joins"] = joins_;
         network["leaves"] = leaves_;
+    }
+
+    // Every user that took part, also those whose client has left.
+    void summarizeUsers(std::ostream& out, nlohmann::json& network) {
         nlohmann::json users = nlohmann::json::object();
         for (size_t u = 0; u < remoteUsers_.size(); ++u) {
-            const net::LinkStats us = server_->userStats(u);
+            const net::UserRecord r = server_->userRecord(u);
+            const uint32_t reconnects = r.joins > 0 ? r.joins - 1 : 0;
             users[remoteUsers_[u]] = {{"connected", server_->connected(u)},
-                                      {"round_trip_ms", us.roundTripMs},
-                                      {"clock_offset_ms", us.clockOffsetMs},
-                                      {"packets_lost", us.packetsLost}};
+                                      {"connected_seconds", r.connectedSeconds},
+                                      {"joins", r.joins},
+                                      {"reconnects", reconnects},
+                                      {"round_trip_ms", r.link.roundTripMs},
+                                      {"clock_offset_ms", r.link.clockOffsetMs},
+                                      {"packets_lost", r.link.packetsLost},
+                                      {"bytes_in", r.link.bytesReceived},
+                                      {"bytes_out", r.link.bytesSent},
+                                      {"scene_bytes", r.lastSceneBytes},
+                                      {"scene_bytes_sent", r.sceneBytes}};
+            if (r.joins == 0) {
+                out << "  user " << remoteUsers_[u] << ": never joined\n";
+                continue;
+            }
+            out << "  user " << remoteUsers_[u] << ": connected " << r.connectedSeconds << " s"
+                << (server_->connected(u) ? " (still)" : " (left)") << ", " << reconnects << " reconnect(s), "
+                << r.link.packetsLost << " rig packets lost, " << r.link.bytesReceived << " B in, " << r.link.bytesSent
+                << " B out, scene " << r.lastSceneBytes << " B (" << r.sceneBytes << " B sent in all)\n";
         }
         network["users"] = users;
     }
@@ -91,6 +123,7 @@ public:
         }
         for (size_t i = 0; i < ptrs_.size(); ++i) ptrs_[i] = &frame.graph->pose(i);
         server_->broadcastPoses(uint32_t(frame.context.frame), ptrs_, frame.oldestRigNs);
+        ++ticks_;
     }
 
     void wire(core::Graph& graph, core::ParameterPath& path) {
@@ -148,6 +181,7 @@ private:
     std::vector<uint8_t> hidden_;
     uint64_t joins_ = 0;
     uint64_t leaves_ = 0;
+    uint64_t ticks_ = 0;
     int64_t startNs_ = net::monotonicNs();
 };
 
@@ -194,7 +228,8 @@ public:
         if (lockstep_) {
             // The server evaluates tick f once every client's rig for it is there: wait for it.
             const int64_t giveUp = net::monotonicNs() + 10'000'000'000;
-            while (!(have = client_.posesForTick(uint32_t(request.frame), ptrs_)) && net::monotonicNs() < giveUp &&
+            const uint32_t tick = client_.lockstepTick(request.frame);
+            while (!(have = client_.posesForTick(tick, ptrs_)) && net::monotonicNs() < giveUp &&
                    client_.connected())
                 client_.service(net::monotonicNs() + 2'000'000);
             // A lockstep session ends with the server (its tick count is the session's length).
@@ -226,18 +261,26 @@ public:
     void summarize(std::ostream& out, nlohmann::json& network) override {
         const net::LinkStats s = client_.stats();
         const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
-        out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, "
-            << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), "
-            << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
-            << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s)\n";
+        out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, ";
+        // Lockstep shows exactly tick t at frame t: no Pose age is measured there.
+        if (lockstep_) out << "Pose age at display not measured (lockstep), ";
+        else out << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), ";
+        out << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
+            << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s); joined in "
+            << client_.joinMs() << " ms, scene " << client_.sceneBytes() << " B\n";
         network["role"] = "client";
         network["user"] = client_.welcome().userName;
         network["round_trip_ms"] = s.roundTripMs;
         network["clock_offset_ms"] = s.clockOffsetMs;
-        network["pose_age_at_display_ms"] = {{"samples", ages_.count()},
-                                             {"median", ages_.quantile(0.5)},
-                                             {"p99", ages_.quantile(0.99)},
-                                             {"max", ages_.max()}};
+        network["join_ms"] = client_.joinMs();
+        network["scene_bytes"] = client_.sceneBytes();
+        if (lockstep_)
+            network["pose_age_at_display_ms"] = "not measured (lockstep)";
+        else
+            network["pose_age_at_display_ms"] = {{"samples", ages_.count()},
+                                                 {"median", ages_.quantile(0.5)},
+                                                 {"p99", ages_.quantile(0.99)},
+                                                 {"max", ages_.max()}};
         network["packets_lost"] = s.packetsLost;
         network["malformed_packets"] = s.malformed;
         network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
@@ -271,15 +314,45 @@ core::Result<net::SessionKey> keyFrom(const std::string& path, const char* flag)
     return net::loadKeyFile(path);
 }
 
+// The scene folders of clients that were killed (their process is gone): a client removes its own
+// folder when it ends, and the next client on the machine removes those left behind.
+void removeStaleSceneFolders() {
+    std::error_code ec;
+    const std::filesystem::path tmp = std::filesystem::temp_directory_path(ec);
+    if (ec) return;
+    for (const auto& entry : std::filesystem::directory_iterator(tmp, ec)) {
+        const std::string name = entry.path().filename().string();
+        constexpr std::string_view kPrefix = "posesynth-join-";
+        if (name.rfind(kPrefix, 0) != 0 || !entry.is_directory(ec)) continue;
+        char* end = nullptr;
+        const long pid = std::strtol(name.c_str() + kPrefix.size(), &end, 10);
+        if (pid <= 0 || *end != '\0' || pid == long(::getpid())) continue;
+        if (::kill(pid_t(pid), 0) != 0 && errno == ESRCH) std::filesystem::remove_all(entry.path(), ec);
+    }
+}
+
+// --new-key FILE: writes a new key, or keeps the one FILE already holds (with a note), so the
+// recipe can run again; a FILE that is not a key is an error and stays as it is.
+bool newKey(const std::string& path, std::ostream& out, std::ostream& err) {
+    if (net::writeKeyFile(path, net::generateKey())) {
+        out << "new session key: " << path << " (copy it to every headset machine; keep it private)\n";
+        return true;
+    }
+    auto existing = net::loadKeyFile(path);
+    if (!existing) {
+        err << "--new-key: " << existing.message() << " (an existing file is never overwritten)\n";
+        return false;
+    }
+    out << "session key: " << path << " exists already: using it (remove it for a new one)\n";
+    return true;
+}
+
 }  // namespace
 
 int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
+    out.setf(std::ios::unitbuf);  // the log line by line: nothing is lost when the server is killed
     if (!o.newKey.empty()) {
-        if (auto s = net::writeKeyFile(o.newKey, net::generateKey()); !s) {
-            err << "--new-key: " << s.message() << '\n';
-            return kExitFailure;
-        }
-        out << "new session key: " << o.newKey << " (copy it to every headset machine; keep it private)\n";
+        if (!newKey(o.newKey, out, err)) return kExitFailure;
         if (o.run.file.empty()) return kExitOk;
     }
     if (o.run.file.empty()) {
@@ -329,10 +402,22 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         err << "serve: " << key.message() << '\n';
         return kExitUsage;
     }
-    auto bundle = makeSceneBundle(*experiment);
-    if (!bundle) {
-        err << "serve: " << bundle.message() << '\n';
-        return kExitFailure;
+    // Each client gets only what it uses: its own user's motion clip, and that only when its
+    // headset is simulated (join --headless).
+    std::vector<std::array<std::vector<uint8_t>, 2>> scenes;
+    for (const std::string& user : remoteUsers) {
+        std::array<std::vector<uint8_t>, 2> pair;
+        for (size_t withMotion = 0; withMotion < 2; ++withMotion) {
+            auto bundle = makeSceneBundle(*experiment, withMotion ? user : std::string());
+            if (!bundle) {
+                err << "serve: " << bundle.message() << '\n';
+                return kExitFailure;
+            }
+            pair[withMotion] = std::move(bundle.value());
+        }
+        out << "scene for user " << user << ": " << pair[0].size() << " B, " << pair[1].size()
+            << " B with its headless_motion (join --headless)\n";
+        scenes.push_back(std::move(pair));
     }
 
     const bool lockstep = o.lockstep || experiment->session.lockstep;
@@ -344,7 +429,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     so.tickRateHz = experiment->rateHz;
     so.lockstep = lockstep;
     so.timeoutSeconds = experiment->session.timeoutSeconds;
-    so.sceneBundle = std::move(bundle.value());
+    so.userScenes = std::move(scenes);
     for (size_t i = 0; i < experiment->graph.poseCount(); ++i) so.poseLayouts.push_back(experiment->graph.pose(i).layout);
     so.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
 
@@ -395,6 +480,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
 }
 
 int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
+    out.setf(std::ios::unitbuf);  // the log line by line: nothing is lost when the client is killed
     std::string host = o.address;
     uint16_t port = 7420;
     if (const auto colon = o.address.rfind(':'); colon != std::string::npos && o.address.find(':') == colon) {
@@ -424,6 +510,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     co.wantedUser = o.as;
     co.connectTimeoutSeconds = o.connectTimeoutSeconds;
     co.reconnect = o.reconnect;
+    co.needsMotion = o.run.headless;  // the simulated headset replays the user's headless_motion
     co.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
     net::JoinError why = net::JoinError::None;
     auto client = net::Client::connect(co, &why);
@@ -435,6 +522,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     const std::string user = c.welcome().userName;
     out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "") << '\n';
 
+    removeStaleSceneFolders();
     const std::string cache =
         (std::filesystem::temp_directory_path() / ("posesynth-join-" + std::to_string(::getpid()))).string();
     std::map<std::string, std::vector<std::string>> userPoses;
@@ -453,8 +541,17 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     parts.experiment = std::move(scene.value());
     parts.pump = &pump;
     const bool lockstep = c.welcome().lockstep;
-    parts.localRig = [&c, lockstep](const core::RigSample& sample, uint64_t frame) {
-        c.sendRig(sample, lockstep ? std::optional<uint32_t>(uint32_t(frame)) : std::nullopt);
+    // Hand joints go only to an experiment that tracks hands ([xr] hand_tracking): else a rig is
+    // the 3-point set and its controller inputs (docs/network.md, "Size").
+    const bool handJoints = parts.experiment->xr.handTracking;
+    parts.localRig = [&c, lockstep, handJoints](const core::RigSample& sample, uint64_t frame) {
+        if (handJoints || (!sample.rig.hands[0].valid && !sample.rig.hands[1].valid)) {
+            c.sendRig(sample, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
+            return;
+        }
+        core::RigSample without = sample;
+        without.rig.hands[0].valid = without.rig.hands[1].valid = false;
+        c.sendRig(without, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
     };
     RunOptions ro = o.run;
     if (ro.file.empty()) ro.file = host + ":" + std::to_string(port);

@@ -100,6 +100,179 @@ struct Reader {
     }
 };
 
+// The bundle's files, written under cacheDir in list order; their paths by index.
+core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::span<const uint8_t> bundle, size_t offset,
+                                                 const std::string& cacheDir) {
+    std::vector<std::string> paths;
+    std::error_code ec;
+    std::filesystem::create_directories(cacheDir, ec);
+    if (ec) return core::Status::error(cacheDir + ": cannot create the scene cache: " + ec.message());
+    if (const json* files = r.member(j, "files", json::value_t::array, "files")) {
+        for (size_t i = 0; i < files->size() && r.ok(); ++i) {
+            const json& f = (*files)[i];
+            const std::string where = "files[" + std::to_string(i) + "]";
+            std::string name = std::filesystem::path(r.str(f, "name", where)).filename().string();
+            const double bytes = r.num(f, "bytes", where, 0, double(bundle.size()));
+            if (!r.ok()) break;
+            if (name.empty() || name == "." || name == "..") name = "file";
+            if (offset + size_t(bytes) > bundle.size()) {
+                r.fail(where + ": truncated");
+                break;
+            }
+            const std::string path = (std::filesystem::path(cacheDir) / (std::to_string(i) + "_" + name)).string();
+            std::ofstream out(path, std::ios::binary | std::ios::trunc);
+            out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
+            if (!out) return core::Status::error(path + ": cannot write the scene cache");
+            offset += size_t(bytes);
+            paths.push_back(path);
+        }
+    }
+    return paths;
+}
+
+// A file index of the description (-1: none) as the path readFiles wrote it to.
+std::string filePath(Reader& r, const std::vector<std::string>& paths, const json& obj, const char* key, const std::string& where) {
+    if (!obj.is_object() || !obj.contains(key) || !obj.at(key).is_number_integer()) {
+        r.fail(where + ": '" + std::string(key) + "' must be a file index");
+        return {};
+    }
+    const int64_t index = obj.at(key).get<int64_t>();
+    if (index < 0) return {};
+    if (size_t(index) >= paths.size()) {
+        r.fail(where + ": '" + std::string(key) + "' names no file");
+        return {};
+    }
+    return paths[size_t(index)];
+}
+
+std::vector<core::PoseDecl> readPoses(Reader& r, const json& j) {
+    std::vector<core::PoseDecl> decls;
+    if (const json* poses = r.member(j, "poses", json::value_t::array, "poses")) {
+        for (size_t i = 0; i < poses->size() && r.ok(); ++i) {
+            const json& p = (*poses)[i];
+            const std::string where = "poses[" + std::to_string(i) + "]";
+            core::RawLayout raw;
+            const json* lj = r.member(p, "layout", json::value_t::object, where);
+            if (!lj) break;
+            raw.name = r.str(*lj, "name", where + ".layout");
+            if (const json* groups = r.member(*lj, "groups", json::value_t::array, where + ".layout"))
+                for (size_t g = 0; g < groups->size() && r.ok(); ++g) {
+                    core::RawJointGroup rg;
+                    const std::string gw = where + ".layout.groups[" + std::to_string(g) + "]";
+                    rg.label = r.str((*groups)[g], "label", gw);
+                    if (const json* joints = r.member((*groups)[g], "joints", json::value_t::array, gw))
+                        for (size_t k = 0; k < joints->size() && r.ok(); ++k) {
+                            const std::string jw = gw + ".joints[" + std::to_string(k) + "]";
+                            rg.joints.push_back({r.str((*joints)[k], "name", jw), r.str((*joints)[k], "parent", jw),
+                                                 r.v3((*joints)[k], "offset", jw)});
+                        }
+                    raw.groups.push_back(std::move(rg));
+                }
+            if (!r.ok()) break;
+            auto layout = core::PoseLayoutBuilder::buildOrError(raw);
+            if (!layout) {
+                r.fail(where + ": " + layout.message());
+                break;
+            }
+            decls.push_back({r.str(p, "name", where), layout.value()});
+        }
+    }
+    return decls;
+}
+
+void readAvatars(Reader& r, const json& j, const std::vector<std::string>& paths, config::Experiment& out) {
+    config::Experiment* e = &out;
+    if (const json* avatars = r.member(j, "avatars", json::value_t::array, "avatars"))
+        for (size_t i = 0; i < avatars->size() && r.ok(); ++i) {
+            const json& a = (*avatars)[i];
+            const std::string where = "avatars[" + std::to_string(i) + "]";
+            config::AvatarSpec spec;
+            spec.pose = r.str(a, "pose", where);
+            if (r.ok() && !e->graph.findPose(spec.pose)) r.fail(where + ": unknown Pose '" + spec.pose + "'");
+            spec.modelPath = filePath(r, paths, a, "model", where);
+            spec.model = spec.modelPath.empty() ? "mannequin" : spec.modelPath;
+            if (const json* t = r.member(a, "tint", json::value_t::array, where); t && t->size() == 4)
+                for (size_t k = 0; k < 4; ++k)
+                    spec.tint[k] = (*t)[k].is_number() ? std::clamp((*t)[k].get<float>(), 0.0f, 1.0f) : 1.0f;
+            spec.visible = r.boolean(a, "visible", where);
+            spec.firstPerson = r.boolean(a, "first_person", where);
+            if (const json* v = r.member(a, "views", json::value_t::object, where)) {
+                spec.views.eyes = r.boolean(*v, "eyes", where + ".views");
+                spec.views.mirror = r.boolean(*v, "mirror", where + ".views");
+                spec.views.spectator = r.boolean(*v, "spectator", where + ".views");
+            }
+            if (const json* bm = r.member(a, "bone_map", json::value_t::object, where))
+                for (const auto& [k, v] : bm->items())
+                    if (v.is_string()) spec.boneMap[k] = v.get<std::string>();
+            spec.where = {e->file, 0, 0};
+            e->avatars.push_back(std::move(spec));
+        }
+
+}
+
+void readUsers(Reader& r, const json& j, const std::vector<std::string>& paths, const std::string& user, config::Experiment& out,
+               std::map<std::string, std::vector<std::string>>* userPoses) {
+    config::Experiment* e = &out;
+    bool found = false;
+    if (const json* users = r.member(j, "users", json::value_t::array, "users"))
+        for (size_t i = 0; i < users->size() && r.ok(); ++i) {
+            const json& ju = (*users)[i];
+            const std::string where = "users[" + std::to_string(i) + "]";
+            config::UserSpec u;
+            u.name = r.str(ju, "name", where);
+            const std::string onLeave = r.str(ju, "on_leave", where);
+            u.onLeave = onLeave == "hide" ? config::UserSpec::OnLeave::Hide
+                        : onLeave == "rest" ? config::UserSpec::OnLeave::Rest
+                                            : config::UserSpec::OnLeave::Freeze;
+            if (u.name == user) {
+                found = true;
+                u.source = config::UserSpec::Source::Headset;
+                u.headlessMotion = filePath(r, paths, ju, "motion", where);
+            } else {
+                u.source = config::UserSpec::Source::None;
+            }
+            if (userPoses)
+                if (const json* ps = r.member(ju, "poses", json::value_t::array, where))
+                    for (const json& pn : *ps)
+                        if (pn.is_string()) (*userPoses)[u.name].push_back(pn.get<std::string>());
+            u.where = {e->file, 0, 0};
+            e->users.push_back(std::move(u));
+        }
+    if (r.ok() && !found) r.fail("the server gave this client user '" + user + "', which the scene does not list");
+
+}
+
+void readSceneAndXr(Reader& r, const json& j, config::Experiment& out) {
+    config::Experiment* e = &out;
+    if (const json* s = r.member(j, "scene", json::value_t::object, "scene")) {
+        config::SceneSpec& sc = e->scene;
+        sc.floorGrid = r.boolean(*s, "floor_grid", "scene");
+        if (const json* m = r.member(*s, "mirror", json::value_t::object, "scene")) {
+            sc.mirror.enabled = r.boolean(*m, "enabled", "scene.mirror");
+            sc.mirror.center = r.v3(*m, "center", "scene.mirror");
+            sc.mirror.normal = r.v3(*m, "normal", "scene.mirror");
+            sc.mirror.width = float(r.num(*m, "width", "scene.mirror", 0.1, 100.0));
+            sc.mirror.height = float(r.num(*m, "height", "scene.mirror", 0.1, 100.0));
+            if (r.ok() && glm::length(sc.mirror.normal) < 1e-6f) r.fail("scene.mirror: zero normal");
+        }
+        sc.spectatorPosition = r.v3(*s, "spectator_position", "scene");
+        sc.spectatorTarget = r.v3(*s, "spectator_target", "scene");
+        sc.spectatorFovDegrees = float(r.num(*s, "spectator_fov", "scene", 10.0, 150.0));
+        if (const json* bg = r.member(*s, "background", json::value_t::array, "scene"); bg && bg->size() == 3)
+            for (size_t k = 0; k < 3; ++k) sc.background[k] = (*bg)[k].is_number() ? std::clamp((*bg)[k].get<float>(), 0.0f, 1.0f) : 0.5f;
+        if (r.ok() && glm::length(sc.spectatorTarget - sc.spectatorPosition) < 1e-3f) r.fail("scene: spectator target at its position");
+    }
+    if (const json* x = r.member(j, "xr", json::value_t::object, "xr")) {
+        e->xr.calibrateButton = r.str(*x, "calibrate_button", "xr");
+        e->xr.handTracking = r.boolean(*x, "hand_tracking", "xr");
+        e->xr.trackers = r.boolean(*x, "trackers", "xr");
+        e->xr.floorSpace = r.str(*x, "floor_space", "xr");
+        if (const json* tb = r.member(*x, "tracker_binds", json::value_t::object, "xr"))
+            for (const auto& [k, v] : tb->items())
+                if (v.is_string()) e->xr.trackerBinds[k] = v.get<std::string>();
+    }
+}
+
 }  // namespace
 
 std::vector<std::string> posesOfUser(const config::Experiment& e, const std::string& user) {
@@ -109,7 +282,7 @@ std::vector<std::string> posesOfUser(const config::Experiment& e, const std::str
     return out;
 }
 
-core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e) {
+core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e, const std::optional<std::string>& motionOf) {
     json j;
     j["name"] = e.name;
     j["rate_hz"] = e.rateHz;
@@ -151,7 +324,7 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e) 
     for (const config::UserSpec& u : e.users) {
         json ju{{"name", u.name}, {"source", config::sourceName(u.source)}, {"on_leave", config::onLeaveName(u.onLeave)},
                 {"poses", posesOfUser(e, u.name)}, {"motion", -1}};
-        if (u.source == config::UserSpec::Source::Remote && !u.headlessMotion.empty()) {
+        if (u.source == config::UserSpec::Source::Remote && !u.headlessMotion.empty() && (!motionOf || *motionOf == u.name)) {
             auto index = addFile(u.headlessMotion);
             if (!index) return index.status();
             ju["motion"] = index.value();
@@ -199,167 +372,21 @@ core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<cons
     const json j = json::parse(bundle.begin() + 8, bundle.begin() + 8 + n, nullptr, false);
     if (j.is_discarded() || !j.is_object()) return core::Status::error("scene from the server: the description is not JSON");
     Reader r;
-
     // Files first: their bytes follow the description in list order.
-    std::vector<std::string> paths;
-    size_t offset = 8 + size_t(n);
-    std::error_code ec;
-    std::filesystem::create_directories(cacheDir, ec);
-    if (ec) return core::Status::error(cacheDir + ": cannot create the scene cache: " + ec.message());
-    if (const json* files = r.member(j, "files", json::value_t::array, "files")) {
-        for (size_t i = 0; i < files->size() && r.ok(); ++i) {
-            const json& f = (*files)[i];
-            const std::string where = "files[" + std::to_string(i) + "]";
-            std::string name = std::filesystem::path(r.str(f, "name", where)).filename().string();
-            const double bytes = r.num(f, "bytes", where, 0, double(bundle.size()));
-            if (!r.ok()) break;
-            if (name.empty() || name == "." || name == "..") name = "file";
-            if (offset + size_t(bytes) > bundle.size()) {
-                r.fail(where + ": truncated");
-                break;
-            }
-            const std::string path = (std::filesystem::path(cacheDir) / (std::to_string(i) + "_" + name)).string();
-            std::ofstream out(path, std::ios::binary | std::ios::trunc);
-            out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
-            if (!out) return core::Status::error(path + ": cannot write the scene cache");
-            offset += size_t(bytes);
-            paths.push_back(path);
-        }
-    }
-    auto filePath = [&](const json& obj, const char* key, const std::string& where) -> std::string {
-        if (!obj.is_object() || !obj.contains(key) || !obj.at(key).is_number_integer()) {
-            r.fail(where + ": '" + std::string(key) + "' must be a file index");
-            return {};
-        }
-        const int64_t index = obj.at(key).get<int64_t>();
-        if (index < 0) return {};
-        if (size_t(index) >= paths.size()) {
-            r.fail(where + ": '" + std::string(key) + "' names no file");
-            return {};
-        }
-        return paths[size_t(index)];
-    };
-
+    auto paths = readFiles(r, j, bundle, 8 + size_t(n), cacheDir);
+    if (!paths) return paths.status();
     const std::string name = j.contains("name") && j["name"].is_string() ? j["name"].get<std::string>() : "";
     const double rateHz = r.num(j, "rate_hz", "rate_hz", 1.0, 10000.0);
-    std::vector<core::PoseDecl> decls;
-    if (const json* poses = r.member(j, "poses", json::value_t::array, "poses")) {
-        for (size_t i = 0; i < poses->size() && r.ok(); ++i) {
-            const json& p = (*poses)[i];
-            const std::string where = "poses[" + std::to_string(i) + "]";
-            core::RawLayout raw;
-            const json* lj = r.member(p, "layout", json::value_t::object, where);
-            if (!lj) break;
-            raw.name = r.str(*lj, "name", where + ".layout");
-            if (const json* groups = r.member(*lj, "groups", json::value_t::array, where + ".layout"))
-                for (size_t g = 0; g < groups->size() && r.ok(); ++g) {
-                    core::RawJointGroup rg;
-                    const std::string gw = where + ".layout.groups[" + std::to_string(g) + "]";
-                    rg.label = r.str((*groups)[g], "label", gw);
-                    if (const json* joints = r.member((*groups)[g], "joints", json::value_t::array, gw))
-                        for (size_t k = 0; k < joints->size() && r.ok(); ++k) {
-                            const std::string jw = gw + ".joints[" + std::to_string(k) + "]";
-                            rg.joints.push_back({r.str((*joints)[k], "name", jw), r.str((*joints)[k], "parent", jw),
-                                                 r.v3((*joints)[k], "offset", jw)});
-                        }
-                    raw.groups.push_back(std::move(rg));
-                }
-            if (!r.ok()) break;
-            auto layout = core::PoseLayoutBuilder::buildOrError(raw);
-            if (!layout) {
-                r.fail(where + ": " + layout.message());
-                break;
-            }
-            decls.push_back({r.str(p, "name", where), layout.value()});
-        }
-    }
+    std::vector<core::PoseDecl> decls = readPoses(r, j);
     if (!r.ok()) return core::Status::error(r.error);
     auto graph = core::Graph::build(std::move(decls), {});
     if (auto* errors = std::get_if<std::vector<core::GraphError>>(&graph))
         return core::Status::error("scene from the server: " + (errors->empty() ? std::string("bad Poses") : errors->front().message));
     auto e = std::make_unique<config::Experiment>(
         config::Experiment{"scene from the server", 1, name, "", rateHz, {}, std::move(std::get<core::Graph>(graph)), {}, {}, {}, {}, {}, {}});
-
-    if (const json* avatars = r.member(j, "avatars", json::value_t::array, "avatars"))
-        for (size_t i = 0; i < avatars->size() && r.ok(); ++i) {
-            const json& a = (*avatars)[i];
-            const std::string where = "avatars[" + std::to_string(i) + "]";
-            config::AvatarSpec spec;
-            spec.pose = r.str(a, "pose", where);
-            if (r.ok() && !e->graph.findPose(spec.pose)) r.fail(where + ": unknown Pose '" + spec.pose + "'");
-            spec.modelPath = filePath(a, "model", where);
-            spec.model = spec.modelPath.empty() ? "mannequin" : spec.modelPath;
-            if (const json* t = r.member(a, "tint", json::value_t::array, where); t && t->size() == 4)
-                for (size_t k = 0; k < 4; ++k)
-                    spec.tint[k] = (*t)[k].is_number() ? std::clamp((*t)[k].get<float>(), 0.0f, 1.0f) : 1.0f;
-            spec.visible = r.boolean(a, "visible", where);
-            spec.firstPerson = r.boolean(a, "first_person", where);
-            if (const json* v = r.member(a, "views", json::value_t::object, where)) {
-                spec.views.eyes = r.boolean(*v, "eyes", where + ".views");
-                spec.views.mirror = r.boolean(*v, "mirror", where + ".views");
-                spec.views.spectator = r.boolean(*v, "spectator", where + ".views");
-            }
-            if (const json* bm = r.member(a, "bone_map", json::value_t::object, where))
-                for (const auto& [k, v] : bm->items())
-                    if (v.is_string()) spec.boneMap[k] = v.get<std::string>();
-            spec.where = {e->file, 0, 0};
-            e->avatars.push_back(std::move(spec));
-        }
-
-    bool found = false;
-    if (const json* users = r.member(j, "users", json::value_t::array, "users"))
-        for (size_t i = 0; i < users->size() && r.ok(); ++i) {
-            const json& ju = (*users)[i];
-            const std::string where = "users[" + std::to_string(i) + "]";
-            config::UserSpec u;
-            u.name = r.str(ju, "name", where);
-            const std::string onLeave = r.str(ju, "on_leave", where);
-            u.onLeave = onLeave == "hide" ? config::UserSpec::OnLeave::Hide
-                        : onLeave == "rest" ? config::UserSpec::OnLeave::Rest
-                                            : config::UserSpec::OnLeave::Freeze;
-            if (u.name == user) {
-                found = true;
-                u.source = config::UserSpec::Source::Headset;
-                u.headlessMotion = filePath(ju, "motion", where);
-            } else {
-                u.source = config::UserSpec::Source::None;
-            }
-            if (userPoses)
-                if (const json* ps = r.member(ju, "poses", json::value_t::array, where))
-                    for (const json& pn : *ps)
-                        if (pn.is_string()) (*userPoses)[u.name].push_back(pn.get<std::string>());
-            u.where = {e->file, 0, 0};
-            e->users.push_back(std::move(u));
-        }
-    if (r.ok() && !found) r.fail("the server gave this client user '" + user + "', which the scene does not list");
-
-    if (const json* s = r.member(j, "scene", json::value_t::object, "scene")) {
-        config::SceneSpec& sc = e->scene;
-        sc.floorGrid = r.boolean(*s, "floor_grid", "scene");
-        if (const json* m = r.member(*s, "mirror", json::value_t::object, "scene")) {
-            sc.mirror.enabled = r.boolean(*m, "enabled", "scene.mirror");
-            sc.mirror.center = r.v3(*m, "center", "scene.mirror");
-            sc.mirror.normal = r.v3(*m, "normal", "scene.mirror");
-            sc.mirror.width = float(r.num(*m, "width", "scene.mirror", 0.1, 100.0));
-            sc.mirror.height = float(r.num(*m, "height", "scene.mirror", 0.1, 100.0));
-            if (r.ok() && glm::length(sc.mirror.normal) < 1e-6f) r.fail("scene.mirror: zero normal");
-        }
-        sc.spectatorPosition = r.v3(*s, "spectator_position", "scene");
-        sc.spectatorTarget = r.v3(*s, "spectator_target", "scene");
-        sc.spectatorFovDegrees = float(r.num(*s, "spectator_fov", "scene", 10.0, 150.0));
-        if (const json* bg = r.member(*s, "background", json::value_t::array, "scene"); bg && bg->size() == 3)
-            for (size_t k = 0; k < 3; ++k) sc.background[k] = (*bg)[k].is_number() ? std::clamp((*bg)[k].get<float>(), 0.0f, 1.0f) : 0.5f;
-        if (r.ok() && glm::length(sc.spectatorTarget - sc.spectatorPosition) < 1e-3f) r.fail("scene: spectator target at its position");
-    }
-    if (const json* x = r.member(j, "xr", json::value_t::object, "xr")) {
-        e->xr.calibrateButton = r.str(*x, "calibrate_button", "xr");
-        e->xr.handTracking = r.boolean(*x, "hand_tracking", "xr");
-        e->xr.trackers = r.boolean(*x, "trackers", "xr");
-        e->xr.floorSpace = r.str(*x, "floor_space", "xr");
-        if (const json* tb = r.member(*x, "tracker_binds", json::value_t::object, "xr"))
-            for (const auto& [k, v] : tb->items())
-                if (v.is_string()) e->xr.trackerBinds[k] = v.get<std::string>();
-    }
+    readAvatars(r, j, paths.value(), *e);
+    readUsers(r, j, paths.value(), user, *e, userPoses);
+    readSceneAndXr(r, j, *e);
     if (!r.ok()) return core::Status::error(r.error);
     return e;
 }

@@ -1,7 +1,9 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/net/session.hpp"
 
+#include "enet_library.hpp"
 #include "keepalive.hpp"
+#include "transport.hpp"
 
 #include <enet/enet.h>
 
@@ -13,10 +15,6 @@ namespace posesynth::net {
 
 namespace {
 
-constexpr uint8_t kReliable = 0;
-constexpr uint8_t kStream = 1;
-constexpr uint8_t kPing = 2;
-constexpr size_t kChannels = 3;
 constexpr size_t kJitterFrames = 16;
 constexpr int64_t kPingPeriodNs = 200'000'000;
 constexpr int64_t kRetryPeriodNs = 500'000'000;
@@ -31,7 +29,7 @@ core::Quat slerpAny(core::Quat a, core::Quat b, float t) {
 }  // namespace
 
 struct Client::Impl {
-    enum class State { Down, Connecting, AwaitChallenge, AwaitWelcome, ReceivingScene, Streaming };
+    enum class State { Down, Connecting, AwaitChallenge, AwaitWelcome, AwaitSession, ReceivingScene, Streaming };
     struct Frame {
         std::optional<uint32_t> tick;
         int64_t evalServerNs = 0;
@@ -40,29 +38,38 @@ struct Client::Impl {
     };
 
     ClientOptions options;
+    EnetLibrary enet;
     ENetHost* host = nullptr;
     ENetPeer* peer = nullptr;
     State state = State::Down;
     Nonce clientNonce{};
     Nonce serverNonce{};
     Welcome welcome;
+    SessionInfo session;
     bool welcomed = false;  // a Welcome was ever received (the scene is known)
+    bool everConnected = false;  // ENet connected at least once during connect()
     std::vector<uint8_t> bundle;
     size_t bundleReceived = 0;
     uint64_t sceneBytes = 0;
     bool bundleComplete = false;
+    std::optional<ContentHash> bundleHash;
     std::string refusal;
     JoinError error = JoinError::None;
     bool gaveUp = false;
     bool closing = false;  // the client is leaving on purpose
     uint32_t reconnects = 0;
+    int64_t connectStartNs = 0;
+    double joinMs = 0.0;
     int64_t nextRetryNs = 0;
     int64_t nextPingNs = 0;
+    int64_t nextProgressNs = 0;
     uint32_t pingSequence = 0;
     uint32_t rigSequence = 0;
     double offsetNs = 0.0;  // server - client
     double rttNs = 0.0;
     bool offsetKnown = false;
+    bool tickResync = true;  // the next lockstepTick() call maps its frame to session.tick
+    int64_t tickOffset = 0;
     std::optional<uint32_t> lastTick;
     std::optional<uint32_t> firstTick;
     uint64_t framesReceived = 0;
@@ -102,7 +109,14 @@ struct Client::Impl {
         if (encode(msg, packet)) send(channel, flags);
     }
 
-    bool startConnect() {
+    // ENet's first retransmission waits for its round trip estimate: the one measured on an
+    // earlier connection, else 200 ms (ENet's own default is 500), within [50, 1000] ms.
+    uint32_t initialRoundTripMs() const {
+        const double measured = rttNs * 1e-6;
+        return uint32_t(std::clamp(measured > 0.0 ? 1.5 * measured : 200.0, 50.0, 1000.0));
+    }
+
+    bool startConnect(double handshakeSeconds) {
         ENetAddress address{};
         if (enet_address_set_host(&address, options.host.c_str()) != 0) {
             refusal = "cannot resolve host '" + options.host + "'";
@@ -116,14 +130,21 @@ struct Client::Impl {
             error = JoinError::Unreachable;
             return false;
         }
-        enet_peer_timeout(peer, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
+        // ENet keeps resending the connection request for the whole handshake time (the connect
+        // timeout while joining); the session timeout applies once connected.
+        const uint32_t ms = uint32_t(std::max(100.0, handshakeSeconds * 1000.0));
+        enet_peer_timeout(peer, 0, ms, ms);
+        peer->roundTripTime = initialRoundTripMs();
         state = State::Connecting;
         return true;
     }
 
     void onConnected() {
+        everConnected = true;
+        if (!peer) return;
+        enet_peer_timeout(peer, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
         // Never let ENet's throttle drop unreliable packets: Pose frames carry their own deltas.
-        if (peer) enet_peer_throttle_configure(peer, ENET_PEER_PACKET_THROTTLE_INTERVAL, ENET_PEER_PACKET_THROTTLE_SCALE, 0);
+        enet_peer_throttle_configure(peer, ENET_PEER_PACKET_THROTTLE_INTERVAL, ENET_PEER_PACKET_THROTTLE_SCALE, 0);
         Hello hello;
         // Rejoining after a drop or a server restart asks for the user it had.
         hello.userName = welcomed ? welcome.userName : options.wantedUser;
@@ -141,6 +162,159 @@ struct Client::Impl {
         state = State::Down;
     }
 
+    void onRefuse(std::span<const uint8_t> data) {
+        Refuse r;
+        if (auto s = decode(data, r); !s) {
+            fail(JoinError::Protocol, "the server refused the connection with an unreadable message: " + s.message());
+            return;
+        }
+        std::string text = "the server refused: " + std::string(refuseReasonName(r.reason)) + ": " + r.text;
+        if (r.reason == RefuseReason::VersionMismatch)
+            text += " (server protocol version " + std::to_string(r.serverVersion) + ", this client " +
+                    std::to_string(kProtocolVersion) + ")";
+        fail(JoinError::Refused, text);
+    }
+
+    void onChallenge(std::span<const uint8_t> data) {
+        Challenge c;
+        if (state != State::AwaitChallenge || !decode(data, c)) {
+            stats.malformed++;
+            return;
+        }
+        // Who this client is, before it authenticates: its token (a rejoin), the scene it holds.
+        Resume resume;
+        resume.needsMotion = options.needsMotion;
+        if (welcomed) resume.token = session.token;
+        else resume.token = options.token;
+        if (bundleComplete && bundleHash) resume.sceneHash = bundleHash;
+        sendMessage(resume);
+        Auth auth;
+        serverNonce = c.serverNonce;
+        auth.mac = clientProof(options.key, c.serverNonce, clientNonce);
+        state = State::AwaitWelcome;
+        sendMessage(auth);
+    }
+
+    void onWelcome(std::span<const uint8_t> data) {
+        Welcome w;
+        if (state != State::AwaitWelcome || !decode(data, w)) {
+            stats.malformed++;
+            return;
+        }
+        if (!sameProof(w.serverMac, serverProof(options.key, clientNonce, serverNonce))) {
+            fail(JoinError::Refused, "the server does not hold this session's key (--key-file): not joining it");
+            return;
+        }
+        welcome = w;
+        state = State::AwaitSession;
+    }
+
+    void onSessionInfo(std::span<const uint8_t> data) {
+        SessionInfo si;
+        if (state != State::AwaitSession || !decode(data, si)) {
+            stats.malformed++;
+            return;
+        }
+        session = si;
+        tickResync = true;
+        if (si.sceneFollows && !welcomed) {
+            bundle.assign(welcome.sceneBundleBytes, 0);
+            bundleReceived = 0;
+            bundleComplete = false;
+            state = State::ReceivingScene;
+            welcomed = true;
+            return;
+        }
+        if (!welcomed) {
+            fail(JoinError::Protocol, "the server sent no scene to a client that holds none");
+            return;
+        }
+        // A rejoin keeps the scene it has (a copy the server still sends is skipped).
+        state = si.sceneFollows ? State::ReceivingScene : State::Streaming;
+        bundleReceived = 0;
+        rejoined();
+    }
+
+    void rejoined() {
+        // A restarted server counts its ticks from 0 again: forget the old frames.
+        if (decoder) decoder->reset();
+        for (Frame& f : frames) f.tick.reset();
+        if (firstTick && lastTick) {
+            const uint64_t span = uint64_t(*lastTick - *firstTick) + 1;
+            lostBefore += span > framesReceived ? span - framesReceived : 0;
+        }
+        firstTick.reset();
+        lastTick.reset();
+        framesReceived = 0;
+        offsetKnown = false;
+        ++reconnects;
+        log("rejoined as user " + welcome.userName + (session.replacedStale ? " (the server retired the old connection)" : ""));
+    }
+
+    void onSceneChunk(std::span<const uint8_t> data) {
+        SceneChunk chunk;
+        if (!decode(data, chunk)) {
+            stats.malformed++;
+            return;
+        }
+        if (state != State::ReceivingScene) return;
+        stats.bytesReceived -= data.size();  // the scene is counted apart from the streams
+        if (bundleComplete) {  // a rejoin's copy of the scene this client holds
+            bundleReceived += chunk.data.size();
+            if (bundleReceived >= chunk.total) state = State::Streaming;
+            return;
+        }
+        if (chunk.total != bundle.size() || size_t(chunk.offset) + chunk.data.size() > bundle.size()) {
+            fail(JoinError::Protocol, "the server's scene does not match the size it announced");
+            return;
+        }
+        std::copy(chunk.data.begin(), chunk.data.end(), bundle.begin() + ptrdiff_t(chunk.offset));
+        sceneBytes += data.size();
+        bundleReceived += chunk.data.size();
+        const int64_t now = monotonicNs();
+        if (now - connectStartNs > 1'000'000'000 && now >= nextProgressNs && bundleReceived < bundle.size()) {
+            nextProgressNs = now + 1'000'000'000;
+            log("receiving the scene: " + std::to_string(bundleReceived / 1024) + " of " + std::to_string(bundle.size() / 1024) +
+                " KiB");
+        }
+        if (bundleReceived >= bundle.size()) {
+            bundleComplete = true;
+            bundleHash = contentHash(bundle);
+            state = State::Streaming;
+        }
+    }
+
+    void onPong(std::span<const uint8_t> data) {
+        const int64_t now = monotonicNs();
+        Pong pong;
+        if (!decode(data, pong)) {
+            stats.malformed++;
+            return;
+        }
+        const double rtt = double((now - pong.clientSendNs) - (pong.serverSendNs - pong.serverReceiveNs));
+        const double offset = 0.5 * double((pong.serverReceiveNs - pong.clientSendNs) + (pong.serverSendNs - now));
+        if (!offsetKnown) {
+            rttNs = rtt;
+            offsetNs = offset;
+            offsetKnown = true;
+        } else {
+            rttNs = 0.875 * rttNs + 0.125 * rtt;
+            // A sample with a longer round trip than usual is less certain: weigh it down.
+            const double w = rtt <= rttNs * 1.25 ? 0.2 : 0.02;
+            offsetNs = (1.0 - w) * offsetNs + w * offset;
+        }
+    }
+
+    template <class Msg>
+    void take(std::span<const uint8_t> data, std::vector<Msg>& into) {
+        Msg m;
+        if (!decode(data, m)) {
+            stats.malformed++;
+            return;
+        }
+        into.push_back(std::move(m));
+    }
+
     void onReceive(std::span<const uint8_t> data) {
         stats.packetsReceived++;
         stats.bytesReceived += data.size();
@@ -150,16 +324,7 @@ struct Client::Impl {
             return;
         }
         if (header->type == MessageType::Refuse) {
-            Refuse r;
-            if (auto s = decode(data, r); !s) {
-                fail(JoinError::Protocol, "the server refused the connection with an unreadable message: " + s.message());
-                return;
-            }
-            std::string text = "the server refused: " + std::string(refuseReasonName(r.reason)) + ": " + r.text;
-            if (r.reason == RefuseReason::VersionMismatch)
-                text += " (server protocol version " + std::to_string(r.serverVersion) + ", this client " +
-                        std::to_string(kProtocolVersion) + ")";
-            fail(JoinError::Refused, text);
+            onRefuse(data);
             return;
         }
         if (header->version != kProtocolVersion) {
@@ -168,117 +333,15 @@ struct Client::Impl {
             return;
         }
         switch (header->type) {
-        case MessageType::Challenge: {
-            Challenge c;
-            if (state != State::AwaitChallenge || !decode(data, c)) {
-                stats.malformed++;
-                return;
-            }
-            Auth auth;
-            serverNonce = c.serverNonce;
-            auth.mac = clientProof(options.key, c.serverNonce, clientNonce);
-            state = State::AwaitWelcome;
-            sendMessage(auth);
-            return;
-        }
-        case MessageType::Welcome: {
-            Welcome w;
-            if (state != State::AwaitWelcome || !decode(data, w)) {
-                stats.malformed++;
-                return;
-            }
-            if (!sameProof(w.serverMac, serverProof(options.key, clientNonce, serverNonce))) {
-                fail(JoinError::Refused, "the server does not hold this session's key (--key-file): not joining it");
-                return;
-            }
-            welcome = w;
-            state = State::ReceivingScene;
-            if (!welcomed) {
-                bundle.assign(w.sceneBundleBytes, 0);
-                bundleReceived = 0;
-            }
-            bundleComplete = welcomed;  // a rejoin keeps the scene it has
-            if (welcomed) {
-                // A restarted server counts its ticks from 0 again: forget the old frames.
-                if (decoder) decoder->reset();
-                for (Frame& f : frames) f.tick.reset();
-                if (firstTick && lastTick) {
-                    const uint64_t span = uint64_t(*lastTick - *firstTick) + 1;
-                    lostBefore += span > framesReceived ? span - framesReceived : 0;
-                }
-                firstTick.reset();
-                lastTick.reset();
-                framesReceived = 0;
-                offsetKnown = false;
-                state = State::Streaming;
-                ++reconnects;
-                log("rejoined as user " + w.userName);
-            }
-            welcomed = true;
-            return;
-        }
-        case MessageType::SceneChunk: {
-            SceneChunk chunk;
-            if (!decode(data, chunk)) {
-                stats.malformed++;
-                return;
-            }
-            if (state != State::ReceivingScene) return;  // a rejoin's copy of the scene
-            if (chunk.total != bundle.size() || size_t(chunk.offset) + chunk.data.size() > bundle.size()) {
-                fail(JoinError::Protocol, "the server's scene does not match the size it announced");
-                return;
-            }
-            std::copy(chunk.data.begin(), chunk.data.end(), bundle.begin() + ptrdiff_t(chunk.offset));
-            stats.bytesReceived -= data.size();  // the scene is counted apart from the streams
-            sceneBytes += data.size();
-            bundleReceived += chunk.data.size();
-            if (bundleReceived >= bundle.size()) {
-                bundleComplete = true;
-                state = State::Streaming;
-            }
-            return;
-        }
-        case MessageType::PoseFrame: onPoseFrame(data); return;
-        case MessageType::Params: {
-            Params p;
-            if (!decode(data, p)) {
-                stats.malformed++;
-                return;
-            }
-            params.push_back(std::move(p));
-            return;
-        }
-        case MessageType::UserEvent: {
-            UserEvent ev;
-            if (!decode(data, ev)) {
-                stats.malformed++;
-                return;
-            }
-            userEvents.push_back(std::move(ev));
-            return;
-        }
-        case MessageType::Pong: {
-            const int64_t now = monotonicNs();
-            Pong pong;
-            if (!decode(data, pong)) {
-                stats.malformed++;
-                return;
-            }
-            const double rtt = double((now - pong.clientSendNs) - (pong.serverSendNs - pong.serverReceiveNs));
-            const double offset = 0.5 * double((pong.serverReceiveNs - pong.clientSendNs) + (pong.serverSendNs - now));
-            if (!offsetKnown) {
-                rttNs = rtt;
-                offsetNs = offset;
-                offsetKnown = true;
-            } else {
-                rttNs = 0.875 * rttNs + 0.125 * rtt;
-                // A sample with a longer round trip than usual is less certain: weigh it down.
-                const double w = rtt <= rttNs * 1.25 ? 0.2 : 0.02;
-                offsetNs = (1.0 - w) * offsetNs + w * offset;
-            }
-            return;
-        }
-        default: stats.malformed++; return;
+            case MessageType::Challenge: onChallenge(data); return;
+            case MessageType::Welcome: onWelcome(data); return;
+            case MessageType::SessionInfo: onSessionInfo(data); return;
+            case MessageType::SceneChunk: onSceneChunk(data); return;
+            case MessageType::PoseFrame: onPoseFrame(data); return;
+            case MessageType::Params: take(data, params); return;
+            case MessageType::UserEvent: take(data, userEvents); return;
+            case MessageType::Pong: onPong(data); return;
+            default: stats.malformed++; return;
         }
     }
 
@@ -321,7 +384,7 @@ struct Client::Impl {
             else if (error == JoinError::None) error = state == State::Connecting ? JoinError::Unreachable : JoinError::Timeout;
             state = State::Down;
             nextRetryNs = monotonicNs() + kRetryPeriodNs;
-            if (!options.reconnect || !welcomed) gaveUp = true;
+            if (!options.reconnect && bundleComplete) gaveUp = true;
             break;
         case ENET_EVENT_TYPE_RECEIVE:
             onReceive(std::span<const uint8_t>(ev.packet->data, ev.packet->dataLength));
@@ -342,9 +405,11 @@ struct Client::Impl {
 
     void housekeeping() {
         const int64_t now = monotonicNs();
-        if (state == State::Down && welcomed && options.reconnect && !gaveUp && error != JoinError::Refused && now >= nextRetryNs) {
+        if (state == State::Down && bundleComplete && options.reconnect && !gaveUp && error != JoinError::Refused &&
+            now >= nextRetryNs) {
             nextRetryNs = now + kRetryPeriodNs;
-            startConnect();
+            error = JoinError::None;
+            startConnect(std::max(1.0, options.timeoutSeconds));
         }
         if (state == State::Streaming && now >= nextPingNs) {
             nextPingNs = now + kPingPeriodNs;
@@ -355,6 +420,10 @@ struct Client::Impl {
             if (encode(ping, packet)) send(kPing, ENET_PACKET_FLAG_UNSEQUENCED);
         }
     }
+
+    // connect(): until the scene is complete, a refusal, or the connect timeout; a connection
+    // lost on the way (a lossy link, the server dropping a handshake under a flood) is tried again.
+    bool join(std::string& why, JoinError& code);
 
     double delayNs() const {
         const double tickNs = 1e9 / std::max(1.0, welcome.tickRateHz);
@@ -368,6 +437,47 @@ struct Client::Impl {
     }
 };
 
+bool Client::Impl::join(std::string& why, JoinError& code) {
+    connectStartNs = monotonicNs();
+    const int64_t deadline = connectStartNs + int64_t(options.connectTimeoutSeconds * 1e9);
+    if (!startConnect(options.connectTimeoutSeconds)) {
+        code = error;
+        why = refusal;
+        return false;
+    }
+    while (!(state == State::Streaming && bundleComplete)) {
+        const int64_t now = monotonicNs();
+        const bool refused = error == JoinError::Refused || error == JoinError::Protocol;
+        if (refused || now > deadline) {
+            code = error;
+            why = refusal;
+            if (!refused || why.empty()) {
+                code = everConnected ? JoinError::Timeout : JoinError::Unreachable;
+                why = code == JoinError::Unreachable ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"
+                                                     : "the server did not complete the handshake in time (connect timeout " +
+                                                           std::to_string(options.connectTimeoutSeconds) + " s)";
+            }
+            if (peer) enet_peer_disconnect_now(peer, 0);
+            peer = nullptr;
+            return false;
+        }
+        if (state == State::Down && now >= nextRetryNs) {
+            // Start again: a new connection, a new handshake, the scene from the start.
+            error = JoinError::None;
+            welcomed = false;
+            bundleComplete = false;
+            if (!startConnect(double(deadline - now) * 1e-9)) {
+                code = error;
+                why = refusal;
+                return false;
+            }
+        }
+        serviceOnce(10);
+    }
+    joinMs = double(monotonicNs() - connectStartNs) * 1e-6;
+    return true;
+}
+
 Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 
 Client::~Client() {
@@ -376,9 +486,11 @@ Client::~Client() {
     impl_->closing = true;
     if (impl_->peer && impl_->state == Impl::State::Streaming) {
         impl_->sendMessage(Leave{});
-        enet_host_flush(impl_->host);
-        enet_peer_disconnect(impl_->peer, 0);
-        impl_->serviceOnce(50);
+        // After the Leave is delivered (a plain disconnect would discard it at the server), and
+        // with data that says so: the server logs a leave, not a loss.
+        enet_peer_disconnect_later(impl_->peer, kDisconnectLeave);
+        const int64_t end = monotonicNs() + 300'000'000;
+        while (impl_->peer && monotonicNs() < end) impl_->serviceOnce(10);
     }
     enet_host_destroy(impl_->host);
 }
@@ -387,39 +499,26 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
     auto setWhy = [&](JoinError e) {
         if (why) *why = e;
     };
-    if (enet_initialize() != 0 || !cryptoReady()) {
+    auto impl = std::make_unique<Impl>();
+    if (!impl->enet.ok() || !cryptoReady()) {
         setWhy(JoinError::Unreachable);
         return core::Status::error("the network libraries (ENet, libsodium) could not start");
     }
-    auto impl = std::make_unique<Impl>();
     impl->options = std::move(options);
     impl->host = enet_host_create(nullptr, 1, kChannels, 0, 0);
     if (!impl->host) {
         setWhy(JoinError::Unreachable);
         return core::Status::error("cannot open a UDP socket");
     }
-    impl->packet.reserve(kMaxSceneChunkBytes + 1024);
+    impl->packet.reserve(kMaxPacketBytes);
     std::unique_ptr<Client> client(new Client(std::move(impl)));
     Impl& m = *client->impl_;
     const std::string where = m.options.host + ":" + std::to_string(m.options.port);
-    if (!m.startConnect()) {
-        setWhy(m.error);
-        return core::Status::error(where + ": " + m.refusal);
-    }
-    const int64_t deadline = monotonicNs() + int64_t(m.options.connectTimeoutSeconds * 1e9);
-    while (!(m.state == Impl::State::Streaming && m.bundleComplete)) {
-        if (m.state == Impl::State::Down || monotonicNs() > deadline) {
-            JoinError e = m.error;
-            std::string text = m.refusal;
-            if (e == JoinError::None || text.empty()) {
-                e = m.state == Impl::State::Connecting || m.state == Impl::State::Down ? JoinError::Unreachable : JoinError::Timeout;
-                text = e == JoinError::Unreachable ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"
-                                                   : "the server did not complete the handshake in time";
-            }
-            setWhy(e);
-            return core::Status::error(where + ": " + text);
-        }
-        m.serviceOnce(10);
+    std::string text;
+    JoinError code = JoinError::None;
+    if (!m.join(text, code)) {
+        setWhy(code);
+        return core::Status::error(where + ": " + text);
     }
     setWhy(JoinError::None);
     m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex);
@@ -546,6 +645,18 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
 
 double Client::displayDelayMs() const { return impl_->delayNs() * 1e-6; }
 bool Client::connected() const { return impl_->state == Impl::State::Streaming; }
+const SessionToken& Client::sessionToken() const { return impl_->session.token; }
+uint64_t Client::sceneBytes() const { return impl_->sceneBytes; }
+double Client::joinMs() const { return impl_->joinMs; }
+
+uint32_t Client::lockstepTick(uint64_t frame) {
+    Impl& m = *impl_;
+    if (m.tickResync) {
+        m.tickOffset = int64_t(m.session.tick) - int64_t(frame);
+        m.tickResync = false;
+    }
+    return uint32_t(int64_t(frame) + m.tickOffset);
+}
 bool Client::gaveUp() const { return impl_->gaveUp || impl_->error == JoinError::Refused; }
 uint32_t Client::reconnects() const { return impl_->reconnects; }
 

@@ -48,6 +48,21 @@ Bytes32 randomNonce() {
     return n;
 }
 
+std::array<uint8_t, 16> randomToken() {
+    cryptoReady();
+    std::array<uint8_t, 16> t{};
+    randombytes_buf(t.data(), t.size());
+    return t;
+}
+
+Bytes32 contentHash(std::span<const uint8_t> bytes) {
+    static_assert(crypto_generichash_BYTES == 32);
+    cryptoReady();
+    Bytes32 out{};
+    crypto_generichash(out.data(), out.size(), bytes.data(), bytes.size(), nullptr, 0);
+    return out;
+}
+
 core::Result<SessionKey> loadKeyFile(const std::string& path) {
     struct stat st{};
     if (::stat(path.c_str(), &st) != 0) return core::Status::error(path + ": cannot read the key file: " + std::strerror(errno));
@@ -66,17 +81,31 @@ core::Result<SessionKey> loadKeyFile(const std::string& path) {
 }
 
 core::Status writeKeyFile(const std::string& path, const SessionKey& key) {
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
-    if (fd < 0)
-        return core::Status::error(path + ": cannot create the key file: " + std::strerror(errno) +
-                                   (errno == EEXIST ? " (it is not overwritten; remove it first)" : ""));
+    // Written whole under a temporary name, then linked to `path` (which fails if it exists): a
+    // reader never sees a half-written key, and an existing file is never overwritten.
+    struct stat st{};
+    if (::lstat(path.c_str(), &st) == 0)
+        return core::Status::error(path + ": cannot create the key file: it exists (it is not overwritten; remove it first)");
+    const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+    if (fd < 0) return core::Status::error(path + ": cannot create the key file: " + std::strerror(errno));
     char hex[2 * kKeyBytes + 1];
     sodium_bin2hex(hex, sizeof hex, key.data(), key.size());
     std::string text(hex);
     text += '\n';
-    const bool ok = ::write(fd, text.data(), text.size()) == ssize_t(text.size());
+    const bool ok = ::write(fd, text.data(), text.size()) == ssize_t(text.size()) && ::fsync(fd) == 0;
     const bool closed = ::close(fd) == 0;
-    if (!ok || !closed) return core::Status::error(path + ": cannot write the key file: " + std::strerror(errno));
+    const int writeErrno = errno;
+    if (!ok || !closed) {
+        ::unlink(tmp.c_str());
+        return core::Status::error(path + ": cannot write the key file: " + std::strerror(writeErrno));
+    }
+    const bool linked = ::link(tmp.c_str(), path.c_str()) == 0;
+    const int linkErrno = errno;
+    ::unlink(tmp.c_str());
+    if (!linked)
+        return core::Status::error(path + ": cannot create the key file: " + std::strerror(linkErrno) +
+                                   (linkErrno == EEXIST ? " (it is not overwritten; remove it first)" : ""));
     return core::Status::ok();
 }
 

@@ -76,6 +76,11 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     messages.emplace_back(net::Ping{-5, 17});
     messages.emplace_back(net::Pong{-5, 17, 1000, 2000});
     messages.emplace_back(net::Leave{});
+    net::SessionToken token{};
+    for (size_t i = 0; i < token.size(); ++i) token[i] = uint8_t(0x30 + i);
+    messages.emplace_back(net::Resume{token, patternBytes(5), true});
+    messages.emplace_back(net::Resume{});
+    messages.emplace_back(net::SessionInfo{token, 5402, false, true});
     std::vector<std::vector<uint8_t>> packets;
     for (const net::Message& m : messages) {
         std::vector<uint8_t> p;

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -17,7 +18,11 @@
 namespace posesynth::app {
 
 // The server's side. Fails (naming the file) when a model or motion file cannot be read.
-core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& experiment);
+// `motionOf`: whose headless_motion goes along: std::nullopt every remote user's, "" nobody's, a
+// name only that user's (what a client needs: it replays its own user's clip, and only when its
+// headset is simulated).
+core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& experiment,
+                                                   const std::optional<std::string>& motionOf = std::nullopt);
 
 // The client's side: an Experiment whose graph has the shared Poses and no converters; `user`
 // is the client's own user (it becomes source = "headset", with its headless motion), the other

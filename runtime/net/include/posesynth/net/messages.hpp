@@ -62,6 +62,8 @@ enum class MessageType : uint8_t {
     Ping = 0x0b,        // C->S
     Pong = 0x0c,        // S->C
     Leave = 0x0d,       // C->S
+    Resume = 0x0e,      // C->S, between Challenge and Auth
+    SessionInfo = 0x0f, // S->C, right after Welcome
 };
 std::string_view messageTypeName(MessageType type);  // "hello", "rig", ...
 
@@ -93,6 +95,34 @@ struct Challenge {
 
 struct Auth {
     Mac mac{};
+};
+
+inline constexpr size_t kTokenBytes = 16;
+inline constexpr size_t kHashBytes = 32;
+using SessionToken = std::array<uint8_t, kTokenBytes>;
+using ContentHash = std::array<uint8_t, kHashBytes>;
+
+// What a client says about itself before it authenticates (optional; sent after the Challenge,
+// before the Auth, on the reliable channel). `token`: the session token an earlier Welcome of this
+// server gave it, so the server retires the client's stale connection at once. `sceneHash`: the
+// scene bundle it already holds (contentHash of its bytes), so the server does not send it again.
+// `needsMotion`: it replays its user's headless_motion (a simulated headset); a real headset's
+// client does not receive the clip.
+struct Resume {
+    std::optional<SessionToken> token;
+    std::optional<ContentHash> sceneHash;
+    bool needsMotion = false;
+};
+
+// Sent right after the Welcome. `token`: what the client presents when it comes back. `tick`: the
+// server's next tick (a lockstep client starts its ticks there). `sceneFollows`: the scene bundle's
+// chunks follow (else the client's copy, named by its Resume's sceneHash, is the scene).
+// `replacedStale`: the client's token retired a connection of its own that the server still held.
+struct SessionInfo {
+    SessionToken token{};
+    uint32_t tick = 0;
+    bool sceneFollows = true;
+    bool replacedStale = false;
 };
 
 struct Welcome {
@@ -184,6 +214,8 @@ Encoded encode(const UserEvent& msg, std::vector<uint8_t>& out);
 Encoded encode(const Ping& msg, std::vector<uint8_t>& out);
 Encoded encode(const Pong& msg, std::vector<uint8_t>& out);
 Encoded encode(const Leave& msg, std::vector<uint8_t>& out);
+Encoded encode(const Resume& msg, std::vector<uint8_t>& out);
+Encoded encode(const SessionInfo& msg, std::vector<uint8_t>& out);
 
 core::Status decode(std::span<const uint8_t> packet, Hello& msg);
 core::Status decode(std::span<const uint8_t> packet, Challenge& msg);
@@ -197,10 +229,13 @@ core::Status decode(std::span<const uint8_t> packet, UserEvent& msg);
 core::Status decode(std::span<const uint8_t> packet, Ping& msg);
 core::Status decode(std::span<const uint8_t> packet, Pong& msg);
 core::Status decode(std::span<const uint8_t> packet, Leave& msg);
+core::Status decode(std::span<const uint8_t> packet, Resume& msg);
+core::Status decode(std::span<const uint8_t> packet, SessionInfo& msg);
 
 // Every message but PoseFrame (which needs the receiver's PoseFrameDecoder, pose_codec.hpp).
 using Message =
-    std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping, Pong, Leave>;
+    std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping, Pong, Leave, Resume,
+                 SessionInfo>;
 // Decodes whichever message the header names; a PoseFrame packet is an error here.
 core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg);
 

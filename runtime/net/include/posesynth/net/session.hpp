@@ -17,6 +17,7 @@
 #include "posesynth/net/pose_codec.hpp"
 #include "posesynth/net/session_key.hpp"
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -41,6 +42,15 @@ struct LinkStats {
     uint64_t malformed = 0;       // packets that failed to decode (dropped)
 };
 
+// What the server keeps of a remote user over the whole session, also after its client left.
+struct UserRecord {
+    LinkStats link;                 // summed over every connection (round trip and offset: the latest)
+    double connectedSeconds = 0.0;  // summed over every connection
+    uint32_t joins = 0;             // connections that got the user; reconnects = joins - 1
+    uint64_t sceneBytes = 0;        // scene bundle bytes sent to the user's clients
+    uint64_t lastSceneBytes = 0;    // the bundle the user's client receives (its size)
+};
+
 struct UserSlot {
     std::string name;
     OnLeave onLeave = OnLeave::Freeze;
@@ -54,7 +64,10 @@ struct ServerOptions {
     double tickRateHz = 90.0;
     bool lockstep = false;
     double timeoutSeconds = 2.0;   // a silent client is dropped after this
-    std::vector<uint8_t> sceneBundle;
+    std::vector<uint8_t> sceneBundle;  // what every client receives, unless userScenes has the user
+    // Per user: [0] the bundle for a client with a real headset, [1] for one that replays the
+    // user's headless_motion (Resume::needsMotion). Empty: sceneBundle for everyone.
+    std::vector<std::array<std::vector<uint8_t>, 2>> userScenes;
     std::vector<core::LayoutPtr> poseLayouts;  // the Poses every frame carries, in order
     std::function<void(const std::string&)> log;  // one line per event (joins, refusals, drops)
 };
@@ -89,9 +102,22 @@ public:
     void onUserChange(std::function<void(size_t user, bool joined)> callback) { userChange_ = std::move(callback); }
 
     LinkStats stats() const;
+    // The user's figures over the whole session (also after its client left); the round trip and
+    // offset are the current connection's.
     LinkStats userStats(size_t user) const;
+    UserRecord userRecord(size_t user) const;
+    // Refusals and drops so far by reason (only reasons that happened), as logged.
+    std::vector<std::pair<std::string, uint64_t>> drops() const;
     uint16_t port() const;
     size_t streamingClients() const;
+
+    // The tick the server evaluates next: a (re)joining lockstep client starts there.
+    void setTick(uint32_t tick);
+    // Lockstep: tick `tick` may be evaluated. Before the start every remote user must be connected
+    // with its rig for the tick; after it, every user connected now (a client that vanished is
+    // dropped after the timeout and the session carries on; one that comes back joins at the
+    // current tick). False while nobody is connected.
+    bool lockstepReady(uint32_t tick);
 
     struct Impl;
 
@@ -108,8 +134,10 @@ struct ClientOptions {
     uint16_t port = 7420;
     SessionKey key{};
     std::string wantedUser;          // empty: the first free user
-    double connectTimeoutSeconds = 5.0;
+    double connectTimeoutSeconds = 5.0;  // the whole join: connection, handshake and scene
     double timeoutSeconds = 2.0;
+    bool needsMotion = false;        // a simulated headset: the server sends the user's headless_motion
+    std::optional<SessionToken> token;  // from an earlier connection to this server (Client::sessionToken)
     bool reconnect = true;           // after a lost server, keep trying (same user)
     double jitterDelayMs = 0.0;      // extra display delay; 0 = automatic (2 ticks + jitter)
     double maxExtrapolationMs = 50.0;
@@ -133,6 +161,13 @@ public:
     void setLayouts(std::vector<core::LayoutPtr> layouts);
 
     void service(int64_t deadlineNs);
+    // Lockstep: the tick of the client's frame `frame`. A client that (re)joins starts at the
+    // server's current tick (SessionInfo): the first call after a join maps `frame` there.
+    uint32_t lockstepTick(uint64_t frame);
+    // What this client presents when it comes back (ClientOptions::token).
+    const SessionToken& sessionToken() const;
+    uint64_t sceneBytes() const;  // scene bytes received (0 on a rejoin that kept the scene)
+    double joinMs() const;        // connect() until the scene was complete
     // Sends the local rig (lockstep: tagged with the tick it is for).
     void sendRig(const core::RigSample& sample, std::optional<uint32_t> lockstepTick);
 

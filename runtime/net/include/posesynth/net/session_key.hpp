@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <string>
 
 namespace posesynth::net {
@@ -20,6 +21,10 @@ using Bytes32 = std::array<uint8_t, 32>;
 bool cryptoReady();
 SessionKey generateKey();
 Bytes32 randomNonce();
+// 16 random bytes: a session token (messages.hpp, SessionInfo).
+std::array<uint8_t, 16> randomToken();
+// BLAKE2b-256 of `bytes` (libsodium's crypto_generichash): names a scene bundle by its content.
+Bytes32 contentHash(std::span<const uint8_t> bytes);
 // Reads a key file; errors name the file and what is wrong.
 core::Result<SessionKey> loadKeyFile(const std::string& path);
 // Writes a new key file (mode 0600); refuses to overwrite an existing file.

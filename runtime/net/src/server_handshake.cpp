@@ -1,0 +1,321 @@
+// The server's connections: admission of unauthenticated peers (deadlines, limits), the handshake,
+// a client coming back with its token, the scene, the current state, and leaving.
+#include "server_impl.hpp"
+
+#include <algorithm>
+
+namespace posesynth::net {
+
+namespace {
+
+DropReason refusalReason(RefuseReason r) {
+    switch (r) {
+        case RefuseReason::VersionMismatch: return DropReason::RefusedVersion;
+        case RefuseReason::BadKey: return DropReason::RefusedKey;
+        case RefuseReason::ServerFull: return DropReason::RefusedFull;
+        case RefuseReason::UnknownUser: return DropReason::RefusedUnknownUser;
+        case RefuseReason::UserTaken: return DropReason::RefusedTaken;
+        case RefuseReason::Malformed: return DropReason::RefusedMalformed;
+        case RefuseReason::Other: break;
+    }
+    return DropReason::RefusedOther;
+}
+
+constexpr int64_t kClosingGraceNs = 1'000'000'000;  // a refused peer's last messages get this long
+
+}  // namespace
+
+void Server::Impl::refuse(Peer& p, RefuseReason reason, const std::string& text) {
+    if (reason == RefuseReason::Malformed) malformed(p);
+    Refuse r;
+    r.reason = reason;
+    r.text = text.substr(0, kMaxTextBytes);
+    sendMessage(p, r);
+    drops.count(refusalReason(reason), monotonicNs(), who(p.peer) + ": " + text);
+    enet_peer_disconnect_later(p.peer, 0);
+    p.closing = true;
+    p.closingSinceNs = monotonicNs();
+}
+
+void Server::Impl::onConnect(ENetPeer* e) {
+    enet_peer_timeout(e, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
+    enet_peer_throttle_configure(e, ENET_PEER_PACKET_THROTTLE_INTERVAL, ENET_PEER_PACKET_THROTTLE_SCALE, 0);
+    const int64_t now = monotonicNs();
+    // Unauthenticated peers are bounded per address and in all: the oldest goes for the newcomer.
+    for (int pass = 0; pass < 2; ++pass) {
+        Peer* oldest = nullptr;
+        size_t count = 0;
+        for (auto& q : peers) {
+            if (q->state == State::Streaming || q->closing) continue;
+            if (pass == 0 && q->peer->address.host != e->address.host) continue;
+            ++count;
+            // Those that sent no Hello go first, then the oldest.
+            auto rank = [](const Peer& x) { return std::make_pair(x.state == State::AwaitAuth, x.connectedNs); };
+            if (!oldest || rank(*q) < rank(*oldest)) oldest = q.get();
+        }
+        const size_t cap = pass == 0 ? limits.maxPendingPerAddress : limits.maxPending;
+        if (oldest && count >= cap) drop(*oldest, DropReason::Crowded);
+    }
+    auto p = std::make_unique<Peer>();
+    p->peer = e;
+    p->connectedNs = now;
+    peers.push_back(std::move(p));
+}
+
+void Server::Impl::drop(Peer& p, DropReason reason, uint32_t data) {
+    drops.count(reason, monotonicNs(), who(p.peer));
+    freeUser(p, dropReasonName(reason));
+    enet_peer_disconnect_now(p.peer, data);  // no event follows: forget the peer here
+    Peer* gone = &p;
+    peers.erase(std::remove_if(peers.begin(), peers.end(), [&](const auto& q) { return q.get() == gone; }), peers.end());
+}
+
+void Server::Impl::expire(int64_t nowNs) {
+    pending->expire(nowNs);
+    for (size_t i = 0; i < peers.size();) {
+        Peer& p = *peers[i];
+        std::optional<DropReason> why;
+        if (p.closing && p.user < 0 && nowNs - p.closingSinceNs > kClosingGraceNs) why = DropReason::Count;
+        else if (!p.closing && p.state == State::AwaitHello && nowNs - p.connectedNs > limits.handshakeDeadlineNs)
+            why = DropReason::NoHello;
+        else if (!p.closing && p.state == State::AwaitAuth && nowNs - p.connectedNs > limits.authDeadlineNs)
+            why = DropReason::NoAuth;
+        if (!why) {
+            ++i;
+            continue;
+        }
+        if (*why == DropReason::Count) {  // refused or left and still there: its counts are done
+            enet_peer_disconnect_now(p.peer, 0);
+            peers.erase(peers.begin() + ptrdiff_t(i));
+            continue;
+        }
+        drop(p, *why);
+    }
+    drops.flush(nowNs);
+}
+
+void Server::Impl::freeUser(Peer& p, const char* why) {
+    if (p.user < 0) return;
+    User& u = users[size_t(p.user)];
+    const int64_t now = monotonicNs();
+    u.record.connectedSeconds += double(now - u.sinceNs) * 1e-9;
+    LinkStats& r = u.record.link;
+    r.packetsSent += p.stats.packetsSent;
+    r.packetsReceived += p.stats.packetsReceived;
+    r.packetsLost += p.stats.packetsLost;
+    r.bytesSent += p.stats.bytesSent;
+    r.bytesReceived += p.stats.bytesReceived;
+    r.malformed += p.stats.malformed;
+    r.roundTripMs = double(p.peer->roundTripTime);
+    r.clockOffsetMs = p.offsetNs * 1e-6;
+    u.peer = nullptr;
+    u.byTick.clear();
+    log("user " + u.slot.name + " " + why);
+    UserEvent ev;
+    ev.kind = UserEventKind::Left;
+    ev.userIndex = uint8_t(p.user);
+    ev.userName = u.slot.name;
+    ev.onLeave = u.slot.onLeave;
+    const int index = p.user;
+    p.user = -1;
+    p.state = State::AwaitHello;
+    p.closing = true;
+    p.closingSinceNs = now;
+    for (auto& other : peers)
+        if (other->state == State::Streaming && other.get() != &p) sendMessage(*other, ev);
+    if (self->userChange_) self->userChange_(size_t(index), false);
+}
+
+void Server::Impl::onDisconnect(ENetPeer* e, uint32_t data) {
+    Peer* p = peerOf(e);
+    if (!p) return;
+    freeUser(*p, data == kDisconnectLeave ? "left" : "disconnected or timed out");
+    peers.erase(std::remove_if(peers.begin(), peers.end(), [&](const auto& q) { return q.get() == p; }), peers.end());
+}
+
+int Server::Impl::pickUser(const Peer& p, RefuseReason& reason, std::string& text) const {
+    // A client presenting its token gets its user back, even while its stale connection holds it.
+    if (p.resume && p.resume->token)
+        for (size_t i = 0; i < users.size(); ++i)
+            if (users[i].tokenValid && users[i].token == *p.resume->token &&
+                (p.wantedUser.empty() || p.wantedUser == users[i].slot.name))
+                return int(i);
+    const std::string& wanted = p.wantedUser;
+    if (!wanted.empty()) {
+        for (size_t i = 0; i < users.size(); ++i) {
+            if (users[i].slot.name != wanted) continue;
+            if (users[i].peer) {
+                reason = RefuseReason::UserTaken;
+                text = "user '" + wanted + "' is already taken by another client";
+                return -1;
+            }
+            return int(i);
+        }
+        reason = RefuseReason::UnknownUser;
+        std::string names;
+        for (const User& u : users) names += (names.empty() ? "" : ", ") + u.slot.name;
+        text = "this session has no remote user '" + wanted + "' (remote users: " + (names.empty() ? "none" : names) + ")";
+        return -1;
+    }
+    for (size_t i = 0; i < users.size(); ++i)
+        if (!users[i].peer) return int(i);
+    reason = RefuseReason::ServerFull;
+    text = "every remote user of this session is taken";
+    return -1;
+}
+
+void Server::Impl::onHello(Peer& p, std::span<const uint8_t> data, const Header& h) {
+    Hello hello;
+    if (h.version != kProtocolVersion) {
+        refuse(p, RefuseReason::VersionMismatch,
+               "the client speaks protocol version " + std::to_string(h.version) + ", this server speaks " +
+                   std::to_string(kProtocolVersion) + ": use the same PoseSynth version on every machine");
+        return;
+    }
+    if (auto s = decode(data, hello); !s) {
+        refuse(p, RefuseReason::Malformed, s.message());
+        return;
+    }
+    // The client cap is checked at the Auth: a client coming back with its token replaces its
+    // own stale connection there and must not be refused by it here.
+    p.clientNonce = hello.clientNonce;
+    p.wantedUser = hello.userName;
+    p.serverNonce = randomNonce();
+    p.state = State::AwaitAuth;
+    Challenge c;
+    c.serverNonce = p.serverNonce;
+    sendMessage(p, c);
+}
+
+void Server::Impl::onResume(Peer& p, std::span<const uint8_t> data) {
+    Resume r;
+    if (auto s = decode(data, r); !s) {
+        refuse(p, RefuseReason::Malformed, s.message());
+        return;
+    }
+    p.resume = r;
+}
+
+void Server::Impl::retireStale(int user) {
+    Peer* stale = users[size_t(user)].peer;
+    if (!stale) return;
+    log("user " + users[size_t(user)].slot.name + ": its client came back from " + who(stale->peer) +
+        " (session token); the old connection is retired");
+    drop(*stale, DropReason::StaleReplaced, kDisconnectReplaced);
+}
+
+void Server::Impl::onAuth(Peer& p, std::span<const uint8_t> data) {
+    Auth auth;
+    if (auto s = decode(data, auth); !s) {
+        refuse(p, RefuseReason::Malformed, s.message());
+        return;
+    }
+    if (!sameProof(auth.mac, clientProof(options.key, p.serverNonce, p.clientNonce))) {
+        refuse(p, RefuseReason::BadKey, "the client does not hold this session's key (--key-file)");
+        return;
+    }
+    RefuseReason reason{};
+    std::string text;
+    const int user = pickUser(p, reason, text);
+    if (user < 0) {
+        refuse(p, reason, text);
+        return;
+    }
+    const bool replacing = users[size_t(user)].peer != nullptr;
+    if (!replacing && streaming() >= options.maxClients) {
+        refuse(p, RefuseReason::ServerFull, "the session has its maximum of " + std::to_string(options.maxClients) + " clients");
+        return;
+    }
+    retireStale(user);
+    welcome(p, user, replacing);
+}
+
+void Server::Impl::welcome(Peer& p, int user, bool replacedStale) {
+    p.user = user;
+    p.state = State::Streaming;
+    User& u = users[size_t(user)];
+    u.peer = &p;
+    u.hasRig = false;
+    u.byTick.clear();
+    u.sinceNs = monotonicNs();
+    u.record.joins++;
+    if (!u.tokenValid) {
+        u.token = randomToken();
+        u.tokenValid = true;
+    }
+    const bool needsMotion = p.resume && p.resume->needsMotion;
+    const Scene& scene = scenes[size_t(user)][needsMotion ? 1 : 0];
+    const bool sceneFollows = !(p.resume && p.resume->sceneHash && *p.resume->sceneHash == scene.hash);
+    Welcome w;
+    w.userIndex = uint8_t(user);
+    w.userName = u.slot.name;
+    w.tickRateHz = options.tickRateHz;
+    w.lockstep = options.lockstep;
+    w.serverMac = serverProof(options.key, p.clientNonce, p.serverNonce);
+    w.sceneBundleBytes = uint32_t(scene.bytes.size());
+    sendMessage(p, w);
+    SessionInfo info;
+    info.token = u.token;
+    info.tick = tick;
+    info.sceneFollows = sceneFollows;
+    info.replacedStale = replacedStale;
+    sendMessage(p, info);
+    if (sceneFollows) sendScene(p, scene);
+    u.record.lastSceneBytes = sceneFollows ? scene.bytes.size() : 0;
+    u.record.sceneBytes += u.record.lastSceneBytes;
+    sendState(p, user);
+    log("user " + u.slot.name + (replacedStale ? " rejoined from " : " joined from ") + who(p.peer) + " (scene " +
+        (sceneFollows ? std::to_string(scene.bytes.size()) + " bytes" : std::string("already held: 0 bytes")) + ")");
+    if (self->userChange_) self->userChange_(size_t(user), true);
+}
+
+void Server::Impl::sendScene(Peer& p, const Scene& scene) {
+    const std::vector<uint8_t>& bytes = scene.bytes;
+    for (size_t off = 0; off < bytes.size() || off == 0; off += kMaxSceneChunkBytes) {
+        SceneChunk chunk;
+        chunk.offset = uint32_t(off);
+        chunk.total = uint32_t(bytes.size());
+        const size_t n = std::min(kMaxSceneChunkBytes, bytes.size() - off);
+        chunk.data.assign(bytes.begin() + ptrdiff_t(off), bytes.begin() + ptrdiff_t(off + n));
+        const uint64_t before = p.stats.bytesSent;
+        sendMessage(p, chunk);
+        // The scene is counted apart from the streams.
+        totals.bytesSent -= p.stats.bytesSent - before;
+        p.stats.bytesSent = before;
+        if (bytes.empty()) break;
+    }
+}
+
+// The whole current state at once: who is here, every parameter's value; and to everyone else,
+// that this user joined.
+void Server::Impl::sendState(Peer& p, int user) {
+    for (size_t i = 0; i < users.size(); ++i) {
+        if (!users[i].peer || int(i) == user) continue;
+        UserEvent ev;
+        ev.kind = UserEventKind::Joined;
+        ev.userIndex = uint8_t(i);
+        ev.userName = users[i].slot.name;
+        ev.onLeave = users[i].slot.onLeave;
+        sendMessage(p, ev);
+    }
+    if (self->stateProvider_) {
+        Params state = self->stateProvider_();
+        for (size_t first = 0; first < state.changes.size(); first += kMaxParamChanges) {
+            Params part;
+            part.frame = state.frame;
+            const size_t last = std::min(state.changes.size(), first + kMaxParamChanges);
+            part.changes.assign(state.changes.begin() + ptrdiff_t(first), state.changes.begin() + ptrdiff_t(last));
+            sendMessage(p, part);
+        }
+    }
+    const User& u = users[size_t(user)];
+    UserEvent joined;
+    joined.kind = UserEventKind::Joined;
+    joined.userIndex = uint8_t(user);
+    joined.userName = u.slot.name;
+    joined.onLeave = u.slot.onLeave;
+    for (auto& other : peers)
+        if (other->state == State::Streaming && other.get() != &p) sendMessage(*other, joined);
+}
+
+}  // namespace posesynth::net

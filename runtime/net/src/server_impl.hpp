@@ -1,0 +1,121 @@
+#pragma once
+// The server's state (session.hpp's Server::Impl), shared by server.cpp (the streams, the public
+// calls) and server_handshake.cpp (connections: admission, the handshake, the scene, leaving).
+// Internal to runtime/net.
+#include "posesynth/net/session.hpp"
+
+#include "admission.hpp"
+#include "transport.hpp"
+#include "enet_library.hpp"
+#include "keepalive.hpp"
+
+#include <enet/enet.h>
+
+#include <array>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace posesynth::net {
+
+struct Server::Impl {
+    enum class State { AwaitHello, AwaitAuth, Streaming };
+    struct Peer {
+        ENetPeer* peer = nullptr;
+        State state = State::AwaitHello;
+        int64_t connectedNs = 0;   // the ENet connection completed
+        int64_t closingSinceNs = 0;
+        Nonce clientNonce{};
+        Nonce serverNonce{};
+        std::string wantedUser;
+        std::optional<Resume> resume;
+        int user = -1;
+        std::optional<uint32_t> ack;
+        std::optional<uint32_t> lastRigSequence;
+        bool closing = false;  // refused or left: everything it still sends is ignored
+        double offsetNs = 0.0;  // server clock - client clock
+        bool offsetKnown = false;
+        LinkStats stats;
+    };
+    struct User {
+        UserSlot slot;
+        Peer* peer = nullptr;
+        bool hasRig = false;
+        core::RigSample latest;
+        std::deque<std::pair<uint32_t, core::RigSample>> byTick;  // lockstep
+        SessionToken token{};      // given to the user's client; presented when it comes back
+        bool tokenValid = false;
+        UserRecord record;         // over every connection the user had
+        int64_t sinceNs = 0;       // the current connection's start
+    };
+    struct Scene {
+        std::vector<uint8_t> bytes;
+        ContentHash hash{};
+    };
+
+    Server* self = nullptr;
+    ServerOptions options;
+    EnetLibrary enet;
+    ENetHost* host = nullptr;
+    std::vector<std::unique_ptr<Peer>> peers;
+    std::vector<User> users;
+    std::vector<std::array<Scene, 2>> scenes;  // per user: [needs motion]
+    PoseFrameEncoder encoder;
+    std::vector<uint8_t> packet;  // scratch
+    RigMessage rigScratch;
+    mutable std::mutex mutex;  // every ENet call on host (the keepalive thread services it too)
+    std::unique_ptr<Keepalive> keepalive;
+    LinkStats totals;
+    AdmissionLimits limits;
+    DropCounter drops;
+    std::unique_ptr<PendingHandshakes> pending;
+    uint32_t tick = 0;           // the next tick (lockstep: the one the server waits for)
+    bool lockstepStarted = false;
+
+    explicit Impl(ServerOptions o);
+
+    void log(const std::string& line) const {
+        if (options.log) options.log(line);
+    }
+    static std::string who(const ENetPeer* p);
+    void send(Peer& p, uint8_t channel, uint32_t flags);
+    template <class Msg>
+    void sendMessage(Peer& p, const Msg& msg, uint8_t channel = kReliable, uint32_t flags = ENET_PACKET_FLAG_RELIABLE) {
+        packet.clear();
+        if (!encode(msg, packet)) return;
+        send(p, channel, flags);
+    }
+    Peer* peerOf(ENetPeer* e);
+    size_t streaming() const;
+    void malformed(Peer& p) {
+        p.stats.malformed++;
+        totals.malformed++;
+    }
+
+    // server_handshake.cpp
+    void refuse(Peer& p, RefuseReason reason, const std::string& text);
+    void onConnect(ENetPeer* e);
+    void onDisconnect(ENetPeer* e, uint32_t data);
+    void freeUser(Peer& p, const char* why);
+    void drop(Peer& p, DropReason reason, uint32_t data = 0);  // disconnects now and forgets it
+    void expire(int64_t nowNs);                                // deadlines of unauthenticated peers
+    int pickUser(const Peer& p, RefuseReason& reason, std::string& text) const;
+    void onHello(Peer& p, std::span<const uint8_t> data, const Header& h);
+    void onResume(Peer& p, std::span<const uint8_t> data);
+    void onAuth(Peer& p, std::span<const uint8_t> data);
+    void retireStale(int user);
+    void welcome(Peer& p, int user, bool replacedStale);
+    void sendScene(Peer& p, const Scene& scene);
+    void sendState(Peer& p, int user);
+
+    // server.cpp
+    void onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig);
+    void onPing(Peer& p, std::span<const uint8_t> data);
+    void onReceive(ENetPeer* e, std::span<const uint8_t> data);
+    void handle(ENetEvent& ev);
+};
+
+}  // namespace posesynth::net

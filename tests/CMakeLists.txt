@@ -52,6 +52,15 @@ target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesyn
 target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Real-time tests (a lossy link, eight clients): run alone, not beside a lavapipe test.
 gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
+# runtime/net under stray traffic and faults: floods, a client coming back, lockstep losing a client, lossy joins.
+add_executable(posesynth_net_fault_tests net/test_stray_traffic.cpp net/test_faults.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_fault_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
+                      GTest::gtest_main posesynth_warnings)
+target_compile_definitions(posesynth_net_fault_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(posesynth_net_fault_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
+# The lossy relay as a process, between real serve and join processes (net/serve_join_lossy.sh).
+add_executable(posesynth_net_relay net/relay_main.cpp net/lossy_relay.cpp)
+target_link_libraries(posesynth_net_relay PRIVATE posesynth::net posesynth_warnings)
 # The session benchmark (a report): server CPU per tick with 8 clients, rig-to-display latency.
 add_executable(posesynth_net_session_bench net/bench_session.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_session_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars

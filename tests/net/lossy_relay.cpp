@@ -6,6 +6,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <queue>
 #include <vector>
@@ -24,10 +25,10 @@ sockaddr_in loopback(uint16_t port) {
 
 }  // namespace
 
-LossyRelay::LossyRelay(uint16_t serverPort, double loss, int jitterMs, uint32_t seed)
+LossyRelay::LossyRelay(uint16_t serverPort, double loss, int jitterMs, uint32_t seed, uint16_t listenPort)
     : serverPort_(serverPort), loss_(loss), jitterMs_(jitterMs), rng_(seed) {
     socket_ = ::socket(AF_INET, SOCK_DGRAM, 0);
-    sockaddr_in a = loopback(0);
+    sockaddr_in a = loopback(listenPort);
     ::bind(socket_, reinterpret_cast<sockaddr*>(&a), sizeof a);
     socklen_t len = sizeof a;
     ::getsockname(socket_, reinterpret_cast<sockaddr*>(&a), &len);
@@ -39,6 +40,33 @@ LossyRelay::~LossyRelay() {
     stop_ = true;
     thread_.join();
     ::close(socket_);
+}
+
+bool LossyRelay::lose(bool toClient) {
+    if (blocked_) return true;
+    std::uniform_real_distribution<double> coin(0.0, 1.0);
+    int& left = burstLeft_[toClient ? 1 : 0];
+    if (left > 0) {
+        --left;
+        return true;
+    }
+    if (burstChance_ > 0.0 && coin(rng_) < burstChance_) {
+        std::uniform_int_distribution<int> run(burstMin_, std::max<int>(burstMin_, burstMax_));
+        left = run(rng_) - 1;
+        ++bursts_;
+        return true;
+    }
+    return coin(rng_) < loss_;
+}
+
+std::vector<size_t> LossyRelay::sizesToServer() const {
+    std::lock_guard lock(sizesMutex_);
+    return sizes_[0];
+}
+
+std::vector<size_t> LossyRelay::sizesToClient() const {
+    std::lock_guard lock(sizesMutex_);
+    return sizes_[1];
 }
 
 // One socket: datagrams from the server's port go to the client, everything else to the server.
@@ -54,7 +82,6 @@ void LossyRelay::loop() {
     std::priority_queue<Pending, std::vector<Pending>, std::greater<>> queue;
     uint16_t clientPort = 0;
     uint64_t order = 0;
-    std::uniform_real_distribution<double> coin(0.0, 1.0);
     std::uniform_int_distribution<int> delay(0, jitterMs_ * 1000);
     std::vector<uint8_t> buffer(65536);
     while (!stop_) {
@@ -63,11 +90,12 @@ void LossyRelay::loop() {
         while (true) {
             sockaddr_in from{};
             socklen_t len = sizeof from;
-            const ssize_t n = ::recvfrom(socket_, buffer.data(), buffer.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &len);
+            const ssize_t n = ::recvfrom(socket_, buffer.data(), buffer.size(), MSG_DONTWAIT,
+                                         reinterpret_cast<sockaddr*>(&from), &len);
             if (n <= 0) break;
             const bool fromServer = ntohs(from.sin_port) == serverPort_;
             if (!fromServer) clientPort = ntohs(from.sin_port);
-            if (coin(rng_) < loss_) {
+            if (lose(fromServer)) {
                 ++dropped_;
                 continue;
             }
@@ -81,6 +109,8 @@ void LossyRelay::loop() {
                 const sockaddr_in to = loopback(d.toClient ? clientPort : serverPort_);
                 ::sendto(socket_, d.bytes.data(), d.bytes.size(), 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
                 ++forwarded_;
+                std::lock_guard lock(sizesMutex_);
+                if (sizes_[d.toClient ? 1 : 0].size() < 1'000'000) sizes_[d.toClient ? 1 : 0].push_back(d.bytes.size());
             }
             queue.pop();
         }

@@ -11,13 +11,17 @@
 #include <chrono>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <random>
 #include <string>
 #include <thread>
+#include <vector>
 
 namespace posesynth::test {
 
-inline int64_t msFromNow(int ms) { return net::monotonicNs() + int64_t(ms) * 1'000'000; }
+inline int64_t msFromNow(int ms) {
+    return net::monotonicNs() + int64_t(ms) * 1'000'000;
+}
 
 // Four co-embodied pairs as an experiment file: remote users U0..U7, fused Poses f0..f3.
 inline std::string fourPairsExperiment() {
@@ -29,8 +33,8 @@ inline std::string fourPairsExperiment() {
              "\"\noutput = \"u" + std::to_string(u) + "\"\n";
     for (int p = 0; p < 4; ++p) {
         const std::string a = "u" + std::to_string(2 * p), b = "u" + std::to_string(2 * p + 1);
-        t += "[[converters]]\nname = \"mix" + std::to_string(p) + "\"\ntype = \"mixer\"\ninputs = [\"" + a + "\", \"" + b +
-             "\"]\noutput = \"f" + std::to_string(p) + "\"\nweights = { " + a + " = 0.5, " + b + " = 0.5 }\n";
+        t += "[[converters]]\nname = \"mix" + std::to_string(p) + "\"\ntype = \"mixer\"\ninputs = [\"" + a + "\", \"" +
+             b + "\"]\noutput = \"f" + std::to_string(p) + "\"\nweights = { " + a + " = 0.5, " + b + " = 0.5 }\n";
     }
     for (int u = 0; u < 8; ++u) t += "[users.U" + std::to_string(u) + "]\nsource = \"remote\"\n";
     return t;
@@ -39,9 +43,10 @@ inline std::string fourPairsExperiment() {
 // Runs server.service() on a thread for as long as it lives (only while nothing else touches it).
 class ServerThread {
 public:
-    explicit ServerThread(net::Server& server) : server_(server), thread_([this] {
-        while (!stop_) server_.service(msFromNow(2));
-    }) {}
+    explicit ServerThread(net::Server& server)
+        : server_(server), thread_([this] {
+              while (!stop_) server_.service(msFromNow(2));
+          }) {}
     ~ServerThread() {
         stop_ = true;
         thread_.join();
@@ -60,7 +65,8 @@ inline core::Result<std::unique_ptr<net::Client>> connectWhileServing(net::Serve
 }
 
 // Services both ends until `done` or the time is up.
-inline bool serviceUntil(net::Server& server, std::vector<net::Client*> clients, const std::function<bool()>& done, int ms) {
+inline bool serviceUntil(net::Server& server, std::vector<net::Client*> clients, const std::function<bool()>& done,
+                         int ms) {
     const int64_t end = msFromNow(ms);
     while (net::monotonicNs() < end) {
         if (done()) return true;
@@ -136,25 +142,47 @@ private:
 
 // UDP relay on loopback: forwards between one client and the server, dropping `loss` of the
 // datagrams each way and delaying each by a uniform 0..jitterMs (which also reorders them).
+// Optionally bursts (after any datagram, with probability burstChance, the next minRun..maxRun
+// datagrams that way are all lost) and outages (everything lost while blocked).
 class LossyRelay {
 public:
-    LossyRelay(uint16_t serverPort, double loss, int jitterMs, uint32_t seed);
+    // listenPort 0: any free port.
+    LossyRelay(uint16_t serverPort, double loss, int jitterMs, uint32_t seed, uint16_t listenPort = 0);
     ~LossyRelay();
     uint16_t port() const { return port_; }
     uint64_t dropped() const { return dropped_; }
     uint64_t forwarded() const { return forwarded_; }
+    uint64_t bursts() const { return bursts_; }
+    // Runs of minRun..maxRun consecutive datagrams lost, each starting with probability `chance`.
+    void setBursts(double chance, int minRun, int maxRun) {
+        burstChance_ = chance;
+        burstMin_ = minRun;
+        burstMax_ = maxRun;
+    }
+    void setBlocked(bool blocked) { blocked_ = blocked; }
+    // The sizes of the datagrams forwarded each way (UDP payload bytes), for wire-size reports.
+    std::vector<size_t> sizesToServer() const;
+    std::vector<size_t> sizesToClient() const;
 
 private:
     void loop();
+    bool lose(bool toClient);
     int socket_ = -1;
     uint16_t port_ = 0;
     uint16_t serverPort_ = 0;
     double loss_;
     int jitterMs_;
     std::mt19937 rng_;
+    std::atomic<double> burstChance_{0.0};
+    std::atomic<int> burstMin_{0}, burstMax_{0};
+    int burstLeft_[2] = {0, 0};
+    std::atomic<bool> blocked_{false};
     std::atomic<bool> stop_{false};
     std::atomic<uint64_t> dropped_{0};
     std::atomic<uint64_t> forwarded_{0};
+    std::atomic<uint64_t> bursts_{0};
+    mutable std::mutex sizesMutex_;
+    std::vector<size_t> sizes_[2];  // [to client]
     std::thread thread_;
 };
 

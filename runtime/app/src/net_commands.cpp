@@ -15,8 +15,8 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
-#include <map>
 #include <iostream>
+#include <map>
 #include <sstream>
 
 namespace posesynth::app {
@@ -30,7 +30,8 @@ namespace {
 // "hide" disable the user's converters instead (NetServerPump::onUserChange).
 class RemoteRigSource final : public core::RigSource {
 public:
-    RemoteRigSource(net::Server& server, size_t user, bool lockstep) : server_(server), user_(user), lockstep_(lockstep) {}
+    RemoteRigSource(net::Server& server, size_t user, bool lockstep)
+        : server_(server), user_(user), lockstep_(lockstep) {}
     std::string_view kind() const override { return "remote"; }
     std::string describe() const override { return "joins over the network (posesynth join)"; }
     bool sample(const core::SampleRequest& request, core::RigSample& out) override {
@@ -47,7 +48,8 @@ private:
 
 class NetServerPump final : public FramePump, public PoseSink {
 public:
-    NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep, std::ostream& out)
+    NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep,
+                  std::ostream& out)
         : remoteUsers_(std::move(remoteUsers)), lockstep_(lockstep), out_(out) {
         for (const std::string& u : remoteUsers_) userPoses_.push_back(posesOfUser(experiment, u));
     }
@@ -67,8 +69,9 @@ public:
         const net::LinkStats s = server_->stats();
         const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
         out << "network (server): " << ticks_ << " ticks evaluated and sent; " << s.packetsReceived << " packets in, "
-            << s.packetsSent << " out, " << s.packetsLost << " rig packets lost, " << s.malformed << " malformed dropped; "
-            << double(s.bytesReceived) / seconds << " B/s in, " << double(s.bytesSent) / seconds << " B/s out\n";
+            << s.packetsSent << " out, " << s.packetsLost << " rig packets lost, " << s.malformed
+            << " malformed dropped; " << double(s.bytesReceived) / seconds << " B/s in, "
+            << double(s.bytesSent) / seconds << " B/s out\n";
         summarizeUsers(out, network);
         nlohmann::json drops = nlohmann::json::object();
         for (const auto& [reason, n] : server_->drops()) {
@@ -160,7 +163,8 @@ public:
         std::vector<core::ParameterChange> batch;
         for (size_t c = 0; c < graph_->converterCount(); ++c)
             if (graph_->converter(c).rigName() == remoteUsers_[user])
-                batch.push_back({core::ParameterChange::Kind::Enable, graph_->converter(c).name(), "", joined ? 1.0 : 0.0});
+                batch.push_back(
+                    {core::ParameterChange::Kind::Enable, graph_->converter(c).name(), "", joined ? 1.0 : 0.0});
         if (!batch.empty()) path_->submit(std::move(batch), std::nullopt, joined ? "client joined" : "client left");
         for (const std::string& pose : userPoses_[user])
             if (auto i = graph_->findPose(pose)) {
@@ -189,9 +193,11 @@ private:
 
 class NetClientPump final : public FramePump {
 public:
-    NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out, std::ostream& err)
+    NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out,
+                  std::ostream& err)
         : client_(client), lockstep_(lockstep), out_(out), err_(err) {
-        for (size_t i = 0; i < scene.graph.poseCount(); ++i) scratch_.push_back(core::Pose::rest(scene.graph.pose(i).layout));
+        for (size_t i = 0; i < scene.graph.poseCount(); ++i)
+            scratch_.push_back(core::Pose::rest(scene.graph.pose(i).layout));
         for (core::Pose& p : scratch_) ptrs_.push_back(&p);
         hidden_.assign(scratch_.size(), 0);
     }
@@ -208,7 +214,8 @@ public:
             ++paramBatches_;
             if (p.changes.size() == 1 && paramBatches_ > 1)
                 out_ << "parameter (frame " << p.frame << "): " << p.changes[0].converter
-                     << (p.changes[0].kind == core::ParameterChange::Kind::Enable ? " enabled = " : "." + p.changes[0].name + " = ")
+                     << (p.changes[0].kind == core::ParameterChange::Kind::Enable ? " enabled = "
+                                                                                  : "." + p.changes[0].name + " = ")
                      << p.changes[0].value << '\n';
         }
         for (const net::UserEvent& ev : client_.takeUserEvents()) {
@@ -229,8 +236,7 @@ public:
             // The server evaluates tick f once every client's rig for it is there: wait for it.
             const int64_t giveUp = net::monotonicNs() + 10'000'000'000;
             const uint32_t tick = client_.lockstepTick(request.frame);
-            while (!(have = client_.posesForTick(tick, ptrs_)) && net::monotonicNs() < giveUp &&
-                   client_.connected())
+            while (!(have = client_.posesForTick(tick, ptrs_)) && net::monotonicNs() < giveUp && client_.connected())
                 client_.service(net::monotonicNs() + 2'000'000);
             // A lockstep session ends with the server (its tick count is the session's length).
             if (!have) (client_.connected() ? lockstepStalled_ : lockstepEnded_) = true;
@@ -263,8 +269,10 @@ public:
         const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
         out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, ";
         // Lockstep shows exactly tick t at frame t: no Pose age is measured there.
-        if (lockstep_) out << "Pose age at display not measured (lockstep), ";
-        else out << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), ";
+        if (lockstep_)
+            out << "Pose age at display not measured (lockstep), ";
+        else
+            out << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), ";
         out << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
             << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s); joined in "
             << client_.joinMs() << " ms, scene " << client_.sceneBytes() << " B\n";
@@ -309,8 +317,9 @@ private:
 
 core::Result<net::SessionKey> keyFrom(const std::string& path, const char* flag) {
     if (path.empty())
-        return core::Status::error(std::string("a session key is needed: ") + flag +
-                                   " FILE (make one with 'posesynth serve --new-key FILE'; copy it to every headset machine)");
+        return core::Status::error(
+            std::string("a session key is needed: ") + flag +
+            " FILE (make one with 'posesynth serve --new-key FILE'; copy it to every headset machine)");
     return net::loadKeyFile(path);
 }
 
@@ -371,11 +380,13 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     }
     auto experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
     for (const std::string& name : o.remote) {
-        auto it = std::find_if(experiment->users.begin(), experiment->users.end(), [&](const auto& u) { return u.name == name; });
+        auto it = std::find_if(experiment->users.begin(), experiment->users.end(),
+                               [&](const auto& u) { return u.name == name; });
         if (it == experiment->users.end()) {
             std::string names;
             for (const auto& u : experiment->users) names += (names.empty() ? "" : ", ") + u.name;
-            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names) << ")\n";
+            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names)
+                << ")\n";
             return kExitUsage;
         }
         if (it->source == config::UserSpec::Source::Headset && it->headlessMotion.empty()) it->headlessMotion = {};
@@ -396,7 +407,9 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
             << "\n  hint: [users.B] source = \"remote\", or serve --remote B\n";
         return kExitFailure;
     }
-    const std::string keyPath = !o.keyFile.empty() ? o.keyFile : !o.newKey.empty() ? o.newKey : experiment->session.keyFile;
+    const std::string keyPath = !o.keyFile.empty()  ? o.keyFile
+                                : !o.newKey.empty() ? o.newKey
+                                                    : experiment->session.keyFile;
     auto key = keyFrom(keyPath, "--key-file");
     if (!key) {
         err << "serve: " << key.message() << '\n';
@@ -430,7 +443,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     so.lockstep = lockstep;
     so.timeoutSeconds = experiment->session.timeoutSeconds;
     so.userScenes = std::move(scenes);
-    for (size_t i = 0; i < experiment->graph.poseCount(); ++i) so.poseLayouts.push_back(experiment->graph.pose(i).layout);
+    for (size_t i = 0; i < experiment->graph.poseCount(); ++i)
+        so.poseLayouts.push_back(experiment->graph.pose(i).layout);
     so.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
 
     std::vector<config::UserSpec::OnLeave> onLeave;
@@ -443,8 +457,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         return kExitNetwork;
     }
     pump.attach(server.value().get());
-    out << "serving " << (experiment->name.empty() ? o.run.file : experiment->name) << " on UDP port " << server.value()->port()
-        << " for remote user(s)";
+    out << "serving " << (experiment->name.empty() ? o.run.file : experiment->name) << " on UDP port "
+        << server.value()->port() << " for remote user(s)";
     for (const std::string& u : remoteUsers) out << ' ' << u;
     out << (lockstep ? " (lockstep)" : "") << '\n' << std::flush;
 
@@ -452,11 +466,14 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     parts.experiment = std::move(experiment);
     parts.needsXr = hasHeadset;
     net::Server* s = server.value().get();
-    parts.sources.add(config::UserSpec::Source::Remote,
-                      [s, &remoteUsers, lockstep](const config::UserSpec& u, RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
-                          const size_t index = size_t(std::find(remoteUsers.begin(), remoteUsers.end(), u.name) - remoteUsers.begin());
-                          return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
-                      });
+    parts.sources.add(
+        config::UserSpec::Source::Remote,
+        [s, &remoteUsers, lockstep](const config::UserSpec& u,
+                                    RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
+            const size_t index =
+                size_t(std::find(remoteUsers.begin(), remoteUsers.end(), u.name) - remoteUsers.begin());
+            return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
+        });
     parts.sinks.push_back(&pump);
     parts.pump = &pump;
     parts.onGraph = [&pump, s](core::Graph& graph, core::ParameterPath& path) {
@@ -473,7 +490,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
             if (!s->connected(u)) continue;
             const net::LinkStats st = s->userStats(u);
             const double expected = double(st.packetsReceived + st.packetsLost);
-            rows.push_back({remoteUsers[u], st.roundTripMs, expected > 0.0 ? 100.0 * double(st.packetsLost) / expected : 0.0});
+            rows.push_back(
+                {remoteUsers[u], st.roundTripMs, expected > 0.0 ? 100.0 * double(st.packetsLost) / expected : 0.0});
         }
     };
     return runSession(o.run, parts, out, err);
@@ -520,7 +538,8 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     }
     net::Client& c = *client.value();
     const std::string user = c.welcome().userName;
-    out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "") << '\n';
+    out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "")
+        << '\n';
 
     removeStaleSceneFolders();
     const std::string cache =
@@ -532,7 +551,8 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
         return kExitFailure;
     }
     std::vector<core::LayoutPtr> layouts;
-    for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i) layouts.push_back(scene.value()->graph.pose(i).layout);
+    for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i)
+        layouts.push_back(scene.value()->graph.pose(i).layout);
     c.setLayouts(layouts);
 
     NetClientPump pump(c, *scene.value(), c.welcome().lockstep, out, err);

@@ -15,7 +15,9 @@ using nlohmann::json;
 constexpr uint8_t kMagic[4] = {'P', 'S', 'B', '1'};
 constexpr size_t kMaxJsonBytes = 16u << 20;
 
-json vec3(const core::Vec3& v) { return json::array({v.x, v.y, v.z}); }
+json vec3(const core::Vec3& v) {
+    return json::array({v.x, v.y, v.z});
+}
 
 json layoutJson(const core::PoseLayout& l) {
     json groups = json::array();
@@ -36,10 +38,12 @@ core::Result<std::vector<uint8_t>> readFile(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) return core::Status::error(path + ": not a readable file");
     const auto size = std::filesystem::file_size(path, ec);
-    if (ec || size > (512u << 20)) return core::Status::error(path + ": cannot be sent to clients (missing or over 512 MiB)");
+    if (ec || size > (512u << 20))
+        return core::Status::error(path + ": cannot be sent to clients (missing or over 512 MiB)");
     std::ifstream in(path, std::ios::binary);
     std::vector<uint8_t> bytes(size);
-    if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size))) return core::Status::error(path + ": read failed");
+    if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
+        return core::Status::error(path + ": read failed");
     return bytes;
 }
 
@@ -101,8 +105,8 @@ struct Reader {
 };
 
 // The bundle's files, written under cacheDir in list order; their paths by index.
-core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::span<const uint8_t> bundle, size_t offset,
-                                                 const std::string& cacheDir) {
+core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::span<const uint8_t> bundle,
+                                                 size_t offset, const std::string& cacheDir) {
     std::vector<std::string> paths;
     std::error_code ec;
     std::filesystem::create_directories(cacheDir, ec);
@@ -131,7 +135,8 @@ core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::
 }
 
 // A file index of the description (-1: none) as the path readFiles wrote it to.
-std::string filePath(Reader& r, const std::vector<std::string>& paths, const json& obj, const char* key, const std::string& where) {
+std::string filePath(Reader& r, const std::vector<std::string>& paths, const json& obj, const char* key,
+                     const std::string& where) {
     if (!obj.is_object() || !obj.contains(key) || !obj.at(key).is_number_integer()) {
         r.fail(where + ": '" + std::string(key) + "' must be a file index");
         return {};
@@ -207,11 +212,10 @@ void readAvatars(Reader& r, const json& j, const std::vector<std::string>& paths
             spec.where = {e->file, 0, 0};
             e->avatars.push_back(std::move(spec));
         }
-
 }
 
-void readUsers(Reader& r, const json& j, const std::vector<std::string>& paths, const std::string& user, config::Experiment& out,
-               std::map<std::string, std::vector<std::string>>* userPoses) {
+void readUsers(Reader& r, const json& j, const std::vector<std::string>& paths, const std::string& user,
+               config::Experiment& out, std::map<std::string, std::vector<std::string>>* userPoses) {
     config::Experiment* e = &out;
     bool found = false;
     if (const json* users = r.member(j, "users", json::value_t::array, "users"))
@@ -221,7 +225,7 @@ void readUsers(Reader& r, const json& j, const std::vector<std::string>& paths, 
             config::UserSpec u;
             u.name = r.str(ju, "name", where);
             const std::string onLeave = r.str(ju, "on_leave", where);
-            u.onLeave = onLeave == "hide" ? config::UserSpec::OnLeave::Hide
+            u.onLeave = onLeave == "hide"   ? config::UserSpec::OnLeave::Hide
                         : onLeave == "rest" ? config::UserSpec::OnLeave::Rest
                                             : config::UserSpec::OnLeave::Freeze;
             if (u.name == user) {
@@ -239,7 +243,6 @@ void readUsers(Reader& r, const json& j, const std::vector<std::string>& paths, 
             e->users.push_back(std::move(u));
         }
     if (r.ok() && !found) r.fail("the server gave this client user '" + user + "', which the scene does not list");
-
 }
 
 void readSceneAndXr(Reader& r, const json& j, config::Experiment& out) {
@@ -259,8 +262,10 @@ void readSceneAndXr(Reader& r, const json& j, config::Experiment& out) {
         sc.spectatorTarget = r.v3(*s, "spectator_target", "scene");
         sc.spectatorFovDegrees = float(r.num(*s, "spectator_fov", "scene", 10.0, 150.0));
         if (const json* bg = r.member(*s, "background", json::value_t::array, "scene"); bg && bg->size() == 3)
-            for (size_t k = 0; k < 3; ++k) sc.background[k] = (*bg)[k].is_number() ? std::clamp((*bg)[k].get<float>(), 0.0f, 1.0f) : 0.5f;
-        if (r.ok() && glm::length(sc.spectatorTarget - sc.spectatorPosition) < 1e-3f) r.fail("scene: spectator target at its position");
+            for (size_t k = 0; k < 3; ++k)
+                sc.background[k] = (*bg)[k].is_number() ? std::clamp((*bg)[k].get<float>(), 0.0f, 1.0f) : 0.5f;
+        if (r.ok() && glm::length(sc.spectatorTarget - sc.spectatorPosition) < 1e-3f)
+            r.fail("scene: spectator target at its position");
     }
     if (const json* x = r.member(j, "xr", json::value_t::object, "xr")) {
         e->xr.calibrateButton = r.str(*x, "calibrate_button", "xr");
@@ -282,7 +287,8 @@ std::vector<std::string> posesOfUser(const config::Experiment& e, const std::str
     return out;
 }
 
-core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e, const std::optional<std::string>& motionOf) {
+core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
+                                                   const std::optional<std::string>& motionOf) {
     json j;
     j["name"] = e.name;
     j["rate_hz"] = e.rateHz;
@@ -322,9 +328,13 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e, 
 
     json users = json::array();
     for (const config::UserSpec& u : e.users) {
-        json ju{{"name", u.name}, {"source", config::sourceName(u.source)}, {"on_leave", config::onLeaveName(u.onLeave)},
-                {"poses", posesOfUser(e, u.name)}, {"motion", -1}};
-        if (u.source == config::UserSpec::Source::Remote && !u.headlessMotion.empty() && (!motionOf || *motionOf == u.name)) {
+        json ju{{"name", u.name},
+                {"source", config::sourceName(u.source)},
+                {"on_leave", config::onLeaveName(u.onLeave)},
+                {"poses", posesOfUser(e, u.name)},
+                {"motion", -1}};
+        if (u.source == config::UserSpec::Source::Remote && !u.headlessMotion.empty() &&
+            (!motionOf || *motionOf == u.name)) {
             auto index = addFile(u.headlessMotion);
             if (!index) return index.status();
             ju["motion"] = index.value();
@@ -361,16 +371,18 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e, 
     return out;
 }
 
-core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<const uint8_t> bundle, const std::string& user,
-                                                                  const std::string& cacheDir,
-                                                                  std::map<std::string, std::vector<std::string>>* userPoses) {
+core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
+    std::span<const uint8_t> bundle, const std::string& user, const std::string& cacheDir,
+    std::map<std::string, std::vector<std::string>>* userPoses) {
     if (bundle.size() < 8 || !std::equal(kMagic, kMagic + 4, bundle.begin()))
         return core::Status::error("scene from the server: not a PoseSynth scene bundle");
     uint32_t n = 0;
     for (int i = 0; i < 4; ++i) n |= uint32_t(bundle[size_t(4 + i)]) << (8 * i);
-    if (n > kMaxJsonBytes || size_t(n) > bundle.size() - 8) return core::Status::error("scene from the server: truncated description");
+    if (n > kMaxJsonBytes || size_t(n) > bundle.size() - 8)
+        return core::Status::error("scene from the server: truncated description");
     const json j = json::parse(bundle.begin() + 8, bundle.begin() + 8 + n, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) return core::Status::error("scene from the server: the description is not JSON");
+    if (j.is_discarded() || !j.is_object())
+        return core::Status::error("scene from the server: the description is not JSON");
     Reader r;
     // Files first: their bytes follow the description in list order.
     auto paths = readFiles(r, j, bundle, 8 + size_t(n), cacheDir);
@@ -381,9 +393,21 @@ core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<cons
     if (!r.ok()) return core::Status::error(r.error);
     auto graph = core::Graph::build(std::move(decls), {});
     if (auto* errors = std::get_if<std::vector<core::GraphError>>(&graph))
-        return core::Status::error("scene from the server: " + (errors->empty() ? std::string("bad Poses") : errors->front().message));
-    auto e = std::make_unique<config::Experiment>(
-        config::Experiment{"scene from the server", 1, name, "", rateHz, {}, std::move(std::get<core::Graph>(graph)), {}, {}, {}, {}, {}, {}});
+        return core::Status::error("scene from the server: " +
+                                   (errors->empty() ? std::string("bad Poses") : errors->front().message));
+    auto e = std::make_unique<config::Experiment>(config::Experiment{"scene from the server",
+                                                                     1,
+                                                                     name,
+                                                                     "",
+                                                                     rateHz,
+                                                                     {},
+                                                                     std::move(std::get<core::Graph>(graph)),
+                                                                     {},
+                                                                     {},
+                                                                     {},
+                                                                     {},
+                                                                     {},
+                                                                     {}});
     readAvatars(r, j, paths.value(), *e);
     readUsers(r, j, paths.value(), user, *e, userPoses);
     readSceneAndXr(r, j, *e);

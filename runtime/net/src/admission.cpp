@@ -23,27 +23,44 @@ std::vector<std::pair<ENetHost*, PendingHandshakes*>>& registry() {
     return r;
 }
 
-bool isPending(const ENetPeer& p) { return p.state == ENET_PEER_STATE_ACKNOWLEDGING_CONNECT; }
+bool isPending(const ENetPeer& p) {
+    return p.state == ENET_PEER_STATE_ACKNOWLEDGING_CONNECT;
+}
 
 }  // namespace
 
 const char* dropReasonName(DropReason reason) {
     switch (reason) {
-        case DropReason::PendingPerAddress: return "connection packet dropped: too many open handshakes from its address";
-        case DropReason::PendingTotal: return "connection packet dropped: too many open handshakes";
-        case DropReason::HandshakeIncomplete: return "handshake not completed within the deadline (forged or lost)";
-        case DropReason::NoHello: return "connected but no hello within the deadline";
-        case DropReason::NoAuth: return "hello but no auth within the deadline";
-        case DropReason::Crowded: return "unauthenticated connection dropped for a newer one";
-        case DropReason::StaleReplaced: return "stale connection retired: its client came back";
-        case DropReason::RefusedVersion: return "refused: protocol version mismatch";
-        case DropReason::RefusedKey: return "refused: wrong session key";
-        case DropReason::RefusedFull: return "refused: server full";
-        case DropReason::RefusedUnknownUser: return "refused: unknown user";
-        case DropReason::RefusedTaken: return "refused: user already taken";
-        case DropReason::RefusedMalformed: return "refused: malformed message";
-        case DropReason::RefusedOther: return "refused: other";
-        case DropReason::Count: break;
+        case DropReason::PendingPerAddress:
+            return "connection packet dropped: too many open handshakes from its address";
+        case DropReason::PendingTotal:
+            return "connection packet dropped: too many open handshakes";
+        case DropReason::HandshakeIncomplete:
+            return "handshake not completed within the deadline (forged or lost)";
+        case DropReason::NoHello:
+            return "connected but no hello within the deadline";
+        case DropReason::NoAuth:
+            return "hello but no auth within the deadline";
+        case DropReason::Crowded:
+            return "unauthenticated connection dropped for a newer one";
+        case DropReason::StaleReplaced:
+            return "stale connection retired: its client came back";
+        case DropReason::RefusedVersion:
+            return "refused: protocol version mismatch";
+        case DropReason::RefusedKey:
+            return "refused: wrong session key";
+        case DropReason::RefusedFull:
+            return "refused: server full";
+        case DropReason::RefusedUnknownUser:
+            return "refused: unknown user";
+        case DropReason::RefusedTaken:
+            return "refused: user already taken";
+        case DropReason::RefusedMalformed:
+            return "refused: malformed message";
+        case DropReason::RefusedOther:
+            return "refused: other";
+        case DropReason::Count:
+            break;
     }
     return "unknown";
 }
@@ -53,8 +70,9 @@ void DropCounter::count(DropReason reason, int64_t nowNs, const std::string& det
     ++totals_[i];
     ++unreported_[i];
     if (totals_[i] == 1) {
-        if (log_) log_(std::string(dropReasonName(reason)) + (detail.empty() ? "" : " (" + detail + ")") +
-                       "; further ones are counted and reported every 10 s");
+        if (log_)
+            log_(std::string(dropReasonName(reason)) + (detail.empty() ? "" : " (" + detail + ")") +
+                 "; further ones are counted and reported every 10 s");
         unreported_[i] = 0;
         lastLogNs_[i] = nowNs;
         return;
@@ -66,8 +84,8 @@ void DropCounter::flush(int64_t nowNs, bool force) {
     for (size_t i = 0; i < totals_.size(); ++i) {
         if (unreported_[i] == 0 || (!force && nowNs - lastLogNs_[i] < kReportPeriodNs)) continue;
         if (log_)
-            log_(std::to_string(unreported_[i]) + " more: " + dropReasonName(DropReason(i)) + " (" + std::to_string(totals_[i]) +
-                 " in all)");
+            log_(std::to_string(unreported_[i]) + " more: " + dropReasonName(DropReason(i)) + " (" +
+                 std::to_string(totals_[i]) + " in all)");
         unreported_[i] = 0;
         lastLogNs_[i] = nowNs;
     }
@@ -166,7 +184,8 @@ int PendingHandshakes::intercept(ENetHost* host, ENetEvent*) {
     // goes to ENet unchanged.
     if (host->receivedDataLength < 2) return 0;
     const uint16_t peerId = uint16_t((host->receivedData[0] << 8) | host->receivedData[1]);
-    if ((peerId & ~uint16_t(ENET_PROTOCOL_HEADER_FLAG_MASK | ENET_PROTOCOL_HEADER_SESSION_MASK)) != ENET_PROTOCOL_MAXIMUM_PEER_ID)
+    if ((peerId & ~uint16_t(ENET_PROTOCOL_HEADER_FLAG_MASK | ENET_PROTOCOL_HEADER_SESSION_MASK)) !=
+        ENET_PROTOCOL_MAXIMUM_PEER_ID)
         return 0;
     PendingHandshakes* self = nullptr;
     {

@@ -46,7 +46,7 @@ struct Client::Impl {
     Nonce serverNonce{};
     Welcome welcome;
     SessionInfo session;
-    bool welcomed = false;  // a Welcome was ever received (the scene is known)
+    bool welcomed = false;       // a Welcome was ever received (the scene is known)
     bool everConnected = false;  // ENet connected at least once during connect()
     std::vector<uint8_t> bundle;
     size_t bundleReceived = 0;
@@ -184,8 +184,10 @@ struct Client::Impl {
         // Who this client is, before it authenticates: its token (a rejoin), the scene it holds.
         Resume resume;
         resume.needsMotion = options.needsMotion;
-        if (welcomed) resume.token = session.token;
-        else resume.token = options.token;
+        if (welcomed)
+            resume.token = session.token;
+        else
+            resume.token = options.token;
         if (bundleComplete && bundleHash) resume.sceneHash = bundleHash;
         sendMessage(resume);
         Auth auth;
@@ -248,7 +250,8 @@ struct Client::Impl {
         framesReceived = 0;
         offsetKnown = false;
         ++reconnects;
-        log("rejoined as user " + welcome.userName + (session.replacedStale ? " (the server retired the old connection)" : ""));
+        log("rejoined as user " + welcome.userName +
+            (session.replacedStale ? " (the server retired the old connection)" : ""));
     }
 
     void onSceneChunk(std::span<const uint8_t> data) {
@@ -259,7 +262,7 @@ struct Client::Impl {
         }
         if (state != State::ReceivingScene) return;
         stats.bytesReceived -= data.size();  // the scene is counted apart from the streams
-        if (bundleComplete) {  // a rejoin's copy of the scene this client holds
+        if (bundleComplete) {                // a rejoin's copy of the scene this client holds
             bundleReceived += chunk.data.size();
             if (bundleReceived >= chunk.total) state = State::Streaming;
             return;
@@ -274,8 +277,8 @@ struct Client::Impl {
         const int64_t now = monotonicNs();
         if (now - connectStartNs > 1'000'000'000 && now >= nextProgressNs && bundleReceived < bundle.size()) {
             nextProgressNs = now + 1'000'000'000;
-            log("receiving the scene: " + std::to_string(bundleReceived / 1024) + " of " + std::to_string(bundle.size() / 1024) +
-                " KiB");
+            log("receiving the scene: " + std::to_string(bundleReceived / 1024) + " of " +
+                std::to_string(bundle.size() / 1024) + " KiB");
         }
         if (bundleReceived >= bundle.size()) {
             bundleComplete = true;
@@ -328,20 +331,39 @@ struct Client::Impl {
             return;
         }
         if (header->version != kProtocolVersion) {
-            fail(JoinError::Protocol, "the server speaks protocol version " + std::to_string(header->version) + ", this client " +
-                                          std::to_string(kProtocolVersion) + ": use the same PoseSynth version on every machine");
+            fail(JoinError::Protocol, "the server speaks protocol version " + std::to_string(header->version) +
+                                          ", this client " + std::to_string(kProtocolVersion) +
+                                          ": use the same PoseSynth version on every machine");
             return;
         }
         switch (header->type) {
-            case MessageType::Challenge: onChallenge(data); return;
-            case MessageType::Welcome: onWelcome(data); return;
-            case MessageType::SessionInfo: onSessionInfo(data); return;
-            case MessageType::SceneChunk: onSceneChunk(data); return;
-            case MessageType::PoseFrame: onPoseFrame(data); return;
-            case MessageType::Params: take(data, params); return;
-            case MessageType::UserEvent: take(data, userEvents); return;
-            case MessageType::Pong: onPong(data); return;
-            default: stats.malformed++; return;
+            case MessageType::Challenge:
+                onChallenge(data);
+                return;
+            case MessageType::Welcome:
+                onWelcome(data);
+                return;
+            case MessageType::SessionInfo:
+                onSessionInfo(data);
+                return;
+            case MessageType::SceneChunk:
+                onSceneChunk(data);
+                return;
+            case MessageType::PoseFrame:
+                onPoseFrame(data);
+                return;
+            case MessageType::Params:
+                take(data, params);
+                return;
+            case MessageType::UserEvent:
+                take(data, userEvents);
+                return;
+            case MessageType::Pong:
+                onPong(data);
+                return;
+            default:
+                stats.malformed++;
+                return;
         }
     }
 
@@ -376,21 +398,26 @@ struct Client::Impl {
 
     void handle(ENetEvent& ev) {
         switch (ev.type) {
-        case ENET_EVENT_TYPE_CONNECT: onConnected(); break;
-        case ENET_EVENT_TYPE_DISCONNECT:
-            peer = nullptr;
-            if (closing) break;
-            if (state == State::Streaming) log("lost the server; " + std::string(options.reconnect ? "reconnecting" : "leaving"));
-            else if (error == JoinError::None) error = state == State::Connecting ? JoinError::Unreachable : JoinError::Timeout;
-            state = State::Down;
-            nextRetryNs = monotonicNs() + kRetryPeriodNs;
-            if (!options.reconnect && bundleComplete) gaveUp = true;
-            break;
-        case ENET_EVENT_TYPE_RECEIVE:
-            onReceive(std::span<const uint8_t>(ev.packet->data, ev.packet->dataLength));
-            enet_packet_destroy(ev.packet);
-            break;
-        case ENET_EVENT_TYPE_NONE: break;
+            case ENET_EVENT_TYPE_CONNECT:
+                onConnected();
+                break;
+            case ENET_EVENT_TYPE_DISCONNECT:
+                peer = nullptr;
+                if (closing) break;
+                if (state == State::Streaming)
+                    log("lost the server; " + std::string(options.reconnect ? "reconnecting" : "leaving"));
+                else if (error == JoinError::None)
+                    error = state == State::Connecting ? JoinError::Unreachable : JoinError::Timeout;
+                state = State::Down;
+                nextRetryNs = monotonicNs() + kRetryPeriodNs;
+                if (!options.reconnect && bundleComplete) gaveUp = true;
+                break;
+            case ENET_EVENT_TYPE_RECEIVE:
+                onReceive(std::span<const uint8_t>(ev.packet->data, ev.packet->dataLength));
+                enet_packet_destroy(ev.packet);
+                break;
+            case ENET_EVENT_TYPE_NONE:
+                break;
         }
     }
 
@@ -453,9 +480,10 @@ bool Client::Impl::join(std::string& why, JoinError& code) {
             why = refusal;
             if (!refused || why.empty()) {
                 code = everConnected ? JoinError::Timeout : JoinError::Unreachable;
-                why = code == JoinError::Unreachable ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"
-                                                     : "the server did not complete the handshake in time (connect timeout " +
-                                                           std::to_string(options.connectTimeoutSeconds) + " s)";
+                why = code == JoinError::Unreachable
+                          ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"
+                          : "the server did not complete the handshake in time (connect timeout " +
+                                std::to_string(options.connectTimeoutSeconds) + " s)";
             }
             if (peer) enet_peer_disconnect_now(peer, 0);
             peer = nullptr;
@@ -525,8 +553,12 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
     return client;
 }
 
-const Welcome& Client::welcome() const { return impl_->welcome; }
-const std::vector<uint8_t>& Client::sceneBundle() const { return impl_->bundle; }
+const Welcome& Client::welcome() const {
+    return impl_->welcome;
+}
+const std::vector<uint8_t>& Client::sceneBundle() const {
+    return impl_->bundle;
+}
 
 void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
     Impl& m = *impl_;
@@ -622,11 +654,13 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
         out.anchorPosition = pa.anchorPosition + (pb.anchorPosition - pa.anchorPosition) * t;
         out.anchorRotation = slerpAny(pa.anchorRotation, pb.anchorRotation, t);
         out.pelvisOffset = pa.pelvisOffset + (pb.pelvisOffset - pa.pelvisOffset) * t;
-        for (size_t j = 0; j < out.joints.size() && j < pa.joints.size(); ++j) out.joints[j] = slerpAny(pa.joints[j], pb.joints[j], t);
+        for (size_t j = 0; j < out.joints.size() && j < pa.joints.size(); ++j)
+            out.joints[j] = slerpAny(pa.joints[j], pb.joints[j], t);
     }
     if (ageMs) {
         const Impl::Frame* used = t > 0.0f ? b : a;
-        *ageMs = used->oldestRigServerNs ? (double(displayNs) + m.offsetNs - double(used->oldestRigServerNs)) * 1e-6 : -1.0;
+        *ageMs =
+            used->oldestRigServerNs ? (double(displayNs) + m.offsetNs - double(used->oldestRigServerNs)) * 1e-6 : -1.0;
     }
     return true;
 }
@@ -643,11 +677,21 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
     return true;
 }
 
-double Client::displayDelayMs() const { return impl_->delayNs() * 1e-6; }
-bool Client::connected() const { return impl_->state == Impl::State::Streaming; }
-const SessionToken& Client::sessionToken() const { return impl_->session.token; }
-uint64_t Client::sceneBytes() const { return impl_->sceneBytes; }
-double Client::joinMs() const { return impl_->joinMs; }
+double Client::displayDelayMs() const {
+    return impl_->delayNs() * 1e-6;
+}
+bool Client::connected() const {
+    return impl_->state == Impl::State::Streaming;
+}
+const SessionToken& Client::sessionToken() const {
+    return impl_->session.token;
+}
+uint64_t Client::sceneBytes() const {
+    return impl_->sceneBytes;
+}
+double Client::joinMs() const {
+    return impl_->joinMs;
+}
 
 uint32_t Client::lockstepTick(uint64_t frame) {
     Impl& m = *impl_;
@@ -657,8 +701,12 @@ uint32_t Client::lockstepTick(uint64_t frame) {
     }
     return uint32_t(int64_t(frame) + m.tickOffset);
 }
-bool Client::gaveUp() const { return impl_->gaveUp || impl_->error == JoinError::Refused; }
-uint32_t Client::reconnects() const { return impl_->reconnects; }
+bool Client::gaveUp() const {
+    return impl_->gaveUp || impl_->error == JoinError::Refused;
+}
+uint32_t Client::reconnects() const {
+    return impl_->reconnects;
+}
 
 LinkStats Client::stats() const {
     LinkStats s = impl_->stats;
@@ -672,7 +720,11 @@ LinkStats Client::stats() const {
     return s;
 }
 
-std::vector<Params> Client::takeParams() { return std::exchange(impl_->params, {}); }
-std::vector<UserEvent> Client::takeUserEvents() { return std::exchange(impl_->userEvents, {}); }
+std::vector<Params> Client::takeParams() {
+    return std::exchange(impl_->params, {});
+}
+std::vector<UserEvent> Client::takeUserEvents() {
+    return std::exchange(impl_->userEvents, {});
+}
 
 }  // namespace posesynth::net

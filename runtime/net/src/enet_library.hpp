@@ -11,8 +11,10 @@ class EnetLibrary {
 public:
     EnetLibrary() {
         std::lock_guard lock(mutex());
-        if (users() == 0) ok_ = enet_initialize() == 0;
-        else ok_ = true;
+        if (users() == 0)
+            ok_ = enet_initialize() == 0;
+        else
+            ok_ = true;
         if (ok_) ++users();
     }
     ~EnetLibrary() {

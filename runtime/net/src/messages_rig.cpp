@@ -20,7 +20,8 @@ constexpr size_t kSentPoints = core::kBindPointCount - 1;  // every point but In
 constexpr size_t kHead = static_cast<size_t>(core::BindPoint::Head);
 // The points of a plain 3-point rig: sent as one bit instead of a mask.
 constexpr bool isUsualPoint(size_t i) {
-    return i == kHead || i == static_cast<size_t>(core::BindPoint::LeftHand) || i == static_cast<size_t>(core::BindPoint::RightHand);
+    return i == kHead || i == static_cast<size_t>(core::BindPoint::LeftHand) ||
+           i == static_cast<size_t>(core::BindPoint::RightHand);
 }
 
 uint32_t unitCode(float v, uint32_t& clamped) {  // [0, 1] -> 0..255

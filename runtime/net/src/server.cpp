@@ -38,7 +38,8 @@ Server::Impl::Peer* Server::Impl::peerOf(ENetPeer* e) {
 }
 
 size_t Server::Impl::streaming() const {
-    return size_t(std::count_if(peers.begin(), peers.end(), [](const auto& p) { return p->state == State::Streaming; }));
+    return size_t(
+        std::count_if(peers.begin(), peers.end(), [](const auto& p) { return p->state == State::Streaming; }));
 }
 
 void Server::Impl::onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig) {
@@ -48,7 +49,8 @@ void Server::Impl::onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig
         return;
     }
     if (p.lastRigSequence && rig.sequence <= *p.lastRigSequence && !options.lockstep) return;  // late, reordered
-    if (p.lastRigSequence && rig.sequence > *p.lastRigSequence + 1) p.stats.packetsLost += rig.sequence - *p.lastRigSequence - 1;
+    if (p.lastRigSequence && rig.sequence > *p.lastRigSequence + 1)
+        p.stats.packetsLost += rig.sequence - *p.lastRigSequence - 1;
     if (!p.lastRigSequence || rig.sequence > *p.lastRigSequence) p.lastRigSequence = rig.sequence;
     if (rig.poseAck && (!p.ack || *rig.poseAck > *p.ack)) p.ack = rig.poseAck;
     User& u = users[size_t(p.user)];
@@ -103,16 +105,24 @@ void Server::Impl::onReceive(ENetPeer* e, std::span<const uint8_t> data) {
     }
     const MessageType type = header->type;
     switch (p->state) {
-    case State::AwaitHello:
-        if (type == MessageType::Hello) onHello(*p, data, header.value());
-        else refuse(*p, RefuseReason::Malformed, "expected a hello message, got " + std::string(messageTypeName(type)));
-        return;
-    case State::AwaitAuth:
-        if (type == MessageType::Auth) onAuth(*p, data);
-        else if (type == MessageType::Resume && !p->resume) onResume(*p, data);
-        else refuse(*p, RefuseReason::Malformed, "expected an auth message, got " + std::string(messageTypeName(type)));
-        return;
-    case State::Streaming: break;
+        case State::AwaitHello:
+            if (type == MessageType::Hello)
+                onHello(*p, data, header.value());
+            else
+                refuse(*p, RefuseReason::Malformed,
+                       "expected a hello message, got " + std::string(messageTypeName(type)));
+            return;
+        case State::AwaitAuth:
+            if (type == MessageType::Auth)
+                onAuth(*p, data);
+            else if (type == MessageType::Resume && !p->resume)
+                onResume(*p, data);
+            else
+                refuse(*p, RefuseReason::Malformed,
+                       "expected an auth message, got " + std::string(messageTypeName(type)));
+            return;
+        case State::Streaming:
+            break;
     }
     if (header->version != kProtocolVersion) {
         p->stats.malformed++;
@@ -120,34 +130,46 @@ void Server::Impl::onReceive(ENetPeer* e, std::span<const uint8_t> data) {
         return;
     }
     switch (type) {
-    case MessageType::Rig: onRig(*p, data, rigScratch); return;
-    case MessageType::Ping: onPing(*p, data); return;
-    case MessageType::Leave:
-        freeUser(*p, "left");
-        enet_peer_disconnect_later(e, kDisconnectLeave);
-        return;
-    default:
-        // Only the server sends everything else (parameters among them): a client's is dropped.
-        p->stats.malformed++;
-        totals.malformed++;
-        log("dropped a " + std::string(messageTypeName(type)) + " message from " + who(e) + " (clients may not send it)");
-        return;
+        case MessageType::Rig:
+            onRig(*p, data, rigScratch);
+            return;
+        case MessageType::Ping:
+            onPing(*p, data);
+            return;
+        case MessageType::Leave:
+            freeUser(*p, "left");
+            enet_peer_disconnect_later(e, kDisconnectLeave);
+            return;
+        default:
+            // Only the server sends everything else (parameters among them): a client's is dropped.
+            p->stats.malformed++;
+            totals.malformed++;
+            log("dropped a " + std::string(messageTypeName(type)) + " message from " + who(e) +
+                " (clients may not send it)");
+            return;
     }
 }
 
 void Server::Impl::handle(ENetEvent& ev) {
     switch (ev.type) {
-    case ENET_EVENT_TYPE_CONNECT: onConnect(ev.peer); break;
-    case ENET_EVENT_TYPE_DISCONNECT: onDisconnect(ev.peer, ev.data); break;
-    case ENET_EVENT_TYPE_RECEIVE:
-        onReceive(ev.peer, std::span<const uint8_t>(ev.packet->data, ev.packet->dataLength));
-        enet_packet_destroy(ev.packet);
-        break;
-    case ENET_EVENT_TYPE_NONE: break;
+        case ENET_EVENT_TYPE_CONNECT:
+            onConnect(ev.peer);
+            break;
+        case ENET_EVENT_TYPE_DISCONNECT:
+            onDisconnect(ev.peer, ev.data);
+            break;
+        case ENET_EVENT_TYPE_RECEIVE:
+            onReceive(ev.peer, std::span<const uint8_t>(ev.packet->data, ev.packet->dataLength));
+            enet_packet_destroy(ev.packet);
+            break;
+        case ENET_EVENT_TYPE_NONE:
+            break;
     }
 }
 
-Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) { impl_->self = this; }
+Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {
+    impl_->self = this;
+}
 
 Server::~Server() {
     if (!impl_ || !impl_->host) return;
@@ -161,7 +183,8 @@ Server::~Server() {
 core::Result<std::unique_ptr<Server>> Server::start(ServerOptions options) {
     if (!cryptoReady()) return core::Status::error("libsodium could not start (no entropy source?)");
     if (options.poseLayouts.empty()) return core::Status::error("the session shares no Pose");
-    if (options.users.size() > kMaxUsers) return core::Status::error("more than " + std::to_string(kMaxUsers) + " remote users");
+    if (options.users.size() > kMaxUsers)
+        return core::Status::error("more than " + std::to_string(kMaxUsers) + " remote users");
     if (!options.userScenes.empty() && options.userScenes.size() != options.users.size())
         return core::Status::error("a scene bundle per remote user, or one for all");
     auto impl = std::make_unique<Impl>(std::move(options));
@@ -172,9 +195,11 @@ core::Result<std::unique_ptr<Server>> Server::start(ServerOptions options) {
         impl->users.push_back(std::move(u));
         std::array<Impl::Scene, 2> scenes;
         for (size_t m = 0; m < 2; ++m) {
-            scenes[m].bytes = impl->options.userScenes.empty() ? impl->options.sceneBundle : impl->options.userScenes[i][m];
+            scenes[m].bytes =
+                impl->options.userScenes.empty() ? impl->options.sceneBundle : impl->options.userScenes[i][m];
             if (scenes[m].bytes.size() > kMaxSceneBundleBytes)
-                return core::Status::error("the scene bundle is over " + std::to_string(kMaxSceneBundleBytes) + " bytes");
+                return core::Status::error("the scene bundle is over " + std::to_string(kMaxSceneBundleBytes) +
+                                           " bytes");
             scenes[m].hash = contentHash(scenes[m].bytes);
         }
         impl->scenes.push_back(std::move(scenes));
@@ -219,8 +244,12 @@ void Server::service(int64_t deadlineNs) {
     enet_host_flush(impl_->host);
 }
 
-size_t Server::userCount() const { return impl_->users.size(); }
-bool Server::connected(size_t user) const { return user < impl_->users.size() && impl_->users[user].peer; }
+size_t Server::userCount() const {
+    return impl_->users.size();
+}
+bool Server::connected(size_t user) const {
+    return user < impl_->users.size() && impl_->users[user].peer;
+}
 
 bool Server::latestRig(size_t user, core::RigSample& out) const {
     if (user >= impl_->users.size() || !impl_->users[user].hasRig) return false;
@@ -308,7 +337,9 @@ UserRecord Server::userRecord(size_t user) const {
     return r;
 }
 
-LinkStats Server::userStats(size_t user) const { return userRecord(user).link; }
+LinkStats Server::userStats(size_t user) const {
+    return userRecord(user).link;
+}
 
 std::vector<std::pair<std::string, uint64_t>> Server::drops() const {
     std::lock_guard lock(impl_->mutex);
@@ -340,7 +371,11 @@ bool Server::lockstepReady(uint32_t tick) {
     return any;
 }
 
-uint16_t Server::port() const { return impl_->host->address.port; }
-size_t Server::streamingClients() const { return impl_->streaming(); }
+uint16_t Server::port() const {
+    return impl_->host->address.port;
+}
+size_t Server::streamingClients() const {
+    return impl_->streaming();
+}
 
 }  // namespace posesynth::net

@@ -10,13 +10,20 @@ namespace {
 
 DropReason refusalReason(RefuseReason r) {
     switch (r) {
-        case RefuseReason::VersionMismatch: return DropReason::RefusedVersion;
-        case RefuseReason::BadKey: return DropReason::RefusedKey;
-        case RefuseReason::ServerFull: return DropReason::RefusedFull;
-        case RefuseReason::UnknownUser: return DropReason::RefusedUnknownUser;
-        case RefuseReason::UserTaken: return DropReason::RefusedTaken;
-        case RefuseReason::Malformed: return DropReason::RefusedMalformed;
-        case RefuseReason::Other: break;
+        case RefuseReason::VersionMismatch:
+            return DropReason::RefusedVersion;
+        case RefuseReason::BadKey:
+            return DropReason::RefusedKey;
+        case RefuseReason::ServerFull:
+            return DropReason::RefusedFull;
+        case RefuseReason::UnknownUser:
+            return DropReason::RefusedUnknownUser;
+        case RefuseReason::UserTaken:
+            return DropReason::RefusedTaken;
+        case RefuseReason::Malformed:
+            return DropReason::RefusedMalformed;
+        case RefuseReason::Other:
+            break;
     }
     return DropReason::RefusedOther;
 }
@@ -67,7 +74,8 @@ void Server::Impl::drop(Peer& p, DropReason reason, uint32_t data) {
     freeUser(p, dropReasonName(reason));
     enet_peer_disconnect_now(p.peer, data);  // no event follows: forget the peer here
     Peer* gone = &p;
-    peers.erase(std::remove_if(peers.begin(), peers.end(), [&](const auto& q) { return q.get() == gone; }), peers.end());
+    peers.erase(std::remove_if(peers.begin(), peers.end(), [&](const auto& q) { return q.get() == gone; }),
+                peers.end());
 }
 
 void Server::Impl::expire(int64_t nowNs) {
@@ -75,7 +83,8 @@ void Server::Impl::expire(int64_t nowNs) {
     for (size_t i = 0; i < peers.size();) {
         Peer& p = *peers[i];
         std::optional<DropReason> why;
-        if (p.closing && p.user < 0 && nowNs - p.closingSinceNs > kClosingGraceNs) why = DropReason::Count;
+        if (p.closing && p.user < 0 && nowNs - p.closingSinceNs > kClosingGraceNs)
+            why = DropReason::Count;
         else if (!p.closing && p.state == State::AwaitHello && nowNs - p.connectedNs > limits.handshakeDeadlineNs)
             why = DropReason::NoHello;
         else if (!p.closing && p.state == State::AwaitAuth && nowNs - p.connectedNs > limits.authDeadlineNs)
@@ -154,7 +163,8 @@ int Server::Impl::pickUser(const Peer& p, RefuseReason& reason, std::string& tex
         reason = RefuseReason::UnknownUser;
         std::string names;
         for (const User& u : users) names += (names.empty() ? "" : ", ") + u.slot.name;
-        text = "this session has no remote user '" + wanted + "' (remote users: " + (names.empty() ? "none" : names) + ")";
+        text =
+            "this session has no remote user '" + wanted + "' (remote users: " + (names.empty() ? "none" : names) + ")";
         return -1;
     }
     for (size_t i = 0; i < users.size(); ++i)
@@ -223,7 +233,8 @@ void Server::Impl::onAuth(Peer& p, std::span<const uint8_t> data) {
     }
     const bool replacing = users[size_t(user)].peer != nullptr;
     if (!replacing && streaming() >= options.maxClients) {
-        refuse(p, RefuseReason::ServerFull, "the session has its maximum of " + std::to_string(options.maxClients) + " clients");
+        refuse(p, RefuseReason::ServerFull,
+               "the session has its maximum of " + std::to_string(options.maxClients) + " clients");
         return;
     }
     retireStale(user);

@@ -5,9 +5,9 @@
 #include "posesynth/net/session.hpp"
 
 #include "admission.hpp"
-#include "transport.hpp"
 #include "enet_library.hpp"
 #include "keepalive.hpp"
+#include "transport.hpp"
 
 #include <enet/enet.h>
 
@@ -26,7 +26,7 @@ struct Server::Impl {
     struct Peer {
         ENetPeer* peer = nullptr;
         State state = State::AwaitHello;
-        int64_t connectedNs = 0;   // the ENet connection completed
+        int64_t connectedNs = 0;  // the ENet connection completed
         int64_t closingSinceNs = 0;
         Nonce clientNonce{};
         Nonce serverNonce{};
@@ -35,7 +35,7 @@ struct Server::Impl {
         int user = -1;
         std::optional<uint32_t> ack;
         std::optional<uint32_t> lastRigSequence;
-        bool closing = false;  // refused or left: everything it still sends is ignored
+        bool closing = false;   // refused or left: everything it still sends is ignored
         double offsetNs = 0.0;  // server clock - client clock
         bool offsetKnown = false;
         LinkStats stats;
@@ -46,10 +46,10 @@ struct Server::Impl {
         bool hasRig = false;
         core::RigSample latest;
         std::deque<std::pair<uint32_t, core::RigSample>> byTick;  // lockstep
-        SessionToken token{};      // given to the user's client; presented when it comes back
+        SessionToken token{};  // given to the user's client; presented when it comes back
         bool tokenValid = false;
-        UserRecord record;         // over every connection the user had
-        int64_t sinceNs = 0;       // the current connection's start
+        UserRecord record;    // over every connection the user had
+        int64_t sinceNs = 0;  // the current connection's start
     };
     struct Scene {
         std::vector<uint8_t> bytes;
@@ -72,7 +72,7 @@ struct Server::Impl {
     AdmissionLimits limits;
     DropCounter drops;
     std::unique_ptr<PendingHandshakes> pending;
-    uint32_t tick = 0;           // the next tick (lockstep: the one the server waits for)
+    uint32_t tick = 0;  // the next tick (lockstep: the one the server waits for)
     bool lockstepStarted = false;
 
     explicit Impl(ServerOptions o);

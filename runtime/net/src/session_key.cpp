@@ -64,10 +64,12 @@ Bytes32 contentHash(std::span<const uint8_t> bytes) {
 }
 
 core::Result<SessionKey> loadKeyFile(const std::string& path) {
-    struct stat st{};
-    if (::stat(path.c_str(), &st) != 0) return core::Status::error(path + ": cannot read the key file: " + std::strerror(errno));
+    struct stat st {};
+    if (::stat(path.c_str(), &st) != 0)
+        return core::Status::error(path + ": cannot read the key file: " + std::strerror(errno));
     if (!S_ISREG(st.st_mode)) return core::Status::error(path + ": the key file is not a regular file");
-    if (st.st_size > 4096) return core::Status::error(path + ": not a key file (" + std::to_string(st.st_size) + " bytes)");
+    if (st.st_size > 4096)
+        return core::Status::error(path + ": not a key file (" + std::to_string(st.st_size) + " bytes)");
     std::ifstream in(path);
     std::string line;
     std::getline(in, line);
@@ -75,17 +77,20 @@ core::Result<SessionKey> loadKeyFile(const std::string& path) {
     SessionKey key{};
     size_t written = 0;
     if (line.size() != 2 * kKeyBytes ||
-        sodium_hex2bin(key.data(), key.size(), line.data(), line.size(), nullptr, &written, nullptr) != 0 || written != kKeyBytes)
-        return core::Status::error(path + ":1: a key file holds 64 hex digits (make one with 'posesynth serve --new-key FILE')");
+        sodium_hex2bin(key.data(), key.size(), line.data(), line.size(), nullptr, &written, nullptr) != 0 ||
+        written != kKeyBytes)
+        return core::Status::error(
+            path + ":1: a key file holds 64 hex digits (make one with 'posesynth serve --new-key FILE')");
     return key;
 }
 
 core::Status writeKeyFile(const std::string& path, const SessionKey& key) {
     // Written whole under a temporary name, then linked to `path` (which fails if it exists): a
     // reader never sees a half-written key, and an existing file is never overwritten.
-    struct stat st{};
+    struct stat st {};
     if (::lstat(path.c_str(), &st) == 0)
-        return core::Status::error(path + ": cannot create the key file: it exists (it is not overwritten; remove it first)");
+        return core::Status::error(path +
+                                   ": cannot create the key file: it exists (it is not overwritten; remove it first)");
     const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
     if (fd < 0) return core::Status::error(path + ": cannot create the key file: " + std::strerror(errno));
@@ -117,6 +122,8 @@ Bytes32 serverProof(const SessionKey& key, const Bytes32& clientNonce, const Byt
     return proof(key, "posesynth server", clientNonce, serverNonce);
 }
 
-bool sameProof(const Bytes32& a, const Bytes32& b) { return sodium_memcmp(a.data(), b.data(), a.size()) == 0; }
+bool sameProof(const Bytes32& a, const Bytes32& b) {
+    return sodium_memcmp(a.data(), b.data(), a.size()) == 0;
+}
 
 }  // namespace posesynth::net

@@ -29,9 +29,9 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& exp
 // users have source = "none". Files are written under `cacheDir`. Every field is checked; a bad
 // bundle is an error naming what is wrong.
 // `userPoses` (optional): each user's bodies (posesOfUser on the server).
-core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(std::span<const uint8_t> bundle, const std::string& user,
-                                                                  const std::string& cacheDir,
-                                                                  std::map<std::string, std::vector<std::string>>* userPoses = nullptr);
+core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
+    std::span<const uint8_t> bundle, const std::string& user, const std::string& cacheDir,
+    std::map<std::string, std::vector<std::string>>* userPoses = nullptr);
 
 // The Poses written by the converters that read user `user`'s rig (its bodies), in graph order.
 std::vector<std::string> posesOfUser(const config::Experiment& experiment, const std::string& user);

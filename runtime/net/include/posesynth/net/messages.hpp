@@ -49,21 +49,21 @@ using Nonce = std::array<uint8_t, kNonceBytes>;
 using Mac = std::array<uint8_t, kMacBytes>;
 
 enum class MessageType : uint8_t {
-    Hello = 0x01,       // C->S
-    Challenge = 0x02,   // S->C
-    Auth = 0x03,        // C->S
-    Welcome = 0x04,     // S->C
-    Refuse = 0x05,      // S->C
-    SceneChunk = 0x06,  // S->C, reliable
-    Rig = 0x07,         // C->S, unreliable
-    PoseFrame = 0x08,   // S->C, unreliable (pose_codec.hpp)
-    Params = 0x09,      // S->C, reliable
-    UserEvent = 0x0a,   // S->C, reliable
-    Ping = 0x0b,        // C->S
-    Pong = 0x0c,        // S->C
-    Leave = 0x0d,       // C->S
-    Resume = 0x0e,      // C->S, between Challenge and Auth
-    SessionInfo = 0x0f, // S->C, right after Welcome
+    Hello = 0x01,        // C->S
+    Challenge = 0x02,    // S->C
+    Auth = 0x03,         // C->S
+    Welcome = 0x04,      // S->C
+    Refuse = 0x05,       // S->C
+    SceneChunk = 0x06,   // S->C, reliable
+    Rig = 0x07,          // C->S, unreliable
+    PoseFrame = 0x08,    // S->C, unreliable (pose_codec.hpp)
+    Params = 0x09,       // S->C, reliable
+    UserEvent = 0x0a,    // S->C, reliable
+    Ping = 0x0b,         // C->S
+    Pong = 0x0c,         // S->C
+    Leave = 0x0d,        // C->S
+    Resume = 0x0e,       // C->S, between Challenge and Auth
+    SessionInfo = 0x0f,  // S->C, right after Welcome
 };
 std::string_view messageTypeName(MessageType type);  // "hello", "rig", ...
 
@@ -233,9 +233,8 @@ core::Status decode(std::span<const uint8_t> packet, Resume& msg);
 core::Status decode(std::span<const uint8_t> packet, SessionInfo& msg);
 
 // Every message but PoseFrame (which needs the receiver's PoseFrameDecoder, pose_codec.hpp).
-using Message =
-    std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping, Pong, Leave, Resume,
-                 SessionInfo>;
+using Message = std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping,
+                             Pong, Leave, Resume, SessionInfo>;
 // Decodes whichever message the header names; a PoseFrame packet is an error here.
 core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg);
 

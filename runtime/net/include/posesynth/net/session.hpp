@@ -32,14 +32,14 @@ int64_t monotonicNs();
 
 // Round trip, offset and loss figures kept by both ends.
 struct LinkStats {
-    double roundTripMs = 0.0;     // smoothed
-    double clockOffsetMs = 0.0;   // server clock minus client clock (smoothed)
+    double roundTripMs = 0.0;    // smoothed
+    double clockOffsetMs = 0.0;  // server clock minus client clock (smoothed)
     uint64_t packetsSent = 0;
     uint64_t packetsReceived = 0;
-    uint64_t packetsLost = 0;     // sequence gaps in the unreliable streams
+    uint64_t packetsLost = 0;  // sequence gaps in the unreliable streams
     uint64_t bytesSent = 0;
     uint64_t bytesReceived = 0;
-    uint64_t malformed = 0;       // packets that failed to decode (dropped)
+    uint64_t malformed = 0;  // packets that failed to decode (dropped)
 };
 
 // What the server keeps of a remote user over the whole session, also after its client left.
@@ -59,16 +59,16 @@ struct UserSlot {
 struct ServerOptions {
     uint16_t port = 7420;
     SessionKey key{};
-    std::vector<UserSlot> users;   // the remote users, in index order
+    std::vector<UserSlot> users;  // the remote users, in index order
     size_t maxClients = 8;
     double tickRateHz = 90.0;
     bool lockstep = false;
-    double timeoutSeconds = 2.0;   // a silent client is dropped after this
+    double timeoutSeconds = 2.0;       // a silent client is dropped after this
     std::vector<uint8_t> sceneBundle;  // what every client receives, unless userScenes has the user
     // Per user: [0] the bundle for a client with a real headset, [1] for one that replays the
     // user's headless_motion (Resume::needsMotion). Empty: sceneBundle for everyone.
     std::vector<std::array<std::vector<uint8_t>, 2>> userScenes;
-    std::vector<core::LayoutPtr> poseLayouts;  // the Poses every frame carries, in order
+    std::vector<core::LayoutPtr> poseLayouts;     // the Poses every frame carries, in order
     std::function<void(const std::string&)> log;  // one line per event (joins, refusals, drops)
 };
 
@@ -133,13 +133,13 @@ struct ClientOptions {
     std::string host = "127.0.0.1";
     uint16_t port = 7420;
     SessionKey key{};
-    std::string wantedUser;          // empty: the first free user
+    std::string wantedUser;              // empty: the first free user
     double connectTimeoutSeconds = 5.0;  // the whole join: connection, handshake and scene
     double timeoutSeconds = 2.0;
-    bool needsMotion = false;        // a simulated headset: the server sends the user's headless_motion
+    bool needsMotion = false;           // a simulated headset: the server sends the user's headless_motion
     std::optional<SessionToken> token;  // from an earlier connection to this server (Client::sessionToken)
-    bool reconnect = true;           // after a lost server, keep trying (same user)
-    double jitterDelayMs = 0.0;      // extra display delay; 0 = automatic (2 ticks + jitter)
+    bool reconnect = true;              // after a lost server, keep trying (same user)
+    double jitterDelayMs = 0.0;         // extra display delay; 0 = automatic (2 ticks + jitter)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
 };

@@ -2,6 +2,8 @@
 
 #include "posesynth/net/session.hpp"
 
+#include "transport.hpp"
+
 #include <arpa/inet.h>
 
 #include <mutex>
@@ -126,7 +128,11 @@ void PendingHandshakes::expire(int64_t nowNs) {
     track(nowNs);
     for (size_t i = 0; i < host_->peerCount; ++i) {
         ENetPeer& p = host_->peers[i];
-        if (!isPending(p) || nowNs - since_[i] < limits_.handshakeDeadlineNs) continue;
+        if (!isPending(p)) continue;
+        if (nowNs - since_[i] < limits_.handshakeDeadlineNs) {
+            capRetransmitTimeouts(&p, 200);  // the server's reply is resent every 200 ms at most
+            continue;
+        }
         enet_peer_reset(&p);  // nothing goes on the wire: a forged address never hears of it
         since_[i] = 0;
         drops_.count(DropReason::HandshakeIncomplete, nowNs);

@@ -18,6 +18,8 @@ namespace {
 constexpr size_t kJitterFrames = 16;
 constexpr int64_t kPingPeriodNs = 200'000'000;
 constexpr int64_t kRetryPeriodNs = 500'000'000;
+constexpr int64_t kHandshakeStepNs = 1'500'000'000;
+constexpr int64_t kConnectStepNs = 1'000'000'000;
 
 // Slerp along the shortest arc for any t (t > 1 extrapolates).
 core::Quat slerpAny(core::Quat a, core::Quat b, float t) {
@@ -46,8 +48,9 @@ struct Client::Impl {
     Nonce serverNonce{};
     Welcome welcome;
     SessionInfo session;
-    bool welcomed = false;       // a Welcome was ever received (the scene is known)
-    bool everConnected = false;  // ENet connected at least once during connect()
+    std::optional<SessionToken> lastToken;  // the newest this client was given (also mid-join)
+    bool welcomed = false;                  // a Welcome was ever received (the scene is known)
+    bool everConnected = false;             // ENet connected at least once during connect()
     std::vector<uint8_t> bundle;
     size_t bundleReceived = 0;
     uint64_t sceneBytes = 0;
@@ -59,6 +62,7 @@ struct Client::Impl {
     bool closing = false;  // the client is leaving on purpose
     uint32_t reconnects = 0;
     int64_t connectStartNs = 0;
+    int64_t stageSinceNs = 0;  // the handshake's current step began (Hello sent)
     double joinMs = 0.0;
     int64_t nextRetryNs = 0;
     int64_t nextPingNs = 0;
@@ -136,13 +140,21 @@ struct Client::Impl {
         enet_peer_timeout(peer, 0, ms, ms);
         peer->roundTripTime = initialRoundTripMs();
         state = State::Connecting;
+        stageSinceNs = monotonicNs();
         return true;
+    }
+
+    void sessionTimeout() {
+        if (peer)
+            enet_peer_timeout(peer, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
     }
 
     void onConnected() {
         everConnected = true;
         if (!peer) return;
-        enet_peer_timeout(peer, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
+        // While joining, the handshake time set at startConnect (the rest of the connect timeout)
+        // holds until the scene is complete; a rejoin that holds its scene has the session's.
+        if (bundleComplete) sessionTimeout();
         // Never let ENet's throttle drop unreliable packets: Pose frames carry their own deltas.
         enet_peer_throttle_configure(peer, ENET_PEER_PACKET_THROTTLE_INTERVAL, ENET_PEER_PACKET_THROTTLE_SCALE, 0);
         Hello hello;
@@ -151,6 +163,7 @@ struct Client::Impl {
         clientNonce = randomNonce();
         hello.clientNonce = clientNonce;
         state = State::AwaitChallenge;
+        stageSinceNs = monotonicNs();
         sendMessage(hello);
     }
 
@@ -218,6 +231,7 @@ struct Client::Impl {
             return;
         }
         session = si;
+        lastToken = si.token;
         tickResync = true;
         if (si.sceneFollows && !welcomed) {
             bundle.assign(welcome.sceneBundleBytes, 0);
@@ -422,6 +436,7 @@ struct Client::Impl {
     }
 
     void serviceOnce(uint32_t waitMs) {
+        if (state != State::Streaming) capRetransmitTimeouts(peer);  // while joining (transport.hpp)
         ENetEvent ev;
         int r = enet_host_service(host, &ev, waitMs);
         while (r > 0) {
@@ -489,6 +504,19 @@ bool Client::Impl::join(std::string& why, JoinError& code) {
             peer = nullptr;
             return false;
         }
+        // The server drops a connection that has not said Hello within 1 s, telling it by one
+        // datagram a lossy link may lose: a handshake with no answer for 1.5 s starts afresh.
+        // ENet's own retries of a connection request back off (doubling): a burst of lost
+        // datagrams would cost seconds; a fresh request every second does not.
+        const bool handshaking =
+            state == State::AwaitChallenge || state == State::AwaitWelcome || state == State::AwaitSession;
+        if ((handshaking && now - stageSinceNs > kHandshakeStepNs) ||
+            (state == State::Connecting && now - stageSinceNs > kConnectStepNs)) {
+            if (peer) enet_peer_reset(peer);
+            peer = nullptr;
+            state = State::Down;
+            nextRetryNs = now;
+        }
         if (state == State::Down && now >= nextRetryNs) {
             // Start again: a new connection, a new handshake, the scene from the start.
             error = JoinError::None;
@@ -503,6 +531,7 @@ bool Client::Impl::join(std::string& why, JoinError& code) {
         serviceOnce(10);
     }
     joinMs = double(monotonicNs() - connectStartNs) * 1e-6;
+    sessionTimeout();
     return true;
 }
 

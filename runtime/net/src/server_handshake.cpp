@@ -80,6 +80,17 @@ void Server::Impl::drop(Peer& p, DropReason reason, uint32_t data) {
 
 void Server::Impl::expire(int64_t nowNs) {
     pending->expire(nowNs);
+    // While joining (handshake, scene); a streaming peer keeps ENet's doubling, whose limit is
+    // what notices a vanished client within the timeout.
+    for (auto& p : peers)
+        if (p->state != State::Streaming || p->sceneInFlight) capRetransmitTimeouts(p->peer);
+    for (auto& p : peers)
+        if (p->sceneInFlight && enet_list_empty(&p->peer->sentReliableCommands) &&
+            enet_list_empty(&p->peer->outgoingCommands)) {
+            p->sceneInFlight = false;  // delivered: the session's timeout again
+            enet_peer_timeout(p->peer, 0, uint32_t(options.timeoutSeconds * 500),
+                              uint32_t(options.timeoutSeconds * 1000));
+        }
     for (size_t i = 0; i < peers.size();) {
         Peer& p = *peers[i];
         std::optional<DropReason> why;
@@ -271,6 +282,10 @@ void Server::Impl::welcome(Peer& p, int user, bool replacedStale) {
     info.sceneFollows = sceneFollows;
     info.replacedStale = replacedStale;
     sendMessage(p, info);
+    if (sceneFollows && !scene.bytes.empty()) {
+        enet_peer_timeout(p.peer, 0, kSceneTimeoutMs, kSceneTimeoutMs);
+        p.sceneInFlight = true;
+    }
     if (sceneFollows) sendScene(p, scene);
     u.record.lastSceneBytes = sceneFollows ? scene.bytes.size() : 0;
     u.record.sceneBytes += u.record.lastSceneBytes;

@@ -35,8 +35,9 @@ struct Server::Impl {
         int user = -1;
         std::optional<uint32_t> ack;
         std::optional<uint32_t> lastRigSequence;
-        bool closing = false;   // refused or left: everything it still sends is ignored
-        double offsetNs = 0.0;  // server clock - client clock
+        bool closing = false;        // refused or left: everything it still sends is ignored
+        bool sceneInFlight = false;  // its scene is not acknowledged yet: the longer timeout holds
+        double offsetNs = 0.0;       // server clock - client clock
         bool offsetKnown = false;
         LinkStats stats;
     };

@@ -144,9 +144,7 @@ TEST(NetSession, LockstepClientsSeeTheSingleProcessPosesWithinTheQuantisation) {
             samples[u].hostTimeNs = net::monotonicNs();
             clients[u]->sendRig(samples[u], t);
         }
-        ASSERT_TRUE(serviceUntil(
-            *s, {clients[0], clients[1]}, [&] { return s->allRigsFor(t); }, 3000))
-            << "tick " << t;
+        ASSERT_TRUE(serviceUntil(*s, {clients[0], clients[1]}, [&] { return s->allRigsFor(t); }, 3000)) << "tick " << t;
         for (int u = 0; u < 2; ++u) {
             core::RigSample got;
             ASSERT_TRUE(s->rigForTick(size_t(u), t, got));
@@ -175,8 +173,7 @@ TEST(NetSession, LockstepClientsSeeTheSingleProcessPosesWithinTheQuantisation) {
     EXPECT_LE(worstPosition, kMaxPosition);
     // The motion is real: the fused body is not at rest.
     float bent = 0.0f;
-    for (const core::Quat& q : reference.graph.pose(fused).joints)
-        bent = std::max(bent, core::angleBetween(q, core::kIdentityQuat));
+    for (const core::Quat& q : reference.graph.pose(fused).joints) bent = std::max(bent, core::angleBetween(q, core::kIdentityQuat));
     EXPECT_GT(bent, 0.1f);
 }
 
@@ -316,8 +313,7 @@ TEST(NetSession, MalformedAndOversizedPacketsNeitherCrashNorDisturbOthers) {
     for (uint32_t t = 0; t < 30 && !got; ++t) {
         a.value()->sendRig(sample, std::nullopt);
         s->broadcastPoses(t, poses, 0);
-        serviceUntil(
-            *s, {a.value().get()}, [] { return false; }, 10);
+        serviceUntil(*s, {a.value().get()}, [] { return false; }, 10);
         got = a.value()->posesAt(net::monotonicNs(), ptrs);
     }
     EXPECT_TRUE(got);
@@ -328,8 +324,7 @@ TEST(NetSession, MalformedAndOversizedPacketsNeitherCrashNorDisturbOthers) {
     EXPECT_TRUE(s->connected(0));
     EXPECT_TRUE(s->connected(1));
     EXPECT_EQ(std::string(e.graph.converter(2).name()), "mix");
-    EXPECT_NEAR(*e.graph.converter(2).parameter("weight/userA/Spine"), 0.7, 1e-6)
-        << "a client cannot change a parameter";
+    EXPECT_NEAR(*e.graph.converter(2).parameter("weight/userA/Spine"), 0.7, 1e-6) << "a client cannot change a parameter";
 }
 
 TEST(NetSession, AVanishedClientFreesItsUserWithinTwoSecondsAndCanComeBack) {
@@ -350,8 +345,7 @@ TEST(NetSession, AVanishedClientFreesItsUserWithinTwoSecondsAndCanComeBack) {
         ghost.vanish();
     }
     const int64_t t0 = net::monotonicNs();
-    ASSERT_TRUE(serviceUntil(
-        *s, {b.value().get()}, [&] { return !s->connected(0); }, 4000));
+    ASSERT_TRUE(serviceUntil(*s, {b.value().get()}, [&] { return !s->connected(0); }, 4000));
     EXPECT_LE(double(net::monotonicNs() - t0) * 1e-9, 2.5);
     EXPECT_TRUE(s->connected(1)) << "the other user carries on";
     EXPECT_TRUE(b.value()->connected());
@@ -383,8 +377,7 @@ TEST(NetSession, ClientsReconnectByThemselvesAfterAServerRestart) {
     o.port = port;
     s = startServer(std::move(o));  // ... and comes back on the same port
     ASSERT_TRUE(s);
-    ASSERT_TRUE(serviceUntil(
-        *s, {c.value().get()}, [&] { return c.value()->connected(); }, 5000));
+    ASSERT_TRUE(serviceUntil(*s, {c.value().get()}, [&] { return c.value()->connected(); }, 5000));
     EXPECT_EQ(c.value()->reconnects(), 1u);
     EXPECT_EQ(c.value()->welcome().userName, user) << "the same user back";
     EXPECT_FALSE(c.value()->gaveUp());

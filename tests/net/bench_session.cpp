@@ -63,9 +63,7 @@ int main(int argc, char** argv) {
     }
     const char* files[4] = {"01_01.bvh", "01_03.bvh", "Boxing_Toes.bvh", "01_01.bvh"};
     std::vector<app::ClipUser> motion;
-    for (int u = 0; u < 8; ++u)
-        motion.push_back(
-            std::move(app::ClipUser::load(std::string("/usr/share/assimp/models/BVH/") + files[u % 4], {}).value()));
+    for (int u = 0; u < 8; ++u) motion.push_back(std::move(app::ClipUser::load(std::string("/usr/share/assimp/models/BVH/") + files[u % 4], {}).value()));
     std::vector<const core::Pose*> poses;
     for (size_t i = 0; i < e.graph.poseCount(); ++i) poses.push_back(&e.graph.pose(i));
     std::vector<std::vector<core::Pose>> seen(8);

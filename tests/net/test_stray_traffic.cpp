@@ -133,10 +133,11 @@ TEST(NetStrayTraffic, AFloodOfForgedAndIdleConnectionsDoesNotKeepARealClientOut)
     double floodMs = 0.0;
     uint64_t forged = 0, idleConnects = 0;
     {
-        // 5000 forged connection packets in 0.1 s, every 0.5 s, and 16 idle connections that
-        // come back whenever they are dropped, all through the join.
-        ForgedFlood flood(s->port(), 5000, 100, 400);
+        // 16 idle connections that come back whenever they are dropped, then 5000 forged
+        // connection packets in 0.1 s, every 0.5 s, all through the join.
         IdleConnections idle(s->port(), 16);
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        ForgedFlood flood(s->port(), 5000, 100, 400);
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
         net::ClientOptions o = liveClientOptions(s->port(), key, "B");
         o.connectTimeoutSeconds = 10.0;  // the bound is checked below; the flood used to cost ~31 s

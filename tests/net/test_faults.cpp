@@ -4,7 +4,13 @@
 
 #include "session_fixtures.hpp"
 
+#include "posesynth/app/net_commands.hpp"
 #include "posesynth/app/scene_bundle.hpp"
+
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
 
 #include <cstdio>
 
@@ -268,4 +274,36 @@ TEST(NetFaults, AClientRejoinsAfterAThreeSecondOutage) {
     EXPECT_EQ(client.reconnects(), 1u);
     EXPECT_EQ(client.welcome().userName, "A");
     EXPECT_FALSE(client.gaveUp());
+}
+
+// `serve --new-key F` (the README recipe's first step) can run again: an existing key is kept with
+// a note; a file that is not a key is an error and is left as it is.
+TEST(NetCli, NewKeyWritesOnceThenKeepsTheKeyAndNeverOverwritesOtherFiles) {
+    const std::string path = ::testing::TempDir() + "/posesynth_newkey_" + std::to_string(::getpid()) + ".key";
+    std::remove(path.c_str());
+    app::ServeOptions o;
+    o.newKey = path;
+    std::ostringstream out, err;
+    ASSERT_EQ(app::serve(o, out, err), 0) << err.str();
+    auto first = net::loadKeyFile(path);
+    ASSERT_TRUE(first) << first.message();
+    std::ostringstream out2, err2;
+    ASSERT_EQ(app::serve(o, out2, err2), 0) << err2.str();
+    EXPECT_NE(out2.str().find("exists already: using it"), std::string::npos) << out2.str();
+    auto second = net::loadKeyFile(path);
+    ASSERT_TRUE(second);
+    EXPECT_EQ(first.value(), second.value()) << "the existing key is kept";
+    {
+        std::FILE* f = std::fopen(path.c_str(), "w");
+        std::fputs("notes, not a key\n", f);
+        std::fclose(f);
+    }
+    std::ostringstream out3, err3;
+    EXPECT_NE(app::serve(o, out3, err3), 0);
+    EXPECT_NE(err3.str().find(path + ":1:"), std::string::npos) << err3.str();
+    std::ifstream back(path);
+    std::string line;
+    std::getline(back, line);
+    EXPECT_EQ(line, "notes, not a key") << "never overwritten";
+    std::remove(path.c_str());
 }

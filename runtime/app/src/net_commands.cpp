@@ -340,6 +340,46 @@ void removeStaleSceneFolders() {
     }
 }
 
+// serve --remote A,B: those users join over the network whatever their source in the file.
+bool markRemote(config::Experiment& experiment, const std::vector<std::string>& remote, std::ostream& err) {
+    for (const std::string& name : remote) {
+        auto it = std::find_if(experiment.users.begin(), experiment.users.end(),
+                               [&](const auto& u) { return u.name == name; });
+        if (it == experiment.users.end()) {
+            std::string names;
+            for (const auto& u : experiment.users) names += (names.empty() ? "" : ", ") + u.name;
+            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names)
+                << ")\n";
+            return false;
+        }
+        if (it->source == config::UserSpec::Source::Headset && it->headlessMotion.empty()) it->headlessMotion = {};
+        if (it->source == config::UserSpec::Source::Clip) it->headlessMotion = {};
+        it->source = config::UserSpec::Source::Remote;
+    }
+    return true;
+}
+
+// Each client gets only what it uses: its own user's motion clip, and that only when its headset
+// is simulated (join --headless). [user][0]: without the clip, [1]: with it.
+bool userScenes(const config::Experiment& experiment, const std::vector<std::string>& remoteUsers,
+                std::vector<std::array<std::vector<uint8_t>, 2>>& scenes, std::ostream& out, std::ostream& err) {
+    for (const std::string& user : remoteUsers) {
+        std::array<std::vector<uint8_t>, 2> pair;
+        for (size_t withMotion = 0; withMotion < 2; ++withMotion) {
+            auto bundle = makeSceneBundle(experiment, withMotion ? user : std::string());
+            if (!bundle) {
+                err << "serve: " << bundle.message() << '\n';
+                return false;
+            }
+            pair[withMotion] = std::move(bundle.value());
+        }
+        out << "scene for user " << user << ": " << pair[0].size() << " B, " << pair[1].size()
+            << " B with its headless_motion (join --headless)\n";
+        scenes.push_back(std::move(pair));
+    }
+    return true;
+}
+
 // --new-key FILE: writes a new key, or keeps the one FILE already holds (with a note), so the
 // recipe can run again; a FILE that is not a key is an error and stays as it is.
 bool newKey(const std::string& path, std::ostream& out, std::ostream& err) {
@@ -379,20 +419,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         return kExitFailure;
     }
     auto experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
-    for (const std::string& name : o.remote) {
-        auto it = std::find_if(experiment->users.begin(), experiment->users.end(),
-                               [&](const auto& u) { return u.name == name; });
-        if (it == experiment->users.end()) {
-            std::string names;
-            for (const auto& u : experiment->users) names += (names.empty() ? "" : ", ") + u.name;
-            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names)
-                << ")\n";
-            return kExitUsage;
-        }
-        if (it->source == config::UserSpec::Source::Headset && it->headlessMotion.empty()) it->headlessMotion = {};
-        if (it->source == config::UserSpec::Source::Clip) it->headlessMotion = {};
-        it->source = config::UserSpec::Source::Remote;
-    }
+    if (!markRemote(*experiment, o.remote, err)) return kExitUsage;
     std::vector<std::string> remoteUsers;
     std::vector<net::UserSlot> slots;
     bool hasHeadset = false;
@@ -415,23 +442,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         err << "serve: " << key.message() << '\n';
         return kExitUsage;
     }
-    // Each client gets only what it uses: its own user's motion clip, and that only when its
-    // headset is simulated (join --headless).
     std::vector<std::array<std::vector<uint8_t>, 2>> scenes;
-    for (const std::string& user : remoteUsers) {
-        std::array<std::vector<uint8_t>, 2> pair;
-        for (size_t withMotion = 0; withMotion < 2; ++withMotion) {
-            auto bundle = makeSceneBundle(*experiment, withMotion ? user : std::string());
-            if (!bundle) {
-                err << "serve: " << bundle.message() << '\n';
-                return kExitFailure;
-            }
-            pair[withMotion] = std::move(bundle.value());
-        }
-        out << "scene for user " << user << ": " << pair[0].size() << " B, " << pair[1].size()
-            << " B with its headless_motion (join --headless)\n";
-        scenes.push_back(std::move(pair));
-    }
+    if (!userScenes(*experiment, remoteUsers, scenes, out, err)) return kExitFailure;
 
     const bool lockstep = o.lockstep || experiment->session.lockstep;
     net::ServerOptions so;

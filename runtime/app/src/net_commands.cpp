@@ -7,13 +7,17 @@
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/net/session.hpp"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
+
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
-#include <map>
 #include <iostream>
+#include <map>
 #include <sstream>
 
 namespace posesynth::app {
@@ -27,7 +31,8 @@ namespace {
 // "hide" disable the user's converters instead (NetServerPump::onUserChange).
 class RemoteRigSource final : public core::RigSource {
 public:
-    RemoteRigSource(net::Server& server, size_t user, bool lockstep) : server_(server), user_(user), lockstep_(lockstep) {}
+    RemoteRigSource(net::Server& server, size_t user, bool lockstep)
+        : server_(server), user_(user), lockstep_(lockstep) {}
     std::string_view kind() const override { return "remote"; }
     std::string describe() const override { return "joins over the network (posesynth join)"; }
     bool sample(const core::SampleRequest& request, core::RigSample& out) override {
@@ -44,7 +49,8 @@ private:
 
 class NetServerPump final : public FrameSync, public PoseVisibility, public SessionReport, public PoseSink {
 public:
-    NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep, std::ostream& out)
+    NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep,
+                  std::ostream& out)
         : remoteUsers_(std::move(remoteUsers)), lockstep_(lockstep), out_(out) {
         for (const std::string& u : remoteUsers_) userPoses_.push_back(posesOfUser(experiment, u));
     }
@@ -53,19 +59,28 @@ public:
     // FrameSync, PoseVisibility, SessionReport
     void pump(int64_t deadlineNs) override { server_->service(deadlineNs); }
     bool readyFor(uint64_t frame) override {
+        server_->setTick(uint32_t(frame));  // where a (re)joining lockstep client starts
         if (!lockstep_) return true;
-        core::RigSample scratch;
-        for (size_t u = 0; u < remoteUsers_.size(); ++u)
-            if (!server_->connected(u) || !server_->rigForTick(u, uint32_t(frame), scratch)) return false;
-        return true;
+        // Every connected user's rig for the tick (all of them before the start): a client that
+        // vanished is dropped after the timeout and the session carries on without it.
+        return server_->lockstepReady(uint32_t(frame));
     }
     bool poseHidden(size_t pose) const override { return pose < hidden_.size() && hidden_[pose]; }
     void summarize(std::ostream& out, nlohmann::json& network) override {
         const net::LinkStats s = server_->stats();
         const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
-        out << "network (server): " << s.packetsReceived << " packets in, " << s.packetsSent << " out, "
-            << s.packetsLost << " rig packets lost, " << s.malformed << " malformed dropped; "
-            << double(s.bytesReceived) / seconds << " B/s in, " << double(s.bytesSent) / seconds << " B/s out\n";
+        out << "network (server): " << ticks_ << " ticks evaluated and sent; " << s.packetsReceived << " packets in, "
+            << s.packetsSent << " out, " << s.packetsLost << " rig packets lost, " << s.malformed
+            << " malformed dropped; " << double(s.bytesReceived) / seconds << " B/s in, "
+            << double(s.bytesSent) / seconds << " B/s out\n";
+        summarizeUsers(out, network);
+        nlohmann::json drops = nlohmann::json::object();
+        for (const auto& [reason, n] : server_->drops()) {
+            out << "  refused or dropped: " << n << " x " << reason << '\n';
+            drops[reason] = n;
+        }
+        network["drops"] = drops;
+        network["ticks"] = ticks_;
         network["role"] = "server";
         network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
         network["bytes_per_second_out"] = double(s.bytesSent) / seconds;
@@ -73,13 +88,33 @@ public:
         network["malformed_packets"] = s.malformed;
         network["joins"] = joins_;
         network["leaves"] = leaves_;
+    }
+
+    // Every user that took part, also those whose client has left.
+    void summarizeUsers(std::ostream& out, nlohmann::json& network) {
         nlohmann::json users = nlohmann::json::object();
         for (size_t u = 0; u < remoteUsers_.size(); ++u) {
-            const net::LinkStats us = server_->userStats(u);
+            const net::UserRecord r = server_->userRecord(u);
+            const uint32_t reconnects = r.joins > 0 ? r.joins - 1 : 0;
             users[remoteUsers_[u]] = {{"connected", server_->connected(u)},
-                                      {"round_trip_ms", us.roundTripMs},
-                                      {"clock_offset_ms", us.clockOffsetMs},
-                                      {"packets_lost", us.packetsLost}};
+                                      {"connected_seconds", r.connectedSeconds},
+                                      {"joins", r.joins},
+                                      {"reconnects", reconnects},
+                                      {"round_trip_ms", r.link.roundTripMs},
+                                      {"clock_offset_ms", r.link.clockOffsetMs},
+                                      {"packets_lost", r.link.packetsLost},
+                                      {"bytes_in", r.link.bytesReceived},
+                                      {"bytes_out", r.link.bytesSent},
+                                      {"scene_bytes", r.lastSceneBytes},
+                                      {"scene_bytes_sent", r.sceneBytes}};
+            if (r.joins == 0) {
+                out << "  user " << remoteUsers_[u] << ": never joined\n";
+                continue;
+            }
+            out << "  user " << remoteUsers_[u] << ": connected " << r.connectedSeconds << " s"
+                << (server_->connected(u) ? " (still)" : " (left)") << ", " << reconnects << " reconnect(s), "
+                << r.link.packetsLost << " rig packets lost, " << r.link.bytesReceived << " B in, " << r.link.bytesSent
+                << " B out, scene " << r.lastSceneBytes << " B (" << r.sceneBytes << " B sent in all)\n";
         }
         network["users"] = users;
     }
@@ -92,6 +127,7 @@ public:
         }
         for (size_t i = 0; i < ptrs_.size(); ++i) ptrs_[i] = &frame.graph->pose(i);
         server_->broadcastPoses(uint32_t(frame.context.frame), ptrs_, frame.oldestRigNs);
+        ++ticks_;
     }
 
     void wire(core::Graph& graph, core::ParameterPath& path) {
@@ -128,7 +164,8 @@ public:
         std::vector<core::ParameterChange> batch;
         for (size_t c = 0; c < graph_->converterCount(); ++c)
             if (graph_->converter(c).rigName() == remoteUsers_[user])
-                batch.push_back({core::ParameterChange::Kind::Enable, graph_->converter(c).name(), "", joined ? 1.0 : 0.0});
+                batch.push_back(
+                    {core::ParameterChange::Kind::Enable, graph_->converter(c).name(), "", joined ? 1.0 : 0.0});
         if (!batch.empty()) path_->submit(std::move(batch), std::nullopt, joined ? "client joined" : "client left");
         for (const std::string& pose : userPoses_[user])
             if (auto i = graph_->findPose(pose)) {
@@ -149,6 +186,7 @@ private:
     std::vector<uint8_t> hidden_;
     uint64_t joins_ = 0;
     uint64_t leaves_ = 0;
+    uint64_t ticks_ = 0;
     int64_t startNs_ = net::monotonicNs();
 };
 
@@ -156,9 +194,11 @@ private:
 
 class NetClientPump final : public FrameSync, public PoseSupplier, public PoseVisibility, public SessionReport {
 public:
-    NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out, std::ostream& err)
+    NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out,
+                  std::ostream& err)
         : client_(client), lockstep_(lockstep), out_(out), err_(err) {
-        for (size_t i = 0; i < scene.graph.poseCount(); ++i) scratch_.push_back(core::Pose::rest(scene.graph.pose(i).layout));
+        for (size_t i = 0; i < scene.graph.poseCount(); ++i)
+            scratch_.push_back(core::Pose::rest(scene.graph.pose(i).layout));
         for (core::Pose& p : scratch_) ptrs_.push_back(&p);
         hidden_.assign(scratch_.size(), 0);
     }
@@ -175,7 +215,8 @@ public:
             ++paramBatches_;
             if (p.changes.size() == 1 && paramBatches_ > 1)
                 out_ << "parameter (frame " << p.frame << "): " << p.changes[0].converter
-                     << (p.changes[0].kind == core::ParameterChange::Kind::Enable ? " enabled = " : "." + p.changes[0].name + " = ")
+                     << (p.changes[0].kind == core::ParameterChange::Kind::Enable ? " enabled = "
+                                                                                  : "." + p.changes[0].name + " = ")
                      << p.changes[0].value << '\n';
         }
         for (const net::UserEvent& ev : client_.takeUserEvents()) {
@@ -195,8 +236,8 @@ public:
         if (lockstep_) {
             // The server evaluates tick f once every client's rig for it is there: wait for it.
             const int64_t giveUp = net::monotonicNs() + 10'000'000'000;
-            while (!(have = client_.posesForTick(uint32_t(request.frame), ptrs_)) && net::monotonicNs() < giveUp &&
-                   client_.connected())
+            const uint32_t tick = client_.lockstepTick(request.frame);
+            while (!(have = client_.posesForTick(tick, ptrs_)) && net::monotonicNs() < giveUp && client_.connected())
                 client_.service(net::monotonicNs() + 2'000'000);
             // A lockstep session ends with the server (its tick count is the session's length).
             if (!have) (client_.connected() ? lockstepStalled_ : lockstepEnded_) = true;
@@ -227,18 +268,28 @@ public:
     void summarize(std::ostream& out, nlohmann::json& network) override {
         const net::LinkStats s = client_.stats();
         const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
-        out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, "
-            << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), "
-            << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
-            << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s)\n";
+        out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, ";
+        // Lockstep shows exactly tick t at frame t: no Pose age is measured there.
+        if (lockstep_)
+            out << "Pose age at display not measured (lockstep), ";
+        else
+            out << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), ";
+        out << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
+            << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s); joined in "
+            << client_.joinMs() << " ms, scene " << client_.sceneBytes() << " B\n";
         network["role"] = "client";
         network["user"] = client_.welcome().userName;
         network["round_trip_ms"] = s.roundTripMs;
         network["clock_offset_ms"] = s.clockOffsetMs;
-        network["pose_age_at_display_ms"] = {{"samples", ages_.count()},
-                                             {"median", ages_.quantile(0.5)},
-                                             {"p99", ages_.quantile(0.99)},
-                                             {"max", ages_.max()}};
+        network["join_ms"] = client_.joinMs();
+        network["scene_bytes"] = client_.sceneBytes();
+        if (lockstep_)
+            network["pose_age_at_display_ms"] = "not measured (lockstep)";
+        else
+            network["pose_age_at_display_ms"] = {{"samples", ages_.count()},
+                                                 {"median", ages_.quantile(0.5)},
+                                                 {"p99", ages_.quantile(0.99)},
+                                                 {"max", ages_.max()}};
         network["packets_lost"] = s.packetsLost;
         network["malformed_packets"] = s.malformed;
         network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
@@ -267,20 +318,91 @@ private:
 
 core::Result<net::SessionKey> keyFrom(const std::string& path, const char* flag) {
     if (path.empty())
-        return core::Status::error(std::string("a session key is needed: ") + flag +
-                                   " FILE (make one with 'posesynth serve --new-key FILE'; copy it to every headset machine)");
+        return core::Status::error(
+            std::string("a session key is needed: ") + flag +
+            " FILE (make one with 'posesynth serve --new-key FILE'; copy it to every headset machine)");
     return net::loadKeyFile(path);
+}
+
+// The scene folders of clients that were killed (their process is gone): a client removes its own
+// folder when it ends, and the next client on the machine removes those left behind.
+void removeStaleSceneFolders() {
+    std::error_code ec;
+    const std::filesystem::path tmp = std::filesystem::temp_directory_path(ec);
+    if (ec) return;
+    for (const auto& entry : std::filesystem::directory_iterator(tmp, ec)) {
+        const std::string name = entry.path().filename().string();
+        constexpr std::string_view kPrefix = "posesynth-join-";
+        if (name.rfind(kPrefix, 0) != 0 || !entry.is_directory(ec)) continue;
+        char* end = nullptr;
+        const long pid = std::strtol(name.c_str() + kPrefix.size(), &end, 10);
+        if (pid <= 0 || *end != '\0' || pid == long(::getpid())) continue;
+        if (::kill(pid_t(pid), 0) != 0 && errno == ESRCH) std::filesystem::remove_all(entry.path(), ec);
+    }
+}
+
+// serve --remote A,B: those users join over the network whatever their source in the file.
+bool markRemote(config::Experiment& experiment, const std::vector<std::string>& remote, std::ostream& err) {
+    for (const std::string& name : remote) {
+        auto it = std::find_if(experiment.users.begin(), experiment.users.end(),
+                               [&](const auto& u) { return u.name == name; });
+        if (it == experiment.users.end()) {
+            std::string names;
+            for (const auto& u : experiment.users) names += (names.empty() ? "" : ", ") + u.name;
+            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names)
+                << ")\n";
+            return false;
+        }
+        if (it->source == config::UserSpec::Source::Headset && it->headlessMotion.empty()) it->headlessMotion = {};
+        if (it->source == config::UserSpec::Source::Clip) it->headlessMotion = {};
+        it->source = config::UserSpec::Source::Remote;
+    }
+    return true;
+}
+
+// Each client gets only what it uses: its own user's motion clip, and that only when its headset
+// is simulated (join --headless). [user][0]: without the clip, [1]: with it.
+bool userScenes(const config::Experiment& experiment, const std::vector<std::string>& remoteUsers,
+                std::vector<std::array<std::vector<uint8_t>, 2>>& scenes, std::ostream& out, std::ostream& err) {
+    for (const std::string& user : remoteUsers) {
+        std::array<std::vector<uint8_t>, 2> pair;
+        for (size_t withMotion = 0; withMotion < 2; ++withMotion) {
+            auto bundle = makeSceneBundle(experiment, withMotion ? user : std::string());
+            if (!bundle) {
+                err << "serve: " << bundle.message() << '\n';
+                return false;
+            }
+            pair[withMotion] = std::move(bundle.value());
+        }
+        out << "scene for user " << user << ": " << pair[0].size() << " B, " << pair[1].size()
+            << " B with its headless_motion (join --headless)\n";
+        scenes.push_back(std::move(pair));
+    }
+    return true;
+}
+
+// --new-key FILE: writes a new key, or keeps the one FILE already holds (with a note), so the
+// recipe can run again; a FILE that is not a key is an error and stays as it is.
+bool newKey(const std::string& path, std::ostream& out, std::ostream& err) {
+    if (net::writeKeyFile(path, net::generateKey())) {
+        out << "new session key: " << path << " (copy it to every headset machine; keep it private)\n";
+        return true;
+    }
+    auto existing = net::loadKeyFile(path);
+    if (!existing) {
+        err << "--new-key: " << existing.message() << " (an existing file is never overwritten)\n";
+        return false;
+    }
+    out << "session key: " << path << " exists already: using it (remove it for a new one)\n";
+    return true;
 }
 
 }  // namespace
 
 int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
+    out.setf(std::ios::unitbuf);  // the log line by line: nothing is lost when the server is killed
     if (!o.newKey.empty()) {
-        if (auto s = net::writeKeyFile(o.newKey, net::generateKey()); !s) {
-            err << "--new-key: " << s.message() << '\n';
-            return kExitFailure;
-        }
-        out << "new session key: " << o.newKey << " (copy it to every headset machine; keep it private)\n";
+        if (!newKey(o.newKey, out, err)) return kExitFailure;
         if (o.run.file.empty()) return kExitOk;
     }
     if (o.run.file.empty()) {
@@ -298,18 +420,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         return kExitFailure;
     }
     auto experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
-    for (const std::string& name : o.remote) {
-        auto it = std::find_if(experiment->users.begin(), experiment->users.end(), [&](const auto& u) { return u.name == name; });
-        if (it == experiment->users.end()) {
-            std::string names;
-            for (const auto& u : experiment->users) names += (names.empty() ? "" : ", ") + u.name;
-            err << "--remote: the experiment has no user '" << name << "' (users: " << (names.empty() ? "none" : names) << ")\n";
-            return kExitUsage;
-        }
-        if (it->source == config::UserSpec::Source::Headset && it->headlessMotion.empty()) it->headlessMotion = {};
-        if (it->source == config::UserSpec::Source::Clip) it->headlessMotion = {};
-        it->source = config::UserSpec::Source::Remote;
-    }
+    if (!markRemote(*experiment, o.remote, err)) return kExitUsage;
     std::vector<std::string> remoteUsers;
     std::vector<net::UserSlot> slots;
     bool hasHeadset = false;
@@ -324,17 +435,16 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
             << "\n  hint: [users.B] source = \"remote\", or serve --remote B\n";
         return kExitFailure;
     }
-    const std::string keyPath = !o.keyFile.empty() ? o.keyFile : !o.newKey.empty() ? o.newKey : experiment->session.keyFile;
+    const std::string keyPath = !o.keyFile.empty()  ? o.keyFile
+                                : !o.newKey.empty() ? o.newKey
+                                                    : experiment->session.keyFile;
     auto key = keyFrom(keyPath, "--key-file");
     if (!key) {
         err << "serve: " << key.message() << '\n';
         return kExitUsage;
     }
-    auto bundle = makeSceneBundle(*experiment);
-    if (!bundle) {
-        err << "serve: " << bundle.message() << '\n';
-        return kExitFailure;
-    }
+    std::vector<std::array<std::vector<uint8_t>, 2>> scenes;
+    if (!userScenes(*experiment, remoteUsers, scenes, out, err)) return kExitFailure;
 
     const bool lockstep = o.lockstep || experiment->session.lockstep;
     net::ServerOptions so;
@@ -345,8 +455,9 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     so.tickRateHz = experiment->rateHz;
     so.lockstep = lockstep;
     so.timeoutSeconds = experiment->session.timeoutSeconds;
-    so.sceneBundle = std::move(bundle.value());
-    for (size_t i = 0; i < experiment->graph.poseCount(); ++i) so.poseLayouts.push_back(experiment->graph.pose(i).layout);
+    so.userScenes = std::move(scenes);
+    for (size_t i = 0; i < experiment->graph.poseCount(); ++i)
+        so.poseLayouts.push_back(experiment->graph.pose(i).layout);
     so.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
 
     std::vector<config::UserSpec::OnLeave> onLeave;
@@ -359,8 +470,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         return kExitNetwork;
     }
     pump.attach(server.value().get());
-    out << "serving " << (experiment->name.empty() ? o.run.file : experiment->name) << " on UDP port " << server.value()->port()
-        << " for remote user(s)";
+    out << "serving " << (experiment->name.empty() ? o.run.file : experiment->name) << " on UDP port "
+        << server.value()->port() << " for remote user(s)";
     for (const std::string& u : remoteUsers) out << ' ' << u;
     out << (lockstep ? " (lockstep)" : "") << '\n' << std::flush;
 
@@ -368,11 +479,14 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     parts.input.experiment = std::move(experiment);
     parts.input.needsXr = hasHeadset;
     net::Server* s = server.value().get();
-    parts.sources.add(config::UserSpec::Source::Remote,
-                      [s, &remoteUsers, lockstep](const config::UserSpec& u, RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
-                          const size_t index = size_t(std::find(remoteUsers.begin(), remoteUsers.end(), u.name) - remoteUsers.begin());
-                          return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
-                      });
+    parts.sources.add(
+        config::UserSpec::Source::Remote,
+        [s, &remoteUsers, lockstep](const config::UserSpec& u,
+                                    RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
+            const size_t index =
+                size_t(std::find(remoteUsers.begin(), remoteUsers.end(), u.name) - remoteUsers.begin());
+            return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
+        });
     parts.sinks.push_back(&pump);
     parts.network.sync = &pump;
     parts.network.visibility = &pump;
@@ -391,13 +505,15 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
             if (!s->connected(u)) continue;
             const net::LinkStats st = s->userStats(u);
             const double expected = double(st.packetsReceived + st.packetsLost);
-            rows.push_back({remoteUsers[u], st.roundTripMs, expected > 0.0 ? 100.0 * double(st.packetsLost) / expected : 0.0});
+            rows.push_back(
+                {remoteUsers[u], st.roundTripMs, expected > 0.0 ? 100.0 * double(st.packetsLost) / expected : 0.0});
         }
     };
     return runSession(o.run, parts, out, err);
 }
 
 int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
+    out.setf(std::ios::unitbuf);  // the log line by line: nothing is lost when the client is killed
     std::string host = o.address;
     uint16_t port = 7420;
     if (const auto colon = o.address.rfind(':'); colon != std::string::npos && o.address.find(':') == colon) {
@@ -427,6 +543,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     co.wantedUser = o.as;
     co.connectTimeoutSeconds = o.connectTimeoutSeconds;
     co.reconnect = o.reconnect;
+    co.needsMotion = o.run.headless;  // the simulated headset replays the user's headless_motion
     co.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
     net::JoinError why = net::JoinError::None;
     auto client = net::Client::connect(co, &why);
@@ -436,8 +553,10 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     }
     net::Client& c = *client.value();
     const std::string user = c.welcome().userName;
-    out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "") << '\n';
+    out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "")
+        << '\n';
 
+    removeStaleSceneFolders();
     const std::string cache =
         (std::filesystem::temp_directory_path() / ("posesynth-join-" + std::to_string(::getpid()))).string();
     std::map<std::string, std::vector<std::string>> userPoses;
@@ -448,7 +567,8 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     }
     if (!checkJoinedScene(*scene.value(), err)) return kExitFailure;
     std::vector<core::LayoutPtr> layouts;
-    for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i) layouts.push_back(scene.value()->graph.pose(i).layout);
+    for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i)
+        layouts.push_back(scene.value()->graph.pose(i).layout);
     c.setLayouts(layouts);
 
     NetClientPump pump(c, *scene.value(), c.welcome().lockstep, out, err);
@@ -460,8 +580,17 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     parts.network.visibility = &pump;
     parts.network.report = &pump;
     const bool lockstep = c.welcome().lockstep;
-    parts.network.localRig = [&c, lockstep](const core::RigSample& sample, uint64_t frame) {
-        c.sendRig(sample, lockstep ? std::optional<uint32_t>(uint32_t(frame)) : std::nullopt);
+    // Hand joints go only to an experiment that tracks hands ([xr] hand_tracking): else a rig is
+    // the 3-point set and its controller inputs (docs/network.md, "Size").
+    const bool handJoints = parts.input.experiment->xr.handTracking;
+    parts.network.localRig = [&c, lockstep, handJoints](const core::RigSample& sample, uint64_t frame) {
+        if (handJoints || (!sample.rig.hands[0].valid && !sample.rig.hands[1].valid)) {
+            c.sendRig(sample, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
+            return;
+        }
+        core::RigSample without = sample;
+        without.rig.hands[0].valid = without.rig.hands[1].valid = false;
+        c.sendRig(without, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
     };
     RunOptions ro = o.run;
     if (ro.file.empty()) ro.file = host + ":" + std::to_string(port);

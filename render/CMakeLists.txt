@@ -40,6 +40,7 @@ add_library(posesynth_render STATIC
   src/shaders.cpp
   src/renderer.cpp
   src/renderer_window.cpp
+  src/renderer_rebuild.cpp
   src/renderer_ui.cpp
   ${render_shader_headers}
 )

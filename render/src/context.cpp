@@ -16,6 +16,10 @@ namespace {
 
 constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
 
+// Contexts with windowSupport alive: GLFW is terminated with the last one, so that a Context made
+// to replace another (Renderer::moveToContext) keeps the windows open.
+int gGlfwUsers = 0;
+
 bool hasExtension(const std::vector<VkExtensionProperties>& available, const std::string& name) {
     return std::any_of(available.begin(), available.end(),
                        [&](const VkExtensionProperties& e) { return name == e.extensionName; });
@@ -148,6 +152,7 @@ core::Status Context::doCreate(const ContextOptions& options) {
                                        "); a window needs a display: set DISPLAY or run under `xvfb-run -a`");
         }
         glfwInitialised_ = true;
+        ++gGlfwUsers;
         if (!glfwVulkanSupported()) return core::Status::error("windowSupport: GLFW finds no Vulkan loader");
         uint32_t count = 0;
         const char** names = glfwGetRequiredInstanceExtensions(&count);
@@ -315,7 +320,7 @@ Context::~Context() {
         if (destroyMessenger) destroyMessenger(instance_, messenger_, nullptr);
     }
     if (instance_ != VK_NULL_HANDLE) vkDestroyInstance(instance_, nullptr);
-    if (glfwInitialised_) glfwTerminate();
+    if (glfwInitialised_ && --gGlfwUsers == 0) glfwTerminate();
 }
 
 uint32_t Context::findMemoryType(uint32_t typeBits, VkMemoryPropertyFlags required) const {

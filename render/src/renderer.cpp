@@ -665,6 +665,7 @@ core::Result<ModelId> Renderer::addModel(const avatars::AvatarModel& model) {
         gpu.materials.push_back(material);
     }
     s.models.push_back(std::move(gpu));
+    s.modelSources.push_back(std::make_shared<const avatars::AvatarModel>(model));
     return ModelId{static_cast<uint32_t>(s.models.size())};
 }
 
@@ -860,13 +861,16 @@ core::Status Renderer::beginFrame() {
     s.frameSlot = static_cast<uint32_t>(s.serial % s.options.framesInFlight);
     Frame& f = s.frames[s.frameSlot];
     PS_TRY(s.waitForSlot(f));
+    s.stats.gpuFresh = false;
     if (f.timestampsPending) {
         // lavapipe (Mesa 22.3) may report the fence before the work is done; the query results
         // then block until it is, so this wait is part of the GPU wait too.
         uint64_t ticks[2] = {0, 0};
         if (vkGetQueryPoolResults(s.device, f.timestamps, 0, 2, sizeof(ticks), ticks, sizeof(uint64_t),
-                                  VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT) == VK_SUCCESS)
+                                  VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT) == VK_SUCCESS) {
             s.stats.gpuMs = double(ticks[1] - ticks[0]) * s.timestampPeriodNs * 1e-6;
+            s.stats.gpuFresh = true;
+        }
         f.timestampsPending = false;
     }
     s.pendingFenceWaitMs = msSince(s.frameStart);

@@ -7,6 +7,7 @@
 #include <array>
 #include <chrono>
 #include <functional>
+#include <memory>
 #include <vector>
 
 struct GLFWwindow;
@@ -187,6 +188,8 @@ struct Renderer::Impl {
 
     std::vector<PipelineSet> pipelineSets;
     std::vector<GpuModel> models;
+    // CPU copies of the added models, uploaded again by moveToContext (renderer_rebuild.cpp).
+    std::vector<std::shared_ptr<const avatars::AvatarModel>> modelSources;
     std::vector<GpuInstance> instances;
     std::vector<glm::mat4> palettes;  // CPU copy, written by setPalette, copied at endFrame
     uint32_t paletteCapacity = 0;     // matrices each frame buffer holds
@@ -243,6 +246,10 @@ struct Renderer::Impl {
     core::Status waitForSlot(Frame& frame);
 
     // Window pieces (renderer_window.cpp).
+    // The surface, semaphores and swapchain of a window whose GLFW window `window.glfw` exists.
+    core::Status attachWindow(Window& window);
+    // moveToContext: the GLFW windows of `old` with new surfaces and swapchains here.
+    core::Status adoptWindows(Impl& old);
     core::Status buildSwapchain(Window& window);
     void destroySwapchain(Window& window);
     void destroyWindow(Window& window);

@@ -121,6 +121,19 @@ void Renderer::Impl::destroyWindow(Window& w) {
     w = Window{};
 }
 
+core::Status Renderer::Impl::attachWindow(Window& w) {
+    core::Status st;
+    if (VkResult r = glfwCreateWindowSurface(context->instance(), w.glfw, nullptr, &w.surface); r != VK_SUCCESS)
+        st = detail::vkFailure("glfwCreateWindowSurface", r, __FILE__, __LINE__);
+    for (uint32_t i = 0; st && i < options.framesInFlight; ++i) {
+        VkSemaphoreCreateInfo semInfo{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
+        if (VkResult r = vkCreateSemaphore(device, &semInfo, nullptr, &w.acquired[i]); r != VK_SUCCESS)
+            st = detail::vkFailure("vkCreateSemaphore", r, __FILE__, __LINE__);
+    }
+    if (st) st = buildSwapchain(w);
+    return st;
+}
+
 core::Result<WindowId> Renderer::openWindow(const std::string& title, uint32_t width, uint32_t height) {
     Impl& s = *impl_;
     using R = core::Result<WindowId>;
@@ -139,16 +152,7 @@ core::Result<WindowId> Renderer::openWindow(const std::string& title, uint32_t w
         glfwGetError(&why);
         return R::failure(std::string("openWindow: glfwCreateWindow failed: ") + (why ? why : "unknown"));
     }
-    core::Status st;
-    if (VkResult r = glfwCreateWindowSurface(s.context->instance(), w.glfw, nullptr, &w.surface); r != VK_SUCCESS)
-        st = detail::vkFailure("glfwCreateWindowSurface", r, __FILE__, __LINE__);
-    for (uint32_t i = 0; st && i < s.options.framesInFlight; ++i) {
-        VkSemaphoreCreateInfo semInfo{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
-        if (VkResult r = vkCreateSemaphore(s.device, &semInfo, nullptr, &w.acquired[i]); r != VK_SUCCESS)
-            st = detail::vkFailure("vkCreateSemaphore", r, __FILE__, __LINE__);
-    }
-    if (st) st = s.buildSwapchain(w);
-    if (!st) {
+    if (core::Status st = s.attachWindow(w); !st) {
         s.destroyWindow(w);
         return R::failure("openWindow: " + st.message());
     }

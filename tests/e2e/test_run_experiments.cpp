@@ -312,6 +312,20 @@ TEST(RunE2E, RuntimeLossMidRunRecoversAndFinishes) {
     EXPECT_NE(r.output.find("runtime back"), std::string::npos) << r.output;
 }
 
+TEST(RunE2E, InstanceLossOnTheStrictRuntimeRebuildsVulkanAndFramesContinue) {
+    // Issue 20: the simulated runtime, like Monado, accepts from the new XrInstance only the Vulkan
+    // instance and device that it made: the recovery rebuilds the renderer's device through it.
+    // (The new instance would be lost again at its 40th frame; the run ends before.)
+    const fs::path dir = freshDir("instance_loss_strict");
+    const RunResult r = run(headlessArgs("delayed_self.toml", dir, 60, 30),
+                            {{"POSESYNTH_SIM_INJECT", "instance_loss@40"}, {"POSESYNTH_SIM_RECOVER_MS", "200"}});
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto summary = readJson(dir / "summary.json");
+    EXPECT_EQ(summary["runtime_recoveries"], 1) << r.output;
+    EXPECT_EQ(summary["frames_submitted"], 60) << "frames continue after the recovery\n" << r.output;
+    EXPECT_NE(r.output.find("runtime back"), std::string::npos) << r.output;
+}
+
 TEST(RunE2E, InterruptWritesCapturesAndSummarySoFar) {
     // A runtime that vanishes for good at frame 15, then Ctrl-C: a clean exit with what was done.
     const fs::path dir = freshDir("interrupt");

@@ -14,6 +14,7 @@ add_library(posesynth_xr_sim SHARED
   src/session.cpp
   src/actions.cpp
   src/vulkan.cpp
+  src/pacing.cpp
 )
 # Vulkan headers only: the runtime calls Vulkan through the app's vkGetInstanceProcAddr.
 get_target_property(_posesynth_vk_includes Vulkan::Vulkan INTERFACE_INCLUDE_DIRECTORIES)

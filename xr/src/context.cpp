@@ -124,6 +124,10 @@ core::Status Context::beginSession(const VulkanBinding& binding) {
     return s;
 }
 
+void Context::setGraphicsRebuild(GraphicsRebuild rebuild) {
+    impl_->rebuildGraphics = std::move(rebuild);
+}
+
 core::Status Context::beginHeadlessSession() {
     if (impl_->session != XR_NULL_HANDLE) return core::Status::error("beginHeadlessSession: a session exists already");
     if (impl_->api != GraphicsApi::Headless)

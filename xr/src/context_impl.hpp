@@ -90,6 +90,7 @@ struct Context::Impl {
     bool sessionWanted = false;
     bool sessionHeadless = false;
     VulkanBinding binding;
+    GraphicsRebuild rebuildGraphics;  // setGraphicsRebuild: the app's Vulkan rebuild for a recovery
     XrSession session = XR_NULL_HANDLE;
     SessionState state = SessionState::Unknown;
     bool running = false;
@@ -177,6 +178,7 @@ struct Context::Impl {
 
     void markLost(PollResult* r = nullptr);
 
+    core::Status rebuildBinding();
     void tryRecover(PollResult& r);
 
     void handleState(XrSessionState s, PollResult& r);

@@ -187,6 +187,20 @@ void Context::Impl::markLost(PollResult* r) {
     }
 }
 
+// A real runtime takes only the Vulkan instance and device its new XrInstance made: the app's
+// hook rebuilds them through it (setGraphicsRebuild).
+core::Status Context::Impl::rebuildBinding() {
+    if (sessionHeadless || !rebuildGraphics) return core::Status::ok();
+    if (core::Status s = ensureRequirements(); !s) return s;
+    core::Result<VulkanBinding> b = rebuildGraphics();
+    if (!b) return core::Status::error("rebuilding the Vulkan device through the new instance: " + b.message());
+    if (!b->instance || !b->physicalDevice || !b->device)
+        return core::Status::error("rebuilding the Vulkan device: the new binding has a null handle");
+    binding = b.value();
+    ++stats.graphicsRebuilds;
+    return core::Status::ok();
+}
+
 void Context::Impl::tryRecover(PollResult& r) {
     r.lost = true;
     const Clock::time_point now = Clock::now();
@@ -194,12 +208,13 @@ void Context::Impl::tryRecover(PollResult& r) {
     ++stats.recoveryAttempts;
     core::Status s = createInstance();
     if (s && sessionWanted) {
-        s = createSession();
+        s = rebuildBinding();
+        if (s) s = createSession();
         if (!s) {
             destroySession();
             destroyInstance();
             // A session that cannot be made on a working instance will not get better by waiting.
-            recoveryError = s.message();
+            recoveryError = "while recovering from the runtime loss (new instance made): " + s.message();
             r.failed = true;
             r.exitRequested = true;
             return;

@@ -19,6 +19,7 @@ const char* stageName(Stage stage) {
     case Stage::Frame: return "frame";
     case Stage::PoseToDisplay: return "pose_to_display";
     case Stage::Panel: return "panel";
+    case Stage::Gpu: return "gpu";
     case Stage::Count: break;
     }
     return "?";

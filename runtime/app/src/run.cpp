@@ -420,8 +420,42 @@ private:
         return kExitOk;
     }
 
+    // After a runtime loss (issue 20): the new XrInstance makes the Vulkan instance and device again
+    // (Monado refuses the old ones) and the renderer moves every device-level object onto them.
+    core::Result<xr::VulkanBinding> rebuildVulkan() {
+        auto req = xr_->vulkanRequirements();
+        if (!req) return req.status();
+        auto vk = render::Context::create(vulkanOptions(&req.value()));
+        if (!vk) return core::Status::error("Vulkan: " + vk.message());
+        if (auto s = renderer_->moveToContext(*vk.value()); !s) return s;
+        validationErrorsBefore_ += vulkan_->validationErrors();
+        vulkan_ = std::move(vk.value());
+        return xr::VulkanBinding{vulkan_->instance(), vulkan_->physicalDevice(), vulkan_->device(), vulkan_->queueFamily(), 0};
+    }
+
     // Vulkan and the renderer; with OpenXR (req), on the device and through the hooks the runtime asks for.
     int setUpVulkan(const xr::VulkanRequirements* req) {
+        auto vk = render::Context::create(vulkanOptions(req));
+        if (!vk) {
+            err_ << "Vulkan: " << vk.message() << '\n';
+            if (xr_ && !xr_->lastErrorMessage().empty()) err_ << "OpenXR: " << xr_->lastErrorMessage() << '\n';
+            stats_.exitReason = "error: Vulkan";
+            return kExitFailure;
+        }
+        vulkan_ = std::move(vk.value());
+        out_ << "Vulkan: " << vulkan_->deviceProperties().deviceName << (o_.validation ? " (validation on)" : "") << '\n';
+        auto renderer = render::Renderer::create(*vulkan_);
+        if (!renderer) {
+            err_ << "renderer: " << renderer.message() << '\n';
+            stats_.exitReason = "error: renderer";
+            return kExitFailure;
+        }
+        renderer_ = std::move(renderer.value());
+        if (xr_) xr_->setGraphicsRebuild([this] { return rebuildVulkan(); });
+        return kExitOk;
+    }
+
+    render::ContextOptions vulkanOptions(const xr::VulkanRequirements* req) {
         render::ContextOptions ro;
         ro.validation = o_.validation;
         ro.windowSupport = o_.window;
@@ -448,23 +482,7 @@ private:
                 return device ? device.value() : VkPhysicalDevice{VK_NULL_HANDLE};
             };
         }
-        auto vk = render::Context::create(ro);
-        if (!vk) {
-            err_ << "Vulkan: " << vk.message() << '\n';
-            if (xr_ && !xr_->lastErrorMessage().empty()) err_ << "OpenXR: " << xr_->lastErrorMessage() << '\n';
-            stats_.exitReason = "error: Vulkan";
-            return kExitFailure;
-        }
-        vulkan_ = std::move(vk.value());
-        out_ << "Vulkan: " << vulkan_->deviceProperties().deviceName << (o_.validation ? " (validation on)" : "") << '\n';
-        auto renderer = render::Renderer::create(*vulkan_);
-        if (!renderer) {
-            err_ << "renderer: " << renderer.message() << '\n';
-            stats_.exitReason = "error: renderer";
-            return kExitFailure;
-        }
-        renderer_ = std::move(renderer.value());
-        return kExitOk;
+        return ro;
     }
 
     int setUpScene() {
@@ -996,6 +1014,7 @@ private:
         if (auto s = renderer_->endFrame(); !s) return renderError(s);
         stats_.record(Stage::RenderCpu, msSince(t0) - fenceWait);
         stats_.record(Stage::GpuWait, fenceWait);
+        if (renderer_->lastFrameStats().gpuFresh) stats_.record(Stage::Gpu, renderer_->lastFrameStats().gpuMs);
         if (window_.value) renderer_->pollWindowEvents();
         deliverWindowPixels();
         if (capture) writeCaptures();
@@ -1050,6 +1069,7 @@ private:
         if (auto s = renderer_->endFrame(); !s) return renderError(s);
         stats_.record(Stage::RenderCpu, msSince(t0) - fenceWait);
         stats_.record(Stage::GpuWait, fenceWait);
+        if (renderer_->lastFrameStats().gpuFresh) stats_.record(Stage::Gpu, renderer_->lastFrameStats().gpuMs);
 
         auto tx = Clock::now();
         for (int eye = 0; eye < 2; ++eye)
@@ -1098,7 +1118,7 @@ private:
     // ---- the end ----------------------------------------------------------------------------
     void finish(int status) {
         if (renderer_) renderer_->waitIdle();
-        if (vulkan_) stats_.validationErrors = vulkan_->validationErrors();
+        if (vulkan_) stats_.validationErrors = validationErrorsBefore_ + vulkan_->validationErrors();
         if (stats_.exitReason.empty()) stats_.exitReason = status == kExitOk ? "done" : "error";
         out_ << "experiment: " << name_ << '\n';
         printSummary(stats_, out_);
@@ -1162,6 +1182,7 @@ private:
     int64_t tickOrigin_ = 0;
     std::unique_ptr<xr::Context> xr_;
     std::unique_ptr<render::Context> vulkan_;
+    uint32_t validationErrorsBefore_ = 0;  // counted by the Contexts a runtime recovery replaced
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;
     std::unique_ptr<CsvRecorder> recorder_;

@@ -41,12 +41,75 @@ struct VulkanDevice {
     uint32_t family = 0;
     VkCommandPool pool = VK_NULL_HANDLE;
     VkCommandBuffer cmd = VK_NULL_HANDLE;
-    ~VulkanDevice() {
+    ~VulkanDevice() { reset(); }
+    void reset() {
         if (pool != VK_NULL_HANDLE) vkDestroyCommandPool(device, pool, nullptr);
         if (device != VK_NULL_HANDLE) vkDestroyDevice(device, nullptr);
         if (instance != VK_NULL_HANDLE) vkDestroyInstance(instance, nullptr);
+        instance = VK_NULL_HANDLE;
+        physical = VK_NULL_HANDLE;
+        device = VK_NULL_HANDLE;
+        queue = VK_NULL_HANDLE;
+        pool = VK_NULL_HANDLE;
+        cmd = VK_NULL_HANDLE;
     }
 };
+
+// The renderer-side Vulkan setup through the layer's graphics seam: instance, physical device,
+// device with one graphics queue, a command buffer.
+core::Status makeVulkan(xr::Context& ctx, uint32_t apiVersion, VulkanDevice& vk) {
+    VkApplicationInfo app{};
+    app.sType = VK_STRUCTURE_TYPE_APPLICATION_INFO;
+    app.pApplicationName = "xr_layer_test";
+    app.apiVersion = apiVersion;
+    VkInstanceCreateInfo ici{};
+    ici.sType = VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO;
+    ici.pApplicationInfo = &app;
+    if (core::Status s = ctx.createVulkanInstance(ici, &vk.instance); !s) return s;
+    core::Result<VkPhysicalDevice> pd = ctx.physicalDevice(vk.instance);
+    if (!pd) return pd.status();
+    vk.physical = pd.value();
+
+    uint32_t familyCount = 0;
+    vkGetPhysicalDeviceQueueFamilyProperties(vk.physical, &familyCount, nullptr);
+    std::vector<VkQueueFamilyProperties> families(familyCount);
+    vkGetPhysicalDeviceQueueFamilyProperties(vk.physical, &familyCount, families.data());
+    bool found = false;
+    for (uint32_t i = 0; i < familyCount && !found; ++i)
+        if ((families[i].queueFlags & VK_QUEUE_GRAPHICS_BIT) != 0) {
+            vk.family = i;
+            found = true;
+        }
+    if (!found) return core::Status::error("no graphics queue");
+    const float priority = 1.0f;
+    VkDeviceQueueCreateInfo qci{};
+    qci.sType = VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO;
+    qci.queueFamilyIndex = vk.family;
+    qci.queueCount = 1;
+    qci.pQueuePriorities = &priority;
+    VkDeviceCreateInfo dci{};
+    dci.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO;
+    dci.queueCreateInfoCount = 1;
+    dci.pQueueCreateInfos = &qci;
+    if (core::Status s = ctx.createVulkanDevice(vk.physical, dci, &vk.device); !s) return s;
+    vkGetDeviceQueue(vk.device, vk.family, 0, &vk.queue);
+    VkCommandPoolCreateInfo pci{};
+    pci.sType = VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO;
+    pci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+    pci.queueFamilyIndex = vk.family;
+    if (vkCreateCommandPool(vk.device, &pci, nullptr, &vk.pool) != VK_SUCCESS) return core::Status::error("vkCreateCommandPool");
+    VkCommandBufferAllocateInfo cai{};
+    cai.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO;
+    cai.commandPool = vk.pool;
+    cai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    cai.commandBufferCount = 1;
+    if (vkAllocateCommandBuffers(vk.device, &cai, &vk.cmd) != VK_SUCCESS) return core::Status::error("vkAllocateCommandBuffers");
+    return core::Status::ok();
+}
+
+// What happens at the loss: none, the app rebuilds its Vulkan device through the new instance,
+// no rebuild hook (the old device is offered again), or a rebuild that fails.
+enum class Loss { None, Rebuild, NoRebuild, RebuildFails };
 
 void barrier(VkCommandBuffer cmd, VkImage image, VkImageLayout from, VkImageLayout to, VkAccessFlags src, VkAccessFlags dst,
              VkPipelineStageFlags srcStage, VkPipelineStageFlags dstStage) {
@@ -63,7 +126,8 @@ void barrier(VkCommandBuffer cmd, VkImage image, VkImageLayout from, VkImageLayo
 }
 
 // The whole renderer-side sequence; `enable2` picks XR_KHR_vulkan_enable2 or the v1 fallback.
-void runVulkanSession(bool enable2, bool withLoss = false) {
+void runVulkanSession(bool enable2, Loss loss = Loss::None) {
+    const bool withLoss = loss != Loss::None;
     SimEnvironment env;
     if (withLoss) {
         ::setenv("POSESYNTH_SIM_INJECT", "loss_pending@3", 1);
@@ -90,54 +154,18 @@ void runVulkanSession(bool enable2, bool withLoss = false) {
     EXPECT_LE(req->minApiVersion, req->maxApiVersion);
 
     VulkanDevice vk;
-    VkApplicationInfo app{};
-    app.sType = VK_STRUCTURE_TYPE_APPLICATION_INFO;
-    app.pApplicationName = "xr_layer_test";
-    app.apiVersion = std::max<uint32_t>(VK_API_VERSION_1_1, req->minApiVersion);
-    VkInstanceCreateInfo ici{};
-    ici.sType = VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO;
-    ici.pApplicationInfo = &app;
-    core::Status s = ctx.createVulkanInstance(ici, &vk.instance);
+    const uint32_t apiVersion = std::max<uint32_t>(VK_API_VERSION_1_1, req->minApiVersion);
+    core::Status s = makeVulkan(ctx, apiVersion, vk);
     ASSERT_TRUE(s) << s.message();
-    core::Result<VkPhysicalDevice> pd = ctx.physicalDevice(vk.instance);
-    ASSERT_TRUE(pd) << pd.message();
-    vk.physical = pd.value();
-
-    uint32_t familyCount = 0;
-    vkGetPhysicalDeviceQueueFamilyProperties(vk.physical, &familyCount, nullptr);
-    std::vector<VkQueueFamilyProperties> families(familyCount);
-    vkGetPhysicalDeviceQueueFamilyProperties(vk.physical, &familyCount, families.data());
-    bool found = false;
-    for (uint32_t i = 0; i < familyCount && !found; ++i)
-        if ((families[i].queueFlags & VK_QUEUE_GRAPHICS_BIT) != 0) {
-            vk.family = i;
-            found = true;
-        }
-    ASSERT_TRUE(found);
-    const float priority = 1.0f;
-    VkDeviceQueueCreateInfo qci{};
-    qci.sType = VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO;
-    qci.queueFamilyIndex = vk.family;
-    qci.queueCount = 1;
-    qci.pQueuePriorities = &priority;
-    VkDeviceCreateInfo dci{};
-    dci.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO;
-    dci.queueCreateInfoCount = 1;
-    dci.pQueueCreateInfos = &qci;
-    s = ctx.createVulkanDevice(vk.physical, dci, &vk.device);
-    ASSERT_TRUE(s) << s.message();
-    vkGetDeviceQueue(vk.device, vk.family, 0, &vk.queue);
-    VkCommandPoolCreateInfo pci{};
-    pci.sType = VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO;
-    pci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
-    pci.queueFamilyIndex = vk.family;
-    ASSERT_EQ(vkCreateCommandPool(vk.device, &pci, nullptr, &vk.pool), VK_SUCCESS);
-    VkCommandBufferAllocateInfo cai{};
-    cai.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO;
-    cai.commandPool = vk.pool;
-    cai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
-    cai.commandBufferCount = 1;
-    ASSERT_EQ(vkAllocateCommandBuffers(vk.device, &cai, &vk.cmd), VK_SUCCESS);
+    int rebuilds = 0;
+    if (loss == Loss::Rebuild || loss == Loss::RebuildFails)
+        ctx.setGraphicsRebuild([&]() -> core::Result<xr::VulkanBinding> {
+            ++rebuilds;
+            if (loss == Loss::RebuildFails) return core::Status::error("no device today");
+            vk.reset();  // the old swapchain images went with the old session
+            if (core::Status made = makeVulkan(ctx, apiVersion, vk); !made) return made;
+            return xr::VulkanBinding{vk.instance, vk.physical, vk.device, vk.family, 0};
+        });
 
     s = ctx.beginSession({vk.instance, vk.physical, vk.device, vk.family, 0});
     ASSERT_TRUE(s) << s.message();
@@ -191,9 +219,31 @@ void runVulkanSession(bool enable2, bool withLoss = false) {
     };
     Driver d(ctx);
     const uint32_t generation = ctx.swapchainGeneration();
+    if (loss == Loss::NoRebuild || loss == Loss::RebuildFails) {
+        // Issue 20: the new XrInstance refuses the old VkInstance (as Monado does), or the app cannot
+        // rebuild; the recovery ends, and its message says so.
+        bool failed = false;
+        for (int i = 0; i < 3000 && !failed; ++i) {
+            failed = d.step(onFrame).failed;
+            if (d.lostPolls > 0) ::unsetenv("POSESYNTH_SIM_INJECT");
+        }
+        ASSERT_TRUE(failed) << ctx.lastErrorMessage();
+        const std::string why = ctx.lastErrorMessage();
+        EXPECT_NE(why.find("while recovering from the runtime loss"), std::string::npos) << why;
+        if (loss == Loss::NoRebuild) {
+            EXPECT_NE(why.find("XR_ERROR_VALIDATION_FAILURE"), std::string::npos) << why;
+        }
+        if (loss == Loss::RebuildFails) {
+            EXPECT_NE(why.find("no device today"), std::string::npos) << why;
+            EXPECT_EQ(rebuilds, 1);
+        }
+        created.value().reset();
+        return;
+    }
     if (withLoss) {
-        // The instance goes at frame 3; the layer recreates instance, session and swapchains on the
-        // renderer's device, and rendering continues into the new images.
+        // The instance goes at frame 3; the layer recreates instance, session and swapchains, the
+        // app's hook makes a new Vulkan instance and device through the new instance, and rendering
+        // continues into the new images.
         ASSERT_TRUE(d.runUntil(
             [&] {
                 if (d.lostPolls > 0) ::unsetenv("POSESYNTH_SIM_INJECT");
@@ -206,6 +256,8 @@ void runVulkanSession(bool enable2, bool withLoss = false) {
         const int before = rendered;
         ASSERT_TRUE(d.runUntil([&] { return rendered >= before + 4; }, 300, onFrame)) << ctx.lastErrorMessage();
         EXPECT_EQ(ctx.stats().losses, 1u);
+        EXPECT_EQ(ctx.stats().graphicsRebuilds, 1u);
+        EXPECT_EQ(rebuilds, 1);
     }
     ASSERT_TRUE(d.runUntil([&] { return rendered >= 4; }, 300, onFrame)) << ctx.lastErrorMessage();
     EXPECT_EQ(acquiredOk, 2 * rendered);
@@ -240,4 +292,12 @@ TEST(XrLayerVulkan, SessionOnLavapipeRendersIntoSwapchainImagesAndEndsFrames) { 
 
 TEST(XrLayerVulkan, VulkanEnableV1FallbackRendersToo) { runVulkanSession(false); }
 
-TEST(XrLayerVulkan, LossPendingRecreatesSwapchainsOnTheSameDevice) { runVulkanSession(true, true); }
+// Issue 20: the strict simulated runtime (as Monado) takes from a new instance only the Vulkan
+// instance and device it made; recovery rebuilds them through it.
+TEST(XrLayerVulkan, LossPendingRebuildsTheVulkanDeviceThroughTheNewInstance) { runVulkanSession(true, Loss::Rebuild); }
+
+TEST(XrLayerVulkan, LossWithoutARebuildIsRefusedByTheStrictRuntimeSayingItWasRecovering) {
+    runVulkanSession(true, Loss::NoRebuild);
+}
+
+TEST(XrLayerVulkan, AFailedRebuildEndsTheRecoveryWithItsMessage) { runVulkanSession(true, Loss::RebuildFails); }

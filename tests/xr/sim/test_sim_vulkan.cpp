@@ -293,3 +293,57 @@ TEST_F(SimVulkanTest, ClearedImagesAreCapturedAsPng) {
         }
     }
 }
+
+// Issue 20: as Monado, a new XrInstance (after a runtime loss) accepts only the Vulkan instance
+// and device it made itself; the old ones are refused with XR_ERROR_VALIDATION_FAILURE.
+TEST_F(SimVulkanTest, VulkanHandlesOfAnotherInstanceAreRefused) {
+    createVulkanSession();
+    ASSERT_FALSE(HasFatalFailure());
+    ASSERT_EQ(xrDestroySession(session_), XR_SUCCESS);
+    session_ = XR_NULL_HANDLE;
+    ASSERT_EQ(xrDestroyInstance(instance_), XR_SUCCESS);
+    instance_ = XR_NULL_HANDLE;
+
+    ASSERT_EQ(createInstance({XR_KHR_VULKAN_ENABLE2_EXTENSION_NAME}), XR_SUCCESS);
+    const XrSystemId sys = system();
+    auto requirements = proc<PFN_xrGetVulkanGraphicsRequirements2KHR>("xrGetVulkanGraphicsRequirements2KHR");
+    auto graphicsDevice = proc<PFN_xrGetVulkanGraphicsDevice2KHR>("xrGetVulkanGraphicsDevice2KHR");
+    auto createVkDevice = proc<PFN_xrCreateVulkanDeviceKHR>("xrCreateVulkanDeviceKHR");
+    XrGraphicsRequirementsVulkan2KHR req{XR_TYPE_GRAPHICS_REQUIREMENTS_VULKAN2_KHR};
+    ASSERT_EQ(requirements(instance_, sys, &req), XR_SUCCESS);
+
+    // The device query for a VkInstance this XrInstance did not create.
+    XrVulkanGraphicsDeviceGetInfoKHR gdi{XR_TYPE_VULKAN_GRAPHICS_DEVICE_GET_INFO_KHR};
+    gdi.systemId = sys;
+    gdi.vulkanInstance = vkInstance_;
+    VkPhysicalDevice pd = VK_NULL_HANDLE;
+    EXPECT_EQ(graphicsDevice(instance_, &gdi, &pd), XR_ERROR_VALIDATION_FAILURE);
+    // A device before any device query.
+    const float priority = 1.0f;
+    VkDeviceQueueCreateInfo qci{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+    qci.queueFamilyIndex = family_;
+    qci.queueCount = 1;
+    qci.pQueuePriorities = &priority;
+    VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+    dci.queueCreateInfoCount = 1;
+    dci.pQueueCreateInfos = &qci;
+    XrVulkanDeviceCreateInfoKHR xdci{XR_TYPE_VULKAN_DEVICE_CREATE_INFO_KHR};
+    xdci.systemId = sys;
+    xdci.pfnGetInstanceProcAddr = &vkGetInstanceProcAddr;
+    xdci.vulkanPhysicalDevice = physical_;
+    xdci.vulkanCreateInfo = &dci;
+    VkDevice device = VK_NULL_HANDLE;
+    VkResult vr = VK_SUCCESS;
+    EXPECT_EQ(createVkDevice(instance_, &xdci, &device, &vr), XR_ERROR_VALIDATION_FAILURE);
+    EXPECT_EQ(device, VK_NULL_HANDLE);
+    // A session on the old instance and device.
+    XrGraphicsBindingVulkan2KHR binding{XR_TYPE_GRAPHICS_BINDING_VULKAN2_KHR};
+    binding.instance = vkInstance_;
+    binding.physicalDevice = physical_;
+    binding.device = device_;
+    binding.queueFamilyIndex = family_;
+    XrSessionCreateInfo si{XR_TYPE_SESSION_CREATE_INFO, &binding};
+    si.systemId = sys;
+    EXPECT_EQ(xrCreateSession(instance_, &si, &session_), XR_ERROR_VALIDATION_FAILURE);
+    EXPECT_EQ(session_, XR_NULL_HANDLE);
+}

@@ -167,7 +167,22 @@ struct VulkanBinding {
     VkCommandPool pool = VK_NULL_HANDLE;
     VkCommandBuffer cmd = VK_NULL_HANDLE;
     VkFence fence = VK_NULL_HANDLE;
+    VkFence paceFence = VK_NULL_HANDLE;  // signalled when the GPU has done an ended frame (pacing.cpp)
     VulkanFns fn;
+};
+
+// Just-in-time frame pacing in real time (pacing.cpp, README "Frame pacing"): the app's measured
+// frame times (xrWaitFrame's return to its GPU work done, or to xrEndFrame without Vulkan).
+inline constexpr size_t kPaceHistory = 16;
+inline constexpr XrTime kPaceMarginNs = 1'000'000;
+struct Pacing {
+    std::array<XrTime, kPaceHistory> frameNs{};
+    size_t count = 0, next = 0;
+    // Times on the monotonicNow() clock.
+    XrTime lastWake = 0;   // when the latest xrWaitFrame returned
+    XrTime beganWake = 0;  // the wake of the frame begun (xrBeginFrame)
+    bool gpuPending = false;  // paceFence submitted at xrEndFrame, not yet seen signalled
+    XrTime gpuWake = 0;       // the wake of the frame it marks
 };
 
 struct Session final : Object {
@@ -184,6 +199,7 @@ struct Session final : Object {
     uint64_t endCount = 0;       // frames ended
     XrTime lastPredicted = 0;
     XrTime pacedSlot = 0;
+    Pacing pacing;
     bool actionSetsAttached = false;
     bool profilesChosen = false;
     // Per top-level path: hands, tracker roles, head, gamepad (Instance::topLevelPaths).
@@ -228,6 +244,13 @@ struct Instance final : Object {
     std::array<XrPath, 4 + core::kTrackerSiteCount> topLevelPaths{};  // interned at creation: hands, tracker roles, head, gamepad
     PFN_vkGetInstanceProcAddr appVkGetInstanceProcAddr = nullptr;  // from xrCreateVulkanInstanceKHR
     VkInstance appVkInstance = VK_NULL_HANDLE;  // from xrCreateVulkanInstanceKHR / xrGetVulkanGraphicsDevice2KHR
+    // The call order a real runtime enforces (Monado does), per XrInstance: the VkInstance made by
+    // xrCreateVulkanInstanceKHR on this instance, the physical device xrGetVulkanGraphicsDevice(2)KHR
+    // chose for it, the VkDevice made by xrCreateVulkanDeviceKHR. Handles of another XrInstance (one
+    // lost and recreated) are refused with XR_ERROR_VALIDATION_FAILURE.
+    VkInstance enable2Instance = VK_NULL_HANDLE;
+    VkPhysicalDevice chosenPhysicalDevice = VK_NULL_HANDLE;
+    VkDevice enable2Device = VK_NULL_HANDLE;
 };
 
 // ---- global state ----
@@ -302,6 +325,14 @@ void destroySessionObjects(Session& s);
 // vulkan.cpp
 void destroySwapchainResources(Swapchain& sc);
 void destroyVulkanBinding(Session& s);
+// Pacing (pacing.cpp): how long before a display time xrWaitFrame wakes the app; the frame-time
+// samples taken at xrEndFrame and while the next xrWaitFrame sleeps.
+XrTime paceLead(const Session& s, XrTime period);
+void paceFrameEnded(Session& s, XrTime now);
+// Waits (the caller has released the runtime lock) for the GPU mark of the last ended frame, at
+// most until `until` (monotonicNow clock); returns when it signalled, or 0 if it has not.
+XrTime paceWaitGpu(const VulkanBinding& vk, XrTime until);
+void paceRecord(Session& s, XrTime frameNs);
 XrResult initVulkanBinding(Session& s, const XrGraphicsBindingVulkanKHR& binding);
 bool captureImage(Session& s, Swapchain& sc, uint32_t image, const XrRect2Di& rect, uint32_t arrayIndex,
                   const std::string& file, std::string& error);

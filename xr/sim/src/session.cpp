@@ -236,18 +236,31 @@ XrResult xrWaitFrame(XrSession session, const XrFrameWaitInfo* info, XrFrameStat
     if (inst.settings.fixedStep) {
         predicted = inst.t0 + static_cast<XrTime>(n + 1) * inst.period;
     } else {
+        // Just in time (pacing.cpp): the earliest display slot after the last one handed out whose
+        // wake, display - (measured frame time + margin), is not already past.
         const XrTime now = runtimeNow(inst);
-        XrTime slot = inst.t0 + ((now - inst.t0) / inst.period + 1) * inst.period;
-        if (slot <= s->pacedSlot) slot = s->pacedSlot + inst.period;
-        s->pacedSlot = slot;
+        const XrTime lead = paceLead(*s, inst.period);
+        XrTime display = inst.t0 + ((now + lead - inst.t0) / inst.period + 1) * inst.period;
+        if (display <= s->pacedSlot) display = s->pacedSlot + inst.period;
+        s->pacedSlot = display;
+        const XrTime wake = display - lead;
         const uint64_t id = s->id;
+        const bool gpuPending = s->pacing.gpuPending;
+        const VulkanBinding vk = s->vk;
         lock.unlock();
-        const XrTime wait = slot - runtimeNow(inst);
+        // While asleep: the last frame's GPU mark, if it lands before the wake.
+        const XrTime gpuDone = gpuPending ? paceWaitGpu(vk, monotonicNow() + (wake - runtimeNow(inst))) : 0;
+        const XrTime wait = wake - runtimeNow(inst);
         if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
         lock.lock();
         s = lookup<Session>(id, Kind::Session);
         if (!s) return XR_ERROR_HANDLE_INVALID;
-        predicted = slot + inst.period;
+        if (gpuPending && gpuDone) {
+            paceRecord(*s, gpuDone - s->pacing.gpuWake);
+            s->pacing.gpuPending = false;
+        }
+        s->pacing.lastWake = monotonicNow();
+        predicted = display;
     }
     if (inst.motionFromFirstFrame && n == 0) inst.motionShift = static_cast<double>(predicted - inst.t0) * 1e-9;
     s->lastPredicted = predicted;
@@ -285,6 +298,7 @@ XrResult xrBeginFrame(XrSession session, const XrFrameBeginInfo* info) {
     if (!s->running) return XR_ERROR_SESSION_NOT_RUNNING;
     if (s->noFrameLoop || s->waitsPending == 0) return XR_ERROR_CALL_ORDER_INVALID;
     --s->waitsPending;
+    s->pacing.beganWake = s->pacing.lastWake;
     const bool discarded = s->frameBegun;
     s->frameBegun = true;
     if (discarded) return XR_FRAME_DISCARDED;
@@ -358,6 +372,7 @@ XrResult xrEndFrame(XrSession session, const XrFrameEndInfo* info) {
     for (uint32_t i = 0; i < info->layerCount; ++i)
         if (XrResult r = checkLayer(*s, info->layers[i]); r != XR_SUCCESS) return r;
     s->frameBegun = false;
+    if (!s->instance->settings.fixedStep) paceFrameEnded(*s, monotonicNow());
     const uint64_t frame = s->endCount++;
     if (s->state == XR_SESSION_STATE_SYNCHRONIZED && !s->exitRequested) {
         setSessionState(*s, XR_SESSION_STATE_VISIBLE);

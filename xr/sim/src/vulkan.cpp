@@ -151,6 +151,9 @@ XrResult xrCreateVulkanInstanceKHR(XrInstance instance, const XrVulkanInstanceCr
     if (*vkResult != VK_SUCCESS) return XR_ERROR_RUNTIME_FAILURE;
     inst->appVkGetInstanceProcAddr = info->pfnGetInstanceProcAddr;
     inst->appVkInstance = *vkInstance;
+    inst->enable2Instance = *vkInstance;
+    inst->chosenPhysicalDevice = VK_NULL_HANDLE;
+    inst->enable2Device = VK_NULL_HANDLE;
     return XR_SUCCESS;
 }
 
@@ -167,6 +170,7 @@ XrResult pickPhysicalDevice(Instance& inst, VkInstance vkInstance, VkPhysicalDev
     const VkResult r = enumerate(vkInstance, &count, &device);
     if ((r != VK_SUCCESS && r != VK_INCOMPLETE) || count == 0) return XR_ERROR_RUNTIME_FAILURE;
     *out = device;
+    inst.chosenPhysicalDevice = device;
     return XR_SUCCESS;
 }
 }  // namespace
@@ -178,6 +182,8 @@ XrResult xrGetVulkanGraphicsDevice2KHR(XrInstance instance, const XrVulkanGraphi
     if (!info) return XR_ERROR_VALIDATION_FAILURE;
     if (XrResult r = checkSystem(instance, info->systemId, inst); r != XR_SUCCESS) return r;
     if (info->type != XR_TYPE_VULKAN_GRAPHICS_DEVICE_GET_INFO_KHR) return XR_ERROR_VALIDATION_FAILURE;
+    // As Monado: only for the VkInstance that xrCreateVulkanInstanceKHR made on this XrInstance.
+    if (!inst->enable2Instance || info->vulkanInstance != inst->enable2Instance) return XR_ERROR_VALIDATION_FAILURE;
     return pickPhysicalDevice(*inst, info->vulkanInstance, physicalDevice);
 }
 
@@ -197,12 +203,15 @@ XrResult xrCreateVulkanDeviceKHR(XrInstance instance, const XrVulkanDeviceCreate
     if (info->type != XR_TYPE_VULKAN_DEVICE_CREATE_INFO_KHR || !vkDevice || !vkResult || !info->pfnGetInstanceProcAddr ||
         !info->vulkanCreateInfo || !info->vulkanPhysicalDevice || info->createFlags != 0)
         return XR_ERROR_VALIDATION_FAILURE;
-    // vkCreateDevice is instance-level: use the instance the app gave xrGetVulkanGraphicsDevice2KHR.
-    if (!inst->appVkInstance) return XR_ERROR_CALL_ORDER_INVALID;
-    auto create = reinterpret_cast<PFN_vkCreateDevice>(info->pfnGetInstanceProcAddr(inst->appVkInstance, "vkCreateDevice"));
+    // As Monado: only on the instance xrCreateVulkanInstanceKHR made here, for the physical device
+    // xrGetVulkanGraphicsDevice2KHR chose for it.
+    if (!inst->enable2Instance || !inst->chosenPhysicalDevice || info->vulkanPhysicalDevice != inst->chosenPhysicalDevice)
+        return XR_ERROR_VALIDATION_FAILURE;
+    auto create = reinterpret_cast<PFN_vkCreateDevice>(info->pfnGetInstanceProcAddr(inst->enable2Instance, "vkCreateDevice"));
     if (!create) return XR_ERROR_RUNTIME_FAILURE;
     *vkResult = create(info->vulkanPhysicalDevice, info->vulkanCreateInfo, info->vulkanAllocator, vkDevice);
     if (*vkResult != VK_SUCCESS) return XR_ERROR_RUNTIME_FAILURE;
+    inst->enable2Device = *vkDevice;
     return XR_SUCCESS;
 }
 
@@ -227,6 +236,16 @@ XrResult xrGetVulkanDeviceExtensionsKHR(XrInstance instance, XrSystemId systemId
 XrResult initVulkanBinding(Session& s, const XrGraphicsBindingVulkanKHR& binding) {
     VulkanBinding& vk = s.vk;
     if (!binding.instance || !binding.physicalDevice || !binding.device) return XR_ERROR_GRAPHICS_DEVICE_INVALID;
+    // The binding must name what this XrInstance chose and made (Monado checks the same): the
+    // physical device of xrGetVulkanGraphicsDevice(2)KHR and, through vulkan_enable2, the instance
+    // and device of xrCreateVulkanInstanceKHR / xrCreateVulkanDeviceKHR.
+    const Instance& inst = *s.instance;
+    if (binding.physicalDevice != inst.chosenPhysicalDevice) return XR_ERROR_VALIDATION_FAILURE;
+    const bool enable2Only =
+        inst.ext[static_cast<size_t>(Ext::VulkanEnable2)] && !inst.ext[static_cast<size_t>(Ext::VulkanEnable)];
+    if ((enable2Only || inst.enable2Instance) &&
+        (binding.instance != inst.enable2Instance || binding.device != inst.enable2Device))
+        return XR_ERROR_VALIDATION_FAILURE;
     vk.instance = binding.instance;
     vk.physicalDevice = binding.physicalDevice;
     vk.device = binding.device;
@@ -285,6 +304,7 @@ XrResult initVulkanBinding(Session& s, const XrGraphicsBindingVulkanKHR& binding
     if (f.allocateCommandBuffers(vk.device, &alloc, &vk.cmd) != VK_SUCCESS) return XR_ERROR_RUNTIME_FAILURE;
     VkFenceCreateInfo fence{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     if (f.createFence(vk.device, &fence, nullptr, &vk.fence) != VK_SUCCESS) return XR_ERROR_RUNTIME_FAILURE;
+    if (f.createFence(vk.device, &fence, nullptr, &vk.paceFence) != VK_SUCCESS) return XR_ERROR_RUNTIME_FAILURE;
     vk.valid = true;
     return XR_SUCCESS;
 }
@@ -294,6 +314,7 @@ void destroyVulkanBinding(Session& s) {
     if (!vk.device || !vk.fn.destroyFence) return;
     if (vk.queue && vk.fn.deviceWaitIdle) vk.fn.deviceWaitIdle(vk.device);
     if (vk.fence) vk.fn.destroyFence(vk.device, vk.fence, nullptr);
+    if (vk.paceFence) vk.fn.destroyFence(vk.device, vk.paceFence, nullptr);
     if (vk.pool) vk.fn.destroyCommandPool(vk.device, vk.pool, nullptr);
     vk = VulkanBinding{};
 }

@@ -93,6 +93,7 @@ struct FrameStats {
                                 // (its fence and its timestamp results): the GPU-wait time.
                                 // Set by beginFrame (readable right after it), the rest by endFrame.
     double gpuMs = -1.0;        // GPU time between the frame's first and last command (timestamps); -1 unknown
+    bool gpuFresh = false;      // the last beginFrame read gpuMs of a finished frame (one value per frame)
 };
 
 class Renderer {
@@ -175,6 +176,18 @@ public:
     // (Allocates: test and screenshot path, not the per-frame path.)
     core::Result<RgbaImage> readPixels(TargetId target, uint32_t imageIndex);
     core::Status waitIdle();
+
+    // Rebuilds every device-level object on another Context, e.g. after an OpenXR runtime loss, when
+    // the new XrInstance must make the Vulkan instance and device again (a real runtime refuses the
+    // old ones). Between frames. Ids keep their meaning: models are uploaded again from the copies
+    // kept by addModel, instances keep their palette, tint, visibility and view mask, offscreen
+    // targets are made again (their contents and readbacks are lost), windows keep their GLFW
+    // window with a new surface and swapchain, and the UI is set up again (a fresh ImGui context).
+    // Targets of external images (swapchain images of the old device) are dropped: register the
+    // new images (unregisterTarget on a dropped id answers an error and does nothing). Waits for
+    // the old device; the old Context may be destroyed afterwards. On failure the renderer is only
+    // fit to be destroyed.
+    core::Status moveToContext(Context& next);
 
     const FrameStats& lastFrameStats() const;
     Context& context();

@@ -30,6 +30,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -158,6 +159,7 @@ struct ContextStats {
     uint64_t losses = 0;
     uint64_t failedCalls = 0;
     uint64_t recoveryAttempts = 0;
+    uint64_t graphicsRebuilds = 0;  // Vulkan bindings rebuilt through a new instance (setGraphicsRebuild)
 };
 
 class Context {
@@ -209,6 +211,16 @@ public:
     // --- session
     core::Status beginSession(const VulkanBinding& binding);  // creates the session, spaces, swapchains
     core::Status beginHeadlessSession();                      // needs XR_MND_headless (ContextOptions::headless)
+    // Recovery from a runtime loss makes a new XrInstance, and a real runtime (Monado) accepts from
+    // it only the Vulkan instance and device that it made itself: xrGetVulkanGraphicsDevice2KHR
+    // for the old VkInstance fails XR_ERROR_VALIDATION_FAILURE. So, with a Vulkan session,
+    // pollEvents calls this hook on the new instance, before the new session: the app rebuilds its
+    // Vulkan instance and device through createVulkanInstance / physicalDevice /
+    // createVulkanDevice (the hooks render::Context takes) with every device-level object, and
+    // returns the new binding. Without a hook the old binding is offered again (only a lenient
+    // runtime accepts it). A failure ends the recovery (PollResult::failed) with the hook's message.
+    using GraphicsRebuild = std::function<core::Result<VulkanBinding>()>;
+    void setGraphicsRebuild(GraphicsRebuild rebuild);
 
     // Handles every pending event (state changes: READY -> xrBeginSession, STOPPING -> xrEndSession,
     // LOSS_PENDING / instance loss -> tear down and recreate; EXITING), and drives recovery.

@@ -13,9 +13,10 @@
 namespace posesynth::app {
 
 // Panel: the control panel's UI frame on the CPU (its widgets; part of render_cpu).
-enum class Stage : uint8_t { Xr = 0, Graph, Skinning, RenderCpu, GpuWait, Frame, PoseToDisplay, Panel, Count };
+enum class Stage : uint8_t { Xr = 0, Graph, Skinning, RenderCpu, GpuWait, Frame, PoseToDisplay, Panel, Gpu, Count };
 inline constexpr size_t kStageCount = static_cast<size_t>(Stage::Count);
-const char* stageName(Stage stage);  // "xr", "graph", "skinning", "render_cpu", "gpu_wait", "frame", "pose_to_display", "panel"
+const char* stageName(Stage stage);  // "xr", "graph", "skinning", "render_cpu", "gpu_wait", "frame", "pose_to_display", "panel", "gpu"
+// (gpu: the GPU's own time per frame, from Vulkan timestamps at the first and last command)
 
 struct StageSummary {
     size_t samples = 0;

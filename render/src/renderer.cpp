@@ -854,6 +854,13 @@ core::Status Renderer::Impl::checkFrame(const char* call) const {
     return core::Status::ok();
 }
 
+core::Status Renderer::waitForPreviousFrame() {
+    Impl& s = *impl_;
+    if (s.recording) return core::Status::error("waitForPreviousFrame inside a frame");
+    if (s.serial == 0) return core::Status::ok();
+    return s.waitForSlot(s.frames[(s.serial - 1) % s.options.framesInFlight]);
+}
+
 core::Status Renderer::beginFrame() {
     Impl& s = *impl_;
     if (s.recording) return core::Status::error("beginFrame: the previous frame was not ended (call endFrame)");

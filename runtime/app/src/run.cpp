@@ -822,6 +822,15 @@ private:
             stats_.exitReason = "error: render targets";
             return Step::Fail;
         }
+        // The GPU done with the last frame before the runtime is asked for the next one: the wait is
+        // work that does not need the binds, so it falls before they are sampled (issue 17).
+        const auto tg = Clock::now();
+        if (auto s = renderer_ ? renderer_->waitForPreviousFrame() : core::Status::ok(); !s) {
+            err_ << "renderer: " << s.message() << '\n';
+            stats_.exitReason = "error: renderer";
+            return Step::Fail;
+        }
+        gpuIdleWaitMs_ = msSince(tg);
         timing_ = xr_->waitFrame();
         ++stats_.framesWaited;
         if (!timing_.valid) return Step::Again;  // lost or stopping: the next pollEvents says which
@@ -1068,7 +1077,7 @@ private:
         }
         if (auto s = renderer_->endFrame(); !s) return renderError(s);
         stats_.record(Stage::RenderCpu, msSince(t0) - fenceWait);
-        stats_.record(Stage::GpuWait, fenceWait);
+        stats_.record(Stage::GpuWait, fenceWait + gpuIdleWaitMs_);
         if (renderer_->lastFrameStats().gpuFresh) stats_.record(Stage::Gpu, renderer_->lastFrameStats().gpuMs);
 
         auto tx = Clock::now();
@@ -1182,6 +1191,7 @@ private:
     int64_t tickOrigin_ = 0;
     std::unique_ptr<xr::Context> xr_;
     std::unique_ptr<render::Context> vulkan_;
+    double gpuIdleWaitMs_ = 0.0;  // Renderer::waitForPreviousFrame before xrWaitFrame (part of gpu_wait)
     uint32_t validationErrorsBefore_ = 0;  // counted by the Contexts a runtime recovery replaced
     std::unique_ptr<render::Renderer> renderer_;
     std::vector<SceneAvatar> avatars_;

@@ -2,9 +2,9 @@
 // its measured frame times plus a margin): xrWaitFrame returns at display time - (frame time +
 // margin), where the frame time is xrWaitFrame's return to the frame's GPU work done (a fence the
 // runtime submits on the app's queue at xrEndFrame), or to xrEndFrame for a session without Vulkan.
-// The estimate is a high rank (the 14th of the last 16 samples, about the 90th percentile), so that
-// one slow frame does not move every later wake; until a frame has been measured the lead is a
-// whole period, as before. README.md "Frame pacing" documents it.
+// The estimate is the median of the last 16 samples (a running estimate that one slow frame does
+// not move); a frame slower than estimate + margin would miss its slot on a real compositor. Until
+// a frame has been measured the lead is a whole period, as before. README.md "Time" documents it.
 #include "runtime.hpp"
 
 #include <algorithm>
@@ -16,7 +16,7 @@ XrTime paceLead(const Session& s, XrTime period) {
     if (p.count == 0) return period;
     std::array<XrTime, kPaceHistory> sorted{};
     std::copy_n(p.frameNs.begin(), p.count, sorted.begin());
-    const size_t rank = p.count < 4 ? p.count - 1 : (p.count * 7) / 8 - 1;
+    const size_t rank = p.count / 2;
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(rank),
                      sorted.begin() + static_cast<std::ptrdiff_t>(p.count));
     // A lead over a few periods would only pile frames up: past that, the app is simply late.

@@ -160,6 +160,10 @@ public:
     core::Result<RgbaImage> readWindowPixels(WindowId window);
 
     // --- one frame ---
+    // Waits (bounded, like beginFrame) until the GPU has finished the last frame submitted, so that
+    // the next frame starts on an idle GPU: called before the frame's inputs are sampled, the wait
+    // falls outside the time from sampling to display. Between frames; allocates nothing.
+    core::Status waitForPreviousFrame();
     core::Status beginFrame();
     core::Status renderView(TargetId target, uint32_t imageIndex, const ViewParams& view);
     // Acquires the window's next image, draws the view into it; presented after endFrame's submit.

@@ -39,8 +39,12 @@ add_library(posesynth_render STATIC
   src/image_io.cpp
   src/shaders.cpp
   src/renderer.cpp
+  src/renderer_scene.cpp
+  src/renderer_frame.cpp
   src/renderer_window.cpp
   src/renderer_rebuild.cpp
+  src/renderer_warmup.cpp
+  src/pipeline_cache.cpp
   src/renderer_ui.cpp
   ${render_shader_headers}
 )

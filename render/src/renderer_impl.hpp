@@ -7,6 +7,7 @@
 #include <array>
 #include <chrono>
 #include <functional>
+#include <string>
 #include <memory>
 #include <vector>
 
@@ -160,6 +161,31 @@ struct Frame {
     bool timestampsPending = false;
 };
 
+// Small helpers shared by the renderer's files.
+using Clock = std::chrono::steady_clock;
+
+inline double msSince(Clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+inline core::Status notInFrame(const char* call) {
+    return core::Status::error(std::string("Renderer::") + call + " called outside beginFrame()/endFrame()");
+}
+
+// Reflection about the plane through `point` with unit normal `n`: p' = p - 2 (n.(p - point)) n.
+inline glm::mat4 reflectionMatrix(const glm::vec3& point, const glm::vec3& n) {
+    glm::mat4 m(1.0f);
+    for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r) m[c][r] -= 2.0f * n[c] * n[r];
+    m[3] = glm::vec4(2.0f * glm::dot(n, point) * n, 1.0f);
+    return m;
+}
+
+inline bool isReadableFormat(VkFormat f) {
+    return f == VK_FORMAT_R8G8B8A8_SRGB || f == VK_FORMAT_R8G8B8A8_UNORM || f == VK_FORMAT_B8G8R8A8_SRGB ||
+           f == VK_FORMAT_B8G8R8A8_UNORM;
+}
+
 // Makes a finished transfer write visible to the host once the frame's fence signals.
 void copyToHostBarrier(VkCommandBuffer cmd);
 // One image layout transition / dependency (synchronization2).
@@ -185,6 +211,7 @@ struct Renderer::Impl {
     VkSampler sampler = VK_NULL_HANDLE;
     Image whiteTexture;
     std::array<VkShaderModule, 6> modules{};
+    VkPipelineCache pipelineCache = VK_NULL_HANDLE;  // RendererOptions::pipelineCacheFile (pipeline_cache.cpp)
 
     std::vector<PipelineSet> pipelineSets;
     std::vector<GpuModel> models;

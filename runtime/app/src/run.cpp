@@ -214,6 +214,11 @@ private:
         }
         if (renderer_)
             if (const int s = setUpScene(); s != kExitOk) return s;
+        if (renderer_) {  // pipelines and lavapipe's draw-time variants before the first frame (issue 17)
+            std::vector<VkFormat> formats{VK_FORMAT_R8G8B8A8_SRGB};  // spectator and capture targets
+            if (xr_ && xr_->swapchains()[0].format != formats[0]) formats.push_back(xr_->swapchains()[0].format);
+            if (auto s = renderer_->warmUp(formats); !s) err_ << "renderer: " << s.message() << '\n';
+        }
         if (!o_.recordFile.empty() && std::filesystem::path(o_.recordFile).extension() == ".csv") {
             recorder_ = std::make_unique<CsvRecorder>(o_.recordFile, experiment_->graph);
             if (!recorder_->writer().ok()) {
@@ -444,7 +449,9 @@ private:
         }
         vulkan_ = std::move(vk.value());
         out_ << "Vulkan: " << vulkan_->deviceProperties().deviceName << (o_.validation ? " (validation on)" : "") << '\n';
-        auto renderer = render::Renderer::create(*vulkan_);
+        render::RendererOptions rendererOptions;
+        rendererOptions.pipelineCacheFile = render::defaultPipelineCacheFile();
+        auto renderer = render::Renderer::create(*vulkan_, rendererOptions);
         if (!renderer) {
             err_ << "renderer: " << renderer.message() << '\n';
             stats_.exitReason = "error: renderer";

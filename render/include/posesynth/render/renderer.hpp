@@ -81,7 +81,14 @@ struct RendererOptions {
     bool cullBackFaces = true;  // meshes are counter-clockwise front faces (glTF convention)
     // Multisample anti-aliasing: 1 (off), 2, 4 or 8 samples, resolved into the target images.
     uint32_t samples = 1;
+    // A VkPipelineCache file: read at create when this driver and device wrote it (else ignored),
+    // written back when the renderer is destroyed (a failed write is logged, not fatal). Empty: none.
+    std::string pipelineCacheFile;
 };
+
+// Where `posesynth run` keeps its pipeline cache: $XDG_CACHE_HOME/posesynth/vk_pipeline_cache.bin,
+// else ~/.cache/posesynth/...; empty when neither variable is set.
+std::string defaultPipelineCacheFile();
 
 // Times of the most recently completed frame.
 struct FrameStats {
@@ -192,6 +199,12 @@ public:
     // the old device; the old Context may be destroyed afterwards. On failure the renderer is only
     // fit to be destroyed.
     core::Status moveToContext(Context& next);
+    // Builds the pipelines for these colour formats and draws the current scene once into a small
+    // offscreen image of each (then waits), so that neither pipeline creation nor a driver's
+    // draw-time shader variants (lavapipe builds them at the first draw with each state) fall in
+    // the first frames. Formats that are not readable offscreen get their pipelines only. Between
+    // frames; the scene's models, instances and mirror should be set up first.
+    core::Status warmUp(std::span<const VkFormat> colorFormats);
 
     const FrameStats& lastFrameStats() const;
     Context& context();

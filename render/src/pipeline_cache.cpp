@@ -8,6 +8,8 @@
 #include <iterator>
 #include <vector>
 
+#include <unistd.h>
+
 namespace posesynth::render {
 
 namespace {
@@ -58,7 +60,8 @@ core::Status savePipelineCache(VkDevice device, VkPipelineCache cache, const std
     const std::filesystem::path path(file);
     if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
     // Written beside and renamed over: a run that dies mid-write leaves the old file whole.
-    const std::string tmp = file + ".tmp";
+    // The temporary name is this process's own: runs that end together do not write one file.
+    const std::string tmp = file + "." + std::to_string(::getpid()) + ".tmp";
     {
         std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
         out.write(data.data(), static_cast<std::streamsize>(size));

@@ -88,7 +88,7 @@ TEST(RenderPipelineCache, WrittenAtDestructionWithThisDevicesHeaderAndAGarbageFi
     ASSERT_TRUE(in);
     EXPECT_EQ(header.vendorID, sharedContext().deviceProperties().vendorID);
     EXPECT_EQ(header.deviceID, sharedContext().deviceProperties().deviceID);
-    EXPECT_FALSE(std::filesystem::exists(file + ".tmp"));
+    EXPECT_FALSE(std::filesystem::exists(file + "." + std::to_string(::getpid()) + ".tmp"));
     in.close();
     // Another device's or a damaged file: ignored, the renderer works and writes a good one.
     std::ofstream(file, std::ios::binary | std::ios::trunc) << "not a pipeline cache at all, but long enough to parse";

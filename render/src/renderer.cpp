@@ -335,12 +335,8 @@ core::Result<uint32_t> Renderer::Impl::pipelinesFor(VkFormat colorFormat) {
 // ---------------------------------------------------------------------------------------------
 // Creation
 
-core::Status Renderer::Impl::init() {
-    device = context->device();
-    if (options.framesInFlight < 1 || options.framesInFlight > kMaxFramesInFlight)
-        return core::Status::error("RendererOptions::framesInFlight must be 1.." + std::to_string(kMaxFramesInFlight) +
-                                   ", got " + std::to_string(options.framesInFlight));
-
+// Sample count, depth/stencil format and timestamp support of this device.
+core::Status Renderer::Impl::chooseDeviceFeatures() {
     {
         const VkPhysicalDeviceLimits& limits = context->deviceProperties().limits;
         const VkSampleCountFlags supported = limits.framebufferColorSampleCounts & limits.framebufferDepthSampleCounts &
@@ -372,6 +368,16 @@ core::Status Renderer::Impl::init() {
                               context->deviceProperties().limits.timestampPeriod > 0.0f;
         timestampPeriodNs = context->deviceProperties().limits.timestampPeriod;
     }
+    return core::Status::ok();
+}
+
+core::Status Renderer::Impl::init() {
+    device = context->device();
+    if (options.framesInFlight < 1 || options.framesInFlight > kMaxFramesInFlight)
+        return core::Status::error("RendererOptions::framesInFlight must be 1.." + std::to_string(kMaxFramesInFlight) +
+                                   ", got " + std::to_string(options.framesInFlight));
+
+    PS_TRY(chooseDeviceFeatures());
 
     VkCommandPoolCreateInfo poolInfo{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
     poolInfo.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;

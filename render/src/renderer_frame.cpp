@@ -137,12 +137,11 @@ void Renderer::Impl::drawInstances(VkCommandBuffer cmd, bool translucent) {
     }
 }
 
-void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
-                                VkImageLayout colorLayout, VkImageLayout finalLayout, VkExtent2D extent,
-                                const Image& depth, const Image& msaa, const PipelineSet& pipelines,
-                                const ViewParams& view, const VkRect2D* area) {
-    VkCommandBuffer cmd = frames[frameSlot].cmd;
-    currentViewMask = view.viewMask;
+// The colour image (and the multisampled one) and the shared depth buffer made attachments and
+// cleared: dynamic rendering begun.
+void Renderer::Impl::beginViewRendering(VkCommandBuffer cmd, VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
+                                        VkImageLayout colorLayout, VkExtent2D extent, const Image& depth,
+                                        const Image& msaa) {
     imageBarrier(cmd, colorImage, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT, VK_PIPELINE_STAGE_2_COLOR_ATTACHMENT_OUTPUT_BIT,
                  VK_ACCESS_2_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_2_COLOR_ATTACHMENT_READ_BIT, colorLayout,
@@ -188,8 +187,10 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
     rendering.pDepthAttachment = &depthStencil;
     rendering.pStencilAttachment = &depthStencil;
     vkCmdBeginRendering(cmd, &rendering);
+}
 
-    const VkRect2D scissor = area ? *area : VkRect2D{{0, 0}, extent};
+// Viewport and scissor (the view's area), the frame's descriptor set and the default dynamic state.
+void Renderer::Impl::setViewState(VkCommandBuffer cmd, const VkRect2D& scissor) {
     const VkViewport viewport{float(scissor.offset.x), float(scissor.offset.y), float(scissor.extent.width),
                               float(scissor.extent.height), 0.0f, 1.0f};
     vkCmdSetViewport(cmd, 0, 1, &viewport);
@@ -206,9 +207,10 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
     vkCmdSetStencilOp(cmd, VK_STENCIL_FACE_FRONT_AND_BACK, VK_STENCIL_OP_KEEP, VK_STENCIL_OP_KEEP, VK_STENCIL_OP_KEEP,
                       VK_COMPARE_OP_ALWAYS);
 
-    const glm::mat4 viewProj = view.proj * view.view;
-    const glm::vec4 noClip(0.0f, 0.0f, 0.0f, 1.0f);
+}
 
+void Renderer::Impl::recordMirror(VkCommandBuffer cmd, const PipelineSet& pipelines, const ViewParams& view,
+                                  const glm::mat4& viewProj, const VkRect2D& scissor) {
     // Mirror: (1) mark the visible mirror rectangle in the stencil; (2) draw the scene reflected
     // about the mirror plane (winding flipped, clipped to the front side of the plane) where the
     // stencil is set; (3) blend the surface tint there and reset depth to the mirror plane, so
@@ -289,6 +291,20 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
         vkCmdSetDepthCompareOp(cmd, VK_COMPARE_OP_LESS);
         vkCmdSetStencilTestEnable(cmd, VK_FALSE);
     }
+}
+
+void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
+                                VkImageLayout colorLayout, VkImageLayout finalLayout, VkExtent2D extent,
+                                const Image& depth, const Image& msaa, const PipelineSet& pipelines,
+                                const ViewParams& view, const VkRect2D* area) {
+    VkCommandBuffer cmd = frames[frameSlot].cmd;
+    currentViewMask = view.viewMask;
+    beginViewRendering(cmd, colorImage, colorLayer, colorView, colorLayout, extent, depth, msaa);
+    const VkRect2D scissor = area ? *area : VkRect2D{{0, 0}, extent};
+    setViewState(cmd, scissor);
+    const glm::mat4 viewProj = view.proj * view.view;
+    const glm::vec4 noClip(0.0f, 0.0f, 0.0f, 1.0f);
+    recordMirror(cmd, pipelines, view, viewProj, scissor);
     vkCmdSetScissor(cmd, 0, 1, &scissor);
     recordScene(cmd, pipelines, viewProj, noClip, false);
     vkCmdEndRendering(cmd);

@@ -242,6 +242,7 @@ struct Renderer::Impl {
 
     ~Impl();
     core::Status init();
+    core::Status chooseDeviceFeatures();  // init's first step
     core::Status createBuffer(VkDeviceSize size, VkBufferUsageFlags usage, bool hostVisible, Buffer& out);
     void destroyBuffer(Buffer& b);
     core::Status createImage(VkFormat format, VkExtent2D extent, VkImageUsageFlags usage, VkImageAspectFlags aspect,
@@ -266,6 +267,14 @@ struct Renderer::Impl {
     void recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView, VkImageLayout colorLayout,
                     VkImageLayout finalLayout, VkExtent2D extent, const Image& depth, const Image& msaa,
                     const PipelineSet& pipelines, const ViewParams& view, const VkRect2D* area = nullptr);
+    // recordView's steps (renderer_frame.cpp).
+    void beginViewRendering(VkCommandBuffer cmd, VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
+                            VkImageLayout colorLayout, VkExtent2D extent, const Image& depth, const Image& msaa);
+    void setViewState(VkCommandBuffer cmd, const VkRect2D& scissor);
+    // The mirror's stencil mark, the reflected scene and the mirror surface (nothing when the
+    // mirror is off or not seen from its front); leaves the scissor for the caller to reset.
+    void recordMirror(VkCommandBuffer cmd, const PipelineSet& pipelines, const ViewParams& view, const glm::mat4& viewProj,
+                      const VkRect2D& scissor);
     void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
                      const glm::vec4& clipPlane, bool reflected);
     core::Status checkFrame(const char* call) const;

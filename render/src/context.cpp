@@ -165,8 +165,16 @@ core::Status Context::doCreate(const ContextOptions& options) {
     if (options.validation && options.synchronizationValidation)
         addUnique(instanceExtensions, VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME);
 
-    // Layers and extensions must exist (clear message instead of VK_ERROR_*_NOT_PRESENT).
-    std::vector<const char*> layers;
+    PS_TRY(createInstance(options, instanceExtensions));
+    PS_TRY(pickPhysicalDevice(options, deviceExtensions));
+    PS_TRY(createDevice(options, deviceExtensions));
+    return core::Status::ok();
+}
+
+// The validation layer, when asked for, and every instance extension must exist (a clear message
+// instead of VK_ERROR_*_NOT_PRESENT).
+core::Status Context::checkInstanceSupport(const ContextOptions& options, const std::vector<std::string>& instanceExtensions,
+                                           std::vector<const char*>& layers) {
     if (options.validation) {
         uint32_t count = 0;
         PS_VK_CHECK(vkEnumerateInstanceLayerProperties(&count, nullptr));
@@ -192,6 +200,12 @@ core::Status Context::doCreate(const ContextOptions& options) {
             if (!hasExtension(available, e)) return core::Status::error("instance extension " + e + " is not available");
         }
     }
+    return core::Status::ok();
+}
+
+core::Status Context::createInstance(const ContextOptions& options, const std::vector<std::string>& instanceExtensions) {
+    std::vector<const char*> layers;
+    PS_TRY(checkInstanceSupport(options, instanceExtensions, layers));
     std::vector<const char*> instanceExtensionPtrs;
     for (const std::string& e : instanceExtensions) instanceExtensionPtrs.push_back(e.c_str());
 
@@ -237,7 +251,10 @@ core::Status Context::doCreate(const ContextOptions& options) {
         PS_VK_CHECK(createMessenger(instance_, &messengerInfo, nullptr, &messenger_));
     }
 
-    // Physical device.
+    return core::Status::ok();
+}
+
+core::Status Context::pickPhysicalDevice(const ContextOptions& options, const std::vector<std::string>& deviceExtensions) {
     if (options.hooks.pickPhysicalDevice) {
         physicalDevice_ = options.hooks.pickPhysicalDevice(instance_);
         if (physicalDevice_ == VK_NULL_HANDLE) return core::Status::error("the pickPhysicalDevice hook returned no device");
@@ -278,7 +295,10 @@ core::Status Context::doCreate(const ContextOptions& options) {
     vkGetPhysicalDeviceProperties(physicalDevice_, &properties_);
     vkGetPhysicalDeviceMemoryProperties(physicalDevice_, &memory_);
 
-    // Device.
+    return core::Status::ok();
+}
+
+core::Status Context::createDevice(const ContextOptions& options, const std::vector<std::string>& deviceExtensions) {
     std::vector<const char*> deviceExtensionPtrs;
     for (const std::string& e : deviceExtensions) deviceExtensionPtrs.push_back(e.c_str());
     const float priority = 1.0f;

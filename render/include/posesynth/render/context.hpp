@@ -89,6 +89,12 @@ public:
 private:
     Context() = default;
     core::Status doCreate(const ContextOptions& options);
+    // doCreate's steps.
+    core::Status checkInstanceSupport(const ContextOptions& options, const std::vector<std::string>& instanceExtensions,
+                                      std::vector<const char*>& layers);
+    core::Status createInstance(const ContextOptions& options, const std::vector<std::string>& instanceExtensions);
+    core::Status pickPhysicalDevice(const ContextOptions& options, const std::vector<std::string>& deviceExtensions);
+    core::Status createDevice(const ContextOptions& options, const std::vector<std::string>& deviceExtensions);
     static VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
                                                         VkDebugUtilsMessageTypeFlagsEXT types,
                                                         const VkDebugUtilsMessengerCallbackDataEXT* data,

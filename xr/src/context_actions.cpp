@@ -269,6 +269,14 @@ bool Context::Impl::syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& 
         profileChangedSinceSync = false;
     }
 
+    locateBinds(rig, time);
+    locateHands(rig, time);
+    readControllers(rig, input);
+    return true;
+}
+
+// Head, grips, aims and trackers at `time`, in the floor-level space.
+void Context::Impl::locateBinds(core::Rig& rig, XrTime time) {
     if (floorEstimatePending) estimateFloor(time);
     const BindConfig& bc = options.binds;
     if (bc.head) rig[core::BindPoint::Head] = locate(viewSpace, time);
@@ -291,7 +299,10 @@ bool Context::Impl::syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& 
         if (!trackerWritten[b] || (loc.usable() && !rig[bp].usable())) rig[bp] = loc;
         trackerWritten[b] = true;
     }
+}
 
+// XR_EXT_hand_tracking joints at `time` (a hand is valid only with every joint located).
+void Context::Impl::locateHands(core::Rig& rig, XrTime time) {
     if (locateHandJoints != nullptr) {
         for (int h = 0; h < 2; ++h) {
             if (handTrackers[h] == XR_NULL_HANDLE) continue;
@@ -314,7 +325,11 @@ bool Context::Impl::syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& 
             rig.hands[h].valid = valid;
         }
     }
+}
 
+// Triggers, grips, thumbsticks and buttons (with their press/release edges), then the calibrate gesture.
+void Context::Impl::readControllers(core::Rig& rig, FrameInput& input) {
+    const BindConfig& bc = options.binds;
     bool bothPrimary = true, anyMenuPressed = false, bothTriggers = true;
     for (int h = 0; h < 2; ++h) {
         core::ControllerInput& c = rig.controllers[h];
@@ -362,7 +377,6 @@ bool Context::Impl::syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& 
             input.calibrate = anyMenuPressed;
             break;
     }
-    return true;
 }
 
 }  // namespace posesynth::xr

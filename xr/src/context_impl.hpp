@@ -142,6 +142,9 @@ struct Context::Impl {
     std::string unavailableMessage(const char* call, XrResult r) const;
 
     core::Status createInstance();
+    core::Status chooseExtensions();       // createInstance's steps
+    void loadExtensionFunctions();
+    core::Status readSystem();
 
     XrPath path(const char* text);
 
@@ -218,6 +221,9 @@ struct Context::Impl {
     bool boolState(XrAction a, XrPath sub);
 
     bool syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& input);
+    void locateBinds(core::Rig& rig, XrTime time);  // syncInput's steps
+    void locateHands(core::Rig& rig, XrTime time);
+    void readControllers(core::Rig& rig, FrameInput& input);
 
     const Views& locateViews(const FrameTiming& t);
 

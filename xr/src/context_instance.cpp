@@ -47,6 +47,43 @@ core::Status Context::Impl::createInstance() {
     const std::optional<std::filesystem::path> tried = activeRuntimeManifest();
     manifest = tried ? tried->string() : std::string();
 
+    if (core::Status s = chooseExtensions(); !s) return s;
+    std::vector<const char*> names;
+    for (const std::string& e : extensions) names.push_back(e.c_str());
+    XrInstanceCreateInfo ci{XR_TYPE_INSTANCE_CREATE_INFO};
+    std::strncpy(ci.applicationInfo.applicationName, options.applicationName.c_str(), XR_MAX_APPLICATION_NAME_SIZE - 1);
+    std::strncpy(ci.applicationInfo.engineName, "PoseSynth", XR_MAX_ENGINE_NAME_SIZE - 1);
+    ci.applicationInfo.applicationVersion = 1;
+    ci.applicationInfo.engineVersion = 1;
+    ci.applicationInfo.apiVersion = XR_MAKE_VERSION(1, 0, 0);  // the 1.0.20 loader refuses 1.1
+    ci.enabledExtensionCount = static_cast<uint32_t>(names.size());
+    ci.enabledExtensionNames = names.data();
+    const XrResult r = PS_XR(log, xrCreateInstance(&ci, &instance));
+    if (XR_FAILED(r)) {
+        instance = XR_NULL_HANDLE;
+        return core::Status::error(unavailableMessage("xrCreateInstance", r));
+    }
+    ++stats.instancesCreated;
+
+    XrInstanceProperties ip{XR_TYPE_INSTANCE_PROPERTIES};
+    if (XR_SUCCEEDED(PS_XR(log, xrGetInstanceProperties(instance, &ip)))) runtimeName = ip.runtimeName;
+
+    loadExtensionFunctions();
+    requirementsCalled = false;
+    if (core::Status s = readSystem(); !s) {
+        destroyInstance();
+        return s;
+    }
+    core::Status actions = createActions();
+    if (!actions) {
+        destroyInstance();
+        return actions;
+    }
+    return core::Status::ok();
+}
+
+// The extensions to enable: the graphics one (or XR_MND_headless) and the optional ones offered.
+core::Status Context::Impl::chooseExtensions() {
     uint32_t count = 0;
     XrResult r = PS_XR(log, xrEnumerateInstanceExtensionProperties(nullptr, 0, &count, nullptr));
     if (XR_FAILED(r)) return core::Status::error(unavailableMessage("xrEnumerateInstanceExtensionProperties", r));
@@ -94,26 +131,10 @@ core::Status Context::Impl::createInstance() {
     hasLocalFloor = hasExtension(XR_EXT_LOCAL_FLOOR_EXTENSION_NAME);
     api = hasHeadless ? GraphicsApi::Headless : hasEnable2 ? GraphicsApi::VulkanEnable2 : GraphicsApi::VulkanEnable;
 
-    std::vector<const char*> names;
-    for (const std::string& e : extensions) names.push_back(e.c_str());
-    XrInstanceCreateInfo ci{XR_TYPE_INSTANCE_CREATE_INFO};
-    std::strncpy(ci.applicationInfo.applicationName, options.applicationName.c_str(), XR_MAX_APPLICATION_NAME_SIZE - 1);
-    std::strncpy(ci.applicationInfo.engineName, "PoseSynth", XR_MAX_ENGINE_NAME_SIZE - 1);
-    ci.applicationInfo.applicationVersion = 1;
-    ci.applicationInfo.engineVersion = 1;
-    ci.applicationInfo.apiVersion = XR_MAKE_VERSION(1, 0, 0);  // the 1.0.20 loader refuses 1.1
-    ci.enabledExtensionCount = static_cast<uint32_t>(names.size());
-    ci.enabledExtensionNames = names.data();
-    r = PS_XR(log, xrCreateInstance(&ci, &instance));
-    if (XR_FAILED(r)) {
-        instance = XR_NULL_HANDLE;
-        return core::Status::error(unavailableMessage("xrCreateInstance", r));
-    }
-    ++stats.instancesCreated;
+    return core::Status::ok();
+}
 
-    XrInstanceProperties ip{XR_TYPE_INSTANCE_PROPERTIES};
-    if (XR_SUCCEEDED(PS_XR(log, xrGetInstanceProperties(instance, &ip)))) runtimeName = ip.runtimeName;
-
+void Context::Impl::loadExtensionFunctions() {
     if (hasEnable2) {
         loadFunction("xrGetVulkanGraphicsRequirements2KHR", getRequirements2);
         loadFunction("xrCreateVulkanInstanceKHR", createVkInstance2);
@@ -135,15 +156,16 @@ core::Status Context::Impl::createInstance() {
         loadFunction("xrDestroyHandTrackerEXT", destroyHandTracker);
         loadFunction("xrLocateHandJointsEXT", locateHandJoints);
     }
-    requirementsCalled = false;
 
+}
+
+// The head-mounted display: its system id, name, hand tracking, view size and blend mode.
+core::Status Context::Impl::readSystem() {
     XrSystemGetInfo si{XR_TYPE_SYSTEM_GET_INFO};
     si.formFactor = XR_FORM_FACTOR_HEAD_MOUNTED_DISPLAY;
-    r = PS_XR(log, xrGetSystem(instance, &si, &systemId));
-    if (XR_FAILED(r)) {
+    if (XR_FAILED(PS_XR(log, xrGetSystem(instance, &si, &systemId)))) {
         const std::string msg =
             "no head-mounted display: " + describe(log.lastFailure) + " (runtime '" + runtimeName + "')";
-        destroyInstance();
         return core::Status::error(msg);
     }
     XrSystemHandTrackingPropertiesEXT handProps{XR_TYPE_SYSTEM_HAND_TRACKING_PROPERTIES_EXT};
@@ -172,11 +194,6 @@ core::Status Context::Impl::createInstance() {
         blendCount > 0)
         blendMode = modes[0];
 
-    core::Status actions = createActions();
-    if (!actions) {
-        destroyInstance();
-        return actions;
-    }
     return core::Status::ok();
 }
 

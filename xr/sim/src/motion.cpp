@@ -310,6 +310,16 @@ std::optional<MotionSource> MotionSource::parseToml(std::string_view text, const
         }
     }
 
+    m.readDevices(root, d);
+    m.readInputs(root, d);
+    m.readHands(root, d);
+    if (d.errorCount() > errorsBefore) return std::nullopt;
+    m.updateDuration();
+    return m;
+}
+
+// [[device]]: one pose track per device name.
+void MotionSource::readDevices(const tomlread::Node& root, tomlread::Diagnostics& d) {
     std::array<bool, core::kBindPointCount> seenDevice{};
     for (const Entry& e : readEntries(root, "device", d)) {
         if (e.name.empty()) continue;
@@ -337,15 +347,18 @@ std::optional<MotionSource> MotionSource::parseToml(std::string_view text, const
             out.tracked = f.boolean("tracked", true);
             track.push_back(out);
         }
-        m.tracks_[static_cast<size_t>(*device)] = std::move(track);
-        m.present_[static_cast<size_t>(*device)] = true;
+        tracks_[static_cast<size_t>(*device)] = std::move(track);
+        present_[static_cast<size_t>(*device)] = true;
     }
+}
 
+// [[input]]: controller inputs per hand; a field a key does not give keeps the previous key's value.
+void MotionSource::readInputs(const tomlread::Node& root, tomlread::Diagnostics& d) {
     std::array<bool, 2> seenInput{};
     for (const Entry& e : readEntries(root, "input", d)) {
         const int hand = handOf(e, "input", seenInput, d);
         if (hand < 0) continue;
-        auto& track = m.inputs_[static_cast<size_t>(hand)];
+        auto& track = inputs_[static_cast<size_t>(hand)];
         InputSample last;  // a field a key does not give keeps the previous key's value
         std::optional<double> previous;
         for (size_t k = 0; k < e.keys.size(); ++k) {
@@ -370,12 +383,15 @@ std::optional<MotionSource> MotionSource::parseToml(std::string_view text, const
             track.push_back(out);
         }
     }
+}
 
+// [[hand]]: finger curls or explicit joint positions per hand.
+void MotionSource::readHands(const tomlread::Node& root, tomlread::Diagnostics& d) {
     std::array<bool, 2> seenHand{};
     for (const Entry& e : readEntries(root, "hand", d)) {
         const int hand = handOf(e, "hand", seenHand, d);
         if (hand < 0) continue;
-        auto& track = m.curls_[static_cast<size_t>(hand)];
+        auto& track = curls_[static_cast<size_t>(hand)];
         std::optional<double> previous;
         for (size_t k = 0; k < e.keys.size(); ++k) {
             const Node key = e.keys[k];
@@ -402,14 +418,11 @@ std::optional<MotionSource> MotionSource::parseToml(std::string_view text, const
                     else f.error(joints.at(i), "'joints' element " + std::to_string(i + 1) + ": " + problem);
                 }
                 out.curl = -1.0f;
-                m.explicitJoints_[static_cast<size_t>(hand)] = true;
+                explicitJoints_[static_cast<size_t>(hand)] = true;
             }
             track.push_back(out);
         }
     }
-    if (d.errorCount() > errorsBefore) return std::nullopt;
-    m.updateDuration();
-    return m;
 }
 
 namespace {

@@ -85,6 +85,10 @@ public:
     void setTrack(core::BindPoint d, std::vector<PoseKey> keys);
 
 private:
+    // parseToml's steps: the [[device]], [[input]] and [[hand]] tables.
+    void readDevices(const tomlread::Node& root, tomlread::Diagnostics& d);
+    void readInputs(const tomlread::Node& root, tomlread::Diagnostics& d);
+    void readHands(const tomlread::Node& root, tomlread::Diagnostics& d);
     double wrap(double t) const;
     void updateDuration();
 

@@ -16,6 +16,10 @@ namespace {
 
 constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
 
+// Contexts with windowSupport alive: GLFW is terminated with the last one, so that a Context made
+// to replace another (Renderer::moveToContext) keeps the windows open.
+int gGlfwUsers = 0;
+
 bool hasExtension(const std::vector<VkExtensionProperties>& available, const std::string& name) {
     return std::any_of(available.begin(), available.end(),
                        [&](const VkExtensionProperties& e) { return name == e.extensionName; });
@@ -148,6 +152,7 @@ core::Status Context::doCreate(const ContextOptions& options) {
                                        "); a window needs a display: set DISPLAY or run under `xvfb-run -a`");
         }
         glfwInitialised_ = true;
+        ++gGlfwUsers;
         if (!glfwVulkanSupported()) return core::Status::error("windowSupport: GLFW finds no Vulkan loader");
         uint32_t count = 0;
         const char** names = glfwGetRequiredInstanceExtensions(&count);
@@ -160,8 +165,16 @@ core::Status Context::doCreate(const ContextOptions& options) {
     if (options.validation && options.synchronizationValidation)
         addUnique(instanceExtensions, VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME);
 
-    // Layers and extensions must exist (clear message instead of VK_ERROR_*_NOT_PRESENT).
-    std::vector<const char*> layers;
+    PS_TRY(createInstance(options, instanceExtensions));
+    PS_TRY(pickPhysicalDevice(options, deviceExtensions));
+    PS_TRY(createDevice(options, deviceExtensions));
+    return core::Status::ok();
+}
+
+// The validation layer, when asked for, and every instance extension must exist (a clear message
+// instead of VK_ERROR_*_NOT_PRESENT).
+core::Status Context::checkInstanceSupport(const ContextOptions& options, const std::vector<std::string>& instanceExtensions,
+                                           std::vector<const char*>& layers) {
     if (options.validation) {
         uint32_t count = 0;
         PS_VK_CHECK(vkEnumerateInstanceLayerProperties(&count, nullptr));
@@ -187,6 +200,12 @@ core::Status Context::doCreate(const ContextOptions& options) {
             if (!hasExtension(available, e)) return core::Status::error("instance extension " + e + " is not available");
         }
     }
+    return core::Status::ok();
+}
+
+core::Status Context::createInstance(const ContextOptions& options, const std::vector<std::string>& instanceExtensions) {
+    std::vector<const char*> layers;
+    PS_TRY(checkInstanceSupport(options, instanceExtensions, layers));
     std::vector<const char*> instanceExtensionPtrs;
     for (const std::string& e : instanceExtensions) instanceExtensionPtrs.push_back(e.c_str());
 
@@ -232,7 +251,10 @@ core::Status Context::doCreate(const ContextOptions& options) {
         PS_VK_CHECK(createMessenger(instance_, &messengerInfo, nullptr, &messenger_));
     }
 
-    // Physical device.
+    return core::Status::ok();
+}
+
+core::Status Context::pickPhysicalDevice(const ContextOptions& options, const std::vector<std::string>& deviceExtensions) {
     if (options.hooks.pickPhysicalDevice) {
         physicalDevice_ = options.hooks.pickPhysicalDevice(instance_);
         if (physicalDevice_ == VK_NULL_HANDLE) return core::Status::error("the pickPhysicalDevice hook returned no device");
@@ -273,7 +295,10 @@ core::Status Context::doCreate(const ContextOptions& options) {
     vkGetPhysicalDeviceProperties(physicalDevice_, &properties_);
     vkGetPhysicalDeviceMemoryProperties(physicalDevice_, &memory_);
 
-    // Device.
+    return core::Status::ok();
+}
+
+core::Status Context::createDevice(const ContextOptions& options, const std::vector<std::string>& deviceExtensions) {
     std::vector<const char*> deviceExtensionPtrs;
     for (const std::string& e : deviceExtensions) deviceExtensionPtrs.push_back(e.c_str());
     const float priority = 1.0f;
@@ -315,7 +340,7 @@ Context::~Context() {
         if (destroyMessenger) destroyMessenger(instance_, messenger_, nullptr);
     }
     if (instance_ != VK_NULL_HANDLE) vkDestroyInstance(instance_, nullptr);
-    if (glfwInitialised_) glfwTerminate();
+    if (glfwInitialised_ && --gGlfwUsers == 0) glfwTerminate();
 }
 
 uint32_t Context::findMemoryType(uint32_t typeBits, VkMemoryPropertyFlags required) const {

@@ -7,6 +7,8 @@
 #include <array>
 #include <chrono>
 #include <functional>
+#include <string>
+#include <memory>
 #include <vector>
 
 struct GLFWwindow;
@@ -159,6 +161,31 @@ struct Frame {
     bool timestampsPending = false;
 };
 
+// Small helpers shared by the renderer's files.
+using Clock = std::chrono::steady_clock;
+
+inline double msSince(Clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+inline core::Status notInFrame(const char* call) {
+    return core::Status::error(std::string("Renderer::") + call + " called outside beginFrame()/endFrame()");
+}
+
+// Reflection about the plane through `point` with unit normal `n`: p' = p - 2 (n.(p - point)) n.
+inline glm::mat4 reflectionMatrix(const glm::vec3& point, const glm::vec3& n) {
+    glm::mat4 m(1.0f);
+    for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r) m[c][r] -= 2.0f * n[c] * n[r];
+    m[3] = glm::vec4(2.0f * glm::dot(n, point) * n, 1.0f);
+    return m;
+}
+
+inline bool isReadableFormat(VkFormat f) {
+    return f == VK_FORMAT_R8G8B8A8_SRGB || f == VK_FORMAT_R8G8B8A8_UNORM || f == VK_FORMAT_B8G8R8A8_SRGB ||
+           f == VK_FORMAT_B8G8R8A8_UNORM;
+}
+
 // Makes a finished transfer write visible to the host once the frame's fence signals.
 void copyToHostBarrier(VkCommandBuffer cmd);
 // One image layout transition / dependency (synchronization2).
@@ -184,9 +211,12 @@ struct Renderer::Impl {
     VkSampler sampler = VK_NULL_HANDLE;
     Image whiteTexture;
     std::array<VkShaderModule, 6> modules{};
+    VkPipelineCache pipelineCache = VK_NULL_HANDLE;  // RendererOptions::pipelineCacheFile (pipeline_cache.cpp)
 
     std::vector<PipelineSet> pipelineSets;
     std::vector<GpuModel> models;
+    // CPU copies of the added models, uploaded again by moveToContext (renderer_rebuild.cpp).
+    std::vector<std::shared_ptr<const avatars::AvatarModel>> modelSources;
     std::vector<GpuInstance> instances;
     std::vector<glm::mat4> palettes;  // CPU copy, written by setPalette, copied at endFrame
     uint32_t paletteCapacity = 0;     // matrices each frame buffer holds
@@ -212,6 +242,7 @@ struct Renderer::Impl {
 
     ~Impl();
     core::Status init();
+    core::Status chooseDeviceFeatures();  // init's first step
     core::Status createBuffer(VkDeviceSize size, VkBufferUsageFlags usage, bool hostVisible, Buffer& out);
     void destroyBuffer(Buffer& b);
     core::Status createImage(VkFormat format, VkExtent2D extent, VkImageUsageFlags usage, VkImageAspectFlags aspect,
@@ -236,6 +267,14 @@ struct Renderer::Impl {
     void recordView(VkImage colorImage, uint32_t colorLayer, VkImageView colorView, VkImageLayout colorLayout,
                     VkImageLayout finalLayout, VkExtent2D extent, const Image& depth, const Image& msaa,
                     const PipelineSet& pipelines, const ViewParams& view, const VkRect2D* area = nullptr);
+    // recordView's steps (renderer_frame.cpp).
+    void beginViewRendering(VkCommandBuffer cmd, VkImage colorImage, uint32_t colorLayer, VkImageView colorView,
+                            VkImageLayout colorLayout, VkExtent2D extent, const Image& depth, const Image& msaa);
+    void setViewState(VkCommandBuffer cmd, const VkRect2D& scissor);
+    // The mirror's stencil mark, the reflected scene and the mirror surface (nothing when the
+    // mirror is off or not seen from its front); leaves the scissor for the caller to reset.
+    void recordMirror(VkCommandBuffer cmd, const PipelineSet& pipelines, const ViewParams& view, const glm::mat4& viewProj,
+                      const VkRect2D& scissor);
     void recordScene(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj,
                      const glm::vec4& clipPlane, bool reflected);
     core::Status checkFrame(const char* call) const;
@@ -243,6 +282,10 @@ struct Renderer::Impl {
     core::Status waitForSlot(Frame& frame);
 
     // Window pieces (renderer_window.cpp).
+    // The surface, semaphores and swapchain of a window whose GLFW window `window.glfw` exists.
+    core::Status attachWindow(Window& window);
+    // moveToContext: the GLFW windows of `old` with new surfaces and swapchains here.
+    core::Status adoptWindows(Impl& old);
     core::Status buildSwapchain(Window& window);
     void destroySwapchain(Window& window);
     void destroyWindow(Window& window);

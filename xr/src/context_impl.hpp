@@ -90,6 +90,7 @@ struct Context::Impl {
     bool sessionWanted = false;
     bool sessionHeadless = false;
     VulkanBinding binding;
+    GraphicsRebuild rebuildGraphics;  // setGraphicsRebuild: the app's Vulkan rebuild for a recovery
     XrSession session = XR_NULL_HANDLE;
     SessionState state = SessionState::Unknown;
     bool running = false;
@@ -141,6 +142,9 @@ struct Context::Impl {
     std::string unavailableMessage(const char* call, XrResult r) const;
 
     core::Status createInstance();
+    core::Status chooseExtensions();       // createInstance's steps
+    void loadExtensionFunctions();
+    core::Status readSystem();
 
     XrPath path(const char* text);
 
@@ -177,6 +181,7 @@ struct Context::Impl {
 
     void markLost(PollResult* r = nullptr);
 
+    core::Status rebuildBinding();
     void tryRecover(PollResult& r);
 
     void handleState(XrSessionState s, PollResult& r);
@@ -216,6 +221,9 @@ struct Context::Impl {
     bool boolState(XrAction a, XrPath sub);
 
     bool syncInput(const FrameTiming& t, core::Rig& rig, FrameInput& input);
+    void locateBinds(core::Rig& rig, XrTime time);  // syncInput's steps
+    void locateHands(core::Rig& rig, XrTime time);
+    void readControllers(core::Rig& rig, FrameInput& input);
 
     const Views& locateViews(const FrameTiming& t);
 

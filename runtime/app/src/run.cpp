@@ -64,6 +64,7 @@ private:
         if (const int s = setUpGraphics(useXr); s != kExitOk) return s;
         if (render::Renderer* renderer = graphics_.renderer()) {
             if (const int s = scene_.setUp(*renderer); s != kExitOk) return s;
+            graphics_.warmUp(session_.xr());
             if (const int s = spectator_.setUp(*renderer); s != kExitOk) return s;
             if (const int s = tools_.openWindow(*renderer); s != kExitOk) return s;
         }
@@ -73,6 +74,7 @@ private:
         for (RigObserver* o : env_.parts.rigObservers) users_.addObserver(o);
         session_.onIdle = [this] { graphics_.pollWindow(); };
         session_.syncTargets = [this] { return presenter_.syncTargets(); };
+        session_.beforeWait = [this] { return graphics_.waitForPreviousFrame(); };
         return kExitOk;
     }
 

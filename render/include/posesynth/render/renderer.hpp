@@ -81,7 +81,14 @@ struct RendererOptions {
     bool cullBackFaces = true;  // meshes are counter-clockwise front faces (glTF convention)
     // Multisample anti-aliasing: 1 (off), 2, 4 or 8 samples, resolved into the target images.
     uint32_t samples = 1;
+    // A VkPipelineCache file: read at create when this driver and device wrote it (else ignored),
+    // written back when the renderer is destroyed (a failed write is logged, not fatal). Empty: none.
+    std::string pipelineCacheFile;
 };
+
+// Where `posesynth run` keeps its pipeline cache: $XDG_CACHE_HOME/posesynth/vk_pipeline_cache.bin,
+// else ~/.cache/posesynth/...; empty when neither variable is set.
+std::string defaultPipelineCacheFile();
 
 // Times of the most recently completed frame.
 struct FrameStats {
@@ -93,6 +100,7 @@ struct FrameStats {
                                 // (its fence and its timestamp results): the GPU-wait time.
                                 // Set by beginFrame (readable right after it), the rest by endFrame.
     double gpuMs = -1.0;        // GPU time between the frame's first and last command (timestamps); -1 unknown
+    bool gpuFresh = false;      // the last beginFrame read gpuMs of a finished frame (one value per frame)
 };
 
 class Renderer {
@@ -159,6 +167,10 @@ public:
     core::Result<RgbaImage> readWindowPixels(WindowId window);
 
     // --- one frame ---
+    // Waits (bounded, like beginFrame) until the GPU has finished the last frame submitted, so that
+    // the next frame starts on an idle GPU: called before the frame's inputs are sampled, the wait
+    // falls outside the time from sampling to display. Between frames; allocates nothing.
+    core::Status waitForPreviousFrame();
     core::Status beginFrame();
     core::Status renderView(TargetId target, uint32_t imageIndex, const ViewParams& view);
     // Acquires the window's next image, draws the view into it; presented after endFrame's submit.
@@ -175,6 +187,24 @@ public:
     // (Allocates: test and screenshot path, not the per-frame path.)
     core::Result<RgbaImage> readPixels(TargetId target, uint32_t imageIndex);
     core::Status waitIdle();
+
+    // Rebuilds every device-level object on another Context, e.g. after an OpenXR runtime loss, when
+    // the new XrInstance must make the Vulkan instance and device again (a real runtime refuses the
+    // old ones). Between frames. Ids keep their meaning: models are uploaded again from the copies
+    // kept by addModel, instances keep their palette, tint, visibility and view mask, offscreen
+    // targets are made again (their contents and readbacks are lost), windows keep their GLFW
+    // window with a new surface and swapchain, and the UI is set up again (a fresh ImGui context).
+    // Targets of external images (swapchain images of the old device) are dropped: register the
+    // new images (unregisterTarget on a dropped id answers an error and does nothing). Waits for
+    // the old device; the old Context may be destroyed afterwards. On failure the renderer is only
+    // fit to be destroyed.
+    core::Status moveToContext(Context& next);
+    // Builds the pipelines for these colour formats and draws the current scene once into a small
+    // offscreen image of each (then waits), so that neither pipeline creation nor a driver's
+    // draw-time shader variants (lavapipe builds them at the first draw with each state) fall in
+    // the first frames. Formats that are not readable offscreen get their pipelines only. Between
+    // frames; the scene's models, instances and mirror should be set up first.
+    core::Status warmUp(std::span<const VkFormat> colorFormats);
 
     const FrameStats& lastFrameStats() const;
     Context& context();

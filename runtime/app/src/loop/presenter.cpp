@@ -103,6 +103,7 @@ int Presenter::renderSpectatorOnly(const FrameTime& now) {
     if (auto s = renderer.endFrame(); !s) return renderError(s);
     env_.stats.record(Stage::RenderCpu, core::msSince(t0) - fenceWait);
     env_.stats.record(Stage::GpuWait, fenceWait);
+    if (renderer.lastFrameStats().gpuFresh) env_.stats.record(Stage::Gpu, renderer.lastFrameStats().gpuMs);
     tools_.afterSubmit(renderer, now.frame);
     if (capture) writeCaptures(now.frame);
     return kExitOk;
@@ -157,7 +158,8 @@ int Presenter::renderEyes(const FrameTime& now) {
     }
     if (auto s = renderer.endFrame(); !s) return renderError(s);
     env_.stats.record(Stage::RenderCpu, core::msSince(t0) - fenceWait);
-    env_.stats.record(Stage::GpuWait, fenceWait);
+    env_.stats.record(Stage::GpuWait, fenceWait + graphics_.idleWaitMs());
+    if (renderer.lastFrameStats().gpuFresh) env_.stats.record(Stage::Gpu, renderer.lastFrameStats().gpuMs);
 
     const int64_t tx = core::monotonicNs();
     for (int eye = 0; eye < 2; ++eye)

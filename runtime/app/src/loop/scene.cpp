@@ -4,6 +4,7 @@
 
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/procedural.hpp"
+#include "posesynth/core/clock.hpp"
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -55,37 +56,72 @@ render::ContextHooks xrHooks(const xr::VulkanRequirements& req, xr::Context* x) 
 
 // ---- Graphics ---------------------------------------------------------------------------------
 
-int Graphics::setUp(const xr::VulkanRequirements* req, xr::Context* xr) {
-    const RunOptions& o = env_.options;
+render::ContextOptions Graphics::vulkanOptions(const xr::VulkanRequirements* req, xr::Context* xr) const {
     render::ContextOptions ro;
-    ro.validation = o.validation;
-    ro.windowSupport = o.window;
+    ro.validation = env_.options.validation;
+    ro.windowSupport = env_.options.window;
     if (req) {
         ro.instanceExtensions = req->instanceExtensions;
         ro.deviceExtensions = req->deviceExtensions;
         ro.hooks = xrHooks(*req, xr);
     }
-    auto vk = render::Context::create(ro);
+    return ro;
+}
+
+int Graphics::setUp(const xr::VulkanRequirements* req, xr::Context* xr) {
+    auto vk = render::Context::create(vulkanOptions(req, xr));
     if (!vk) {
         env_.err << "Vulkan: " << vk.message() << '\n';
         if (xr && !xr->lastErrorMessage().empty()) env_.err << "OpenXR: " << xr->lastErrorMessage() << '\n';
         return env_.fail("error: Vulkan");
     }
     vulkan_ = std::move(vk.value());
-    env_.out << "Vulkan: " << vulkan_->deviceProperties().deviceName << (o.validation ? " (validation on)" : "")
-             << '\n';
-    auto renderer = render::Renderer::create(*vulkan_);
+    env_.out << "Vulkan: " << vulkan_->deviceProperties().deviceName
+             << (env_.options.validation ? " (validation on)" : "") << '\n';
+    render::RendererOptions rendererOptions;
+    rendererOptions.pipelineCacheFile = render::defaultPipelineCacheFile();
+    auto renderer = render::Renderer::create(*vulkan_, rendererOptions);
     if (!renderer) {
         env_.err << "renderer: " << renderer.message() << '\n';
         return env_.fail("error: renderer");
     }
     renderer_ = std::move(renderer.value());
+    if (xr) xr->setGraphicsRebuild([this, xr] { return rebuild(*xr); });
     return kExitOk;
+}
+
+core::Result<xr::VulkanBinding> Graphics::rebuild(xr::Context& xr) {
+    auto req = xr.vulkanRequirements();
+    if (!req) return req.status();
+    auto vk = render::Context::create(vulkanOptions(&req.value(), &xr));
+    if (!vk) return core::Status::error("Vulkan: " + vk.message());
+    if (auto s = renderer_->moveToContext(*vk.value()); !s) return s;
+    validationErrorsBefore_ += vulkan_->validationErrors();
+    vulkan_ = std::move(vk.value());
+    return xr::VulkanBinding{vulkan_->instance(), vulkan_->physicalDevice(), vulkan_->device(), vulkan_->queueFamily(), 0};
+}
+
+void Graphics::warmUp(const xr::Context* xr) {
+    if (!renderer_) return;
+    std::vector<VkFormat> formats{VK_FORMAT_R8G8B8A8_SRGB};  // spectator and capture targets
+    if (xr && xr->swapchains()[0].format != formats[0]) formats.push_back(xr->swapchains()[0].format);
+    if (auto s = renderer_->warmUp(formats); !s) env_.err << "renderer: " << s.message() << '\n';
+}
+
+bool Graphics::waitForPreviousFrame() {
+    const int64_t t0 = core::monotonicNs();
+    if (auto s = renderer_ ? renderer_->waitForPreviousFrame() : core::Status::ok(); !s) {
+        env_.err << "renderer: " << s.message() << '\n';
+        env_.fail("error: renderer");
+        return false;
+    }
+    idleWaitMs_ = core::msSince(t0);
+    return true;
 }
 
 void Graphics::finish() {
     if (renderer_) renderer_->waitIdle();
-    if (vulkan_) env_.stats.validationErrors = vulkan_->validationErrors();
+    if (vulkan_) env_.stats.validationErrors = validationErrorsBefore_ + vulkan_->validationErrors();
 }
 
 void Graphics::reportValidation() const {

@@ -29,6 +29,13 @@ public:
     explicit Graphics(RunEnv& env) : env_(env) {}
     // With OpenXR (req, xr): on the device and through the hooks the runtime asks for.
     int setUp(const xr::VulkanRequirements* req, xr::Context* xr);
+    // Pipelines and lavapipe's draw-time variants before the first frame (the formats of the
+    // spectator/capture targets and of the runtime's swapchain).
+    void warmUp(const xr::Context* xr);
+    // Before xrWaitFrame: the GPU done with the previous frame, so that the binds are sampled on an
+    // idle GPU (the wait does not need them). Its time goes into the eye path's gpu_wait.
+    bool waitForPreviousFrame();
+    double idleWaitMs() const { return idleWaitMs_; }
     render::Renderer* renderer() const { return renderer_.get(); }
     const render::Context& vulkan() const { return *vulkan_; }
     bool ready() const { return renderer_ != nullptr; }
@@ -43,9 +50,16 @@ public:
     void close() { vulkan_.reset(); }
 
 private:
+    render::ContextOptions vulkanOptions(const xr::VulkanRequirements* req, xr::Context* xr) const;
+    // After a runtime loss: the new XrInstance makes the Vulkan instance and device again (Monado
+    // refuses the old ones) and the renderer moves every device-level object onto them.
+    core::Result<xr::VulkanBinding> rebuild(xr::Context& xr);
+
     RunEnv& env_;
     std::unique_ptr<render::Context> vulkan_;
     std::unique_ptr<render::Renderer> renderer_;
+    uint32_t validationErrorsBefore_ = 0;  // counted by the Contexts a runtime recovery replaced
+    double idleWaitMs_ = 0.0;              // the last waitForPreviousFrame
 };
 
 // The avatars: one per `[[avatars]]` entry whose Pose exists, posed from it every frame.

@@ -210,6 +210,7 @@ Step Session::beginXrFrame(bool exitAsked, uint64_t& frame) {
         env_.stats.exitReason = "error: render targets";
         return Step::Fail;
     }
+    if (beforeWait && !beforeWait()) return Step::Fail;
     timing_ = xr_->waitFrame();
     ++env_.stats.framesWaited;
     if (!timing_.valid) return Step::Again;  // lost or stopping: the next pollEvents says which

@@ -38,6 +38,9 @@ public:
     std::function<void()> onIdle;
     // Called before xrWaitFrame: the swapchains' render targets are current. False = fail.
     std::function<bool()> syncTargets;
+    // Called right before xrWaitFrame: work that does not need the binds (the GPU finishing the
+    // previous frame), so that they are sampled as late as the frame allows. False = fail.
+    std::function<bool()> beforeWait;
 
     // The session's events and the frame's start: xrWaitFrame + xrBeginFrame, or the next tick.
     // `frame` is the loop's counter; a replay's recorded clock replaces it.

@@ -56,6 +56,10 @@ add_executable(posesynth_net_session_bench net/bench_session.cpp net/lossy_relay
 target_link_libraries(posesynth_net_session_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars
                       PkgConfig::ENET posesynth_warnings)
 
+# The parameter path under a 30 s stream of changes (a report): memory, applied log, applyDue cost.
+add_executable(posesynth_parameter_bench bench/bench_parameters.cpp)
+target_link_libraries(posesynth_parameter_bench PRIVATE posesynth::core posesynth_warnings)
+
 # Unit tests of config/ and the app: experiment files, diagnostics, every example experiment, the CLI.
 add_executable(posesynth_config_tests
   unit/config/test_experiment_file.cpp

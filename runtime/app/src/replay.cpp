@@ -72,6 +72,7 @@ private:
 // Submits the recorded parameter and enable changes, one batch per recorded frame. A changed
 // experiment keeps its own starting values (snapshot rows are skipped) and drops changes it cannot take.
 void submitChanges(core::ParameterPath& path, const Recording& rec, bool changedExperiment, std::ostream& err) {
+    path.raiseScheduledLimit(rec.changes.size());  // the whole recording is scheduled up front
     size_t skipped = 0;
     size_t i = 0;
     while (i < rec.changes.size()) {

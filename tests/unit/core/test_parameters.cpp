@@ -1,5 +1,8 @@
 // The parameter path: batches checked whole at submit, applied at frame boundaries (optionally at
-// a given frame), and every applied change reported with its frame.
+// a given frame), and every applied change reported with its frame; the applied log is a ring and
+// the changes waiting for their frame are capped and sorted.
+
+#include "../../support/allocation_counter.hpp"
 
 #include "posesynth/core/graph.hpp"
 #include "posesynth/core/mixer.hpp"
@@ -37,8 +40,8 @@ TEST(ParameterPath, BadChangeRejectsTheWholeBatch) {
     EXPECT_FALSE(path.submit({{ParameterChange::Kind::Parameter, "nope", "x", 0.0}}));
     auto unknown = path.submit({{ParameterChange::Kind::Parameter, "mix", "weight/c/Spine", 0.5}});
     EXPECT_NE(unknown.message().find("has no parameter 'weight/c/Spine'"), std::string::npos) << unknown.message();
-    EXPECT_FALSE(path.submit({{ParameterChange::Kind::Parameter, "mix", "weight/a/Spine",
-                               std::numeric_limits<double>::quiet_NaN()}}));
+    EXPECT_FALSE(path.submit(
+        {{ParameterChange::Kind::Parameter, "mix", "weight/a/Spine", std::numeric_limits<double>::quiet_NaN()}}));
     EXPECT_FALSE(path.submit({}));
 }
 
@@ -67,6 +70,110 @@ TEST(ParameterPath, AppliesAtTheRequestedFrameBoundaryAndReportsIt) {
     path.applyDue(6);
     EXPECT_TRUE(g.converter(0).enabled());
     EXPECT_EQ(path.applied().back().frame, 6u);
+}
+
+ParameterChange spine(double value) {
+    return {ParameterChange::Kind::Parameter, "mix", "weight/a/Spine", value};
+}
+
+TEST(ParameterPath, ScheduledChangesAreCappedWithAClearError) {
+    Graph g = mixGraph();
+    ParameterPath path(g, {.appliedLog = 8, .scheduledChanges = 3});
+    ASSERT_TRUE(path.submit({spine(0.1), spine(0.2)}, 10));
+    EXPECT_EQ(path.scheduled(), 2u);
+    const Status full = path.submit({spine(0.3), spine(0.4)}, 11);
+    ASSERT_FALSE(full);
+    EXPECT_NE(full.message().find("too many changes waiting for their frame"), std::string::npos) << full.message();
+    EXPECT_NE(full.message().find("limit is 3"), std::string::npos) << full.message();
+    EXPECT_EQ(path.pending(), 1u) << "a refused batch queues nothing";
+    EXPECT_TRUE(path.submit({spine(0.5)}, 11));
+    EXPECT_FALSE(path.submit({spine(0.6)}, 12));
+    // Changes for the next boundary are not scheduled ones: they always fit.
+    EXPECT_TRUE(path.submit({spine(0.7), spine(0.8), spine(0.9), spine(1.0)}));
+    path.applyDue(10);
+    EXPECT_EQ(path.scheduled(), 1u);
+    EXPECT_TRUE(path.submit({spine(0.3), spine(0.4)}, 12)) << "room again once changes applied";
+    path.raiseScheduledLimit(10);
+    EXPECT_EQ(path.scheduledLimit(), 13u);
+    EXPECT_TRUE(path.submit(std::vector<ParameterChange>(10, spine(0.5)), 20));
+}
+
+TEST(ParameterPath, ScheduledBatchesApplyAtTheirFrameInSubmissionOrder) {
+    Graph g = mixGraph();
+    ParameterPath path(g);
+    std::vector<std::pair<uint64_t, double>> seen;
+    path.addListener([&](const AppliedChange& c) { seen.emplace_back(c.frame, c.change.value); });
+    ASSERT_TRUE(path.submit({spine(0.1)}, 7));
+    ASSERT_TRUE(path.submit({spine(0.2)}, 5));
+    ASSERT_TRUE(path.submit({spine(0.3), spine(0.35)}, 7));
+    ASSERT_TRUE(path.submit({spine(0.4)}, 5));
+    ASSERT_TRUE(path.submit({spine(0.5)}, 9));
+    path.applyDue(4);
+    EXPECT_TRUE(seen.empty());
+    path.applyDue(5);
+    ASSERT_EQ(seen.size(), 2u);
+    EXPECT_EQ(seen[0], std::make_pair(uint64_t(5), 0.2));
+    EXPECT_EQ(seen[1], std::make_pair(uint64_t(5), 0.4));
+    path.applyDue(6);
+    EXPECT_EQ(seen.size(), 2u);
+    path.applyDue(7);
+    ASSERT_EQ(seen.size(), 5u);
+    EXPECT_EQ(seen[2].second, 0.1);
+    EXPECT_EQ(seen[3].second, 0.3);
+    EXPECT_EQ(seen[4].second, 0.35);
+    EXPECT_FLOAT_EQ(float(*g.converter(0).parameter("weight/a/Spine")), 0.35f);
+    EXPECT_EQ(path.pending(), 1u);
+
+    // Batches that come due in one call (frames skipped, an undated one beside them) apply in the
+    // order they were submitted.
+    ASSERT_TRUE(path.submit({spine(0.6)}));
+    path.applyDue(12);
+    ASSERT_EQ(seen.size(), 7u);
+    EXPECT_EQ(seen[5], std::make_pair(uint64_t(12), 0.5));
+    EXPECT_EQ(seen[6], std::make_pair(uint64_t(12), 0.6));
+    EXPECT_EQ(path.pending(), 0u);
+    EXPECT_EQ(path.scheduled(), 0u);
+}
+
+TEST(ParameterPath, AppliedLogKeepsTheNewestChanges) {
+    Graph g = mixGraph();
+    ParameterPath path(g, {.appliedLog = 4});
+    size_t heard = 0;
+    path.addListener([&](const AppliedChange&) { ++heard; });
+    for (uint64_t f = 0; f < 10; ++f) {
+        ASSERT_TRUE(path.submit({spine(double(f) / 10.0)}, std::nullopt, "api"));
+        path.applyDue(f);
+    }
+    EXPECT_EQ(heard, 10u) << "the listeners hear every change";
+    const AppliedLog& log = path.applied();
+    EXPECT_EQ(log.capacity(), 4u);
+    ASSERT_EQ(log.size(), 4u);
+    EXPECT_EQ(log.total(), 10u);
+    for (size_t i = 0; i < log.size(); ++i) {
+        EXPECT_EQ(log[i].frame, 6u + i);
+        EXPECT_DOUBLE_EQ(log[i].change.value, double(6 + i) / 10.0);
+        EXPECT_EQ(log[i].origin, "api");
+    }
+    EXPECT_EQ(log.back().frame, 9u);
+}
+
+TEST(ParameterPath, ApplyDueLeavesFutureBatchesAloneAndAllocatesNothing) {
+    Graph g = mixGraph();
+    ParameterPath path(g);
+    size_t heard = 0;
+    path.addListener([&](const AppliedChange&) { ++heard; });
+    constexpr uint64_t kBatches = 5000;
+    for (uint64_t i = 0; i < kBatches; ++i) ASSERT_TRUE(path.submit({spine(0.5)}, 1'000'000 + (i * 7919) % 1000));
+    // Frames with nothing due: not one allocation, nothing applied, every batch still waiting.
+    posesynth::test::AllocationCounter counter;
+    for (uint64_t f = 0; f < 2000; ++f) path.applyDue(f);
+    EXPECT_EQ(counter.stop(), 0u);
+    EXPECT_EQ(heard, 0u);
+    EXPECT_EQ(path.pending(), kBatches);
+    EXPECT_EQ(path.scheduled(), kBatches);
+    path.applyDue(1'000'000 + 999);
+    EXPECT_EQ(heard, kBatches);
+    EXPECT_EQ(path.pending(), 0u);
 }
 
 }  // namespace

@@ -329,8 +329,9 @@ std::unique_ptr<Converter> makeIk(ConverterSpec& s) {
     ik::SolverSettings o;
     const std::string user = s.string("user", "");
     if (user.empty()) s.error("user", "missing: the user whose tracked rig drives this body", "user = \"A\"");
-    o.calibration.userEyeHeight = static_cast<float>(s.number("eye_height", 0.0, 0.0, 3.0));
-    o.calibration.userGripSpan = static_cast<float>(s.number("grip_span", 0.0, 0.0, 3.5));
+    // The experiment file's keys are the run-time parameters' names.
+    o.calibration.userEyeHeight = static_cast<float>(s.number(ik::IkMapper::kEyeHeight.name, 0.0, 0.0, 3.0));
+    o.calibration.userGripSpan = static_cast<float>(s.number(ik::IkMapper::kGripSpan.name, 0.0, 0.0, 3.5));
     o.holdSeconds = static_cast<float>(s.number("hold_seconds", o.holdSeconds, 0.0, 60.0));
     o.blendSeconds = static_cast<float>(s.number("blend_seconds", o.blendSeconds, 0.0, 60.0));
     o.stepDistance = static_cast<float>(s.number("step_distance", o.stepDistance, 0.01, 2.0));

@@ -80,6 +80,7 @@ class AngleScale final : public core::ConverterType<AngleScale> {
 public:
     static constexpr std::string_view kTypeName = "example_angle_scale";
     static constexpr InputCount kInputCount{1, 1};
+    static constexpr core::ParameterId kScale{"scale"};  // its one run-time parameter, declared once
 
     AngleScale(std::string name, std::string input, std::string output, std::vector<std::string> groups, double scale)
         : ConverterType(std::move(name), {std::move(input)}, std::move(output)),
@@ -87,7 +88,9 @@ public:
           scale_(static_cast<float>(scale)) {}
 
     std::vector<core::ParameterInfo> parameters() const override {
-        return {{"scale", 0.0, 4.0, "factor on the rotation angle of the chosen groups' joints"}};
+        // Held as a float: values are recorded and answered as the float's shortest text.
+        return {{std::string(kScale.name), 0.0, 4.0, "factor on the rotation angle of the chosen groups' joints",
+                 core::ValueType::Float}};
     }
 
 protected:
@@ -137,7 +140,7 @@ protected:
         return core::Status::ok();
     }
     std::optional<double> doGetParameter(std::string_view param) const override {
-        if (param == "scale") return scale_;
+        if (param == kScale.name) return scale_;
         return std::nullopt;
     }
 

@@ -67,7 +67,6 @@ constexpr int kUnauthorized = -32001;
 constexpr int kFrameLoopBusy = -32002;
 constexpr int kRecordingError = -32003;
 constexpr size_t kMaxLine = 1u << 20;
-constexpr std::string_view kWeightPrefix = "weight/";
 
 struct RpcError {
     int code;
@@ -436,7 +435,7 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
                     ps.push_back({{"name", p.name},
                                   {"min", p.minValue},
                                   {"max", p.maxValue},
-                                  {"value", c.parameter(p.name).value_or(0.0)},
+                                  {"value", c.parameterAsSet(p).value_or(0.0)},
                                   {"description", p.description}});
                 json e = {{"name", c.name()},     {"type", c.typeName()}, {"enabled", c.enabled()},
                           {"inputs", c.inputs()}, {"output", c.output()}, {"parameters", ps}};
@@ -448,22 +447,28 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
     }
     if (method == "weights.get" || method == "weights.set") {
         core::Converter& c = converterNamed(stringParam(params, "converter"));
-        if (c.typeName() != "mixer")
-            invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
+        // The converter's weight grid: the parameters it declares as (input, group) cells.
+        std::vector<core::ParameterInfo> cells;
         std::vector<std::string> groups;
-        for (const core::ParameterInfo& p : c.parameters()) {
-            if (!p.name.starts_with(kWeightPrefix)) continue;
-            const std::string rest = p.name.substr(kWeightPrefix.size());
-            const std::string group = rest.substr(rest.find('/') + 1);
-            if (std::find(groups.begin(), groups.end(), group) == groups.end()) groups.push_back(group);
+        for (core::ParameterInfo& p : c.parameters()) {
+            if (!p.weight) continue;
+            if (std::find(groups.begin(), groups.end(), p.weight->group) == groups.end())
+                groups.push_back(p.weight->group);
+            cells.push_back(std::move(p));
         }
+        if (cells.empty())
+            invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
+        auto cell = [&cells](const std::string& input, const std::string& group) -> const core::ParameterInfo* {
+            for (const core::ParameterInfo& p : cells)
+                if (p.weight->input == input && p.weight->group == group) return &p;
+            return nullptr;
+        };
         if (method == "weights.get") {
             json out = {
                 {"converter", c.name()}, {"inputs", c.inputs()}, {"groups", groups}, {"weights", json::object()}};
             onFrame([&] {
-                for (const std::string& in : c.inputs())
-                    for (const std::string& g : groups)
-                        out["weights"][in][g] = c.parameter(std::string(kWeightPrefix) + in + "/" + g).value_or(0.0);
+                for (const core::ParameterInfo& p : cells)
+                    out["weights"][p.weight->input][p.weight->group] = c.parameterAsSet(p).value_or(0.0);
             });
             return out;
         }
@@ -488,26 +493,27 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
                               ")");
             if (w.is_object()) {
                 for (const auto& [group, v] : w.items()) {
-                    if (std::find(groups.begin(), groups.end(), group) == groups.end())
+                    const core::ParameterInfo* p = cell(input, group);
+                    if (!p)
                         invalidParams("mixer '" + c.name() + "' has no joint group '" + group +
                                       "' (groups: " + joined(groups) + ")");
-                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(),
-                                     std::string(kWeightPrefix) + input + "/" + group,
+                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), p->name,
                                      numberValue(v, "weight of '" + input + "' for '" + group + "'")});
                 }
             } else {
                 const double v = numberValue(w, "weight of '" + input + "'");
                 for (const std::string& g : only)
-                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(),
-                                     std::string(kWeightPrefix) + input + "/" + g, v});
+                    if (const core::ParameterInfo* p = cell(input, g))
+                        batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), p->name, v});
             }
         }
         return submit(std::move(batch), params);
     }
     if (method == "parameters.get") {
         core::Converter& c = converterNamed(stringParam(params, "converter"));
+        std::vector<core::ParameterInfo> infos = c.parameters();
         std::vector<std::string> names;
-        for (const core::ParameterInfo& p : c.parameters()) names.push_back(p.name);
+        for (const core::ParameterInfo& p : infos) names.push_back(p.name);
         if (params.contains("name")) {
             const std::string name = stringParam(params, "name");
             if (std::find(names.begin(), names.end(), name) == names.end())
@@ -518,7 +524,9 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         json out = {{"converter", c.name()}, {"values", json::object()}};
         onFrame([&] {
             out["enabled"] = c.enabled();
-            for (const std::string& n : names) out["values"][n] = c.parameter(n).value_or(0.0);
+            for (const core::ParameterInfo& p : infos)
+                if (std::find(names.begin(), names.end(), p.name) != names.end())
+                    out["values"][p.name] = c.parameterAsSet(p).value_or(0.0);
         });
         return out;
     }
@@ -572,8 +580,9 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         std::vector<core::ParameterChange> batch;
         for (size_t i = 0; i < graph.converterCount(); ++i) {
             const core::Converter& c = graph.converter(i);
-            if (c.rigName() == user && path.check({core::ParameterChange::Kind::Parameter, c.name(), "calibrate", 1.0}))
-                batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), "calibrate", 1.0});
+            const core::ParameterChange change{core::ParameterChange::Kind::Parameter, c.name(),
+                                               std::string(core::kCalibrateParameter.name), 1.0};
+            if (c.rigName() == user && path.check(change)) batch.push_back(change);
         }
         if (batch.empty())
             invalidParams("no converter calibrates user '" + user + "' (users: " + joined(backend_.users()) + ")");

@@ -112,7 +112,7 @@ public:
             const core::Converter& conv = graph_->converter(c);
             p.changes.push_back({core::ParameterChange::Kind::Enable, conv.name(), "", conv.enabled() ? 1.0 : 0.0});
             for (const core::ParameterInfo& info : conv.parameters())
-                if (auto v = conv.parameter(info.name); v && std::isfinite(*v))
+                if (auto v = conv.parameterAsSet(info); v && std::isfinite(*v))
                     p.changes.push_back({core::ParameterChange::Kind::Parameter, conv.name(), info.name, *v});
         }
         return p;

@@ -1,7 +1,5 @@
 #include "posesynth/app/panel.hpp"
 
-#include "posesynth/core/mixer.hpp"
-
 #include <imgui.h>
 
 #include <algorithm>
@@ -11,7 +9,6 @@ namespace posesynth::app {
 
 namespace {
 
-constexpr std::string_view kWeightPrefix = "weight/";
 const ImVec4 kGreen(0.35f, 0.85f, 0.35f, 1.0f);
 const ImVec4 kYellow(0.95f, 0.80f, 0.25f, 1.0f);
 const ImVec4 kRed(0.95f, 0.35f, 0.30f, 1.0f);
@@ -37,75 +34,7 @@ void mixerShares(std::span<const double> weights, std::span<const uint8_t> hasGr
 
 ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, PanelClientsFn clients)
     : graph_(graph), parameters_(parameters), clients_(std::move(clients)) {
-    for (size_t c = 0; c < graph.converterCount(); ++c) {
-        const core::Converter& conv = graph.converter(c);
-        Entry e;
-        e.converter = c;
-        e.header = conv.name() + " (" + std::string(conv.typeName()) + ")###conv" + std::to_string(c);
-        e.enabledWidget = addWidget(conv.name() + "/enabled");
-        for (const core::ParameterInfo& p : conv.parameters()) {
-            if (p.name == "calibrate") continue;  // an action: the user's calibrate button
-            Slider s;
-            s.name = p.name;
-            s.label = "##" + p.name;
-            s.minValue = p.minValue;
-            s.maxValue = p.maxValue;
-            s.description = p.description;
-            s.widget = addWidget(conv.name() + "/" + p.name);
-            e.sliders.push_back(std::move(s));
-        }
-        // A mixer's weights "weight/<input>/<group>" become its grid; what is left stays a list.
-        if (conv.typeName() == "mixer") {
-            const auto* mixer = dynamic_cast<const core::PoseMixer*>(&conv);
-            Mixer m;
-            const size_t inputs = conv.inputs().size();
-            for (size_t s = 0; s < e.sliders.size(); ++s) {
-                const std::string& name = e.sliders[s].name;
-                if (name.compare(0, kWeightPrefix.size(), kWeightPrefix) != 0) continue;
-                const std::string_view rest = std::string_view(name).substr(kWeightPrefix.size());
-                for (size_t i = 0; i < inputs; ++i) {
-                    const std::string& in = conv.inputs()[i];
-                    if (rest.size() <= in.size() + 1 || rest.compare(0, in.size(), in) != 0 || rest[in.size()] != '/')
-                        continue;
-                    const std::string group(rest.substr(in.size() + 1));
-                    auto g = std::find(m.groups.begin(), m.groups.end(), group);
-                    if (g == m.groups.end()) {
-                        m.groups.push_back(group);
-                        m.cell.emplace_back(inputs, -1);
-                        m.contributes.emplace_back(inputs, 1);
-                        g = m.groups.end() - 1;
-                    }
-                    m.cell[size_t(g - m.groups.begin())][i] = int32_t(s);
-                    break;
-                }
-            }
-            for (size_t g = 0; g < m.groups.size(); ++g) {
-                m.soloGroup.emplace_back();
-                for (size_t i = 0; i < inputs; ++i) {
-                    // The mixer's parameters list every (input, output group); an input without the
-                    // group gives nothing to it (its weight is shown, but takes no share).
-                    if (mixer && mixer->isBound()) m.contributes[g][i] = mixer->inputHasGroup(i, g) ? 1 : 0;
-                    if (m.cell[g][i] < 0) m.contributes[g][i] = 0;
-                    m.soloGroup[g].push_back(addWidget(conv.name() + "/solo/" + conv.inputs()[i] + "/" + m.groups[g]));
-                }
-            }
-            for (size_t i = 0; i < inputs; ++i) {
-                m.soloInput.push_back(addWidget(conv.name() + "/solo/" + conv.inputs()[i]));
-                m.soloLabels.push_back("solo " + conv.inputs()[i] + "##solo" + std::to_string(i));
-            }
-            for (size_t s = 0; s < e.sliders.size(); ++s) {
-                bool inGrid = false;
-                for (const auto& row : m.cell) inGrid = inGrid || std::find(row.begin(), row.end(), int32_t(s)) != row.end();
-                if (!inGrid) e.others.push_back(s);
-            }
-            if (!m.groups.empty()) e.mixer = std::move(m);
-            weights_.resize(std::max(weights_.size(), inputs));
-            shares_.resize(std::max(shares_.size(), inputs));
-        }
-        if (!e.mixer)
-            for (size_t s = 0; s < e.sliders.size(); ++s) e.others.push_back(s);
-        entries_.push_back(std::move(e));
-    }
+    for (size_t c = 0; c < graph.converterCount(); ++c) entries_.push_back(makeEntry(c));
     for (size_t r = 0; r < graph.rigCount(); ++r) {
         User u;
         u.rig = r;
@@ -113,12 +42,74 @@ ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, 
         u.header = "user " + u.name + "###user" + std::to_string(r);
         for (size_t c = 0; c < graph.converterCount(); ++c) {
             const core::Converter& conv = graph.converter(c);
-            if (conv.rigName() == u.name && conv.parameter("calibrate")) u.calibrating.push_back(c);
+            if (conv.rigName() == u.name && conv.parameter(core::kCalibrateParameter)) u.calibrating.push_back(c);
         }
         u.calibrateWidget = addWidget("calibrate/" + u.name);
         users_.push_back(std::move(u));
     }
     clientRows_.reserve(16);
+}
+
+ControlPanel::Entry ControlPanel::makeEntry(size_t c) {
+    const core::Converter& conv = graph_.converter(c);
+    Entry e;
+    e.converter = c;
+    e.header = conv.name() + " (" + std::string(conv.typeName()) + ")###conv" + std::to_string(c);
+    e.enabledWidget = addWidget(conv.name() + "/enabled");
+    std::vector<core::WeightCell> cells;  // per slider; empty input: not a grid cell
+    for (const core::ParameterInfo& p : conv.parameters()) {
+        if (p.name == core::kCalibrateParameter.name) continue;  // an action: the user's calibrate button
+        Slider s;
+        s.name = p.name;
+        s.label = "##" + p.name;
+        s.minValue = p.minValue;
+        s.maxValue = p.maxValue;
+        s.description = p.description;
+        s.widget = addWidget(conv.name() + "/" + p.name);
+        e.sliders.push_back(std::move(s));
+        cells.push_back(p.weight.value_or(core::WeightCell{{}, {}, false}));
+    }
+    // Parameters declared as cells of a weight grid (a mixer's) become the grid; the rest a list.
+    WeightGrid m;
+    for (size_t s = 0; s < e.sliders.size(); ++s) {
+        const core::WeightCell& cell = cells[s];
+        if (cell.input.empty()) {
+            e.others.push_back(s);
+            continue;
+        }
+        auto in = std::find(m.inputs.begin(), m.inputs.end(), cell.input);
+        if (in == m.inputs.end()) {
+            m.inputs.push_back(cell.input);
+            for (auto& row : m.cell) row.push_back(-1);
+            for (auto& row : m.contributes) row.push_back(0);
+            in = m.inputs.end() - 1;
+        }
+        auto g = std::find(m.groups.begin(), m.groups.end(), cell.group);
+        if (g == m.groups.end()) {
+            m.groups.push_back(cell.group);
+            m.cell.emplace_back(m.inputs.size(), -1);
+            m.contributes.emplace_back(m.inputs.size(), 0);
+            g = m.groups.end() - 1;
+        }
+        const size_t gi = size_t(g - m.groups.begin()), ii = size_t(in - m.inputs.begin());
+        m.cell[gi][ii] = int32_t(s);
+        m.contributes[gi][ii] = cell.contributes ? 1 : 0;
+    }
+    if (m.groups.empty()) return e;
+    const size_t inputs = m.inputs.size();
+    for (size_t g = 0; g < m.groups.size(); ++g) {
+        m.soloGroup.emplace_back();
+        for (size_t i = 0; i < inputs; ++i)
+            m.soloGroup[g].push_back(addWidget(conv.name() + "/solo/" + m.inputs[i] + "/" + m.groups[g]));
+    }
+    for (size_t i = 0; i < inputs; ++i) {
+        m.soloInput.push_back(addWidget(conv.name() + "/solo/" + m.inputs[i]));
+        m.soloLabels.push_back("solo " + m.inputs[i] + "##solo" + std::to_string(i));
+    }
+    weights_.resize(std::max(weights_.size(), inputs));
+    shares_.resize(std::max(shares_.size(), inputs));
+    e.grid = std::move(m);
+    return e;
 }
 
 size_t ControlPanel::addWidget(std::string id) {
@@ -164,10 +155,10 @@ void ControlPanel::draw(const PanelStatus& status, float x, float y, float width
         if (!lastError_.empty()) ImGui::TextColored(kRed, "rejected: %s", lastError_.c_str());
         drawStatus(status);
         for (Entry& e : entries_)
-            if (e.mixer) drawMixer(e);
+            if (e.grid) drawGrid(e);
         drawUsers();
         for (Entry& e : entries_)
-            if (!e.mixer) drawConverter(e);
+            if (!e.grid) drawConverter(e);
         drawClients();
     }
     ImGui::End();
@@ -200,29 +191,59 @@ bool ControlPanel::beginEntry(Entry& e) {
     return true;
 }
 
-void ControlPanel::drawMixer(Entry& e) {
+bool ControlPanel::drawSlider(const core::Converter& conv, Slider& s, const char* format) {
+    float v = float(conv.parameter(s.name).value_or(0.0));
+    ImGui::SetNextItemWidth(-FLT_MIN);
+    const bool wide = s.maxValue - s.minValue > kSliderSpan;
+    const bool changed = wide ? ImGui::DragFloat(s.label.c_str(), &v, 0.01f, float(s.minValue), float(s.maxValue),
+                                                 format, ImGuiSliderFlags_AlwaysClamp)
+                              : ImGui::SliderFloat(s.label.c_str(), &v, float(s.minValue), float(s.maxValue), format,
+                                                   ImGuiSliderFlags_AlwaysClamp);
+    if (changed) submit({{core::ParameterChange::Kind::Parameter, conv.name(), s.name, double(v)}});
+    place(s.widget);
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s [%g, %g]", s.description.c_str(), s.minValue, s.maxValue);
+    return changed;
+}
+
+void ControlPanel::drawList(Entry& e) {
+    const core::Converter& conv = graph_.converter(e.converter);
+    for (size_t s : e.others) {
+        Slider& sl = e.sliders[s];
+        ImGui::TextUnformatted(sl.name.c_str());
+        ImGui::SameLine(140.0f);
+        drawSlider(conv, sl, "%.3f");
+    }
+}
+
+void ControlPanel::soloButton(const core::Converter& conv, const Entry& e, size_t input, std::optional<size_t> group) {
+    const WeightGrid& m = *e.grid;
+    std::vector<core::ParameterChange> batch;
+    for (size_t g = 0; g < m.groups.size(); ++g) {
+        if (group && *group != g) continue;
+        for (size_t k = 0; k < m.inputs.size(); ++k)
+            if (m.cell[g][k] >= 0)
+                batch.push_back({core::ParameterChange::Kind::Parameter, conv.name(),
+                                 e.sliders[size_t(m.cell[g][k])].name, k == input ? 1.0 : 0.0});
+    }
+    submit(std::move(batch));
+}
+
+void ControlPanel::drawGrid(Entry& e) {
     if (!beginEntry(e)) return;
     core::Converter& conv = graph_.converter(e.converter);
-    Mixer& m = *e.mixer;
-    const size_t inputs = conv.inputs().size();
+    WeightGrid& m = *e.grid;
+    const size_t inputs = m.inputs.size();
     // Solo an input in every group: it 1, the others 0.
     for (size_t i = 0; i < inputs; ++i) {
         if (i) ImGui::SameLine();
-        if (ImGui::SmallButton(m.soloLabels[i].c_str())) {
-            std::vector<core::ParameterChange> batch;
-            for (const auto& row : m.cell)
-                for (size_t k = 0; k < inputs; ++k)
-                    if (row[k] >= 0)
-                        batch.push_back({core::ParameterChange::Kind::Parameter, conv.name(), e.sliders[size_t(row[k])].name,
-                                         k == i ? 1.0 : 0.0});
-            submit(std::move(batch));
-        }
+        if (ImGui::SmallButton(m.soloLabels[i].c_str())) soloButton(conv, e, i, std::nullopt);
         place(m.soloInput[i]);
     }
     const ImGuiTableFlags tableFlags = ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp;
     if (ImGui::BeginTable("weights", int(inputs) + 2, tableFlags)) {
         ImGui::TableSetupColumn("group", ImGuiTableColumnFlags_WidthFixed, 70.0f);
-        for (size_t i = 0; i < inputs; ++i) ImGui::TableSetupColumn(conv.inputs()[i].c_str(), ImGuiTableColumnFlags_WidthStretch);
+        for (size_t i = 0; i < inputs; ++i)
+            ImGui::TableSetupColumn(m.inputs[i].c_str(), ImGuiTableColumnFlags_WidthStretch);
         ImGui::TableSetupColumn("solo", ImGuiTableColumnFlags_WidthFixed, 22.0f * float(inputs) + 4.0f);
         ImGui::TableHeadersRow();
         for (size_t g = 0; g < m.groups.size(); ++g) {
@@ -236,74 +257,36 @@ void ControlPanel::drawMixer(Entry& e) {
             for (size_t i = 0; i < inputs; ++i) {
                 ImGui::TableNextColumn();
                 if (m.cell[g][i] < 0) continue;
-                Slider& s = e.sliders[size_t(m.cell[g][i])];
-                float v = float(conv.parameter(s.name).value_or(0.0));
                 if (m.contributes[g][i]) {
                     std::snprintf(text_.data(), text_.size(), "%%.2f  %.0f%%%%", shares_[i] * 100.0);
                 } else {
                     std::snprintf(text_.data(), text_.size(), "%%.2f  (no group)");
                 }
-                ImGui::SetNextItemWidth(-FLT_MIN);
-                if (ImGui::SliderFloat(s.label.c_str(), &v, float(s.minValue), float(s.maxValue), text_.data(),
-                                       ImGuiSliderFlags_AlwaysClamp))
-                    submit({{core::ParameterChange::Kind::Parameter, conv.name(), s.name, double(v)}});
-                place(s.widget);
-                if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
+                drawSlider(conv, e.sliders[size_t(m.cell[g][i])], text_.data());
             }
             // Solo an input in this group only.
             ImGui::TableNextColumn();
             for (size_t i = 0; i < inputs; ++i) {
                 if (i) ImGui::SameLine(0.0f, 2.0f);
                 ImGui::PushID(int(i));
-                std::snprintf(text_.data(), text_.size(), "%c", conv.inputs()[i].empty() ? '?' : conv.inputs()[i].back());
-                if (ImGui::SmallButton(text_.data())) {
-                    std::vector<core::ParameterChange> batch;
-                    for (size_t k = 0; k < inputs; ++k)
-                        if (m.cell[g][k] >= 0)
-                            batch.push_back({core::ParameterChange::Kind::Parameter, conv.name(),
-                                             e.sliders[size_t(m.cell[g][k])].name, k == i ? 1.0 : 0.0});
-                    submit(std::move(batch));
-                }
+                std::snprintf(text_.data(), text_.size(), "%c", m.inputs[i].back());
+                if (ImGui::SmallButton(text_.data())) soloButton(conv, e, i, g);
                 place(m.soloGroup[g][i]);
-                if (ImGui::IsItemHovered()) ImGui::SetTooltip("solo %s in %s", conv.inputs()[i].c_str(), m.groups[g].c_str());
+                if (ImGui::IsItemHovered())
+                    ImGui::SetTooltip("solo %s in %s", m.inputs[i].c_str(), m.groups[g].c_str());
                 ImGui::PopID();
             }
             ImGui::PopID();
         }
         ImGui::EndTable();
     }
-    for (size_t s : e.others) {
-        Slider& sl = e.sliders[s];
-        float v = float(conv.parameter(sl.name).value_or(0.0));
-        ImGui::TextUnformatted(sl.name.c_str());
-        ImGui::SameLine(140.0f);
-        ImGui::SetNextItemWidth(-FLT_MIN);
-        if (ImGui::SliderFloat(sl.label.c_str(), &v, float(sl.minValue), float(sl.maxValue), "%.3f", ImGuiSliderFlags_AlwaysClamp))
-            submit({{core::ParameterChange::Kind::Parameter, conv.name(), sl.name, double(v)}});
-        place(sl.widget);
-    }
+    drawList(e);
     ImGui::PopID();
 }
 
 void ControlPanel::drawConverter(Entry& e) {
     if (!beginEntry(e)) return;
-    core::Converter& conv = graph_.converter(e.converter);
-    for (size_t s : e.others) {
-        Slider& sl = e.sliders[s];
-        float v = float(conv.parameter(sl.name).value_or(0.0));
-        ImGui::TextUnformatted(sl.name.c_str());
-        ImGui::SameLine(140.0f);
-        ImGui::SetNextItemWidth(-FLT_MIN);
-        const bool wide = sl.maxValue - sl.minValue > kSliderSpan;
-        const bool changed =
-            wide ? ImGui::DragFloat(sl.label.c_str(), &v, 0.01f, float(sl.minValue), float(sl.maxValue), "%.3f",
-                                    ImGuiSliderFlags_AlwaysClamp)
-                 : ImGui::SliderFloat(sl.label.c_str(), &v, float(sl.minValue), float(sl.maxValue), "%.3f",
-                                      ImGuiSliderFlags_AlwaysClamp);
-        if (changed) submit({{core::ParameterChange::Kind::Parameter, conv.name(), sl.name, double(v)}});
-        place(sl.widget);
-        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s [%g, %g]", sl.description.c_str(), sl.minValue, sl.maxValue);
-    }
+    drawList(e);
     if (e.others.empty()) ImGui::TextColored(kGrey, "no run-time parameters");
     ImGui::PopID();
 }
@@ -317,7 +300,8 @@ void ControlPanel::drawUsers() {
             if (ImGui::Button("calibrate (T-pose)")) {
                 std::vector<core::ParameterChange> batch;
                 for (size_t c : u.calibrating)
-                    batch.push_back({core::ParameterChange::Kind::Parameter, graph_.converter(c).name(), "calibrate", 1.0});
+                    batch.push_back({core::ParameterChange::Kind::Parameter, graph_.converter(c).name(),
+                                     std::string(core::kCalibrateParameter.name), 1.0});
                 submit(std::move(batch));
             }
             place(u.calibrateWidget);

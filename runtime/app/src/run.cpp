@@ -12,6 +12,7 @@
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
 #include "posesynth/config/experiment.hpp"
+#include "posesynth/ik/ik_mapper.hpp"
 #include "posesynth/render/renderer.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
@@ -351,7 +352,7 @@ private:
         }
         for (size_t c = 0; c < graph.converterCount(); ++c) {
             core::Converter& conv = graph.converter(c);
-            if (!conv.parameter("calibrate")) continue;
+            if (!conv.parameter(core::kCalibrateParameter)) continue;
             for (size_t f = 0; f < feeds_.size(); ++f)
                 if (conv.rigName() == feeds_[f].name) calibrating_.push_back({f, &conv});
         }
@@ -889,7 +890,8 @@ private:
             if (feed.sample.calibrate)
                 for (const auto& [user, conv] : calibrating_)
                     if (user == f)
-                        if (auto s = parameters_->submit({{core::ParameterChange::Kind::Parameter, conv->name(), "calibrate", 1.0}},
+                        if (auto s = parameters_->submit({{core::ParameterChange::Kind::Parameter, conv->name(),
+                                                           std::string(core::kCalibrateParameter.name), 1.0}},
                                                          frame_, "gesture");
                             !s)
                             err_ << "calibrate: " << s.message() << '\n';
@@ -929,8 +931,9 @@ private:
     void reportCalibration() {
         if (!calibrationToReport_) return;  // the mappers measured the T-pose in this evaluation
         for (const auto& [user, conv] : calibrating_)
-            out_ << "calibrate: " << conv->name() << " measured eye height " << conv->parameter("eye_height").value_or(0.0)
-                 << " m, grip span " << conv->parameter("grip_span").value_or(0.0) << " m\n";
+            out_ << "calibrate: " << conv->name() << " measured eye height "
+                 << conv->parameter(ik::IkMapper::kEyeHeight).value_or(0.0) << " m, grip span "
+                 << conv->parameter(ik::IkMapper::kGripSpan).value_or(0.0) << " m\n";
         calibrationToReport_ = false;
     }
 

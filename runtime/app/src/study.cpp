@@ -93,7 +93,7 @@ core::Status StudyTools::startRecording(const std::string& dir, uint64_t firstFr
         const core::Converter& c = graph.converter(i);
         writer_->snapshot(firstFrame, {core::ParameterChange::Kind::Enable, c.name(), {}, c.enabled() ? 1.0 : 0.0});
         for (const core::ParameterInfo& p : c.parameters())
-            if (auto v = c.parameter(p.name))
+            if (auto v = c.parameterAsSet(p))
                 writer_->snapshot(firstFrame, {core::ParameterChange::Kind::Parameter, c.name(), p.name, *v});
     }
     reportedWriteError_ = false;

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cassert>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 namespace posesynth::core {
 
@@ -23,6 +25,18 @@ bool WriteMask::empty() const {
     for (uint8_t j : joints)
         if (j) return false;
     return true;
+}
+
+double valueAsSet(double value, ValueType type) {
+    if (type != ValueType::Float || !(std::fabs(value) <= double(std::numeric_limits<float>::max()))) return value;
+    const float f = static_cast<float>(value);
+    char text[32];
+    const auto written = std::to_chars(text, text + sizeof text, f);
+    double shortest = 0.0;
+    const auto read = std::from_chars(text, written.ptr, shortest);
+    // The decimal read as a double rounds back to the same float (kept exact if it ever did not).
+    if (read.ec != std::errc() || static_cast<float>(shortest) != f) return static_cast<double>(f);
+    return shortest;
 }
 
 Converter::Converter(std::string name, std::vector<std::string> inputs, std::string output)
@@ -91,6 +105,12 @@ Status Converter::setParameter(std::string_view name, double value) {
 }
 
 std::optional<double> Converter::parameter(std::string_view name) const { return doGetParameter(name); }
+
+std::optional<double> Converter::parameterAsSet(const ParameterInfo& info) const {
+    const auto v = doGetParameter(info.name);
+    if (!v) return v;
+    return valueAsSet(*v, info.type);
+}
 
 Status Converter::doSetParameter(std::string_view name, double) {
     return Status::error("parameter '" + std::string(name) + "' of '" + name_ + "' is read-only");

@@ -5,6 +5,7 @@
 namespace posesynth::core {
 
 namespace {
+// The one place a weight's parameter name is made and read: "weight/<input>/<group label>".
 constexpr std::string_view kWeightPrefix = "weight/";
 
 Status checkWeight(double w, std::string_view what) {
@@ -193,10 +194,14 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
 std::vector<ParameterInfo> PoseMixer::parameters() const {
     std::vector<ParameterInfo> out;
     if (!isBound()) return out;
-    for (const std::string& in : inputs())
-        for (const JointGroup& g : outputLayout_->groups())
-            out.push_back({std::string(kWeightPrefix) + in + "/" + g.label, 0.0, 1.0,
-                           "weight of input '" + in + "' for group '" + g.label + "'"});
+    const auto groups = outputLayout_->groups();
+    for (size_t i = 0; i < inputs().size(); ++i) {
+        const std::string& in = inputs()[i];
+        for (size_t g = 0; g < groups.size(); ++g)
+            out.push_back({std::string(kWeightPrefix) + in + "/" + groups[g].label, 0.0, 1.0,
+                           "weight of input '" + in + "' for group '" + groups[g].label + "'", ValueType::Float,
+                           WeightCell{in, groups[g].label, inputHasGroup(i, g)}});
+    }
     return out;
 }
 

@@ -23,6 +23,10 @@ ParameterPath::ParameterPath(Graph& graph, ParameterPathLimits limits)
 }
 
 Status ParameterPath::check(const ParameterChange& change) const {
+    return check(change, nullptr);
+}
+
+Status ParameterPath::check(const ParameterChange& change, ValueType* type) const {
     const Converter* conv = nullptr;
     for (size_t i = 0; i < graph_.converterCount(); ++i)
         if (graph_.converter(i).name() == change.converter) conv = &graph_.converter(i);
@@ -40,6 +44,7 @@ Status ParameterPath::check(const ParameterChange& change) const {
                     return Status::error(change.converter + "." + change.name + ": " + std::to_string(change.value) +
                                          " is outside [" + std::to_string(p.minValue) + ", " +
                                          std::to_string(p.maxValue) + "]");
+                if (type) *type = p.type;
                 return Status::ok();
             }
             std::string names;
@@ -55,8 +60,15 @@ Status ParameterPath::check(const ParameterChange& change) const {
 
 Status ParameterPath::submit(std::vector<ParameterChange> batch, std::optional<uint64_t> atFrame, std::string origin) {
     if (batch.empty()) return Status::error("empty batch of parameter changes");
-    for (const ParameterChange& c : batch)
-        if (Status s = check(c); !s) return s;
+    for (ParameterChange& c : batch) {
+        ValueType type = ValueType::Double;
+        if (Status s = check(c, &type); !s) return s;
+        // The value the converter will hold, as the shortest text of its type reads it (the
+        // panel's float 0.89f is 0.89 here, and so in the recording and on the network).
+        if (c.kind != ParameterChange::Kind::Parameter) continue;
+        const double asSet = valueAsSet(c.value, type);
+        if (check({c.kind, c.converter, c.name, asSet})) c.value = asSet;
+    }
     std::lock_guard lock(mutex_);
     if (!atFrame) {
         next_.push_back({std::move(batch), std::move(origin), nextSequence_++});

@@ -51,11 +51,29 @@ Status resolveJoints(const std::string& who, const PoseLayout& layout, const std
 // degrees); the base class has already checked the name and range before a set.
 template <class V>  // Vec3 or const Vec3
 auto offsetField(std::string_view name, V& position, V& rotationDegrees) -> decltype(&position[0]) {
-    if (name.size() != 10 || name[8] != '.' || name.back() < 'x' || name.back() > 'z') return nullptr;
-    const int axis = name.back() - 'x';
-    if (name.starts_with("position")) return &position[axis];
-    if (name.starts_with("rotation")) return &rotationDegrees[axis];
+    for (int axis = 0; axis < 3; ++axis) {
+        if (name == kPlacementPosition[size_t(axis)].name) return &position[axis];
+        if (name == kPlacementRotation[size_t(axis)].name) return &rotationDegrees[axis];
+    }
     return nullptr;
+}
+
+// The placement parameters of offset and attach, described as "<position> x<positionFrame> (m)"
+// and "<rotation> about x (deg)".
+std::vector<ParameterInfo> placementParameters(std::string_view position, std::string_view positionFrame,
+                                               std::string_view rotation) {
+    std::vector<ParameterInfo> out;
+    for (size_t a = 0; a < 3; ++a)
+        out.push_back({std::string(kPlacementPosition[a].name),
+                       -1000,
+                       1000,
+                       std::string(position) + ' ' + char('x' + a) + std::string(positionFrame) + " (m)",
+                       ValueType::Float,
+                       {}});
+    for (size_t a = 0; a < 3; ++a)
+        out.push_back({std::string(kPlacementRotation[a].name), -360, 360,
+                       std::string(rotation) + " about " + char('x' + a) + " (deg)", ValueType::Float});
+    return out;
 }
 }  // namespace
 
@@ -142,26 +160,38 @@ Status PoseMirror::applyAxes(const std::array<bool, 3>& negate, bool mirrorAncho
     return Status::ok();
 }
 
+namespace {
+constexpr std::array<ParameterId, 3> kMirrorAxes{PoseMirror::kAxisX, PoseMirror::kAxisY, PoseMirror::kAxisZ};
+std::optional<size_t> mirrorAxis(std::string_view name) {
+    for (size_t a = 0; a < 3; ++a)
+        if (name == kMirrorAxes[a].name) return a;
+    return std::nullopt;
+}
+}  // namespace
+
 std::vector<ParameterInfo> PoseMirror::parameters() const {
-    return {{"axis.x", 0, 1, "negate the quaternion x component (0/1)"},
-            {"axis.y", 0, 1, "negate the quaternion y component (0/1)"},
-            {"axis.z", 0, 1, "negate the quaternion z component (0/1)"},
-            {"mirror_anchor", 0, 1, "reflect the anchor across the mirror plane (0/1)"}};
+    std::vector<ParameterInfo> out;
+    for (size_t a = 0; a < 3; ++a)
+        out.push_back({std::string(kMirrorAxes[a].name), 0, 1,
+                       "negate the quaternion " + std::string(1, char('x' + a)) + " component (0/1)"});
+    out.push_back({std::string(kMirrorAnchor.name), 0, 1, "reflect the anchor across the mirror plane (0/1)"});
+    return out;
 }
 
 Status PoseMirror::doSetParameter(std::string_view name, double value) {
     const bool on = value >= 0.5;
     std::array<bool, 3> negate = options_.negate;
     bool mirrorAnchor = options_.mirrorAnchor;
-    if (name == "mirror_anchor") mirrorAnchor = on;
-    else negate[static_cast<size_t>(name.back() - 'x')] = on;
+    if (name == kMirrorAnchor.name)
+        mirrorAnchor = on;
+    else if (const auto axis = mirrorAxis(name))
+        negate[*axis] = on;
     return applyAxes(negate, mirrorAnchor);
 }
 
 std::optional<double> PoseMirror::doGetParameter(std::string_view name) const {
-    if (name == "mirror_anchor") return options_.mirrorAnchor ? 1.0 : 0.0;
-    if (name == "axis.x" || name == "axis.y" || name == "axis.z")
-        return options_.negate[static_cast<size_t>(name.back() - 'x')] ? 1.0 : 0.0;
+    if (name == kMirrorAnchor.name) return options_.mirrorAnchor ? 1.0 : 0.0;
+    if (const auto axis = mirrorAxis(name)) return options_.negate[*axis] ? 1.0 : 0.0;
     return std::nullopt;
 }
 
@@ -246,19 +276,21 @@ void PoseDelayer::doRun(const EvalContext& context, std::span<const Pose* const>
 }
 
 std::vector<ParameterInfo> PoseDelayer::parameters() const {
-    if (options_.mode == Mode::Frames) return {{"frames", 0.0, double(options_.maxFrames), "delay in frames"}};
-    return {{"ms", 0.0, options_.maxMilliseconds, "delay in milliseconds"}};
+    if (options_.mode == Mode::Frames)
+        return {{std::string(kFrames.name), 0.0, double(options_.maxFrames), "delay in frames"}};
+    return {{std::string(kMilliseconds.name), 0.0, options_.maxMilliseconds, "delay in milliseconds"}};
 }
 
 Status PoseDelayer::doSetParameter(std::string_view name, double value) {
-    if (name == "frames") options_.frames = static_cast<uint32_t>(std::lround(value));
+    if (name == kFrames.name)
+        options_.frames = static_cast<uint32_t>(std::lround(value));
     else options_.milliseconds = value;
     return Status::ok();
 }
 
 std::optional<double> PoseDelayer::doGetParameter(std::string_view name) const {
-    if (name == "frames" && options_.mode == Mode::Frames) return options_.frames;
-    if (name == "ms" && options_.mode == Mode::Milliseconds) return options_.milliseconds;
+    if (name == kFrames.name && options_.mode == Mode::Frames) return options_.frames;
+    if (name == kMilliseconds.name && options_.mode == Mode::Milliseconds) return options_.milliseconds;
     return std::nullopt;
 }
 
@@ -290,9 +322,7 @@ void PoseOffset::doRun(const EvalContext&, std::span<const Pose* const> inputs, 
 }
 
 std::vector<ParameterInfo> PoseOffset::parameters() const {
-    return {{"position.x", -1000, 1000, "anchor offset x (m)"},   {"position.y", -1000, 1000, "anchor offset y (m)"},
-            {"position.z", -1000, 1000, "anchor offset z (m)"},   {"rotation.x", -360, 360, "rotation about x (deg)"},
-            {"rotation.y", -360, 360, "rotation about y (deg)"}, {"rotation.z", -360, 360, "rotation about z (deg)"}};
+    return placementParameters("anchor offset", "", "rotation");
 }
 
 Status PoseOffset::doSetParameter(std::string_view name, double value) {
@@ -459,22 +489,24 @@ void PoseSmoother::doRun(const EvalContext& context, std::span<const Pose* const
 }
 
 std::vector<ParameterInfo> PoseSmoother::parameters() const {
-    return {{"min_cutoff", 1e-3, 1000, "minimum cutoff frequency (Hz)"},
-            {"beta", 0, 1000, "speed coefficient"},
-            {"d_cutoff", 1e-3, 1000, "cutoff for the speed estimate (Hz)"}};
+    return {{std::string(kMinCutoff.name), 1e-3, 1000, "minimum cutoff frequency (Hz)"},
+            {std::string(kBeta.name), 0, 1000, "speed coefficient"},
+            {std::string(kDerivativeCutoff.name), 1e-3, 1000, "cutoff for the speed estimate (Hz)"}};
 }
 
 Status PoseSmoother::doSetParameter(std::string_view name, double value) {
-    if (name == "min_cutoff") options_.minCutoffHz = value;
-    else if (name == "beta") options_.beta = value;
+    if (name == kMinCutoff.name)
+        options_.minCutoffHz = value;
+    else if (name == kBeta.name)
+        options_.beta = value;
     else options_.derivativeCutoffHz = value;
     return Status::ok();
 }
 
 std::optional<double> PoseSmoother::doGetParameter(std::string_view name) const {
-    if (name == "min_cutoff") return options_.minCutoffHz;
-    if (name == "beta") return options_.beta;
-    if (name == "d_cutoff") return options_.derivativeCutoffHz;
+    if (name == kMinCutoff.name) return options_.minCutoffHz;
+    if (name == kBeta.name) return options_.beta;
+    if (name == kDerivativeCutoff.name) return options_.derivativeCutoffHz;
     return std::nullopt;
 }
 
@@ -516,12 +548,7 @@ void PoseAttach::doRun(const EvalContext&, std::span<const Pose* const> inputs, 
 }
 
 std::vector<ParameterInfo> PoseAttach::parameters() const {
-    return {{"position.x", -1000, 1000, "offset x in the joint's frame (m)"},
-            {"position.y", -1000, 1000, "offset y in the joint's frame (m)"},
-            {"position.z", -1000, 1000, "offset z in the joint's frame (m)"},
-            {"rotation.x", -360, 360, "offset rotation about x (deg)"},
-            {"rotation.y", -360, 360, "offset rotation about y (deg)"},
-            {"rotation.z", -360, 360, "offset rotation about z (deg)"}};
+    return placementParameters("offset", " in the joint's frame", "offset rotation");
 }
 
 Status PoseAttach::doSetParameter(std::string_view name, double value) {
@@ -587,7 +614,7 @@ void KeyframeSource::doRun(const EvalContext& context, std::span<const Pose* con
 }
 
 std::vector<ParameterInfo> KeyframeSource::parameters() const {
-    return {{"time_offset", -1e6, 1e6, "seconds added to the clock"}};
+    return {{std::string(kTimeOffset.name), -1e6, 1e6, "seconds added to the clock"}};
 }
 
 Status KeyframeSource::doSetParameter(std::string_view, double value) {
@@ -596,7 +623,7 @@ Status KeyframeSource::doSetParameter(std::string_view, double value) {
 }
 
 std::optional<double> KeyframeSource::doGetParameter(std::string_view name) const {
-    if (name == "time_offset") return options_.timeOffset;
+    if (name == kTimeOffset.name) return options_.timeOffset;
     return std::nullopt;
 }
 

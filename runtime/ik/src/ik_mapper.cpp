@@ -27,24 +27,29 @@ void IkMapper::doRun(const core::EvalContext& context, std::span<const core::Pos
 }
 
 std::vector<core::ParameterInfo> IkMapper::parameters() const {
-    return {{"eye_height", 0.0, 3.0, "the user's standing HMD height (m); 0 = no scaling"},
-            {"grip_span", 0.0, 3.5, "the user's T-pose grip distance (m); 0 = no arm scaling"},
-            {"calibrate", 0.0, 1.0, "1: measure eye height and grip span from the next frame (T-pose)"}};
+    return {
+        {std::string(kEyeHeight.name), 0.0, 3.0, "the user's standing HMD height (m); 0 = no scaling",
+         core::ValueType::Float},
+        {std::string(kGripSpan.name), 0.0, 3.5, "the user's T-pose grip distance (m); 0 = no arm scaling",
+         core::ValueType::Float},
+        {std::string(kCalibrate.name), 0.0, 1.0, "1: measure eye height and grip span from the next frame (T-pose)"}};
 }
 
 core::Status IkMapper::doSetParameter(std::string_view name, double value) {
     Calibration c = solver_.settings().calibration;
-    if (name == "eye_height") c.userEyeHeight = static_cast<float>(value);
-    else if (name == "grip_span") c.userGripSpan = static_cast<float>(value);
+    if (name == kEyeHeight.name)
+        c.userEyeHeight = static_cast<float>(value);
+    else if (name == kGripSpan.name)
+        c.userGripSpan = static_cast<float>(value);
     else calibrateNext_ = value >= 0.5;
     solver_.setCalibration(c);
     return core::Status::ok();
 }
 
 std::optional<double> IkMapper::doGetParameter(std::string_view name) const {
-    if (name == "eye_height") return solver_.settings().calibration.userEyeHeight;
-    if (name == "grip_span") return solver_.settings().calibration.userGripSpan;
-    if (name == "calibrate") return calibrateNext_ ? 1.0 : 0.0;
+    if (name == kEyeHeight.name) return solver_.settings().calibration.userEyeHeight;
+    if (name == kGripSpan.name) return solver_.settings().calibration.userGripSpan;
+    if (name == kCalibrate.name) return calibrateNext_ ? 1.0 : 0.0;
     return std::nullopt;
 }
 

@@ -156,3 +156,89 @@ TEST_F(HeadlessPanel, EnableBoxAndWideRangeDragGoThroughThePath) {
     EXPECT_LT(offset, 1.0);
     EXPECT_TRUE(panel->lastError().empty()) << panel->lastError();
 }
+
+namespace {
+
+// Not a mixer: a converter that declares two weight-grid cells and a wide-range parameter.
+class GridDeclaring final : public core::ConverterType<GridDeclaring> {
+public:
+    static constexpr std::string_view kTypeName = "test_grid";
+    static constexpr InputCount kInputCount{0, 0};
+    static constexpr core::ParameterId kSpan{"span"};
+    GridDeclaring() : ConverterType("grid", {}, "out") {}
+    std::vector<core::ParameterInfo> parameters() const override {
+        return {{"cell x", 0.0, 1.0, "x's weight", core::ValueType::Float, core::WeightCell{"x", "Top", true}},
+                {"cell y", 0.0, 1.0, "y's weight", core::ValueType::Float, core::WeightCell{"y", "Top", true}},
+                {std::string(kSpan.name), -1000.0, 1000.0, "a wide range"}};
+    }
+
+protected:
+    core::Status doBind(const core::BindContext&, core::WriteMask& writes) override {
+        writes.anchor = true;
+        return core::Status::ok();
+    }
+    void doRun(const core::EvalContext&, std::span<const core::Pose* const>, core::Pose&) override {}
+    core::Status doSetParameter(std::string_view name, double value) override {
+        (name == kSpan.name ? span_ : name == "cell x" ? x_ : y_) = value;
+        return core::Status::ok();
+    }
+    std::optional<double> doGetParameter(std::string_view name) const override {
+        return name == kSpan.name ? span_ : name == "cell x" ? x_ : y_;
+    }
+
+private:
+    double x_ = 0.5, y_ = 0.5, span_ = 0.0;
+};
+
+}  // namespace
+
+// The grid comes from what parameters declare (ParameterInfo::weight), not from the converter's
+// type; the sliders beside a grid are the same loop as every converter's (wide ranges drag).
+TEST(PanelGrid, AnyConverterDeclaringWeightCellsGetsTheGridAndOneSliderLoop) {
+    std::vector<core::PoseDecl> poses{{"out", core::humanoidLayout()}};
+    std::vector<std::unique_ptr<core::Converter>> converters;
+    converters.push_back(std::make_unique<GridDeclaring>());
+    auto built = core::Graph::build(std::move(poses), std::move(converters));
+    ASSERT_TRUE(std::holds_alternative<core::Graph>(built));
+    core::Graph graph = std::move(std::get<core::Graph>(built));
+    core::ParameterPath path(graph);
+    app::ControlPanel panel(graph, path);
+    ImGui::CreateContext();
+    ImGuiIO& io = ImGui::GetIO();
+    io.IniFilename = nullptr;
+    io.DisplaySize = ImVec2(1400.0f, 900.0f);
+    unsigned char* pixels = nullptr;
+    int w = 0, h = 0;
+    io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);
+    uint64_t frameNumber = 0;
+    auto frame = [&](float x, float y, bool down) {
+        io.DeltaTime = 1.0f / 90.0f;
+        io.MousePos = x < 0.0f ? ImVec2(-FLT_MAX, -FLT_MAX) : ImVec2(x, y);
+        io.MouseDown[0] = down;
+        ImGui::NewFrame();
+        panel.draw(app::PanelStatus{}, 0.0f, 0.0f, 440.0f, 900.0f);
+        ImGui::Render();
+        path.applyDue(frameNumber++);
+    };
+    for (int i = 0; i < 3; ++i) frame(-1.0f, -1.0f, false);
+    core::Converter& conv = graph.converter(0);
+
+    EXPECT_TRUE(panel.widget("grid/solo/x"));
+    const auto solo = panel.widget("grid/solo/y/Top");
+    ASSERT_TRUE(solo);
+    for (bool down : {false, true, false}) frame(solo->centerX(), solo->centerY(), down);
+    EXPECT_EQ(conv.parameter("cell y"), std::optional<double>(1.0));
+    EXPECT_EQ(conv.parameter("cell x"), std::optional<double>(0.0));
+
+    const auto r = panel.widget("grid/span");
+    ASSERT_TRUE(r);
+    frame(r->centerX(), r->centerY(), false);
+    frame(r->centerX(), r->centerY(), true);
+    for (int i = 1; i <= 5; ++i) frame(r->centerX() + 10.0f * float(i), r->centerY(), true);
+    frame(r->centerX() + 50.0f, r->centerY(), false);
+    const double span = *conv.parameter(GridDeclaring::kSpan);
+    EXPECT_GT(span, 0.1);
+    EXPECT_LT(span, 1.0) << "a slider across [-1000, 1000] would have jumped";
+    EXPECT_TRUE(panel.lastError().empty()) << panel.lastError();
+    ImGui::DestroyContext();
+}

@@ -7,9 +7,12 @@
 #include "posesynth/core/graph.hpp"
 #include "posesynth/core/mixer.hpp"
 #include "posesynth/core/parameters.hpp"
+#include "posesynth/core/remappers.hpp"
 
 #include <gtest/gtest.h>
 
+#include <charconv>
+#include <cmath>
 #include <limits>
 #include <memory>
 
@@ -174,6 +177,82 @@ TEST(ParameterPath, ApplyDueLeavesFutureBatchesAloneAndAllocatesNothing) {
     path.applyDue(1'000'000 + 999);
     EXPECT_EQ(heard, kBatches);
     EXPECT_EQ(path.pending(), 0u);
+}
+
+std::string shortest(double v) {
+    char text[32];
+    return std::string(text, std::to_chars(text, text + sizeof text, v).ptr);
+}
+
+TEST(ValueAsSet, AFloatIsItsShortestTextReadAsADouble) {
+    EXPECT_EQ(valueAsSet(double(0.89f), ValueType::Float), 0.89);
+    EXPECT_EQ(valueAsSet(0.7, ValueType::Float), 0.7);
+    EXPECT_EQ(valueAsSet(double(0.7f), ValueType::Float), 0.7);
+    EXPECT_EQ(valueAsSet(0.123456789012, ValueType::Float), 0.12345679) << "what the float really holds";
+    EXPECT_EQ(valueAsSet(double(0.7f), ValueType::Double), double(0.7f)) << "a double keeps every digit";
+    EXPECT_EQ(valueAsSet(1e300, ValueType::Float), 1e300) << "beyond a float: left as it is";
+    // Setting the result sets the same float as setting the value did.
+    uint32_t state = 12345;
+    for (int i = 0; i < 100000; ++i) {
+        state = state * 1664525u + 1013904223u;
+        const double v = double(state) / 4294967296.0 * std::pow(10.0, double(int(state % 13) - 6));
+        EXPECT_EQ(float(valueAsSet(v, ValueType::Float)), float(v)) << shortest(v);
+    }
+}
+
+TEST(ParameterPath, ValuesAreTakenAsTheParametersTypeHoldsThem) {
+    Graph g = mixGraph();
+    ParameterPath path(g);
+    std::vector<double> seen;
+    path.addListener([&](const AppliedChange& c) { seen.push_back(c.change.value); });
+    // The panel's slider holds 0.89f; the API sends 0.7.
+    ASSERT_TRUE(path.submit({spine(double(0.89f)), spine(0.7)}));
+    path.applyDue(0);
+    ASSERT_EQ(seen.size(), 2u);
+    EXPECT_EQ(shortest(seen[0]), "0.89");
+    EXPECT_EQ(shortest(seen[1]), "0.7");
+    const Converter& mix = g.converter(0);
+    EXPECT_EQ(shortest(*mix.parameter("weight/a/Spine")), "0.699999988079071") << "the float the mixer holds";
+    for (const ParameterInfo& p : mix.parameters())
+        if (p.name == "weight/a/Spine") {
+            EXPECT_EQ(shortest(*mix.parameterAsSet(p)), "0.7");
+        }
+}
+
+TEST(TypedParameters, MixerDeclaresEachWeightAsACellOfItsGrid) {
+    Graph g = mixGraph();
+    const auto params = g.converter(0).parameters();
+    ASSERT_EQ(params.size(), 2 * humanoidLayout()->groupCount());
+    size_t i = 0;
+    for (const char* input : {"a", "b"})
+        for (const JointGroup& group : humanoidLayout()->groups()) {
+            const ParameterInfo& p = params[i++];
+            ASSERT_TRUE(p.weight) << p.name;
+            EXPECT_EQ(p.weight->input, input);
+            EXPECT_EQ(p.weight->group, group.label);
+            EXPECT_TRUE(p.weight->contributes);
+            EXPECT_EQ(p.type, ValueType::Float);
+            // The name the grid's cell is set and read by.
+            EXPECT_TRUE(g.converter(0).parameter(p.name)) << p.name;
+        }
+}
+
+TEST(TypedParameters, ConvertersAreAddressedByTheirDeclaredIds) {
+    PoseSmoother smooth("s", "in", "out", {});
+    ASSERT_TRUE(smooth.setParameter(PoseSmoother::kBeta, 0.25));
+    EXPECT_EQ(smooth.parameter(PoseSmoother::kBeta), std::optional<double>(0.25));
+    EXPECT_EQ(smooth.parameter("beta"), std::optional<double>(0.25)) << "the id's name is the parameter's text";
+    PoseOffset offset("o", "in", "out", {});
+    ASSERT_TRUE(offset.setParameter(kPlacementRotation[1], 90.0));
+    EXPECT_EQ(offset.parameter(kPlacementRotation[1]), std::optional<double>(90.0));
+    EXPECT_EQ(offset.parameter(kPlacementPosition[1]), std::optional<double>(0.0));
+    std::vector<std::string> declared;
+    for (const ParameterInfo& p : offset.parameters()) {
+        declared.push_back(p.name);
+        EXPECT_EQ(p.type, ValueType::Float) << p.name;
+    }
+    EXPECT_EQ(declared, (std::vector<std::string>{"position.x", "position.y", "position.z", "rotation.x", "rotation.y",
+                                                  "rotation.z"}));
 }
 
 }  // namespace

@@ -6,10 +6,12 @@
 // (recorder, network) as any other change.
 //
 // Sections: the runtime and session state with a frame-time graph; per user the state of every
-// bind seen (tracked / valid / lost) and a calibrate button; per mixer a grid of weight sliders
-// (rows: joint groups, columns: inputs) with solo buttons per input and per group and the shares
-// each input gets; per converter an enable box and a slider for every other parameter; the
-// connected clients of a multi-user session.
+// bind seen (tracked / valid / lost) and a calibrate button (for the converters that declare
+// core::kCalibrateParameter); per converter whose parameters are cells of a weight grid
+// (ParameterInfo::weight: a mixer) a grid of weight sliders (rows: joint groups, columns: inputs)
+// with solo buttons per input and per group and the shares each input gets; per converter an
+// enable box and a slider for every other parameter (one slider loop for all: a drag for ranges
+// wider than 10); the connected clients of a multi-user session.
 //
 // draw() issues ImGui calls only (no Vulkan): the renderer opens the UI frame and records it.
 
@@ -91,10 +93,12 @@ private:
         std::string description;
         size_t widget = 0;
     };
-    struct Mixer {
+    // The parameters a converter declares as cells of a weight grid (a mixer's weights).
+    struct WeightGrid {
+        std::vector<std::string> inputs;                 // columns
         std::vector<std::string> groups;                 // rows
         std::vector<std::vector<int32_t>> cell;          // [group][input] -> index into sliders, or -1
-        std::vector<std::vector<uint8_t>> contributes;   // [group][input]: the input has the group
+        std::vector<std::vector<uint8_t>> contributes;   // [group][input]: the input has the group (WeightCell)
         std::vector<size_t> soloInput;                   // widget per input
         std::vector<std::vector<size_t>> soloGroup;      // widget per [group][input]
         std::vector<std::string> soloLabels;             // per input: "solo <input>##<c>"
@@ -104,18 +108,19 @@ private:
         std::string header;  // "<name> (<type>)"
         size_t enabledWidget = 0;
         std::vector<Slider> sliders;
-        std::optional<Mixer> mixer;
-        std::vector<size_t> others;  // sliders not in the mixer grid
+        std::optional<WeightGrid> grid;
+        std::vector<size_t> others;  // sliders not in the grid
     };
     struct User {
         size_t rig = 0;
         std::string name;
         std::string header;
-        std::vector<size_t> calibrating;  // converters with a "calibrate" parameter reading this rig
+        std::vector<size_t> calibrating;  // converters with a core::kCalibrateParameter reading this rig
         size_t calibrateWidget = 0;
         std::array<uint8_t, core::kBindPointCount> seen{};  // the bind was usable at least once
     };
 
+    Entry makeEntry(size_t converter);
     size_t addWidget(std::string id);
     void place(size_t widget);  // the last ImGui item's rectangle
     void submit(std::vector<core::ParameterChange> batch);
@@ -123,7 +128,12 @@ private:
     void drawUsers();
     // The converter's header and enable box; false (nothing pushed) while it is collapsed.
     bool beginEntry(Entry& entry);
-    void drawMixer(Entry& entry);
+    // One parameter's slider (a drag for wide ranges) with `format` for its value; submits a change.
+    bool drawSlider(const core::Converter& conv, Slider& slider, const char* format);
+    void drawList(Entry& entry);  // the sliders not in a grid, each beside its name
+    // Solo `input` in `group` (every group if none): it 1, the other inputs 0.
+    void soloButton(const core::Converter& conv, const Entry& entry, size_t input, std::optional<size_t> group);
+    void drawGrid(Entry& entry);
     void drawConverter(Entry& entry);
     void drawClients();
 

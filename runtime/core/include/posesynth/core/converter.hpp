@@ -49,11 +49,59 @@ struct BindContext {
     const Rig* rig = nullptr;
 };
 
+// A run-time parameter's id. A converter declares the ids of its parameters once, in its class,
+//     static constexpr core::ParameterId kBeta{"beta"};
+// and uses them in parameters() and its getters and setters; code outside the converter names a
+// parameter by such an id, or takes the name from what parameters() declares, never by text it
+// builds itself. The name is also the parameter's text in recordings, the network and the API.
+struct ParameterId {
+    std::string_view name;
+    friend constexpr bool operator==(const ParameterId&, const ParameterId&) = default;
+};
+
+// The user's T-pose calibration, an action: a converter that can measure its user from the rig
+// declares a parameter with this id (range [0, 1]; 1 = measure on the next frame, then it reads 0
+// again). The panel's calibrate button, the API's `calibrate` and the calibrate gesture set it on
+// every such converter that reads the user's rig.
+inline constexpr ParameterId kCalibrateParameter{"calibrate"};
+
+// The type a converter holds a parameter's value in. A value is submitted, recorded and answered
+// as the shortest text that reads back as that type's value (0.7, not 0.699999988079071 for a
+// float that was set to 0.7): see valueAsSet.
+enum class ValueType : uint8_t { Double, Float };
+
+// The double that is written as the shortest text reading back as `value` held as `type`: for
+// Float, the float's shortest decimal (std::to_chars) read as a double; for Double, `value`.
+// Setting the result on a Float parameter sets the same float as setting `value`.
+double valueAsSet(double value, ValueType type);
+
+// A parameter that is one cell of a weight grid: the weight of one input for one joint group of
+// the output (a mixer's). The panel draws such parameters as a grid (rows: groups, columns:
+// inputs) and the control API's weights.* methods address them by input and group.
+struct WeightCell {
+    std::string input;
+    std::string group;
+    bool contributes = true;  // the input has the group; false: its weight takes no share
+};
+
 struct ParameterInfo {
+    ParameterInfo() = default;
+    // {name, min, max, description} declares a double; the type and the grid cell are optional.
+    ParameterInfo(std::string name_, double min, double max, std::string description_,
+                  ValueType type_ = ValueType::Double, std::optional<WeightCell> weight_ = std::nullopt)
+        : name(std::move(name_)),
+          minValue(min),
+          maxValue(max),
+          description(std::move(description_)),
+          type(type_),
+          weight(std::move(weight_)) {}
+
     std::string name;
     double minValue = 0.0;
     double maxValue = 0.0;
     std::string description;
+    ValueType type = ValueType::Double;
+    std::optional<WeightCell> weight;  // set for a cell of a weight grid
 };
 
 class Converter {
@@ -90,7 +138,12 @@ public:
     // unknown names, NaN and values outside the parameter's range, and changes nothing then.
     virtual std::vector<ParameterInfo> parameters() const { return {}; }
     Status setParameter(std::string_view name, double value);
+    Status setParameter(ParameterId id, double value) { return setParameter(id.name, value); }
     std::optional<double> parameter(std::string_view name) const;
+    std::optional<double> parameter(ParameterId id) const { return parameter(id.name); }
+    // A declared parameter's value as it was set (valueAsSet with the parameter's type): what the
+    // control API answers and a recording's snapshot writes.
+    std::optional<double> parameterAsSet(const ParameterInfo& info) const;
 
     // Forget per-run state (histories, filters), e.g. when an experiment restarts.
     virtual void reset() {}

@@ -51,7 +51,9 @@ public:
     // Whether input i contributes to output group g (same label and joint count).
     bool inputHasGroup(size_t input, size_t group) const { return sourceFirst_[input * groupCount_ + group] >= 0; }
 
-    // Parameters are named "weight/<input>/<group label>", range [0, 1].
+    // One parameter per (input, output group), range [0, 1], a float, declared as that cell of
+    // the weight grid (ParameterInfo::weight); named "weight/<input>/<group label>" (mixer.cpp
+    // makes and reads the name; other code takes it from here).
     std::vector<ParameterInfo> parameters() const override;
 
 protected:

@@ -72,10 +72,11 @@ public:
     ParameterPath& operator=(const ParameterPath&) = delete;
 
     // Checks every change of the batch against the graph (converter exists, parameter exists,
-    // value finite and within range) and queues the batch whole, or nothing with an error naming
-    // the first bad change. `atFrame`: the frame to apply it at (a frame already past applies at
-    // the next boundary); none = the next boundary. A dated batch that would take the changes
-    // waiting for their frame over the limit is refused with an error that says so. Thread-safe.
+    // value finite and within range), takes each value as its parameter's type holds it
+    // (valueAsSet: a float parameter set to 0.89f records 0.89) and queues the batch whole, or nothing with an error
+    // naming the first bad change. `atFrame`: the frame to apply it at (a frame already past applies at the next
+    // boundary); none = the next boundary. A dated batch that would take the changes waiting for their frame over the
+    // limit is refused with an error that says so. Thread-safe.
     Status submit(std::vector<ParameterChange> batch, std::optional<uint64_t> atFrame = {}, std::string origin = {});
     // The check submit() makes, on one change.
     Status check(const ParameterChange& change) const;
@@ -104,6 +105,8 @@ private:
         std::string origin;
         uint64_t sequence = 0;  // submission order
     };
+    // check(); on success `type` (if given) is the parameter's value type.
+    Status check(const ParameterChange& change, ValueType* type) const;
     void apply(uint64_t frame, Batch& batch);
 
     Graph& graph_;

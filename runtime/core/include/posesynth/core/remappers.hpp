@@ -27,6 +27,8 @@ public:
     };
     PoseMirror(std::string name, std::string input, std::string output, Options options);
     static constexpr std::string_view kTypeName = "mirror";
+    static constexpr ParameterId kAxisX{"axis.x"}, kAxisY{"axis.y"}, kAxisZ{"axis.z"};  // 0/1: negate that component
+    static constexpr ParameterId kMirrorAnchor{"mirror_anchor"};                        // 0/1
     static constexpr InputCount kInputCount{1, 1};
     // Output group g takes its rotations from input group sourceGroup(g) (itself if unpaired).
     size_t sourceGroup(size_t group) const { return sourceGroup_[group]; }
@@ -73,6 +75,8 @@ public:
     };
     PoseDelayer(std::string name, std::string input, std::string output, Options options);
     static constexpr std::string_view kTypeName = "delay";
+    static constexpr ParameterId kFrames{"frames"};    // Mode::Frames
+    static constexpr ParameterId kMilliseconds{"ms"};  // Mode::Milliseconds
     static constexpr InputCount kInputCount{1, 1};
     void reset() override;
     // Frames recorded so far (at most the capacity).
@@ -99,6 +103,11 @@ private:
     size_t size_ = 0;
 };
 
+// The offset's position (x, y, z, m) and rotation (Euler x, y, z, degrees) parameters of
+// PoseOffset and PoseAttach, declared once for both.
+inline constexpr std::array<ParameterId, 3> kPlacementPosition{{{"position.x"}, {"position.y"}, {"position.z"}}};
+inline constexpr std::array<ParameterId, 3> kPlacementRotation{{{"rotation.x"}, {"rotation.y"}, {"rotation.z"}}};
+
 // Moves the anchor (doppelgangers). World frame: p' = pivot + R (p - pivot) + t, r' = R r.
 // Anchor frame: p' = p + r t, r' = r R. Joints and pelvis pass through.
 class PoseOffset final : public ConverterType<PoseOffset> {
@@ -112,6 +121,7 @@ public:
     };
     PoseOffset(std::string name, std::string input, std::string output, Options options);
     static constexpr std::string_view kTypeName = "offset";
+    // Parameters: kPlacementPosition (m) and kPlacementRotation (degrees), floats.
     static constexpr InputCount kInputCount{1, 1};
     // Parameters: position.x|y|z (m), rotation.x|y|z (degrees).
     std::vector<ParameterInfo> parameters() const override;
@@ -188,6 +198,7 @@ public:
     };
     PoseSmoother(std::string name, std::string input, std::string output, Options options);
     static constexpr std::string_view kTypeName = "smooth";
+    static constexpr ParameterId kMinCutoff{"min_cutoff"}, kBeta{"beta"}, kDerivativeCutoff{"d_cutoff"};
     static constexpr InputCount kInputCount{1, 1};
     void reset() override;
     // Parameters: min_cutoff (Hz), beta, d_cutoff (Hz).
@@ -219,6 +230,7 @@ public:
     };
     PoseAttach(std::string name, std::string input, std::string output, Options options);
     static constexpr std::string_view kTypeName = "attach";
+    // Parameters: kPlacementPosition (m) and kPlacementRotation (degrees) of the offset, floats.
     static constexpr InputCount kInputCount{1, 1};
     // Parameters: position.x|y|z (m, in the joint's frame) and rotation.x|y|z (degrees, Euler XYZ).
     std::vector<ParameterInfo> parameters() const override;
@@ -259,6 +271,7 @@ public:
     };
     KeyframeSource(std::string name, std::string output, Options options);
     static constexpr std::string_view kTypeName = "keyframes";
+    static constexpr ParameterId kTimeOffset{"time_offset"};  // seconds added to the clock
     static constexpr InputCount kInputCount{0, 0};
     // Parameters: time_offset (s).
     std::vector<ParameterInfo> parameters() const override;

@@ -10,6 +10,9 @@ public:
     IkMapper(std::string name, std::string user, std::string output, SolverSettings settings);
     static constexpr std::string_view kTypeName = "ik";
     static constexpr InputCount kInputCount{0, 0};
+    static constexpr core::ParameterId kEyeHeight{"eye_height"};  // the user's standing HMD height (m), float
+    static constexpr core::ParameterId kGripSpan{"grip_span"};    // the user's T-pose grip distance (m), float
+    static constexpr core::ParameterId kCalibrate = core::kCalibrateParameter;
     std::string_view rigName() const override { return user_; }
     void reset() override { solver_.reset(); }
     const FullBodySolver& solver() const { return solver_; }

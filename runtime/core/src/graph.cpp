@@ -26,11 +26,44 @@ std::string describeOverlap(const WriteMask& a, const WriteMask& b, const PoseLa
 
 }  // namespace
 
-std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> poses,
-                                                          std::vector<std::unique_ptr<Converter>> converters) {
+// Graph::build in named steps, over the state they share. Each step adds what it finds wrong
+// to `errors` and leaves the converters it could not place unbound, so later steps skip them.
+struct Graph::Builder {
+    Builder(Graph& g, std::vector<std::unique_ptr<Converter>>& convs)
+        : graph(g),
+          converters(convs),
+          n(convs.size()),
+          inputIdx(n),
+          outputIdx(n, -1),
+          bound(n, 0),
+          dependents(n),
+          done(n, 0) {}
+
+    Graph& graph;
+    std::vector<std::unique_ptr<Converter>>& converters;
+    const size_t n;
     std::vector<GraphError> errors;
-    Graph graph;
     std::unordered_map<std::string, size_t> poseIndex;
+    std::vector<std::vector<size_t>> inputIdx;    // per converter: its input Poses
+    std::vector<long> outputIdx;                  // per converter: its output Pose, -1 if undeclared
+    std::vector<uint8_t> bound;                   // per converter
+    std::vector<std::vector<size_t>> dependents;  // per converter: the converters reading its output
+    std::vector<uint8_t> done;                    // per converter: ordered (or reported in a cycle)
+
+    void declarePoses(std::vector<PoseDecl>& poses);
+    void collectRigs();
+    void bindConverters();
+    // Resolves converter c's Pose names; false (errors added) if one is not declared.
+    bool resolve(size_t c);
+    void checkOverlaps();
+    // Converter b depends on a when b reads a Pose that a writes; order_ gets them dependencies first.
+    void order();
+    // Whatever is bound and not ordered lies on or behind a cycle: report each cycle once.
+    void reportCycles();
+    void wire();
+};
+
+void Graph::Builder::declarePoses(std::vector<PoseDecl>& poses) {
     for (PoseDecl& decl : poses) {
         if (decl.name.empty()) {
             errors.push_back({"a Pose has an empty name", {}, {}});
@@ -49,50 +82,55 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
         graph.poseNames_.push_back(decl.name);
         graph.poses_.push_back(Pose::rest(decl.layout));
     }
+}
 
-    const size_t n = converters.size();
+void Graph::Builder::collectRigs() {
     for (const auto& conv : converters) {
         const std::string rig(conv->rigName());
         if (!rig.empty() && std::find(graph.rigNames_.begin(), graph.rigNames_.end(), rig) == graph.rigNames_.end())
             graph.rigNames_.push_back(rig);
     }
     graph.rigs_.assign(graph.rigNames_.size(), Rig{});
+}
+
+bool Graph::Builder::resolve(size_t c) {
+    const Converter& conv = *converters[c];
+    bool resolved = true;
+    for (const std::string& in : conv.inputs()) {
+        auto it = poseIndex.find(in);
+        if (it == poseIndex.end()) {
+            errors.push_back({"converter '" + conv.name() + "' reads Pose '" + in + "', which is not declared",
+                              {conv.name()},
+                              {in}});
+            resolved = false;
+        } else {
+            inputIdx[c].push_back(it->second);
+        }
+    }
+    auto out = poseIndex.find(conv.output());
+    if (out == poseIndex.end()) {
+        errors.push_back({"converter '" + conv.name() + "' writes Pose '" + conv.output() + "', which is not declared",
+                          {conv.name()},
+                          {conv.output()}});
+        resolved = false;
+    } else {
+        outputIdx[c] = static_cast<long>(out->second);
+    }
+    return resolved;
+}
+
+void Graph::Builder::bindConverters() {
     std::unordered_map<std::string, size_t> converterIndex;
-    std::vector<std::vector<size_t>> inputIdx(n);
-    std::vector<long> outputIdx(n, -1);
-    std::vector<uint8_t> bound(n, 0);
     for (size_t c = 0; c < n; ++c) {
         Converter& conv = *converters[c];
         if (conv.name().empty()) errors.push_back({"a converter has an empty name", {}, {}});
         else if (!converterIndex.emplace(conv.name(), c).second)
             errors.push_back({"converter name '" + conv.name() + "' is used twice", {conv.name()}, {}});
-        bool resolved = true;
-        for (const std::string& in : conv.inputs()) {
-            auto it = poseIndex.find(in);
-            if (it == poseIndex.end()) {
-                errors.push_back({"converter '" + conv.name() + "' reads Pose '" + in + "', which is not declared",
-                                  {conv.name()},
-                                  {in}});
-                resolved = false;
-            } else {
-                inputIdx[c].push_back(it->second);
-            }
-        }
-        auto out = poseIndex.find(conv.output());
-        if (out == poseIndex.end()) {
-            errors.push_back({"converter '" + conv.name() + "' writes Pose '" + conv.output() + "', which is not declared",
-                              {conv.name()},
-                              {conv.output()}});
-            resolved = false;
-        } else {
-            outputIdx[c] = static_cast<long>(out->second);
-        }
-        if (!resolved) continue;
+        if (!resolve(c)) continue;
         std::vector<LayoutPtr> layouts;
         for (size_t i : inputIdx[c]) layouts.push_back(graph.poses_[i].layout);
         BindContext context{layouts, graph.poses_[static_cast<size_t>(outputIdx[c])].layout, nullptr};
-        if (!conv.rigName().empty())
-            context.rig = &graph.rigs_[*graph.findRig(conv.rigName())];
+        if (!conv.rigName().empty()) context.rig = &graph.rigs_[*graph.findRig(conv.rigName())];
         if (Status s = conv.bind(context); !s) {
             std::vector<std::string> involved = conv.inputs();
             involved.push_back(conv.output());
@@ -101,8 +139,10 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
         }
         bound[c] = 1;
     }
+}
 
-    // Two writers of the same part of one Pose.
+// Two writers of the same part of one Pose.
+void Graph::Builder::checkOverlaps() {
     for (size_t a = 0; a < n; ++a) {
         if (!bound[a]) continue;
         for (size_t b = a + 1; b < n; ++b) {
@@ -117,9 +157,9 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
                               {converters[a]->output()}});
         }
     }
+}
 
-    // Order: converter b depends on a when b reads a Pose that a writes.
-    std::vector<std::vector<size_t>> dependents(n);
+void Graph::Builder::order() {
     std::vector<size_t> pending(n, 0);
     for (size_t b = 0; b < n; ++b) {
         if (!bound[b]) continue;
@@ -131,7 +171,6 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
             ++pending[b];
         }
     }
-    std::vector<uint8_t> done(n, 0);
     for (;;) {
         size_t next = n;
         for (size_t c = 0; c < n; ++c)
@@ -144,7 +183,9 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
         graph.order_.push_back(next);
         for (size_t d : dependents[next]) --pending[d];
     }
-    // Whatever is bound and not ordered lies on or behind a cycle: report one cycle.
+}
+
+void Graph::Builder::reportCycles() {
     for (size_t start = 0; start < n; ++start) {
         if (!bound[start] || done[start]) continue;
         std::vector<size_t> path;
@@ -178,9 +219,10 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
         errors.push_back(std::move(e));
         for (size_t c : cycle) done[c] = 1;  // report each cycle once
     }
+}
 
-    if (!errors.empty()) return errors;
-
+// The graph takes the converters and the per-converter input pointers and output indices.
+void Graph::Builder::wire() {
     graph.converters_ = std::move(converters);
     graph.inputPtrs_.resize(n);
     graph.outputIndex_.resize(n);
@@ -191,6 +233,20 @@ std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> 
         graph.written_[graph.outputIndex_[c]] = 1;
     }
     graph.previous_ = graph.poses_;
+}
+
+std::variant<Graph, std::vector<GraphError>> Graph::build(std::vector<PoseDecl> poses,
+                                                          std::vector<std::unique_ptr<Converter>> converters) {
+    Graph graph;
+    Builder b(graph, converters);
+    b.declarePoses(poses);
+    b.collectRigs();
+    b.bindConverters();
+    b.checkOverlaps();
+    b.order();
+    b.reportCycles();
+    if (!b.errors.empty()) return std::move(b.errors);
+    b.wire();
     return graph;
 }
 

@@ -76,6 +76,7 @@ public:
     const GraphStats& stats() const { return stats_; }
 
 private:
+    struct Builder;  // build()'s steps (graph.cpp)
     Graph() = default;
 
     std::vector<std::string> poseNames_;

@@ -61,7 +61,6 @@ void FrameGate::poll() {
 
 namespace {
 
-constexpr std::string_view kWeightPrefix = "weight/";
 constexpr int kBacklog = 4096;  // the kernel caps it at net.core.somaxconn
 
 [[noreturn]] void invalidParams(std::string message) {
@@ -368,7 +367,7 @@ struct ControlServer::Methods {
                     ps.push_back({{"name", p.name},
                                   {"min", p.minValue},
                                   {"max", p.maxValue},
-                                  {"value", c.parameter(p.name).value_or(0.0)},
+                                  {"value", c.parameterAsSet(p).value_or(0.0)},
                                   {"description", p.description}});
                 json e = {{"name", c.name()},     {"type", c.typeName()}, {"enabled", c.enabled()},
                           {"inputs", c.inputs()}, {"output", c.output()}, {"parameters", ps}};
@@ -379,35 +378,49 @@ struct ControlServer::Methods {
         return out;
     }
 
-    // weights.get and weights.set: the mixer named by params.converter and its joint groups.
-    core::Converter& mixer(std::vector<std::string>& groups) {
-        core::Converter& c = converterNamed(stringParam(params, "converter"));
-        if (c.typeName() != "mixer")
-            invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
-        for (const core::ParameterInfo& p : c.parameters()) {
-            if (!p.name.starts_with(kWeightPrefix)) continue;
-            const std::string rest = p.name.substr(kWeightPrefix.size());
-            const std::string group = rest.substr(rest.find('/') + 1);
-            if (std::find(groups.begin(), groups.end(), group) == groups.end()) groups.push_back(group);
+    // weights.get and weights.set: the converter named by params.converter and its weight grid,
+    // the parameters it declares as (input, group) cells.
+    struct WeightGrid {
+        core::Converter* converter = nullptr;
+        std::vector<core::ParameterInfo> cells;
+        std::vector<std::string> groups;
+        const core::ParameterInfo* cell(const std::string& input, const std::string& group) const {
+            for (const core::ParameterInfo& p : cells)
+                if (p.weight->input == input && p.weight->group == group) return &p;
+            return nullptr;
         }
-        return c;
+    };
+    WeightGrid mixer() {
+        WeightGrid grid;
+        core::Converter& c = converterNamed(stringParam(params, "converter"));
+        grid.converter = &c;
+        for (core::ParameterInfo& p : c.parameters()) {
+            if (!p.weight) continue;
+            if (std::find(grid.groups.begin(), grid.groups.end(), p.weight->group) == grid.groups.end())
+                grid.groups.push_back(p.weight->group);
+            grid.cells.push_back(std::move(p));
+        }
+        if (grid.cells.empty())
+            invalidParams("converter '" + c.name() + "' is a " + std::string(c.typeName()) + ", not a mixer");
+        return grid;
     }
 
     json weightsGet() {
-        std::vector<std::string> groups;
-        core::Converter& c = mixer(groups);
-        json out = {{"converter", c.name()}, {"inputs", c.inputs()}, {"groups", groups}, {"weights", json::object()}};
+        const WeightGrid grid = mixer();
+        core::Converter& c = *grid.converter;
+        json out = {{"converter", c.name()}, {"inputs", c.inputs()}, {"groups", grid.groups}, {"weights", json::object()}};
         onFrame([&] {
-            for (const std::string& in : c.inputs())
-                for (const std::string& g : groups)
-                    out["weights"][in][g] = c.parameter(std::string(kWeightPrefix) + in + "/" + g).value_or(0.0);
+            for (const core::ParameterInfo& p : grid.cells)
+                out["weights"][p.weight->input][p.weight->group] = c.parameterAsSet(p).value_or(0.0);
         });
         return out;
     }
 
     json weightsSet() {
-        std::vector<std::string> groups;
-        core::Converter& c = mixer(groups);
+        const WeightGrid grid = mixer();
+        core::Converter& c = *grid.converter;
+        const std::vector<std::string>& groups = grid.groups;
+        auto cell = [&grid](const std::string& input, const std::string& group) { return grid.cell(input, group); };
         if (!params.contains("weights") || !params["weights"].is_object() || params["weights"].empty())
             invalidParams("weights.set needs \"weights\": {input: weight} or {input: {group: weight}}");
         std::vector<std::string> only = groups;
@@ -429,18 +442,18 @@ struct ControlServer::Methods {
                               ")");
             if (w.is_object()) {
                 for (const auto& [group, v] : w.items()) {
-                    if (std::find(groups.begin(), groups.end(), group) == groups.end())
+                    const core::ParameterInfo* p = cell(input, group);
+                    if (!p)
                         invalidParams("mixer '" + c.name() + "' has no joint group '" + group +
                                       "' (groups: " + joined(groups) + ")");
-                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(),
-                                     std::string(kWeightPrefix) + input + "/" + group,
+                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), p->name,
                                      numberValue(v, "weight of '" + input + "' for '" + group + "'")});
                 }
             } else {
                 const double v = numberValue(w, "weight of '" + input + "'");
                 for (const std::string& g : only)
-                    batch.push_back({core::ParameterChange::Kind::Parameter, c.name(),
-                                     std::string(kWeightPrefix) + input + "/" + g, v});
+                    if (const core::ParameterInfo* p = cell(input, g))
+                        batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), p->name, v});
             }
         }
         return submit(std::move(batch), params);
@@ -448,8 +461,9 @@ struct ControlServer::Methods {
 
     json parametersGet() {
         core::Converter& c = converterNamed(stringParam(params, "converter"));
+        std::vector<core::ParameterInfo> infos = c.parameters();
         std::vector<std::string> names;
-        for (const core::ParameterInfo& p : c.parameters()) names.push_back(p.name);
+        for (const core::ParameterInfo& p : infos) names.push_back(p.name);
         if (params.contains("name")) {
             const std::string name = stringParam(params, "name");
             if (std::find(names.begin(), names.end(), name) == names.end())
@@ -460,7 +474,9 @@ struct ControlServer::Methods {
         json out = {{"converter", c.name()}, {"values", json::object()}};
         onFrame([&] {
             out["enabled"] = c.enabled();
-            for (const std::string& n : names) out["values"][n] = c.parameter(n).value_or(0.0);
+            for (const core::ParameterInfo& p : infos)
+                if (std::find(names.begin(), names.end(), p.name) != names.end())
+                    out["values"][p.name] = c.parameterAsSet(p).value_or(0.0);
         });
         return out;
     }
@@ -517,8 +533,9 @@ struct ControlServer::Methods {
         std::vector<core::ParameterChange> batch;
         for (size_t i = 0; i < graph.converterCount(); ++i) {
             const core::Converter& c = graph.converter(i);
-            if (c.rigName() == user && path.check({core::ParameterChange::Kind::Parameter, c.name(), "calibrate", 1.0}))
-                batch.push_back({core::ParameterChange::Kind::Parameter, c.name(), "calibrate", 1.0});
+            const core::ParameterChange change{core::ParameterChange::Kind::Parameter, c.name(),
+                                               std::string(core::kCalibrateParameter.name), 1.0};
+            if (c.rigName() == user && path.check(change)) batch.push_back(change);
         }
         if (batch.empty())
             invalidParams("no converter calibrates user '" + user + "' (users: " + joined(backend_.users()) + ")");

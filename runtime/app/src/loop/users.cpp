@@ -1,5 +1,7 @@
 #include "loop/users.hpp"
 
+#include "posesynth/ik/ik_mapper.hpp"
+
 #include "posesynth/core/clock.hpp"
 
 #include <iostream>
@@ -13,7 +15,7 @@ int Users::setUp() {
     core::Graph& graph = env_.experiment->graph;
     for (size_t c = 0; c < graph.converterCount(); ++c) {
         core::Converter& conv = graph.converter(c);
-        if (!conv.parameter("calibrate")) continue;
+        if (!conv.parameter(core::kCalibrateParameter)) continue;
         for (size_t f = 0; f < feeds_.size(); ++f)
             if (conv.rigName() == feeds_[f].name) calibrating_.push_back({f, &conv});
     }
@@ -83,7 +85,7 @@ void Users::calibrate(size_t feed, uint64_t frame) {
     for (const auto& [user, conv] : calibrating_)
         if (user == feed)
             if (auto s = env_.parameters->submit(
-                    {{core::ParameterChange::Kind::Parameter, conv->name(), "calibrate", 1.0}}, frame, "gesture");
+                    {{core::ParameterChange::Kind::Parameter, conv->name(), std::string(core::kCalibrateParameter.name), 1.0}}, frame, "gesture");
                 !s)
                 env_.err << "calibrate: " << s.message() << '\n';
 }
@@ -107,8 +109,8 @@ void Users::reportCalibration() {
     if (!calibrationToReport_) return;  // the mappers measured the T-pose in this evaluation
     for (const auto& [user, conv] : calibrating_)
         env_.out << "calibrate: " << conv->name() << " measured eye height "
-                 << conv->parameter("eye_height").value_or(0.0) << " m, grip span "
-                 << conv->parameter("grip_span").value_or(0.0) << " m\n";
+                 << conv->parameter(ik::IkMapper::kEyeHeight).value_or(0.0) << " m, grip span "
+                 << conv->parameter(ik::IkMapper::kGripSpan).value_or(0.0) << " m\n";
     calibrationToReport_ = false;
 }
 

@@ -28,7 +28,7 @@ fs::path record(const fs::path& dir, int frames, bool gzip = false) {
     o.frames = frames;
     o.recordFile = (dir / "rec").string();
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     parts.onGraph = [](core::Graph&, core::ParameterPath& path) {
         EXPECT_TRUE(
             path.submit({{core::ParameterChange::Kind::Parameter, "mix", "weight/userA/Left Arm", 0.2}}, 20, "test"));

@@ -40,7 +40,7 @@ app::RunOptions runOptions(const fs::path& experiment, const fs::path& rec, int 
 fs::path record(const fs::path& experiment, const fs::path& rec, int frames) {
     app::RunOptions o = runOptions(experiment, rec, frames);
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     parts.onGraph = [](core::Graph&, core::ParameterPath& path) {
         EXPECT_TRUE(
             path.submit({{core::ParameterChange::Kind::Parameter, "mix", "weight/userA/Left Arm", 0.2}}, 20, "test"));
@@ -200,7 +200,7 @@ TEST(CompressedRecording, AKilledSessionIsReadUpToItsLastFlushAndReplaysItsWhole
     if (pid == 0) {  // the child records until it is killed
         app::RunOptions o = runOptions(experiment, rec, 2'000'000);
         app::SessionParts parts;
-        parts.needsXr = false;
+        parts.input.needsXr = false;
         std::ostringstream out, err;
         app::runSession(o, parts, out, err);
         _exit(3);

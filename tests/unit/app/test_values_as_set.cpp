@@ -39,7 +39,7 @@ TEST(ValuesAsSet, RecordedAsTheShortestTextOfTheParametersType) {
     o.frames = 40;
     o.recordFile = (dir / "rec").string();
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     parts.onGraph = [](core::Graph&, core::ParameterPath& path) {
         using K = core::ParameterChange::Kind;
         // As the API sends it (a double) and as the panel does (its slider's float, widened).

@@ -464,7 +464,7 @@ TEST(OneExperimentCheck, RunStopsAtTheCheckBeforeChoosingARuntime) {
     o.frames = 3;
     o.recordFile = (work / "rec").string();
     app::SessionParts parts;
-    parts.needsXr = false;
+    parts.input.needsXr = false;
     std::ostringstream recOut, recErr;
     ASSERT_EQ(app::runSession(o, parts, recOut, recErr), app::kExitOk) << recErr.str();
     const std::string file = write("rec_z.toml",

@@ -86,6 +86,7 @@ std::string summaryJson(const FrameStats& stats, const std::string& experiment, 
     j["frames_submitted"] = stats.framesSubmitted;
     j["frames_skipped"] = stats.framesSkipped;
     j["frames_waited"] = stats.framesWaited;
+    j["ticks"] = stats.ticks;
     j["startup_to_first_frame_ms"] = stats.startupToFirstFrameMs;
     j["runtime_recoveries"] = stats.runtimeRecoveries;
     j["validation_errors"] = stats.validationErrors;
@@ -98,10 +99,14 @@ std::string summaryJson(const FrameStats& stats, const std::string& experiment, 
             {"samples", s.samples}, {"median_ms", s.medianMs}, {"p99_ms", s.p99Ms}, {"max_ms", s.maxMs}, {"mean_ms", s.meanMs}};
         // A stage with no sample and a reason was not measured at all (e.g. pose_to_display on a
         // runtime whose XrTime cannot be related to the host clock): say so rather than show zeros.
-        stage["measured"] = s.samples > 0 || s.skipped == 0;
+        // A stage with neither (the panel without --window, gpu without a renderer) is not part
+        // of this run: not measured either, rather than "measured" with no sample.
+        stage["measured"] = s.samples > 0;
         if (s.skipped > 0) {
             stage["unmeasured_frames"] = s.skipped;
             stage["unmeasured_reason"] = s.skipReason ? s.skipReason : "";
+        } else if (s.samples == 0) {
+            stage["unmeasured_reason"] = "not part of this run";
         }
         stages[stageName(static_cast<Stage>(i))] = std::move(stage);
     }
@@ -110,8 +115,12 @@ std::string summaryJson(const FrameStats& stats, const std::string& experiment, 
 }
 
 void printSummary(const FrameStats& stats, std::ostream& out) {
-    out << "frames submitted: " << stats.framesSubmitted << " (skipped " << stats.framesSkipped << "), ended by "
-        << (stats.exitReason.empty() ? "?" : stats.exitReason) << '\n';
+    const char* end = stats.exitReason.empty() ? "?" : stats.exitReason.c_str();
+    if (stats.framesWaited == 0 && stats.ticks > 0)  // no OpenXR session: the loop ran on fixed ticks
+        out << "ticks: " << stats.ticks << " (no OpenXR session, no frames submitted), ended by " << end << '\n';
+    else
+        out << "frames submitted: " << stats.framesSubmitted << " (skipped " << stats.framesSkipped << "), ended by "
+            << end << '\n';
     if (stats.startupToFirstFrameMs >= 0.0)
         out << "startup to first frame: " << std::fixed << std::setprecision(1) << stats.startupToFirstFrameMs << " ms\n";
     bool any = false;

@@ -79,6 +79,31 @@ TEST(FrameStats, AStageThatCouldNotBeMeasuredSaysWhyInJsonAndTable) {
         << text.str();
 }
 
+TEST(FrameStats, AStageWithNoSampleAndNoReasonIsNotMeasuredNotPartOfTheRun) {
+    FrameStats stats;
+    stats.record(Stage::Frame, 8.0);
+    const auto j = nlohmann::json::parse(summaryJson(stats, "exp.toml", "sim", ""));
+    EXPECT_EQ(j["stages"]["panel"]["samples"], 0);
+    EXPECT_EQ(j["stages"]["panel"]["measured"], false);
+    EXPECT_EQ(j["stages"]["panel"]["unmeasured_reason"], "not part of this run");
+    EXPECT_EQ(j["stages"]["frame"]["measured"], true);
+}
+
+TEST(FrameStats, ATickedSessionCountsTicksNotSubmittedFrames) {
+    FrameStats stats;
+    stats.ticks = 5402;
+    stats.exitReason = "interrupted";
+    const auto j = nlohmann::json::parse(summaryJson(stats, "exp.toml", "none", ""));
+    EXPECT_EQ(j["ticks"], 5402);
+    EXPECT_EQ(j["frames_submitted"], 0);
+    std::ostringstream text;
+    printSummary(stats, text);
+    EXPECT_NE(text.str().find("ticks: 5402 (no OpenXR session, no frames submitted), ended by interrupted"),
+              std::string::npos)
+        << text.str();
+    EXPECT_EQ(text.str().find("frames submitted: 0"), std::string::npos) << text.str();
+}
+
 TEST(FrameStats, PartlyMeasuredStageKeepsItsNumbersAndCountsTheRest) {
     FrameStats stats;
     stats.record(Stage::PoseToDisplay, 11.0);

@@ -257,6 +257,7 @@ Step Session::beginTick(uint64_t& frame) {
 Step Session::tickNow(uint64_t& frame) {
     clock_->tickFrame(frame);
     if (clock_->recordedOver()) return Step::Stop;
+    ++env_.stats.ticks;
     clock_->takeRecorded(frame);
     return Step::Frame;
 }

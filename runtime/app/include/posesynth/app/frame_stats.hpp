@@ -61,6 +61,7 @@ public:
     uint64_t framesSubmitted = 0;   // xrEndFrame calls that carried a projection layer
     uint64_t framesSkipped = 0;     // frames the runtime said not to render (shouldRender = false)
     uint64_t framesWaited = 0;      // xrWaitFrame calls
+    uint64_t ticks = 0;             // fixed ticks evaluated without an OpenXR session (a server with no headset user)
     double startupToFirstFrameMs = -1.0;  // process start to the first submitted frame
     uint32_t runtimeRecoveries = 0; // sessions rebuilt after a runtime loss
     uint32_t validationErrors = 0;  // Vulkan validation errors (when validation is on)

@@ -5,11 +5,11 @@
 // enable box, worked through the UI, change the fused Pose (or the graph) through the parameter
 // path with origin "panel"; the eye images are the same with and without the panel; steady-state
 // frames with the panel allocate nothing (operator new and Dear ImGui's allocator counted).
+#include "../support/allocation_counter.hpp"
 #include "posesynth/app/panel.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/render/image_io.hpp"
-#include "../support/allocation_counter.hpp"
 
 #include <gtest/gtest.h>
 #include <imgui.h>
@@ -36,16 +36,18 @@ double groupDifference(const core::Pose& a, const core::Pose& b, const core::Joi
     for (uint32_t j = g.first; j < g.first + g.count; ++j) {
         const core::Quat& p = a.joints[j];
         const core::Quat& q = b.joints[j];
-        const double same = std::max({std::abs(p.w - q.w), std::abs(p.x - q.x), std::abs(p.y - q.y), std::abs(p.z - q.z)});
-        const double flip = std::max({std::abs(p.w + q.w), std::abs(p.x + q.x), std::abs(p.y + q.y), std::abs(p.z + q.z)});
+        const double same =
+            std::max({std::abs(p.w - q.w), std::abs(p.x - q.x), std::abs(p.y - q.y), std::abs(p.z - q.z)});
+        const double flip =
+            std::max({std::abs(p.w + q.w), std::abs(p.x + q.x), std::abs(p.y + q.y), std::abs(p.z + q.z)});
         worst = std::max(worst, std::min(same, flip));
     }
     return worst;
 }
 
-// A click is three UI frames: hover, press, release.
+// A click is three UI frames: hover, press, release (a slider's drag four: hover, press, move, release).
 struct Click {
-    uint64_t frame;   // the hover frame; press at +1, release at +2
+    uint64_t frame;  // the hover frame; press at +1, release at +2
     std::string widget;
 };
 
@@ -67,17 +69,19 @@ public:
         x = y = -1.0f;
         down = false;
         for (const Click& c : clicks) {
-            if (frame < c.frame || frame > c.frame + 2) continue;
+            // Sliders are dragged (a click leaves them): pressed at their right end, moved to the
+            // window's left edge (over 100 pixels: past the minimum of a [0, 1] weight) and released
+            // there. Everything else is clicked in the middle.
+            const bool slider = c.widget.find("/weight/") != std::string::npos;
+            if (frame < c.frame || frame > c.frame + (slider ? 3 : 2)) continue;
             const auto rect = panel.widget(c.widget);
             if (!rect) {
                 if (frame == c.frame) missing.push_back(c.widget);
                 return true;
             }
-            // Sliders are pressed at their left end (value = minimum), everything else in the middle.
-            const bool slider = c.widget.find("/weight/") != std::string::npos;
-            x = slider ? rect->x0 + 1.0f : rect->centerX();
+            x = !slider ? rect->centerX() : frame >= c.frame + 2 ? 1.0f : rect->x1 - 1.0f;
             y = rect->centerY();
-            down = frame == c.frame + 1;
+            down = slider ? frame == c.frame + 1 || frame == c.frame + 2 : frame == c.frame + 1;
         }
         return true;
     }
@@ -98,7 +102,8 @@ public:
         for (size_t c = 0; c < g.converterCount(); ++c)
             if (g.converter(c).name() == "mix") mixer = &g.converter(c);
         const core::Converter& mix = *mixer;
-        for (const char* name : {"weight/userA/Head", "weight/userB/Head"}) lastWeights[name] = mix.parameter(name).value_or(-1.0);
+        for (const char* name : {"weight/userA/Head", "weight/userB/Head"})
+            lastWeights[name] = mix.parameter(name).value_or(-1.0);
         mixerEnabled = mix.enabled();
     }
 };
@@ -141,8 +146,12 @@ std::optional<uint64_t> appliedFrame(const std::vector<core::AppliedChange>& app
     return std::nullopt;
 }
 
-bool bright(const uint8_t* p) { return p[0] > 200 && p[1] > 200 && p[2] > 200; }
-bool saturated(const uint8_t* p) { return std::max({p[0], p[1], p[2]}) - std::min({p[0], p[1], p[2]}) > 60; }
+bool bright(const uint8_t* p) {
+    return p[0] > 200 && p[1] > 200 && p[2] > 200;
+}
+bool saturated(const uint8_t* p) {
+    return std::max({p[0], p[1], p[2]}) - std::min({p[0], p[1], p[2]}) > 60;
+}
 
 }  // namespace
 
@@ -168,7 +177,8 @@ TEST(Panel, ShowsBesideTheAvatarsAndItsWidgetsChangeTheGraph) {
     const render::RgbaImage& img = probe.window;
     ASSERT_EQ(img.width, 440u + 960u) << "window read back at frame " << probe.windowFrame;
     ASSERT_EQ(img.height, 640u);
-    if (const char* dir = std::getenv("POSESYNTH_PANEL_TEST_OUT")) (void)render::writePng(std::string(dir) + "/panel_window.png", img);
+    if (const char* dir = std::getenv("POSESYNTH_PANEL_TEST_OUT"))
+        (void)render::writePng(std::string(dir) + "/panel_window.png", img);
     size_t panelText = 0, panelBlue = 0, viewColour = 0;
     for (uint32_t y = 0; y < 540; ++y)
         for (uint32_t x = 0; x < img.width; ++x) {
@@ -188,12 +198,13 @@ TEST(Panel, ShowsBesideTheAvatarsAndItsWidgetsChangeTheGraph) {
     const size_t arm = *layout->findGroup("Left Arm");
     const size_t spine = *layout->findGroup("Spine");
 
-    // 1. The slider, pressed at its left end: A's left-arm weight 0, so the fused left arm is B's
+    // 1. The slider, dragged left past its minimum: A's left-arm weight 0, so the fused left arm is B's
     //    (the mixer skips weight 0), while the other groups stay a 70/30 mix.
     const auto slid = appliedFrame(probe.applied, "mix", "weight/userA/Left Arm", 0.0);
     std::ostringstream changes;
     for (const core::AppliedChange& a : probe.applied)
-        changes << a.frame << ' ' << a.origin << ' ' << a.change.converter << '.' << a.change.name << '=' << a.change.value << '\n';
+        changes << a.frame << ' ' << a.origin << ' ' << a.change.converter << '.' << a.change.name << '='
+                << a.change.value << '\n';
     ASSERT_TRUE(slid) << "no panel change of the slider's weight reached the graph; applied:\n" << changes.str();
     EXPECT_LE(*slid, 12u);
     for (uint64_t f = 2; f < *slid; ++f) EXPECT_GT(probe.fromB[f][arm], 1e-3) << "frame " << f;
@@ -258,7 +269,9 @@ void* countingImguiAlloc(size_t size, void*) {
     ++gImguiAllocations;
     return std::malloc(size);
 }
-void countingImguiFree(void* p, void*) { std::free(p); }
+void countingImguiFree(void* p, void*) {
+    std::free(p);
+}
 
 // Takes both allocation counts at two frames of the run.
 class CountingProbe final : public app::PanelProbe {
@@ -291,7 +304,8 @@ TEST(Panel, SteadyStateFramesDoNotAllocate) {
         rc = app::runSession(windowOptions(int64_t(probe.to) + 2), parts, out, err);
         total = counter.stop();
     }
-    ImGui::SetAllocatorFunctions([](size_t size, void*) { return std::malloc(size); }, [](void* p, void*) { std::free(p); });
+    ImGui::SetAllocatorFunctions([](size_t size, void*) { return std::malloc(size); },
+                                 [](void* p, void*) { std::free(p); });
     ASSERT_EQ(rc, 0) << out.str() << err.str();
     EXPECT_GT(total, 1000u) << "the counter must see the set-up's allocations";
     EXPECT_GT(probe.atFrom[1], 0u) << "Dear ImGui's allocator was not counted";

@@ -14,11 +14,27 @@ const ImVec4 kYellow(0.95f, 0.80f, 0.25f, 1.0f);
 const ImVec4 kRed(0.95f, 0.35f, 0.30f, 1.0f);
 const ImVec4 kGrey(0.60f, 0.60f, 0.60f, 1.0f);
 
-// Wide ranges (offsets of ±1000 m, cut-offs up to 1000 Hz) are dragged in small steps; a slider
-// across them would move metres per pixel.
+// Every value is dragged from where it is (a click without movement changes nothing). Wide ranges
+// (offsets of ±1000 m, cut-offs up to 1000 Hz) move 0.01 per pixel; narrower ones cross their range
+// in kDragPixels pixels.
 constexpr double kSliderSpan = 10.0;
+constexpr double kDragPixels = 100.0;
+// The drag keeps at least this width when its value text beside it is wide.
+constexpr float kMinDragWidth = 24.0f;
 
 }  // namespace
+
+std::string soloAbbreviation(std::span<const std::string> inputs, size_t i) {
+    const std::string& name = inputs[i];
+    size_t length = std::min<size_t>(name.size(), 4);
+    auto shared = [&](size_t l) {
+        for (size_t j = 0; j < inputs.size(); ++j)
+            if (j != i && inputs[j].compare(0, l, name, 0, l) == 0) return true;
+        return false;
+    };
+    while (length < name.size() && shared(length)) ++length;
+    return name.substr(0, length);
+}
 
 void mixerShares(std::span<const double> weights, std::span<const uint8_t> hasGroup, std::span<double> shares) {
     double sum = 0.0;
@@ -66,6 +82,7 @@ ControlPanel::Entry ControlPanel::makeEntry(size_t c) {
         s.maxValue = p.maxValue;
         s.description = p.description;
         s.widget = addWidget(conv.name() + "/" + p.name);
+        s.valueWidget = addWidget(conv.name() + "/" + p.name + ":value");
         e.sliders.push_back(std::move(s));
         cells.push_back(p.weight.value_or(core::WeightCell{{}, {}, false}));
     }
@@ -105,7 +122,10 @@ ControlPanel::Entry ControlPanel::makeEntry(size_t c) {
     for (size_t i = 0; i < inputs; ++i) {
         m.soloInput.push_back(addWidget(conv.name() + "/solo/" + m.inputs[i]));
         m.soloLabels.push_back("solo " + m.inputs[i] + "##solo" + std::to_string(i));
+        m.inputLabels.push_back(soloAbbreviation(m.inputs, i) + "##in" + std::to_string(i));
     }
+    for (size_t g = 0; g < m.groups.size(); ++g)
+        m.groupWidget.push_back(addWidget(conv.name() + "/group/" + m.groups[g]));
     weights_.resize(std::max(weights_.size(), inputs));
     shares_.resize(std::max(shares_.size(), inputs));
     e.grid = std::move(m);
@@ -193,15 +213,22 @@ bool ControlPanel::beginEntry(Entry& e) {
 
 bool ControlPanel::drawSlider(const core::Converter& conv, Slider& s, const char* format) {
     float v = float(conv.parameter(s.name).value_or(0.0));
-    ImGui::SetNextItemWidth(-FLT_MIN);
+    // The value is text to the right of the drag, never under its grab.
+    std::snprintf(value_.data(), value_.size(), format, double(v));
+    const ImGuiStyle& style = ImGui::GetStyle();
+    const float textWidth = ImGui::CalcTextSize(value_.data()).x;
+    ImGui::SetNextItemWidth(
+        std::max(kMinDragWidth, ImGui::GetContentRegionAvail().x - textWidth - style.ItemInnerSpacing.x));
     const bool wide = s.maxValue - s.minValue > kSliderSpan;
-    const bool changed = wide ? ImGui::DragFloat(s.label.c_str(), &v, 0.01f, float(s.minValue), float(s.maxValue),
-                                                 format, ImGuiSliderFlags_AlwaysClamp)
-                              : ImGui::SliderFloat(s.label.c_str(), &v, float(s.minValue), float(s.maxValue), format,
-                                                   ImGuiSliderFlags_AlwaysClamp);
+    const float speed = wide ? 0.01f : float((s.maxValue - s.minValue) / kDragPixels);
+    const bool changed = ImGui::DragFloat(s.label.c_str(), &v, speed, float(s.minValue), float(s.maxValue), "",
+                                          ImGuiSliderFlags_AlwaysClamp);
     if (changed) submit({{core::ParameterChange::Kind::Parameter, conv.name(), s.name, double(v)}});
     place(s.widget);
     if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s [%g, %g]", s.description.c_str(), s.minValue, s.maxValue);
+    ImGui::SameLine(0.0f, style.ItemInnerSpacing.x);
+    ImGui::TextUnformatted(value_.data());
+    place(s.valueWidget);
     return changed;
 }
 
@@ -239,20 +266,31 @@ void ControlPanel::drawGrid(Entry& e) {
         if (ImGui::SmallButton(m.soloLabels[i].c_str())) soloButton(conv, e, i, std::nullopt);
         place(m.soloInput[i]);
     }
-    const ImGuiTableFlags tableFlags = ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp;
+    // The group column as wide as its widest label; the solo column as wide as its buttons, each
+    // labelled with its input's name.
+    const ImGuiStyle& style = ImGui::GetStyle();
+    float groupWidth = ImGui::CalcTextSize("group").x, soloWidth = 0.0f;
+    for (const std::string& g : m.groups) groupWidth = std::max(groupWidth, ImGui::CalcTextSize(g.c_str()).x);
+    for (size_t i = 0; i < inputs; ++i)
+        soloWidth += ImGui::CalcTextSize(m.inputLabels[i].c_str(), nullptr, true).x + 2.0f * style.FramePadding.x +
+                     (i ? 2.0f : 0.0f);
+    const ImGuiTableFlags tableFlags =
+        ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp;
     if (ImGui::BeginTable("weights", int(inputs) + 2, tableFlags)) {
-        ImGui::TableSetupColumn("group", ImGuiTableColumnFlags_WidthFixed, 70.0f);
+        ImGui::TableSetupColumn("group", ImGuiTableColumnFlags_WidthFixed, groupWidth);
         for (size_t i = 0; i < inputs; ++i)
             ImGui::TableSetupColumn(m.inputs[i].c_str(), ImGuiTableColumnFlags_WidthStretch);
-        ImGui::TableSetupColumn("solo", ImGuiTableColumnFlags_WidthFixed, 22.0f * float(inputs) + 4.0f);
+        ImGui::TableSetupColumn("solo", ImGuiTableColumnFlags_WidthFixed, soloWidth);
         ImGui::TableHeadersRow();
         for (size_t g = 0; g < m.groups.size(); ++g) {
             ImGui::PushID(int(g));
             ImGui::TableNextRow();
             ImGui::TableNextColumn();
             ImGui::TextUnformatted(m.groups[g].c_str());
+            place(m.groupWidget[g]);
             for (size_t i = 0; i < inputs; ++i)
-                weights_[i] = m.cell[g][i] < 0 ? 0.0 : conv.parameter(e.sliders[size_t(m.cell[g][i])].name).value_or(0.0);
+                weights_[i] =
+                    m.cell[g][i] < 0 ? 0.0 : conv.parameter(e.sliders[size_t(m.cell[g][i])].name).value_or(0.0);
             mixerShares({weights_.data(), inputs}, m.contributes[g], {shares_.data(), inputs});
             for (size_t i = 0; i < inputs; ++i) {
                 ImGui::TableNextColumn();
@@ -260,17 +298,19 @@ void ControlPanel::drawGrid(Entry& e) {
                 if (m.contributes[g][i]) {
                     std::snprintf(text_.data(), text_.size(), "%%.2f  %.0f%%%%", shares_[i] * 100.0);
                 } else {
-                    std::snprintf(text_.data(), text_.size(), "%%.2f  (no group)");
+                    std::snprintf(text_.data(), text_.size(), "%%.2f  unused");
                 }
                 drawSlider(conv, e.sliders[size_t(m.cell[g][i])], text_.data());
+                if (!m.contributes[g][i] && ImGui::IsItemHovered())
+                    ImGui::SetTooltip("%s has no group '%s': this weight is not mixed", m.inputs[i].c_str(),
+                                      m.groups[g].c_str());
             }
             // Solo an input in this group only.
             ImGui::TableNextColumn();
             for (size_t i = 0; i < inputs; ++i) {
                 if (i) ImGui::SameLine(0.0f, 2.0f);
                 ImGui::PushID(int(i));
-                std::snprintf(text_.data(), text_.size(), "%c", m.inputs[i].back());
-                if (ImGui::SmallButton(text_.data())) soloButton(conv, e, i, g);
+                if (ImGui::SmallButton(m.inputLabels[i].c_str())) soloButton(conv, e, i, g);
                 place(m.soloGroup[g][i]);
                 if (ImGui::IsItemHovered())
                     ImGui::SetTooltip("solo %s in %s", m.inputs[i].c_str(), m.groups[g].c_str());
@@ -316,9 +356,12 @@ void ControlPanel::drawUsers() {
                 ImGui::TableNextColumn();
                 ImGui::TextUnformatted(core::bindName(core::BindPoint(b)).data());
                 ImGui::TableNextColumn();
-                if (p.usable() && p.tracked) ImGui::TextColored(kGreen, "tracked");
-                else if (p.usable()) ImGui::TextColored(kYellow, "valid");
-                else ImGui::TextColored(kRed, "lost");
+                if (p.usable() && p.tracked)
+                    ImGui::TextColored(kGreen, "tracked");
+                else if (p.usable())
+                    ImGui::TextColored(kYellow, "valid");
+                else
+                    ImGui::TextColored(kRed, "lost");
                 ++shown;
             }
             ImGui::EndTable();

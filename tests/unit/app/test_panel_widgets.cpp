@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <imgui.h>
 
+#include <algorithm>
 #include <array>
 #include <cfloat>
 
@@ -40,8 +41,9 @@ weights = { a = 0.7, b = 0.3 }
 
 class HeadlessPanel : public ::testing::Test {
 protected:
-    void SetUp() override {
-        auto loaded = config::loadExperimentString(kExperiment, "panel_widgets.toml");
+    void SetUp() override { setUpWith(config::loadExperimentString(kExperiment, "panel_widgets.toml"), 900.0f); }
+    void setUpWith(config::LoadResult loaded, float height) {
+        panelHeight = height;
         ASSERT_TRUE(loaded.ok()) << (loaded.diagnostics.empty() ? "" : loaded.diagnostics[0].format());
         experiment = std::make_unique<config::Experiment>(std::move(*loaded.experiment));
         path = std::make_unique<core::ParameterPath>(experiment->graph);
@@ -49,10 +51,10 @@ protected:
         ImGui::CreateContext();
         ImGuiIO& io = ImGui::GetIO();
         io.IniFilename = nullptr;
-        io.DisplaySize = ImVec2(1400.0f, 900.0f);
+        io.DisplaySize = ImVec2(1400.0f, height);
         unsigned char* pixels = nullptr;
         int w = 0, h = 0;
-        io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);  // builds the atlas (no texture upload here)
+        io.Fonts->GetTexDataAsRGBA32(&pixels, &w, &h);           // builds the atlas (no texture upload here)
         for (int i = 0; i < 3; ++i) frame(-1.0f, -1.0f, false);  // tables settle their column widths
     }
     void TearDown() override {
@@ -67,7 +69,7 @@ protected:
         io.MouseDown[0] = down;
         ImGui::NewFrame();
         app::PanelStatus status;
-        panel->draw(status, 0.0f, 0.0f, 440.0f, 900.0f);
+        panel->draw(status, 0.0f, 0.0f, 440.0f, panelHeight);
         ImGui::Render();
         path->applyDue(frameNumber);
         experiment->graph.evaluate({double(frameNumber) / 90.0, frameNumber});
@@ -88,6 +90,7 @@ protected:
     std::unique_ptr<core::ParameterPath> path;
     std::unique_ptr<app::ControlPanel> panel;
     uint64_t frameNumber = 0;
+    float panelHeight = 900.0f;
 };
 
 }  // namespace
@@ -112,7 +115,8 @@ TEST_F(HeadlessPanel, HasAWidgetForEveryDeclaredParameter) {
     for (size_t c = 0; c < experiment->graph.converterCount(); ++c) {
         const core::Converter& conv = experiment->graph.converter(c);
         EXPECT_TRUE(panel->widget(conv.name() + "/enabled")) << conv.name();
-        for (const core::ParameterInfo& p : conv.parameters()) EXPECT_TRUE(panel->widget(conv.name() + "/" + p.name)) << p.name;
+        for (const core::ParameterInfo& p : conv.parameters())
+            EXPECT_TRUE(panel->widget(conv.name() + "/" + p.name)) << p.name;
     }
     EXPECT_TRUE(panel->widget("mix/solo/a"));
     EXPECT_TRUE(panel->widget("mix/solo/b/Right Arm"));
@@ -155,6 +159,104 @@ TEST_F(HeadlessPanel, EnableBoxAndWideRangeDragGoThroughThePath) {
     EXPECT_GT(offset, 0.1);
     EXPECT_LT(offset, 1.0);
     EXPECT_TRUE(panel->lastError().empty()) << panel->lastError();
+}
+
+// The value is text right of its drag on the same line, never under the grab.
+TEST_F(HeadlessPanel, ShowsEachValueBesideItsSlider) {
+    for (const char* id : {"mix/weight/a/Spine", "mix/weight/b/Right Arm", "motionA/time_offset"}) {
+        const auto slider = panel->widget(id);
+        const auto text = panel->widget(std::string(id) + ":value");
+        ASSERT_TRUE(slider && text) << id;
+        EXPECT_GE(text->x0, slider->x1) << id;
+        EXPECT_LT(text->y0, slider->y1) << id;
+        EXPECT_GT(text->y1, slider->y0) << id;
+    }
+    // The text is the value and its share: 0.70 of 0.70 + 0.30.
+    const auto spine = panel->widget("mix/weight/a/Spine:value");
+    EXPECT_FLOAT_EQ(spine->x1 - spine->x0, ImGui::CalcTextSize("0.70  70%").x);
+}
+
+// A click on a weight (anywhere on it) changes nothing; a drag moves from the current value.
+TEST_F(HeadlessPanel, AClickLeavesTheWeightAndADragMovesFromIt) {
+    const auto r = panel->widget("mix/weight/a/Spine");
+    ASSERT_TRUE(r);
+    for (float x : {r->x0 + 1.0f, r->centerX(), r->x1 - 1.0f})
+        for (bool down : {false, true, false}) frame(x, r->centerY(), down);
+    EXPECT_NEAR(value("mix", "weight/a/Spine"), 0.7, 1e-6);
+    EXPECT_EQ(panel->submitted(), 0u);
+    // 20 pixels right: the range [0, 1] crosses in 100 pixels, so +0.2.
+    frame(r->centerX(), r->centerY(), false);
+    frame(r->centerX(), r->centerY(), true);
+    frame(r->centerX() + 20.0f, r->centerY(), true);
+    frame(r->centerX() + 20.0f, r->centerY(), false);
+    EXPECT_NEAR(value("mix", "weight/a/Spine"), 0.9, 1e-5);
+}
+
+// Solo buttons carry the input's name, shortened only while it stays unique (not its last letter).
+TEST(PanelSolo, LabelsAreUniqueAbbreviationsOfTheInputNames) {
+    const std::vector<std::string> tail{"user", "tailMotion"}, pair{"userA", "userB"}, nested{"user", "user2", "u"};
+    EXPECT_EQ(app::soloAbbreviation(tail, 0), "user");
+    EXPECT_EQ(app::soloAbbreviation(tail, 1), "tail");
+    EXPECT_EQ(app::soloAbbreviation(pair, 0), "userA");
+    EXPECT_EQ(app::soloAbbreviation(pair, 1), "userB");
+    EXPECT_EQ(app::soloAbbreviation(nested, 0), "user");
+    EXPECT_EQ(app::soloAbbreviation(nested, 1), "user2");
+    EXPECT_EQ(app::soloAbbreviation(nested, 2), "u");
+}
+
+namespace {
+
+class TailCreaturePanel : public HeadlessPanel {
+protected:
+    void SetUp() override {
+        setUpWith(
+            config::loadExperimentFile(std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/tail_creature.toml"),
+            1600.0f);
+    }
+};
+
+}  // namespace
+
+// Every row of the grid reads left to right without overlap: the group's label, per input its
+// drag and value text, then the solo buttons, each as wide as its input's name.
+TEST_F(TailCreaturePanel, GridLabelsValuesAndSoloButtonsAreWhole) {
+    const core::Converter& mix = *experiment->graph.findConverter("combine");
+    std::vector<std::string> groups;
+    for (const core::ParameterInfo& p : mix.parameters())
+        if (p.weight && std::find(groups.begin(), groups.end(), p.weight->group) == groups.end())
+            groups.push_back(p.weight->group);
+    float widest = 0.0f;
+    for (const std::string& g : groups) widest = std::max(widest, ImGui::CalcTextSize(g.c_str()).x);
+    EXPECT_GT(widest, 70.0f) << "a label wider than the old fixed column";
+    ASSERT_NE(std::find(groups.begin(), groups.end(), "Tail"), groups.end());
+    const ImGuiStyle& style = ImGui::GetStyle();
+    for (const std::string& g : groups) {
+        const auto label = panel->widget("combine/group/" + g);
+        ASSERT_TRUE(label) << g;
+        EXPECT_FLOAT_EQ(label->x1 - label->x0, ImGui::CalcTextSize(g.c_str()).x) << g;
+        float right = label->x1;
+        for (const char* input : {"user", "tailMotion"}) {
+            const std::string cell = "combine/weight/" + std::string(input) + "/" + g;
+            const auto slider = panel->widget(cell);
+            const auto text = panel->widget(cell + ":value");
+            ASSERT_TRUE(slider && text) << cell;
+            EXPECT_LE(right, slider->x0) << cell;
+            EXPECT_LE(slider->x1, text->x0) << cell;
+            right = text->x1;
+        }
+        for (auto [input, short_] : {std::pair{"user", "user"}, std::pair{"tailMotion", "tail"}}) {
+            const auto solo = panel->widget("combine/solo/" + std::string(input) + "/" + g);
+            ASSERT_TRUE(solo) << input << " " << g;
+            EXPECT_LE(right, solo->x0) << input << " " << g;
+            EXPECT_FLOAT_EQ(solo->x1 - solo->x0, ImGui::CalcTextSize(short_).x + 2.0f * style.FramePadding.x) << input;
+            right = solo->x1;
+        }
+        EXPECT_LE(right, 440.0f) << g;
+    }
+    // The user has no Tail: its cell says so (the weight is not mixed), whole.
+    const auto tail = panel->widget("combine/weight/user/Tail:value");
+    ASSERT_TRUE(tail);
+    EXPECT_FLOAT_EQ(tail->x1 - tail->x0, ImGui::CalcTextSize("1.00  unused").x);
 }
 
 namespace {

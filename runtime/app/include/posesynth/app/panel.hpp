@@ -10,8 +10,13 @@
 // core::kCalibrateParameter); per converter whose parameters are cells of a weight grid
 // (ParameterInfo::weight: a mixer) a grid of weight sliders (rows: joint groups, columns: inputs)
 // with solo buttons per input and per group and the shares each input gets; per converter an
-// enable box and a slider for every other parameter (one slider loop for all: a drag for ranges
-// wider than 10); the connected clients of a multi-user session.
+// enable box and a slider for every other parameter (one slider loop for all); the connected
+// clients of a multi-user session. Every slider is a drag that moves from the current value (a
+// click without movement changes nothing: 0.01 per pixel for ranges wider than 10, the whole range
+// in 100 pixels otherwise; ImGui's Alt
+// slows a drag, Shift speeds it up), with its value as text to its right, never under the grab. The grid's
+// group column is as wide as its widest label; per-group solo buttons carry
+// a unique abbreviation of the input's name (soloAbbreviation; the tooltip has the full name).
 //
 // draw() issues ImGui calls only (no Vulkan): the renderer opens the UI frame and records it.
 
@@ -43,8 +48,8 @@ using PanelClientsFn = std::function<void(std::vector<PanelClientRow>&)>;
 // What the panel shows about the run besides the graph; filled by the frame loop every frame.
 struct PanelStatus {
     const char* experiment = "";
-    const char* runtime = "";   // OpenXR runtime name; "" without OpenXR
-    const char* session = "";   // session state ("focused", ...), or "tick clock" without OpenXR
+    const char* runtime = "";  // OpenXR runtime name; "" without OpenXR
+    const char* session = "";  // session state ("focused", ...), or "tick clock" without OpenXR
     uint64_t frame = 0;
     double experimentTime = 0.0;
 };
@@ -61,6 +66,10 @@ struct PanelRect {
 // input without the group gets 0. All three spans have one entry per input.
 void mixerShares(std::span<const double> weights, std::span<const uint8_t> hasGroup, std::span<double> shares);
 
+// The label of input `i`'s per-group solo buttons: its name's first 4 characters, longer while
+// another input's name starts the same ("user", "tail" for user/tailMotion; "userA", "userB").
+std::string soloAbbreviation(std::span<const std::string> inputs, size_t i);
+
 class ControlPanel {
 public:
     ControlPanel(core::Graph& graph, core::ParameterPath& parameters, PanelClientsFn clients = {});
@@ -73,8 +82,9 @@ public:
     void draw(const PanelStatus& status, float x, float y, float width, float height);
 
     // Where a widget was in the last drawn frame, if it was visible. Ids: "<converter>/<parameter>"
-    // for sliders, "<converter>/enabled", "<mixer>/solo/<input>" (every group),
-    // "<mixer>/solo/<input>/<group>", "calibrate/<user>".
+    // for sliders, "<converter>/<parameter>:value" for the value text beside a slider,
+    // "<converter>/enabled", "<mixer>/solo/<input>" (every group), "<mixer>/solo/<input>/<group>",
+    // "<mixer>/group/<group>" (a grid row's label), "calibrate/<user>".
     std::optional<PanelRect> widget(std::string_view id) const;
     // Batches submitted so far, and the last submit error (empty if none).
     uint64_t submitted() const { return submitted_; }
@@ -92,16 +102,19 @@ private:
         double minValue = 0.0, maxValue = 0.0;
         std::string description;
         size_t widget = 0;
+        size_t valueWidget = 0;  // the value's text, right of the drag
     };
     // The parameters a converter declares as cells of a weight grid (a mixer's weights).
     struct WeightGrid {
-        std::vector<std::string> inputs;                 // columns
-        std::vector<std::string> groups;                 // rows
-        std::vector<std::vector<int32_t>> cell;          // [group][input] -> index into sliders, or -1
-        std::vector<std::vector<uint8_t>> contributes;   // [group][input]: the input has the group (WeightCell)
-        std::vector<size_t> soloInput;                   // widget per input
-        std::vector<std::vector<size_t>> soloGroup;      // widget per [group][input]
-        std::vector<std::string> soloLabels;             // per input: "solo <input>##<c>"
+        std::vector<std::string> inputs;                // columns
+        std::vector<std::string> groups;                // rows
+        std::vector<std::vector<int32_t>> cell;         // [group][input] -> index into sliders, or -1
+        std::vector<std::vector<uint8_t>> contributes;  // [group][input]: the input has the group (WeightCell)
+        std::vector<size_t> soloInput;                  // widget per input
+        std::vector<std::vector<size_t>> soloGroup;     // widget per [group][input]
+        std::vector<std::string> soloLabels;            // per input: "solo <input>##<c>"
+        std::vector<std::string> inputLabels;           // per input: "<abbreviation>##in<i>" (per-group solo)
+        std::vector<size_t> groupWidget;                // widget per group label
     };
     struct Entry {
         size_t converter = 0;
@@ -149,7 +162,8 @@ private:
     size_t frameCount_ = 0;
     uint64_t submitted_ = 0;
     std::string lastError_;
-    std::array<char, 128> text_{};  // scratch for formatted labels
+    std::array<char, 128> text_{};          // scratch for formatted labels
+    std::array<char, 64> value_{};          // scratch: a slider's value text
     std::vector<double> weights_, shares_;  // scratch, one per input of the widest mixer
 };
 

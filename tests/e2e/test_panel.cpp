@@ -1,7 +1,7 @@
 // The control panel of `posesynth run --window`, in-process under Xvfb: the run's frame loop with
 // a probe that drives the panel with pointer events (as a mouse would: hover, press, release on
 // the widget where the panel drew it) and reads the window image back. Checked: the window shows
-// both the panel and the avatars; a weight slider, a solo button, the calibrate button and an
+// both the panel and the avatars; a weight slider, a solo button, the calibrate button (and its confirm) and an
 // enable box, worked through the UI, change the fused Pose (or the graph) through the parameter
 // path with origin "panel"; the eye images are the same with and without the panel; steady-state
 // frames with the panel allocate nothing (operator new and Dear ImGui's allocator counted).
@@ -159,8 +159,9 @@ TEST(Panel, ShowsBesideTheAvatarsAndItsWidgetsChangeTheGraph) {
     Probe probe;
     probe.clicks = {{8, "mix/weight/userA/Left Arm"},  // weight of A in the left arm -> 0
                     {20, "mix/solo/userB"},            // B alone in every group
-                    {28, "calibrate/A"},               // user A's IK measures the T-pose
-                    {34, "mix/enabled"}};              // the mixer off
+                    {28, "calibrate/A"},               // asks to confirm ...
+                    {32, "calibrate/A/confirm"},       // ... user A's IK measures the T-pose
+                    {36, "mix/enabled"}};              // the mixer off
     probe.windowFrame = 16;
     app::RunOptions o = windowOptions(42);
     o.validation = true;
@@ -224,7 +225,10 @@ TEST(Panel, ShowsBesideTheAvatarsAndItsWidgetsChangeTheGraph) {
     EXPECT_EQ(probe.lastWeights["weight/userB/Head"], 1.0);
 
     // 3. Calibrate: submitted for user A's IK converter.
-    EXPECT_TRUE(appliedFrame(probe.applied, "trackA", "calibrate", 1.0));
+    //    Only after the confirm (pressed at frame 33): the first click (released at 30) asked.
+    const auto calibrated = appliedFrame(probe.applied, "trackA", "calibrate", 1.0);
+    ASSERT_TRUE(calibrated);
+    EXPECT_GT(*calibrated, 31u);
     EXPECT_FALSE(appliedFrame(probe.applied, "trackB", "calibrate", 1.0));
 
     // 4. The enable box: the mixer is off.

@@ -61,6 +61,8 @@ ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, 
             if (conv.rigName() == u.name && conv.parameter(core::kCalibrateParameter)) u.calibrating.push_back(c);
         }
         u.calibrateWidget = addWidget("calibrate/" + u.name);
+        u.confirmWidget = addWidget("calibrate/" + u.name + "/confirm");
+        u.cancelWidget = addWidget("calibrate/" + u.name + "/cancel");
         users_.push_back(std::move(u));
     }
     clientRows_.reserve(16);
@@ -336,16 +338,7 @@ void ControlPanel::drawUsers() {
         if (!ImGui::CollapsingHeader(u.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) continue;
         ImGui::PushID(u.header.c_str());
         const core::Rig& rig = graph_.rig(u.rig);
-        if (!u.calibrating.empty()) {
-            if (ImGui::Button("calibrate (T-pose)")) {
-                std::vector<core::ParameterChange> batch;
-                for (size_t c : u.calibrating)
-                    batch.push_back({core::ParameterChange::Kind::Parameter, graph_.converter(c).name(),
-                                     std::string(core::kCalibrateParameter.name), 1.0});
-                submit(std::move(batch));
-            }
-            place(u.calibrateWidget);
-        }
+        if (!u.calibrating.empty()) drawCalibrate(u);
         // Binds that were never usable are not the user's devices: they are left out, not "lost".
         size_t shown = 0;
         if (ImGui::BeginTable("binds", 4, ImGuiTableFlags_SizingStretchSame)) {
@@ -369,6 +362,29 @@ void ControlPanel::drawUsers() {
         if (shown == 0) ImGui::TextColored(kGrey, "no bind seen yet");
         ImGui::PopID();
     }
+}
+
+// Calibrating re-measures the user's T-pose: the first click asks, only the confirm submits.
+void ControlPanel::drawCalibrate(User& u) {
+    if (!u.confirming) {
+        if (ImGui::Button("calibrate (T-pose)")) u.confirming = true;
+        place(u.calibrateWidget);
+        return;
+    }
+    ImGui::TextColored(kYellow, "calibrate %s now?", u.name.c_str());
+    ImGui::SameLine();
+    if (ImGui::Button("confirm")) {
+        u.confirming = false;
+        std::vector<core::ParameterChange> batch;
+        for (size_t c : u.calibrating)
+            batch.push_back({core::ParameterChange::Kind::Parameter, graph_.converter(c).name(),
+                             std::string(core::kCalibrateParameter.name), 1.0});
+        submit(std::move(batch));
+    }
+    place(u.confirmWidget);
+    ImGui::SameLine();
+    if (ImGui::Button("cancel")) u.confirming = false;
+    place(u.cancelWidget);
 }
 
 void ControlPanel::drawClients() {

@@ -261,6 +261,46 @@ TEST_F(TailCreaturePanel, GridLabelsValuesAndSoloButtonsAreWhole) {
 
 namespace {
 
+class CalibratingPanel : public HeadlessPanel {
+protected:
+    void SetUp() override {
+        setUpWith(config::loadExperimentFile(std::string(POSESYNTH_SOURCE_DIR) +
+                                             "/config/experiments/coembodiment_weighted.toml"),
+                  1600.0f);
+    }
+    bool calibrated() const {
+        const core::AppliedLog& log = path->applied();
+        for (size_t i = 0; i < log.size(); ++i)
+            if (log[i].change.name == core::kCalibrateParameter.name) return true;
+        return false;
+    }
+};
+
+}  // namespace
+
+// One click on calibrate asks; only the confirm submits it; cancel goes back without a change.
+TEST_F(CalibratingPanel, CalibrateSubmitsOnlyOnConfirm) {
+    const auto idle = [this] { frame(-1.0f, -1.0f, false); };  // the panel redrawn after a click
+    click("calibrate/A");
+    idle();
+    EXPECT_FALSE(calibrated());
+    EXPECT_EQ(panel->submitted(), 0u);
+    EXPECT_FALSE(panel->widget("calibrate/A"));
+    click("calibrate/A/cancel");
+    idle();
+    EXPECT_FALSE(calibrated());
+    EXPECT_FALSE(panel->widget("calibrate/A/confirm"));
+    click("calibrate/A");
+    idle();
+    click("calibrate/A/confirm");
+    idle();
+    EXPECT_TRUE(calibrated());
+    EXPECT_EQ(panel->submitted(), 1u);
+    EXPECT_TRUE(panel->widget("calibrate/A"));
+}
+
+namespace {
+
 // Not a mixer: a converter that declares two weight-grid cells and a wide-range parameter.
 class GridDeclaring final : public core::ConverterType<GridDeclaring> {
 public:

@@ -7,16 +7,15 @@
 //
 // Sections: the runtime and session state with a frame-time graph; per user the state of every
 // bind seen (tracked / valid / lost) and a calibrate button (for the converters that declare
-// core::kCalibrateParameter); per converter whose parameters are cells of a weight grid
-// (ParameterInfo::weight: a mixer) a grid of weight sliders (rows: joint groups, columns: inputs)
-// with solo buttons per input and per group and the shares each input gets; per converter an
-// enable box and a slider for every other parameter (one slider loop for all); the connected
-// clients of a multi-user session. Every slider is a drag that moves from the current value (a
-// click without movement changes nothing: 0.01 per pixel for ranges wider than 10, the whole range
-// in 100 pixels otherwise; ImGui's Alt
-// slows a drag, Shift speeds it up), with its value as text to its right, never under the grab. The grid's
-// group column is as wide as its widest label; per-group solo buttons carry
-// a unique abbreviation of the input's name (soloAbbreviation; the tooltip has the full name).
+// core::kCalibrateParameter; submitted only after a second click on its confirm button); per converter whose parameters
+// are cells of a weight grid (ParameterInfo::weight: a mixer) a grid of weight sliders (rows: joint groups, columns:
+// inputs) with solo buttons per input and per group and the shares each input gets; per converter an enable box and a
+// slider for every other parameter (one slider loop for all); the connected clients of a multi-user session. Every
+// slider is a drag that moves from the current value (a click without movement changes nothing: 0.01 per pixel for
+// ranges wider than 10, the whole range in 100 pixels otherwise; ImGui's Alt slows a drag, Shift speeds it up), with
+// its value as text to its right, never under the grab. The grid's group column is as wide as its widest label;
+// per-group solo buttons carry a unique abbreviation of the input's name (soloAbbreviation; the tooltip has the full
+// name).
 //
 // draw() issues ImGui calls only (no Vulkan): the renderer opens the UI frame and records it.
 
@@ -84,7 +83,8 @@ public:
     // Where a widget was in the last drawn frame, if it was visible. Ids: "<converter>/<parameter>"
     // for sliders, "<converter>/<parameter>:value" for the value text beside a slider,
     // "<converter>/enabled", "<mixer>/solo/<input>" (every group), "<mixer>/solo/<input>/<group>",
-    // "<mixer>/group/<group>" (a grid row's label), "calibrate/<user>".
+    // "<mixer>/group/<group>" (a grid row's label), "calibrate/<user>", and after it was clicked
+    // "calibrate/<user>/confirm" (submits) and "calibrate/<user>/cancel".
     std::optional<PanelRect> widget(std::string_view id) const;
     // Batches submitted so far, and the last submit error (empty if none).
     uint64_t submitted() const { return submitted_; }
@@ -129,7 +129,8 @@ private:
         std::string name;
         std::string header;
         std::vector<size_t> calibrating;  // converters with a core::kCalibrateParameter reading this rig
-        size_t calibrateWidget = 0;
+        size_t calibrateWidget = 0, confirmWidget = 0, cancelWidget = 0;
+        bool confirming = false;                            // calibrate was clicked: confirm or cancel shown instead
         std::array<uint8_t, core::kBindPointCount> seen{};  // the bind was usable at least once
     };
 
@@ -148,6 +149,7 @@ private:
     void soloButton(const core::Converter& conv, const Entry& entry, size_t input, std::optional<size_t> group);
     void drawGrid(Entry& entry);
     void drawConverter(Entry& entry);
+    void drawCalibrate(User& user);  // the calibrate button, then confirm / cancel
     void drawClients();
 
     core::Graph& graph_;

@@ -358,6 +358,9 @@ void addRun(Commands& c) {
                      "what the window shows: spectator (the [scene] camera) or eye (what the participant sees)")
         ->check(CLI::IsMember({"spectator", "eye"}));
     runCmd->add_flag("--no-panel", c.noPanel, "the window shows the view alone, without the control panel");
+    runCmd->add_option("--panel-scale", runOpts.panelScale, "font scale of the control panel, 0.5 to 3 (default 1)")
+        ->check(kFinite)
+        ->check(CLI::Range(0.5f, 3.0f));
     runCmd->add_option("--capture", runOpts.captureDir, "write PNGs of both eye images and the spectator view to DIR");
     runCmd->add_option("--capture-every", runOpts.captureEvery, "frames between captures (default 30)")
         ->check(CLI::Range(1, 1000000));

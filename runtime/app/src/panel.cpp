@@ -169,6 +169,7 @@ void ControlPanel::addFrameTime(float ms) {
 
 void ControlPanel::draw(const PanelStatus& status, float x, float y, float width, float height) {
     for (Widget& w : widgets_) w.visible = false;
+    ImGui::GetIO().FontGlobalScale = fontScale_;  // read when the next UI frame starts
     ImGui::SetNextWindowPos(ImVec2(x, y));
     ImGui::SetNextWindowSize(ImVec2(width, height));
     const ImGuiWindowFlags flags = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |

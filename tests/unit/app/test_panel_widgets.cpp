@@ -1,6 +1,7 @@
 // The control panel's widgets without a window or GPU: a Dear ImGui context with no backends
 // (display size and font atlas set by the test), pointer state written into ImGuiIO, the panel
 // drawn each frame and the parameter path applied at each frame boundary, as the frame loop does.
+#include "posesynth/app/cli.hpp"
 #include "posesynth/app/panel.hpp"
 #include "posesynth/config/experiment.hpp"
 
@@ -10,6 +11,7 @@
 #include <algorithm>
 #include <array>
 #include <cfloat>
+#include <sstream>
 
 using namespace posesynth;
 
@@ -257,6 +259,30 @@ TEST_F(TailCreaturePanel, GridLabelsValuesAndSoloButtonsAreWhole) {
     const auto tail = panel->widget("combine/weight/user/Tail:value");
     ASSERT_TRUE(tail);
     EXPECT_FLOAT_EQ(tail->x1 - tail->x0, ImGui::CalcTextSize("1.00  unused").x);
+}
+
+// --panel-scale: ImGui's global font scale, so the text (and what is sized from it) grows.
+TEST_F(TailCreaturePanel, FontScaleGrowsTheText) {
+    const auto before = panel->widget("combine/group/Tail");
+    ASSERT_TRUE(before);
+    panel->setFontScale(2.0f);
+    for (int i = 0; i < 3; ++i) frame(-1.0f, -1.0f, false);
+    const auto after = panel->widget("combine/group/Tail");
+    ASSERT_TRUE(after);
+    EXPECT_FLOAT_EQ(ImGui::GetIO().FontGlobalScale, 2.0f);
+    EXPECT_NEAR(after->x1 - after->x0, 2.0f * (before->x1 - before->x0), 1.0f);
+    EXPECT_NEAR(after->y1 - after->y0, 2.0f * (before->y1 - before->y0), 1.0f);
+}
+
+// Out of range or not a number: refused at the command line (exit 2), naming the option.
+TEST(PanelScaleOption, IsValidated) {
+    const std::string file = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/tail_creature.toml";
+    for (const char* bad : {"0.2", "3.5", "nan", "big"}) {
+        std::vector<const char*> argv{"posesynth", "run", file.c_str(), "--headless", "--window", "--panel-scale", bad};
+        std::ostringstream out, err;
+        EXPECT_EQ(app::runCli(int(argv.size()), argv.data(), out, err), 2) << bad;
+        EXPECT_NE((out.str() + err.str()).find("--panel-scale"), std::string::npos) << bad << ": " << err.str();
+    }
 }
 
 namespace {

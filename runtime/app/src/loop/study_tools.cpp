@@ -79,6 +79,7 @@ void StudyToolsPart::setUpPanel(render::Renderer& renderer) {
     const RunOptions& o = env_.options;
     (void)renderer.setWindowViewArea(window_, {int32_t(kPanelWidth), 0, o.spectatorWidth, o.spectatorHeight});
     panel_ = std::make_unique<ControlPanel>(env_.experiment->graph, *env_.parameters, env_.parts.panel.clients);
+    panel_->setFontScale(o.panelScale);
 }
 
 core::Status StudyToolsPart::drawWindow(render::Renderer& renderer, const render::ViewParams& view,

@@ -76,6 +76,8 @@ public:
     ControlPanel& operator=(const ControlPanel&) = delete;
 
     void addFrameTime(float ms);
+    // ImGui's global font scale (`--panel-scale`), set by draw() for the UI frames after it.
+    void setFontScale(float scale) { fontScale_ = scale; }
     // The ImGui calls of one UI frame: the panel fills (x, y, width, height) of the window.
     // Allocates nothing in steady state (labels are made once); submitting a change does.
     void draw(const PanelStatus& status, float x, float y, float width, float height);
@@ -163,6 +165,7 @@ private:
     size_t frameHead_ = 0;
     size_t frameCount_ = 0;
     uint64_t submitted_ = 0;
+    float fontScale_ = 1.0f;
     std::string lastError_;
     std::array<char, 128> text_{};          // scratch for formatted labels
     std::array<char, 64> value_{};          // scratch: a slider's value text

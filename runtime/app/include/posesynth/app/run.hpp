@@ -19,6 +19,7 @@ struct RunOptions {
     bool window = false;      // a desktop window with the spectator view
     std::string windowView = "spectator";  // or "eye": what the participant sees (left eye)
     bool panel = true;        // the window shows the control panel beside the view
+    float panelScale = 1.0f;  // --panel-scale: the panel's font scale, 0.5 to 3
     std::string captureDir;   // PNGs of the eye images and the spectator view
     int captureEvery = 30;    // frames between captures
     std::string summaryFile;  // JSON summary

@@ -38,7 +38,7 @@ extern "C" void onInterrupt(int) {
 class Runner {
 public:
     Runner(const RunOptions& o, SessionParts& parts, std::ostream& out, std::ostream& err)
-        : env_{o, parts, out, err, {}, {}, {}, {}} {}
+        : env_{o, parts, out, err, {}, {}, {}, {}, {}} {}
 
     int run() {
         mallopt(M_TRIM_THRESHOLD, 1 << 30);  // lavapipe: keep glibc from returning per-frame memory

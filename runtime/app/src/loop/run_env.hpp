@@ -9,6 +9,7 @@
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/parameters.hpp"
+#include "posesynth/render/headset_panel.hpp"
 
 #include <algorithm>
 #include <iosfwd>
@@ -31,6 +32,9 @@ struct RunEnv {
     std::unique_ptr<config::Experiment> experiment;
     std::unique_ptr<core::ParameterPath> parameters;
     std::string name;  // the experiment's name, else its file
+    // What the participant sees in front of them this frame (the study runner writes it, the
+    // presenter draws it in the eye views); not visible outside a study.
+    render::HeadsetPanel headsetPanel;
 
     // Records why the run ends and returns `code`.
     int fail(const char* reason, int code = kExitFailure) {

@@ -2,7 +2,7 @@
 # asset types; never sees OpenXR types.
 
 # Shaders: GLSL -> SPIR-V at build time (glslangValidator), then embedded as C++ arrays.
-set(render_shaders skinned.vert skinned.frag floor.vert floor.frag mirror.vert mirror.frag)
+set(render_shaders skinned.vert skinned.frag floor.vert floor.frag mirror.vert mirror.frag panel.vert panel.frag)
 set(render_shader_dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
 set(render_shader_headers)
 foreach(shader IN LISTS render_shaders)
@@ -46,6 +46,9 @@ add_library(posesynth_render STATIC
   src/renderer_warmup.cpp
   src/pipeline_cache.cpp
   src/renderer_ui.cpp
+  src/renderer_panel.cpp
+  src/headset_panel.cpp
+  src/headset_panel_raster.cpp
   ${render_shader_headers}
 )
 add_library(posesynth::render ALIAS posesynth_render)

@@ -313,7 +313,7 @@ core::Result<uint32_t> Renderer::Impl::pipelinesFor(VkFormat colorFormat) {
     PipelineSet set;
     set.colorFormat = colorFormat;
     const auto fail = [&](const core::Status& s) -> core::Result<uint32_t> {
-        for (VkPipeline p : {set.avatar, set.avatarBlend, set.floor, set.mirrorMark, set.mirrorSurface})
+        for (VkPipeline p : {set.avatar, set.avatarBlend, set.floor, set.mirrorMark, set.mirrorSurface, set.panel})
             if (p) vkDestroyPipeline(device, p, nullptr);
         return s;
     };
@@ -327,6 +327,8 @@ core::Result<uint32_t> Renderer::Impl::pipelinesFor(VkFormat colorFormat) {
                               false, set.mirrorMark);
     if (s) s = createPipeline(colorFormat, modules[4], modules[5], false, VK_PRIMITIVE_TOPOLOGY_TRIANGLE_STRIP, true,
                               true, set.mirrorSurface);
+    if (s) s = createPipeline(colorFormat, modules[6], modules[7], false, VK_PRIMITIVE_TOPOLOGY_TRIANGLE_STRIP, false,
+                              true, set.panel);
     if (!s) return fail(s);
     pipelineSets.push_back(set);
     return static_cast<uint32_t>(pipelineSets.size() - 1);
@@ -405,9 +407,10 @@ core::Status Renderer::Impl::init() {
     pipelineLayoutInfo.pPushConstantRanges = &push;
     PS_VK_CHECK(vkCreatePipelineLayout(device, &pipelineLayoutInfo, nullptr, &pipelineLayout));
 
-    const std::span<const uint32_t> code[6] = {shaders::skinnedVert(), shaders::skinnedFrag(), shaders::floorVert(),
-                                               shaders::floorFrag(),   shaders::mirrorVert(),  shaders::mirrorFrag()};
-    for (size_t i = 0; i < 6; ++i) {
+    const std::span<const uint32_t> code[8] = {shaders::skinnedVert(), shaders::skinnedFrag(), shaders::floorVert(),
+                                               shaders::floorFrag(),   shaders::mirrorVert(),  shaders::mirrorFrag(),
+                                               shaders::panelVert(),   shaders::panelFrag()};
+    for (size_t i = 0; i < 8; ++i) {
         VkShaderModuleCreateInfo info{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
         info.codeSize = code[i].size_bytes();
         info.pCode = code[i].data();
@@ -485,8 +488,9 @@ Renderer::Impl::~Impl() {
         for (Image& i : m.textures) destroyImage(i);
         if (m.pool) vkDestroyDescriptorPool(device, m.pool, nullptr);
     }
+    destroyPanelResources();
     for (PipelineSet& p : pipelineSets)
-        for (VkPipeline pipeline : {p.avatar, p.avatarBlend, p.floor, p.mirrorMark, p.mirrorSurface})
+        for (VkPipeline pipeline : {p.avatar, p.avatarBlend, p.floor, p.mirrorMark, p.mirrorSurface, p.panel})
             if (pipeline) vkDestroyPipeline(device, pipeline, nullptr);
     if (core::Status s = savePipelineCache(device, pipelineCache, options.pipelineCacheFile); !s)
         context->log(MessageSeverity::Warning, s.message());

@@ -93,6 +93,8 @@ void Renderer::Impl::recordScene(VkCommandBuffer cmd, const PipelineSet& pipelin
                            sizeof(ViewPush), &viewPush);
         vkCmdDraw(cmd, 6, 1, 0, 0);
     }
+    // The participant's panel: opaque, after the opaque scene (not in the mirror's reflection).
+    if (!reflected && panel.visible) recordPanel(cmd, pipelines, viewProj);
 
     // Translucent avatars (ghosts) last, blended over everything opaque, without writing depth
     // so that they do not hide one another. Both passes enter and leave with depth writes on.
@@ -299,6 +301,8 @@ void Renderer::Impl::recordView(VkImage colorImage, uint32_t colorLayer, VkImage
                                 const ViewParams& view, const VkRect2D* area) {
     VkCommandBuffer cmd = frames[frameSlot].cmd;
     currentViewMask = view.viewMask;
+    currentEye = view.eye;
+    if (panel.visible && panel.uploadPending) recordPanelUpload(cmd);  // a transfer: before the rendering
     beginViewRendering(cmd, colorImage, colorLayer, colorView, colorLayout, extent, depth, msaa);
     const VkRect2D scissor = area ? *area : VkRect2D{{0, 0}, extent};
     setViewState(cmd, scissor);

@@ -1,6 +1,7 @@
 #pragma once
 // Private state of render::Renderer, shared by renderer.cpp and renderer_window.cpp.
 
+#include "headset_panel_raster.hpp"
 #include "posesynth/render/renderer.hpp"
 #include "vk_check.hpp"
 
@@ -95,6 +96,7 @@ struct PipelineSet {
     VkPipeline floor = VK_NULL_HANDLE;
     VkPipeline mirrorMark = VK_NULL_HANDLE;     // writes stencil only
     VkPipeline mirrorSurface = VK_NULL_HANDLE;  // blends the tint, resets depth to the mirror plane
+    VkPipeline panel = VK_NULL_HANDLE;          // the headset panel's textured quad
 };
 
 struct Target {
@@ -149,6 +151,50 @@ struct UiState {
     bool backendsUp = false;
     bool frameOpen = false;  // NewFrame called, draw data not produced yet
 };
+
+// The participant's headset panel (renderer_panel.cpp): the content last drawn on the CPU, its
+// texture and one staging buffer per frame in flight, made at the first visible panel.
+struct PanelState {
+    bool visible = false;  // draw it in this frame's views
+    HeadsetPanel content;  // what `pixels` shows (compared, not redrawn, when unchanged)
+    bool drawn = false;    // `content` / `pixels` hold a drawing
+    uint64_t redraws = 0;  // CPU drawings so far
+    // This frame's placement, the part of the texture in use (texture uv) and the pointer's dot
+    // (panel uv; negative: none).
+    glm::vec3 center{0.0f}, halfU{0.0f}, halfV{0.0f}, normal{0.0f};
+    glm::vec2 texelExtent{1.0f};
+    glm::vec2 pointerUv{-1.0f};
+    // CPU only, kept by moveToContext: the font atlas and the drawing (kTexels^2 RGBA8, sRGB).
+    std::unique_ptr<PanelRaster> raster;
+    std::vector<uint8_t> pixels;
+    bool uploadPending = false;  // `pixels` not yet copied to `image`
+    bool gpuReady = false;       // image, staging, set made on this device
+    bool imageWritten = false;   // `image` is in SHADER_READ_ONLY_OPTIMAL
+    Image image;
+    std::array<Buffer, kMaxFramesInFlight> staging{};
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    VkDescriptorSet set = VK_NULL_HANDLE;
+};  // this frame's placement
+    glm::vec2 texelExtent{1.0f};      // the part of the texture in use, in texture uv
+    glm::vec2 pointerUv{-1.0f};       // the pointer's dot, panel uv; negative: none
+    std::unique_ptr<PanelRaster> raster;  // CPU only: kept by moveToContext
+    std::vector<uint8_t> pixels;          // kTexels^2 RGBA8 (sRGB)
+    bool uploadPending = false;           // `pixels` not yet copied to `image`
+    bool gpuReady = false;                // image, staging, set made on this device
+    bool imageWritten = false;            // `image` is in SHADER_READ_ONLY_OPTIMAL
+    Image image;
+    std::array<Buffer, kMaxFramesInFlight> staging{};
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    VkDescriptorSet set = VK_NULL_HANDLE;
+};
+
+// Matches PanelPush in shaders/panel.*.
+struct PanelPush {
+    glm::mat4 viewProj;
+    glm::vec4 center, halfU, halfV;
+    glm::vec4 uv;  // xy: the texture uv of the panel's bottom right corner; zw: the pointer's panel uv (negative: none)
+};
+static_assert(sizeof(PanelPush) == 128);
 
 struct Frame {
     VkCommandBuffer cmd = VK_NULL_HANDLE;
@@ -210,7 +256,7 @@ struct Renderer::Impl {
     VkDescriptorPool framePool = VK_NULL_HANDLE;
     VkSampler sampler = VK_NULL_HANDLE;
     Image whiteTexture;
-    std::array<VkShaderModule, 6> modules{};
+    std::array<VkShaderModule, 8> modules{};
     VkPipelineCache pipelineCache = VK_NULL_HANDLE;  // RendererOptions::pipelineCacheFile (pipeline_cache.cpp)
 
     std::vector<PipelineSet> pipelineSets;
@@ -239,6 +285,8 @@ struct Renderer::Impl {
     SceneParams scene;
     MirrorPlane mirror;
     UiState ui;
+    PanelState panel;
+    glm::vec3 currentEye{0.0f};  // ViewParams::eye of the view being recorded
 
     ~Impl();
     core::Status init();
@@ -289,6 +337,16 @@ struct Renderer::Impl {
     core::Status buildSwapchain(Window& window);
     void destroySwapchain(Window& window);
     void destroyWindow(Window& window);
+
+    // Headset panel pieces (renderer_panel.cpp).
+    core::Status createPanelResources();
+    void destroyPanelResources();
+    // moveToContext: the CPU side of `old` (drawing, font atlas) here, and its GPU side made again.
+    core::Status adoptPanel(PanelState& old);
+    // Copies a changed panel drawing into its texture (outside rendering, before the view's pass).
+    void recordPanelUpload(VkCommandBuffer cmd);
+    // The panel's quad, depth-tested against the scene (inside the view's rendering).
+    void recordPanel(VkCommandBuffer cmd, const PipelineSet& pipelines, const glm::mat4& viewProj);
 
     // UI pieces (renderer_ui.cpp).
     core::Status createUiFramebuffers(Window& window);

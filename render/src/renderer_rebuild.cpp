@@ -36,6 +36,7 @@ core::Status Renderer::moveToContext(Context& next) {
     fresh.serial = old->serial;
     fresh.stats = old->stats;
     core::Status st = fresh.init();
+    if (st) st = fresh.adoptPanel(old->panel);
     for (size_t m = 0; st && m < old->modelSources.size(); ++m) {
         auto id = addModel(*old->modelSources[m]);
         if (!id) st = id.status();

@@ -8,6 +8,8 @@ namespace {
 #include "floor_frag.inc"
 #include "mirror_vert.inc"
 #include "mirror_frag.inc"
+#include "panel_vert.inc"
+#include "panel_frag.inc"
 }  // namespace
 
 std::span<const uint32_t> skinnedVert() { return kSkinnedVertSpv; }
@@ -16,5 +18,7 @@ std::span<const uint32_t> floorVert() { return kFloorVertSpv; }
 std::span<const uint32_t> floorFrag() { return kFloorFragSpv; }
 std::span<const uint32_t> mirrorVert() { return kMirrorVertSpv; }
 std::span<const uint32_t> mirrorFrag() { return kMirrorFragSpv; }
+std::span<const uint32_t> panelVert() { return kPanelVertSpv; }
+std::span<const uint32_t> panelFrag() { return kPanelFragSpv; }
 
 }  // namespace posesynth::render::shaders

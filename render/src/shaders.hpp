@@ -12,5 +12,7 @@ std::span<const uint32_t> floorVert();
 std::span<const uint32_t> floorFrag();
 std::span<const uint32_t> mirrorVert();
 std::span<const uint32_t> mirrorFrag();
+std::span<const uint32_t> panelVert();
+std::span<const uint32_t> panelFrag();
 
 }  // namespace posesynth::render::shaders

@@ -7,7 +7,7 @@ if(NOT TARGET posesynth::render)
   return()
 endif()
 
-add_executable(posesynth_render_unit_tests test_camera.cpp)
+add_executable(posesynth_render_unit_tests test_camera.cpp test_headset_panel_hit.cpp)
 target_link_libraries(posesynth_render_unit_tests PRIVATE posesynth::render GTest::gtest_main posesynth_warnings)
 gtest_discover_tests(posesynth_render_unit_tests TEST_PREFIX "render_" DISCOVERY_TIMEOUT 60)
 
@@ -16,7 +16,7 @@ gtest_discover_tests(posesynth_render_unit_tests TEST_PREFIX "render_" DISCOVERY
 # built into the test binaries.
 set(_render_env "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
 add_executable(posesynth_render_tests test_render_pixels.cpp test_render_api.cpp test_render_alloc.cpp test_render_golden.cpp
-               test_render_move.cpp
+               test_render_move.cpp test_render_panel.cpp
                lsan_driver_suppressions.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
 target_link_libraries(posesynth_render_tests PRIVATE posesynth::render GTest::gtest_main ${CMAKE_DL_LIBS} posesynth_warnings)
 target_compile_options(posesynth_render_tests PRIVATE -Wno-missing-field-initializers)

@@ -1,8 +1,9 @@
 #pragma once
 // A flat panel placed in the scene and drawn in the eye views (and the spectator): the study
 // runner's instruction texts and questionnaire items, shown to the participant in the headset.
-// The study runner (runtime/app) fills it each frame; the renderer only draws what it is given.
-// Interaction (which option a pointer ray hits) is a pure function of this description.
+// The study runner (runtime/app) fills it each frame; the renderer only draws what it is given
+// (Renderer::setHeadsetPanel). Interaction (which option a pointer ray hits) is a pure function
+// of this description: hitHeadsetPanel below.
 #include <glm/gtc/quaternion.hpp>
 #include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
@@ -32,6 +33,24 @@ struct HeadsetPanel {
     int highlighted = -1;              // Choices: the option under the pointer / thumbstick, -1 none
     float value = -1.0f;               // Slider: 0..1, negative = not set yet
     std::string footer;                // e.g. "Trigger to confirm"
+    // Stage space: where the controller's pointer ray meets the panel (hitHeadsetPanel's point),
+    // drawn as a dot on the panel; none, or a point off the panel, draws no dot.
+    std::optional<glm::vec3> pointerHit;
 };
+
+// Where a ray meets a visible panel's front side.
+struct HeadsetPanelHit {
+    glm::vec3 point{0.0f};  // stage space
+    float distance = 0.0f;  // from the ray's origin, in metres
+    glm::vec2 uv{0.0f};     // on the panel: (0,0) its top left corner, (1,1) its bottom right
+    int option = -1;        // Choices: the option box under the ray, -1 between / outside the boxes
+    // Slider: the value (0..1, clamped at the line's ends) when the ray is within the slider's row.
+    std::optional<float> sliderValue;
+};
+
+// The ray (origin, direction; need not be unit) against the panel: none when the panel is not
+// visible, the ray is parallel to it, comes from behind it, or meets its plane behind the origin
+// or outside the rectangle. Uses the same layout as the renderer draws (option boxes, slider line).
+std::optional<HeadsetPanelHit> hitHeadsetPanel(const HeadsetPanel& panel, glm::vec3 rayOrigin, glm::vec3 rayDirection);
 
 }  // namespace posesynth::render

@@ -14,6 +14,7 @@
 #include "posesynth/core/result.hpp"
 #include "posesynth/render/camera.hpp"
 #include "posesynth/render/context.hpp"
+#include "posesynth/render/headset_panel.hpp"
 #include "posesynth/render/image_io.hpp"
 
 #include <glm/mat4x4.hpp>
@@ -127,6 +128,17 @@ public:
     void setMirror(const MirrorPlane& mirror);
     const SceneParams& scene() const;
     const MirrorPlane& mirror() const;
+    // The participant's panel (headset_panel.hpp), drawn in every view of the following frames
+    // (eye targets, offscreen targets, windows) as a textured quad, depth-tested against the scene
+    // and seen from its front only (not in the mirror). Call each frame (between or inside frames).
+    // Not visible: nothing is drawn or made. The first visible panel makes its texture (and builds
+    // the font atlas); after that, a panel whose text, kind, highlighted option, slider value or
+    // aspect ratio changed is drawn again on the CPU (~1 ms) and copied to the GPU in the next
+    // view; placement and pointer dot changes cost nothing. Steady state: no allocation, no throw.
+    // An error (only when making the texture, or out of memory) leaves the panel hidden.
+    core::Status setHeadsetPanel(const HeadsetPanel& panel);
+    // How many times the panel's content has been drawn on the CPU (tests; changes only).
+    uint64_t headsetPanelRedraws() const;
 
     // --- targets ---
     // External images (e.g. OpenXR swapchain images): they arrive in

@@ -174,18 +174,6 @@ struct PanelState {
     std::array<Buffer, kMaxFramesInFlight> staging{};
     VkDescriptorPool pool = VK_NULL_HANDLE;
     VkDescriptorSet set = VK_NULL_HANDLE;
-};  // this frame's placement
-    glm::vec2 texelExtent{1.0f};      // the part of the texture in use, in texture uv
-    glm::vec2 pointerUv{-1.0f};       // the pointer's dot, panel uv; negative: none
-    std::unique_ptr<PanelRaster> raster;  // CPU only: kept by moveToContext
-    std::vector<uint8_t> pixels;          // kTexels^2 RGBA8 (sRGB)
-    bool uploadPending = false;           // `pixels` not yet copied to `image`
-    bool gpuReady = false;                // image, staging, set made on this device
-    bool imageWritten = false;            // `image` is in SHADER_READ_ONLY_OPTIMAL
-    Image image;
-    std::array<Buffer, kMaxFramesInFlight> staging{};
-    VkDescriptorPool pool = VK_NULL_HANDLE;
-    VkDescriptorSet set = VK_NULL_HANDLE;
 };
 
 // Matches PanelPush in shaders/panel.*.

@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 namespace posesynth::render {
 namespace {
 
@@ -64,6 +66,52 @@ TEST(RenderWindow, PresentsFramesUnderXvfb) {
     }
     EXPECT_EQ(context.value()->validationErrors(), 0u) << context.value()->firstValidationError();
     EXPECT_EQ(context.value()->validationWarnings(), 0u);
+}
+
+// The participant's headset panel is drawn in window views too (the experimenter's "eye" view).
+TEST(RenderWindow, TheHeadsetPanelIsDrawnInAWindowView) {
+    ContextOptions options;
+    options.validation = true;
+    options.windowSupport = true;
+    auto context = Context::create(options);
+    ASSERT_TRUE(context) << context.message();
+    {
+        auto renderer = Renderer::create(*context.value());
+        ASSERT_TRUE(renderer) << renderer.message();
+        Renderer& r = *renderer.value();
+        auto window = r.openWindow("PoseSynth panel test", 320, 240);
+        ASSERT_TRUE(window) << window.message();
+        const VkExtent2D extent = r.windowExtent(window.value());
+        const ViewParams view = makeViewParams(lookAt({0.0f, 1.5f, 0.0f}, {0.0f, 1.5f, -1.0f}),
+                                               symmetricFov(1.2f, float(extent.width) / float(extent.height)), 0.05f, 50.0f);
+        const auto shot = [&]() -> RgbaImage {
+            r.pollWindowEvents();
+            EXPECT_TRUE(r.beginFrame());
+            EXPECT_TRUE(r.requestWindowReadback(window.value()));
+            EXPECT_TRUE(r.renderWindow(window.value(), view));
+            EXPECT_TRUE(r.endFrame());
+            auto pixels = r.readWindowPixels(window.value());
+            EXPECT_TRUE(pixels) << pixels.message();
+            return pixels ? std::move(pixels.value()) : RgbaImage{};
+        };
+        const RgbaImage without = shot();
+        HeadsetPanel panel;
+        panel.visible = true;
+        panel.title = "Please wait";
+        panel.body = "The experimenter will start the next trial.";
+        ASSERT_TRUE(r.setHeadsetPanel(panel));
+        const RgbaImage with = shot();
+        ASSERT_EQ(with.rgba.size(), without.rgba.size());
+        ASSERT_FALSE(with.rgba.empty());
+        // The window centre is the panel's centre; its corners are the empty scene.
+        const auto same = [&](uint32_t x, uint32_t y) {
+            return std::equal(with.pixel(x, y), with.pixel(x, y) + 3, without.pixel(x, y));
+        };
+        EXPECT_FALSE(same(with.width / 2, with.height / 2 + 10)) << "no panel at the window's centre";
+        EXPECT_TRUE(same(2, 2));
+        EXPECT_TRUE(same(with.width - 3, 2));
+    }
+    EXPECT_EQ(context.value()->validationErrors(), 0u) << context.value()->firstValidationError();
 }
 
 TEST(RenderWindow, WindowWithoutWindowSupportIsAnError) {

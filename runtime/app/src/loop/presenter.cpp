@@ -72,6 +72,9 @@ bool Presenter::syncTargets() {
 
 int Presenter::present(const FrameTime& now) {
     xr::Context* xr = session_.xr();
+    // The participant's panel (the study runner's; invisible outside a study: nothing drawn).
+    if (render::Renderer* renderer = graphics_.renderer())
+        if (auto s = renderer->setHeadsetPanel(env_.headsetPanel); !s) return renderError(s);
     if (!xr) return graphics_.ready() ? renderSpectatorOnly(now) : kExitOk;
     if (session_.timing().shouldRender) {
         if (const int status = renderEyes(now); status != kExitOk) return status;

@@ -1,5 +1,6 @@
 # tests of render/: CPU-only camera maths, headless pixel tests on lavapipe (validation layer on,
-# zero errors required), a window test under xvfb-run, and the benchmark posesynth_render_bench.
+# zero errors required), a window test under xvfb-run, and the benchmarks posesynth_render_bench and
+# posesynth_panel_bench.
 find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
@@ -34,4 +35,9 @@ if(POSESYNTH_BENCHMARKS)
   add_executable(posesynth_render_bench bench_render.cpp)
   target_link_libraries(posesynth_render_bench PRIVATE posesynth::render posesynth_warnings)
   set_target_properties(posesynth_render_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  # The headset panel's frame-time cost (off / steady / changing content).
+  add_executable(posesynth_panel_bench bench_panel.cpp)
+  target_link_libraries(posesynth_panel_bench PRIVATE posesynth::render posesynth_warnings)
+  target_compile_options(posesynth_panel_bench PRIVATE -Wno-missing-field-initializers)
+  set_target_properties(posesynth_panel_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endif()

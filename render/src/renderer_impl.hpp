@@ -170,7 +170,9 @@ struct PanelState {
     bool uploadPending = false;  // `pixels` not yet copied to `image`
     bool gpuReady = false;       // image, staging, set made on this device
     bool imageWritten = false;   // `image` is in SHADER_READ_ONLY_OPTIMAL
-    Image image;
+    Image image;                 // kTexels square, `mipLevels` levels (made by blits at each upload)
+    uint32_t mipLevels = 1;
+    VkSampler sampler = VK_NULL_HANDLE;  // trilinear, clamped
     std::array<Buffer, kMaxFramesInFlight> staging{};
     VkDescriptorPool pool = VK_NULL_HANDLE;
     VkDescriptorSet set = VK_NULL_HANDLE;
@@ -328,6 +330,7 @@ struct Renderer::Impl {
 
     // Headset panel pieces (renderer_panel.cpp).
     core::Status createPanelResources();
+    core::Status createPanelImage();  // createPanelResources' texture and sampler
     void destroyPanelResources();
     // moveToContext: the CPU side of `old` (drawing, font atlas) here, and its GPU side made again.
     core::Status adoptPanel(PanelState& old);

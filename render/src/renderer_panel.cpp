@@ -24,7 +24,78 @@ bool sameDrawing(const HeadsetPanel& a, const HeadsetPanel& b) {
            a.footer == b.footer && a.options == b.options;
 }
 
+// One barrier over mip levels [level, level + count) of the panel image.
+void mipBarrier(VkCommandBuffer cmd, VkImage image, uint32_t level, uint32_t count, VkPipelineStageFlags2 srcStage,
+                VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
+                VkImageLayout oldLayout, VkImageLayout newLayout) {
+    VkImageMemoryBarrier2 barrier{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER_2};
+    barrier.srcStageMask = srcStage;
+    barrier.srcAccessMask = srcAccess;
+    barrier.dstStageMask = dstStage;
+    barrier.dstAccessMask = dstAccess;
+    barrier.oldLayout = oldLayout;
+    barrier.newLayout = newLayout;
+    barrier.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    barrier.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    barrier.image = image;
+    barrier.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, level, count, 0, 1};
+    VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
+    dep.imageMemoryBarrierCount = 1;
+    dep.pImageMemoryBarriers = &barrier;
+    vkCmdPipelineBarrier2(cmd, &dep);
+}
+
 }  // namespace
+
+// The texture with a full mip chain when the format can be blitted with linear filtering (the
+// panel is usually seen smaller than its texels: minified text stays legible instead of
+// aliasing), else one level; and its trilinear sampler.
+core::Status Renderer::Impl::createPanelImage() {
+    const VkFormat format = VK_FORMAT_R8G8B8A8_SRGB;
+    VkFormatProperties props{};
+    vkGetPhysicalDeviceFormatProperties(context->physicalDevice(), format, &props);
+    const VkFormatFeatureFlags needed = VK_FORMAT_FEATURE_BLIT_SRC_BIT | VK_FORMAT_FEATURE_BLIT_DST_BIT |
+                                        VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT;
+    panel.mipLevels = (props.optimalTilingFeatures & needed) == needed ? 11u : 1u;  // 1024 .. 1
+    static_assert(kTexels == 1024);
+    VkImageCreateInfo info{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
+    info.imageType = VK_IMAGE_TYPE_2D;
+    info.format = format;
+    info.extent = {kTexels, kTexels, 1};
+    info.mipLevels = panel.mipLevels;
+    info.arrayLayers = 1;
+    info.samples = VK_SAMPLE_COUNT_1_BIT;
+    info.tiling = VK_IMAGE_TILING_OPTIMAL;
+    info.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
+    info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
+    info.initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+    PS_VK_CHECK(vkCreateImage(device, &info, nullptr, &panel.image.image));
+    VkMemoryRequirements req{};
+    vkGetImageMemoryRequirements(device, panel.image.image, &req);
+    const uint32_t type = context->findMemoryType(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT);
+    if (type == UINT32_MAX) return core::Status::error("no device-local memory type for the panel texture");
+    VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+    alloc.allocationSize = req.size;
+    alloc.memoryTypeIndex = type;
+    PS_VK_CHECK(vkAllocateMemory(device, &alloc, nullptr, &panel.image.memory));
+    PS_VK_CHECK(vkBindImageMemory(device, panel.image.image, panel.image.memory, 0));
+    VkImageViewCreateInfo view{VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO};
+    view.image = panel.image.image;
+    view.viewType = VK_IMAGE_VIEW_TYPE_2D;
+    view.format = format;
+    view.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, panel.mipLevels, 0, 1};
+    PS_VK_CHECK(vkCreateImageView(device, &view, nullptr, &panel.image.view));
+    VkSamplerCreateInfo samplerInfo{VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO};
+    samplerInfo.magFilter = VK_FILTER_LINEAR;
+    samplerInfo.minFilter = VK_FILTER_LINEAR;
+    samplerInfo.mipmapMode = VK_SAMPLER_MIPMAP_MODE_LINEAR;
+    samplerInfo.addressModeU = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
+    samplerInfo.addressModeV = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
+    samplerInfo.addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
+    samplerInfo.maxLod = float(panel.mipLevels - 1);
+    PS_VK_CHECK(vkCreateSampler(device, &samplerInfo, nullptr, &panel.sampler));
+    return core::Status::ok();
+}
 
 core::Status Renderer::Impl::createPanelResources() {
     if (panel.gpuReady) return core::Status::ok();
@@ -32,9 +103,7 @@ core::Status Renderer::Impl::createPanelResources() {
     if (!panel.raster->ok()) return core::Status::error("headset panel: Dear ImGui's font atlas could not be built");
     panel.pixels.resize(size_t(kPanelBytes));
     core::Status st = [&]() -> core::Status {
-        PS_TRY(createImage(VK_FORMAT_R8G8B8A8_SRGB, {kTexels, kTexels},
-                           VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT, VK_IMAGE_ASPECT_COLOR_BIT,
-                           panel.image));
+        PS_TRY(createPanelImage());
         for (uint32_t i = 0; i < options.framesInFlight; ++i)
             PS_TRY(createBuffer(kPanelBytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true, panel.staging[i]));
         const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1};
@@ -48,7 +117,8 @@ core::Status Renderer::Impl::createPanelResources() {
         alloc.descriptorSetCount = 1;
         alloc.pSetLayouts = &materialSetLayout;
         PS_VK_CHECK(vkAllocateDescriptorSets(device, &alloc, &panel.set));
-        const VkDescriptorImageInfo imageInfo{sampler, panel.image.view, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+        const VkDescriptorImageInfo imageInfo{panel.sampler, panel.image.view,
+                                              VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
         VkWriteDescriptorSet write{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
         write.dstSet = panel.set;
         write.descriptorCount = 1;
@@ -69,6 +139,8 @@ core::Status Renderer::Impl::createPanelResources() {
 
 void Renderer::Impl::destroyPanelResources() {
     destroyImage(panel.image);
+    if (panel.sampler) vkDestroySampler(device, panel.sampler, nullptr);
+    panel.sampler = VK_NULL_HANDLE;
     for (Buffer& b : panel.staging) destroyBuffer(b);
     if (panel.pool) vkDestroyDescriptorPool(device, panel.pool, nullptr);
     panel.pool = VK_NULL_HANDLE;
@@ -96,26 +168,46 @@ core::Status Renderer::Impl::adoptPanel(PanelState& old) {
 
 void Renderer::Impl::recordPanelUpload(VkCommandBuffer cmd) {
     if (!panel.uploadPending || !panel.gpuReady) return;
-    // The used rows and one more (what linear filtering reads at the bottom edge); the whole image
-    // the first time, so that nothing is left undefined.
+    // Level 0: the used rows and one more (what linear filtering reads at the bottom edge), the
+    // whole level the first time so that nothing is left undefined; then each level blitted from
+    // the one above it.
     const uint32_t rows =
         panel.imageWritten ? std::min(kTexels, panel_layout::texelExtent(panel.content.sizeMetres).y + 1) : kTexels;
     const Buffer& staging = panel.staging[frameSlot];
     std::memcpy(staging.mapped, panel.pixels.data(), size_t(rows) * kTexels * 4);
-    imageBarrier(cmd, panel.image.image, VK_IMAGE_ASPECT_COLOR_BIT,
-                 panel.imageWritten ? VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT : VK_PIPELINE_STAGE_2_NONE,
-                 panel.imageWritten ? VK_ACCESS_2_SHADER_SAMPLED_READ_BIT : VK_ACCESS_2_NONE,
-                 VK_PIPELINE_STAGE_2_COPY_BIT, VK_ACCESS_2_TRANSFER_WRITE_BIT,
-                 panel.imageWritten ? VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL : VK_IMAGE_LAYOUT_UNDEFINED,
-                 VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL);
+    const VkImage image = panel.image.image;
+    const uint32_t levels = panel.mipLevels;
+    mipBarrier(cmd, image, 0, levels,
+               panel.imageWritten ? VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT : VK_PIPELINE_STAGE_2_NONE,
+               panel.imageWritten ? VK_ACCESS_2_SHADER_SAMPLED_READ_BIT : VK_ACCESS_2_NONE,
+               VK_PIPELINE_STAGE_2_COPY_BIT | VK_PIPELINE_STAGE_2_BLIT_BIT, VK_ACCESS_2_TRANSFER_WRITE_BIT,
+               panel.imageWritten ? VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL : VK_IMAGE_LAYOUT_UNDEFINED,
+               VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL);
     VkBufferImageCopy region{};
     region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
     region.imageExtent = {kTexels, rows, 1};
-    vkCmdCopyBufferToImage(cmd, staging.buffer, panel.image.image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &region);
-    imageBarrier(cmd, panel.image.image, VK_IMAGE_ASPECT_COLOR_BIT, VK_PIPELINE_STAGE_2_COPY_BIT,
-                 VK_ACCESS_2_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT,
-                 VK_ACCESS_2_SHADER_SAMPLED_READ_BIT, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
-                 VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL);
+    vkCmdCopyBufferToImage(cmd, staging.buffer, image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &region);
+    for (uint32_t level = 1; level < levels; ++level) {
+        mipBarrier(cmd, image, level - 1, 1, VK_PIPELINE_STAGE_2_COPY_BIT | VK_PIPELINE_STAGE_2_BLIT_BIT,
+                   VK_ACCESS_2_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_2_BLIT_BIT, VK_ACCESS_2_TRANSFER_READ_BIT,
+                   VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL);
+        const int32_t src = int32_t(kTexels >> (level - 1)), dst = int32_t(kTexels >> level);
+        VkImageBlit blit{};
+        blit.srcSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, level - 1, 0, 1};
+        blit.srcOffsets[1] = {src, src, 1};
+        blit.dstSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, level, 0, 1};
+        blit.dstOffsets[1] = {dst, dst, 1};
+        vkCmdBlitImage(cmd, image, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1,
+                       &blit, VK_FILTER_LINEAR);
+    }
+    if (levels > 1)
+        mipBarrier(cmd, image, 0, levels - 1, VK_PIPELINE_STAGE_2_BLIT_BIT, VK_ACCESS_2_TRANSFER_READ_BIT,
+                   VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT, VK_ACCESS_2_SHADER_SAMPLED_READ_BIT,
+                   VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL);
+    mipBarrier(cmd, image, levels - 1, 1, VK_PIPELINE_STAGE_2_COPY_BIT | VK_PIPELINE_STAGE_2_BLIT_BIT,
+               VK_ACCESS_2_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT,
+               VK_ACCESS_2_SHADER_SAMPLED_READ_BIT, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+               VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL);
     panel.imageWritten = true;
     panel.uploadPending = false;
 }

@@ -187,16 +187,20 @@ void Renderer::Impl::recordPanelUpload(VkCommandBuffer cmd) {
     region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
     region.imageExtent = {kTexels, rows, 1};
     vkCmdCopyBufferToImage(cmd, staging.buffer, image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &region);
+    uint32_t levelRows = rows;
     for (uint32_t level = 1; level < levels; ++level) {
         mipBarrier(cmd, image, level - 1, 1, VK_PIPELINE_STAGE_2_COPY_BIT | VK_PIPELINE_STAGE_2_BLIT_BIT,
                    VK_ACCESS_2_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_2_BLIT_BIT, VK_ACCESS_2_TRANSFER_READ_BIT,
                    VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL);
+        // The rows in use (and one more) of each level; the whole level the first time.
         const int32_t src = int32_t(kTexels >> (level - 1)), dst = int32_t(kTexels >> level);
+        const int32_t dstRows = std::min(dst, int32_t((levelRows + 1) / 2 + 1));  // 2 * dstRows <= src
+        levelRows = uint32_t(dstRows);
         VkImageBlit blit{};
         blit.srcSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, level - 1, 0, 1};
-        blit.srcOffsets[1] = {src, src, 1};
+        blit.srcOffsets[1] = {src, 2 * dstRows, 1};
         blit.dstSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, level, 0, 1};
-        blit.dstOffsets[1] = {dst, dst, 1};
+        blit.dstOffsets[1] = {dst, dstRows, 1};
         vkCmdBlitImage(cmd, image, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1,
                        &blit, VK_FILTER_LINEAR);
     }

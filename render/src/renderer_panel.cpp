@@ -7,6 +7,7 @@
 
 #include <glm/geometric.hpp>
 
+#include <cmath>
 #include <cstring>
 #include <exception>
 
@@ -17,10 +18,12 @@ namespace {
 using panel_layout::kTexels;
 constexpr VkDeviceSize kPanelBytes = VkDeviceSize(kTexels) * kTexels * 4;
 
-// What the drawing depends on (not the placement, not the pointer).
+// What the drawing depends on (not the placement, not the pointer). A NaN value draws as "not set"
+// (no marker), like any other NaN value: not a change.
 bool sameDrawing(const HeadsetPanel& a, const HeadsetPanel& b) {
+    const bool sameValue = a.value == b.value || (std::isnan(a.value) && std::isnan(b.value));
     return a.kind == b.kind && panel_layout::texelExtent(a.sizeMetres) == panel_layout::texelExtent(b.sizeMetres) &&
-           a.highlighted == b.highlighted && a.value == b.value && a.title == b.title && a.body == b.body &&
+           a.highlighted == b.highlighted && sameValue && a.title == b.title && a.body == b.body &&
            a.footer == b.footer && a.options == b.options;
 }
 
@@ -231,7 +234,9 @@ void Renderer::Impl::recordPanel(VkCommandBuffer cmd, const PipelineSet& pipelin
 
 core::Status Renderer::setHeadsetPanel(const HeadsetPanel& p) {
     PanelState& ps = impl_->panel;
-    if (!p.visible || !(p.sizeMetres.x > 0.0f) || !(p.sizeMetres.y > 0.0f)) {
+    const bool placeable = p.sizeMetres.x > 0.0f && p.sizeMetres.y > 0.0f && std::isfinite(p.sizeMetres.x) &&
+                           std::isfinite(p.sizeMetres.y);
+    if (!p.visible || !placeable) {
         ps.visible = false;  // nothing drawn, nothing made
         return core::Status::ok();
     }

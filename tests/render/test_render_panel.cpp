@@ -4,6 +4,7 @@
 #include "render_test_support.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 using namespace posesynth;
 using namespace posesynth::render;
@@ -241,4 +242,36 @@ TEST_F(RenderPanel, AVisiblePanelDrawsTheSamePixelsAfterAMoveToAnotherDevice) {
     EXPECT_FALSE(eyeSnapshot().rgba == before.rgba);
     EXPECT_EQ(next.value()->validationErrors(), 0u) << next.value()->firstValidationError();
     renderer.reset();  // before the Context it now lives on
+}
+
+TEST_F(RenderPanel, OddContentIsDrawnWithoutCrashingAndABadSizeHidesThePanel) {
+    HeadsetPanel p = question();
+    const RgbaImage none = eyeSnapshot();
+    // Text far longer than the panel, bytes that are not UTF-8, Latin-1 and characters the font
+    // lacks, more options than fit, a highlighted index out of range, a NaN slider value.
+    p.title = std::string(5000, 'W');
+    p.body = "Caf\xc3\xa9 \xe2\x82\xac \xff\xfe broken \xe2\x82 " + std::string(100000, 'x') + " end";
+    p.options.assign(40, "a rather long option label");
+    p.highlighted = 99;
+    ASSERT_TRUE(renderer->setHeadsetPanel(p));
+    EXPECT_FALSE(eyeSnapshot().rgba == none.rgba);
+    p.kind = HeadsetPanel::Kind::Slider;
+    p.value = std::nanf("");
+    p.options.clear();
+    ASSERT_TRUE(renderer->setHeadsetPanel(p));
+    const uint64_t redraws = renderer->headsetPanelRedraws();
+    ASSERT_TRUE(renderer->setHeadsetPanel(p));
+    EXPECT_EQ(renderer->headsetPanelRedraws(), redraws) << "a NaN value counts as a change every frame";
+    p.kind = HeadsetPanel::Kind::Number;
+    p.body.clear();
+    p.sizeMetres = {0.2f, 1.5f};  // taller than wide
+    ASSERT_TRUE(renderer->setHeadsetPanel(p));
+    EXPECT_FALSE(eyeSnapshot().rgba == none.rgba);
+    // Sizes that place nothing: hidden, as if invisible.
+    for (glm::vec2 size :
+         {glm::vec2(0.0f, 0.5f), glm::vec2(-1.0f, 0.5f), glm::vec2(std::nanf(""), 0.5f), glm::vec2(0.9f, INFINITY)}) {
+        p.sizeMetres = size;
+        ASSERT_TRUE(renderer->setHeadsetPanel(p));
+        EXPECT_TRUE(eyeSnapshot().rgba == none.rgba) << size.x << " x " << size.y;
+    }
 }

@@ -241,7 +241,14 @@ core::Status Renderer::setHeadsetPanel(const HeadsetPanel& p) {
         return core::Status::ok();
     }
     if (!ps.gpuReady) {
-        if (core::Status st = impl_->createPanelResources(); !st) {
+        core::Status st;
+        try {
+            st = impl_->createPanelResources();  // the font atlas and the 4 MiB drawing allocate
+        } catch (const std::exception& e) {
+            impl_->destroyPanelResources();
+            st = core::Status::error(std::string("headset panel: ") + e.what());
+        }
+        if (!st) {
             ps.visible = false;
             return st;
         }

@@ -18,7 +18,7 @@ const float kTexels = 1024.0;  // panel_layout::kTexels
 void main() {
     vec3 color = texture(drawing, inUv * panel.uv.xy).rgb;
     if (panel.uv.z >= 0.0) {
-        // The pointer's dot, 10 texels across with a dark rim, round in texels whatever the aspect.
+        // The pointer's dot: 18 texels across with a 3-texel dark rim, round whatever the aspect.
         float d = length((inUv - panel.uv.zw) * panel.uv.xy * kTexels);
         if (d < 12.0) color = d < 9.0 ? vec3(0.95, 0.95, 1.0) : vec3(0.02);
     }

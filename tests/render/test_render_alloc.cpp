@@ -80,8 +80,9 @@ TEST(RenderFrame, SteadyStateFramesWithAHeadsetPanelDoNotAllocate) {
     const ViewParams view = makeViewParams(lookAt({0, 1.5f, 0}, {0, 1.5f, -1}), symmetricFov(1.5f, 1.0f), 0.05f, 50.0f);
     const auto frame = [&](int f) {
         panel.pointerHit = panel.center + glm::vec3(0.01f * float(f % 10), 0.0f, 0.0f);
-        return r.setHeadsetPanel(panel).isOk() && r.beginFrame().isOk() && r.renderView(target.value(), 0, view).isOk() &&
-               r.renderView(target.value(), 1, view).isOk() && r.endFrame().isOk();
+        return r.setHeadsetPanel(panel).isOk() && r.beginFrame().isOk() &&
+               r.renderView(target.value(), 0, view).isOk() && r.renderView(target.value(), 1, view).isOk() &&
+               r.endFrame().isOk();
     };
     for (int f = 0; f < 5; ++f) ASSERT_TRUE(frame(f));
     test::AllocationCounter counter;

@@ -82,8 +82,9 @@ TEST(RenderWindow, TheHeadsetPanelIsDrawnInAWindowView) {
         auto window = r.openWindow("PoseSynth panel test", 320, 240);
         ASSERT_TRUE(window) << window.message();
         const VkExtent2D extent = r.windowExtent(window.value());
-        const ViewParams view = makeViewParams(lookAt({0.0f, 1.5f, 0.0f}, {0.0f, 1.5f, -1.0f}),
-                                               symmetricFov(1.2f, float(extent.width) / float(extent.height)), 0.05f, 50.0f);
+        const ViewParams view =
+            makeViewParams(lookAt({0.0f, 1.5f, 0.0f}, {0.0f, 1.5f, -1.0f}),
+                           symmetricFov(1.2f, float(extent.width) / float(extent.height)), 0.05f, 50.0f);
         const auto shot = [&]() -> RgbaImage {
             r.pollWindowEvents();
             EXPECT_TRUE(r.beginFrame());

@@ -5,6 +5,8 @@ add_library(posesynth_config STATIC
   src/builtin_converters.cpp
   src/scene_sections.cpp
   src/plugin.cpp
+  src/study.cpp
+  src/study_order.cpp
 )
 add_library(posesynth::config ALIAS posesynth_config)
 target_include_directories(posesynth_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

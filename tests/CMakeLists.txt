@@ -84,6 +84,7 @@ add_executable(posesynth_config_tests
   unit/config/test_bad_input.cpp
   unit/config/test_cli_bad_input.cpp
   unit/config/test_placement.cpp
+  unit/config/test_study.cpp
   support/allocation_counter.cpp
   unit/app/test_frame_stats.cpp
   unit/app/test_clip_user.cpp

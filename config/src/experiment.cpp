@@ -82,7 +82,7 @@ private:
     void checkTopLevel() {
         static const std::vector<std::string> known{"version", "name", "description", "rate_hz", "layouts", "poses",
                                                     "converters", "avatars", "users", "scene", "xr", "session", "plugins",
-                                                    "control", "recording"};
+                                                    "control", "recording", "study"};
         checkFields(root_, known, "top level", "the top level");
     }
 
@@ -445,6 +445,7 @@ private:
                                              std::move(scene_.avatars), std::move(scene_.users), scene_.scene,
                                              scene_.xr, scene_.session, plugins_, scene_.control,
                                              scene_.recording});
+        result.experiment->study = readStudySection(root_, result.experiment->graph, diagnostics_);
     }
 
     static std::string hintFor(const std::string& message) {

@@ -8,6 +8,7 @@
 #include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/replay.hpp"
 #include "posesynth/app/run.hpp"
+#include "posesynth/app/study_command.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/config/plugin.hpp"
@@ -293,6 +294,8 @@ struct Commands {
     JoinOptions join;
     bool noReconnect = false;
     ExportOptions exportOpts;
+    StudyCommandOptions studyOpts;
+    CLI::App* studyCmd = nullptr;
     std::vector<std::string> pluginPaths;
     bool layoutJoints = false;
     CLI::App *validateCmd = nullptr, *evalCmd = nullptr, *runCmd = nullptr, *replayCmd = nullptr, *serveCmd = nullptr,
@@ -513,6 +516,7 @@ int dispatch(Commands& c, std::ostream& out, std::ostream& err) {
     }
     if (c.replayCmd->parsed()) return replayRecording(c.replay, out, err);
     if (c.exportCmd->parsed()) return exportRecording(c.exportOpts, out, err);
+    if (c.studyCmd->parsed()) return runStudy(c.studyOpts, out, err);
     if (c.serveCmd->parsed()) return serve(c.serve, out, err);
     if (c.joinCmd->parsed()) {
         c.join.reconnect = !c.noReconnect;
@@ -538,6 +542,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     addRun(c);
     addReplay(c);
     c.exportCmd = addExportCommand(c.app, c.exportOpts);
+    c.studyCmd = addStudyCommand(c.app, c.studyOpts);
     addServeAndJoin(c);
     addListings(c);
     if (const auto answered = parse(c, argc, argv, out, err)) return *answered;

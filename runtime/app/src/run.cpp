@@ -9,6 +9,7 @@
 #include "loop/run_env.hpp"
 #include "loop/scene.hpp"
 #include "loop/session.hpp"
+#include "loop/study_runner.hpp"
 #include "loop/study_tools.hpp"
 #include "loop/users.hpp"
 #include "posesynth/app/experiment_check.hpp"
@@ -70,6 +71,7 @@ private:
         }
         if (const int s = outputs_.setUpRecorder(); s != kExitOk) return s;
         if (const int s = tools_.setUp(users_, outputs_); s != kExitOk) return s;
+        if (const int s = study_.setUp(users_, tools_.tools()); s != kExitOk) return s;
         for (PoseSink* sink : env_.parts.sinks) outputs_.addSink(sink);
         for (RigObserver* o : env_.parts.rigObservers) users_.addObserver(o);
         session_.onIdle = [this] { graphics_.pollWindow(); };
@@ -140,6 +142,7 @@ private:
             spectator_.follow(now.experimentTime);
 
             t0 = core::monotonicNs();
+            study_.step(now);  // a trial's condition is applied at its first frame, just below
             env_.parameters->applyDue(now.frame);
             evaluate(now);
             env_.stats.record(Stage::Graph, core::msSince(t0));
@@ -176,13 +179,14 @@ private:
         env_.stats.exitReason = gInterrupted.load()        ? "interrupted"
                                 : closed                   ? "window closed"
                                 : pumpExit                 ? pumpReason
+                                : study_.finished()        ? "study finished"
                                 : env_.options.frames >= 0 ? "frames"
                                                            : "seconds";
         return true;
     }
 
     bool done() const {
-        if (session_.recordedClockOver()) return true;
+        if (session_.recordedClockOver() || study_.finished()) return true;
         const RunOptions& o = env_.options;
         const uint64_t frames = session_.xr() ? env_.stats.framesSubmitted : frame_;
         if (o.frames >= 0 && int64_t(frames) >= o.frames) return true;
@@ -215,6 +219,7 @@ private:
         if (SessionReport* report = env_.parts.network.report) report->summarize(env_.out, network);
         outputs_.reportCaptures();
         graphics_.reportValidation();
+        study_.finish(session_.now());
         tools_.finish();
         outputs_.closeRecorder();
         outputs_.writeSummaryFile(session_.runtime().name, network);
@@ -234,6 +239,7 @@ private:
     Spectator spectator_{env_};
     Outputs outputs_{env_};
     StudyToolsPart tools_{env_, session_};
+    StudyRunner study_{env_};
     Presenter presenter_{env_, session_, graphics_, spectator_, tools_, outputs_};
     uint64_t frame_ = 0;
 };

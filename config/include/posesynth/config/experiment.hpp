@@ -2,6 +2,7 @@
 // Experiment files (TOML, docs/experiment-format.md) -> plain structs -> a converter graph.
 // Every problem is reported with file:line:column and, where it helps, a hint.
 
+#include "posesynth/config/study.hpp"
 #include "posesynth/core/graph.hpp"
 #include "posesynth/tomlread/reader.hpp"
 
@@ -271,6 +272,7 @@ struct Experiment {
     std::vector<std::string> plugins = {};  // [plugins] paths, resolved against the file's folder, loaded
     ControlSpec control = {};
     RecordingSpec recording = {};
+    StudySpec study = {};  // [study]: present = false when the file has none
 };
 
 struct LoadResult {

@@ -40,6 +40,7 @@ public:
     void addFrameTime(double ms) {
         if (panel_) panel_->addFrameTime(float(ms));
     }
+    StudyTools* tools() { return study_.get(); }  // null without a recording or control API
     // Stops the control API and closes the recording.
     void finish();
 

@@ -30,6 +30,8 @@ struct FrameTiming;
 
 namespace posesynth::app {
 
+struct StudySession;  // `posesynth study`'s protocol, plan and data folder (src/study_session.hpp)
+
 // What a source factory may use. The headset source reads the frame the loop is on.
 struct RigSourceContext {
     const config::Experiment* experiment = nullptr;
@@ -172,6 +174,7 @@ struct SessionParts {
     std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
     NetworkParts network;
     PanelParts panel;
+    StudySession* study = nullptr;  // `posesynth study`: the protocol the frame loop runs (ends the run when done)
 };
 
 }  // namespace posesynth::app

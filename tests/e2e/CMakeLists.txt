@@ -56,3 +56,16 @@ add_test(NAME e2e_panel_under_xvfb
          COMMAND ${PROJECT_SOURCE_DIR}/tests/render/run_under_xvfb.sh $<TARGET_FILE:posesynth_panel_tests>)
 set_tests_properties(e2e_panel_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE 77 TIMEOUT 300
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+
+# `posesynth study` through the binary: a scripted 2x3x2 study for participants 1-6 (each Latin-square
+# row once), a SIGKILLed run finished by --resume, and the folder's refusals.
+add_executable(posesynth_study_runner_tests test_study_runner.cpp)
+target_link_libraries(posesynth_study_runner_tests PRIVATE nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+add_dependencies(posesynth_study_runner_tests posesynth posesynth_xr_sim)
+target_compile_definitions(posesynth_study_runner_tests PRIVATE
+  POSESYNTH_BINARY="$<TARGET_FILE:posesynth>"
+  POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  POSESYNTH_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}/work")
+gtest_discover_tests(posesynth_study_runner_tests TEST_PREFIX "e2e_" DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS gpu TIMEOUT 600
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

@@ -1,0 +1,302 @@
+// `posesynth study` through the real binary on the simulated runtime and lavapipe: a study of
+// 2 blocks x 3 conditions x 2 trials with a questionnaire after each block (tests/e2e/study_2x3x2.toml),
+// answered by the scripted controller input of config/experiments/study/scripted_answers.toml.
+// Participants 1-6 take the six rows of the balanced Latin square; a run killed with SIGKILL in
+// the middle is finished by --resume with every trial exactly once; the folder refuses what would
+// overwrite or mix data.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBinary = POSESYNTH_BINARY;
+const std::string kStudy = std::string(POSESYNTH_SOURCE_DIR) + "/tests/e2e/study_2x3x2.toml";
+// Small eye images: the test is about the protocol, not the pixels.
+const std::vector<std::string> kEnv{"POSESYNTH_SIM_RESOLUTION=160x160"};
+
+fs::path freshDir(const std::string& name) {
+    const fs::path dir = fs::path(POSESYNTH_TEST_WORK_DIR) / name;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    return dir;
+}
+
+std::string readFile(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
+    std::vector<std::string> envStrings(kEnv);
+    for (char** e = environ; *e; ++e) envStrings.emplace_back(*e);
+    std::vector<char*> envp;
+    for (auto& s : envStrings) envp.push_back(s.data());
+    envp.push_back(nullptr);
+    std::vector<std::string> argStrings{kBinary};
+    argStrings.insert(argStrings.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& s : argStrings) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    pid_t pid = -1;
+    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), envp.data());
+    posix_spawn_file_actions_destroy(&actions);
+    return rc == 0 ? pid : -1;
+}
+
+int waitFor(pid_t pid, int timeoutSeconds) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeoutSeconds);
+    int status = 0;
+    while (waitpid(pid, &status, WNOHANG) == 0) {
+        if (std::chrono::steady_clock::now() > deadline) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &status, 0);
+            return -2;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& log) {
+    const pid_t pid = spawn(args, log);
+    if (pid < 0) return {-1, "spawn failed"};
+    const int rc = waitFor(pid, 240);
+    return {rc, readFile(log)};
+}
+
+std::vector<std::string> study(const fs::path& out, const std::string& participant, const std::string& file = kStudy) {
+    return {"study", file, "--participant", participant, "--headless", "--out", out.string()};
+}
+
+// A CSV file of the study (no quoted fields with commas in these columns) as header -> values rows.
+std::vector<std::map<std::string, std::string>> readCsv(const fs::path& p) {
+    std::vector<std::map<std::string, std::string>> rows;
+    std::istringstream in(readFile(p));
+    std::string line;
+    std::vector<std::string> header;
+    while (std::getline(in, line)) {
+        std::vector<std::string> fields;
+        std::string field;
+        std::istringstream l(line);
+        while (std::getline(l, field, ',')) fields.push_back(field);
+        if (header.empty()) {
+            header = fields;
+            continue;
+        }
+        std::map<std::string, std::string> row;
+        for (size_t i = 0; i < header.size() && i < fields.size(); ++i) row[header[i]] = fields[i];
+        rows.push_back(row);
+    }
+    return rows;
+}
+
+size_t dataRows(const fs::path& p) {
+    const std::string text = readFile(p);
+    const size_t lines = size_t(std::count(text.begin(), text.end(), '\n'));
+    return lines > 0 ? lines - 1 : 0;
+}
+
+// Williams' design for 3 conditions, written out: rows 1-3 and their mirror images.
+const std::vector<std::vector<std::string>> kLatinRows{
+    {"w25", "w50", "w75"}, {"w50", "w75", "w25"}, {"w75", "w25", "w50"},
+    {"w75", "w50", "w25"}, {"w25", "w75", "w50"}, {"w50", "w25", "w75"},
+};
+
+// What the script answers every item (its comment says why): likert 5, vas 60, choice 3, number 6.
+const std::map<std::string, std::string> kScripted{{"agency", "5"}, {"own", "60"}, {"lead", "3"}, {"count", "6"}};
+
+void expectAnswersOfTheScript(const fs::path& dir) {
+    const auto answers = readCsv(dir / "answers.csv");
+    ASSERT_EQ(answers.size(), 8u) << "4 items after each of the 2 blocks";
+    for (size_t i = 0; i < answers.size(); ++i) {
+        const auto& a = answers[i];
+        EXPECT_EQ(a.at("plan_index"), i < 4 ? "5" : "11") << "after the block's last trial";
+        EXPECT_EQ(a.at("block"), i < 4 ? "1" : "2");
+        EXPECT_EQ(a.at("value"), kScripted.at(a.at("item"))) << a.at("item");
+        EXPECT_GT(std::stod(a.at("response_time_s")), 0.1);
+        EXPECT_LT(std::stod(a.at("response_time_s")), 1.0);
+        EXPECT_GT(std::stoul(a.at("answered_frame")), std::stoul(a.at("shown_frame")));
+    }
+    EXPECT_EQ(answers[2].at("label"), "both");
+}
+
+}  // namespace
+
+TEST(StudyRunner, ParticipantsOneToSixTakeEachLatinRowOnceAndTheScriptedAnswersAreRecorded) {
+    const fs::path out = freshDir("study_latin");
+    std::set<std::vector<std::string>> orders;
+    for (int p = 1; p <= 6; ++p) {
+        SCOPED_TRACE("participant " + std::to_string(p));
+        const auto [rc, log] = run(study(out, std::to_string(p)), out / ("log" + std::to_string(p) + ".txt"));
+        ASSERT_EQ(rc, 0) << log;
+        EXPECT_NE(log.find("ended by study finished"), std::string::npos) << log;
+        const fs::path dir = out / ("sub-" + std::to_string(p)) / "ses-1";
+        const auto trials = readCsv(dir / "trials.csv");
+        ASSERT_EQ(trials.size(), 12u) << readFile(dir / "trials.csv");
+        std::vector<std::string> order;
+        for (size_t i = 0; i < trials.size(); ++i) {
+            const auto& t = trials[i];
+            EXPECT_EQ(t.at("participant"), std::to_string(p));
+            EXPECT_EQ(t.at("session"), "1");
+            EXPECT_EQ(t.at("plan_index"), std::to_string(i));
+            EXPECT_EQ(t.at("block"), i < 6 ? "1" : "2");
+            EXPECT_EQ(t.at("trial"), std::to_string(i % 6 + 1));
+            EXPECT_EQ(t.at("ended"), "duration");
+            // Each block runs the participant's row, two trials per condition.
+            EXPECT_EQ(t.at("condition"), kLatinRows[size_t(p - 1)][(i % 6) / 2]) << i;
+            const std::string a = t.at("condition") == "w25" ? "0.25" : t.at("condition") == "w50" ? "0.5" : "0.75";
+            EXPECT_NE(t.at("parameters").find("mix.weight/userA/Spine=" + a), std::string::npos) << t.at("parameters");
+            const double length = std::stod(t.at("end_time_s")) - std::stod(t.at("start_time_s"));
+            EXPECT_GE(length, 0.25);
+            EXPECT_LT(length, 0.3);
+            order.push_back(t.at("condition"));
+        }
+        orders.insert(order);
+        expectAnswersOfTheScript(dir);
+        const auto protocol = nlohmann::json::parse(readFile(dir / "protocol.json"));
+        EXPECT_EQ(protocol["latin_row"], p);
+        EXPECT_EQ(protocol["protocol"]["trials"].size(), 12u);
+        EXPECT_EQ(protocol["protocol_hash"].get<std::string>().size(), 16u);
+        // The condition changes went through the parameter path into the recording, as did the trial events.
+        const std::string params = readFile(dir / "recording" / "params.csv");
+        EXPECT_NE(params.find(",study,parameter,mix,weight/userA/Spine,"), std::string::npos);
+        EXPECT_NE(params.find("study.start"), std::string::npos);
+        // A finished session refuses to run again, and nothing changes.
+        const std::string before = readFile(dir / "trials.csv");
+        const auto [again, againLog] = run(study(out, std::to_string(p)), out / "again.txt");
+        EXPECT_EQ(again, 4) << againLog;
+        EXPECT_NE(againLog.find("already holds a finished session"), std::string::npos) << againLog;
+        EXPECT_EQ(readFile(dir / "trials.csv"), before);
+    }
+    EXPECT_EQ(orders.size(), 6u) << "six different orders";
+}
+
+TEST(StudyRunner, AKilledRunIsFinishedByResumeWithEveryTrialOnce) {
+    const fs::path out = freshDir("study_resume");
+    const fs::path dir = out / "sub-3" / "ses-1";
+    const pid_t pid = spawn(study(out, "3"), out / "first.txt");
+    ASSERT_GT(pid, 0);
+    // Kill it (SIGKILL: no clean-up) once a few trials are done, in the middle of the study.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    while (dataRows(dir / "trials.csv") < 4 && std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    kill(pid, SIGKILL);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status)) << readFile(out / "first.txt");
+    const size_t doneBefore = dataRows(dir / "trials.csv");
+    ASSERT_GE(doneBefore, 4u);
+    ASSERT_LT(doneBefore, 12u) << "killed too late to test a resume";
+    const std::string trialsBefore = readFile(dir / "trials.csv");
+
+    // Without --resume the folder is refused and left as it is.
+    const auto [refused, refusedLog] = run(study(out, "3"), out / "refused.txt");
+    EXPECT_EQ(refused, 4) << refusedLog;
+    EXPECT_NE(refusedLog.find("already holds a started session"), std::string::npos) << refusedLog;
+    EXPECT_NE(refusedLog.find("--resume"), std::string::npos) << refusedLog;
+    EXPECT_EQ(readFile(dir / "trials.csv"), trialsBefore);
+
+    auto args = study(out, "3");
+    args.push_back("--resume");
+    const auto [rc, log] = run(args, out / "resume.txt");
+    ASSERT_EQ(rc, 0) << log;
+    EXPECT_NE(log.find("resuming after " + std::to_string(doneBefore) + " done"), std::string::npos) << log;
+    // Appended, not rewritten: the first run's rows are still the file's beginning.
+    EXPECT_EQ(readFile(dir / "trials.csv").substr(0, trialsBefore.size()), trialsBefore);
+    const auto trials = readCsv(dir / "trials.csv");
+    ASSERT_EQ(trials.size(), 12u);
+    std::map<std::string, int> seen;
+    for (const auto& t : trials) ++seen[t.at("plan_index")];
+    for (int i = 0; i < 12; ++i) EXPECT_EQ(seen[std::to_string(i)], 1) << "trial " << i;
+    for (size_t i = 0; i < trials.size(); ++i) {
+        EXPECT_EQ(trials[i].at("condition"), kLatinRows[2][(std::stoul(trials[i].at("plan_index")) % 6) / 2]);
+        EXPECT_EQ(trials[i].at("recording"), i < doneBefore ? "recording" : "recording-2");
+    }
+    expectAnswersOfTheScript(dir);
+    EXPECT_TRUE(fs::exists(dir / "recording" / "meta.json"));
+    EXPECT_TRUE(fs::exists(dir / "recording-2" / "meta.json"));
+    const std::string events = readFile(dir / "events.csv");
+    EXPECT_NE(events.find(",resume,"), std::string::npos);
+    EXPECT_NE(events.find(",finished,"), std::string::npos);
+
+    // Nothing is left to resume.
+    const auto [done, doneLog] = run(args, out / "done.txt");
+    EXPECT_EQ(done, 4) << doneLog;
+    EXPECT_NE(doneLog.find("nothing to resume"), std::string::npos) << doneLog;
+}
+
+TEST(StudyRunner, AResumeWithAChangedProtocolIsRefused) {
+    const fs::path out = freshDir("study_changed");
+    auto first = study(out, "4");
+    first.insert(first.end(), {"--seconds", "1"});  // stops early: an unfinished session
+    const auto [rc, log] = run(first, out / "first.txt");
+    ASSERT_EQ(rc, 0) << log;
+    EXPECT_NE(log.find("continue with --resume"), std::string::npos) << log;
+    const fs::path dir = out / "sub-4" / "ses-1";
+    const std::string trialsBefore = readFile(dir / "trials.csv");
+
+    // The same study with one trial lasting longer.
+    std::string text = readFile(kStudy);
+    text.replace(text.find("duration 0.25"), 13, "duration 0.5");
+    const std::string motion = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/study/scripted_answers.toml";
+    const std::string relative = "../../config/experiments/study/scripted_answers.toml";
+    text.replace(text.find(relative), relative.size(), motion);
+    const fs::path changed = out / "changed.toml";
+    std::ofstream(changed) << text;
+    auto args = study(out, "4", changed.string());
+    args.push_back("--resume");
+    const auto [refused, refusedLog] = run(args, out / "changed.txt");
+    EXPECT_EQ(refused, 4) << refusedLog;
+    EXPECT_NE(refusedLog.find("differs from the experiment file"), std::string::npos) << refusedLog;
+    EXPECT_NE(refusedLog.find(dir.string()), std::string::npos) << "names the folder: " << refusedLog;
+    EXPECT_EQ(readFile(dir / "trials.csv"), trialsBefore);
+    EXPECT_FALSE(fs::exists(dir / "recording-2"));
+}
+
+TEST(StudyRunner, BadCommandLinesAreRefusedBeforeAnythingIsWritten) {
+    const fs::path out = freshDir("study_bad");
+    auto [rc, log] = run(study(out, "../x"), out / "a.txt");
+    EXPECT_EQ(rc, 2) << log;
+    EXPECT_NE(log.find("letters or digits"), std::string::npos) << log;
+    std::tie(rc, log) = run(study(out, "P1"), out / "b.txt");
+    EXPECT_EQ(rc, 2) << log;
+    EXPECT_NE(log.find("needs a participant number"), std::string::npos) << log;
+    std::tie(rc, log) =
+        run(study(out, "1", std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml"),
+            out / "c.txt");
+    EXPECT_EQ(rc, 1) << log;
+    EXPECT_NE(log.find("has no [study] section"), std::string::npos) << log;
+    auto resume = study(out, "1");
+    resume.push_back("--resume");
+    std::tie(rc, log) = run(resume, out / "d.txt");
+    EXPECT_EQ(rc, 4) << log;
+    EXPECT_NE(log.find("holds no session to resume"), std::string::npos) << log;
+    EXPECT_FALSE(fs::exists(out / "sub-P1"));
+    EXPECT_FALSE(fs::exists(out / "sub-1"));
+}

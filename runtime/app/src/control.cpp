@@ -566,6 +566,13 @@ struct ControlServer::Methods {
         return out.value();
     }
 
+    json study(const std::string& action) {
+        core::Result<json> out = core::Status::error("not run");
+        onFrame([&] { out = backend_.study(action); });
+        if (!out) throw RpcError{kStudyError, out.message()};
+        return out.value();
+    }
+
     json subscribe(const std::string& method) {
         if (!client) invalidParams("subscriptions need a connection");
         std::set<std::string> events;
@@ -615,12 +622,14 @@ json ControlServer::dispatch(const std::string& method, const json& params, bool
         method == "recording.status")
         return m.recording(method);
     if (method == "subscribe" || method == "unsubscribe") return m.subscribe(method);
+    if (method.starts_with("study.")) return m.study(method.substr(6));
     throw RpcError{
         kMethodNotFound,
         "unknown method '" + method +
             "' (methods: auth, session.info, converters.list, converters.enable, weights.get, weights.set, "
             "parameters.get, parameters.set, calibrate, event, recording.start, recording.stop, recording.rotate, "
-            "recording.status, subscribe, unsubscribe)"};
+            "recording.status, subscribe, unsubscribe, study.status, study.start, study.end, study.pause, study.unpause, "
+            "study.repeat, study.skip)"};
 }
 
 }  // namespace posesynth::app

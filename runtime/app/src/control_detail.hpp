@@ -20,6 +20,7 @@ inline constexpr int kInternalError = -32603;
 inline constexpr int kUnauthorized = -32001;
 inline constexpr int kFrameLoopBusy = -32002;
 inline constexpr int kRecordingError = -32003;
+inline constexpr int kStudyError = -32006;  // study.*: no study runs, or the command does not fit its state
 inline constexpr int kLimit = -32004;
 inline constexpr int kTooManyWrongTokens = -32005;
 

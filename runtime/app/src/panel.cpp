@@ -177,6 +177,7 @@ void ControlPanel::draw(const PanelStatus& status, float x, float y, float width
     if (ImGui::Begin("PoseSynth control panel", nullptr, flags)) {
         if (!lastError_.empty()) ImGui::TextColored(kRed, "rejected: %s", lastError_.c_str());
         drawStatus(status);
+        if (status.study) drawStudySection(*status.study);
         for (Entry& e : entries_)
             if (e.grid) drawGrid(e);
         drawUsers();

@@ -72,6 +72,7 @@ private:
         if (const int s = outputs_.setUpRecorder(); s != kExitOk) return s;
         if (const int s = tools_.setUp(users_, outputs_); s != kExitOk) return s;
         if (const int s = study_.setUp(users_, tools_.tools()); s != kExitOk) return s;
+        tools_.showStudy(study_.view());
         for (PoseSink* sink : env_.parts.sinks) outputs_.addSink(sink);
         for (RigObserver* o : env_.parts.rigObservers) users_.addObserver(o);
         session_.onIdle = [this] { graphics_.pollWindow(); };

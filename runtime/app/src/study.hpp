@@ -8,6 +8,7 @@
 
 #include <array>
 #include <chrono>
+#include <functional>
 #include <iosfwd>
 #include <memory>
 #include <string>
@@ -53,6 +54,14 @@ public:
     core::Result<nlohmann::json> recording(const std::string& action, const std::string& dir) override;
 
     ControlServer* control() { return control_.get(); }
+    // `posesynth study`: what the control API's study.* methods call (frame thread).
+    void setStudyControl(std::function<core::Result<nlohmann::json>(const std::string&)> handler) {
+        studyControl_ = std::move(handler);
+    }
+    core::Result<nlohmann::json> study(const std::string& action) override {
+        if (!studyControl_) return core::Result<nlohmann::json>::failure("no study runs in this session (posesynth study)");
+        return studyControl_(action);
+    }
 
 private:
     StudyTools(const StudyOptions& o, config::Experiment& e, core::ParameterPath& p, std::vector<std::string> users,
@@ -81,6 +90,7 @@ private:
     bool anyFrame_ = false;
     bool reportedWriteError_ = false;
     std::chrono::steady_clock::time_point lastFrame_{};
+    std::function<core::Result<nlohmann::json>(const std::string&)> studyControl_;
 };
 
 }  // namespace posesynth::app

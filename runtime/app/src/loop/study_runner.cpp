@@ -56,7 +56,16 @@ int StudyRunner::setUp(Users& users, StudyTools* tools) {
     answers_.reserve(64);
     index_ = 0;
     while (index_ < study().plan.trials.size() && study().files->done(index_)) ++index_;
+    view_.command = [this](const char* action) { return bool(control(action)); };
+    if (tools_) tools_->setStudyControl([this](const std::string& action) { return control(action); });
+    refreshView();
     return kExitOk;
+}
+
+void StudyRunner::updateTimeLeft() {
+    view_.timeLeft = -1.0;
+    if (state_ != State::Running || current().trial->end.kind != StudyRule::Kind::Duration) return;
+    view_.timeLeft = std::max(0.0, current().trial->end.seconds - ((paused_ ? pausedAt_ : lastTime_) - stateSince_));
 }
 
 void StudyRunner::observeRig(const core::SampleRequest&, size_t, std::string_view name, const core::RigSample& sample) {
@@ -120,6 +129,7 @@ void StudyRunner::event(const FrameTime& now, const std::string& name, const std
 void StudyRunner::step(const FrameTime& now) {
     if (!active() || study().finished) return;
     lastTime_ = now.experimentTime;
+    updateTimeLeft();
     if (const auto c = StudyCommand(posted_.exchange(0)); c != StudyCommand::None) handleCommand(c, now);
     if (state_ == State::Done || paused_) {
         before_ = now_;
@@ -172,6 +182,7 @@ void StudyRunner::handleCommand(StudyCommand c, const FrameTime& now) {
             env_.headsetPanel.footer.clear();
             placePanel();
             event(now, "pause");
+            refreshView();
             break;
         case StudyCommand::Unpause:
             if (!paused_) break;
@@ -179,6 +190,7 @@ void StudyRunner::handleCommand(StudyCommand c, const FrameTime& now) {
             stateSince_ += now.experimentTime - pausedAt_;
             itemTime_ += now.experimentTime - pausedAt_;
             event(now, "unpause");
+            refreshView();
             if (state_ == State::Questionnaire)
                 fillItemPanel();
             else if (state_ == State::Instruction || current().trial->kind != StudyTrial::Kind::Trial)
@@ -215,6 +227,7 @@ void StudyRunner::beginTrial(const FrameTime& now) {
     fillInstructionPanel();
     placePanel();
     event(now, "instruction", current().trial->start.text());
+    refreshView();
 }
 
 void StudyRunner::startRunning(const FrameTime& now) {
@@ -233,6 +246,7 @@ void StudyRunner::startRunning(const FrameTime& now) {
         fillInstructionPanel();  // a break or calibration keeps its text up while it lasts
     }
     event(now, "start", p.trial->end.text());
+    refreshView();
 }
 
 void StudyRunner::endRunning(const FrameTime& now, const char* how) {
@@ -263,6 +277,7 @@ void StudyRunner::endRunning(const FrameTime& now, const char* how) {
     state_ = State::Questionnaire;
     item_ = 0;
     showItem(now);
+    refreshView();
 }
 
 void StudyRunner::completeTrial(const FrameTime& now, const char* how) {
@@ -287,6 +302,7 @@ void StudyRunner::nextTrial(const FrameTime& now) {
         env_.headsetPanel.body = "The study is over.";
         env_.headsetPanel.footer.clear();
         event(now, "finished");
+        refreshView();
         return;
     }
     beginTrial(now);
@@ -316,29 +332,64 @@ std::string StudyRunner::answerFields() const {
            csvField(p.trial->condition);
 }
 
-StudyProgress StudyRunner::progress() const {
-    StudyProgress out;
-    if (!active()) return out;
+void StudyRunner::refreshView() {
+    PanelStudyView& v = view_;
     const StudySession& s = study();
-    out.active = true;
-    out.trials = s.plan.trials.size();
-    out.done = s.files->doneCount();
-    out.paused = paused_;
-    out.state = state_ == State::Done          ? "done"
-                : state_ == State::Instruction ? "instruction"
-                : state_ == State::Running     ? "running"
-                                               : "questionnaire";
-    if (state_ == State::Done) return out;
+    v.active = true;
+    v.participant = s.participant;
+    v.trials = s.plan.trials.size();
+    v.done = s.files->doneCount();
+    v.paused = paused_;
+    v.state = state_ == State::Done          ? "done"
+              : state_ == State::Instruction ? "instruction"
+              : state_ == State::Running     ? "running"
+                                             : "questionnaire";
+    v.timeLeft = -1.0;
+    if (state_ == State::Done) {
+        v.trial = 0;
+        return;
+    }
     const config::PlannedTrial& p = current();
-    out.trial = index_ + 1;
-    out.block = s.spec->blocks[p.block].name;
-    out.trialInBlock = p.position + 1;
-    out.blockTrials = s.spec->blocks[p.block].trials.size();
-    out.condition =
+    v.trial = index_ + 1;
+    v.block = s.spec->blocks[p.block].name;
+    v.trialInBlock = p.position + 1;
+    v.blockTrials = s.spec->blocks[p.block].trials.size();
+    v.condition =
         p.trial->kind == StudyTrial::Kind::Trial ? p.trial->condition : config::studyTrialKindName(p.trial->kind);
-    if (state_ == State::Running && p.trial->end.kind == StudyRule::Kind::Duration)
-        out.timeLeft = std::max(0.0, p.trial->end.seconds - ((paused_ ? pausedAt_ : lastTime_) - stateSince_));
-    return out;
+}
+
+core::Result<nlohmann::json> StudyRunner::control(const std::string& action) {
+    using R = core::Result<nlohmann::json>;
+    static const std::pair<const char*, StudyCommand> kCommands[] = {
+        {"start", StudyCommand::Start},     {"end", StudyCommand::End},       {"pause", StudyCommand::Pause},
+        {"unpause", StudyCommand::Unpause}, {"repeat", StudyCommand::Repeat}, {"skip", StudyCommand::Skip}};
+    nlohmann::json out = {
+        {"participant", view_.participant},
+        {"session", study().session},
+        {"state", view_.state},
+        {"paused", view_.paused},
+        {"trial", view_.trial},
+        {"trials", view_.trials},
+        {"done", view_.done},
+        {"block", view_.block},
+        {"trial_in_block", view_.trialInBlock},
+        {"block_trials", view_.blockTrials},
+        {"condition", view_.condition},
+        {"time_left", view_.timeLeft >= 0.0 ? nlohmann::json(view_.timeLeft) : nlohmann::json(nullptr)}};
+    if (action == "status") return out;
+    for (const auto& [name, command] : kCommands) {
+        if (action != name) continue;
+        if (state_ == State::Done) return R::failure("the study is finished");
+        if (command == StudyCommand::Start && state_ != State::Instruction)
+            return R::failure(std::string("no trial is waiting to start (state: ") + view_.state + ")");
+        if (command == StudyCommand::End && state_ != State::Running)
+            return R::failure(std::string("no trial is running (state: ") + view_.state + ")");
+        if (!post(command)) return R::failure("another study command is still waiting for the next frame");
+        out["accepted"] = name;
+        return out;
+    }
+    return R::failure("unknown study method 'study." + action +
+                      "' (study.status, study.start, study.end, study.pause, study.unpause, study.repeat, study.skip)");
 }
 
 // ---- questionnaires ------------------------------------------------------------------------------

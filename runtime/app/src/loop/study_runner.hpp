@@ -9,7 +9,10 @@
 // Commands from the control API and the panel (start, end, pause, repeat, skip) are posted from
 // any thread and taken at the next frame boundary.
 #include "loop/run_env.hpp"
+#include "posesynth/app/panel_study.hpp"
 #include "study_session.hpp"
+
+#include <nlohmann/json.hpp>
 
 #include <array>
 #include <atomic>
@@ -22,17 +25,6 @@ class StudyTools;
 class Users;
 
 enum class StudyCommand : uint8_t { None = 0, Start = 1, End = 2, Pause = 3, Unpause = 4, Repeat = 5, Skip = 6 };
-
-// What the panel and the API show of the protocol.
-struct StudyProgress {
-    bool active = false;
-    size_t trial = 0, trials = 0;         // 1-based plan position, planned count
-    size_t done = 0;                      // trials with a row in trials.csv
-    std::string block, condition, state;  // state: "instruction", "running", "questionnaire", "done"
-    size_t trialInBlock = 0, blockTrials = 0;
-    double timeLeft = -1.0;  // seconds of a duration rule; -1 = not timed
-    bool paused = false;
-};
 
 class StudyRunner final : public RigObserver {
 public:
@@ -50,8 +42,10 @@ public:
                     const core::RigSample& sample) override;
     // Any thread: taken at the next frame. False when another command is still waiting.
     bool post(StudyCommand command);
-    // Frame thread.
-    StudyProgress progress() const;
+    // The panel's study section, kept up to date on the frame thread.
+    const PanelStudyView* view() const { return active() ? &view_ : nullptr; }
+    // Frame thread (a control API job): "status", or a command's name (study.* methods).
+    core::Result<nlohmann::json> control(const std::string& action);
 
 private:
     enum class State { Instruction, Running, Questionnaire, Done };
@@ -72,6 +66,8 @@ private:
     void placePanel();
     void fillInstructionPanel();
     void fillItemPanel();
+    void refreshView();
+    void updateTimeLeft();  // the view's texts, at each transition
     void event(const FrameTime& now, const std::string& name, const std::string& detail = {});
     std::string trialFields() const;
     std::string answerFields() const;
@@ -102,6 +98,7 @@ private:
     int highlight_ = -1;  // choices: the option; vas: 0..100 in steps of 10 (or -1); number: touched
     double numberValue_ = 0.0;
     double lastTime_ = 0.0;
+    PanelStudyView view_;
 };
 
 }  // namespace posesynth::app

@@ -102,6 +102,7 @@ core::Status StudyToolsPart::drawPanel(render::Renderer& renderer, const FrameTi
     status.session = session_.stateName();
     status.frame = now.frame;
     status.experimentTime = now.experimentTime;
+    status.study = studyView_;
     panel_->draw(status, 0.0f, 0.0f, float(kPanelWidth), float(renderer.windowExtent(window_).height));
     env_.stats.record(Stage::Panel, core::msSince(t0));
     if (probe && probe->wantsWindow(now.frame)) windowReadback_ = bool(renderer.requestWindowReadback(window_));

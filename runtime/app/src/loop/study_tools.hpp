@@ -4,6 +4,7 @@
 // drawn into the window beside the view each frame, and the test probe that drives the panel.
 #include "loop/run_env.hpp"
 #include "posesynth/app/panel.hpp"
+#include "posesynth/app/panel_study.hpp"
 #include "posesynth/render/renderer.hpp"
 #include "study.hpp"
 
@@ -41,6 +42,7 @@ public:
         if (panel_) panel_->addFrameTime(float(ms));
     }
     StudyTools* tools() { return study_.get(); }  // null without a recording or control API
+    void showStudy(const PanelStudyView* view) { studyView_ = view; }  // the panel's study section
     // Stops the control API and closes the recording.
     void finish();
 
@@ -55,6 +57,7 @@ private:
     render::WindowId window_;
     std::unique_ptr<ControlPanel> panel_;
     bool windowReadback_ = false;
+    const PanelStudyView* studyView_ = nullptr;
 };
 
 }  // namespace posesynth::app

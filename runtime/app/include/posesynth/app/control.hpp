@@ -68,6 +68,11 @@ public:
     virtual void markEvent(const std::string& label, const std::string& payloadJson) = 0;
     // Frame thread: "start" (dir may be empty: a name is chosen), "stop", "rotate", "status".
     virtual core::Result<nlohmann::json> recording(const std::string& action, const std::string& dir) = 0;
+    // Frame thread: the study.* methods ("status", "start", "end", "pause", "unpause", "repeat",
+    // "skip"); an error when no study runs.
+    virtual core::Result<nlohmann::json> study(const std::string& /*action*/) {
+        return core::Result<nlohmann::json>::failure("no study runs in this session (posesynth study)");
+    }
 };
 
 struct ControlOptions {

@@ -19,6 +19,7 @@
 //
 // draw() issues ImGui calls only (no Vulkan): the renderer opens the UI frame and records it.
 
+#include "posesynth/app/panel_study.hpp"
 #include "posesynth/core/graph.hpp"
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/rig.hpp"
@@ -51,6 +52,7 @@ struct PanelStatus {
     const char* session = "";  // session state ("focused", ...), or "tick clock" without OpenXR
     uint64_t frame = 0;
     double experimentTime = 0.0;
+    const PanelStudyView* study = nullptr;  // `posesynth study`: its section (panel_study.hpp)
 };
 
 // A widget's screen rectangle in the last drawn frame (window pixels).

@@ -7,9 +7,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -146,7 +150,100 @@ void expectAnswersOfTheScript(const fs::path& dir) {
     EXPECT_EQ(answers[2].at("label"), "both");
 }
 
+int freePort() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+    ::close(fd);
+    return ntohs(a.sin_port);
+}
+
+// One JSON-RPC call on a fresh connection; null when nobody answers.
+nlohmann::json call(int port, const std::string& method, const std::string& token) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    nlohmann::json out = nullptr;
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+        const std::string line =
+            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", {{"token", token}}}}.dump() +
+            "\n";
+        ::send(fd, line.data(), line.size(), MSG_NOSIGNAL);
+        std::string buf;
+        char tmp[4096];
+        pollfd p{fd, POLLIN, 0};
+        while (buf.find('\n') == std::string::npos && ::poll(&p, 1, 3000) > 0) {
+            const ssize_t n = ::recv(fd, tmp, sizeof tmp, 0);
+            if (n <= 0) break;
+            buf.append(tmp, size_t(n));
+        }
+        if (buf.find('\n') != std::string::npos) out = nlohmann::json::parse(buf.substr(0, buf.find('\n')));
+    }
+    ::close(fd);
+    return out;
+}
+
 }  // namespace
+
+TEST(StudyRunner, TheControlApiPausesRepeatsAndSkipsTrialsAndEachIsLogged) {
+    const fs::path out = freshDir("study_api");
+    const fs::path token = out / "token.txt";
+    std::ofstream(token) << "s3cret\n";
+    const int port = freePort();
+    auto args = study(out, "5");
+    args.insert(args.end(), {"--realtime", "--control-port", std::to_string(port), "--control-token", token.string()});
+    const pid_t pid = spawn(args, out / "log.txt");
+    ASSERT_GT(pid, 0);
+    nlohmann::json status = nullptr;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (std::chrono::steady_clock::now() < deadline) {
+        status = call(port, "study.status", "s3cret");
+        if (status.is_object() && status.contains("result") && status["result"]["trial"] == 2) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    ASSERT_TRUE(status.is_object() && status.contains("result")) << status.dump() << readFile(out / "log.txt");
+    EXPECT_EQ(status["result"]["participant"], "5");
+    EXPECT_EQ(status["result"]["trials"], 12);
+    EXPECT_EQ(status["result"]["block"], "B1");
+    const auto paused = call(port, "study.pause", "s3cret");
+    EXPECT_EQ(paused["result"]["accepted"], "pause") << paused.dump();
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    EXPECT_EQ(call(port, "study.status", "s3cret")["result"]["paused"], true);
+    EXPECT_EQ(call(port, "study.unpause", "s3cret")["result"]["accepted"], "unpause");
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    EXPECT_EQ(call(port, "study.repeat", "s3cret")["result"]["accepted"], "repeat");
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    EXPECT_EQ(call(port, "study.skip", "s3cret")["result"]["accepted"], "skip");
+    const auto bogus = call(port, "study.bogus", "s3cret");
+    EXPECT_EQ(bogus["error"]["code"], -32006) << bogus.dump();
+    EXPECT_NE(bogus["error"]["message"].get<std::string>().find("study.skip"), std::string::npos);
+    ASSERT_EQ(waitFor(pid, 120), 0) << readFile(out / "log.txt");
+
+    const fs::path dir = out / "sub-5" / "ses-1";
+    const auto trials = readCsv(dir / "trials.csv");
+    ASSERT_EQ(trials.size(), 12u);
+    std::map<std::string, int> seen;
+    int skipped = 0;
+    for (const auto& t : trials) {
+        ++seen[t.at("plan_index")];
+        skipped += t.at("ended") == "skipped";
+    }
+    EXPECT_EQ(seen.size(), 12u) << "every trial once, the skipped one too";
+    EXPECT_EQ(skipped, 1);
+    const std::string events = readFile(dir / "events.csv");
+    for (const char* e : {",pause,", ",unpause,", ",repeat,", ",skip,"})
+        EXPECT_NE(events.find(e), std::string::npos) << e;
+    // ... and in the recording, as trial events.
+    const std::string params = readFile(dir / "recording" / "params.csv");
+    for (const char* e : {"study.pause", "study.repeat", "study.skip"})
+        EXPECT_NE(params.find(e), std::string::npos) << e;
+}
 
 TEST(StudyRunner, ParticipantsOneToSixTakeEachLatinRowOnceAndTheScriptedAnswersAreRecorded) {
     const fs::path out = freshDir("study_latin");

@@ -1,11 +1,15 @@
 // [study] in experiment files (config/study.hpp) and the orders of study_order.hpp.
+#include "posesynth/app/cli.hpp"
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/config/study_order.hpp"
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <string>
 
 using namespace posesynth;
@@ -266,4 +270,31 @@ TEST(StudyOrder, RandomPlanShufflesConditionTrialsOnly) {
             someDiffer = someDiffer || c.value().trials[i].fileIndex != a.value().trials[i].fileIndex;
     }
     EXPECT_TRUE(someDiffer) << "other ids give other orders";
+}
+
+TEST(StudySection, ValidateReportsStudyErrorsAtFileLineColumn) {
+    // The example study with one weight out of range: `posesynth validate` names its line and column.
+    std::ifstream in(std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_study.toml");
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string s = text.str();
+    const std::string from = "\"weight/userB/*\" = 0.75 }";
+    const size_t at = s.find(from);
+    ASSERT_NE(at, std::string::npos);
+    s.replace(at, from.size(), "\"weight/userB/*\" = 1.75 }");
+    int line = 1;
+    for (size_t i = 0; i < at; ++i) line += s[i] == '\n';
+    // A copy elsewhere: its relative path to the scripted answers made absolute.
+    const std::string motion = "\"study/scripted_answers.toml\"";
+    s.replace(s.find(motion), motion.size(),
+              "\"" + std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/study/scripted_answers.toml\"");
+    const std::string path = (std::filesystem::temp_directory_path() / "posesynth_study_bad_weight.toml").string();
+    std::ofstream(path) << s;
+    const char* argv[] = {"posesynth", "validate", path.c_str()};
+    std::ostringstream out, err;
+    const int code = app::runCli(3, argv, out, err);
+    std::filesystem::remove(path);
+    EXPECT_EQ(code, 1) << err.str();
+    EXPECT_NE(err.str().find(path + ":" + std::to_string(line) + ":"), std::string::npos) << err.str();
+    EXPECT_NE(err.str().find("mix.weight/userB/Spine must lie in [0, 1]"), std::string::npos) << err.str();
 }

@@ -5,7 +5,7 @@ add_library(posesynth_app STATIC src/cli.cpp src/experiment_check.cpp src/avatar
             src/recording.cpp src/control.cpp src/control_serve.cpp src/control_json.cpp src/study.cpp src/replay.cpp src/panel.cpp
             src/loop/session.cpp src/loop/users.cpp src/loop/scene.cpp src/loop/outputs.cpp src/loop/study_tools.cpp
             src/loop/presenter.cpp src/export.cpp src/export_bvh.cpp src/export_bids.cpp
-            src/study_command.cpp src/study_files.cpp src/loop/study_runner.cpp src/panel_study.cpp)
+            src/study_command.cpp src/study_files.cpp src/loop/study_runner.cpp src/panel_study.cpp src/export_bids_trials.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render posesynth_xr_sim_motion CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)

@@ -294,6 +294,41 @@ TEST(StudyRunner, ParticipantsOneToSixTakeEachLatinRowOnceAndTheScriptedAnswersA
     EXPECT_EQ(orders.size(), 6u) << "six different orders";
 }
 
+TEST(StudyRunner, TheBidsExportOfAStudyRecordingHasItsTrialsAsEvents) {
+    const fs::path out = freshDir("study_bids");
+    const auto [rc, log] = run(study(out, "2"), out / "log.txt");
+    ASSERT_EQ(rc, 0) << log;
+    const fs::path dir = out / "sub-2" / "ses-1";
+    const auto [exported, exportLog] =
+        run({"export", (dir / "recording").string(), "--bids", (out / "bids").string(), "--task", "study"},
+            out / "export.txt");
+    ASSERT_EQ(exported, 0) << exportLog;
+    const fs::path events = out / "bids" / "sub-A" / "motion" / "sub-A_task-study_events.tsv";
+    ASSERT_TRUE(fs::exists(events)) << exportLog;
+    std::istringstream in(readFile(events));
+    std::string line;
+    std::getline(in, line);
+    EXPECT_EQ(line, "onset\tduration\ttrial_type\tconverter\tname\tvalue\torigin\tpayload");
+    std::vector<std::string> conditions;
+    double lastOnset = -1.0;
+    while (std::getline(in, line)) {
+        std::vector<std::string> f;
+        std::string cell;
+        std::istringstream l(line);
+        while (std::getline(l, cell, '\t')) f.push_back(cell);
+        ASSERT_EQ(f.size(), 8u) << line;
+        EXPECT_GE(std::stod(f[0]), lastOnset) << "sorted by onset";
+        lastOnset = std::stod(f[0]);
+        if (f[2] != "trial") continue;
+        conditions.push_back(f[4]);
+        EXPECT_GE(std::stod(f[1]), 0.25) << line;
+        EXPECT_LT(std::stod(f[1]), 0.3) << line;
+        EXPECT_EQ(f[6], "study");
+    }
+    ASSERT_EQ(conditions.size(), 12u) << readFile(events);
+    for (size_t i = 0; i < conditions.size(); ++i) EXPECT_EQ(conditions[i], kLatinRows[1][(i % 6) / 2]) << i;
+}
+
 TEST(StudyRunner, AKilledRunIsFinishedByResumeWithEveryTrialOnce) {
     const fs::path out = freshDir("study_resume");
     const fs::path dir = out / "sub-3" / "ses-1";

@@ -187,9 +187,10 @@ double onsetOf(const recording::Recording& rec, uint64_t frame) {
 }
 
 std::string eventsTsv(const recording::Recording& rec) {
-    std::string t = "onset\tduration\ttrial_type\tconverter\tname\tvalue\torigin\tpayload\n";
+    std::vector<std::pair<double, std::string>> rows = studyTrialEvents(rec);  // a study's trials, if any
     for (const RecordedChange& c : rec.changes) {
         if (c.origin == "snapshot") continue;  // the state at the start, not an event
+        std::string t;
         putFloat(t, onsetOf(rec, c.frame));
         const char* kind = c.kind == RecordedChange::Kind::Event    ? "event"
                            : c.kind == RecordedChange::Kind::Enable ? "enable"
@@ -200,7 +201,11 @@ std::string eventsTsv(const recording::Recording& rec) {
         else
             putFloat(t, c.value);
         t += "\t" + cell(c.origin) + "\t" + cell(c.payload) + "\n";
+        rows.emplace_back(onsetOf(rec, c.frame), std::move(t));
     }
+    std::stable_sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::string t = "onset\tduration\ttrial_type\tconverter\tname\tvalue\torigin\tpayload\n";
+    for (const auto& row : rows) t += row.second;
     return t;
 }
 
@@ -210,7 +215,8 @@ nlohmann::json eventsJson() {
               {"Levels",
                {{"parameter", "a converter parameter was set"},
                 {"enable", "a converter was enabled (value 1) or disabled (0)"},
-                {"event", "a trial event marked by the experimenter or a trial script"}}}}},
+                {"event", "a trial event marked by the experimenter or a trial script"},
+                {"trial", "a trial of posesynth study (trials.csv): name is its condition, duration its length"}}}}},
             {"converter", {{"Description", "the converter the change applies to"}}},
             {"name", {{"Description", "the parameter's name, or the event's label"}}},
             {"value", {{"Description", "the parameter's new value, or the enable flag"}}},

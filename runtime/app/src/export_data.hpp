@@ -33,6 +33,10 @@ core::Result<PoseTrack> readPoseTrack(const LoadedRecording& loaded, const std::
 // The mean interval between the recorded frames (seconds), or 1/rate_hz with fewer than 2 frames.
 double meanFrameInterval(const LoadedRecording& loaded);
 
+// `posesynth study` recordings: the trials of the session's trials.csv recorded in this recording,
+// as BIDS event rows (onset, the row's text) for *_events.tsv (export_bids_trials.cpp).
+std::vector<std::pair<double, std::string>> studyTrialEvents(const recording::Recording& rec);
+
 core::Status writeBvh(const PoseTrack& track, double frameTime, const std::string& path);
 // Writes the BIDS dataset under `options.bidsOut`; prints the files it wrote to `out`.
 core::Status writeBids(const LoadedRecording& loaded, const ExportOptions& options, std::ostream& out);

@@ -20,6 +20,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <set>
 #include <sstream>
@@ -334,17 +335,27 @@ TEST(StudyRunner, AKilledRunIsFinishedByResumeWithEveryTrialOnce) {
     const fs::path dir = out / "sub-3" / "ses-1";
     const pid_t pid = spawn(study(out, "3"), out / "first.txt");
     ASSERT_GT(pid, 0);
-    // Kill it (SIGKILL: no clean-up) once a few trials are done, in the middle of the study.
+    // Kill it (SIGKILL: no clean-up) once a few trials are done, while a trial runs.
+    const auto lastEvent = [&] {
+        const std::string e = readFile(dir / "events.csv");
+        const size_t end = e.rfind('\n');
+        const size_t begin = end == std::string::npos || end == 0 ? std::string::npos : e.rfind('\n', end - 1);
+        return begin == std::string::npos ? std::string() : e.substr(begin + 1, end - begin - 1);
+    };
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-    while (dataRows(dir / "trials.csv") < 4 && std::chrono::steady_clock::now() < deadline)
-        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    while (!(dataRows(dir / "trials.csv") >= 4 && lastEvent().find(",start,") != std::string::npos) &&
+           std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
     kill(pid, SIGKILL);
     int status = 0;
     waitpid(pid, &status, 0);
     ASSERT_TRUE(WIFSIGNALED(status)) << readFile(out / "first.txt");
+    const std::string killedIn = lastEvent();
     const size_t doneBefore = dataRows(dir / "trials.csv");
     ASSERT_GE(doneBefore, 4u);
     ASSERT_LT(doneBefore, 12u) << "killed too late to test a resume";
+    // Most likely still in the trial that had started (the run may have gone a frame further).
+    std::cout << "killed after " << doneBefore << " trials; last event: " << killedIn << "\n";
     const std::string trialsBefore = readFile(dir / "trials.csv");
 
     // Without --resume the folder is refused and left as it is.

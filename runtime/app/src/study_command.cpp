@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 
@@ -34,7 +35,14 @@ CLI::App* addStudyCommand(CLI::App& app, StudyCommandOptions& o) {
                   "no headset: the simulated runtime plays the headset user's headless_motion");
     cmd->add_flag("--realtime", r.realtime, "with --headless: pace frames at the display rate");
     cmd->add_option("--seconds", r.seconds, "stop after S seconds of experiment time (--resume goes on)")
-        ->check(CLI::Range(0.0, 1e7));
+        ->check(CLI::Validator(
+            [](std::string& text) -> std::string {
+                double v = 0.0;  // CLI::Range alone lets NaN through
+                if (!CLI::detail::lexical_cast(text, v) || !std::isfinite(v) || v < 0.0 || v > 1e7)
+                    return "must be a number of seconds in [0, 1e7], got " + text;
+                return {};
+            },
+            "SECONDS"));
     cmd->add_flag("--window", r.window, "a desktop window with the spectator view and the control panel");
     cmd->add_option("--capture", r.captureDir, "write PNGs of the views to DIR");
     cmd->add_option("--capture-every", r.captureEvery, "frames between captures (default 30)")

@@ -495,7 +495,9 @@ void StudyRunner::fillItemPanel() {
             break;
         case StudyItem::Kind::Number:
             p.kind = render::HeadsetPanel::Kind::Number;
-            p.body = item->text + "\n" + (highlight_ < 0 ? std::string("-") : number(numberValue_));
+            // The panel's contract: body holds the number being entered; the wording moves to the title.
+            p.title += ": " + item->text;
+            p.body = highlight_ < 0 ? std::string() : number(numberValue_);
             break;
         case StudyItem::Kind::Invalid:
             break;

@@ -103,6 +103,7 @@ core::Result<StudyPlan> planStudy(const StudySpec& study, const std::string& par
             return core::Result<StudyPlan>::failure(
                 "ordering = \"latin\" needs a participant number (1, 2, ...), not '" + participantId + "'");
         const auto square = balancedLatinSquare(study.conditions.size());
+        if (square.empty()) return core::Result<StudyPlan>::failure("ordering = \"latin\" needs conditions");
         plan.latinRow = latinRowFor(*number, square.size());
         plan.conditionOrder = square[plan.latinRow];
     }

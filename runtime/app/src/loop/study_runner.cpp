@@ -135,6 +135,10 @@ void StudyRunner::step(const FrameTime& now) {
         before_ = now_;
         return;
     }
+    if (index_ >= study().plan.trials.size()) {  // nothing (left) to run
+        nextTrial(now);
+        return;
+    }
     if (!begun_) {
         begun_ = true;
         if (study().files->resumed())

@@ -26,6 +26,7 @@ add_executable(posesynth_net_tests
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
   unit/net/test_fuzz.cpp
+  unit/net/test_jitter.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
@@ -39,7 +40,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   set(net_dir ${PROJECT_SOURCE_DIR}/runtime/net)
   add_executable(posesynth_net_fuzzer fuzz/fuzz_net_decoders.cpp ${net_dir}/src/bitstream.cpp
                  ${net_dir}/src/quantise.cpp ${net_dir}/src/messages.cpp ${net_dir}/src/messages_rig.cpp
-                 ${net_dir}/src/messages_session.cpp ${net_dir}/src/pose_codec.cpp)
+                 ${net_dir}/src/messages_session.cpp ${net_dir}/src/messages_relay.cpp ${net_dir}/src/pose_codec.cpp)
   target_include_directories(posesynth_net_fuzzer PRIVATE ${net_dir}/include)
   target_link_libraries(posesynth_net_fuzzer PRIVATE posesynth::core posesynth_warnings)
   target_compile_options(posesynth_net_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
@@ -47,7 +48,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
 endif()
 
 # runtime/net's sessions over loopback in one process: lockstep equivalence, faults, a lossy relay.
-add_executable(posesynth_net_session_tests net/test_session.cpp net/lossy_relay.cpp)
+add_executable(posesynth_net_session_tests net/test_session.cpp net/test_self_view.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_session_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
                       GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

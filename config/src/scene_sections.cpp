@@ -327,12 +327,20 @@ void readSession(const Node& root, const std::string& file, Diagnostics& d, Sess
     }
     out.where = table.location();
     Fields f(table, "[session]", d);
-    f.known({"port", "max_clients", "lockstep", "key_file", "timeout_s"});
+    f.known({"port", "max_clients", "lockstep", "key_file", "timeout_s", "self_view"});
     out.port = static_cast<uint16_t>(f.number("port", out.port, 1, 65535));
     out.maxClients = static_cast<int>(f.number("max_clients", out.maxClients, 1, 64));
     out.lockstep = f.boolean("lockstep", out.lockstep);
     out.keyFile = resolvePath(file, f.string("key_file", ""));
     out.timeoutSeconds = f.number("timeout_s", out.timeoutSeconds, 0.2, 2.0);
+    static const std::vector<std::string> views{"local", "server"};
+    const std::string view = f.string("self_view", "local");
+    if (view == "server")
+        out.selfView = SessionSpec::SelfView::Server;
+    else if (view != "local")
+        d.error(f["self_view"].location(), "[session]: unknown self_view '" + view + "'",
+                "choices: " + quotedList(views) +
+                    " (local: a client evaluates its own share of the bodies at once; server: it shows the server's Poses)");
 }
 
 void readScene(const Node& root, const std::vector<std::string>& users, Diagnostics& d, SceneSpec& out) {

@@ -6,12 +6,15 @@ add_library(posesynth_net STATIC
   src/messages.cpp
   src/messages_rig.cpp
   src/messages_session.cpp
+  src/messages_relay.cpp
   src/pose_codec.cpp
   src/session_key.cpp
   src/server.cpp
   src/server_handshake.cpp
   src/admission.cpp
   src/client.cpp
+  src/client_relay.cpp
+  src/jitter.cpp
 )
 add_library(posesynth::net ALIAS posesynth_net)
 target_include_directories(posesynth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -3,6 +3,7 @@
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
+#include "posesynth/app/net_client_view.hpp"
 #include "posesynth/app/scene_bundle.hpp"
 #include "posesynth/app/session_parts.hpp"
 #include "posesynth/net/session.hpp"
@@ -16,6 +17,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <sstream>
@@ -47,12 +49,27 @@ private:
     bool lockstep_;
 };
 
-class NetServerPump final : public FrameSync, public PoseVisibility, public SessionReport, public PoseSink {
+class NetServerPump final : public FrameSync,
+                            public PoseVisibility,
+                            public SessionReport,
+                            public PoseSink,
+                            public RigObserver {
 public:
     NetServerPump(const config::Experiment& experiment, std::vector<std::string> remoteUsers, bool lockstep,
                   std::ostream& out)
         : remoteUsers_(std::move(remoteUsers)), lockstep_(lockstep), out_(out) {
         for (const std::string& u : remoteUsers_) userPoses_.push_back(posesOfUser(experiment, u));
+        selfViewLocal_ = experiment.session.selfView == config::SessionSpec::SelfView::Local;
+        const core::Graph& graph = experiment.graph;
+        for (size_t r = 0; r < graph.rigCount() && r < net::kMaxUsers; ++r) {
+            RelayEntry e;
+            e.name = graph.rigName(r);
+            e.rig.rigIndex = uint8_t(r);
+            const auto it = std::find(remoteUsers_.begin(), remoteUsers_.end(), e.name);
+            e.rig.remoteUser = it == remoteUsers_.end() ? -1 : int(it - remoteUsers_.begin());
+            relay_.push_back(std::move(e));
+        }
+        relayRigs_.reserve(relay_.size());
     }
     void attach(net::Server* server) { server_ = server; }
 
@@ -88,6 +105,18 @@ public:
         network["malformed_packets"] = s.malformed;
         network["joins"] = joins_;
         network["leaves"] = leaves_;
+        network["self_view"] = selfViewLocal_ ? "local" : "server";
+        for (const char* key : {"own_motion_to_display_ms", "partner_pose_age_ms", "jitter_buffer_ms", "join_ms"})
+            network[key] = "measured by each client (join --summary)";
+    }
+
+    // RigObserver: the newest rig of each of the graph's users, for the relay.
+    void observeRig(const core::SampleRequest&, size_t, std::string_view name, const core::RigSample& sample) override {
+        for (RelayEntry& e : relay_)
+            if (e.name == name) {
+                e.sample = sample;
+                e.have = true;
+            }
     }
 
     // Every user that took part, also those whose client has left.
@@ -127,6 +156,14 @@ public:
         }
         for (size_t i = 0; i < ptrs_.size(); ++i) ptrs_[i] = &frame.graph->pose(i);
         server_->broadcastPoses(uint32_t(frame.context.frame), ptrs_, frame.oldestRigNs);
+        // Every rig's age, and (self_view = "local") the rigs, so that clients evaluate the graph too.
+        relayRigs_.clear();
+        for (RelayEntry& e : relay_)
+            if (e.have) {
+                e.rig.sample = &e.sample;
+                relayRigs_.push_back(e.rig);
+            }
+        server_->broadcastRigs(uint32_t(frame.context.frame), relayRigs_, selfViewLocal_);
         ++ticks_;
     }
 
@@ -175,7 +212,16 @@ public:
     }
 
 private:
+    struct RelayEntry {
+        std::string name;
+        net::RelayRig rig;
+        core::RigSample sample;
+        bool have = false;
+    };
     net::Server* server_ = nullptr;
+    std::vector<RelayEntry> relay_;
+    std::vector<net::RelayRig> relayRigs_;
+    bool selfViewLocal_ = true;
     std::vector<std::string> remoteUsers_;
     std::vector<std::vector<std::string>> userPoses_;
     bool lockstep_;
@@ -187,132 +233,6 @@ private:
     uint64_t joins_ = 0;
     uint64_t leaves_ = 0;
     uint64_t ticks_ = 0;
-    int64_t startNs_ = net::monotonicNs();
-};
-
-// ---- the client's parts ------------------------------------------------------------------------
-
-class NetClientPump final : public FrameSync, public PoseSupplier, public PoseVisibility, public SessionReport {
-public:
-    NetClientPump(net::Client& client, const config::Experiment& scene, bool lockstep, std::ostream& out,
-                  std::ostream& err)
-        : client_(client), lockstep_(lockstep), out_(out), err_(err) {
-        for (size_t i = 0; i < scene.graph.poseCount(); ++i)
-            scratch_.push_back(core::Pose::rest(scene.graph.pose(i).layout));
-        for (core::Pose& p : scratch_) ptrs_.push_back(&p);
-        hidden_.assign(scratch_.size(), 0);
-    }
-    // The Poses of each user (to hide them when the user leaves with on_leave = "hide").
-    void setUserPoses(const config::Experiment& scene, const std::map<std::string, std::vector<std::string>>& poses) {
-        for (const auto& [user, names] : poses)
-            for (const std::string& n : names)
-                if (auto i = scene.graph.findPose(n)) userPoses_[user].push_back(*i);
-    }
-
-    void pump(int64_t deadlineNs) override {
-        client_.service(deadlineNs);
-        for (const net::Params& p : client_.takeParams()) {
-            ++paramBatches_;
-            if (p.changes.size() == 1 && paramBatches_ > 1)
-                out_ << "parameter (frame " << p.frame << "): " << p.changes[0].converter
-                     << (p.changes[0].kind == core::ParameterChange::Kind::Enable ? " enabled = "
-                                                                                  : "." + p.changes[0].name + " = ")
-                     << p.changes[0].value << '\n';
-        }
-        for (const net::UserEvent& ev : client_.takeUserEvents()) {
-            out_ << "user " << ev.userName << (ev.kind == net::UserEventKind::Left ? " left" : " joined") << '\n';
-            if (ev.onLeave == net::OnLeave::Hide)
-                if (auto it = userPoses_.find(ev.userName); it != userPoses_.end())
-                    for (size_t i : it->second) hidden_[i] = ev.kind == net::UserEventKind::Left ? 1 : 0;
-        }
-        const bool connected = client_.connected();
-        if (wasConnected_ && !connected) err_ << "lost the server; reconnecting\n";
-        if (!wasConnected_ && connected && everConnected_) out_ << "server back: rejoined\n";
-        wasConnected_ = connected;
-        everConnected_ = everConnected_ || connected;
-    }
-    bool fillPoses(core::Graph& graph, const core::SampleRequest& request) override {
-        bool have = false;
-        if (lockstep_) {
-            // The server evaluates tick f once every client's rig for it is there: wait for it.
-            const int64_t giveUp = net::monotonicNs() + 10'000'000'000;
-            const uint32_t tick = client_.lockstepTick(request.frame);
-            while (!(have = client_.posesForTick(tick, ptrs_)) && net::monotonicNs() < giveUp && client_.connected())
-                client_.service(net::monotonicNs() + 2'000'000);
-            // A lockstep session ends with the server (its tick count is the session's length).
-            if (!have) (client_.connected() ? lockstepStalled_ : lockstepEnded_) = true;
-        } else {
-            const int64_t display = request.displayTimeNs ? request.displayTimeNs : net::monotonicNs();
-            double age = -1.0;
-            have = client_.posesAt(display, ptrs_, &age);
-            if (have && age >= 0.0) ages_.add(age);
-        }
-        if (have)
-            for (size_t i = 0; i < scratch_.size(); ++i) graph.setPose(i, scratch_[i]);
-        return true;  // a client never runs the graph itself
-    }
-    bool poseHidden(size_t pose) const override { return pose < hidden_.size() && hidden_[pose]; }
-    bool wantsExit(std::string& reason) override {
-        if (lockstepStalled_) {
-            reason = "error: lockstep stalled (no Pose frame from the server in 10 s)";
-            return true;
-        }
-        if (lockstepEnded_) {
-            reason = "the server ended the lockstep session";
-            return true;
-        }
-        if (!client_.gaveUp()) return false;
-        reason = "error: server gone";
-        return true;
-    }
-    void summarize(std::ostream& out, nlohmann::json& network) override {
-        const net::LinkStats s = client_.stats();
-        const double seconds = std::max(1e-3, double(net::monotonicNs() - startNs_) * 1e-9);
-        out << "network (client): round trip " << s.roundTripMs << " ms, clock offset " << s.clockOffsetMs << " ms, ";
-        // Lockstep shows exactly tick t at frame t: no Pose age is measured there.
-        if (lockstep_)
-            out << "Pose age at display not measured (lockstep), ";
-        else
-            out << "Pose age at display median " << ages_.quantile(0.5) << " ms (p99 " << ages_.quantile(0.99) << "), ";
-        out << s.packetsLost << " Pose frames lost, " << double(s.bytesReceived) / seconds << " B/s in, "
-            << double(s.bytesSent) / seconds << " B/s out, " << client_.reconnects() << " reconnect(s); joined in "
-            << client_.joinMs() << " ms, scene " << client_.sceneBytes() << " B\n";
-        network["role"] = "client";
-        network["user"] = client_.welcome().userName;
-        network["round_trip_ms"] = s.roundTripMs;
-        network["clock_offset_ms"] = s.clockOffsetMs;
-        network["join_ms"] = client_.joinMs();
-        network["scene_bytes"] = client_.sceneBytes();
-        if (lockstep_)
-            network["pose_age_at_display_ms"] = "not measured (lockstep)";
-        else
-            network["pose_age_at_display_ms"] = {{"samples", ages_.count()},
-                                                 {"median", ages_.quantile(0.5)},
-                                                 {"p99", ages_.quantile(0.99)},
-                                                 {"max", ages_.max()}};
-        network["packets_lost"] = s.packetsLost;
-        network["malformed_packets"] = s.malformed;
-        network["bytes_per_second_in"] = double(s.bytesReceived) / seconds;
-        network["bytes_per_second_out"] = double(s.bytesSent) / seconds;
-        network["reconnects"] = client_.reconnects();
-        network["lockstep"] = lockstep_;
-    }
-
-private:
-    net::Client& client_;
-    bool lockstep_;
-    std::ostream& out_;
-    std::ostream& err_;
-    std::vector<core::Pose> scratch_;
-    std::vector<core::Pose*> ptrs_;
-    std::vector<uint8_t> hidden_;
-    std::map<std::string, std::vector<size_t>> userPoses_;
-    LogHistogram ages_;
-    uint64_t paramBatches_ = 0;
-    bool wasConnected_ = true;
-    bool everConnected_ = true;
-    bool lockstepStalled_ = false;
-    bool lockstepEnded_ = false;
     int64_t startNs_ = net::monotonicNs();
 };
 
@@ -363,7 +283,8 @@ bool markRemote(config::Experiment& experiment, const std::vector<std::string>& 
 // Each client gets only what it uses: its own user's motion clip, and that only when its headset
 // is simulated (join --headless). [user][0]: without the clip, [1]: with it.
 bool userScenes(const config::Experiment& experiment, const std::vector<std::string>& remoteUsers,
-                std::vector<std::array<std::vector<uint8_t>, 2>>& scenes, std::ostream& out, std::ostream& err) {
+                const SelfViewSection& selfView, std::vector<std::array<std::vector<uint8_t>, 2>>& scenes,
+                std::ostream& out, std::ostream& err) {
     for (const std::string& user : remoteUsers) {
         std::array<std::vector<uint8_t>, 2> pair;
         for (size_t withMotion = 0; withMotion < 2; ++withMotion) {
@@ -373,12 +294,38 @@ bool userScenes(const config::Experiment& experiment, const std::vector<std::str
                 return false;
             }
             pair[withMotion] = std::move(bundle.value());
+            appendSelfViewSection(pair[withMotion], selfView);  // the graph for the client's self view
         }
         out << "scene for user " << user << ": " << pair[0].size() << " B, " << pair[1].size()
             << " B with its headless_motion (join --headless)\n";
         scenes.push_back(std::move(pair));
     }
     return true;
+}
+
+// self_view = "local" (the server's [session]): the experiment's graph on this client. It falls
+// back to the server's Poses, saying why, when the graph cannot be built here; lockstep always
+// shows the server's exact ticks.
+void setUpSelfView(NetClientPump& pump, const std::optional<SelfViewSection>& section, const config::Experiment& scene,
+                   const std::string& user, bool lockstep, std::ostream& out) {
+    if (!section) {
+        out << "self view: server (the server sent no self-view section)\n";
+        return;
+    }
+    if (section->selfView == config::SessionSpec::SelfView::Server || lockstep) {
+        pump.setRigNames(section->rigs, user);
+        out << "self view: server" << (lockstep ? " (lockstep shows the server's ticks)" : "") << '\n';
+        return;
+    }
+    auto local = LocalView::create(*section, scene, user);
+    if (!local) {
+        pump.setRigNames(section->rigs, user);
+        out << "self view: server (local asked for, but " << local.message() << ")\n";
+        return;
+    }
+    pump.setLocalView(std::move(local.value()), section->rigs, user);
+    out << "self view: local (this client evaluates the graph with its own rig; the others' rigs come from the "
+           "server)\n";
 }
 
 // --new-key FILE: writes a new key, or keeps the one FILE already holds (with a note), so the
@@ -443,8 +390,18 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         err << "serve: " << key.message() << '\n';
         return kExitUsage;
     }
+    SelfViewSection selfView;
+    selfView.selfView = experiment->session.selfView;
+    selfView.experimentFile = o.run.file;
+    {
+        std::ifstream in(o.run.file, std::ios::binary);
+        std::stringstream text;
+        text << in.rdbuf();
+        selfView.experimentText = text.str();
+    }
+    for (size_t r = 0; r < experiment->graph.rigCount(); ++r) selfView.rigs.push_back(experiment->graph.rigName(r));
     std::vector<std::array<std::vector<uint8_t>, 2>> scenes;
-    if (!userScenes(*experiment, remoteUsers, scenes, out, err)) return kExitFailure;
+    if (!userScenes(*experiment, remoteUsers, selfView, scenes, out, err)) return kExitFailure;
 
     const bool lockstep = o.lockstep || experiment->session.lockstep;
     net::ServerOptions so;
@@ -488,6 +445,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
             return std::unique_ptr<core::RigSource>(std::make_unique<RemoteRigSource>(*s, index, lockstep));
         });
     parts.sinks.push_back(&pump);
+    parts.rigObservers.push_back(&pump);
     parts.network.sync = &pump;
     parts.network.visibility = &pump;
     parts.network.report = &pump;
@@ -560,7 +518,9 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     const std::string cache =
         (std::filesystem::temp_directory_path() / ("posesynth-join-" + std::to_string(::getpid()))).string();
     std::map<std::string, std::vector<std::string>> userPoses;
-    auto scene = readSceneBundle(c.sceneBundle(), user, cache, &userPoses);
+    std::optional<SelfViewSection> selfView;
+    const std::span<const uint8_t> sceneBytes = splitSelfViewSection(c.sceneBundle(), selfView);
+    auto scene = readSceneBundle(sceneBytes, user, cache, &userPoses);
     if (!scene) {
         err << "join: " << scene.message() << '\n';
         return kExitFailure;
@@ -571,8 +531,15 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
         layouts.push_back(scene.value()->graph.pose(i).layout);
     c.setLayouts(layouts);
 
-    NetClientPump pump(c, *scene.value(), c.welcome().lockstep, out, err);
+    ClientViewOptions view;
+    view.lockstep = c.welcome().lockstep;
+    view.tickRateHz = c.welcome().tickRateHz;
+    const char* fixedEnv = std::getenv("POSESYNTH_SIM_FIXED_STEP");
+    view.fixedStep = (o.run.headless && !o.run.realtime && (o.run.runtime.empty() || o.run.runtime == "sim")) ||
+                     (fixedEnv && std::string(fixedEnv) == "1");
+    NetClientPump pump(c, *scene.value(), view, out, err);
     pump.setUserPoses(*scene.value(), userPoses);
+    setUpSelfView(pump, selfView, *scene.value(), user, view.lockstep, out);
     SessionParts parts;
     parts.input.experiment = std::move(scene.value());
     parts.network.sync = &pump;
@@ -583,14 +550,16 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     // Hand joints go only to an experiment that tracks hands ([xr] hand_tracking): else a rig is
     // the 3-point set and its controller inputs (docs/network.md, "Size").
     const bool handJoints = parts.input.experiment->xr.handTracking;
-    parts.network.localRig = [&c, lockstep, handJoints](const core::RigSample& sample, uint64_t frame) {
+    parts.network.localRig = [&c, &pump, lockstep, handJoints](const core::RigSample& sample, uint64_t frame) {
         if (handJoints || (!sample.rig.hands[0].valid && !sample.rig.hands[1].valid)) {
             c.sendRig(sample, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
+            pump.ownRig(sample);  // the self view evaluates what the server receives
             return;
         }
         core::RigSample without = sample;
         without.rig.hands[0].valid = without.rig.hands[1].valid = false;
         c.sendRig(without, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
+        pump.ownRig(without);
     };
     RunOptions ro = o.run;
     if (ro.file.empty()) ro.file = host + ":" + std::to_string(port);

@@ -1,6 +1,7 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/net/session.hpp"
 
+#include "client_relay.hpp"
 #include "enet_library.hpp"
 #include "keepalive.hpp"
 #include "transport.hpp"
@@ -78,9 +79,9 @@ struct Client::Impl {
     std::optional<uint32_t> firstTick;
     uint64_t framesReceived = 0;
     uint64_t lostBefore = 0;  // Pose frames lost in earlier connections
-    double jitterNs = 0.0;
-    int64_t lastReceiveNs = 0;
-    int64_t lastEvalNs = 0;
+    JitterEstimator jitter;   // the jitter buffer's depth (jitter.hpp)
+    ClientRelay relay;        // the rigs of recent ticks (self view, per-user ages)
+    uint64_t lockstepMisses = 0;
     LinkStats stats;
     std::unique_ptr<PoseFrameDecoder> decoder;
     std::vector<Frame> frames;  // ring, kJitterFrames
@@ -262,6 +263,8 @@ struct Client::Impl {
         firstTick.reset();
         lastTick.reset();
         framesReceived = 0;
+        jitter.reset();
+        relay.reset();
         offsetKnown = false;
         ++reconnects;
         log("rejoined as user " + welcome.userName +
@@ -375,6 +378,9 @@ struct Client::Impl {
             case MessageType::Pong:
                 onPong(data);
                 return;
+            case MessageType::RigRelay:
+                if (state == State::Streaming && !relay.onPacket(data)) stats.malformed++;
+                return;
             default:
                 stats.malformed++;
                 return;
@@ -399,15 +405,8 @@ struct Client::Impl {
         // arrived: frames may come out of order).
         if (!firstTick) firstTick = info.tick;
         ++framesReceived;
-        if (lastTick && info.tick > *lastTick) {
-            const double d = std::abs(double(now - lastReceiveNs) - double(info.times.evalServerNs - lastEvalNs));
-            jitterNs = 0.9 * jitterNs + 0.1 * d;
-        }
-        if (!lastTick || info.tick > *lastTick) {
-            lastTick = info.tick;
-            lastReceiveNs = now;
-            lastEvalNs = info.times.evalServerNs;
-        }
+        jitter.arrival(now, info.times.evalServerNs);
+        if (!lastTick || info.tick > *lastTick) lastTick = info.tick;
     }
 
     void handle(ENetEvent& ev) {
@@ -467,9 +466,9 @@ struct Client::Impl {
     // lost on the way (a lossy link, the server dropping a handshake under a flood) is tried again.
     bool join(std::string& why, JoinError& code);
 
+    // The jitter buffer's depth: one tick + k x the measured jitter, within its bounds (jitter.hpp).
     double delayNs() const {
-        const double tickNs = 1e9 / std::max(1.0, welcome.tickRateHz);
-        return options.jitterDelayMs > 0.0 ? options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * jitterNs;
+        return options.jitterDelayMs > 0.0 ? options.jitterDelayMs * 1e6 : jitter.depthMs() * 1e6;
     }
 
     const Frame* find(uint32_t tick) const {
@@ -596,6 +595,7 @@ void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
         for (const core::LayoutPtr& l : layouts) f.poses.push_back(core::Pose::rest(l));
     m.decodeTargets.reserve(layouts.size());
     m.decoder = std::make_unique<PoseFrameDecoder>(std::move(layouts));
+    m.jitter.setInterval(1000.0 / std::max(1.0, m.welcome.tickRateHz));
 }
 
 void Client::service(int64_t deadlineNs) {
@@ -632,7 +632,7 @@ void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lock
     enet_host_flush(m.host);
 }
 
-bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs) {
+bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs, uint32_t* tickShown) {
     Impl& m = *impl_;
     // The two newest frames around the target time (server clock), by evaluation time.
     const Impl::Frame* newest = nullptr;
@@ -686,6 +686,7 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
         for (size_t j = 0; j < out.joints.size() && j < pa.joints.size(); ++j)
             out.joints[j] = slerpAny(pa.joints[j], pb.joints[j], t);
     }
+    if (tickShown) *tickShown = *(t > 0.0f ? b : a)->tick;
     if (ageMs) {
         const Impl::Frame* used = t > 0.0f ? b : a;
         *ageMs =
@@ -704,6 +705,34 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
         std::copy(f->poses[i].joints.begin(), f->poses[i].joints.end(), poses[i]->joints.begin());
     }
     return true;
+}
+
+bool Client::waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core::Pose* const> poses) {
+    while (!posesForTick(tick, poses)) {
+        const int64_t now = monotonicNs();
+        if (now >= deadlineNs || !connected()) {
+            ++impl_->lockstepMisses;  // the caller shows what it showed last
+            return false;
+        }
+        service(std::min(deadlineNs, now + 1'000'000));
+    }
+    return true;
+}
+uint64_t Client::lockstepMisses() const {
+    return impl_->lockstepMisses;
+}
+
+const RigRelay* Client::relayAt(int64_t displayNs) const {
+    return impl_->relay.at(double(displayNs) + impl_->offsetNs - impl_->delayNs());
+}
+const RigRelay* Client::relayForTick(uint32_t tick) const {
+    return impl_->relay.forTick(tick);
+}
+int64_t Client::toLocalNs(int64_t serverNs) const {
+    return serverNs - int64_t(impl_->offsetNs);
+}
+const JitterEstimator& Client::jitter() const {
+    return impl_->jitter;
 }
 
 double Client::displayDelayMs() const {

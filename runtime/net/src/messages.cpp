@@ -41,6 +41,8 @@ std::string_view messageTypeName(MessageType type) {
             return "resume";
         case MessageType::SessionInfo:
             return "session info";
+        case MessageType::RigRelay:
+            return "rig relay";
     }
     return "unknown";
 }
@@ -67,7 +69,7 @@ std::string_view refuseReasonName(RefuseReason reason) {
 
 namespace {
 
-constexpr uint8_t kLastType = static_cast<uint8_t>(MessageType::SessionInfo);
+constexpr uint8_t kLastType = static_cast<uint8_t>(MessageType::RigRelay);
 
 std::string hex2(unsigned v) {
     char buf[8];
@@ -662,6 +664,8 @@ core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg) {
             return decodeAs<Resume>(packet, msg);
         case MessageType::SessionInfo:
             return decodeAs<SessionInfo>(packet, msg);
+        case MessageType::RigRelay:
+            return decodeAs<RigRelay>(packet, msg);
         case MessageType::PoseFrame:
             break;
     }

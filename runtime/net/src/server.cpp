@@ -283,6 +283,7 @@ void Server::broadcastPoses(uint32_t tick, std::span<const core::Pose* const> po
     PoseFrameTimes times;
     times.evalServerNs = monotonicNs();
     times.oldestRigServerNs = oldestRigNs;
+    m.lastEvalNs = times.evalServerNs;
     // Unsequenced: a frame that arrives after a newer one is still a useful baseline and sample.
     const uint32_t flags = m.options.lockstep ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED;
     for (auto& p : m.peers) {
@@ -290,6 +291,48 @@ void Server::broadcastPoses(uint32_t tick, std::span<const core::Pose* const> po
         m.packet.clear();
         if (!m.encoder.encode(times, p->ack, m.packet)) continue;
         m.send(*p, m.options.lockstep ? kReliable : kStream, flags);
+    }
+    enet_host_flush(m.host);
+}
+
+void Server::broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool withRigs) {
+    Impl& m = *impl_;
+    std::lock_guard lock(m.mutex);
+    RigRelay& relay = m.relay;
+    relay.tick = tick;
+    relay.evalServerNs = m.lastEvalNs ? m.lastEvalNs : monotonicNs();
+    relay.rigs.resize(std::min<size_t>(rigs.size(), kMaxUsers));
+    for (size_t i = 0; i < relay.rigs.size(); ++i) {
+        RelayedRig& r = relay.rigs[i];
+        const RelayRig& in = rigs[i];
+        r.rigIndex = in.rigIndex;
+        r.ageNs = in.sample && in.sample->hostTimeNs ? relay.evalServerNs - in.sample->hostTimeNs : 0;
+        if (!withRigs || !in.sample) {
+            r.rig.reset();
+            continue;
+        }
+        if (!r.rig) r.rig.emplace();
+        r.rig->sequence = tick;
+        r.rig->lockstepTick.reset();
+        r.rig->sampleHostNs = in.sample->hostTimeNs;
+        r.rig->displayHostNs = in.sample->displayTimeNs;
+        r.rig->poseAck.reset();
+        r.rig->calibrate = in.sample->calibrate;
+        r.rig->rig = in.sample->rig;
+    }
+    const uint32_t flags = m.options.lockstep ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED;
+    std::optional<RigMessage> own;
+    for (auto& p : m.peers) {
+        if (p->state != Impl::State::Streaming) continue;
+        // The receiver's own rig stays out: its client has a newer one.
+        size_t ownAt = relay.rigs.size();
+        for (size_t i = 0; i < rigs.size() && i < relay.rigs.size(); ++i)
+            if (rigs[i].remoteUser >= 0 && rigs[i].remoteUser == p->user && relay.rigs[i].rig) ownAt = i;
+        if (ownAt < relay.rigs.size()) own.swap(relay.rigs[ownAt].rig);
+        m.packet.clear();
+        const bool encoded = bool(encode(relay, m.packet));
+        if (ownAt < relay.rigs.size()) own.swap(relay.rigs[ownAt].rig);
+        if (encoded) m.send(*p, m.options.lockstep ? kReliable : kStream, flags);
     }
     enet_host_flush(m.host);
 }

@@ -67,6 +67,8 @@ struct Server::Impl {
     PoseFrameEncoder encoder;
     std::vector<uint8_t> packet;  // scratch
     RigMessage rigScratch;
+    RigRelay relay;            // scratch of broadcastRigs
+    int64_t lastEvalNs = 0;    // the evaluation time broadcastPoses sent last
     mutable std::mutex mutex;  // every ENet call on host (the keepalive thread services it too)
     std::unique_ptr<Keepalive> keepalive;
     LinkStats totals;

@@ -192,3 +192,16 @@ TEST(SceneSections, SpectatorFollowNamesAUserReadByAConverter) {
     expectError("[scene]\nspectator_follow = \"C\"\n", 22, "spectator_follow names user 'C', which no converter reads");
     expectError("[scene]\nspectator_follow = 1\n", 22, "'spectator_follow' must be a string");
 }
+
+TEST(SceneSections, SessionSelfViewDefaultsToLocalAndTakesServer) {
+    const auto none = load("");
+    ASSERT_TRUE(none.ok()) << messages(none);
+    EXPECT_EQ(none.experiment->session.selfView, config::SessionSpec::SelfView::Local);
+    const auto local = load("[session]\nself_view = \"local\"\n");
+    ASSERT_TRUE(local.ok()) << messages(local);
+    EXPECT_EQ(local.experiment->session.selfView, config::SessionSpec::SelfView::Local);
+    const auto server = load("[session]\nself_view = \"server\"\n");
+    ASSERT_TRUE(server.ok()) << messages(server);
+    EXPECT_EQ(server.experiment->session.selfView, config::SessionSpec::SelfView::Server);
+    expectError("[session]\nself_view = \"remote\"\n", 22, "unknown self_view 'remote'");
+}

@@ -81,6 +81,13 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     messages.emplace_back(net::Resume{token, patternBytes(5), true});
     messages.emplace_back(net::Resume{});
     messages.emplace_back(net::SessionInfo{token, 5402, false, true});
+    net::RigRelay relay;
+    relay.tick = 77;
+    relay.evalServerNs = 123'456'789'000;
+    relay.rigs.push_back({0, 5'000'000, threePointRig()});
+    relay.rigs.push_back({1, 70'000'000, std::nullopt});
+    relay.rigs.push_back({3, -2'000, fullRig()});
+    messages.emplace_back(relay);
     std::vector<std::vector<uint8_t>> packets;
     for (const net::Message& m : messages) {
         std::vector<uint8_t> p;

@@ -122,6 +122,11 @@ void checkAccepted(const Message& m) {
     Message back;
     ASSERT_TRUE(decodeMessage(again, back));
     if (const auto* rig = std::get_if<RigMessage>(&m)) checkRig(rig->rig);
+    if (const auto* relay = std::get_if<RigRelay>(&m)) {
+        ASSERT_LE(relay->rigs.size(), size_t(kMaxUsers));
+        for (const RelayedRig& r : relay->rigs)
+            if (r.rig) checkRig(r.rig->rig);
+    }
     if (const auto* hello = std::get_if<Hello>(&m)) {
         ASSERT_TRUE(checkText(hello->userName, kMaxNameBytes));
     }

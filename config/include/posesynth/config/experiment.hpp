@@ -237,6 +237,10 @@ struct SessionSpec {
     bool lockstep = false;       // the server evaluates tick t only when every client's rig for t is there
     std::string keyFile;         // resolved against the experiment file's folder; --key-file overrides
     double timeoutSeconds = 2.0; // a silent client is dropped (its user freed) after this
+    // What a client shows of the shared bodies: Local evaluates the graph on the client with its
+    // own newest rig and the others' relayed rigs; Server shows exactly the server's Poses.
+    enum class SelfView { Local = 1, Server = 2 };
+    SelfView selfView = SelfView::Local;
     SourceLocation where;
 };
 

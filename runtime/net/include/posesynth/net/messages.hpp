@@ -64,6 +64,7 @@ enum class MessageType : uint8_t {
     Leave = 0x0d,        // C->S
     Resume = 0x0e,       // C->S, between Challenge and Auth
     SessionInfo = 0x0f,  // S->C, right after Welcome
+    RigRelay = 0x10,     // S->C, unreliable, every tick (self view)
 };
 std::string_view messageTypeName(MessageType type);  // "hello", "rig", ...
 
@@ -201,6 +202,23 @@ struct Pong {
 
 struct Leave {};
 
+// Every tick, with the PoseFrame (docs/network.md, "Self view"): each rig of the graph that fed
+// the tick, as the server used it. `ageNs`: the tick's evaluation time minus the rig's sample
+// time (server clock), so a client can tell how old each user's share of the tick is; `rig`: the
+// rig itself (self_view = "local": the client evaluates the graph with it), never the receiver's
+// own (its client has a newer one). The rig travels as a whole Rig message (its times on the
+// server's clock, sequence = the tick), so it is exactly what the server's graph received.
+struct RelayedRig {
+    uint8_t rigIndex = 0;  // the graph's rig (core::Graph::rig), < kMaxUsers
+    int64_t ageNs = 0;
+    std::optional<RigMessage> rig;
+};
+struct RigRelay {
+    uint32_t tick = 0;
+    int64_t evalServerNs = 0;      // the tick's evaluation time, server clock
+    std::vector<RelayedRig> rigs;  // <= kMaxUsers, rig indices increasing
+};
+
 // encode() appends one packet to `out`; decode() reads exactly one packet (the whole span).
 Encoded encode(const Hello& msg, std::vector<uint8_t>& out);
 Encoded encode(const Challenge& msg, std::vector<uint8_t>& out);
@@ -216,6 +234,7 @@ Encoded encode(const Pong& msg, std::vector<uint8_t>& out);
 Encoded encode(const Leave& msg, std::vector<uint8_t>& out);
 Encoded encode(const Resume& msg, std::vector<uint8_t>& out);
 Encoded encode(const SessionInfo& msg, std::vector<uint8_t>& out);
+Encoded encode(const RigRelay& msg, std::vector<uint8_t>& out);  // allocates nothing once out has capacity
 
 core::Status decode(std::span<const uint8_t> packet, Hello& msg);
 core::Status decode(std::span<const uint8_t> packet, Challenge& msg);
@@ -231,10 +250,11 @@ core::Status decode(std::span<const uint8_t> packet, Pong& msg);
 core::Status decode(std::span<const uint8_t> packet, Leave& msg);
 core::Status decode(std::span<const uint8_t> packet, Resume& msg);
 core::Status decode(std::span<const uint8_t> packet, SessionInfo& msg);
+core::Status decode(std::span<const uint8_t> packet, RigRelay& msg);  // allocates nothing once msg.rigs has room
 
 // Every message but PoseFrame (which needs the receiver's PoseFrameDecoder, pose_codec.hpp).
 using Message = std::variant<Hello, Challenge, Auth, Welcome, Refuse, SceneChunk, RigMessage, Params, UserEvent, Ping,
-                             Pong, Leave, Resume, SessionInfo>;
+                             Pong, Leave, Resume, SessionInfo, RigRelay>;
 // Decodes whichever message the header names; a PoseFrame packet is an error here.
 core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg);
 

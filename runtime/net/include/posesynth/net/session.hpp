@@ -13,6 +13,7 @@
 #include "posesynth/core/pose_layout.hpp"
 #include "posesynth/core/result.hpp"
 #include "posesynth/core/rig_source.hpp"
+#include "posesynth/net/jitter.hpp"
 #include "posesynth/net/messages.hpp"
 #include "posesynth/net/pose_codec.hpp"
 #include "posesynth/net/session_key.hpp"
@@ -49,6 +50,13 @@ struct UserRecord {
     uint32_t joins = 0;             // connections that got the user; reconnects = joins - 1
     uint64_t sceneBytes = 0;        // scene bundle bytes sent to the user's clients
     uint64_t lastSceneBytes = 0;    // the bundle the user's client receives (its size)
+};
+
+// One rig of the graph, for the relay (Server::broadcastRigs).
+struct RelayRig {
+    uint8_t rigIndex = 0;  // the graph's rig index (< kMaxUsers)
+    int remoteUser = -1;   // the remote user (index into ServerOptions::users) whose client sent it; -1: none
+    const core::RigSample* sample = nullptr;  // times on this host's clock; null: no rig yet
 };
 
 struct UserSlot {
@@ -94,6 +102,10 @@ public:
 
     // Sends tick `tick`'s Poses to every streaming client (delta against what each acknowledged).
     void broadcastPoses(uint32_t tick, std::span<const core::Pose* const> poses, int64_t oldestRigNs);
+    // Sends tick `tick`'s RigRelay to every streaming client (unreliable; reliable in lockstep):
+    // every rig's age at evaluation, and with `withRigs` the rigs themselves but the receiver's
+    // own user's (self_view = "local"). Call right after broadcastPoses for the same tick.
+    void broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool withRigs);
     // Reliable, to every streaming client; `state` is also kept as what late joiners receive.
     void broadcastParams(const Params& params);
     // What a client joining now is sent after the scene: the current value of every parameter.
@@ -139,7 +151,7 @@ struct ClientOptions {
     bool needsMotion = false;           // a simulated headset: the server sends the user's headless_motion
     std::optional<SessionToken> token;  // from an earlier connection to this server (Client::sessionToken)
     bool reconnect = true;              // after a lost server, keep trying (same user)
-    double jitterDelayMs = 0.0;         // extra display delay; 0 = automatic (2 ticks + jitter)
+    double jitterDelayMs = 0.0;         // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
 };
@@ -173,10 +185,26 @@ public:
 
     // The shared Poses to show at `displayNs` (this host's clock): interpolated in the jitter
     // buffer, extrapolated at most maxExtrapolationMs when frames are late. False before the first
-    // frame. `ageMs`: time from the oldest rig sample (server side) to displayNs.
-    bool posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs = nullptr);
+    // frame. `ageMs`: time from the oldest rig sample (server side) to displayNs. `tickShown`: the
+    // tick whose Poses were shown (the newer of the two interpolated).
+    bool posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs = nullptr,
+                 uint32_t* tickShown = nullptr);
     // Lockstep: exactly tick `tick`'s Poses, false if not (yet) received.
     bool posesForTick(uint32_t tick, std::span<core::Pose* const> poses);
+    // Lockstep: services the connection until tick `tick`'s Poses are there or `deadlineNs` (host
+    // monotonic) passes. False on a miss: `poses` are left as they were (the caller shows its last
+    // Poses) and the miss is counted (lockstepMisses).
+    bool waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core::Pose* const> poses);
+    uint64_t lockstepMisses() const;
+
+    // Self view (docs/network.md): the rigs of the tick the jitter buffer shows at `displayNs`
+    // (the newest tick evaluated at or before its target, else the oldest held); null before the
+    // first RigRelay. Valid until the next service().
+    const RigRelay* relayAt(int64_t displayNs) const;
+    const RigRelay* relayForTick(uint32_t tick) const;
+    // A time on the server's clock on this host's clock (the estimated offset).
+    int64_t toLocalNs(int64_t serverNs) const;
+    const JitterEstimator& jitter() const;
 
     // How far behind the server's clock posesAt shows (the jitter buffer's delay), ms.
     double displayDelayMs() const;

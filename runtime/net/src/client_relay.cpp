@@ -1,0 +1,35 @@
+#include "client_relay.hpp"
+
+namespace posesynth::net {
+
+bool ClientRelay::onPacket(std::span<const uint8_t> data) {
+    const size_t slot = next;
+    held[slot] = false;
+    if (!decode(data, ring[slot])) return false;
+    // A repeated tick (a duplicate datagram) replaces nothing: drop the older copy.
+    for (size_t i = 0; i < kTicks; ++i)
+        if (i != slot && held[i] && ring[i].tick == ring[slot].tick) held[i] = false;
+    held[slot] = true;
+    next = (next + 1) % kTicks;
+    return true;
+}
+
+const RigRelay* ClientRelay::at(double targetServerNs) const {
+    const RigRelay* before = nullptr;
+    const RigRelay* oldest = nullptr;
+    for (size_t i = 0; i < kTicks; ++i) {
+        if (!held[i]) continue;
+        const RigRelay& r = ring[i];
+        if (double(r.evalServerNs) <= targetServerNs && (!before || r.evalServerNs > before->evalServerNs)) before = &r;
+        if (!oldest || r.evalServerNs < oldest->evalServerNs) oldest = &r;
+    }
+    return before ? before : oldest;
+}
+
+const RigRelay* ClientRelay::forTick(uint32_t tick) const {
+    for (size_t i = 0; i < kTicks; ++i)
+        if (held[i] && ring[i].tick == tick) return &ring[i];
+    return nullptr;
+}
+
+}  // namespace posesynth::net

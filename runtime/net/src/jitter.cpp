@@ -1,0 +1,38 @@
+#include "posesynth/net/jitter.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace posesynth::net {
+
+JitterEstimator::JitterEstimator(double intervalMs, JitterBufferBounds bounds)
+    : intervalMs_(intervalMs), bounds_(bounds) {}
+
+void JitterEstimator::arrival(int64_t arrivalNs, int64_t sendNs) {
+    if (have_ && sendNs <= lastSendNs_) return;  // late or repeated: not a new interval
+    if (have_) {
+        const double d = std::abs(double(arrivalNs - lastArrivalNs_) - double(sendNs - lastSendNs_));
+        deviationNs_ += (d - deviationNs_) / 16.0;
+    }
+    have_ = true;
+    lastArrivalNs_ = arrivalNs;
+    lastSendNs_ = sendNs;
+}
+
+void JitterEstimator::reset() {
+    deviationNs_ = 0.0;
+    have_ = false;
+}
+
+double JitterEstimator::minDepthMs() const {
+    return std::min(bounds_.minIntervals * intervalMs_, bounds_.maxMs);
+}
+double JitterEstimator::maxDepthMs() const {
+    return bounds_.maxMs;
+}
+
+double JitterEstimator::depthMs() const {
+    return std::clamp(intervalMs_ + bounds_.k * deviationMs(), minDepthMs(), maxDepthMs());
+}
+
+}  // namespace posesynth::net

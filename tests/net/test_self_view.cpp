@@ -1,0 +1,376 @@
+// The client's self view (docs/network.md, "Self view"), in one process on loopback:
+// - self_view = "local": the client's own share of the bodies comes from its own rig of the same
+//   frame (the graph evaluated on the client equals a single-process evaluation fed the same
+//   rigs), the partner's from the rig the server relays (never the client's own);
+// - self_view = "server": the client shows exactly the server's Poses (its own rig changes nothing);
+// - lockstep: a frame waits at most its deadline for its tick, then shows the last Poses and
+//   counts the miss;
+// - the summary's network figures.
+#include "session_fixtures.hpp"
+
+#include "posesynth/app/clip_user.hpp"
+#include "posesynth/app/net_client_view.hpp"
+#include "posesynth/app/scene_bundle.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+using namespace posesynth;
+using namespace posesynth::test;
+
+namespace {
+
+const std::string kBvh = "/usr/share/assimp/models/BVH/";
+
+std::string liveText() {
+    std::ifstream in(kLiveExperiment, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+app::SelfViewSection sectionOf(const config::Experiment& e, config::SessionSpec::SelfView view) {
+    app::SelfViewSection s;
+    s.selfView = view;
+    s.experimentFile = kLiveExperiment;
+    s.experimentText = liveText();
+    for (size_t r = 0; r < e.graph.rigCount(); ++r) s.rigs.push_back(e.graph.rigName(r));
+    return s;
+}
+
+// The client's scene, as `join` reads it from the bundle.
+std::unique_ptr<config::Experiment> clientScene(const config::Experiment& e, const std::string& user) {
+    auto bundle = app::makeSceneBundle(e, std::string());
+    EXPECT_TRUE(bundle) << bundle.message();
+    const std::string dir = (std::filesystem::temp_directory_path() / ("posesynth-selfview-" + user)).string();
+    auto scene = app::readSceneBundle(bundle.value(), user, dir);
+    EXPECT_TRUE(scene) << scene.message();
+    return scene ? std::move(scene.value()) : nullptr;
+}
+
+app::ClipUser clip(const std::string& file) {
+    auto c = app::ClipUser::load(kBvh + file, {});
+    EXPECT_TRUE(c) << c.message();
+    return std::move(c.value());
+}
+
+net::RigMessage relayed(const core::Rig& rig, int64_t sampleNs) {
+    net::RigMessage m;
+    m.sampleHostNs = sampleNs;
+    m.rig = rig;
+    return m;
+}
+
+bool samePoses(const core::Graph& a, const core::Graph& b, std::string& where) {
+    for (size_t i = 0; i < a.poseCount(); ++i) {
+        const core::Pose& pa = a.pose(i);
+        const core::Pose& pb = b.pose(*b.findPose(a.poseName(i)));
+        if (pa.anchorPosition != pb.anchorPosition || pa.anchorRotation != pb.anchorRotation ||
+            pa.pelvisOffset != pb.pelvisOffset || pa.joints != pb.joints) {
+            where = a.poseName(i);
+            return false;
+        }
+    }
+    return true;
+}
+
+double maxJointDifference(const core::Pose& a, const core::Pose& b) {
+    double worst = 0.0;
+    for (size_t j = 0; j < a.joints.size(); ++j)
+        worst = std::max(worst,
+                         double(glm::length(glm::vec4(a.joints[j].x - b.joints[j].x, a.joints[j].y - b.joints[j].y,
+                                                      a.joints[j].z - b.joints[j].z, a.joints[j].w - b.joints[j].w))));
+    return worst;
+}
+
+}  // namespace
+
+// Own rig of frame f -> the shown Poses of frame f, exactly as a single-process run evaluates it;
+// the partner's share from the relayed rig; a relayed copy of the client's own rig is ignored.
+TEST(SelfView, LocalViewShowsTheOwnRigOnTheFrameItWasSampled) {
+    config::Experiment reference = loadLiveExperiment();
+    auto scene = clientScene(reference, "A");
+    ASSERT_TRUE(scene);
+    auto view = app::LocalView::create(sectionOf(reference, config::SessionSpec::SelfView::Local), *scene, "A");
+    ASSERT_TRUE(view) << view.message();
+    const size_t rigA = *reference.graph.findRig("A"), rigB = *reference.graph.findRig("B");
+    ASSERT_EQ(view.value()->ownRig(), rigA);
+
+    app::ClipUser motion[2] = {clip("01_01.bvh"), clip("01_03.bvh")};
+    core::Rig a, b, stale;
+    motion[0].sample(0.0, stale);
+    net::RigRelay relay;
+    relay.rigs.resize(2);
+    for (uint64_t f = 0; f < 90; ++f) {
+        const double t = double(f) / 90.0;
+        motion[0].sample(t, a);
+        motion[1].sample(t, b);
+        // Single process: both rigs of frame f, then the graph.
+        reference.graph.setRig(rigA, a);
+        reference.graph.setRig(rigB, b);
+        reference.graph.evaluate({t, f});
+        // The client: its own rig of frame f, B's as relayed; the relay's A is an old one.
+        core::RigSample own;
+        own.rig = a;
+        view.value()->setOwnRig(own);
+        relay.tick = uint32_t(f);
+        relay.rigs[0] = {uint8_t(rigA < rigB ? rigA : rigB), 0, relayed(rigA < rigB ? stale : b, 1)};
+        relay.rigs[1] = {uint8_t(rigA < rigB ? rigB : rigA), 0, relayed(rigA < rigB ? b : stale, 1)};
+        view.value()->evaluate(scene->graph, {t, f}, &relay);
+        std::string where;
+        ASSERT_TRUE(samePoses(scene->graph, reference.graph, where)) << "frame " << f << ": Pose " << where;
+    }
+    // The own body moved with the own rig (not the stale relayed one).
+    config::Experiment stalePoses = loadLiveExperiment();
+    stalePoses.graph.setRig(rigA, stale);
+    stalePoses.graph.setRig(rigB, b);
+    stalePoses.graph.evaluate({0.0, 0});
+    const size_t userA = *scene->graph.findPose("userA");
+    EXPECT_GT(maxJointDifference(scene->graph.pose(userA), stalePoses.graph.pose(*stalePoses.graph.findPose("userA"))),
+              1e-3);
+}
+
+TEST(SelfView, ALocalViewThatCannotBeBuiltSaysWhy) {
+    config::Experiment e = loadLiveExperiment();
+    auto scene = clientScene(e, "A");
+    ASSERT_TRUE(scene);
+    auto section = sectionOf(e, config::SessionSpec::SelfView::Local);
+    section.rigs = {"B", "A"};
+    auto view = app::LocalView::create(section, *scene, "A");
+    ASSERT_FALSE(view);
+    EXPECT_NE(view.message().find("rig 0 is 'A' here, 'B' on the server"), std::string::npos) << view.message();
+    section.experimentText = "version = 1\n[[converters]]\ntype = \"nope\"\n";
+    EXPECT_FALSE(app::LocalView::create(section, *scene, "A"));
+}
+
+TEST(SelfView, TheSectionRidesAtTheEndOfTheBundle) {
+    config::Experiment e = loadLiveExperiment();
+    auto bundle = app::makeSceneBundle(e, std::string());
+    ASSERT_TRUE(bundle);
+    std::vector<uint8_t> bytes = bundle.value();
+    app::appendSelfViewSection(bytes, sectionOf(e, config::SessionSpec::SelfView::Server));
+    std::optional<app::SelfViewSection> section;
+    const auto scene = app::splitSelfViewSection(bytes, section);
+    ASSERT_TRUE(section);
+    EXPECT_EQ(section->selfView, config::SessionSpec::SelfView::Server);
+    EXPECT_EQ(section->experimentText, liveText());
+    EXPECT_EQ(section->rigs, (std::vector<std::string>{"A", "B"}));
+    EXPECT_TRUE(std::equal(scene.begin(), scene.end(), bundle.value().begin(), bundle.value().end()));
+    // A bundle without one is left whole.
+    const auto plain = app::splitSelfViewSection(bundle.value(), section);
+    EXPECT_FALSE(section);
+    EXPECT_EQ(plain.size(), bundle.value().size());
+}
+
+namespace {
+
+// A server and clients A and B on loopback, with each client's scene.
+struct Session {
+    config::Experiment experiment = loadLiveExperiment();
+    net::SessionKey key = net::generateKey();
+    std::unique_ptr<net::Server> server;
+    std::unique_ptr<net::Client> a, b;
+    std::unique_ptr<config::Experiment> sceneA;
+    std::vector<const core::Pose*> serverPoses;
+    std::vector<core::RigSample> rigs;  // per graph rig: what the server "used"
+    std::vector<net::RelayRig> relay;
+
+    explicit Session(bool lockstep) {
+        server = startLiveServer(liveServerOptions(experiment, key, lockstep));
+        if (!server) return;
+        auto ca = connectWhileServing(*server, liveClientOptions(server->port(), key, "A"));
+        auto cb = connectWhileServing(*server, liveClientOptions(server->port(), key, "B"));
+        EXPECT_TRUE(ca) << ca.message();
+        EXPECT_TRUE(cb) << cb.message();
+        if (!ca || !cb) return;
+        a = std::move(ca.value());
+        b = std::move(cb.value());
+        a->setLayouts(layoutsOf(experiment));
+        b->setLayouts(layoutsOf(experiment));
+        sceneA = clientScene(experiment, "A");
+        for (size_t i = 0; i < experiment.graph.poseCount(); ++i) serverPoses.push_back(&experiment.graph.pose(i));
+        rigs.resize(experiment.graph.rigCount());
+        for (size_t r = 0; r < rigs.size(); ++r) {
+            net::RelayRig rr;
+            rr.rigIndex = uint8_t(r);
+            rr.remoteUser = experiment.graph.rigName(r) == "A" ? 0 : 1;
+            rr.sample = &rigs[r];
+            relay.push_back(rr);
+        }
+    }
+    bool ok() const { return a && b && sceneA; }
+    // The server's tick `t`: evaluate with the given rigs, send the Poses and the relay.
+    void tick(uint32_t t, const core::Rig& rigA, const core::Rig& rigB, bool withRigs) {
+        const size_t ra = *experiment.graph.findRig("A"), rb = *experiment.graph.findRig("B");
+        const int64_t now = net::monotonicNs();
+        rigs[ra].rig = rigA;
+        rigs[rb].rig = rigB;
+        rigs[ra].hostTimeNs = now - 3'000'000;
+        rigs[rb].hostTimeNs = now - 5'000'000;
+        experiment.graph.setRig(ra, rigA);
+        experiment.graph.setRig(rb, rigB);
+        experiment.graph.evaluate({double(t) / 90.0, t});
+        server->broadcastPoses(t, serverPoses, now - 5'000'000);
+        server->broadcastRigs(t, relay, withRigs);
+    }
+};
+
+}  // namespace
+
+// The relay reaches every client with each rig's age; with rigs, the partner's but never the
+// receiver's own; a local view then shows the own body from the own rig of the frame.
+TEST(SelfView, TheServerRelaysThePartnersRigButNotTheReceiversOwn) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    app::ClipUser motion[2] = {clip("01_01.bvh"), clip("01_03.bvh")};
+    core::Rig ra, rb;
+    for (uint32_t t = 0; t < 30; ++t) {
+        motion[0].sample(double(t) / 90.0, ra);
+        motion[1].sample(double(t) / 90.0, rb);
+        s.tick(t, ra, rb, true);
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    }
+    const net::RigRelay* atA = s.a->relayAt(net::monotonicNs() + 1'000'000'000);
+    ASSERT_NE(atA, nullptr);
+    const size_t rigA = *s.experiment.graph.findRig("A"), rigB = *s.experiment.graph.findRig("B");
+    ASSERT_EQ(atA->rigs.size(), 2u);
+    for (const net::RelayedRig& r : atA->rigs) {
+        EXPECT_NEAR(double(r.ageNs), r.rigIndex == rigA ? 3e6 : 5e6, 2e6);
+        if (r.rigIndex == rigA) {
+            EXPECT_FALSE(r.rig) << "client A was sent its own rig";
+        }
+        if (r.rigIndex == rigB) {
+            ASSERT_TRUE(r.rig);
+            EXPECT_NEAR(r.rig->rig[core::BindPoint::Head].pose.position.y, rb[core::BindPoint::Head].pose.position.y,
+                        1e-3);
+        }
+    }
+    const net::RigRelay* atB = s.b->relayForTick(atA->tick);
+    ASSERT_NE(atB, nullptr);
+    for (const net::RelayedRig& r : atB->rigs) EXPECT_EQ(bool(r.rig), r.rigIndex == rigA);
+
+    // Client A's pump with a local view: the own body follows the own rig of this frame.
+    auto view = app::LocalView::create(sectionOf(s.experiment, config::SessionSpec::SelfView::Local), *s.sceneA, "A");
+    ASSERT_TRUE(view) << view.message();
+    std::ostringstream out, err;
+    app::NetClientPump pump(*s.a, *s.sceneA, {}, out, err);
+    pump.setLocalView(std::move(view.value()), {"A", "B"}, "A");
+    core::RigSample own;
+    motion[0].sample(2.0, own.rig);  // far from what the server had
+    const int64_t display = net::monotonicNs() + 8'000'000;
+    own.hostTimeNs = display - 8'000'000;
+    pump.ownRig(own);
+    pump.fillPoses(s.sceneA->graph, {0.5, 100, display});
+    const size_t userA = *s.sceneA->graph.findPose("userA");
+    EXPECT_GT(
+        maxJointDifference(s.sceneA->graph.pose(userA), s.experiment.graph.pose(*s.experiment.graph.findPose("userA"))),
+        1e-3)
+        << "the own body shows the server's (older) rig, not this frame's";
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    EXPECT_EQ(network["self_view"], "local");
+    ASSERT_TRUE(network["own_motion_to_display_ms"].is_object()) << network.dump();
+    EXPECT_NEAR(network["own_motion_to_display_ms"]["median"].get<double>(), 8.0, 0.2);
+    ASSERT_TRUE(network["partner_pose_age_ms"].contains("B")) << network.dump();
+    EXPECT_FALSE(network["partner_pose_age_ms"].contains("A"));
+    EXPECT_GT(network["partner_pose_age_ms"]["B"]["median"].get<double>(), 0.0);
+    const auto& buffer = network["jitter_buffer_ms"];
+    ASSERT_TRUE(buffer.is_object()) << network.dump();
+    EXPECT_GE(buffer["median"].get<double>(), buffer["min_ms"].get<double>() - 0.1);
+    EXPECT_LE(buffer["median"].get<double>(), buffer["max_ms"].get<double>() + 0.1);
+    EXPECT_TRUE(network["join_ms"].is_number());
+}
+
+// self_view = "server": exactly the Poses the client's jitter buffer holds from the server; the
+// client's own rig changes nothing. Every user's share (the client's own too) has its age.
+TEST(SelfView, ServerViewShowsExactlyTheServersPoses) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    app::ClipUser motion[2] = {clip("01_01.bvh"), clip("01_03.bvh")};
+    core::Rig ra, rb;
+    for (uint32_t t = 0; t < 30; ++t) {
+        motion[0].sample(double(t) / 90.0, ra);
+        motion[1].sample(double(t) / 90.0, rb);
+        s.tick(t, ra, rb, false);
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    }
+    std::ostringstream out, err;
+    app::NetClientPump pump(*s.a, *s.sceneA, {}, out, err);
+    pump.setRigNames({"A", "B"}, "A");
+    core::RigSample own;
+    motion[0].sample(2.0, own.rig);
+    own.hostTimeNs = net::monotonicNs();
+    pump.ownRig(own);
+    const int64_t display = net::monotonicNs() + 5'000'000;
+    pump.fillPoses(s.sceneA->graph, {0.5, 100, display});
+    std::vector<core::Pose> expected;
+    for (size_t i = 0; i < s.sceneA->graph.poseCount(); ++i)
+        expected.push_back(core::Pose::rest(s.sceneA->graph.pose(i).layout));
+    std::vector<core::Pose*> ptrs;
+    for (core::Pose& p : expected) ptrs.push_back(&p);
+    ASSERT_TRUE(s.a->posesAt(display, ptrs));
+    for (size_t i = 0; i < expected.size(); ++i) {
+        EXPECT_EQ(s.sceneA->graph.pose(i).joints, expected[i].joints) << s.sceneA->graph.poseName(i);
+        EXPECT_EQ(s.sceneA->graph.pose(i).anchorPosition, expected[i].anchorPosition);
+    }
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    EXPECT_EQ(network["self_view"], "server");
+    ASSERT_TRUE(network["own_motion_to_display_ms"].is_object()) << network.dump();
+    ASSERT_TRUE(network["partner_pose_age_ms"]["B"].is_object()) << network.dump();
+    // The server's tick uses rigs 3 ms (A) and 5 ms (B) old; then the jitter buffer's delay.
+    EXPECT_GT(network["partner_pose_age_ms"]["B"]["median"].get<double>(),
+              network["own_motion_to_display_ms"]["median"].get<double>());
+}
+
+// Lockstep: the frame waits for its tick until the deadline, then shows the last Poses (untouched)
+// and counts the miss; the tick arriving later is shown by the frame that asks for it.
+TEST(SelfView, LockstepWaitIsBoundedAndAMissShowsTheLastPoses) {
+    Session s(true);
+    ASSERT_TRUE(s.ok());
+    std::vector<core::Pose> poses;
+    for (size_t i = 0; i < s.experiment.graph.poseCount(); ++i)
+        poses.push_back(core::Pose::rest(s.experiment.graph.pose(i).layout));
+    poses[0].anchorPosition = {1.0f, 2.0f, 3.0f};
+    std::vector<core::Pose*> ptrs;
+    for (core::Pose& p : poses) ptrs.push_back(&p);
+    const uint32_t tick = s.a->lockstepTick(0);
+    EXPECT_FALSE(s.a->waitPosesForTick(tick, net::monotonicNs() + 11'000'000, ptrs));
+    EXPECT_EQ(s.a->lockstepMisses(), 1u);
+    EXPECT_EQ(poses[0].anchorPosition, core::Vec3(1.0f, 2.0f, 3.0f));
+    core::Rig rest;
+    s.tick(tick, rest, rest, false);
+    // Now it comes (the deadline is far: the call returns as soon as the frame is there).
+    serviceUntil(
+        *s.server, {s.b.get()}, [] { return false; }, 5);
+    EXPECT_TRUE(s.a->waitPosesForTick(tick, net::monotonicNs() + 5'000'000'000, ptrs));
+    EXPECT_EQ(s.a->lockstepMisses(), 1u);
+    EXPECT_NE(poses[0].anchorPosition, core::Vec3(1.0f, 2.0f, 3.0f));
+
+    // Through the pump, in real time: a frame whose tick did not come keeps the graph's Poses.
+    std::ostringstream out, err;
+    app::ClientViewOptions options;
+    options.lockstep = true;
+    app::NetClientPump pump(*s.a, *s.sceneA, options, out, err);
+    s.sceneA->graph.setPose(0, poses[0]);
+    const core::Pose before = s.sceneA->graph.pose(0);
+    pump.fillPoses(s.sceneA->graph, {0.5, 1, 0});  // tick + 1: never evaluated
+    EXPECT_EQ(s.sceneA->graph.pose(0).anchorPosition, before.anchorPosition);
+    EXPECT_EQ(pump.lockstepMisses(), 2u);
+    std::string reason;
+    EXPECT_FALSE(pump.wantsExit(reason)) << reason;
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    EXPECT_EQ(network["own_motion_to_display_ms"], "not measured (lockstep)");
+    EXPECT_EQ(network["partner_pose_age_ms"], "not measured (lockstep)");
+    EXPECT_EQ(network["jitter_buffer_ms"], "not measured (lockstep)");
+    EXPECT_EQ(network["lockstep_missed_frames"], 2u);
+}

@@ -1,0 +1,110 @@
+// The jitter buffer's depth estimator (jitter.hpp) on synthetic arrival times: deterministic, no
+// clock. It must sit at one send interval on a clean link, grow with injected jitter, stay within
+// its bounds, and shrink back when the jitter stops. And the RigRelay message that feeds the self
+// view round-trips.
+#include "net_samples.hpp"
+
+#include "posesynth/net/jitter.hpp"
+#include "posesynth/net/messages.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+using namespace posesynth;
+using namespace posesynth::net;
+
+namespace {
+
+constexpr double kIntervalMs = 1000.0 / 90.0;
+constexpr int64_t kIntervalNs = 11'111'111;
+
+// `frames` frames sent every interval from `firstTick`, each delayed by 0.2 ms plus a uniform
+// 0..jitterMs (seeded), fed in arrival order as a receiver would see them.
+void feed(JitterEstimator& e, int64_t firstTick, int frames, double jitterMs, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> jitter(0.0, jitterMs);
+    std::vector<std::pair<int64_t, int64_t>> arrivals;  // (arrival, send)
+    for (int i = 0; i < frames; ++i) {
+        const int64_t send = (firstTick + i) * kIntervalNs;
+        arrivals.emplace_back(send + 200'000 + int64_t(jitter(rng) * 1e6), send);
+    }
+    std::sort(arrivals.begin(), arrivals.end());
+    for (const auto& [arrival, send] : arrivals) e.arrival(arrival, send);
+}
+
+}  // namespace
+
+TEST(JitterBuffer, CleanLinkHoldsOneInterval) {
+    JitterEstimator e(kIntervalMs);
+    feed(e, 0, 500, 0.0, 1);
+    EXPECT_NEAR(e.deviationMs(), 0.0, 1e-9);
+    EXPECT_NEAR(e.depthMs(), kIntervalMs, 1e-9);
+    EXPECT_DOUBLE_EQ(e.minDepthMs(), kIntervalMs);
+}
+
+TEST(JitterBuffer, DepthGrowsWithInjectedJitterAndShrinksBack) {
+    JitterEstimator e(kIntervalMs);
+    feed(e, 0, 300, 0.0, 1);
+    const double clean = e.depthMs();
+    feed(e, 300, 600, 30.0, 2);  // 0-30 ms of random delay (reordering included)
+    const double jittery = e.depthMs();
+    // Mean |difference| of two uniform 0..30 ms delays is 10 ms: about interval + 3 x 10 (late,
+    // reordered frames do not count, which lowers it somewhat).
+    EXPECT_GT(jittery, clean + 15.0);
+    EXPECT_LT(jittery, kIntervalMs + 3.0 * 15.0);
+    feed(e, 900, 60, 60.0, 3);  // more jitter: deeper still
+    EXPECT_GT(e.depthMs(), jittery);
+    feed(e, 960, 300, 0.0, 4);  // clean again: back to one interval
+    EXPECT_LT(e.depthMs(), clean + 0.5);
+}
+
+TEST(JitterBuffer, DepthStaysWithinItsBounds) {
+    JitterEstimator e(kIntervalMs, JitterBufferBounds{3.0, 1.0, 40.0});
+    feed(e, 0, 600, 200.0, 5);
+    EXPECT_DOUBLE_EQ(e.depthMs(), 40.0);
+    EXPECT_DOUBLE_EQ(e.maxDepthMs(), 40.0);
+    e.reset();
+    EXPECT_DOUBLE_EQ(e.depthMs(), kIntervalMs);
+}
+
+TEST(JitterBuffer, LateAndRepeatedFramesAreNoNewInterval) {
+    JitterEstimator e(kIntervalMs);
+    e.arrival(1'000'000, 0);
+    e.arrival(1'000'000 + kIntervalNs, kIntervalNs);
+    e.arrival(90'000'000, 0);  // a repeat of the first, very late
+    e.arrival(1'000'000 + 2 * kIntervalNs, 2 * kIntervalNs);
+    EXPECT_NEAR(e.deviationMs(), 0.0, 1e-9);
+}
+
+TEST(RigRelayMessage, RoundTripsItsRigsAndAges) {
+    RigRelay relay;
+    relay.tick = 4242;
+    relay.evalServerNs = 987'654'321'000;
+    relay.rigs.push_back({0, 4'500'000, test::threePointRig()});
+    relay.rigs.push_back({2, 12'000'000, std::nullopt});
+    std::vector<uint8_t> packet;
+    ASSERT_TRUE(encode(relay, packet));
+    RigRelay back;
+    ASSERT_TRUE(decode(packet, back));
+    EXPECT_EQ(back.tick, 4242u);
+    EXPECT_EQ(back.evalServerNs, relay.evalServerNs);
+    ASSERT_EQ(back.rigs.size(), 2u);
+    EXPECT_EQ(back.rigs[0].rigIndex, 0);
+    EXPECT_EQ(back.rigs[0].ageNs, 4'500'000);
+    ASSERT_TRUE(back.rigs[0].rig);
+    EXPECT_EQ(back.rigs[0].rig->sampleHostNs, relay.rigs[0].rig->sampleHostNs);
+    std::vector<uint8_t> rigAlone;
+    ASSERT_TRUE(encode(*relay.rigs[0].rig, rigAlone));
+    // Header 40 bits, tick 32, evaluation time 64, count 7; rig 0: index 6, age 30 (a 28-bit
+    // class), flag 1, length 16, padding to the byte: 25 bytes, then the Rig message; rig 1:
+    // index 6, age 30, flag 1 = 5 bytes.
+    EXPECT_EQ(packet.size(), 25 + rigAlone.size() + 5);
+    EXPECT_EQ(back.rigs[1].rigIndex, 2);
+    EXPECT_FALSE(back.rigs[1].rig);
+    // Indices must increase: a relay naming a rig twice is refused by both sides.
+    relay.rigs[1].rigIndex = 0;
+    std::vector<uint8_t> bad;
+    EXPECT_FALSE(encode(relay, bad));
+    EXPECT_TRUE(bad.empty());
+}

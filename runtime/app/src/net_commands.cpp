@@ -155,16 +155,22 @@ public:
             hidden_.resize(frame.graph->poseCount(), 0);
         }
         for (size_t i = 0; i < ptrs_.size(); ++i) ptrs_[i] = &frame.graph->pose(i);
-        server_->broadcastPoses(uint32_t(frame.context.frame), ptrs_, frame.oldestRigNs);
+        tick_ = uint32_t(frame.context.frame);
+        server_->broadcastPoses(tick_, ptrs_, frame.oldestRigNs);
         // Every rig's age, and (self_view = "local") the rigs, so that clients evaluate the graph too.
+        // Not in lockstep: a lockstep client shows exactly the server's ticks.
+        if (!lockstep_) relayRigs();
+        ++ticks_;
+    }
+
+    void relayRigs() {
         relayRigs_.clear();
         for (RelayEntry& e : relay_)
             if (e.have) {
                 e.rig.sample = &e.sample;
                 relayRigs_.push_back(e.rig);
             }
-        server_->broadcastRigs(uint32_t(frame.context.frame), relayRigs_, selfViewLocal_);
-        ++ticks_;
+        server_->broadcastRigs(tick_, relayRigs_, selfViewLocal_);
     }
 
     void wire(core::Graph& graph, core::ParameterPath& path) {
@@ -222,6 +228,7 @@ private:
     std::vector<RelayEntry> relay_;
     std::vector<net::RelayRig> relayRigs_;
     bool selfViewLocal_ = true;
+    uint32_t tick_ = 0;
     std::vector<std::string> remoteUsers_;
     std::vector<std::vector<std::string>> userPoses_;
     bool lockstep_;

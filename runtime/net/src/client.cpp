@@ -710,11 +710,13 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
 bool Client::waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core::Pose* const> poses) {
     while (!posesForTick(tick, poses)) {
         const int64_t now = monotonicNs();
-        if (now >= deadlineNs || !connected()) {
+        if (!connected()) return false;  // the session ended (or the server is gone): no miss
+        if (now >= deadlineNs) {
             ++impl_->lockstepMisses;  // the caller shows what it showed last
             return false;
         }
-        service(std::min(deadlineNs, now + 1'000'000));
+        // ENet waits in whole milliseconds: 2 ms from now blocks for one (no spinning).
+        service(std::min(deadlineNs, now + 2'000'000));
     }
     return true;
 }

@@ -64,7 +64,7 @@ enum class MessageType : uint8_t {
     Leave = 0x0d,        // C->S
     Resume = 0x0e,       // C->S, between Challenge and Auth
     SessionInfo = 0x0f,  // S->C, right after Welcome
-    RigRelay = 0x10,     // S->C, unreliable, every tick (self view)
+    RigRelay = 0x10,     // S->C, unreliable, every tick but in lockstep (self view)
 };
 std::string_view messageTypeName(MessageType type);  // "hello", "rig", ...
 

@@ -30,7 +30,8 @@ python3 - "$WORK" <<'PY'
 import json, os, sys
 d = sys.argv[1]
 def fig(x):
-    return "%.1f / %.1f" % (x["median"], x["p99"]) if isinstance(x, dict) else str(x)
+    if not isinstance(x, dict): return str(x)
+    return "%.1f / %.1f" % (x.get("median", x.get("median_ms", 0)), x.get("p99", x.get("p99_ms", 0)))
 print("| self_view | client | own motion → display, median / p99 ms | partner Pose age at display, median / p99 ms | jitter buffer, median / p99 ms | oldest rig → display (pose_age_at_display), median / p99 ms |")
 print("| --- | --- | --- | --- | --- | --- |")
 for view in ("local", "server"):

@@ -82,6 +82,7 @@ struct Client::Impl {
     JitterEstimator jitter;   // the jitter buffer's depth (jitter.hpp)
     ClientRelay relay;        // the rigs of recent ticks (self view, per-user ages)
     uint64_t lockstepMisses = 0;
+    int64_t receiveNs = 0;  // when the event being handled arrived (the keepalive thread's time)
     LinkStats stats;
     std::unique_ptr<PoseFrameDecoder> decoder;
     std::vector<Frame> frames;  // ring, kJitterFrames
@@ -400,7 +401,7 @@ struct Client::Impl {
         slot.evalServerNs = info.times.evalServerNs;
         slot.oldestRigServerNs = info.times.oldestRigServerNs;
         nextFrame = (nextFrame + 1) % frames.size();
-        const int64_t now = monotonicNs();
+        const int64_t now = receiveNs ? receiveNs : monotonicNs();
         // Lost = ticks between the first and the newest that never arrived (late ones count as
         // arrived: frames may come out of order).
         if (!firstTick) firstTick = info.tick;
@@ -439,6 +440,7 @@ struct Client::Impl {
         ENetEvent ev;
         int r = enet_host_service(host, &ev, waitMs);
         while (r > 0) {
+            receiveNs = monotonicNs();
             handle(ev);
             r = enet_host_service(host, &ev, 0);
         }
@@ -577,7 +579,8 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
         return core::Status::error(where + ": " + text);
     }
     setWhy(JoinError::None);
-    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex);
+    // Serviced 2 ms after the owner's last call: Pose frames get their arrival times (jitter.hpp).
+    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex, 2);
     return client;
 }
 
@@ -602,7 +605,7 @@ void Client::service(int64_t deadlineNs) {
     Impl& m = *impl_;
     std::lock_guard lock(m.mutex);
     ENetEvent ev;
-    while (m.keepalive->take(ev)) m.handle(ev);
+    while (m.keepalive->take(ev, &m.receiveNs)) m.handle(ev);
     while (true) {
         m.housekeeping();
         const int64_t now = monotonicNs();
@@ -660,7 +663,12 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
             if (f.tick && f.evalServerNs < a->evalServerNs && (!prev || f.evalServerNs > prev->evalServerNs)) prev = &f;
         if (prev) {
             const double ahead = std::min(target - double(a->evalServerNs), m.options.maxExtrapolationMs * 1e6);
-            t = 1.0f + float(ahead / double(std::max<int64_t>(1, a->evalServerNs - prev->evalServerNs)));
+            // Along the pair's span, at least its ticks at the nominal rate: two ticks a slow server
+            // evaluated close together are not extrapolated far beyond them.
+            const double tickNs = 1e9 / std::max(1.0, m.welcome.tickRateHz);
+            const double span =
+                std::max(double(a->evalServerNs - prev->evalServerNs), double(*a->tick - *prev->tick) * tickNs);
+            t = 1.0f + float(ahead / std::max(1.0, span));
             b = a;
             a = prev;
         } else {

@@ -32,21 +32,25 @@ d = sys.argv[1]
 def fig(x):
     if not isinstance(x, dict): return str(x)
     return "%.1f / %.1f" % (x.get("median", x.get("median_ms", 0)), x.get("p99", x.get("p99_ms", 0)))
-print("| self_view | client | own motion → display, median / p99 ms | partner Pose age at display, median / p99 ms | jitter buffer, median / p99 ms | oldest rig → display (pose_age_at_display), median / p99 ms |")
-print("| --- | --- | --- | --- | --- | --- |")
+print("load average: %.1f %.1f %.1f" % os.getloadavg())
+print("| self_view | client | own motion → display, median / p99 ms | partner Pose age at display, median / p99 ms | jitter buffer, median / p99 ms | oldest rig → display (pose_age_at_display), median / p99 ms | the client's frame, median ms |")
+print("| --- | --- | --- | --- | --- | --- | --- |")
 for view in ("local", "server"):
     for u in ("A", "B"):
         f = os.path.join(d, "%s_%s.json" % (u, view))
         if not os.path.exists(f):
             print("| %s | %s | no summary (see %s_%s.log) | | | |" % (view, u, u, view)); continue
-        n = json.load(open(f))["network"]
+        j = json.load(open(f))
+        n = j["network"]
+        frame = j.get("stages", {}).get("frame", {}).get("median_ms", 0)
         partners = n.get("partner_pose_age_ms", {})
         partner = "; ".join("%s %s" % (k, fig(v)) for k, v in partners.items()) if isinstance(partners, dict) else str(partners)
-        print("| %s (shown: %s) | %s | %s | %s | %s | %s |" % (view, n.get("self_view"), u, fig(n.get("own_motion_to_display_ms")),
-              partner, fig(n.get("jitter_buffer_ms")), fig(n.get("pose_age_at_display_ms"))))
+        print("| %s (shown: %s) | %s | %s | %s | %s | %s | %.1f |" % (view, n.get("self_view"), u, fig(n.get("own_motion_to_display_ms")),
+              partner, fig(n.get("jitter_buffer_ms")), fig(n.get("pose_age_at_display_ms")), frame))
 f = os.path.join(d, "one_process.json")
 if os.path.exists(f):
     s = json.load(open(f))
     st = s.get("stages", s).get("pose_to_display", {})
-    print("| one process (`run --headless --realtime`) | A and B | %s (pose_to_display) | same frame | none | |" % fig(st))
+    fr = s.get("stages", {}).get("frame", {}).get("median_ms", 0)
+    print("| one process (`run --headless --realtime`) | A and B | %s (pose_to_display) | same frame | none | | %.1f |" % (fig(st), fr))
 PY

@@ -5,7 +5,8 @@
 // - self_view = "server": the client shows exactly the server's Poses (its own rig changes nothing);
 // - lockstep: a frame waits at most its deadline for its tick, then shows the last Poses and
 //   counts the miss;
-// - the summary's network figures.
+// - the summary's network figures;
+// - the adaptive jitter buffer deepens behind a jittery link (the lossy relay).
 #include "session_fixtures.hpp"
 
 #include "posesynth/app/clip_user.hpp"
@@ -373,4 +374,32 @@ TEST(SelfView, LockstepWaitIsBoundedAndAMissShowsTheLastPoses) {
     EXPECT_EQ(network["partner_pose_age_ms"], "not measured (lockstep)");
     EXPECT_EQ(network["jitter_buffer_ms"], "not measured (lockstep)");
     EXPECT_EQ(network["lockstep_missed_frames"], 2u);
+}
+
+// Through the lossy relay (0-30 ms of random delay each way), the client's jitter buffer deepens
+// well beyond a direct client's, which stays near one tick.
+TEST(SelfView, TheJitterBufferDeepensBehindAJitteryLink) {
+    config::Experiment e = loadLiveExperiment();
+    const net::SessionKey key = net::generateKey();
+    auto server = startLiveServer(liveServerOptions(e, key, false));
+    ASSERT_TRUE(server);
+    LossyRelay relay(server->port(), 0.0, 30, 7);
+    auto direct = connectWhileServing(*server, liveClientOptions(server->port(), key, "A"));
+    auto jittery = connectWhileServing(*server, liveClientOptions(relay.port(), key, "B"));
+    ASSERT_TRUE(direct) << direct.message();
+    ASSERT_TRUE(jittery) << jittery.message();
+    direct.value()->setLayouts(layoutsOf(e));
+    jittery.value()->setLayouts(layoutsOf(e));
+    std::vector<const core::Pose*> poses;
+    for (size_t i = 0; i < e.graph.poseCount(); ++i) poses.push_back(&e.graph.pose(i));
+    for (uint32_t t = 0; t < 200; ++t) {
+        server->broadcastPoses(t, poses, net::monotonicNs());
+        serviceUntil(
+            *server, {direct.value().get(), jittery.value().get()}, [] { return false; }, 11);
+    }
+    const double clean = direct.value()->jitter().depthMs(), deep = jittery.value()->jitter().depthMs();
+    std::printf("jitter buffer: direct %.1f ms, behind 0-30 ms of jitter %.1f ms\n", clean, deep);
+    EXPECT_GE(clean, 1000.0 / 90.0 - 1e-9);
+    EXPECT_GT(deep, clean + 10.0);
+    EXPECT_NEAR(jittery.value()->displayDelayMs(), deep, 1e-6);
 }

@@ -81,8 +81,7 @@ struct Client::Impl {
     uint64_t lostBefore = 0;  // Pose frames lost in earlier connections
     JitterEstimator jitter;   // the jitter buffer's depth (jitter.hpp)
     ClientRelay relay;        // the rigs of recent ticks (self view, per-user ages)
-    uint64_t lockstepMisses = 0;
-    int64_t receiveNs = 0;  // when the event being handled arrived (the keepalive thread's time)
+    int64_t receiveNs = 0;    // when the event being handled arrived (the keepalive thread's time)
     LinkStats stats;
     std::unique_ptr<PoseFrameDecoder> decoder;
     std::vector<Frame> frames;  // ring, kJitterFrames
@@ -713,23 +712,6 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
         std::copy(f->poses[i].joints.begin(), f->poses[i].joints.end(), poses[i]->joints.begin());
     }
     return true;
-}
-
-bool Client::waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core::Pose* const> poses) {
-    while (!posesForTick(tick, poses)) {
-        const int64_t now = monotonicNs();
-        if (!connected()) return false;  // the session ended (or the server is gone): no miss
-        if (now >= deadlineNs) {
-            ++impl_->lockstepMisses;  // the caller shows what it showed last
-            return false;
-        }
-        // ENet waits in whole milliseconds: 2 ms from now blocks for one (no spinning).
-        service(std::min(deadlineNs, now + 2'000'000));
-    }
-    return true;
-}
-uint64_t Client::lockstepMisses() const {
-    return impl_->lockstepMisses;
 }
 
 const RigRelay* Client::relayAt(int64_t displayNs) const {

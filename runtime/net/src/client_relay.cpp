@@ -1,6 +1,28 @@
 #include "client_relay.hpp"
 
+#include "posesynth/net/session.hpp"
+
+#include <algorithm>
+
 namespace posesynth::net {
+
+// Client's lockstep wait, on its public calls (client.cpp holds the connection's state).
+bool Client::waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core::Pose* const> poses) {
+    while (!posesForTick(tick, poses)) {
+        const int64_t now = monotonicNs();
+        if (!connected()) return false;  // the session ended (or the server is gone): no miss
+        if (now >= deadlineNs) {
+            ++lockstepMisses_;  // the caller shows what it showed last
+            return false;
+        }
+        // ENet waits in whole milliseconds: 2 ms from now blocks for one (no spinning).
+        service(std::min(deadlineNs, now + 2'000'000));
+    }
+    return true;
+}
+uint64_t Client::lockstepMisses() const {
+    return lockstepMisses_;
+}
 
 bool ClientRelay::onPacket(std::span<const uint8_t> data) {
     const size_t slot = next;

@@ -221,6 +221,7 @@ public:
 private:
     explicit Client(std::unique_ptr<Impl> impl);
     std::unique_ptr<Impl> impl_;
+    uint64_t lockstepMisses_ = 0;
 };
 
 }  // namespace posesynth::net

@@ -310,6 +310,20 @@ bool userScenes(const config::Experiment& experiment, const std::vector<std::str
     return true;
 }
 
+// What every client's scene bundle ends with: the experiment file's text (a client with
+// self_view = "local" builds the same graph from it), the graph's rig names and self_view.
+SelfViewSection selfViewSectionOf(const config::Experiment& experiment, const std::string& file) {
+    SelfViewSection section;
+    section.selfView = experiment.session.selfView;
+    section.experimentFile = file;
+    std::ifstream in(file, std::ios::binary);
+    std::stringstream text;
+    text << in.rdbuf();
+    section.experimentText = text.str();
+    for (size_t r = 0; r < experiment.graph.rigCount(); ++r) section.rigs.push_back(experiment.graph.rigName(r));
+    return section;
+}
+
 // self_view = "local" (the server's [session]): the experiment's graph on this client. It falls
 // back to the server's Poses, saying why, when the graph cannot be built here; lockstep always
 // shows the server's exact ticks.
@@ -397,16 +411,7 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         err << "serve: " << key.message() << '\n';
         return kExitUsage;
     }
-    SelfViewSection selfView;
-    selfView.selfView = experiment->session.selfView;
-    selfView.experimentFile = o.run.file;
-    {
-        std::ifstream in(o.run.file, std::ios::binary);
-        std::stringstream text;
-        text << in.rdbuf();
-        selfView.experimentText = text.str();
-    }
-    for (size_t r = 0; r < experiment->graph.rigCount(); ++r) selfView.rigs.push_back(experiment->graph.rigName(r));
+    const SelfViewSection selfView = selfViewSectionOf(*experiment, o.run.file);
     std::vector<std::array<std::vector<uint8_t>, 2>> scenes;
     if (!userScenes(*experiment, remoteUsers, selfView, scenes, out, err)) return kExitFailure;
 

@@ -1,6 +1,7 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/net/session.hpp"
 
+#include "client_relay.hpp"
 #include "enet_library.hpp"
 #include "keepalive.hpp"
 #include "transport.hpp"
@@ -78,9 +79,9 @@ struct Client::Impl {
     std::optional<uint32_t> firstTick;
     uint64_t framesReceived = 0;
     uint64_t lostBefore = 0;  // Pose frames lost in earlier connections
-    double jitterNs = 0.0;
-    int64_t lastReceiveNs = 0;
-    int64_t lastEvalNs = 0;
+    JitterEstimator jitter;   // the jitter buffer's depth (jitter.hpp)
+    ClientRelay relay;        // the rigs of recent ticks (self view, per-user ages)
+    int64_t receiveNs = 0;    // when the event being handled arrived (the keepalive thread's time)
     LinkStats stats;
     std::unique_ptr<PoseFrameDecoder> decoder;
     std::vector<Frame> frames;  // ring, kJitterFrames
@@ -262,6 +263,8 @@ struct Client::Impl {
         firstTick.reset();
         lastTick.reset();
         framesReceived = 0;
+        jitter.reset();
+        relay.reset();
         offsetKnown = false;
         ++reconnects;
         log("rejoined as user " + welcome.userName +
@@ -375,6 +378,9 @@ struct Client::Impl {
             case MessageType::Pong:
                 onPong(data);
                 return;
+            case MessageType::RigRelay:
+                if (state == State::Streaming && !relay.onPacket(data)) stats.malformed++;
+                return;
             default:
                 stats.malformed++;
                 return;
@@ -394,20 +400,13 @@ struct Client::Impl {
         slot.evalServerNs = info.times.evalServerNs;
         slot.oldestRigServerNs = info.times.oldestRigServerNs;
         nextFrame = (nextFrame + 1) % frames.size();
-        const int64_t now = monotonicNs();
+        const int64_t now = receiveNs ? receiveNs : monotonicNs();
         // Lost = ticks between the first and the newest that never arrived (late ones count as
         // arrived: frames may come out of order).
         if (!firstTick) firstTick = info.tick;
         ++framesReceived;
-        if (lastTick && info.tick > *lastTick) {
-            const double d = std::abs(double(now - lastReceiveNs) - double(info.times.evalServerNs - lastEvalNs));
-            jitterNs = 0.9 * jitterNs + 0.1 * d;
-        }
-        if (!lastTick || info.tick > *lastTick) {
-            lastTick = info.tick;
-            lastReceiveNs = now;
-            lastEvalNs = info.times.evalServerNs;
-        }
+        jitter.arrival(now, info.times.evalServerNs);
+        if (!lastTick || info.tick > *lastTick) lastTick = info.tick;
     }
 
     void handle(ENetEvent& ev) {
@@ -440,6 +439,7 @@ struct Client::Impl {
         ENetEvent ev;
         int r = enet_host_service(host, &ev, waitMs);
         while (r > 0) {
+            receiveNs = monotonicNs();
             handle(ev);
             r = enet_host_service(host, &ev, 0);
         }
@@ -467,9 +467,9 @@ struct Client::Impl {
     // lost on the way (a lossy link, the server dropping a handshake under a flood) is tried again.
     bool join(std::string& why, JoinError& code);
 
+    // The jitter buffer's depth: one tick + k x the measured jitter, within its bounds (jitter.hpp).
     double delayNs() const {
-        const double tickNs = 1e9 / std::max(1.0, welcome.tickRateHz);
-        return options.jitterDelayMs > 0.0 ? options.jitterDelayMs * 1e6 : 2.0 * tickNs + 2.0 * jitterNs;
+        return options.jitterDelayMs > 0.0 ? options.jitterDelayMs * 1e6 : jitter.depthMs() * 1e6;
     }
 
     const Frame* find(uint32_t tick) const {
@@ -578,7 +578,8 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
         return core::Status::error(where + ": " + text);
     }
     setWhy(JoinError::None);
-    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex);
+    // Serviced 2 ms after the owner's last call: Pose frames get their arrival times (jitter.hpp).
+    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex, 2);
     return client;
 }
 
@@ -596,13 +597,14 @@ void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
         for (const core::LayoutPtr& l : layouts) f.poses.push_back(core::Pose::rest(l));
     m.decodeTargets.reserve(layouts.size());
     m.decoder = std::make_unique<PoseFrameDecoder>(std::move(layouts));
+    m.jitter.setInterval(1000.0 / std::max(1.0, m.welcome.tickRateHz));
 }
 
 void Client::service(int64_t deadlineNs) {
     Impl& m = *impl_;
     std::lock_guard lock(m.mutex);
     ENetEvent ev;
-    while (m.keepalive->take(ev)) m.handle(ev);
+    while (m.keepalive->take(ev, &m.receiveNs)) m.handle(ev);
     while (true) {
         m.housekeeping();
         const int64_t now = monotonicNs();
@@ -632,7 +634,7 @@ void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lock
     enet_host_flush(m.host);
 }
 
-bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs) {
+bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, double* ageMs, uint32_t* tickShown) {
     Impl& m = *impl_;
     // The two newest frames around the target time (server clock), by evaluation time.
     const Impl::Frame* newest = nullptr;
@@ -660,7 +662,12 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
             if (f.tick && f.evalServerNs < a->evalServerNs && (!prev || f.evalServerNs > prev->evalServerNs)) prev = &f;
         if (prev) {
             const double ahead = std::min(target - double(a->evalServerNs), m.options.maxExtrapolationMs * 1e6);
-            t = 1.0f + float(ahead / double(std::max<int64_t>(1, a->evalServerNs - prev->evalServerNs)));
+            // Along the pair's span, at least its ticks at the nominal rate: two ticks a slow server
+            // evaluated close together are not extrapolated far beyond them.
+            const double tickNs = 1e9 / std::max(1.0, m.welcome.tickRateHz);
+            const double span =
+                std::max(double(a->evalServerNs - prev->evalServerNs), double(*a->tick - *prev->tick) * tickNs);
+            t = 1.0f + float(ahead / std::max(1.0, span));
             b = a;
             a = prev;
         } else {
@@ -686,6 +693,7 @@ bool Client::posesAt(int64_t displayNs, std::span<core::Pose* const> poses, doub
         for (size_t j = 0; j < out.joints.size() && j < pa.joints.size(); ++j)
             out.joints[j] = slerpAny(pa.joints[j], pb.joints[j], t);
     }
+    if (tickShown) *tickShown = *(t > 0.0f ? b : a)->tick;
     if (ageMs) {
         const Impl::Frame* used = t > 0.0f ? b : a;
         *ageMs =
@@ -704,6 +712,19 @@ bool Client::posesForTick(uint32_t tick, std::span<core::Pose* const> poses) {
         std::copy(f->poses[i].joints.begin(), f->poses[i].joints.end(), poses[i]->joints.begin());
     }
     return true;
+}
+
+const RigRelay* Client::relayAt(int64_t displayNs) const {
+    return impl_->relay.at(double(displayNs) + impl_->offsetNs - impl_->delayNs());
+}
+const RigRelay* Client::relayForTick(uint32_t tick) const {
+    return impl_->relay.forTick(tick);
+}
+int64_t Client::toLocalNs(int64_t serverNs) const {
+    return serverNs - int64_t(impl_->offsetNs);
+}
+const JitterEstimator& Client::jitter() const {
+    return impl_->jitter;
 }
 
 double Client::displayDelayMs() const {

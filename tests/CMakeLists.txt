@@ -96,6 +96,7 @@ add_executable(posesynth_config_tests
   unit/app/test_control_limits.cpp
   unit/app/test_net_wire_sizes.cpp
   unit/app/test_panel_widgets.cpp
+  unit/app/test_panel_layout.cpp
   unit/app/test_values_as_set.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)

@@ -6,6 +6,7 @@
 // path with origin "panel"; the eye images are the same with and without the panel; steady-state
 // frames with the panel allocate nothing (operator new and Dear ImGui's allocator counted).
 #include "../support/allocation_counter.hpp"
+#include "../support/panel_layout_check.hpp"
 #include "posesynth/app/panel.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/app/session_parts.hpp"
@@ -263,6 +264,65 @@ TEST(Panel, IsNeverInTheEyeImages) {
     for (size_t e = 0; e < 2; ++e) {
         ASSERT_EQ(eyes[true][e].rgba.size(), eyes[false][e].rgba.size());
         EXPECT_TRUE(eyes[true][e].rgba == eyes[false][e].rgba) << "eye " << e << " differs with the panel on";
+    }
+}
+
+namespace {
+
+// Copies the panel's items at one frame and reads the window back at the same frame.
+class LayoutProbe final : public app::PanelProbe {
+public:
+    uint64_t at = 0;
+    std::vector<app::PanelItem> items;
+    std::vector<std::string> names;  // the items' `what`, kept past the run
+    float width = 0.0f;
+    uint32_t windowWidth = 0, windowHeight = 0;
+    bool pointer(uint64_t frame, const app::ControlPanel& panel, float& x, float& y, bool& down) override {
+        x = y = -1.0f;
+        down = false;
+        if (frame == at) {
+            items.assign(panel.items().begin(), panel.items().end());
+            for (const app::PanelItem& i : items) names.push_back(i.what);
+            for (size_t i = 0; i < items.size(); ++i) items[i].what = names[i].c_str();
+        }
+        return true;
+    }
+    bool wantsWindow(uint64_t frame) override { return frame == at; }
+    void windowPixels(uint64_t, uint32_t w, uint32_t h, const std::vector<uint8_t>&) override {
+        windowWidth = w;
+        windowHeight = h;
+    }
+};
+
+}  // namespace
+
+// The real window under Xvfb at 1400x640 (the default) and 1920x1080 (a 1480x1080 view): the items
+// the panel drew in the window are whole and apart, the frame-time axis is there, and the window
+// is the size asked for (the panel column 440 px wide).
+TEST(Panel, LayoutIsWholeInTheWindowAt1400x640And1920x1080) {
+    for (auto [viewWidth, viewHeight] : {std::pair<uint32_t, uint32_t>{960, 540}, {1480, 1080}}) {
+        LayoutProbe probe;
+        probe.at = 6;
+        app::RunOptions o = windowOptions(8);
+        o.spectatorWidth = viewWidth;
+        o.spectatorHeight = viewHeight;
+        app::SessionParts parts;
+        parts.panel.probe = &probe;
+        std::ostringstream out, err;
+        ASSERT_EQ(app::runSession(o, parts, out, err), 0) << out.str() << err.str();
+        const uint32_t height = std::max(viewHeight, 640u);
+        EXPECT_EQ(probe.windowWidth, 440u + viewWidth);
+        EXPECT_EQ(probe.windowHeight, height);
+        ASSERT_FALSE(probe.items.empty());
+        for (const std::string& problem : test::panelLayoutProblems(probe.items, 440.0f))
+            ADD_FAILURE() << probe.windowWidth << "x" << probe.windowHeight << ": " << problem;
+        size_t axis = 0, visible = 0;
+        for (const app::PanelItem& i : probe.items) {
+            axis += std::string_view(i.what).rfind("frametime/axis/", 0) == 0 && i.visible;
+            visible += i.visible && i.rect.y1 <= float(height);
+        }
+        EXPECT_EQ(axis, 3u);
+        EXPECT_GT(visible, 60u) << "the grid, the users and the ik sections";
     }
 }
 

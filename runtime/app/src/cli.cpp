@@ -445,6 +445,11 @@ void addServeAndJoin(Commands& c) {
     serveCmd->add_flag("--lockstep", serveOpts.lockstep,
                        "evaluate tick t only once every client's rig for t is there (tests, replay)");
     addRunFlags(serveCmd, serveOpts.run);
+    serveCmd
+        ->add_option("--panel-scale", serveOpts.run.panelScale,
+                     "with --window: font scale of the control panel, 0.5 to 3")
+        ->check(kFinite)
+        ->check(CLI::Range(0.5f, 3.0f));
 
     JoinOptions& joinOpts = c.join;
     auto* joinCmd = c.joinCmd =

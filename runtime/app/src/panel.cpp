@@ -3,6 +3,7 @@
 #include <imgui.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 namespace posesynth::app {
@@ -23,6 +24,10 @@ constexpr double kDragPixels = 100.0;
 constexpr float kMinDragWidth = 24.0f;
 
 }  // namespace
+
+uint32_t panelColumnWidth(float fontScale) {
+    return uint32_t(std::lround(440.0f * std::clamp(fontScale, 0.5f, 3.0f)));
+}
 
 std::string soloAbbreviation(std::span<const std::string> inputs, size_t i) {
     const std::string& name = inputs[i];
@@ -66,6 +71,7 @@ ControlPanel::ControlPanel(core::Graph& graph, core::ParameterPath& parameters, 
         users_.push_back(std::move(u));
     }
     clientRows_.reserve(16);
+    items_.reserve(kMaxItems);
 }
 
 ControlPanel::Entry ControlPanel::makeEntry(size_t c) {
@@ -144,6 +150,27 @@ void ControlPanel::place(size_t widget) {
     const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
     w.rect = {lo.x, lo.y, hi.x, hi.y};
     w.visible = ImGui::IsItemVisible();
+    note(w.id.c_str());
+}
+
+void ControlPanel::note(const char* what) {
+    const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
+    noteRect(what, {lo.x, lo.y, hi.x, hi.y});
+}
+
+void ControlPanel::noteRect(const char* what, PanelRect rect) {
+    if (items_.size() == kMaxItems) {
+        ++itemsLeftOut_;
+        return;
+    }
+    ImDrawList* list = ImGui::GetWindowDrawList();
+    const ImVec2 lo = list->GetClipRectMin(), hi = list->GetClipRectMax();
+    PanelItem item;
+    item.what = what;
+    item.rect = rect;
+    item.clip = {lo.x, lo.y, hi.x, hi.y};
+    item.visible = ImGui::IsRectVisible(ImVec2(rect.x0, rect.y0), ImVec2(rect.x1, rect.y1));
+    items_.push_back(item);
 }
 
 std::optional<PanelRect> ControlPanel::widget(std::string_view id) const {
@@ -169,13 +196,18 @@ void ControlPanel::addFrameTime(float ms) {
 
 void ControlPanel::draw(const PanelStatus& status, float x, float y, float width, float height) {
     for (Widget& w : widgets_) w.visible = false;
+    items_.clear();
+    itemsLeftOut_ = 0;
     ImGui::GetIO().FontGlobalScale = fontScale_;  // read when the next UI frame starts
     ImGui::SetNextWindowPos(ImVec2(x, y));
     ImGui::SetNextWindowSize(ImVec2(width, height));
     const ImGuiWindowFlags flags = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
                                    ImGuiWindowFlags_NoSavedSettings;
     if (ImGui::Begin("PoseSynth control panel", nullptr, flags)) {
-        if (!lastError_.empty()) ImGui::TextColored(kRed, "rejected: %s", lastError_.c_str());
+        if (!lastError_.empty()) {
+            ImGui::TextColored(kRed, "rejected: %s", lastError_.c_str());
+            note("rejected");
+        }
         drawStatus(status);
         for (Entry& e : entries_)
             if (e.grid) drawGrid(e);
@@ -188,24 +220,71 @@ void ControlPanel::draw(const PanelStatus& status, float x, float y, float width
 }
 
 void ControlPanel::drawStatus(const PanelStatus& status) {
-    ImGui::Text("%s", status.experiment);
-    ImGui::Text("runtime: %s   session: %s", status.runtime[0] ? status.runtime : "none", status.session);
+    ImGui::TextWrapped("%s", status.experiment);
+    note("status/experiment");
+    ImGui::TextWrapped("runtime: %s   session: %s", status.runtime[0] ? status.runtime : "none", status.session);
+    note("status/runtime");
     ImGui::Text("frame %llu   t = %.2f s", static_cast<unsigned long long>(status.frame), status.experimentTime);
-    float last = 0.0f, worst = 0.0f;
-    if (frameCount_ > 0) {
-        last = frameTimes_[(frameHead_ + frameTimes_.size() - 1) % frameTimes_.size()];
-        for (size_t i = 0; i < frameCount_; ++i) worst = std::max(worst, frameTimes_[i]);
+    note("status/frame");
+    float worst = 0.0f;
+    for (size_t i = 0; i < frameCount_; ++i) worst = std::max(worst, frameTimes_[i]);
+    drawFrameTimes(worst);
+}
+
+float ControlPanel::frameTimeScale(float worstMs) {
+    const float worst = worstMs <= 1e6f ? worstMs : 1e6f;  // NaN and the absurd: the largest scale
+    float step = 10.0f;
+    for (;;) {
+        for (float m : {2.0f, 5.0f, 10.0f})
+            if (step * m >= worst) return step * m;
+        step *= 10.0f;
     }
+}
+
+// The last frame times as a line graph with a ms axis: labels (0, half, top) in a column at its
+// left, each at the height of a scale line drawn across the graph.
+void ControlPanel::drawFrameTimes(float worst) {
+    const float last = frameCount_ > 0 ? frameTimes_[(frameHead_ + frameTimes_.size() - 1) % frameTimes_.size()] : 0.0f;
+    const float top = frameTimeScale(worst);
     std::snprintf(text_.data(), text_.size(), "frame %.1f ms (max %.1f)", double(last), double(worst));
+    std::snprintf(axis_[0].data(), axis_[0].size(), "0");
+    std::snprintf(axis_[1].data(), axis_[1].size(), "%g", double(top) / 2.0);
+    std::snprintf(axis_[2].data(), axis_[2].size(), "%g ms", double(top));
+    const ImGuiStyle& style = ImGui::GetStyle();
+    const float lineHeight = ImGui::GetTextLineHeight();
+    const float gutter = ImGui::CalcTextSize(axis_[2].data()).x + style.ItemInnerSpacing.x;
+    const float height = std::max(48.0f, 3.0f * lineHeight + 2.0f * style.FramePadding.y + 8.0f);
+    const ImVec2 origin = ImGui::GetCursorScreenPos();
+    ImGui::SetCursorScreenPos(ImVec2(origin.x + gutter, origin.y));
     // Oldest first: the ring starts at the head once it is full.
     const int offset = frameCount_ == frameTimes_.size() ? int(frameHead_) : 0;
-    ImGui::PlotLines("##frametimes", frameTimes_.data(), int(frameCount_), offset, text_.data(), 0.0f,
-                     std::max(20.0f, worst), ImVec2(ImGui::GetContentRegionAvail().x, 48.0f));
+    ImGui::PlotLines("##frametimes", frameTimes_.data(), int(frameCount_), offset, text_.data(), 0.0f, top,
+                     ImVec2(ImGui::GetContentRegionAvail().x - gutter, height));
+    note("frametime/plot");
+    // The plot's values span its frame less the frame padding.
+    const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
+    const float y0 = lo.y + style.FramePadding.y, y1 = hi.y - style.FramePadding.y;
+    ImDrawList* list = ImGui::GetWindowDrawList();
+    const ImU32 lineColour = ImGui::GetColorU32(ImVec4(1.0f, 1.0f, 1.0f, 0.25f));
+    const ImU32 textColour = ImGui::GetColorU32(ImGuiCol_Text);
+    static const char* const kAxisIds[3] = {"frametime/axis/0", "frametime/axis/half", "frametime/axis/top"};
+    for (int i = 0; i < 3; ++i) {
+        const float y = y1 - (y1 - y0) * float(i) / 2.0f;
+        list->AddLine(ImVec2(lo.x, y), ImVec2(hi.x, y), lineColour);
+        const ImVec2 size = ImGui::CalcTextSize(axis_[size_t(i)].data());
+        // Centred on its line, kept within the plot's height.
+        const float ty = std::clamp(y - 0.5f * size.y, lo.y, hi.y - size.y);
+        const float tx = lo.x - style.ItemInnerSpacing.x - size.x;
+        list->AddText(ImVec2(tx, ty), textColour, axis_[size_t(i)].data());
+        noteRect(kAxisIds[i], {tx, ty, tx + size.x, ty + size.y});
+    }
 }
 
 bool ControlPanel::beginEntry(Entry& e) {
     core::Converter& conv = graph_.converter(e.converter);
-    if (!ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) return false;
+    const bool open = ImGui::CollapsingHeader(e.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen);
+    note(e.header.c_str());
+    if (!open) return false;
     ImGui::PushID(int(e.converter));
     bool enabled = conv.enabled();
     if (ImGui::Checkbox("enabled", &enabled))
@@ -237,10 +316,16 @@ bool ControlPanel::drawSlider(const core::Converter& conv, Slider& s, const char
 
 void ControlPanel::drawList(Entry& e) {
     const core::Converter& conv = graph_.converter(e.converter);
+    // The names in a column as wide as the widest (at least 140 px at scale 1, so lists line up).
+    float nameColumn = 140.0f * fontScale_;
+    for (size_t s : e.others)
+        nameColumn = std::max(nameColumn, ImGui::CalcTextSize(e.sliders[s].name.c_str()).x +
+                                              ImGui::GetStyle().ItemSpacing.x + ImGui::GetStyle().WindowPadding.x);
     for (size_t s : e.others) {
         Slider& sl = e.sliders[s];
         ImGui::TextUnformatted(sl.name.c_str());
-        ImGui::SameLine(140.0f);
+        note(sl.name.c_str());
+        ImGui::SameLine(nameColumn);
         drawSlider(conv, sl, "%.3f");
     }
 }
@@ -284,7 +369,20 @@ void ControlPanel::drawGrid(Entry& e) {
         for (size_t i = 0; i < inputs; ++i)
             ImGui::TableSetupColumn(m.inputs[i].c_str(), ImGuiTableColumnFlags_WidthStretch);
         ImGui::TableSetupColumn("solo", ImGuiTableColumnFlags_WidthFixed, soloWidth);
-        ImGui::TableHeadersRow();
+        // The header row cell by cell (as TableHeadersRow does) so that each label is recorded.
+        ImGui::TableNextRow(ImGuiTableRowFlags_Headers);
+        for (int column = 0; column < int(inputs) + 2; ++column) {
+            ImGui::TableSetColumnIndex(column);
+            const char* name = column == 0                 ? "group"
+                               : column == int(inputs) + 1 ? "solo"
+                                                           : m.inputs[size_t(column - 1)].c_str();
+            // The label's own rectangle: the header item spans the whole cell.
+            const ImVec2 at = ImGui::GetCursorScreenPos(), size = ImGui::CalcTextSize(name);
+            ImGui::PushID(column);
+            ImGui::TableHeader(name);
+            ImGui::PopID();
+            noteRect(name, {at.x, at.y, at.x + size.x, at.y + size.y});
+        }
         for (size_t g = 0; g < m.groups.size(); ++g) {
             ImGui::PushID(int(g));
             ImGui::TableNextRow();
@@ -330,13 +428,18 @@ void ControlPanel::drawGrid(Entry& e) {
 void ControlPanel::drawConverter(Entry& e) {
     if (!beginEntry(e)) return;
     drawList(e);
-    if (e.others.empty()) ImGui::TextColored(kGrey, "no run-time parameters");
+    if (e.others.empty()) {
+        ImGui::TextColored(kGrey, "no run-time parameters");
+        note("no run-time parameters");
+    }
     ImGui::PopID();
 }
 
 void ControlPanel::drawUsers() {
     for (User& u : users_) {
-        if (!ImGui::CollapsingHeader(u.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen)) continue;
+        const bool open = ImGui::CollapsingHeader(u.header.c_str(), ImGuiTreeNodeFlags_DefaultOpen);
+        note(u.header.c_str());
+        if (!open) continue;
         ImGui::PushID(u.header.c_str());
         const core::Rig& rig = graph_.rig(u.rig);
         if (!u.calibrating.empty()) drawCalibrate(u);
@@ -349,6 +452,7 @@ void ControlPanel::drawUsers() {
                 if (!u.seen[b]) continue;
                 ImGui::TableNextColumn();
                 ImGui::TextUnformatted(core::bindName(core::BindPoint(b)).data());
+                note(core::bindName(core::BindPoint(b)).data());
                 ImGui::TableNextColumn();
                 if (p.usable() && p.tracked)
                     ImGui::TextColored(kGreen, "tracked");
@@ -356,11 +460,15 @@ void ControlPanel::drawUsers() {
                     ImGui::TextColored(kYellow, "valid");
                 else
                     ImGui::TextColored(kRed, "lost");
+                note("bind state");
                 ++shown;
             }
             ImGui::EndTable();
         }
-        if (shown == 0) ImGui::TextColored(kGrey, "no bind seen yet");
+        if (shown == 0) {
+            ImGui::TextColored(kGrey, "no bind seen yet");
+            note("no bind seen yet");
+        }
         ImGui::PopID();
     }
 }
@@ -373,6 +481,7 @@ void ControlPanel::drawCalibrate(User& u) {
         return;
     }
     ImGui::TextColored(kYellow, "calibrate %s now?", u.name.c_str());
+    note("calibrate now?");
     ImGui::SameLine();
     if (ImGui::Button("confirm")) {
         u.confirming = false;
@@ -392,9 +501,12 @@ void ControlPanel::drawClients() {
     if (!clients_) return;  // single-user session
     clientRows_.clear();
     clients_(clientRows_);
-    if (!ImGui::CollapsingHeader("clients", ImGuiTreeNodeFlags_DefaultOpen)) return;
+    const bool open = ImGui::CollapsingHeader("clients", ImGuiTreeNodeFlags_DefaultOpen);
+    note("clients");
+    if (!open) return;
     if (clientRows_.empty()) {
         ImGui::TextColored(kGrey, "no client connected");
+        note("no client connected");
         return;
     }
     if (ImGui::BeginTable("clients", 3, ImGuiTableFlags_Borders | ImGuiTableFlags_RowBg)) {
@@ -405,10 +517,13 @@ void ControlPanel::drawClients() {
         for (const PanelClientRow& row : clientRows_) {
             ImGui::TableNextColumn();
             ImGui::TextUnformatted(row.name.c_str());
+            note("client");
             ImGui::TableNextColumn();
             ImGui::Text("%.1f ms", row.roundTripMs);
+            note("client round trip");
             ImGui::TableNextColumn();
             ImGui::Text("%.1f %%", row.lossPercent);
+            note("client loss");
         }
         ImGui::EndTable();
     }

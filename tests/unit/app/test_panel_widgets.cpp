@@ -283,6 +283,16 @@ TEST(PanelScaleOption, IsValidated) {
         EXPECT_EQ(app::runCli(int(argv.size()), argv.data(), out, err), 2) << bad;
         EXPECT_NE((out.str() + err.str()).find("--panel-scale"), std::string::npos) << bad << ": " << err.str();
     }
+    // serve's window has the panel too: the same option, the same check.
+    const std::string live = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/network/coembodiment_live.toml";
+    for (const char* bad : {"0.2", "3.5", "nan"}) {
+        std::vector<const char*> argv{"posesynth", "serve",         live.c_str(), "--headless",
+                                      "--window",  "--panel-scale", bad};
+        std::ostringstream out, err;
+        EXPECT_EQ(app::runCli(int(argv.size()), argv.data(), out, err), 2) << bad;
+        EXPECT_NE((out.str() + err.str()).find("--panel-scale"), std::string::npos) << bad << ": " << err.str();
+        EXPECT_EQ((out.str() + err.str()).find("not expected"), std::string::npos) << "serve has no --panel-scale";
+    }
 }
 
 namespace {

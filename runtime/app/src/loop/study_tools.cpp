@@ -12,14 +12,14 @@ namespace posesynth::app {
 
 namespace {
 
-// The control panel's column at the left of the window; the view keeps its size beside it.
-constexpr uint32_t kPanelWidth = 440;
+// The control panel's column at the left of the window (panelColumnWidth); the view keeps its size beside it.
 constexpr uint32_t kPanelMinHeight = 640;
 
 }  // namespace
 
 int StudyToolsPart::prepareControl() {
-    auto control = app::prepareControl(env_.experiment->control, env_.options.controlPort, env_.options.controlTokenFile);
+    auto control =
+        app::prepareControl(env_.experiment->control, env_.options.controlPort, env_.options.controlTokenFile);
     if (!control) {
         env_.err << control.message() << '\n';
         return env_.fail("error: study tools");
@@ -58,7 +58,7 @@ int StudyToolsPart::setUp(Users& users, Outputs& outputs) {
 int StudyToolsPart::openWindow(render::Renderer& renderer) {
     const RunOptions& o = env_.options;
     if (!o.window) return kExitOk;
-    const uint32_t width = o.spectatorWidth + (o.panel ? kPanelWidth : 0);
+    const uint32_t width = o.spectatorWidth + (o.panel ? panelColumnWidth(o.panelScale) : 0);
     const uint32_t height = o.panel ? std::max(o.spectatorHeight, kPanelMinHeight) : o.spectatorHeight;
     auto w = renderer.openWindow("PoseSynth - " + env_.name, width, height);
     if (!w) {
@@ -77,7 +77,8 @@ void StudyToolsPart::setUpPanel(render::Renderer& renderer) {
         return;
     }
     const RunOptions& o = env_.options;
-    (void)renderer.setWindowViewArea(window_, {int32_t(kPanelWidth), 0, o.spectatorWidth, o.spectatorHeight});
+    (void)renderer.setWindowViewArea(window_,
+                                     {int32_t(panelColumnWidth(o.panelScale)), 0, o.spectatorWidth, o.spectatorHeight});
     panel_ = std::make_unique<ControlPanel>(env_.experiment->graph, *env_.parameters, env_.parts.panel.clients);
     panel_->setFontScale(o.panelScale);
 }
@@ -102,7 +103,8 @@ core::Status StudyToolsPart::drawPanel(render::Renderer& renderer, const FrameTi
     status.session = session_.stateName();
     status.frame = now.frame;
     status.experimentTime = now.experimentTime;
-    panel_->draw(status, 0.0f, 0.0f, float(kPanelWidth), float(renderer.windowExtent(window_).height));
+    panel_->draw(status, 0.0f, 0.0f, float(panelColumnWidth(env_.options.panelScale)),
+                 float(renderer.windowExtent(window_).height));
     env_.stats.record(Stage::Panel, core::msSince(t0));
     if (probe && probe->wantsWindow(now.frame)) windowReadback_ = bool(renderer.requestWindowReadback(window_));
     return core::Status::ok();

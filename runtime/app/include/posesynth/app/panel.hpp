@@ -60,6 +60,16 @@ struct PanelRect {
     float centerY() const { return 0.5f * (y0 + y1); }
 };
 
+// One item the panel drew in the last frame (every widget, label, value text, header, table cell
+// and axis label): what it is, where, and the clip rectangle it was drawn into (its table cell, or
+// the panel's inner area). For layout checks: an item is unclipped when its rect lies inside its
+// clip rect; `what` points to text the panel keeps (a widget id, a label, a bind name).
+struct PanelItem {
+    const char* what = "";
+    PanelRect rect, clip;
+    bool visible = false;  // inside the panel's visible (scrolled) area
+};
+
 // The share each input of a mixer gets in one joint group, as PoseMixer combines them: w_i / sum
 // over the inputs that have the group; when all of those weights are 0 they count equally. An
 // input without the group gets 0. All three spans have one entry per input.
@@ -68,6 +78,10 @@ void mixerShares(std::span<const double> weights, std::span<const uint8_t> hasGr
 // The label of input `i`'s per-group solo buttons: its name's first 4 characters, longer while
 // another input's name starts the same ("user", "tail" for user/tailMotion; "userA", "userB").
 std::string soloAbbreviation(std::span<const std::string> inputs, size_t i);
+
+// The width of the panel's column at the left of the window: 440 px at font scale 1, growing with
+// the scale (`--panel-scale`) so that the same layout fits.
+uint32_t panelColumnWidth(float fontScale);
 
 class ControlPanel {
 public:
@@ -88,6 +102,14 @@ public:
     // "<mixer>/group/<group>" (a grid row's label), "calibrate/<user>", and after it was clicked
     // "calibrate/<user>/confirm" (submits) and "calibrate/<user>/cancel".
     std::optional<PanelRect> widget(std::string_view id) const;
+    // Every item of the last drawn frame, in drawing order (at most kMaxItems; the rest are counted
+    // in itemsLeftOut()). Recorded every frame into storage reserved once.
+    static constexpr size_t kMaxItems = 1024;
+    std::span<const PanelItem> items() const { return items_; }
+    size_t itemsLeftOut() const { return itemsLeftOut_; }
+    // The frame-time graph's scale: its top line (ms), a step of 10, 20, 50, 100, ... above the
+    // slowest frame shown (at least 20).
+    static float frameTimeScale(float worstMs);
     // Batches submitted so far, and the last submit error (empty if none).
     uint64_t submitted() const { return submitted_; }
     const std::string& lastError() const { return lastError_; }
@@ -138,7 +160,10 @@ private:
 
     Entry makeEntry(size_t converter);
     size_t addWidget(std::string id);
-    void place(size_t widget);  // the last ImGui item's rectangle
+    void place(size_t widget);    // the last ImGui item's rectangle (and an item named by the widget's id)
+    void note(const char* what);  // the last ImGui item, recorded in items_
+    void noteRect(const char* what, PanelRect rect);  // something drawn without an item (axis labels)
+    void drawFrameTimes(float worst);                 // the frame-time graph with its ms axis
     void submit(std::vector<core::ParameterChange> batch);
     void drawStatus(const PanelStatus& status);
     void drawUsers();
@@ -161,15 +186,18 @@ private:
     std::vector<Entry> entries_;
     std::vector<User> users_;
     std::vector<Widget> widgets_;
+    std::vector<PanelItem> items_;
+    size_t itemsLeftOut_ = 0;
     std::array<float, 240> frameTimes_{};
     size_t frameHead_ = 0;
     size_t frameCount_ = 0;
     uint64_t submitted_ = 0;
     float fontScale_ = 1.0f;
     std::string lastError_;
-    std::array<char, 128> text_{};          // scratch for formatted labels
-    std::array<char, 64> value_{};          // scratch: a slider's value text
-    std::vector<double> weights_, shares_;  // scratch, one per input of the widest mixer
+    std::array<char, 128> text_{};                // scratch for formatted labels
+    std::array<char, 64> value_{};                // scratch: a slider's value text
+    std::array<std::array<char, 16>, 3> axis_{};  // the frame-time axis labels (0, half, top)
+    std::vector<double> weights_, shares_;        // scratch, one per input of the widest mixer
 };
 
 // Tests: drives the panel with a pointer instead of the mouse and reads the window back.

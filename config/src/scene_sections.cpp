@@ -369,7 +369,7 @@ void readScene(const Node& root, const std::vector<std::string>& users, Diagnost
         return;
     }
     Fields m(mirror, "[scene] mirror", d);
-    m.known({"enabled", "center", "normal", "width", "height"});
+    m.known({"enabled", "center", "normal", "width", "height", "follow"});
     out.mirror.enabled = m.boolean("enabled", true);
     out.mirror.center = m.vec3("center", out.mirror.center);
     const core::Vec3 normal = m.vec3("normal", out.mirror.normal);
@@ -377,6 +377,16 @@ void readScene(const Node& root, const std::vector<std::string>& users, Diagnost
     else out.mirror.normal = glm::normalize(normal);
     out.mirror.width = static_cast<float>(m.number("width", out.mirror.width, 0.1, 100.0));
     out.mirror.height = static_cast<float>(m.number("height", out.mirror.height, 0.1, 100.0));
+    out.mirror.follow = m.string("follow", "");
+    if (m["follow"].asString()) {
+        out.mirror.followWhere = m["follow"].location();
+        if (std::find(users.begin(), users.end(), out.mirror.follow) == users.end()) {
+            d.error(out.mirror.followWhere, "[scene] mirror: follow names user '" + out.mirror.follow + "', which no converter reads",
+                    users.empty() ? std::string("follow needs a tracked user: an ik converter with user = \"A\"")
+                                  : "users: " + quotedList(users));
+            out.mirror.follow.clear();
+        }
+    }
 }
 
 void readXr(const Node& root, Diagnostics& d, XrSpec& out) {

@@ -148,7 +148,7 @@ private:
 
             t0 = core::monotonicNs();
             if (render::Renderer* renderer = graphics_.renderer())
-                scene_.pose(*renderer, env_.parts.network.visibility);
+                scene_.pose(*renderer, env_.parts.network.visibility, now.experimentTime);
             env_.stats.record(Stage::Skinning, core::msSince(t0));
 
             if (const int status = presenter_.present(now); status != kExitOk) return status;

@@ -55,3 +55,17 @@ TEST(SpectatorFollow, NonFiniteHeadPositionsAreIgnoredAndNoSmoothingFollowsAtOnc
     follow.update(headAt({std::nanf(""), 1.6f, 0.0f}), 0.022);
     expectNear(follow.anchor(), {3.0f, 0.0f, 0.0f}, 1e-6f, "NaN ignored");
 }
+
+// [scene] mirror follow = "A": the mirror's centre keeps its offset from A's floor point (smoothed
+// like the camera), its height as configured.
+TEST(MirrorFollow, CentreMovesWithTheUsersFloorPoint) {
+    app::MirrorFollow mirror({0.0f, 1.2f, 1.5f});
+    expectNear(mirror.center(), {0.0f, 1.2f, 1.5f}, 1e-6f, "before the head is located");
+    mirror.update(headAt({2.0f, 1.7f, -1.0f}), 0.0);
+    expectNear(mirror.center(), {2.0f, 1.2f, 0.5f}, 1e-6f, "first fix");
+    double t = 0.0;
+    for (int i = 0; i < 180; ++i) mirror.update(headAt({-1.0f, 1.5f, 3.0f}), t += 1.0 / 90.0);
+    expectNear(mirror.center(), {-1.0f, 1.2f, 4.5f}, 1e-3f, "after the user walked");
+    mirror.update(headAt({0, 0, 0}, false), t += 1.0);
+    expectNear(mirror.center(), {-1.0f, 1.2f, 4.5f}, 1e-3f, "lost head: kept");
+}

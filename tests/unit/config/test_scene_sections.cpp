@@ -192,3 +192,14 @@ TEST(SceneSections, SpectatorFollowNamesAUserReadByAConverter) {
     expectError("[scene]\nspectator_follow = \"C\"\n", 22, "spectator_follow names user 'C', which no converter reads");
     expectError("[scene]\nspectator_follow = 1\n", 22, "'spectator_follow' must be a string");
 }
+
+TEST(SceneSections, MirrorFollowNamesAUserReadByAConverter) {
+    const auto r = load("[scene.mirror]\ncenter = [0, 1.2, 1.5]\nfollow = \"A\"\n");
+    ASSERT_TRUE(r.ok()) << messages(r);
+    EXPECT_EQ(r.experiment->scene.mirror.follow, "A");
+    EXPECT_EQ(r.experiment->scene.mirror.followWhere.line, 23);
+    EXPECT_TRUE(r.experiment->scene.mirror.enabled);
+    EXPECT_TRUE(load("[scene.mirror]\ncenter = [0, 1.2, 1.5]\n").experiment->scene.mirror.follow.empty());
+    expectError("[scene.mirror]\nfollow = \"C\"\n", 22, "mirror: follow names user 'C', which no converter reads");
+    expectError("[scene.mirror]\nfollow = 2\n", 22, "'follow' must be a string");
+}

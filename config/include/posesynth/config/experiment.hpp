@@ -194,6 +194,11 @@ struct MirrorSpec {
     core::Vec3 normal{0.0f, 0.0f, -1.0f};  // the side the mirror shows
     float width = 2.0f;
     float height = 2.4f;
+    // A user name (`follow = "A"`): `center` is then an offset (world axes) from that user's
+    // anchor, the floor point below their head, as for spectator_follow; the normal stays as
+    // given. Empty: the mirror is fixed in the world.
+    std::string follow;
+    SourceLocation followWhere;
 };
 
 // [scene]: what is drawn besides the avatars, and the spectator camera of captures and windows.

@@ -98,7 +98,8 @@ core::Result<xr::VulkanBinding> Graphics::rebuild(xr::Context& xr) {
     if (auto s = renderer_->moveToContext(*vk.value()); !s) return s;
     validationErrorsBefore_ += vulkan_->validationErrors();
     vulkan_ = std::move(vk.value());
-    return xr::VulkanBinding{vulkan_->instance(), vulkan_->physicalDevice(), vulkan_->device(), vulkan_->queueFamily(), 0};
+    return xr::VulkanBinding{vulkan_->instance(), vulkan_->physicalDevice(), vulkan_->device(), vulkan_->queueFamily(),
+                             0};
 }
 
 void Graphics::warmUp(const xr::Context* xr) {
@@ -139,13 +140,26 @@ void Scene::setUpBackdrop(render::Renderer& renderer) {
     params.clearColor = glm::vec4(scene.background[0], scene.background[1], scene.background[2], 1.0f);
     renderer.setScene(params);
     if (scene.mirror.enabled) {
-        render::MirrorPlane mirror;
-        mirror.enabled = true;
-        mirror.center = scene.mirror.center;
-        mirror.normal = scene.mirror.normal;
-        mirror.halfSize = {scene.mirror.width * 0.5f, scene.mirror.height * 0.5f};
-        renderer.setMirror(mirror);
+        mirror_.enabled = true;
+        mirror_.center = scene.mirror.center;
+        mirror_.normal = scene.mirror.normal;
+        mirror_.halfSize = {scene.mirror.width * 0.5f, scene.mirror.height * 0.5f};
+        renderer.setMirror(mirror_);
+        if (!scene.mirror.follow.empty()) {
+            mirrorRig_ = env_.experiment->graph.findRig(scene.mirror.follow);
+            if (mirrorRig_) mirrorFollow_.emplace(scene.mirror.center);
+            const core::Vec3& c = scene.mirror.center;
+            env_.out << "mirror: follows user " << scene.mirror.follow << ", its centre at [" << c.x << ", " << c.y
+                     << ", " << c.z << "] m from the floor below the head\n";
+        }
     }
+}
+
+void Scene::followMirror(render::Renderer& renderer, double experimentTime) {
+    if (!mirrorFollow_ || !mirrorRig_) return;
+    mirrorFollow_->update(env_.experiment->graph.rig(*mirrorRig_), experimentTime);
+    mirror_.center = mirrorFollow_->center();
+    renderer.setMirror(mirror_);
 }
 
 int Scene::setUp(render::Renderer& renderer) {
@@ -249,7 +263,8 @@ int Scene::addEyeInstance(render::Renderer& renderer, const config::AvatarSpec& 
     return kExitOk;
 }
 
-void Scene::pose(render::Renderer& renderer, const PoseVisibility* visibility) {
+void Scene::pose(render::Renderer& renderer, const PoseVisibility* visibility, double experimentTime) {
+    followMirror(renderer, experimentTime);
     const core::Graph& graph = env_.experiment->graph;
     for (Avatar& a : avatars_) {
         const bool hidden = visibility && visibility->poseHidden(a.pose);

@@ -67,8 +67,9 @@ class Scene {
 public:
     explicit Scene(RunEnv& env) : env_(env) {}
     int setUp(render::Renderer& renderer);
-    // Every avatar's skinning palette from its Pose; those the session hides (a remote user away) hidden.
-    void pose(render::Renderer& renderer, const PoseVisibility* visibility);
+    // Every avatar's skinning palette from its Pose; those the session hides (a remote user away)
+    // hidden; a mirror that follows a user moved to that user at `experimentTime`.
+    void pose(render::Renderer& renderer, const PoseVisibility* visibility, double experimentTime);
 
 private:
     // One avatar in the scene: the Pose that drives it, its model and poser, its renderer instance.
@@ -89,6 +90,7 @@ private:
     using Mannequins =
         std::map<const core::PoseLayout*, std::pair<std::shared_ptr<const avatars::AvatarModel>, render::ModelId>>;
     void setUpBackdrop(render::Renderer& renderer);
+    void followMirror(render::Renderer& renderer, double experimentTime);
     int addAvatar(render::Renderer& renderer, const config::AvatarSpec& spec, Mannequins& mannequins);
     int loadModel(render::Renderer& renderer, const config::AvatarSpec& spec, const core::LayoutPtr& layout,
                   Mannequins& mannequins, Avatar& a, render::ModelId& modelId);
@@ -97,6 +99,9 @@ private:
 
     RunEnv& env_;
     std::vector<Avatar> avatars_;
+    render::MirrorPlane mirror_;
+    std::optional<MirrorFollow> mirrorFollow_;  // [scene] mirror follow = "A"
+    std::optional<size_t> mirrorRig_;
 };
 
 // The spectator camera (captures and the window): where the file puts it, or following a user.

@@ -36,4 +36,21 @@ private:
     double lastTime_ = 0.0;
 };
 
+// The scene mirror of `[scene] mirror = { follow = "A", center = ..., normal = ... }`: its centre
+// keeps the configured offset from user A's anchor (the same anchor and smoothing as the spectator
+// camera's), its normal (the side it shows) stays as configured, so it stays in front of the user
+// at its configured distance and heading wherever the runtime or a recording puts them. It does
+// not turn with the user's head.
+class MirrorFollow {
+public:
+    explicit MirrorFollow(const core::Vec3& center, double smoothingSeconds = 0.2)
+        : anchor_(center, center, smoothingSeconds) {}
+    void update(const core::Rig& rig, double t) { anchor_.update(rig, t); }
+    core::Vec3 center() const { return anchor_.position(); }
+    const core::Vec3& anchor() const { return anchor_.anchor(); }
+
+private:
+    SpectatorFollow anchor_;
+};
+
 }  // namespace posesynth::app

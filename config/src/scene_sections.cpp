@@ -473,6 +473,32 @@ void readRecording(const Node& root, Diagnostics& d, RecordingSpec& out) {
                 "choices: " + quotedList(choices) + " (gzip writes every CSV file as .csv.gz)");
 }
 
+// A headset user is located in the floor space [xr] floor_space picks: LOCAL_FLOOR (auto,
+// local_floor) and LOCAL (local) put the origin where the participant stood when the session
+// started, STAGE (stage) is the room's frame. Clip users are always in the room's (capture's)
+// frame, so their offsets and placements line up with the headset user only under "stage": say
+// so when a file mixes them under any other space.
+void warnMixedFloorSpaces(const Node& root, const std::vector<UserSpec>& users, const XrSpec& xr, Diagnostics& d) {
+    if (xr.floorSpace == "stage") return;
+    const UserSpec* headset = nullptr;
+    std::vector<std::string> clips;
+    for (const UserSpec& u : users) {
+        if (u.source == UserSpec::Source::Headset) headset = &u;
+        if (u.source == UserSpec::Source::Clip) clips.push_back(u.name);
+    }
+    if (!headset || clips.empty()) return;
+    const Node table = root["xr"];
+    const SourceLocation at = table.isTable() && table["floor_space"].exists() ? table["floor_space"].location()
+                                                                                : headset->where;
+    const std::string space = xr.floorSpace == "local" ? "LOCAL" : "LOCAL_FLOOR";
+    d.warning(at,
+              "[xr] floor_space = \"" + xr.floorSpace + "\" (" + space + "): headset user '" + headset->name +
+                  "' is re-centred where the participant stands when the session starts, while clip user(s) " +
+                  quotedList(clips) +
+                  " stay in the room's frame, so offsets and positions found with 'evaluate' do not line up in 'run'",
+              "floor_space = \"stage\" keeps the headset user in the room's frame too");
+}
+
 }  // namespace
 
 SceneSections readSceneSections(const Node& root, const std::string& file, const std::vector<std::string>& poses,
@@ -483,6 +509,7 @@ SceneSections readSceneSections(const Node& root, const std::string& file, const
     readUsers(root, file, rigNames, diagnostics, out.users);
     readScene(root, rigNames, diagnostics, out.scene);
     readXr(root, diagnostics, out.xr);
+    warnMixedFloorSpaces(root, out.users, out.xr, diagnostics);
     readSession(root, file, diagnostics, out.session);
     bool anyRemote = false;
     for (const UserSpec& u : out.users) anyRemote = anyRemote || u.source == UserSpec::Source::Remote;

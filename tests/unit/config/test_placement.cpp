@@ -156,10 +156,11 @@ TEST(AvatarTransform, RotationPositionAndFacingFitAModelAuthoredAnotherWay) {
     avatars::AvatarModel back = avatars::makeMannequin(core::humanoidLayout());
     avatars::bakeRootTransform(back, glm::angleAxis(glm::radians(180.0f), glm::vec3(0, 1, 0)), 1.0f);
     ASSERT_TRUE(avatars::writeGltf(back, dir() / "minus_z.glb", wo));
-    const std::string file = write("fitted.toml", avatarExperiment("pose = \"a\"\nmodel = \"z_up.glb\"\n"
-                                                                   "rotation = [-90, 0, 0]\nposition = [1.5, 0, -2]\n"
-                                                                   "[[avatars]]\npose = \"a\"\nmodel = \"minus_z.glb\"\n"
-                                                                   "facing = \"-z\"\n"));
+    const std::string file =
+        write("fitted.toml", avatarExperiment("pose = \"a\"\nmodel = \"z_up.glb\"\n"
+                                              "rotation = [-90, 0, 0]\nposition = [1.5, 0, -2]\n"
+                                              "[[avatars]]\npose = \"a\"\nmodel = \"minus_z.glb\"\n"
+                                              "facing = \"-z\"\n"));
     std::ostringstream notes;
     auto loaded = app::loadExperimentFor(app::ExperimentCommand::Validate, file, notes);
     ASSERT_TRUE(loaded.ok()) << messages(loaded);
@@ -290,6 +291,41 @@ TEST(UserPlacement, ConflictsAndUnknownTargetsAreErrorsAtTheField) {
         config::loadExperimentString(twoUsers(clip + "align_to = \"B\"\n" + b + "align_to = \"A\"\n"), "/lab/e.toml");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(messages(r).find("goes round in a circle"), std::string::npos) << messages(r);
+}
+
+// ---- a headset user beside clip users: the floor space ----------------------------------------
+
+// Under LOCAL_FLOOR (auto, local_floor) or LOCAL the headset user is re-centred, the clip users
+// are not: validate and run say so; under stage nothing is said.
+TEST(FloorSpaceRule, AHeadsetUserWithClipUsersOutsideStageIsWarned) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const std::string users =
+        "[users.A]\nsource = \"headset\"\n[users.B]\nsource = \"clip\"\nclip = \"" + kBvh + "01_01.bvh\"\n";
+    for (const std::string space : {"", "auto", "local_floor", "local", "stage"}) {
+        const std::string xr = space.empty() ? "" : "[xr]\nfloor_space = \"" + space + "\"\n";  // lines 20-21
+        const std::string file = write("floor_" + space + ".toml", twoUsers(users + xr));
+        const CliRun r = cli({"validate", file});
+        ASSERT_EQ(r.code, 0) << r.err;
+        const std::string all = r.out + r.err;
+        const bool warned = all.find("headset user 'A' is re-centred") != std::string::npos;
+        EXPECT_EQ(warned, space != "stage") << space << ": " << all;
+        if (!warned) continue;
+        EXPECT_NE(all.find("clip user(s) \"B\""), std::string::npos) << all;
+        EXPECT_NE(all.find("floor_space = \"stage\""), std::string::npos) << all;
+        const std::string at = fs::path(file).filename().string() + (space.empty() ? ":15" : ":21");
+        EXPECT_NE(all.find(at), std::string::npos) << at << ": " << all;
+    }
+    // run says it too, before anything else (here the file also has an error, so nothing runs).
+    const std::string bad =
+        write("floor_run.toml", twoUsers("[users.A]\nsource = \"headset\"\nheadless_motion = "
+                                         "\"missing.bvh\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+                                         kBvh + "01_01.bvh\"\n"));
+    const CliRun run = cli({"run", bad, "--headless", "--frames", "1"});
+    EXPECT_NE(run.code, 0);
+    EXPECT_NE((run.out + run.err).find("headset user 'A' is re-centred"), std::string::npos) << run.out << run.err;
+    // Only a headset user, or only clips: nothing to line up.
+    const CliRun alone = cli({"validate", write("floor_alone.toml", twoUsers("[users.A]\nsource = \"headset\"\n"))});
+    EXPECT_EQ((alone.out + alone.err).find("re-centred"), std::string::npos) << alone.out << alone.err;
 }
 
 // ---- CMU rest frames ------------------------------------------------------------------------

@@ -1,9 +1,11 @@
 // Placing clip users (align_to resolved into a start position and heading) and printing where
 // every user starts (posesynth validate).
+#include "posesynth/app/user_placement.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/experiment_check.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -23,13 +25,68 @@ std::string fixed(double v, int decimals) {
     return buffer;
 }
 
+class PlacedSource final : public core::RigSource {
+public:
+    PlacedSource(std::unique_ptr<core::RigSource> inner, const core::Transform& placement)
+        : inner_(std::move(inner)), placement_(placement) {}
+    std::string_view kind() const override { return inner_->kind(); }
+    std::string describe() const override {
+        const float heading = glm::degrees(2.0f * std::atan2(placement_.rotation.y, placement_.rotation.w)) + 180.0f;
+        return inner_->describe() + ", its floor space placed at x " + fixed(placement_.position.x, 3) + ", z " +
+               fixed(placement_.position.z, 3) + " m, forward heading " + fixed(std::remainder(heading, 360.0f), 1) +
+               " deg";
+    }
+    bool sample(const core::SampleRequest& request, core::RigSample& out) override {
+        if (!inner_->sample(request, out)) return false;
+        placeRig(placement_, out.rig);
+        return true;
+    }
+
+private:
+    std::unique_ptr<core::RigSource> inner_;
+    core::Transform placement_;
+};
+
+bool isPlaced(const config::UserSpec& u) {
+    return u.source == config::UserSpec::Source::Headset && (u.position || u.headingDegrees);
+}
+
 }  // namespace
+
+core::Transform floorPlacement(const config::UserSpec& u) {
+    core::Transform t;
+    if (!isPlaced(u)) return t;
+    if (u.position) t.position = *u.position;
+    if (u.headingDegrees)
+        t.rotation = glm::angleAxis(glm::radians(*u.headingDegrees - 180.0f), core::Vec3(0.0f, 1.0f, 0.0f));
+    return t;
+}
+
+core::Transform headsetPlacement(const config::Experiment& e) {
+    for (const config::UserSpec& u : e.users)
+        if (u.source == config::UserSpec::Source::Headset) return floorPlacement(u);
+    return {};
+}
+
+void placeRig(const core::Transform& placement, core::Rig& rig) {
+    for (core::TrackedPose& p : rig.points) p.pose = placement * p.pose;
+    for (core::HandJoints& hand : rig.hands)
+        for (core::Transform& j : hand.joints) j = placement * j;
+}
+
+std::unique_ptr<core::RigSource> placedSource(const config::UserSpec& u, std::unique_ptr<core::RigSource> source) {
+    // Only the live headset: a replay's sources hand back the recorded (already placed) devices.
+    if (!source || !isPlaced(u) || source->kind() != "headset") return source;
+    return std::make_unique<PlacedSource>(std::move(source), floorPlacement(u));
+}
 
 void resolveUserPlacements(config::Experiment& e, std::vector<config::Diagnostic>& out) {
     // Chains (C onto B onto A) resolve in as many passes as they are long; the loader refused cycles.
     std::vector<std::string> pending;
     for (const config::UserSpec& u : e.users)
-        if (u.source == config::UserSpec::Source::Clip && !u.alignTo.empty()) pending.push_back(u.name);
+        if ((u.source == config::UserSpec::Source::Clip || u.source == config::UserSpec::Source::Headset) &&
+            !u.alignTo.empty())
+            pending.push_back(u.name);
     for (size_t pass = 0; pass <= e.users.size() && !pending.empty(); ++pass) {
         std::vector<std::string> still;
         for (const std::string& name : pending) {
@@ -58,6 +115,15 @@ void resolveUserPlacements(config::Experiment& e, std::vector<config::Diagnostic
 void describeUserStarts(const config::Experiment& e, std::ostream& out) {
     for (const config::UserSpec& u : e.users) {
         out << "  user " << u.name << ": ";
+        if (isPlaced(u)) {
+            const core::Transform t = floorPlacement(u);
+            const float heading = u.headingDegrees ? *u.headingDegrees : 180.0f;
+            out << "headset, its floor space placed at x " << fixed(t.position.x, 3) << ", z " << fixed(t.position.z, 3)
+                << " m, forward heading " << fixed(heading, 1) << " deg ("
+                << (u.alignTo.empty() ? "placed by position/heading" : "aligned to user " + u.alignTo)
+                << "; the participant's eyes move with it)\n";
+            continue;
+        }
         if (u.source != config::UserSpec::Source::Clip) {
             out << sourceName(u.source);
             if (u.source == config::UserSpec::Source::Headset || u.source == config::UserSpec::Source::Remote)

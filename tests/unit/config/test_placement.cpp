@@ -5,6 +5,7 @@
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/user_placement.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -281,7 +282,7 @@ TEST(UserPlacement, ConflictsAndUnknownTargetsAreErrorsAtTheField) {
     expectError(twoUsers(clip + "align_to = \"A\"\n" + b), 18, "names the user itself");
     expectError(twoUsers(clip + "align_to = \"C\"\n" + b), 18, "which no converter reads");
     expectError(twoUsers(clip + "align_to = \"B\"\nheading = 3\n" + b), 19, "both place the start");
-    expectError(twoUsers("[users.A]\nsource = \"headset\"\nposition = [1, 0, 0]\n" + b), 17,
+    expectError(twoUsers("[users.A]\nsource = \"remote\"\nposition = [1, 0, 0]\n" + b), 17,
                 "only read with source = \"clip\"");
     expectError(twoUsers(clip + "align_to = \"B\"\n[users.B]\nsource = \"headset\"\n"), 18, "a headset user");
     expectError(twoUsers(clip + "heading = 400\n" + b), 18, "'heading'");
@@ -291,6 +292,60 @@ TEST(UserPlacement, ConflictsAndUnknownTargetsAreErrorsAtTheField) {
         config::loadExperimentString(twoUsers(clip + "align_to = \"B\"\n" + b + "align_to = \"A\"\n"), "/lab/e.toml");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(messages(r).find("goes round in a circle"), std::string::npos) << messages(r);
+}
+
+// ---- placing a headset user ----------------------------------------------------------------
+
+TEST(UserPlacement, AHeadsetUsersFloorSpaceIsPlacedDevicesAndAll) {
+    config::UserSpec u;
+    u.name = "A";
+    u.source = config::UserSpec::Source::Headset;
+    EXPECT_EQ(app::floorPlacement(u).position, core::Vec3(0.0f));  // not placed: identity
+    u.position = core::Vec3(2.0f, 0.0f, -1.0f);
+    u.headingDegrees = 90.0f;  // the space's forward (-Z) turned to +X
+    const core::Transform t = app::floorPlacement(u);
+    core::Rig rig;
+    rig.set(core::BindPoint::Head, {{0.0f, 1.6f, 0.0f}, core::kIdentityQuat});
+    rig.set(core::BindPoint::LeftHand, {{0.0f, 1.0f, -0.5f}, core::kIdentityQuat});  // half a metre ahead
+    rig.hands[0].joints[0] = {{0.0f, 1.0f, -0.5f}, core::kIdentityQuat};
+    app::placeRig(t, rig);
+    const auto near = [](const core::Vec3& a, const core::Vec3& b) { return glm::length(a - b) < 1e-5f; };
+    EXPECT_TRUE(near(rig[core::BindPoint::Head].pose.position, {2.0f, 1.6f, -1.0f}));
+    EXPECT_TRUE(near(rig[core::BindPoint::LeftHand].pose.position, {2.5f, 1.0f, -1.0f}));  // ahead is +X now
+    EXPECT_TRUE(near(rig.hands[0].joints[0].position, {2.5f, 1.0f, -1.0f}));
+    EXPECT_TRUE(near(rig[core::BindPoint::Head].pose.rotation * core::Vec3(0, 0, -1), {1.0f, 0.0f, 0.0f}));
+    // A clip user is placed by its own start, a remote one not at all.
+    u.source = config::UserSpec::Source::Clip;
+    EXPECT_EQ(app::floorPlacement(u).position, core::Vec3(0.0f));
+}
+
+TEST(UserPlacement, AHeadsetUserAlignedToAClipStartsThereAndValidateSaysSo) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const std::string file =
+        write("headset_aligned.toml",
+              twoUsers("[users.A]\nsource = \"headset\"\nalign_to = \"B\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+                       kBvh + "01_01.bvh\"\nposition = [2, 0, 1]\nheading = -90\n[xr]\nfloor_space = \"stage\"\n"));
+    std::ostringstream notes;
+    auto loaded = app::loadExperimentFor(app::ExperimentCommand::Validate, file, notes);
+    ASSERT_TRUE(loaded.ok()) << messages(loaded);
+    const core::Transform t = app::headsetPlacement(*loaded.experiment);
+    EXPECT_NEAR(t.position.x, 2.0f, 1e-3f);
+    EXPECT_NEAR(t.position.z, 1.0f, 1e-3f);
+    EXPECT_LT(glm::length(t.rotation * core::Vec3(0, 0, -1) - core::Vec3(-1, 0, 0)), 1e-3f) << "forward faces -X";
+    const CliRun r = cli({"validate", file});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("user A: headset, its floor space placed at x 2.000, z 1.000 m, forward heading -90.0 deg "
+                         "(aligned to user B; the participant's eyes move with it)"),
+              std::string::npos)
+        << r.out;
+    // Position and heading written out: the same.
+    const CliRun p = cli({"validate", write("headset_placed.toml",
+                                            twoUsers("[users.A]\nsource = \"headset\"\nposition = [0.5, 0, 0]\n"))});
+    EXPECT_NE(p.out.find("user A: headset, its floor space placed at x 0.500, z 0.000 m, forward heading 180.0 deg "
+                         "(placed by position/heading"),
+              std::string::npos)
+        << p.out << p.err;
+    expectError(twoUsers("[users.A]\nsource = \"none\"\nheading = 10\n"), 17, "only read with source = \"clip\" or \"headset\"");
 }
 
 // ---- a headset user beside clip users: the floor space ----------------------------------------

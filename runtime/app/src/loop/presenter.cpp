@@ -4,6 +4,7 @@
 #include "loop/scene.hpp"
 #include "loop/session.hpp"
 #include "loop/study_tools.hpp"
+#include "posesynth/app/user_placement.hpp"
 #include "posesynth/core/clock.hpp"
 #include "posesynth/render/image_io.hpp"
 
@@ -27,11 +28,11 @@ std::string framePath(const std::string& dir, uint64_t frame, const char* what) 
 
 // What the participant sees (--window-view eye): the left eye's pose and vertical field of view,
 // at the window's aspect ratio.
-render::ViewParams eyeWindowView(const xr::Views& views, const RunOptions& o) {
+render::ViewParams eyeWindowView(const xr::Views& views, const core::Transform& placement, const RunOptions& o) {
     const xr::Fov& f = views.eyes[0].fov;
     const float aspect = float(o.spectatorWidth) / float(o.spectatorHeight);
     render::ViewParams wv = render::makeViewParams(
-        views.eyes[0].pose, render::symmetricFov(f.angleUp - f.angleDown, aspect), 0.05f, 100.0f);
+        placement * views.eyes[0].pose, render::symmetricFov(f.angleUp - f.angleDown, aspect), 0.05f, 100.0f);
     wv.viewMask = kEyeViews;
     wv.mirrorViewMask = kMirrorViews;
     return wv;
@@ -133,6 +134,9 @@ int Presenter::renderEyes(const FrameTime& now) {
     xr::Context& xr = *session_.xr();
     render::Renderer& renderer = *graphics_.renderer();
     const xr::Views& views = xr.locateViews(session_.timing());
+    // A placed headset user's floor space: the eyes move with their devices (user_placement.hpp);
+    // the runtime is still given the views as it located them.
+    const core::Transform placement = headsetPlacement(*env_.experiment);
     const bool capture = env_.capturing(now.frame);
     const int64_t t0 = core::monotonicNs();
     if (auto s = renderer.beginFrame(); !s) return renderError(s);
@@ -140,7 +144,7 @@ int Presenter::renderEyes(const FrameTime& now) {
     std::array<int32_t, 2> index{-1, -1};
     for (int eye = 0; eye < 2; ++eye) {
         const xr::View& v = views.eyes[eye];
-        render::ViewParams vp = render::makeViewParams(v.pose, toFov(v.fov), 0.05f, 100.0f);
+        render::ViewParams vp = render::makeViewParams(placement * v.pose, toFov(v.fov), 0.05f, 100.0f);
         vp.viewMask = kEyeViews;
         vp.mirrorViewMask = kMirrorViews;
         if (const int s = renderEye(eye, vp, capture, index); s != kExitOk) return s;
@@ -152,7 +156,8 @@ int Presenter::renderEyes(const FrameTime& now) {
     }
     if (tools_.hasWindow()) {
         const bool eyeView = env_.options.windowView == "eye" && views.valid;
-        if (auto s = tools_.drawWindow(renderer, eyeView ? eyeWindowView(views, env_.options) : spectator_.view(), now);
+        if (auto s = tools_.drawWindow(
+                renderer, eyeView ? eyeWindowView(views, placement, env_.options) : spectator_.view(), now);
             !s)
             return renderError(s);
     }

@@ -1,5 +1,6 @@
 #include "loop/users.hpp"
 
+#include "posesynth/app/user_placement.hpp"
 #include "posesynth/ik/ik_mapper.hpp"
 
 #include "posesynth/core/clock.hpp"
@@ -47,7 +48,7 @@ int Users::addUser(const config::UserSpec& u) {
     feed.rig = rig;
     feed.name = u.name;
     feed.local = local;
-    feed.source = std::move(source.value());
+    feed.source = placedSource(u, std::move(source.value()));  // a placed headset user's floor space
     env_.out << "user " << u.name << ' ' << feed.source->describe() << '\n';
     feeds_.push_back(std::move(feed));
     return kExitOk;
@@ -84,8 +85,9 @@ void Users::sample(const FrameTime& now, xr::Context* xr, const xr::FrameTiming&
 void Users::calibrate(size_t feed, uint64_t frame) {
     for (const auto& [user, conv] : calibrating_)
         if (user == feed)
-            if (auto s = env_.parameters->submit(
-                    {{core::ParameterChange::Kind::Parameter, conv->name(), std::string(core::kCalibrateParameter.name), 1.0}}, frame, "gesture");
+            if (auto s = env_.parameters->submit({{core::ParameterChange::Kind::Parameter, conv->name(),
+                                                   std::string(core::kCalibrateParameter.name), 1.0}},
+                                                 frame, "gesture");
                 !s)
                 env_.err << "calibrate: " << s.message() << '\n';
 }

@@ -169,17 +169,15 @@ void readPlacement(Fields& f, const std::string& who, const std::vector<std::str
             u.skipFrames = static_cast<int>(*v);
     }
     const bool placed = f["position"].exists() || f["heading"].exists() || !u.alignTo.empty();
-    // A headset user's floor space is placed (its rig and eye views moved together); a remote
-    // user's is not: its join client would have to move its views too.
-    if (placed && u.source != UserSpec::Source::Clip && u.source != UserSpec::Source::Headset) {
+    // A headset or remote user's floor space is placed (its rig and eye views moved together; a
+    // remote user's by its join client).
+    if (placed && u.source == UserSpec::Source::None) {
         for (const char* key : {"position", "heading", "align_to"})
             if (f[key].exists())
                 d.error(f[key].location(),
-                        who + ": '" + key + "' places a user and is only read with source = \"clip\" or \"headset\"",
-                        u.source == UserSpec::Source::Remote
-                            ? "a remote user stands where their participant stands in their room; place the other "
-                              "users relative to it"
-                            : "an untracked user has no devices to place");
+                                who + ": '" + key +
+                            "' places a user and is only read with source = \"clip\", \"headset\" or \"remote\"",
+                        "an untracked user has no devices to place");
         return;
     }
     if (f["skip_frames"].exists() && u.source != UserSpec::Source::Clip)

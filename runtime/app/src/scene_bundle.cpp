@@ -232,6 +232,8 @@ void readUsers(Reader& r, const json& j, const std::vector<std::string>& paths, 
                 found = true;
                 u.source = config::UserSpec::Source::Headset;
                 u.headlessMotion = filePath(r, paths, ju, "motion", where);
+                if (ju.contains("position")) u.position = r.v3(ju, "position", where);
+                if (ju.contains("heading")) u.headingDegrees = float(r.num(ju, "heading", where, -360.0, 360.0));
             } else {
                 u.source = config::UserSpec::Source::None;
             }
@@ -339,6 +341,9 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
             if (!index) return index.status();
             ju["motion"] = index.value();
         }
+        // A placed remote user: its join client places its own floor space (user_placement.hpp).
+        if (u.source == config::UserSpec::Source::Remote && u.position) ju["position"] = vec3(*u.position);
+        if (u.source == config::UserSpec::Source::Remote && u.headingDegrees) ju["heading"] = *u.headingDegrees;
         users.push_back(ju);
     }
     j["users"] = users;

@@ -84,9 +84,7 @@ void resolveUserPlacements(config::Experiment& e, std::vector<config::Diagnostic
     // Chains (C onto B onto A) resolve in as many passes as they are long; the loader refused cycles.
     std::vector<std::string> pending;
     for (const config::UserSpec& u : e.users)
-        if ((u.source == config::UserSpec::Source::Clip || u.source == config::UserSpec::Source::Headset) &&
-            !u.alignTo.empty())
-            pending.push_back(u.name);
+        if (u.source != config::UserSpec::Source::None && !u.alignTo.empty()) pending.push_back(u.name);
     for (size_t pass = 0; pass <= e.users.size() && !pending.empty(); ++pass) {
         std::vector<std::string> still;
         for (const std::string& name : pending) {
@@ -115,13 +113,15 @@ void resolveUserPlacements(config::Experiment& e, std::vector<config::Diagnostic
 void describeUserStarts(const config::Experiment& e, std::ostream& out) {
     for (const config::UserSpec& u : e.users) {
         out << "  user " << u.name << ": ";
-        if (isPlaced(u)) {
-            const core::Transform t = floorPlacement(u);
+        const bool remotePlaced = u.source == config::UserSpec::Source::Remote && (u.position || u.headingDegrees);
+        if (isPlaced(u) || remotePlaced) {
+            const core::Vec3 at = u.position.value_or(core::Vec3(0.0f));
             const float heading = u.headingDegrees ? *u.headingDegrees : 180.0f;
-            out << "headset, its floor space placed at x " << fixed(t.position.x, 3) << ", z " << fixed(t.position.z, 3)
-                << " m, forward heading " << fixed(heading, 1) << " deg ("
+            out << sourceName(u.source) << ", its floor space placed at x " << fixed(at.x, 3) << ", z "
+                << fixed(at.z, 3) << " m, forward heading " << fixed(heading, 1) << " deg ("
                 << (u.alignTo.empty() ? "placed by position/heading" : "aligned to user " + u.alignTo)
-                << "; the participant's eyes move with it)\n";
+                << (remotePlaced ? "; by its join client, eyes and devices" : "; the participant's eyes move with it")
+                << ")\n";
             continue;
         }
         if (u.source != config::UserSpec::Source::Clip) {

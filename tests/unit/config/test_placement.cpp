@@ -5,6 +5,7 @@
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/scene_bundle.hpp"
 #include "posesynth/app/user_placement.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
@@ -282,7 +283,7 @@ TEST(UserPlacement, ConflictsAndUnknownTargetsAreErrorsAtTheField) {
     expectError(twoUsers(clip + "align_to = \"A\"\n" + b), 18, "names the user itself");
     expectError(twoUsers(clip + "align_to = \"C\"\n" + b), 18, "which no converter reads");
     expectError(twoUsers(clip + "align_to = \"B\"\nheading = 3\n" + b), 19, "both place the start");
-    expectError(twoUsers("[users.A]\nsource = \"remote\"\nposition = [1, 0, 0]\n" + b), 17,
+    expectError(twoUsers("[users.A]\nsource = \"none\"\nposition = [1, 0, 0]\n" + b), 17,
                 "only read with source = \"clip\"");
     expectError(twoUsers(clip + "align_to = \"B\"\n[users.B]\nsource = \"headset\"\n"), 18, "a headset user");
     expectError(twoUsers(clip + "heading = 400\n" + b), 18, "'heading'");
@@ -345,7 +346,39 @@ TEST(UserPlacement, AHeadsetUserAlignedToAClipStartsThereAndValidateSaysSo) {
                          "(placed by position/heading"),
               std::string::npos)
         << p.out << p.err;
-    expectError(twoUsers("[users.A]\nsource = \"none\"\nheading = 10\n"), 17, "only read with source = \"clip\" or \"headset\"");
+    expectError(twoUsers("[users.A]\nsource = \"none\"\nheading = 10\n"), 17,
+                "only read with source = \"clip\", \"headset\" or \"remote\"");
+}
+
+// A remote user is placed by its join client: the scene the server sends carries the placement (an
+// align_to resolved on the server), and the client's experiment has it on its own headset user.
+TEST(UserPlacement, ARemoteUsersPlacementTravelsToItsJoinClient) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const std::string file =
+        write("remote_aligned.toml",
+              twoUsers("[users.A]\nsource = \"remote\"\nalign_to = \"B\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+                       kBvh + "01_01.bvh\"\nposition = [-1, 0, 2]\nheading = 45\n"));
+    std::ostringstream notes;
+    auto loaded = app::loadExperimentFor(app::ExperimentCommand::Serve, file, notes);
+    ASSERT_TRUE(loaded.ok()) << messages(loaded);
+    EXPECT_EQ(app::headsetPlacement(*loaded.experiment).position, core::Vec3(0.0f)) << "the server moves nothing";
+    auto bundle = app::makeSceneBundle(*loaded.experiment, std::string());
+    ASSERT_TRUE(bundle) << bundle.message();
+    auto client = app::readSceneBundle(bundle.value(), "A", (dir() / "bundle_cache").string());
+    ASSERT_TRUE(client) << client.message();
+    const core::Transform t = app::headsetPlacement(*client.value());
+    EXPECT_NEAR(t.position.x, -1.0f, 1e-3f);
+    EXPECT_NEAR(t.position.z, 2.0f, 1e-3f);
+    const core::Vec3 forward = t.rotation * core::Vec3(0, 0, -1);
+    EXPECT_LT(glm::length(forward - glm::normalize(core::Vec3(1, 0, 1))), 1e-3f) << "forward along heading 45";
+    const CliRun r = cli({"validate", file});
+    EXPECT_NE(r.out.find("user A: remote, its floor space placed at x -1.000, z 2.000 m, forward heading 45.0 deg "
+                         "(aligned to user B; by its join client"),
+              std::string::npos)
+        << r.out << r.err;
+    // It travels as fields of the user in the scene's JSON.
+    const std::string text(bundle.value().begin(), bundle.value().end());
+    ASSERT_NE(text.find("\"heading\""), std::string::npos);
 }
 
 // ---- a headset user beside clip users: the floor space ----------------------------------------

@@ -168,7 +168,9 @@ struct UserSpec {
     // floor point below the performer's hips and the hips' heading at start_s. `position` puts that
     // point there, `heading` (degrees about +Y: 0 faces +Z, 90 faces +X) turns the clip about it;
     // `alignTo` (another clip user) puts the start onto that user's placed start. Set by the
-    // loader from the file; the app resolves alignTo into position and heading before use.
+    // loader from the file; the app resolves alignTo into position and heading before use. On a
+    // headset or remote user they place the user's whole floor space instead (devices and eye
+    // views: app/user_placement.hpp); heading is then where the space's forward (-Z) points.
     std::optional<core::Vec3> position;
     std::optional<float> headingDegrees;
     std::string alignTo;

@@ -5,7 +5,9 @@
 // wherever it is put. `position` is where the floor space's origin goes (under LOCAL_FLOOR: where
 // the participant stood when the session started); `heading` (degrees about +Y, 0 = +Z, 90 = +X)
 // is where the floor space's forward (-Z, the way a participant faces at the start under
-// LOCAL_FLOOR) then points. Without `heading` the space keeps its orientation.
+// LOCAL_FLOOR) then points. Without `heading` the space keeps its orientation. A remote user is
+// placed by its join client, whose experiment (from the scene bundle) has the placement on its own
+// headset user; the server takes that rig as it arrives.
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/math.hpp"
 #include "posesynth/core/rig.hpp"

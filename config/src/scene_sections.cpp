@@ -169,13 +169,15 @@ void readPlacement(Fields& f, const std::string& who, const std::vector<std::str
             u.skipFrames = static_cast<int>(*v);
     }
     const bool placed = f["position"].exists() || f["heading"].exists() || !u.alignTo.empty();
-    if (placed && u.source != UserSpec::Source::Clip) {
+    // A headset or remote user's floor space is placed (its rig and eye views moved together; a
+    // remote user's by its join client).
+    if (placed && u.source == UserSpec::Source::None) {
         for (const char* key : {"position", "heading", "align_to"})
             if (f[key].exists())
                 d.error(f[key].location(),
-                        who + ": '" + key + "' places a clip's start and is only read with source = \"clip\"",
-                        "a headset or remote user stands where the participant stands in the room ([xr] floor_space = "
-                        "\"stage\" keeps the room's frame); place the clip users relative to it");
+                                who + ": '" + key +
+                            "' places a user and is only read with source = \"clip\", \"headset\" or \"remote\"",
+                        "an untracked user has no devices to place");
         return;
     }
     if (f["skip_frames"].exists() && u.source != UserSpec::Source::Clip)
@@ -377,7 +379,7 @@ void readScene(const Node& root, const std::vector<std::string>& users, Diagnost
         return;
     }
     Fields m(mirror, "[scene] mirror", d);
-    m.known({"enabled", "center", "normal", "width", "height"});
+    m.known({"enabled", "center", "normal", "width", "height", "follow"});
     out.mirror.enabled = m.boolean("enabled", true);
     out.mirror.center = m.vec3("center", out.mirror.center);
     const core::Vec3 normal = m.vec3("normal", out.mirror.normal);
@@ -385,6 +387,16 @@ void readScene(const Node& root, const std::vector<std::string>& users, Diagnost
     else out.mirror.normal = glm::normalize(normal);
     out.mirror.width = static_cast<float>(m.number("width", out.mirror.width, 0.1, 100.0));
     out.mirror.height = static_cast<float>(m.number("height", out.mirror.height, 0.1, 100.0));
+    out.mirror.follow = m.string("follow", "");
+    if (m["follow"].asString()) {
+        out.mirror.followWhere = m["follow"].location();
+        if (std::find(users.begin(), users.end(), out.mirror.follow) == users.end()) {
+            d.error(out.mirror.followWhere, "[scene] mirror: follow names user '" + out.mirror.follow + "', which no converter reads",
+                    users.empty() ? std::string("follow needs a tracked user: an ik converter with user = \"A\"")
+                                  : "users: " + quotedList(users));
+            out.mirror.follow.clear();
+        }
+    }
 }
 
 void readXr(const Node& root, Diagnostics& d, XrSpec& out) {
@@ -471,6 +483,32 @@ void readRecording(const Node& root, Diagnostics& d, RecordingSpec& out) {
                 "choices: " + quotedList(choices) + " (gzip writes every CSV file as .csv.gz)");
 }
 
+// A headset user is located in the floor space [xr] floor_space picks: LOCAL_FLOOR (auto,
+// local_floor) and LOCAL (local) put the origin where the participant stood when the session
+// started, STAGE (stage) is the room's frame. Clip users are always in the room's (capture's)
+// frame, so their offsets and placements line up with the headset user only under "stage": say
+// so when a file mixes them under any other space.
+void warnMixedFloorSpaces(const Node& root, const std::vector<UserSpec>& users, const XrSpec& xr, Diagnostics& d) {
+    if (xr.floorSpace == "stage") return;
+    const UserSpec* headset = nullptr;
+    std::vector<std::string> clips;
+    for (const UserSpec& u : users) {
+        if (u.source == UserSpec::Source::Headset) headset = &u;
+        if (u.source == UserSpec::Source::Clip) clips.push_back(u.name);
+    }
+    if (!headset || clips.empty()) return;
+    const Node table = root["xr"];
+    const SourceLocation at = table.isTable() && table["floor_space"].exists() ? table["floor_space"].location()
+                                                                                : headset->where;
+    const std::string space = xr.floorSpace == "local" ? "LOCAL" : "LOCAL_FLOOR";
+    d.warning(at,
+              "[xr] floor_space = \"" + xr.floorSpace + "\" (" + space + "): headset user '" + headset->name +
+                  "' is re-centred where the participant stands when the session starts, while clip user(s) " +
+                  quotedList(clips) +
+                  " stay in the room's frame, so offsets and positions found with 'evaluate' do not line up in 'run'",
+              "floor_space = \"stage\" keeps the headset user in the room's frame too");
+}
+
 }  // namespace
 
 SceneSections readSceneSections(const Node& root, const std::string& file, const std::vector<std::string>& poses,
@@ -481,6 +519,7 @@ SceneSections readSceneSections(const Node& root, const std::string& file, const
     readUsers(root, file, rigNames, diagnostics, out.users);
     readScene(root, rigNames, diagnostics, out.scene);
     readXr(root, diagnostics, out.xr);
+    warnMixedFloorSpaces(root, out.users, out.xr, diagnostics);
     readSession(root, file, diagnostics, out.session);
     bool anyRemote = false;
     for (const UserSpec& u : out.users) anyRemote = anyRemote || u.source == UserSpec::Source::Remote;

@@ -5,6 +5,8 @@
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/scene_bundle.hpp"
+#include "posesynth/app/user_placement.hpp"
 #include "posesynth/avatars/gltf.hpp"
 #include "posesynth/avatars/poser.hpp"
 #include "posesynth/avatars/procedural.hpp"
@@ -156,10 +158,11 @@ TEST(AvatarTransform, RotationPositionAndFacingFitAModelAuthoredAnotherWay) {
     avatars::AvatarModel back = avatars::makeMannequin(core::humanoidLayout());
     avatars::bakeRootTransform(back, glm::angleAxis(glm::radians(180.0f), glm::vec3(0, 1, 0)), 1.0f);
     ASSERT_TRUE(avatars::writeGltf(back, dir() / "minus_z.glb", wo));
-    const std::string file = write("fitted.toml", avatarExperiment("pose = \"a\"\nmodel = \"z_up.glb\"\n"
-                                                                   "rotation = [-90, 0, 0]\nposition = [1.5, 0, -2]\n"
-                                                                   "[[avatars]]\npose = \"a\"\nmodel = \"minus_z.glb\"\n"
-                                                                   "facing = \"-z\"\n"));
+    const std::string file =
+        write("fitted.toml", avatarExperiment("pose = \"a\"\nmodel = \"z_up.glb\"\n"
+                                              "rotation = [-90, 0, 0]\nposition = [1.5, 0, -2]\n"
+                                              "[[avatars]]\npose = \"a\"\nmodel = \"minus_z.glb\"\n"
+                                              "facing = \"-z\"\n"));
     std::ostringstream notes;
     auto loaded = app::loadExperimentFor(app::ExperimentCommand::Validate, file, notes);
     ASSERT_TRUE(loaded.ok()) << messages(loaded);
@@ -280,7 +283,7 @@ TEST(UserPlacement, ConflictsAndUnknownTargetsAreErrorsAtTheField) {
     expectError(twoUsers(clip + "align_to = \"A\"\n" + b), 18, "names the user itself");
     expectError(twoUsers(clip + "align_to = \"C\"\n" + b), 18, "which no converter reads");
     expectError(twoUsers(clip + "align_to = \"B\"\nheading = 3\n" + b), 19, "both place the start");
-    expectError(twoUsers("[users.A]\nsource = \"headset\"\nposition = [1, 0, 0]\n" + b), 17,
+    expectError(twoUsers("[users.A]\nsource = \"none\"\nposition = [1, 0, 0]\n" + b), 17,
                 "only read with source = \"clip\"");
     expectError(twoUsers(clip + "align_to = \"B\"\n[users.B]\nsource = \"headset\"\n"), 18, "a headset user");
     expectError(twoUsers(clip + "heading = 400\n" + b), 18, "'heading'");
@@ -290,6 +293,127 @@ TEST(UserPlacement, ConflictsAndUnknownTargetsAreErrorsAtTheField) {
         config::loadExperimentString(twoUsers(clip + "align_to = \"B\"\n" + b + "align_to = \"A\"\n"), "/lab/e.toml");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(messages(r).find("goes round in a circle"), std::string::npos) << messages(r);
+}
+
+// ---- placing a headset user ----------------------------------------------------------------
+
+TEST(UserPlacement, AHeadsetUsersFloorSpaceIsPlacedDevicesAndAll) {
+    config::UserSpec u;
+    u.name = "A";
+    u.source = config::UserSpec::Source::Headset;
+    EXPECT_EQ(app::floorPlacement(u).position, core::Vec3(0.0f));  // not placed: identity
+    u.position = core::Vec3(2.0f, 0.0f, -1.0f);
+    u.headingDegrees = 90.0f;  // the space's forward (-Z) turned to +X
+    const core::Transform t = app::floorPlacement(u);
+    core::Rig rig;
+    rig.set(core::BindPoint::Head, {{0.0f, 1.6f, 0.0f}, core::kIdentityQuat});
+    rig.set(core::BindPoint::LeftHand, {{0.0f, 1.0f, -0.5f}, core::kIdentityQuat});  // half a metre ahead
+    rig.hands[0].joints[0] = {{0.0f, 1.0f, -0.5f}, core::kIdentityQuat};
+    app::placeRig(t, rig);
+    const auto near = [](const core::Vec3& a, const core::Vec3& b) { return glm::length(a - b) < 1e-5f; };
+    EXPECT_TRUE(near(rig[core::BindPoint::Head].pose.position, {2.0f, 1.6f, -1.0f}));
+    EXPECT_TRUE(near(rig[core::BindPoint::LeftHand].pose.position, {2.5f, 1.0f, -1.0f}));  // ahead is +X now
+    EXPECT_TRUE(near(rig.hands[0].joints[0].position, {2.5f, 1.0f, -1.0f}));
+    EXPECT_TRUE(near(rig[core::BindPoint::Head].pose.rotation * core::Vec3(0, 0, -1), {1.0f, 0.0f, 0.0f}));
+    // A clip user is placed by its own start, a remote one not at all.
+    u.source = config::UserSpec::Source::Clip;
+    EXPECT_EQ(app::floorPlacement(u).position, core::Vec3(0.0f));
+}
+
+TEST(UserPlacement, AHeadsetUserAlignedToAClipStartsThereAndValidateSaysSo) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const std::string file =
+        write("headset_aligned.toml",
+              twoUsers("[users.A]\nsource = \"headset\"\nalign_to = \"B\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+                       kBvh + "01_01.bvh\"\nposition = [2, 0, 1]\nheading = -90\n[xr]\nfloor_space = \"stage\"\n"));
+    std::ostringstream notes;
+    auto loaded = app::loadExperimentFor(app::ExperimentCommand::Validate, file, notes);
+    ASSERT_TRUE(loaded.ok()) << messages(loaded);
+    const core::Transform t = app::headsetPlacement(*loaded.experiment);
+    EXPECT_NEAR(t.position.x, 2.0f, 1e-3f);
+    EXPECT_NEAR(t.position.z, 1.0f, 1e-3f);
+    EXPECT_LT(glm::length(t.rotation * core::Vec3(0, 0, -1) - core::Vec3(-1, 0, 0)), 1e-3f) << "forward faces -X";
+    const CliRun r = cli({"validate", file});
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("user A: headset, its floor space placed at x 2.000, z 1.000 m, forward heading -90.0 deg "
+                         "(aligned to user B; the participant's eyes move with it)"),
+              std::string::npos)
+        << r.out;
+    // Position and heading written out: the same.
+    const CliRun p = cli({"validate", write("headset_placed.toml",
+                                            twoUsers("[users.A]\nsource = \"headset\"\nposition = [0.5, 0, 0]\n"))});
+    EXPECT_NE(p.out.find("user A: headset, its floor space placed at x 0.500, z 0.000 m, forward heading 180.0 deg "
+                         "(placed by position/heading"),
+              std::string::npos)
+        << p.out << p.err;
+    expectError(twoUsers("[users.A]\nsource = \"none\"\nheading = 10\n"), 17,
+                "only read with source = \"clip\", \"headset\" or \"remote\"");
+}
+
+// A remote user is placed by its join client: the scene the server sends carries the placement (an
+// align_to resolved on the server), and the client's experiment has it on its own headset user.
+TEST(UserPlacement, ARemoteUsersPlacementTravelsToItsJoinClient) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const std::string file =
+        write("remote_aligned.toml",
+              twoUsers("[users.A]\nsource = \"remote\"\nalign_to = \"B\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+                       kBvh + "01_01.bvh\"\nposition = [-1, 0, 2]\nheading = 45\n"));
+    std::ostringstream notes;
+    auto loaded = app::loadExperimentFor(app::ExperimentCommand::Serve, file, notes);
+    ASSERT_TRUE(loaded.ok()) << messages(loaded);
+    EXPECT_EQ(app::headsetPlacement(*loaded.experiment).position, core::Vec3(0.0f)) << "the server moves nothing";
+    auto bundle = app::makeSceneBundle(*loaded.experiment, std::string());
+    ASSERT_TRUE(bundle) << bundle.message();
+    auto client = app::readSceneBundle(bundle.value(), "A", (dir() / "bundle_cache").string());
+    ASSERT_TRUE(client) << client.message();
+    const core::Transform t = app::headsetPlacement(*client.value());
+    EXPECT_NEAR(t.position.x, -1.0f, 1e-3f);
+    EXPECT_NEAR(t.position.z, 2.0f, 1e-3f);
+    const core::Vec3 forward = t.rotation * core::Vec3(0, 0, -1);
+    EXPECT_LT(glm::length(forward - glm::normalize(core::Vec3(1, 0, 1))), 1e-3f) << "forward along heading 45";
+    const CliRun r = cli({"validate", file});
+    EXPECT_NE(r.out.find("user A: remote, its floor space placed at x -1.000, z 2.000 m, forward heading 45.0 deg "
+                         "(aligned to user B; by its join client"),
+              std::string::npos)
+        << r.out << r.err;
+    // It travels as fields of the user in the scene's JSON.
+    const std::string text(bundle.value().begin(), bundle.value().end());
+    ASSERT_NE(text.find("\"heading\""), std::string::npos);
+}
+
+// ---- a headset user beside clip users: the floor space ----------------------------------------
+
+// Under LOCAL_FLOOR (auto, local_floor) or LOCAL the headset user is re-centred, the clip users
+// are not: validate and run say so; under stage nothing is said.
+TEST(FloorSpaceRule, AHeadsetUserWithClipUsersOutsideStageIsWarned) {
+    if (!fs::exists(kBvh + "01_01.bvh")) GTEST_SKIP() << "assimp-testmodels not installed";
+    const std::string users =
+        "[users.A]\nsource = \"headset\"\n[users.B]\nsource = \"clip\"\nclip = \"" + kBvh + "01_01.bvh\"\n";
+    for (const std::string space : {"", "auto", "local_floor", "local", "stage"}) {
+        const std::string xr = space.empty() ? "" : "[xr]\nfloor_space = \"" + space + "\"\n";  // lines 20-21
+        const std::string file = write("floor_" + space + ".toml", twoUsers(users + xr));
+        const CliRun r = cli({"validate", file});
+        ASSERT_EQ(r.code, 0) << r.err;
+        const std::string all = r.out + r.err;
+        const bool warned = all.find("headset user 'A' is re-centred") != std::string::npos;
+        EXPECT_EQ(warned, space != "stage") << space << ": " << all;
+        if (!warned) continue;
+        EXPECT_NE(all.find("clip user(s) \"B\""), std::string::npos) << all;
+        EXPECT_NE(all.find("floor_space = \"stage\""), std::string::npos) << all;
+        const std::string at = fs::path(file).filename().string() + (space.empty() ? ":15" : ":21");
+        EXPECT_NE(all.find(at), std::string::npos) << at << ": " << all;
+    }
+    // run says it too, before anything else (here the file also has an error, so nothing runs).
+    const std::string bad =
+        write("floor_run.toml", twoUsers("[users.A]\nsource = \"headset\"\nheadless_motion = "
+                                         "\"missing.bvh\"\n[users.B]\nsource = \"clip\"\nclip = \"" +
+                                         kBvh + "01_01.bvh\"\n"));
+    const CliRun run = cli({"run", bad, "--headless", "--frames", "1"});
+    EXPECT_NE(run.code, 0);
+    EXPECT_NE((run.out + run.err).find("headset user 'A' is re-centred"), std::string::npos) << run.out << run.err;
+    // Only a headset user, or only clips: nothing to line up.
+    const CliRun alone = cli({"validate", write("floor_alone.toml", twoUsers("[users.A]\nsource = \"headset\"\n"))});
+    EXPECT_EQ((alone.out + alone.err).find("re-centred"), std::string::npos) << alone.out << alone.err;
 }
 
 // ---- CMU rest frames ------------------------------------------------------------------------

@@ -205,3 +205,14 @@ TEST(SceneSections, SessionSelfViewDefaultsToLocalAndTakesServer) {
     EXPECT_EQ(server.experiment->session.selfView, config::SessionSpec::SelfView::Server);
     expectError("[session]\nself_view = \"remote\"\n", 22, "unknown self_view 'remote'");
 }
+
+TEST(SceneSections, MirrorFollowNamesAUserReadByAConverter) {
+    const auto r = load("[scene.mirror]\ncenter = [0, 1.2, 1.5]\nfollow = \"A\"\n");
+    ASSERT_TRUE(r.ok()) << messages(r);
+    EXPECT_EQ(r.experiment->scene.mirror.follow, "A");
+    EXPECT_EQ(r.experiment->scene.mirror.followWhere.line, 23);
+    EXPECT_TRUE(r.experiment->scene.mirror.enabled);
+    EXPECT_TRUE(load("[scene.mirror]\ncenter = [0, 1.2, 1.5]\n").experiment->scene.mirror.follow.empty());
+    expectError("[scene.mirror]\nfollow = \"C\"\n", 22, "mirror: follow names user 'C', which no converter reads");
+    expectError("[scene.mirror]\nfollow = 2\n", 22, "'follow' must be a string");
+}

@@ -169,7 +169,9 @@ struct UserSpec {
     // floor point below the performer's hips and the hips' heading at start_s. `position` puts that
     // point there, `heading` (degrees about +Y: 0 faces +Z, 90 faces +X) turns the clip about it;
     // `alignTo` (another clip user) puts the start onto that user's placed start. Set by the
-    // loader from the file; the app resolves alignTo into position and heading before use.
+    // loader from the file; the app resolves alignTo into position and heading before use. On a
+    // headset or remote user they place the user's whole floor space instead (devices and eye
+    // views: app/user_placement.hpp); heading is then where the space's forward (-Z) points.
     std::optional<core::Vec3> position;
     std::optional<float> headingDegrees;
     std::string alignTo;
@@ -195,6 +197,11 @@ struct MirrorSpec {
     core::Vec3 normal{0.0f, 0.0f, -1.0f};  // the side the mirror shows
     float width = 2.0f;
     float height = 2.4f;
+    // A user name (`follow = "A"`): `center` is then an offset (world axes) from that user's
+    // anchor, the floor point below their head, as for spectator_follow; the normal stays as
+    // given. Empty: the mirror is fixed in the world.
+    std::string follow;
+    SourceLocation followWhere;
 };
 
 // [scene]: what is drawn besides the avatars, and the spectator camera of captures and windows.

@@ -1,11 +1,9 @@
 #include "posesynth/app/cli.hpp"
 
-#include "posesynth/app/clip_user.hpp"
+#include "evaluate.hpp"
 #include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/export.hpp"
-#include "posesynth/app/frame_stats.hpp"
 #include "posesynth/app/net_commands.hpp"
-#include "posesynth/app/pose_csv.hpp"
 #include "posesynth/app/replay.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/avatars/bvh_humanoid.hpp"
@@ -17,7 +15,6 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -31,9 +28,6 @@
 namespace posesynth::app {
 
 namespace {
-
-constexpr int64_t kMaxEvaluateFrames = 100000000;
-constexpr int64_t kExactTimings = int64_t{1} << 22;
 
 // CLI::Range lets NaN through (every comparison with it is false).
 const CLI::Validator kFinite(
@@ -52,173 +46,6 @@ size_t report(const config::LoadResult& result, std::ostream& err) {
         errors += d.severity == config::Diagnostic::Severity::Error ? 1 : 0;
     }
     return errors;
-}
-
-std::vector<std::string> splitList(const std::string& text) {
-    std::vector<std::string> out;
-    std::stringstream in(text);
-    std::string item;
-    while (std::getline(in, item, ','))
-        if (!item.empty()) out.push_back(item);
-    return out;
-}
-
-struct EvaluateOptions {
-    std::string file;
-    int64_t frames = -1;
-    double seconds = -1.0;
-    double rate = 0.0;
-    std::string csv;
-    std::string poses;
-    bool printOrder = false;
-    std::vector<std::string> rigs;  // USER=FILE.bvh
-    int rigPoints = 3;
-};
-
-struct ClipRig {
-    size_t rig;
-    ClipUser user;
-};
-
-// The users evaluate drives: --rig USER=FILE.bvh, then the file's clip users. Not kExitOk: stop.
-int loadClipRigs(const EvaluateOptions& o, const config::Experiment& experiment, std::vector<ClipRig>& clipRigs,
-                 std::ostream& out, std::ostream& err) {
-    const core::Graph& graph = experiment.graph;
-    for (const std::string& spec : o.rigs) {
-        const auto eq = spec.find('=');
-        if (eq == std::string::npos || eq == 0 || eq + 1 == spec.size()) {
-            err << "--rig: expected USER=FILE.bvh, got '" << spec << "'\n";
-            return kExitUsage;
-        }
-        const std::string user = spec.substr(0, eq);
-        const auto rig = graph.findRig(user);
-        if (!rig) {
-            std::string users;
-            for (size_t i = 0; i < graph.rigCount(); ++i) users += (users.empty() ? "" : ", ") + graph.rigName(i);
-            err << "--rig: the experiment has no user '" << user
-                << "' (its ik converters read: " << (users.empty() ? std::string("none") : users) << ")\n";
-            return kExitUsage;
-        }
-        ClipUserOptions options;
-        options.points = o.rigPoints;
-        options.loop = false;  // offline evaluation holds the clip's last frame
-        auto clipUser = ClipUser::load(spec.substr(eq + 1), options);
-        if (!clipUser) {
-            err << clipUser.message() << '\n';
-            return kExitFailure;
-        }
-        out << "user " << user << " replays " << clipUser->describe() << '\n';
-        clipRigs.push_back({*rig, std::move(clipUser.value())});
-    }
-
-    // [users.NAME] source = "clip" in the file, and the headset user's headless_motion clip (what
-    // the simulated runtime would replay), unless --rig replaced that user.
-    for (const config::UserSpec& u : experiment.users) {
-        const auto rig = graph.findRig(u.name);
-        if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
-            continue;
-        auto clipUser = ClipUser::forUser(u);
-        if (!clipUser) continue;
-        if (!*clipUser) {
-            err << o.file << ": user '" << u.name << "': " << clipUser->message() << '\n';
-            return kExitFailure;
-        }
-        out << "user " << u.name << " replays " << clipUser->value().describe() << '\n';
-        clipRigs.push_back({*rig, std::move(clipUser->value())});
-    }
-
-    return kExitOk;
-}
-
-int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
-    auto loaded = loadExperimentFor(ExperimentCommand::Evaluate, o.file, err);
-    const size_t errors = report(loaded, err);
-    if (!loaded.ok()) {
-        err << o.file << ": " << errors << " error(s); nothing evaluated\n";
-        return kExitFailure;
-    }
-    config::Experiment& experiment = *loaded.experiment;
-    core::Graph& graph = experiment.graph;
-    const double rate = o.rate > 0.0 ? o.rate : experiment.rateHz;
-    // Checked in double before the conversion: --seconds 1e7 at --rate 1e4 is 1e11 frames.
-    const double wanted = o.frames >= 0 ? double(o.frames) : std::round((o.seconds >= 0.0 ? o.seconds : 5.0) * rate);
-    if (!(wanted <= double(kMaxEvaluateFrames))) {
-        err << "evaluate: " << wanted << " frames (--seconds x rate) is more than " << kMaxEvaluateFrames
-            << ", the --frames limit; evaluate a shorter time or a lower --rate\n";
-        return kExitUsage;
-    }
-    const auto frames = static_cast<int64_t>(wanted);
-
-    std::vector<size_t> poses;
-    if (o.poses.empty()) {
-        for (size_t i = 0; i < graph.poseCount(); ++i) poses.push_back(i);
-    } else {
-        for (const std::string& name : splitList(o.poses)) {
-            const auto i = graph.findPose(name);
-            if (!i) {
-                err << "--poses: the experiment has no Pose '" << name << "'\n";
-                return kExitUsage;
-            }
-            poses.push_back(*i);
-        }
-    }
-    std::vector<ClipRig> clipRigs;
-    if (const int s = loadClipRigs(o, experiment, clipRigs, out, err); s != kExitOk) return s;
-
-    std::string csvPath = o.csv;
-    if (csvPath.empty()) csvPath = "out/" + std::filesystem::path(o.file).stem().string() + ".csv";
-    std::error_code ec;
-    if (auto parent = std::filesystem::path(csvPath).parent_path(); !parent.empty())
-        std::filesystem::create_directories(parent, ec);
-    PoseCsvWriter writer(csvPath, graph, poses);
-    if (!writer.ok()) {
-        err << writer.error() << '\n';
-        return kExitFailure;
-    }
-    if (o.printOrder) out << graph.describeOrder();
-
-    // Exact timings for runs of up to a few million frames; beyond that the 1 % histogram of the
-    // run summary, so that memory stays bounded whatever the length.
-    const bool exact = frames <= kExactTimings;
-    std::vector<double> micros;
-    if (exact) micros.reserve(static_cast<size_t>(frames));
-    LogHistogram histogram;
-    for (int64_t f = 0; f < frames; ++f) {
-        const core::EvalContext context{static_cast<double>(f) / rate, static_cast<uint64_t>(f)};
-        for (ClipRig& r : clipRigs) {
-            core::Rig rig;
-            r.user.sample(context.timeSeconds, rig);
-            graph.setRig(r.rig, rig);
-        }
-        const auto t0 = std::chrono::steady_clock::now();
-        graph.evaluate(context);
-        const auto t1 = std::chrono::steady_clock::now();
-        const double us = std::chrono::duration<double, std::micro>(t1 - t0).count();
-        if (exact)
-            micros.push_back(us);
-        else
-            histogram.add(us / 1000.0);
-        writer.write(context);
-        if (!writer.ok()) break;
-    }
-    if (!writer.close()) {
-        err << writer.error() << '\n';
-        return kExitFailure;
-    }
-    std::sort(micros.begin(), micros.end());
-    auto quantile = [&](double q) {
-        if (!exact) return histogram.quantile(q) * 1000.0;
-        return micros.empty() ? 0.0
-                              : micros[std::min(micros.size() - 1, static_cast<size_t>(q * double(micros.size())))];
-    };
-    out << "experiment: " << (experiment.name.empty() ? o.file : experiment.name) << '\n'
-        << "evaluated " << frames << " frames at " << rate << " Hz (" << double(frames) / rate
-        << " s of experiment time)\n"
-        << "graph evaluation: median " << quantile(0.5) << " us, p99 " << quantile(0.99) << " us\n";
-    if (graph.stats().sanitizedValues > 0)
-        out << "sanitised values (NaN or non-unit rotations repaired): " << graph.stats().sanitizedValues << '\n';
-    out << "wrote " << std::filesystem::absolute(csvPath).string() << '\n';
-    return kExitOk;
 }
 
 int validate(const std::vector<std::string>& files, bool printOrder, std::ostream& out, std::ostream& err) {

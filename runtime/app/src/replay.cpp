@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -94,25 +95,13 @@ void submitChanges(core::ParameterPath& path, const Recording& rec, bool changed
     if (skipped > 3) err << "replay: " << skipped << " recorded changes skipped in all\n";
 }
 
-// The offline replay's inputs and outputs: recorded users by rig, the clip users, the CSV and the
-// new recording.
-struct Offline {
-    std::vector<std::optional<size_t>> rigOf;  // recorded user -> rig of this graph
-    struct Clip {
-        size_t rig;
-        ClipUser user;
-    };
-    std::vector<Clip> clips;
-    std::unique_ptr<PoseCsvWriter> csv;
-    std::unique_ptr<RecordingWriter> writer;
-};
-
-int offlineUsers(const Recording& rec, config::Experiment& e, Offline& run, std::ostream& out, std::ostream& err) {
+// The offline replay's users: a recorded user replays its rig, one that was not recorded its clip
+// (if it has one); said in that order. The clips by rig, for the rig sources.
+using ClipsByRig = std::map<size_t, ClipUser>;
+int offlineUsers(const Recording& rec, config::Experiment& e, ClipsByRig& clips, std::ostream& out, std::ostream& err) {
     core::Graph& graph = e.graph;
-    run.rigOf.resize(rec.users.size());
     for (size_t u = 0; u < rec.users.size(); ++u) {
-        run.rigOf[u] = graph.findRig(rec.users[u]);
-        if (!run.rigOf[u])
+        if (!graph.findRig(rec.users[u]))
             out << "recorded user " << rec.users[u] << " is not read by this experiment\n";
         else
             out << "user " << rec.users[u] << " replays its recorded rig\n";
@@ -130,100 +119,150 @@ int offlineUsers(const Recording& rec, config::Experiment& e, Offline& run, std:
             return kExitFailure;
         }
         out << "user " << u.name << " (not recorded) replays " << clip->value().describe() << '\n';
-        run.clips.push_back({*rig, std::move(clip->value())});
+        clips.emplace(*rig, std::move(clip->value()));
     }
     return kExitOk;
 }
 
-int offlineOutputs(const ReplayOptions& o, const Recording& rec, config::Experiment& e, const std::string& text,
-                   core::ParameterPath& path, Offline& run, std::ostream& err) {
+// Offline, every user's rig source, whatever its kind: the recorded rig, else its clip, else none.
+void offlineSources(const std::shared_ptr<const Recording>& rec, ClipsByRig clipsByRig, SessionParts& parts) {
+    auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
+    auto clips = std::make_shared<ClipsByRig>(std::move(clipsByRig));
+    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,
+                      config::UserSpec::Source::Remote, config::UserSpec::Source::None})
+        parts.sources.add(
+            kind,
+            [rec, rows, clips](const config::UserSpec& user,
+                               RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+                const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
+                if (it != rec->users.end())
+                    return std::unique_ptr<core::RigSource>(
+                        std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
+                const auto rig = context.experiment->graph.findRig(user.name);
+                const auto clip = rig ? clips->find(*rig) : clips->end();
+                if (clip == clips->end()) return std::unique_ptr<core::RigSource>{};
+                auto source = clipRigSource(std::move(clip->second));
+                clips->erase(clip);
+                return source;
+            });
+}
+
+// The offline replay's outputs, one sink: every frame's Poses to the CSV, and with --record the
+// recorded rigs and trial events of the frame into the new recording (the parameter changes reach
+// it from the parameter path); progress in tenths for long replays.
+class OfflineOutputs final : public PoseSink {
+public:
+    OfflineOutputs(const Recording& rec, std::ostream& out) : rec_(rec), out_(out) {}
+    int open(const ReplayOptions& o, config::Experiment& e, const std::string& text, std::ostream& err);
+    void consume(const FrameOutput& frame) override;
+    bool failed() const { return !csv_->ok(); }
+    int close(const ReplayOptions& o, std::ostream& out, std::ostream& err);
+    RecordingWriter* writer() { return writer_.get(); }
+
+private:
+    const Recording& rec_;
+    std::ostream& out_;
+    std::unique_ptr<PoseCsvWriter> csv_;
+    std::unique_ptr<RecordingWriter> writer_;
+    size_t frame_ = 0, rig_ = 0, change_ = 0, nextTenth_ = 1;
+};
+
+int OfflineOutputs::open(const ReplayOptions& o, config::Experiment& e, const std::string& text, std::ostream& err) {
     core::Graph& graph = e.graph;
     std::error_code ec;
     if (auto parent = fs::path(o.csv).parent_path(); !parent.empty()) fs::create_directories(parent, ec);
     std::vector<size_t> poses(graph.poseCount());
     for (size_t i = 0; i < poses.size(); ++i) poses[i] = i;
-    run.csv = std::make_unique<PoseCsvWriter>(o.csv, graph, poses);
-    if (!run.csv->ok()) {
-        err << run.csv->error() << '\n';
+    csv_ = std::make_unique<PoseCsvWriter>(o.csv, graph, poses);
+    if (!csv_->ok()) {
+        err << csv_->error() << '\n';
         return kExitFailure;
     }
     if (o.record.empty()) return kExitOk;
     RecordingSetup setup;
     setup.experiment = &e;
     setup.experimentText = text;
-    setup.users = rec.users;
+    setup.users = rec_.users;
     setup.command = "replay";
-    setup.replayOf = fs::absolute(rec.dir, ec).lexically_normal().string();
+    setup.replayOf = fs::absolute(rec_.dir, ec).lexically_normal().string();
     auto w = RecordingWriter::open(o.record, setup);
     if (!w) {
         err << "--record: " << w.message() << '\n';
         return kExitFailure;
     }
-    run.writer = std::move(w.value());
-    path.addListener([writer = run.writer.get()](const core::AppliedChange& c) { writer->change(c); });
+    writer_ = std::move(w.value());
     return kExitOk;
 }
 
-// Every recorded frame through the graph at the recorded clock, as fast as it goes.
-void offlineFrames(const Recording& rec, core::Graph& graph, core::ParameterPath& path, Offline& run,
-                   std::ostream& out) {
-    const size_t total = rec.frames.size();
-    size_t rig = 0, change = 0, nextTenth = 1;
-    for (size_t fi = 0; fi < total; ++fi) {
-        const RecordedFrame& f = rec.frames[fi];
-        while (rig < rec.rigs.size() && rec.rigs[rig].frame < f.frame) ++rig;
-        for (; rig < rec.rigs.size() && rec.rigs[rig].frame == f.frame; ++rig) {
-            const RecordedRig& r = rec.rigs[rig];
-            if (run.rigOf[r.user]) graph.setRig(*run.rigOf[r.user], r.sample.rig);
-            if (run.writer) run.writer->rig(f.frame, r.user, r.sample);
-        }
-        for (Offline::Clip& c : run.clips) {
-            core::Rig r;
-            c.user.sample(f.timeSeconds, r);
-            graph.setRig(c.rig, r);
-        }
-        path.applyDue(f.frame);
-        const core::EvalContext context{f.timeSeconds, f.frame};
-        graph.evaluate(context);
-        run.csv->write(context);
-        if (run.writer) {
-            for (; change < rec.changes.size() && rec.changes[change].frame <= f.frame; ++change)
-                if (rec.changes[change].kind == RecordedChange::Kind::Event)
-                    run.writer->event(f.frame, rec.changes[change].origin, rec.changes[change].name,
-                                      rec.changes[change].payload);
-            run.writer->endFrame(context, f.displayTimeNs);
-        }
-        if (!run.csv->ok()) break;
-        if (total >= 1000 && (fi + 1) * 10 >= nextTenth * total) {  // long exports show progress
-            out << "replay: " << nextTenth * 10 << "% (" << fi + 1 << " of " << total << " frames)" << std::endl;
-            ++nextTenth;
-        }
+// One recorded frame, just evaluated at its recorded number and time.
+void OfflineOutputs::consume(const FrameOutput& frame) {
+    const size_t total = rec_.frames.size();
+    if (frame_ >= total) return;
+    const RecordedFrame& f = rec_.frames[frame_];
+    while (rig_ < rec_.rigs.size() && rec_.rigs[rig_].frame < f.frame) ++rig_;
+    for (; rig_ < rec_.rigs.size() && rec_.rigs[rig_].frame == f.frame; ++rig_)
+        if (writer_) writer_->rig(f.frame, rec_.rigs[rig_].user, rec_.rigs[rig_].sample);
+    csv_->write(frame.context);
+    if (writer_) {
+        for (; change_ < rec_.changes.size() && rec_.changes[change_].frame <= f.frame; ++change_)
+            if (rec_.changes[change_].kind == RecordedChange::Kind::Event)
+                writer_->event(f.frame, rec_.changes[change_].origin, rec_.changes[change_].name,
+                               rec_.changes[change_].payload);
+        writer_->endFrame(frame.context, f.displayTimeNs);
+    }
+    ++frame_;
+    if (total >= 1000 && frame_ * 10 >= nextTenth_ * total) {  // long exports show progress
+        out_ << "replay: " << nextTenth_ * 10 << "% (" << frame_ << " of " << total << " frames)" << std::endl;
+        ++nextTenth_;
     }
 }
 
-int offline(const ReplayOptions& o, const Recording& rec, config::Experiment& e, const std::string& text, bool changed,
-            std::ostream& out, std::ostream& err) {
-    core::ParameterPath path(e.graph);
-    Offline run;
-    if (const int s = offlineUsers(rec, e, run, out, err); s != kExitOk) return s;
-    submitChanges(path, rec, changed, err);
-    if (const int s = offlineOutputs(o, rec, e, text, path, run, err); s != kExitOk) return s;
-    offlineFrames(rec, e.graph, path, run, out);
-    if (!run.csv->close()) {
-        err << run.csv->error() << '\n';
+int OfflineOutputs::close(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
+    if (!csv_->close()) {
+        err << csv_->error() << '\n';
         return kExitFailure;
     }
     std::error_code ec;
-    if (run.writer) {
-        if (core::Status s = run.writer->close(); !s) {
+    if (writer_) {
+        if (core::Status s = writer_->close(); !s) {
             err << "--record: " << s.message() << '\n';
             return kExitFailure;
         }
         out << "recorded replay: " << fs::absolute(o.record, ec).lexically_normal().string() << '\n';
     }
-    const size_t total = rec.frames.size();
+    return kExitOk;
+}
+
+// Offline (--csv): the one frame loop with no runtime, at the recorded clock, as fast as it goes.
+int offline(const ReplayOptions& o, const std::shared_ptr<const Recording>& rec, std::unique_ptr<config::Experiment> e,
+            const std::string& text, bool changed, std::ostream& out, std::ostream& err) {
+    ClipsByRig clips;
+    if (const int s = offlineUsers(*rec, *e, clips, out, err); s != kExitOk) return s;
+    OfflineOutputs outputs(*rec, out);
+    if (const int s = outputs.open(o, *e, text, err); s != kExitOk) return s;
+    SessionParts parts;
+    offlineSources(rec, std::move(clips), parts);
+    parts.input.experiment = std::move(e);
+    parts.input.offline = true;
+    parts.input.needsXr = false;
+    parts.input.command = "replay";
+    for (const RecordedFrame& f : rec->frames) parts.input.clock.push_back({f.frame, f.timeSeconds});
+    parts.onGraph = [&](core::Graph&, core::ParameterPath& path) {
+        submitChanges(path, *rec, changed, err);
+        if (RecordingWriter* writer = outputs.writer())
+            path.addListener([writer](const core::AppliedChange& c) { writer->change(c); });
+    };
+    parts.sinks.push_back(&outputs);
+    parts.stop = [&outputs] { return outputs.failed(); };
+    RunOptions ro;
+    ro.file = o.experiment.empty() ? rec->experimentFile : o.experiment;
+    if (const int s = runSession(ro, parts, out, err); s != kExitOk) return s;
+    if (const int s = outputs.close(o, out, err); s != kExitOk) return s;
+    std::error_code ec;
+    const size_t total = rec->frames.size();
     out << "replayed " << total << " frames ("
-        << (total ? rec.frames.back().timeSeconds - rec.frames.front().timeSeconds : 0.0) << " s of experiment time)\n"
+        << (total ? rec->frames.back().timeSeconds - rec->frames.front().timeSeconds : 0.0)
+        << " s of experiment time)\n"
         << "wrote " << fs::absolute(o.csv, ec).lexically_normal().string() << '\n';
     return kExitOk;
 }
@@ -280,7 +319,9 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
         }()
         << (changed ? ", experiment " + o.experiment : std::string()) << '\n';
 
-    if (!o.csv.empty()) return offline(o, *rec, *loaded.experiment, text, changed, out, err);
+    if (!o.csv.empty())
+        return offline(o, rec, std::make_unique<config::Experiment>(std::move(*loaded.experiment)), text, changed, out,
+                       err);
 
     // The whole application, headless: the recorded users stand in for their live sources.
     RunOptions ro;

@@ -49,6 +49,10 @@ private:
 
 }  // namespace
 
+std::unique_ptr<core::RigSource> clipRigSource(ClipUser user) {
+    return std::make_unique<ClipSource>(std::move(user));
+}
+
 RigSourceRegistry RigSourceRegistry::builtin() {
     RigSourceRegistry r;
     r.add(config::UserSpec::Source::Headset,
@@ -60,7 +64,7 @@ RigSourceRegistry RigSourceRegistry::builtin() {
               auto clip = ClipUser::forUser(user);
               if (!clip) return core::Status::error("user '" + user.name + "' has no clip");
               if (!*clip) return core::Status::error(clip->message());
-              return std::unique_ptr<core::RigSource>(std::make_unique<ClipSource>(std::move(clip->value())));
+              return clipRigSource(std::move(clip->value()));
           });
     return r;
 }

@@ -1,7 +1,8 @@
-// `posesynth run`, `serve`, `join` and the whole-application `replay`: one frame loop over small
-// parts (runtime/app/src/loop/*.hpp, each says what it owns). The Runner builds the parts the
-// command's SessionParts ask for, runs the loop and ends the session; the loop itself owns
-// nothing but the frame counter.
+// `posesynth run`, `serve`, `join`, `replay` and `evaluate`: one frame loop over small parts
+// (runtime/app/src/loop/*.hpp, each says what it owns). The Runner builds the parts the command's
+// SessionParts ask for, runs the loop and ends the session; the loop itself owns nothing but the
+// frame counter. Offline (SessionInput::offline: evaluate, replay --csv) it builds only the
+// users and the outputs, and the clock ticks unpaced.
 #include "posesynth/app/run.hpp"
 
 #include "loop/outputs.hpp"
@@ -38,7 +39,7 @@ extern "C" void onInterrupt(int) {
 class Runner {
 public:
     Runner(const RunOptions& o, SessionParts& parts, std::ostream& out, std::ostream& err)
-        : env_{o, parts, out, err, {}, {}, {}, {}, {}} {}
+        : env_{o, parts, parts.input.offline ? quiet_ : out, err, {}, {}, {}, {}, {}} {}
 
     int run() {
         mallopt(M_TRIM_THRESHOLD, 1 << 30);  // lavapipe: keep glibc from returning per-frame memory
@@ -52,6 +53,7 @@ private:
     // ---- set-up: the parts this command's SessionParts ask for ------------------------------
     int setUp() {
         if (const int s = loadExperiment(); s != kExitOk) return s;
+        if (env_.parts.input.offline) return setUpOffline();
         if (const int s = outputs_.check(); s != kExitOk) return s;
         if (const int s = tools_.prepareControl(); s != kExitOk) return s;
         env_.parameters = std::make_unique<core::ParameterPath>(env_.experiment->graph);
@@ -75,6 +77,17 @@ private:
         session_.onIdle = [this] { graphics_.pollWindow(); };
         session_.syncTargets = [this] { return presenter_.syncTargets(); };
         session_.beforeWait = [this] { return graphics_.waitForPreviousFrame(); };
+        return kExitOk;
+    }
+
+    // Offline: the graph, its users and the command's sinks; nothing drawn, no runtime, no tools.
+    int setUpOffline() {
+        env_.parameters = std::make_unique<core::ParameterPath>(env_.experiment->graph);
+        if (env_.parts.onGraph) env_.parts.onGraph(env_.experiment->graph, *env_.parameters);
+        session_.startClock();
+        if (const int s = users_.setUp(); s != kExitOk) return s;
+        for (PoseSink* sink : env_.parts.sinks) outputs_.addSink(sink);
+        for (RigObserver* o : env_.parts.rigObservers) users_.addObserver(o);
         return kExitOk;
     }
 
@@ -142,8 +155,9 @@ private:
             t0 = core::monotonicNs();
             env_.parameters->applyDue(now.frame);
             evaluate(now);
-            env_.stats.record(Stage::Graph, core::msSince(t0));
-            outputs_.emit(now, users_.oldestRigNs());
+            const double graphMs = core::msSince(t0);
+            env_.stats.record(Stage::Graph, graphMs);
+            outputs_.emit(now, users_.oldestRigNs(), graphMs);
             users_.reportCalibration();
 
             t0 = core::monotonicNs();
@@ -172,10 +186,12 @@ private:
         std::string pumpReason;
         const bool pumpExit = env_.parts.network.sync && env_.parts.network.sync->wantsExit(pumpReason);
         const bool closed = tools_.windowClosed(graphics_.renderer());
-        if (!(gInterrupted.load() || done() || closed || pumpExit)) return false;
+        const bool commandStop = env_.parts.stop && env_.parts.stop();
+        if (!(gInterrupted.load() || done() || closed || pumpExit || commandStop)) return false;
         env_.stats.exitReason = gInterrupted.load()        ? "interrupted"
                                 : closed                   ? "window closed"
                                 : pumpExit                 ? pumpReason
+                                : commandStop              ? "output failed"
                                 : env_.options.frames >= 0 ? "frames"
                                                            : "seconds";
         return true;
@@ -209,6 +225,12 @@ private:
     void finish(int status) {
         graphics_.finish();
         if (env_.stats.exitReason.empty()) env_.stats.exitReason = status == kExitOk ? "done" : "error";
+        // Offline the command reports; nothing else was set up. The experiment goes back to the
+        // command: its sinks still refer to the graph.
+        if (env_.parts.input.offline) {
+            env_.parts.input.experiment = std::move(env_.experiment);
+            return;
+        }
         env_.out << "experiment: " << env_.name << '\n';
         printSummary(env_.stats, env_.out);
         nlohmann::json network = nlohmann::json::object();
@@ -226,6 +248,7 @@ private:
         graphics_.close();
     }
 
+    std::ostream quiet_{nullptr};  // offline: what the parts print goes nowhere (errors still do)
     RunEnv env_;
     Session session_{env_};
     Users users_{env_};
@@ -268,9 +291,12 @@ int runExperiment(const RunOptions& options, std::ostream& out, std::ostream& er
 int runSession(const RunOptions& options, SessionParts& parts, std::ostream& out, std::ostream& err) {
     // Line-buffered even into a pipe or file: a killed run keeps its log up to the last line.
     // Called before the session writes anything to stdout.
-    std::setvbuf(stdout, nullptr, _IOLBF, BUFSIZ);
+    // Offline commands keep their buffering and their default Ctrl-C (they have printed already).
+    if (!parts.input.offline) {
+        std::setvbuf(stdout, nullptr, _IOLBF, BUFSIZ);
+        installInterruptHandlers();
+    }
     gInterrupted.store(false);
-    installInterruptHandlers();
     Runner runner(options, parts, out, err);
     return runner.run();
 }

@@ -12,8 +12,10 @@ namespace posesynth::app {
 
 class FrameClock {
 public:
-    FrameClock(const std::vector<ClockFrame>& recorded, double rateHz)
-        : recorded_(recorded), tick_(core::FixedStepClock::periodOf(rateHz)) {}
+    // `exactRate`: tick n is at n / rateHz seconds exactly (the offline commands' time), else at
+    // n whole periods of the fixed-step clock.
+    FrameClock(const std::vector<ClockFrame>& recorded, double rateHz, bool exactRate = false)
+        : recorded_(recorded), tick_(core::FixedStepClock::periodOf(rateHz)), exactRate_(exactRate ? rateHz : 0.0) {}
 
     // A runtime's frame: shown at `displaySeconds` (its clock) and `displayHostNs` (0 = unknown).
     void displayFrame(uint64_t frame, double displaySeconds, int64_t displayHostNs) {
@@ -28,7 +30,10 @@ public:
         if (!tick_.started()) tick_.start(core::monotonicNs());
         return tick_.dueNs(frame);
     }
-    void tickFrame(uint64_t frame) { now_ = {frame, tick_.seconds(frame), core::monotonicNs()}; }
+    void tickFrame(uint64_t frame) {
+        const double seconds = exactRate_ > 0.0 ? double(frame) / exactRate_ : tick_.seconds(frame);
+        now_ = {frame, seconds, core::monotonicNs()};
+    }
 
     // A replay past its last recorded frame: nothing more to evaluate.
     bool recordedOver() const { return !recorded_.empty() && next_ >= recorded_.size(); }
@@ -46,6 +51,7 @@ private:
     const std::vector<ClockFrame>& recorded_;
     size_t next_ = 0;
     core::FixedStepClock tick_;
+    double exactRate_ = 0.0;
     double originSeconds_ = 0.0;
     bool originSet_ = false;
     FrameTime now_;

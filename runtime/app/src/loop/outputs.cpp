@@ -67,13 +67,14 @@ int Outputs::setUpRecorder() {
     return kExitOk;
 }
 
-void Outputs::emit(const FrameTime& now, int64_t oldestRigNs) {
+void Outputs::emit(const FrameTime& now, int64_t oldestRigNs, double graphMs) {
     if (sinks_.empty()) return;
     FrameOutput frame;
     frame.graph = &env_.experiment->graph;
     frame.context = {now.experimentTime, now.frame};
     frame.displayTimeNs = now.displayTimeNs;
     frame.oldestRigNs = oldestRigNs;
+    frame.graphMs = graphMs;
     for (PoseSink* sink : sinks_) sink->consume(frame);
 }
 

@@ -27,8 +27,8 @@ public:
     int setUpRecorder();
     void addSink(PoseSink* sink) { sinks_.push_back(sink); }
 
-    // The frame's Poses to every sink.
-    void emit(const FrameTime& now, int64_t oldestRigNs);
+    // The frame's Poses to every sink (`graphMs`: what the changes and the evaluation took).
+    void emit(const FrameTime& now, int64_t oldestRigNs, double graphMs);
     // One --capture PNG; the first failure is said, every one counted.
     void saveCapture(const std::string& path, const render::RgbaImage& image);
     // At the end: where the captures are; the recording closed; the JSON summary written, with

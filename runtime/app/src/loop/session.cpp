@@ -39,13 +39,15 @@ xr::FloorSpace floorSpaceFromName(const std::string& space) {
 }  // namespace
 
 bool Session::wantsXr() const {
+    if (env_.parts.input.offline) return false;
     bool use = env_.parts.input.needsXr;
     for (const config::UserSpec& u : env_.experiment->users) use = use || u.source == config::UserSpec::Source::Headset;
     return use;
 }
 
 void Session::startClock() {
-    clock_.emplace(env_.parts.input.clock, env_.experiment->rateHz);
+    const SessionInput& in = env_.parts.input;
+    clock_.emplace(in.clock, in.rateHz > 0.0 ? in.rateHz : env_.experiment->rateHz, in.offline);
 }
 
 int Session::chooseRuntime() {
@@ -239,6 +241,7 @@ Step Session::beginXrFrame(bool exitAsked, uint64_t& frame) {
 // Without OpenXR (a server with no headset user): fixed ticks at the experiment's rate, paced
 // in real time; in lockstep a tick waits until the pump has every client's rig for it.
 Step Session::beginTick(uint64_t& frame) {
+    if (env_.parts.input.offline) return tickNow(frame);  // as fast as the graph runs
     const int64_t deadline = clock_->tickDueNs(frame);
     if (FrameSync* pump = env_.parts.network.sync) {
         pump->pump(deadline);

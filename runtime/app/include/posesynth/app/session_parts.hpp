@@ -54,12 +54,17 @@ private:
     std::map<config::UserSpec::Source, RigSourceFactory> factories_;
 };
 
+class ClipUser;
+// The rig source of a user replaying a motion-capture clip (what source = "clip" makes).
+std::unique_ptr<core::RigSource> clipRigSource(ClipUser user);
+
 // One frame's result, as the sinks see it.
 struct FrameOutput {
     const core::Graph* graph = nullptr;
     core::EvalContext context;
     int64_t displayTimeNs = 0;  // when the frame is shown (host monotonic ns); 0 = unknown
     int64_t oldestRigNs = 0;    // host time of the oldest rig sample that fed it; 0 = unknown
+    double graphMs = 0.0;       // this frame's parameter changes and graph evaluation, ms
 };
 
 class PoseSink {
@@ -139,6 +144,11 @@ struct SessionInput {
     // one (frames the runtime still begins while the session winds down are ended empty).
     std::vector<ClockFrame> clock;
     bool needsXr = true;  // false: a server with no headset user ticks on its own clock
+    // Offline (`evaluate`, `replay --csv`): no runtime, no graphics, no study tools, no pacing:
+    // frame n is at n / rateHz exactly (or the recorded clock), as fast as the graph runs. The
+    // loop prints nothing of its own; the command reports through its sinks. Errors still go out.
+    bool offline = false;
+    double rateHz = 0.0;  // the tick rate; 0 = the experiment's rate_hz
 };
 
 // What a networked session (serve, join) adds; every member may be left empty.
@@ -172,6 +182,8 @@ struct SessionParts {
     std::function<void(core::Graph&, core::ParameterPath&)> onGraph;
     NetworkParts network;
     PanelParts panel;
+    // The command's own end condition, checked before every frame (an output that failed).
+    std::function<bool()> stop;
 };
 
 }  // namespace posesynth::app

@@ -25,8 +25,8 @@ gtest_discover_tests(posesynth_xr_layer_unit_tests TEST_PREFIX "xr_layer_" DISCO
 # (lsan.supp), so these run cleanly in the sanitizer pass too. The Vulkan session on lavapipe
 # (Mesa keeps allocations too) carries the label "gpu".
 if(TARGET posesynth_xr_sim)
-  add_executable(posesynth_xr_layer_sim_tests test_session.cpp sim_fixture.cpp alloc_attribution.cpp)
-  target_link_libraries(posesynth_xr_layer_sim_tests PRIVATE posesynth::xr GTest::gtest_main ${CMAKE_DL_LIBS} posesynth_warnings)
+  add_executable(posesynth_xr_layer_sim_tests test_session.cpp test_instance_settings.cpp sim_fixture.cpp alloc_attribution.cpp)
+  target_link_libraries(posesynth_xr_layer_sim_tests PRIVATE posesynth::xr posesynth_xr_sim_motion GTest::gtest_main ${CMAKE_DL_LIBS} posesynth_warnings)
   target_compile_definitions(posesynth_xr_layer_sim_tests PRIVATE POSESYNTH_SIM_MANIFEST_PATH="${_xr_layer_sim_manifest}")
   add_dependencies(posesynth_xr_layer_sim_tests posesynth_xr_sim)
   gtest_discover_tests(posesynth_xr_layer_sim_tests TEST_PREFIX "xr_layer_" DISCOVERY_TIMEOUT 60

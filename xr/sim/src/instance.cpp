@@ -1,6 +1,7 @@
 // Loader negotiation, xrGetInstanceProcAddr, instance, system, paths, strings, events, time.
 #include "functions.hpp"
 #include "posesynth/core/clock.hpp"
+#include "posesynth/xrsim/instance_settings.hpp"
 #include "recorded_motion.hpp"
 
 #include <algorithm>
@@ -233,6 +234,18 @@ XrResult xrEnumerateApiLayerProperties(uint32_t capacity, uint32_t* count, XrApi
 
 namespace {
 
+// What the application chained to xrCreateInstance (posesynth/xrsim/instance_settings.hpp).
+std::vector<SettingText> chainedSettings(const void* next) {
+    std::vector<SettingText> out;
+    for (auto* s = static_cast<const XrBaseInStructure*>(next); s; s = s->next) {
+        if (s->type != XR_TYPE_SIM_SETTINGS_POSESYNTH) continue;
+        const auto* chain = reinterpret_cast<const XrSimSettingsPOSESYNTH*>(s);
+        for (uint32_t i = 0; i < chain->settingCount && chain->keys && chain->values; ++i)
+            if (chain->keys[i] && chain->values[i]) out.emplace_back(chain->keys[i], chain->values[i]);
+    }
+    return out;
+}
+
 bool hidden(const Settings& settings, const char* name) {
     return std::find(settings.hideExtensions.begin(), settings.hideExtensions.end(), name) != settings.hideExtensions.end();
 }
@@ -272,7 +285,7 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
             if (!std::strcmp(kExtensions[e].name, name)) enabled[e] = found = true;
         if (!found) return XR_ERROR_EXTENSION_NOT_PRESENT;
     }
-    auto settings = loadSettings();
+    auto settings = loadSettings(chainedSettings(info->next));
     if (!settings) {
         logError(settings.message());
         return XR_ERROR_INITIALIZATION_FAILED;

@@ -1,5 +1,7 @@
 #include "settings.hpp"
 
+#include <algorithm>
+
 #include "posesynth/core/file_read.hpp"
 
 #include "posesynth/tomlread/reader.hpp"
@@ -171,7 +173,7 @@ std::string envName(const std::string& key) {
 
 }  // namespace
 
-core::Result<Settings> loadSettings() {
+core::Result<Settings> loadSettings(const std::vector<SettingText>& fromApp) {
     Settings s;
     if (const char* file = std::getenv("POSESYNTH_SIM_CONFIG"); file && *file) {
         // Bounded and checked like every input file: a directory or a device is an error, not
@@ -221,6 +223,12 @@ core::Result<Settings> loadSettings() {
                                                            : "");
         }
         if (diagnostics.hasErrors()) return core::Result<Settings>::failure(diagnostics.formatAll());
+    }
+    for (const auto& [key, value] : fromApp) {
+        if (std::find(std::begin(kKeys), std::end(kKeys), key) == std::end(kKeys))
+            return core::Result<Settings>::failure("application setting '" + key + "': unknown key");
+        if (std::string err = apply(s, key, value); !err.empty())
+            return core::Result<Settings>::failure("application setting '" + key + "': " + err);
     }
     for (const char* key : kKeys) {
         const std::string name = envName(key);

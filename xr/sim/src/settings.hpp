@@ -1,12 +1,14 @@
 #pragma once
-// The simulated runtime's settings: environment variables POSESYNTH_SIM_*, optionally a TOML file
-// (POSESYNTH_SIM_CONFIG) with the same keys in lower case; the environment wins. No OpenXR types.
+// The simulated runtime's settings: optionally a TOML file (POSESYNTH_SIM_CONFIG), then what the
+// application chained to xrCreateInstance (posesynth/xrsim/instance_settings.hpp), then the
+// environment variables POSESYNTH_SIM_* (same keys in upper case); the later wins. No OpenXR types.
 
 #include "posesynth/core/result.hpp"
 
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace posesynth::xrsim {
@@ -45,7 +47,11 @@ struct Settings {
     HeadlessFrames headlessFrames = HeadlessFrames::Loop;
 };
 
-// Reads the environment (and the config file it names). Errors name the variable or file:line and key.
-core::Result<Settings> loadSettings();
+// One setting as the application gave it (key as in the config file, value as the variable spells it).
+using SettingText = std::pair<std::string, std::string>;
+
+// Reads the config file the environment names, then `fromApp`, then the environment. Errors name
+// the variable, the file:line and key, or the application's setting.
+core::Result<Settings> loadSettings(const std::vector<SettingText>& fromApp = {});
 
 }  // namespace posesynth::xrsim

@@ -12,11 +12,6 @@ namespace posesynth::app {
 
 namespace {
 
-// Sets an environment variable unless the user set it already (their value wins).
-void setDefaultEnv(const char* name, const std::string& value) {
-    if (!std::getenv(name)) setenv(name, value.c_str(), 1);
-}
-
 bool truthy(const char* value) {
     const std::string v = value ? value : "";
     return v == "1" || v == "true" || v == "yes" || v == "on";
@@ -80,13 +75,17 @@ int Session::chooseRuntime() {
             << "  or without a headset:       posesynth run FILE --headless\n";
         return env_.fail("error: no runtime");
     }
-    // Our simulated runtime takes its device motion and clock from the environment.
+    // Our simulated runtime takes its device motion and clock from the instance's create chain
+    // (posesynth/xrsim/instance_settings.hpp): this run's own, never the process environment. A
+    // POSESYNTH_SIM_* variable the user set still wins, in the runtime as here.
+    simSettings_ = {};
     if (runtime_.name == "sim") {
         for (const config::UserSpec& u : experiment.users)
             if (u.source == config::UserSpec::Source::Headset && !u.headlessMotion.empty())
-                setDefaultEnv("POSESYNTH_SIM_MOTION", u.headlessMotion);
-        if (o.headless && !o.realtime) setDefaultEnv("POSESYNTH_SIM_FIXED_STEP", "1");
-        fixedStepClock_ = truthy(std::getenv("POSESYNTH_SIM_FIXED_STEP"));
+                simSettings_.set("motion", u.headlessMotion);
+        if (o.headless && !o.realtime) simSettings_.set("fixed_step", "1");
+        const char* userFixedStep = std::getenv("POSESYNTH_SIM_FIXED_STEP");
+        fixedStepClock_ = userFixedStep ? truthy(userFixedStep) : (o.headless && !o.realtime);
     }
     env_.out << "runtime: " << runtime_.name << " (" << runtime_.manifest.string() << ")\n";
     if (o.headless && runtime_.name != "sim")
@@ -120,6 +119,7 @@ int Session::createXr() {
         xo.binds.trackerBinds[static_cast<size_t>(*role)] =
             bindName == "none" ? core::BindPoint::Invalid : *core::bindFromName(bindName);
     }
+    xo.instanceNext = simSettings_.chain();
     auto xrc = xr::Context::create(xo);
     if (!xrc) {
         env_.err << xrc.message() << '\n';

@@ -7,6 +7,7 @@
 #include "loop/run_env.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
+#include "posesynth/xrsim/instance_settings.hpp"
 
 #include <functional>
 #include <memory>
@@ -66,6 +67,7 @@ private:
 
     RunEnv& env_;
     xr::RuntimeInfo runtime_;
+    xrsim::InstanceSettings simSettings_;  // chained to the instance: outlives xr_ (declared before it)
     std::unique_ptr<xr::Context> xr_;
     xr::FrameTiming timing_;
     std::optional<FrameClock> clock_;

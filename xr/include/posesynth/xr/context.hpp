@@ -89,6 +89,10 @@ struct ContextOptions {
     int recoveryMaxDelayMs = 1000;
     int recoveryGiveUpMs = 0;
     int64_t swapchainWaitTimeoutNs = 1'000'000'000;  // xrWaitSwapchainImage never blocks for longer
+    // Chained to XrInstanceCreateInfo::next of every instance this context creates (recoveries
+    // too): settings the chosen runtime understands, e.g. the simulated runtime's
+    // (posesynth/xrsim/instance_settings.hpp). Not owned; must outlive the context. Null: none.
+    const void* instanceNext = nullptr;
 };
 
 // Vulkan requirements of the runtime (xrGetVulkanGraphicsRequirements[2]KHR).

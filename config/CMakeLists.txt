@@ -4,6 +4,7 @@ add_library(posesynth_config STATIC
   src/experiment.cpp
   src/builtin_converters.cpp
   src/scene_sections.cpp
+  src/rig_source_kinds.cpp
   src/plugin.cpp
 )
 add_library(posesynth::config ALIAS posesynth_config)

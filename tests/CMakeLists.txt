@@ -97,6 +97,7 @@ add_executable(posesynth_config_tests
   unit/app/test_net_wire_sizes.cpp
   unit/app/test_panel_widgets.cpp
   unit/app/test_values_as_set.cpp
+  unit/app/test_rig_source_registry.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik posesynth::net posesynth_imgui nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)

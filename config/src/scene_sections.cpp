@@ -2,6 +2,7 @@
 
 #include "numbers.hpp"
 
+#include "posesynth/config/rig_source_kinds.hpp"
 #include "posesynth/core/rig.hpp"
 
 #include <algorithm>
@@ -23,8 +24,13 @@ const char* sourceName(UserSpec::Source source) {
     case UserSpec::Source::Clip: return "clip";
     case UserSpec::Source::None: return "none";
     case UserSpec::Source::Remote: return "remote";
+    case UserSpec::Source::Registered: return "registered";
     }
     return "?";
+}
+
+std::string_view UserSpec::kindName() const {
+    return source == Source::Registered ? std::string_view(kind) : std::string_view(sourceName(source));
 }
 
 const char* onLeaveName(UserSpec::OnLeave mode) {
@@ -233,6 +239,37 @@ void checkAlignments(std::vector<UserSpec>& users, Diagnostics& d) {
     }
 }
 
+// A user's `source`: a built-in kind, or one the app registered (RigSourceKinds), whose own
+// keys are kept as text. Unknown fields of the table are reported here too.
+void readSource(Fields& f, UserSpec& u) {
+    std::vector<std::string> known{"source", "clip",     "points",  "loop",     "start_s",    "offset",     "yaw",
+                                   "headless_motion", "on_leave", "position", "heading", "align_to", "skip_frames"};
+    const RigSourceKinds& kinds = RigSourceKinds::global();
+    const std::optional<std::string> written = f["source"].asString();
+    const RigSourceKind* kind = kinds.find(written.value_or("headset"));
+    if (kind) known.insert(known.end(), kind->keys.begin(), kind->keys.end());
+    f.known(known);
+    const std::string source = f.string("source", "headset");
+    if (source == "headset") u.source = UserSpec::Source::Headset;
+    else if (source == "clip") u.source = UserSpec::Source::Clip;
+    else if (source == "none") u.source = UserSpec::Source::None;
+    else if (source == "remote") u.source = UserSpec::Source::Remote;
+    else if (kind && written) {
+        u.source = UserSpec::Source::Registered;
+        u.kind = source;
+        for (const std::string& key : kind->keys) {
+            const Node v = f[key];
+            if (!v.exists()) continue;
+            if (auto str = v.asString()) u.sourceOptions[key] = *str;
+            else if (auto b = v.asBool()) u.sourceOptions[key] = *b ? "true" : "false";
+            else if (auto n = v.asNumber(); n && std::isfinite(*n)) u.sourceOptions[key] = tomlread::formatNumber(*n);
+            else f.error(v, "'" + key + "' must be a string, a number or true/false");
+        }
+    } else {
+        f.error(f["source"], "unknown source '" + source + "'", "sources: " + kinds.quotedNames());
+    }
+}
+
 void readUsers(const Node& root, const std::string& file, const std::vector<std::string>& rigs, Diagnostics& d,
                std::vector<UserSpec>& out) {
     const Node users = root["users"];
@@ -268,15 +305,7 @@ void readUsers(const Node& root, const std::string& file, const std::vector<std:
         }
         u.where = table.location();
         Fields f(table, who, d);
-        f.known({"source", "clip", "points", "loop", "start_s", "offset", "yaw", "headless_motion", "on_leave",
-                 "position", "heading", "align_to", "skip_frames"});
-        const std::string source = f.string("source", "headset");
-        if (source == "headset") u.source = UserSpec::Source::Headset;
-        else if (source == "clip") u.source = UserSpec::Source::Clip;
-        else if (source == "none") u.source = UserSpec::Source::None;
-        else if (source == "remote") u.source = UserSpec::Source::Remote;
-        else d.error(f["source"].location(), who + ": unknown source '" + source + "'",
-                     "sources: \"headset\", \"clip\", \"remote\", \"none\"");
+        readSource(f, u);
         const std::string onLeave = f.string("on_leave", "freeze");
         if (onLeave == "freeze") u.onLeave = UserSpec::OnLeave::Freeze;
         else if (onLeave == "hide") u.onLeave = UserSpec::OnLeave::Hide;

@@ -143,18 +143,15 @@ bool chosenPoses(const EvaluateOptions& o, const core::Graph& graph, std::vector
 void clipSources(std::vector<ClipRig> clipRigs, SessionParts& parts) {
     auto byRig = std::make_shared<std::map<size_t, ClipUser>>();
     for (ClipRig& r : clipRigs) byRig->emplace(r.rig, std::move(r.user));
-    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,
-                      config::UserSpec::Source::Remote, config::UserSpec::Source::None})
-        parts.sources.add(kind,
-                          [byRig](const config::UserSpec& user,
-                                  RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-                              const auto rig = context.experiment->graph.findRig(user.name);
-                              const auto it = rig ? byRig->find(*rig) : byRig->end();
-                              if (it == byRig->end()) return std::unique_ptr<core::RigSource>{};
-                              auto source = clipRigSource(std::move(it->second));
-                              byRig->erase(it);
-                              return source;
-                          });
+    parts.sources.setForEveryKind([byRig](const config::UserSpec& user,
+                                          RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+        const auto rig = context.experiment->graph.findRig(user.name);
+        const auto it = rig ? byRig->find(*rig) : byRig->end();
+        if (it == byRig->end()) return std::unique_ptr<core::RigSource>{};
+        auto source = clipRigSource(std::move(it->second));
+        byRig->erase(it);
+        return source;
+    });
 }
 
 size_t report(const config::LoadResult& result, std::ostream& err) {

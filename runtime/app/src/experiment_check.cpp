@@ -1,4 +1,5 @@
 #include "posesynth/app/experiment_check.hpp"
+#include "posesynth/app/session_parts.hpp"
 
 #include "posesynth/app/avatar_options.hpp"
 #include "posesynth/app/clip_user.hpp"
@@ -226,11 +227,13 @@ std::vector<Diagnostic> checkExperimentFor(ExperimentCommand command, config::Ex
 }
 
 config::LoadResult loadExperimentFor(ExperimentCommand command, const std::string& path, std::ostream& notes) {
+    RigSourceRegistry::registerKinds();  // the app's rig source kinds, before the file names one
     return checked(command, config::loadExperimentFile(path), notes);
 }
 
 config::LoadResult loadExperimentTextFor(ExperimentCommand command, std::string_view text,
                                          const std::string& sourceName, std::ostream& notes) {
+    RigSourceRegistry::registerKinds();
     return checked(command, config::loadExperimentString(text, sourceName), notes);
 }
 

@@ -111,7 +111,7 @@ core::Result<std::unique_ptr<RecordingWriter>> RecordingWriter::open(const std::
     for (const std::string& u : setup.users) {
         std::string source = "unknown";
         for (const config::UserSpec& spec : e.users)
-            if (spec.name == u) source = config::sourceName(spec.source);
+            if (spec.name == u) source = std::string(spec.kindName());
         users.push_back({{"name", u}, {"source", source}});
     }
     m["users"] = users;

@@ -128,23 +128,20 @@ int offlineUsers(const Recording& rec, config::Experiment& e, ClipsByRig& clips,
 void offlineSources(const std::shared_ptr<const Recording>& rec, ClipsByRig clipsByRig, SessionParts& parts) {
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     auto clips = std::make_shared<ClipsByRig>(std::move(clipsByRig));
-    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,
-                      config::UserSpec::Source::Remote, config::UserSpec::Source::None})
-        parts.sources.add(
-            kind,
-            [rec, rows, clips](const config::UserSpec& user,
-                               RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-                const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
-                if (it != rec->users.end())
-                    return std::unique_ptr<core::RigSource>(
-                        std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
-                const auto rig = context.experiment->graph.findRig(user.name);
-                const auto clip = rig ? clips->find(*rig) : clips->end();
-                if (clip == clips->end()) return std::unique_ptr<core::RigSource>{};
-                auto source = clipRigSource(std::move(clip->second));
-                clips->erase(clip);
-                return source;
-            });
+    parts.sources.setForEveryKind(
+        [rec, rows, clips](const config::UserSpec& user,
+                           RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+            const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
+            if (it != rec->users.end())
+                return std::unique_ptr<core::RigSource>(
+                    std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
+            const auto rig = context.experiment->graph.findRig(user.name);
+            const auto clip = rig ? clips->find(*rig) : clips->end();
+            if (clip == clips->end()) return std::unique_ptr<core::RigSource>{};
+            auto source = clipRigSource(std::move(clip->second));
+            clips->erase(clip);
+            return source;
+        });
 }
 
 // The offline replay's outputs, one sink: every frame's Poses to the CSV, and with --record the
@@ -340,17 +337,14 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     for (const RecordedFrame& f : rec->frames) parts.input.clock.push_back({f.frame, f.timeSeconds});
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     const RigSourceRegistry builtin = RigSourceRegistry::builtin();
-    for (auto kind : {config::UserSpec::Source::Headset, config::UserSpec::Source::Clip,
-                      config::UserSpec::Source::Remote, config::UserSpec::Source::None})
-        parts.sources.add(
-            kind,
-            [rec, rows, builtin](const config::UserSpec& user,
-                                 RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-                const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
-                if (it == rec->users.end()) return builtin.create(user, context);
-                return std::unique_ptr<core::RigSource>(
-                    std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
-            });
+    parts.sources.setForEveryKind(
+        [rec, rows, builtin](const config::UserSpec& user,
+                             RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+            const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
+            if (it == rec->users.end()) return builtin.create(user, context);
+            return std::unique_ptr<core::RigSource>(
+                std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
+        });
     parts.onGraph = [rec, changed, &err](core::Graph&, core::ParameterPath& path) {
         submitChanges(path, *rec, changed, err);
     };

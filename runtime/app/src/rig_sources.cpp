@@ -1,77 +1,41 @@
-// The built-in rig sources: the local headset (the OpenXR runtime's binds at the frame's predicted
-// display time) and a motion-capture clip replayed as a user's devices.
-#include "posesynth/app/clip_user.hpp"
+// The registry of rig sources (session_parts.hpp) and the list of every rig source built into the
+// app: one file each in src/rig_sources/ and one line each below (docs/architecture.md, "How to
+// add a rig source").
 #include "posesynth/app/session_parts.hpp"
-#include "posesynth/core/clock.hpp"
-#include "posesynth/xr/context.hpp"
 
 namespace posesynth::app {
 
-namespace {
-
-class HeadsetSource final : public core::RigSource {
-public:
-    explicit HeadsetSource(RigSourceContext& context) : context_(context) {}
-    std::string_view kind() const override { return "headset"; }
-    std::string describe() const override { return "wears the headset"; }
-    bool sample(const core::SampleRequest& request, core::RigSample& out) override {
-        if (!context_.xr || !context_.timing) return false;
-        out.rig = core::Rig{};
-        out.hostTimeNs = core::monotonicNs();
-        context_.xr->syncInput(*context_.timing, out.rig, input_);
-        out.displayTimeNs = request.displayTimeNs;
-        out.calibrate = input_.calibrate;
-        return true;
-    }
-
-private:
-    RigSourceContext& context_;
-    xr::FrameInput input_;
-};
-
-class ClipSource final : public core::RigSource {
-public:
-    explicit ClipSource(ClipUser user) : user_(std::move(user)) {}
-    std::string_view kind() const override { return "clip"; }
-    std::string describe() const override { return "replays " + user_.describe(); }
-    bool sample(const core::SampleRequest& request, core::RigSample& out) override {
-        out.rig = core::Rig{};
-        user_.sample(request.experimentTime, out.rig);
-        out.hostTimeNs = core::monotonicNs();
-        out.displayTimeNs = request.displayTimeNs;
-        out.calibrate = false;
-        return true;
-    }
-
-private:
-    ClipUser user_;
-};
-
-}  // namespace
-
-std::unique_ptr<core::RigSource> clipRigSource(ClipUser user) {
-    return std::make_unique<ClipSource>(std::move(user));
-}
+// ---- every built-in rig source: one declaration and one call each -------------------------
+void addHeadsetSource(RigSourceRegistry& registry);  // rig_sources/headset.cpp: "headset"
+void addClipSource(RigSourceRegistry& registry);     // rig_sources/clip.cpp: "clip"
 
 RigSourceRegistry RigSourceRegistry::builtin() {
     RigSourceRegistry r;
-    r.add(config::UserSpec::Source::Headset,
-          [](const config::UserSpec&, RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-              return std::unique_ptr<core::RigSource>(std::make_unique<HeadsetSource>(context));
-          });
-    r.add(config::UserSpec::Source::Clip,
-          [](const config::UserSpec& user, RigSourceContext&) -> core::Result<std::unique_ptr<core::RigSource>> {
-              auto clip = ClipUser::forUser(user);
-              if (!clip) return core::Status::error("user '" + user.name + "' has no clip");
-              if (!*clip) return core::Status::error(clip->message());
-              return clipRigSource(std::move(clip->value()));
-          });
+    addHeadsetSource(r);
+    addClipSource(r);
     return r;
+}
+// ---------------------------------------------------------------------------------------------
+
+void RigSourceRegistry::registerKinds() {
+    [[maybe_unused]] static const bool once = [] {
+        (void)builtin();
+        return true;
+    }();
+}
+
+void RigSourceRegistry::add(const config::RigSourceKind& kind, RigSourceFactory factory) {
+    config::RigSourceKinds::global().add(kind);
+    add(std::string_view(kind.name), std::move(factory));
+}
+
+void RigSourceRegistry::setForEveryKind(const RigSourceFactory& factory) {
+    for (const config::RigSourceKind& kind : config::RigSourceKinds::global().kinds()) add(kind.name, factory);
 }
 
 core::Result<std::unique_ptr<core::RigSource>> RigSourceRegistry::create(const config::UserSpec& user,
                                                                          RigSourceContext& context) const {
-    const auto it = factories_.find(user.source);
+    const auto it = factories_.find(user.kindName());
     if (it == factories_.end()) return std::unique_ptr<core::RigSource>{};
     return it->second(user, context);
 }

@@ -12,6 +12,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace posesynth::config {
@@ -151,12 +152,19 @@ struct AvatarSpec {
 // [users.NAME]: where a user's rig (read by ik converters with user = NAME) comes from.
 struct UserSpec {
     // headset: this machine's OpenXR runtime; clip: a recording replayed as the user's devices;
-    // remote: a headset client of `posesynth serve`; none: untracked (stays at rest).
-    enum class Source { Headset = 1, Clip = 2, None = 3, Remote = 4 };
+    // remote: a headset client of `posesynth serve`; none: untracked (stays at rest); registered:
+    // a kind the app registered (config::RigSourceKinds, rig_source_kinds.hpp), named by `kind`.
+    enum class Source { Headset = 1, Clip = 2, None = 3, Remote = 4, Registered = 5 };
     // What a remote user's avatar does while its client is away (dropped, not yet joined).
     enum class OnLeave { Freeze = 1, Hide = 2, Rest = 3 };
     std::string name;
     Source source = Source::Headset;
+    std::string kind;  // Registered: the kind's name as the file writes it
+    // Registered: the kind's own keys of the user's table (RigSourceKind::keys), as text (numbers
+    // in their shortest form, true/false).
+    std::map<std::string, std::string> sourceOptions;
+    // The source's name as experiment files write it ("headset", ..., or the registered kind).
+    std::string_view kindName() const;
     OnLeave onLeave = OnLeave::Freeze;
     std::string clip;       // BVH file (source = "clip"), resolved against the experiment file
     int points = 3;         // devices taken from a clip: 3 (HMD, hands), 4 (+ waist), 5 (+ feet), 6 (+ waist, feet), 7 (+ chest)

@@ -28,9 +28,9 @@ int Users::addUser(const config::UserSpec& u) {
     const auto rig = experiment.graph.findRig(u.name);
     const bool local = u.source == config::UserSpec::Source::Headset;
     if (!rig && !(local && parts.network.localRig)) return kExitOk;
-    if (!parts.sources.has(u.source)) {
+    if (!parts.sources.has(u.kindName())) {
         if (u.source == config::UserSpec::Source::None) return kExitOk;
-        env_.err << experiment.file << ": user '" << u.name << "': source = \"" << config::sourceName(u.source)
+        env_.err << experiment.file << ": user '" << u.name << "': source = \"" << u.kindName()
                  << "\" is not available in this command"
                  << (u.source == config::UserSpec::Source::Remote ? " (remote users join a 'posesynth serve' session)"
                                                                   : "")

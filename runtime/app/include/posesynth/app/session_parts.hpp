@@ -4,13 +4,14 @@
 //   poll the session -> sample every user's rig source -> apply parameter changes due ->
 //   evaluate the graph -> hand the Poses to the sinks -> pose the avatars -> render.
 // A user's rig comes from a RigSource made by the factory registered for the user's source kind
-// (headset, clip, remote, ...); the frame's Poses go to PoseSinks (recorder, network broadcast).
+// (headset, clip, remote, ...; RigSourceRegistry); the frame's Poses go to PoseSinks (recorder, network broadcast).
 // `posesynth run` uses the built-in parts; `posesynth serve` and `join` add theirs through
 // SessionParts, so the network is one more source, one more sink and a few hooks (NetworkParts),
 // not branches in the loop.
 
 #include "posesynth/app/panel.hpp"
 #include "posesynth/config/experiment.hpp"
+#include "posesynth/config/rig_source_kinds.hpp"
 #include "posesynth/core/parameters.hpp"
 #include "posesynth/core/rig_source.hpp"
 
@@ -40,18 +41,33 @@ struct RigSourceContext {
 using RigSourceFactory =
     std::function<core::Result<std::unique_ptr<core::RigSource>>(const config::UserSpec&, RigSourceContext&)>;
 
-// Source kinds -> factories. builtin() has "headset" and "clip".
+// Rig source kinds (the names experiment files write: source = "clip") -> factories. builtin()
+// holds every rig source of the app, listed once in rig_sources.cpp (docs/architecture.md, "How to
+// add a rig source"); a command adds or replaces factories for its own kinds (serve: "remote").
 class RigSourceRegistry {
 public:
     static RigSourceRegistry builtin();
-    void add(config::UserSpec::Source kind, RigSourceFactory factory) { factories_[kind] = std::move(factory); }
-    bool has(config::UserSpec::Source kind) const { return factories_.count(kind) != 0; }
+    // Makes sure experiment files may name every built-in kind (config::RigSourceKinds::global()):
+    // called before an experiment is loaded. Idempotent.
+    static void registerKinds();
+
+    // A new kind with its factory; the kind joins config::RigSourceKinds::global() if it is not there.
+    void add(const config::RigSourceKind& kind, RigSourceFactory factory);
+    // A factory for a kind experiment files know already.
+    void add(std::string_view kind, RigSourceFactory factory) { factories_[std::string(kind)] = std::move(factory); }
+    void add(config::UserSpec::Source kind, RigSourceFactory factory) {
+        add(std::string_view(config::sourceName(kind)), std::move(factory));
+    }
+    // The same factory for every kind experiment files know (a replay's recorded rigs and
+    // evaluate's clips stand in for whatever source a user has).
+    void setForEveryKind(const RigSourceFactory& factory);
+    bool has(std::string_view kind) const { return factories_.find(kind) != factories_.end(); }
     // Null result (no error) for a user whose kind has no factory here (e.g. "none").
     core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user,
                                                           RigSourceContext& context) const;
 
 private:
-    std::map<config::UserSpec::Source, RigSourceFactory> factories_;
+    std::map<std::string, RigSourceFactory, std::less<>> factories_;
 };
 
 class ClipUser;

@@ -50,7 +50,8 @@ set_target_properties(posesynth_imgui PROPERTIES
   INTERFACE_INCLUDE_DIRECTORIES "${POSESYNTH_IMGUI_INCLUDE_DIR};${POSESYNTH_IMGUI_INCLUDE_DIR}/backends"
   INTERFACE_LINK_LIBRARIES "${POSESYNTH_IMGUI_LIBRARY};Vulkan::Vulkan;glfw;${POSESYNTH_STB_LIBRARY}")
 
-# Module DAG (docs/architecture.md): core <- {ik, avatars, net, recording, tomlread} <- {config, xr, xr/sim, render} <- runtime/app.
+# Module DAG (docs/architecture.md): core <- {ik, avatars, net, recording, tomlread} <- {config, xr, xr/sim, render} <- runtime/app;
+# ik's converter factory (runtime/ik/converter, posesynth::ik_converter) <- {ik, config}, linked whole by runtime/app.
 # Nothing links upward.
 add_subdirectory(runtime/core)
 add_subdirectory(avatars)

@@ -9,7 +9,7 @@ add_library(posesynth_config STATIC
 )
 add_library(posesynth::config ALIAS posesynth_config)
 target_include_directories(posesynth_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(posesynth_config PUBLIC posesynth::core posesynth::tomlread PRIVATE posesynth::ik tomlplusplus::tomlplusplus posesynth_warnings ${CMAKE_DL_LIBS})
+target_link_libraries(posesynth_config PUBLIC posesynth::core posesynth::tomlread PRIVATE tomlplusplus::tomlplusplus posesynth_warnings ${CMAKE_DL_LIBS})
 
 # Converter plugins (plugin.hpp, docs/converters.md "Plugins"). A plugin is a MODULE library built
 # against the headers of core and config and linked with none of PoseSynth's libraries: what it

@@ -28,6 +28,7 @@ std_headers=${std_headers//$'\n'/ }
 set_allowed_modules() {
     case "$1" in
         runtime/core/*) allowed="core" ;;
+        runtime/ik/converter/*) allowed="core ik config tomlread" ;;  # the ik converter's factory
         runtime/ik/*) allowed="core ik" ;;
         runtime/net/*) allowed="core net" ;;
         runtime/recording/*) allowed="core recording" ;;
@@ -44,7 +45,7 @@ set_allowed_modules() {
 # The module folder a file belongs to (the longest matching root), or "" for tests and others.
 module_root_of() {
     local r
-    for r in config/tomlread xr/sim runtime/core runtime/ik runtime/net runtime/recording runtime/app \
+    for r in config/tomlread xr/sim runtime/core runtime/ik/converter runtime/ik runtime/net runtime/recording runtime/app \
         avatars config xr render; do
         if [[ $1 == "$r"/* ]]; then
             echo "$r"
@@ -53,7 +54,7 @@ module_root_of() {
     done
     echo ""
 }
-module_roots="config/tomlread xr/sim runtime/core runtime/ik runtime/net runtime/recording runtime/app avatars config xr render"
+module_roots="config/tomlread xr/sim runtime/core runtime/ik/converter runtime/ik runtime/net runtime/recording runtime/app avatars config xr render"
 
 may_use_openxr() {
     case "$1" in xr/* | runtime/app/* | tests/xr/*) return 0 ;; *) return 1 ;; esac

@@ -153,7 +153,8 @@ add_test(NAME code_sizes_selftest
 if(POSESYNTH_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
-  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
+  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings
+                        "$<LINK_LIBRARY:WHOLE_ARCHIVE,posesynth::ik_converter>")
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   # The per-frame cost of a session recording at 3 users.
   add_executable(posesynth_study_bench bench/bench_study.cpp)

@@ -5,7 +5,6 @@
 
 #include "posesynth/core/mixer.hpp"
 #include "posesynth/core/remappers.hpp"
-#include "posesynth/ik/ik_mapper.hpp"
 
 #include <cmath>
 
@@ -325,21 +324,6 @@ std::unique_ptr<Converter> makeKeyframes(ConverterSpec& s) {
     return std::make_unique<KeyframeSource>(s.name(), s.output(), o);
 }
 
-std::unique_ptr<Converter> makeIk(ConverterSpec& s) {
-    ik::SolverSettings o;
-    const std::string user = s.string("user", "");
-    if (user.empty()) s.error("user", "missing: the user whose tracked rig drives this body", "user = \"A\"");
-    // The experiment file's keys are the run-time parameters' names.
-    o.calibration.userEyeHeight = static_cast<float>(s.number(ik::IkMapper::kEyeHeight.name, 0.0, 0.0, 3.0));
-    o.calibration.userGripSpan = static_cast<float>(s.number(ik::IkMapper::kGripSpan.name, 0.0, 0.0, 3.5));
-    o.holdSeconds = static_cast<float>(s.number("hold_seconds", o.holdSeconds, 0.0, 60.0));
-    o.blendSeconds = static_cast<float>(s.number("blend_seconds", o.blendSeconds, 0.0, 60.0));
-    o.stepDistance = static_cast<float>(s.number("step_distance", o.stepDistance, 0.01, 2.0));
-    o.stepAngleDegrees = static_cast<float>(s.number("step_angle", o.stepAngleDegrees, 1.0, 180.0));
-    o.stepSeconds = static_cast<float>(s.number("step_seconds", o.stepSeconds, 0.05, 5.0));
-    return std::make_unique<ik::IkMapper>(s.name(), user, s.output(), o);
-}
-
 }  // namespace
 
 void registerBuiltinConverters(ConverterRegistry& r) {
@@ -351,7 +335,6 @@ void registerBuiltinConverters(ConverterRegistry& r) {
     r.add<RotationTransform>("q' = A^-1 q A B on chosen joints", makeRotationTransform);
     r.add<PoseSmoother>("one-euro filter on anchor, pelvis and rotations", makeSmooth);
     r.add<PoseAttach>("places the output's anchor at a joint of the input Pose", makeAttach);
-    r.add<ik::IkMapper>("full-body IK PoseMapper: a user's tracked rig (HMD, hands, trackers) -> humanoid Pose", makeIk);
     r.add<KeyframeSource>("scripted motion source: keyframes interpolated by time", makeKeyframes);
 }
 

@@ -14,22 +14,42 @@ namespace posesynth::config {
 
 using core::LayoutPtr;
 
+namespace {
+
+// Built-in types registered by other modules (ConverterRegistry::addBuiltin), and the registries
+// made so far (a registration that comes later is applied to them at once).
+std::vector<void (*)(ConverterRegistry&)>& moduleBuiltins() {
+    static std::vector<void (*)(ConverterRegistry&)> list;
+    return list;
+}
+ConverterRegistry* gGlobal = nullptr;
+ConverterRegistry* gBuiltin = nullptr;
+
+ConverterRegistry* makeBuiltins() {
+    auto* r = new ConverterRegistry();
+    registerBuiltinConverters(*r);
+    for (auto* registration : moduleBuiltins()) registration(*r);
+    return r;
+}
+
+}  // namespace
+
 ConverterRegistry& ConverterRegistry::global() {
-    static ConverterRegistry* registry = [] {
-        auto* r = new ConverterRegistry();
-        registerBuiltinConverters(*r);
-        return r;
-    }();
+    static ConverterRegistry* registry = gGlobal = makeBuiltins();
     return *registry;
 }
 
 const ConverterRegistry& ConverterRegistry::builtin() {
-    static const ConverterRegistry* registry = [] {
-        auto* r = new ConverterRegistry();
-        registerBuiltinConverters(*r);
-        return r;
-    }();
+    static const ConverterRegistry* registry = gBuiltin = makeBuiltins();
     return *registry;
+}
+
+bool ConverterRegistry::addBuiltin(void (*registration)(ConverterRegistry&)) {
+    if (!registration) return false;
+    moduleBuiltins().push_back(registration);
+    if (gGlobal) registration(*gGlobal);
+    if (gBuiltin) registration(*gBuiltin);
+    return true;
 }
 
 bool ConverterRegistry::add(Entry entry) {

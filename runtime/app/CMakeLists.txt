@@ -9,7 +9,8 @@ add_library(posesynth_app STATIC ${posesynth_rig_sources} src/cli.cpp src/evalua
             src/loop/presenter.cpp src/export.cpp src/export_bvh.cpp src/export_bids.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render posesynth_xr_sim_motion CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
+target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording
+                      "$<LINK_LIBRARY:WHOLE_ARCHIVE,posesynth::ik_converter>" PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render posesynth_xr_sim_motion CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
 target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VERSION}")
 
 add_executable(posesynth src/main.cpp)

@@ -5,7 +5,8 @@
 set(POSESYNTH_FUZZ_SECONDS 12 CACHE STRING "seconds of mutations per fuzz target")
 
 add_executable(posesynth_fuzz fuzz_inputs.cpp)
-target_link_libraries(posesynth_fuzz PRIVATE posesynth::config posesynth::avatars posesynth::xr posesynth_warnings)
+target_link_libraries(posesynth_fuzz PRIVATE posesynth::config posesynth::avatars posesynth::xr posesynth_warnings
+                      "$<LINK_LIBRARY:WHOLE_ARCHIVE,posesynth::ik_converter>")
 
 foreach(target experiment bvh gltf manifest)
   add_test(NAME fuzz_${target}

@@ -97,6 +97,10 @@ public:
     static ConverterRegistry& global();
     // The built-in types only (what `posesynth converters` calls built-in; tests iterate it).
     static const ConverterRegistry& builtin();
+    // A built-in type that lives in another module (runtime/ik's "ik", ik/converter/): the module
+    // calls this from a static initialiser; global() and builtin() run every registration, also
+    // one that comes after they were made. Returns true (for `const bool registered = ...`).
+    static bool addBuiltin(void (*registration)(ConverterRegistry&));
     // False if the type name is empty or already taken, or the factory is empty.
     bool add(Entry entry);
     // Registers a converter class derived from core::ConverterType<T>: the type name and input

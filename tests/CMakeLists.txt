@@ -12,6 +12,7 @@ add_executable(posesynth_core_tests
   unit/core/test_file_read.cpp
   unit/core/test_parameters.cpp
   unit/core/test_clock.cpp
+  unit/core/test_slerp4.cpp
   support/allocation_counter.cpp
   support/every_converter_graph.cpp
 )

@@ -2,6 +2,7 @@
 # Depends on GLM only.
 add_library(posesynth_core STATIC
   src/math.cpp
+  src/slerp4.cpp
   src/pose_layout.cpp
   src/pose.cpp
   src/converter.cpp

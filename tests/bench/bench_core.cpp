@@ -1,4 +1,5 @@
-// Benchmarks of the per-frame core path: the mixer, forward kinematics, and every example
+// Benchmarks of the per-frame core path: the mixer (and one weight change through its control
+// path), forward kinematics, and every example
 // experiment's whole graph (one benchmark per config/experiments/*.toml, registered at start-up).
 //
 //   ./build/tests/posesynth_bench --benchmark_min_time=0.2
@@ -85,6 +86,25 @@ void BM_Mix(benchmark::State& state) {
     state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_Mix)->Args({2, 0})->Args({4, 0})->Args({8, 0})->Args({2, 1})->ArgNames({"inputs", "changing_weights"});
+
+// One mixer weight change through the control path, as the parameter path applies it
+// (Converter::setParameter: name lookup, range check, then the weight), on a bound 2-input mixer.
+void BM_MixerSetParameter(benchmark::State& state) {
+    core::PoseMixer mixer("mix", {"userA", "userB"}, "fused");
+    const std::vector<core::LayoutPtr> layouts(2, core::humanoidLayout());
+    if (core::Status s = mixer.bind(core::BindContext{layouts, core::humanoidLayout()}); !s) {
+        state.SkipWithError(s.message().c_str());
+        return;
+    }
+    double value = 0.25;
+    for (auto _ : state) {
+        value = value > 0.9 ? 0.1 : value + 0.001;
+        core::Status s = mixer.setParameter("weight/userB/Left Arm", value);
+        benchmark::DoNotOptimize(s);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_MixerSetParameter);
 
 void BM_ForwardKinematics(benchmark::State& state) {
     std::mt19937 rng(7);

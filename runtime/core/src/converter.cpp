@@ -90,18 +90,24 @@ void Converter::run(const EvalContext& context, std::span<const Pose* const> inp
     if (canPassThrough_) passThrough(*inputs[0], output);
 }
 
+std::optional<ParameterBounds> Converter::parameterBounds(std::string_view name) const {
+    for (const ParameterInfo& info : parameters())
+        if (info.name == name) return ParameterBounds{info.minValue, info.maxValue, info.type};
+    return std::nullopt;
+}
+
 Status Converter::setParameter(std::string_view name, double value) {
-    for (const ParameterInfo& info : parameters()) {
-        if (info.name != name) continue;
-        if (!std::isfinite(value)) return Status::error("parameter '" + info.name + "' of '" + name_ + "' must be a finite number");
-        if (value < info.minValue || value > info.maxValue)
-            return Status::error("parameter '" + info.name + "' of '" + name_ + "' must lie in [" +
-                                 std::to_string(info.minValue) + ", " + std::to_string(info.maxValue) + "], got " +
-                                 std::to_string(value));
-        return doSetParameter(name, value);
-    }
-    return Status::error("converter '" + name_ + "' (" + std::string(typeName()) + ") has no parameter '" +
-                         std::string(name) + "'");
+    const std::optional<ParameterBounds> bounds = parameterBounds(name);
+    if (!bounds)
+        return Status::error("converter '" + name_ + "' (" + std::string(typeName()) + ") has no parameter '" +
+                             std::string(name) + "'");
+    if (!std::isfinite(value))
+        return Status::error("parameter '" + std::string(name) + "' of '" + name_ + "' must be a finite number");
+    if (value < bounds->minValue || value > bounds->maxValue)
+        return Status::error("parameter '" + std::string(name) + "' of '" + name_ + "' must lie in [" +
+                             std::to_string(bounds->minValue) + ", " + std::to_string(bounds->maxValue) + "], got " +
+                             std::to_string(value));
+    return doSetParameter(name, value);
 }
 
 std::optional<double> Converter::parameter(std::string_view name) const { return doGetParameter(name); }

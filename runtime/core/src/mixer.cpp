@@ -155,7 +155,7 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
                 const float t = w / (accumulated + w);
                 SlerpTable& table = tables_[i * groupCount_ + g];
                 if (table.t != t) table = SlerpTable::make(t);
-                for (uint32_t k = 0; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], table);
+                slerpShortestInPlace(dst, src, count, table);
             }
             accumulated += w;
         }
@@ -203,6 +203,17 @@ std::vector<ParameterInfo> PoseMixer::parameters() const {
                            WeightCell{in, groups[g].label, inputHasGroup(i, g)}});
     }
     return out;
+}
+
+// The weight parameters() lists as "weight/<input>/<group label>", found without the list.
+std::optional<ParameterBounds> PoseMixer::parameterBounds(std::string_view name) const {
+    if (!isBound() || name.substr(0, kWeightPrefix.size()) != kWeightPrefix) return std::nullopt;
+    const std::string_view rest = name.substr(kWeightPrefix.size());
+    for (const std::string& in : inputs()) {
+        if (rest.size() <= in.size() || rest.substr(0, in.size()) != in || rest[in.size()] != '/') continue;
+        if (outputLayout_->findGroup(rest.substr(in.size() + 1))) return ParameterBounds{0.0, 1.0, ValueType::Float};
+    }
+    return std::nullopt;
 }
 
 Status PoseMixer::doSetParameter(std::string_view name, double value) {

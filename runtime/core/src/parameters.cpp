@@ -38,13 +38,12 @@ Status ParameterPath::check(const ParameterChange& change, ValueType* type) cons
         case ParameterChange::Kind::Enable:
             return Status::ok();
         case ParameterChange::Kind::Parameter: {
-            for (const ParameterInfo& p : conv->parameters()) {
-                if (p.name != change.name) continue;
-                if (change.value < p.minValue || change.value > p.maxValue)
+            if (const std::optional<ParameterBounds> p = conv->parameterBounds(change.name)) {
+                if (change.value < p->minValue || change.value > p->maxValue)
                     return Status::error(change.converter + "." + change.name + ": " + std::to_string(change.value) +
-                                         " is outside [" + std::to_string(p.minValue) + ", " +
-                                         std::to_string(p.maxValue) + "]");
-                if (type) *type = p.type;
+                                         " is outside [" + std::to_string(p->minValue) + ", " +
+                                         std::to_string(p->maxValue) + "]");
+                if (type) *type = p->type;
                 return Status::ok();
             }
             std::string names;

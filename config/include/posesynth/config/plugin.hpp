@@ -24,7 +24,7 @@
 
 // Bump when a type a plugin uses (Converter, ConverterSpec, the registry's Entry, Pose, Rig, ...)
 // changes its layout or virtual functions.
-#define POSESYNTH_PLUGIN_ABI_VERSION 2u
+#define POSESYNTH_PLUGIN_ABI_VERSION 3u
 
 extern "C" {
 // The registry handle a plugin's entry point receives; it is a posesynth::config::PluginRegistrar.

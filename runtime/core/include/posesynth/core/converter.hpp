@@ -104,6 +104,13 @@ struct ParameterInfo {
     std::optional<WeightCell> weight;  // set for a cell of a weight grid
 };
 
+// What a change of one parameter is checked against: its range and how its value is held.
+struct ParameterBounds {
+    double minValue = 0.0;
+    double maxValue = 0.0;
+    ValueType type = ValueType::Double;
+};
+
 class Converter {
 public:
     Converter(std::string name, std::vector<std::string> inputs, std::string output);
@@ -137,6 +144,11 @@ public:
     // Run-time parameters by name, for GUIs, scripts and the network. setParameter rejects
     // unknown names, NaN and values outside the parameter's range, and changes nothing then.
     virtual std::vector<ParameterInfo> parameters() const { return {}; }
+    // The range and type of the parameter `name` as parameters() declares it; nullopt when it has
+    // none. The default searches parameters(); a converter with many (the mixer's weight grid)
+    // answers without building the list, so that a change costs no list (setParameter and the
+    // parameter path's checks use this).
+    virtual std::optional<ParameterBounds> parameterBounds(std::string_view name) const;
     Status setParameter(std::string_view name, double value);
     Status setParameter(ParameterId id, double value) { return setParameter(id.name, value); }
     std::optional<double> parameter(std::string_view name) const;

@@ -6,6 +6,7 @@
 #include <glm/vec3.hpp>
 
 #include <cmath>
+#include <cstddef>
 
 namespace posesynth::core {
 
@@ -88,6 +89,10 @@ inline Quat slerpShortest(const Quat& a, const Quat& bIn, const SlerpTable& tabl
     return table.upperHalf ? detail::seriesBlend(m, b, xHalf, table.halfA, table.halfB)
                            : detail::seriesBlend(a, m, xHalf, table.halfA, table.halfB);
 }
+
+// dst[k] = slerpShortest(dst[k], src[k], table) for k < count, bit for bit the same results, four
+// joints at a time (the same operations in the same order on each lane: runtime/core/src/slerp4.cpp).
+void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpTable& table);
 
 // Angle of the rotation that takes a to b, in radians, in [0, pi].
 float angleBetween(const Quat& a, const Quat& b);

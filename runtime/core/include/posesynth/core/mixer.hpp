@@ -55,6 +55,7 @@ public:
     // the weight grid (ParameterInfo::weight); named "weight/<input>/<group label>" (mixer.cpp
     // makes and reads the name; other code takes it from here).
     std::vector<ParameterInfo> parameters() const override;
+    std::optional<ParameterBounds> parameterBounds(std::string_view name) const override;
 
 protected:
     Status doBind(const BindContext& context, WriteMask& writes) override;

@@ -1,0 +1,122 @@
+// slerpShortestInPlace (math.hpp): the mixer's per-joint slerp four joints at a time. Each lane
+// does exactly what slerpShortest does for one pair, operation for operation and in the same
+// order (IEEE single precision, no contraction into fused multiply-adds on the default target),
+// so the results are the same bits; only the sign choice, the half choice and the final
+// normalisation's guard become lane masks instead of branches. GCC/Clang vector extensions: no
+// intrinsics header, any target (a target without vector units runs the same code per lane).
+#include "posesynth/core/math.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+namespace posesynth::core {
+
+namespace {
+
+typedef float Float4 __attribute__((vector_size(16)));
+typedef int32_t Int4 __attribute__((vector_size(16)));
+
+inline Float4 splat(float v) {
+    return Float4{v, v, v, v};
+}
+
+// a where the lane's mask is set, else b.
+inline Float4 select(Int4 mask, Float4 a, Float4 b) {
+    Int4 ia, ib;
+    std::memcpy(&ia, &a, sizeof ia);
+    std::memcpy(&ib, &b, sizeof ib);
+    const Int4 r = (mask & ia) | (~mask & ib);
+    Float4 out;
+    std::memcpy(&out, &r, sizeof out);
+    return out;
+}
+
+inline Float4 sqrt4(Float4 v) {
+#if defined(__SSE__)
+    return __builtin_ia32_sqrtps(v);  // correctly rounded, as std::sqrt
+#else
+    return Float4{std::sqrt(v[0]), std::sqrt(v[1]), std::sqrt(v[2]), std::sqrt(v[3])};
+#endif
+}
+
+inline Float4 loadQuat(const Quat& q) {
+    Float4 v;
+    std::memcpy(&v, &q, sizeof v);
+    return v;
+}
+
+// Lanes (a0, b0, a1, b1) and (a2, b2, a3, b3) of two vectors: the steps of a 4x4 transpose.
+inline Float4 interleaveLow(Float4 a, Float4 b) {
+    return Float4{a[0], b[0], a[1], b[1]};
+}
+inline Float4 interleaveHigh(Float4 a, Float4 b) {
+    return Float4{a[2], b[2], a[3], b[3]};
+}
+inline Float4 lowHalves(Float4 a, Float4 b) {
+    return Float4{a[0], a[1], b[0], b[1]};
+}
+inline Float4 highHalves(Float4 a, Float4 b) {
+    return Float4{a[2], a[3], b[2], b[3]};
+}
+
+// Four quaternions, one component per vector. Quat keeps x, y, z, w in that order (GLM's default
+// layout, checked below), so a 4x4 transpose turns four of them into the components and back.
+struct Quat4 {
+    Float4 w, x, y, z;
+    static Quat4 load(const Quat* q) {
+        const Float4 r0 = loadQuat(q[0]), r1 = loadQuat(q[1]), r2 = loadQuat(q[2]), r3 = loadQuat(q[3]);
+        const Float4 t0 = interleaveLow(r0, r1), t1 = interleaveLow(r2, r3);    // x0 x1 y0 y1 | x2 x3 y2 y3
+        const Float4 t2 = interleaveHigh(r0, r1), t3 = interleaveHigh(r2, r3);  // z0 z1 w0 w1 | z2 z3 w2 w3
+        return {highHalves(t2, t3), lowHalves(t0, t1), highHalves(t0, t1), lowHalves(t2, t3)};
+    }
+    void store(Quat* q) const {
+        const Float4 t0 = interleaveLow(x, y), t1 = interleaveLow(z, w);    // x0 y0 x1 y1 | z0 w0 z1 w1
+        const Float4 t2 = interleaveHigh(x, y), t3 = interleaveHigh(z, w);  // x2 y2 x3 y3 | z2 w2 z3 w3
+        const Float4 r[4] = {lowHalves(t0, t1), highHalves(t0, t1), lowHalves(t2, t3), highHalves(t2, t3)};
+        std::memcpy(q, r, sizeof r);
+    }
+};
+static_assert(sizeof(Quat) == 4 * sizeof(float) && offsetof(Quat, x) == 0 && offsetof(Quat, y) == 4 &&
+                  offsetof(Quat, z) == 8 && offsetof(Quat, w) == 12,
+              "Quat4 expects GLM's x, y, z, w layout");
+
+// detail::seriesBlend on four lanes.
+inline Quat4 seriesBlend4(const Quat4& p, const Quat4& q, Float4 x, const float* forA, const float* forB) {
+    const Float4 u = x - 1.0f;
+    Float4 wa = splat(forA[SlerpTable::kTerms - 1]);
+    Float4 wb = splat(forB[SlerpTable::kTerms - 1]);
+    for (int i = SlerpTable::kTerms - 2; i >= 0; --i) {
+        wa = wa * u + forA[i];
+        wb = wb * u + forB[i];
+    }
+    const Quat4 r{wa * p.w + wb * q.w, wa * p.x + wb * q.x, wa * p.y + wb * q.y, wa * p.z + wb * q.z};
+    const Float4 len2 = r.w * r.w + r.x * r.x + r.y * r.y + r.z * r.z;
+    const Int4 nonZero = len2 > 0.0f;
+    const Float4 inv = 1.0f / sqrt4(select(nonZero, len2, splat(1.0f)));
+    return {select(nonZero, r.w * inv, splat(kIdentityQuat.w)), select(nonZero, r.x * inv, splat(kIdentityQuat.x)),
+            select(nonZero, r.y * inv, splat(kIdentityQuat.y)), select(nonZero, r.z * inv, splat(kIdentityQuat.z))};
+}
+
+// slerpShortest on four lanes.
+inline Quat4 slerpShortest4(const Quat4& a, const Quat4& bIn, const SlerpTable& table) {
+    const Float4 d = a.w * bIn.w + a.x * bIn.x + a.y * bIn.y + a.z * bIn.z;
+    const Float4 sign = select(d < 0.0f, splat(-1.0f), splat(1.0f));
+    const Quat4 b{bIn.w * sign, bIn.x * sign, bIn.y * sign, bIn.z * sign};
+    const Float4 x = d * sign;
+    const Float4 invLen = 1.0f / sqrt4(2.0f + 2.0f * x);
+    const Quat4 m{(a.w + b.w) * invLen, (a.x + b.x) * invLen, (a.y + b.y) * invLen, (a.z + b.z) * invLen};
+    const Float4 xHalf = (1.0f + x) * invLen;
+    return table.upperHalf ? seriesBlend4(m, b, xHalf, table.halfA, table.halfB)
+                           : seriesBlend4(a, m, xHalf, table.halfA, table.halfB);
+}
+
+}  // namespace
+
+void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpTable& table) {
+    size_t k = 0;
+    for (; k + 4 <= count; k += 4) slerpShortest4(Quat4::load(dst + k), Quat4::load(src + k), table).store(dst + k);
+    for (; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], table);
+}
+
+}  // namespace posesynth::core

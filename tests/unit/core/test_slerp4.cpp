@@ -1,0 +1,62 @@
+// The mixer's four-lane slerp (slerpShortestInPlace) gives the same bits as slerpShortest pair by
+// pair, for every split of a group into lanes and remainder, both halves of t, antipodal and equal
+// pairs, and pairs whose blend would vanish.
+#include "posesynth/core/math.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+#include <vector>
+
+using namespace posesynth::core;
+
+namespace {
+
+Quat randomUnit(std::mt19937& rng) {
+    std::normal_distribution<float> n(0.0f, 1.0f);
+    Quat q{n(rng), n(rng), n(rng), n(rng)};
+    const float len = std::sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
+    return len > 1e-3f ? q * (1.0f / len) : kIdentityQuat;
+}
+
+}  // namespace
+
+TEST(SlerpFourLanes, SameBitsAsThePairwiseSlerp) {
+    std::mt19937 rng(11);
+    for (const float t : {0.0f, 0.05f, 0.3f, 0.4999f, 0.5f, 0.7f, 0.95f, 1.0f}) {
+        const SlerpTable table = SlerpTable::make(t);
+        for (size_t count = 0; count <= 13; ++count) {
+            std::vector<Quat> a(count), b(count);
+            for (size_t k = 0; k < count; ++k) {
+                a[k] = randomUnit(rng);
+                switch (k % 5) {
+                    case 0:
+                        b[k] = randomUnit(rng);
+                        break;
+                    case 1:
+                        b[k] = a[k] * -1.0f;
+                        break;  // the same rotation, other hemisphere
+                    case 2:
+                        b[k] = a[k];
+                        break;
+                    case 3:
+                        b[k] = Quat(-a[k].x, a[k].w, -a[k].z, a[k].y);
+                        break;  // 180 degrees apart
+                    default:
+                        b[k] = Quat(0.0f, 0.0f, 0.0f, 0.0f);
+                        break;  // degenerate input
+                }
+            }
+            std::vector<Quat> expected(count);
+            for (size_t k = 0; k < count; ++k) expected[k] = slerpShortest(a[k], b[k], table);
+            std::vector<Quat> got = a;
+            slerpShortestInPlace(got.data(), b.data(), count, table);
+            for (size_t k = 0; k < count; ++k)
+                EXPECT_EQ(std::memcmp(&got[k], &expected[k], sizeof(Quat)), 0)
+                    << "t " << t << ", count " << count << ", joint " << k << ": " << got[k].w << ' ' << got[k].x << ' '
+                    << got[k].y << ' ' << got[k].z << " vs " << expected[k].w << ' ' << expected[k].x << ' '
+                    << expected[k].y << ' ' << expected[k].z;
+        }
+    }
+}

@@ -140,8 +140,8 @@ add_test(NAME module_rules_selftest
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/module_rules_selftest.sh ${PROJECT_SOURCE_DIR}/scripts/check-module-rules.sh
           ${CMAKE_CURRENT_BINARY_DIR}/module_rules_selftest)
 
-# No environment variable set at run time as a channel (the simulated runtime's settings go in the
-# instance's create chain); the loader's XR_RUNTIME_JSON is the one named exception.
+# No environment variable set at run time as a channel (the simulated runtime's settings are named
+# by the instance's engine name); the loader's XR_RUNTIME_JSON is the one named exception.
 add_test(NAME no_setenv_in_non_test_code COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/no_setenv.sh ${PROJECT_SOURCE_DIR})
 
 # Code sizes (no function over 120 lines, no file over 800, outside tests), with the allow-list

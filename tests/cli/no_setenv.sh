@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # No environment variable is set at run time as a channel between parts of PoseSynth (the
-# simulated runtime's settings travel in the instance's create chain, posesynth/xrsim/
+# simulated runtime's settings are named by the instance's engine name, posesynth/xrsim/
 # instance_settings.hpp): no setenv/putenv/unsetenv/clearenv in non-test code, except the one
 # line that tells the Khronos loader which runtime to load (XR_RUNTIME_JSON: loader 1.0.20 has
 # no other way to be told; xr/src/runtimes.cpp, selectRuntime).

@@ -52,9 +52,8 @@ core::Status Context::Impl::createInstance() {
     std::vector<const char*> names;
     for (const std::string& e : extensions) names.push_back(e.c_str());
     XrInstanceCreateInfo ci{XR_TYPE_INSTANCE_CREATE_INFO};
-    ci.next = options.instanceNext;
     std::strncpy(ci.applicationInfo.applicationName, options.applicationName.c_str(), XR_MAX_APPLICATION_NAME_SIZE - 1);
-    std::strncpy(ci.applicationInfo.engineName, "PoseSynth", XR_MAX_ENGINE_NAME_SIZE - 1);
+    std::strncpy(ci.applicationInfo.engineName, options.engineName.c_str(), XR_MAX_ENGINE_NAME_SIZE - 1);
     ci.applicationInfo.applicationVersion = 1;
     ci.applicationInfo.engineVersion = 1;
     ci.applicationInfo.apiVersion = XR_MAKE_VERSION(1, 0, 0);  // the 1.0.20 loader refuses 1.1

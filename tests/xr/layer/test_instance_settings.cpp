@@ -1,4 +1,4 @@
-// The simulated runtime's settings through the instance's create chain
+// The simulated runtime's settings named by the instance's engine name
 // (posesynth/xrsim/instance_settings.hpp) instead of the process environment: each instance gets
 // its own, nothing leaks into the environment or into the next instance, a setting the user put
 // in the environment still wins, and a recovered instance keeps its settings.
@@ -23,7 +23,7 @@ constexpr int64_t kPeriod60 = 16'666'667;  // round(1e9 / 60)
 int64_t periodWith(xrsim::InstanceSettings* settings) {
     xr::ContextOptions options;
     options.headless = true;
-    options.instanceNext = settings ? settings->chain() : nullptr;
+    if (settings) options.engineName = settings->engineName("PoseSynth test");
     auto ctx = xr::Context::create(options);
     EXPECT_TRUE(ctx) << ctx.message();
     if (!ctx) return -1;
@@ -59,13 +59,13 @@ TEST(XrLayerSimSettings, TheUsersEnvironmentStillWins) {
     ::unsetenv("POSESYNTH_SIM_REFRESH_HZ");
 }
 
-TEST(XrLayerSimSettings, ABadChainedSettingFailsTheInstance) {
+TEST(XrLayerSimSettings, ABadSettingFailsTheInstance) {
     SimEnvironment env;
-    xrsim::InstanceSettings bad;
+    xrsim::InstanceSettings bad;  // a rate that is not a number
     bad.set("refresh_hz", "fast");
     xr::ContextOptions options;
     options.headless = true;
-    options.instanceNext = bad.chain();
+    options.engineName = bad.engineName("PoseSynth test");
     auto ctx = xr::Context::create(options);
     EXPECT_FALSE(ctx);
 }

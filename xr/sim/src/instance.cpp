@@ -9,9 +9,11 @@
 #include <openxr/openxr_reflection.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 #include <sstream>
+#include <string_view>
 
 // ---- loader negotiation (loader_interfaces.h is not in Debian's 1.0.20 headers) ----
 extern "C" {
@@ -234,14 +236,24 @@ XrResult xrEnumerateApiLayerProperties(uint32_t capacity, uint32_t* count, XrApi
 
 namespace {
 
-// What the application chained to xrCreateInstance (posesynth/xrsim/instance_settings.hpp).
-std::vector<SettingText> chainedSettings(const void* next) {
+void appendSettings(const XrSimSettingsPOSESYNTH& settings, std::vector<SettingText>& out) {
+    for (uint32_t i = 0; i < settings.settingCount && settings.keys && settings.values; ++i)
+        if (settings.keys[i] && settings.values[i]) out.emplace_back(settings.keys[i], settings.values[i]);
+}
+
+// What the application gave xrCreateInstance (posesynth/xrsim/instance_settings.hpp): the
+// settings its engine name names.
+std::vector<SettingText> appSettings(const XrInstanceCreateInfo& info) {
     std::vector<SettingText> out;
-    for (auto* s = static_cast<const XrBaseInStructure*>(next); s; s = s->next) {
-        if (s->type != XR_TYPE_SIM_SETTINGS_POSESYNTH) continue;
-        const auto* chain = reinterpret_cast<const XrSimSettingsPOSESYNTH*>(s);
-        for (uint32_t i = 0; i < chain->settingCount && chain->keys && chain->values; ++i)
-            if (chain->keys[i] && chain->values[i]) out.emplace_back(chain->keys[i], chain->values[i]);
+    const char* engine = info.applicationInfo.engineName;
+    const size_t length = strnlen(engine, XR_MAX_ENGINE_NAME_SIZE);
+    const std::string_view name(engine, length);
+    const std::string_view key = InstanceSettings::kEngineNameKey;
+    if (const size_t at = name.find(key); at != std::string_view::npos) {
+        const std::string address(name.substr(at + key.size()));
+        const auto* named = reinterpret_cast<const XrSimSettingsPOSESYNTH*>(
+            static_cast<uintptr_t>(std::strtoull(address.c_str(), nullptr, 16)));
+        if (named && named->type == XR_TYPE_SIM_SETTINGS_POSESYNTH) appendSettings(*named, out);
     }
     return out;
 }
@@ -285,7 +297,7 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
             if (!std::strcmp(kExtensions[e].name, name)) enabled[e] = found = true;
         if (!found) return XR_ERROR_EXTENSION_NOT_PRESENT;
     }
-    auto settings = loadSettings(chainedSettings(info->next));
+    auto settings = loadSettings(appSettings(*info));
     if (!settings) {
         logError(settings.message());
         return XR_ERROR_INITIALIZATION_FAILED;

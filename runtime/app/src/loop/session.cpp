@@ -75,8 +75,9 @@ int Session::chooseRuntime() {
             << "  or without a headset:       posesynth run FILE --headless\n";
         return env_.fail("error: no runtime");
     }
-    // Our simulated runtime takes its device motion and clock from the instance's create chain
-    // (posesynth/xrsim/instance_settings.hpp): this run's own, never the process environment. A
+    // Our simulated runtime takes its device motion and clock from the settings the instance's
+    // engine name names (posesynth/xrsim/instance_settings.hpp): this run's own, never the
+    // process environment. A
     // POSESYNTH_SIM_* variable the user set still wins, in the runtime as here.
     simSettings_ = {};
     if (runtime_.name == "sim") {
@@ -119,7 +120,7 @@ int Session::createXr() {
         xo.binds.trackerBinds[static_cast<size_t>(*role)] =
             bindName == "none" ? core::BindPoint::Invalid : *core::bindFromName(bindName);
     }
-    xo.instanceNext = simSettings_.chain();
+    xo.engineName = simSettings_.engineName("PoseSynth");
     auto xrc = xr::Context::create(xo);
     if (!xrc) {
         env_.err << xrc.message() << '\n';

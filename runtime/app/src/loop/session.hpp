@@ -67,7 +67,7 @@ private:
 
     RunEnv& env_;
     xr::RuntimeInfo runtime_;
-    xrsim::InstanceSettings simSettings_;  // chained to the instance: outlives xr_ (declared before it)
+    xrsim::InstanceSettings simSettings_;  // named by the instance's engine name: outlives xr_ (declared before it)
     std::unique_ptr<xr::Context> xr_;
     xr::FrameTiming timing_;
     std::optional<FrameClock> clock_;

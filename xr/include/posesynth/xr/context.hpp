@@ -89,10 +89,10 @@ struct ContextOptions {
     int recoveryMaxDelayMs = 1000;
     int recoveryGiveUpMs = 0;
     int64_t swapchainWaitTimeoutNs = 1'000'000'000;  // xrWaitSwapchainImage never blocks for longer
-    // Chained to XrInstanceCreateInfo::next of every instance this context creates (recoveries
-    // too): settings the chosen runtime understands, e.g. the simulated runtime's
-    // (posesynth/xrsim/instance_settings.hpp). Not owned; must outlive the context. Null: none.
-    const void* instanceNext = nullptr;
+    // XrApplicationInfo::engineName of every instance this context creates (recoveries too; at
+    // most 127 bytes). The simulated runtime reads its settings from it
+    // (posesynth/xrsim/instance_settings.hpp, InstanceSettings::engineName).
+    std::string engineName = "PoseSynth";
 };
 
 // Vulkan requirements of the runtime (xrGetVulkanGraphicsRequirements[2]KHR).

@@ -1,16 +1,21 @@
 #pragma once
 // How an application hands the simulated runtime its settings without touching the process
-// environment: an XrSimSettingsPOSESYNTH chained to XrInstanceCreateInfo::next. It carries
-// key = value pairs with the keys and value spelling of the POSESYNTH_SIM_CONFIG file
-// (xr/sim/README.md, "Settings"): e.g. {"motion", "/path/clip.bvh"}, {"fixed_step", "1"}.
-// Read once, by xrCreateInstance; every instance reads its own chain, so nothing carries over
-// from one instance (or run) to the next. Precedence: the config file, then this chain, then the
-// POSESYNTH_SIM_* environment variables (a user's environment wins over what the app asks for).
-// Other runtimes never see the struct: chain it only to the simulated runtime ("sim").
-// Not a registered OpenXR extension: the structure type is taken from an unused range.
+// environment: an XrSimSettingsPOSESYNTH, named in the instance's engine name
+// (XrApplicationInfo::engineName "PoseSynth posesynth-sim-settings=0x<address>", see
+// InstanceSettings::engineName). It carries key = value
+// pairs with the keys and value spelling of the POSESYNTH_SIM_CONFIG file (xr/sim/README.md,
+// "Settings"): e.g. {"motion", "/path/clip.bvh"}, {"fixed_step", "1"}. Read once, by
+// xrCreateInstance; every instance reads its own, so nothing carries over from one instance (or
+// run) to the next. Precedence: the config file, then these settings, then the POSESYNTH_SIM_*
+// environment variables (a user's environment wins over what the app asks for).
+// Not chained to XrInstanceCreateInfo::next: the OpenXR validation layer refuses a structure it
+// does not know in a next chain, while an engine name is free text to every runtime and layer. The
+// address is only meaningful in-process, which the simulated runtime always is (a shared library
+// the loader loads). Not a registered OpenXR extension: the structure type is from an unused range.
 #include <openxr/openxr.h>
 
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <utility>
 #include <vector>
@@ -41,7 +46,19 @@ public:
     }
     bool empty() const { return settings_.empty(); }
     const std::vector<std::pair<std::string, std::string>>& settings() const { return settings_; }
-    // The struct for XrInstanceCreateInfo::next (its own next: `next`); null when empty.
+    // "`base` posesynth-sim-settings=0x<address of chain()>" (`base` alone when empty): the
+    // engine name that names these settings. Valid while this object lives and is not changed.
+    std::string engineName(const std::string& base) {
+        const XrSimSettingsPOSESYNTH* c = chain();
+        if (!c) return base;
+        char text[64];
+        std::snprintf(text, sizeof text, " %s0x%llx", kEngineNameKey,
+                      static_cast<unsigned long long>(reinterpret_cast<uintptr_t>(c)));
+        return base + text;
+    }
+    static constexpr const char* kEngineNameKey = "posesynth-sim-settings=";
+
+    // The struct the engine name points at (its `next`: `next`); null when empty.
     const XrSimSettingsPOSESYNTH* chain(const void* next = nullptr) {
         if (settings_.empty()) return nullptr;
         keys_.clear();

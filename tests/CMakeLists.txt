@@ -12,6 +12,7 @@ add_executable(posesynth_core_tests
   unit/core/test_file_read.cpp
   unit/core/test_parameters.cpp
   unit/core/test_clock.cpp
+  unit/core/test_slerp4.cpp
   support/allocation_counter.cpp
   support/every_converter_graph.cpp
 )
@@ -100,6 +101,7 @@ add_executable(posesynth_config_tests
   unit/app/test_panel_widgets.cpp
   unit/app/test_panel_layout.cpp
   unit/app/test_values_as_set.cpp
+  unit/app/test_rig_source_registry.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik posesynth::net posesynth_imgui nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
@@ -141,6 +143,10 @@ add_test(NAME module_rules_selftest
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/module_rules_selftest.sh ${PROJECT_SOURCE_DIR}/scripts/check-module-rules.sh
           ${CMAKE_CURRENT_BINARY_DIR}/module_rules_selftest)
 
+# No environment variable set at run time as a channel (the simulated runtime's settings are named
+# by the instance's engine name); the loader's XR_RUNTIME_JSON is the one named exception.
+add_test(NAME no_setenv_in_non_test_code COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/no_setenv.sh ${PROJECT_SOURCE_DIR})
+
 # Code sizes (no function over 120 lines, no file over 800, outside tests), with the allow-list
 # scripts/size-allowlist.txt; and a self-test that plants each kind of finding.
 add_test(NAME code_sizes COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-sizes.sh ${PROJECT_SOURCE_DIR})
@@ -151,7 +157,8 @@ add_test(NAME code_sizes_selftest
 if(POSESYNTH_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
   add_executable(posesynth_bench bench/bench_core.cpp bench/bench_ik.cpp)
-  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings)
+  target_link_libraries(posesynth_bench PRIVATE posesynth::config posesynth::ik posesynth::core benchmark::benchmark posesynth_warnings
+                        "$<LINK_LIBRARY:WHOLE_ARCHIVE,posesynth::ik_converter>")
   target_compile_definitions(posesynth_bench PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   # The per-frame cost of a session recording at 3 users.
   add_executable(posesynth_study_bench bench/bench_study.cpp)

@@ -1,6 +1,7 @@
 // Loader negotiation, xrGetInstanceProcAddr, instance, system, paths, strings, events, time.
 #include "functions.hpp"
 #include "posesynth/core/clock.hpp"
+#include "posesynth/xrsim/instance_settings.hpp"
 #include "recorded_motion.hpp"
 
 #include <algorithm>
@@ -8,9 +9,11 @@
 #include <openxr/openxr_reflection.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 #include <sstream>
+#include <string_view>
 
 // ---- loader negotiation (loader_interfaces.h is not in Debian's 1.0.20 headers) ----
 extern "C" {
@@ -233,6 +236,28 @@ XrResult xrEnumerateApiLayerProperties(uint32_t capacity, uint32_t* count, XrApi
 
 namespace {
 
+void appendSettings(const XrSimSettingsPOSESYNTH& settings, std::vector<SettingText>& out) {
+    for (uint32_t i = 0; i < settings.settingCount && settings.keys && settings.values; ++i)
+        if (settings.keys[i] && settings.values[i]) out.emplace_back(settings.keys[i], settings.values[i]);
+}
+
+// What the application gave xrCreateInstance (posesynth/xrsim/instance_settings.hpp): the
+// settings its engine name names.
+std::vector<SettingText> appSettings(const XrInstanceCreateInfo& info) {
+    std::vector<SettingText> out;
+    const char* engine = info.applicationInfo.engineName;
+    const size_t length = strnlen(engine, XR_MAX_ENGINE_NAME_SIZE);
+    const std::string_view name(engine, length);
+    const std::string_view key = InstanceSettings::kEngineNameKey;
+    if (const size_t at = name.find(key); at != std::string_view::npos) {
+        const std::string address(name.substr(at + key.size()));
+        const auto* named = reinterpret_cast<const XrSimSettingsPOSESYNTH*>(
+            static_cast<uintptr_t>(std::strtoull(address.c_str(), nullptr, 16)));
+        if (named && named->type == XR_TYPE_SIM_SETTINGS_POSESYNTH) appendSettings(*named, out);
+    }
+    return out;
+}
+
 bool hidden(const Settings& settings, const char* name) {
     return std::find(settings.hideExtensions.begin(), settings.hideExtensions.end(), name) != settings.hideExtensions.end();
 }
@@ -272,7 +297,7 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
             if (!std::strcmp(kExtensions[e].name, name)) enabled[e] = found = true;
         if (!found) return XR_ERROR_EXTENSION_NOT_PRESENT;
     }
-    auto settings = loadSettings();
+    auto settings = loadSettings(appSettings(*info));
     if (!settings) {
         logError(settings.message());
         return XR_ERROR_INITIALIZATION_FAILED;

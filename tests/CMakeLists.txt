@@ -26,6 +26,7 @@ add_executable(posesynth_net_tests
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
   unit/net/test_fuzz.cpp
+  unit/net/test_rig_short.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
@@ -62,6 +63,11 @@ gtest_discover_tests(posesynth_net_fault_tests DISCOVERY_TIMEOUT 60 PROPERTIES L
 # The lossy relay as a process, between real serve and join processes (net/serve_join_lossy.sh).
 add_executable(posesynth_net_relay net/relay_main.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_relay PRIVATE posesynth::net posesynth_warnings)
+# Stray traffic at a real server as a process (net/serve_join_lossy.sh flood).
+add_executable(posesynth_net_flood net/flood_main.cpp)
+target_link_libraries(posesynth_net_flood PRIVATE posesynth::net posesynth::config PkgConfig::ENET GTest::gtest
+                      posesynth_warnings)
+target_compile_definitions(posesynth_net_flood PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The session benchmark (a report): server CPU per tick with 8 clients, rig-to-display latency.
 add_executable(posesynth_net_session_bench net/bench_session.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_session_bench PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars
@@ -200,3 +206,23 @@ add_test(NAME net_serve_join_end_to_end
                  ${CMAKE_CURRENT_BINARY_DIR}/net_serve_join 7431)
 set_tests_properties(net_serve_join_end_to_end PROPERTIES LABELS gpu TIMEOUT 400
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+
+# Real serve and join processes through the lossy relay: lossy and bursty joins (and the cached
+# rejoin), an outage, a server restart, lockstep losing a client, a flood during a join.
+# `ctest -L net_lossy` runs them; they render on lavapipe, so they are gpu tests too.
+set(net_lossy_cases "join_10_30:join 0.1 30" "join_20_60:join 0.2 60" "join_bursts:join 0.1 30 bursts"
+                    "outage:outage" "restart:restart" "lockstep:lockstep" "flood:flood")
+set(net_lossy_port 7450)
+foreach(entry IN LISTS net_lossy_cases)
+  string(REPLACE ":" ";" parts "${entry}")
+  list(GET parts 0 name)
+  list(GET parts 1 args)
+  separate_arguments(args)
+  add_test(NAME net_lossy_${name}
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join_lossy.sh $<TARGET_FILE:posesynth>
+                   $<TARGET_FILE:posesynth_net_relay> $<TARGET_FILE:posesynth_net_flood> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/net_lossy_${name} ${net_lossy_port} ${args})
+  set_tests_properties(net_lossy_${name} PROPERTIES LABELS "net_lossy;gpu" TIMEOUT 300 RUN_SERIAL TRUE
+                       ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+  math(EXPR net_lossy_port "${net_lossy_port} + 3")
+endforeach()

@@ -1,7 +1,7 @@
 # runtime/app: the posesynth executable, the composition root. The command logic is a library so
 # tests can drive it in-process.
 add_library(posesynth_app STATIC src/cli.cpp src/experiment_check.cpp src/avatar_options.cpp src/user_placement.cpp src/output_file.cpp src/pose_csv.cpp src/clip_user.cpp
-            src/frame_stats.cpp src/spectator.cpp src/rig_sources.cpp src/scene_bundle.cpp src/net_commands.cpp src/run.cpp
+            src/frame_stats.cpp src/spectator.cpp src/rig_sources.cpp src/scene_bundle.cpp src/join_cache.cpp src/net_commands.cpp src/run.cpp
             src/recording.cpp src/control.cpp src/control_serve.cpp src/control_json.cpp src/study.cpp src/replay.cpp src/panel.cpp
             src/loop/session.cpp src/loop/users.cpp src/loop/scene.cpp src/loop/outputs.cpp src/loop/study_tools.cpp
             src/loop/presenter.cpp src/export.cpp src/export_bvh.cpp src/export_bids.cpp)

@@ -1,5 +1,6 @@
 #include "posesynth/app/net_commands.hpp"
 
+#include "join_cache.hpp"
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
@@ -497,7 +498,8 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     };
     s->onUserChange([&pump, &onLeave, &parts, &remoteUsers](size_t user, bool joined) {
         pump.onUserChange(user, joined, onLeave[user]);
-        if (parts.network.clientEvent) parts.network.clientEvent(joined, remoteUsers[user]);  // the control API's notifications
+        if (parts.network.clientEvent)
+            parts.network.clientEvent(joined, remoteUsers[user]);  // the control API's notifications
     });
     // The window's control panel lists the connected clients.
     parts.panel.clients = [s, &remoteUsers](std::vector<PanelClientRow>& rows) {
@@ -545,6 +547,12 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     co.reconnect = o.reconnect;
     co.needsMotion = o.run.headless;  // the simulated headset replays the user's headless_motion
     co.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
+    // What an earlier join on this machine left: the scene it held, and its token when that
+    // process is gone (a restarted join is the same client coming back).
+    const JoinCache cache = JoinCache::fromEnvironment();
+    JoinCache::Previous previous = cache.previous(host, port, o.as);
+    co.token = previous.token;
+    co.cachedScene = std::move(previous.scene);
     net::JoinError why = net::JoinError::None;
     auto client = net::Client::connect(co, &why);
     if (!client) {
@@ -556,11 +564,17 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     out << "joined " << host << ":" << port << " as user " << user << (c.welcome().lockstep ? " (lockstep)" : "")
         << '\n';
 
-    removeStaleSceneFolders();
-    const std::string cache =
-        (std::filesystem::temp_directory_path() / ("posesynth-join-" + std::to_string(::getpid()))).string();
+    removeStaleSceneFolders();  // of older versions, which unpacked each join's scene in the temp folder
+    const net::ContentHash sceneHash = net::contentHash(c.sceneBundle());
+    std::string cacheError;
+    const std::filesystem::path folder = cache.keep(c.sceneBundle(), sceneHash, &cacheError);
+    if (folder.empty()) {
+        err << "join: " << cacheError << " (set POSESYNTH_CACHE_DIR to a writable folder)\n";
+        return kExitFailure;
+    }
+    cache.remember(host, port, o.as, c.sessionToken(), sceneHash);
     std::map<std::string, std::vector<std::string>> userPoses;
-    auto scene = readSceneBundle(c.sceneBundle(), user, cache, &userPoses);
+    auto scene = readSceneBundle(c.sceneBundle(), user, folder.string(), &userPoses);
     if (!scene) {
         err << "join: " << scene.message() << '\n';
         return kExitFailure;
@@ -580,24 +594,21 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     parts.network.visibility = &pump;
     parts.network.report = &pump;
     const bool lockstep = c.welcome().lockstep;
-    // Hand joints go only to an experiment that tracks hands ([xr] hand_tracking): else a rig is
-    // the 3-point set and its controller inputs (docs/network.md, "Size").
+    // A rig carries what the server's converters read: no aim poses (no converter reads them), and
+    // hand joints only for an experiment that tracks hands ([xr] hand_tracking), as the compact
+    // finger chains (docs/network.md, "The Rig message").
     const bool handJoints = parts.input.experiment->xr.handTracking;
     parts.network.localRig = [&c, lockstep, handJoints](const core::RigSample& sample, uint64_t frame) {
-        if (handJoints || (!sample.rig.hands[0].valid && !sample.rig.hands[1].valid)) {
-            c.sendRig(sample, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
-            return;
-        }
-        core::RigSample without = sample;
-        without.rig.hands[0].valid = without.rig.hands[1].valid = false;
-        c.sendRig(without, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
+        core::RigSample sent = sample;  // on the stack: the frame path allocates nothing
+        sent.rig[core::BindPoint::LeftAim] = core::TrackedPose{};
+        sent.rig[core::BindPoint::RightAim] = core::TrackedPose{};
+        if (!handJoints) sent.rig.hands[0].valid = sent.rig.hands[1].valid = false;
+        c.sendRig(sent, lockstep ? std::optional<uint32_t>(c.lockstepTick(frame)) : std::nullopt);
     };
     RunOptions ro = o.run;
     if (ro.file.empty()) ro.file = host + ":" + std::to_string(port);
     ro.panel = false;  // the panel is the server's: a client's changes would not reach the session
     const int status = runSession(ro, parts, out, err);
-    std::error_code ec;
-    std::filesystem::remove_all(cache, ec);
     std::string reason;
     if (status == kExitOk && pump.wantsExit(reason) && reason.rfind("error:", 0) == 0) return kExitNetwork;
     return status;

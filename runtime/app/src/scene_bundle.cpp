@@ -7,6 +7,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <unistd.h>
+
 namespace posesynth::app {
 
 namespace {
@@ -124,9 +126,21 @@ core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::
                 break;
             }
             const std::string path = (std::filesystem::path(cacheDir) / (std::to_string(i) + "_" + name)).string();
-            std::ofstream out(path, std::ios::binary | std::ios::trunc);
-            out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
-            if (!out) return core::Status::error(path + ": cannot write the scene cache");
+            // A folder named by the bundle's hash holds the same bytes under the same name: a file
+            // already there whole is kept; else it is written under a temporary name and renamed into
+            // place, so another join reading the folder sees all of it or none.
+            const bool held = std::filesystem::is_regular_file(path, ec) &&
+                              std::filesystem::file_size(path, ec) == uint64_t(bytes) && !ec;
+            if (!held) {
+                const std::string part = path + ".part-" + std::to_string(::getpid());
+                {
+                    std::ofstream out(part, std::ios::binary | std::ios::trunc);
+                    out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
+                    if (!out) return core::Status::error(path + ": cannot write the scene cache");
+                }
+                std::filesystem::rename(part, path, ec);
+                if (ec) return core::Status::error(path + ": cannot write the scene cache: " + ec.message());
+            }
             offset += size_t(bytes);
             paths.push_back(path);
         }

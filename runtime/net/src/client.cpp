@@ -56,6 +56,7 @@ struct Client::Impl {
     uint64_t sceneBytes = 0;
     bool bundleComplete = false;
     std::optional<ContentHash> bundleHash;
+    ContentHash cachedHash{};  // of options.cachedScene
     std::string refusal;
     JoinError error = JoinError::None;
     bool gaveUp = false;
@@ -69,7 +70,8 @@ struct Client::Impl {
     int64_t nextProgressNs = 0;
     uint32_t pingSequence = 0;
     uint32_t rigSequence = 0;
-    double offsetNs = 0.0;  // server - client
+    uint32_t rigsThisConnection = 0;  // reset with each connection: its first rigs carry the whole time
+    double offsetNs = 0.0;            // server - client
     double rttNs = 0.0;
     bool offsetKnown = false;
     bool tickResync = true;  // the next lockstepTick() call maps its frame to session.tick
@@ -201,7 +203,10 @@ struct Client::Impl {
             resume.token = session.token;
         else
             resume.token = options.token;
-        if (bundleComplete && bundleHash) resume.sceneHash = bundleHash;
+        if (bundleComplete && bundleHash)
+            resume.sceneHash = bundleHash;
+        else if (!welcomed && !options.cachedScene.empty())
+            resume.sceneHash = cachedHash;
         sendMessage(resume);
         Auth auth;
         serverNonce = c.serverNonce;
@@ -233,12 +238,22 @@ struct Client::Impl {
         session = si;
         lastToken = si.token;
         tickResync = true;
+        rigsThisConnection = 0;
         if (si.sceneFollows && !welcomed) {
             bundle.assign(welcome.sceneBundleBytes, 0);
             bundleReceived = 0;
             bundleComplete = false;
             state = State::ReceivingScene;
             welcomed = true;
+            return;
+        }
+        if (!welcomed && !si.sceneFollows && !options.cachedScene.empty()) {  // the cached scene is the server's
+            bundle = options.cachedScene;
+            bundleComplete = true;
+            bundleHash = cachedHash;
+            welcomed = true;
+            state = State::Streaming;
+            log("the scene is the one held from an earlier join: not sent again");
             return;
         }
         if (!welcomed) {
@@ -562,6 +577,7 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
         return core::Status::error("the network libraries (ENet, libsodium) could not start");
     }
     impl->options = std::move(options);
+    if (!impl->options.cachedScene.empty()) impl->cachedHash = contentHash(impl->options.cachedScene);
     impl->host = enet_host_create(nullptr, 1, kChannels, 0, 0);
     if (!impl->host) {
         setWhy(JoinError::Unreachable);
@@ -620,6 +636,12 @@ void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lock
     std::lock_guard lock(m.mutex);
     if (m.state != Impl::State::Streaming) return;
     m.rig.sequence = ++m.rigSequence;
+    // The short form; the whole sample time in the first rigs of a connection and every 64th, so
+    // the server always holds a recent one to extend the others against (its pings too).
+    m.rig.shortForm = true;
+    m.rig.timeFull = m.rigsThisConnection < 16 || m.rigSequence % 64 == 0;
+    ++m.rigsThisConnection;
+    m.rig.compactHands = m.options.compactHands;
     m.rig.lockstepTick = lockstepTick;
     m.rig.sampleHostNs = sample.hostTimeNs;
     m.rig.displayHostNs = sample.displayTimeNs;

@@ -41,6 +41,8 @@ std::string_view messageTypeName(MessageType type) {
             return "resume";
         case MessageType::SessionInfo:
             return "session info";
+        case MessageType::RigShort:
+            return "rig";
     }
     return "unknown";
 }
@@ -67,7 +69,7 @@ std::string_view refuseReasonName(RefuseReason reason) {
 
 namespace {
 
-constexpr uint8_t kLastType = static_cast<uint8_t>(MessageType::SessionInfo);
+constexpr uint8_t kLastType = static_cast<uint8_t>(MessageType::RigShort);
 
 std::string hex2(unsigned v) {
     char buf[8];
@@ -647,6 +649,7 @@ core::Status decodeMessage(std::span<const uint8_t> packet, Message& msg) {
         case MessageType::SceneChunk:
             return decodeAs<SceneChunk>(packet, msg);
         case MessageType::Rig:
+        case MessageType::RigShort:
             return decodeAs<RigMessage>(packet, msg);
         case MessageType::Params:
             return decodeAs<Params>(packet, msg);

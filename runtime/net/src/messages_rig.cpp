@@ -49,39 +49,66 @@ void countClamp(bool flag, uint32_t& clamped) {
     clamped += flag ? 1 : 0;
 }
 
-}  // namespace
+constexpr unsigned kShortNearBits = 11;  // short form: +-1 m from the head
+constexpr unsigned kChainFirstBits = 9;  // compact hands: a finger's first joint from the palm, +-0.25 m
+constexpr unsigned kChainNextBits = 8;   // ... each further joint from the one before, +-0.125 m
+// XR_EXT_hand_tracking indices of the joints ik::FullBodySolver aims each finger along.
+constexpr uint32_t kFingerChains[5][4] = {
+    {2, 3, 4, 5}, {7, 8, 9, 10}, {12, 13, 14, 15}, {17, 18, 19, 20}, {22, 23, 24, 25}};
 
-Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
-    Out o(out);
-    BitWriter& w = o.w;
-    uint32_t clamped = 0;
-    wire::writeHeader(w, kProtocolVersion, MessageType::Rig);
-    w.bits(msg.sequence, 32);
+int64_t floorDiv(int64_t a, int64_t b) {
+    return a / b - ((a % b != 0) && ((a < 0) != (b < 0)) ? 1 : 0);
+}
+
+// The value with these low bits nearest to reference.
+uint64_t nearestWithLowBits(uint64_t reference, uint64_t low, unsigned bits) {
+    const uint64_t mask = (uint64_t(1) << bits) - 1;
+    const uint64_t diff = (low - reference) & mask;
+    if (diff >= (uint64_t(1) << (bits - 1))) return reference - ((mask + 1) - diff);
+    return reference + diff;
+}
+
+bool present(const core::Rig& rig, size_t i) {
+    const core::TrackedPose& p = rig.points[i];
+    return p.positionValid || p.orientationValid || p.tracked;
+}
+
+void writeTimes(BitWriter& w, const RigMessage& msg) {
+    w.bits(msg.shortForm ? msg.sequence & 0xffffu : msg.sequence, msg.shortForm ? 16 : 32);
     w.boolean(msg.lockstepTick.has_value());
     if (msg.lockstepTick) w.bits(*msg.lockstepTick, 32);
-    w.signedBits(msg.sampleHostNs, 64);
     // Wrapping difference: exact for any pair of times, short when they are close.
-    wire::writeVarSigned(
-        w, static_cast<int64_t>(static_cast<uint64_t>(msg.displayHostNs) - static_cast<uint64_t>(msg.sampleHostNs)));
+    const int64_t deltaNs =
+        static_cast<int64_t>(static_cast<uint64_t>(msg.displayHostNs) - static_cast<uint64_t>(msg.sampleHostNs));
+    if (!msg.shortForm) {
+        w.signedBits(msg.sampleHostNs, 64);
+        wire::writeVarSigned(w, deltaNs);
+    } else {
+        w.boolean(msg.timeFull);
+        if (msg.timeFull)
+            w.signedBits(msg.sampleHostNs, 64);
+        else
+            w.bits(static_cast<uint64_t>(floorDiv(msg.sampleHostNs, 1000)) & 0xffffffffu, 32);
+        wire::writeVarSigned(w, floorDiv(deltaNs, 1000));
+    }
     w.boolean(msg.poseAck.has_value());
-    if (msg.poseAck) w.bits(*msg.poseAck, 32);
+    if (msg.poseAck) w.bits(msg.shortForm ? *msg.poseAck & 0xffffu : *msg.poseAck, msg.shortForm ? 16 : 32);
     w.boolean(msg.calibrate);
+}
 
+void writePoints(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
     const core::Rig& rig = msg.rig;
-    auto present = [&](size_t i) {
-        const core::TrackedPose& p = rig.points[i];
-        return p.positionValid || p.orientationValid || p.tracked;
-    };
+    const unsigned nearBits = msg.shortForm ? kShortNearBits : kNearPositionBits;
     // One bit for the usual set (HMD and both grips, nothing else), else one bit per point.
     bool usualSet = true;
-    for (size_t i = 1; i <= kSentPoints; ++i) usualSet = usualSet && present(i) == isUsualPoint(i);
+    for (size_t i = 1; i <= kSentPoints; ++i) usualSet = usualSet && present(rig, i) == isUsualPoint(i);
     w.boolean(usualSet);
     if (!usualSet)
-        for (size_t i = 1; i <= kSentPoints; ++i) w.boolean(present(i));
+        for (size_t i = 1; i <= kSentPoints; ++i) w.boolean(present(rig, i));
 
     std::optional<core::Vec3> head;  // the head's position as the receiver will have it
     for (size_t i = 1; i <= kSentPoints; ++i) {
-        if (!present(i)) continue;
+        if (!present(rig, i)) continue;
         const core::TrackedPose& p = rig.points[i];
         const bool usual = p.positionValid && p.orientationValid && p.tracked;
         w.boolean(usual);
@@ -93,10 +120,10 @@ Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
         if (p.positionValid) {
             bool nearClamped = false;
             QuantPosition nearQ;
-            if (i != kHead && head) nearQ = quantisePosition(p.pose.position - *head, kNearPositionBits, &nearClamped);
+            if (i != kHead && head) nearQ = quantisePosition(p.pose.position - *head, nearBits, &nearClamped);
             if (i != kHead && head && !nearClamped) {
                 w.boolean(true);
-                wire::writePosition(w, nearQ, kNearPositionBits);
+                wire::writePosition(w, nearQ, nearBits);
             } else {
                 if (i != kHead && head) w.boolean(false);
                 bool c = false;
@@ -112,7 +139,9 @@ Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
             countClamp(c, clamped);
         }
     }
+}
 
+void writeControllers(BitWriter& w, const core::Rig& rig, uint32_t& clamped) {
     for (const core::ControllerInput& c : rig.controllers) {
         const bool sent = !controllerZero(c);
         w.boolean(sent);
@@ -124,45 +153,71 @@ Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
         w.boolean(c.primaryButton);
         w.boolean(c.secondaryButton);
     }
+}
 
-    for (const core::HandJoints& hand : rig.hands) {
+// A position relative to from, quantised in bits; returns where the receiver will have it.
+core::Vec3 writeRelative(BitWriter& w, const core::Vec3& at, const core::Vec3& from, unsigned bits, uint32_t& clamped) {
+    bool c = false;
+    const QuantPosition q = quantisePosition(at - from, bits, &c);
+    countClamp(c, clamped);
+    wire::writePosition(w, q, bits);
+    return from + dequantisePosition(q);
+}
+
+void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
+    for (const core::HandJoints& hand : msg.rig.hands) {
         w.boolean(hand.valid);
         if (!hand.valid) continue;
+        if (msg.shortForm) w.boolean(msg.compactHands);  // the long form has full hands only
         bool c = false;
         const QuantPosition palm = quantisePosition(hand.joints[0].position, kWorldPositionBits, &c);
         countClamp(c, clamped);
         wire::writePosition(w, palm, kWorldPositionBits);
         const core::Vec3 palmAt = dequantisePosition(palm);
-        for (size_t j = 0; j < core::kHandJointCount; ++j) {
-            if (j > 0) {
-                c = false;
-                wire::writePosition(w, quantisePosition(hand.joints[j].position - palmAt, kHandJointBits, &c),
-                                    kHandJointBits);
-                countClamp(c, clamped);
+        if (msg.shortForm && msg.compactHands) {
+            for (const auto& chain : kFingerChains) {
+                core::Vec3 at = writeRelative(w, hand.joints[chain[0]].position, palmAt, kChainFirstBits, clamped);
+                for (size_t k = 1; k < 4; ++k)
+                    at = writeRelative(w, hand.joints[chain[k]].position, at, kChainNextBits, clamped);
             }
+            continue;
+        }
+        for (size_t j = 0; j < core::kHandJointCount; ++j) {
+            if (j > 0) writeRelative(w, hand.joints[j].position, palmAt, kHandJointBits, clamped);
             c = false;
             wire::writeRotation(w, quantiseRotation(hand.joints[j].rotation, &c));
             countClamp(c, clamped);
         }
     }
-    return o.done(clamped);
 }
 
-core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
-    In in(packet, MessageType::Rig);
-    msg.sequence = static_cast<uint32_t>(in.u(32, "sequence"));
+void readTimes(In& in, RigMessage& msg) {
+    msg.sequence = static_cast<uint32_t>(in.u(msg.shortForm ? 16 : 32, "sequence"));
     msg.lockstepTick.reset();
     if (in.flag("lockstep flag")) msg.lockstepTick = static_cast<uint32_t>(in.u(32, "lockstep tick"));
-    msg.sampleHostNs = in.s(64, "sample time");
-    const int64_t displayDelta = in.varSigned("display time");
+    msg.timeFull = true;
+    int64_t displayDelta = 0;
+    if (!msg.shortForm) {
+        msg.sampleHostNs = in.s(64, "sample time");
+        displayDelta = in.varSigned("display time");
+    } else {
+        msg.timeFull = in.flag("sample time flag");
+        msg.sampleHostNs = msg.timeFull ? in.s(64, "sample time") : int64_t(in.u(32, "sample time")) * 1000;
+        const int64_t us = in.varSigned("display time");
+        constexpr int64_t kMaxUs = int64_t(1) << 40;  // 12.7 days: far beyond any display time
+        if (in.ok() && (us > kMaxUs || us < -kMaxUs)) in.fail("display time more than 12 days from the sample time");
+        displayDelta = in.ok() ? us * 1000 : 0;
+    }
     msg.displayHostNs =
         static_cast<int64_t>(static_cast<uint64_t>(msg.sampleHostNs) + static_cast<uint64_t>(displayDelta));
     msg.poseAck.reset();
-    if (in.flag("pose ack flag")) msg.poseAck = static_cast<uint32_t>(in.u(32, "pose ack"));
+    if (in.flag("pose ack flag")) msg.poseAck = static_cast<uint32_t>(in.u(msg.shortForm ? 16 : 32, "pose ack"));
     msg.calibrate = in.flag("calibrate flag");
+}
 
+void readPoints(In& in, RigMessage& msg) {
     core::Rig& rig = msg.rig;
-    rig = core::Rig{};
+    const unsigned nearBits = msg.shortForm ? kShortNearBits : kNearPositionBits;
     bool present[core::kBindPointCount] = {};
     if (in.flag("usual point set"))
         for (size_t i = 1; i <= kSentPoints; ++i) present[i] = isUsualPoint(i);
@@ -185,7 +240,7 @@ core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
         }
         if (p.positionValid) {
             if (i != kHead && head && in.flag(name)) {
-                p.pose.position = *head + dequantisePosition(in.position(kNearPositionBits, name));
+                p.pose.position = *head + dequantisePosition(in.position(nearBits, name));
             } else {
                 p.pose.position = dequantisePosition(in.position(kWorldPositionBits, name));
                 if (i == kHead) head = p.pose.position;
@@ -193,7 +248,9 @@ core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
         }
         if (p.orientationValid) p.pose.rotation = dequantiseRotation(in.rotation(name));
     }
+}
 
+void readControllers(In& in, core::Rig& rig) {
     for (size_t side = 0; side < 2 && in.ok(); ++side) {
         const char* field = side == 0 ? "left controller" : "right controller";
         if (!in.flag(field)) continue;
@@ -209,21 +266,82 @@ core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
         c.secondaryButton = in.flag(field);
         if (in.ok() && controllerZero(c)) in.fail(std::string(field) + " is sent with every input zero");
     }
+}
 
+void readHands(In& in, RigMessage& msg) {
+    msg.compactHands = false;
     for (size_t side = 0; side < 2 && in.ok(); ++side) {
         const char* field = side == 0 ? "left hand" : "right hand";
-        core::HandJoints& hand = rig.hands[side];
+        core::HandJoints& hand = msg.rig.hands[side];
         hand.valid = in.flag(field);
         if (!hand.valid) continue;
+        const bool compact = msg.shortForm && in.flag(field);
+        if (in.ok() && side == 1 && msg.rig.hands[0].valid && compact != msg.compactHands)
+            in.fail("right hand: compact flag differs from the left hand's");
+        msg.compactHands = compact;
         const core::Vec3 palm = dequantisePosition(in.position(kWorldPositionBits, field));
+        if (compact) {
+            for (core::Transform& j : hand.joints) j = core::Transform{palm, core::kIdentityQuat};
+            for (const auto& chain : kFingerChains) {
+                core::Vec3 at = palm + dequantisePosition(in.position(kChainFirstBits, field));
+                hand.joints[chain[0]].position = at;
+                for (size_t k = 1; k < 4; ++k) {
+                    at += dequantisePosition(in.position(kChainNextBits, field));
+                    hand.joints[chain[k]].position = at;
+                }
+            }
+            continue;
+        }
         for (size_t j = 0; j < core::kHandJointCount; ++j) {
             hand.joints[j].position = j == 0 ? palm : palm + dequantisePosition(in.position(kHandJointBits, field));
             hand.joints[j].rotation = dequantiseRotation(in.rotation(field));
         }
     }
+}
+
+}  // namespace
+
+Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
+    Out o(out);
+    uint32_t clamped = 0;
+    wire::writeHeader(o.w, kProtocolVersion, msg.shortForm ? MessageType::RigShort : MessageType::Rig);
+    writeTimes(o.w, msg);
+    writePoints(o.w, msg, clamped);
+    writeControllers(o.w, msg.rig, clamped);
+    writeHands(o.w, msg, clamped);
+    return o.done(clamped);
+}
+
+core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
+    // The short form is its own message type; a packet too short for a header fails as a rig.
+    msg.shortForm = packet.size() > 4 && packet[4] == static_cast<uint8_t>(MessageType::RigShort);
+    In in(packet, msg.shortForm ? MessageType::RigShort : MessageType::Rig);
+    msg.rig = core::Rig{};
+    readTimes(in, msg);
+    readPoints(in, msg);
+    readControllers(in, msg.rig);
+    readHands(in, msg);
     core::Status st = in.finish();
-    if (!st) rig = core::Rig{};
+    if (!st) msg.rig = core::Rig{};
     return st;
+}
+
+bool completeShortRig(RigMessage& msg, std::optional<uint32_t> lastSequence, std::optional<uint32_t> newestTick,
+                      std::optional<int64_t> senderTimeNs) {
+    if (!msg.shortForm) return true;
+    if (!msg.timeFull && !senderTimeNs) return false;
+    if (lastSequence) msg.sequence = uint32_t(nearestWithLowBits(*lastSequence, msg.sequence, 16));
+    if (msg.poseAck && newestTick) msg.poseAck = uint32_t(nearestWithLowBits(*newestTick, *msg.poseAck, 16));
+    if (!msg.timeFull) {
+        const int64_t delta = msg.displayHostNs - msg.sampleHostNs;
+        const uint64_t refUs = static_cast<uint64_t>(floorDiv(*senderTimeNs, 1000));
+        const uint64_t lowUs = static_cast<uint64_t>(msg.sampleHostNs / 1000);
+        msg.sampleHostNs = static_cast<int64_t>(nearestWithLowBits(refUs, lowUs, 32) * 1000);
+        msg.displayHostNs = msg.sampleHostNs + delta;
+        msg.timeFull = true;
+    }
+    msg.shortForm = false;
+    return true;
 }
 
 }  // namespace posesynth::net

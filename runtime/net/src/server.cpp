@@ -9,7 +9,9 @@
 
 namespace posesynth::net {
 
-int64_t monotonicNs() { return core::monotonicNs(); }
+int64_t monotonicNs() {
+    return core::monotonicNs();
+}
 
 Server::Impl::Impl(ServerOptions o) : options(std::move(o)), encoder(options.poseLayouts), drops(options.log) {}
 
@@ -46,6 +48,9 @@ void Server::Impl::onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig
         totals.malformed++;
         return;
     }
+    // The short form's sequence, ack and sample time are extended against what the server holds.
+    if (rig.shortForm && rig.timeFull) p.clientTimeNs = rig.sampleHostNs;
+    if (!completeShortRig(rig, p.lastRigSequence, encoder.tick(), p.clientTimeNs)) return;     // no time yet
     if (p.lastRigSequence && rig.sequence <= *p.lastRigSequence && !options.lockstep) return;  // late, reordered
     if (p.lastRigSequence && rig.sequence > *p.lastRigSequence + 1)
         p.stats.packetsLost += rig.sequence - *p.lastRigSequence - 1;
@@ -78,6 +83,7 @@ void Server::Impl::onPing(Peer& p, std::span<const uint8_t> data) {
     const double sample = double(received - ping.clientSendNs) - rttNs * 0.5;
     p.offsetNs = p.offsetKnown ? 0.9 * p.offsetNs + 0.1 * sample : sample;
     p.offsetKnown = true;
+    p.clientTimeNs = ping.clientSendNs;
     Pong pong;
     pong.clientSendNs = ping.clientSendNs;
     pong.sequence = ping.sequence;
@@ -92,6 +98,7 @@ void Server::Impl::onReceive(ENetPeer* e, std::span<const uint8_t> data) {
     if (!p || p->closing) return;
     p->stats.packetsReceived++;
     p->stats.bytesReceived += data.size();
+    p->lastHeardNs = monotonicNs();
     totals.packetsReceived++;
     totals.bytesReceived += data.size();
     auto header = peekHeader(data);
@@ -129,6 +136,7 @@ void Server::Impl::onReceive(ENetPeer* e, std::span<const uint8_t> data) {
     }
     switch (type) {
         case MessageType::Rig:
+        case MessageType::RigShort:
             onRig(*p, data, rigScratch);
             return;
         case MessageType::Ping:

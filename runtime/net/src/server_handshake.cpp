@@ -164,7 +164,7 @@ int Server::Impl::pickUser(const Peer& p, RefuseReason& reason, std::string& tex
     if (!wanted.empty()) {
         for (size_t i = 0; i < users.size(); ++i) {
             if (users[i].slot.name != wanted) continue;
-            if (users[i].peer) {
+            if (users[i].peer && !silent(*users[i].peer)) {
                 reason = RefuseReason::UserTaken;
                 text = "user '" + wanted + "' is already taken by another client";
                 return -1;
@@ -180,6 +180,8 @@ int Server::Impl::pickUser(const Peer& p, RefuseReason& reason, std::string& tex
     }
     for (size_t i = 0; i < users.size(); ++i)
         if (!users[i].peer) return int(i);
+    for (size_t i = 0; i < users.size(); ++i)  // else a user whose client has gone silent
+        if (silent(*users[i].peer)) return int(i);
     reason = RefuseReason::ServerFull;
     text = "every remote user of this session is taken";
     return -1;
@@ -217,11 +219,21 @@ void Server::Impl::onResume(Peer& p, std::span<const uint8_t> data) {
     p.resume = r;
 }
 
+bool Server::Impl::silent(const Peer& p) const {
+    // Nothing from the client (rigs, pings) for kSilentNs and no ENet acknowledgement (a scene
+    // download's) for twice that: a client that sends at its frame rate is never silent so long.
+    const int64_t now = monotonicNs();
+    const bool quiet = now - std::max(p.lastHeardNs, p.connectedNs) > kSilentNs;
+    const uint32_t sinceAckMs = host->serviceTime - p.peer->lastReceiveTime;  // ENet ms, wrapping
+    return quiet && int64_t(sinceAckMs) * 1'000'000 > 2 * kSilentNs;
+}
+
 void Server::Impl::retireStale(int user) {
     Peer* stale = users[size_t(user)].peer;
     if (!stale) return;
+    const bool token = stale->state == State::Streaming && !silent(*stale);
     log("user " + users[size_t(user)].slot.name + ": its client came back from " + who(stale->peer) +
-        " (session token); the old connection is retired");
+        (token ? " (session token)" : " (its old connection is silent)") + "; the old connection is retired");
     drop(*stale, DropReason::StaleReplaced, kDisconnectReplaced);
 }
 

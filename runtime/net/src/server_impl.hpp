@@ -39,6 +39,8 @@ struct Server::Impl {
         bool sceneInFlight = false;  // its scene is not acknowledged yet: the longer timeout holds
         double offsetNs = 0.0;       // server clock - client clock
         bool offsetKnown = false;
+        int64_t lastHeardNs = 0;              // its last message
+        std::optional<int64_t> clientTimeNs;  // a recent full time of the client's clock (short-form rigs)
         LinkStats stats;
     };
     struct User {
@@ -108,6 +110,9 @@ struct Server::Impl {
     void onResume(Peer& p, std::span<const uint8_t> data);
     void onAuth(Peer& p, std::span<const uint8_t> data);
     void retireStale(int user);
+    // The client has said nothing for kSilentNs: a new client asking for its user replaces it.
+    bool silent(const Peer& p) const;
+    static constexpr int64_t kSilentNs = 500'000'000;
     void welcome(Peer& p, int user, bool replacedStale);
     void sendScene(Peer& p, const Scene& scene);
     void sendState(Peer& p, int user);

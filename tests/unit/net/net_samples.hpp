@@ -67,6 +67,11 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     messages.emplace_back(net::SceneChunk{100, 400, std::vector<uint8_t>(300, 0x5a)});
     messages.emplace_back(threePointRig());
     messages.emplace_back(fullRig());
+    net::RigMessage shortRig = fullRig();  // the short form, with compact hands and a partial time
+    shortRig.shortForm = true;
+    shortRig.timeFull = false;
+    shortRig.compactHands = true;
+    messages.emplace_back(shortRig);
     net::Params params;
     params.frame = 9000;
     params.changes.push_back({core::ParameterChange::Kind::Parameter, "mix", "weights.userA", 0.25});

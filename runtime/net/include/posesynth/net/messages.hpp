@@ -64,6 +64,7 @@ enum class MessageType : uint8_t {
     Leave = 0x0d,        // C->S
     Resume = 0x0e,       // C->S, between Challenge and Auth
     SessionInfo = 0x0f,  // S->C, right after Welcome
+    RigShort = 0x10,     // C->S, unreliable: a RigMessage in the short form (RigMessage::shortForm)
 };
 std::string_view messageTypeName(MessageType type);  // "hello", "rig", ...
 
@@ -165,7 +166,23 @@ struct RigMessage {
     std::optional<uint32_t> poseAck;       // the newest PoseFrame tick the client decoded
     bool calibrate = false;                // the calibrate gesture
     core::Rig rig;
+    // The short form (what a streaming Client sends; docs/network.md, "The Rig message"): the
+    // sequence and the ack as their low 16 bits, the sample time in microseconds as its low 32
+    // bits (whole, in ns, when timeFull), the display time as a delta in microseconds, rig points
+    // near the head within +-1 m. What decode() yields for it is partial until completeShortRig().
+    bool shortForm = false;
+    bool timeFull = true;  // short form: the sample time goes whole
+    // Hand joints as the 20 finger-chain positions the IK aims fingers along (ik::FullBodySolver),
+    // no rotations; the wrist and metacarpal joints decode at the palm, rotations as identity.
+    bool compactHands = false;
 };
+
+// Extends a decoded short-form rig against the receiver's references: the newest sequence it
+// took (none: the low bits are the sequence), the newest tick it sent (for the ack) and a recent
+// full time of the sender's clock in ns (a full-time rig or a Ping's send time). Returns false
+// (and leaves msg as it was) when the rig's time is partial and there is no time reference.
+bool completeShortRig(RigMessage& msg, std::optional<uint32_t> lastSequence, std::optional<uint32_t> newestTick,
+                      std::optional<int64_t> senderTimeNs);
 
 // A batch of parameter changes as the server's core::ParameterPath applied them. On the wire:
 // the kind (Parameter or Enable; Invalid is refused), the converter name (not empty), then for a

@@ -30,10 +30,10 @@ inline constexpr int32_t kRotationMax = (1 << (kRotationComponentBits - 1)) - 1;
 inline constexpr unsigned kRotationBits = 2 + 3 * kRotationComponentBits;         // 35
 
 inline constexpr float kPositionStep = 1.0f / 1024.0f;  // metres, exact in binary
-inline constexpr unsigned kWorldPositionBits = 16;     // +-32 m: anchors, rig points, palms
-inline constexpr unsigned kPelvisOffsetBits = 14;      // +-8 m: the pelvis offset (anchor frame)
-inline constexpr unsigned kNearPositionBits = 12;      // +-2 m: rig points relative to the head
-inline constexpr unsigned kHandJointBits = 10;         // +-0.5 m: hand joints relative to the palm
+inline constexpr unsigned kWorldPositionBits = 16;      // +-32 m: anchors, rig points, palms
+inline constexpr unsigned kPelvisOffsetBits = 14;       // +-8 m: the pelvis offset (anchor frame)
+inline constexpr unsigned kNearPositionBits = 12;       // +-2 m: rig points relative to the head
+inline constexpr unsigned kHandJointBits = 10;          // +-0.5 m: hand joints relative to the palm
 
 // Largest integer of a signed field of `bits` bits; the field's range is [-max-1, max].
 constexpr int32_t positionMax(unsigned bits) {

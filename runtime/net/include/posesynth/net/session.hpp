@@ -137,9 +137,13 @@ struct ClientOptions {
     double connectTimeoutSeconds = 5.0;  // the whole join: connection, handshake and scene
     double timeoutSeconds = 2.0;
     bool needsMotion = false;           // a simulated headset: the server sends the user's headless_motion
+    bool compactHands = true;           // hand joints as the finger-chain positions the IK reads (RigMessage)
     std::optional<SessionToken> token;  // from an earlier connection to this server (Client::sessionToken)
-    bool reconnect = true;              // after a lost server, keep trying (same user)
-    double jitterDelayMs = 0.0;         // extra display delay; 0 = automatic (2 ticks + jitter)
+    // A scene bundle this client holds from an earlier join (a cache): its hash goes in the Resume
+    // and, when the server's scene for the user is the same, it is not sent again.
+    std::vector<uint8_t> cachedScene;
+    bool reconnect = true;       // after a lost server, keep trying (same user)
+    double jitterDelayMs = 0.0;  // extra display delay; 0 = automatic (2 ticks + jitter)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
 };

@@ -1,0 +1,196 @@
+#include "join_cache.hpp"
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+namespace posesynth::app {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr uint64_t kDefaultMaxBytes = uint64_t(1024) << 20;
+
+std::string sessionFileName(const std::string& host, uint16_t port, const std::string& as) {
+    std::string name = host + "_" + std::to_string(port) + "_" + (as.empty() ? std::string("any") : as);
+    for (char& c : name)
+        if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == '_')) c = '_';
+    return name + ".session";
+}
+
+template <size_t N>
+bool fromHex(const std::string& text, std::array<uint8_t, N>& out) {
+    if (text.size() != 2 * N) return false;
+    for (size_t i = 0; i < N; ++i) {
+        unsigned v = 0;
+        for (int k = 0; k < 2; ++k) {
+            const char c = text[2 * i + size_t(k)];
+            const int d = c >= '0' && c <= '9' ? c - '0' : (c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1);
+            if (d < 0) return false;
+            v = v * 16 + unsigned(d);
+        }
+        out[i] = uint8_t(v);
+    }
+    return true;
+}
+
+template <size_t N>
+std::string toHex(const std::array<uint8_t, N>& bytes) {
+    static constexpr char kDigits[] = "0123456789abcdef";
+    std::string s;
+    for (uint8_t b : bytes) {
+        s += kDigits[b >> 4];
+        s += kDigits[b & 15];
+    }
+    return s;
+}
+
+bool processGone(long pid) {
+    return pid > 0 && pid != long(::getpid()) && ::kill(pid_t(pid), 0) != 0 && errno == ESRCH;
+}
+
+uint64_t entryBytes(const fs::path& p) {
+    std::error_code ec;
+    if (fs::is_regular_file(p, ec)) return fs::file_size(p, ec);
+    uint64_t sum = 0;
+    for (const auto& e : fs::recursive_directory_iterator(p, ec))
+        if (e.is_regular_file(ec)) sum += e.file_size(ec);
+    return sum;
+}
+
+// Writes bytes under a temporary name, then renames it into place: a reader sees all or nothing.
+bool writeWhole(const fs::path& path, const char* data, size_t size) {
+    const fs::path part = path.string() + ".part-" + std::to_string(::getpid());
+    {
+        std::ofstream out(part, std::ios::binary | std::ios::trunc);
+        out.write(data, std::streamsize(size));
+        if (!out) return false;
+    }
+    std::error_code ec;
+    fs::rename(part, path, ec);
+    if (ec) fs::remove(part, ec);
+    return !ec;
+}
+
+}  // namespace
+
+std::string hexOf(const net::ContentHash& hash) {
+    return toHex(hash);
+}
+
+JoinCache JoinCache::fromEnvironment() {
+    fs::path root;
+    if (const char* d = std::getenv("POSESYNTH_CACHE_DIR"); d && *d)
+        root = d;
+    else if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+        root = fs::path(x) / "posesynth";
+    else if (const char* h = std::getenv("HOME"); h && *h)
+        root = fs::path(h) / ".cache" / "posesynth";
+    else
+        root = fs::temp_directory_path() / ("posesynth-cache-" + std::to_string(::getuid()));
+    uint64_t maxBytes = kDefaultMaxBytes;
+    if (const char* m = std::getenv("POSESYNTH_CACHE_MAX_MB"); m && *m) {
+        char* end = nullptr;
+        const double mb = std::strtod(m, &end);
+        if (end && *end == '\0' && mb >= 0 && mb < 1e9) maxBytes = uint64_t(mb * 1024 * 1024);
+    }
+    return JoinCache(root, maxBytes);
+}
+
+JoinCache::Previous JoinCache::previous(const std::string& host, uint16_t port, const std::string& as) const {
+    Previous out;
+    std::ifstream in(root_ / "sessions" / sessionFileName(host, port, as));
+    long pid = 0;
+    std::string tokenHex, sceneHex, word;
+    while (in >> word) {
+        if (word == "pid") in >> pid;
+        if (word == "token") in >> tokenHex;
+        if (word == "scene") in >> sceneHex;
+    }
+    net::SessionToken token{};
+    if (processGone(pid) && fromHex(tokenHex, token)) out.token = token;
+    net::ContentHash hash{};
+    if (!fromHex(sceneHex, hash)) return out;
+    const fs::path bundle = root_ / "scenes" / (sceneHex + ".bundle");
+    std::error_code ec;
+    const auto size = fs::file_size(bundle, ec);
+    if (ec || size > (uint64_t(1) << 30)) return out;
+    std::ifstream b(bundle, std::ios::binary);
+    out.scene.resize(size);
+    if (!b.read(reinterpret_cast<char*>(out.scene.data()), std::streamsize(size)) ||
+        net::contentHash(out.scene) != hash)
+        out.scene.clear();  // damaged: the server sends the scene again
+    return out;
+}
+
+void JoinCache::remember(const std::string& host, uint16_t port, const std::string& as, const net::SessionToken& token,
+                         const net::ContentHash& scene) const {
+    std::error_code ec;
+    fs::create_directories(root_ / "sessions", ec);
+    std::ostringstream text;
+    text << "pid " << ::getpid() << "\ntoken " << toHex(token) << "\nscene " << toHex(scene) << '\n';
+    const std::string s = text.str();
+    writeWhole(root_ / "sessions" / sessionFileName(host, port, as), s.data(), s.size());
+}
+
+fs::path JoinCache::keep(const std::vector<uint8_t>& bundle, const net::ContentHash& hash, std::string* error) const {
+    const std::string name = toHex(hash);
+    const fs::path scenes = root_ / "scenes";
+    std::error_code ec;
+    fs::create_directories(scenes / name, ec);
+    if (ec) {
+        if (error) *error = (scenes / name).string() + ": cannot create the scene cache: " + ec.message();
+        return {};
+    }
+    const fs::path file = scenes / (name + ".bundle");
+    if (!fs::exists(file, ec) || fs::file_size(file, ec) != bundle.size()) {
+        if (!writeWhole(file, reinterpret_cast<const char*>(bundle.data()), bundle.size())) {
+            if (error) *error = file.string() + ": cannot write the scene cache";
+            return {};
+        }
+    }
+    // Used now: the eviction order is by last use.
+    fs::last_write_time(file, fs::file_time_type::clock::now(), ec);
+    evict(name);
+    return scenes / name;
+}
+
+uint64_t JoinCache::sizeBytes() const {
+    return entryBytes(root_ / "scenes");
+}
+
+void JoinCache::evict(const std::string& keepName) const {
+    struct Entry {
+        std::string name;
+        fs::file_time_type used;
+        uint64_t bytes;
+    };
+    std::vector<Entry> entries;
+    uint64_t total = 0;
+    std::error_code ec;
+    const fs::path scenes = root_ / "scenes";
+    for (const auto& e : fs::directory_iterator(scenes, ec)) {
+        const fs::path p = e.path();
+        if (p.extension() != ".bundle") continue;
+        const std::string name = p.stem().string();
+        const uint64_t bytes = entryBytes(p) + entryBytes(scenes / name);
+        total += bytes;
+        entries.push_back({name, fs::last_write_time(p, ec), bytes});
+    }
+    std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.used < b.used; });
+    for (const Entry& e : entries) {
+        if (total <= maxBytes_) break;
+        if (e.name == keepName) continue;
+        fs::remove(scenes / (e.name + ".bundle"), ec);
+        fs::remove_all(scenes / e.name, ec);
+        total -= e.bytes;
+    }
+}
+
+}  // namespace posesynth::app

@@ -1,0 +1,55 @@
+#pragma once
+// The join client's cache folder (docs/network.md, "The client's cache"): scene bundles by their
+// content hash, each with its files unpacked beside it, bounded in size (oldest used evicted
+// first), and the session token of the last join to each server and user, so a restarted `join`
+// is recognised as the client coming back. Internal to runtime/app.
+
+#include "posesynth/net/messages.hpp"
+#include "posesynth/net/session_key.hpp"
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace posesynth::app {
+
+class JoinCache {
+public:
+    // $POSESYNTH_CACHE_DIR, else $XDG_CACHE_HOME/posesynth, else $HOME/.cache/posesynth; the size
+    // bound from $POSESYNTH_CACHE_MAX_MB (default 1024 MiB).
+    static JoinCache fromEnvironment();
+    JoinCache(std::filesystem::path root, uint64_t maxBytes) : root_(std::move(root)), maxBytes_(maxBytes) {}
+
+    const std::filesystem::path& root() const { return root_; }
+    uint64_t maxBytes() const { return maxBytes_; }
+
+    // What the last join to host:port as `as` (empty: any user) left: the scene it held (empty
+    // when none or gone from the cache) and its session token when that process has ended.
+    struct Previous {
+        std::vector<uint8_t> scene;
+        std::optional<net::SessionToken> token;
+    };
+    Previous previous(const std::string& host, uint16_t port, const std::string& as) const;
+    // Records this process's join (its pid, token and scene hash) for the next join.
+    void remember(const std::string& host, uint16_t port, const std::string& as, const net::SessionToken& token,
+                  const net::ContentHash& scene) const;
+
+    // Keeps the bundle (if not already kept) and returns the folder its files go in,
+    // scenes/<hash>/; then evicts the least recently used scenes beyond the size bound (never
+    // this one). Empty on an error (the message in *error).
+    std::filesystem::path keep(const std::vector<uint8_t>& bundle, const net::ContentHash& hash,
+                               std::string* error) const;
+    uint64_t sizeBytes() const;  // of every kept scene
+
+private:
+    void evict(const std::string& keepName) const;
+
+    std::filesystem::path root_;
+    uint64_t maxBytes_ = 0;
+};
+
+std::string hexOf(const net::ContentHash& hash);
+
+}  // namespace posesynth::app

@@ -1,0 +1,125 @@
+#!/usr/bin/env bash
+# Real `posesynth serve` and `posesynth join` processes on loopback, a client behind the lossy UDP
+# relay (posesynth_net_relay) where the case needs one. One case per run (each is its own CTest,
+# label net_lossy):
+#   join LOSS JITTER_MS [BURSTS]  a join (with the simulated headset's clip: 2 MB) completes; a
+#                                 second join finds the scene in its cache and receives a few kB
+#   outage                        a client rejoins after a 3 s outage of its link
+#   restart                       two clients reconnect by themselves after the server is killed
+#                                 and started again
+#   lockstep                      a lockstep client is killed: the session carries on without it,
+#                                 and a new client for that user resumes at the current tick
+#   flood                         forged connection packets and idle connections at the server: a
+#                                 join takes at most 1 s longer than on the quiet server just before
+# Usage: serve_join_lossy.sh POSESYNTH RELAY FLOOD SOURCE_DIR WORK_DIR PORT CASE [ARGS...]
+set -uo pipefail
+P=$1; RELAY=$2; FLOOD=$3; SRC=$4; WORK=$5; PORT=$6; CASE=$7; shift 7
+EXP="$SRC/config/experiments/network/coembodiment_live.toml"
+RPORT=$((PORT + 1))
+rm -rf "$WORK"; mkdir -p "$WORK"; cd "$WORK" || exit 1
+export POSESYNTH_CACHE_DIR="$WORK/cache"
+fail() { echo "FAIL: $*"; for f in *.log; do echo "--- $f"; tail -n 25 "$f"; done; exit 1; }
+trap 'kill $(jobs -p) 2>/dev/null' EXIT
+"$P" serve --new-key session.key >/dev/null || fail "--new-key"
+serve() {  # $1 log, rest: options
+  local log=$1; shift
+  "$P" serve "$EXP" --key-file session.key --port "$PORT" "$@" >"$log" 2>&1 &
+}
+field() {  # $1 summary, $2 key of its network section
+  python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['network'][sys.argv[2]])" "$1" "$2"
+}
+
+case "$CASE" in
+join)
+  loss=$1; jitter=$2; bursts=()
+  [[ ${3:-} == bursts ]] && bursts=(--bursts 0.04 5 10)
+  serve serve.log --seconds 60
+  timeout 70 "$RELAY" "$RPORT" "$PORT" "$loss" "$jitter" 55 7 "${bursts[@]}" >relay.log 2>&1 &
+  sleep 0.5
+  timeout 60 "$P" join "127.0.0.1:$RPORT" --key-file session.key --as A --headless --frames 20 \
+      --connect-timeout 40 --summary first.json >first.log 2>&1 || fail "the join over the lossy link failed"
+  first_ms=$(field first.json join_ms); first_bytes=$(field first.json scene_bytes)
+  timeout 60 "$P" join "127.0.0.1:$RPORT" --key-file session.key --as A --headless --frames 20 \
+      --connect-timeout 40 --summary again.json >again.log 2>&1 || fail "the second join failed"
+  again_ms=$(field again.json join_ms); again_bytes=$(field again.json scene_bytes)
+  grep -q "not sent again" again.log || fail "the second join did not use its cached scene"
+  (( again_bytes < 16384 )) || fail "a rejoin with the cached scene received $again_bytes scene bytes"
+  (( first_bytes > 1000000 )) || fail "the first join received only $first_bytes scene bytes"
+  echo "loss $loss, jitter 0-$jitter ms ${bursts[*]}: join $first_ms ms ($first_bytes scene bytes); again $again_ms ms ($again_bytes)"
+  ;;
+outage)
+  serve serve.log --seconds 30
+  timeout 40 "$RELAY" "$RPORT" "$PORT" 0 0 25 1 --outage 3 3 >relay.log 2>&1 &
+  sleep 0.5
+  timeout 40 "$P" join "127.0.0.1:$RPORT" --key-file session.key --as A --headless --realtime --seconds 10 \
+      --summary a.json >a.log 2>&1 || fail "the client did not carry on through the outage"
+  grep -q "outage ends" relay.log || fail "the relay's outage did not happen"
+  grep -q "rejoined as user A" a.log || fail "the client did not rejoin after the outage"
+  (( $(grep -c "user A joined\|user A rejoined" serve.log) >= 2 )) || fail "the server did not see A come back"
+  echo "outage: the client rejoined ($(field a.json reconnects) reconnect(s))"
+  ;;
+restart)
+  serve serve1.log --seconds 30
+  server=$!
+  sleep 0.5
+  timeout 40 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --seconds 9 \
+      >a.log 2>&1 &
+  a=$!
+  timeout 40 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --seconds 9 \
+      >b.log 2>&1 &
+  b=$!
+  sleep 3
+  kill -9 $server; wait $server 2>/dev/null
+  sleep 0.5
+  serve serve2.log --seconds 20
+  wait $a || fail "client A did not carry on after the restart"
+  wait $b || fail "client B did not carry on after the restart"
+  grep -q "rejoined as user A" a.log || fail "client A did not rejoin the restarted server"
+  grep -q "rejoined as user B" b.log || fail "client B did not rejoin the restarted server"
+  grep -q "user A joined" serve2.log && grep -q "user B joined" serve2.log || fail "the new server lacks a client"
+  echo "restart: both clients rejoined the restarted server"
+  ;;
+lockstep)
+  serve serve.log --lockstep --frames 700
+  server=$!
+  sleep 0.5
+  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --frames 700 \
+      >a.log 2>&1 &
+  a=$!
+  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 700 \
+      >b1.log 2>&1 &
+  b=$!
+  sleep 2.5
+  kill -9 $b; wait $b 2>/dev/null
+  sleep 3  # past the server's 2 s timeout: B is dropped, the session carries on with A
+  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 200 \
+      >b2.log 2>&1 &
+  b2=$!
+  timeout 60 tail --pid=$server -f /dev/null
+  wait $server || fail "the lockstep server did not end cleanly"
+  wait $a || fail "client A did not see the session to its end"
+  wait $b2
+  grep -q "user B.*\(timed out\|disconnected\)" serve.log || fail "the server did not drop the killed client"
+  (( $(grep -c "user B joined\|user B rejoined" serve.log) >= 2 )) || fail "no new client resumed as B"
+  grep -q "joined .* as user B (lockstep)" b2.log || fail "the new B client did not join the lockstep session"
+  echo "lockstep: B dropped after it was killed, the session went on, a new B resumed"
+  ;;
+flood)
+  serve serve.log --seconds 40
+  sleep 0.5
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 \
+      --summary quiet.json >quiet.log 2>&1 || fail "the join on the quiet server failed"
+  quiet_ms=$(field quiet.json join_ms)
+  rm -rf "$POSESYNTH_CACHE_DIR"  # the same scene again, not from the cache
+  "$FLOOD" "$PORT" 12 >flood.log 2>&1 &
+  sleep 1.5
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 \
+      --connect-timeout 20 --summary flood.json >join_flood.log 2>&1 || fail "the join under the flood failed"
+  flood_ms=$(field flood.json join_ms)
+  echo "join: $quiet_ms ms on the quiet server, $flood_ms ms under the flood"
+  python3 -c "import sys; q, f = float(sys.argv[1]), float(sys.argv[2]); sys.exit(0 if f < q + 1000 else 1)" \
+      "$quiet_ms" "$flood_ms" || fail "the flood cost the join more than a second ($quiet_ms -> $flood_ms ms)"
+  ;;
+*) fail "unknown case '$CASE'" ;;
+esac
+echo "1 passed, 0 failed"

@@ -1,9 +1,10 @@
 // posesynth_net_relay: the lossy UDP relay of the session tests as a process, between real
 // `posesynth serve` and `posesynth join` processes on loopback (tests/net/serve_join_lossy.sh):
 //   posesynth_net_relay LISTEN_PORT SERVER_PORT LOSS JITTER_MS SECONDS [SEED]
-//       [--bursts CHANCE MIN MAX] [--outage START_S DURATION_S] [--report FILE]
+//       [--bursts CHANCE MIN MAX] [--outage START_S DURATION_S] [--report FILE] [--report-after S]
 // --report writes the datagram sizes forwarded each way (UDP payload bytes: ENet's header and
-// every ENet command in the datagram) as "to_server N mean median" / "to_client ..." lines.
+// every ENet command in the datagram) as "to_server N mean median" / "to_client ..." lines;
+// --report-after counts only the datagrams after S seconds (the streams, not the join).
 #include "session_harness.hpp"
 
 #include <algorithm>
@@ -48,7 +49,7 @@ int main(int argc, char** argv) {
     int i = 6;
     uint32_t seed = 1;
     if (i < argc && argv[i][0] != '-') seed = uint32_t(std::atoi(argv[i++]));
-    double burstChance = 0, outageStart = -1, outageLength = 0;
+    double burstChance = 0, outageStart = -1, outageLength = 0, reportAfter = 0;
     int burstMin = 0, burstMax = 0;
     std::string report;
     for (; i < argc; ++i) {
@@ -62,6 +63,8 @@ int main(int argc, char** argv) {
             outageLength = std::atof(argv[++i]);
         } else if (a == "--report" && i + 1 < argc) {
             report = argv[++i];
+        } else if (a == "--report-after" && i + 1 < argc) {
+            reportAfter = std::atof(argv[++i]);
         } else {
             std::fprintf(stderr, "%s: unknown argument '%s'\n", argv[0], a.c_str());
             return 2;
@@ -76,8 +79,15 @@ int main(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     bool blocked = false;
+    size_t skip[2] = {0, 0};  // datagrams before --report-after
+    bool skipped = reportAfter <= 0;
     while (elapsed() < seconds) {
         const double t = elapsed();
+        if (!skipped && t >= reportAfter) {
+            skip[0] = relay.sizesToServer().size();
+            skip[1] = relay.sizesToClient().size();
+            skipped = true;
+        }
         const bool block = outageStart >= 0 && t >= outageStart && t < outageStart + outageLength;
         if (block != blocked) {
             relay.setBlocked(block);
@@ -91,8 +101,12 @@ int main(int argc, char** argv) {
                 (unsigned long long)relay.dropped(), (unsigned long long)relay.bursts());
     if (!report.empty()) {
         std::ofstream out(report);
-        describe(out, "to_server", relay.sizesToServer());
-        describe(out, "to_client", relay.sizesToClient());
+        const auto toServer = relay.sizesToServer();
+        const auto toClient = relay.sizesToClient();
+        describe(out, "to_server",
+                 std::vector<size_t>(toServer.begin() + ptrdiff_t(std::min(skip[0], toServer.size())), toServer.end()));
+        describe(out, "to_client",
+                 std::vector<size_t>(toClient.begin() + ptrdiff_t(std::min(skip[1], toClient.size())), toClient.end()));
     }
     return 0;
 }

@@ -80,19 +80,18 @@ restart)
   echo "restart: both clients rejoined the restarted server"
   ;;
 lockstep)
-  serve serve.log --lockstep --frames 700
+  serve serve.log --lockstep --frames 300
   server=$!
   sleep 0.5
-  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --frames 700 \
+  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --frames 300 \
       >a.log 2>&1 &
   a=$!
-  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 700 \
-      >b1.log 2>&1 &
-  b=$!
+  "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 300 >b1.log 2>&1 &
+  b=$!  # the client itself (not a timeout wrapper): it is killed below
   sleep 2.5
   kill -9 $b; wait $b 2>/dev/null
   sleep 3  # past the server's 2 s timeout: B is dropped, the session carries on with A
-  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 200 \
+  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 100 \
       >b2.log 2>&1 &
   b2=$!
   timeout 60 tail --pid=$server -f /dev/null

@@ -5,9 +5,10 @@
 # Per case, two sessions: one with an empty client cache (the join time and scene bytes of each
 # client) and one with the cache warm (a rejoin's scene bytes; the datagram sizes of the streams,
 # counted by the relay from 2 s on). Prints a Markdown table.
-# Usage: scripts/net_bench.sh [BUILD_DIR] [SECONDS]    (about 2 minutes with the defaults)
+# Usage: scripts/net_bench.sh [BUILD_DIR] [SECONDS] [CLIENT_COUNTS]   (default: build 5 "2 8"; about
+# 5 minutes on a 2-core machine, most of it the eight lavapipe-rendering clients)
 set -uo pipefail
-BUILD=${1:-build}; SECONDS_STREAM=${2:-5}
+BUILD=${1:-build}; SECONDS_STREAM=${2:-5}; COUNTS=${3:-2 8}
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 P=$BUILD/bin/posesynth; RELAY=$BUILD/tests/posesynth_net_relay
 [[ -x $P && -x $RELAY ]] || { echo "build posesynth and posesynth_net_relay in $BUILD first" >&2; exit 2; }
@@ -56,9 +57,9 @@ session() {  # $1 experiment, $2 users (space separated), $3 loss, $4 jitter, $5
   kill $server 2>/dev/null; wait $server 2>/dev/null
 }
 
-echo "| clients | link (loss, jitter) | join of the relayed client (empty cache) | scene per client | rejoin's scene (cache warm) | rig datagram, median | Pose frame datagram, median (per Pose) |"
+echo "| clients | link (loss, jitter) | join of the relayed client (empty cache) | scene per client | rejoin's scene (cache warm) | rig datagram, median | Pose frame datagram, median (per Pose: median / mean) |"
 echo "| --- | --- | --- | --- | --- | --- | --- |"
-for n in 2 8; do
+for n in $COUNTS; do
   if (( n == 2 )); then exp=$SRC/config/experiments/network/coembodiment_live.toml; users="A B"; poses=3
   else exp=$WORK/eight.toml; users="U0 U1 U2 U3 U4 U5 U6 U7"; poses=12; fi
   for link in "0 0" "0.1 30" "0.2 60"; do
@@ -71,10 +72,11 @@ for n in 2 8; do
     join_ms=$(field "$WORK/${tag}_cold_$first.json" join_ms)
     scenes=$(for u in $users; do field "$WORK/${tag}_cold_$u.json" scene_bytes; done | sort -n | awk 'NR==1{lo=$1} {hi=$1} END{printf "%.1f-%.1f kB", lo/1000, hi/1000}')
     rejoin=$(field "$WORK/${tag}_warm_$first.json" scene_bytes)
-    rig=$(awk '$1=="to_server"{print $5}' "$WORK/sizes_${tag}_warm.txt")
-    frame=$(awk '$1=="to_client"{print $5}' "$WORK/sizes_${tag}_warm.txt")
-    per=$(python3 -c "print(round(${frame:-0} / $poses, 1))")
-    printf '| %s | %s %%, 0-%s ms | %.0f ms | %s | %s B | %s B | %s B (%s) |\n' "$n" "$(python3 -c "print(int($loss*100))")" \
+    rig=$(awk '$1=="to_server"{print $6}' "$WORK/sizes_${tag}_warm.txt")
+    frame=$(awk '$1=="to_client"{print $6}' "$WORK/sizes_${tag}_warm.txt")
+    mean=$(awk '$1=="to_client"{printf "%.0f", $4}' "$WORK/sizes_${tag}_warm.txt")
+    per=$(python3 -c "print(round(${frame:-0} / $poses, 1), '/', round(${mean:-0} / $poses, 1))")
+    printf '| %s | %s %%, 0-%s ms | %.0f ms | %s | %s B | %s B | %s B (%s B) |\n' "$n" "$(python3 -c "print(int($loss*100))")" \
       "$jitter" "$join_ms" "$scenes" "$rejoin" "$rig" "$frame" "$per"
   done
 done

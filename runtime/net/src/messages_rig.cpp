@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/gtc/quaternion.hpp>
+
 namespace posesynth::net {
 
 using wire::In;
@@ -164,6 +166,31 @@ core::Vec3 writeRelative(BitWriter& w, const core::Vec3& at, const core::Vec3& f
     return from + dequantisePosition(q);
 }
 
+// The same in the frame of frame (a rotation the receiver has): a hand that moves rigidly keeps
+// the same integers, so the fingers the IK aims along them do not flicker with the grid.
+core::Vec3 writeRelativeIn(BitWriter& w, const core::Quat& frame, const core::Vec3& at, const core::Vec3& from,
+                           unsigned bits, uint32_t& clamped) {
+    bool c = false;
+    const QuantPosition q = quantisePosition(glm::conjugate(frame) * (at - from), bits, &c);
+    countClamp(c, clamped);
+    wire::writePosition(w, q, bits);
+    return from + frame * dequantisePosition(q);
+}
+
+// Compact hand joints: the palm's rotation, then the finger chains in the palm's frame.
+void writeCompactHand(BitWriter& w, const core::HandJoints& hand, const core::Vec3& palmAt, uint32_t& clamped) {
+    bool c = false;
+    const QuantRotation palmQ = quantiseRotation(hand.joints[0].rotation, &c);
+    countClamp(c, clamped);
+    wire::writeRotation(w, palmQ);
+    const core::Quat frame = dequantiseRotation(palmQ);
+    for (const auto& chain : kFingerChains) {
+        core::Vec3 at = writeRelativeIn(w, frame, hand.joints[chain[0]].position, palmAt, kChainFirstBits, clamped);
+        for (size_t k = 1; k < 4; ++k)
+            at = writeRelativeIn(w, frame, hand.joints[chain[k]].position, at, kChainNextBits, clamped);
+    }
+}
+
 void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
     for (const core::HandJoints& hand : msg.rig.hands) {
         w.boolean(hand.valid);
@@ -175,11 +202,7 @@ void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
         wire::writePosition(w, palm, kWorldPositionBits);
         const core::Vec3 palmAt = dequantisePosition(palm);
         if (msg.shortForm && msg.compactHands) {
-            for (const auto& chain : kFingerChains) {
-                core::Vec3 at = writeRelative(w, hand.joints[chain[0]].position, palmAt, kChainFirstBits, clamped);
-                for (size_t k = 1; k < 4; ++k)
-                    at = writeRelative(w, hand.joints[chain[k]].position, at, kChainNextBits, clamped);
-            }
+            writeCompactHand(w, hand, palmAt, clamped);
             continue;
         }
         for (size_t j = 0; j < core::kHandJointCount; ++j) {
@@ -281,12 +304,13 @@ void readHands(In& in, RigMessage& msg) {
         msg.compactHands = compact;
         const core::Vec3 palm = dequantisePosition(in.position(kWorldPositionBits, field));
         if (compact) {
-            for (core::Transform& j : hand.joints) j = core::Transform{palm, core::kIdentityQuat};
+            const core::Quat frame = dequantiseRotation(in.rotation(field));
+            for (core::Transform& j : hand.joints) j = core::Transform{palm, frame};
             for (const auto& chain : kFingerChains) {
-                core::Vec3 at = palm + dequantisePosition(in.position(kChainFirstBits, field));
+                core::Vec3 at = palm + frame * dequantisePosition(in.position(kChainFirstBits, field));
                 hand.joints[chain[0]].position = at;
                 for (size_t k = 1; k < 4; ++k) {
-                    at += dequantisePosition(in.position(kChainNextBits, field));
+                    at += frame * dequantisePosition(in.position(kChainNextBits, field));
                     hand.joints[chain[k]].position = at;
                 }
             }
@@ -337,7 +361,8 @@ bool completeShortRig(RigMessage& msg, std::optional<uint32_t> lastSequence, std
         const uint64_t refUs = static_cast<uint64_t>(floorDiv(*senderTimeNs, 1000));
         const uint64_t lowUs = static_cast<uint64_t>(msg.sampleHostNs / 1000);
         msg.sampleHostNs = static_cast<int64_t>(nearestWithLowBits(refUs, lowUs, 32) * 1000);
-        msg.displayHostNs = msg.sampleHostNs + delta;
+        msg.displayHostNs =
+            static_cast<int64_t>(static_cast<uint64_t>(msg.sampleHostNs) + static_cast<uint64_t>(delta));
         msg.timeFull = true;
     }
     msg.shortForm = false;

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 using namespace posesynth;
 using namespace posesynth::net;
@@ -124,4 +125,12 @@ TEST(RigShortForm, MalformedShortRigsAreRefusedWithTheirField) {
     const core::Status st = decode(packet, back);
     EXPECT_FALSE(st.isOk());
     EXPECT_NE(st.message().find("rig message"), std::string::npos) << st.message();
+}
+
+TEST(RigShortForm, AnyReferenceAClientSendsCompletesWithoutOverflow) {
+    // The references come from the client (its pings): extreme ones must not be undefined behaviour.
+    for (const int64_t ref : {std::numeric_limits<int64_t>::max(), std::numeric_limits<int64_t>::min(), int64_t(0)}) {
+        RigMessage back = decoded(packetOf(shortOf(threePointRig(), false)));
+        EXPECT_TRUE(completeShortRig(back, std::numeric_limits<uint32_t>::max(), 0u, ref));
+    }
 }

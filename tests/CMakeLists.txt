@@ -211,7 +211,7 @@ set_tests_properties(net_serve_join_end_to_end PROPERTIES LABELS gpu TIMEOUT 400
 # rejoin), an outage, a server restart, lockstep losing a client, a flood during a join.
 # `ctest -L net_lossy` runs them; they render on lavapipe, so they are gpu tests too.
 set(net_lossy_cases "join_10_30:join 0.1 30" "join_20_60:join 0.2 60" "join_bursts:join 0.1 30 bursts"
-                    "outage:outage" "restart:restart" "lockstep:lockstep" "flood:flood")
+                    "outage:outage" "restart:restart" "lockstep:lockstep" "flood:flood" "cache:cache")
 set(net_lossy_port 7450)
 foreach(entry IN LISTS net_lossy_cases)
   string(REPLACE ":" ";" parts "${entry}")

@@ -9,6 +9,7 @@ set -uo pipefail
 P=$1; SRC=$2; WORK=$3; PORT=$4
 EXP="$SRC/config/experiments/network/coembodiment_live.toml"
 rm -rf "$WORK"; mkdir -p "$WORK"; cd "$WORK" || exit 1
+export POSESYNTH_CACHE_DIR="$WORK/cache"  # the join client's cache: this test's own
 fail() { echo "FAIL: $*"; for f in *.log; do echo "--- $f"; tail -n 30 "$f"; done; exit 1; }
 trap 'kill $(jobs -p) 2>/dev/null' EXIT
 "$P" serve --new-key session.key >/dev/null || fail "--new-key"

@@ -11,6 +11,8 @@
 #                                 and a new client for that user resumes at the current tick
 #   flood                         forged connection packets and idle connections at the server: a
 #                                 join takes at most 1 s longer than on the quiet server just before
+#   cache                         a join killed and restarted is recognised (its token) and uses
+#                                 its cached scene; the cache keeps to its bound; no temp folders
 # Usage: serve_join_lossy.sh POSESYNTH RELAY FLOOD SOURCE_DIR WORK_DIR PORT CASE [ARGS...]
 set -uo pipefail
 P=$1; RELAY=$2; FLOOD=$3; SRC=$4; WORK=$5; PORT=$6; CASE=$7; shift 7
@@ -118,6 +120,31 @@ flood)
   echo "join: $quiet_ms ms on the quiet server, $flood_ms ms under the flood"
   python3 -c "import sys; q, f = float(sys.argv[1]), float(sys.argv[2]); sys.exit(0 if f < q + 1000 else 1)" \
       "$quiet_ms" "$flood_ms" || fail "the flood cost the join more than a second ($quiet_ms -> $flood_ms ms)"
+  ;;
+cache)
+  # The client's cache folder: bounded (the least recently used scene goes), nothing in the temp
+  # folder, and a join killed and started again is the same client coming back (its token).
+  export POSESYNTH_CACHE_MAX_MB=4 TMPDIR="$WORK/tmp"; mkdir -p "$TMPDIR"
+  serve serve.log --seconds 40
+  sleep 0.5
+  "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --seconds 20 >a1.log 2>&1 &
+  a=$!
+  for _ in $(seq 50); do grep -q "joined 127" a1.log && break; sleep 0.2; done
+  sleep 1
+  kill -9 $a; wait $a 2>/dev/null
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 --summary a2.json \
+      >a2.log 2>&1 || fail "a join restarted after kill -9 was refused (its stale connection held the user)"
+  grep -q "user A: its client came back .*(session token)" serve.log || fail "the server did not recognise A"
+  grep -q "not sent again" a2.log || fail "the restarted join did not use its cached scene"
+  ls "$TMPDIR" | grep -q posesynth-join && fail "a posesynth-join folder was left in the temp folder"
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --frames 5 >b.log 2>&1 \
+      || fail "B's join failed"
+  bundles=$(ls "$POSESYNTH_CACHE_DIR/scenes" | grep -c '\.bundle$')
+  (( bundles == 1 )) || fail "$bundles scenes kept in a 4 MiB cache (A's 2.1 MB and B's 3.4 MB do not both fit)"
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 --summary a3.json \
+      >a3.log 2>&1 || fail "A's third join failed"
+  (( $(field a3.json scene_bytes) > 1000000 )) || fail "A's evicted scene was not sent again"
+  echo "cache: restarted join recognised, its scene from the cache; bounded to one scene; no temp folders"
   ;;
 *) fail "unknown case '$CASE'" ;;
 esac

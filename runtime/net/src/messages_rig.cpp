@@ -177,22 +177,37 @@ core::Vec3 writeRelativeIn(BitWriter& w, const core::Quat& frame, const core::Ve
     return from + frame * dequantisePosition(q);
 }
 
-// Compact hand joints: the palm's rotation, then the finger chains in the palm's frame.
-void writeCompactHand(BitWriter& w, const core::HandJoints& hand, const core::Vec3& palmAt, uint32_t& clamped) {
-    bool c = false;
-    const QuantRotation palmQ = quantiseRotation(hand.joints[0].rotation, &c);
-    countClamp(c, clamped);
-    wire::writeRotation(w, palmQ);
-    const core::Quat frame = dequantiseRotation(palmQ);
+// The frame of a compact hand: its grip's rotation as the receiver decodes it (the IK's hand
+// bone follows the grip, so fingers aimed in that frame keep their angles exactly), else none.
+std::optional<core::Quat> gripFrame(const core::Rig& rig, size_t side) {
+    const core::TrackedPose& grip = rig[side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand];
+    if (!grip.orientationValid) return std::nullopt;
+    return dequantiseRotation(quantiseRotation(grip.pose.rotation));
+}
+
+// Compact hand joints: 1 bit "in the grip's frame", else the palm's rotation; then the finger
+// chains in that frame.
+void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, const core::Vec3& palmAt, uint32_t& clamped) {
+    const core::HandJoints& hand = rig.hands[side];
+    std::optional<core::Quat> frame = gripFrame(rig, side);
+    w.boolean(frame.has_value());
+    if (!frame) {
+        bool c = false;
+        const QuantRotation palmQ = quantiseRotation(hand.joints[0].rotation, &c);
+        countClamp(c, clamped);
+        wire::writeRotation(w, palmQ);
+        frame = dequantiseRotation(palmQ);
+    }
     for (const auto& chain : kFingerChains) {
-        core::Vec3 at = writeRelativeIn(w, frame, hand.joints[chain[0]].position, palmAt, kChainFirstBits, clamped);
+        core::Vec3 at = writeRelativeIn(w, *frame, hand.joints[chain[0]].position, palmAt, kChainFirstBits, clamped);
         for (size_t k = 1; k < 4; ++k)
-            at = writeRelativeIn(w, frame, hand.joints[chain[k]].position, at, kChainNextBits, clamped);
+            at = writeRelativeIn(w, *frame, hand.joints[chain[k]].position, at, kChainNextBits, clamped);
     }
 }
 
 void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
-    for (const core::HandJoints& hand : msg.rig.hands) {
+    for (size_t side = 0; side < 2; ++side) {
+        const core::HandJoints& hand = msg.rig.hands[side];
         w.boolean(hand.valid);
         if (!hand.valid) continue;
         if (msg.shortForm) w.boolean(msg.compactHands);  // the long form has full hands only
@@ -202,7 +217,7 @@ void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
         wire::writePosition(w, palm, kWorldPositionBits);
         const core::Vec3 palmAt = dequantisePosition(palm);
         if (msg.shortForm && msg.compactHands) {
-            writeCompactHand(w, hand, palmAt, clamped);
+            writeCompactHand(w, msg.rig, side, palmAt, clamped);
             continue;
         }
         for (size_t j = 0; j < core::kHandJointCount; ++j) {
@@ -304,7 +319,12 @@ void readHands(In& in, RigMessage& msg) {
         msg.compactHands = compact;
         const core::Vec3 palm = dequantisePosition(in.position(kWorldPositionBits, field));
         if (compact) {
-            const core::Quat frame = dequantiseRotation(in.rotation(field));
+            // The grip as decoded above: the encoder's dequantised rotation, bit for bit.
+            const core::TrackedPose& grip = msg.rig[side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand];
+            const bool inGrip = in.flag(field);
+            if (in.ok() && inGrip && !grip.orientationValid)
+                in.fail(std::string(field) + ": in the frame of a grip with no orientation");
+            const core::Quat frame = inGrip ? grip.pose.rotation : dequantiseRotation(in.rotation(field));
             for (core::Transform& j : hand.joints) j = core::Transform{palm, frame};
             for (const auto& chain : kFingerChains) {
                 core::Vec3 at = palm + frame * dequantisePosition(in.position(kChainFirstBits, field));

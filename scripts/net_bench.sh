@@ -13,7 +13,7 @@ SRC=$(cd "$(dirname "$0")/.." && pwd)
 P=$BUILD/bin/posesynth; RELAY=$BUILD/tests/posesynth_net_relay
 [[ -x $P && -x $RELAY ]] || { echo "build posesynth and posesynth_net_relay in $BUILD first" >&2; exit 2; }
 export VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
-WORK=$(mktemp -d); trap 'kill $(jobs -p) 2>/dev/null; rm -rf "$WORK"' EXIT
+WORK=$(mktemp -d); trap 'kill $(jobs -p) 2>/dev/null; [[ -n ${KEEP:-} ]] || rm -rf "$WORK"' EXIT  # KEEP=1: keep the logs
 PORT=7660; RPORT=7661
 "$P" serve --new-key "$WORK/key" >/dev/null
 
@@ -62,7 +62,8 @@ echo "| --- | --- | --- | --- | --- | --- | --- |"
 for n in $COUNTS; do
   if (( n == 2 )); then exp=$SRC/config/experiments/network/coembodiment_live.toml; users="A B"; poses=3
   else exp=$WORK/eight.toml; users="U0 U1 U2 U3 U4 U5 U6 U7"; poses=12; fi
-  for link in "0 0" "0.1 30" "0.2 60"; do
+  IFS=, read -ra links <<<"${LINKS:-0 0,0.1 30,0.2 60}"  # LINKS="0.2 60": only that link
+  for link in "${links[@]}"; do
     read -r loss jitter <<<"$link"
     tag=c${n}_${loss}_${jitter}
     export POSESYNTH_CACHE_DIR=$WORK/cache_$tag

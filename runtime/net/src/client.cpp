@@ -66,6 +66,8 @@ struct Client::Impl {
     int64_t stageSinceNs = 0;  // the handshake's current step began (Hello sent)
     double joinMs = 0.0;
     int64_t nextRetryNs = 0;
+    RefuseReason refuseReason = RefuseReason::Other;  // of the last refusal
+    int joinAttempts = 0;                             // connections started by this join
     int64_t nextPingNs = 0;
     int64_t nextProgressNs = 0;
     uint32_t pingSequence = 0;
@@ -123,6 +125,7 @@ struct Client::Impl {
     }
 
     bool startConnect(double handshakeSeconds) {
+        ++joinAttempts;
         ENetAddress address{};
         if (enet_address_set_host(&address, options.host.c_str()) != 0) {
             refusal = "cannot resolve host '" + options.host + "'";
@@ -184,6 +187,7 @@ struct Client::Impl {
             return;
         }
         std::string text = "the server refused: " + std::string(refuseReasonName(r.reason)) + ": " + r.text;
+        refuseReason = r.reason;
         if (r.reason == RefuseReason::VersionMismatch)
             text += " (server protocol version " + std::to_string(r.serverVersion) + ", this client " +
                     std::to_string(kProtocolVersion) + ")";
@@ -504,11 +508,23 @@ bool Client::Impl::join(std::string& why, JoinError& code) {
     }
     while (!(state == State::Streaming && bundleComplete)) {
         const int64_t now = monotonicNs();
+        // A retried attempt refused as "user taken" may be refused by this client's own earlier
+        // attempt (its Welcome lost on the way): the server retires that silent connection soon,
+        // so try again until the deadline rather than give up.
+        if (error == JoinError::Refused && refuseReason == RefuseReason::UserTaken && joinAttempts > 1 &&
+            now + kRetryPeriodNs < deadline) {
+            error = JoinError::None;
+            state = State::Down;
+            nextRetryNs = now + kRetryPeriodNs;
+            log("the user is still held by this client's earlier attempt: trying again");
+        }
         const bool refused = error == JoinError::Refused || error == JoinError::Protocol;
         if (refused || now > deadline) {
             code = error;
             why = refusal;
-            if (!refused || why.empty()) {
+            if (!refused && refuseReason == RefuseReason::UserTaken && !refusal.empty()) {
+                code = JoinError::Refused;  // still taken at the deadline: the refusal stands
+            } else if (!refused || why.empty()) {
                 code = everConnected ? JoinError::Timeout : JoinError::Unreachable;
                 why = code == JoinError::Unreachable
                           ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"

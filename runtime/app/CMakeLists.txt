@@ -1,13 +1,14 @@
 # runtime/app: the posesynth executable, the composition root. The command logic is a library so
 # tests can drive it in-process.
+find_package(ZLIB REQUIRED)  # the scene bundle is deflated on the wire (Debian zlib1g-dev)
 add_library(posesynth_app STATIC src/cli.cpp src/experiment_check.cpp src/avatar_options.cpp src/user_placement.cpp src/output_file.cpp src/pose_csv.cpp src/clip_user.cpp
-            src/frame_stats.cpp src/spectator.cpp src/rig_sources.cpp src/scene_bundle.cpp src/join_cache.cpp src/net_commands.cpp src/run.cpp
+            src/frame_stats.cpp src/spectator.cpp src/rig_sources.cpp src/scene_bundle.cpp src/bundle_deflate.cpp src/join_cache.cpp src/net_commands.cpp src/run.cpp
             src/recording.cpp src/control.cpp src/control_serve.cpp src/control_json.cpp src/study.cpp src/replay.cpp src/panel.cpp
             src/loop/session.cpp src/loop/users.cpp src/loop/scene.cpp src/loop/outputs.cpp src/loop/study_tools.cpp
             src/loop/presenter.cpp src/export.cpp src/export_bvh.cpp src/export_bids.cpp)
 add_library(posesynth::app ALIAS posesynth_app)
 target_include_directories(posesynth_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render posesynth_xr_sim_motion CLI11::CLI11 nlohmann_json::nlohmann_json posesynth_warnings)
+target_link_libraries(posesynth_app PUBLIC posesynth::config posesynth::core posesynth::recording PRIVATE posesynth_imgui posesynth::net posesynth::avatars posesynth::ik posesynth::xr posesynth::render posesynth_xr_sim_motion CLI11::CLI11 nlohmann_json::nlohmann_json ZLIB::ZLIB posesynth_warnings)
 target_compile_definitions(posesynth_app PRIVATE POSESYNTH_VERSION="${PROJECT_VERSION}")
 
 add_executable(posesynth src/main.cpp)

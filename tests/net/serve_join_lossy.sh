@@ -46,7 +46,7 @@ join)
   again_ms=$(field again.json join_ms); again_bytes=$(field again.json scene_bytes)
   grep -q "not sent again" again.log || fail "the second join did not use its cached scene"
   (( again_bytes < 16384 )) || fail "a rejoin with the cached scene received $again_bytes scene bytes"
-  (( first_bytes > 1000000 )) || fail "the first join received only $first_bytes scene bytes"
+  (( first_bytes > 200000 )) || fail "the first join received only $first_bytes scene bytes (the clip, deflated)"
   echo "loss $loss, jitter 0-$jitter ms ${bursts[*]}: join $first_ms ms ($first_bytes scene bytes); again $again_ms ms ($again_bytes)"
   ;;
 outage)
@@ -143,7 +143,7 @@ cache)
   (( bundles == 1 )) || fail "$bundles scenes kept in a 4 MiB cache (A's 2.1 MB and B's 3.4 MB do not both fit)"
   timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 --summary a3.json \
       >a3.log 2>&1 || fail "A's third join failed"
-  (( $(field a3.json scene_bytes) > 1000000 )) || fail "A's evicted scene was not sent again"
+  (( $(field a3.json scene_bytes) > 200000 )) || fail "A's evicted scene was not sent again"
   echo "cache: restarted join recognised, its scene from the cache; bounded to one scene; no temp folders"
   ;;
 *) fail "unknown case '$CASE'" ;;

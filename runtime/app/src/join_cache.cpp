@@ -158,7 +158,6 @@ fs::path JoinCache::keep(const std::vector<uint8_t>& bundle, const net::ContentH
     }
     // Used now: the eviction order is by last use.
     fs::last_write_time(file, fs::file_time_type::clock::now(), ec);
-    evict(name);
     return scenes / name;
 }
 
@@ -166,7 +165,8 @@ uint64_t JoinCache::sizeBytes() const {
     return entryBytes(root_ / "scenes");
 }
 
-void JoinCache::evict(const std::string& keepName) const {
+void JoinCache::trim(const net::ContentHash& current) const {
+    const std::string keepName = toHex(current);
     struct Entry {
         std::string name;
         fs::file_time_type used;

@@ -37,15 +37,15 @@ public:
                   const net::ContentHash& scene) const;
 
     // Keeps the bundle (if not already kept) and returns the folder its files go in,
-    // scenes/<hash>/; then evicts the least recently used scenes beyond the size bound (never
-    // this one). Empty on an error (the message in *error).
+    // scenes/<hash>/. Empty on an error (the message in *error).
     std::filesystem::path keep(const std::vector<uint8_t>& bundle, const net::ContentHash& hash,
                                std::string* error) const;
+    // Evicts the least recently used scenes (bundle and files) beyond the size bound, never
+    // `current`; after its files are unpacked, so that they count.
+    void trim(const net::ContentHash& current) const;
     uint64_t sizeBytes() const;  // of every kept scene
 
 private:
-    void evict(const std::string& keepName) const;
-
     std::filesystem::path root_;
     uint64_t maxBytes_ = 0;
 };

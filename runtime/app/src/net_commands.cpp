@@ -579,6 +579,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
         err << "join: " << scene.message() << '\n';
         return kExitFailure;
     }
+    cache.trim(sceneHash);  // with this scene's files unpacked
     if (!checkJoinedScene(*scene.value(), err)) return kExitFailure;
     std::vector<core::LayoutPtr> layouts;
     for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i)

@@ -1,5 +1,7 @@
 #include "posesynth/app/scene_bundle.hpp"
 
+#include "bundle_deflate.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -382,12 +384,19 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
     for (int i = 0; i < 4; ++i) out.push_back(uint8_t(n >> (8 * i)));
     out.insert(out.end(), text.begin(), text.end());
     for (const auto& f : files) out.insert(out.end(), f.begin(), f.end());
-    return out;
+    return deflateBundle(out);  // deflated on the wire (bundle_deflate.hpp)
 }
 
 core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
     std::span<const uint8_t> bundle, const std::string& user, const std::string& cacheDir,
     std::map<std::string, std::vector<std::string>>* userPoses) {
+    std::vector<uint8_t> inflated;
+    if (isDeflatedBundle(bundle)) {
+        auto raw = inflateBundle(bundle, size_t(1) << 30);
+        if (!raw) return raw.status();
+        inflated = std::move(raw.value());
+        bundle = inflated;
+    }
     if (bundle.size() < 8 || !std::equal(kMagic, kMagic + 4, bundle.begin()))
         return core::Status::error("scene from the server: not a PoseSynth scene bundle");
     uint32_t n = 0;

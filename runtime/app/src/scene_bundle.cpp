@@ -1,11 +1,15 @@
 #include "posesynth/app/scene_bundle.hpp"
 
+#include "bundle_deflate.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+
+#include <unistd.h>
 
 namespace posesynth::app {
 
@@ -124,9 +128,21 @@ core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::
                 break;
             }
             const std::string path = (std::filesystem::path(cacheDir) / (std::to_string(i) + "_" + name)).string();
-            std::ofstream out(path, std::ios::binary | std::ios::trunc);
-            out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
-            if (!out) return core::Status::error(path + ": cannot write the scene cache");
+            // A folder named by the bundle's hash holds the same bytes under the same name: a file
+            // already there whole is kept; else it is written under a temporary name and renamed into
+            // place, so another join reading the folder sees all of it or none.
+            const bool held = std::filesystem::is_regular_file(path, ec) &&
+                              std::filesystem::file_size(path, ec) == uint64_t(bytes) && !ec;
+            if (!held) {
+                const std::string part = path + ".part-" + std::to_string(::getpid());
+                {
+                    std::ofstream out(part, std::ios::binary | std::ios::trunc);
+                    out.write(reinterpret_cast<const char*>(bundle.data() + offset), std::streamsize(bytes));
+                    if (!out) return core::Status::error(path + ": cannot write the scene cache");
+                }
+                std::filesystem::rename(part, path, ec);
+                if (ec) return core::Status::error(path + ": cannot write the scene cache: " + ec.message());
+            }
             offset += size_t(bytes);
             paths.push_back(path);
         }
@@ -373,12 +389,19 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
     for (int i = 0; i < 4; ++i) out.push_back(uint8_t(n >> (8 * i)));
     out.insert(out.end(), text.begin(), text.end());
     for (const auto& f : files) out.insert(out.end(), f.begin(), f.end());
-    return out;
+    return deflateBundle(out);  // deflated on the wire (bundle_deflate.hpp)
 }
 
 core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
     std::span<const uint8_t> bundle, const std::string& user, const std::string& cacheDir,
     std::map<std::string, std::vector<std::string>>* userPoses) {
+    std::vector<uint8_t> inflated;
+    if (isDeflatedBundle(bundle)) {
+        auto raw = inflateBundle(bundle, size_t(1) << 30);
+        if (!raw) return raw.status();
+        inflated = std::move(raw.value());
+        bundle = inflated;
+    }
     if (bundle.size() < 8 || !std::equal(kMagic, kMagic + 4, bundle.begin()))
         return core::Status::error("scene from the server: not a PoseSynth scene bundle");
     uint32_t n = 0;

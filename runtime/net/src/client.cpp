@@ -57,6 +57,7 @@ struct Client::Impl {
     uint64_t sceneBytes = 0;
     bool bundleComplete = false;
     std::optional<ContentHash> bundleHash;
+    ContentHash cachedHash{};  // of options.cachedScene
     std::string refusal;
     JoinError error = JoinError::None;
     bool gaveUp = false;
@@ -66,11 +67,14 @@ struct Client::Impl {
     int64_t stageSinceNs = 0;  // the handshake's current step began (Hello sent)
     double joinMs = 0.0;
     int64_t nextRetryNs = 0;
+    RefuseReason refuseReason = RefuseReason::Other;  // of the last refusal
+    int joinAttempts = 0;                             // connections started by this join
     int64_t nextPingNs = 0;
     int64_t nextProgressNs = 0;
     uint32_t pingSequence = 0;
     uint32_t rigSequence = 0;
-    double offsetNs = 0.0;  // server - client
+    uint32_t rigsThisConnection = 0;  // reset with each connection: its first rigs carry the whole time
+    double offsetNs = 0.0;            // server - client
     double rttNs = 0.0;
     bool offsetKnown = false;
     bool tickResync = true;  // the next lockstepTick() call maps its frame to session.tick
@@ -122,6 +126,7 @@ struct Client::Impl {
     }
 
     bool startConnect(double handshakeSeconds) {
+        ++joinAttempts;
         ENetAddress address{};
         if (enet_address_set_host(&address, options.host.c_str()) != 0) {
             refusal = "cannot resolve host '" + options.host + "'";
@@ -183,6 +188,7 @@ struct Client::Impl {
             return;
         }
         std::string text = "the server refused: " + std::string(refuseReasonName(r.reason)) + ": " + r.text;
+        refuseReason = r.reason;
         if (r.reason == RefuseReason::VersionMismatch)
             text += " (server protocol version " + std::to_string(r.serverVersion) + ", this client " +
                     std::to_string(kProtocolVersion) + ")";
@@ -202,7 +208,10 @@ struct Client::Impl {
             resume.token = session.token;
         else
             resume.token = options.token;
-        if (bundleComplete && bundleHash) resume.sceneHash = bundleHash;
+        if (bundleComplete && bundleHash)
+            resume.sceneHash = bundleHash;
+        else if (!welcomed && !options.cachedScene.empty())
+            resume.sceneHash = cachedHash;
         sendMessage(resume);
         Auth auth;
         serverNonce = c.serverNonce;
@@ -234,12 +243,22 @@ struct Client::Impl {
         session = si;
         lastToken = si.token;
         tickResync = true;
+        rigsThisConnection = 0;
         if (si.sceneFollows && !welcomed) {
             bundle.assign(welcome.sceneBundleBytes, 0);
             bundleReceived = 0;
             bundleComplete = false;
             state = State::ReceivingScene;
             welcomed = true;
+            return;
+        }
+        if (!welcomed && !si.sceneFollows && !options.cachedScene.empty()) {  // the cached scene is the server's
+            bundle = options.cachedScene;
+            bundleComplete = true;
+            bundleHash = cachedHash;
+            welcomed = true;
+            state = State::Streaming;
+            log("the scene is the one held from an earlier join: not sent again");
             return;
         }
         if (!welcomed) {
@@ -489,11 +508,23 @@ bool Client::Impl::join(std::string& why, JoinError& code) {
     }
     while (!(state == State::Streaming && bundleComplete)) {
         const int64_t now = monotonicNs();
+        // A retried attempt refused as "user taken" may be refused by this client's own earlier
+        // attempt (its Welcome lost on the way): the server retires that silent connection soon,
+        // so try again until the deadline rather than give up.
+        if (error == JoinError::Refused && refuseReason == RefuseReason::UserTaken && joinAttempts > 1 &&
+            now + kRetryPeriodNs < deadline) {
+            error = JoinError::None;
+            state = State::Down;
+            nextRetryNs = now + kRetryPeriodNs;
+            log("the user is still held by this client's earlier attempt: trying again");
+        }
         const bool refused = error == JoinError::Refused || error == JoinError::Protocol;
         if (refused || now > deadline) {
             code = error;
             why = refusal;
-            if (!refused || why.empty()) {
+            if (!refused && refuseReason == RefuseReason::UserTaken && !refusal.empty()) {
+                code = JoinError::Refused;  // still taken at the deadline: the refusal stands
+            } else if (!refused || why.empty()) {
                 code = everConnected ? JoinError::Timeout : JoinError::Unreachable;
                 why = code == JoinError::Unreachable
                           ? "no PoseSynth server answers there (is 'posesynth serve' running, and the port right?)"
@@ -562,6 +593,7 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
         return core::Status::error("the network libraries (ENet, libsodium) could not start");
     }
     impl->options = std::move(options);
+    if (!impl->options.cachedScene.empty()) impl->cachedHash = contentHash(impl->options.cachedScene);
     impl->host = enet_host_create(nullptr, 1, kChannels, 0, 0);
     if (!impl->host) {
         setWhy(JoinError::Unreachable);
@@ -622,6 +654,12 @@ void Client::sendRig(const core::RigSample& sample, std::optional<uint32_t> lock
     std::lock_guard lock(m.mutex);
     if (m.state != Impl::State::Streaming) return;
     m.rig.sequence = ++m.rigSequence;
+    // The short form; the whole sample time in the first rigs of a connection and every 64th, so
+    // the server always holds a recent one to extend the others against (its pings too).
+    m.rig.shortForm = true;
+    m.rig.timeFull = m.rigsThisConnection < 16 || m.rigSequence % 64 == 0;
+    ++m.rigsThisConnection;
+    m.rig.compactHands = m.options.compactHands;
     m.rig.lockstepTick = lockstepTick;
     m.rig.sampleHostNs = sample.hostTimeNs;
     m.rig.displayHostNs = sample.displayTimeNs;

@@ -13,6 +13,7 @@ add_library(posesynth_net STATIC
   src/server_handshake.cpp
   src/admission.cpp
   src/client.cpp
+  src/client_poses.cpp
   src/client_relay.cpp
   src/jitter.cpp
 )

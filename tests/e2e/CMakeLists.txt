@@ -60,7 +60,7 @@ set_tests_properties(e2e_panel_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE
 # `posesynth study` through the binary: a scripted 2x3x2 study for participants 1-6 (each Latin-square
 # row once), a SIGKILLed run finished by --resume, and the folder's refusals.
 add_executable(posesynth_study_runner_tests test_study_runner.cpp)
-target_link_libraries(posesynth_study_runner_tests PRIVATE nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
+target_link_libraries(posesynth_study_runner_tests PRIVATE posesynth::render nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 add_dependencies(posesynth_study_runner_tests posesynth posesynth_xr_sim)
 target_compile_definitions(posesynth_study_runner_tests PRIVATE
   POSESYNTH_BINARY="$<TARGET_FILE:posesynth>"

@@ -4,6 +4,8 @@
 // Participants 1-6 take the six rows of the balanced Latin square; a run killed with SIGKILL in
 // the middle is finished by --resume with every trial exactly once; the folder refuses what would
 // overwrite or mix data.
+#include "posesynth/render/image_io.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -31,11 +33,14 @@
 extern char** environ;
 
 namespace fs = std::filesystem;
+namespace render = posesynth::render;
 
 namespace {
 
 const std::string kBinary = POSESYNTH_BINARY;
 const std::string kStudy = std::string(POSESYNTH_SOURCE_DIR) + "/tests/e2e/study_2x3x2.toml";
+// One trial and a three-item questionnaire, for the panel in the eye captures and the pointer ray.
+const std::string kPanelStudy = std::string(POSESYNTH_SOURCE_DIR) + "/tests/e2e/study_panel.toml";
 // Small eye images: the test is about the protocol, not the pixels.
 const std::vector<std::string> kEnv{"POSESYNTH_SIM_RESOLUTION=160x160"};
 
@@ -53,8 +58,8 @@ std::string readFile(const fs::path& p) {
     return s.str();
 }
 
-pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
-    std::vector<std::string> envStrings(kEnv);
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const std::vector<std::string>& env = kEnv) {
+    std::vector<std::string> envStrings(env);
     for (char** e = environ; *e; ++e) envStrings.emplace_back(*e);
     std::vector<char*> envp;
     for (auto& s : envStrings) envp.push_back(s.data());
@@ -88,8 +93,9 @@ int waitFor(pid_t pid, int timeoutSeconds) {
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& log) {
-    const pid_t pid = spawn(args, log);
+std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& log,
+                                const std::vector<std::string>& env = kEnv) {
+    const pid_t pid = spawn(args, log, env);
     if (pid < 0) return {-1, "spawn failed"};
     const int rc = waitFor(pid, 240);
     return {rc, readFile(log)};
@@ -442,4 +448,119 @@ TEST(StudyRunner, BadCommandLinesAreRefusedBeforeAnythingIsWritten) {
     EXPECT_NE(log.find("holds no session to resume"), std::string::npos) << log;
     EXPECT_FALSE(fs::exists(out / "sub-P1"));
     EXPECT_FALSE(fs::exists(out / "sub-1"));
+}
+
+namespace {
+
+// The frame of the first events.csv row with this event (and detail, when given); -1 if none.
+long eventFrame(const fs::path& dir, const std::string& event, const std::string& detail = {}) {
+    for (const auto& e : readCsv(dir / "events.csv"))
+        if (e.at("event") == event && (detail.empty() || e.at("detail") == detail)) return std::stol(e.at("frame"));
+    return -1;
+}
+
+// The panel's highlight colour (kHighlight of render's panel rasteriser, sRGB 240,170,40).
+bool isHighlight(const uint8_t* p) {
+    return p[0] > 190 && p[1] > 120 && p[1] < 215 && p[2] < 110;
+}
+
+struct Highlight {
+    int count = 0;
+    double meanX = 0.0;
+};
+Highlight highlightIn(const render::RgbaImage& img) {
+    Highlight h;
+    double sum = 0.0;
+    for (uint32_t y = 0; y < img.height; ++y)
+        for (uint32_t x = 0; x < img.width; ++x)
+            if (isHighlight(img.pixel(x, y))) ++h.count, sum += x;
+    if (h.count) h.meanX = sum / h.count;
+    return h;
+}
+
+// Mean absolute difference (0..255) of the RGB channels of two images of the same size, over the
+// rectangle [x0, x1) x [y0, y1).
+double meanDifference(const render::RgbaImage& a, const render::RgbaImage& b, uint32_t x0, uint32_t y0, uint32_t x1,
+                      uint32_t y1) {
+    double sum = 0.0;
+    for (uint32_t y = y0; y < y1; ++y)
+        for (uint32_t x = x0; x < x1; ++x)
+            for (int c = 0; c < 3; ++c) sum += std::abs(int(a.pixel(x, y)[c]) - int(b.pixel(x, y)[c]));
+    return sum / (3.0 * double(x1 - x0) * double(y1 - y0));
+}
+
+}  // namespace
+
+// The questionnaire is visible in the eye captures: the head stands still looking ahead, so the
+// panel (1 m ahead, 0.9 x 0.5 m, 90-degree eyes) covers x 0.29..0.74, y 0.375..0.625 of the left
+// eye; there the frames during the item differ from a frame of the running trial (panel hidden),
+// and the highlighted option moves right with the script's second thumbstick push.
+TEST(StudyRunner, TheQuestionnaireIsVisibleInTheEyeCapturesAndItsHighlightFollowsTheThumbstick) {
+    const fs::path out = freshDir("study_panel");
+    auto args = study(out, "1", kPanelStudy);
+    args.insert(args.end(), {"--capture", (out / "frames").string(), "--capture-every", "2"});
+    fs::create_directories(out / "frames");
+    // Bigger eyes than the other tests (the option boxes are ~1/12 of the panel's width).
+    const auto [rc, log] = run(args, out / "log.txt", {"POSESYNTH_SIM_RESOLUTION=320x320"});
+    ASSERT_EQ(rc, 0) << log;
+    const fs::path dir = out / "sub-1" / "ses-1";
+    const long started = eventFrame(dir, "start"), ended = eventFrame(dir, "end");
+    const long shown = eventFrame(dir, "item", "q/agency"), answered = eventFrame(dir, "answer", "q/agency=5");
+    ASSERT_TRUE(started >= 0 && ended > started + 4 && shown >= ended && answered > shown + 10)
+        << readFile(dir / "events.csv");
+    const auto capture = [&](long frame) {
+        frame += frame % 2;  // every second frame is captured
+        char name[64];
+        std::snprintf(name, sizeof name, "frame_%06ld_left.png", frame);
+        return render::readPng((out / "frames" / name).string());
+    };
+    const auto running = capture(started + 2);
+    ASSERT_TRUE(running) << running.message();
+    ASSERT_EQ(running->width, 320u);
+    const uint32_t x0 = 96, x1 = 234, y0 = 124, y1 = 196;  // inside the panel's projection
+    EXPECT_EQ(highlightIn(running.value()).count, 0) << "no panel while the trial runs";
+    std::vector<Highlight> seen;
+    double minDifference = 1e9;
+    for (long f = shown + 2; f < answered - 1; f += 2) {
+        const auto img = capture(f);
+        ASSERT_TRUE(img) << img.message();
+        minDifference = std::min(minDifference, meanDifference(img.value(), running.value(), x0, y0, x1, y1));
+        const Highlight h = highlightIn(img.value());
+        if (h.count > 0) seen.push_back(h);
+    }
+    // The panel's area changed visibly in every frame of the item (lit text, boxes on a dark board).
+    EXPECT_GT(minDifference, 8.0);
+    ASSERT_GE(seen.size(), 2u) << "the thumbstick's pushes highlight an option";
+    EXPECT_GT(seen.front().count, 20) << "a highlighted box is more than a few pixels";
+    EXPECT_GT(seen.back().meanX, seen.front().meanX + 8.0) << "the second push moves the highlight one box right";
+    for (const Highlight& h : seen) {  // within the panel, around its middle boxes (4 and 5 of 7)
+        EXPECT_GT(h.meanX, 140.0);
+        EXPECT_LT(h.meanX, 200.0);
+    }
+}
+
+// Answering by pointer ray: the right controller's aim ray rests on the second likert box, the
+// first choice and the slider at 15 (tests/e2e/study_pointer_motion.toml); the trigger confirms.
+// No thumbstick is touched.
+TEST(StudyRunner, AnswersByPointerRayAreRecorded) {
+    const fs::path out = freshDir("study_pointer");
+    std::string text = readFile(kPanelStudy);
+    const std::string relative = "../../config/experiments/study/scripted_answers.toml";
+    text.replace(text.find(relative), relative.size(),
+                 std::string(POSESYNTH_SOURCE_DIR) + "/tests/e2e/study_pointer_motion.toml");
+    const fs::path file = out / "pointer.toml";
+    std::ofstream(file) << text;
+    const pid_t pid = spawn(study(out, "1", file.string()), out / "log.txt");
+    ASSERT_GT(pid, 0);
+    // Without the pointer nothing answers and the study would wait: a minute is plenty (~1 s).
+    ASSERT_EQ(waitFor(pid, 60), 0) << readFile(out / "log.txt") << readFile(out / "sub-1" / "ses-1" / "events.csv");
+    const auto answers = readCsv(out / "sub-1" / "ses-1" / "answers.csv");
+    ASSERT_EQ(answers.size(), 3u) << readFile(out / "sub-1" / "ses-1" / "answers.csv");
+    EXPECT_EQ(answers[0].at("item"), "agency");
+    EXPECT_EQ(answers[0].at("value"), "2") << "the second of 7 boxes";
+    EXPECT_EQ(answers[1].at("item"), "own");
+    EXPECT_EQ(answers[1].at("value"), "15") << "the slider where the ray meets its line";
+    EXPECT_EQ(answers[2].at("item"), "lead");
+    EXPECT_EQ(answers[2].at("value"), "1");
+    EXPECT_EQ(answers[2].at("label"), "me");
 }

@@ -9,6 +9,7 @@
 #include <charconv>
 #include <cmath>
 #include <iostream>
+#include <optional>
 
 namespace posesynth::app {
 
@@ -87,6 +88,11 @@ void StudyRunner::observeRig(const core::SampleRequest&, size_t, std::string_vie
     const core::TrackedPose& head = rig[core::BindPoint::Head];
     headValid_ = head.usable();
     if (headValid_) head_ = head.pose;
+    const core::TrackedPose* aims[2] = {&rig[core::BindPoint::LeftAim], &rig[core::BindPoint::RightAim]};
+    for (size_t h = 0; h < 2; ++h) {
+        aimValid_[h] = aims[h]->usable();
+        if (aimValid_[h]) aim_[h] = aims[h]->pose;
+    }
 }
 
 bool StudyRunner::post(StudyCommand command) {
@@ -128,6 +134,7 @@ void StudyRunner::event(const FrameTime& now, const std::string& name, const std
 
 void StudyRunner::step(const FrameTime& now) {
     if (!active() || study().finished) return;
+    env_.headsetPanel.pointerHit.reset();  // the questionnaire's pointer ray sets it again
     lastTime_ = now.experimentTime;
     updateTimeLeft();
     if (const auto c = StudyCommand(posted_.exchange(0)); c != StudyCommand::None) handleCommand(c, now);
@@ -405,6 +412,7 @@ void StudyRunner::showItem(const FrameTime& now) {
     itemFrame_ = now.frame;
     itemTime_ = now.experimentTime;
     highlight_ = -1;
+    pointed_ = -1;
     const StudyItem& item = *items_[item_].second;
     numberValue_ = item.start;
     fillItemPanel();
@@ -429,7 +437,37 @@ void StudyRunner::handleQuestionnaire(const FrameTime& now) {
         }
         fillItemPanel();
     }
+    if (pointAtItem()) fillItemPanel();
     if (highlight_ >= 0 && pressed(config::StudyButton::Trigger)) answerItem(now);
+}
+
+// The pointer ray of the right controller's aim pose (else the left's) against the panel: the dot
+// where it meets it; moving onto another option (or slider step) selects it, so the thumbstick can
+// still move the answer while the pointer rests. The number item is answered with the thumbstick.
+bool StudyRunner::pointAtItem() {
+    render::HeadsetPanel& p = env_.headsetPanel;
+    std::optional<render::HeadsetPanelHit> hit;
+    for (const size_t h : {size_t(1), size_t(0)}) {
+        if (!aimValid_[h]) continue;
+        const glm::vec3 origin = aim_[h].position;
+        hit = render::hitHeadsetPanel(p, origin, aim_[h].rotation * glm::vec3(0.0f, 0.0f, -1.0f));
+        if (hit) break;
+    }
+    p.pointerHit.reset();
+    if (!hit) {
+        pointed_ = -1;
+        return false;
+    }
+    p.pointerHit = hit->point;
+    int over = -1;
+    if (p.kind == render::HeadsetPanel::Kind::Choices)
+        over = hit->option;
+    else if (p.kind == render::HeadsetPanel::Kind::Slider && hit->sliderValue)
+        over = int(std::lround(*hit->sliderValue * 100.0f));
+    const bool moved = over >= 0 && over != pointed_ && over != highlight_;
+    pointed_ = over;
+    if (moved) highlight_ = over;
+    return moved;
 }
 
 void StudyRunner::answerItem(const FrameTime& now) {
@@ -474,7 +512,8 @@ void StudyRunner::fillItemPanel() {
     p.options.clear();
     p.highlighted = -1;
     p.value = -1.0f;
-    p.footer = highlight_ < 0 ? "Push the thumbstick to answer" : "Thumbstick left/right to change, trigger to confirm";
+    p.footer = highlight_ < 0 ? "Point at an answer or push the thumbstick"
+                              : "Trigger to confirm (point or thumbstick left/right to change)";
     switch (item->kind) {
         case StudyItem::Kind::Likert:
             p.kind = render::HeadsetPanel::Kind::Choices;
@@ -501,6 +540,8 @@ void StudyRunner::fillItemPanel() {
             p.kind = render::HeadsetPanel::Kind::Number;
             // The panel's contract: body holds the number being entered; the wording moves to the title.
             p.title += ": " + item->text;
+            p.footer = highlight_ < 0 ? "Push the thumbstick to answer"
+                                      : "Thumbstick left/right to change, trigger to confirm";
             p.body = highlight_ < 0 ? std::string() : number(numberValue_);
             break;
         case StudyItem::Kind::Invalid:

@@ -62,6 +62,7 @@ private:
     void nextTrial(const FrameTime& now);
     void handleCommand(StudyCommand c, const FrameTime& now);
     void handleQuestionnaire(const FrameTime& now);
+    bool pointAtItem();  // the controllers' pointer rays; true when the answer changed
     bool pressed(config::StudyButton button) const;
     void placePanel();
     void fillInstructionPanel();
@@ -82,6 +83,10 @@ private:
     Input now_, before_;
     core::Transform head_{};
     bool headValid_ = false;
+    // The controllers' aim poses (0 left, 1 right) for the pointer ray.
+    std::array<core::Transform, 2> aim_{};
+    std::array<bool, 2> aimValid_{};
+    int pointed_ = -1;  // the option / slider step the pointer was over last frame (-1: none)
 
     State state_ = State::Instruction;
     size_t index_ = 0;  // into the plan

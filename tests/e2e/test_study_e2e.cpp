@@ -1,6 +1,8 @@
 // Session recordings through the real binary on the simulated runtime and lavapipe: the headset
 // user's rig (OpenXR binds, hand joints) recorded and replayed bit for bit, and a run killed with
 // SIGKILL whose recording still holds all but (at most) its last second.
+#include "../support/child_process.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -51,38 +53,11 @@ std::string readFile(const fs::path& p) {
 
 // `env`: NAME=VALUE entries added to this process's environment for the child.
 pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const std::vector<std::string>& env = {}) {
-    std::vector<std::string> envStrings(env);
-    for (char** e = environ; *e; ++e) envStrings.emplace_back(*e);
-    std::vector<char*> envp;
-    for (auto& s : envStrings) envp.push_back(s.data());
-    envp.push_back(nullptr);
-    std::vector<std::string> argStrings{kBinary};
-    argStrings.insert(argStrings.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& s : argStrings) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    pid_t pid = -1;
-    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), envp.data());
-    posix_spawn_file_actions_destroy(&actions);
-    return rc == 0 ? pid : -1;
+    return posesynth::testing::spawnLogged(kBinary, args, log, env);
 }
 
 int waitFor(pid_t pid, int timeoutSeconds) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeoutSeconds);
-    int status = 0;
-    while (waitpid(pid, &status, WNOHANG) == 0) {
-        if (std::chrono::steady_clock::now() > deadline) {
-            kill(pid, SIGKILL);
-            waitpid(pid, &status, 0);
-            return -2;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return posesynth::testing::waitFor(pid, timeoutSeconds, 20);
 }
 
 std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& dir, int timeoutSeconds = 180,
@@ -118,8 +93,7 @@ nlohmann::json call(int port, const std::string& method, const std::string& toke
     params["token"] = token;
     if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
         const std::string line =
-            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", params}}.dump() +
-            "\n";
+            nlohmann::json{{"jsonrpc", "2.0"}, {"id", 1}, {"method", method}, {"params", params}}.dump() + "\n";
         ::send(fd, line.data(), line.size(), MSG_NOSIGNAL);
         std::string buf;
         char tmp[4096];
@@ -470,8 +444,8 @@ TEST(StudyE2E, RecordingStartedFromTheApiReplaysThroughTheWholeAppAsOffline) {
     };
     waitForFrame(30);
     const nlohmann::json started = call(port, "recording.start", "api-replay", {{"dir", rec.string()}});
-    const nlohmann::json changed =
-        call(port, "parameters.set", "api-replay", {{"converter", "mix"}, {"name", "weight/userA/Spine"}, {"value", 0.25}});
+    const nlohmann::json changed = call(port, "parameters.set", "api-replay",
+                                        {{"converter", "mix"}, {"name", "weight/userA/Spine"}, {"value", 0.25}});
     waitForFrame(frameNow() + 90);
     const nlohmann::json stopped = call(port, "recording.stop", "api-replay");
     kill(pid, SIGTERM);

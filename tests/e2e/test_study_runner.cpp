@@ -6,6 +6,8 @@
 // overwrite or mix data.
 #include "posesynth/render/image_io.hpp"
 
+#include "../support/child_process.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -59,38 +61,11 @@ std::string readFile(const fs::path& p) {
 }
 
 pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const std::vector<std::string>& env = kEnv) {
-    std::vector<std::string> envStrings(env);
-    for (char** e = environ; *e; ++e) envStrings.emplace_back(*e);
-    std::vector<char*> envp;
-    for (auto& s : envStrings) envp.push_back(s.data());
-    envp.push_back(nullptr);
-    std::vector<std::string> argStrings{kBinary};
-    argStrings.insert(argStrings.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& s : argStrings) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    pid_t pid = -1;
-    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), envp.data());
-    posix_spawn_file_actions_destroy(&actions);
-    return rc == 0 ? pid : -1;
+    return posesynth::testing::spawnLogged(kBinary, args, log, env);
 }
 
 int waitFor(pid_t pid, int timeoutSeconds) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeoutSeconds);
-    int status = 0;
-    while (waitpid(pid, &status, WNOHANG) == 0) {
-        if (std::chrono::steady_clock::now() > deadline) {
-            kill(pid, SIGKILL);
-            waitpid(pid, &status, 0);
-            return -2;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return posesynth::testing::waitFor(pid, timeoutSeconds, 10);
 }
 
 std::pair<int, std::string> run(const std::vector<std::string>& args, const fs::path& log,

@@ -85,7 +85,9 @@ lockstep)
   serve serve.log --lockstep --frames 300
   server=$!
   sleep 0.5
-  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --frames 300 \
+  # A runs until the server ends the session: a frame whose tick is late shows the last Poses
+  # and waits for that tick again, so a client's frames can outnumber the session's ticks.
+  timeout 60 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --realtime --frames 100000 \
       >a.log 2>&1 &
   a=$!
   "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --realtime --frames 300 >b1.log 2>&1 &
@@ -97,6 +99,7 @@ lockstep)
       >b2.log 2>&1 &
   b2=$!
   timeout 60 tail --pid=$server -f /dev/null
+  kill -0 $server 2>/dev/null && { kill $server; fail "the lockstep server did not reach its 300 ticks in 60 s"; }
   wait $server || fail "the lockstep server did not end cleanly"
   wait $a || fail "client A did not see the session to its end"
   wait $b2

@@ -345,6 +345,7 @@ TEST(SelfView, LockstepWaitIsBoundedAndAMissShowsTheLastPoses) {
     const uint32_t tick = s.a->lockstepTick(0);
     EXPECT_FALSE(s.a->waitPosesForTick(tick, net::monotonicNs() + 11'000'000, ptrs));
     EXPECT_EQ(s.a->lockstepMisses(), 1u);
+    EXPECT_EQ(s.a->lockstepTick(1), tick) << "a miss holds the tick: the next frame waits for it again";
     EXPECT_EQ(poses[0].anchorPosition, core::Vec3(1.0f, 2.0f, 3.0f));
     core::Rig rest;
     s.tick(tick, rest, rest, false);
@@ -362,7 +363,7 @@ TEST(SelfView, LockstepWaitIsBoundedAndAMissShowsTheLastPoses) {
     app::NetClientPump pump(*s.a, *s.sceneA, options, out, err);
     s.sceneA->graph.setPose(0, poses[0]);
     const core::Pose before = s.sceneA->graph.pose(0);
-    pump.fillPoses(s.sceneA->graph, {0.5, 1, 0});  // tick + 1: never evaluated
+    pump.fillPoses(s.sceneA->graph, {0.5, 2, 0});  // frame 2 (the held tick + 1): never evaluated
     EXPECT_EQ(s.sceneA->graph.pose(0).anchorPosition, before.anchorPosition);
     EXPECT_EQ(pump.lockstepMisses(), 2u);
     std::string reason;

@@ -39,23 +39,13 @@ const CLI::Validator kFinite(
     },
     "FINITE");
 
-// Prints every diagnostic; returns the number of errors.
-size_t report(const config::LoadResult& result, std::ostream& err) {
-    size_t errors = 0;
-    for (const config::Diagnostic& d : result.diagnostics) {
-        err << d.format() << '\n';
-        errors += d.severity == config::Diagnostic::Severity::Error ? 1 : 0;
-    }
-    return errors;
-}
-
 int validate(const std::vector<std::string>& files, bool printOrder, std::ostream& out, std::ostream& err) {
     int status = kExitOk;
     for (const std::string& file : files) {
         // The files the experiment names, loaded as `run` would (experiment_check.hpp): what run
         // fails on is an error here, what it falls back on a warning.
         auto loaded = loadExperimentFor(ExperimentCommand::Validate, file, err);
-        const size_t errors = report(loaded, err);
+        const size_t errors = printDiagnostics(loaded.diagnostics, err);
         const size_t warnings = loaded.diagnostics.size() - errors;
         if (errors > 0) {
             err << file << ": " << errors << " error(s)\n";

@@ -154,20 +154,11 @@ void clipSources(std::vector<ClipRig> clipRigs, SessionParts& parts) {
     });
 }
 
-size_t report(const config::LoadResult& result, std::ostream& err) {
-    size_t errors = 0;
-    for (const config::Diagnostic& d : result.diagnostics) {
-        err << d.format() << '\n';
-        errors += d.severity == config::Diagnostic::Severity::Error ? 1 : 0;
-    }
-    return errors;
-}
-
 }  // namespace
 
 int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     auto loaded = loadExperimentFor(ExperimentCommand::Evaluate, o.file, err);
-    const size_t errors = report(loaded, err);
+    const size_t errors = printDiagnostics(loaded.diagnostics, err);
     if (!loaded.ok()) {
         err << o.file << ": " << errors << " error(s); nothing evaluated\n";
         return kExitFailure;

@@ -237,12 +237,17 @@ config::LoadResult loadExperimentTextFor(ExperimentCommand command, std::string_
     return checked(command, config::loadExperimentString(text, sourceName), notes);
 }
 
-bool checkJoinedScene(config::Experiment& scene, std::ostream& err) {
+size_t printDiagnostics(const std::vector<Diagnostic>& diagnostics, std::ostream& err) {
     size_t errors = 0;
-    for (const Diagnostic& d : checkExperimentFor(ExperimentCommand::Join, scene, err)) {
+    for (const Diagnostic& d : diagnostics) {
         err << d.format() << '\n';
-        errors += d.severity == Diagnostic::Severity::Error;
+        errors += d.severity == Diagnostic::Severity::Error ? 1 : 0;
     }
+    return errors;
+}
+
+bool checkJoinedScene(config::Experiment& scene, std::ostream& err) {
+    const size_t errors = printDiagnostics(checkExperimentFor(ExperimentCommand::Join, scene, err), err);
     if (errors > 0) err << "join: the scene from the server has " << errors << " error(s); not joined\n";
     return errors == 0;
 }

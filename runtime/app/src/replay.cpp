@@ -297,11 +297,7 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
         // Relative paths in the stored text resolve against where the file was.
         loaded = loadExperimentTextFor(ExperimentCommand::Replay, rec->experimentText, rec->experimentFile, err);
     }
-    size_t errors = 0;
-    for (const config::Diagnostic& d : loaded.diagnostics) {
-        err << d.format() << '\n';
-        errors += d.severity == config::Diagnostic::Severity::Error;
-    }
+    const size_t errors = printDiagnostics(loaded.diagnostics, err);
     if (!loaded.ok()) {
         err << (changed ? o.experiment : rec->experimentFile + " (as stored in the recording)") << ": " << errors
             << " error(s); nothing replayed\n";

@@ -99,11 +99,7 @@ private:
             env_.experiment = std::move(env_.parts.input.experiment);
         } else {
             auto loaded = loadExperimentFor(ExperimentCommand::Run, env_.options.file, env_.err);
-            size_t errors = 0;
-            for (const config::Diagnostic& d : loaded.diagnostics) {
-                env_.err << d.format() << '\n';
-                errors += d.severity == config::Diagnostic::Severity::Error;
-            }
+            const size_t errors = printDiagnostics(loaded.diagnostics, env_.err);
             if (!loaded.ok()) {
                 env_.err << env_.options.file << ": " << errors << " error(s); nothing run\n";
                 return env_.fail("error: experiment file");

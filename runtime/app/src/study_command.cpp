@@ -122,11 +122,7 @@ int runStudy(const StudyCommandOptions& o, std::ostream& out, std::ostream& err)
         return kExitUsage;
     }
     auto loaded = loadExperimentFor(ExperimentCommand::Run, o.run.file, err);
-    size_t errors = 0;
-    for (const config::Diagnostic& d : loaded.diagnostics) {
-        err << d.format() << '\n';
-        errors += d.severity == config::Diagnostic::Severity::Error;
-    }
+    const size_t errors = printDiagnostics(loaded.diagnostics, err);
     if (!loaded.ok()) {
         err << o.run.file << ": " << errors << " error(s); nothing run\n";
         return kExitFailure;

@@ -213,6 +213,9 @@ uint32_t Client::lockstepTick(uint64_t frame) {
     }
     return uint32_t(int64_t(frame) + m.tickOffset);
 }
+void Client::holdLockstepTick() {
+    --impl_->tickOffset;
+}
 bool Client::gaveUp() const {
     return impl_->gaveUp || impl_->error == JoinError::Refused;
 }

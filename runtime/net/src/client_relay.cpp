@@ -13,6 +13,7 @@ bool Client::waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core:
         if (!connected()) return false;  // the session ended (or the server is gone): no miss
         if (now >= deadlineNs) {
             ++lockstepMisses_;  // the caller shows what it showed last
+            holdLockstepTick();  // and the next frame waits for this tick again
             return false;
         }
         // ENet waits in whole milliseconds: 2 ms from now blocks for one (no spinning).

@@ -12,6 +12,7 @@
 #include "posesynth/avatars/procedural.hpp"
 
 #include "../app/study_test_support.hpp"
+#include "../../../runtime/app/src/bundle_deflate.hpp"
 
 #include <gtest/gtest.h>
 
@@ -376,8 +377,10 @@ TEST(UserPlacement, ARemoteUsersPlacementTravelsToItsJoinClient) {
                          "(aligned to user B; by its join client"),
               std::string::npos)
         << r.out << r.err;
-    // It travels as fields of the user in the scene's JSON.
-    const std::string text(bundle.value().begin(), bundle.value().end());
+    // It travels as fields of the user in the scene's JSON (the bundle is deflated on the wire).
+    auto raw = app::inflateBundle(bundle.value(), size_t(64) << 20);
+    ASSERT_TRUE(raw) << raw.message();
+    const std::string text(raw.value().begin(), raw.value().end());
     ASSERT_NE(text.find("\"heading\""), std::string::npos);
 }
 

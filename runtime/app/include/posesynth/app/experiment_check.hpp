@@ -41,6 +41,9 @@ std::vector<config::Diagnostic> checkExperimentFor(ExperimentCommand command, co
 // diagnostics to `err`, false when there is an error.
 bool checkJoinedScene(config::Experiment& scene, std::ostream& err);
 
+// Prints each diagnostic as file:line:column (one a line) to `err`; returns how many are errors.
+size_t printDiagnostics(const std::vector<config::Diagnostic>& diagnostics, std::ostream& err);
+
 // Every check (what validate runs); kept for the tests and tools that call it directly.
 std::vector<config::Diagnostic> checkReferencedFiles(const config::Experiment& experiment);
 

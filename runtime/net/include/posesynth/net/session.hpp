@@ -180,6 +180,8 @@ public:
     // Lockstep: the tick of the client's frame `frame`. A client that (re)joins starts at the
     // server's current tick (SessionInfo): the first call after a join maps `frame` there.
     uint32_t lockstepTick(uint64_t frame);
+    // Lockstep: the next frame maps to the tick this frame had (after a miss).
+    void holdLockstepTick();
     // What this client presents when it comes back (ClientOptions::token).
     const SessionToken& sessionToken() const;
     uint64_t sceneBytes() const;  // scene bytes received (0 on a rejoin that kept the scene)
@@ -197,7 +199,8 @@ public:
     bool posesForTick(uint32_t tick, std::span<core::Pose* const> poses);
     // Lockstep: services the connection until tick `tick`'s Poses are there or `deadlineNs` (host
     // monotonic) passes. False on a miss: `poses` are left as they were (the caller shows its last
-    // Poses) and the miss is counted (lockstepMisses).
+    // Poses) and the miss is counted (lockstepMisses). A miss holds the tick: the next frame asks
+    // for (and sends its rig for) the same tick again, so a client never runs ahead of the server.
     bool waitPosesForTick(uint32_t tick, int64_t deadlineNs, std::span<core::Pose* const> poses);
     uint64_t lockstepMisses() const;
 

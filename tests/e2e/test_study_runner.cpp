@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -309,6 +310,20 @@ TEST(StudyRunner, TheBidsExportOfAStudyRecordingHasItsTrialsAsEvents) {
     }
     ASSERT_EQ(conditions.size(), 12u) << readFile(events);
     for (size_t i = 0; i < conditions.size(); ++i) EXPECT_EQ(conditions[i], kLatinRows[1][(i % 6) / 2]) << i;
+
+    // The export with its trial events is a valid BIDS dataset (when scripts/setup.sh installed
+    // the validator; the plain recording's export is checked in BidsExport.PassesTheBidsValidator).
+    const fs::path validator =
+        fs::path(POSESYNTH_SOURCE_DIR) / "build-tools" / "bids-validator" / "node_modules" / ".bin" / "bids-validator";
+    if (!fs::exists(validator))
+        GTEST_SKIP() << "SKIPPED: the BIDS validator is not installed (" << validator.string() << ")";
+    const fs::path report = out / "validator.txt";
+    const std::string command =
+        "'" + validator.string() + "' '" + (out / "bids").string() + "' > '" + report.string() + "' 2>&1";
+    const int validated = std::system(command.c_str());
+    const std::string text = readFile(report);
+    EXPECT_EQ(validated, 0) << text;
+    EXPECT_EQ(text.find("[ERR]"), std::string::npos) << text;
 }
 
 TEST(StudyRunner, AKilledRunIsFinishedByResumeWithEveryTrialOnce) {

@@ -228,6 +228,10 @@ void copyToHostBarrier(VkCommandBuffer cmd);
 void imageBarrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect, VkPipelineStageFlags2 srcStage,
                   VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
                   VkImageLayout oldLayout, VkImageLayout newLayout, uint32_t layer = 0);
+// The same over any subresource range (e.g. a run of mip levels).
+void imageBarrier(VkCommandBuffer cmd, VkImage image, const VkImageSubresourceRange& range,
+                  VkPipelineStageFlags2 srcStage, VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage,
+                  VkAccessFlags2 dstAccess, VkImageLayout oldLayout, VkImageLayout newLayout);
 
 struct Renderer::Impl {
     Context* context = nullptr;

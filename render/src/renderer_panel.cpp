@@ -31,21 +31,8 @@ bool sameDrawing(const HeadsetPanel& a, const HeadsetPanel& b) {
 void mipBarrier(VkCommandBuffer cmd, VkImage image, uint32_t level, uint32_t count, VkPipelineStageFlags2 srcStage,
                 VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess,
                 VkImageLayout oldLayout, VkImageLayout newLayout) {
-    VkImageMemoryBarrier2 barrier{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER_2};
-    barrier.srcStageMask = srcStage;
-    barrier.srcAccessMask = srcAccess;
-    barrier.dstStageMask = dstStage;
-    barrier.dstAccessMask = dstAccess;
-    barrier.oldLayout = oldLayout;
-    barrier.newLayout = newLayout;
-    barrier.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-    barrier.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-    barrier.image = image;
-    barrier.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, level, count, 0, 1};
-    VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
-    dep.imageMemoryBarrierCount = 1;
-    dep.pImageMemoryBarriers = &barrier;
-    vkCmdPipelineBarrier2(cmd, &dep);
+    imageBarrier(cmd, image, VkImageSubresourceRange{VK_IMAGE_ASPECT_COLOR_BIT, level, count, 0, 1}, srcStage,
+                 srcAccess, dstStage, dstAccess, oldLayout, newLayout);
 }
 
 }  // namespace

@@ -9,6 +9,8 @@
 #include "posesynth/core/math.hpp"
 #include "posesynth/render/image_io.hpp"
 
+#include "../support/child_process.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -50,30 +52,11 @@ fs::path freshDir(const std::string& name) {
     return dir;
 }
 
-// Starts the binary with extra environment variables; output goes to `log`.
+// Starts the binary with extra environment variables (they win over this process's); output goes to `log`.
 pid_t spawn(const std::vector<std::string>& args, const std::map<std::string, std::string>& env, const fs::path& log) {
-    std::vector<std::string> envStrings;
-    for (char** e = environ; *e; ++e) {
-        const std::string kv(*e);
-        if (!env.count(kv.substr(0, kv.find('=')))) envStrings.push_back(kv);
-    }
-    for (const auto& [k, v] : env) envStrings.push_back(k + "=" + v);
-    std::vector<char*> envp;
-    for (auto& s : envStrings) envp.push_back(s.data());
-    envp.push_back(nullptr);
-    std::vector<std::string> argStrings{kBinary};
-    argStrings.insert(argStrings.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& s : argStrings) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    pid_t pid = -1;
-    const int rc = posix_spawn(&pid, kBinary.c_str(), &actions, nullptr, argv.data(), envp.data());
-    posix_spawn_file_actions_destroy(&actions);
-    return rc == 0 ? pid : -1;
+    std::vector<std::string> entries;
+    for (const auto& [k, v] : env) entries.push_back(k + "=" + v);
+    return posesynth::testing::spawnLogged(kBinary, args, log, entries);
 }
 
 std::string readFile(const fs::path& p) {
@@ -84,17 +67,7 @@ std::string readFile(const fs::path& p) {
 }
 
 int waitFor(pid_t pid, int timeoutSeconds) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeoutSeconds);
-    int status = 0;
-    while (waitpid(pid, &status, WNOHANG) == 0) {
-        if (std::chrono::steady_clock::now() > deadline) {
-            kill(pid, SIGKILL);
-            waitpid(pid, &status, 0);
-            return -2;  // hung
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return posesynth::testing::waitFor(pid, timeoutSeconds, 20);  // -2: hung
 }
 
 RunResult run(const std::vector<std::string>& args, const std::map<std::string, std::string>& env = {},

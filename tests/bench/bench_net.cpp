@@ -11,6 +11,7 @@
 //   ./build/tests/posesynth_net_bench --benchmark_filter=none   (summary only)
 
 #include "../support/experiment_motion.hpp"
+#include "live_motion.hpp"
 
 #include "posesynth/net/messages.hpp"
 #include "posesynth/net/pose_codec.hpp"
@@ -20,6 +21,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <deque>
 #include <string>
 #include <vector>
@@ -148,6 +151,172 @@ void printSummary() {
                 double(rigTotal) / double(std::max<size_t>(1, m.firstUserRigs.size())), rigMin, rigMax);
 }
 
+// --- the live experiment, two clients with tracked hands ----------------------------------------
+
+constexpr size_t kLiveAckDelays[] = {2, 4};  // ticks: a loopback round trip, and a loaded or Wi-Fi one
+
+const bench::LiveMotion& liveMotion(bool flexing) {
+    static const bench::LiveMotion rigid = bench::liveMotion(
+        std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/network/coembodiment_live.toml", kSeconds, false);
+    static const bench::LiveMotion flex = bench::liveMotion(
+        std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/network/coembodiment_live.toml", kSeconds, true);
+    return flexing ? flex : rigid;
+}
+
+// What the deltas of a stream look like, per joint group of the humanoid (the anchor and the
+// pelvis offset as two more rows): how many joints change per Pose and tick, and how large the
+// differences of their rotation components are (|d| in classes 0, 1, 2-3, 4-7, 8-31, 32-255,
+// more), against the baseline the receiver acknowledged.
+struct DeltaStats {
+    static constexpr size_t kClasses = 7;
+    struct Row {
+        std::string label;
+        size_t joints = 0;
+        double changed = 0.0;       // joints changed, summed over Poses and ticks
+        double largestMoved = 0.0;  // of which the dropped component changed
+        double classes[kClasses] = {};
+    };
+    std::vector<Row> rows;
+    size_t samples = 0;  // Poses x ticks
+};
+
+size_t deltaClass(int32_t d) {
+    const int32_t a = d < 0 ? -d : d;
+    if (a == 0) return 0;
+    if (a == 1) return 1;
+    if (a <= 3) return 2;
+    if (a <= 7) return 3;
+    if (a <= 31) return 4;
+    if (a <= 255) return 5;
+    return 6;
+}
+
+void addRotation(DeltaStats::Row& row, const net::QuantRotation& v, const net::QuantRotation& b) {
+    if (v == b) return;
+    row.changed += 1.0;
+    if (v.largest != b.largest) {
+        row.largestMoved += 1.0;
+        return;
+    }
+    for (int i = 0; i < 3; ++i) row.classes[deltaClass(v.c[i] - b.c[i])] += 1.0;
+}
+
+void addPosition(DeltaStats::Row& row, const net::QuantPosition& v, const net::QuantPosition& b) {
+    if (v == b) return;
+    row.changed += 1.0;
+    for (int i = 0; i < 3; ++i) row.classes[deltaClass(v.c[i] - b.c[i])] += 1.0;
+}
+
+struct LiveSizes {
+    double meanPerPose = 0.0;
+    size_t maxPacket = 0;
+    DeltaStats stats;
+};
+
+// All of the graph's Poses in one PoseFrame per tick (what the server sends every client),
+// acknowledgements `ackDelay` ticks late; every packet is decoded and checked bit for bit.
+LiveSizes measureLive(const bench::LiveMotion& m, size_t ackDelay) {
+    std::vector<core::LayoutPtr> layouts;
+    for (const core::Pose& p : m.ticks[0]) layouts.push_back(p.layout);
+    net::PoseFrameEncoder enc(layouts);
+    net::PoseFrameDecoder dec(layouts);
+    std::vector<core::Pose> got, want;
+    for (const auto& l : layouts) {
+        got.push_back(core::Pose::rest(l));
+        want.push_back(core::Pose::rest(l));
+    }
+    std::vector<core::Pose*> gotPtr;
+    for (auto& p : got) gotPtr.push_back(&p);
+    LiveSizes s;
+    const core::PoseLayout& humanoid = *layouts[0];
+    s.stats.rows.push_back({"anchor position", 1});
+    s.stats.rows.push_back({"anchor rotation", 1});
+    s.stats.rows.push_back({"pelvis offset", 1});
+    for (const core::JointGroup& g : humanoid.groups()) s.stats.rows.push_back({g.label, g.count});
+    std::vector<std::vector<net::QuantPose>> sent;  // [tick][pose]
+    std::deque<std::optional<uint32_t>> acks(ackDelay);
+    size_t total = 0;
+    std::vector<uint8_t> packet;
+    for (size_t t = 0; t < m.ticks.size(); ++t) {
+        std::vector<const core::Pose*> poses;
+        for (const core::Pose& p : m.ticks[t]) poses.push_back(&p);
+        enc.setFrame(static_cast<uint32_t>(t), poses);
+        sent.emplace_back();
+        for (size_t i = 0; i < layouts.size(); ++i) sent.back().push_back(enc.quantised(i));
+        packet.clear();
+        enc.encode({int64_t(t), int64_t(t)}, acks.front(), packet);
+        const std::optional<uint32_t> ack = acks.front();
+        acks.pop_front();
+        net::PoseFrameInfo info;
+        if (!dec.decode(packet, info, gotPtr)) std::abort();  // the tests cover this; never here
+        for (size_t i = 0; i < layouts.size(); ++i) {
+            enc.reconstruct(i, want[i]);
+            if (std::memcmp(want[i].joints.data(), got[i].joints.data(), got[i].joints.size() * sizeof(core::Quat)))
+                std::abort();
+        }
+        acks.push_back(dec.newestTick());
+        total += packet.size();
+        s.maxPacket = std::max(s.maxPacket, packet.size());
+        if (!info.baselineTick || !ack) continue;
+        for (size_t i = 0; i < layouts.size(); ++i) {
+            if (layouts[i]->groupCount() != humanoid.groupCount()) continue;
+            const net::QuantPose& v = sent[t][i];
+            const net::QuantPose& b = sent[*ack][i];
+            addPosition(s.stats.rows[0], v.anchorPosition, b.anchorPosition);
+            addRotation(s.stats.rows[1], v.anchorRotation, b.anchorRotation);
+            addPosition(s.stats.rows[2], v.pelvisOffset, b.pelvisOffset);
+            for (size_t g = 0; g < humanoid.groupCount(); ++g) {
+                const core::JointGroup& group = humanoid.groups()[g];
+                for (uint32_t j = group.first; j < group.first + group.count; ++j)
+                    addRotation(s.stats.rows[3 + g], v.joints[j], b.joints[j]);
+            }
+            ++s.stats.samples;
+        }
+    }
+    s.meanPerPose = double(total) / double(m.ticks.size()) / double(layouts.size());
+    return s;
+}
+
+void printDeltaStats(const DeltaStats& d) {
+    std::printf("  %-16s %6s %9s %8s   |component difference|: %6s %6s %6s %6s %6s %6s %6s\n", "part / group", "joints",
+                "changed", "largest", "0", "1", "2-3", "4-7", "8-31", "32-255", "more");
+    for (const DeltaStats::Row& r : d.rows) {
+        double n = 0.0;
+        for (double c : r.classes) n += c;
+        std::printf("  %-16s %6zu %9.2f %8.3f   %22s", r.label.c_str(), r.joints, r.changed / double(d.samples),
+                    r.largestMoved / double(d.samples), "");
+        for (double c : r.classes) std::printf(" %5.1f%%", n > 0.0 ? 100.0 * c / n : 0.0);
+        std::printf("\n");
+    }
+}
+
+void printLiveSummary() {
+    std::printf(
+        "\nLive experiment (network/coembodiment_live.toml), 2 clients with tracked hands, all %s Poses in one "
+        "PoseFrame per tick, %.0f s at 90 Hz:\n",
+        "3", kSeconds);
+    std::printf("%-44s %6s %14s %15s\n", "hands", "ack", "mean per Pose", "max per packet");
+    for (bool flexing : {false, true}) {
+        const bench::LiveMotion& m = liveMotion(flexing);
+        if (!m.error.empty()) {
+            std::printf("live motion: %s\n", m.error.c_str());
+            return;
+        }
+        for (size_t delay : kLiveAckDelays) {
+            const LiveSizes s = measureLive(m, delay);
+            std::printf(
+                "%-44s %4zu t %12.1f B %13zu B\n",
+                flexing ? "tracked, every finger flexing and opening" : "tracked, still in the grip (sim headset)",
+                delay, s.meanPerPose, s.maxPacket);
+            if (delay == kLiveAckDelays[0]) {
+                std::printf("  changed per humanoid Pose and tick (mean), ack %zu ticks late:\n", delay);
+                printDeltaStats(s.stats);
+            }
+        }
+    }
+    std::printf("(per Pose on the wire: add 10 B of ENet per datagram, i.e. 3.3 B per Pose)\n");
+}
+
 // One humanoid Pose (the fused one) per iteration: quantise, then code against the tick 2 before.
 void BM_PoseEncode(benchmark::State& state) {
     const Motion& m = motion();
@@ -240,6 +409,7 @@ BENCHMARK(BM_RigEncodeDecode);
 
 int main(int argc, char** argv) {
     printSummary();
+    printLiveSummary();
     benchmark::Initialize(&argc, argv);
     if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
     benchmark::RunSpecifiedBenchmarks();

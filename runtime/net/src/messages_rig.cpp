@@ -186,8 +186,10 @@ std::optional<core::Quat> gripFrame(const core::Rig& rig, size_t side) {
 }
 
 // Compact hand joints: 1 bit "in the grip's frame", else the palm's rotation; then the finger
-// chains in that frame.
-void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, const core::Vec3& palmAt, uint32_t& clamped) {
+// chains in that frame. A chain's first joint goes from the palm as tracked, not as rounded to
+// the world grid: the hand's shape then keeps its integers while the hand moves rigidly (the
+// rounding of the palm shifts the whole hand, it does not bend the fingers the IK aims along).
+void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, uint32_t& clamped) {
     const core::HandJoints& hand = rig.hands[side];
     std::optional<core::Quat> frame = gripFrame(rig, side);
     w.boolean(frame.has_value());
@@ -199,7 +201,8 @@ void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, const cor
         frame = dequantiseRotation(palmQ);
     }
     for (const auto& chain : kFingerChains) {
-        core::Vec3 at = writeRelativeIn(w, *frame, hand.joints[chain[0]].position, palmAt, kChainFirstBits, clamped);
+        core::Vec3 at = writeRelativeIn(w, *frame, hand.joints[chain[0]].position, hand.joints[0].position,
+                                        kChainFirstBits, clamped);
         for (size_t k = 1; k < 4; ++k)
             at = writeRelativeIn(w, *frame, hand.joints[chain[k]].position, at, kChainNextBits, clamped);
     }
@@ -217,7 +220,7 @@ void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
         wire::writePosition(w, palm, kWorldPositionBits);
         const core::Vec3 palmAt = dequantisePosition(palm);
         if (msg.shortForm && msg.compactHands) {
-            writeCompactHand(w, msg.rig, side, palmAt, clamped);
+            writeCompactHand(w, msg.rig, side, clamped);
             continue;
         }
         for (size_t j = 0; j < core::kHandJointCount; ++j) {

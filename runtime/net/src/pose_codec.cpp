@@ -220,6 +220,11 @@ void PoseFrameEncoder::reconstruct(size_t index, core::Pose& out) const {
     dequantisePose(ring_[*current_ % ring_.size()].poses[index], out);
 }
 
+const QuantPose& PoseFrameEncoder::quantised(size_t index) const {
+    assert(current_ && index < layouts_.size());
+    return ring_[*current_ % ring_.size()].poses[index];
+}
+
 Encoded PoseFrameEncoder::encode(const PoseFrameTimes& times, std::optional<uint32_t> ackedTick,
                                  std::vector<uint8_t>& out) const {
     wire::Out o(out);

@@ -7,9 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 
 using namespace posesynth;
 using namespace posesynth::net;
@@ -133,4 +136,44 @@ TEST(RigShortForm, AnyReferenceAClientSendsCompletesWithoutOverflow) {
         RigMessage back = decoded(packetOf(shortOf(threePointRig(), false)));
         EXPECT_TRUE(completeShortRig(back, std::numeric_limits<uint32_t>::max(), 0u, ref));
     }
+}
+
+TEST(RigShortForm, ACompactHandMovingRigidlyKeepsItsShape) {
+    // A hand fixed in its grip's frame, carried through the world's 1/1024 m grid in steps of a
+    // fraction of a step: the palm's rounding changes, the fingers' positions relative to the
+    // palm (what the IK aims the fingers along) must not. Coded from the rounded palm, they moved
+    // by up to a grid step (about a millimetre, degrees on a finger bone) whenever the palm's
+    // rounding did.
+    const uint32_t chains[] = {2, 3, 4, 5, 7, 8, 9, 10, 12, 13, 14, 15, 17, 18, 19, 20, 22, 23, 24, 25};
+    const RigMessage base = shortOf(fullRig(), true);
+    const core::Transform grip = base.rig[core::BindPoint::LeftHand].pose;
+    std::array<core::Vec3, core::kHandJointCount> local{};
+    for (size_t j = 0; j < core::kHandJointCount; ++j)
+        local[j] = glm::conjugate(grip.rotation) * (base.rig.hands[0].joints[j].position - grip.position);
+    std::optional<std::array<core::Vec3, core::kHandJointCount>> firstShape;
+    float worstChange = 0.0f, worstError = 0.0f;
+    for (int step = 0; step < 64; ++step) {
+        RigMessage m = base;
+        m.compactHands = true;
+        const core::Vec3 shift = core::Vec3{0.37f, 0.23f, -0.51f} * (float(step) / 1024.0f / 7.0f);
+        core::Transform moved = grip;
+        moved.position += shift;
+        m.rig.set(core::BindPoint::LeftHand, moved);
+        for (size_t j = 0; j < core::kHandJointCount; ++j)
+            m.rig.hands[0].joints[j].position = moved.position + moved.rotation * local[j];
+        const RigMessage back = decoded(packetOf(m));
+        ASSERT_TRUE(back.rig.hands[0].valid);
+        const core::Transform& g = back.rig[core::BindPoint::LeftHand].pose;
+        std::array<core::Vec3, core::kHandJointCount> shape{};
+        for (uint32_t j : chains) {
+            shape[j] = glm::conjugate(g.rotation) *
+                       (back.rig.hands[0].joints[j].position - back.rig.hands[0].joints[0].position);
+            worstError = std::max(
+                worstError, glm::length(back.rig.hands[0].joints[j].position - m.rig.hands[0].joints[j].position));
+        }
+        if (!firstShape) firstShape = shape;
+        for (uint32_t j : chains) worstChange = std::max(worstChange, glm::length(shape[j] - (*firstShape)[j]));
+    }
+    EXPECT_LT(worstChange, 1e-5f) << "the hand's shape changed by " << worstChange * 1000.0f << " mm";
+    EXPECT_LT(worstError, 0.0015f);  // still within the compact form's accuracy (the test above)
 }

@@ -75,6 +75,8 @@ public:
 
     // The current tick's Pose `index` exactly as every receiver decodes it.
     void reconstruct(size_t index, core::Pose& out) const;
+    // The current tick's Pose `index` as the integers it is sent as (for size measurements).
+    const QuantPose& quantised(size_t index) const;
     std::optional<uint32_t> tick() const;
     // Whether encode() would code against ackedTick (it is held and older than the current tick).
     bool holds(uint32_t ackedTick) const;

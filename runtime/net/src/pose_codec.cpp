@@ -115,9 +115,104 @@ bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
     return true;
 }
 
+// A joint's rotation difference has its own code, fitted to the humanoid's motion at 90 Hz with
+// acknowledgements a few ticks old (posesynth_net_bench: about a third of the components of a
+// changed joint do not change, most others by 4 to 31 steps): '0' = no change, '10' + 5 bits,
+// '110' + 6, '1110' + 7, '11110' + 8, '11111' + the full difference.
+constexpr unsigned kJointDeltaBits[5] = {0, 5, 6, 7, 8};
+constexpr unsigned kJointDeltaClasses = 5;
+
+void writeJointDelta(BitWriter& w, int32_t d) {
+    for (unsigned cls = 0; cls < kJointDeltaClasses; ++cls) {
+        const unsigned bits = kJointDeltaBits[cls];
+        if (bits == 0 ? d == 0 : fits(d, bits)) {
+            w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
+            if (bits > 0) w.signedBits(d, bits);
+            return;
+        }
+    }
+    w.bits((1u << kJointDeltaClasses) - 1, kJointDeltaClasses);
+    w.signedBits(d, kRotationDeltaBits);
+}
+
+int32_t readJointDelta(wire::In& in, const char* field) {
+    unsigned cls = 0;
+    while (cls < kJointDeltaClasses && in.flag(field)) ++cls;
+    const unsigned bits = cls < kJointDeltaClasses ? kJointDeltaBits[cls] : kRotationDeltaBits;
+    return bits == 0 ? 0 : static_cast<int32_t>(in.s(bits, field));
+}
+
+// A joint's rotation against the baseline's. `largestBits`: the Pose has a joint whose dropped
+// component changed, so every changed joint says with 1 bit whether its own did (then the full
+// rotation follows); without it the dropped component is the baseline's.
+void writeJointRotation(BitWriter& w, const QuantRotation& v, const QuantRotation& base, bool largestBits) {
+    if (largestBits) {
+        w.boolean(v.largest != base.largest);
+        if (v.largest != base.largest) {
+            wire::writeRotation(w, v);
+            return;
+        }
+    }
+    for (int i = 0; i < 3; ++i) writeJointDelta(w, v.c[i] - base.c[i]);
+}
+
+bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits) {
+    const char* field = "joint rotation";
+    if (largestBits && in.flag(field)) {
+        v = in.rotation(field);
+        return in.ok();
+    }
+    for (int i = 0; i < 3; ++i) {
+        const int32_t value = v.c[i] + readJointDelta(in, field);
+        if (!in.ok()) return false;
+        if (value > kRotationMax || value < -kRotationMax) {
+            in.fail(std::string(field) + ": rotation component " + std::to_string(value) + " outside [-" +
+                    std::to_string(kRotationMax) + ", " + std::to_string(kRotationMax) + "]");
+            return false;
+        }
+        v.c[i] = static_cast<int16_t>(value);
+    }
+    return true;
+}
+
 bool sameValues(const QuantPose& a, const QuantPose& b) {
     return a.anchorPosition == b.anchorPosition && a.anchorRotation == b.anchorRotation &&
            a.pelvisOffset == b.pelvisOffset && a.joints == b.joints;
+}
+
+void writeJoints(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base) {
+    bool largestBits = false;
+    for (size_t j = 0; j < v.joints.size(); ++j)
+        largestBits = largestBits || v.joints[j].largest != base.joints[j].largest;
+    w.boolean(largestBits);
+    for (const core::JointGroup& g : layout.groups()) {
+        uint32_t changed = 0;
+        for (uint32_t j = g.first; j < g.first + g.count; ++j) changed += v.joints[j] != base.joints[j] ? 1 : 0;
+        w.boolean(changed > 0);
+        if (changed == 0) continue;
+        // In a one-joint group the group's bit already says it; else 1 bit "every joint changed",
+        // and when not, 1 bit per joint.
+        const bool every = changed == g.count;
+        if (g.count > 1) w.boolean(every);
+        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+            const bool jointChanged = v.joints[j] != base.joints[j];
+            if (!every) w.boolean(jointChanged);
+            if (jointChanged) writeJointRotation(w, v.joints[j], base.joints[j], largestBits);
+        }
+    }
+}
+
+bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v) {
+    const bool largestBits = in.flag("dropped component bit");
+    for (const core::JointGroup& g : layout.groups()) {
+        if (!in.flag("group bit")) continue;
+        const bool every = g.count == 1 || in.flag("every joint bit");
+        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+            const bool jointChanged = every || in.flag("joint bit");
+            if (jointChanged && !readJointRotation(in, v.joints[j], largestBits)) return false;
+        }
+    }
+    return in.ok();
 }
 
 void writePose(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base) {
@@ -131,19 +226,7 @@ void writePose(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v,
     if (v.anchorRotation != base.anchorRotation) writeRotationDelta(w, v.anchorRotation, base.anchorRotation);
     w.boolean(v.pelvisOffset != base.pelvisOffset);
     if (v.pelvisOffset != base.pelvisOffset) writePositionDelta(w, v.pelvisOffset, base.pelvisOffset, kPelvisDeltaBits);
-    for (const core::JointGroup& g : layout.groups()) {
-        bool groupChanged = false;
-        for (uint32_t j = g.first; j < g.first + g.count; ++j)
-            groupChanged = groupChanged || v.joints[j] != base.joints[j];
-        w.boolean(groupChanged);
-        if (!groupChanged) continue;
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = v.joints[j] != base.joints[j];
-            // In a one-joint group the group's bit already says it.
-            if (g.count > 1) w.boolean(jointChanged);
-            if (jointChanged) writeRotationDelta(w, v.joints[j], base.joints[j]);
-        }
-    }
+    writeJoints(w, layout, v, base);
 }
 
 // v holds the baseline's values on entry.
@@ -154,14 +237,7 @@ bool readPose(wire::In& in, const core::PoseLayout& layout, QuantPose& v) {
     if (in.flag("anchor rotation") && !readRotationDelta(in, v.anchorRotation, "anchor rotation")) return false;
     if (in.flag("pelvis offset") && !readPositionDelta(in, v.pelvisOffset, kPelvisOffsetBits, "pelvis offset"))
         return false;
-    for (const core::JointGroup& g : layout.groups()) {
-        if (!in.flag("group bit")) continue;
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = g.count == 1 || in.flag("joint bit");
-            if (jointChanged && !readRotationDelta(in, v.joints[j], "joint rotation")) return false;
-        }
-    }
-    return in.ok();
+    return readJoints(in, layout, v);
 }
 
 std::vector<QuantPose> makeFrame(const std::vector<core::LayoutPtr>& layouts) {

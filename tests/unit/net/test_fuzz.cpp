@@ -31,7 +31,8 @@ std::vector<core::LayoutPtr> frameLayouts() {
     return {core::humanoidLayout(), core::rightArmLayout()};
 }
 
-// A short motion's PoseFrame packets: the first full, the rest deltas against the tick before.
+// A short motion's PoseFrame packets: the first full, the rest deltas against the tick before
+// (one of them with a joint whose dropped component changes).
 std::vector<std::vector<uint8_t>> poseFramePackets() {
     PoseFrameEncoder enc(frameLayouts());
     std::vector<core::Pose> poses{core::Pose::rest(core::humanoidLayout()), core::Pose::rest(core::rightArmLayout())};
@@ -44,6 +45,8 @@ std::vector<std::vector<uint8_t>> poseFramePackets() {
             for (size_t j = 0; j < p.joints.size(); j += 2)
                 p.joints[j] =
                     glm::angleAxis(0.05f * float(t * (j % 7)), glm::normalize(glm::vec3(1, float(j % 3), 0.5f)));
+            // One joint turns far enough at tick 4 for its dropped component to change, and back at 5.
+            p.joints[1] = t == 4 ? glm::angleAxis(2.5f, glm::vec3(1, 0, 0)) : core::kIdentityQuat;
         }
         const std::vector<const core::Pose*> ptrs{&poses[0], &poses[1]};
         enc.setFrame(t, ptrs);

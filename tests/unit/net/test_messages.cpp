@@ -248,7 +248,7 @@ TEST(Messages, HeaderErrorsNameWhatIsWrong) {
 
     bad = packet;
     bad[2] = 3;  // version 3
-    EXPECT_EQ(decode(bad, ping).message(), "protocol version 3, this build speaks 1 (ping message)");
+    EXPECT_EQ(decode(bad, ping).message(), "protocol version 3, this build speaks 2 (ping message)");
 
     Pong pong;
     EXPECT_EQ(decode(packet, pong).message(), "expected a pong message, got a ping message (type 0x0b)");

@@ -11,10 +11,12 @@
 
 #include <glm/gtc/quaternion.hpp>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <deque>
+#include <functional>
 #include <random>
 
 using namespace posesynth;
@@ -382,4 +384,227 @@ TEST(PoseCodec, ResetStartsASessionAfresh) {
     enc.reset();
     EXPECT_FALSE(enc.tick());
     EXPECT_FALSE(enc.holds(5009));
+}
+
+namespace {
+
+// A Pose whose joints sit exactly on the quantisation grid, so a test can set their integers.
+core::Quat onGrid(QuantRotation q) {
+    return dequantiseRotation(q);
+}
+
+// The humanoid's Spine joints (its first group) at the given integers; everything else at rest.
+core::Pose spinePose(const std::array<QuantRotation, 4>& spine) {
+    core::Pose p = core::Pose::rest(core::humanoidLayout());
+    for (size_t j = 0; j < 4; ++j) p.joints[j] = onGrid(spine[j]);
+    return p;
+}
+
+QuantRotation rot(uint8_t largest, int16_t a, int16_t b, int16_t c) {
+    QuantRotation q;
+    q.largest = largest;
+    q.c[0] = a;
+    q.c[1] = b;
+    q.c[2] = c;
+    return q;
+}
+
+struct DeltaCase {
+    std::vector<uint8_t> packet;
+    core::Status decoded;
+    bool exact = false;
+};
+
+// Sets tick 1 to `from`, tick 2 to `to`, codes tick 2 against tick 1 and decodes it.
+DeltaCase deltaOf(const core::Pose& from, const core::Pose& to) {
+    const std::vector<core::LayoutPtr> one{core::humanoidLayout()};
+    PoseFrameEncoder enc(one);
+    PoseFrameDecoder dec(one);
+    core::Pose got = core::Pose::rest(one[0]), want = core::Pose::rest(one[0]);
+    core::Pose* gotPtr = &got;
+    const core::Pose* fromPtr = &from;
+    const core::Pose* toPtr = &to;
+    DeltaCase out;
+    std::vector<uint8_t> first;
+    PoseFrameInfo info;
+    enc.setFrame(1, std::span(&fromPtr, 1));
+    EXPECT_TRUE(enc.encode({0, 0}, std::nullopt, first));
+    EXPECT_TRUE(dec.decode(first, info, std::span(&gotPtr, 1)));
+    enc.setFrame(2, std::span(&toPtr, 1));
+    EXPECT_TRUE(enc.encode({0, 0}, 1u, out.packet));
+    enc.reconstruct(0, want);
+    out.decoded = dec.decode(out.packet, info, std::span(&gotPtr, 1));
+    out.exact = out.decoded.isOk() && info.baselineTick == 1u && bitIdentical(got, want);
+    return out;
+}
+
+// The frame's fields before the Poses: header 40, tick 32, baseline 1 + 8, time 64, age 2 + 12,
+// count 8.
+constexpr size_t kDeltaFrameBits = 40 + 32 + 9 + 64 + 14 + 8;
+// One changed humanoid Pose whose only changes are joints: changed, anchor position, anchor
+// rotation, pelvis offset, the dropped-component bit, the 8 group bits.
+constexpr size_t kJointsOnlyPoseBits = 4 + 1 + 8;
+
+size_t bytesFor(size_t bits) {
+    return (bits + 7) / 8;
+}
+
+}  // namespace
+
+TEST(PoseCodec, TheJointCodeIsTheDocumentedOne) {
+    const std::array<QuantRotation, 4> base{rot(0, 100, -200, 300), rot(0, 10, 20, 30), rot(0, -5, 0, 7),
+                                            rot(0, 0, 0, 400)};
+    for (const QuantRotation& q : base) ASSERT_EQ(quantiseRotation(onGrid(q)), q) << "not on the grid";
+    const core::Pose from = spinePose(base);
+
+    // Every Spine joint changes one component by one step: 1 bit "every joint changed", no joint
+    // bits, and per joint '10' + 5 bits, then '0' '0' for the unchanged components.
+    std::array<QuantRotation, 4> all = base;
+    for (QuantRotation& q : all) q.c[0] = static_cast<int16_t>(q.c[0] + 1);
+    DeltaCase d = deltaOf(from, spinePose(all));
+    ASSERT_TRUE(d.exact) << d.decoded.message();
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 4 * (7 + 1 + 1)));
+
+    // Two of the four: "every joint changed" is 0, four joint bits follow.
+    std::array<QuantRotation, 4> two = base;
+    two[1].c[2] = static_cast<int16_t>(two[1].c[2] - 16);  // '110' + 6 bits
+    two[3].c[1] = static_cast<int16_t>(two[3].c[1] + 15);  // '10' + 5 bits
+    d = deltaOf(from, spinePose(two));
+    ASSERT_TRUE(d.exact) << d.decoded.message();
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 4 + (1 + 1 + 9) + (1 + 7 + 1)));
+
+    // Each class at its edges, and the full width: 7 and 8 bits, then '11111' + 12 bits.
+    std::array<QuantRotation, 4> wide = base;
+    wide[0] = rot(0, int16_t(100 + 63), int16_t(-200 - 64), int16_t(300 + 127));  // 1110+7, 1110+7, 11110+8
+    wide[1] = rot(0, int16_t(10 - 128), int16_t(20 + 128), 30);                   // 11110+8, 11111+12, 0
+    wide[2] = rot(0, int16_t(-5 + 600), int16_t(-400), 7);                        // 11111+12 twice, 0
+    wide[3] = rot(0, 0, 0, int16_t(400 - 700));                                   // 0, 0, 11111+12
+    for (const QuantRotation& q : wide) ASSERT_EQ(quantiseRotation(onGrid(q)), q) << "not on the grid";
+    d = deltaOf(from, spinePose(wide));
+    ASSERT_TRUE(d.exact) << d.decoded.message();
+    const size_t wideBits = (11 + 11 + 13) + (13 + 17 + 1) + (17 + 17 + 1) + (1 + 1 + 17);
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + wideBits));
+}
+
+TEST(PoseCodec, AJointWhoseDroppedComponentChangesIsSentWhole) {
+    const std::array<QuantRotation, 4> base{rot(0, 100, -200, 300), rot(0, 10, 20, 30), rot(0, -5, 0, 7),
+                                            rot(0, 0, 0, 400)};
+    const core::Pose from = spinePose(base);
+    std::array<QuantRotation, 4> to = base;
+    to[2] = rot(1, 700, -30, 40);  // x is now the largest: the rotation goes whole (35 bits)
+    to[0].c[0] = 101;              // and another joint changes a little
+    for (const QuantRotation& q : to) ASSERT_EQ(quantiseRotation(onGrid(q)), q) << "not on the grid";
+    const DeltaCase d = deltaOf(from, spinePose(to));
+    ASSERT_TRUE(d.exact) << d.decoded.message();
+    // The dropped-component bit is set, so each changed joint says whether its own changed.
+    EXPECT_EQ(d.packet.size(),
+              bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 4 + (1 + 7 + 1 + 1) + (1 + kRotationBits)));
+
+    // Through the dropped component and back, in a ring of three ticks and with lost frames:
+    // whatever baseline the receiver acknowledged, the Poses come out bit for bit.
+    const std::vector<core::LayoutPtr> one{core::humanoidLayout()};
+    PoseFrameEncoder enc(one, 3);
+    PoseFrameDecoder dec(one, 3);
+    core::Pose got = core::Pose::rest(one[0]), want = core::Pose::rest(one[0]);
+    core::Pose* gotPtr = &got;
+    std::optional<uint32_t> ack;
+    for (uint32_t t = 0; t < 40; ++t) {
+        std::array<QuantRotation, 4> q = base;
+        q[t % 4] = t % 3 == 0 ? rot(uint8_t(1 + t % 3), int16_t(600 - int(t)), 5, -9) : base[t % 4];
+        q[(t + 1) % 4].c[1] = static_cast<int16_t>(q[(t + 1) % 4].c[1] + int(t));
+        const core::Pose pose = spinePose(q);
+        const core::Pose* ptr = &pose;
+        enc.setFrame(t, std::span(&ptr, 1));
+        enc.reconstruct(0, want);
+        std::vector<uint8_t> packet;
+        ASSERT_TRUE(enc.encode({0, 0}, ack, packet));
+        if (t % 5 == 3) continue;  // lost
+        PoseFrameInfo info;
+        const core::Status st = dec.decode(packet, info, std::span(&gotPtr, 1));
+        ASSERT_TRUE(st) << "tick " << t << ": " << st.message();
+        ASSERT_TRUE(bitIdentical(got, want)) << "tick " << t;
+        ack = dec.newestTick();
+    }
+}
+
+TEST(PoseCodec, MalformedJointCodesFailWithTheirField) {
+    // A delta frame against tick 1 (rest) of one humanoid Pose whose Spine joints follow `joints`.
+    const std::vector<core::LayoutPtr> one{core::humanoidLayout()};
+    auto frame = [&](bool largestBits, const std::function<void(BitWriter&)>& joints) {
+        std::vector<uint8_t> out;
+        BitWriter w(out);
+        w.bits('P', 8);
+        w.bits('S', 8);
+        w.bits(kProtocolVersion, 16);
+        w.bits(static_cast<uint8_t>(MessageType::PoseFrame), 8);
+        w.bits(2, 32);      // tick
+        w.boolean(true);    // delta
+        w.bits(1, 8);       // against tick 1
+        w.bits(0, 64);      // time
+        w.bits(0, 2 + 12);  // age
+        w.bits(1, 8);       // one Pose
+        w.boolean(true);    // changed
+        w.bits(0, 3);       // anchor position, anchor rotation, pelvis offset
+        w.boolean(largestBits);
+        w.boolean(true);  // Spine changed
+        w.boolean(true);  // every joint
+        joints(w);
+        return out;
+    };
+    auto decodeAfterRest = [&](const std::vector<uint8_t>& packet) {
+        PoseFrameEncoder enc(one);
+        PoseFrameDecoder dec(one);
+        const core::Pose rest = core::Pose::rest(one[0]);
+        const core::Pose* restPtr = &rest;
+        enc.setFrame(1, std::span(&restPtr, 1));
+        std::vector<uint8_t> first;
+        enc.encode({0, 0}, std::nullopt, first);
+        core::Pose got = core::Pose::rest(one[0]);
+        core::Pose* gotPtr = &got;
+        PoseFrameInfo info;
+        EXPECT_TRUE(dec.decode(first, info, std::span(&gotPtr, 1)));
+        const core::Pose before = got;
+        const core::Status st = dec.decode(packet, info, std::span(&gotPtr, 1));
+        if (!st) {
+            EXPECT_TRUE(bitIdentical(got, before)) << "a failed frame changed the output";
+        }
+        return st;
+    };
+    auto otherGroups = [](BitWriter& w) {
+        for (size_t g = 1; g < core::humanoidLayout()->groupCount(); ++g) w.boolean(false);
+    };
+    // Four joints, each '0' '0' '0' except the first component of the first: '11111' + 12 bits.
+    auto fullWidth = [&](int32_t difference) {
+        return frame(false, [&](BitWriter& w) {
+            w.bits(31, 5);
+            w.signedBits(difference, 12);
+            w.bits(0, 2 + 3 * 3);
+            otherGroups(w);
+        });
+    };
+    EXPECT_TRUE(decodeAfterRest(fullWidth(1023))) << decodeAfterRest(fullWidth(1023)).message();
+    EXPECT_EQ(decodeAfterRest(fullWidth(1500)).message(),
+              "pose frame message: joint rotation: rotation component 1500 outside [-1023, 1023]");
+    EXPECT_EQ(decodeAfterRest(fullWidth(-1024)).message(),
+              "pose frame message: joint rotation: rotation component -1024 outside [-1023, 1023]");
+
+    // With the dropped-component bit: a whole rotation whose component is off the grid.
+    const auto whole = frame(true, [&](BitWriter& w) {
+        w.boolean(true);  // this joint's dropped component changed
+        w.bits(2, 2);
+        w.signedBits(-1024, 11);
+        w.bits(0, 22);
+        for (int j = 1; j < 4; ++j) w.bits(0, 1 + 3);  // unchanged dropped component, '0' x 3
+        otherGroups(w);
+    });
+    EXPECT_EQ(decodeAfterRest(whole).message(), "pose frame message: joint rotation: rotation component -1024 < -1023");
+
+    // Cut inside a class prefix and inside a difference: truncated, naming the field.
+    const auto cut = frame(false, [&](BitWriter& w) { w.bits(15, 4); });
+    for (size_t n : {cut.size(), cut.size() - 1}) {
+        const std::string message = decodeAfterRest(std::vector<uint8_t>(cut.begin(), cut.begin() + long(n))).message();
+        EXPECT_NE(message.find("truncated"), std::string::npos) << message;
+    }
+    const std::string cutMessage = decodeAfterRest(cut).message();
+    EXPECT_NE(cutMessage.find("joint rotation"), std::string::npos) << cutMessage;
 }

@@ -30,7 +30,7 @@
 
 namespace posesynth::net {
 
-inline constexpr uint16_t kProtocolVersion = 1;
+inline constexpr uint16_t kProtocolVersion = 2;  // 2: the PoseFrame joint code (docs/network.md, "Pose frames")
 inline constexpr std::array<uint8_t, 2> kMagic{'P', 'S'};
 inline constexpr size_t kHeaderBytes = 5;
 

@@ -8,7 +8,7 @@
 // and range, printable UTF-8 in strings, zero padding and no trailing bytes; a failure is a
 // Status whose message names the message and what is wrong ("rig message: thumbstick code 255 > 254",
 // "hello message: truncated at byte 12 (client nonce)", "unknown message type 0x3f",
-// "protocol version 3, this build speaks 1"). Decoders never throw and never read out of bounds.
+// "protocol version 3, this build speaks 2"). Decoders never throw and never read out of bounds.
 //
 // Versions: the header and the Hello and Refuse messages keep their layout in every protocol
 // version, so a server can read any client's Hello and answer with a Refuse the client can read

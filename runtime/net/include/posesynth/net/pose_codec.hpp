@@ -8,8 +8,10 @@
 // positions), which makes a "full" frame. Only values whose quantised integers differ from the
 // baseline's are sent, with presence bits per Pose, per part (anchor position, anchor rotation,
 // pelvis offset), per joint group and per joint; a sent value is the difference of the integers
-// in a short variable-length code. The receiver rebuilds from its own copy of the baseline, so
-// decoded Poses equal the sender's quantised values bit for bit (PoseFrameEncoder::reconstruct).
+// in a short variable-length code (the joints' own since protocol version 2, fitted to tracked
+// motion: posesynth_net_bench prints what it is fitted to). The receiver rebuilds from its own
+// copy of the baseline, so decoded Poses equal the sender's quantised values bit for bit
+// (PoseFrameEncoder::reconstruct).
 // Nothing here allocates after construction.
 
 #include "posesynth/core/pose.hpp"

@@ -65,6 +65,9 @@ gtest_discover_tests(posesynth_net_fault_tests DISCOVERY_TIMEOUT 60 PROPERTIES L
 # The lossy relay as a process, between real serve and join processes (net/serve_join_lossy.sh).
 add_executable(posesynth_net_relay net/relay_main.cpp net/lossy_relay.cpp)
 target_link_libraries(posesynth_net_relay PRIVATE posesynth::net posesynth_warnings)
+# What a real session's messages weigh on the wire, by message type (docs/network.md, "Pose frames").
+add_executable(posesynth_net_sizes bench/net_sizes_main.cpp)
+target_link_libraries(posesynth_net_sizes PRIVATE posesynth::net posesynth_warnings)
 # Stray traffic at a real server as a process (net/serve_join_lossy.sh flood).
 add_executable(posesynth_net_flood net/flood_main.cpp)
 target_link_libraries(posesynth_net_flood PRIVATE posesynth::net posesynth::config PkgConfig::ENET GTest::gtest

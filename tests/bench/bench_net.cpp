@@ -5,6 +5,11 @@
 //     (header and frame fields included) and all three in one packet, with acknowledgements
 //     arriving 2 ticks late (each frame is a delta against the tick 2 before it);
 //   - bytes per 3-point rig message (HMD and grips with controller inputs, from user A's clip);
+//   - the live experiment (config/experiments/network/coembodiment_live.toml) as the server
+//     computes it for two headless clients with tracked hands (live_motion.hpp): bytes per Pose
+//     of the frame the server sends (all three Poses), acknowledgements 2 and 4 ticks late, against
+//     the goal (<= 100 B on average), and per joint group how many joints change per Pose and
+//     tick and how large their component differences are (what the joint code is fitted to);
 //   - encode and decode time per Pose (Google Benchmark).
 //
 //   ./build/tests/posesynth_net_bench                       (summary, then the timings)
@@ -154,6 +159,7 @@ void printSummary() {
 // --- the live experiment, two clients with tracked hands ----------------------------------------
 
 constexpr size_t kLiveAckDelays[] = {2, 4};  // ticks: a loopback round trip, and a loaded or Wi-Fi one
+constexpr double kEnetBytes = 10.0;          // ENet's share of a datagram of one unsequenced packet
 
 const bench::LiveMotion& liveMotion(bool flexing) {
     static const bench::LiveMotion rigid = bench::liveMotion(
@@ -292,10 +298,11 @@ void printDeltaStats(const DeltaStats& d) {
 
 void printLiveSummary() {
     std::printf(
-        "\nLive experiment (network/coembodiment_live.toml), 2 clients with tracked hands, all %s Poses in one "
+        "\nLive experiment (network/coembodiment_live.toml), 2 clients with tracked hands, all 3 Poses in one "
         "PoseFrame per tick, %.0f s at 90 Hz:\n",
-        "3", kSeconds);
-    std::printf("%-44s %6s %14s %15s\n", "hands", "ack", "mean per Pose", "max per packet");
+        kSeconds);
+    std::printf("%-44s %6s %14s %15s  %s\n", "hands", "ack", "mean per Pose", "max per packet",
+                "goal: mean <= 100 B with the ENet share (ceiling 150)");
     for (bool flexing : {false, true}) {
         const bench::LiveMotion& m = liveMotion(flexing);
         if (!m.error.empty()) {
@@ -304,17 +311,22 @@ void printLiveSummary() {
         }
         for (size_t delay : kLiveAckDelays) {
             const LiveSizes s = measureLive(m, delay);
+            const double wire = s.meanPerPose + kEnetBytes / 3.0;
             std::printf(
-                "%-44s %4zu t %12.1f B %13zu B\n",
+                "%-44s %4zu t %12.1f B %13zu B  %s\n",
                 flexing ? "tracked, every finger flexing and opening" : "tracked, still in the grip (sim headset)",
-                delay, s.meanPerPose, s.maxPacket);
+                delay, s.meanPerPose, s.maxPacket,
+                wire <= 100.0   ? "met"
+                : wire <= 150.0 ? "missed (within the ceiling)"
+                                : "MISSED: over the ceiling");
             if (delay == kLiveAckDelays[0]) {
                 std::printf("  changed per humanoid Pose and tick (mean), ack %zu ticks late:\n", delay);
                 printDeltaStats(s.stats);
             }
         }
     }
-    std::printf("(per Pose on the wire: add 10 B of ENet per datagram, i.e. 3.3 B per Pose)\n");
+    std::printf("(per Pose on the wire: add %.0f B of ENet per datagram, i.e. %.1f B per Pose)\n", kEnetBytes,
+                kEnetBytes / 3.0);
 }
 
 // One humanoid Pose (the fused one) per iteration: quantise, then code against the tick 2 before.

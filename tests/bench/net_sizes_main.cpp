@@ -100,18 +100,18 @@ struct Tally {
     size_t unparsed = 0;
 };
 
-void count(Tally& t, const uint8_t* p, size_t n) {
-    t.datagrams.push_back(n);
-    if (n < 2) return ++t.unparsed, void();
+// Counts one datagram; false when its ENet framing does not parse (counted as unparsed).
+bool parse(Tally& t, const uint8_t* p, size_t n) {
+    if (n < 2) return false;
     const uint16_t header = be16(p);
-    if (header & 0x4000) return ++t.unparsed, void();  // compressed: not used by PoseSynth
+    if (header & 0x4000) return false;  // compressed: not used by PoseSynth
     size_t at = (header & 0x8000) ? 4 : 2;
     bool frame = false;
     while (at + 4 <= n) {
         const auto shape = shapeOf(p[at]);
-        if (!shape || at + shape->fixed > n) return ++t.unparsed, void();
+        if (!shape || at + shape->fixed > n) return false;
         const size_t length = shape->lengthAt ? be16(p + at + shape->lengthAt) : 0;
-        if (at + shape->fixed + length > n) return ++t.unparsed, void();
+        if (at + shape->fixed + length > n) return false;
         const uint8_t command = p[at] & 0x0f;
         const uint8_t* data = p + at + shape->fixed;
         if ((command == 6 || command == 7 || command == 9) && length >= 5 && data[0] == 'P' && data[1] == 'S') {
@@ -124,6 +124,12 @@ void count(Tally& t, const uint8_t* p, size_t n) {
         at += shape->fixed + length;
     }
     if (frame) t.frameDatagrams.push_back(n);
+    return true;
+}
+
+void count(Tally& t, const uint8_t* p, size_t n) {
+    t.datagrams.push_back(n);
+    if (!parse(t, p, n)) ++t.unparsed;
 }
 
 double mean(const std::vector<size_t>& v) {

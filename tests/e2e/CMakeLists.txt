@@ -1,6 +1,6 @@
 # `posesynth run` end to end: the binary, the Khronos loader, the simulated runtime and lavapipe.
 # Label "gpu": Mesa and the loader keep allocations alive at exit (no leak checking there).
-add_executable(posesynth_e2e_tests test_run_experiments.cpp test_run_scene.cpp)
+add_executable(posesynth_e2e_tests test_run_experiments.cpp test_run_scene.cpp test_run_recovery.cpp)
 target_link_libraries(posesynth_e2e_tests PRIVATE posesynth::app posesynth::render posesynth::avatars posesynth::core nlohmann_json::nlohmann_json
                       GTest::gtest_main posesynth_warnings)
 add_dependencies(posesynth_e2e_tests posesynth posesynth_xr_sim)

@@ -1,6 +1,7 @@
 #pragma once
 // The run's clocks: which frame is being made and at what experiment time. With a runtime, the
-// experiment time is the predicted display time since the first frame's; without one (a server with
+// experiment time is the predicted display time since the first frame's (continued across a
+// runtime recovery, whose new instance may count from another epoch: resumeAfter); without one (a server with
 // no headset user) fixed ticks at the experiment's rate, or offline (evaluate, replay --csv) tick n
 // at exactly n / rate, unpaced; and a replay's recorded clock (SessionInput::clock) overrides
 // them, frame by frame. Owns nothing else.
@@ -23,9 +24,18 @@ public:
         if (!originSet_) {
             originSeconds_ = displaySeconds;
             originSet_ = true;
+        } else if (resumeGap_ >= 0.0) {
+            // A new instance: its clock has a new epoch (Monado's restarts with its service).
+            originSeconds_ = displaySeconds - (now_.experimentTime + resumeGap_);
         }
+        resumeGap_ = -1.0;
         now_ = {frame, displaySeconds - originSeconds_, displayHostNs};
     }
+    // After a recovery from a lost runtime the new XrInstance's display times may count from
+    // another epoch: the next displayFrame continues the experiment time `gapSeconds` (> 0) after
+    // the last frame's instead of taking the new clock's difference (which can be negative).
+    void resumeAfter(double gapSeconds) { resumeGap_ = gapSeconds > 0.0 ? gapSeconds : 0.0; }
+
     // Without a runtime: when tick `frame` is due (host ns); the first call starts the tick clock.
     int64_t tickDueNs(uint64_t frame) {
         if (!tick_.started()) tick_.start(core::monotonicNs());
@@ -55,6 +65,7 @@ private:
     double exactRate_ = 0.0;
     double originSeconds_ = 0.0;
     bool originSet_ = false;
+    double resumeGap_ = -1.0;  // >= 0: resumeAfter() pending
     FrameTime now_;
 };
 

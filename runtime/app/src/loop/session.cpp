@@ -3,6 +3,7 @@
 #include "posesynth/core/clock.hpp"
 #include "posesynth/render/context.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
@@ -184,9 +185,24 @@ bool Session::followLoss(const xr::PollResult& ev) {
     if (ev.recovered) {
         ++env_.stats.runtimeRecoveries;
         loss_.reported = false;
+        loss_.resumeClock = true;
         env_.out << "runtime back: session recreated\n";
     }
     return true;
+}
+
+// The first frame after a recovery: how long after the last frame before the loss it is shown.
+// The new instance's XrTime may count from another epoch (Monado's from its new service's start),
+// so the gap is the host clock's (display times converted to CLOCK_MONOTONIC, else the time
+// between the two frames' starts); in fixed steps (not real time) one frame period.
+double Session::resumeGapSeconds() const {
+    const double period = timing_.predictedDisplayPeriod > 0 ? double(timing_.predictedDisplayPeriod) * 1e-9
+                                                             : 1.0 / std::max(1.0, env_.experiment->rateHz);
+    if (fixedStepClock_) return period;
+    const int64_t gapNs = timing_.hostTimeValid && lastFrame_.displayHostNs > 0
+                              ? timing_.predictedDisplayHostNs - lastFrame_.displayHostNs
+                              : core::monotonicNs() - lastFrame_.startNs;
+    return std::max(period, core::nsToSeconds(gapNs));
 }
 
 // The session's events, then xrWaitFrame and xrBeginFrame: the frame's predicted display time.
@@ -224,6 +240,9 @@ Step Session::beginXrFrame(bool exitAsked, uint64_t& frame) {
     }
     // XrTime has its own epoch on some runtimes (Monado's counts from instance start): only the
     // display time converted to this host's CLOCK_MONOTONIC compares with the bind sampling.
+    if (loss_.resumeClock) clock_->resumeAfter(resumeGapSeconds());
+    loss_.resumeClock = false;
+    lastFrame_ = {core::monotonicNs(), timing_.hostTimeValid ? timing_.predictedDisplayHostNs : 0};
     clock_->displayFrame(frame, timing_.predictedDisplayTimeSeconds,
                          timing_.hostTimeValid ? timing_.predictedDisplayHostNs : 0);
     poseToDisplayMissing_ = fixedStepClock_

@@ -62,6 +62,7 @@ public:
 private:
     Step beginXrFrame(bool exitAsked, uint64_t& frame);
     bool followLoss(const xr::PollResult& ev);  // false: down too long, give up
+    double resumeGapSeconds() const;            // the experiment time between the frames around a recovery
     Step beginTick(uint64_t& frame);
     Step tickNow(uint64_t& frame);
 
@@ -77,7 +78,12 @@ private:
         bool reported = false;
         std::optional<int64_t> downSinceNs;  // runtime lost, no frame since
         double nextReport = 0.0;             // seconds of downtime of the next "still down" line
+        bool resumeClock = false;            // recovered: the next frame continues the experiment clock
     } loss_;
+    struct LastFrame {
+        int64_t startNs = 0;        // CLOCK_MONOTONIC when the frame began
+        int64_t displayHostNs = 0;  // its display time on CLOCK_MONOTONIC; 0 = unknown
+    } lastFrame_;
 };
 
 }  // namespace posesynth::app

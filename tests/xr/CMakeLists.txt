@@ -1,3 +1,13 @@
 # tests of xr/sim (the simulated runtime through the real Khronos loader) and of the xr layer.
 add_subdirectory(sim)
 add_subdirectory(layer)
+
+# Optional, by hand or on a lab machine: `posesynth run` on a real Monado whose monado-service is
+# stopped (SIGTERM, then SIGKILL) and started again mid-run. Skips (77) unless
+# POSESYNTH_MONADO_SERVICE and POSESYNTH_MONADO_MANIFEST name a Monado build (docs in xr/README.md).
+if(TARGET posesynth AND NOT POSESYNTH_SANITIZE)
+  add_test(NAME xr_monado_service_restart
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/monado_restart.sh $<TARGET_FILE:posesynth>
+                   ${PROJECT_SOURCE_DIR}/config/experiments/tracked_mirror.toml ${CMAKE_CURRENT_BINARY_DIR}/monado_restart)
+  set_tests_properties(xr_monado_service_restart PROPERTIES LABELS "monado" SKIP_RETURN_CODE 77 TIMEOUT 240)
+endif()

@@ -1,10 +1,10 @@
 #pragma once
 // The run's clocks: which frame is being made and at what experiment time. With a runtime, the
 // experiment time is the predicted display time since the first frame's (continued across a
-// runtime recovery, whose new instance may count from another epoch: resumeAfter); without one (a server with
-// no headset user) fixed ticks at the experiment's rate, or offline (evaluate, replay --csv) tick n
-// at exactly n / rate, unpaced; and a replay's recorded clock (SessionInput::clock) overrides
-// them, frame by frame. Owns nothing else.
+// runtime recovery, whose new instance may count from another epoch: resumeAfter); without one
+// (a server with no headset user) fixed ticks at the experiment's rate, or offline (evaluate,
+// replay --csv) tick n at exactly n / rate, unpaced; and a replay's recorded clock
+// (SessionInput::clock) overrides them, frame by frame. Owns nothing else.
 #include "loop/run_env.hpp"
 #include "posesynth/core/clock.hpp"
 

@@ -27,6 +27,10 @@ serve() {  # $1 log, rest: options
   local log=$1; shift
   "$P" serve "$EXP" --key-file session.key --port "$PORT" "$@" >"$log" 2>&1 &
 }
+serving() {  # waits until the server in log $1 listens (building its scenes takes a while)
+  for _ in $(seq 200); do grep -q "^serving " "$1" && return 0; sleep 0.05; done
+  fail "the server did not start"
+}
 field() {  # $1 summary, $2 key of its network section
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['network'][sys.argv[2]])" "$1" "$2"
 }
@@ -37,7 +41,7 @@ join)
   [[ ${3:-} == bursts ]] && bursts=(--bursts 0.04 5 10)
   serve serve.log --seconds 60
   timeout 70 "$RELAY" "$RPORT" "$PORT" "$loss" "$jitter" 55 7 "${bursts[@]}" >relay.log 2>&1 &
-  sleep 0.5
+  serving serve.log  # the join's time is the link's, not the server's start-up
   timeout 60 "$P" join "127.0.0.1:$RPORT" --key-file session.key --as A --headless --frames 20 \
       --connect-timeout 40 --summary first.json >first.log 2>&1 || fail "the join over the lossy link failed"
   first_ms=$(field first.json join_ms); first_bytes=$(field first.json scene_bytes)

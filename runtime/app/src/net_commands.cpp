@@ -107,8 +107,9 @@ public:
         network["joins"] = joins_;
         network["leaves"] = leaves_;
         network["self_view"] = selfViewLocal_ ? "local" : "server";
-        for (const char* key : {"own_motion_to_display_ms", "partner_pose_age_ms", "jitter_buffer_ms", "join_ms"})
+        for (const char* key : {"own_motion_to_display_ms", "partner_pose_age_ms", "jitter_buffer_ms"})
             network[key] = "measured by each client (join --summary)";
+        network["join_ms"] = joinTimes(out);
     }
 
     // RigObserver: the newest rig of each of the graph's users, for the relay.
@@ -118,6 +119,22 @@ public:
                 e.sample = sample;
                 e.have = true;
             }
+    }
+
+    // Every join's time at the server (first connection packet to the scene delivered), over all
+    // users: samples, median, p99, max; each user's are in its entry.
+    nlohmann::json joinTimes(std::ostream& out) const {
+        std::vector<double> all;
+        for (size_t u = 0; u < remoteUsers_.size(); ++u) {
+            const std::vector<double> ms = server_->userRecord(u).joinMs;
+            all.insert(all.end(), ms.begin(), ms.end());
+        }
+        if (all.empty()) return {{"samples", 0}};
+        std::sort(all.begin(), all.end());
+        auto at = [&](double q) { return all[std::min(all.size() - 1, size_t(q * double(all.size() - 1) + 0.5))]; };
+        out << "  joins at the server: " << all.size() << ", median " << at(0.5) << " ms, max " << all.back()
+            << " ms (first connection packet to the scene delivered)\n";
+        return {{"samples", all.size()}, {"median", at(0.5)}, {"p99", at(0.99)}, {"max", all.back()}};
     }
 
     // Every user that took part, also those whose client has left.
@@ -136,7 +153,8 @@ public:
                                       {"bytes_in", r.link.bytesReceived},
                                       {"bytes_out", r.link.bytesSent},
                                       {"scene_bytes", r.lastSceneBytes},
-                                      {"scene_bytes_sent", r.sceneBytes}};
+                                      {"scene_bytes_sent", r.sceneBytes},
+                                      {"join_ms", r.joinMs}};
             if (r.joins == 0) {
                 out << "  user " << remoteUsers_[u] << ": never joined\n";
                 continue;

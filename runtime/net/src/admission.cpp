@@ -130,13 +130,21 @@ void PendingHandshakes::expire(int64_t nowNs) {
         ENetPeer& p = host_->peers[i];
         if (!isPending(p)) continue;
         if (nowNs - since_[i] < limits_.handshakeDeadlineNs) {
-            capRetransmitTimeouts(&p, 200);  // the server's reply is resent every 200 ms at most
+            // The server's reply is resent every 200 ms at most, every 50 ms while no round trip
+            // is known (a forged address hears from it 20 times in all).
+            capRetransmitTimeouts(&p, 200, 50);
             continue;
         }
         enet_peer_reset(&p);  // nothing goes on the wire: a forged address never hears of it
         since_[i] = 0;
         drops_.count(DropReason::HandshakeIncomplete, nowNs);
     }
+}
+
+int64_t PendingHandshakes::openedNs(const ENetPeer* peer) const {
+    const size_t i = size_t(peer - host_->peers);
+    if (i >= host_->peerCount || connectId_[i] != peer->connectID) return 0;
+    return since_[i];
 }
 
 ENetPeer* PendingHandshakes::oldestPending(const ENetAddress* from, int64_t nowNs, size_t& count) {

@@ -67,6 +67,9 @@ public:
 
     // Resets the handshakes older than the deadline (call with the host's mutex held).
     void expire(int64_t nowNs);
+    // When the handshake of `peer` (a peer ENet connected just now) was first seen: its first
+    // connection packet, to within one service of the host; 0 when unknown.
+    int64_t openedNs(const ENetPeer* peer) const;
 
 private:
     static int intercept(ENetHost* host, ENetEvent* event);

@@ -65,7 +65,16 @@ bool Client::Impl::join(std::string& why, JoinError& code) {
         }
         serviceOnce(10);
     }
-    joinMs = double(monotonicNs() - connectStartNs) * 1e-6;
+    const int64_t end = monotonicNs();
+    joinMs = double(end - connectStartNs) * 1e-6;
+    // Where the time went: the connection (with every attempt before the last), the handshake,
+    // the scene.
+    auto ms = [](int64_t a, int64_t b) { return std::to_string((std::max(b, a) - a) / 1'000'000); };
+    const int64_t connected = std::max(connectedAtNs, connectStartNs);
+    const int64_t welcomeAt = std::max(welcomedAtNs, connected);
+    log("joined in " + ms(connectStartNs, end) + " ms: connection " + ms(connectStartNs, connected) +
+        " ms, handshake " + ms(connected, welcomeAt) + " ms, scene " + ms(welcomeAt, end) + " ms (" +
+        std::to_string(sceneBytes / 1024) + " KiB), " + std::to_string(joinAttempts) + " attempt(s)");
     sessionTimeout();
     return true;
 }

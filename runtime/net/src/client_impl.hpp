@@ -62,6 +62,8 @@ struct Client::Impl {
     int64_t connectStartNs = 0;
     int64_t stageSinceNs = 0;  // the handshake's current step began (Hello sent)
     double joinMs = 0.0;
+    int64_t connectedAtNs = 0;  // the join's last attempt: ENet connected
+    int64_t welcomedAtNs = 0;   // its Welcome arrived (the scene follows)
     int64_t nextRetryNs = 0;
     RefuseReason refuseReason = RefuseReason::Other;  // of the last refusal
     int joinAttempts = 0;                             // connections started by this join
@@ -153,6 +155,7 @@ struct Client::Impl {
 
     void onConnected() {
         everConnected = true;
+        connectedAtNs = monotonicNs();
         if (!peer) return;
         // While joining, the handshake time set at startConnect (the rest of the connect timeout)
         // holds until the scene is complete; a rejoin that holds its scene has the session's.
@@ -227,6 +230,7 @@ struct Client::Impl {
             return;
         }
         welcome = w;
+        welcomedAtNs = monotonicNs();
         state = State::AwaitSession;
     }
 

@@ -3,6 +3,7 @@
 #include "server_impl.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 namespace posesynth::net {
 
@@ -66,6 +67,9 @@ void Server::Impl::onConnect(ENetPeer* e) {
     auto p = std::make_unique<Peer>();
     p->peer = e;
     p->connectedNs = now;
+    p->firstPacketNs = pending->openedNs(e);
+    if (p->firstPacketNs == 0 || p->firstPacketNs > now) p->firstPacketNs = now;
+    p->baseWindow = e->windowSize;
     peers.push_back(std::move(p));
 }
 
@@ -84,13 +88,7 @@ void Server::Impl::expire(int64_t nowNs) {
     // what notices a vanished client within the timeout.
     for (auto& p : peers)
         if (p->state != State::Streaming || p->sceneInFlight) capRetransmitTimeouts(p->peer);
-    for (auto& p : peers)
-        if (p->sceneInFlight && enet_list_empty(&p->peer->sentReliableCommands) &&
-            enet_list_empty(&p->peer->outgoingCommands)) {
-            p->sceneInFlight = false;  // delivered: the session's timeout again
-            enet_peer_timeout(p->peer, 0, uint32_t(options.timeoutSeconds * 500),
-                              uint32_t(options.timeoutSeconds * 1000));
-        }
+    for (auto& p : peers) joinProgress(*p, nowNs);
     for (size_t i = 0; i < peers.size();) {
         Peer& p = *peers[i];
         std::optional<DropReason> why;
@@ -112,6 +110,28 @@ void Server::Impl::expire(int64_t nowNs) {
         drop(p, *why);
     }
     drops.flush(nowNs);
+}
+
+void Server::Impl::joinProgress(Peer& p, int64_t nowNs) {
+    if (!p.joinOpen) return;
+    if (p.sceneInFlight) p.peer->windowSize = std::max(p.baseWindow, sceneWindowBytes(p.peer));  // transport.hpp
+    if (reliableDataPending(p.peer)) return;
+    // Delivered: ENet's window and the session's timeout again.
+    p.joinOpen = false;
+    if (p.sceneInFlight) {
+        p.sceneInFlight = false;
+        p.peer->windowSize = p.baseWindow;
+        enet_peer_timeout(p.peer, 0, uint32_t(options.timeoutSeconds * 500), uint32_t(options.timeoutSeconds * 1000));
+    }
+    if (p.user < 0) return;
+    User& u = users[size_t(p.user)];
+    const double ms = double(nowNs - p.firstPacketNs) * 1e-6;
+    u.record.joinMs.push_back(ms);
+    char text[32];
+    std::snprintf(text, sizeof text, "%.0f ms", ms);
+    log("user " + u.slot.name + ": join took " + text + " (first connection packet to " +
+        (u.record.lastSceneBytes ? "the scene" : "the state") + " delivered, " +
+        std::to_string(u.record.lastSceneBytes) + " scene bytes)");
 }
 
 void Server::Impl::freeUser(Peer& p, const char* why) {
@@ -298,6 +318,7 @@ void Server::Impl::welcome(Peer& p, int user, bool replacedStale) {
         enet_peer_timeout(p.peer, 0, kSceneTimeoutMs, kSceneTimeoutMs);
         p.sceneInFlight = true;
     }
+    p.joinOpen = true;
     if (sceneFollows) sendScene(p, scene);
     u.record.lastSceneBytes = sceneFollows ? scene.bytes.size() : 0;
     u.record.sceneBytes += u.record.lastSceneBytes;

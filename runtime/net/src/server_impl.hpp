@@ -26,7 +26,8 @@ struct Server::Impl {
     struct Peer {
         ENetPeer* peer = nullptr;
         State state = State::AwaitHello;
-        int64_t connectedNs = 0;  // the ENet connection completed
+        int64_t connectedNs = 0;    // the ENet connection completed
+        int64_t firstPacketNs = 0;  // its first connection packet arrived (its join's start)
         int64_t closingSinceNs = 0;
         Nonce clientNonce{};
         Nonce serverNonce{};
@@ -37,6 +38,8 @@ struct Server::Impl {
         std::optional<uint32_t> lastRigSequence;
         bool closing = false;        // refused or left: everything it still sends is ignored
         bool sceneInFlight = false;  // its scene is not acknowledged yet: the longer timeout holds
+        bool joinOpen = false;       // welcomed, and what the Welcome brought not acknowledged yet
+        uint32_t baseWindow = 0;     // ENet's window for the peer (the scene's is wider)
         double offsetNs = 0.0;       // server clock - client clock
         bool offsetKnown = false;
         int64_t lastHeardNs = 0;              // its last message
@@ -118,6 +121,7 @@ struct Server::Impl {
     void welcome(Peer& p, int user, bool replacedStale);
     void sendScene(Peer& p, const Scene& scene);
     void sendState(Peer& p, int user);
+    void joinProgress(Peer& p, int64_t nowNs);  // the scene's window; the join's end, timed
 
     // server.cpp
     void onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig);

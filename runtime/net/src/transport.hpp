@@ -4,6 +4,7 @@
 #include "posesynth/net/messages.hpp"
 
 #include <enet/enet.h>
+#include <enet/time.h>
 
 #include <algorithm>
 
@@ -27,18 +28,58 @@ inline constexpr uint32_t kDisconnectReplaced = 0x52504c43;  // "RPLC": a stale 
 
 // ENet doubles a reliable command's retransmission timeout at every loss, without bound: a run of
 // lost datagrams on a quiet link (the handshake, the scene's last fragments) then costs seconds.
-// Timeouts follow the measured round trip instead: at most twice ENet's first timeout
-// (round trip + 4 x its variation), within [100, 500] ms (docs/network.md, "Joining").
+// While joining, timeouts follow the measured round trip instead (docs/network.md, "Joining"):
+// - a fragment (the scene): at most twice ENet's first timeout (round trip + 4 x its variation),
+//   within [kMinRetransmitMs, maxMs];
+// - a small command (the handshake's messages, the state after the Welcome): resent every
+//   kHandshakeResendMs, whatever the round trip. These are a few hundred bytes, so resending them
+//   more often than the round trip costs a few kB/s, and a run of lost datagrams (a burst of Wi-Fi
+//   interference) costs one resend interval after it ends instead of a doubled timeout.
 // `maxMs`: a lower ceiling (an open handshake has no round trip measured yet).
-inline void capRetransmitTimeouts(ENetPeer* peer, uint32_t maxMs = 500) {
+inline constexpr uint32_t kHandshakeResendMs = 30;
+inline constexpr uint32_t kMinRetransmitMs = 60;
+inline void capRetransmitTimeouts(ENetPeer* peer, uint32_t maxMs = 500, uint32_t smallMs = kHandshakeResendMs) {
     if (!peer) return;
     const uint32_t first = peer->roundTripTime + 4 * peer->roundTripTimeVariance;
-    const uint32_t ceiling = std::clamp<uint32_t>(2 * first, std::min<uint32_t>(100, maxMs), maxMs);
+    const uint32_t ceiling = std::clamp<uint32_t>(2 * first, std::min<uint32_t>(kMinRetransmitMs, maxMs), maxMs);
     for (ENetListIterator it = enet_list_begin(&peer->sentReliableCommands);
          it != enet_list_end(&peer->sentReliableCommands); it = enet_list_next(it)) {
         auto* command = reinterpret_cast<ENetOutgoingCommand*>(it);
-        if (command->roundTripTimeout > ceiling) command->roundTripTimeout = ceiling;
+        const bool fragment =
+            (command->command.header.command & ENET_PROTOCOL_COMMAND_MASK) == ENET_PROTOCOL_COMMAND_SEND_FRAGMENT;
+        const uint32_t limit = fragment ? ceiling : std::min(smallMs, ceiling);
+        if (command->roundTripTimeout > limit) command->roundTripTimeout = limit;
+        // ENet looks at its sent commands only at nextTimeout (set from the timeout a command had
+        // when it was sent): bring it forward, or the shorter timeout waits for the longer one.
+        const uint32_t due = command->sentTime + command->roundTripTimeout;
+        if (ENET_TIME_LESS(due, peer->nextTimeout)) peer->nextTimeout = due;
     }
+}
+
+// Reliable data of the peer's not yet acknowledged (queued or sent; ENet's own pings aside).
+inline bool reliableDataPending(ENetPeer* peer) {
+    for (ENetList* list : {&peer->sentReliableCommands, &peer->outgoingCommands})
+        for (ENetListIterator it = enet_list_begin(list); it != enet_list_end(list); it = enet_list_next(it)) {
+            const auto* command = reinterpret_cast<const ENetOutgoingCommand*>(it);
+            const uint8_t kind = command->command.header.command;
+            if ((kind & ENET_PROTOCOL_COMMAND_FLAG_ACKNOWLEDGE) &&
+                (kind & ENET_PROTOCOL_COMMAND_MASK) != ENET_PROTOCOL_COMMAND_PING)
+                return true;
+        }
+    return false;
+}
+
+// The scene's window: ENet keeps at most 64 KiB of reliable data in flight, and a lost fragment
+// holds its share of it until it is resent, so on a lossy link the scene crawled at a few hundred
+// kB/s. While a scene is in flight the server lets kSceneRateCeiling x the round trip be in
+// flight (at least ENet's 64 KiB, at most kMaxSceneWindowBytes): the scene's rate stays under
+// the ceiling (8 MB/s, 64 Mbit/s) on any link whose round trip is over 8 ms, and a lost fragment
+// no longer stalls the others.
+inline constexpr uint64_t kSceneRateCeiling = 8'000'000;  // bytes per second
+inline constexpr uint32_t kMaxSceneWindowBytes = 2u << 20;
+inline uint32_t sceneWindowBytes(const ENetPeer* peer) {
+    const uint64_t w = kSceneRateCeiling * std::max<uint32_t>(peer->roundTripTime, 1) / 1000;
+    return uint32_t(std::clamp<uint64_t>(w, ENET_PROTOCOL_MAXIMUM_WINDOW_SIZE, kMaxSceneWindowBytes));
 }
 
 }  // namespace posesynth::net

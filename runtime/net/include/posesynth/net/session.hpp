@@ -50,6 +50,9 @@ struct UserRecord {
     uint32_t joins = 0;             // connections that got the user; reconnects = joins - 1
     uint64_t sceneBytes = 0;        // scene bundle bytes sent to the user's clients
     uint64_t lastSceneBytes = 0;    // the bundle the user's client receives (its size)
+    // Each join's time at the server, ms: from the connection's first packet to the moment the
+    // client acknowledged everything the Welcome brought (the scene, the state).
+    std::vector<double> joinMs;
 };
 
 // One rig of the graph, for the relay (Server::broadcastRigs).
@@ -154,8 +157,8 @@ struct ClientOptions {
     // A scene bundle this client holds from an earlier join (a cache): its hash goes in the Resume
     // and, when the server's scene for the user is the same, it is not sent again.
     std::vector<uint8_t> cachedScene;
-    bool reconnect = true;              // after a lost server, keep trying (same user)
-    double jitterDelayMs = 0.0;         // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
+    bool reconnect = true;       // after a lost server, keep trying (same user)
+    double jitterDelayMs = 0.0;  // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
 };

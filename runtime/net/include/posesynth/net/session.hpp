@@ -157,8 +157,8 @@ struct ClientOptions {
     // A scene bundle this client holds from an earlier join (a cache): its hash goes in the Resume
     // and, when the server's scene for the user is the same, it is not sent again.
     std::vector<uint8_t> cachedScene;
-    bool reconnect = true;       // after a lost server, keep trying (same user)
-    double jitterDelayMs = 0.0;  // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
+    bool reconnect = true;              // after a lost server, keep trying (same user)
+    double jitterDelayMs = 0.0;         // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
 };

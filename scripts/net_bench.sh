@@ -39,12 +39,15 @@ field() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['netwo
 
 session() {  # $1 experiment, $2 users (space separated), $3 loss, $4 jitter, $5 tag, rest: join options
   local exp=$1 users=$2 loss=$3 jitter=$4 tag=$5; shift 5
-  "$P" serve "$exp" --key-file "$WORK/key" --port $PORT --seconds 60 >"$WORK/serve_$tag.log" 2>&1 &
+  "$P" serve "$exp" --key-file "$WORK/key" --port $PORT --seconds 60 --summary "$WORK/serve_$tag.json" \
+      >"$WORK/serve_$tag.log" 2>&1 &
   local server=$!
   "$RELAY" $RPORT $PORT "$loss" "$jitter" $((SECONDS_STREAM + 8)) 11 --report "$WORK/sizes_$tag.txt" \
-      --report-after 2 >"$WORK/relay_$tag.log" 2>&1 &
+      --report-after 2 "${BURSTS[@]}" >"$WORK/relay_$tag.log" 2>&1 &
   local relay=$!
-  sleep 0.5
+  # The joins start once the server listens (it builds every user's scene first): a join's time
+  # is the link's, not the server's start-up.
+  for _ in $(seq 200); do grep -q "^serving " "$WORK/serve_$tag.log" && break; sleep 0.05; done
   local pids=() first=1
   for u in $users; do
     local to=$PORT; (( first )) && to=$RPORT; first=0
@@ -57,27 +60,31 @@ session() {  # $1 experiment, $2 users (space separated), $3 loss, $4 jitter, $5
   kill $server 2>/dev/null; wait $server 2>/dev/null
 }
 
-echo "| clients | link (loss, jitter) | join of the relayed client (empty cache) | scene per client | rejoin's scene (cache warm) | rig datagram, median | Pose frame datagram, median (per Pose: median / mean) |"
+echo "| clients | link (loss, jitter) | join of the relayed client (empty cache), client / server | scene per client | rejoin's scene (cache warm) | rig datagram, median | Pose frame datagram, median (per Pose: median / mean) |"
 echo "| --- | --- | --- | --- | --- | --- | --- |"
 for n in $COUNTS; do
   if (( n == 2 )); then exp=$SRC/config/experiments/network/coembodiment_live.toml; users="A B"; poses=3
   else exp=$WORK/eight.toml; users="U0 U1 U2 U3 U4 U5 U6 U7"; poses=12; fi
-  IFS=, read -ra links <<<"${LINKS:-0 0,0.1 30,0.2 60}"  # LINKS="0.2 60": only that link
+  # LINKS="0.2 60": only that link; "0.1 30 bursts": with bursts of 5-10 lost datagrams
+  IFS=, read -ra links <<<"${LINKS:-0 0,0.1 30,0.2 60,0.1 30 bursts}"
   for link in "${links[@]}"; do
-    read -r loss jitter <<<"$link"
-    tag=c${n}_${loss}_${jitter}
+    read -r loss jitter burst <<<"$link"
+    BURSTS=(); [[ $burst == bursts ]] && BURSTS=(--bursts 0.04 5 10)
+    tag=c${n}_${loss}_${jitter}${burst:+_bursts}
     export POSESYNTH_CACHE_DIR=$WORK/cache_$tag
     session "$exp" "$users" "$loss" "$jitter" "${tag}_cold" --frames 5
     session "$exp" "$users" "$loss" "$jitter" "${tag}_warm" --realtime --seconds "$SECONDS_STREAM"
     first=${users%% *}
     join_ms=$(field "$WORK/${tag}_cold_$first.json" join_ms)
+    server_ms=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['network']['users'][sys.argv[2]]['join_ms'][0])" \
+        "$WORK/serve_${tag}_cold.json" "$first" 2>/dev/null || echo nan)
     scenes=$(for u in $users; do field "$WORK/${tag}_cold_$u.json" scene_bytes; done | sort -n | awk 'NR==1{lo=$1} {hi=$1} END{printf "%.1f-%.1f kB", lo/1000, hi/1000}')
     rejoin=$(field "$WORK/${tag}_warm_$first.json" scene_bytes)
     rig=$(awk '$1=="to_server"{print $6}' "$WORK/sizes_${tag}_warm.txt")
     frame=$(awk '$1=="to_client"{print $6}' "$WORK/sizes_${tag}_warm.txt")
     mean=$(awk '$1=="to_client"{printf "%.0f", $4}' "$WORK/sizes_${tag}_warm.txt")
     per=$(python3 -c "print(round(${frame:-0} / $poses, 1), '/', round(${mean:-0} / $poses, 1))")
-    printf '| %s | %s %%, 0-%s ms | %.0f ms | %s | %s B | %s B | %s B (%s B) |\n' "$n" "$(python3 -c "print(int($loss*100))")" \
-      "$jitter" "$join_ms" "$scenes" "$rejoin" "$rig" "$frame" "$per"
+    printf '| %s | %s %%, 0-%s ms%s | %.0f / %.0f ms | %s | %s B | %s B | %s B (%s B) |\n' "$n" "$(python3 -c "print(int($loss*100))")" \
+      "$jitter" "${burst:+, bursts}" "$join_ms" "$server_ms" "$scenes" "$rejoin" "$rig" "$frame" "$per"
   done
 done

@@ -2,8 +2,9 @@
 # Real `posesynth serve` and `posesynth join` processes on loopback, a client behind the lossy UDP
 # relay (posesynth_net_relay) where the case needs one. One case per run (each is its own CTest,
 # label net_lossy):
-#   join LOSS JITTER_MS [BURSTS]  a join (with the simulated headset's clip: 2 MB) completes; a
-#                                 second join finds the scene in its cache and receives a few kB
+#   join LOSS JITTER_MS [BURSTS]  a join (with the simulated headset's clip: 0.75 MB deflated)
+#                                 completes within 3 s; a second join finds the scene in its cache
+#                                 and receives a few kB
 #   outage                        a client rejoins after a 3 s outage of its link
 #   restart                       two clients reconnect by themselves after the server is killed
 #                                 and started again
@@ -51,6 +52,10 @@ join)
   grep -q "not sent again" again.log || fail "the second join did not use its cached scene"
   (( again_bytes < 16384 )) || fail "a rejoin with the cached scene received $again_bytes scene bytes"
   (( first_bytes > 200000 )) || fail "the first join received only $first_bytes scene bytes (the clip, deflated)"
+  # The bound for a join of the default live experiment, its clip along (the client's own
+  # figure: its connection, handshake and scene, not the process's start-up).
+  python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) < 3000 else 1)" "$first_ms" \
+      || fail "the first join took $first_ms ms (more than 3 s)"
   echo "loss $loss, jitter 0-$jitter ms ${bursts[*]}: join $first_ms ms ($first_bytes scene bytes); again $again_ms ms ($again_bytes)"
   ;;
 outage)

@@ -187,6 +187,7 @@ struct LossyJoin {
     bool ok = false;
     double ms = 0.0;
     std::string error;
+    std::vector<double> serverJoinMs;  // the server's record of A's joins (UserRecord::joinMs)
 };
 
 // One join of user A over a relay with the live experiment's scene for a simulated headset
@@ -213,6 +214,11 @@ LossyJoin joinThrough(double loss, int jitterMs, bool bursts, bool needsMotion, 
     r.ms = double(net::monotonicNs() - t0) * 1e-6;
     r.ok = bool(c);
     if (!c) r.error = c.message();
+    // The server times the join once the client has acknowledged everything the Welcome brought.
+    if (c)
+        serviceUntil(
+            *s, {c.value().get()}, [&] { return !s->userRecord(0).joinMs.empty(); }, 5000);
+    r.serverJoinMs = s->userRecord(0).joinMs;
     std::printf("join at %.0f %% loss, 0-%d ms jitter%s, %s: %s in %.0f ms (relay: %llu dropped, %llu bursts)\n",
                 loss * 100, jitterMs, bursts ? ", bursts of 5-10" : "",
                 needsMotion ? "simulated headset (scene with its clip)" : "real headset", r.ok ? "joined" : "FAILED",
@@ -222,26 +228,24 @@ LossyJoin joinThrough(double loss, int jitterMs, bool bursts, bool needsMotion, 
 
 }  // namespace
 
-// A real headset's join (the live scene without a clip: ~21 kB) completes within 3 s over lossy
-// and jittery (which reorders) links, and also with bursts of 5-10 lost datagrams; a simulated headset's, with its 2 MB
-// clip, completes at 10 % loss within its connect timeout (slower links: docs/network.md, "Joining").
+// A join completes within 3 s (the bound) over lossy and jittery (which reorders) links,
+// and also with bursts of 5-10 lost datagrams: a real headset's (the live scene without a clip:
+// ~4 kB) and a simulated headset's (its user's clip along: 0.75 MB deflated). The server records
+// each join's time once (from its first connection packet to the scene acknowledged).
 TEST(NetFaults, JoinsCompleteOverLossyJitteryAndBurstyLinks) {
     struct Case {
         double loss;
         int jitter;
         bool bursts;
     };
-    for (const Case c : {Case{0.10, 30, false}, Case{0.20, 60, false}, Case{0.10, 30, true}}) {
-        const LossyJoin headset = joinThrough(c.loss, c.jitter, c.bursts, false, 10.0, 21);
-        EXPECT_TRUE(headset.ok) << headset.error;
-        // Bursts of lost datagrams on a link that carries only the handshake cost more (a
-        // burst eats several retries in a row): measured ~3.9 s; bounded here by the timeout.
-        if (!c.bursts) {
-            EXPECT_LT(headset.ms, 3000.0);
+    for (const bool simulated : {false, true})
+        for (const Case c : {Case{0.10, 30, false}, Case{0.20, 60, false}, Case{0.10, 30, true}}) {
+            const LossyJoin j = joinThrough(c.loss, c.jitter, c.bursts, simulated, 30.0, simulated ? 22 : 21);
+            EXPECT_TRUE(j.ok) << j.error;
+            EXPECT_LT(j.ms, 3000.0) << c.loss << " loss, " << c.jitter << " ms" << (c.bursts ? ", bursts" : "");
+            ASSERT_EQ(j.serverJoinMs.size(), 1u) << "the server did not record the join";
+            EXPECT_GT(j.serverJoinMs[0], 0.0);
         }
-    }
-    const LossyJoin simulated = joinThrough(0.10, 30, false, true, 30.0, 22);
-    EXPECT_TRUE(simulated.ok) << simulated.error;
 }
 
 // The link goes away for 3 s: the client notices, keeps trying, and rejoins as the same user

@@ -150,7 +150,8 @@ void Server::Impl::freeUser(Peer& p, const char* why) {
     r.clockOffsetMs = p.offsetNs * 1e-6;
     u.peer = nullptr;
     u.byTick.clear();
-    log("user " + u.slot.name + " " + why);
+    log("user " + u.slot.name + " " + why + (p.joinOpen ? " (before its join was acknowledged: not timed)" : ""));
+    p.joinOpen = false;
     UserEvent ev;
     ev.kind = UserEventKind::Left;
     ev.userIndex = uint8_t(p.user);

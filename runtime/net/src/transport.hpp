@@ -29,8 +29,8 @@ inline constexpr uint32_t kDisconnectReplaced = 0x52504c43;  // "RPLC": a stale 
 // ENet doubles a reliable command's retransmission timeout at every loss, without bound: a run of
 // lost datagrams on a quiet link (the handshake, the scene's last fragments) then costs seconds.
 // While joining, timeouts follow the measured round trip instead (docs/network.md, "Joining"):
-// - a fragment (the scene): at most twice ENet's first timeout (round trip + 4 x its variation),
-//   within [kMinRetransmitMs, maxMs];
+// - a fragment (the scene): ENet's first timeout (round trip + 4 x its variation) every time,
+//   within [kMinRetransmitMs, maxMs], where ENet would double it at every loss;
 // - a small command (the handshake's messages, the state after the Welcome): resent every
 //   kHandshakeResendMs, whatever the round trip. These are a few hundred bytes, so resending them
 //   more often than the round trip costs a few kB/s, and a run of lost datagrams (a burst of Wi-Fi
@@ -41,7 +41,7 @@ inline constexpr uint32_t kMinRetransmitMs = 60;
 inline void capRetransmitTimeouts(ENetPeer* peer, uint32_t maxMs = 500, uint32_t smallMs = kHandshakeResendMs) {
     if (!peer) return;
     const uint32_t first = peer->roundTripTime + 4 * peer->roundTripTimeVariance;
-    const uint32_t ceiling = std::clamp<uint32_t>(2 * first, std::min<uint32_t>(kMinRetransmitMs, maxMs), maxMs);
+    const uint32_t ceiling = std::clamp<uint32_t>(first, std::min<uint32_t>(kMinRetransmitMs, maxMs), maxMs);
     for (ENetListIterator it = enet_list_begin(&peer->sentReliableCommands);
          it != enet_list_end(&peer->sentReliableCommands); it = enet_list_next(it)) {
         auto* command = reinterpret_cast<ENetOutgoingCommand*>(it);

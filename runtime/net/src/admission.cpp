@@ -130,8 +130,8 @@ void PendingHandshakes::expire(int64_t nowNs) {
         ENetPeer& p = host_->peers[i];
         if (!isPending(p)) continue;
         if (nowNs - since_[i] < limits_.handshakeDeadlineNs) {
-            // The server's reply is resent every 200 ms at most, every 50 ms while no round trip
-            // is known (a forged address hears from it 20 times in all).
+            // The server's reply (a small command) is resent every 50 ms: a forged address hears
+            // from it at most 20 times before the deadline.
             capRetransmitTimeouts(&p, 200, 50);
             continue;
         }

@@ -87,7 +87,7 @@ void Server::Impl::expire(int64_t nowNs) {
     // While joining (handshake, scene); a streaming peer keeps ENet's doubling, whose limit is
     // what notices a vanished client within the timeout.
     for (auto& p : peers)
-        if (p->state != State::Streaming || p->sceneInFlight) capRetransmitTimeouts(p->peer);
+        if (p->state != State::Streaming || p->joinOpen) capRetransmitTimeouts(p->peer);
     for (auto& p : peers) joinProgress(*p, nowNs);
     for (size_t i = 0; i < peers.size();) {
         Peer& p = *peers[i];

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The network benchmark with real processes (docs/network.md, "Measured with real processes"):
 # posesynth serve, N posesynth join --headless clients on loopback, the first one behind the lossy
-# relay (posesynth_net_relay), at 0/10/20 % loss with 0/30/60 ms jitter, with 2 and 8 clients.
-# Per case, two sessions: one with an empty client cache (the join time and scene bytes of each
-# client) and one with the cache warm (a rejoin's scene bytes; the datagram sizes of the streams,
+# relay (posesynth_net_relay), at 0/10/20 % loss with 0/30/60 ms jitter and at 10 % / 30 ms with
+# bursts of 5-10 lost datagrams (LINKS picks some), with 2 and 8 clients. Per case, two sessions,
+# each started once the server listens: one with an empty client cache (the relayed client's join
+# time, as it and as the server measured it, and every client's scene bytes) and one with the cache warm (a rejoin's scene bytes; the datagram sizes of the streams,
 # counted by the relay from 2 s on). Prints a Markdown table.
 # Usage: scripts/net_bench.sh [BUILD_DIR] [SECONDS] [CLIENT_COUNTS]   (default: build 5 "2 8"; about
 # 5 minutes on a 2-core machine, most of it the eight lavapipe-rendering clients)

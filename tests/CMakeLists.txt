@@ -57,9 +57,10 @@ target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_
 # Real-time tests (a lossy link, eight clients): run alone, not beside a lavapipe test.
 gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
 # runtime/net under stray traffic and faults: floods, a client coming back, lockstep losing a client, lossy joins.
-add_executable(posesynth_net_fault_tests net/test_stray_traffic.cpp net/test_faults.cpp net/lossy_relay.cpp)
+add_executable(posesynth_net_fault_tests net/test_stray_traffic.cpp net/test_faults.cpp net/lossy_relay.cpp
+               net/test_scene_motion.cpp)
 target_link_libraries(posesynth_net_fault_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
-                      GTest::gtest_main posesynth_warnings)
+                      posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_fault_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(posesynth_net_fault_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
 # The lossy relay as a process, between real serve and join processes (net/serve_join_lossy.sh).

@@ -1,9 +1,13 @@
 #include "posesynth/app/scene_bundle.hpp"
 
 #include "bundle_deflate.hpp"
+#include "posesynth/app/sim_motion_file.hpp"
+
+#include "posesynth/core/file_read.hpp"
 
 #include <nlohmann/json.hpp>
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -49,6 +53,12 @@ core::Result<std::vector<uint8_t>> readFile(const std::string& path) {
     if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
         return core::Status::error(path + ": read failed");
     return bytes;
+}
+
+bool lowerExtensionIs(const std::string& path, const std::string& ext) {
+    std::string e = std::filesystem::path(path).extension().string();
+    for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return e == ext;
 }
 
 // Typed access to the bundle's JSON that throws nothing: the first problem is kept.
@@ -324,6 +334,18 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
         files.push_back(std::move(bytes.value()));
         return files.size() - 1;
     };
+    // A BVH clip goes as its simulated devices' motion (sim_motion_file.hpp), a motion file of
+    // the simulated runtime's: what the client's simulated headset replays, a fraction of the clip.
+    auto addMotion = [&](const std::string& path) -> core::Result<size_t> {
+        if (!lowerExtensionIs(path, ".bvh")) return addFile(path);
+        auto text = deviceMotionOfClip(path);
+        if (!text) return text.status();
+        if (text->size() > core::kMaxExperimentBytes) return addFile(path);  // beyond what the runtime reads
+        fileList.push_back(
+            {{"name", std::filesystem::path(path).stem().string() + ".devices.toml"}, {"bytes", text->size()}});
+        files.emplace_back(text->begin(), text->end());
+        return files.size() - 1;
+    };
 
     json avatars = json::array();
     for (const config::AvatarSpec& a : e.avatars) {
@@ -353,7 +375,7 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
                 {"motion", -1}};
         if (u.source == config::UserSpec::Source::Remote && !u.headlessMotion.empty() &&
             (!motionOf || *motionOf == u.name)) {
-            auto index = addFile(u.headlessMotion);
+            auto index = addMotion(u.headlessMotion);
             if (!index) return index.status();
             ju["motion"] = index.value();
         }

@@ -152,7 +152,7 @@ cache)
   timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --frames 5 >b.log 2>&1 \
       || fail "B's join failed"
   bundles=$(ls "$POSESYNTH_CACHE_DIR/scenes" | grep -c '\.bundle$')
-  (( bundles == 1 )) || fail "$bundles scenes kept in a 4 MiB cache (A's 2.1 MB and B's 3.4 MB do not both fit)"
+  (( bundles == 1 )) || fail "$bundles scenes kept in a 4 MiB cache (A's 1.8 MB and B's 3.0 MB, bundle and files, do not both fit)"
   timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 --summary a3.json \
       >a3.log 2>&1 || fail "A's third join failed"
   (( $(field a3.json scene_bytes) > 200000 )) || fail "A's evicted scene was not sent again"

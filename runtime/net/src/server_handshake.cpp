@@ -115,7 +115,7 @@ void Server::Impl::expire(int64_t nowNs) {
 void Server::Impl::joinProgress(Peer& p, int64_t nowNs) {
     if (!p.joinOpen) return;
     if (p.sceneInFlight) p.peer->windowSize = std::max(p.baseWindow, sceneWindowBytes(p.peer));  // transport.hpp
-    if (reliableDataPending(p.peer)) return;
+    if (reliableDataPending(p.peer, kReliable, p.joinLastSequence)) return;
     // Delivered: ENet's window and the session's timeout again.
     p.joinOpen = false;
     if (p.sceneInFlight) {
@@ -324,6 +324,7 @@ void Server::Impl::welcome(Peer& p, int user, bool replacedStale) {
     u.record.lastSceneBytes = sceneFollows ? scene.bytes.size() : 0;
     u.record.sceneBytes += u.record.lastSceneBytes;
     sendState(p, user);
+    p.joinLastSequence = lastReliableSequence(p.peer, kReliable);  // the join ends once it is acknowledged
     log("user " + u.slot.name + (replacedStale ? " rejoined from " : " joined from ") + who(p.peer) + " (scene " +
         (sceneFollows ? std::to_string(scene.bytes.size()) + " bytes" : std::string("already held: 0 bytes")) + ")");
     if (self->userChange_) self->userChange_(size_t(user), true);

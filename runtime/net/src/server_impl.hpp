@@ -36,11 +36,12 @@ struct Server::Impl {
         int user = -1;
         std::optional<uint32_t> ack;
         std::optional<uint32_t> lastRigSequence;
-        bool closing = false;        // refused or left: everything it still sends is ignored
-        bool sceneInFlight = false;  // its scene is not acknowledged yet: the longer timeout holds
-        bool joinOpen = false;       // welcomed, and what the Welcome brought not acknowledged yet
-        uint32_t baseWindow = 0;     // ENet's window for the peer (the scene's is wider)
-        double offsetNs = 0.0;       // server clock - client clock
+        bool closing = false;           // refused or left: everything it still sends is ignored
+        bool sceneInFlight = false;     // its scene is not acknowledged yet: the longer timeout holds
+        bool joinOpen = false;          // welcomed, and what the Welcome brought not acknowledged yet
+        uint16_t joinLastSequence = 0;  // the last reliable command (channel 0) the Welcome brought
+        uint32_t baseWindow = 0;        // ENet's window for the peer (the scene's is wider)
+        double offsetNs = 0.0;          // server clock - client clock
         bool offsetKnown = false;
         int64_t lastHeardNs = 0;              // its last message
         std::optional<int64_t> clientTimeNs;  // a recent full time of the client's clock (short-form rigs)

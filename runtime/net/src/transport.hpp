@@ -56,17 +56,21 @@ inline void capRetransmitTimeouts(ENetPeer* peer, uint32_t maxMs = 500, uint32_t
     }
 }
 
-// Reliable data of the peer's not yet acknowledged (queued or sent; ENet's own pings aside).
-inline bool reliableDataPending(ENetPeer* peer) {
+// Whether any reliable command of `channel` up to sequence number `last` (as ENet numbered them
+// when they were queued) is still queued or unacknowledged.
+inline bool reliableDataPending(ENetPeer* peer, uint8_t channel, uint16_t last) {
     for (ENetList* list : {&peer->sentReliableCommands, &peer->outgoingCommands})
         for (ENetListIterator it = enet_list_begin(list); it != enet_list_end(list); it = enet_list_next(it)) {
             const auto* command = reinterpret_cast<const ENetOutgoingCommand*>(it);
-            const uint8_t kind = command->command.header.command;
-            if ((kind & ENET_PROTOCOL_COMMAND_FLAG_ACKNOWLEDGE) &&
-                (kind & ENET_PROTOCOL_COMMAND_MASK) != ENET_PROTOCOL_COMMAND_PING)
-                return true;
+            if (!(command->command.header.command & ENET_PROTOCOL_COMMAND_FLAG_ACKNOWLEDGE) ||
+                command->command.header.channelID != channel)
+                continue;
+            if (int16_t(uint16_t(command->reliableSequenceNumber - last)) <= 0) return true;  // wrapping
         }
     return false;
+}
+inline uint16_t lastReliableSequence(const ENetPeer* peer, uint8_t channel) {
+    return channel < peer->channelCount ? peer->channels[channel].outgoingReliableSequenceNumber : 0;
 }
 
 // The scene's window: ENet keeps at most 64 KiB of reliable data in flight, and a lost fragment

@@ -2,8 +2,9 @@
 # Real `posesynth serve` and `posesynth join` processes on loopback, a client behind the lossy UDP
 # relay (posesynth_net_relay) where the case needs one. One case per run (each is its own CTest,
 # label net_lossy):
-#   join LOSS JITTER_MS [BURSTS]  a join (with the simulated headset's clip: 2 MB) completes; a
-#                                 second join finds the scene in its cache and receives a few kB
+#   join LOSS JITTER_MS [BURSTS]  a join (with the simulated headset's clip: 0.75 MB deflated)
+#                                 completes within 3 s; a second join finds the scene in its cache
+#                                 and receives a few kB
 #   outage                        a client rejoins after a 3 s outage of its link
 #   restart                       two clients reconnect by themselves after the server is killed
 #                                 and started again
@@ -27,6 +28,10 @@ serve() {  # $1 log, rest: options
   local log=$1; shift
   "$P" serve "$EXP" --key-file session.key --port "$PORT" "$@" >"$log" 2>&1 &
 }
+serving() {  # waits until the server in log $1 listens (building its scenes takes a while)
+  for _ in $(seq 200); do grep -q "^serving " "$1" && return 0; sleep 0.05; done
+  fail "the server did not start"
+}
 field() {  # $1 summary, $2 key of its network section
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['network'][sys.argv[2]])" "$1" "$2"
 }
@@ -37,7 +42,7 @@ join)
   [[ ${3:-} == bursts ]] && bursts=(--bursts 0.04 5 10)
   serve serve.log --seconds 60
   timeout 70 "$RELAY" "$RPORT" "$PORT" "$loss" "$jitter" 55 7 "${bursts[@]}" >relay.log 2>&1 &
-  sleep 0.5
+  serving serve.log  # the join's time is the link's, not the server's start-up
   timeout 60 "$P" join "127.0.0.1:$RPORT" --key-file session.key --as A --headless --frames 20 \
       --connect-timeout 40 --summary first.json >first.log 2>&1 || fail "the join over the lossy link failed"
   first_ms=$(field first.json join_ms); first_bytes=$(field first.json scene_bytes)
@@ -47,6 +52,10 @@ join)
   grep -q "not sent again" again.log || fail "the second join did not use its cached scene"
   (( again_bytes < 16384 )) || fail "a rejoin with the cached scene received $again_bytes scene bytes"
   (( first_bytes > 200000 )) || fail "the first join received only $first_bytes scene bytes (the clip, deflated)"
+  # The bound for a join of the default live experiment, its clip along (the client's own
+  # figure: its connection, handshake and scene, not the process's start-up).
+  python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) < 3000 else 1)" "$first_ms" \
+      || fail "the first join took $first_ms ms (more than 3 s)"
   echo "loss $loss, jitter 0-$jitter ms ${bursts[*]}: join $first_ms ms ($first_bytes scene bytes); again $again_ms ms ($again_bytes)"
   ;;
 outage)
@@ -143,7 +152,7 @@ cache)
   timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as B --headless --frames 5 >b.log 2>&1 \
       || fail "B's join failed"
   bundles=$(ls "$POSESYNTH_CACHE_DIR/scenes" | grep -c '\.bundle$')
-  (( bundles == 1 )) || fail "$bundles scenes kept in a 4 MiB cache (A's 2.1 MB and B's 3.4 MB do not both fit)"
+  (( bundles == 1 )) || fail "$bundles scenes kept in a 4 MiB cache (A's 1.8 MB and B's 3.0 MB, bundle and files, do not both fit)"
   timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 --summary a3.json \
       >a3.log 2>&1 || fail "A's third join failed"
   (( $(field a3.json scene_bytes) > 200000 )) || fail "A's evicted scene was not sent again"

@@ -50,6 +50,9 @@ struct UserRecord {
     uint32_t joins = 0;             // connections that got the user; reconnects = joins - 1
     uint64_t sceneBytes = 0;        // scene bundle bytes sent to the user's clients
     uint64_t lastSceneBytes = 0;    // the bundle the user's client receives (its size)
+    // Each join's time at the server, ms: from the connection's first packet to the moment the
+    // client acknowledged everything the Welcome brought (the scene, the state).
+    std::vector<double> joinMs;
 };
 
 // One rig of the graph, for the relay (Server::broadcastRigs).

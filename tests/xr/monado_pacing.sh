@@ -46,8 +46,11 @@ assert display and all(display), "a frame without a predicted display time on th
 steps = sorted((b - a) * 1e-6 for a, b in zip(display, display[1:]))
 assert steps and steps[0] > 0, "the predicted display time does not go forward"
 period = steps[len(steps) // 2]  # the display time's step between frames, median
+# The CPU stages per frame: each stage's median times its samples per frame (`xr` has two, sampling
+# the binds and submitting the frame).
+frames = stages["frame"]["samples"]
 cpu_names = [n for n in ("xr", "graph", "skinning", "render_cpu", "panel") if stages[n]["measured"]]
-cpu = sum(stages[n]["median_ms"] for n in cpu_names)
+cpu = sum(stages[n]["median_ms"] * stages[n]["samples"] / frames for n in cpu_names)
 gpu = stages["gpu"]["median_ms"]
 p2d, p2d99 = stages["pose_to_display"]["median_ms"], stages["pose_to_display"]["p99_ms"]
 half = period / 2

@@ -18,6 +18,7 @@
 set -u
 binary=$1 experiment=$2 work=$3 seconds=${4:-10}
 log="$work/run.log"
+# shellcheck source=monado_service.sh source-path=SCRIPTDIR
 . "$(dirname "$0")/monado_service.sh"
 monado_setup
 

@@ -11,6 +11,7 @@
 set -u
 binary=$1 experiment=$2 work=$3 seconds=${4:-25}
 log="$work/run.log"
+# shellcheck source=monado_service.sh source-path=SCRIPTDIR
 . "$(dirname "$0")/monado_service.sh"
 monado_setup
 
@@ -32,7 +33,7 @@ wait_for "session: FOCUSED" 1 60 || fail "the run did not reach FOCUSED on Monad
 sleep 3
 for round in 1 2; do
   signal=$([ $round = 1 ] && echo TERM || echo KILL)
-  stop_service $signal
+  stop_service "$signal"
   wait_for "runtime lost" $round 30 || fail "the run did not notice the loss after SIG$signal"
   sleep 3
   start_service

@@ -1,3 +1,4 @@
+# shellcheck shell=bash disable=SC2154  # work and log: set by the sourcing script
 # Sourced by the optional Monado checks (monado_restart.sh, monado_pacing.sh): a real monado-service
 # of a Monado build, with its own XDG_RUNTIME_DIR (a temporary folder), so a Monado already running
 # on this machine is not touched; by default with Monado's simulated HMD and null compositor

@@ -61,6 +61,7 @@ print(f"BENCH monado pacing ({experiment}, {s['frames_submitted']} frames, load 
       f"goal <= 1/2 period = {half:.2f} ms: median {verdict(p2d)}, p99 {verdict(p2d99)}; "
       f"frame's own work median {cpu + gpu:.2f} ms (CPU stages {cpu:.2f} + gpu {gpu:.2f}, gpu p99 "
       f"{stages['gpu']['p99_ms']:.2f}); pose_to_display - own work = {p2d - cpu - gpu:.2f} ms "
-      f"(the runtime's margin and compositor time)")
+      f"(the runtime's margin and compositor time; where xrEndFrame waits for the GPU, as Monado's "
+      f"does on lavapipe, the xr stage holds that wait too and own work counts it twice)")
 PY
 echo "PASS: pose-to-display measured on Monado and reported"

@@ -88,6 +88,7 @@ add_executable(posesynth_config_tests
   unit/config/test_scene_sections.cpp
   unit/config/test_registry.cpp
   unit/config/test_plugins.cpp
+  unit/config/test_plugin_rig_sources.cpp
   support/every_converter_graph.cpp
   unit/config/test_bad_input.cpp
   unit/config/test_cli_bad_input.cpp
@@ -108,18 +109,21 @@ add_executable(posesynth_config_tests
   unit/app/test_panel_layout.cpp
   unit/app/test_values_as_set.cpp
   unit/app/test_rig_source_registry.cpp
+  unit/app/test_runtime_choice.cpp
 )
 target_include_directories(posesynth_config_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(posesynth_config_tests PRIVATE posesynth::config posesynth::app posesynth::avatars posesynth::ik posesynth::net posesynth_imgui nlohmann_json::nlohmann_json GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   POSESYNTH_EXAMPLE_PLUGIN="$<TARGET_FILE:posesynth_example_plugin>"
   POSESYNTH_EXAMPLE_PLUGIN_EXPERIMENT="${PROJECT_BINARY_DIR}/plugins/example_plugin.toml"
-  POSESYNTH_TEST_PLUGIN_DIR="${CMAKE_CURRENT_BINARY_DIR}/plugins")
+  POSESYNTH_EXAMPLE_CIRCLE_EXPERIMENT="${PROJECT_BINARY_DIR}/plugins/example_circle.toml"
+  POSESYNTH_TEST_PLUGIN_DIR="${CMAKE_CURRENT_BINARY_DIR}/plugins"
+  POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
 # The plugin tests load plugins into this binary (and the CLI tests run `posesynth` in-process).
 posesynth_enable_plugins(posesynth_config_tests)
 add_subdirectory(plugins)
 add_dependencies(posesynth_config_tests posesynth_example_plugin posesynth_test_wrong_abi_plugin
-                 posesynth_test_taken_name_plugin posesynth_test_no_entry_plugin)
+                 posesynth_test_taken_name_plugin posesynth_test_no_entry_plugin posesynth_test_bad_rig_source_plugin)
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(posesynth_avatars_tests unit/avatars/test_bvh.cpp)
@@ -149,9 +153,13 @@ add_test(NAME module_rules_selftest
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/module_rules_selftest.sh ${PROJECT_SOURCE_DIR}/scripts/check-module-rules.sh
           ${CMAKE_CURRENT_BINARY_DIR}/module_rules_selftest)
 
-# No environment variable set at run time as a channel (the simulated runtime's settings are named
-# by the instance's engine name); the loader's XR_RUNTIME_JSON is the one named exception.
+# The environment is changed only at start-up: no setenv & co. in non-test code but main()'s one
+# XR_RUNTIME_JSON line (the simulated runtime's settings travel by a registered token); and a
+# self-test that plants violations (the run-time setenv library code once had among them).
 add_test(NAME no_setenv_in_non_test_code COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/no_setenv.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME no_setenv_selftest
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/no_setenv_selftest.sh ${CMAKE_CURRENT_SOURCE_DIR}/cli/no_setenv.sh
+          ${CMAKE_CURRENT_BINARY_DIR}/no_setenv_selftest)
 
 # Code sizes (no function over 120 lines, no file over 800, outside tests), with the allow-list
 # scripts/size-allowlist.txt; and a self-test that plants each kind of finding.

@@ -1,11 +1,12 @@
 // Loading converter plugins (plugin.hpp): dlopen, the entry point, the ABI check, and an
-// all-or-nothing commit of the plugin's types into the registry.
+// all-or-nothing commit of the plugin's types into the registry and of its rig source kinds.
 #include "posesynth/config/plugin.hpp"
 
 #include <dlfcn.h>
 
 #include <algorithm>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <system_error>
 #include <utility>
@@ -17,6 +18,7 @@ namespace {
 struct Loaded {
     std::mutex mutex;
     std::vector<std::pair<const ConverterRegistry*, std::string>> plugins;  // (into, file)
+    std::vector<std::unique_ptr<PluginRigSource>> rigSources;               // never removed: stable
 };
 
 Loaded& loaded() {
@@ -26,6 +28,13 @@ Loaded& loaded() {
 
 std::string takenBy(const ConverterRegistry::Entry& e) {
     return e.origin.empty() ? "a built-in type" : "plugin " + e.origin;
+}
+
+// Under Loaded::mutex.
+const PluginRigSource* findRigSource(const Loaded& l, std::string_view kind) {
+    for (const auto& r : l.rigSources)
+        if (r->kind.name == kind) return r.get();
+    return nullptr;
 }
 
 }  // namespace
@@ -74,6 +83,45 @@ bool PluginRegistrar::add(ConverterRegistry::Entry entry) {
     return true;
 }
 
+// Called from a plugin's entry point, while PluginLoader::load holds Loaded::mutex.
+bool PluginRegistrar::addRigSource(RigSourceKind kind, PluginRigSourceFactory factory) {
+    const std::string what = "rig source kind '" + kind.name + "'";
+    if (kind.name.empty()) {
+        rejected_.push_back("registers a rig source kind with an empty name");
+        return false;
+    }
+    if (!factory) {
+        rejected_.push_back("registers " + what + " without a factory");
+        return false;
+    }
+    for (const std::string& key : kind.keys)
+        if (key.empty() || key == "source") {
+            rejected_.push_back("registers " + what + " with the key '" + key +
+                                "' (a kind's keys are its own fields of [users.NAME], beside source = \"" + kind.name +
+                                "\")");
+            return false;
+        }
+    for (const auto& r : rigSources_)
+        if (r.kind.name == kind.name) {
+            rejected_.push_back("registers " + what + " twice");
+            return false;
+        }
+    if (const PluginRigSource* existing = findRigSource(loaded(), kind.name)) {
+        if (existing->origin != path_) {
+            rejected_.push_back("registers " + what + ", a name already taken by plugin " + existing->origin);
+            return false;
+        }
+        ++rigSourcesLoadedBefore_;  // this file, loaded before (into another converter registry)
+        return true;
+    }
+    if (RigSourceKinds::global().find(kind.name)) {
+        rejected_.push_back("registers " + what + ", a name already taken by a built-in rig source kind");
+        return false;
+    }
+    rigSources_.push_back({std::move(kind), std::move(factory), path_});
+    return true;
+}
+
 class PluginLoader {
 public:
     static core::Status load(const std::string& given, ConverterRegistry& registry) {
@@ -119,8 +167,13 @@ public:
             for (const std::string& r : registrar.rejected_) all += (all.empty() ? "" : "; ") + r;
             return fail(file, all + " (nothing from this plugin was registered)");
         }
-        if (registrar.entries_.empty()) return fail(file, "registers no converter type");
+        if (registrar.entries_.empty() && registrar.rigSources_.empty() && registrar.rigSourcesLoadedBefore_ == 0)
+            return fail(file, "registers no converter type and no rig source kind");
         for (auto& e : registrar.entries_) registry.add(std::move(e));
+        for (PluginRigSource& r : registrar.rigSources_) {
+            RigSourceKinds::global().add(r.kind);
+            l.rigSources.push_back(std::make_unique<PluginRigSource>(std::move(r)));
+        }
         l.plugins.emplace_back(&registry, file);
         return core::Status::ok();
     }
@@ -128,6 +181,12 @@ public:
 
 core::Status loadPlugin(const std::string& path, ConverterRegistry& registry) {
     return PluginLoader::load(path, registry);
+}
+
+const PluginRigSource* pluginRigSource(std::string_view kind) {
+    Loaded& l = loaded();
+    std::lock_guard lock(l.mutex);
+    return findRigSource(l, kind);
 }
 
 std::vector<std::string> loadedPlugins() {

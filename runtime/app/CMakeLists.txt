@@ -3,7 +3,7 @@
 find_package(ZLIB REQUIRED)  # the scene bundle is deflated on the wire (Debian zlib1g-dev)
 # Every rig source is one file in src/rig_sources/ (and one line in src/rig_sources.cpp).
 file(GLOB posesynth_rig_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/rig_sources/*.cpp)
-add_library(posesynth_app STATIC ${posesynth_rig_sources} src/cli.cpp src/evaluate.cpp src/experiment_check.cpp src/avatar_options.cpp src/user_placement.cpp src/output_file.cpp src/pose_csv.cpp src/clip_user.cpp
+add_library(posesynth_app STATIC ${posesynth_rig_sources} src/cli.cpp src/runtime_choice.cpp src/evaluate.cpp src/experiment_check.cpp src/avatar_options.cpp src/user_placement.cpp src/output_file.cpp src/pose_csv.cpp src/clip_user.cpp
             src/frame_stats.cpp src/spectator.cpp src/rig_sources.cpp src/scene_bundle.cpp src/bundle_deflate.cpp src/join_cache.cpp src/net_commands.cpp src/net_client_view.cpp src/net_client_pump.cpp src/run.cpp
             src/recording.cpp src/control.cpp src/control_serve.cpp src/control_json.cpp src/study.cpp src/replay.cpp src/panel.cpp
             src/loop/session.cpp src/loop/users.cpp src/loop/scene.cpp src/loop/outputs.cpp src/loop/study_tools.cpp

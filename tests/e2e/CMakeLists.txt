@@ -25,10 +25,12 @@ set_tests_properties(e2e_run_with_eye_window_under_xvfb PROPERTIES LABELS gpu SK
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
 
 # The frame loop allocates nothing in steady state (in-process runs, counting operator new).
-add_executable(posesynth_run_alloc_tests test_run_allocations.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
+add_executable(posesynth_run_alloc_tests test_run_allocations.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp
+               ${PROJECT_SOURCE_DIR}/tests/support/sim_runtime_env.cpp)
 target_link_libraries(posesynth_run_alloc_tests PRIVATE posesynth::app GTest::gtest_main posesynth_warnings)
 add_dependencies(posesynth_run_alloc_tests posesynth_xr_sim)
-target_compile_definitions(posesynth_run_alloc_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(posesynth_run_alloc_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                           POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
 gtest_discover_tests(posesynth_run_alloc_tests TEST_PREFIX "e2e_" DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS gpu TIMEOUT 300
                      ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
@@ -47,11 +49,13 @@ gtest_discover_tests(posesynth_study_e2e_tests TEST_PREFIX "e2e_" DISCOVERY_TIME
 
 # The control panel in the window (Dear ImGui), in-process under Xvfb: pointer events through the
 # UI change the graph; the window shows panel and avatars; the eye images never show the panel.
-add_executable(posesynth_panel_tests test_panel.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp)
+add_executable(posesynth_panel_tests test_panel.cpp ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp
+               ${PROJECT_SOURCE_DIR}/tests/support/sim_runtime_env.cpp)
 target_link_libraries(posesynth_panel_tests PRIVATE posesynth::app posesynth::render posesynth_imgui GTest::gtest_main posesynth_warnings)
 add_dependencies(posesynth_panel_tests posesynth_xr_sim)
 target_compile_definitions(posesynth_panel_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-                           POSESYNTH_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}/work")
+                           POSESYNTH_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}/work"
+                           POSESYNTH_SIM_MANIFEST_PATH="${POSESYNTH_SIM_MANIFEST}")
 add_test(NAME e2e_panel_under_xvfb
          COMMAND ${PROJECT_SOURCE_DIR}/tests/render/run_under_xvfb.sh $<TARGET_FILE:posesynth_panel_tests>)
 set_tests_properties(e2e_panel_under_xvfb PROPERTIES LABELS gpu SKIP_RETURN_CODE 77 TIMEOUT 300

@@ -5,14 +5,16 @@
 # Motion and settings files are read with tomlread, like experiment files.
 # include/posesynth/xrsim is the public part (what the app's experiment check reads); src/ stays
 # visible to the tests of the runtime.
-add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cpp src/settings.cpp src/motion_check.cpp)
+add_library(posesynth_xr_sim_motion STATIC src/motion.cpp src/recorded_motion.cpp src/settings.cpp src/motion_check.cpp
+            src/instance_settings.cpp)
 target_include_directories(posesynth_xr_sim_motion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(posesynth_xr_sim_motion
   PUBLIC posesynth::core posesynth::tomlread
-  PRIVATE posesynth::avatars posesynth::ik posesynth::recording posesynth_warnings)
+  PRIVATE posesynth::avatars posesynth::ik posesynth::recording OpenXR::headers ${CMAKE_DL_LIBS} posesynth_warnings)
 
 add_library(posesynth_xr_sim SHARED
   src/instance.cpp
+  src/app_settings.cpp
   src/session.cpp
   src/actions.cpp
   src/vulkan.cpp
@@ -30,7 +32,8 @@ set_target_properties(posesynth_xr_sim PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
   CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
-# Export only the loader negotiation entry; nodelete keeps process-wide state (the recovery timer
+# Export only the loader negotiation entry and the settings channel (posesynth_sim_register_settings,
+# posesynth_sim_unregister_settings: include/posesynth/xrsim/instance_settings.hpp); nodelete keeps process-wide state (the recovery timer
 # after an injected instance loss) when the loader unloads the runtime.
 target_link_options(posesynth_xr_sim PRIVATE
   -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/src/exports.map -Wl,-z,nodelete -Wl,--no-undefined)

@@ -66,8 +66,8 @@ fs::path exeDir() {
 // A bare library name (no '/') is looked up by dlopen in the linker's directories.
 bool bareLibraryExists(const std::string& name) {
     std::vector<fs::path> dirs = splitPathList(envOr("LD_LIBRARY_PATH", ""));
-    for (const char* d : {"/usr/local/lib", "/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/lib/x86_64-linux-gnu",
-                          "/lib"})
+    for (const char* d :
+         {"/usr/local/lib", "/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/lib/x86_64-linux-gnu", "/lib"})
         dirs.emplace_back(d);
     for (const fs::path& d : dirs)
         if (isFile(d / name)) return true;
@@ -89,14 +89,16 @@ RuntimeSearchPaths defaultSearchPaths() {
 
     std::vector<fs::path> shareDirs;
     if (!dataHome.empty()) addUnique(shareDirs, dataHome);
-    for (const fs::path& d : splitPathList(envOr("XDG_DATA_DIRS", "/usr/local/share:/usr/share"))) addUnique(shareDirs, d);
+    for (const fs::path& d : splitPathList(envOr("XDG_DATA_DIRS", "/usr/local/share:/usr/share")))
+        addUnique(shareDirs, d);
     addUnique(shareDirs, "/usr/local/share");
     addUnique(shareDirs, "/usr/share");
     for (const fs::path& d : shareDirs) addUnique(p.manifestDirs, d / "openxr/1");
 
     if (!home.empty()) {
         addUnique(p.steamVrManifests, fs::path(home) / ".steam/steam/steamapps/common/SteamVR/steamxr_linux64.json");
-        addUnique(p.steamVrManifests, fs::path(home) / ".local/share/Steam/steamapps/common/SteamVR/steamxr_linux64.json");
+        addUnique(p.steamVrManifests,
+                  fs::path(home) / ".local/share/Steam/steamapps/common/SteamVR/steamxr_linux64.json");
         addUnique(p.steamVrManifests, fs::path(home) / ".steam/root/steamapps/common/SteamVR/steamxr_linux64.json");
     }
     for (const fs::path& d : shareDirs) addUnique(p.monadoManifests, d / "openxr/1/openxr_monado.json");
@@ -109,7 +111,8 @@ RuntimeSearchPaths defaultSearchPaths() {
     if (!exe.empty()) {
         addUnique(p.simManifests, (exe / "../xr/sim/posesynth_sim.json").lexically_normal());
         addUnique(p.simManifests, (exe / "../share/openxr/1/posesynth_sim.json").lexically_normal());
-        addUnique(p.simManifests, (exe / "xr/sim/posesynth_sim.json").lexically_normal());  // executables in the build root
+        addUnique(p.simManifests,
+                  (exe / "xr/sim/posesynth_sim.json").lexically_normal());  // executables in the build root
     }
     return p;
 }
@@ -130,20 +133,23 @@ core::Result<RuntimeInfo> readRuntimeManifest(const fs::path& manifest) {
         const std::string& t = text.value();
         const size_t upTo = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, t.size());
         const long line = 1 + std::count(t.begin(), t.begin() + static_cast<long>(upTo), '\n');
-        return core::Result<RuntimeInfo>::failure(where + ":" + std::to_string(line) + ": invalid JSON in the runtime manifest (" +
-                                                  e.what() + ")");
+        return core::Result<RuntimeInfo>::failure(where + ":" + std::to_string(line) +
+                                                  ": invalid JSON in the runtime manifest (" + e.what() + ")");
     } catch (const nlohmann::json::exception& e) {
         // e.g. a number outside the range of a double (1e999) is out_of_range, not parse_error.
         return core::Result<RuntimeInfo>::failure(where + ": invalid JSON in the runtime manifest (" + e.what() + ")");
     }
-    if (!doc.is_object()) return core::Result<RuntimeInfo>::failure(where + ": the runtime manifest is not a JSON object");
+    if (!doc.is_object())
+        return core::Result<RuntimeInfo>::failure(where + ": the runtime manifest is not a JSON object");
     if (!doc.contains("file_format_version") || !doc["file_format_version"].is_string())
         return core::Result<RuntimeInfo>::failure(where + ": field 'file_format_version' is missing or not a string");
     if (!doc.contains("runtime") || !doc["runtime"].is_object())
         return core::Result<RuntimeInfo>::failure(where + ": field 'runtime' is missing or not an object");
     const nlohmann::json& rt = doc["runtime"];
-    if (!rt.contains("library_path") || !rt["library_path"].is_string() || rt["library_path"].get<std::string>().empty())
-        return core::Result<RuntimeInfo>::failure(where + ": field 'runtime.library_path' is missing, empty or not a string");
+    if (!rt.contains("library_path") || !rt["library_path"].is_string() ||
+        rt["library_path"].get<std::string>().empty())
+        return core::Result<RuntimeInfo>::failure(where +
+                                                  ": field 'runtime.library_path' is missing, empty or not a string");
 
     RuntimeInfo info;
     info.manifest = manifest;
@@ -247,14 +253,16 @@ std::vector<RuntimeInfo> listRuntimes(const RuntimeSearchPaths& paths) {
         std::vector<fs::path> files;
         // Incremented with an error code: an unreadable entry ends the listing instead of throwing.
         for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
-            if (it->path().extension() == ".json" && it->path().filename() != "active_runtime.json") files.push_back(it->path());
+            if (it->path().extension() == ".json" && it->path().filename() != "active_runtime.json")
+                files.push_back(it->path());
         std::sort(files.begin(), files.end());
         for (const fs::path& f : files) add(f, "installed", identity(f) == activeIdentity, nullptr);
     }
     // An active_runtime.json copied (not linked) from a manifest without runtime.name would be
     // called "active_runtime": name it after the listed runtime with the same library instead.
     for (RuntimeInfo& r : out) {
-        if (!r.active || r.manifest.stem() != "active_runtime" || r.name != "active_runtime" || r.library.empty()) continue;
+        if (!r.active || r.manifest.stem() != "active_runtime" || r.name != "active_runtime" || r.library.empty())
+            continue;
         for (const RuntimeInfo& other : out)
             if (&other != &r && other.error.empty() && identity(other.library) == identity(r.library)) {
                 r.name = other.name;
@@ -300,12 +308,40 @@ core::Result<RuntimeInfo> findRuntime(std::string_view nameOrPath, const Runtime
         if (!known.empty()) known += ", ";
         known += r.name;
     }
-    return core::Result<RuntimeInfo>::failure("unknown OpenXR runtime '" + std::string(nameOrPath) + "'; known runtimes: " +
-                                              (known.empty() ? std::string("none found") : known) +
-                                              " (or give the path of a runtime manifest .json)");
+    return core::Result<RuntimeInfo>::failure(
+        "unknown OpenXR runtime '" + std::string(nameOrPath) + "'; known runtimes: " +
+        (known.empty() ? std::string("none found") : known) + " (or give the path of a runtime manifest .json)");
 }
 
-core::Result<RuntimeInfo> selectRuntime(std::string_view nameOrPath) {
+std::string loaderSetting(const RuntimeInfo& runtime) {
+    std::error_code ec;
+    const fs::path absolute = fs::absolute(runtime.manifest, ec);
+    return ec ? runtime.manifest.string() : absolute.string();
+}
+
+core::Status checkLoaderLoads(const RuntimeInfo& runtime) {
+    // Only read: the environment is the program's start-up's to set (main(), before any thread).
+    const std::string env = envOr("XR_RUNTIME_JSON", "");
+    const std::optional<fs::path> active = activeRuntimeManifest();
+    bool same = active && identity(*active) == identity(runtime.manifest);
+    if (active && !same && !runtime.library.empty()) {
+        // An active_runtime.json copied from the runtime's manifest loads the same library.
+        core::Result<RuntimeInfo> loads = readRuntimeManifest(*active);
+        same = loads && identity(loads->library) == identity(runtime.library);
+    }
+    if (same) return core::Status::ok();
+    const std::string loads = !active
+                                  ? std::string("no runtime (none is configured)")
+                                  : active->string() + (env.empty() ? " (active_runtime.json)" : " (XR_RUNTIME_JSON)");
+    return core::Status::error("runtime '" + runtime.name + "' (" + runtime.manifest.string() +
+                               ") was asked for, but the OpenXR loader of this process will load " + loads +
+                               ": the runtime is chosen once, at start-up (posesynth sets XR_RUNTIME_JSON from the "
+                               "command line's --runtime, the experiment's [xr] runtime or --headless before anything "
+                               "else runs; a program of your own sets XR_RUNTIME_JSON=" +
+                               loaderSetting(runtime) + " before it starts any thread)");
+}
+
+core::Result<RuntimeInfo> requireRuntime(std::string_view nameOrPath) {
     if (nameOrPath.empty()) {
         RuntimeInfo keep;
         keep.name = "(loader default)";
@@ -318,11 +354,8 @@ core::Result<RuntimeInfo> selectRuntime(std::string_view nameOrPath) {
     }
     core::Result<RuntimeInfo> found = findRuntime(nameOrPath);
     if (!found) return found;
-    std::error_code ec;
-    const fs::path absolute = fs::absolute(found->manifest, ec);
-    const std::string value = ec ? found->manifest.string() : absolute.string();
-    if (::setenv("XR_RUNTIME_JSON", value.c_str(), 1) != 0)
-        return core::Result<RuntimeInfo>::failure("cannot set XR_RUNTIME_JSON");
+    if (const core::Status loads = checkLoaderLoads(found.value()); !loads)
+        return core::Result<RuntimeInfo>::failure(loads.message());
     found->active = true;
     return found;
 }
@@ -331,7 +364,8 @@ std::string formatRuntimeList(const std::vector<RuntimeInfo>& runtimes) {
     std::ostringstream out;
     if (runtimes.empty()) out << "no OpenXR runtime found\n";
     for (const RuntimeInfo& r : runtimes) {
-        out << (r.active ? "* " : "  ") << r.name << "\n      manifest: " << r.manifest.string() << " (" << r.origin << ")\n";
+        out << (r.active ? "* " : "  ") << r.name << "\n      manifest: " << r.manifest.string() << " (" << r.origin
+            << ")\n";
         if (!r.error.empty())
             out << "      error: " << r.error << "\n";
         else

@@ -1,5 +1,5 @@
-// An example converter plugin (docs/converters.md, "Plugins"): two converter types a lab could
-// write without rebuilding PoseSynth.
+// An example converter plugin (docs/converters.md, "Plugins"): two converter types and a rig
+// source kind (example_circle.cpp) a lab could write without rebuilding PoseSynth.
 //
 //   example_follow_hmd  a PoseMapper that reads a user's rig: the avatar's anchor goes under the
 //                       HMD's floor projection, facing where the HMD looks, and the head joint
@@ -27,7 +27,9 @@ public:
     static constexpr InputCount kInputCount{0, 0};  // a PoseMapper: no input Pose, a rig
 
     FollowHmd(std::string name, std::string user, std::string output, std::string headJoint)
-        : ConverterType(std::move(name), {}, std::move(output)), user_(std::move(user)), headJoint_(std::move(headJoint)) {}
+        : ConverterType(std::move(name), {}, std::move(output)),
+          user_(std::move(user)),
+          headJoint_(std::move(headJoint)) {}
 
     // The graph hands doBind the rig of this user (BindContext::rig) and keeps it current.
     std::string_view rigName() const override { return user_; }
@@ -37,11 +39,13 @@ protected:
     bool passThroughWhenDisabled() const override { return false; }
 
     core::Status doBind(const core::BindContext& context, core::WriteMask& writes) override {
-        if (!context.rig) return core::Status::error(std::string(kTypeName) + " '" + name() + "': no rig for user '" + user_ + "'");
+        if (!context.rig)
+            return core::Status::error(std::string(kTypeName) + " '" + name() + "': no rig for user '" + user_ + "'");
         const auto head = context.outputLayout->findJoint(headJoint_);
         if (!head)
-            return core::Status::error(std::string(kTypeName) + " '" + name() + "': output '" + output() + "' (layout '" +
-                                       context.outputLayout->name() + "') has no joint '" + headJoint_ + "'");
+            return core::Status::error(std::string(kTypeName) + " '" + name() + "': output '" + output() +
+                                       "' (layout '" + context.outputLayout->name() + "') has no joint '" + headJoint_ +
+                                       "'");
         rig_ = context.rig;
         head_ = *head;
         writes.anchor = true;
@@ -165,7 +169,10 @@ std::unique_ptr<core::Converter> makeAngleScale(config::ConverterSpec& s) {
     return std::make_unique<AngleScale>(s.name(), s.inputs().empty() ? "" : s.inputs()[0], s.output(), groups, scale);
 }
 
+void registerCircleSource(config::PluginRegistrar& r);  // example_circle.cpp: source = "example_circle"
+
 void registerTypes(config::PluginRegistrar& r) {
+    registerCircleSource(r);
     r.add<FollowHmd>("example plugin: anchor under the HMD's floor projection, head turned to the HMD", makeFollowHmd);
     r.add<AngleScale>("example plugin: scales the rotation angles of chosen joint groups", makeAngleScale);
 }

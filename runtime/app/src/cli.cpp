@@ -12,6 +12,7 @@
 #include "posesynth/config/plugin.hpp"
 #include "posesynth/ik/full_body.hpp"
 #include "posesynth/xr/runtimes.hpp"
+#include "runtime_choice.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -353,9 +354,20 @@ int dispatch(Commands& c, std::ostream& out, std::ostream& err) {
     return kExitUsage;
 }
 
+// The runtime the parsed command's session will ask the loader for (runtime_choice.hpp).
+std::string startupRuntime(const Commands& c) {
+    auto of = [](const RunOptions& r) { return startupRuntimeSetting(r.runtime, r.file, r.headless); };
+    if (c.runCmd->parsed()) return of(c.run);
+    if (c.serveCmd->parsed()) return of(c.serve.run);
+    if (c.joinCmd->parsed()) return of(c.join.run);  // the server's scene carries no [xr] runtime
+    if (c.studyCmd->parsed()) return of(c.studyOpts.run);
+    if (c.replayCmd->parsed() && c.replay.csv.empty()) return startupRuntimeSetting("sim", "", true);
+    return {};  // validate, evaluate, export and the listings open no runtime
+}
+
 }  // namespace
 
-int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& err, const StartupFn& startup) {
     Commands c;
     c.app.set_version_flag("--version", std::string("posesynth ") + POSESYNTH_VERSION);
     c.app.require_subcommand(1);
@@ -368,6 +380,7 @@ int runCli(int argc, const char* const* argv, std::ostream& out, std::ostream& e
     addServeAndJoin(c);
     addListings(c);
     if (const auto answered = parse(c, argc, argv, out, err)) return *answered;
+    if (startup) startup(startupRuntime(c));
     for (const std::string& plugin : c.pluginPaths)
         if (const core::Status loaded = config::loadPlugin(plugin); !loaded) {
             err << "posesynth: --plugin " << plugin << ": " << loaded.message() << '\n';

@@ -320,6 +320,7 @@ int replayRecording(const ReplayOptions& o, std::ostream& out, std::ostream& err
     RunOptions ro;
     ro.file = changed ? o.experiment : rec->experimentFile;
     ro.headless = true;
+    ro.runtime = "sim";  // whatever the experiment's [xr] runtime: the runtime runCli's start-up named
     ro.window = o.window;
     ro.captureDir = o.captureDir;
     ro.recordFile = o.record;

@@ -3,10 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
-#include <unistd.h>
 
 namespace fs = std::filesystem;
 using namespace posesynth;
@@ -51,7 +51,8 @@ protected:
         writeFile(data / "openxr/1/fake_a.json", manifestJson("Fake A", "./libfake_a.so"));
         writeFile(data / "openxr/1/libfake_a.so", "not really a library");
         writeFile(data / "openxr/1/fake_b.json", manifestJson("", (root / "nowhere/libfake_b.so").string()));
-        writeFile(data / "openxr/1/broken.json", "{\n  \"file_format_version\": \"1.0.0\",\n  \"runtime\": { oops }\n}\n");
+        writeFile(data / "openxr/1/broken.json",
+                  "{\n  \"file_format_version\": \"1.0.0\",\n  \"runtime\": { oops }\n}\n");
         fs::create_directories(config / "openxr/1");
         fs::create_symlink(data / "openxr/1/fake_a.json", config / "openxr/1/active_runtime.json");
         // A system-wide active runtime that loses to the user's one.
@@ -75,7 +76,9 @@ TEST_F(RuntimeDiscovery, SearchPathsFollowTheLoaderOrderAndTheEnvironment) {
     EXPECT_EQ(p.activeRuntimeFiles[0], config / "openxr/1/active_runtime.json");
     EXPECT_EQ(p.activeRuntimeFiles[1], sysConfig / "openxr/1/active_runtime.json");
     EXPECT_EQ(p.activeRuntimeFiles.back(), fs::path("/etc/openxr/1/active_runtime.json"));
-    auto has = [](const std::vector<fs::path>& v, const fs::path& x) { return std::find(v.begin(), v.end(), x) != v.end(); };
+    auto has = [](const std::vector<fs::path>& v, const fs::path& x) {
+        return std::find(v.begin(), v.end(), x) != v.end();
+    };
     EXPECT_TRUE(has(p.manifestDirs, data / "openxr/1"));
     EXPECT_TRUE(has(p.manifestDirs, "/usr/share/openxr/1"));
     EXPECT_TRUE(has(p.manifestDirs, "/usr/local/share/openxr/1"));
@@ -171,18 +174,49 @@ TEST_F(RuntimeDiscovery, UnknownNameListsTheKnownOnes) {
     EXPECT_NE(missing.message().find("does not exist"), std::string::npos);
 }
 
-TEST_F(RuntimeDiscovery, SelectSetsXrRuntimeJson) {
-    core::Result<xr::RuntimeInfo> r = xr::selectRuntime("fake_b");
+// Issue 17: the runtime is chosen at start-up (posesynth's main() sets XR_RUNTIME_JSON once, to
+// loaderSetting); requireRuntime only reads the environment and says when it names another one.
+TEST_F(RuntimeDiscovery, RequireRuntimeChecksTheLoadersChoiceAndNeverSetsIt) {
+    // The active_runtime.json (a link to Fake A) is what the loader reads: Fake A is loaded, fake_b is not.
+    EXPECT_TRUE(xr::requireRuntime("Fake A"));
+    core::Result<xr::RuntimeInfo> notActive = xr::requireRuntime("fake_b");
+    ASSERT_FALSE(notActive);
+    EXPECT_NE(notActive.message().find("runtime 'fake_b'"), std::string::npos) << notActive.message();
+    EXPECT_NE(notActive.message().find("active_runtime.json (active_runtime.json)"), std::string::npos)
+        << notActive.message();
+    EXPECT_NE(notActive.message().find("XR_RUNTIME_JSON=" + (data / "openxr/1/fake_b.json").string()),
+              std::string::npos)
+        << notActive.message();
+    EXPECT_EQ(std::getenv("XR_RUNTIME_JSON"), nullptr);  // not set behind the caller's back
+    // Nothing configured at all: the loader would load none.
+    fs::remove(config / "openxr/1/active_runtime.json");
+    fs::remove(sysConfig / "openxr/1/active_runtime.json");
+    if (!fs::exists("/etc/openxr/1/active_runtime.json")) {
+        core::Result<xr::RuntimeInfo> none = xr::requireRuntime("fake_b");
+        ASSERT_FALSE(none);
+        EXPECT_NE(none.message().find("will load no runtime"), std::string::npos) << none.message();
+    }
+
+    // Another runtime named by the environment: an error naming it.
+    ::setenv("XR_RUNTIME_JSON", (data / "openxr/1/fake_a.json").c_str(), 1);
+    core::Result<xr::RuntimeInfo> other = xr::requireRuntime("fake_b");
+    ASSERT_FALSE(other);
+    EXPECT_NE(other.message().find((data / "openxr/1/fake_a.json").string() + " (XR_RUNTIME_JSON)"), std::string::npos)
+        << other.message();
+    EXPECT_EQ(fs::path(std::getenv("XR_RUNTIME_JSON")), data / "openxr/1/fake_a.json");
+
+    // The start-up's setting: the same runtime, found by name.
+    core::Result<xr::RuntimeInfo> b = xr::findRuntime("fake_b");
+    ASSERT_TRUE(b) << b.message();
+    ::setenv("XR_RUNTIME_JSON", xr::loaderSetting(b.value()).c_str(), 1);
+    core::Result<xr::RuntimeInfo> r = xr::requireRuntime("fake_b");
     ASSERT_TRUE(r) << r.message();
-    const char* env = std::getenv("XR_RUNTIME_JSON");
-    ASSERT_NE(env, nullptr);
-    EXPECT_EQ(fs::path(env), data / "openxr/1/fake_b.json");
-    // And the loader's choice now follows it.
+    EXPECT_TRUE(r->active);
     EXPECT_EQ(xr::listRuntimes()[0].name, "fake_b");
 
     ::unsetenv("XR_RUNTIME_JSON");
-    EXPECT_FALSE(xr::selectRuntime("nope"));
-    EXPECT_EQ(std::getenv("XR_RUNTIME_JSON"), nullptr);  // unchanged on error
+    EXPECT_FALSE(xr::requireRuntime("nope"));
+    EXPECT_EQ(std::getenv("XR_RUNTIME_JSON"), nullptr);
 }
 
 TEST_F(RuntimeDiscovery, ManifestErrorsNameTheFileAndField) {
@@ -213,9 +247,13 @@ TEST_F(RuntimeDiscovery, SimulatedRuntimeIsFoundWithoutInstallWhenBuilt) {
     ASSERT_NE(sim, nullptr);
     EXPECT_TRUE(sim->libraryExists) << sim->library;
     EXPECT_TRUE(xr::simRuntimeManifest().has_value());
-    core::Result<xr::RuntimeInfo> sel = xr::selectRuntime("sim");
+    core::Result<xr::RuntimeInfo> found = xr::findRuntime("sim");
+    ASSERT_TRUE(found) << found.message();
+    EXPECT_TRUE(fs::equivalent(xr::loaderSetting(found.value()), POSESYNTH_SIM_MANIFEST_PATH));
+    ::setenv("XR_RUNTIME_JSON", POSESYNTH_SIM_MANIFEST_PATH, 1);  // what posesynth's start-up does
+    core::Result<xr::RuntimeInfo> sel = xr::requireRuntime("sim");
     ASSERT_TRUE(sel) << sel.message();
-    EXPECT_TRUE(fs::equivalent(std::getenv("XR_RUNTIME_JSON"), POSESYNTH_SIM_MANIFEST_PATH));
+    EXPECT_EQ(sel->name, "sim");
 }
 
 TEST_F(RuntimeDiscovery, FormattedListMarksTheActiveRuntimeAndMissingLibraries) {
@@ -272,7 +310,8 @@ TEST_F(RuntimeDiscovery, ActiveRuntimeHasTheNameTheListGivesIt) {
 TEST_F(RuntimeDiscovery, CopiedActiveRuntimeWithoutANameIsNamedAfterTheRuntimeWithItsLibrary) {
     // A copy of Monado's manifest without runtime.name (older Monado installs write one like this).
     fs::remove(config / "openxr/1/active_runtime.json");
-    writeFile(data / "openxr/1/openxr_monado.json", manifestJson("Monado", (data / "lib/libopenxr_monado.so").string()));
+    writeFile(data / "openxr/1/openxr_monado.json",
+              manifestJson("Monado", (data / "lib/libopenxr_monado.so").string()));
     writeFile(config / "openxr/1/active_runtime.json", manifestJson("", (data / "lib/libopenxr_monado.so").string()));
     const auto active = xr::activeRuntime();
     ASSERT_TRUE(active.has_value());
@@ -287,7 +326,8 @@ TEST_F(RuntimeDiscovery, NoActiveRuntimeWhenNoneIsConfigured) {
     fs::remove(config / "openxr/1/active_runtime.json");
     fs::remove(sysConfig / "openxr/1/active_runtime.json");
     const xr::RuntimeSearchPaths p = xr::defaultSearchPaths();
-    if (std::any_of(p.activeRuntimeFiles.begin(), p.activeRuntimeFiles.end(), [](const fs::path& f) { return fs::exists(f); }))
+    if (std::any_of(p.activeRuntimeFiles.begin(), p.activeRuntimeFiles.end(),
+                    [](const fs::path& f) { return fs::exists(f); }))
         GTEST_SKIP() << "this machine has a system-wide active_runtime.json";
     EXPECT_FALSE(xr::activeRuntime().has_value());
 }

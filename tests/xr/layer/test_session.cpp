@@ -1,10 +1,10 @@
 // The xr layer through the real Khronos loader against the simulated runtime (headless sessions):
 // binds equal the scripted device poses at the predicted display time, validity flags, inputs and
 // the calibrate gesture, exit, loss with recovery, and an unavailable runtime.
+#include "alloc_attribution.hpp"
 #include "posesynth/xr/context.hpp"
 #include "posesynth/xr/runtimes.hpp"
 #include "sim_fixture.hpp"
-#include "alloc_attribution.hpp"
 
 #include <gtest/gtest.h>
 
@@ -34,9 +34,12 @@ std::unique_ptr<xr::Context> makeHeadless(xr::ContextOptions options = {}) {
     return std::move(ctx.value());
 }
 
-core::Vec3 lerp(const core::Vec3& a, const core::Vec3& b, float u) { return a + (b - a) * u; }
+core::Vec3 lerp(const core::Vec3& a, const core::Vec3& b, float u) {
+    return a + (b - a) * u;
+}
 
-void expectPose(const core::TrackedPose& got, const core::Vec3& pos, const core::Quat& rot, const char* what, double t) {
+void expectPose(const core::TrackedPose& got, const core::Vec3& pos, const core::Quat& rot, const char* what,
+                double t) {
     ASSERT_TRUE(got.usable()) << what << " at t=" << t;
     EXPECT_NEAR(got.pose.position.x, pos.x, 1e-4) << what << " at t=" << t;
     EXPECT_NEAR(got.pose.position.y, pos.y, 1e-4) << what << " at t=" << t;
@@ -80,7 +83,9 @@ name = "left_hand"
 keys = [ { t = 0.0, squeeze = 0.0, x = false, a = false }, { t = 0.5, squeeze = 0.5, x = true, a = true }, { t = 1.0, squeeze = 1.0 } ]
 )";
 
-std::string motionText() { return kMotion; }
+std::string motionText() {
+    return kMotion;
+}
 
 }  // namespace
 
@@ -155,8 +160,10 @@ TEST(XrLayerSim, BindsEqualTheScriptedPosesAtThePredictedDisplayTime) {
         for (int h = 0; h < 2; ++h) {
             if (h == 1 && !f.rig[core::BindPoint::RightHand].usable()) continue;
             ASSERT_TRUE(f.rig.hands[h].valid) << "hand " << h << " t=" << t;
-            const core::Vec3 grip = f.rig[h == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand].pose.position;
-            EXPECT_LT(glm::length(f.rig.hands[h].joints[0].position - grip), 0.15f) << "palm " << h << " t=" << t;  // palm
+            const core::Vec3 grip =
+                f.rig[h == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand].pose.position;
+            EXPECT_LT(glm::length(f.rig.hands[h].joints[0].position - grip), 0.15f)
+                << "palm " << h << " t=" << t;  // palm
         }
         if (f.input.calibrate) {
             ++calibrations;
@@ -318,7 +325,8 @@ TEST(XrLayerSim, DisabledBindsStayInvalid) {
     env.setMotion(motionText());
     xr::ContextOptions options;
     options.binds.aim = false;
-    options.binds.trackerBinds[static_cast<size_t>(*xr::trackerRoleOf(core::BindPoint::Waist))] = core::BindPoint::Chest;  // remap
+    options.binds.trackerBinds[static_cast<size_t>(*xr::trackerRoleOf(core::BindPoint::Waist))] =
+        core::BindPoint::Chest;  // remap
     auto ctx = makeHeadless(options);
     ASSERT_NE(ctx, nullptr);
     Driver d(*ctx);
@@ -361,7 +369,8 @@ TEST(XrLayerSim, SteadyStateFramesDoNotAllocateInTheLayer) {
     const xrtest::AllocationTally tally = xrtest::stopCountingAllocations();
     EXPECT_EQ(tally.outsideRuntime(), 0u);
     std::printf("100 frames: %llu allocations inside the simulated runtime, %llu in the layer\n",
-                static_cast<unsigned long long>(tally.insideRuntime), static_cast<unsigned long long>(tally.outsideRuntime()));
+                static_cast<unsigned long long>(tally.insideRuntime),
+                static_cast<unsigned long long>(tally.outsideRuntime()));
     EXPECT_GE(frames, 130);
     EXPECT_TRUE(rig[core::BindPoint::Head].usable());
 }
@@ -468,12 +477,14 @@ TEST(XrLayerSim, MisuseIsReportedNotFatal) {
     EXPECT_FALSE(ctx.beginFrame());  // a second xrBeginFrame without xrWaitFrame
     EXPECT_NE(ctx.lastErrorMessage().find("xrBeginFrame"), std::string::npos) << ctx.lastErrorMessage();
     EXPECT_NE(ctx.lastErrorMessage().find("XR_ERROR_CALL_ORDER_INVALID"), std::string::npos) << ctx.lastErrorMessage();
-    EXPECT_NE(ctx.lastErrorMessage().find("context_frame.cpp:"), std::string::npos) << ctx.lastErrorMessage();  // the frame part of the layer
+    EXPECT_NE(ctx.lastErrorMessage().find("context_frame.cpp:"), std::string::npos)
+        << ctx.lastErrorMessage();       // the frame part of the layer
     EXPECT_TRUE(ctx.endFrame(nullptr));  // the frame begun first can still end
 }
 
 TEST(XrLayerSim, NoRuntimeConfiguredSaysSoAndHowToChooseOne) {
-    if (std::filesystem::exists("/etc/openxr/1/active_runtime.json")) GTEST_SKIP() << "this machine has a system runtime";
+    if (std::filesystem::exists("/etc/openxr/1/active_runtime.json"))
+        GTEST_SKIP() << "this machine has a system runtime";
     SimEnvironment env;
     ::unsetenv("XR_RUNTIME_JSON");
     ::setenv("HOME", env.dir().c_str(), 1);
@@ -487,30 +498,35 @@ TEST(XrLayerSim, NoRuntimeConfiguredSaysSoAndHowToChooseOne) {
     EXPECT_NE(ctx.message().find("--runtime"), std::string::npos) << ctx.message();
 }
 
-// selectRuntime takes effect at the next Context::create: the loader reads XR_RUNTIME_JSON again
-// once no instance is left.
-TEST(XrLayerSim, SelectRuntimeBetweenContextsSwitchesTheLoadersRuntime) {
+// The loader reads XR_RUNTIME_JSON again at the next Context::create once no instance is left
+// (what a program's start-up sets, here set by the test itself); requireRuntime says which one
+// that is, and never changes it.
+TEST(XrLayerSim, TheLoaderReadsXrRuntimeJsonAtEachContextAndRequireRuntimeOnlyChecks) {
     SimEnvironment env;
     { ASSERT_NE(makeHeadless(), nullptr); }
     const std::filesystem::path ghost = env.dir() / "ghost.json";
     std::ofstream(ghost) << R"({ "file_format_version": "1.0.0", "runtime": { "library_path": "./libghost.so" } })";
-    core::Result<xr::RuntimeInfo> sel = xr::selectRuntime(ghost.string());
+    EXPECT_FALSE(xr::requireRuntime(ghost.string()));  // the environment names the sim
+    ::setenv("XR_RUNTIME_JSON", ghost.c_str(), 1);
+    core::Result<xr::RuntimeInfo> sel = xr::requireRuntime(ghost.string());
     ASSERT_TRUE(sel) << sel.message();
     xr::ContextOptions options;
     options.headless = true;
     core::Result<std::unique_ptr<xr::Context>> ctx = xr::Context::create(options);
     ASSERT_FALSE(ctx);
     EXPECT_NE(ctx.message().find(ghost.string()), std::string::npos) << ctx.message();
-    // And back to the simulated runtime by name.
-    ASSERT_TRUE(xr::selectRuntime("sim"));
+    EXPECT_FALSE(xr::requireRuntime("sim"));  // the environment names the ghost now
+    // And back to the simulated runtime.
+    ::setenv("XR_RUNTIME_JSON", POSESYNTH_SIM_MANIFEST_PATH, 1);
+    ASSERT_TRUE(xr::requireRuntime("sim"));
     EXPECT_NE(makeHeadless(), nullptr);
 }
 
 // Each suggested profile on its own: the runtime binds it, and the trigger ramp arrives through it.
 TEST(XrLayerSim, EverySuggestedProfileBindsOnItsOwn) {
-    for (xr::InteractionProfile only : {xr::InteractionProfile::KhrSimple, xr::InteractionProfile::MicrosoftMotion,
-                                        xr::InteractionProfile::OculusTouch, xr::InteractionProfile::ValveIndex,
-                                        xr::InteractionProfile::HtcVive}) {
+    for (xr::InteractionProfile only :
+         {xr::InteractionProfile::KhrSimple, xr::InteractionProfile::MicrosoftMotion,
+          xr::InteractionProfile::OculusTouch, xr::InteractionProfile::ValveIndex, xr::InteractionProfile::HtcVive}) {
         SCOPED_TRACE(std::string(xr::interactionProfileName(only)));
         SimEnvironment env;
         env.setMotion(motionText());
@@ -686,8 +702,9 @@ TEST(XrLayerSim, HeadlessSessionWithoutARuntimeFrameLoopIsPacedByTheLayer) {
     ::setenv("POSESYNTH_SIM_HEADLESS_FRAMES", "none", 1);
     ::setenv("POSESYNTH_SIM_CLOCK", "offset", 1);
     // The head walks along x at 0.5 m/s for 100 s: long enough for a loaded machine.
-    env.setMotion("version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1.6, 0] },\n"
-                  "         { t = 100.0, position = [50, 1.6, 0] } ]\n");
+    env.setMotion(
+        "version = 1\n[[device]]\nname = \"head\"\nkeys = [ { t = 0.0, position = [0, 1.6, 0] },\n"
+        "         { t = 100.0, position = [50, 1.6, 0] } ]\n");
     auto ctx = makeHeadless();
     ASSERT_NE(ctx, nullptr);
     Driver d(*ctx);
@@ -718,8 +735,9 @@ TEST(XrLayerSim, HeadlessSessionWithoutARuntimeFrameLoopIsPacedByTheLayer) {
     // The head moves along x at 0.5 m/s of motion time: the poses were located at those times.
     const FrameRecord& last = d.frames.back();
     const double dt = double(last.timing.predictedDisplayTime - t0) * 1e-9;
-    EXPECT_NEAR(last.rig[core::BindPoint::Head].pose.position.x - d.frames[0].rig[core::BindPoint::Head].pose.position.x,
-                0.5 * dt, 1e-3);
+    EXPECT_NEAR(
+        last.rig[core::BindPoint::Head].pose.position.x - d.frames[0].rig[core::BindPoint::Head].pose.position.x,
+        0.5 * dt, 1e-3);
     // Exit works without a frame loop too.
     ASSERT_TRUE(ctx->requestExit());
     ASSERT_TRUE(d.runUntil([&] { return d.exitRequested; }, 100)) << ctx->lastErrorMessage();

@@ -1,7 +1,6 @@
 // Loader negotiation, xrGetInstanceProcAddr, instance, system, paths, strings, events, time.
 #include "functions.hpp"
 #include "posesynth/core/clock.hpp"
-#include "posesynth/xrsim/instance_settings.hpp"
 #include "recorded_motion.hpp"
 
 #include <algorithm>
@@ -49,13 +48,15 @@ typedef struct XrNegotiateRuntimeRequest {
     PFN_xrGetInstanceProcAddr getInstanceProcAddr;
 } XrNegotiateRuntimeRequest;
 
-__attribute__((visibility("default"))) XrResult xrNegotiateLoaderRuntimeInterface(const XrNegotiateLoaderInfo* loaderInfo,
-                                                                                  XrNegotiateRuntimeRequest* runtimeRequest);
+__attribute__((visibility("default"))) XrResult xrNegotiateLoaderRuntimeInterface(
+    const XrNegotiateLoaderInfo* loaderInfo, XrNegotiateRuntimeRequest* runtimeRequest);
 }
 
-XrResult xrNegotiateLoaderRuntimeInterface(const XrNegotiateLoaderInfo* loaderInfo, XrNegotiateRuntimeRequest* runtimeRequest) {
+XrResult xrNegotiateLoaderRuntimeInterface(const XrNegotiateLoaderInfo* loaderInfo,
+                                           XrNegotiateRuntimeRequest* runtimeRequest) {
     if (!loaderInfo || !runtimeRequest || loaderInfo->structType != XR_LOADER_INTERFACE_STRUCT_LOADER_INFO ||
-        loaderInfo->structVersion != XR_LOADER_INFO_STRUCT_VERSION || loaderInfo->structSize != sizeof(XrNegotiateLoaderInfo) ||
+        loaderInfo->structVersion != XR_LOADER_INFO_STRUCT_VERSION ||
+        loaderInfo->structSize != sizeof(XrNegotiateLoaderInfo) ||
         runtimeRequest->structType != XR_LOADER_INTERFACE_STRUCT_RUNTIME_REQUEST ||
         runtimeRequest->structVersion != XR_RUNTIME_INFO_STRUCT_VERSION ||
         runtimeRequest->structSize != sizeof(XrNegotiateRuntimeRequest))
@@ -79,7 +80,9 @@ Runtime& runtime() {
     return r;
 }
 
-XrTime monotonicNow() { return static_cast<XrTime>(core::monotonicNs()); }
+XrTime monotonicNow() {
+    return static_cast<XrTime>(core::monotonicNs());
+}
 
 namespace {
 
@@ -108,7 +111,9 @@ struct FunctionEntry {
 const FunctionEntry kFunctions[] = {POSESYNTH_SIM_FUNCTIONS(POSESYNTH_SIM_ENTRY)};
 #undef POSESYNTH_SIM_ENTRY
 
-void logError(const std::string& message) { std::fprintf(stderr, "[posesynth_xr_sim] %s\n", message.c_str()); }
+void logError(const std::string& message) {
+    std::fprintf(stderr, "[posesynth_xr_sim] %s\n", message.c_str());
+}
 
 }  // namespace
 
@@ -123,7 +128,9 @@ XrResult copyString(const std::string& s, uint32_t capacity, uint32_t* countOut,
     return XR_SUCCESS;
 }
 
-void destroyObject(Object* o) { runtime().objects.erase(o->id); }
+void destroyObject(Object* o) {
+    runtime().objects.erase(o->id);
+}
 
 XrResult checkInstance(XrInstance handle, Instance*& out) {
     out = lookupHandle<Instance>(handle, Kind::Instance);
@@ -142,8 +149,8 @@ XrResult checkSession(XrSession handle, Session*& out) {
 bool validPose(const XrPosef& p) {
     const auto& q = p.orientation;
     const float n = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w;
-    return std::isfinite(n) && std::abs(n - 1.0f) < 1e-2f && std::isfinite(p.position.x) && std::isfinite(p.position.y) &&
-           std::isfinite(p.position.z);
+    return std::isfinite(n) && std::abs(n - 1.0f) < 1e-2f && std::isfinite(p.position.x) &&
+           std::isfinite(p.position.y) && std::isfinite(p.position.z);
 }
 
 void pushEvent(Instance& inst, const void* event, size_t size) {
@@ -197,7 +204,9 @@ const std::string* pathString(const Instance& inst, XrPath path) {
     return &inst.paths[path - 1];
 }
 
-double motionTime(const Instance& inst, XrTime t) { return static_cast<double>(t - inst.t0) * 1e-9 - inst.motionShift; }
+double motionTime(const Instance& inst, XrTime t) {
+    return static_cast<double>(t - inst.t0) * 1e-9 - inst.motionShift;
+}
 
 // ---------------------------------------------------------------------------------------------
 
@@ -215,7 +224,8 @@ XrResult xrGetInstanceProcAddr(XrInstance instance, const char* name, PFN_xrVoid
         if (std::strcmp(f.name, name) != 0) continue;
         if (!inst) {
             const bool preInstance = !std::strcmp(name, "xrEnumerateInstanceExtensionProperties") ||
-                                     !std::strcmp(name, "xrEnumerateApiLayerProperties") || !std::strcmp(name, "xrCreateInstance") ||
+                                     !std::strcmp(name, "xrEnumerateApiLayerProperties") ||
+                                     !std::strcmp(name, "xrCreateInstance") ||
                                      !std::strcmp(name, "xrGetInstanceProcAddr");
             if (!preInstance) return XR_ERROR_HANDLE_INVALID;
         } else if (f.ext != Ext::Count && !inst->ext[static_cast<size_t>(f.ext)]) {
@@ -236,30 +246,9 @@ XrResult xrEnumerateApiLayerProperties(uint32_t capacity, uint32_t* count, XrApi
 
 namespace {
 
-void appendSettings(const XrSimSettingsPOSESYNTH& settings, std::vector<SettingText>& out) {
-    for (uint32_t i = 0; i < settings.settingCount && settings.keys && settings.values; ++i)
-        if (settings.keys[i] && settings.values[i]) out.emplace_back(settings.keys[i], settings.values[i]);
-}
-
-// What the application gave xrCreateInstance (posesynth/xrsim/instance_settings.hpp): the
-// settings its engine name names.
-std::vector<SettingText> appSettings(const XrInstanceCreateInfo& info) {
-    std::vector<SettingText> out;
-    const char* engine = info.applicationInfo.engineName;
-    const size_t length = strnlen(engine, XR_MAX_ENGINE_NAME_SIZE);
-    const std::string_view name(engine, length);
-    const std::string_view key = InstanceSettings::kEngineNameKey;
-    if (const size_t at = name.find(key); at != std::string_view::npos) {
-        const std::string address(name.substr(at + key.size()));
-        const auto* named = reinterpret_cast<const XrSimSettingsPOSESYNTH*>(
-            static_cast<uintptr_t>(std::strtoull(address.c_str(), nullptr, 16)));
-        if (named && named->type == XR_TYPE_SIM_SETTINGS_POSESYNTH) appendSettings(*named, out);
-    }
-    return out;
-}
-
 bool hidden(const Settings& settings, const char* name) {
-    return std::find(settings.hideExtensions.begin(), settings.hideExtensions.end(), name) != settings.hideExtensions.end();
+    return std::find(settings.hideExtensions.begin(), settings.hideExtensions.end(), name) !=
+           settings.hideExtensions.end();
 }
 
 }  // namespace
@@ -297,13 +286,15 @@ XrResult xrCreateInstance(const XrInstanceCreateInfo* info, XrInstance* out) {
             if (!std::strcmp(kExtensions[e].name, name)) enabled[e] = found = true;
         if (!found) return XR_ERROR_EXTENSION_NOT_PRESENT;
     }
-    auto settings = loadSettings(appSettings(*info));
+    auto settings = loadSettings(registeredAppSettings(std::string_view(
+        info->applicationInfo.engineName, strnlen(info->applicationInfo.engineName, XR_MAX_ENGINE_NAME_SIZE))));
     if (!settings) {
         logError(settings.message());
         return XR_ERROR_INITIALIZATION_FAILED;
     }
     for (const std::string& name : settings->hideExtensions) {
-        if (std::none_of(kExtensions.begin(), kExtensions.end(), [&](const ExtensionInfo& e) { return name == e.name; })) {
+        if (std::none_of(kExtensions.begin(), kExtensions.end(),
+                         [&](const ExtensionInfo& e) { return name == e.name; })) {
             std::string known;
             for (const ExtensionInfo& e : kExtensions) known += std::string(known.empty() ? "" : ", ") + e.name;
             logError("POSESYNTH_SIM_HIDE_EXTENSIONS: unknown extension \"" + name + "\" (offered: " + known + ")");
@@ -367,7 +358,8 @@ XrResult xrDestroyInstance(XrInstance instance) {
     Instance* inst = lookupHandle<Instance>(instance, Kind::Instance);
     if (!inst) return XR_ERROR_HANDLE_INVALID;
     if (inst->session) posesynth::xrsim::xrDestroySession(toHandle<XrSession>(inst->session));
-    for (ActionSet* set : std::vector<ActionSet*>(inst->actionSets)) posesynth::xrsim::xrDestroyActionSet(toHandle<XrActionSet>(set));
+    for (ActionSet* set : std::vector<ActionSet*>(inst->actionSets))
+        posesynth::xrsim::xrDestroyActionSet(toHandle<XrActionSet>(set));
     destroyObject(inst);
     return XR_SUCCESS;
 }
@@ -402,14 +394,17 @@ XrResult xrResultToString(XrInstance instance, XrResult value, char buffer[XR_MA
     if (!buffer) return XR_ERROR_VALIDATION_FAILURE;
     const char* name = nullptr;
 #define POSESYNTH_SIM_RESULT(n, v) \
-    case v: name = #n; break;
-    switch (value) {
-        XR_LIST_ENUM_XrResult(POSESYNTH_SIM_RESULT) default : break;
-    }
+    case v:                        \
+        name = #n;                 \
+        break;
+    switch (value) { XR_LIST_ENUM_XrResult(POSESYNTH_SIM_RESULT) default : break; }
 #undef POSESYNTH_SIM_RESULT
-    if (name) std::snprintf(buffer, XR_MAX_RESULT_STRING_SIZE, "%s", name);
-    else if (value >= 0) std::snprintf(buffer, XR_MAX_RESULT_STRING_SIZE, "XR_UNKNOWN_SUCCESS_%d", static_cast<int>(value));
-    else std::snprintf(buffer, XR_MAX_RESULT_STRING_SIZE, "XR_UNKNOWN_FAILURE_%d", static_cast<int>(value));
+    if (name)
+        std::snprintf(buffer, XR_MAX_RESULT_STRING_SIZE, "%s", name);
+    else if (value >= 0)
+        std::snprintf(buffer, XR_MAX_RESULT_STRING_SIZE, "XR_UNKNOWN_SUCCESS_%d", static_cast<int>(value));
+    else
+        std::snprintf(buffer, XR_MAX_RESULT_STRING_SIZE, "XR_UNKNOWN_FAILURE_%d", static_cast<int>(value));
     return XR_SUCCESS;
 }
 
@@ -419,13 +414,15 @@ XrResult xrStructureTypeToString(XrInstance instance, XrStructureType value, cha
     if (!buffer) return XR_ERROR_VALIDATION_FAILURE;
     const char* name = nullptr;
 #define POSESYNTH_SIM_STYPE(n, v) \
-    case v: name = #n; break;
-    switch (value) {
-        XR_LIST_ENUM_XrStructureType(POSESYNTH_SIM_STYPE) default : break;
-    }
+    case v:                       \
+        name = #n;                \
+        break;
+    switch (value) { XR_LIST_ENUM_XrStructureType(POSESYNTH_SIM_STYPE) default : break; }
 #undef POSESYNTH_SIM_STYPE
-    if (name) std::snprintf(buffer, XR_MAX_STRUCTURE_NAME_SIZE, "%s", name);
-    else std::snprintf(buffer, XR_MAX_STRUCTURE_NAME_SIZE, "XR_UNKNOWN_STRUCTURE_TYPE_%d", static_cast<int>(value));
+    if (name)
+        std::snprintf(buffer, XR_MAX_STRUCTURE_NAME_SIZE, "%s", name);
+    else
+        std::snprintf(buffer, XR_MAX_STRUCTURE_NAME_SIZE, "XR_UNKNOWN_STRUCTURE_TYPE_%d", static_cast<int>(value));
     return XR_SUCCESS;
 }
 
@@ -490,7 +487,8 @@ XrResult xrEnumerateEnvironmentBlendModes(XrInstance instance, XrSystemId system
     if (XrResult r = checkInstance(instance, inst); r != XR_SUCCESS) return r;
     if (systemId != kSystemId) return XR_ERROR_SYSTEM_INVALID;
     if (viewType != XR_VIEW_CONFIGURATION_TYPE_PRIMARY_STEREO) return XR_ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED;
-    return twoCall(capacity, count, modes, 1, [](XrEnvironmentBlendMode& m, uint32_t) { m = XR_ENVIRONMENT_BLEND_MODE_OPAQUE; });
+    return twoCall(capacity, count, modes, 1,
+                   [](XrEnvironmentBlendMode& m, uint32_t) { m = XR_ENVIRONMENT_BLEND_MODE_OPAQUE; });
 }
 
 XrResult xrEnumerateViewConfigurations(XrInstance instance, XrSystemId systemId, uint32_t capacity, uint32_t* count,
@@ -542,7 +540,8 @@ XrResult xrConvertTimespecTimeToTimeKHR(XrInstance instance, const struct timesp
     Instance* inst = nullptr;
     if (XrResult r = checkInstance(instance, inst); r != XR_SUCCESS) return r;
     if (!timespecTime || !time) return XR_ERROR_VALIDATION_FAILURE;
-    if (timespecTime->tv_sec < 0 || timespecTime->tv_nsec < 0 || timespecTime->tv_nsec >= 1000000000L) return XR_ERROR_TIME_INVALID;
+    if (timespecTime->tv_sec < 0 || timespecTime->tv_nsec < 0 || timespecTime->tv_nsec >= 1000000000L)
+        return XR_ERROR_TIME_INVALID;
     // The timespec is CLOCK_MONOTONIC (the spec's clock for this extension on Linux).
     const XrTime converted = static_cast<XrTime>(core::fromTimespec(*timespecTime)) + inst->clockShift;
     if (converted <= 0) return XR_ERROR_TIME_INVALID;

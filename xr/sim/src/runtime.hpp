@@ -18,6 +18,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <vector>
 
@@ -66,8 +67,8 @@ struct ActionState {
 struct Binding {
     XrPath profile = XR_NULL_PATH;
     XrPath path = XR_NULL_PATH;
-    int topLevel = -1;     // index into Instance::topLevelPaths
-    int source = -1;       // InputSource id (see actions.cpp)
+    int topLevel = -1;  // index into Instance::topLevelPaths
+    int source = -1;    // InputSource id (see actions.cpp)
 };
 
 struct ActionSet final : Object {
@@ -85,8 +86,8 @@ struct Action final : Object {
     std::string name, localizedName;
     XrActionType type = XR_ACTION_TYPE_BOOLEAN_INPUT;
     std::vector<XrPath> subactions;
-    std::vector<Binding> bindings;           // suggested, all profiles
-    std::vector<ActionState> states;         // [0]: any subaction, [1 + i]: subactions[i]
+    std::vector<Binding> bindings;    // suggested, all profiles
+    std::vector<ActionState> states;  // [0]: any subaction, [1 + i]: subactions[i]
 };
 
 struct Space final : Object {
@@ -179,8 +180,8 @@ struct Pacing {
     std::array<XrTime, kPaceHistory> frameNs{};
     size_t count = 0, next = 0;
     // Times on the monotonicNow() clock.
-    XrTime lastWake = 0;   // when the latest xrWaitFrame returned
-    XrTime beganWake = 0;  // the wake of the frame begun (xrBeginFrame)
+    XrTime lastWake = 0;      // when the latest xrWaitFrame returned
+    XrTime beganWake = 0;     // the wake of the frame begun (xrBeginFrame)
     bool gpuPending = false;  // paceFence submitted at xrEndFrame, not yet seen signalled
     XrTime gpuWake = 0;       // the wake of the frame it marks
 };
@@ -193,10 +194,10 @@ struct Session final : Object {
     XrSessionState state = XR_SESSION_STATE_UNKNOWN;
     bool running = false;
     bool exitRequested = false;
-    uint64_t waitCount = 0;      // xrWaitFrame calls
-    uint64_t waitsPending = 0;   // waited frames not yet begun
+    uint64_t waitCount = 0;     // xrWaitFrame calls
+    uint64_t waitsPending = 0;  // waited frames not yet begun
     bool frameBegun = false;
-    uint64_t endCount = 0;       // frames ended
+    uint64_t endCount = 0;  // frames ended
     XrTime lastPredicted = 0;
     XrTime pacedSlot = 0;
     Pacing pacing;
@@ -220,8 +221,8 @@ struct Instance final : Object {
     Settings settings;
     MotionSource motion;
     std::array<bool, static_cast<size_t>(Ext::Count)> ext{};
-    XrTime t0 = 0;               // XrTime at xrCreateInstance
-    XrTime clockShift = 0;       // XrTime = CLOCK_MONOTONIC + clockShift (0 unless Settings::clock is Offset)
+    XrTime t0 = 0;          // XrTime at xrCreateInstance
+    XrTime clockShift = 0;  // XrTime = CLOCK_MONOTONIC + clockShift (0 unless Settings::clock is Offset)
     XrTime period = 11111111;
     // Seconds taken off every motion time: a recorded motion (recorded_motion.hpp) starts at the
     // first xrWaitFrame's predicted display time, as the recording started at its first frame.
@@ -241,7 +242,8 @@ struct Instance final : Object {
     // Suggested bindings per profile (profile path -> bindings), kept in Action::bindings too.
     std::vector<XrPath> suggestedProfiles;
     std::vector<XrViveTrackerPathsHTCX> trackerPaths;
-    std::array<XrPath, 4 + core::kTrackerSiteCount> topLevelPaths{};  // interned at creation: hands, tracker roles, head, gamepad
+    std::array<XrPath, 4 + core::kTrackerSiteCount>
+        topLevelPaths{};  // interned at creation: hands, tracker roles, head, gamepad
     PFN_vkGetInstanceProcAddr appVkGetInstanceProcAddr = nullptr;  // from xrCreateVulkanInstanceKHR
     VkInstance appVkInstance = VK_NULL_HANDLE;  // from xrCreateVulkanInstanceKHR / xrGetVulkanGraphicsDevice2KHR
     // The call order a real runtime enforces (Monado does), per XrInstance: the VkInstance made by
@@ -259,11 +261,19 @@ struct Runtime {
     std::unordered_map<uint64_t, std::unique_ptr<Object>> objects;
     uint64_t nextId = 0x5100;
     XrTime unavailableUntil = 0;  // monotonic ns
+    // Settings blocks applications registered (posesynth/xrsim/instance_settings.hpp), by token.
+    std::unordered_map<uint64_t, std::vector<SettingText>> appSettings;
 };
 Runtime& runtime();
 
+// The settings an engine name names by its registered token (app_settings.cpp); none when it names
+// none, and none with one log line when its token is not registered (a foreign or stale name).
+std::vector<SettingText> registeredAppSettings(std::string_view engineName);
+
 XrTime monotonicNow();
-inline XrTime runtimeNow(const Instance& inst) { return monotonicNow() + inst.clockShift; }  // the instance's XrTime now
+inline XrTime runtimeNow(const Instance& inst) {
+    return monotonicNow() + inst.clockShift;
+}  // the instance's XrTime now
 
 template <class T>
 T* lookup(uint64_t id, Kind kind) {
@@ -305,7 +315,8 @@ inline XrPosef toXr(const core::Transform& t) {
     return {{t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w}, {t.position.x, t.position.y, t.position.z}};
 }
 inline core::Transform fromXr(const XrPosef& p) {
-    return {{p.position.x, p.position.y, p.position.z}, core::Quat{p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z}};
+    return {{p.position.x, p.position.y, p.position.z},
+            core::Quat{p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z}};
 }
 bool validPose(const XrPosef& p);
 

@@ -1,14 +1,17 @@
 #pragma once
-// Converter plugins: shared libraries that add converter types without rebuilding PoseSynth
-// (paper §3.1: users write their own converters). An experiment file names them in
-// `[plugins] paths = [...]`, or the command line with `--plugin PATH`.
+// Converter plugins: shared libraries that add converter types, and rig source kinds, without
+// rebuilding PoseSynth (paper §3.1: users write their own converters). An experiment file names
+// them in `[plugins] paths = [...]`, or the command line with `--plugin PATH`.
 //
 // A plugin has one entry point, written with POSESYNTH_PLUGIN:
 //
 //     void registerTypes(posesynth::config::PluginRegistrar& r) {
 //         r.add<MyMapper>("what it does", makeMyMapper);
+//         r.addRigSource({"my_tracker", "what drives the user's rig", {"its_key"}}, makeMyTracker);
 //     }
 //     POSESYNTH_PLUGIN(registerTypes)
+//
+// `[plugins]` is read before `[users]`, so a user of the same file may name a kind its plugin adds.
 //
 // The host calls it with its plugin ABI version; the macro registers only when the plugin was
 // built for that version and always answers with the version it was built for, so the host
@@ -17,14 +20,20 @@
 // (core, config) come from the executable that loads it (docs/converters.md, "Plugins").
 
 #include "posesynth/config/experiment.hpp"
+#include "posesynth/config/rig_source_kinds.hpp"
+#include "posesynth/core/rig_source.hpp"
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
-// Bump when a type a plugin uses (Converter, ConverterSpec, the registry's Entry, Pose, Rig, ...)
-// changes its layout or virtual functions.
-#define POSESYNTH_PLUGIN_ABI_VERSION 3u
+// Bump when a type a plugin uses (Converter, ConverterSpec, the registry's Entry, Pose, Rig,
+// RigSource, UserSpec, PluginRigSourceContext, ...) changes its layout or virtual functions.
+// 4: rig source kinds (PluginRegistrar::addRigSource).
+#define POSESYNTH_PLUGIN_ABI_VERSION 4u
 
 extern "C" {
 // The registry handle a plugin's entry point receives; it is a posesynth::config::PluginRegistrar.
@@ -38,8 +47,26 @@ namespace posesynth::config {
 inline constexpr uint32_t kPluginAbiVersion = POSESYNTH_PLUGIN_ABI_VERSION;
 inline constexpr const char* kPluginEntryPoint = "posesynth_register_plugin";
 
-// Collects the types one plugin registers. Nothing reaches the registry unless the whole plugin
-// loads: right ABI, every name free.
+// What a plugin's rig source factory is given besides the user. No OpenXR: a plugin's source
+// makes the rig from its own data (a plugin links none of PoseSynth's libraries).
+struct PluginRigSourceContext {
+    const Experiment* experiment = nullptr;  // the experiment the user is in (its file, rate, graph)
+};
+// Makes the source of one user whose `source` names the kind. The user's own keys (the kind's
+// RigSourceKind::keys) are in user.sourceOptions as text; an error (a bad value, naming the key)
+// stops the session before its first frame, reported with the experiment file and the user.
+using PluginRigSourceFactory = std::function<core::Result<std::unique_ptr<core::RigSource>>(
+    const UserSpec& user, const PluginRigSourceContext& context)>;
+
+// A rig source kind a loaded plugin added, with its factory.
+struct PluginRigSource {
+    RigSourceKind kind;
+    PluginRigSourceFactory factory;
+    std::string origin;  // the plugin file
+};
+
+// Collects the types and rig source kinds one plugin registers. Nothing reaches the registries
+// unless the whole plugin loads: right ABI, every name free.
 class PluginRegistrar : public posesynth_plugin_registry {
 public:
     // Same rules as ConverterRegistry::add: false for an empty name or factory, or a name taken
@@ -51,20 +78,31 @@ public:
                                             T::kInputCount.max, std::move(factory)});
     }
 
+    // A rig source kind: experiment files may then write source = "kind.name" in [users.NAME],
+    // with the kind's own keys (kind.keys) beside it. False (and the load fails, naming it) for an
+    // empty name or factory, a key the loader reads itself ("source", "clip", ...), or a kind
+    // taken (a built-in kind, the app's, another plugin's) or registered twice by this plugin.
+    bool addRigSource(RigSourceKind kind, PluginRigSourceFactory factory);
+
 private:
     friend class PluginLoader;
-    PluginRegistrar(const ConverterRegistry& registry, std::string path) : registry_(registry), path_(std::move(path)) {}
+    PluginRegistrar(const ConverterRegistry& registry, std::string path)
+        : registry_(registry), path_(std::move(path)) {}
     const ConverterRegistry& registry_;
     std::string path_;
     std::vector<ConverterRegistry::Entry> entries_;
-    std::vector<std::string> rejected_;  // one message per refused type
+    std::vector<PluginRigSource> rigSources_;
+    size_t rigSourcesLoadedBefore_ = 0;  // kinds of this file, from an earlier load into another registry
+    std::vector<std::string> rejected_;  // one message per refused type or kind
 };
 
-// Loads the plugin at `path` (as given: resolve it first) into `registry`. Errors name the file:
-// not found, not a loadable shared library (or a symbol it needs is missing), no entry point,
-// another ABI version, a type name already taken, no type registered. A plugin already loaded
-// from the same file into the same registry is not loaded again. Loaded plugins stay loaded for the process's lifetime
-// (their converters' code lives in them).
+// Loads the plugin at `path` (as given: resolve it first) into `registry`; its rig source kinds
+// join RigSourceKinds::global() and pluginRigSource(). Errors name the file: not found, not a
+// loadable shared library (or a symbol it needs is missing), no entry point, another ABI version,
+// a type name or kind already taken, nothing registered. A plugin already loaded from the same
+// file into the same registry is not loaded again (into another registry: its converter types
+// only, its kinds are there already). Loaded plugins stay loaded for the process's lifetime
+// (their converters' and sources' code lives in them).
 core::Status loadPlugin(const std::string& path, ConverterRegistry& registry = ConverterRegistry::global());
 
 // Where an experiment's `[plugins]` entry is looked for: `path` resolved against the experiment
@@ -80,13 +118,18 @@ std::vector<std::string> pluginSearchDirs();
 // The plugin files loaded so far, in load order (absolute, normalised).
 std::vector<std::string> loadedPlugins();
 
+// The rig source kind `kind` a loaded plugin added; null when none did. Plugins load at start-up
+// and while experiment files are read (before any session runs); the entries stay valid for the
+// process's lifetime.
+const PluginRigSource* pluginRigSource(std::string_view kind);
+
 }  // namespace posesynth::config
 
 // Defines the plugin's entry point around `registerFunction(posesynth::config::PluginRegistrar&)`.
-#define POSESYNTH_PLUGIN(registerFunction)                                                                   \
-    extern "C" __attribute__((visibility("default"))) uint32_t posesynth_register_plugin(                    \
-        uint32_t hostAbiVersion, posesynth_plugin_registry* registry) {                                      \
-        if (hostAbiVersion == POSESYNTH_PLUGIN_ABI_VERSION && registry)                                      \
-            registerFunction(*static_cast<posesynth::config::PluginRegistrar*>(registry));                   \
-        return POSESYNTH_PLUGIN_ABI_VERSION;                                                                 \
+#define POSESYNTH_PLUGIN(registerFunction)                                                 \
+    extern "C" __attribute__((visibility("default"))) uint32_t posesynth_register_plugin(  \
+        uint32_t hostAbiVersion, posesynth_plugin_registry* registry) {                    \
+        if (hostAbiVersion == POSESYNTH_PLUGIN_ABI_VERSION && registry)                    \
+            registerFunction(*static_cast<posesynth::config::PluginRegistrar*>(registry)); \
+        return POSESYNTH_PLUGIN_ABI_VERSION;                                               \
     }

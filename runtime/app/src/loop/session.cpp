@@ -1,5 +1,7 @@
 #include "loop/session.hpp"
 
+#include "runtime_choice.hpp"
+
 #include "posesynth/core/clock.hpp"
 #include "posesynth/render/context.hpp"
 
@@ -48,17 +50,24 @@ void Session::startClock() {
 int Session::chooseRuntime() {
     const RunOptions& o = env_.options;
     const config::Experiment& experiment = *env_.experiment;
-    std::string wanted = o.runtime;
-    bool fromCommandLine = !wanted.empty();
-    if (wanted.empty()) wanted = experiment.xr.runtime;
-    if (wanted.empty() && o.headless) wanted = "sim";
-    if (!wanted.empty()) {
-        auto selected = xr::selectRuntime(wanted);
+    // The one start-up set XR_RUNTIME_JSON for (runtime_choice.hpp): here it is only checked.
+    const RuntimeWish wish = wantedRuntime(o.runtime, experiment.xr.runtime, o.headless);
+    const bool fromCommandLine = wish.from == RuntimeWish::From::CommandLine;
+    if (!wish.nameOrPath.empty()) {
+        const std::string who = fromCommandLine                              ? std::string("--runtime: ")
+                                : wish.from == RuntimeWish::From::Experiment ? experiment.file + ": [xr] runtime: "
+                                                                             : std::string("--headless: ");
+        auto selected = xr::findRuntime(wish.nameOrPath);
         if (!selected) {
-            env_.err << (fromCommandLine ? "--runtime: " : experiment.file + ": [xr] runtime: ") << selected.message()
+            env_.err << who << selected.message()
                      << "\nrun 'posesynth runtimes' to list the runtimes of this machine\n";
             return env_.fail("error: unknown runtime", fromCommandLine ? kExitUsage : kExitFailure);
         }
+        if (const core::Status loads = xr::checkLoaderLoads(selected.value()); !loads) {
+            env_.err << who << loads.message() << '\n';
+            return env_.fail("error: runtime not loaded");
+        }
+        selected->active = true;
         runtime_ = selected.value();
     } else if (auto active = xr::activeRuntime()) {
         // The loader would read it too: a directory or /dev/zero must be an error here, not there.
@@ -75,10 +84,9 @@ int Session::chooseRuntime() {
             << "  or without a headset:       posesynth run FILE --headless\n";
         return env_.fail("error: no runtime");
     }
-    // Our simulated runtime takes its device motion and clock from the settings the instance's
-    // engine name names (posesynth/xrsim/instance_settings.hpp): this run's own, never the
-    // process environment. A
-    // POSESYNTH_SIM_* variable the user set still wins, in the runtime as here.
+    // Our simulated runtime takes its device motion and clock from the settings this run
+    // registers with it (posesynth/xrsim/instance_settings.hpp): this run's own, never the
+    // process environment. A POSESYNTH_SIM_* variable the user set still wins, in the runtime as here.
     simSettings_ = {};
     if (runtime_.name == "sim") {
         for (const config::UserSpec& u : experiment.users)
@@ -120,7 +128,13 @@ int Session::createXr() {
         xo.binds.trackerBinds[static_cast<size_t>(*role)] =
             bindName == "none" ? core::BindPoint::Invalid : *core::bindFromName(bindName);
     }
-    xo.engineName = simSettings_.engineName("PoseSynth");
+    // Registered with the simulated runtime's library; the engine name carries only the token.
+    auto engineName = simSettings_.engineName("PoseSynth", runtime_.library);
+    if (!engineName) {
+        env_.err << engineName.message() << '\n';
+        return env_.fail("error: runtime unavailable");
+    }
+    xo.engineName = engineName.value();
     auto xrc = xr::Context::create(xo);
     if (!xrc) {
         env_.err << xrc.message() << '\n';

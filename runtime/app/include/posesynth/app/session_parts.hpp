@@ -45,7 +45,9 @@ using RigSourceFactory =
 
 // Rig source kinds (the names experiment files write: source = "clip") -> factories. builtin()
 // holds every rig source of the app, listed once in rig_sources.cpp (docs/architecture.md, "How to
-// add a rig source"); a command adds or replaces factories for its own kinds (serve: "remote").
+// add a rig source"), and the kinds converter plugins add (config::pluginRigSource, looked up
+// when a user is made, so a plugin the experiment file loads later counts too); a command adds or
+// replaces factories for its own kinds (serve: "remote"), which win over a plugin's.
 class RigSourceRegistry {
 public:
     static RigSourceRegistry builtin();
@@ -63,13 +65,14 @@ public:
     // The same factory for every kind experiment files know (a replay's recorded rigs and
     // evaluate's clips stand in for whatever source a user has).
     void setForEveryKind(const RigSourceFactory& factory);
-    bool has(std::string_view kind) const { return factories_.find(kind) != factories_.end(); }
+    bool has(std::string_view kind) const;
     // Null result (no error) for a user whose kind has no factory here (e.g. "none").
     core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user,
                                                           RigSourceContext& context) const;
 
 private:
     std::map<std::string, RigSourceFactory, std::less<>> factories_;
+    bool plugins_ = false;  // builtin(): also the kinds of loaded plugins
 };
 
 class ClipUser;

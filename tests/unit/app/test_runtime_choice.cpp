@@ -69,7 +69,8 @@ TEST(RuntimeChoice, StartUpIsHandedTheRuntimeTheCommandAsksFor) {
     // The experiment's [xr] runtime, read at start-up, also for serve and study.
     for (const char* command : {"run", "serve", "study"}) {
         std::vector<std::string> args{command, file};
-        if (std::string(command) == "study") args.insert(args.end(), {"--participant", "1"});
+        if (std::string(command) == "study")
+            args.insert(args.end(), {"--participant", "1", "--out", (scratch() / "study-data").string()});
         auto fromFile = startupOf(args);
         ASSERT_TRUE(fromFile.has_value()) << command;
         EXPECT_TRUE(!fromFile->empty() && fs::equivalent(*fromFile, kSim)) << command << ": " << *fromFile;

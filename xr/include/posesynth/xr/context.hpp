@@ -75,7 +75,7 @@ enum class FloorSpace : uint8_t {
 
 struct ContextOptions {
     std::string applicationName = "PoseSynth";
-    bool headless = false;  // no graphics: needs XR_MND_headless, no swapchains, frames end with no layers
+    bool headless = false;            // no graphics: needs XR_MND_headless, no swapchains, frames end with no layers
     bool preferVulkanEnable2 = true;  // false: XR_KHR_vulkan_enable (v1) when the runtime offers it
     FloorSpace floorSpace = FloorSpace::Auto;
     BindConfig binds;
@@ -90,8 +90,8 @@ struct ContextOptions {
     int recoveryGiveUpMs = 0;
     int64_t swapchainWaitTimeoutNs = 1'000'000'000;  // xrWaitSwapchainImage never blocks for longer
     // XrApplicationInfo::engineName of every instance this context creates (recoveries too; at
-    // most 127 bytes). The simulated runtime reads its settings from it
-    // (posesynth/xrsim/instance_settings.hpp, InstanceSettings::engineName).
+    // most 127 bytes). The simulated runtime finds the settings an app registered with it by the
+    // token the name carries (posesynth/xrsim/instance_settings.hpp, InstanceSettings::engineName).
     std::string engineName = "PoseSynth";
 };
 
@@ -119,8 +119,9 @@ struct FrameTiming {
     int64_t predictedDisplayTime = 0;  // ns, the runtime's clock (XrTime); the time every pose is located at
     double predictedDisplayTimeSeconds = 0.0;
     int64_t predictedDisplayPeriod = 0;  // ns
-    bool timeFromClock = false;  // the runtime answered 0: time = CLOCK_MONOTONIC now + period (XR_KHR_convert_timespec_time)
-    bool valid = false;          // xrWaitFrame succeeded
+    bool timeFromClock =
+        false;           // the runtime answered 0: time = CLOCK_MONOTONIC now + period (XR_KHR_convert_timespec_time)
+    bool valid = false;  // xrWaitFrame succeeded
     // The predicted display time on the host's CLOCK_MONOTONIC (ns), converted with
     // XR_KHR_convert_timespec_time: XrTime has its own epoch on some runtimes (Monado counts from
     // instance start; monado-service adds an offset), so only this value can be compared with
@@ -152,7 +153,7 @@ struct PollResult {
     bool recovered = false;      // the instance and session were recreated in this call: swapchains changed
     bool failed = false;         // recovery gave up, or a session could not be created; see lastErrorMessage()
     bool interactionProfileChanged = false;
-    uint32_t eventsLost = 0;     // XrEventDataEventsLost counts
+    uint32_t eventsLost = 0;  // XrEventDataEventsLost counts
 };
 
 // Counters for tests and diagnostics.
@@ -177,8 +178,8 @@ public:
     Context& operator=(const Context&) = delete;
 
     // --- what was found
-    const std::string& runtimeName() const;          // XrInstanceProperties::runtimeName
-    const std::string& runtimeManifest() const;      // the manifest the loader was pointed at, if known
+    const std::string& runtimeName() const;      // XrInstanceProperties::runtimeName
+    const std::string& runtimeManifest() const;  // the manifest the loader was pointed at, if known
     const std::string& systemName() const;
     const std::vector<std::string>& enabledExtensions() const;
     bool extensionEnabled(const char* name) const;

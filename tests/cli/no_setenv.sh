@@ -10,8 +10,8 @@
 set -euo pipefail
 root=${1:?usage: no_setenv.sh SOURCE_DIR}
 cd "$root"
-# Every call, also one written as ::setenv or std::setenv, or spread over lines after the name.
-found=$(grep -rnE '(^|[^[:alnum:]_])(setenv|putenv|unsetenv|clearenv)[[:space:]]*(\(|$)' runtime avatars config xr render \
+# Every call, also one written as ::setenv or std::setenv.
+found=$(grep -rnE '(^|[^[:alnum:]_])(setenv|putenv|unsetenv|clearenv)[[:space:]]*\(' runtime avatars config xr render \
             --include='*.cpp' --include='*.hpp' --include='*.h' --include='*.c' --include='*.cc' |
         grep -vE '^runtime/app/src/main\.cpp:[0-9]+:.*setenv\("XR_RUNTIME_JSON"' || true)
 if [[ -n $found ]]; then

@@ -41,6 +41,8 @@ void NetClientPump::setRigNames(std::vector<std::string> rigNames, const std::st
     for (size_t r = 0; r < rigNames_.size(); ++r)
         if (rigNames_[r] == ownUser) ownRigIndex_ = r;
     partnerAges_.assign(rigNames_.size(), LogHistogram());
+    rigBuffers_.assign(rigNames_.size(), LogHistogram());
+    partnerRigs_.assign(std::min<size_t>(rigNames_.size(), net::kMaxUsers), nullptr);
 }
 
 void NetClientPump::setLocalView(std::unique_ptr<LocalView> view, std::vector<std::string> rigNames,
@@ -115,6 +117,9 @@ void NetClientPump::fillLockstep(core::Graph& graph, const core::SampleRequest& 
 }
 
 void NetClientPump::fillStreaming(core::Graph& graph, const core::SampleRequest& request) {
+    // What arrived since the frame began (the client's keepalive thread holds it, with its arrival
+    // times): the newest Pose frames and rigs are picked at the latest point, just before the graph.
+    client_.service(0);
     const int64_t display = request.displayTimeNs ? request.displayTimeNs : net::monotonicNs();
     double age = -1.0;
     uint32_t shownTick = 0;
@@ -122,34 +127,39 @@ void NetClientPump::fillStreaming(core::Graph& graph, const core::SampleRequest&
     if (have && age >= 0.0) ages_.add(age);
     if (have) jitterDepth_.add(client_.displayDelayMs());
     if (local_) {
-        // The client's own rig of this frame, the others' through the jitter buffer.
-        const net::RigRelay* relay = client_.relayAt(display);
-        local_->evaluate(graph, {request.experimentTime, request.frame}, relay);
+        // The client's own rig of this frame, each partner's newest through its rig buffer.
+        const int64_t now = net::monotonicNs();
+        for (size_t r = 0; r < partnerRigs_.size(); ++r)
+            partnerRigs_[r] = ownRigIndex_ && r == *ownRigIndex_ ? nullptr : client_.relayedRig(uint8_t(r), now);
+        local_->evaluate(graph, {request.experimentTime, request.frame}, partnerRigs_);
         if (haveOwn_ && own_.hostTimeNs && local_->ownRig() && display >= own_.hostTimeNs)
             ownMotion_.add(core::nsToMs(display - own_.hostTimeNs));
-        recordRelayAges(relay, display, true);
+        recordPartnerRigs(display);
         return;
     }
     if (!have) return;
     for (size_t i = 0; i < scratch_.size(); ++i) graph.setPose(i, scratch_[i]);
-    recordRelayAges(client_.relayForTick(shownTick), display, false);
+    recordRelayAges(client_.relayForTick(shownTick), display);
 }
 
-// Each rig's sample time -> display. From the rigs themselves (local view: the partners' rigs it
-// used) or from the shown tick's ages (server view: every user's share, the client's own too).
-void NetClientPump::recordRelayAges(const net::RigRelay* relay, int64_t displayNs, bool fromRigs) {
+// Local view: each partner's rig used this frame, its sample time -> display, and its buffer.
+void NetClientPump::recordPartnerRigs(int64_t displayNs) {
+    for (size_t r = 0; r < partnerRigs_.size() && r < partnerAges_.size(); ++r) {
+        if (const net::RigBufferEstimator* b = client_.rigBuffer(uint8_t(r)); b && partnerRigs_[r])
+            rigBuffers_[r].add(b->depthMs());
+        if (!partnerRigs_[r]) continue;
+        const double ms = core::nsToMs(displayNs - client_.toLocalNs(partnerRigs_[r]->sampleHostNs));
+        if (ms >= 0.0) partnerAges_[r].add(ms);
+    }
+}
+
+// Server view: from the shown tick's ages, every user's share (the client's own too).
+void NetClientPump::recordRelayAges(const net::RigRelay* relay, int64_t displayNs) {
     if (!relay) return;
     for (const net::RelayedRig& r : relay->rigs) {
         if (r.rigIndex >= partnerAges_.size()) continue;
         const bool own = ownRigIndex_ && r.rigIndex == *ownRigIndex_;
-        int64_t sampleServerNs = 0;
-        if (fromRigs) {
-            if (own || !r.rig) continue;
-            sampleServerNs = r.rig->sampleHostNs;
-        } else {
-            sampleServerNs = relay->evalServerNs - r.ageNs;
-        }
-        const double ms = core::nsToMs(displayNs - client_.toLocalNs(sampleServerNs));
+        const double ms = core::nsToMs(displayNs - client_.toLocalNs(relay->evalServerNs - r.ageNs));
         if (ms < 0.0) continue;
         if (own)
             ownMotion_.add(ms);
@@ -177,8 +187,8 @@ void NetClientPump::summarizeAges(std::ostream& out, nlohmann::json& network) {
     const net::JitterEstimator& jitter = client_.jitter();
     if (options_.lockstep) {
         // Lockstep shows exactly tick t at frame t: no age or buffer is measured there.
-        for (const char* key :
-             {"pose_age_at_display_ms", "own_motion_to_display_ms", "partner_pose_age_ms", "jitter_buffer_ms"})
+        for (const char* key : {"pose_age_at_display_ms", "own_motion_to_display_ms", "partner_pose_age_ms",
+                                "jitter_buffer_ms", "rig_buffer_ms"})
             network[key] = "not measured (lockstep)";
         network["lockstep_missed_frames"] = client_.lockstepMisses();
         out << "  lockstep: " << client_.lockstepMisses() << " frame(s) shown without their tick (missed)\n";
@@ -202,6 +212,7 @@ void NetClientPump::summarizeAges(std::ostream& out, nlohmann::json& network) {
     buffer["k"] = jitter.bounds().k;
     buffer["deviation_ms"] = jitter.deviationMs();
     network["jitter_buffer_ms"] = buffer;
+    summarizeRigBuffers(out, network);
     out << "  self view " << (local_ ? "local" : "server") << ": own motion to display median "
         << ownMotion_.quantile(0.5) << " ms (p99 " << ownMotion_.quantile(0.99) << "); jitter buffer median "
         << jitterDepth_.quantile(0.5) << " ms (p99 " << jitterDepth_.quantile(0.99) << ", bounds "
@@ -210,6 +221,35 @@ void NetClientPump::summarizeAges(std::ostream& out, nlohmann::json& network) {
         if ((!ownRigIndex_ || r != *ownRigIndex_) && r < rigNames_.size() && partnerAges_[r].count() > 0)
             out << "  user " << rigNames_[r] << "'s share: Pose age at display median " << partnerAges_[r].quantile(0.5)
                 << " ms (p99 " << partnerAges_[r].quantile(0.99) << ")\n";
+}
+
+// Local view: each partner's rig buffer. Its transit is the link's share of the partner's Pose
+// age (measured on rigs as they arrive); a partner whose rig stops (a frozen headset, a client
+// gone with on_leave = "freeze") ages in partner_pose_age_ms while its transit stays the link's.
+void NetClientPump::summarizeRigBuffers(std::ostream& out, nlohmann::json& network) {
+    if (!local_) {
+        network["rig_buffer_ms"] = "not used (self_view = \"server\")";
+        return;
+    }
+    nlohmann::json buffers = nlohmann::json::object();
+    for (size_t r = 0; r < partnerAges_.size() && r < rigNames_.size(); ++r) {
+        if (ownRigIndex_ && r == *ownRigIndex_) continue;
+        const net::RigBufferEstimator* b = client_.rigBuffer(uint8_t(r));
+        if (!b || rigBuffers_[r].count() == 0) {
+            buffers[rigNames_[r]] = "not measured (no rig received)";
+            continue;
+        }
+        nlohmann::json j = distribution(rigBuffers_[r]);
+        j["transit_ms"] = b->transitMs();
+        j["deviation_ms"] = b->deviationMs();
+        j["hold_ms"] = b->holdMs();
+        j["k"] = b->bounds().k;
+        j["max_hold_ms"] = b->bounds().maxMs;
+        buffers[rigNames_[r]] = j;
+        out << "  user " << rigNames_[r] << "'s rigs: transit " << b->transitMs() << " ms, rig buffer median "
+            << rigBuffers_[r].quantile(0.5) << " ms (p99 " << rigBuffers_[r].quantile(0.99) << ")\n";
+    }
+    network["rig_buffer_ms"] = buffers;
 }
 
 void NetClientPump::summarize(std::ostream& out, nlohmann::json& network) {

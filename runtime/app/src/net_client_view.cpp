@@ -106,12 +106,26 @@ void LocalView::restPoses(std::span<const size_t> scenePoses) {
 
 void LocalView::evaluate(core::Graph& shown, const core::EvalContext& context, const net::RigRelay* relay) {
     core::Graph& graph = experiment_->graph;
-    path_->applyDue(context.frame);
-    if (ownRig_ && haveOwn_) graph.setRig(*ownRig_, own_);
     if (relay)
         for (const net::RelayedRig& r : relay->rigs)
             if (r.rig && r.rigIndex < graph.rigCount() && (!ownRig_ || r.rigIndex != *ownRig_))
                 graph.setRig(r.rigIndex, r.rig->rig);
+    evaluateWithOwn(shown, context);
+}
+
+void LocalView::evaluate(core::Graph& shown, const core::EvalContext& context,
+                         std::span<const net::RigMessage* const> rigs) {
+    core::Graph& graph = experiment_->graph;
+    for (size_t r = 0; r < rigs.size() && r < graph.rigCount(); ++r)
+        if (rigs[r] && (!ownRig_ || r != *ownRig_)) graph.setRig(r, rigs[r]->rig);
+    evaluateWithOwn(shown, context);
+}
+
+// The own rig of this frame over whatever the server relayed of it, then the graph.
+void LocalView::evaluateWithOwn(core::Graph& shown, const core::EvalContext& context) {
+    core::Graph& graph = experiment_->graph;
+    path_->applyDue(context.frame);
+    if (ownRig_ && haveOwn_) graph.setRig(*ownRig_, own_);
     graph.evaluate(context);
     for (size_t i = 0; i < poseOf_.size() && i < shown.poseCount(); ++i) shown.setPose(i, graph.pose(poseOf_[i]));
 }

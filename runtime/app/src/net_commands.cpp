@@ -72,7 +72,15 @@ public:
         }
         relayRigs_.reserve(relay_.size());
     }
-    void attach(net::Server* server) { server_ = server; }
+    void attach(net::Server* server) {
+        server_ = server;
+        // self_view = "local": each remote user's rig goes on to the other clients as it arrives.
+        if (!selfViewLocal_ || lockstep_) return;
+        std::vector<int> rigOfUser(remoteUsers_.size(), -1);
+        for (const RelayEntry& e : relay_)
+            if (e.rig.remoteUser >= 0) rigOfUser[size_t(e.rig.remoteUser)] = e.rig.rigIndex;
+        server_->setRigForwarding(rigOfUser);
+    }
 
     // FrameSync, PoseVisibility, SessionReport
     void pump(int64_t deadlineNs) override { server_->service(deadlineNs); }

@@ -182,6 +182,12 @@ const RigRelay* Client::relayAt(int64_t displayNs) const {
 const RigRelay* Client::relayForTick(uint32_t tick) const {
     return impl_->relay.forTick(tick);
 }
+const RigMessage* Client::relayedRig(uint8_t rigIndex, int64_t nowNs) const {
+    return impl_->relay.rigAt(rigIndex, nowNs + int64_t(impl_->offsetNs));
+}
+const RigBufferEstimator* Client::rigBuffer(uint8_t rigIndex) const {
+    return impl_->relay.buffer(rigIndex);
+}
 int64_t Client::toLocalNs(int64_t serverNs) const {
     return serverNs - int64_t(impl_->offsetNs);
 }

@@ -320,7 +320,7 @@ struct Client::Impl {
     }
 
     void onPong(std::span<const uint8_t> data) {
-        const int64_t now = monotonicNs();
+        const int64_t now = receiveNs ? receiveNs : monotonicNs();  // when it arrived, not when it is handled
         Pong pong;
         if (!decode(data, pong)) {
             stats.malformed++;
@@ -394,7 +394,9 @@ struct Client::Impl {
                 onPong(data);
                 return;
             case MessageType::RigRelay:
-                if (state == State::Streaming && !relay.onPacket(data)) stats.malformed++;
+                if (state == State::Streaming &&
+                    !relay.onPacket(data, (receiveNs ? receiveNs : monotonicNs()) + int64_t(offsetNs)))
+                    stats.malformed++;
                 return;
             default:
                 stats.malformed++;

@@ -35,4 +35,31 @@ double JitterEstimator::depthMs() const {
     return std::clamp(intervalMs_ + bounds_.k * deviationMs(), minDepthMs(), maxDepthMs());
 }
 
+void RigBufferEstimator::arrival(int64_t arrivalNs, int64_t sampleNs) {
+    if (have_ && sampleNs <= lastSampleNs_) return;  // late or repeated: not a new rig
+    const double transit = double(arrivalNs - sampleNs);
+    if (!have_) {
+        transitNs_ = transit;
+    } else {
+        deviationNs_ += (std::abs(transit - lastTransitNs_) - deviationNs_) / 16.0;
+        transitNs_ += (transit - transitNs_) / 16.0;
+    }
+    have_ = true;
+    lastTransitNs_ = transit;
+    lastSampleNs_ = sampleNs;
+}
+
+void RigBufferEstimator::reset() {
+    have_ = false;
+    transitNs_ = deviationNs_ = lastTransitNs_ = 0.0;
+}
+
+double RigBufferEstimator::holdMs() const {
+    return std::clamp(bounds_.k * deviationMs(), 0.0, bounds_.maxMs);
+}
+
+double RigBufferEstimator::depthMs() const {
+    return transitMs() + holdMs();
+}
+
 }  // namespace posesynth::net

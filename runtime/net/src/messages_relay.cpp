@@ -28,6 +28,7 @@ Encoded encode(const RigRelay& msg, std::vector<uint8_t>& out) {
     wire::writeHeader(o.w, kProtocolVersion, MessageType::RigRelay);
     o.w.bits(msg.tick, 32);
     o.w.signedBits(msg.evalServerNs, 64);
+    o.w.boolean(msg.forwarded);
     o.w.bits(msg.rigs.size(), wire::bitsFor(kMaxUsers));
     int last = -1;
     uint32_t clamped = 0;
@@ -54,6 +55,7 @@ core::Status decode(std::span<const uint8_t> packet, RigRelay& msg) {
     In in(packet, MessageType::RigRelay);
     msg.tick = static_cast<uint32_t>(in.u(32, "tick"));
     msg.evalServerNs = in.s(64, "evaluation time");
+    msg.forwarded = in.flag("forwarded");
     const size_t count = in.u(wire::bitsFor(kMaxUsers), "rig count");
     if (in.ok() && count > kMaxUsers) in.fail("rig count " + std::to_string(count) + " > 64");
     if (!in.ok()) return in.finish();

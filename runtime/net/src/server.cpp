@@ -69,6 +69,40 @@ void Server::Impl::onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig
     }
     u.latest = sample;
     u.hasRig = true;
+    if (u.forwardRig >= 0 && !options.lockstep) forwardRig(p, u, rig.sequence);
+}
+
+// Forward on arrival (docs/network.md, "Self view"): the other clients get a partner's rig a
+// one-way trip after the server did, not at the server's next tick. The server's own use of the
+// rig (its tick, its Poses) is unchanged.
+void Server::Impl::forwardRig(const Peer& from, User& u, uint32_t sequence) {
+    const int64_t now = monotonicNs();
+    RigRelay& f = forwarded;
+    f.tick = encoder.tick().value_or(0);
+    f.evalServerNs = now;
+    f.forwarded = true;
+    f.rigs.resize(1);
+    RelayedRig& r = f.rigs[0];
+    r.rigIndex = uint8_t(u.forwardRig);
+    r.ageNs = u.latest.hostTimeNs ? now - u.latest.hostTimeNs : 0;
+    if (!r.rig) r.rig.emplace();
+    r.rig->sequence = sequence;
+    r.rig->lockstepTick.reset();
+    r.rig->sampleHostNs = u.latest.hostTimeNs;
+    r.rig->displayHostNs = u.latest.displayTimeNs;
+    r.rig->poseAck.reset();
+    r.rig->calibrate = u.latest.calibrate;
+    r.rig->rig = u.latest.rig;
+    packet.clear();
+    if (!encode(f, packet)) return;
+    bool sent = false;
+    for (auto& p : peers) {
+        if (p.get() == &from || p->state != State::Streaming || p->user == from.user) continue;
+        send(*p, kStream, ENET_PACKET_FLAG_UNSEQUENCED);
+        sent = true;
+    }
+    u.forwardedSinceTick = true;
+    if (sent) enet_host_flush(host);
 }
 
 void Server::Impl::onPing(Peer& p, std::span<const uint8_t> data) {
@@ -315,7 +349,10 @@ void Server::broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool w
         const RelayRig& in = rigs[i];
         r.rigIndex = in.rigIndex;
         r.ageNs = in.sample && in.sample->hostTimeNs ? relay.evalServerNs - in.sample->hostTimeNs : 0;
-        if (!withRigs || !in.sample) {
+        // A rig forwarded on arrival since the last tick has reached the clients already: its age only.
+        const bool forwardedAlready = in.remoteUser >= 0 && size_t(in.remoteUser) < m.users.size() &&
+                                      m.users[size_t(in.remoteUser)].forwardedSinceTick;
+        if (!withRigs || !in.sample || forwardedAlready) {
             r.rig.reset();
             continue;
         }
@@ -342,7 +379,16 @@ void Server::broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool w
         if (ownAt < relay.rigs.size()) own.swap(relay.rigs[ownAt].rig);
         if (encoded) m.send(*p, m.options.lockstep ? kReliable : kStream, flags);
     }
+    for (Impl::User& u : m.users) u.forwardedSinceTick = false;
     enet_host_flush(m.host);
+}
+
+void Server::setRigForwarding(std::span<const int> rigOfUser) {
+    std::lock_guard lock(impl_->mutex);
+    for (size_t u = 0; u < impl_->users.size(); ++u) {
+        const int r = u < rigOfUser.size() ? rigOfUser[u] : -1;
+        impl_->users[u].forwardRig = r >= 0 && r < int(kMaxUsers) ? r : -1;
+    }
 }
 
 void Server::broadcastParams(const Params& params) {

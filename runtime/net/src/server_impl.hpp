@@ -53,6 +53,8 @@ struct Server::Impl {
         bool tokenValid = false;
         UserRecord record;    // over every connection the user had
         int64_t sinceNs = 0;  // the current connection's start
+        int forwardRig = -1;  // the graph's rig its rigs are forwarded as on arrival; -1: not (setRigForwarding)
+        bool forwardedSinceTick = false;  // a rig of it was forwarded since the last broadcastRigs
     };
     struct Scene {
         std::vector<uint8_t> bytes;
@@ -70,6 +72,7 @@ struct Server::Impl {
     std::vector<uint8_t> packet;  // scratch
     RigMessage rigScratch;
     RigRelay relay;            // scratch of broadcastRigs
+    RigRelay forwarded;        // scratch of forwardRig
     int64_t lastEvalNs = 0;    // the evaluation time broadcastPoses sent last
     mutable std::mutex mutex;  // every ENet call on host (the keepalive thread services it too)
     std::unique_ptr<Keepalive> keepalive;
@@ -121,6 +124,8 @@ struct Server::Impl {
 
     // server.cpp
     void onRig(Peer& p, std::span<const uint8_t> data, RigMessage& rig);
+    // Self view: the rig just received, to every other streaming client at once (RigRelay, forwarded).
+    void forwardRig(const Peer& from, User& u, uint32_t sequence);
     void onPing(Peer& p, std::span<const uint8_t> data);
     void onReceive(ENetPeer* e, std::span<const uint8_t> data);
     void handle(ENetEvent& ev);

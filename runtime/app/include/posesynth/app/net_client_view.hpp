@@ -53,8 +53,12 @@ public:
     // Evaluates with the own rig and the relay's rigs (those it carries; the others keep their
     // last) and writes every Pose into the scene's graph `shown`. Allocates nothing.
     void evaluate(core::Graph& shown, const core::EvalContext& context, const net::RigRelay* relay);
+    // The same with a rig per rig index (null: that rig keeps its last), as the pump picks them
+    // from the client's rig buffers (net::Client::relayedRig).
+    void evaluate(core::Graph& shown, const core::EvalContext& context, std::span<const net::RigMessage* const> rigs);
 
 private:
+    void evaluateWithOwn(core::Graph& shown, const core::EvalContext& context);
     std::unique_ptr<config::Experiment> experiment_;
     std::unique_ptr<core::ParameterPath> path_;
     std::vector<size_t> poseOf_;  // scene Pose -> local Pose
@@ -95,8 +99,10 @@ public:
 private:
     void fillLockstep(core::Graph& graph, const core::SampleRequest& request);
     void fillStreaming(core::Graph& graph, const core::SampleRequest& request);
-    void recordRelayAges(const net::RigRelay* relay, int64_t displayNs, bool fromRigs);
+    void recordRelayAges(const net::RigRelay* relay, int64_t displayNs);
+    void recordPartnerRigs(int64_t displayNs);
     void summarizeAges(std::ostream& out, nlohmann::json& network);
+    void summarizeRigBuffers(std::ostream& out, nlohmann::json& network);
 
     net::Client& client_;
     ClientViewOptions options_;
@@ -111,10 +117,12 @@ private:
     std::optional<size_t> ownRigIndex_;
     core::RigSample own_;
     bool haveOwn_ = false;
-    LogHistogram ages_;                      // the oldest rig of the shown tick -> display (as before)
-    LogHistogram ownMotion_;                 // the client's own rig -> display
-    std::vector<LogHistogram> partnerAges_;  // per rig: its sample -> display
-    LogHistogram jitterDepth_;               // the jitter buffer's depth each frame
+    LogHistogram ages_;                                // the oldest rig of the shown tick -> display (as before)
+    LogHistogram ownMotion_;                           // the client's own rig -> display
+    std::vector<LogHistogram> partnerAges_;            // per rig: its sample -> display
+    std::vector<LogHistogram> rigBuffers_;             // per rig (local view): its rig buffer's depth each frame
+    std::vector<const net::RigMessage*> partnerRigs_;  // per rig (local view): this frame's
+    LogHistogram jitterDepth_;                         // the jitter buffer's depth each frame
     uint64_t paramBatches_ = 0;
     bool wasConnected_ = true;
     bool everConnected_ = true;

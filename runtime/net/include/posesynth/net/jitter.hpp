@@ -40,4 +40,40 @@ private:
     int64_t lastSendNs_ = 0;
 };
 
+// The rig buffer of a local self view (docs/network.md, "Self view"): a partner's rigs, forwarded
+// by the server as they arrive, are used without interpolation, each frame the newest one sampled
+// at least `depth` before the frame (on the server's clock). No send interval is held back, only
+// what the link needs: depth = the rigs' mean transit (arrival - sample: the trips through the
+// server and the clock estimate's error, smoothed by 1/16) + k x the mean deviation of successive
+// transits (RFC 3550, as JitterEstimator), that hold within [0, maxMs]. On a clean link it is the
+// transit alone: the newest rig that has arrived. Pure, like JitterEstimator.
+struct RigBufferBounds {
+    double k = 3.0;        // deviations held on top of the transit
+    double maxMs = 150.0;  // the most hold
+};
+
+class RigBufferEstimator {
+public:
+    explicit RigBufferEstimator(RigBufferBounds bounds = {}) : bounds_(bounds) {}
+    // A rig sampled at `sampleNs` arrived at `arrivalNs` (both on one clock). Only rigs sampled
+    // after every earlier one count (a late or repeated rig is no new arrival).
+    void arrival(int64_t arrivalNs, int64_t sampleNs);
+    void reset();
+
+    bool measured() const { return have_; }
+    double transitMs() const { return transitNs_ * 1e-6; }
+    double deviationMs() const { return deviationNs_ * 1e-6; }
+    double holdMs() const;   // k x deviation, within [0, maxMs]
+    double depthMs() const;  // transit + hold: how old (sample -> now) a rig must be to be used
+    const RigBufferBounds& bounds() const { return bounds_; }
+
+private:
+    RigBufferBounds bounds_;
+    bool have_ = false;
+    double transitNs_ = 0.0;
+    double deviationNs_ = 0.0;
+    double lastTransitNs_ = 0.0;
+    int64_t lastSampleNs_ = 0;
+};
+
 }  // namespace posesynth::net

@@ -230,9 +230,13 @@ struct RelayedRig {
     int64_t ageNs = 0;
     std::optional<RigMessage> rig;
 };
+// `forwarded`: not a tick's rigs but one client's rig, forwarded to the other clients as soon as
+// the server received it (self_view = "local"); `tick` is then the server's last tick and
+// `evalServerNs` the time it was forwarded (the rig's age is measured to it).
 struct RigRelay {
     uint32_t tick = 0;
     int64_t evalServerNs = 0;      // the tick's evaluation time, server clock
+    bool forwarded = false;        // a rig forwarded on arrival, not a tick's
     std::vector<RelayedRig> rigs;  // <= kMaxUsers, rig indices increasing
 };
 

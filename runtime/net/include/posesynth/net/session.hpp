@@ -106,6 +106,11 @@ public:
     // every rig's age at evaluation, and with `withRigs` the rigs themselves but the receiver's
     // own user's (self_view = "local"). Call right after broadcastPoses for the same tick.
     void broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool withRigs);
+    // Self view "local" (docs/network.md): per remote user (index into ServerOptions::users), the
+    // graph's rig index under which each rig its client sends is forwarded to every other client
+    // as soon as it arrives (RigRelay, forwarded); -1 or missing: not forwarded. Not in lockstep.
+    // broadcastRigs then carries only the age of a rig forwarded since the last tick.
+    void setRigForwarding(std::span<const int> rigOfUser);
     // Reliable, to every streaming client; `state` is also kept as what late joiners receive.
     void broadcastParams(const Params& params);
     // What a client joining now is sent after the scene: the current value of every parameter.
@@ -209,6 +214,12 @@ public:
     // first RigRelay. Valid until the next service().
     const RigRelay* relayAt(int64_t displayNs) const;
     const RigRelay* relayForTick(uint32_t tick) const;
+    // Self view "local": the rig of the graph's rig `rigIndex` (a partner's, forwarded on arrival
+    // or in a tick's relay) for a frame evaluated at `nowNs` (this host's clock): the newest held
+    // that was sampled at least its rig buffer's depth before now (RigBufferEstimator, jitter.hpp),
+    // else the oldest held; null when none came. Valid until the next service().
+    const RigMessage* relayedRig(uint8_t rigIndex, int64_t nowNs) const;
+    const RigBufferEstimator* rigBuffer(uint8_t rigIndex) const;  // null before a rig of that index
     // A time on the server's clock on this host's clock (the estimated offset).
     int64_t toLocalNs(int64_t serverNs) const;
     const JitterEstimator& jitter() const;

@@ -404,3 +404,155 @@ TEST(SelfView, TheJitterBufferDeepensBehindAJitteryLink) {
     EXPECT_GT(deep, clean + 10.0);
     EXPECT_NEAR(jittery.value()->displayDelayMs(), deep, 1e-6);
 }
+
+namespace {
+
+// A rig sampled now whose head height says which one it is.
+core::RigSample markedRig(float headY) {
+    core::RigSample s;
+    s.rig.set(core::BindPoint::Head, core::Transform{{0.0f, headY, 0.0f}, core::Quat(1, 0, 0, 0)});
+    s.hostTimeNs = net::monotonicNs();
+    return s;
+}
+
+float headOf(const net::RigMessage* m) {
+    return m ? m->rig[core::BindPoint::Head].pose.position.y : -1.0f;
+}
+
+void forwardLiveRigs(Session& s) {
+    std::vector<int> rigOfUser = {int(*s.experiment.graph.findRig("A")), int(*s.experiment.graph.findRig("B"))};
+    s.server->setRigForwarding(rigOfUser);
+}
+
+// The server's tick as `serve` runs it: every user's newest rig, the Poses, the relay with rigs.
+void serverTick(Session& s, uint32_t t) {
+    for (size_t r = 0; r < s.rigs.size(); ++r) {
+        const size_t user = s.experiment.graph.rigName(r) == "A" ? 0 : 1;
+        if (s.server->latestRig(user, s.rigs[r])) s.experiment.graph.setRig(r, s.rigs[r].rig);
+    }
+    s.experiment.graph.evaluate({double(t) / 90.0, t});
+    s.server->broadcastPoses(t, s.serverPoses, net::monotonicNs());
+    s.server->broadcastRigs(t, s.relay, true);
+}
+
+}  // namespace
+
+// Forward on arrival: a partner's rig reaches the other client without any server tick, the newest
+// is picked, the sender never gets its own back; a tick then carries only the forwarded rig's age
+// (a rig that was not forwarded since the last tick travels in the tick again).
+TEST(SelfView, TheServerForwardsAPartnersRigAsItArrives) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    const uint8_t rigA = uint8_t(*s.experiment.graph.findRig("A"));
+    for (int i = 0; i < 5; ++i) {
+        s.a->sendRig(markedRig(1.0f + 0.125f * float(i)), std::nullopt);
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    }
+    serviceUntil(
+        *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 30);
+    EXPECT_EQ(s.b->relayForTick(0), nullptr) << "no tick was sent";
+    ASSERT_NE(s.b->relayedRig(rigA, net::monotonicNs()), nullptr) << "A's rig was not forwarded to B";
+    EXPECT_FLOAT_EQ(headOf(s.b->relayedRig(rigA, net::monotonicNs())), 1.5f) << "not the newest rig";
+    EXPECT_EQ(s.a->relayedRig(rigA, net::monotonicNs()), nullptr) << "A was sent its own rig";
+    ASSERT_NE(s.b->rigBuffer(rigA), nullptr);
+    EXPECT_TRUE(s.b->rigBuffer(rigA)->measured());
+
+    serverTick(s, 1);
+    serviceUntil(
+        *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    const net::RigRelay* tick1 = s.b->relayForTick(1);
+    ASSERT_NE(tick1, nullptr);
+    EXPECT_FALSE(tick1->forwarded);
+    bool sawA = false;
+    for (const net::RelayedRig& r : tick1->rigs)
+        if (r.rigIndex == rigA) {
+            sawA = true;
+            EXPECT_FALSE(r.rig) << "the tick carried a rig that was forwarded already";
+            EXPECT_GT(r.ageNs, 0);
+        }
+    EXPECT_TRUE(sawA);
+    serverTick(s, 2);  // nothing new from A since tick 1: its (same) rig goes in the tick
+    serviceUntil(
+        *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    const net::RigRelay* tick2 = s.b->relayForTick(2);
+    ASSERT_NE(tick2, nullptr);
+    for (const net::RelayedRig& r : tick2->rigs)
+        if (r.rigIndex == rigA) {
+            ASSERT_TRUE(r.rig);
+            EXPECT_FLOAT_EQ(r.rig->rig[core::BindPoint::Head].pose.position.y, 1.5f);
+        }
+}
+
+// The pump picks the partner's rig at the latest point: one that arrived after the frame's
+// pump() (held by the client's keepalive thread) is used by that frame's graph.
+TEST(SelfView, APartnersRigThatArrivedDuringTheFrameIsUsedByIt) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    auto sceneB = clientScene(s.experiment, "B");
+    ASSERT_TRUE(sceneB);
+    auto view = app::LocalView::create(sectionOf(s.experiment, config::SessionSpec::SelfView::Local), *sceneB, "B");
+    ASSERT_TRUE(view) << view.message();
+    std::ostringstream out, err;
+    app::NetClientPump pump(*s.b, *sceneB, {}, out, err);
+    pump.setLocalView(std::move(view.value()), {"A", "B"}, "B");
+    pump.pump(0);
+    s.a->sendRig(markedRig(1.25f), std::nullopt);
+    // The server forwards it; B's owner thread does not service meanwhile (the frame's wait).
+    const int64_t end = net::monotonicNs() + 40'000'000;
+    while (net::monotonicNs() < end) {
+        s.server->service(net::monotonicNs() + 1'000'000);
+        s.a->service(0);
+    }
+    pump.fillPoses(sceneB->graph, {0.5, 1, net::monotonicNs()});
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    ASSERT_TRUE(network["partner_pose_age_ms"]["A"].is_object()) << network.dump();
+    EXPECT_EQ(network["partner_pose_age_ms"]["A"]["samples"], 1u);
+    ASSERT_TRUE(network["rig_buffer_ms"]["A"].is_object()) << network.dump();
+}
+
+// Pose age per source user: a partner whose rig stops (its headset froze, or its client went with
+// on_leave = "freeze") ages on its own, while the link's figures (its rigs' transit, the jitter
+// buffer) stay what the link does: the freeze is not blamed on the link.
+TEST(SelfView, AFrozenPartnerAgesAloneAndIsNotBlamedOnTheLink) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    auto view = app::LocalView::create(sectionOf(s.experiment, config::SessionSpec::SelfView::Local), *s.sceneA, "A");
+    ASSERT_TRUE(view) << view.message();
+    std::ostringstream out, err;
+    app::NetClientPump pump(*s.a, *s.sceneA, {}, out, err);
+    pump.setLocalView(std::move(view.value()), {"A", "B"}, "A");
+    app::ClipUser motion[2] = {clip("01_01.bvh"), clip("01_03.bvh")};
+    for (uint32_t t = 0; t < 90; ++t) {
+        core::RigSample ra, rb;
+        motion[0].sample(double(t) / 90.0, ra.rig);
+        motion[1].sample(double(t) / 90.0, rb.rig);
+        ra.hostTimeNs = rb.hostTimeNs = net::monotonicNs();
+        s.a->sendRig(ra, std::nullopt);
+        if (t < 10) s.b->sendRig(rb, std::nullopt);  // then B's headset freezes
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 11);
+        serverTick(s, t);
+        pump.pump(0);
+        pump.ownRig(ra);
+        pump.fillPoses(s.sceneA->graph, {double(t) / 90.0, t, net::monotonicNs()});
+    }
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    ASSERT_TRUE(network["partner_pose_age_ms"]["B"].is_object()) << network.dump();
+    ASSERT_TRUE(network["rig_buffer_ms"]["B"].is_object()) << network.dump();
+    const double ageB = network["partner_pose_age_ms"]["B"]["median"].get<double>();
+    const double transitB = network["rig_buffer_ms"]["B"]["transit_ms"].get<double>();
+    const double buffer = network["jitter_buffer_ms"]["median"].get<double>();
+    // B froze after 10 of 90 frames (~110 ms in): half the frames show a rig > 300 ms old.
+    EXPECT_GT(ageB, 250.0) << network.dump();
+    EXPECT_LT(transitB, 50.0) << network.dump();
+    EXPECT_LT(buffer, 60.0) << network.dump();
+    EXPECT_NE(printed.str().find("user B's rigs: transit"), std::string::npos) << printed.str();
+}

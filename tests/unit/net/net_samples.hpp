@@ -93,6 +93,12 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     relay.rigs.push_back({1, 70'000'000, std::nullopt});
     relay.rigs.push_back({3, -2'000, fullRig()});
     messages.emplace_back(relay);
+    net::RigRelay forwarded;  // one rig, forwarded on arrival
+    forwarded.tick = 78;
+    forwarded.evalServerNs = 123'460'000'000;
+    forwarded.forwarded = true;
+    forwarded.rigs.push_back({2, 400'000, threePointRig()});
+    messages.emplace_back(forwarded);
     std::vector<std::vector<uint8_t>> packets;
     for (const net::Message& m : messages) {
         std::vector<uint8_t> p;

@@ -1,7 +1,8 @@
 // The jitter buffer's depth estimator (jitter.hpp) on synthetic arrival times: deterministic, no
 // clock. It must sit at one send interval on a clean link, grow with injected jitter, stay within
-// its bounds, and shrink back when the jitter stops. And the RigRelay message that feeds the self
-// view round-trips.
+// its bounds, and shrink back when the jitter stops. The rig buffer of a local self view holds no
+// interval: on a clean link it is the rigs' transit alone, and grows with jitter within its bounds.
+// And the RigRelay message that feeds the self view round-trips (a forwarded one too).
 #include "net_samples.hpp"
 
 #include "posesynth/net/jitter.hpp"
@@ -96,7 +97,7 @@ TEST(RigRelayMessage, RoundTripsItsRigsAndAges) {
     EXPECT_EQ(back.rigs[0].rig->sampleHostNs, relay.rigs[0].rig->sampleHostNs);
     std::vector<uint8_t> rigAlone;
     ASSERT_TRUE(encode(*relay.rigs[0].rig, rigAlone));
-    // Header 40 bits, tick 32, evaluation time 64, count 7; rig 0: index 6, age 30 (a 28-bit
+    // Header 40 bits, tick 32, evaluation time 64, forwarded 1, count 7; rig 0: index 6, age 30 (a 28-bit
     // class), flag 1, length 16, padding to the byte: 25 bytes, then the Rig message; rig 1:
     // index 6, age 30, flag 1 = 5 bytes.
     EXPECT_EQ(packet.size(), 25 + rigAlone.size() + 5);
@@ -107,4 +108,92 @@ TEST(RigRelayMessage, RoundTripsItsRigsAndAges) {
     std::vector<uint8_t> bad;
     EXPECT_FALSE(encode(relay, bad));
     EXPECT_TRUE(bad.empty());
+}
+
+namespace {
+
+// Rigs sampled every interval from `first`, each arriving after `transitMs` plus a uniform
+// 0..jitterMs (seeded), fed in arrival order.
+void feedRigs(RigBufferEstimator& e, int64_t first, int rigs, double transitMs, double jitterMs, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> jitter(0.0, jitterMs);
+    std::vector<std::pair<int64_t, int64_t>> arrivals;  // (arrival, sample)
+    for (int i = 0; i < rigs; ++i) {
+        const int64_t sample = (first + i) * kIntervalNs;
+        arrivals.emplace_back(sample + int64_t((transitMs + jitter(rng)) * 1e6), sample);
+    }
+    std::sort(arrivals.begin(), arrivals.end());
+    for (const auto& [arrival, sample] : arrivals) e.arrival(arrival, sample);
+}
+
+}  // namespace
+
+// Rigs forwarded per packet: no tick is held back. On a clean link the depth is the transit
+// alone (0.3 ms here), far below the Pose frames' floor of one interval.
+TEST(RigBuffer, CleanLinkHoldsTheTransitAloneNotAnInterval) {
+    RigBufferEstimator e;
+    EXPECT_FALSE(e.measured());
+    feedRigs(e, 0, 500, 0.3, 0.0, 1);
+    EXPECT_TRUE(e.measured());
+    EXPECT_NEAR(e.transitMs(), 0.3, 1e-6);
+    EXPECT_NEAR(e.holdMs(), 0.0, 1e-6);
+    EXPECT_NEAR(e.depthMs(), 0.3, 1e-6);
+    EXPECT_LT(e.depthMs(), kIntervalMs / 10.0);
+    // A clock estimate that is off shows up in the transit (it cancels: the same offset converts
+    // the sample times the buffer compares), never as a hold.
+    RigBufferEstimator skewed;
+    feedRigs(skewed, 0, 500, -4.0, 0.0, 1);
+    EXPECT_NEAR(skewed.depthMs(), -4.0, 1e-6);
+}
+
+TEST(RigBuffer, HoldGrowsWithJitterAndShrinksBack) {
+    RigBufferEstimator e;
+    feedRigs(e, 0, 300, 0.3, 0.0, 1);
+    feedRigs(e, 300, 600, 0.3, 30.0, 2);  // 0-30 ms of random delay, reordering included
+    const double jittery = e.holdMs();
+    // Mean |difference| of two uniform 0..30 ms delays is 10 ms: about 3 x 10 ms of hold (late,
+    // reordered rigs do not count, which lowers it somewhat).
+    EXPECT_GT(jittery, 15.0);
+    EXPECT_LT(jittery, 3.0 * 15.0);
+    EXPECT_GT(e.transitMs(), 5.0);  // the mean delay is in the transit
+    feedRigs(e, 900, 300, 0.3, 0.0, 3);
+    EXPECT_LT(e.holdMs(), 0.5);
+    EXPECT_NEAR(e.transitMs(), 0.3, 0.5);
+}
+
+TEST(RigBuffer, HoldStaysWithinItsBoundsAndLateRigsDoNotCount) {
+    RigBufferEstimator e(RigBufferBounds{3.0, 40.0});
+    feedRigs(e, 0, 600, 0.3, 200.0, 5);
+    EXPECT_DOUBLE_EQ(e.holdMs(), 40.0);
+    e.reset();
+    EXPECT_FALSE(e.measured());
+    EXPECT_DOUBLE_EQ(e.depthMs(), 0.0);
+    e.arrival(1'000'000, 0);
+    e.arrival(1'000'000 + kIntervalNs, kIntervalNs);
+    e.arrival(90'000'000, 0);  // the first again (a tick's copy of it), very late
+    e.arrival(1'000'000 + 2 * kIntervalNs, 2 * kIntervalNs);
+    EXPECT_NEAR(e.deviationMs(), 0.0, 1e-9);
+    EXPECT_NEAR(e.transitMs(), 1.0, 1e-9);
+}
+
+TEST(RigRelayMessage, AForwardedRigSaysSo) {
+    RigRelay relay;
+    relay.tick = 17;
+    relay.evalServerNs = 5'000'000'000;
+    relay.forwarded = true;
+    relay.rigs.push_back({1, 300'000, test::threePointRig()});
+    std::vector<uint8_t> packet;
+    ASSERT_TRUE(encode(relay, packet));
+    RigRelay back;
+    ASSERT_TRUE(decode(packet, back));
+    EXPECT_TRUE(back.forwarded);
+    ASSERT_EQ(back.rigs.size(), 1u);
+    EXPECT_EQ(back.rigs[0].rigIndex, 1);
+    relay.forwarded = false;
+    std::vector<uint8_t> tick;
+    ASSERT_TRUE(encode(relay, tick));
+    ASSERT_TRUE(decode(tick, back));
+    EXPECT_FALSE(back.forwarded);
+    EXPECT_EQ(tick.size(), packet.size());
+    EXPECT_NE(tick, packet);
 }

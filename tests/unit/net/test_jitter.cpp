@@ -187,11 +187,12 @@ TEST(RigRelayMessage, AForwardedRigSaysSo) {
     RigRelay back;
     ASSERT_TRUE(decode(packet, back));
     EXPECT_TRUE(back.forwarded);
-    // Header 40, tick 32, evaluation time 64, forwarded 1, count 7; index 6, age 30 (28-bit
-    // class), flag 1, length 16, padding: 25 bytes, then the Rig message (63 B for 3 points).
+    // Header 40, tick 32, evaluation time 64, forwarded 1, count 7; index 6, age 22 (a 20-bit
+    // class: under 0.5 ms, as a forwarded rig's on a LAN), flag 1, length 16, padding: 24 bytes,
+    // then the Rig message (63 B for 3 points).
     std::vector<uint8_t> rigAlone;
     ASSERT_TRUE(encode(*relay.rigs[0].rig, rigAlone));
-    EXPECT_EQ(packet.size(), 25 + rigAlone.size());
+    EXPECT_EQ(packet.size(), 24 + rigAlone.size());
     ASSERT_EQ(back.rigs.size(), 1u);
     EXPECT_EQ(back.rigs[0].rigIndex, 1);
     relay.forwarded = false;

@@ -155,6 +155,7 @@ for line in open(os.path.join(d, "rows")).read().split("\n"):
     buffers = "%s / %s" % ("%.1f" % jb["median"] if isinstance(jb, dict) else "?",
                            "%.1f" % rbp["median"] if isinstance(rbp, dict) else "none")
     shown = "" if na.get("self_view") == view else " (shown: %s)" % na.get("self_view")
+    if na.get("reconnects"): shown += " (the relayed client lost the server and rejoined %d×: the outage is in its figures)" % na["reconnects"]
     print("| %s | %s | %s%s | %s | %s | %s | %s / %s | %s |" % (n, link, view, shown, own, partner_age, buffers, frame(a), frame(b), loadOf(tag)))
 for n in counts:
     j = load("one_%s.json" % n)

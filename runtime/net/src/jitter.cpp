@@ -36,7 +36,6 @@ double JitterEstimator::depthMs() const {
 }
 
 void RigBufferEstimator::arrival(int64_t arrivalNs, int64_t sampleNs) {
-    if (have_ && sampleNs <= lastSampleNs_) return;  // late or repeated: not a new rig
     const double transit = double(arrivalNs - sampleNs);
     if (!have_) {
         transitNs_ = transit;
@@ -46,7 +45,6 @@ void RigBufferEstimator::arrival(int64_t arrivalNs, int64_t sampleNs) {
     }
     have_ = true;
     lastTransitNs_ = transit;
-    lastSampleNs_ = sampleNs;
 }
 
 void RigBufferEstimator::reset() {

@@ -113,17 +113,27 @@ TEST(RigRelayMessage, RoundTripsItsRigsAndAges) {
 namespace {
 
 // Rigs sampled every interval from `first`, each arriving after `transitMs` plus a uniform
-// 0..jitterMs (seeded), fed in arrival order.
-void feedRigs(RigBufferEstimator& e, int64_t first, int rigs, double transitMs, double jitterMs, uint32_t seed) {
+// 0..jitterMs (seeded), fed in arrival order; returns the transits (ms).
+std::vector<double> feedRigs(RigBufferEstimator& e, int64_t first, int rigs, double transitMs, double jitterMs,
+                             uint32_t seed) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> jitter(0.0, jitterMs);
     std::vector<std::pair<int64_t, int64_t>> arrivals;  // (arrival, sample)
+    std::vector<double> transits;
     for (int i = 0; i < rigs; ++i) {
         const int64_t sample = (first + i) * kIntervalNs;
-        arrivals.emplace_back(sample + int64_t((transitMs + jitter(rng)) * 1e6), sample);
+        const double t = transitMs + jitter(rng);
+        arrivals.emplace_back(sample + int64_t(t * 1e6), sample);
+        transits.push_back(double(arrivals.back().first - sample) * 1e-6);
     }
     std::sort(arrivals.begin(), arrivals.end());
     for (const auto& [arrival, sample] : arrivals) e.arrival(arrival, sample);
+    return transits;
+}
+
+double fractionAtMost(const std::vector<double>& values, double limit) {
+    return double(std::count_if(values.begin(), values.end(), [&](double v) { return v <= limit; })) /
+           double(values.size());
 }
 
 }  // namespace
@@ -146,34 +156,33 @@ TEST(RigBuffer, CleanLinkHoldsTheTransitAloneNotAnInterval) {
     EXPECT_NEAR(skewed.depthMs(), -4.0, 1e-6);
 }
 
-TEST(RigBuffer, HoldGrowsWithJitterAndShrinksBack) {
+// Behind 0-30 ms of random delay (reordering included) the depth covers most rigs' transits (a
+// rig sampled one depth ago has arrived) without holding the whole worst case; more jitter, a
+// deeper buffer; clean again, back to the transit.
+TEST(RigBuffer, DepthFollowsTheJitterAndShrinksBack) {
     RigBufferEstimator e;
     feedRigs(e, 0, 300, 0.3, 0.0, 1);
-    feedRigs(e, 300, 600, 0.3, 30.0, 2);  // 0-30 ms of random delay, reordering included
-    const double jittery = e.holdMs();
-    // Mean |difference| of two uniform 0..30 ms delays is 10 ms: about 3 x 10 ms of hold (late,
-    // reordered rigs do not count, which lowers it somewhat).
-    EXPECT_GT(jittery, 15.0);
-    EXPECT_LT(jittery, 3.0 * 15.0);
-    EXPECT_GT(e.transitMs(), 5.0);  // the mean delay is in the transit
-    feedRigs(e, 900, 300, 0.3, 0.0, 3);
+    const std::vector<double> jittery = feedRigs(e, 300, 600, 0.3, 30.0, 2);
+    EXPECT_GT(e.holdMs(), 10.0);
+    EXPECT_NEAR(e.transitMs(), 15.3, 4.0);  // the mean delay is in the transit
+    EXPECT_GE(fractionAtMost(jittery, e.depthMs()), 0.85) << e.depthMs();
+    EXPECT_LT(e.depthMs(), 30.3 + 5.0) << "deeper than the worst transit";
+    const double depth30 = e.depthMs();
+    feedRigs(e, 900, 300, 0.3, 60.0, 3);
+    EXPECT_GT(e.depthMs(), depth30 + 10.0);
+    feedRigs(e, 1200, 300, 0.3, 0.0, 4);
     EXPECT_LT(e.holdMs(), 0.5);
     EXPECT_NEAR(e.transitMs(), 0.3, 0.5);
 }
 
-TEST(RigBuffer, HoldStaysWithinItsBoundsAndLateRigsDoNotCount) {
-    RigBufferEstimator e(RigBufferBounds{3.0, 40.0});
-    feedRigs(e, 0, 600, 0.3, 200.0, 5);
+TEST(RigBuffer, HoldStaysWithinItsBounds) {
+    RigBufferEstimator e(RigBufferBounds{1.5, 40.0});
+    feedRigs(e, 0, 600, 0.3, 300.0, 5);
     EXPECT_DOUBLE_EQ(e.holdMs(), 40.0);
+    EXPECT_DOUBLE_EQ(e.bounds().maxMs, 40.0);
     e.reset();
     EXPECT_FALSE(e.measured());
     EXPECT_DOUBLE_EQ(e.depthMs(), 0.0);
-    e.arrival(1'000'000, 0);
-    e.arrival(1'000'000 + kIntervalNs, kIntervalNs);
-    e.arrival(90'000'000, 0);  // the first again (a tick's copy of it), very late
-    e.arrival(1'000'000 + 2 * kIntervalNs, 2 * kIntervalNs);
-    EXPECT_NEAR(e.deviationMs(), 0.0, 1e-9);
-    EXPECT_NEAR(e.transitMs(), 1.0, 1e-9);
 }
 
 TEST(RigRelayMessage, AForwardedRigSaysSo) {

@@ -44,19 +44,23 @@ private:
 // by the server as they arrive, are used without interpolation, each frame the newest one sampled
 // at least `depth` before the frame (on the server's clock). No send interval is held back, only
 // what the link needs: depth = the rigs' mean transit (arrival - sample: the trips through the
-// server and the clock estimate's error, smoothed by 1/16) + k x the mean deviation of successive
-// transits (RFC 3550, as JitterEstimator), that hold within [0, maxMs]. On a clean link it is the
-// transit alone: the newest rig that has arrived. Pure, like JitterEstimator.
+// server and the clock estimate's error; each arrival moves it by 1/16) + k x the mean deviation
+// of successive transits (RFC 3550, as JitterEstimator, over the rigs in arrival order, reordered
+// ones included), that hold within [0, maxMs]. k = 1.5: the mean + 1.5 mean deviations is about
+// the 95th percentile of the transit for uniform or normal jitter (the mean deviation of two
+// draws is a third of a uniform's width, 1.13 sigma of a normal). On a clean link the hold is ~0:
+// the newest rig that has arrived. Pure, like JitterEstimator.
 struct RigBufferBounds {
-    double k = 3.0;        // deviations held on top of the transit
+    double k = 1.5;        // mean deviations held on top of the mean transit
     double maxMs = 150.0;  // the most hold
 };
 
 class RigBufferEstimator {
 public:
     explicit RigBufferEstimator(RigBufferBounds bounds = {}) : bounds_(bounds) {}
-    // A rig sampled at `sampleNs` arrived at `arrivalNs` (both on one clock). Only rigs sampled
-    // after every earlier one count (a late or repeated rig is no new arrival).
+    // A rig sampled at `sampleNs` arrived at `arrivalNs` (both on one clock). Every arrival counts,
+    // a late (reordered) one too: its transit is the link's. Pass each rig once (ClientRelay drops
+    // a copy of a rig it holds).
     void arrival(int64_t arrivalNs, int64_t sampleNs);
     void reset();
 
@@ -73,7 +77,6 @@ private:
     double transitNs_ = 0.0;
     double deviationNs_ = 0.0;
     double lastTransitNs_ = 0.0;
-    int64_t lastSampleNs_ = 0;
 };
 
 }  // namespace posesynth::net

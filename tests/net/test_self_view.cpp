@@ -556,3 +556,39 @@ TEST(SelfView, AFrozenPartnerAgesAloneAndIsNotBlamedOnTheLink) {
     EXPECT_LT(buffer, 60.0) << network.dump();
     EXPECT_NE(printed.str().find("user B's rigs: transit"), std::string::npos) << printed.str();
 }
+
+// Through the lossy relay (0-30 ms of random delay each way), the rig buffer for a partner's
+// forwarded rigs takes the link's mean delay as its transit and holds its jitter, where a direct
+// client's buffer holds next to nothing.
+TEST(SelfView, TheRigBufferHoldsTheJitterOfAJitteryLink) {
+    config::Experiment e = loadLiveExperiment();
+    const net::SessionKey key = net::generateKey();
+    auto server = startLiveServer(liveServerOptions(e, key, false));
+    ASSERT_TRUE(server);
+    const std::vector<int> rigOfUser = {int(*e.graph.findRig("A")), int(*e.graph.findRig("B"))};
+    server->setRigForwarding(rigOfUser);
+    LossyRelay relay(server->port(), 0.0, 30, 7);
+    auto direct = connectWhileServing(*server, liveClientOptions(server->port(), key, "A"));
+    auto jittery = connectWhileServing(*server, liveClientOptions(relay.port(), key, "B"));
+    ASSERT_TRUE(direct) << direct.message();
+    ASSERT_TRUE(jittery) << jittery.message();
+    direct.value()->setLayouts(layoutsOf(e));
+    jittery.value()->setLayouts(layoutsOf(e));
+    app::ClipUser motion = clip("01_01.bvh");
+    for (uint32_t t = 0; t < 200; ++t) {
+        core::RigSample s;
+        motion.sample(double(t) / 90.0, s.rig);
+        s.hostTimeNs = net::monotonicNs();
+        direct.value()->sendRig(s, std::nullopt);  // A's rigs: forwarded to B over the jittery link
+        serviceUntil(
+            *server, {direct.value().get(), jittery.value().get()}, [] { return false; }, 11);
+    }
+    const net::RigBufferEstimator* b = jittery.value()->rigBuffer(uint8_t(rigOfUser[0]));
+    ASSERT_NE(b, nullptr);
+    std::printf("rig buffer behind 0-30 ms of jitter: transit %.1f ms + hold %.1f ms\n", b->transitMs(),
+                b->holdMs());
+    EXPECT_GT(b->transitMs(), 5.0);  // the mean of 0-30 ms is 15
+    EXPECT_GT(b->holdMs(), 5.0);
+    EXPECT_LE(b->holdMs(), b->bounds().maxMs);
+    EXPECT_EQ(direct.value()->rigBuffer(uint8_t(rigOfUser[0])), nullptr) << "A was sent its own rigs";
+}

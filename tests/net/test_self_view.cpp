@@ -585,8 +585,7 @@ TEST(SelfView, TheRigBufferHoldsTheJitterOfAJitteryLink) {
     }
     const net::RigBufferEstimator* b = jittery.value()->rigBuffer(uint8_t(rigOfUser[0]));
     ASSERT_NE(b, nullptr);
-    std::printf("rig buffer behind 0-30 ms of jitter: transit %.1f ms + hold %.1f ms\n", b->transitMs(),
-                b->holdMs());
+    std::printf("rig buffer behind 0-30 ms of jitter: transit %.1f ms + hold %.1f ms\n", b->transitMs(), b->holdMs());
     EXPECT_GT(b->transitMs(), 5.0);  // the mean of 0-30 ms is 15
     EXPECT_GT(b->holdMs(), 5.0);
     EXPECT_LE(b->holdMs(), b->bounds().maxMs);

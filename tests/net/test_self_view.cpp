@@ -591,3 +591,28 @@ TEST(SelfView, TheRigBufferHoldsTheJitterOfAJitteryLink) {
     EXPECT_LE(b->holdMs(), b->bounds().maxMs);
     EXPECT_EQ(direct.value()->rigBuffer(uint8_t(rigOfUser[0])), nullptr) << "A was sent its own rigs";
 }
+
+// The ages are measured on the client's estimate of the server's clock: a pong is timed when it
+// arrived (the keepalive thread's time), not when a busy frame loop gets to it, so a client whose
+// owner services only every 60 ms still measures the loopback's round trip and a near-zero offset
+// (timed at handling, the round trip would read ~30 ms and the offset ~-15 ms).
+TEST(SelfView, PongsAreTimedWhenTheyArriveNotWhenTheLoopGetsToThem) {
+    config::Experiment e = loadLiveExperiment();
+    const net::SessionKey key = net::generateKey();
+    auto server = startLiveServer(liveServerOptions(e, key, false));
+    ASSERT_TRUE(server);
+    auto c = connectWhileServing(*server, liveClientOptions(server->port(), key, "A"));
+    ASSERT_TRUE(c) << c.message();
+    c.value()->setLayouts(layoutsOf(e));
+    {
+        ServerThread serving(*server);
+        for (int i = 0; i < 40; ++i) {  // 2.4 s: a dozen pings
+            c.value()->service(0);
+            std::this_thread::sleep_for(std::chrono::milliseconds(60));
+        }
+    }
+    const net::LinkStats st = c.value()->stats();
+    std::printf("owner busy 60 ms at a time: round trip %.2f ms, offset %.2f ms\n", st.roundTripMs, st.clockOffsetMs);
+    EXPECT_LT(st.roundTripMs, 12.0);
+    EXPECT_LT(std::abs(st.clockOffsetMs), 6.0);
+}

@@ -17,6 +17,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 using namespace posesynth;
@@ -615,4 +616,49 @@ TEST(SelfView, PongsAreTimedWhenTheyArriveNotWhenTheLoopGetsToThem) {
     std::printf("owner busy 60 ms at a time: round trip %.2f ms, offset %.2f ms\n", st.roundTripMs, st.clockOffsetMs);
     EXPECT_LT(st.roundTripMs, 12.0);
     EXPECT_LT(std::abs(st.clockOffsetMs), 6.0);
+}
+
+// A Pose frame larger than a datagram (12 Poses whose every joint turns each tick) goes in
+// unreliable fragments like every stream packet: under loss such a frame is lost, never
+// retransmitted (ENet sends a large packet reliably unless told otherwise, and its retransmissions
+// held the frames after it back for seconds behind 20 % loss and 60 ms of jitter).
+TEST(SelfView, PoseFramesLargerThanADatagramAreLostNotRetransmitted) {
+    auto loaded = config::loadExperimentString(fourPairsExperiment(), "four_pairs.toml");
+    ASSERT_TRUE(loaded.ok());
+    config::Experiment& e = *loaded.experiment;
+    const net::SessionKey key = net::generateKey();
+    net::ServerOptions o;
+    o.port = 0;
+    o.key = key;
+    for (int u = 0; u < 8; ++u) o.users.push_back({"U" + std::to_string(u), net::OnLeave::Freeze});
+    o.sceneBundle = {1};
+    o.poseLayouts = layoutsOf(e);
+    auto server = startLiveServer(o);
+    ASSERT_TRUE(server);
+    LossyRelay relay(server->port(), 0.25, 0, 3);
+    auto c = connectWhileServing(*server, liveClientOptions(relay.port(), key, "U0"));
+    ASSERT_TRUE(c) << c.message();
+    c.value()->setLayouts(layoutsOf(e));
+    std::vector<core::Pose> poses;
+    for (size_t i = 0; i < e.graph.poseCount(); ++i) poses.push_back(core::Pose::rest(e.graph.pose(i).layout));
+    std::vector<const core::Pose*> ptrs;
+    for (const core::Pose& p : poses) ptrs.push_back(&p);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> angle(-1.5f, 1.5f);
+    for (uint32_t t = 0; t < 150; ++t) {
+        for (core::Pose& p : poses)
+            for (core::Quat& q : p.joints) q = glm::angleAxis(angle(rng), glm::normalize(core::Vec3(1.0f, 0.5f, 0.25f)));
+        server->broadcastPoses(t, ptrs, net::monotonicNs());
+        serviceUntil(
+            *server, {c.value().get()}, [] { return false; }, 11);
+    }
+    serviceUntil(
+        *server, {c.value().get()}, [] { return false; }, 500);  // what is in flight arrives
+    const std::vector<size_t> sizes = relay.sizesToClient();
+    const size_t full = size_t(std::count_if(sizes.begin(), sizes.end(), [](size_t s) { return s > 1200; }));
+    const net::LinkStats st = c.value()->stats();
+    std::printf("%zu datagrams over 1200 B to the client; %llu of 150 Pose frames lost\n", full,
+                static_cast<unsigned long long>(st.packetsLost));
+    ASSERT_GT(full, 100u) << "the frames were not larger than a datagram";
+    EXPECT_GT(st.packetsLost, 20u) << "large frames were retransmitted (sent reliably)";
 }

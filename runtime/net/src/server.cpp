@@ -9,6 +9,17 @@
 
 namespace posesynth::net {
 
+namespace {
+
+// The streams' packets (Pose frames, rig relays): unsequenced, and when one is larger than a
+// datagram, in unreliable fragments. Without that flag ENet sends such a packet reliably, and on a
+// lossy link its retransmissions (backing off) held every later one back for seconds: a frame of
+// 12 Poses with a full (not delta) frame, or a tick relay of several rigs with hands, exceeds
+// the ~1.4 kB a datagram carries.
+constexpr uint32_t kUnreliableFlags = ENET_PACKET_FLAG_UNSEQUENCED | ENET_PACKET_FLAG_UNRELIABLE_FRAGMENT;
+
+}  // namespace
+
 int64_t monotonicNs() {
     return core::monotonicNs();
 }
@@ -98,7 +109,7 @@ void Server::Impl::forwardRig(const Peer& from, User& u, uint32_t sequence) {
     bool sent = false;
     for (auto& p : peers) {
         if (p.get() == &from || p->state != State::Streaming || p->user == from.user) continue;
-        send(*p, kStream, ENET_PACKET_FLAG_UNSEQUENCED);
+        send(*p, kStream, kUnreliableFlags);
         sent = true;
     }
     u.forwardedSinceTick = true;
@@ -327,7 +338,7 @@ void Server::broadcastPoses(uint32_t tick, std::span<const core::Pose* const> po
     times.oldestRigServerNs = oldestRigNs;
     m.lastEvalNs = times.evalServerNs;
     // Unsequenced: a frame that arrives after a newer one is still a useful baseline and sample.
-    const uint32_t flags = m.options.lockstep ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED;
+    const uint32_t flags = m.options.lockstep ? uint32_t(ENET_PACKET_FLAG_RELIABLE) : kUnreliableFlags;
     for (auto& p : m.peers) {
         if (p->state != Impl::State::Streaming) continue;
         m.packet.clear();
@@ -365,7 +376,7 @@ void Server::broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool w
         r.rig->calibrate = in.sample->calibrate;
         r.rig->rig = in.sample->rig;
     }
-    const uint32_t flags = m.options.lockstep ? ENET_PACKET_FLAG_RELIABLE : ENET_PACKET_FLAG_UNSEQUENCED;
+    const uint32_t flags = m.options.lockstep ? uint32_t(ENET_PACKET_FLAG_RELIABLE) : kUnreliableFlags;
     std::optional<RigMessage> own;
     for (auto& p : m.peers) {
         if (p->state != Impl::State::Streaming) continue;

@@ -647,7 +647,8 @@ TEST(SelfView, PoseFramesLargerThanADatagramAreLostNotRetransmitted) {
     std::uniform_real_distribution<float> angle(-1.5f, 1.5f);
     for (uint32_t t = 0; t < 150; ++t) {
         for (core::Pose& p : poses)
-            for (core::Quat& q : p.joints) q = glm::angleAxis(angle(rng), glm::normalize(core::Vec3(1.0f, 0.5f, 0.25f)));
+            for (core::Quat& q : p.joints)
+                q = glm::angleAxis(angle(rng), glm::normalize(core::Vec3(1.0f, 0.5f, 0.25f)));
         server->broadcastPoses(t, ptrs, net::monotonicNs());
         serviceUntil(
             *server, {c.value().get()}, [] { return false; }, 11);

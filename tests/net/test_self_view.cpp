@@ -17,6 +17,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 using namespace posesynth;
@@ -403,4 +404,262 @@ TEST(SelfView, TheJitterBufferDeepensBehindAJitteryLink) {
     EXPECT_GE(clean, 1000.0 / 90.0 - 1e-9);
     EXPECT_GT(deep, clean + 10.0);
     EXPECT_NEAR(jittery.value()->displayDelayMs(), deep, 1e-6);
+}
+
+namespace {
+
+// A rig sampled now whose head height says which one it is.
+core::RigSample markedRig(float headY) {
+    core::RigSample s;
+    s.rig.set(core::BindPoint::Head, core::Transform{{0.0f, headY, 0.0f}, core::Quat(1, 0, 0, 0)});
+    s.hostTimeNs = net::monotonicNs();
+    return s;
+}
+
+float headOf(const net::RigMessage* m) {
+    return m ? m->rig[core::BindPoint::Head].pose.position.y : -1.0f;
+}
+
+void forwardLiveRigs(Session& s) {
+    std::vector<int> rigOfUser = {int(*s.experiment.graph.findRig("A")), int(*s.experiment.graph.findRig("B"))};
+    s.server->setRigForwarding(rigOfUser);
+}
+
+// The server's tick as `serve` runs it: every user's newest rig, the Poses, the relay with rigs.
+void serverTick(Session& s, uint32_t t) {
+    for (size_t r = 0; r < s.rigs.size(); ++r) {
+        const size_t user = s.experiment.graph.rigName(r) == "A" ? 0 : 1;
+        if (s.server->latestRig(user, s.rigs[r])) s.experiment.graph.setRig(r, s.rigs[r].rig);
+    }
+    s.experiment.graph.evaluate({double(t) / 90.0, t});
+    s.server->broadcastPoses(t, s.serverPoses, net::monotonicNs());
+    s.server->broadcastRigs(t, s.relay, true);
+}
+
+}  // namespace
+
+// Forward on arrival: a partner's rig reaches the other client without any server tick, the newest
+// is picked, the sender never gets its own back; a tick then carries only the forwarded rig's age
+// (a rig that was not forwarded since the last tick travels in the tick again).
+TEST(SelfView, TheServerForwardsAPartnersRigAsItArrives) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    const uint8_t rigA = uint8_t(*s.experiment.graph.findRig("A"));
+    for (int i = 0; i < 5; ++i) {
+        s.a->sendRig(markedRig(1.0f + 0.125f * float(i)), std::nullopt);
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    }
+    serviceUntil(
+        *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 30);
+    EXPECT_EQ(s.b->relayForTick(0), nullptr) << "no tick was sent";
+    ASSERT_NE(s.b->relayedRig(rigA, net::monotonicNs()), nullptr) << "A's rig was not forwarded to B";
+    EXPECT_FLOAT_EQ(headOf(s.b->relayedRig(rigA, net::monotonicNs())), 1.5f) << "not the newest rig";
+    EXPECT_EQ(s.a->relayedRig(rigA, net::monotonicNs()), nullptr) << "A was sent its own rig";
+    ASSERT_NE(s.b->rigBuffer(rigA), nullptr);
+    EXPECT_TRUE(s.b->rigBuffer(rigA)->measured());
+
+    serverTick(s, 1);
+    serviceUntil(
+        *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    const net::RigRelay* tick1 = s.b->relayForTick(1);
+    ASSERT_NE(tick1, nullptr);
+    EXPECT_FALSE(tick1->forwarded);
+    bool sawA = false;
+    for (const net::RelayedRig& r : tick1->rigs)
+        if (r.rigIndex == rigA) {
+            sawA = true;
+            EXPECT_FALSE(r.rig) << "the tick carried a rig that was forwarded already";
+            EXPECT_GT(r.ageNs, 0);
+        }
+    EXPECT_TRUE(sawA);
+    serverTick(s, 2);  // nothing new from A since tick 1: its (same) rig goes in the tick
+    serviceUntil(
+        *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 12);
+    const net::RigRelay* tick2 = s.b->relayForTick(2);
+    ASSERT_NE(tick2, nullptr);
+    for (const net::RelayedRig& r : tick2->rigs)
+        if (r.rigIndex == rigA) {
+            ASSERT_TRUE(r.rig);
+            EXPECT_FLOAT_EQ(r.rig->rig[core::BindPoint::Head].pose.position.y, 1.5f);
+        }
+}
+
+// The pump picks the partner's rig at the latest point: one that arrived after the frame's
+// pump() (held by the client's keepalive thread) is used by that frame's graph.
+TEST(SelfView, APartnersRigThatArrivedDuringTheFrameIsUsedByIt) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    auto sceneB = clientScene(s.experiment, "B");
+    ASSERT_TRUE(sceneB);
+    auto view = app::LocalView::create(sectionOf(s.experiment, config::SessionSpec::SelfView::Local), *sceneB, "B");
+    ASSERT_TRUE(view) << view.message();
+    std::ostringstream out, err;
+    app::NetClientPump pump(*s.b, *sceneB, {}, out, err);
+    pump.setLocalView(std::move(view.value()), {"A", "B"}, "B");
+    pump.pump(0);
+    s.a->sendRig(markedRig(1.25f), std::nullopt);
+    // The server forwards it; B's owner thread does not service meanwhile (the frame's wait).
+    const int64_t end = net::monotonicNs() + 40'000'000;
+    while (net::monotonicNs() < end) {
+        s.server->service(net::monotonicNs() + 1'000'000);
+        s.a->service(0);
+    }
+    pump.fillPoses(sceneB->graph, {0.5, 1, net::monotonicNs()});
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    ASSERT_TRUE(network["partner_pose_age_ms"]["A"].is_object()) << network.dump();
+    EXPECT_EQ(network["partner_pose_age_ms"]["A"]["samples"], 1u);
+    ASSERT_TRUE(network["rig_buffer_ms"]["A"].is_object()) << network.dump();
+}
+
+// Pose age per source user: a partner whose rig stops (its headset froze, or its client went with
+// on_leave = "freeze") ages on its own, while the link's figures (its rigs' transit, the jitter
+// buffer) stay what the link does: the freeze is not blamed on the link.
+TEST(SelfView, AFrozenPartnerAgesAloneAndIsNotBlamedOnTheLink) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    auto view = app::LocalView::create(sectionOf(s.experiment, config::SessionSpec::SelfView::Local), *s.sceneA, "A");
+    ASSERT_TRUE(view) << view.message();
+    std::ostringstream out, err;
+    app::NetClientPump pump(*s.a, *s.sceneA, {}, out, err);
+    pump.setLocalView(std::move(view.value()), {"A", "B"}, "A");
+    app::ClipUser motion[2] = {clip("01_01.bvh"), clip("01_03.bvh")};
+    for (uint32_t t = 0; t < 90; ++t) {
+        core::RigSample ra, rb;
+        motion[0].sample(double(t) / 90.0, ra.rig);
+        motion[1].sample(double(t) / 90.0, rb.rig);
+        ra.hostTimeNs = rb.hostTimeNs = net::monotonicNs();
+        s.a->sendRig(ra, std::nullopt);
+        if (t < 10) s.b->sendRig(rb, std::nullopt);  // then B's headset freezes
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 11);
+        serverTick(s, t);
+        pump.pump(0);
+        pump.ownRig(ra);
+        pump.fillPoses(s.sceneA->graph, {double(t) / 90.0, t, net::monotonicNs()});
+    }
+    nlohmann::json network;
+    std::ostringstream printed;
+    pump.summarize(printed, network);
+    ASSERT_TRUE(network["partner_pose_age_ms"]["B"].is_object()) << network.dump();
+    ASSERT_TRUE(network["rig_buffer_ms"]["B"].is_object()) << network.dump();
+    const double ageB = network["partner_pose_age_ms"]["B"]["median"].get<double>();
+    const double transitB = network["rig_buffer_ms"]["B"]["transit_ms"].get<double>();
+    const double buffer = network["jitter_buffer_ms"]["median"].get<double>();
+    // B froze after 10 of 90 frames (~110 ms in): half the frames show a rig > 300 ms old.
+    EXPECT_GT(ageB, 250.0) << network.dump();
+    EXPECT_LT(transitB, 50.0) << network.dump();
+    EXPECT_LT(buffer, 60.0) << network.dump();
+    EXPECT_NE(printed.str().find("user B's rigs: transit"), std::string::npos) << printed.str();
+}
+
+// Through the lossy relay (0-30 ms of random delay each way), the rig buffer for a partner's
+// forwarded rigs takes the link's mean delay as its transit and holds its jitter, where a direct
+// client's buffer holds next to nothing.
+TEST(SelfView, TheRigBufferHoldsTheJitterOfAJitteryLink) {
+    config::Experiment e = loadLiveExperiment();
+    const net::SessionKey key = net::generateKey();
+    auto server = startLiveServer(liveServerOptions(e, key, false));
+    ASSERT_TRUE(server);
+    const std::vector<int> rigOfUser = {int(*e.graph.findRig("A")), int(*e.graph.findRig("B"))};
+    server->setRigForwarding(rigOfUser);
+    LossyRelay relay(server->port(), 0.0, 30, 7);
+    auto direct = connectWhileServing(*server, liveClientOptions(server->port(), key, "A"));
+    auto jittery = connectWhileServing(*server, liveClientOptions(relay.port(), key, "B"));
+    ASSERT_TRUE(direct) << direct.message();
+    ASSERT_TRUE(jittery) << jittery.message();
+    direct.value()->setLayouts(layoutsOf(e));
+    jittery.value()->setLayouts(layoutsOf(e));
+    app::ClipUser motion = clip("01_01.bvh");
+    for (uint32_t t = 0; t < 200; ++t) {
+        core::RigSample s;
+        motion.sample(double(t) / 90.0, s.rig);
+        s.hostTimeNs = net::monotonicNs();
+        direct.value()->sendRig(s, std::nullopt);  // A's rigs: forwarded to B over the jittery link
+        serviceUntil(
+            *server, {direct.value().get(), jittery.value().get()}, [] { return false; }, 11);
+    }
+    const net::RigBufferEstimator* b = jittery.value()->rigBuffer(uint8_t(rigOfUser[0]));
+    ASSERT_NE(b, nullptr);
+    std::printf("rig buffer behind 0-30 ms of jitter: transit %.1f ms + hold %.1f ms\n", b->transitMs(), b->holdMs());
+    EXPECT_GT(b->transitMs(), 5.0);  // the mean of 0-30 ms is 15
+    EXPECT_GT(b->holdMs(), 5.0);
+    EXPECT_LE(b->holdMs(), b->bounds().maxMs);
+    EXPECT_EQ(direct.value()->rigBuffer(uint8_t(rigOfUser[0])), nullptr) << "A was sent its own rigs";
+}
+
+// The ages are measured on the client's estimate of the server's clock: a pong is timed when it
+// arrived (the keepalive thread's time), not when a busy frame loop gets to it, so a client whose
+// owner services only every 60 ms still measures the loopback's round trip and a near-zero offset
+// (timed at handling, the round trip would read ~30 ms and the offset ~-15 ms).
+TEST(SelfView, PongsAreTimedWhenTheyArriveNotWhenTheLoopGetsToThem) {
+    config::Experiment e = loadLiveExperiment();
+    const net::SessionKey key = net::generateKey();
+    auto server = startLiveServer(liveServerOptions(e, key, false));
+    ASSERT_TRUE(server);
+    auto c = connectWhileServing(*server, liveClientOptions(server->port(), key, "A"));
+    ASSERT_TRUE(c) << c.message();
+    c.value()->setLayouts(layoutsOf(e));
+    {
+        ServerThread serving(*server);
+        for (int i = 0; i < 40; ++i) {  // 2.4 s: a dozen pings
+            c.value()->service(0);
+            std::this_thread::sleep_for(std::chrono::milliseconds(60));
+        }
+    }
+    const net::LinkStats st = c.value()->stats();
+    std::printf("owner busy 60 ms at a time: round trip %.2f ms, offset %.2f ms\n", st.roundTripMs, st.clockOffsetMs);
+    EXPECT_LT(st.roundTripMs, 12.0);
+    EXPECT_LT(std::abs(st.clockOffsetMs), 6.0);
+}
+
+// A Pose frame larger than a datagram (12 Poses whose every joint turns each tick) goes in
+// unreliable fragments like every stream packet: under loss such a frame is lost, never
+// retransmitted (ENet sends a large packet reliably unless told otherwise, and its retransmissions
+// held the frames after it back for seconds behind 20 % loss and 60 ms of jitter).
+TEST(SelfView, PoseFramesLargerThanADatagramAreLostNotRetransmitted) {
+    auto loaded = config::loadExperimentString(fourPairsExperiment(), "four_pairs.toml");
+    ASSERT_TRUE(loaded.ok());
+    config::Experiment& e = *loaded.experiment;
+    const net::SessionKey key = net::generateKey();
+    net::ServerOptions o;
+    o.port = 0;
+    o.key = key;
+    for (int u = 0; u < 8; ++u) o.users.push_back({"U" + std::to_string(u), net::OnLeave::Freeze});
+    o.sceneBundle = {1};
+    o.poseLayouts = layoutsOf(e);
+    auto server = startLiveServer(o);
+    ASSERT_TRUE(server);
+    LossyRelay relay(server->port(), 0.25, 0, 3);
+    auto c = connectWhileServing(*server, liveClientOptions(relay.port(), key, "U0"));
+    ASSERT_TRUE(c) << c.message();
+    c.value()->setLayouts(layoutsOf(e));
+    std::vector<core::Pose> poses;
+    for (size_t i = 0; i < e.graph.poseCount(); ++i) poses.push_back(core::Pose::rest(e.graph.pose(i).layout));
+    std::vector<const core::Pose*> ptrs;
+    for (const core::Pose& p : poses) ptrs.push_back(&p);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> angle(-1.5f, 1.5f);
+    for (uint32_t t = 0; t < 150; ++t) {
+        for (core::Pose& p : poses)
+            for (core::Quat& q : p.joints)
+                q = glm::angleAxis(angle(rng), glm::normalize(core::Vec3(1.0f, 0.5f, 0.25f)));
+        server->broadcastPoses(t, ptrs, net::monotonicNs());
+        serviceUntil(
+            *server, {c.value().get()}, [] { return false; }, 11);
+    }
+    serviceUntil(
+        *server, {c.value().get()}, [] { return false; }, 500);  // what is in flight arrives
+    const std::vector<size_t> sizes = relay.sizesToClient();
+    const size_t full = size_t(std::count_if(sizes.begin(), sizes.end(), [](size_t s) { return s > 1200; }));
+    const net::LinkStats st = c.value()->stats();
+    std::printf("%zu datagrams over 1200 B to the client; %llu of 150 Pose frames lost\n", full,
+                static_cast<unsigned long long>(st.packetsLost));
+    ASSERT_GT(full, 100u) << "the frames were not larger than a datagram";
+    EXPECT_GT(st.packetsLost, 20u) << "large frames were retransmitted (sent reliably)";
 }

@@ -1,5 +1,7 @@
 #include "posesynth/core/mixer.hpp"
 
+#include <algorithm>
+#include <cassert>
 #include <cmath>
 
 namespace posesynth::core {
@@ -87,6 +89,15 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
     const size_t n = context.inputLayouts.size();
     weights_.assign(n * groupCount_, 1.0f);
     tables_.assign(n * groupCount_, SlerpTable::make(0.0f));
+    anchorTables_.assign(n, SlerpTable::make(0.0f));
+    actions_.assign(n * groupCount_, kSkip);
+    accumulated_.assign(groupCount_, 0.0f);
+    allZero_.assign(groupCount_, 0);
+    runs_.assign(n * groupCount_, Run{});
+    runCount_.assign(n, 0);
+    // A run of c joints takes ceil(c / 4) blocks: at most joints / 4 + one per group in all.
+    lanesPerInput_ = (outputLayout_->jointCount() + 3) / 4 + groupCount_;
+    lanes_.assign(n * lanesPerInput_, SlerpLanes{});
     sourceFirst_.assign(n * groupCount_, -1);
 
     anchorInput_ = -1;
@@ -136,28 +147,70 @@ float PoseMixer::effectiveWeight(size_t input, size_t group, bool allZero) const
     return allZero ? 1.0f : weights_[k];
 }
 
-void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, Pose& output) {
+void PoseMixer::buildPlan(size_t input) {
     const auto outGroups = outputLayout_->groups();
+    Run* runs = runs_.data() + input * groupCount_;
+    SlerpLanes* lanes = lanes_.data() + input * lanesPerInput_;
+    uint32_t count = 0;
+    int32_t nextLanes = 0;
     for (size_t g = 0; g < groupCount_; ++g) {
-        const bool allZero = groupAllZero(g);
-        const uint32_t first = outGroups[g].first;
-        const uint32_t count = outGroups[g].count;
-        float accumulated = 0.0f;
-        for (size_t i = 0; i < inputs.size(); ++i) {
-            const float w = effectiveWeight(i, g, allZero);
-            if (!(w > 0.0f)) continue;
-            const Quat* src = inputs[i]->joints.data() + sourceFirst_[i * groupCount_ + g];
-            Quat* dst = output.joints.data() + first;
-            if (accumulated == 0.0f) {
-                for (uint32_t k = 0; k < count; ++k) dst[k] = src[k];
-            } else {
-                // Weights rarely change between frames: rebuild a (group, input) table only then.
-                const float t = w / (accumulated + w);
-                SlerpTable& table = tables_[i * groupCount_ + g];
-                if (table.t != t) table = SlerpTable::make(t);
-                slerpShortestInPlace(dst, src, count, table);
+        const size_t k = input * groupCount_ + g;
+        const float action = actions_[k];
+        if (action == kSkip) continue;
+        const bool copy = action == kCopy;
+        const uint32_t dst = outGroups[g].first, src = static_cast<uint32_t>(sourceFirst_[k]);
+        Run* last = count > 0 ? &runs[count - 1] : nullptr;
+        const bool extends =
+            last && (last->lanes < 0) == copy && last->dst + last->count == dst && last->src + last->count == src;
+        if (!extends) {
+            if (last && last->lanes >= 0) nextLanes += static_cast<int32_t>((last->count + 3) / 4);
+            runs[count++] = Run{dst, src, 0, copy ? -1 : nextLanes};
+            last = &runs[count - 1];
+        }
+        if (!copy) {
+            SlerpTable& table = tables_[k];
+            if (table.t != action) table = SlerpTable::make(action);
+            assert(static_cast<size_t>(last->lanes) + (last->count + outGroups[g].count + 3) / 4 <= lanesPerInput_);
+            setSlerpLanes(lanes + last->lanes, last->count, outGroups[g].count, table);
+        }
+        last->count += outGroups[g].count;
+    }
+    runCount_[input] = count;
+}
+
+void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, Pose& output) {
+    // Each group takes its inputs in order: the first that contributes is copied, each next one
+    // slerped in at w / (weight so far + w). Groups write apart, so the inputs can go one by one.
+    for (size_t g = 0; g < groupCount_; ++g) {
+        allZero_[g] = groupAllZero(g) ? 1 : 0;
+        accumulated_[g] = 0.0f;
+    }
+    for (size_t i = 0; i < inputs.size(); ++i) {
+        bool changed = false;
+        for (size_t g = 0; g < groupCount_; ++g) {
+            const float w = effectiveWeight(i, g, allZero_[g] != 0);
+            float action = kSkip;
+            if (w > 0.0f) {
+                action = accumulated_[g] == 0.0f ? kCopy : w / (accumulated_[g] + w);
+                accumulated_[g] += w;
             }
-            accumulated += w;
+            float& planned = actions_[i * groupCount_ + g];
+            if (planned != action) {
+                planned = action;
+                changed = true;
+            }
+        }
+        if (changed) buildPlan(i);
+        const Run* runs = runs_.data() + i * groupCount_;
+        const SlerpLanes* lanes = lanes_.data() + i * lanesPerInput_;
+        for (uint32_t r = 0; r < runCount_[i]; ++r) {
+            const Run& run = runs[r];
+            const Quat* src = inputs[i]->joints.data() + run.src;
+            Quat* dst = output.joints.data() + run.dst;
+            if (run.lanes < 0)
+                std::copy(src, src + run.count, dst);
+            else
+                slerpShortestLanes(dst, src, run.count, lanes + run.lanes);
         }
     }
 
@@ -185,7 +238,9 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
             const float t = w / (accumulated + w);
             output.anchorPosition += t * (in.anchorPosition - output.anchorPosition);
             output.pelvisOffset += t * (in.pelvisOffset - output.pelvisOffset);
-            output.anchorRotation = slerpShortest(output.anchorRotation, in.anchorRotation, t);
+            SlerpTable& table = anchorTables_[i];
+            if (table.t != t) table = SlerpTable::make(t);
+            output.anchorRotation = slerpShortest(output.anchorRotation, in.anchorRotation, table);
         }
         accumulated += w;
     }

@@ -81,25 +81,23 @@ static_assert(sizeof(Quat) == 4 * sizeof(float) && offsetof(Quat, x) == 0 && off
                   offsetof(Quat, z) == 8 && offsetof(Quat, w) == 12,
               "Quat4 expects GLM's x, y, z, w layout");
 
-// detail::seriesBlend on four lanes.
-inline Quat4 seriesBlend4(const Quat4& p, const Quat4& q, Float4 x, const float* forA, const float* forB) {
-    const Float4 u = x - 1.0f;
-    Float4 wa = splat(forA[SlerpTable::kTerms - 1]);
-    Float4 wb = splat(forB[SlerpTable::kTerms - 1]);
+// The series weights of four lanes at x (detail::seriesBlend's loop, per-lane coefficients).
+inline Float4 series4(const float (*terms)[4], Float4 u) {
+    Float4 w;
+    std::memcpy(&w, terms[SlerpTable::kTerms - 1], sizeof w);
     for (int i = SlerpTable::kTerms - 2; i >= 0; --i) {
-        wa = wa * u + forA[i];
-        wb = wb * u + forB[i];
+        Float4 c;
+        std::memcpy(&c, terms[i], sizeof c);
+        w = w * u + c;
     }
-    const Quat4 r{wa * p.w + wb * q.w, wa * p.x + wb * q.x, wa * p.y + wb * q.y, wa * p.z + wb * q.z};
-    const Float4 len2 = r.w * r.w + r.x * r.x + r.y * r.y + r.z * r.z;
-    const Int4 nonZero = len2 > 0.0f;
-    const Float4 inv = 1.0f / sqrt4(select(nonZero, len2, splat(1.0f)));
-    return {select(nonZero, r.w * inv, splat(kIdentityQuat.w)), select(nonZero, r.x * inv, splat(kIdentityQuat.x)),
-            select(nonZero, r.y * inv, splat(kIdentityQuat.y)), select(nonZero, r.z * inv, splat(kIdentityQuat.z))};
+    return w;
 }
 
-// slerpShortest on four lanes.
-inline Quat4 slerpShortest4(const Quat4& a, const Quat4& bIn, const SlerpTable& table) {
+// slerpShortest on four lanes. Below the midpoint a lane blends (a, m) as seriesBlend(a, m) does;
+// above it, seriesBlend(m, b) computes wa * m + wb * b, which is here wb * b + wa * m with b as
+// the outer operand: the same products, added in the other order, which IEEE addition does not
+// tell apart. So each lane gives slerpShortest's bits.
+__attribute__((always_inline)) inline Quat4 slerpShortest4(const Quat4& a, const Quat4& bIn, const SlerpLanes& lanes) {
     const Float4 d = a.w * bIn.w + a.x * bIn.x + a.y * bIn.y + a.z * bIn.z;
     const Float4 sign = select(d < 0.0f, splat(-1.0f), splat(1.0f));
     const Quat4 b{bIn.w * sign, bIn.x * sign, bIn.y * sign, bIn.z * sign};
@@ -107,16 +105,76 @@ inline Quat4 slerpShortest4(const Quat4& a, const Quat4& bIn, const SlerpTable& 
     const Float4 invLen = 1.0f / sqrt4(2.0f + 2.0f * x);
     const Quat4 m{(a.w + b.w) * invLen, (a.x + b.x) * invLen, (a.y + b.y) * invLen, (a.z + b.z) * invLen};
     const Float4 xHalf = (1.0f + x) * invLen;
-    return table.upperHalf ? seriesBlend4(m, b, xHalf, table.halfA, table.halfB)
-                           : seriesBlend4(a, m, xHalf, table.halfA, table.halfB);
+    Int4 upper;
+    std::memcpy(&upper, lanes.upper, sizeof upper);
+    const Quat4 p{select(upper, b.w, a.w), select(upper, b.x, a.x), select(upper, b.y, a.y), select(upper, b.z, a.z)};
+    const Float4 u = xHalf - 1.0f;
+    const Float4 wp = series4(lanes.outer, u);
+    const Float4 wm = series4(lanes.middle, u);
+    const Quat4 r{wp * p.w + wm * m.w, wp * p.x + wm * m.x, wp * p.y + wm * m.y, wp * p.z + wm * m.z};
+    const Float4 len2 = r.w * r.w + r.x * r.x + r.y * r.y + r.z * r.z;
+    const Int4 nonZero = len2 > 0.0f;
+    const Float4 inv = 1.0f / sqrt4(select(nonZero, len2, splat(1.0f)));
+    return {select(nonZero, r.w * inv, splat(kIdentityQuat.w)), select(nonZero, r.x * inv, splat(kIdentityQuat.x)),
+            select(nonZero, r.y * inv, splat(kIdentityQuat.y)), select(nonZero, r.z * inv, splat(kIdentityQuat.z))};
+}
+
+// The last count < 4 joints as one padded group of lanes (identity in the unused lanes).
+void slerpTail(Quat* dst, const Quat* src, size_t count, const SlerpLanes& lanes) {
+    Quat a[4] = {kIdentityQuat, kIdentityQuat, kIdentityQuat, kIdentityQuat};
+    Quat b[4] = {kIdentityQuat, kIdentityQuat, kIdentityQuat, kIdentityQuat};
+    for (size_t k = 0; k < count; ++k) {
+        a[k] = dst[k];
+        b[k] = src[k];
+    }
+    slerpShortest4(Quat4::load(a), Quat4::load(b), lanes).store(a);
+    for (size_t k = 0; k < count; ++k) dst[k] = a[k];
 }
 
 }  // namespace
 
+void SlerpLanes::set(size_t lane, const SlerpTable& table) {
+    const float* o = table.upperHalf ? table.halfB : table.halfA;
+    const float* m = table.upperHalf ? table.halfA : table.halfB;
+    for (int i = 0; i < SlerpTable::kTerms; ++i) {
+        outer[i][lane] = o[i];
+        middle[i][lane] = m[i];
+    }
+    upper[lane] = table.upperHalf ? -1 : 0;
+}
+
+void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTable& table) {
+    size_t k = first;
+    const size_t end = first + count;
+    for (; k < end && k % 4 != 0; ++k) blocks[k / 4].set(k % 4, table);
+    const float* o = table.upperHalf ? table.halfB : table.halfA;
+    const float* m = table.upperHalf ? table.halfA : table.halfB;
+    const Int4 upper = table.upperHalf ? Int4{-1, -1, -1, -1} : Int4{0, 0, 0, 0};
+    for (; k + 4 <= end; k += 4) {  // whole blocks: a row of four equal values per term
+        SlerpLanes& block = blocks[k / 4];
+        for (int i = 0; i < SlerpTable::kTerms; ++i) {
+            const Float4 ro = splat(o[i]), rm = splat(m[i]);
+            std::memcpy(block.outer[i], &ro, sizeof ro);
+            std::memcpy(block.middle[i], &rm, sizeof rm);
+        }
+        std::memcpy(block.upper, &upper, sizeof upper);
+    }
+    for (; k < end; ++k) blocks[k / 4].set(k % 4, table);
+}
+
 void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpTable& table) {
+    SlerpLanes lanes;
+    for (size_t lane = 0; lane < 4; ++lane) lanes.set(lane, table);
     size_t k = 0;
-    for (; k + 4 <= count; k += 4) slerpShortest4(Quat4::load(dst + k), Quat4::load(src + k), table).store(dst + k);
-    for (; k < count; ++k) dst[k] = slerpShortest(dst[k], src[k], table);
+    for (; k + 4 <= count; k += 4) slerpShortest4(Quat4::load(dst + k), Quat4::load(src + k), lanes).store(dst + k);
+    if (k < count) slerpTail(dst + k, src + k, count - k, lanes);
+}
+
+void slerpShortestLanes(Quat* dst, const Quat* src, size_t count, const SlerpLanes* lanes) {
+    size_t k = 0;
+    for (; k + 4 <= count; k += 4, ++lanes)
+        slerpShortest4(Quat4::load(dst + k), Quat4::load(src + k), *lanes).store(dst + k);
+    if (k < count) slerpTail(dst + k, src + k, count - k, *lanes);
 }
 
 }  // namespace posesynth::core

@@ -6,8 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <limits>
 #include <memory>
+#include <random>
 #include <vector>
 
 using namespace posesynth::core;
@@ -151,6 +153,56 @@ TEST_P(MixerInputs, GeneralRotationsMatchTheSequentialFormula) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ThreeAndFour, MixerInputs, ::testing::Values(size_t{3}, size_t{4}));
+
+// The mixer runs each input over runs of joints that cross group boundaries, with one slerp table
+// per joint, and rebuilds that plan only when a weight changes. Whatever the plan, every joint
+// gets the bits of the group-by-group rule (copy the first contributing input, then
+// slerpShortest at w / (sum so far + w) with that group's table), frame after frame while
+// weights change, are zeroed, and come back; an input lacking groups (a left arm) splits the runs.
+TEST(Mixer, RunsOfJointsGiveTheBitsOfTheGroupByGroupRule) {
+    const LayoutPtr& h = humanoidLayout();
+    const std::vector<LayoutPtr> layouts{h, leftArmLayout(), h};
+    auto mixer = makeMixer(layouts.size());
+    ASSERT_TRUE(bindMixer(*mixer, layouts, h));
+    std::mt19937 rng(77);
+    std::uniform_real_distribution<float> weight(0.05f, 1.0f);
+    std::vector<Pose> inputs;
+    for (const LayoutPtr& l : layouts) inputs.push_back(randomPose(l, rng));
+    std::vector<std::vector<float>> w(layouts.size(), std::vector<float>(h->groupCount(), 1.0f));
+    for (int frame = 0; frame < 12; ++frame) {
+        for (size_t i = 0; i < layouts.size(); ++i)
+            for (size_t g = 0; g < h->groupCount(); ++g) {
+                if (frame > 0 && rng() % 3 != 0) continue;  // some weights stay, so some plans do
+                w[i][g] = rng() % 5 == 0 ? 0.0f : weight(rng);
+                mixer->setWeightAt(i, g, w[i][g]);
+            }
+        Pose out = Pose::rest(h);
+        runMixer(*mixer, inputs, out);
+        for (size_t g = 0; g < h->groupCount(); ++g) {
+            const JointGroup& group = h->groups()[g];
+            bool allZero = true;
+            for (size_t i = 0; i < layouts.size(); ++i)
+                if (mixer->inputHasGroup(i, g) && w[i][g] > 0.0f) allZero = false;
+            std::vector<Quat> expected(group.count, kIdentityQuat);
+            float sum = 0.0f;
+            for (size_t i = 0; i < layouts.size(); ++i) {
+                if (!mixer->inputHasGroup(i, g)) continue;
+                const float wi = allZero ? 1.0f : w[i][g];
+                if (!(wi > 0.0f)) continue;
+                const auto inGroup = layouts[i]->findGroup(group.label);
+                const uint32_t src = layouts[i]->groups()[*inGroup].first;
+                const SlerpTable table = SlerpTable::make(sum == 0.0f ? 0.0f : wi / (sum + wi));
+                for (uint32_t k = 0; k < group.count; ++k)
+                    expected[k] = sum == 0.0f ? inputs[i].joints[src + k]
+                                              : slerpShortest(expected[k], inputs[i].joints[src + k], table);
+                sum += wi;
+            }
+            for (uint32_t k = 0; k < group.count; ++k)
+                EXPECT_EQ(std::memcmp(&out.joints[group.first + k], &expected[k], sizeof(Quat)), 0)
+                    << "frame " << frame << ", group " << group.label << ", joint " << k;
+        }
+    }
+}
 
 TEST(Mixer, TwoInputsLieOnTheGeodesicAtTheWeightFraction) {
     std::mt19937 rng(30);

@@ -5,7 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
+#include <iterator>
 #include <random>
 #include <vector>
 
@@ -57,6 +59,42 @@ TEST(SlerpFourLanes, SameBitsAsThePairwiseSlerp) {
                     << "t " << t << ", count " << count << ", joint " << k << ": " << got[k].w << ' ' << got[k].x << ' '
                     << got[k].y << ' ' << got[k].z << " vs " << expected[k].w << ' ' << expected[k].x << ' '
                     << expected[k].y << ' ' << expected[k].z;
+        }
+    }
+}
+
+// Per-lane tables (slerpShortestLanes, what the mixer runs over a whole Pose whose groups have
+// different weights): every joint gets slerpShortest's bits for its own table, whatever lane and
+// block it lands in, runs that start and end inside a block included.
+TEST(SlerpFourLanes, PerLaneTablesGiveEachJointItsOwnTablesBits) {
+    std::mt19937 rng(12);
+    const float ts[] = {0.05f, 0.3f, 0.4999f, 0.5f, 0.7f, 0.95f, 1.0f};
+    for (size_t count = 1; count <= 23; ++count) {
+        for (size_t first = 0; first < 4; ++first) {
+            // Joints [first, first + count) of a run; "groups" of 1-5 joints with their own t.
+            std::vector<SlerpLanes> blocks((first + count + 3) / 4 + 1);
+            std::vector<SlerpTable> tableOf(count);
+            for (size_t k = 0; k < count;) {
+                const size_t size = std::min<size_t>(1 + rng() % 5, count - k);
+                const SlerpTable table = SlerpTable::make(ts[rng() % std::size(ts)]);
+                setSlerpLanes(blocks.data(), first + k, size, table);
+                for (size_t j = 0; j < size; ++j) tableOf[k + j] = table;
+                k += size;
+            }
+            std::vector<Quat> a(first + count), b(first + count);
+            for (size_t k = 0; k < a.size(); ++k) {
+                a[k] = randomUnit(rng);
+                b[k] = k % 3 == 0 ? a[k] * -1.0f : randomUnit(rng);
+            }
+            // The lanes before `first` belong to the block but not to the run: run from a whole block.
+            std::vector<Quat> got = a;
+            for (size_t k = 0; k < first; ++k) setSlerpLanes(blocks.data(), k, 1, SlerpTable::make(0.5f));
+            slerpShortestLanes(got.data(), b.data(), first + count, blocks.data());
+            for (size_t k = 0; k < count; ++k) {
+                const Quat expected = slerpShortest(a[first + k], b[first + k], tableOf[k]);
+                EXPECT_EQ(std::memcmp(&got[first + k], &expected, sizeof(Quat)), 0)
+                    << "count " << count << ", first " << first << ", joint " << k << ", t " << tableOf[k].t;
+            }
         }
     }
 }

@@ -94,6 +94,23 @@ inline Quat slerpShortest(const Quat& a, const Quat& bIn, const SlerpTable& tabl
 // joints at a time (the same operations in the same order on each lane: runtime/core/src/slerp4.cpp).
 void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpTable& table);
 
+// Four joints' slerp tables, one lane each, in the form the four-lane slerp reads: per lane the
+// series of the blend's outer operand (a below the midpoint, b above it) and of the midpoint,
+// and whether the lane is in the upper half. A lane never set blends to the identity.
+struct SlerpLanes {
+    float outer[SlerpTable::kTerms][4]{};
+    float middle[SlerpTable::kTerms][4]{};
+    int32_t upper[4]{};  // all bits set: the table's upperHalf
+    void set(size_t lane, const SlerpTable& table);
+};
+// Lanes [first, first + count) of the blocks (lane k is lane k % 4 of blocks[k / 4]) set to table.
+void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTable& table);
+
+// dst[k] = slerpShortest(dst[k], src[k], T_k) for k < count, where T_k is lane k % 4 of
+// lanes[k / 4]: each joint its own table, bit for bit the same results as slerpShortest (what
+// the mixer runs over a whole Pose whose groups have different weights).
+void slerpShortestLanes(Quat* dst, const Quat* src, size_t count, const SlerpLanes* lanes);
+
 // Angle of the rotation that takes a to b, in radians, in [0, pi].
 float angleBetween(const Quat& a, const Quat& b);
 

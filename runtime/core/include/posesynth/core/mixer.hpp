@@ -17,6 +17,7 @@
 
 #include "posesynth/core/converter.hpp"
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -85,6 +86,25 @@ private:
     std::vector<float> weights_;          // [input * groupCount + group]
     std::vector<int32_t> sourceFirst_;    // first joint of the matching input group, or -1
     std::vector<SlerpTable> tables_;      // [input * groupCount + group], rebuilt when t changes
+    std::vector<SlerpTable> anchorTables_;  // [input]: the anchor rotation's slerp
+
+    // What one input does this frame, as runs of joints (consecutive groups whose joints follow
+    // each other in the input and in the output, merged), rebuilt only when an action changes:
+    // a copy (the group's first contributing input) or a slerp over per-joint lanes.
+    struct Run {
+        uint32_t dst = 0, src = 0, count = 0;
+        int32_t lanes = -1;  // first SlerpLanes block of a slerp run; -1: a copy
+    };
+    static constexpr float kSkip = -2.0f;  // the input does not contribute to the group
+    static constexpr float kCopy = -1.0f;  // the input's joints are copied (t otherwise)
+    void buildPlan(size_t input);
+    std::vector<float> actions_;          // [input * groupCount + group]: kSkip, kCopy or t
+    std::vector<float> accumulated_;      // [group]: the weight so far this frame
+    std::vector<uint8_t> allZero_;        // [group]: every weight 0 this frame (all count as 1)
+    std::vector<Run> runs_;               // [input * groupCount + k], runCount_[input] of them
+    std::vector<uint32_t> runCount_;
+    std::vector<SlerpLanes> lanes_;       // [input * lanesPerInput_ + k]
+    size_t lanesPerInput_ = 0;
 };
 
 }  // namespace posesynth::core

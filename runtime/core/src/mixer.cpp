@@ -89,7 +89,7 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
     const size_t n = context.inputLayouts.size();
     weights_.assign(n * groupCount_, 1.0f);
     tables_.assign(n * groupCount_, SlerpTable::make(0.0f));
-    anchorTables_.assign(n, SlerpTable::make(0.0f));
+    planStale_ = true;
     actions_.assign(n * groupCount_, kSkip);
     accumulated_.assign(groupCount_, 0.0f);
     allZero_.assign(groupCount_, 0);
@@ -178,29 +178,38 @@ void PoseMixer::buildPlan(size_t input) {
     runCount_[input] = count;
 }
 
+// Input i's action for every group this frame (after the inputs before it); the plan is rebuilt
+// when one changed.
+void PoseMixer::updatePlan(size_t i) {
+    bool changed = false;
+    for (size_t g = 0; g < groupCount_; ++g) {
+        const float w = effectiveWeight(i, g, allZero_[g] != 0);
+        float action = kSkip;
+        if (w > 0.0f) {
+            action = accumulated_[g] == 0.0f ? kCopy : w / (accumulated_[g] + w);
+            accumulated_[g] += w;
+        }
+        float& planned = actions_[i * groupCount_ + g];
+        if (planned != action) {
+            planned = action;
+            changed = true;
+        }
+    }
+    if (changed) buildPlan(i);
+}
+
 void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, Pose& output) {
     // Each group takes its inputs in order: the first that contributes is copied, each next one
     // slerped in at w / (weight so far + w). Groups write apart, so the inputs can go one by one.
-    for (size_t g = 0; g < groupCount_; ++g) {
-        allZero_[g] = groupAllZero(g) ? 1 : 0;
-        accumulated_[g] = 0.0f;
+    if (planStale_) {
+        planStale_ = false;
+        for (size_t g = 0; g < groupCount_; ++g) {
+            allZero_[g] = groupAllZero(g) ? 1 : 0;
+            accumulated_[g] = 0.0f;
+        }
+        for (size_t i = 0; i < inputs.size(); ++i) updatePlan(i);
     }
     for (size_t i = 0; i < inputs.size(); ++i) {
-        bool changed = false;
-        for (size_t g = 0; g < groupCount_; ++g) {
-            const float w = effectiveWeight(i, g, allZero_[g] != 0);
-            float action = kSkip;
-            if (w > 0.0f) {
-                action = accumulated_[g] == 0.0f ? kCopy : w / (accumulated_[g] + w);
-                accumulated_[g] += w;
-            }
-            float& planned = actions_[i * groupCount_ + g];
-            if (planned != action) {
-                planned = action;
-                changed = true;
-            }
-        }
-        if (changed) buildPlan(i);
         const Run* runs = runs_.data() + i * groupCount_;
         const SlerpLanes* lanes = lanes_.data() + i * lanesPerInput_;
         for (uint32_t r = 0; r < runCount_[i]; ++r) {
@@ -238,9 +247,7 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
             const float t = w / (accumulated + w);
             output.anchorPosition += t * (in.anchorPosition - output.anchorPosition);
             output.pelvisOffset += t * (in.pelvisOffset - output.pelvisOffset);
-            SlerpTable& table = anchorTables_[i];
-            if (table.t != t) table = SlerpTable::make(t);
-            output.anchorRotation = slerpShortest(output.anchorRotation, in.anchorRotation, table);
+            output.anchorRotation = slerpShortest(output.anchorRotation, in.anchorRotation, t);
         }
         accumulated += w;
     }

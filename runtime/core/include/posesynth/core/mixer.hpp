@@ -47,7 +47,10 @@ public:
     // nullopt for an unknown input or group, or before bind.
     std::optional<float> weight(std::string_view input, std::string_view groupLabel) const;
     // Bound index-based access for hot paths.
-    void setWeightAt(size_t input, size_t group, float weight) { weights_[input * groupCount_ + group] = weight; }
+    void setWeightAt(size_t input, size_t group, float weight) {
+        weights_[input * groupCount_ + group] = weight;
+        planStale_ = true;
+    }
     float weightAt(size_t input, size_t group) const { return weights_[input * groupCount_ + group]; }
     // Whether input i contributes to output group g (same label and joint count).
     bool inputHasGroup(size_t input, size_t group) const { return sourceFirst_[input * groupCount_ + group] >= 0; }
@@ -66,8 +69,8 @@ protected:
 
 private:
     struct PendingWeight {
-        int input = -1;       // -1: all inputs
-        std::string group;    // empty: all groups
+        int input = -1;     // -1: all inputs
+        std::string group;  // empty: all groups
         float weight = 1.0f;
         bool soloOthersZero = false;
     };
@@ -83,10 +86,9 @@ private:
     size_t groupCount_ = 0;
     size_t rootGroup_ = 0;
     int anchorInput_ = -1;
-    std::vector<float> weights_;          // [input * groupCount + group]
-    std::vector<int32_t> sourceFirst_;    // first joint of the matching input group, or -1
-    std::vector<SlerpTable> tables_;      // [input * groupCount + group], rebuilt when t changes
-    std::vector<SlerpTable> anchorTables_;  // [input]: the anchor rotation's slerp
+    std::vector<float> weights_;        // [input * groupCount + group]
+    std::vector<int32_t> sourceFirst_;  // first joint of the matching input group, or -1
+    std::vector<SlerpTable> tables_;    // [input * groupCount + group], rebuilt when t changes
 
     // What one input does this frame, as runs of joints (consecutive groups whose joints follow
     // each other in the input and in the output, merged), rebuilt only when an action changes:
@@ -97,13 +99,15 @@ private:
     };
     static constexpr float kSkip = -2.0f;  // the input does not contribute to the group
     static constexpr float kCopy = -1.0f;  // the input's joints are copied (t otherwise)
+    void updatePlan(size_t input);
     void buildPlan(size_t input);
-    std::vector<float> actions_;          // [input * groupCount + group]: kSkip, kCopy or t
-    std::vector<float> accumulated_;      // [group]: the weight so far this frame
-    std::vector<uint8_t> allZero_;        // [group]: every weight 0 this frame (all count as 1)
-    std::vector<Run> runs_;               // [input * groupCount + k], runCount_[input] of them
+    bool planStale_ = true;           // a weight was set since the plan was last brought up to date
+    std::vector<float> actions_;      // [input * groupCount + group]: kSkip, kCopy or t
+    std::vector<float> accumulated_;  // [group]: the weight so far this frame
+    std::vector<uint8_t> allZero_;    // [group]: every weight 0 this frame (all count as 1)
+    std::vector<Run> runs_;           // [input * groupCount + k], runCount_[input] of them
     std::vector<uint32_t> runCount_;
-    std::vector<SlerpLanes> lanes_;       // [input * lanesPerInput_ + k]
+    std::vector<SlerpLanes> lanes_;  // [input * lanesPerInput_ + k]
     size_t lanesPerInput_ = 0;
 };
 

@@ -170,7 +170,10 @@ TEST(Mixer, RunsOfJointsGiveTheBitsOfTheGroupByGroupRule) {
     for (const LayoutPtr& l : layouts) inputs.push_back(randomPose(l, rng));
     std::vector<std::vector<float>> w(layouts.size(), std::vector<float>(h->groupCount(), 1.0f));
     for (int frame = 0; frame < 12; ++frame) {
-        for (size_t i = 0; i < layouts.size(); ++i)
+        // Every third frame new Poses and no weight set at all: the plan is kept as it is.
+        if (frame % 3 == 2)
+            for (size_t i = 0; i < layouts.size(); ++i) inputs[i] = randomPose(layouts[i], rng);
+        for (size_t i = 0; i < layouts.size() && frame % 3 != 2; ++i)
             for (size_t g = 0; g < h->groupCount(); ++g) {
                 if (frame > 0 && rng() % 3 != 0) continue;  // some weights stay, so some plans do
                 w[i][g] = rng() % 5 == 0 ? 0.0f : weight(rng);

@@ -97,20 +97,26 @@ void writeRotationDelta(BitWriter& w, const QuantRotation& v, const QuantRotatio
     }
 }
 
+// v's component i moved by d, refused (the field named) when it leaves the rotation grid.
+bool addToComponent(wire::In& in, QuantRotation& v, int i, int32_t d, const char* field) {
+    const int32_t value = v.c[i] + d;
+    if (value > kRotationMax || value < -kRotationMax) {
+        in.fail(std::string(field) + ": rotation component " + std::to_string(value) + " outside [-" +
+                std::to_string(kRotationMax) + ", " + std::to_string(kRotationMax) + "]");
+        return false;
+    }
+    v.c[i] = static_cast<int16_t>(value);
+    return true;
+}
+
 bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
     if (in.flag(field)) {
         v = in.rotation(field);
         return in.ok();
     }
     for (int i = 0; i < 3; ++i) {
-        const int32_t value = v.c[i] + readDelta(in, kRotationDeltaBits, field);
-        if (!in.ok()) return false;
-        if (value > kRotationMax || value < -kRotationMax) {
-            in.fail(std::string(field) + ": rotation component " + std::to_string(value) + " outside [-" +
-                    std::to_string(kRotationMax) + ", " + std::to_string(kRotationMax) + "]");
-            return false;
-        }
-        v.c[i] = static_cast<int16_t>(value);
+        const int32_t d = readDelta(in, kRotationDeltaBits, field);
+        if (!in.ok() || !addToComponent(in, v, i, d, field)) return false;
     }
     return true;
 }
@@ -163,14 +169,8 @@ bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits) {
         return in.ok();
     }
     for (int i = 0; i < 3; ++i) {
-        const int32_t value = v.c[i] + readJointDelta(in, field);
-        if (!in.ok()) return false;
-        if (value > kRotationMax || value < -kRotationMax) {
-            in.fail(std::string(field) + ": rotation component " + std::to_string(value) + " outside [-" +
-                    std::to_string(kRotationMax) + ", " + std::to_string(kRotationMax) + "]");
-            return false;
-        }
-        v.c[i] = static_cast<int16_t>(value);
+        const int32_t d = readJointDelta(in, field);
+        if (!in.ok() || !addToComponent(in, v, i, d, field)) return false;
     }
     return true;
 }

@@ -29,6 +29,7 @@ add_executable(posesynth_net_tests
   unit/net/test_fuzz.cpp
   unit/net/test_jitter.cpp
   unit/net/test_rig_short.cpp
+  unit/net/test_rig_relay.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)

@@ -2,9 +2,11 @@
 // hand joints, quantised. Split from messages.cpp by concern.
 #include "posesynth/net/messages.hpp"
 
+#include "rig_body.hpp"
 #include "wire.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include <glm/gtc/quaternion.hpp>
@@ -70,6 +72,36 @@ uint64_t nearestWithLowBits(uint64_t reference, uint64_t low, unsigned bits) {
     return reference + diff;
 }
 
+bool sameBits(const core::Quat& a, const core::Quat& b) {
+    return std::bit_cast<uint32_t>(a.w) == std::bit_cast<uint32_t>(b.w) &&
+           std::bit_cast<uint32_t>(a.x) == std::bit_cast<uint32_t>(b.x) &&
+           std::bit_cast<uint32_t>(a.y) == std::bit_cast<uint32_t>(b.y) &&
+           std::bit_cast<uint32_t>(a.z) == std::bit_cast<uint32_t>(b.z);
+}
+
+// A rotation's integers. With `exact` (a relayed rig: rotations that were decoded once), integers
+// that decode to the input bit for bit when there are any: quantiseRotation keeps the nearest
+// reconstruction, and for a decoded rotation whose dropped component is not the largest any more
+// (a near tie) it picks another dropped component, so a second trip would move the rotation.
+QuantRotation rotationCode(const core::Quat& r, bool exact, bool* clamped) {
+    const QuantRotation q = quantiseRotation(r, clamped);
+    if (!exact || sameBits(dequantiseRotation(q), r)) return q;
+    constexpr float kStep = 0.70710678118654752f / float(kRotationMax);
+    const float v[4] = {r.w, r.x, r.y, r.z};
+    for (uint8_t largest = 0; largest < 4; ++largest) {
+        if (!(v[largest] >= 0.0f)) continue;  // a decoded rotation's dropped component is positive
+        QuantRotation c;
+        c.largest = largest;
+        int k = 0;
+        for (int i = 0; i < 4; ++i)
+            if (i != largest)
+                c.c[k++] =
+                    static_cast<int16_t>(std::clamp<float>(std::nearbyint(v[i] / kStep), -kRotationMax, kRotationMax));
+        if (sameBits(dequantiseRotation(c), r)) return c;
+    }
+    return q;
+}
+
 bool present(const core::Rig& rig, size_t i) {
     const core::TrackedPose& p = rig.points[i];
     return p.positionValid || p.orientationValid || p.tracked;
@@ -98,9 +130,8 @@ void writeTimes(BitWriter& w, const RigMessage& msg) {
     w.boolean(msg.calibrate);
 }
 
-void writePoints(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
-    const core::Rig& rig = msg.rig;
-    const unsigned nearBits = msg.shortForm ? kShortNearBits : kNearPositionBits;
+void writePoints(BitWriter& w, const core::Rig& rig, bool shortForm, bool exact, uint32_t& clamped) {
+    const unsigned nearBits = shortForm ? kShortNearBits : kNearPositionBits;
     // One bit for the usual set (HMD and both grips, nothing else), else one bit per point.
     bool usualSet = true;
     for (size_t i = 1; i <= kSentPoints; ++i) usualSet = usualSet && present(rig, i) == isUsualPoint(i);
@@ -137,7 +168,7 @@ void writePoints(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
         }
         if (p.orientationValid) {
             bool c = false;
-            wire::writeRotation(w, quantiseRotation(p.pose.rotation, &c));
+            wire::writeRotation(w, rotationCode(p.pose.rotation, exact, &c));
             countClamp(c, clamped);
         }
     }
@@ -179,23 +210,23 @@ core::Vec3 writeRelativeIn(BitWriter& w, const core::Quat& frame, const core::Ve
 
 // The frame of a compact hand: its grip's rotation as the receiver decodes it (the IK's hand
 // bone follows the grip, so fingers aimed in that frame keep their angles exactly), else none.
-std::optional<core::Quat> gripFrame(const core::Rig& rig, size_t side) {
+std::optional<core::Quat> gripFrame(const core::Rig& rig, size_t side, bool exact) {
     const core::TrackedPose& grip = rig[side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand];
     if (!grip.orientationValid) return std::nullopt;
-    return dequantiseRotation(quantiseRotation(grip.pose.rotation));
+    return dequantiseRotation(rotationCode(grip.pose.rotation, exact, nullptr));
 }
 
 // Compact hand joints: 1 bit "in the grip's frame", else the palm's rotation; then the finger
 // chains in that frame. A chain's first joint goes from the palm as tracked, not as rounded to
 // the world grid: the hand's shape then keeps its integers while the hand moves rigidly (the
 // rounding of the palm shifts the whole hand, it does not bend the fingers the IK aims along).
-void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, uint32_t& clamped) {
+void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, bool exact, uint32_t& clamped) {
     const core::HandJoints& hand = rig.hands[side];
-    std::optional<core::Quat> frame = gripFrame(rig, side);
+    std::optional<core::Quat> frame = gripFrame(rig, side, exact);
     w.boolean(frame.has_value());
     if (!frame) {
         bool c = false;
-        const QuantRotation palmQ = quantiseRotation(hand.joints[0].rotation, &c);
+        const QuantRotation palmQ = rotationCode(hand.joints[0].rotation, exact, &c);
         countClamp(c, clamped);
         wire::writeRotation(w, palmQ);
         frame = dequantiseRotation(palmQ);
@@ -208,25 +239,26 @@ void writeCompactHand(BitWriter& w, const core::Rig& rig, size_t side, uint32_t&
     }
 }
 
-void writeHands(BitWriter& w, const RigMessage& msg, uint32_t& clamped) {
+void writeHands(BitWriter& w, const core::Rig& rig, wire::RigBodyForm form, uint32_t& clamped) {
+    const bool shortForm = form.shortForm, compactHands = form.compactHands;
     for (size_t side = 0; side < 2; ++side) {
-        const core::HandJoints& hand = msg.rig.hands[side];
+        const core::HandJoints& hand = rig.hands[side];
         w.boolean(hand.valid);
         if (!hand.valid) continue;
-        if (msg.shortForm) w.boolean(msg.compactHands);  // the long form has full hands only
+        if (shortForm) w.boolean(compactHands);  // the long form has full hands only
         bool c = false;
         const QuantPosition palm = quantisePosition(hand.joints[0].position, kWorldPositionBits, &c);
         countClamp(c, clamped);
         wire::writePosition(w, palm, kWorldPositionBits);
         const core::Vec3 palmAt = dequantisePosition(palm);
-        if (msg.shortForm && msg.compactHands) {
-            writeCompactHand(w, msg.rig, side, clamped);
+        if (shortForm && compactHands) {
+            writeCompactHand(w, rig, side, form.exactRotations, clamped);
             continue;
         }
         for (size_t j = 0; j < core::kHandJointCount; ++j) {
             if (j > 0) writeRelative(w, hand.joints[j].position, palmAt, kHandJointBits, clamped);
             c = false;
-            wire::writeRotation(w, quantiseRotation(hand.joints[j].rotation, &c));
+            wire::writeRotation(w, rotationCode(hand.joints[j].rotation, form.exactRotations, &c));
             countClamp(c, clamped);
         }
     }
@@ -256,9 +288,8 @@ void readTimes(In& in, RigMessage& msg) {
     msg.calibrate = in.flag("calibrate flag");
 }
 
-void readPoints(In& in, RigMessage& msg) {
-    core::Rig& rig = msg.rig;
-    const unsigned nearBits = msg.shortForm ? kShortNearBits : kNearPositionBits;
+void readPoints(In& in, core::Rig& rig, bool shortForm) {
+    const unsigned nearBits = shortForm ? kShortNearBits : kNearPositionBits;
     bool present[core::kBindPointCount] = {};
     if (in.flag("usual point set"))
         for (size_t i = 1; i <= kSentPoints; ++i) present[i] = isUsualPoint(i);
@@ -309,21 +340,22 @@ void readControllers(In& in, core::Rig& rig) {
     }
 }
 
-void readHands(In& in, RigMessage& msg) {
-    msg.compactHands = false;
+// Returns whether the hands came compact.
+bool readHands(In& in, core::Rig& rig, bool shortForm) {
+    bool compactHands = false;
     for (size_t side = 0; side < 2 && in.ok(); ++side) {
         const char* field = side == 0 ? "left hand" : "right hand";
-        core::HandJoints& hand = msg.rig.hands[side];
+        core::HandJoints& hand = rig.hands[side];
         hand.valid = in.flag(field);
         if (!hand.valid) continue;
-        const bool compact = msg.shortForm && in.flag(field);
-        if (in.ok() && side == 1 && msg.rig.hands[0].valid && compact != msg.compactHands)
+        const bool compact = shortForm && in.flag(field);
+        if (in.ok() && side == 1 && rig.hands[0].valid && compact != compactHands)
             in.fail("right hand: compact flag differs from the left hand's");
-        msg.compactHands = compact;
+        compactHands = compact;
         const core::Vec3 palm = dequantisePosition(in.position(kWorldPositionBits, field));
         if (compact) {
             // The grip as decoded above: the encoder's dequantised rotation, bit for bit.
-            const core::TrackedPose& grip = msg.rig[side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand];
+            const core::TrackedPose& grip = rig[side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand];
             const bool inGrip = in.flag(field);
             if (in.ok() && inGrip && !grip.orientationValid)
                 in.fail(std::string(field) + ": in the frame of a grip with no orientation");
@@ -344,18 +376,33 @@ void readHands(In& in, RigMessage& msg) {
             hand.joints[j].rotation = dequantiseRotation(in.rotation(field));
         }
     }
+    return compactHands;
 }
 
 }  // namespace
+
+namespace wire {
+
+void writeRigBody(BitWriter& w, const core::Rig& rig, RigBodyForm form, uint32_t& clamped) {
+    writePoints(w, rig, form.shortForm, form.exactRotations, clamped);
+    writeControllers(w, rig, clamped);
+    writeHands(w, rig, form, clamped);
+}
+
+bool readRigBody(In& in, core::Rig& rig, bool shortForm) {
+    readPoints(in, rig, shortForm);
+    readControllers(in, rig);
+    return readHands(in, rig, shortForm);
+}
+
+}  // namespace wire
 
 Encoded encode(const RigMessage& msg, std::vector<uint8_t>& out) {
     Out o(out);
     uint32_t clamped = 0;
     wire::writeHeader(o.w, kProtocolVersion, msg.shortForm ? MessageType::RigShort : MessageType::Rig);
     writeTimes(o.w, msg);
-    writePoints(o.w, msg, clamped);
-    writeControllers(o.w, msg.rig, clamped);
-    writeHands(o.w, msg, clamped);
+    wire::writeRigBody(o.w, msg.rig, {msg.shortForm, msg.compactHands}, clamped);
     return o.done(clamped);
 }
 
@@ -365,9 +412,7 @@ core::Status decode(std::span<const uint8_t> packet, RigMessage& msg) {
     In in(packet, msg.shortForm ? MessageType::RigShort : MessageType::Rig);
     msg.rig = core::Rig{};
     readTimes(in, msg);
-    readPoints(in, msg);
-    readControllers(in, msg.rig);
-    readHands(in, msg);
+    msg.compactHands = wire::readRigBody(in, msg.rig, msg.shortForm);
     core::Status st = in.finish();
     if (!st) msg.rig = core::Rig{};
     return st;

@@ -104,6 +104,7 @@ void Server::Impl::forwardRig(const Peer& from, User& u, uint32_t sequence) {
     r.rig->poseAck.reset();
     r.rig->calibrate = u.latest.calibrate;
     r.rig->rig = u.latest.rig;
+    r.rig->compactHands = true;  // the graph reads of a hand only its finger chains (RelayedRig)
     packet.clear();
     if (!encode(f, packet)) return;
     bool sent = false;
@@ -375,6 +376,7 @@ void Server::broadcastRigs(uint32_t tick, std::span<const RelayRig> rigs, bool w
         r.rig->poseAck.reset();
         r.rig->calibrate = in.sample->calibrate;
         r.rig->rig = in.sample->rig;
+        r.rig->compactHands = true;  // the graph reads of a hand only its finger chains (RelayedRig)
     }
     const uint32_t flags = m.options.lockstep ? uint32_t(ENET_PACKET_FLAG_RELIABLE) : kUnreliableFlags;
     std::optional<RigMessage> own;

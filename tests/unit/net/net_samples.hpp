@@ -99,6 +99,18 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     forwarded.forwarded = true;
     forwarded.rigs.push_back({2, 400'000, threePointRig()});
     messages.emplace_back(forwarded);
+    net::RigRelay compact;  // as the server relays: compact hands, sequence = the tick, sample = eval - age
+    compact.tick = 79;
+    compact.evalServerNs = 123'470'000'000;
+    net::RigMessage handsRig = fullRig();
+    handsRig.compactHands = true;
+    handsRig.sequence = compact.tick;
+    handsRig.sampleHostNs = compact.evalServerNs - 6'000'000;
+    handsRig.poseAck.reset();
+    handsRig.lockstepTick.reset();
+    compact.rigs.push_back({0, 2'000'000, std::nullopt});
+    compact.rigs.push_back({5, 6'000'000, handsRig});
+    messages.emplace_back(compact);
     std::vector<std::vector<uint8_t>> packets;
     for (const net::Message& m : messages) {
         std::vector<uint8_t> p;

@@ -95,12 +95,12 @@ TEST(RigRelayMessage, RoundTripsItsRigsAndAges) {
     EXPECT_EQ(back.rigs[0].ageNs, 4'500'000);
     ASSERT_TRUE(back.rigs[0].rig);
     EXPECT_EQ(back.rigs[0].rig->sampleHostNs, relay.rigs[0].rig->sampleHostNs);
-    std::vector<uint8_t> rigAlone;
-    ASSERT_TRUE(encode(*relay.rigs[0].rig, rigAlone));
-    // Header 40 bits, tick 32, evaluation time 64, forwarded 1, count 7; rig 0: index 6, age 30 (a 28-bit
-    // class), flag 1, length 16, padding to the byte: 25 bytes, then the Rig message; rig 1:
-    // index 6, age 30, flag 1 = 5 bytes.
-    EXPECT_EQ(packet.size(), 25 + rigAlone.size() + 5);
+    // Header 40 bits, tick 32, evaluation time 64, forwarded 1, count 7 = 144; rig 0: index 6, age 30
+    // (a 28-bit class), flag 1, sequence 1 + 32 (not the tick), sample time 1 + 66 (not the
+    // evaluation time minus the age: a 64-bit class), lockstep 1, ack 1 + 32, calibrate 1, then the
+    // short form's body of a 3-point rig with both controllers: 297 (points 225, controllers 70,
+    // hands 2) = 468; rig 1: index 6, age 30, flag 1 = 37. 649 bits: 82 bytes.
+    EXPECT_EQ(packet.size(), 82u);
     EXPECT_EQ(back.rigs[1].rigIndex, 2);
     EXPECT_FALSE(back.rigs[1].rig);
     // Indices must increase: a relay naming a rig twice is refused by both sides.
@@ -197,11 +197,9 @@ TEST(RigRelayMessage, AForwardedRigSaysSo) {
     ASSERT_TRUE(decode(packet, back));
     EXPECT_TRUE(back.forwarded);
     // Header 40, tick 32, evaluation time 64, forwarded 1, count 7; index 6, age 22 (a 20-bit
-    // class: under 0.5 ms, as a forwarded rig's on a LAN), flag 1, length 16, padding: 24 bytes,
-    // then the Rig message (63 B for 3 points).
-    std::vector<uint8_t> rigAlone;
-    ASSERT_TRUE(encode(*relay.rigs[0].rig, rigAlone));
-    EXPECT_EQ(packet.size(), 24 + rigAlone.size());
+    // class: under 0.5 ms, as a forwarded rig's on a LAN), flag 1, sequence 33, sample time 67,
+    // lockstep 1, ack 33, calibrate 1, the 3-point body 297: 604 bits, 76 bytes.
+    EXPECT_EQ(packet.size(), 76u);
     ASSERT_EQ(back.rigs.size(), 1u);
     EXPECT_EQ(back.rigs[0].rigIndex, 1);
     relay.forwarded = false;

@@ -223,8 +223,13 @@ struct Leave {};
 // the tick, as the server used it. `ageNs`: the tick's evaluation time minus the rig's sample
 // time (server clock), so a client can tell how old each user's share of the tick is; `rig`: the
 // rig itself (self_view = "local": the client evaluates the graph with it), never the receiver's
-// own (its client has a newer one). The rig travels as a whole Rig message (its times on the
-// server's clock, sequence = the tick), so it is exactly what the server's graph received.
+// own (its client has a newer one). On the wire (protocol version 2) the rig travels inline in the
+// short form's body: points near the head in 11 bits, hands compact when `rig->compactHands` (the
+// finger chains in the grip's frame, all the graph reads of a hand: a client's compact hands as the
+// server decoded them go through bit for bit), else full; its sequence (1 bit when it is the tick),
+// sample time on the server's clock (1 bit when it is evalServerNs - ageNs, else the difference),
+// lockstep tick, ack and calibrate bit. The display time is not relayed (it decodes as 0); a decoded
+// rig has shortForm false (its times are whole) and compactHands as it came.
 struct RelayedRig {
     uint8_t rigIndex = 0;  // the graph's rig (core::Graph::rig), < kMaxUsers
     int64_t ageNs = 0;

@@ -9,6 +9,8 @@
 // - the adaptive jitter buffer deepens behind a jittery link (the lossy relay).
 #include "session_fixtures.hpp"
 
+#include "../unit/net/net_samples.hpp"
+
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/app/net_client_view.hpp"
 #include "posesynth/app/scene_bundle.hpp"
@@ -662,4 +664,64 @@ TEST(SelfView, PoseFramesLargerThanADatagramAreLostNotRetransmitted) {
                 static_cast<unsigned long long>(st.packetsLost));
     ASSERT_GT(full, 100u) << "the frames were not larger than a datagram";
     EXPECT_GT(st.packetsLost, 20u) << "large frames were retransmitted (sent reliably)";
+}
+
+// The relay loses nothing the server used: client B's local view, fed A's rig as relayed (forwarded
+// on arrival, compact hands) and its own rig as the server holds it, evaluates the live graph (IK
+// with fingers, the fused body) to the server's Poses bit for bit, tick after tick.
+TEST(SelfView, ALocalViewFromRelayedRigsEqualsTheServersEvaluation) {
+    Session s(false);
+    ASSERT_TRUE(s.ok());
+    forwardLiveRigs(s);
+    auto sceneB = clientScene(s.experiment, "B");
+    ASSERT_TRUE(sceneB);
+    auto view = app::LocalView::create(sectionOf(s.experiment, config::SessionSpec::SelfView::Local), *sceneB, "B");
+    ASSERT_TRUE(view) << view.message();
+    const size_t rigA = *s.experiment.graph.findRig("A"), rigB = *s.experiment.graph.findRig("B");
+    app::ClipUser motion[2] = {clip("01_01.bvh"), clip("01_03.bvh")};
+    std::vector<const net::RigMessage*> rigs(s.experiment.graph.rigCount(), nullptr);
+    int64_t lastA = 0, lastB = 0;
+    for (uint32_t t = 1; t <= 40; ++t) {
+        core::RigSample sent[2];
+        for (size_t u = 0; u < 2; ++u) {
+            motion[u].sample(double(t) / 90.0, sent[u].rig);
+            for (size_t side = 0; side < 2; ++side) {
+                const float c = 0.3f + 0.015f * float(t) + 0.1f * float(side + u);
+                const float curl[5] = {c, c + 0.05f, c + 0.1f, c - 0.05f, c};
+                test::handInGrip(
+                    sent[u].rig.points[size_t(side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand)].pose,
+                    curl, side == 0 ? 1.0f : -1.0f, sent[u].rig.hands[side]);
+            }
+            sent[u].hostTimeNs = net::monotonicNs();
+        }
+        s.a->sendRig(sent[0], std::nullopt);
+        s.b->sendRig(sent[1], std::nullopt);
+        // Until the server holds both new rigs and B holds A's, forwarded.
+        core::RigSample heldA, heldB;
+        ASSERT_TRUE(serviceUntil(
+            *s.server, {s.a.get(), s.b.get()},
+            [&] {
+                if (!s.server->latestRig(0, heldA) || !s.server->latestRig(1, heldB)) return false;
+                const net::RigMessage* r = s.b->relayedRig(uint8_t(rigA), net::monotonicNs() + 10'000'000'000);
+                return heldA.hostTimeNs != lastA && heldB.hostTimeNs != lastB && r &&
+                       r->sampleHostNs == heldA.hostTimeNs;
+            },
+            5000))
+            << "tick " << t << ": the server's rigs, or B's forwarded copy of A's, did not arrive";
+        lastA = heldA.hostTimeNs;
+        lastB = heldB.hostTimeNs;
+        serverTick(s, t);  // the server's graph from the rigs it received
+        const net::RigMessage* relayedA = s.b->relayedRig(uint8_t(rigA), net::monotonicNs() + 10'000'000'000);
+        ASSERT_NE(relayedA, nullptr);
+        ASSERT_EQ(relayedA->sampleHostNs, s.rigs[rigA].hostTimeNs) << "not the rig of the server's tick";
+        EXPECT_TRUE(relayedA->compactHands);
+        ASSERT_TRUE(relayedA->rig.hands[0].valid && relayedA->rig.hands[1].valid);
+        core::RigSample own;
+        own.rig = s.rigs[rigB].rig;  // B's own rig as the server decoded it
+        view.value()->setOwnRig(own);
+        rigs[rigA] = relayedA;
+        view.value()->evaluate(sceneB->graph, {double(t) / 90.0, t}, rigs);
+        std::string where;
+        ASSERT_TRUE(samePoses(sceneB->graph, s.experiment.graph, where)) << "tick " << t << ": Pose " << where;
+    }
 }

@@ -20,6 +20,26 @@ inline core::Quat rotationDegrees(float x, float y, float z) {
     return glm::normalize(glm::quat(glm::radians(glm::vec3(x, y, z))));
 }
 
+// XR_EXT_hand_tracking finger chains (joints 2..5, 7..10, ...) bent by `curl`, the wrist and
+// metacarpals beside them, in the grip's frame: a tracked hand as a headset reports it.
+inline void handInGrip(const core::Transform& grip, const float (&curl)[5], float side, core::HandJoints& hand) {
+    hand.valid = true;
+    hand.joints[0] = grip;
+    hand.joints[1] = grip * core::Transform{{0.0f, 0.0f, 0.07f}, rotationDegrees(5, 0, 0)};
+    for (size_t f = 0; f < 5; ++f) {
+        const size_t first = f == 0 ? 2 : 6 + 5 * (f - 1);
+        if (f > 0) hand.joints[first] = grip * core::Transform{{side * (0.03f - 0.015f * float(f)), 0.0f, 0.05f}, {}};
+        core::Vec3 at{side * (0.03f - 0.014f * float(f)), -0.01f, 0.0f};
+        float bend = 0.0f;
+        for (size_t k = 0; k < 4; ++k) {
+            const core::Quat q = glm::angleAxis(-bend, core::Vec3{1.0f, 0.0f, 0.0f});
+            hand.joints[first + (f > 0 ? 1 : 0) + k] = grip * core::Transform{at, q};
+            bend += 1.2f * curl[f];
+            at += q * core::Vec3{0.0f, 0.0f, -0.035f + 0.004f * float(k)};
+        }
+    }
+}
+
 // Head and both grips with controller inputs: the 3-point rig of the default experiment.
 inline net::RigMessage threePointRig() {
     net::RigMessage m;

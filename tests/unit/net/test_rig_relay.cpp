@@ -21,26 +21,6 @@ using namespace posesynth::net;
 
 namespace {
 
-// XR_EXT_hand_tracking finger chains (joints 2..5, 7..10, ...) bent by `curl`, the wrist and
-// metacarpals beside them, in the grip's frame: a tracked hand as a headset reports it.
-void handInGrip(const core::Transform& grip, const float (&curl)[5], float side, core::HandJoints& hand) {
-    hand.valid = true;
-    hand.joints[0] = grip;
-    hand.joints[1] = grip * core::Transform{{0.0f, 0.0f, 0.07f}, test::rotationDegrees(5, 0, 0)};
-    for (size_t f = 0; f < 5; ++f) {
-        const size_t first = f == 0 ? 2 : 6 + 5 * (f - 1);
-        if (f > 0) hand.joints[first] = grip * core::Transform{{side * (0.03f - 0.015f * float(f)), 0.0f, 0.05f}, {}};
-        core::Vec3 at{side * (0.03f - 0.014f * float(f)), -0.01f, 0.0f};
-        float bend = 0.0f;
-        for (size_t k = 0; k < 4; ++k) {
-            const core::Quat q = glm::angleAxis(-bend, core::Vec3{1.0f, 0.0f, 0.0f});
-            hand.joints[first + (f > 0 ? 1 : 0) + k] = grip * core::Transform{at, q};
-            bend += 1.2f * curl[f];
-            at += q * core::Vec3{0.0f, 0.0f, -0.035f + 0.004f * float(k)};
-        }
-    }
-}
-
 // A client's rig: head, grips, waist and feet (far from the head), controller inputs, both hands.
 RigMessage clientRig(std::mt19937& rng) {
     std::uniform_real_distribution<float> u(-1.0f, 1.0f);
@@ -61,8 +41,8 @@ RigMessage clientRig(std::mt19937& rng) {
     for (size_t side = 0; side < 2; ++side) {
         float curl[5];
         for (float& c : curl) c = 0.5f + 0.5f * u(rng);
-        handInGrip(m.rig.points[size_t(side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand)].pose, curl,
-                   side == 0 ? 1.0f : -1.0f, m.rig.hands[side]);
+        test::handInGrip(m.rig.points[size_t(side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand)].pose,
+                         curl, side == 0 ? 1.0f : -1.0f, m.rig.hands[side]);
     }
     return m;
 }
@@ -191,8 +171,9 @@ TEST(RigRelayMessage, ExactSizesOfAThreePointAndAHandsRig) {
     RigMessage hands = serverCopy(test::threePointRig(), true);
     for (size_t side = 0; side < 2; ++side) {
         const float curl[5] = {0.2f, 0.3f, 0.4f, 0.5f, 0.6f};
-        handInGrip(hands.rig.points[size_t(side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand)].pose,
-                   curl, side == 0 ? 1.0f : -1.0f, hands.rig.hands[side]);
+        test::handInGrip(
+            hands.rig.points[size_t(side == 0 ? core::BindPoint::LeftHand : core::BindPoint::RightHand)].pose, curl,
+            side == 0 ? 1.0f : -1.0f, hands.rig.hands[side]);
     }
     hands = serverCopy(hands, true);
     const auto size = [](const RigRelay& r) {

@@ -3,8 +3,8 @@
 // What a real session's messages weigh on the wire: a loss-free UDP forwarder between one ENet
 // client (connecting to 127.0.0.1:LISTEN_PORT) and the server (127.0.0.1:SERVER_PORT) that reads
 // the ENet commands of every datagram it forwards and counts the PoseSynth messages inside them
-// by type (the header's type byte), from --after S seconds on. For PoseFrames it also reads the
-// Pose count, so it reports bytes per Pose. ENet's framing, from its protocol: a 2-byte header
+// by type (the header's type byte), from --after S seconds on (RigRelays also by kind, decoded). For PoseFrames it also
+// reads the Pose count, so it reports bytes per Pose. ENet's framing, from its protocol: a 2-byte header
 // (+2 with the sent time), then commands of a 4-byte header and a fixed body by command type, the
 // data of a send command after it (no checksum, no compression: PoseSynth uses neither).
 //
@@ -30,6 +30,7 @@
 #include <iostream>
 #include <map>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -98,7 +99,18 @@ struct Tally {
     std::vector<size_t> frameDatagrams;               // those carrying a PoseFrame
     size_t poses = 0;                                 // Poses in the PoseFrames counted
     size_t unparsed = 0;
+    std::map<std::string, std::vector<size_t>> relays;  // RigRelays by kind (forwarded, tick with rigs, ages only)
 };
+
+// A RigRelay's kind, decoded: "forwarded", "tick with rigs", "tick, ages only" or "malformed".
+std::string relayKind(const uint8_t* data, size_t length) {
+    static net::RigRelay relay;
+    if (!net::decode(std::span<const uint8_t>(data, length), relay)) return "malformed";
+    if (relay.forwarded) return "forwarded";
+    for (const net::RelayedRig& r : relay.rigs)
+        if (r.rig) return "tick with rigs";
+    return "tick, ages only";
+}
 
 // Counts one datagram; false when its ENet framing does not parse (counted as unparsed).
 bool parse(Tally& t, const uint8_t* p, size_t n) {
@@ -116,6 +128,8 @@ bool parse(Tally& t, const uint8_t* p, size_t n) {
         const uint8_t* data = p + at + shape->fixed;
         if ((command == 6 || command == 7 || command == 9) && length >= 5 && data[0] == 'P' && data[1] == 'S') {
             t.messages[data[4]].push_back(length);
+            if (data[4] == static_cast<uint8_t>(net::MessageType::RigRelay))
+                t.relays[relayKind(data, length)].push_back(length);
             if (data[4] == static_cast<uint8_t>(net::MessageType::PoseFrame)) {
                 frame = true;
                 t.poses += poseCount(data, length).value_or(0);
@@ -173,6 +187,9 @@ void report(std::ostream& out, const char* direction, const Tally& t) {
     for (const auto& [type, sizes] : t.messages)
         out << direction << " " << typeName(type) << " (0x" << std::hex << int(type) << std::dec << ") count "
             << sizes.size() << " mean " << mean(sizes) << " median " << median(sizes) << "\n";
+    for (const auto& [kind, sizes] : t.relays)
+        out << direction << " RigRelay, " << kind << ": count " << sizes.size() << " mean " << mean(sizes) << " median "
+            << median(sizes) << "\n";
     const auto frames = t.messages.find(static_cast<uint8_t>(net::MessageType::PoseFrame));
     if (frames != t.messages.end() && t.poses > 0) {
         const double perFrame = double(t.poses) / double(frames->second.size());

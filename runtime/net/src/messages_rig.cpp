@@ -88,6 +88,7 @@ QuantRotation rotationCode(const core::Quat& r, bool exact, bool* clamped) {
     if (!exact || sameBits(dequantiseRotation(q), r)) return q;
     constexpr float kStep = 0.70710678118654752f / float(kRotationMax);
     const float v[4] = {r.w, r.x, r.y, r.z};
+    if (!core::isFinite(r)) return q;
     for (uint8_t largest = 0; largest < 4; ++largest) {
         if (!(v[largest] >= 0.0f)) continue;  // a decoded rotation's dropped component is positive
         QuantRotation c;

@@ -682,6 +682,11 @@ TEST(SelfView, ALocalViewFromRelayedRigsEqualsTheServersEvaluation) {
     std::vector<const net::RigMessage*> rigs(s.experiment.graph.rigCount(), nullptr);
     int64_t lastA = 0, lastB = 0;
     for (uint32_t t = 1; t <= 40; ++t) {
+        // One tick interval between rigs, as at 90 Hz: the server's clock offset estimate moves by a
+        // millisecond or two between pings, so rigs sampled closer than that could swap order on
+        // the server's clock (the newest held would then be the older one).
+        serviceUntil(
+            *s.server, {s.a.get(), s.b.get()}, [] { return false; }, 11);
         core::RigSample sent[2];
         for (size_t u = 0; u < 2; ++u) {
             motion[u].sample(double(t) / 90.0, sent[u].rig);

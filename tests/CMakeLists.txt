@@ -29,6 +29,7 @@ add_executable(posesynth_net_tests
   unit/net/test_fuzz.cpp
   unit/net/test_jitter.cpp
   unit/net/test_rig_short.cpp
+  unit/net/test_scene_file_lists.cpp
   support/allocation_counter.cpp
 )
 target_link_libraries(posesynth_net_tests PRIVATE posesynth::net GTest::gtest_main posesynth_warnings)
@@ -58,7 +59,7 @@ target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_
 gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
 # runtime/net under stray traffic and faults: floods, a client coming back, lockstep losing a client, lossy joins.
 add_executable(posesynth_net_fault_tests net/test_stray_traffic.cpp net/test_faults.cpp net/lossy_relay.cpp
-               net/test_scene_motion.cpp)
+               net/test_scene_motion.cpp net/test_scene_files.cpp)
 target_link_libraries(posesynth_net_fault_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
                       posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_fault_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,4 +1,6 @@
-#include "join_cache.hpp"
+#include "posesynth/app/join_cache.hpp"
+
+#include "bundle_deflate.hpp"
 
 #include <signal.h>
 #include <unistd.h>
@@ -61,7 +63,7 @@ uint64_t entryBytes(const fs::path& p) {
     if (fs::is_regular_file(p, ec)) return fs::file_size(p, ec);
     uint64_t sum = 0;
     for (const auto& e : fs::recursive_directory_iterator(p, ec))
-        if (e.is_regular_file(ec)) sum += e.file_size(ec);
+        if (!e.is_symlink(ec) && e.is_regular_file(ec)) sum += e.file_size(ec);  // links: files/ counts them
     return sum;
 }
 
@@ -161,16 +163,80 @@ fs::path JoinCache::keep(const std::vector<uint8_t>& bundle, const net::ContentH
     return scenes / name;
 }
 
-uint64_t JoinCache::sizeBytes() const {
-    return entryBytes(root_ / "scenes");
+bool JoinCache::keepFile(const net::ContentHash& hash, const std::vector<uint8_t>& bytes, std::string* error) const {
+    const fs::path dir = root_ / "files";
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    const fs::path file = dir / toHex(hash);
+    if (ec || !writeWhole(file, reinterpret_cast<const char*>(bytes.data()), bytes.size())) {
+        if (error) *error = file.string() + ": cannot write the scene cache";
+        return false;
+    }
+    return true;
 }
 
-void JoinCache::trim(const net::ContentHash& current) const {
+std::vector<net::ContentHash> JoinCache::heldFiles() const {
+    std::vector<std::pair<fs::file_time_type, net::ContentHash>> found;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(root_ / "files", ec)) {
+        net::ContentHash h{};
+        if (e.is_regular_file(ec) && fromHex(e.path().filename().string(), h))
+            found.emplace_back(fs::last_write_time(e.path(), ec), h);
+    }
+    std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<net::ContentHash> out;
+    for (size_t i = 0; i < found.size() && i < net::kMaxHeldFiles; ++i) out.push_back(found[i].second);
+    return out;
+}
+
+core::Result<std::string> JoinCache::linkFile(const std::string& hashHex, const std::string& name, uint64_t bytes,
+                                              size_t index, const fs::path& sceneFolder) const {
+    const fs::path file = root_ / "files" / hashHex;
+    const std::string what = "scene file '" + name + "' (" + hashHex + ")";
+    std::error_code ec;
+    if (!fs::is_regular_file(file, ec) || fs::file_size(file, ec) != bytes || ec)
+        return core::Status::error("scene from the server: " + what + " was neither sent nor is it in the cache (" +
+                                   file.string() + ")");
+    std::vector<uint8_t> content(size_t(bytes), 0);
+    std::ifstream in(file, std::ios::binary);
+    if (!in.read(reinterpret_cast<char*>(content.data()), std::streamsize(bytes)) ||
+        toHex(net::contentHash(content)) != hashHex) {
+        in.close();
+        fs::remove(file, ec);
+        return core::Status::error(file.string() + ": the cached " + what +
+                                   " is damaged (its hash does not match): removed; join again to fetch it");
+    }
+    fs::last_write_time(file, fs::file_time_type::clock::now(), ec);  // used now
+    std::string safe = name;
+    for (char& c : safe)
+        if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == '_')) c = '_';
+    const fs::path unpacked = sceneFolder / (std::to_string(index) + "_" + safe);
+    // Sent deflated (scene_bundle.cpp): unpacked into the scene's folder, once.
+    std::vector<uint8_t> inflated;
+    if (isDeflatedBundle(content)) {
+        auto raw = inflateBundle(content, size_t(1) << 30);
+        if (!raw) return core::Status::error(file.string() + ": the cached " + what + ": " + raw.message());
+        inflated = std::move(raw.value());
+    } else {
+        inflated = std::move(content);
+    }
+    const bool held = fs::is_regular_file(unpacked, ec) && fs::file_size(unpacked, ec) == inflated.size() && !ec;
+    if (!held && !writeWhole(unpacked, reinterpret_cast<const char*>(inflated.data()), inflated.size()))
+        return core::Status::error(unpacked.string() + ": cannot write the scene cache");
+    return unpacked.string();
+}
+
+uint64_t JoinCache::sizeBytes() const {
+    return entryBytes(root_ / "scenes") + entryBytes(root_ / "files");
+}
+
+void JoinCache::trim(const net::ContentHash& current, const std::vector<std::string>& currentFiles) const {
     const std::string keepName = toHex(current);
     struct Entry {
         std::string name;
         fs::file_time_type used;
         uint64_t bytes;
+        bool isFile;  // files/<hash>, else a scene
     };
     std::vector<Entry> entries;
     uint64_t total = 0;
@@ -182,14 +248,28 @@ void JoinCache::trim(const net::ContentHash& current) const {
         const std::string name = p.stem().string();
         const uint64_t bytes = entryBytes(p) + entryBytes(scenes / name);
         total += bytes;
-        entries.push_back({name, fs::last_write_time(p, ec), bytes});
+        entries.push_back({name, fs::last_write_time(p, ec), bytes, false});
+    }
+    const fs::path files = root_ / "files";
+    for (const auto& e : fs::directory_iterator(files, ec)) {
+        const std::string name = e.path().filename().string();
+        net::ContentHash h{};
+        if (!e.is_regular_file(ec) || !fromHex(name, h)) continue;
+        const uint64_t bytes = entryBytes(e.path());
+        total += bytes;
+        entries.push_back({name, fs::last_write_time(e.path(), ec), bytes, true});
     }
     std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.used < b.used; });
     for (const Entry& e : entries) {
         if (total <= maxBytes_) break;
-        if (e.name == keepName) continue;
-        fs::remove(scenes / (e.name + ".bundle"), ec);
-        fs::remove_all(scenes / e.name, ec);
+        if (e.isFile) {
+            if (std::find(currentFiles.begin(), currentFiles.end(), e.name) != currentFiles.end()) continue;
+            fs::remove(files / e.name, ec);
+        } else {
+            if (e.name == keepName) continue;
+            fs::remove(scenes / (e.name + ".bundle"), ec);
+            fs::remove_all(scenes / e.name, ec);
+        }
         total -= e.bytes;
     }
 }

@@ -1,9 +1,9 @@
 #include "posesynth/app/net_commands.hpp"
 
-#include "join_cache.hpp"
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/experiment_check.hpp"
 #include "posesynth/app/frame_stats.hpp"
+#include "posesynth/app/join_cache.hpp"
 #include "posesynth/app/net_client_view.hpp"
 #include "posesynth/app/scene_bundle.hpp"
 #include "posesynth/app/session_parts.hpp"
@@ -316,23 +316,30 @@ bool markRemote(config::Experiment& experiment, const std::vector<std::string>& 
 
 // Each client gets only what it uses: its own user's motion clip, and that only when its headset
 // is simulated (join --headless). [user][0]: without the clip, [1]: with it.
+// The model and motion files go apart from the bundle, by their hash: a client is sent those its
+// cache lacks (net::ServerOptions::userSceneFiles).
 bool userScenes(const config::Experiment& experiment, const std::vector<std::string>& remoteUsers,
-                const SelfViewSection& selfView, std::vector<std::array<std::vector<uint8_t>, 2>>& scenes,
-                std::ostream& out, std::ostream& err) {
+                const SelfViewSection& selfView, net::ServerOptions& so, std::ostream& out, std::ostream& err) {
     for (const std::string& user : remoteUsers) {
         std::array<std::vector<uint8_t>, 2> pair;
+        std::array<std::vector<std::shared_ptr<const std::vector<uint8_t>>>, 2> files;
+        std::array<uint64_t, 2> fileBytes{};
         for (size_t withMotion = 0; withMotion < 2; ++withMotion) {
-            auto bundle = makeSceneBundle(experiment, withMotion ? user : std::string());
-            if (!bundle) {
-                err << "serve: " << bundle.message() << '\n';
+            auto parts = makeSceneParts(experiment, withMotion ? user : std::string());
+            if (!parts) {
+                err << "serve: " << parts.message() << '\n';
                 return false;
             }
-            pair[withMotion] = std::move(bundle.value());
+            pair[withMotion] = std::move(parts->bundle);
+            files[withMotion] = std::move(parts->files);
+            for (const auto& f : files[withMotion]) fileBytes[withMotion] += f->size();
             appendSelfViewSection(pair[withMotion], selfView);  // the graph for the client's self view
         }
-        out << "scene for user " << user << ": " << pair[0].size() << " B, " << pair[1].size()
+        out << "scene for user " << user << ": " << pair[0].size() + fileBytes[0] << " B (" << files[0].size()
+            << " files " << fileBytes[0] << " B, sent when a client lacks them), " << pair[1].size() + fileBytes[1]
             << " B with its headless_motion (join --headless)\n";
-        scenes.push_back(std::move(pair));
+        so.userScenes.push_back(std::move(pair));
+        so.userSceneFiles.push_back(std::move(files));
     }
     return true;
 }
@@ -435,11 +442,10 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
         return kExitUsage;
     }
     const SelfViewSection selfView = selfViewSectionOf(*experiment, o.run.file);
-    std::vector<std::array<std::vector<uint8_t>, 2>> scenes;
-    if (!userScenes(*experiment, remoteUsers, selfView, scenes, out, err)) return kExitFailure;
+    net::ServerOptions so;
+    if (!userScenes(*experiment, remoteUsers, selfView, so, out, err)) return kExitFailure;
 
     const bool lockstep = o.lockstep || experiment->session.lockstep;
-    net::ServerOptions so;
     so.port = uint16_t(o.port >= 0 ? o.port : experiment->session.port);
     so.key = key.value();
     so.users = slots;
@@ -447,7 +453,6 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     so.tickRateHz = experiment->rateHz;
     so.lockstep = lockstep;
     so.timeoutSeconds = experiment->session.timeoutSeconds;
-    so.userScenes = std::move(scenes);
     for (size_t i = 0; i < experiment->graph.poseCount(); ++i)
         so.poseLayouts.push_back(experiment->graph.pose(i).layout);
     so.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
@@ -545,6 +550,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     JoinCache::Previous previous = cache.previous(host, port, o.as);
     co.token = previous.token;
     co.cachedScene = std::move(previous.scene);
+    co.heldFiles = cache.heldFiles();  // the model and motion files the server need not send
     net::JoinError why = net::JoinError::None;
     auto client = net::Client::connect(co, &why);
     if (!client) {
@@ -568,12 +574,23 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     std::map<std::string, std::vector<std::string>> userPoses;
     std::optional<SelfViewSection> selfView;
     const std::span<const uint8_t> sceneBytes = splitSelfViewSection(c.sceneBundle(), selfView);
-    auto scene = readSceneBundle(sceneBytes, user, folder.string(), &userPoses);
+    for (const net::Client::SceneFile& f : c.sceneFiles())  // checked against their hashes by the Client
+        if (!cache.keepFile(f.hash, f.bytes, &cacheError)) {
+            err << "join: " << cacheError << " (set POSESYNTH_CACHE_DIR to a writable folder)\n";
+            return kExitFailure;
+        }
+    std::vector<std::string> sceneFiles;
+    const SceneFileSource fromCache = [&](const std::string& hash, const std::string& name, uint64_t bytes,
+                                          size_t index) {
+        sceneFiles.push_back(hash);
+        return cache.linkFile(hash, name, bytes, index, folder);
+    };
+    auto scene = readSceneBundle(sceneBytes, user, folder.string(), &userPoses, &fromCache);
     if (!scene) {
         err << "join: " << scene.message() << '\n';
         return kExitFailure;
     }
-    cache.trim(sceneHash);  // with this scene's files unpacked
+    cache.trim(sceneHash, sceneFiles);  // with this scene's files in place
     if (!checkJoinedScene(*scene.value(), err)) return kExitFailure;
     std::vector<core::LayoutPtr> layouts;
     for (size_t i = 0; i < scene.value()->graph.poseCount(); ++i)

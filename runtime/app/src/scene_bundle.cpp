@@ -4,9 +4,11 @@
 #include "posesynth/app/sim_motion_file.hpp"
 
 #include "posesynth/core/file_read.hpp"
+#include "posesynth/net/session_key.hpp"
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <filesystem>
@@ -119,8 +121,24 @@ struct Reader {
 };
 
 // The bundle's files, written under cacheDir in list order; their paths by index.
+bool isHashHex(const std::string& s) {
+    return s.size() == 64 &&
+           std::all_of(s.begin(), s.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
+}
+
+std::string hashHex(std::span<const uint8_t> bytes) {
+    static constexpr char kDigits[] = "0123456789abcdef";
+    std::string out;
+    for (uint8_t b : net::contentHash(bytes)) {
+        out += kDigits[b >> 4];
+        out += kDigits[b & 15];
+    }
+    return out;
+}
+
 core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::span<const uint8_t> bundle,
-                                                 size_t offset, const std::string& cacheDir) {
+                                                 size_t offset, const std::string& cacheDir,
+                                                 const SceneFileSource* source) {
     std::vector<std::string> paths;
     std::error_code ec;
     std::filesystem::create_directories(cacheDir, ec);
@@ -130,9 +148,22 @@ core::Result<std::vector<std::string>> readFiles(Reader& r, const json& j, std::
             const json& f = (*files)[i];
             const std::string where = "files[" + std::to_string(i) + "]";
             std::string name = std::filesystem::path(r.str(f, "name", where)).filename().string();
-            const double bytes = r.num(f, "bytes", where, 0, double(bundle.size()));
+            const bool isInline = !f.contains("inline") || r.boolean(f, "inline", where);
+            const double bytes = r.num(f, "bytes", where, 0, isInline ? double(bundle.size()) : double(1u << 30));
             if (!r.ok()) break;
             if (name.empty() || name == "." || name == "..") name = "file";
+            if (!isInline) {  // sent apart: found by its hash
+                const std::string hash = r.str(f, "hash", where);
+                if (r.ok() && !isHashHex(hash)) r.fail(where + ": 'hash' must be 64 hex digits");
+                if (!r.ok()) break;
+                if (!source)
+                    return core::Status::error("scene from the server: " + where + " (" + name + ", " + hash +
+                                               ") was neither sent nor is it in the cache");
+                auto path = (*source)(hash, name, uint64_t(bytes), i);
+                if (!path) return path.status();
+                paths.push_back(path.value());
+                continue;
+            }
             if (offset + size_t(bytes) > bundle.size()) {
                 r.fail(where + ": truncated");
                 break;
@@ -315,8 +346,11 @@ std::vector<std::string> posesOfUser(const config::Experiment& e, const std::str
     return out;
 }
 
-core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
-                                                   const std::optional<std::string>& motionOf) {
+namespace {
+
+// The bundle; its files inline (makeSceneBundle) or apart in `parts.files` (makeSceneParts).
+core::Result<SceneParts> buildBundle(const config::Experiment& e, const std::optional<std::string>& motionOf,
+                                     bool inlineFiles) {
     json j;
     j["name"] = e.name;
     j["rate_hz"] = e.rateHz;
@@ -327,12 +361,19 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
 
     std::vector<std::vector<uint8_t>> files;
     json fileList = json::array();
+    // A file sent apart goes deflated (bundle_deflate.hpp) and is named by the hash of what is
+    // sent; the client inflates it (JoinCache::linkFile).
+    auto listFile = [&](const std::string& name, std::vector<uint8_t> bytes) -> size_t {
+        if (!inlineFiles) bytes = deflateBundle(bytes);
+        fileList.push_back(
+            {{"name", name}, {"bytes", bytes.size()}, {"hash", hashHex(bytes)}, {"inline", inlineFiles}});
+        files.push_back(std::move(bytes));
+        return files.size() - 1;
+    };
     auto addFile = [&](const std::string& path) -> core::Result<size_t> {
         auto bytes = readFile(path);
         if (!bytes) return bytes.status();
-        fileList.push_back({{"name", std::filesystem::path(path).filename().string()}, {"bytes", bytes->size()}});
-        files.push_back(std::move(bytes.value()));
-        return files.size() - 1;
+        return listFile(std::filesystem::path(path).filename().string(), std::move(bytes.value()));
     };
     // A BVH clip goes as its simulated devices' motion (sim_motion_file.hpp), a motion file of
     // the simulated runtime's: what the client's simulated headset replays, a fraction of the clip.
@@ -341,10 +382,8 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
         auto text = deviceMotionOfClip(path);
         if (!text) return text.status();
         if (text->size() > core::kMaxExperimentBytes) return addFile(path);  // beyond what the runtime reads
-        fileList.push_back(
-            {{"name", std::filesystem::path(path).stem().string() + ".devices.toml"}, {"bytes", text->size()}});
-        files.emplace_back(text->begin(), text->end());
-        return files.size() - 1;
+        return listFile(std::filesystem::path(path).stem().string() + ".devices.toml",
+                        std::vector<uint8_t>(text->begin(), text->end()));
     };
 
     json avatars = json::array();
@@ -410,13 +449,35 @@ core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
     const uint32_t n = uint32_t(text.size());
     for (int i = 0; i < 4; ++i) out.push_back(uint8_t(n >> (8 * i)));
     out.insert(out.end(), text.begin(), text.end());
-    for (const auto& f : files) out.insert(out.end(), f.begin(), f.end());
-    return deflateBundle(out);  // deflated on the wire (bundle_deflate.hpp)
+    SceneParts parts;
+    if (inlineFiles)
+        for (const auto& f : files) out.insert(out.end(), f.begin(), f.end());
+    else
+        for (auto& f : files) {  // each content once
+            const bool again =
+                std::any_of(parts.files.begin(), parts.files.end(), [&](const auto& p) { return *p == f; });
+            if (!again) parts.files.push_back(std::make_shared<const std::vector<uint8_t>>(std::move(f)));
+        }
+    parts.bundle = deflateBundle(out);  // deflated on the wire (bundle_deflate.hpp)
+    return parts;
+}
+
+}  // namespace
+
+core::Result<std::vector<uint8_t>> makeSceneBundle(const config::Experiment& e,
+                                                   const std::optional<std::string>& motionOf) {
+    auto parts = buildBundle(e, motionOf, true);
+    if (!parts) return parts.status();
+    return std::move(parts->bundle);
+}
+
+core::Result<SceneParts> makeSceneParts(const config::Experiment& e, const std::optional<std::string>& motionOf) {
+    return buildBundle(e, motionOf, false);
 }
 
 core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
     std::span<const uint8_t> bundle, const std::string& user, const std::string& cacheDir,
-    std::map<std::string, std::vector<std::string>>* userPoses) {
+    std::map<std::string, std::vector<std::string>>* userPoses, const SceneFileSource* source) {
     std::vector<uint8_t> inflated;
     if (isDeflatedBundle(bundle)) {
         auto raw = inflateBundle(bundle, size_t(1) << 30);
@@ -435,7 +496,7 @@ core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
         return core::Status::error("scene from the server: the description is not JSON");
     Reader r;
     // Files first: their bytes follow the description in list order.
-    auto paths = readFiles(r, j, bundle, 8 + size_t(n), cacheDir);
+    auto paths = readFiles(r, j, bundle, 8 + size_t(n), cacheDir, source);
     if (!paths) return paths.status();
     const std::string name = j.contains("name") && j["name"].is_string() ? j["name"].get<std::string>() : "";
     const double rateHz = r.num(j, "rate_hz", "rate_hz", 1.0, 10000.0);

@@ -134,6 +134,9 @@ const Welcome& Client::welcome() const {
 const std::vector<uint8_t>& Client::sceneBundle() const {
     return impl_->bundle;
 }
+const std::vector<Client::SceneFile>& Client::sceneFiles() const {
+    return impl_->files;
+}
 
 void Client::setLayouts(std::vector<core::LayoutPtr> layouts) {
     Impl& m = *impl_;

@@ -53,7 +53,8 @@ struct Client::Impl {
     uint64_t sceneBytes = 0;
     bool bundleComplete = false;
     std::optional<ContentHash> bundleHash;
-    ContentHash cachedHash{};  // of options.cachedScene
+    ContentHash cachedHash{};              // of options.cachedScene
+    std::vector<Client::SceneFile> files;  // the scene files that came with the bundle (Client::sceneFiles)
     std::string refusal;
     JoinError error = JoinError::None;
     bool gaveUp = false;
@@ -211,6 +212,9 @@ struct Client::Impl {
             resume.sceneHash = bundleHash;
         else if (!welcomed && !options.cachedScene.empty())
             resume.sceneHash = cachedHash;
+        resume.heldFiles = options.heldFiles;
+        for (const Client::SceneFile& f : files) resume.heldFiles.push_back(f.hash);  // a reconnect
+        if (resume.heldFiles.size() > kMaxHeldFiles) resume.heldFiles.resize(kMaxHeldFiles);
         sendMessage(resume);
         Auth auth;
         serverNonce = c.serverNonce;
@@ -316,11 +320,46 @@ struct Client::Impl {
             log("receiving the scene: " + std::to_string(bundleReceived / 1024) + " of " +
                 std::to_string(bundle.size() / 1024) + " KiB");
         }
-        if (bundleReceived >= bundle.size()) {
-            bundleComplete = true;
-            bundleHash = contentHash(bundle);
-            state = State::Streaming;
+        if (bundleReceived >= bundle.size()) splitSceneFiles();
+    }
+
+    // The scene as received: the bundle, then the files SessionInfo::sentFiles lists, each checked
+    // against its hash (a file that does not match fails the join and is not kept).
+    void splitSceneFiles() {
+        uint64_t filesBytes = 0;
+        for (const SceneFileRef& f : session.sentFiles) filesBytes += f.bytes;
+        if (filesBytes > bundle.size()) {
+            fail(JoinError::Protocol, "the server's scene files do not fit in the scene it announced");
+            return;
         }
+        size_t offset = bundle.size() - size_t(filesBytes);
+        std::vector<Client::SceneFile> got;
+        for (const SceneFileRef& f : session.sentFiles) {
+            Client::SceneFile file{f.hash, std::vector<uint8_t>(bundle.begin() + ptrdiff_t(offset),
+                                                                bundle.begin() + ptrdiff_t(offset + f.bytes))};
+            offset += f.bytes;
+            if (contentHash(file.bytes) != f.hash) {
+                fail(JoinError::Protocol, "the scene file " + hexHash(f.hash) +
+                                              " from the server does not match its hash (damaged): not kept");
+                return;
+            }
+            got.push_back(std::move(file));
+        }
+        bundle.resize(bundle.size() - size_t(filesBytes));
+        files = std::move(got);
+        bundleComplete = true;
+        bundleHash = contentHash(bundle);
+        state = State::Streaming;
+    }
+
+    static std::string hexHash(const ContentHash& h) {
+        static constexpr char kDigits[] = "0123456789abcdef";
+        std::string out;
+        for (uint8_t b : h) {
+            out += kDigits[b >> 4];
+            out += kDigits[b & 15];
+        }
+        return out;
     }
 
     void onPong(std::span<const uint8_t> data) {

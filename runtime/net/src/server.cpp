@@ -252,11 +252,22 @@ core::Result<std::unique_ptr<Server>> Server::start(ServerOptions options) {
                 return core::Status::error("the scene bundle is over " + std::to_string(kMaxSceneBundleBytes) +
                                            " bytes");
             scenes[m].hash = contentHash(scenes[m].bytes);
+            if (i < impl->options.userSceneFiles.size()) scenes[m].files = impl->options.userSceneFiles[i][m];
+            uint64_t total = scenes[m].bytes.size();
+            for (const auto& f : scenes[m].files) {
+                if (!f) return core::Status::error("a scene file without bytes");
+                total += f->size();
+                scenes[m].fileHashes.push_back(contentHash(*f));
+            }
+            if (scenes[m].files.size() > kMaxSceneFiles || total > kMaxSceneBundleBytes)
+                return core::Status::error("a scene with over " + std::to_string(kMaxSceneFiles) + " files or " +
+                                           std::to_string(kMaxSceneBundleBytes) + " bytes");
         }
         impl->scenes.push_back(std::move(scenes));
     }
     impl->options.sceneBundle.clear();
     impl->options.userScenes.clear();
+    impl->options.userSceneFiles.clear();
     ENetAddress address{};
     address.host = ENET_HOST_ANY;
     address.port = impl->options.port;

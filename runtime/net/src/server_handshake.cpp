@@ -300,38 +300,63 @@ void Server::Impl::welcome(Peer& p, int user, bool replacedStale) {
     }
     const bool needsMotion = p.resume && p.resume->needsMotion;
     const Scene& scene = scenes[size_t(user)][needsMotion ? 1 : 0];
-    const bool sceneFollows = !(p.resume && p.resume->sceneHash && *p.resume->sceneHash == scene.hash);
+    // The scene files the client's cache lacks go after the bundle; one that holds the bundle and
+    // every file is sent nothing.
+    std::vector<SceneFileRef> missing;
+    std::vector<const std::vector<uint8_t>*> missingBytes;
+    for (size_t f = 0; f < scene.files.size(); ++f) {
+        const ContentHash& h = scene.fileHashes[f];
+        const bool held = p.resume && std::find(p.resume->heldFiles.begin(), p.resume->heldFiles.end(), h) !=
+                                          p.resume->heldFiles.end();
+        const bool listed =
+            std::any_of(missing.begin(), missing.end(), [&](const SceneFileRef& m) { return m.hash == h; });
+        if (held || listed) continue;
+        missing.push_back({h, uint32_t(scene.files[f]->size())});
+        missingBytes.push_back(scene.files[f].get());
+    }
+    const bool sceneFollows =
+        !(p.resume && p.resume->sceneHash && *p.resume->sceneHash == scene.hash && missing.empty());
+    std::vector<uint8_t> payload;
+    if (sceneFollows) {
+        payload = scene.bytes;
+        for (const std::vector<uint8_t>* b : missingBytes) payload.insert(payload.end(), b->begin(), b->end());
+    }
     Welcome w;
     w.userIndex = uint8_t(user);
     w.userName = u.slot.name;
     w.tickRateHz = options.tickRateHz;
     w.lockstep = options.lockstep;
     w.serverMac = serverProof(options.key, p.clientNonce, p.serverNonce);
-    w.sceneBundleBytes = uint32_t(scene.bytes.size());
+    w.sceneBundleBytes = uint32_t(sceneFollows ? payload.size() : scene.bytes.size());
     sendMessage(p, w);
     SessionInfo info;
     info.token = u.token;
     info.tick = tick;
     info.sceneFollows = sceneFollows;
     info.replacedStale = replacedStale;
+    if (sceneFollows) info.sentFiles = missing;
     sendMessage(p, info);
-    if (sceneFollows && !scene.bytes.empty()) {
+    if (sceneFollows && !payload.empty()) {
         enet_peer_timeout(p.peer, 0, kSceneTimeoutMs, kSceneTimeoutMs);
         p.sceneInFlight = true;
     }
     p.joinOpen = true;
-    if (sceneFollows) sendScene(p, scene);
-    u.record.lastSceneBytes = sceneFollows ? scene.bytes.size() : 0;
+    if (sceneFollows) sendScene(p, payload);
+    u.record.lastSceneBytes = sceneFollows ? payload.size() : 0;
     u.record.sceneBytes += u.record.lastSceneBytes;
     sendState(p, user);
     p.joinLastSequence = lastReliableSequence(p.peer, kReliable);  // the join ends once it is acknowledged
     log("user " + u.slot.name + (replacedStale ? " rejoined from " : " joined from ") + who(p.peer) + " (scene " +
-        (sceneFollows ? std::to_string(scene.bytes.size()) + " bytes" : std::string("already held: 0 bytes")) + ")");
+        (sceneFollows ? std::to_string(payload.size()) + " bytes" +
+                            (scene.files.empty() ? std::string()
+                                                 : ", " + std::to_string(missing.size()) + " of " +
+                                                       std::to_string(scene.files.size()) + " files")
+                      : std::string("already held: 0 bytes")) +
+        ")");
     if (self->userChange_) self->userChange_(size_t(user), true);
 }
 
-void Server::Impl::sendScene(Peer& p, const Scene& scene) {
-    const std::vector<uint8_t>& bytes = scene.bytes;
+void Server::Impl::sendScene(Peer& p, const std::vector<uint8_t>& bytes) {
     for (size_t off = 0; off < bytes.size() || off == 0; off += kMaxSceneChunkBytes) {
         SceneChunk chunk;
         chunk.offset = uint32_t(off);

@@ -63,6 +63,8 @@ struct Server::Impl {
     struct Scene {
         std::vector<uint8_t> bytes;
         ContentHash hash{};
+        std::vector<std::shared_ptr<const std::vector<uint8_t>>> files;  // ServerOptions::userSceneFiles
+        std::vector<ContentHash> fileHashes;
     };
 
     Server* self = nullptr;
@@ -123,7 +125,7 @@ struct Server::Impl {
     bool silent(const Peer& p) const;
     static constexpr int64_t kSilentNs = 500'000'000;
     void welcome(Peer& p, int user, bool replacedStale);
-    void sendScene(Peer& p, const Scene& scene);
+    void sendScene(Peer& p, const std::vector<uint8_t>& bytes);
     void sendState(Peer& p, int user);
     void joinProgress(Peer& p, int64_t nowNs);  // the scene's window; the join's end, timed
 

@@ -83,9 +83,11 @@ inline std::vector<std::vector<uint8_t>> samplePackets() {
     messages.emplace_back(net::Leave{});
     net::SessionToken token{};
     for (size_t i = 0; i < token.size(); ++i) token[i] = uint8_t(0x30 + i);
-    messages.emplace_back(net::Resume{token, patternBytes(5), true});
+    messages.emplace_back(net::Resume{token, patternBytes(5), true, {}});
     messages.emplace_back(net::Resume{});
-    messages.emplace_back(net::SessionInfo{token, 5402, false, true});
+    messages.emplace_back(net::SessionInfo{token, 5402, false, true, {}});
+    messages.emplace_back(net::Resume{token, patternBytes(5), true, {patternBytes(8), patternBytes(9)}});
+    messages.emplace_back(net::SessionInfo{token, 7, true, false, {{patternBytes(8), 1838084}}});
     net::RigRelay relay;
     relay.tick = 77;
     relay.evalServerNs = 123'456'789'000;

@@ -109,22 +109,36 @@ using ContentHash = std::array<uint8_t, kHashBytes>;
 // server gave it, so the server retires the client's stale connection at once. `sceneHash`: the
 // scene bundle it already holds (contentHash of its bytes), so the server does not send it again.
 // `needsMotion`: it replays its user's headless_motion (a simulated headset); a real headset's
-// client does not receive the clip.
+// client does not receive the clip. `heldFiles`: the scene files (model and motion files, by
+// contentHash) in its cache, at most kMaxHeldFiles, none twice: the server leaves their bytes out.
+inline constexpr size_t kMaxHeldFiles = 64;
+inline constexpr size_t kMaxSceneFiles = 64;  // files one scene may carry apart from its bundle
 struct Resume {
     std::optional<SessionToken> token;
     std::optional<ContentHash> sceneHash;
     bool needsMotion = false;
+    std::vector<ContentHash> heldFiles;
+};
+
+// A scene file the server sends after the bundle (SessionInfo::sentFiles).
+struct SceneFileRef {
+    ContentHash hash{};
+    uint32_t bytes = 0;
 };
 
 // Sent right after the Welcome. `token`: what the client presents when it comes back. `tick`: the
 // server's next tick (a lockstep client starts its ticks there). `sceneFollows`: the scene bundle's
 // chunks follow (else the client's copy, named by its Resume's sceneHash, is the scene).
 // `replacedStale`: the client's token retired a connection of its own that the server still held.
+// `sentFiles` (only when sceneFollows; at most kMaxSceneFiles, none twice): the scene files whose
+// bytes follow the bundle's in the scene chunks, in this order; Welcome::sceneBundleBytes counts
+// the bundle and them. The bundle's other files are those of the Resume's heldFiles.
 struct SessionInfo {
     SessionToken token{};
     uint32_t tick = 0;
     bool sceneFollows = true;
     bool replacedStale = false;
+    std::vector<SceneFileRef> sentFiles;
 };
 
 struct Welcome {

@@ -79,6 +79,10 @@ struct ServerOptions {
     // Per user: [0] the bundle for a client with a real headset, [1] for one that replays the
     // user's headless_motion (Resume::needsMotion). Empty: sceneBundle for everyone.
     std::vector<std::array<std::vector<uint8_t>, 2>> userScenes;
+    // Per user and bundle as userScenes (empty: none): the model and motion files the bundle names
+    // by their contentHash (at most kMaxSceneFiles each). A client is sent those its Resume's
+    // heldFiles lacks, after the bundle; a client that holds the bundle and all of them, nothing.
+    std::vector<std::array<std::vector<std::shared_ptr<const std::vector<uint8_t>>>, 2>> userSceneFiles;
     std::vector<core::LayoutPtr> poseLayouts;     // the Poses every frame carries, in order
     std::function<void(const std::string&)> log;  // one line per event (joins, refusals, drops)
 };
@@ -162,8 +166,11 @@ struct ClientOptions {
     // A scene bundle this client holds from an earlier join (a cache): its hash goes in the Resume
     // and, when the server's scene for the user is the same, it is not sent again.
     std::vector<uint8_t> cachedScene;
-    bool reconnect = true;              // after a lost server, keep trying (same user)
-    double jitterDelayMs = 0.0;         // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
+    // The scene files (contentHash) this client's cache holds, at most kMaxHeldFiles: the server
+    // does not send them again (Resume::heldFiles).
+    std::vector<ContentHash> heldFiles;
+    bool reconnect = true;       // after a lost server, keep trying (same user)
+    double jitterDelayMs = 0.0;  // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
 };
@@ -181,6 +188,13 @@ public:
 
     const Welcome& welcome() const;
     const std::vector<uint8_t>& sceneBundle() const;
+    // The scene files the server sent with the bundle (each checked against its hash); the
+    // bundle's others are the ClientOptions::heldFiles the server was told of.
+    struct SceneFile {
+        ContentHash hash{};
+        std::vector<uint8_t> bytes;
+    };
+    const std::vector<SceneFile>& sceneFiles() const;
     // Sets the Pose list of the frames (from the bundle) before any frame is decoded.
     void setLayouts(std::vector<core::LayoutPtr> layouts);
 

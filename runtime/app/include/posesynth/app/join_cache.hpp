@@ -1,9 +1,11 @@
 #pragma once
 // The join client's cache folder (docs/network.md, "The client's cache"): scene bundles by their
-// content hash, each with its files unpacked beside it, bounded in size (oldest used evicted
-// first), and the session token of the last join to each server and user, so a restarted `join`
-// is recognised as the client coming back. Internal to runtime/app.
+// content hash, the model and motion files they name by theirs (files/<hash>, as sent: deflated;
+// unpacked into the scene's folder under their names), bounded in size together (oldest used evicted first), and the
+// session token of the last join to each server and user, so a restarted `join`
+// is recognised as the client coming back. Public so that tests can exercise it.
 
+#include "posesynth/core/result.hpp"
 #include "posesynth/net/messages.hpp"
 #include "posesynth/net/session_key.hpp"
 
@@ -40,10 +42,18 @@ public:
     // scenes/<hash>/. Empty on an error (the message in *error).
     std::filesystem::path keep(const std::vector<uint8_t>& bundle, const net::ContentHash& hash,
                                std::string* error) const;
-    // Evicts the least recently used scenes (bundle and files) beyond the size bound, never
-    // `current`; after its files are unpacked, so that they count.
-    void trim(const net::ContentHash& current) const;
-    uint64_t sizeBytes() const;  // of every kept scene
+    // Keeps a scene file the server sent (already checked against its hash) as files/<hash>.
+    bool keepFile(const net::ContentHash& hash, const std::vector<uint8_t>& bytes, std::string* error) const;
+    // The files held, most recently used first, at most net::kMaxHeldFiles (for the Resume).
+    std::vector<net::ContentHash> heldFiles() const;
+    // A file the scene names by hash: checked (size, then hash: a damaged copy is removed and is an
+    // error), marked used, and unpacked into the scene's folder as <index>_<name>; its path there.
+    core::Result<std::string> linkFile(const std::string& hashHex, const std::string& name, uint64_t bytes,
+                                       size_t index, const std::filesystem::path& sceneFolder) const;
+    // Evicts the least recently used scenes and files beyond the size bound, never `current` nor
+    // the files in `currentFiles` (hashes as hex); after its files are in place, so that they count.
+    void trim(const net::ContentHash& current, const std::vector<std::string>& currentFiles = {}) const;
+    uint64_t sizeBytes() const;  // of every kept scene and file
 
 private:
     std::filesystem::path root_;

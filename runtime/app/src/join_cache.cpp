@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace posesynth::app {
@@ -232,45 +233,68 @@ uint64_t JoinCache::sizeBytes() const {
 
 void JoinCache::trim(const net::ContentHash& current, const std::vector<std::string>& currentFiles) const {
     const std::string keepName = toHex(current);
-    struct Entry {
+    const fs::path scenes = root_ / "scenes";
+    const fs::path files = root_ / "files";
+    std::error_code ec;
+    // Which files each scene names (scenes/HASH.files), so that a scene goes with its own files.
+    std::string list;
+    for (const std::string& f : currentFiles) list += f + "\n";
+    writeWhole(scenes / (keepName + ".files"), list.data(), list.size());
+    struct Scene {
         std::string name;
         fs::file_time_type used;
         uint64_t bytes;
-        bool isFile;  // files/<hash>, else a scene
+        std::vector<std::string> files;
     };
-    std::vector<Entry> entries;
+    std::vector<Scene> kept;
     uint64_t total = 0;
-    std::error_code ec;
-    const fs::path scenes = root_ / "scenes";
     for (const auto& e : fs::directory_iterator(scenes, ec)) {
         const fs::path p = e.path();
         if (p.extension() != ".bundle") continue;
-        const std::string name = p.stem().string();
-        const uint64_t bytes = entryBytes(p) + entryBytes(scenes / name);
-        total += bytes;
-        entries.push_back({name, fs::last_write_time(p, ec), bytes, false});
+        Scene sc{p.stem().string(), fs::last_write_time(p, ec), 0, {}};
+        const fs::path listed = scenes / (sc.name + ".files");
+        sc.bytes = entryBytes(p) + entryBytes(scenes / sc.name) + entryBytes(listed);
+        std::ifstream in(listed);
+        for (std::string f; std::getline(in, f);)
+            if (!f.empty()) sc.files.push_back(f);
+        total += sc.bytes;
+        kept.push_back(std::move(sc));
     }
-    const fs::path files = root_ / "files";
+    std::map<std::string, uint64_t> fileBytes;
     for (const auto& e : fs::directory_iterator(files, ec)) {
-        const std::string name = e.path().filename().string();
         net::ContentHash h{};
-        if (!e.is_regular_file(ec) || !fromHex(name, h)) continue;
-        const uint64_t bytes = entryBytes(e.path());
-        total += bytes;
-        entries.push_back({name, fs::last_write_time(e.path(), ec), bytes, true});
+        if (!e.is_regular_file(ec) || !fromHex(e.path().filename().string(), h)) continue;
+        fileBytes[e.path().filename().string()] = entryBytes(e.path());
+        total += fileBytes[e.path().filename().string()];
     }
-    std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.used < b.used; });
-    for (const Entry& e : entries) {
+    std::map<std::string, int> refs;
+    for (const Scene& sc : kept)
+        for (const std::string& f : sc.files) refs[f]++;
+    auto dropFile = [&](const std::string& name) {
+        if (std::find(currentFiles.begin(), currentFiles.end(), name) != currentFiles.end()) return;
+        auto it = fileBytes.find(name);
+        if (it == fileBytes.end()) return;
+        fs::remove(files / name, ec);
+        total -= it->second;
+        fileBytes.erase(it);
+    };
+    // Files no kept scene names go first; then whole scenes, least recently used first, each with
+    // the files no other kept scene names.
+    std::vector<std::string> orphans;
+    for (const auto& [name, bytes] : fileBytes)
+        if (!refs.count(name)) orphans.push_back(name);
+    for (const std::string& name : orphans)
+        if (total > maxBytes_) dropFile(name);
+    std::sort(kept.begin(), kept.end(), [](const Scene& a, const Scene& b) { return a.used < b.used; });
+    for (const Scene& sc : kept) {
         if (total <= maxBytes_) break;
-        if (e.isFile) {
-            if (std::find(currentFiles.begin(), currentFiles.end(), e.name) != currentFiles.end()) continue;
-            fs::remove(files / e.name, ec);
-        } else {
-            if (e.name == keepName) continue;
-            fs::remove(scenes / (e.name + ".bundle"), ec);
-            fs::remove_all(scenes / e.name, ec);
-        }
-        total -= e.bytes;
+        if (sc.name == keepName) continue;
+        fs::remove(scenes / (sc.name + ".bundle"), ec);
+        fs::remove(scenes / (sc.name + ".files"), ec);
+        fs::remove_all(scenes / sc.name, ec);
+        total -= sc.bytes;
+        for (const std::string& f : sc.files)
+            if (--refs[f] == 0) dropFile(f);
     }
 }
 

@@ -212,8 +212,11 @@ struct Client::Impl {
             resume.sceneHash = bundleHash;
         else if (!welcomed && !options.cachedScene.empty())
             resume.sceneHash = cachedHash;
-        resume.heldFiles = options.heldFiles;
+        // The files held, each once (a repeated hash is malformed), the newest received first.
         for (const Client::SceneFile& f : files) resume.heldFiles.push_back(f.hash);  // a reconnect
+        for (const ContentHash& h : options.heldFiles)
+            if (std::find(resume.heldFiles.begin(), resume.heldFiles.end(), h) == resume.heldFiles.end())
+                resume.heldFiles.push_back(h);
         if (resume.heldFiles.size() > kMaxHeldFiles) resume.heldFiles.resize(kMaxHeldFiles);
         sendMessage(resume);
         Auth auth;

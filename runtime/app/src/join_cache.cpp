@@ -64,7 +64,7 @@ uint64_t entryBytes(const fs::path& p) {
     if (fs::is_regular_file(p, ec)) return fs::file_size(p, ec);
     uint64_t sum = 0;
     for (const auto& e : fs::recursive_directory_iterator(p, ec))
-        if (!e.is_symlink(ec) && e.is_regular_file(ec)) sum += e.file_size(ec);  // links: files/ counts them
+        if (!e.is_symlink(ec) && e.is_regular_file(ec)) sum += e.file_size(ec);  // a link is not the cache's
     return sum;
 }
 

@@ -95,6 +95,7 @@ add_executable(posesynth_config_tests
   unit/config/test_registry.cpp
   unit/config/test_plugins.cpp
   unit/config/test_plugin_rig_sources.cpp
+  unit/config/test_plugin_rig_sources_offline.cpp
   support/every_converter_graph.cpp
   unit/config/test_bad_input.cpp
   unit/config/test_cli_bad_input.cpp
@@ -129,7 +130,8 @@ target_compile_definitions(posesynth_config_tests PRIVATE POSESYNTH_SOURCE_DIR="
 posesynth_enable_plugins(posesynth_config_tests)
 add_subdirectory(plugins)
 add_dependencies(posesynth_config_tests posesynth_example_plugin posesynth_test_wrong_abi_plugin
-                 posesynth_test_taken_name_plugin posesynth_test_no_entry_plugin posesynth_test_bad_rig_source_plugin)
+                 posesynth_test_taken_name_plugin posesynth_test_no_entry_plugin posesynth_test_bad_rig_source_plugin
+                 posesynth_test_live_rig_source_plugin)
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(posesynth_avatars_tests unit/avatars/test_bvh.cpp)

@@ -84,7 +84,7 @@ bool PluginRegistrar::add(ConverterRegistry::Entry entry) {
 }
 
 // Called from a plugin's entry point, while PluginLoader::load holds Loaded::mutex.
-bool PluginRegistrar::addRigSource(RigSourceKind kind, PluginRigSourceFactory factory) {
+bool PluginRegistrar::addRigSource(RigSourceKind kind, PluginRigSourceFactory factory, PluginRigSourceCheck check) {
     const std::string what = "rig source kind '" + kind.name + "'";
     if (kind.name.empty()) {
         rejected_.push_back("registers a rig source kind with an empty name");
@@ -118,8 +118,12 @@ bool PluginRegistrar::addRigSource(RigSourceKind kind, PluginRigSourceFactory fa
         rejected_.push_back("registers " + what + ", a name already taken by a built-in rig source kind");
         return false;
     }
-    rigSources_.push_back({std::move(kind), std::move(factory), path_});
+    rigSources_.push_back({std::move(kind), std::move(factory), std::move(check), path_});
     return true;
+}
+
+bool PluginRegistrar::addRigSource(RigSourceKind kind, PluginRigSourceFactory factory) {
+    return addRigSource(std::move(kind), std::move(factory), PluginRigSourceCheck{});
 }
 
 class PluginLoader {

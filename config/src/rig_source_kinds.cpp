@@ -6,7 +6,7 @@ RigSourceKinds& RigSourceKinds::global() {
     static RigSourceKinds* kinds = [] {
         auto* k = new RigSourceKinds();
         k->add({"headset", "this machine's OpenXR runtime: the headset, controllers and trackers", {}});
-        k->add({"clip", "a motion-capture clip (BVH) replayed as the user's devices", {}});
+        k->add({"clip", "a motion-capture clip (BVH) replayed as the user's devices", {}, true});
         k->add({"remote", "a headset client of `posesynth serve`, over the network", {}});
         k->add({"none", "untracked: the user's body stays at rest", {}});
         return k;

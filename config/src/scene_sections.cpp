@@ -262,6 +262,7 @@ void readSource(Fields& f, UserSpec& u) {
         for (const std::string& key : kind->keys) {
             const Node v = f[key];
             if (!v.exists()) continue;
+            u.sourceOptionsWhere[key] = v.location();
             if (auto str = v.asString()) u.sourceOptions[key] = *str;
             else if (auto b = v.asBool()) u.sourceOptions[key] = *b ? "true" : "false";
             else if (auto n = v.asNumber(); n && std::isfinite(*n)) u.sourceOptions[key] = tomlread::formatNumber(*n);

@@ -8,7 +8,8 @@
 //   period_s = 6      # seconds per lap, [0.1, 3600]; default 4
 //   height = 1.7      # the head above the floor, metres, [0.5, 2.5]; default 1.7
 //
-// A rig source is one class (core::RigSource) plus one registration (addRigSource below).
+// A rig source is one class (core::RigSource) plus one registration (addRigSource below), here
+// with a key check (run by posesynth validate and every command's load) and offline = true.
 #include "posesynth/config/plugin.hpp"
 #include "posesynth/core/math.hpp"
 #include "posesynth/core/rig.hpp"
@@ -19,6 +20,7 @@
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace example {
 
@@ -61,10 +63,10 @@ private:
     float radius_, period_, height_;
 };
 
-// One of the kind's keys as a number in [lo, hi], else the fallback; false with `error` set
-// (naming the key and what was written) when the text is not such a number.
+// One of the kind's keys as a number in [lo, hi], else the fallback; false with an error (naming
+// the key and what was written) added to `errors` when the text is not such a number.
 bool numberKey(const config::UserSpec& user, const std::string& key, double lo, double hi, bool openLow, double& value,
-               std::string& error) {
+               std::vector<config::RigSourceKeyError>& errors) {
     const auto it = user.sourceOptions.find(key);
     if (it == user.sourceOptions.end()) return true;
     const char* text = it->second.c_str();
@@ -74,31 +76,48 @@ bool numberKey(const config::UserSpec& user, const std::string& key, double lo, 
     if (end == text || *end != '\0' || !inRange) {
         char range[64];
         std::snprintf(range, sizeof range, "%s%g, %g]", openLow ? "(" : "[", lo, hi);
-        error = "'" + key + "' must be a number in " + range + ", found " + it->second + " (source = \"" +
-                std::string(CircleSource::kKind) + "\", example plugin)";
+        errors.push_back({key, "'" + key + "' must be a number in " + range + ", found " + it->second +
+                                   " (source = \"" + std::string(CircleSource::kKind) + "\", example plugin)"});
         return false;
     }
     value = v;
     return true;
 }
 
-core::Result<std::unique_ptr<core::RigSource>> makeCircle(const config::UserSpec& user,
-                                                          const config::PluginRigSourceContext&) {
+struct CircleKeys {
     double radius = 1.0, period = 4.0, height = 1.7;
-    std::string error;
-    if (!numberKey(user, "radius", 0.0, 100.0, true, radius, error) ||
-        !numberKey(user, "period_s", 0.1, 3600.0, false, period, error) ||
-        !numberKey(user, "height", 0.5, 2.5, false, height, error))
-        return core::Status::error(error);
-    return std::unique_ptr<core::RigSource>(std::make_unique<CircleSource>(
-        static_cast<float>(radius), static_cast<float>(period), static_cast<float>(height)));
+};
+
+// The user's keys, each checked: what the factory refuses and what the check reports are one code.
+std::vector<config::RigSourceKeyError> readKeys(const config::UserSpec& user, CircleKeys& keys) {
+    std::vector<config::RigSourceKeyError> errors;
+    numberKey(user, "radius", 0.0, 100.0, true, keys.radius, errors);
+    numberKey(user, "period_s", 0.1, 3600.0, false, keys.period, errors);
+    numberKey(user, "height", 0.5, 2.5, false, keys.height, errors);
+    return errors;
 }
 
+std::vector<config::RigSourceKeyError> checkCircle(const config::UserSpec& user) {
+    CircleKeys keys;
+    return readKeys(user, keys);
+}
+
+core::Result<std::unique_ptr<core::RigSource>> makeCircle(const config::UserSpec& user,
+                                                          const config::PluginRigSourceContext&) {
+    CircleKeys keys;
+    if (const auto errors = readKeys(user, keys); !errors.empty()) return core::Status::error(errors.front().message);
+    return std::unique_ptr<core::RigSource>(std::make_unique<CircleSource>(
+        static_cast<float>(keys.radius), static_cast<float>(keys.period), static_cast<float>(keys.height)));
+}
+
+// offline = true: the rig is a function of the experiment time and the keys alone (no headset, no
+// wall clock), so evaluate and offline replays drive the user with it, deterministically.
 void registerCircleSource(config::PluginRegistrar& r) {
     r.addRigSource({std::string(CircleSource::kKind),
                     "example plugin: the devices walk a circle about the floor origin",
-                    {"radius", "period_s", "height"}},
-                   makeCircle);
+                    {"radius", "period_s", "height"},
+                    /*offline=*/true},
+                   makeCircle, checkCircle);
 }
 
 }  // namespace example

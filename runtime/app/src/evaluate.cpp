@@ -38,7 +38,8 @@ struct ClipRig {
     ClipUser user;
 };
 
-// The users evaluate drives: --rig USER=FILE.bvh, then the file's clip users. Not kExitOk: stop.
+// The users evaluate drives with clips: --rig USER=FILE.bvh, then the file's clip users (a user of
+// a kind that works offline is driven by its own source, evaluateSources). Not kExitOk: stop.
 int loadClipRigs(const EvaluateOptions& o, const config::Experiment& experiment, std::vector<ClipRig>& clipRigs,
                  std::ostream& out, std::ostream& err) {
     const core::Graph& graph = experiment.graph;
@@ -76,7 +77,12 @@ int loadClipRigs(const EvaluateOptions& o, const config::Experiment& experiment,
         if (!rig || std::any_of(clipRigs.begin(), clipRigs.end(), [&](const ClipRig& r) { return r.rig == *rig; }))
             continue;
         auto clipUser = ClipUser::forUser(u);
-        if (!clipUser) continue;
+        if (!clipUser) {
+            if (u.source == config::UserSpec::Source::Registered && !RigSourceRegistry::worksOffline(u.kindName()))
+                out << "user " << u.name << " stays at rest: source = \"" << u.kindName()
+                    << "\" does not work offline (its registration does not say offline = true)\n";
+            continue;
+        }
         if (!*clipUser) {
             err << o.file << ": user '" << u.name << "': " << clipUser->message() << '\n';
             return kExitFailure;
@@ -139,19 +145,26 @@ bool chosenPoses(const EvaluateOptions& o, const core::Graph& graph, std::vector
     return true;
 }
 
-// The clip users as rig sources, whatever their source kind: a user without a clip stays at rest.
-void clipSources(std::vector<ClipRig> clipRigs, SessionParts& parts) {
+// Every user's rig source, whatever its kind: its clip (loadClipRigs), else the source of its kind
+// when that works offline (RigSourceKind::offline, e.g. a plugin's; it samples the same fixed-step
+// clock, so evaluate stays deterministic), else none: the user stays at rest.
+void evaluateSources(std::vector<ClipRig> clipRigs, SessionParts& parts) {
     auto byRig = std::make_shared<std::map<size_t, ClipUser>>();
     for (ClipRig& r : clipRigs) byRig->emplace(r.rig, std::move(r.user));
-    parts.sources.setForEveryKind([byRig](const config::UserSpec& user,
-                                          RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-        const auto rig = context.experiment->graph.findRig(user.name);
-        const auto it = rig ? byRig->find(*rig) : byRig->end();
-        if (it == byRig->end()) return std::unique_ptr<core::RigSource>{};
-        auto source = clipRigSource(std::move(it->second));
-        byRig->erase(it);
-        return source;
-    });
+    const RigSourceRegistry builtin = RigSourceRegistry::builtin();
+    parts.sources.setForEveryKind(
+        [byRig, builtin](const config::UserSpec& user,
+                         RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+            const auto rig = context.experiment->graph.findRig(user.name);
+            const auto it = rig ? byRig->find(*rig) : byRig->end();
+            if (it == byRig->end()) {
+                if (RigSourceRegistry::worksOffline(user.kindName())) return builtin.create(user, context);
+                return std::unique_ptr<core::RigSource>{};
+            }
+            auto source = clipRigSource(std::move(it->second));
+            byRig->erase(it);
+            return source;
+        });
 }
 
 }  // namespace
@@ -194,9 +207,9 @@ int evaluate(const EvaluateOptions& o, std::ostream& out, std::ostream& err) {
     if (o.printOrder) out << graph.describeOrder();
     const std::string name = experiment.name.empty() ? o.file : experiment.name;
 
-    // The frame loop, offline: every frame at f / rate, the clips as the users' rigs, the CSV as
-    // the sink (experiment and graph belong to the loop from here on).
-    clipSources(std::move(clipRigs), parts);
+    // The frame loop, offline: every frame at f / rate, the clips and offline sources as the users'
+    // rigs, the CSV as the sink (experiment and graph belong to the loop from here on).
+    evaluateSources(std::move(clipRigs), parts);
     parts.input.offline = true;
     parts.input.needsXr = false;
     parts.input.rateHz = rate;

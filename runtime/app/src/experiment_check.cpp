@@ -4,6 +4,7 @@
 #include "posesynth/app/avatar_options.hpp"
 #include "posesynth/app/clip_user.hpp"
 #include "posesynth/avatars/gltf.hpp"
+#include "posesynth/config/plugin.hpp"
 #include "posesynth/core/file_read.hpp"
 #include "posesynth/recording/recording.hpp"
 #include "posesynth/xr/binds.hpp"
@@ -84,6 +85,23 @@ void checkUsers(const config::Experiment& e, std::vector<Diagnostic>& out) {
                     who + ": headless_motion: " + u.headlessMotion +
                         ": unknown motion file type (expected .toml or .bvh, or a recording folder)");
             }
+        }
+    }
+}
+
+// The keys of every user whose kind a plugin added, by the kind's own check (PluginRigSourceCheck):
+// each problem at the line of the key it names (the user's table for none), so a bad value is
+// refused here, not when the session starts. Pure and cheap: every command but join runs it.
+void checkRigSourceKeys(const config::Experiment& e, std::vector<Diagnostic>& out) {
+    for (const config::UserSpec& u : e.users) {
+        if (u.source != config::UserSpec::Source::Registered) continue;
+        const config::PluginRigSource* plugin = config::pluginRigSource(u.kindName());
+        if (!plugin || !plugin->check) continue;
+        for (const config::RigSourceKeyError& k : plugin->check(u)) {
+            const auto at = u.sourceOptionsWhere.find(k.key);
+            add(out, Diagnostic::Severity::Error, at != u.sourceOptionsWhere.end() ? at->second : u.where,
+                "user '" + u.name + "': " + k.message,
+                "source = \"" + plugin->kind.name + "\" is a rig source kind of plugin " + plugin->origin);
         }
     }
 }
@@ -211,6 +229,7 @@ std::vector<Diagnostic> checkExperimentFor(ExperimentCommand command, config::Ex
                                            std::ostream& notes) {
     const Skips skip = skipsOf(command);
     std::vector<Diagnostic> out;
+    if (command != ExperimentCommand::Join) checkRigSourceKeys(experiment, out);  // (join: the server's)
     if (!skip.userFiles) checkUsers(experiment, out);
     if (!skip.avatarModels) checkAvatars(experiment, out);
     if (!skip.trackerRoles) checkTrackerRoles(experiment, out);
@@ -254,6 +273,7 @@ bool checkJoinedScene(config::Experiment& scene, std::ostream& err) {
 
 std::vector<Diagnostic> checkReferencedFiles(const config::Experiment& experiment) {
     std::vector<Diagnostic> out;
+    checkRigSourceKeys(experiment, out);
     checkUsers(experiment, out);
     checkAvatars(experiment, out);
     checkTrackerRoles(experiment, out);

@@ -96,7 +96,8 @@ void submitChanges(core::ParameterPath& path, const Recording& rec, bool changed
 }
 
 // The offline replay's users: a recorded user replays its rig, one that was not recorded its clip
-// (if it has one); said in that order. The clips by rig, for the rig sources.
+// (if it has one), else its own source if its kind works offline (RigSourceKind::offline); said in
+// that order. The clips by rig, for the rig sources.
 using ClipsByRig = std::map<size_t, ClipUser>;
 int offlineUsers(const Recording& rec, config::Experiment& e, ClipsByRig& clips, std::ostream& out, std::ostream& err) {
     core::Graph& graph = e.graph;
@@ -111,7 +112,14 @@ int offlineUsers(const Recording& rec, config::Experiment& e, ClipsByRig& clips,
         if (!rig || std::find(rec.users.begin(), rec.users.end(), u.name) != rec.users.end()) continue;
         auto clip = ClipUser::forUser(u);
         if (!clip) {
-            out << "user " << u.name << " is not in the recording and has no clip: it stays at rest\n";
+            if (RigSourceRegistry::worksOffline(u.kindName()))
+                out << "user " << u.name << " (not recorded) is driven by its source \"" << u.kindName() << "\"\n";
+            else
+                out << "user " << u.name << " is not in the recording and has no clip"
+                    << (u.source == config::UserSpec::Source::Registered
+                            ? " (source = \"" + std::string(u.kindName()) + "\" does not work offline)"
+                            : std::string())
+                    << ": it stays at rest\n";
             continue;
         }
         if (!*clip) {
@@ -124,20 +132,25 @@ int offlineUsers(const Recording& rec, config::Experiment& e, ClipsByRig& clips,
     return kExitOk;
 }
 
-// Offline, every user's rig source, whatever its kind: the recorded rig, else its clip, else none.
+// Offline, every user's rig source, whatever its kind: the recorded rig, else its clip, else the
+// source of its kind if that works offline (on the recorded clock), else none.
 void offlineSources(const std::shared_ptr<const Recording>& rec, ClipsByRig clipsByRig, SessionParts& parts) {
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     auto clips = std::make_shared<ClipsByRig>(std::move(clipsByRig));
+    const RigSourceRegistry builtin = RigSourceRegistry::builtin();
     parts.sources.setForEveryKind(
-        [rec, rows, clips](const config::UserSpec& user,
-                           RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+        [rec, rows, clips, builtin](const config::UserSpec& user,
+                                    RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
             const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
             if (it != rec->users.end())
                 return std::unique_ptr<core::RigSource>(
                     std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
             const auto rig = context.experiment->graph.findRig(user.name);
             const auto clip = rig ? clips->find(*rig) : clips->end();
-            if (clip == clips->end()) return std::unique_ptr<core::RigSource>{};
+            if (clip == clips->end()) {
+                if (RigSourceRegistry::worksOffline(user.kindName())) return builtin.create(user, context);
+                return std::unique_ptr<core::RigSource>{};
+            }
             auto source = clipRigSource(std::move(clip->second));
             clips->erase(clip);
             return source;

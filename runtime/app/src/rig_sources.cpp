@@ -39,6 +39,11 @@ bool RigSourceRegistry::has(std::string_view kind) const {
     return factories_.find(kind) != factories_.end() || (plugins_ && config::pluginRigSource(kind));
 }
 
+bool RigSourceRegistry::worksOffline(std::string_view kind) {
+    const config::RigSourceKind* k = config::RigSourceKinds::global().find(kind);
+    return k && k->offline;
+}
+
 core::Result<std::unique_ptr<core::RigSource>> RigSourceRegistry::create(const config::UserSpec& user,
                                                                          RigSourceContext& context) const {
     const auto it = factories_.find(user.kindName());

@@ -125,7 +125,7 @@ void describeUserStarts(const config::Experiment& e, std::ostream& out) {
             continue;
         }
         if (u.source != config::UserSpec::Source::Clip) {
-            out << sourceName(u.source);
+            out << u.kindName();
             if (u.source == config::UserSpec::Source::Headset || u.source == config::UserSpec::Source::Remote)
                 out << ", starts where the participant stands (the room's frame)";
             out << '\n';

@@ -168,6 +168,7 @@ struct UserSpec {
     // Registered: the kind's own keys of the user's table (RigSourceKind::keys), as text (numbers
     // in their shortest form, true/false).
     std::map<std::string, std::string> sourceOptions;
+    std::map<std::string, SourceLocation> sourceOptionsWhere;  // where each of them is written
     // The source's name as experiment files write it ("headset", ..., or the registered kind).
     std::string_view kindName() const;
     OnLeave onLeave = OnLeave::Freeze;

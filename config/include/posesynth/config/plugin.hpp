@@ -7,7 +7,7 @@
 //
 //     void registerTypes(posesynth::config::PluginRegistrar& r) {
 //         r.add<MyMapper>("what it does", makeMyMapper);
-//         r.addRigSource({"my_tracker", "what drives the user's rig", {"its_key"}}, makeMyTracker);
+//         r.addRigSource({"my_tracker", "what drives the user's rig", {"its_key"}}, makeMyTracker, checkMyTracker);
 //     }
 //     POSESYNTH_PLUGIN(registerTypes)
 //
@@ -33,7 +33,9 @@
 // Bump when a type a plugin uses (Converter, ConverterSpec, the registry's Entry, Pose, Rig,
 // RigSource, UserSpec, PluginRigSourceContext, ...) changes its layout or virtual functions.
 // 4: rig source kinds (PluginRegistrar::addRigSource).
-#define POSESYNTH_PLUGIN_ABI_VERSION 4u
+// 5: RigSourceKind::offline, a rig source kind's key check (PluginRigSourceCheck),
+//    UserSpec::sourceOptionsWhere.
+#define POSESYNTH_PLUGIN_ABI_VERSION 5u
 
 extern "C" {
 // The registry handle a plugin's entry point receives; it is a posesynth::config::PluginRegistrar.
@@ -58,11 +60,25 @@ struct PluginRigSourceContext {
 using PluginRigSourceFactory = std::function<core::Result<std::unique_ptr<core::RigSource>>(
     const UserSpec& user, const PluginRigSourceContext& context)>;
 
-// A rig source kind a loaded plugin added, with its factory.
+// One problem with a user's keys of a kind: `key` is one of the kind's keys (the diagnostic is
+// put at the line where the user's table writes it), or empty for the user's table as a whole
+// (e.g. a key that must be written and is not); `message` says what is wrong and names the key.
+struct RigSourceKeyError {
+    std::string key;
+    std::string message;
+};
+// Checks a user's keys of the kind (user.sourceOptions) without making the source: what the
+// factory would refuse, all of it. Every command's experiment check calls it while the file is
+// loaded (posesynth validate, run, evaluate, serve, replay), so a bad value is reported at its
+// file, line and key before any session starts. Must be cheap and touch no device. Empty: fine.
+using PluginRigSourceCheck = std::function<std::vector<RigSourceKeyError>(const UserSpec& user)>;
+
+// A rig source kind a loaded plugin added, with its factory and key check.
 struct PluginRigSource {
     RigSourceKind kind;
     PluginRigSourceFactory factory;
-    std::string origin;  // the plugin file
+    PluginRigSourceCheck check;  // may be empty: the keys are then checked by the factory alone
+    std::string origin;          // the plugin file
 };
 
 // Collects the types and rig source kinds one plugin registers. Nothing reaches the registries
@@ -82,6 +98,12 @@ public:
     // with the kind's own keys (kind.keys) beside it. False (and the load fails, naming it) for an
     // empty name or factory, a key the loader reads itself ("source", "clip", ...), or a kind
     // taken (a built-in kind, the app's, another plugin's) or registered twice by this plugin.
+    // kind.offline (default false) is the plugin's promise that its source needs nothing live
+    // (its rig depends on the sample request and the user's keys only): evaluate and offline
+    // replays then drive the user with it. `check` (optional) checks a user's keys up front.
+    bool addRigSource(RigSourceKind kind, PluginRigSourceFactory factory, PluginRigSourceCheck check);
+    // (Out of line, as in ABI 4: a plugin built for another version still loads far enough for
+    // its entry point to report that version.)
     bool addRigSource(RigSourceKind kind, PluginRigSourceFactory factory);
 
 private:

@@ -5,7 +5,8 @@
 // "none" (the loader knows their fields). The app adds the kinds of the rig sources it
 // registers (runtime/app/src/rig_sources.cpp, docs/architecture.md "How to add a rig source");
 // such a kind reads the user-table keys it declares, kept as text in UserSpec::sourceOptions.
-// Kinds are added at start-up, before experiments are loaded; reading is then thread-safe.
+// Each kind says whether it works offline (RigSourceKind::offline). Kinds are added at start-up, before experiments are
+// loaded; reading is then thread-safe.
 #include <string>
 #include <string_view>
 #include <vector>
@@ -16,6 +17,13 @@ struct RigSourceKind {
     std::string name;               // as experiment files write it: source = "name"
     std::string description;        // one line: what drives the user's rig
     std::vector<std::string> keys;  // the [users.NAME] keys this kind reads, besides `source`
+    // The source works offline: it needs no headset (no OpenXR) and its rig is a function of the
+    // sample request alone (the experiment time and frame) and the user's keys, so `posesynth
+    // evaluate` and an offline replay (`replay --csv`, for a user the recording lacks) drive the
+    // user with it on their fixed-step clock and stay deterministic. False: those commands leave
+    // the user at rest (a live device: headset, remote; or a source that reads the wall clock or
+    // the network). Built in: only "clip" is offline. A kind says so where it is registered.
+    bool offline = false;
 };
 
 class RigSourceKinds {

@@ -66,6 +66,9 @@ public:
     // evaluate's clips stand in for whatever source a user has).
     void setForEveryKind(const RigSourceFactory& factory);
     bool has(std::string_view kind) const;
+    // Whether a kind works offline (config::RigSourceKind::offline, said where it is registered):
+    // evaluate and offline replays drive a user of such a kind with its builtin() source.
+    static bool worksOffline(std::string_view kind);
     // Null result (no error) for a user whose kind has no factory here (e.g. "none").
     core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user,
                                                           RigSourceContext& context) const;

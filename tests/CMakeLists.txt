@@ -131,7 +131,7 @@ posesynth_enable_plugins(posesynth_config_tests)
 add_subdirectory(plugins)
 add_dependencies(posesynth_config_tests posesynth_example_plugin posesynth_test_wrong_abi_plugin
                  posesynth_test_taken_name_plugin posesynth_test_no_entry_plugin posesynth_test_bad_rig_source_plugin
-                 posesynth_test_live_rig_source_plugin)
+                 posesynth_test_live_rig_source_plugin posesynth_test_abi4_rig_source_plugin)
 gtest_discover_tests(posesynth_config_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(posesynth_avatars_tests unit/avatars/test_bvh.cpp)

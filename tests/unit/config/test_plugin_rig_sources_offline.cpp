@@ -262,3 +262,19 @@ TEST(PluginRigSourcesOffline, AKindWithoutACheckIsCheckedByItsFactoryWhenTheSess
     EXPECT_EQ(app::runSession(o, parts, out, err), app::kExitFailure) << out.str();
     EXPECT_NE(err.str().find(file.string() + ": user 'A': 'port' must be 1"), std::string::npos) << err.str();
 }
+
+TEST(PluginRigSourcesOffline, ARigSourcePluginBuiltForTheLastAbiIsRefusedByItsVersion) {
+    // ABI 5 added RigSourceKind::offline and the key check; a plugin built for 4 loads (the
+    // two-argument addRigSource it refers to is still there) and is refused by its version.
+    EXPECT_GT(config::kPluginAbiVersion, 4u);
+    config::ConverterRegistry registry;
+    const std::string file = std::string(POSESYNTH_TEST_PLUGIN_DIR) + "/libposesynth_test_abi4_rig_source_plugin.so";
+    const core::Status s = config::loadPlugin(file, registry);
+    ASSERT_FALSE(s);
+    EXPECT_NE(s.message().find("was built for plugin ABI version 4; this PoseSynth loads version " +
+                               std::to_string(config::kPluginAbiVersion)),
+              std::string::npos)
+        << s.message();
+    EXPECT_EQ(config::pluginRigSource("test_abi4_kind"), nullptr);
+    EXPECT_EQ(config::RigSourceKinds::global().find("test_abi4_kind"), nullptr);
+}

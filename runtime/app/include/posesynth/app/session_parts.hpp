@@ -63,7 +63,8 @@ public:
         add(std::string_view(config::sourceName(kind)), std::move(factory));
     }
     // The same factory for every kind experiment files know (a replay's recorded rigs and
-    // evaluate's clips stand in for whatever source a user has).
+    // evaluate's clips stand in for whatever source a user has; for a user without either, the
+    // factory of an offline kind is builtin()'s, see worksOffline).
     void setForEveryKind(const RigSourceFactory& factory);
     bool has(std::string_view kind) const;
     // Whether a kind works offline (config::RigSourceKind::offline, said where it is registered):

@@ -79,8 +79,8 @@ struct Row {
     double p[3];
 };
 
-// The CSV's rows of one joint, by frame.
-std::map<uint64_t, Row> jointRows(const std::string& csv, const std::string& joint) {
+// The CSV's rows of one joint (of one Pose, or of any), by frame.
+std::map<uint64_t, Row> jointRows(const std::string& csv, const std::string& joint, const std::string& pose = {}) {
     std::map<uint64_t, Row> rows;
     std::istringstream in(csv);
     std::string line;
@@ -89,7 +89,7 @@ std::map<uint64_t, Row> jointRows(const std::string& csv, const std::string& joi
         std::vector<std::string> f;
         std::stringstream ls(line);
         for (std::string field; std::getline(ls, field, ',');) f.push_back(field);
-        if (f.size() != 11 || f[3] != joint) continue;
+        if (f.size() != 11 || f[3] != joint || (!pose.empty() && f[2] != pose)) continue;
         rows[std::stoull(f[0])] = {std::stod(f[1]), {std::stod(f[8]), std::stod(f[9]), std::stod(f[10])}};
     }
     return rows;
@@ -277,4 +277,48 @@ TEST(PluginRigSourcesOffline, ARigSourcePluginBuiltForTheLastAbiIsRefusedByItsVe
         << s.message();
     EXPECT_EQ(config::pluginRigSource("test_abi4_kind"), nullptr);
     EXPECT_EQ(config::RigSourceKinds::global().find("test_abi4_kind"), nullptr);
+}
+
+TEST(PluginRigSourcesOffline, BesideACircleUserAHeadsetUserStaysAtRestInEvaluateAsBefore) {
+    const fs::path dir = workDir("mixed");
+    const fs::path file = write(dir, "mixed.toml",
+                                "version = 1\nrate_hz = 90\n[plugins]\npaths = [\"" + kExamplePlugin +
+                                    "\"]\n[poses]\nbody = \"humanoid\"\nother = \"humanoid\"\n"
+                                    "[[converters]]\nname = \"ik\"\ntype = \"ik\"\nuser = \"A\"\noutput = \"body\"\n"
+                                    "[[converters]]\nname = \"ik2\"\ntype = \"ik\"\nuser = \"H\"\noutput = \"other\"\n"
+                                    "[users.A]\nsource = \"example_circle\"\n[users.H]\nsource = \"headset\"\n");
+    const Cli r = cli({"evaluate", file.string(), "--frames", "60", "--csv", (dir / "mixed.csv").string()});
+    ASSERT_EQ(r.code, app::kExitOk) << r.out << r.err;
+    EXPECT_EQ(r.out.find("user H stays at rest"), std::string::npos) << r.out;  // no note for a built-in kind
+    const std::string csv = readFile(dir / "mixed.csv");
+    const auto walker = jointRows(csv, "Head", "body");
+    const auto still = jointRows(csv, "Head", "other");
+    ASSERT_EQ(walker.size(), 60u);
+    ASSERT_EQ(still.size(), 60u);
+    EXPECT_GT(std::hypot(walker.rbegin()->second.p[0] - walker.begin()->second.p[0],
+                         walker.rbegin()->second.p[2] - walker.begin()->second.p[2]),
+              0.5);
+    for (const auto& [frame, row] : still)
+        for (int k = 0; k < 3; ++k) EXPECT_EQ(row.p[k], still.begin()->second.p[k]) << frame;  // no headset here
+}
+
+TEST(PluginRigSourcesOffline, ARecordedCircleUserReplaysItsRecordedRigNotItsSource) {
+    const fs::path dir = workDir("recorded");
+    const fs::path circle =
+        write(dir, "circle.toml", experiment(kExamplePlugin, "source = \"example_circle\"\nradius = 1.5\n"));
+    app::RunOptions o;  // a session (paced, no OpenXR) recorded with A's rig
+    o.file = circle.string();
+    o.frames = 30;
+    o.recordFile = (dir / "rec").string();
+    app::SessionParts parts;
+    parts.input.needsXr = false;
+    std::ostringstream out, err;
+    ASSERT_EQ(app::runSession(o, parts, out, err), app::kExitOk) << out.str() << err.str();
+    // Replayed with another radius: A's recorded rig drives it, so the Poses are the recorded ones.
+    const fs::path wider =
+        write(dir, "wider.toml", experiment(kExamplePlugin, "source = \"example_circle\"\nradius = 3\n"));
+    const Cli r = cli({"replay", (dir / "rec").string(), wider.string(), "--csv", (dir / "replayed.csv").string()});
+    ASSERT_EQ(r.code, app::kExitOk) << r.out << r.err;
+    EXPECT_NE(r.out.find("user A replays its recorded rig"), std::string::npos) << r.out;
+    EXPECT_EQ(readFile(dir / "replayed.csv"), readFile(dir / "rec" / "poses.csv"));
 }

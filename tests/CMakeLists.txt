@@ -60,7 +60,8 @@ target_compile_definitions(posesynth_net_session_tests PRIVATE POSESYNTH_SOURCE_
 gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS net RUN_SERIAL TRUE)
 # runtime/net under stray traffic and faults: floods, a client coming back, lockstep losing a client, lossy joins.
 add_executable(posesynth_net_fault_tests net/test_stray_traffic.cpp net/test_faults.cpp net/lossy_relay.cpp
-               net/test_scene_motion.cpp net/test_scene_files.cpp)
+               net/test_scene_motion.cpp net/test_scene_files.cpp
+               net/test_rejoin.cpp)
 target_link_libraries(posesynth_net_fault_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
                       posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_fault_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -250,3 +251,10 @@ foreach(entry IN LISTS net_lossy_cases)
                        ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
   math(EXPR net_lossy_port "${net_lossy_port} + 3")
 endforeach()
+# Joins in a row through one relay (the same client at one address and port): one attempt each.
+add_test(NAME net_lossy_rejoin
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join_lossy.sh $<TARGET_FILE:posesynth>
+                 $<TARGET_FILE:posesynth_net_relay> $<TARGET_FILE:posesynth_net_flood> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/net_lossy_rejoin 7700 rejoin)
+set_tests_properties(net_lossy_rejoin PROPERTIES LABELS "net_lossy;gpu" TIMEOUT 300 RUN_SERIAL TRUE
+                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")

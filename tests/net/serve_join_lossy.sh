@@ -14,6 +14,8 @@
 #                                 join takes at most 1 s longer than on the quiet server just before
 #   cache                         a join killed and restarted is recognised (its token) and uses
 #                                 its cached scene; the cache keeps to its bound; no temp folders
+#   rejoin                        joins in a row through one loss-free relay (every client at the
+#                                 relay's one upstream port): each needs one connection attempt
 # Usage: serve_join_lossy.sh POSESYNTH RELAY FLOOD SOURCE_DIR WORK_DIR PORT CASE [ARGS...]
 set -uo pipefail
 P=$1; RELAY=$2; FLOOD=$3; SRC=$4; WORK=$5; PORT=$6; CASE=$7; shift 7
@@ -157,6 +159,27 @@ cache)
       >a3.log 2>&1 || fail "A's third join failed"
   (( $(field a3.json scene_bytes) > 200000 )) || fail "A's evicted scene was not sent again"
   echo "cache: restarted join recognised, its scene from the cache; bounded to one scene; no temp folders"
+  ;;
+rejoin)
+  # Join, leave, join again at once through the same relay: the server sees each client at the
+  # relay's address and port, so whatever it still sent for the last connection reached the next
+  # (a disconnect resent for a second ended a new connection: another attempt, ~0.5 s).
+  serve serve.log --seconds 60
+  timeout 70 "$RELAY" "$RPORT" "$PORT" 0 0 55 1 >relay.log 2>&1 &
+  serving serve.log
+  for i in 1 2 3 4; do
+    timeout 30 "$P" join "127.0.0.1:$RPORT" --key-file session.key --as A --headless --frames 20 \
+        --summary "j$i.json" >"j$i.log" 2>&1 || fail "join $i through the relay failed"
+    line=$(grep -o "joined in .*attempt(s)" "j$i.log") || fail "join $i logged no join line"
+    attempts=$(sed 's/.*, \([0-9]*\) attempt(s)/\1/' <<<"$line")
+    echo "join $i: $line (join_ms $(field "j$i.json" join_ms))"
+    (( attempts == 1 )) || fail "join $i needed $attempts connection attempts through the relay"
+    grep -q "lost the server" "j$i.log" && fail "join $i lost the server (cut by the last connection)"
+  done
+  for _ in $(seq 40); do (( $(grep -c "^net: user A left" serve.log) == 4 )) && break; sleep 0.05; done
+  (( $(grep -c "^net: user A left" serve.log) == 4 )) || fail "the server did not see each client leave"
+  grep -q "stale connection retired" serve.log && fail "a clean leave left a stale connection to retire"
+  echo "rejoin: 4 joins in a row through one relay, one attempt each"
   ;;
 *) fail "unknown case '$CASE'" ;;
 esac

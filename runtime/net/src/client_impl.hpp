@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <thread>
 
 namespace posesynth::net {
@@ -133,6 +134,12 @@ struct Client::Impl {
             return false;
         }
         address.port = options.port;
+        // ENet numbers a connection ++randomSeed, seeded from the host's heap address and the
+        // second: a new client in the same process and second would repeat the connection ID of
+        // the last one, and a server still holding that connection at the same address and port
+        // (a relay, a NAT reusing its mapping) takes the request for a repeat and ignores it.
+        const Nonce seed = randomNonce();
+        std::memcpy(&host->randomSeed, seed.data(), sizeof host->randomSeed);
         peer = enet_host_connect(host, &address, kChannels, 0);
         if (!peer) {
             refusal = "cannot start a connection to " + options.host;

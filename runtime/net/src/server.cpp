@@ -189,8 +189,12 @@ void Server::Impl::onReceive(ENetPeer* e, std::span<const uint8_t> data) {
             onPing(*p, data);
             return;
         case MessageType::Leave:
+            // The client disconnects itself right after its Leave; the server only waits for that
+            // (acknowledged, it ends the connection at once) or, past the grace, forgets the peer
+            // silently (expire). A disconnect of the server's own would race the client's, go
+            // unacknowledged (the client is gone) and be resent to its address for a second, where
+            // the same client may already be connecting again (the same socket, a relay or NAT).
             freeUser(*p, "left");
-            enet_peer_disconnect_later(e, kDisconnectLeave);
             return;
         default:
             // Only the server sends everything else (parameters among them): a client's is dropped.

@@ -40,7 +40,9 @@ void Server::Impl::refuse(Peer& p, RefuseReason reason, const std::string& text)
     r.text = text.substr(0, kMaxTextBytes);
     sendMessage(p, r);
     drops.count(refusalReason(reason), monotonicNs(), who(p.peer) + ": " + text);
-    enet_peer_disconnect_later(p.peer, 0);
+    // The client disconnects when it reads the refusal; past the grace the peer is forgotten
+    // silently (expire): no disconnect of the server's to an address the client may be connecting
+    // from again (it retries a refusal as "user taken" from the same socket).
     p.closing = true;
     p.closingSinceNs = monotonicNs();
 }
@@ -73,10 +75,29 @@ void Server::Impl::onConnect(ENetPeer* e) {
     peers.push_back(std::move(p));
 }
 
+// Another ENet connection (or open handshake) at the same address and port as `peer`: the same
+// client's socket connecting again (or, behind a relay or NAT, whoever has that mapping now).
+bool Server::Impl::addressInUse(const ENetPeer* peer) const {
+    for (size_t i = 0; i < host->peerCount; ++i) {
+        const ENetPeer& q = host->peers[i];
+        if (&q != peer && q.state != ENET_PEER_STATE_DISCONNECTED && q.address.host == peer->address.host &&
+            q.address.port == peer->address.port)
+            return true;
+    }
+    return false;
+}
+
 void Server::Impl::drop(Peer& p, DropReason reason, uint32_t data) {
     drops.count(reason, monotonicNs(), who(p.peer));
     freeUser(p, dropReasonName(reason));
-    enet_peer_disconnect_now(p.peer, data);  // no event follows: forget the peer here
+    // No event follows either way: forget the peer here. A disconnect goes to the peer's address
+    // and port, and ENet's 2-bit session ID (unchecked while connecting) cannot tell a newer
+    // connection there from this one: where another connection shares them, the disconnect would
+    // end that one, so this peer is reset without a word.
+    if (addressInUse(p.peer))
+        enet_peer_reset(p.peer);
+    else
+        enet_peer_disconnect_now(p.peer, data);
     Peer* gone = &p;
     peers.erase(std::remove_if(peers.begin(), peers.end(), [&](const auto& q) { return q.get() == gone; }),
                 peers.end());
@@ -103,7 +124,7 @@ void Server::Impl::expire(int64_t nowNs) {
             continue;
         }
         if (*why == DropReason::Count) {  // refused or left and still there: its counts are done
-            enet_peer_disconnect_now(p.peer, 0);
+            enet_peer_reset(p.peer);  // silently: its client has gone or is connecting afresh (refuse)
             peers.erase(peers.begin() + ptrdiff_t(i));
             continue;
         }

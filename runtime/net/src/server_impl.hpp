@@ -115,6 +115,7 @@ struct Server::Impl {
     void onDisconnect(ENetPeer* e, uint32_t data);
     void freeUser(Peer& p, const char* why);
     void drop(Peer& p, DropReason reason, uint32_t data = 0);  // disconnects now and forgets it
+    bool addressInUse(const ENetPeer* peer) const;             // another connection at its address and port
     void expire(int64_t nowNs);                                // deadlines of unauthenticated peers
     int pickUser(const Peer& p, RefuseReason& reason, std::string& text) const;
     void onHello(Peer& p, std::span<const uint8_t> data, const Header& h);

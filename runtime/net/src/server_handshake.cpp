@@ -124,7 +124,7 @@ void Server::Impl::expire(int64_t nowNs) {
             continue;
         }
         if (*why == DropReason::Count) {  // refused or left and still there: its counts are done
-            enet_peer_reset(p.peer);  // silently: its client has gone or is connecting afresh (refuse)
+            enet_peer_reset(p.peer);      // silently: its client has gone or is connecting afresh (refuse)
             peers.erase(peers.begin() + ptrdiff_t(i));
             continue;
         }

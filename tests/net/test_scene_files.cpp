@@ -12,6 +12,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <string>
 
 using namespace posesynth;
 using namespace posesynth::test;
@@ -83,7 +85,88 @@ Joined joinWithCache(net::Server& s, const net::SessionKey& key, const app::Join
     return out;
 }
 
+// What `join` does (app::readJoinedScene): the scene read with the cache, a damaged cached file
+// fetched again within the join. `log`: the client's log lines.
+Joined joinLikeJoin(net::Server& s, const net::SessionKey& key, const app::JoinCache& cache,
+                    const std::vector<uint8_t>& cachedScene, std::vector<std::string>& log) {
+    Joined out;
+    net::ClientOptions co = liveClientOptions(s.port(), key, "A");
+    co.connectTimeoutSeconds = 10.0;
+    co.reconnect = false;
+    co.cachedScene = cachedScene;
+    co.heldFiles = cache.heldFiles();
+    co.log = [&log](const std::string& l) { log.push_back(l); };
+    ServerThread serving(s);  // also while the scene is read: a refetch connects again
+    auto c = net::Client::connect(co);
+    if (!c) {
+        out.error = c.message();
+        return out;
+    }
+    out.client = std::move(c.value());
+    const net::ContentHash hash = net::contentHash(out.client->sceneBundle());
+    const fs::path folder = cache.keep(out.client->sceneBundle(), hash, &out.error);
+    std::map<std::string, std::vector<std::string>> userPoses;
+    auto scene =
+        app::readJoinedScene(*out.client, cache, out.client->sceneBundle(), hash, folder, "A", userPoses, co.log);
+    if (!scene)
+        out.error = scene.message();
+    else
+        out.scene = std::move(scene.value());
+    return out;
+}
+
+bool logHas(const std::vector<std::string>& log, const std::string& a, const std::string& b = {}) {
+    for (const std::string& l : log)
+        if (l.find(a) != std::string::npos && l.find(b) != std::string::npos) return true;
+    return false;
+}
+
 }  // namespace
+
+TEST(SceneFiles, ADamagedCachedFileIsFetchedAgainWithinTheSameJoin) {
+    if (!fs::exists(kModel)) GTEST_SKIP() << kModel << " is not installed";
+    const fs::path root = fs::temp_directory_path() / ("posesynth_scene_refetch_" + std::to_string(::getpid()));
+    fs::remove_all(root);
+    const app::JoinCache cache(root, uint64_t(1) << 30);
+    const net::SessionKey key = net::generateKey();
+    const config::Experiment e = withModel(0.35f);
+    auto s = serverFor(e, key);
+    ASSERT_TRUE(s);
+    std::vector<std::string> log1;
+    Joined j1 = joinLikeJoin(*s, key, cache, {}, log1);
+    ASSERT_TRUE(j1.scene) << j1.error;
+    ASSERT_EQ(j1.client->sceneFiles().size(), 1u) << "the first join receives the model";
+    const std::vector<uint8_t> sent = j1.client->sceneFiles()[0].bytes;
+    const std::string hashHex = app::hexOf(net::contentHash(sent));
+    const fs::path cached = root / "files" / hashHex;
+    const std::vector<uint8_t> bundle = j1.client->sceneBundle();
+    j1.client.reset();
+    ASSERT_EQ(bytesOf(cached), sent);
+
+    // Damaged between the joins (same size: only its hash tells).
+    {
+        std::fstream f(cached, std::ios::binary | std::ios::in | std::ios::out);
+        f.seekp(1000);
+        f.put(char(sent[1000] ^ 0x5a));
+    }
+    ASSERT_NE(bytesOf(cached), sent);
+    std::vector<std::string> log2;
+    Joined j2 = joinLikeJoin(*s, key, cache, bundle, log2);  // the cache still lists the file as held
+    ASSERT_TRUE(j2.scene) << "the join succeeds in one go: " << j2.error;
+    for (const std::string& l : log2) std::printf("join 2: %s\n", l.c_str());
+    EXPECT_TRUE(logHas(log2, "2CylinderEngine.glb", "damaged")) << "a log line names the file";
+    EXPECT_TRUE(logHas(log2, hashHex, "fetching it again"));
+    EXPECT_TRUE(logHas(log2, hashHex, "replaced in the cache"));
+    ASSERT_EQ(j2.client->sceneFiles().size(), 1u) << "the server sent the file again";
+    EXPECT_EQ(j2.client->sceneFiles()[0].bytes, sent);
+    EXPECT_EQ(bytesOf(cached), sent) << "the cached copy is replaced";
+    EXPECT_EQ(bytesOf(j2.scene->avatars.at(0).modelPath), bytesOf(kModel)) << "the scene uses the good model";
+    EXPECT_EQ(s->userRecord(0).lastSceneBytes, uint64_t(bundle.size() + sent.size()))
+        << "the refetch: the bundle and the damaged file, nothing else";
+    j2.client.reset();
+    s.reset();
+    fs::remove_all(root);
+}
 
 TEST(SceneFiles, AChangedSceneIsSentWithoutTheModelTheClientHolds) {
     if (!fs::exists(kModel)) GTEST_SKIP() << kModel << " is not installed";

@@ -1,5 +1,8 @@
 #include "posesynth/app/join_cache.hpp"
 
+#include "posesynth/app/scene_bundle.hpp"
+#include "posesynth/net/session.hpp"
+
 #include "bundle_deflate.hpp"
 
 #include <signal.h>
@@ -191,7 +194,7 @@ std::vector<net::ContentHash> JoinCache::heldFiles() const {
 }
 
 core::Result<std::string> JoinCache::linkFile(const std::string& hashHex, const std::string& name, uint64_t bytes,
-                                              size_t index, const fs::path& sceneFolder) const {
+                                              size_t index, const fs::path& sceneFolder, bool* damaged) const {
     const fs::path file = root_ / "files" / hashHex;
     const std::string what = "scene file '" + name + "' (" + hashHex + ")";
     std::error_code ec;
@@ -204,8 +207,9 @@ core::Result<std::string> JoinCache::linkFile(const std::string& hashHex, const 
         toHex(net::contentHash(content)) != hashHex) {
         in.close();
         fs::remove(file, ec);
+        if (damaged) *damaged = true;
         return core::Status::error(file.string() + ": the cached " + what +
-                                   " is damaged (its hash does not match): removed; join again to fetch it");
+                                   " is damaged (its hash does not match): removed");
     }
     fs::last_write_time(file, fs::file_time_type::clock::now(), ec);  // used now
     std::string safe = name;
@@ -296,6 +300,71 @@ void JoinCache::trim(const net::ContentHash& current, const std::vector<std::str
         for (const std::string& f : sc.files)
             if (--refs[f] == 0) dropFile(f);
     }
+}
+
+namespace {
+
+// One reading of the joined scene: the sent files kept, the others linked from the cache; the
+// hashes of cached files found damaged (and removed) in *damaged.
+core::Result<std::unique_ptr<config::Experiment>> readOnce(const net::Client& c, const JoinCache& cache,
+                                                           std::span<const uint8_t> sceneBytes, const fs::path& folder,
+                                                           const std::string& user,
+                                                           std::map<std::string, std::vector<std::string>>& userPoses,
+                                                           std::vector<std::string>& files,
+                                                           std::vector<net::ContentHash>& damaged) {
+    std::string cacheError;
+    for (const net::Client::SceneFile& f : c.sceneFiles())
+        if (!cache.keepFile(f.hash, f.bytes, &cacheError))
+            return core::Status::error(cacheError + " (set POSESYNTH_CACHE_DIR to a writable folder)");
+    files.clear();
+    damaged.clear();
+    userPoses.clear();
+    const SceneFileSource fromCache = [&](const std::string& hash, const std::string& name, uint64_t bytes,
+                                          size_t index) {
+        files.push_back(hash);
+        bool bad = false;
+        auto path = cache.linkFile(hash, name, bytes, index, folder, &bad);
+        net::ContentHash h{};
+        if (bad && fromHex(hash, h)) damaged.push_back(h);
+        return path;
+    };
+    return readSceneBundle(sceneBytes, user, folder.string(), &userPoses, &fromCache);
+}
+
+}  // namespace
+
+core::Result<std::unique_ptr<config::Experiment>> readJoinedScene(
+    net::Client& client, const JoinCache& cache, std::span<const uint8_t> sceneBytes, const net::ContentHash& sceneHash,
+    const fs::path& folder, const std::string& user, std::map<std::string, std::vector<std::string>>& userPoses,
+    const std::function<void(const std::string&)>& log) {
+    std::vector<std::string> files;
+    std::vector<net::ContentHash> damaged;
+    auto scene = readOnce(client, cache, sceneBytes, folder, user, userPoses, files, damaged);
+    // readSceneBundle stops at the first file that fails: fetch the damaged one and read again,
+    // as long as each round finds another (each file is fetched again once: one found damaged
+    // again after that fails the join).
+    std::vector<net::ContentHash> refetched;
+    while (!scene && !damaged.empty()) {
+        for (const net::ContentHash& h : damaged) {
+            if (std::find(refetched.begin(), refetched.end(), h) != refetched.end())
+                return core::Status::error(scene.message() + " (again, after it was fetched again)");
+            refetched.push_back(h);
+        }
+        if (log) log(scene.message() + "; fetching it again from the server");
+        const size_t bytes = sceneBytes.size();
+        if (auto s = client.refetchFiles(damaged); !s)
+            return core::Status::error("fetching the damaged scene file again: " + s.message());
+        if (net::contentHash(client.sceneBundle()) != sceneHash || client.sceneBundle().size() < bytes)
+            return core::Status::error("the server's scene changed while the join fetched a damaged file: join again");
+        // The same bundle, received again: the scene's part is at its start, as before.
+        sceneBytes = std::span<const uint8_t>(client.sceneBundle().data(), bytes);
+        scene = readOnce(client, cache, sceneBytes, folder, user, userPoses, files, damaged);
+        if (scene && log)
+            for (const net::Client::SceneFile& f : client.sceneFiles())
+                log("scene file " + hexOf(f.hash) + " fetched again and replaced in the cache");
+    }
+    if (scene) cache.trim(sceneHash, files);  // with this scene's files in place
+    return scene;
 }
 
 }  // namespace posesynth::app

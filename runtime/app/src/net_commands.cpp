@@ -511,27 +511,6 @@ int serve(const ServeOptions& o, std::ostream& out, std::ostream& err) {
     return runSession(o.run, parts, out, err);
 }
 
-// The scene a join received: the files the server sent kept in the cache (the Client checked
-// them against their hashes), the others found there; the cache trimmed after.
-static core::Result<std::unique_ptr<config::Experiment>> sceneWithCachedFiles(
-    const net::Client& c, const JoinCache& cache, std::span<const uint8_t> sceneBytes,
-    const net::ContentHash& sceneHash, const std::filesystem::path& folder, const std::string& user,
-    std::map<std::string, std::vector<std::string>>& userPoses) {
-    std::string cacheError;
-    for (const net::Client::SceneFile& f : c.sceneFiles())
-        if (!cache.keepFile(f.hash, f.bytes, &cacheError))
-            return core::Status::error(cacheError + " (set POSESYNTH_CACHE_DIR to a writable folder)");
-    std::vector<std::string> sceneFiles;
-    const SceneFileSource fromCache = [&](const std::string& hash, const std::string& name, uint64_t bytes,
-                                          size_t index) {
-        sceneFiles.push_back(hash);
-        return cache.linkFile(hash, name, bytes, index, folder);
-    };
-    auto scene = readSceneBundle(sceneBytes, user, folder.string(), &userPoses, &fromCache);
-    if (scene) cache.trim(sceneHash, sceneFiles);  // with this scene's files in place
-    return scene;
-}
-
 int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     out.setf(std::ios::unitbuf);  // the log line by line: nothing is lost when the client is killed
     std::string host = o.address;
@@ -595,7 +574,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     std::map<std::string, std::vector<std::string>> userPoses;
     std::optional<SelfViewSection> selfView;
     const std::span<const uint8_t> sceneBytes = splitSelfViewSection(c.sceneBundle(), selfView);
-    auto scene = sceneWithCachedFiles(c, cache, sceneBytes, sceneHash, folder, user, userPoses);
+    auto scene = readJoinedScene(c, cache, sceneBytes, sceneHash, folder, user, userPoses, co.log);
     if (!scene) {
         err << "join: " << scene.message() << '\n';
         return kExitFailure;

@@ -128,6 +128,43 @@ core::Result<std::unique_ptr<Client>> Client::connect(ClientOptions options, Joi
     return client;
 }
 
+core::Status Client::refetchFiles(const std::vector<ContentHash>& damaged, JoinError* why) {
+    Impl& m = *impl_;
+    m.keepalive.reset();  // join() services the host itself
+    auto isDamaged = [&](const ContentHash& h) {
+        return std::find(damaged.begin(), damaged.end(), h) != damaged.end();
+    };
+    std::erase_if(m.options.heldFiles, isDamaged);
+    std::erase_if(m.files, [&](const SceneFile& f) { return isDamaged(f.hash); });
+    for (const SceneFile& f : m.files)  // received before: held now (the caller kept them)
+        if (std::find(m.options.heldFiles.begin(), m.options.heldFiles.end(), f.hash) == m.options.heldFiles.end())
+            m.options.heldFiles.insert(m.options.heldFiles.begin(), f.hash);
+    m.files.clear();
+    // The same client coming back (its token, the bundle it holds): the server retires this
+    // connection and sends the bundle with the files the Resume no longer lists.
+    m.options.token = m.session.token;
+    m.options.cachedScene = m.bundle;
+    m.cachedHash = contentHash(m.bundle);
+    if (m.peer) enet_peer_reset(m.peer);  // silently: the new connection replaces it (same socket)
+    m.peer = nullptr;
+    m.state = Impl::State::Down;
+    m.welcomed = false;
+    m.bundleComplete = false;
+    m.bundleHash.reset();
+    m.error = JoinError::None;
+    m.refusal.clear();
+    m.nextRetryNs = 0;
+    const double before = m.joinMs;
+    std::string text;
+    JoinError code = JoinError::None;
+    const bool ok = m.join(text, code);
+    m.joinMs += before;  // the join's time: both connections
+    if (why) *why = ok ? JoinError::None : code;
+    m.keepalive = std::make_unique<Keepalive>(m.host, m.mutex, 2);
+    if (!ok) return core::Status::error(m.options.host + ":" + std::to_string(m.options.port) + ": " + text);
+    return core::Status::ok();
+}
+
 const Welcome& Client::welcome() const {
     return impl_->welcome;
 }

@@ -5,15 +5,24 @@
 // session token of the last join to each server and user, so a restarted `join`
 // is recognised as the client coming back. Public so that tests can exercise it.
 
+#include "posesynth/config/experiment.hpp"
 #include "posesynth/core/result.hpp"
 #include "posesynth/net/messages.hpp"
 #include "posesynth/net/session_key.hpp"
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
+
+namespace posesynth::net {
+class Client;
+}
 
 namespace posesynth::app {
 
@@ -47,9 +56,11 @@ public:
     // The files held, most recently used first, at most net::kMaxHeldFiles (for the Resume).
     std::vector<net::ContentHash> heldFiles() const;
     // A file the scene names by hash: checked (size, then hash: a damaged copy is removed and is an
-    // error), marked used, and unpacked into the scene's folder as <index>_<name>; its path there.
+    // error, with *damaged set), marked used, and unpacked into the scene's folder as
+    // <index>_<name>; its path there.
     core::Result<std::string> linkFile(const std::string& hashHex, const std::string& name, uint64_t bytes,
-                                       size_t index, const std::filesystem::path& sceneFolder) const;
+                                       size_t index, const std::filesystem::path& sceneFolder,
+                                       bool* damaged = nullptr) const;
     // Evicts the least recently used scenes and files beyond the size bound, never `current` nor
     // the files in `currentFiles` (hashes as hex); after its files are in place, so that they count.
     void trim(const net::ContentHash& current, const std::vector<std::string>& currentFiles = {}) const;
@@ -61,5 +72,15 @@ private:
 };
 
 std::string hexOf(const net::ContentHash& hash);
+
+// The scene a join received (`sceneBytes`: the bundle without its self-view section, in
+// client.sceneBundle()), read with its model and motion files: those the server sent kept in the
+// cache, the others linked from there; the cache trimmed after. A cached file found damaged (its
+// hash does not match) is removed, logged by name, and fetched again from the server within the
+// same join (net::Client::refetchFiles), once. `folder`: the scene's (JoinCache::keep).
+core::Result<std::unique_ptr<config::Experiment>> readJoinedScene(
+    net::Client& client, const JoinCache& cache, std::span<const uint8_t> sceneBytes, const net::ContentHash& sceneHash,
+    const std::filesystem::path& folder, const std::string& user,
+    std::map<std::string, std::vector<std::string>>& userPoses, const std::function<void(const std::string&)>& log);
 
 }  // namespace posesynth::app

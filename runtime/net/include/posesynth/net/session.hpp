@@ -195,6 +195,12 @@ public:
         std::vector<uint8_t> bytes;
     };
     const std::vector<SceneFile>& sceneFiles() const;
+    // Fetches the scene files `damaged` again within this join (files the bundle names that the
+    // cache held but found damaged when it used them): a new connection, presenting the session
+    // token, whose Resume leaves them out of the held files, so that the server sends them.
+    // sceneBundle() and sceneFiles() are then that connection's. Before setLayouts; blocking, up
+    // to the connect timeout; an error (why: the JoinError) when the server refuses or is gone.
+    core::Status refetchFiles(const std::vector<ContentHash>& damaged, JoinError* why = nullptr);
     // Sets the Pose list of the frames (from the bundle) before any frame is decoded.
     void setLayouts(std::vector<core::LayoutPtr> layouts);
 

@@ -61,7 +61,7 @@ gtest_discover_tests(posesynth_net_session_tests DISCOVERY_TIMEOUT 60 PROPERTIES
 # runtime/net under stray traffic and faults: floods, a client coming back, lockstep losing a client, lossy joins.
 add_executable(posesynth_net_fault_tests net/test_stray_traffic.cpp net/test_faults.cpp net/lossy_relay.cpp
                net/test_scene_motion.cpp net/test_scene_files.cpp
-               net/test_rejoin.cpp)
+               net/test_rejoin.cpp net/test_faulty_server.cpp)
 target_link_libraries(posesynth_net_fault_tests PRIVATE posesynth::net posesynth::app posesynth::config posesynth::avatars PkgConfig::ENET
                       posesynth_xr_sim_motion GTest::gtest_main posesynth_warnings)
 target_compile_definitions(posesynth_net_fault_tests PRIVATE POSESYNTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

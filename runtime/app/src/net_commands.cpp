@@ -544,6 +544,7 @@ int join(const JoinOptions& o, std::ostream& out, std::ostream& err) {
     co.reconnect = o.reconnect;
     co.needsMotion = o.run.headless;  // the simulated headset replays the user's headless_motion
     co.log = [&out](const std::string& line) { out << "net: " << line << '\n'; };
+    co.fileName = sceneFileName;  // errors name a scene file by its name in the bundle
     // What an earlier join on this machine left: the scene it held, and its token when that
     // process is gone (a restarted join is the same client coming back).
     const JoinCache cache = JoinCache::fromEnvironment();

@@ -1,6 +1,7 @@
 #include "posesynth/app/scene_bundle.hpp"
 
 #include "bundle_deflate.hpp"
+#include "posesynth/app/net_client_view.hpp"
 #include "posesynth/app/sim_motion_file.hpp"
 
 #include "posesynth/core/file_read.hpp"
@@ -338,6 +339,35 @@ void readSceneAndXr(Reader& r, const json& j, config::Experiment& out) {
 }
 
 }  // namespace
+
+std::string sceneFileName(std::span<const uint8_t> bundle, const net::ContentHash& hash) {
+    std::optional<SelfViewSection> selfView;
+    bundle = splitSelfViewSection(bundle, selfView);
+    std::vector<uint8_t> inflated;
+    if (isDeflatedBundle(bundle)) {
+        auto raw = inflateBundle(bundle, size_t(1) << 30);
+        if (!raw) return {};
+        inflated = std::move(raw.value());
+        bundle = inflated;
+    }
+    if (bundle.size() < 8 || !std::equal(kMagic, kMagic + 4, bundle.begin())) return {};
+    uint32_t n = 0;
+    for (int i = 0; i < 4; ++i) n |= uint32_t(bundle[size_t(4 + i)]) << (8 * i);
+    if (n > kMaxJsonBytes || size_t(n) > bundle.size() - 8) return {};
+    const json j = json::parse(bundle.begin() + 8, bundle.begin() + 8 + n, nullptr, false);
+    if (j.is_discarded() || !j.is_object() || !j.contains("files") || !j["files"].is_array()) return {};
+    static constexpr char kDigits[] = "0123456789abcdef";
+    std::string hex;
+    for (uint8_t b : hash) {
+        hex += kDigits[b >> 4];
+        hex += kDigits[b & 15];
+    }
+    for (const json& f : j["files"])
+        if (f.is_object() && f.contains("hash") && f["hash"].is_string() && f["hash"].get<std::string>() == hex &&
+            f.contains("name") && f["name"].is_string())
+            return std::filesystem::path(f["name"].get<std::string>()).filename().string();
+    return {};
+}
 
 std::vector<std::string> posesOfUser(const config::Experiment& e, const std::string& user) {
     std::vector<std::string> out;

@@ -349,7 +349,10 @@ struct Client::Impl {
                                                                 bundle.begin() + ptrdiff_t(offset + f.bytes))};
             offset += f.bytes;
             if (contentHash(file.bytes) != f.hash) {
-                fail(JoinError::Protocol, "the scene file " + hexHash(f.hash) +
+                const std::span<const uint8_t> described(bundle.data(), bundle.size() - size_t(filesBytes));
+                const std::string name = options.fileName ? options.fileName(described, f.hash) : std::string();
+                fail(JoinError::Protocol, "the scene file " + (name.empty() ? "" : "'" + name + "' (") +
+                                              hexHash(f.hash) + (name.empty() ? "" : ")") +
                                               " from the server does not match its hash (damaged): not kept");
                 return;
             }

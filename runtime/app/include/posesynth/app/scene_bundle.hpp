@@ -8,6 +8,7 @@
 // (SceneFileSource: the join client's cache, join_cache.hpp).
 #include "posesynth/config/experiment.hpp"
 #include "posesynth/core/result.hpp"
+#include "posesynth/net/messages.hpp"
 
 #include <cstdint>
 #include <functional>
@@ -50,6 +51,11 @@ using SceneFileSource = std::function<core::Result<std::string>(const std::strin
 core::Result<std::unique_ptr<config::Experiment>> readSceneBundle(
     std::span<const uint8_t> bundle, const std::string& user, const std::string& cacheDir,
     std::map<std::string, std::vector<std::string>>* userPoses = nullptr, const SceneFileSource* source = nullptr);
+
+// The name the bundle as received (its self-view section may follow) gives the scene file sent
+// apart with `hash`; empty when the bundle is unreadable or lists no such file. For errors that
+// name a file (net::ClientOptions::fileName).
+std::string sceneFileName(std::span<const uint8_t> bundle, const net::ContentHash& hash);
 
 // The Poses written by the converters that read user `user`'s rig (its bodies), in graph order.
 std::vector<std::string> posesOfUser(const config::Experiment& experiment, const std::string& user);

@@ -173,6 +173,9 @@ struct ClientOptions {
     double jitterDelayMs = 0.0;  // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
+    // A scene file's name in the received bundle (the bundle without the files' bytes), for the
+    // errors that name it; empty when not found. Unset: a file is named by its hash alone.
+    std::function<std::string(std::span<const uint8_t> bundle, const ContentHash& hash)> fileName;
 };
 
 // Why connect() failed, for exit codes and messages.

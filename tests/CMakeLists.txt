@@ -251,10 +251,16 @@ foreach(entry IN LISTS net_lossy_cases)
                        ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
   math(EXPR net_lossy_port "${net_lossy_port} + 3")
 endforeach()
-# Joins in a row through one relay (the same client at one address and port): one attempt each.
-add_test(NAME net_lossy_rejoin
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join_lossy.sh $<TARGET_FILE:posesynth>
-                 $<TARGET_FILE:posesynth_net_relay> $<TARGET_FILE:posesynth_net_flood> ${PROJECT_SOURCE_DIR}
-                 ${CMAKE_CURRENT_BINARY_DIR}/net_lossy_rejoin 7700 rejoin)
-set_tests_properties(net_lossy_rejoin PROPERTIES LABELS "net_lossy;gpu" TIMEOUT 300 RUN_SERIAL TRUE
-                     ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+# Joins in a row through one relay (the same client at one address and port): one attempt each;
+# a cached scene file damaged between two joins, fetched again within the second.
+foreach(entry IN ITEMS "rejoin:7700" "damaged:7704")
+  string(REPLACE ":" ";" parts "${entry}")
+  list(GET parts 0 name)
+  list(GET parts 1 port)
+  add_test(NAME net_lossy_${name}
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/net/serve_join_lossy.sh $<TARGET_FILE:posesynth>
+                   $<TARGET_FILE:posesynth_net_relay> $<TARGET_FILE:posesynth_net_flood> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/net_lossy_${name} ${port} ${name})
+  set_tests_properties(net_lossy_${name} PROPERTIES LABELS "net_lossy;gpu" TIMEOUT 300 RUN_SERIAL TRUE
+                       ENVIRONMENT "VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+endforeach()

@@ -16,6 +16,8 @@
 #                                 its cached scene; the cache keeps to its bound; no temp folders
 #   rejoin                        joins in a row through one loss-free relay (every client at the
 #                                 relay's one upstream port): each needs one connection attempt
+#   damaged                       a cached scene file damaged between two joins: the second join
+#                                 fetches it again and succeeds, the file replaced, a line names it
 # Usage: serve_join_lossy.sh POSESYNTH RELAY FLOOD SOURCE_DIR WORK_DIR PORT CASE [ARGS...]
 set -uo pipefail
 P=$1; RELAY=$2; FLOOD=$3; SRC=$4; WORK=$5; PORT=$6; CASE=$7; shift 7
@@ -180,6 +182,23 @@ rejoin)
   (( $(grep -c "^net: user A left" serve.log) == 4 )) || fail "the server did not see each client leave"
   grep -q "stale connection retired" serve.log && fail "a clean leave left a stale connection to retire"
   echo "rejoin: 4 joins in a row through one relay, one attempt each"
+  ;;
+damaged)
+  serve serve.log --seconds 40
+  serving serve.log
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 >first.log 2>&1 \
+      || fail "the first join failed"
+  file=$(ls "$POSESYNTH_CACHE_DIR/files" | head -n 1)
+  [[ -n $file ]] || fail "the first join kept no scene file (its motion file)"
+  python3 -c "import sys; p = sys.argv[1]; b = bytearray(open(p, 'rb').read()); b[len(b) // 2] ^= 0x5a; open(p, 'wb').write(b)" \
+      "$POSESYNTH_CACHE_DIR/files/$file"
+  timeout 30 "$P" join "127.0.0.1:$PORT" --key-file session.key --as A --headless --frames 5 --summary again.json \
+      >again.log 2>&1 || fail "the join with a damaged cached file failed"
+  grep "is damaged" again.log | grep -q "$file" || fail "no line names the damaged file $file"
+  grep -q "$file fetched again and replaced" again.log || fail "the damaged file was not fetched again"
+  python3 -c "import hashlib, sys; d = hashlib.blake2b(open(sys.argv[1], 'rb').read(), digest_size=32).hexdigest(); sys.exit(0 if d == sys.argv[2] else 1)" \
+      "$POSESYNTH_CACHE_DIR/files/$file" "$file" || fail "the cached file $file was not replaced by a good copy"
+  echo "damaged: $(grep -o 'scene file .* fetched again.*' again.log); join_ms $(field again.json join_ms)"
   ;;
 *) fail "unknown case '$CASE'" ;;
 esac

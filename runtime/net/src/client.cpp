@@ -143,6 +143,7 @@ core::Status Client::refetchFiles(const std::vector<ContentHash>& damaged, JoinE
     // The same client coming back (its token, the bundle it holds): the server retires this
     // connection and sends the bundle with the files the Resume no longer lists.
     m.options.token = m.session.token;
+    m.options.wantedUser = m.welcome.userName;  // the user it has, also where the token is not known
     m.options.cachedScene = m.bundle;
     m.cachedHash = contentHash(m.bundle);
     if (m.peer) enet_peer_reset(m.peer);  // silently: the new connection replaces it (same socket)

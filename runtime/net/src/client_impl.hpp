@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <thread>
 
 namespace posesynth::net {
@@ -133,6 +134,12 @@ struct Client::Impl {
             return false;
         }
         address.port = options.port;
+        // ENet numbers a connection ++randomSeed, seeded from the host's heap address and the
+        // second: a new client in the same process and second would repeat the connection ID of
+        // the last one, and a server still holding that connection at the same address and port
+        // (a relay, a NAT reusing its mapping) takes the request for a repeat and ignores it.
+        const Nonce seed = randomNonce();
+        std::memcpy(&host->randomSeed, seed.data(), sizeof host->randomSeed);
         peer = enet_host_connect(host, &address, kChannels, 0);
         if (!peer) {
             refusal = "cannot start a connection to " + options.host;
@@ -342,7 +349,10 @@ struct Client::Impl {
                                                                 bundle.begin() + ptrdiff_t(offset + f.bytes))};
             offset += f.bytes;
             if (contentHash(file.bytes) != f.hash) {
-                fail(JoinError::Protocol, "the scene file " + hexHash(f.hash) +
+                const std::span<const uint8_t> described(bundle.data(), bundle.size() - size_t(filesBytes));
+                const std::string name = options.fileName ? options.fileName(described, f.hash) : std::string();
+                fail(JoinError::Protocol, "the scene file " + (name.empty() ? "" : "'" + name + "' (") +
+                                              hexHash(f.hash) + (name.empty() ? "" : ")") +
                                               " from the server does not match its hash (damaged): not kept");
                 return;
             }

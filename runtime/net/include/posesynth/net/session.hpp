@@ -173,6 +173,9 @@ struct ClientOptions {
     double jitterDelayMs = 0.0;  // a fixed display delay; 0 = the adaptive jitter buffer (jitter.hpp)
     double maxExtrapolationMs = 50.0;
     std::function<void(const std::string&)> log;
+    // A scene file's name in the received bundle (the bundle without the files' bytes), for the
+    // errors that name it; empty when not found. Unset: a file is named by its hash alone.
+    std::function<std::string(std::span<const uint8_t> bundle, const ContentHash& hash)> fileName;
 };
 
 // Why connect() failed, for exit codes and messages.
@@ -195,6 +198,12 @@ public:
         std::vector<uint8_t> bytes;
     };
     const std::vector<SceneFile>& sceneFiles() const;
+    // Fetches the scene files `damaged` again within this join (files the bundle names that the
+    // cache held but found damaged when it used them): a new connection, presenting the session
+    // token, whose Resume leaves them out of the held files, so that the server sends them.
+    // sceneBundle() and sceneFiles() are then that connection's. Before setLayouts; blocking, up
+    // to the connect timeout; an error (why: the JoinError) when the server refuses or is gone.
+    core::Status refetchFiles(const std::vector<ContentHash>& damaged, JoinError* why = nullptr);
     // Sets the Pose list of the frames (from the bundle) before any frame is decoded.
     void setLayouts(std::vector<core::LayoutPtr> layouts);
 

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cmath>
+#include <initializer_list>
 
 namespace posesynth::net {
 
@@ -121,16 +123,36 @@ bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
     return true;
 }
 
+// Counts the bits a BitWriter would write: the encoder's choices compare costs with it.
+struct BitCounter {
+    size_t n = 0;
+    void bits(uint64_t, unsigned count) { n += count; }
+    void boolean(bool) { ++n; }
+    void signedBits(int64_t, unsigned count) { n += count; }
+};
+
+void putRotation(BitWriter& w, const QuantRotation& q) {
+    wire::writeRotation(w, q);
+}
+void putRotation(BitCounter& w, const QuantRotation&) {
+    w.n += kRotationBits;
+}
+
 // A joint's rotation difference has its own code, fitted to the humanoid's motion at 90 Hz with
 // acknowledgements a few ticks old (posesynth_net_bench: about a third of the components of a
 // changed joint do not change, most others by 4 to 31 steps): '0' = no change, '10' + 5 bits,
-// '110' + 6, '1110' + 7, '11110' + 8, '11111' + the full difference.
-constexpr unsigned kJointDeltaBits[5] = {0, 5, 6, 7, 8};
+// '110' + 6, '1110' + 7, '11110' + 8, '11111' + the full difference. A joint predicted by a mix
+// (below) misses its prediction by a step or two: '0', '10' + 2 bits, '110' + 3, '1110' + 5,
+// '11110' + 8, '11111' + the full difference.
 constexpr unsigned kJointDeltaClasses = 5;
+using JointCode = unsigned[kJointDeltaClasses];
+constexpr JointCode kJointDeltaBits = {0, 5, 6, 7, 8};
+constexpr JointCode kMixedDeltaBits = {0, 2, 3, 5, 8};
 
-void writeJointDelta(BitWriter& w, int32_t d) {
+template <class W>
+void writeJointDelta(W& w, int32_t d, const JointCode& code) {
     for (unsigned cls = 0; cls < kJointDeltaClasses; ++cls) {
-        const unsigned bits = kJointDeltaBits[cls];
+        const unsigned bits = code[cls];
         if (bits == 0 ? d == 0 : fits(d, bits)) {
             w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
             if (bits > 0) w.signedBits(d, bits);
@@ -141,38 +163,274 @@ void writeJointDelta(BitWriter& w, int32_t d) {
     w.signedBits(d, kRotationDeltaBits);
 }
 
-int32_t readJointDelta(wire::In& in, const char* field) {
+int32_t readJointDelta(wire::In& in, const char* field, const JointCode& code) {
     unsigned cls = 0;
     while (cls < kJointDeltaClasses && in.flag(field)) ++cls;
-    const unsigned bits = cls < kJointDeltaClasses ? kJointDeltaBits[cls] : kRotationDeltaBits;
+    const unsigned bits = cls < kJointDeltaClasses ? code[cls] : kRotationDeltaBits;
     return bits == 0 ? 0 : static_cast<int32_t>(in.s(bits, field));
 }
 
-// A joint's rotation against the baseline's. `largestBits`: the Pose has a joint whose dropped
-// component changed, so every changed joint says with 1 bit whether its own did (then the full
-// rotation follows); without it the dropped component is the baseline's.
-void writeJointRotation(BitWriter& w, const QuantRotation& v, const QuantRotation& base, bool largestBits) {
+// A joint's rotation against its reference (the baseline's, or a mix's prediction, which keeps
+// the baseline's dropped component). `largestBits`: the Pose has a joint whose dropped component
+// changed, so every changed joint says with 1 bit whether its own did (then the full rotation
+// follows); without it the dropped component is the reference's.
+template <class W>
+void writeJointRotation(W& w, const QuantRotation& v, const QuantRotation& ref, bool largestBits,
+                        const JointCode& code) {
     if (largestBits) {
-        w.boolean(v.largest != base.largest);
-        if (v.largest != base.largest) {
-            wire::writeRotation(w, v);
+        w.boolean(v.largest != ref.largest);
+        if (v.largest != ref.largest) {
+            putRotation(w, v);
             return;
         }
     }
-    for (int i = 0; i < 3; ++i) writeJointDelta(w, v.c[i] - base.c[i]);
+    for (int i = 0; i < 3; ++i) writeJointDelta(w, v.c[i] - ref.c[i], code);
 }
 
-bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits) {
+// v holds the reference on entry.
+bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits, const JointCode& code) {
     const char* field = "joint rotation";
     if (largestBits && in.flag(field)) {
         v = in.rotation(field);
         return in.ok();
     }
     for (int i = 0; i < 3; ++i) {
-        const int32_t d = readJointDelta(in, field);
+        const int32_t d = readJointDelta(in, field, code);
         if (!in.ok() || !addToComponent(in, v, i, d, field)) return false;
     }
     return true;
+}
+
+// --- mixes: a Pose predicted from earlier Poses of its frame ----------------------------------
+//
+// A Pose that blends others of the same frame (a mixer's output: the shared body of a
+// co-embodiment) moves by about the weighted sum of their moves. Its joints can then be coded
+// against baseline + sum of weight x (source's value - source's baseline), per component, in
+// integers (weights in 1/32), so that both sides predict exactly the same integers.
+constexpr size_t kMaxMixSources = 2;
+constexpr size_t kMixCandidates = 4;  // the encoder tries the nearest earlier Poses of the same shape
+constexpr unsigned kMixWeightBits = 7;
+constexpr unsigned kMixWeightShift = 5;  // weights in units of 1/32
+constexpr unsigned kMixDistanceBits = 8;
+
+struct Mix {
+    size_t count = 0;  // 0: not mixed
+    const QuantPose* value[kMaxMixSources] = {};
+    const QuantPose* base[kMaxMixSources] = {};
+    int32_t weight[kMaxMixSources] = {};
+    uint32_t distance[kMaxMixSources] = {};  // Poses back in the frame
+};
+
+// Joint j's prediction from `base` (its baseline's rotation): the baseline's when a source's
+// dropped component is not the baseline's, at its value or its baseline.
+QuantRotation predict(const Mix& m, size_t j, const QuantRotation& base) {
+    for (size_t k = 0; k < m.count; ++k)
+        if (m.value[k]->joints[j].largest != base.largest || m.base[k]->joints[j].largest != base.largest) return base;
+    QuantRotation p = base;
+    for (int c = 0; c < 3; ++c) {
+        int32_t sum = 0;
+        for (size_t k = 0; k < m.count; ++k)
+            sum += m.weight[k] * (int32_t{m.value[k]->joints[j].c[c]} - m.base[k]->joints[j].c[c]);
+        const int32_t moved = base.c[c] + ((sum + (1 << (kMixWeightShift - 1))) >> kMixWeightShift);
+        p.c[c] = static_cast<int16_t>(std::clamp(moved, -kRotationMax, kRotationMax));
+    }
+    return p;
+}
+
+QuantRotation reference(const QuantRotation& base, size_t j, const Mix* mix) {
+    return mix ? predict(*mix, j, base) : base;
+}
+
+// One group's joints against their references: 1 bit "changed" and, in a changed group of more
+// than one joint, 1 bit "every joint changed" and, when not, 1 bit per joint; each changed
+// joint's difference follows its bit (or its group's).
+template <class W>
+void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
+                bool largestBits) {
+    uint32_t changed = 0;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j)
+        changed += v.joints[j] != reference(base.joints[j], j, mix) ? 1 : 0;
+    w.boolean(changed > 0);
+    if (changed == 0) return;
+    const bool every = changed == g.count;
+    if (g.count > 1) w.boolean(every);
+    const JointCode& code = mix ? kMixedDeltaBits : kJointDeltaBits;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+        const QuantRotation ref = reference(base.joints[j], j, mix);
+        const bool jointChanged = v.joints[j] != ref;
+        if (!every) w.boolean(jointChanged);
+        if (jointChanged) writeJointRotation(w, v.joints[j], ref, largestBits, code);
+    }
+}
+
+// The joints: 1 bit "a joint's dropped component changed", then per group (in a mixed Pose
+// first 1 bit: the group is coded against the mix's prediction) the group's code.
+template <class W>
+void writeJoints(W& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base, const Mix* mix) {
+    bool largestBits = false;
+    for (size_t j = 0; j < v.joints.size(); ++j)
+        largestBits = largestBits || v.joints[j].largest != base.joints[j].largest;
+    w.boolean(largestBits);
+    for (const core::JointGroup& g : layout.groups()) {
+        const Mix* groupMix = nullptr;
+        if (mix) {
+            BitCounter plain, mixed;
+            writeGroup(plain, g, v, base, nullptr, largestBits);
+            writeGroup(mixed, g, v, base, mix, largestBits);
+            if (mixed.n < plain.n) groupMix = mix;
+            w.boolean(groupMix != nullptr);
+        }
+        writeGroup(w, g, v, base, groupMix, largestBits);
+    }
+}
+
+// v holds the baseline's values on entry.
+bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v, const Mix* mix) {
+    const bool largestBits = in.flag("dropped component bit");
+    for (const core::JointGroup& g : layout.groups()) {
+        const Mix* groupMix = mix && in.flag("group mix bit") ? mix : nullptr;
+        if (!in.flag("group bit")) {
+            // Unchanged: every joint is its reference (the prediction when mixed).
+            if (groupMix)
+                for (uint32_t j = g.first; j < g.first + g.count; ++j) v.joints[j] = predict(*groupMix, j, v.joints[j]);
+            continue;
+        }
+        const bool every = g.count == 1 || in.flag("every joint bit");
+        const JointCode& code = groupMix ? kMixedDeltaBits : kJointDeltaBits;
+        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+            const bool jointChanged = every || in.flag("joint bit");
+            v.joints[j] = reference(v.joints[j], j, groupMix);
+            if (jointChanged && !readJointRotation(in, v.joints[j], largestBits, code)) return false;
+        }
+    }
+    return in.ok();
+}
+
+// The mix header of Pose `index` (only a Pose with an earlier Pose of the same shape has one):
+// 1 bit "mixed"; when mixed, 1 bit "two sources", then per source its distance back in the frame
+// (8 bits) and its weight (7 bits, signed, in 1/32).
+void writeMixHeader(BitWriter& w, const Mix& mix) {
+    w.boolean(mix.count > 0);
+    if (mix.count == 0) return;
+    w.boolean(mix.count == 2);
+    for (size_t k = 0; k < mix.count; ++k) {
+        w.bits(mix.distance[k], kMixDistanceBits);
+        w.signedBits(mix.weight[k], kMixWeightBits);
+    }
+}
+
+size_t mixHeaderBits(const Mix& mix) {
+    return mix.count == 0 ? 1 : 2 + mix.count * (kMixDistanceBits + kMixWeightBits);
+}
+
+bool mixable(std::span<const core::LayoutPtr> layouts, size_t source, size_t index) {
+    return layouts[source]->sameShape(*layouts[index]) &&
+           layouts[source]->jointCount() == layouts[index]->jointCount();
+}
+
+bool hasMixSources(std::span<const core::LayoutPtr> layouts, size_t index) {
+    for (size_t s = 0; s < index; ++s)
+        if (mixable(layouts, s, index)) return true;
+    return false;
+}
+
+// Reads Pose `index`'s mix header; the sources are the decoded Poses `values` (earlier ones)
+// and their baselines `bases`.
+bool readMixHeader(wire::In& in, std::span<const core::LayoutPtr> layouts, size_t index,
+                   const std::vector<QuantPose>& values, const std::vector<QuantPose>& bases, Mix& mix) {
+    mix = Mix{};
+    if (!in.flag("mix bit")) return in.ok();
+    mix.count = in.flag("mix source count") ? 2 : 1;
+    for (size_t k = 0; k < mix.count; ++k) {
+        const auto distance = static_cast<uint32_t>(in.u(kMixDistanceBits, "mix source"));
+        mix.weight[k] = static_cast<int32_t>(in.s(kMixWeightBits, "mix weight"));
+        if (!in.ok()) return false;
+        if (distance == 0 || distance > index || !mixable(layouts, index - distance, index)) {
+            in.fail("Pose " + std::to_string(index) + ": mix source " + std::to_string(distance) +
+                    " Poses back is not an earlier Pose of the same layout shape");
+            return false;
+        }
+        mix.distance[k] = distance;
+        mix.value[k] = &values[index - distance];
+        mix.base[k] = &bases[index - distance];
+    }
+    return true;
+}
+
+// The weights that fit Pose v's joint moves (against base) best as a sum of the sources' moves
+// (least squares over the components whose dropped component matches), in 1/32; false when the
+// sources do not move.
+bool fitWeights(Mix& m, const QuantPose& v, const QuantPose& base) {
+    double s[kMaxMixSources][kMaxMixSources] = {}, t[kMaxMixSources] = {};
+    for (size_t j = 0; j < v.joints.size(); ++j) {
+        const QuantRotation& b = base.joints[j];
+        bool same = v.joints[j].largest == b.largest;
+        for (size_t k = 0; k < m.count; ++k)
+            same = same && m.value[k]->joints[j].largest == b.largest && m.base[k]->joints[j].largest == b.largest;
+        if (!same) continue;
+        for (int c = 0; c < 3; ++c) {
+            double d[kMaxMixSources];
+            for (size_t k = 0; k < m.count; ++k) d[k] = double(m.value[k]->joints[j].c[c] - m.base[k]->joints[j].c[c]);
+            const double target = double(v.joints[j].c[c] - b.c[c]);
+            for (size_t k = 0; k < m.count; ++k) {
+                t[k] += d[k] * target;
+                for (size_t l = 0; l < m.count; ++l) s[k][l] += d[k] * d[l];
+            }
+        }
+    }
+    double w[kMaxMixSources] = {};
+    if (m.count == 1) {
+        if (!(s[0][0] > 0.0)) return false;
+        w[0] = t[0] / s[0][0];
+    } else {
+        const double det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+        if (!(std::fabs(det) > 1e-9 * (s[0][0] * s[1][1] + 1.0))) return false;
+        w[0] = (t[0] * s[1][1] - t[1] * s[0][1]) / det;
+        w[1] = (t[1] * s[0][0] - t[0] * s[1][0]) / det;
+    }
+    const double lim = double(1 << (kMixWeightBits - 1));
+    for (size_t k = 0; k < m.count; ++k)
+        m.weight[k] = static_cast<int32_t>(std::clamp(std::nearbyint(w[k] * (1 << kMixWeightShift)), -lim, lim - 1.0));
+    return true;
+}
+
+// The mix Pose `index` is sent with (count 0: none): among single sources and pairs of the
+// nearest earlier Poses of the same shape, the one whose joints cost fewest bits, if that is
+// fewer than without.
+Mix chooseMix(std::span<const core::LayoutPtr> layouts, size_t index, const std::vector<QuantPose>& values,
+              const std::vector<QuantPose>& bases) {
+    size_t candidates[kMixCandidates];
+    size_t n = 0;
+    for (size_t s = index; s-- > 0 && n < kMixCandidates;)
+        if (mixable(layouts, s, index)) candidates[n++] = s;
+    const core::PoseLayout& layout = *layouts[index];
+    const QuantPose& v = values[index];
+    const QuantPose& base = bases[index];
+    BitCounter plain;
+    writeJoints(plain, layout, v, base, nullptr);
+    Mix best;
+    size_t bestBits = plain.n + mixHeaderBits(best);
+    auto consider = [&](std::initializer_list<size_t> sources) {
+        Mix m;
+        for (size_t s : sources) {
+            m.value[m.count] = &values[s];
+            m.base[m.count] = &bases[s];
+            m.distance[m.count] = static_cast<uint32_t>(index - s);
+            ++m.count;
+        }
+        if (!fitWeights(m, v, base)) return;
+        BitCounter bits;
+        writeJoints(bits, layout, v, base, &m);
+        if (bits.n + mixHeaderBits(m) < bestBits) {
+            bestBits = bits.n + mixHeaderBits(m);
+            best = m;
+        }
+    };
+    for (size_t a = 0; a < n; ++a) {
+        consider({candidates[a]});
+        for (size_t b = a + 1; b < n; ++b) consider({candidates[b], candidates[a]});
+    }
+    return best;
 }
 
 bool sameValues(const QuantPose& a, const QuantPose& b) {
@@ -180,42 +438,13 @@ bool sameValues(const QuantPose& a, const QuantPose& b) {
            a.pelvisOffset == b.pelvisOffset && a.joints == b.joints;
 }
 
-void writeJoints(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base) {
-    bool largestBits = false;
-    for (size_t j = 0; j < v.joints.size(); ++j)
-        largestBits = largestBits || v.joints[j].largest != base.joints[j].largest;
-    w.boolean(largestBits);
-    for (const core::JointGroup& g : layout.groups()) {
-        uint32_t changed = 0;
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) changed += v.joints[j] != base.joints[j] ? 1 : 0;
-        w.boolean(changed > 0);
-        if (changed == 0) continue;
-        // In a one-joint group the group's bit already says it; else 1 bit "every joint changed",
-        // and when not, 1 bit per joint.
-        const bool every = changed == g.count;
-        if (g.count > 1) w.boolean(every);
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = v.joints[j] != base.joints[j];
-            if (!every) w.boolean(jointChanged);
-            if (jointChanged) writeJointRotation(w, v.joints[j], base.joints[j], largestBits);
-        }
-    }
-}
-
-bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v) {
-    const bool largestBits = in.flag("dropped component bit");
-    for (const core::JointGroup& g : layout.groups()) {
-        if (!in.flag("group bit")) continue;
-        const bool every = g.count == 1 || in.flag("every joint bit");
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = every || in.flag("joint bit");
-            if (jointChanged && !readJointRotation(in, v.joints[j], largestBits)) return false;
-        }
-    }
-    return in.ok();
-}
-
-void writePose(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base) {
+// Pose `index` of the frame `values` against `bases`: 1 bit "changed"; when changed, the
+// anchor position, anchor rotation and pelvis offset (each 1 bit, then its differences), the mix
+// header when the Pose has an earlier Pose of the same shape, then the joints.
+void writePose(BitWriter& w, std::span<const core::LayoutPtr> layouts, size_t index,
+               const std::vector<QuantPose>& values, const std::vector<QuantPose>& bases) {
+    const QuantPose& v = values[index];
+    const QuantPose& base = bases[index];
     const bool changed = !sameValues(v, base);
     w.boolean(changed);
     if (!changed) return;
@@ -226,18 +455,28 @@ void writePose(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v,
     if (v.anchorRotation != base.anchorRotation) writeRotationDelta(w, v.anchorRotation, base.anchorRotation);
     w.boolean(v.pelvisOffset != base.pelvisOffset);
     if (v.pelvisOffset != base.pelvisOffset) writePositionDelta(w, v.pelvisOffset, base.pelvisOffset, kPelvisDeltaBits);
-    writeJoints(w, layout, v, base);
+    Mix mix;
+    if (hasMixSources(layouts, index)) {
+        mix = chooseMix(layouts, index, values, bases);
+        writeMixHeader(w, mix);
+    }
+    writeJoints(w, *layouts[index], v, base, mix.count > 0 ? &mix : nullptr);
 }
 
-// v holds the baseline's values on entry.
-bool readPose(wire::In& in, const core::PoseLayout& layout, QuantPose& v) {
+// Pose `index`: values[index] holds its baseline's values on entry, the earlier Poses of
+// `values` are decoded.
+bool readPose(wire::In& in, std::span<const core::LayoutPtr> layouts, size_t index, std::vector<QuantPose>& values,
+              const std::vector<QuantPose>& bases) {
+    QuantPose& v = values[index];
     if (!in.flag("pose changed")) return in.ok();
     if (in.flag("anchor position") && !readPositionDelta(in, v.anchorPosition, kWorldPositionBits, "anchor position"))
         return false;
     if (in.flag("anchor rotation") && !readRotationDelta(in, v.anchorRotation, "anchor rotation")) return false;
     if (in.flag("pelvis offset") && !readPositionDelta(in, v.pelvisOffset, kPelvisOffsetBits, "pelvis offset"))
         return false;
-    return readJoints(in, layout, v);
+    Mix mix;
+    if (hasMixSources(layouts, index) && !readMixHeader(in, layouts, index, values, bases, mix)) return false;
+    return readJoints(in, *layouts[index], v, mix.count > 0 ? &mix : nullptr);
 }
 
 std::vector<QuantPose> makeFrame(const std::vector<core::LayoutPtr>& layouts) {
@@ -319,7 +558,7 @@ Encoded PoseFrameEncoder::encode(const PoseFrameTimes& times, std::optional<uint
     w.bits(layouts_.size(), 8);
     // A full frame is a delta against the rest Pose: groups at rest cost one bit.
     const std::vector<QuantPose>& base = delta ? ring_[*ackedTick % ring_.size()].poses : rest_;
-    for (size_t i = 0; i < layouts_.size(); ++i) writePose(w, *layouts_[i], slot.poses[i], base[i]);
+    for (size_t i = 0; i < layouts_.size(); ++i) writePose(w, layouts_, i, slot.poses, base);
     return o.done();
 }
 
@@ -378,7 +617,7 @@ core::Status PoseFrameDecoder::decode(std::span<const uint8_t> packet, PoseFrame
     }
     for (size_t i = 0; i < layouts_.size(); ++i) {
         scratch_[i] = (*base)[i];  // same sizes: copies without allocating
-        if (!readPose(in, *layouts_[i], scratch_[i])) break;
+        if (!readPose(in, layouts_, i, scratch_, *base)) break;
     }
     core::Status st = in.finish();
     if (!st) return st;

@@ -247,8 +247,8 @@ TEST(Messages, HeaderErrorsNameWhatIsWrong) {
     EXPECT_NE(peekHeader(bad).message().find("not a PoseSynth packet"), std::string::npos);
 
     bad = packet;
-    bad[2] = 3;  // version 3
-    EXPECT_EQ(decode(bad, ping).message(), "protocol version 3, this build speaks 2 (ping message)");
+    bad[2] = 4;  // version 4
+    EXPECT_EQ(decode(bad, ping).message(), "protocol version 4, this build speaks 3 (ping message)");
 
     Pong pong;
     EXPECT_EQ(decode(packet, pong).message(), "expected a pong message, got a ping message (type 0x0b)");

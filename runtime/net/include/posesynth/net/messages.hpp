@@ -8,7 +8,7 @@
 // and range, printable UTF-8 in strings, zero padding and no trailing bytes; a failure is a
 // Status whose message names the message and what is wrong ("rig message: thumbstick code 255 > 254",
 // "hello message: truncated at byte 12 (client nonce)", "unknown message type 0x3f",
-// "protocol version 3, this build speaks 2"). Decoders never throw and never read out of bounds.
+// "protocol version 4, this build speaks 3"). Decoders never throw and never read out of bounds.
 //
 // Versions: the header and the Hello and Refuse messages keep their layout in every protocol
 // version, so a server can read any client's Hello and answer with a Refuse the client can read
@@ -30,7 +30,7 @@
 
 namespace posesynth::net {
 
-inline constexpr uint16_t kProtocolVersion = 2;  // 2: the PoseFrame joint code (docs/network.md, "Pose frames")
+inline constexpr uint16_t kProtocolVersion = 3;  // 3: mixed Poses in the PoseFrame (docs/network.md, "Pose frames")
 inline constexpr std::array<uint8_t, 2> kMagic{'P', 'S'};
 inline constexpr size_t kHeaderBytes = 5;
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdint>
 #include <initializer_list>
 
 namespace posesynth::net {
@@ -142,17 +143,65 @@ void putRotation(BitCounter& w, const QuantRotation&) {
 // acknowledgements a few ticks old (posesynth_net_bench: about a third of the components of a
 // changed joint do not change, most others by 4 to 31 steps): '0' = no change, '10' + 5 bits,
 // '110' + 6, '1110' + 7, '11110' + 8, '11111' + the full difference. A joint predicted by a mix
-// (below) misses its prediction by a step or two: '0', '10' + 2 bits, '110' + 3, '1110' + 5,
-// '11110' + 8, '11111' + the full difference.
+// (below) misses its prediction by a step or two: its table is '0', '10' + 2 bits, '110' + 3,
+// '1110' + 5, '11110' + 8, '11111' + the full difference. A changed group says which code its
+// components use: '0' its table, '1' + 2 bits a Rice code (for groups whose differences are
+// spread wider or narrower than the table's, like fingers that flex all the time).
 constexpr unsigned kJointDeltaClasses = 5;
 using JointCode = unsigned[kJointDeltaClasses];
 constexpr JointCode kJointDeltaBits = {0, 5, 6, 7, 8};
 constexpr JointCode kMixedDeltaBits = {0, 2, 3, 5, 8};
 
+// Rice code of a difference d: '0' = 0; else '1', then u = 2d - 2 (d > 0) or -2d - 1 (d < 0) as
+// u >> k in unary (ones, then a zero) and the low k bits of u; a quotient of 8 or more is 8 ones
+// and the full difference instead. k is 3..6 in a plain group, 0..3 in a mixed one.
+constexpr unsigned kRiceChoices = 4;
+constexpr unsigned kRiceChoiceBits = 2;
+constexpr unsigned kPlainRiceBase = 3;
+constexpr unsigned kMixedRiceBase = 0;
+constexpr uint32_t kRiceEscape = 8;
+
+struct DeltaCode {
+    const JointCode* table = nullptr;  // null: the Rice code of parameter k
+    unsigned k = 0;
+};
+
+// choice 0: the group's table; 1..kRiceChoices: a Rice code.
+DeltaCode groupCode(bool mixed, unsigned choice) {
+    if (choice == 0) return {mixed ? &kMixedDeltaBits : &kJointDeltaBits, 0};
+    return {nullptr, (mixed ? kMixedRiceBase : kPlainRiceBase) + choice - 1};
+}
+
 template <class W>
-void writeJointDelta(W& w, int32_t d, const JointCode& code) {
+void writeCodeChoice(W& w, unsigned choice) {
+    w.boolean(choice > 0);
+    if (choice > 0) w.bits(choice - 1, kRiceChoiceBits);
+}
+
+unsigned readCodeChoice(wire::In& in) {
+    if (!in.flag("joint code bit")) return 0;
+    return 1 + static_cast<unsigned>(in.u(kRiceChoiceBits, "joint code"));
+}
+
+template <class W>
+void writeJointDelta(W& w, int32_t d, const DeltaCode& code) {
+    if (code.table == nullptr) {
+        w.boolean(d != 0);
+        if (d == 0) return;
+        const auto u = static_cast<uint32_t>(d > 0 ? 2 * d - 2 : -2 * d - 1);
+        const uint32_t q = u >> code.k;
+        if (q >= kRiceEscape) {
+            w.bits((1u << kRiceEscape) - 1, kRiceEscape);
+            w.signedBits(d, kRotationDeltaBits);
+            return;
+        }
+        w.bits((1u << q) - 1, q + 1);  // q ones, then a zero
+        if (code.k > 0) w.bits(u, code.k);
+        return;
+    }
+    const JointCode& table = *code.table;
     for (unsigned cls = 0; cls < kJointDeltaClasses; ++cls) {
-        const unsigned bits = code[cls];
+        const unsigned bits = table[cls];
         if (bits == 0 ? d == 0 : fits(d, bits)) {
             w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
             if (bits > 0) w.signedBits(d, bits);
@@ -163,10 +212,19 @@ void writeJointDelta(W& w, int32_t d, const JointCode& code) {
     w.signedBits(d, kRotationDeltaBits);
 }
 
-int32_t readJointDelta(wire::In& in, const char* field, const JointCode& code) {
+int32_t readJointDelta(wire::In& in, const char* field, const DeltaCode& code) {
+    if (code.table == nullptr) {
+        if (!in.flag(field)) return 0;
+        uint32_t q = 0;
+        while (q < kRiceEscape && in.flag(field)) ++q;
+        if (q == kRiceEscape) return static_cast<int32_t>(in.s(kRotationDeltaBits, field));
+        const auto u = static_cast<int32_t>((q << code.k) | (code.k > 0 ? in.u(code.k, field) : 0));
+        return (u & 1) ? -(u + 1) / 2 : u / 2 + 1;
+    }
+    const JointCode& table = *code.table;
     unsigned cls = 0;
     while (cls < kJointDeltaClasses && in.flag(field)) ++cls;
-    const unsigned bits = cls < kJointDeltaClasses ? code[cls] : kRotationDeltaBits;
+    const unsigned bits = cls < kJointDeltaClasses ? table[cls] : kRotationDeltaBits;
     return bits == 0 ? 0 : static_cast<int32_t>(in.s(bits, field));
 }
 
@@ -176,7 +234,7 @@ int32_t readJointDelta(wire::In& in, const char* field, const JointCode& code) {
 // follows); without it the dropped component is the reference's.
 template <class W>
 void writeJointRotation(W& w, const QuantRotation& v, const QuantRotation& ref, bool largestBits,
-                        const JointCode& code) {
+                        const DeltaCode& code) {
     if (largestBits) {
         w.boolean(v.largest != ref.largest);
         if (v.largest != ref.largest) {
@@ -188,7 +246,7 @@ void writeJointRotation(W& w, const QuantRotation& v, const QuantRotation& ref, 
 }
 
 // v holds the reference on entry.
-bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits, const JointCode& code) {
+bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits, const DeltaCode& code) {
     const char* field = "joint rotation";
     if (largestBits && in.flag(field)) {
         v = in.rotation(field);
@@ -241,20 +299,21 @@ QuantRotation reference(const QuantRotation& base, size_t j, const Mix* mix) {
     return mix ? predict(*mix, j, base) : base;
 }
 
-// One group's joints against their references: 1 bit "changed" and, in a changed group of more
-// than one joint, 1 bit "every joint changed" and, when not, 1 bit per joint; each changed
-// joint's difference follows its bit (or its group's).
+// One group's joints against their references: 1 bit "changed" and, in a changed group, its
+// code choice, then in a group of more than one joint 1 bit "every joint changed" and, when not,
+// 1 bit per joint; each changed joint's difference follows its bit (or its group's).
 template <class W>
 void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
-                bool largestBits) {
+                bool largestBits, unsigned choice) {
     uint32_t changed = 0;
     for (uint32_t j = g.first; j < g.first + g.count; ++j)
         changed += v.joints[j] != reference(base.joints[j], j, mix) ? 1 : 0;
     w.boolean(changed > 0);
     if (changed == 0) return;
+    writeCodeChoice(w, choice);
     const bool every = changed == g.count;
     if (g.count > 1) w.boolean(every);
-    const JointCode& code = mix ? kMixedDeltaBits : kJointDeltaBits;
+    const DeltaCode code = groupCode(mix != nullptr, choice);
     for (uint32_t j = g.first; j < g.first + g.count; ++j) {
         const QuantRotation ref = reference(base.joints[j], j, mix);
         const bool jointChanged = v.joints[j] != ref;
@@ -264,7 +323,8 @@ void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const Quant
 }
 
 // The joints: 1 bit "a joint's dropped component changed", then per group (in a mixed Pose
-// first 1 bit: the group is coded against the mix's prediction) the group's code.
+// first 1 bit: the group is coded against the mix's prediction) the group's code, in whichever
+// of its references and codes costs fewest bits.
 template <class W>
 void writeJoints(W& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base, const Mix* mix) {
     bool largestBits = false;
@@ -273,14 +333,23 @@ void writeJoints(W& w, const core::PoseLayout& layout, const QuantPose& v, const
     w.boolean(largestBits);
     for (const core::JointGroup& g : layout.groups()) {
         const Mix* groupMix = nullptr;
-        if (mix) {
-            BitCounter plain, mixed;
-            writeGroup(plain, g, v, base, nullptr, largestBits);
-            writeGroup(mixed, g, v, base, mix, largestBits);
-            if (mixed.n < plain.n) groupMix = mix;
-            w.boolean(groupMix != nullptr);
+        unsigned choice = 0;
+        size_t best = SIZE_MAX;
+        const Mix* references[2] = {nullptr, mix};
+        for (size_t r = 0; r < (mix ? 2u : 1u); ++r) {
+            for (unsigned c = 0; c <= kRiceChoices; ++c) {
+                BitCounter bits;
+                writeGroup(bits, g, v, base, references[r], largestBits, c);
+                if (bits.n < best) {
+                    best = bits.n;
+                    groupMix = references[r];
+                    choice = c;
+                }
+                if (bits.n == 1) break;  // unchanged: no code follows
+            }
         }
-        writeGroup(w, g, v, base, groupMix, largestBits);
+        if (mix) w.boolean(groupMix != nullptr);
+        writeGroup(w, g, v, base, groupMix, largestBits, choice);
     }
 }
 
@@ -295,8 +364,8 @@ bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v, cons
                 for (uint32_t j = g.first; j < g.first + g.count; ++j) v.joints[j] = predict(*groupMix, j, v.joints[j]);
             continue;
         }
+        const DeltaCode code = groupCode(groupMix != nullptr, readCodeChoice(in));
         const bool every = g.count == 1 || in.flag("every joint bit");
-        const JointCode& code = groupMix ? kMixedDeltaBits : kJointDeltaBits;
         for (uint32_t j = g.first; j < g.first + g.count; ++j) {
             const bool jointChanged = every || in.flag("joint bit");
             v.joints[j] = reference(v.joints[j], j, groupMix);
@@ -324,8 +393,7 @@ size_t mixHeaderBits(const Mix& mix) {
 }
 
 bool mixable(std::span<const core::LayoutPtr> layouts, size_t source, size_t index) {
-    return layouts[source]->sameShape(*layouts[index]) &&
-           layouts[source]->jointCount() == layouts[index]->jointCount();
+    return layouts[source]->sameShape(*layouts[index]) && layouts[source]->jointCount() == layouts[index]->jointCount();
 }
 
 bool hasMixSources(std::span<const core::LayoutPtr> layouts, size_t index) {

@@ -457,21 +457,23 @@ TEST(PoseCodec, TheJointCodeIsTheDocumentedOne) {
     for (const QuantRotation& q : base) ASSERT_EQ(quantiseRotation(onGrid(q)), q) << "not on the grid";
     const core::Pose from = spinePose(base);
 
-    // Every Spine joint changes one component by one step: 1 bit "every joint changed", no joint
-    // bits, and per joint '10' + 5 bits, then '0' '0' for the unchanged components.
+    // Every Spine joint changes one component by one step: the Rice code of parameter 3 is the
+    // cheapest ('1' + '00'), 1 bit "every joint changed", no joint bits, and per joint '1' '0' + 3
+    // bits, then '0' '0' for the unchanged components (the table would cost '10' + 5 bits).
     std::array<QuantRotation, 4> all = base;
     for (QuantRotation& q : all) q.c[0] = static_cast<int16_t>(q.c[0] + 1);
     DeltaCase d = deltaOf(from, spinePose(all));
     ASSERT_TRUE(d.exact) << d.decoded.message();
-    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 4 * (7 + 1 + 1)));
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 3 + 1 + 4 * (5 + 1 + 1)));
 
-    // Two of the four: "every joint changed" is 0, four joint bits follow.
+    // Two of the four: the table ('0'; the Rice codes cost as much or more), "every joint
+    // changed" is 0, four joint bits follow.
     std::array<QuantRotation, 4> two = base;
     two[1].c[2] = static_cast<int16_t>(two[1].c[2] - 16);  // '110' + 6 bits
     two[3].c[1] = static_cast<int16_t>(two[3].c[1] + 15);  // '10' + 5 bits
     d = deltaOf(from, spinePose(two));
     ASSERT_TRUE(d.exact) << d.decoded.message();
-    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 4 + (1 + 1 + 9) + (1 + 7 + 1)));
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 1 + 4 + (1 + 1 + 9) + (1 + 7 + 1)));
 
     // Each class at its edges, and the full width: 7 and 8 bits, then '11111' + 12 bits.
     std::array<QuantRotation, 4> wide = base;
@@ -483,7 +485,7 @@ TEST(PoseCodec, TheJointCodeIsTheDocumentedOne) {
     d = deltaOf(from, spinePose(wide));
     ASSERT_TRUE(d.exact) << d.decoded.message();
     const size_t wideBits = (11 + 11 + 13) + (13 + 17 + 1) + (17 + 17 + 1) + (1 + 1 + 17);
-    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + wideBits));
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 1 + wideBits));  // '0': the table
 }
 
 TEST(PoseCodec, AJointWhoseDroppedComponentChangesIsSentWhole) {
@@ -498,7 +500,7 @@ TEST(PoseCodec, AJointWhoseDroppedComponentChangesIsSentWhole) {
     ASSERT_TRUE(d.exact) << d.decoded.message();
     // The dropped-component bit is set, so each changed joint says whether its own changed.
     EXPECT_EQ(d.packet.size(),
-              bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 4 + (1 + 7 + 1 + 1) + (1 + kRotationBits)));
+              bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 1 + 4 + (1 + 7 + 1 + 1) + (1 + kRotationBits)));
 
     // Through the dropped component and back, in a ring of three ticks and with lost frames:
     // whatever baseline the receiver acknowledged, the Poses come out bit for bit.
@@ -546,8 +548,9 @@ TEST(PoseCodec, MalformedJointCodesFailWithTheirField) {
         w.boolean(true);    // changed
         w.bits(0, 3);       // anchor position, anchor rotation, pelvis offset
         w.boolean(largestBits);
-        w.boolean(true);  // Spine changed
-        w.boolean(true);  // every joint
+        w.boolean(true);   // Spine changed
+        w.boolean(false);  // its table code
+        w.boolean(true);   // every joint
         joints(w);
         return out;
     };

@@ -26,6 +26,7 @@ add_executable(posesynth_net_tests
   unit/net/test_quantise.cpp
   unit/net/test_messages.cpp
   unit/net/test_pose_codec.cpp
+  unit/net/test_pose_codec_mix.cpp
   unit/net/test_fuzz.cpp
   unit/net/test_jitter.cpp
   unit/net/test_rig_short.cpp

@@ -1,0 +1,371 @@
+// The Pose frame codec's version-3 paths: a Pose that blends earlier Poses of its frame (a mixer's
+// output) coded against their weighted moves, and the per-group choice of the joint code (the
+// table or a Rice code). Decoded Poses equal the encoder's reconstruction bit for bit under loss,
+// reordering, late acknowledgements and baselines that switch to full frames; the mix makes a
+// blended Pose cheap; the Rice code is the documented one; bad mix headers fail with their field;
+// nothing allocates per frame.
+
+#include "../../support/allocation_counter.hpp"
+
+#include "posesynth/net/bitstream.hpp"
+#include "posesynth/net/pose_codec.hpp"
+
+#include <gtest/gtest.h>
+
+#include <glm/gtc/quaternion.hpp>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <functional>
+#include <random>
+
+using namespace posesynth;
+using namespace posesynth::net;
+
+namespace {
+
+// Two tracked users, their 70/30 blend, an arm of another shape, and a humanoid of its own
+// motion (a same-shape Pose that no mix predicts well).
+std::vector<core::LayoutPtr> mixLayouts() {
+    return {core::humanoidLayout(), core::humanoidLayout(), core::humanoidLayout(), core::leftArmLayout(),
+            core::humanoidLayout()};
+}
+
+std::vector<core::Pose> restOf(const std::vector<core::LayoutPtr>& layouts) {
+    std::vector<core::Pose> poses;
+    for (const auto& l : layouts) poses.push_back(core::Pose::rest(l));
+    return poses;
+}
+
+template <class P>
+std::vector<P*> pointersTo(std::vector<core::Pose>& poses) {
+    std::vector<P*> out;
+    for (auto& p : poses) out.push_back(&p);
+    return out;
+}
+
+bool bitIdentical(const core::Pose& a, const core::Pose& b) {
+    auto same = [](const auto& x, const auto& y) { return std::memcmp(&x, &y, sizeof x) == 0; };
+    if (!same(a.anchorPosition, b.anchorPosition) || !same(a.anchorRotation, b.anchorRotation) ||
+        !same(a.pelvisOffset, b.pelvisOffset) || a.joints.size() != b.joints.size())
+        return false;
+    for (size_t j = 0; j < a.joints.size(); ++j)
+        if (!same(a.joints[j], b.joints[j])) return false;
+    return true;
+}
+
+float angleDegrees(const core::Quat& a, const core::Quat& b) {
+    const float d = std::fabs(a.w * b.w + a.x * b.x + a.y * b.y + a.z * b.z);
+    return 2.0f * std::acos(std::min(1.0f, d)) * 57.29578f;
+}
+
+// One user's tracked humanoid at time t: every joint swings, fingers flex, with tick-to-tick
+// noise from `rng` (what the IK does with quantised hand joints).
+void userPose(double t, float phase, std::mt19937& rng, core::Pose& pose) {
+    std::uniform_real_distribution<float> noise(-0.01f, 0.01f);
+    const float s = static_cast<float>(t);
+    pose.anchorPosition = {0.3f * s + phase, 0.0f, 2.0f - 0.2f * s};
+    pose.anchorRotation = glm::angleAxis(0.3f * std::sin(0.5f * s + phase), glm::vec3(0, 1, 0));
+    pose.pelvisOffset = {0.0f, -0.05f * (1.0f + std::sin(2.0f * s + phase)), 0.01f};
+    for (size_t j = 0; j < pose.joints.size(); ++j) {
+        const float a = 0.6f * std::sin((1.3f + 0.1f * float(j % 5)) * s + 0.7f * float(j) + phase) + noise(rng);
+        const glm::vec3 axis = glm::normalize(glm::vec3(0.2f * float(j % 3), 1.0f, 0.5f + noise(rng)));
+        pose.joints[j] = glm::angleAxis(a, axis);
+    }
+}
+
+// A mixer's output: each value slerped/lerped 30 % of the way from a to b.
+void blend(const core::Pose& a, const core::Pose& b, core::Pose& out) {
+    out.anchorPosition = glm::mix(a.anchorPosition, b.anchorPosition, 0.3f);
+    out.anchorRotation = glm::slerp(a.anchorRotation, b.anchorRotation, 0.3f);
+    out.pelvisOffset = glm::mix(a.pelvisOffset, b.pelvisOffset, 0.3f);
+    for (size_t j = 0; j < out.joints.size(); ++j) out.joints[j] = glm::slerp(a.joints[j], b.joints[j], 0.3f);
+}
+
+void moveAll(double t, std::mt19937& rng, std::vector<core::Pose>& poses) {
+    userPose(t, 0.0f, rng, poses[0]);
+    userPose(t, 1.9f, rng, poses[1]);
+    blend(poses[0], poses[1], poses[2]);
+    for (size_t j = 0; j < poses[3].joints.size(); ++j) poses[3].joints[j] = poses[0].joints[j];
+    userPose(1.7 * t, 4.2f, rng, poses[4]);
+}
+
+std::vector<core::Pose> expected(const PoseFrameEncoder& enc) {
+    std::vector<core::LayoutPtr> layouts(enc.layouts().begin(), enc.layouts().end());
+    std::vector<core::Pose> out = restOf(layouts);
+    for (size_t i = 0; i < out.size(); ++i) enc.reconstruct(i, out[i]);
+    return out;
+}
+
+}  // namespace
+
+TEST(PoseCodecMix, MixedFramesUnderLossReorderingAndSwitchingBaselinesReconstructExactly) {
+    const auto layouts = mixLayouts();
+    PoseFrameEncoder enc(layouts, 16);
+    PoseFrameDecoder dec(layouts, 16);
+    std::vector<core::Pose> src = restOf(layouts), got = restOf(layouts);
+    std::mt19937 rng(7);
+    std::deque<std::optional<uint32_t>> acksInFlight(3);
+    struct Sent {
+        uint32_t tick;
+        std::vector<uint8_t> packet;
+        std::vector<core::Pose> want;
+    };
+    std::optional<Sent> held;
+    size_t decoded = 0, deltas = 0, fulls = 0;
+    for (uint32_t tick = 1; tick < 500; ++tick) {
+        moveAll(tick / 90.0, rng, src);
+        enc.setFrame(tick, pointersTo<const core::Pose>(src));
+        std::optional<uint32_t> ack = acksInFlight.front();
+        acksInFlight.pop_front();
+        const unsigned ackRoll = rng() % 20;
+        if (ackRoll == 0) ack = tick - 20;        // older than the ring: a full frame
+        if (ackRoll == 1 && ack) ack = *ack - 3;  // an older acknowledgement arrives late
+        if (ackRoll == 2) ack.reset();            // none yet (a rejoin): a full frame
+        Sent sent{tick, {}, expected(enc)};
+        ASSERT_TRUE(enc.encode({int64_t(tick), int64_t(tick)}, ack, sent.packet));
+
+        std::vector<Sent> arriving;
+        const unsigned roll = rng() % 10;
+        if (roll < 2) {
+            // lost
+        } else if (roll == 2 && !held) {
+            held = std::move(sent);
+        } else {
+            arriving.push_back(std::move(sent));
+        }
+        if (held && held->tick + 2 < tick) {
+            arriving.push_back(std::move(*held));  // after newer ones
+            held.reset();
+        }
+        std::optional<uint32_t> lastDecoded;
+        for (Sent& s : arriving) {
+            PoseFrameInfo info;
+            const core::Status st = dec.decode(s.packet, info, pointersTo<core::Pose>(got));
+            if (!st) {
+                // Only a reordered frame whose baseline the receiver never decoded may fail.
+                ASSERT_NE(st.message().find("is not held"), std::string::npos) << st.message();
+                continue;
+            }
+            ++decoded;
+            lastDecoded = s.tick;
+            (info.baselineTick ? deltas : fulls) += 1;
+            for (size_t i = 0; i < got.size(); ++i)
+                ASSERT_TRUE(bitIdentical(got[i], s.want[i])) << "tick " << s.tick << " Pose " << i;
+        }
+        // The quantisation promise holds for every Pose, the blended one included.
+        if (lastDecoded == tick) {
+            for (size_t i = 0; i < got.size(); ++i) {
+                for (size_t j = 0; j < got[i].joints.size(); ++j) {
+                    ASSERT_LT(angleDegrees(got[i].joints[j], src[i].joints[j]), 0.1f) << "Pose " << i << " joint " << j;
+                }
+            }
+        }
+        acksInFlight.push_back(dec.newestTick());
+    }
+    EXPECT_GT(decoded, 300u);
+    EXPECT_GT(deltas, 250u);
+    EXPECT_GT(fulls, 10u);
+}
+
+TEST(PoseCodecMix, ABlendedPoseCostsAFractionOfItsSizeAlone) {
+    // The same ticks in one frame of [A, B, blend] and in frames of [A, B] and [blend]: the
+    // blend's share of the first is its moves' rounding only.
+    const std::vector<core::LayoutPtr> three{core::humanoidLayout(), core::humanoidLayout(), core::humanoidLayout()};
+    const std::vector<core::LayoutPtr> two{three[0], three[1]};
+    const std::vector<core::LayoutPtr> one{three[2]};
+    PoseFrameEncoder encThree(three), encTwo(two), encOne(one);
+    std::vector<core::Pose> src = restOf(three);
+    std::mt19937 rng(3);
+    size_t bytesThree = 0, bytesTwo = 0, bytesOne = 0, fullThree = 0, fullTwo = 0, fullOne = 0;
+    for (uint32_t tick = 1; tick < 200; ++tick) {
+        userPose(tick / 90.0, 0.0f, rng, src[0]);
+        userPose(tick / 90.0, 1.9f, rng, src[1]);
+        blend(src[0], src[1], src[2]);
+        const core::Pose* p[3] = {&src[0], &src[1], &src[2]};
+        encThree.setFrame(tick, std::span(p, 3));
+        encTwo.setFrame(tick, std::span(p, 2));
+        encOne.setFrame(tick, std::span(p + 2, 1));
+        const std::optional<uint32_t> ack = tick > 2 ? std::optional<uint32_t>(tick - 2) : std::nullopt;
+        std::vector<uint8_t> a, b, c;
+        ASSERT_TRUE(encThree.encode({0, 0}, ack, a));
+        ASSERT_TRUE(encTwo.encode({0, 0}, ack, b));
+        ASSERT_TRUE(encOne.encode({0, 0}, ack, c));
+        bytesThree += a.size();
+        bytesTwo += b.size();
+        bytesOne += c.size() - 21;  // the frame's fields, 167 bits, counted once
+        a.clear(), b.clear(), c.clear();
+        ASSERT_TRUE(encThree.encode({0, 0}, std::nullopt, a));  // full frames: against the rest Pose
+        ASSERT_TRUE(encTwo.encode({0, 0}, std::nullopt, b));
+        ASSERT_TRUE(encOne.encode({0, 0}, std::nullopt, c));
+        fullThree += a.size();
+        fullTwo += b.size();
+        fullOne += c.size() - 21;
+    }
+    std::printf("blend: %zu B in [A, B, blend] - [A, B] vs %zu B alone; full frames %zu vs %zu\n",
+                bytesThree - bytesTwo, bytesOne, fullThree - fullTwo, fullOne);
+    EXPECT_LT(double(bytesThree - bytesTwo), 0.5 * double(bytesOne))
+        << bytesThree << " " << bytesTwo << " " << bytesOne;
+    EXPECT_LT(double(fullThree - fullTwo), 0.5 * double(fullOne)) << fullThree << " " << fullTwo << " " << fullOne;
+}
+
+TEST(PoseCodecMix, NothingAllocatesPerMixedFrame) {
+    const auto layouts = mixLayouts();
+    PoseFrameEncoder enc(layouts);
+    PoseFrameDecoder dec(layouts);
+    std::vector<core::Pose> src = restOf(layouts), got = restOf(layouts);
+    const auto srcPtr = pointersTo<const core::Pose>(src);
+    const auto gotPtr = pointersTo<core::Pose>(got);
+    std::mt19937 rng(5);
+    std::vector<uint8_t> packet;
+    packet.reserve(8192);
+    PoseFrameInfo info;
+    moveAll(0.0, rng, src);  // glm allocates nothing; the first frame as every later one
+    test::AllocationCounter counter;
+    for (uint32_t t = 1; t < 60; ++t) {
+        moveAll(t / 90.0, rng, src);
+        enc.setFrame(t, srcPtr);
+        packet.clear();
+        enc.encode({0, 0}, t % 7 == 0 ? std::nullopt : dec.newestTick(), packet);
+        ASSERT_TRUE(dec.decode(packet, info, gotPtr).isOk());
+    }
+    EXPECT_EQ(counter.stop(), 0u);
+}
+
+namespace {
+
+// A frame's fields before the Poses: header 40, tick 32, baseline 1 + 8, time 64, age 2 + 12,
+// count 8. One changed humanoid Pose whose only changes are joints: changed, anchor position,
+// anchor rotation, pelvis offset, the dropped-component bit, the 8 group bits.
+constexpr size_t kDeltaFrameBits = 40 + 32 + 9 + 64 + 14 + 8;
+constexpr size_t kJointsOnlyPoseBits = 4 + 1 + 8;
+
+QuantRotation rot(int16_t a, int16_t b, int16_t c) {
+    QuantRotation q;
+    q.c[0] = a;
+    q.c[1] = b;
+    q.c[2] = c;
+    return q;
+}
+
+// Codes the humanoid's Spine at `to` against `from` (everything else at rest) and decodes it.
+size_t spineDeltaBytes(const std::array<QuantRotation, 4>& from, const std::array<QuantRotation, 4>& to) {
+    const std::vector<core::LayoutPtr> one{core::humanoidLayout()};
+    PoseFrameEncoder enc(one);
+    PoseFrameDecoder dec(one);
+    core::Pose a = core::Pose::rest(one[0]), b = core::Pose::rest(one[0]);
+    for (size_t j = 0; j < 4; ++j) {
+        a.joints[j] = dequantiseRotation(from[j]);
+        b.joints[j] = dequantiseRotation(to[j]);
+        EXPECT_EQ(quantiseRotation(b.joints[j]), to[j]) << "not on the grid";
+    }
+    core::Pose got = core::Pose::rest(one[0]), want = core::Pose::rest(one[0]);
+    core::Pose* gotPtr = &got;
+    const core::Pose* aPtr = &a;
+    const core::Pose* bPtr = &b;
+    PoseFrameInfo info;
+    std::vector<uint8_t> first, packet;
+    enc.setFrame(1, std::span(&aPtr, 1));
+    EXPECT_TRUE(enc.encode({0, 0}, std::nullopt, first));
+    EXPECT_TRUE(dec.decode(first, info, std::span(&gotPtr, 1)));
+    enc.setFrame(2, std::span(&bPtr, 1));
+    EXPECT_TRUE(enc.encode({0, 0}, 1u, packet));
+    enc.reconstruct(0, want);
+    const core::Status st = dec.decode(packet, info, std::span(&gotPtr, 1));
+    EXPECT_TRUE(st) << st.message();
+    EXPECT_TRUE(bitIdentical(got, want));
+    return packet.size();
+}
+
+size_t bytesFor(size_t bits) {
+    return (bits + 7) / 8;
+}
+
+}  // namespace
+
+TEST(PoseCodecMix, TheRiceCodeIsTheDocumentedOne) {
+    const std::array<QuantRotation, 4> from{rot(100, -200, 300), rot(10, 20, 30), rot(-5, 0, 7), rot(0, 0, 400)};
+    // Every component of every Spine joint moves by 31 or -32: the table spends '110' + 6 bits on
+    // each; the Rice code of parameter 5 ('1' + '10') spends '1', u >> 5 = 1 as '10', 5 bits.
+    std::array<QuantRotation, 4> to = from;
+    for (size_t j = 0; j < 4; ++j)
+        for (int c = 0; c < 3; ++c) to[j].c[c] = static_cast<int16_t>(to[j].c[c] + ((j + c) % 2 ? 31 : -32));
+    EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 3 + 1 + 12 * 8));
+
+    // One of them by 700 instead: past the Rice code's 8 ones it is the full 12-bit difference.
+    to[2].c[1] = static_cast<int16_t>(from[2].c[1] + 700);
+    EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 3 + 1 + 11 * 8 + 21));
+}
+
+TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {
+    // Two humanoid Poses against rest (tick 1): Pose 0 unchanged, Pose 1 mixed from `distance`
+    // Poses back; then its joints, all groups unchanged.
+    const std::vector<core::LayoutPtr> two{core::humanoidLayout(), core::humanoidLayout()};
+    auto frame = [&](uint32_t distance, bool complete) {
+        std::vector<uint8_t> out;
+        BitWriter w(out);
+        w.bits('P', 8);
+        w.bits('S', 8);
+        w.bits(kProtocolVersion, 16);
+        w.bits(static_cast<uint8_t>(MessageType::PoseFrame), 8);
+        w.bits(2, 32);      // tick
+        w.boolean(true);    // delta
+        w.bits(1, 8);       // against tick 1
+        w.bits(0, 64);      // time
+        w.bits(0, 2 + 12);  // age
+        w.bits(2, 8);       // two Poses
+        w.boolean(false);   // Pose 0 unchanged
+        w.boolean(true);    // Pose 1 changed
+        w.bits(0, 3);       // anchor position, anchor rotation, pelvis offset
+        w.boolean(true);    // mixed
+        w.boolean(false);   // one source
+        w.bits(distance, 8);
+        if (!complete) return out;
+        w.signedBits(16, 7);                                             // weight 1/2
+        w.boolean(false);                                                // no dropped component changed
+        for (size_t g = 0; g < two[1]->groupCount(); ++g) w.bits(0, 2);  // not mixed, unchanged
+        return out;
+    };
+    auto decodeAfterRest = [&](const std::vector<uint8_t>& packet) {
+        PoseFrameEncoder enc(two);
+        PoseFrameDecoder dec(two);
+        const std::vector<core::Pose> rest = restOf(two);
+        const core::Pose* restPtr[2] = {&rest[0], &rest[1]};
+        enc.setFrame(1, std::span(restPtr, 2));
+        std::vector<uint8_t> first;
+        enc.encode({0, 0}, std::nullopt, first);
+        std::vector<core::Pose> got = restOf(two);
+        PoseFrameInfo info;
+        EXPECT_TRUE(dec.decode(first, info, pointersTo<core::Pose>(got)));
+        return dec.decode(packet, info, pointersTo<core::Pose>(got));
+    };
+    EXPECT_TRUE(decodeAfterRest(frame(1, true))) << decodeAfterRest(frame(1, true)).message();
+    for (uint32_t distance : {0u, 2u, 200u})
+        EXPECT_EQ(decodeAfterRest(frame(distance, true)).message(),
+                  "pose frame message: Pose 1: mix source " + std::to_string(distance) +
+                      " Poses back is not an earlier Pose of the same layout shape");
+    const std::string cut = decodeAfterRest(frame(1, false)).message();
+    EXPECT_NE(cut.find("truncated"), std::string::npos) << cut;
+    EXPECT_NE(cut.find("mix weight"), std::string::npos) << cut;
+
+    // A humanoid after a Pose of another shape has no mix header: the encoder's frames decode.
+    const std::vector<core::LayoutPtr> mixed{core::leftArmLayout(), core::humanoidLayout()};
+    PoseFrameEncoder enc(mixed);
+    PoseFrameDecoder dec(mixed);
+    std::vector<core::Pose> src = restOf(mixed), got = restOf(mixed), want = restOf(mixed);
+    std::mt19937 rng(1);
+    userPose(0.4, 0.0f, rng, src[1]);
+    for (size_t j = 0; j < src[0].joints.size(); ++j) src[0].joints[j] = src[1].joints[j];
+    enc.setFrame(1, pointersTo<const core::Pose>(src));
+    std::vector<uint8_t> packet;
+    ASSERT_TRUE(enc.encode({0, 0}, std::nullopt, packet));
+    PoseFrameInfo info;
+    ASSERT_TRUE(dec.decode(packet, info, pointersTo<core::Pose>(got)));
+    for (size_t i = 0; i < 2; ++i) {
+        enc.reconstruct(i, want[i]);
+        EXPECT_TRUE(bitIdentical(got[i], want[i]));
+    }
+}

@@ -1,5 +1,6 @@
 #include "posesynth/net/pose_codec.hpp"
 
+#include "joint_code.hpp"
 #include "wire.hpp"
 
 #include <algorithm>
@@ -40,18 +41,14 @@ void dequantisePose(const QuantPose& q, core::Pose& out) {
 
 namespace {
 
+using namespace joint;
+
 // A changed integer is sent as its difference from the baseline in a prefix code: '0' + 3 bits,
 // '10' + 6 bits, '110' + 9 bits, '111' + the full difference. The widths fit the default
 // experiment's motion at 90 Hz with acknowledgements a few ticks old (docs/network.md).
 constexpr unsigned kDeltaBits[3] = {3, 6, 9};
-constexpr unsigned kRotationDeltaBits = kRotationComponentBits + 1;  // any difference of two components
 constexpr unsigned kWorldDeltaBits = kWorldPositionBits + 1;
 constexpr unsigned kPelvisDeltaBits = kPelvisOffsetBits + 1;
-
-bool fits(int32_t v, unsigned bits) {
-    const int32_t lim = int32_t{1} << (bits - 1);
-    return v >= -lim && v < lim;
-}
 
 void writeDelta(BitWriter& w, int32_t d, unsigned fullBits) {
     for (unsigned cls = 0; cls < 3; ++cls) {
@@ -100,18 +97,6 @@ void writeRotationDelta(BitWriter& w, const QuantRotation& v, const QuantRotatio
     }
 }
 
-// v's component i moved by d, refused (the field named) when it leaves the rotation grid.
-bool addToComponent(wire::In& in, QuantRotation& v, int i, int32_t d, const char* field) {
-    const int32_t value = v.c[i] + d;
-    if (value > kRotationMax || value < -kRotationMax) {
-        in.fail(std::string(field) + ": rotation component " + std::to_string(value) + " outside [-" +
-                std::to_string(kRotationMax) + ", " + std::to_string(kRotationMax) + "]");
-        return false;
-    }
-    v.c[i] = static_cast<int16_t>(value);
-    return true;
-}
-
 bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
     if (in.flag(field)) {
         v = in.rotation(field);
@@ -119,141 +104,6 @@ bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
     }
     for (int i = 0; i < 3; ++i) {
         const int32_t d = readDelta(in, kRotationDeltaBits, field);
-        if (!in.ok() || !addToComponent(in, v, i, d, field)) return false;
-    }
-    return true;
-}
-
-// Counts the bits a BitWriter would write: the encoder's choices compare costs with it.
-struct BitCounter {
-    size_t n = 0;
-    void bits(uint64_t, unsigned count) { n += count; }
-    void boolean(bool) { ++n; }
-    void signedBits(int64_t, unsigned count) { n += count; }
-};
-
-void putRotation(BitWriter& w, const QuantRotation& q) {
-    wire::writeRotation(w, q);
-}
-void putRotation(BitCounter& w, const QuantRotation&) {
-    w.n += kRotationBits;
-}
-
-// A joint's rotation difference has its own code, fitted to the humanoid's motion at 90 Hz with
-// acknowledgements a few ticks old (posesynth_net_bench: about a third of the components of a
-// changed joint do not change, most others by 4 to 31 steps): '0' = no change, '10' + 5 bits,
-// '110' + 6, '1110' + 7, '11110' + 8, '11111' + the full difference. A joint predicted by a mix
-// (below) misses its prediction by a step or two: its table is '0', '10' + 2 bits, '110' + 3,
-// '1110' + 5, '11110' + 8, '11111' + the full difference. A changed group says which code its
-// components use: '0' its table, '1' + 2 bits a Rice code (for groups whose differences are
-// spread wider or narrower than the table's, like fingers that flex all the time).
-constexpr unsigned kJointDeltaClasses = 5;
-using JointCode = unsigned[kJointDeltaClasses];
-constexpr JointCode kJointDeltaBits = {0, 5, 6, 7, 8};
-constexpr JointCode kMixedDeltaBits = {0, 2, 3, 5, 8};
-
-// Rice code of a difference d: '0' = 0; else '1', then u = 2d - 2 (d > 0) or -2d - 1 (d < 0) as
-// u >> k in unary (ones, then a zero) and the low k bits of u; a quotient of 8 or more is 8 ones
-// and the full difference instead. k is 3..6 in a plain group, 0..3 in a mixed one.
-constexpr unsigned kRiceChoices = 4;
-constexpr unsigned kRiceChoiceBits = 2;
-constexpr unsigned kPlainRiceBase = 3;
-constexpr unsigned kMixedRiceBase = 0;
-constexpr uint32_t kRiceEscape = 8;
-
-struct DeltaCode {
-    const JointCode* table = nullptr;  // null: the Rice code of parameter k
-    unsigned k = 0;
-};
-
-// choice 0: the group's table; 1..kRiceChoices: a Rice code.
-DeltaCode groupCode(bool mixed, unsigned choice) {
-    if (choice == 0) return {mixed ? &kMixedDeltaBits : &kJointDeltaBits, 0};
-    return {nullptr, (mixed ? kMixedRiceBase : kPlainRiceBase) + choice - 1};
-}
-
-template <class W>
-void writeCodeChoice(W& w, unsigned choice) {
-    w.boolean(choice > 0);
-    if (choice > 0) w.bits(choice - 1, kRiceChoiceBits);
-}
-
-unsigned readCodeChoice(wire::In& in) {
-    if (!in.flag("joint code bit")) return 0;
-    return 1 + static_cast<unsigned>(in.u(kRiceChoiceBits, "joint code"));
-}
-
-template <class W>
-void writeJointDelta(W& w, int32_t d, const DeltaCode& code) {
-    if (code.table == nullptr) {
-        w.boolean(d != 0);
-        if (d == 0) return;
-        const auto u = static_cast<uint32_t>(d > 0 ? 2 * d - 2 : -2 * d - 1);
-        const uint32_t q = u >> code.k;
-        if (q >= kRiceEscape) {
-            w.bits((1u << kRiceEscape) - 1, kRiceEscape);
-            w.signedBits(d, kRotationDeltaBits);
-            return;
-        }
-        w.bits((1u << q) - 1, q + 1);  // q ones, then a zero
-        if (code.k > 0) w.bits(u, code.k);
-        return;
-    }
-    const JointCode& table = *code.table;
-    for (unsigned cls = 0; cls < kJointDeltaClasses; ++cls) {
-        const unsigned bits = table[cls];
-        if (bits == 0 ? d == 0 : fits(d, bits)) {
-            w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
-            if (bits > 0) w.signedBits(d, bits);
-            return;
-        }
-    }
-    w.bits((1u << kJointDeltaClasses) - 1, kJointDeltaClasses);
-    w.signedBits(d, kRotationDeltaBits);
-}
-
-int32_t readJointDelta(wire::In& in, const char* field, const DeltaCode& code) {
-    if (code.table == nullptr) {
-        if (!in.flag(field)) return 0;
-        uint32_t q = 0;
-        while (q < kRiceEscape && in.flag(field)) ++q;
-        if (q == kRiceEscape) return static_cast<int32_t>(in.s(kRotationDeltaBits, field));
-        const auto u = static_cast<int32_t>((q << code.k) | (code.k > 0 ? in.u(code.k, field) : 0));
-        return (u & 1) ? -(u + 1) / 2 : u / 2 + 1;
-    }
-    const JointCode& table = *code.table;
-    unsigned cls = 0;
-    while (cls < kJointDeltaClasses && in.flag(field)) ++cls;
-    const unsigned bits = cls < kJointDeltaClasses ? table[cls] : kRotationDeltaBits;
-    return bits == 0 ? 0 : static_cast<int32_t>(in.s(bits, field));
-}
-
-// A joint's rotation against its reference (the baseline's, or a mix's prediction, which keeps
-// the baseline's dropped component). `largestBits`: the Pose has a joint whose dropped component
-// changed, so every changed joint says with 1 bit whether its own did (then the full rotation
-// follows); without it the dropped component is the reference's.
-template <class W>
-void writeJointRotation(W& w, const QuantRotation& v, const QuantRotation& ref, bool largestBits,
-                        const DeltaCode& code) {
-    if (largestBits) {
-        w.boolean(v.largest != ref.largest);
-        if (v.largest != ref.largest) {
-            putRotation(w, v);
-            return;
-        }
-    }
-    for (int i = 0; i < 3; ++i) writeJointDelta(w, v.c[i] - ref.c[i], code);
-}
-
-// v holds the reference on entry.
-bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits, const DeltaCode& code) {
-    const char* field = "joint rotation";
-    if (largestBits && in.flag(field)) {
-        v = in.rotation(field);
-        return in.ok();
-    }
-    for (int i = 0; i < 3; ++i) {
-        const int32_t d = readJointDelta(in, field, code);
         if (!in.ok() || !addToComponent(in, v, i, d, field)) return false;
     }
     return true;
@@ -304,21 +154,57 @@ QuantRotation reference(const QuantRotation& base, size_t j, const Mix* mix) {
 // 1 bit per joint; each changed joint's difference follows its bit (or its group's).
 template <class W>
 void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
-                bool largestBits, unsigned choice) {
+                bool largestBits, const GroupChoice& choice) {
     uint32_t changed = 0;
     for (uint32_t j = g.first; j < g.first + g.count; ++j)
         changed += v.joints[j] != reference(base.joints[j], j, mix) ? 1 : 0;
     w.boolean(changed > 0);
     if (changed == 0) return;
-    writeCodeChoice(w, choice);
+    writeChoice(w, choice);
     const bool every = changed == g.count;
     if (g.count > 1) w.boolean(every);
-    const DeltaCode code = groupCode(mix != nullptr, choice);
+    const DeltaCode code = deltaCode(mix != nullptr, choice);
     for (uint32_t j = g.first; j < g.first + g.count; ++j) {
         const QuantRotation ref = reference(base.joints[j], j, mix);
         const bool jointChanged = v.joints[j] != ref;
         if (!every) w.boolean(jointChanged);
         if (jointChanged) writeJointRotation(w, v.joints[j], ref, largestBits, code);
+    }
+}
+
+// The mask of changed components most of the group's changed joints have (against their
+// references; joints whose dropped component changed do not count).
+uint8_t usualMask(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix) {
+    uint32_t count[8] = {};
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+        const QuantRotation ref = reference(base.joints[j], j, mix);
+        if (v.joints[j] != ref && v.joints[j].largest == ref.largest) ++count[changedMask(v.joints[j], ref)];
+    }
+    uint8_t best = 7;
+    for (uint8_t m = 1; m < 8; ++m)
+        if (count[m] > count[best]) best = m;
+    return best;
+}
+
+// The cheapest way to send group g: against the baseline or (in a mixed Pose) the mix's
+// prediction, in the table or a Rice code, masked or not.
+void chooseGroup(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix, bool largestBits,
+                 const Mix*& groupMix, GroupChoice& choice) {
+    size_t best = SIZE_MAX;
+    const Mix* references[2] = {nullptr, mix};
+    for (size_t r = 0; r < (mix ? 2u : 1u); ++r) {
+        const uint8_t mask = usualMask(g, v, base, references[r]);
+        for (unsigned c = 0; c <= 2 * kRiceChoices; ++c) {
+            const GroupChoice candidate{c == 0 ? 0 : 1 + (c - 1) % kRiceChoices, c > kRiceChoices, mask};
+            BitCounter bits;
+            writeGroup(bits, g, v, base, references[r], largestBits, candidate);
+            if (bits.n < best) {
+                best = bits.n;
+                groupMix = references[r];
+                choice = candidate;
+            }
+            if (bits.n == 1) break;  // unchanged: no code follows
+        }
     }
 }
 
@@ -333,21 +219,8 @@ void writeJoints(W& w, const core::PoseLayout& layout, const QuantPose& v, const
     w.boolean(largestBits);
     for (const core::JointGroup& g : layout.groups()) {
         const Mix* groupMix = nullptr;
-        unsigned choice = 0;
-        size_t best = SIZE_MAX;
-        const Mix* references[2] = {nullptr, mix};
-        for (size_t r = 0; r < (mix ? 2u : 1u); ++r) {
-            for (unsigned c = 0; c <= kRiceChoices; ++c) {
-                BitCounter bits;
-                writeGroup(bits, g, v, base, references[r], largestBits, c);
-                if (bits.n < best) {
-                    best = bits.n;
-                    groupMix = references[r];
-                    choice = c;
-                }
-                if (bits.n == 1) break;  // unchanged: no code follows
-            }
-        }
+        GroupChoice choice;
+        chooseGroup(g, v, base, mix, largestBits, groupMix, choice);
         if (mix) w.boolean(groupMix != nullptr);
         writeGroup(w, g, v, base, groupMix, largestBits, choice);
     }
@@ -364,7 +237,7 @@ bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v, cons
                 for (uint32_t j = g.first; j < g.first + g.count; ++j) v.joints[j] = predict(*groupMix, j, v.joints[j]);
             continue;
         }
-        const DeltaCode code = groupCode(groupMix != nullptr, readCodeChoice(in));
+        const DeltaCode code = deltaCode(groupMix != nullptr, readChoice(in));
         const bool every = g.count == 1 || in.flag("every joint bit");
         for (uint32_t j = g.first; j < g.first + g.count; ++j) {
             const bool jointChanged = every || in.flag("joint bit");

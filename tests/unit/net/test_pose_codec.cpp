@@ -457,14 +457,15 @@ TEST(PoseCodec, TheJointCodeIsTheDocumentedOne) {
     for (const QuantRotation& q : base) ASSERT_EQ(quantiseRotation(onGrid(q)), q) << "not on the grid";
     const core::Pose from = spinePose(base);
 
-    // Every Spine joint changes one component by one step: the Rice code of parameter 3 is the
-    // cheapest ('1' + '00'), 1 bit "every joint changed", no joint bits, and per joint '1' '0' + 3
-    // bits, then '0' '0' for the unchanged components (the table would cost '10' + 5 bits).
+    // Every Spine joint changes one component by one step: cheapest is the Rice code of
+    // parameter 3, masked ('1' + '00' + '1' + the usual mask 001), 1 bit "every joint changed", no
+    // joint bits, and per joint '0' (the usual mask) and the difference as '0' + 3 bits (the table
+    // would cost '10' + 5 bits and '0' '0' for the unchanged components).
     std::array<QuantRotation, 4> all = base;
     for (QuantRotation& q : all) q.c[0] = static_cast<int16_t>(q.c[0] + 1);
     DeltaCase d = deltaOf(from, spinePose(all));
     ASSERT_TRUE(d.exact) << d.decoded.message();
-    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 3 + 1 + 4 * (5 + 1 + 1)));
+    EXPECT_EQ(d.packet.size(), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 7 + 1 + 4 * (1 + 1 + 3)));
 
     // Two of the four: the table ('0'; the Rice codes cost as much or more), "every joint
     // changed" is 0, four joint bits follow.

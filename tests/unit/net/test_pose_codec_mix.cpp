@@ -288,16 +288,29 @@ size_t bytesFor(size_t bits) {
 
 TEST(PoseCodecMix, TheRiceCodeIsTheDocumentedOne) {
     const std::array<QuantRotation, 4> from{rot(100, -200, 300), rot(10, 20, 30), rot(-5, 0, 7), rot(0, 0, 400)};
-    // Every component of every Spine joint moves by 31 or -32: the table spends '110' + 6 bits on
-    // each; the Rice code of parameter 5 ('1' + '10') spends '1', u >> 5 = 1 as '10', 5 bits.
-    std::array<QuantRotation, 4> to = from;
-    for (size_t j = 0; j < 4; ++j)
-        for (int c = 0; c < 3; ++c) to[j].c[c] = static_cast<int16_t>(to[j].c[c] + ((j + c) % 2 ? 31 : -32));
-    EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 3 + 1 + 12 * 8));
+    // Components move by 31 or -32 (the table: '110' + 6 bits each), the Spine's joints each a
+    // different set of them: the Rice code of parameter 5, not masked ('1' + '10' + '0'); each
+    // moved component '1', u >> 5 = 1 as '10', 5 bits; each other one '0'.
+    const uint8_t masks[4] = {3, 5, 6, 7};
+    auto moved = [&](const uint8_t(&m)[4]) {
+        std::array<QuantRotation, 4> to = from;
+        for (size_t j = 0; j < 4; ++j)
+            for (int c = 0; c < 3; ++c)
+                if (m[j] & (1 << c)) to[j].c[c] = static_cast<int16_t>(to[j].c[c] + ((j + c) % 2 ? 31 : -32));
+        return to;
+    };
+    EXPECT_EQ(spineDeltaBytes(from, moved(masks)),
+              bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 4 + 1 + 3 * 1 + 9 * 8));
+
+    // Every component of every joint moves: masked ('1' + '10' + '1' + the usual mask 111); per
+    // joint '0' (the usual mask), then each component without its leading '1': '10' + 5 bits.
+    const uint8_t all[4] = {7, 7, 7, 7};
+    std::array<QuantRotation, 4> to = moved(all);
+    EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 7 + 1 + 4 * (1 + 3 * 7)));
 
     // One of them by 700 instead: past the Rice code's 8 ones it is the full 12-bit difference.
     to[2].c[1] = static_cast<int16_t>(from[2].c[1] + 700);
-    EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 3 + 1 + 11 * 8 + 21));
+    EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 7 + 1 + 4 + 11 * 7 + 8 + 12));
 }
 
 TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {

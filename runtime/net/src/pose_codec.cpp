@@ -50,7 +50,8 @@ constexpr unsigned kDeltaBits[3] = {3, 6, 9};
 constexpr unsigned kWorldDeltaBits = kWorldPositionBits + 1;
 constexpr unsigned kPelvisDeltaBits = kPelvisOffsetBits + 1;
 
-void writeDelta(BitWriter& w, int32_t d, unsigned fullBits) {
+template <class W>
+void writeDelta(W& w, int32_t d, unsigned fullBits) {
     for (unsigned cls = 0; cls < 3; ++cls) {
         if (fits(d, kDeltaBits[cls])) {
             w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
@@ -68,7 +69,8 @@ int32_t readDelta(wire::In& in, unsigned fullBits, const char* field) {
     return static_cast<int32_t>(in.s(cls < 3 ? kDeltaBits[cls] : fullBits, field));
 }
 
-void writePositionDelta(BitWriter& w, const QuantPosition& v, const QuantPosition& base, unsigned fullBits) {
+template <class W>
+void writePositionDelta(W& w, const QuantPosition& v, const QuantPosition& base, unsigned fullBits) {
     for (int i = 0; i < 3; ++i) writeDelta(w, v.c[i] - base.c[i], fullBits);
 }
 
@@ -87,13 +89,14 @@ bool readPositionDelta(wire::In& in, QuantPosition& v, unsigned bits, const char
     return true;
 }
 
-void writeRotationDelta(BitWriter& w, const QuantRotation& v, const QuantRotation& base) {
+template <class W>
+void writeRotationDelta(W& w, const QuantRotation& v, const QuantRotation& base) {
     if (v.largest == base.largest) {
         w.boolean(false);
         for (int i = 0; i < 3; ++i) writeDelta(w, v.c[i] - base.c[i], kRotationDeltaBits);
     } else {
         w.boolean(true);
-        wire::writeRotation(w, v);
+        putRotation(w, v);
     }
 }
 
@@ -127,20 +130,39 @@ struct Mix {
     const QuantPose* base[kMaxMixSources] = {};
     int32_t weight[kMaxMixSources] = {};
     uint32_t distance[kMaxMixSources] = {};  // Poses back in the frame
+    bool parts = false;                      // the anchor and the pelvis offset are predicted too
 };
 
-// Joint j's prediction from `base` (its baseline's rotation): the baseline's when a source's
-// dropped component is not the baseline's, at its value or its baseline.
-QuantRotation predict(const Mix& m, size_t j, const QuantRotation& base) {
+int32_t predicted(const Mix& m, int32_t base, auto&& component) {
+    int32_t sum = 0;
+    for (size_t k = 0; k < m.count; ++k) sum += m.weight[k] * (component(*m.value[k]) - component(*m.base[k]));
+    return base + ((sum + (1 << (kMixWeightShift - 1))) >> kMixWeightShift);
+}
+
+// A rotation's prediction from `base` (its baseline's), the sources' rotations picked by `pick`:
+// the baseline's when a source's dropped component is not the baseline's, at its value or its
+// baseline.
+QuantRotation predictRotation(const Mix& m, const QuantRotation& base, auto&& pick) {
     for (size_t k = 0; k < m.count; ++k)
-        if (m.value[k]->joints[j].largest != base.largest || m.base[k]->joints[j].largest != base.largest) return base;
+        if (pick(*m.value[k]).largest != base.largest || pick(*m.base[k]).largest != base.largest) return base;
     QuantRotation p = base;
     for (int c = 0; c < 3; ++c) {
-        int32_t sum = 0;
-        for (size_t k = 0; k < m.count; ++k)
-            sum += m.weight[k] * (int32_t{m.value[k]->joints[j].c[c]} - m.base[k]->joints[j].c[c]);
-        const int32_t moved = base.c[c] + ((sum + (1 << (kMixWeightShift - 1))) >> kMixWeightShift);
+        const int32_t moved = predicted(m, base.c[c], [&](const QuantPose& q) { return int32_t{pick(q).c[c]}; });
         p.c[c] = static_cast<int16_t>(std::clamp(moved, -kRotationMax, kRotationMax));
+    }
+    return p;
+}
+
+QuantRotation predict(const Mix& m, size_t j, const QuantRotation& base) {
+    return predictRotation(m, base, [j](const QuantPose& q) -> const QuantRotation& { return q.joints[j]; });
+}
+
+// A position of `bits` bits, kept in its range.
+QuantPosition predictPosition(const Mix& m, const QuantPosition& base, unsigned bits, auto&& pick) {
+    QuantPosition p;
+    for (int c = 0; c < 3; ++c) {
+        const int32_t moved = predicted(m, base.c[c], [&](const QuantPose& q) { return pick(q).c[c]; });
+        p.c[c] = std::clamp(moved, -positionMax(bits) - 1, positionMax(bits));
     }
     return p;
 }
@@ -259,10 +281,11 @@ void writeMixHeader(BitWriter& w, const Mix& mix) {
         w.bits(mix.distance[k], kMixDistanceBits);
         w.signedBits(mix.weight[k], kMixWeightBits);
     }
+    w.boolean(mix.parts);
 }
 
 size_t mixHeaderBits(const Mix& mix) {
-    return mix.count == 0 ? 1 : 2 + mix.count * (kMixDistanceBits + kMixWeightBits);
+    return mix.count == 0 ? 1 : 3 + mix.count * (kMixDistanceBits + kMixWeightBits);
 }
 
 bool mixable(std::span<const core::LayoutPtr> layouts, size_t source, size_t index) {
@@ -295,7 +318,8 @@ bool readMixHeader(wire::In& in, std::span<const core::LayoutPtr> layouts, size_
         mix.value[k] = &values[index - distance];
         mix.base[k] = &bases[index - distance];
     }
-    return true;
+    mix.parts = in.flag("mix parts bit");
+    return in.ok();
 }
 
 // The weights that fit Pose v's joint moves (against base) best as a sum of the sources' moves
@@ -379,9 +403,58 @@ bool sameValues(const QuantPose& a, const QuantPose& b) {
            a.pelvisOffset == b.pelvisOffset && a.joints == b.joints;
 }
 
-// Pose `index` of the frame `values` against `bases`: 1 bit "changed"; when changed, the
-// anchor position, anchor rotation and pelvis offset (each 1 bit, then its differences), the mix
-// header when the Pose has an earlier Pose of the same shape, then the joints.
+// The anchor and the pelvis offset: what they are coded against.
+struct Parts {
+    QuantPosition anchorPosition;
+    QuantRotation anchorRotation;
+    QuantPosition pelvisOffset;
+};
+
+Parts partsOf(const QuantPose& p) {
+    return {p.anchorPosition, p.anchorRotation, p.pelvisOffset};
+}
+
+Parts predictParts(const Mix& m, const QuantPose& base) {
+    Parts p;
+    p.anchorPosition = predictPosition(m, base.anchorPosition, kWorldPositionBits,
+                                       [](const QuantPose& q) -> const QuantPosition& { return q.anchorPosition; });
+    p.anchorRotation = predictRotation(m, base.anchorRotation,
+                                       [](const QuantPose& q) -> const QuantRotation& { return q.anchorRotation; });
+    p.pelvisOffset = predictPosition(m, base.pelvisOffset, kPelvisOffsetBits,
+                                     [](const QuantPose& q) -> const QuantPosition& { return q.pelvisOffset; });
+    return p;
+}
+
+// Anchor position, anchor rotation and pelvis offset: each 1 bit "differs from its reference",
+// then its differences.
+template <class W>
+void writeParts(W& w, const QuantPose& v, const Parts& ref) {
+    w.boolean(v.anchorPosition != ref.anchorPosition);
+    if (v.anchorPosition != ref.anchorPosition)
+        writePositionDelta(w, v.anchorPosition, ref.anchorPosition, kWorldDeltaBits);
+    w.boolean(v.anchorRotation != ref.anchorRotation);
+    if (v.anchorRotation != ref.anchorRotation) writeRotationDelta(w, v.anchorRotation, ref.anchorRotation);
+    w.boolean(v.pelvisOffset != ref.pelvisOffset);
+    if (v.pelvisOffset != ref.pelvisOffset) writePositionDelta(w, v.pelvisOffset, ref.pelvisOffset, kPelvisDeltaBits);
+}
+
+// v's parts hold their references on entry.
+bool readParts(wire::In& in, QuantPose& v) {
+    if (in.flag("anchor position") && !readPositionDelta(in, v.anchorPosition, kWorldPositionBits, "anchor position"))
+        return false;
+    if (in.flag("anchor rotation") && !readRotationDelta(in, v.anchorRotation, "anchor rotation")) return false;
+    return !in.flag("pelvis offset") || readPositionDelta(in, v.pelvisOffset, kPelvisOffsetBits, "pelvis offset");
+}
+
+size_t partsBits(const QuantPose& v, const Parts& ref) {
+    BitCounter bits;
+    writeParts(bits, v, ref);
+    return bits.n;
+}
+
+// Pose `index` of the frame `values` against `bases`: 1 bit "changed"; when changed, the mix
+// header when the Pose has an earlier Pose of the same shape, the anchor position, anchor
+// rotation and pelvis offset, then the joints.
 void writePose(BitWriter& w, std::span<const core::LayoutPtr> layouts, size_t index,
                const std::vector<QuantPose>& values, const std::vector<QuantPose>& bases) {
     const QuantPose& v = values[index];
@@ -389,18 +462,18 @@ void writePose(BitWriter& w, std::span<const core::LayoutPtr> layouts, size_t in
     const bool changed = !sameValues(v, base);
     w.boolean(changed);
     if (!changed) return;
-    w.boolean(v.anchorPosition != base.anchorPosition);
-    if (v.anchorPosition != base.anchorPosition)
-        writePositionDelta(w, v.anchorPosition, base.anchorPosition, kWorldDeltaBits);
-    w.boolean(v.anchorRotation != base.anchorRotation);
-    if (v.anchorRotation != base.anchorRotation) writeRotationDelta(w, v.anchorRotation, base.anchorRotation);
-    w.boolean(v.pelvisOffset != base.pelvisOffset);
-    if (v.pelvisOffset != base.pelvisOffset) writePositionDelta(w, v.pelvisOffset, base.pelvisOffset, kPelvisDeltaBits);
     Mix mix;
+    Parts ref = partsOf(base);
     if (hasMixSources(layouts, index)) {
         mix = chooseMix(layouts, index, values, bases);
+        if (mix.count > 0) {
+            const Parts predicted = predictParts(mix, base);
+            mix.parts = partsBits(v, predicted) < partsBits(v, ref);
+            if (mix.parts) ref = predicted;
+        }
         writeMixHeader(w, mix);
     }
+    writeParts(w, v, ref);
     writeJoints(w, *layouts[index], v, base, mix.count > 0 ? &mix : nullptr);
 }
 
@@ -410,13 +483,15 @@ bool readPose(wire::In& in, std::span<const core::LayoutPtr> layouts, size_t ind
               const std::vector<QuantPose>& bases) {
     QuantPose& v = values[index];
     if (!in.flag("pose changed")) return in.ok();
-    if (in.flag("anchor position") && !readPositionDelta(in, v.anchorPosition, kWorldPositionBits, "anchor position"))
-        return false;
-    if (in.flag("anchor rotation") && !readRotationDelta(in, v.anchorRotation, "anchor rotation")) return false;
-    if (in.flag("pelvis offset") && !readPositionDelta(in, v.pelvisOffset, kPelvisOffsetBits, "pelvis offset"))
-        return false;
     Mix mix;
     if (hasMixSources(layouts, index) && !readMixHeader(in, layouts, index, values, bases, mix)) return false;
+    if (mix.parts) {
+        const Parts predicted = predictParts(mix, v);
+        v.anchorPosition = predicted.anchorPosition;
+        v.anchorRotation = predicted.anchorRotation;
+        v.pelvisOffset = predicted.pelvisOffset;
+    }
+    if (!readParts(in, v)) return false;
     return readJoints(in, *layouts[index], v, mix.count > 0 ? &mix : nullptr);
 }
 

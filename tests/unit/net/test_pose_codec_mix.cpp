@@ -332,13 +332,14 @@ TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {
         w.bits(2, 8);       // two Poses
         w.boolean(false);   // Pose 0 unchanged
         w.boolean(true);    // Pose 1 changed
-        w.bits(0, 3);       // anchor position, anchor rotation, pelvis offset
         w.boolean(true);    // mixed
         w.boolean(false);   // one source
         w.bits(distance, 8);
         if (!complete) return out;
-        w.signedBits(16, 7);                                             // weight 1/2
-        w.boolean(false);                                                // no dropped component changed
+        w.signedBits(16, 7);  // weight 1/2
+        w.boolean(false);     // the anchor and the pelvis offset against the baseline
+        w.bits(0, 3);         // anchor position, anchor rotation, pelvis offset: unchanged
+        w.boolean(false);     // no dropped component changed
         for (size_t g = 0; g < two[1]->groupCount(); ++g) w.bits(0, 2);  // not mixed, unchanged
         return out;
     };

@@ -171,25 +171,41 @@ QuantRotation reference(const QuantRotation& base, size_t j, const Mix* mix) {
     return mix ? predict(*mix, j, base) : base;
 }
 
+// Joints of group g whose baseline is the rest rotation (identity: a finger's tip, a jaw), when
+// the group has some, but not only such joints.
+uint32_t jointsAtRest(const core::JointGroup& g, const QuantPose& base) {
+    uint32_t n = 0;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) n += base.joints[j] == kIdentityRotation ? 1 : 0;
+    return n == g.count ? 0 : n;
+}
+
 // One group's joints against their references: 1 bit "changed" and, in a changed group, its
 // code choice, then in a group of more than one joint 1 bit "every joint changed" and, when not,
-// 1 bit per joint; each changed joint's difference follows its bit (or its group's).
+// 1 bit "a joint at rest in the baseline changed" (when the group has such joints and others),
+// then 1 bit per joint (but those at rest when none of them changed); each changed joint's
+// difference follows its bit (or its group's).
 template <class W>
 void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
                 bool largestBits, const GroupChoice& choice) {
     uint32_t changed = 0;
-    for (uint32_t j = g.first; j < g.first + g.count; ++j)
-        changed += v.joints[j] != reference(base.joints[j], j, mix) ? 1 : 0;
+    bool restChanged = false;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+        const bool c = v.joints[j] != reference(base.joints[j], j, mix);
+        changed += c ? 1 : 0;
+        restChanged = restChanged || (c && base.joints[j] == kIdentityRotation);
+    }
     w.boolean(changed > 0);
     if (changed == 0) return;
     writeChoice(w, choice);
     const bool every = changed == g.count;
     if (g.count > 1) w.boolean(every);
+    const bool restBits = every || jointsAtRest(g, base) == 0 || restChanged;
+    if (!every && jointsAtRest(g, base) > 0) w.boolean(restChanged);
     const DeltaCode code = deltaCode(mix != nullptr, choice);
     for (uint32_t j = g.first; j < g.first + g.count; ++j) {
         const QuantRotation ref = reference(base.joints[j], j, mix);
         const bool jointChanged = v.joints[j] != ref;
-        if (!every) w.boolean(jointChanged);
+        if (!every && (restBits || base.joints[j] != kIdentityRotation)) w.boolean(jointChanged);
         if (jointChanged) writeJointRotation(w, v.joints[j], ref, largestBits, code);
     }
 }
@@ -261,8 +277,10 @@ bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v, cons
         }
         const DeltaCode code = deltaCode(groupMix != nullptr, readChoice(in));
         const bool every = g.count == 1 || in.flag("every joint bit");
+        const bool restBits = every || jointsAtRest(g, v) == 0 || in.flag("rest joints bit");
         for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = every || in.flag("joint bit");
+            // v.joints[j] is still the baseline's here.
+            const bool jointChanged = every || ((restBits || v.joints[j] != kIdentityRotation) && in.flag("joint bit"));
             v.joints[j] = reference(v.joints[j], j, groupMix);
             if (jointChanged && !readJointRotation(in, v.joints[j], largestBits, code)) return false;
         }

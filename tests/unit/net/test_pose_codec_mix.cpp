@@ -21,6 +21,7 @@
 #include <deque>
 #include <functional>
 #include <random>
+#include <utility>
 
 using namespace posesynth;
 using namespace posesynth::net;
@@ -251,17 +252,11 @@ QuantRotation rot(int16_t a, int16_t b, int16_t c) {
     return q;
 }
 
-// Codes the humanoid's Spine at `to` against `from` (everything else at rest) and decodes it.
-size_t spineDeltaBytes(const std::array<QuantRotation, 4>& from, const std::array<QuantRotation, 4>& to) {
+// Codes `to` against `from` (humanoid Poses on the grid) and decodes it: the packet's size.
+size_t deltaBytes(const core::Pose& a, const core::Pose& b) {
     const std::vector<core::LayoutPtr> one{core::humanoidLayout()};
     PoseFrameEncoder enc(one);
     PoseFrameDecoder dec(one);
-    core::Pose a = core::Pose::rest(one[0]), b = core::Pose::rest(one[0]);
-    for (size_t j = 0; j < 4; ++j) {
-        a.joints[j] = dequantiseRotation(from[j]);
-        b.joints[j] = dequantiseRotation(to[j]);
-        EXPECT_EQ(quantiseRotation(b.joints[j]), to[j]) << "not on the grid";
-    }
     core::Pose got = core::Pose::rest(one[0]), want = core::Pose::rest(one[0]);
     core::Pose* gotPtr = &got;
     const core::Pose* aPtr = &a;
@@ -276,8 +271,28 @@ size_t spineDeltaBytes(const std::array<QuantRotation, 4>& from, const std::arra
     enc.reconstruct(0, want);
     const core::Status st = dec.decode(packet, info, std::span(&gotPtr, 1));
     EXPECT_TRUE(st) << st.message();
+    EXPECT_TRUE(info.baselineTick == 1u);
     EXPECT_TRUE(bitIdentical(got, want));
     return packet.size();
+}
+
+core::Pose onGrid(const std::vector<std::pair<size_t, QuantRotation>>& joints) {
+    core::Pose p = core::Pose::rest(core::humanoidLayout());
+    for (const auto& [j, q] : joints) {
+        p.joints[j] = dequantiseRotation(q);
+        EXPECT_EQ(quantiseRotation(p.joints[j]), q) << "not on the grid";
+    }
+    return p;
+}
+
+// Codes the humanoid's Spine at `to` against `from` (everything else at rest).
+size_t spineDeltaBytes(const std::array<QuantRotation, 4>& from, const std::array<QuantRotation, 4>& to) {
+    std::vector<std::pair<size_t, QuantRotation>> a, b;
+    for (size_t j = 0; j < 4; ++j) {
+        a.emplace_back(j, from[j]);
+        b.emplace_back(j, to[j]);
+    }
+    return deltaBytes(onGrid(a), onGrid(b));
 }
 
 size_t bytesFor(size_t bits) {
@@ -311,6 +326,21 @@ TEST(PoseCodecMix, TheRiceCodeIsTheDocumentedOne) {
     // One of them by 700 instead: past the Rice code's 8 ones it is the full 12-bit difference.
     to[2].c[1] = static_cast<int16_t>(from[2].c[1] + 700);
     EXPECT_EQ(spineDeltaBytes(from, to), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 7 + 1 + 4 + 11 * 7 + 8 + 12));
+}
+
+TEST(PoseCodecMix, JointsAtRestInTheBaselineSkipTheirBitsWhenNoneChanged) {
+    // The left hand's group (joints 15..34) at rest but its thumb's first two joints.
+    const core::LayoutPtr humanoid = core::humanoidLayout();
+    const size_t first = humanoid->groups()[*humanoid->findGroup("Left Finger")].first;
+    ASSERT_EQ(first, 15u);
+    const core::Pose from = onGrid({{15, rot(100, -200, 300)}, {16, rot(10, 20, 30)}});
+    // One of the two moves (the table: '10' + 5 bits, '0', '0'): the group's bits are changed, the
+    // table ('0'), every joint 0, rest joints 0, and only the two joints' bits.
+    const core::Pose moved = onGrid({{15, rot(100, -200, 300)}, {16, rot(25, 20, 30)}});
+    EXPECT_EQ(deltaBytes(from, moved), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 1 + 1 + 2 + 9));
+    // A joint at rest moves too: rest joints 1, and all 20 joint bits.
+    const core::Pose restMoved = onGrid({{15, rot(100, -200, 300)}, {16, rot(25, 20, 30)}, {20, rot(15, 0, 0)}});
+    EXPECT_EQ(deltaBytes(from, restMoved), bytesFor(kDeltaFrameBits + kJointsOnlyPoseBits + 1 + 1 + 1 + 20 + 2 * 9));
 }
 
 TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {

@@ -10,7 +10,7 @@
 //     of the frame the server sends (all three Poses), acknowledgements 2 and 4 ticks late, against
 //     the goal (<= 100 B on average), and per joint group how many joints change per Pose and
 //     tick and how large their component differences are (what the joint code is fitted to);
-//   - encode and decode time per Pose (Google Benchmark).
+//   - encode and decode time per Pose, and per live frame of three Poses (Google Benchmark).
 //
 //   ./build/tests/posesynth_net_bench                       (summary, then the timings)
 //   ./build/tests/posesynth_net_bench --benchmark_filter=none   (summary only)
@@ -393,6 +393,38 @@ void BM_PoseDecode(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_PoseDecode);
+
+// The live experiment's frame of all three Poses (fingers flexing), coded against the tick 2
+// before it: what the server does per client and tick (the encoder tries its mixes and codes).
+void BM_LiveFrameEncode(benchmark::State& state) {
+    const bench::LiveMotion& m = liveMotion(true);
+    if (!m.error.empty()) {
+        state.SkipWithError(m.error.c_str());
+        return;
+    }
+    std::vector<core::LayoutPtr> layouts;
+    for (const core::Pose& p : m.ticks[0]) layouts.push_back(p.layout);
+    net::PoseFrameEncoder enc(layouts);
+    std::vector<uint8_t> packet;
+    packet.reserve(2048);
+    uint32_t tick = 0;
+    size_t bytes = 0;
+    for (auto _ : state) {
+        std::vector<const core::Pose*> poses;
+        state.PauseTiming();
+        for (const core::Pose& p : m.ticks[tick % m.ticks.size()]) poses.push_back(&p);
+        if (tick % m.ticks.size() == 0) enc.reset();
+        state.ResumeTiming();
+        enc.setFrame(tick, poses);
+        packet.clear();
+        enc.encode({0, 0}, tick % m.ticks.size() >= 2 ? std::optional<uint32_t>(tick - 2) : std::nullopt, packet);
+        bytes += packet.size();
+        benchmark::DoNotOptimize(packet.data());
+        ++tick;
+    }
+    state.counters["bytes"] = benchmark::Counter(double(bytes), benchmark::Counter::kAvgIterations);
+}
+BENCHMARK(BM_LiveFrameEncode);
 
 void BM_RigEncodeDecode(benchmark::State& state) {
     const Motion& m = motion();

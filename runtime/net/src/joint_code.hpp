@@ -134,6 +134,19 @@ inline int32_t readRiceNonzero(wire::In& in, unsigned k, const char* field) {
     return (u & 1) ? -(u + 1) / 2 : u / 2 + 1;
 }
 
+// What writeRiceNonzero writes for d, and what the table writes (the encoder's cost model).
+inline size_t riceNonzeroBits(int32_t d, unsigned k) {
+    const auto u = static_cast<uint32_t>(d > 0 ? 2 * d - 2 : -2 * d - 1);
+    const uint32_t q = u >> k;
+    return q >= kRiceEscape ? kRiceEscape + kRotationDeltaBits : q + 1 + k;
+}
+
+inline size_t tableBits(int32_t d, const JointCode& table) {
+    for (unsigned cls = 0; cls < kJointDeltaClasses; ++cls)
+        if (table[cls] == 0 ? d == 0 : fits(d, table[cls])) return cls + 1 + table[cls];
+    return kJointDeltaClasses + kRotationDeltaBits;
+}
+
 template <class W>
 void writeJointDelta(W& w, int32_t d, const DeltaCode& code) {
     if (code.table == nullptr) {

@@ -210,50 +210,107 @@ void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const Quant
     }
 }
 
-// The mask of changed components most of the group's changed joints have (against their
-// references; joints whose dropped component changed do not count).
-uint8_t usualMask(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix) {
-    uint32_t count[8] = {};
+// The fewest bits group g costs against its references (the baseline's, or the mix's
+// prediction) and the choice of code that costs them (what writeGroup then writes), from one pass
+// over the joints for every code. Masked, the usual mask is the one most changed joints have.
+size_t groupCost(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix, bool largestBits,
+                 GroupChoice& choice) {
+    uint32_t changed = 0;
+    bool restChanged = false;
+    size_t common = 0;  // what every code spends: dropped-component bits, whole rotations
+    size_t table = 0, components = 0, nonzero[kRiceChoices] = {};
+    uint32_t masks[8] = {};
+    const JointCode& codeTable = mix ? kMixedDeltaBits : kJointDeltaBits;
+    const unsigned riceBase = mix ? kMixedRiceBase : kPlainRiceBase;
     for (uint32_t j = g.first; j < g.first + g.count; ++j) {
         const QuantRotation ref = reference(base.joints[j], j, mix);
-        if (v.joints[j] != ref && v.joints[j].largest == ref.largest) ++count[changedMask(v.joints[j], ref)];
+        const QuantRotation& q = v.joints[j];
+        if (q == ref) continue;
+        ++changed;
+        restChanged = restChanged || base.joints[j] == kIdentityRotation;
+        if (largestBits) ++common;
+        if (largestBits && q.largest != ref.largest) {
+            common += kRotationBits;
+            continue;
+        }
+        ++masks[changedMask(q, ref)];
+        components += 3;
+        for (int c = 0; c < 3; ++c) {
+            const int32_t d = q.c[c] - ref.c[c];
+            table += tableBits(d, codeTable);
+            if (d != 0)
+                for (unsigned r = 0; r < kRiceChoices; ++r) nonzero[r] += riceNonzeroBits(d, riceBase + r);
+        }
     }
-    uint8_t best = 7;
+    choice = GroupChoice{};
+    if (changed == 0) return 1;
+    size_t structure = 1 + (g.count > 1 ? 1 : 0);
+    if (changed < g.count) {
+        const uint32_t atRest = jointsAtRest(g, base);
+        structure += (atRest > 0 ? 1 : 0) + (restChanged || atRest == 0 ? g.count : g.count - atRest);
+    }
+    uint8_t usual = 7;
     for (uint8_t m = 1; m < 8; ++m)
-        if (count[m] > count[best]) best = m;
-    return best;
+        if (masks[m] > masks[usual]) usual = m;
+    size_t maskBits = 0;
+    for (uint8_t m = 0; m < 8; ++m) maskBits += masks[m] * (m == usual ? 1 : 1 + kMaskBits);
+    size_t best = 1 + table;
+    for (unsigned r = 0; r < kRiceChoices; ++r) {
+        if (const size_t bits = 1 + kRiceChoiceBits + 1 + components + nonzero[r]; bits < best) {
+            best = bits;
+            choice = {1 + r, false, usual};
+        }
+    }
+    for (unsigned r = 0; r < kRiceChoices; ++r) {
+        if (const size_t bits = 1 + kRiceChoiceBits + 1 + kMaskBits + maskBits + nonzero[r]; bits < best) {
+            best = bits;
+            choice = {1 + r, true, usual};
+        }
+    }
+    return structure + common + best;
 }
 
 // The cheapest way to send group g: against the baseline or (in a mixed Pose) the mix's
-// prediction, in the table or a Rice code, masked or not.
-void chooseGroup(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix, bool largestBits,
-                 const Mix*& groupMix, GroupChoice& choice) {
-    size_t best = SIZE_MAX;
-    const Mix* references[2] = {nullptr, mix};
-    for (size_t r = 0; r < (mix ? 2u : 1u); ++r) {
-        const uint8_t mask = usualMask(g, v, base, references[r]);
-        for (unsigned c = 0; c <= 2 * kRiceChoices; ++c) {
-            const GroupChoice candidate{c == 0 ? 0 : 1 + (c - 1) % kRiceChoices, c > kRiceChoices, mask};
-            BitCounter bits;
-            writeGroup(bits, g, v, base, references[r], largestBits, candidate);
-            if (bits.n < best) {
-                best = bits.n;
-                groupMix = references[r];
-                choice = candidate;
-            }
-            if (bits.n == 1) break;  // unchanged: no code follows
+// prediction, in the table or a Rice code, masked or not. Returns its bits.
+size_t chooseGroup(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
+                   bool largestBits, const Mix*& groupMix, GroupChoice& choice) {
+    groupMix = nullptr;
+    size_t best = groupCost(g, v, base, nullptr, largestBits, choice);
+    if (mix && best > 1) {
+        GroupChoice mixed;
+        if (const size_t bits = groupCost(g, v, base, mix, largestBits, mixed); bits < best) {
+            best = bits;
+            groupMix = mix;
+            choice = mixed;
         }
     }
+    return best;
+}
+
+bool anyLargestChanged(const QuantPose& v, const QuantPose& base) {
+    for (size_t j = 0; j < v.joints.size(); ++j)
+        if (v.joints[j].largest != base.joints[j].largest) return true;
+    return false;
+}
+
+// What writeJoints writes for these joints.
+size_t jointsBits(const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base, const Mix* mix) {
+    const bool largestBits = anyLargestChanged(v, base);
+    size_t bits = 1;
+    for (const core::JointGroup& g : layout.groups()) {
+        const Mix* groupMix = nullptr;
+        GroupChoice choice;
+        bits += (mix ? 1 : 0) + chooseGroup(g, v, base, mix, largestBits, groupMix, choice);
+    }
+    return bits;
 }
 
 // The joints: 1 bit "a joint's dropped component changed", then per group (in a mixed Pose
 // first 1 bit: the group is coded against the mix's prediction) the group's code, in whichever
 // of its references and codes costs fewest bits.
-template <class W>
-void writeJoints(W& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base, const Mix* mix) {
-    bool largestBits = false;
-    for (size_t j = 0; j < v.joints.size(); ++j)
-        largestBits = largestBits || v.joints[j].largest != base.joints[j].largest;
+void writeJoints(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base,
+                 const Mix* mix) {
+    const bool largestBits = anyLargestChanged(v, base);
     w.boolean(largestBits);
     for (const core::JointGroup& g : layout.groups()) {
         const Mix* groupMix = nullptr;
@@ -306,20 +363,39 @@ size_t mixHeaderBits(const Mix& mix) {
     return mix.count == 0 ? 1 : 3 + mix.count * (kMixDistanceBits + kMixWeightBits);
 }
 
-bool mixable(std::span<const core::LayoutPtr> layouts, size_t source, size_t index) {
-    return layouts[source]->sameShape(*layouts[index]) && layouts[source]->jointCount() == layouts[index]->jointCount();
+// The frame's layouts, and per Pose the first Pose of the same layout shape (same groups and
+// joints): a mix's sources are earlier Poses of its shape.
+struct FrameShape {
+    std::span<const core::LayoutPtr> layouts;
+    std::span<const uint32_t> shapes;
+};
+
+std::vector<uint32_t> shapesOf(const std::vector<core::LayoutPtr>& layouts) {
+    std::vector<uint32_t> shapes(layouts.size());
+    for (size_t i = 0; i < layouts.size(); ++i) {
+        shapes[i] = static_cast<uint32_t>(i);
+        for (size_t s = 0; s < i; ++s) {
+            if (layouts[s]->sameShape(*layouts[i]) && layouts[s]->jointCount() == layouts[i]->jointCount()) {
+                shapes[i] = static_cast<uint32_t>(s);
+                break;
+            }
+        }
+    }
+    return shapes;
 }
 
-bool hasMixSources(std::span<const core::LayoutPtr> layouts, size_t index) {
-    for (size_t s = 0; s < index; ++s)
-        if (mixable(layouts, s, index)) return true;
-    return false;
+bool mixable(const FrameShape& frame, size_t source, size_t index) {
+    return frame.shapes[source] == frame.shapes[index];
+}
+
+bool hasMixSources(const FrameShape& frame, size_t index) {
+    return frame.shapes[index] < index;
 }
 
 // Reads Pose `index`'s mix header; the sources are the decoded Poses `values` (earlier ones)
 // and their baselines `bases`.
-bool readMixHeader(wire::In& in, std::span<const core::LayoutPtr> layouts, size_t index,
-                   const std::vector<QuantPose>& values, const std::vector<QuantPose>& bases, Mix& mix) {
+bool readMixHeader(wire::In& in, const FrameShape& frame, size_t index, const std::vector<QuantPose>& values,
+                   const std::vector<QuantPose>& bases, Mix& mix) {
     mix = Mix{};
     if (!in.flag("mix bit")) return in.ok();
     mix.count = in.flag("mix source count") ? 2 : 1;
@@ -327,7 +403,7 @@ bool readMixHeader(wire::In& in, std::span<const core::LayoutPtr> layouts, size_
         const auto distance = static_cast<uint32_t>(in.u(kMixDistanceBits, "mix source"));
         mix.weight[k] = static_cast<int32_t>(in.s(kMixWeightBits, "mix weight"));
         if (!in.ok()) return false;
-        if (distance == 0 || distance > index || !mixable(layouts, index - distance, index)) {
+        if (distance == 0 || distance > index || !mixable(frame, index - distance, index)) {
             in.fail("Pose " + std::to_string(index) + ": mix source " + std::to_string(distance) +
                     " Poses back is not an earlier Pose of the same layout shape");
             return false;
@@ -380,19 +456,17 @@ bool fitWeights(Mix& m, const QuantPose& v, const QuantPose& base) {
 // The mix Pose `index` is sent with (count 0: none): among single sources and pairs of the
 // nearest earlier Poses of the same shape, the one whose joints cost fewest bits, if that is
 // fewer than without.
-Mix chooseMix(std::span<const core::LayoutPtr> layouts, size_t index, const std::vector<QuantPose>& values,
+Mix chooseMix(const FrameShape& frame, size_t index, const std::vector<QuantPose>& values,
               const std::vector<QuantPose>& bases) {
     size_t candidates[kMixCandidates];
     size_t n = 0;
     for (size_t s = index; s-- > 0 && n < kMixCandidates;)
-        if (mixable(layouts, s, index)) candidates[n++] = s;
-    const core::PoseLayout& layout = *layouts[index];
+        if (mixable(frame, s, index)) candidates[n++] = s;
+    const core::PoseLayout& layout = *frame.layouts[index];
     const QuantPose& v = values[index];
     const QuantPose& base = bases[index];
-    BitCounter plain;
-    writeJoints(plain, layout, v, base, nullptr);
     Mix best;
-    size_t bestBits = plain.n + mixHeaderBits(best);
+    size_t bestBits = jointsBits(layout, v, base, nullptr) + mixHeaderBits(best);
     auto consider = [&](std::initializer_list<size_t> sources) {
         Mix m;
         for (size_t s : sources) {
@@ -402,10 +476,9 @@ Mix chooseMix(std::span<const core::LayoutPtr> layouts, size_t index, const std:
             ++m.count;
         }
         if (!fitWeights(m, v, base)) return;
-        BitCounter bits;
-        writeJoints(bits, layout, v, base, &m);
-        if (bits.n + mixHeaderBits(m) < bestBits) {
-            bestBits = bits.n + mixHeaderBits(m);
+        const size_t bits = jointsBits(layout, v, base, &m) + mixHeaderBits(m);
+        if (bits < bestBits) {
+            bestBits = bits;
             best = m;
         }
     };
@@ -473,8 +546,8 @@ size_t partsBits(const QuantPose& v, const Parts& ref) {
 // Pose `index` of the frame `values` against `bases`: 1 bit "changed"; when changed, the mix
 // header when the Pose has an earlier Pose of the same shape, the anchor position, anchor
 // rotation and pelvis offset, then the joints.
-void writePose(BitWriter& w, std::span<const core::LayoutPtr> layouts, size_t index,
-               const std::vector<QuantPose>& values, const std::vector<QuantPose>& bases) {
+void writePose(BitWriter& w, const FrameShape& frame, size_t index, const std::vector<QuantPose>& values,
+               const std::vector<QuantPose>& bases) {
     const QuantPose& v = values[index];
     const QuantPose& base = bases[index];
     const bool changed = !sameValues(v, base);
@@ -482,8 +555,8 @@ void writePose(BitWriter& w, std::span<const core::LayoutPtr> layouts, size_t in
     if (!changed) return;
     Mix mix;
     Parts ref = partsOf(base);
-    if (hasMixSources(layouts, index)) {
-        mix = chooseMix(layouts, index, values, bases);
+    if (hasMixSources(frame, index)) {
+        mix = chooseMix(frame, index, values, bases);
         if (mix.count > 0) {
             const Parts predicted = predictParts(mix, base);
             mix.parts = partsBits(v, predicted) < partsBits(v, ref);
@@ -492,17 +565,17 @@ void writePose(BitWriter& w, std::span<const core::LayoutPtr> layouts, size_t in
         writeMixHeader(w, mix);
     }
     writeParts(w, v, ref);
-    writeJoints(w, *layouts[index], v, base, mix.count > 0 ? &mix : nullptr);
+    writeJoints(w, *frame.layouts[index], v, base, mix.count > 0 ? &mix : nullptr);
 }
 
 // Pose `index`: values[index] holds its baseline's values on entry, the earlier Poses of
 // `values` are decoded.
-bool readPose(wire::In& in, std::span<const core::LayoutPtr> layouts, size_t index, std::vector<QuantPose>& values,
+bool readPose(wire::In& in, const FrameShape& frame, size_t index, std::vector<QuantPose>& values,
               const std::vector<QuantPose>& bases) {
     QuantPose& v = values[index];
     if (!in.flag("pose changed")) return in.ok();
     Mix mix;
-    if (hasMixSources(layouts, index) && !readMixHeader(in, layouts, index, values, bases, mix)) return false;
+    if (hasMixSources(frame, index) && !readMixHeader(in, frame, index, values, bases, mix)) return false;
     if (mix.parts) {
         const Parts predicted = predictParts(mix, v);
         v.anchorPosition = predicted.anchorPosition;
@@ -510,7 +583,7 @@ bool readPose(wire::In& in, std::span<const core::LayoutPtr> layouts, size_t ind
         v.pelvisOffset = predicted.pelvisOffset;
     }
     if (!readParts(in, v)) return false;
-    return readJoints(in, *layouts[index], v, mix.count > 0 ? &mix : nullptr);
+    return readJoints(in, *frame.layouts[index], v, mix.count > 0 ? &mix : nullptr);
 }
 
 std::vector<QuantPose> makeFrame(const std::vector<core::LayoutPtr>& layouts) {
@@ -535,6 +608,7 @@ PoseFrameEncoder::PoseFrameEncoder(std::vector<core::LayoutPtr> layouts, size_t 
     ring_.resize(std::clamp<size_t>(history, 2, kMaxPoseHistory));
     for (Slot& s : ring_) s.poses = makeFrame(layouts_);
     rest_ = makeFrame(layouts_);
+    shapes_ = shapesOf(layouts_);
 }
 
 uint32_t PoseFrameEncoder::setFrame(uint32_t tick, std::span<const core::Pose* const> poses) {
@@ -592,7 +666,7 @@ Encoded PoseFrameEncoder::encode(const PoseFrameTimes& times, std::optional<uint
     w.bits(layouts_.size(), 8);
     // A full frame is a delta against the rest Pose: groups at rest cost one bit.
     const std::vector<QuantPose>& base = delta ? ring_[*ackedTick % ring_.size()].poses : rest_;
-    for (size_t i = 0; i < layouts_.size(); ++i) writePose(w, layouts_, i, slot.poses, base);
+    for (size_t i = 0; i < layouts_.size(); ++i) writePose(w, {layouts_, shapes_}, i, slot.poses, base);
     return o.done();
 }
 
@@ -606,6 +680,7 @@ PoseFrameDecoder::PoseFrameDecoder(std::vector<core::LayoutPtr> layouts, size_t 
     for (Slot& s : ring_) s.poses = makeFrame(layouts_);
     scratch_ = makeFrame(layouts_);
     rest_ = makeFrame(layouts_);
+    shapes_ = shapesOf(layouts_);
 }
 
 void PoseFrameDecoder::reset() {
@@ -651,7 +726,7 @@ core::Status PoseFrameDecoder::decode(std::span<const uint8_t> packet, PoseFrame
     }
     for (size_t i = 0; i < layouts_.size(); ++i) {
         scratch_[i] = (*base)[i];  // same sizes: copies without allocating
-        if (!readPose(in, layouts_, i, scratch_, *base)) break;
+        if (!readPose(in, {layouts_, shapes_}, i, scratch_, *base)) break;
     }
     core::Status st = in.finish();
     if (!st) return st;

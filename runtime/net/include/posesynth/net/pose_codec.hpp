@@ -91,7 +91,8 @@ private:
     };
     std::vector<core::LayoutPtr> layouts_;
     std::vector<Slot> ring_;
-    std::vector<QuantPose> rest_;  // the baseline of full frames
+    std::vector<QuantPose> rest_;   // the baseline of full frames
+    std::vector<uint32_t> shapes_;  // per Pose: the first Pose of its layout's shape (mixes)
     std::optional<uint32_t> current_;
 };
 
@@ -122,6 +123,7 @@ private:
     std::vector<Slot> ring_;
     std::vector<QuantPose> scratch_;  // decoded here first, so a bad packet changes nothing
     std::vector<QuantPose> rest_;     // the baseline of full frames
+    std::vector<uint32_t> shapes_;    // per Pose: the first Pose of its layout's shape (mixes)
     std::optional<uint32_t> newest_;
 };
 

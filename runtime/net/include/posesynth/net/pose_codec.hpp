@@ -9,8 +9,12 @@
 // baseline's are sent, with presence bits per Pose, per part (anchor position, anchor rotation,
 // pelvis offset), per joint group and per joint; a sent value is the difference of the integers
 // in a short variable-length code (the joints' own since protocol version 2, fitted to tracked
-// motion: posesynth_net_bench prints what it is fitted to). The receiver rebuilds from its own
-// copy of the baseline, so decoded Poses equal the sender's quantised values bit for bit
+// motion: posesynth_net_bench prints what it is fitted to; since version 3 each changed group
+// takes that table or a Rice code, masked or not, whichever costs least). A Pose that blends
+// earlier Poses of its frame (a mixer's output; same layout shape) is coded, per group, against
+// its baseline plus the weighted moves of up to two of them, in integers (version 3). The
+// receiver rebuilds from its own copy of the baseline and the Poses it decoded before in the
+// frame, so decoded Poses equal the sender's quantised values bit for bit
 // (PoseFrameEncoder::reconstruct).
 // Nothing here allocates after construction.
 

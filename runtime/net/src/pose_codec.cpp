@@ -448,8 +448,10 @@ bool fitWeights(Mix& m, const QuantPose& v, const QuantPose& base) {
         w[1] = (t[1] * s[0][0] - t[0] * s[1][0]) / det;
     }
     const double lim = double(1 << (kMixWeightBits - 1));
-    for (size_t k = 0; k < m.count; ++k)
+    for (size_t k = 0; k < m.count; ++k) {
+        if (!std::isfinite(w[k])) return false;
         m.weight[k] = static_cast<int32_t>(std::clamp(std::nearbyint(w[k] * (1 << kMixWeightShift)), -lim, lim - 1.0));
+    }
     return true;
 }
 

@@ -172,6 +172,66 @@ TEST(PoseCodecMix, MixedFramesUnderLossReorderingAndSwitchingBaselinesReconstruc
     EXPECT_GT(fulls, 10u);
 }
 
+TEST(PoseCodecMix, RandomPosesAndRandomBaselinesReconstructExactly) {
+    // Every value random from tick to tick in some way: joints kept, nudged by a few steps, moved
+    // far, or turned anywhere (their dropped component changes); parts jumping; the blend of
+    // two of them; acknowledgements of any tick the receiver decoded, or none.
+    const auto layouts = mixLayouts();
+    PoseFrameEncoder enc(layouts, 12);
+    PoseFrameDecoder dec(layouts, 12);
+    std::vector<core::Pose> src = restOf(layouts), got = restOf(layouts);
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+    auto randomRotation = [&] {
+        return glm::normalize(core::Quat(unit(rng), unit(rng), unit(rng), unit(rng)) + core::Quat(1e-3f, 0, 0, 0));
+    };
+    auto change = [&](core::Quat& q) {
+        switch (rng() % 5) {
+            case 0:
+                break;
+            case 1:
+                q = glm::normalize(q * glm::angleAxis(0.002f * unit(rng), glm::vec3(unit(rng), unit(rng), 1.0f)));
+                break;
+            case 2:
+                q = glm::normalize(q * glm::angleAxis(0.3f * unit(rng), glm::vec3(1.0f, unit(rng), unit(rng))));
+                break;
+            case 3:
+                q = randomRotation();
+                break;
+            default:
+                q = core::kIdentityQuat;  // at rest
+        }
+    };
+    std::vector<uint32_t> decodedTicks;
+    size_t decoded = 0;
+    for (uint32_t tick = 1; tick < 400; ++tick) {
+        for (size_t i : {0u, 1u, 3u, 4u}) {
+            core::Pose& p = src[i];
+            if (rng() % 4 == 0) p.anchorPosition = {10.0f * unit(rng), unit(rng), 10.0f * unit(rng)};
+            if (rng() % 4 == 0) p.anchorRotation = randomRotation();
+            if (rng() % 4 == 0) p.pelvisOffset = {0.1f * unit(rng), unit(rng), 0.1f * unit(rng)};
+            for (core::Quat& q : p.joints) change(q);
+        }
+        blend(src[0], src[1], src[2]);
+        enc.setFrame(tick, pointersTo<const core::Pose>(src));
+        std::optional<uint32_t> ack;
+        if (!decodedTicks.empty() && rng() % 8 != 0) ack = decodedTicks[rng() % decodedTicks.size()];
+        const std::vector<core::Pose> want = expected(enc);
+        std::vector<uint8_t> packet;
+        ASSERT_TRUE(enc.encode({0, 0}, ack, packet));
+        if (rng() % 5 == 0) continue;  // lost
+        PoseFrameInfo info;
+        const core::Status st = dec.decode(packet, info, pointersTo<core::Pose>(got));
+        ASSERT_TRUE(st) << "tick " << tick << ": " << st.message();
+        ++decoded;
+        for (size_t i = 0; i < got.size(); ++i)
+            ASSERT_TRUE(bitIdentical(got[i], want[i])) << "tick " << tick << " Pose " << i;
+        decodedTicks.push_back(tick);
+        if (decodedTicks.size() > 8) decodedTicks.erase(decodedTicks.begin());  // held by both rings
+    }
+    EXPECT_GT(decoded, 280u);
+}
+
 TEST(PoseCodecMix, ABlendedPoseCostsAFractionOfItsSizeAlone) {
     // The same ticks in one frame of [A, B, blend] and in frames of [A, B] and [blend]: the
     // blend's share of the first is its moves' rounding only.

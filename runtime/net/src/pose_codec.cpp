@@ -1,9 +1,13 @@
 #include "posesynth/net/pose_codec.hpp"
 
+#include "joint_code.hpp"
 #include "wire.hpp"
 
 #include <algorithm>
 #include <cassert>
+#include <cmath>
+#include <cstdint>
+#include <initializer_list>
 
 namespace posesynth::net {
 
@@ -37,20 +41,17 @@ void dequantisePose(const QuantPose& q, core::Pose& out) {
 
 namespace {
 
+using namespace joint;
+
 // A changed integer is sent as its difference from the baseline in a prefix code: '0' + 3 bits,
 // '10' + 6 bits, '110' + 9 bits, '111' + the full difference. The widths fit the default
 // experiment's motion at 90 Hz with acknowledgements a few ticks old (docs/network.md).
 constexpr unsigned kDeltaBits[3] = {3, 6, 9};
-constexpr unsigned kRotationDeltaBits = kRotationComponentBits + 1;  // any difference of two components
 constexpr unsigned kWorldDeltaBits = kWorldPositionBits + 1;
 constexpr unsigned kPelvisDeltaBits = kPelvisOffsetBits + 1;
 
-bool fits(int32_t v, unsigned bits) {
-    const int32_t lim = int32_t{1} << (bits - 1);
-    return v >= -lim && v < lim;
-}
-
-void writeDelta(BitWriter& w, int32_t d, unsigned fullBits) {
+template <class W>
+void writeDelta(W& w, int32_t d, unsigned fullBits) {
     for (unsigned cls = 0; cls < 3; ++cls) {
         if (fits(d, kDeltaBits[cls])) {
             w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
@@ -68,7 +69,8 @@ int32_t readDelta(wire::In& in, unsigned fullBits, const char* field) {
     return static_cast<int32_t>(in.s(cls < 3 ? kDeltaBits[cls] : fullBits, field));
 }
 
-void writePositionDelta(BitWriter& w, const QuantPosition& v, const QuantPosition& base, unsigned fullBits) {
+template <class W>
+void writePositionDelta(W& w, const QuantPosition& v, const QuantPosition& base, unsigned fullBits) {
     for (int i = 0; i < 3; ++i) writeDelta(w, v.c[i] - base.c[i], fullBits);
 }
 
@@ -87,26 +89,15 @@ bool readPositionDelta(wire::In& in, QuantPosition& v, unsigned bits, const char
     return true;
 }
 
-void writeRotationDelta(BitWriter& w, const QuantRotation& v, const QuantRotation& base) {
+template <class W>
+void writeRotationDelta(W& w, const QuantRotation& v, const QuantRotation& base) {
     if (v.largest == base.largest) {
         w.boolean(false);
         for (int i = 0; i < 3; ++i) writeDelta(w, v.c[i] - base.c[i], kRotationDeltaBits);
     } else {
         w.boolean(true);
-        wire::writeRotation(w, v);
+        putRotation(w, v);
     }
-}
-
-// v's component i moved by d, refused (the field named) when it leaves the rotation grid.
-bool addToComponent(wire::In& in, QuantRotation& v, int i, int32_t d, const char* field) {
-    const int32_t value = v.c[i] + d;
-    if (value > kRotationMax || value < -kRotationMax) {
-        in.fail(std::string(field) + ": rotation component " + std::to_string(value) + " outside [-" +
-                std::to_string(kRotationMax) + ", " + std::to_string(kRotationMax) + "]");
-        return false;
-    }
-    v.c[i] = static_cast<int16_t>(value);
-    return true;
 }
 
 bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
@@ -121,58 +112,383 @@ bool readRotationDelta(wire::In& in, QuantRotation& v, const char* field) {
     return true;
 }
 
-// A joint's rotation difference has its own code, fitted to the humanoid's motion at 90 Hz with
-// acknowledgements a few ticks old (posesynth_net_bench: about a third of the components of a
-// changed joint do not change, most others by 4 to 31 steps): '0' = no change, '10' + 5 bits,
-// '110' + 6, '1110' + 7, '11110' + 8, '11111' + the full difference.
-constexpr unsigned kJointDeltaBits[5] = {0, 5, 6, 7, 8};
-constexpr unsigned kJointDeltaClasses = 5;
+// --- mixes: a Pose predicted from earlier Poses of its frame ----------------------------------
+//
+// A Pose that blends others of the same frame (a mixer's output: the shared body of a
+// co-embodiment) moves by about the weighted sum of their moves. Its joints can then be coded
+// against baseline + sum of weight x (source's value - source's baseline), per component, in
+// integers (weights in 1/32), so that both sides predict exactly the same integers.
+constexpr size_t kMaxMixSources = 2;
+constexpr size_t kMixCandidates = 4;  // the encoder tries the nearest earlier Poses of the same shape
+constexpr unsigned kMixWeightBits = 7;
+constexpr unsigned kMixWeightShift = 5;  // weights in units of 1/32
+constexpr unsigned kMixDistanceBits = 8;
 
-void writeJointDelta(BitWriter& w, int32_t d) {
-    for (unsigned cls = 0; cls < kJointDeltaClasses; ++cls) {
-        const unsigned bits = kJointDeltaBits[cls];
-        if (bits == 0 ? d == 0 : fits(d, bits)) {
-            w.bits((1u << cls) - 1, cls + 1);  // cls ones, then a zero
-            if (bits > 0) w.signedBits(d, bits);
-            return;
+struct Mix {
+    size_t count = 0;  // 0: not mixed
+    const QuantPose* value[kMaxMixSources] = {};
+    const QuantPose* base[kMaxMixSources] = {};
+    int32_t weight[kMaxMixSources] = {};
+    uint32_t distance[kMaxMixSources] = {};  // Poses back in the frame
+    bool parts = false;                      // the anchor and the pelvis offset are predicted too
+};
+
+int32_t predicted(const Mix& m, int32_t base, auto&& component) {
+    int32_t sum = 0;
+    for (size_t k = 0; k < m.count; ++k) sum += m.weight[k] * (component(*m.value[k]) - component(*m.base[k]));
+    return base + ((sum + (1 << (kMixWeightShift - 1))) >> kMixWeightShift);
+}
+
+// A rotation's prediction from `base` (its baseline's), the sources' rotations picked by `pick`:
+// the baseline's when a source's dropped component is not the baseline's, at its value or its
+// baseline.
+QuantRotation predictRotation(const Mix& m, const QuantRotation& base, auto&& pick) {
+    for (size_t k = 0; k < m.count; ++k)
+        if (pick(*m.value[k]).largest != base.largest || pick(*m.base[k]).largest != base.largest) return base;
+    QuantRotation p = base;
+    for (int c = 0; c < 3; ++c) {
+        const int32_t moved = predicted(m, base.c[c], [&](const QuantPose& q) { return int32_t{pick(q).c[c]}; });
+        p.c[c] = static_cast<int16_t>(std::clamp(moved, -kRotationMax, kRotationMax));
+    }
+    return p;
+}
+
+QuantRotation predict(const Mix& m, size_t j, const QuantRotation& base) {
+    return predictRotation(m, base, [j](const QuantPose& q) -> const QuantRotation& { return q.joints[j]; });
+}
+
+// A position of `bits` bits, kept in its range.
+QuantPosition predictPosition(const Mix& m, const QuantPosition& base, unsigned bits, auto&& pick) {
+    QuantPosition p;
+    for (int c = 0; c < 3; ++c) {
+        const int32_t moved = predicted(m, base.c[c], [&](const QuantPose& q) { return pick(q).c[c]; });
+        p.c[c] = std::clamp(moved, -positionMax(bits) - 1, positionMax(bits));
+    }
+    return p;
+}
+
+QuantRotation reference(const QuantRotation& base, size_t j, const Mix* mix) {
+    return mix ? predict(*mix, j, base) : base;
+}
+
+// Joints of group g whose baseline is the rest rotation (identity: a finger's tip, a jaw), when
+// the group has some, but not only such joints.
+uint32_t jointsAtRest(const core::JointGroup& g, const QuantPose& base) {
+    uint32_t n = 0;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) n += base.joints[j] == kIdentityRotation ? 1 : 0;
+    return n == g.count ? 0 : n;
+}
+
+// One group's joints against their references: 1 bit "changed" and, in a changed group, its
+// code choice, then in a group of more than one joint 1 bit "every joint changed" and, when not,
+// 1 bit "a joint at rest in the baseline changed" (when the group has such joints and others),
+// then 1 bit per joint (but those at rest when none of them changed); each changed joint's
+// difference follows its bit (or its group's).
+template <class W>
+void writeGroup(W& w, const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
+                bool largestBits, const GroupChoice& choice) {
+    uint32_t changed = 0;
+    bool restChanged = false;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+        const bool c = v.joints[j] != reference(base.joints[j], j, mix);
+        changed += c ? 1 : 0;
+        restChanged = restChanged || (c && base.joints[j] == kIdentityRotation);
+    }
+    w.boolean(changed > 0);
+    if (changed == 0) return;
+    writeChoice(w, choice);
+    const bool every = changed == g.count;
+    if (g.count > 1) w.boolean(every);
+    const bool restBits = every || jointsAtRest(g, base) == 0 || restChanged;
+    if (!every && jointsAtRest(g, base) > 0) w.boolean(restChanged);
+    const DeltaCode code = deltaCode(mix != nullptr, choice);
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+        const QuantRotation ref = reference(base.joints[j], j, mix);
+        const bool jointChanged = v.joints[j] != ref;
+        if (!every && (restBits || base.joints[j] != kIdentityRotation)) w.boolean(jointChanged);
+        if (jointChanged) writeJointRotation(w, v.joints[j], ref, largestBits, code);
+    }
+}
+
+// The fewest bits group g costs against its references (the baseline's, or the mix's
+// prediction) and the choice of code that costs them (what writeGroup then writes), from one pass
+// over the joints for every code. Masked, the usual mask is the one most changed joints have.
+size_t groupCost(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix, bool largestBits,
+                 GroupChoice& choice) {
+    uint32_t changed = 0;
+    bool restChanged = false;
+    size_t common = 0;  // what every code spends: dropped-component bits, whole rotations
+    size_t table = 0, components = 0, nonzero[kRiceChoices] = {};
+    uint32_t masks[8] = {};
+    const JointCode& codeTable = mix ? kMixedDeltaBits : kJointDeltaBits;
+    const unsigned riceBase = mix ? kMixedRiceBase : kPlainRiceBase;
+    for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+        const QuantRotation ref = reference(base.joints[j], j, mix);
+        const QuantRotation& q = v.joints[j];
+        if (q == ref) continue;
+        ++changed;
+        restChanged = restChanged || base.joints[j] == kIdentityRotation;
+        if (largestBits) ++common;
+        if (largestBits && q.largest != ref.largest) {
+            common += kRotationBits;
+            continue;
+        }
+        ++masks[changedMask(q, ref)];
+        components += 3;
+        for (int c = 0; c < 3; ++c) {
+            const int32_t d = q.c[c] - ref.c[c];
+            table += tableBits(d, codeTable);
+            if (d != 0)
+                for (unsigned r = 0; r < kRiceChoices; ++r) nonzero[r] += riceNonzeroBits(d, riceBase + r);
         }
     }
-    w.bits((1u << kJointDeltaClasses) - 1, kJointDeltaClasses);
-    w.signedBits(d, kRotationDeltaBits);
-}
-
-int32_t readJointDelta(wire::In& in, const char* field) {
-    unsigned cls = 0;
-    while (cls < kJointDeltaClasses && in.flag(field)) ++cls;
-    const unsigned bits = cls < kJointDeltaClasses ? kJointDeltaBits[cls] : kRotationDeltaBits;
-    return bits == 0 ? 0 : static_cast<int32_t>(in.s(bits, field));
-}
-
-// A joint's rotation against the baseline's. `largestBits`: the Pose has a joint whose dropped
-// component changed, so every changed joint says with 1 bit whether its own did (then the full
-// rotation follows); without it the dropped component is the baseline's.
-void writeJointRotation(BitWriter& w, const QuantRotation& v, const QuantRotation& base, bool largestBits) {
-    if (largestBits) {
-        w.boolean(v.largest != base.largest);
-        if (v.largest != base.largest) {
-            wire::writeRotation(w, v);
-            return;
+    choice = GroupChoice{};
+    if (changed == 0) return 1;
+    size_t structure = 1 + (g.count > 1 ? 1 : 0);
+    if (changed < g.count) {
+        const uint32_t atRest = jointsAtRest(g, base);
+        structure += (atRest > 0 ? 1 : 0) + (restChanged || atRest == 0 ? g.count : g.count - atRest);
+    }
+    uint8_t usual = 7;
+    for (uint8_t m = 1; m < 8; ++m)
+        if (masks[m] > masks[usual]) usual = m;
+    size_t maskBits = 0;
+    for (uint8_t m = 0; m < 8; ++m) maskBits += masks[m] * (m == usual ? 1 : 1 + kMaskBits);
+    size_t best = 1 + table;
+    for (unsigned r = 0; r < kRiceChoices; ++r) {
+        if (const size_t bits = 1 + kRiceChoiceBits + 1 + components + nonzero[r]; bits < best) {
+            best = bits;
+            choice = {1 + r, false, usual};
         }
     }
-    for (int i = 0; i < 3; ++i) writeJointDelta(w, v.c[i] - base.c[i]);
+    for (unsigned r = 0; r < kRiceChoices; ++r) {
+        if (const size_t bits = 1 + kRiceChoiceBits + 1 + kMaskBits + maskBits + nonzero[r]; bits < best) {
+            best = bits;
+            choice = {1 + r, true, usual};
+        }
+    }
+    return structure + common + best;
 }
 
-bool readJointRotation(wire::In& in, QuantRotation& v, bool largestBits) {
-    const char* field = "joint rotation";
-    if (largestBits && in.flag(field)) {
-        v = in.rotation(field);
-        return in.ok();
+// The cheapest way to send group g: against the baseline or (in a mixed Pose) the mix's
+// prediction, in the table or a Rice code, masked or not. Returns its bits.
+size_t chooseGroup(const core::JointGroup& g, const QuantPose& v, const QuantPose& base, const Mix* mix,
+                   bool largestBits, const Mix*& groupMix, GroupChoice& choice) {
+    groupMix = nullptr;
+    size_t best = groupCost(g, v, base, nullptr, largestBits, choice);
+    if (mix && best > 1) {
+        GroupChoice mixed;
+        if (const size_t bits = groupCost(g, v, base, mix, largestBits, mixed); bits < best) {
+            best = bits;
+            groupMix = mix;
+            choice = mixed;
+        }
     }
-    for (int i = 0; i < 3; ++i) {
-        const int32_t d = readJointDelta(in, field);
-        if (!in.ok() || !addToComponent(in, v, i, d, field)) return false;
+    return best;
+}
+
+bool anyLargestChanged(const QuantPose& v, const QuantPose& base) {
+    for (size_t j = 0; j < v.joints.size(); ++j)
+        if (v.joints[j].largest != base.joints[j].largest) return true;
+    return false;
+}
+
+// What writeJoints writes for these joints.
+size_t jointsBits(const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base, const Mix* mix) {
+    const bool largestBits = anyLargestChanged(v, base);
+    size_t bits = 1;
+    for (const core::JointGroup& g : layout.groups()) {
+        const Mix* groupMix = nullptr;
+        GroupChoice choice;
+        bits += (mix ? 1 : 0) + chooseGroup(g, v, base, mix, largestBits, groupMix, choice);
+    }
+    return bits;
+}
+
+// The joints: 1 bit "a joint's dropped component changed", then per group (in a mixed Pose
+// first 1 bit: the group is coded against the mix's prediction) the group's code, in whichever
+// of its references and codes costs fewest bits.
+void writeJoints(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base,
+                 const Mix* mix) {
+    const bool largestBits = anyLargestChanged(v, base);
+    w.boolean(largestBits);
+    for (const core::JointGroup& g : layout.groups()) {
+        const Mix* groupMix = nullptr;
+        GroupChoice choice;
+        chooseGroup(g, v, base, mix, largestBits, groupMix, choice);
+        if (mix) w.boolean(groupMix != nullptr);
+        writeGroup(w, g, v, base, groupMix, largestBits, choice);
+    }
+}
+
+// v holds the baseline's values on entry.
+bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v, const Mix* mix) {
+    const bool largestBits = in.flag("dropped component bit");
+    for (const core::JointGroup& g : layout.groups()) {
+        const Mix* groupMix = mix && in.flag("group mix bit") ? mix : nullptr;
+        if (!in.flag("group bit")) {
+            // Unchanged: every joint is its reference (the prediction when mixed).
+            if (groupMix)
+                for (uint32_t j = g.first; j < g.first + g.count; ++j) v.joints[j] = predict(*groupMix, j, v.joints[j]);
+            continue;
+        }
+        const DeltaCode code = deltaCode(groupMix != nullptr, readChoice(in));
+        const bool every = g.count == 1 || in.flag("every joint bit");
+        const bool restBits = every || jointsAtRest(g, v) == 0 || in.flag("rest joints bit");
+        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
+            // v.joints[j] is still the baseline's here.
+            const bool jointChanged = every || ((restBits || v.joints[j] != kIdentityRotation) && in.flag("joint bit"));
+            v.joints[j] = reference(v.joints[j], j, groupMix);
+            if (jointChanged && !readJointRotation(in, v.joints[j], largestBits, code)) return false;
+        }
+    }
+    return in.ok();
+}
+
+// The mix header of Pose `index` (only a Pose with an earlier Pose of the same shape has one):
+// 1 bit "mixed"; when mixed, 1 bit "two sources", then per source its distance back in the frame
+// (8 bits) and its weight (7 bits, signed, in 1/32).
+void writeMixHeader(BitWriter& w, const Mix& mix) {
+    w.boolean(mix.count > 0);
+    if (mix.count == 0) return;
+    w.boolean(mix.count == 2);
+    for (size_t k = 0; k < mix.count; ++k) {
+        w.bits(mix.distance[k], kMixDistanceBits);
+        w.signedBits(mix.weight[k], kMixWeightBits);
+    }
+    w.boolean(mix.parts);
+}
+
+size_t mixHeaderBits(const Mix& mix) {
+    return mix.count == 0 ? 1 : 3 + mix.count * (kMixDistanceBits + kMixWeightBits);
+}
+
+// The frame's layouts, and per Pose the first Pose of the same layout shape (same groups and
+// joints): a mix's sources are earlier Poses of its shape.
+struct FrameShape {
+    std::span<const core::LayoutPtr> layouts;
+    std::span<const uint32_t> shapes;
+};
+
+std::vector<uint32_t> shapesOf(const std::vector<core::LayoutPtr>& layouts) {
+    std::vector<uint32_t> shapes(layouts.size());
+    for (size_t i = 0; i < layouts.size(); ++i) {
+        shapes[i] = static_cast<uint32_t>(i);
+        for (size_t s = 0; s < i; ++s) {
+            if (layouts[s]->sameShape(*layouts[i]) && layouts[s]->jointCount() == layouts[i]->jointCount()) {
+                shapes[i] = static_cast<uint32_t>(s);
+                break;
+            }
+        }
+    }
+    return shapes;
+}
+
+bool mixable(const FrameShape& frame, size_t source, size_t index) {
+    return frame.shapes[source] == frame.shapes[index];
+}
+
+bool hasMixSources(const FrameShape& frame, size_t index) {
+    return frame.shapes[index] < index;
+}
+
+// Reads Pose `index`'s mix header; the sources are the decoded Poses `values` (earlier ones)
+// and their baselines `bases`.
+bool readMixHeader(wire::In& in, const FrameShape& frame, size_t index, const std::vector<QuantPose>& values,
+                   const std::vector<QuantPose>& bases, Mix& mix) {
+    mix = Mix{};
+    if (!in.flag("mix bit")) return in.ok();
+    mix.count = in.flag("mix source count") ? 2 : 1;
+    for (size_t k = 0; k < mix.count; ++k) {
+        const auto distance = static_cast<uint32_t>(in.u(kMixDistanceBits, "mix source"));
+        mix.weight[k] = static_cast<int32_t>(in.s(kMixWeightBits, "mix weight"));
+        if (!in.ok()) return false;
+        if (distance == 0 || distance > index || !mixable(frame, index - distance, index)) {
+            in.fail("Pose " + std::to_string(index) + ": mix source " + std::to_string(distance) +
+                    " Poses back is not an earlier Pose of the same layout shape");
+            return false;
+        }
+        mix.distance[k] = distance;
+        mix.value[k] = &values[index - distance];
+        mix.base[k] = &bases[index - distance];
+    }
+    mix.parts = in.flag("mix parts bit");
+    return in.ok();
+}
+
+// The weights that fit Pose v's joint moves (against base) best as a sum of the sources' moves
+// (least squares over the components whose dropped component matches), in 1/32; false when the
+// sources do not move.
+bool fitWeights(Mix& m, const QuantPose& v, const QuantPose& base) {
+    double s[kMaxMixSources][kMaxMixSources] = {}, t[kMaxMixSources] = {};
+    for (size_t j = 0; j < v.joints.size(); ++j) {
+        const QuantRotation& b = base.joints[j];
+        bool same = v.joints[j].largest == b.largest;
+        for (size_t k = 0; k < m.count; ++k)
+            same = same && m.value[k]->joints[j].largest == b.largest && m.base[k]->joints[j].largest == b.largest;
+        if (!same) continue;
+        for (int c = 0; c < 3; ++c) {
+            double d[kMaxMixSources];
+            for (size_t k = 0; k < m.count; ++k) d[k] = double(m.value[k]->joints[j].c[c] - m.base[k]->joints[j].c[c]);
+            const double target = double(v.joints[j].c[c] - b.c[c]);
+            for (size_t k = 0; k < m.count; ++k) {
+                t[k] += d[k] * target;
+                for (size_t l = 0; l < m.count; ++l) s[k][l] += d[k] * d[l];
+            }
+        }
+    }
+    double w[kMaxMixSources] = {};
+    if (m.count == 1) {
+        if (!(s[0][0] > 0.0)) return false;
+        w[0] = t[0] / s[0][0];
+    } else {
+        const double det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+        if (!(std::fabs(det) > 1e-9 * (s[0][0] * s[1][1] + 1.0))) return false;
+        w[0] = (t[0] * s[1][1] - t[1] * s[0][1]) / det;
+        w[1] = (t[1] * s[0][0] - t[0] * s[1][0]) / det;
+    }
+    const double lim = double(1 << (kMixWeightBits - 1));
+    for (size_t k = 0; k < m.count; ++k) {
+        if (!std::isfinite(w[k])) return false;
+        m.weight[k] = static_cast<int32_t>(std::clamp(std::nearbyint(w[k] * (1 << kMixWeightShift)), -lim, lim - 1.0));
     }
     return true;
+}
+
+// The mix Pose `index` is sent with (count 0: none): among single sources and pairs of the
+// nearest earlier Poses of the same shape, the one whose joints cost fewest bits, if that is
+// fewer than without.
+Mix chooseMix(const FrameShape& frame, size_t index, const std::vector<QuantPose>& values,
+              const std::vector<QuantPose>& bases) {
+    size_t candidates[kMixCandidates];
+    size_t n = 0;
+    for (size_t s = index; s-- > 0 && n < kMixCandidates;)
+        if (mixable(frame, s, index)) candidates[n++] = s;
+    const core::PoseLayout& layout = *frame.layouts[index];
+    const QuantPose& v = values[index];
+    const QuantPose& base = bases[index];
+    Mix best;
+    size_t bestBits = jointsBits(layout, v, base, nullptr) + mixHeaderBits(best);
+    auto consider = [&](std::initializer_list<size_t> sources) {
+        Mix m;
+        for (size_t s : sources) {
+            m.value[m.count] = &values[s];
+            m.base[m.count] = &bases[s];
+            m.distance[m.count] = static_cast<uint32_t>(index - s);
+            ++m.count;
+        }
+        if (!fitWeights(m, v, base)) return;
+        const size_t bits = jointsBits(layout, v, base, &m) + mixHeaderBits(m);
+        if (bits < bestBits) {
+            bestBits = bits;
+            best = m;
+        }
+    };
+    for (size_t a = 0; a < n; ++a) {
+        consider({candidates[a]});
+        for (size_t b = a + 1; b < n; ++b) consider({candidates[b], candidates[a]});
+    }
+    return best;
 }
 
 bool sameValues(const QuantPose& a, const QuantPose& b) {
@@ -180,64 +496,96 @@ bool sameValues(const QuantPose& a, const QuantPose& b) {
            a.pelvisOffset == b.pelvisOffset && a.joints == b.joints;
 }
 
-void writeJoints(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base) {
-    bool largestBits = false;
-    for (size_t j = 0; j < v.joints.size(); ++j)
-        largestBits = largestBits || v.joints[j].largest != base.joints[j].largest;
-    w.boolean(largestBits);
-    for (const core::JointGroup& g : layout.groups()) {
-        uint32_t changed = 0;
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) changed += v.joints[j] != base.joints[j] ? 1 : 0;
-        w.boolean(changed > 0);
-        if (changed == 0) continue;
-        // In a one-joint group the group's bit already says it; else 1 bit "every joint changed",
-        // and when not, 1 bit per joint.
-        const bool every = changed == g.count;
-        if (g.count > 1) w.boolean(every);
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = v.joints[j] != base.joints[j];
-            if (!every) w.boolean(jointChanged);
-            if (jointChanged) writeJointRotation(w, v.joints[j], base.joints[j], largestBits);
-        }
-    }
+// The anchor and the pelvis offset: what they are coded against.
+struct Parts {
+    QuantPosition anchorPosition;
+    QuantRotation anchorRotation;
+    QuantPosition pelvisOffset;
+};
+
+Parts partsOf(const QuantPose& p) {
+    return {p.anchorPosition, p.anchorRotation, p.pelvisOffset};
 }
 
-bool readJoints(wire::In& in, const core::PoseLayout& layout, QuantPose& v) {
-    const bool largestBits = in.flag("dropped component bit");
-    for (const core::JointGroup& g : layout.groups()) {
-        if (!in.flag("group bit")) continue;
-        const bool every = g.count == 1 || in.flag("every joint bit");
-        for (uint32_t j = g.first; j < g.first + g.count; ++j) {
-            const bool jointChanged = every || in.flag("joint bit");
-            if (jointChanged && !readJointRotation(in, v.joints[j], largestBits)) return false;
-        }
-    }
-    return in.ok();
+Parts predictParts(const Mix& m, const QuantPose& base) {
+    Parts p;
+    p.anchorPosition = predictPosition(m, base.anchorPosition, kWorldPositionBits,
+                                       [](const QuantPose& q) -> const QuantPosition& { return q.anchorPosition; });
+    p.anchorRotation = predictRotation(m, base.anchorRotation,
+                                       [](const QuantPose& q) -> const QuantRotation& { return q.anchorRotation; });
+    p.pelvisOffset = predictPosition(m, base.pelvisOffset, kPelvisOffsetBits,
+                                     [](const QuantPose& q) -> const QuantPosition& { return q.pelvisOffset; });
+    return p;
 }
 
-void writePose(BitWriter& w, const core::PoseLayout& layout, const QuantPose& v, const QuantPose& base) {
-    const bool changed = !sameValues(v, base);
-    w.boolean(changed);
-    if (!changed) return;
-    w.boolean(v.anchorPosition != base.anchorPosition);
-    if (v.anchorPosition != base.anchorPosition)
-        writePositionDelta(w, v.anchorPosition, base.anchorPosition, kWorldDeltaBits);
-    w.boolean(v.anchorRotation != base.anchorRotation);
-    if (v.anchorRotation != base.anchorRotation) writeRotationDelta(w, v.anchorRotation, base.anchorRotation);
-    w.boolean(v.pelvisOffset != base.pelvisOffset);
-    if (v.pelvisOffset != base.pelvisOffset) writePositionDelta(w, v.pelvisOffset, base.pelvisOffset, kPelvisDeltaBits);
-    writeJoints(w, layout, v, base);
+// Anchor position, anchor rotation and pelvis offset: each 1 bit "differs from its reference",
+// then its differences.
+template <class W>
+void writeParts(W& w, const QuantPose& v, const Parts& ref) {
+    w.boolean(v.anchorPosition != ref.anchorPosition);
+    if (v.anchorPosition != ref.anchorPosition)
+        writePositionDelta(w, v.anchorPosition, ref.anchorPosition, kWorldDeltaBits);
+    w.boolean(v.anchorRotation != ref.anchorRotation);
+    if (v.anchorRotation != ref.anchorRotation) writeRotationDelta(w, v.anchorRotation, ref.anchorRotation);
+    w.boolean(v.pelvisOffset != ref.pelvisOffset);
+    if (v.pelvisOffset != ref.pelvisOffset) writePositionDelta(w, v.pelvisOffset, ref.pelvisOffset, kPelvisDeltaBits);
 }
 
-// v holds the baseline's values on entry.
-bool readPose(wire::In& in, const core::PoseLayout& layout, QuantPose& v) {
-    if (!in.flag("pose changed")) return in.ok();
+// v's parts hold their references on entry.
+bool readParts(wire::In& in, QuantPose& v) {
     if (in.flag("anchor position") && !readPositionDelta(in, v.anchorPosition, kWorldPositionBits, "anchor position"))
         return false;
     if (in.flag("anchor rotation") && !readRotationDelta(in, v.anchorRotation, "anchor rotation")) return false;
-    if (in.flag("pelvis offset") && !readPositionDelta(in, v.pelvisOffset, kPelvisOffsetBits, "pelvis offset"))
-        return false;
-    return readJoints(in, layout, v);
+    return !in.flag("pelvis offset") || readPositionDelta(in, v.pelvisOffset, kPelvisOffsetBits, "pelvis offset");
+}
+
+size_t partsBits(const QuantPose& v, const Parts& ref) {
+    BitCounter bits;
+    writeParts(bits, v, ref);
+    return bits.n;
+}
+
+// Pose `index` of the frame `values` against `bases`: 1 bit "changed"; when changed, the mix
+// header when the Pose has an earlier Pose of the same shape, the anchor position, anchor
+// rotation and pelvis offset, then the joints.
+void writePose(BitWriter& w, const FrameShape& frame, size_t index, const std::vector<QuantPose>& values,
+               const std::vector<QuantPose>& bases) {
+    const QuantPose& v = values[index];
+    const QuantPose& base = bases[index];
+    const bool changed = !sameValues(v, base);
+    w.boolean(changed);
+    if (!changed) return;
+    Mix mix;
+    Parts ref = partsOf(base);
+    if (hasMixSources(frame, index)) {
+        mix = chooseMix(frame, index, values, bases);
+        if (mix.count > 0) {
+            const Parts predicted = predictParts(mix, base);
+            mix.parts = partsBits(v, predicted) < partsBits(v, ref);
+            if (mix.parts) ref = predicted;
+        }
+        writeMixHeader(w, mix);
+    }
+    writeParts(w, v, ref);
+    writeJoints(w, *frame.layouts[index], v, base, mix.count > 0 ? &mix : nullptr);
+}
+
+// Pose `index`: values[index] holds its baseline's values on entry, the earlier Poses of
+// `values` are decoded.
+bool readPose(wire::In& in, const FrameShape& frame, size_t index, std::vector<QuantPose>& values,
+              const std::vector<QuantPose>& bases) {
+    QuantPose& v = values[index];
+    if (!in.flag("pose changed")) return in.ok();
+    Mix mix;
+    if (hasMixSources(frame, index) && !readMixHeader(in, frame, index, values, bases, mix)) return false;
+    if (mix.parts) {
+        const Parts predicted = predictParts(mix, v);
+        v.anchorPosition = predicted.anchorPosition;
+        v.anchorRotation = predicted.anchorRotation;
+        v.pelvisOffset = predicted.pelvisOffset;
+    }
+    if (!readParts(in, v)) return false;
+    return readJoints(in, *frame.layouts[index], v, mix.count > 0 ? &mix : nullptr);
 }
 
 std::vector<QuantPose> makeFrame(const std::vector<core::LayoutPtr>& layouts) {
@@ -262,6 +610,7 @@ PoseFrameEncoder::PoseFrameEncoder(std::vector<core::LayoutPtr> layouts, size_t 
     ring_.resize(std::clamp<size_t>(history, 2, kMaxPoseHistory));
     for (Slot& s : ring_) s.poses = makeFrame(layouts_);
     rest_ = makeFrame(layouts_);
+    shapes_ = shapesOf(layouts_);
 }
 
 uint32_t PoseFrameEncoder::setFrame(uint32_t tick, std::span<const core::Pose* const> poses) {
@@ -319,7 +668,7 @@ Encoded PoseFrameEncoder::encode(const PoseFrameTimes& times, std::optional<uint
     w.bits(layouts_.size(), 8);
     // A full frame is a delta against the rest Pose: groups at rest cost one bit.
     const std::vector<QuantPose>& base = delta ? ring_[*ackedTick % ring_.size()].poses : rest_;
-    for (size_t i = 0; i < layouts_.size(); ++i) writePose(w, *layouts_[i], slot.poses[i], base[i]);
+    for (size_t i = 0; i < layouts_.size(); ++i) writePose(w, {layouts_, shapes_}, i, slot.poses, base);
     return o.done();
 }
 
@@ -333,6 +682,7 @@ PoseFrameDecoder::PoseFrameDecoder(std::vector<core::LayoutPtr> layouts, size_t 
     for (Slot& s : ring_) s.poses = makeFrame(layouts_);
     scratch_ = makeFrame(layouts_);
     rest_ = makeFrame(layouts_);
+    shapes_ = shapesOf(layouts_);
 }
 
 void PoseFrameDecoder::reset() {
@@ -378,7 +728,7 @@ core::Status PoseFrameDecoder::decode(std::span<const uint8_t> packet, PoseFrame
     }
     for (size_t i = 0; i < layouts_.size(); ++i) {
         scratch_[i] = (*base)[i];  // same sizes: copies without allocating
-        if (!readPose(in, *layouts_[i], scratch_[i])) break;
+        if (!readPose(in, {layouts_, shapes_}, i, scratch_, *base)) break;
     }
     core::Status st = in.finish();
     if (!st) return st;

@@ -45,6 +45,9 @@ inline Float4 loadQuat(const Quat& q) {
     std::memcpy(&v, &q, sizeof v);
     return v;
 }
+inline void storeQuat(Quat& q, Float4 v) {
+    std::memcpy(&q, &v, sizeof v);
+}
 
 // Lanes (a0, b0, a1, b1) and (a2, b2, a3, b3) of two vectors: the steps of a 4x4 transpose.
 inline Float4 interleaveLow(Float4 a, Float4 b) {
@@ -73,8 +76,10 @@ struct Quat4 {
     void store(Quat* q) const {
         const Float4 t0 = interleaveLow(x, y), t1 = interleaveLow(z, w);    // x0 y0 x1 y1 | z0 w0 z1 w1
         const Float4 t2 = interleaveHigh(x, y), t3 = interleaveHigh(z, w);  // x2 y2 x3 y3 | z2 w2 z3 w3
-        const Float4 r[4] = {lowHalves(t0, t1), highHalves(t0, t1), lowHalves(t2, t3), highHalves(t2, t3)};
-        std::memcpy(q, r, sizeof r);
+        storeQuat(q[0], lowHalves(t0, t1));
+        storeQuat(q[1], highHalves(t0, t1));
+        storeQuat(q[2], lowHalves(t2, t3));
+        storeQuat(q[3], highHalves(t2, t3));
     }
 };
 static_assert(sizeof(Quat) == 4 * sizeof(float) && offsetof(Quat, x) == 0 && offsetof(Quat, y) == 4 &&
@@ -82,15 +87,23 @@ static_assert(sizeof(Quat) == 4 * sizeof(float) && offsetof(Quat, x) == 0 && off
               "Quat4 expects GLM's x, y, z, w layout");
 
 // The series weights of four lanes at x (detail::seriesBlend's loop, per-lane coefficients).
-inline Float4 series4(const float (*terms)[4], Float4 u) {
-    Float4 w;
-    std::memcpy(&w, terms[SlerpTable::kTerms - 1], sizeof w);
+// Both series of a block at once (the outer operand's and the midpoint's), unrolled so that the
+// two independent Horner chains overlap; each is evaluated in seriesBlend's order.
+inline Float4 row(const float (&terms)[4]) {
+    Float4 c;
+    std::memcpy(&c, terms, sizeof c);
+    return c;
+}
+__attribute__((always_inline)) inline void series4(const SlerpLanes& lanes, Float4 u, Float4& outer, Float4& middle) {
+    Float4 wp = row(lanes.outer[SlerpTable::kTerms - 1]);
+    Float4 wm = row(lanes.middle[SlerpTable::kTerms - 1]);
+#pragma GCC unroll 8
     for (int i = SlerpTable::kTerms - 2; i >= 0; --i) {
-        Float4 c;
-        std::memcpy(&c, terms[i], sizeof c);
-        w = w * u + c;
+        wp = wp * u + row(lanes.outer[i]);
+        wm = wm * u + row(lanes.middle[i]);
     }
-    return w;
+    outer = wp;
+    middle = wm;
 }
 
 // slerpShortest on four lanes. Below the midpoint a lane blends (a, m) as seriesBlend(a, m) does;
@@ -109,8 +122,8 @@ __attribute__((always_inline)) inline Quat4 slerpShortest4(const Quat4& a, const
     std::memcpy(&upper, lanes.upper, sizeof upper);
     const Quat4 p{select(upper, b.w, a.w), select(upper, b.x, a.x), select(upper, b.y, a.y), select(upper, b.z, a.z)};
     const Float4 u = xHalf - 1.0f;
-    const Float4 wp = series4(lanes.outer, u);
-    const Float4 wm = series4(lanes.middle, u);
+    Float4 wp, wm;
+    series4(lanes, u, wp, wm);
     const Quat4 r{wp * p.w + wm * m.w, wp * p.x + wm * m.x, wp * p.y + wm * m.y, wp * p.z + wm * m.z};
     const Float4 len2 = r.w * r.w + r.x * r.x + r.y * r.y + r.z * r.z;
     const Int4 nonZero = len2 > 0.0f;
@@ -120,12 +133,12 @@ __attribute__((always_inline)) inline Quat4 slerpShortest4(const Quat4& a, const
 }
 
 // The last count < 4 joints as one padded group of lanes (identity in the unused lanes).
-void slerpTail(Quat* dst, const Quat* src, size_t count, const SlerpLanes& lanes) {
+void slerpTail(Quat* dst, const Quat* aIn, const Quat* bIn, size_t count, const SlerpLanes& lanes) {
     Quat a[4] = {kIdentityQuat, kIdentityQuat, kIdentityQuat, kIdentityQuat};
     Quat b[4] = {kIdentityQuat, kIdentityQuat, kIdentityQuat, kIdentityQuat};
     for (size_t k = 0; k < count; ++k) {
-        a[k] = dst[k];
-        b[k] = src[k];
+        a[k] = aIn[k];
+        b[k] = bIn[k];
     }
     slerpShortest4(Quat4::load(a), Quat4::load(b), lanes).store(a);
     for (size_t k = 0; k < count; ++k) dst[k] = a[k];
@@ -167,14 +180,26 @@ void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpT
     for (size_t lane = 0; lane < 4; ++lane) lanes.set(lane, table);
     size_t k = 0;
     for (; k + 4 <= count; k += 4) slerpShortest4(Quat4::load(dst + k), Quat4::load(src + k), lanes).store(dst + k);
-    if (k < count) slerpTail(dst + k, src + k, count - k, lanes);
+    if (k < count) slerpTail(dst + k, dst + k, src + k, count - k, lanes);
+}
+
+void slerpShortestLanes(Quat* dst, const Quat* a, const Quat* b, size_t count, const SlerpLanes* lanes) {
+    size_t k = 0;
+    for (; k + 8 <= count; k += 8, lanes += 2) {
+        const Quat4 a0 = Quat4::load(a + k), b0 = Quat4::load(b + k);
+        const Quat4 a1 = Quat4::load(a + k + 4), b1 = Quat4::load(b + k + 4);
+        const Quat4 r0 = slerpShortest4(a0, b0, lanes[0]);
+        const Quat4 r1 = slerpShortest4(a1, b1, lanes[1]);
+        r0.store(dst + k);
+        r1.store(dst + k + 4);
+    }
+    for (; k + 4 <= count; k += 4, ++lanes)
+        slerpShortest4(Quat4::load(a + k), Quat4::load(b + k), *lanes).store(dst + k);
+    if (k < count) slerpTail(dst + k, a + k, b + k, count - k, *lanes);
 }
 
 void slerpShortestLanes(Quat* dst, const Quat* src, size_t count, const SlerpLanes* lanes) {
-    size_t k = 0;
-    for (; k + 4 <= count; k += 4, ++lanes)
-        slerpShortest4(Quat4::load(dst + k), Quat4::load(src + k), *lanes).store(dst + k);
-    if (k < count) slerpTail(dst + k, src + k, count - k, *lanes);
+    slerpShortestLanes(dst, dst, src, count, lanes);
 }
 
 }  // namespace posesynth::core

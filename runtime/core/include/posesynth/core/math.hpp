@@ -25,14 +25,18 @@ inline Transform operator*(const Transform& a, const Transform& b) {
     return {a.position + a.rotation * b.position, a.rotation * b.rotation};
 }
 
-inline Vec3 transformPoint(const Transform& t, const Vec3& p) { return t.position + t.rotation * p; }
+inline Vec3 transformPoint(const Transform& t, const Vec3& p) {
+    return t.position + t.rotation * p;
+}
 
 inline Transform inverse(const Transform& t) {
     const Quat inv = glm::conjugate(t.rotation);
     return {inv * -t.position, inv};
 }
 
-inline bool isFinite(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+inline bool isFinite(const Vec3& v) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
 inline bool isFinite(const Quat& q) {
     return std::isfinite(q.w) && std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z);
 }
@@ -110,6 +114,9 @@ void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTa
 // lanes[k / 4]: each joint its own table, bit for bit the same results as slerpShortest (what
 // the mixer runs over a whole Pose whose groups have different weights).
 void slerpShortestLanes(Quat* dst, const Quat* src, size_t count, const SlerpLanes* lanes);
+// dst[k] = slerpShortest(a[k], b[k], T_k), the same bits: the mixer's first two contributors of a
+// group in one pass, without copying the first into dst. a may be dst (then this is the above).
+void slerpShortestLanes(Quat* dst, const Quat* a, const Quat* b, size_t count, const SlerpLanes* lanes);
 
 // Angle of the rotation that takes a to b, in radians, in [0, pi].
 float angleBetween(const Quat& a, const Quat& b);

@@ -90,9 +90,13 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
     weights_.assign(n * groupCount_, 1.0f);
     tables_.assign(n * groupCount_, SlerpTable::make(0.0f));
     planStale_ = true;
-    actions_.assign(n * groupCount_, kSkip);
+    actions_.assign(n * groupCount_, Action{});
+    next_.assign(n * groupCount_, Action{});
+    laneOf_.assign(n * groupCount_, -1);
     accumulated_.assign(groupCount_, 0.0f);
+    firstOf_.assign(groupCount_, -1);
     allZero_.assign(groupCount_, 0);
+    anchorT_.assign(n, kSkip);
     runs_.assign(n * groupCount_, Run{});
     runCount_.assign(n, 0);
     // A run of c joints takes ceil(c / 4) blocks: at most joints / 4 + one per group in all.
@@ -155,22 +159,28 @@ void PoseMixer::buildPlan(size_t input) {
     int32_t nextLanes = 0;
     for (size_t g = 0; g < groupCount_; ++g) {
         const size_t k = input * groupCount_ + g;
-        const float action = actions_[k];
-        if (action == kSkip) continue;
-        const bool copy = action == kCopy;
+        const Action action = actions_[k];
+        laneOf_[k] = -1;
+        if (action.t == kSkip || action.t == kFused) continue;
+        const bool copy = action.t == kCopy;
         const uint32_t dst = outGroups[g].first, src = static_cast<uint32_t>(sourceFirst_[k]);
+        const uint32_t fromSrc =
+            action.from < 0 ? 0
+                            : static_cast<uint32_t>(sourceFirst_[static_cast<size_t>(action.from) * groupCount_ + g]);
         Run* last = count > 0 ? &runs[count - 1] : nullptr;
-        const bool extends =
-            last && (last->lanes < 0) == copy && last->dst + last->count == dst && last->src + last->count == src;
+        const bool extends = last && (last->lanes < 0) == copy && last->from == action.from &&
+                             last->dst + last->count == dst && last->src + last->count == src &&
+                             (action.from < 0 || last->fromSrc + last->count == fromSrc);
         if (!extends) {
             if (last && last->lanes >= 0) nextLanes += static_cast<int32_t>((last->count + 3) / 4);
-            runs[count++] = Run{dst, src, 0, copy ? -1 : nextLanes};
+            runs[count++] = Run{dst, src, 0, copy ? -1 : nextLanes, action.from, fromSrc};
             last = &runs[count - 1];
         }
         if (!copy) {
             SlerpTable& table = tables_[k];
-            if (table.t != action) table = SlerpTable::make(action);
+            if (table.t != action.t) table = SlerpTable::make(action.t);
             assert(static_cast<size_t>(last->lanes) + (last->count + outGroups[g].count + 3) / 4 <= lanesPerInput_);
+            laneOf_[k] = last->lanes * 4 + static_cast<int32_t>(last->count);
             setSlerpLanes(lanes + last->lanes, last->count, outGroups[g].count, table);
         }
         last->count += outGroups[g].count;
@@ -178,36 +188,84 @@ void PoseMixer::buildPlan(size_t input) {
     runCount_[input] = count;
 }
 
-// Input i's action for every group this frame (after the inputs before it); the plan is rebuilt
-// when one changed.
+// Input i's planned actions brought to this frame's (next_): the runs are rebuilt when a kind
+// (skip, copy, fused, slerp, or a slerp's first operand) changed; otherwise only the lanes of the
+// groups whose t moved are rewritten.
 void PoseMixer::updatePlan(size_t i) {
-    bool changed = false;
-    for (size_t g = 0; g < groupCount_; ++g) {
-        const float w = effectiveWeight(i, g, allZero_[g] != 0);
-        float action = kSkip;
-        if (w > 0.0f) {
-            action = accumulated_[g] == 0.0f ? kCopy : w / (accumulated_[g] + w);
-            accumulated_[g] += w;
-        }
-        float& planned = actions_[i * groupCount_ + g];
-        if (planned != action) {
-            planned = action;
-            changed = true;
-        }
+    const Action* next = next_.data() + i * groupCount_;
+    Action* planned = actions_.data() + i * groupCount_;
+    bool rebuild = false;
+    for (size_t g = 0; g < groupCount_ && !rebuild; ++g) {
+        const bool sameKind = next[g].t < 0.0f || planned[g].t < 0.0f ? next[g].t == planned[g].t : true;
+        rebuild = !sameKind || next[g].from != planned[g].from;
     }
-    if (changed) buildPlan(i);
+    if (rebuild) {
+        std::copy(next, next + groupCount_, planned);
+        buildPlan(i);
+        return;
+    }
+    const auto outGroups = outputLayout_->groups();
+    SlerpLanes* lanes = lanes_.data() + i * lanesPerInput_;
+    for (size_t g = 0; g < groupCount_; ++g) {
+        if (next[g].t == planned[g].t) continue;
+        const size_t k = i * groupCount_ + g;
+        planned[g].t = next[g].t;  // a slerp's t: a copy, skip or fused keeps its code
+        SlerpTable& table = tables_[k];
+        if (table.t != next[g].t) table = SlerpTable::make(next[g].t);
+        setSlerpLanes(lanes, static_cast<size_t>(laneOf_[k]), outGroups[g].count, table);
+    }
+}
+
+// Every input's action for every group and for the anchor, from the weights: per group the first
+// contributor is copied, unless a second one follows, which then slerps from the first's joints
+// into the output at w / (weight so far + w); each later one slerps in place.
+void PoseMixer::refreshPlan(size_t inputCount) {
+    for (size_t g = 0; g < groupCount_; ++g) {
+        allZero_[g] = groupAllZero(g) ? 1 : 0;
+        accumulated_[g] = 0.0f;
+        firstOf_[g] = -1;
+    }
+    for (size_t i = 0; i < inputCount; ++i)
+        for (size_t g = 0; g < groupCount_; ++g) {
+            const float w = effectiveWeight(i, g, allZero_[g] != 0);
+            Action action;
+            if (w > 0.0f) {
+                if (accumulated_[g] == 0.0f) {
+                    action.t = kCopy;
+                    firstOf_[g] = static_cast<int32_t>(i);
+                } else {
+                    action.t = w / (accumulated_[g] + w);
+                    if (firstOf_[g] >= 0) {
+                        action.from = firstOf_[g];
+                        next_[static_cast<size_t>(firstOf_[g]) * groupCount_ + g].t = kFused;
+                        firstOf_[g] = -1;
+                    }
+                }
+                accumulated_[g] += w;
+            }
+            next_[i * groupCount_ + g] = action;
+        }
+    for (size_t i = 0; i < inputCount; ++i) updatePlan(i);
+
+    // The anchor belongs to every input, even one that lacks the root group (when all are 0).
+    const bool allZero = allZero_[rootGroup_] != 0;
+    float accumulated = 0.0f;
+    for (size_t i = 0; i < inputCount; ++i) {
+        float w = allZero ? 1.0f : weights_[i * groupCount_ + rootGroup_];
+        if (!allZero && sourceFirst_[i * groupCount_ + rootGroup_] < 0) w = 0.0f;
+        anchorT_[i] = kSkip;
+        if (!(w > 0.0f)) continue;
+        anchorT_[i] = accumulated == 0.0f ? kCopy : w / (accumulated + w);
+        accumulated += w;
+    }
 }
 
 void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, Pose& output) {
-    // Each group takes its inputs in order: the first that contributes is copied, each next one
-    // slerped in at w / (weight so far + w). Groups write apart, so the inputs can go one by one.
+    // Each group takes its inputs in order (refreshPlan); groups write apart, so the inputs can go
+    // one by one, each over its runs.
     if (planStale_) {
         planStale_ = false;
-        for (size_t g = 0; g < groupCount_; ++g) {
-            allZero_[g] = groupAllZero(g) ? 1 : 0;
-            accumulated_[g] = 0.0f;
-        }
-        for (size_t i = 0; i < inputs.size(); ++i) updatePlan(i);
+        refreshPlan(inputs.size());
     }
     for (size_t i = 0; i < inputs.size(); ++i) {
         const Run* runs = runs_.data() + i * groupCount_;
@@ -216,10 +274,12 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
             const Run& run = runs[r];
             const Quat* src = inputs[i]->joints.data() + run.src;
             Quat* dst = output.joints.data() + run.dst;
-            if (run.lanes < 0)
+            if (run.lanes < 0) {
                 std::copy(src, src + run.count, dst);
-            else
-                slerpShortestLanes(dst, src, run.count, lanes + run.lanes);
+                continue;
+            }
+            const Quat* a = run.from < 0 ? dst : inputs[static_cast<size_t>(run.from)]->joints.data() + run.fromSrc;
+            slerpShortestLanes(dst, a, src, run.count, lanes + run.lanes);
         }
     }
 
@@ -231,25 +291,19 @@ void PoseMixer::doRun(const EvalContext&, std::span<const Pose* const> inputs, P
         output.pelvisOffset = from.pelvisOffset;
         return;
     }
-    const bool allZero = groupAllZero(rootGroup_);
-    float accumulated = 0.0f;
     for (size_t i = 0; i < inputs.size(); ++i) {
-        float w = allZero ? 1.0f : weights_[i * groupCount_ + rootGroup_];
-        // The anchor belongs to every input, even one that lacks the root group.
-        if (!allZero && sourceFirst_[i * groupCount_ + rootGroup_] < 0) w = 0.0f;
-        if (!(w > 0.0f)) continue;
+        const float t = anchorT_[i];
+        if (t == kSkip) continue;
         const Pose& in = *inputs[i];
-        if (accumulated == 0.0f) {
+        if (t == kCopy) {
             output.anchorPosition = in.anchorPosition;
             output.anchorRotation = in.anchorRotation;
             output.pelvisOffset = in.pelvisOffset;
         } else {
-            const float t = w / (accumulated + w);
             output.anchorPosition += t * (in.anchorPosition - output.anchorPosition);
             output.pelvisOffset += t * (in.pelvisOffset - output.pelvisOffset);
             output.anchorRotation = slerpShortest(output.anchorRotation, in.anchorRotation, t);
         }
-        accumulated += w;
     }
 }
 

@@ -91,20 +91,35 @@ private:
     std::vector<SlerpTable> tables_;    // [input * groupCount + group], rebuilt when t changes
 
     // What one input does this frame, as runs of joints (consecutive groups whose joints follow
-    // each other in the input and in the output, merged), rebuilt only when an action changes:
-    // a copy (the group's first contributing input) or a slerp over per-joint lanes.
+    // each other in the input and in the output, merged), rebuilt only when an action's kind
+    // changes (a t that moved only rewrites its group's lanes): a copy (a group's only
+    // contributor), or a slerp over per-joint lanes of the output's joints (in place) or, for a
+    // group's second contributor, of the first contributor's joints, so the first is never copied.
     struct Run {
         uint32_t dst = 0, src = 0, count = 0;
-        int32_t lanes = -1;  // first SlerpLanes block of a slerp run; -1: a copy
+        int32_t lanes = -1;    // first SlerpLanes block of a slerp run; -1: a copy
+        int32_t from = -1;     // a slerp's first operand: this input's joints; -1: the output's
+        uint32_t fromSrc = 0;  // the first joint of those
     };
-    static constexpr float kSkip = -2.0f;  // the input does not contribute to the group
-    static constexpr float kCopy = -1.0f;  // the input's joints are copied (t otherwise)
+    static constexpr float kSkip = -2.0f;   // the input does not contribute to the group
+    static constexpr float kCopy = -1.0f;   // the input's joints are copied (t otherwise)
+    static constexpr float kFused = -3.0f;  // the first of several: read by the second's slerp
+    // An input's action for a group: kSkip, kCopy, kFused or t, with a slerp's first operand.
+    struct Action {
+        float t = kSkip;
+        int32_t from = -1;
+    };
+    void refreshPlan(size_t inputCount);
     void updatePlan(size_t input);
     void buildPlan(size_t input);
     bool planStale_ = true;           // a weight was set since the plan was last brought up to date
-    std::vector<float> actions_;      // [input * groupCount + group]: kSkip, kCopy or t
+    std::vector<Action> actions_;     // [input * groupCount + group], as planned
+    std::vector<Action> next_;        // [input * groupCount + group], this frame's
+    std::vector<int32_t> laneOf_;     // [input * groupCount + group]: a slerp's first lane, or -1
     std::vector<float> accumulated_;  // [group]: the weight so far this frame
+    std::vector<int32_t> firstOf_;    // [group]: its first contributor this frame, or -1
     std::vector<uint8_t> allZero_;    // [group]: every weight 0 this frame (all count as 1)
+    std::vector<float> anchorT_;      // [input]: the anchor's action (kSkip, kCopy or t)
     std::vector<Run> runs_;           // [input * groupCount + k], runCount_[input] of them
     std::vector<uint32_t> runCount_;
     std::vector<SlerpLanes> lanes_;  // [input * lanesPerInput_ + k]

@@ -88,7 +88,6 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
     rootGroup_ = outputLayout_->groupOf(0);
     const size_t n = context.inputLayouts.size();
     weights_.assign(n * groupCount_, 1.0f);
-    tables_.assign(n * groupCount_, SlerpTable::make(0.0f));
     planStale_ = true;
     actions_.assign(n * groupCount_, Action{});
     next_.assign(n * groupCount_, Action{});
@@ -139,18 +138,6 @@ Status PoseMixer::doBind(const BindContext& context, WriteMask& writes) {
     return Status::ok();
 }
 
-bool PoseMixer::groupAllZero(size_t group) const {
-    for (size_t i = 0; i * groupCount_ < weights_.size(); ++i)
-        if (sourceFirst_[i * groupCount_ + group] >= 0 && weights_[i * groupCount_ + group] > 0.0f) return false;
-    return true;
-}
-
-float PoseMixer::effectiveWeight(size_t input, size_t group, bool allZero) const {
-    const size_t k = input * groupCount_ + group;
-    if (sourceFirst_[k] < 0) return 0.0f;
-    return allZero ? 1.0f : weights_[k];
-}
-
 void PoseMixer::buildPlan(size_t input) {
     const auto outGroups = outputLayout_->groups();
     Run* runs = runs_.data() + input * groupCount_;
@@ -177,11 +164,9 @@ void PoseMixer::buildPlan(size_t input) {
             last = &runs[count - 1];
         }
         if (!copy) {
-            SlerpTable& table = tables_[k];
-            if (table.t != action.t) table = SlerpTable::make(action.t);
             assert(static_cast<size_t>(last->lanes) + (last->count + outGroups[g].count + 3) / 4 <= lanesPerInput_);
             laneOf_[k] = last->lanes * 4 + static_cast<int32_t>(last->count);
-            setSlerpLanes(lanes + last->lanes, last->count, outGroups[g].count, table);
+            setSlerpLanes(lanes + last->lanes, last->count, outGroups[g].count, SlerpTable::make(action.t));
         }
         last->count += outGroups[g].count;
     }
@@ -210,9 +195,7 @@ void PoseMixer::updatePlan(size_t i) {
         if (next[g].t == planned[g].t) continue;
         const size_t k = i * groupCount_ + g;
         planned[g].t = next[g].t;  // a slerp's t: a copy, skip or fused keeps its code
-        SlerpTable& table = tables_[k];
-        if (table.t != next[g].t) table = SlerpTable::make(next[g].t);
-        setSlerpLanes(lanes, static_cast<size_t>(laneOf_[k]), outGroups[g].count, table);
+        setSlerpLanes(lanes, static_cast<size_t>(laneOf_[k]), outGroups[g].count, SlerpTable::make(next[g].t));
     }
 }
 
@@ -220,14 +203,16 @@ void PoseMixer::updatePlan(size_t i) {
 // contributor is copied, unless a second one follows, which then slerps from the first's joints
 // into the output at w / (weight so far + w); each later one slerps in place.
 void PoseMixer::refreshPlan(size_t inputCount) {
-    for (size_t g = 0; g < groupCount_; ++g) {
-        allZero_[g] = groupAllZero(g) ? 1 : 0;
-        accumulated_[g] = 0.0f;
-        firstOf_[g] = -1;
-    }
+    // A group whose contributors all weigh 0 counts them as 1 each; an input lacking it weighs 0.
+    std::fill(allZero_.begin(), allZero_.end(), uint8_t{1});
+    std::fill(accumulated_.begin(), accumulated_.end(), 0.0f);
+    std::fill(firstOf_.begin(), firstOf_.end(), -1);
+    for (size_t k = 0; k < inputCount * groupCount_; ++k)
+        if (sourceFirst_[k] >= 0 && weights_[k] > 0.0f) allZero_[k % groupCount_] = 0;
     for (size_t i = 0; i < inputCount; ++i)
         for (size_t g = 0; g < groupCount_; ++g) {
-            const float w = effectiveWeight(i, g, allZero_[g] != 0);
+            const size_t k = i * groupCount_ + g;
+            const float w = sourceFirst_[k] < 0 ? 0.0f : allZero_[g] != 0 ? 1.0f : weights_[k];
             Action action;
             if (w > 0.0f) {
                 if (accumulated_[g] == 0.0f) {
@@ -243,7 +228,7 @@ void PoseMixer::refreshPlan(size_t inputCount) {
                 }
                 accumulated_[g] += w;
             }
-            next_[i * groupCount_ + g] = action;
+            next_[k] = action;
         }
     for (size_t i = 0; i < inputCount; ++i) updatePlan(i);
 

@@ -157,12 +157,23 @@ void SlerpLanes::set(size_t lane, const SlerpTable& table) {
 }
 
 void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTable& table) {
-    size_t k = first;
-    const size_t end = first + count;
-    for (; k < end && k % 4 != 0; ++k) blocks[k / 4].set(k % 4, table);
     const float* o = table.upperHalf ? table.halfB : table.halfA;
     const float* m = table.upperHalf ? table.halfA : table.halfB;
-    const Int4 upper = table.upperHalf ? Int4{-1, -1, -1, -1} : Int4{0, 0, 0, 0};
+    const int32_t upper = table.upperHalf ? -1 : 0;
+    // One lane: its column of each term (the joints of a block that belong to other groups keep theirs).
+    const auto setLane = [&](size_t k) {
+        SlerpLanes& block = blocks[k / 4];
+        const size_t lane = k % 4;
+        for (int i = 0; i < SlerpTable::kTerms; ++i) {
+            block.outer[i][lane] = o[i];
+            block.middle[i][lane] = m[i];
+        }
+        block.upper[lane] = upper;
+    };
+    size_t k = first;
+    const size_t end = first + count;
+    for (; k < end && k % 4 != 0; ++k) setLane(k);
+    const Int4 upper4{upper, upper, upper, upper};
     for (; k + 4 <= end; k += 4) {  // whole blocks: a row of four equal values per term
         SlerpLanes& block = blocks[k / 4];
         for (int i = 0; i < SlerpTable::kTerms; ++i) {
@@ -170,9 +181,9 @@ void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTa
             std::memcpy(block.outer[i], &ro, sizeof ro);
             std::memcpy(block.middle[i], &rm, sizeof rm);
         }
-        std::memcpy(block.upper, &upper, sizeof upper);
+        std::memcpy(block.upper, &upper4, sizeof upper4);
     }
-    for (; k < end; ++k) blocks[k / 4].set(k % 4, table);
+    for (; k < end; ++k) setLane(k);
 }
 
 void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpTable& table) {

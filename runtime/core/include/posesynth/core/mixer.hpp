@@ -76,9 +76,6 @@ private:
     };
     std::optional<size_t> inputIndex(std::string_view input) const;
     Status applyPending(const PendingWeight& p);
-    // Effective weight of input i for group g, applying the all-zero rule; 0 if the input lacks g.
-    float effectiveWeight(size_t input, size_t group, bool allZero) const;
-    bool groupAllZero(size_t group) const;
 
     Options options_;
     std::vector<PendingWeight> pending_;
@@ -88,7 +85,6 @@ private:
     int anchorInput_ = -1;
     std::vector<float> weights_;        // [input * groupCount + group]
     std::vector<int32_t> sourceFirst_;  // first joint of the matching input group, or -1
-    std::vector<SlerpTable> tables_;    // [input * groupCount + group], rebuilt when t changes
 
     // What one input does this frame, as runs of joints (consecutive groups whose joints follow
     // each other in the input and in the output, merged), rebuilt only when an action's kind

@@ -207,8 +207,11 @@ void PoseMixer::refreshPlan(size_t inputCount) {
     std::fill(allZero_.begin(), allZero_.end(), uint8_t{1});
     std::fill(accumulated_.begin(), accumulated_.end(), 0.0f);
     std::fill(firstOf_.begin(), firstOf_.end(), -1);
-    for (size_t k = 0; k < inputCount * groupCount_; ++k)
-        if (sourceFirst_[k] >= 0 && weights_[k] > 0.0f) allZero_[k % groupCount_] = 0;
+    for (size_t i = 0; i < inputCount; ++i)
+        for (size_t g = 0; g < groupCount_; ++g) {
+            const size_t k = i * groupCount_ + g;
+            if (sourceFirst_[k] >= 0 && weights_[k] > 0.0f) allZero_[g] = 0;
+        }
     for (size_t i = 0; i < inputCount; ++i)
         for (size_t g = 0; g < groupCount_; ++g) {
             const size_t k = i * groupCount_ + g;

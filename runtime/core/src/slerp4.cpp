@@ -67,27 +67,45 @@ inline Float4 highHalves(Float4 a, Float4 b) {
 // layout, checked below), so a 4x4 transpose turns four of them into the components and back.
 struct Quat4 {
     Float4 w, x, y, z;
-    static Quat4 load(const Quat* q) {
-        const Float4 r0 = loadQuat(q[0]), r1 = loadQuat(q[1]), r2 = loadQuat(q[2]), r3 = loadQuat(q[3]);
+    static Quat4 fromRows(Float4 r0, Float4 r1, Float4 r2, Float4 r3) {
         const Float4 t0 = interleaveLow(r0, r1), t1 = interleaveLow(r2, r3);    // x0 x1 y0 y1 | x2 x3 y2 y3
         const Float4 t2 = interleaveHigh(r0, r1), t3 = interleaveHigh(r2, r3);  // z0 z1 w0 w1 | z2 z3 w2 w3
         return {highHalves(t2, t3), lowHalves(t0, t1), highHalves(t0, t1), lowHalves(t2, t3)};
     }
-    void store(Quat* q) const {
+    static Quat4 load(const Quat* q) {
+        return fromRows(loadQuat(q[0]), loadQuat(q[1]), loadQuat(q[2]), loadQuat(q[3]));
+    }
+    // The first count < 4 quaternions, the other lanes the identity (nothing read past count).
+    static Quat4 loadFirst(const Quat* q, size_t count) {
+        const Float4 identity = loadQuat(kIdentityQuat);
+        return fromRows(loadQuat(q[0]), count > 1 ? loadQuat(q[1]) : identity, count > 2 ? loadQuat(q[2]) : identity,
+                        identity);
+    }
+    void rows(Float4 (&r)[4]) const {
         const Float4 t0 = interleaveLow(x, y), t1 = interleaveLow(z, w);    // x0 y0 x1 y1 | z0 w0 z1 w1
         const Float4 t2 = interleaveHigh(x, y), t3 = interleaveHigh(z, w);  // x2 y2 x3 y3 | z2 w2 z3 w3
-        storeQuat(q[0], lowHalves(t0, t1));
-        storeQuat(q[1], highHalves(t0, t1));
-        storeQuat(q[2], lowHalves(t2, t3));
-        storeQuat(q[3], highHalves(t2, t3));
+        r[0] = lowHalves(t0, t1);
+        r[1] = highHalves(t0, t1);
+        r[2] = lowHalves(t2, t3);
+        r[3] = highHalves(t2, t3);
+    }
+    void store(Quat* q) const {
+        Float4 r[4];
+        rows(r);
+        for (size_t k = 0; k < 4; ++k) storeQuat(q[k], r[k]);
+    }
+    void storeFirst(Quat* q, size_t count) const {
+        Float4 r[4];
+        rows(r);
+        for (size_t k = 0; k < count; ++k) storeQuat(q[k], r[k]);
     }
 };
 static_assert(sizeof(Quat) == 4 * sizeof(float) && offsetof(Quat, x) == 0 && offsetof(Quat, y) == 4 &&
                   offsetof(Quat, z) == 8 && offsetof(Quat, w) == 12,
               "Quat4 expects GLM's x, y, z, w layout");
 
-// The series weights of four lanes at x (detail::seriesBlend's loop, per-lane coefficients).
-// Both series of a block at once (the outer operand's and the midpoint's), unrolled so that the
+// The series weights of four lanes at x (detail::seriesBlend's loop, per-lane coefficients):
+// both series of a block at once (the outer operand's and the midpoint's), unrolled so that the
 // two independent Horner chains overlap; each is evaluated in seriesBlend's order.
 inline Float4 row(const float (&terms)[4]) {
     Float4 c;
@@ -133,15 +151,8 @@ __attribute__((always_inline)) inline Quat4 slerpShortest4(const Quat4& a, const
 }
 
 // The last count < 4 joints as one padded group of lanes (identity in the unused lanes).
-void slerpTail(Quat* dst, const Quat* aIn, const Quat* bIn, size_t count, const SlerpLanes& lanes) {
-    Quat a[4] = {kIdentityQuat, kIdentityQuat, kIdentityQuat, kIdentityQuat};
-    Quat b[4] = {kIdentityQuat, kIdentityQuat, kIdentityQuat, kIdentityQuat};
-    for (size_t k = 0; k < count; ++k) {
-        a[k] = aIn[k];
-        b[k] = bIn[k];
-    }
-    slerpShortest4(Quat4::load(a), Quat4::load(b), lanes).store(a);
-    for (size_t k = 0; k < count; ++k) dst[k] = a[k];
+void slerpTail(Quat* dst, const Quat* a, const Quat* b, size_t count, const SlerpLanes& lanes) {
+    slerpShortest4(Quat4::loadFirst(a, count), Quat4::loadFirst(b, count), lanes).storeFirst(dst, count);
 }
 
 }  // namespace
@@ -164,6 +175,7 @@ void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTa
     const auto setLane = [&](size_t k) {
         SlerpLanes& block = blocks[k / 4];
         const size_t lane = k % 4;
+#pragma GCC unroll 8
         for (int i = 0; i < SlerpTable::kTerms; ++i) {
             block.outer[i][lane] = o[i];
             block.middle[i][lane] = m[i];
@@ -176,6 +188,7 @@ void setSlerpLanes(SlerpLanes* blocks, size_t first, size_t count, const SlerpTa
     const Int4 upper4{upper, upper, upper, upper};
     for (; k + 4 <= end; k += 4) {  // whole blocks: a row of four equal values per term
         SlerpLanes& block = blocks[k / 4];
+#pragma GCC unroll 8
         for (int i = 0; i < SlerpTable::kTerms; ++i) {
             const Float4 ro = splat(o[i]), rm = splat(m[i]);
             std::memcpy(block.outer[i], &ro, sizeof ro);
@@ -195,6 +208,10 @@ void slerpShortestInPlace(Quat* dst, const Quat* src, size_t count, const SlerpT
 }
 
 void slerpShortestLanes(Quat* dst, const Quat* a, const Quat* b, size_t count, const SlerpLanes* lanes) {
+    // The last count % 4 joints first: they do not depend on the blocks, so their latency overlaps
+    // the blocks' work instead of ending the run.
+    const size_t whole = count / 4 * 4;
+    if (whole < count) slerpTail(dst + whole, a + whole, b + whole, count - whole, lanes[whole / 4]);
     size_t k = 0;
     for (; k + 8 <= count; k += 8, lanes += 2) {
         const Quat4 a0 = Quat4::load(a + k), b0 = Quat4::load(b + k);
@@ -204,9 +221,7 @@ void slerpShortestLanes(Quat* dst, const Quat* a, const Quat* b, size_t count, c
         r0.store(dst + k);
         r1.store(dst + k + 4);
     }
-    for (; k + 4 <= count; k += 4, ++lanes)
-        slerpShortest4(Quat4::load(a + k), Quat4::load(b + k), *lanes).store(dst + k);
-    if (k < count) slerpTail(dst + k, a + k, b + k, count - k, *lanes);
+    if (k < whole) slerpShortest4(Quat4::load(a + k), Quat4::load(b + k), *lanes).store(dst + k);
 }
 
 void slerpShortestLanes(Quat* dst, const Quat* src, size_t count, const SlerpLanes* lanes) {

@@ -584,3 +584,145 @@ TEST(Mixer, WeightParameters) {
     EXPECT_TRUE(mixer->setParameter("weight/in0/Head", 1.0));
     EXPECT_EQ(mixer->weight("in0", "Head"), std::optional<float>(1.0f));
 }
+
+namespace {
+
+// The mixer's rule written out group by group and joint by joint, with the scalar table slerp:
+// the first contributor copied, each next one slerpShortest(q, q_i, table of w_i / (W + w_i));
+// the anchor and pelvis by the same sequence over the root group's weights (slerpShortest(a, b,
+// t), positions linearly). Starts from `out` (groups no input has keep their values).
+Pose referenceMix(const std::vector<LayoutPtr>& layouts, const PoseMixer& mixer, const std::vector<Pose>& inputs,
+                  const std::vector<std::vector<float>>& w, Pose out) {
+    const LayoutPtr& h = out.layout;
+    for (size_t g = 0; g < h->groupCount(); ++g) {
+        const JointGroup& group = h->groups()[g];
+        bool allZero = true;
+        for (size_t i = 0; i < layouts.size(); ++i)
+            if (mixer.inputHasGroup(i, g) && w[i][g] > 0.0f) allZero = false;
+        float sum = 0.0f;
+        for (size_t i = 0; i < layouts.size(); ++i) {
+            if (!mixer.inputHasGroup(i, g)) continue;
+            const float wi = allZero ? 1.0f : w[i][g];
+            if (!(wi > 0.0f)) continue;
+            const uint32_t src = layouts[i]->groups()[*layouts[i]->findGroup(group.label)].first;
+            const SlerpTable table = SlerpTable::make(sum == 0.0f ? 0.0f : wi / (sum + wi));
+            for (uint32_t k = 0; k < group.count; ++k) {
+                Quat& q = out.joints[group.first + k];
+                q = sum == 0.0f ? inputs[i].joints[src + k] : slerpShortest(q, inputs[i].joints[src + k], table);
+            }
+            sum += wi;
+        }
+    }
+    const size_t root = h->groupOf(0);
+    bool allZero = true;
+    for (size_t i = 0; i < layouts.size(); ++i)
+        if (mixer.inputHasGroup(i, root) && w[i][root] > 0.0f) allZero = false;
+    float sum = 0.0f;
+    for (size_t i = 0; i < layouts.size(); ++i) {
+        const float wi = allZero ? 1.0f : mixer.inputHasGroup(i, root) ? w[i][root] : 0.0f;
+        if (!(wi > 0.0f)) continue;
+        if (sum == 0.0f) {
+            out.anchorPosition = inputs[i].anchorPosition;
+            out.anchorRotation = inputs[i].anchorRotation;
+            out.pelvisOffset = inputs[i].pelvisOffset;
+        } else {
+            const float t = wi / (sum + wi);
+            out.anchorPosition += t * (inputs[i].anchorPosition - out.anchorPosition);
+            out.pelvisOffset += t * (inputs[i].pelvisOffset - out.pelvisOffset);
+            out.anchorRotation = slerpShortest(out.anchorRotation, inputs[i].anchorRotation, t);
+        }
+        sum += wi;
+    }
+    return out;
+}
+
+template <typename T>
+bool sameBits(const T& a, const T& b) {
+    return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
+
+}  // namespace
+
+// The mixer keeps its plan between frames and, when only some weights move (no input starting
+// or stopping to contribute), rewrites only those groups' per-joint tables; a group's first
+// contributor is read by the second's slerp instead of being copied. Frame after frame of random
+// partial changes (a few cells re-weighted, now and then one zeroed or brought back, a whole
+// group zeroed), with 2 to 4 inputs of which some lack groups, every joint, the anchor and the
+// pelvis must have the bits of the rule written out (referenceMix) and of a mixer bound afresh
+// with the same weights.
+TEST(Mixer, PartialWeightChangesGiveTheBitsOfTheRuleAndOfAFreshPlan) {
+    const LayoutPtr& h = humanoidLayout();
+    const std::vector<std::vector<LayoutPtr>> cases{
+        {h, h}, {leftArmLayout(), h}, {h, leftArmLayout(), h}, {leftArmLayout(), rightArmLayout(), h, h}, {h, h, h, h}};
+    std::mt19937 rng(2024);
+    std::uniform_real_distribution<float> weight(0.05f, 1.0f);
+    for (size_t c = 0; c < cases.size(); ++c) {
+        const std::vector<LayoutPtr>& layouts = cases[c];
+        const size_t n = layouts.size(), groups = h->groupCount();
+        auto mixer = makeMixer(n);
+        ASSERT_TRUE(bindMixer(*mixer, layouts, h));
+        std::vector<Pose> inputs;
+        for (const LayoutPtr& l : layouts) inputs.push_back(randomPose(l, rng));
+        std::vector<std::vector<float>> w(n, std::vector<float>(groups));
+        for (size_t i = 0; i < n; ++i)
+            for (size_t g = 0; g < groups; ++g) mixer->setWeightAt(i, g, w[i][g] = weight(rng));
+        Pose out = Pose::rest(h);
+        for (int frame = 0; frame < 60; ++frame) {
+            if (frame % 4 == 3)
+                for (size_t i = 0; i < n; ++i) inputs[i] = randomPose(layouts[i], rng);
+            const int changes = frame == 0 ? 0 : static_cast<int>(rng() % 4);  // 0: the plan as it was
+            for (int change = 0; change < changes; ++change) {
+                const size_t i = rng() % n, g = rng() % groups;
+                const unsigned kind = rng() % 10;
+                if (kind == 0) {  // a whole group zeroed: its contributors count equally
+                    for (size_t j = 0; j < n; ++j) mixer->setWeightAt(j, g, w[j][g] = 0.0f);
+                } else {  // mostly a new t for a cell that contributes; sometimes it stops or starts
+                    w[i][g] = kind == 1 ? 0.0f : weight(rng);
+                    mixer->setWeightAt(i, g, w[i][g]);
+                }
+            }
+            const Pose expected = referenceMix(layouts, *mixer, inputs, w, out);
+            runMixer(*mixer, inputs, out);
+            auto fresh = makeMixer(n);
+            ASSERT_TRUE(bindMixer(*fresh, layouts, h));
+            for (size_t i = 0; i < n; ++i)
+                for (size_t g = 0; g < groups; ++g) fresh->setWeightAt(i, g, w[i][g]);
+            Pose freshOut = expected;  // every group is written, so the start does not matter here
+            runMixer(*fresh, inputs, freshOut);
+            const std::string where = "case " + std::to_string(c) + ", frame " + std::to_string(frame);
+            for (size_t j = 0; j < h->jointCount(); ++j) {
+                EXPECT_TRUE(sameBits(out.joints[j], expected.joints[j])) << where << ", joint " << j;
+                EXPECT_TRUE(sameBits(freshOut.joints[j], out.joints[j])) << where << ", joint " << j << " (fresh)";
+            }
+            EXPECT_TRUE(sameBits(out.anchorRotation, expected.anchorRotation)) << where;
+            EXPECT_TRUE(sameBits(out.anchorPosition, expected.anchorPosition)) << where;
+            EXPECT_TRUE(sameBits(out.pelvisOffset, expected.pelvisOffset)) << where;
+            EXPECT_TRUE(sameBits(freshOut.anchorRotation, out.anchorRotation)) << where << " (fresh)";
+        }
+    }
+}
+
+// The benchmark's cross-fade: every group of the last input re-weighted every frame (each t
+// moves, no kind changes), on two inputs: the bits of the rule every frame.
+TEST(Mixer, CrossFadeEveryFrameGivesTheBitsOfTheRule) {
+    const LayoutPtr& h = humanoidLayout();
+    const std::vector<LayoutPtr> layouts = humanoids(2);
+    auto mixer = makeMixer(2);
+    ASSERT_TRUE(bindMixer(*mixer, layouts, h));
+    std::mt19937 rng(99);
+    const std::vector<Pose> inputs{randomPose(h, rng), randomPose(h, rng)};
+    std::vector<std::vector<float>> w(2, std::vector<float>(h->groupCount(), 0.6f));
+    for (size_t g = 0; g < h->groupCount(); ++g) mixer->setWeightAt(0, g, 0.6f);
+    Pose out = Pose::rest(h);
+    for (int frame = 0; frame < 50; ++frame) {
+        for (size_t g = 0; g < h->groupCount(); ++g) {
+            w[1][g] = 0.5f + 0.4f * std::sin(0.05f * static_cast<float>(frame) + static_cast<float>(g));
+            mixer->setWeightAt(1, g, w[1][g]);
+        }
+        const Pose expected = referenceMix(layouts, *mixer, inputs, w, out);
+        runMixer(*mixer, inputs, out);
+        for (size_t j = 0; j < h->jointCount(); ++j)
+            EXPECT_TRUE(sameBits(out.joints[j], expected.joints[j])) << "frame " << frame << ", joint " << j;
+        EXPECT_TRUE(sameBits(out.anchorRotation, expected.anchorRotation)) << "frame " << frame;
+    }
+}

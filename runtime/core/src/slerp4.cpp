@@ -6,6 +6,7 @@
 // intrinsics header, any target (a target without vector units runs the same code per lane).
 #include "posesynth/core/math.hpp"
 
+#include <climits>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -30,6 +31,27 @@ inline Float4 select(Int4 mask, Float4 a, Float4 b) {
     Float4 out;
     std::memcpy(&out, &r, sizeof out);
     return out;
+}
+
+// v with the sign bits of `bits` flipped (exact negation where they are set).
+inline Float4 flipSigns(Float4 v, Int4 bits) {
+    Int4 iv;
+    std::memcpy(&iv, &v, sizeof iv);
+    iv ^= bits;
+    Float4 out;
+    std::memcpy(&out, &iv, sizeof out);
+    return out;
+}
+
+// Whether every lane's mask is set.
+inline bool allSet(Int4 mask) {
+#if defined(__SSE__)
+    Float4 f;
+    std::memcpy(&f, &mask, sizeof f);
+    return __builtin_ia32_movmskps(f) == 0xF;
+#else
+    return (mask[0] & mask[1] & mask[2] & mask[3]) != 0;
+#endif
 }
 
 inline Float4 sqrt4(Float4 v) {
@@ -130,9 +152,11 @@ __attribute__((always_inline)) inline void series4(const SlerpLanes& lanes, Floa
 // tell apart. So each lane gives slerpShortest's bits.
 __attribute__((always_inline)) inline Quat4 slerpShortest4(const Quat4& a, const Quat4& bIn, const SlerpLanes& lanes) {
     const Float4 d = a.w * bIn.w + a.x * bIn.x + a.y * bIn.y + a.z * bIn.z;
-    const Float4 sign = select(d < 0.0f, splat(-1.0f), splat(1.0f));
-    const Quat4 b{bIn.w * sign, bIn.x * sign, bIn.y * sign, bIn.z * sign};
-    const Float4 x = d * sign;
+    // slerpShortest multiplies by sign = d < 0 ? -1 : 1, which is exact: negation where d < 0
+    // (then no component of b is NaN, or d would be), b itself elsewhere.
+    const Int4 flip = (d < 0.0f) & Int4{INT32_MIN, INT32_MIN, INT32_MIN, INT32_MIN};
+    const Quat4 b{flipSigns(bIn.w, flip), flipSigns(bIn.x, flip), flipSigns(bIn.y, flip), flipSigns(bIn.z, flip)};
+    const Float4 x = flipSigns(d, flip);
     const Float4 invLen = 1.0f / sqrt4(2.0f + 2.0f * x);
     const Quat4 m{(a.w + b.w) * invLen, (a.x + b.x) * invLen, (a.y + b.y) * invLen, (a.z + b.z) * invLen};
     const Float4 xHalf = (1.0f + x) * invLen;
@@ -145,6 +169,10 @@ __attribute__((always_inline)) inline Quat4 slerpShortest4(const Quat4& a, const
     const Quat4 r{wp * p.w + wm * m.w, wp * p.x + wm * m.x, wp * p.y + wm * m.y, wp * p.z + wm * m.z};
     const Float4 len2 = r.w * r.w + r.x * r.x + r.y * r.y + r.z * r.z;
     const Int4 nonZero = len2 > 0.0f;
+    if (allSet(nonZero)) {  // the usual case: no lane needs the identity
+        const Float4 inv = 1.0f / sqrt4(len2);
+        return {r.w * inv, r.x * inv, r.y * inv, r.z * inv};
+    }
     const Float4 inv = 1.0f / sqrt4(select(nonZero, len2, splat(1.0f)));
     return {select(nonZero, r.w * inv, splat(kIdentityQuat.w)), select(nonZero, r.x * inv, splat(kIdentityQuat.x)),
             select(nonZero, r.y * inv, splat(kIdentityQuat.y)), select(nonZero, r.z * inv, splat(kIdentityQuat.z))};

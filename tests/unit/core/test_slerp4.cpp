@@ -98,3 +98,38 @@ TEST(SlerpFourLanes, PerLaneTablesGiveEachJointItsOwnTablesBits) {
         }
     }
 }
+
+// The mixer's first slerp of a group reads the first contributor's joints and writes the output
+// (slerpShortestLanes with a separate first operand): each joint gets slerpShortest's bits for its
+// table, the operands stay as they were, and nothing past the count is written.
+TEST(SlerpFourLanes, SeparateFirstOperandGivesTheSameBits) {
+    std::mt19937 rng(13);
+    const float ts[] = {0.05f, 0.3f, 0.4999f, 0.5f, 0.7f, 0.95f, 1.0f};
+    for (size_t count = 1; count <= 23; ++count) {
+        std::vector<SlerpLanes> blocks((count + 3) / 4);
+        std::vector<SlerpTable> tableOf(count);
+        for (size_t k = 0; k < count;) {
+            const size_t size = std::min<size_t>(1 + rng() % 5, count - k);
+            const SlerpTable table = SlerpTable::make(ts[rng() % std::size(ts)]);
+            setSlerpLanes(blocks.data(), k, size, table);
+            for (size_t j = 0; j < size; ++j) tableOf[k + j] = table;
+            k += size;
+        }
+        std::vector<Quat> a(count), b(count);
+        for (size_t k = 0; k < count; ++k) {
+            a[k] = randomUnit(rng);
+            b[k] = k % 4 == 1 ? a[k] * -1.0f : k % 7 == 3 ? Quat(0.0f, 0.0f, 0.0f, 0.0f) : randomUnit(rng);
+        }
+        const std::vector<Quat> a0 = a, b0 = b;
+        const Quat marker(7.0f, 7.0f, 7.0f, 7.0f);
+        std::vector<Quat> dst(count + 1, marker);
+        slerpShortestLanes(dst.data(), a.data(), b.data(), count, blocks.data());
+        for (size_t k = 0; k < count; ++k) {
+            const Quat expected = slerpShortest(a[k], b[k], tableOf[k]);
+            EXPECT_EQ(std::memcmp(&dst[k], &expected, sizeof(Quat)), 0) << "count " << count << ", joint " << k;
+        }
+        EXPECT_EQ(std::memcmp(&dst[count], &marker, sizeof(Quat)), 0) << "count " << count << ": written past the end";
+        EXPECT_EQ(std::memcmp(a.data(), a0.data(), count * sizeof(Quat)), 0) << "count " << count;
+        EXPECT_EQ(std::memcmp(b.data(), b0.data(), count * sizeof(Quat)), 0) << "count " << count;
+    }
+}

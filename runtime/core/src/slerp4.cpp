@@ -1,8 +1,9 @@
 // slerpShortestInPlace (math.hpp): the mixer's per-joint slerp four joints at a time. Each lane
 // does exactly what slerpShortest does for one pair, operation for operation and in the same
 // order (IEEE single precision, no contraction into fused multiply-adds on the default target),
-// so the results are the same bits; only the sign choice, the half choice and the final
-// normalisation's guard become lane masks instead of branches. GCC/Clang vector extensions: no
+// so the results are the same bits; only the sign choice (a sign-bit flip), the half choice and
+// the final normalisation's guard become lane masks instead of branches (a block whose lanes all
+// pass the guard skips its selects). GCC/Clang vector extensions: no
 // intrinsics header, any target (a target without vector units runs the same code per lane).
 #include "posesynth/core/math.hpp"
 

@@ -2,6 +2,7 @@
 // truncation, trailing bytes, out-of-range fields and texts, each with the error it must give.
 
 #include "../../support/allocation_counter.hpp"
+#include "../../support/pose_compare.hpp"
 #include "net_samples.hpp"
 
 #include "posesynth/net/bitstream.hpp"
@@ -16,6 +17,7 @@
 
 using namespace posesynth;
 using namespace posesynth::net;
+using posesynth::test::angleDegrees;
 using posesynth::test::fullRig;
 using posesynth::test::patternBytes;
 using posesynth::test::threePointRig;
@@ -56,11 +58,6 @@ std::vector<uint8_t> rawPacket(uint16_t version, uint8_t type, F&& body) {
 void writeText(BitWriter& w, const std::string& s, unsigned lengthBits) {
     w.bits(s.size(), lengthBits);
     for (char c : s) w.bits(static_cast<unsigned char>(c), 8);
-}
-
-float angleDegrees(const core::Quat& a, const core::Quat& b) {
-    const float d = std::fabs(a.w * b.w + a.x * b.x + a.y * b.y + a.z * b.z);
-    return 2.0f * std::acos(std::min(1.0f, d)) * 57.29578f;
 }
 
 void expectRigNear(const core::Rig& got, const core::Rig& want) {

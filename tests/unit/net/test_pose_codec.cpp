@@ -3,6 +3,7 @@
 // unchanged Poses cost a bit; nothing allocates per frame; malformed frames fail.
 
 #include "../../support/allocation_counter.hpp"
+#include "../../support/pose_compare.hpp"
 
 #include "posesynth/net/bitstream.hpp"
 #include "posesynth/net/pose_codec.hpp"
@@ -21,6 +22,9 @@
 
 using namespace posesynth;
 using namespace posesynth::net;
+using posesynth::test::angleDegrees;
+using posesynth::test::bitIdentical;
+using posesynth::test::pointers;
 
 namespace {
 
@@ -51,33 +55,6 @@ std::vector<core::Pose> restPoses() {
     std::vector<core::Pose> poses;
     for (const auto& l : layouts()) poses.push_back(core::Pose::rest(l));
     return poses;
-}
-
-std::vector<const core::Pose*> pointers(const std::vector<core::Pose>& poses) {
-    std::vector<const core::Pose*> out;
-    for (const auto& p : poses) out.push_back(&p);
-    return out;
-}
-
-std::vector<core::Pose*> pointers(std::vector<core::Pose>& poses) {
-    std::vector<core::Pose*> out;
-    for (auto& p : poses) out.push_back(&p);
-    return out;
-}
-
-bool bitIdentical(const core::Pose& a, const core::Pose& b) {
-    auto same = [](const auto& x, const auto& y) { return std::memcmp(&x, &y, sizeof x) == 0; };
-    if (!same(a.anchorPosition, b.anchorPosition) || !same(a.anchorRotation, b.anchorRotation) ||
-        !same(a.pelvisOffset, b.pelvisOffset) || a.joints.size() != b.joints.size())
-        return false;
-    for (size_t j = 0; j < a.joints.size(); ++j)
-        if (!same(a.joints[j], b.joints[j])) return false;
-    return true;
-}
-
-float angleDegrees(const core::Quat& a, const core::Quat& b) {
-    const float d = std::fabs(a.w * b.w + a.x * b.x + a.y * b.y + a.z * b.z);
-    return 2.0f * std::acos(std::min(1.0f, d)) * 57.29578f;
 }
 
 // What the encoder says every receiver will see for its current tick.

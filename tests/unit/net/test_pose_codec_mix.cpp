@@ -6,6 +6,7 @@
 // nothing allocates per frame.
 
 #include "../../support/allocation_counter.hpp"
+#include "../../support/pose_compare.hpp"
 
 #include "posesynth/net/bitstream.hpp"
 #include "posesynth/net/pose_codec.hpp"
@@ -25,6 +26,9 @@
 
 using namespace posesynth;
 using namespace posesynth::net;
+using posesynth::test::angleDegrees;
+using posesynth::test::bitIdentical;
+using posesynth::test::pointers;
 
 namespace {
 
@@ -39,28 +43,6 @@ std::vector<core::Pose> restOf(const std::vector<core::LayoutPtr>& layouts) {
     std::vector<core::Pose> poses;
     for (const auto& l : layouts) poses.push_back(core::Pose::rest(l));
     return poses;
-}
-
-template <class P>
-std::vector<P*> pointersTo(std::vector<core::Pose>& poses) {
-    std::vector<P*> out;
-    for (auto& p : poses) out.push_back(&p);
-    return out;
-}
-
-bool bitIdentical(const core::Pose& a, const core::Pose& b) {
-    auto same = [](const auto& x, const auto& y) { return std::memcmp(&x, &y, sizeof x) == 0; };
-    if (!same(a.anchorPosition, b.anchorPosition) || !same(a.anchorRotation, b.anchorRotation) ||
-        !same(a.pelvisOffset, b.pelvisOffset) || a.joints.size() != b.joints.size())
-        return false;
-    for (size_t j = 0; j < a.joints.size(); ++j)
-        if (!same(a.joints[j], b.joints[j])) return false;
-    return true;
-}
-
-float angleDegrees(const core::Quat& a, const core::Quat& b) {
-    const float d = std::fabs(a.w * b.w + a.x * b.x + a.y * b.y + a.z * b.z);
-    return 2.0f * std::acos(std::min(1.0f, d)) * 57.29578f;
 }
 
 // One user's tracked humanoid at time t: every joint swings, fingers flex, with tick-to-tick
@@ -119,7 +101,7 @@ TEST(PoseCodecMix, MixedFramesUnderLossReorderingAndSwitchingBaselinesReconstruc
     size_t decoded = 0, deltas = 0, fulls = 0;
     for (uint32_t tick = 1; tick < 500; ++tick) {
         moveAll(tick / 90.0, rng, src);
-        enc.setFrame(tick, pointersTo<const core::Pose>(src));
+        enc.setFrame(tick, pointers(std::as_const(src)));
         std::optional<uint32_t> ack = acksInFlight.front();
         acksInFlight.pop_front();
         const unsigned ackRoll = rng() % 20;
@@ -145,7 +127,7 @@ TEST(PoseCodecMix, MixedFramesUnderLossReorderingAndSwitchingBaselinesReconstruc
         std::optional<uint32_t> lastDecoded;
         for (Sent& s : arriving) {
             PoseFrameInfo info;
-            const core::Status st = dec.decode(s.packet, info, pointersTo<core::Pose>(got));
+            const core::Status st = dec.decode(s.packet, info, pointers(got));
             if (!st) {
                 // Only a reordered frame whose baseline the receiver never decoded may fail.
                 ASSERT_NE(st.message().find("is not held"), std::string::npos) << st.message();
@@ -213,7 +195,7 @@ TEST(PoseCodecMix, RandomPosesAndRandomBaselinesReconstructExactly) {
             for (core::Quat& q : p.joints) change(q);
         }
         blend(src[0], src[1], src[2]);
-        enc.setFrame(tick, pointersTo<const core::Pose>(src));
+        enc.setFrame(tick, pointers(std::as_const(src)));
         std::optional<uint32_t> ack;
         if (!decodedTicks.empty() && rng() % 8 != 0) ack = decodedTicks[rng() % decodedTicks.size()];
         const std::vector<core::Pose> want = expected(enc);
@@ -221,7 +203,7 @@ TEST(PoseCodecMix, RandomPosesAndRandomBaselinesReconstructExactly) {
         ASSERT_TRUE(enc.encode({0, 0}, ack, packet));
         if (rng() % 5 == 0) continue;  // lost
         PoseFrameInfo info;
-        const core::Status st = dec.decode(packet, info, pointersTo<core::Pose>(got));
+        const core::Status st = dec.decode(packet, info, pointers(got));
         ASSERT_TRUE(st) << "tick " << tick << ": " << st.message();
         ++decoded;
         for (size_t i = 0; i < got.size(); ++i)
@@ -278,8 +260,8 @@ TEST(PoseCodecMix, NothingAllocatesPerMixedFrame) {
     PoseFrameEncoder enc(layouts);
     PoseFrameDecoder dec(layouts);
     std::vector<core::Pose> src = restOf(layouts), got = restOf(layouts);
-    const auto srcPtr = pointersTo<const core::Pose>(src);
-    const auto gotPtr = pointersTo<core::Pose>(got);
+    const auto srcPtr = pointers(std::as_const(src));
+    const auto gotPtr = pointers(got);
     std::mt19937 rng(5);
     std::vector<uint8_t> packet;
     packet.reserve(8192);
@@ -443,8 +425,8 @@ TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {
         enc.encode({0, 0}, std::nullopt, first);
         std::vector<core::Pose> got = restOf(two);
         PoseFrameInfo info;
-        EXPECT_TRUE(dec.decode(first, info, pointersTo<core::Pose>(got)));
-        return dec.decode(packet, info, pointersTo<core::Pose>(got));
+        EXPECT_TRUE(dec.decode(first, info, pointers(got)));
+        return dec.decode(packet, info, pointers(got));
     };
     EXPECT_TRUE(decodeAfterRest(frame(1, true))) << decodeAfterRest(frame(1, true)).message();
     for (uint32_t distance : {0u, 2u, 200u})
@@ -463,11 +445,11 @@ TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {
     std::mt19937 rng(1);
     userPose(0.4, 0.0f, rng, src[1]);
     for (size_t j = 0; j < src[0].joints.size(); ++j) src[0].joints[j] = src[1].joints[j];
-    enc.setFrame(1, pointersTo<const core::Pose>(src));
+    enc.setFrame(1, pointers(std::as_const(src)));
     std::vector<uint8_t> packet;
     ASSERT_TRUE(enc.encode({0, 0}, std::nullopt, packet));
     PoseFrameInfo info;
-    ASSERT_TRUE(dec.decode(packet, info, pointersTo<core::Pose>(got)));
+    ASSERT_TRUE(dec.decode(packet, info, pointers(got)));
     for (size_t i = 0; i < 2; ++i) {
         enc.reconstruct(i, want[i]);
         EXPECT_TRUE(bitIdentical(got[i], want[i]));

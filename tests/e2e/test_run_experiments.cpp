@@ -10,6 +10,7 @@
 #include "posesynth/render/image_io.hpp"
 
 #include "../support/child_process.hpp"
+#include "../support/test_files.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -34,6 +35,7 @@ extern char** environ;
 
 namespace fs = std::filesystem;
 using namespace posesynth;
+using posesynth::test::readFile;
 
 namespace {
 
@@ -45,25 +47,13 @@ struct RunResult {
     std::string output;  // stdout and stderr together
 };
 
-fs::path freshDir(const std::string& name) {
-    const fs::path dir = fs::path(POSESYNTH_TEST_WORK_DIR) / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
+fs::path freshDir(const std::string& name) { return posesynth::test::freshDir(POSESYNTH_TEST_WORK_DIR, name); }
 
 // Starts the binary with extra environment variables (they win over this process's); output goes to `log`.
 pid_t spawn(const std::vector<std::string>& args, const std::map<std::string, std::string>& env, const fs::path& log) {
     std::vector<std::string> entries;
     for (const auto& [k, v] : env) entries.push_back(k + "=" + v);
     return posesynth::testing::spawnLogged(kBinary, args, log, entries);
-}
-
-std::string readFile(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
 }
 
 int waitFor(pid_t pid, int timeoutSeconds) {

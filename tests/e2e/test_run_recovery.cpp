@@ -4,6 +4,7 @@
 // offset with every instance, so without the fix the experiment time of the frames after the
 // recovery starts again near 0. Checked in the session recording's frames.csv.
 #include "../support/child_process.hpp"
+#include "../support/test_files.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -17,6 +18,8 @@
 
 namespace fs = std::filesystem;
 
+using posesynth::test::readFile;
+
 namespace {
 
 const std::string kExamples = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/";
@@ -27,13 +30,6 @@ struct Outcome {
     nlohmann::json summary;
     std::vector<std::pair<int, double>> frames;  // frames.csv: frame, time_s
 };
-
-std::string readFile(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
 
 // A headless run of delayed_self.toml for `frames` frames, recorded, with the simulated runtime's
 // offset clock and an instance loss at the 40th xrWaitFrame.

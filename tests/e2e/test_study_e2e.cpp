@@ -2,6 +2,7 @@
 // user's rig (OpenXR binds, hand joints) recorded and replayed bit for bit, and a run killed with
 // SIGKILL whose recording still holds all but (at most) its last second.
 #include "../support/child_process.hpp"
+#include "../support/test_files.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -32,23 +33,15 @@ extern char** environ;
 
 namespace fs = std::filesystem;
 
+using posesynth::test::readFile;
+
 namespace {
 
 const std::string kBinary = POSESYNTH_BINARY;
 const std::string kDefault = std::string(POSESYNTH_SOURCE_DIR) + "/config/experiments/coembodiment_weighted.toml";
 
 fs::path freshDir(const std::string& name) {
-    const fs::path dir = fs::path(POSESYNTH_TEST_WORK_DIR) / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
-
-std::string readFile(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
+    return posesynth::test::freshDir(POSESYNTH_TEST_WORK_DIR, name);
 }
 
 // `env`: NAME=VALUE entries added to this process's environment for the child.

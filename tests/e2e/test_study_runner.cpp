@@ -4,6 +4,7 @@
 // Participants 1-6 take the six rows of the balanced Latin square; a run killed with SIGKILL in
 // the middle is finished by --resume with every trial exactly once; the folder refuses what would
 // overwrite or mix data.
+#include "../support/test_files.hpp"
 #include "posesynth/render/image_io.hpp"
 
 #include "../support/child_process.hpp"
@@ -38,6 +39,8 @@ extern char** environ;
 namespace fs = std::filesystem;
 namespace render = posesynth::render;
 
+using posesynth::test::readFile;
+
 namespace {
 
 const std::string kBinary = POSESYNTH_BINARY;
@@ -48,17 +51,7 @@ const std::string kPanelStudy = std::string(POSESYNTH_SOURCE_DIR) + "/tests/e2e/
 const std::vector<std::string> kEnv{"POSESYNTH_SIM_RESOLUTION=160x160"};
 
 fs::path freshDir(const std::string& name) {
-    const fs::path dir = fs::path(POSESYNTH_TEST_WORK_DIR) / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
-
-std::string readFile(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
+    return posesynth::test::freshDir(POSESYNTH_TEST_WORK_DIR, name);
 }
 
 pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const std::vector<std::string>& env = kEnv) {

@@ -1,6 +1,8 @@
 #pragma once
 // Shared by the recording/replay and control API tests: a small two-user experiment whose users
 // replay motion capture (no OpenXR, no Vulkan), run in-process on the frame loop's own clock.
+#include "../../support/test_files.hpp"
+
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/run.hpp"
 #include "posesynth/app/session_parts.hpp"
@@ -17,23 +19,12 @@ namespace study_test {
 namespace fs = std::filesystem;
 
 inline fs::path workDir(const std::string& name) {
-    const fs::path dir = fs::temp_directory_path() / ("posesynth_study_tests_" + std::to_string(::getpid())) / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
+    return posesynth::test::freshDir(
+        fs::temp_directory_path() / ("posesynth_study_tests_" + std::to_string(::getpid())), name);
 }
 
-inline std::string readFile(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-inline void writeFile(const fs::path& p, const std::string& text) {
-    std::ofstream out(p, std::ios::binary);
-    out << text;
-}
+using posesynth::test::readFile;
+using posesynth::test::writeFile;
 
 // Two clip users through IK, a 70/30 mixer and a 50 ms delay behind it.
 inline fs::path writeExperiment(const fs::path& dir, double rateHz) {

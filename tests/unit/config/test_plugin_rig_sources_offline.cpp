@@ -3,6 +3,7 @@
 // the recording lacks, on their fixed-step clocks, deterministically; a kind that does not say so
 // leaves its user at rest there. A kind's key check (PluginRigSourceCheck) runs while the file is
 // loaded: `posesynth validate` (and evaluate) report a bad value at its file, line and key.
+#include "../../support/test_files.hpp"
 #include "posesynth/app/cli.hpp"
 #include "posesynth/app/recording.hpp"
 #include "posesynth/app/replay.hpp"
@@ -28,6 +29,8 @@
 using namespace posesynth;
 namespace fs = std::filesystem;
 
+using posesynth::test::readFile;
+
 namespace {
 
 const std::string kExamplePlugin = POSESYNTH_EXAMPLE_PLUGIN;
@@ -35,17 +38,8 @@ const std::string kCircleExperiment = POSESYNTH_EXAMPLE_CIRCLE_EXPERIMENT;
 const std::string kLivePlugin = std::string(POSESYNTH_TEST_PLUGIN_DIR) + "/libposesynth_test_live_rig_source_plugin.so";
 
 fs::path workDir(const std::string& name) {
-    const fs::path dir = fs::temp_directory_path() / ("posesynth_plugin_offline_" + std::to_string(::getpid())) / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
-
-std::string readFile(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
+    return posesynth::test::freshDir(
+        fs::temp_directory_path() / ("posesynth_plugin_offline_" + std::to_string(::getpid())), name);
 }
 
 // One user A, solved by ik at 90 Hz, with the given source lines (line 13 on).

@@ -1,14 +1,31 @@
 #pragma once
 // Sample messages shared by the net tests: one of each type, with every optional part present.
 
+#include "posesynth/net/bitstream.hpp"
 #include "posesynth/net/messages.hpp"
 
 #include <glm/gtc/quaternion.hpp>
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 namespace posesynth::test {
+
+// A hand-built PoseFrame's fields before its Poses: magic, version, type, tick, full or delta
+// against `baseline`, time 0, age class 0, `poses` Poses (docs/network.md, the Pose frame).
+inline void writePoseFrameStart(net::BitWriter& w, uint32_t tick, std::optional<uint8_t> baseline, uint8_t poses) {
+    w.bits('P', 8);
+    w.bits('S', 8);
+    w.bits(net::kProtocolVersion, 16);
+    w.bits(static_cast<uint8_t>(net::MessageType::PoseFrame), 8);
+    w.bits(tick, 32);
+    w.boolean(baseline.has_value());  // delta
+    if (baseline) w.bits(*baseline, 8);
+    w.bits(0, 64);      // time
+    w.bits(0, 2 + 12);  // age class 0
+    w.bits(poses, 8);
+}
 
 inline net::Nonce patternBytes(uint8_t seed) {
     net::Nonce n{};

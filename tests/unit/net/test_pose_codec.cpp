@@ -4,6 +4,7 @@
 
 #include "../../support/allocation_counter.hpp"
 #include "../../support/pose_compare.hpp"
+#include "net_samples.hpp"
 
 #include "posesynth/net/bitstream.hpp"
 #include "posesynth/net/pose_codec.hpp"
@@ -25,6 +26,7 @@ using namespace posesynth::net;
 using posesynth::test::angleDegrees;
 using posesynth::test::bitIdentical;
 using posesynth::test::pointers;
+using posesynth::test::writePoseFrameStart;
 
 namespace {
 
@@ -301,21 +303,12 @@ TEST(PoseCodec, MalformedFramesFailCleanly) {
     auto bad = [&](int32_t difference) {
         std::vector<uint8_t> out;
         BitWriter w(out);
-        w.bits('P', 8);
-        w.bits('S', 8);
-        w.bits(kProtocolVersion, 16);
-        w.bits(static_cast<uint8_t>(MessageType::PoseFrame), 8);
-        w.bits(9, 32);     // tick
-        w.boolean(false);  // full
-        w.bits(0, 64);     // time
-        w.bits(0, 2);      // age class 0
-        w.bits(0, 12);
-        w.bits(1, 8);      // one Pose
-        w.boolean(true);   // changed
-        w.boolean(false);  // anchor position
-        w.boolean(true);   // anchor rotation
-        w.boolean(false);  // same largest component
-        w.bits(7, 3);      // full-width difference
+        writePoseFrameStart(w, 9, std::nullopt, 1);  // full, one Pose
+        w.boolean(true);                             // changed
+        w.boolean(false);                            // anchor position
+        w.boolean(true);                             // anchor rotation
+        w.boolean(false);                            // same largest component
+        w.bits(7, 3);                                // full-width difference
         w.signedBits(difference, 12);
         w.bits(0, 2 * 4);  // two zero differences ('0' + 3 bits each)
         w.boolean(false);  // pelvis
@@ -513,18 +506,9 @@ TEST(PoseCodec, MalformedJointCodesFailWithTheirField) {
     auto frame = [&](bool largestBits, const std::function<void(BitWriter&)>& joints) {
         std::vector<uint8_t> out;
         BitWriter w(out);
-        w.bits('P', 8);
-        w.bits('S', 8);
-        w.bits(kProtocolVersion, 16);
-        w.bits(static_cast<uint8_t>(MessageType::PoseFrame), 8);
-        w.bits(2, 32);      // tick
-        w.boolean(true);    // delta
-        w.bits(1, 8);       // against tick 1
-        w.bits(0, 64);      // time
-        w.bits(0, 2 + 12);  // age
-        w.bits(1, 8);       // one Pose
-        w.boolean(true);    // changed
-        w.bits(0, 3);       // anchor position, anchor rotation, pelvis offset
+        writePoseFrameStart(w, 2, 1, 1);  // tick 2 against tick 1, one Pose
+        w.boolean(true);                  // changed
+        w.bits(0, 3);                     // anchor position, anchor rotation, pelvis offset
         w.boolean(largestBits);
         w.boolean(true);   // Spine changed
         w.boolean(false);  // its table code

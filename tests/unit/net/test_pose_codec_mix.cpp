@@ -7,6 +7,7 @@
 
 #include "../../support/allocation_counter.hpp"
 #include "../../support/pose_compare.hpp"
+#include "net_samples.hpp"
 
 #include "posesynth/net/bitstream.hpp"
 #include "posesynth/net/pose_codec.hpp"
@@ -29,6 +30,7 @@ using namespace posesynth::net;
 using posesynth::test::angleDegrees;
 using posesynth::test::bitIdentical;
 using posesynth::test::pointers;
+using posesynth::test::writePoseFrameStart;
 
 namespace {
 
@@ -392,20 +394,11 @@ TEST(PoseCodecMix, BadMixHeadersFailWithTheirField) {
     auto frame = [&](uint32_t distance, bool complete) {
         std::vector<uint8_t> out;
         BitWriter w(out);
-        w.bits('P', 8);
-        w.bits('S', 8);
-        w.bits(kProtocolVersion, 16);
-        w.bits(static_cast<uint8_t>(MessageType::PoseFrame), 8);
-        w.bits(2, 32);      // tick
-        w.boolean(true);    // delta
-        w.bits(1, 8);       // against tick 1
-        w.bits(0, 64);      // time
-        w.bits(0, 2 + 12);  // age
-        w.bits(2, 8);       // two Poses
-        w.boolean(false);   // Pose 0 unchanged
-        w.boolean(true);    // Pose 1 changed
-        w.boolean(true);    // mixed
-        w.boolean(false);   // one source
+        writePoseFrameStart(w, 2, 1, 2);  // tick 2 against tick 1, two Poses
+        w.boolean(false);                 // Pose 0 unchanged
+        w.boolean(true);                  // Pose 1 changed
+        w.boolean(true);                  // mixed
+        w.boolean(false);                 // one source
         w.bits(distance, 8);
         if (!complete) return out;
         w.signedBits(16, 7);  // weight 1/2

@@ -151,20 +151,15 @@ bool chosenPoses(const EvaluateOptions& o, const core::Graph& graph, std::vector
 void evaluateSources(std::vector<ClipRig> clipRigs, SessionParts& parts) {
     auto byRig = std::make_shared<std::map<size_t, ClipUser>>();
     for (ClipRig& r : clipRigs) byRig->emplace(r.rig, std::move(r.user));
-    const RigSourceRegistry builtin = RigSourceRegistry::builtin();
-    parts.sources.setForEveryKind(
-        [byRig, builtin](const config::UserSpec& user,
-                         RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
-            const auto rig = context.experiment->graph.findRig(user.name);
-            const auto it = rig ? byRig->find(*rig) : byRig->end();
-            if (it == byRig->end()) {
-                if (RigSourceRegistry::worksOffline(user.kindName())) return builtin.create(user, context);
-                return std::unique_ptr<core::RigSource>{};
-            }
-            auto source = clipRigSource(std::move(it->second));
-            byRig->erase(it);
-            return source;
-        });
+    parts.sources.setForEveryKind([byRig](const config::UserSpec& user,
+                                          RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+        const auto rig = context.experiment->graph.findRig(user.name);
+        const auto it = rig ? byRig->find(*rig) : byRig->end();
+        if (it == byRig->end()) return RigSourceRegistry::createOffline(user, context);
+        auto source = clipRigSource(std::move(it->second));
+        byRig->erase(it);
+        return source;
+    });
 }
 
 }  // namespace

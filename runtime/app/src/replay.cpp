@@ -137,20 +137,16 @@ int offlineUsers(const Recording& rec, config::Experiment& e, ClipsByRig& clips,
 void offlineSources(const std::shared_ptr<const Recording>& rec, ClipsByRig clipsByRig, SessionParts& parts) {
     auto rows = std::make_shared<std::vector<std::vector<int32_t>>>(rowsByFrame(*rec));
     auto clips = std::make_shared<ClipsByRig>(std::move(clipsByRig));
-    const RigSourceRegistry builtin = RigSourceRegistry::builtin();
     parts.sources.setForEveryKind(
-        [rec, rows, clips, builtin](const config::UserSpec& user,
-                                    RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
+        [rec, rows, clips](const config::UserSpec& user,
+                           RigSourceContext& context) -> core::Result<std::unique_ptr<core::RigSource>> {
             const auto it = std::find(rec->users.begin(), rec->users.end(), user.name);
             if (it != rec->users.end())
                 return std::unique_ptr<core::RigSource>(
                     std::make_unique<ReplaySource>(rec, user.name, (*rows)[size_t(it - rec->users.begin())]));
             const auto rig = context.experiment->graph.findRig(user.name);
             const auto clip = rig ? clips->find(*rig) : clips->end();
-            if (clip == clips->end()) {
-                if (RigSourceRegistry::worksOffline(user.kindName())) return builtin.create(user, context);
-                return std::unique_ptr<core::RigSource>{};
-            }
+            if (clip == clips->end()) return RigSourceRegistry::createOffline(user, context);
             auto source = clipRigSource(std::move(clip->second));
             clips->erase(clip);
             return source;

@@ -44,6 +44,12 @@ bool RigSourceRegistry::worksOffline(std::string_view kind) {
     return k && k->offline;
 }
 
+core::Result<std::unique_ptr<core::RigSource>> RigSourceRegistry::createOffline(const config::UserSpec& user,
+                                                                                RigSourceContext& context) {
+    if (!worksOffline(user.kindName())) return std::unique_ptr<core::RigSource>{};
+    return builtin().create(user, context);
+}
+
 core::Result<std::unique_ptr<core::RigSource>> RigSourceRegistry::create(const config::UserSpec& user,
                                                                          RigSourceContext& context) const {
     const auto it = factories_.find(user.kindName());

@@ -70,6 +70,10 @@ public:
     // Whether a kind works offline (config::RigSourceKind::offline, said where it is registered):
     // evaluate and offline replays drive a user of such a kind with its builtin() source.
     static bool worksOffline(std::string_view kind);
+    // Offline (evaluate, offline replays): the user's builtin() source if its kind works offline,
+    // else a null result (the user stays at rest). Made once per user, when the session starts.
+    static core::Result<std::unique_ptr<core::RigSource>> createOffline(const config::UserSpec& user,
+                                                                        RigSourceContext& context);
     // Null result (no error) for a user whose kind has no factory here (e.g. "none").
     core::Result<std::unique_ptr<core::RigSource>> create(const config::UserSpec& user,
                                                           RigSourceContext& context) const;
